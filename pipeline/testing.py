@@ -1,0 +1,50 @@
+"""An in-memory ``Context`` for testing a stage's ``run`` without a warehouse."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import polars as pl
+import pyarrow as pa
+
+
+class MemoryContext:
+    """Serves upstream tables from a dict; collects files and warnings.
+
+    >>> ctx = MemoryContext({"ingest": {"frames": pa.table({"a": [1]})}})
+    >>> ctx.table("ingest", "frames").num_rows
+    1
+    """
+
+    def __init__(self, tables: Mapping[str, Mapping[str, pa.Table]] | None = None,
+                 files: Mapping[str, Path] | None = None, seed: int = 0) -> None:
+        self._tables = {k: dict(v) for k, v in (tables or {}).items()}
+        self._files = dict(files or {})
+        self.written: dict[str, bytes] = {}
+        self.warnings: list[str] = []
+        self._seed = seed
+
+    def table(self, stage: str, name: str, columns: list[str] | None = None) -> pa.Table:
+        t = self._tables[stage][name]
+        return t.select(columns) if columns else t
+
+    def scan(self, stage: str, name: str) -> pl.LazyFrame:
+        return pl.from_arrow(self._tables[stage][name]).lazy()
+
+    def files(self, stage: str) -> Path:
+        return self._files[stage]
+
+    def write_file(self, relpath: str, data: bytes | str) -> None:
+        self.written[relpath] = data.encode() if isinstance(data, str) else bytes(data)
+
+    def warn(self, message: str) -> None:
+        self.warnings.append(message)
+
+    def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
+        return map(fn, items)
+
+    @property
+    def seed(self) -> int:
+        return self._seed
