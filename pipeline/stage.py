@@ -41,7 +41,10 @@ class Context(Protocol):
     ``log``, of the stage itself). ``write_file`` stores an extra artifact file
     inside the stage's version folder (checksummed like the tables).
     ``warn`` records a message in the run summary and the manifest.
-    ``map`` runs ``fn`` over ``items`` on the configured executor, in order.
+    ``map`` runs ``fn`` over ``items`` on the configured executor, in order
+    (``fn`` must be a picklable module-level function).
+    Randomness is seeded from the stage's own params (a ``seed`` field), so the
+    seed is part of the cache key; the context offers no hidden seed.
     """
 
     def table(self, stage: str, name: str, columns: list[str] | None = None) -> pa.Table: ...
@@ -58,9 +61,6 @@ class Context(Protocol):
     def warn(self, message: str) -> None: ...
 
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]: ...
-
-    @property
-    def seed(self) -> int: ...
 
 
 RunFn = Callable[[Context, Any], Mapping[str, pa.Table]]

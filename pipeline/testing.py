@@ -19,12 +19,11 @@ class MemoryContext:
     """
 
     def __init__(self, tables: Mapping[str, Mapping[str, pa.Table]] | None = None,
-                 files: Mapping[str, Path] | None = None, seed: int = 0) -> None:
+                 files: Mapping[str, Path] | None = None) -> None:
         self._tables = {k: dict(v) for k, v in (tables or {}).items()}
         self._files = dict(files or {})
         self.written: dict[str, bytes] = {}
         self.warnings: list[str] = []
-        self._seed = seed
 
     def table(self, stage: str, name: str, columns: list[str] | None = None) -> pa.Table:
         t = self._tables[stage][name]
@@ -44,7 +43,3 @@ class MemoryContext:
 
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
         return map(fn, items)
-
-    @property
-    def seed(self) -> int:
-        return self._seed
