@@ -1,0 +1,238 @@
+"""Held-out prediction metrics: bits per step and top-1 accuracy.
+
+Everything here is a pure function of tables and arrays, so it can be tested
+on planted trajectories whose answer is known.
+
+Conventions (they are the definitions the report states):
+
+* **steps** of a prototype sequence are its *changes*: consecutive frames of
+  one trajectory whose prototype differs (the papers' graphs are over changes
+  of prototype). A model predicts the next prototype given the current one
+  and that it changes, so every conditional model is renormalised over
+  ``dst != src``.
+* **NLL** is ``-log2 p`` of the observed next value, averaged over steps
+  (bits per step). To keep it finite for a transition never seen in training,
+  every model's probability is mixed with a floor:
+  ``p' = (1 - eps) p + eps / (n - 1)`` over the ``n - 1`` other values.
+* **top-1** is the share of steps whose observed value is the model's most
+  probable one; a tie among ``k`` maxima that contains the observed value
+  earns ``1 / k`` (the expected accuracy of random tie-breaking), so a uniform
+  guess over ``k`` neighbours scores ``1 / k``, not 1 or 0.
+* a step whose current value has no outgoing row in the model (never seen as
+  a source in training) is **uncovered**: the model backs off to uniform over
+  the other ``n - 1`` values. The count of covered steps is reported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import polars as pl
+
+from stages.splits import TRAJ_KEY
+
+DEFAULT_EPS = 1e-3
+
+
+@dataclass(frozen=True)
+class Score:
+    """Mean NLL (bits/step), top-1 accuracy, and the steps they rest on."""
+
+    nll: float
+    top1: float
+    steps: int
+    covered: int
+
+
+def change_pairs(frames: pl.DataFrame, col: str) -> pl.DataFrame:
+    """``src``/``dst`` of every change of ``col`` between consecutive frames.
+
+    ``frames`` must hold :data:`stages.splits.TRAJ_KEY`, ``frame`` and ``col``;
+    nothing is paired across trajectories (segments).
+    """
+    nxt = pl.col(col).shift(-1).over(list(TRAJ_KEY))
+    return (frames.sort(list(TRAJ_KEY) + ["frame"])
+            .select(*TRAJ_KEY, pl.col(col).alias("src"), nxt.alias("dst"))
+            .filter(pl.col("dst").is_not_null() & (pl.col("src") != pl.col("dst"))))
+
+
+def frame_steps(frames: pl.DataFrame, state: str = "state",
+                action: str = "primitive") -> pl.DataFrame:
+    """Per frame ``t`` with a predecessor and successor in its trajectory:
+    ``state`` s_t, ``next_state`` s_{t+1}, ``action`` a_t, ``prev_action`` a_{t-1}.
+
+    This is the forward model's convention (state, primitive, next state at
+    the next frame) used by the action metrics.
+    """
+    over = list(TRAJ_KEY)
+    return (frames.sort(over + ["frame"])
+            .select(*TRAJ_KEY,
+                    pl.col(state).alias("state"),
+                    pl.col(state).shift(-1).over(over).alias("next_state"),
+                    pl.col(action).alias("action"),
+                    pl.col(action).shift(1).over(over).alias("prev_action"))
+            .drop_nulls(["next_state", "prev_action", "action", "state"]))
+
+
+def normalise_off_diagonal(model: pl.DataFrame) -> pl.DataFrame:
+    """Drop ``src == dst`` rows and renormalise ``p`` per ``src``."""
+    m = model.filter((pl.col("src") != pl.col("dst")) & (pl.col("p") > 0))
+    return m.with_columns(pl.col("p") / pl.col("p").sum().over("src"))
+
+
+def frequency_model(train_pairs: pl.DataFrame, sources: np.ndarray) -> pl.DataFrame:
+    """Global-frequency baseline as a conditional table for ``sources``.
+
+    P(dst | src) is proportional to how often ``dst`` was entered in training,
+    ignoring ``src`` (renormalised over ``dst != src`` downstream).
+    """
+    freq = train_pairs.group_by("dst").agg(pl.len().alias("c"))
+    src = pl.DataFrame({"src": np.unique(sources)}, schema={"src": freq.schema["dst"]})
+    return (src.join(freq, how="cross")
+            .select("src", "dst", pl.col("c").cast(pl.Float64).alias("p")))
+
+
+def uniform_model(train_pairs: pl.DataFrame) -> pl.DataFrame:
+    """Uniform over the neighbours observed in training (out-degree baseline)."""
+    return train_pairs.select("src", "dst").unique().with_columns(p=pl.lit(1.0))
+
+
+def count_model(train_pairs: pl.DataFrame) -> pl.DataFrame:
+    """P(dst | src) by counting changes (a reference for tests and fallbacks)."""
+    return train_pairs.group_by("src", "dst").agg(pl.len().cast(pl.Float64).alias("p"))
+
+
+def score_conditional(model: pl.DataFrame, test_pairs: pl.DataFrame, n_values: int,
+                      eps: float = DEFAULT_EPS) -> Score:
+    """Score a conditional model ``(src, dst, p)`` on observed ``(src, dst)`` pairs.
+
+    ``n_values`` is the number of prototypes ``dst`` may take (for the floor
+    and the back-off); ``p`` need not be normalised.
+    """
+    steps = test_pairs.height
+    if steps == 0:
+        return Score(float("nan"), float("nan"), 0, 0)
+    other = max(n_values - 1, 1)
+    m = normalise_off_diagonal(model.select("src", "dst", pl.col("p").cast(pl.Float64)))
+    rows = m.group_by("src").agg(pl.col("p").max().alias("pmax"))
+    ties = (m.join(rows, on="src").filter(pl.col("p") >= pl.col("pmax") * (1 - 1e-12))
+            .group_by("src").agg(pl.len().alias("k")))
+    rows = rows.join(ties, on="src")
+    t = (test_pairs.select("src", "dst").with_row_index("i")
+         .join(rows, on="src", how="left")
+         .join(m, on=["src", "dst"], how="left").sort("i"))
+    covered = t.get_column("pmax").is_not_null().to_numpy()
+    p = t.get_column("p").fill_null(0.0).to_numpy()
+    pmax = t.get_column("pmax").fill_null(0.0).to_numpy()
+    k = t.get_column("k").fill_null(1).to_numpy()
+    p_eval = np.where(covered, (1 - eps) * p + eps / other, 1.0 / other)
+    is_max = covered & (p > 0) & (p >= pmax * (1 - 1e-12))
+    hit = np.where(is_max, 1.0 / k, np.where(covered, 0.0, 1.0 / other))
+    return Score(float(-np.log2(p_eval).mean()), float(hit.mean()), steps, int(covered.sum()))
+
+
+# --------------------------------------------------------------------- actions
+
+@dataclass(frozen=True)
+class ActionTables:
+    """Dense action tables over ``k`` primitives and ``n`` states.
+
+    ``given_state[s, a]`` = P(a | s), ``given_prev[a_prev, a]`` = P(a | a_prev),
+    ``prior[a]`` = P(a); ``forward`` is long: ``state, action, next_state, p``
+    = P(s' | s, a). Rows absent from a table are probability 0.
+    """
+
+    given_state: np.ndarray
+    given_prev: np.ndarray
+    prior: np.ndarray
+    forward: pl.DataFrame
+
+
+def dense(rows: pl.DataFrame, key: str | None, value: str, shape: tuple[int, ...]) -> np.ndarray:
+    """Scatter a long table ``(key?, value, p)`` into a dense array."""
+    out = np.zeros(shape)
+    v = rows.get_column(value).to_numpy().astype(np.int64)
+    p = rows.get_column("p").to_numpy().astype(np.float64)
+    if key is None:
+        out[v] = p
+    else:
+        out[rows.get_column(key).to_numpy().astype(np.int64), v] = p
+    return out
+
+
+def forward_term(forward: pl.DataFrame, steps: pl.DataFrame, k: int) -> np.ndarray:
+    """``F[i, a] = P(s'_i | s_i, a)`` for every step ``i`` (steps x k)."""
+    pairs = steps.select("state", "next_state").unique(maintain_order=True).with_row_index("u")
+    idx = steps.select("state", "next_state").join(pairs, on=["state", "next_state"],
+                                                   how="left", maintain_order="left")
+    f = forward.join(pairs, on=["state", "next_state"], how="inner")
+    dense_u = np.zeros((pairs.height, k))
+    dense_u[f.get_column("u").to_numpy(), f.get_column("action").to_numpy().astype(np.int64)] = (
+        f.get_column("p").to_numpy())
+    return dense_u[idx.get_column("u").to_numpy()]
+
+
+def action_scores(tables: ActionTables, steps: pl.DataFrame) -> dict[str, np.ndarray]:
+    """Unnormalised P(a_t = . ) per step for eq. 4 and its three ablations.
+
+    eq. 4 (2005 paper): P(a | s, s', a_prev) ∝ P(s' | s, a) P(a | s) P(a | a_prev) / P(a).
+    ``state_only`` = P(a | s), ``prev_only`` = P(a | a_prev), ``prior`` = P(a).
+    Where eq. 4 is zero for every action (the observed s -> s' never seen with
+    any primitive), it backs off to P(a | s) P(a | a_prev) / P(a).
+    """
+    k = tables.prior.shape[0]
+    s = steps.get_column("state").to_numpy().astype(np.int64)
+    ap = steps.get_column("prev_action").to_numpy().astype(np.int64)
+    ps = tables.given_state[s]
+    pa = tables.given_prev[ap]
+    prior = np.broadcast_to(tables.prior, (len(s), k))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        temporal = np.where(prior > 0, ps * pa / prior, 0.0)
+    full = forward_term(tables.forward, steps, k) * temporal
+    dead = full.sum(axis=1) <= 0
+    full[dead] = temporal[dead]
+    return {"eq4": full, "state_only": ps, "prev_only": pa, "prior": np.array(prior)}
+
+
+def score_rows(scores: np.ndarray, observed: np.ndarray, eps: float = DEFAULT_EPS) -> Score:
+    """NLL/top-1 of ``observed`` under row-wise scores (rows normalised here).
+
+    All-zero rows are uncovered and score as uniform over the ``k`` columns.
+    """
+    n, k = scores.shape
+    if n == 0:
+        return Score(float("nan"), float("nan"), 0, 0)
+    tot = scores.sum(axis=1)
+    covered = tot > 0
+    p = np.where(covered[:, None], scores / np.where(covered, tot, 1.0)[:, None], 1.0 / k)
+    p_obs = p[np.arange(n), observed]
+    pmax = p.max(axis=1)
+    is_max = p >= pmax[:, None] * (1 - 1e-12)
+    ties = is_max.sum(axis=1)
+    hit = np.where(is_max[np.arange(n), observed], 1.0 / ties, 0.0)
+    p_eval = (1 - eps) * p_obs + eps / k
+    return Score(float(-np.log2(p_eval).mean()), float(hit.mean()), n, int(covered.sum()))
+
+
+def pooled(scores: list[Score]) -> Score:
+    """Step-weighted mean of several folds' scores (for the ``all`` rows)."""
+    live = [s for s in scores if s.steps]
+    n = sum(s.steps for s in live)
+    if not n:
+        return Score(float("nan"), float("nan"), 0, 0)
+    return Score(sum(s.nll * s.steps for s in live) / n, sum(s.top1 * s.steps for s in live) / n,
+                 n, sum(s.covered for s in live))
+
+
+def js_divergence(p: np.ndarray, q: np.ndarray) -> float:
+    """Jensen-Shannon divergence in bits (0 = identical, 1 = disjoint support)."""
+    p = np.asarray(p, float) / np.sum(p)
+    q = np.asarray(q, float) / np.sum(q)
+    m = 0.5 * (p + q)
+
+    def kl(a: np.ndarray) -> float:
+        nz = a > 0
+        return float(np.sum(a[nz] * np.log2(a[nz] / m[nz])))
+
+    return 0.5 * kl(p) + 0.5 * kl(q)

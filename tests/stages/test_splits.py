@@ -1,0 +1,50 @@
+"""Splits: leave-one-demo-out or trajectory tails, never a shared frame."""
+
+from __future__ import annotations
+
+import polars as pl
+import pytest
+
+from stages import splits
+from tests.stages.test_evaluate_planted import corridor, walk
+
+
+def test_leave_one_demo_out_when_two_or_more_demos():
+    a = corridor(n_demos=3)
+    folds = list(splits.splits(a))
+    assert [(s.map, s.test_demo, s.kind) for s in folds] == [
+        ("corridor", f"d{i}", splits.LOO) for i in range(3)]
+    for s in folds:
+        splits.assert_disjoint(s)
+        assert s.test.get_column("demo_id").unique().to_list() == [s.test_demo]
+        assert s.test_demo not in s.train_demos
+        assert s.train.height + s.test.height == a.height
+
+
+def test_tail_mode_for_a_single_demo_cuts_each_trajectory():
+    a = pl.concat([walk("only", list(range(10)), segment=0),        # 30 frames -> 6 test
+                   walk("only", list(range(5)), segment=1, start_frame=500)])  # 15 -> 3
+    (s,) = list(splits.splits(a, tail_frac=0.2))
+    assert s.kind == splits.TAIL
+    splits.assert_disjoint(s)
+    per_seg = s.test.group_by("segment").agg(pl.col("frame").min(), pl.len()).sort("segment")
+    assert per_seg.get_column("len").to_list() == [6, 3]
+    # the test part is the *last* frames of each trajectory
+    assert per_seg.get_column("frame").to_list() == [24, 512]
+    last_train = s.train.group_by("segment").agg(pl.col("frame").max()).sort("segment")
+    assert last_train.get_column("frame").to_list() == [23, 511]
+
+
+def test_assert_disjoint_catches_a_leak():
+    a = corridor(n_demos=2)
+    s = splits.make_split(a, "corridor", "d0", splits.LOO)
+    leaky = splits.Split(s.map, s.test_demo, s.kind, pl.concat([s.train, s.test.head(1)]), s.test)
+    with pytest.raises(AssertionError, match="1 frames leak"):
+        splits.assert_disjoint(leaky)
+
+
+def test_maps_are_split_independently():
+    a = pl.concat([corridor(n_demos=2), walk("solo", [0, 1, 2], map_name="other")])
+    kinds = {(m, d): k for m, d, k in splits.plan(a)}
+    assert kinds == {("corridor", "d0"): splits.LOO, ("corridor", "d1"): splits.LOO,
+                     ("other", "solo"): splits.TAIL}
