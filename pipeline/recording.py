@@ -1,0 +1,378 @@
+"""Rerun recordings of stage outputs: the one module that imports ``rerun``.
+
+The framework opens one :class:`Recording` per stage run
+(``Recording.create(stage, path)``), hands it to the stage's ``log`` function
+and calls :meth:`Recording.save`, which leaves ``<stage>.rrd`` in the stage's
+version folder. Stage views (``stages/views``) only call the columnar helpers
+and the blueprint builders below, so a change of rerun's API touches one file.
+
+Data over time goes through ``send_columns`` on two timelines: ``frame``
+(sequence, the demo's serverframe) and ``time`` (duration, seconds since the
+demo's first frame), never through a per-row ``log`` loop.
+"""
+
+from __future__ import annotations
+
+import colorsys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+APP_ID = "q2imitate"
+FRAME = "frame"
+TIME = "time"
+SUFFIX = ".rrd"
+
+ArrayLike = Any
+
+
+# ----------------------------------------------------------------------------- helpers
+
+def part(value: object) -> str:
+    """One entity-path part from any value (demo ids, map names, item names)."""
+    return rr.escape_entity_path_part(str(value))
+
+
+def short_id(demo_id: str, n: int = 8) -> str:
+    """A readable prefix of a sha256 demo id, used in entity paths."""
+    return str(demo_id)[:n]
+
+
+def palette(ids: ArrayLike, saturation: float = 0.75, value: float = 0.95) -> np.ndarray:
+    """Distinct RGB uint8 colours per integer id (golden-ratio hue walk)."""
+    ids = np.asarray(ids, dtype=np.int64)
+    uniq, inverse = np.unique(ids, return_inverse=True)
+    table = np.array([colorsys.hsv_to_rgb((0.13 + 0.618034 * i) % 1.0, saturation, value)
+                      for i in uniq], dtype=np.float64).reshape(-1, 3)
+    return (table[inverse] * 255).round().astype(np.uint8)
+
+
+# A perceptually ordered dark-blue -> green -> yellow ramp (viridis anchors).
+_RAMP = np.array([[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]],
+                 dtype=np.float64)
+
+
+def colormap(values: ArrayLike, vmin: float | None = None, vmax: float | None = None) -> np.ndarray:
+    """RGB uint8 colours for scalar ``values`` on a viridis-like ramp; NaN -> grey."""
+    v = np.asarray(values, dtype=np.float64)
+    lo = np.nanmin(v) if vmin is None and v.size and np.isfinite(v).any() else (vmin or 0.0)
+    hi = np.nanmax(v) if vmax is None and v.size and np.isfinite(v).any() else (vmax or 1.0)
+    t = np.clip((v - lo) / (hi - lo), 0.0, 1.0) if hi > lo else np.zeros_like(v)
+    x = np.nan_to_num(t, nan=0.0) * (len(_RAMP) - 1)
+    i = np.minimum(x.astype(np.int64), len(_RAMP) - 2)
+    w = (x - i)[..., None]
+    rgb = _RAMP[i] * (1 - w) + _RAMP[i + 1] * w
+    rgb[~np.isfinite(v)] = 128
+    return rgb.round().astype(np.uint8)
+
+
+def downsample(n: int, limit: int) -> np.ndarray:
+    """Evenly spaced indices keeping at most ``limit`` of ``n`` rows (order kept)."""
+    if n <= limit:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, max(limit, 1)).round().astype(np.int64))
+
+
+def _indexes(frames: ArrayLike | None, times: ArrayLike | None) -> list[rr.TimeColumn]:
+    cols = []
+    if frames is not None:
+        cols.append(rr.TimeColumn(FRAME, sequence=np.asarray(frames, dtype=np.int64)))
+    if times is not None:
+        cols.append(rr.TimeColumn(TIME, duration=np.asarray(times, dtype=np.float64)))
+    if not cols:
+        raise ValueError("time-varying data needs frames or times")
+    return cols
+
+
+def _f32(a: ArrayLike, width: int | None = None) -> np.ndarray:
+    arr = np.ascontiguousarray(np.asarray(a, dtype=np.float32))
+    return arr.reshape(-1, width) if width else arr
+
+
+# ----------------------------------------------------------------------------- recording
+
+class Recording:
+    """One stage's Rerun recording, streamed to ``<stage>.rrd``.
+
+    Data streams into ``<stage>.rrd.part`` while the stage logs; :meth:`save`
+    flushes it and renames it into place, so a crashed ``log`` never leaves a
+    half-written ``.rrd`` that looks complete. Limits on how much goes in live
+    in the views' arguments; this class only transports.
+    """
+
+    def __init__(self, stream: rr.RecordingStream, path: Path, stage: str) -> None:
+        self.stream = stream
+        self.path = path
+        self.stage = stage
+        self._blueprint: rrb.Blueprint | None = None
+        self._open = True
+
+    @classmethod
+    def create(cls, stage: str, path: str | Path, *, recording_id: str | None = None) -> Recording:
+        """Open a recording for ``stage`` at ``path`` (a ``.rrd`` file or a folder).
+
+        The recording id is derived from the stage and its folder name (the
+        version), so re-logging the same version replaces rather than merges.
+        """
+        path = Path(path)
+        if path.suffix != SUFFIX:
+            path = path / f"{stage}{SUFFIX}"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        rid = recording_id or f"{stage}@{path.parent.name}"
+        stream = rr.RecordingStream(APP_ID, recording_id=rid, send_properties=True)
+        stream.save(path.with_name(path.name + ".part"))
+        stream.send_recording_name(stage)
+        stream.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)  # Quake is z-up
+        return cls(stream, path, stage)
+
+    # -- lifecycle
+    def set_blueprint(self, blueprint: rrb.Blueprint) -> None:
+        """Make ``blueprint`` the recording's default layout (sent on save)."""
+        self._blueprint = blueprint
+
+    def save(self) -> Path:
+        """Flush, close and move the recording to its final path; returns it."""
+        if self._open:
+            if self._blueprint is not None:
+                self.stream.send_blueprint(self._blueprint, make_active=True, make_default=True)
+            self.stream.flush()
+            self.stream.disconnect()
+            self._open = False
+            self.path.with_name(self.path.name + ".part").replace(self.path)
+        return self.path
+
+    def close(self) -> None:
+        """Drop an unsaved recording (its partial file is removed)."""
+        if self._open:
+            self.stream.disconnect()
+            self._open = False
+            self.path.with_name(self.path.name + ".part").unlink(missing_ok=True)
+
+    def __enter__(self) -> Recording:
+        return self
+
+    def __exit__(self, exc_type: object, *_: object) -> None:
+        if exc_type is None:
+            self.save()
+        else:
+            self.close()
+
+    # -- columnar, time-varying
+    def points(self, entity: str, positions: ArrayLike, *, frames: ArrayLike | None = None,
+               times: ArrayLike | None = None, lengths: ArrayLike | None = None,
+               colors: ArrayLike | None = None, radii: ArrayLike | float | None = None,
+               labels: Sequence[str] | None = None) -> None:
+        """3D points, one per row of ``frames``/``times`` or ``lengths[i]`` per row."""
+        pos = _f32(positions, 3)
+        n = len(pos)
+        kw: dict[str, Any] = {"positions": pos}
+        if colors is not None:
+            kw["colors"] = np.asarray(colors)
+        if radii is not None:
+            kw["radii"] = np.broadcast_to(np.asarray(radii, np.float32), (n,)).copy()
+        if labels is not None:
+            kw["labels"] = list(labels)
+        cols = rr.Points3D.columns(**kw)
+        if lengths is not None:
+            cols = cols.partition(np.asarray(lengths, dtype=np.int64))
+        self.stream.send_columns(entity, indexes=_indexes(frames, times), columns=cols)
+
+    def arrows(self, entity: str, origins: ArrayLike, vectors: ArrayLike, *,
+               frames: ArrayLike | None = None, times: ArrayLike | None = None,
+               colors: ArrayLike | None = None) -> None:
+        """One 3D arrow per time row (e.g. a velocity or a learned force)."""
+        kw: dict[str, Any] = {"origins": _f32(origins, 3), "vectors": _f32(vectors, 3)}
+        if colors is not None:
+            kw["colors"] = np.asarray(colors)
+        self.stream.send_columns(entity, indexes=_indexes(frames, times),
+                                 columns=rr.Arrows3D.columns(**kw))
+
+    def scalars(self, entity: str, values: ArrayLike, *, frames: ArrayLike | None = None,
+                times: ArrayLike | None = None, name: str | None = None,
+                color: ArrayLike | None = None, points: bool = False) -> None:
+        """A time series; NaN values are dropped (a gap, not a zero)."""
+        v = np.asarray(values, dtype=np.float64)
+        keep = np.isfinite(v)
+        f = None if frames is None else np.asarray(frames)[keep]
+        t = None if times is None else np.asarray(times)[keep]
+        style = rr.SeriesPoints if points else rr.SeriesLines
+        kw: dict[str, Any] = {}
+        if name is not None:
+            kw["names"] = [name]
+        if color is not None:
+            kw["colors"] = [np.asarray(color)]
+        if kw:
+            self.stream.log(entity, style(**kw), static=True)
+        self.stream.send_columns(entity, indexes=_indexes(f, t),
+                                 columns=rr.Scalars.columns(scalars=v[keep]))
+
+    def text_log(self, entity: str, texts: Sequence[str], *, frames: ArrayLike | None = None,
+                 times: ArrayLike | None = None, levels: Sequence[str] | None = None) -> None:
+        """Text log entries (pickups, obituaries) on the timelines."""
+        kw: dict[str, Any] = {"text": list(texts)}
+        if levels is not None:
+            kw["level"] = list(levels)
+        self.stream.send_columns(entity, indexes=_indexes(frames, times),
+                                 columns=rr.TextLog.columns(**kw))
+
+    # -- static
+    def static_points(self, entity: str, positions: ArrayLike, *, colors: ArrayLike | None = None,
+                      radii: ArrayLike | float | None = None,
+                      labels: Sequence[str] | None = None, show_labels: bool | None = None) -> None:
+        """A static 3D point cloud (prototypes, downsampled data)."""
+        self.stream.log(entity, rr.Points3D(_f32(positions, 3), colors=colors, radii=radii,
+                                            labels=labels, show_labels=show_labels), static=True)
+
+    def static_strips(self, entity: str, strips: Sequence[ArrayLike], *,
+                      colors: ArrayLike | None = None, radii: ArrayLike | float | None = None,
+                      labels: Sequence[str] | None = None) -> None:
+        """Static 3D line strips (whole trajectories, graph edges)."""
+        self.stream.log(entity, rr.LineStrips3D([_f32(s, 3) for s in strips], colors=colors,
+                                                radii=radii, labels=labels), static=True)
+
+    def segments(self, entity: str, starts: ArrayLike, ends: ArrayLike, *,
+                 colors: ArrayLike | None = None, radii: ArrayLike | float | None = None) -> None:
+        """Static straight 3D segments ``starts[i] -> ends[i]`` (one strip each)."""
+        strips = np.stack([_f32(starts, 3), _f32(ends, 3)], axis=1)
+        self.stream.log(entity, rr.LineStrips3D(strips, colors=colors, radii=radii), static=True)
+
+    def static_arrows(self, entity: str, origins: ArrayLike, vectors: ArrayLike, *,
+                      colors: ArrayLike | None = None, radii: ArrayLike | float | None = None) -> None:
+        """Static 3D arrows (a force field)."""
+        self.stream.log(entity, rr.Arrows3D(origins=_f32(origins, 3), vectors=_f32(vectors, 3),
+                                            colors=colors, radii=radii), static=True)
+
+    def graph(self, entity: str, node_ids: Sequence[str], src: Sequence[str], dst: Sequence[str], *,
+              labels: Sequence[str] | None = None, colors: ArrayLike | None = None,
+              radii: ArrayLike | None = None, positions: ArrayLike | None = None,
+              directed: bool = True) -> None:
+        """A node-link graph (GraphNodes + GraphEdges) for the graph view."""
+        nodes = [str(n) for n in node_ids]
+        self.stream.log(entity, rr.GraphNodes(nodes, labels=labels, colors=colors, radii=radii,
+                                              positions=positions), static=True)
+        edges = list(zip((str(s) for s in src), (str(d) for d in dst)))
+        kind = rr.GraphType.Directed if directed else rr.GraphType.Undirected
+        self.stream.log(entity, rr.GraphEdges(edges, graph_type=kind), static=True)
+
+    def bars(self, entity: str, values: ArrayLike, *, color: ArrayLike | None = None) -> None:
+        """A static bar chart of ``values`` (their order is the x axis)."""
+        self.stream.log(entity, rr.BarChart(np.asarray(values, dtype=np.float64), color=color),
+                        static=True)
+
+    def document(self, entity: str, text: str, *, markdown: bool = True) -> None:
+        """A static text document (legend, summary table)."""
+        media = rr.MediaType.MARKDOWN if markdown else rr.MediaType.TEXT
+        self.stream.log(entity, rr.TextDocument(text, media_type=media), static=True)
+
+
+# ----------------------------------------------------------------------------- blueprints
+
+def trailing(seconds: float) -> rrb.VisibleTimeRange:
+    """Show the last ``seconds`` of ``time`` up to the cursor (a moving trail)."""
+    return rrb.VisibleTimeRange(TIME, start=rrb.TimeRangeBoundary.cursor_relative(seconds=-seconds),
+                                end=rrb.TimeRangeBoundary.cursor_relative())
+
+
+def view_3d(origin: str, name: str | None = None, *, contents: Sequence[str] | None = None,
+            trail_s: float | None = None, eye: tuple[ArrayLike, ArrayLike] | None = None) -> rrb.View:
+    """A 3D view; ``eye`` = (camera position, look target) in world units."""
+    kw: dict[str, Any] = {"origin": origin, "name": name}
+    if contents is not None:
+        kw["contents"] = list(contents)
+    if trail_s is not None:
+        kw["time_ranges"] = [trailing(trail_s)]
+    if eye is not None:
+        kw["eye_controls"] = rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=_f32(eye[0]),
+                                              look_target=_f32(eye[1]), eye_up=[0, 0, 1])
+    return rrb.Spatial3DView(**kw)
+
+
+def view_series(origin: str, name: str | None = None, *,
+                contents: Sequence[str] | None = None) -> rrb.View:
+    """A time-series plot of every Scalars entity under ``origin``."""
+    kw: dict[str, Any] = {"origin": origin, "name": name}
+    if contents is not None:
+        kw["contents"] = list(contents)
+    return rrb.TimeSeriesView(**kw)
+
+
+def view_text(origin: str, name: str | None = None) -> rrb.View:
+    return rrb.TextLogView(origin=origin, name=name)
+
+
+def view_graph(origin: str, name: str | None = None) -> rrb.View:
+    return rrb.GraphView(origin=origin, name=name)
+
+
+def view_bars(origin: str, name: str | None = None) -> rrb.View:
+    return rrb.BarChartView(origin=origin, name=name)
+
+
+def view_doc(origin: str, name: str | None = None) -> rrb.View:
+    return rrb.TextDocumentView(origin=origin, name=name)
+
+
+def row(*parts: Any, shares: Sequence[float] | None = None, name: str | None = None) -> rrb.Container:
+    return rrb.Horizontal(*parts, column_shares=shares, name=name)
+
+
+def column(*parts: Any, shares: Sequence[float] | None = None,
+           name: str | None = None) -> rrb.Container:
+    return rrb.Vertical(*parts, row_shares=shares, name=name)
+
+
+def tabs(*parts: Any, name: str | None = None) -> rrb.Container:
+    return rrb.Tabs(*parts, name=name)
+
+
+def grid(*parts: Any, columns: int | None = None, name: str | None = None) -> rrb.Container:
+    return rrb.Grid(*parts, grid_columns=columns, name=name)
+
+
+def layout(root: Any, *, expand_time: bool = True) -> rrb.Blueprint:
+    """The recording's blueprint: ``root`` fills the viewport, side panels folded."""
+    return rrb.Blueprint(root, rrb.BlueprintPanel(state="collapsed"),
+                         rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(state="expanded" if expand_time else "collapsed"),
+                         auto_views=False)
+
+
+def eye_over(positions: ArrayLike, *, elevation: float = 1.1) -> tuple[np.ndarray, np.ndarray]:
+    """A camera above and beside the bounding box of ``positions``, looking at its centre."""
+    p = _f32(positions, 3)
+    p = p[np.isfinite(p).all(axis=1)]
+    if not len(p):
+        return np.array([500.0, -500.0, 500.0]), np.zeros(3)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    centre = (lo + hi) / 2
+    extent = float(max(np.linalg.norm(hi - lo), 64.0))
+    offset = np.array([-0.35, -0.55, elevation]) * extent
+    return centre + offset, centre
+
+
+# ----------------------------------------------------------------------------- reading back
+
+def summary(rrd_path: str | Path) -> dict[str, dict[str, Any]]:
+    """Per entity path of a saved recording: rows, instances per component, timelines.
+
+    ``rows`` counts time points (static rows separately as ``static_rows``);
+    ``instances[component]`` counts the values (e.g. points) over all rows.
+    Used by tests and ``rrd`` checks; reads the file with rerun's chunk reader.
+    """
+    from rerun.chunk import RrdReader
+
+    out: dict[str, dict[str, Any]] = {}
+    for chunk in RrdReader(str(rrd_path)).stream():
+        e = out.setdefault(chunk.entity_path, {"rows": 0, "static_rows": 0, "timelines": set(),
+                                               "instances": {}})
+        e["static_rows" if chunk.is_static else "rows"] += chunk.num_rows
+        e["timelines"].update(chunk.timeline_names)
+        batch = chunk.to_record_batch()
+        for name, column in zip(batch.schema.names, batch.columns):
+            if ":" in name and hasattr(column, "flatten"):
+                e["instances"][name] = e["instances"].get(name, 0) + len(column.flatten())
+    return out

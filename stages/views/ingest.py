@@ -1,0 +1,180 @@
+"""ingest recording: where every player ran, their vitals over time, what they saw.
+
+Per demo (at most ``max_demos``) and player:
+
+* ``/world/<map>/<demo>/c<client>/path``: the whole trajectory as static line
+  strips, broken at invalid frames, serverframe gaps and jumps (respawn,
+  teleport), so the map's walked corridors are visible before pressing play;
+* ``/world/<map>/<demo>/c<client>/player``: one point per valid frame on the
+  ``frame``/``time`` timelines (the player "now");
+* ``/world/<map>/<demo>/entities/{players,items,other}``: the other entities of
+  each frame (brush models skipped), one batch of points per frame;
+* ``/plots/{speed,health,armor,ammo}/<demo>/c<client>``: time series;
+* ``/log/<demo>``: item pickups and obituaries as text log entries.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import polars as pl
+import pyarrow as pa
+
+from pipeline import recording as R
+
+from . import path
+
+MAX_DEMOS = 8                 # demos per recording (first by path)
+MAX_POINTS = 200_000          # trajectory points per recording (evenly thinned beyond)
+MAX_ENTITY_POINTS = 300_000   # other-entity points per recording (whole frames dropped beyond)
+JUMP_QU = 192.0               # a step longer than this in one frame breaks the drawn path
+PLAYER_MODEL = 255            # modelindex of a client's player model in protocol 34
+STATS = ("health", "armor", "ammo")
+ENTITY_COLORS = {"players": (230, 60, 60), "items": (250, 200, 40), "other": (150, 150, 150)}
+
+
+def select_demos(demos: pa.Table, max_demos: int = MAX_DEMOS) -> pl.DataFrame:
+    """The demos that go into the recording: decoded ones, first ``max_demos`` by path."""
+    df = pl.from_arrow(demos.select(["demo_id", "path", "map", "frames"]))
+    return (df.filter(pl.col("frames").fill_null(0) > 0).sort(["path", "demo_id"])
+              .unique("demo_id", keep="first", maintain_order=True).head(max_demos)
+              .with_columns(pl.col("map").fill_null("unknown")))
+
+
+def path_breaks(frames: np.ndarray, pos: np.ndarray, jump_qu: float = JUMP_QU) -> np.ndarray:
+    """Indices where a drawn trajectory restarts: a serverframe gap or a jump."""
+    if len(frames) < 2:
+        return np.zeros(0, np.int64)
+    step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+    return np.flatnonzero((np.diff(frames) != 1) | ~(step <= jump_qu)) + 1
+
+
+def _strips(frames: np.ndarray, pos: np.ndarray) -> list[np.ndarray]:
+    return [s for s in np.split(pos, path_breaks(frames, pos)) if len(s) > 1]
+
+
+def entity_class(model: pl.Expr, modelindex: pl.Expr) -> pl.Expr:
+    """players | items | other | None (brush models and empty slots are skipped)."""
+    return (pl.when(modelindex == PLAYER_MODEL).then(pl.lit("players"))
+              .when(model.str.starts_with("players/")).then(pl.lit("players"))
+              .when(model.str.starts_with("*") | model.is_null() | (modelindex <= 0))
+              .then(pl.lit(None, pl.String))
+              .when(model.str.contains("items/") | model.str.contains("/g_"))
+              .then(pl.lit("items"))
+              .otherwise(pl.lit("other")))
+
+
+def _log_player(rec: R.Recording, base: str, demo: str, client: int, df: pl.DataFrame,
+                color: np.ndarray, stride: int) -> np.ndarray:
+    pos = df.select(["origin_x", "origin_y", "origin_z"]).to_numpy().astype(np.float32)
+    frames = df["frame"].to_numpy()
+    rec.static_strips(f"{base}/path", _strips(frames, pos), colors=[color], radii=2.0)
+    keep = np.arange(0, len(df), stride)
+    f, t = frames[keep], df["time_s"].to_numpy()[keep]
+    rec.points(f"{base}/player", pos[keep], frames=f, times=t, colors=np.tile(color, (len(keep), 1)),
+               radii=np.float32(12.0))
+    vel = df.select(["velocity_x", "velocity_y", "velocity_z"]).to_numpy()[keep]
+    rec.scalars(path("plots", "speed", demo, f"c{client}"), np.linalg.norm(vel, axis=1),
+                frames=f, times=t, name=f"{demo} c{client} speed", color=color)
+    for stat in STATS:
+        rec.scalars(path("plots", stat, demo, f"c{client}"), df[stat].cast(pl.Float64).to_numpy()[keep],
+                    frames=f, times=t, name=f"{demo} c{client} {stat}", color=color)
+    return pos
+
+
+def _log_entities(rec: R.Recording, base: str, ents: pl.DataFrame, times: pl.DataFrame,
+                  max_points: int) -> None:
+    ents = (ents.with_columns(entity_class(pl.col("model"), pl.col("modelindex")).alias("cls"))
+                .drop_nulls("cls"))
+    if ents.is_empty() or max_points <= 0:
+        return
+    frame_list = times["frame"].to_numpy()
+    stride = max(1, int(np.ceil(len(ents) / max_points)))
+    keep_frames = frame_list[::stride]
+    ents = ents.filter(pl.col("frame").is_in(keep_frames)).sort(["frame", "number"])
+    for cls, color in ENTITY_COLORS.items():
+        sub = ents.filter(pl.col("cls") == cls)
+        # every kept frame gets a batch, empty ones too: an entity gone stays gone
+        idx = np.searchsorted(keep_frames, sub["frame"].to_numpy())
+        lengths = np.bincount(idx, minlength=len(keep_frames))
+        t = times.filter(pl.col("frame").is_in(keep_frames))["time_s"].to_numpy()
+        pos = sub.select(["origin_x", "origin_y", "origin_z"]).to_numpy()
+        rec.points(f"{base}/entities/{cls}", pos, frames=keep_frames, times=t, lengths=lengths,
+                   colors=np.tile(np.array(color, np.uint8), (len(pos), 1)),
+                   radii=np.float32(10.0 if cls == "players" else 7.0))
+
+
+def event_texts(events: pl.DataFrame) -> pl.DataFrame:
+    """Pickups and obituaries as (frame, text, level) rows for the text log."""
+    ev = events.filter(pl.col("kind").is_in(["pickup", "obituary"]))
+    pickup = pl.format("c{} picked up {}", pl.col("client").fill_null(-1),
+                       pl.col("item").fill_null("?"))
+    obit = pl.format("c{} killed c{} ({})", pl.col("attacker").fill_null(-1),
+                     pl.col("target").fill_null(-1), pl.col("means").fill_null("?"))
+    return ev.select(
+        pl.col("frame").fill_null(0),
+        pl.when(pl.col("kind") == "pickup").then(pickup)
+          .otherwise(pl.coalesce(pl.col("text"), obit)).alias("text"),
+        pl.when(pl.col("kind") == "pickup").then(pl.lit("INFO")).otherwise(pl.lit("WARN"))
+          .alias("level"),
+    ).sort("frame", maintain_order=True)
+
+
+def _log_events(rec: R.Recording, demo: str, events: pl.DataFrame, times: pl.DataFrame) -> None:
+    ev = event_texts(events)
+    if ev.is_empty():
+        return
+    ft, tt = times["frame"].to_numpy(), times["time_s"].to_numpy()
+    f = ev["frame"].to_numpy()
+    t = tt[np.clip(np.searchsorted(ft, f), 0, len(ft) - 1)] if len(ft) else np.zeros(len(f))
+    rec.text_log(path("log", demo), ev["text"].to_list(), frames=f, times=t,
+                 levels=ev["level"].to_list())
+
+
+def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
+        max_points: int = MAX_POINTS, max_entity_points: int = MAX_ENTITY_POINTS) -> None:
+    """Log the ingest tables: at most ``max_demos`` demos, ``max_points`` trajectory
+    points and ``max_entity_points`` other-entity points (defaults above)."""
+    demos = select_demos(ctx.table("ingest", "demos"), max_demos)
+    ids = demos["demo_id"].to_list()
+    frames = (pl.from_arrow(ctx.table("ingest", "frames")).filter(pl.col("demo_id").is_in(ids))
+                .filter(pl.col("valid").fill_null(False)).sort(["demo_id", "client", "frame"]))
+    stride = max(1, int(np.ceil(len(frames) / max(max_points, 1))))
+    ents = pl.from_arrow(ctx.table("ingest", "entities", columns=[
+        "demo_id", "frame", "number", "modelindex", "model", "origin_x", "origin_y", "origin_z"]))
+    events = pl.from_arrow(ctx.table("ingest", "events")).filter(pl.col("demo_id").is_in(ids))
+    maps: dict[str, list[np.ndarray]] = {}
+    ent_budget = max_entity_points // max(len(ids), 1)
+    for i, (demo_id, map_name) in enumerate(demos.select(["demo_id", "map"]).iter_rows()):
+        demo = R.short_id(demo_id)
+        mine = frames.filter(pl.col("demo_id") == demo_id)
+        times = mine.group_by("frame").agg(pl.col("time_s").min()).sort("frame")
+        clients = mine["client"].unique().sort().to_list()
+        colors = R.palette(np.arange(len(clients)) + 7 * i)
+        for c, client in enumerate(clients):
+            df = mine.filter(pl.col("client") == client)
+            base = path("world", map_name, demo, f"c{client}")
+            maps.setdefault(map_name, []).append(
+                _log_player(rec, base, demo, client, df, colors[c], stride))
+        _log_entities(rec, path("world", map_name, demo),
+                      ents.filter(pl.col("demo_id") == demo_id), times, ent_budget)
+        _log_events(rec, demo, events.filter(pl.col("demo_id") == demo_id), times)
+    rec.set_blueprint(blueprint({m: np.concatenate(p) for m, p in maps.items()}))
+
+
+def blueprint(map_positions: dict[str, np.ndarray]):
+    """3D view per map (tabs) beside speed, vitals and the event log.
+
+    ``map_positions`` (map -> trajectory points) places each 3D camera above
+    the walked area, so the paths fill the view when it opens.
+    """
+    worlds = [R.view_3d(path("world", m), name=m, eye=R.eye_over(p))
+              for m, p in sorted(map_positions.items())] or [R.view_3d("/world", name="world")]
+    world = worlds[0] if len(worlds) == 1 else R.tabs(*worlds)
+    side = R.column(
+        R.view_series("/plots/speed", name="speed (qu/s)"),
+        R.view_series("/plots", name="health / armor",
+                      contents=["/plots/health/**", "/plots/armor/**"]),
+        R.view_series("/plots/ammo", name="ammo"),
+        R.view_text("/log", name="pickups & obituaries"),
+    )
+    return R.layout(R.row(world, side, shares=[3, 2]))

@@ -1,0 +1,111 @@
+"""Stage views on small synthetic tables: entity paths, timelines and counts in the .rrd.
+
+Tables are built to the real schemas (``schemas.conform``), logged through a
+``MemoryContext`` and read back from the saved file with ``recording.summary``;
+the corpus test at the end does the same on the shared demos.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+
+from pipeline.recording import Recording, summary
+from pipeline.testing import MemoryContext
+from schemas import conform
+from schemas import ingest as S
+
+DEMO_A = "a" * 64
+DEMO_B = "b" * 64
+
+
+def _conform_all(cols: dict, schema: pa.Schema) -> pa.Table:
+    n = len(next(iter(cols.values())))
+    full = {f.name: cols.get(f.name, pa.nulls(n, f.type)) for f in schema}
+    return conform(pa.table(full), schema)
+
+
+def ingest_tables() -> dict[str, pa.Table]:
+    """Demo A: one player, 50 frames, frame 20 invalid, a teleport at frame 30.
+    Demo B (another map): two clients of 10 frames. Expected counts follow."""
+    rows = []
+    for f in range(100, 150):
+        x = 8.0 * (f - 100) + (2000.0 if f >= 130 else 0.0)
+        rows.append((DEMO_A, 0, f, (f - 100) * 0.1, f != 120, x, 100 - (f - 100)))
+    for c in (1, 2):
+        for f in range(10):
+            rows.append((DEMO_B, c, f, f * 0.1, True, 16.0 * f * c, 100))
+    d, c, fr, t, v, x, h = map(list, zip(*rows))
+    n = len(rows)
+    frames = _conform_all({
+        "demo_id": d, "client": c, "frame": fr, "time_s": t, "valid": v, "pov": [True] * n,
+        "origin_x": x, "origin_y": [0.0] * n, "origin_z": [24.0] * n,
+        "velocity_x": [80.0] * n, "velocity_y": [0.0] * n, "velocity_z": [0.0] * n,
+        "health": h, "armor": [50] * n, "ammo": [10] * n}, S.FRAMES)
+    demos = _conform_all({"demo_id": [DEMO_A, DEMO_B], "path": ["a.dm2", "b.mvd2"],
+                          "map": ["q2dm1", "q2dm2"], "frames": [50, 10]}, S.DEMOS)
+    # demo A: an item at every frame 100..109, a player at 100..104, a brush model always
+    ents = _conform_all({
+        "demo_id": [DEMO_A] * 25, "frame": list(range(100, 110)) + list(range(100, 105))
+        + list(range(100, 110)), "number": [40] * 10 + [2] * 5 + [60] * 10,
+        "modelindex": [12] * 10 + [255] * 5 + [3] * 10,
+        "model": ["models/items/armor/body/tris.md2"] * 10 + [None] * 5 + ["*3"] * 10,
+        "origin_x": [1.0] * 25, "origin_y": [2.0] * 25, "origin_z": [3.0] * 25}, S.ENTITIES)
+    events = _conform_all({
+        "demo_id": [DEMO_A, DEMO_A, DEMO_A], "frame": [105, 110, 111],
+        "kind": ["pickup", "obituary", "print"], "client": [0, 0, 0],
+        "item": ["Body Armor", None, None], "attacker": [None, 0, None], "target": [None, 3, None],
+        "means": [None, "railgun", None], "text": [None, "A railed B", "hello"]}, S.EVENTS)
+    empty = {k: S.TABLES[k].empty_table() for k in ("configstrings", "errors")}
+    return {"demos": demos, "frames": frames, "entities": ents, "events": events, **empty}
+
+
+def record(tmp_path: Path, stage: str, tables: dict, log, params=None, **kw) -> dict:
+    rec = Recording.create(stage, tmp_path)
+    log(MemoryContext(tables), rec, params, **kw)
+    out = rec.save()
+    assert out == tmp_path / f"{stage}.rrd" and out.is_file()
+    verify = subprocess.run([sys.executable, "-m", "rerun", "rrd", "verify", str(out)],
+                            capture_output=True, text=True, timeout=120)
+    assert verify.returncode == 0, verify.stderr[-2000:]
+    return summary(out)
+
+
+def test_ingest_view(tmp_path):
+    from stages.views import ingest
+
+    s = record(tmp_path, "ingest", {"ingest": ingest_tables()}, ingest.log)
+    a, b = DEMO_A[:8], DEMO_B[:8]
+    player = s[f"/world/q2dm1/{a}/c0/player"]
+    assert player["rows"] == 49                       # 50 frames, one invalid
+    assert player["timelines"] == {"frame", "time"}
+    # the path breaks at the invalid frame 120 and at the 2000-qu jump at 130
+    strips = s[f"/world/q2dm1/{a}/c0/path"]
+    assert strips["static_rows"] == 1
+    assert strips["instances"]["LineStrips3D:strips"] == 3
+    for c in (1, 2):
+        assert s[f"/world/q2dm2/{b}/c{c}/player"]["rows"] == 10
+        assert s[f"/plots/health/{b}/c{c}"]["rows"] == 10
+    assert s[f"/plots/speed/{a}/c0"]["rows"] == 49
+    # items: a batch for every kept frame (49), points only in the 10 frames with an item
+    items = s[f"/world/q2dm1/{a}/entities/items"]
+    assert items["rows"] == 49 and items["instances"]["Points3D:positions"] == 10
+    assert s[f"/world/q2dm1/{a}/entities/players"]["instances"]["Points3D:positions"] == 5
+    assert not any(k.endswith("entities/other") and v["instances"].get("Points3D:positions")
+                   for k, v in s.items())                # brush models are skipped
+    assert s[f"/log/{a}"]["rows"] == 2                 # pickup + obituary, not the print
+
+
+def test_ingest_view_bounds(tmp_path):
+    from stages.views import ingest
+
+    s = record(tmp_path, "ingest", {"ingest": ingest_tables()}, ingest.log,
+               max_demos=1, max_points=20)
+    assert not any(DEMO_B[:8] in k for k in s)          # second demo by path left out
+    # 49 valid frames thinned by stride ceil(49 / 20) = 3 -> 17 points
+    assert s[f"/world/q2dm1/{DEMO_A[:8]}/c0/player"]["rows"] == 17
