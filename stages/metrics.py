@@ -57,19 +57,26 @@ def change_pairs(frames: pl.DataFrame, col: str) -> pl.DataFrame:
             .filter(pl.col("dst").is_not_null() & (pl.col("src") != pl.col("dst"))))
 
 
-def frame_steps(frames: pl.DataFrame, state: str = "state",
-                action: str = "primitive") -> pl.DataFrame:
-    """Per frame ``t`` with a predecessor and successor in its trajectory:
-    ``state`` s_t, ``next_state`` s_{t+1}, ``action`` a_t, ``prev_action`` a_{t-1}.
+def frame_steps(frames: pl.DataFrame, state: str = "state", action: str = "primitive",
+                mode: str = "change") -> pl.DataFrame:
+    """Per frame ``t`` with a predecessor and a successor: ``state`` s_t,
+    ``next_state`` s', ``action`` a_t and ``prev_action`` a_{t-1}.
 
-    This is the forward model's convention (state, primitive, next state at
-    the next frame) used by the action metrics.
+    ``mode`` follows the graph stage's forward model: ``change`` makes s' the
+    next *different* state of the trajectory (the subgoal the primitive heads
+    for), ``frame`` the next frame's state.
     """
     over = list(TRAJ_KEY)
+    nxt = pl.col(state).shift(-1).over(over)
+    if mode == "change":
+        nxt = (pl.when(nxt != pl.col(state)).then(nxt).otherwise(None)
+               .backward_fill().over(over))
+    elif mode != "frame":
+        raise ValueError(f"mode must be change or frame, not {mode!r}")
     return (frames.sort(over + ["frame"])
             .select(*TRAJ_KEY,
                     pl.col(state).alias("state"),
-                    pl.col(state).shift(-1).over(over).alias("next_state"),
+                    nxt.alias("next_state"),
                     pl.col(action).alias("action"),
                     pl.col(action).shift(1).over(over).alias("prev_action"))
             .drop_nulls(["next_state", "prev_action", "action", "state"]))

@@ -107,11 +107,19 @@ def test_eq4_backs_off_when_the_state_change_was_never_seen():
 
 
 def test_frame_steps_need_a_predecessor_and_successor():
-    st = M.frame_steps(walk("d", [0, 1], dwell=2))  # frames: wp 0 0 1 1, prim 0 1 0 1
+    w = walk("d", [0, 1], dwell=2)  # frames: state 0 0 1 1, primitive 0 1 0 1
+    st = M.frame_steps(w, mode="frame")
     assert st["state"].to_list() == [0, 1]
     assert st["next_state"].to_list() == [1, 1]
     assert st["action"].to_list() == [1, 0]
     assert st["prev_action"].to_list() == [0, 1]
+
+
+def test_frame_steps_change_mode_looks_ahead_to_the_next_different_state():
+    st = M.frame_steps(walk("d", [0, 1, 2], dwell=3), mode="change")
+    # frames 1..5 have a predecessor and a later different state; frames 6..8 are the last run
+    assert st["state"].to_list() == [0, 0, 1, 1, 1]
+    assert st["next_state"].to_list() == [1, 1, 2, 2, 2]
 
 
 def test_pooled_is_step_weighted():
