@@ -16,3 +16,18 @@ STAGES: tuple[Stage, ...] = (
 )
 
 __all__ = ["STAGES"]
+
+
+def default_corpus(folder):
+    """The embedded corpus: synthetic demos written once into ``folder``."""
+    from pathlib import Path
+
+    from .demo.synth import write_corpus
+
+    folder = Path(folder)
+    done = folder / ".complete"
+    if not done.exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        write_corpus(folder)
+        done.write_text("ok\n")
+    return folder

@@ -1,0 +1,198 @@
+"""The ``pipeline`` command: thin typer wrappers over the library."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from .errors import PipelineError
+from .executor import ExecutorSpec
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Quake II demos -> imitation models, in cached, versioned stages.")
+
+WarehouseOpt = Annotated[Path, typer.Option("--warehouse", "-w", envvar="PIPELINE_WAREHOUSE",
+                                            help="Output root.")]
+DEFAULT_WAREHOUSE = Path("warehouse")
+
+
+def _stages():
+    import stages
+
+    return stages
+
+
+def _runner(warehouse: Path, corpus: Path | None = None, sets: list[str] | None = None,
+            params: Path | None = None, force: bool = False, workers: int | None = None,
+            executor: str = "process", scheduler: str | None = None, quiet: bool = False,
+            wait: float = 0.0):
+    from .runner import RunOptions, Runner
+
+    st = _stages()
+    opts = RunOptions(warehouse=warehouse, corpus=corpus, sets=tuple(sets or ()), params_file=params,
+                      force=force, executor=ExecutorSpec(executor, workers, scheduler), quiet=quiet,
+                      wait_s=wait)
+    return Runner(st.STAGES, opts, default_corpus=st.default_corpus)
+
+
+def _fail(exc: Exception) -> None:
+    typer.echo(f"error: {exc}", err=True)
+    raise typer.Exit(2)
+
+
+@app.command()
+def run(
+    stage: Annotated[Optional[list[str]], typer.Argument(help="Stages to bring up to date (default: all).")] = None,
+    corpus: Annotated[Optional[Path], typer.Option(help="Folder of demos (searched recursively).")] = None,
+    warehouse: WarehouseOpt = DEFAULT_WAREHOUSE,
+    set_: Annotated[Optional[list[str]], typer.Option("--set", help="STAGE.PARAM=VALUE, repeatable.")] = None,
+    params: Annotated[Optional[Path], typer.Option(help="Parameter file (default: the repo's params.toml).")] = None,
+    force: Annotated[bool, typer.Option(help="Rerun the named stages even if cached.")] = False,
+    workers: Annotated[Optional[int], typer.Option(help="Parallel workers (default: one per core).")] = None,
+    executor: Annotated[str, typer.Option(help="process | dask")] = "process",
+    scheduler: Annotated[Optional[str], typer.Option(help="Dask scheduler, e.g. tcp://HOST:8786 (default: a LocalCluster).")] = None,
+    embedded: Annotated[bool, typer.Option(help="Use the embedded synthetic corpus.")] = False,
+    wait: Annotated[float, typer.Option(help="Seconds to wait for another run's warehouse lock.")] = 0.0,
+    quiet: Annotated[bool, typer.Option(help="No progress bars.")] = False,
+) -> None:
+    """Run stages, reusing every cached result whose inputs did not change.
+
+    Example: pipeline run cluster --corpus ~/demos --set cluster.waypoints=1100
+    """
+    try:
+        r = _runner(warehouse, corpus, set_, params, force, workers, executor, scheduler, quiet, wait)
+        results = r.run(stage or [], embedded=embedded and corpus is None)
+    except PipelineError as exc:
+        _fail(exc)
+    ran = sum(x.state == "ran" for x in results)
+    typer.echo(f"{ran} ran, {len(results) - ran} cached; warehouse {warehouse}")
+
+
+@app.command()
+def status(
+    warehouse: WarehouseOpt = DEFAULT_WAREHOUSE,
+    corpus: Annotated[Optional[Path], typer.Option(help="Compare against this corpus (default: the last run's).")] = None,
+    set_: Annotated[Optional[list[str]], typer.Option("--set", help="STAGE.PARAM=VALUE, as for run.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
+) -> None:
+    """Show each stage's latest version and whether it is fresh, stale or missing.
+
+    Example: pipeline status --json
+    """
+    from .status import status as get_status
+
+    try:
+        data = get_status(_runner(warehouse, corpus, set_, quiet=True))
+    except PipelineError as exc:
+        _fail(exc)
+    if as_json:
+        typer.echo(json.dumps(data, indent=1))
+        return
+    typer.echo(f"warehouse {data['warehouse']}  corpus {data['corpus']}")
+    for s in data["stages"]:
+        rows = ", ".join(f"{k}={v['rows']:,}" for k, v in s["tables"].items())
+        typer.echo(f"{s['name']:<9} {s['state']:<8} {s['version'] or '-':<17} {s['reason']}")
+        if rows:
+            typer.echo(f"{'':<9} {rows}")
+        if s.get("report"):
+            typer.echo(f"{'':<9} report: {s['report']}")
+
+
+@app.command()
+def view(
+    stage: Annotated[str, typer.Argument(help="Stage whose recording to open.")],
+    warehouse: WarehouseOpt = DEFAULT_WAREHOUSE,
+    web: Annotated[bool, typer.Option(help="Serve the web viewer instead of the native one.")] = False,
+    bind: Annotated[str, typer.Option(help="Address the web viewer listens on.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="Web viewer port.")] = 9090,
+) -> None:
+    """Open a stage's Rerun recording in the viewer.
+
+    Example: pipeline view cluster --web
+    """
+    from . import view as viewer
+    from .layout import RECORDING, Warehouse
+
+    wh = Warehouse(warehouse)
+    names = [s.name for s in _stages().STAGES]
+    if stage not in names:
+        _fail(PipelineError(f"unknown stage {stage!r} (stages: {', '.join(names)})"))
+    version = wh.latest_version(stage)
+    rrd = wh.version_dir(stage, version) / RECORDING.format(stage=stage) if version else None
+    if rrd is None or not rrd.is_file():
+        _fail(PipelineError(f"no recording of {stage} in {warehouse}: run `pipeline run {stage}` first"))
+    if web:
+        viewer.serve_web(rrd, bind=bind, port=port)
+    else:
+        viewer.open_native(rrd)
+
+
+@app.command()
+def gc(
+    warehouse: WarehouseOpt = DEFAULT_WAREHOUSE,
+    dry_run: Annotated[bool, typer.Option(help="List what would go, remove nothing.")] = False,
+) -> None:
+    """Remove every stage version but the latest, and unreferenced cached items.
+
+    Example: pipeline gc --dry-run
+    """
+    from .gc import collect
+    from .layout import Warehouse
+
+    try:
+        removed = collect(Warehouse(warehouse), [s.name for s in _stages().STAGES], dry_run)
+    except PipelineError as exc:
+        _fail(exc)
+    for p in removed:
+        typer.echo(f"{'would remove' if dry_run else 'removed'} {p}")
+    typer.echo(f"{len(removed)} {'to remove' if dry_run else 'removed'}")
+
+
+@app.command()
+def synth(
+    out: Annotated[Path, typer.Option(help="Folder to write the demos into.")],
+    demos: Annotated[int, typer.Option(help="Number of demos.")] = 6,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+) -> None:
+    """Write a synthetic corpus of protocol-34 .dm2 demos on a small generated map.
+
+    Example: pipeline synth --out /tmp/synth --demos 1000
+    """
+    from stages.demo.synth import write_corpus
+
+    if demos < 1:
+        _fail(PipelineError("--demos must be at least 1"))
+    paths = write_corpus(out, demos=demos, seed=seed)
+    typer.echo(f"wrote {len(paths)} demos to {out}")
+
+
+@app.command()
+def params(
+    params_file: Annotated[Optional[Path], typer.Option("--params", help="Parameter file to read.")] = None,
+    defaults: Annotated[bool, typer.Option(help="Print params.toml text with every default.")] = False,
+) -> None:
+    """Print the effective parameters of every stage.
+
+    Example: pipeline params --defaults > params.toml
+    """
+    from .keys import params_dict
+    from .params import load_toml, resolve, to_toml
+
+    st = _stages().STAGES
+    if defaults:
+        typer.echo(to_toml(st), nl=False)
+        return
+    try:
+        eff = resolve(st, load_toml(params_file), {})
+    except PipelineError as exc:
+        _fail(exc)
+    typer.echo(json.dumps({k: params_dict(v) for k, v in eff.items()}, indent=1))
+
+
+def main() -> None:
+    os.environ.setdefault("PYTHONHASHSEED", "0")
+    app()

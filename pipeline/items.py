@@ -1,0 +1,131 @@
+"""Item stages: one cached result per corpus file, keyed by its content.
+
+Each item is written by whichever worker ran it into ``_items/<stage>/<kk>/<key>/``
+(via a temporary folder and a rename), so a run killed halfway keeps every item
+it finished, and a renamed or duplicated file maps to the same key.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+import uuid
+from collections.abc import Iterable
+from dataclasses import dataclass
+from fnmatch import fnmatch
+from pathlib import Path
+from typing import Any
+
+import pyarrow.parquet as pq
+
+from schemas import conform
+
+from .errors import PipelineError
+from .keys import file_sha256
+from .layout import TABLE_FILE
+from .stage import Item, Stage
+
+ITEM_META = "item.json"
+WRITE_OPTS = {"compression": "zstd"}
+
+
+def discover(corpus: Path, patterns: Iterable[str]) -> list[Path]:
+    """Corpus files matching ``patterns`` (recursive, sorted, links followed once)."""
+    if not corpus.exists():
+        raise PipelineError(f"corpus folder {corpus} does not exist")
+    if not corpus.is_dir():
+        raise PipelineError(f"corpus {corpus} is not a folder")
+    patterns = tuple(patterns)
+    found = sorted(p for p in corpus.rglob("*")
+                   if p.is_file() and any(fnmatch(p.name.lower(), pat) for pat in patterns))
+    if not found:
+        raise PipelineError(f"corpus folder {corpus} holds no demos ({', '.join(patterns)})")
+    return found
+
+
+class HashCache:
+    """(path, size, mtime_ns) -> sha256, persisted, so unchanged files are hashed once."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        try:
+            self._data: dict[str, list[Any]] = json.loads(path.read_text())
+        except (OSError, ValueError):
+            self._data = {}
+        self._dirty = False
+
+    def sha256(self, p: Path) -> tuple[str, int]:
+        st = p.stat()
+        key = str(p.resolve())
+        hit = self._data.get(key)
+        if hit and hit[0] == st.st_size and hit[1] == st.st_mtime_ns:
+            return hit[2], st.st_size
+        sha = file_sha256(p)
+        self._data[key] = [st.st_size, st.st_mtime_ns, sha]
+        self._dirty = True
+        return sha, st.st_size
+
+    def save(self) -> None:
+        if self._dirty:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = self.path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(json.dumps(self._data))
+            tmp.replace(self.path)
+
+
+@dataclass(frozen=True)
+class ItemResult:
+    sha256: str
+    rows: dict[str, int]
+    seconds: float
+    error: str | None = None
+
+
+def read_item_meta(folder: Path) -> dict[str, Any] | None:
+    """The item's metadata when its folder is complete and its checksums hold."""
+    try:
+        meta = json.loads((folder / ITEM_META).read_text())
+        for name, sha in meta["files"].items():
+            if file_sha256(folder / name) != sha:
+                return None
+        return meta
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str) -> ItemResult:
+    """Run one item and publish it at ``dest``. Runs in a worker process."""
+    t0 = time.perf_counter()
+    tables = stage.run_item(item, params)
+    tmp = Path(tmp_root) / f"item-{uuid.uuid4().hex}"
+    tmp.mkdir(parents=True)
+    files, rows = {}, {}
+    for name, schema in stage.outputs.items():
+        if name not in tables:
+            raise ValueError(f"stage {stage.name}: item {item.path} returned no table {name!r}")
+        table = conform(tables[name], schema, f"{stage.name}.{name}")
+        fname = TABLE_FILE.format(table=name)
+        pq.write_table(table, tmp / fname, **WRITE_OPTS)
+        files[fname] = file_sha256(tmp / fname)
+        rows[name] = table.num_rows
+    meta = {"sha256": item.sha256, "path": str(item.path), "rows": rows, "files": files,
+            "seconds": time.perf_counter() - t0}
+    (tmp / ITEM_META).write_text(json.dumps(meta, sort_keys=True))
+    final = Path(dest)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    if final.exists():
+        shutil.rmtree(final)
+    try:
+        os.rename(tmp, final)
+    except OSError:  # another worker published the same content first
+        shutil.rmtree(tmp, ignore_errors=True)
+    return ItemResult(item.sha256, rows, meta["seconds"])
+
+
+def link_or_copy(src: Path, dst: Path) -> None:
+    try:
+        os.link(src, dst)
+    except OSError:
+        shutil.copy2(src, dst)

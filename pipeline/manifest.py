@@ -1,0 +1,92 @@
+"""The manifest of a stage version: what was run, on what, and what came out.
+
+Written last into a version folder, so a folder without a readable manifest is
+never a complete version. ``verify`` re-hashes every file it lists: a version
+whose bytes changed after the run is a miss, not a result.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from .keys import file_sha256
+from .layout import MANIFEST
+
+FORMAT_VERSION = 1
+
+
+@dataclass
+class TableEntry:
+    path: str  # relative to the version folder: "x.parquet" or "x/" (a folder of parts)
+    rows: int
+    schema: str  # pyarrow schema as text, for humans and diffs
+
+
+@dataclass
+class Manifest:
+    stage: str
+    version: str
+    key: str
+    code_version: str
+    params: dict[str, Any]
+    upstream: dict[str, str]  # upstream stage -> version
+    inputs: list[dict[str, Any]] = field(default_factory=list)
+    tables: dict[str, TableEntry] = field(default_factory=dict)
+    files: dict[str, str] = field(default_factory=dict)  # relpath -> sha256 of every file
+    timings: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    recording: str | None = None
+    created: str = ""
+    format_version: int = FORMAT_VERSION
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Manifest:
+        if data.get("format_version") != FORMAT_VERSION:
+            raise ValueError(f"manifest format {data.get('format_version')!r}, expected {FORMAT_VERSION}")
+        known = {f.name for f in fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            warnings.warn(f"manifest: ignoring unknown keys {sorted(unknown)}", stacklevel=2)
+        kwargs = {k: v for k, v in data.items() if k in known}
+        kwargs["tables"] = {k: TableEntry(**v) for k, v in kwargs.get("tables", {}).items()}
+        return cls(**kwargs)
+
+    def write(self, folder: Path) -> None:
+        tmp = folder / (MANIFEST + ".tmp")
+        tmp.write_text(json.dumps(self.to_dict(), indent=1, sort_keys=True))
+        tmp.replace(folder / MANIFEST)
+
+
+def read_manifest(folder: Path) -> Manifest | None:
+    """The manifest of ``folder``, or None when it is absent or unreadable."""
+    try:
+        return Manifest.from_dict(json.loads((folder / MANIFEST).read_text()))
+    except (OSError, ValueError, TypeError, KeyError):
+        return None
+
+
+def checksum_files(folder: Path) -> dict[str, str]:
+    """sha256 of every file under ``folder`` except the manifest, by relative path."""
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        if p.is_file() and p.name != MANIFEST:
+            out[p.relative_to(folder).as_posix()] = file_sha256(p)
+    return out
+
+
+def verify(folder: Path, manifest: Manifest) -> str | None:
+    """None when every listed file is present with its checksum, else the first problem."""
+    for rel, sha in manifest.files.items():
+        p = folder / rel
+        if not p.is_file():
+            return f"missing file {rel}"
+        if file_sha256(p) != sha:
+            return f"checksum mismatch in {rel}"
+    return None

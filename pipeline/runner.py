@@ -1,0 +1,343 @@
+"""Run a plan of stages against a warehouse: the framework's core loop.
+
+For each planned stage, upstream first: compute its key from its code version,
+parameters and upstream keys (item stages: the corpus content hashes); if a
+version with that key is complete and its checksums hold, it is *cached*;
+otherwise the stage *runs* into ``_tmp/`` and the folder is renamed into place
+with its manifest written last. A stage never learns any of this.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import pyarrow.parquet as pq
+
+from schemas import conform
+
+from . import items as itm
+from .context import WarehouseContext
+from .errors import PipelineError
+from .executor import ExecutorSpec, open_executor
+from .keys import item_key, params_dict, stage_key, version_name
+from .layout import RECORDING, TABLE_FILE, Warehouse
+from .lock import warehouse_lock
+from .manifest import Manifest, TableEntry, checksum_files, read_manifest, verify
+from .params import load_toml, parse_sets, resolve
+from .plan import plan, registry
+from .progress import Progress
+from .stage import Item, Stage
+
+
+@dataclass
+class RunOptions:
+    warehouse: Path
+    corpus: Path | None = None
+    sets: Sequence[str] = ()
+    params_file: Path | None = None
+    force: bool = False
+    executor: ExecutorSpec = field(default_factory=ExecutorSpec)
+    quiet: bool = False
+    wait_s: float = 0.0
+    recordings: bool = True
+
+
+@dataclass
+class StageResult:
+    name: str
+    state: str  # ran | cached | failed
+    version: str
+    reason: str
+    rows: dict[str, int]
+    seconds: float
+    warnings: list[str]
+
+    def summary(self) -> str:
+        rows = ", ".join(f"{k}={v:,}" for k, v in self.rows.items())
+        return f"{self.name:<9} {self.state:<6} {self.version}  {self.seconds:7.2f} s  {rows}"
+
+
+@dataclass
+class Planned:
+    stage: Stage
+    params: Any
+    key: str
+    inputs: list[dict[str, Any]]  # item stages: [{path, sha256, size}]
+
+    @property
+    def version(self) -> str:
+        return version_name(self.key)
+
+
+def compute_keys(stages: Mapping[str, Stage], names: Sequence[str], params: Mapping[str, Any],
+                 corpus: Path | None, hashes: itm.HashCache) -> dict[str, Planned]:
+    """Key of every planned stage, upstream first. Pure but for hashing the corpus."""
+    out: dict[str, Planned] = {}
+    for name in names:
+        st = stages[name]
+        inputs: list[dict[str, Any]] = []
+        if st.run_item is not None:
+            if corpus is None:
+                raise PipelineError("no corpus: pass --corpus DIR")
+            for p in itm.discover(corpus, st.corpus_patterns):
+                sha, size = hashes.sha256(p)
+                inputs.append({"path": str(p), "sha256": sha, "size": size})
+        up = {u: out[u].key for u in st.upstream}
+        key = stage_key(name, st.version, params[name], up, [i["sha256"] for i in inputs])
+        out[name] = Planned(st, params[name], key, inputs)
+    return out
+
+
+def complete_version(wh: Warehouse, p: Planned) -> tuple[Manifest | None, str]:
+    """The manifest of a trustworthy version for ``p``, else None and why not."""
+    folder = wh.version_dir(p.stage.name, p.version)
+    if not folder.exists():
+        return None, why_stale(wh, p)
+    m = read_manifest(folder)
+    if m is None or m.key != p.key:
+        return None, "incomplete version"
+    problem = verify(folder, m)
+    if problem:
+        return None, problem
+    return m, "up to date"
+
+
+def why_stale(wh: Warehouse, p: Planned) -> str:
+    """Why the newest version of the stage is not this one (cheapest reason first)."""
+    latest = wh.latest_version(p.stage.name)
+    m = read_manifest(wh.version_dir(p.stage.name, latest)) if latest else None
+    if m is None:
+        return "never run"
+    if m.code_version != p.stage.version:
+        return f"code version {m.code_version} -> {p.stage.version}"
+    if m.params != params_dict(p.params):
+        changed = sorted(k for k in set(m.params) | set(params_dict(p.params))
+                         if m.params.get(k) != params_dict(p.params).get(k))
+        return "params changed: " + ", ".join(changed)
+    if p.stage.run_item is not None:
+        return "corpus changed"
+    return "upstream changed"
+
+
+class Runner:
+    def __init__(self, stages: Sequence[Stage], opts: RunOptions,
+                 default_corpus: Callable[[Path], Path] | None = None,
+                 echo: Callable[[str], None] = print) -> None:
+        self.stages = registry(stages)
+        self.opts = opts
+        self.wh = Warehouse(opts.warehouse)
+        self.default_corpus = default_corpus
+        self.echo = echo
+        self.progress = Progress(quiet=opts.quiet)
+
+    # -- planning ---------------------------------------------------------
+    def resolve_corpus(self, embedded: bool) -> Path | None:
+        if self.opts.corpus is not None:
+            return self.opts.corpus.expanduser().resolve()
+        if not embedded:
+            last = read_state(self.wh).get("corpus")
+            if last:
+                return Path(last)
+        if self.default_corpus is None:
+            return None
+        return self.default_corpus(self.wh.root / "_synth")
+
+    def planned(self, targets: Sequence[str], corpus: Path | None) -> dict[str, Planned]:
+        names = plan(self.stages, targets)
+        params = resolve(self.stages.values(), load_toml(self.opts.params_file), parse_sets(self.opts.sets))
+        hashes = itm.HashCache(self.wh.filehash)
+        try:
+            return compute_keys(self.stages, names, params, corpus, hashes)
+        finally:
+            hashes.save()
+
+    # -- running ----------------------------------------------------------
+    def run(self, targets: Sequence[str], embedded: bool = False) -> list[StageResult]:
+        self.wh.root.mkdir(parents=True, exist_ok=True)
+        with warehouse_lock(self.wh.lock, self.opts.wait_s):
+            shutil.rmtree(self.wh.tmp, ignore_errors=True)  # we hold the lock: all of it is stale
+            corpus = self.resolve_corpus(embedded)
+            todo = self.planned(targets, corpus)
+            write_state(self.wh, {"corpus": str(corpus) if corpus else None, "sets": list(self.opts.sets),
+                                  "params_file": str(self.opts.params_file or "")})
+            results = []
+            forced = set(targets or todo) if self.opts.force else set()
+            folders: dict[str, Path] = {}
+            for name, p in todo.items():
+                res = self._stage(p, folders, force=name in forced)
+                folders[name] = self.wh.version_dir(name, p.version)
+                results.append(res)
+                self.echo(res.summary())
+                for w in res.warnings:
+                    self.echo(f"{'':<9} warning: {w}")
+            return results
+
+    def _stage(self, p: Planned, folders: Mapping[str, Path], force: bool) -> StageResult:
+        t0 = time.perf_counter()
+        m, reason = (None, "forced") if force else complete_version(self.wh, p)
+        if m is not None:
+            set_latest(self.wh, p.stage.name, p.version)
+            rows = {k: v.rows for k, v in m.tables.items()}
+            return StageResult(p.stage.name, "cached", p.version, reason, rows,
+                               time.perf_counter() - t0, [])
+        tmp = self.wh.tmp / f"{p.stage.name}-{p.version}-{os.getpid()}"
+        tmp.mkdir(parents=True)
+        ctx = WarehouseContext(self.stages, folders_with_transitive(self.stages, p.stage.name, folders),
+                               p.stage.name, tmp, self.opts.executor)
+        timings: dict[str, float] = {}
+        t_run = time.perf_counter()
+        if p.stage.run_item is not None:
+            rows, inputs = self._run_items(p, tmp, ctx)
+        else:
+            rows, inputs = self._run_tables(p, tmp, ctx), []
+        timings["run_s"] = time.perf_counter() - t_run
+        recording = None
+        if p.stage.log is not None and self.opts.recordings:
+            t_log = time.perf_counter()
+            recording = self._record(p, ctx, tmp)
+            timings["log_s"] = time.perf_counter() - t_log
+        timings["total_s"] = time.perf_counter() - t0
+        manifest = Manifest(
+            stage=p.stage.name, version=p.version, key=p.key, code_version=p.stage.version,
+            params=params_dict(p.params),
+            upstream={u: folders[u].name for u in p.stage.upstream},
+            inputs=inputs,
+            tables={name: TableEntry(path=_table_rel(tmp, name), rows=rows[name],
+                                     schema=str(schema)) for name, schema in p.stage.outputs.items()},
+            files=checksum_files(tmp), timings=timings, warnings=ctx.warnings,
+            recording=recording, created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+        manifest.write(tmp)
+        final = self.wh.version_dir(p.stage.name, p.version)
+        if final.exists():
+            shutil.rmtree(final)
+        final.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(tmp, final)
+        set_latest(self.wh, p.stage.name, p.version)
+        return StageResult(p.stage.name, "ran", p.version, reason, rows,
+                           time.perf_counter() - t0, ctx.warnings)
+
+    def _run_tables(self, p: Planned, tmp: Path, ctx: WarehouseContext) -> dict[str, int]:
+        with self.progress.task(f"{p.stage.name}: running"):
+            tables = p.stage.run(ctx, p.params)
+        missing = set(p.stage.outputs) - set(tables)
+        extra = set(tables) - set(p.stage.outputs)
+        if missing or extra:
+            raise RuntimeError(f"stage {p.stage.name} returned tables {sorted(tables)}, "
+                               f"declared {sorted(p.stage.outputs)}")
+        rows = {}
+        for name, schema in p.stage.outputs.items():
+            table = conform(tables[name], schema, f"{p.stage.name}.{name}")
+            pq.write_table(table, tmp / TABLE_FILE.format(table=name), **itm.WRITE_OPTS)
+            rows[name] = table.num_rows
+        return rows
+
+    def _run_items(self, p: Planned, tmp: Path, ctx: WarehouseContext):
+        st, wh = p.stage, self.wh
+        unique: dict[str, dict[str, Any]] = {}
+        for inp in p.inputs:
+            unique.setdefault(inp["sha256"], inp)
+        keys = {sha: item_key(st.name, st.version, p.params, sha) for sha in unique}
+        metas: dict[str, dict[str, Any]] = {}
+        todo = []
+        for sha, inp in unique.items():
+            meta = itm.read_item_meta(wh.item_dir(st.name, keys[sha]))
+            if meta is None:
+                todo.append(inp)
+            else:
+                metas[sha] = meta
+        total = sum(i["size"] for i in todo)
+        if todo:
+            with open_executor(self.opts.executor, len(todo)) as ex, \
+                    self.progress.bytes(f"{st.name}: {len(todo)} files", total) as bar:
+                futs = {ex.submit(itm.run_item_job, st, p.params,
+                                  Item(Path(i["path"]), i["sha256"], i["size"]),
+                                  str(wh.item_dir(st.name, keys[i["sha256"]])), str(wh.tmp)): i
+                        for i in todo}
+                for fut in _as_completed(futs):
+                    inp = futs[fut]
+                    try:
+                        fut.result()
+                    except Exception as exc:  # a bug in the stage: keep going, say so
+                        ctx.warn(f"{inp['path']}: {type(exc).__name__}: {exc}")
+                    bar.advance(inp["size"])
+            for inp in todo:
+                meta = itm.read_item_meta(wh.item_dir(st.name, keys[inp["sha256"]]))
+                if meta is not None:
+                    metas[inp["sha256"]] = meta
+        ctx.warnings[:0] = [f"{len(todo)} of {len(unique)} files parsed, "
+                            f"{len(unique) - len(todo)} from cache"] if unique else []
+        rows = {name: 0 for name in st.outputs}
+        for name in st.outputs:
+            (tmp / name).mkdir()
+        for sha, meta in metas.items():
+            src = wh.item_dir(st.name, keys[sha])
+            for name in st.outputs:
+                itm.link_or_copy(src / TABLE_FILE.format(table=name), tmp / name / f"{sha[:16]}.parquet")
+                rows[name] += meta["rows"][name]
+        inputs = [dict(i, item_key=keys[i["sha256"]], cached=i not in todo) for i in p.inputs]
+        return rows, inputs
+
+    def _record(self, p: Planned, ctx: WarehouseContext, tmp: Path) -> str | None:
+        from .recording import Recording
+
+        path = tmp / RECORDING.format(stage=p.stage.name)
+        try:
+            rec = Recording.create(p.stage.name, path)
+            try:
+                p.stage.log(ctx, rec, p.params)
+            finally:
+                rec.save()
+        except Exception as exc:  # a recording never costs the tables
+            ctx.warn(f"recording failed: {type(exc).__name__}: {exc}")
+            path.unlink(missing_ok=True)
+            return None
+        return path.name
+
+
+def _as_completed(futs):
+    from concurrent.futures import as_completed
+    return as_completed(futs)
+
+
+def _table_rel(folder: Path, name: str) -> str:
+    return TABLE_FILE.format(table=name) if (folder / TABLE_FILE.format(table=name)).exists() else f"{name}/"
+
+
+def folders_with_transitive(stages: Mapping[str, Stage], name: str,
+                            folders: Mapping[str, Path]) -> dict[str, Path]:
+    """Version folders of every stage upstream of ``name``, direct or not."""
+    out, stack = {}, list(stages[name].upstream)
+    while stack:
+        u = stack.pop()
+        if u not in out:
+            out[u] = folders[u]
+            stack.extend(stages[u].upstream)
+    return out
+
+
+def set_latest(wh: Warehouse, stage: str, version: str) -> None:
+    f = wh.latest_file(stage)
+    tmp = f.with_name(f".latest.{os.getpid()}")
+    tmp.write_text(version + "\n")
+    tmp.replace(f)
+
+
+def read_state(wh: Warehouse) -> dict[str, Any]:
+    try:
+        return json.loads(wh.state.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def write_state(wh: Warehouse, state: dict[str, Any]) -> None:
+    tmp = wh.state.with_name(f".state.{os.getpid()}")
+    tmp.write_text(json.dumps(state, indent=1))
+    tmp.replace(wh.state)
