@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -17,5 +18,7 @@ def pytest_configure(config: pytest.Config) -> None:
 def corpus_dir() -> Path:
     """Folder of the shared real-demo corpus; skips the test when it is absent."""
     if not CORPUS_DIR.is_dir():
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail("CI must have ../shared/corpus beside the checkout; it is missing")
         pytest.skip("needs ../shared/corpus")
     return CORPUS_DIR.resolve()
