@@ -1,19 +1,223 @@
-"""Placeholder for the `model` stage (being written)."""
+"""The ``model`` stage: graph tables -> the two controllers, as loadable artifacts.
+
+Per map it fits the 2004 potential field (``stages.potential_field``) and the
+2005 Bayesian policy (``stages.bayes_policy``) and writes, in its version folder::
+
+    <map>/model.json   format, map, parameters, training demos, upstream versions, figures
+    <map>/arrays.npz   the fitted arrays of both controllers
+
+Loading needs neither the warehouse nor polars tables::
+
+    >>> from stages.model import load                          # doctest: +SKIP
+    >>> m = load("warehouse/model/<version>/q2rdm2")            # doctest: +SKIP
+    >>> m.policy.decide(state=12, prev_action=3)                # doctest: +SKIP
+    Decision(state=12, next_state=40, primitive=17, fallback=False)
+    >>> m.potential_field.step(node=100, situation=2)           # doctest: +SKIP
+    Step(node=101, flag='')
+
+In memory (e.g. ``evaluate`` refitting on a training split):
+``fit_map(tables, states=None, situations=None, params=Params(), map_name="")``
+with ``tables`` the graph tables of one map, and ``goal_reach(field, patterns)``.
+Tables: ``models`` (one row per map), ``forces`` and ``goal_reach`` (schemas/model.py).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+import io
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+import pyarrow as pa
 
 from pipeline.stage import Stage
+from schemas import model as schema
+
+from .bayes_policy import SELECTIONS, BayesPolicy
+from .potential_field import DEAD_END, FieldParams, PotentialField
+
+FORMAT_VERSION = 1
+MODEL_JSON, ARRAYS_NPZ = "model.json", "arrays.npz"
+GRAPH_TABLES = ("nodes", "edges", "patterns", "transitions", "forward", "action_given_state",
+                "action_given_prev", "action_prior")
 
 
 @dataclass(frozen=True)
 class Params:
-    pass
+    """Policy selection and seed, the field's eq. 1-4 parameters (``FieldParams``),
+    and the goal-reach budget: ``goal_steps_factor`` x pattern length moves, at
+    least ``goal_min_steps``."""
+
+    selection: str = "map"
+    seed: int = 0
+    self_distance: float = FieldParams.self_distance
+    n_iter: int = FieldParams.n_iter
+    learning_rate: float = FieldParams.learning_rate
+    final_rate: float = FieldParams.final_rate
+    deposit: float = FieldParams.deposit
+    deposit_interval: int = FieldParams.deposit_interval
+    evaporation: float = FieldParams.evaporation
+    diffusion: float = FieldParams.diffusion
+    goal_steps_factor: float = 3.0
+    goal_min_steps: int = 20
+
+    def __post_init__(self) -> None:
+        if self.selection not in SELECTIONS:
+            raise ValueError(f"selection must be one of {SELECTIONS}")
+
+    def field_params(self) -> FieldParams:
+        names = {f.name for f in dataclasses.fields(FieldParams)}
+        return FieldParams(**{k: v for k, v in dataclasses.asdict(self).items() if k in names})
 
 
-def run(ctx, params):
-    raise NotImplementedError("model stage is not written yet")
+@dataclass
+class Model:
+    """A fitted map model: ``policy`` (2005), ``potential_field`` (2004), ``meta``."""
+
+    policy: BayesPolicy
+    potential_field: PotentialField
+    meta: dict = field(default_factory=dict)
+
+    def to_files(self) -> dict[str, bytes]:
+        """{file name: bytes} of the artifact folder."""
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **self.policy.to_arrays(), **self.potential_field.to_arrays())
+        meta = {**self.meta, "format_version": FORMAT_VERSION, "arrays": ARRAYS_NPZ,
+                "policy": self.policy.to_meta(), "potential_field": self.potential_field.to_meta()}
+        return {MODEL_JSON: json.dumps(meta, indent=2, sort_keys=True).encode(),
+                ARRAYS_NPZ: buf.getvalue()}
+
+    def save(self, folder: str | Path) -> Path:
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, data in self.to_files().items():
+            (folder / name).write_bytes(data)
+        return folder / MODEL_JSON
 
 
-STAGE = Stage(name="model", version="0", params=Params, outputs={}, upstream=("graph",), run=run)
+def load(path: str | Path) -> Model:
+    """Load a model from its folder or its ``model.json`` (no warehouse needed)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / MODEL_JSON
+    meta = json.loads(path.read_text())
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise ValueError(f"{path}: model format {meta.get('format_version')}, "
+                         f"this code reads {FORMAT_VERSION}")
+    with np.load(path.parent / meta["arrays"]) as z:
+        arrays = {k: z[k] for k in z.files}
+    return Model(BayesPolicy.from_arrays(arrays, meta["policy"]),
+                 PotentialField.from_arrays(arrays, meta["potential_field"]), meta)
+
+
+def goal_reach(pf: PotentialField, patterns: pa.Table | pl.DataFrame,
+               factor: float = 3.0, min_steps: int = 20) -> pa.Table:
+    """Start the field agent at each pattern's first node; does it reach the last?
+
+    Only patterns whose start and goal differ are tried. The budget is
+    ``max(min_steps, ceil(factor * length))`` moves: the observed player needed
+    ``length - 1``, so a factor of 3 allows detours but not an aimless walk.
+    """
+    p = patterns if isinstance(patterns, pl.DataFrame) else pl.from_arrow(patterns)
+    per = (p.sort("pattern", "step").group_by("pattern", maintain_order=True)
+            .agg(pl.col("map").first(), pl.col("situation").first(),
+                 pl.col("waypoint").first().alias("start"), pl.col("waypoint").last().alias("goal"),
+                 pl.len().alias("length"), pl.col("ends_in_change").first()))
+    per = per.filter(pl.col("start") != pl.col("goal"))
+    rows = []
+    for r in per.iter_rows(named=True):  # one agent run per pattern, not per frame
+        budget = max(min_steps, math.ceil(factor * r["length"]))
+        ok, path = pf.run_to_goal(r["start"], r["situation"], r["goal"], budget)
+        rows.append({**r, "steps": len(path) - 1, "max_steps": budget, "reached": ok})
+    cols = schema.GOAL_REACH.names
+    if not rows:
+        return schema.GOAL_REACH.empty_table()
+    return pa.Table.from_pylist([{c: row[c] for c in cols} for row in rows])
+
+
+def fit_map(tables: dict[str, pa.Table | pl.DataFrame], states=None, situations=None,
+            params: Params = Params(), map_name: str = "") -> Model:
+    """Fit both controllers from one map's graph tables (and optional prototypes)."""
+    t = {k: (v if isinstance(v, pl.DataFrame) else pl.from_arrow(v)) for k, v in tables.items()}
+    pf = PotentialField(params.field_params()).fit(t["edges"], t["nodes"], t["patterns"],
+                                                    situations)
+    policy = BayesPolicy.from_tables(t["transitions"], t["forward"], t["action_given_state"],
+                                     t["action_given_prev"], t["action_prior"], states,
+                                     selection=params.selection, seed=params.seed)
+    meta = {"map": map_name, "params": dataclasses.asdict(params),
+            "n_waypoints": int(len(pf.indptr_) - 1), "n_edges": int(len(pf.indices_)),
+            "n_situations": int(len(pf.situations_)),
+            "n_patterns": int(t["patterns"]["pattern"].n_unique()) if len(t["patterns"]) else 0,
+            "n_states": int(policy.n_states_), "n_state_edges": int(len(policy.edge_src_)),
+            "n_primitives": int(policy.n_primitives_),
+            "fit_error": float(pf.fit_error_.sum())}
+    return Model(policy, pf, meta)
+
+
+def _forces_table(m: str, pf: PotentialField) -> pa.Table:
+    s, w = np.nonzero((pf.desired_ != 0) | (pf.forces_ != 0))
+    return pa.table({"map": pa.array([m] * len(s), pa.string()),
+                     "situation": pf.situations_[s].astype(np.int32), "waypoint": w.astype(np.int32),
+                     "desired": pf.desired_[s, w], "force": pf.forces_[s, w],
+                     "potential": pf.potentials_[s, w]})
+
+
+def _upstream_versions(ctx) -> dict[str, str]:
+    out = {}
+    for stage in ("cluster", "graph"):
+        try:
+            out[stage] = Path(ctx.files(stage)).name
+        except Exception:  # noqa: BLE001 - in-memory contexts have no folders
+            out[stage] = ""
+    return out
+
+
+def _optional(ctx, stage: str, name: str) -> pl.DataFrame | None:
+    try:
+        return pl.from_arrow(ctx.table(stage, name))
+    except Exception:  # noqa: BLE001 - prototypes only refine the fallback
+        return None
+
+
+def run(ctx, params: Params) -> dict[str, pa.Table]:
+    g = {k: pl.from_arrow(ctx.table("graph", k)) for k in GRAPH_TABLES}
+    states, situations = _optional(ctx, "cluster", "states"), _optional(ctx, "cluster", "situations")
+    demos = _optional(ctx, "cluster", "assignments")
+    versions = _upstream_versions(ctx)
+    summaries, forces, reach = [], [], []
+    for m in sorted(g["edges"]["map"].unique().to_list()):
+        sub = {k: v.filter(pl.col("map") == m) for k, v in g.items()}
+        st = None if states is None else states.filter(pl.col("map") == m)
+        si = None if situations is None else situations.filter(pl.col("map") == m)
+        model = fit_map(sub, st, si, params, m)
+        gr = goal_reach(model.potential_field, sub["patterns"], params.goal_steps_factor,
+                        params.goal_min_steps)
+        share = float(np.mean(gr.column("reached").to_numpy())) if gr.num_rows else float("nan")
+        train = [] if demos is None else sorted(
+            demos.filter(pl.col("map") == m)["demo_id"].unique().to_list())
+        model.meta.update(goal_reach=share, goal_reach_patterns=gr.num_rows,
+                          training_demos=train, upstream_versions=versions)
+        for name, data in model.to_files().items():
+            ctx.write_file(f"{m}/{name}", data)
+        if gr.num_rows == 0:
+            ctx.warn(f"model: map {m} has no movement pattern with start != goal")
+        summaries.append({k: model.meta[k] for k in schema.MODELS.names
+                          if k in model.meta} | {"artifact": f"{m}/{MODEL_JSON}"})
+        forces.append(_forces_table(m, model.potential_field))
+        reach.append(gr)
+    if not summaries:
+        ctx.warn("model: no map has waypoint edges; nothing to fit")
+        return {k: s.empty_table() for k, s in schema.TABLES.items()}
+    return {"models": pa.Table.from_pylist(summaries),
+            "forces": pa.concat_tables(forces),
+            "goal_reach": pa.concat_tables([schema.GOAL_REACH.empty_table().cast(schema.GOAL_REACH)]
+                                           + [r.cast(schema.GOAL_REACH) for r in reach])}
+
+
+STAGE = Stage(name="model", version="1", params=Params, outputs=schema.TABLES,
+              upstream=("cluster", "graph"), run=run,
+              doc="potential-field controller (2004) and Bayesian policy (2005) per map")

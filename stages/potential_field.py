@@ -1,0 +1,261 @@
+"""The 2004 controller: learned potential fields on the waypoint graph.
+
+Thurau, Bauckhage & Sagerer 2004, sections 2.2-2.3. Per situation prototype:
+
+1. each movement pattern m = [m_1, ..., m_k] (``graph.patterns``) assigns the
+   ascending potentials 1..k to its nodes (a node visited twice in one
+   pattern keeps its *last* position, so detours score below the goal);
+   ``f_desired`` sums these over all patterns of the situation;
+2. forces F_i on the pattern nodes minimise eq. 2,
+   E = 1/2 sum_k (f_desired,k - f_k)^2, by batch gradient descent (eq. 3,
+   with the descent sign) and an exponentially decaying rate;
+3. the potential of eq. 1 is f_j = sum_i F_i / d_ji^2 with d_ji the shortest
+   *directed* path length from j to i, so a field is only felt where its
+   source can be reached (no influence through one-way paths). Distances are
+   in units of the median edge length; d_ii, singular in eq. 1, is the
+   parameter ``self_distance`` (default half an edge); unreachable pairs add 0.
+4. ``step(node, situation)`` moves to the out-neighbour with the highest
+   potential of eq. 4, f_j(t) = sum F_i / d_ji^2 - sum P_i(t) / d_ji^3, where a
+   pheromone of ``deposit`` is left on the node being left every
+   ``deposit_interval`` steps and every concentration evaporates linearly,
+   P_i(t+1) = max(P_i(t) - diffusion * evaporation, 0). Pheromone amounts are
+   relative to the situation's largest potential, so one setting fits
+   situations with many or few patterns.
+
+Entry points: ``PotentialField(params).fit(edges, nodes, patterns, situations=None)``
+(tables of one map, e.g. from ``graph.build_tables``), ``step``, ``reset``,
+``run_to_goal``, ``to_arrays`` / ``from_arrays`` for the model artifact.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import polars as pl
+import pyarrow as pa
+
+from .graph import distance_matrix
+from .tables_prob import _prototypes
+
+# Flags of a step; "" means the learned field of the asked situation was used.
+OK, SITUATION_FALLBACK, EXPLORE, DEAD_END = "", "situation_fallback", "explore", "dead_end"
+
+
+@dataclass(frozen=True)
+class FieldParams:
+    """Parameters of the potential field (see the module docstring)."""
+
+    self_distance: float = 0.5
+    n_iter: int = 400
+    learning_rate: float = 1.0   # initial rate, in units of 1 / Lipschitz constant of grad E
+    final_rate: float = 0.05     # last rate as a fraction of the first (exponential decay)
+    deposit: float = 0.1
+    deposit_interval: int = 1
+    evaporation: float = 0.01
+    diffusion: float = 1.0
+
+
+class Step(NamedTuple):
+    node: int
+    flag: str
+
+
+def _frame(t: pa.Table | pl.DataFrame) -> pl.DataFrame:
+    return t if isinstance(t, pl.DataFrame) else pl.from_arrow(t)
+
+
+def desired_potentials(patterns: pa.Table | pl.DataFrame, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(situation ids, f_desired[situation, node]) from one map's patterns."""
+    p = _frame(patterns)
+    per = (p.group_by("situation", "pattern", "waypoint").agg((pl.col("step").max() + 1).alias("f"))
+            .group_by("situation", "waypoint").agg(pl.col("f").sum()))
+    sits = np.sort(per["situation"].unique().to_numpy())
+    fdes = np.zeros((len(sits), n))
+    rows = np.searchsorted(sits, per["situation"].to_numpy())
+    fdes[rows, per["waypoint"].to_numpy()] = per["f"].to_numpy()
+    return sits, fdes
+
+
+def _lipschitz(k: np.ndarray, iters: int = 50) -> float:
+    """Largest eigenvalue of K^T K by power iteration (the gradient's Lipschitz constant)."""
+    v = np.ones(k.shape[1]) / np.sqrt(k.shape[1])
+    lam = 1.0
+    for _ in range(iters):
+        w = k.T @ (k @ v)
+        lam = float(np.linalg.norm(w))
+        if lam == 0:
+            return 1.0
+        v = w / lam
+    return lam
+
+
+def fit_forces(k: np.ndarray, fdes: np.ndarray, params: FieldParams) -> np.ndarray:
+    """Gradient descent on eq. 2: F <- F + a_t K^T (f_desired - K F), a_t decaying."""
+    f = np.zeros(k.shape[1])
+    a0 = params.learning_rate / _lipschitz(k)
+    decay = params.final_rate ** (1.0 / max(params.n_iter - 1, 1))
+    a = a0
+    for _ in range(params.n_iter):
+        f += a * (k.T @ (fdes - k @ f))
+        a *= decay
+    return f
+
+
+class PotentialField:
+    """Situation-dependent potential fields over one map's waypoint graph."""
+
+    def __init__(self, params: FieldParams = FieldParams()) -> None:
+        self.params = params
+
+    # fitting --------------------------------------------------------------------------
+    def fit(self, edges: pa.Table | pl.DataFrame, nodes: pa.Table | pl.DataFrame,
+            patterns: pa.Table | pl.DataFrame,
+            situations: pa.Table | pl.DataFrame | None = None) -> PotentialField:
+        """Learn the forces of every situation seen in ``patterns`` (one map)."""
+        e, nd = _frame(edges), _prototypes(nodes, "waypoint")
+        n = int(max(nd["waypoint"].max(), e["src"].max() or 0, e["dst"].max() or 0)) + 1
+        coords = np.zeros((n, 3))
+        coords[nd["waypoint"].to_numpy()] = nd.select("x", "y", "z").to_numpy()
+        lengths = e["length"].fill_null(0.0).to_numpy()
+        unit = float(np.median(lengths[lengths > 0])) if (lengths > 0).any() else 1.0
+        dn = distance_matrix(e["src"].to_numpy(), e["dst"].to_numpy(), lengths, n) / unit
+        np.fill_diagonal(dn, self.params.self_distance)
+        order = np.lexsort((e["dst"].to_numpy(), e["src"].to_numpy()))
+        src, dst = e["src"].to_numpy()[order], e["dst"].to_numpy()[order]
+        self.indptr_ = np.searchsorted(src, np.arange(n + 1)).astype(np.int64)
+        self.indices_ = dst.astype(np.int64)
+        self.dn_ = dn.astype(np.float32)
+        self.coords_ = coords
+        self.unit_ = unit
+        sits, fdes = desired_potentials(patterns, n)
+        kfull = _inverse_power(dn, 2)
+        forces = np.zeros((len(sits), n))
+        self.fit_error_ = np.zeros(len(sits))
+        for s in range(len(sits)):
+            on = np.flatnonzero(fdes[s])
+            forces[s, on] = fit_forces(kfull[np.ix_(on, on)], fdes[s, on], self.params)
+            r = fdes[s, on] - kfull[np.ix_(on, on)] @ forces[s, on]
+            self.fit_error_[s] = 0.5 * float(r @ r)
+        self.situations_ = sits.astype(np.int64)
+        self.desired_ = fdes
+        self.forces_ = forces
+        self.potentials_ = forces @ kfull.T
+        self._set_fallback(situations)
+        self.reset()
+        return self
+
+    def _set_fallback(self, situations: pa.Table | pl.DataFrame | None) -> None:
+        """Map every situation prototype id to the nearest one that has a field."""
+        self.fallback_ids_ = np.zeros(0, dtype=np.int64)
+        self.fallback_to_ = np.zeros(0, dtype=np.int64)
+        if situations is None or not len(self.situations_):
+            return
+        s = _frame(situations)
+        coord_cols = [c for c, t in s.schema.items()
+                      if c not in ("map", "situation", "wins", "count") and t.is_numeric()]
+        ids = s["situation"].to_numpy().astype(np.int64)
+        x = s.select(coord_cols).to_numpy().astype(np.float64) if coord_cols else np.zeros((len(ids), 1))
+        known = np.isin(ids, self.situations_)
+        if not known.any():
+            return
+        scale = x.std(axis=0)
+        x = x / np.where(scale > 0, scale, 1.0)
+        d = ((x[:, None, :] - x[None, known, :]) ** 2).sum(-1)
+        self.fallback_ids_ = ids
+        self.fallback_to_ = ids[known][np.argmin(d, axis=1)]
+
+    # querying -------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Clear the pheromone trail (start of a new life / episode)."""
+        self.pheromone_ = np.zeros(len(self.indptr_) - 1)
+        self.t_ = 0
+
+    def situation_index(self, situation: int) -> tuple[int, str]:
+        """Row of the field to use for ``situation`` and the flag saying why."""
+        i = int(np.searchsorted(self.situations_, situation))
+        if i < len(self.situations_) and self.situations_[i] == situation:
+            return i, OK
+        j = np.flatnonzero(self.fallback_ids_ == situation)
+        if len(j):
+            return int(np.searchsorted(self.situations_, self.fallback_to_[j[0]])), SITUATION_FALLBACK
+        return -1, EXPLORE
+
+    def neighbours(self, node: int) -> np.ndarray:
+        if not 0 <= node < len(self.indptr_) - 1:
+            return self.indices_[:0]
+        return self.indices_[self.indptr_[node]:self.indptr_[node + 1]]
+
+    def step(self, node: int, situation: int) -> Step:
+        """Next waypoint from ``node`` in ``situation`` (eq. 4); never raises.
+
+        Unknown situations use the nearest situation prototype that has a field
+        (flag ``situation_fallback``) or, without one, the pheromone trail alone
+        (``explore``); a node without observed exits stays put (``dead_end``).
+        """
+        nb = self.neighbours(int(node))
+        if not len(nb):
+            return Step(int(node), DEAD_END)
+        s, flag = self.situation_index(int(situation))
+        if s >= 0:
+            goal = self.potentials_[s, nb]
+            scale = max(float(self.potentials_[s].max()), 1e-12)
+        else:
+            goal, scale = np.zeros(len(nb)), 1.0
+        active = np.flatnonzero(self.pheromone_)
+        if len(active):
+            d3 = self.dn_[np.ix_(nb, active)].astype(np.float64) ** 3
+            goal = goal - scale * (self.pheromone_[active] / d3).sum(axis=1)
+        nxt = int(nb[int(np.argmax(goal))])
+        self._lay_pheromone(int(node))
+        return Step(nxt, flag)
+
+    def _lay_pheromone(self, node: int) -> None:
+        p = self.params
+        self.pheromone_ = np.maximum(self.pheromone_ - p.diffusion * p.evaporation, 0.0)
+        if self.t_ % max(p.deposit_interval, 1) == 0:
+            self.pheromone_[node] += p.deposit
+        self.t_ += 1
+
+    def run_to_goal(self, start: int, situation: int, goal: int,
+                    max_steps: int) -> tuple[bool, list[int]]:
+        """Follow the field from ``start`` (fresh trail); True if ``goal`` is reached."""
+        self.reset()
+        path, node = [int(start)], int(start)
+        for _ in range(max_steps):
+            if node == goal:
+                break
+            node, flag = self.step(node, situation)
+            if flag == DEAD_END:
+                break
+            path.append(node)
+        return node == goal, path
+
+    # persistence ----------------------------------------------------------------------
+    ARRAYS = ("indptr_", "indices_", "dn_", "coords_", "situations_", "desired_", "forces_",
+              "potentials_", "fit_error_", "fallback_ids_", "fallback_to_")
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        return {f"field_{k.rstrip('_')}": getattr(self, k) for k in self.ARRAYS}
+
+    def to_meta(self) -> dict:
+        return {"params": dataclasses.asdict(self.params), "unit_qu": self.unit_}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], meta: dict) -> PotentialField:
+        pf = cls(FieldParams(**meta["params"]))
+        for k in cls.ARRAYS:
+            setattr(pf, k, np.asarray(arrays[f"field_{k.rstrip('_')}"]))
+        pf.unit_ = float(meta["unit_qu"])
+        pf.reset()
+        return pf
+
+
+def _inverse_power(d: np.ndarray, p: int) -> np.ndarray:
+    """1 / d^p with unreachable (inf) pairs contributing 0."""
+    with np.errstate(divide="ignore"):
+        out = 1.0 / np.asarray(d, dtype=np.float64) ** p
+    out[~np.isfinite(out)] = 0.0
+    return out

@@ -1,0 +1,208 @@
+"""Pure builders of the ``graph`` stage's tables from cluster ``assignments``.
+
+Every builder takes Arrow/polars tables and returns an Arrow table, so the
+``evaluate`` stage can rebuild them on a training split without the warehouse:
+
+* ``ordered(assignments)`` -> the frames sorted per trajectory segment;
+* ``build_edges(assignments, waypoints)`` -> waypoint graph (2004, section 2.1);
+* ``build_transitions(assignments)`` -> P(s' | s) over prototype changes (2005, eq. 2);
+* ``build_forward(assignments, transitions, alpha, mode)`` -> P(s' | s, a);
+* ``build_action_given_state / build_action_given_prev / build_action_prior``
+  -> P(a | s), P(a | a_prev), P(a) with additive smoothing ``alpha``.
+
+Two consecutive rows belong to one move only when they share map, demo,
+client and ``segment`` (the cluster stage starts a new segment at a respawn,
+teleport or serverframe gap), so nothing is counted across a trajectory break.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import polars as pl
+import pyarrow as pa
+
+TRAJECTORY = ("map", "demo_id", "client", "segment")
+FORWARD_MODES = ("change", "frame")
+
+
+def ordered(assignments: pa.Table | pl.DataFrame) -> pl.DataFrame:
+    """Rows sorted by trajectory and frame, with a boolean ``cont`` column.
+
+    ``cont`` is true when the row continues the previous row's segment.
+    A missing ``segment`` column means one segment per (demo, client).
+    """
+    df = assignments if isinstance(assignments, pl.DataFrame) else pl.from_arrow(assignments)
+    if "segment" not in df.columns:
+        df = df.with_columns(segment=pl.lit(0, pl.Int32))
+    df = df.sort([*TRAJECTORY, "frame"])
+    same = pl.lit(True)
+    for k in TRAJECTORY:
+        same = same & (pl.col(k) == pl.col(k).shift(1))
+    return df.with_columns(cont=same.fill_null(False))
+
+
+def _changes(df: pl.DataFrame, col: str) -> pl.DataFrame:
+    """(map, prev, next) for each continued row whose ``col`` changed."""
+    return (df.with_columns(prev=pl.col(col).shift(1))
+              .filter(pl.col("cont") & (pl.col("prev") != pl.col(col)))
+              .select("map", pl.col("prev").alias("a"), pl.col(col).alias("b")))
+
+
+def _conditional(counts: pl.DataFrame, given: list[str], count: str = "count",
+                 alpha: float = 0.0) -> pl.DataFrame:
+    """Add ``prob`` = (count + alpha) / (sum + alpha * K) within ``given`` groups.
+
+    K is the number of rows of the group: callers that smooth pass the full
+    support (zero counts included), so each group's probabilities sum to 1.
+    """
+    total = pl.col(count).sum().over(given)
+    k = pl.len().over(given)
+    return counts.with_columns(prob=(pl.col(count) + alpha) / (total + alpha * k))
+
+
+def build_edges(assignments: pa.Table | pl.DataFrame, waypoints: pa.Table | pl.DataFrame,
+                ) -> pa.Table:
+    """Directed waypoint edges: observed moves src -> dst with count, P and length."""
+    df = ordered(assignments)
+    moves = (_changes(df, "waypoint")
+             .group_by("map", "a", "b").agg(pl.len().alias("count"))
+             .rename({"a": "src", "b": "dst"}))
+    moves = _conditional(moves.with_columns(pl.col("count").cast(pl.Int64)), ["map", "src"])
+    wp = _prototypes(waypoints, "waypoint").select("map", "waypoint", "x", "y", "z")
+    moves = (moves.join(wp.rename({"waypoint": "src", "x": "x0", "y": "y0", "z": "z0"}),
+                        on=["map", "src"], how="left")
+                  .join(wp.rename({"waypoint": "dst", "x": "x1", "y": "y1", "z": "z1"}),
+                        on=["map", "dst"], how="left"))
+    length = ((pl.col("x1") - pl.col("x0")) ** 2 + (pl.col("y1") - pl.col("y0")) ** 2
+              + (pl.col("z1") - pl.col("z0")) ** 2).sqrt()
+    return (moves.with_columns(length=length.cast(pl.Float64))
+                 .select("map", "src", "dst", "count", "prob", "length")
+                 .sort("map", "src", "dst").to_arrow())
+
+
+def build_transitions(assignments: pa.Table | pl.DataFrame) -> pa.Table:
+    """State transition graph, eq. 2 of 2005: P(s' | s) = w(s -> s') / sum w(s -> .)."""
+    df = ordered(assignments)
+    t = (_changes(df, "state").group_by("map", "a", "b").agg(pl.len().alias("count"))
+         .rename({"a": "state", "b": "next_state"})
+         .with_columns(pl.col("count").cast(pl.Int64)))
+    return (_conditional(t, ["map", "state"])
+            .select("map", "state", "next_state", "count", "prob")
+            .sort("map", "state", "next_state").to_arrow())
+
+
+def _next_distinct(df: pl.DataFrame, col: str) -> pl.DataFrame:
+    """Per row, the next different value of ``col`` in its segment (null if none)."""
+    start = (~pl.col("cont")) | (pl.col(col) != pl.col(col).shift(1)).fill_null(True)
+    df = df.with_columns(_run=start.cum_sum())
+    runs = (df.group_by("_run", maintain_order=True)
+              .agg(pl.col(c).first() for c in (*TRAJECTORY, col)))
+    same_seg = pl.lit(True)
+    for k in TRAJECTORY:
+        same_seg = same_seg & (pl.col(k) == pl.col(k).shift(-1))
+    runs = runs.with_columns(
+        _next=pl.when(same_seg.fill_null(False)).then(pl.col(col).shift(-1)).otherwise(None))
+    return df.join(runs.select("_run", "_next"), on="_run", how="left").drop("_run")
+
+
+def build_forward(assignments: pa.Table | pl.DataFrame, transitions: pa.Table | pl.DataFrame,
+                  alpha: float = 0.0, mode: str = "change") -> pa.Table:
+    """Forward model P(s' | s, a) from observed (state, primitive, next state).
+
+    ``mode="change"``: s' is the next *different* state reached in the segment,
+    the subgoal the primitive was executed towards (the policy only asks for
+    s' != s). ``mode="frame"``: s' is the next frame's state, self included.
+    Smoothing spreads ``alpha`` over the observed successors of s (the state
+    graph's out-neighbours, plus s itself in ``frame`` mode), never over
+    unreachable states; rows exist for every (s, a) observed at least once.
+    """
+    if mode not in FORWARD_MODES:
+        raise ValueError(f"forward mode must be one of {FORWARD_MODES}, not {mode!r}")
+    df = ordered(assignments)
+    if mode == "change":
+        df = _next_distinct(df, "state")
+    else:
+        same = pl.col("cont").shift(-1).fill_null(False)
+        df = df.with_columns(_next=pl.when(same).then(pl.col("state").shift(-1)))
+    obs = (df.filter(pl.col("state").is_not_null() & pl.col("primitive").is_not_null()
+                     & pl.col("_next").is_not_null())
+             .group_by("map", "state", "primitive", pl.col("_next").alias("next_state"))
+             .agg(pl.len().cast(pl.Int64).alias("count")))
+    tr = transitions if isinstance(transitions, pl.DataFrame) else pl.from_arrow(transitions)
+    support = tr.select("map", "state", "next_state")
+    if mode == "frame":
+        selfs = obs.select("map", "state", pl.col("state").alias("next_state"))
+        support = pl.concat([support, selfs.cast(support.schema)]).unique()
+    support = support.cast({"state": obs.schema["state"], "next_state": obs.schema["next_state"]})
+    if alpha > 0:
+        pairs = obs.select("map", "state", "primitive").unique()
+        full = pairs.join(support, on=["map", "state"], how="inner")
+        obs = (full.join(obs, on=["map", "state", "primitive", "next_state"], how="left")
+                   .with_columns(pl.col("count").fill_null(0)))
+    out = _conditional(obs, ["map", "state", "primitive"], alpha=alpha)
+    return (out.select("map", "state", "primitive", "next_state", "count", "prob")
+               .sort("map", "state", "primitive", "next_state").to_arrow())
+
+
+def _dense_counts(obs: pl.DataFrame, given: list[str], n_primitives: int,
+                  alpha: float) -> pl.DataFrame:
+    """Fill every primitive 0..n-1 for each observed ``given`` key when smoothing."""
+    if alpha > 0:
+        keys = obs.select(given).unique()
+        prims = pl.DataFrame({"primitive": np.arange(n_primitives, dtype=np.int64)})
+        full = keys.join(prims.cast({"primitive": obs.schema["primitive"]}), how="cross")
+        obs = (full.join(obs, on=[*given, "primitive"], how="left")
+                   .with_columns(pl.col("count").fill_null(0)))
+    return _conditional(obs, given, alpha=alpha)
+
+
+def _n_primitives(df: pl.DataFrame, n_primitives: int | None) -> int:
+    seen = df["primitive"].max()
+    return max(int(n_primitives or 0), 0 if seen is None else int(seen) + 1)
+
+
+def build_action_given_state(assignments: pa.Table | pl.DataFrame, alpha: float = 0.0,
+                             n_primitives: int | None = None) -> pa.Table:
+    """P(a | s): how often each primitive was executed in each state prototype."""
+    df = ordered(assignments).filter(pl.col("state").is_not_null()
+                                     & pl.col("primitive").is_not_null())
+    obs = df.group_by("map", "state", "primitive").agg(pl.len().cast(pl.Int64).alias("count"))
+    out = _dense_counts(obs, ["map", "state"], _n_primitives(df, n_primitives), alpha)
+    return out.select("map", "state", "primitive", "count", "prob").sort(
+        "map", "state", "primitive").to_arrow()
+
+
+def build_action_given_prev(assignments: pa.Table | pl.DataFrame, alpha: float = 0.0,
+                            n_primitives: int | None = None) -> pa.Table:
+    """P(a_t | a_t-1) over consecutive frames of a segment (repeats included)."""
+    df = ordered(assignments)
+    pairs = (df.with_columns(prev_primitive=pl.col("primitive").shift(1))
+               .filter(pl.col("cont") & pl.col("prev_primitive").is_not_null()
+                       & pl.col("primitive").is_not_null()))
+    obs = (pairs.group_by("map", "prev_primitive", "primitive")
+                .agg(pl.len().cast(pl.Int64).alias("count")))
+    out = _dense_counts(obs, ["map", "prev_primitive"], _n_primitives(df, n_primitives), alpha)
+    return out.select("map", "prev_primitive", "primitive", "count", "prob").sort(
+        "map", "prev_primitive", "primitive").to_arrow()
+
+
+def build_action_prior(assignments: pa.Table | pl.DataFrame, alpha: float = 0.0,
+                       n_primitives: int | None = None) -> pa.Table:
+    """P(a): the primitives' marginal frequency per map."""
+    df = ordered(assignments).filter(pl.col("primitive").is_not_null())
+    obs = df.group_by("map", "primitive").agg(pl.len().cast(pl.Int64).alias("count"))
+    out = _dense_counts(obs, ["map"], _n_primitives(df, n_primitives), alpha)
+    return out.select("map", "primitive", "count", "prob").sort("map", "primitive").to_arrow()
+
+
+def _prototypes(table: pa.Table | pl.DataFrame, key: str) -> pl.DataFrame:
+    """A prototype table with ``map``, ``key`` and float x, y, z (named loosely upstream)."""
+    df = table if isinstance(table, pl.DataFrame) else pl.from_arrow(table)
+    rename = {}
+    for axis in "xyz":
+        if axis not in df.columns:
+            for alt in (f"origin_{axis}", f"pos_{axis}", f"center_{axis}"):
+                if alt in df.columns:
+                    rename[alt] = axis
+                    break
+    return df.rename(rename)
