@@ -150,9 +150,13 @@ class Runner:
             return None
         return self.default_corpus(self.wh.root / "_synth")
 
+    def params(self) -> dict[str, Any]:
+        """Effective params of every stage; bad names or values are errors here, before any work."""
+        return resolve(self.stages.values(), load_toml(self.opts.params_file), parse_sets(self.opts.sets))
+
     def planned(self, targets: Sequence[str], corpus: Path | None) -> dict[str, Planned]:
         names = plan(self.stages, targets)
-        params = resolve(self.stages.values(), load_toml(self.opts.params_file), parse_sets(self.opts.sets))
+        params = self.params()
         hashes = itm.HashCache(self.wh.filehash)
         try:
             return compute_keys(self.stages, names, params, corpus, hashes)
@@ -164,6 +168,8 @@ class Runner:
         self.wh.root.mkdir(parents=True, exist_ok=True)
         with warehouse_lock(self.wh.lock, self.opts.wait_s):
             shutil.rmtree(self.wh.tmp, ignore_errors=True)  # we hold the lock: all of it is stale
+            plan(self.stages, targets)
+            self.params()
             corpus = self.resolve_corpus(embedded)
             todo = self.planned(targets, corpus)
             write_state(self.wh, {"corpus": str(corpus) if corpus else None, "sets": list(self.opts.sets),

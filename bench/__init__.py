@@ -1,0 +1,1 @@
+"""Benchmarks (`make bench`): speed and memory, reported, never asserted in tests."""
