@@ -109,3 +109,96 @@ def test_ingest_view_bounds(tmp_path):
     assert not any(DEMO_B[:8] in k for k in s)          # second demo by path left out
     # 49 valid frames thinned by stride ceil(49 / 20) = 3 -> 17 points
     assert s[f"/world/q2dm1/{DEMO_A[:8]}/c0/player"]["rows"] == 17
+
+
+def cluster_tables() -> dict[str, pa.Table]:
+    """Map q2dm1: 4 waypoints, 120 frames (30 per waypoint), 3 states, 2 situations; map
+    base1: 2 waypoints and 10 frames."""
+    from schemas import cluster as C
+
+    rng = np.random.default_rng(0)
+    centres = np.array([[0, 0, 0], [500, 0, 0], [500, 500, 0], [0, 500, 0]], np.float32)
+    wp_ids = np.repeat(np.arange(4), 30)
+    pos = centres[wp_ids] + rng.normal(0, 20, (120, 3)).astype(np.float32)
+    maps = ["q2dm1"] * 120 + ["base1"] * 10
+    pos = np.concatenate([pos, np.zeros((10, 3), np.float32)])
+    wp_all = np.concatenate([wp_ids, np.arange(10) % 2])
+    asg = _conform_all({"demo_id": [DEMO_A] * 130, "client": [0] * 130, "frame": list(range(130)),
+                        "map": maps, "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2],
+                        "waypoint": wp_all}, C.ASSIGNMENTS)
+    wp = _conform_all({"map": ["q2dm1"] * 4 + ["base1"] * 2, "waypoint": [0, 1, 2, 3, 0, 1],
+                       "x": [0, 500, 500, 0, 0, 1], "y": [0, 0, 500, 500, 0, 0], "z": [0.0] * 6,
+                       "wins": [30, 30, 30, 30, 5, 5]}, C.WAYPOINTS)
+    st = _conform_all({"map": ["q2dm1"] * 3, "state": [0, 1, 2], "x": [0.0, 1, 2], "y": [0.0] * 3,
+                       "z": [0.0] * 3, "has_weapon": [0.0, 1, 1], "armor": [0.0, 50, 100],
+                       "wins": [40, 40, 40]}, C.STATES)
+    sit = _conform_all({"map": ["q2dm1"] * 2, "situation": [0, 1], "health": [100.0, 40],
+                        "armor": [0.0, 50], "inventory": [[], ["Railgun"]], "wins": [70, 50]},
+                       C.SITUATIONS)
+    return {"waypoints": wp, "states": st, "situations": sit, "assignments": asg}
+
+
+def test_cluster_view(tmp_path):
+    from stages.views import cluster
+
+    tabs = cluster_tables()
+    hist = pa.table({"map": ["q2dm1"] * 5, "kind": ["waypoints"] * 5, "epoch": list(range(5)),
+                     "quantization_error": [900.0, 500, 420, 410, 405]})
+    s = record(tmp_path, "cluster", {"cluster": {**tabs, "history": hist}}, cluster.log)
+    data = s["/world/q2dm1/data"]
+    assert data["static_rows"] == 1 and data["instances"]["Points3D:positions"] == 120
+    assert s["/world/base1/data"]["instances"]["Points3D:positions"] == 10
+    assert s["/world/q2dm1/waypoints"]["instances"]["Points3D:positions"] == 4
+    assert s["/world/q2dm1/states"]["instances"]["Points3D:positions"] == 3
+    assert "/bars/situations/q2dm1" in s and "/docs/situations/q2dm1" in s
+    assert s["/plots/quantization/q2dm1/waypoints"]["rows"] == 5
+    # bounded: 120 positions thinned to 50
+    s = record(tmp_path / "b", "cluster", {"cluster": tabs}, cluster.log, max_points=50)
+    assert s["/world/q2dm1/data"]["instances"]["Points3D:positions"] == 50
+    assert not any(k.startswith("/plots/quantization") for k in s)
+
+
+def test_win_radii_monotone():
+    from stages.views.cluster import win_radii
+
+    r = win_radii(np.array([0, 1, 4, 100]))
+    assert r[0] == pytest.approx(6.0) and r[-1] == pytest.approx(28.0)
+    assert np.all(np.diff(r) > 0)
+
+
+def graph_tables() -> dict[str, pa.Table]:
+    """q2dm1: a 4-node square walked 0->1->2->3->0 (P=1 each) plus 0->2 once;
+    node 3's only exit is 0. 3 states with transitions."""
+    from schemas import graph as G
+
+    nodes = _conform_all({"map": ["q2dm1"] * 5, "waypoint": [0, 1, 2, 3, 4],
+                          "x": [0.0, 500, 500, 0, 900], "y": [0.0, 0, 500, 500, 900],
+                          "z": [0.0] * 5, "visits": [10, 8, 9, 8, 1],
+                          "out_degree": [2, 1, 1, 1, 0]}, G.NODES)
+    edges = _conform_all({"map": ["q2dm1"] * 5, "src": [0, 0, 1, 2, 3], "dst": [1, 2, 2, 3, 0],
+                          "count": [8, 2, 8, 9, 8], "prob": [0.8, 0.2, 1.0, 1.0, 1.0],
+                          "length": [500.0, 707, 500, 500, 500]}, G.EDGES)
+    tr = _conform_all({"map": ["q2dm1"] * 4, "state": [0, 0, 1, 2], "next_state": [1, 2, 2, 0],
+                       "count": [9, 1, 5, 5], "prob": [0.9, 0.1, 1.0, 1.0]}, G.TRANSITIONS)
+    return {"nodes": nodes, "edges": edges, "transitions": tr}
+
+
+def test_graph_view(tmp_path):
+    from stages.views import graph
+
+    s = record(tmp_path, "graph", {"graph": graph_tables()}, graph.log, min_prob=0.15)
+    assert s["/world/q2dm1/edges"]["instances"]["LineStrips3D:strips"] == 5
+    assert s["/world/q2dm1/nodes"]["instances"]["Points3D:positions"] == 5
+    g = s["/graph/q2dm1/states"]
+    assert g["instances"]["GraphNodes:node_ids"] == 3
+    assert g["instances"]["GraphEdges:edges"] == 3          # 0->2 has P = 0.1 < 0.15
+    s = record(tmp_path / "b", "graph", {"graph": graph_tables()}, graph.log, max_edges=2)
+    assert s["/world/q2dm1/edges"]["instances"]["LineStrips3D:strips"] == 2
+
+
+def test_edge_style_orders_by_probability():
+    from stages.views.graph import edge_style
+
+    colors, radii = edge_style(np.array([0.0, 0.5, 1.0]))
+    assert np.all(np.diff(radii) > 0)
+    assert colors[0].tolist() == [68, 1, 84] and colors[-1].tolist() == [253, 231, 37]
