@@ -288,6 +288,8 @@ class Runner:
             for name in st.outputs:
                 itm.link_or_copy(src / TABLE_FILE.format(table=name), tmp / name / f"{sha[:16]}.parquet")
                 rows[name] += meta["rows"][name]
+        if st.summarize is not None:
+            st.summarize(ctx, p.params)
         inputs = [dict(i, item_key=keys[i["sha256"]], cached=i not in todo) for i in p.inputs]
         return rows, inputs
 

@@ -11,7 +11,9 @@ Two shapes of stage exist:
 * an *item* stage (ingest) implements ``run_item(item, params) -> {table: pa.Table}``
   for one input file; the framework maps it over the corpus, caches each item by
   its content hash, and the stage's tables are the union of the item tables
-  (stored as ``<table>/<item-id>.parquet`` folders).
+  (stored as ``<table>/<item-id>.parquet`` folders). An item stage may add
+  ``summarize(ctx, params)``, called once the union exists (``ctx.table`` of the
+  stage itself works there), to ``ctx.warn`` what failed across the corpus.
 """
 
 from __future__ import annotations
@@ -84,6 +86,7 @@ class Stage:
     run: RunFn | None = None
     run_item: ItemFn | None = None
     corpus_patterns: tuple[str, ...] = ()
+    summarize: Callable[[Context, Any], None] | None = None
     log: LogFn | None = None
     doc: str = ""
     extra: Mapping[str, Any] = field(default_factory=dict)
