@@ -1,0 +1,243 @@
+"""Columnar accumulators a decoder fills, turned into ``schemas.ingest`` tables.
+
+Decoders append raw wire integers (playerstates and entity states as the flat
+tuples of ``delta.py``); units, names and lookups are applied to whole numpy
+columns once, in ``to_tables``. Both the .dm2 and the .mvd2 decoder fill a
+:class:`DemoColumns`; the reader adds the file-level facts (``demo_id``,
+path, status).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from schemas import ingest as S
+
+from .bytereader import ANGLE8_SCALE, ANGLE16_SCALE, COORD_SCALE
+from .delta import E, ENTITY_FIELDS, P, PLAYER_FIELDS, STATS0
+from .protocol import (CS_MODELS, CS_NAME, FRAME_TIME_S, MAX_CONFIGSTRINGS, MAX_MODELS, MAX_STATS,
+                       STAT_AMMO, STAT_ARMOR, STAT_FRAGS, STAT_HEALTH)
+
+EVENT_FIELDS: tuple[str, ...] = ("frame", "kind", "client", "text", "level", "attacker", "target",
+                                 "means", "item", "index", "entity", "x", "y", "z")
+
+
+class DemoColumns:
+    """Rows of one demo, kept as Python lists until ``to_tables``.
+
+    ``meta`` holds what the decoder learnt about the demo: ``protocol``,
+    ``game_dir``, ``playernum``, ``format``. ``configstrings`` is the current
+    configstring table (index -> value), used to resolve model names.
+    """
+
+    def __init__(self) -> None:
+        self.meta: dict[str, Any] = {}
+        self.configstrings: list[str | None] = [None] * MAX_CONFIGSTRINGS
+        self._f_client: list[int] = []
+        self._f_pov: list[bool] = []
+        self._f_frame: list[int] = []
+        self._f_valid: list[bool] = []
+        self._f_state: list[tuple[int, ...]] = []
+        self._e_frame: list[int] = []
+        self._e_number: list[int] = []
+        self._e_state: list[tuple[int, ...]] = []
+        self._events: dict[str, list] = {k: [] for k in EVENT_FIELDS}
+        self._cs: dict[str, list] = {"frame": [], "index": [], "value": []}
+        self.errors: list[tuple[int, str]] = []
+
+    # ---- filling ------------------------------------------------------
+
+    def add_frame(self, client: int, pov: bool, frame: int, valid: bool,
+                  state: tuple[int, ...]) -> None:
+        """One player's playerstate (``delta.PLAYER_FIELDS`` order) in one server frame."""
+        self._f_client.append(client)
+        self._f_pov.append(pov)
+        self._f_frame.append(frame)
+        self._f_valid.append(valid)
+        self._f_state.append(state)
+
+    def add_entities(self, frame: int, numbers: Sequence[int],
+                     states: Sequence[tuple[int, ...]]) -> None:
+        """All entities present in ``frame`` after delta decoding."""
+        self._e_frame.extend([frame] * len(numbers))
+        self._e_number.extend(numbers)
+        self._e_state.extend(states)
+
+    def add_event(self, frame: int, kind: str, **fields: Any) -> None:
+        """One event; ``fields`` are columns of ``schemas.ingest.EVENTS`` (others null)."""
+        ev = self._events
+        ev["frame"].append(frame)
+        ev["kind"].append(kind)
+        for name in EVENT_FIELDS[2:]:
+            ev[name].append(fields.pop(name, None))
+        if fields:
+            raise TypeError(f"unknown event fields {sorted(fields)}")
+
+    def set_configstring(self, frame: int, index: int, value: str) -> int:
+        """Record a configstring value; returns its row (``frame`` may be fixed later)."""
+        self.configstrings[index] = value
+        self._cs["frame"].append(frame)
+        self._cs["index"].append(index)
+        self._cs["value"].append(value)
+        return len(self._cs["frame"]) - 1
+
+    def set_configstring_frame(self, rows: Sequence[int], frame: int) -> None:
+        """Set the frame from which the values of ``rows`` hold."""
+        for row in rows:
+            self._cs["frame"][row] = frame
+
+    def add_error(self, offset: int, message: str) -> None:
+        self.errors.append((offset, message))
+
+    @property
+    def n_frames(self) -> int:
+        return len(set(self._f_frame))
+
+    @property
+    def n_invalid(self) -> int:
+        return len({f for f, v in zip(self._f_frame, self._f_valid) if not v})
+
+    # ---- building -----------------------------------------------------
+
+    def model_names(self) -> np.ndarray:
+        """Object array: modelindex -> CS_MODELS name (None for 0 / unset)."""
+        names = np.empty(MAX_MODELS, dtype=object)
+        names[:] = self.configstrings[CS_MODELS:CS_MODELS + MAX_MODELS]
+        names[0] = None
+        return names
+
+    def map_name(self) -> str | None:
+        bsp = self.configstrings[CS_MODELS + 1]
+        if not bsp:
+            return None
+        name = bsp.rsplit("/", 1)[-1]
+        return name[:-4] if name.lower().endswith(".bsp") else name
+
+    def frames_table(self, demo_id: str) -> pa.Table:
+        n = len(self._f_frame)
+        st = _matrix(self._f_state, len(PLAYER_FIELDS))
+        frame = np.asarray(self._f_frame, dtype=np.int32)
+        t0 = frame.min() if n else 0
+        gun = st[:, P["gunindex"]]
+        stats = st[:, STATS0:STATS0 + MAX_STATS].astype(np.int16)
+        cols: dict[str, Any] = {
+            "demo_id": pa.array([demo_id] * n, pa.string()),
+            "client": np.asarray(self._f_client, dtype=np.int16),
+            "pov": np.asarray(self._f_pov, dtype=bool),
+            "frame": frame,
+            "time_s": (frame - t0) * FRAME_TIME_S,
+            "valid": np.asarray(self._f_valid, dtype=bool),
+        }
+        for axis in "xyz":
+            cols[f"origin_{axis}"] = (st[:, P[f"origin_{axis}"]] * COORD_SCALE).astype(np.float32)
+        for axis in "xyz":
+            cols[f"velocity_{axis}"] = (st[:, P[f"velocity_{axis}"]] * COORD_SCALE).astype(np.float32)
+        for name in ("pitch", "yaw", "roll"):
+            cols[name] = _angle16_deg(st[:, P[name]])
+        cols["pm_type"] = st[:, P["pm_type"]].astype(np.int16)
+        cols["pm_flags"] = st[:, P["pm_flags"]].astype(np.int16)
+        cols["gunindex"] = gun.astype(np.int16)
+        cols["weapon"] = pa.array(self.model_names()[np.clip(gun, 0, MAX_MODELS - 1)], pa.string())
+        for name, slot in (("health", STAT_HEALTH), ("armor", STAT_ARMOR), ("ammo", STAT_AMMO),
+                           ("frags", STAT_FRAGS)):
+            cols[name] = stats[:, slot]
+        cols["stats"] = pa.FixedSizeListArray.from_arrays(pa.array(stats.reshape(-1)), MAX_STATS)
+        return _table(cols, S.FRAMES)
+
+    def entities_table(self, demo_id: str) -> pa.Table:
+        n = len(self._e_frame)
+        st = _matrix(self._e_state, len(ENTITY_FIELDS))
+        model = st[:, E["modelindex"]]
+        cols: dict[str, Any] = {
+            "demo_id": pa.array([demo_id] * n, pa.string()),
+            "frame": np.asarray(self._e_frame, dtype=np.int32),
+            "number": np.asarray(self._e_number, dtype=np.int16),
+            "modelindex": model.astype(np.int16),
+            "model": pa.array(self.model_names()[np.clip(model, 0, MAX_MODELS - 1)], pa.string()),
+            "modelindex2": st[:, E["modelindex2"]].astype(np.int16),
+        }
+        for axis in "xyz":
+            cols[f"origin_{axis}"] = (st[:, E[f"origin_{axis}"]] * COORD_SCALE).astype(np.float32)
+        for axis in "xyz":
+            cols[f"angle_{axis}"] = (st[:, E[f"angle_{axis}"]] * ANGLE8_SCALE).astype(np.float32)
+        cols["anim_frame"] = st[:, E["frame"]].astype(np.int32)
+        for name in ("skin", "effects", "renderfx"):
+            cols[name] = st[:, E[name]]
+        cols["solid"] = st[:, E["solid"]].astype(np.int32)
+        cols["sound"] = st[:, E["sound"]].astype(np.int16)
+        cols["event"] = st[:, E["event"]].astype(np.int16)
+        return _table(cols, S.ENTITIES)
+
+    def events_table(self, demo_id: str) -> pa.Table:
+        ev = self._events
+        cols: dict[str, Any] = {"demo_id": pa.array([demo_id] * len(ev["frame"]), pa.string())}
+        for fld in S.EVENTS:
+            if fld.name != "demo_id":
+                cols[fld.name] = pa.array(ev[fld.name], fld.type)
+        return _table(cols, S.EVENTS)
+
+    def configstrings_table(self, demo_id: str) -> pa.Table:
+        cs = self._cs
+        return _table({"demo_id": pa.array([demo_id] * len(cs["frame"]), pa.string()),
+                       "frame": pa.array(cs["frame"], pa.int32()),
+                       "index": pa.array(cs["index"], pa.int32()),
+                       "value": pa.array(cs["value"], pa.string())}, S.CONFIGSTRINGS)
+
+    def errors_table(self, demo_id: str, path: str) -> pa.Table:
+        return _table({"demo_id": pa.array([demo_id] * len(self.errors), pa.string()),
+                       "path": pa.array([path] * len(self.errors), pa.string()),
+                       "offset": pa.array([o for o, _ in self.errors], pa.int64()),
+                       "message": pa.array([m for _, m in self.errors], pa.string())}, S.ERRORS)
+
+    def demo_row(self, demo_id: str, path: str, **facts: Any) -> dict[str, Any]:
+        """The ``demos`` row; ``facts`` supplies format, compressed, size_bytes, status, error."""
+        frames = np.asarray(self._f_frame, dtype=np.int64)
+        game_dir = self.meta.get("game_dir")
+        row = {
+            "demo_id": demo_id, "path": path, "format": self.meta.get("format"),
+            "compressed": None, "size_bytes": None, "protocol": self.meta.get("protocol"),
+            "game_dir": (game_dir or "baseq2") if game_dir is not None else None,
+            "map": self.map_name(), "map_title": self.configstrings[CS_NAME],
+            "playernum": self.meta.get("playernum"),
+            "frames": self.n_frames, "invalid_frames": self.n_invalid,
+            "duration_s": float((frames.max() - frames.min()) * FRAME_TIME_S) if len(frames) else 0.0,
+            "players": len(set(self._f_client)), "status": None, "error": None,
+        }
+        row.update(facts)
+        return row
+
+    def to_tables(self, demo_id: str, path: str, **facts: Any) -> dict[str, pa.Table]:
+        """All six ``schemas.ingest`` tables for this demo."""
+        row = self.demo_row(demo_id, path, **facts)
+        demos = pa.Table.from_pylist([row], schema=S.DEMOS)
+        return {
+            "demos": demos,
+            "frames": self.frames_table(demo_id),
+            "entities": self.entities_table(demo_id),
+            "events": self.events_table(demo_id),
+            "configstrings": self.configstrings_table(demo_id),
+            "errors": self.errors_table(demo_id, path),
+        }
+
+
+def _matrix(rows: list[tuple[int, ...]], width: int) -> np.ndarray:
+    """Stack equal-length state tuples into an int64 matrix (one C-level conversion)."""
+    if not rows:
+        return np.zeros((0, width), dtype=np.int64)
+    return np.array(rows, dtype=np.int64)
+
+
+def _angle16_deg(raw: np.ndarray) -> np.ndarray:
+    """Wire i16 angle -> degrees in [-180, 180)."""
+    wrapped = ((raw.astype(np.int64) + 32768) % 65536) - 32768
+    return (wrapped * ANGLE16_SCALE).astype(np.float32)
+
+
+def _table(cols: dict[str, Any], schema: pa.Schema) -> pa.Table:
+    arrays = [c if isinstance(c, (pa.Array, pa.ChunkedArray)) else pa.array(c, fld.type)
+              for fld, c in ((fld, cols[fld.name]) for fld in schema)]
+    return pa.Table.from_arrays(arrays, schema=schema)
