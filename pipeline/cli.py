@@ -32,7 +32,11 @@ def _runner(warehouse: Path, corpus: Path | None = None, sets: list[str] | None 
             wait: float = 0.0):
     from .runner import RunOptions, Runner
 
+    from .params import REPO_PARAMS
+
     st = _stages()
+    if params is None and REPO_PARAMS.is_file():
+        params = REPO_PARAMS
     opts = RunOptions(warehouse=warehouse, corpus=corpus, sets=tuple(sets or ()), params_file=params,
                       force=force, executor=ExecutorSpec(executor, workers, scheduler), quiet=quiet,
                       wait_s=wait)
@@ -182,7 +186,10 @@ def params(
     from .keys import params_dict
     from .params import load_toml, resolve, to_toml
 
+    from .params import REPO_PARAMS
+
     st = _stages().STAGES
+    params_file = params_file or (REPO_PARAMS if REPO_PARAMS.is_file() else None)
     if defaults:
         typer.echo(to_toml(st), nl=False)
         return

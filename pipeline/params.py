@@ -109,9 +109,7 @@ def parse_sets(sets: Iterable[str]) -> dict[str, dict[str, str]]:
 
 def load_toml(path: Path | None) -> dict[str, dict[str, Any]]:
     if path is None:
-        path = REPO_PARAMS if REPO_PARAMS.is_file() else None
-        if path is None:
-            return {}
+        return {}
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
