@@ -1,19 +1,306 @@
-"""Placeholder for the `evaluate` stage (being written)."""
+"""The ``evaluate`` stage: how human-like are the learned bots, on demos they never saw.
+
+Per map, each fold of :mod:`stages.splits` (leave one demo out, or trajectory
+tails for a map with one demo) **refits** everything a model learns from the
+fold's training frames only: the waypoint Neural Gas (``refit_waypoints``,
+on by default), the graph tables (``graph.build_tables``), the potential
+field and the Bayesian policy. The held-out frames only ever meet the refit
+models through ``predict`` (nearest prototype) and the metrics, so no frame
+of a test demo reaches a training table of the model it tests.
+
+The situation and state prototypes come from the ``cluster`` stage, which fit
+them on all demos: they are unsupervised and label-free (no transition, no
+action, no goal is used to place them), so a held-out demo's positions shape
+where state prototypes sit but never what a model predicts from them.
+
+Outputs ``metrics`` and ``runs`` (``schemas/evaluate.py``) and ``report.md``
+(``stages/report.py``). Deterministic for ``seed``.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+import polars as pl
+import pyarrow as pa
+
 from pipeline.stage import Stage
+from schemas import evaluate as schema
+from stages import metrics as M
+from stages import rollouts as R
+from stages import splits as S
+from stages.bayes_policy import BayesPolicy
+from stages.graph import Params as GraphParams
+from stages.graph import build_tables
+from stages.neural_gas import BatchNeuralGas
+from stages.potential_field import FieldParams, PotentialField
+
+_GRAPH = GraphParams()
 
 
 @dataclass(frozen=True)
 class Params:
-    pass
+    """``alpha``/``forward_mode`` must match the graph stage's (defaults do) and
+    the potential field uses the model stage's defaults (``FieldParams()``);
+    ``max_tasks`` caps the pickup sequences simulated per fold (the earliest
+    first) to bound the cost of the Table-1 analogue; ``bayes_selection`` is
+    how the policy picks the next state in rollouts (``roulette`` explores,
+    ``map`` is deterministic and can cycle between two states)."""
+
+    seed: int = 0
+    min_demos: int = 2
+    tail_frac: float = 0.2
+    eps: float = M.DEFAULT_EPS
+    refit_waypoints: bool = True
+    ng_max_iter: int = 20
+    alpha: float = _GRAPH.alpha
+    forward_mode: str = _GRAPH.forward_mode
+    max_goals: int = 3
+    n_spawns: int = 4
+    limit_s: float = R.LIMIT_S
+    max_tasks: int = 40
+    bayes_selection: str = "roulette"
 
 
-def run(ctx, params):
-    raise NotImplementedError("evaluate stage is not written yet")
+@dataclass
+class Fold:
+    """One split with its refit tables and models."""
+
+    split: S.Split
+    index: int
+    train: pl.DataFrame
+    test: pl.DataFrame
+    waypoints: pl.DataFrame
+    tables: dict[str, pl.DataFrame]
+    n_waypoints: int
+    n_states: int
 
 
-STAGE = Stage(name="evaluate", version="0", params=Params, outputs={}, upstream=("model",), run=run)
+def refit_waypoints(split: S.Split, n: int, seed: int, max_iter: int
+                    ) -> tuple[pl.DataFrame, pl.DataFrame, pl.DataFrame]:
+    """Batch Neural Gas on the training positions; every frame gets its nearest one."""
+    xyz = ["x", "y", "z"]
+    x = split.train.select(xyz).to_numpy().astype(np.float64)
+    n = int(min(n, len(np.unique(x, axis=0))))
+    ng = BatchNeuralGas(n_prototypes=n, max_iter=max_iter, random_state=seed).fit(x)
+    c = ng.cluster_centers_
+    wp = pl.DataFrame({"map": [split.map] * n, "waypoint": np.arange(n, dtype=np.int32),
+                       "x": c[:, 0], "y": c[:, 1], "z": c[:, 2], "wins": ng.wins_})
+
+    def label(df: pl.DataFrame) -> pl.DataFrame:
+        if not df.height:
+            return df
+        w = ng.predict(df.select(xyz).to_numpy().astype(np.float64)).astype(np.int32)
+        return df.with_columns(waypoint=pl.Series(w))
+
+    return label(split.train), label(split.test), wp
+
+
+def make_fold(split: S.Split, index: int, cluster: dict[str, pl.DataFrame], params: Params,
+              n_primitives: int) -> Fold:
+    """Refit the waypoints (optionally) and every graph table on the training frames."""
+    wp_all = cluster["waypoints"].filter(pl.col("map") == split.map)
+    n_states = int(cluster["states"].filter(pl.col("map") == split.map)["state"].max()) + 1
+    if params.refit_waypoints:
+        train, test, wp = refit_waypoints(split, wp_all.height, params.seed + index,
+                                          params.ng_max_iter)
+    else:
+        train, test, wp = split.train, split.test, wp_all
+    gp = GraphParams(alpha=params.alpha, forward_mode=params.forward_mode, distances=False)
+    tables = {k: pl.from_arrow(v) for k, v in
+              build_tables(train.to_arrow(), wp.to_arrow(), gp, n_primitives).items()}
+    return Fold(split, index, train, test, wp, tables, wp.height, n_states)
+
+
+# --------------------------------------------------------------------- prediction
+
+def _row(fold: Fold, metric: str, model: str, value: float, steps: int, covered: int) -> dict:
+    return {"map": fold.split.map, "test_demo": fold.split.test_demo, "metric": metric,
+            "model": model, "value": value, "steps": steps, "covered": covered,
+            "split": fold.split.kind}
+
+
+def _score_rows(fold: Fold, name: str, scores: dict[str, M.Score]) -> list[dict]:
+    out = []
+    for model, s in scores.items():
+        out.append(_row(fold, f"{name}_nll", model, s.nll, s.steps, s.covered))
+        out.append(_row(fold, f"{name}_top1", model, s.top1, s.steps, s.covered))
+    return out
+
+
+def sequence_scores(train: pl.DataFrame, test: pl.DataFrame, col: str, graph: pl.DataFrame,
+                    n_values: int, eps: float) -> dict[str, M.Score]:
+    """The graph's P(next | current) against the uniform and frequency baselines."""
+    tr, te = M.change_pairs(train, col), M.change_pairs(test, col)
+    return {"graph": M.score_conditional(graph, te, n_values, eps),
+            "uniform": M.score_conditional(M.uniform_model(tr), te, n_values, eps),
+            "frequency": M.score_conditional(
+                M.frequency_model(tr, te.get_column("src").to_numpy()), te, n_values, eps)}
+
+
+def policy_for(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
+               n_primitives: int, selection: str = "map") -> BayesPolicy:
+    t = fold.tables
+    states = cluster["states"].filter(pl.col("map") == fold.split.map)
+    return BayesPolicy.from_tables(t["transitions"], t["forward"], t["action_given_state"],
+                                   t["action_given_prev"], t["action_prior"], states,
+                                   selection=selection, seed=params.seed,
+                                   n_states=fold.n_states, n_primitives=n_primitives)
+
+
+def prediction_rows(fold: Fold, policy: BayesPolicy, params: Params) -> list[dict]:
+    """next_waypoint_*, next_state_* and action_* rows of one fold."""
+    t = fold.tables
+    edges = t["edges"].select("src", "dst", pl.col("prob").alias("p"))
+    trans = t["transitions"].select(pl.col("state").alias("src"),
+                                    pl.col("next_state").alias("dst"), pl.col("prob").alias("p"))
+    rows = _score_rows(fold, "next_waypoint", sequence_scores(
+        fold.train, fold.test, "waypoint", edges, fold.n_waypoints, params.eps))
+    rows += _score_rows(fold, "next_state", sequence_scores(
+        fold.train, fold.test, "state", trans, fold.n_states, params.eps))
+    steps = M.frame_steps(fold.test, mode=params.forward_mode)
+    scores = M.action_scores(M.ActionTables.from_policy(policy), steps, policy.fallback_)
+    observed = steps.get_column("action").to_numpy().astype(np.int64)
+    k = policy.n_primitives_
+    observed = np.where(observed < k, observed, 0)  # a primitive id never trained on: id 0 is wrong
+    rows += _score_rows(fold, "action", {m: M.score_rows(sc, observed, params.eps)
+                                         for m, sc in scores.items()})
+    return rows
+
+
+# --------------------------------------------------------------------- rollouts
+
+def _rng(params: Params, fold: Fold, *keys: int) -> np.random.Generator:
+    return np.random.default_rng([params.seed, fold.index, *keys])
+
+
+def rollout_rows(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
+                 n_primitives: int) -> tuple[list[dict], list[dict]]:
+    """Table-1 runs of the potential field, the Bayesian policy and a random walk."""
+    t = fold.tables
+    tasks = R.tasks(fold.test, params.max_goals)[: params.max_tasks]
+    spawns = R.spawn_nodes(fold.train, params.n_spawns)
+    wp_xyz = np.zeros((fold.n_waypoints, 3))
+    wp_xyz[fold.waypoints["waypoint"].to_numpy()] = fold.waypoints.select("x", "y", "z").to_numpy()
+    speeds, overall = R.edge_speeds(fold.train, "waypoint")
+    wp_clock = R.Clock(wp_xyz, speeds, overall)
+    situations = cluster["situations"].filter(pl.col("map") == fold.split.map)
+    pf = PotentialField(FieldParams()).fit(t["edges"], t["nodes"], t["patterns"],
+                                          situations.select("situation", "health", "armor"))
+    # state-space agents: positions of the state prototypes, clocked like the humans
+    st = cluster["states"].filter(pl.col("map") == fold.split.map)
+    st_xyz = np.zeros((fold.n_states, 3))
+    st_xyz[st["state"].to_numpy()] = st.select("x", "y", "z").to_numpy()
+    st_feat = np.zeros((fold.n_states, 5))
+    st_feat[st["state"].to_numpy()] = st.select("x", "y", "z", "has_weapon", "armor").to_numpy()
+    s_speeds, s_overall = R.edge_speeds(fold.train, "state")
+    st_clock = R.Clock(st_xyz, s_speeds, s_overall)
+    radius = R.goal_radius(t["edges"])
+    policy = policy_for(fold, cluster, params, n_primitives, params.bayes_selection)
+    tr = t["transitions"]
+
+    def near_goal(state: int, goal: int) -> bool:
+        return bool(np.linalg.norm(st_xyz[state] - wp_xyz[goal]) <= radius)
+
+    runs, paths = [], {"potential_field": [], "bayes": [], "random_walk": []}
+    for task in tasks:
+        for rank, spawn in enumerate(spawns):
+            s0 = R.nearest_state(st_feat, wp_xyz[spawn], st_feat[task.start_state, 3:])
+            for code, model in enumerate(("potential_field", "bayes", "random_walk")):
+                rng = _rng(params, fold, task.task, rank, code)
+                if model == "potential_field":
+                    pf.reset()
+                    run = R.run_task(lambda n, s: pf.step(n, s).node, spawn, task, wp_clock,
+                                     limit_s=params.limit_s)
+                    start, visited = spawn, run.path
+                else:
+                    step = ((lambda n, s, rng=rng: policy.next_state(n, rng).value)
+                            if model == "bayes" else
+                            R.random_walk_step(tr["state"].to_numpy(), tr["next_state"].to_numpy(),
+                                               rng))
+                    run = R.run_task(step, s0, task, st_clock, near_goal, params.limit_s)
+                    start = s0
+                    visited = R.nearest_nodes(st_xyz[np.asarray(run.path)], wp_xyz).tolist()
+                paths[model].append(visited)
+                runs.append({"map": fold.split.map, "test_demo": fold.split.test_demo,
+                             "model": model, "task": task.task, "spawn": rank + 1,
+                             "start": start, "goals": list(task.goals),
+                             "goals_reached": run.goals_reached, "solved": run.solved,
+                             "time_s": None if np.isnan(run.time_s) else run.time_s,
+                             "human_s": task.human_s, "moves": len(run.path) - 1})
+    rows = []
+    human = R.human_visits(fold.test, fold.n_waypoints)
+    for model, visited in paths.items():
+        mine = [r for r in runs if r["model"] == model]
+        solved = [r for r in mine if r["solved"]]
+        ratio = [r["time_s"] / r["human_s"] for r in solved if r["human_s"] > 0]
+        rows.append(_row(fold, "table1_solved", model,
+                         len(solved) / len(mine) if mine else float("nan"), len(mine), len(mine)))
+        rows.append(_row(fold, "table1_time_ratio", model,
+                         float(np.mean(ratio)) if ratio else float("nan"), len(ratio), len(ratio)))
+        v = R.visit_counts(visited, fold.n_waypoints)
+        ok = v.sum() > 0 and human.sum() > 0
+        rows.append(_row(fold, "visit_jsd", model, M.js_divergence(v, human) if ok
+                         else float("nan"), int(v.sum()), int(v.sum())))
+    return rows, runs
+
+
+# --------------------------------------------------------------------- stage
+
+def pooled_rows(rows: list[dict]) -> list[dict]:
+    """Per map, metric and model: the step-weighted mean over folds (``test_demo = all``)."""
+    df = pl.DataFrame(rows).filter(pl.col("value").is_not_nan() & (pl.col("steps") > 0))
+    if not df.height:
+        return []
+    agg = (df.group_by("map", "metric", "model", maintain_order=True)
+           .agg(((pl.col("value") * pl.col("steps")).sum() / pl.col("steps").sum()).alias("value"),
+                pl.col("steps").sum(), pl.col("covered").sum(), pl.col("split").first()))
+    return agg.with_columns(test_demo=pl.lit(schema.ALL)).to_dicts()
+
+
+def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params: Params,
+             warn=lambda msg: None) -> dict[str, pa.Table]:
+    """Every fold of every map: metrics and runs (the stage's pure core)."""
+    n_primitives = int(assignments["primitive"].max()) + 1
+    need = ["waypoint", "situation", "state", "primitive", "x", "y", "z", "time_s", "segment"]
+    a = assignments.drop_nulls(need)
+    if a.height < assignments.height:
+        warn(f"{assignments.height - a.height} assignment rows with nulls left out")
+    rows, runs = [], []
+    for i, split in enumerate(S.splits(a, params.min_demos, params.tail_frac)):
+        S.assert_disjoint(split)
+        if not split.test.height or split.train.height < 2:
+            warn(f"{split.map}/{split.test_demo}: nothing to train or test on, skipped")
+            continue
+        fold = make_fold(split, i, cluster, params, n_primitives)
+        policy = policy_for(fold, cluster, params, n_primitives)
+        rows += prediction_rows(fold, policy, params)
+        r_rows, r_runs = rollout_rows(fold, cluster, params, n_primitives)
+        rows += r_rows
+        runs += r_runs
+    rows += pooled_rows(rows)
+    metrics = (pl.DataFrame(rows, schema={"map": pl.String, "test_demo": pl.String,
+                                          "metric": pl.String, "model": pl.String,
+                                          "value": pl.Float64, "steps": pl.Int64,
+                                          "covered": pl.Int64, "split": pl.String})
+               .sort("map", "test_demo", "metric", "model"))
+    run_schema = pl.from_arrow(schema.RUNS.empty_table()).schema
+    runs_df = pl.DataFrame(runs, schema=run_schema) if runs else pl.DataFrame(schema=run_schema)
+    return {"metrics": metrics.to_arrow(), "runs": runs_df.to_arrow()}
+
+
+def run(ctx, params: Params) -> dict[str, pa.Table]:
+    from stages import report
+
+    cluster = {k: pl.from_arrow(ctx.table("cluster", k))
+               for k in ("assignments", "waypoints", "situations", "states")}
+    out = evaluate(cluster["assignments"], cluster, params, ctx.warn)
+    ctx.write_file("report.md", report.render(out["metrics"], out["runs"],
+                                              cluster["assignments"], params))
+    return out
+
+
+STAGE = Stage(name="evaluate", version="1", params=Params, outputs=schema.TABLES,
+              upstream=("cluster", "graph", "model"), run=run,
+              doc="held-out next-waypoint/state/action likelihood and Table-1 rollouts")

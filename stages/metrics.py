@@ -146,57 +146,78 @@ class ActionTables:
     """Dense action tables over ``k`` primitives and ``n`` states.
 
     ``given_state[s, a]`` = P(a | s), ``given_prev[a_prev, a]`` = P(a | a_prev),
-    ``prior[a]`` = P(a); ``forward`` is long: ``state, action, next_state, p``
-    = P(s' | s, a). Rows absent from a table are probability 0.
+    ``prior[a]`` = P(a); the forward model is stored per state-graph edge:
+    ``forward[e, a]`` = P(edge_dst[e] | edge_src[e], a) (the layout of
+    :class:`stages.bayes_policy.BayesPolicy`). Absent entries are 0.
     """
 
     given_state: np.ndarray
     given_prev: np.ndarray
     prior: np.ndarray
-    forward: pl.DataFrame
+    edge_src: np.ndarray
+    edge_dst: np.ndarray
+    forward: np.ndarray
+
+    @classmethod
+    def from_policy(cls, policy) -> ActionTables:
+        """The tables a fitted ``BayesPolicy`` decides with."""
+        return cls(policy.given_state_, policy.given_prev_, policy.prior_,
+                   policy.edge_src_, policy.edge_dst_, policy.forward_)
+
+    @classmethod
+    def from_long(cls, given_state: np.ndarray, given_prev: np.ndarray, prior: np.ndarray,
+                  forward: pl.DataFrame) -> ActionTables:
+        """Build from a long forward table ``state, action, next_state, p``."""
+        k = prior.shape[0]
+        e = forward.select("state", "next_state").unique().sort("state", "next_state")
+        fw = np.zeros((e.height, k))
+        idx = forward.join(e.with_row_index("e"), on=["state", "next_state"])
+        fw[idx["e"].to_numpy(), idx["action"].to_numpy()] = idx["p"].to_numpy()
+        return cls(given_state, given_prev, prior, e["state"].to_numpy().astype(np.int64),
+                   e["next_state"].to_numpy().astype(np.int64), fw)
+
+    def forward_rows(self, s: np.ndarray, s_next: np.ndarray) -> np.ndarray:
+        """``F[i, a] = P(s_next[i] | s[i], a)`` for every step (zeros off the graph)."""
+        n = max(int(self.given_state.shape[0]), int(np.max(s_next, initial=0)) + 1,
+                int(np.max(self.edge_dst, initial=0)) + 1)
+        keys = self.edge_src.astype(np.int64) * n + self.edge_dst
+        order = np.argsort(keys, kind="stable")
+        keys = keys[order]
+        q = np.asarray(s, np.int64) * n + np.asarray(s_next, np.int64)
+        e = np.searchsorted(keys, q)
+        ok = (e < len(keys)) & (keys[np.minimum(e, max(len(keys) - 1, 0))] == q) if len(keys) \
+            else np.zeros(len(q), bool)
+        out = np.zeros((len(q), self.prior.shape[0]))
+        out[ok] = self.forward[order[e[ok]]]
+        return out
 
 
-def dense(rows: pl.DataFrame, key: str | None, value: str, shape: tuple[int, ...]) -> np.ndarray:
-    """Scatter a long table ``(key?, value, p)`` into a dense array."""
-    out = np.zeros(shape)
-    v = rows.get_column(value).to_numpy().astype(np.int64)
-    p = rows.get_column("p").to_numpy().astype(np.float64)
-    if key is None:
-        out[v] = p
-    else:
-        out[rows.get_column(key).to_numpy().astype(np.int64), v] = p
-    return out
-
-
-def forward_term(forward: pl.DataFrame, steps: pl.DataFrame, k: int) -> np.ndarray:
-    """``F[i, a] = P(s'_i | s_i, a)`` for every step ``i`` (steps x k)."""
-    pairs = steps.select("state", "next_state").unique(maintain_order=True).with_row_index("u")
-    idx = steps.select("state", "next_state").join(pairs, on=["state", "next_state"],
-                                                   how="left", maintain_order="left")
-    f = forward.join(pairs, on=["state", "next_state"], how="inner")
-    dense_u = np.zeros((pairs.height, k))
-    dense_u[f.get_column("u").to_numpy(), f.get_column("action").to_numpy().astype(np.int64)] = (
-        f.get_column("p").to_numpy())
-    return dense_u[idx.get_column("u").to_numpy()]
-
-
-def action_scores(tables: ActionTables, steps: pl.DataFrame) -> dict[str, np.ndarray]:
+def action_scores(tables: ActionTables, steps: pl.DataFrame,
+                  fallback: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Unnormalised P(a_t = . ) per step for eq. 4 and its three ablations.
 
     eq. 4 (2005 paper): P(a | s, s', a_prev) ∝ P(s' | s, a) P(a | s) P(a | a_prev) / P(a).
     ``state_only`` = P(a | s), ``prev_only`` = P(a | a_prev), ``prior`` = P(a).
     Where eq. 4 is zero for every action (the observed s -> s' never seen with
-    any primitive), it backs off to P(a | s) P(a | a_prev) / P(a).
+    any primitive), it backs off to P(a | s) P(a | a_prev) / P(a), as the
+    policy does. ``fallback[s]`` (the policy's) replaces a state without
+    successors by the prototype the policy would act from.
     """
-    k = tables.prior.shape[0]
+    n, k = tables.given_state.shape
     s = steps.get_column("state").to_numpy().astype(np.int64)
+    if fallback is not None:
+        inside = (s >= 0) & (s < len(fallback))
+        s = np.where(inside, fallback[np.clip(s, 0, len(fallback) - 1)], s)
+    s_next = steps.get_column("next_state").to_numpy().astype(np.int64)
     ap = steps.get_column("prev_action").to_numpy().astype(np.int64)
-    ps = tables.given_state[s]
-    pa = tables.given_prev[ap]
+    known_s = (s >= 0) & (s < n)
+    ps = np.where(known_s[:, None], tables.given_state[np.clip(s, 0, n - 1)], 0.0)
+    known_a = (ap >= 0) & (ap < k)
+    pa = np.where(known_a[:, None], tables.given_prev[np.clip(ap, 0, k - 1)], 0.0)
     prior = np.broadcast_to(tables.prior, (len(s), k))
     with np.errstate(divide="ignore", invalid="ignore"):
         temporal = np.where(prior > 0, ps * pa / prior, 0.0)
-    full = forward_term(tables.forward, steps, k) * temporal
+    full = tables.forward_rows(s, s_next) * temporal
     dead = full.sum(axis=1) <= 0
     full[dead] = temporal[dead]
     return {"eq4": full, "state_only": ps, "prev_only": pa, "prior": np.array(prior)}

@@ -102,11 +102,11 @@ def spawn_nodes(train: pl.DataFrame, n: int = 4) -> list[int]:
     return [int(w) for w in counts.get_column("waypoint").head(n)]
 
 
-def edge_speeds(train: pl.DataFrame) -> tuple[pl.DataFrame, float]:
-    """Median human speed per waypoint move ``src -> dst`` and over the map (qu/s)."""
+def edge_speeds(train: pl.DataFrame, col: str = "waypoint") -> tuple[pl.DataFrame, float]:
+    """Median human speed per move ``src -> dst`` of ``col`` and over the map (qu/s)."""
     over = list(TRAJ_KEY)
     d = (train.sort(over + ["frame"]).with_columns(
-        dst=pl.col("waypoint").shift(-1).over(over),
+        dst=pl.col(col).shift(-1).over(over),
         dt=pl.col("time_s").shift(-1).over(over) - pl.col("time_s"),
         dist=((pl.col("x").shift(-1).over(over) - pl.col("x")) ** 2
               + (pl.col("y").shift(-1).over(over) - pl.col("y")) ** 2
@@ -114,8 +114,8 @@ def edge_speeds(train: pl.DataFrame) -> tuple[pl.DataFrame, float]:
         .filter(pl.col("dt") > 0).with_columns(speed=pl.col("dist") / pl.col("dt"))
         .filter(pl.col("speed") >= MIN_SPEED))
     overall = float(d.get_column("speed").median()) if d.height else 300.0
-    per_edge = (d.filter(pl.col("dst") != pl.col("waypoint"))
-                .group_by(pl.col("waypoint").alias("src"), "dst")
+    per_edge = (d.filter(pl.col("dst") != pl.col(col))
+                .group_by(pl.col(col).alias("src"), "dst")
                 .agg(pl.col("speed").median()))
     return per_edge, overall
 
@@ -156,6 +156,33 @@ def run_task(step: Callable[[int, int], int], start: int, task: Task, clock: Clo
             k += 1
     solved = k == n
     return Run(solved, t if solved else float("nan"), k, path)
+
+
+def goal_radius(edges: pl.DataFrame) -> float:
+    """How near a state-space agent must come to a goal waypoint: half a median edge,
+    so the goal's own neighbours do not count as reaching it."""
+    length = edges.get_column("length").drop_nulls()
+    return 0.5 * float(length.median()) if len(length) else 0.0
+
+
+def nearest_nodes(points: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """Index of the nearest row of ``nodes`` for every row of ``points``."""
+    points = np.atleast_2d(np.asarray(points, float))
+    d = ((points[:, None, :] - np.asarray(nodes, float)[None, :, :]) ** 2).sum(-1)
+    return np.argmin(d, axis=1)
+
+
+def nearest_state(features: np.ndarray, xyz: np.ndarray, rest: np.ndarray) -> int:
+    """State prototype nearest to (``xyz``, ``rest``), each dimension standardised.
+
+    Starts the Bayesian policy at a spawn: position from the spawn waypoint,
+    the other state variables (weapon, armor) from the human at the task start.
+    """
+    f = np.asarray(features, float)
+    scale = f.std(axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    q = np.r_[np.asarray(xyz, float), np.asarray(rest, float)]
+    return int(np.argmin((((f - q) / scale) ** 2).sum(axis=1)))
 
 
 def random_walk_step(src: np.ndarray, dst: np.ndarray, rng: np.random.Generator

@@ -81,7 +81,7 @@ def test_eq4_and_ablations_on_planted_tables():
     prior = np.array([0.7, 0.3])
     forward = pl.DataFrame({"state": [0, 0], "action": [0, 1], "next_state": [0, 1],
                             "p": [1.0, 1.0]})
-    t = M.ActionTables(given_state, given_prev, prior, forward)
+    t = M.ActionTables.from_long(given_state, given_prev, prior, forward)
     steps = pl.DataFrame({"state": [0, 0], "next_state": [1, 0], "action": [1, 0],
                           "prev_action": [0, 0]})
     sc = M.action_scores(t, steps)
@@ -98,7 +98,7 @@ def test_eq4_and_ablations_on_planted_tables():
 
 
 def test_eq4_backs_off_when_the_state_change_was_never_seen():
-    t = M.ActionTables(np.array([[0.25, 0.75]]), np.array([[0.5, 0.5], [0.5, 0.5]]),
+    t = M.ActionTables.from_long(np.array([[0.25, 0.75]]), np.array([[0.5, 0.5], [0.5, 0.5]]),
                        np.array([0.5, 0.5]), pl.DataFrame({"state": [0], "action": [0],
                                                            "next_state": [0], "p": [1.0]}))
     steps = pl.DataFrame({"state": [0], "next_state": [7], "action": [1], "prev_action": [0]})

@@ -1,0 +1,47 @@
+"""Tables of the ``evaluate`` stage: held-out metrics and simulated runs.
+
+Metric and model names are a contract (reports stay comparable across
+versions): see ``METRICS`` and ``MODELS``. ``test_demo`` is ``all`` for the
+step-weighted pool of a map's folds.
+"""
+
+from __future__ import annotations
+
+import pyarrow as pa
+
+from . import f
+
+METRICS_NAMES = ("next_waypoint_nll", "next_waypoint_top1", "next_state_nll", "next_state_top1",
+                 "action_nll", "action_top1", "table1_solved", "table1_time_ratio", "visit_jsd")
+MODEL_NAMES = ("graph", "uniform", "frequency", "eq4", "state_only", "prev_only", "prior",
+               "potential_field", "bayes", "random_walk")
+ALL = "all"
+
+METRICS = pa.schema([
+    f("map", pa.string(), nullable=False),
+    f("test_demo", pa.string(), nullable=False, doc="held-out demo id, or 'all' (pooled)"),
+    f("metric", pa.string(), nullable=False, doc="one of METRICS_NAMES"),
+    f("model", pa.string(), nullable=False, doc="one of MODEL_NAMES (baselines are models)"),
+    f("value", pa.float64(), doc="bits/step for *_nll, share for *_top1 and table1_solved, "
+                                 "bot/human time for table1_time_ratio, bits for visit_jsd"),
+    f("steps", pa.int64(), doc="held-out steps (or runs, for table1_*; visits, for visit_jsd)"),
+    f("covered", pa.int64(), doc="steps whose current prototype was seen in training"),
+    f("split", pa.string(), doc="leave_one_demo_out | tail"),
+])
+
+RUNS = pa.schema([
+    f("map", pa.string(), nullable=False),
+    f("test_demo", pa.string(), nullable=False),
+    f("model", pa.string(), nullable=False, doc="potential_field | bayes | random_walk"),
+    f("task", pa.int32(), nullable=False, doc="pickup sequence id within the fold"),
+    f("spawn", pa.int32(), nullable=False, doc="1-4: rank of the spawn node (SP 1-4)"),
+    f("start", pa.int32(), doc="start node: waypoint (potential_field) or state"),
+    f("goals", pa.list_(pa.int32()), doc="goal waypoints in the order the human reached them"),
+    f("goals_reached", pa.int32()),
+    f("solved", pa.bool_(), doc="all goals in order within the time limit"),
+    f("time_s", pa.float64(), unit="s", doc="game time to the last goal; null when not solved"),
+    f("human_s", pa.float64(), unit="s", doc="the human's time for the same pickups"),
+    f("moves", pa.int32(), doc="steps the agent took"),
+])
+
+TABLES: dict[str, pa.Schema] = {"metrics": METRICS, "runs": RUNS}

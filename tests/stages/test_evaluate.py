@@ -1,0 +1,162 @@
+"""The evaluate stage end to end on planted corridors (MemoryContext)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import polars as pl
+import pyarrow as pa
+import pytest
+
+from pipeline.testing import MemoryContext
+from schemas import evaluate as schema
+from schemas.cluster import ASSIGNMENTS
+from stages import evaluate as E
+from tests.stages.test_evaluate_planted import walk
+
+SITS = [0, 0, 0, 1, 1, 1, 2, 2, 2, 2]   # pickups on entering node 3 and node 6
+EPS = E.Params().eps
+
+
+def cluster_tables(assign: pl.DataFrame, n: int = 10) -> dict[str, pa.Table]:
+    ids = np.arange(n, dtype=np.int32)
+    pos = {"x": ids * 100.0, "y": np.zeros(n), "z": np.zeros(n)}
+    m = ["corridor"] * n
+    return {
+        "assignments": assign.select(ASSIGNMENTS.names).to_arrow(),
+        "waypoints": pl.DataFrame({"map": m, "waypoint": ids, **pos, "wins": np.ones(n)}).to_arrow(),
+        "states": pl.DataFrame({"map": m, "state": ids, **pos, "has_weapon": np.zeros(n),
+                                "armor": np.zeros(n), "wins": np.ones(n)}).to_arrow(),
+        "situations": pl.DataFrame({"map": ["corridor"] * 3, "situation": [0, 1, 2],
+                                    "health": [100.0] * 3, "armor": [0.0, 50.0, 100.0],
+                                    "wins": [1, 1, 1]}).to_arrow(),
+    }
+
+
+def corridor_demos(n_demos: int = 3, extra: pl.DataFrame | None = None) -> pl.DataFrame:
+    parts = [walk(f"d{d}", list(range(10)), segment=10 * d + w, start_frame=1000 * w,
+                  situations=SITS) for d in range(n_demos) for w in range(2)]
+    return pl.concat(parts + ([extra] if extra is not None else []))
+
+
+def run_stage(assign: pl.DataFrame, **params):
+    ctx = MemoryContext({"cluster": cluster_tables(assign)})
+    out = E.run(ctx, E.Params(**params))
+    return {k: pl.from_arrow(v) for k, v in out.items()}, ctx
+
+
+def value(metrics: pl.DataFrame, metric: str, model: str, demo: str = schema.ALL) -> pl.DataFrame:
+    return metrics.filter((pl.col("metric") == metric) & (pl.col("model") == model)
+                          & (pl.col("test_demo") == demo))
+
+
+@pytest.fixture(scope="module")
+def corridor_run():
+    return run_stage(corridor_demos())
+
+
+def test_outputs_conform_and_use_the_contract_names(corridor_run):
+    out, ctx = corridor_run
+    from schemas import conform
+    for name, sch in schema.TABLES.items():
+        conform(out[name].to_arrow(), sch, name)
+    m = out["metrics"]
+    assert set(m["metric"]) == set(schema.METRICS_NAMES)
+    assert set(m["model"]) == set(schema.MODEL_NAMES)
+    assert set(m["test_demo"]) == {"d0", "d1", "d2", schema.ALL}
+    assert "report.md" in ctx.written
+
+
+def test_corridor_next_waypoint_is_certain(corridor_run):
+    m = corridor_run[0]["metrics"]
+    g = value(m, "next_waypoint_top1", "graph")
+    assert g["value"][0] == 1.0
+    assert g["steps"][0] == 3 * 2 * 9 and g["covered"][0] == 54   # 3 folds x 2 walks x 9 moves
+    nll = value(m, "next_waypoint_nll", "graph")["value"][0]
+    assert nll == pytest.approx(-math.log2(1 - EPS + EPS / 9))      # ~0: only the floor
+    # out-degree 1 everywhere: the uniform baseline is certain too, frequency is not
+    assert value(m, "next_waypoint_nll", "uniform")["value"][0] == pytest.approx(nll)
+    assert value(m, "next_waypoint_top1", "frequency")["value"][0] < 0.5
+    assert value(m, "next_state_top1", "graph")["value"][0] == 1.0
+
+
+def test_corridor_action_steps_and_bounds(corridor_run):
+    m = corridor_run[0]["metrics"]
+    # per walk 30 frames: the first has no predecessor, the last run of 3 no later state
+    assert value(m, "action_nll", "eq4")["steps"][0] == 3 * 2 * 26
+    for model in ("eq4", "state_only", "prev_only", "prior"):
+        v = value(m, "action_top1", model)["value"][0]
+        assert 0.0 <= v <= 1.0
+    # two primitives with P(a) = 2/3, 1/3: the prior's NLL is their entropy-ish, under 1 bit
+    assert value(m, "action_nll", "prior")["value"][0] < 1.0
+    # leaving a node follows a dwell: the temporal term beats the marginal
+    assert (value(m, "action_nll", "prev_only")["value"][0]
+            < value(m, "action_nll", "prior")["value"][0])
+
+
+def test_corridor_table1_is_solved_at_path_speed(corridor_run):
+    out = corridor_run[0]
+    runs = out["runs"]
+    assert runs.height == 3 * 2 * 1 * 3           # folds x tasks x one spawn (node 0) x agents
+    assert runs["solved"].all()
+    # six 100-qu moves at the humans' 1000 qu/s, vs the human's 1.8 s
+    assert np.allclose(runs["time_s"].to_numpy(), 0.6)
+    assert np.allclose(runs["human_s"].to_numpy(), 1.8)
+    m = out["metrics"]
+    for agent in ("potential_field", "bayes", "random_walk"):
+        assert value(m, "table1_solved", agent)["value"][0] == 1.0
+        assert value(m, "table1_time_ratio", agent)["value"][0] == pytest.approx(1 / 3)
+        assert 0.0 < value(m, "visit_jsd", agent)["value"][0] < 1.0
+
+
+def test_no_test_frame_reaches_a_training_table(monkeypatch):
+    seen = []
+    real = E.build_tables
+
+    def spy(assignments, waypoints, params, n_primitives=None):
+        seen.append(set(pl.from_arrow(assignments)["demo_id"].unique()))
+        return real(assignments, waypoints, params, n_primitives)
+
+    monkeypatch.setattr(E, "build_tables", spy)
+    out, _ = run_stage(corridor_demos())
+    folds = out["metrics"].filter(pl.col("test_demo") != schema.ALL)["test_demo"].unique()
+    assert len(seen) == 3
+    for demo in folds:
+        assert any(demo not in s and len(s) == 2 for s in seen)
+    assert all(len(s) == 2 for s in seen)
+
+
+def test_a_move_seen_only_in_the_test_demo_costs_the_floor():
+    # d2 alone takes the branch 4 -> 7 once: held out, the graph has never seen it
+    branch = walk("d2", [4, 7, 8, 9], segment=99, start_frame=5000, situations=[1, 2, 2, 2])
+    out, _ = run_stage(corridor_demos(extra=branch))
+    g = value(out["metrics"], "next_waypoint_nll", "graph", "d2")
+    steps = g["steps"][0]
+    assert steps == 2 * 9 + 3
+    floor = -math.log2(EPS / 9)
+    sure = -math.log2(1 - EPS + EPS / 9)
+    assert g["value"][0] == pytest.approx((floor + (steps - 1) * sure) / steps, rel=1e-6)
+
+
+def test_same_seed_same_tables_and_report():
+    a, ca = run_stage(corridor_demos(), seed=3)
+    b, cb = run_stage(corridor_demos(), seed=3)
+    for k in a:
+        assert a[k].equals(b[k])
+    assert ca.written["report.md"] == cb.written["report.md"]
+
+
+def test_a_single_demo_map_is_split_by_tails():
+    fwd, back = list(range(10)), list(range(9, -1, -1))
+    out, _ = run_stage(pl.concat([walk("solo", fwd if s % 2 == 0 else back, segment=s,
+                                       start_frame=100 * s) for s in range(4)]))
+    m = out["metrics"]
+    assert set(m["split"]) == {"tail"}
+    # 20% of each 30-frame walk = its last 6 frames = two nodes: one move per walk held out
+    # (8 -> 9 forwards, 1 -> 0 backwards). Training saw those nodes only walked the other
+    # way (the crossing into the tail is cut), so the graph is confidently wrong.
+    g = value(m, "next_waypoint_top1", "graph", "solo")
+    assert (g["steps"][0], g["covered"][0], g["value"][0]) == (4, 4, 0.0)
+    nll = value(m, "next_waypoint_nll", "graph", "solo")["value"][0]
+    assert nll == pytest.approx(-math.log2(EPS / 9))
