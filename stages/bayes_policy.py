@@ -84,6 +84,9 @@ class BayesPolicy:
         self = cls(selection=selection, seed=seed)
         self.transition_ = _dense(tr, "state", "next_state", (ns, ns))
         self.given_state_ = _dense(pas, "state", "primitive", (ns, na))
+        self.visits_ = np.zeros(ns)
+        if len(pas):
+            np.add.at(self.visits_, pas["state"].to_numpy(), pas["count"].to_numpy())
         self.given_prev_ = _dense(pap, "prev_primitive", "primitive", (na, na))
         self.prior_ = _dense(pa_.with_columns(r=0), "r", "primitive", (1, na))[0]
         # forward P(s'|s,a) for each edge s -> s' of the state graph: rows of length na
@@ -119,7 +122,7 @@ class BayesPolicy:
         self.fallback_ = ids.copy()
         if not known.any():
             return
-        visits = self.given_state_.sum(axis=1)  # > 0 where the state was observed
+        visits = self.visits_
         default = int(np.flatnonzero(known)[np.argmax(visits[known])])
         self.default_state_ = default
         unknown = ~known

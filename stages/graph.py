@@ -154,9 +154,9 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
         ctx.warn("graph: assignments has no `segment`; one trajectory per (demo, client)")
     assignments = assignments.select(keep)
     waypoints = ctx.table("cluster", "waypoints")
-    try:
-        n_prim = ctx.table("cluster", "primitives", columns=["primitive"]).num_rows
-    except (KeyError, ValueError):
+    try:  # the k of k-means, so smoothing also covers primitives unseen on this map
+        n_prim = ctx.table("extract", "primitives", columns=["primitive"]).num_rows
+    except Exception:  # noqa: BLE001 - without it, the largest observed id + 1
         n_prim = None
     out = build_tables(assignments, waypoints, params, n_prim)
     maps = set(pl.from_arrow(assignments)["map"].drop_nulls().unique().to_list())
@@ -167,5 +167,5 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
 
 
 STAGE = Stage(name="graph", version="1", params=Params, outputs=schema.TABLES,
-              upstream=("cluster",), run=run,
+              upstream=("cluster", "extract"), run=run,
               doc="waypoint graph, movement patterns and the 2005 probability tables")

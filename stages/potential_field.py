@@ -154,10 +154,14 @@ class PotentialField:
         if situations is None or not len(self.situations_):
             return
         s = _frame(situations)
-        coord_cols = [c for c, t in s.schema.items()
-                      if c not in ("map", "situation", "wins", "count") and t.is_numeric()]
         ids = s["situation"].to_numpy().astype(np.int64)
-        x = s.select(coord_cols).to_numpy().astype(np.float64) if coord_cols else np.zeros((len(ids), 1))
+        if "vector" in s.columns and len(s):  # the cluster prototypes in original units
+            x = np.array(s["vector"].to_list(), dtype=np.float64).reshape(len(ids), -1)
+        else:
+            cols = [c for c, t in s.schema.items()
+                    if c not in ("map", "situation", "wins", "count") and t.is_numeric()]
+            x = s.select(cols).to_numpy().astype(np.float64) if cols else np.zeros((len(ids), 1))
+        x = np.nan_to_num(x)
         known = np.isin(ids, self.situations_)
         if not known.any():
             return

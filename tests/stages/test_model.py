@@ -1,0 +1,107 @@
+"""The model stage: artifacts written through the context load back without it."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import polars as pl
+import pyarrow as pa
+
+from pipeline.testing import MemoryContext
+from schemas import conform
+from schemas import model as schema
+from stages import graph, model
+
+# T junction (stem 0-1-2, arms 2-3-4 and 2-5-6), walked out and back in four situations
+XY = [(0, 0), (100, 0), (200, 0), (200, 100), (200, 200), (200, -100), (200, -200)]
+SEGMENTS = [[0, 1, 2, 3, 4], [0, 1, 2, 5, 6], [4, 3, 2, 1, 0], [6, 5, 2, 1, 0]]
+SITUATIONS = [0, 1, 2, 3]
+
+
+def cluster_tables():
+    rows = []
+    for seg, (path, sit) in enumerate(zip(SEGMENTS, SITUATIONS)):
+        for i, w in enumerate(path):
+            rows.append({"demo_id": f"demo{seg % 2}", "client": 0, "frame": i, "map": "m",
+                         "segment": seg, "waypoint": w, "situation": sit,
+                         "state": min(w, 3), "primitive": (w + i) % 4})
+    wp = pa.table({"map": ["m"] * 7, "waypoint": list(range(7)),
+                   "x": [float(p[0]) for p in XY], "y": [float(p[1]) for p in XY],
+                   "z": [0.0] * 7, "wins": [1] * 7})
+    states = pa.table({"map": ["m"] * 4, "state": [0, 1, 2, 3], "x": [0.0, 100, 200, 300],
+                       "y": [0.0] * 4, "z": [0.0] * 4, "has_weapon": [0.0] * 4,
+                       "armor": [0.0] * 4, "wins": [1] * 4})
+    return {"assignments": pa.Table.from_pylist(rows), "waypoints": wp, "states": states}
+
+
+def run_stage(tmp_path, params=model.Params()):
+    cl = cluster_tables()
+    g = graph.run(MemoryContext({"cluster": cl}), graph.Params())
+    ctx = MemoryContext({"cluster": cl, "graph": g})
+    out = model.run(ctx, params)
+    for rel, data in ctx.written.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_bytes(data)
+    return out, ctx, g
+
+
+def test_stage_outputs_conform_and_report_goal_reach(tmp_path):
+    out, ctx, _ = run_stage(tmp_path)
+    for name, table in out.items():
+        conform(table, schema.TABLES[name], name)
+    assert set(ctx.written) == {"m/model.json", "m/arrays.npz"}
+    row = out["models"].to_pylist()[0]
+    assert row["n_waypoints"] == 7 and row["n_situations"] == 4 and row["goal_reach"] == 1.0
+    gr = pl.from_arrow(out["goal_reach"])
+    assert sorted(gr.select("start", "goal").rows()) == [(0, 4), (0, 6), (4, 0), (6, 0)]
+
+
+def test_loaded_model_decides_like_the_fitted_one(tmp_path):
+    out, _, g = run_stage(tmp_path)
+    m = model.load(tmp_path / "m")
+    meta = json.loads((tmp_path / "m" / "model.json").read_text())
+    assert meta["training_demos"] == ["demo0", "demo1"] and meta["map"] == "m"
+    assert meta["params"]["selection"] == "map" and meta["format_version"] == model.FORMAT_VERSION
+    fitted = model.fit_map({k: v for k, v in g.items()}, cluster_tables()["states"], None,
+                           model.Params(), "m")
+    for s in range(4):
+        for prev in (None, 0, 3):
+            assert m.policy.decide(s, prev) == fitted.policy.decide(s, prev)
+    assert m.potential_field.run_to_goal(0, 1, 6, 20) == (True, [0, 1, 2, 5, 6])
+    assert m.potential_field.step(2, 77).flag == "explore"  # unknown situation, no prototypes
+
+
+def test_load_accepts_the_json_path_and_rejects_other_formats(tmp_path):
+    run_stage(tmp_path)
+    assert model.load(tmp_path / "m" / "model.json").meta["map"] == "m"
+    meta = json.loads((tmp_path / "m" / "model.json").read_text())
+    meta["format_version"] = 999
+    (tmp_path / "m" / "model.json").write_text(json.dumps(meta))
+    try:
+        model.load(tmp_path / "m")
+    except ValueError as exc:
+        assert "999" in str(exc)
+    else:
+        raise AssertionError("a model of another format must not load silently")
+
+
+def test_ten_thousand_decisions_are_well_under_a_second(tmp_path):
+    run_stage(tmp_path)
+    t0 = time.perf_counter()
+    m = model.load(tmp_path / "m")
+    rng = np.random.default_rng(0)
+    states, prev = rng.integers(0, 4, 10_000), None
+    for s in states:
+        prev = m.policy.decide(int(s), prev).primitive
+    assert time.perf_counter() - t0 < 1.0
+
+
+def test_no_map_with_edges_warns_and_returns_empty_tables():
+    cl = cluster_tables()
+    one = cl["assignments"].slice(0, 1)  # a single frame: no move, no edge
+    g = graph.run(MemoryContext({"cluster": {**cl, "assignments": one}}), graph.Params())
+    ctx = MemoryContext({"cluster": cl, "graph": g})
+    out = model.run(ctx, model.Params())
+    assert all(t.num_rows == 0 for t in out.values()) and ctx.warnings

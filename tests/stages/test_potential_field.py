@@ -1,0 +1,146 @@
+"""The 2004 potential-field controller on graphs whose right answers are known."""
+
+from __future__ import annotations
+
+import numpy as np
+import polars as pl
+import pyarrow as pa
+import pytest
+
+from stages import graph
+from stages.potential_field import (
+    DEAD_END,
+    EXPLORE,
+    OK,
+    SITUATION_FALLBACK,
+    FieldParams,
+    PotentialField,
+    _inverse_power,
+    fit_forces,
+)
+
+
+def assignments(segments, situations):
+    rows = []
+    for seg, (path, sit) in enumerate(zip(segments, situations)):
+        for i, w in enumerate(path):
+            rows.append({"demo_id": "d", "client": 0, "frame": 100 * seg + i, "map": "m",
+                         "segment": seg, "waypoint": w, "situation": sit, "state": w,
+                         "primitive": 0})
+    return pa.Table.from_pylist(rows)
+
+
+def waypoints(xy):
+    return pa.table({"map": ["m"] * len(xy), "waypoint": list(range(len(xy))),
+                     "x": [float(p[0]) for p in xy], "y": [float(p[1]) for p in xy],
+                     "z": [0.0] * len(xy), "wins": [1] * len(xy)})
+
+
+def field(segments, situations, xy, params=FieldParams(), sit_table=None):
+    t = graph.build_tables(assignments(segments, situations), waypoints(xy))
+    return PotentialField(params).fit(t["edges"], t["nodes"], t["patterns"], sit_table), t
+
+
+CORRIDOR = [(100 * i, 0) for i in range(10)]
+# stem 0-1-2, arm 3-4 up, arm 5-6 down
+T_XY = [(0, 0), (100, 0), (200, 0), (200, 100), (200, 200), (200, -100), (200, -200)]
+T_SEGMENTS = [[0, 1, 2, 3, 4], [0, 1, 2, 5, 6], [4, 3, 2, 1, 0], [6, 5, 2, 1, 0]]
+T_SITUATIONS = [0, 1, 2, 2]
+
+
+def test_corridor_field_reproduces_ascending_potentials_and_reaches_goal():
+    pf, _ = field([list(range(10)), list(range(9, -1, -1))], [0, 1], CORRIDOR)
+    s0, _ = pf.situation_index(0)
+    assert pf.fit_error_[s0] < 1e-6
+    assert np.all(np.diff(pf.potentials_[s0]) > 0)  # f_desired = 1..10 along the corridor
+    ok, path = pf.run_to_goal(0, 0, 9, max_steps=30)
+    assert ok and path == list(range(10))
+
+
+def test_gradient_descent_matches_the_least_squares_solution():
+    rng = np.random.default_rng(0)
+    d = 1.0 + np.abs(np.subtract.outer(np.arange(8), np.arange(8))).astype(float)
+    k = _inverse_power(d, 2)  # d_ii = 1 here, so K is diagonally dominant
+    fdes = rng.uniform(1, 10, 8)
+    gold = np.linalg.solve(k, fdes)
+    got = fit_forces(k, fdes, FieldParams(n_iter=3000, final_rate=0.5))
+    assert np.allclose(got, gold, rtol=1e-4, atol=1e-6)
+
+
+def test_t_junction_turns_towards_each_situations_goal():
+    pf, _ = field(T_SEGMENTS, T_SITUATIONS, T_XY)
+    assert pf.step(2, 0) == (3, OK)
+    pf.reset()
+    assert pf.step(2, 1) == (5, OK)
+    assert pf.run_to_goal(0, 0, 4, 20)[1] == [0, 1, 2, 3, 4]
+    assert pf.run_to_goal(0, 1, 6, 20)[1] == [0, 1, 2, 5, 6]
+
+
+def test_detour_in_a_pattern_still_gives_a_goal_directed_field():
+    # Figure 4 of the paper: the player went 2 -> 7 -> 2 before heading on to 4.
+    xy = [(0, 0), (100, 0), (200, 0), (300, 0), (400, 0), (0, 0), (0, 0), (200, 100)]
+    segs = [[0, 1, 2, 7, 2, 3, 4], [4, 3, 2, 1, 0]]
+    pf, _ = field(segs, [0, 1], xy)
+    ok, path = pf.run_to_goal(0, 0, 4, 20)
+    assert ok and 7 not in path
+
+
+RING = [(100 * np.cos(a), 100 * np.sin(a)) for a in np.linspace(0, 2 * np.pi, 6, endpoint=False)]
+RING_SEGS = [[0, 1, 2, 3, 4, 5, 0], [0, 5, 4, 3, 2, 1, 0]]
+
+
+def _explore(pf, steps):
+    node, seen, flags = 0, [0], set()
+    for _ in range(steps):
+        node, flag = pf.step(node, situation=99)
+        seen.append(node)
+        flags.add(flag)
+    return seen, flags
+
+
+def test_pheromone_trail_explores_where_no_field_exists():
+    pf, _ = field(RING_SEGS, [0, 1], RING)
+    seen, flags = _explore(pf, 5)
+    assert flags == {EXPLORE}
+    assert sorted(seen[:6]) == list(range(6))  # around the ring, never back
+    pf_no_trail, _ = field(RING_SEGS, [0, 1], RING, FieldParams(deposit=0.0))
+    seen, _ = _explore(pf_no_trail, 5)
+    assert len(set(seen)) == 2  # without a trail ties always pick the same pair
+
+
+def test_pheromone_evaporates_linearly_and_is_laid_on_the_node_left():
+    p = FieldParams(deposit=1.0, evaporation=0.25, diffusion=0.4)
+    pf, _ = field(RING_SEGS, [0, 1], RING, p)
+    pf.step(0, 0)
+    assert pf.pheromone_[0] == pytest.approx(1.0)
+    pf.step(1, 0)
+    assert pf.pheromone_[0] == pytest.approx(1.0 - 0.4 * 0.25)
+    assert pf.pheromone_[1] == pytest.approx(1.0)
+
+
+def test_unknown_situation_uses_the_nearest_situation_prototype():
+    sits = pl.DataFrame({"map": ["m"] * 4, "situation": [0, 1, 2, 3],
+                         "vector": [[100.0, 0.0], [100.0, 100.0], [100.0, 90.0], [0.0, 0.0]]})
+    pf, _ = field(T_SEGMENTS, T_SITUATIONS, T_XY, sit_table=sits)
+    # situation 3 has no pattern; its nearest prototype with a field is 0 (same x offset, y 0)
+    assert pf.step(2, 1) == (5, OK)
+    pf.reset()
+    node, flag = pf.step(2, 3)
+    assert flag == SITUATION_FALLBACK and pf.situation_index(3)[0] == pf.situation_index(0)[0]
+    assert node == 3
+    assert pf.step(2, 12345).flag == EXPLORE  # not a prototype at all
+
+
+def test_dead_ends_and_bad_nodes_never_raise():
+    pf, _ = field([[0, 1, 2]], [0], [(0, 0), (100, 0), (200, 0)])
+    assert pf.step(2, 0) == (2, DEAD_END)   # 2 was never left
+    assert pf.step(-1, 0) == (-1, DEAD_END)
+    assert pf.step(10**6, 0).flag == DEAD_END
+
+
+def test_arrays_round_trip():
+    pf, _ = field(T_SEGMENTS, T_SITUATIONS, T_XY)
+    back = PotentialField.from_arrays(pf.to_arrays(), pf.to_meta())
+    for k in PotentialField.ARRAYS:
+        assert np.array_equal(getattr(back, k), getattr(pf, k)), k
+    assert back.run_to_goal(0, 1, 6, 20) == pf.run_to_goal(0, 1, 6, 20)
