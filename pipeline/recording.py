@@ -263,6 +263,12 @@ class Recording:
         self.stream.log(entity, rr.BarChart(np.asarray(values, dtype=np.float64), color=color),
                         static=True)
 
+    def bars_at(self, entity: str, x: ArrayLike, values: ArrayLike, *,
+                color: ArrayLike | None = None) -> None:
+        """A static bar chart with explicit x positions (bars of several entities interleave)."""
+        self.stream.log(entity, rr.BarChart(np.asarray(values, dtype=np.float64), color=color,
+                                            abscissa=np.asarray(x, dtype=np.float64)), static=True)
+
     def document(self, entity: str, text: str, *, markdown: bool = True) -> None:
         """A static text document (legend, summary table)."""
         media = rr.MediaType.MARKDOWN if markdown else rr.MediaType.TEXT

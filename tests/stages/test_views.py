@@ -202,3 +202,116 @@ def test_edge_style_orders_by_probability():
     colors, radii = edge_style(np.array([0.0, 0.5, 1.0]))
     assert np.all(np.diff(radii) > 0)
     assert colors[0].tolist() == [68, 1, 84] and colors[-1].tolist() == [253, 231, 37]
+
+
+def extract_tables() -> dict[str, pa.Table]:
+    """Two trajectories (30 and 10 frames) and 3 primitives."""
+    from schemas import extract as E
+
+    n = 40
+    demo = [DEMO_A] * 30 + [DEMO_B] * 10
+    prim = np.arange(n) % 3
+    fwd = np.array([300.0, 0.0, -200.0])[prim]
+    actions = _conform_all({
+        "demo_id": demo, "client": [0] * n, "frame": list(range(30)) + list(range(10)),
+        "map": ["q2dm1"] * n, "time_s": [i * 0.1 for i in range(30)] + [i * 0.1 for i in range(10)],
+        "segment": [0] * 30 + [1] * 10, "yaw": [1.0] * n, "pitch": [0.0] * n, "forward": fwd,
+        "side": [0.0] * n, "up": [0.0] * n, "primitive": prim}, E.ACTIONS)
+    prims = _conform_all({"primitive": [0, 1, 2], "yaw": [1.0] * 3, "pitch": [0.0] * 3,
+                          "forward": [300.0, 0, -200], "side": [0.0] * 3, "up": [0.0] * 3,
+                          "count": [14, 13, 13]}, E.PRIMITIVES)
+    return {"actions": actions, "primitives": prims, "states": E.STATES.empty_table()}
+
+
+def test_extract_view(tmp_path):
+    from stages.views import extract
+
+    s = record(tmp_path, "extract", {"extract": extract_tables()}, extract.log, max_trajectories=1)
+    a = DEMO_A[:8]
+    for name in ("yaw", "pitch"):
+        assert s[f"/plots/turn/{a}/c0/{name}"]["rows"] == 30
+    for name in ("forward", "side", "up"):
+        assert s[f"/plots/move/{a}/c0/{name}"]["rows"] == 30
+    assert s[f"/plots/primitive/{a}/c0"]["rows"] == 30
+    assert s[f"/space/now/{a}/c0"]["timelines"] == {"frame", "time"}
+    assert not any(DEMO_B[:8] in k for k in s)           # only the longest trajectory
+    assert s["/space/actions"]["instances"]["Points3D:positions"] == 40
+    assert s["/space/primitives"]["instances"]["Points3D:positions"] == 3
+
+
+def model_inputs(tmp_path: Path) -> tuple[dict, Path]:
+    """Graph tables of the square plus one pattern 0->1->2->3 in situation 0, and the
+    model stage's own run on them (its artifacts written to ``tmp_path``)."""
+    from schemas import graph as G
+    from stages import model as M
+
+    g = graph_tables()
+    g["patterns"] = _conform_all({"map": ["q2dm1"] * 4, "pattern": [0] * 4, "situation": [0] * 4,
+                                  "step": [0, 1, 2, 3], "waypoint": [0, 1, 2, 3],
+                                  "demo_id": [DEMO_A] * 4, "client": [0] * 4, "segment": [0] * 4,
+                                  "frame": [0, 5, 10, 15], "ends_in_change": [True] * 4}, G.PATTERNS)
+    g["forward"] = _conform_all({"map": ["q2dm1"] * 2, "state": [0, 1], "primitive": [0, 0],
+                                 "next_state": [1, 2], "count": [1, 1], "prob": [1.0, 1.0]}, G.FORWARD)
+    g["action_given_state"] = _conform_all({"map": ["q2dm1"] * 2, "state": [0, 1],
+                                            "primitive": [0, 0], "count": [1, 1],
+                                            "prob": [1.0, 1.0]}, G.ACTION_GIVEN_STATE)
+    g["action_given_prev"] = _conform_all({"map": ["q2dm1"], "prev_primitive": [0], "primitive": [0],
+                                           "count": [1], "prob": [1.0]}, G.ACTION_GIVEN_PREV)
+    g["action_prior"] = _conform_all({"map": ["q2dm1"], "primitive": [0], "count": [1],
+                                      "prob": [1.0]}, G.ACTION_PRIOR)
+    ctx = MemoryContext({"graph": g})
+    out = M.run(ctx, M.Params())
+    folder = tmp_path / "model"
+    for rel, data in ctx.written.items():
+        (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+        (folder / rel).write_bytes(data)
+    return {"graph": g, "model": dict(out)}, folder
+
+
+def test_model_view(tmp_path):
+    from stages import model as M
+    from stages.views import model
+
+    tabs, folder = model_inputs(tmp_path)
+    rec = Recording.create("model", tmp_path / "rec")
+    model.log(MemoryContext(tabs, files={"model": folder}), rec, M.Params())
+    s = summary(rec.save())
+    n_sit = tabs["model"]["forces"].column("situation").to_numpy()
+    assert 0 in n_sit
+    assert s["/world/q2dm1/field/s0/potential"]["instances"]["Points3D:positions"] == 5
+    assert s["/world/q2dm1/graph"]["instances"]["LineStrips3D:strips"] == 5
+    human = s["/world/q2dm1/runs/p0/human"]
+    assert human["rows"] == 4 and human["timelines"] == {"frame", "time"}
+    # the agent's walk is replayed by the stage's own goal_reach: same number of moves
+    steps = tabs["model"]["goal_reach"].column("steps").to_pylist()[0]
+    assert s["/world/q2dm1/runs/p0/bot"]["rows"] == steps + 1
+
+
+def test_evaluate_view(tmp_path):
+    from schemas import evaluate as V
+    from stages.views import evaluate
+
+    metrics = _conform_all({
+        "map": ["q2dm1"] * 3, "test_demo": ["all"] * 3,
+        "metric": ["next_waypoint_nll"] * 2 + ["table1_solved"],
+        "model": ["graph", "uniform", "potential_field"], "value": [1.5, 3.0, 0.5],
+        "steps": [100, 100, 8]}, V.METRICS)
+    runs = _conform_all({
+        "map": ["q2dm1"] * 4, "test_demo": [DEMO_A] * 4, "model": ["potential_field"] * 4,
+        "task": [0] * 4, "spawn": [1, 2, 3, 4], "start": [0, 1, 2, 3], "goals": [[2, 3]] * 4,
+        "goals_reached": [2, 2, 1, 0], "solved": [True, True, False, False],
+        "time_s": [12.34, 20.0, None, None], "human_s": [10.0] * 4, "moves": [5, 8, 40, 40]},
+        V.RUNS)
+    report = tmp_path / "ev"
+    report.mkdir()
+    (report / "report.md").write_text("# report\n")
+    rec = Recording.create("evaluate", tmp_path / "rec")
+    evaluate.log(MemoryContext({"evaluate": {"metrics": metrics, "runs": runs}},
+                               files={"evaluate": report}), rec, None)
+    s = summary(rec.save())
+    assert {k for k in s if k.startswith("/bars/")} == {
+        "/bars/q2dm1/next_waypoint_nll/graph", "/bars/q2dm1/next_waypoint_nll/uniform",
+        "/bars/q2dm1/table1_solved/potential_field"}
+    assert "/docs/report" in s and "/docs/table1/q2dm1" in s
+    text = evaluate.table1(__import__("polars").from_arrow(runs), "q2dm1")
+    assert "| 12.3 | 20.0 | - | - | 10.0 |" in text and "solved: 50% of 4 runs" in text
