@@ -1,0 +1,78 @@
+"""Benchmark: load a model artifact and take 10,000 decisions (target: well under 1 s).
+
+The model is fitted on a synthetic corpus of the papers' sizes (1,100 waypoints
+on a 3-D grid, 200 states, 150 primitives, 40 situations), so the figure does
+not depend on the shared corpus. Run: ``.venv/bin/python -m bench.bench_model``.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+N_WAYPOINTS, N_STATES, N_PRIMITIVES, N_SITUATIONS = 1100, 200, 150, 40
+N_FRAMES, N_DECISIONS = 60_000, 10_000
+
+
+def synthetic_cluster(seed: int = 0) -> dict[str, pa.Table]:
+    """Random walks on an 11 x 10 x 10 grid of waypoints, 600-frame segments."""
+    rng = np.random.default_rng(seed)
+    shape = (11, 10, 10)
+    grid = np.stack(np.unravel_index(np.arange(N_WAYPOINTS), shape), axis=1)
+    steps = np.eye(3, dtype=np.int64)[rng.integers(0, 3, N_FRAMES)] * rng.choice([-1, 1], (N_FRAMES, 1))
+    steps[rng.random(N_FRAMES) < 0.5] = 0  # players stay on a node for a few frames
+    pos = np.cumsum(steps, axis=0) % np.array(shape)  # a torus: wrap-around moves are edges too
+    wp = np.ravel_multi_index(pos.T, shape)
+    seg = np.arange(N_FRAMES) // 600
+    sit = (np.arange(N_FRAMES) // 150) % N_SITUATIONS
+    assignments = pa.table({
+        "demo_id": ["bench"] * N_FRAMES, "client": np.zeros(N_FRAMES, np.int16),
+        "frame": np.arange(N_FRAMES, dtype=np.int32), "map": ["bench"] * N_FRAMES,
+        "segment": seg, "waypoint": wp.astype(np.int32), "situation": sit.astype(np.int32),
+        "state": (wp * N_STATES // N_WAYPOINTS).astype(np.int32),
+        "primitive": rng.integers(0, N_PRIMITIVES, N_FRAMES).astype(np.int32)})
+    xyz = grid * 64.0
+    waypoints = pa.table({"map": ["bench"] * N_WAYPOINTS, "waypoint": np.arange(N_WAYPOINTS),
+                          "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2],
+                          "wins": np.ones(N_WAYPOINTS, np.int64)})
+    return {"assignments": assignments, "waypoints": waypoints}
+
+
+def main() -> None:
+    from stages import graph, model
+
+    t0 = time.perf_counter()
+    cl = synthetic_cluster()
+    tables = graph.build_tables(cl["assignments"], cl["waypoints"], graph.Params(distances=False),
+                                n_primitives=N_PRIMITIVES)
+    t1 = time.perf_counter()
+    fitted = model.fit_map(tables, params=model.Params(), map_name="bench")
+    t2 = time.perf_counter()
+    print(f"model bench: graph tables {t1 - t0:.2f} s, fit {t2 - t1:.2f} s "
+          f"({N_WAYPOINTS} waypoints, {N_STATES} states, {N_PRIMITIVES} primitives)")
+    with tempfile.TemporaryDirectory() as tmp:
+        fitted.save(Path(tmp) / "bench")
+        rng = np.random.default_rng(1)
+        states = rng.integers(0, N_STATES, N_DECISIONS)
+        t3 = time.perf_counter()
+        m = model.load(Path(tmp) / "bench")
+        t4 = time.perf_counter()
+        prev = None
+        for s in states:
+            prev = m.policy.decide(int(s), prev).primitive
+        t5 = time.perf_counter()
+        node = 0
+        for i in range(N_DECISIONS):
+            node = m.potential_field.step(node, i // 500 % N_SITUATIONS).node
+        t6 = time.perf_counter()
+    print(f"model bench: load {t4 - t3:.3f} s, {N_DECISIONS} policy decisions {t5 - t4:.3f} s, "
+          f"load + decisions {t5 - t3:.3f} s (target < 1 s)")
+    print(f"model bench: {N_DECISIONS} potential-field steps {t6 - t5:.3f} s")
+
+
+if __name__ == "__main__":
+    main()
