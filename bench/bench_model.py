@@ -7,6 +7,7 @@ not depend on the shared corpus. Run: ``.venv/bin/python -m bench.bench_model``.
 
 from __future__ import annotations
 
+import json
 import tempfile
 import time
 from pathlib import Path
@@ -42,7 +43,7 @@ def synthetic_cluster(seed: int = 0) -> dict[str, pa.Table]:
     return {"assignments": assignments, "waypoints": waypoints}
 
 
-def main() -> None:
+def main() -> dict:
     from stages import graph, model
 
     t0 = time.perf_counter()
@@ -52,8 +53,6 @@ def main() -> None:
     t1 = time.perf_counter()
     fitted = model.fit_map(tables, params=model.Params(), map_name="bench")
     t2 = time.perf_counter()
-    print(f"model bench: graph tables {t1 - t0:.2f} s, fit {t2 - t1:.2f} s "
-          f"({N_WAYPOINTS} waypoints, {N_STATES} states, {N_PRIMITIVES} primitives)")
     with tempfile.TemporaryDirectory() as tmp:
         fitted.save(Path(tmp) / "bench")
         rng = np.random.default_rng(1)
@@ -69,10 +68,14 @@ def main() -> None:
         for i in range(N_DECISIONS):
             node = m.potential_field.step(node, i // 500 % N_SITUATIONS).node
         t6 = time.perf_counter()
-    print(f"model bench: load {t4 - t3:.3f} s, {N_DECISIONS} policy decisions {t5 - t4:.3f} s, "
-          f"load + decisions {t5 - t3:.3f} s (target < 1 s)")
-    print(f"model bench: {N_DECISIONS} potential-field steps {t6 - t5:.3f} s")
-
+    res = {"bench": "model", "waypoints": N_WAYPOINTS, "states": N_STATES,
+           "primitives": N_PRIMITIVES, "graph_tables_s": round(t1 - t0, 3),
+           "fit_s": round(t2 - t1, 3), "load_s": round(t4 - t3, 4),
+           "decisions": N_DECISIONS, "decisions_s": round(t5 - t4, 4),
+           "load_plus_decisions_s": round(t5 - t3, 4), "target_s": 1.0,
+           "field_steps_s": round(t6 - t5, 4)}
+    print(json.dumps(res))
+    return res
 
 if __name__ == "__main__":
     main()
