@@ -406,3 +406,43 @@ class PPS(IntFlag):
 
 
 PM_NORMAL = 0  # pm_type: the MVD omits such a player's entity origin/angles
+
+# --------------------------------------------------------------------------
+# baseq2 obituary texts (game/p_client.c ClientObituary), printed at
+# PRINT_MEDIUM as "<victim> <message>.\n" or "<victim> <message> <killer><suffix>\n"
+# --------------------------------------------------------------------------
+
+#: deaths with no killing player: message -> means
+OBITUARY_SOLO: dict[str, str] = {
+    "suicides": "suicide", "cratered": "falling", "was squished": "crush",
+    "sank like a rock": "water", "melted": "slime", "does a back flip into the lava": "lava",
+    "blew up": "explosive", "found a way out": "exit", "saw the light": "target_laser",
+    "got blasted": "target_blaster", "was in the wrong place": "trigger_hurt",
+    "tried to put the pin back in": "held_grenade",
+    "should have used a smaller gun": "bfg_blast",
+    **{f"tripped on {p} own grenade": "grenade_splash" for p in ("his", "her", "its")},
+    **{f"blew {p} up": "rocket_splash" for p in ("himself", "herself", "itself")},
+    **{f"killed {p}": "suicide" for p in ("himself", "herself", "itself")},
+}
+
+#: deaths by another player: (message, suffix) -> means
+OBITUARY_KILL: dict[tuple[str, str], str] = {
+    ("was blasted by", ""): "blaster",
+    ("was gunned down by", ""): "shotgun",
+    ("was blown away by", "'s super shotgun"): "super_shotgun",
+    ("was machinegunned by", ""): "machinegun",
+    ("was cut in half by", "'s chaingun"): "chaingun",
+    ("was popped by", "'s grenade"): "grenade",
+    ("was shredded by", "'s shrapnel"): "grenade_splash",
+    ("ate", "'s rocket"): "rocket",
+    ("almost dodged", "'s rocket"): "rocket_splash",
+    ("was melted by", "'s hyperblaster"): "hyperblaster",
+    ("was railed by", ""): "railgun",
+    ("saw the pretty lights from", "'s BFG"): "bfg_laser",
+    ("was disintegrated by", "'s BFG blast"): "bfg_blast",
+    ("couldn't hide from", "'s BFG"): "bfg_effect",
+    ("caught", "'s handgrenade"): "handgrenade",
+    ("didn't see", "'s handgrenade"): "handgrenade_splash",
+    ("feels", "'s pain"): "held_grenade",
+    ("tried to invade", "'s personal space"): "telefrag",
+}
