@@ -1,0 +1,464 @@
+"""Q2PRO multi-view demos (.mvd2, MVD protocol 37) into the ``ingest`` tables.
+
+A .mvd2 is a server-side recording: every player's playerstate and every
+entity, once per 10 Hz server frame, plus the prints, layouts, sounds and
+effects the server sent. Learnt from q2pro's ``src/server/mvd/parse.c``
+(reader), ``src/server/mvd.c`` (writer) and ``src/server/mvd/client.c``
+(file framing); our own code.
+
+File framing (``iter_blocks``): magic ``MVD2``, then blocks of a u16 length
+and that many bytes; a zero length ends the file. The writer emits one block
+per server frame: reliable messages, the frame, then the unreliable ones.
+
+Facts a reader must get right, and how this one does:
+
+* There are no frame numbers and no delta frames on the wire: a player or
+  entity always deltas against its own previous state, which is kept even
+  while it is out of the game (the writer deltas a returning one from it).
+* The serverdata message ends with a *baseline* frame body. We count it as
+  frame 0, then each ``mvd_frame`` message is the next frame, so
+  ``frames`` = 1 + number of ``mvd_frame`` messages (q2pro counts the same).
+* An MVD playerstate has no velocity, pm_flags, pm_time, gravity or delta
+  angles, so those ``frames`` columns are null (never a made-up zero).
+* For an in-game player with ``pm_type == PM_NORMAL`` the writer omits the
+  player's entity origin and angles; like q2pro we restore them from the
+  playerstate in the output (the raw wire state stays the delta base).
+* The MVD's own spectator (the "dummy" client named in serverdata) is not a
+  player: it has no ``frames`` rows, but messages addressed to it are events.
+* Entity events are one-frame values: an entity not listed has event 0.
+
+Errors never escape: a fault gives an ``errors`` row with its byte offset and
+the frames decoded before it are kept (``status = partial``).
+"""
+
+from __future__ import annotations
+
+import struct
+from bisect import bisect_left
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from .bytereader import ANGLE16_SCALE, COORD_SCALE, ByteReader, DemoError
+from .columns import DemoColumns
+from .delta import E, ENTITY_ZERO, P, PLAYER_ZERO, STATS0, parse_delta_entity, parse_entity_bits
+from .messages import DISPATCH
+from .mvd_messages import PayloadView, parse_packet_playerstate, parse_svc_payload
+from .protocol import (CS_ITEMS, CS_MAXCLIENTS, CS_PLAYERSKINS, CS_SOUNDS, FRAME_TIME_S,
+                       MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MAX_SOUNDS, MVD_CLIENTNUM_NONE,
+                       MVD_MAGIC, MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, MVF, PM_NORMAL,
+                       PPS, PROTOCOL_VERSION_MVD, PROTOCOL_VERSION_MVD_CURRENT,
+                       PROTOCOL_VERSION_MVD_EXTENDED_LIMITS, PROTOCOL_VERSION_MVD_EXTENDED_LIMITS_2,
+                       PROTOCOL_VERSION_MVD_MINIMUM, SND, STAT_PICKUP_STRING, Mvd, Svc, U,
+                       protocol_name)
+
+_U16 = struct.Struct("<H").unpack_from
+_PPS_REMOVE = int(PPS.REMOVE)
+_U_REMOVE, _U_EVENT = int(U.REMOVE), int(U.EVENT)
+_SND_VOLUME, _SND_ATTENUATION, _SND_OFFSET = int(SND.VOLUME), int(SND.ATTENUATION), int(SND.OFFSET)
+_EV, _EO = E["event"], E["origin_x"]
+_PT, _PO, _PITCH, _YAW = P["pm_type"], P["origin_x"], P["pitch"], P["yaw"]
+_SVC_PRINT = int(Svc.PRINT)
+#: frames columns an MVD does not carry: null, never a made-up zero
+NULL_FRAME_COLUMNS = ("velocity_x", "velocity_y", "velocity_z", "pm_flags")
+
+
+def iter_blocks(data: bytes) -> Iterator[tuple[int, int]]:
+    """Yield ``(start, end)`` of each block's message bytes; raise ``DemoError`` at a bad one."""
+    if data[:4] != MVD_MAGIC:
+        raise DemoError(f"not an MVD2 file (magic {bytes(data[:4])!r})", 0)
+    pos, size = 4, len(data)
+    while True:
+        if pos + 2 > size:
+            raise DemoError("file ends without the end-of-demo marker", pos)
+        (length,) = _U16(data, pos)
+        if length == 0:
+            return
+        if length > MVD_MAX_MSGLEN:
+            raise DemoError(f"block length {length} exceeds {MVD_MAX_MSGLEN}", pos)
+        if pos + 2 + length > size:
+            raise DemoError(f"block of {length} bytes truncated at end of file", pos)
+        yield pos + 2, pos + 2 + length
+        pos += 2 + length
+
+
+class MvdColumns(DemoColumns):
+    """``DemoColumns`` with what an MVD needs at build time.
+
+    ``n_frames`` counts frame messages (a frame with no player in the game is
+    still a frame); ``frames`` gets null velocity/pm_flags and ``time_s`` from
+    frame 0; player entities get their origin/angles from the playerstate.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.mvd_frames = 0
+        #: (entity row, raw x, y, z, view pitch, view yaw) of in-game players' entities
+        self.player_entity_rows: list[tuple[int, int, int, int, int, int]] = []
+
+    @property
+    def n_frames(self) -> int:
+        return self.mvd_frames
+
+    def frames_table(self, demo_id: str) -> pa.Table:
+        t = super().frames_table(demo_id)
+        for name in NULL_FRAME_COLUMNS:
+            i = t.schema.get_field_index(name)
+            t = t.set_column(i, t.schema.field(i), pa.nulls(t.num_rows, t.schema.field(i).type))
+        i = t.schema.get_field_index("time_s")  # frame 0 is the first frame of the demo
+        time_s = pc.multiply(t.column("frame").cast(pa.float64()), FRAME_TIME_S)
+        return t.set_column(i, t.schema.field(i), time_s)
+
+    def entities_table(self, demo_id: str) -> pa.Table:
+        """q2pro's ``Com_PlayerToEntityState``: origin, pitch / 3, yaw, roll 0."""
+        t = super().entities_table(demo_id)
+        if not self.player_entity_rows:
+            return t
+        a = np.asarray(self.player_entity_rows, dtype=np.int64)
+        new = {"origin_x": a[:, 1] * COORD_SCALE, "origin_y": a[:, 2] * COORD_SCALE,
+               "origin_z": a[:, 3] * COORD_SCALE, "angle_x": _deg16(a[:, 4]) / 3.0,
+               "angle_y": _deg16(a[:, 5]), "angle_z": np.zeros(len(a))}
+        for name, values in new.items():
+            i = t.schema.get_field_index(name)
+            col = t.column(i).to_numpy().copy()
+            col[a[:, 0]] = values
+            t = t.set_column(i, t.schema.field(i), pa.array(col.astype(np.float32)))
+        return t
+
+    def demo_row(self, demo_id: str, path: str, **facts: Any) -> dict[str, Any]:
+        row = super().demo_row(demo_id, path, **facts)
+        row["duration_s"] = max(self.mvd_frames - 1, 0) * FRAME_TIME_S
+        return row
+
+
+class MvdDecoder:
+    """State of one MVD stream, and one small ``_parse_<op>`` method per message."""
+
+    def __init__(self, data: bytes, cols: MvdColumns) -> None:
+        self.data = data
+        self.cols = cols
+        self.block_frame = 0  # the frame the messages of the current block belong to
+        self.maxclients = 0
+        self.dummy = -1
+        self.names: dict[int, str] = {}
+        self._entity_rows = 0
+        self._reset_state()
+        self._ops = {
+            Mvd.NOP: lambda r, extra: None,
+            Mvd.SERVERDATA: self._parse_serverdata,
+            Mvd.CONFIGSTRING: self._parse_configstring,
+            Mvd.FRAME: self._parse_frame,
+            Mvd.UNICAST: self._parse_unicast,
+            Mvd.UNICAST_R: self._parse_unicast,
+            Mvd.MULTICAST_ALL: self._parse_multicast_all,
+            Mvd.MULTICAST_ALL_R: self._parse_multicast_all,
+            **{op: self._parse_multicast_leaf for op in (Mvd.MULTICAST_PHS, Mvd.MULTICAST_PVS,
+                                                         Mvd.MULTICAST_PHS_R, Mvd.MULTICAST_PVS_R)},
+            Mvd.SOUND: self._parse_sound,
+            Mvd.PRINT: self._parse_print,
+        }
+
+    def _reset_state(self) -> None:
+        """Zero players and entities: a serverdata starts the stream over."""
+        self.ps: list[list[int]] = [list(PLAYER_ZERO) for _ in range(MAX_CLIENTS)]
+        self.ps_inuse = [False] * MAX_CLIENTS
+        self.ents: list[tuple[int, ...]] = [ENTITY_ZERO] * MAX_EDICTS
+        self.ent_inuse: set[int] = set()
+        self.evented: list[int] = []  # entities whose event must be cleared after the frame
+
+    @property
+    def frame_count(self) -> int:
+        return self.cols.mvd_frames
+
+    # ---- driving ------------------------------------------------------------
+
+    def run(self) -> None:
+        """Parse every block; raises ``DemoError`` at the first fault."""
+        ops = self._ops
+        for start, end in iter_blocks(self.data):
+            r = ByteReader(self.data, start, end)
+            self.block_frame = self.frame_count
+            while r.offset < end:
+                at = r.offset
+                cmd = r.u8()
+                op, extra = cmd & MVD_SVCMD_MASK, cmd >> MVD_SVCMD_BITS
+                handler = ops.get(op)
+                if handler is None:
+                    raise DemoError(f"illegible MVD command {op}", at)
+                if op != Mvd.SERVERDATA and not self.maxclients:
+                    raise DemoError(f"MVD command {op} before serverdata", at)
+                handler(r, extra)
+
+    def _event_frame(self) -> int:
+        """Frame of a message: the frame of its block (the writer puts a server frame's
+        reliable messages before and its unreliable ones after the frame)."""
+        return self.frame_count - 1 if self.frame_count > self.block_frame else self.frame_count
+
+    # ---- serverdata and configstrings ----------------------------------------
+
+    def _parse_serverdata(self, r: ByteReader, extra: int) -> None:
+        """i32 protocol, u16 version, [u16 flags], i32 servercount, gamedir, i16 dummy,
+        configstrings, baseline frame."""
+        at = r.offset
+        protocol = r.i32()
+        if protocol != PROTOCOL_VERSION_MVD:
+            raise DemoError(f"unsupported protocol {protocol_name(protocol)} in an MVD2 file", at)
+        version = r.u16()
+        if not PROTOCOL_VERSION_MVD_MINIMUM <= version <= PROTOCOL_VERSION_MVD_CURRENT:
+            raise DemoError(f"unsupported MVD version {version} (readable: "
+                            f"{PROTOCOL_VERSION_MVD_MINIMUM}-{PROTOCOL_VERSION_MVD_CURRENT})", at + 4)
+        flags = r.u16() if version >= PROTOCOL_VERSION_MVD_EXTENDED_LIMITS_2 else extra
+        if version >= PROTOCOL_VERSION_MVD_EXTENDED_LIMITS and flags & ~int(MVF.NOMSGS | MVF.SINGLEPOV):
+            raise DemoError(f"MVD version {version} with extended-limits stream flags "
+                            f"{flags:#x} is not supported", at + 4)
+        r.i32()  # servercount
+        game_dir = r.string()
+        dummy = r.i16()
+        self._reset_state()
+        self.cols.meta.update(format="mvd2", protocol=protocol, game_dir=game_dir, playernum=-1,
+                              mvd_version=version, mvd_flags=flags)
+        cs_frame = self.frame_count if self.frame_count else -1
+        while True:
+            at = r.offset
+            index = r.u16()
+            if index == MAX_CONFIGSTRINGS:
+                break
+            _check(index, MAX_CONFIGSTRINGS, "configstring index", at)
+            self._set_configstring(cs_frame, index, r.string())
+        maxclients = _atoi(self.cols.configstrings[CS_MAXCLIENTS])
+        if not 1 <= maxclients <= MAX_CLIENTS:
+            raise DemoError(f"invalid maxclients {maxclients}", at)
+        if dummy != -1:
+            _check(dummy, maxclients, "MVD dummy client", at)
+        self.maxclients, self.dummy = maxclients, dummy
+        self._parse_frame(r, 0)
+
+    def _set_configstring(self, frame: int, index: int, value: str) -> None:
+        self.cols.set_configstring(frame, index, value)
+        if CS_PLAYERSKINS <= index < CS_PLAYERSKINS + MAX_CLIENTS:
+            name = value.split("\\", 1)[0]
+            if name:
+                self.names[index - CS_PLAYERSKINS] = name
+            else:
+                self.names.pop(index - CS_PLAYERSKINS, None)
+
+    def _parse_configstring(self, r: ByteReader, extra: int) -> None:
+        """u16 index, string; holds from the frame of its block (reliable data come first)."""
+        at = r.offset
+        index = _check(r.u16(), MAX_CONFIGSTRINGS, "configstring index", at)
+        self._set_configstring(self.frame_count, index, r.string())
+
+    # ---- frames ----------------------------------------------------------------
+
+    def _parse_frame(self, r: ByteReader, extra: int) -> None:
+        """u8 n + n portal bytes, packet players, packet entities."""
+        r.skip(r.u8())
+        self._parse_packet_players(r)
+        self._parse_packet_entities(r)
+        self._emit_frame()
+
+    def _parse_packet_players(self, r: ByteReader) -> None:
+        ps, inuse = self.ps, self.ps_inuse
+        while True:
+            at = r.offset
+            number = r.u8()
+            if number == MVD_CLIENTNUM_NONE:
+                return
+            _check(number, self.maxclients, "player number", at)
+            bits = r.u16()
+            parse_packet_playerstate(r, ps[number], bits)
+            inuse[number] = not bits & _PPS_REMOVE
+
+    def _parse_packet_entities(self, r: ByteReader) -> None:
+        ents, inuse = self.ents, self.ent_inuse
+        while True:
+            at = r.offset
+            number, bits = parse_entity_bits(r)
+            if number == 0:
+                return
+            _check(number, MAX_EDICTS, "entity number", at)
+            ents[number] = parse_delta_entity(r, ents[number], bits)
+            if bits & _U_REMOVE:
+                inuse.discard(number)
+            else:
+                inuse.add(number)
+                if bits & _U_EVENT:
+                    self.evented.append(number)
+
+    def _emit_frame(self) -> None:
+        """Players in the game (not the dummy) and entities present, into ``cols``."""
+        cols, frame, ents = self.cols, self.frame_count, self.ents
+        numbers = sorted(self.ent_inuse)
+        for client in range(self.maxclients):
+            if not self.ps_inuse[client] or client == self.dummy:
+                continue
+            ps = self.ps[client]
+            cols.add_frame(client, False, frame, True, tuple(ps))
+            k = bisect_left(numbers, client + 1)
+            if ps[_PT] == PM_NORMAL and k < len(numbers) and numbers[k] == client + 1:
+                cols.player_entity_rows.append((self._entity_rows + k, ps[_PO], ps[_PO + 1],
+                                                ps[_PO + 2], ps[_PITCH], ps[_YAW]))
+        cols.add_entities(frame, numbers, [ents[n] for n in numbers])
+        self._entity_rows += len(numbers)
+        for n in self.evented:  # an event lasts one frame; unlisted entities have none
+            s = list(ents[n])
+            s[_EV] = 0
+            ents[n] = tuple(s)
+        self.evented.clear()
+        cols.mvd_frames += 1
+
+    # ---- messages ----------------------------------------------------------------
+
+    def _view(self, client: int | None) -> PayloadView:
+        return PayloadView(self.cols, self._event_frame(), client, self.names, self.maxclients)
+
+    def _parse_print(self, r: ByteReader, extra: int) -> None:
+        """u8 level, string: a broadcast print (obituaries among them)."""
+        DISPATCH[_SVC_PRINT](r, self._view(None))  # type: ignore[arg-type]
+
+    def _parse_unicast(self, r: ByteReader, extra: int) -> None:
+        """u8 length (| extra bits << 8), u8 client, svc messages for that client."""
+        length = r.u8() | extra << 8
+        at = r.offset
+        client = _check(r.u8(), self.maxclients, "unicast client", at)
+        start = r.offset
+        r.skip(length)  # the payload must lie inside this block
+        parse_svc_payload(ByteReader(self.data, start, start + length), self._view(client))
+
+    def _parse_multicast_all(self, r: ByteReader, extra: int) -> None:
+        """u8 length (| extra << 8), svc messages for everyone."""
+        self._parse_multicast(r, extra, leaf=False)
+
+    def _parse_multicast_leaf(self, r: ByteReader, extra: int) -> None:
+        """u8 length (| extra << 8), u16 leafnum (PVS/PHS origin), svc messages."""
+        self._parse_multicast(r, extra, leaf=True)
+
+    def _parse_multicast(self, r: ByteReader, extra: int, leaf: bool) -> None:
+        length = r.u8() | extra << 8
+        if leaf:
+            r.u16()  # who could see or hear it; we keep every event
+        start = r.offset
+        r.skip(length)
+        parse_svc_payload(ByteReader(self.data, start, start + length), self._view(None))
+
+    def _parse_sound(self, r: ByteReader, extra: int) -> None:
+        """u8 flags, u8 index, [u8 vol] [u8 attn] [u8 ofs], u16 entity << 3 | channel;
+        positioned at the entity (a brush model gives its origin, not its centre)."""
+        flags = r.u8()
+        index = r.u8()
+        if flags & _SND_VOLUME:
+            r.u8()
+        if flags & _SND_ATTENUATION:
+            r.u8()
+        if flags & _SND_OFFSET:
+            r.u8()
+        at = r.offset
+        entity = _check(r.u16() >> 3, MAX_EDICTS, "sound entity", at)
+        ev: dict[str, Any] = {"level": flags, "index": index, "entity": entity,
+                              "text": self._sound_name(index)}
+        if 1 <= entity <= self.maxclients:
+            ev["client"] = entity - 1
+        if entity in self.ent_inuse:
+            x, y, z = self._entity_origin(entity)
+            ev.update(x=x / 8.0, y=y / 8.0, z=z / 8.0)
+        self.cols.add_event(self._event_frame(), "sound", **ev)
+
+    def _entity_origin(self, number: int) -> tuple[int, int, int]:
+        client = number - 1
+        if 0 <= client < self.maxclients and self.ps_inuse[client] and self.ps[client][_PT] == PM_NORMAL:
+            return tuple(self.ps[client][_PO:_PO + 3])  # type: ignore[return-value]
+        return tuple(self.ents[number][_EO:_EO + 3])  # type: ignore[return-value]
+
+    def _sound_name(self, index: int) -> str | None:
+        return self.cols.configstrings[CS_SOUNDS + index] if 0 <= index < MAX_SOUNDS else None
+
+
+
+def _check(value: int, limit: int, what: str, offset: int) -> int:
+    """``value`` if ``0 <= value < limit``, else a ``DemoError`` naming ``what``."""
+    if not 0 <= value < limit:
+        raise DemoError(f"{what} {value} out of range [0, {limit})", offset)
+    return value
+
+
+def _deg16(raw: np.ndarray) -> np.ndarray:
+    """i16 wire angles -> degrees in [-180, 180)."""
+    return (((raw + 32768) % 65536) - 32768) * ANGLE16_SCALE
+
+
+def _atoi(s: str | None) -> int:
+    """C ``atoi``: leading integer of ``s``, 0 if none."""
+    digits = ""
+    for ch in (s or "").strip():
+        if ch.isdigit() or (not digits and ch in "+-"):
+            digits += ch
+        else:
+            break
+    try:
+        return int(digits)
+    except ValueError:
+        return 0
+
+
+# ---------------------------------------------------------------------------
+# entry point
+# ---------------------------------------------------------------------------
+
+
+def decode_mvd2(buf: bytes, *, path: str = "") -> MvdColumns:
+    """Decode a whole (inflated) .mvd2 buffer into columns (``reader.py`` contract).
+
+    The first fault ends decoding with one ``errors`` entry at its byte
+    offset; everything decoded before it is kept.
+
+    Parameters
+    ----------
+    buf : bytes
+        The whole file, gunzipped.
+    path : str
+        For messages only.
+
+    Returns
+    -------
+    MvdColumns
+        Filled columns; ``reader.decode_bytes`` adds ids and status and calls
+        ``to_tables``.
+    """
+    cols = MvdColumns()
+    cols.meta.update(format="mvd2", playernum=-1)
+    try:
+        MvdDecoder(buf, cols).run()
+    except DemoError as exc:
+        cols.add_error(exc.offset, exc.message)
+    except RecursionError as exc:  # pragma: no cover - defensive
+        cols.add_error(-1, f"decoder recursion: {exc}")
+    add_pickups(cols)
+    return cols
+
+
+def add_pickups(cols: DemoColumns) -> None:
+    """Pickup events: a player's ``STAT_PICKUP_STRING`` turning to a new item.
+
+    The stat holds the configstring index (``CS_ITEMS + item``) of the item
+    last picked up while its icon shows; a change to such a value is a pickup
+    (picking up the same item again while it still shows is invisible).
+    Item names are the configstrings at the end of the demo (item strings are
+    set once per map).
+    """
+    if not cols._f_state:
+        return
+    client = np.asarray(cols._f_client, dtype=np.int64)
+    frame = np.asarray(cols._f_frame, dtype=np.int64)
+    stat = np.fromiter((s[STATS0 + STAT_PICKUP_STRING] for s in cols._f_state), np.int64,
+                       len(cols._f_state))
+    order = np.lexsort((frame, client))
+    c, f, v = client[order], frame[order], stat[order]
+    prev = np.r_[0, v[:-1]]
+    prev[np.r_[True, c[1:] != c[:-1]]] = 0  # each player starts with no pickup shown
+    hit = np.flatnonzero((v != prev) & (v >= CS_ITEMS) & (v < CS_PLAYERSKINS))
+    for i in hit:  # one Python step per pickup, not per frame
+        item = cols.configstrings[int(v[i])]
+        cols.add_event(int(f[i]), "pickup", client=int(c[i]), index=int(v[i]), item=item, text=item)
