@@ -54,7 +54,7 @@ class FieldParams:
     final_rate: float = 0.05     # last rate as a fraction of the first (exponential decay)
     deposit: float = 0.1
     deposit_interval: int = 1
-    evaporation: float = 0.01
+    evaporation: float = 0.002
     diffusion: float = 1.0
 
 
