@@ -191,7 +191,15 @@ class Sound:
         return int(bits)
 
 
-Message = Print | CenterPrint | StuffText | ConfigString | Sound
+@dataclass(frozen=True)
+class MuzzleFlash:
+    """svc_muzzleflash: a player's weapon fired (``weapon`` is an MZ_* number)."""
+
+    entity: int
+    weapon: int
+
+
+Message = Print | CenterPrint | StuffText | ConfigString | Sound | MuzzleFlash
 
 
 @dataclass

@@ -31,6 +31,7 @@ from .framemodel import (
     DemoModel,
     EntityTrack,
     Message,
+    MuzzleFlash,
     PlayerTrack,
     Print,
     Sound,
@@ -152,6 +153,10 @@ def write_message(w: ByteWriter, msg: Message) -> None:
         if msg.origin is not None:
             for c in msg.origin:
                 w.i16(c)
+    elif isinstance(msg, MuzzleFlash):
+        w.u8(Svc.MUZZLEFLASH)
+        w.i16(msg.entity)
+        w.u8(msg.weapon)
     else:
         raise TypeError(f"not a message: {msg!r}")
 

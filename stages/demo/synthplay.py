@@ -1,0 +1,252 @@
+"""Scripted deathmatch players on ``synth1``: walk to items, turn smoothly, fight, respawn.
+
+Each player repeatedly picks the item that best serves its state (low health ->
+health, no good weapon -> a weapon, armor below its cap -> armor), weighted by a
+per-player taste and by walking distance, and walks there along the door graph
+at ~300 qu/s (Quake II's run speed) with a small sideways sway, occasional
+jumps, and a view that turns toward where it is going a little ahead of time.
+When an opponent is close and on the same floor it may engage: look at it
+(strafing while walking on), fire at the weapon's refire rate, hit with a
+distance-dependent probability. Damage goes through armor as in baseq2; at
+zero health the player lies dead ~2 s and respawns at a spawn point with a
+blaster. The simulation is plain Python per frame over 2-3 players (cheap);
+paths are resampled with numpy per leg.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .synthitems import ITEM_KINDS, WEAPON_AMMO, WEAPONS
+from .synthmap import ITEM_SPOTS, SPAWNS, VIEW_HEIGHT, NavGraph, round_corners
+
+FRAME_S = 0.1
+JUMP_SPEED = 270.0  # qu/s, baseq2 jump
+GRAVITY = 800.0
+PICKUP_REACH = 36.0
+SIGHT = 900.0
+PVS_RANGE = 1600.0
+
+
+def wrap180(a: float) -> float:
+    return (a + 180.0) % 360.0 - 180.0
+
+
+def resample(poly: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """Points along ``poly`` at cumulative arc lengths ``cumsum(steps)``, ending at its end."""
+    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+    s = np.r_[0.0, np.cumsum(seg)]
+    t = np.minimum(np.cumsum(steps), s[-1])
+    n = int(np.searchsorted(t, s[-1])) + 1
+    t = t[:n]
+    t[-1] = s[-1]
+    return np.stack([np.interp(t, s, poly[:, k]) for k in range(3)], axis=1)
+
+
+class Player:
+    """Mutable state of one scripted player (client ``client``)."""
+
+    def __init__(self, client: int, rng: np.random.Generator) -> None:
+        self.client = client
+        self.rng = rng
+        self.taste = {"health": rng.uniform(0.7, 1.6), "armor": rng.uniform(0.5, 2.0),
+                      "weapon": rng.uniform(0.8, 2.0), "ammo": rng.uniform(0.3, 1.0),
+                      "shard": rng.uniform(0.1, 0.4)}
+        self.aggression = rng.uniform(0.15, 0.5)
+        self.cruise = float(np.clip(rng.normal(300.0, 10.0), 270.0, 320.0))
+        self.frags = 0
+        self.spawn(rng.integers(len(SPAWNS)))
+
+    # ---- life cycle ---------------------------------------------------
+
+    def spawn(self, spawn: int) -> None:
+        floor, yaw = SPAWNS[spawn]
+        self.floor = np.asarray(floor, float)
+        self.origin = self.floor + (0.0, 0.0, VIEW_HEIGHT)
+        self.yaw, self.pitch, self.roll = float(yaw), 0.0, 0.0
+        self.health, self.armor, self.armor_kind = 100, 0, None
+        self.weapons = {"Blaster"}
+        self.ammo = {"Shells": 0, "Rockets": 0, "Slugs": 0}
+        self.weapon = "Blaster"
+        self.alive, self.dead_for, self.killer = True, 0, None
+        self.route, self.ri, self.pause, self.goal = None, 0, int(self.rng.integers(0, 4)), -1
+        self.jump_t = -1
+        self.enemy = None
+        self.refire = 0
+        self.fire_t = 99
+        self.delta_yaw = int(self.rng.integers(-32768, 32768))
+        self.teleported = True
+        self.just_landed = False
+
+    def die(self, killer: Player | None) -> None:
+        self.alive, self.dead_for, self.killer = False, 0, killer
+        self.route, self.enemy, self.jump_t = None, None, -1
+
+    # ---- planning -----------------------------------------------------
+
+    def wants(self, spot: int) -> float:
+        k = ITEM_KINDS[ITEM_SPOTS[spot].item]
+        if k.kind == "health":
+            return max(0.0, (k.limit - self.health) / 100.0)
+        if k.kind == "armor":
+            return max(0.0, (k.limit - self.armor) / k.limit)
+        if k.kind == "shard":
+            return 1.0 if self.armor < k.limit else 0.0
+        if k.kind == "weapon":
+            return 1.0 if k.item not in self.weapons else 0.3 * self.need_ammo(WEAPON_AMMO[k.item])
+        return self.need_ammo(k.item) if any(WEAPON_AMMO.get(w) == k.item for w in self.weapons) \
+            else 0.1
+
+    def need_ammo(self, ammo: str) -> float:
+        return max(0.0, 1.0 - self.ammo[ammo] / ITEM_KINDS[ammo].limit)
+
+    def plan(self, nav: NavGraph, dist: dict, available: np.ndarray) -> None:
+        """Choose the next item to walk to and lay out the leg frame by frame."""
+        here = tuple(self.floor.round(3))
+        if here not in dist:
+            dist[here] = np.array([nav.distance(self.floor, s.pos) for s in ITEM_SPOTS])
+        d = dist[here]
+        score = np.array([self.taste[ITEM_KINDS[s.item].kind] * self.wants(i)
+                          for i, s in enumerate(ITEM_SPOTS)])
+        score = (score + 0.05) * np.where(available, 1.0, 0.15) / (1.0 + d / 700.0)
+        score *= np.exp(self.rng.normal(0.0, 0.35, len(score)))
+        score[d < 1.0] = -1.0  # not the spot we stand on
+        self.goal = int(np.argmax(score))
+        poly = round_corners(nav.path(self.floor, ITEM_SPOTS[self.goal].pos))
+        length = np.linalg.norm(np.diff(poly, axis=0), axis=1).sum()
+        n = int(length / (self.cruise * FRAME_S)) + 4
+        wobble = np.convolve(self.rng.normal(0.0, 1.0, n + 4), np.ones(5) / 5, "valid")[:n]
+        steps = self.cruise * FRAME_S * (1.0 + 0.04 * wobble)
+        steps[:2] *= (0.45, 0.8)  # start from standing
+        route = resample(poly, steps)
+        self.route = self._sway(route)
+        self.ri = 0
+
+    def _sway(self, route: np.ndarray) -> np.ndarray:
+        """Sideways sway of up to ~10 qu, zero at both ends of the leg."""
+        if len(route) < 4:
+            return route
+        d = np.gradient(route[:, :2], axis=0)
+        norm = np.linalg.norm(d, axis=1, keepdims=True)
+        perp = np.stack([-d[:, 1], d[:, 0]], axis=1) / np.maximum(norm, 1e-6)
+        s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(route[:, :2], axis=0), axis=1))]
+        taper = np.clip(np.minimum(s, s[-1] - s) / 64.0, 0.0, 1.0)
+        amp = 10.0 * np.sin(2 * np.pi * s / self.rng.uniform(300, 600) + self.rng.uniform(0, 6.3))
+        out = route.copy()
+        out[:, :2] += perp * (amp * taper)[:, None]
+        return out
+
+    # ---- per frame ----------------------------------------------------
+
+    def step(self, nav: NavGraph, dist: dict, available: np.ndarray) -> None:
+        """Advance one 100 ms frame: move, jump, turn (alive) or lie and respawn (dead)."""
+        self.teleported = False
+        self.just_landed = False
+        self.refire = max(0, self.refire - 1)
+        self.fire_t += 1
+        if not self.alive:
+            self._step_dead()
+            return
+        rng = self.rng
+        if self.route is None:
+            if self.pause > 0:
+                self.pause -= 1
+            else:
+                self.plan(nav, dist, available)
+        if self.route is not None:
+            self.ri += 1
+            self.floor = self.route[min(self.ri, len(self.route) - 1)]
+            if self.ri >= len(self.route) - 1:
+                self.route, self.pause = None, int(rng.integers(0, 6))
+        z = self.floor[2] + VIEW_HEIGHT
+        if self.jump_t < 0 and self.route is not None and rng.random() < 0.015 \
+                and self.ri > 1 and abs(self.route[self.ri][2] - self.route[self.ri - 1][2]) < 1:
+            self.jump_t = 0
+        if self.jump_t >= 0:
+            self.jump_t += 1
+            t = self.jump_t * FRAME_S
+            h = JUMP_SPEED * t - 0.5 * GRAVITY * t * t
+            if h <= 0:
+                self.jump_t, self.just_landed = -1, True
+            else:
+                z += h
+        self.origin = np.array([self.floor[0], self.floor[1], z])
+        self._turn()
+
+    def _turn(self) -> None:
+        rng = self.rng
+        if self.enemy is not None:
+            d = self.enemy.origin - self.origin
+            want_yaw = math.degrees(math.atan2(d[1], d[0]))
+            want_pitch = -math.degrees(math.atan2(d[2], math.hypot(d[0], d[1])))
+        elif self.route is not None:
+            ahead = self.route[min(self.ri + 3, len(self.route) - 1)] - self.floor
+            if math.hypot(ahead[0], ahead[1]) > 1.0:
+                want_yaw = math.degrees(math.atan2(ahead[1], ahead[0]))
+                want_pitch = -0.6 * math.degrees(math.atan2(ahead[2], math.hypot(ahead[0], ahead[1])))
+            else:
+                want_yaw, want_pitch = self.yaw, 0.0
+        else:  # standing: look around slowly
+            want_yaw, want_pitch = self.yaw + rng.normal(0.0, 25.0), rng.normal(0.0, 4.0)
+        err = wrap180(want_yaw - self.yaw)
+        self.yaw = wrap180(self.yaw + float(np.clip(0.45 * err, -40.0, 40.0)) + rng.normal(0.0, 0.6))
+        self.pitch = float(np.clip(self.pitch + 0.3 * (want_pitch - self.pitch)
+                                   + rng.normal(0.0, 0.4), -80.0, 80.0))
+        self.roll = 0.0
+
+    def _step_dead(self) -> None:
+        self.dead_for += 1
+        self.origin = self.floor + (0.0, 0.0, -8.0)
+        self.pitch += 0.5 * (-15.0 - self.pitch)
+        self.roll += 0.5 * (40.0 - self.roll)
+        if self.killer is not None and self.killer is not self:
+            d = self.killer.origin - self.origin
+            self.yaw = wrap180(self.yaw + 0.5 * wrap180(math.degrees(math.atan2(d[1], d[0])) - self.yaw))
+
+    def respawn_due(self) -> bool:
+        return not self.alive and self.dead_for >= 18
+
+    # ---- items and combat ---------------------------------------------
+
+    def pick_up(self, spot: int) -> bool:
+        """Apply item ``spot`` if this player takes it (baseq2 rules, simplified)."""
+        k = ITEM_KINDS[ITEM_SPOTS[spot].item]
+        if k.kind == "health":
+            if self.health >= k.limit:
+                return False
+            self.health = min(k.limit, self.health + k.amount)
+        elif k.kind in ("armor", "shard"):
+            if k.kind == "armor" and self.armor >= k.limit:
+                return False
+            self.armor = min(k.limit, self.armor + k.amount)
+            if k.kind == "armor" and (self.armor_kind is None
+                                      or k.protection >= ITEM_KINDS[self.armor_kind].protection):
+                self.armor_kind = k.item
+            self.armor_kind = self.armor_kind or "Jacket Armor"
+        elif k.kind == "weapon":
+            ammo = WEAPON_AMMO[k.item]
+            self.ammo[ammo] = min(ITEM_KINDS[ammo].limit, self.ammo[ammo] + k.amount)
+            new = k.item not in self.weapons
+            self.weapons.add(k.item)
+            if new and WEAPONS[k.item].rank > WEAPONS[self.weapon].rank:
+                self.weapon = k.item
+        else:
+            if self.ammo[k.item] >= k.limit:
+                return False
+            self.ammo[k.item] = min(k.limit, self.ammo[k.item] + k.amount)
+        return True
+
+    def take_damage(self, damage: int) -> None:
+        if self.armor_kind is not None and self.armor > 0:
+            save = min(self.armor, int(math.ceil(damage * ITEM_KINDS[self.armor_kind].protection)))
+            self.armor -= save
+            damage -= save
+            if self.armor == 0:
+                self.armor_kind = None
+        self.health -= damage
+
+    def best_weapon(self) -> str:
+        usable = [w for w in self.weapons if WEAPONS[w].ammo is None or self.ammo[WEAPONS[w].ammo] > 0]
+        return max(usable, key=lambda w: WEAPONS[w].rank)
