@@ -26,6 +26,7 @@ METRICS = pa.schema([
                                  "bot/human time for table1_time_ratio, bits for visit_jsd"),
     f("steps", pa.int64(), doc="held-out steps (or runs, for table1_*; visits, for visit_jsd)"),
     f("covered", pa.int64(), doc="steps whose current prototype was seen in training"),
+    f("unseen", pa.int64(), doc="covered steps whose observed move never occurred in training"),
     f("split", pa.string(), doc="leave_one_demo_out | tail"),
 ])
 
@@ -44,4 +45,17 @@ RUNS = pa.schema([
     f("moves", pa.int32(), doc="steps the agent took"),
 ])
 
-TABLES: dict[str, pa.Schema] = {"metrics": METRICS, "runs": RUNS}
+FOLDS = pa.schema([
+    f("map", pa.string(), nullable=False),
+    f("test_demo", pa.string(), nullable=False),
+    f("split", pa.string(), doc="leave_one_demo_out | tail"),
+    f("train_demos", pa.list_(pa.string()), doc="demos with frames in the training set"),
+    f("train_frames", pa.int64()),
+    f("test_frames", pa.int64()),
+    f("waypoints", pa.int32(), doc="waypoint prototypes of the fold (refit on training)"),
+    f("states", pa.int32(), doc="state prototypes (cluster stage)"),
+    f("tasks", pa.int32(), doc="held-out pickup sequences simulated"),
+    f("spawns", pa.list_(pa.int32()), doc="spawn waypoints SP 1-4 (commonest training starts)"),
+])
+
+TABLES: dict[str, pa.Schema] = {"metrics": METRICS, "runs": RUNS, "folds": FOLDS}

@@ -41,7 +41,9 @@ _GRAPH = GraphParams()
 
 @dataclass(frozen=True)
 class Params:
-    """``alpha``/``forward_mode`` must match the graph stage's (defaults do) and
+    """``min_demo_frames``: a demo counts towards leave-one-demo-out only with at
+    least this many frames (600 = one minute at 10 Hz; 0 counts every demo);
+    ``alpha``/``forward_mode`` must match the graph stage's (defaults do) and
     the potential field uses the model stage's defaults (``FieldParams()``);
     ``max_tasks`` caps the pickup sequences simulated per fold (the earliest
     first) to bound the cost of the Table-1 analogue; ``bayes_selection`` is
@@ -50,6 +52,7 @@ class Params:
 
     seed: int = 0
     min_demos: int = 2
+    min_demo_frames: int = 600
     tail_frac: float = 0.2
     eps: float = M.DEFAULT_EPS
     refit_waypoints: bool = True
@@ -115,17 +118,18 @@ def make_fold(split: S.Split, index: int, cluster: dict[str, pl.DataFrame], para
 
 # --------------------------------------------------------------------- prediction
 
-def _row(fold: Fold, metric: str, model: str, value: float, steps: int, covered: int) -> dict:
+def _row(fold: Fold, metric: str, model: str, value: float, steps: int, covered: int,
+         unseen: int = 0) -> dict:
     return {"map": fold.split.map, "test_demo": fold.split.test_demo, "metric": metric,
             "model": model, "value": value, "steps": steps, "covered": covered,
-            "split": fold.split.kind}
+            "unseen": unseen, "split": fold.split.kind}
 
 
 def _score_rows(fold: Fold, name: str, scores: dict[str, M.Score]) -> list[dict]:
     out = []
     for model, s in scores.items():
-        out.append(_row(fold, f"{name}_nll", model, s.nll, s.steps, s.covered))
-        out.append(_row(fold, f"{name}_top1", model, s.top1, s.steps, s.covered))
+        out.append(_row(fold, f"{name}_nll", model, s.nll, s.steps, s.covered, s.unseen))
+        out.append(_row(fold, f"{name}_top1", model, s.top1, s.steps, s.covered, s.unseen))
     return out
 
 
@@ -176,7 +180,7 @@ def _rng(params: Params, fold: Fold, *keys: int) -> np.random.Generator:
 
 
 def rollout_rows(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
-                 n_primitives: int) -> tuple[list[dict], list[dict]]:
+                 n_primitives: int) -> tuple[list[dict], list[dict], dict]:
     """Table-1 runs of the potential field, the Bayesian policy and a random walk."""
     t = fold.tables
     tasks = R.tasks(fold.test, params.max_goals)[: params.max_tasks]
@@ -243,7 +247,12 @@ def rollout_rows(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
         ok = v.sum() > 0 and human.sum() > 0
         rows.append(_row(fold, "visit_jsd", model, M.js_divergence(v, human) if ok
                          else float("nan"), int(v.sum()), int(v.sum())))
-    return rows, runs
+    sp = fold.split
+    info = {"map": sp.map, "test_demo": sp.test_demo, "split": sp.kind,
+            "train_demos": sp.train_demos, "train_frames": sp.train.height,
+            "test_frames": sp.test.height, "waypoints": fold.n_waypoints,
+            "states": fold.n_states, "tasks": len(tasks), "spawns": spawns}
+    return rows, runs, info
 
 
 # --------------------------------------------------------------------- stage
@@ -255,7 +264,8 @@ def pooled_rows(rows: list[dict]) -> list[dict]:
         return []
     agg = (df.group_by("map", "metric", "model", maintain_order=True)
            .agg(((pl.col("value") * pl.col("steps")).sum() / pl.col("steps").sum()).alias("value"),
-                pl.col("steps").sum(), pl.col("covered").sum(), pl.col("split").first()))
+                pl.col("steps").sum(), pl.col("covered").sum(), pl.col("unseen").sum(),
+                pl.col("split").first()))
     return agg.with_columns(test_demo=pl.lit(schema.ALL)).to_dicts()
 
 
@@ -267,8 +277,8 @@ def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params
     a = assignments.drop_nulls(need)
     if a.height < assignments.height:
         warn(f"{assignments.height - a.height} assignment rows with nulls left out")
-    rows, runs = [], []
-    for i, split in enumerate(S.splits(a, params.min_demos, params.tail_frac)):
+    rows, runs, folds = [], [], []
+    for i, split in enumerate(S.splits(a, params.min_demos, params.tail_frac, params.min_demo_frames)):
         S.assert_disjoint(split)
         if not split.test.height or split.train.height < 2:
             warn(f"{split.map}/{split.test_demo}: nothing to train or test on, skipped")
@@ -276,18 +286,31 @@ def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params
         fold = make_fold(split, i, cluster, params, n_primitives)
         policy = policy_for(fold, cluster, params, n_primitives)
         rows += prediction_rows(fold, policy, params)
-        r_rows, r_runs = rollout_rows(fold, cluster, params, n_primitives)
+        r_rows, r_runs, info = rollout_rows(fold, cluster, params, n_primitives)
         rows += r_rows
         runs += r_runs
+        folds.append(info)
     rows += pooled_rows(rows)
     metrics = (pl.DataFrame(rows, schema={"map": pl.String, "test_demo": pl.String,
                                           "metric": pl.String, "model": pl.String,
                                           "value": pl.Float64, "steps": pl.Int64,
-                                          "covered": pl.Int64, "split": pl.String})
+                                          "covered": pl.Int64, "unseen": pl.Int64,
+                                          "split": pl.String})
                .sort("map", "test_demo", "metric", "model"))
     run_schema = pl.from_arrow(schema.RUNS.empty_table()).schema
     runs_df = pl.DataFrame(runs, schema=run_schema) if runs else pl.DataFrame(schema=run_schema)
-    return {"metrics": metrics.to_arrow(), "runs": runs_df.to_arrow()}
+    fold_schema = pl.from_arrow(schema.FOLDS.empty_table()).schema
+    return {"metrics": metrics.to_arrow(), "runs": runs_df.to_arrow(),
+            "folds": pl.DataFrame(folds, schema=fold_schema).to_arrow()}
+
+
+def demo_names(ctx) -> dict[str, str]:
+    """demo_id -> file name, from ingest's ``demos`` (ids stand for themselves without it)."""
+    try:
+        d = pl.from_arrow(ctx.table("ingest", "demos", ["demo_id", "path"]))
+    except (KeyError, FileNotFoundError):
+        return {}
+    return {i: p.replace("\\", "/").rsplit("/", 1)[-1] for i, p in d.drop_nulls().iter_rows()}
 
 
 def run(ctx, params: Params) -> dict[str, pa.Table]:
@@ -296,8 +319,8 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     cluster = {k: pl.from_arrow(ctx.table("cluster", k))
                for k in ("assignments", "waypoints", "situations", "states")}
     out = evaluate(cluster["assignments"], cluster, params, ctx.warn)
-    ctx.write_file("report.md", report.render(out["metrics"], out["runs"],
-                                              cluster["assignments"], params))
+    ctx.write_file("report.md", report.render(out["metrics"], out["runs"], out["folds"],
+                                              params, demo_names(ctx)))
     return out
 
 

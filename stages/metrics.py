@@ -37,12 +37,17 @@ DEFAULT_EPS = 1e-3
 
 @dataclass(frozen=True)
 class Score:
-    """Mean NLL (bits/step), top-1 accuracy, and the steps they rest on."""
+    """Mean NLL (bits/step), top-1 accuracy, and the steps they rest on.
+
+    ``unseen``: covered steps whose observed value had probability 0 before
+    the floor (a move never made in training), each costing ~log2(n / eps).
+    """
 
     nll: float
     top1: float
     steps: int
     covered: int
+    unseen: int = 0
 
 
 def change_pairs(frames: pl.DataFrame, col: str) -> pl.DataFrame:
@@ -136,7 +141,8 @@ def score_conditional(model: pl.DataFrame, test_pairs: pl.DataFrame, n_values: i
     p_eval = np.where(covered, (1 - eps) * p + eps / other, 1.0 / other)
     is_max = covered & (p > 0) & (p >= pmax * (1 - 1e-12))
     hit = np.where(is_max, 1.0 / k, np.where(covered, 0.0, 1.0 / other))
-    return Score(float(-np.log2(p_eval).mean()), float(hit.mean()), steps, int(covered.sum()))
+    return Score(float(-np.log2(p_eval).mean()), float(hit.mean()), steps, int(covered.sum()),
+                 int((covered & (p <= 0)).sum()))
 
 
 # --------------------------------------------------------------------- actions
@@ -240,7 +246,8 @@ def score_rows(scores: np.ndarray, observed: np.ndarray, eps: float = DEFAULT_EP
     ties = is_max.sum(axis=1)
     hit = np.where(is_max[np.arange(n), observed], 1.0 / ties, 0.0)
     p_eval = (1 - eps) * p_obs + eps / k
-    return Score(float(-np.log2(p_eval).mean()), float(hit.mean()), n, int(covered.sum()))
+    return Score(float(-np.log2(p_eval).mean()), float(hit.mean()), n, int(covered.sum()),
+                 int((covered & (p_obs <= 0)).sum()))
 
 
 def pooled(scores: list[Score]) -> Score:
@@ -250,7 +257,7 @@ def pooled(scores: list[Score]) -> Score:
     if not n:
         return Score(float("nan"), float("nan"), 0, 0)
     return Score(sum(s.nll * s.steps for s in live) / n, sum(s.top1 * s.steps for s in live) / n,
-                 n, sum(s.covered for s in live))
+                 n, sum(s.covered for s in live), sum(s.unseen for s in live))
 
 
 def js_divergence(p: np.ndarray, q: np.ndarray) -> float:

@@ -24,8 +24,9 @@ AGENTS = ("potential_field", "bayes", "random_walk")
 NOTES = """\
 ## What the numbers mean
 
-- **Folds.** Per map, leave one demo out when the map has two or more demos, else the last
-  share of every trajectory (`tail`). For each fold the waypoint Neural Gas, the graph tables,
+- **Folds.** Per map, leave one demo out when the map has two or more demos of at least
+  `min_demo_frames` frames, else, per demo, the last `tail_frac` of each of its trajectories
+  (`tail`; its head and the map's other demos train). For each fold the waypoint Neural Gas, the graph tables,
   the potential field and the Bayesian policy are refit on the training frames only; the
   held-out demo is seen only through nearest-prototype assignment. Situation and state
   prototypes are the cluster stage's (fit on all demos without labels).
@@ -36,7 +37,8 @@ NOTES = """\
   eps over the other values, so an unseen move costs about log2((n-1)/eps) bits, not infinity.
 - **`*_top1`**: share of steps where the observed value is the model's most probable one (ties
   of k share 1/k). **steps**: held-out steps each number rests on; **covered**: steps whose
-  current prototype had outgoing moves in training (the others back off to uniform).
+  current prototype had outgoing moves in training (the others back off to uniform);
+  **unseen**: covered steps whose move never occurred in training.
 - **Models.** `graph`: P(next | current) from the training moves (2004 waypoint graph, 2005
   eq. 2). `uniform`: uniform over the training out-neighbours (log2 of the out-degree).
   `frequency`: how often each prototype was entered in training, ignoring the current one.
@@ -68,72 +70,91 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
-def folds_section(metrics: pl.DataFrame, assignments: pl.DataFrame, map_name: str) -> str:
+def folds_section(folds: pl.DataFrame, map_name: str, name) -> str:
     """Which demos each fold trains and tests on, with their frame counts."""
-    frames = (assignments.filter(pl.col("map") == map_name).group_by("demo_id")
-              .agg(pl.len().alias("n"), pl.col("client").n_unique().alias("players"))
-              .sort("demo_id"))
-    folds = (metrics.filter((pl.col("map") == map_name) & (pl.col("test_demo") != ALL))
-             .select("test_demo", "split").unique().sort("test_demo"))
-    demos = frames["demo_id"].to_list()
     rows = []
-    for test, kind in folds.iter_rows():
-        n = frames.filter(pl.col("demo_id") == test)["n"].sum()
-        train = [d[:12] for d in demos if d != test] if kind == "leave_one_demo_out" \
-            else [f"{test[:12]} (head)"]
-        rows.append([f"`{test[:12]}`", kind, str(n), ", ".join(f"`{t}`" for t in train)])
-    return _table(["test demo", "split", "frames", "trained on"], rows)
+    for r in folds.filter(pl.col("map") == map_name).sort("test_demo").iter_rows(named=True):
+        train = ", ".join(f"`{name(d)}`" + (" (head)" if d == r["test_demo"] else "")
+                          for d in r["train_demos"])
+        tail = " (tail)" if r["split"] == "tail" else ""
+        rows.append([f"`{name(r['test_demo'])}`{tail}", r["split"], str(r["test_frames"]),
+                     train, str(r["train_frames"]), str(r["waypoints"]), str(r["states"]),
+                     str(r["tasks"]), " ".join(map(str, r["spawns"]))])
+    return _table(["test demo", "split", "test frames", "trained on", "train frames",
+                   "waypoints", "states", "tasks", "spawn waypoints"], rows)
 
 
-def prediction_section(metrics: pl.DataFrame, map_name: str) -> str:
+def prediction_section(metrics: pl.DataFrame, map_name: str, name) -> str:
     """Pooled and per-fold NLL / top-1 with the steps each rests on."""
     m = metrics.filter(pl.col("map") == map_name)
     out = []
-    for name, models in PREDICTION:
+    for kind, models in PREDICTION:
         rows = []
         for test in [ALL] + sorted(set(m["test_demo"]) - {ALL}):
-            cells = [f"`{test[:12]}`"]
+            cells = [f"`{name(test)}`"]
             steps = None
             for model in models:
                 r = m.filter((pl.col("test_demo") == test) & (pl.col("model") == model))
-                nll = r.filter(pl.col("metric") == f"{name}_nll")
-                top = r.filter(pl.col("metric") == f"{name}_top1")
+                nll = r.filter(pl.col("metric") == f"{kind}_nll")
+                top = r.filter(pl.col("metric") == f"{kind}_top1")
                 cells.append(f"{_fmt(nll['value'].first() if nll.height else None)} / "
                              f"{_fmt(top['value'].first() if top.height else None)}")
-                if nll.height:
-                    steps = (int(nll["steps"][0]), int(nll["covered"][0]))
-            cells.append(f"{steps[0]} ({steps[1]} covered)" if steps else "0")
+                if nll.height and model == models[0]:
+                    steps = (int(nll["steps"][0]), int(nll["covered"][0]), int(nll["unseen"][0]))
+            cells.append(f"{steps[0]} ({steps[1]} covered, {steps[2]} unseen)" if steps else "0")
             rows.append(cells)
-        out.append(f"### {name}: NLL bits/step / top-1\n\n"
+        out.append(f"### {kind}: NLL bits/step / top-1\n\n"
                    + _table(["test demo", *models, "steps"], rows))
     return "\n\n".join(out)
 
 
-def verdict(metrics: pl.DataFrame, map_name: str) -> str:
-    """Does the graph beat both baselines on pooled held-out next-waypoint NLL?"""
+def _pooled(metrics: pl.DataFrame, map_name: str, metric: str) -> dict[str, dict]:
     m = metrics.filter((pl.col("map") == map_name) & (pl.col("test_demo") == ALL)
-                       & (pl.col("metric") == "next_waypoint_nll"))
-    v = {r["model"]: r for r in m.iter_rows(named=True)}
-    if "graph" not in v:
-        return "No held-out next-waypoint steps: nothing to compare."
-    g = v["graph"]["value"]
+                       & (pl.col("metric") == metric))
+    return {r["model"]: r for r in m.iter_rows(named=True)}
+
+
+def verdict(metrics: pl.DataFrame, map_name: str) -> str:
+    """Does each model beat its baselines on pooled held-out NLL? Says why where not."""
     lines = []
-    for base in ("uniform", "frequency"):
-        if base not in v:
+    for name, (model, *bases) in PREDICTION:
+        v = _pooled(metrics, map_name, f"{name}_nll")
+        if model not in v:
+            lines.append(f"- `{name}`: no held-out steps, nothing to compare.")
             continue
-        b = v[base]["value"]
-        word = "beats" if g < b else "does NOT beat"
-        lines.append(f"- the waypoint graph {word} `{base}` on held-out next-waypoint NLL "
-                     f"({_fmt(g)} vs {_fmt(b)} bits/step, {v['graph']['steps']} steps).")
-    if any(g >= v[b]["value"] for b in ("uniform", "frequency") if b in v):
-        cov = v["graph"]["covered"] / max(v["graph"]["steps"], 1)
-        lines.append(f"  Why: {cov:.0%} of held-out steps start from a waypoint with training "
-                     "moves; moves never seen in training cost the floor, and with few training "
-                     "demos a sharp count model pays for them more than a flat baseline.")
+        g = v[model]
+        for base in bases:
+            if base not in v:
+                continue
+            word = "beats" if g["value"] < v[base]["value"] else "does NOT beat"
+            lines.append(f"- `{name}`: `{model}` {word} `{base}` "
+                         f"({_fmt(g['value'])} vs {_fmt(v[base]['value'])} bits/step, "
+                         f"{g['steps']} held-out steps).")
+        if any(g["value"] >= v[b]["value"] for b in bases if b in v):
+            lines.append("  " + why(name, g))
     return "\n".join(lines)
 
 
-def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, map_name: str) -> str:
+def why(name: str, g: dict) -> str:
+    """The measured reason a model loses to a baseline: coverage and unseen moves."""
+    steps = max(int(g["steps"]), 1)
+    unc, unseen = steps - int(g["covered"]), int(g["unseen"])
+    parts = [f"Why: of {steps} held-out steps, {unc} start from a prototype never left in "
+             f"training (every model backs off to uniform there) and {unseen} are moves never "
+             "made in training (probability 0 before the floor)."]
+    if unseen:
+        parts.append("A sharp count model pays ~log2(n/eps) bits on each unseen move, a flat "
+                     "baseline spreads its mass and pays less; more training demos of the map "
+                     "shrink both numbers.")
+    if name == "action":
+        parts.append("Eq. 4 multiplies P(s'|s,a), P(a|s) and P(a|a_prev)/P(a), each estimated "
+                     "from the same training frames: where P(s'|s,a) and P(a|s) rest on few "
+                     "frames per state they add noise to the strong frame-to-frame persistence "
+                     "of primitives that P(a|a_prev) alone captures.")
+    return " ".join(parts)
+
+
+def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, map_name: str, name) -> str:
     """Per agent: one row per task, SP 1-4 times ('-' = not solved within the limit)."""
     r = runs.filter(pl.col("map") == map_name)
     if not r.height:
@@ -147,7 +168,7 @@ def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, map_name: str) -> 
         for (demo, task), grp in a.group_by(["test_demo", "task"], maintain_order=True):
             times = {s: t for s, t, ok in grp.select("spawn", "time_s", "solved").iter_rows()}
             goals = grp["goals"][0].to_list()
-            rows.append([f"`{demo[:8]}` #{task}", " ".join(map(str, goals)),
+            rows.append([f"`{name(demo)}` #{task}", " ".join(map(str, goals)),
                          _fmt(grp["human_s"][0], 2)]
                         + [_fmt(times[s], 2) if times.get(s) is not None else "-"
                            for s in spawns])
@@ -162,16 +183,21 @@ def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, map_name: str) -> 
     return "\n\n".join(out)
 
 
-def render(metrics: pa.Table, runs: pa.Table, assignments: pl.DataFrame, params) -> str:
-    """The whole report as Markdown."""
-    m, r = pl.from_arrow(metrics), pl.from_arrow(runs)
-    parts = ["# Evaluation on held-out demos",
-             f"Parameters: `{params!r}`."]
+def render(metrics: pa.Table, runs: pa.Table, folds: pa.Table, params,
+           names: dict[str, str] | None = None) -> str:
+    """The whole report as Markdown; ``names`` maps demo ids to file names."""
+    m, r, f = pl.from_arrow(metrics), pl.from_arrow(runs), pl.from_arrow(folds)
+    names = names or {}
+
+    def name(demo_id: str) -> str:
+        return names.get(demo_id, demo_id if len(demo_id) <= 24 else demo_id[:12])
+
+    parts = ["# Evaluation on held-out demos", f"Parameters: `{params!r}`."]
     for map_name in sorted(m["map"].unique().to_list()):
-        parts += [f"## Map `{map_name}`", folds_section(m, assignments, map_name),
+        parts += [f"## Map `{map_name}`", "### Folds", folds_section(f, map_name, name),
                   "### Verdict", verdict(m, map_name),
-                  prediction_section(m, map_name),
+                  prediction_section(m, map_name, name),
                   "### Table-1 analogue (game seconds to reach all goals in order)",
-                  table1_section(r, m, map_name)]
+                  table1_section(r, m, map_name, name)]
     parts.append(NOTES)
     return "\n\n".join(parts) + "\n"

@@ -3,10 +3,17 @@
 Two regimes, chosen per map:
 
 * **leave one demo out** where a map has ``min_demos`` (default 2) or more
-  demos: each demo in turn is the test set, every other demo of the map trains;
-* **tail** otherwise: the last ``tail_frac`` of every trajectory is the test
-  set, the rest trains. The cut is a trajectory break: the frame pair that
-  straddles it is in neither set, so no transition crosses it.
+  demos of at least ``min_frames`` frames each: each demo in turn is the test
+  set, every other demo of the map trains;
+* **tail** otherwise: per demo, the last ``tail_frac`` of each of its
+  trajectories is the test set; its heads and the map's other demos train.
+  The cut is a trajectory break: the frame pair that straddles it is in
+  neither set, so no transition crosses it.
+
+``min_frames`` (0 = count every demo) keeps a map whose only long demo sits
+beside a few seconds of others from being judged by a model trained on those
+seconds: leave-one-out there would train the long demo's fold on a handful
+of frames.
 
 A split is returned as two disjoint frames (polars DataFrames) rather than
 masks, so the training tables a model is fit on can only ever be built from
@@ -49,13 +56,15 @@ class Split:
         return sorted(self.train.get_column("demo_id").unique().to_list())
 
 
-def plan(assignments: pl.DataFrame, min_demos: int = 2) -> list[tuple[str, str, str]]:
+def plan(assignments: pl.DataFrame, min_demos: int = 2,
+         min_frames: int = 0) -> list[tuple[str, str, str]]:
     """``(map, test_demo, kind)`` for every fold, sorted for determinism."""
-    demos = assignments.select("map", "demo_id").unique().sort("map", "demo_id")
+    demos = assignments.group_by("map", "demo_id").agg(pl.len().alias("n")).sort("map", "demo_id")
     out = []
     for (map_name,), grp in demos.group_by(["map"], maintain_order=True):
         ids = grp.get_column("demo_id").to_list()
-        kind = LOO if len(ids) >= min_demos else TAIL
+        big = int((grp.get_column("n") >= min_frames).sum())
+        kind = LOO if big >= min_demos else TAIL
         out.extend((map_name, d, kind) for d in ids)
     return out
 
@@ -91,10 +100,10 @@ def make_split(assignments: pl.DataFrame, map_name: str, test_demo: str, kind: s
                  test.sort(list(TRAJ_KEY) + ["frame"]))
 
 
-def splits(assignments: pl.DataFrame, min_demos: int = 2,
-           tail_frac: float = 0.2) -> Iterator[Split]:
+def splits(assignments: pl.DataFrame, min_demos: int = 2, tail_frac: float = 0.2,
+           min_frames: int = 0) -> Iterator[Split]:
     """Every fold of every map, in a fixed order."""
-    for map_name, demo, kind in plan(assignments, min_demos):
+    for map_name, demo, kind in plan(assignments, min_demos, min_frames):
         yield make_split(assignments, map_name, demo, kind, tail_frac)
 
 

@@ -41,6 +41,7 @@ def corridor_demos(n_demos: int = 3, extra: pl.DataFrame | None = None) -> pl.Da
 
 
 def run_stage(assign: pl.DataFrame, **params):
+    params.setdefault("min_demo_frames", 0)   # planted demos are short; judge every demo
     ctx = MemoryContext({"cluster": cluster_tables(assign)})
     out = E.run(ctx, E.Params(**params))
     return {k: pl.from_arrow(v) for k, v in out.items()}, ctx

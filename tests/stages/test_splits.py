@@ -48,3 +48,16 @@ def test_maps_are_split_independently():
     kinds = {(m, d): k for m, d, k in splits.plan(a)}
     assert kinds == {("corridor", "d0"): splits.LOO, ("corridor", "d1"): splits.LOO,
                      ("other", "solo"): splits.TAIL}
+
+
+def test_short_demos_do_not_make_a_map_leave_one_out():
+    long = walk("long", list(range(10)), dwell=30)          # 300 frames
+    short = walk("short", [0, 1], dwell=3)                  # 6 frames
+    a = pl.concat([long, short])
+    assert {k for _, _, k in splits.plan(a, min_frames=0)} == {splits.LOO}
+    folds = list(splits.splits(a, min_frames=100))
+    assert [(s.test_demo, s.kind) for s in folds] == [("long", splits.TAIL), ("short", splits.TAIL)]
+    lf = folds[0]
+    splits.assert_disjoint(lf)
+    # the long demo's tail is tested; its head and the whole short demo train
+    assert set(lf.train["demo_id"]) == {"long", "short"} and lf.test.height == 60
