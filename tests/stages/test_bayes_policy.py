@@ -103,10 +103,13 @@ def test_state_without_successor_falls_back_to_the_nearest_prototype():
     assert p_nocoords.resolve(3) == (1, True)  # most visited state with successors
 
 
+_SMOOTHED = policy(alpha=0.1)[0]
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.integers(-10, 10), st.one_of(st.none(), st.integers(-5, 10)), st.integers(-3, 8))
 def test_garbage_queries_never_raise(state, prev, nxt):
-    p, _ = policy(alpha=0.1)
+    p = _SMOOTHED
     d = p.decide(state, prev)
     assert 0 <= d.state < p.n_states_ and 0 <= d.primitive < p.n_primitives_
     probs, _ = p.action_probs(state, nxt, prev)
