@@ -131,3 +131,38 @@ def test_js_divergence_bounds():
     assert M.js_divergence([1, 1], [1, 1]) == pytest.approx(0.0)
     assert M.js_divergence([1, 0], [0, 1]) == pytest.approx(1.0)
     assert 0 < M.js_divergence([3, 1], [1, 3]) < 1
+
+
+def test_vectorised_eq4_matches_the_policy_one_step_at_a_time():
+    """Gold reference: BayesPolicy.action_probs, called per step, on random tables."""
+    from stages.bayes_policy import BayesPolicy
+
+    rng = np.random.default_rng(7)
+    ns, k = 6, 4
+    tr = pl.DataFrame({"map": "m", "state": [0, 0, 1, 2, 3, 4, 5], "next_state": [1, 2, 2, 3, 4, 5, 0]})
+    tr = tr.with_columns(count=pl.lit(1, pl.Int64), prob=1.0 / pl.len().over("state"))
+    fw = (tr.select("map", "state", "next_state").join(
+        pl.DataFrame({"primitive": np.arange(k)}), how="cross")
+        .with_columns(count=pl.lit(1, pl.Int64), prob=pl.Series(rng.random(tr.height * k)))
+        .with_columns(pl.col("prob") / pl.col("prob").sum().over("state", "primitive")))
+    def cond(keys, n):
+        p = rng.random((n, k))
+        p /= p.sum(1, keepdims=True)
+        i, a = np.meshgrid(np.arange(n), np.arange(k), indexing="ij")
+        return pl.DataFrame({"map": "m", keys: i.ravel(), "primitive": a.ravel(),
+                             "count": 1, "prob": p.ravel()})
+    gs, gp = cond("state", ns), cond("prev_primitive", k)
+    prior = pl.DataFrame({"map": "m", "primitive": np.arange(k), "count": 1,
+                          "prob": np.full(k, 1 / k)})
+    pol = BayesPolicy.from_tables(tr, fw, gs, gp, prior, smoothed=False)
+    steps = pl.DataFrame({"state": rng.integers(0, ns, 40), "action": rng.integers(0, k, 40),
+                          "prev_action": rng.integers(0, k, 40)})
+    succ = dict(zip(tr["state"], tr["next_state"]))
+    # half the steps follow a state-graph edge, half jump off it (the back-off path)
+    nxt = [succ[s] if i % 2 else (s + 3) % ns for i, s in enumerate(steps["state"])]
+    steps = steps.with_columns(next_state=pl.Series(nxt))
+    sc = M.action_scores(M.ActionTables.from_policy(pol), steps, pol.fallback_)["eq4"]
+    mine = sc / sc.sum(1, keepdims=True)
+    gold = np.array([pol.action_probs(s, n, a)[0] for s, n, a in
+                     steps.select("state", "next_state", "prev_action").iter_rows()])
+    np.testing.assert_allclose(mine, gold, rtol=1e-9)
