@@ -19,7 +19,8 @@ Facts a reader must get right, and how this one does:
   frame 0, then each ``mvd_frame`` message is the next frame, so
   ``frames`` = 1 + number of ``mvd_frame`` messages (q2pro counts the same).
 * An MVD playerstate has no velocity, pm_flags, pm_time, gravity or delta
-  angles, so those ``frames`` columns are null (never a made-up zero).
+  angles, so those ``frames`` columns are null (never a made-up zero); the
+  gun index is null too when the recorder left gun fields out.
 * For an in-game player with ``pm_type == PM_NORMAL`` the writer omits the
   player's entity origin and angles; like q2pro we restore them from the
   playerstate in the output (the raw wire state stays the delta base).
@@ -56,7 +57,7 @@ from .protocol import (CS_ITEMS, CS_MAXCLIENTS, CS_PLAYERSKINS, CS_SOUNDS, FRAME
                        protocol_name)
 
 _U16 = struct.Struct("<H").unpack_from
-_PPS_REMOVE = int(PPS.REMOVE)
+_PPS_REMOVE, _PPS_WEAPONINDEX = int(PPS.REMOVE), int(PPS.WEAPONINDEX)
 _U_REMOVE, _U_EVENT = int(U.REMOVE), int(U.EVENT)
 _SND_VOLUME, _SND_ATTENUATION, _SND_OFFSET = int(SND.VOLUME), int(SND.ATTENUATION), int(SND.OFFSET)
 _EV, _EO = E["event"], E["origin_x"]
@@ -64,6 +65,10 @@ _PT, _PO, _PITCH, _YAW = P["pm_type"], P["origin_x"], P["pitch"], P["yaw"]
 _SVC_PRINT = int(Svc.PRINT)
 #: frames columns an MVD does not carry: null, never a made-up zero
 NULL_FRAME_COLUMNS = ("velocity_x", "velocity_y", "velocity_z", "pm_flags")
+#: null too when no playerstate ever carried a gun index (q2pro's sv_mvd_nogun, on by
+#: default, leaves gun fields out of the stream; the player entity's modelindex2
+#: still names the visible weapon model)
+GUN_FRAME_COLUMNS = ("gunindex", "weapon")
 
 
 def iter_blocks(data: bytes) -> Iterator[tuple[int, int]]:
@@ -96,6 +101,7 @@ class MvdColumns(DemoColumns):
     def __init__(self) -> None:
         super().__init__()
         self.mvd_frames = 0
+        self.gun_seen = False  # some playerstate carried PPS.WEAPONINDEX
         #: (entity row, raw x, y, z, view pitch, view yaw) of in-game players' entities
         self.player_entity_rows: list[tuple[int, int, int, int, int, int]] = []
 
@@ -105,7 +111,7 @@ class MvdColumns(DemoColumns):
 
     def frames_table(self, demo_id: str) -> pa.Table:
         t = super().frames_table(demo_id)
-        for name in NULL_FRAME_COLUMNS:
+        for name in NULL_FRAME_COLUMNS + (() if self.gun_seen else GUN_FRAME_COLUMNS):
             i = t.schema.get_field_index(name)
             t = t.set_column(i, t.schema.field(i), pa.nulls(t.num_rows, t.schema.field(i).type))
         i = t.schema.get_field_index("time_s")  # frame 0 is the first frame of the demo
@@ -269,6 +275,8 @@ class MvdDecoder:
                 return
             _check(number, self.maxclients, "player number", at)
             bits = r.u16()
+            if bits & _PPS_WEAPONINDEX:
+                self.cols.gun_seen = True
             parse_packet_playerstate(r, ps[number], bits)
             inuse[number] = not bits & _PPS_REMOVE
 
