@@ -232,7 +232,9 @@ def rollout_rows(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
                              "start": start, "goals": list(task.goals),
                              "goals_reached": run.goals_reached, "solved": run.solved,
                              "time_s": None if np.isnan(run.time_s) else run.time_s,
-                             "human_s": task.human_s, "moves": len(run.path) - 1})
+                             "human_s": task.human_s, "moves": len(run.path) - 1,
+                             "path": R.collapse(visited).tolist(),
+                             "human_path": list(task.human_path)})
     rows = []
     human = R.human_visits(fold.test, fold.n_waypoints)
     for model, visited in paths.items():

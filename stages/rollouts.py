@@ -48,6 +48,7 @@ class Task:
     goals: tuple[int, ...]
     situations: tuple[int, ...]
     human_s: float
+    human_path: tuple[int, ...] = ()
 
 
 @dataclass
@@ -87,10 +88,20 @@ def tasks(test: pl.DataFrame, max_goals: int = 3) -> list[Task]:
         key = tuple(r[k] for k in over)
         t0, w0, s0, _ = prev_end.get(key, (r["t0"], r["w0"], r["s0"], r["sit0"]))
         goals = tuple(int(g) for g in r["waypoint"])
+        walked = df.filter((pl.col("demo_id") == r["demo_id"]) & (pl.col("client") == r["client"])
+                           & (pl.col("segment") == r["segment"])
+                           & pl.col("time_s").is_between(t0, r["t1"]))["waypoint"].to_numpy()
         out.append(Task(len(out), r["demo_id"], int(r["client"]), int(r["segment"]), int(w0),
-                        int(s0), goals, tuple(int(s) for s in r["prev_sit"]), r["t1"] - t0))
+                        int(s0), goals, tuple(int(s) for s in r["prev_sit"]), r["t1"] - t0,
+                        tuple(int(w) for w in collapse(walked))))
         prev_end[key] = (r["t1"], goals[-1], r["s_end"], r["sit_end"])
     return out
+
+
+def collapse(path) -> np.ndarray:
+    """A node sequence with consecutive repeats removed."""
+    a = np.asarray(path, np.int64)
+    return a[np.r_[True, a[1:] != a[:-1]]] if a.size else a
 
 
 def spawn_nodes(train: pl.DataFrame, n: int = 4) -> list[int]:
@@ -206,10 +217,9 @@ def visit_counts(paths: list[list[int]], n: int) -> np.ndarray:
     """Entries into each of ``n`` nodes over paths (repeats collapsed)."""
     out = np.zeros(n)
     for p in paths:
-        a = np.asarray(p, np.int64)
+        a = collapse(p)
         if a.size:
-            keep = np.r_[True, a[1:] != a[:-1]]
-            out += np.bincount(a[keep], minlength=n)[:n]
+            out += np.bincount(a, minlength=n)[:n]
     return out
 
 

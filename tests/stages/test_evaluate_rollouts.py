@@ -93,3 +93,9 @@ def test_visit_counts_collapse_repeats():
     np.testing.assert_array_equal(R.visit_counts([[0, 0, 1, 0], [2]], 3), [2, 1, 1])
     h = R.human_visits(walk("d", [0, 1, 0], dwell=4), 3)
     np.testing.assert_array_equal(h, [2, 1, 0])
+
+
+def test_tasks_carry_the_human_path():
+    t = walk("d", list(range(10)), situations=SITS)
+    a, b = R.tasks(t, max_goals=1)
+    assert a.human_path == (0, 1, 2, 3) and b.human_path == (3, 4, 5, 6)
