@@ -1,0 +1,87 @@
+"""Fuzzing the reader: any bytes give tables and a status, never an exception or a hang."""
+
+from __future__ import annotations
+
+import gzip
+import time
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from schemas.ingest import TABLES
+from stages.demo.reader import decode_bytes
+
+CORPUS = Path(__file__).resolve().parents[3] / ".." / "shared" / "corpus"
+SMALL = CORPUS / "libq2-test.dm2"
+BASE = SMALL.read_bytes() if SMALL.exists() else b""
+
+# Inputs that once broke the reader, kept as regression cases: (name, bytes builder).
+REGRESSIONS: dict[str, bytes] = {
+    "four_bytes_of_minus_one": b"\xff\xff\xff\xff",
+    "length_then_nothing": b"\x10\x00\x00\x00",
+    "serverdata_cut_in_string": b"\x0a\x00\x00\x00\x0c\x22\x00\x00\x00\x00\x00\x00\x00\x01",
+    "gzip_magic_only": b"\x1f\x8b",
+    "mvd_magic_only": b"MVD2",
+}
+
+
+def _check(data: bytes) -> None:
+    t0 = time.perf_counter()
+    t = decode_bytes(data, max_inflated_bytes=4 << 20)
+    assert time.perf_counter() - t0 < 5.0
+    assert set(t) == set(TABLES)
+    for name, schema in TABLES.items():
+        assert t[name].schema.equals(schema), name
+    d = t["demos"].to_pylist()[0]
+    assert d["status"] in ("ok", "partial", "error")
+    assert (d["status"] == "ok") == (t["errors"].num_rows == 0)
+    assert d["frames"] == len(t["frames"].column("frame").unique())
+    for msg in t["errors"].column("message").to_pylist():
+        assert "internal decoder error" not in msg  # a bug, not bad input
+    for off in t["errors"].column("offset").to_pylist():
+        assert -1 <= off <= max(len(data), 4 << 20)
+
+
+@pytest.mark.parametrize("name", sorted(REGRESSIONS))
+def test_regressions(name):
+    _check(REGRESSIONS[name])
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.binary(max_size=2048))
+def test_random_bytes(data):
+    _check(data)
+
+
+@pytest.mark.corpus
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.integers(0, max(len(BASE) - 1, 0)), st.integers(0, 255),
+                          st.sampled_from(["set", "insert", "delete"])), min_size=1, max_size=8),
+       st.integers(0, max(len(BASE), 0)))
+def test_mutated_real_demo(edits, cut):
+    if not BASE:
+        pytest.skip("needs ../shared/corpus")
+    buf = bytearray(BASE)
+    for pos, value, op in edits:
+        pos = min(pos, len(buf) - 1)
+        if op == "set":
+            buf[pos] = value
+        elif op == "insert":
+            buf.insert(pos, value)
+        elif len(buf) > 1:
+            del buf[pos]
+    data = bytes(buf[:max(cut, 1)]) if cut < len(BASE) // 2 else bytes(buf)
+    _check(data)
+
+
+@pytest.mark.corpus
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 4000), st.integers(0, 255))
+def test_mutated_gzip_demo(pos, value):
+    if not BASE:
+        pytest.skip("needs ../shared/corpus")
+    gz = bytearray(gzip.compress(BASE))
+    gz[min(pos, len(gz) - 1)] = value
+    _check(bytes(gz))

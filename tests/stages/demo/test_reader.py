@@ -1,0 +1,56 @@
+"""read_demo: format detection, gzip, the decoder contract and the benchmark helper."""
+
+from __future__ import annotations
+
+import gzip
+import hashlib
+from pathlib import Path
+
+import pytest
+
+from schemas.ingest import TABLES
+from stages.demo.reader import bench_ingest, decode_bytes, inflate, read_demo
+
+
+@pytest.mark.corpus
+def test_gzip_reads_like_plain(corpus_dir: Path, tmp_path: Path):
+    src = corpus_dir / "q2demo-test10.dm2"
+    gz = tmp_path / "q2demo-test10.dm2.gz"
+    gz.write_bytes(gzip.compress(src.read_bytes()))
+    plain, packed = read_demo(src), read_demo(gz)
+    assert packed["demos"]["compressed"][0].as_py() is True
+    assert plain["demos"]["compressed"][0].as_py() is False
+    assert packed["demos"]["demo_id"][0].as_py() == hashlib.sha256(gz.read_bytes()).hexdigest()
+    for name in ("frames", "entities", "events", "configstrings"):
+        assert packed[name].drop(["demo_id"]).equals(plain[name].drop(["demo_id"])), name
+
+
+@pytest.mark.corpus
+def test_tables_conform_to_schemas(corpus_dir: Path):
+    t = read_demo(corpus_dir / "libq2-test.dm2", demo_id="abc")
+    assert set(t) == set(TABLES)
+    for name, schema in TABLES.items():
+        assert t[name].schema.equals(schema), name
+        if t[name].num_rows:
+            assert set(t[name]["demo_id"].to_pylist()) == {"abc"}
+
+
+def test_inflate_cap_and_ok():
+    data = b"0123456789" * 1000
+    assert inflate(gzip.compress(data), 1 << 20) == (data, None, 0)
+    out, err, off = inflate(gzip.compress(data), 100)
+    assert len(out) == 100 and off == 100 and "cap" in err
+
+
+def test_mvd2_magic_dispatches_to_mvd2_reader():
+    """A file starting with MVD2 is never fed to the .dm2 decoder."""
+    t = decode_bytes(b"MVD2" + b"\0" * 8)
+    assert t["demos"]["format"][0].as_py() == "mvd2"
+    assert t["demos"]["status"][0].as_py() == "error"
+
+
+@pytest.mark.corpus
+def test_bench_ingest_reports(corpus_dir: Path):
+    r = bench_ingest([corpus_dir / "libq2-test.dm2"], repeat=2)
+    assert r["files"] == 2 and r["bytes"] == 2 * 7931
+    assert r["mb_per_s"] > 0 and r["status"] == {"ok": 2}
