@@ -204,8 +204,13 @@ def rollout_rows(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
     policy = policy_for(fold, cluster, params, n_primitives, params.bayes_selection)
     tr = t["transitions"]
 
+    # a state agent reaches a goal when it is as near as the state prototypes allow
+    # (the nearest state's distance) plus half a waypoint edge
+    d_goal = np.sqrt(((wp_xyz[:, None, :] - st_xyz[None, st["state"].to_numpy(), :]) ** 2)
+                     .sum(-1)).min(axis=1) + radius
+
     def near_goal(state: int, goal: int) -> bool:
-        return bool(np.linalg.norm(st_xyz[state] - wp_xyz[goal]) <= radius)
+        return bool(np.linalg.norm(st_xyz[state] - wp_xyz[goal]) <= d_goal[goal])
 
     runs, paths = [], {"potential_field": [], "bayes": [], "random_walk": []}
     for task in tasks:

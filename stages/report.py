@@ -50,8 +50,9 @@ NOTES = """\
   `limit_s` game seconds ("-" otherwise). Time = path length / the humans' median speed on
   each edge. `potential_field` walks the waypoint graph (with its pheromone trail) and gets
   the situation of the next goal; `bayes` walks the state graph by P(s'|s) (roulette wheel)
-  and reaches a goal when its state's position is within half a median edge of it; `random_walk`
-  walks the same state graph uniformly. `table1_solved`: share of runs solved;
+  and reaches a goal when its state's position is as near to it as the nearest state
+  prototype's plus half a median waypoint edge; `random_walk` walks the same state graph
+  uniformly, judged the same way. `table1_solved`: share of runs solved;
   `table1_time_ratio`: mean bot time / human time over solved runs.
 - **`visit_jsd`**: Jensen-Shannon divergence (bits, 0 = same, 1 = disjoint) between the
   waypoints an agent's runs entered and those the held-out humans entered.
