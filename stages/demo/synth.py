@@ -61,6 +61,8 @@ CHAN_VOICE, CHAN_ITEM = 2, 3
 ATTN_NORM = 64
 
 _NAV: NavGraph | None = None
+_DIST: dict = {}  # walking distance from a start point to every item spot (map constant)
+_SPOT_POS = np.asarray([s.pos for s in ITEM_SPOTS], float)
 
 
 def _nav() -> NavGraph:
@@ -119,7 +121,7 @@ class _Log:
 
 
 def _simulate(rng: np.random.Generator, n_frames: int, names: list[str]) -> _Log:
-    nav, dist = _nav(), {}
+    nav, dist = _nav(), _DIST
     n = len(names)
     spawns = rng.permutation(len(SPAWNS))
     players = [Player(c, np.random.default_rng(rng.integers(2**63))) for c in range(n)]
@@ -146,9 +148,10 @@ def _simulate(rng: np.random.Generator, n_frames: int, names: list[str]) -> _Log
         for p in players:  # pickups: whoever reaches an available item takes it
             if not p.alive:
                 continue
-            for s in np.flatnonzero(available):
-                d = p.floor - np.asarray(ITEM_SPOTS[s].pos)
-                if math.hypot(d[0], d[1]) < PICKUP_REACH and abs(d[2]) < 48 and p.pick_up(s):
+            d = _SPOT_POS - p.floor
+            near = available & (np.hypot(d[:, 0], d[:, 1]) < PICKUP_REACH) & (np.abs(d[:, 2]) < 48)
+            for s in np.flatnonzero(near):
+                if p.pick_up(s):
                     kind = ITEM_KINDS[ITEM_SPOTS[s].item]
                     available[s], respawn_at[s] = False, t + kind.respawn
                     log.pickups.append((t, p.client, kind.item, ITEM_SPOTS[s].item, s, *p.origin))
@@ -184,11 +187,11 @@ def _combat(rng, t: int, players: list[Player], log: _Log, hurt: np.ndarray) -> 
         if not p.alive:
             continue
         seen = [q for q in players if q is not p and q.alive
-                and np.linalg.norm(q.origin - p.origin) < SIGHT and abs(q.origin[2] - p.origin[2]) < 80]
+                and math.dist(q.origin, p.origin) < SIGHT and abs(q.origin[2] - p.origin[2]) < 80]
         if p.enemy is not None and (p.enemy not in seen or rng.random() < 0.04):
             p.enemy = None
         if p.enemy is None and seen and rng.random() < 0.3 * p.aggression:
-            p.enemy = min(seen, key=lambda q: np.linalg.norm(q.origin - p.origin))
+            p.enemy = min(seen, key=lambda q: math.dist(q.origin, p.origin))
         q = p.enemy
         if q is None or p.refire > 0:
             continue

@@ -57,6 +57,7 @@ class Player:
         self.aggression = rng.uniform(0.15, 0.5)
         self.cruise = float(np.clip(rng.normal(300.0, 10.0), 270.0, 320.0))
         self.frags = 0
+        self._nbuf, self._ni = [], 0
         self.spawn(rng.integers(len(SPAWNS)))
 
     # ---- life cycle ---------------------------------------------------
@@ -104,7 +105,7 @@ class Player:
 
     def plan(self, nav: NavGraph, dist: dict, available: np.ndarray) -> None:
         """Choose the next item to walk to and lay out the leg frame by frame."""
-        here = tuple(self.floor.round(3))
+        here = tuple(self.floor.round(3))  # legs start at spots and spawns: a small cache
         if here not in dist:
             dist[here] = np.array([nav.distance(self.floor, s.pos) for s in ITEM_SPOTS])
         d = dist[here]
@@ -189,12 +190,21 @@ class Player:
             else:
                 want_yaw, want_pitch = self.yaw, 0.0
         else:  # standing: look around slowly
-            want_yaw, want_pitch = self.yaw + rng.normal(0.0, 25.0), rng.normal(0.0, 4.0)
+            a, b = self._noise()
+            want_yaw, want_pitch = self.yaw + 25.0 * a, 4.0 * b
         err = wrap180(want_yaw - self.yaw)
-        self.yaw = wrap180(self.yaw + float(np.clip(0.45 * err, -40.0, 40.0)) + rng.normal(0.0, 0.6))
-        self.pitch = float(np.clip(self.pitch + 0.3 * (want_pitch - self.pitch)
-                                   + rng.normal(0.0, 0.4), -80.0, 80.0))
+        jitter_yaw, jitter_pitch = self._noise()
+        self.yaw = wrap180(self.yaw + min(40.0, max(-40.0, 0.45 * err)) + 0.6 * jitter_yaw)
+        self.pitch = min(80.0, max(-80.0, self.pitch + 0.3 * (want_pitch - self.pitch)
+                                   + 0.4 * jitter_pitch))
         self.roll = 0.0
+
+    def _noise(self) -> tuple[float, float]:
+        """Two standard normals, drawn from the player's stream in batches (fast)."""
+        if self._ni >= len(self._nbuf):
+            self._nbuf, self._ni = self.rng.normal(size=(256, 2)).tolist(), 0
+        self._ni += 1
+        return self._nbuf[self._ni - 1]
 
     def _step_dead(self) -> None:
         self.dead_for += 1

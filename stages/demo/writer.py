@@ -168,6 +168,8 @@ def write_message(w: ByteWriter, msg: Message) -> None:
 
 def _bytes_of(values: np.ndarray, dtype: str, n_rows: int) -> np.ndarray:
     """(n_rows, k) little-endian bytes of ``values`` cast to ``dtype``."""
+    if n_rows == 0:
+        return np.zeros((0, np.dtype(dtype).itemsize), np.uint8)
     arr = np.ascontiguousarray(np.asarray(values).astype(dtype).reshape(n_rows, -1))
     return arr.view(np.uint8).reshape(n_rows, -1)
 
