@@ -102,8 +102,14 @@ class MvdColumns(DemoColumns):
         super().__init__()
         self.mvd_frames = 0
         self.gun_seen = False  # some playerstate carried PPS.WEAPONINDEX
+        self._ent_blocks: list[tuple[int, np.ndarray, np.ndarray]] = []  # (frame, numbers, states)
         #: (entity row, raw x, y, z, view pitch, view yaw) of in-game players' entities
         self.player_entity_rows: list[tuple[int, int, int, int, int, int]] = []
+
+    def add_entity_block(self, frame: int, numbers: np.ndarray, states: np.ndarray) -> None:
+        """All entities present in ``frame``: numbers and an int64 state matrix
+        (``delta.ENTITY_FIELDS`` columns), kept as arrays, never as row tuples."""
+        self._ent_blocks.append((frame, numbers, states))
 
     @property
     def n_frames(self) -> int:
@@ -120,6 +126,12 @@ class MvdColumns(DemoColumns):
 
     def entities_table(self, demo_id: str) -> pa.Table:
         """q2pro's ``Com_PlayerToEntityState``: origin, pitch / 3, yaw, roll 0."""
+        if self._ent_blocks:
+            counts = [len(n) for _, n, _ in self._ent_blocks]
+            self._e_frame = np.repeat([f for f, _, _ in self._ent_blocks], counts).astype(np.int32)
+            self._e_number = np.concatenate([n for _, n, _ in self._ent_blocks])
+            self._e_state = _Rows(np.concatenate([s for _, _, s in self._ent_blocks]))
+            self._ent_blocks = []
         t = super().entities_table(demo_id)
         if not self.player_entity_rows:
             return t
@@ -138,6 +150,21 @@ class MvdColumns(DemoColumns):
         row = super().demo_row(demo_id, path, **facts)
         row["duration_s"] = max(self.mvd_frames - 1, 0) * FRAME_TIME_S
         return row
+
+
+class _Rows:
+    """An entity state matrix posing as ``DemoColumns``' list of state tuples, so
+    its table builder converts it with no per-row step (``np.array`` reads
+    ``__array__``)."""
+
+    def __init__(self, a: np.ndarray) -> None:
+        self.a = a
+
+    def __len__(self) -> int:
+        return len(self.a)
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        return self.a if dtype is None else self.a.astype(dtype, copy=False)
 
 
 class MvdDecoder:
@@ -172,6 +199,7 @@ class MvdDecoder:
         self.ps: list[list[int]] = [list(PLAYER_ZERO) for _ in range(MAX_CLIENTS)]
         self.ps_inuse = [False] * MAX_CLIENTS
         self.ents: list[tuple[int, ...]] = [ENTITY_ZERO] * MAX_EDICTS
+        self.mat = np.zeros((MAX_EDICTS, len(ENTITY_ZERO)), dtype=np.int64)  # same, as rows
         self.ent_inuse: set[int] = set()
         self.evented: list[int] = []  # entities whose event must be cleared after the frame
 
@@ -288,7 +316,8 @@ class MvdDecoder:
             if number == 0:
                 return
             _check(number, MAX_EDICTS, "entity number", at)
-            ents[number] = parse_delta_entity(r, ents[number], bits)
+            ents[number] = state = parse_delta_entity(r, ents[number], bits)
+            self.mat[number] = state
             if bits & _U_REMOVE:
                 inuse.discard(number)
             else:
@@ -309,12 +338,14 @@ class MvdDecoder:
             if ps[_PT] == PM_NORMAL and k < len(numbers) and numbers[k] == client + 1:
                 cols.player_entity_rows.append((self._entity_rows + k, ps[_PO], ps[_PO + 1],
                                                 ps[_PO + 2], ps[_PITCH], ps[_YAW]))
-        cols.add_entities(frame, numbers, [ents[n] for n in numbers])
+        idx = np.array(numbers, dtype=np.int64)
+        cols.add_entity_block(frame, idx, self.mat[idx])
         self._entity_rows += len(numbers)
         for n in self.evented:  # an event lasts one frame; unlisted entities have none
             s = list(ents[n])
             s[_EV] = 0
             ents[n] = tuple(s)
+            self.mat[n, _EV] = 0
         self.evented.clear()
         cols.mvd_frames += 1
 
