@@ -45,6 +45,8 @@ class DemoColumns:
         self._e_frame: list[int] = []
         self._e_number: list[int] = []
         self._e_state: list[tuple[int, ...]] = []
+        self._f_chunks: list[tuple[np.ndarray, ...]] = []  # (client, pov, frame, valid, states)
+        self._e_chunks: list[tuple[np.ndarray, ...]] = []  # (frame, number, states)
         self._events: dict[str, list] = {k: [] for k in EVENT_FIELDS}
         self._cs: dict[str, list] = {"frame": [], "index": [], "value": []}
         self.errors: list[tuple[int, str]] = []
@@ -66,6 +68,43 @@ class DemoColumns:
         self._e_frame.extend([frame] * len(numbers))
         self._e_number.extend(numbers)
         self._e_state.extend(states)
+
+    def add_frame_arrays(self, client: np.ndarray, pov: np.ndarray, frame: np.ndarray,
+                         valid: np.ndarray, states: np.ndarray) -> None:
+        """Many frames at once; ``states`` is (n, len(PLAYER_FIELDS)) raw integers."""
+        self._flush_frames()
+        self._f_chunks.append((client, pov, frame, valid, states))
+
+    def add_entity_arrays(self, frame: np.ndarray, number: np.ndarray, states: np.ndarray) -> None:
+        """Many entity rows at once; ``states`` is (n, len(ENTITY_FIELDS)) raw integers."""
+        self._flush_entities()
+        self._e_chunks.append((frame, number, states))
+
+    def _flush_frames(self) -> None:
+        if len(self._f_frame):
+            self._f_chunks.append((np.asarray(self._f_client, np.int64),
+                                   np.asarray(self._f_pov, bool),
+                                   np.asarray(self._f_frame, np.int64),
+                                   np.asarray(self._f_valid, bool),
+                                   _matrix(self._f_state, len(PLAYER_FIELDS))))
+            self._f_client, self._f_pov, self._f_frame, self._f_valid, self._f_state = \
+                [], [], [], [], []
+
+    def _flush_entities(self) -> None:
+        if len(self._e_frame):  # (subclasses may have put arrays here)
+            self._e_chunks.append((np.asarray(self._e_frame, np.int64),
+                                   np.asarray(self._e_number, np.int64),
+                                   _matrix(self._e_state, len(ENTITY_FIELDS))))
+            self._e_frame, self._e_number, self._e_state = [], [], []
+
+    def _frame_columns(self) -> tuple[np.ndarray, ...]:
+        self._flush_frames()
+        return _concat(self._f_chunks, (np.int64, bool, np.int64, bool, np.int64),
+                       len(PLAYER_FIELDS))
+
+    def _entity_columns(self) -> tuple[np.ndarray, ...]:
+        self._flush_entities()
+        return _concat(self._e_chunks, (np.int64, np.int64, np.int64), len(ENTITY_FIELDS))
 
     def add_event(self, frame: int, kind: str, **fields: Any) -> None:
         """One event; ``fields`` are columns of ``schemas.ingest.EVENTS`` (others null)."""
@@ -95,11 +134,13 @@ class DemoColumns:
 
     @property
     def n_frames(self) -> int:
-        return len(set(self._f_frame))
+        """Distinct server frames (a .mvd2 has one row per player per frame)."""
+        return len(np.unique(self._frame_columns()[2]))
 
     @property
     def n_invalid(self) -> int:
-        return len({f for f, v in zip(self._f_frame, self._f_valid) if not v})
+        _, _, frame, valid, _ = self._frame_columns()
+        return len(np.unique(frame[~valid]))
 
     # ---- building -----------------------------------------------------
 
@@ -118,19 +159,19 @@ class DemoColumns:
         return name[:-4] if name.lower().endswith(".bsp") else name
 
     def frames_table(self, demo_id: str) -> pa.Table:
-        n = len(self._f_frame)
-        st = _matrix(self._f_state, len(PLAYER_FIELDS))
-        frame = np.asarray(self._f_frame, dtype=np.int32)
+        client, pov, frame, valid, st = self._frame_columns()
+        n = len(frame)
+        frame = frame.astype(np.int32)
         t0 = frame.min() if n else 0
         gun = st[:, P["gunindex"]]
         stats = st[:, STATS0:STATS0 + MAX_STATS].astype(np.int16)
         cols: dict[str, Any] = {
             "demo_id": pa.array([demo_id] * n, pa.string()),
-            "client": np.asarray(self._f_client, dtype=np.int16),
-            "pov": np.asarray(self._f_pov, dtype=bool),
+            "client": client.astype(np.int16),
+            "pov": pov,
             "frame": frame,
             "time_s": (frame - t0) * FRAME_TIME_S,
-            "valid": np.asarray(self._f_valid, dtype=bool),
+            "valid": valid,
         }
         for axis in "xyz":
             cols[f"origin_{axis}"] = (st[:, P[f"origin_{axis}"]] * COORD_SCALE).astype(np.float32)
@@ -149,13 +190,13 @@ class DemoColumns:
         return _table(cols, S.FRAMES)
 
     def entities_table(self, demo_id: str) -> pa.Table:
-        n = len(self._e_frame)
-        st = _matrix(self._e_state, len(ENTITY_FIELDS))
+        frame, number, st = self._entity_columns()
+        n = len(frame)
         model = st[:, E["modelindex"]]
         cols: dict[str, Any] = {
             "demo_id": pa.array([demo_id] * n, pa.string()),
-            "frame": np.asarray(self._e_frame, dtype=np.int32),
-            "number": np.asarray(self._e_number, dtype=np.int16),
+            "frame": frame.astype(np.int32),
+            "number": number.astype(np.int16),
             "modelindex": model.astype(np.int16),
             "model": pa.array(self.model_names()[np.clip(model, 0, MAX_MODELS - 1)], pa.string()),
             "modelindex2": st[:, E["modelindex2"]].astype(np.int16),
@@ -195,7 +236,7 @@ class DemoColumns:
 
     def demo_row(self, demo_id: str, path: str, **facts: Any) -> dict[str, Any]:
         """The ``demos`` row; ``facts`` supplies format, compressed, size_bytes, status, error."""
-        frames = np.asarray(self._f_frame, dtype=np.int64)
+        client, _, frames, _, _ = self._frame_columns()
         game_dir = self.meta.get("game_dir")
         row = {
             "demo_id": demo_id, "path": path, "format": self.meta.get("format"),
@@ -205,7 +246,7 @@ class DemoColumns:
             "playernum": self.meta.get("playernum"),
             "frames": self.n_frames, "invalid_frames": self.n_invalid,
             "duration_s": float((frames.max() - frames.min()) * FRAME_TIME_S) if len(frames) else 0.0,
-            "players": len(set(self._f_client)), "status": None, "error": None,
+            "players": len(np.unique(client)), "status": None, "error": None,
         }
         row.update(facts)
         return row
@@ -229,6 +270,16 @@ def _matrix(rows: list[tuple[int, ...]], width: int) -> np.ndarray:
     if not rows:
         return np.zeros((0, width), dtype=np.int64)
     return np.array(rows, dtype=np.int64)
+
+
+def _concat(chunks: list[tuple[np.ndarray, ...]], dtypes: tuple, width: int) -> tuple[np.ndarray, ...]:
+    """Concatenate column chunks; empty -> zero-length columns of the right shape."""
+    if not chunks:
+        return tuple(np.zeros((0, width) if i == len(dtypes) - 1 else 0, dtype=d)
+                     for i, d in enumerate(dtypes))
+    if len(chunks) == 1:
+        return chunks[0]
+    return tuple(np.concatenate([c[i] for c in chunks]) for i in range(len(dtypes)))
 
 
 def _angle16_deg(raw: np.ndarray) -> np.ndarray:
