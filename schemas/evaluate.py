@@ -27,6 +27,8 @@ METRICS = pa.schema([
     f("steps", pa.int64(), doc="held-out steps (or runs, for table1_*; visits, for visit_jsd)"),
     f("covered", pa.int64(), doc="steps whose current prototype was seen in training"),
     f("unseen", pa.int64(), doc="covered steps whose observed move never occurred in training"),
+    f("nll_seen", pa.float64(), unit="bit",
+      doc="*_nll only: mean NLL over covered steps whose move occurred in training"),
     f("split", pa.string(), doc="leave_one_demo_out | tail"),
 ])
 

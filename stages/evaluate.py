@@ -119,16 +119,17 @@ def make_fold(split: S.Split, index: int, cluster: dict[str, pl.DataFrame], para
 # --------------------------------------------------------------------- prediction
 
 def _row(fold: Fold, metric: str, model: str, value: float, steps: int, covered: int,
-         unseen: int = 0) -> dict:
+         unseen: int = 0, nll_seen: float | None = None) -> dict:
     return {"map": fold.split.map, "test_demo": fold.split.test_demo, "metric": metric,
             "model": model, "value": value, "steps": steps, "covered": covered,
-            "unseen": unseen, "split": fold.split.kind}
+            "unseen": unseen, "nll_seen": nll_seen, "split": fold.split.kind}
 
 
 def _score_rows(fold: Fold, name: str, scores: dict[str, M.Score]) -> list[dict]:
     out = []
     for model, s in scores.items():
-        out.append(_row(fold, f"{name}_nll", model, s.nll, s.steps, s.covered, s.unseen))
+        out.append(_row(fold, f"{name}_nll", model, s.nll, s.steps, s.covered, s.unseen,
+                        s.nll_seen))
         out.append(_row(fold, f"{name}_top1", model, s.top1, s.steps, s.covered, s.unseen))
     return out
 
@@ -264,15 +265,25 @@ def rollout_rows(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
 
 # --------------------------------------------------------------------- stage
 
+ROW_SCHEMA = {"map": pl.String, "test_demo": pl.String, "metric": pl.String, "model": pl.String,
+              "value": pl.Float64, "steps": pl.Int64, "covered": pl.Int64, "unseen": pl.Int64,
+              "nll_seen": pl.Float64, "split": pl.String}
+
+
 def pooled_rows(rows: list[dict]) -> list[dict]:
     """Per map, metric and model: the step-weighted mean over folds (``test_demo = all``)."""
-    df = pl.DataFrame(rows).filter(pl.col("value").is_not_nan() & (pl.col("steps") > 0))
+    df = pl.DataFrame(rows, schema=ROW_SCHEMA).filter(pl.col("value").is_not_nan()
+                                                      & (pl.col("steps") > 0))
     if not df.height:
         return []
+    n_seen = pl.col("covered") - pl.col("unseen")
+    seen_ok = pl.col("nll_seen").is_not_null() & pl.col("nll_seen").is_not_nan()
+    seen = (pl.when(seen_ok).then(pl.col("nll_seen") * n_seen).otherwise(0.0).sum()
+            / pl.when(seen_ok).then(n_seen).otherwise(0).sum())
     agg = (df.group_by("map", "metric", "model", maintain_order=True)
            .agg(((pl.col("value") * pl.col("steps")).sum() / pl.col("steps").sum()).alias("value"),
                 pl.col("steps").sum(), pl.col("covered").sum(), pl.col("unseen").sum(),
-                pl.col("split").first()))
+                seen.alias("nll_seen"), pl.col("split").first()))
     return agg.with_columns(test_demo=pl.lit(schema.ALL)).to_dicts()
 
 
@@ -298,11 +309,7 @@ def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params
         runs += r_runs
         folds.append(info)
     rows += pooled_rows(rows)
-    metrics = (pl.DataFrame(rows, schema={"map": pl.String, "test_demo": pl.String,
-                                          "metric": pl.String, "model": pl.String,
-                                          "value": pl.Float64, "steps": pl.Int64,
-                                          "covered": pl.Int64, "unseen": pl.Int64,
-                                          "split": pl.String})
+    metrics = (pl.DataFrame(rows, schema=ROW_SCHEMA).select(ROW_SCHEMA.keys())
                .sort("map", "test_demo", "metric", "model"))
     run_schema = pl.from_arrow(schema.RUNS.empty_table()).schema
     runs_df = pl.DataFrame(runs, schema=run_schema) if runs else pl.DataFrame(schema=run_schema)

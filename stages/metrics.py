@@ -40,7 +40,9 @@ class Score:
     """Mean NLL (bits/step), top-1 accuracy, and the steps they rest on.
 
     ``unseen``: covered steps whose observed value had probability 0 before
-    the floor (a move never made in training), each costing ~log2(n / eps).
+    the floor (a move never made in training), each costing ~log2(n / eps);
+    ``nll_seen``: the mean NLL over the other covered steps, where the models
+    differ by what they learned rather than by the shared floor.
     """
 
     nll: float
@@ -48,6 +50,7 @@ class Score:
     steps: int
     covered: int
     unseen: int = 0
+    nll_seen: float = float("nan")
 
 
 def change_pairs(frames: pl.DataFrame, col: str) -> pl.DataFrame:
@@ -141,8 +144,7 @@ def score_conditional(model: pl.DataFrame, test_pairs: pl.DataFrame, n_values: i
     p_eval = np.where(covered, (1 - eps) * p + eps / other, 1.0 / other)
     is_max = covered & (p > 0) & (p >= pmax * (1 - 1e-12))
     hit = np.where(is_max, 1.0 / k, np.where(covered, 0.0, 1.0 / other))
-    return Score(float(-np.log2(p_eval).mean()), float(hit.mean()), steps, int(covered.sum()),
-                 int((covered & (p <= 0)).sum()))
+    return _score(p_eval, hit, covered, covered & (p > 0))
 
 
 # --------------------------------------------------------------------- actions
@@ -246,8 +248,14 @@ def score_rows(scores: np.ndarray, observed: np.ndarray, eps: float = DEFAULT_EP
     ties = is_max.sum(axis=1)
     hit = np.where(is_max[np.arange(n), observed], 1.0 / ties, 0.0)
     p_eval = (1 - eps) * p_obs + eps / k
-    return Score(float(-np.log2(p_eval).mean()), float(hit.mean()), n, int(covered.sum()),
-                 int((covered & (p_obs <= 0)).sum()))
+    return _score(p_eval, hit, covered, covered & (p_obs > 0))
+
+
+def _score(p_eval: np.ndarray, hit: np.ndarray, covered: np.ndarray, seen: np.ndarray) -> Score:
+    bits = -np.log2(p_eval)
+    return Score(float(bits.mean()), float(hit.mean()), len(bits), int(covered.sum()),
+                 int(covered.sum() - seen.sum()),
+                 float(bits[seen].mean()) if seen.any() else float("nan"))
 
 
 def pooled(scores: list[Score]) -> Score:
@@ -256,8 +264,11 @@ def pooled(scores: list[Score]) -> Score:
     n = sum(s.steps for s in live)
     if not n:
         return Score(float("nan"), float("nan"), 0, 0)
+    seen = [(s.covered - s.unseen, s.nll_seen) for s in live if s.covered > s.unseen]
+    n_seen = sum(c for c, _ in seen)
     return Score(sum(s.nll * s.steps for s in live) / n, sum(s.top1 * s.steps for s in live) / n,
-                 n, sum(s.covered for s in live), sum(s.unseen for s in live))
+                 n, sum(s.covered for s in live), sum(s.unseen for s in live),
+                 sum(c * v for c, v in seen) / n_seen if n_seen else float("nan"))
 
 
 def js_divergence(p: np.ndarray, q: np.ndarray) -> float:

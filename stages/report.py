@@ -127,26 +127,42 @@ def verdict(metrics: pl.DataFrame, map_name: str) -> str:
         for base in bases:
             if base not in v:
                 continue
-            word = "beats" if g["value"] < v[base]["value"] else "does NOT beat"
+            b = v[base]
+            word = "beats" if g["value"] < b["value"] else "does NOT beat"
             lines.append(f"- `{name}`: `{model}` {word} `{base}` "
-                         f"({_fmt(g['value'])} vs {_fmt(v[base]['value'])} bits/step, "
+                         f"({_fmt(g['value'])} vs {_fmt(b['value'])} bits/step, "
                          f"{g['steps']} held-out steps).")
-        if any(g["value"] >= v[b]["value"] for b in bases if b in v):
-            lines.append("  " + why(name, g))
+            if g["value"] >= b["value"]:
+                lines.append("  " + why(name, g, b))
     return "\n".join(lines)
 
 
-def why(name: str, g: dict) -> str:
-    """The measured reason a model loses to a baseline: coverage and unseen moves."""
+def why(name: str, g: dict, b: dict) -> str:
+    """The measured reason a model loses to a baseline, split by where the bits go."""
     steps = max(int(g["steps"]), 1)
-    unc, unseen = steps - int(g["covered"]), int(g["unseen"])
+    unc = steps - int(g["covered"])
     parts = [f"Why: of {steps} held-out steps, {unc} start from a prototype never left in "
-             f"training (every model backs off to uniform there) and {unseen} are moves never "
-             "made in training (probability 0 before the floor)."]
-    if unseen:
-        parts.append("A sharp count model pays ~log2(n/eps) bits on each unseen move, a flat "
-                     "baseline spreads its mass and pays less; more training demos of the map "
-                     "shrink both numbers.")
+             f"training (every model backs off to uniform there) and {g['unseen']} are moves "
+             f"the model never saw in training (`{b['model']}`: {b['unseen']}), each paying "
+             "the floor of ~log2(n/eps) bits."]
+    if g["unseen"] > b["unseen"]:
+        parts.append(f"The baseline spreads mass over more values and so pays the floor less "
+                     "often.")
+    gs, bs = g.get("nll_seen"), b.get("nll_seen")
+    if gs is not None and bs is not None and not (math.isnan(gs) or math.isnan(bs)):
+        side = "worse" if gs >= bs else "better"
+        parts.append(f"On the moves it did see, `{g['model']}` averages {_fmt(gs)} bits vs "
+                     f"{_fmt(bs)} for `{b['model']}` ({side}):")
+        if gs >= bs:
+            who = ("the training demos' players chose differently at the same places than "
+                   "the held-out player (leave-one-demo-out tests on another player)"
+                   if g.get("split") == "leave_one_demo_out" else
+                   "the held-out tails chose differently at the same places than the heads "
+                   "the model was trained on")
+            parts.append(f"{who}, so counts learned from them are confidently wrong where a "
+                         "flat guess is not.")
+        else:
+            parts.append("it is the floor on unseen moves, not what it learned, that costs it.")
     if name == "action":
         parts.append("Eq. 4 multiplies P(s'|s,a), P(a|s) and P(a|a_prev)/P(a), each estimated "
                      "from the same training frames: where P(s'|s,a) and P(a|s) rest on few "
