@@ -77,6 +77,10 @@ def downsample(n: int, limit: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, max(limit, 1)).round().astype(np.int64))
 
 
+def _rows(frames: ArrayLike | None, times: ArrayLike | None) -> int:
+    return len(frames) if frames is not None else len(times) if times is not None else 0
+
+
 def _indexes(frames: ArrayLike | None, times: ArrayLike | None) -> list[rr.TimeColumn]:
     cols = []
     if frames is not None:
@@ -167,6 +171,8 @@ class Recording:
                colors: ArrayLike | None = None, radii: ArrayLike | float | None = None,
                labels: Sequence[str] | None = None) -> None:
         """3D points, one per row of ``frames``/``times`` or ``lengths[i]`` per row."""
+        if not _rows(frames, times):
+            return  # an empty chunk makes rerun 0.41's time panel panic
         pos = _f32(positions, 3)
         n = len(pos)
         kw: dict[str, Any] = {"positions": pos}
@@ -185,6 +191,8 @@ class Recording:
                frames: ArrayLike | None = None, times: ArrayLike | None = None,
                colors: ArrayLike | None = None) -> None:
         """One 3D arrow per time row (e.g. a velocity or a learned force)."""
+        if not _rows(frames, times):
+            return
         kw: dict[str, Any] = {"origins": _f32(origins, 3), "vectors": _f32(vectors, 3)}
         if colors is not None:
             kw["colors"] = np.asarray(colors)
@@ -199,6 +207,8 @@ class Recording:
         keep = np.isfinite(v)
         f = None if frames is None else np.asarray(frames)[keep]
         t = None if times is None else np.asarray(times)[keep]
+        if not keep.any():
+            return
         style = rr.SeriesPoints if points else rr.SeriesLines
         kw: dict[str, Any] = {}
         if name is not None:
@@ -213,6 +223,8 @@ class Recording:
     def text_log(self, entity: str, texts: Sequence[str], *, frames: ArrayLike | None = None,
                  times: ArrayLike | None = None, levels: Sequence[str] | None = None) -> None:
         """Text log entries (pickups, obituaries) on the timelines."""
+        if not _rows(frames, times):
+            return
         kw: dict[str, Any] = {"text": list(texts)}
         if levels is not None:
             kw["level"] = list(levels)
@@ -297,12 +309,21 @@ def view_3d(origin: str, name: str | None = None, *, contents: Sequence[str] | N
     return rrb.Spatial3DView(**kw)
 
 
-def view_series(origin: str, name: str | None = None, *,
-                contents: Sequence[str] | None = None) -> rrb.View:
-    """A time-series plot of every Scalars entity under ``origin``."""
-    kw: dict[str, Any] = {"origin": origin, "name": name}
+def view_series(origin: str, name: str | None = None, *, contents: Sequence[str] | None = None,
+                legend: bool = False, span_s: tuple[float, float] | None = None) -> rrb.View:
+    """A time-series plot of every Scalars entity under ``origin``.
+
+    ``span_s`` fixes the x range to these seconds of ``time`` (e.g. the whole
+    demo) instead of a window around the cursor; the legend is off by default
+    (it hides the curves; hovering names them).
+    """
+    kw: dict[str, Any] = {"origin": origin, "name": name,
+                          "plot_legend": rrb.PlotLegend(visible=legend)}
     if contents is not None:
         kw["contents"] = list(contents)
+    if span_s is not None:
+        lo, hi = (rrb.TimeRangeBoundary.absolute(seconds=float(v)) for v in span_s)
+        kw["axis_x"] = rrb.TimeAxis(view_range=rrb.TimeRange(start=lo, end=hi))
     return rrb.TimeSeriesView(**kw)
 
 
@@ -339,12 +360,27 @@ def grid(*parts: Any, columns: int | None = None, name: str | None = None) -> rr
     return rrb.Grid(*parts, grid_columns=columns, name=name)
 
 
-def layout(root: Any, *, expand_time: bool = True) -> rrb.Blueprint:
-    """The recording's blueprint: ``root`` fills the viewport, side panels folded."""
+def layout(root: Any, *, timeline: str | None = TIME, follow: bool = False) -> rrb.Blueprint:
+    """The recording's blueprint: ``root`` fills the viewport, side panels folded.
+
+    The time panel opens on ``timeline``; ``follow`` puts the cursor at the
+    end (everything "so far" visible), else at the start. ``timeline=None``
+    hides the panel (recordings without time). Not ``collapsed``: rerun 0.41's
+    collapsed time bar panics on some recordings (time_axis.rs:81).
+    """
+    if timeline is None:
+        time_panel = rrb.TimePanel(state="hidden")
+    else:
+        time_panel = rrb.TimePanel(state="expanded", timeline=timeline,
+                                   play_state="following" if follow else "paused")
     return rrb.Blueprint(root, rrb.BlueprintPanel(state="collapsed"),
-                         rrb.SelectionPanel(state="collapsed"),
-                         rrb.TimePanel(state="expanded" if expand_time else "collapsed"),
-                         auto_views=False)
+                         rrb.SelectionPanel(state="collapsed"), time_panel, auto_views=False)
+
+
+def ui_radius(points: float) -> float:
+    """A radius in screen points instead of world units (rerun: negative radii),
+    so markers stay visible however far the camera is."""
+    return -abs(points)
 
 
 def eye_over(positions: ArrayLike, *, elevation: float = 1.1) -> tuple[np.ndarray, np.ndarray]:
@@ -356,7 +392,7 @@ def eye_over(positions: ArrayLike, *, elevation: float = 1.1) -> tuple[np.ndarra
     lo, hi = p.min(axis=0), p.max(axis=0)
     centre = (lo + hi) / 2
     extent = float(max(np.linalg.norm(hi - lo), 64.0))
-    offset = np.array([-0.35, -0.55, elevation]) * extent
+    offset = np.array([-0.25, -0.4, 0.8 * elevation]) * extent
     return centre + offset, centre
 
 

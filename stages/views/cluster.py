@@ -135,4 +135,4 @@ def blueprint(map_extents: dict[str, np.ndarray], *, has_history: bool = False):
     if has_history:
         root = R.column(root, R.view_series("/plots/quantization", name="quantization error / epoch"),
                         shares=[4, 1])
-    return R.layout(root, expand_time=False)
+    return R.layout(root, timeline=None)

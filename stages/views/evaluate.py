@@ -130,4 +130,4 @@ def blueprint(per_map: dict[str, list[str]]):
                                        R.view_doc("/docs/report", name="report")),
                           shares=[3, 2], name=m))
     root = (tabs[0] if len(tabs) == 1 else R.tabs(*tabs)) if tabs else R.view_doc("/docs/report")
-    return R.layout(root, expand_time=False)
+    return R.layout(root, timeline=None)

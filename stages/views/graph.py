@@ -110,4 +110,4 @@ def blueprint(map_extents: dict[str, np.ndarray]):
                         R.view_doc(path("docs", "graph", m), name="counts"), shares=[3, 1])
         per_map.append(R.row(world, side, shares=[3, 2], name=m))
     root = (per_map[0] if len(per_map) == 1 else R.tabs(*per_map)) if per_map else R.view_3d("/world")
-    return R.layout(root, expand_time=False)
+    return R.layout(root, timeline=None)

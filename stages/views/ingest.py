@@ -23,7 +23,7 @@ from pipeline import recording as R
 
 from . import path
 
-MAX_DEMOS = 8                 # demos per recording (first by path)
+MAX_DEMOS = 12                # demos per recording (first by path)
 MAX_POINTS = 200_000          # trajectory points per recording (evenly thinned beyond)
 MAX_ENTITY_POINTS = 300_000   # other-entity points per recording (whole frames dropped beyond)
 JUMP_QU = 192.0               # a step longer than this in one frame breaks the drawn path
@@ -67,11 +67,11 @@ def _log_player(rec: R.Recording, base: str, demo: str, client: int, df: pl.Data
                 color: np.ndarray, stride: int) -> np.ndarray:
     pos = df.select(["origin_x", "origin_y", "origin_z"]).to_numpy().astype(np.float32)
     frames = df["frame"].to_numpy()
-    rec.static_strips(f"{base}/path", _strips(frames, pos), colors=[color], radii=2.0)
+    rec.static_strips(f"{base}/path", _strips(frames, pos), colors=[color], radii=R.ui_radius(1.0))
     keep = np.arange(0, len(df), stride)
     f, t = frames[keep], df["time_s"].to_numpy()[keep]
     rec.points(f"{base}/player", pos[keep], frames=f, times=t, colors=np.tile(color, (len(keep), 1)),
-               radii=np.float32(12.0))
+               radii=np.float32(R.ui_radius(6)))
     vel = df.select(["velocity_x", "velocity_y", "velocity_z"]).to_numpy()[keep]
     rec.scalars(path("plots", "speed", demo, f"c{client}"), np.linalg.norm(vel, axis=1),
                 frames=f, times=t, name=f"{demo} c{client} speed", color=color)
@@ -100,7 +100,7 @@ def _log_entities(rec: R.Recording, base: str, ents: pl.DataFrame, times: pl.Dat
         pos = sub.select(["origin_x", "origin_y", "origin_z"]).to_numpy()
         rec.points(f"{base}/entities/{cls}", pos, frames=keep_frames, times=t, lengths=lengths,
                    colors=np.tile(np.array(color, np.uint8), (len(pos), 1)),
-                   radii=np.float32(10.0 if cls == "players" else 7.0))
+                   radii=np.float32(R.ui_radius(5 if cls == "players" else 3)))
 
 
 def event_texts(events: pl.DataFrame) -> pl.DataFrame:
@@ -158,23 +158,28 @@ def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
         _log_entities(rec, path("world", map_name, demo),
                       ents.filter(pl.col("demo_id") == demo_id), times, ent_budget)
         _log_events(rec, demo, events.filter(pl.col("demo_id") == demo_id), times)
-    rec.set_blueprint(blueprint({m: np.concatenate(p) for m, p in maps.items()}))
+    # the map with most recorded trajectories gets the first tab
+    order = sorted(maps, key=lambda m: (-len(maps[m]), m))
+    t_end = frames["time_s"].max() if len(frames) else None
+    rec.set_blueprint(blueprint({m: np.concatenate(maps[m]) for m in order},
+                                span_s=(0.0, float(t_end)) if t_end else None))
 
 
-def blueprint(map_positions: dict[str, np.ndarray]):
-    """3D view per map (tabs) beside speed, vitals and the event log.
+def blueprint(map_positions: dict[str, np.ndarray], span_s: tuple[float, float] | None = None):
+    """3D view per map (tabs, in the given order) beside speed, vitals and the event log.
 
     ``map_positions`` (map -> trajectory points) places each 3D camera above
-    the walked area, so the paths fill the view when it opens.
+    the walked area, so the paths fill the view when it opens; ``span_s``
+    (seconds) is the plots' x range, the longest demo by default.
     """
     worlds = [R.view_3d(path("world", m), name=m, eye=R.eye_over(p))
-              for m, p in sorted(map_positions.items())] or [R.view_3d("/world", name="world")]
+              for m, p in map_positions.items()] or [R.view_3d("/world", name="world")]
     world = worlds[0] if len(worlds) == 1 else R.tabs(*worlds)
     side = R.column(
-        R.view_series("/plots/speed", name="speed (qu/s)"),
+        R.view_series("/plots/speed", name="speed (qu/s)", span_s=span_s),
         R.view_series("/plots", name="health / armor",
-                      contents=["/plots/health/**", "/plots/armor/**"]),
-        R.view_series("/plots/ammo", name="ammo"),
+                      contents=["/plots/health/**", "/plots/armor/**"], span_s=span_s),
+        R.view_series("/plots/ammo", name="ammo", span_s=span_s),
         R.view_text("/log", name="pickups & obituaries"),
     )
     return R.layout(R.row(world, side, shares=[3, 2]))
