@@ -35,10 +35,10 @@ def wrap180(a: float) -> float:
 
 
 def resample(poly: np.ndarray, steps: np.ndarray) -> np.ndarray:
-    """Points along ``poly`` at cumulative arc lengths ``cumsum(steps)``, ending at its end."""
+    """Points along ``poly`` at arc lengths 0, cumsum(steps)..., ending exactly at its end."""
     seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
     s = np.r_[0.0, np.cumsum(seg)]
-    t = np.minimum(np.cumsum(steps), s[-1])
+    t = np.minimum(np.r_[0.0, np.cumsum(steps)], s[-1])
     n = int(np.searchsorted(t, s[-1])) + 1
     t = t[:n]
     t[-1] = s[-1]
@@ -132,6 +132,9 @@ class Player:
         d = np.gradient(route[:, :2], axis=0)
         norm = np.linalg.norm(d, axis=1, keepdims=True)
         perp = np.stack([-d[:, 1], d[:, 0]], axis=1) / np.maximum(norm, 1e-6)
+        kernel = np.ones(9) / 9.0  # turn the sway direction gradually through corners
+        perp = np.stack([np.convolve(np.pad(perp[:, k], 4, mode="edge"), kernel, "valid")
+                         for k in (0, 1)], axis=1)
         s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(route[:, :2], axis=0), axis=1))]
         taper = np.clip(np.minimum(s, s[-1] - s) / 64.0, 0.0, 1.0)
         amp = 10.0 * np.sin(2 * np.pi * s / self.rng.uniform(300, 600) + self.rng.uniform(0, 6.3))
@@ -208,7 +211,7 @@ class Player:
 
     def _step_dead(self) -> None:
         self.dead_for += 1
-        self.origin = self.floor + (0.0, 0.0, -8.0)
+        self.origin = self.floor + (0.0, 0.0, VIEW_HEIGHT)  # the body drops to the floor
         self.pitch += 0.5 * (-15.0 - self.pitch)
         self.roll += 0.5 * (40.0 - self.roll)
         if self.killer is not None and self.killer is not self:
