@@ -315,3 +315,34 @@ def test_evaluate_view(tmp_path):
     assert "/docs/report" in s and "/docs/table1/q2dm1" in s
     text = evaluate.table1(__import__("polars").from_arrow(runs), "q2dm1")
     assert "| 12.3 | 20.0 | - | - | 10.0 |" in text and "solved: 50% of 4 runs" in text
+
+
+@pytest.mark.corpus
+def test_ingest_view_on_corpus(tmp_path, corpus_dir):
+    """Every corpus demo: one trajectory point per valid frame of each client, one
+    text entry per pickup/obituary, a path per client; the file verifies."""
+    import polars as pl
+
+    from stages.demo.reader import read_demo
+    from stages.views import ingest
+
+    parts = [read_demo(p) for p in sorted(corpus_dir.glob("*.*2"))]
+    tabs = {k: pa.concat_tables([conform(p[k], s) for p in parts]) for k, s in S.TABLES.items()}
+    s = record(tmp_path, "ingest", {"ingest": tabs}, ingest.log)
+    demos = pl.from_arrow(tabs["demos"]).filter(pl.col("frames") > 0)
+    assert len(demos) == len(parts) <= ingest.MAX_DEMOS
+    frames = pl.from_arrow(tabs["frames"]).filter(pl.col("valid"))
+    counts = frames.group_by(["demo_id", "client"]).len()
+    maps = dict(demos.select(["demo_id", "map"]).iter_rows())
+    for demo_id, client, n in counts.iter_rows():
+        base = f"/world/{maps[demo_id]}/{demo_id[:8]}/c{client}"
+        assert s[f"{base}/player"]["rows"] == n, base
+        assert s[f"{base}/player"]["timelines"] == {"frame", "time"}
+        assert s[f"{base}/path"]["static_rows"] == 1
+    ev = pl.from_arrow(tabs["events"]).filter(pl.col("kind").is_in(["pickup", "obituary"]))
+    for demo_id, n in ev.group_by("demo_id").len().iter_rows():
+        assert s[f"/log/{demo_id[:8]}"]["rows"] == n
+    # the .mvd2 holds several players: each gets its own trajectory
+    mvd = demos.filter(pl.col("path").str.ends_with(".mvd2"))["demo_id"].to_list()
+    assert all(sum(k.startswith(f"/world/q2dm1/{d[:8]}/c") and k.endswith("/player") for k in s) > 1
+               for d in mvd)
