@@ -48,7 +48,8 @@ class Params:
     ``max_tasks`` caps the pickup sequences simulated per fold (the earliest
     first) to bound the cost of the Table-1 analogue; ``bayes_selection`` is
     how the policy picks the next state in rollouts (``roulette`` explores,
-    ``map`` is deterministic and can cycle between two states)."""
+    ``map`` is deterministic and can cycle between two states); ``pickups_only``
+    makes only situation changes that gain an item, armor or health goals."""
 
     seed: int = 0
     min_demos: int = 2
@@ -64,6 +65,7 @@ class Params:
     limit_s: float = R.LIMIT_S
     max_tasks: int = 40
     bayes_selection: str = "roulette"
+    pickups_only: bool = True
 
 
 @dataclass
@@ -184,13 +186,14 @@ def rollout_rows(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
                  n_primitives: int) -> tuple[list[dict], list[dict], dict]:
     """Table-1 runs of the potential field, the Bayesian policy and a random walk."""
     t = fold.tables
-    tasks = R.tasks(fold.test, params.max_goals)[: params.max_tasks]
+    situations = cluster["situations"].filter(pl.col("map") == fold.split.map)
+    pickups = R.pickup_pairs(situations) if params.pickups_only else None
+    tasks = R.tasks(fold.test, params.max_goals, pickups)[: params.max_tasks]
     spawns = R.spawn_nodes(fold.train, params.n_spawns)
     wp_xyz = np.zeros((fold.n_waypoints, 3))
     wp_xyz[fold.waypoints["waypoint"].to_numpy()] = fold.waypoints.select("x", "y", "z").to_numpy()
     speeds, overall = R.edge_speeds(fold.train, "waypoint")
     wp_clock = R.Clock(wp_xyz, speeds, overall)
-    situations = cluster["situations"].filter(pl.col("map") == fold.split.map)
     pf = PotentialField(FieldParams()).fit(t["edges"], t["nodes"], t["patterns"],
                                           situations.select("situation", "health", "armor"))
     # state-space agents: positions of the state prototypes, clocked like the humans

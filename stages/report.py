@@ -45,7 +45,8 @@ NOTES = """\
   `eq4`: P(s'|s,a) P(a|s) P(a|a_prev) / P(a) (2005 eq. 4); `state_only` P(a|s), `prev_only`
   P(a|a_prev), `prior` P(a) are its ablations.
 - **Table-1 analogue.** A task is a held-out pickup sequence (the waypoints where the human's
-  situation changed, in order, at most `max_goals` of them). Each agent starts from the map's
+  situation changed to one holding a new item or more armor or health, in order, at most
+  `max_goals` of them). Each agent starts from the map's
   four most common training spawn waypoints (SP 1-4) and must reach every goal in order within
   `limit_s` game seconds ("-" otherwise). Time = path length / the humans' median speed on
   each edge. `potential_field` walks the waypoint graph (with its pheromone trail) and gets

@@ -61,17 +61,24 @@ class Run:
     path: list[int] = field(default_factory=list)
 
 
-def tasks(test: pl.DataFrame, max_goals: int = 3) -> list[Task]:
+def tasks(test: pl.DataFrame, max_goals: int = 3,
+          pickups: pl.DataFrame | None = None) -> list[Task]:
     """Pickup sequences (situation changes) of held-out frames, in chunks.
 
     A situation change between consecutive frames of one trajectory is a
     pickup; its goal is the waypoint of the first frame in the new situation.
+    ``pickups`` (``prev_sit``, ``situation``) keeps only the changes listed
+    (see :func:`pickup_pairs`), so damage taken is not a goal.
     """
     over = list(TRAJ_KEY)
     df = (test.sort(over + ["frame"]).with_columns(
         prev_sit=pl.col("situation").shift(1).over(over),
         first=pl.int_range(pl.len()).over(over) == 0))
     ev = df.filter(pl.col("prev_sit").is_not_null() & (pl.col("prev_sit") != pl.col("situation")))
+    if pickups is not None:
+        ev = ev.join(pickups.cast({"prev_sit": ev.schema["prev_sit"],
+                                   "situation": ev.schema["situation"]}),
+                     on=["prev_sit", "situation"], how="semi")
     ev = ev.with_columns(k=pl.int_range(pl.len()).over(over))
     ev = ev.with_columns(chunk=pl.col("k") // max_goals)
     starts = df.filter("first").select(*over, pl.col("time_s").alias("t0"),
@@ -96,6 +103,25 @@ def tasks(test: pl.DataFrame, max_goals: int = 3) -> list[Task]:
                         tuple(int(w) for w in collapse(walked))))
         prev_end[key] = (r["t1"], goals[-1], r["s_end"], r["sit_end"])
     return out
+
+
+def pickup_pairs(situations: pl.DataFrame) -> pl.DataFrame:
+    """Situation changes ``prev_sit -> situation`` that gain something.
+
+    A change is a pickup when the new prototype holds an item the old one does
+    not (``inventory``), or has more armor or health: what an item gives. A
+    change that only loses health or armor is damage, not a goal.
+    """
+    cols = ["situation", "health", "armor"] + (["inventory"] if "inventory" in situations.columns
+                                               else [])
+    s = situations.select(cols)
+    pairs = s.join(s, how="cross", suffix="_new").filter(pl.col("situation") != pl.col("situation_new"))
+    gain = (pl.col("armor_new") > pl.col("armor")) | (pl.col("health_new") > pl.col("health"))
+    if "inventory" in cols:
+        more = pl.col("inventory_new").list.set_difference(pl.col("inventory")).list.len() > 0
+        gain = gain | more.fill_null(False)
+    return pairs.filter(gain).select(pl.col("situation").alias("prev_sit"),
+                                     pl.col("situation_new").alias("situation"))
 
 
 def collapse(path) -> np.ndarray:

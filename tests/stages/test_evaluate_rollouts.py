@@ -99,3 +99,16 @@ def test_tasks_carry_the_human_path():
     t = walk("d", list(range(10)), situations=SITS)
     a, b = R.tasks(t, max_goals=1)
     assert a.human_path == (0, 1, 2, 3) and b.human_path == (3, 4, 5, 6)
+
+
+def test_only_gains_are_pickups():
+    sits = pl.DataFrame({"situation": [0, 1, 2], "health": [100.0, 100.0, 40.0],
+                         "armor": [0.0, 50.0, 50.0],
+                         "inventory": [[], ["Railgun"], ["Railgun"]]})
+    pairs = set(R.pickup_pairs(sits).iter_rows())
+    # 0 -> 1 and 0 -> 2 gain armor and a railgun, 2 -> 1 and 2 -> 0 gain health;
+    # 1 -> 2 is damage and 1 -> 0 loses armor and the railgun: no pickups
+    assert pairs == {(0, 1), (0, 2), (2, 1), (2, 0)}
+    t = walk("d", list(range(10)), situations=[0, 0, 0, 1, 1, 1, 2, 2, 2, 2])
+    (task,) = R.tasks(t, pickups=R.pickup_pairs(sits))
+    assert task.goals == (3,)                       # the 1 -> 2 change (damage) is no goal
