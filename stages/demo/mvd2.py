@@ -35,40 +35,30 @@ the frames decoded before it are kept (``status = partial``).
 from __future__ import annotations
 
 import struct
-from bisect import bisect_left
 from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.compute as pc
 
-from .bytereader import ANGLE16_SCALE, COORD_SCALE, ByteReader, DemoError
-from .columns import DemoColumns
-from .delta import E, ENTITY_ZERO, P, PLAYER_ZERO, STATS0, parse_delta_entity, parse_entity_bits
+from .bytereader import ByteReader, DemoError
+from .delta import E, ENTITY_ZERO, P, PLAYER_ZERO, parse_delta_entity, parse_entity_bits
 from .messages import DISPATCH
-from .mvd_messages import PayloadView, parse_packet_playerstate, parse_svc_payload
-from .protocol import (CS_ITEMS, CS_MAXCLIENTS, CS_PLAYERSKINS, CS_SOUNDS, FRAME_TIME_S,
-                       MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MAX_SOUNDS, MVD_CLIENTNUM_NONE,
-                       MVD_MAGIC, MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, MVF, PM_NORMAL,
-                       PPS, PROTOCOL_VERSION_MVD, PROTOCOL_VERSION_MVD_CURRENT,
-                       PROTOCOL_VERSION_MVD_EXTENDED_LIMITS, PROTOCOL_VERSION_MVD_EXTENDED_LIMITS_2,
-                       PROTOCOL_VERSION_MVD_MINIMUM, SND, STAT_PICKUP_STRING, Mvd, Svc, U,
-                       protocol_name)
+from .mvd_messages import (MvdColumns, PayloadView, parse_packet_playerstate, parse_svc_payload,
+                           pickup_events, player_entities)
+from .protocol import (CS_MAXCLIENTS, CS_PLAYERSKINS, CS_SOUNDS, MAX_CLIENTS, MAX_CONFIGSTRINGS,
+                       MAX_EDICTS, MAX_SOUNDS, MVD_CLIENTNUM_NONE, MVD_MAGIC, MVD_MAX_MSGLEN,
+                       MVD_SVCMD_BITS, MVD_SVCMD_MASK, MVF, PM_NORMAL, PPS, PROTOCOL_VERSION_MVD,
+                       PROTOCOL_VERSION_MVD_CURRENT, PROTOCOL_VERSION_MVD_EXTENDED_LIMITS,
+                       PROTOCOL_VERSION_MVD_EXTENDED_LIMITS_2, PROTOCOL_VERSION_MVD_MINIMUM, SND,
+                       Mvd, Svc, U, protocol_name)
 
 _U16 = struct.Struct("<H").unpack_from
 _PPS_REMOVE, _PPS_WEAPONINDEX = int(PPS.REMOVE), int(PPS.WEAPONINDEX)
 _U_REMOVE, _U_EVENT = int(U.REMOVE), int(U.EVENT)
 _SND_VOLUME, _SND_ATTENUATION, _SND_OFFSET = int(SND.VOLUME), int(SND.ATTENUATION), int(SND.OFFSET)
 _EV, _EO = E["event"], E["origin_x"]
-_PT, _PO, _PITCH, _YAW = P["pm_type"], P["origin_x"], P["pitch"], P["yaw"]
+_PT, _PO = P["pm_type"], P["origin_x"]
 _SVC_PRINT = int(Svc.PRINT)
-#: frames columns an MVD does not carry: null, never a made-up zero
-NULL_FRAME_COLUMNS = ("velocity_x", "velocity_y", "velocity_z", "pm_flags")
-#: null too when no playerstate ever carried a gun index (q2pro's sv_mvd_nogun, on by
-#: default, leaves gun fields out of the stream; the player entity's modelindex2
-#: still names the visible weapon model)
-GUN_FRAME_COLUMNS = ("gunindex", "weapon")
 
 
 def iter_blocks(data: bytes) -> Iterator[tuple[int, int]]:
@@ -90,83 +80,6 @@ def iter_blocks(data: bytes) -> Iterator[tuple[int, int]]:
         pos += 2 + length
 
 
-class MvdColumns(DemoColumns):
-    """``DemoColumns`` with what an MVD needs at build time.
-
-    ``n_frames`` counts frame messages (a frame with no player in the game is
-    still a frame); ``frames`` gets null velocity/pm_flags and ``time_s`` from
-    frame 0; player entities get their origin/angles from the playerstate.
-    """
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.mvd_frames = 0
-        self.gun_seen = False  # some playerstate carried PPS.WEAPONINDEX
-        self._ent_blocks: list[tuple[int, np.ndarray, np.ndarray]] = []  # (frame, numbers, states)
-        #: (entity row, raw x, y, z, view pitch, view yaw) of in-game players' entities
-        self.player_entity_rows: list[tuple[int, int, int, int, int, int]] = []
-
-    def add_entity_block(self, frame: int, numbers: np.ndarray, states: np.ndarray) -> None:
-        """All entities present in ``frame``: numbers and an int64 state matrix
-        (``delta.ENTITY_FIELDS`` columns), kept as arrays, never as row tuples."""
-        self._ent_blocks.append((frame, numbers, states))
-
-    @property
-    def n_frames(self) -> int:
-        return self.mvd_frames
-
-    def frames_table(self, demo_id: str) -> pa.Table:
-        t = super().frames_table(demo_id)
-        for name in NULL_FRAME_COLUMNS + (() if self.gun_seen else GUN_FRAME_COLUMNS):
-            i = t.schema.get_field_index(name)
-            t = t.set_column(i, t.schema.field(i), pa.nulls(t.num_rows, t.schema.field(i).type))
-        i = t.schema.get_field_index("time_s")  # frame 0 is the first frame of the demo
-        time_s = pc.multiply(t.column("frame").cast(pa.float64()), FRAME_TIME_S)
-        return t.set_column(i, t.schema.field(i), time_s)
-
-    def entities_table(self, demo_id: str) -> pa.Table:
-        """q2pro's ``Com_PlayerToEntityState``: origin, pitch / 3, yaw, roll 0."""
-        if self._ent_blocks:
-            counts = [len(n) for _, n, _ in self._ent_blocks]
-            self._e_frame = np.repeat([f for f, _, _ in self._ent_blocks], counts).astype(np.int32)
-            self._e_number = np.concatenate([n for _, n, _ in self._ent_blocks])
-            self._e_state = _Rows(np.concatenate([s for _, _, s in self._ent_blocks]))
-            self._ent_blocks = []
-        t = super().entities_table(demo_id)
-        if not self.player_entity_rows:
-            return t
-        a = np.asarray(self.player_entity_rows, dtype=np.int64)
-        new = {"origin_x": a[:, 1] * COORD_SCALE, "origin_y": a[:, 2] * COORD_SCALE,
-               "origin_z": a[:, 3] * COORD_SCALE, "angle_x": _deg16(a[:, 4]) / 3.0,
-               "angle_y": _deg16(a[:, 5]), "angle_z": np.zeros(len(a))}
-        for name, values in new.items():
-            i = t.schema.get_field_index(name)
-            col = t.column(i).to_numpy().copy()
-            col[a[:, 0]] = values
-            t = t.set_column(i, t.schema.field(i), pa.array(col.astype(np.float32)))
-        return t
-
-    def demo_row(self, demo_id: str, path: str, **facts: Any) -> dict[str, Any]:
-        row = super().demo_row(demo_id, path, **facts)
-        row["duration_s"] = max(self.mvd_frames - 1, 0) * FRAME_TIME_S
-        return row
-
-
-class _Rows:
-    """An entity state matrix posing as ``DemoColumns``' list of state tuples, so
-    its table builder converts it with no per-row step (``np.array`` reads
-    ``__array__``)."""
-
-    def __init__(self, a: np.ndarray) -> None:
-        self.a = a
-
-    def __len__(self) -> int:
-        return len(self.a)
-
-    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
-        return self.a if dtype is None else self.a.astype(dtype, copy=False)
-
-
 class MvdDecoder:
     """State of one MVD stream, and one small ``_parse_<op>`` method per message."""
 
@@ -177,7 +90,13 @@ class MvdDecoder:
         self.maxclients = 0
         self.dummy = -1
         self.names: dict[int, str] = {}
-        self._entity_rows = 0
+        # per-frame snapshots, turned into column arrays by ``finish``
+        self._p_frame: list[int] = []
+        self._p_client: list[int] = []
+        self._p_state: list[tuple[int, ...]] = []
+        self._e_count: list[int] = []
+        self._e_number: list[np.ndarray] = []
+        self._e_state: list[np.ndarray] = []
         self._reset_state()
         self._ops = {
             Mvd.NOP: lambda r, extra: None,
@@ -251,7 +170,9 @@ class MvdDecoder:
         r.i32()  # servercount
         game_dir = r.string()
         dummy = r.i16()
-        self._reset_state()
+        self._reset_state()  # and, as in q2pro, the configstrings of a previous map
+        self.cols.configstrings[:] = [None] * MAX_CONFIGSTRINGS
+        self.names.clear()
         self.cols.meta.update(format="mvd2", protocol=protocol, game_dir=game_dir, playernum=-1,
                               mvd_version=version, mvd_flags=flags)
         cs_frame = self.frame_count if self.frame_count else -1
@@ -326,28 +247,40 @@ class MvdDecoder:
                     self.evented.append(number)
 
     def _emit_frame(self) -> None:
-        """Players in the game (not the dummy) and entities present, into ``cols``."""
-        cols, frame, ents = self.cols, self.frame_count, self.ents
-        numbers = sorted(self.ent_inuse)
+        """Snapshot the players in the game (not the dummy) and the entities present."""
+        frame, ps, inuse = self.frame_count, self.ps, self.ps_inuse
         for client in range(self.maxclients):
-            if not self.ps_inuse[client] or client == self.dummy:
-                continue
-            ps = self.ps[client]
-            cols.add_frame(client, False, frame, True, tuple(ps))
-            k = bisect_left(numbers, client + 1)
-            if ps[_PT] == PM_NORMAL and k < len(numbers) and numbers[k] == client + 1:
-                cols.player_entity_rows.append((self._entity_rows + k, ps[_PO], ps[_PO + 1],
-                                                ps[_PO + 2], ps[_PITCH], ps[_YAW]))
-        idx = np.array(numbers, dtype=np.int64)
-        cols.add_entity_block(frame, idx, self.mat[idx])
-        self._entity_rows += len(numbers)
+            if inuse[client] and client != self.dummy:
+                self._p_frame.append(frame)
+                self._p_client.append(client)
+                self._p_state.append(tuple(ps[client]))
+        idx = np.fromiter(sorted(self.ent_inuse), np.int64, len(self.ent_inuse))
+        self._e_count.append(len(idx))
+        self._e_number.append(idx)
+        self._e_state.append(self.mat[idx])
         for n in self.evented:  # an event lasts one frame; unlisted entities have none
-            s = list(ents[n])
+            s = list(self.ents[n])
             s[_EV] = 0
-            ents[n] = tuple(s)
+            self.ents[n] = tuple(s)
             self.mat[n, _EV] = 0
         self.evented.clear()
-        cols.mvd_frames += 1
+        self.cols.mvd_frames += 1
+
+    def finish(self) -> None:
+        """Hand the snapshots to ``cols`` as column arrays (also after a fault)."""
+        cols = self.cols
+        p_frame = np.asarray(self._p_frame, np.int64)
+        p_client = np.asarray(self._p_client, np.int64)
+        p_state = (np.array(self._p_state, np.int64) if self._p_state
+                   else np.zeros((0, len(PLAYER_ZERO)), np.int64))
+        n = len(p_frame)
+        cols.add_frame_arrays(p_client, np.zeros(n, bool), p_frame, np.ones(n, bool), p_state)
+        if self._e_count:
+            e_frame = np.repeat(np.arange(len(self._e_count)), self._e_count)
+            e_number = np.concatenate(self._e_number)
+            cols.add_entity_arrays(e_frame, e_number, np.concatenate(self._e_state))
+            cols.player_entities = player_entities(p_frame, p_client, p_state, e_frame, e_number)
+        pickup_events(cols, p_client, p_frame, p_state)
 
     # ---- messages ----------------------------------------------------------------
 
@@ -365,7 +298,7 @@ class MvdDecoder:
         client = _check(r.u8(), self.maxclients, "unicast client", at)
         start = r.offset
         r.skip(length)  # the payload must lie inside this block
-        parse_svc_payload(ByteReader(self.data, start, start + length), self._view(client))
+        self._payload(start, length, client)
 
     def _parse_multicast_all(self, r: ByteReader, extra: int) -> None:
         """u8 length (| extra << 8), svc messages for everyone."""
@@ -381,7 +314,13 @@ class MvdDecoder:
             r.u16()  # who could see or hear it; we keep every event
         start = r.offset
         r.skip(length)
-        parse_svc_payload(ByteReader(self.data, start, start + length), self._view(None))
+        self._payload(start, length, None)
+
+    def _payload(self, start: int, length: int, client: int | None) -> None:
+        """Events of one unicast (to ``client``) or multicast payload; one that ends early is
+        counted in ``meta["mvd_payloads_cut"]`` (q2pro's client gives up on those too)."""
+        if not parse_svc_payload(ByteReader(self.data, start, start + length), self._view(client)):
+            self.cols.meta["mvd_payloads_cut"] = self.cols.meta.get("mvd_payloads_cut", 0) + 1
 
     def _parse_sound(self, r: ByteReader, extra: int) -> None:
         """u8 flags, u8 index, [u8 vol] [u8 attn] [u8 ofs], u16 entity << 3 | channel;
@@ -415,17 +354,11 @@ class MvdDecoder:
         return self.cols.configstrings[CS_SOUNDS + index] if 0 <= index < MAX_SOUNDS else None
 
 
-
 def _check(value: int, limit: int, what: str, offset: int) -> int:
     """``value`` if ``0 <= value < limit``, else a ``DemoError`` naming ``what``."""
     if not 0 <= value < limit:
         raise DemoError(f"{what} {value} out of range [0, {limit})", offset)
     return value
-
-
-def _deg16(raw: np.ndarray) -> np.ndarray:
-    """i16 wire angles -> degrees in [-180, 180)."""
-    return (((raw + 32768) % 65536) - 32768) * ANGLE16_SCALE
 
 
 def _atoi(s: str | None) -> int:
@@ -468,36 +401,12 @@ def decode_mvd2(buf: bytes, *, path: str = "") -> MvdColumns:
     """
     cols = MvdColumns()
     cols.meta.update(format="mvd2", playernum=-1)
+    dec = MvdDecoder(buf, cols)
     try:
-        MvdDecoder(buf, cols).run()
+        dec.run()
     except DemoError as exc:
         cols.add_error(exc.offset, exc.message)
     except RecursionError as exc:  # pragma: no cover - defensive
         cols.add_error(-1, f"decoder recursion: {exc}")
-    add_pickups(cols)
+    dec.finish()
     return cols
-
-
-def add_pickups(cols: DemoColumns) -> None:
-    """Pickup events: a player's ``STAT_PICKUP_STRING`` turning to a new item.
-
-    The stat holds the configstring index (``CS_ITEMS + item``) of the item
-    last picked up while its icon shows; a change to such a value is a pickup
-    (picking up the same item again while it still shows is invisible).
-    Item names are the configstrings at the end of the demo (item strings are
-    set once per map).
-    """
-    if not cols._f_state:
-        return
-    client = np.asarray(cols._f_client, dtype=np.int64)
-    frame = np.asarray(cols._f_frame, dtype=np.int64)
-    stat = np.fromiter((s[STATS0 + STAT_PICKUP_STRING] for s in cols._f_state), np.int64,
-                       len(cols._f_state))
-    order = np.lexsort((frame, client))
-    c, f, v = client[order], frame[order], stat[order]
-    prev = np.r_[0, v[:-1]]
-    prev[np.r_[True, c[1:] != c[:-1]]] = 0  # each player starts with no pickup shown
-    hit = np.flatnonzero((v != prev) & (v >= CS_ITEMS) & (v < CS_PLAYERSKINS))
-    for i in hit:  # one Python step per pickup, not per frame
-        item = cols.configstrings[int(v[i])]
-        cols.add_event(int(f[i]), "pickup", client=int(c[i]), index=int(v[i]), item=item, text=item)

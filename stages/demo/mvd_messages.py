@@ -1,4 +1,5 @@
-"""MVD message bodies that differ from protocol 34, and the svc payloads MVD wraps.
+"""MVD message bodies that differ from protocol 34, the svc payloads MVD wraps,
+and the MVD specifics of building the tables.
 
 * ``parse_packet_playerstate``: the MVD "packet" playerstate (``PPS`` bits),
   unlike protocol 34's ``svc_playerinfo``: no velocity, pm_flags, pm_time,
@@ -10,16 +11,27 @@
   so an op that has no business in a payload ends it without guessing (as
   q2pro's MVD client does); the caller resumes after the payload.
 
+* :class:`MvdColumns`: ``DemoColumns`` with what an MVD lacks or keeps
+  elsewhere (no velocity, frames counted from the stream, player entities
+  placed from their playerstates), and ``pickup_events``.
+
 States are the flat raw-integer lists of ``delta.PLAYER_FIELDS``.
 """
 
 from __future__ import annotations
 
-from .bytereader import ByteReader
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from .bytereader import ANGLE16_SCALE, COORD_SCALE, ByteReader, DemoError
 from .columns import DemoColumns
-from .delta import P, parse_stats
+from .delta import P, STATS0, parse_stats
 from .messages import DISPATCH
-from .protocol import PPS, Svc
+from .protocol import (CS_ITEMS, CS_PLAYERSKINS, FRAME_TIME_S, PM_NORMAL, PPS, STAT_PICKUP_STRING,
+                       Svc)
 
 # ---------------------------------------------------------------------------
 # packet playerstate
@@ -120,20 +132,133 @@ class PayloadView:
         return self._maxclients
 
 
-def parse_svc_payload(r: ByteReader, view: PayloadView) -> int:
-    """Record the events of the svc messages in ``r`` (one payload); return how many ops
-    were read. An svc_configstring in a unicast is that player's private value
-    (q2pro keeps it per player): a ``configstring`` event, never the global table."""
-    n = 0
-    while r.remaining > 0:
-        op = r.u8()
-        if op == Svc.CONFIGSTRING:
-            index = r.u16()
-            view.cols.add_event(view.frame, "configstring", client=view.playernum, index=index,
-                                text=r.string())
-        elif op in PAYLOAD_OPS:
-            DISPATCH[op](r, view)  # type: ignore[arg-type]
-        else:
-            return n
-        n += 1
-    return n
+def parse_svc_payload(r: ByteReader, view: PayloadView) -> bool:
+    """Record the events of the svc messages in ``r`` (one payload).
+
+    Returns False when the payload ended early: an op that has no business
+    in a payload, or a message our protocol-34 parsers cannot read (e.g. a
+    mod's temp entity). The payload's length is exact, so the stream stays in
+    step either way; the caller counts such payloads. An svc_configstring in a
+    unicast is that player's private value (q2pro keeps it per player): a
+    ``configstring`` event, never the global table.
+    """
+    try:
+        while r.remaining > 0:
+            op = r.u8()
+            if op == Svc.CONFIGSTRING:
+                index = r.u16()
+                view.cols.add_event(view.frame, "configstring", client=view.playernum,
+                                    index=index, text=r.string())
+            elif op in PAYLOAD_OPS:
+                DISPATCH[op](r, view)  # type: ignore[arg-type]
+            else:
+                return False
+    except DemoError:
+        return False
+    return True
+
+
+# ---------------------------------------------------------------------------
+# tables
+# ---------------------------------------------------------------------------
+
+#: frames columns an MVD does not carry: null, never a made-up zero
+NULL_FRAME_COLUMNS = ("velocity_x", "velocity_y", "velocity_z", "pm_flags")
+#: null too when no playerstate ever carried a gun index (q2pro's sv_mvd_nogun, on by
+#: default, leaves gun fields out; the player entity's skin still names the vwep)
+GUN_FRAME_COLUMNS = ("gunindex", "weapon")
+
+
+class MvdColumns(DemoColumns):
+    """``DemoColumns`` with the MVD's differences, applied at build time.
+
+    ``n_frames`` counts frame messages (a frame with nobody in the game is
+    still a frame); ``frames`` gets nulls for what the stream lacks and
+    ``time_s`` from frame 0; in-game players' entities get their origin and
+    angles from the playerstate (set ``player_entities`` before building).
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.mvd_frames = 0
+        self.gun_seen = False  # some playerstate carried PPS.WEAPONINDEX
+        #: entity row -> (raw x, y, z, view pitch, view yaw) of its in-game player
+        self.player_entities: tuple[np.ndarray, np.ndarray] | None = None
+
+    @property
+    def n_frames(self) -> int:
+        return self.mvd_frames
+
+    def frames_table(self, demo_id: str) -> pa.Table:
+        t = super().frames_table(demo_id)
+        for name in NULL_FRAME_COLUMNS + (() if self.gun_seen else GUN_FRAME_COLUMNS):
+            i = t.schema.get_field_index(name)
+            t = t.set_column(i, t.schema.field(i), pa.nulls(t.num_rows, t.schema.field(i).type))
+        i = t.schema.get_field_index("time_s")  # frame 0 is the first frame of the demo
+        time_s = pc.multiply(t.column("frame").cast(pa.float64()), FRAME_TIME_S)
+        return t.set_column(i, t.schema.field(i), time_s)
+
+    def entities_table(self, demo_id: str) -> pa.Table:
+        """q2pro's ``Com_PlayerToEntityState``: origin, pitch / 3, yaw, roll 0."""
+        t = super().entities_table(demo_id)
+        if self.player_entities is None or not len(self.player_entities[0]):
+            return t
+        rows, pose = self.player_entities
+        new = {"origin_x": pose[:, 0] * COORD_SCALE, "origin_y": pose[:, 1] * COORD_SCALE,
+               "origin_z": pose[:, 2] * COORD_SCALE, "angle_x": deg16(pose[:, 3]) / 3.0,
+               "angle_y": deg16(pose[:, 4]), "angle_z": np.zeros(len(rows))}
+        for name, values in new.items():
+            i = t.schema.get_field_index(name)
+            col = t.column(i).to_numpy().copy()
+            col[rows] = values
+            t = t.set_column(i, t.schema.field(i), pa.array(col.astype(np.float32)))
+        return t
+
+    def demo_row(self, demo_id: str, path: str, **facts: Any) -> dict[str, Any]:
+        row = super().demo_row(demo_id, path, **facts)
+        row["duration_s"] = max(self.mvd_frames - 1, 0) * FRAME_TIME_S
+        return row
+
+
+def player_entities(p_frame: np.ndarray, p_client: np.ndarray, p_state: np.ndarray,
+                    e_frame: np.ndarray, e_number: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Entity rows of in-game ``PM_NORMAL`` players and their raw pose (x, y, z, pitch, yaw).
+
+    The writer omits such an entity's origin and angles (``MSG_ES_FIRSTPERSON``);
+    the client restores them from the playerstate of the same frame.
+    """
+    normal = p_state[:, P["pm_type"]] == PM_NORMAL
+    key = p_frame[normal] * 256 + p_client[normal]
+    order = np.argsort(key, kind="stable")
+    key, pose = key[order], p_state[normal][order][:, [P["origin_x"], P["origin_y"], P["origin_z"],
+                                                      P["pitch"], P["yaw"]]]
+    ekey = e_frame * 256 + (e_number - 1)
+    at = np.clip(np.searchsorted(key, ekey), 0, max(len(key) - 1, 0))
+    hit = (e_number >= 1) & (e_number <= 256) & (len(key) > 0)
+    if len(key):
+        hit &= key[at] == ekey
+    rows = np.flatnonzero(hit)
+    return rows, pose[at[rows]] if len(key) else np.zeros((0, 5), np.int64)
+
+
+def pickup_events(cols: DemoColumns, client: np.ndarray, frame: np.ndarray,
+                  states: np.ndarray) -> None:
+    """Pickup events: a player's ``STAT_PICKUP_STRING`` turning to a new item.
+
+    The stat holds the configstring index (``CS_ITEMS + item``) of the item
+    last picked up while its icon shows; a change to such a value is a pickup
+    (picking up the same item again while it still shows is invisible). Item
+    names are the configstrings at the end (item strings are set per map).
+    """
+    order = np.lexsort((frame, client))
+    c, f, v = client[order], frame[order], states[order, STATS0 + STAT_PICKUP_STRING]
+    prev = np.r_[0, v[:-1]]
+    prev[np.r_[True, c[1:] != c[:-1]]] = 0  # each player starts with nothing shown
+    for i in np.flatnonzero((v != prev) & (v >= CS_ITEMS) & (v < CS_PLAYERSKINS)):
+        item = cols.configstrings[int(v[i])]  # one Python step per pickup, not per frame
+        cols.add_event(int(f[i]), "pickup", client=int(c[i]), index=int(v[i]), item=item, text=item)
+
+
+def deg16(raw: np.ndarray) -> np.ndarray:
+    """i16 wire angles -> degrees in [-180, 180)."""
+    return (((raw + 32768) % 65536) - 32768) * ANGLE16_SCALE

@@ -213,3 +213,12 @@ def test_random_byte_flips_never_raise(raw: bytes, seed: int) -> None:
     assert status in ("ok", "partial", "error")
     for row in t["errors"].to_pylist():
         assert -1 <= row["offset"] <= len(bad)
+
+
+def test_every_payload_message_is_read(raw: bytes) -> None:
+    """No unicast/multicast payload of the real demo ends early (all its ops are known)."""
+    from stages.demo.mvd2 import decode_mvd2
+
+    cols = decode_mvd2(raw)
+    assert cols.meta.get("mvd_payloads_cut", 0) == 0
+    assert (cols.meta["mvd_version"], cols.meta["mvd_flags"]) == (2010, 1)  # MVF_NOMSGS

@@ -152,3 +152,16 @@ def test_player_number_out_of_range() -> None:
     t = decode_bytes(data)
     assert t["demos"]["status"][0].as_py() == "error"
     assert "player number 9" in t["errors"]["message"][0].as_py()
+
+
+def test_unknown_payload_op_ends_only_that_payload() -> None:
+    base = serverdata(CONFIG, -1, frame_body([], []))
+    bad = b"\x0c" + s("serverdata inside a payload?")  # svc_serverdata: never in a payload
+    good = b"\x0a\x02" + s("still here")  # svc_print, PRINT_HIGH
+    block = bytes([0x0A, len(bad)]) + bad + bytes([0x0A, len(good)]) + good + b"\x06" + frame_body([], [])
+    from stages.demo.mvd2 import decode_mvd2
+
+    cols = decode_mvd2(mvd(base, block))
+    assert not cols.errors and cols.n_frames == 2 and cols.meta["mvd_payloads_cut"] == 1
+    t = cols.to_tables("id", "p")
+    assert pl.from_arrow(t["events"]).filter(pl.col("kind") == "print")["text"].to_list() == ["still here"]
