@@ -46,7 +46,7 @@ from .protocol import (
 )
 from .synthitems import ITEM_INDEX, ITEM_KINDS, NAMES, SKINS, WEAPONS, configstrings, \
     image_index, model_index, sound_index
-from .synthmap import ITEM_SPOTS, MAP_NAME, MAP_TITLE, SPAWNS, NavGraph
+from .synthmap import ITEM_SPOTS, MAP_NAME, MAP_TITLE, SPAWNS, NavGraph, room_of
 from .synthplay import PICKUP_REACH, PVS_RANGE, SIGHT, Player
 from .writer import write_dm2
 
@@ -181,14 +181,22 @@ def _simulate(rng: np.random.Generator, n_frames: int, names: list[str]) -> _Log
     return log
 
 
+def _in_sight(p: Player, q: Player) -> bool:
+    """Crude line of sight: the same room, or close by on the same level (walls elsewhere)."""
+    d = math.dist(q.origin, p.origin)
+    if d > SIGHT or abs(q.origin[2] - p.origin[2]) > 80:
+        return False
+    rp = room_of(p.floor)
+    return (rp >= 0 and rp == room_of(q.floor)) or d < 320
+
+
 def _combat(rng, t: int, players: list[Player], log: _Log, hurt: np.ndarray) -> None:
     """Engage, aim and fire; apply hits, deaths, frags and obituaries."""
     for p in players:
         if not p.alive:
             continue
-        seen = [q for q in players if q is not p and q.alive
-                and math.dist(q.origin, p.origin) < SIGHT and abs(q.origin[2] - p.origin[2]) < 80]
-        if p.enemy is not None and (p.enemy not in seen or rng.random() < 0.04):
+        seen = [q for q in players if q is not p and q.alive and _in_sight(p, q)]
+        if p.enemy is not None and (p.enemy not in seen or rng.random() < 0.08):
             p.enemy = None
         if p.enemy is None and seen and rng.random() < 0.3 * p.aggression:
             p.enemy = min(seen, key=lambda q: math.dist(q.origin, p.origin))

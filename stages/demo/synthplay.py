@@ -165,7 +165,7 @@ class Player:
             if self.ri >= len(self.route) - 1:
                 self.route, self.pause = None, int(rng.integers(0, 6))
         z = self.floor[2] + VIEW_HEIGHT
-        if self.jump_t < 0 and self.route is not None and rng.random() < 0.015 \
+        if self.jump_t < 0 and self.route is not None and rng.random() < 0.008 \
                 and self.ri > 1 and abs(self.route[self.ri][2] - self.route[self.ri - 1][2]) < 1:
             self.jump_t = 0
         if self.jump_t >= 0:
