@@ -1,19 +1,201 @@
-"""Placeholder for the `extract` stage (being written)."""
+"""The ``extract`` stage: per-frame states and actions, and k-means movement primitives.
+
+Input is ingest's ``frames`` (valid frames only), ``events`` (pickups) and
+``demos`` (map name). Every (demo, client) trajectory is cut into *segments*:
+a new segment starts at the first frame, at a respawn (health rising from <= 0,
+or pm_type dead/gibbed -> normal), at a teleport (``PMF_TIME_TELEPORT`` rising,
+or a jump longer than ``teleport_factor`` x the speed allows in the elapsed time
+plus ``teleport_slack_qu``), and after a gap of more than ``max_gap_frames``
+serverframes. Nothing is differenced across segments; ``segment`` ids are
+unique over the table so graph builders never link across a break.
+
+Tables
+------
+``states``: position, health, armor, the held weapon, the inventory (holdable
+items picked up since the last respawn, plus the weapon in the hand, see
+:mod:`stages.inventory`), and ``has_weapon`` (holds ``weapon_of_interest``):
+the situation variables of Thurau et al. 2004 and the 5-d state (x, y, z,
+has_weapon, armor) of Thurau et al. 2005.
+
+``actions``: the 2005 paper's action vector per frame: yaw and pitch change to
+the next frame (wrapped to [-180, 180)), and the velocity in the player's view
+frame (``forward`` along the horizontal view direction, ``side`` to the right,
+``up``). Angle *changes* are used because a movement primitive should mean the
+same motion wherever the player looks: an absolute yaw of 90 vs 270 degrees is
+the same turn-free run, and k-means over absolute angles would split identical
+motions by compass direction (and treat 359 and 0 degrees as far apart).
+``angles="absolute"`` keeps the absolute view angles instead (wrapped the same
+way). The last frame of a segment has no next frame: its angle change is 0 and
+``terminal`` is true.
+
+``primitives``: k-means (``n_primitives`` = 175, the 2005 paper's choice in its
+150-200 range) over the z-scored action vectors of alive, non-terminal frames;
+MiniBatchKMeans above ``minibatch_above`` rows. Centroids are stored in
+original units; every action row gets the id of its nearest primitive.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+import polars as pl
+import pyarrow as pa
+from sklearn.cluster import KMeans, MiniBatchKMeans
+
 from pipeline.stage import Stage
+from schemas.extract import ACTIONS, PRIMITIVES, STATES, TABLES
+
+from .inventory import canonical_item, is_holdable, weapon_item
+
+PM_NORMAL, PM_DEAD, PM_GIB = 0, 2, 3
+PMF_TIME_TELEPORT = 32
+KEY = ["demo_id", "client"]
+ACTION_COLUMNS = ["yaw", "pitch", "forward", "side", "up"]
 
 
 @dataclass(frozen=True)
 class Params:
-    pass
+    weapon_of_interest: str = "Railgun"
+    angles: str = "delta"            # "delta" | "absolute"
+    n_primitives: int = 175
+    minibatch_above: int = 50_000
+    max_gap_frames: int = 1
+    teleport_factor: float = 2.0
+    teleport_slack_qu: float = 64.0
+    seed: int = 0
 
 
-def run(ctx, params):
-    raise NotImplementedError("extract stage is not written yet")
+def _prev(col: str) -> pl.Expr:
+    return pl.col(col).shift(1).over(KEY)
 
 
-STAGE = Stage(name="extract", version="0", params=Params, outputs={}, upstream=("ingest",), run=run)
+def wrap_deg(e: pl.Expr) -> pl.Expr:
+    """Wrap an angle expression to [-180, 180)."""
+    return (e + 180.0) % 360.0 - 180.0
+
+
+def segments(frames: pl.DataFrame, p: Params) -> pl.DataFrame:
+    """Sort valid frames, flag trajectory breaks, number segments and lives."""
+    step = ((pl.col("origin_x") - _prev("origin_x")) ** 2 + (pl.col("origin_y") - _prev("origin_y")) ** 2
+            + (pl.col("origin_z") - _prev("origin_z")) ** 2).sqrt()
+    speed = (pl.col("velocity_x") ** 2 + pl.col("velocity_y") ** 2 + pl.col("velocity_z") ** 2).sqrt()
+    allowed = (pl.max_horizontal(speed, speed.shift(1).over(KEY)).fill_null(0.0)
+               * (pl.col("time_s") - _prev("time_s")) * p.teleport_factor + p.teleport_slack_qu)
+    tele_flag = (pl.col("pm_flags").fill_null(0) & PMF_TIME_TELEPORT) != 0
+    respawn = (((_prev("health") <= 0) & (pl.col("health") > 0))
+               | (_prev("pm_type").is_in([PM_DEAD, PM_GIB]) & (pl.col("pm_type") == PM_NORMAL)))
+    reason = (pl.when(_prev("frame").is_null()).then(pl.lit("start"))
+              .when(pl.col("frame") - _prev("frame") > p.max_gap_frames).then(pl.lit("gap"))
+              .when(respawn).then(pl.lit("respawn"))
+              .when((tele_flag & ~tele_flag.shift(1).over(KEY).fill_null(False)) | (step > allowed))
+              .then(pl.lit("teleport"))
+              .otherwise(None))
+    df = frames.sort([*KEY, "frame"]).with_columns(reason.alias("break_reason"))
+    new_life = pl.col("break_reason").is_in(["start", "respawn"]).fill_null(False)
+    return df.with_columns(
+        (pl.col("break_reason").is_not_null().cast(pl.Int64).cum_sum() - 1).alias("segment"),
+        new_life.cast(pl.Int32).cum_sum().over(KEY).alias("_life"),
+        pl.col("break_reason").is_not_null().shift(-1).over(KEY).fill_null(True).alias("terminal"),
+    )
+
+
+def inventory(df: pl.DataFrame, pickups: pl.DataFrame, p: Params) -> pl.DataFrame:
+    """Add ``weapon``, ``inventory`` and ``has_weapon`` (items held since the last respawn)."""
+    df = df.with_columns(weapon_item(pl.col("weapon")).alias("weapon"))
+    starts = df.group_by([*KEY, "_life"]).agg(pl.col("frame").min().alias("_start"))
+    got = (pickups.with_columns(canonical_item(pl.col("item")).alias("item"))
+           .filter(is_holdable(pl.col("item"))).select([*KEY, "frame", "item"])
+           .join(starts, on=KEY).filter(pl.col("_start") <= pl.col("frame"))
+           .group_by([*KEY, "frame", "item"]).agg(pl.col("_life").max()))  # life the pickup fell in
+    held = df.filter(pl.col("weapon").is_not_null()).select([*KEY, "frame", "_life", pl.col("weapon").alias("item")])
+    acq = (pl.concat([got.select(held.columns), held]).group_by([*KEY, "_life", "item"])
+           .agg(pl.col("frame").min()))
+    items = sorted(set(acq["item"].to_list()) | {p.weapon_of_interest})
+    wide = acq.pivot(on="item", index=[*KEY, "_life"], values="frame") if acq.height else None
+    cols = {it: f"_acq{i}" for i, it in enumerate(items)}
+    if wide is not None:
+        df = df.join(wide.rename({it: cols[it] for it in wide.columns if it in cols}),
+                     on=[*KEY, "_life"], how="left")
+    df = df.with_columns([pl.lit(None, pl.Int32).alias(c) for it, c in cols.items() if c not in df.columns])
+    has = [(pl.col(cols[it]) <= pl.col("frame")).fill_null(False) for it in items]
+    inv = pl.concat_list([pl.when(h).then(pl.lit(it)) for it, h in zip(items, has)]).list.drop_nulls()
+    woi = has[items.index(p.weapon_of_interest)]
+    return df.with_columns(inv.alias("inventory"), woi.alias("has_weapon")).drop(list(cols.values()))
+
+
+def action_vectors(df: pl.DataFrame, p: Params) -> pl.DataFrame:
+    """Add the five action columns (angle change or absolute angles; view-frame velocity)."""
+    yaw_r = pl.col("yaw").cast(pl.Float64).radians()
+    if p.angles == "delta":
+        turn = [wrap_deg(pl.col(a).shift(-1).over(KEY) - pl.col(a)).fill_null(0.0) for a in ("yaw", "pitch")]
+        turn = [pl.when(pl.col("terminal")).then(0.0).otherwise(t) for t in turn]
+    else:
+        turn = [wrap_deg(pl.col(a).cast(pl.Float64)) for a in ("yaw", "pitch")]
+    vx, vy = pl.col("velocity_x").cast(pl.Float64), pl.col("velocity_y").cast(pl.Float64)
+    return df.with_columns(
+        turn[0].alias("a_yaw"), turn[1].alias("a_pitch"),
+        (vx * yaw_r.cos() + vy * yaw_r.sin()).alias("forward"),
+        (vx * yaw_r.sin() - vy * yaw_r.cos()).alias("side"),
+        pl.col("velocity_z").cast(pl.Float64).alias("up"),
+    )
+
+
+def fit_primitives(x: np.ndarray, fit_mask: np.ndarray, p: Params, warn) -> tuple[np.ndarray, np.ndarray]:
+    """k-means on z-scored actions; returns (centroids in original units, label per row or -1)."""
+    finite = np.isfinite(x).all(axis=1)
+    if (~finite).any():
+        warn(f"extract: {int((~finite).sum())} action rows with NaN/inf left without a primitive")
+    train = x[fit_mask & finite]
+    labels = np.full(x.shape[0], -1, np.int64)
+    n_distinct = len(np.unique(train, axis=0)) if len(train) else 0
+    k = min(p.n_primitives, n_distinct)
+    if k < p.n_primitives:
+        warn(f"extract: {n_distinct} distinct action vectors, fewer than n_primitives={p.n_primitives}; "
+             f"fitting {k} primitives")
+    if k == 0:
+        return np.empty((0, x.shape[1])), labels
+    mu, sd = train.mean(0), train.std(0)
+    sd[sd == 0] = 1.0
+    z = (train - mu) / sd
+    if len(z) > p.minibatch_above:
+        km = MiniBatchKMeans(k, batch_size=4096, n_init=3, random_state=p.seed).fit(z)
+    else:
+        km = KMeans(k, n_init=3, random_state=p.seed).fit(z)
+    centers = np.clip(km.cluster_centers_ * sd + mu, train.min(0), train.max(0))  # clip = float rounding
+    labels[finite] = km.predict((x[finite] - mu) / sd)
+    return centers, labels
+
+
+def run(ctx, params: Params) -> dict[str, pa.Table]:
+    if params.angles not in ("delta", "absolute"):
+        raise ValueError(f"extract: angles must be 'delta' or 'absolute', not {params.angles!r}")
+    frames = pl.from_arrow(ctx.table("ingest", "frames")).filter(pl.col("valid").fill_null(False))
+    frames = frames.drop("stats", strict=False)
+    demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "map"]))
+    events = pl.from_arrow(ctx.table("ingest", "events", columns=["demo_id", "frame", "kind", "client", "item"]))
+    df = segments(frames.join(demos.unique("demo_id"), on="demo_id", how="left"), params)
+    df = inventory(df, events.filter(pl.col("kind") == "pickup"), params)
+    df = action_vectors(df, params)
+    x = df.select(["a_yaw", "a_pitch", "forward", "side", "up"]).to_numpy().astype(np.float64)
+    alive = (df["pm_type"].fill_null(PM_NORMAL) == PM_NORMAL).to_numpy()
+    fit_mask = alive & ~df["terminal"].to_numpy() if params.angles == "delta" else alive
+    centers, labels = fit_primitives(x, fit_mask, params, ctx.warn)
+    df = df.with_columns(
+        pl.Series("primitive", labels, pl.Int32).replace(-1, None),
+        pl.col("origin_x").alias("x"), pl.col("origin_y").alias("y"), pl.col("origin_z").alias("z"),
+        (pl.col("pm_type").fill_null(PM_NORMAL) == PM_NORMAL).alias("alive"),
+        pl.col("a_yaw").alias("yaw_action"), pl.col("a_pitch").alias("pitch_action"),
+    )
+    states = df.select(STATES.names).to_arrow()
+    actions = (df.drop("yaw", "pitch").rename({"yaw_action": "yaw", "pitch_action": "pitch"})
+               .select(ACTIONS.names).to_arrow())
+    counts = np.bincount(labels[labels >= 0], minlength=len(centers))
+    prims = pa.table({"primitive": np.arange(len(centers), dtype=np.int32),
+                      **{c: centers[:, i].astype(np.float32) for i, c in enumerate(ACTION_COLUMNS)},
+                      "count": counts.astype(np.int64)}, schema=PRIMITIVES)
+    return {"states": states, "actions": actions, "primitives": prims}
+
+
+STAGE = Stage(name="extract", version="1", params=Params, outputs=TABLES, upstream=("ingest",), run=run,
+              doc="states, actions and k-means movement primitives per valid frame")

@@ -1,0 +1,69 @@
+"""baseq2 item names and the inventory a player holds, from pickups and weapon models.
+
+Quake II announces a pickup through ``STAT_PICKUP_STRING`` (the item's pickup
+name from ``CS_ITEMS``), which ingest turns into ``events`` rows of kind
+``pickup``. The view weapon model (``CS_MODELS[gunindex]``) tells which weapon is
+in the hand even when its pickup was not seen (the Blaster at spawn, a weapon
+picked up before the recording started). The inventory of a frame is every
+holdable item picked up since the last respawn plus the weapon in the hand;
+consumables (health, ammo, armour pieces -- armour is its own state variable)
+are not held. Item names stay baseq2's; a mod's own names pass through unchanged.
+"""
+
+from __future__ import annotations
+
+import polars as pl
+
+# view model folder (models/weapons/<dir>/tris.md2) -> baseq2 pickup name
+WEAPON_MODELS: dict[str, str] = {
+    "v_blast": "Blaster",
+    "v_shotg": "Shotgun",
+    "v_shotg2": "Super Shotgun",
+    "v_machn": "Machinegun",
+    "v_chain": "Chaingun",
+    "v_handgr": "Grenades",
+    "v_launch": "Grenade Launcher",
+    "v_rocket": "Rocket Launcher",
+    "v_hyperb": "HyperBlaster",
+    "v_rail": "Railgun",
+    "v_bfg": "BFG10K",
+}
+
+WEAPONS: tuple[str, ...] = tuple(WEAPON_MODELS.values())
+
+# baseq2 pickups that are used up at once (never "held")
+CONSUMABLES: frozenset[str] = frozenset({
+    "health", "stimpack", "mega health", "small health", "large health", "health large",
+    "shells", "bullets", "cells", "rockets", "slugs",
+    "armor shard", "jacket armor", "combat armor", "body armor",
+    "ancient head", "adrenaline",
+})
+
+HOLDABLE: tuple[str, ...] = WEAPONS + (
+    "Quad Damage", "Invulnerability", "Silencer", "Rebreather", "Environment Suit",
+    "Power Screen", "Power Shield", "Bandolier", "Ammo Pack",
+    "Data CD", "Power Cube", "Pyramid Key", "Data Spinner", "Security Pass",
+    "Blue Key", "Red Key", "Commander's Head", "Airstrike Marker",
+)
+
+_CANONICAL = {name.lower(): name for name in HOLDABLE}
+
+
+def weapon_item(model: pl.Expr) -> pl.Expr:
+    """Item name of a view weapon model path; null for an unknown model.
+
+    >>> pl.select(weapon_item(pl.lit("models/weapons/v_rail/tris.md2"))).item()
+    'Railgun'
+    """
+    folder = model.str.extract(r"weapons/([^/]+)/", 1)
+    return folder.replace_strict(WEAPON_MODELS, default=None, return_dtype=pl.String)
+
+
+def canonical_item(name: pl.Expr) -> pl.Expr:
+    """baseq2 spelling of an item name (case-insensitive); other names unchanged."""
+    return name.str.to_lowercase().replace_strict(_CANONICAL, default=name, return_dtype=pl.String)
+
+
+def is_holdable(name: pl.Expr) -> pl.Expr:
+    """True unless the item is a baseq2 consumable."""
+    return ~name.str.to_lowercase().is_in(list(CONSUMABLES)) & name.is_not_null() & (name != "")
