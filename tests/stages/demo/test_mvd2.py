@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from stages.demo.protocol import CS_PLAYERSKINS, PM_NORMAL
 from stages.demo.reader import decode_bytes, read_demo
@@ -222,3 +224,19 @@ def test_every_payload_message_is_read(raw: bytes) -> None:
     cols = decode_mvd2(raw)
     assert cols.meta.get("mvd_payloads_cut", 0) == 0
     assert (cols.meta["mvd_version"], cols.meta["mvd_flags"]) == (2010, 1)  # MVF_NOMSGS
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cut=st.integers(min_value=0, max_value=60000))
+def test_any_prefix_keeps_the_frames_of_its_whole_blocks(raw: bytes, cut: int) -> None:
+    """A file cut anywhere: one error at the first incomplete block, one frame per whole block."""
+    offs = [o for o in block_offsets(raw) if o < 70000]
+    t = decode_bytes(raw[:cut])
+    err = t["errors"].to_pylist()
+    assert len(err) == 1
+    if cut < 4:  # not even the magic: the reader does not know the format
+        return
+    first_bad = next(i for i, o in enumerate(offs + [len(raw)])
+                     if i == len(offs) or o + 2 + struct.unpack_from("<H", raw, o)[0] > cut)
+    assert err[0]["offset"] == (offs[first_bad] if first_bad < len(offs) else cut)
+    assert t["demos"]["frames"][0].as_py() == first_bad
