@@ -19,6 +19,8 @@ Outputs ``metrics`` and ``runs`` (``schemas/evaluate.py``) and ``report.md``
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,15 +38,14 @@ from stages.graph import build_tables
 from stages.neural_gas import BatchNeuralGas
 from stages.potential_field import FieldParams, PotentialField
 
-_GRAPH = GraphParams()
 
 
 @dataclass(frozen=True)
 class Params:
     """``min_demo_frames``: a demo counts towards leave-one-demo-out only with at
     least this many frames (600 = one minute at 10 Hz; 0 counts every demo);
-    ``alpha``/``forward_mode`` must match the graph stage's (defaults do) and
-    the potential field uses the model stage's defaults (``FieldParams()``);
+    the graph tables and the potential field are refit with the graph and model
+    stages' own parameters (read from their manifests; defaults in memory);
     ``max_tasks`` caps the pickup sequences simulated per fold (the earliest
     first) to bound the cost of the Table-1 analogue; ``bayes_selection`` is
     how the policy picks the next state in rollouts (``roulette`` explores,
@@ -58,14 +59,21 @@ class Params:
     eps: float = M.DEFAULT_EPS
     refit_waypoints: bool = True
     ng_max_iter: int = 20
-    alpha: float = _GRAPH.alpha
-    forward_mode: str = _GRAPH.forward_mode
     max_goals: int = 3
     n_spawns: int = 4
     limit_s: float = R.LIMIT_S
     max_tasks: int = 40
     bayes_selection: str = "roulette"
     pickups_only: bool = True
+
+
+@dataclass(frozen=True)
+class Upstream:
+    """What the refit borrows from upstream: their parameters and the primitive count."""
+
+    graph: GraphParams = GraphParams()
+    field: FieldParams = FieldParams()
+    n_primitives: int | None = None
 
 
 @dataclass
@@ -80,6 +88,7 @@ class Fold:
     tables: dict[str, pl.DataFrame]
     n_waypoints: int
     n_states: int
+    forward_mode: str = "change"
 
 
 def refit_waypoints(split: S.Split, n: int, seed: int, max_iter: int
@@ -103,7 +112,7 @@ def refit_waypoints(split: S.Split, n: int, seed: int, max_iter: int
 
 
 def make_fold(split: S.Split, index: int, cluster: dict[str, pl.DataFrame], params: Params,
-              n_primitives: int) -> Fold:
+              n_primitives: int, graph_params: GraphParams = GraphParams()) -> Fold:
     """Refit the waypoints (optionally) and every graph table on the training frames."""
     wp_all = cluster["waypoints"].filter(pl.col("map") == split.map)
     n_states = int(cluster["states"].filter(pl.col("map") == split.map)["state"].max()) + 1
@@ -112,10 +121,10 @@ def make_fold(split: S.Split, index: int, cluster: dict[str, pl.DataFrame], para
                                           params.ng_max_iter)
     else:
         train, test, wp = split.train, split.test, wp_all
-    gp = GraphParams(alpha=params.alpha, forward_mode=params.forward_mode, distances=False)
+    gp = dataclasses.replace(graph_params, distances=False)  # the field computes its own D
     tables = {k: pl.from_arrow(v) for k, v in
               build_tables(train.to_arrow(), wp.to_arrow(), gp, n_primitives).items()}
-    return Fold(split, index, train, test, wp, tables, wp.height, n_states)
+    return Fold(split, index, train, test, wp, tables, wp.height, n_states, gp.forward_mode)
 
 
 # --------------------------------------------------------------------- prediction
@@ -166,7 +175,7 @@ def prediction_rows(fold: Fold, policy: BayesPolicy, params: Params) -> list[dic
         fold.train, fold.test, "waypoint", edges, fold.n_waypoints, params.eps))
     rows += _score_rows(fold, "next_state", sequence_scores(
         fold.train, fold.test, "state", trans, fold.n_states, params.eps))
-    steps = M.frame_steps(fold.test, mode=params.forward_mode)
+    steps = M.frame_steps(fold.test, mode=fold.forward_mode)
     scores = M.action_scores(M.ActionTables.from_policy(policy), steps, policy.fallback_)
     observed = steps.get_column("action").to_numpy().astype(np.int64)
     k = policy.n_primitives_
@@ -183,7 +192,8 @@ def _rng(params: Params, fold: Fold, *keys: int) -> np.random.Generator:
 
 
 def rollout_rows(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
-                 n_primitives: int) -> tuple[list[dict], list[dict], dict]:
+                 n_primitives: int, field: FieldParams = FieldParams()
+                 ) -> tuple[list[dict], list[dict], dict]:
     """Table-1 runs of the potential field, the Bayesian policy and a random walk."""
     t = fold.tables
     situations = cluster["situations"].filter(pl.col("map") == fold.split.map)
@@ -194,7 +204,7 @@ def rollout_rows(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
     wp_xyz[fold.waypoints["waypoint"].to_numpy()] = fold.waypoints.select("x", "y", "z").to_numpy()
     speeds, overall = R.edge_speeds(fold.train, "waypoint")
     wp_clock = R.Clock(wp_xyz, speeds, overall)
-    pf = PotentialField(FieldParams()).fit(t["edges"], t["nodes"], t["patterns"],
+    pf = PotentialField(field).fit(t["edges"], t["nodes"], t["patterns"],
                                           situations.select("situation", "health", "armor"))
     # state-space agents: positions of the state prototypes, clocked like the humans
     st = cluster["states"].filter(pl.col("map") == fold.split.map)
@@ -291,9 +301,9 @@ def pooled_rows(rows: list[dict]) -> list[dict]:
 
 
 def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params: Params,
-             warn=lambda msg: None) -> dict[str, pa.Table]:
+             warn=lambda msg: None, upstream: Upstream = Upstream()) -> dict[str, pa.Table]:
     """Every fold of every map: metrics and runs (the stage's pure core)."""
-    n_primitives = int(assignments["primitive"].max()) + 1
+    n_primitives = max(int(assignments["primitive"].max()) + 1, upstream.n_primitives or 0)
     need = ["waypoint", "situation", "state", "primitive", "x", "y", "z", "time_s", "segment"]
     a = assignments.drop_nulls(need)
     if a.height < assignments.height:
@@ -304,10 +314,10 @@ def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params
         if not split.test.height or split.train.height < 2:
             warn(f"{split.map}/{split.test_demo}: nothing to train or test on, skipped")
             continue
-        fold = make_fold(split, i, cluster, params, n_primitives)
+        fold = make_fold(split, i, cluster, params, n_primitives, upstream.graph)
         policy = policy_for(fold, cluster, params, n_primitives)
         rows += prediction_rows(fold, policy, params)
-        r_rows, r_runs, info = rollout_rows(fold, cluster, params, n_primitives)
+        r_rows, r_runs, info = rollout_rows(fold, cluster, params, n_primitives, upstream.field)
         rows += r_rows
         runs += r_runs
         folds.append(info)
@@ -330,17 +340,40 @@ def demo_names(ctx) -> dict[str, str]:
     return {i: p.replace("\\", "/").rsplit("/", 1)[-1] for i, p in d.drop_nulls().iter_rows()}
 
 
+def _manifest_params(ctx, stage: str, cls: type):
+    """``cls`` built from the params in ``stage``'s manifest; defaults when unreadable."""
+    try:
+        data = json.loads((ctx.files(stage) / "manifest.json").read_text())["params"]
+    except (KeyError, OSError, ValueError, TypeError):
+        return cls()
+    names = {f.name for f in dataclasses.fields(cls)}
+    return cls(**{k: v for k, v in data.items() if k in names})
+
+
+def upstream_of(ctx) -> Upstream:
+    """The graph and model stages' parameters and extract's primitive count."""
+    from stages.model import Params as ModelParams
+
+    try:
+        k = ctx.table("extract", "primitives", columns=["primitive"]).num_rows
+    except Exception:  # noqa: BLE001 - in memory without extract: the largest id + 1
+        k = None
+    return Upstream(_manifest_params(ctx, "graph", GraphParams),
+                    _manifest_params(ctx, "model", ModelParams).field_params(), k)
+
+
 def run(ctx, params: Params) -> dict[str, pa.Table]:
     from stages import report
 
     cluster = {k: pl.from_arrow(ctx.table("cluster", k))
                for k in ("assignments", "waypoints", "situations", "states")}
-    out = evaluate(cluster["assignments"], cluster, params, ctx.warn)
+    up = upstream_of(ctx)
+    out = evaluate(cluster["assignments"], cluster, params, ctx.warn, up)
     ctx.write_file("report.md", report.render(out["metrics"], out["runs"], out["folds"],
-                                              params, demo_names(ctx)))
+                                              params, demo_names(ctx), up))
     return out
 
 
 STAGE = Stage(name="evaluate", version="1", params=Params, outputs=schema.TABLES,
-              upstream=("cluster", "graph", "model"), run=run,
+              upstream=("cluster", "graph", "model", "extract"), run=run,
               doc="held-out next-waypoint/state/action likelihood and Table-1 rollouts")

@@ -202,7 +202,7 @@ def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, map_name: str, nam
 
 
 def render(metrics: pa.Table, runs: pa.Table, folds: pa.Table, params,
-           names: dict[str, str] | None = None) -> str:
+           names: dict[str, str] | None = None, upstream=None) -> str:
     """The whole report as Markdown; ``names`` maps demo ids to file names."""
     m, r, f = pl.from_arrow(metrics), pl.from_arrow(runs), pl.from_arrow(folds)
     names = names or {}
@@ -211,6 +211,9 @@ def render(metrics: pa.Table, runs: pa.Table, folds: pa.Table, params,
         return names.get(demo_id, demo_id if len(demo_id) <= 24 else demo_id[:12])
 
     parts = ["# Evaluation on held-out demos", f"Parameters: `{params!r}`."]
+    if upstream is not None:
+        parts.append(f"Refit per fold with the graph stage's `{upstream.graph!r}` and the "
+                     f"model stage's `{upstream.field!r}`.")
     for map_name in sorted(m["map"].unique().to_list()):
         parts += [f"## Map `{map_name}`", "### Folds", folds_section(f, map_name, name),
                   "### Verdict", verdict(m, map_name),

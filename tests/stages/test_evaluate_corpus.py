@@ -70,14 +70,14 @@ def test_q2dm1_graph_beats_the_frequency_baseline_and_the_report_says_how_it_doe
 def test_every_number_in_the_report_comes_from_the_tables(q2dm1):
     _, ctx, out = q2dm1
     report = ctx.written["report.md"].decode()
+    body = report[report.index("## Map"):report.index("## What the numbers mean")]
     m = out["metrics"].filter(pl.col("test_demo") == schema.ALL)
-    shown = set(re.findall(r"\d+\.\d{3}", report))
+    shown = set(re.findall(r"\d+\.\d{3}", body))
     from_tables = {f"{x:.3f}" for x in m["value"].drop_nans().drop_nulls()}
     from_tables |= {f"{x:.3f}" for x in m["nll_seen"].drop_nans().drop_nulls()}
     per_fold = out["metrics"]["value"].drop_nans().drop_nulls()
     from_tables |= {f"{x:.3f}" for x in per_fold}
-    params = {f"{x:.3f}" for x in (E.Params().eps, E.Params().alpha)}
-    assert shown - params <= from_tables
+    assert shown and shown <= from_tables
 
 
 @pytest.mark.corpus
