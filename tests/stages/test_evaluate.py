@@ -161,3 +161,19 @@ def test_a_single_demo_map_is_split_by_tails():
     assert (g["steps"][0], g["covered"][0], g["value"][0]) == (4, 4, 0.0)
     nll = value(m, "next_waypoint_nll", "graph", "solo")["value"][0]
     assert nll == pytest.approx(-math.log2(EPS / 9))
+
+
+def test_the_refit_uses_the_upstream_stages_parameters(tmp_path):
+    import json
+
+    (tmp_path / "graph").mkdir()
+    (tmp_path / "model").mkdir()
+    (tmp_path / "graph" / "manifest.json").write_text(json.dumps(
+        {"params": {"alpha": 0.5, "forward_mode": "frame", "distances": True}}))
+    (tmp_path / "model" / "manifest.json").write_text(json.dumps(
+        {"params": {"evaporation": 0.2, "selection": "map"}}))
+    ctx = MemoryContext({}, files={"graph": tmp_path / "graph", "model": tmp_path / "model"})
+    up = E.upstream_of(ctx)
+    assert (up.graph.alpha, up.graph.forward_mode, up.field.evaporation) == (0.5, "frame", 0.2)
+    assert up.n_primitives is None            # no extract table: the largest id + 1 is used
+    assert E.upstream_of(MemoryContext({})) == E.Upstream()   # in memory: the defaults
