@@ -303,11 +303,17 @@ def pooled_rows(rows: list[dict]) -> list[dict]:
 def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params: Params,
              warn=lambda msg: None, upstream: Upstream = Upstream()) -> dict[str, pa.Table]:
     """Every fold of every map: metrics and runs (the stage's pure core)."""
-    n_primitives = max(int(assignments["primitive"].max()) + 1, upstream.n_primitives or 0)
-    need = ["waypoint", "situation", "state", "primitive", "x", "y", "z", "time_s", "segment"]
-    a = assignments.drop_nulls(need)
+    n_primitives = max(int(assignments["primitive"].max() or 0) + 1, upstream.n_primitives or 0)
+    # a frame needs a place and a time; a null state, situation or primitive only takes
+    # it out of the metrics that use that column
+    a = assignments.drop_nulls(["map", "waypoint", "x", "y", "z", "time_s", "segment"])
     if a.height < assignments.height:
-        warn(f"{assignments.height - a.height} assignment rows with nulls left out")
+        warn(f"{assignments.height - a.height} assignment rows without a position left out")
+    for col in ("state", "situation", "primitive"):
+        nulls = a.group_by("demo_id").agg(pl.col(col).is_null().sum().alias("n"),
+                                          pl.len().alias("of")).filter(pl.col("n") > 0)
+        for demo, n, of in nulls.sort("demo_id").iter_rows():
+            warn(f"{demo[:12]}: {n} of {of} frames have no {col}; metrics using it skip them")
     rows, runs, folds = [], [], []
     for i, split in enumerate(S.splits(a, params.min_demos, params.tail_frac, params.min_demo_frames)):
         S.assert_disjoint(split)
@@ -368,9 +374,15 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     cluster = {k: pl.from_arrow(ctx.table("cluster", k))
                for k in ("assignments", "waypoints", "situations", "states")}
     up = upstream_of(ctx)
-    out = evaluate(cluster["assignments"], cluster, params, ctx.warn, up)
+    warnings: list[str] = []
+
+    def warn(msg: str) -> None:
+        warnings.append(msg)
+        ctx.warn(msg)
+
+    out = evaluate(cluster["assignments"], cluster, params, warn, up)
     ctx.write_file("report.md", report.render(out["metrics"], out["runs"], out["folds"],
-                                              params, demo_names(ctx), up))
+                                              params, demo_names(ctx), up, warnings))
     return out
 
 

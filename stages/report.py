@@ -139,36 +139,40 @@ def verdict(metrics: pl.DataFrame, map_name: str) -> str:
 
 
 def why(name: str, g: dict, b: dict) -> str:
-    """The measured reason a model loses to a baseline, split by where the bits go."""
+    """The measured reason a model loses to a baseline: which of three effects it is.
+
+    (1) coverage: steps whose conditioning value the model never saw in training
+    back off to uniform; (2) unseen moves pay the floor; (3) on the steps both
+    saw, the model's learned probabilities may simply fit worse.
+    """
     steps = max(int(g["steps"]), 1)
-    unc = steps - int(g["covered"])
-    parts = [f"Why: of {steps} held-out steps, {unc} start from a prototype never left in "
-             f"training (every model backs off to uniform there) and {g['unseen']} are moves "
-             f"the model never saw in training (`{b['model']}`: {b['unseen']}), each paying "
-             "the floor of ~log2(n/eps) bits."]
-    if g["unseen"] > b["unseen"]:
-        parts.append(f"The baseline spreads mass over more values and so pays the floor less "
-                     "often.")
+    gm, bm = f"`{g['model']}`", f"`{b['model']}`"
+    parts = [f"Why ({steps} held-out steps):"]
+    if int(g["covered"]) < int(b["covered"]):
+        parts.append(f"{gm} has training data for the current prototype on only "
+                     f"{g['covered']} steps ({bm}: {b['covered']}); on the rest it backs off "
+                     "to uniform, because the training demos never visited those prototypes "
+                     "with the values it conditions on.")
+    if int(g["unseen"]) > int(b["unseen"]):
+        parts.append(f"{g['unseen']} held-out moves were never seen by {gm} in training "
+                     f"({bm}: {b['unseen']}), each paying the floor of ~log2(n/eps) bits.")
+    elif int(g["unseen"]):
+        parts.append(f"{g['unseen']} held-out moves were never seen in training by either "
+                     "model; they cost both the same floor.")
     gs, bs = g.get("nll_seen"), b.get("nll_seen")
-    if gs is not None and bs is not None and not (math.isnan(gs) or math.isnan(bs)):
-        side = "worse" if gs >= bs else "better"
-        parts.append(f"On the moves it did see, `{g['model']}` averages {_fmt(gs)} bits vs "
-                     f"{_fmt(bs)} for `{b['model']}` ({side}):")
-        if gs >= bs:
-            who = ("the training demos' players chose differently at the same places than "
-                   "the held-out player (leave-one-demo-out tests on another player)"
-                   if g.get("split") == "leave_one_demo_out" else
-                   "the held-out tails chose differently at the same places than the heads "
-                   "the model was trained on")
-            parts.append(f"{who}, so counts learned from them are confidently wrong where a "
-                         "flat guess is not.")
-        else:
-            parts.append("it is the floor on unseen moves, not what it learned, that costs it.")
-    if name == "action":
-        parts.append("Eq. 4 multiplies P(s'|s,a), P(a|s) and P(a|a_prev)/P(a), each estimated "
-                     "from the same training frames: where P(s'|s,a) and P(a|s) rest on few "
-                     "frames per state they add noise to the strong frame-to-frame persistence "
-                     "of primitives that P(a|a_prev) alone captures.")
+    if gs is not None and bs is not None and not (math.isnan(gs) or math.isnan(bs)) and gs >= bs:
+        who = ("the training demos' players chose differently at the same places than the "
+               "held-out player (leave-one-demo-out tests on another player)"
+               if g.get("split") == "leave_one_demo_out" else
+               "the held-out tails chose differently at the same places than the heads the "
+               "model was trained on")
+        parts.append(f"On the moves it had seen, {gm} averages {_fmt(gs)} bits vs {_fmt(bs)} "
+                     f"for {bm}: {who}, so probabilities learned from them are confidently "
+                     "wrong where a flatter guess is not.")
+    if name == "action" and len(parts) > 1:
+        parts.append("Eq. 4 multiplies P(s'|s,a), P(a|s) and P(a|a_prev)/P(a), all estimated "
+                     "from the same training frames; with few frames per state the first two "
+                     "add noise to the frame-to-frame persistence P(a|a_prev) captures alone.")
     return " ".join(parts)
 
 
@@ -202,7 +206,8 @@ def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, map_name: str, nam
 
 
 def render(metrics: pa.Table, runs: pa.Table, folds: pa.Table, params,
-           names: dict[str, str] | None = None, upstream=None) -> str:
+           names: dict[str, str] | None = None, upstream=None,
+           warnings: list[str] | None = None) -> str:
     """The whole report as Markdown; ``names`` maps demo ids to file names."""
     m, r, f = pl.from_arrow(metrics), pl.from_arrow(runs), pl.from_arrow(folds)
     names = names or {}
@@ -214,6 +219,8 @@ def render(metrics: pa.Table, runs: pa.Table, folds: pa.Table, params,
     if upstream is not None:
         parts.append(f"Refit per fold with the graph stage's `{upstream.graph!r}` and the "
                      f"model stage's `{upstream.field!r}`.")
+    if warnings:
+        parts.append("Warnings:\n\n" + "\n".join(f"- {w}" for w in warnings))
     for map_name in sorted(m["map"].unique().to_list()):
         parts += [f"## Map `{map_name}`", "### Folds", folds_section(f, map_name, name),
                   "### Verdict", verdict(m, map_name),
