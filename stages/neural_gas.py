@@ -225,20 +225,27 @@ def _assign(x, w):
     return labels, d2
 
 
-def _relocate_dead(x, w, labels, d2):
-    """Move prototypes that win nothing onto the farthest distinct samples (in place)."""
-    wins = np.bincount(labels, minlength=w.shape[0])
-    dead = np.flatnonzero(wins == 0)
-    if dead.size == 0:
-        return labels, d2
-    chosen: list[int] = []
-    for i in np.argsort(-d2, kind="stable"):
-        if d2[i] == 0.0 or len(chosen) == dead.size:
+def _relocate_dead(x, w, labels, d2, rounds=10):
+    """Move prototypes that win nothing onto the farthest distinct samples (in place).
+
+    A moved prototype can take the last sample of another one, so this repeats
+    (a few rounds at most) until every prototype wins or no sample is left over.
+    """
+    for _ in range(rounds):
+        dead = np.flatnonzero(np.bincount(labels, minlength=w.shape[0]) == 0)
+        if dead.size == 0:
             break
-        if not any(np.array_equal(x[i], x[c]) for c in chosen):
-            chosen.append(int(i))
-    w[dead[: len(chosen)]] = x[chosen]
-    return _assign(x, w)
+        chosen: list[int] = []
+        for i in np.argsort(-d2, kind="stable"):
+            if d2[i] == 0.0 or len(chosen) == dead.size:
+                break
+            if not any(np.array_equal(x[i], x[c]) for c in chosen):
+                chosen.append(int(i))
+        if not chosen:
+            break
+        w[dead[: len(chosen)]] = x[chosen]
+        labels, d2 = _assign(x, w)
+    return labels, d2
 
 
 class _BaseNeuralGas(ClusterMixin, TransformerMixin, BaseEstimator):
