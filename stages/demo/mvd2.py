@@ -155,6 +155,11 @@ class MvdDecoder:
     def _parse_serverdata(self, r: ByteReader, extra: int) -> None:
         """i32 protocol, u16 version, [u16 flags], i32 servercount, gamedir, i16 dummy,
         configstrings, baseline frame."""
+        self.parse_serverdata_header(r, extra)
+        self._parse_frame(r, 0)
+
+    def parse_serverdata_header(self, r: ByteReader, extra: int) -> None:
+        """Serverdata up to its baseline frame: versions, game dir, dummy, configstrings."""
         at = r.offset
         protocol = r.i32()
         if protocol != PROTOCOL_VERSION_MVD:
@@ -189,7 +194,6 @@ class MvdDecoder:
         if dummy != -1:
             _check(dummy, maxclients, "MVD dummy client", at)
         self.maxclients, self.dummy = maxclients, dummy
-        self._parse_frame(r, 0)
 
     def _set_configstring(self, frame: int, index: int, value: str) -> None:
         self.cols.set_configstring(frame, index, value)
@@ -268,19 +272,15 @@ class MvdDecoder:
 
     def finish(self) -> None:
         """Hand the snapshots to ``cols`` as column arrays (also after a fault)."""
-        cols = self.cols
-        p_frame = np.asarray(self._p_frame, np.int64)
-        p_client = np.asarray(self._p_client, np.int64)
         p_state = (np.array(self._p_state, np.int64) if self._p_state
                    else np.zeros((0, len(PLAYER_ZERO)), np.int64))
-        n = len(p_frame)
-        cols.add_frame_arrays(p_client, np.zeros(n, bool), p_frame, np.ones(n, bool), p_state)
-        if self._e_count:
-            e_frame = np.repeat(np.arange(len(self._e_count)), self._e_count)
-            e_number = np.concatenate(self._e_number)
-            cols.add_entity_arrays(e_frame, e_number, np.concatenate(self._e_state))
-            cols.player_entities = player_entities(p_frame, p_client, p_state, e_frame, e_number)
-        pickup_events(cols, p_client, p_frame, p_state)
+        e_count = np.asarray(self._e_count, np.int64)
+        finish_arrays(self.cols, np.asarray(self._p_frame, np.int64),
+                      np.asarray(self._p_client, np.int64), p_state,
+                      np.repeat(np.arange(len(e_count)), e_count),
+                      np.concatenate(self._e_number) if self._e_count else np.zeros(0, np.int64),
+                      np.concatenate(self._e_state) if self._e_count
+                      else np.zeros((0, len(ENTITY_ZERO)), np.int64))
 
     # ---- messages ----------------------------------------------------------------
 
@@ -339,12 +339,16 @@ class MvdDecoder:
                               "text": self._sound_name(index)}
         if 1 <= entity <= self.maxclients:
             ev["client"] = entity - 1
-        if entity in self.ent_inuse:
-            x, y, z = self._entity_origin(entity)
-            ev.update(x=x / 8.0, y=y / 8.0, z=z / 8.0)
+        origin = self.entity_origin(entity)
+        if origin is not None:
+            ev.update(x=origin[0] / 8.0, y=origin[1] / 8.0, z=origin[2] / 8.0)
         self.cols.add_event(self._event_frame(), "sound", **ev)
 
-    def _entity_origin(self, number: int) -> tuple[int, int, int]:
+    def entity_origin(self, number: int) -> tuple[int, int, int] | None:
+        """Raw origin of entity ``number`` now (an in-game player's from its playerstate);
+        None when it is not present."""
+        if number not in self.ent_inuse:
+            return None
         client = number - 1
         if 0 <= client < self.maxclients and self.ps_inuse[client] and self.ps[client][_PT] == PM_NORMAL:
             return tuple(self.ps[client][_PO:_PO + 3])  # type: ignore[return-value]
@@ -352,6 +356,17 @@ class MvdDecoder:
 
     def _sound_name(self, index: int) -> str | None:
         return self.cols.configstrings[CS_SOUNDS + index] if 0 <= index < MAX_SOUNDS else None
+
+
+def finish_arrays(cols: MvdColumns, p_frame: np.ndarray, p_client: np.ndarray,
+                  p_state: np.ndarray, e_frame: np.ndarray, e_number: np.ndarray,
+                  e_state: np.ndarray) -> None:
+    """Player and entity snapshot columns into ``cols``, with player entities and pickups."""
+    n = len(p_frame)
+    cols.add_frame_arrays(p_client, np.zeros(n, bool), p_frame, np.ones(n, bool), p_state)
+    cols.add_entity_arrays(e_frame, e_number, e_state)
+    cols.player_entities = player_entities(p_frame, p_client, p_state, e_frame, e_number)
+    pickup_events(cols, p_client, p_frame, p_state)
 
 
 def _check(value: int, limit: int, what: str, offset: int) -> int:
