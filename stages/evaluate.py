@@ -33,6 +33,8 @@ from stages import metrics as M
 from stages import rollouts as R
 from stages import splits as S
 from stages.bayes_policy import BayesPolicy
+from stages.cluster import Params as ClusterParams
+from stages.cluster import auto_waypoints
 from stages.graph import Params as GraphParams
 from stages.graph import build_tables
 from stages.neural_gas import BatchNeuralGas
@@ -58,7 +60,6 @@ class Params:
     tail_frac: float = 0.2
     eps: float = M.DEFAULT_EPS
     refit_waypoints: bool = True
-    ng_max_iter: int = 20
     max_goals: int = 3
     n_spawns: int = 4
     limit_s: float = R.LIMIT_S
@@ -74,6 +75,7 @@ class Upstream:
     graph: GraphParams = GraphParams()
     field: FieldParams = FieldParams()
     n_primitives: int | None = None
+    cluster: ClusterParams = ClusterParams()
 
 
 @dataclass
@@ -91,13 +93,19 @@ class Fold:
     forward_mode: str = "change"
 
 
-def refit_waypoints(split: S.Split, n: int, seed: int, max_iter: int
+def refit_waypoints(split: S.Split, cp: ClusterParams, seed: int
                     ) -> tuple[pl.DataFrame, pl.DataFrame, pl.DataFrame]:
-    """Batch Neural Gas on the training positions; every frame gets its nearest one."""
+    """The cluster stage's waypoint rule, on the training positions only.
+
+    Same count rule (:func:`stages.cluster.auto_waypoints` on the training
+    positions) and Neural Gas settings as the cluster stage; every train and
+    test frame then gets its nearest refit waypoint.
+    """
     xyz = ["x", "y", "z"]
     x = split.train.select(xyz).to_numpy().astype(np.float64)
-    n = int(min(n, len(np.unique(x, axis=0))))
-    ng = BatchNeuralGas(n_prototypes=n, max_iter=max_iter, random_state=seed).fit(x)
+    n = int(min(auto_waypoints(x, cp), len(np.unique(x, axis=0))))
+    ng = BatchNeuralGas(n, max_iter=cp.ng_max_iter, lambda_initial=cp.ng_lambda_initial,
+                        random_state=seed).fit(x)
     c = ng.cluster_centers_
     wp = pl.DataFrame({"map": [split.map] * n, "waypoint": np.arange(n, dtype=np.int32),
                        "x": c[:, 0], "y": c[:, 1], "z": c[:, 2], "wins": ng.wins_})
@@ -112,13 +120,13 @@ def refit_waypoints(split: S.Split, n: int, seed: int, max_iter: int
 
 
 def make_fold(split: S.Split, index: int, cluster: dict[str, pl.DataFrame], params: Params,
-              n_primitives: int, graph_params: GraphParams = GraphParams()) -> Fold:
+              n_primitives: int, up: Upstream) -> Fold:
     """Refit the waypoints (optionally) and every graph table on the training frames."""
     wp_all = cluster["waypoints"].filter(pl.col("map") == split.map)
     n_states = int(cluster["states"].filter(pl.col("map") == split.map)["state"].max()) + 1
+    graph_params = up.graph
     if params.refit_waypoints:
-        train, test, wp = refit_waypoints(split, wp_all.height, params.seed + index,
-                                          params.ng_max_iter)
+        train, test, wp = refit_waypoints(split, up.cluster, params.seed + index)
     else:
         train, test, wp = split.train, split.test, wp_all
     gp = dataclasses.replace(graph_params, distances=False)  # the field computes its own D
@@ -320,7 +328,7 @@ def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params
         if not split.test.height or split.train.height < 2:
             warn(f"{split.map}/{split.test_demo}: nothing to train or test on, skipped")
             continue
-        fold = make_fold(split, i, cluster, params, n_primitives, upstream.graph)
+        fold = make_fold(split, i, cluster, params, n_primitives, upstream)
         policy = policy_for(fold, cluster, params, n_primitives)
         rows += prediction_rows(fold, policy, params)
         r_rows, r_runs, info = rollout_rows(fold, cluster, params, n_primitives, upstream.field)
@@ -365,7 +373,8 @@ def upstream_of(ctx) -> Upstream:
     except Exception:  # noqa: BLE001 - in memory without extract: the largest id + 1
         k = None
     return Upstream(_manifest_params(ctx, "graph", GraphParams),
-                    _manifest_params(ctx, "model", ModelParams).field_params(), k)
+                    _manifest_params(ctx, "model", ModelParams).field_params(), k,
+                    _manifest_params(ctx, "cluster", ClusterParams))
 
 
 def run(ctx, params: Params) -> dict[str, pa.Table]:

@@ -217,7 +217,8 @@ def render(metrics: pa.Table, runs: pa.Table, folds: pa.Table, params,
 
     parts = ["# Evaluation on held-out demos", f"Parameters: `{params!r}`."]
     if upstream is not None:
-        parts.append(f"Refit per fold with the graph stage's `{upstream.graph!r}` and the "
+        parts.append(f"Refit per fold with the cluster stage's waypoint rule from "
+                     f"`{upstream.cluster!r}`, the graph stage's `{upstream.graph!r}` and the "
                      f"model stage's `{upstream.field!r}`.")
     if warnings:
         parts.append("Warnings:\n\n" + "\n".join(f"- {w}" for w in warnings))
