@@ -3,9 +3,11 @@
 :func:`synth_frames` simulates one demo (2-3 players, one of them recording)
 and returns the ground truth: the :class:`~stages.demo.framemodel.DemoModel`
 the file is written from, plus what happened (pickups, kills, every player's
-true track). :func:`write_corpus` writes N such demos, all on the one map, for
-``make all`` without a CORPUS; :func:`bench_corpus` writes the 1,000-demo
-corpus of the scale benchmark. Everything is deterministic in the seed.
+true track). :func:`synth_mvd` gives the same kind of match as a server
+recording (.mvd2: every player). :func:`write_corpus` writes N such demos,
+all on the one map, for ``make all`` without a CORPUS; :func:`bench_corpus`
+writes the 1,000-demo corpus of the scale benchmark. Everything is
+deterministic in the seed.
 
 Example
 -------
@@ -17,8 +19,7 @@ Example
 
 from __future__ import annotations
 
-import math
-from collections.abc import Iterator
+import gzip
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,9 +47,11 @@ from .protocol import (
 )
 from .synthitems import ITEM_INDEX, ITEM_KINDS, NAMES, SKINS, WEAPONS, configstrings, \
     image_index, model_index, sound_index
-from .synthmap import ITEM_SPOTS, MAP_NAME, MAP_TITLE, SPAWNS, NavGraph, room_of
-from .synthplay import PICKUP_REACH, PVS_RANGE, SIGHT, Player
-from .writer import write_dm2
+from .synthmap import ITEM_SPOTS, MAP_NAME, MAP_TITLE
+from .synthplay import PVS_RANGE
+from .synthsim import Log, simulate
+from .mvdwriter import MvdModel, encode_mvd2
+from .writer import encode_dm2
 
 ITEM_ENTITY_BASE = 20  # entity numbers of item spots (after clients and body queue)
 PICKUP_SHOW = 30  # frames the pickup icon/string stay in the stats (3 s)
@@ -57,19 +60,6 @@ PMF_ON_GROUND, PMF_TIME_LAND, PMF_TIME_TELEPORT = 4, 16, 32
 PM_NORMAL, PM_DEAD = 0, 2
 SOLID_ALIVE = 2 | (3 << 5) | (8 << 10)  # packed bbox +-16, -24..+32
 SOLID_DEAD = 2 | (3 << 5) | (3 << 10)  # -24..-8
-CHAN_VOICE, CHAN_ITEM = 2, 3
-ATTN_NORM = 64
-
-_NAV: NavGraph | None = None
-_DIST: dict = {}  # walking distance from a start point to every item spot (map constant)
-_SPOT_POS = np.asarray([s.pos for s in ITEM_SPOTS], float)
-
-
-def _nav() -> NavGraph:
-    global _NAV
-    if _NAV is None:
-        _NAV = NavGraph()
-    return _NAV
 
 
 @dataclass
@@ -93,143 +83,6 @@ class SynthDemo:
     @property
     def pov(self) -> int:
         return self.model.playernum
-
-
-class _Log:
-    """Per-frame record of every player plus the events of the match."""
-
-    def __init__(self, n_frames: int, names: list[str]) -> None:
-        self.names = names
-        shape = (n_frames, len(names))
-        z = lambda dtype=np.int32: np.zeros(shape, dtype)  # noqa: E731
-        self.origin = np.zeros(shape + (3,))
-        self.view = np.zeros(shape + (3,))
-        self.alive, self.moving, self.teleported, self.landed = z(bool), z(bool), z(bool), z(bool)
-        self.jumping = z(bool)
-        self.health, self.armor, self.frags, self.ammo, self.delta_yaw = z(), z(), z(), z(), z()
-        self.armor_kind = np.full(shape, "", object)
-        self.weapon = np.full(shape, "Blaster", object)
-        self.fire_t, self.hurt_t, self.bonus_t, self.pickup_t = z(), z(), z(), z()
-        self.pickup_item = np.full(shape, "", object)
-        self.pickup_icon = np.full(shape, "", object)
-        self.spot_present = np.zeros((n_frames, len(ITEM_SPOTS)), bool)
-        self.spot_respawned = np.zeros((n_frames, len(ITEM_SPOTS)), bool)
-        self.pickups: list[tuple] = []
-        self.kills: list[tuple] = []
-        self.sounds: list[tuple[int, int, str, int]] = []  # frame, client, sound, channel
-        self.flashes: list[tuple[int, int, int]] = []  # frame, client, MZ
-
-
-def _simulate(rng: np.random.Generator, n_frames: int, names: list[str]) -> _Log:
-    nav, dist = _nav(), _DIST
-    n = len(names)
-    spawns = rng.permutation(len(SPAWNS))
-    players = [Player(c, np.random.default_rng(rng.integers(2**63))) for c in range(n)]
-    for p, s in zip(players, spawns):
-        p.spawn(int(s))
-    available = np.ones(len(ITEM_SPOTS), bool)
-    respawn_at = np.full(len(ITEM_SPOTS), -1)
-    log = _Log(n_frames, names)
-    hurt = np.full(n, 99)
-    bonus = np.full(n, 99)
-    pick_t = np.full(n, 99)
-    pick_item, pick_icon = [""] * n, [""] * n
-    for t in range(n_frames):
-        due = (~available) & (respawn_at == t)
-        available |= due
-        log.spot_respawned[t] = due
-        for p in players:
-            if p.respawn_due():
-                far = [min((np.linalg.norm(np.asarray(s[0]) - q.floor) for q in players if q is not p),
-                           default=0.0) for s in SPAWNS]
-                p.spawn(int(np.argmax(np.asarray(far) + rng.uniform(0, 400, len(SPAWNS)))))
-        for p in players:
-            p.step(nav, dist, available)
-        for p in players:  # pickups: whoever reaches an available item takes it
-            if not p.alive:
-                continue
-            d = _SPOT_POS - p.floor
-            near = available & (np.hypot(d[:, 0], d[:, 1]) < PICKUP_REACH) & (np.abs(d[:, 2]) < 48)
-            for s in np.flatnonzero(near):
-                if p.pick_up(s):
-                    kind = ITEM_KINDS[ITEM_SPOTS[s].item]
-                    available[s], respawn_at[s] = False, t + kind.respawn
-                    log.pickups.append((t, p.client, kind.item, ITEM_SPOTS[s].item, s, *p.origin))
-                    log.sounds.append((t, p.client, kind.sound, CHAN_ITEM))
-                    pick_t[p.client], bonus[p.client] = 0, 0
-                    pick_item[p.client], pick_icon[p.client] = kind.item, kind.icon
-        _combat(rng, t, players, log, hurt)
-        log.spot_present[t] = available
-        for p in players:
-            c = p.client
-            log.origin[t, c], log.view[t, c] = p.origin, (p.pitch, p.yaw, p.roll)
-            log.alive[t, c], log.moving[t, c] = p.alive, p.route is not None
-            log.teleported[t, c], log.landed[t, c] = p.teleported, p.just_landed
-            log.jumping[t, c] = p.jump_t >= 0
-            log.health[t, c], log.armor[t, c], log.frags[t, c] = p.health, p.armor, p.frags
-            log.armor_kind[t, c] = p.armor_kind or ""
-            log.weapon[t, c] = p.weapon
-            w = WEAPONS[p.weapon]
-            log.ammo[t, c] = p.ammo[w.ammo] if w.ammo else 0
-            log.delta_yaw[t, c] = p.delta_yaw
-            log.fire_t[t, c], log.hurt_t[t, c], log.bonus_t[t, c] = p.fire_t, hurt[c], bonus[c]
-            log.pickup_t[t, c] = pick_t[c]
-            log.pickup_item[t, c], log.pickup_icon[t, c] = pick_item[c], pick_icon[c]
-        hurt += 1
-        bonus += 1
-        pick_t += 1
-    return log
-
-
-def _in_sight(p: Player, q: Player) -> bool:
-    """Crude line of sight: the same room, or close by on the same level (walls elsewhere)."""
-    d = math.dist(q.origin, p.origin)
-    if d > SIGHT or abs(q.origin[2] - p.origin[2]) > 80:
-        return False
-    rp = room_of(p.floor)
-    return (rp >= 0 and rp == room_of(q.floor)) or d < 320
-
-
-def _combat(rng, t: int, players: list[Player], log: _Log, hurt: np.ndarray) -> None:
-    """Engage, aim and fire; apply hits, deaths, frags and obituaries."""
-    for p in players:
-        if not p.alive:
-            continue
-        seen = [q for q in players if q is not p and q.alive and _in_sight(p, q)]
-        if p.enemy is not None and (p.enemy not in seen or rng.random() < 0.08):
-            p.enemy = None
-        if p.enemy is None and seen and rng.random() < 0.3 * p.aggression:
-            p.enemy = min(seen, key=lambda q: math.dist(q.origin, p.origin))
-        q = p.enemy
-        if q is None or p.refire > 0:
-            continue
-        d = q.origin - p.origin
-        if abs(((math.degrees(math.atan2(d[1], d[0])) - p.yaw) + 180) % 360 - 180) > 12:
-            continue
-        w = WEAPONS[p.weapon]
-        if w.ammo:
-            p.ammo[w.ammo] -= 1
-        p.refire, p.fire_t = w.refire, 0
-        log.flashes.append((t, p.client, w.flash))
-        dist = float(np.linalg.norm(d))
-        if rng.random() < w.accuracy * max(0.1, 1.0 - dist / 1200.0):
-            damage, obit, means = w.damage, w.obituary, w.means
-            if w.item == "Rocket Launcher" and rng.random() < 0.6:
-                damage, obit, means = 50, ("almost dodged", "'s rocket"), "r_splash"
-            elif w.item == "Super Shotgun":
-                damage = max(10, int(damage * (1.0 - dist / 1000.0)))
-            q.take_damage(damage)
-            hurt[q.client] = 0
-            log.sounds.append((t, q.client, "player/male/pain50_1.wav", CHAN_VOICE))
-            if q.health <= 0:
-                q.die(p)
-                p.frags += 1
-                p.enemy = None
-                text = f"{log.names[q.client]} {obit[0]} {log.names[p.client]}{obit[1]}\n"
-                log.kills.append((t, p.client, q.client, means, text))
-                log.sounds.append((t, q.client, "player/male/death1.wav", CHAN_VOICE))
-        if w.ammo and p.ammo[w.ammo] <= 0:
-            p.weapon = p.best_weapon()
 
 
 # --------------------------------------------------------------------------
@@ -261,7 +114,7 @@ _WEAPON_AMMO_ICON = {w: image_index(ITEM_KINDS[v.ammo].icon) for w, v in WEAPONS
 _ARMOR_ICON = {k: image_index(ITEM_KINDS[k].icon) for k in ("Jacket Armor", "Combat Armor", "Body Armor")}
 
 
-def _player_track(log: _Log, c: int) -> PlayerTrack:
+def _player_track(log: Log, c: int) -> PlayerTrack:
     n = log.origin.shape[0]
     t = np.arange(n)
     pt = PlayerTrack.zeros(n)
@@ -311,15 +164,20 @@ def _player_track(log: _Log, c: int) -> PlayerTrack:
     return pt
 
 
-def _visible(log: _Log, pov: int) -> np.ndarray:
-    """(F, P) which clients the recording player's client is sent (a crude PVS: distance)."""
+def _visible(log: Log, pov: int | None) -> np.ndarray:
+    """(F, P) which clients the recording player's client is sent (a crude PVS: distance).
+
+    ``pov=None`` is the server's (MVD) view: everyone, always.
+    """
+    if pov is None:
+        return np.ones(log.alive.shape, bool)
     d = np.linalg.norm(log.origin - log.origin[:, pov:pov + 1], axis=2)
     vis = d < PVS_RANGE
     vis[:, pov] = True
     return vis
 
 
-def _entity_track(log: _Log, pov: int) -> tuple[EntityTrack, EntityTrack]:
+def _entity_track(log: Log, pov: int | None) -> tuple[EntityTrack, EntityTrack]:
     n, n_players = log.alive.shape
     spots = len(ITEM_SPOTS)
     numbers = np.r_[np.arange(1, n_players + 1), ITEM_ENTITY_BASE + np.arange(spots)]
@@ -358,7 +216,7 @@ def _entity_track(log: _Log, pov: int) -> tuple[EntityTrack, EntityTrack]:
     return ents, base
 
 
-def _messages(log: _Log, pov: int) -> tuple[dict, dict]:
+def _messages(log: Log, pov: int | None) -> tuple[dict, dict]:
     vis = _visible(log, pov)
     reliable: dict[int, list[Message]] = {}
     unreliable: dict[int, list[Message]] = {}
@@ -399,7 +257,7 @@ def synth_frames(seed: int | tuple[int, ...] = 0, frames: int = 1500, players: i
     rng = np.random.default_rng(list(np.atleast_1d(seed)))
     order = rng.permutation(len(NAMES))[:players]
     names, skins = [NAMES[k] for k in order], [SKINS[k] for k in order]
-    log = _simulate(rng, frames, names)
+    log = simulate(rng, frames, names)
     serverframes = (int(rng.integers(50, 5000)) + np.arange(frames)).astype(np.int32)
     deltaframes = _delta_frames(rng, serverframes).astype(np.int32)
     dropped = rng.random(frames) < drop_rate
@@ -411,22 +269,60 @@ def synth_frames(seed: int | tuple[int, ...] = 0, frames: int = 1500, players: i
                       configstrings=configstrings(names, skins), levelname=MAP_TITLE,
                       servercount=int(rng.integers(1, 2**31)), dropped=dropped,
                       reliable=reliable, unreliable=unreliable)
-    pk = list(zip(*log.pickups)) if log.pickups else [[]] * 8
-    kl = list(zip(*log.kills)) if log.kills else [[]] * 5
-    pickups = pa.table({
-        "frame_index": pa.array(pk[0], pa.int32()), "serverframe": pa.array(
-            serverframes[list(pk[0])] if pk[0] else [], pa.int32()),
-        "client": pa.array(pk[1], pa.int16()), "item": pa.array(pk[2], pa.string()),
-        "spot_item": pa.array(pk[3], pa.string()), "spot": pa.array(pk[4], pa.int16()),
-        "x": pa.array(pk[5], pa.float32()), "y": pa.array(pk[6], pa.float32()),
-        "z": pa.array(pk[7], pa.float32())})
-    kills = pa.table({
-        "frame_index": pa.array(kl[0], pa.int32()), "serverframe": pa.array(
-            serverframes[list(kl[0])] if kl[0] else [], pa.int32()),
-        "attacker": pa.array(kl[1], pa.int16()), "target": pa.array(kl[2], pa.int16()),
-        "means": pa.array(kl[3], pa.string()), "text": pa.array(kl[4], pa.string())})
     return SynthDemo(model=model, names=names, origins=log.origin, alive=log.alive,
-                     health=log.health, armor=log.armor, pickups=pickups, kills=kills)
+                     health=log.health, armor=log.armor, pickups=_pickups(log, serverframes),
+                     kills=_kills(log, serverframes))
+
+
+def _pickups(log: Log, serverframes: np.ndarray) -> pa.Table:
+    cols = list(zip(*log.pickups)) if log.pickups else [()] * 8
+    t = np.asarray(cols[0], np.int64)
+    return pa.table({
+        "frame_index": pa.array(t, pa.int32()), "serverframe": pa.array(serverframes[t], pa.int32()),
+        "client": pa.array(cols[1], pa.int16()), "item": pa.array(cols[2], pa.string()),
+        "spot_item": pa.array(cols[3], pa.string()), "spot": pa.array(cols[4], pa.int16()),
+        "x": pa.array(cols[5], pa.float32()), "y": pa.array(cols[6], pa.float32()),
+        "z": pa.array(cols[7], pa.float32())})
+
+
+def _kills(log: Log, serverframes: np.ndarray) -> pa.Table:
+    cols = list(zip(*log.kills)) if log.kills else [()] * 5
+    t = np.asarray(cols[0], np.int64)
+    return pa.table({
+        "frame_index": pa.array(t, pa.int32()), "serverframe": pa.array(serverframes[t], pa.int32()),
+        "attacker": pa.array(cols[1], pa.int16()), "target": pa.array(cols[2], pa.int16()),
+        "means": pa.array(cols[3], pa.string()), "text": pa.array(cols[4], pa.string())})
+
+
+def synth_mvd(seed: int | tuple[int, ...] = 0, frames: int = 1500, players: int = 3) -> SynthMvd:
+    """Simulate one match and return it as a server recording (every player, every frame)."""
+    if not 1 <= players <= len(NAMES):
+        raise ValueError("need 1..8 players")
+    rng = np.random.default_rng(list(np.atleast_1d(seed)))
+    order = rng.permutation(len(NAMES))[:players]
+    names, skins = [NAMES[k] for k in order], [SKINS[k] for k in order]
+    log = simulate(rng, frames, names)
+    ents, _ = _entity_track(log, None)
+    reliable, unreliable = _messages(log, None)
+    cs = configstrings(names, skins)
+    model = MvdModel(players=[_player_track(log, c) for c in range(players)],
+                     ingame=np.ones((frames, players), bool), entities=ents, configstrings=cs,
+                     servercount=int(rng.integers(1, 2**31)), dummy=-1,
+                     reliable=reliable, unreliable=unreliable)
+    return SynthMvd(model=model, names=names, origins=log.origin, alive=log.alive,
+                    pickups=_pickups(log, np.arange(frames)), kills=_kills(log, np.arange(frames)))
+
+
+@dataclass
+class SynthMvd:
+    """Ground truth of one synthetic .mvd2 (frame ``i`` of the file is simulation frame ``i``)."""
+
+    model: MvdModel
+    names: list[str]
+    origins: np.ndarray
+    alive: np.ndarray
+    pickups: pa.Table
+    kills: pa.Table
 
 
 # --------------------------------------------------------------------------
@@ -434,39 +330,54 @@ def synth_frames(seed: int | tuple[int, ...] = 0, frames: int = 1500, players: i
 # --------------------------------------------------------------------------
 
 
-def demo_path(out_dir: Path, seed: int, i: int) -> Path:
-    return Path(out_dir) / f"{MAP_NAME}-s{seed}-{i:04d}.dm2"
+def demo_path(out_dir: Path, seed: int, i: int, fmt: str = "dm2") -> Path:
+    return Path(out_dir) / f"{MAP_NAME}-s{seed}-{i:04d}.{fmt}"
 
 
-def _write_one(job: tuple[str, int, int, int, int | None]) -> str:
-    out_dir, seed, i, frames, players = job
+def _write_one(job: tuple[str, int, int, int, int | None, str, bool]) -> str:
+    out_dir, seed, i, frames, players, fmt, compress = job
     n_players = players or 2 + i % 2
-    demo = synth_frames(seed=(seed, i), frames=frames, players=n_players, pov=i % n_players)
-    return str(write_dm2(demo.model, demo_path(Path(out_dir), seed, i)))
-
-
-def _jobs(out_dir, demos, seed, frames, players) -> Iterator[tuple]:
-    return ((str(out_dir), seed, i, frames, players) for i in range(demos))
+    if fmt == "mvd2":
+        data = encode_mvd2(synth_mvd(seed=(seed, i), frames=frames, players=n_players).model)
+    else:
+        demo = synth_frames(seed=(seed, i), frames=frames, players=n_players, pov=i % n_players)
+        data = encode_dm2(demo.model)
+    path = demo_path(Path(out_dir), seed, i, fmt)
+    if compress:
+        data, path = gzip.compress(data, mtime=0), path.with_name(path.name + ".gz")
+    path.write_bytes(data)
+    return str(path)
 
 
 def write_corpus(out_dir: str | Path, demos: int = 6, seed: int = 0, frames: int = 1500,
-                 players: int | None = None, workers: int = 1) -> list[Path]:
-    """Write ``demos`` synthetic .dm2 files on ``synth1`` into ``out_dir``; returns their paths.
+                 players: int | None = None, workers: int = 1, fmt: str = "dm2",
+                 compress: bool = False) -> list[Path]:
+    """Write ``demos`` synthetic demos on ``synth1`` into ``out_dir``; returns their paths.
 
     Demo ``i`` has 2 or 3 players (alternating, unless ``players`` is given),
-    is recorded by client ``i % players`` and is seeded by ``(seed, i)``, so
-    any one demo can be regenerated alone. ``workers > 1`` writes in parallel.
+    is recorded by client ``i % players`` (``fmt="dm2"``) or by the server
+    (``fmt="mvd2"``: every player), and is seeded by ``(seed, i)``, so any one
+    demo can be regenerated alone. ``compress`` writes ``.gz`` files;
+    ``workers > 1`` writes in parallel processes.
     """
+    if fmt not in ("dm2", "mvd2"):
+        raise ValueError(f"fmt must be dm2 or mvd2, not {fmt!r}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    jobs = list(_jobs(out_dir, demos, seed, frames, players))
+    jobs = [(str(out_dir), seed, i, frames, players, fmt, compress) for i in range(demos)]
     if workers > 1 and demos > 1:
         with ProcessPoolExecutor(workers) as pool:
-            return [Path(p) for p in pool.map(_write_one, jobs, chunksize=max(1, demos // (8 * workers)))]
+            chunk = max(1, demos // (8 * workers))
+            return [Path(p) for p in pool.map(_write_one, jobs, chunksize=chunk)]
     return [Path(_write_one(j)) for j in jobs]
 
 
 def bench_corpus(out_dir: str | Path, demos: int = 1000, seed: int = 0, frames: int = 300,
                  workers: int = 1) -> list[Path]:
-    """The scale-benchmark corpus: many short (30 s) demos, same map and generator."""
+    """The scale-benchmark corpus: many short (30 s, ~25 KB) .dm2 demos from the same generator.
+
+    Usage (bench): ``paths = bench_corpus(tmp, demos=1000, workers=os.cpu_count())``,
+    then ingest ``tmp``. Measured: ~45 ms CPU per demo (1,000 demos: ~45 s on one
+    core, 25 MB).
+    """
     return write_corpus(out_dir, demos=demos, seed=seed, frames=frames, workers=workers)

@@ -1,0 +1,167 @@
+"""The match simulation of the synthetic corpus: players, items and fights, frame by frame.
+
+Plain Python over 2-3 :class:`~stages.demo.synthplay.Player` objects per
+100 ms frame (cheap at this size); the result is a :class:`Log` of per-frame,
+per-client columns plus event lists that :mod:`stages.demo.synth` turns into
+frame models.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .synthitems import ITEM_KINDS, WEAPONS
+from .synthmap import ITEM_SPOTS, SPAWNS, NavGraph, room_of
+from .synthplay import PICKUP_REACH, SIGHT, Player
+
+CHAN_VOICE, CHAN_ITEM = 2, 3
+
+_NAV: NavGraph | None = None
+_DIST: dict = {}  # walking distance from a start point to every item spot (map constant)
+_SPOT_POS = np.asarray([s.pos for s in ITEM_SPOTS], float)
+
+
+def _nav() -> NavGraph:
+    global _NAV
+    if _NAV is None:
+        _NAV = NavGraph()
+    return _NAV
+
+
+class Log:
+    """Per-frame record of every player plus the events of the match."""
+
+    def __init__(self, n_frames: int, names: list[str]) -> None:
+        self.names = names
+        shape = (n_frames, len(names))
+        z = lambda dtype=np.int32: np.zeros(shape, dtype)  # noqa: E731
+        self.origin = np.zeros(shape + (3,))
+        self.view = np.zeros(shape + (3,))
+        self.alive, self.moving, self.teleported, self.landed = z(bool), z(bool), z(bool), z(bool)
+        self.jumping = z(bool)
+        self.health, self.armor, self.frags, self.ammo, self.delta_yaw = z(), z(), z(), z(), z()
+        self.armor_kind = np.full(shape, "", object)
+        self.weapon = np.full(shape, "Blaster", object)
+        self.fire_t, self.hurt_t, self.bonus_t, self.pickup_t = z(), z(), z(), z()
+        self.pickup_item = np.full(shape, "", object)
+        self.pickup_icon = np.full(shape, "", object)
+        self.spot_present = np.zeros((n_frames, len(ITEM_SPOTS)), bool)
+        self.spot_respawned = np.zeros((n_frames, len(ITEM_SPOTS)), bool)
+        self.pickups: list[tuple] = []
+        self.kills: list[tuple] = []
+        self.sounds: list[tuple[int, int, str, int]] = []  # frame, client, sound, channel
+        self.flashes: list[tuple[int, int, int]] = []  # frame, client, MZ
+
+
+def simulate(rng: np.random.Generator, n_frames: int, names: list[str]) -> Log:
+    nav, dist = _nav(), _DIST
+    n = len(names)
+    spawns = rng.permutation(len(SPAWNS))
+    players = [Player(c, np.random.default_rng(rng.integers(2**63))) for c in range(n)]
+    for p, s in zip(players, spawns):
+        p.spawn(int(s))
+    available = np.ones(len(ITEM_SPOTS), bool)
+    respawn_at = np.full(len(ITEM_SPOTS), -1)
+    log = Log(n_frames, names)
+    hurt = np.full(n, 99)
+    bonus = np.full(n, 99)
+    pick_t = np.full(n, 99)
+    pick_item, pick_icon = [""] * n, [""] * n
+    for t in range(n_frames):
+        due = (~available) & (respawn_at == t)
+        available |= due
+        log.spot_respawned[t] = due
+        for p in players:
+            if p.respawn_due():
+                far = [min((np.linalg.norm(np.asarray(s[0]) - q.floor) for q in players if q is not p),
+                           default=0.0) for s in SPAWNS]
+                p.spawn(int(np.argmax(np.asarray(far) + rng.uniform(0, 400, len(SPAWNS)))))
+        for p in players:
+            p.step(nav, dist, available)
+        for p in players:  # pickups: whoever reaches an available item takes it
+            if not p.alive:
+                continue
+            d = _SPOT_POS - p.floor
+            near = available & (np.hypot(d[:, 0], d[:, 1]) < PICKUP_REACH) & (np.abs(d[:, 2]) < 48)
+            for s in np.flatnonzero(near):
+                if p.pick_up(s):
+                    kind = ITEM_KINDS[ITEM_SPOTS[s].item]
+                    available[s], respawn_at[s] = False, t + kind.respawn
+                    log.pickups.append((t, p.client, kind.item, ITEM_SPOTS[s].item, s, *p.origin))
+                    log.sounds.append((t, p.client, kind.sound, CHAN_ITEM))
+                    pick_t[p.client], bonus[p.client] = 0, 0
+                    pick_item[p.client], pick_icon[p.client] = kind.item, kind.icon
+        _combat(rng, t, players, log, hurt)
+        log.spot_present[t] = available
+        for p in players:
+            c = p.client
+            log.origin[t, c], log.view[t, c] = p.origin, (p.pitch, p.yaw, p.roll)
+            log.alive[t, c], log.moving[t, c] = p.alive, p.route is not None
+            log.teleported[t, c], log.landed[t, c] = p.teleported, p.just_landed
+            log.jumping[t, c] = p.jump_t >= 0
+            log.health[t, c], log.armor[t, c], log.frags[t, c] = p.health, p.armor, p.frags
+            log.armor_kind[t, c] = p.armor_kind or ""
+            log.weapon[t, c] = p.weapon
+            w = WEAPONS[p.weapon]
+            log.ammo[t, c] = p.ammo[w.ammo] if w.ammo else 0
+            log.delta_yaw[t, c] = p.delta_yaw
+            log.fire_t[t, c], log.hurt_t[t, c], log.bonus_t[t, c] = p.fire_t, hurt[c], bonus[c]
+            log.pickup_t[t, c] = pick_t[c]
+            log.pickup_item[t, c], log.pickup_icon[t, c] = pick_item[c], pick_icon[c]
+        hurt += 1
+        bonus += 1
+        pick_t += 1
+    return log
+
+
+def _in_sight(p: Player, q: Player) -> bool:
+    """Crude line of sight: the same room, or close by on the same level (walls elsewhere)."""
+    d = math.dist(q.origin, p.origin)
+    if d > SIGHT or abs(q.origin[2] - p.origin[2]) > 80:
+        return False
+    rp = room_of(p.floor)
+    return (rp >= 0 and rp == room_of(q.floor)) or d < 320
+
+
+def _combat(rng, t: int, players: list[Player], log: Log, hurt: np.ndarray) -> None:
+    """Engage, aim and fire; apply hits, deaths, frags and obituaries."""
+    for p in players:
+        if not p.alive:
+            continue
+        seen = [q for q in players if q is not p and q.alive and _in_sight(p, q)]
+        if p.enemy is not None and (p.enemy not in seen or rng.random() < 0.08):
+            p.enemy = None
+        if p.enemy is None and seen and rng.random() < 0.3 * p.aggression:
+            p.enemy = min(seen, key=lambda q: math.dist(q.origin, p.origin))
+        q = p.enemy
+        if q is None or p.refire > 0:
+            continue
+        d = q.origin - p.origin
+        if abs(((math.degrees(math.atan2(d[1], d[0])) - p.yaw) + 180) % 360 - 180) > 12:
+            continue
+        w = WEAPONS[p.weapon]
+        if w.ammo:
+            p.ammo[w.ammo] -= 1
+        p.refire, p.fire_t = w.refire, 0
+        log.flashes.append((t, p.client, w.flash))
+        dist = float(np.linalg.norm(d))
+        if rng.random() < w.accuracy * max(0.1, 1.0 - dist / 1200.0):
+            damage, obit, means = w.damage, w.obituary, w.means
+            if w.item == "Rocket Launcher" and rng.random() < 0.6:
+                damage, obit, means = 50, ("almost dodged", "'s rocket"), "r_splash"
+            elif w.item == "Super Shotgun":
+                damage = max(10, int(damage * (1.0 - dist / 1000.0)))
+            q.take_damage(damage)
+            hurt[q.client] = 0
+            log.sounds.append((t, q.client, "player/male/pain50_1.wav", CHAN_VOICE))
+            if q.health <= 0:
+                q.die(p)
+                p.frags += 1
+                p.enemy = None
+                text = f"{log.names[q.client]} {obit[0]} {log.names[p.client]}{obit[1]}\n"
+                log.kills.append((t, p.client, q.client, means, text))
+                log.sounds.append((t, q.client, "player/male/death1.wav", CHAN_VOICE))
+        if w.ammo and p.ammo[w.ammo] <= 0:
+            p.weapon = p.best_weapon()
