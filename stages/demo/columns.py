@@ -24,6 +24,7 @@ from .protocol import (CS_MODELS, CS_NAME, FRAME_TIME_S, MAX_CONFIGSTRINGS, MAX_
 
 EVENT_FIELDS: tuple[str, ...] = ("frame", "kind", "client", "text", "level", "attacker", "target",
                                  "means", "item", "index", "entity", "x", "y", "z")
+_EVENT_FIELD_SET = frozenset(EVENT_FIELDS[2:])
 
 
 class DemoColumns:
@@ -47,7 +48,12 @@ class DemoColumns:
         self._e_state: list[tuple[int, ...]] = []
         self._f_chunks: list[tuple[np.ndarray, ...]] = []  # (client, pov, frame, valid, states)
         self._e_chunks: list[tuple[np.ndarray, ...]] = []  # (frame, number, states)
-        self._events: dict[str, list] = {k: [] for k in EVENT_FIELDS}
+        self._events: list[tuple[int, str, dict[str, Any]]] = []
+        self._event_keys: list[int] = []
+        self._event_blocks: list[tuple[np.ndarray, dict[str, Any]]] = []
+        #: stream position stamped on the next ``add_event`` rows; events are ordered
+        #: by it when vectorised blocks (``add_event_block``) are mixed in
+        self.event_key = 0
         self._cs: dict[str, list] = {"frame": [], "index": [], "value": []}
         self.errors: list[tuple[int, str]] = []
 
@@ -108,13 +114,17 @@ class DemoColumns:
 
     def add_event(self, frame: int, kind: str, **fields: Any) -> None:
         """One event; ``fields`` are columns of ``schemas.ingest.EVENTS`` (others null)."""
-        ev = self._events
-        ev["frame"].append(frame)
-        ev["kind"].append(kind)
-        for name in EVENT_FIELDS[2:]:
-            ev[name].append(fields.pop(name, None))
-        if fields:
-            raise TypeError(f"unknown event fields {sorted(fields)}")
+        unknown = fields.keys() - _EVENT_FIELD_SET
+        if unknown:
+            raise TypeError(f"unknown event fields {sorted(unknown)}")
+        self._events.append((frame, kind, fields))
+        self._event_keys.append(self.event_key)
+
+    def add_event_block(self, keys: np.ndarray, columns: dict[str, Any]) -> None:
+        """Many events at once: ``columns`` holds ``frame``, ``kind`` and any event
+        fields (arrays or Arrow arrays of len(keys)); ``keys`` order them among all."""
+        if len(keys):
+            self._event_blocks.append((np.asarray(keys, np.int64), columns))
 
     def set_configstring(self, frame: int, index: int, value: str) -> int:
         """Record a configstring value; returns its row (``frame`` may be fixed later)."""
@@ -144,12 +154,12 @@ class DemoColumns:
 
     # ---- building -----------------------------------------------------
 
-    def model_names(self) -> np.ndarray:
-        """Object array: modelindex -> CS_MODELS name (None for 0 / unset)."""
-        names = np.empty(MAX_MODELS, dtype=object)
-        names[:] = self.configstrings[CS_MODELS:CS_MODELS + MAX_MODELS]
-        names[0] = None
-        return names
+    def model_names(self, index: np.ndarray) -> pa.Array:
+        """CS_MODELS names of ``index`` (null for 0, unset or out of range), taken from
+        the name table, so no Python object is made per row."""
+        names = [None] + self.configstrings[CS_MODELS + 1:CS_MODELS + MAX_MODELS]
+        ok = (index > 0) & (index < MAX_MODELS)
+        return pa.array(names, pa.string()).take(pa.array(np.where(ok, index, 0).astype(np.int32)))
 
     def map_name(self) -> str | None:
         bsp = self.configstrings[CS_MODELS + 1]
@@ -166,7 +176,7 @@ class DemoColumns:
         gun = st[:, P["gunindex"]]
         stats = st[:, STATS0:STATS0 + MAX_STATS].astype(np.int16)
         cols: dict[str, Any] = {
-            "demo_id": pa.array([demo_id] * n, pa.string()),
+            "demo_id": _repeat(demo_id, n),
             "client": client.astype(np.int16),
             "pov": pov,
             "frame": frame,
@@ -182,7 +192,7 @@ class DemoColumns:
         cols["pm_type"] = st[:, P["pm_type"]].astype(np.int16)
         cols["pm_flags"] = st[:, P["pm_flags"]].astype(np.int16)
         cols["gunindex"] = gun.astype(np.int16)
-        cols["weapon"] = pa.array(self.model_names()[np.clip(gun, 0, MAX_MODELS - 1)], pa.string())
+        cols["weapon"] = self.model_names(gun)
         for name, slot in (("health", STAT_HEALTH), ("armor", STAT_ARMOR), ("ammo", STAT_AMMO),
                            ("frags", STAT_FRAGS)):
             cols[name] = stats[:, slot]
@@ -194,11 +204,11 @@ class DemoColumns:
         n = len(frame)
         model = st[:, E["modelindex"]]
         cols: dict[str, Any] = {
-            "demo_id": pa.array([demo_id] * n, pa.string()),
+            "demo_id": _repeat(demo_id, n),
             "frame": frame.astype(np.int32),
             "number": number.astype(np.int16),
             "modelindex": model.astype(np.int16),
-            "model": pa.array(self.model_names()[np.clip(model, 0, MAX_MODELS - 1)], pa.string()),
+            "model": self.model_names(model),
             "modelindex2": st[:, E["modelindex2"]].astype(np.int16),
         }
         for axis in "xyz":
@@ -215,15 +225,28 @@ class DemoColumns:
 
     def events_table(self, demo_id: str) -> pa.Table:
         ev = self._events
-        cols: dict[str, Any] = {"demo_id": pa.array([demo_id] * len(ev["frame"]), pa.string())}
+        cols: dict[str, Any] = {"demo_id": _repeat(demo_id, len(ev)),
+                                "frame": pa.array([e[0] for e in ev], pa.int32()),
+                                "kind": pa.array([e[1] for e in ev], pa.string())}
         for fld in S.EVENTS:
-            if fld.name != "demo_id":
-                cols[fld.name] = pa.array(ev[fld.name], fld.type)
-        return _table(cols, S.EVENTS)
+            if fld.name not in cols:
+                cols[fld.name] = pa.array([e[2].get(fld.name) for e in ev], fld.type)
+        table = _table(cols, S.EVENTS)
+        if not self._event_blocks:
+            return table
+        parts, keys = [table], [np.asarray(self._event_keys, np.int64)]
+        for k, block in self._event_blocks:
+            n = len(k)
+            full = {fld.name: block.get(fld.name, pa.nulls(n, fld.type)) for fld in S.EVENTS}
+            full["demo_id"] = _repeat(demo_id, n)
+            parts.append(_table(full, S.EVENTS))
+            keys.append(k)
+        order = np.argsort(np.concatenate(keys), kind="stable")
+        return pa.concat_tables(parts).take(pa.array(order))
 
     def configstrings_table(self, demo_id: str) -> pa.Table:
         cs = self._cs
-        return _table({"demo_id": pa.array([demo_id] * len(cs["frame"]), pa.string()),
+        return _table({"demo_id": _repeat(demo_id, len(cs["frame"])),
                        "frame": pa.array(cs["frame"], pa.int32()),
                        "index": pa.array(cs["index"], pa.int32()),
                        "value": pa.array(cs["value"], pa.string())}, S.CONFIGSTRINGS)
@@ -270,6 +293,13 @@ def _matrix(rows: list[tuple[int, ...]], width: int) -> np.ndarray:
     if not rows:
         return np.zeros((0, width), dtype=np.int64)
     return np.array(rows, dtype=np.int64)
+
+
+def _repeat(value: str, n: int) -> pa.Array:
+    """``value`` n times as a string column, built from buffers (no per-row object)."""
+    raw = value.encode()
+    offsets = np.arange(n + 1, dtype=np.int32) * len(raw)
+    return pa.StringArray.from_buffers(n, pa.py_buffer(offsets), pa.py_buffer(raw * n))
 
 
 def _concat(chunks: list[tuple[np.ndarray, ...]], dtypes: tuple, width: int) -> tuple[np.ndarray, ...]:

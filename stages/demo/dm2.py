@@ -14,19 +14,33 @@ from __future__ import annotations
 import struct
 from collections.abc import Iterator
 
-from .bytereader import ByteReader, DemoError
+import numpy as np
+
+import pyarrow as pa
+
+from .bytereader import COORD_SCALE, ByteReader, DemoError
 from .columns import DemoColumns
 from .delta import (ENTITY_ZERO, PLAYER_ZERO, STATS0, carry_over, parse_delta_entity,
                     parse_entity_bits, parse_playerstate)
 from .messages import DISPATCH_LIST
-from .protocol import (CS_ITEMS, CS_MAXCLIENTS, CS_PLAYERSKINS, DM2_END_OF_DEMO, MAX_EDICTS,
-                       MAX_MSGLEN, STAT_PICKUP_STRING, UPDATE_BACKUP, UPDATE_MASK, U, Svc)
+try:  # the compiled fast path needs numba
+    from .dm2_fast import ERR as FAST_ERR
+    from .dm2_fast import NONE as FAST_NONE
+    from .dm2_fast import scan_bytes
+except ImportError:  # pragma: no cover
+    FAST_ERR, FAST_NONE, scan_bytes = 2, 0, None
+from .protocol import (CS_ITEMS, CS_MAXCLIENTS, CS_PLAYERSKINS, CS_SOUNDS, DM2_END_OF_DEMO,
+                       MAX_EDICTS, MAX_MSGLEN, MAX_SOUNDS, STAT_PICKUP_STRING, TE, UPDATE_BACKUP,
+                       UPDATE_MASK, U, Svc)
 
 _I32 = struct.Struct("<i").unpack_from
 _U_REMOVE = int(U.REMOVE)
 _SVC_PLAYERINFO = int(Svc.PLAYERINFO)
 _SVC_PACKETENTITIES = int(Svc.PACKETENTITIES)
 _SVC_SERVERDATA = int(Svc.SERVERDATA)
+_SVC_SPAWNBASELINE = int(Svc.SPAWNBASELINE)
+_FAST_OPS = np.array([Svc.MUZZLEFLASH, Svc.MUZZLEFLASH2, Svc.TEMP_ENTITY, Svc.SOUND], np.int64)
+_TE_NAMES = {int(t): t.name.lower() for t in TE}
 _PICKUP = STATS0 + STAT_PICKUP_STRING
 
 
@@ -104,19 +118,24 @@ class Dm2State:
             raise DemoError("svc_playerinfo not followed by svc_packetentities", r.offset - 1)
         entities = parse_packet_entities(r, base.entities if base else {}, self.baselines)
         self.ring[serverframe & UPDATE_MASK] = Frame(serverframe, valid, player, entities)
-        self.frame = serverframe
-        self.emit_frame(serverframe, valid, player, entities)
+        self.cols.add_frame(self.playernum, True, serverframe, valid, player)
+        self.cols.add_entities(serverframe, list(entities), list(entities.values()))
+        self.frame_done(serverframe, valid, player[_PICKUP])
 
-    def emit_frame(self, serverframe: int, valid: bool, player: tuple[int, ...],
-                   entities: dict[int, tuple[int, ...]]) -> None:
-        cols = self.cols
-        cols.add_frame(self.playernum, True, serverframe, valid, player)
-        cols.add_entities(serverframe, list(entities), list(entities.values()))
+    def frame_done(self, serverframe: int, valid: bool, pickup_stat: int) -> None:
+        """After a frame is stored: it dates pending configstrings and may show a pickup."""
+        self.frame = serverframe
         if self.pending_cs:
-            cols.set_configstring_frame(self.pending_cs, serverframe)
+            self.cols.set_configstring_frame(self.pending_cs, serverframe)
             self.pending_cs.clear()
         if valid:
-            self.check_pickup(serverframe, player[_PICKUP])
+            self.check_pickup(serverframe, pickup_stat)
+
+    def finish(self) -> None:
+        """Configstrings sent after the last frame hold from the frame after it."""
+        if self.pending_cs and self.frame >= 0:
+            self.cols.set_configstring_frame(self.pending_cs, self.frame + 1)
+            self.pending_cs.clear()
 
     def check_pickup(self, serverframe: int, stat: int) -> None:
         """A new STAT_PICKUP_STRING value names the item just picked up."""
@@ -162,11 +181,24 @@ def parse_packet_entities(r: ByteReader, old: dict[int, tuple[int, ...]],
 
 
 
-def decode_dm2(buf: bytes, *, path: str = "") -> DemoColumns:
+def decode_dm2(buf: bytes, *, path: str = "", fast: bool | None = None) -> DemoColumns:
     """Decode a whole .dm2 buffer; faults end decoding with one ``errors`` entry.
 
-    See ``reader.py`` for the decoder contract.
+    See ``reader.py`` for the decoder contract. ``fast`` (default: when numba
+    is installed) first tries the compiled path (``dm2_fast``); a file it
+    cannot decode to the end is decoded by the Python path, which names the fault.
     """
+    if fast is None:
+        fast = scan_bytes is not None
+    if fast:
+        cols = decode_dm2_fast(buf)
+        if cols is not None:
+            return cols
+    return decode_dm2_python(buf)
+
+
+def decode_dm2_python(buf: bytes) -> DemoColumns:
+    """The reference decoder: every message through ``messages.DISPATCH``."""
     cols = DemoColumns()
     cols.meta["format"] = "dm2"
     st = Dm2State(cols)
@@ -185,11 +217,102 @@ def decode_dm2(buf: bytes, *, path: str = "") -> DemoColumns:
                     raise DemoError(f"unknown server message {op}", at)
                 parser(r, st)
                 if st.ended:
-                    return cols
+                    break
+            if st.ended:
+                break
     except DemoError as exc:
         cols.add_error(exc.offset, exc.message)
-    except RecursionError as exc:  # pragma: no cover - defensive
-        cols.add_error(-1, f"decoder recursion: {exc}")
-    if st.pending_cs and st.frame >= 0:
-        cols.set_configstring_frame(st.pending_cs, st.frame + 1)
+    st.finish()
     return cols
+
+
+def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
+    """Frames, muzzle flashes, temp entities and sounds from the compiled scan, the
+    other messages through the Python parsers; None when the file has a fault
+    (the caller then uses the Python path)."""
+    (status, _, f_sf, f_valid, f_ps, f_off, nf, e_frame, e_num, e_st, ne,
+     side, ns) = scan_bytes(buf)
+    if status == FAST_ERR:
+        return None
+    cols = DemoColumns()
+    cols.meta["format"] = "dm2"
+    st = Dm2State(cols)
+    side = side[:ns]
+    pickups = f_ps[:nf, _PICKUP].tolist()
+    sf, valid, offs = f_sf[:nf].tolist(), f_valid[:nf].tolist(), f_off[:nf].tolist()
+    done = 0
+    try:
+        for op, start, end, before, after in side[~np.isin(side[:, 0], _FAST_OPS), :5].tolist():
+            while done < before:
+                cols.event_key = offs[done]
+                st.frame_done(sf[done], valid[done], pickups[done])
+                done += 1
+            if op == _SVC_SPAWNBASELINE:  # decoded by the scan; st.baselines is not used here
+                continue
+            cols.event_key = start
+            r = ByteReader(buf, start + 1, end)
+            DISPATCH_LIST[op](r, st)
+            if r.offset != after:
+                return None
+    except DemoError:
+        return None
+    for k in range(done, nf):
+        cols.event_key = offs[k]
+        st.frame_done(sf[k], valid[k], pickups[k])
+    st.finish()
+    _fast_events(cols, st, side, f_sf[:nf])
+    cols.add_frame_arrays(np.full(nf, st.playernum, np.int64), np.ones(nf, bool), f_sf[:nf],
+                          f_valid[:nf], f_ps[:nf])
+    cols.add_entity_arrays(e_frame[:ne], e_num[:ne], e_st[:ne])
+    return cols
+
+
+def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarray) -> None:
+    """Event blocks for the scan-decoded muzzle flashes, temp entities and sounds
+    (the same rows ``messages.parse_*`` would add)."""
+    before = side[:, 3]
+    frame = np.where(before > 0, sf[np.maximum(before - 1, 0)] if len(sf) else -1, -1)
+    a = side[:, 5:11]
+    none = a == FAST_NONE
+
+    def col(j, type_, scale=None, rows=None):
+        v, m = a[rows, j], none[rows, j]
+        v = v * scale if scale else v
+        return pa.array(np.where(m, 0, v), type_, mask=m)
+
+    op = side[:, 0]
+    for code in (int(Svc.MUZZLEFLASH), int(Svc.MUZZLEFLASH2)):
+        rows = op == code
+        n = int(rows.sum())
+        if not n:
+            continue
+        entity = a[rows, 0]
+        is_player = (code == Svc.MUZZLEFLASH) & (entity <= st.maxclients())
+        cols.add_event_block(side[rows, 1], {
+            "frame": frame[rows], "kind": _const("muzzleflash", n),
+            "client": pa.array(np.where(is_player, entity - 1, 0), pa.int16(), mask=~is_player),
+            "text": _const("player" if code == Svc.MUZZLEFLASH else "monster", n),
+            "level": a[rows, 1].astype(np.int16), "entity": entity.astype(np.int32)})
+    rows = op == Svc.TEMP_ENTITY
+    if rows.any():
+        kinds = a[rows, 0]
+        cols.add_event_block(side[rows, 1], {
+            "frame": frame[rows], "kind": _const("temp_entity", len(kinds)),
+            "text": pa.array([_TE_NAMES.get(k) for k in kinds.tolist()], pa.string()),
+            "level": kinds.astype(np.int16), "entity": col(1, pa.int32(), rows=rows),
+            "x": col(2, pa.float32(), COORD_SCALE, rows), "y": col(3, pa.float32(), COORD_SCALE, rows),
+            "z": col(4, pa.float32(), COORD_SCALE, rows)})
+    rows = op == Svc.SOUND
+    if rows.any():
+        index = a[rows, 1]
+        names = cols.configstrings[CS_SOUNDS:CS_SOUNDS + MAX_SOUNDS]
+        cols.add_event_block(side[rows, 1], {
+            "frame": frame[rows], "kind": _const("sound", len(index)),
+            "text": pa.array([names[i] for i in index.tolist()], pa.string()),
+            "level": a[rows, 0].astype(np.int16), "index": index.astype(np.int32),
+            "entity": col(2, pa.int32(), rows=rows), "x": col(3, pa.float32(), COORD_SCALE, rows),
+            "y": col(4, pa.float32(), COORD_SCALE, rows), "z": col(5, pa.float32(), COORD_SCALE, rows)})
+
+
+def _const(value: str, n: int) -> pa.Array:
+    return pa.array([value], pa.string()).take(pa.array(np.zeros(n, np.int32)))

@@ -138,21 +138,29 @@ def decode_bytes(raw: bytes, *, path: str = "", max_inflated_bytes: int = DEFAUL
 
 
 def bench_ingest(paths: Iterable[str | Path], *, repeat: int = 1) -> dict:
-    """Decode ``paths`` in this process; report throughput and peak memory.
+    """Decode ``paths`` ``repeat`` times in this process; report throughput and memory.
 
-    Returns ``{"files", "bytes", "seconds", "mb_per_s", "peak_rss_mb", "status"}``
-    where ``mb_per_s`` is file megabytes (10**6) per second on one core.
+    ``mb_per_s_core`` is file megabytes (10**6) per second of this process's CPU
+    time (so it is per core and not skewed by a loaded machine); ``mb_per_s_wall``
+    uses wall time. The compiled path is warmed up (compiled or loaded from its
+    cache) before timing, on the first file.
+
+    Returns ``{"files", "bytes", "cpu_s", "wall_s", "mb_per_s_core", "mb_per_s_wall",
+    "peak_rss_mb", "status"}``.
     """
     paths = [Path(p) for p in paths]
+    if paths:
+        read_demo(paths[0])
     total = sum(p.stat().st_size for p in paths) * repeat
     statuses: dict[str, int] = {}
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     for _ in range(repeat):
         for p in paths:
             status = read_demo(p)["demos"].column("status")[0].as_py()
             statuses[status] = statuses.get(status, 0) + 1
-    dt = time.perf_counter() - t0
-    return {"files": len(paths) * repeat, "bytes": total, "seconds": dt,
-            "mb_per_s": total / 1e6 / dt if dt else float("inf"),
+    cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    return {"files": len(paths) * repeat, "bytes": total, "cpu_s": cpu, "wall_s": wall,
+            "mb_per_s_core": total / 1e6 / cpu if cpu else float("inf"),
+            "mb_per_s_wall": total / 1e6 / wall if wall else float("inf"),
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "status": statuses}

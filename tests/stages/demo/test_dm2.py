@@ -167,3 +167,14 @@ def test_weapon_names_resolve(demo):
     f = pl.from_arrow(t["frames"]).filter(pl.col("gunindex") > 0)
     assert f["weapon"].null_count() == 0
     assert f["weapon"].str.starts_with("models/weapons/").all() or f.height == 0
+
+
+def test_compiled_path_equals_python_path(demo):
+    """The numba scan + Python side messages give exactly the reference decoder's tables."""
+    _, path, _ = demo
+    buf = path.read_bytes()
+    fast = dm2.decode_dm2_fast(buf)
+    assert fast is not None  # a well-formed file never falls back
+    a, b = fast.to_tables("id", "p"), dm2.decode_dm2_python(buf).to_tables("id", "p")
+    for name in a:
+        assert a[name].equals(b[name]), name

@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from schemas.ingest import TABLES
+from stages.demo import dm2
 from stages.demo.reader import decode_bytes
 
 CORPUS = Path(__file__).resolve().parents[3] / ".." / "shared" / "corpus"
@@ -27,7 +28,19 @@ REGRESSIONS: dict[str, bytes] = {
 }
 
 
+def _same_both_paths(data: bytes) -> None:
+    """Where the compiled path accepts a file, it must agree with the reference path."""
+    fast = dm2.decode_dm2_fast(data)
+    if fast is None:
+        return
+    a, b = fast.to_tables("id", "p"), dm2.decode_dm2_python(data).to_tables("id", "p")
+    for name in a:
+        assert a[name].equals(b[name]), name
+
+
 def _check(data: bytes) -> None:
+    if data[:2] != b"\x1f\x8b" and data[:4] != b"MVD2":
+        _same_both_paths(data)
     t0 = time.perf_counter()
     t = decode_bytes(data, max_inflated_bytes=4 << 20)
     assert time.perf_counter() - t0 < 5.0

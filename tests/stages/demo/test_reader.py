@@ -53,4 +53,4 @@ def test_mvd2_magic_dispatches_to_mvd2_reader():
 def test_bench_ingest_reports(corpus_dir: Path):
     r = bench_ingest([corpus_dir / "libq2-test.dm2"], repeat=2)
     assert r["files"] == 2 and r["bytes"] == 2 * 7931
-    assert r["mb_per_s"] > 0 and r["status"] == {"ok": 2}
+    assert r["mb_per_s_core"] > 0 and r["status"] == {"ok": 2}
