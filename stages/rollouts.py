@@ -68,7 +68,8 @@ def tasks(test: pl.DataFrame, max_goals: int = 3,
     A situation change between consecutive frames of one trajectory is a
     pickup; its goal is the waypoint of the first frame in the new situation.
     ``pickups`` (``prev_sit``, ``situation``) keeps only the changes listed
-    (see :func:`pickup_pairs`), so damage taken is not a goal.
+    (see :func:`pickup_pairs`), so damage taken is not a goal; consecutive
+    pickups at one waypoint are one goal.
     """
     over = list(TRAJ_KEY)
     df = (test.sort(over + ["frame"]).with_columns(
@@ -79,6 +80,9 @@ def tasks(test: pl.DataFrame, max_goals: int = 3,
         ev = ev.join(pickups.cast({"prev_sit": ev.schema["prev_sit"],
                                    "situation": ev.schema["situation"]}),
                      on=["prev_sit", "situation"], how="semi")
+    # several pickups at one waypoint (stacked items) are one goal: keep the first
+    same = pl.col("waypoint") == pl.col("waypoint").shift(1).over(over)
+    ev = ev.filter(~same.fill_null(False))
     ev = ev.with_columns(k=pl.int_range(pl.len()).over(over))
     ev = ev.with_columns(chunk=pl.col("k") // max_goals)
     starts = df.filter("first").select(*over, pl.col("time_s").alias("t0"),

@@ -63,7 +63,7 @@ def test_q2dm1_graph_beats_the_frequency_baseline_and_the_report_says_how_it_doe
     line = f"`next_waypoint`: `graph` {word} `uniform` ({v['graph']:.3f} vs {v['uniform']:.3f}"
     assert line in report
     if word != "beats":
-        assert "Why:" in report.split(line, 1)[1].split("\n- ", 1)[0]
+        assert "Why (" in report.split(line, 1)[1].split("\n- ", 1)[0]
 
 
 @pytest.mark.corpus

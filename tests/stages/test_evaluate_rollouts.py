@@ -112,3 +112,13 @@ def test_only_gains_are_pickups():
     t = walk("d", list(range(10)), situations=[0, 0, 0, 1, 1, 1, 2, 2, 2, 2])
     (task,) = R.tasks(t, pickups=R.pickup_pairs(sits))
     assert task.goals == (3,)                       # the 1 -> 2 change (damage) is no goal
+
+
+def test_pickups_at_one_waypoint_are_one_goal():
+    # two pickups on node 3 (situation 0 -> 1, then 1 -> 2 while still there), one on node 6
+    sits = [0, 0, 0, 1, 2, 2, 3, 3, 3, 3]
+    t = walk("d", [0, 1, 2, 3, 3, 4, 6, 7, 8, 9], situations=sits)
+    chunks = R.tasks(t, max_goals=1)
+    assert [x.goals for x in chunks] == [(3,), (6,)]
+    (task,) = R.tasks(t)
+    assert task.goals == (3, 6) and task.situations == (0, 2)
