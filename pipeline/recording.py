@@ -56,12 +56,18 @@ _RAMP = np.array([[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [25
                  dtype=np.float64)
 
 
-def colormap(values: ArrayLike, vmin: float | None = None, vmax: float | None = None) -> np.ndarray:
-    """RGB uint8 colours for scalar ``values`` on a viridis-like ramp; NaN -> grey."""
+def colormap(values: ArrayLike, vmin: float | None = None, vmax: float | None = None, *,
+             low: float = 0.0) -> np.ndarray:
+    """RGB uint8 colours for scalar ``values`` on a viridis-like ramp; NaN -> grey.
+
+    ``low`` > 0 starts the ramp further up (the darkest purples vanish on the
+    viewer's dark background when the values mark things that must be seen).
+    """
     v = np.asarray(values, dtype=np.float64)
     lo = np.nanmin(v) if vmin is None and v.size and np.isfinite(v).any() else (vmin or 0.0)
     hi = np.nanmax(v) if vmax is None and v.size and np.isfinite(v).any() else (vmax or 1.0)
     t = np.clip((v - lo) / (hi - lo), 0.0, 1.0) if hi > lo else np.zeros_like(v)
+    t = low + (1.0 - low) * t
     x = np.nan_to_num(t, nan=0.0) * (len(_RAMP) - 1)
     i = np.minimum(x.astype(np.int64), len(_RAMP) - 2)
     w = (x - i)[..., None]

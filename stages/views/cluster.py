@@ -4,9 +4,10 @@
   evenly thinned), each coloured like the waypoint it is assigned to, so the
   Voronoi cells of the waypoint map show as coloured patches;
 * ``/world/<map>/waypoints``: the waypoint prototypes, radius growing with the
-  square root of ``wins`` and coloured by ``wins`` (dark = rarely, yellow = often);
+  square root of ``wins`` and coloured by the rank of ``wins`` (teal = rarely,
+  yellow = often);
 * ``/world/<map>/states``: the 5-d state prototypes at their (x, y, z), coloured
-  by ``has_weapon`` (blue = without, yellow = with), radius by armor;
+  by ``has_weapon`` (blue = without, orange = with), radius by armor;
 * ``/bars/situations/<map>``: wins per situation prototype (most won first), and
   ``/docs/situations/<map>``: the situation prototypes as a table;
 * ``/plots/quantization/<map>/<kind>``: quantization error per Neural Gas epoch,
@@ -28,15 +29,34 @@ from . import path, tables, xyz
 MAX_POINTS = 50_000       # data positions per map
 MAX_MAPS = 8              # maps per recording (most frames first)
 MAX_SITUATION_ROWS = 40   # situation prototypes listed in the document
-WAYPOINT_RADIUS = (6.0, 28.0)  # qu, for the least and most winning waypoint
+WAYPOINT_RADIUS = (-3.0, -9.0)  # screen points, for the least and most winning waypoint
+STATE_COLORS = ((90, 170, 255), (255, 140, 30))  # without / with the weapon of interest
 
 
 def win_radii(wins: np.ndarray, lo: float = WAYPOINT_RADIUS[0], hi: float = WAYPOINT_RADIUS[1]
               ) -> np.ndarray:
-    """Radius per prototype: area-like growth with wins (sqrt), in [lo, hi]."""
+    """Radius per prototype: area-like growth with wins (sqrt), in [lo, hi].
+
+    Negative ``lo``/``hi`` give screen-point radii (see ``recording.ui_radius``).
+    """
     w = np.sqrt(np.nan_to_num(np.asarray(wins, np.float64), nan=0.0).clip(0))
     top = w.max() if w.size else 0.0
     return (lo + (hi - lo) * (w / top if top > 0 else w)).astype(np.float32)
+
+
+def win_colors(wins: np.ndarray) -> np.ndarray:
+    """Colour by the rank of ``wins`` (teal = rarely won, yellow = often): ranks, not
+    raw counts, so one hot spot does not leave every other prototype dark."""
+    w = np.asarray(wins, np.float64)
+    rank = np.argsort(np.argsort(w, kind="stable"), kind="stable") if w.size else w
+    return R.colormap(rank, low=0.45)
+
+
+def state_colors(has_weapon: np.ndarray) -> np.ndarray:
+    """Blue (without) to orange (with the weapon of interest), linear in the value."""
+    t = np.clip(np.nan_to_num(np.asarray(has_weapon, np.float64)), 0, 1)[:, None]
+    a, b = (np.array(c, np.float64) for c in STATE_COLORS)
+    return (a * (1 - t) + b * t).round().astype(np.uint8)
 
 
 def history(ctx) -> pl.DataFrame | None:
@@ -72,17 +92,17 @@ def _log_map(rec: R.Recording, m: str, asg: pl.DataFrame, wp: pl.DataFrame, st: 
     if len(data):
         ids = data["waypoint"].fill_null(-1).to_numpy()
         rec.static_points(path("world", m, "data"), xyz(data.to_arrow()),
-                          colors=R.palette(ids, saturation=0.45, value=0.75), radii=2.5)
+                          colors=R.palette(ids, saturation=0.35, value=0.5), radii=R.ui_radius(1.0))
     w = wp.filter(pl.col("map") == m).sort("waypoint")
     wins = w["wins"].fill_null(0).to_numpy()
-    rec.static_points(path("world", m, "waypoints"), xyz(w.to_arrow()), colors=R.colormap(wins),
+    rec.static_points(path("world", m, "waypoints"), xyz(w.to_arrow()), colors=win_colors(wins),
                       radii=win_radii(wins), labels=[str(i) for i in w["waypoint"].to_list()],
                       show_labels=False)
     s = st.filter(pl.col("map") == m).sort("state")
     if len(s):
         rec.static_points(path("world", m, "states"), xyz(s.to_arrow()),
-                          colors=R.colormap(s["has_weapon"].to_numpy(), 0.0, 1.0),
-                          radii=win_radii(s["armor"].fill_null(0).to_numpy(), 6.0, 20.0),
+                          colors=state_colors(s["has_weapon"].fill_null(0).to_numpy()),
+                          radii=win_radii(s["armor"].fill_null(0).to_numpy(), -3.0, -8.0),
                           labels=[str(i) for i in s["state"].to_list()], show_labels=False)
     si = sit.filter(pl.col("map") == m)
     if len(si):
@@ -125,7 +145,7 @@ def blueprint(map_extents: dict[str, np.ndarray], *, has_history: bool = False):
         world = R.view_3d(path("world", m), name=f"{m}: waypoints over data",
                           contents=[path("world", m, "data"), path("world", m, "waypoints")], eye=eye)
         states = R.view_3d(path("world", m), name=f"{m}: state prototypes",
-                           contents=[path("world", m, "states")], eye=eye)
+                           contents=[path("world", m, "states"), path("world", m, "data")], eye=eye)
         side = R.column(states, R.tabs(R.view_bars(path("bars", "situations", m),
                                                    name="situation wins"),
                                        R.view_doc(path("docs", "situations", m),

@@ -1,8 +1,9 @@
 """graph recording: the waypoint graph in 3D and the state transition graph.
 
 * ``/world/<map>/edges``: one straight line strip per observed move
-  ``src -> dst`` between waypoint prototypes, thicker and brighter (viridis:
-  dark -> yellow) the higher ``P(dst | src)``; at most ``max_edges`` per map,
+  ``src -> dst`` between waypoint prototypes, thicker (in screen points) and
+  brighter (viridis: blue -> yellow) the higher ``P(dst | src)``; at most
+  ``max_edges`` per map,
   most observed first;
 * ``/world/<map>/nodes``: the waypoints, radius by visits, red where a node has
   no observed successor (a dead end of the data);
@@ -32,7 +33,7 @@ DEAD_END = (230, 60, 60)
 def edge_style(prob: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Colour and radius of an edge from its transition probability."""
     p = np.nan_to_num(np.asarray(prob, np.float64), nan=0.0).clip(0, 1)
-    return R.colormap(p, 0.0, 1.0), (1.0 + 5.0 * p).astype(np.float32)
+    return R.colormap(p, 0.0, 1.0, low=0.2), (-(0.5 + 2.5 * p)).astype(np.float32)
 
 
 def waypoint_edges(nodes: pl.DataFrame, edges: pl.DataFrame, max_edges: int = MAX_EDGES
@@ -69,7 +70,7 @@ def _log_map(rec: R.Recording, m: str, nodes: pl.DataFrame, edges: pl.DataFrame,
     node_colors = np.tile(np.array((200, 200, 210), np.uint8), (len(n), 1))
     node_colors[n["out_degree"].fill_null(0).to_numpy() == 0] = DEAD_END
     rec.static_points(path("world", m, "nodes"), xyz(n.to_arrow()), colors=node_colors,
-                      radii=win_radii(visits, 4.0, 16.0),
+                      radii=win_radii(visits, -1.5, -5.0),
                       labels=[str(i) for i in n["waypoint"].to_list()], show_labels=False)
     t = tr.filter(pl.col("map") == m)
     states, kept = state_graph(t, max_states, min_prob)

@@ -3,11 +3,12 @@
 Per map (at most ``max_maps``):
 
 * ``/world/<map>/graph``: the waypoint edges, thin and grey, for orientation;
-* ``/world/<map>/field/s<situation>/potential``: every waypoint coloured by its
-  potential f_j (eq. 1) in that situation (dark = low, yellow = high; the agent
-  climbs towards yellow), for the ``max_situations`` situations with most
-  training patterns; ``.../force``: the learned F_i as vertical arrows (up =
-  attracting, down = repelling), scaled so the largest is ``FORCE_QU`` long;
+* ``/world/<map>/field/s<situation>/potential``: every waypoint coloured by the
+  rank of its potential f_j (eq. 1) in that situation (dark = low, yellow =
+  high; the agent climbs towards yellow), for the ``max_situations`` situations
+  with most training patterns; ``.../force``: the learned F_i as vertical
+  arrows (orange up = attracting, blue down = repelling), the largest
+  ``FORCE_QU`` long;
 * ``/world/<map>/runs/p<pattern>/{human,bot}``: for ``max_runs`` observed
   movement patterns, the human's waypoint sequence and the potential-field
   agent's walk from the same start (``goal_reach`` budget), as static strips and
@@ -30,7 +31,7 @@ from . import path, tables, xyz
 MAX_MAPS = 4
 MAX_SITUATIONS = 6       # situations shown as fields (most patterns first)
 MAX_RUNS = 4             # patterns replayed against the agent per map
-FORCE_QU = 96.0          # arrow length of the strongest force
+FORCE_QU = 160.0         # arrow length (qu) of the strongest force
 HUMAN, BOT = (235, 235, 235), (255, 140, 30)
 FRAME_S = 0.1            # server frame
 
@@ -54,21 +55,54 @@ def pick_runs(patterns: pl.DataFrame, n: int) -> pl.DataFrame:
     return patterns.filter(pl.col("pattern").is_in(chosen.to_list())).sort(["pattern", "step"])
 
 
-def _log_field(rec: R.Recording, m: str, s: int, f: pl.DataFrame, nodes: pl.DataFrame) -> None:
-    j = nodes.select(["waypoint", "x", "y", "z"]).join(f, on="waypoint", how="left")
-    pos = xyz(j.to_arrow())
-    pot = j["potential"].to_numpy().astype(np.float64)
+def rank_colors(values: np.ndarray) -> np.ndarray:
+    """Colour by rank within the field: eq. 1 potentials are sharply peaked at the
+    forces, and the agent only compares neighbours, so order is what matters."""
+    v = np.asarray(values, np.float64)
+    ok = np.isfinite(v)
+    rank = np.full(v.shape, np.nan)
+    rank[ok] = np.argsort(np.argsort(v[ok], kind="stable"), kind="stable")
+    return R.colormap(rank, low=0.1)
+
+
+def field_arrays(agent, s: int, n: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Potential and force of every waypoint (ids 0..n-1) in situation ``s``, from
+    the loaded artifact (the ``forces`` table keeps only waypoints with a force)."""
+    if agent is None:
+        return None
+    rows = np.flatnonzero(np.asarray(agent.situations_) == s)
+    if not len(rows):
+        return None
+    pot = np.full(n, np.nan)
+    force = np.zeros(n)
+    m = min(n, agent.potentials_.shape[1])
+    pot[:m] = agent.potentials_[rows[0], :m]
+    force[:m] = agent.forces_[rows[0], :m]
+    return pot, force
+
+
+def _log_field(rec: R.Recording, m: str, s: int, f: pl.DataFrame, nodes: pl.DataFrame,
+               agent) -> None:
+    pos = xyz(nodes.to_arrow())
+    ids = nodes["waypoint"].to_numpy()
+    arrays = field_arrays(agent, s, int(ids.max(initial=-1)) + 1)
+    if arrays is not None:
+        pot, force = arrays[0][ids], arrays[1][ids]
+    else:
+        j = nodes.select(["waypoint"]).join(f, on="waypoint", how="left")
+        pot = j["potential"].to_numpy().astype(np.float64)
+        force = np.nan_to_num(j["force"].to_numpy().astype(np.float64))
     base = path("world", m, "field", f"s{s}")
-    rec.static_points(f"{base}/potential", pos, colors=R.colormap(pot), radii=10.0)
-    force = np.nan_to_num(j["force"].to_numpy().astype(np.float64))
+    rec.static_points(f"{base}/potential", pos, colors=rank_colors(pot), radii=R.ui_radius(4))
     top = np.abs(force).max() if force.size else 0.0
     if top > 0:
         vec = np.zeros_like(pos)
         vec[:, 2] = force / top * FORCE_QU
         keep = force != 0
         rec.static_arrows(f"{base}/force", pos[keep], vec[keep],
-                          colors=np.where((force[keep] > 0)[:, None], [[250, 200, 40]],
-                                          [[80, 120, 255]]).astype(np.uint8), radii=2.0)
+                          colors=np.where((force[keep] > 0)[:, None], [[250, 120, 40]],
+                                          [[80, 120, 255]]).astype(np.uint8),
+                          radii=R.ui_radius(1.5))
 
 
 def _log_runs(rec: R.Recording, m: str, runs: pl.DataFrame, nodes: pl.DataFrame, agent,
@@ -89,10 +123,11 @@ def _log_runs(rec: R.Recording, m: str, runs: pl.DataFrame, nodes: pl.DataFrame,
                                    ("bot", walk, np.arange(len(walk)) * step_s, BOT)):
             idx = np.asarray(seq, np.int64)
             pts = lut[np.where((idx >= 0) & (idx < len(lut) - 1), idx, -1)]
-            rec.static_strips(f"{base}/{who}_path", [pts], colors=[color], radii=3.0 if who == "bot" else 2.0)
+            rec.static_strips(f"{base}/{who}_path", [pts], colors=[color],
+                              radii=R.ui_radius(2.0 if who == "bot" else 1.5))
             rec.points(f"{base}/{who}", pts, times=offset + t,
                        frames=np.arange(len(seq)), colors=np.tile(color, (len(seq), 1)),
-                       radii=np.float32(14.0))
+                       radii=np.float32(R.ui_radius(6)))
         lines.append(f"- pattern {pattern}: {len(wps)} waypoints {wps[0]} -> {wps[-1]}; "
                      f"agent {'reached' if ok else 'missed'} the goal in {len(walk) - 1} moves "
                      f"(budget {budget}); runs from t = {offset:.1f} s")
@@ -120,15 +155,16 @@ def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
         ab = (edges.join(pos, left_on="src", right_on="waypoint")
                    .join(pos, left_on="dst", right_on="waypoint", suffix="_d"))
         rec.segments(path("world", m, "graph"), ab.select(["x", "y", "z"]).to_numpy(),
-                     ab.select(["x_d", "y_d", "z_d"]).to_numpy(), colors=[(90, 90, 100)], radii=1.0)
+                     ab.select(["x_d", "y_d", "z_d"]).to_numpy(), colors=[(90, 90, 100)], radii=R.ui_radius(0.5))
+        agent = load(ctx.files("model") / row["artifact"]).potential_field \
+            if row.get("artifact") else None
         fm = forces.filter(pl.col("map") == m)
         sits = top_situations(fm, pats, max_situations)
         for s in sits:
-            _log_field(rec, m, s, fm.filter(pl.col("situation") == s), nodes)
+            _log_field(rec, m, s, fm.filter(pl.col("situation") == s), nodes, agent)
         runs = pick_runs(pats, max_runs)
         notes = []
-        if len(runs) and row.get("artifact"):
-            agent = load(ctx.files("model") / row["artifact"]).potential_field
+        if len(runs) and agent is not None:
             notes = _log_runs(rec, m, runs, nodes, agent, factor, min_steps)
         rec.document(path("docs", "model", m), "\n".join(
             [f"## {m}", *(f"- {k}: {v}" for k, v in row.items() if k != "map"), "", *notes]))

@@ -161,9 +161,10 @@ def test_cluster_view(tmp_path):
 def test_win_radii_monotone():
     from stages.views.cluster import win_radii
 
-    r = win_radii(np.array([0, 1, 4, 100]))
+    r = win_radii(np.array([0, 1, 4, 100]), 6.0, 28.0)
     assert r[0] == pytest.approx(6.0) and r[-1] == pytest.approx(28.0)
     assert np.all(np.diff(r) > 0)
+    assert r[2] == pytest.approx(6.0 + 22.0 * 2 / 10)       # sqrt(4) / sqrt(100)
 
 
 def graph_tables() -> dict[str, pa.Table]:
@@ -200,8 +201,9 @@ def test_edge_style_orders_by_probability():
     from stages.views.graph import edge_style
 
     colors, radii = edge_style(np.array([0.0, 0.5, 1.0]))
-    assert np.all(np.diff(radii) > 0)
-    assert colors[0].tolist() == [68, 1, 84] and colors[-1].tolist() == [253, 231, 37]
+    assert np.all(np.diff(-radii) > 0)                        # screen points, growing
+    assert colors[-1].tolist() == [253, 231, 37]
+    assert colors[0].sum() > np.array([68, 1, 84]).sum()     # ramp starts above the darkest
 
 
 def extract_tables() -> dict[str, pa.Table]:
