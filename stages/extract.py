@@ -133,12 +133,12 @@ def action_vectors(df: pl.DataFrame, p: Params) -> pl.DataFrame:
     else:
         turn = [wrap_deg(pl.col(a).cast(pl.Float64)) for a in ("yaw", "pitch")]
     vx, vy = pl.col("velocity_x").cast(pl.Float64), pl.col("velocity_y").cast(pl.Float64)
-    return df.with_columns(
-        turn[0].alias("a_yaw"), turn[1].alias("a_pitch"),
-        (vx * yaw_r.cos() + vy * yaw_r.sin()).alias("forward"),
-        (vx * yaw_r.sin() - vy * yaw_r.cos()).alias("side"),
-        pl.col("velocity_z").cast(pl.Float64).alias("up"),
-    )
+    cols = [turn[0].alias("a_yaw"), turn[1].alias("a_pitch"),
+            (vx * yaw_r.cos() + vy * yaw_r.sin()).alias("forward"),
+            (vx * yaw_r.sin() - vy * yaw_r.cos()).alias("side"),
+            pl.col("velocity_z").alias("up")]
+    # stored as float32: fit on exactly the stored values so centroids stay inside their bounds
+    return df.with_columns([c.cast(pl.Float32) for c in cols])
 
 
 def fit_primitives(x: np.ndarray, fit_mask: np.ndarray, p: Params, warn) -> tuple[np.ndarray, np.ndarray]:
