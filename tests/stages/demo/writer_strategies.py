@@ -22,11 +22,8 @@ def _sticky(rng, shape, p_change, draw_value, dtype):
     return out
 
 
-def random_model(seed: int, n_frames: int, n_ents: int, p_nodelta: float, p_drop: float,
-                 max_back: int) -> DemoModel:
-    """A frame sequence with random walks, random stat changes and entities coming and going."""
-    rng = np.random.default_rng(seed)
-    n = n_frames
+def random_player(rng: np.random.Generator, n: int) -> PlayerTrack:
+    """A playerstate random walk with every field changing now and then."""
     p = PlayerTrack.zeros(n)
     walk = lambda size, step: np.cumsum(rng.integers(-step, step + 1, size), axis=0)  # noqa: E731
     p.origin[:] = np.clip(walk((n, 3), 320), -32768, 32767)
@@ -42,9 +39,14 @@ def random_model(seed: int, n_frames: int, n_ents: int, p_nodelta: float, p_drop
         getattr(p, name)[:] = _sticky(rng, (n, 3), 0.1, lambda s: rng.integers(-128, 128, s), np.int8)
     p.blend[:] = _sticky(rng, (n, 4), 0.1, lambda s: rng.integers(0, 256, s), np.uint8)
     p.stats[:] = _sticky(rng, (n, 32), 0.08, lambda s: rng.integers(-32768, 32768, s), np.int16)
+    return p
 
-    numbers = np.sort(rng.choice(np.arange(1, 1024), n_ents, replace=False))
-    e = EntityTrack.zeros(n, numbers)
+
+def random_entities(rng: np.random.Generator, n: int, numbers) -> EntityTrack:
+    """Entities ``numbers`` coming and going, walking, changing model/frame/skin/effects."""
+    walk = lambda size, step: np.cumsum(rng.integers(-step, step + 1, size), axis=0)  # noqa: E731
+    n_ents = len(numbers)
+    e = EntityTrack.zeros(n, np.asarray(numbers))
     e.present[:] = _sticky(rng, (n, n_ents), 0.2, lambda s: rng.random(s) < 0.7, bool)
     e.origin[:] = np.clip(walk((n, n_ents, 3), 200), -32768, 32767)
     e.angles[:] = _sticky(rng, (n, n_ents, 3), 0.3, lambda s: rng.integers(0, 256, s), np.uint8)
@@ -55,6 +57,18 @@ def random_model(seed: int, n_frames: int, n_ents: int, p_nodelta: float, p_drop
         getattr(e, name)[:] = _sticky(rng, (n, n_ents), 0.1, lambda s: rng.choice(_WIDE, s), np.int64)
     e.solid[:] = _sticky(rng, (n, n_ents), 0.1, lambda s: rng.choice([0, 31, 8290, 32767], s), np.int32)
     e.event[:] = np.where(rng.random((n, n_ents)) < 0.1, rng.integers(1, 256, (n, n_ents)), 0)
+    return e
+
+
+def random_model(seed: int, n_frames: int, n_ents: int, p_nodelta: float, p_drop: float,
+                 max_back: int) -> DemoModel:
+    """A frame sequence with random walks, random stat changes and entities coming and going."""
+    rng = np.random.default_rng(seed)
+    n = n_frames
+    p = random_player(rng, n)
+
+    numbers = np.sort(rng.choice(np.arange(1, 1024), n_ents, replace=False))
+    e = random_entities(rng, n, numbers)
 
     b = EntityTrack.zeros(1, numbers)
     b.present[0] = rng.random(n_ents) < 0.5
