@@ -45,6 +45,10 @@ from .delta import E, ENTITY_ZERO, P, PLAYER_ZERO, parse_delta_entity, parse_ent
 from .messages import DISPATCH
 from .mvd_messages import (MvdColumns, PayloadView, parse_packet_playerstate, parse_svc_payload,
                            pickup_events, player_entities)
+try:  # the compiled fast path needs numba
+    from .mvd2_fast import decode_fast
+except ImportError:  # pragma: no cover - numba is a dependency
+    decode_fast = None  # type: ignore[assignment]
 from .protocol import (CS_MAXCLIENTS, CS_PLAYERSKINS, CS_SOUNDS, MAX_CLIENTS, MAX_CONFIGSTRINGS,
                        MAX_EDICTS, MAX_SOUNDS, MVD_CLIENTNUM_NONE, MVD_MAGIC, MVD_MAX_MSGLEN,
                        MVD_SVCMD_BITS, MVD_SVCMD_MASK, MVF, PM_NORMAL, PPS, PROTOCOL_VERSION_MVD,
@@ -350,7 +354,8 @@ class MvdDecoder:
         if number not in self.ent_inuse:
             return None
         client = number - 1
-        if 0 <= client < self.maxclients and self.ps_inuse[client] and self.ps[client][_PT] == PM_NORMAL:
+        if (0 <= client < self.maxclients and client != self.dummy and self.ps_inuse[client]
+                and self.ps[client][_PT] == PM_NORMAL):
             return tuple(self.ps[client][_PO:_PO + 3])  # type: ignore[return-value]
         return tuple(self.ents[number][_EO:_EO + 3])  # type: ignore[return-value]
 
@@ -395,11 +400,14 @@ def _atoi(s: str | None) -> int:
 # ---------------------------------------------------------------------------
 
 
-def decode_mvd2(buf: bytes, *, path: str = "") -> MvdColumns:
+def decode_mvd2(buf: bytes, *, path: str = "", fast: bool | None = None) -> MvdColumns:
     """Decode a whole (inflated) .mvd2 buffer into columns (``reader.py`` contract).
 
     The first fault ends decoding with one ``errors`` entry at its byte
-    offset; everything decoded before it is kept.
+    offset; everything decoded before it is kept. ``fast`` (default: when
+    numba is installed) first tries the compiled path (``mvd2_fast``); a file
+    it cannot decode to the end goes through the Python path, which names the
+    fault.
 
     Parameters
     ----------
@@ -407,6 +415,8 @@ def decode_mvd2(buf: bytes, *, path: str = "") -> MvdColumns:
         The whole file, gunzipped.
     path : str
         For messages only.
+    fast : bool, optional
+        Force (True) or skip (False) the compiled path.
 
     Returns
     -------
@@ -414,6 +424,10 @@ def decode_mvd2(buf: bytes, *, path: str = "") -> MvdColumns:
         Filled columns; ``reader.decode_bytes`` adds ids and status and calls
         ``to_tables``.
     """
+    if (fast is None and decode_fast is not None) or fast:
+        cols = decode_fast(buf, MvdDecoder) if buf[:4] == MVD_MAGIC else None
+        if cols is not None:
+            return cols
     cols = MvdColumns()
     cols.meta.update(format="mvd2", playernum=-1)
     dec = MvdDecoder(buf, cols)

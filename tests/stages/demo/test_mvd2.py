@@ -240,3 +240,27 @@ def test_any_prefix_keeps_the_frames_of_its_whole_blocks(raw: bytes, cut: int) -
                      if i == len(offs) or o + 2 + struct.unpack_from("<H", raw, o)[0] > cut)
     assert err[0]["offset"] == (offs[first_bad] if first_bad < len(offs) else cut)
     assert t["demos"]["frames"][0].as_py() == first_bad
+
+
+def test_compiled_path_equals_python_path(raw: bytes) -> None:
+    from stages.demo.mvd2 import decode_mvd2
+    from stages.demo.mvd2_fast import decode_fast
+
+    assert decode_fast is not None
+    fast, slow = decode_mvd2(raw, fast=True), decode_mvd2(raw, fast=False)
+    assert type(fast).__name__ == "MvdColumns" and fast.meta == slow.meta
+    a, b = fast.to_tables("id", "p"), slow.to_tables("id", "p")
+    for name in a:
+        assert a[name].equals(b[name]), name
+
+
+def test_compiled_path_hands_faults_to_python(raw: bytes) -> None:
+    from stages.demo.mvd2 import MvdDecoder, decode_mvd2
+    from stages.demo.mvd2_fast import decode_fast
+
+    offs = block_offsets(raw)
+    cut = raw[:offs[300] + 7]
+    assert decode_fast(cut, MvdDecoder) is None
+    assert decode_mvd2(cut, fast=True).errors == decode_mvd2(cut, fast=False).errors == [
+        (offs[300], "block of %d bytes truncated at end of file"
+         % struct.unpack_from("<H", raw, offs[300])[0])]

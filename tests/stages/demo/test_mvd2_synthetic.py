@@ -67,6 +67,10 @@ ORIGIN, MODEL, EVENT, REMOVE = U.ORIGIN1 | U.ORIGIN2 | U.ORIGIN3, U.MODEL, U.EVE
 
 
 def demo() -> bytes:
+    return mvd(*_blocks())
+
+
+def _blocks() -> list[bytes]:
     p0_base = player(0, PPS.M_TYPE | PPS.M_ORIGIN | PPS.M_ORIGIN2 | PPS.VIEWANGLES | PPS.STATS,
                      b"\0", struct.pack("<3h", 800, -160, 24), struct.pack("<2h", -4096, 16384),
                      stats({1: 100, 8: CS_ITEMS + 3, 14: 0}))
@@ -89,7 +93,7 @@ def demo() -> bytes:
     block3 = (b"\x06" + frame_body([], [entity(5, U.ORIGIN1, struct.pack("<h", 160))])
               + bytes([0x08]) + bytes([len(uni), 0]) + uni
               + bytes([0x0A]) + bytes([len(te)]) + te)
-    return mvd(block0, block1, block2, block3)
+    return [block0, block1, block2, block3]
 
 
 @pytest.fixture(scope="module")
@@ -165,3 +169,33 @@ def test_unknown_payload_op_ends_only_that_payload() -> None:
     assert not cols.errors and cols.n_frames == 2 and cols.meta["mvd_payloads_cut"] == 1
     t = cols.to_tables("id", "p")
     assert pl.from_arrow(t["events"]).filter(pl.col("kind") == "print")["text"].to_list() == ["still here"]
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_both_paths_agree_on_the_synthetic_demo(fast: bool) -> None:
+    from stages.demo.mvd2 import decode_mvd2
+
+    a = decode_mvd2(demo(), fast=fast).to_tables("id", "p")
+    b = decode_mvd2(demo(), fast=False).to_tables("id", "p")
+    for name in a:
+        assert a[name].equals(b[name]), name
+
+
+def test_a_new_serverdata_starts_a_new_map() -> None:
+    """A second serverdata (map change) restarts players, entities and configstrings;
+    frames go on counting (the compiled path leaves such files to the Python one)."""
+    from stages.demo.mvd2 import MvdDecoder, decode_mvd2
+    from stages.demo.mvd2_fast import decode_fast
+
+    second = {**CONFIG, 0: "Second Map", CS_MODELS + 1: "maps/two.bsp"}
+    del second[CS_MODELS + 2]
+    e5 = entity(5, ORIGIN, struct.pack("<3h", 8, 8, 8))  # no model: the old one is gone
+    data = mvd(*_blocks(), serverdata(second, -1, frame_body([], [e5])))
+    assert decode_fast(data, MvdDecoder) is None
+    t = {k: pl.from_arrow(v) for k, v in decode_mvd2(data).to_tables("id", "p").items()}
+    assert t["demos"]["frames"][0] == 5 and t["demos"]["map"][0] == "two"
+    last = t["entities"].filter(pl.col("frame") == 4)
+    assert last["number"].to_list() == [5] and last["modelindex"].to_list() == [0]
+    assert t["frames"]["frame"].max() == 3  # nobody in the game on the new map
+    names = t["configstrings"].filter(pl.col("index") == 0).sort("frame")
+    assert names.select("frame", "value").rows() == [(-1, "Test Map"), (4, "Second Map")]

@@ -1,0 +1,322 @@
+"""Compiled fast path of the .mvd2 decoder (numba), the same shape as the Python one.
+
+``scan`` walks all blocks and messages in one compiled loop: every frame body
+(packet players and packet entities, with ``dm2_fast``'s entity primitives)
+goes straight into snapshot arrays, and every other message is only located
+and stepped over by its exact length. Those messages (serverdata strings,
+configstrings, prints, unicasts, multicasts, sounds; about 1,000 in 5 minutes
+of play) are then read, in stream order, by the Python decoder's own handlers.
+
+Any fault, or a second serverdata, makes the fast path give up (``None``):
+``mvd2.decode_mvd2`` then runs the Python path, which names the exact fault.
+So the fast path only returns files it decodes to the end, and its tables
+equal the Python path's (tested).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .bytereader import ByteReader, DemoError
+from .delta import ENTITY_FIELDS, PLAYER_FIELDS, STATS0
+from .dm2_fast import delta_entity, entity_bits, i8, i16, i32, string_end, u8, u16, u32
+from .mvd_messages import MvdColumns
+from .protocol import CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MVD_MAX_MSGLEN
+
+NE, NP = len(ENTITY_FIELDS), len(PLAYER_FIELDS)
+PAD = 1024  # zero bytes after the file: a composite may overrun this far before its check
+OK, ERR = 0, 1
+SIDE_WIDTH = 7  # op, extra bits, offset of the command byte, block end, frames before,
+#                 frames before the block, offset after the message
+
+
+@njit(cache=True)
+def packet_playerstate(b, o, bits, s):
+    """Apply an MVD packet playerstate (``PPS`` bits) to row ``s``; as
+    ``mvd_messages.parse_packet_playerstate``."""
+    if bits & 1:
+        s[0] = u8(b, o); o += 1
+    if bits & 2:
+        s[1], s[2] = i16(b, o), i16(b, o + 2); o += 4
+    if bits & 4:
+        s[3] = i16(b, o); o += 2
+    if bits & 8:
+        s[13], s[14], s[15] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
+    if bits & 16:
+        s[16], s[17] = i16(b, o), i16(b, o + 2); o += 4
+    if bits & 32:
+        s[18] = i16(b, o); o += 2
+    if bits & 64:
+        s[19], s[20], s[21] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
+    if bits & 512:
+        s[22] = u8(b, o); o += 1
+    if bits & 1024:
+        s[23] = u8(b, o); o += 1
+    if bits & 2048:
+        s[24], s[25], s[26] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
+    if bits & 4096:
+        s[27], s[28], s[29] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
+    if bits & 128:
+        for k in range(4):
+            s[30 + k] = u8(b, o + k)
+        o += 4
+    if bits & 256:
+        s[34] = u8(b, o); o += 1
+    if bits & 8192:
+        s[35] = u8(b, o); o += 1
+    if bits & 16384:
+        mask = u32(b, o)
+        o += 4
+        for k in range(32):
+            if mask & (1 << k):
+                s[STATS0 + k] = i16(b, o)
+                o += 2
+    return o
+
+
+@njit(cache=True)
+def _serverdata(b, o, end, extra):
+    """-> (offset of the baseline frame, maxclients, dummy), or (-1, 0, 0) if not readable
+    here (the Python path then reads it and names what is wrong)."""
+    if i32(b, o) != 37:
+        return -1, 0, 0
+    version = u16(b, o + 4)
+    o += 6
+    flags = extra
+    if version >= 2012:
+        flags = u16(b, o)
+        o += 2
+    if version < 2009 or version > 2013 or (version >= 2011 and flags & ~3):
+        return -1, 0, 0
+    o = string_end(b, o + 4, end)
+    if o < 0:
+        return -1, 0, 0
+    dummy = i16(b, o)
+    o += 2
+    maxclients = 0
+    while True:
+        if o + 2 > end:
+            return -1, 0, 0
+        index = u16(b, o)
+        o += 2
+        if index == MAX_CONFIGSTRINGS:
+            break
+        if index > MAX_CONFIGSTRINGS:
+            return -1, 0, 0
+        start = o
+        o = string_end(b, o, end)
+        if o < 0:
+            return -1, 0, 0
+        if index == CS_MAXCLIENTS:  # atoi
+            maxclients = 0
+            for k in range(start, o - 1):
+                if b[k] < 48 or b[k] > 57 or maxclients > MAX_CLIENTS:
+                    break
+                maxclients = maxclients * 10 + (b[k] - 48)
+    if maxclients < 1 or maxclients > MAX_CLIENTS or dummy < -1 or dummy >= maxclients:
+        return -1, 0, 0
+    return o, maxclients, dummy
+
+
+@njit(cache=True)
+def _skip(b, op, extra, o, end, maxclients):
+    """Offset after the non-frame message ``op`` whose body starts at ``o``; -1 on a fault."""
+    if op == 1:  # nop
+        return o
+    if op == 5:  # configstring
+        if u16(b, o) >= MAX_CONFIGSTRINGS:
+            return -1
+        return string_end(b, o + 2, end)
+    if op == 8 or op == 9:  # unicast: length, client, payload
+        if u8(b, o + 1) >= maxclients:
+            return -1
+        return o + 2 + (u8(b, o) | (extra << 8))
+    if op == 10 or op == 13:  # multicast to all: length, payload
+        return o + 1 + (u8(b, o) | (extra << 8))
+    if 11 <= op <= 15:  # multicast PHS/PVS: length, leafnum, payload
+        return o + 3 + (u8(b, o) | (extra << 8))
+    if op == 16:  # sound
+        flags = u8(b, o)
+        o += 2 + (flags & 1) + ((flags >> 1) & 1) + ((flags >> 4) & 1)
+        if (u16(b, o) >> 3) >= MAX_EDICTS:
+            return -1
+        return o + 2
+    if op == 17:  # print
+        return string_end(b, o + 1, end)
+    return -1
+
+
+@njit(cache=True)
+def _grow(a, need):
+    if need <= a.shape[0]:
+        return a
+    new = np.empty((max(need, 2 * a.shape[0]),) + a.shape[1:], dtype=a.dtype)
+    new[:a.shape[0]] = a
+    return new
+
+
+@njit(cache=True)
+def scan(b, size):
+    """Decode ``b[:size]`` (``b`` padded by PAD zero bytes, magic already checked).
+
+    Returns ``(status, gun_seen, n_frames, p_frame, p_client, p_state, n_players,
+    e_frame, e_num, e_state, n_ents, side, n_side)``.
+    """
+    ps = np.zeros((MAX_CLIENTS, NP), np.int64)
+    ps_inuse = np.zeros(MAX_CLIENTS, np.bool_)
+    ent = np.zeros((MAX_EDICTS, NE), np.int64)
+    ent_inuse = np.zeros(MAX_EDICTS, np.bool_)
+    evented = np.zeros(MAX_EDICTS, np.int64)
+    p_cap, e_cap = size // 16 + 64, size // 2 + 1024
+    p_frame = np.empty(p_cap, np.int64)
+    p_client = np.empty(p_cap, np.int64)
+    p_state = np.empty((p_cap, NP), np.int64)
+    e_frame = np.empty(e_cap, np.int64)
+    e_num = np.empty(e_cap, np.int64)
+    e_state = np.empty((e_cap, NE), np.int64)
+    side = np.empty((256, SIDE_WIDTH), np.int64)
+    nf = npl = ne = ns = 0
+    maxclients, dummy, gun_seen = 0, -1, False
+    at = 4
+    while True:
+        if at + 2 > size:
+            return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+        n = u16(b, at)
+        if n == 0:
+            return OK, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+        o, end = at + 2, at + 2 + n
+        if n > MVD_MAX_MSGLEN or end > size:
+            return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+        block_nf = nf
+        while o < end:
+            cmd = u8(b, o)
+            op, extra = cmd & 31, cmd >> 5
+            if op == 6 and maxclients:
+                o += 1
+            else:  # a message we only locate; serverdata is followed by its baseline frame
+                if op == 4 and not maxclients:
+                    nxt, maxclients, dummy = _serverdata(b, o + 1, end, extra)
+                elif maxclients and op != 4:
+                    nxt = _skip(b, op, extra, o + 1, end, maxclients)
+                else:  # a second serverdata (new map) or data before the first: Python path
+                    nxt = -1
+                if nxt < 0 or nxt > end:
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+                side = _grow(side, ns + 1)
+                side[ns, 0], side[ns, 1], side[ns, 2], side[ns, 3] = op, extra, o, end
+                side[ns, 4], side[ns, 5], side[ns, 6] = nf, block_nf, nxt
+                ns += 1
+                o = nxt
+                if op != 4:
+                    continue
+            # ---- frame body: portal bits, packet players, packet entities ----
+            o += 1 + u8(b, o)
+            while True:
+                if o + 1 > end:
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+                num = u8(b, o)
+                if num == 255:
+                    o += 1
+                    break
+                if num >= maxclients or o + 3 > end:
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+                bits = u16(b, o + 1)
+                gun_seen = gun_seen or (bits & 512) != 0
+                o = packet_playerstate(b, o + 3, bits, ps[num])
+                ps_inuse[num] = not bits & 32768
+            nev = 0
+            while True:
+                if o >= end:
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+                num, bits, o = entity_bits(b, o)
+                if num == 0:
+                    break
+                if num >= MAX_EDICTS or o > end:
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+                o = delta_entity(b, o, bits, ent[num])
+                ent_inuse[num] = not bits & 64
+                if bits & 32 and ent_inuse[num]:
+                    evented[nev] = num
+                    nev += 1
+            if o > end:
+                return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+            # ---- snapshot ----
+            p_frame, p_client, p_state = (_grow(p_frame, npl + maxclients),
+                                          _grow(p_client, npl + maxclients),
+                                          _grow(p_state, npl + maxclients))
+            for c in range(maxclients):
+                if ps_inuse[c] and c != dummy:
+                    p_frame[npl], p_client[npl] = nf, c
+                    p_state[npl] = ps[c]
+                    npl += 1
+            e_frame, e_num, e_state = (_grow(e_frame, ne + MAX_EDICTS), _grow(e_num, ne + MAX_EDICTS),
+                                       _grow(e_state, ne + MAX_EDICTS))
+            for k in range(1, MAX_EDICTS):
+                if ent_inuse[k]:
+                    e_frame[ne], e_num[ne] = nf, k
+                    e_state[ne] = ent[k]
+                    ne += 1
+            for k in range(nev):
+                ent[evented[k], 18] = 0
+            nf += 1
+        at = end
+
+
+def decode_fast(buf: bytes, decoder_cls: type) -> MvdColumns | None:
+    """The whole file through ``scan`` and the Python message handlers; None on any fault.
+
+    ``decoder_cls`` is ``mvd2.MvdDecoder`` (passed in to keep the import one-way).
+    """
+    b = np.frombuffer(buf + bytes(PAD), dtype=np.uint8)
+    (status, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side,
+     ns) = scan(b, len(buf))
+    if status != OK:
+        return None
+    cols = MvdColumns()
+    cols.meta.update(format="mvd2", playernum=-1)
+    cols.gun_seen = bool(gun_seen)
+    dec = decoder_cls(buf, cols)
+    snap = _Snapshots(e_frame[:ne], e_num[:ne], e_state[:ne], p_frame[:npl], p_client[:npl],
+                      p_state[:npl])
+    dec.entity_origin = snap.origin_at(dec)  # sounds: positions from the snapshots
+    try:
+        for op, extra, at, end, before, block_before, after in side[:ns].tolist():
+            cols.mvd_frames, dec.block_frame = before, block_before
+            r = ByteReader(buf, at + 1, end)
+            if op == 4:
+                dec.parse_serverdata_header(r, extra)
+            else:
+                dec._ops[op](r, extra)
+            if r.offset != after:
+                return None
+    except DemoError:
+        return None
+    cols.mvd_frames = nf
+    from .mvd2 import finish_arrays
+
+    finish_arrays(cols, p_frame[:npl], p_client[:npl], p_state[:npl], e_frame[:ne], e_num[:ne],
+                  e_state[:ne])
+    return cols
+
+
+class _Snapshots:
+    """Entity origins as they were when a message was read: the snapshot of the last
+    frame before it, in-game players placed from their playerstates."""
+
+    def __init__(self, e_frame, e_num, e_state, p_frame, p_client, p_state) -> None:
+        from .mvd_messages import player_entities
+
+        self.key = e_frame * MAX_EDICTS + e_num  # ascending: frames in order, numbers sorted
+        self.origin = e_state[:, 8:11].copy()
+        rows, pose = player_entities(p_frame, p_client, p_state, e_frame, e_num)
+        self.origin[rows] = pose[:, :3]
+
+    def origin_at(self, dec):
+        def origin(number: int) -> tuple[int, int, int] | None:
+            key = (dec.frame_count - 1) * MAX_EDICTS + number
+            i = int(np.searchsorted(self.key, key))
+            if i < len(self.key) and self.key[i] == key:
+                return tuple(int(v) for v in self.origin[i])  # type: ignore[return-value]
+            return None
+        return origin
