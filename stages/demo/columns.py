@@ -159,7 +159,7 @@ class DemoColumns:
         the name table, so no Python object is made per row."""
         names = [None] + self.configstrings[CS_MODELS + 1:CS_MODELS + MAX_MODELS]
         ok = (index > 0) & (index < MAX_MODELS)
-        return pa.array(names, pa.string()).take(pa.array(np.where(ok, index, 0).astype(np.int32)))
+        return gather_strings(names, np.where(ok, index, 0))
 
     def map_name(self) -> str | None:
         bsp = self.configstrings[CS_MODELS + 1]
@@ -300,6 +300,27 @@ def _repeat(value: str, n: int) -> pa.Array:
     raw = value.encode()
     offsets = np.arange(n + 1, dtype=np.int32) * len(raw)
     return pa.StringArray.from_buffers(n, pa.py_buffer(offsets), pa.py_buffer(raw * n))
+
+
+def gather_strings(names: Sequence[str | None], index: np.ndarray) -> pa.Array:
+    """``names[index]`` as an Arrow string column (None -> null), from numpy buffers:
+    a padded byte matrix of the few distinct names, gathered and compacted."""
+    enc = [b"" if v is None else v.encode() for v in names]
+    width = max((len(e) for e in enc), default=0)
+    table = np.zeros((len(enc), max(width, 1)), np.uint8)
+    lengths = np.zeros(len(enc), np.int64)
+    for i, e in enumerate(enc):
+        table[i, :len(e)] = np.frombuffer(e, np.uint8)
+        lengths[i] = len(e)
+    index = np.asarray(index, np.int64)
+    lens = lengths[index]
+    offsets = np.zeros(len(index) + 1, np.int32)
+    np.cumsum(lens, out=offsets[1:])
+    data = table[index][np.arange(table.shape[1]) < lens[:, None]]
+    valid = np.array([v is not None for v in names], bool)[index]
+    bitmap = None if valid.all() else pa.py_buffer(np.packbits(valid, bitorder="little"))
+    return pa.StringArray.from_buffers(len(index), pa.py_buffer(offsets), pa.py_buffer(data),
+                                       bitmap, null_count=int((~valid).sum()))
 
 
 def _concat(chunks: list[tuple[np.ndarray, ...]], dtypes: tuple, width: int) -> tuple[np.ndarray, ...]:

@@ -11,6 +11,7 @@ emitted with ``valid = False`` and counted, exactly once.
 
 from __future__ import annotations
 
+import bisect
 import struct
 from collections.abc import Iterator
 
@@ -19,7 +20,7 @@ import numpy as np
 import pyarrow as pa
 
 from .bytereader import COORD_SCALE, ByteReader, DemoError
-from .columns import DemoColumns
+from .columns import DemoColumns, gather_strings
 from .delta import (ENTITY_ZERO, PLAYER_ZERO, STATS0, carry_over, parse_delta_entity,
                     parse_entity_bits, parse_playerstate)
 from .messages import DISPATCH_LIST
@@ -30,7 +31,7 @@ try:  # the compiled fast path needs numba
 except ImportError:  # pragma: no cover
     FAST_ERR, FAST_NONE, scan_bytes = 2, 0, None
 from .protocol import (CS_ITEMS, CS_MAXCLIENTS, CS_PLAYERSKINS, CS_SOUNDS, DM2_END_OF_DEMO,
-                       MAX_EDICTS, MAX_MSGLEN, MAX_SOUNDS, STAT_PICKUP_STRING, TE, UPDATE_BACKUP,
+                       MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MAX_MSGLEN, MAX_SOUNDS, STAT_PICKUP_STRING, TE, UPDATE_BACKUP,
                        UPDATE_MASK, U, Svc)
 
 _I32 = struct.Struct("<i").unpack_from
@@ -39,6 +40,8 @@ _SVC_PLAYERINFO = int(Svc.PLAYERINFO)
 _SVC_PACKETENTITIES = int(Svc.PACKETENTITIES)
 _SVC_SERVERDATA = int(Svc.SERVERDATA)
 _SVC_SPAWNBASELINE = int(Svc.SPAWNBASELINE)
+_SVC_CONFIGSTRING = int(Svc.CONFIGSTRING)
+_I16 = struct.Struct("<h").unpack_from
 _FAST_OPS = np.array([Svc.MUZZLEFLASH, Svc.MUZZLEFLASH2, Svc.TEMP_ENTITY, Svc.SOUND], np.int64)
 _TE_NAMES = {int(t): t.name.lower() for t in TE}
 _PICKUP = STATS0 + STAT_PICKUP_STRING
@@ -237,34 +240,67 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     cols = DemoColumns()
     cols.meta["format"] = "dm2"
     st = Dm2State(cols)
-    side = side[:ns]
-    pickups = f_ps[:nf, _PICKUP].tolist()
-    sf, valid, offs = f_sf[:nf].tolist(), f_valid[:nf].tolist(), f_off[:nf].tolist()
-    done = 0
+    side, sf = side[:ns], f_sf[:nf]
+    sf_list = sf.tolist()
+    rest = side[~np.isin(side[:, 0], _FAST_OPS)]
+    cs_rows: list[tuple[int, int]] = []  # (configstrings row, frames before it)
+    history: dict[int, list[tuple[int, str]]] = {}  # index -> (frames before, value)
     try:
-        for op, start, end, before, after in side[~np.isin(side[:, 0], _FAST_OPS), :5].tolist():
-            while done < before:
-                cols.event_key = offs[done]
-                st.frame_done(sf[done], valid[done], pickups[done])
-                done += 1
-            if op == _SVC_SPAWNBASELINE:  # decoded by the scan; st.baselines is not used here
-                continue
+        for op, start, end, before, after in rest[:, :5].tolist():
+            st.frame = sf_list[before - 1] if before else -1
             cols.event_key = start
-            r = ByteReader(buf, start + 1, end)
-            DISPATCH_LIST[op](r, st)
-            if r.offset != after:
-                return None
+            if op == _SVC_CONFIGSTRING:
+                index = _I16(buf, start + 1)[0]
+                if not 0 <= index < MAX_CONFIGSTRINGS:
+                    return None
+                value = buf[start + 3:after - 1].decode("latin-1")
+                cs_rows.append((cols.set_configstring(st.frame, index, value), before))
+                history.setdefault(index, []).append((before, value))
+                if CS_PLAYERSKINS <= index < CS_PLAYERSKINS + MAX_CLIENTS:
+                    st.names[index - CS_PLAYERSKINS] = value.split("\\", 1)[0]
+            elif op != _SVC_SPAWNBASELINE:  # baselines were decoded by the scan
+                r = ByteReader(buf, start + 1, end)
+                DISPATCH_LIST[op](r, st)
+                if r.offset != after:
+                    return None
     except DemoError:
         return None
-    for k in range(done, nf):
-        cols.event_key = offs[k]
-        st.frame_done(sf[k], valid[k], pickups[k])
-    st.finish()
-    _fast_events(cols, st, side, f_sf[:nf])
-    cols.add_frame_arrays(np.full(nf, st.playernum, np.int64), np.ones(nf, bool), f_sf[:nf],
+    _date_configstrings(cols, cs_rows, sf_list)
+    _fast_pickups(cols, st, history, f_ps[:nf, _PICKUP], f_valid[:nf], sf, f_off[:nf])
+    _fast_events(cols, st, side, sf)
+    cols.add_frame_arrays(np.full(nf, st.playernum, np.int64), np.ones(nf, bool), sf,
                           f_valid[:nf], f_ps[:nf])
     cols.add_entity_arrays(e_frame[:ne], e_num[:ne], e_st[:ne])
     return cols
+
+
+def _date_configstrings(cols: DemoColumns, rows: list[tuple[int, int]], sf: list[int]) -> None:
+    """A value sent after frame k holds from frame k+1 (the next one stored, or the one
+    after the last); before the first frame, from the start (-1), as in the Python path."""
+    for row, before in rows:
+        if before:
+            cols.set_configstring_frame([row], sf[before] if before < len(sf) else sf[-1] + 1)
+
+
+def _fast_pickups(cols: DemoColumns, st: Dm2State, history: dict[int, list[tuple[int, str]]],
+                  stat: np.ndarray, valid: np.ndarray, sf: np.ndarray, offs: np.ndarray) -> None:
+    """``check_pickup`` over all valid frames at once; the item name is the configstring
+    value as it stood when that frame arrived."""
+    idx = np.nonzero(valid)[0]
+    vs = stat[idx]
+    prev = np.concatenate([[0], vs[:-1]])
+    hit = idx[(vs != prev) & (vs >= CS_ITEMS) & (vs < CS_PLAYERSKINS)]
+    items = []
+    for k, index in zip(hit.tolist(), stat[hit].tolist()):
+        past = history.get(index, [])
+        pos = bisect.bisect_right([b for b, _ in past], k)
+        items.append(past[pos - 1][1] if pos else None)
+    n = len(hit)
+    item = pa.array(items, pa.string())
+    cols.add_event_block(offs[hit], {
+        "frame": sf[hit], "kind": _const("pickup", n),
+        "client": np.full(n, st.playernum, np.int16), "index": stat[hit].astype(np.int32),
+        "item": item, "text": item})
 
 
 def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarray) -> None:
@@ -315,4 +351,4 @@ def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarr
 
 
 def _const(value: str, n: int) -> pa.Array:
-    return pa.array([value], pa.string()).take(pa.array(np.zeros(n, np.int32)))
+    return gather_strings([value], np.zeros(n, np.int64))

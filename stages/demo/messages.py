@@ -59,9 +59,15 @@ def parse_configstring(r: ByteReader, st: Dm2State) -> None:
     index = r.i16()
     if not 0 <= index < MAX_CONFIGSTRINGS:
         raise DemoError(f"configstring index {index} out of range", at)
-    value = r.string()
+    apply_configstring(st, index, r.string())
+
+
+def apply_configstring(st: Dm2State, index: int, value: str) -> None:
+    """Record a configstring: before the first frame it holds from the start (-1),
+    later from the next frame (dated when that frame is stored)."""
     row = st.cols.set_configstring(st.frame, index, value)
-    st.pending_cs.append(row)
+    if st.frame >= 0:
+        st.pending_cs.append(row)
     if CS_PLAYERSKINS <= index < CS_PLAYERSKINS + MAX_CLIENTS:
         st.names[index - CS_PLAYERSKINS] = value.split("\\", 1)[0]
 
