@@ -27,6 +27,9 @@ Facts a reader must get right, and how this one does:
 * The MVD's own spectator (the "dummy" client named in serverdata) is not a
   player: it has no ``frames`` rows, but messages addressed to it are events.
 * Entity events are one-frame values: an entity not listed has event 0.
+* A later serverdata (map change) restarts players, entities and
+  configstrings; frames go on counting. Model and item names are resolved
+  through the last map's configstrings (the ``demos`` row names that map).
 
 Errors never escape: a fault gives an ``errors`` row with its byte offset and
 the frames decoded before it are kept (``status = partial``).
@@ -43,8 +46,8 @@ import numpy as np
 from .bytereader import ByteReader, DemoError
 from .delta import E, ENTITY_ZERO, P, PLAYER_ZERO, parse_delta_entity, parse_entity_bits
 from .messages import DISPATCH
-from .mvd_messages import (MvdColumns, PayloadView, parse_packet_playerstate, parse_svc_payload,
-                           pickup_events, player_entities)
+from .mvd_messages import (MvdColumns, PayloadView, atoi, check_range, finish_arrays,
+                           parse_packet_playerstate, parse_svc_payload)
 try:  # the compiled fast path needs numba
     from .mvd2_fast import decode_fast
 except ImportError:  # pragma: no cover - numba is a dependency
@@ -190,13 +193,13 @@ class MvdDecoder:
             index = r.u16()
             if index == MAX_CONFIGSTRINGS:
                 break
-            _check(index, MAX_CONFIGSTRINGS, "configstring index", at)
+            check_range(index, MAX_CONFIGSTRINGS, "configstring index", at)
             self._set_configstring(cs_frame, index, r.string())
-        maxclients = _atoi(self.cols.configstrings[CS_MAXCLIENTS])
+        maxclients = atoi(self.cols.configstrings[CS_MAXCLIENTS])
         if not 1 <= maxclients <= MAX_CLIENTS:
             raise DemoError(f"invalid maxclients {maxclients}", at)
         if dummy != -1:
-            _check(dummy, maxclients, "MVD dummy client", at)
+            check_range(dummy, maxclients, "MVD dummy client", at)
         self.maxclients, self.dummy = maxclients, dummy
 
     def _set_configstring(self, frame: int, index: int, value: str) -> None:
@@ -211,7 +214,7 @@ class MvdDecoder:
     def _parse_configstring(self, r: ByteReader, extra: int) -> None:
         """u16 index, string; holds from the frame of its block (reliable data come first)."""
         at = r.offset
-        index = _check(r.u16(), MAX_CONFIGSTRINGS, "configstring index", at)
+        index = check_range(r.u16(), MAX_CONFIGSTRINGS, "configstring index", at)
         self._set_configstring(self.frame_count, index, r.string())
 
     # ---- frames ----------------------------------------------------------------
@@ -230,7 +233,7 @@ class MvdDecoder:
             number = r.u8()
             if number == MVD_CLIENTNUM_NONE:
                 return
-            _check(number, self.maxclients, "player number", at)
+            check_range(number, self.maxclients, "player number", at)
             bits = r.u16()
             if bits & _PPS_WEAPONINDEX:
                 self.cols.gun_seen = True
@@ -244,7 +247,7 @@ class MvdDecoder:
             number, bits = parse_entity_bits(r)
             if number == 0:
                 return
-            _check(number, MAX_EDICTS, "entity number", at)
+            check_range(number, MAX_EDICTS, "entity number", at)
             ents[number] = state = parse_delta_entity(r, ents[number], bits)
             self.mat[number] = state
             if bits & _U_REMOVE:
@@ -299,7 +302,7 @@ class MvdDecoder:
         """u8 length (| extra bits << 8), u8 client, svc messages for that client."""
         length = r.u8() | extra << 8
         at = r.offset
-        client = _check(r.u8(), self.maxclients, "unicast client", at)
+        client = check_range(r.u8(), self.maxclients, "unicast client", at)
         start = r.offset
         r.skip(length)  # the payload must lie inside this block
         self._payload(start, length, client)
@@ -338,7 +341,7 @@ class MvdDecoder:
         if flags & _SND_OFFSET:
             r.u8()
         at = r.offset
-        entity = _check(r.u16() >> 3, MAX_EDICTS, "sound entity", at)
+        entity = check_range(r.u16() >> 3, MAX_EDICTS, "sound entity", at)
         ev: dict[str, Any] = {"level": flags, "index": index, "entity": entity,
                               "text": self._sound_name(index)}
         if 1 <= entity <= self.maxclients:
@@ -361,38 +364,6 @@ class MvdDecoder:
 
     def _sound_name(self, index: int) -> str | None:
         return self.cols.configstrings[CS_SOUNDS + index] if 0 <= index < MAX_SOUNDS else None
-
-
-def finish_arrays(cols: MvdColumns, p_frame: np.ndarray, p_client: np.ndarray,
-                  p_state: np.ndarray, e_frame: np.ndarray, e_number: np.ndarray,
-                  e_state: np.ndarray) -> None:
-    """Player and entity snapshot columns into ``cols``, with player entities and pickups."""
-    n = len(p_frame)
-    cols.add_frame_arrays(p_client, np.zeros(n, bool), p_frame, np.ones(n, bool), p_state)
-    cols.add_entity_arrays(e_frame, e_number, e_state)
-    cols.player_entities = player_entities(p_frame, p_client, p_state, e_frame, e_number)
-    pickup_events(cols, p_client, p_frame, p_state)
-
-
-def _check(value: int, limit: int, what: str, offset: int) -> int:
-    """``value`` if ``0 <= value < limit``, else a ``DemoError`` naming ``what``."""
-    if not 0 <= value < limit:
-        raise DemoError(f"{what} {value} out of range [0, {limit})", offset)
-    return value
-
-
-def _atoi(s: str | None) -> int:
-    """C ``atoi``: leading integer of ``s``, 0 if none."""
-    digits = ""
-    for ch in (s or "").strip():
-        if ch.isdigit() or (not digits and ch in "+-"):
-            digits += ch
-        else:
-            break
-    try:
-        return int(digits)
-    except ValueError:
-        return 0
 
 
 # ---------------------------------------------------------------------------

@@ -21,7 +21,7 @@ from numba import njit
 from .bytereader import ByteReader, DemoError
 from .delta import ENTITY_FIELDS, PLAYER_FIELDS, STATS0
 from .dm2_fast import delta_entity, entity_bits, i8, i16, i32, string_end, u8, u16, u32
-from .mvd_messages import MvdColumns
+from .mvd_messages import MvdColumns, finish_arrays, player_entities
 from .protocol import CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MVD_MAX_MSGLEN
 
 NE, NP = len(ENTITY_FIELDS), len(PLAYER_FIELDS)
@@ -293,8 +293,6 @@ def decode_fast(buf: bytes, decoder_cls: type) -> MvdColumns | None:
     except DemoError:
         return None
     cols.mvd_frames = nf
-    from .mvd2 import finish_arrays
-
     finish_arrays(cols, p_frame[:npl], p_client[:npl], p_state[:npl], e_frame[:ne], e_num[:ne],
                   e_state[:ne])
     return cols
@@ -305,8 +303,6 @@ class _Snapshots:
     frame before it, in-game players placed from their playerstates."""
 
     def __init__(self, e_frame, e_num, e_state, p_frame, p_client, p_state) -> None:
-        from .mvd_messages import player_entities
-
         self.key = e_frame * MAX_EDICTS + e_num  # ascending: frames in order, numbers sorted
         self.origin = e_state[:, 8:11].copy()
         rows, pose = player_entities(p_frame, p_client, p_state, e_frame, e_num)

@@ -262,3 +262,35 @@ def pickup_events(cols: DemoColumns, client: np.ndarray, frame: np.ndarray,
 def deg16(raw: np.ndarray) -> np.ndarray:
     """i16 wire angles -> degrees in [-180, 180)."""
     return (((raw + 32768) % 65536) - 32768) * ANGLE16_SCALE
+
+
+def finish_arrays(cols: MvdColumns, p_frame: np.ndarray, p_client: np.ndarray,
+                  p_state: np.ndarray, e_frame: np.ndarray, e_number: np.ndarray,
+                  e_state: np.ndarray) -> None:
+    """Player and entity snapshot columns into ``cols``, with player entities and pickups."""
+    n = len(p_frame)
+    cols.add_frame_arrays(p_client, np.zeros(n, bool), p_frame, np.ones(n, bool), p_state)
+    cols.add_entity_arrays(e_frame, e_number, e_state)
+    cols.player_entities = player_entities(p_frame, p_client, p_state, e_frame, e_number)
+    pickup_events(cols, p_client, p_frame, p_state)
+
+
+def check_range(value: int, limit: int, what: str, offset: int) -> int:
+    """``value`` if ``0 <= value < limit``, else a ``DemoError`` naming ``what``."""
+    if not 0 <= value < limit:
+        raise DemoError(f"{what} {value} out of range [0, {limit})", offset)
+    return value
+
+
+def atoi(s: str | None) -> int:
+    """C ``atoi``: leading integer of ``s``, 0 if none."""
+    digits = ""
+    for ch in (s or "").strip():
+        if ch.isdigit() or (not digits and ch in "+-"):
+            digits += ch
+        else:
+            break
+    try:
+        return int(digits)
+    except ValueError:
+        return 0
