@@ -45,6 +45,8 @@ RUNS = pa.schema([
     f("time_s", pa.float64(), unit="s", doc="game time to the last goal; null when not solved"),
     f("human_s", pa.float64(), unit="s", doc="the human's time for the same pickups"),
     f("moves", pa.int32(), doc="steps the agent took"),
+    f("flagged", pa.int32(), doc="steps the model answered with a fallback (a situation without "
+                                 "a field, a state without successors)"),
     f("path", pa.list_(pa.int32()), doc="waypoints the agent entered (state agents: the "
                                         "waypoint nearest each state), repeats collapsed"),
     f("human_path", pa.list_(pa.int32()), doc="waypoints the human entered for the task"),

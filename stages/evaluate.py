@@ -195,6 +195,23 @@ def prediction_rows(fold: Fold, policy: BayesPolicy, params: Params) -> list[dic
 
 # --------------------------------------------------------------------- rollouts
 
+class _Flagged:
+    """An agent's step that counts the moves its model flagged as a fallback.
+
+    ``fn(node, situation) -> (node, flag)``; a truthy flag is a fallback (an
+    unknown situation or state), counted in ``runs.flagged``.
+    """
+
+    def __init__(self, fn) -> None:
+        self.fn = fn
+        self.flagged = 0
+
+    def __call__(self, node: int, situation: int) -> int:
+        nxt, flag = self.fn(node, situation)
+        self.flagged += bool(flag)
+        return int(nxt)
+
+
 def _rng(params: Params, fold: Fold, *keys: int) -> np.random.Generator:
     return np.random.default_rng([params.seed, fold.index, *keys])
 
@@ -242,14 +259,14 @@ def rollout_rows(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
                 rng = _rng(params, fold, task.task, rank, code)
                 if model == "potential_field":
                     pf.reset()
-                    run = R.run_task(lambda n, s: pf.step(n, s).node, spawn, task, wp_clock,
-                                     limit_s=params.limit_s)
+                    step = _Flagged(lambda n, s: pf.step(n, s))
+                    run = R.run_task(step, spawn, task, wp_clock, limit_s=params.limit_s)
                     start, visited = spawn, run.path
                 else:
-                    step = ((lambda n, s, rng=rng: policy.next_state(n, rng).value)
-                            if model == "bayes" else
-                            R.random_walk_step(tr["state"].to_numpy(), tr["next_state"].to_numpy(),
-                                               rng))
+                    walk = R.random_walk_step(tr["state"].to_numpy(), tr["next_state"].to_numpy(),
+                                              rng)
+                    step = _Flagged((lambda n, s, rng=rng: policy.next_state(n, rng))
+                                    if model == "bayes" else (lambda n, s: (walk(n, s), False)))
                     run = R.run_task(step, s0, task, st_clock, near_goal, params.limit_s)
                     start = s0
                     visited = R.nearest_nodes(st_xyz[np.asarray(run.path)], wp_xyz).tolist()
@@ -260,6 +277,7 @@ def rollout_rows(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
                              "goals_reached": run.goals_reached, "solved": run.solved,
                              "time_s": None if np.isnan(run.time_s) else run.time_s,
                              "human_s": task.human_s, "moves": len(run.path) - 1,
+                             "flagged": step.flagged,
                              "path": R.collapse(visited).tolist(),
                              "human_path": list(task.human_path)})
     rows = []

@@ -197,9 +197,14 @@ def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, map_name: str, nam
         def val(metric: str) -> str:
             x = m.filter((pl.col("metric") == metric) & (pl.col("model") == agent))
             return (f"{_fmt(x['value'][0])} ({x['steps'][0]})" if x.height else "n/a")
+        moves = int(a["moves"].sum())
+        flagged = int(a["flagged"].sum()) if "flagged" in a.columns else 0
+        share = f"{flagged / moves:.0%}" if moves else "n/a"
         out.append(f"### {agent}\n\nsolved: {val('table1_solved')} runs; time ratio to the "
                    f"human: {val('table1_time_ratio')} solved runs; visit JSD: "
-                   f"{val('visit_jsd')} visits\n\n"
+                   f"{val('visit_jsd')} visits; fallback moves: {flagged} of {moves} "
+                   f"({share}; a situation the field was never trained on, or a state "
+                   "without observed successors)\n\n"
                    + _table(["task", "goal waypoints", "human s", *[f"SP {s}" for s in spawns]],
                             rows))
     return "\n\n".join(out)
