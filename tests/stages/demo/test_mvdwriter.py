@@ -70,13 +70,11 @@ def check_mvd_roundtrip(model: MvdModel) -> dict:
     np.testing.assert_array_equal(ents["anim_frame"].to_numpy(), e.frame[fi, ei])
     client = e.numbers[ei] - 1
     is_pl = client < n_clients
-    pm = np.array([model.players[c].pm_type[f] if ok else -1
-                   for c, f, ok in zip(client, fi, is_pl)])
-    inn = np.array([model.ingame[f, c] if ok else False for c, f, ok in zip(client, fi, is_pl)])
-    first = is_pl & inn & (pm == 0)
-    want = e.origin[fi, ei].astype(np.float64)
-    for row in np.flatnonzero(first):
-        want[row] = model.players[client[row]].origin[fi[row]]
+    cc = np.clip(client, 0, n_clients - 1)
+    pm = np.stack([p.pm_type for p in model.players], axis=1)[fi, cc]
+    first = is_pl & model.ingame[fi, cc] & (pm == 0)
+    ps_origin = np.stack([p.origin for p in model.players], axis=1)[fi, cc]
+    want = np.where(first[:, None], ps_origin, e.origin[fi, ei]).astype(np.float64)
     for k, a in enumerate("xyz"):
         np.testing.assert_array_equal(ents[f"origin_{a}"].to_numpy(), want[:, k] / 8.0)
     signed = e.angles[fi, ei, 1].astype(np.int8) * 360.0 / 256.0
