@@ -26,6 +26,9 @@ MODELS = pa.schema([
     f("fit_error", pa.float64(), doc="eq. 2 error summed over situations"),
     f("goal_reach", pa.float64(),
       doc="share of patterns (start != goal) whose goal the field agent reaches"),
+    f("goal_reach_control", pa.float64(),
+      doc="the same share when each pattern is run in another situation's field"),
+    f("goal_reach_patterns", pa.int32(), doc="patterns tried"),
 ])
 
 FORCES = pa.schema([
@@ -48,6 +51,9 @@ GOAL_REACH = pa.schema([
     f("max_steps", pa.int32()),
     f("reached", pa.bool_()),
     f("ends_in_change", pa.bool_(), doc="the pattern ended with a situation change"),
+    f("control_reached", pa.bool_(),
+      doc="reached from the same start in the previous pattern's (different) situation; "
+          "null when that situation is the same"),
 ])
 
 TABLES = {"models": MODELS, "forces": FORCES, "goal_reach": GOAL_REACH}

@@ -121,6 +121,9 @@ def goal_reach(pf: PotentialField, patterns: pa.Table | pl.DataFrame,
     Only patterns whose start and goal differ are tried. The budget is
     ``max(min_steps, ceil(factor * length))`` moves: the observed player needed
     ``length - 1``, so a factor of 3 allows detours but not an aimless walk.
+    ``control_reached`` repeats the run in another situation's field (the
+    previous pattern's, when it differs): a field that carries the goal must
+    beat it, a map where every walk ends at the goal anyway would not.
     """
     p = patterns if isinstance(patterns, pl.DataFrame) else pl.from_arrow(patterns)
     per = (p.sort("pattern", "step").group_by("pattern", maintain_order=True)
@@ -128,11 +131,16 @@ def goal_reach(pf: PotentialField, patterns: pa.Table | pl.DataFrame,
                  pl.col("waypoint").first().alias("start"), pl.col("waypoint").last().alias("goal"),
                  pl.len().alias("length"), pl.col("ends_in_change").first()))
     per = per.filter(pl.col("start") != pl.col("goal"))
+    # control: the same start and goal in the field of the previous pattern's situation
+    other = np.roll(per["situation"].to_numpy(), 1)
     rows = []
-    for r in per.iter_rows(named=True):  # one agent run per pattern, not per frame
+    for r, o in zip(per.iter_rows(named=True), other):  # one run per pattern, not per frame
         budget = max(min_steps, math.ceil(factor * r["length"]))
         ok, path = pf.run_to_goal(r["start"], r["situation"], r["goal"], budget)
-        rows.append({**r, "steps": len(path) - 1, "max_steps": budget, "reached": ok})
+        ctrl = None if o == r["situation"] else pf.run_to_goal(r["start"], int(o), r["goal"],
+                                                               budget)[0]
+        rows.append({**r, "steps": len(path) - 1, "max_steps": budget, "reached": ok,
+                     "control_reached": ctrl})
     cols = schema.GOAL_REACH.names
     if not rows:
         return schema.GOAL_REACH.empty_table()
@@ -197,9 +205,12 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
         gr = goal_reach(model.potential_field, sub["patterns"], params.goal_steps_factor,
                         params.goal_min_steps)
         share = float(np.mean(gr.column("reached").to_numpy())) if gr.num_rows else float("nan")
+        ctrl = pl.from_arrow(gr.select(["control_reached"]))["control_reached"].drop_nulls()
+        control = float(ctrl.mean()) if len(ctrl) else float("nan")
         train = [] if demos is None else sorted(
             demos.filter(pl.col("map") == m)["demo_id"].unique().to_list())
         model.meta.update(goal_reach=share, goal_reach_patterns=gr.num_rows,
+                          goal_reach_control=control,
                           training_demos=train, upstream_versions=versions)
         for name, data in model.to_files().items():
             ctx.write_file(f"{m}/{name}", data)

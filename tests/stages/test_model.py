@@ -112,10 +112,14 @@ def test_no_map_with_edges_warns_and_returns_empty_tables():
 
 DUEL = "libq2-testduel.dm2"
 # Share of the duel's movement patterns (start != goal) whose goal the field agent reaches
-# within 3x the pattern's length. Measured GOAL_REACH_MEASURED with default parameters; the
-# threshold sits below it by about two standard errors of a share over ~30 patterns.
-GOAL_REACH_MEASURED = None
-GOAL_REACH_MIN = 0.5
+# within max(20, 3 x pattern length) moves, default parameters of every stage. Measured
+# (tests/stages/test_model.py, 2026-12-12): 90 of 91 patterns (0.99); the control (each
+# pattern in another situation's field) reaches 0.36. The floor of 0.9 lets a few patterns
+# move with upstream changes (Neural Gas seeds, segment rules) but fails if the fields stop
+# carrying the goal; the margin over the control says the goal comes from the learned
+# forces, not from the map funnelling every walk to the same place.
+GOAL_REACH_MIN = 0.9
+CONTROL_MARGIN = 0.3
 
 
 @pytest.fixture(scope="module")
@@ -145,8 +149,11 @@ def test_duel_field_agent_reaches_most_pattern_goals(duel_tables):
     tables, ctx = duel_tables
     gr = pl.from_arrow(tables["model"]["goal_reach"]).filter(pl.col("map") == "q2rdm2")
     assert len(gr) >= 10, "too few movement patterns for a regression figure"
-    share = gr["reached"].mean()
+    share, control = gr["reached"].mean(), gr["control_reached"].drop_nulls().mean()
     assert share >= GOAL_REACH_MIN, f"goal reach {share:.2f} over {len(gr)} patterns"
+    assert share >= control + CONTROL_MARGIN, f"goal reach {share:.2f}, control {control:.2f}"
+    summary = tables["model"]["models"].to_pylist()[0]
+    assert summary["goal_reach"] == pytest.approx(share)
 
 
 @pytest.mark.corpus
@@ -163,3 +170,22 @@ def test_duel_edges_are_exactly_the_observed_moves(duel_tables):
     e = pl.from_arrow(tables["graph"]["edges"]).filter(pl.col("map") == "q2rdm2").sort("src", "dst")
     assert np.array_equal(e.select("src", "dst").to_numpy(), uniq)
     assert np.array_equal(e["count"].to_numpy(), counts)
+
+
+@pytest.mark.corpus
+def test_duel_conditionals_sum_to_one_and_artifact_loads(duel_tables, tmp_path):
+    conditionals = {"edges": ["src"], "transitions": ["state"], "forward": ["state", "primitive"],
+                    "action_given_state": ["state"], "action_given_prev": ["prev_primitive"],
+                    "action_prior": []}
+    tables, ctx = duel_tables
+    for name, by in conditionals.items():
+        by = ["map", *by]
+        sums = pl.from_arrow(tables["graph"][name]).group_by(by).agg(pl.col("prob").sum())
+        assert len(sums) and np.allclose(sums["prob"].to_numpy(), 1.0), name
+    for rel, data in ctx.written.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_bytes(data)
+    m = model.load(tmp_path / "q2rdm2")
+    d = m.policy.decide(0)
+    assert 0 <= d.next_state < m.policy.n_states_ and 0 <= d.primitive < m.policy.n_primitives_
+    assert m.meta["training_demos"] and m.meta["goal_reach"] >= GOAL_REACH_MIN
