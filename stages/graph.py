@@ -46,8 +46,10 @@ MIN_LENGTH = 1e-3  # qu; csgraph drops explicit zeros, so coincident prototypes 
 
 @dataclass(frozen=True)
 class Params:
-    """``alpha``: additive smoothing of the 2005 conditionals (0 = raw frequencies;
-    small because ~150 primitives share few frames per state). ``forward_mode``:
+    """``alpha``: additive smoothing of the 2005 conditionals (0 = raw frequencies).
+    On the duel demo (last 30% of frames held out) 0.1 gave the best eq. 4
+    log-likelihood of the observed primitive (-4.5 vs -5.0 at 0.01 and 1.0, -16 at
+    0) at the same top-1 (0.16). ``forward_mode``:
     ``change`` (next different state) or ``frame`` (next frame's state).
     ``distances``: write the all-pairs table (n^2 rows per map)."""
 
