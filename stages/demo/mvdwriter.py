@@ -35,10 +35,8 @@ from .protocol import (
     Mvd,
     U,
 )
-from .writer import ByteWriter, _Rows, encode_entity_rows, entity_bits, write_message
-
-_ENTITY_NAMES = ("modelindex", "modelindex2", "modelindex3", "modelindex4", "frame", "skin",
-                 "effects", "renderfx", "origin", "angles", "sound", "event", "solid")
+from .deltaenc import ENTITY_NAMES, Rows, encode_entity_rows, entity_bits
+from .writer import ByteWriter, write_message
 
 
 @dataclass
@@ -105,7 +103,7 @@ def encode_packet_players(model: MvdModel) -> tuple[np.ndarray, np.ndarray]:
     statbits = ((cur["stats"] != old_stats).astype(np.uint64)
                 << np.arange(32, dtype=np.uint64)).sum(axis=1)
     has = lambda bit: (b & bit) != 0  # noqa: E731
-    r = _Rows(len(f))
+    r = Rows(len(f))
     r.add(c, "u1", True)
     r.add(b, "<u2", True)
     r.add(cur["pm_type"], "u1", has(PPS.M_TYPE))
@@ -133,7 +131,7 @@ def encode_packet_players(model: MvdModel) -> tuple[np.ndarray, np.ndarray]:
 def _wire_entities(model: MvdModel) -> dict[str, np.ndarray]:
     """Entity state as the reader holds it: first-person players keep their last sent pose."""
     ents = model.entities
-    wire = {name: getattr(ents, name).copy() for name in _ENTITY_NAMES}
+    wire = {name: getattr(ents, name).copy() for name in ENTITY_NAMES}
     n_clients = len(model.players)
     is_player = (ents.numbers >= 1) & (ents.numbers <= n_clients)
     pm = np.zeros(ents.present.shape, np.int64)
