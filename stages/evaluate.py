@@ -2,19 +2,21 @@
 
 Per map, each fold of :mod:`stages.splits` (leave one demo out, or trajectory
 tails for a map with one demo) **refits** everything a model learns from the
-fold's training frames only: the waypoint Neural Gas (``refit_waypoints``,
-on by default), the graph tables (``graph.build_tables``), the potential
-field and the Bayesian policy. The held-out frames only ever meet the refit
-models through ``predict`` (nearest prototype) and the metrics, so no frame
-of a test demo reaches a training table of the model it tests.
+fold's training frames only (``refit="all"``, :mod:`stages.refit`): the
+cluster stage's Neural Gas prototypes (waypoints, situations, states: the
+cluster stage's own ``run`` on the training frames of ``extract.states``),
+the graph tables (``graph.build_tables``), the potential field and the
+Bayesian policy. Held-out frames meet the refit models only through the
+nearest prototype and the metrics, so no frame of a test demo reaches a
+training table of the model it tests. The movement primitives (k-means over
+actions, ``extract``) are fit on all demos: label-free, like a vocabulary.
 
-The situation and state prototypes come from the ``cluster`` stage, which fit
-them on all demos: they are unsupervised and label-free (no transition, no
-action, no goal is used to place them), so a held-out demo's positions shape
-where state prototypes sit but never what a model predicts from them.
+``refit="waypoints"`` (the fallback without ``extract`` tables) refits only
+the waypoints and keeps the cluster stage's situations and states, fit on all
+demos without labels; ``"none"`` uses the cluster prototypes as they are.
 
-Outputs ``metrics`` and ``runs`` (``schemas/evaluate.py``) and ``report.md``
-(``stages/report.py``). Deterministic for ``seed``.
+Outputs ``metrics``, ``runs``, ``folds`` (``schemas/evaluate.py``) and
+``report.md`` (``stages/report.py``). Deterministic for ``seed``.
 """
 
 from __future__ import annotations
@@ -31,13 +33,12 @@ from pipeline.stage import Stage
 from schemas import evaluate as schema
 from stages import metrics as M
 from stages import rollouts as R
+from stages import refit
 from stages import splits as S
 from stages.bayes_policy import BayesPolicy
 from stages.cluster import Params as ClusterParams
-from stages.cluster import auto_waypoints
 from stages.graph import Params as GraphParams
 from stages.graph import build_tables
-from stages.neural_gas import BatchNeuralGas
 from stages.potential_field import FieldParams, PotentialField
 
 
@@ -59,7 +60,7 @@ class Params:
     min_demo_frames: int = 600
     tail_frac: float = 0.2
     eps: float = M.DEFAULT_EPS
-    refit_waypoints: bool = True
+    refit: str = "all"
     max_goals: int = 3
     n_spawns: int = 4
     limit_s: float = R.LIMIT_S
@@ -86,53 +87,42 @@ class Fold:
     index: int
     train: pl.DataFrame
     test: pl.DataFrame
-    waypoints: pl.DataFrame
+    protos: dict[str, pl.DataFrame]      # waypoints, situations, states of the fold
     tables: dict[str, pl.DataFrame]
     n_waypoints: int
     n_states: int
     forward_mode: str = "change"
 
 
-def refit_waypoints(split: S.Split, cp: ClusterParams, seed: int
-                    ) -> tuple[pl.DataFrame, pl.DataFrame, pl.DataFrame]:
-    """The cluster stage's waypoint rule, on the training positions only.
-
-    Same count rule (:func:`stages.cluster.auto_waypoints` on the training
-    positions) and Neural Gas settings as the cluster stage; every train and
-    test frame then gets its nearest refit waypoint.
-    """
-    xyz = ["x", "y", "z"]
-    x = split.train.select(xyz).to_numpy().astype(np.float64)
-    n = int(min(auto_waypoints(x, cp), len(np.unique(x, axis=0))))
-    ng = BatchNeuralGas(n, max_iter=cp.ng_max_iter, lambda_initial=cp.ng_lambda_initial,
-                        random_state=seed).fit(x)
-    c = ng.cluster_centers_
-    wp = pl.DataFrame({"map": [split.map] * n, "waypoint": np.arange(n, dtype=np.int32),
-                       "x": c[:, 0], "y": c[:, 1], "z": c[:, 2], "wins": ng.wins_})
-
-    def label(df: pl.DataFrame) -> pl.DataFrame:
-        if not df.height:
-            return df
-        w = ng.predict(df.select(xyz).to_numpy().astype(np.float64)).astype(np.int32)
-        return df.with_columns(waypoint=pl.Series(w))
-
-    return label(split.train), label(split.test), wp
-
-
 def make_fold(split: S.Split, index: int, cluster: dict[str, pl.DataFrame], params: Params,
-              n_primitives: int, up: Upstream) -> Fold:
-    """Refit the waypoints (optionally) and every graph table on the training frames."""
-    wp_all = cluster["waypoints"].filter(pl.col("map") == split.map)
-    n_states = int(cluster["states"].filter(pl.col("map") == split.map)["state"].max()) + 1
-    graph_params = up.graph
-    if params.refit_waypoints:
-        train, test, wp = refit_waypoints(split, up.cluster, params.seed + index)
-    else:
-        train, test, wp = split.train, split.test, wp_all
-    gp = dataclasses.replace(graph_params, distances=False)  # the field computes its own D
+              n_primitives: int, up: Upstream, extract: dict[str, pl.DataFrame] | None = None,
+              warn=lambda msg: None) -> Fold:
+    """Refit the prototypes (``params.refit``) and every graph table on the training frames."""
+    m = pl.col("map") == split.map
+    protos = {k: cluster[k].filter(m) for k in ("waypoints", "situations", "states")}
+    train, test = split.train, split.test
+    level = params.refit
+    if level == "all" and extract is None:
+        warn("evaluate: no extract.states to refit situations and states on; refit waypoints only")
+        level = "waypoints"
+    if level == "all":
+        train, test, protos, msgs = refit.refit_all(extract["states"], extract["actions"],
+                                                    train, test, up.cluster)
+        for msg in msgs:
+            warn(f"{split.map}/{split.test_demo[:12]} refit: {msg}")
+        train = train.drop_nulls(["waypoint"])
+    elif level == "waypoints":
+        train, test, protos["waypoints"] = refit.refit_waypoints(train, test, up.cluster,
+                                                                 params.seed + index)
+    elif level != "none":
+        raise ValueError(f"refit must be all, waypoints or none, not {level!r}")
+    n_states = int(protos["states"]["state"].max() or 0) + 1
+    gp = dataclasses.replace(up.graph, distances=False)  # the field computes its own D
     tables = {k: pl.from_arrow(v) for k, v in
-              build_tables(train.to_arrow(), wp.to_arrow(), gp, n_primitives).items()}
-    return Fold(split, index, train, test, wp, tables, wp.height, n_states, gp.forward_mode)
+              build_tables(train.to_arrow(), protos["waypoints"].to_arrow(), gp,
+                           n_primitives).items()}
+    return Fold(split, index, train, test, protos, tables, protos["waypoints"].height, n_states,
+                gp.forward_mode)
 
 
 # --------------------------------------------------------------------- prediction
@@ -163,10 +153,10 @@ def sequence_scores(train: pl.DataFrame, test: pl.DataFrame, col: str, graph: pl
                 M.frequency_model(tr, te.get_column("src").to_numpy()), te, n_values, eps)}
 
 
-def policy_for(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
-               n_primitives: int, selection: str = "map") -> BayesPolicy:
+def policy_for(fold: Fold, params: Params, n_primitives: int,
+               selection: str = "map") -> BayesPolicy:
     t = fold.tables
-    states = cluster["states"].filter(pl.col("map") == fold.split.map)
+    states = fold.protos["states"]
     return BayesPolicy.from_tables(t["transitions"], t["forward"], t["action_given_state"],
                                    t["action_given_prev"], t["action_prior"], states,
                                    selection=selection, seed=params.seed,
@@ -216,23 +206,24 @@ def _rng(params: Params, fold: Fold, *keys: int) -> np.random.Generator:
     return np.random.default_rng([params.seed, fold.index, *keys])
 
 
-def rollout_rows(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
+def rollout_rows(fold: Fold, params: Params,
                  n_primitives: int, field: FieldParams = FieldParams()
                  ) -> tuple[list[dict], list[dict], dict]:
     """Table-1 runs of the potential field, the Bayesian policy and a random walk."""
     t = fold.tables
-    situations = cluster["situations"].filter(pl.col("map") == fold.split.map)
+    situations = fold.protos["situations"]
     pickups = R.pickup_pairs(situations) if params.pickups_only else None
     tasks = R.tasks(fold.test, params.max_goals, pickups)[: params.max_tasks]
     spawns = R.spawn_nodes(fold.train, params.n_spawns)
     wp_xyz = np.zeros((fold.n_waypoints, 3))
-    wp_xyz[fold.waypoints["waypoint"].to_numpy()] = fold.waypoints.select("x", "y", "z").to_numpy()
+    wp = fold.protos["waypoints"]
+    wp_xyz[wp["waypoint"].to_numpy()] = wp.select("x", "y", "z").to_numpy()
     speeds, overall = R.edge_speeds(fold.train, "waypoint")
     wp_clock = R.Clock(wp_xyz, speeds, overall)
     pf = PotentialField(field).fit(t["edges"], t["nodes"], t["patterns"],
                                           situations.select("situation", "health", "armor"))
     # state-space agents: positions of the state prototypes, clocked like the humans
-    st = cluster["states"].filter(pl.col("map") == fold.split.map)
+    st = fold.protos["states"]
     st_xyz = np.zeros((fold.n_states, 3))
     st_xyz[st["state"].to_numpy()] = st.select("x", "y", "z").to_numpy()
     st_feat = np.zeros((fold.n_states, 5))
@@ -240,7 +231,7 @@ def rollout_rows(fold: Fold, cluster: dict[str, pl.DataFrame], params: Params,
     s_speeds, s_overall = R.edge_speeds(fold.train, "state")
     st_clock = R.Clock(st_xyz, s_speeds, s_overall)
     radius = R.goal_radius(t["edges"])
-    policy = policy_for(fold, cluster, params, n_primitives, params.bayes_selection)
+    policy = policy_for(fold, params, n_primitives, params.bayes_selection)
     tr = t["transitions"]
 
     # a state agent reaches a goal when it is as near as the state prototypes allow
@@ -327,7 +318,8 @@ def pooled_rows(rows: list[dict]) -> list[dict]:
 
 
 def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params: Params,
-             warn=lambda msg: None, upstream: Upstream = Upstream()) -> dict[str, pa.Table]:
+             warn=lambda msg: None, upstream: Upstream = Upstream(),
+             extract: dict[str, pl.DataFrame] | None = None) -> dict[str, pa.Table]:
     """Every fold of every map: metrics and runs (the stage's pure core)."""
     n_primitives = max(int(assignments["primitive"].max() or 0) + 1, upstream.n_primitives or 0)
     # a frame needs a place and a time; a null state, situation or primitive only takes
@@ -346,10 +338,10 @@ def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params
         if not split.test.height or split.train.height < 2:
             warn(f"{split.map}/{split.test_demo}: nothing to train or test on, skipped")
             continue
-        fold = make_fold(split, i, cluster, params, n_primitives, upstream)
-        policy = policy_for(fold, cluster, params, n_primitives)
+        fold = make_fold(split, i, cluster, params, n_primitives, upstream, extract, warn)
+        policy = policy_for(fold, params, n_primitives)
         rows += prediction_rows(fold, policy, params)
-        r_rows, r_runs, info = rollout_rows(fold, cluster, params, n_primitives, upstream.field)
+        r_rows, r_runs, info = rollout_rows(fold, params, n_primitives, upstream.field)
         rows += r_rows
         runs += r_runs
         folds.append(info)
@@ -407,7 +399,13 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
         warnings.append(msg)
         ctx.warn(msg)
 
-    out = evaluate(cluster["assignments"], cluster, params, warn, up)
+    try:
+        extract = {"states": pl.from_arrow(ctx.table("extract", "states")),
+                   "actions": pl.from_arrow(ctx.table("extract", "actions",
+                                                      ["demo_id", "client", "frame", "primitive"]))}
+    except KeyError:  # in memory without extract: prototypes from cluster, waypoints refit
+        extract = None
+    out = evaluate(cluster["assignments"], cluster, params, warn, up, extract)
     ctx.write_file("report.md", report.render(out["metrics"], out["runs"], out["folds"],
                                               params, demo_names(ctx), up, warnings))
     return out

@@ -26,10 +26,11 @@ NOTES = """\
 
 - **Folds.** Per map, leave one demo out when the map has two or more demos of at least
   `min_demo_frames` frames, else, per demo, the last `tail_frac` of each of its trajectories
-  (`tail`; its head and the map's other demos train). For each fold the waypoint Neural Gas, the graph tables,
-  the potential field and the Bayesian policy are refit on the training frames only; the
-  held-out demo is seen only through nearest-prototype assignment. Situation and state
-  prototypes are the cluster stage's (fit on all demos without labels).
+  (`tail`; its head and the map's other demos train). For each fold everything a model learns
+  is refit on the training frames only (`refit`): with `all`, the cluster stage's Neural Gas
+  waypoints, situations and states, then the graph tables, the potential field and the
+  Bayesian policy; the held-out demo is seen only through nearest-prototype assignment. The
+  movement primitives (k-means over actions) are the extract stage's, fit on all demos.
 - **`*_nll`**: mean negative log2-likelihood of what the held-out human did next, in bits per
   step (lower is better). A step of `next_waypoint`/`next_state` is a change of prototype in
   consecutive frames of one trajectory; a step of `action` is a frame with a predecessor

@@ -177,3 +177,38 @@ def test_the_refit_uses_the_upstream_stages_parameters(tmp_path):
     assert (up.graph.alpha, up.graph.forward_mode, up.field.evaporation) == (0.5, "frame", 0.2)
     assert up.n_primitives is None            # no extract table: the largest id + 1 is used
     assert E.upstream_of(MemoryContext({})) == E.Upstream()   # in memory: the defaults
+
+
+def extract_tables(assign: pl.DataFrame) -> dict[str, pa.Table]:
+    """extract.states/actions for planted frames: armor rises 50 per situation step."""
+    states = assign.select("demo_id", "client", "frame", "map", "time_s", "segment", "x", "y", "z",
+                           pl.lit(100, pl.Int16).alias("health"),
+                           (pl.col("situation") * 50).cast(pl.Int16).alias("armor"),
+                           pl.lit([], pl.List(pl.String)).alias("inventory"),
+                           pl.lit(False).alias("has_weapon"))
+    return {"states": states.to_arrow(),
+            "actions": assign.select("demo_id", "client", "frame", "primitive").to_arrow()}
+
+
+def test_full_refit_never_fits_a_prototype_on_the_test_demo(monkeypatch):
+    from stages import refit
+
+    fitted = []
+    real = refit.cluster.run
+
+    def spy(ctx, params):
+        fitted.append(set(pl.from_arrow(ctx.table("extract", "states"))["demo_id"]))
+        return real(ctx, params)
+
+    monkeypatch.setattr(refit.cluster, "run", spy)
+    a = corridor_demos()
+    ctx = MemoryContext({"cluster": cluster_tables(a), "extract": extract_tables(a)})
+    out = {k: pl.from_arrow(v) for k, v in E.run(ctx, E.Params(min_demo_frames=0)).items()}
+    assert fitted == [{"d1", "d2"}, {"d0", "d2"}, {"d0", "d1"}]
+    assert not any("refit waypoints only" in w for w in ctx.warnings)
+    m = out["metrics"]
+    # refit prototypes still see a corridor: certain moves, and the same Table-1 answer
+    assert value(m, "next_waypoint_top1", "graph")["value"][0] == 1.0
+    assert value(m, "next_state_top1", "graph")["value"][0] == 1.0
+    assert value(m, "table1_solved", "potential_field")["value"][0] == 1.0
+    assert set(out["folds"]["states"]) == {10} and set(out["folds"]["waypoints"]) == {10}

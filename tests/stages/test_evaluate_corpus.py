@@ -12,10 +12,13 @@ import pytest
 from pipeline.testing import MemoryContext
 from schemas import evaluate as schema
 from stages import evaluate as E
+from stages import refit
 from stages import splits as S
 
+KEY = ["demo_id", "client", "frame"]
+
 Q2DM1 = ("qase-q2dm1.dm2", "libq2-test.dm2", "q2demo-test10.dm2", "q2demo-test.mvd2")
-FAST = dict(max_tasks=8)   # bound the rollouts: the suite must stay quick
+FAST = dict(max_tasks=4)   # bound the rollouts: the suite must stay quick
 
 
 @pytest.fixture(scope="module")
@@ -35,14 +38,30 @@ def q2dm1(corpus_dir):
         tables["cluster"] = dict(cluster.run(MemoryContext(tables), cluster.Params()))
     except NotImplementedError as exc:
         pytest.skip(f"upstream stage not written yet: {exc}")
-    ctx = MemoryContext(tables)
-    out = E.run(ctx, E.Params(**FAST))
-    return tables, ctx, {k: pl.from_arrow(v) for k, v in out.items()}
+    # record what every refit is trained on: the cluster stage's input, the graph's input
+    seen = {"cluster": [], "graph": []}
+    real_cluster, real_tables = refit.cluster.run, E.build_tables
+
+    def cluster_spy(ctx, params):
+        seen["cluster"].append(pl.from_arrow(ctx.table("extract", "states")).select(KEY))
+        return real_cluster(ctx, params)
+
+    def graph_spy(assignments, waypoints, params, n_primitives=None):
+        seen["graph"].append(pl.from_arrow(assignments).select(KEY))
+        return real_tables(assignments, waypoints, params, n_primitives)
+
+    refit.cluster.run, E.build_tables = cluster_spy, graph_spy
+    try:
+        ctx = MemoryContext(tables)
+        out = E.run(ctx, E.Params(**FAST))
+    finally:
+        refit.cluster.run, E.build_tables = real_cluster, real_tables
+    return tables, ctx, {k: pl.from_arrow(v) for k, v in out.items()}, seen
 
 
 @pytest.mark.corpus
 def test_q2dm1_is_evaluated_leave_one_demo_out(q2dm1):
-    _, _, out = q2dm1
+    _, _, out, _ = q2dm1
     folds = out["folds"].filter(pl.col("map") == "q2dm1")
     assert set(folds["split"]) == {S.LOO}
     assert folds.height == 4
@@ -52,7 +71,7 @@ def test_q2dm1_is_evaluated_leave_one_demo_out(q2dm1):
 
 @pytest.mark.corpus
 def test_q2dm1_graph_beats_the_frequency_baseline_and_the_report_says_how_it_does_on_uniform(q2dm1):
-    _, ctx, out = q2dm1
+    _, ctx, out, _ = q2dm1
     m = out["metrics"].filter((pl.col("map") == "q2dm1") & (pl.col("test_demo") == schema.ALL)
                               & (pl.col("metric") == "next_waypoint_nll"))
     v = dict(zip(m["model"], m["value"]))
@@ -68,7 +87,7 @@ def test_q2dm1_graph_beats_the_frequency_baseline_and_the_report_says_how_it_doe
 
 @pytest.mark.corpus
 def test_every_number_in_the_report_comes_from_the_tables(q2dm1):
-    _, ctx, out = q2dm1
+    _, ctx, out, _ = q2dm1
     report = ctx.written["report.md"].decode()
     body = report[report.index("## Map"):report.index("## What the numbers mean")]
     m = out["metrics"].filter(pl.col("test_demo") == schema.ALL)
@@ -81,31 +100,23 @@ def test_every_number_in_the_report_comes_from_the_tables(q2dm1):
 
 
 @pytest.mark.corpus
-def test_no_q2dm1_test_frame_reaches_a_training_table(q2dm1, monkeypatch):
-    tables, _, _ = q2dm1
-    seen = []
-    real = E.build_tables
-
-    def spy(assignments, waypoints, params, n_primitives=None):
-        seen.append(pl.from_arrow(assignments).select("demo_id", "client", "frame"))
-        return real(assignments, waypoints, params, n_primitives)
-
-    monkeypatch.setattr(E, "build_tables", spy)
-    cl = {k: pl.from_arrow(v) for k, v in tables["cluster"].items()}
-    E.evaluate(cl["assignments"], cl, E.Params(max_tasks=1))
-    demos = cl["assignments"].filter(pl.col("map") == "q2dm1")["demo_id"].unique().to_list()
-    key = ["demo_id", "client", "frame"]
-    # leave-one-demo-out: every training table lacks one demo entirely, and every demo is
-    # lacking from some training table (the one of the fold that tests it)
-    lacking = [{d for d in demos if not t.filter(pl.col("demo_id") == d).height} for t in seen]
-    assert all(len(x) >= 1 for x in lacking)
-    assert set().union(*lacking) == set(demos)
-    assert all(t.unique(key).height == t.height for t in seen)
+def test_no_q2dm1_test_frame_reaches_a_training_table(q2dm1):
+    tables, _, out, seen = q2dm1
+    folds = out["folds"].filter(pl.col("map") == "q2dm1").sort("test_demo")
+    a = pl.from_arrow(tables["cluster"]["assignments"]).filter(pl.col("map") == "q2dm1")
+    # one refit of the prototypes and one of the graph per fold, in fold order (sorted demos)
+    assert len(seen["cluster"]) == len(seen["graph"]) == folds.height
+    for demo, fit_on, graph_on in zip(folds["test_demo"], seen["cluster"], seen["graph"]):
+        test = a.filter(pl.col("demo_id") == demo).select(KEY)
+        assert test.height > 0
+        for trained in (fit_on, graph_on):
+            assert trained.height > 0
+            assert trained.join(test, on=KEY).height == 0, demo
 
 
 @pytest.mark.corpus
 def test_q2dm1_evaluation_is_deterministic(q2dm1):
-    tables, _, out = q2dm1
+    tables, _, out, _ = q2dm1
     again = E.run(MemoryContext(tables), E.Params(**FAST))
     for k, v in again.items():
         assert pl.from_arrow(v).equals(out[k]), k
