@@ -2,17 +2,26 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from pipeline.stage import Stage
 
 from . import cluster, evaluate, extract, graph, ingest, model
+from .views import cluster as cluster_view
+from .views import evaluate as evaluate_view
+from .views import extract as extract_view
+from .views import graph as graph_view
+from .views import ingest as ingest_view
+from .views import model as model_view
 
+# Each stage's recording lives apart from its computation (stages/views/), bound here.
 STAGES: tuple[Stage, ...] = (
-    ingest.STAGE,
-    extract.STAGE,
-    cluster.STAGE,
-    graph.STAGE,
-    model.STAGE,
-    evaluate.STAGE,
+    replace(ingest.STAGE, log=ingest_view.log),
+    replace(extract.STAGE, log=extract_view.log),
+    replace(cluster.STAGE, log=cluster_view.log),
+    replace(graph.STAGE, log=graph_view.log),
+    replace(model.STAGE, log=model_view.log),
+    replace(evaluate.STAGE, log=evaluate_view.log),
 )
 
 __all__ = ["STAGES"]

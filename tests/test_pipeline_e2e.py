@@ -1,0 +1,73 @@
+"""The real pipeline, all six stages, on the shared corpus: caching end to end."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+import stages
+from pipeline.context import read_table
+from pipeline.executor import ExecutorSpec
+from pipeline.params import REPO_PARAMS
+from pipeline.runner import RunOptions, Runner
+from pipeline.status import status
+
+pytestmark = pytest.mark.corpus
+
+
+def runner(wh: Path, corpus: Path, sets=(), executor=ExecutorSpec("process", 2)) -> Runner:
+    opts = RunOptions(warehouse=wh, corpus=corpus, sets=tuple(sets), params_file=REPO_PARAMS,
+                      quiet=True, executor=executor)
+    return Runner(stages.STAGES, opts, echo=lambda s: None)
+
+
+@pytest.fixture(scope="module")
+def warehouse(tmp_path_factory, corpus_dir):
+    wh = tmp_path_factory.mktemp("e2e") / "wh"
+    results = runner(wh, corpus_dir).run([])
+    assert [r.state for r in results] == ["ran"] * len(stages.STAGES)
+    return wh, {r.name: r.version for r in results}
+
+
+def test_second_run_runs_nothing(warehouse, corpus_dir):
+    wh, versions = warehouse
+    again = runner(wh, corpus_dir).run([])
+    assert {r.name: r.state for r in again} == {s.name: "cached" for s in stages.STAGES}
+    assert {r.name: r.version for r in again} == versions
+    assert {s["name"]: s["state"] for s in status(runner(wh, corpus_dir))["stages"]} == \
+        {s.name: "fresh" for s in stages.STAGES}
+
+
+def test_cluster_param_change_spares_ingest_and_extract(warehouse, corpus_dir):
+    wh, versions = warehouse
+    cluster = next(s for s in stages.STAGES if s.name == "cluster")
+    seed = dataclasses.asdict(cluster.params())["seed"]
+    res = runner(wh, corpus_dir, sets=[f"cluster.seed={seed + 1}"]).run(["cluster", "graph"])
+    got = {r.name: (r.state, r.version) for r in res}
+    assert got["ingest"] == ("cached", versions["ingest"])
+    assert got["extract"] == ("cached", versions["extract"])
+    assert got["cluster"][0] == "ran" and got["cluster"][1] != versions["cluster"]
+    assert got["graph"][0] == "ran" and got["graph"][1] != versions["graph"]
+    st = {s["name"]: s for s in status(runner(wh, corpus_dir))["stages"]}
+    assert st["ingest"]["state"] == "fresh" and st["cluster"]["state"] == "stale"
+
+
+def test_every_stage_wrote_a_recording_and_evaluate_a_report(warehouse, corpus_dir):
+    wh, _ = warehouse
+    st = status(runner(wh, corpus_dir))["stages"]
+    for s in st:
+        assert s["recording"] and Path(s["recording"]).is_file(), s["name"]
+    assert Path(next(s for s in st if s["name"] == "evaluate")["report"]).is_file()
+
+
+def test_ingest_on_dask_localcluster_equals_local(warehouse, corpus_dir, tmp_path):
+    wh, versions = warehouse
+    res = runner(tmp_path / "dask", corpus_dir, executor=ExecutorSpec("dask", 2)).run(["ingest"])
+    assert res[0].version == versions["ingest"]
+    for table in ("demos", "frames", "entities", "events"):
+        a = read_table(wh / "ingest" / versions["ingest"], table)
+        b = read_table(tmp_path / "dask" / "ingest" / versions["ingest"], table)
+        assert a.num_rows == b.num_rows and a.sort_by([("demo_id", "ascending")]).equals(
+            b.sort_by([("demo_id", "ascending")])), table
