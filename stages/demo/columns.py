@@ -159,7 +159,7 @@ class DemoColumns:
         the name table, so no Python object is made per row."""
         names = [None] + self.configstrings[CS_MODELS + 1:CS_MODELS + MAX_MODELS]
         ok = (index > 0) & (index < MAX_MODELS)
-        return gather_strings(names, np.where(ok, index, 0))
+        return pa.array(names, pa.string()).take(pa.array(np.where(ok, index, 0).astype(np.int32)))
 
     def map_name(self) -> str | None:
         bsp = self.configstrings[CS_MODELS + 1]
@@ -176,7 +176,7 @@ class DemoColumns:
         gun = st[:, P["gunindex"]]
         stats = st[:, STATS0:STATS0 + MAX_STATS].astype(np.int16)
         cols: dict[str, Any] = {
-            "demo_id": _repeat(demo_id, n),
+            "demo_id": repeat_string(demo_id, n),
             "client": client.astype(np.int16),
             "pov": pov,
             "frame": frame,
@@ -204,7 +204,7 @@ class DemoColumns:
         n = len(frame)
         model = st[:, E["modelindex"]]
         cols: dict[str, Any] = {
-            "demo_id": _repeat(demo_id, n),
+            "demo_id": repeat_string(demo_id, n),
             "frame": frame.astype(np.int32),
             "number": number.astype(np.int16),
             "modelindex": model.astype(np.int16),
@@ -225,7 +225,7 @@ class DemoColumns:
 
     def events_table(self, demo_id: str) -> pa.Table:
         ev = self._events
-        cols: dict[str, Any] = {"demo_id": _repeat(demo_id, len(ev)),
+        cols: dict[str, Any] = {"demo_id": repeat_string(demo_id, len(ev)),
                                 "frame": pa.array([e[0] for e in ev], pa.int32()),
                                 "kind": pa.array([e[1] for e in ev], pa.string())}
         for fld in S.EVENTS:
@@ -238,7 +238,7 @@ class DemoColumns:
         for k, block in self._event_blocks:
             n = len(k)
             full = {fld.name: block.get(fld.name, pa.nulls(n, fld.type)) for fld in S.EVENTS}
-            full["demo_id"] = _repeat(demo_id, n)
+            full["demo_id"] = repeat_string(demo_id, n)
             parts.append(_table(full, S.EVENTS))
             keys.append(k)
         order = np.argsort(np.concatenate(keys), kind="stable")
@@ -246,7 +246,7 @@ class DemoColumns:
 
     def configstrings_table(self, demo_id: str) -> pa.Table:
         cs = self._cs
-        return _table({"demo_id": _repeat(demo_id, len(cs["frame"])),
+        return _table({"demo_id": repeat_string(demo_id, len(cs["frame"])),
                        "frame": pa.array(cs["frame"], pa.int32()),
                        "index": pa.array(cs["index"], pa.int32()),
                        "value": pa.array(cs["value"], pa.string())}, S.CONFIGSTRINGS)
@@ -295,32 +295,11 @@ def _matrix(rows: list[tuple[int, ...]], width: int) -> np.ndarray:
     return np.array(rows, dtype=np.int64)
 
 
-def _repeat(value: str, n: int) -> pa.Array:
+def repeat_string(value: str, n: int) -> pa.Array:
     """``value`` n times as a string column, built from buffers (no per-row object)."""
     raw = value.encode()
     offsets = np.arange(n + 1, dtype=np.int32) * len(raw)
     return pa.StringArray.from_buffers(n, pa.py_buffer(offsets), pa.py_buffer(raw * n))
-
-
-def gather_strings(names: Sequence[str | None], index: np.ndarray) -> pa.Array:
-    """``names[index]`` as an Arrow string column (None -> null), from numpy buffers:
-    a padded byte matrix of the few distinct names, gathered and compacted."""
-    enc = [b"" if v is None else v.encode() for v in names]
-    width = max((len(e) for e in enc), default=0)
-    table = np.zeros((len(enc), max(width, 1)), np.uint8)
-    lengths = np.zeros(len(enc), np.int64)
-    for i, e in enumerate(enc):
-        table[i, :len(e)] = np.frombuffer(e, np.uint8)
-        lengths[i] = len(e)
-    index = np.asarray(index, np.int64)
-    lens = lengths[index]
-    offsets = np.zeros(len(index) + 1, np.int32)
-    np.cumsum(lens, out=offsets[1:])
-    data = table[index][np.arange(table.shape[1]) < lens[:, None]]
-    valid = np.array([v is not None for v in names], bool)[index]
-    bitmap = None if valid.all() else pa.py_buffer(np.packbits(valid, bitorder="little"))
-    return pa.StringArray.from_buffers(len(index), pa.py_buffer(offsets), pa.py_buffer(data),
-                                       bitmap, null_count=int((~valid).sum()))
 
 
 def _concat(chunks: list[tuple[np.ndarray, ...]], dtypes: tuple, width: int) -> tuple[np.ndarray, ...]:

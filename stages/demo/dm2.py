@@ -20,7 +20,7 @@ import numpy as np
 import pyarrow as pa
 
 from .bytereader import COORD_SCALE, ByteReader, DemoError
-from .columns import DemoColumns, gather_strings
+from .columns import DemoColumns, repeat_string
 from .delta import (ENTITY_ZERO, PLAYER_ZERO, STATS0, carry_over, parse_delta_entity,
                     parse_entity_bits, parse_playerstate)
 from .messages import DISPATCH_LIST
@@ -351,4 +351,4 @@ def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarr
 
 
 def _const(value: str, n: int) -> pa.Array:
-    return gather_strings([value], np.zeros(n, np.int64))
+    return repeat_string(value, n)

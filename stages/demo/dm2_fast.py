@@ -43,34 +43,34 @@ _TE_STEAM = int(TE.STEAM)
 # ---- primitives: (buf, offset) -> value ------------------------------------
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def u8(b, o):
     return np.int64(b[o])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def i8(b, o):
     v = np.int64(b[o])
     return v - 256 if v >= 128 else v
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def u16(b, o):
     return np.int64(b[o]) | (np.int64(b[o + 1]) << 8)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def i16(b, o):
     v = u16(b, o)
     return v - 65536 if v >= 32768 else v
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def u32(b, o):
     return u16(b, o) | (u16(b, o + 2) << 16)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def i32(b, o):
     v = u32(b, o)
     return v - 4294967296 if v >= 2147483648 else v
