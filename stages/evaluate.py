@@ -185,23 +185,6 @@ def prediction_rows(fold: Fold, policy: BayesPolicy, params: Params) -> list[dic
 
 # --------------------------------------------------------------------- rollouts
 
-class _Flagged:
-    """An agent's step that counts the moves its model flagged as a fallback.
-
-    ``fn(node, situation) -> (node, flag)``; a truthy flag is a fallback (an
-    unknown situation or state), counted in ``runs.flagged``.
-    """
-
-    def __init__(self, fn) -> None:
-        self.fn = fn
-        self.flagged = 0
-
-    def __call__(self, node: int, situation: int) -> int:
-        nxt, flag = self.fn(node, situation)
-        self.flagged += bool(flag)
-        return int(nxt)
-
-
 def _rng(params: Params, fold: Fold, *keys: int) -> np.random.Generator:
     return np.random.default_rng([params.seed, fold.index, *keys])
 
@@ -250,13 +233,13 @@ def rollout_rows(fold: Fold, params: Params,
                 rng = _rng(params, fold, task.task, rank, code)
                 if model == "potential_field":
                     pf.reset()
-                    step = _Flagged(lambda n, s: pf.step(n, s))
+                    step = R.Flagged(lambda n, s: pf.step(n, s))
                     run = R.run_task(step, spawn, task, wp_clock, limit_s=params.limit_s)
                     start, visited = spawn, run.path
                 else:
                     walk = R.random_walk_step(tr["state"].to_numpy(), tr["next_state"].to_numpy(),
                                               rng)
-                    step = _Flagged((lambda n, s, rng=rng: policy.next_state(n, rng))
+                    step = R.Flagged((lambda n, s, rng=rng: policy.next_state(n, rng))
                                     if model == "bayes" else (lambda n, s: (walk(n, s), False)))
                     run = R.run_task(step, s0, task, st_clock, near_goal, params.limit_s)
                     start = s0
@@ -295,28 +278,6 @@ def rollout_rows(fold: Fold, params: Params,
 
 # --------------------------------------------------------------------- stage
 
-ROW_SCHEMA = {"map": pl.String, "test_demo": pl.String, "metric": pl.String, "model": pl.String,
-              "value": pl.Float64, "steps": pl.Int64, "covered": pl.Int64, "unseen": pl.Int64,
-              "nll_seen": pl.Float64, "split": pl.String}
-
-
-def pooled_rows(rows: list[dict]) -> list[dict]:
-    """Per map, metric and model: the step-weighted mean over folds (``test_demo = all``)."""
-    df = pl.DataFrame(rows, schema=ROW_SCHEMA).filter(pl.col("value").is_not_nan()
-                                                      & (pl.col("steps") > 0))
-    if not df.height:
-        return []
-    n_seen = pl.col("covered") - pl.col("unseen")
-    seen_ok = pl.col("nll_seen").is_not_null() & pl.col("nll_seen").is_not_nan()
-    seen = (pl.when(seen_ok).then(pl.col("nll_seen") * n_seen).otherwise(0.0).sum()
-            / pl.when(seen_ok).then(n_seen).otherwise(0).sum())
-    agg = (df.group_by("map", "metric", "model", maintain_order=True)
-           .agg(((pl.col("value") * pl.col("steps")).sum() / pl.col("steps").sum()).alias("value"),
-                pl.col("steps").sum(), pl.col("covered").sum(), pl.col("unseen").sum(),
-                seen.alias("nll_seen"), pl.col("split").first()))
-    return agg.with_columns(test_demo=pl.lit(schema.ALL)).to_dicts()
-
-
 def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params: Params,
              warn=lambda msg: None, upstream: Upstream = Upstream(),
              extract: dict[str, pl.DataFrame] | None = None) -> dict[str, pa.Table]:
@@ -345,8 +306,8 @@ def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params
         rows += r_rows
         runs += r_runs
         folds.append(info)
-    rows += pooled_rows(rows)
-    metrics = (pl.DataFrame(rows, schema=ROW_SCHEMA).select(ROW_SCHEMA.keys())
+    rows += M.pooled_rows(rows, schema.ALL)
+    metrics = (pl.DataFrame(rows, schema=M.ROW_SCHEMA).select(M.ROW_SCHEMA.keys())
                .sort("map", "test_demo", "metric", "model"))
     run_schema = pl.from_arrow(schema.RUNS.empty_table()).schema
     runs_df = pl.DataFrame(runs, schema=run_schema) if runs else pl.DataFrame(schema=run_schema)

@@ -271,6 +271,28 @@ def pooled(scores: list[Score]) -> Score:
                  sum(c * v for c, v in seen) / n_seen if n_seen else float("nan"))
 
 
+ROW_SCHEMA = {"map": pl.String, "test_demo": pl.String, "metric": pl.String, "model": pl.String,
+              "value": pl.Float64, "steps": pl.Int64, "covered": pl.Int64, "unseen": pl.Int64,
+              "nll_seen": pl.Float64, "split": pl.String}
+
+
+def pooled_rows(rows: list[dict], all_name: str = "all") -> list[dict]:
+    """Per map, metric and model: the step-weighted mean over folds (``test_demo = all``)."""
+    df = pl.DataFrame(rows, schema=ROW_SCHEMA).filter(pl.col("value").is_not_nan()
+                                                      & (pl.col("steps") > 0))
+    if not df.height:
+        return []
+    n_seen = pl.col("covered") - pl.col("unseen")
+    seen_ok = pl.col("nll_seen").is_not_null() & pl.col("nll_seen").is_not_nan()
+    seen = (pl.when(seen_ok).then(pl.col("nll_seen") * n_seen).otherwise(0.0).sum()
+            / pl.when(seen_ok).then(n_seen).otherwise(0).sum())
+    agg = (df.group_by("map", "metric", "model", maintain_order=True)
+           .agg(((pl.col("value") * pl.col("steps")).sum() / pl.col("steps").sum()).alias("value"),
+                pl.col("steps").sum(), pl.col("covered").sum(), pl.col("unseen").sum(),
+                seen.alias("nll_seen"), pl.col("split").first()))
+    return agg.with_columns(test_demo=pl.lit(all_name)).to_dicts()
+
+
 def js_divergence(p: np.ndarray, q: np.ndarray) -> float:
     """Jensen-Shannon divergence in bits (0 = identical, 1 = disjoint support)."""
     p = np.asarray(p, float) / np.sum(p)

@@ -226,6 +226,23 @@ def nearest_state(features: np.ndarray, xyz: np.ndarray, rest: np.ndarray) -> in
     return int(np.argmin((((f - q) / scale) ** 2).sum(axis=1)))
 
 
+class Flagged:
+    """An agent's step that counts the moves its model flagged as a fallback.
+
+    ``fn(node, situation) -> (node, flag)``; a truthy flag is a fallback (an
+    unknown situation or state), counted in ``runs.flagged``.
+    """
+
+    def __init__(self, fn) -> None:
+        self.fn = fn
+        self.flagged = 0
+
+    def __call__(self, node: int, situation: int) -> int:
+        nxt, flag = self.fn(node, situation)
+        self.flagged += bool(flag)
+        return int(nxt)
+
+
 def random_walk_step(src: np.ndarray, dst: np.ndarray, rng: np.random.Generator
                      ) -> Callable[[int, int], int]:
     """Uniform choice among a node's observed successors (stay where there is none)."""

@@ -166,3 +166,17 @@ def test_vectorised_eq4_matches_the_policy_one_step_at_a_time():
     gold = np.array([pol.action_probs(s, n, a)[0] for s, n, a in
                      steps.select("state", "next_state", "prev_action").iter_rows()])
     np.testing.assert_allclose(mine, gold, rtol=1e-9)
+
+
+def test_pooled_rows_weight_folds_by_steps_and_seen_steps():
+    base = {"map": "m", "metric": "next_waypoint_nll", "model": "graph", "split": "tail"}
+    rows = [{**base, "test_demo": "a", "value": 1.0, "steps": 1, "covered": 1, "unseen": 0,
+             "nll_seen": 1.0},
+            {**base, "test_demo": "b", "value": 5.0, "steps": 3, "covered": 3, "unseen": 2,
+             "nll_seen": 3.0},
+            {**base, "test_demo": "c", "value": float("nan"), "steps": 0, "covered": 0,
+             "unseen": 0, "nll_seen": None}]
+    (p,) = M.pooled_rows(rows)
+    assert p["test_demo"] == "all" and p["steps"] == 4 and p["unseen"] == 2
+    assert p["value"] == pytest.approx((1 + 15) / 4)
+    assert p["nll_seen"] == pytest.approx((1 * 1 + 3 * 1) / 2)   # seen steps: 1 and 1
