@@ -1,0 +1,248 @@
+"""Compiled (numba) wire primitives and delta composites for the fast .dm2 path.
+
+Same shape as ``bytereader``/``delta``: one small function per primitive taking
+``(buf, offset)``, composites built only from them. They do no bounds checks:
+callers pad the buffer (``dm2_fast.PAD``) and check the offset after each
+composite. States are rows of int arrays in ``delta.ENTITY_FIELDS`` /
+``delta.PLAYER_FIELDS`` order, updated in place.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .delta import STATS0
+from .protocol import PS, U
+
+# bits as plain ints (numba freezes module globals into the compiled code)
+_U_ANGLE1 = int(U.ANGLE1)
+_U_ANGLE2 = int(U.ANGLE2)
+_U_ANGLE3 = int(U.ANGLE3)
+_U_EFFECTS16 = int(U.EFFECTS16)
+_U_EFFECTS8 = int(U.EFFECTS8)
+_U_EVENT = int(U.EVENT)
+_U_FRAME16 = int(U.FRAME16)
+_U_FRAME8 = int(U.FRAME8)
+_U_MODEL = int(U.MODEL)
+_U_MODEL2 = int(U.MODEL2)
+_U_MODEL3 = int(U.MODEL3)
+_U_MODEL4 = int(U.MODEL4)
+_U_OLDORIGIN = int(U.OLDORIGIN)
+_U_ORIGIN1 = int(U.ORIGIN1)
+_U_ORIGIN2 = int(U.ORIGIN2)
+_U_ORIGIN3 = int(U.ORIGIN3)
+_U_REMOVE = int(U.REMOVE)
+_U_RENDERFX16 = int(U.RENDERFX16)
+_U_RENDERFX8 = int(U.RENDERFX8)
+_U_SKIN16 = int(U.SKIN16)
+_U_SKIN8 = int(U.SKIN8)
+_U_SOLID = int(U.SOLID)
+_U_SOUND = int(U.SOUND)
+_PS_BLEND = int(PS.BLEND)
+_PS_FOV = int(PS.FOV)
+_PS_KICKANGLES = int(PS.KICKANGLES)
+_PS_M_DELTA_ANGLES = int(PS.M_DELTA_ANGLES)
+_PS_M_FLAGS = int(PS.M_FLAGS)
+_PS_M_GRAVITY = int(PS.M_GRAVITY)
+_PS_M_ORIGIN = int(PS.M_ORIGIN)
+_PS_M_TIME = int(PS.M_TIME)
+_PS_M_TYPE = int(PS.M_TYPE)
+_PS_M_VELOCITY = int(PS.M_VELOCITY)
+_PS_RDFLAGS = int(PS.RDFLAGS)
+_PS_VIEWANGLES = int(PS.VIEWANGLES)
+_PS_VIEWOFFSET = int(PS.VIEWOFFSET)
+_PS_WEAPONFRAME = int(PS.WEAPONFRAME)
+_PS_WEAPONINDEX = int(PS.WEAPONINDEX)
+_U_MORE1, _U_MORE2, _U_MORE3, _U_NUMBER16 = (int(U.MOREBITS1), int(U.MOREBITS2),
+                                              int(U.MOREBITS3), int(U.NUMBER16))
+
+# ---- primitives: (buf, offset) -> value ------------------------------------
+
+
+@njit(cache=True)
+def u8(b, o):
+    return np.int64(b[o])
+
+
+@njit(cache=True)
+def i8(b, o):
+    v = np.int64(b[o])
+    return v - 256 if v >= 128 else v
+
+
+@njit(cache=True)
+def u16(b, o):
+    return np.int64(b[o]) | (np.int64(b[o + 1]) << 8)
+
+
+@njit(cache=True)
+def i16(b, o):
+    v = u16(b, o)
+    return v - 65536 if v >= 32768 else v
+
+
+@njit(cache=True)
+def u32(b, o):
+    return u16(b, o) | (u16(b, o + 2) << 16)
+
+
+@njit(cache=True)
+def i32(b, o):
+    v = u32(b, o)
+    return v - 4294967296 if v >= 2147483648 else v
+
+
+@njit(cache=True)
+def string_end(b, o, end):
+    """Offset after the NUL ending the string at ``o``; -1 if none before ``end``."""
+    while o < end:
+        if b[o] == 0:
+            return o + 1
+        o += 1
+    return -1
+
+
+# ---- composites ---------------------------------------------------------------
+
+
+@njit(cache=True)
+def entity_bits(b, o):
+    """-> (number, bits, offset after the header)."""
+    bits = u8(b, o)
+    o += 1
+    if bits & _U_MORE1:
+        bits |= u8(b, o) << 8
+        o += 1
+        if bits & _U_MORE2:
+            bits |= u8(b, o) << 16
+            o += 1
+            if bits & _U_MORE3:
+                bits |= u8(b, o) << 24
+                o += 1
+    if bits & _U_NUMBER16:
+        return u16(b, o), bits, o + 2
+    return u8(b, o), bits, o + 1
+
+
+@njit(cache=True)
+def _sized(b, o, bits, b8, b16, old):
+    if bits & b8 and bits & b16:
+        return i32(b, o), o + 4
+    if bits & b8:
+        return u8(b, o), o + 1
+    if bits & b16:
+        return u16(b, o), o + 2
+    return old, o
+
+
+@njit(cache=True)
+def delta_entity(b, o, bits, s):
+    """Apply the fields of ``bits`` to state row ``s`` in place (as delta.parse_delta_entity)."""
+    s[14], s[15], s[16] = s[8], s[9], s[10]
+    s[18] = 0
+    if bits & _U_MODEL:
+        s[0] = u8(b, o); o += 1
+    if bits & _U_MODEL2:
+        s[1] = u8(b, o); o += 1
+    if bits & _U_MODEL3:
+        s[2] = u8(b, o); o += 1
+    if bits & _U_MODEL4:
+        s[3] = u8(b, o); o += 1
+    if bits & _U_FRAME8:
+        s[4] = u8(b, o); o += 1
+    if bits & _U_FRAME16:
+        s[4] = i16(b, o); o += 2
+    s[5], o = _sized(b, o, bits, _U_SKIN8, _U_SKIN16, s[5])
+    s[6], o = _sized(b, o, bits, _U_EFFECTS8, _U_EFFECTS16, s[6])
+    s[7], o = _sized(b, o, bits, _U_RENDERFX8, _U_RENDERFX16, s[7])
+    if bits & _U_ORIGIN1:
+        s[8] = i16(b, o); o += 2
+    if bits & _U_ORIGIN2:
+        s[9] = i16(b, o); o += 2
+    if bits & _U_ORIGIN3:
+        s[10] = i16(b, o); o += 2
+    if bits & _U_ANGLE1:
+        s[11] = i8(b, o); o += 1
+    if bits & _U_ANGLE2:
+        s[12] = i8(b, o); o += 1
+    if bits & _U_ANGLE3:
+        s[13] = i8(b, o); o += 1
+    if bits & _U_OLDORIGIN:
+        s[14], s[15], s[16] = i16(b, o), i16(b, o + 2), i16(b, o + 4); o += 6
+    if bits & _U_SOUND:
+        s[17] = u8(b, o); o += 1
+    if bits & _U_EVENT:
+        s[18] = u8(b, o); o += 1
+    if bits & _U_SOLID:
+        s[19] = u16(b, o); o += 2
+    return o
+
+
+@njit(cache=True)
+def _i16x3(b, o, s, k):
+    s[k], s[k + 1], s[k + 2] = i16(b, o), i16(b, o + 2), i16(b, o + 4)
+    return o + 6
+
+
+@njit(cache=True)
+def _i8x3(b, o, s, k):
+    s[k], s[k + 1], s[k + 2] = i8(b, o), i8(b, o + 1), i8(b, o + 2)
+    return o + 3
+
+
+@njit(cache=True)
+def playerstate(b, o, s):
+    """Apply an svc_playerinfo body to row ``s`` in place (as delta.parse_playerstate)."""
+    flags = u16(b, o)
+    o += 2
+    if flags & _PS_M_TYPE:
+        s[0] = u8(b, o); o += 1
+    if flags & _PS_M_ORIGIN:
+        o = _i16x3(b, o, s, 1)
+    if flags & _PS_M_VELOCITY:
+        o = _i16x3(b, o, s, 4)
+    if flags & _PS_M_TIME:
+        s[7] = u8(b, o); o += 1
+    if flags & _PS_M_FLAGS:
+        s[8] = u8(b, o); o += 1
+    if flags & _PS_M_GRAVITY:
+        s[9] = i16(b, o); o += 2
+    if flags & _PS_M_DELTA_ANGLES:
+        o = _i16x3(b, o, s, 10)
+    if flags & _PS_VIEWOFFSET:
+        o = _i8x3(b, o, s, 13)
+    if flags & _PS_VIEWANGLES:
+        o = _i16x3(b, o, s, 16)
+    if flags & _PS_KICKANGLES:
+        o = _i8x3(b, o, s, 19)
+    if flags & _PS_WEAPONINDEX:
+        s[22] = u8(b, o); o += 1
+    if flags & _PS_WEAPONFRAME:
+        s[23] = u8(b, o); o += 1
+        o = _i8x3(b, o, s, 24)
+        o = _i8x3(b, o, s, 27)
+    if flags & _PS_BLEND:
+        for k in range(4):
+            s[30 + k] = u8(b, o + k)
+        o += 4
+    if flags & _PS_FOV:
+        s[34] = u8(b, o); o += 1
+    if flags & _PS_RDFLAGS:
+        s[35] = u8(b, o); o += 1
+    mask = u32(b, o)
+    o += 4
+    for k in range(32):
+        if mask & (1 << k):
+            s[STATS0 + k] = i16(b, o)
+            o += 2
+    return o
+
+
+@njit(cache=True)
+def grow(a, need):
+    if need <= a.shape[0]:
+        return a
+    new = np.empty((max(need, 2 * a.shape[0]),) + a.shape[1:], dtype=a.dtype)
+    new[:a.shape[0]] = a
+    return new
