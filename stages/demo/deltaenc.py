@@ -112,8 +112,11 @@ def encode_playerinfo(cur: PlayerTrack, ref: PlayerTrack) -> tuple[np.ndarray, n
 
 
 def _size_bits(value: np.ndarray, bit8: int, bit16: int) -> np.ndarray:
-    """Width flags of skin/effects/renderfx: byte, short (< 2**15: read signed) or both = long."""
-    return np.where(value < 0x100, bit8, np.where(value < 0x8000, bit16, bit8 | bit16))
+    """Width flags of skin/effects/renderfx: byte, short (0 .. 2**15-1: readers differ on its
+    sign beyond) or both = long."""
+    small = value >= 0  # negative values (packed laser colours read as i32) need the long form
+    return np.where(small & (value < 0x100), bit8,
+                    np.where(small & (value < 0x8000), bit16, bit8 | bit16))
 
 
 def entity_bits(cur: dict[str, np.ndarray], ref: dict[str, np.ndarray]) -> np.ndarray:
@@ -128,7 +131,7 @@ def entity_bits(cur: dict[str, np.ndarray], ref: dict[str, np.ndarray]) -> np.nd
                           ("renderfx", U.RENDERFX8, U.RENDERFX16)):
         bits |= np.where(cur[name] != ref[name], _size_bits(cur[name], b8, b16), 0)
     bits |= np.where(cur["frame"] != ref["frame"],
-                     np.where(cur["frame"] < 256, U.FRAME8, U.FRAME16), 0)
+                     np.where((cur["frame"] >= 0) & (cur["frame"] < 256), U.FRAME8, U.FRAME16), 0)
     bits |= on(cur["event"] != 0, U.EVENT)
     for name, bit in (("modelindex", U.MODEL), ("modelindex2", U.MODEL2),
                       ("modelindex3", U.MODEL3), ("modelindex4", U.MODEL4),

@@ -93,9 +93,10 @@ def gold_entity(w: ByteWriter, number: int, cur: dict, ref: dict, force: bool,
         for name, b8, b16 in (("skin", U.SKIN8, U.SKIN16), ("effects", U.EFFECTS8, U.EFFECTS16),
                               ("renderfx", U.RENDERFX8, U.RENDERFX16)):
             if cur[name] != ref[name]:
-                bits |= b8 if cur[name] < 0x100 else b16 if cur[name] < 0x8000 else b8 | b16
+                v = cur[name]
+                bits |= b8 if 0 <= v < 0x100 else b16 if 0 <= v < 0x8000 else b8 | b16
         if cur["frame"] != ref["frame"]:
-            bits |= U.FRAME8 if cur["frame"] < 256 else U.FRAME16
+            bits |= U.FRAME8 if 0 <= cur["frame"] < 256 else U.FRAME16
         if cur["event"]:
             bits |= U.EVENT
         for name, bit in (("modelindex", U.MODEL), ("modelindex2", U.MODEL2),

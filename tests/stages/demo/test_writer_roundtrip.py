@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import polars as pl
+import pytest
 from hypothesis import HealthCheck, given, settings
 from writer_strategies import demo_models, expected_valid, random_model
 
@@ -97,3 +98,60 @@ def test_prints_arrive_after_the_previous_frame():
     ev = pl.from_arrow(decode_bytes(encode_dm2(model))["events"])
     prints = ev.filter(pl.col("kind").is_in(["print", "obituary"]))
     assert prints["frame"].unique().to_list() == [int(model.serverframes[2])]
+
+
+# --------------------------------------------------------------------------
+# real demos: decode, re-encode with our writer, decode again
+# --------------------------------------------------------------------------
+
+
+def model_from_tables(tables: dict) -> DemoModel:
+    """The frame model a decoded demo implies (valid frames; fields the tables carry)."""
+    from stages.demo.framemodel import EntityTrack, PlayerTrack
+
+    fr = pl.from_arrow(tables["frames"]).filter(pl.col("valid")).sort("frame")
+    n = fr.height
+    p = PlayerTrack.zeros(n)
+    p.origin[:] = np.stack([fr[f"origin_{a}"].to_numpy() * 8 for a in "xyz"], axis=1).round()
+    p.velocity[:] = np.stack([fr[f"velocity_{a}"].to_numpy() * 8 for a in "xyz"], axis=1).round()
+    p.viewangles[:] = ((np.stack([fr[n_].to_numpy() for n_ in ("pitch", "yaw", "roll")], axis=1)
+                        * 65536 / 360).round().astype(np.int64) + 32768) % 65536 - 32768
+    for name in ("pm_type", "pm_flags", "gunindex"):
+        getattr(p, name)[:] = fr[name].to_numpy()
+    p.stats[:] = np.array(fr["stats"].to_list())
+    ents = pl.from_arrow(tables["entities"]).join(fr.select("frame"), on="frame", how="semi")
+    numbers = np.unique(ents["number"].to_numpy())
+    e = EntityTrack.zeros(n, numbers)
+    fi = np.searchsorted(fr["frame"].to_numpy(), ents["frame"].to_numpy())
+    ei = np.searchsorted(numbers, ents["number"].to_numpy())
+    e.present[fi, ei] = True
+    for name in ("modelindex", "modelindex2", "skin", "effects", "renderfx", "solid", "sound",
+                 "event"):
+        getattr(e, name)[fi, ei] = ents[name].to_numpy()
+    e.frame[fi, ei] = ents["anim_frame"].to_numpy()
+    for k, a in enumerate("xyz"):
+        e.origin[fi, ei, k] = (ents[f"origin_{a}"].to_numpy() * 8).round()
+        e.angles[fi, ei, k] = (ents[f"angle_{a}"].to_numpy() * 256 / 360).round().astype(np.int64) % 256
+    cs = pl.from_arrow(tables["configstrings"]).filter(pl.col("frame") == -1)
+    serverframes = fr["frame"].to_numpy().astype(np.int32)
+    consecutive = np.r_[False, np.diff(serverframes) == 1]
+    deltaframes = np.where(consecutive, np.r_[-1, serverframes[:-1]], -1).astype(np.int32)
+    meta = tables["demos"].to_pylist()[0]
+    return DemoModel(playernum=meta["playernum"], serverframes=serverframes,
+                     deltaframes=deltaframes, player=p, entities=e,
+                     baselines=EntityTrack.zeros(1, numbers),
+                     configstrings=dict(zip(cs["index"].to_list(), cs["value"].to_list())),
+                     levelname=meta["map_title"] or "")
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("name", ["libq2-test.dm2", "q2demo-test10.dm2", "qase-q2dm1.dm2",
+                                  "libq2-testduel.dm2", "lights-base3.dm2", "3zb2ctf.dm2",
+                                  "aqtion-jumping-guide.dm2", "aqtion-doors-guide.dm2"])
+def test_real_demo_rewritten_reads_the_same(corpus_dir, name):
+    """Real positions, stats and entity churn (not our generator's) survive our encoder."""
+    from stages.demo.reader import read_demo
+
+    model = model_from_tables(read_demo(corpus_dir / name))
+    assert model.n_frames >= 5 and model.entities.numbers.size > 1
+    check_roundtrip(model)
