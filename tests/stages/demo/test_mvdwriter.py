@@ -127,3 +127,46 @@ def test_corpus_of_compressed_mvd2(tmp_path):
     for p, n in zip(paths, (2, 3)):
         d = read_demo(p)["demos"].to_pylist()[0]
         assert (d["status"], d["compressed"], d["players"], d["frames"]) == ("ok", True, n, 100)
+
+
+@pytest.mark.corpus
+def test_real_mvd2_rewritten_reads_the_same(corpus_dir):
+    """Every player of the real OpenTDM recording, re-encoded by our writer, reads back equal."""
+    from stages.demo.framemodel import EntityTrack, PlayerTrack
+    from stages.demo.reader import read_demo
+
+    t = read_demo(corpus_dir / "q2demo-test.mvd2")
+    fr = pl.from_arrow(t["frames"])
+    n = t["demos"].to_pylist()[0]["frames"]
+    clients = sorted(fr["client"].unique().to_list())
+    n_clients = max(clients) + 1
+    players, ingame = [], np.zeros((n, n_clients), bool)
+    for c in range(n_clients):
+        p = PlayerTrack.zeros(n)
+        mine = fr.filter(pl.col("client") == c)
+        f = mine["frame"].to_numpy()
+        ingame[f, c] = True
+        p.origin[f] = np.stack([mine[f"origin_{a}"].to_numpy() * 8 for a in "xyz"], 1).round()
+        p.viewangles[f] = ((np.stack([mine[k].to_numpy() for k in ("pitch", "yaw", "roll")], 1)
+                            * 65536 / 360).round().astype(np.int64) + 32768) % 65536 - 32768
+        p.pm_type[f] = mine["pm_type"].to_numpy()
+        p.gunindex[f] = mine["gunindex"].fill_null(0).to_numpy()
+        p.stats[f] = np.array(mine["stats"].to_list()).reshape(len(f), 32)
+        players.append(p)
+    ents = pl.from_arrow(t["entities"])
+    numbers = np.unique(ents["number"].to_numpy())
+    e = EntityTrack.zeros(n, numbers)
+    fi, ei = ents["frame"].to_numpy(), np.searchsorted(numbers, ents["number"].to_numpy())
+    e.present[fi, ei] = True
+    for name in ("modelindex", "modelindex2", "skin", "effects", "renderfx", "solid", "sound",
+                 "event"):
+        getattr(e, name)[fi, ei] = ents[name].to_numpy()
+    e.frame[fi, ei] = ents["anim_frame"].to_numpy()
+    for k, a in enumerate("xyz"):
+        e.origin[fi, ei, k] = (ents[f"origin_{a}"].to_numpy() * 8).round()
+        e.angles[fi, ei, k] = (ents[f"angle_{a}"].to_numpy() * 256 / 360).round().astype(np.int64) % 256
+    cs = pl.from_arrow(t["configstrings"]).filter(pl.col("frame") <= 0)
+    model = MvdModel(players=players, ingame=ingame, entities=e,
+                     configstrings=dict(zip(cs["index"].to_list(), cs["value"].to_list())))
+    assert len(clients) >= 2 and n > 100
+    check_mvd_roundtrip(model)
