@@ -79,9 +79,14 @@ def segments(frames: pl.DataFrame, p: Params) -> pl.DataFrame:
     """Sort valid frames, flag trajectory breaks, number segments and lives."""
     step = ((pl.col("origin_x") - _prev("origin_x")) ** 2 + (pl.col("origin_y") - _prev("origin_y")) ** 2
             + (pl.col("origin_z") - _prev("origin_z")) ** 2).sqrt()
+    dt = pl.col("time_s") - _prev("time_s")
     speed = (pl.col("velocity_x") ** 2 + pl.col("velocity_y") ** 2 + pl.col("velocity_z") ** 2).sqrt()
-    allowed = (pl.max_horizontal(speed, speed.shift(1).over(KEY)).fill_null(0.0)
-               * (pl.col("time_s") - _prev("time_s")) * p.teleport_factor + p.teleport_slack_qu)
+    # neighbouring steps' speeds too: .mvd2 frames carry no velocity, and a teleport's
+    # jump is flanked by ordinary steps
+    step_speed = pl.when(dt > 0).then(step / dt)
+    around = pl.max_horizontal(speed, speed.shift(1).over(KEY), step_speed.shift(1).over(KEY),
+                               step_speed.shift(-1).over(KEY))
+    allowed = around.fill_null(0.0) * dt * p.teleport_factor + p.teleport_slack_qu
     tele_flag = (pl.col("pm_flags").fill_null(0) & PMF_TIME_TELEPORT) != 0
     respawn = (((_prev("health") <= 0) & (pl.col("health") > 0))
                | (_prev("pm_type").is_in([PM_DEAD, PM_GIB]) & (pl.col("pm_type") == PM_NORMAL)))
@@ -124,6 +129,20 @@ def inventory(df: pl.DataFrame, pickups: pl.DataFrame, p: Params) -> pl.DataFram
     return df.with_columns(inv.alias("inventory"), woi.alias("has_weapon")).drop(list(cols.values()))
 
 
+def _velocity(axis: str) -> pl.Expr:
+    """The demo's velocity; where missing (.mvd2), the position difference within the segment.
+
+    Backward difference (the motion that brought the player here, like the
+    demo's own velocity), forward difference on a segment's first frame, 0 for
+    a one-frame segment.
+    """
+    pos, t = pl.col(f"origin_{axis}").cast(pl.Float64), pl.col("time_s")
+    back_dt, fwd_dt = t - t.shift(1).over("segment"), t.shift(-1).over("segment") - t
+    back = pl.when(back_dt > 0).then((pos - pos.shift(1).over("segment")) / back_dt)
+    fwd = pl.when(fwd_dt > 0).then((pos.shift(-1).over("segment") - pos) / fwd_dt)
+    return pl.col(f"velocity_{axis}").cast(pl.Float64).fill_null(back.fill_null(fwd).fill_null(0.0))
+
+
 def action_vectors(df: pl.DataFrame, p: Params) -> pl.DataFrame:
     """Add the five action columns (angle change or absolute angles; view-frame velocity)."""
     yaw_r = pl.col("yaw").cast(pl.Float64).radians()
@@ -132,11 +151,10 @@ def action_vectors(df: pl.DataFrame, p: Params) -> pl.DataFrame:
         turn = [pl.when(pl.col("terminal")).then(0.0).otherwise(t) for t in turn]
     else:
         turn = [wrap_deg(pl.col(a).cast(pl.Float64)) for a in ("yaw", "pitch")]
-    vx, vy = pl.col("velocity_x").cast(pl.Float64), pl.col("velocity_y").cast(pl.Float64)
+    vx, vy, vz = (_velocity(a) for a in "xyz")
     cols = [turn[0].alias("a_yaw"), turn[1].alias("a_pitch"),
             (vx * yaw_r.cos() + vy * yaw_r.sin()).alias("forward"),
-            (vx * yaw_r.sin() - vy * yaw_r.cos()).alias("side"),
-            pl.col("velocity_z").alias("up")]
+            (vx * yaw_r.sin() - vy * yaw_r.cos()).alias("side"), vz.alias("up")]
     # stored as float32: fit on exactly the stored values so centroids stay inside their bounds
     return df.with_columns([c.cast(pl.Float32) for c in cols])
 
@@ -159,7 +177,7 @@ def fit_primitives(x: np.ndarray, fit_mask: np.ndarray, p: Params, warn) -> tupl
     sd[sd == 0] = 1.0
     z = (train - mu) / sd
     if len(z) > p.minibatch_above:
-        km = MiniBatchKMeans(k, batch_size=4096, n_init=3, random_state=p.seed).fit(z)
+        km = MiniBatchKMeans(k, batch_size=4096, n_init=1, random_state=p.seed).fit(z)
     else:
         km = KMeans(k, n_init=3, random_state=p.seed).fit(z)
     centers = np.clip(km.cluster_centers_ * sd + mu, train.min(0), train.max(0))  # clip = float rounding
