@@ -22,8 +22,9 @@ METRICS = pa.schema([
     f("test_demo", pa.string(), nullable=False, doc="held-out demo id, or 'all' (pooled)"),
     f("metric", pa.string(), nullable=False, doc="one of METRICS_NAMES"),
     f("model", pa.string(), nullable=False, doc="one of MODEL_NAMES (baselines are models)"),
-    f("value", pa.float64(), doc="bits/step for *_nll, share for *_top1 and table1_solved, "
-                                 "bot/human time for table1_time_ratio, bits for visit_jsd"),
+    f("value", pa.float64(), doc="bits/step for *_nll, share for *_top1 and table1_solved "
+                                 "(SP 1-4 runs), bot/human time for table1_time_ratio (solved "
+                                 "runs from the human's own start), bits for visit_jsd"),
     f("steps", pa.int64(), doc="held-out steps (or runs, for table1_*; visits, for visit_jsd)"),
     f("covered", pa.int64(), doc="steps whose current prototype was seen in training"),
     f("unseen", pa.int64(), doc="covered steps whose observed move never occurred in training"),
@@ -37,7 +38,8 @@ RUNS = pa.schema([
     f("test_demo", pa.string(), nullable=False),
     f("model", pa.string(), nullable=False, doc="potential_field | bayes | random_walk"),
     f("task", pa.int32(), nullable=False, doc="pickup sequence id within the fold"),
-    f("spawn", pa.int32(), nullable=False, doc="1-4: rank of the spawn node (SP 1-4)"),
+    f("spawn", pa.int32(), nullable=False,
+      doc="0: the human's own start of the task; 1-4: rank of the spawn node (SP 1-4)"),
     f("start", pa.int32(), doc="start node: waypoint (potential_field) or state"),
     f("goals", pa.list_(pa.int32()), doc="goal waypoints in the order the human reached them"),
     f("goals_reached", pa.int32()),

@@ -227,8 +227,11 @@ def rollout_rows(fold: Fold, params: Params,
 
     runs, paths = [], {"potential_field": [], "bayes": [], "random_walk": []}
     for task in tasks:
-        for rank, spawn in enumerate(spawns):
-            s0 = R.nearest_state(st_feat, wp_xyz[spawn], st_feat[task.start_state, 3:])
+        # SP 0 is the human's own start (same start, same goals: the time ratio's runs);
+        # SP 1-4 are the map's commonest spawn waypoints (the paper's Table 1)
+        for rank, spawn in enumerate([task.start_node, *spawns]):
+            s0 = (task.start_state if rank == 0 else
+                  R.nearest_state(st_feat, wp_xyz[spawn], st_feat[task.start_state, 3:]))
             for code, model in enumerate(("potential_field", "bayes", "random_walk")):
                 rng = _rng(params, fold, task.task, rank, code)
                 if model == "potential_field":
@@ -246,7 +249,7 @@ def rollout_rows(fold: Fold, params: Params,
                     visited = R.nearest_nodes(st_xyz[np.asarray(run.path)], wp_xyz).tolist()
                 paths[model].append(visited)
                 runs.append({"map": fold.split.map, "test_demo": fold.split.test_demo,
-                             "model": model, "task": task.task, "spawn": rank + 1,
+                             "model": model, "task": task.task, "spawn": rank,
                              "start": start, "goals": list(task.goals),
                              "goals_reached": run.goals_reached, "solved": run.solved,
                              "time_s": None if np.isnan(run.time_s) else run.time_s,
@@ -257,9 +260,10 @@ def rollout_rows(fold: Fold, params: Params,
     rows = []
     human = R.human_visits(fold.test, fold.n_waypoints)
     for model, visited in paths.items():
-        mine = [r for r in runs if r["model"] == model]
+        mine = [r for r in runs if r["model"] == model and r["spawn"] > 0]
         solved = [r for r in mine if r["solved"]]
-        ratio = [r["time_s"] / r["human_s"] for r in solved if r["human_s"] > 0]
+        ratio = [r["time_s"] / r["human_s"] for r in runs if r["model"] == model
+                 and r["spawn"] == 0 and r["solved"] and r["human_s"] > 0]
         rows.append(_row(fold, "table1_solved", model,
                          len(solved) / len(mine) if mine else float("nan"), len(mine), len(mine)))
         rows.append(_row(fold, "table1_time_ratio", model,

@@ -48,14 +48,17 @@ NOTES = """\
 - **Table-1 analogue.** A task is a held-out pickup sequence (the waypoints where the human's
   situation changed to one holding a new item or more armor or health, in order, at most
   `max_goals` of them). Each agent starts from the map's
-  four most common training spawn waypoints (SP 1-4) and must reach every goal in order within
-  `limit_s` game seconds ("-" otherwise). Time = path length / the humans' median speed on
+  four most common training spawn waypoints (SP 1-4), and from the human's own start of the
+  task ("human start"), and must reach every goal in order within `limit_s` game seconds
+  ("-" otherwise). Time = path length / the humans' median speed on
   each edge. `potential_field` walks the waypoint graph (with its pheromone trail) and gets
   the situation of the next goal; `bayes` walks the state graph by P(s'|s) (roulette wheel)
   and reaches a goal when its state's position is as near to it as the nearest state
   prototype's plus half a median waypoint edge; `random_walk` walks the same state graph
-  uniformly, judged the same way. `table1_solved`: share of runs solved;
-  `table1_time_ratio`: mean bot time / human time over solved runs.
+  uniformly, judged the same way. `table1_solved`: share of SP 1-4 runs solved;
+  `table1_time_ratio`: mean bot time / human time over the solved runs from the human's start
+  (same start, same goals; the median is shown beside it, as a few near-instant human pickups
+  make the mean large).
 - **`visit_jsd`**: Jensen-Shannon divergence (bits, 0 = same, 1 = disjoint) between the
   waypoints an agent's runs entered and those the held-out humans entered.
 """
@@ -177,6 +180,11 @@ def why(name: str, g: dict, b: dict) -> str:
     return " ".join(parts)
 
 
+def _median_ratio(runs: pl.DataFrame) -> str:
+    r = runs.filter((pl.col("spawn") == 0) & pl.col("solved") & (pl.col("human_s") > 0))
+    return _fmt((r["time_s"] / r["human_s"]).median()) if r.height else "n/a"
+
+
 def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, map_name: str, name) -> str:
     """Per agent: one row per task, SP 1-4 times ('-' = not solved within the limit)."""
     r = runs.filter(pl.col("map") == map_name)
@@ -185,6 +193,7 @@ def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, map_name: str, nam
     m = metrics.filter((pl.col("map") == map_name) & (pl.col("test_demo") == ALL))
     out = []
     spawns = sorted(r["spawn"].unique().to_list())
+    label = {0: "human start"} | {s: f"SP {s}" for s in spawns if s}
     for agent in AGENTS:
         a = r.filter(pl.col("model") == agent).sort("test_demo", "task", "spawn")
         rows = []
@@ -201,12 +210,13 @@ def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, map_name: str, nam
         moves = int(a["moves"].sum())
         flagged = int(a["flagged"].sum()) if "flagged" in a.columns else 0
         share = f"{flagged / moves:.0%}" if moves else "n/a"
-        out.append(f"### {agent}\n\nsolved: {val('table1_solved')} runs; time ratio to the "
-                   f"human: {val('table1_time_ratio')} solved runs; visit JSD: "
+        out.append(f"### {agent}\n\nsolved: {val('table1_solved')} SP 1-4 runs; time ratio to "
+                   f"the human: {val('table1_time_ratio')} solved runs from the human's start "
+                   f"(median {_median_ratio(a)}); visit JSD: "
                    f"{val('visit_jsd')} visits; fallback moves: {flagged} of {moves} "
                    f"({share}; a situation the field was never trained on, or a state "
                    "without observed successors)\n\n"
-                   + _table(["task", "goal waypoints", "human s", *[f"SP {s}" for s in spawns]],
+                   + _table(["task", "goal waypoints", "human s", *[label[s] for s in spawns]],
                             rows))
     return "\n\n".join(out)
 

@@ -99,7 +99,9 @@ def test_corridor_action_steps_and_bounds(corridor_run):
 def test_corridor_table1_is_solved_at_path_speed(corridor_run):
     out = corridor_run[0]
     runs = out["runs"]
-    assert runs.height == 3 * 2 * 1 * 3           # folds x tasks x one spawn (node 0) x agents
+    # folds x tasks x (the human's start + the one spawn, both node 0) x agents
+    assert runs.height == 3 * 2 * 2 * 3
+    assert sorted(set(runs["spawn"])) == [0, 1]
     assert runs["solved"].all()
     # six 100-qu moves at the humans' 1000 qu/s, vs the human's 1.8 s
     assert np.allclose(runs["time_s"].to_numpy(), 0.6)
