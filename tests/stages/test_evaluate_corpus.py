@@ -96,6 +96,9 @@ def test_every_number_in_the_report_comes_from_the_tables(q2dm1):
     from_tables |= {f"{x:.3f}" for x in m["nll_seen"].drop_nans().drop_nulls()}
     per_fold = out["metrics"]["value"].drop_nans().drop_nulls()
     from_tables |= {f"{x:.3f}" for x in per_fold}
+    r = out["runs"].filter((pl.col("spawn") == 0) & pl.col("solved") & (pl.col("human_s") > 0))
+    from_tables |= {f"{x:.3f}" for x in r.group_by("map", "model").agg(
+        (pl.col("time_s") / pl.col("human_s")).median())["time_s"]}   # the medians shown
     assert shown and shown <= from_tables
 
 
