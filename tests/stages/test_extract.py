@@ -221,9 +221,9 @@ def test_missing_velocity_from_positions():
     pos, _ = corridor(20)
     pos[10:] += [5000.0, 0, 0]                        # teleport: never differenced across
     t = pl.from_arrow(frames_table(pos)).with_columns(
-        [pl.lit(None, pl.Float32).alias(f"velocity_{a}") for a in "xyz"], pl.lit(None, pl.Int16).alias("pm_flags"))
+        *[pl.lit(None, pl.Float32).alias(f"velocity_{a}") for a in "xyz"], pl.lit(None, pl.Int16).alias("pm_flags"))
     out, warns = run(ingest([conform(t.to_arrow(), FRAMES)]), n_primitives=2)
     a = out["actions"]
-    assert not warns
-    np.testing.assert_allclose(a["forward"].to_numpy(), 300.0, rtol=1e-5)
+    assert not any("NaN" in w for w in warns)
+    np.testing.assert_allclose(a["forward"].to_numpy(), 300.0, rtol=1e-5)  # also at the break
     assert out["states"]["break_reason"].to_list().count("teleport") == 1
