@@ -127,6 +127,9 @@ class PotentialField:
         src, dst = e["src"].to_numpy()[order], e["dst"].to_numpy()[order]
         self.indptr_ = np.searchsorted(src, np.arange(n + 1)).astype(np.int64)
         self.indices_ = dst.astype(np.int64)
+        back = np.lexsort((src, dst))  # the same edges by destination: ways a node was entered
+        self.rindptr_ = np.searchsorted(dst[back], np.arange(n + 1)).astype(np.int64)
+        self.rindices_ = src[back].astype(np.int64)
         self.dn_ = dn.astype(np.float32)
         self.coords_ = coords
         self.unit_ = unit
@@ -188,21 +191,33 @@ class PotentialField:
         return -1, EXPLORE
 
     def neighbours(self, node: int) -> np.ndarray:
+        """Observed exits of ``node`` (empty for an unknown node)."""
         if not 0 <= node < len(self.indptr_) - 1:
             return self.indices_[:0]
         return self.indices_[self.indptr_[node]:self.indptr_[node + 1]]
+
+    def entries(self, node: int) -> np.ndarray:
+        """Nodes ``node`` was entered from: the way back out of a dead end."""
+        if not 0 <= node < len(self.rindptr_) - 1:
+            return self.rindices_[:0]
+        return self.rindices_[self.rindptr_[node]:self.rindptr_[node + 1]]
 
     def step(self, node: int, situation: int) -> Step:
         """Next waypoint from ``node`` in ``situation`` (eq. 4); never raises.
 
         Unknown situations use the nearest situation prototype that has a field
         (flag ``situation_fallback``) or, without one, the pheromone trail alone
-        (``explore``); a node without observed exits stays put (``dead_end``).
+        (``explore``). A node never seen left (a player died or the demo ended
+        there) steps back along an edge it was entered by, flag ``dead_end``: a
+        guess, as the way in may be a drop; a node with no edge at all stays put.
         """
-        nb = self.neighbours(int(node))
+        nb, dead = self.neighbours(int(node)), False
         if not len(nb):
-            return Step(int(node), DEAD_END)
+            nb, dead = self.entries(int(node)), True
+            if not len(nb):
+                return Step(int(node), DEAD_END)
         s, flag = self.situation_index(int(situation))
+        flag = DEAD_END if dead else flag
         if s >= 0:
             goal = self.potentials_[s, nb]
             scale = max(float(self.potentials_[s].max()), 1e-12)
@@ -231,15 +246,16 @@ class PotentialField:
         for _ in range(max_steps):
             if node == goal:
                 break
-            node, flag = self.step(node, situation)
-            if flag == DEAD_END:
+            nxt, _flag = self.step(node, situation)
+            if nxt == node:  # nowhere to go
                 break
+            node = nxt
             path.append(node)
         return node == goal, path
 
     # persistence ----------------------------------------------------------------------
-    ARRAYS = ("indptr_", "indices_", "dn_", "coords_", "situations_", "desired_", "forces_",
-              "potentials_", "fit_error_", "fallback_ids_", "fallback_to_")
+    ARRAYS = ("indptr_", "indices_", "rindptr_", "rindices_", "dn_", "coords_", "situations_",
+              "desired_", "forces_", "potentials_", "fit_error_", "fallback_ids_", "fallback_to_")
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         return {f"field_{k.rstrip('_')}": getattr(self, k) for k in self.ARRAYS}

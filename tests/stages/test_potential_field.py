@@ -131,11 +131,20 @@ def test_unknown_situation_uses_the_nearest_situation_prototype():
     assert pf.step(2, 12345).flag == EXPLORE  # not a prototype at all
 
 
-def test_dead_ends_and_bad_nodes_never_raise():
+def test_dead_ends_step_back_and_bad_nodes_never_raise():
     pf, _ = field([[0, 1, 2]], [0], [(0, 0), (100, 0), (200, 0)])
-    assert pf.step(2, 0) == (2, DEAD_END)   # 2 was never left
-    assert pf.step(-1, 0) == (-1, DEAD_END)
+    assert pf.step(2, 0) == (1, DEAD_END)   # 2 was never left: back the way it was entered
+    assert pf.step(-1, 0) == (-1, DEAD_END)  # unknown nodes stay put
     assert pf.step(10**6, 0).flag == DEAD_END
+
+
+def test_a_dead_end_side_room_is_left_again_towards_the_goal():
+    # corridor 0-1-2-3-4 with a side room 5 off node 1 that a player once died in
+    xy = [(0, 0), (100, 0), (200, 0), (300, 0), (400, 0), (100, 100)]
+    segs = [[0, 1, 2, 3, 4], [4, 3, 2, 1, 0], [0, 1, 5]]
+    pf, _ = field(segs, [0, 1, 2], xy)
+    ok, path = pf.run_to_goal(5, 0, 4, 20)  # situation 0's field, started in the room
+    assert ok and path[:2] == [5, 1] and path[-1] == 4
 
 
 def test_arrays_round_trip():
