@@ -69,7 +69,8 @@ def tasks(test: pl.DataFrame, max_goals: int = 3,
     pickup; its goal is the waypoint of the first frame in the new situation.
     ``pickups`` (``prev_sit``, ``situation``) keeps only the changes listed
     (see :func:`pickup_pairs`), so damage taken is not a goal; consecutive
-    pickups at one waypoint are one goal.
+    pickups at one waypoint are one goal, and one at the task's start waypoint
+    is no goal (a task left without goals is dropped).
     """
     over = list(TRAJ_KEY)
     df = (test.sort(over + ["frame"]).with_columns(
@@ -98,14 +99,19 @@ def tasks(test: pl.DataFrame, max_goals: int = 3,
     for r in grouped.iter_rows(named=True):
         key = tuple(r[k] for k in over)
         t0, w0, s0, _ = prev_end.get(key, (r["t0"], r["w0"], r["s0"], r["sit0"]))
-        goals = tuple(int(g) for g in r["waypoint"])
+        goals = [int(g) for g in r["waypoint"]]
+        sits = [int(x) for x in r["prev_sit"]]
+        prev_end[key] = (r["t1"], goals[-1], r["s_end"], r["sit_end"])
+        while goals and goals[0] == w0:  # picked up where the task starts: no goal to reach
+            goals, sits = goals[1:], sits[1:]
+        if not goals:
+            continue
         walked = df.filter((pl.col("demo_id") == r["demo_id"]) & (pl.col("client") == r["client"])
                            & (pl.col("segment") == r["segment"])
                            & pl.col("time_s").is_between(t0, r["t1"]))["waypoint"].to_numpy()
         out.append(Task(len(out), r["demo_id"], int(r["client"]), int(r["segment"]), int(w0),
-                        int(s0), goals, tuple(int(s) for s in r["prev_sit"]), r["t1"] - t0,
+                        int(s0), tuple(goals), tuple(sits), r["t1"] - t0,
                         tuple(int(w) for w in collapse(walked))))
-        prev_end[key] = (r["t1"], goals[-1], r["s_end"], r["sit_end"])
     return out
 
 

@@ -122,3 +122,12 @@ def test_pickups_at_one_waypoint_are_one_goal():
     assert [x.goals for x in chunks] == [(3,), (6,)]
     (task,) = R.tasks(t)
     assert task.goals == (3, 6) and task.situations == (0, 2)
+
+
+def test_a_pickup_at_the_start_waypoint_is_no_goal():
+    # the player picks something up on its first node, then walks to node 3 for another
+    t = walk("d", [0, 0, 1, 2, 3], situations=[0, 1, 1, 1, 2])
+    (task,) = R.tasks(t)
+    assert task.goals == (3,) and task.situations == (1,) and task.start_node == 0
+    # a trajectory whose only pickup is where it starts has no task at all
+    assert R.tasks(walk("d", [0, 0, 1], situations=[0, 1, 1])) == []
