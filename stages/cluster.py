@@ -24,7 +24,10 @@ positions for 1,100 prototypes) keeps enough data behind each prototype. The
 bounds are the 2005 paper's 50 for small worlds and the 2004 paper's 1,100.
 Any count is finally capped by the number of distinct rows.
 
-Degenerate input never stops the stage: rows with NaN are left unassigned,
+Prototypes are fitted on the frames of living players (``alive``: pm_type
+normal), where a human actually stood; frames of dead or spectating players are
+then assigned to their nearest prototype like all others. ``wins`` counts the
+fitted frames. Degenerate input never stops the stage: rows with NaN are left unassigned,
 too few distinct rows shrink the prototype count, an empty map gets no
 prototypes; each case is reported through ``ctx.warn``. ``assignments`` maps
 every valid frame to its prototypes and primitive; ``history.json`` holds the
@@ -79,13 +82,14 @@ def auto_waypoints(pos: np.ndarray, p: Params) -> int:
 
 def _fit_job(job: tuple) -> dict:
     """Fit one (map, kind): module-level so executors can pickle it."""
-    map_name, kind, x, k, p = job
+    map_name, kind, x, alive, k, p = job
     out = {"map": map_name, "kind": kind, "warnings": [], "labels": np.full(len(x), -1, np.int64)}
     finite = np.isfinite(x).all(axis=1)
     if (~finite).any():
         out["warnings"].append(f"cluster: map {map_name}: {int((~finite).sum())} frames with NaN "
                                f"{kind} variables left unassigned")
-    xf = x[finite]
+    train = finite & alive if (finite & alive).any() else finite   # dead/spectator frames: assigned only
+    xf = x[train]
     distinct = len(np.unique(xf, axis=0)) if len(xf) else 0
     if distinct < k:
         out["warnings"].append(f"cluster: map {map_name}: {distinct} distinct {kind} rows for "
@@ -96,7 +100,7 @@ def _fit_job(job: tuple) -> dict:
         return out
     ng = BatchNeuralGas(k, max_iter=p.ng_max_iter, lambda_initial=p.ng_lambda_initial,
                         random_state=p.seed).fit(xf)
-    out["labels"][finite] = ng.labels_
+    out["labels"][finite] = ng.labels_ if train is finite else ng.predict(x[finite])
     out.update(centers=ng.cluster_centers_, wins=ng.wins_, history=ng.history_,
                quantization_error=ng.quantization_error_)
     return out
@@ -130,10 +134,13 @@ def _jobs(states: pl.DataFrame, p: Params) -> tuple[list, dict]:
         pos = st.select("x", "y", "z").to_numpy().astype(np.float64)
         sit, items = _situation_matrix(st, p)
         z, mu, sd = _scaled_states(st)
+        alive = st["alive"].fill_null(True).to_numpy()
         meta[map_name] = {"items": items, "mu": mu, "sd": sd, "rows": st}
-        jobs.append((map_name, "waypoint", pos, auto_waypoints(pos[np.isfinite(pos).all(1)], p), p))
-        jobs.append((map_name, "situation", sit, p.n_situations, p))
-        jobs.append((map_name, "state", z, p.n_states, p))
+        usable = np.isfinite(pos).all(1)
+        n_wp = auto_waypoints(pos[usable & alive] if (usable & alive).any() else pos[usable], p)
+        jobs.append((map_name, "waypoint", pos, alive, n_wp, p))
+        jobs.append((map_name, "situation", sit, alive, p.n_situations, p))
+        jobs.append((map_name, "state", z, alive, p.n_states, p))
     return jobs, meta
 
 

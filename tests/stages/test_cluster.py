@@ -19,7 +19,7 @@ SMALL = dict(n_waypoints=0, min_waypoints=4, n_situations=3, n_states=6)
 
 
 def states_table(pos, *, map_name="m1", demo="d1", client=0, has_weapon=None, armor=None,
-                 health=None, inventory=None) -> tuple[pa.Table, pa.Table]:
+                 health=None, inventory=None, alive=None) -> tuple[pa.Table, pa.Table]:
     """extract ``states`` and ``actions`` tables for one trajectory (primitive = frame % 3)."""
     pos = np.asarray(pos, np.float64)
     n = len(pos)
@@ -28,7 +28,7 @@ def states_table(pos, *, map_name="m1", demo="d1", client=0, has_weapon=None, ar
     st = pl.DataFrame({
         "demo_id": [demo] * n, "client": [client] * n, "frame": frame, "map": [map_name] * n,
         "time_s": frame * 0.1, "segment": np.zeros(n, np.int64), "break_reason": ["start"] + [None] * (n - 1),
-        "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2], "alive": [True] * n,
+        "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2], "alive": col(alive, True),
         "health": col(health, 100), "armor": col(armor, 0), "weapon": ["Blaster"] * n,
         "inventory": col(inventory, ["Blaster"]), "has_weapon": col(has_weapon, False),
     }, strict=False)
@@ -86,6 +86,16 @@ def test_each_frame_goes_to_its_nearest_waypoint():
     p = a.select("x", "y", "z").to_numpy().astype(np.float64)
     nearest = ((p[:, None] - w[None]) ** 2).sum(-1).argmin(1)
     np.testing.assert_array_equal(a["waypoint"].to_numpy(), nearest)
+
+
+def test_dead_frames_are_assigned_but_not_fitted():
+    loop = square_loop(300)
+    corpse = np.tile([[5000.0, 5000.0, -500.0]], (20, 1))   # fell into a pit, far from everything
+    pos = np.r_[loop, corpse]
+    out, _ = run([states_table(pos, alive=[True] * 300 + [False] * 20)], **SMALL)
+    wp, asg = out["waypoints"], out["assignments"]
+    assert wp["x"].max() <= loop[:, 0].max() + 1e-3          # no waypoint placed in the pit
+    assert wp["wins"].sum() == 300 and asg["waypoint"].null_count() == 0
 
 
 def test_auto_waypoint_count():
@@ -167,8 +177,9 @@ def test_corpus_q2dm1_extract_then_cluster(corpus_dir):
     for name in ("waypoints", "situations", "states"):
         t = out[name]
         assert t["wins"].min() >= 1, name                      # no dead prototype
-        per_map = t.group_by("map").agg(pl.col("wins").sum())
-        assert dict(per_map.iter_rows()) == dict(asg.group_by("map").len().iter_rows())
+        per_map = t.group_by("map").agg(pl.col("wins").sum())         # wins count living frames
+        alive = pl.from_arrow(ex["states"]).filter("alive").group_by("map").len()
+        assert dict(per_map.iter_rows()) == dict(alive.iter_rows())
     # q2dm1: 4,095 positions -> ceil(4095 / 17) = 241 waypoints (fewer cells are not the limit)
     assert out["waypoints"].filter(pl.col("map") == "q2dm1").height == 241
     again = cluster.run(MemoryContext({"extract": ex}), cluster.Params())
