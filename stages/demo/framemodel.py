@@ -13,7 +13,7 @@ work on whole columns with numpy, never per byte in Python.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -255,7 +255,3 @@ class DemoModel:
             bad = int(np.flatnonzero(has & ~ok)[0])
             raise ValueError(f"frame {sf[bad]} deltas from {df[bad]}, not a frame 1..15 back")
         return np.where(has, pos_c, -1)
-
-
-def player_field_names() -> list[str]:
-    return [f.name for f in fields(PlayerTrack)]

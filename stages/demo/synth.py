@@ -31,6 +31,7 @@ from .framemodel import ANGLE8, ANGLE16, COORD, DemoModel, EntityTrack, Message,
     PlayerTrack, Print, Sound
 from .protocol import (
     CS_ITEMS,
+    PM_NORMAL,
     PRINT_MEDIUM,
     STAT_AMMO,
     STAT_AMMO_ICON,
@@ -55,9 +56,10 @@ from .writer import encode_dm2
 
 ITEM_ENTITY_BASE = 20  # entity numbers of item spots (after clients and body queue)
 PICKUP_SHOW = 30  # frames the pickup icon/string stay in the stats (3 s)
+# game-side values (q_shared.h) that the protocol carries as plain numbers
 EV_ITEM_RESPAWN, EV_FOOTSTEP, EV_FALLSHORT, EV_PLAYER_TELEPORT = 1, 2, 3, 6
 PMF_ON_GROUND, PMF_TIME_LAND, PMF_TIME_TELEPORT = 4, 16, 32
-PM_NORMAL, PM_DEAD = 0, 2
+PM_DEAD = 2
 SOLID_ALIVE = 2 | (3 << 5) | (8 << 10)  # packed bbox +-16, -24..+32
 SOLID_DEAD = 2 | (3 << 5) | (3 << 10)  # -24..-8
 
