@@ -341,8 +341,8 @@ def view_graph(origin: str, name: str | None = None) -> rrb.View:
     return rrb.GraphView(origin=origin, name=name)
 
 
-def view_bars(origin: str, name: str | None = None) -> rrb.View:
-    return rrb.BarChartView(origin=origin, name=name)
+def view_bars(origin: str, name: str | None = None, *, legend: bool = True) -> rrb.View:
+    return rrb.BarChartView(origin=origin, name=name, plot_legend=rrb.PlotLegend(visible=legend))
 
 
 def view_doc(origin: str, name: str | None = None) -> rrb.View:

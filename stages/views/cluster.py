@@ -102,7 +102,7 @@ def _log_map(rec: R.Recording, m: str, asg: pl.DataFrame, wp: pl.DataFrame, st: 
     if len(s):
         rec.static_points(path("world", m, "states"), xyz(s.to_arrow()),
                           colors=state_colors(s["has_weapon"].fill_null(0).to_numpy()),
-                          radii=win_radii(s["armor"].fill_null(0).to_numpy(), -3.0, -8.0),
+                          radii=win_radii(s["armor"].fill_null(0).to_numpy(), -2.0, -5.0),
                           labels=[str(i) for i in s["state"].to_list()], show_labels=False)
     si = sit.filter(pl.col("map") == m)
     if len(si):
@@ -127,18 +127,21 @@ def log(ctx, rec: R.Recording, params=None, *, max_points: int = MAX_POINTS,
     maps = maps[:max_maps]
     extents = {m: _log_map(rec, m, asg, wp, st, sit, max_points) for m in maps}
     h = history(ctx)
+    kinds: dict[str, list[str]] = {}
     if h is not None and len(h):
         h = h.filter(pl.col("map").is_in(maps)).sort("epoch")
         for (m, kind), g in h.group_by(["map", "kind"], maintain_order=True):
-            e = g["epoch"].to_numpy()
             rec.scalars(path("plots", "quantization", m, kind), g["quantization_error"].to_numpy(),
-                        frames=e, name=f"{m} {kind}")
-    rec.set_blueprint(blueprint(extents, has_history=h is not None and len(h) > 0))
+                        frames=g["epoch"].to_numpy(), name=f"{m} {kind}")
+            kinds.setdefault(m, []).append(kind)
+    rec.set_blueprint(blueprint(extents, kinds))
 
 
-def blueprint(map_extents: dict[str, np.ndarray], *, has_history: bool = False):
-    """Per map a tab: waypoints over the coloured data cells (large), the state
-    prototypes, and the situation wins; the quantization curve below if kept."""
+def blueprint(map_extents: dict[str, np.ndarray], kinds: dict[str, list[str]] | None = None):
+    """Per map a tab: waypoints over the coloured data cells (large); beside them
+    the state prototypes, situation wins, and the quantization error per epoch
+    of each Neural Gas fit of the map (``kinds``: map -> fitted kinds)."""
+    kinds = kinds or {}
     per_map = []
     for m, pts in map_extents.items():
         eye = R.eye_over(pts)
@@ -146,13 +149,11 @@ def blueprint(map_extents: dict[str, np.ndarray], *, has_history: bool = False):
                           contents=[path("world", m, "data"), path("world", m, "waypoints")], eye=eye)
         states = R.view_3d(path("world", m), name=f"{m}: state prototypes",
                            contents=[path("world", m, "states"), path("world", m, "data")], eye=eye)
-        side = R.column(states, R.tabs(R.view_bars(path("bars", "situations", m),
-                                                   name="situation wins"),
-                                       R.view_doc(path("docs", "situations", m),
-                                                  name="situations")))
+        panels = [R.view_bars(path("bars", "situations", m), name="situation wins"),
+                  R.view_doc(path("docs", "situations", m), name="situations")]
+        panels += [R.view_series(path("plots", "quantization", m, k), name=f"QE/epoch: {k}")
+                   for k in kinds.get(m, [])]
+        side = R.column(states, R.tabs(*panels), shares=[1, 1])
         per_map.append(R.row(world, side, shares=[3, 2], name=m))
     root = (per_map[0] if len(per_map) == 1 else R.tabs(*per_map)) if per_map else R.view_3d("/world")
-    if has_history:
-        root = R.column(root, R.view_series("/plots/quantization", name="quantization error / epoch"),
-                        shares=[4, 1])
     return R.layout(root, timeline=None)

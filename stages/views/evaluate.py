@@ -2,9 +2,10 @@
 
 Per map (at most ``max_maps``; pooled ``test_demo = all`` rows):
 
-* ``/bars/<map>/<metric>/<model>``: one bar per model at x = its index in
-  ``schemas.evaluate.MODEL_NAMES``, coloured per model, so a bar chart view per
-  metric compares the models with the baselines at a glance (legend = entity);
+* ``/bars/<map>/<metric>/<model>``: one bar per model with a value, at x = 0,
+  1, ... in ``schemas.evaluate.MODEL_NAMES`` order, in the model's named colour
+  (``MODEL_STYLE``), so a bar chart per metric compares the models with the
+  baselines at a glance; ``/docs/metrics/<map>``: the colour key and the values;
 * ``/docs/table1/<map>``: the Table-1 analogue, one row per (model, task):
   seconds per spawn point SP1-SP4, ``-`` when unsolved, and the human's time;
 * ``/world/<map>/runs/...``: bot path against human path per task, drawn only
@@ -29,8 +30,20 @@ SPAWNS = (1, 2, 3, 4)
 HUMAN, BOT = (235, 235, 235), (255, 140, 30)
 
 
+# A named colour per model, so the bar charts need no legend (rerun's legend
+# shows whole entity paths and hides the bars); the key is in the metrics doc.
+MODEL_STYLE = {
+    "graph": ((235, 185, 40), "yellow"), "uniform": ((150, 90, 230), "purple"),
+    "frequency": ((70, 200, 100), "green"), "eq4": ((225, 60, 60), "red"),
+    "state_only": ((60, 120, 230), "blue"), "prev_only": ((170, 210, 50), "lime"),
+    "prior": ((215, 80, 200), "magenta"), "potential_field": ((60, 200, 170), "teal"),
+    "bayes": ((240, 140, 50), "orange"), "random_walk": ((120, 120, 130), "grey"),
+}
+
+
 def model_colors() -> dict[str, np.ndarray]:
-    return dict(zip(MODEL_NAMES, R.palette(np.arange(len(MODEL_NAMES)))))
+    return {m: np.array(MODEL_STYLE.get(m, ((200, 200, 200), ""))[0], np.uint8)
+            for m in MODEL_NAMES}
 
 
 def pooled(metrics: pl.DataFrame, m: str) -> pl.DataFrame:
@@ -66,19 +79,37 @@ def table1(runs: pl.DataFrame, m: str) -> str:
     return "\n".join(lines)
 
 
-def _log_bars(rec: R.Recording, m: str, df: pl.DataFrame) -> list[str]:
+def metrics_doc(df: pl.DataFrame, m: str) -> str:
+    """Markdown: the colour key, then one row per (metric, model) with its steps."""
+    key = " · ".join(f"{x} = {MODEL_STYLE[x][1]}" for x in MODEL_NAMES if x in MODEL_STYLE)
+    lines = [f"## {m}: held-out metrics", "", f"Bar colours: {key}", "",
+             "| metric | model | value | steps |", "|---|---|---:|---:|"]
+    order = {x: i for i, x in enumerate(MODEL_NAMES)}
+    for metric in METRICS_NAMES:
+        sub = df.filter(pl.col("metric") == metric).to_dicts()
+        for r in sorted(sub, key=lambda r: order.get(r["model"], len(order))):
+            v = r["value"]
+            lines.append(f"| {metric} | {r['model']} | {'' if v is None else f'{v:.3g}'} | "
+                         f"{r.get('steps') or ''} |")
+    lines.append("\n*_nll in bits/step (lower is better); *_top1 and table1_solved are shares; "
+                 "table1_time_ratio is bot / human time; visit_jsd in bits (lower = closer to the humans).")
+    return "\n".join(lines)
+
+
+def _log_bars(rec: R.Recording, m: str, df: pl.DataFrame) -> dict[str, list[str]]:
+    """One bar per model at x = 0, 1, ... in ``MODEL_NAMES`` order; returns metric -> models."""
     colors = model_colors()
-    shown = []
+    shown: dict[str, list[str]] = {}
     for metric in METRICS_NAMES:
         sub = df.filter(pl.col("metric") == metric)
-        if not len(sub):
-            continue
-        shown.append(metric)
-        for model, value in sub.select(["model", "value"]).iter_rows():
-            if model not in colors or value is None or not np.isfinite(value):
-                continue
-            rec.bars_at(path("bars", m, metric, model), [MODEL_NAMES.index(model)], [value],
-                        color=colors[model])
+        ok = {model: v for model, v in sub.select(["model", "value"]).iter_rows()
+              if model in colors and v is not None and np.isfinite(v)}
+        models = [x for x in MODEL_NAMES if x in ok]
+        for i, model in enumerate(models):
+            rec.bars_at(path("bars", m, metric, model), [i], [ok[model]], color=colors[model])
+        if models:
+            shown[metric] = models
+    rec.document(path("docs", "metrics", m), metrics_doc(df, m))
     return shown
 
 
@@ -105,7 +136,10 @@ def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
     runs = pl.from_arrow(ctx.table("evaluate", "runs"))
     nodes = tables(ctx, "graph", ["nodes"]).get("nodes")
     nodes = pl.from_arrow(nodes) if nodes is not None else pl.DataFrame()
-    maps = sorted(set(metrics["map"].to_list()) | set(runs["map"].to_list()))[:max_maps]
+    # maps whose numbers rest on most held-out steps first
+    steps = metrics.group_by("map").agg(pl.col("steps").sum()).sort(
+        ["steps", "map"], descending=[True, False], nulls_last=True)["map"].to_list()
+    maps = (steps + sorted(set(runs["map"].to_list()) - set(steps)))[:max_maps]
     per_map = {}
     for m in maps:
         per_map[m] = _log_bars(rec, m, pooled(metrics, m))
@@ -120,14 +154,17 @@ def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
     rec.set_blueprint(blueprint(per_map))
 
 
-def blueprint(per_map: dict[str, list[str]]):
-    """Per map: a grid of metric bar charts (models side by side) beside Table 1."""
+def blueprint(per_map: dict[str, dict[str, list[str]]]):
+    """Per map: a grid of metric bar charts (models side by side, coloured as keyed
+    in the metrics table) beside the metrics table, Table 1 and the report."""
     tabs = []
     for m, metrics in per_map.items():
-        bars = [R.view_bars(path("bars", m, metric), name=metric) for metric in metrics]
+        bars = [R.view_bars(path("bars", m, metric), legend=False, name=metric)
+                for metric in metrics]
         left = R.grid(*bars, columns=3) if bars else R.view_doc("/docs/report")
-        tabs.append(R.row(left, R.tabs(R.view_doc(path("docs", "table1", m), name="Table 1"),
-                                       R.view_doc("/docs/report", name="report")),
-                          shares=[3, 2], name=m))
+        docs = R.tabs(R.view_doc(path("docs", "metrics", m), name="metrics"),
+                      R.view_doc(path("docs", "table1", m), name="Table 1"),
+                      R.view_doc("/docs/report", name="report"))
+        tabs.append(R.row(left, docs, shares=[3, 2], name=m))
     root = (tabs[0] if len(tabs) == 1 else R.tabs(*tabs)) if tabs else R.view_doc("/docs/report")
     return R.layout(root, timeline=None)

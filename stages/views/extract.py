@@ -69,9 +69,12 @@ def log(ctx, rec: R.Recording, params=None, *, max_trajectories: int = MAX_TRAJE
     """Log actions and primitives (bounds: defaults above)."""
     actions = pl.from_arrow(ctx.table("extract", "actions")).sort(["demo_id", "client", "frame"])
     prims = pl.from_arrow(ctx.table("extract", "primitives")).sort("primitive")
+    shown = []
     for demo_id, client in longest(actions, max_trajectories):
         df = actions.filter((pl.col("demo_id") == demo_id) & (pl.col("client") == client))
-        _log_trajectory(rec, df.head(max_steps), R.short_id(demo_id), client)
+        df = df.head(max_steps)
+        _log_trajectory(rec, df, R.short_id(demo_id), client)
+        shown.append((R.short_id(demo_id), client, float(df["time_s"].max() or 0.0)))
     cloud = actions.drop_nulls(list(SPACE))
     cloud = cloud[R.downsample(len(cloud), max_points)]
     rec.static_points("/space/actions", xyz(cloud.to_arrow(), SPACE),
@@ -84,15 +87,20 @@ def log(ctx, rec: R.Recording, params=None, *, max_trajectories: int = MAX_TRAJE
                           labels=[str(p) for p in prims["primitive"].to_list()], show_labels=False)
         rec.document("/docs/primitives", primitive_doc(prims))
     rec.set_blueprint(blueprint(xyz(prims.to_arrow(), SPACE) if len(prims) else
-                                xyz(cloud.to_arrow(), SPACE)))
+                                xyz(cloud.to_arrow(), SPACE), shown[0] if shown else None))
 
 
-def blueprint(centroids: np.ndarray):
-    """Velocity space with centroids over the action cloud, beside the action plots."""
+def blueprint(centroids: np.ndarray, first: tuple[str, int, float] | None = None):
+    """Velocity space with centroids over the action cloud, beside the action plots
+    of the longest trajectory (``first`` = demo, client, duration; the other
+    plotted trajectories are in the same entity tree, one click away)."""
     space = R.view_3d("/space", name="primitives in (forward, side, up) qu/s",
                       eye=R.eye_over(centroids, elevation=0.8))
-    plots = R.column(R.view_series("/plots/turn", name="yaw / pitch change (deg)"),
-                     R.view_series("/plots/move", name="forward / side / up (qu/s)"),
-                     R.view_series("/plots/primitive", name="primitive id"))
+    sub, span, title = ("", None, "") if first is None else (
+        f"/{first[0]}/c{first[1]}", (0.0, max(first[2], 1.0)), f" {first[0]} c{first[1]}")
+    plots = R.column(
+        R.view_series(f"/plots/turn{sub}", name=f"yaw / pitch change (deg){title}", span_s=span),
+        R.view_series(f"/plots/move{sub}", name=f"forward / side / up (qu/s){title}", span_s=span),
+        R.view_series(f"/plots/primitive{sub}", name=f"primitive id{title}", span_s=span))
     return R.layout(R.row(R.column(space, R.view_doc("/docs/primitives", name="primitives"),
                                    shares=[3, 1]), plots, shares=[1, 1]))

@@ -140,7 +140,9 @@ def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
     """Log fields and agent runs per map (bounds: defaults above)."""
     from stages.model import load  # the artifacts are the model; the view only reads them
 
-    models = pl.from_arrow(ctx.table("model", "models")).sort("map")
+    # maps with most training patterns first (the best-supported fields)
+    models = pl.from_arrow(ctx.table("model", "models")).sort(
+        ["n_patterns", "map"], descending=[True, False], nulls_last=True)
     forces = pl.from_arrow(ctx.table("model", "forces"))
     g = {k: pl.from_arrow(v) for k, v in tables(ctx, "graph", ["nodes", "edges", "patterns"]).items()}
     factor = getattr(params, "goal_steps_factor", 3.0)
