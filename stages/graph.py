@@ -31,7 +31,7 @@ from schemas import graph as schema
 
 from .tables_prob import (
     FORWARD_MODES,
-    _prototypes,
+    with_xyz,
     build_action_given_prev,
     build_action_given_state,
     build_action_prior,
@@ -73,7 +73,7 @@ def distance_matrix(src: np.ndarray, dst: np.ndarray, length: np.ndarray, n: int
 
 def build_nodes(assignments: pa.Table, waypoints: pa.Table, edges: pa.Table) -> pa.Table:
     """Waypoint prototypes with their visit count and observed out-degree."""
-    wp = _prototypes(waypoints, "waypoint").select("map", "waypoint", "x", "y", "z")
+    wp = with_xyz(waypoints).select("map", "waypoint", "x", "y", "z")
     visits = (pl.from_arrow(assignments).filter(pl.col("waypoint").is_not_null())
               .group_by("map", "waypoint").agg(pl.len().cast(pl.Int64).alias("visits")))
     deg = (pl.from_arrow(edges).group_by("map", pl.col("src").alias("waypoint"))

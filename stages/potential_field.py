@@ -38,7 +38,7 @@ import polars as pl
 import pyarrow as pa
 
 from .graph import distance_matrix
-from .tables_prob import _prototypes
+from .tables_prob import with_xyz
 
 # Flags of a step; "" means the learned field of the asked situation was used.
 OK, SITUATION_FALLBACK, EXPLORE, DEAD_END = "", "situation_fallback", "explore", "dead_end"
@@ -115,7 +115,7 @@ class PotentialField:
             patterns: pa.Table | pl.DataFrame,
             situations: pa.Table | pl.DataFrame | None = None) -> PotentialField:
         """Learn the forces of every situation seen in ``patterns`` (one map)."""
-        e, nd = _frame(edges), _prototypes(nodes, "waypoint")
+        e, nd = _frame(edges), with_xyz(nodes)
         n = int(max(nd["waypoint"].max(), e["src"].max() or 0, e["dst"].max() or 0)) + 1
         coords = np.zeros((n, 3))
         coords[nd["waypoint"].to_numpy()] = nd.select("x", "y", "z").to_numpy()

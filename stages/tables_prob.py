@@ -68,7 +68,7 @@ def build_edges(assignments: pa.Table | pl.DataFrame, waypoints: pa.Table | pl.D
              .group_by("map", "a", "b").agg(pl.len().alias("count"))
              .rename({"a": "src", "b": "dst"}))
     moves = _conditional(moves.with_columns(pl.col("count").cast(pl.Int64)), ["map", "src"])
-    wp = _prototypes(waypoints, "waypoint").select("map", "waypoint", "x", "y", "z")
+    wp = with_xyz(waypoints).select("map", "waypoint", "x", "y", "z")
     moves = (moves.join(wp.rename({"waypoint": "src", "x": "x0", "y": "y0", "z": "z0"}),
                         on=["map", "src"], how="left")
                   .join(wp.rename({"waypoint": "dst", "x": "x1", "y": "y1", "z": "z1"}),
@@ -195,8 +195,8 @@ def build_action_prior(assignments: pa.Table | pl.DataFrame, alpha: float = 0.0,
     return out.select("map", "primitive", "count", "prob").sort("map", "primitive").to_arrow()
 
 
-def _prototypes(table: pa.Table | pl.DataFrame, key: str) -> pl.DataFrame:
-    """A prototype table with ``map``, ``key`` and float x, y, z (named loosely upstream)."""
+def with_xyz(table: pa.Table | pl.DataFrame) -> pl.DataFrame:
+    """A prototype table with its coordinates named x, y, z (also accepts origin_x, pos_x, ...)."""
     df = table if isinstance(table, pl.DataFrame) else pl.from_arrow(table)
     rename = {}
     for axis in "xyz":
