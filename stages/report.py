@@ -139,6 +139,20 @@ def verdict(metrics: pl.DataFrame, map_name: str) -> str:
                          f"{g['steps']} held-out steps).")
             if g["value"] >= b["value"]:
                 lines.append("  " + why(name, g, b))
+    solved = _pooled(metrics, map_name, "table1_solved")
+    jsd = _pooled(metrics, map_name, "visit_jsd")
+    base = "random_walk"
+    for agent in ("potential_field", "bayes"):
+        if agent in solved and base in solved:
+            a, b = solved[agent], solved[base]
+            word = "more" if a["value"] > b["value"] else "NOT more"
+            lines.append(f"- Table 1: `{agent}` solves {word} SP 1-4 runs than `{base}` "
+                         f"({_fmt(a['value'])} vs {_fmt(b['value'])} of {a['steps']} runs).")
+        if agent in jsd and base in jsd:
+            a, b = jsd[agent], jsd[base]
+            word = "closer to" if a["value"] < b["value"] else "NOT closer to"
+            lines.append(f"- visits: `{agent}` is {word} the humans' waypoint visits than "
+                         f"`{base}` (JSD {_fmt(a['value'])} vs {_fmt(b['value'])} bits).")
     return "\n".join(lines)
 
 
