@@ -187,7 +187,7 @@ def extract_tables(assign: pl.DataFrame) -> dict[str, pa.Table]:
                            pl.lit(100, pl.Int16).alias("health"),
                            (pl.col("situation") * 50).cast(pl.Int16).alias("armor"),
                            pl.lit([], pl.List(pl.String)).alias("inventory"),
-                           pl.lit(False).alias("has_weapon"))
+                           pl.lit(False).alias("has_weapon"), pl.lit(True).alias("alive"))
     return {"states": states.to_arrow(),
             "actions": assign.select("demo_id", "client", "frame", "primitive").to_arrow()}
 
