@@ -87,6 +87,7 @@ class Dm2State:
         self.cols = cols
         self.playernum = -1
         self.frame = -1  # last serverframe decoded (events "arrived after" it)
+        self.frames_seen = 0
         self.baselines: dict[int, tuple[int, ...]] = {}
         self.ring: list[Frame | None] = [None] * UPDATE_BACKUP
         self.names: dict[int, str] = {}
@@ -128,6 +129,7 @@ class Dm2State:
     def frame_done(self, serverframe: int, valid: bool, pickup_stat: int) -> None:
         """After a frame is stored: it dates pending configstrings and may show a pickup."""
         self.frame = serverframe
+        self.frames_seen += 1
         if self.pending_cs:
             self.cols.set_configstring_frame(self.pending_cs, serverframe)
             self.pending_cs.clear()
@@ -136,7 +138,7 @@ class Dm2State:
 
     def finish(self) -> None:
         """Configstrings sent after the last frame hold from the frame after it."""
-        if self.pending_cs and self.frame >= 0:
+        if self.pending_cs and self.frames_seen:
             self.cols.set_configstring_frame(self.pending_cs, self.frame + 1)
             self.pending_cs.clear()
 
@@ -153,7 +155,8 @@ def parse_packet_entities(r: ByteReader, old: dict[int, tuple[int, ...]],
                           baselines: dict[int, tuple[int, ...]]) -> dict[int, tuple[int, ...]]:
     """Merge the entity deltas of one frame with ``old`` (the delta frame's entities).
 
-    Entries come in ascending number until number 0. Old entities below the
+    Entries come in ascending number until number 0 (any other order is an
+    error: the merge is defined only for it). Old entities below the
     next number carry over; an equal number is a delta from the old state
     (or removed by U_REMOVE, with no fields); a new number deltas from its
     baseline.
@@ -161,6 +164,7 @@ def parse_packet_entities(r: ByteReader, old: dict[int, tuple[int, ...]],
     new: dict[int, tuple[int, ...]] = {}
     old_nums = list(old)
     i, n_old = 0, len(old_nums)
+    last = 0
     while True:
         at = r.offset
         number, bits = parse_entity_bits(r)
@@ -168,6 +172,9 @@ def parse_packet_entities(r: ByteReader, old: dict[int, tuple[int, ...]],
             raise DemoError(f"entity number {number} out of range", at)
         if number == 0:
             break
+        if number <= last:
+            raise DemoError(f"entity {number} after entity {last}: numbers out of order", at)
+        last = number
         while i < n_old and old_nums[i] < number:
             num = old_nums[i]
             new[num] = carry_over(old[num])
@@ -248,6 +255,7 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     try:
         for op, start, end, before, after in rest[:, :5].tolist():
             st.frame = sf_list[before - 1] if before else -1
+            st.frames_seen = before
             cols.event_key = start
             if op == _SVC_CONFIGSTRING:
                 index = _I16(buf, start + 1)[0]

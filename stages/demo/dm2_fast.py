@@ -254,12 +254,16 @@ def scan(b, size):
             n_old = ring_n[base] if base >= 0 else 0
             i = 0
             cnt = 0
+            last = 0
             while True:
                 num, bits, o = entity_bits(b, o)
                 if o > end or num >= MAX_EDICTS:
                     return ERR, o, f_sf, f_valid, f_ps, f_off, nf, e_frame, e_num, e_st, ne, side, ns
                 if num == 0:
                     break
+                if num <= last:  # out of order: the Python path names the fault
+                    return ERR, o, f_sf, f_valid, f_ps, f_off, nf, e_frame, e_num, e_st, ne, side, ns
+                last = num
                 while i < n_old and ring_num[base, i] < num:
                     new_num[cnt] = ring_num[base, i]
                     new_st[cnt] = ring_st[base, i]

@@ -66,7 +66,7 @@ def apply_configstring(st: Dm2State, index: int, value: str) -> None:
     """Record a configstring: before the first frame it holds from the start (-1),
     later from the next frame (dated when that frame is stored)."""
     row = st.cols.set_configstring(st.frame, index, value)
-    if st.frame >= 0:
+    if st.frames_seen:
         st.pending_cs.append(row)
     if CS_PLAYERSKINS <= index < CS_PLAYERSKINS + MAX_CLIENTS:
         st.names[index - CS_PLAYERSKINS] = value.split("\\", 1)[0]

@@ -62,6 +62,34 @@ def test_regressions(name):
     _check(REGRESSIONS[name])
 
 
+def _lights_head(edits: list[tuple[int, int]]) -> bytes:
+    """The first 121 blocks of lights-base3.dm2 (ended by -1) with byte edits."""
+    buf = bytearray((CORPUS / "lights-base3.dm2").read_bytes()[:20819] + b"\xff\xff\xff\xff")
+    for pos, value in edits:
+        buf[pos] = value
+    return bytes(buf)
+
+
+@pytest.mark.corpus
+def test_regression_entities_out_of_order(corpus_dir):
+    """Fuzz seed that once made the compiled path emit an entity twice: a flipped
+    entity number breaks the ascending order; both paths now stop there."""
+    data = _lights_head([(17176, 235)])
+    _check(data)
+    t = decode_bytes(data)
+    assert t["demos"]["status"][0].as_py() == "partial"
+    assert "entity 355 after entity 491: numbers out of order" in t["errors"]["message"][0].as_py()
+
+
+@pytest.mark.corpus
+def test_regression_configstring_after_negative_serverframe(corpus_dir):
+    """Fuzz seed where a serverframe became negative: a configstring after it must
+    still be dated by the next frame (once dated by the sign of the frame number)."""
+    data = _lights_head([(20086, 128)])
+    _check(data)
+    assert decode_bytes(data)["demos"]["status"][0].as_py() == "ok"
+
+
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.binary(max_size=2048))
 def test_random_bytes(data):
@@ -98,3 +126,15 @@ def test_mutated_gzip_demo(pos, value):
     gz = bytearray(gzip.compress(BASE))
     gz[min(pos, len(gz) - 1)] = value
     _check(bytes(gz))
+
+
+@pytest.mark.corpus
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.integers(0, 12000), st.integers(0, 255)), min_size=1, max_size=4))
+def test_mutated_frames_of_a_busy_demo(edits):
+    """Byte edits past the first 8.8 kB (serverdata, most configstrings) of a
+    demo with many entities and events: where the compiled path accepts the result,
+    it must equal the reference path (this is how the two regressions above were found)."""
+    if not (CORPUS / "lights-base3.dm2").exists():
+        pytest.skip("needs ../shared/corpus")
+    _check(_lights_head([(8800 + pos, value) for pos, value in edits]))
