@@ -111,7 +111,7 @@ class BayesPolicy:
             fwd[unseen] = np.repeat(1.0 / out_deg[self.edge_src_], na).reshape(-1, na)[unseen]
         self.forward_ = fwd
         self.n_states_, self.n_primitives_ = ns, na
-        self._keys = keys
+        self._prepare()
         self._set_fallback(st, out_deg > 0)
         return self
 
@@ -172,15 +172,11 @@ class BayesPolicy:
         key = s * self.n_states_ + int(next_state)
         e = int(np.searchsorted(self._keys, key))
         on_edge = e < len(self._keys) and self._keys[e] == key
-        p = self.given_state_[s].copy()
-        if on_edge:
-            p *= self.forward_[e]
-        else:
-            fb = True
+        p = self._edge_term[e] if on_edge else self.given_state_[s]
+        fb = fb or not on_edge
         if prev_action is not None:
             if 0 <= prev_action < self.n_primitives_:
-                p *= self.given_prev_[int(prev_action)]
-                p = np.divide(p, self.prior_, out=np.zeros_like(p), where=self.prior_ > 0)
+                p = p * self._prev_term[int(prev_action)]
             else:
                 fb = True
         total = p.sum()
@@ -225,5 +221,12 @@ class BayesPolicy:
             setattr(self, k, np.asarray(arrays[f"policy_{k.rstrip('_')}"]))
         self.default_state_ = int(meta["default_state"])
         self.n_states_, self.n_primitives_ = self.given_state_.shape
-        self._keys = self.edge_src_ * self.n_states_ + self.edge_dst_
+        self._prepare()
         return self
+
+    def _prepare(self) -> None:
+        """Products of eq. 4 that do not depend on the query, computed once."""
+        self._keys = self.edge_src_ * self.n_states_ + self.edge_dst_
+        self._edge_term = self.forward_ * self.given_state_[self.edge_src_]  # P(s'|s,a) P(a|s)
+        self._prev_term = np.divide(self.given_prev_, self.prior_[None, :],  # P(a|a_prev) / P(a)
+                                    out=np.zeros_like(self.given_prev_), where=self.prior_ > 0)
