@@ -10,7 +10,7 @@ import pytest
 from writer_strategies import expected_valid
 
 from stages.demo.reader import decode_bytes, read_demo
-from stages.demo.synth import PICKUP_SHOW, SynthDemo, synth_frames, write_corpus
+from stages.demo.synth import PICKUP_SHOW, SynthDemo, bench_corpus, synth_frames, write_corpus
 from stages.demo.synthmap import CORRIDORS, ITEM_SPOTS, ROOMS, SPAWNS, NavGraph, room_of
 from stages.demo.writer import encode_dm2
 
@@ -139,3 +139,12 @@ def test_lossy_link_frames_are_invalid_as_predicted():
     valid = expected_valid(d.model)[~d.model.dropped]
     assert meta["frames"] == int((~d.model.dropped).sum())
     assert meta["invalid_frames"] == int((~valid).sum()) > 0
+
+
+def test_parallel_bench_corpus_equals_serial(tmp_path):
+    """Workers change nothing: demo i depends only on (seed, i); bench demos are 30 s."""
+    par = bench_corpus(tmp_path / "par", demos=4, seed=2, workers=2)
+    ser = write_corpus(tmp_path / "ser", demos=4, seed=2, frames=300)
+    assert [p.read_bytes() for p in par] == [p.read_bytes() for p in ser]
+    meta = read_demo(par[3])["demos"].to_pylist()[0]
+    assert (meta["frames"], meta["status"]) == (300, "ok")
