@@ -92,8 +92,9 @@ def _fit_job(job: tuple) -> dict:
     xf = x[train]
     distinct = len(np.unique(xf, axis=0)) if len(xf) else 0
     if distinct < k:
-        out["warnings"].append(f"cluster: map {map_name}: {distinct} distinct {kind} rows for "
-                               f"{k} asked prototypes; fitting {distinct}")
+        who = "frames of living players" if train is not finite else "frames"
+        out["warnings"].append(f"cluster: map {map_name}: {distinct} distinct {kind} rows in {len(xf)} "
+                               f"{who} for {k} asked prototypes; fitting {distinct}")
         k = distinct
     if k == 0:
         out.update(centers=np.empty((0, x.shape[1])), wins=np.empty(0, np.int64), history=[])

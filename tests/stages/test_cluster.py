@@ -144,7 +144,7 @@ def test_degenerate_maps_warn_and_others_still_cluster():
     wp, asg = out["waypoints"], out["assignments"]
     assert wp.filter(pl.col("map") == "one").height == 1
     assert wp.filter(pl.col("map") == "ok")["wins"].sum() == 400
-    assert any("map one: 1 distinct waypoint rows" in w for w in ctx.warnings)
+    assert any("map one: 1 distinct waypoint rows in 1 frames" in w for w in ctx.warnings)
     assert any("map holes: 1 frames with NaN waypoint" in w for w in ctx.warnings)
     holes = asg.filter(pl.col("map") == "holes")
     assert holes["waypoint"].null_count() == 1 and holes["state"].null_count() == 1
