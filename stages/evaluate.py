@@ -376,6 +376,6 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
-STAGE = Stage(name="evaluate", version="2", params=Params, outputs=schema.TABLES,
+STAGE = Stage(name="evaluate", version="3", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "model", "extract"), run=run,
               doc="held-out next-waypoint/state/action likelihood and Table-1 rollouts")
