@@ -161,16 +161,23 @@ def synth(
     out: Annotated[Path, typer.Option(help="Folder to write the demos into.")],
     demos: Annotated[int, typer.Option(help="Number of demos.")] = 6,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    frames: Annotated[int, typer.Option(help="Server frames per demo (10 per second).")] = 1500,
+    format_: Annotated[str, typer.Option("--format", help="dm2 (client recordings) | mvd2 (server, every player).")] = "dm2",
+    gzip: Annotated[bool, typer.Option(help="Write .gz files.")] = False,
+    workers: Annotated[int, typer.Option(help="Parallel writer processes.")] = 1,
 ) -> None:
-    """Write a synthetic corpus of protocol-34 .dm2 demos on a small generated map.
+    """Write a synthetic corpus of demos on a small generated map (synth1).
 
-    Example: pipeline synth --out /tmp/synth --demos 1000
+    Example: pipeline synth --out /tmp/synth --demos 1000 --frames 300 --workers 2
     """
     from stages.demo.synth import write_corpus
 
-    if demos < 1:
-        _fail(PipelineError("--demos must be at least 1"))
-    paths = write_corpus(out, demos=demos, seed=seed)
+    if demos < 1 or frames < 2 or workers < 1:
+        _fail(PipelineError("--demos, --workers must be >= 1 and --frames >= 2"))
+    if format_ not in ("dm2", "mvd2"):
+        _fail(PipelineError(f"--format {format_!r}: expected dm2 or mvd2"))
+    paths = write_corpus(out, demos=demos, seed=seed, frames=frames, workers=workers, fmt=format_,
+                         compress=gzip)
     typer.echo(f"wrote {len(paths)} demos to {out}")
 
 
