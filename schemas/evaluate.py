@@ -50,7 +50,8 @@ RUNS = pa.schema([
     f("flagged", pa.int32(), doc="steps the model answered with a fallback (a situation without "
                                  "a field, a state without successors)"),
     f("path", pa.list_(pa.int32()), doc="waypoints the agent entered (state agents: the "
-                                        "waypoint nearest each state), repeats collapsed"),
+                                        "waypoint nearest each state), repeats collapsed; ids "
+                                        "of the fold's refit waypoints (table waypoints)"),
     f("human_path", pa.list_(pa.int32()), doc="waypoints the human entered for the task"),
 ])
 
@@ -67,4 +68,14 @@ FOLDS = pa.schema([
     f("spawns", pa.list_(pa.int32()), doc="spawn waypoints SP 1-4 (commonest training starts)"),
 ])
 
-TABLES: dict[str, pa.Schema] = {"metrics": METRICS, "runs": RUNS, "folds": FOLDS}
+WAYPOINTS = pa.schema([
+    f("map", pa.string(), nullable=False),
+    f("test_demo", pa.string(), nullable=False),
+    f("waypoint", pa.int32(), nullable=False, doc="id as used by this fold's runs.path"),
+    f("x", pa.float32(), unit="qu"),
+    f("y", pa.float32(), unit="qu"),
+    f("z", pa.float32(), unit="qu"),
+])
+
+TABLES: dict[str, pa.Schema] = {"metrics": METRICS, "runs": RUNS, "folds": FOLDS,
+                                "waypoints": WAYPOINTS}

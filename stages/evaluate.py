@@ -297,7 +297,7 @@ def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params
                                           pl.len().alias("of")).filter(pl.col("n") > 0)
         for demo, n, of in nulls.sort("demo_id").iter_rows():
             warn(f"{demo[:12]}: {n} of {of} frames have no {col}; metrics using it skip them")
-    rows, runs, folds = [], [], []
+    rows, runs, folds, waypoints = [], [], [], []
     for i, split in enumerate(S.splits(a, params.min_demos, params.tail_frac, params.min_demo_frames)):
         S.assert_disjoint(split)
         if not split.test.height or split.train.height < 2:
@@ -310,14 +310,20 @@ def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params
         rows += r_rows
         runs += r_runs
         folds.append(info)
+        waypoints.append(fold.protos["waypoints"].select(
+            "map", pl.lit(split.test_demo).alias("test_demo"), pl.col("waypoint").cast(pl.Int32),
+            *[pl.col(c).cast(pl.Float32) for c in ("x", "y", "z")]))
     rows += M.pooled_rows(rows, schema.ALL)
     metrics = (pl.DataFrame(rows, schema=M.ROW_SCHEMA).select(M.ROW_SCHEMA.keys())
                .sort("map", "test_demo", "metric", "model"))
     run_schema = pl.from_arrow(schema.RUNS.empty_table()).schema
     runs_df = pl.DataFrame(runs, schema=run_schema) if runs else pl.DataFrame(schema=run_schema)
     fold_schema = pl.from_arrow(schema.FOLDS.empty_table()).schema
+    wp_schema = pl.from_arrow(schema.WAYPOINTS.empty_table()).schema
     return {"metrics": metrics.to_arrow(), "runs": runs_df.to_arrow(),
-            "folds": pl.DataFrame(folds, schema=fold_schema).to_arrow()}
+            "folds": pl.DataFrame(folds, schema=fold_schema).to_arrow(),
+            "waypoints": (pl.concat(waypoints) if waypoints
+                          else pl.DataFrame(schema=wp_schema)).to_arrow()}
 
 
 def demo_names(ctx) -> dict[str, str]:
@@ -376,6 +382,6 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
-STAGE = Stage(name="evaluate", version="3", params=Params, outputs=schema.TABLES,
+STAGE = Stage(name="evaluate", version="4", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "model", "extract"), run=run,
               doc="held-out next-waypoint/state/action likelihood and Table-1 rollouts")

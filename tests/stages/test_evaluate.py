@@ -67,6 +67,10 @@ def test_outputs_conform_and_use_the_contract_names(corridor_run):
     assert set(m["model"]) == set(schema.MODEL_NAMES)
     assert set(m["test_demo"]) == {"d0", "d1", "d2", schema.ALL}
     assert "report.md" in ctx.written
+    # every path id of a run is a waypoint of its own fold
+    wp = out["waypoints"].select("test_demo", "waypoint")
+    used = out["runs"].select("test_demo", pl.col("path").alias("waypoint")).explode("waypoint")
+    assert used.join(wp, on=["test_demo", "waypoint"], how="anti").height == 0
 
 
 def test_corridor_next_waypoint_is_certain(corridor_run):
