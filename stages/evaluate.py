@@ -47,6 +47,8 @@ from stages.potential_field import FieldParams, PotentialField
 class Params:
     """``min_demo_frames``: a demo counts towards leave-one-demo-out only with at
     least this many frames (600 = one minute at 10 Hz; 0 counts every demo);
+    ``max_folds``: at most this many held-out demos per map, the longest (each
+    fold refits the prototypes, so folds bound the cost; 0 = every demo);
     the graph tables and the potential field are refit with the graph and model
     stages' own parameters (read from their manifests; defaults in memory);
     ``max_tasks`` caps the pickup sequences simulated per fold (the earliest
@@ -58,6 +60,7 @@ class Params:
     seed: int = 0
     min_demos: int = 2
     min_demo_frames: int = 600
+    max_folds: int = 20
     tail_frac: float = 0.2
     eps: float = M.DEFAULT_EPS
     refit: str = "all"
@@ -298,7 +301,9 @@ def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params
         for demo, n, of in nulls.sort("demo_id").iter_rows():
             warn(f"{demo[:12]}: {n} of {of} frames have no {col}; metrics using it skip them")
     rows, runs, folds, waypoints = [], [], [], []
-    for i, split in enumerate(S.splits(a, params.min_demos, params.tail_frac, params.min_demo_frames)):
+    folds_iter = S.splits(a, params.min_demos, params.tail_frac, params.min_demo_frames,
+                          params.max_folds)
+    for i, split in enumerate(folds_iter):
         S.assert_disjoint(split)
         if not split.test.height or split.train.height < 2:
             warn(f"{split.map}/{split.test_demo}: nothing to train or test on, skipped")
@@ -382,6 +387,6 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
-STAGE = Stage(name="evaluate", version="4", params=Params, outputs=schema.TABLES,
+STAGE = Stage(name="evaluate", version="5", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "model", "extract"), run=run,
               doc="held-out next-waypoint/state/action likelihood and Table-1 rollouts")

@@ -26,7 +26,8 @@ NOTES = """\
 
 - **Folds.** Per map, leave one demo out when the map has two or more demos of at least
   `min_demo_frames` frames, else, per demo, the last `tail_frac` of each of its trajectories
-  (`tail`; its head and the map's other demos train). For each fold everything a model learns
+  (`tail`; its head and the map's other demos train); at most `max_folds` demos per map, the
+  longest, are held out. For each fold everything a model learns
   is refit on the training frames only (`refit`): with `all`, the cluster stage's Neural Gas
   waypoints, situations and states, then the graph tables, the potential field and the
   Bayesian policy; the held-out demo is seen only through nearest-prototype assignment. The

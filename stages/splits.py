@@ -56,15 +56,22 @@ class Split:
         return sorted(self.train.get_column("demo_id").unique().to_list())
 
 
-def plan(assignments: pl.DataFrame, min_demos: int = 2,
-         min_frames: int = 0) -> list[tuple[str, str, str]]:
-    """``(map, test_demo, kind)`` for every fold, sorted for determinism."""
+def plan(assignments: pl.DataFrame, min_demos: int = 2, min_frames: int = 0,
+         max_folds: int = 0) -> list[tuple[str, str, str]]:
+    """``(map, test_demo, kind)`` for every fold, sorted for determinism.
+
+    ``max_folds`` (0 = no cap) bounds the folds per map for large corpora:
+    only the ``max_folds`` demos with the most frames are held out (ties by
+    id), each still tested against a model trained on all the others.
+    """
     demos = assignments.group_by("map", "demo_id").agg(pl.len().alias("n")).sort("map", "demo_id")
     out = []
     for (map_name,), grp in demos.group_by(["map"], maintain_order=True):
-        ids = grp.get_column("demo_id").to_list()
         big = int((grp.get_column("n") >= min_frames).sum())
         kind = LOO if big >= min_demos else TAIL
+        if max_folds and grp.height > max_folds:
+            grp = grp.sort(["n", "demo_id"], descending=[True, False]).head(max_folds)
+        ids = sorted(grp.get_column("demo_id").to_list())
         out.extend((map_name, d, kind) for d in ids)
     return out
 
@@ -101,9 +108,9 @@ def make_split(assignments: pl.DataFrame, map_name: str, test_demo: str, kind: s
 
 
 def splits(assignments: pl.DataFrame, min_demos: int = 2, tail_frac: float = 0.2,
-           min_frames: int = 0) -> Iterator[Split]:
+           min_frames: int = 0, max_folds: int = 0) -> Iterator[Split]:
     """Every fold of every map, in a fixed order."""
-    for map_name, demo, kind in plan(assignments, min_demos, min_frames):
+    for map_name, demo, kind in plan(assignments, min_demos, min_frames, max_folds):
         yield make_split(assignments, map_name, demo, kind, tail_frac)
 
 

@@ -61,3 +61,11 @@ def test_short_demos_do_not_make_a_map_leave_one_out():
     splits.assert_disjoint(lf)
     # the long demo's tail is tested; its head and the whole short demo train
     assert set(lf.train["demo_id"]) == {"long", "short"} and lf.test.height == 60
+
+
+def test_max_folds_holds_out_the_longest_demos_only():
+    a = pl.concat([walk(f"d{i}", list(range(2 + i))) for i in range(5)])   # d4 longest
+    plan = splits.plan(a, max_folds=2)
+    assert plan == [("corridor", "d3", splits.LOO), ("corridor", "d4", splits.LOO)]
+    s = next(splits.splits(a, max_folds=2))
+    assert s.train_demos == ["d0", "d1", "d2", "d4"]    # the others all still train
