@@ -90,7 +90,10 @@ def _fit_job(job: tuple) -> dict:
                                f"{kind} variables left unassigned")
     train = finite & alive if (finite & alive).any() else finite   # dead/spectator frames: assigned only
     xf = x[train]
-    distinct = len(np.unique(xf, axis=0)) if len(xf) else 0
+    # repeated rows (standing still, same health and items) are fitted once, weighted by count:
+    # the batch update is the same, the cost is per distinct row
+    uniq, inverse, counts = np.unique(xf, axis=0, return_inverse=True, return_counts=True)
+    distinct = len(uniq)
     if distinct < k:
         who = "frames of living players" if train is not finite else "frames"
         out["warnings"].append(f"cluster: map {map_name}: {distinct} distinct {kind} rows in {len(xf)} "
@@ -100,9 +103,10 @@ def _fit_job(job: tuple) -> dict:
         out.update(centers=np.empty((0, x.shape[1])), wins=np.empty(0, np.int64), history=[])
         return out
     ng = BatchNeuralGas(k, max_iter=p.ng_max_iter, lambda_initial=p.ng_lambda_initial,
-                        random_state=p.seed).fit(xf)
-    out["labels"][finite] = ng.labels_ if train is finite else ng.predict(x[finite])
-    out.update(centers=ng.cluster_centers_, wins=ng.wins_, history=ng.history_,
+                        random_state=p.seed).fit(uniq, sample_weight=counts)
+    won = ng.labels_[inverse.ravel()]
+    out["labels"][finite] = won if train is finite else ng.predict(x[finite])
+    out.update(centers=ng.cluster_centers_, wins=np.bincount(won, minlength=k), history=ng.history_,
                quantization_error=ng.quantization_error_)
     return out
 

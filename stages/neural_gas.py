@@ -62,7 +62,7 @@ from numba import njit
 from sklearn.base import BaseEstimator, ClusterMixin, TransformerMixin, _fit_context
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
-from sklearn.utils.validation import check_is_fitted, validate_data
+from sklearn.utils.validation import _check_sample_weight, check_is_fitted, validate_data
 
 
 @njit(cache=True, nogil=True, fastmath=True)
@@ -114,8 +114,8 @@ def _top(buf, dist, idx):
 
 
 @njit(cache=True, nogil=True)
-def _batch_epoch(x, wt, h, num, den):
-    """Accumulate one batch-NG epoch into ``num``/``den``; returns the summed squared error."""
+def _batch_epoch(x, sw, wt, h, num, den):
+    """Accumulate one batch-NG epoch into ``num``/``den``; returns the weighted squared error."""
     r = h.shape[0]
     buf = np.empty(wt.shape[1])
     dist = np.empty(r)
@@ -124,12 +124,13 @@ def _batch_epoch(x, wt, h, num, den):
     for i in range(x.shape[0]):
         _sq_dists(x[i], wt, buf)
         _top(buf, dist, idx)
-        err += dist[0]
+        err += sw[i] * dist[0]
         for q in range(r):
             j = idx[q]
-            den[j] += h[q]
+            hw = h[q] * sw[i]
+            den[j] += hw
             for c in range(x.shape[1]):
-                num[j, c] += h[q] * x[i, c]
+                num[j, c] += hw * x[i, c]
     return err
 
 
@@ -171,8 +172,8 @@ def _nearest(x, wt, labels, d2):
 
 
 @njit(cache=True, nogil=True)
-def _potential(x, c, d2, out):
-    """``out = min(d2, |x - x[c]|^2)`` row-wise; returns its sum."""
+def _potential(x, sw, c, d2, out):
+    """``out = min(d2, |x - x[c]|^2)`` row-wise; returns its ``sw``-weighted sum."""
     total = 0.0
     for i in range(x.shape[0]):
         t = 0.0
@@ -180,29 +181,29 @@ def _potential(x, c, d2, out):
             e = x[i, f] - x[c, f]
             t += e * e
         out[i] = min(d2[i], t)
-        total += out[i]
+        total += sw[i] * out[i]
     return total
 
 
 @njit(cache=True, nogil=True)
-def _kmeanspp(x, k, u):
+def _kmeanspp(x, sw, k, u):
     """Greedy k-means++ seeding (Arthur and Vassilvitskii 2007, as in scikit-learn).
 
     Each step draws ``L = u.shape[1]`` candidates with probability proportional
-    to the squared distance to the nearest seed and keeps the one that lowers
+    to (weight x) the squared distance to the nearest seed and keeps the one that lowers
     the potential most; ``u`` holds the (k, L) uniforms. O(n k L) time, O(n) memory.
     """
     n = x.shape[0]
     chosen = np.empty(k, np.int64)
-    chosen[0] = min(int(u[0, 0] * n), n - 1)
+    cum = np.cumsum(sw)
+    chosen[0] = min(np.searchsorted(cum, u[0, 0] * cum[-1], side="right"), n - 1)
     d2 = np.full(n, np.inf)
-    total = _potential(x, chosen[0], d2, d2)
-    cum = np.empty(n)
+    total = _potential(x, sw, chosen[0], d2, d2)
     tmp = np.empty(n)
     for s in range(1, k):
         acc = 0.0
         for i in range(n):
-            acc += d2[i]
+            acc += sw[i] * d2[i]
             cum[i] = acc
         best, best_pot = -1, np.inf
         for trial in range(u.shape[1]):
@@ -210,11 +211,11 @@ def _kmeanspp(x, k, u):
                 cand = (chosen[s - 1] + 1) % n
             else:
                 cand = min(np.searchsorted(cum, u[s, trial] * total, side="right"), n - 1)
-            pot = _potential(x, cand, d2, tmp)
+            pot = _potential(x, sw, cand, d2, tmp)
             if pot < best_pot:
                 best, best_pot = cand, pot
         chosen[s] = best
-        total = _potential(x, best, d2, d2)
+        total = _potential(x, sw, best, d2, d2)
     return chosen
 
 
@@ -262,15 +263,16 @@ class _BaseNeuralGas(ClusterMixin, TransformerMixin, BaseEstimator):
         "random_state": ["random_state"],
     }
 
-    def _init(self, x, rng):
+    def _init(self, x, sw, rng):
         """Initial prototypes: distinct random samples, or k-means++ on a subsample."""
         n, k = x.shape[0], self.n_prototypes
         if self.init == "random":
             return x[np.sort(rng.choice(n, size=k, replace=False))].copy()
         m = min(n, max(k, self.init_size or 50 * k))
-        sub = x if m == n else x[np.sort(rng.choice(n, size=m, replace=False))]
+        rows = np.arange(n) if m == n else np.sort(rng.choice(n, size=m, replace=False))
         trials = 2 + int(np.log(k))
-        return sub[_kmeanspp(sub, k, rng.random_sample((k, trials)))].copy()
+        sub = np.ascontiguousarray(x[rows])
+        return sub[_kmeanspp(sub, sw[rows], k, rng.random_sample((k, trials)))].copy()
 
     def _schedule(self, frac):
         return self.lambda_initial * (self.lambda_final / self.lambda_initial) ** frac
@@ -278,20 +280,24 @@ class _BaseNeuralGas(ClusterMixin, TransformerMixin, BaseEstimator):
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y=None):
         """Learn ``n_prototypes`` prototypes from ``X`` (n_samples, n_features); returns self."""
+        return self._fit(X, None)
+
+    def _fit(self, X, sample_weight):
         X = validate_data(self, X, dtype=[np.float64, np.float32])
         x = np.ascontiguousarray(X, dtype=np.float64)
+        sw = _check_sample_weight(sample_weight, x, dtype=np.float64)
         n, k = x.shape[0], self.n_prototypes
         if n < k:
             raise ValueError(f"n_samples={n} should be >= n_prototypes={k}")
         rng = check_random_state(self.random_state)
-        w = self._init(x, rng)
-        self.history_ = self._anneal(x, w, rng)
+        w = self._init(x, sw, rng)
+        self.history_ = self._anneal(x, sw, w, rng)
         labels, d2 = _relocate_dead(x, w, *_assign(x, w))
         self.cluster_centers_ = w.astype(X.dtype, copy=False)
         self.labels_ = labels
         self.wins_ = np.bincount(labels, minlength=k)
-        self.inertia_ = float(d2.sum())
-        self.quantization_error_ = float(d2.mean())
+        self.inertia_ = float(sw @ d2)
+        self.quantization_error_ = self.inertia_ / float(sw.sum())
         self.n_iter_ = len(self.history_)
         self.history_.append({"epoch": self.n_iter_, "quantization_error": self.quantization_error_})
         return self
@@ -376,7 +382,7 @@ class NeuralGas(_BaseNeuralGas):
         self.rank_tol = rank_tol
         self.random_state = random_state
 
-    def _anneal(self, x, w, rng):
+    def _anneal(self, x, sw, w, rng):
         n = x.shape[0]
         t_max = float(self.max_iter * n)
         history = []
@@ -452,26 +458,31 @@ class BatchNeuralGas(_BaseNeuralGas):
         self.rank_tol = rank_tol
         self.random_state = random_state
 
-    def _epoch(self, x, w, lam):
+    def _epoch(self, x, sw, w, lam):
         """One batch update at range ``lam`` (in place); returns (ranks, error before)."""
         k = w.shape[0]
         r = min(k, math.ceil(lam * math.log(1.0 / self.rank_tol)))
         h = np.exp(-np.arange(r) / lam)
         num = np.zeros_like(w)
         den = np.zeros(k)
-        err = _batch_epoch(x, np.ascontiguousarray(w.T), h, num, den) / x.shape[0]
+        err = _batch_epoch(x, sw, np.ascontiguousarray(w.T), h, num, den) / sw.sum()
         moved = den > 0.0
         w[moved] = num[moved] / den[moved, None]
         return r, err
 
-    def _anneal(self, x, w, rng):
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, y=None, sample_weight=None):
+        """Learn the prototypes; ``sample_weight`` (e.g. counts of repeated rows) weighs each row."""
+        return self._fit(X, sample_weight)
+
+    def _anneal(self, x, sw, w, rng):
         history = []
         for epoch in range(self.max_iter):
             lam = self._schedule(epoch / max(self.max_iter - 1, 1))
-            r, err = self._epoch(x, w, lam)
+            r, err = self._epoch(x, sw, w, lam)
             history.append({"epoch": epoch, "lambda": lam, "ranks": r, "quantization_error": err})
         for epoch in range(self.max_iter, self.max_iter + self.max_refine):
-            r, err = self._epoch(x, w, self.lambda_final)
+            r, err = self._epoch(x, sw, w, self.lambda_final)
             prev = history[-1]["quantization_error"]
             history.append({"epoch": epoch, "lambda": self.lambda_final, "ranks": r,
                             "quantization_error": err})

@@ -14,7 +14,15 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 from stages.neural_gas import BatchNeuralGas, NeuralGas, _assign, _online_epoch
 
 
-@parametrize_with_checks([BatchNeuralGas(), NeuralGas()])
+def _expected_failures(estimator):
+    if isinstance(estimator, BatchNeuralGas):
+        # seeding draws from n rows vs sum(weights) rows, so the random streams differ; the
+        # weighted update itself is checked against repeated rows below
+        return {"check_sample_weight_equivalence_on_dense_data": "random seeding differs"}
+    return {}
+
+
+@parametrize_with_checks([BatchNeuralGas(), NeuralGas()], expected_failed_checks=_expected_failures)
 def test_sklearn_estimator_checks(estimator, check):
     check(estimator)
 
@@ -32,8 +40,21 @@ def test_batch_epoch_matches_gold_without_truncation():
     x, w = rng.normal(size=(300, 3)), rng.normal(size=(12, 3))
     ng = BatchNeuralGas(12, rank_tol=1e-300)          # R >= K: nothing truncated
     got = w.copy()
-    ng._epoch(x, got, 4.0)
+    ng._epoch(x, np.ones(len(x)), got, 4.0)
     np.testing.assert_allclose(got, _gold_batch_epoch(x, w, 4.0), rtol=1e-10, atol=1e-12)
+
+
+def test_weighted_epoch_equals_repeated_rows():
+    """A row of weight 3 pulls like three copies of it: the stage fits unique rows with counts."""
+    rng = np.random.default_rng(5)
+    x, w = rng.normal(size=(50, 2)), rng.normal(size=(6, 2))
+    counts = rng.integers(1, 4, size=50)
+    ng = BatchNeuralGas(6, rank_tol=1e-300)
+    weighted, repeated = w.copy(), w.copy()
+    _, e1 = ng._epoch(x, counts.astype(float), weighted, 2.0)
+    _, e2 = ng._epoch(np.repeat(x, counts, axis=0), np.ones(counts.sum()), repeated, 2.0)
+    np.testing.assert_allclose(weighted, repeated, rtol=1e-12)
+    assert e1 == pytest.approx(e2)
 
 
 def test_truncation_error_is_bounded_by_rank_tol():
@@ -42,7 +63,7 @@ def test_truncation_error_is_bounded_by_rank_tol():
     x, w = rng.normal(size=(2000, 2)), rng.normal(size=(200, 2))
     gold = _gold_batch_epoch(x, w, 10.0)
     got = w.copy()
-    r, _ = BatchNeuralGas(200, rank_tol=1e-3)._epoch(x, got, 10.0)
+    r, _ = BatchNeuralGas(200, rank_tol=1e-3)._epoch(x, np.ones(len(x)), got, 10.0)
     assert r == math.ceil(10.0 * math.log(1e3)) == 70
     spread = np.abs(x).max()
     assert np.abs(got - gold).max() < 1e-2 * spread
