@@ -218,3 +218,19 @@ def test_full_refit_never_fits_a_prototype_on_the_test_demo(monkeypatch):
     assert value(m, "next_state_top1", "graph")["value"][0] == 1.0
     assert value(m, "table1_solved", "potential_field")["value"][0] == 1.0
     assert set(out["folds"]["states"]) == {10} and set(out["folds"]["waypoints"]) == {10}
+
+
+def test_a_degenerate_map_does_not_stop_the_others():
+    # "still": one player standing on one spot for 50 frames: no move to learn or test
+    still = walk("s0", [0], dwell=50, map_name="still")
+    a = pl.concat([corridor_demos(), still])
+    tables = cluster_tables(a)
+    for name in ("waypoints", "states", "situations"):
+        t = pl.from_arrow(tables[name])
+        tables[name] = pl.concat([t, t.head(1).with_columns(map=pl.lit("still"))]).to_arrow()
+    ctx = MemoryContext({"cluster": tables})
+    out = {k: pl.from_arrow(v) for k, v in E.run(ctx, E.Params(min_demo_frames=0)).items()}
+    m = out["metrics"]
+    assert value(m, "next_waypoint_top1", "graph")["value"][0] == 1.0   # corridor unaffected
+    still_rows = m.filter(pl.col("map") == "still")
+    assert still_rows.filter(pl.col("metric") == "next_waypoint_nll")["steps"].sum() == 0
