@@ -46,7 +46,7 @@ from sklearn.cluster import KMeans, MiniBatchKMeans
 from pipeline.stage import Stage
 from schemas.extract import ACTIONS, PRIMITIVES, STATES, TABLES
 
-from .inventory import canonical_item, is_holdable, weapon_item
+from .inventory import canonical_item, canonical_name, is_holdable, weapon_item
 
 PM_NORMAL, PM_DEAD, PM_GIB = 0, 2, 3
 PMF_TIME_TELEPORT = 32
@@ -116,7 +116,8 @@ def inventory(df: pl.DataFrame, pickups: pl.DataFrame, p: Params) -> pl.DataFram
     held = df.filter(pl.col("weapon").is_not_null()).select([*KEY, "frame", "_life", pl.col("weapon").alias("item")])
     acq = (pl.concat([got.select(held.columns), held]).group_by([*KEY, "_life", "item"])
            .agg(pl.col("frame").min()))
-    items = sorted(set(acq["item"].to_list()) | {p.weapon_of_interest})
+    woi_name = canonical_name(p.weapon_of_interest)
+    items = sorted(set(acq["item"].to_list()) | {woi_name})
     wide = acq.pivot(on="item", index=[*KEY, "_life"], values="frame") if acq.height else None
     cols = {it: f"_acq{i}" for i, it in enumerate(items)}
     if wide is not None:
@@ -125,7 +126,7 @@ def inventory(df: pl.DataFrame, pickups: pl.DataFrame, p: Params) -> pl.DataFram
     df = df.with_columns([pl.lit(None, pl.Int32).alias(c) for it, c in cols.items() if c not in df.columns])
     has = [(pl.col(cols[it]) <= pl.col("frame")).fill_null(False) for it in items]
     inv = pl.concat_list([pl.when(h).then(pl.lit(it)) for it, h in zip(items, has)]).list.drop_nulls()
-    woi = has[items.index(p.weapon_of_interest)]
+    woi = has[items.index(woi_name)]
     return df.with_columns(inv.alias("inventory"), woi.alias("has_weapon")).drop(list(cols.values()))
 
 
@@ -215,5 +216,5 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return {"states": states, "actions": actions, "primitives": prims}
 
 
-STAGE = Stage(name="extract", version="1", params=Params, outputs=TABLES, upstream=("ingest",), run=run,
+STAGE = Stage(name="extract", version="2", params=Params, outputs=TABLES, upstream=("ingest",), run=run,
               doc="states, actions and k-means movement primitives per valid frame")

@@ -64,6 +64,11 @@ def canonical_item(name: pl.Expr) -> pl.Expr:
     return name.str.to_lowercase().replace_strict(_CANONICAL, default=name, return_dtype=pl.String)
 
 
+def canonical_name(name: str) -> str:
+    """baseq2 spelling of one item name, e.g. for a parameter ('railgun' -> 'Railgun')."""
+    return _CANONICAL.get(name.lower(), name)
+
+
 def is_holdable(name: pl.Expr) -> pl.Expr:
     """True unless the item is a baseq2 consumable."""
     return ~name.str.to_lowercase().is_in(list(CONSUMABLES)) & name.is_not_null() & (name != "")

@@ -127,6 +127,9 @@ def test_inventory_pickups_weapon_models_and_respawn_reset():
     assert inv[22] == ["Blaster", "Mymod Hook", "Quad Damage"]  # a mod's item passes through
     assert st.filter(pl.col("has_weapon"))["frame"].to_list() == list(range(5, 17))
     assert st["weapon"][9] == "Super Shotgun"
+    shotgun, _ = run(ingest([frames_table(pos, health=health, weapon=weapon)], pickups), n_primitives=2,
+                     weapon_of_interest="super shotgun")           # any spelling of a baseq2 name
+    assert shotgun["states"].filter(pl.col("has_weapon"))["frame"].to_list() == list(range(9, 17))
 
 
 def test_invalid_frames_dropped_and_map_joined():
