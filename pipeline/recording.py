@@ -207,8 +207,11 @@ class Recording:
 
     def scalars(self, entity: str, values: ArrayLike, *, frames: ArrayLike | None = None,
                 times: ArrayLike | None = None, name: str | None = None,
-                color: ArrayLike | None = None, points: bool = False) -> None:
-        """A time series; NaN values are dropped (a gap, not a zero)."""
+                color: ArrayLike | None = None, points: bool = False,
+                marker_size: float | None = None) -> None:
+        """A time series; NaN values are dropped (a gap, not a zero).
+
+        ``points`` draws dots (of ``marker_size``) instead of a line."""
         v = np.asarray(values, dtype=np.float64)
         keep = np.isfinite(v)
         f = None if frames is None else np.asarray(frames)[keep]
@@ -221,6 +224,8 @@ class Recording:
             kw["names"] = [name]
         if color is not None:
             kw["colors"] = [np.asarray(color)]
+        if points and marker_size is not None:
+            kw["marker_sizes"] = [float(marker_size)]
         if kw:
             self.stream.log(entity, style(**kw), static=True)
         self.stream.send_columns(entity, indexes=_indexes(f, t),

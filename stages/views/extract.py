@@ -29,6 +29,8 @@ MAX_DOC_ROWS = 30
 TURN = ("yaw", "pitch")
 MOVE = ("forward", "side", "up")
 SPACE = MOVE             # axes of the 3D primitive space
+COMPONENT_COLORS = {"yaw": (240, 190, 50), "pitch": (90, 170, 255), "forward": (90, 210, 110),
+                    "side": (230, 90, 200), "up": (240, 120, 60)}
 
 
 def longest(actions: pl.DataFrame, n: int) -> list[tuple[str, int]]:
@@ -54,10 +56,10 @@ def _log_trajectory(rec: R.Recording, df: pl.DataFrame, demo: str, client: int) 
         for name in names:
             rec.scalars(path("plots", group, demo, f"c{client}", name),
                         df[name].cast(pl.Float64).to_numpy(), frames=f, times=t,
-                        name=f"{demo} c{client} {name}")
+                        name=f"{demo} c{client} {name}", color=COMPONENT_COLORS[name])
     prim = df["primitive"].cast(pl.Float64).to_numpy()
     rec.scalars(path("plots", "primitive", demo, f"c{client}"), prim, frames=f, times=t,
-                name=f"{demo} c{client} primitive", points=True)
+                name=f"{demo} c{client} primitive", points=True, marker_size=1.5)
     pos = df.select(list(SPACE)).to_numpy().astype(np.float32)
     color = R.palette(df["primitive"].fill_null(-1).to_numpy())
     rec.points(path("space", "now", demo, f"c{client}"), pos, frames=f, times=t, colors=color,
