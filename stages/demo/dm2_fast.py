@@ -21,7 +21,8 @@ import numpy as np
 from numba import njit
 
 from .delta import E, ENTITY_FIELDS, P, PLAYER_FIELDS
-from .fastwire import delta_entity, entity_bits, grow, i16, i32, playerstate, string_end, u8, u16
+from .fastwire import (delta_entity, entity_bits, grow, i8, i16, i32, playerstate,  # noqa: F401
+                       string_end, u8, u16, u32)  # (i8, u32 re-exported: mvd2_fast imports them here)
 from .protocol import (MAX_EDICTS, MAX_MSGLEN, PROTOCOL_VERSION_DEFAULT, SND, TE, TE_PAYLOADS,
                        UPDATE_MASK, U, Svc)
 
