@@ -11,11 +11,11 @@ own (maps run in parallel through ``ctx.map``), with :class:`BatchNeuralGas`
   one item) and one 0/1 dimension per item seen in the map's inventories;
 * ``states`` from the 5-d state of the 2005 paper (x, y, z, has_weapon, armor),
   z-scored per dimension except that x, y, z share one scale so distances stay
-  isotropic; ``n_states`` = 200 (the paper used 150-250).
+  isotropic; ``states`` = 200 (the paper used 150-250).
 
 Waypoint count
 --------------
-``n_waypoints = 0`` (the default) picks the count from the map and the data:
+``waypoints = 0`` (the default) picks the count from the map and the data:
 ``clip(min(cells, ceil(n / points_per_waypoint)), min_waypoints, max_waypoints)``
 where ``cells`` is the number of distinct ``waypoint_cell_qu`` (64 qu) cubes the
 players visited -- the explored extent of the map, so a larger map gets more
@@ -56,14 +56,14 @@ FRAME_KEY = ["demo_id", "client", "frame"]
 
 @dataclass(frozen=True)
 class Params:
-    n_waypoints: int = 0               # 0 = auto from map extent and data
+    waypoints: int = 0               # 0 = auto from map extent and data
     waypoint_cell_qu: float = 64.0
     points_per_waypoint: int = 17
     min_waypoints: int = 50
     max_waypoints: int = 1100
-    n_situations: int = 100
+    situations: int = 100
     situation_scale: float = 100.0
-    n_states: int = 200
+    states: int = 200
     ng_max_iter: int = 10
     ng_lambda_initial: float = 1.0
     seed: int = 0
@@ -71,8 +71,8 @@ class Params:
 
 def auto_waypoints(pos: np.ndarray, p: Params) -> int:
     """Waypoint count from the visited extent (occupied cells) and the data size."""
-    if p.n_waypoints > 0:
-        return p.n_waypoints
+    if p.waypoints > 0:
+        return p.waypoints
     if len(pos) == 0:
         return 0
     cells = len(np.unique(np.floor(pos / p.waypoint_cell_qu).astype(np.int64), axis=0))
@@ -144,8 +144,8 @@ def _jobs(states: pl.DataFrame, p: Params) -> tuple[list, dict]:
         usable = np.isfinite(pos).all(1)
         n_wp = auto_waypoints(pos[usable & alive] if (usable & alive).any() else pos[usable], p)
         jobs.append((map_name, "waypoint", pos, alive, n_wp, p))
-        jobs.append((map_name, "situation", sit, alive, p.n_situations, p))
-        jobs.append((map_name, "state", z, alive, p.n_states, p))
+        jobs.append((map_name, "situation", sit, alive, p.situations, p))
+        jobs.append((map_name, "state", z, alive, p.states, p))
     return jobs, meta
 
 

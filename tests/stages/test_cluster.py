@@ -15,7 +15,7 @@ from schemas.cluster import TABLES
 from schemas.extract import ACTIONS, STATES
 from stages import cluster, extract
 
-SMALL = dict(n_waypoints=0, min_waypoints=4, n_situations=3, n_states=6)
+SMALL = dict(waypoints=0, min_waypoints=4, situations=3, states=6)
 
 
 def states_table(pos, *, map_name="m1", demo="d1", client=0, has_weapon=None, armor=None,
@@ -107,7 +107,7 @@ def test_auto_waypoint_count():
     assert cluster.auto_waypoints(line, p) == 100          # a 100-cell corridor: extent-limited
     few = rng.uniform(0, 6400, size=(170, 3))
     assert cluster.auto_waypoints(few, p) == 50            # ceil(170/17) = 10 -> floor of 50
-    assert cluster.auto_waypoints(few, cluster.Params(n_waypoints=7)) == 7
+    assert cluster.auto_waypoints(few, cluster.Params(waypoints=7)) == 7
 
 
 def test_states_separate_weapon_holders():
