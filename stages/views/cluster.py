@@ -149,7 +149,8 @@ def blueprint(map_extents: dict[str, np.ndarray], kinds: dict[str, list[str]] | 
                           contents=[path("world", m, "data"), path("world", m, "waypoints")], eye=eye)
         states = R.view_3d(path("world", m), name=f"{m}: state prototypes",
                            contents=[path("world", m, "states"), path("world", m, "data")], eye=eye)
-        panels = [R.view_bars(path("bars", "situations", m), name="situation wins"),
+        panels = [R.view_bars(path("bars", "situations", m), name="situation wins (most first)",
+                              legend=False),
                   R.view_doc(path("docs", "situations", m), name="situations")]
         panels += [R.view_series(path("plots", "quantization", m, k), name=f"QE/epoch: {k}")
                    for k in kinds.get(m, [])]
