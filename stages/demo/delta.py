@@ -80,7 +80,8 @@ _PS_WEAPONFRAME = int(PS.WEAPONFRAME)
 _PS_WEAPONINDEX = int(PS.WEAPONINDEX)
 
 # field indices used on the hot path
-_MODEL, _FRAME, _SKIN, _EFFECTS, _RENDERFX = E["modelindex"], E["frame"], E["skin"], E["effects"], E["renderfx"]
+_MODEL, _FRAME, _SKIN, _EFFECTS, _RENDERFX = (E["modelindex"], E["frame"], E["skin"],
+                                             E["effects"], E["renderfx"])
 _OX, _AX, _OLD, _SOUND, _EVENT, _SOLID = (E["origin_x"], E["angle_x"], E["old_origin_x"],
                                           E["sound"], E["event"], E["solid"])
 

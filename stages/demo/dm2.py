@@ -31,8 +31,8 @@ try:  # the compiled fast path needs numba
 except ImportError:  # pragma: no cover
     FAST_ERR, FAST_NONE, scan_bytes = 2, 0, None
 from .protocol import (CS_ITEMS, CS_MAXCLIENTS, CS_PLAYERSKINS, CS_SOUNDS, DM2_END_OF_DEMO,
-                       MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MAX_MSGLEN, MAX_SOUNDS, STAT_PICKUP_STRING, TE, UPDATE_BACKUP,
-                       UPDATE_MASK, U, Svc)
+                       MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MAX_MSGLEN, MAX_SOUNDS,
+                       STAT_PICKUP_STRING, TE, UPDATE_BACKUP, UPDATE_MASK, U, Svc)
 
 _I32 = struct.Struct("<i").unpack_from
 _U_REMOVE = int(U.REMOVE)

@@ -85,7 +85,8 @@ class Svc(IntEnum):
     SOUND = 9  # u8 flags, u8 soundnum, [u8 vol] [u8 attn] [u8 ofs] [i16 ent<<3|chan] [pos]
     PRINT = 10  # u8 level, string
     STUFFTEXT = 11  # string (console command; never executed by us)
-    SERVERDATA = 12  # i32 protocol, i32 servercount, u8 attract, string gamedir, i16 playernum, string level
+    SERVERDATA = 12  # i32 protocol, i32 servercount, u8 attract, string gamedir,
+    #                  i16 playernum, string level name
     CONFIGSTRING = 13  # i16 index, string
     SPAWNBASELINE = 14  # entity bits + delta from the zero state
     CENTERPRINT = 15  # string

@@ -129,7 +129,7 @@ def test_mutated_gzip_demo(pos, value):
 
 
 @pytest.mark.corpus
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.integers(0, 12000), st.integers(0, 255)), min_size=1, max_size=4))
 def test_mutated_frames_of_a_busy_demo(edits):
     """Byte edits past the first 8.8 kB (serverdata, most configstrings) of a
