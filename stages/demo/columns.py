@@ -134,6 +134,16 @@ class DemoColumns:
         self._cs["value"].append(value)
         return len(self._cs["frame"]) - 1
 
+    def set_configstring_rows(self, frames: Sequence[int], indices: Sequence[int],
+                              values: Sequence[str]) -> None:
+        """Many configstring values at once, in arrival order (the last one of an index wins)."""
+        cs = self.configstrings
+        for index, value in zip(indices, values):
+            cs[index] = value
+        self._cs["frame"].extend(frames)
+        self._cs["index"].extend(indices)
+        self._cs["value"].extend(values)
+
     def set_configstring_frame(self, rows: Sequence[int], frame: int) -> None:
         """Set the frame from which the values of ``rows`` hold."""
         for row in rows:

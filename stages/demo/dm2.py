@@ -41,7 +41,6 @@ _SVC_PACKETENTITIES = int(Svc.PACKETENTITIES)
 _SVC_SERVERDATA = int(Svc.SERVERDATA)
 _SVC_SPAWNBASELINE = int(Svc.SPAWNBASELINE)
 _SVC_CONFIGSTRING = int(Svc.CONFIGSTRING)
-_I16 = struct.Struct("<h").unpack_from
 _FAST_OPS = np.array([Svc.MUZZLEFLASH, Svc.MUZZLEFLASH2, Svc.TEMP_ENTITY, Svc.SOUND], np.int64)
 _TE_NAMES = {int(t): t.name.lower() for t in TE}
 _PICKUP = STATS0 + STAT_PICKUP_STRING
@@ -237,9 +236,9 @@ def decode_dm2_python(buf: bytes) -> DemoColumns:
 
 
 def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
-    """Frames, muzzle flashes, temp entities and sounds from the compiled scan, the
-    other messages through the Python parsers; None when the file has a fault
-    (the caller then uses the Python path)."""
+    """Frames, muzzle flashes, temp entities, sounds and configstrings from the compiled
+    scan, the other messages through the Python parsers; None when the file has a
+    fault (the caller then uses the Python path)."""
     (status, _, f_sf, f_valid, f_ps, f_off, nf, e_frame, e_num, e_st, ne,
      side, ns) = scan_bytes(buf)
     if status == FAST_ERR:
@@ -249,23 +248,25 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     st = Dm2State(cols)
     side, sf = side[:ns], f_sf[:nf]
     sf_list = sf.tolist()
-    rest = side[~np.isin(side[:, 0], _FAST_OPS)]
-    cs_rows: list[tuple[int, int]] = []  # (configstrings row, frames before it)
-    history: dict[int, list[tuple[int, str]]] = {}  # index -> (frames before, value)
+    cs = side[side[:, 0] == _SVC_CONFIGSTRING]
+    cs_index = cs[:, 5]
+    if ((cs_index < 0) | (cs_index >= MAX_CONFIGSTRINGS)).any():
+        return None
+    cs_values = [buf[s + 3:e - 1].decode("latin-1") for s, e in cs[:, [1, 4]].tolist()]
+    skins = (cs_index >= CS_PLAYERSKINS) & (cs_index < CS_PLAYERSKINS + MAX_CLIENTS)
+    # in the loop: the messages the Python parsers read, and player names in arrival order
+    # (an obituary is told by the names of that moment)
+    loop = ~np.isin(side[:, 0], _FAST_OPS)
+    loop[np.nonzero(side[:, 0] == _SVC_CONFIGSTRING)[0][~skins]] = False
+    skin_name = {start: v.split("\\", 1)[0]
+                 for start, v, k in zip(cs[:, 1].tolist(), cs_values, skins.tolist()) if k}
     try:
-        for op, start, end, before, after in rest[:, :5].tolist():
+        for op, start, end, before, after, index in side[loop][:, :6].tolist():
             st.frame = sf_list[before - 1] if before else -1
             st.frames_seen = before
             cols.event_key = start
             if op == _SVC_CONFIGSTRING:
-                index = _I16(buf, start + 1)[0]
-                if not 0 <= index < MAX_CONFIGSTRINGS:
-                    return None
-                value = buf[start + 3:after - 1].decode("latin-1")
-                cs_rows.append((cols.set_configstring(st.frame, index, value), before))
-                history.setdefault(index, []).append((before, value))
-                if CS_PLAYERSKINS <= index < CS_PLAYERSKINS + MAX_CLIENTS:
-                    st.names[index - CS_PLAYERSKINS] = value.split("\\", 1)[0]
+                st.names[index - CS_PLAYERSKINS] = skin_name[start]
             elif op != _SVC_SPAWNBASELINE:  # baselines were decoded by the scan
                 r = ByteReader(buf, start + 1, end)
                 DISPATCH_LIST[op](r, st)
@@ -273,21 +274,22 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
                     return None
     except DemoError:
         return None
-    _date_configstrings(cols, cs_rows, sf_list)
+    before = cs[:, 3]
+    cs_frame = np.where(before == 0, -1, sf[np.minimum(before, nf - 1)] if nf else -1)
+    if nf:
+        cs_frame = np.where((before > 0) & (before >= nf), sf[-1] + 1, cs_frame)
+    cols.set_configstring_rows(cs_frame.tolist(), cs_index.tolist(), cs_values)
+    history: dict[int, list[tuple[int, str]]] = {}  # item index -> (frames before, value)
+    items = (cs_index >= CS_ITEMS) & (cs_index < CS_PLAYERSKINS)
+    for index, b4, value in zip(cs_index[items].tolist(), before[items].tolist(),
+                                [v for v, k in zip(cs_values, items.tolist()) if k]):
+        history.setdefault(index, []).append((b4, value))
     _fast_pickups(cols, st, history, f_ps[:nf, _PICKUP], f_valid[:nf], sf, f_off[:nf])
     _fast_events(cols, st, side, sf)
     cols.add_frame_arrays(np.full(nf, st.playernum, np.int64), np.ones(nf, bool), sf,
                           f_valid[:nf], f_ps[:nf])
     cols.add_entity_arrays(e_frame[:ne], e_num[:ne], e_st[:ne])
     return cols
-
-
-def _date_configstrings(cols: DemoColumns, rows: list[tuple[int, int]], sf: list[int]) -> None:
-    """A value sent after frame k holds from frame k+1 (the next one stored, or the one
-    after the last); before the first frame, from the start (-1), as in the Python path."""
-    for row, before in rows:
-        if before:
-            cols.set_configstring_frame([row], sf[before] if before < len(sf) else sf[-1] + 1)
 
 
 def _fast_pickups(cols: DemoColumns, st: Dm2State, history: dict[int, list[tuple[int, str]]],

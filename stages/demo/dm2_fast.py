@@ -125,7 +125,7 @@ def side_fields(b, op, o, row):
     """Decoded fields of a muzzle flash, temp entity or sound at ``o`` into ``row[5:11]``.
 
     muzzleflash: entity, weapon; temp entity: type, first entity, first pos (x, y, z);
-    sound: flags, index, entity, pos (x, y, z). Absent values are NONE.
+    sound: flags, index, entity, pos (x, y, z); configstring: index. Absent values are NONE.
     """
     row[5:11] = NONE
     if op == _SVC_MUZZLEFLASH or op == _SVC_MUZZLEFLASH2:
@@ -148,6 +148,8 @@ def side_fields(b, op, o, row):
                 o += 2
             else:
                 o += 1
+    elif op == _SVC_CONFIGSTRING:
+        row[5] = i16(b, o)
     elif op == _SVC_SOUND:
         flags = u8(b, o)
         row[5], row[6] = flags, u8(b, o + 1)
@@ -222,7 +224,7 @@ def scan(b, size):
                 side = grow(side, ns + 1)
                 side[ns, 0], side[ns, 1], side[ns, 2], side[ns, 3], side[ns, 4] = op, o, end, nf, nxt
                 if (op == _SVC_MUZZLEFLASH or op == _SVC_MUZZLEFLASH2 or op == _SVC_TEMP_ENTITY
-                        or op == _SVC_SOUND):
+                        or op == _SVC_SOUND or op == _SVC_CONFIGSTRING):
                     side_fields(b, op, o + 1, side[ns])
                 ns += 1
                 o = nxt
