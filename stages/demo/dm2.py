@@ -6,7 +6,15 @@ kept apart from parsing (``messages.py``). Frames are decoded against the
 frame named by ``deltaframe``, looked up in a 16-slot ring indexed by
 ``serverframe & 15`` and checked to really hold that frame; a frame whose
 base is missing (or was itself invalid) is decoded from zero/baselines,
-emitted with ``valid = False`` and counted, exactly once.
+emitted with ``valid = False`` and counted, exactly once. Unlike the id client,
+a frame that deltas from an invalid frame is itself invalid (the chain is
+never trusted again until a no-delta frame).
+
+Two paths give identical tables: ``decode_dm2_python`` (the reference, one
+``messages.parse_*`` per message) and ``decode_dm2_fast`` (the compiled scan of
+``dm2_fast.py`` for frames and frequent messages, the same Python parsers for
+the rest). ``decode_dm2`` uses the fast one and falls back to the reference
+for any file it cannot decode to the end, so faults are always named by it.
 """
 
 from __future__ import annotations
