@@ -33,7 +33,7 @@ def run_item(item: Item, params: Params) -> dict[str, pa.Table]:
 
 STAGE = Stage(
     name="ingest",
-    version="1",
+    version="2",
     params=Params,
     outputs=TABLES,
     run_item=run_item,
