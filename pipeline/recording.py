@@ -363,8 +363,8 @@ def column(*parts: Any, shares: Sequence[float] | None = None,
     return rrb.Vertical(*parts, row_shares=shares, name=name)
 
 
-def tabs(*parts: Any, name: str | None = None) -> rrb.Container:
-    return rrb.Tabs(*parts, name=name)
+def tabs(*parts: Any, name: str | None = None, active: int | None = None) -> rrb.Container:
+    return rrb.Tabs(*parts, name=name, active_tab=active)
 
 
 def grid(*parts: Any, columns: int | None = None, name: str | None = None) -> rrb.Container:

@@ -8,9 +8,11 @@ Per map (at most ``max_maps``; pooled ``test_demo = all`` rows):
   baselines at a glance; ``/docs/metrics/<map>``: the colour key and the values;
 * ``/docs/table1/<map>``: the Table-1 analogue, one row per (model, task):
   seconds per spawn point SP1-SP4, ``-`` when unsolved, and the human's time;
-* ``/world/<map>/runs/...``: bot path against human path per task, drawn only
-  if ``runs`` carries waypoint lists ``path`` and ``human_path`` (at most
-  ``max_runs``), on the graph stage's node coordinates;
+* ``/world/<map>/runs/<fold>/<model>/t<task>/{path,human_path,goals}``: the
+  agent's waypoint path (orange) against the human's (white) for the same
+  pickups, goals numbered in order, for at most ``max_runs`` runs from the
+  human's own start (``spawn`` 0), on the fold's refit waypoints
+  (``evaluate.waypoints``, drawn grey under ``/world/<map>/folds/<fold>``);
 * ``/docs/report``: the stage's ``report.md``.
 """
 
@@ -26,8 +28,8 @@ from . import path, tables, xyz
 
 MAX_MAPS = 4
 MAX_RUNS = 8
-SPAWNS = (1, 2, 3, 4)
-HUMAN, BOT = (235, 235, 235), (255, 140, 30)
+SPAWNS = (0, 1, 2, 3, 4)   # 0: the human's own start of the task; 1-4: SP 1-4
+HUMAN, BOT, GOAL = (235, 235, 235), (255, 140, 30), (250, 220, 40)
 
 
 # A named colour per model, so the bar charts need no legend (rerun's legend
@@ -56,7 +58,8 @@ def pooled(metrics: pl.DataFrame, m: str) -> pl.DataFrame:
 
 
 def table1(runs: pl.DataFrame, m: str) -> str:
-    """Markdown Table 1: per model and task, seconds from SP1..SP4 or '-'."""
+    """Markdown Table 1: per model and task, seconds from the human's own start and
+    from SP1..SP4, '-' when not solved (empty: not run)."""
     r = runs.filter(pl.col("map") == m)
     if not len(r):
         return f"## {m}\nno runs"
@@ -64,7 +67,7 @@ def table1(runs: pl.DataFrame, m: str) -> str:
         pl.col("time_s").round(1).cast(pl.String)).otherwise(pl.lit("-"))
     r = r.with_columns(cell.alias("cell"))
     lines = [f"## {m}: time to reach all goals in order (s), '-' = not within the limit", "",
-             "| model | fold | task | goals | " + " | ".join(f"SP{s}" for s in SPAWNS) + " | human |",
+             "| model | fold | task | goals | " + " | ".join("own" if s == 0 else f"SP{s}" for s in SPAWNS) + " | human |",
              "|---|---|---:|---:|" + "---:|" * (len(SPAWNS) + 1)]
     keys = ["model", "test_demo", "task"]
     for (model, demo, task), g in r.sort(keys).group_by(keys, maintain_order=True):
@@ -113,38 +116,75 @@ def _log_bars(rec: R.Recording, m: str, df: pl.DataFrame) -> dict[str, list[str]
     return shown
 
 
-def _log_paths(rec: R.Recording, m: str, runs: pl.DataFrame, nodes: pl.DataFrame, n: int) -> None:
-    if not {"path", "human_path"} <= set(runs.columns) or not len(nodes):
-        return
-    ids = nodes["waypoint"].to_numpy()
-    lut = np.full((int(ids.max()) + 2, 3), np.nan, np.float32)
-    lut[ids] = xyz(nodes.to_arrow())
-    r = runs.filter((pl.col("map") == m) & (pl.col("spawn") == 1)).head(n)
-    for row in r.iter_rows(named=True):
-        base = path("world", m, "runs", row["model"], f"t{row['task']}")
+def pick_runs(runs: pl.DataFrame, m: str, n: int) -> pl.DataFrame:
+    """Runs to draw: from the human's own start (spawn 0) where there are such, else SP1;
+    the waypoint agent first, then the others; at most ``n``."""
+    r = runs.filter(pl.col("map") == m)
+    if not {"path", "human_path"} <= set(r.columns) or not len(r):
+        return r.head(0)
+    spawn = 0 if (r["spawn"] == 0).any() else 1
+    order = {x: i for i, x in enumerate(("potential_field", "bayes", "random_walk"))}
+    r = r.filter(pl.col("spawn") == spawn).with_columns(
+        pl.col("model").replace_strict(order, default=len(order), return_dtype=pl.Int32).alias("_o"))
+    return r.sort(["_o", "test_demo", "task"]).drop("_o").head(n)
+
+
+def _fold_lut(wps: pl.DataFrame, m: str, demo: str) -> np.ndarray:
+    """(max id + 2, 3) coordinates of a fold's refit waypoints; the last row is NaN."""
+    w = wps.filter((pl.col("map") == m) & (pl.col("test_demo") == demo))
+    ids = w["waypoint"].to_numpy()
+    lut = np.full((int(ids.max(initial=-1)) + 2, 3), np.nan, np.float32)
+    lut[ids] = xyz(w.to_arrow())
+    return lut
+
+
+def _log_paths(rec: R.Recording, m: str, runs: pl.DataFrame, wps: pl.DataFrame) -> list[str]:
+    """Bot (orange) against human (white) waypoint paths, goals in yellow; one entity
+    folder per run. Returns (folder, title, camera) per run, for the blueprint."""
+    folders, luts = [], {}
+    for row in runs.iter_rows(named=True):
+        demo = row["test_demo"]
+        if demo not in luts:
+            luts[demo] = _fold_lut(wps, m, demo)
+            ok = np.isfinite(luts[demo]).all(axis=1)
+            rec.static_points(path("world", m, "folds", R.short_id(demo), "waypoints"),
+                              luts[demo][ok], colors=[(110, 110, 120)], radii=R.ui_radius(1.5))
+        lut = luts[demo]
+        base = path("world", m, "runs", R.short_id(demo), row["model"], f"t{row['task']}")
         for who, color in (("human_path", HUMAN), ("path", BOT)):
             idx = np.asarray(row[who] or [], np.int64)
             idx = np.where((idx >= 0) & (idx < len(lut) - 1), idx, -1)
             if len(idx) > 1:
-                rec.static_strips(f"{base}/{who}", [lut[idx]], colors=[color], radii=3.0)
+                rec.static_strips(f"{base}/{who}", [lut[idx]], colors=[color],
+                                  radii=R.ui_radius(1.0 if who == "path" else 2.0))
+        goals = np.asarray(row["goals"] or [], np.int64)
+        goals = np.where((goals >= 0) & (goals < len(lut) - 1), goals, -1)
+        if len(goals):
+            rec.static_points(f"{base}/goals", lut[goals], colors=[GOAL], radii=R.ui_radius(6),
+                              labels=[str(i + 1) for i in range(len(goals))])
+        solved = "solved" if row["solved"] else f"{row['goals_reached']}/{len(goals)} goals"
+        folders.append((base, f"{row['model']} task {row['task']} ({R.short_id(demo)}): {solved}",
+                        R.eye_over(lut[np.isfinite(lut).all(axis=1)])))
+    return folders
 
 
 def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
         max_runs: int = MAX_RUNS) -> None:
-    """Log metric bars, Table 1 and the report (bounds: defaults above)."""
+    """Log metric bars, Table 1, run paths and the report (bounds: defaults above)."""
     metrics = pl.from_arrow(ctx.table("evaluate", "metrics"))
     runs = pl.from_arrow(ctx.table("evaluate", "runs"))
-    nodes = tables(ctx, "graph", ["nodes"]).get("nodes")
-    nodes = pl.from_arrow(nodes) if nodes is not None else pl.DataFrame()
+    wps = tables(ctx, "evaluate", ["waypoints"]).get("waypoints")
+    wps = pl.from_arrow(wps) if wps is not None else None
     # maps whose numbers rest on most held-out steps first
     steps = metrics.group_by("map").agg(pl.col("steps").sum()).sort(
         ["steps", "map"], descending=[True, False], nulls_last=True)["map"].to_list()
     maps = (steps + sorted(set(runs["map"].to_list()) - set(steps)))[:max_maps]
     per_map = {}
     for m in maps:
-        per_map[m] = _log_bars(rec, m, pooled(metrics, m))
+        bars = _log_bars(rec, m, pooled(metrics, m))
         rec.document(path("docs", "table1", m), table1(runs, m))
-        _log_paths(rec, m, runs, nodes.filter(pl.col("map") == m) if len(nodes) else nodes, max_runs)
+        drawn = [] if wps is None else _log_paths(rec, m, pick_runs(runs, m, max_runs), wps)
+        per_map[m] = (bars, drawn)
     try:
         report = ctx.files("evaluate") / "report.md"
         if report.is_file():
@@ -154,17 +194,24 @@ def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
     rec.set_blueprint(blueprint(per_map))
 
 
-def blueprint(per_map: dict[str, dict[str, list[str]]]):
-    """Per map: a grid of metric bar charts (models side by side, coloured as keyed
-    in the metrics table) beside the metrics table, Table 1 and the report."""
+def blueprint(per_map: dict[str, tuple[dict[str, list[str]], list[tuple]]]):
+    """Per map: tabs of metric bar charts (models coloured as keyed in the metrics
+    table) and of bot-vs-human run paths, beside the metrics, Table 1 and the report."""
     tabs = []
-    for m, metrics in per_map.items():
+    for m, (metrics, drawn) in per_map.items():
         bars = [R.view_bars(path("bars", m, metric), legend=False, name=metric)
                 for metric in metrics]
-        left = R.grid(*bars, columns=3) if bars else R.view_doc("/docs/report")
+        left = [R.grid(*bars, columns=3, name="metrics")] if bars else []
+        if drawn:
+            fold = drawn[0][0].split("/runs/")[1].split("/")[0]
+            context = path("world", m, "folds", fold, "waypoints")
+            views = [R.view_3d(base, name=title, contents=[f"{base}/**", context], eye=eye)
+                     for base, title, eye in drawn]
+            left.append(R.grid(*views, columns=2, name="runs: agent (orange) vs human (white)"))
         docs = R.tabs(R.view_doc(path("docs", "metrics", m), name="metrics"),
                       R.view_doc(path("docs", "table1", m), name="Table 1"),
                       R.view_doc("/docs/report", name="report"))
-        tabs.append(R.row(left, docs, shares=[3, 2], name=m))
+        main = R.tabs(*left) if left else R.view_doc("/docs/report")
+        tabs.append(R.row(main, docs, shares=[3, 2], name=m))
     root = (tabs[0] if len(tabs) == 1 else R.tabs(*tabs)) if tabs else R.view_doc("/docs/report")
     return R.layout(root, timeline=None)
