@@ -1,7 +1,8 @@
 """Open a stage's recording: the native Rerun viewer, or the bundled web viewer.
 
 Both go through the ``rerun`` executable shipped with rerun-sdk (run as
-``python -m rerun`` so the venv's copy is used). The web viewer is served by
+``python -m rerun_cli``, the wheel's launcher of its bundled binary: the venv's
+copy, without importing the SDK first). The web viewer is served by
 ``rerun --serve-web`` with an explicit ``--bind``: rerun's own default listens
 on every interface, ours on 127.0.0.1 only, unless the caller says otherwise.
 Nothing is fetched from the internet: the web viewer's files are in the wheel.
@@ -23,7 +24,7 @@ DEFAULT_GRPC_PORT = 9876
 
 def rerun_command() -> list[str]:
     """The argv prefix that runs this environment's rerun CLI."""
-    return [sys.executable, "-m", "rerun"]
+    return [sys.executable, "-m", "rerun_cli"]
 
 
 def _check(rrd_path: str | Path) -> Path:

@@ -67,7 +67,8 @@ def table1(runs: pl.DataFrame, m: str) -> str:
         pl.col("time_s").round(1).cast(pl.String)).otherwise(pl.lit("-"))
     r = r.with_columns(cell.alias("cell"))
     lines = [f"## {m}: time to reach all goals in order (s), '-' = not within the limit", "",
-             "| model | fold | task | goals | " + " | ".join("own" if s == 0 else f"SP{s}" for s in SPAWNS) + " | human |",
+             "| model | fold | task | goals | "
+             + " | ".join("own" if s == 0 else f"SP{s}" for s in SPAWNS) + " | human |",
              "|---|---|---:|---:|" + "---:|" * (len(SPAWNS) + 1)]
     keys = ["model", "test_demo", "task"]
     for (model, demo, task), g in r.sort(keys).group_by(keys, maintain_order=True):

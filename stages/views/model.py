@@ -157,7 +157,8 @@ def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
         ab = (edges.join(pos, left_on="src", right_on="waypoint")
                    .join(pos, left_on="dst", right_on="waypoint", suffix="_d"))
         rec.segments(path("world", m, "graph"), ab.select(["x", "y", "z"]).to_numpy(),
-                     ab.select(["x_d", "y_d", "z_d"]).to_numpy(), colors=[(90, 90, 100)], radii=R.ui_radius(0.5))
+                     ab.select(["x_d", "y_d", "z_d"]).to_numpy(), colors=[(90, 90, 100)],
+                     radii=R.ui_radius(0.5))
         agent = load(ctx.files("model") / row["artifact"]).potential_field \
             if row.get("artifact") else None
         fm = forces.filter(pl.col("map") == m)

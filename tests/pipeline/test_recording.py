@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import socket
 import subprocess
-import sys
 import time
 import urllib.request
 
@@ -18,10 +17,11 @@ import pytest
 
 from pipeline import recording as R
 from pipeline import view
+from pipeline.view import rerun_command
 
 
 def _verify(path) -> None:
-    out = subprocess.run([sys.executable, "-m", "rerun", "rrd", "verify", str(path)],
+    out = subprocess.run([*rerun_command(), "rrd", "verify", str(path)],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
 

@@ -8,7 +8,6 @@ the corpus test at the end does the same on the shared demos.
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +16,7 @@ import pytest
 
 from pipeline.recording import Recording, summary
 from pipeline.testing import MemoryContext
+from pipeline.view import rerun_command
 from schemas import conform
 from schemas import ingest as S
 
@@ -70,7 +70,7 @@ def record(tmp_path: Path, stage: str, tables: dict, log, params=None, files=Non
     log(MemoryContext(tables, files), rec, params, **kw)
     out = rec.save()
     assert out == tmp_path / f"{stage}.rrd" and out.is_file()
-    verify = subprocess.run([sys.executable, "-m", "rerun", "rrd", "verify", str(out)],
+    verify = subprocess.run([*rerun_command(), "rrd", "verify", str(out)],
                             capture_output=True, text=True, timeout=120)
     assert verify.returncode == 0, verify.stderr[-2000:]
     return summary(out)
