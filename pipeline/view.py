@@ -10,6 +10,8 @@ Nothing is fetched from the internet: the web viewer's files are in the wheel.
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -23,8 +25,35 @@ DEFAULT_GRPC_PORT = 9876
 
 
 def rerun_command() -> list[str]:
-    """The argv prefix that runs this environment's rerun CLI."""
+    """The argv prefix that runs this environment's rerun CLI.
+
+    The wheel's bundled binary itself when it is there, so that stopping the
+    process stops the server (the ``rerun_cli`` launcher would leave its child
+    running); else the launcher.
+    """
+    try:
+        import rerun_cli
+    except ImportError:
+        return [sys.executable, "-m", "rerun"]
+    exe = Path(rerun_cli.__file__).parent / ("rerun.exe" if sys.platform.startswith("win") else "rerun")
+    if sys.platform != "darwin" and exe.is_file():
+        return [str(exe)]
     return [sys.executable, "-m", "rerun_cli"]
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """Stop ``proc`` and whatever it started (it leads its own process group)."""
+    if proc.poll() is not None:
+        return
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+    except (OSError, AttributeError):
+        proc.terminate()
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=10)
 
 
 def _check(rrd_path: str | Path) -> Path:
@@ -74,10 +103,12 @@ def serve_web(rrd_path: str | Path, bind: str = DEFAULT_BIND, port: int = DEFAUL
     """Serve the bundled web viewer on ``bind:port`` with the recording loaded.
 
     Prints the URL to open. With ``block`` (the CLI) it runs until Ctrl-C and
-    then stops the server; otherwise it returns the running process.
+    then stops the server; otherwise it returns the running process (stop it
+    with :func:`stop`).
     """
     proc = subprocess.Popen(web_args(rrd_path, bind=bind, web_port=port, grpc_port=grpc_port),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     time.sleep(0.3)
     if proc.poll() is not None:
         raise RuntimeError(f"rerun --serve-web exited: {proc.stderr.read().strip()[-500:]}")
@@ -91,7 +122,10 @@ def serve_web(rrd_path: str | Path, bind: str = DEFAULT_BIND, port: int = DEFAUL
     except KeyboardInterrupt:
         pass
     finally:
-        if proc.poll() is None:
-            proc.terminate()
-            proc.wait(timeout=10)
+        _stop(proc)
     return proc
+
+
+def stop(proc: subprocess.Popen) -> None:
+    """Stop a server started by ``serve_web(..., block=False)``."""
+    _stop(proc)

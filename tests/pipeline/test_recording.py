@@ -151,5 +151,5 @@ def test_serve_web_answers_on_loopback_only(tmp_path):
         assert {("127.0.0.1", web), ("127.0.0.1", grpc)} <= listening
         assert all(ip == "127.0.0.1" for ip, _ in listening)
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+        view.stop(proc)
+    assert not procs[0].is_running() and not any(p.is_running() for p in procs[1:])
