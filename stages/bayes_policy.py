@@ -11,11 +11,21 @@ Thurau, Paczian & Bauckhage 2005, sections 2.2-2.4:
   successors of s when the graph was smoothed (alpha > 0), else 0.
 * ``decide(s, a_prev)`` does both, the call a bot makes each tick.
 
-Never raises in a bot loop: a state id outside the model, or one with no
-observed successor, is replaced by the nearest state prototype that has one
-(coordinates of cluster ``states``, standardised; without them the most
-visited such state) and the result carries ``fallback=True``; when eq. 4 gives
-all zeros the primitive falls back to P(a | s), then P(a).
+Never raises in a bot loop, and never traps it. A state is *trapped* when the
+observed graph (self-loops dropped) holds it in at most two states forever: no
+successor, only itself, or a closed pair. A trapped state, or an id outside the
+model, is replaced by the nearest state prototype (coordinates of cluster
+``states``, standardised; without them the most visited) that has a successor
+in the *walkable* graph, the states that can reach a strongly connected set of
+three or more; that state's P(s' | s), kept on walkable successors, gives the
+next state, and the result carries ``fallback=True``. The next state is never
+the bot's current state while the model knows another. So every closed set of
+the graph a roulette rollout moves on has three or more states: no run stays
+in a dead end or a 2-cycle forever (MAP is deterministic and may still settle
+on a cycle the humans' argmax forms). Without any walkable state (no strongly
+connected set of three) the fallback is the nearest state with a successor
+other than the trapped one. When eq. 4 gives all zeros the primitive falls
+back to P(a | s), then P(a).
 
 Entry points: ``BayesPolicy.from_tables(transitions, forward, action_given_state,
 action_given_prev, action_prior, states=None, selection="map", seed=0)``
@@ -29,6 +39,8 @@ from typing import NamedTuple
 import numpy as np
 import polars as pl
 import pyarrow as pa
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 SELECTIONS = ("map", "roulette")
 
@@ -54,6 +66,37 @@ def _dense(t: pl.DataFrame, rows: str, cols: str, shape: tuple[int, int]) -> np.
     if len(t):
         out[t[rows].to_numpy(), t[cols].to_numpy()] = t["prob"].to_numpy()
     return out
+
+
+def trapped_and_walkable(transition: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Masks over states of the graph ``transition > 0`` without self-loops.
+
+    trapped: in a closed strongly connected set of at most two states (a dead
+    end, a self-loop, a closed pair); walkable: can reach a strongly connected
+    set of three or more, where a walk never has to stop or swing between two.
+    """
+    ns = transition.shape[0]
+    if ns == 0:
+        return np.zeros(0, dtype=bool), np.zeros(0, dtype=bool)
+    g = transition > 0
+    np.fill_diagonal(g, False)
+    src, dst = np.nonzero(g)
+    n, lab = connected_components(csr_matrix((np.ones(len(src)), (src, dst)), shape=(ns, ns)),
+                                  directed=True, connection="strong")
+    size = np.bincount(lab, minlength=n)
+    leaves = np.zeros(n, dtype=bool)
+    leaves[lab[src][lab[src] != lab[dst]]] = True
+    trapped = (size <= 2)[lab] & ~leaves[lab]
+    big = (size >= 3)[lab]
+    if not big.any():
+        return trapped, big
+    # reverse graph plus a source node ns pointing at every big-set state
+    rs = np.r_[dst, np.full(int(big.sum()), ns)]
+    rd = np.r_[src, np.flatnonzero(big)]
+    rev = csr_matrix((np.ones(len(rs)), (rs, rd)), shape=(ns + 1, ns + 1))
+    walkable = np.zeros(ns + 1, dtype=bool)
+    walkable[breadth_first_order(rev, ns, directed=True, return_predecessors=False)] = True
+    return trapped, walkable[:ns]
 
 
 class BayesPolicy:
@@ -112,36 +155,53 @@ class BayesPolicy:
         self.forward_ = fwd
         self.n_states_, self.n_primitives_ = ns, na
         self._prepare()
-        self._set_fallback(st, out_deg > 0)
+        self._set_fallback(st)
         return self
 
-    def _set_fallback(self, states: pl.DataFrame | None, known: np.ndarray) -> None:
-        """fallback_[s] = s if s has successors, else the nearest state that has."""
+    def _set_fallback(self, states: pl.DataFrame | None) -> None:
+        """fallback_[s] = s unless s is trapped, else the nearest way out (module docstring)."""
         ns = self.n_states_
-        ids = np.arange(ns)
-        self.fallback_ = ids.copy()
-        if not known.any():
+        self.fallback_ = np.arange(ns)
+        g = self.transition_ > 0
+        np.fill_diagonal(g, False)
+        trapped, walk = self._trapped, self._walkable
+        rows = np.flatnonzero(trapped)
+        if walk.any():  # a way out: a successor in the walkable graph
+            valid = np.broadcast_to(g[:, walk].any(axis=1), (len(rows), ns))
+        else:           # best effort: a successor other than the trapped state
+            valid = (g.sum(axis=1)[None, :] - g[:, rows].T) > 0
+        valid = valid & (np.arange(ns)[None, :] != rows[:, None])
+        pool = g[:, walk].any(axis=1) if walk.any() else g.any(axis=1)
+        if not pool.any():
             return
-        visits = self.visits_
-        default = int(np.flatnonzero(known)[np.argmax(visits[known])])
-        self.default_state_ = default
-        unknown = ~known
-        self.fallback_[unknown] = default
-        if states is None or not unknown.any():
+        self.default_state_ = int(np.flatnonzero(pool)[np.argmax(self.visits_[pool])])
+        if not len(rows):
             return
+        # most visited valid state, refined to the nearest valid prototype where coordinates exist
+        score = np.where(valid, -self.visits_[None, :], np.inf)
+        pick = np.argmin(score, axis=1)
+        x = self._coordinates(states)
+        if x is not None:
+            have = np.isfinite(x).all(axis=1)
+            d = ((x[rows, None, :] - x[None, :, :]) ** 2).sum(-1)
+            d = np.where(valid & have[None, :], d, np.inf)
+            near = have[rows] & np.isfinite(d).any(axis=1)
+            pick = np.where(near, np.argmin(d, axis=1), pick)
+        ok = valid[np.arange(len(rows)), pick]
+        self.fallback_[rows[ok]] = pick[ok]
+
+    def _coordinates(self, states: pl.DataFrame | None) -> np.ndarray | None:
+        """Standardised numeric columns of the state prototypes (NaN where a state has none)."""
+        if states is None:
+            return None
         cols = [c for c, t in states.schema.items()
                 if c not in ("map", "state", "wins", "count") and t.is_numeric()]
         if not cols:
-            return
-        x = np.full((ns, len(cols)), np.nan)
+            return None
+        x = np.full((self.n_states_, len(cols)), np.nan)
         x[states["state"].to_numpy()] = states.select(cols).to_numpy().astype(np.float64)
         scale = np.nanstd(x, axis=0)
-        x = x / np.where(scale > 0, scale, 1.0)
-        cand = np.flatnonzero(known & np.isfinite(x).all(axis=1))
-        rows = np.flatnonzero(unknown & np.isfinite(x).all(axis=1))
-        if len(cand) and len(rows):
-            d = ((x[rows, None, :] - x[None, cand, :]) ** 2).sum(-1)
-            self.fallback_[rows] = cand[np.argmin(d, axis=1)]
+        return x / np.where(scale > 0, scale, 1.0)
 
     # querying -------------------------------------------------------------------------
     def resolve(self, state: int) -> Choice:
@@ -157,12 +217,27 @@ class BayesPolicy:
         c = np.cumsum(p)
         return int(np.searchsorted(c, (rng or self._rng).random() * c[-1], side="right"))
 
+    def next_state_probs(self, state: int) -> tuple[np.ndarray, bool]:
+        """P(s' | s) the bot draws its next state from, and whether a fallback was needed.
+
+        The row of the resolved state without the bot's own state; after a
+        fallback only walkable successors (module docstring). All zeros when the
+        model knows no state to go to.
+        """
+        q = int(state)
+        s, fb = self.resolve(q)
+        row = self.transition_[s].copy()
+        if 0 <= q < self.n_states_:
+            row[q] = 0.0
+        if fb and self._walkable.any():
+            row[~self._walkable] = 0.0
+        return row, fb
+
     def next_state(self, state: int, rng: np.random.Generator | None = None) -> Choice:
         """Next desired state from P(s' | s): MAP or roulette wheel."""
-        s, fb = self.resolve(int(state))
-        row = self.transition_[s]
+        row, fb = self.next_state_probs(state)
         if row.sum() <= 0:
-            return Choice(s, True)
+            return Choice(self.resolve(int(state)).value, True)
         return Choice(min(self._pick(row, rng), self.n_states_ - 1), fb)
 
     def action_probs(self, state: int, next_state: int, prev_action: int | None = None,
@@ -199,7 +274,7 @@ class BayesPolicy:
                rng: np.random.Generator | None = None) -> Decision:
         """One bot tick: subgoal from P(s'|s), then the primitive by eq. 4."""
         s, fb0 = self.resolve(int(state))
-        nxt, fb1 = self.next_state(s, rng)
+        nxt, fb1 = self.next_state(state, rng)
         a, fb2 = self.action(s, nxt, prev_action, rng)
         return Decision(s, nxt, a, fb0 or fb1 or fb2)
 
@@ -226,6 +301,7 @@ class BayesPolicy:
 
     def _prepare(self) -> None:
         """Products of eq. 4 that do not depend on the query, computed once."""
+        self._trapped, self._walkable = trapped_and_walkable(self.transition_)
         self._keys = self.edge_src_ * self.n_states_ + self.edge_dst_
         self._edge_term = self.forward_ * self.given_state_[self.edge_src_]  # P(s'|s,a) P(a|s)
         self._prev_term = np.divide(self.given_prev_, self.prior_[None, :],  # P(a|a_prev) / P(a)

@@ -229,6 +229,6 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
                                            + [r.cast(schema.GOAL_REACH) for r in reach])}
 
 
-STAGE = Stage(name="model", version="1", params=Params, outputs=schema.TABLES,
+STAGE = Stage(name="model", version="2", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph"), run=run,
               doc="potential-field controller (2004) and Bayesian policy (2005) per map")

@@ -124,3 +124,119 @@ def test_arrays_round_trip():
     for s in range(4):
         for prev in (None, 0, 1, 2):
             assert back.decide(s, prev) == p.decide(s, prev)
+
+
+# fallback loops -----------------------------------------------------------------------
+# A triangle 0 -> 1 -> 2 -> 0 (the part of the graph a bot can walk forever) at x = 0..200,
+# and a spur far from it at x = 600..: the dead end (no observed successor) lies next to a
+# state whose only successor is the dead end itself (or itself, or another dead end), so
+# "nearest state with a successor" sends the bot straight back into the trap.
+TRIANGLE = [(0, 1), (1, 2), (2, 0)]
+
+
+def hand_policy(edges, x, selection="map", n_states=None):
+    """A policy from hand-made edge lists, one primitive, all rows normalised."""
+    tr = pl.DataFrame(edges, schema={"state": pl.Int64, "next_state": pl.Int64}, orient="row")
+    tr = tr.with_columns(count=pl.lit(1), prob=1.0 / pl.len().over("state"))
+    fw = tr.select("state", pl.lit(0).alias("primitive"), "next_state", "count", "prob")
+    ns = n_states or len(x)
+    pas = pl.DataFrame({"state": range(ns), "primitive": [0] * ns, "count": [1] * ns,
+                        "prob": [1.0] * ns})
+    pap = pl.DataFrame({"prev_primitive": [0], "primitive": [0], "prob": [1.0]})
+    pa_ = pl.DataFrame({"primitive": [0], "prob": [1.0]})
+    states = pl.DataFrame({"map": ["m"] * len(x), "state": range(len(x)), "x": x,
+                           "y": [0.0] * len(x), "z": [0.0] * len(x)})
+    return BayesPolicy.from_tables(tr, fw, pas, pap, pa_, states, selection=selection, seed=3,
+                                   n_states=ns)
+
+
+def rollout(p, x, start, goal, seed=0):
+    """A Table-1 run of the policy on its state graph at 100 qu/s, 120 s at most."""
+    from stages import rollouts as R
+
+    pos = np.c_[np.asarray(x, float), np.zeros((len(x), 2))]
+    clock = R.Clock(pos, pl.DataFrame(schema={"s": pl.Int64, "d": pl.Int64, "v": pl.Float64}),
+                    overall=100.0)
+    rng = np.random.default_rng(seed)
+    step = R.Flagged(lambda n, s: p.next_state(n, rng))
+    task = R.Task(0, "d", 0, 0, start, start, (goal,), (0,), 1.0)
+    return R.run_task(step, start, task, clock), step.flagged
+
+
+SPURS = {  # edges, x of each state, the trapped states (dead ends and closed loops)
+    # dead end 4 (x = 610); its nearest state 3 (x = 600) only leads to 4
+    "only successor is the dead end": (TRIANGLE + [(2, 3), (3, 4)], [0.0, 100, 200, 600, 610],
+                                       {4}),
+    # 3 only ever led to itself (B -> B), 4 a dead end next to it
+    "only successor is itself": (TRIANGLE + [(2, 3), (3, 3)], [0.0, 100, 200, 600, 610],
+                                 {3, 4}),
+    # 3 leads to two dead ends 4 and 5 only: a 2-cycle 4 <-> 5 through the fallback
+    "two dead ends": (TRIANGLE + [(2, 3), (3, 4), (3, 5)], [0.0, 100, 200, 600, 610, 620],
+                      {4, 5}),
+}
+
+
+@pytest.mark.parametrize("selection", ["map", "roulette"])
+@pytest.mark.parametrize("case", sorted(SPURS))
+def test_a_bot_in_a_dead_end_gets_back_to_the_graph(case, selection):
+    edges, x, trapped = SPURS[case]
+    p = hand_policy(edges, x, selection)
+    for start in sorted(trapped):
+        # the way out is the triangle corner nearest the spur (2, at x = 200), whose
+        # successor in the triangle is 0; never the trap itself or 3 next to it
+        assert p.resolve(start) == (2, True)
+        assert p.next_state(start) == (0, True)
+    for start in range(3, len(x)):
+        # the old rule kept every one of these runs in the spur for the full 120 s
+        run, flagged = rollout(p, x, start, goal=1)
+        assert run.solved and run.path[-2:] == [0, 1] and len(run.path) <= 4
+        # at most 0.2 s in the spur (3 -> 5), 6.2 s from x = 620 back to 0 at 100 qu/s,
+        # 1 s on to 1
+        assert run.time_s <= 7.4 + 1e-9
+        assert flagged == 1
+
+
+def test_a_known_state_is_left_alone():
+    p = hand_policy(*SPURS["only successor is the dead end"][:2])
+    for s, nxt in [(0, 1), (1, 2), (2, 0), (3, 4)]:   # 2 -> 0 and 2 -> 3 tie; argmax takes 0
+        assert p.next_state(s) == (nxt, False)
+        assert p.resolve(s) == (s, False)
+
+
+def _strong_sets(g: np.ndarray) -> tuple[list[set[int]], list[set[int]], np.ndarray]:
+    """Strongly connected sets of the graph ``g``, the closed ones, and reachability
+    (Warshall, no scipy)."""
+    n = len(g)
+    reach = g | np.eye(n, dtype=bool)
+    for k in range(n):
+        reach |= reach[:, [k]] & reach[[k], :]
+    sets = [set(c) for c in {frozenset(np.flatnonzero(reach[i] & reach[:, i])) for i in range(n)}]
+    closed = [c for c in sets if not reach[sorted(c)][:, [j for j in range(n) if j not in c]].any()]
+    return sets, closed, reach
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 7), st.integers(0, 7)), min_size=1, max_size=20),
+       st.lists(st.floats(0, 1000), min_size=8, max_size=8))
+def test_no_roulette_walk_stays_in_a_dead_end_or_2_cycle_forever(edges, x):
+    """Where the graph has a 3-cycle, every closed set the policy moves on has >= 3 states."""
+    edges = set(edges)
+    p = hand_policy(sorted(edges), x, "roulette", n_states=8)
+    support = np.zeros((8, 8), dtype=bool)
+    for s in range(8):
+        row, fb = p.next_state_probs(s)
+        support[s] = row > 0
+        assert not support[s, s]                     # never told to stay where it is
+        assert fb == (p.resolve(s).value != s)
+    observed = np.array([[(a, b) in edges and a != b for b in range(8)] for a in range(8)])
+    sets, closed, reach = _strong_sets(observed)
+    big = sorted(set().union(*[c for c in sets if len(c) >= 3]))
+    if big:
+        assert all(len(c) >= 3 for c in _strong_sets(support)[1])
+        # and a fallback move lands where the walk can go on: a state reaching a 3+ set
+        for s in range(8):
+            if p.resolve(s).fallback:
+                assert reach[np.flatnonzero(support[s])][:, big].any(axis=1).all()
+    # a state the observed graph does not trap is never replaced
+    trapped = set().union(*[c for c in closed if len(c) <= 2])
+    assert all(p.resolve(s) == (s, False) for s in range(8) if s not in trapped)
