@@ -97,9 +97,13 @@ def web_args(rrd_path: str | Path, *, bind: str = DEFAULT_BIND, web_port: int = 
             "--web-viewer-port", str(web_port), "--port", str(grpc_port), str(_check(rrd_path))]
 
 
+def _say(message: str) -> None:
+    print(message, flush=True)
+
+
 def serve_web(rrd_path: str | Path, bind: str = DEFAULT_BIND, port: int = DEFAULT_WEB_PORT, *,
               grpc_port: int = DEFAULT_GRPC_PORT, block: bool = True,
-              echo=print) -> subprocess.Popen:
+              echo=_say) -> subprocess.Popen:
     """Serve the bundled web viewer on ``bind:port`` with the recording loaded.
 
     Prints the URL to open. With ``block`` (the CLI) it runs until Ctrl-C and
@@ -117,12 +121,18 @@ def serve_web(rrd_path: str | Path, bind: str = DEFAULT_BIND, port: int = DEFAUL
     echo(f"Rerun web viewer: {web_url(bind, port, grpc_port)}  (Ctrl-C to stop)")
     if not block:
         return proc
+
+    def _terminated(signum, frame):  # SIGTERM (e.g. `timeout`) stops the server too
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, _terminated)
     try:
         proc.wait()
     except KeyboardInterrupt:
         pass
     finally:
         _stop(proc)
+        signal.signal(signal.SIGTERM, previous)
     return proc
 
 
