@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import polars as pl
 import pyarrow as pa
 
 from pipeline.stage import Item, Stage
@@ -31,12 +32,32 @@ def run_item(item: Item, params: Params) -> dict[str, pa.Table]:
                      demo_id=item.sha256)
 
 
+def summarize(ctx, params: Params) -> None:
+    """One warning per demo that did not decode cleanly (file, byte offset, what), so a
+    corpus run says what failed while its exit status stays 0."""
+    demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "status", "invalid_frames"]))
+    errors = pl.from_arrow(ctx.table("ingest", "errors", columns=["demo_id", "path", "offset", "message"]))
+    bad = demos.filter(pl.col("status") != "ok").join(errors, on="demo_id", how="left")
+    first = bad.group_by("demo_id", maintain_order=True).first()
+    for row in first.head(MAX_LISTED).iter_rows(named=True):
+        ctx.warn(f"{row['path']}: {row['status']} at byte {row['offset']}: {row['message']}")
+    if first.height > MAX_LISTED:
+        ctx.warn(f"... and {first.height - MAX_LISTED} more demos not ok (see the errors table)")
+    invalid = int(demos["invalid_frames"].sum() or 0)
+    if first.height or invalid:
+        ctx.warn(f"{demos.height - first.height} of {demos.height} demos ok; "
+                 f"{invalid} frames marked invalid (missing delta base)")
+
+
+MAX_LISTED = 10
+
 STAGE = Stage(
     name="ingest",
-    version="2",
+    version="3",
     params=Params,
     outputs=TABLES,
     run_item=run_item,
+    summarize=summarize,
     corpus_patterns=("*.dm2", "*.dm2.gz", "*.mvd2", "*.mvd2.gz"),
     doc=__doc__.splitlines()[0],
 )
