@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -88,15 +87,18 @@ def test_load_accepts_the_json_path_and_rejects_other_formats(tmp_path):
         raise AssertionError("a model of another format must not load silently")
 
 
-def test_ten_thousand_decisions_are_well_under_a_second(tmp_path):
+def test_ten_thousand_decisions_from_a_loaded_model_stay_in_range(tmp_path):
+    """A bot loop of 10,000 ticks on a loaded artifact (its speed: bench/bench_model.py)."""
     run_stage(tmp_path)
-    t0 = time.perf_counter()
     m = model.load(tmp_path / "m")
     rng = np.random.default_rng(0)
-    states, prev = rng.integers(0, 4, 10_000), None
+    states, prev, seen = rng.integers(0, 4, 10_000), None, set()
     for s in states:
-        prev = m.policy.decide(int(s), prev).primitive
-    assert time.perf_counter() - t0 < 1.0
+        d = m.policy.decide(int(s), prev)
+        prev = d.primitive
+        seen.add(prev)
+    assert all(0 <= int(a) < m.policy.n_primitives_ for a in seen)
+    assert len(seen) > 1  # the temporal prior does not freeze the bot on one primitive
 
 
 def test_no_map_with_edges_warns_and_returns_empty_tables():
