@@ -65,6 +65,24 @@ class Context(Protocol):
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]: ...
 
 
+@dataclass(frozen=True)
+class lazy:  # noqa: N801 - used like a function
+    """A function named by module and attribute, imported on first call.
+
+    Lets a registry bind heavy code (a viewer, a learner) without paying its import
+    whenever the framework only needs the declarations, e.g. to find all stages cached.
+    Picklable, so it travels to worker processes.
+    """
+
+    module: str
+    attr: str
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        import importlib
+
+        return getattr(importlib.import_module(self.module), self.attr)(*args, **kwargs)
+
+
 RunFn = Callable[[Context, Any], Mapping[str, pa.Table]]
 ItemFn = Callable[[Item, Any], Mapping[str, pa.Table]]
 LogFn = Callable[[Context, Any, Any], None]  # (ctx, recording, params)

@@ -4,24 +4,15 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from pipeline.stage import Stage
+from pipeline.stage import Stage, lazy
 
 from . import cluster, evaluate, extract, graph, ingest, model
-from .views import cluster as cluster_view
-from .views import evaluate as evaluate_view
-from .views import extract as extract_view
-from .views import graph as graph_view
-from .views import ingest as ingest_view
-from .views import model as model_view
 
-# Each stage's recording lives apart from its computation (stages/views/), bound here.
-STAGES: tuple[Stage, ...] = (
-    replace(ingest.STAGE, log=ingest_view.log),
-    replace(extract.STAGE, log=extract_view.log),
-    replace(cluster.STAGE, log=cluster_view.log),
-    replace(graph.STAGE, log=graph_view.log),
-    replace(model.STAGE, log=model_view.log),
-    replace(evaluate.STAGE, log=evaluate_view.log),
+# Each stage's recording lives apart from its computation (stages/views/), bound here
+# lazily, so that deciding what to run never imports rerun.
+STAGES: tuple[Stage, ...] = tuple(
+    replace(m.STAGE, log=lazy(f"stages.views.{m.STAGE.name}", "log"))
+    for m in (ingest, extract, cluster, graph, model, evaluate)
 )
 
 __all__ = ["STAGES"]

@@ -48,7 +48,6 @@ import pyarrow as pa
 from pipeline.stage import Stage
 from schemas.cluster import ASSIGNMENTS, SITUATIONS, STATES, TABLES, WAYPOINTS
 
-from .neural_gas import BatchNeuralGas
 
 KINDS = ("waypoint", "situation", "state")
 FRAME_KEY = ["demo_id", "client", "frame"]
@@ -102,6 +101,8 @@ def _fit_job(job: tuple) -> dict:
     if k == 0:
         out.update(centers=np.empty((0, x.shape[1])), wins=np.empty(0, np.int64), history=[])
         return out
+    from .neural_gas import BatchNeuralGas  # sklearn loads only when fitting
+
     ng = BatchNeuralGas(k, max_iter=p.ng_max_iter, lambda_initial=p.ng_lambda_initial,
                         random_state=p.seed).fit(uniq, sample_weight=counts)
     won = ng.labels_[inverse.ravel()]

@@ -41,7 +41,6 @@ from dataclasses import dataclass
 import numpy as np
 import polars as pl
 import pyarrow as pa
-from sklearn.cluster import KMeans, MiniBatchKMeans
 
 from pipeline.stage import Stage
 from schemas.extract import ACTIONS, PRIMITIVES, STATES, TABLES
@@ -177,6 +176,8 @@ def fit_primitives(x: np.ndarray, fit_mask: np.ndarray, p: Params, warn) -> tupl
     mu, sd = train.mean(0), train.std(0)
     sd[sd == 0] = 1.0
     z = (train - mu) / sd
+    from sklearn.cluster import KMeans, MiniBatchKMeans  # loaded only when fitting
+
     if len(z) > p.minibatch_above:
         km = MiniBatchKMeans(k, batch_size=4096, n_init=1, random_state=p.seed).fit(z)
     else:

@@ -21,11 +21,9 @@ import math
 
 import numpy as np
 import polars as pl
-from sklearn.metrics import pairwise_distances_argmin
 
 from pipeline.testing import MemoryContext
 from stages import cluster
-from stages.neural_gas import BatchNeuralGas
 
 KEY = ["demo_id", "client", "frame"]
 XYZ = ["x", "y", "z"]
@@ -36,6 +34,8 @@ def nearest(x: np.ndarray, protos: np.ndarray) -> np.ndarray:
     out = np.full(len(x), -1, np.int64)
     ok = np.isfinite(x).all(axis=1)
     if ok.any() and len(protos):
+        from sklearn.metrics import pairwise_distances_argmin  # loaded only when used
+
         out[ok] = pairwise_distances_argmin(x[ok], protos)
     return out
 
@@ -51,6 +51,8 @@ def refit_waypoints(train: pl.DataFrame, test: pl.DataFrame, cp: cluster.Params,
     map_name = train["map"][0]
     x = train.select(XYZ).to_numpy().astype(np.float64)
     n = int(min(cluster.auto_waypoints(x, cp), len(np.unique(x, axis=0))))
+    from stages.neural_gas import BatchNeuralGas  # sklearn loads only when fitting
+
     ng = BatchNeuralGas(n, max_iter=cp.ng_max_iter, lambda_initial=cp.ng_lambda_initial,
                         random_state=seed).fit(x)
     c = ng.cluster_centers_
