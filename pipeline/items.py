@@ -2,7 +2,10 @@
 
 Each item is written by whichever worker ran it into ``_items/<stage>/<kk>/<key>/``
 (via a temporary folder and a rename), so a run killed halfway keeps every item
-it finished, and a renamed or duplicated file maps to the same key.
+it finished, and a renamed or duplicated file maps to the same key. Items are
+Arrow IPC files (a write costs a tenth of a small parquet file's); the stage's
+version gathers them into a few large parquet parts (``PartWriter``), which is
+also what downstream stages read fastest.
 """
 
 from __future__ import annotations
@@ -18,17 +21,21 @@ from fnmatch import fnmatch
 from pathlib import Path
 from typing import Any
 
+import pyarrow as pa
 import pyarrow.parquet as pq
 
 from schemas import conform
 
 from .errors import PipelineError
 from .keys import file_sha256
-from .layout import TABLE_FILE
+from .layout import ITEM_TABLE_FILE, PART_FILE
 from .stage import Item, Stage
 
 ITEM_META = "item.json"
 WRITE_OPTS = {"compression": "zstd"}
+IPC_OPTS = pa.ipc.IpcWriteOptions(compression="lz4")
+ROW_GROUP_ROWS = 262_144  # rows buffered before a parquet row group is written
+PART_ROWS = 4_194_304  # rows per parquet part before the next part starts
 
 
 def discover(corpus: Path, patterns: Iterable[str]) -> list[Path]:
@@ -106,8 +113,10 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
         if name not in tables:
             raise ValueError(f"stage {stage.name}: item {item.path} returned no table {name!r}")
         table = conform(tables[name], schema, f"{stage.name}.{name}")
-        fname = TABLE_FILE.format(table=name)
-        pq.write_table(table, tmp / fname, **WRITE_OPTS)
+        fname = ITEM_TABLE_FILE.format(table=name)
+        with pa.OSFile(str(tmp / fname), "wb") as sink, \
+                pa.ipc.new_file(sink, table.schema, options=IPC_OPTS) as writer:
+            writer.write_table(table)
         files[fname] = file_sha256(tmp / fname)
         rows[name] = table.num_rows
     meta = {"sha256": item.sha256, "path": str(item.path), "rows": rows, "files": files,
@@ -124,8 +133,50 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
     return ItemResult(item.sha256, rows, meta["seconds"])
 
 
-def link_or_copy(src: Path, dst: Path) -> None:
-    try:
-        os.link(src, dst)
-    except OSError:
-        shutil.copy2(src, dst)
+def read_item_table(folder: Path, name: str) -> pa.Table:
+    with pa.memory_map(str(folder / ITEM_TABLE_FILE.format(table=name))) as src:
+        return pa.ipc.open_file(src).read_all()
+
+
+class PartWriter:
+    """Streams many small tables into ``part-NNNNN.parquet`` files of one folder.
+
+    Memory stays bounded (one row group's buffer); row groups and parts have
+    fixed sizes, so the same tables in the same order give the same files.
+    """
+
+    def __init__(self, folder: Path, schema: pa.Schema) -> None:
+        self.folder, self.schema = folder, schema
+        self._buf: list[pa.Table] = []
+        self._buffered = self._in_part = self._parts = 0
+        self._writer: pq.ParquetWriter | None = None
+        folder.mkdir(parents=True, exist_ok=True)
+
+    def add(self, table: pa.Table) -> None:
+        if table.num_rows:
+            self._buf.append(table)
+            self._buffered += table.num_rows
+            if self._buffered >= ROW_GROUP_ROWS:
+                self._flush()
+
+    def _flush(self) -> None:
+        if not self._buf:
+            return
+        if self._writer is None:
+            name = PART_FILE.format(part=f"part-{self._parts:05d}")
+            self._writer = pq.ParquetWriter(self.folder / name, self.schema, **WRITE_OPTS)
+            self._parts += 1
+        self._writer.write_table(pa.concat_tables(self._buf), row_group_size=ROW_GROUP_ROWS)
+        self._in_part += self._buffered
+        self._buf, self._buffered = [], 0
+        if self._in_part >= PART_ROWS:
+            self._writer.close()
+            self._writer, self._in_part = None, 0
+
+    def close(self) -> None:
+        self._flush()
+        if self._writer is not None:
+            self._writer.close()
+        if self._parts == 0:  # an empty table is still a readable, typed part
+            pq.write_table(self.schema.empty_table(), self.folder / PART_FILE.format(part="part-00000"),
+                           **WRITE_OPTS)

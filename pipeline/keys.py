@@ -16,7 +16,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-KEY_FORMAT = 1  # bump to invalidate every key (a change to this module's rules)
+KEY_FORMAT = 2  # bump to invalidate every key (a change to this module's rules)
 _CHUNK = 1 << 20
 
 

@@ -281,13 +281,13 @@ class Runner:
         ctx.warnings[:0] = [f"{len(todo)} of {len(unique)} files parsed, "
                             f"{len(unique) - len(todo)} from cache"] if unique else []
         rows = {name: 0 for name in st.outputs}
-        for name in st.outputs:
-            (tmp / name).mkdir()
-        for sha, meta in metas.items():
-            src = wh.item_dir(st.name, keys[sha])
-            for name in st.outputs:
-                itm.link_or_copy(src / TABLE_FILE.format(table=name), tmp / name / f"{sha[:16]}.parquet")
-                rows[name] += meta["rows"][name]
+        order = [sha for sha in unique if sha in metas]  # corpus order, duplicates collapsed
+        for name, schema in st.outputs.items():
+            parts = itm.PartWriter(tmp / name, schema)
+            for sha in order:
+                parts.add(itm.read_item_table(wh.item_dir(st.name, keys[sha]), name))
+                rows[name] += metas[sha]["rows"][name]
+            parts.close()
         if st.summarize is not None:
             st.summarize(ctx, p.params)
         inputs = [dict(i, item_key=keys[i["sha256"]], cached=i not in todo) for i in p.inputs]

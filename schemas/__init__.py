@@ -30,10 +30,12 @@ def conform(table: pa.Table, schema: pa.Schema, name: str = "table") -> pa.Table
     Missing columns or columns that cannot be cast safely are errors: a stage
     that writes the wrong thing must fail loudly, not write something close.
     """
-    missing = [fld.name for fld in schema if fld.name not in table.column_names]
+    have = set(table.column_names)
+    missing = [name for name in schema.names if name not in have]
     if missing:
         raise SchemaError(f"{name}: missing columns {missing}")
-    extra = [c for c in table.column_names if c not in schema.names]
+    names = set(schema.names)
+    extra = [c for c in table.column_names if c not in names]
     if extra:
         raise SchemaError(f"{name}: undeclared columns {extra}")
     cols = []

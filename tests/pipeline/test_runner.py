@@ -128,7 +128,7 @@ def test_manifest_records_inputs_params_and_checksums(tmp_path):
     m = json.loads((r.wh.version_dir("load", v["load"]) / "manifest.json").read_text())
     assert len(m["inputs"]) == 4 and all(len(i["sha256"]) == 64 for i in m["inputs"])
     assert m["tables"]["numbers"] == {"path": "numbers/", "rows": 20, "schema": m["tables"]["numbers"]["schema"]}
-    assert len(m["files"]) == 4
+    assert list(m["files"]) == ["numbers/part-00000.parquet"]  # four items gathered in one part
     s = json.loads((r.wh.version_dir("scale", v["scale"]) / "manifest.json").read_text())
     assert s["params"] == {"factor": 2.0, "seed": 0} and s["upstream"] == {"load": v["load"]}
     assert "note.txt" in s["files"]
@@ -171,3 +171,24 @@ def test_process_pool_and_dask_match_inline(tmp_path):
             [("file", "ascending"), ("i", "ascending")])
     assert numbers(inline).equals(numbers(pool))
     assert numbers(inline).equals(numbers(dask))
+
+
+def test_part_writer_rolls_row_groups_and_parts(tmp_path, monkeypatch):
+    import pyarrow as pa
+
+    from pipeline import items
+
+    monkeypatch.setattr(items, "ROW_GROUP_ROWS", 5)
+    monkeypatch.setattr(items, "PART_ROWS", 10)
+    schema = pa.schema([pa.field("i", pa.int64())])
+    w = items.PartWriter(tmp_path / "t", schema)
+    for k in range(7):
+        w.add(pa.table({"i": list(range(k * 3, k * 3 + 3))}, schema=schema))
+    w.add(schema.empty_table())
+    w.close()
+    parts = sorted(p.name for p in (tmp_path / "t").iterdir())
+    assert parts == ["part-00000.parquet", "part-00001.parquet"]  # 12 rows, then 9
+    assert read_table(tmp_path, "t", schema)["i"].to_pylist() == list(range(21))
+    empty = items.PartWriter(tmp_path / "e", schema)
+    empty.close()
+    assert read_table(tmp_path, "e", schema).num_rows == 0
