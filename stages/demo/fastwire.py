@@ -15,45 +15,16 @@ from numba import njit
 from .delta import STATS0
 from .protocol import PS, U
 
-# bits as plain ints (numba freezes module globals into the compiled code)
-_U_ANGLE1 = int(U.ANGLE1)
-_U_ANGLE2 = int(U.ANGLE2)
-_U_ANGLE3 = int(U.ANGLE3)
-_U_EFFECTS16 = int(U.EFFECTS16)
-_U_EFFECTS8 = int(U.EFFECTS8)
-_U_EVENT = int(U.EVENT)
-_U_FRAME16 = int(U.FRAME16)
-_U_FRAME8 = int(U.FRAME8)
-_U_MODEL = int(U.MODEL)
-_U_MODEL2 = int(U.MODEL2)
-_U_MODEL3 = int(U.MODEL3)
-_U_MODEL4 = int(U.MODEL4)
-_U_OLDORIGIN = int(U.OLDORIGIN)
-_U_ORIGIN1 = int(U.ORIGIN1)
-_U_ORIGIN2 = int(U.ORIGIN2)
-_U_ORIGIN3 = int(U.ORIGIN3)
+# flag bits as plain ints, shared with the reference decoder (numba folds globals into code)
+from .delta import (
+    _U_ANGLE1, _U_ANGLE2, _U_ANGLE3, _U_EFFECTS16, _U_EFFECTS8, _U_EVENT, _U_FRAME16, _U_FRAME8,
+    _U_MODEL, _U_MODEL2, _U_MODEL3, _U_MODEL4, _U_OLDORIGIN, _U_ORIGIN1, _U_ORIGIN2, _U_ORIGIN3,
+    _U_RENDERFX16, _U_RENDERFX8, _U_SKIN16, _U_SKIN8, _U_SOLID, _U_SOUND, _PS_BLEND, _PS_FOV,
+    _PS_KICKANGLES, _PS_M_DELTA_ANGLES, _PS_M_FLAGS, _PS_M_GRAVITY, _PS_M_ORIGIN, _PS_M_TIME,
+    _PS_M_TYPE, _PS_M_VELOCITY, _PS_RDFLAGS, _PS_VIEWANGLES, _PS_VIEWOFFSET, _PS_WEAPONFRAME,
+    _PS_WEAPONINDEX,
+)
 _U_REMOVE = int(U.REMOVE)
-_U_RENDERFX16 = int(U.RENDERFX16)
-_U_RENDERFX8 = int(U.RENDERFX8)
-_U_SKIN16 = int(U.SKIN16)
-_U_SKIN8 = int(U.SKIN8)
-_U_SOLID = int(U.SOLID)
-_U_SOUND = int(U.SOUND)
-_PS_BLEND = int(PS.BLEND)
-_PS_FOV = int(PS.FOV)
-_PS_KICKANGLES = int(PS.KICKANGLES)
-_PS_M_DELTA_ANGLES = int(PS.M_DELTA_ANGLES)
-_PS_M_FLAGS = int(PS.M_FLAGS)
-_PS_M_GRAVITY = int(PS.M_GRAVITY)
-_PS_M_ORIGIN = int(PS.M_ORIGIN)
-_PS_M_TIME = int(PS.M_TIME)
-_PS_M_TYPE = int(PS.M_TYPE)
-_PS_M_VELOCITY = int(PS.M_VELOCITY)
-_PS_RDFLAGS = int(PS.RDFLAGS)
-_PS_VIEWANGLES = int(PS.VIEWANGLES)
-_PS_VIEWOFFSET = int(PS.VIEWOFFSET)
-_PS_WEAPONFRAME = int(PS.WEAPONFRAME)
-_PS_WEAPONINDEX = int(PS.WEAPONINDEX)
 _U_MORE1, _U_MORE2, _U_MORE3, _U_NUMBER16 = (int(U.MOREBITS1), int(U.MOREBITS2),
                                               int(U.MOREBITS3), int(U.NUMBER16))
 
