@@ -38,7 +38,7 @@ from pipeline.stage import Stage
 from schemas import model as schema
 
 from .bayes_policy import SELECTIONS, BayesPolicy
-from .potential_field import DEAD_END, FieldParams, PotentialField
+from .potential_field import FieldParams, PotentialField
 
 FORMAT_VERSION = 1
 MODEL_JSON, ARRAYS_NPZ = "model.json", "arrays.npz"

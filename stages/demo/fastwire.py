@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 from .delta import STATS0
-from .protocol import PS, U
+from .protocol import U
 
 # flag bits as plain ints, shared with the reference decoder (numba folds globals into code)
 from .delta import (

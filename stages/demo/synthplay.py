@@ -180,7 +180,6 @@ class Player:
         self._turn()
 
     def _turn(self) -> None:
-        rng = self.rng
         if self.enemy is not None:
             d = self.enemy.origin - self.origin
             want_yaw = math.degrees(math.atan2(d[1], d[0]))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import typing
 
 import pytest
 from typer.testing import CliRunner

@@ -75,7 +75,6 @@ def test_unseen_transition_costs_the_floor():
 
 def test_eq4_and_ablations_on_planted_tables():
     # two states, two primitives. In state 0 primitive 1 moves to state 1, primitive 0 stays.
-    k = 2
     given_state = np.array([[0.8, 0.2], [0.5, 0.5]])
     given_prev = np.array([[0.9, 0.1], [0.1, 0.9]])
     prior = np.array([0.7, 0.3])
