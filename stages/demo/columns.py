@@ -25,6 +25,7 @@ from .protocol import (CS_MODELS, CS_NAME, FRAME_TIME_S, MAX_CONFIGSTRINGS, MAX_
 EVENT_FIELDS: tuple[str, ...] = ("frame", "kind", "client", "text", "level", "attacker", "target",
                                  "means", "item", "index", "entity", "x", "y", "z")
 _EVENT_FIELD_SET = frozenset(EVENT_FIELDS[2:])
+_EVENT_STRUCT = pa.struct([fld for fld in S.EVENTS if fld.name in _EVENT_FIELD_SET])
 
 
 class DemoColumns:
@@ -56,6 +57,7 @@ class DemoColumns:
         self.event_key = 0
         self._cs: dict[str, list] = {"frame": [], "index": [], "value": []}
         self.errors: list[tuple[int, str]] = []
+        self._ids: pa.Array | None = None  # demo_id repeated, sliced for every table
 
     # ---- filling ------------------------------------------------------
 
@@ -105,12 +107,23 @@ class DemoColumns:
 
     def _frame_columns(self) -> tuple[np.ndarray, ...]:
         self._flush_frames()
-        return _concat(self._f_chunks, (np.int64, bool, np.int64, bool, np.int64),
+        cols = _concat(self._f_chunks, (np.int64, bool, np.int64, bool, np.int64),
                        len(PLAYER_FIELDS))
+        self._f_chunks = [cols]  # concatenated once, however often it is asked for
+        return cols
 
     def _entity_columns(self) -> tuple[np.ndarray, ...]:
         self._flush_entities()
-        return _concat(self._e_chunks, (np.int64, np.int64, np.int64), len(ENTITY_FIELDS))
+        cols = _concat(self._e_chunks, (np.int64, np.int64, np.int64), len(ENTITY_FIELDS))
+        self._e_chunks = [cols]
+        return cols
+
+    def _demo_ids(self, demo_id: str, n: int) -> pa.Array:
+        """``repeat_string(demo_id, n)``, sliced from one column shared by all tables."""
+        ids = self._ids
+        if ids is None or len(ids) < n or (n and ids[0].as_py() != demo_id):
+            ids = self._ids = repeat_string(demo_id, n)
+        return ids.slice(0, n)
 
     def add_event(self, frame: int, kind: str, **fields: Any) -> None:
         """One event; ``fields`` are columns of ``schemas.ingest.EVENTS`` (others null)."""
@@ -186,7 +199,7 @@ class DemoColumns:
         gun = st[:, P["gunindex"]]
         stats = st[:, STATS0:STATS0 + MAX_STATS].astype(np.int16)
         cols: dict[str, Any] = {
-            "demo_id": repeat_string(demo_id, n),
+            "demo_id": self._demo_ids(demo_id, n),
             "client": client.astype(np.int16),
             "pov": pov,
             "frame": frame,
@@ -194,9 +207,9 @@ class DemoColumns:
             "valid": valid,
         }
         for axis in "xyz":
-            cols[f"origin_{axis}"] = (st[:, P[f"origin_{axis}"]] * COORD_SCALE).astype(np.float32)
+            cols[f"origin_{axis}"] = _scaled(st[:, P[f"origin_{axis}"]], COORD_SCALE)
         for axis in "xyz":
-            cols[f"velocity_{axis}"] = (st[:, P[f"velocity_{axis}"]] * COORD_SCALE).astype(np.float32)
+            cols[f"velocity_{axis}"] = _scaled(st[:, P[f"velocity_{axis}"]], COORD_SCALE)
         for name in ("pitch", "yaw", "roll"):
             cols[name] = _angle16_deg(st[:, P[name]])
         cols["pm_type"] = st[:, P["pm_type"]].astype(np.int16)
@@ -214,33 +227,39 @@ class DemoColumns:
         n = len(frame)
         model = st[:, E["modelindex"]]
         cols: dict[str, Any] = {
-            "demo_id": repeat_string(demo_id, n),
-            "frame": frame.astype(np.int32),
-            "number": number.astype(np.int16),
+            "demo_id": self._demo_ids(demo_id, n),
+            "frame": frame.astype(np.int32, copy=False),
+            "number": number.astype(np.int16, copy=False),
             "modelindex": model.astype(np.int16),
             "model": self.model_names(model),
             "modelindex2": st[:, E["modelindex2"]].astype(np.int16),
         }
         for axis in "xyz":
-            cols[f"origin_{axis}"] = (st[:, E[f"origin_{axis}"]] * COORD_SCALE).astype(np.float32)
+            cols[f"origin_{axis}"] = _scaled(st[:, E[f"origin_{axis}"]], COORD_SCALE)
         for axis in "xyz":
-            cols[f"angle_{axis}"] = (st[:, E[f"angle_{axis}"]] * ANGLE8_SCALE).astype(np.float32)
+            cols[f"angle_{axis}"] = _scaled(st[:, E[f"angle_{axis}"]], ANGLE8_SCALE)
         cols["anim_frame"] = st[:, E["frame"]].astype(np.int32)
         for name in ("skin", "effects", "renderfx"):
-            cols[name] = st[:, E[name]]
+            cols[name] = st[:, E[name]].astype(np.int64)
         cols["solid"] = st[:, E["solid"]].astype(np.int32)
         cols["sound"] = st[:, E["sound"]].astype(np.int16)
         cols["event"] = st[:, E["event"]].astype(np.int16)
+        self._patch_entity_columns(cols)
         return _table(cols, S.ENTITIES)
+
+    def _patch_entity_columns(self, cols: dict[str, Any]) -> None:
+        """Hook: fix up the entity columns (numpy arrays) in place before the table is built."""
 
     def events_table(self, demo_id: str) -> pa.Table:
         ev = self._events
-        cols: dict[str, Any] = {"demo_id": repeat_string(demo_id, len(ev)),
+        n = len(ev)
+        cols: dict[str, Any] = {"demo_id": self._demo_ids(demo_id, n),
                                 "frame": pa.array([e[0] for e in ev], pa.int32()),
                                 "kind": pa.array([e[1] for e in ev], pa.string())}
-        for fld in S.EVENTS:
-            if fld.name not in cols:
-                cols[fld.name] = pa.array([e[2].get(fld.name) for e in ev], fld.type)
+        # the typed fields of all rows in one conversion (absent keys are null)
+        typed = pa.array([e[2] for e in ev], _EVENT_STRUCT)
+        for i, fld in enumerate(_EVENT_STRUCT):
+            cols[fld.name] = typed.field(i)
         table = _table(cols, S.EVENTS)
         if not self._event_blocks:
             return table
@@ -248,7 +267,7 @@ class DemoColumns:
         for k, block in self._event_blocks:
             n = len(k)
             full = {fld.name: block.get(fld.name, pa.nulls(n, fld.type)) for fld in S.EVENTS}
-            full["demo_id"] = repeat_string(demo_id, n)
+            full["demo_id"] = self._demo_ids(demo_id, n)
             parts.append(_table(full, S.EVENTS))
             keys.append(k)
         order = np.argsort(np.concatenate(keys), kind="stable")
@@ -256,7 +275,7 @@ class DemoColumns:
 
     def configstrings_table(self, demo_id: str) -> pa.Table:
         cs = self._cs
-        return _table({"demo_id": repeat_string(demo_id, len(cs["frame"])),
+        return _table({"demo_id": self._demo_ids(demo_id, len(cs["frame"])),
                        "frame": pa.array(cs["frame"], pa.int32()),
                        "index": pa.array(cs["index"], pa.int32()),
                        "value": pa.array(cs["value"], pa.string())}, S.CONFIGSTRINGS)
@@ -288,6 +307,10 @@ class DemoColumns:
         """All six ``schemas.ingest`` tables for this demo."""
         row = self.demo_row(demo_id, path, **facts)
         demos = pa.Table.from_pylist([row], schema=S.DEMOS)
+        self._ids = repeat_string(demo_id, max(len(self._entity_columns()[0]),
+                                               len(self._frame_columns()[0]),
+                                               len(self._events) + sum(len(k) for k, _ in self._event_blocks),
+                                               len(self._cs["frame"])))
         return {
             "demos": demos,
             "frames": self.frames_table(demo_id),
@@ -320,6 +343,13 @@ def _concat(chunks: list[tuple[np.ndarray, ...]], dtypes: tuple, width: int) -> 
     if len(chunks) == 1:
         return chunks[0]
     return tuple(np.concatenate([c[i] for c in chunks]) for i in range(len(dtypes)))
+
+
+def _scaled(raw: np.ndarray, scale: float) -> np.ndarray:
+    """``(raw * scale).astype(float32)`` without the float64 temporary column."""
+    out = np.empty(len(raw), np.float32)
+    np.multiply(raw, scale, out=out, casting="unsafe")
+    return out
 
 
 def _angle16_deg(raw: np.ndarray) -> np.ndarray:

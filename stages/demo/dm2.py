@@ -52,6 +52,8 @@ _SVC_CONFIGSTRING = int(Svc.CONFIGSTRING)
 _FAST_OPS = np.array([Svc.MUZZLEFLASH, Svc.MUZZLEFLASH2, Svc.TEMP_ENTITY, Svc.SOUND], np.int64)
 _TE_NAMES = {int(t): t.name.lower() for t in TE}
 _PICKUP = STATS0 + STAT_PICKUP_STRING
+#: temp entity names by type (a u8 on the wire), null where unknown
+_TE_NAME_ARRAY = pa.array([_TE_NAMES.get(k) for k in range(256)], pa.string())
 
 
 def iter_blocks(buf: bytes) -> Iterator[tuple[int, int]]:
@@ -260,7 +262,7 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     cs_index = cs[:, 5]
     if ((cs_index < 0) | (cs_index >= MAX_CONFIGSTRINGS)).any():
         return None
-    cs_values = [buf[s + 3:e - 1].decode("latin-1") for s, e in cs[:, [1, 4]].tolist()]
+    cs_values = _strings(buf, cs[:, 1] + 3, cs[:, 4])
     skins = (cs_index >= CS_PLAYERSKINS) & (cs_index < CS_PLAYERSKINS + MAX_CLIENTS)
     # in the loop: the messages the Python parsers read, and player names in arrival order
     # (an obituary is told by the names of that moment)
@@ -352,7 +354,7 @@ def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarr
         kinds = a[rows, 0]
         cols.add_event_block(side[rows, 1], {
             "frame": frame[rows], "kind": _const("temp_entity", len(kinds)),
-            "text": pa.array([_TE_NAMES.get(k) for k in kinds.tolist()], pa.string()),
+            "text": _TE_NAME_ARRAY.take(pa.array(kinds)),
             "level": kinds.astype(np.int16), "entity": col(1, pa.int32(), rows=rows),
             "x": col(2, pa.float32(), COORD_SCALE, rows), "y": col(3, pa.float32(), COORD_SCALE, rows),
             "z": col(4, pa.float32(), COORD_SCALE, rows)})
@@ -362,10 +364,20 @@ def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarr
         names = cols.configstrings[CS_SOUNDS:CS_SOUNDS + MAX_SOUNDS]
         cols.add_event_block(side[rows, 1], {
             "frame": frame[rows], "kind": _const("sound", len(index)),
-            "text": pa.array([names[i] for i in index.tolist()], pa.string()),
+            "text": pa.array(names, pa.string()).take(pa.array(index)),
             "level": a[rows, 0].astype(np.int16), "index": index.astype(np.int32),
             "entity": col(2, pa.int32(), rows=rows), "x": col(3, pa.float32(), COORD_SCALE, rows),
             "y": col(4, pa.float32(), COORD_SCALE, rows), "z": col(5, pa.float32(), COORD_SCALE, rows)})
+
+
+def _strings(buf: bytes, starts: np.ndarray, ends: np.ndarray) -> list[str]:
+    """``buf[s:e - 1].decode("latin-1")`` for each NUL-terminated string ``buf[s:e]`` (the
+    NUL at ``e - 1``), gathered and decoded at once rather than one slice each."""
+    if not len(starts):
+        return []
+    lens = ends - starts
+    pos = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(int(lens.sum()))
+    return np.frombuffer(buf, np.uint8)[pos].tobytes().decode("latin-1").split("\0")[:-1]
 
 
 def _const(value: str, n: int) -> pa.Array:

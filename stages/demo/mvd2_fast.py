@@ -294,7 +294,7 @@ def decode_fast(buf: bytes, decoder_cls: type) -> MvdColumns | None:
         return None
     cols.mvd_frames = nf
     finish_arrays(cols, p_frame[:npl], p_client[:npl], p_state[:npl], e_frame[:ne], e_num[:ne],
-                  e_state[:ne])
+                  e_state[:ne], entities=snap.player_entities)
     return cols
 
 
@@ -305,7 +305,8 @@ class _Snapshots:
     def __init__(self, e_frame, e_num, e_state, p_frame, p_client, p_state) -> None:
         self.key = e_frame * MAX_EDICTS + e_num  # ascending: frames in order, numbers sorted
         self.origin = e_state[:, 8:11].copy()
-        rows, pose = player_entities(p_frame, p_client, p_state, e_frame, e_num)
+        self.player_entities = player_entities(p_frame, p_client, p_state, e_frame, e_num)
+        rows, pose = self.player_entities
         self.origin[rows] = pose[:, :3]
 
     def origin_at(self, dec):

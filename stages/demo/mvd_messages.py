@@ -56,6 +56,7 @@ _PPS_STATS = int(PPS.STATS)
 _PT, _PO, _VOFS, _VANG, _KICK = P["pm_type"], P["origin_x"], P["viewoffset_x"], P["pitch"], P["kick_pitch"]
 _GUN, _GFRAME, _GOFS, _GANG = P["gunindex"], P["gunframe"], P["gunoffset_x"], P["gunangle_x"]
 _BLEND, _FOV, _RDF = P["blend_r"], P["fov"], P["rdflags"]
+_POSE = np.array([P["origin_x"], P["origin_y"], P["origin_z"], P["pitch"], P["yaw"]])
 
 
 def parse_packet_playerstate(r: ByteReader, s: list[int], bits: int) -> None:
@@ -198,21 +199,17 @@ class MvdColumns(DemoColumns):
         time_s = pc.multiply(t.column("frame").cast(pa.float64()), FRAME_TIME_S)
         return t.set_column(i, t.schema.field(i), time_s)
 
-    def entities_table(self, demo_id: str) -> pa.Table:
-        """q2pro's ``Com_PlayerToEntityState``: origin, pitch / 3, yaw, roll 0."""
-        t = super().entities_table(demo_id)
+    def _patch_entity_columns(self, cols: dict[str, Any]) -> None:
+        """q2pro's ``Com_PlayerToEntityState``: origin, pitch / 3, yaw, roll 0 (in place,
+        on the float32 columns before the table is built)."""
         if self.player_entities is None or not len(self.player_entities[0]):
-            return t
+            return
         rows, pose = self.player_entities
         new = {"origin_x": pose[:, 0] * COORD_SCALE, "origin_y": pose[:, 1] * COORD_SCALE,
                "origin_z": pose[:, 2] * COORD_SCALE, "angle_x": deg16(pose[:, 3]) / 3.0,
                "angle_y": deg16(pose[:, 4]), "angle_z": np.zeros(len(rows))}
         for name, values in new.items():
-            i = t.schema.get_field_index(name)
-            col = t.column(i).to_numpy().copy()
-            col[rows] = values
-            t = t.set_column(i, t.schema.field(i), pa.array(col.astype(np.float32)))
-        return t
+            cols[name][rows] = values
 
     def demo_row(self, demo_id: str, path: str, **facts: Any) -> dict[str, Any]:
         row = super().demo_row(demo_id, path, **facts)
@@ -227,18 +224,21 @@ def player_entities(p_frame: np.ndarray, p_client: np.ndarray, p_state: np.ndarr
     The writer omits such an entity's origin and angles (``MSG_ES_FIRSTPERSON``);
     the client restores them from the playerstate of the same frame.
     """
-    normal = p_state[:, P["pm_type"]] == PM_NORMAL
-    key = p_frame[normal] * 256 + p_client[normal]
-    order = np.argsort(key, kind="stable")
-    key, pose = key[order], p_state[normal][order][:, [P["origin_x"], P["origin_y"], P["origin_z"],
-                                                      P["pitch"], P["yaw"]]]
+    sel = np.flatnonzero(p_state[:, P["pm_type"]] == PM_NORMAL)
+    key = p_frame[sel] * 256 + p_client[sel]
+    if len(key) > 1 and (key[1:] < key[:-1]).any():  # the scan gives them sorted already
+        order = np.argsort(key, kind="stable")
+        key, sel = key[order], sel[order]
     ekey = e_frame * 256 + (e_number - 1)
     at = np.clip(np.searchsorted(key, ekey), 0, max(len(key) - 1, 0))
     hit = (e_number >= 1) & (e_number <= 256) & (len(key) > 0)
     if len(key):
         hit &= key[at] == ekey
     rows = np.flatnonzero(hit)
-    return rows, pose[at[rows]] if len(key) else np.zeros((0, 5), np.int64)
+    if not len(key):
+        return rows, np.zeros((0, 5), np.int64)
+    # only the five pose columns of the hit rows are gathered (not whole states)
+    return rows, p_state[sel[at[rows]][:, None], _POSE]
 
 
 def pickup_events(cols: DemoColumns, client: np.ndarray, frame: np.ndarray,
@@ -266,12 +266,14 @@ def deg16(raw: np.ndarray) -> np.ndarray:
 
 def finish_arrays(cols: MvdColumns, p_frame: np.ndarray, p_client: np.ndarray,
                   p_state: np.ndarray, e_frame: np.ndarray, e_number: np.ndarray,
-                  e_state: np.ndarray) -> None:
-    """Player and entity snapshot columns into ``cols``, with player entities and pickups."""
+                  e_state: np.ndarray, entities: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+    """Player and entity snapshot columns into ``cols``, with player entities and pickups
+    (``entities``: ``player_entities`` of these arrays when the caller has it already)."""
     n = len(p_frame)
     cols.add_frame_arrays(p_client, np.zeros(n, bool), p_frame, np.ones(n, bool), p_state)
     cols.add_entity_arrays(e_frame, e_number, e_state)
-    cols.player_entities = player_entities(p_frame, p_client, p_state, e_frame, e_number)
+    cols.player_entities = (entities if entities is not None
+                            else player_entities(p_frame, p_client, p_state, e_frame, e_number))
     pickup_events(cols, p_client, p_frame, p_state)
 
 
