@@ -162,6 +162,22 @@ def side_fields(b, op, o, row):
 
 
 @njit(cache=True)
+def _copy_row(dst, i, src, j):
+    for c in range(NE):
+        dst[i, c] = src[j, c]
+
+
+@njit(cache=True)
+def _carry_row(num, st, j, i):
+    """Entity row ``j`` not listed in this frame carried over to row ``i``: same state,
+    old origin = origin, no event (as ``delta.carry_over``)."""
+    num[i] = num[j]
+    _copy_row(st, i, st, j)
+    st[i, 14], st[i, 15], st[i, 16] = st[i, 8], st[i, 9], st[i, 10]
+    st[i, 18] = 0
+
+
+@njit(cache=True)
 def scan(b, size):
     """Decode all frames of ``b[:size]`` (``b`` padded by PAD zero bytes).
 
@@ -173,12 +189,11 @@ def scan(b, size):
     ring_sf = np.full(16, -1, np.int64)
     ring_valid = np.zeros(16, np.bool_)
     ring_ps = np.zeros((16, NP), np.int32)
+    # a ring slot's entities are rows ring_start .. + ring_n of the output arrays
+    # (written once, there, and read back as the next frames' delta base)
     ring_n = np.zeros(16, np.int64)
-    ring_num = np.zeros((16, MAX_EDICTS), np.int64)
-    ring_st = np.zeros((16, MAX_EDICTS, NE), np.int32)
+    ring_start = np.zeros(16, np.int64)
     baselines = np.zeros((MAX_EDICTS, NE), np.int32)
-    new_num = np.zeros(MAX_EDICTS, np.int64)
-    new_st = np.zeros((MAX_EDICTS, NE), np.int32)
     ps = np.zeros(NP, np.int32)
 
     # capacities from the corpus (<= 1 frame per 16 bytes, ~0.4 entity rows per byte); grown if needed
@@ -255,6 +270,10 @@ def scan(b, size):
                 return ERR, o, f_sf, f_valid, f_ps, f_off, nf, e_frame, e_num, e_st, ne, side, ns
             o += 1
             n_old = ring_n[base] if base >= 0 else 0
+            old = ring_start[base] if base >= 0 else 0
+            e_frame = grow(e_frame, ne + MAX_EDICTS)
+            e_num = grow(e_num, ne + MAX_EDICTS)
+            e_st = grow(e_st, ne + MAX_EDICTS)
             i = 0
             cnt = 0
             last = 0
@@ -267,32 +286,28 @@ def scan(b, size):
                 if num <= last:  # out of order: the Python path names the fault
                     return ERR, o, f_sf, f_valid, f_ps, f_off, nf, e_frame, e_num, e_st, ne, side, ns
                 last = num
-                while i < n_old and ring_num[base, i] < num:
-                    new_num[cnt] = ring_num[base, i]
-                    new_st[cnt] = ring_st[base, i]
-                    new_st[cnt, 14:17] = new_st[cnt, 8:11]
-                    new_st[cnt, 18] = 0
+                while i < n_old and e_num[old + i] < num:
+                    _carry_row(e_num, e_st, old + i, ne + cnt)
                     cnt += 1
                     i += 1
-                if i < n_old and ring_num[base, i] == num:
+                if i < n_old and e_num[old + i] == num:
                     if not bits & _U_REMOVE:
-                        new_num[cnt] = num
-                        new_st[cnt] = ring_st[base, i]
-                        o = delta_entity(b, o, bits, new_st[cnt])
+                        r = ne + cnt
+                        e_num[r] = num
+                        _copy_row(e_st, r, e_st, old + i)
+                        o = delta_entity(b, o, bits, e_st[r])
                         cnt += 1
                     i += 1
                 elif not bits & _U_REMOVE:
-                    new_num[cnt] = num
-                    new_st[cnt] = baselines[num]
-                    o = delta_entity(b, o, bits, new_st[cnt])
+                    r = ne + cnt
+                    e_num[r] = num
+                    _copy_row(e_st, r, baselines, num)
+                    o = delta_entity(b, o, bits, e_st[r])
                     cnt += 1
                 if o > end:
                     return ERR, o, f_sf, f_valid, f_ps, f_off, nf, e_frame, e_num, e_st, ne, side, ns
             while i < n_old:
-                new_num[cnt] = ring_num[base, i]
-                new_st[cnt] = ring_st[base, i]
-                new_st[cnt, 14:17] = new_st[cnt, 8:11]
-                new_st[cnt, 18] = 0
+                _carry_row(e_num, e_st, old + i, ne + cnt)
                 cnt += 1
                 i += 1
             k = sf & UPDATE_MASK
@@ -300,8 +315,7 @@ def scan(b, size):
             ring_valid[k] = valid
             ring_ps[k] = ps
             ring_n[k] = cnt
-            ring_num[k, :cnt] = new_num[:cnt]
-            ring_st[k, :cnt] = new_st[:cnt]
+            ring_start[k] = ne
             f_sf = grow(f_sf, nf + 1)
             f_valid = grow(f_valid, nf + 1)
             f_ps = grow(f_ps, nf + 1)
@@ -309,12 +323,7 @@ def scan(b, size):
             f_sf[nf], f_valid[nf], f_off[nf] = sf, valid, frame_at
             f_ps[nf] = ps
             nf += 1
-            e_frame = grow(e_frame, ne + cnt)
-            e_num = grow(e_num, ne + cnt)
-            e_st = grow(e_st, ne + cnt)
             e_frame[ne:ne + cnt] = sf
-            e_num[ne:ne + cnt] = new_num[:cnt]
-            e_st[ne:ne + cnt] = new_st[:cnt]
             ne += cnt
         at = end
 
