@@ -168,12 +168,12 @@ class DemoColumns:
     @property
     def n_frames(self) -> int:
         """Distinct server frames (a .mvd2 has one row per player per frame)."""
-        return len(np.unique(self._frame_columns()[2]))
+        return _n_distinct(self._frame_columns()[2])
 
     @property
     def n_invalid(self) -> int:
         _, _, frame, valid, _ = self._frame_columns()
-        return len(np.unique(frame[~valid]))
+        return _n_distinct(frame[~valid])
 
     # ---- building -----------------------------------------------------
 
@@ -298,7 +298,7 @@ class DemoColumns:
             "playernum": self.meta.get("playernum"),
             "frames": self.n_frames, "invalid_frames": self.n_invalid,
             "duration_s": float((frames.max() - frames.min()) * FRAME_TIME_S) if len(frames) else 0.0,
-            "players": len(np.unique(client)), "status": None, "error": None,
+            "players": _n_distinct(client), "status": None, "error": None,
         }
         row.update(facts)
         return row
@@ -343,6 +343,15 @@ def _concat(chunks: list[tuple[np.ndarray, ...]], dtypes: tuple, width: int) -> 
     if len(chunks) == 1:
         return chunks[0]
     return tuple(np.concatenate([c[i] for c in chunks]) for i in range(len(dtypes)))
+
+
+def _n_distinct(a: np.ndarray) -> int:
+    """``len(np.unique(a))``, without the sort for the usual ascending or constant column."""
+    if len(a) < 2 or (a[1:] > a[:-1]).all():
+        return len(a)
+    if (a == a[0]).all():
+        return 1
+    return len(np.unique(a))
 
 
 def _scaled(raw: np.ndarray, scale: float) -> np.ndarray:

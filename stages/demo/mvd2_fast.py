@@ -304,16 +304,19 @@ class _Snapshots:
 
     def __init__(self, e_frame, e_num, e_state, p_frame, p_client, p_state) -> None:
         self.key = e_frame * MAX_EDICTS + e_num  # ascending: frames in order, numbers sorted
-        self.origin = e_state[:, 8:11].copy()
+        self.state = e_state
         self.player_entities = player_entities(p_frame, p_client, p_state, e_frame, e_num)
-        rows, pose = self.player_entities
-        self.origin[rows] = pose[:, :3]
 
     def origin_at(self, dec):
+        key, state = self.key, self.state
+        rows, pose = self.player_entities  # rows ascending
+
         def origin(number: int) -> tuple[int, int, int] | None:
-            key = (dec.frame_count - 1) * MAX_EDICTS + number
-            i = int(np.searchsorted(self.key, key))
-            if i < len(self.key) and self.key[i] == key:
-                return tuple(int(v) for v in self.origin[i])  # type: ignore[return-value]
+            k = (dec.frame_count - 1) * MAX_EDICTS + number
+            i = int(np.searchsorted(key, k))
+            if i < len(key) and key[i] == k:
+                j = int(np.searchsorted(rows, i))
+                src = pose[j] if j < len(rows) and rows[j] == i else state[i, 8:11]
+                return int(src[0]), int(src[1]), int(src[2])
             return None
         return origin
