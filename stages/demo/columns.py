@@ -240,7 +240,7 @@ class DemoColumns:
             cols[f"angle_{axis}"] = _scaled(st[:, E[f"angle_{axis}"]], ANGLE8_SCALE)
         cols["anim_frame"] = st[:, E["frame"]].astype(np.int32)
         for name in ("skin", "effects", "renderfx"):
-            cols[name] = st[:, E[name]].astype(np.int64)
+            cols[name] = st[:, E[name]]
         cols["solid"] = st[:, E["solid"]].astype(np.int32)
         cols["sound"] = st[:, E["sound"]].astype(np.int16)
         cols["event"] = st[:, E["event"]].astype(np.int16)
@@ -355,9 +355,11 @@ def _n_distinct(a: np.ndarray) -> int:
 
 
 def _scaled(raw: np.ndarray, scale: float) -> np.ndarray:
-    """``(raw * scale).astype(float32)`` without the float64 temporary column."""
-    out = np.empty(len(raw), np.float32)
-    np.multiply(raw, scale, out=out, casting="unsafe")
+    """``(raw * scale).astype(float32)``, computed in float32: equal, because the wire
+    values are at most 16-bit and the scales are 2**-3, 45 / 2**5 and 45 / 2**13, so
+    every product is exact in float32 as in float64."""
+    out = raw.astype(np.float32)
+    out *= np.float32(scale)
     return out
 
 

@@ -165,7 +165,7 @@ def scan(b, size):
     """
     ps = np.zeros((MAX_CLIENTS, NP), np.int64)
     ps_inuse = np.zeros(MAX_CLIENTS, np.bool_)
-    ent = np.zeros((MAX_EDICTS, NE), np.int64)
+    ent = np.zeros((MAX_EDICTS, NE), np.int32)  # wire fields are at most 32-bit
     ent_inuse = np.zeros(MAX_EDICTS, np.bool_)
     evented = np.zeros(MAX_EDICTS, np.int64)
     p_cap, e_cap = size // 16 + 64, size // 2 + 1024
@@ -174,10 +174,11 @@ def scan(b, size):
     p_state = np.empty((p_cap, NP), np.int64)
     e_frame = np.empty(e_cap, np.int64)
     e_num = np.empty(e_cap, np.int64)
-    e_state = np.empty((e_cap, NE), np.int64)
+    e_state = np.empty((e_cap, NE), np.int32)
     side = np.empty((256, SIDE_WIDTH), np.int64)
     nf = npl = ne = ns = 0
     maxclients, dummy, gun_seen = 0, -1, False
+    hi = 0  # highest entity number ever in use: the snapshot loop stops there
     at = 4
     while True:
         if at + 2 > size:
@@ -236,6 +237,7 @@ def scan(b, size):
                     return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
                 o = delta_entity(b, o, bits, ent[num])
                 ent_inuse[num] = not bits & 64
+                hi = max(hi, num)
                 if bits & 32 and ent_inuse[num]:
                     evented[nev] = num
                     nev += 1
@@ -248,14 +250,16 @@ def scan(b, size):
             for c in range(maxclients):
                 if ps_inuse[c] and c != dummy:
                     p_frame[npl], p_client[npl] = nf, c
-                    p_state[npl] = ps[c]
+                    for j in range(NP):
+                        p_state[npl, j] = ps[c, j]
                     npl += 1
             e_frame, e_num, e_state = (_grow(e_frame, ne + MAX_EDICTS), _grow(e_num, ne + MAX_EDICTS),
                                        _grow(e_state, ne + MAX_EDICTS))
-            for k in range(1, MAX_EDICTS):
+            for k in range(1, hi + 1):
                 if ent_inuse[k]:
                     e_frame[ne], e_num[ne] = nf, k
-                    e_state[ne] = ent[k]
+                    for j in range(NE):
+                        e_state[ne, j] = ent[k, j]
                     ne += 1
             for k in range(nev):
                 ent[evented[k], 18] = 0
