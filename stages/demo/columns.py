@@ -215,7 +215,7 @@ class DemoColumns:
         cols["pm_type"] = st[:, P["pm_type"]].astype(np.int16)
         cols["pm_flags"] = st[:, P["pm_flags"]].astype(np.int16)
         cols["gunindex"] = gun.astype(np.int16)
-        cols["weapon"] = self.model_names(gun)
+        cols["weapon"] = self.model_names(cols["gunindex"])
         for name, slot in (("health", STAT_HEALTH), ("armor", STAT_ARMOR), ("ammo", STAT_AMMO),
                            ("frags", STAT_FRAGS)):
             cols[name] = stats[:, slot]
@@ -231,7 +231,7 @@ class DemoColumns:
             "frame": frame.astype(np.int32, copy=False),
             "number": number.astype(np.int16, copy=False),
             "modelindex": model.astype(np.int16),
-            "model": self.model_names(model),
+            "model": None,
             "modelindex2": st[:, E["modelindex2"]].astype(np.int16),
         }
         for axis in "xyz":
@@ -244,6 +244,7 @@ class DemoColumns:
         cols["solid"] = st[:, E["solid"]].astype(np.int32)
         cols["sound"] = st[:, E["sound"]].astype(np.int16)
         cols["event"] = st[:, E["event"]].astype(np.int16)
+        cols["model"] = self.model_names(cols["modelindex"])  # the contiguous int16 column
         self._patch_entity_columns(cols)
         return _table(cols, S.ENTITIES)
 
