@@ -188,13 +188,12 @@ def scan(b, size):
     """
     ring_sf = np.full(16, -1, np.int64)
     ring_valid = np.zeros(16, np.bool_)
-    ring_ps = np.zeros((16, NP), np.int32)
+    ring_row = np.zeros(16, np.int64)  # a slot's playerstate is that row of f_ps
     # a ring slot's entities are rows ring_start .. + ring_n of the output arrays
     # (written once, there, and read back as the next frames' delta base)
     ring_n = np.zeros(16, np.int64)
     ring_start = np.zeros(16, np.int64)
     baselines = np.zeros((MAX_EDICTS, NE), np.int32)
-    ps = np.zeros(NP, np.int32)
 
     # capacities from the corpus (<= 1 frame per 16 bytes, ~0.4 entity rows per byte); grown if needed
     f_cap, e_cap = size // 16 + 16, size // 2 + 1024
@@ -261,11 +260,15 @@ def scan(b, size):
                     base = k
                 else:
                     valid = False
+            f_ps = grow(f_ps, nf + 1)  # decoded in place, in its output row
             if base >= 0:
-                ps[:] = ring_ps[base]
+                src = ring_row[base]
+                for j in range(NP):
+                    f_ps[nf, j] = f_ps[src, j]
             else:
-                ps[:] = 0
-            o = playerstate(b, o + 1, ps)
+                for j in range(NP):
+                    f_ps[nf, j] = 0
+            o = playerstate(b, o + 1, f_ps[nf])
             if o + 1 > end or u8(b, o) != _SVC_PACKETENTITIES:
                 return ERR, o, f_sf, f_valid, f_ps, f_off, nf, e_frame, e_num, e_st, ne, side, ns
             o += 1
@@ -313,15 +316,13 @@ def scan(b, size):
             k = sf & UPDATE_MASK
             ring_sf[k] = sf
             ring_valid[k] = valid
-            ring_ps[k] = ps
+            ring_row[k] = nf
             ring_n[k] = cnt
             ring_start[k] = ne
             f_sf = grow(f_sf, nf + 1)
             f_valid = grow(f_valid, nf + 1)
-            f_ps = grow(f_ps, nf + 1)
             f_off = grow(f_off, nf + 1)
             f_sf[nf], f_valid[nf], f_off[nf] = sf, valid, frame_at
-            f_ps[nf] = ps
             nf += 1
             e_frame[ne:ne + cnt] = sf
             ne += cnt
