@@ -228,8 +228,8 @@ class DemoColumns:
         model = st[:, E["modelindex"]]
         cols: dict[str, Any] = {
             "demo_id": self._demo_ids(demo_id, n),
-            "frame": frame.astype(np.int32, copy=False),
-            "number": number.astype(np.int16, copy=False),
+            "frame": frame.astype(np.int32),  # (a copy: the scan buffers are oversized)
+            "number": number.astype(np.int16),
             "modelindex": model.astype(np.int16),
             "model": None,
             "modelindex2": st[:, E["modelindex2"]].astype(np.int16),
