@@ -267,7 +267,8 @@ class DemoColumns:
         parts, keys = [table], [np.asarray(self._event_keys, np.int64)]
         for k, block in self._event_blocks:
             n = len(k)
-            full = {fld.name: block.get(fld.name, pa.nulls(n, fld.type)) for fld in S.EVENTS}
+            full = {fld.name: block[fld.name] if fld.name in block else pa.nulls(n, fld.type)
+                    for fld in S.EVENTS}
             full["demo_id"] = self._demo_ids(demo_id, n)
             parts.append(_table(full, S.EVENTS))
             keys.append(k)
