@@ -228,22 +228,22 @@ class DemoColumns:
         model = st[:, E["modelindex"]]
         cols: dict[str, Any] = {
             "demo_id": self._demo_ids(demo_id, n),
-            "frame": frame.astype(np.int32),  # (a copy: the scan buffers are oversized)
-            "number": number.astype(np.int16),
-            "modelindex": model.astype(np.int16),
+            "frame": _cast(frame, np.int32),  # (a copy: the scan buffers are oversized)
+            "number": _cast(number, np.int16),
+            "modelindex": _cast(model, np.int16),
             "model": None,
-            "modelindex2": st[:, E["modelindex2"]].astype(np.int16),
+            "modelindex2": _cast(st[:, E["modelindex2"]], np.int16),
         }
         for axis in "xyz":
             cols[f"origin_{axis}"] = _scaled(st[:, E[f"origin_{axis}"]], COORD_SCALE)
         for axis in "xyz":
             cols[f"angle_{axis}"] = _scaled(st[:, E[f"angle_{axis}"]], ANGLE8_SCALE)
-        cols["anim_frame"] = st[:, E["frame"]].astype(np.int32)
+        cols["anim_frame"] = _cast(st[:, E["frame"]], np.int32)
         for name in ("skin", "effects", "renderfx"):
-            cols[name] = st[:, E[name]]
-        cols["solid"] = st[:, E["solid"]].astype(np.int32)
-        cols["sound"] = st[:, E["sound"]].astype(np.int16)
-        cols["event"] = st[:, E["event"]].astype(np.int16)
+            cols[name] = _cast(st[:, E[name]], np.int64)
+        cols["solid"] = _cast(st[:, E["solid"]], np.int32)
+        cols["sound"] = _cast(st[:, E["sound"]], np.int16)
+        cols["event"] = _cast(st[:, E["event"]], np.int16)
         cols["model"] = self.model_names(cols["modelindex"])  # the contiguous int16 column
         self._patch_entity_columns(cols)
         return _table(cols, S.ENTITIES)
@@ -331,10 +331,17 @@ def _matrix(rows: list[tuple[int, ...]], width: int) -> np.ndarray:
 
 
 def repeat_string(value: str, n: int) -> pa.Array:
-    """``value`` n times as a string column, built from buffers (no per-row object)."""
-    raw = value.encode()
-    offsets = np.arange(n + 1, dtype=np.int32) * len(raw)
-    return pa.StringArray.from_buffers(n, pa.py_buffer(offsets), pa.py_buffer(raw * n))
+    """``value`` n times as a string column, built from buffers (no per-row object).
+
+    The buffers come from Arrow's memory pool, which keeps freed memory for the
+    next demo (fresh pages from the OS cost more than filling them)."""
+    raw = np.frombuffer(value.encode(), np.uint8)
+    data = pa.allocate_buffer(len(raw) * n)
+    if n and len(raw):
+        np.frombuffer(data, np.uint8).reshape(n, len(raw))[:] = raw
+    offsets = pa.allocate_buffer(4 * (n + 1))
+    np.multiply(np.arange(n + 1, dtype=np.int32), len(raw), out=np.frombuffer(offsets, np.int32))
+    return pa.StringArray.from_buffers(n, offsets, data)
 
 
 def _concat(chunks: list[tuple[np.ndarray, ...]], dtypes: tuple, width: int) -> tuple[np.ndarray, ...]:
@@ -356,11 +363,19 @@ def _n_distinct(a: np.ndarray) -> int:
     return len(np.unique(a))
 
 
+def _cast(a: np.ndarray, dtype) -> np.ndarray:
+    """``a.astype(dtype)`` into memory from Arrow's pool (reused across demos)."""
+    dtype = np.dtype(dtype)
+    out = np.frombuffer(pa.allocate_buffer(len(a) * dtype.itemsize), dtype)
+    np.copyto(out, a, casting="unsafe")
+    return out
+
+
 def _scaled(raw: np.ndarray, scale: float) -> np.ndarray:
     """``(raw * scale).astype(float32)``, computed in float32: equal, because the wire
     values are at most 16-bit and the scales are 2**-3, 45 / 2**5 and 45 / 2**13, so
     every product is exact in float32 as in float64."""
-    out = raw.astype(np.float32)
+    out = _cast(raw, np.float32)
     out *= np.float32(scale)
     return out
 
