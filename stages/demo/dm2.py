@@ -326,20 +326,23 @@ def _fast_pickups(cols: DemoColumns, st: Dm2State, history: dict[int, list[tuple
 def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarray) -> None:
     """Event blocks for the scan-decoded muzzle flashes, temp entities and sounds
     (the same rows ``messages.parse_*`` would add)."""
+    op = side[:, 0]
+    want = np.flatnonzero(np.isin(op, _FAST_OPS))  # only these rows are looked at below
+    side = side[want]
+    op = op[want]
     before = side[:, 3]
     frame = np.where(before > 0, sf[np.maximum(before - 1, 0)] if len(sf) else -1, -1)
     a = side[:, 5:11]
-    none = a == FAST_NONE
 
-    def col(j, type_, scale=None, rows=None):
-        v, m = a[rows, j], none[rows, j]
+    def col(rows, j, type_, scale=None):
+        v = a[rows, j]
+        m = v == FAST_NONE
         v = v * scale if scale else v
         return pa.array(np.where(m, 0, v), type_, mask=m)
 
-    op = side[:, 0]
     for code in (int(Svc.MUZZLEFLASH), int(Svc.MUZZLEFLASH2)):
-        rows = op == code
-        n = int(rows.sum())
+        rows = np.flatnonzero(op == code)
+        n = len(rows)
         if not n:
             continue
         entity = a[rows, 0]
@@ -349,25 +352,25 @@ def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarr
             "client": pa.array(np.where(is_player, entity - 1, 0), pa.int16(), mask=~is_player),
             "text": _const("player" if code == Svc.MUZZLEFLASH else "monster", n),
             "level": a[rows, 1].astype(np.int16), "entity": entity.astype(np.int32)})
-    rows = op == Svc.TEMP_ENTITY
-    if rows.any():
+    rows = np.flatnonzero(op == Svc.TEMP_ENTITY)
+    if len(rows):
         kinds = a[rows, 0]
         cols.add_event_block(side[rows, 1], {
             "frame": frame[rows], "kind": _const("temp_entity", len(kinds)),
             "text": _TE_NAME_ARRAY.take(pa.array(kinds)),
-            "level": kinds.astype(np.int16), "entity": col(1, pa.int32(), rows=rows),
-            "x": col(2, pa.float32(), COORD_SCALE, rows), "y": col(3, pa.float32(), COORD_SCALE, rows),
-            "z": col(4, pa.float32(), COORD_SCALE, rows)})
-    rows = op == Svc.SOUND
-    if rows.any():
+            "level": kinds.astype(np.int16), "entity": col(rows, 1, pa.int32()),
+            "x": col(rows, 2, pa.float32(), COORD_SCALE), "y": col(rows, 3, pa.float32(), COORD_SCALE),
+            "z": col(rows, 4, pa.float32(), COORD_SCALE)})
+    rows = np.flatnonzero(op == Svc.SOUND)
+    if len(rows):
         index = a[rows, 1]
         names = cols.configstrings[CS_SOUNDS:CS_SOUNDS + MAX_SOUNDS]
         cols.add_event_block(side[rows, 1], {
             "frame": frame[rows], "kind": _const("sound", len(index)),
             "text": pa.array(names, pa.string()).take(pa.array(index)),
             "level": a[rows, 0].astype(np.int16), "index": index.astype(np.int32),
-            "entity": col(2, pa.int32(), rows=rows), "x": col(3, pa.float32(), COORD_SCALE, rows),
-            "y": col(4, pa.float32(), COORD_SCALE, rows), "z": col(5, pa.float32(), COORD_SCALE, rows)})
+            "entity": col(rows, 2, pa.int32()), "x": col(rows, 3, pa.float32(), COORD_SCALE),
+            "y": col(rows, 4, pa.float32(), COORD_SCALE), "z": col(rows, 5, pa.float32(), COORD_SCALE)})
 
 
 def _strings(buf: bytes, starts: np.ndarray, ends: np.ndarray) -> list[str]:
