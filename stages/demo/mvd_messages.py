@@ -229,16 +229,14 @@ def player_entities(p_frame: np.ndarray, p_client: np.ndarray, p_state: np.ndarr
     if len(key) > 1 and (key[1:] < key[:-1]).any():  # the scan gives them sorted already
         order = np.argsort(key, kind="stable")
         key, sel = key[order], sel[order]
-    ekey = e_frame * 256 + (e_number - 1)
-    at = np.clip(np.searchsorted(key, ekey), 0, max(len(key) - 1, 0))
-    hit = (e_number >= 1) & (e_number <= 256) & (len(key) > 0)
-    if len(key):
-        hit &= key[at] == ekey
-    rows = np.flatnonzero(hit)
     if not len(key):
-        return rows, np.zeros((0, 5), np.int64)
+        return np.zeros(0, np.int64), np.zeros((0, 5), np.int64)
+    cand = np.flatnonzero((e_number >= 1) & (e_number <= 256))  # could be a client's entity
+    ekey = e_frame[cand] * 256 + (e_number[cand] - 1)
+    at = np.minimum(np.searchsorted(key, ekey), len(key) - 1)
+    hit = key[at] == ekey
     # only the five pose columns of the hit rows are gathered (not whole states)
-    return rows, p_state[sel[at[rows]][:, None], _POSE]
+    return cand[hit], p_state[sel[at[hit]][:, None], _POSE]
 
 
 def pickup_events(cols: DemoColumns, client: np.ndarray, frame: np.ndarray,
