@@ -317,9 +317,9 @@ class _Snapshots:
 
         def origin(number: int) -> tuple[int, int, int] | None:
             k = (dec.frame_count - 1) * MAX_EDICTS + number
-            i = int(np.searchsorted(key, k))
+            i = int(key.searchsorted(k))
             if i < len(key) and key[i] == k:
-                j = int(np.searchsorted(rows, i))
+                j = int(rows.searchsorted(i))
                 src = pose[j] if j < len(rows) and rows[j] == i else state[i, 8:11]
                 return int(src[0]), int(src[1]), int(src[2])
             return None
