@@ -142,15 +142,15 @@ def bench_ingest(paths: Iterable[str | Path], *, repeat: int = 1) -> dict:
 
     ``mb_per_s_core`` is file megabytes (10**6) per second of this process's CPU
     time (so it is per core and not skewed by a loaded machine); ``mb_per_s_wall``
-    uses wall time. The compiled path is warmed up (compiled or loaded from its
-    cache) before timing, on the first file.
+    uses wall time. The compiled paths are warmed up (compiled or loaded from their
+    cache) before timing, on the first file of each format.
 
     Returns ``{"files", "bytes", "cpu_s", "wall_s", "mb_per_s_core", "mb_per_s_wall",
     "peak_rss_mb", "status"}``.
     """
     paths = [Path(p) for p in paths]
-    if paths:
-        read_demo(paths[0])
+    for p in {p.name.split(".", 1)[-1]: p for p in reversed(paths)}.values():
+        read_demo(p)  # warm each decoder (compile or load from cache) outside the timing
     total = sum(p.stat().st_size for p in paths) * repeat
     statuses: dict[str, int] = {}
     c0, t0 = time.process_time(), time.perf_counter()
