@@ -201,6 +201,12 @@ def playerstate(b, o, s):
         s[34] = u8(b, o); o += 1
     if flags & _PS_RDFLAGS:
         s[35] = u8(b, o); o += 1
+    return stats(b, o, s)
+
+
+@njit(cache=True)
+def stats(b, o, s):
+    """u32 mask, then one i16 per set bit, into the 32 stat slots of row ``s``."""
     mask = u32(b, o)
     o += 4
     for k in range(32):

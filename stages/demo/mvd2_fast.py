@@ -19,12 +19,17 @@ import numpy as np
 from numba import njit
 
 from .bytereader import ByteReader, DemoError
-from .delta import ENTITY_FIELDS, PLAYER_FIELDS, STATS0
-from .dm2_fast import delta_entity, entity_bits, i8, i16, i32, string_end, u8, u16, u32
-from .mvd_messages import MvdColumns, finish_arrays, player_entities
-from .protocol import CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MVD_MAX_MSGLEN
+from .delta import ENTITY_FIELDS, PLAYER_FIELDS
+from .dm2_fast import delta_entity, entity_bits, i8, i16, i32, string_end, u8, u16
+from .fastwire import _U_EVENT, _U_REMOVE, stats
+from .mvd_messages import (_PPS_BLEND, _PPS_FOV, _PPS_GUNANGLES, _PPS_GUNOFFSET, _PPS_KICKANGLES,
+                           _PPS_M_ORIGIN, _PPS_M_ORIGIN2, _PPS_M_TYPE, _PPS_RDFLAGS, _PPS_STATS,
+                           _PPS_VIEWANGLE2, _PPS_VIEWANGLES, _PPS_VIEWOFFSET, _PPS_WEAPONFRAME,
+                           _PPS_WEAPONINDEX, MvdColumns, finish_arrays, player_entities)
+from .protocol import PPS, CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MVD_MAX_MSGLEN
 
 NE, NP = len(ENTITY_FIELDS), len(PLAYER_FIELDS)
+_PPS_REMOVE = int(PPS.REMOVE)
 PAD = 1024  # zero bytes after the file: a composite may overrun this far before its check
 OK, ERR = 0, 1
 SIDE_WIDTH = 7  # op, extra bits, offset of the command byte, block end, frames before,
@@ -35,43 +40,38 @@ SIDE_WIDTH = 7  # op, extra bits, offset of the command byte, block end, frames 
 def packet_playerstate(b, o, bits, s):
     """Apply an MVD packet playerstate (``PPS`` bits) to row ``s``; as
     ``mvd_messages.parse_packet_playerstate``."""
-    if bits & 1:
+    if bits & _PPS_M_TYPE:
         s[0] = u8(b, o); o += 1
-    if bits & 2:
+    if bits & _PPS_M_ORIGIN:
         s[1], s[2] = i16(b, o), i16(b, o + 2); o += 4
-    if bits & 4:
+    if bits & _PPS_M_ORIGIN2:
         s[3] = i16(b, o); o += 2
-    if bits & 8:
+    if bits & _PPS_VIEWOFFSET:
         s[13], s[14], s[15] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
-    if bits & 16:
+    if bits & _PPS_VIEWANGLES:
         s[16], s[17] = i16(b, o), i16(b, o + 2); o += 4
-    if bits & 32:
+    if bits & _PPS_VIEWANGLE2:
         s[18] = i16(b, o); o += 2
-    if bits & 64:
+    if bits & _PPS_KICKANGLES:
         s[19], s[20], s[21] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
-    if bits & 512:
+    if bits & _PPS_WEAPONINDEX:
         s[22] = u8(b, o); o += 1
-    if bits & 1024:
+    if bits & _PPS_WEAPONFRAME:
         s[23] = u8(b, o); o += 1
-    if bits & 2048:
+    if bits & _PPS_GUNOFFSET:
         s[24], s[25], s[26] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
-    if bits & 4096:
+    if bits & _PPS_GUNANGLES:
         s[27], s[28], s[29] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
-    if bits & 128:
+    if bits & _PPS_BLEND:
         for k in range(4):
             s[30 + k] = u8(b, o + k)
         o += 4
-    if bits & 256:
+    if bits & _PPS_FOV:
         s[34] = u8(b, o); o += 1
-    if bits & 8192:
+    if bits & _PPS_RDFLAGS:
         s[35] = u8(b, o); o += 1
-    if bits & 16384:
-        mask = u32(b, o)
-        o += 4
-        for k in range(32):
-            if mask & (1 << k):
-                s[STATS0 + k] = i16(b, o)
-                o += 2
+    if bits & _PPS_STATS:
+        o = stats(b, o, s)
     return o
 
 
@@ -223,9 +223,9 @@ def scan(b, size):
                 if num >= maxclients or o + 3 > end:
                     return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
                 bits = u16(b, o + 1)
-                gun_seen = gun_seen or (bits & 512) != 0
+                gun_seen = gun_seen or (bits & _PPS_WEAPONINDEX) != 0
                 o = packet_playerstate(b, o + 3, bits, ps[num])
-                ps_inuse[num] = not bits & 32768
+                ps_inuse[num] = not bits & _PPS_REMOVE
             nev = 0
             while True:
                 if o >= end:
@@ -236,9 +236,9 @@ def scan(b, size):
                 if num >= MAX_EDICTS or o > end:
                     return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
                 o = delta_entity(b, o, bits, ent[num])
-                ent_inuse[num] = not bits & 64
+                ent_inuse[num] = not bits & _U_REMOVE
                 hi = max(hi, num)
-                if bits & 32 and ent_inuse[num]:
+                if bits & _U_EVENT and ent_inuse[num]:
                     evented[nev] = num
                     nev += 1
             if o > end:
