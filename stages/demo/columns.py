@@ -17,8 +17,8 @@ import pyarrow as pa
 
 from schemas import ingest as S
 
-from .bytereader import ANGLE8_SCALE, ANGLE16_SCALE, COORD_SCALE
-from .delta import E, ENTITY_FIELDS, P, PLAYER_FIELDS, STATS0
+from .delta import ENTITY_FIELDS, PLAYER_FIELDS
+from .tablekernels import split_entities, split_players
 from .protocol import (CS_MODELS, CS_NAME, FRAME_TIME_S, MAX_CONFIGSTRINGS, MAX_MODELS, MAX_STATS,
                        STAT_AMMO, STAT_ARMOR, STAT_FRAGS, STAT_HEALTH)
 
@@ -177,12 +177,11 @@ class DemoColumns:
 
     # ---- building -----------------------------------------------------
 
-    def model_names(self, index: np.ndarray) -> pa.Array:
-        """CS_MODELS names of ``index`` (null for 0, unset or out of range), taken from
-        the name table, so no Python object is made per row."""
+    def model_names(self, row: np.ndarray) -> pa.Array:
+        """CS_MODELS names by name table row (``tablekernels.model_slot``: 0 is null),
+        taken from the table, so no Python object is made per row."""
         names = [None] + self.configstrings[CS_MODELS + 1:CS_MODELS + MAX_MODELS]
-        ok = (index > 0) & (index < MAX_MODELS)
-        return pa.array(names, pa.string()).take(pa.array(np.where(ok, index, 0).astype(np.int32)))
+        return pa.array(names, pa.string()).take(pa.array(row))
 
     def map_name(self) -> str | None:
         bsp = self.configstrings[CS_MODELS + 1]
@@ -196,8 +195,9 @@ class DemoColumns:
         n = len(frame)
         frame = frame.astype(np.int32)
         t0 = frame.min() if n else 0
-        gun = st[:, P["gunindex"]]
-        stats = st[:, STATS0:STATS0 + MAX_STATS].astype(np.int16)
+        ints16, floats = _pooled((3, n), np.int16), _pooled((9, n), np.float32)
+        stats, name_row = _pooled((n, MAX_STATS), np.int16), _pooled(n, np.int32)
+        split_players(st, ints16, floats, stats, name_row)
         cols: dict[str, Any] = {
             "demo_id": self._demo_ids(demo_id, n),
             "client": client.astype(np.int16),
@@ -206,16 +206,12 @@ class DemoColumns:
             "time_s": (frame - t0) * FRAME_TIME_S,
             "valid": valid,
         }
-        for axis in "xyz":
-            cols[f"origin_{axis}"] = _scaled(st[:, P[f"origin_{axis}"]], COORD_SCALE)
-        for axis in "xyz":
-            cols[f"velocity_{axis}"] = _scaled(st[:, P[f"velocity_{axis}"]], COORD_SCALE)
-        for name in ("pitch", "yaw", "roll"):
-            cols[name] = _angle16_deg(st[:, P[name]])
-        cols["pm_type"] = st[:, P["pm_type"]].astype(np.int16)
-        cols["pm_flags"] = st[:, P["pm_flags"]].astype(np.int16)
-        cols["gunindex"] = gun.astype(np.int16)
-        cols["weapon"] = self.model_names(cols["gunindex"])
+        for k, name in enumerate(("origin_x", "origin_y", "origin_z", "velocity_x", "velocity_y",
+                                  "velocity_z", "pitch", "yaw", "roll")):
+            cols[name] = floats[k]
+        for k, name in enumerate(("pm_type", "pm_flags", "gunindex")):
+            cols[name] = ints16[k]
+        cols["weapon"] = self.model_names(name_row)
         for name, slot in (("health", STAT_HEALTH), ("armor", STAT_ARMOR), ("ammo", STAT_AMMO),
                            ("frags", STAT_FRAGS)):
             cols[name] = stats[:, slot]
@@ -225,26 +221,28 @@ class DemoColumns:
     def entities_table(self, demo_id: str) -> pa.Table:
         frame, number, st = self._entity_columns()
         n = len(frame)
-        model = st[:, E["modelindex"]]
+        ints16, ints32, ints64 = _pooled((4, n), np.int16), _pooled((2, n), np.int32), \
+            _pooled((3, n), np.int64)
+        floats, name_row = _pooled((6, n), np.float32), _pooled(n, np.int32)
+        split_entities(st, ints16, ints32, ints64, floats, name_row)
         cols: dict[str, Any] = {
             "demo_id": self._demo_ids(demo_id, n),
             "frame": _cast(frame, np.int32),  # (a copy: the scan buffers are oversized)
             "number": _cast(number, np.int16),
-            "modelindex": _cast(model, np.int16),
-            "model": None,
-            "modelindex2": _cast(st[:, E["modelindex2"]], np.int16),
+            "modelindex": ints16[0],
+            "model": self.model_names(name_row),
+            "modelindex2": ints16[1],
+            "anim_frame": ints32[0],
+            "skin": ints64[0],
+            "effects": ints64[1],
+            "renderfx": ints64[2],
+            "solid": ints32[1],
+            "sound": ints16[2],
+            "event": ints16[3],
         }
-        for axis in "xyz":
-            cols[f"origin_{axis}"] = _scaled(st[:, E[f"origin_{axis}"]], COORD_SCALE)
-        for axis in "xyz":
-            cols[f"angle_{axis}"] = _scaled(st[:, E[f"angle_{axis}"]], ANGLE8_SCALE)
-        cols["anim_frame"] = _cast(st[:, E["frame"]], np.int32)
-        for name in ("skin", "effects", "renderfx"):
-            cols[name] = _cast(st[:, E[name]], np.int64)
-        cols["solid"] = _cast(st[:, E["solid"]], np.int32)
-        cols["sound"] = _cast(st[:, E["sound"]], np.int16)
-        cols["event"] = _cast(st[:, E["event"]], np.int16)
-        cols["model"] = self.model_names(cols["modelindex"])  # the contiguous int16 column
+        for k, name in enumerate(("origin_x", "origin_y", "origin_z", "angle_x", "angle_y",
+                                  "angle_z")):
+            cols[name] = floats[k]
         self._patch_entity_columns(cols)
         return _table(cols, S.ENTITIES)
 
@@ -371,19 +369,11 @@ def _cast(a: np.ndarray, dtype) -> np.ndarray:
     return out
 
 
-def _scaled(raw: np.ndarray, scale: float) -> np.ndarray:
-    """``(raw * scale).astype(float32)``, computed in float32: equal, because the wire
-    values are at most 16-bit and the scales are 2**-3, 45 / 2**5 and 45 / 2**13, so
-    every product is exact in float32 as in float64."""
-    out = _cast(raw, np.float32)
-    out *= np.float32(scale)
-    return out
-
-
-def _angle16_deg(raw: np.ndarray) -> np.ndarray:
-    """Wire i16 angle -> degrees in [-180, 180)."""
-    wrapped = ((raw.astype(np.int64) + 32768) % 65536) - 32768
-    return (wrapped * ANGLE16_SCALE).astype(np.float32)
+def _pooled(shape, dtype) -> np.ndarray:
+    """An uninitialised array in memory from Arrow's pool (reused across demos)."""
+    dtype = np.dtype(dtype)
+    out = np.frombuffer(pa.allocate_buffer(int(np.prod(shape)) * dtype.itemsize), dtype)
+    return out.reshape(shape)
 
 
 def _table(cols: dict[str, Any], schema: pa.Schema) -> pa.Table:

@@ -27,20 +27,20 @@ import numpy as np
 
 import pyarrow as pa
 
-from .bytereader import COORD_SCALE, ByteReader, DemoError
+from .bytereader import ByteReader, DemoError
 from .columns import DemoColumns, repeat_string
+from .fastevents import FAST_OPS, add_side_events, sound_names
 from .delta import (ENTITY_ZERO, PLAYER_ZERO, STATS0, carry_over, parse_delta_entity,
                     parse_entity_bits, parse_playerstate)
 from .messages import DISPATCH_LIST
 try:  # the compiled fast path needs numba
     from .dm2_fast import ERR as FAST_ERR
-    from .dm2_fast import NONE as FAST_NONE
     from .dm2_fast import scan_bytes
 except ImportError:  # pragma: no cover
-    FAST_ERR, FAST_NONE, scan_bytes = 2, 0, None
-from .protocol import (CS_ITEMS, CS_MAXCLIENTS, CS_PLAYERSKINS, CS_SOUNDS, DM2_END_OF_DEMO,
-                       MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MAX_MSGLEN, MAX_SOUNDS,
-                       STAT_PICKUP_STRING, TE, UPDATE_BACKUP, UPDATE_MASK, U, Svc)
+    FAST_ERR, scan_bytes = 2, None
+from .protocol import (CS_ITEMS, CS_MAXCLIENTS, CS_PLAYERSKINS, DM2_END_OF_DEMO, MAX_CLIENTS,
+                       MAX_CONFIGSTRINGS, MAX_EDICTS, MAX_MSGLEN, STAT_PICKUP_STRING, UPDATE_BACKUP,
+                       UPDATE_MASK, U, Svc)
 
 _I32 = struct.Struct("<i").unpack_from
 _U_REMOVE = int(U.REMOVE)
@@ -49,11 +49,7 @@ _SVC_PACKETENTITIES = int(Svc.PACKETENTITIES)
 _SVC_SERVERDATA = int(Svc.SERVERDATA)
 _SVC_SPAWNBASELINE = int(Svc.SPAWNBASELINE)
 _SVC_CONFIGSTRING = int(Svc.CONFIGSTRING)
-_FAST_OPS = np.array([Svc.MUZZLEFLASH, Svc.MUZZLEFLASH2, Svc.TEMP_ENTITY, Svc.SOUND], np.int64)
-_TE_NAMES = {int(t): t.name.lower() for t in TE}
 _PICKUP = STATS0 + STAT_PICKUP_STRING
-#: temp entity names by type (a u8 on the wire), null where unknown
-_TE_NAME_ARRAY = pa.array([_TE_NAMES.get(k) for k in range(256)], pa.string())
 
 
 def iter_blocks(buf: bytes) -> Iterator[tuple[int, int]]:
@@ -266,7 +262,7 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     skins = (cs_index >= CS_PLAYERSKINS) & (cs_index < CS_PLAYERSKINS + MAX_CLIENTS)
     # in the loop: the messages the Python parsers read, and player names in arrival order
     # (an obituary is told by the names of that moment)
-    loop = ~np.isin(side[:, 0], _FAST_OPS)
+    loop = ~np.isin(side[:, 0], FAST_OPS)
     loop[np.nonzero(side[:, 0] == _SVC_CONFIGSTRING)[0][~skins]] = False
     skin_name = {start: v.split("\\", 1)[0]
                  for start, v, k in zip(cs[:, 1].tolist(), cs_values, skins.tolist()) if k}
@@ -295,7 +291,7 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
                                 [v for v, k in zip(cs_values, items.tolist()) if k]):
         history.setdefault(index, []).append((b4, value))
     _fast_pickups(cols, st, history, f_ps[:nf, _PICKUP], f_valid[:nf], sf, f_off[:nf])
-    _fast_events(cols, st, side, sf)
+    _fast_events(cols, st, side, sf, cs, cs_values)
     cols.add_frame_arrays(np.full(nf, st.playernum, np.int64), np.ones(nf, bool), sf,
                           f_valid[:nf], f_ps[:nf])
     cols.add_entity_arrays(e_frame[:ne], e_num[:ne], e_st[:ne])
@@ -323,54 +319,16 @@ def _fast_pickups(cols: DemoColumns, st: Dm2State, history: dict[int, list[tuple
         "item": item, "text": item})
 
 
-def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarray) -> None:
-    """Event blocks for the scan-decoded muzzle flashes, temp entities and sounds
-    (the same rows ``messages.parse_*`` would add)."""
-    op = side[:, 0]
-    want = np.flatnonzero(np.isin(op, _FAST_OPS))  # only these rows are looked at below
-    side = side[want]
-    op = op[want]
-    before = side[:, 3]
+def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarray,
+                 cs: np.ndarray, cs_values: list[str]) -> None:
+    """Event blocks for the scan-decoded muzzle flashes, temp entities and sounds."""
+    side = side[np.isin(side[:, 0], FAST_OPS)]
+    before, key = side[:, 3], side[:, 1]
     frame = np.where(before > 0, sf[np.maximum(before - 1, 0)] if len(sf) else -1, -1)
-    a = side[:, 5:11]
-
-    def col(rows, j, type_, scale=None):
-        v = a[rows, j]
-        m = v == FAST_NONE
-        v = v * scale if scale else v
-        return pa.array(np.where(m, 0, v), type_, mask=m)
-
-    for code in (int(Svc.MUZZLEFLASH), int(Svc.MUZZLEFLASH2)):
-        rows = np.flatnonzero(op == code)
-        n = len(rows)
-        if not n:
-            continue
-        entity = a[rows, 0]
-        is_player = (code == Svc.MUZZLEFLASH) & (entity <= st.maxclients())
-        cols.add_event_block(side[rows, 1], {
-            "frame": frame[rows], "kind": _const("muzzleflash", n),
-            "client": pa.array(np.where(is_player, entity - 1, 0), pa.int16(), mask=~is_player),
-            "text": _const("player" if code == Svc.MUZZLEFLASH else "monster", n),
-            "level": a[rows, 1].astype(np.int16), "entity": entity.astype(np.int32)})
-    rows = np.flatnonzero(op == Svc.TEMP_ENTITY)
-    if len(rows):
-        kinds = a[rows, 0]
-        cols.add_event_block(side[rows, 1], {
-            "frame": frame[rows], "kind": _const("temp_entity", len(kinds)),
-            "text": _TE_NAME_ARRAY.take(pa.array(kinds)),
-            "level": kinds.astype(np.int16), "entity": col(rows, 1, pa.int32()),
-            "x": col(rows, 2, pa.float32(), COORD_SCALE), "y": col(rows, 3, pa.float32(), COORD_SCALE),
-            "z": col(rows, 4, pa.float32(), COORD_SCALE)})
-    rows = np.flatnonzero(op == Svc.SOUND)
-    if len(rows):
-        index = a[rows, 1]
-        names = cols.configstrings[CS_SOUNDS:CS_SOUNDS + MAX_SOUNDS]
-        cols.add_event_block(side[rows, 1], {
-            "frame": frame[rows], "kind": _const("sound", len(index)),
-            "text": pa.array(names, pa.string()).take(pa.array(index)),
-            "level": a[rows, 0].astype(np.int16), "index": index.astype(np.int32),
-            "entity": col(rows, 2, pa.int32()), "x": col(rows, 3, pa.float32(), COORD_SCALE),
-            "y": col(rows, 4, pa.float32(), COORD_SCALE), "z": col(rows, 5, pa.float32(), COORD_SCALE)})
+    fields = side[:, 5:11]
+    add_side_events(cols, side[:, 0], key, frame, fields, st.maxclients(),
+                    lambda rows: sound_names(key[rows], fields[rows, 1], cs[:, 1], cs[:, 5],
+                                             cs_values))
 
 
 def _strings(buf: bytes, starts: np.ndarray, ends: np.ndarray) -> list[str]:

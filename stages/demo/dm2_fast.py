@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit
 
 from .delta import E, ENTITY_FIELDS, P, PLAYER_FIELDS
+from .fastevents import NONE  # "no value" in the side-message fields
 from .fastwire import (delta_entity, entity_bits, grow, i8, i16, i32, playerstate,  # noqa: F401
                        string_end, u8, u16, u32)  # (i8, u32 re-exported: mvd2_fast imports them here)
 from .protocol import (MAX_EDICTS, MAX_MSGLEN, PROTOCOL_VERSION_DEFAULT, SND, TE, TE_PAYLOADS,
@@ -65,7 +66,6 @@ _SVC_DELTAPACKETENTITIES = int(Svc.DELTAPACKETENTITIES)
 _SVC_FRAME = int(Svc.FRAME)
 _SND_VOLUME, _SND_ATTN, _SND_POS, _SND_ENT, _SND_OFFSET = (int(SND.VOLUME), int(SND.ATTENUATION),
                                                           int(SND.POS), int(SND.ENT), int(SND.OFFSET))
-NONE = -(1 << 40)  # "no value" in the side-message fields
 SIDE_WIDTH = 11  # op, start, block end, frames before, offset after, 6 fields
 _TE_STEAM = int(TE.STEAM)
 

@@ -105,20 +105,13 @@ class MvdDecoder:
         self._e_number: list[np.ndarray] = []
         self._e_state: list[np.ndarray] = []
         self._reset_state()
-        self._ops = {
-            Mvd.NOP: lambda r, extra: None,
-            Mvd.SERVERDATA: self._parse_serverdata,
-            Mvd.CONFIGSTRING: self._parse_configstring,
-            Mvd.FRAME: self._parse_frame,
-            Mvd.UNICAST: self._parse_unicast,
-            Mvd.UNICAST_R: self._parse_unicast,
-            Mvd.MULTICAST_ALL: self._parse_multicast_all,
-            Mvd.MULTICAST_ALL_R: self._parse_multicast_all,
-            **{op: self._parse_multicast_leaf for op in (Mvd.MULTICAST_PHS, Mvd.MULTICAST_PVS,
-                                                         Mvd.MULTICAST_PHS_R, Mvd.MULTICAST_PVS_R)},
-            Mvd.SOUND: self._parse_sound,
-            Mvd.PRINT: self._parse_print,
-        }
+
+    def handler(self, op: int):
+        """The ``_parse_<op>`` method of MVD op ``op``; None for an op no stream may hold.
+        (Looked up per call, not stored: a table of bound methods would be a reference
+        cycle, keeping every decoded array alive until the garbage collector runs.)"""
+        name = _HANDLERS.get(op)
+        return getattr(self, name) if name else None
 
     def _reset_state(self) -> None:
         """Zero players and entities: a serverdata starts the stream over."""
@@ -137,7 +130,6 @@ class MvdDecoder:
 
     def run(self) -> None:
         """Parse every block; raises ``DemoError`` at the first fault."""
-        ops = self._ops
         for start, end in iter_blocks(self.data):
             r = ByteReader(self.data, start, end)
             self.block_frame = self.frame_count
@@ -145,7 +137,7 @@ class MvdDecoder:
                 at = r.offset
                 cmd = r.u8()
                 op, extra = cmd & MVD_SVCMD_MASK, cmd >> MVD_SVCMD_BITS
-                handler = ops.get(op)
+                handler = self.handler(op)
                 if handler is None:
                     raise DemoError(f"illegible MVD command {op}", at)
                 if op != Mvd.SERVERDATA and not self.maxclients:
@@ -289,6 +281,9 @@ class MvdDecoder:
                       np.concatenate(self._e_state) if self._e_count
                       else np.zeros((0, len(ENTITY_ZERO)), np.int64))
 
+    def _parse_nop(self, r: ByteReader, extra: int) -> None:
+        """No body."""
+
     # ---- messages ----------------------------------------------------------------
 
     def _view(self, client: int | None) -> PayloadView:
@@ -365,6 +360,17 @@ class MvdDecoder:
     def _sound_name(self, index: int) -> str | None:
         return self.cols.configstrings[CS_SOUNDS + index] if 0 <= index < MAX_SOUNDS else None
 
+
+#: MVD op -> name of its MvdDecoder method
+_HANDLERS: dict[int, str] = {
+    Mvd.NOP: "_parse_nop", Mvd.SERVERDATA: "_parse_serverdata",
+    Mvd.CONFIGSTRING: "_parse_configstring", Mvd.FRAME: "_parse_frame",
+    Mvd.UNICAST: "_parse_unicast", Mvd.UNICAST_R: "_parse_unicast",
+    Mvd.MULTICAST_ALL: "_parse_multicast_all", Mvd.MULTICAST_ALL_R: "_parse_multicast_all",
+    **{op: "_parse_multicast_leaf" for op in (Mvd.MULTICAST_PHS, Mvd.MULTICAST_PVS,
+                                               Mvd.MULTICAST_PHS_R, Mvd.MULTICAST_PVS_R)},
+    Mvd.SOUND: "_parse_sound", Mvd.PRINT: "_parse_print",
+}
 
 # ---------------------------------------------------------------------------
 # entry point

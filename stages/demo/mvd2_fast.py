@@ -20,13 +20,15 @@ from numba import njit
 
 from .bytereader import ByteReader, DemoError
 from .delta import ENTITY_FIELDS, PLAYER_FIELDS
-from .dm2_fast import delta_entity, entity_bits, i8, i16, i32, string_end, u8, u16
+from .dm2_fast import _skip_message, delta_entity, entity_bits, i8, i16, i32, side_fields, string_end, u8, u16
+from .fastevents import MVD_SOUND, NONE, add_side_events, sound_names
 from .fastwire import _U_EVENT, _U_REMOVE, stats
 from .mvd_messages import (_PPS_BLEND, _PPS_FOV, _PPS_GUNANGLES, _PPS_GUNOFFSET, _PPS_KICKANGLES,
                            _PPS_M_ORIGIN, _PPS_M_ORIGIN2, _PPS_M_TYPE, _PPS_RDFLAGS, _PPS_STATS,
                            _PPS_VIEWANGLE2, _PPS_VIEWANGLES, _PPS_VIEWOFFSET, _PPS_WEAPONFRAME,
-                           _PPS_WEAPONINDEX, MvdColumns, finish_arrays, player_entities)
-from .protocol import PPS, CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MVD_MAX_MSGLEN
+                           _PPS_WEAPONINDEX, MvdColumns, finish_arrays)
+from .protocol import (CS_MAXCLIENTS, CS_SOUNDS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MAX_SOUNDS,
+                       MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, PM_NORMAL, PPS, SND, Mvd, Svc)
 
 NE, NP = len(ENTITY_FIELDS), len(PLAYER_FIELDS)
 _PPS_REMOVE = int(PPS.REMOVE)
@@ -34,6 +36,19 @@ PAD = 1024  # zero bytes after the file: a composite may overrun this far before
 OK, ERR = 0, 1
 SIDE_WIDTH = 7  # op, extra bits, offset of the command byte, block end, frames before,
 #                 frames before the block, offset after the message
+FX_WIDTH = 11  # op (svc op, or fastevents.MVD_SOUND), offset, frames before the block,
+#               frames before, 0, then the six fields of dm2_fast.side_fields
+
+# MVD ops and flag bits as plain ints (numba folds globals into the compiled code)
+_NOP, _SERVERDATA, _CONFIGSTRING, _FRAME = int(Mvd.NOP), int(Mvd.SERVERDATA), int(Mvd.CONFIGSTRING), \
+    int(Mvd.FRAME)
+_UNICAST, _UNICAST_R, _MULTICAST_ALL, _MULTICAST_ALL_R = (int(Mvd.UNICAST), int(Mvd.UNICAST_R),
+                                                          int(Mvd.MULTICAST_ALL), int(Mvd.MULTICAST_ALL_R))
+_MULTICAST_PHS, _MULTICAST_PVS_R = int(Mvd.MULTICAST_PHS), int(Mvd.MULTICAST_PVS_R)
+_SOUND, _PRINT = int(Mvd.SOUND), int(Mvd.PRINT)
+_SND_VOLUME, _SND_ATTN, _SND_OFFSET = int(SND.VOLUME), int(SND.ATTENUATION), int(SND.OFFSET)
+_SVC_MUZZLEFLASH, _SVC_MUZZLEFLASH2 = int(Svc.MUZZLEFLASH), int(Svc.MUZZLEFLASH2)
+_SVC_TEMP_ENTITY, _SVC_SOUND, _SVC_NOP = int(Svc.TEMP_ENTITY), int(Svc.SOUND), int(Svc.NOP)
 
 
 @njit(cache=True)
@@ -120,31 +135,85 @@ def _serverdata(b, o, end, extra):
 
 
 @njit(cache=True)
+def _payload_start(op, o):
+    """Offset of the svc messages of a unicast / multicast whose body starts at ``o``;
+    -1 for other ops."""
+    if op == _UNICAST or op == _UNICAST_R:  # length, client, payload
+        return o + 2
+    if op == _MULTICAST_ALL or op == _MULTICAST_ALL_R:  # length, payload
+        return o + 1
+    if _MULTICAST_PHS <= op <= _MULTICAST_PVS_R:  # length, leafnum, payload
+        return o + 3
+    return -1
+
+
+@njit(cache=True)
 def _skip(b, op, extra, o, end, maxclients):
     """Offset after the non-frame message ``op`` whose body starts at ``o``; -1 on a fault."""
-    if op == 1:  # nop
+    if op == _NOP:
         return o
-    if op == 5:  # configstring
+    if op == _CONFIGSTRING:  # u16 index, string
         if u16(b, o) >= MAX_CONFIGSTRINGS:
             return -1
         return string_end(b, o + 2, end)
-    if op == 8 or op == 9:  # unicast: length, client, payload
-        if u8(b, o + 1) >= maxclients:
+    start = _payload_start(op, o)
+    if start >= 0:
+        if (op == _UNICAST or op == _UNICAST_R) and u8(b, o + 1) >= maxclients:
             return -1
-        return o + 2 + (u8(b, o) | (extra << 8))
-    if op == 10 or op == 13:  # multicast to all: length, payload
-        return o + 1 + (u8(b, o) | (extra << 8))
-    if 11 <= op <= 15:  # multicast PHS/PVS: length, leafnum, payload
-        return o + 3 + (u8(b, o) | (extra << 8))
-    if op == 16:  # sound
-        flags = u8(b, o)
-        o += 2 + (flags & 1) + ((flags >> 1) & 1) + ((flags >> 4) & 1)
+        return start + (u8(b, o) | (extra << 8))
+    if op == _SOUND:
+        o = _sound_entity_at(b, o)
         if (u16(b, o) >> 3) >= MAX_EDICTS:
             return -1
         return o + 2
-    if op == 17:  # print
+    if op == _PRINT:  # u8 level, string
         return string_end(b, o + 1, end)
     return -1
+
+
+@njit(cache=True)
+def _sound_entity_at(b, o):
+    """Offset of the u16 entity << 3 | channel of an MVD sound whose body starts at ``o``."""
+    flags = u8(b, o)
+    return (o + 2 + (flags & _SND_VOLUME != 0) + (flags & _SND_ATTN != 0)
+            + (flags & _SND_OFFSET != 0))
+
+
+@njit(cache=True)
+def _fast_payload(b, o, end, fx, n, block_before, before):
+    """Decode a payload ``b[o:end]`` made only of muzzle flashes, temp entities, sounds and
+    nops into ``fx`` rows from ``n``; -> the new row count, or -1 if it holds anything
+    else (the Python handlers then read it whole)."""
+    while o < end:
+        op = u8(b, o)
+        if not (op == _SVC_MUZZLEFLASH or op == _SVC_MUZZLEFLASH2 or op == _SVC_TEMP_ENTITY
+                or op == _SVC_SOUND or op == _SVC_NOP):
+            return -1
+        nxt = _skip_message(b, op, o + 1, end)
+        if nxt < 0 or nxt > end:
+            return -1
+        if op != _SVC_NOP:
+            fx[n, 0], fx[n, 1], fx[n, 2], fx[n, 3], fx[n, 4] = op, o, block_before, before, 0
+            side_fields(b, op, o + 1, fx[n])
+            n += 1
+        o = nxt
+    return n
+
+
+@njit(cache=True)
+def _sound_row(b, o, row, ps, ps_inuse, ent, ent_inuse, maxclients, dummy):
+    """An MVD sound's fields into ``row[5:11]`` (flags, index, entity, origin): the entity's
+    origin now, an in-game player's from its playerstate (as ``MvdDecoder.entity_origin``)."""
+    row[5:11] = NONE
+    row[5], row[6] = u8(b, o), u8(b, o + 1)
+    num = u16(b, _sound_entity_at(b, o)) >> 3
+    row[7] = num
+    if ent_inuse[num]:
+        c = num - 1
+        if 0 <= c < maxclients and c != dummy and ps_inuse[c] and ps[c, 0] == PM_NORMAL:
+            row[8], row[9], row[10] = ps[c, 1], ps[c, 2], ps[c, 3]
+        else:
+            row[8], row[9], row[10] = ent[num, 8], ent[num, 9], ent[num, 10]
 
 
 @njit(cache=True)
@@ -161,7 +230,9 @@ def scan(b, size):
     """Decode ``b[:size]`` (``b`` padded by PAD zero bytes, magic already checked).
 
     Returns ``(status, gun_seen, n_frames, p_frame, p_client, p_state, n_players,
-    e_frame, e_num, e_state, n_ents, side, n_side)``.
+    e_frame, e_num, e_state, n_ents, side, n_side, fx, n_fx)``: ``side`` rows are
+    the messages left to the Python handlers, ``fx`` rows (``FX_WIDTH``) the sounds,
+    muzzle flashes and temp entities decoded here.
     """
     ps = np.zeros((MAX_CLIENTS, NP), np.int64)
     ps_inuse = np.zeros(MAX_CLIENTS, np.bool_)
@@ -176,52 +247,68 @@ def scan(b, size):
     e_num = np.empty(e_cap, np.int64)
     e_state = np.empty((e_cap, NE), np.int32)
     side = np.empty((256, SIDE_WIDTH), np.int64)
-    nf = npl = ne = ns = 0
+    fx = np.empty((256, FX_WIDTH), np.int64)
+    nf = npl = ne = ns = nx = 0
     maxclients, dummy, gun_seen = 0, -1, False
     hi = 0  # highest entity number ever in use: the snapshot loop stops there
     at = 4
     while True:
         if at + 2 > size:
-            return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+            return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
         n = u16(b, at)
         if n == 0:
-            return OK, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+            return OK, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
         o, end = at + 2, at + 2 + n
         if n > MVD_MAX_MSGLEN or end > size:
-            return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+            return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
         block_nf = nf
         while o < end:
             cmd = u8(b, o)
-            op, extra = cmd & 31, cmd >> 5
-            if op == 6 and maxclients:
+            op, extra = cmd & MVD_SVCMD_MASK, cmd >> MVD_SVCMD_BITS
+            if op == _FRAME and maxclients:
                 o += 1
             else:  # a message we only locate; serverdata is followed by its baseline frame
-                if op == 4 and not maxclients:
+                if op == _SERVERDATA and not maxclients:
                     nxt, maxclients, dummy = _serverdata(b, o + 1, end, extra)
-                elif maxclients and op != 4:
+                elif maxclients and op != _SERVERDATA:
                     nxt = _skip(b, op, extra, o + 1, end, maxclients)
                 else:  # a second serverdata (new map) or data before the first: Python path
                     nxt = -1
                 if nxt < 0 or nxt > end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
+                if op == _SOUND:
+                    fx = _grow(fx, nx + 1)
+                    fx[nx, 0], fx[nx, 1], fx[nx, 2], fx[nx, 3], fx[nx, 4] = MVD_SOUND, o, block_nf, nf, 0
+                    _sound_row(b, o + 1, fx[nx], ps, ps_inuse, ent, ent_inuse, maxclients, dummy)
+                    nx += 1
+                    o = nxt
+                    continue
+                start = _payload_start(op, o + 1)
+                if start >= 0:
+                    fx = _grow(fx, nx + (nxt - start) // 2 + 1)
+                    n_fx = _fast_payload(b, start, nxt, fx, nx, block_nf, nf)
+                    if n_fx >= 0:
+                        nx = n_fx
+                        o = nxt
+                        continue
                 side = _grow(side, ns + 1)
                 side[ns, 0], side[ns, 1], side[ns, 2], side[ns, 3] = op, extra, o, end
                 side[ns, 4], side[ns, 5], side[ns, 6] = nf, block_nf, nxt
                 ns += 1
                 o = nxt
-                if op != 4:
+                if op != _SERVERDATA:
                     continue
             # ---- frame body: portal bits, packet players, packet entities ----
             o += 1 + u8(b, o)
             while True:
                 if o + 1 > end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
                 num = u8(b, o)
                 if num == 255:
                     o += 1
                     break
                 if num >= maxclients or o + 3 > end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
                 bits = u16(b, o + 1)
                 gun_seen = gun_seen or (bits & _PPS_WEAPONINDEX) != 0
                 o = packet_playerstate(b, o + 3, bits, ps[num])
@@ -229,12 +316,12 @@ def scan(b, size):
             nev = 0
             while True:
                 if o >= end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
                 num, bits, o = entity_bits(b, o)
                 if num == 0:
                     break
                 if num >= MAX_EDICTS or o > end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
                 o = delta_entity(b, o, bits, ent[num])
                 ent_inuse[num] = not bits & _U_REMOVE
                 hi = max(hi, num)
@@ -242,7 +329,7 @@ def scan(b, size):
                     evented[nev] = num
                     nev += 1
             if o > end:
-                return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns
+                return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
             # ---- snapshot ----
             p_frame, p_client, p_state = (_grow(p_frame, npl + maxclients),
                                           _grow(p_client, npl + maxclients),
@@ -274,53 +361,48 @@ def decode_fast(buf: bytes, decoder_cls: type) -> MvdColumns | None:
     """
     b = np.frombuffer(buf + bytes(PAD), dtype=np.uint8)
     (status, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side,
-     ns) = scan(b, len(buf))
+     ns, fx, nx) = scan(b, len(buf))
     if status != OK:
         return None
     cols = MvdColumns()
     cols.meta.update(format="mvd2", playernum=-1)
     cols.gun_seen = bool(gun_seen)
     dec = decoder_cls(buf, cols)
-    snap = _Snapshots(e_frame[:ne], e_num[:ne], e_state[:ne], p_frame[:npl], p_client[:npl],
-                      p_state[:npl])
-    dec.entity_origin = snap.origin_at(dec)  # sounds: positions from the snapshots
+    cs_key, cs_index, cs_value = [], [], []  # sound configstrings, for the sound names
     try:
         for op, extra, at, end, before, block_before, after in side[:ns].tolist():
             cols.mvd_frames, dec.block_frame = before, block_before
+            cols.event_key = at  # events sort by stream position among the scan's blocks
             r = ByteReader(buf, at + 1, end)
-            if op == 4:
+            if op == _SERVERDATA:
                 dec.parse_serverdata_header(r, extra)
+                sounds = cols.configstrings[CS_SOUNDS:CS_SOUNDS + MAX_SOUNDS]
+                for k, value in enumerate(sounds):
+                    if value is not None:
+                        cs_key.append(at), cs_index.append(CS_SOUNDS + k), cs_value.append(value)
             else:
-                dec._ops[op](r, extra)
+                dec.handler(op)(r, extra)
+                index = int.from_bytes(buf[at + 1:at + 3], "little")
+                if op == _CONFIGSTRING and CS_SOUNDS <= index < CS_SOUNDS + MAX_SOUNDS:
+                    cs_key.append(at), cs_index.append(index), cs_value.append(cols.configstrings[index])
             if r.offset != after:
                 return None
     except DemoError:
         return None
     cols.mvd_frames = nf
+    _fx_events(cols, fx[:nx], dec.maxclients, np.asarray(cs_key, np.int64),
+               np.asarray(cs_index, np.int64), cs_value)
+    cols.event_key = len(buf)  # pickups follow every message (as in the Python path)
     finish_arrays(cols, p_frame[:npl], p_client[:npl], p_state[:npl], e_frame[:ne], e_num[:ne],
-                  e_state[:ne], entities=snap.player_entities)
+                  e_state[:ne])
     return cols
 
 
-class _Snapshots:
-    """Entity origins as they were when a message was read: the snapshot of the last
-    frame before it, in-game players placed from their playerstates."""
-
-    def __init__(self, e_frame, e_num, e_state, p_frame, p_client, p_state) -> None:
-        self.key = e_frame * MAX_EDICTS + e_num  # ascending: frames in order, numbers sorted
-        self.state = e_state
-        self.player_entities = player_entities(p_frame, p_client, p_state, e_frame, e_num)
-
-    def origin_at(self, dec):
-        key, state = self.key, self.state
-        rows, pose = self.player_entities  # rows ascending
-
-        def origin(number: int) -> tuple[int, int, int] | None:
-            k = (dec.frame_count - 1) * MAX_EDICTS + number
-            i = int(key.searchsorted(k))
-            if i < len(key) and key[i] == k:
-                j = int(rows.searchsorted(i))
-                src = pose[j] if j < len(rows) and rows[j] == i else state[i, 8:11]
-                return int(src[0]), int(src[1]), int(src[2])
-            return None
-        return origin
+def _fx_events(cols: MvdColumns, fx: np.ndarray, maxclients: int, cs_key: np.ndarray,
+               cs_index: np.ndarray, cs_value: list[str | None]) -> None:
+    """Event blocks of the scan-decoded rows; a message's frame is that of its block
+    (``MvdDecoder._event_frame``)."""
+    op, key, block_before, before, fields = fx[:, 0], fx[:, 1], fx[:, 2], fx[:, 3], fx[:, 5:]
+    frame = np.where(before > block_before, before - 1, before)
+    add_side_events(cols, op, key, frame, fields, maxclients,
+                    lambda rows: sound_names(key[rows], fields[rows, 1], cs_key, cs_index, cs_value))

@@ -54,3 +54,26 @@ def test_bench_ingest_reports(corpus_dir: Path):
     r = bench_ingest([corpus_dir / "libq2-test.dm2"], repeat=2)
     assert r["files"] == 2 and r["bytes"] == 2 * 7931
     assert r["mb_per_s_core"] > 0 and r["status"] == {"ok": 2}
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("name", ["q2demo-test.mvd2", "libq2-testduel.dm2"])
+def test_decoding_leaves_no_reference_cycles(corpus_dir: Path, name: str):
+    """A decoder in a reference cycle keeps its state arrays (tens of MB for a demo)
+    alive until the garbage collector runs: ingest memory then grows with the corpus.
+    (The MVD decoder's table of bound methods was such a cycle.) Both the fast path
+    and, on a cut file, the reference path must leave nothing for the collector."""
+    import gc
+
+    raw = (corpus_dir / name).read_bytes()
+    decode_bytes(raw[:1000])  # first use: imports and compiled-code caches settle
+    gc.collect()
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        for data in (raw, raw[:len(raw) // 2]):
+            decode_bytes(data)
+            assert gc.collect() == 0
+    finally:
+        if was:
+            gc.enable()

@@ -1,0 +1,96 @@
+"""Compiled (numba) splits of decoded state matrices into typed table columns.
+
+The decoders keep one row per entity (or playerstate) per frame, all fields of
+a row side by side, because that is how deltas are applied. A table wants the
+opposite: one contiguous array per field. Taking each field out with numpy
+reads the whole matrix once per field (every row's cache line, for a few bytes
+of it); these kernels read each row once and write every field's column in the
+same pass, already in its schema type and unit. Outputs are passed in, so the
+caller can take them from Arrow's memory pool (reused from one demo to the next).
+
+Units: coordinates (1/8 unit) and 8-bit angles (360/256 degrees) are products
+computed in float32, which is exact: the wire values are at most 16-bit and the
+scales 2**-3 and 45 / 2**5, so every product fits float32's 24-bit mantissa.
+16-bit view angles are wrapped to [-180, 180) and scaled in float64, then
+rounded to float32.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .bytereader import ANGLE8_SCALE, ANGLE16_SCALE, COORD_SCALE
+from .delta import E, P, STATS0
+from .protocol import MAX_MODELS, MAX_STATS
+
+_COORD = np.float32(COORD_SCALE)
+_ANGLE8 = np.float32(ANGLE8_SCALE)
+
+# entity and playerstate field positions as plain ints (numba folds them into the code)
+_E_MODEL, _E_MODEL2, _E_FRAME = E["modelindex"], E["modelindex2"], E["frame"]
+_E_SKIN, _E_EFFECTS, _E_RENDERFX = E["skin"], E["effects"], E["renderfx"]
+_E_ORIGIN, _E_ANGLE = E["origin_x"], E["angle_x"]
+_E_SOUND, _E_EVENT, _E_SOLID = E["sound"], E["event"], E["solid"]
+_P_TYPE, _P_FLAGS, _P_GUN = P["pm_type"], P["pm_flags"], P["gunindex"]
+_P_ORIGIN, _P_VELOCITY, _P_ANGLES = P["origin_x"], P["velocity_x"], P["pitch"]
+
+
+@njit(cache=True)
+def angle16_deg(v):
+    """One i16 wire angle -> degrees in [-180, 180), rounded to float32."""
+    w = ((np.int64(v) + 32768) % 65536) - 32768
+    return np.float32(w * ANGLE16_SCALE)
+
+
+@njit(cache=True)
+def model_slot(index):
+    """Row of a model name table (``[None] + CS_MODELS[1:]``): 0 for none or out of range."""
+    return index if 0 < index < MAX_MODELS else 0
+
+
+@njit(cache=True)
+def split_entities(st, ints16, ints32, ints64, floats, name_row):
+    """Entity state rows ``st`` (n, len(ENTITY_FIELDS)) into columns.
+
+    ``ints16`` rows: modelindex, modelindex2, sound, event; ``ints32``: anim_frame,
+    solid; ``ints64``: skin, effects, renderfx; ``floats``: origin x, y, z, angle
+    x, y, z; ``name_row``: the model name table row of each entity.
+    """
+    for i in range(st.shape[0]):
+        s = st[i]
+        ints16[0, i] = s[_E_MODEL]
+        ints16[1, i] = s[_E_MODEL2]
+        ints16[2, i] = s[_E_SOUND]
+        ints16[3, i] = s[_E_EVENT]
+        ints32[0, i] = s[_E_FRAME]
+        ints32[1, i] = s[_E_SOLID]
+        ints64[0, i] = s[_E_SKIN]
+        ints64[1, i] = s[_E_EFFECTS]
+        ints64[2, i] = s[_E_RENDERFX]
+        for k in range(3):
+            floats[k, i] = np.float32(s[_E_ORIGIN + k]) * _COORD
+            floats[3 + k, i] = np.float32(s[_E_ANGLE + k]) * _ANGLE8
+        name_row[i] = model_slot(np.int16(s[_E_MODEL]))
+
+
+@njit(cache=True)
+def split_players(st, ints16, floats, stats, name_row):
+    """Playerstate rows ``st`` (n, len(PLAYER_FIELDS)) into columns.
+
+    ``ints16`` rows: pm_type, pm_flags, gunindex; ``floats``: origin x, y, z,
+    velocity x, y, z, pitch, yaw, roll; ``stats`` (n, MAX_STATS) the raw stats;
+    ``name_row``: the model name table row of the gun.
+    """
+    for i in range(st.shape[0]):
+        s = st[i]
+        ints16[0, i] = s[_P_TYPE]
+        ints16[1, i] = s[_P_FLAGS]
+        ints16[2, i] = s[_P_GUN]
+        for k in range(3):
+            floats[k, i] = np.float32(s[_P_ORIGIN + k]) * _COORD
+            floats[3 + k, i] = np.float32(s[_P_VELOCITY + k]) * _COORD
+            floats[6 + k, i] = angle16_deg(s[_P_ANGLES + k])
+        for k in range(MAX_STATS):
+            stats[i, k] = s[STATS0 + k]
+        name_row[i] = model_slot(np.int16(s[_P_GUN]))
