@@ -29,7 +29,7 @@ import pyarrow as pa
 
 from .bytereader import ByteReader, DemoError
 from .columns import DemoColumns, repeat_string
-from .fastevents import FAST_OPS, add_side_events, sound_names
+from .fastevents import FAST_OPS, add_side_events, nul_strings, sound_names
 from .delta import (ENTITY_ZERO, PLAYER_ZERO, STATS0, carry_over, parse_delta_entity,
                     parse_entity_bits, parse_playerstate)
 from .messages import DISPATCH_LIST
@@ -258,7 +258,7 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     cs_index = cs[:, 5]
     if ((cs_index < 0) | (cs_index >= MAX_CONFIGSTRINGS)).any():
         return None
-    cs_values = _strings(buf, cs[:, 1] + 3, cs[:, 4])
+    cs_values = nul_strings(buf, cs[:, 1] + 3, cs[:, 4])
     skins = (cs_index >= CS_PLAYERSKINS) & (cs_index < CS_PLAYERSKINS + MAX_CLIENTS)
     # in the loop: the messages the Python parsers read, and player names in arrival order
     # (an obituary is told by the names of that moment)
@@ -329,16 +329,6 @@ def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarr
     add_side_events(cols, side[:, 0], key, frame, fields, st.maxclients(),
                     lambda rows: sound_names(key[rows], fields[rows, 1], cs[:, 1], cs[:, 5],
                                              cs_values))
-
-
-def _strings(buf: bytes, starts: np.ndarray, ends: np.ndarray) -> list[str]:
-    """``buf[s:e - 1].decode("latin-1")`` for each NUL-terminated string ``buf[s:e]`` (the
-    NUL at ``e - 1``), gathered and decoded at once rather than one slice each."""
-    if not len(starts):
-        return []
-    lens = ends - starts
-    pos = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(int(lens.sum()))
-    return np.frombuffer(buf, np.uint8)[pos].tobytes().decode("latin-1").split("\0")[:-1]
 
 
 def _const(value: str, n: int) -> pa.Array:

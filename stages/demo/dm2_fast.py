@@ -70,7 +70,7 @@ SIDE_WIDTH = 11  # op, start, block end, frames before, offset after, 6 fields
 _TE_STEAM = int(TE.STEAM)
 
 @njit(cache=True)
-def _skip_message(b, op, o, end):
+def skip_message(b, op, o, end):
     """Offset after the non-frame message ``op`` whose payload starts at ``o``; -1 on a fault."""
     if op == _SVC_MUZZLEFLASH or op == _SVC_MUZZLEFLASH2:  # muzzleflash(2): i16 entity, u8
         e = i16(b, o)
@@ -226,7 +226,7 @@ def scan(b, size):
             if op != _SVC_FRAME:
                 if op == _SVC_SERVERDATA:
                     seen_serverdata = True
-                nxt = _skip_message(b, op, o + 1, end)
+                nxt = skip_message(b, op, o + 1, end)
                 if op == _SVC_SPAWNBASELINE:  # spawnbaseline: kept here too, frames delta from it
                     num, bits, nxt = entity_bits(b, o + 1)
                     if num >= MAX_EDICTS:

@@ -96,3 +96,13 @@ def sound_names(key: np.ndarray, index: np.ndarray, cs_key: np.ndarray, cs_index
     names = values_as_of(key, np.where(ok, index, 0) + CS_SOUNDS, cs_key, cs_index, cs_value)
     return names if ok.all() else pa.array(np.asarray(names.to_pylist(), object), pa.string(),
                                            mask=~ok)
+
+
+def nul_strings(buf: bytes, starts: np.ndarray, ends: np.ndarray) -> list[str]:
+    """``buf[s:e - 1].decode("latin-1")`` for each NUL-terminated string ``buf[s:e]`` (the
+    NUL at ``e - 1``), gathered and decoded at once rather than one slice each."""
+    if not len(starts):
+        return []
+    lens = ends - starts
+    pos = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(int(lens.sum()))
+    return np.frombuffer(buf, np.uint8)[pos].tobytes().decode("latin-1").split("\0")[:-1]

@@ -186,7 +186,7 @@ class MvdDecoder:
             if index == MAX_CONFIGSTRINGS:
                 break
             check_range(index, MAX_CONFIGSTRINGS, "configstring index", at)
-            self._set_configstring(cs_frame, index, r.string())
+            self.set_configstring(cs_frame, index, r.string())
         maxclients = atoi(self.cols.configstrings[CS_MAXCLIENTS])
         if not 1 <= maxclients <= MAX_CLIENTS:
             raise DemoError(f"invalid maxclients {maxclients}", at)
@@ -194,7 +194,7 @@ class MvdDecoder:
             check_range(dummy, maxclients, "MVD dummy client", at)
         self.maxclients, self.dummy = maxclients, dummy
 
-    def _set_configstring(self, frame: int, index: int, value: str) -> None:
+    def set_configstring(self, frame: int, index: int, value: str) -> None:
         self.cols.set_configstring(frame, index, value)
         if CS_PLAYERSKINS <= index < CS_PLAYERSKINS + MAX_CLIENTS:
             name = value.split("\\", 1)[0]
@@ -207,7 +207,7 @@ class MvdDecoder:
         """u16 index, string; holds from the frame of its block (reliable data come first)."""
         at = r.offset
         index = check_range(r.u16(), MAX_CONFIGSTRINGS, "configstring index", at)
-        self._set_configstring(self.frame_count, index, r.string())
+        self.set_configstring(self.frame_count, index, r.string())
 
     # ---- frames ----------------------------------------------------------------
 

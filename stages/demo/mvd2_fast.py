@@ -20,13 +20,14 @@ from numba import njit
 
 from .bytereader import ByteReader, DemoError
 from .delta import ENTITY_FIELDS, PLAYER_FIELDS
-from .dm2_fast import _skip_message, delta_entity, entity_bits, i8, i16, i32, side_fields, string_end, u8, u16
-from .fastevents import MVD_SOUND, NONE, add_side_events, sound_names
+from .dm2_fast import (delta_entity, entity_bits, i8, i16, i32, side_fields, skip_message, string_end,
+                       u8, u16)
+from .fastevents import MVD_SOUND, NONE, add_side_events, nul_strings, sound_names
 from .fastwire import _U_EVENT, _U_REMOVE, stats
 from .mvd_messages import (_PPS_BLEND, _PPS_FOV, _PPS_GUNANGLES, _PPS_GUNOFFSET, _PPS_KICKANGLES,
                            _PPS_M_ORIGIN, _PPS_M_ORIGIN2, _PPS_M_TYPE, _PPS_RDFLAGS, _PPS_STATS,
                            _PPS_VIEWANGLE2, _PPS_VIEWANGLES, _PPS_VIEWOFFSET, _PPS_WEAPONFRAME,
-                           _PPS_WEAPONINDEX, MvdColumns, finish_arrays)
+                           _PPS_WEAPONINDEX, _POSE, MvdColumns, finish_arrays)
 from .protocol import (CS_MAXCLIENTS, CS_SOUNDS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MAX_SOUNDS,
                        MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, PM_NORMAL, PPS, SND, Mvd, Svc)
 
@@ -189,7 +190,7 @@ def _fast_payload(b, o, end, fx, n, block_before, before):
         if not (op == _SVC_MUZZLEFLASH or op == _SVC_MUZZLEFLASH2 or op == _SVC_TEMP_ENTITY
                 or op == _SVC_SOUND or op == _SVC_NOP):
             return -1
-        nxt = _skip_message(b, op, o + 1, end)
+        nxt = skip_message(b, op, o + 1, end)
         if nxt < 0 or nxt > end:
             return -1
         if op != _SVC_NOP:
@@ -230,9 +231,11 @@ def scan(b, size):
     """Decode ``b[:size]`` (``b`` padded by PAD zero bytes, magic already checked).
 
     Returns ``(status, gun_seen, n_frames, p_frame, p_client, p_state, n_players,
-    e_frame, e_num, e_state, n_ents, side, n_side, fx, n_fx)``: ``side`` rows are
+    e_frame, e_num, e_state, n_ents, side, n_side, fx, n_fx, pe_row, pe_pose,
+    n_pe)``: ``side`` rows are
     the messages left to the Python handlers, ``fx`` rows (``FX_WIDTH``) the sounds,
-    muzzle flashes and temp entities decoded here.
+    muzzle flashes and temp entities decoded here, ``pe_*`` the entity rows of in-game
+    players with their pose (as ``mvd_messages.player_entities``).
     """
     ps = np.zeros((MAX_CLIENTS, NP), np.int64)
     ps_inuse = np.zeros(MAX_CLIENTS, np.bool_)
@@ -248,19 +251,21 @@ def scan(b, size):
     e_state = np.empty((e_cap, NE), np.int32)
     side = np.empty((256, SIDE_WIDTH), np.int64)
     fx = np.empty((256, FX_WIDTH), np.int64)
-    nf = npl = ne = ns = nx = 0
+    pe_row = np.empty(256, np.int64)
+    pe_pose = np.empty((256, 5), np.int64)
+    nf = npl = ne = ns = nx = npe = 0
     maxclients, dummy, gun_seen = 0, -1, False
     hi = 0  # highest entity number ever in use: the snapshot loop stops there
     at = 4
     while True:
         if at + 2 > size:
-            return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
+            return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
         n = u16(b, at)
         if n == 0:
-            return OK, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
+            return OK, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
         o, end = at + 2, at + 2 + n
         if n > MVD_MAX_MSGLEN or end > size:
-            return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
+            return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
         block_nf = nf
         while o < end:
             cmd = u8(b, o)
@@ -275,7 +280,7 @@ def scan(b, size):
                 else:  # a second serverdata (new map) or data before the first: Python path
                     nxt = -1
                 if nxt < 0 or nxt > end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
                 if op == _SOUND:
                     fx = _grow(fx, nx + 1)
                     fx[nx, 0], fx[nx, 1], fx[nx, 2], fx[nx, 3], fx[nx, 4] = MVD_SOUND, o, block_nf, nf, 0
@@ -302,13 +307,13 @@ def scan(b, size):
             o += 1 + u8(b, o)
             while True:
                 if o + 1 > end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
                 num = u8(b, o)
                 if num == 255:
                     o += 1
                     break
                 if num >= maxclients or o + 3 > end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
                 bits = u16(b, o + 1)
                 gun_seen = gun_seen or (bits & _PPS_WEAPONINDEX) != 0
                 o = packet_playerstate(b, o + 3, bits, ps[num])
@@ -316,12 +321,12 @@ def scan(b, size):
             nev = 0
             while True:
                 if o >= end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
                 num, bits, o = entity_bits(b, o)
                 if num == 0:
                     break
                 if num >= MAX_EDICTS or o > end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
+                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
                 o = delta_entity(b, o, bits, ent[num])
                 ent_inuse[num] = not bits & _U_REMOVE
                 hi = max(hi, num)
@@ -329,7 +334,7 @@ def scan(b, size):
                     evented[nev] = num
                     nev += 1
             if o > end:
-                return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx
+                return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
             # ---- snapshot ----
             p_frame, p_client, p_state = (_grow(p_frame, npl + maxclients),
                                           _grow(p_client, npl + maxclients),
@@ -342,11 +347,18 @@ def scan(b, size):
                     npl += 1
             e_frame, e_num, e_state = (_grow(e_frame, ne + MAX_EDICTS), _grow(e_num, ne + MAX_EDICTS),
                                        _grow(e_state, ne + MAX_EDICTS))
+            pe_row, pe_pose = _grow(pe_row, npe + maxclients), _grow(pe_pose, npe + maxclients)
             for k in range(1, hi + 1):
                 if ent_inuse[k]:
                     e_frame[ne], e_num[ne] = nf, k
                     for j in range(NE):
                         e_state[ne, j] = ent[k, j]
+                    c = k - 1  # an in-game player's entity: its pose comes from the playerstate
+                    if c < maxclients and c != dummy and ps_inuse[c] and ps[c, 0] == PM_NORMAL:
+                        pe_row[npe] = ne
+                        for j in range(5):
+                            pe_pose[npe, j] = ps[c, _POSE[j]]
+                        npe += 1
                     ne += 1
             for k in range(nev):
                 ent[evented[k], 18] = 0
@@ -361,41 +373,56 @@ def decode_fast(buf: bytes, decoder_cls: type) -> MvdColumns | None:
     """
     b = np.frombuffer(buf + bytes(PAD), dtype=np.uint8)
     (status, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side,
-     ns, fx, nx) = scan(b, len(buf))
+     ns, fx, nx, pe_row, pe_pose, npe) = scan(b, len(buf))
     if status != OK:
         return None
     cols = MvdColumns()
     cols.meta.update(format="mvd2", playernum=-1)
     cols.gun_seen = bool(gun_seen)
     dec = decoder_cls(buf, cols)
-    cs_key, cs_index, cs_value = [], [], []  # sound configstrings, for the sound names
+    history = _side_messages(dec, cols, buf, b, side[:ns])
+    if history is None:
+        return None
+    cols.mvd_frames = nf
+    _fx_events(cols, fx[:nx], dec.maxclients, *history)
+    cols.event_key = len(buf)  # pickups follow every message (as in the Python path)
+    finish_arrays(cols, p_frame[:npl], p_client[:npl], p_state[:npl], e_frame[:ne], e_num[:ne],
+                  e_state[:ne], entities=(pe_row[:npe], pe_pose[:npe]))
+    return cols
+
+
+def _side_messages(dec, cols: MvdColumns, buf: bytes, b: np.ndarray, side: np.ndarray):
+    """The messages the scan left, through the Python decoder's handlers in stream order
+    (configstrings from values gathered at once); -> the history of sound configstrings
+    (stream positions, indices, values), or None if a message does not read as located."""
+    cs_rows = side[:, 0] == _CONFIGSTRING
+    at = side[cs_rows, 2]
+    cs_at = (b[at + 1].astype(np.int64) | (b[at + 2].astype(np.int64) << 8)).tolist()
+    cs_values = iter(zip(cs_at, nul_strings(buf, at + 3, side[cs_rows, 6])))
+    key, index, value = [], [], []
     try:
-        for op, extra, at, end, before, block_before, after in side[:ns].tolist():
+        for op, extra, at, end, before, block_before, after in side.tolist():
             cols.mvd_frames, dec.block_frame = before, block_before
             cols.event_key = at  # events sort by stream position among the scan's blocks
+            if op == _CONFIGSTRING:
+                k, v = next(cs_values)
+                dec.set_configstring(before, k, v)  # (before: the frame of its block)
+                if CS_SOUNDS <= k < CS_SOUNDS + MAX_SOUNDS:
+                    key.append(at), index.append(k), value.append(v)
+                continue
             r = ByteReader(buf, at + 1, end)
             if op == _SERVERDATA:
                 dec.parse_serverdata_header(r, extra)
-                sounds = cols.configstrings[CS_SOUNDS:CS_SOUNDS + MAX_SOUNDS]
-                for k, value in enumerate(sounds):
-                    if value is not None:
-                        cs_key.append(at), cs_index.append(CS_SOUNDS + k), cs_value.append(value)
+                for k, v in enumerate(cols.configstrings[CS_SOUNDS:CS_SOUNDS + MAX_SOUNDS]):
+                    if v is not None:
+                        key.append(at), index.append(CS_SOUNDS + k), value.append(v)
             else:
                 dec.handler(op)(r, extra)
-                index = int.from_bytes(buf[at + 1:at + 3], "little")
-                if op == _CONFIGSTRING and CS_SOUNDS <= index < CS_SOUNDS + MAX_SOUNDS:
-                    cs_key.append(at), cs_index.append(index), cs_value.append(cols.configstrings[index])
             if r.offset != after:
                 return None
     except DemoError:
         return None
-    cols.mvd_frames = nf
-    _fx_events(cols, fx[:nx], dec.maxclients, np.asarray(cs_key, np.int64),
-               np.asarray(cs_index, np.int64), cs_value)
-    cols.event_key = len(buf)  # pickups follow every message (as in the Python path)
-    finish_arrays(cols, p_frame[:npl], p_client[:npl], p_state[:npl], e_frame[:ne], e_num[:ne],
-                  e_state[:ne])
-    return cols
+    return np.asarray(key, np.int64), np.asarray(index, np.int64), value
 
 
 def _fx_events(cols: MvdColumns, fx: np.ndarray, maxclients: int, cs_key: np.ndarray,
