@@ -19,7 +19,6 @@ for any file it cannot decode to the end, so faults are always named by it.
 
 from __future__ import annotations
 
-import bisect
 import struct
 from collections.abc import Iterator
 
@@ -29,7 +28,7 @@ import pyarrow as pa
 
 from .bytereader import ByteReader, DemoError
 from .columns import DemoColumns, repeat_string
-from .fastevents import FAST_OPS, add_side_events, nul_strings, sound_names
+from .fastevents import FAST_OPS, add_side_events, nul_strings, sound_names, values_as_of
 from .delta import (ENTITY_ZERO, PLAYER_ZERO, STATS0, carry_over, parse_delta_entity,
                     parse_entity_bits, parse_playerstate)
 from .messages import DISPATCH_LIST
@@ -264,8 +263,8 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     # (an obituary is told by the names of that moment)
     loop = ~np.isin(side[:, 0], FAST_OPS)
     loop[np.nonzero(side[:, 0] == _SVC_CONFIGSTRING)[0][~skins]] = False
-    skin_name = {start: v.split("\\", 1)[0]
-                 for start, v, k in zip(cs[:, 1].tolist(), cs_values, skins.tolist()) if k}
+    skin_name = {start: cs_values[i].split("\\", 1)[0]
+                 for i, start in zip(np.flatnonzero(skins).tolist(), cs[skins, 1].tolist())}
     try:
         for op, start, end, before, after, index in side[loop][:, :6].tolist():
             st.frame = sf_list[before - 1] if before else -1
@@ -285,12 +284,12 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     if nf:
         cs_frame = np.where((before > 0) & (before >= nf), sf[-1] + 1, cs_frame)
     cols.set_configstring_rows(cs_frame.tolist(), cs_index.tolist(), cs_values)
-    history: dict[int, list[tuple[int, str]]] = {}  # item index -> (frames before, value)
-    items = (cs_index >= CS_ITEMS) & (cs_index < CS_PLAYERSKINS)
-    for index, b4, value in zip(cs_index[items].tolist(), before[items].tolist(),
-                                [v for v, k in zip(cs_values, items.tolist()) if k]):
-        history.setdefault(index, []).append((b4, value))
-    _fast_pickups(cols, st, history, f_ps[:nf, _PICKUP], f_valid[:nf], sf, f_off[:nf])
+    items = np.flatnonzero((cs_index >= CS_ITEMS) & (cs_index < CS_PLAYERSKINS))
+    item_values = [cs_values[i] for i in items.tolist()]
+    # a pickup in frame k is named by the item's value once k frames were decoded
+    _fast_pickups(cols, st, f_ps[:nf, _PICKUP], f_valid[:nf], sf, f_off[:nf],
+                  lambda k, index: values_as_of(k + 1, index, before[items], cs_index[items],
+                                                item_values))
     _fast_events(cols, st, side, sf, cs, cs_values)
     cols.add_frame_arrays(np.full(nf, st.playernum, np.int64), np.ones(nf, bool), sf,
                           f_valid[:nf], f_ps[:nf])
@@ -298,21 +297,16 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     return cols
 
 
-def _fast_pickups(cols: DemoColumns, st: Dm2State, history: dict[int, list[tuple[int, str]]],
-                  stat: np.ndarray, valid: np.ndarray, sf: np.ndarray, offs: np.ndarray) -> None:
-    """``check_pickup`` over all valid frames at once; the item name is the configstring
-    value as it stood when that frame arrived."""
+def _fast_pickups(cols: DemoColumns, st: Dm2State, stat: np.ndarray, valid: np.ndarray,
+                  sf: np.ndarray, offs: np.ndarray, item_names) -> None:
+    """``check_pickup`` over all valid frames at once; ``item_names(k, index)`` names the
+    items ``index`` picked up in frames ``k`` (frame positions in the demo)."""
     idx = np.nonzero(valid)[0]
     vs = stat[idx]
     prev = np.concatenate([[0], vs[:-1]])
     hit = idx[(vs != prev) & (vs >= CS_ITEMS) & (vs < CS_PLAYERSKINS)]
-    items = []
-    for k, index in zip(hit.tolist(), stat[hit].tolist()):
-        past = history.get(index, [])
-        pos = bisect.bisect_right([b for b, _ in past], k)
-        items.append(past[pos - 1][1] if pos else None)
     n = len(hit)
-    item = pa.array(items, pa.string())
+    item = item_names(hit, stat[hit])
     cols.add_event_block(offs[hit], {
         "frame": sf[hit], "kind": _const("pickup", n),
         "client": np.full(n, st.playernum, np.int16), "index": stat[hit].astype(np.int32),

@@ -34,6 +34,7 @@ def values_as_of(key: np.ndarray, index: np.ndarray, h_key: np.ndarray, h_index:
     what a client's table held when the message arrived."""
     if not len(h_key):
         return pa.nulls(len(key), pa.string())
+    key, index, h_key, h_index = (np.asarray(a, np.int64) for a in (key, index, h_key, h_index))
     order = np.lexsort((h_key, h_index))
     hk = h_index[order] * (1 << 40) + h_key[order]
     at = np.searchsorted(hk, index * (1 << 40) + key, side="left") - 1
