@@ -58,6 +58,7 @@ class DemoColumns:
         self._cs: dict[str, list] = {"frame": [], "index": [], "value": []}
         self.errors: list[tuple[int, str]] = []
         self._ids: pa.Array | None = None  # demo_id repeated, sliced for every table
+        self._model_table: tuple[list, pa.Array] | None = None  # (names, as an Arrow array)
 
     # ---- filling ------------------------------------------------------
 
@@ -181,7 +182,9 @@ class DemoColumns:
         """CS_MODELS names by name table row (``tablekernels.model_slot``: 0 is null),
         taken from the table, so no Python object is made per row."""
         names = [None] + self.configstrings[CS_MODELS + 1:CS_MODELS + MAX_MODELS]
-        return pa.array(names, pa.string()).take(pa.array(row))
+        if self._model_table is None or self._model_table[0] != names:
+            self._model_table = (names, pa.array(names, pa.string()))
+        return self._model_table[1].take(pa.array(row))
 
     def map_name(self) -> str | None:
         bsp = self.configstrings[CS_MODELS + 1]
@@ -252,26 +255,22 @@ class DemoColumns:
     def events_table(self, demo_id: str) -> pa.Table:
         ev = self._events
         n = len(ev)
-        cols: dict[str, Any] = {"demo_id": self._demo_ids(demo_id, n),
-                                "frame": pa.array([e[0] for e in ev], pa.int32()),
+        cols: dict[str, Any] = {"frame": pa.array([e[0] for e in ev], pa.int32()),
                                 "kind": pa.array([e[1] for e in ev], pa.string())}
         # the typed fields of all rows in one conversion (absent keys are null)
         typed = pa.array([e[2] for e in ev], _EVENT_STRUCT)
         for i, fld in enumerate(_EVENT_STRUCT):
             cols[fld.name] = typed.field(i)
-        table = _table(cols, S.EVENTS)
-        if not self._event_blocks:
-            return table
-        parts, keys = [table], [np.asarray(self._event_keys, np.int64)]
-        for k, block in self._event_blocks:
-            n = len(k)
-            full = {fld.name: block[fld.name] if fld.name in block else pa.nulls(n, fld.type)
-                    for fld in S.EVENTS}
-            full["demo_id"] = self._demo_ids(demo_id, n)
-            parts.append(_table(full, S.EVENTS))
-            keys.append(k)
-        order = np.argsort(np.concatenate(keys), kind="stable")
-        return pa.concat_tables(parts).take(pa.array(order))
+        if self._event_blocks:  # blocks: each column concatenated, then rows in stream order
+            parts = [(n, cols)] + [(len(k), block) for k, block in self._event_blocks]
+            keys = [np.asarray(self._event_keys, np.int64)] + [k for k, _ in self._event_blocks]
+            order = pa.array(np.argsort(np.concatenate(keys), kind="stable"))
+            cols = {name: pa.concat_arrays([_arrow(part[name], type_) if name in part
+                                            else pa.nulls(k, type_) for k, part in parts]).take(order)
+                    for name, type_ in _fields(S.EVENTS) if name != "demo_id"}
+            n = len(order)
+        cols["demo_id"] = self._demo_ids(demo_id, n)
+        return _table(cols, S.EVENTS)
 
     def configstrings_table(self, demo_id: str) -> pa.Table:
         cs = self._cs
@@ -306,7 +305,8 @@ class DemoColumns:
     def to_tables(self, demo_id: str, path: str, **facts: Any) -> dict[str, pa.Table]:
         """All six ``schemas.ingest`` tables for this demo."""
         row = self.demo_row(demo_id, path, **facts)
-        demos = pa.Table.from_pylist([row], schema=S.DEMOS)
+        demos = pa.Table.from_arrays([pa.array([row[name]], type_) for name, type_ in _fields(S.DEMOS)],
+                                     schema=S.DEMOS)
         self._ids = repeat_string(demo_id, max(len(self._entity_columns()[0]),
                                                len(self._frame_columns()[0]),
                                                len(self._events) + sum(len(k) for k, _ in self._event_blocks),
@@ -377,6 +377,21 @@ def _pooled(shape, dtype) -> np.ndarray:
 
 
 def _table(cols: dict[str, Any], schema: pa.Schema) -> pa.Table:
-    arrays = [c if isinstance(c, (pa.Array, pa.ChunkedArray)) else pa.array(c, fld.type)
-              for fld, c in ((fld, cols[fld.name]) for fld in schema)]
+    arrays = [c if isinstance(c, (pa.Array, pa.ChunkedArray)) else pa.array(c, type_)
+              for c, type_ in ((cols[name], type_) for name, type_ in _fields(schema))]
     return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def _arrow(c: Any, type_: pa.DataType) -> pa.Array:
+    return c if isinstance(c, pa.Array) else pa.array(c, type_)
+
+
+_FIELDS: dict[int, tuple[pa.Schema, tuple[tuple[str, pa.DataType], ...]]] = {}
+
+
+def _fields(schema: pa.Schema) -> tuple[tuple[str, pa.DataType], ...]:
+    """(name, type) of each field (walking a pa.Schema makes new Field objects each time)."""
+    key = id(schema)  # (the schema is kept with its fields, so its id is never reused)
+    if key not in _FIELDS:
+        _FIELDS[key] = (schema, tuple((f.name, f.type) for f in schema))
+    return _FIELDS[key][1]

@@ -28,7 +28,7 @@ import pyarrow as pa
 
 from .bytereader import ByteReader, DemoError
 from .columns import DemoColumns, repeat_string
-from .fastevents import FAST_OPS, add_side_events, nul_strings, sound_names, values_as_of
+from .fastevents import IS_FAST_OP, add_side_events, nul_strings, sound_names, values_as_of
 from .delta import (ENTITY_ZERO, PLAYER_ZERO, STATS0, carry_over, parse_delta_entity,
                     parse_entity_bits, parse_playerstate)
 from .messages import DISPATCH_LIST
@@ -261,7 +261,7 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     skins = (cs_index >= CS_PLAYERSKINS) & (cs_index < CS_PLAYERSKINS + MAX_CLIENTS)
     # in the loop: the messages the Python parsers read, and player names in arrival order
     # (an obituary is told by the names of that moment)
-    loop = ~np.isin(side[:, 0], FAST_OPS)
+    loop = ~IS_FAST_OP[side[:, 0]]
     loop[np.nonzero(side[:, 0] == _SVC_CONFIGSTRING)[0][~skins]] = False
     skin_name = {start: cs_values[i].split("\\", 1)[0]
                  for i, start in zip(np.flatnonzero(skins).tolist(), cs[skins, 1].tolist())}
@@ -316,7 +316,7 @@ def _fast_pickups(cols: DemoColumns, st: Dm2State, stat: np.ndarray, valid: np.n
 def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarray,
                  cs: np.ndarray, cs_values: list[str]) -> None:
     """Event blocks for the scan-decoded muzzle flashes, temp entities and sounds."""
-    side = side[np.isin(side[:, 0], FAST_OPS)]
+    side = side[IS_FAST_OP[side[:, 0]]]
     before, key = side[:, 3], side[:, 1]
     frame = np.where(before > 0, sf[np.maximum(before - 1, 0)] if len(sf) else -1, -1)
     fields = side[:, 5:11]

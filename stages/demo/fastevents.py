@@ -22,6 +22,9 @@ NONE = -(1 << 40)
 MVD_SOUND = 256 + int(Mvd.SOUND)
 FAST_OPS = np.array([Svc.MUZZLEFLASH, Svc.MUZZLEFLASH2, Svc.TEMP_ENTITY, Svc.SOUND, MVD_SOUND],
                     np.int64)
+#: op -> is one of FAST_OPS (a table lookup: np.isin costs a sort on every call)
+IS_FAST_OP = np.zeros(512, bool)
+IS_FAST_OP[FAST_OPS] = True
 #: temp entity names by type (a u8 on the wire), null where unknown
 _TE_NAME_ARRAY = pa.array([{int(t): t.name.lower() for t in TE}.get(k) for k in range(256)],
                           pa.string())
