@@ -10,6 +10,7 @@ also what downstream stages read fastest.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -114,10 +115,12 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
             raise ValueError(f"stage {stage.name}: item {item.path} returned no table {name!r}")
         table = conform(tables[name], schema, f"{stage.name}.{name}")
         fname = ITEM_TABLE_FILE.format(table=name)
-        with pa.OSFile(str(tmp / fname), "wb") as sink, \
-                pa.ipc.new_file(sink, table.schema, options=IPC_OPTS) as writer:
+        sink = pa.BufferOutputStream()  # hashed in memory, not read back from disk
+        with pa.ipc.new_file(sink, table.schema, options=IPC_OPTS) as writer:
             writer.write_table(table)
-        files[fname] = file_sha256(tmp / fname)
+        data = sink.getvalue()
+        (tmp / fname).write_bytes(data)
+        files[fname] = hashlib.sha256(data).hexdigest()
         rows[name] = table.num_rows
     meta = {"sha256": item.sha256, "path": str(item.path), "rows": rows, "files": files,
             "seconds": time.perf_counter() - t0}

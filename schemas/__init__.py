@@ -30,6 +30,11 @@ def conform(table: pa.Table, schema: pa.Schema, name: str = "table") -> pa.Table
     Missing columns or columns that cannot be cast safely are errors: a stage
     that writes the wrong thing must fail loudly, not write something close.
     """
+    if table.schema.equals(schema, check_metadata=True):  # built to the schema: check nulls only
+        for fld, col in zip(schema, table.columns):
+            if not fld.nullable and col.null_count:
+                raise SchemaError(f"{name}.{fld.name}: {col.null_count} nulls in a non-null column")
+        return table
     have = set(table.column_names)
     missing = [name for name in schema.names if name not in have]
     if missing:

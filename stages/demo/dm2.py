@@ -28,7 +28,7 @@ import pyarrow as pa
 
 from .bytereader import ByteReader, DemoError
 from .columns import DemoColumns, repeat_string
-from .fastevents import IS_FAST_OP, add_side_events, nul_strings, sound_names, values_as_of
+from .fastevents import IS_FAST_OP, add_side_events, nul_strings, values_as_of
 from .delta import (ENTITY_ZERO, PLAYER_ZERO, STATS0, carry_over, parse_delta_entity,
                     parse_entity_bits, parse_playerstate)
 from .messages import DISPATCH_LIST
@@ -321,8 +321,7 @@ def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarr
     frame = np.where(before > 0, sf[np.maximum(before - 1, 0)] if len(sf) else -1, -1)
     fields = side[:, 5:11]
     add_side_events(cols, side[:, 0], key, frame, fields, st.maxclients(),
-                    lambda rows: sound_names(key[rows], fields[rows, 1], cs[:, 1], cs[:, 5],
-                                             cs_values))
+                    (cs[:, 1], cs[:, 5], cs_values))
 
 
 def _const(value: str, n: int) -> pa.Array:

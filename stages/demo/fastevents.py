@@ -13,7 +13,7 @@ import numpy as np
 import pyarrow as pa
 
 from .bytereader import COORD_SCALE
-from .columns import DemoColumns, repeat_string
+from .columns import DemoColumns
 from .protocol import CS_SOUNDS, MAX_SOUNDS, TE, Mvd, Svc
 
 #: "no value" in a decoded field (the scans' ``NONE``)
@@ -25,81 +25,69 @@ FAST_OPS = np.array([Svc.MUZZLEFLASH, Svc.MUZZLEFLASH2, Svc.TEMP_ENTITY, Svc.SOU
 #: op -> is one of FAST_OPS (a table lookup: np.isin costs a sort on every call)
 IS_FAST_OP = np.zeros(512, bool)
 IS_FAST_OP[FAST_OPS] = True
-#: temp entity names by type (a u8 on the wire), null where unknown
-_TE_NAME_ARRAY = pa.array([{int(t): t.name.lower() for t in TE}.get(k) for k in range(256)],
-                          pa.string())
+_KINDS = pa.array(["muzzleflash", "temp_entity", "sound"], pa.string())
+#: texts of muzzle flashes (player, monster), then temp entity names by type (a u8; null
+#: where unknown); a demo's sound names follow them
+_TEXTS = pa.array(["player", "monster"]
+                  + [{int(t): t.name.lower() for t in TE}.get(k) for k in range(256)], pa.string())
+_MZ, _MZ2, _TE, _SND = int(Svc.MUZZLEFLASH), int(Svc.MUZZLEFLASH2), int(Svc.TEMP_ENTITY), int(Svc.SOUND)
+
+
+def rows_as_of(key: np.ndarray, index: np.ndarray, h_key: np.ndarray, h_index: np.ndarray,
+               n_values: int) -> np.ndarray:
+    """For each query (stream position ``key``, configstring ``index``), the row of the
+    history ``h_*`` (``n_values`` rows) that last set that index before that position:
+    what a client's table held when the message arrived; ``n_values`` where none did."""
+    key, index, h_key, h_index = (np.asarray(a, np.int64) for a in (key, index, h_key, h_index))
+    if not len(h_key):
+        return np.full(len(key), n_values, np.int64)
+    order = np.lexsort((h_key, h_index))
+    hk = h_index[order] * (1 << 40) + h_key[order]
+    at = np.maximum(np.searchsorted(hk, index * (1 << 40) + key, side="left") - 1, 0)
+    hit = (h_index[order][at] == index) & (hk[at] < index * (1 << 40) + key)
+    return np.where(hit, order[at], n_values)
 
 
 def values_as_of(key: np.ndarray, index: np.ndarray, h_key: np.ndarray, h_index: np.ndarray,
                  h_value: list[str | None]) -> pa.Array:
-    """For each query (stream position ``key``, configstring ``index``), the value
-    that index last got before that position in the history ``h_*`` (null if none):
-    what a client's table held when the message arrived."""
-    if not len(h_key):
-        return pa.nulls(len(key), pa.string())
-    key, index, h_key, h_index = (np.asarray(a, np.int64) for a in (key, index, h_key, h_index))
-    order = np.lexsort((h_key, h_index))
-    hk = h_index[order] * (1 << 40) + h_key[order]
-    at = np.searchsorted(hk, index * (1 << 40) + key, side="left") - 1
-    ok = (at >= 0) & (h_index[order][np.maximum(at, 0)] == index)
-    rows = np.where(ok, order[np.maximum(at, 0)], len(h_value))
+    """``rows_as_of`` as the values themselves (null where none was set)."""
+    rows = rows_as_of(key, index, h_key, h_index, len(h_value))
     return pa.array(list(h_value) + [None], pa.string()).take(pa.array(rows))
 
 
 def add_side_events(cols: DemoColumns, op: np.ndarray, key: np.ndarray, frame: np.ndarray,
-                    fields: np.ndarray, maxclients: int, sound_text) -> None:
-    """Event blocks of the decoded messages: ``op`` (``FAST_OPS``), stream position
-    ``key``, ``frame``, and ``fields`` (n, 6) as ``dm2_fast.side_fields`` lays them
-    out. ``sound_text(rows)`` gives the sound names of the sound rows ``rows``."""
-
-    def col(rows, j, type_, scale=None):
-        v = fields[rows, j]
-        m = v == NONE
-        v = v * scale if scale else v
-        return pa.array(np.where(m, 0, v), type_, mask=m)
-
-    for code in (int(Svc.MUZZLEFLASH), int(Svc.MUZZLEFLASH2)):
-        rows = np.flatnonzero(op == code)
-        n = len(rows)
-        if not n:
-            continue
-        entity = fields[rows, 0]
-        is_player = (code == Svc.MUZZLEFLASH) & (entity <= maxclients)
-        cols.add_event_block(key[rows], {
-            "frame": frame[rows], "kind": repeat_string("muzzleflash", n),
-            "client": pa.array(np.where(is_player, entity - 1, 0), pa.int16(), mask=~is_player),
-            "text": repeat_string("player" if code == Svc.MUZZLEFLASH else "monster", n),
-            "level": fields[rows, 1].astype(np.int16), "entity": entity.astype(np.int32)})
-    rows = np.flatnonzero(op == Svc.TEMP_ENTITY)
-    if len(rows):
-        kinds = fields[rows, 0]
-        cols.add_event_block(key[rows], {
-            "frame": frame[rows], "kind": repeat_string("temp_entity", len(kinds)),
-            "text": _TE_NAME_ARRAY.take(pa.array(kinds)),
-            "level": kinds.astype(np.int16), "entity": col(rows, 1, pa.int32()),
-            "x": col(rows, 2, pa.float32(), COORD_SCALE), "y": col(rows, 3, pa.float32(), COORD_SCALE),
-            "z": col(rows, 4, pa.float32(), COORD_SCALE)})
-    rows = np.flatnonzero((op == Svc.SOUND) | (op == MVD_SOUND))
-    if len(rows):
-        entity = fields[rows, 2]
-        from_player = (op[rows] == MVD_SOUND) & (entity >= 1) & (entity <= maxclients)
-        cols.add_event_block(key[rows], {
-            "frame": frame[rows], "kind": repeat_string("sound", len(rows)),
-            "text": sound_text(rows), "client": pa.array(np.where(from_player, entity - 1, 0),
-                                                         pa.int16(), mask=~from_player),
-            "level": fields[rows, 0].astype(np.int16), "index": fields[rows, 1].astype(np.int32),
-            "entity": col(rows, 2, pa.int32()), "x": col(rows, 3, pa.float32(), COORD_SCALE),
-            "y": col(rows, 4, pa.float32(), COORD_SCALE), "z": col(rows, 5, pa.float32(), COORD_SCALE)})
+                    fields: np.ndarray, maxclients: int, configstrings: tuple) -> None:
+    """One event block of the decoded messages, in stream order: ``op`` (``FAST_OPS``),
+    stream position ``key``, ``frame``, and ``fields`` (n, 6) as ``dm2_fast.side_fields``
+    lays them out. ``configstrings`` = (stream positions, indices, values) of the
+    configstrings set: they name each sound as it was when it was heard."""
+    if not len(op):
+        return
+    f0, f1, f2 = fields[:, 0], fields[:, 1], fields[:, 2]
+    mz, te = (op == _MZ) | (op == _MZ2), op == _TE
+    snd = (op == _SND) | (op == MVD_SOUND)
+    cs_key, cs_index, cs_value = configstrings
+    named = f1 < MAX_SOUNDS
+    sound_row = np.where(named, rows_as_of(key, np.where(named, f1, 0) + CS_SOUNDS, cs_key,
+                                           cs_index, len(cs_value)), len(cs_value))
+    text = np.where(op == _MZ, 0, np.where(op == _MZ2, 1,
+                                           np.where(te, 2 + f0, len(_TEXTS) + sound_row)))
+    texts = pa.concat_arrays([_TEXTS, pa.array(list(cs_value) + [None], pa.string())])
+    client = np.where(mz, f0, f2) - 1  # the firing player, or the player a sound comes from
+    is_client = ((op == _MZ) & (f0 <= maxclients)) | ((op == MVD_SOUND) & (f2 >= 1) & (f2 <= maxclients))
+    entity = np.where(mz, f0, np.where(te, f1, f2))
+    pos = np.where(te[:, None], fields[:, 2:5], fields[:, 3:6])
+    cols.add_event_block(key, {
+        "frame": frame, "kind": _KINDS.take(pa.array(np.where(mz, 0, np.where(te, 1, 2)))),
+        "client": _masked(client, ~is_client, pa.int16()), "text": texts.take(pa.array(text)),
+        "level": np.where(mz, f1, f0).astype(np.int16), "index": _masked(f1, ~snd, pa.int32()),
+        "entity": _masked(entity, entity == NONE, pa.int32()),
+        **{axis: _masked(pos[:, k] * COORD_SCALE, mz | (pos[:, k] == NONE), pa.float32())
+           for k, axis in enumerate("xyz")}})
 
 
-def sound_names(key: np.ndarray, index: np.ndarray, cs_key: np.ndarray, cs_index: np.ndarray,
-                cs_value: list[str | None]) -> pa.Array:
-    """Names of sounds ``index`` (u8 on the wire) heard at stream positions ``key``,
-    from the configstrings set at ``cs_key`` (null past MAX_SOUNDS or before it is set)."""
-    ok = index < MAX_SOUNDS
-    names = values_as_of(key, np.where(ok, index, 0) + CS_SOUNDS, cs_key, cs_index, cs_value)
-    return names if ok.all() else pa.array(np.asarray(names.to_pylist(), object), pa.string(),
-                                           mask=~ok)
+def _masked(values: np.ndarray, null: np.ndarray, type_: pa.DataType) -> pa.Array:
+    return pa.array(np.where(null, 0, values), type_, mask=null)
 
 
 def nul_strings(buf: bytes, starts: np.ndarray, ends: np.ndarray) -> list[str]:

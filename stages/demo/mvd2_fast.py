@@ -22,7 +22,7 @@ from .bytereader import ByteReader, DemoError
 from .delta import ENTITY_FIELDS, PLAYER_FIELDS
 from .dm2_fast import (delta_entity, entity_bits, i8, i16, i32, side_fields, skip_message, string_end,
                        u8, u16)
-from .fastevents import MVD_SOUND, NONE, add_side_events, nul_strings, sound_names
+from .fastevents import MVD_SOUND, NONE, add_side_events, nul_strings
 from .fastwire import _U_EVENT, _U_REMOVE, stats
 from .mvd_messages import (_PPS_BLEND, _PPS_FOV, _PPS_GUNANGLES, _PPS_GUNOFFSET, _PPS_KICKANGLES,
                            _PPS_M_ORIGIN, _PPS_M_ORIGIN2, _PPS_M_TYPE, _PPS_RDFLAGS, _PPS_STATS,
@@ -431,5 +431,4 @@ def _fx_events(cols: MvdColumns, fx: np.ndarray, maxclients: int, cs_key: np.nda
     (``MvdDecoder._event_frame``)."""
     op, key, block_before, before, fields = fx[:, 0], fx[:, 1], fx[:, 2], fx[:, 3], fx[:, 5:]
     frame = np.where(before > block_before, before - 1, before)
-    add_side_events(cols, op, key, frame, fields, maxclients,
-                    lambda rows: sound_names(key[rows], fields[rows, 1], cs_key, cs_index, cs_value))
+    add_side_events(cols, op, key, frame, fields, maxclients, (cs_key, cs_index, cs_value))
