@@ -142,25 +142,33 @@ def bench_ingest(paths: Iterable[str | Path], *, repeat: int = 1) -> dict:
 
     ``mb_per_s_core`` is file megabytes (10**6) per second of this process's CPU
     time (so it is per core and not skewed by a loaded machine); ``mb_per_s_wall``
-    uses wall time. The compiled paths are warmed up (compiled or loaded from their
-    cache) before timing, on the first file of each format.
+    uses wall time; ``mb_per_s_core_passes`` gives each pass's figure (the spread
+    shows how steady the machine was). Every file is decoded once before timing, as
+    a worker of a corpus run has done after its first demos: the compiled paths are
+    loaded, and the process holds its working memory.
 
     Returns ``{"files", "bytes", "cpu_s", "wall_s", "mb_per_s_core", "mb_per_s_wall",
-    "peak_rss_mb", "status"}``.
+    "mb_per_s_core_passes", "ms_per_demo", "peak_rss_mb", "status"}``.
     """
     paths = [Path(p) for p in paths]
-    for p in {p.name.split(".", 1)[-1]: p for p in reversed(paths)}.values():
-        read_demo(p)  # warm each decoder (compile or load from cache) outside the timing
-    total = sum(p.stat().st_size for p in paths) * repeat
+    for p in paths:
+        read_demo(p)  # warm-up, outside the timing
+    size = sum(p.stat().st_size for p in paths)
     statuses: dict[str, int] = {}
+    passes = []
     c0, t0 = time.process_time(), time.perf_counter()
     for _ in range(repeat):
+        c = time.process_time()
         for p in paths:
             status = read_demo(p)["demos"].column("status")[0].as_py()
             statuses[status] = statuses.get(status, 0) + 1
+        passes.append(time.process_time() - c)
     cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    total = size * repeat
     return {"files": len(paths) * repeat, "bytes": total, "cpu_s": cpu, "wall_s": wall,
             "mb_per_s_core": total / 1e6 / cpu if cpu else float("inf"),
             "mb_per_s_wall": total / 1e6 / wall if wall else float("inf"),
+            "mb_per_s_core_passes": [round(size / 1e6 / c, 1) if c else float("inf") for c in passes],
+            "ms_per_demo": 1e3 * cpu / max(len(paths) * repeat, 1),
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "status": statuses}

@@ -54,6 +54,8 @@ def test_bench_ingest_reports(corpus_dir: Path):
     r = bench_ingest([corpus_dir / "libq2-test.dm2"], repeat=2)
     assert r["files"] == 2 and r["bytes"] == 2 * 7931
     assert r["mb_per_s_core"] > 0 and r["status"] == {"ok": 2}
+    assert len(r["mb_per_s_core_passes"]) == 2  # one figure per timed pass
+    assert r["ms_per_demo"] == pytest.approx(1e3 * r["cpu_s"] / 2)
 
 
 @pytest.mark.corpus
