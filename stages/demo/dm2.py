@@ -284,12 +284,15 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     if nf:
         cs_frame = np.where((before > 0) & (before >= nf), sf[-1] + 1, cs_frame)
     cols.set_configstring_rows(cs_frame.tolist(), cs_index.tolist(), cs_values)
-    items = np.flatnonzero((cs_index >= CS_ITEMS) & (cs_index < CS_PLAYERSKINS))
-    item_values = [cs_values[i] for i in items.tolist()]
-    # a pickup in frame k is named by the item's value once k frames were decoded
-    _fast_pickups(cols, st, f_ps[:nf, _PICKUP], f_valid[:nf], sf, f_off[:nf],
-                  lambda k, index: values_as_of(k + 1, index, before[items], cs_index[items],
-                                                item_values))
+    items = (cs_index >= CS_ITEMS) & (cs_index < CS_PLAYERSKINS)
+
+    def item_names(k: np.ndarray, index: np.ndarray) -> pa.Array:
+        """A pickup in frame k is named by the item's value once k frames were decoded."""
+        rows = np.flatnonzero(items & np.isin(cs_index, index))  # only the items picked up
+        return values_as_of(k + 1, index, before[rows], cs_index[rows],
+                            [cs_values[i] for i in rows.tolist()])
+
+    _fast_pickups(cols, st, f_ps[:nf, _PICKUP], f_valid[:nf], sf, f_off[:nf], item_names)
     _fast_events(cols, st, side, sf, cs, cs_values)
     cols.add_frame_arrays(np.full(nf, st.playernum, np.int64), np.ones(nf, bool), sf,
                           f_valid[:nf], f_ps[:nf])

@@ -67,6 +67,10 @@ def add_side_events(cols: DemoColumns, op: np.ndarray, key: np.ndarray, frame: n
     mz, te = (op == _MZ) | (op == _MZ2), op == _TE
     snd = (op == _SND) | (op == MVD_SOUND)
     cs_key, cs_index, cs_value = configstrings
+    sounds = np.flatnonzero((cs_index >= CS_SOUNDS) & (cs_index < CS_SOUNDS + MAX_SOUNDS))
+    if len(sounds) < len(cs_index):  # only the sound names go into the text table
+        cs_key, cs_index = cs_key[sounds], cs_index[sounds]
+        cs_value = [cs_value[i] for i in sounds.tolist()]
     named = f1 < MAX_SOUNDS
     sound_row = np.where(named, rows_as_of(key, np.where(named, f1, 0) + CS_SOUNDS, cs_key,
                                            cs_index, len(cs_value)), len(cs_value))
