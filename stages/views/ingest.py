@@ -136,12 +136,13 @@ def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
     points and ``max_entity_points`` other-entity points (defaults above)."""
     demos = select_demos(ctx.table("ingest", "demos"), max_demos)
     ids = demos["demo_id"].to_list()
-    frames = (pl.from_arrow(ctx.table("ingest", "frames")).filter(pl.col("demo_id").is_in(ids))
-                .filter(pl.col("valid").fill_null(False)).sort(["demo_id", "client", "frame"]))
+    shown = pl.col("demo_id").is_in(ids)  # (scans: only the shown demos' rows are read in)
+    frames = (ctx.scan("ingest", "frames").filter(shown).filter(pl.col("valid").fill_null(False))
+              .sort(["demo_id", "client", "frame"]).collect())
     stride = max(1, int(np.ceil(len(frames) / max(max_points, 1))))
-    ents = pl.from_arrow(ctx.table("ingest", "entities", columns=[
-        "demo_id", "frame", "number", "modelindex", "model", "origin_x", "origin_y", "origin_z"]))
-    events = pl.from_arrow(ctx.table("ingest", "events")).filter(pl.col("demo_id").is_in(ids))
+    ents = ctx.scan("ingest", "entities").filter(shown).select(
+        "demo_id", "frame", "number", "modelindex", "model", "origin_x", "origin_y", "origin_z").collect()
+    events = ctx.scan("ingest", "events").filter(shown).collect()
     maps: dict[str, list[np.ndarray]] = {}
     ent_budget = max_entity_points // max(len(ids), 1)
     for i, (demo_id, map_name) in enumerate(demos.select(["demo_id", "map"]).iter_rows()):
