@@ -20,6 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import jitcache  # noqa: F401  (first: drops compiled code older than its constants)
+
 from .delta import E, ENTITY_FIELDS, P, PLAYER_FIELDS
 from .fastevents import NONE  # "no value" in the side-message fields
 from .fastwire import (delta_entity, entity_bits, grow, i8, i16, i32, playerstate,  # noqa: F401

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import jitcache  # noqa: F401  (first: drops compiled code older than its constants)
+
 from .delta import STATS0
 from .protocol import U
 

@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import jitcache  # noqa: F401  (first: drops compiled code older than its constants)
+
 from .bytereader import ByteReader, DemoError
 from .delta import ENTITY_FIELDS, PLAYER_FIELDS
 from .dm2_fast import (delta_entity, entity_bits, i8, i16, i32, side_fields, skip_message, string_end,

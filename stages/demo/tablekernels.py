@@ -20,6 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import jitcache  # noqa: F401  (first: drops compiled code older than its constants)
+
 from .bytereader import ANGLE8_SCALE, ANGLE16_SCALE, COORD_SCALE
 from .delta import E, P, STATS0
 from .protocol import MAX_MODELS, MAX_STATS
