@@ -1,10 +1,11 @@
 """Columnar accumulators a decoder fills, turned into ``schemas.ingest`` tables.
 
 Decoders append raw wire integers (playerstates and entity states as the flat
-tuples of ``delta.py``); units, names and lookups are applied to whole numpy
-columns once, in ``to_tables``. Both the .dm2 and the .mvd2 decoder fill a
-:class:`DemoColumns`; the reader adds the file-level facts (``demo_id``,
-path, status).
+tuples of ``delta.py``, or whole state matrices from the compiled scans); units,
+names and lookups are applied to whole columns once, in ``to_tables`` (the
+state matrices are split into typed columns in one pass by ``tablekernels``).
+Both the .dm2 and the .mvd2 decoder fill a :class:`DemoColumns`; the reader adds
+the file-level facts (``demo_id``, path, status).
 """
 
 from __future__ import annotations

@@ -3,9 +3,11 @@
 ``scan`` walks the blocks and messages of a whole .dm2 in one compiled loop:
 it decodes every ``svc_frame`` (playerstate and packet entities against the
 16-frame ring, exactly as ``dm2.Dm2State.decode_frame``) straight into numpy
-arrays, and for every other message records only where it is, skipping it by
-its exact wire length. The rare messages (configstrings, prints, sounds, temp
-entities...) are then parsed by the Python parsers of ``messages.py``.
+arrays, and for every other message records where it is, skipping it by its
+exact wire length. Muzzle flashes, temp entities, sounds and configstring
+indices are decoded on the way (``side_fields``; ``fastevents`` makes their
+events); the rare messages (prints, layouts, serverdata...) are then parsed by
+the Python parsers of ``messages.py``.
 
 Primitives are one small function each taking ``(buf, offset)``. Bounds are
 checked once per message or composite (the buffer is padded so a composite

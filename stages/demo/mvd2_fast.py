@@ -2,10 +2,13 @@
 
 ``scan`` walks all blocks and messages in one compiled loop: every frame body
 (packet players and packet entities, with ``dm2_fast``'s entity primitives)
-goes straight into snapshot arrays, and every other message is only located
-and stepped over by its exact length. Those messages (serverdata strings,
-configstrings, prints, unicasts, multicasts, sounds; about 1,000 in 5 minutes
-of play) are then read, in stream order, by the Python decoder's own handlers.
+goes straight into snapshot arrays, with the poses of in-game players' entities;
+sounds, and unicast / multicast payloads made only of muzzle flashes, temp
+entities and sounds, are decoded into ``fx`` rows (``fastevents`` turns them into
+one event block). Every other message is only located and stepped over by its
+exact length: those (serverdata, configstrings, prints, layouts, payloads with
+anything else; a few hundred in 5 minutes of play) are then read, in stream
+order, by the Python decoder's own handlers, configstring values gathered at once.
 
 Any fault, or a second serverdata, makes the fast path give up (``None``):
 ``mvd2.decode_mvd2`` then runs the Python path, which names the exact fault.
