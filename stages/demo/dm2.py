@@ -28,15 +28,12 @@ import pyarrow as pa
 
 from .bytereader import ByteReader, DemoError
 from .columns import DemoColumns, repeat_string
-from .fastevents import IS_FAST_OP, add_side_events, nul_strings, values_as_of
+from .fastevents import IS_FAST_OP, add_side_events, nul_strings, rows_as_of, values_as_of
 from .delta import (ENTITY_ZERO, PLAYER_ZERO, STATS0, carry_over, parse_delta_entity,
                     parse_entity_bits, parse_playerstate)
 from .messages import DISPATCH_LIST
-try:  # the compiled fast path needs numba
-    from .dm2_fast import ERR as FAST_ERR
-    from .dm2_fast import scan_bytes
-except ImportError:  # pragma: no cover
-    FAST_ERR, scan_bytes = 2, None
+from .dm2_fast import ERR as FAST_ERR
+from .dm2_fast import scan_bytes
 from .protocol import (CS_ITEMS, CS_MAXCLIENTS, CS_PLAYERSKINS, DM2_END_OF_DEMO, MAX_CLIENTS,
                        MAX_CONFIGSTRINGS, MAX_EDICTS, MAX_MSGLEN, STAT_PICKUP_STRING, UPDATE_BACKUP,
                        UPDATE_MASK, U, Svc)
@@ -100,10 +97,7 @@ class Dm2State:
         self.ended = False
 
     def maxclients(self) -> int:
-        try:
-            return int(self.cols.configstrings[CS_MAXCLIENTS] or 0)
-        except ValueError:
-            return 0
+        return _int_or_0(self.cols.configstrings[CS_MAXCLIENTS])
 
     def delta_base(self, deltaframe: int) -> Frame | None:
         """The ring frame ``deltaframe`` if it arrived and decoded validly, else None."""
@@ -198,13 +192,11 @@ def parse_packet_entities(r: ByteReader, old: dict[int, tuple[int, ...]],
 def decode_dm2(buf: bytes, *, path: str = "", fast: bool | None = None) -> DemoColumns:
     """Decode a whole .dm2 buffer; faults end decoding with one ``errors`` entry.
 
-    See ``reader.py`` for the decoder contract. ``fast`` (default: when numba
-    is installed) first tries the compiled path (``dm2_fast``); a file it
-    cannot decode to the end is decoded by the Python path, which names the fault.
+    See ``reader.py`` for the decoder contract. ``fast`` (the default) first
+    tries the compiled path (``dm2_fast``); a file it cannot decode to the end is
+    decoded by the Python path, which names the fault.
     """
-    if fast is None:
-        fast = scan_bytes is not None
-    if fast:
+    if fast is None or fast:
         cols = decode_dm2_fast(buf)
         if cols is not None:
             return cols
@@ -323,8 +315,20 @@ def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarr
     before, key = side[:, 3], side[:, 1]
     frame = np.where(before > 0, sf[np.maximum(before - 1, 0)] if len(sf) else -1, -1)
     fields = side[:, 5:11]
-    add_side_events(cols, side[:, 0], key, frame, fields, st.maxclients(),
+    # maxclients (which flashes are players') as it stood when each message arrived
+    mc = np.flatnonzero(cs[:, 5] == CS_MAXCLIENTS)
+    rows = rows_as_of(key, np.full(len(key), CS_MAXCLIENTS), cs[mc, 1], cs[mc, 5])
+    maxclients = np.array([_int_or_0(cs_values[i]) for i in mc.tolist()] + [0], np.int64)[rows]
+    add_side_events(cols, side[:, 0], key, frame, fields, maxclients,
                     (cs[:, 1], cs[:, 5], cs_values))
+
+
+def _int_or_0(value: str | None) -> int:
+    """``Dm2State.maxclients``'s reading of a configstring value."""
+    try:
+        return int(value or 0)
+    except ValueError:
+        return 0
 
 
 def _const(value: str, n: int) -> pa.Array:

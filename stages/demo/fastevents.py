@@ -33,13 +33,14 @@ _TEXTS = pa.array(["player", "monster"]
 _MZ, _MZ2, _TE, _SND = int(Svc.MUZZLEFLASH), int(Svc.MUZZLEFLASH2), int(Svc.TEMP_ENTITY), int(Svc.SOUND)
 
 
-def rows_as_of(key: np.ndarray, index: np.ndarray, h_key: np.ndarray, h_index: np.ndarray,
-               n_values: int) -> np.ndarray:
+def rows_as_of(key: np.ndarray, index: np.ndarray, h_key: np.ndarray,
+               h_index: np.ndarray) -> np.ndarray:
     """For each query (stream position ``key``, configstring ``index``), the row of the
-    history ``h_*`` (``n_values`` rows) that last set that index before that position:
-    what a client's table held when the message arrived; ``n_values`` where none did."""
+    history ``h_*`` that last set that index before that position: what a client's
+    table held when the message arrived; ``len(h_key)`` where none did."""
     key, index, h_key, h_index = (np.asarray(a, np.int64) for a in (key, index, h_key, h_index))
-    if not len(h_key):
+    n_values = len(h_key)
+    if not n_values:
         return np.full(len(key), n_values, np.int64)
     order = np.lexsort((h_key, h_index))
     hk = h_index[order] * (1 << 40) + h_key[order]
@@ -51,7 +52,7 @@ def rows_as_of(key: np.ndarray, index: np.ndarray, h_key: np.ndarray, h_index: n
 def values_as_of(key: np.ndarray, index: np.ndarray, h_key: np.ndarray, h_index: np.ndarray,
                  h_value: list[str | None]) -> pa.Array:
     """``rows_as_of`` as the values themselves (null where none was set)."""
-    rows = rows_as_of(key, index, h_key, h_index, len(h_value))
+    rows = rows_as_of(key, index, h_key, h_index)
     return pa.array(list(h_value) + [None], pa.string()).take(pa.array(rows))
 
 
@@ -71,9 +72,8 @@ def add_side_events(cols: DemoColumns, op: np.ndarray, key: np.ndarray, frame: n
     if len(sounds) < len(cs_index):  # only the sound names go into the text table
         cs_key, cs_index = cs_key[sounds], cs_index[sounds]
         cs_value = [cs_value[i] for i in sounds.tolist()]
-    named = f1 < MAX_SOUNDS
-    sound_row = np.where(named, rows_as_of(key, np.where(named, f1, 0) + CS_SOUNDS, cs_key,
-                                           cs_index, len(cs_value)), len(cs_value))
+    sound_row = np.full(len(op), len(cs_value), np.int64)  # (sound indices are u8 < MAX_SOUNDS)
+    sound_row[snd] = rows_as_of(key[snd], f1[snd] + CS_SOUNDS, cs_key, cs_index)
     text = np.where(op == _MZ, 0, np.where(op == _MZ2, 1,
                                            np.where(te, 2 + f0, len(_TEXTS) + sound_row)))
     texts = pa.concat_arrays([_TEXTS, pa.array(list(cs_value) + [None], pa.string())])

@@ -1,65 +1,79 @@
-"""Drop stale compiled decoders before numba loads them.
+"""One numba cache per version of the sources the compiled decoders depend on.
 
 numba's on-disk cache (``cache=True``) is keyed by the source file of each
 compiled function, but the constants it freezes into the machine code come
 from other modules too (``protocol.py``'s message numbers and flag bits,
 ``delta.py``'s field positions). Edit one of those and numba would go on
-loading code compiled with the old values. So the compiled modules import
-this first: it hashes every source the compiled code depends on and, when
-that hash differs from the one stored beside the cache, deletes the cache
-files of the compiled modules, which numba then rebuilds.
+loading code compiled with the old values. So the compiled modules import this
+first: it points numba's cache at a folder named by a hash of every source the
+compiled code depends on. Code built from other sources (an older checkout, or
+a process that imported the old files before an edit and compiles later) lives
+in another folder and is never loaded; a changed source costs one recompile
+(about 20 s).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import shutil
+import tempfile
+import time
 from pathlib import Path
+
+import numba
 
 _HERE = Path(__file__).resolve().parent
 #: sources whose values end up inside compiled code
 SOURCES = ("protocol.py", "delta.py", "bytereader.py", "fastwire.py", "dm2_fast.py", "mvd2_fast.py",
            "mvd_messages.py", "fastevents.py", "tablekernels.py", "jitcache.py")
-#: modules with ``@njit(cache=True)`` functions
-COMPILED = ("fastwire", "dm2_fast", "mvd2_fast", "tablekernels")
-STAMP = "jit-sources.sha256"
+PREFIX = "q2imitate-jit-"
+KEEP_DAYS = 7  # caches of other source versions unused this long are deleted
 
 
 def sources_digest(folder: Path = _HERE) -> str:
     h = hashlib.sha256()
     for name in SOURCES:
         h.update(name.encode() + b"\0" + (folder / name).read_bytes())
-    return h.hexdigest()
+    return h.hexdigest()[:16]
 
 
-def drop_if_stale(folder: Path = _HERE) -> bool:
-    """Delete the compiled modules' cache files if the sources changed; True if it did.
+def cache_dir(folder: Path = _HERE, environ=os.environ) -> Path:
+    """``<base>/q2imitate-jit-<digest>``; the base is ``NUMBA_CACHE_DIR`` if the user set it, else
+    ``__pycache__`` beside the sources (a worker inherits the parent's choice)."""
+    env = environ.get("NUMBA_CACHE_DIR")
+    if env and Path(env).name.startswith(PREFIX):  # chosen by this module in a parent process
+        base = Path(env).parent
+    else:
+        base = Path(env) if env else folder / "__pycache__"
+    return base / f"{PREFIX}{sources_digest(folder)}"
 
-    Only numba's default place is looked after (``__pycache__`` beside the sources);
-    a cache moved elsewhere with ``NUMBA_CACHE_DIR`` is not checked."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return False
-    cache = folder / "__pycache__"
-    stamp = cache / STAMP
-    digest = sources_digest(folder)
+
+def _writable(path: Path) -> bool:
     try:
-        if stamp.read_text() == digest:
-            return False
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            return True
     except OSError:
-        pass
-    dropped = False
-    for stem in COMPILED:
-        for f in list(cache.glob(f"{stem}.*.nbi")) + list(cache.glob(f"{stem}.*.nbc")):
-            f.unlink(missing_ok=True)
-            dropped = True
-    try:
-        cache.mkdir(exist_ok=True)
-        tmp = cache / f"{STAMP}.{os.getpid()}.tmp"
-        tmp.write_text(digest)
-        tmp.replace(stamp)
-    except OSError:  # a read-only install: numba cannot cache there either
-        pass
-    return dropped
+        return False
 
 
-drop_if_stale()
+def use_cache_for_these_sources(folder: Path = _HERE) -> Path:
+    """Point numba (this process and the workers it starts) at ``cache_dir``."""
+    path = cache_dir(folder)
+    if not _writable(path):  # a read-only install: a per-user temporary place
+        path = Path(tempfile.gettempdir()) / path.name
+        path.mkdir(parents=True, exist_ok=True)
+    numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"] = str(path)
+    os.utime(path)  # in use: not pruned below
+    cutoff = time.time() - KEEP_DAYS * 86400
+    for old in path.parent.glob(f"{PREFIX}*"):
+        try:
+            if old != path and old.stat().st_mtime < cutoff:
+                shutil.rmtree(old, ignore_errors=True)
+        except OSError:
+            pass
+    return path
+
+
+use_cache_for_these_sources()

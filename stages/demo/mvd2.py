@@ -48,10 +48,7 @@ from .delta import E, ENTITY_ZERO, P, PLAYER_ZERO, parse_delta_entity, parse_ent
 from .messages import DISPATCH
 from .mvd_messages import (MvdColumns, PayloadView, atoi, check_range, finish_arrays,
                            parse_packet_playerstate, parse_svc_payload)
-try:  # the compiled fast path needs numba
-    from .mvd2_fast import decode_fast
-except ImportError:  # pragma: no cover - numba is a dependency
-    decode_fast = None  # type: ignore[assignment]
+from .mvd2_fast import decode_fast
 from .protocol import (CS_MAXCLIENTS, CS_PLAYERSKINS, CS_SOUNDS, MAX_CLIENTS, MAX_CONFIGSTRINGS,
                        MAX_EDICTS, MAX_SOUNDS, MVD_CLIENTNUM_NONE, MVD_MAGIC, MVD_MAX_MSGLEN,
                        MVD_SVCMD_BITS, MVD_SVCMD_MASK, MVF, PM_NORMAL, PPS, PROTOCOL_VERSION_MVD,
@@ -281,10 +278,10 @@ class MvdDecoder:
                       np.concatenate(self._e_state) if self._e_count
                       else np.zeros((0, len(ENTITY_ZERO)), np.int64))
 
+    # ---- messages ----------------------------------------------------------------
+
     def _parse_nop(self, r: ByteReader, extra: int) -> None:
         """No body."""
-
-    # ---- messages ----------------------------------------------------------------
 
     def _view(self, client: int | None) -> PayloadView:
         return PayloadView(self.cols, self._event_frame(), client, self.names, self.maxclients)
@@ -381,8 +378,8 @@ def decode_mvd2(buf: bytes, *, path: str = "", fast: bool | None = None) -> MvdC
     """Decode a whole (inflated) .mvd2 buffer into columns (``reader.py`` contract).
 
     The first fault ends decoding with one ``errors`` entry at its byte
-    offset; everything decoded before it is kept. ``fast`` (default: when
-    numba is installed) first tries the compiled path (``mvd2_fast``); a file
+    offset; everything decoded before it is kept. ``fast`` (the default)
+    first tries the compiled path (``mvd2_fast``); a file
     it cannot decode to the end goes through the Python path, which names the
     fault.
 
@@ -401,7 +398,7 @@ def decode_mvd2(buf: bytes, *, path: str = "", fast: bool | None = None) -> MvdC
         Filled columns; ``reader.decode_bytes`` adds ids and status and calls
         ``to_tables``.
     """
-    if (fast is None and decode_fast is not None) or fast:
+    if fast is None or fast:
         cols = decode_fast(buf, MvdDecoder) if buf[:4] == MVD_MAGIC else None
         if cols is not None:
             return cols

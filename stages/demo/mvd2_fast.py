@@ -43,7 +43,8 @@ OK, ERR = 0, 1
 SIDE_WIDTH = 7  # op, extra bits, offset of the command byte, block end, frames before,
 #                 frames before the block, offset after the message
 FX_WIDTH = 11  # op (svc op, or fastevents.MVD_SOUND), offset, frames before the block,
-#               frames before, 0, then the six fields of dm2_fast.side_fields
+#               frames before, unused (0), then the six fields of dm2_fast.side_fields
+#               (at 5:11, where side_fields writes them)
 
 # MVD ops and flag bits as plain ints (numba folds globals into the compiled code)
 _NOP, _SERVERDATA, _CONFIGSTRING, _FRAME = int(Mvd.NOP), int(Mvd.SERVERDATA), int(Mvd.CONFIGSTRING), \
@@ -411,7 +412,7 @@ def _side_messages(dec, cols: MvdColumns, buf: bytes, b: np.ndarray, side: np.nd
             cols.event_key = at  # events sort by stream position among the scan's blocks
             if op == _CONFIGSTRING:
                 k, v = next(cs_values)
-                dec.set_configstring(before, k, v)  # (before: the frame of its block)
+                dec.set_configstring(before, k, v)  # (before: MvdDecoder.frame_count when it is read)
                 if CS_SOUNDS <= k < CS_SOUNDS + MAX_SOUNDS:
                     key.append(at), index.append(k), value.append(v)
                 continue

@@ -226,7 +226,7 @@ def player_entities(p_frame: np.ndarray, p_client: np.ndarray, p_state: np.ndarr
     """
     sel = np.flatnonzero(p_state[:, P["pm_type"]] == PM_NORMAL)
     key = p_frame[sel] * 256 + p_client[sel]
-    if len(key) > 1 and (key[1:] < key[:-1]).any():  # the scan gives them sorted already
+    if len(key) > 1 and (key[1:] < key[:-1]).any():  # (snapshots come in frame order)
         order = np.argsort(key, kind="stable")
         key, sel = key[order], sel[order]
     if not len(key):

@@ -178,3 +178,25 @@ def test_compiled_path_equals_python_path(demo):
     a, b = fast.to_tables("id", "p"), dm2.decode_dm2_python(buf).to_tables("id", "p")
     for name in a:
         assert a[name].equals(b[name]), name
+
+
+@pytest.mark.corpus
+def test_compiled_path_reads_maxclients_as_it_stood(corpus_dir: Path):
+    """Which muzzle flashes are a player's depends on maxclients when the flash arrived:
+    a CS_MAXCLIENTS change at the end must not rename the flashes before it (the fast
+    path once used the final value). libq2-testduel has 400 flashes of entities > 1."""
+    import struct
+
+    from stages.demo.protocol import CS_MAXCLIENTS
+
+    buf = (corpus_dir / "libq2-testduel.dm2").read_bytes()
+    end = len(buf) - 4
+    assert struct.unpack_from("<i", buf, end)[0] == -1  # the end-of-demo marker
+    msg = bytes([Svc.CONFIGSTRING]) + struct.pack("<h", CS_MAXCLIENTS) + b"1\0"
+    edited = buf[:end] + struct.pack("<i", len(msg)) + msg + buf[end:]
+    fast, ref = dm2.decode_dm2_fast(edited), dm2.decode_dm2_python(edited)
+    assert fast is not None
+    a, b = fast.to_tables("id", "p")["events"], ref.to_tables("id", "p")["events"]
+    assert a.equals(b)
+    flashes = pl.from_arrow(b).filter(pl.col("kind") == "muzzleflash")
+    assert flashes["client"].null_count() < flashes.height  # players' flashes kept their client

@@ -1,9 +1,12 @@
-"""jitcache: compiled decoders are rebuilt when a constant they froze in changes."""
+"""jitcache: compiled decoders built from other sources are never loaded."""
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
+
+import numba
 
 from stages.demo import jitcache
 
@@ -13,39 +16,32 @@ HERE = Path(jitcache.__file__).parent
 def _copy_sources(tmp_path: Path) -> Path:
     for name in jitcache.SOURCES:
         shutil.copy(HERE / name, tmp_path / name)
-    cache = tmp_path / "__pycache__"
-    cache.mkdir()
-    return cache
+    return tmp_path
 
 
-def _fake_compiled(cache: Path) -> list[Path]:
-    files = [cache / "dm2_fast.scan-180.py311.nbi", cache / "dm2_fast.scan-180.py311.1.nbc",
-             cache / "tablekernels.split_entities-52.py311.nbi"]
-    for f in files:
-        f.write_bytes(b"compiled")
-    return files
+def test_the_cache_folder_follows_every_source_the_compiled_code_depends_on(tmp_path: Path):
+    src = _copy_sources(tmp_path)
+    env: dict[str, str] = {}
+    first = jitcache.cache_dir(src, env)
+    assert first == src / "__pycache__" / f"q2imitate-jit-{jitcache.sources_digest(src)}"
+    assert jitcache.cache_dir(src, env) == first  # same sources, same folder
+    proto = src / "protocol.py"
+    proto.write_text(proto.read_text() + "\nUPDATE_BACKUP_EXTRA = 1\n")  # a constant changes
+    assert jitcache.cache_dir(src, env) != first
 
 
-def test_cache_is_kept_while_the_sources_stay_the_same(tmp_path: Path, monkeypatch):
-    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    cache = _copy_sources(tmp_path)
-    jitcache.drop_if_stale(tmp_path)  # first look: stamps the sources
-    files = _fake_compiled(cache)
-    other = cache / "protocol.cpython-311.pyc"
-    other.write_bytes(b"bytecode")
-    assert jitcache.drop_if_stale(tmp_path) is False
-    assert all(f.exists() for f in files)
+def test_a_user_cache_dir_is_the_base_and_workers_inherit_the_choice(tmp_path: Path):
+    (tmp_path / "src").mkdir()
+    src = _copy_sources(tmp_path / "src")
+    user = {"NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    mine = jitcache.cache_dir(src, user)
+    assert mine.parent == tmp_path / "numba"
+    # a worker started with the parent's NUMBA_CACHE_DIR lands in the same folder
+    assert jitcache.cache_dir(src, {"NUMBA_CACHE_DIR": str(mine)}) == mine
 
 
-def test_a_changed_constant_drops_the_compiled_modules_only(tmp_path: Path, monkeypatch):
-    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    cache = _copy_sources(tmp_path)
-    jitcache.drop_if_stale(tmp_path)
-    files = _fake_compiled(cache)
-    other = cache / "protocol.cpython-311.pyc"
-    other.write_bytes(b"bytecode")
-    proto = tmp_path / "protocol.py"
-    proto.write_text(proto.read_text() + "\nUPDATE_BACKUP_EXTRA = 1\n")
-    assert jitcache.drop_if_stale(tmp_path) is True
-    assert not any(f.exists() for f in files) and other.exists()
-    assert jitcache.drop_if_stale(tmp_path) is False  # stamped again: nothing more to drop
+def test_importing_the_decoders_points_numba_there():
+    import stages.demo.dm2_fast  # noqa: F401
+
+    assert numba.config.CACHE_DIR == os.environ["NUMBA_CACHE_DIR"]
+    assert Path(numba.config.CACHE_DIR).name == f"q2imitate-jit-{jitcache.sources_digest()}"
