@@ -10,6 +10,7 @@ the file-level facts (``demo_id``, path, status).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -373,8 +374,8 @@ def _cast(a: np.ndarray, dtype) -> np.ndarray:
 def _pooled(shape, dtype) -> np.ndarray:
     """An uninitialised array in memory from Arrow's pool (reused across demos)."""
     dtype = np.dtype(dtype)
-    out = np.frombuffer(pa.allocate_buffer(int(np.prod(shape)) * dtype.itemsize), dtype)
-    return out.reshape(shape)
+    n = math.prod(shape) if isinstance(shape, tuple) else shape
+    return np.frombuffer(pa.allocate_buffer(n * dtype.itemsize), dtype).reshape(shape)
 
 
 def _table(cols: dict[str, Any], schema: pa.Schema) -> pa.Table:

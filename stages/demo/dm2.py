@@ -280,7 +280,9 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
 
     def item_names(k: np.ndarray, index: np.ndarray) -> pa.Array:
         """A pickup in frame k is named by the item's value once k frames were decoded."""
-        rows = np.flatnonzero(items & np.isin(cs_index, index))  # only the items picked up
+        picked = np.zeros(MAX_CONFIGSTRINGS, bool)
+        picked[index] = True
+        rows = np.flatnonzero(items & picked[cs_index])  # only the items picked up
         return values_as_of(k + 1, index, before[rows], cs_index[rows],
                             [cs_values[i] for i in rows.tolist()])
 
