@@ -36,7 +36,7 @@ def decode(paths: list[Path], repeat: int = 1) -> dict:
 def main() -> None:
     if SHARED.is_dir():
         paths = sorted(p for p in SHARED.iterdir() if p.suffix in (".dm2", ".mvd2"))
-        print(json.dumps({"bench": "decode shared corpus x5", **decode(paths, repeat=5)}))
+        print(json.dumps({"bench": "decode shared corpus x10", **decode(paths, repeat=10)}))
     else:
         print(json.dumps({"bench": "decode shared corpus", "skipped": "needs ../shared/corpus"}))
     from stages.demo.synth import bench_corpus

@@ -143,12 +143,13 @@ def bench_ingest(paths: Iterable[str | Path], *, repeat: int = 1) -> dict:
     ``mb_per_s_core`` is file megabytes (10**6) per second of this process's CPU
     time (so it is per core and not skewed by a loaded machine); ``mb_per_s_wall``
     uses wall time; ``mb_per_s_core_passes`` gives each pass's figure (the spread
-    shows how steady the machine was). Every file is decoded once before timing, as
+    shows how steady the machine was) and ``mb_per_s_core_median_pass`` their median. Every file is decoded once before timing, as
     a worker of a corpus run has done after its first demos: the compiled paths are
     loaded, and the process holds its working memory.
 
     Returns ``{"files", "bytes", "cpu_s", "wall_s", "mb_per_s_core", "mb_per_s_wall",
-    "mb_per_s_core_passes", "ms_per_demo", "peak_rss_mb", "status"}``.
+    "mb_per_s_core_passes", "mb_per_s_core_median_pass", "ms_per_demo", "peak_rss_mb",
+    "status"}``.
     """
     paths = [Path(p) for p in paths]
     for p in paths:
@@ -169,6 +170,8 @@ def bench_ingest(paths: Iterable[str | Path], *, repeat: int = 1) -> dict:
             "mb_per_s_core": total / 1e6 / cpu if cpu else float("inf"),
             "mb_per_s_wall": total / 1e6 / wall if wall else float("inf"),
             "mb_per_s_core_passes": [round(size / 1e6 / c, 1) if c else float("inf") for c in passes],
+            "mb_per_s_core_median_pass": size / 1e6 / sorted(passes)[len(passes) // 2]
+            if passes and sorted(passes)[len(passes) // 2] else float("inf"),
             "ms_per_demo": 1e3 * cpu / max(len(paths) * repeat, 1),
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "status": statuses}
