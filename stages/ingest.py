@@ -53,7 +53,7 @@ MAX_LISTED = 10
 
 STAGE = Stage(
     name="ingest",
-    version="3",
+    version="4",  # 4: sound names and muzzle-flash clients as of the message (fast path)
     params=Params,
     outputs=TABLES,
     run_item=run_item,

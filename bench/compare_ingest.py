@@ -1,0 +1,80 @@
+"""Decode speed of this checkout against another revision, measured in one run.
+
+    python -m bench.compare_ingest d04f223 [--rounds 3] [--passes 10] [--corpus DIR]
+
+The other revision is checked out into a temporary git worktree. Both decode the
+same files with the same harness (every file once to warm up, then ``passes``
+timed passes, CPU time), in fresh processes taking turns, so a machine that
+speeds up or slows down during the run affects both alike. Prints one JSON line
+per process and a summary with the ratio of the median passes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+HARNESS = """
+import glob, json, os, sys, time
+sys.path.insert(0, os.getcwd())
+from stages.demo.reader import read_demo
+paths = sorted(p for p in glob.glob(os.path.join(sys.argv[1], "*")) if p.endswith((".dm2", ".mvd2")))
+size = sum(os.path.getsize(p) for p in paths)
+for p in paths:
+    read_demo(p)
+passes = []
+for _ in range(int(sys.argv[2])):
+    t = time.process_time()
+    for p in paths:
+        read_demo(p)
+    passes.append(time.process_time() - t)
+print(json.dumps({"files": len(paths), "bytes": size, "passes_s": passes}))
+"""
+
+
+def _run(checkout: Path, corpus: Path, passes: int) -> dict:
+    out = subprocess.run([sys.executable, "-c", HARNESS, str(corpus), str(passes)], cwd=checkout,
+                         check=True, capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("rev", help="git revision to compare with, e.g. a commit or a tag")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--passes", type=int, default=10)
+    ap.add_argument("--corpus", type=Path, default=ROOT / ".." / "shared" / "corpus")
+    args = ap.parse_args(argv)
+    corpus = args.corpus.resolve()
+    with tempfile.TemporaryDirectory() as tmp:
+        other = Path(tmp) / "other"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(other), args.rev],
+                       check=True)
+        try:
+            _run(other, corpus, 1)  # compiles (or loads) the other revision's decoders
+            times: dict[str, list[float]] = {"this": [], args.rev: []}
+            for _ in range(args.rounds):
+                for name, checkout in ((args.rev, other), ("this", ROOT)):
+                    r = _run(checkout, corpus, args.passes)
+                    med = statistics.median(r["passes_s"])
+                    times[name].append(med)
+                    print(json.dumps({"checkout": name, "median_pass_s": round(med, 4),
+                                      "mb_per_s_core": round(r["bytes"] / 1e6 / med, 1)}), flush=True)
+            size = r["bytes"]
+            summary = {name: {"median_pass_s": round(statistics.median(v), 4),
+                              "mb_per_s_core": round(size / 1e6 / statistics.median(v), 1)}
+                       for name, v in times.items()}
+            summary["speedup"] = round(statistics.median(times[args.rev]) / statistics.median(times["this"]), 2)
+            print(json.dumps({"bench": f"decode {corpus.name}: this checkout vs {args.rev}", **summary}))
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(other)], check=False)
+
+
+if __name__ == "__main__":
+    main()
