@@ -241,7 +241,7 @@ class Runner:
         rows = {}
         for name, schema in p.stage.outputs.items():
             table = conform(tables[name], schema, f"{p.stage.name}.{name}")
-            pq.write_table(table, tmp / TABLE_FILE.format(table=name), **itm.WRITE_OPTS)
+            pq.write_table(table, tmp / TABLE_FILE.format(table=name), **itm.write_options(schema))
             rows[name] = table.num_rows
         return rows
 
