@@ -6,7 +6,11 @@ The other revision is checked out into a temporary git worktree. Both decode the
 same files with the same harness (every file once to warm up, then ``passes``
 timed passes, CPU time), in fresh processes taking turns, so a machine that
 speeds up or slows down during the run affects both alike. Prints one JSON line
-per process and a summary with the ratio of the median passes.
+per process and a summary: the ratio of the median passes (and of the fastest),
+and each round's median, whose spread says how far to trust the ratio. A pass
+over the shared corpus takes about 50 ms, so use enough passes and rounds (the
+defaults): comparing a checkout with itself gave ratios of 1.05-1.19 with 2
+passes in 1-2 rounds.
 """
 
 from __future__ import annotations
@@ -39,9 +43,11 @@ print(json.dumps({"files": len(paths), "bytes": size, "passes_s": passes}))
 
 
 def _run(checkout: Path, corpus: Path, passes: int) -> dict:
-    out = subprocess.run([sys.executable, "-c", HARNESS, str(corpus), str(passes)], cwd=checkout,
-                         check=True, capture_output=True, text=True).stdout
-    return json.loads(out.strip().splitlines()[-1])
+    done = subprocess.run([sys.executable, "-c", HARNESS, str(corpus), str(passes)], cwd=checkout,
+                          capture_output=True, text=True)
+    if done.returncode:
+        sys.exit(f"decoding in {checkout} failed:\n{done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -58,19 +64,24 @@ def main(argv: list[str] | None = None) -> None:
                        check=True)
         try:
             _run(other, corpus, 1)  # compiles (or loads) the other revision's decoders
-            times: dict[str, list[float]] = {"this": [], args.rev: []}
+            passes: dict[str, list[float]] = {"this": [], args.rev: []}
+            rounds: dict[str, list[float]] = {"this": [], args.rev: []}
             for _ in range(args.rounds):
                 for name, checkout in ((args.rev, other), ("this", ROOT)):
                     r = _run(checkout, corpus, args.passes)
-                    med = statistics.median(r["passes_s"])
-                    times[name].append(med)
-                    print(json.dumps({"checkout": name, "median_pass_s": round(med, 4),
-                                      "mb_per_s_core": round(r["bytes"] / 1e6 / med, 1)}), flush=True)
+                    passes[name] += r["passes_s"]
+                    rounds[name].append(statistics.median(r["passes_s"]))
+                    print(json.dumps({"checkout": name, "median_pass_s": round(rounds[name][-1], 4),
+                                      "mb_per_s_core": round(r["bytes"] / 1e6 / rounds[name][-1], 1)}),
+                          flush=True)
             size = r["bytes"]
             summary = {name: {"median_pass_s": round(statistics.median(v), 4),
+                              "min_pass_s": round(min(v), 4),
+                              "round_medians_s": [round(x, 4) for x in rounds[name]],
                               "mb_per_s_core": round(size / 1e6 / statistics.median(v), 1)}
-                       for name, v in times.items()}
-            summary["speedup"] = round(statistics.median(times[args.rev]) / statistics.median(times["this"]), 2)
+                       for name, v in passes.items()}
+            summary["speedup"] = round(statistics.median(passes[args.rev]) / statistics.median(passes["this"]), 2)
+            summary["speedup_min"] = round(min(passes[args.rev]) / min(passes["this"]), 2)
             print(json.dumps({"bench": f"decode {corpus.name}: this checkout vs {args.rev}", **summary}))
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(other)], check=False)

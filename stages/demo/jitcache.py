@@ -9,7 +9,9 @@ first: it points numba's cache at a folder named by a hash of every source the
 compiled code depends on. Code built from other sources (an older checkout, or
 a process that imported the old files before an edit and compiles later) lives
 in another folder and is never loaded; a changed source costs one recompile
-(about 20 s).
+(about 20 s). numba's cache folder is one per process, so ``stages/neural_gas.py``
+caches there too (its code depends on its own source only, and recompiles in a
+few seconds after such an edit).
 """
 
 from __future__ import annotations
@@ -58,22 +60,35 @@ def _writable(path: Path) -> bool:
         return False
 
 
-def use_cache_for_these_sources(folder: Path = _HERE) -> Path:
-    """Point numba (this process and the workers it starts) at ``cache_dir``."""
+def use_cache_for_these_sources(folder: Path = _HERE) -> Path | None:
+    """Point numba (this process and the workers it starts) at ``cache_dir``; None, and
+    numba's own choice, if neither that nor a per-user fallback can be written."""
     path = cache_dir(folder)
-    if not _writable(path):  # a read-only install: a per-user temporary place
-        path = Path(tempfile.gettempdir()) / path.name
-        path.mkdir(parents=True, exist_ok=True)
+    if not _writable(path):  # a read-only install: this user's cache folder
+        path = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "q2imitate" / path.name
+        if not _writable(path):
+            return None
     numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"] = str(path)
-    os.utime(path)  # in use: not pruned below
+    try:
+        os.utime(path)  # in use: not pruned below
+        _prune(path, folder)
+    except OSError:
+        pass
+    return path
+
+
+def _prune(path: Path, folder: Path) -> None:
+    """Delete caches of other source versions unused for KEEP_DAYS, and the files numba
+    kept beside the sources before this module existed (never loaded now)."""
     cutoff = time.time() - KEEP_DAYS * 86400
     for old in path.parent.glob(f"{PREFIX}*"):
-        try:
-            if old != path and old.stat().st_mtime < cutoff:
-                shutil.rmtree(old, ignore_errors=True)
-        except OSError:
-            pass
-    return path
+        if old != path and old.stat().st_mtime < cutoff:
+            shutil.rmtree(old, ignore_errors=True)
+    for pycache in (folder / "__pycache__", folder.parent / "__pycache__"):
+        for f in [*pycache.glob("*.nbi"), *pycache.glob("*.nbc"), pycache / "jit-sources.sha256"]:
+            f.unlink(missing_ok=True)
+        for d in pycache.glob("jit-*"):
+            shutil.rmtree(d, ignore_errors=True)
 
 
 use_cache_for_these_sources()

@@ -45,3 +45,18 @@ def test_importing_the_decoders_points_numba_there():
 
     assert numba.config.CACHE_DIR == os.environ["NUMBA_CACHE_DIR"]
     assert Path(numba.config.CACHE_DIR).name == f"q2imitate-jit-{jitcache.sources_digest()}"
+
+
+def test_a_read_only_install_caches_in_the_users_cache_folder(tmp_path: Path, monkeypatch):
+    (tmp_path / "src").mkdir()
+    src = _copy_sources(tmp_path / "src")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "home-cache"))
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setattr(numba.config, "CACHE_DIR", numba.config.CACHE_DIR)  # restored after
+    real = jitcache._writable
+    monkeypatch.setattr(jitcache, "_writable", lambda p: False if src in p.parents else real(p))
+    got = jitcache.use_cache_for_these_sources(src)
+    assert got == tmp_path / "home-cache" / "q2imitate" / f"q2imitate-jit-{jitcache.sources_digest(src)}"
+    assert numba.config.CACHE_DIR == str(got) and os.environ["NUMBA_CACHE_DIR"] == str(got)
+    monkeypatch.setattr(jitcache, "_writable", lambda p: False)
+    assert jitcache.use_cache_for_these_sources(src) is None  # nowhere to write: numba decides
