@@ -305,7 +305,7 @@ def _fast_pickups(cols: DemoColumns, st: Dm2State, stat: np.ndarray, valid: np.n
     n = len(hit)
     item = item_names(hit, stat[hit])
     cols.add_event_block(offs[hit], {
-        "frame": sf[hit], "kind": _const("pickup", n),
+        "frame": sf[hit], "kind": repeat_string("pickup", n),
         "client": np.full(n, st.playernum, np.int16), "index": stat[hit].astype(np.int32),
         "item": item, "text": item})
 
@@ -331,7 +331,3 @@ def _int_or_0(value: str | None) -> int:
         return int(value or 0)
     except ValueError:
         return 0
-
-
-def _const(value: str, n: int) -> pa.Array:
-    return repeat_string(value, n)
