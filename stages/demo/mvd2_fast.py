@@ -33,8 +33,7 @@ from .mvd_messages import (_PPS_BLEND, _PPS_FOV, _PPS_GUNANGLES, _PPS_GUNOFFSET,
                            _PPS_M_ORIGIN, _PPS_M_ORIGIN2, _PPS_M_TYPE, _PPS_RDFLAGS, _PPS_STATS,
                            _PPS_VIEWANGLE2, _PPS_VIEWANGLES, _PPS_VIEWOFFSET, _PPS_WEAPONFRAME,
                            _PPS_WEAPONINDEX, _POSE, MvdColumns, finish_arrays)
-from .protocol import (CS_MAXCLIENTS, CS_SOUNDS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MAX_SOUNDS,
-                       MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, PM_NORMAL, PPS, SND, Mvd, Svc)
+from .protocol import (CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, PM_NORMAL, PPS, SND, Mvd, Svc)
 
 NE, NP = len(ENTITY_FIELDS), len(PLAYER_FIELDS)
 _PPS_REMOVE = int(PPS.REMOVE)
@@ -399,12 +398,12 @@ def decode_fast(buf: bytes, decoder_cls: type) -> MvdColumns | None:
 
 def _side_messages(dec, cols: MvdColumns, buf: bytes, b: np.ndarray, side: np.ndarray):
     """The messages the scan left, through the Python decoder's handlers in stream order
-    (configstrings from values gathered at once); -> the history of sound configstrings
+    (configstrings from values gathered at once); -> the history of configstrings set
     (stream positions, indices, values), or None if a message does not read as located."""
     cs_rows = side[:, 0] == _CONFIGSTRING
     at = side[cs_rows, 2]
-    cs_at = (b[at + 1].astype(np.int64) | (b[at + 2].astype(np.int64) << 8)).tolist()
-    cs_values = iter(zip(cs_at, nul_strings(buf, at + 3, side[cs_rows, 6])))
+    cs_index = (b[at + 1].astype(np.int64) | (b[at + 2].astype(np.int64) << 8)).tolist()
+    cs_values = iter(zip(cs_index, nul_strings(buf, at + 3, side[cs_rows, 6])))
     key, index, value = [], [], []
     try:
         for op, extra, at, end, before, block_before, after in side.tolist():
@@ -413,15 +412,14 @@ def _side_messages(dec, cols: MvdColumns, buf: bytes, b: np.ndarray, side: np.nd
             if op == _CONFIGSTRING:
                 k, v = next(cs_values)
                 dec.set_configstring(before, k, v)  # (before: MvdDecoder.frame_count when it is read)
-                if CS_SOUNDS <= k < CS_SOUNDS + MAX_SOUNDS:
-                    key.append(at), index.append(k), value.append(v)
+                key.append(at), index.append(k), value.append(v)
                 continue
             r = ByteReader(buf, at + 1, end)
             if op == _SERVERDATA:
                 dec.parse_serverdata_header(r, extra)
-                for k, v in enumerate(cols.configstrings[CS_SOUNDS:CS_SOUNDS + MAX_SOUNDS]):
+                for k, v in enumerate(cols.configstrings):
                     if v is not None:
-                        key.append(at), index.append(CS_SOUNDS + k), value.append(v)
+                        key.append(at), index.append(k), value.append(v)
             else:
                 dec.handler(op)(r, extra)
             if r.offset != after:
