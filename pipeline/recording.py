@@ -371,19 +371,19 @@ def grid(*parts: Any, columns: int | None = None, name: str | None = None) -> rr
     return rrb.Grid(*parts, grid_columns=columns, name=name)
 
 
-def layout(root: Any, *, timeline: str | None = TIME, follow: bool = False) -> rrb.Blueprint:
+def layout(root: Any, *, timeline: str | None = TIME) -> rrb.Blueprint:
     """The recording's blueprint: ``root`` fills the viewport, side panels folded.
 
-    The time panel opens on ``timeline``; ``follow`` puts the cursor at the
-    end (everything "so far" visible), else at the start. ``timeline=None``
-    hides the panel (recordings without time). Not ``collapsed``: rerun 0.41's
-    collapsed time bar panics on some recordings (time_axis.rs:81).
+    The time panel opens on ``timeline``; ``timeline=None`` hides it
+    (recordings without time). The play state is not part of a saved
+    blueprint since rerun 0.46 (only a live viewer takes it), so a file opens
+    as the viewer chooses. Not ``collapsed``: rerun 0.41's collapsed time bar
+    panicked on some recordings (time_axis.rs:81).
     """
     if timeline is None:
         time_panel = rrb.TimePanel(state="hidden")
     else:
-        time_panel = rrb.TimePanel(state="expanded", timeline=timeline,
-                                   play_state="following" if follow else "paused")
+        time_panel = rrb.TimePanel(state="expanded", timeline=timeline)
     return rrb.Blueprint(root, rrb.BlueprintPanel(state="collapsed"),
                          rrb.SelectionPanel(state="collapsed"), time_panel, auto_views=False)
 

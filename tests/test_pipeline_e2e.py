@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -54,12 +57,26 @@ def test_cluster_param_change_spares_ingest_and_extract(warehouse, corpus_dir):
     assert st["ingest"]["state"] == "fresh" and st["cluster"]["state"] == "stale"
 
 
-def test_every_stage_wrote_a_recording_and_evaluate_a_report(warehouse, corpus_dir):
-    wh, _ = warehouse
-    st = status(runner(wh, corpus_dir))["stages"]
+def assert_recordings_ok(wh: Path, corpus: Path) -> None:
+    """Every stage wrote a recording that rerun's own checker loads, and none failed.
+
+    A failed recording is only a warning in a user's run (the tables stand), so
+    this is where a rerun-sdk change that breaks a view is caught.
+    """
+    st = status(runner(wh, corpus))["stages"]
+    rerun = Path(sys.executable).with_name("rerun")
     for s in st:
+        warnings = json.loads((Path(s["path"]) / "manifest.json").read_text())["warnings"]
+        assert not [w for w in warnings if w.startswith("recording failed")], (s["name"], warnings)
         assert s["recording"] and Path(s["recording"]).is_file(), s["name"]
+        res = subprocess.run([str(rerun), "rrd", "verify", s["recording"]], capture_output=True,
+                             text=True, timeout=120)
+        assert res.returncode == 0, (s["name"], res.stdout, res.stderr)
     assert Path(next(s for s in st if s["name"] == "evaluate")["report"]).is_file()
+
+
+def test_every_stage_wrote_a_recording_and_evaluate_a_report(warehouse, corpus_dir):
+    assert_recordings_ok(warehouse[0], corpus_dir)
 
 
 def test_ingest_on_dask_localcluster_equals_local(warehouse, corpus_dir, tmp_path):
