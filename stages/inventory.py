@@ -48,6 +48,31 @@ HOLDABLE: tuple[str, ...] = WEAPONS + (
 
 _CANONICAL = {name.lower(): name for name in HOLDABLE}
 
+# baseq2 pickup name -> the entity classes a map spawns it from (g_items.c itemlist;
+# the four health classes all give the one item "Health"). The Blaster is never placed.
+ITEM_CLASSNAMES: dict[str, tuple[str, ...]] = {
+    "Body Armor": ("item_armor_body",), "Combat Armor": ("item_armor_combat",),
+    "Jacket Armor": ("item_armor_jacket",), "Armor Shard": ("item_armor_shard",),
+    "Power Screen": ("item_power_screen",), "Power Shield": ("item_power_shield",),
+    "Shotgun": ("weapon_shotgun",), "Super Shotgun": ("weapon_supershotgun",),
+    "Machinegun": ("weapon_machinegun",), "Chaingun": ("weapon_chaingun",),
+    "Grenades": ("ammo_grenades",), "Grenade Launcher": ("weapon_grenadelauncher",),
+    "Rocket Launcher": ("weapon_rocketlauncher",), "HyperBlaster": ("weapon_hyperblaster",),
+    "Railgun": ("weapon_railgun",), "BFG10K": ("weapon_bfg",),
+    "Shells": ("ammo_shells",), "Bullets": ("ammo_bullets",), "Cells": ("ammo_cells",),
+    "Rockets": ("ammo_rockets",), "Slugs": ("ammo_slugs",),
+    "Quad Damage": ("item_quad",), "Invulnerability": ("item_invulnerability",),
+    "Silencer": ("item_silencer",), "Rebreather": ("item_breather",),
+    "Environment Suit": ("item_enviro",), "Ancient Head": ("item_ancient_head",),
+    "Adrenaline": ("item_adrenaline",), "Bandolier": ("item_bandolier",),
+    "Ammo Pack": ("item_pack",),
+    "Data CD": ("key_data_cd",), "Power Cube": ("key_power_cube",),
+    "Pyramid Key": ("key_pyramid",), "Data Spinner": ("key_data_spinner",),
+    "Security Pass": ("key_pass",), "Blue Key": ("key_blue_key",), "Red Key": ("key_red_key",),
+    "Commander's Head": ("key_commander_head",), "Airstrike Marker": ("key_airstrike_target",),
+    "Health": ("item_health", "item_health_small", "item_health_large", "item_health_mega"),
+}
+
 
 def weapon_item(model: pl.Expr) -> pl.Expr:
     """Item name of a view weapon model path; null for an unknown model.

@@ -8,17 +8,29 @@ from pathlib import Path
 import pytest
 
 CORPUS_DIR = Path(__file__).resolve().parents[1] / ".." / "shared" / "corpus"
+MAPS_DIR = Path(__file__).resolve().parents[1] / ".." / "shared" / "maps"
 
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "corpus: needs the real demos in ../shared/corpus")
+    config.addinivalue_line("markers", "maps: needs the free maps in ../shared/maps")
+
+
+def _shared(folder: Path, what: str) -> Path:
+    if not folder.is_dir():
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(f"CI must have {what} beside the checkout; it is missing")
+        pytest.skip(f"needs {what}")
+    return folder.resolve()
 
 
 @pytest.fixture(scope="session")
 def corpus_dir() -> Path:
     """Folder of the shared real-demo corpus; skips the test when it is absent."""
-    if not CORPUS_DIR.is_dir():
-        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-            pytest.fail("CI must have ../shared/corpus beside the checkout; it is missing")
-        pytest.skip("needs ../shared/corpus")
-    return CORPUS_DIR.resolve()
+    return _shared(CORPUS_DIR, "../shared/corpus")
+
+
+@pytest.fixture(scope="session")
+def maps_dir() -> Path:
+    """Folder of the shared free maps (terminal, city, urbanjungle); skips when absent."""
+    return _shared(MAPS_DIR, "../shared/maps")
