@@ -157,11 +157,17 @@ def value(entity: Entity, key: str, default: str | None = None) -> str | None:
 
 
 def vector(text: str | None) -> tuple[float, float, float] | None:
-    """``"x y z"`` as floats; None when absent or not three numbers."""
+    """``"x y z"`` as floats; None when absent, not three numbers, or not a place in a
+    map (non-finite, or beyond ``MAX_COORD``)."""
     if text is None:
         return None
     try:
         parts = [float(p) for p in text.split()]
     except ValueError:
         return None
-    return (parts[0], parts[1], parts[2]) if len(parts) == 3 else None
+    if len(parts) != 3 or not all(abs(p) <= MAX_COORD for p in parts):  # NaN fails too
+        return None
+    return (parts[0], parts[1], parts[2])
+
+
+MAX_COORD = 1e6  # qu; Quake II maps span +-4096 (+-65536 in extended engines)

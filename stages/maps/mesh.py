@@ -151,7 +151,14 @@ def build_mesh(bsp: Bsp, entities: list[Entity], brush_entities: bool = True) ->
     if i is not None:
         raise fail(Lump.EDGES, e[i], f"edge {e[i]}: vertex {vert[i]} of {len(points)}")
 
-    vertices = points[vert] + np.repeat(face_shift, n, axis=0)
+    i = _first_bad(~np.isfinite(points[vert]).all(axis=1))
+    if i is not None:
+        raise fail(Lump.VERTEXES, vert[i], f"vertex {vert[i]} is not a finite point")
+    i = _first_bad(~np.isfinite(planes["normal"][pn]).all(axis=1))
+    if i is not None:
+        raise fail(Lump.PLANES, pn[i], f"plane {pn[i]} has no finite normal")
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge origin key may overflow float32
+        vertices = points[vert] + np.repeat(face_shift, n, axis=0)
     normal = planes["normal"][pn] * np.where(rec["side"] != 0, -1.0, 1.0).astype(np.float32)[:, None]
     normals = np.repeat(normal.astype(np.float32), n, axis=0)
 

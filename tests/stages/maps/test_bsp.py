@@ -127,3 +127,7 @@ def test_entity_lump_faults_keep_what_came_before(text, at, message):
 def test_vector_values():
     assert vector("1 -2.5 3") == (1.0, -2.5, 3.0)
     assert vector("1 2") is None and vector("a b c") is None and vector(None) is None
+
+
+def test_vector_rejects_non_places():
+    assert vector("nan 0 0") is None and vector("1e39 0 0") is None and vector("inf 1 2") is None
