@@ -7,6 +7,7 @@ BIN     := $(VENV)/bin
 PIPE    := $(BIN)/pipeline
 LOCK    := requirements.lock
 CORPUS  ?=
+MAPS    ?=
 WAREHOUSE ?= warehouse
 STAGE   ?=
 ARGS    ?=
@@ -23,6 +24,7 @@ LATEST  := .venv-latest
 OLDEST  := .venv-oldest
 
 corpus_opt = $(if $(CORPUS),--corpus $(CORPUS))
+maps_opt = $(foreach d,$(MAPS),--maps $(d))
 ifdef FORCE
 force_opt = --force
 endif
@@ -30,10 +32,10 @@ endif
 .PHONY: all test bench view status gc clean lock test-latest test-oldest $(STAGES)
 
 all: $(VENV)/.ready
-	$(PIPE) run $(if $(CORPUS),--corpus $(CORPUS),--embedded) --warehouse $(WAREHOUSE) $(ARGS)
+	$(PIPE) run $(if $(CORPUS),--corpus $(CORPUS),--embedded) $(maps_opt) --warehouse $(WAREHOUSE) $(ARGS)
 
 $(STAGES): $(VENV)/.ready
-	$(PIPE) run $@ $(corpus_opt) --warehouse $(WAREHOUSE) $(force_opt) $(ARGS)
+	$(PIPE) run $@ $(corpus_opt) $(maps_opt) --warehouse $(WAREHOUSE) $(force_opt) $(ARGS)
 
 test: $(VENV)/.ready
 	$(BIN)/python -m pytest $(ARGS)

@@ -29,7 +29,7 @@ def _stages():
 def _runner(warehouse: Path, corpus: Path | None = None, sets: list[str] | None = None,
             params: Path | None = None, force: bool = False, workers: int | None = None,
             executor: str = "process", scheduler: str | None = None, quiet: bool = False,
-            wait: float = 0.0):
+            wait: float = 0.0, maps: list[Path] | None = None):
     from .runner import RunOptions, Runner
 
     from .params import REPO_PARAMS
@@ -39,7 +39,7 @@ def _runner(warehouse: Path, corpus: Path | None = None, sets: list[str] | None 
         params = REPO_PARAMS
     opts = RunOptions(warehouse=warehouse, corpus=corpus, sets=tuple(sets or ()), params_file=params,
                       force=force, executor=ExecutorSpec(executor, workers, scheduler), quiet=quiet,
-                      wait_s=wait)
+                      wait_s=wait, inputs={"maps": list(maps or [])})
     return Runner(st.STAGES, opts, default_corpus=st.default_corpus)
 
 
@@ -59,16 +59,18 @@ def run(
     workers: Annotated[Optional[int], typer.Option(help="Parallel workers (default: one per core).")] = None,
     executor: Annotated[str, typer.Option(help="process | dask")] = "process",
     scheduler: Annotated[Optional[str], typer.Option(help="Dask scheduler, e.g. tcp://HOST:8786 (default: a LocalCluster).")] = None,
+    maps: Annotated[Optional[list[Path]], typer.Option(help="Folder of maps (.bsp, .pak; e.g. baseq2/), repeatable.")] = None,
     embedded: Annotated[bool, typer.Option(help="Use the embedded synthetic corpus.")] = False,
     wait: Annotated[float, typer.Option(help="Seconds to wait for another run's warehouse lock.")] = 0.0,
     quiet: Annotated[bool, typer.Option(help="No progress bars.")] = False,
 ) -> None:
     """Run stages, reusing every cached result whose inputs did not change.
 
-    Example: pipeline run cluster --corpus ~/demos --set cluster.waypoints=1100
+    Example: pipeline run cluster --corpus ~/demos --maps ~/quake2/baseq2 --set cluster.waypoints=1100
     """
     try:
-        r = _runner(warehouse, corpus, set_, params, force, workers, executor, scheduler, quiet, wait)
+        r = _runner(warehouse, corpus, set_, params, force, workers, executor, scheduler, quiet, wait,
+                    maps)
         results = r.run(stage or [], embedded=embedded and corpus is None)
     except PipelineError as exc:
         _fail(exc)

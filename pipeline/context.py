@@ -13,7 +13,7 @@ import pyarrow.parquet as pq
 
 from .executor import ExecutorSpec, open_executor
 from .layout import PART_FILE, TABLE_FILE
-from .stage import Stage
+from .stage import Item, Stage
 
 
 def table_path(folder: Path, table: str) -> Path:
@@ -40,15 +40,19 @@ def scan_table(folder: Path, table: str) -> pl.LazyFrame:
 
 
 class WarehouseContext:
-    """Reads upstream versions (and, in ``log``, the stage's own folder)."""
+    """Reads upstream versions (and, in ``log``, the stage's own folder and its
+    ``view_reads``); writes declared files into the stage's folder."""
 
     def __init__(self, stages: Mapping[str, Stage], folders: Mapping[str, Path], own: str,
-                 own_dir: Path, executor: ExecutorSpec) -> None:
+                 own_dir: Path, executor: ExecutorSpec, params: Mapping[str, Any] | None = None,
+                 inputs: Mapping[str, list[Item]] | None = None) -> None:
         self._stages = stages
         self._folders = dict(folders)
         self._own = own
         self._own_dir = own_dir
         self._executor = executor
+        self._params = dict(params or {})
+        self._inputs = dict(inputs or {})
         self.warnings: list[str] = []
 
     def _folder(self, stage: str) -> Path:
@@ -57,7 +61,8 @@ class WarehouseContext:
         try:
             return self._folders[stage]
         except KeyError:
-            raise KeyError(f"stage {self._own} reads {stage!r}, which is not upstream of it") from None
+            raise KeyError(f"stage {self._own} reads {stage!r}, which it does not declare "
+                           f"(upstream or view_reads), or which is not part of this run") from None
 
     def _schema(self, stage: str, name: str) -> pa.Schema:
         try:
@@ -72,10 +77,29 @@ class WarehouseContext:
         self._schema(stage, name)
         return scan_table(self._folder(stage), name)
 
+    def has(self, stage: str, name: str) -> bool:
+        folder = self._folders.get(stage, self._own_dir if stage == self._own else None)
+        return (folder is not None and name in self._stages[stage].outputs
+                and table_path(folder, name).exists())
+
+    def params(self, stage: str) -> Any:
+        if stage not in self._params:
+            raise KeyError(f"stage {self._own} asks for the params of {stage!r}, "
+                           f"which is not upstream of it")
+        return self._params[stage]
+
+    def inputs(self, name: str) -> list[Item]:
+        if name not in self._stages[self._own].inputs:
+            raise KeyError(f"stage {self._own} declares no input {name!r}")
+        return list(self._inputs.get(name, []))
+
     def files(self, stage: str) -> Path:
         return self._folder(stage)
 
     def write_file(self, relpath: str, data: bytes | str) -> None:
+        if not self._stages[self._own].declares_file(relpath):
+            raise ValueError(f"write_file: {relpath!r} is not among the files stage "
+                             f"{self._own} declares ({dict(self._stages[self._own].files)})")
         target = (self._own_dir / relpath).resolve()
         if not target.is_relative_to(self._own_dir.resolve()):
             raise ValueError(f"write_file: {relpath!r} leaves the stage folder")

@@ -25,7 +25,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from schemas import conform
+from .schema import conform
 
 from .errors import PipelineError
 from .keys import file_sha256
@@ -59,6 +59,23 @@ def discover(corpus: Path, patterns: Iterable[str]) -> list[Path]:
     if not found:
         raise PipelineError(f"corpus folder {corpus} holds no demos ({', '.join(patterns)})")
     return found
+
+
+def discover_all(folders: Iterable[Path], patterns: Iterable[str]) -> list[Path]:
+    """Files matching ``patterns`` under each folder, in folder order (none found is fine).
+
+    A named input (``Stage.inputs``) is optional: no folder, or folders without a
+    match, give an empty list; a folder that does not exist is an error.
+    """
+    patterns = tuple(p.lower() for p in patterns)
+    out: list[Path] = []
+    for folder in folders:
+        folder = Path(folder).expanduser()
+        if not folder.is_dir():
+            raise PipelineError(f"input folder {folder} does not exist or is not a folder")
+        out += sorted(p for p in folder.rglob("*")
+                      if p.is_file() and any(fnmatch(p.name.lower(), pat) for pat in patterns))
+    return out
 
 
 class HashCache:

@@ -40,6 +40,8 @@ class Manifest:
     timings: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     recording: str | None = None
+    recording_inputs: dict[str, str] | None = None  # view_reads stage -> version; None: not yet
+    recording_warnings: list[str] = field(default_factory=list)
     created: str = ""
     format_version: int = FORMAT_VERSION
 

@@ -119,6 +119,23 @@ def load_toml(path: Path | None) -> dict[str, dict[str, Any]]:
         raise PipelineError(f"params file {path}: {exc}") from None
 
 
+INPUTS = "inputs"  # params.toml section of default folders per named input, not a stage
+
+
+def toml_inputs(toml: Mapping[str, Any]) -> dict[str, list[Path]]:
+    """``[inputs] maps = ["~/q2/baseq2"]`` -> ``{"maps": [Path(...)]}``."""
+    section = toml.get(INPUTS, {})
+    if not isinstance(section, Mapping):
+        raise PipelineError(f"params file: [{INPUTS}] must be a table of NAME = [folders]")
+    out = {}
+    for name, dirs in section.items():
+        dirs = [dirs] if isinstance(dirs, str) else dirs
+        if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
+            raise PipelineError(f"params file: {INPUTS}.{name} must be a folder or a list of folders")
+        out[name] = [Path(d).expanduser() for d in dirs]
+    return out
+
+
 def resolve(stages: Iterable[Stage], toml: Mapping[str, Mapping[str, Any]],
             sets: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     """Effective params instance per stage: defaults < params.toml < --set."""
@@ -126,6 +143,8 @@ def resolve(stages: Iterable[Stage], toml: Mapping[str, Mapping[str, Any]],
     names = {s.name for s in stages}
     for src, label in ((toml, "params file"), (sets, "--set")):
         for stage in src:
+            if stage == INPUTS and src is toml:
+                continue
             if stage not in names:
                 raise PipelineError(f"{label}: unknown stage {stage!r} (stages: {', '.join(s.name for s in stages)})")
     out = {}

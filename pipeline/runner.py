@@ -21,17 +21,17 @@ from typing import Any
 
 import pyarrow.parquet as pq
 
-from schemas import conform
+from .schema import conform
 
 from . import items as itm
 from .context import WarehouseContext
 from .errors import PipelineError
 from .executor import ExecutorSpec, open_executor
-from .keys import item_key, params_dict, stage_key, version_name
+from .keys import file_sha256, item_key, params_dict, stage_key, version_name
 from .layout import RECORDING, TABLE_FILE, Warehouse
 from .lock import warehouse_lock
 from .manifest import Manifest, TableEntry, checksum_files, read_manifest, verify
-from .params import load_toml, parse_sets, resolve
+from .params import load_toml, parse_sets, resolve, toml_inputs
 from .plan import plan, registry
 from .progress import Progress
 from .stage import Item, Stage
@@ -48,12 +48,13 @@ class RunOptions:
     quiet: bool = False
     wait_s: float = 0.0
     recordings: bool = True
+    inputs: Mapping[str, Sequence[Path]] = field(default_factory=dict)  # named input -> folders
 
 
 @dataclass
 class StageResult:
     name: str
-    state: str  # ran | cached | failed
+    state: str  # ran | cached
     version: str
     reason: str
     rows: dict[str, int]
@@ -71,6 +72,7 @@ class Planned:
     params: Any
     key: str
     inputs: list[dict[str, Any]]  # item stages: [{path, sha256, size}]
+    named: dict[str, list[dict[str, Any]]] = field(default_factory=dict)  # declared inputs
 
     @property
     def version(self) -> str:
@@ -78,8 +80,13 @@ class Planned:
 
 
 def compute_keys(stages: Mapping[str, Stage], names: Sequence[str], params: Mapping[str, Any],
-                 corpus: Path | None, hashes: itm.HashCache) -> dict[str, Planned]:
-    """Key of every planned stage, upstream first. Pure but for hashing the corpus."""
+                 corpus: Path | None, hashes: itm.HashCache,
+                 named_dirs: Mapping[str, Sequence[Path]] | None = None) -> dict[str, Planned]:
+    """Key of every planned stage, upstream first. Pure but for hashing the inputs.
+
+    Declared named inputs (``Stage.inputs``) enter the key as ``name:sha256`` of
+    every file found in their folders, so a stage without them keys as before.
+    """
     out: dict[str, Planned] = {}
     for name in names:
         st = stages[name]
@@ -90,9 +97,16 @@ def compute_keys(stages: Mapping[str, Stage], names: Sequence[str], params: Mapp
             for p in itm.discover(corpus, st.corpus_patterns):
                 sha, size = hashes.sha256(p)
                 inputs.append({"path": str(p), "sha256": sha, "size": size})
+        named: dict[str, list[dict[str, Any]]] = {}
+        for input_name, patterns in st.inputs.items():
+            found = itm.discover_all((named_dirs or {}).get(input_name, ()), patterns)
+            named[input_name] = [dict(zip(("path", "sha256", "size"), (str(f), *hashes.sha256(f))))
+                                 for f in found]
         up = {u: out[u].key for u in st.upstream}
-        key = stage_key(name, st.version, params[name], up, [i["sha256"] for i in inputs])
-        out[name] = Planned(st, params[name], key, inputs)
+        hashes_in = [i["sha256"] for i in inputs]
+        hashes_in += [f"{n}:{i['sha256']}" for n, files in named.items() for i in files]
+        key = stage_key(name, st.version, params[name], up, hashes_in)
+        out[name] = Planned(st, params[name], key, inputs, named)
     return out
 
 
@@ -154,12 +168,25 @@ class Runner:
         """Effective params of every stage; bad names or values are errors here, before any work."""
         return resolve(self.stages.values(), load_toml(self.opts.params_file), parse_sets(self.opts.sets))
 
-    def planned(self, targets: Sequence[str], corpus: Path | None) -> dict[str, Planned]:
+    def input_dirs(self, reuse_last: bool = False) -> dict[str, list[Path]]:
+        """Folders of each named input: the run's options, else the params file's
+        ``[inputs]``, else (``reuse_last``, as the corpus is reused) the last run's."""
+        dirs = ({k: [Path(d) for d in v] for k, v in read_state(self.wh).get("inputs", {}).items()}
+                if reuse_last else {})
+        dirs.update(toml_inputs(load_toml(self.opts.params_file)))
+        dirs.update({k: [Path(d).expanduser().resolve() for d in v]
+                     for k, v in self.opts.inputs.items() if v})
+        return dirs
+
+    def planned(self, targets: Sequence[str], corpus: Path | None,
+                dirs: Mapping[str, Sequence[Path]] | None = None) -> dict[str, Planned]:
         names = plan(self.stages, targets)
         params = self.params()
         hashes = itm.HashCache(self.wh.filehash)
         try:
-            return compute_keys(self.stages, names, params, corpus, hashes)
+            return compute_keys(self.stages, names, params, corpus, hashes,
+                                self.input_dirs(reuse_last=self.opts.corpus is None)
+                                if dirs is None else dirs)
         finally:
             hashes.save()
 
@@ -171,22 +198,27 @@ class Runner:
             plan(self.stages, targets)
             self.params()
             corpus = self.resolve_corpus(embedded)
-            todo = self.planned(targets, corpus)
+            dirs = self.input_dirs(reuse_last=self.opts.corpus is None and not embedded)
+            todo = self.planned(targets, corpus, dirs)
             write_state(self.wh, {"corpus": str(corpus) if corpus else None, "sets": list(self.opts.sets),
-                                  "params_file": str(self.opts.params_file or "")})
+                                  "params_file": str(self.opts.params_file or ""),
+                                  "inputs": {k: [str(d) for d in v] for k, v in dirs.items()}})
             results = []
             forced = set(targets or todo) if self.opts.force else set()
             folders: dict[str, Path] = {}
             for name, p in todo.items():
-                res = self._stage(p, folders, force=name in forced)
+                res = self._stage(p, todo, folders, force=name in forced)
                 folders[name] = self.wh.version_dir(name, p.version)
                 results.append(res)
                 self.echo(res.summary())
                 for w in res.warnings:
                     self.echo(f"{'':<9} warning: {w}")
+            if self.opts.recordings:
+                self._record_all(todo, folders)
             return results
 
-    def _stage(self, p: Planned, folders: Mapping[str, Path], force: bool) -> StageResult:
+    def _stage(self, p: Planned, todo: Mapping[str, Planned], folders: Mapping[str, Path],
+               force: bool) -> StageResult:
         t0 = time.perf_counter()
         m, reason = (None, "forced") if force else complete_version(self.wh, p)
         if m is not None:
@@ -196,20 +228,15 @@ class Runner:
                                time.perf_counter() - t0, [])
         tmp = self.wh.tmp / f"{p.stage.name}-{p.version}-{os.getpid()}"
         tmp.mkdir(parents=True)
-        ctx = WarehouseContext(self.stages, folders_with_transitive(self.stages, p.stage.name, folders),
-                               p.stage.name, tmp, self.opts.executor)
+        ctx = self._context(p, todo, folders, tmp)
         timings: dict[str, float] = {}
         t_run = time.perf_counter()
         if p.stage.run_item is not None:
             rows, inputs = self._run_items(p, tmp, ctx)
         else:
             rows, inputs = self._run_tables(p, tmp, ctx), []
+        inputs += [dict(i, input=n) for n, files in p.named.items() for i in files]
         timings["run_s"] = time.perf_counter() - t_run
-        recording = None
-        if p.stage.log is not None and self.opts.recordings:
-            t_log = time.perf_counter()
-            recording = self._record(p, ctx, tmp)
-            timings["log_s"] = time.perf_counter() - t_log
         timings["total_s"] = time.perf_counter() - t0
         manifest = Manifest(
             stage=p.stage.name, version=p.version, key=p.key, code_version=p.stage.version,
@@ -219,7 +246,7 @@ class Runner:
             tables={name: TableEntry(path=_table_rel(tmp, name), rows=rows[name],
                                      schema=str(schema)) for name, schema in p.stage.outputs.items()},
             files=checksum_files(tmp), timings=timings, warnings=ctx.warnings,
-            recording=recording, created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+            created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
         manifest.write(tmp)
         final = self.wh.version_dir(p.stage.name, p.version)
         if final.exists():
@@ -229,6 +256,19 @@ class Runner:
         set_latest(self.wh, p.stage.name, p.version)
         return StageResult(p.stage.name, "ran", p.version, reason, rows,
                            time.perf_counter() - t0, ctx.warnings)
+
+    def _context(self, p: Planned, todo: Mapping[str, Planned], folders: Mapping[str, Path],
+                 own_dir: Path, view: bool = False) -> WarehouseContext:
+        """What stage ``p`` may read: its upstream (direct or not), in a view also its
+        ``view_reads`` that this run holds; their params; its named inputs."""
+        readable = folders_with_transitive(self.stages, p.stage.name, folders)
+        if view:
+            readable.update({v: folders[v] for v in p.stage.view_reads if v in folders})
+        params = {u: todo[u].params for u in readable if u in todo}
+        named = {n: [Item(Path(i["path"]), i["sha256"], i["size"]) for i in files]
+                 for n, files in p.named.items()}
+        return WarehouseContext(self.stages, readable, p.stage.name, own_dir, self.opts.executor,
+                                params, named)
 
     def _run_tables(self, p: Planned, tmp: Path, ctx: WarehouseContext) -> dict[str, int]:
         with self.progress.task(f"{p.stage.name}: running"):
@@ -293,21 +333,51 @@ class Runner:
         inputs = [dict(i, item_key=keys[i["sha256"]], cached=i not in todo) for i in p.inputs]
         return rows, inputs
 
-    def _record(self, p: Planned, ctx: WarehouseContext, tmp: Path) -> str | None:
+    def _record_all(self, todo: Mapping[str, Planned], folders: Mapping[str, Path]) -> None:
+        """Recordings, once every table of the run exists (views may read later stages).
+
+        A version is recorded when it has never been, or when a stage its view reads
+        (``view_reads``) is now another version: the view is redrawn, nothing recomputed.
+        """
+        for name, p in todo.items():
+            if p.stage.log is None:
+                continue
+            folder = folders[name]
+            m = read_manifest(folder)
+            views_of = {v: folders[v].name for v in p.stage.view_reads if v in folders}
+            if m is None or m.recording_inputs == views_of:
+                continue
+            with self.progress.task(f"{name}: recording"):
+                warning = self._record(p, m, folder, self._context(p, todo, folders, folder, view=True))
+            m.recording_inputs = views_of
+            m.write(folder)
+            if warning:
+                self.echo(f"{name:<9} warning: {warning}")
+
+    def _record(self, p: Planned, m: Manifest, folder: Path, ctx: WarehouseContext) -> str | None:
+        """Write ``<stage>.rrd`` into a complete version and list it in ``m``; a failure
+        is returned as a warning (a recording never costs the tables)."""
         from .recording import Recording
 
-        path = tmp / RECORDING.format(stage=p.stage.name)
+        name = RECORDING.format(stage=p.stage.name)
+        t0 = time.perf_counter()
         try:
-            rec = Recording.create(p.stage.name, path)
+            rec = Recording.create(p.stage.name, folder / name)
             try:
                 p.stage.log(ctx, rec, p.params)
             finally:
                 rec.save()
-        except Exception as exc:  # a recording never costs the tables
-            ctx.warn(f"recording failed: {type(exc).__name__}: {exc}")
-            path.unlink(missing_ok=True)
-            return None
-        return path.name
+        except Exception as exc:  # the views' boundary: report, keep the tables
+            (folder / name).unlink(missing_ok=True)
+            m.files.pop(name, None)
+            m.recording = None
+            m.recording_warnings = [f"recording failed: {type(exc).__name__}: {exc}"]
+            return m.recording_warnings[0]
+        m.recording = name
+        m.files[name] = file_sha256(folder / name)
+        m.timings["log_s"] = time.perf_counter() - t0
+        m.recording_warnings = list(ctx.warnings)
+        return None
 
 
 def _as_completed(futs):

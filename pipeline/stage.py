@@ -1,19 +1,27 @@
 """The stage contract: what a stage declares, and what the framework hands it.
 
 A stage is data plus two pure functions. It names its upstream stages, its
-parameters (a frozen dataclass whose field defaults are the defaults) and its
-output tables (name -> Arrow schema). It never sees a path, a cache key or a
+parameters (a frozen dataclass whose field defaults are the defaults), its
+output tables (name -> Arrow schema), the other files it writes (``files``:
+name -> glob, e.g. ``{"report": "report.md"}``) and any named file inputs
+besides the corpus (``inputs``: name -> globs, e.g. ``{"maps": ("*.bsp",)}``,
+filled from ``pipeline run --maps DIR``). It never sees a cache key or a
 version: the framework decides whether it runs and where its outputs live.
 
 Two shapes of stage exist:
 
 * a *table* stage implements ``run(ctx, params) -> {table: pa.Table}``;
 * an *item* stage (ingest) implements ``run_item(item, params) -> {table: pa.Table}``
-  for one input file; the framework maps it over the corpus, caches each item by
+  for one corpus file; the framework maps it over the corpus, caches each item by
   its content hash, and the stage's tables are the union of the item tables
-  (stored as ``<table>/<item-id>.parquet`` folders). An item stage may add
+  (stored as ``<table>/part-NNNNN.parquet`` folders). An item stage may add
   ``summarize(ctx, params)``, called once the union exists (``ctx.table`` of the
   stage itself works there), to ``ctx.warn`` what failed across the corpus.
+
+``log(ctx, recording, params)`` writes the stage's recording. It runs after
+every table of the run exists, so it may also read the stages named in
+``view_reads`` (e.g. a map's geometry made by a later stage) without them
+entering the stage's key; a change to those re-records, never recomputes.
 """
 
 from __future__ import annotations
@@ -21,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
+from fnmatch import fnmatch
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -39,8 +48,13 @@ class Item:
 class Context(Protocol):
     """What ``run`` and ``log`` may ask of the framework.
 
-    ``table``/``scan`` read any declared table of an upstream stage (or, in
-    ``log``, of the stage itself). ``write_file`` stores an extra artifact file
+    ``table``/``scan`` read a declared table of an upstream stage (direct or
+    not; in ``log`` also of the stage itself and of its ``view_reads``);
+    ``has`` says whether such a table is there to read (a stage in
+    ``view_reads`` may not be part of the run). ``params`` gives an upstream
+    stage's effective parameters, so a stage that reuses them declares the
+    dependency rather than guessing defaults. ``inputs`` lists the files of a
+    named input the stage declared. ``write_file`` stores a declared extra file
     inside the stage's version folder (checksummed like the tables).
     ``warn`` records a message in the run summary and the manifest.
     ``map`` runs ``fn`` over ``items`` on the configured executor, in order
@@ -54,8 +68,14 @@ class Context(Protocol):
     def scan(self, stage: str, name: str) -> Any:  # polars.LazyFrame
         ...
 
+    def has(self, stage: str, name: str) -> bool: ...
+
+    def params(self, stage: str) -> Any: ...
+
+    def inputs(self, name: str) -> list[Item]: ...
+
     def files(self, stage: str) -> Path:
-        """Read-only folder of ``stage``'s version (for artifacts it wrote)."""
+        """Read-only folder of ``stage``'s version (for the files it declared)."""
         ...
 
     def write_file(self, relpath: str, data: bytes | str) -> None: ...
@@ -106,8 +126,10 @@ class Stage:
     corpus_patterns: tuple[str, ...] = ()
     summarize: Callable[[Context, Any], None] | None = None
     log: LogFn | None = None
+    files: Mapping[str, str] = field(default_factory=dict)
+    inputs: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    view_reads: tuple[str, ...] = ()
     doc: str = ""
-    extra: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if (self.run is None) == (self.run_item is None):
@@ -116,6 +138,10 @@ class Stage:
             raise TypeError(f"stage {self.name}: an item stage needs corpus_patterns")
         if not dataclasses.is_dataclass(self.params):
             raise TypeError(f"stage {self.name}: params must be a dataclass type")
+
+    def declares_file(self, relpath: str) -> bool:
+        """Whether ``relpath`` matches one of the declared ``files`` globs."""
+        return any(fnmatch(relpath, pattern) for pattern in self.files.values())
 
     def default_params(self) -> Any:
         return self.params()

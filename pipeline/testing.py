@@ -9,6 +9,8 @@ from typing import Any
 import polars as pl
 import pyarrow as pa
 
+from .stage import Item
+
 
 class MemoryContext:
     """Serves upstream tables from a dict; collects files and warnings.
@@ -19,9 +21,12 @@ class MemoryContext:
     """
 
     def __init__(self, tables: Mapping[str, Mapping[str, pa.Table]] | None = None,
-                 files: Mapping[str, Path] | None = None) -> None:
+                 files: Mapping[str, Path] | None = None, params: Mapping[str, Any] | None = None,
+                 inputs: Mapping[str, list[Item]] | None = None) -> None:
         self._tables = {k: dict(v) for k, v in (tables or {}).items()}
         self._files = dict(files or {})
+        self._params = dict(params or {})
+        self._inputs = {k: list(v) for k, v in (inputs or {}).items()}
         self.written: dict[str, bytes] = {}
         self.warnings: list[str] = []
 
@@ -31,6 +36,18 @@ class MemoryContext:
 
     def scan(self, stage: str, name: str) -> pl.LazyFrame:
         return pl.from_arrow(self._tables[stage][name]).lazy()
+
+    def has(self, stage: str, name: str) -> bool:
+        return name in self._tables.get(stage, {})
+
+    def params(self, stage: str) -> Any:
+        try:
+            return self._params[stage]
+        except KeyError:
+            raise KeyError(f"MemoryContext was given no params for {stage!r}") from None
+
+    def inputs(self, name: str) -> list[Item]:
+        return list(self._inputs.get(name, []))
 
     def files(self, stage: str) -> Path:
         return self._files[stage]

@@ -1,57 +1,9 @@
 """Arrow schemas of every table the pipeline writes, one module per stage.
 
 Units live in field metadata (``unit``); the framework enforces these schemas
-when it writes a table (``schemas.conform``).
+when it writes a table (``pipeline.schema.conform``).
 """
 
-from __future__ import annotations
+from pipeline.schema import f
 
-import pyarrow as pa
-
-
-def f(name: str, type_: pa.DataType, unit: str | None = None, doc: str | None = None,
-      nullable: bool = True) -> pa.Field:
-    """A field with optional ``unit`` and ``doc`` metadata."""
-    meta = {}
-    if unit:
-        meta["unit"] = unit
-    if doc:
-        meta["doc"] = doc
-    return pa.field(name, type_, nullable=nullable, metadata=meta or None)
-
-
-class SchemaError(ValueError):
-    """A table does not match its declared schema."""
-
-
-def conform(table: pa.Table, schema: pa.Schema, name: str = "table") -> pa.Table:
-    """Return ``table`` with exactly ``schema``'s columns, order and types.
-
-    Missing columns or columns that cannot be cast safely are errors: a stage
-    that writes the wrong thing must fail loudly, not write something close.
-    """
-    if table.schema.equals(schema, check_metadata=True):  # built to the schema: check nulls only
-        for fld, col in zip(schema, table.columns):
-            if not fld.nullable and col.null_count:
-                raise SchemaError(f"{name}.{fld.name}: {col.null_count} nulls in a non-null column")
-        return table
-    have = set(table.column_names)
-    missing = [name for name in schema.names if name not in have]
-    if missing:
-        raise SchemaError(f"{name}: missing columns {missing}")
-    names = set(schema.names)
-    extra = [c for c in table.column_names if c not in names]
-    if extra:
-        raise SchemaError(f"{name}: undeclared columns {extra}")
-    cols = []
-    for fld in schema:
-        col = table.column(fld.name)
-        if not col.type.equals(fld.type):
-            try:
-                col = col.cast(fld.type, safe=True)
-            except (pa.ArrowInvalid, pa.ArrowNotImplementedError) as exc:
-                raise SchemaError(f"{name}.{fld.name}: {col.type} is not {fld.type}: {exc}") from exc
-        if not fld.nullable and col.null_count:
-            raise SchemaError(f"{name}.{fld.name}: {col.null_count} nulls in a non-null column")
-        cols.append(col)
-    return pa.Table.from_arrays(cols, schema=schema)
+__all__ = ["f"]

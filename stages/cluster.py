@@ -204,5 +204,5 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
             "assignments": asg.select(ASSIGNMENTS.names).to_arrow().cast(ASSIGNMENTS)}
 
 
-STAGE = Stage(name="cluster", version="2", params=Params, outputs=TABLES, upstream=("extract",), run=run,
+STAGE = Stage(name="cluster", version="2", params=Params, outputs=TABLES, upstream=("extract",), run=run, files={"history": "history.json"},
               doc="Neural Gas waypoints, situations and 5-d states per map; frame assignments")

@@ -66,7 +66,8 @@ def assert_recordings_ok(wh: Path, corpus: Path) -> None:
     st = status(runner(wh, corpus))["stages"]
     rerun = Path(sys.executable).with_name("rerun")
     for s in st:
-        warnings = json.loads((Path(s["path"]) / "manifest.json").read_text())["warnings"]
+        m = json.loads((Path(s["path"]) / "manifest.json").read_text())
+        warnings = m["warnings"] + m["recording_warnings"]
         assert not [w for w in warnings if w.startswith("recording failed")], (s["name"], warnings)
         assert s["recording"] and Path(s["recording"]).is_file(), s["name"]
         res = subprocess.run([str(rerun), "rrd", "verify", s["recording"]], capture_output=True,

@@ -67,7 +67,7 @@ STAGES = (
     Stage(name="load", version="1", params=LoadParams, outputs={"numbers": NUMBERS},
           run_item=load_item, corpus_patterns=("*.txt",)),
     Stage(name="scale", version="1", params=ScaleParams, outputs={"scaled": SCALED},
-          upstream=("load",), run=scale),
+          upstream=("load",), run=scale, files={"note": "note.txt"}),
     Stage(name="sum", version="1", params=SumParams, outputs={"total": TOTAL},
           upstream=("scale",), run=total),
 )

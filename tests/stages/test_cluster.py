@@ -10,7 +10,7 @@ import pyarrow as pa
 import pytest
 
 from pipeline.testing import MemoryContext
-from schemas import conform
+from pipeline.schema import conform
 from schemas.cluster import TABLES
 from schemas.extract import ACTIONS, STATES
 from stages import cluster, extract

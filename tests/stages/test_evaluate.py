@@ -59,7 +59,7 @@ def corridor_run():
 
 def test_outputs_conform_and_use_the_contract_names(corridor_run):
     out, ctx = corridor_run
-    from schemas import conform
+    from pipeline.schema import conform
     for name, sch in schema.TABLES.items():
         conform(out[name].to_arrow(), sch, name)
     m = out["metrics"]

@@ -8,7 +8,7 @@ import pyarrow as pa
 import pytest
 
 from pipeline.testing import MemoryContext
-from schemas import conform
+from pipeline.schema import conform
 from schemas.extract import TABLES
 from schemas.ingest import DEMOS, EVENTS, FRAMES
 from stages import extract

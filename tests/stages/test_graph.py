@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pipeline.testing import MemoryContext
-from schemas import conform
+from pipeline.schema import conform
 from schemas import graph as schema
 from stages import graph, tables_prob
 

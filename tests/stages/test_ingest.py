@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from pipeline.stage import Item
-from schemas import conform
+from pipeline.schema import conform
 from stages.ingest import STAGE, Params, run_item
 
 

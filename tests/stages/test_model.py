@@ -10,7 +10,7 @@ import polars as pl
 import pyarrow as pa
 
 from pipeline.testing import MemoryContext
-from schemas import conform
+from pipeline.schema import conform
 from schemas import model as schema
 from stages import graph, model
 

@@ -17,7 +17,7 @@ import pytest
 from pipeline.recording import Recording, summary
 from pipeline.testing import MemoryContext
 from pipeline.view import rerun_command
-from schemas import conform
+from pipeline.schema import conform
 from schemas import ingest as S
 
 DEMO_A = "a" * 64

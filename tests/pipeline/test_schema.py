@@ -5,7 +5,7 @@ from __future__ import annotations
 import pyarrow as pa
 import pytest
 
-from schemas import SchemaError, conform, f
+from pipeline.schema import SchemaError, conform, f
 
 SCHEMA = pa.schema([f("id", pa.string(), nullable=False), f("x", pa.float32(), unit="qu")])
 
