@@ -11,7 +11,7 @@ MAPS    ?=
 WAREHOUSE ?= warehouse
 STAGE   ?=
 ARGS    ?=
-STAGES  := ingest extract cluster graph model evaluate
+STAGES  := ingest world extract cluster graph model evaluate
 
 # `make lock` and `make test-oldest` resolve with uv, itself pinned, in a tools venv.
 UV_VERSION := 0.13.15

@@ -269,6 +269,17 @@ class Recording:
         self.stream.log(entity, rr.Arrows3D(origins=_f32(origins, 3), vectors=_f32(vectors, 3),
                                             colors=colors, radii=radii), static=True)
 
+    def static_mesh(self, entity: str, vertices: ArrayLike, triangles: ArrayLike, *,
+                    normals: ArrayLike | None = None, colors: ArrayLike | None = None) -> None:
+        """A static triangle mesh (level geometry); ``normals``/``colors`` per vertex."""
+        kw: dict[str, Any] = {"vertex_positions": _f32(vertices, 3),
+                              "triangle_indices": np.ascontiguousarray(np.asarray(triangles, np.uint32))}
+        if normals is not None:
+            kw["vertex_normals"] = _f32(normals, 3)
+        if colors is not None:
+            kw["vertex_colors"] = np.asarray(colors)
+        self.stream.log(entity, rr.Mesh3D(**kw), static=True)
+
     def graph(self, entity: str, node_ids: Sequence[str], src: Sequence[str], dst: Sequence[str], *,
               labels: Sequence[str] | None = None, colors: ArrayLike | None = None,
               radii: ArrayLike | None = None, positions: ArrayLike | None = None,

@@ -6,13 +6,13 @@ from dataclasses import replace
 
 from pipeline.stage import Stage, lazy
 
-from . import cluster, evaluate, extract, graph, ingest, model
+from . import cluster, evaluate, extract, graph, ingest, model, world
 
 # Each stage's recording lives apart from its computation (stages/views/), bound here
 # lazily, so that deciding what to run never imports rerun.
 STAGES: tuple[Stage, ...] = tuple(
     replace(m.STAGE, log=lazy(f"stages.views.{m.STAGE.name}", "log"))
-    for m in (ingest, extract, cluster, graph, model, evaluate)
+    for m in (ingest, world, extract, cluster, graph, model, evaluate)
 )
 
 __all__ = ["STAGES"]

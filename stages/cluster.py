@@ -205,4 +205,5 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
 
 
 STAGE = Stage(name="cluster", version="2", params=Params, outputs=TABLES, upstream=("extract",), run=run, files={"history": "history.json"},
+              view_reads=("world",),
               doc="Neural Gas waypoints, situations and 5-d states per map; frame assignments")

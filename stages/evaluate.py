@@ -389,5 +389,5 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
 
 STAGE = Stage(name="evaluate", version="5", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "model", "extract"), run=run,
-              files={"report": "report.md"},
+              files={"report": "report.md"}, view_reads=("world",),
               doc="held-out next-waypoint/state/action likelihood and Table-1 rollouts")

@@ -169,5 +169,5 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
 
 
 STAGE = Stage(name="graph", version="1", params=Params, outputs=schema.TABLES,
-              upstream=("cluster", "extract"), run=run,
+              upstream=("cluster", "extract"), run=run, view_reads=("world",),
               doc="waypoint graph, movement patterns and the 2005 probability tables")

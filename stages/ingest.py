@@ -59,5 +59,6 @@ STAGE = Stage(
     run_item=run_item,
     summarize=summarize,
     corpus_patterns=("*.dm2", "*.dm2.gz", "*.mvd2", "*.mvd2.gz"),
+    view_reads=("world",),  # the recording draws the map under the paths
     doc=__doc__.splitlines()[0],
 )

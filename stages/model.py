@@ -231,5 +231,5 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
 
 STAGE = Stage(name="model", version="2", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph"), run=run,
-              files={"models": "*/model.json", "arrays": "*/arrays.npz"},
+              files={"models": "*/model.json", "arrays": "*/arrays.npz"}, view_reads=("world",),
               doc="potential-field controller (2004) and Bayesian policy (2005) per map")

@@ -27,7 +27,7 @@ import pyarrow as pa
 from pipeline.stage import Stage
 from schemas.world import TABLES
 from stages.maps.pickups import RADIUS_QU, match_pickups
-from stages.maps.tables import build_world
+from stages.maps.tables import MESH_DIR, build_world
 
 INPUTS = {"maps": ("*.bsp", "*.pak")}
 
@@ -86,5 +86,7 @@ STAGE = Stage(
     outputs=TABLES,
     upstream=("ingest",),
     run=run,
+    inputs=INPUTS,
+    files={"meshes": f"{MESH_DIR}/*.npz"},
     doc=__doc__.splitlines()[0],
 )

@@ -13,6 +13,8 @@
 * ``/plots/quantization/<map>/<kind>``: quantization error per Neural Gas epoch,
   from an optional ``history`` table or ``history.json`` artifact of the stage
   (rows ``map, kind, epoch, quantization_error``); absent -> not logged.
+* ``/world/<map>/level``: the map's geometry from the ``world`` stage, when its
+  BSP was given (:func:`stages.views.worldmesh.world_mesh`; nothing otherwise).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import polars as pl
 from pipeline import recording as R
 
 from . import path, tables, xyz
+from .worldmesh import world_mesh
 
 MAX_POINTS = 50_000       # data positions per map
 MAX_MAPS = 8              # maps per recording (most frames first)
@@ -126,6 +129,8 @@ def log(ctx, rec: R.Recording, params=None, *, max_points: int = MAX_POINTS,
     maps += sorted(set(wp["map"].to_list()) - set(maps))
     maps = maps[:max_maps]
     extents = {m: _log_map(rec, m, asg, wp, st, sit, max_points) for m in maps}
+    for m in maps:
+        world_mesh(ctx, rec, m)
     h = history(ctx)
     kinds: dict[str, list[str]] = {}
     if h is not None and len(h):
@@ -146,9 +151,11 @@ def blueprint(map_extents: dict[str, np.ndarray], kinds: dict[str, list[str]] | 
     for m, pts in map_extents.items():
         eye = R.eye_over(pts)
         world = R.view_3d(path("world", m), name=f"{m}: waypoints over data",
-                          contents=[path("world", m, "data"), path("world", m, "waypoints")], eye=eye)
+                          contents=[path("world", m, "data"), path("world", m, "waypoints"),
+                                    path("world", m, "level")], eye=eye)
         states = R.view_3d(path("world", m), name=f"{m}: state prototypes",
-                           contents=[path("world", m, "states"), path("world", m, "data")], eye=eye)
+                           contents=[path("world", m, "states"), path("world", m, "data"),
+                                     path("world", m, "level")], eye=eye)
         panels = [R.view_bars(path("bars", "situations", m), name="situation wins (most first)",
                               legend=False),
                   R.view_doc(path("docs", "situations", m), name="situations")]

@@ -14,6 +14,8 @@ Per map (at most ``max_maps``; pooled ``test_demo = all`` rows):
   human's own start (``spawn`` 0), on the fold's refit waypoints
   (``evaluate.waypoints``, drawn grey under ``/world/<map>/folds/<fold>``);
 * ``/docs/report``: the stage's ``report.md``.
+* ``/world/<map>/level``: the map's geometry from the ``world`` stage, when its
+  BSP was given (:func:`stages.views.worldmesh.world_mesh`; nothing otherwise).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from pipeline import recording as R
 from schemas.evaluate import ALL, METRICS_NAMES, MODEL_NAMES
 
 from . import path, tables, xyz
+from .worldmesh import world_mesh
 
 MAX_MAPS = 4
 MAX_RUNS = 8
@@ -185,6 +188,7 @@ def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
         bars = _log_bars(rec, m, pooled(metrics, m))
         rec.document(path("docs", "table1", m), table1(runs, m))
         drawn = [] if wps is None else _log_paths(rec, m, pick_runs(runs, m, max_runs), wps)
+        world_mesh(ctx, rec, m)
         per_map[m] = (bars, drawn)
     try:
         report = ctx.files("evaluate") / "report.md"
@@ -206,7 +210,8 @@ def blueprint(per_map: dict[str, tuple[dict[str, list[str]], list[tuple]]]):
         if drawn:
             fold = drawn[0][0].split("/runs/")[1].split("/")[0]
             context = path("world", m, "folds", fold, "waypoints")
-            views = [R.view_3d(base, name=title, contents=[f"{base}/**", context], eye=eye)
+            views = [R.view_3d(base, name=title, contents=[f"{base}/**", context,
+                                                                 path("world", m, "level")], eye=eye)
                      for base, title, eye in drawn]
             left.append(R.grid(*views, columns=2, name="runs: agent (orange) vs human (white)"))
         docs = R.tabs(R.view_doc(path("docs", "metrics", m), name="metrics"),

@@ -11,6 +11,8 @@
   node-link graph of the at most ``max_states`` most visited states, edges with
   ``prob >= min_prob``;
 * ``/docs/graph/<map>``: node, edge and transition counts.
+* ``/world/<map>/level``: the map's geometry from the ``world`` stage, when its
+  BSP was given (:func:`stages.views.worldmesh.world_mesh`; nothing otherwise).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pipeline import recording as R
 
 from . import path, xyz
 from .cluster import win_radii
+from .worldmesh import world_mesh
 
 MAX_EDGES = 20_000     # waypoint edges per map
 MAX_STATES = 250       # state nodes per map in the graph view (2005 paper: 150-250 states)
@@ -98,6 +101,8 @@ def log(ctx, rec: R.Recording, params=None, *, max_edges: int = MAX_EDGES,
         ["visits", "map"], descending=[True, False])
     maps = sizes["map"].to_list()[:max_maps]
     extents = {m: _log_map(rec, m, nodes, edges, tr, max_edges, max_states, min_prob) for m in maps}
+    for m in maps:
+        world_mesh(ctx, rec, m)
     rec.set_blueprint(blueprint(extents))
 
 

@@ -10,7 +10,9 @@ Per demo (at most ``max_demos``) and player:
 * ``/world/<map>/<demo>/entities/{players,items,other}``: the other entities of
   each frame (brush models skipped), one batch of points per frame;
 * ``/plots/{speed,health,armor,ammo}/<demo>/c<client>``: time series;
-* ``/log/<demo>``: item pickups and obituaries as text log entries.
+* ``/log/<demo>``: item pickups and obituaries as text log entries;
+* ``/world/<map>/level``: the map's geometry from the ``world`` stage, when its
+  BSP was given (:func:`stages.views.worldmesh.world_mesh`; nothing otherwise).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import pyarrow as pa
 from pipeline import recording as R
 
 from . import path
+from .worldmesh import world_mesh
 
 MAX_DEMOS = 12                # demos per recording (first by path)
 MAX_POINTS = 200_000          # trajectory points per recording (evenly thinned beyond)
@@ -159,6 +162,8 @@ def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
         _log_entities(rec, path("world", map_name, demo),
                       ents.filter(pl.col("demo_id") == demo_id), times, ent_budget)
         _log_events(rec, demo, events.filter(pl.col("demo_id") == demo_id), times)
+    for m in maps:
+        world_mesh(ctx, rec, m)
     # the map with most recorded trajectories gets the first tab
     order = sorted(maps, key=lambda m: (-len(maps[m]), m))
     t_end = frames["time_s"].max() if len(frames) else None

@@ -15,6 +15,8 @@ Per map (at most ``max_maps``):
   as moving points on the timelines (human at its recorded serverframes, bot one
   waypoint per human-median step time);
 * ``/docs/model/<map>``: the ``models`` row and the goal-reach share.
+* ``/world/<map>/level``: the map's geometry from the ``world`` stage, when its
+  BSP was given (:func:`stages.views.worldmesh.world_mesh`; nothing otherwise).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import polars as pl
 from pipeline import recording as R
 
 from . import path, tables, xyz
+from .worldmesh import world_mesh
 
 MAX_MAPS = 4
 MAX_SITUATIONS = 6       # situations shown as fields (most patterns first)
@@ -169,6 +172,7 @@ def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
         notes = []
         if len(runs) and agent is not None:
             notes = _log_runs(rec, m, runs, nodes, agent, factor, min_steps)
+        world_mesh(ctx, rec, m)
         rec.document(path("docs", "model", m), "\n".join(
             [f"## {m}", *(f"- {k}: {v}" for k, v in row.items() if k != "map"), "", *notes]))
         layout[m] = (xyz(nodes.to_arrow()), sits, runs["pattern"].unique(maintain_order=True).to_list()
@@ -182,11 +186,12 @@ def blueprint(per_map: dict[str, tuple[np.ndarray, list[int], list[int]]]):
     for m, (pts, sits, runs) in per_map.items():
         eye = R.eye_over(pts)
         graph = path("world", m, "graph")
+        level = path("world", m, "level")
         fields = [R.view_3d(path("world", m), name=f"{m} situation {s}: potential (colour), force",
-                            contents=[graph, path("world", m, "field", f"s{s}") + "/**"], eye=eye)
+                            contents=[graph, level, path("world", m, "field", f"s{s}") + "/**"], eye=eye)
                   for s in sits]
         replay = [R.view_3d(path("world", m), name=f"{m} pattern {p}: human (white) vs agent (orange)",
-                            contents=[graph, path("world", m, "runs", f"p{p}") + "/**"], eye=eye)
+                            contents=[graph, level, path("world", m, "runs", f"p{p}") + "/**"], eye=eye)
                   for p in runs]
         left = R.tabs(*fields) if fields else R.view_3d(path("world", m), eye=eye)
         right = R.grid(*replay, columns=2) if replay else R.view_doc(path("docs", "model", m))

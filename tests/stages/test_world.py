@@ -13,7 +13,7 @@ import pytest
 
 from pipeline.stage import Item
 from pipeline.testing import MemoryContext
-from schemas import conform
+from pipeline.schema import conform
 from schemas import world as schema
 from stages import world
 from stages.demo.reader import decode_bytes
@@ -165,17 +165,6 @@ def synth1_bsp() -> tuple[bytes, dict[int, int]]:
     return write_bsp([floors], entities), spot_entity
 
 
-class _Ctx(MemoryContext):
-    """MemoryContext serving named inputs (until pipeline.testing takes ``inputs=``)."""
-
-    def __init__(self, tables, inputs):
-        super().__init__(tables)
-        self._inputs = inputs
-
-    def inputs(self, name):
-        return self._inputs.get(name, [])
-
-
 @pytest.fixture(scope="module")
 def synth_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("synthmaps")
@@ -190,7 +179,7 @@ def synth_run(tmp_path_factory):
                       .with_columns(demo_id=pl.lit(f"demo{seed}")))
     ingest = {n: pa.concat_tables([p[n] for p in parts]) for n in ("demos", "frames", "events")}
     item = Item(folder / f"{MAP_NAME}.bsp", "0" * 64, len(data))
-    ctx = _Ctx({"ingest": ingest}, {"maps": [item]})
+    ctx = MemoryContext({"ingest": ingest}, inputs={"maps": [item]})
     out = world.run(ctx, world.Params())
     return out, pl.concat(truths), spot_entity, ctx
 
@@ -225,10 +214,7 @@ def test_run_writes_mesh_files_and_conforms(synth_run):
 
 
 def test_run_without_maps_is_empty_and_quiet():
-    demos = conform(pa.table({"demo_id": ["a"], "map": ["q2dm1"]}).append_column(
-        "path", pa.array(["a.dm2"])).select(["demo_id", "map"]), pa.schema([
-            pa.field("demo_id", pa.string()), pa.field("map", pa.string())]))
-    ctx = _Ctx({"ingest": {"demos": demos}}, {})
+    ctx = MemoryContext({"ingest": {"demos": pa.table({"demo_id": ["a"], "map": ["q2dm1"]})}})
     out = world.run(ctx, world.Params())
     assert set(out) == set(schema.TABLES) and all(t.num_rows == 0 for t in out.values())
     assert ctx.warnings == [] and ctx.written == {}
