@@ -270,14 +270,21 @@ class Recording:
                                             colors=colors, radii=radii), static=True)
 
     def static_mesh(self, entity: str, vertices: ArrayLike, triangles: ArrayLike, *,
-                    normals: ArrayLike | None = None, colors: ArrayLike | None = None) -> None:
-        """A static triangle mesh (level geometry); ``normals``/``colors`` per vertex."""
+                    normals: ArrayLike | None = None, colors: ArrayLike | None = None,
+                    front_only: bool = False) -> None:
+        """A static triangle mesh (level geometry); ``normals``/``colors`` per vertex.
+
+        ``front_only`` culls triangles seen from behind (counter-clockwise is the
+        front): a level whose faces point inwards then shows its rooms through the
+        roof and the outer walls (where the installed rerun has ``MeshFaceRendering``)."""
         kw: dict[str, Any] = {"vertex_positions": _f32(vertices, 3),
                               "triangle_indices": np.ascontiguousarray(np.asarray(triangles, np.uint32))}
         if normals is not None:
             kw["vertex_normals"] = _f32(normals, 3)
         if colors is not None:
             kw["vertex_colors"] = np.asarray(colors)
+        if front_only and hasattr(rr.components, "MeshFaceRendering"):
+            kw["face_rendering"] = rr.components.MeshFaceRendering.Front
         self.stream.log(entity, rr.Mesh3D(**kw), static=True)
 
     def graph(self, entity: str, node_ids: Sequence[str], src: Sequence[str], dst: Sequence[str], *,

@@ -10,6 +10,9 @@ Recordings stay quick to open: above ``max_triangles`` the smallest triangles
 are dropped first (trim and bevels go, walls and floors stay). Colours follow
 the normal, so floors, walls and ceilings read apart even without lighting:
 floors warm grey, ceilings dark, walls light with a tint by the way they face.
+Quake's faces point into the playable space, so with back faces culled a
+camera outside the level looks through its roof and outer walls into the
+rooms where the players ran.
 """
 
 from __future__ import annotations
@@ -71,5 +74,5 @@ def world_mesh(ctx, rec: R.Recording, map_name: str, max_triangles: int = MAX_TR
     used, tris = decimate(mesh["vertices"], mesh["triangles"], max_triangles)
     vertices, normals = mesh["vertices"][used], mesh["normals"][used]
     rec.static_mesh(entity or path("world", map_name, "level"), vertices, tris,
-                    normals=normals, colors=normal_colors(normals))
+                    normals=normals, colors=normal_colors(normals), front_only=True)
     return vertices

@@ -226,3 +226,46 @@ def test_pickup_radius_leaves_far_items_unmatched(synth_run):
     got = pl.from_arrow(out["pickups"])
     assert got["entity"].null_count() == got.height and got["distance"].min() > 1.0
     assert not math.isnan(got["distance"].max())
+
+
+# ----------------------------------------------------------------------------- paths in the level
+
+def height_above_floor(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray,
+                       normals: np.ndarray) -> np.ndarray:
+    """Per point, how far above the nearest upward-facing triangle under it (inf: none)."""
+    up = normals[triangles[:, 0], 2] > 0.7
+    t = vertices[triangles[up]].astype(np.float64)
+    a, b, c = t[:, 0], t[:, 1], t[:, 2]
+    e1, e2 = b[:, :2] - a[:, :2], c[:, :2] - a[:, :2]
+    den = e1[:, 0] * e2[:, 1] - e2[:, 0] * e1[:, 1]
+    ok = np.abs(den) > 1e-9
+    a, b, c, e1, e2, den = a[ok], b[ok], c[ok], e1[ok], e2[ok], den[ok]
+    out = np.full(len(points), np.inf)
+    for s in range(0, len(points), 256):
+        p = points[s:s + 256, None, :]
+        w = p[..., :2] - a[None, :, :2]
+        u = (w[..., 0] * e2[:, 1] - e2[:, 0] * w[..., 1]) / den
+        v = (e1[:, 0] * w[..., 1] - w[..., 0] * e1[:, 1]) / den
+        z = a[:, 2] + u * (b[:, 2] - a[:, 2]) + v * (c[:, 2] - a[:, 2])
+        d = np.where((u >= -1e-6) & (v >= -1e-6) & (u + v <= 1 + 1e-6) & (p[..., 2] >= z - 1),
+                     p[..., 2] - z, np.inf)
+        out[s:s + 256] = d.min(axis=1)
+    return out
+
+
+@pytest.mark.parametrize("demo, name, standing", [("aqtion-jumping-guide.dm2", "terminal", 0.75),
+                                                  ("aqtion-doors-guide.dm2", "city", 0.95)])
+def test_guide_demo_paths_stand_on_the_floor(corpus_dir, loose, demo, name, standing):
+    """The demo's player walks on the map's floors: every frame has a floor under it, and
+    most frames are exactly 24 qu above one (baseq2's standing origin, to the 1/8-unit
+    coordinate grid); the jumping guide spends more time in the air."""
+    from stages.demo.reader import read_demo
+
+    frames = pl.from_arrow(read_demo(corpus_dir / demo, demo_id="d")["frames"]).filter(pl.col("valid"))
+    row = pl.from_arrow(loose.tables["meshes"]).filter(pl.col("map") == name).row(0, named=True)
+    mesh = np.load(io.BytesIO(loose.files[row["path"]]))
+    h = height_above_floor(frames.select("origin_x", "origin_y", "origin_z").to_numpy(),
+                           mesh["vertices"], mesh["triangles"], mesh["normals"])
+    assert np.isfinite(h).all()
+    assert (h <= 128).mean() > 0.99
+    assert (np.abs(h - 24.125) < 0.5).mean() > standing
