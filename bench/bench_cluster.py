@@ -1,6 +1,6 @@
 """Benchmark: Neural Gas waypoints and k-means primitives at corpus scale.
 
-Fits :class:`stages.neural_gas.BatchNeuralGas` with 1,100 prototypes to 10^5
+Fits :class:`stages.learn.neural_gas.BatchNeuralGas` with 1,100 prototypes to 10^5
 and 10^6 synthetic positions (random walks over three floors of a 4,096-qu
 map), and the extract stage's k-means primitives (175, MiniBatchKMeans) to
 10^6 synthetic action vectors. Target: 10^6 positions x 1,100 prototypes in
@@ -60,7 +60,7 @@ def _timed(fn):
 
 def main() -> dict:
     from stages import extract
-    from stages.neural_gas import BatchNeuralGas
+    from stages.learn.neural_gas import BatchNeuralGas
 
     BatchNeuralGas(4, max_iter=2).fit(positions(1000))                 # compile outside the timing
     res: dict = {"bench": "cluster", "prototypes": N_PROTOTYPES, "target_1e6_s": 60.0}

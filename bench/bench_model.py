@@ -44,12 +44,13 @@ def synthetic_cluster(seed: int = 0) -> dict[str, pa.Table]:
 
 
 def main() -> dict:
-    from stages import graph, model
+    from stages import model
+    from stages.learn.graph_tables import build_tables
 
     t0 = time.perf_counter()
     cl = synthetic_cluster()
-    tables = graph.build_tables(cl["assignments"], cl["waypoints"], graph.Params(distances=False),
-                                n_primitives=N_PRIMITIVES)
+    tables = build_tables(cl["assignments"], cl["waypoints"], distances=False,
+                          n_primitives=N_PRIMITIVES)
     t1 = time.perf_counter()
     fitted = model.fit_map(tables, params=model.Params(), map_name="bench")
     t2 = time.perf_counter()

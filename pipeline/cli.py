@@ -172,8 +172,7 @@ def synth(
 
     Example: pipeline synth --out /tmp/synth --demos 1000 --frames 300 --workers 2
     """
-    from stages.demo.synth import write_corpus
-
+    write_corpus = _stages().write_corpus
     if demos < 1 or frames < 2 or workers < 1:
         _fail(PipelineError("--demos, --workers must be >= 1 and --frames >= 2"))
     if format_ not in ("dm2", "mvd2"):

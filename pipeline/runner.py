@@ -25,16 +25,16 @@ from .schema import conform
 
 from . import items as itm
 from .context import WarehouseContext
-from .errors import PipelineError
 from .executor import ExecutorSpec, open_executor
-from .keys import file_sha256, item_key, params_dict, stage_key, version_name
+from .keys import file_sha256, item_key, params_dict
 from .layout import RECORDING, TABLE_FILE, Warehouse
 from .lock import warehouse_lock
-from .manifest import Manifest, TableEntry, checksum_files, read_manifest, verify
+from .manifest import Manifest, TableEntry, checksum_files, read_manifest
 from .params import load_toml, parse_sets, resolve, toml_inputs
 from .plan import plan, registry
 from .progress import Progress
 from .stage import Item, Stage
+from .versions import Planned, complete_version, compute_keys
 
 
 @dataclass
@@ -64,81 +64,6 @@ class StageResult:
     def summary(self) -> str:
         rows = ", ".join(f"{k}={v:,}" for k, v in self.rows.items())
         return f"{self.name:<9} {self.state:<6} {self.version}  {self.seconds:7.2f} s  {rows}"
-
-
-@dataclass
-class Planned:
-    stage: Stage
-    params: Any
-    key: str
-    inputs: list[dict[str, Any]]  # item stages: [{path, sha256, size}]
-    named: dict[str, list[dict[str, Any]]] = field(default_factory=dict)  # declared inputs
-
-    @property
-    def version(self) -> str:
-        return version_name(self.key)
-
-
-def compute_keys(stages: Mapping[str, Stage], names: Sequence[str], params: Mapping[str, Any],
-                 corpus: Path | None, hashes: itm.HashCache,
-                 named_dirs: Mapping[str, Sequence[Path]] | None = None) -> dict[str, Planned]:
-    """Key of every planned stage, upstream first. Pure but for hashing the inputs.
-
-    Declared named inputs (``Stage.inputs``) enter the key as ``name:sha256`` of
-    every file found in their folders, so a stage without them keys as before.
-    """
-    out: dict[str, Planned] = {}
-    for name in names:
-        st = stages[name]
-        inputs: list[dict[str, Any]] = []
-        if st.run_item is not None:
-            if corpus is None:
-                raise PipelineError("no corpus: pass --corpus DIR")
-            for p in itm.discover(corpus, st.corpus_patterns):
-                sha, size = hashes.sha256(p)
-                inputs.append({"path": str(p), "sha256": sha, "size": size})
-        named: dict[str, list[dict[str, Any]]] = {}
-        for input_name, patterns in st.inputs.items():
-            found = itm.discover_all((named_dirs or {}).get(input_name, ()), patterns)
-            named[input_name] = [dict(zip(("path", "sha256", "size"), (str(f), *hashes.sha256(f))))
-                                 for f in found]
-        up = {u: out[u].key for u in st.upstream}
-        hashes_in = [i["sha256"] for i in inputs]
-        hashes_in += [f"{n}:{i['sha256']}" for n, files in named.items() for i in files]
-        key = stage_key(name, st.version, params[name], up, hashes_in)
-        out[name] = Planned(st, params[name], key, inputs, named)
-    return out
-
-
-def complete_version(wh: Warehouse, p: Planned) -> tuple[Manifest | None, str]:
-    """The manifest of a trustworthy version for ``p``, else None and why not."""
-    folder = wh.version_dir(p.stage.name, p.version)
-    if not folder.exists():
-        return None, why_stale(wh, p)
-    m = read_manifest(folder)
-    if m is None or m.key != p.key:
-        return None, "incomplete version"
-    problem = verify(folder, m)
-    if problem:
-        return None, problem
-    return m, "up to date"
-
-
-def why_stale(wh: Warehouse, p: Planned) -> str:
-    """Why the newest version of the stage is not this one (cheapest reason first)."""
-    latest = wh.latest_version(p.stage.name)
-    m = read_manifest(wh.version_dir(p.stage.name, latest)) if latest else None
-    if m is None:
-        return "never run"
-    if m.code_version != p.stage.version:
-        return f"code version {m.code_version} -> {p.stage.version}"
-    if m.params != params_dict(p.params):
-        changed = sorted(k for k in set(m.params) | set(params_dict(p.params))
-                         if m.params.get(k) != params_dict(p.params).get(k))
-        return "params changed: " + ", ".join(changed)
-    if p.stage.run_item is not None:
-        return "corpus changed"
-    return "upstream changed"
 
 
 class Runner:

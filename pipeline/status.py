@@ -8,7 +8,8 @@ from typing import Any
 from .errors import PipelineError
 from .layout import Warehouse
 from .manifest import read_manifest, verify
-from .runner import Runner, complete_version, read_state
+from .runner import Runner, read_state
+from .versions import complete_version
 
 
 def status(runner: Runner) -> dict[str, Any]:

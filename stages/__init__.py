@@ -15,14 +15,19 @@ STAGES: tuple[Stage, ...] = tuple(
     for m in (ingest, extract, cluster, graph, model, evaluate)
 )
 
-__all__ = ["STAGES"]
+__all__ = ["STAGES", "default_corpus", "write_corpus"]
+
+
+def write_corpus(*args, **kwargs):
+    """``pipeline synth``: write a synthetic corpus (see ``stages.demo.synth.write_corpus``)."""
+    from .demo.synth import write_corpus as write
+
+    return write(*args, **kwargs)
 
 
 def default_corpus(folder):
     """The embedded corpus: synthetic demos written once into ``folder``."""
     from pathlib import Path
-
-    from .demo.synth import write_corpus
 
     folder = Path(folder)
     done = folder / ".complete"

@@ -1,8 +1,8 @@
 """The ``evaluate`` stage: how human-like are the learned bots, on demos they never saw.
 
-Per map, each fold of :mod:`stages.splits` (leave one demo out, or trajectory
+Per map, each fold of :mod:`stages.evaluation.splits` (leave one demo out, or trajectory
 tails for a map with one demo) **refits** everything a model learns from the
-fold's training frames only (``refit="all"``, :mod:`stages.refit`): the
+fold's training frames only (``refit="all"``, :mod:`stages.evaluation.refit`): the
 cluster stage's Neural Gas prototypes (waypoints, situations, states: the
 cluster stage's own ``run`` on the training frames of ``extract.states``),
 the graph tables (``graph.build_tables``), the potential field and the
@@ -21,9 +21,8 @@ Outputs ``metrics``, ``runs``, ``folds`` (``schemas/evaluate.py``) and
 
 from __future__ import annotations
 
-import dataclasses
-import json
 from dataclasses import dataclass
+from typing import Any, Literal
 
 import numpy as np
 import polars as pl
@@ -31,16 +30,13 @@ import pyarrow as pa
 
 from pipeline.stage import Stage
 from schemas import evaluate as schema
-from stages import metrics as M
-from stages import rollouts as R
-from stages import refit
-from stages import splits as S
-from stages.bayes_policy import BayesPolicy
-from stages.cluster import Params as ClusterParams
-from stages.graph import Params as GraphParams
-from stages.graph import build_tables
-from stages.potential_field import FieldParams, PotentialField
-
+from stages.evaluation import metrics as M
+from stages.evaluation import rollouts as R
+from stages.evaluation import refit
+from stages.evaluation import splits as S
+from stages.learn.bayes_policy import BayesPolicy
+from stages.learn.graph_tables import build_tables
+from stages.learn.potential_field import FieldParams, PotentialField
 
 
 @dataclass(frozen=True)
@@ -49,8 +45,8 @@ class Params:
     least this many frames (600 = one minute at 10 Hz; 0 counts every demo);
     ``max_folds``: at most this many held-out demos per map, the longest (each
     fold refits the prototypes, so folds bound the cost; 0 = every demo);
-    the graph tables and the potential field are refit with the graph and model
-    stages' own parameters (read from their manifests; defaults in memory);
+    the prototypes, graph tables and potential field are refit with the cluster,
+    graph and model stages' own parameters (``ctx.params``);
     ``max_tasks`` caps the pickup sequences simulated per fold (the earliest
     first) to bound the cost of the Table-1 analogue; ``bayes_selection`` is
     how the policy picks the next state in rollouts (``roulette`` explores,
@@ -63,23 +59,24 @@ class Params:
     max_folds: int = 20
     tail_frac: float = 0.2
     eps: float = M.DEFAULT_EPS
-    refit: str = "all"
+    refit: Literal["all", "waypoints", "none"] = "all"
     max_goals: int = 3
     n_spawns: int = 4
     limit_s: float = R.LIMIT_S
     max_tasks: int = 40
-    bayes_selection: str = "roulette"
+    bayes_selection: Literal["map", "roulette"] = "roulette"
     pickups_only: bool = True
 
 
 @dataclass(frozen=True)
 class Upstream:
-    """What the refit borrows from upstream: their parameters and the primitive count."""
+    """What the refit borrows from upstream: the cluster, graph and model stages'
+    parameters (any objects with their fields) and the primitive count."""
 
-    graph: GraphParams = GraphParams()
+    cluster: Any
+    graph: Any
     field: FieldParams = FieldParams()
     n_primitives: int | None = None
-    cluster: ClusterParams = ClusterParams()
 
 
 @dataclass
@@ -109,21 +106,18 @@ def make_fold(split: S.Split, index: int, cluster: dict[str, pl.DataFrame], para
         warn("evaluate: no extract.states to refit situations and states on; refit waypoints only")
         level = "waypoints"
     if level == "all":
-        train, test, protos, msgs = refit.refit_all(extract["states"], extract["actions"],
-                                                    train, test, up.cluster)
+        train, test, protos, msgs = refit.refit_all(extract["states"], train, test, up.cluster)
         for msg in msgs:
             warn(f"{split.map}/{split.test_demo[:12]} refit: {msg}")
         train = train.drop_nulls(["waypoint"])
     elif level == "waypoints":
-        train, test, protos["waypoints"] = refit.refit_waypoints(train, test, up.cluster,
-                                                                 params.seed + index)
-    elif level != "none":
-        raise ValueError(f"refit must be all, waypoints or none, not {level!r}")
+        train, test, protos["waypoints"] = refit.refit_waypoints(train, test, up.cluster)
     n_states = int(protos["states"]["state"].max() or 0) + 1
-    gp = dataclasses.replace(up.graph, distances=False)  # the field computes its own D
+    gp = up.graph
     tables = {k: pl.from_arrow(v) for k, v in
-              build_tables(train.to_arrow(), protos["waypoints"].to_arrow(), gp,
-                           n_primitives).items()}
+              build_tables(train.to_arrow(), protos["waypoints"].to_arrow(), alpha=gp.alpha,
+                           forward_mode=gp.forward_mode, distances=False,  # the field has its own D
+                           n_primitives=n_primitives).items()}
     return Fold(split, index, train, test, protos, tables, protos["waypoints"].height, n_states,
                 gp.forward_mode)
 
@@ -286,7 +280,7 @@ def rollout_rows(fold: Fold, params: Params,
 # --------------------------------------------------------------------- stage
 
 def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params: Params,
-             warn=lambda msg: None, upstream: Upstream = Upstream(),
+             upstream: Upstream, warn=lambda msg: None,
              extract: dict[str, pl.DataFrame] | None = None) -> dict[str, pa.Table]:
     """Every fold of every map: metrics and runs (the stage's pure core)."""
     n_primitives = max(int(assignments["primitive"].max() or 0) + 1, upstream.n_primitives or 0)
@@ -332,39 +326,19 @@ def evaluate(assignments: pl.DataFrame, cluster: dict[str, pl.DataFrame], params
 
 
 def demo_names(ctx) -> dict[str, str]:
-    """demo_id -> file name, from ingest's ``demos`` (ids stand for themselves without it)."""
-    try:
-        d = pl.from_arrow(ctx.table("ingest", "demos", ["demo_id", "path"]))
-    except (KeyError, FileNotFoundError):
-        return {}
+    """demo_id -> file name, from ingest's ``demos``."""
+    d = pl.from_arrow(ctx.table("ingest", "demos", ["demo_id", "path"]))
     return {i: p.replace("\\", "/").rsplit("/", 1)[-1] for i, p in d.drop_nulls().iter_rows()}
 
 
-def _manifest_params(ctx, stage: str, cls: type):
-    """``cls`` built from the params in ``stage``'s manifest; defaults when unreadable."""
-    try:
-        data = json.loads((ctx.files(stage) / "manifest.json").read_text())["params"]
-    except (KeyError, OSError, ValueError, TypeError):
-        return cls()
-    names = {f.name for f in dataclasses.fields(cls)}
-    return cls(**{k: v for k, v in data.items() if k in names})
-
-
 def upstream_of(ctx) -> Upstream:
-    """The graph and model stages' parameters and extract's primitive count."""
-    from stages.model import Params as ModelParams
-
-    try:
-        k = ctx.table("extract", "primitives", columns=["primitive"]).num_rows
-    except Exception:  # noqa: BLE001 - in memory without extract: the largest id + 1
-        k = None
-    return Upstream(_manifest_params(ctx, "graph", GraphParams),
-                    _manifest_params(ctx, "model", ModelParams).field_params(), k,
-                    _manifest_params(ctx, "cluster", ClusterParams))
+    """The cluster, graph and model stages' parameters and extract's primitive count."""
+    k = ctx.table("extract", "primitives", columns=["primitive"]).num_rows
+    return Upstream(ctx.params("cluster"), ctx.params("graph"), ctx.params("model").field_params(), k)
 
 
 def run(ctx, params: Params) -> dict[str, pa.Table]:
-    from stages import report
+    from stages.evaluation import report
 
     cluster = {k: pl.from_arrow(ctx.table("cluster", k))
                for k in ("assignments", "waypoints", "situations", "states")}
@@ -375,13 +349,8 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
         warnings.append(msg)
         ctx.warn(msg)
 
-    try:
-        extract = {"states": pl.from_arrow(ctx.table("extract", "states")),
-                   "actions": pl.from_arrow(ctx.table("extract", "actions",
-                                                      ["demo_id", "client", "frame", "primitive"]))}
-    except KeyError:  # in memory without extract: prototypes from cluster, waypoints refit
-        extract = None
-    out = evaluate(cluster["assignments"], cluster, params, warn, up, extract)
+    extract = {"states": pl.from_arrow(ctx.table("extract", "states"))}
+    out = evaluate(cluster["assignments"], cluster, params, up, warn, extract)
     ctx.write_file("report.md", report.render(out["metrics"], out["runs"], out["folds"],
                                               params, demo_names(ctx), up, warnings))
     return out

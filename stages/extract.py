@@ -13,7 +13,7 @@ Tables
 ------
 ``states``: position, health, armor, the held weapon, the inventory (holdable
 items picked up since the last respawn, plus the weapon in the hand, see
-:mod:`stages.inventory`), and ``has_weapon`` (holds ``weapon_of_interest``):
+:mod:`stages.learn.inventory`), and ``has_weapon`` (holds ``weapon_of_interest``):
 the situation variables of Thurau et al. 2004 and the 5-d state (x, y, z,
 has_weapon, armor) of Thurau et al. 2005.
 
@@ -37,6 +37,7 @@ original units; every action row gets the id of its nearest primitive.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import polars as pl
@@ -45,7 +46,7 @@ import pyarrow as pa
 from pipeline.stage import Stage
 from schemas.extract import ACTIONS, PRIMITIVES, STATES, TABLES
 
-from .inventory import canonical_item, canonical_name, is_holdable, weapon_item
+from .learn.inventory import canonical_item, canonical_name, is_holdable, weapon_item
 
 PM_NORMAL, PM_DEAD, PM_GIB = 0, 2, 3
 PMF_TIME_TELEPORT = 32
@@ -56,7 +57,7 @@ ACTION_COLUMNS = ["yaw", "pitch", "forward", "side", "up"]
 @dataclass(frozen=True)
 class Params:
     weapon_of_interest: str = "Railgun"
-    angles: str = "delta"            # "delta" | "absolute"
+    angles: Literal["delta", "absolute"] = "delta"
     n_primitives: int = 175
     minibatch_above: int = 50_000
     max_gap_frames: int = 1
@@ -188,8 +189,6 @@ def fit_primitives(x: np.ndarray, fit_mask: np.ndarray, p: Params, warn) -> tupl
 
 
 def run(ctx, params: Params) -> dict[str, pa.Table]:
-    if params.angles not in ("delta", "absolute"):
-        raise ValueError(f"extract: angles must be 'delta' or 'absolute', not {params.angles!r}")
     frames = pl.from_arrow(ctx.table("ingest", "frames")).filter(pl.col("valid").fill_null(False))
     frames = frames.drop("stats", strict=False)
     demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "map"]))

@@ -1,9 +1,9 @@
 """The ``model`` stage: graph tables -> the two controllers, as loadable artifacts.
 
-Per map it fits the 2004 potential field (``stages.potential_field``) and the
-2005 Bayesian policy (``stages.bayes_policy``) and writes, in its version folder::
+Per map it fits the 2004 potential field (``stages.learn.potential_field``) and the
+2005 Bayesian policy (``stages.learn.bayes_policy``) and writes, in its version folder::
 
-    <map>/model.json   format, map, parameters, training demos, upstream versions, figures
+    <map>/model.json   format, map, parameters, training demos, figures
     <map>/arrays.npz   the fitted arrays of both controllers
 
 Loading needs neither the warehouse nor polars tables::
@@ -29,6 +29,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import polars as pl
@@ -37,8 +38,8 @@ import pyarrow as pa
 from pipeline.stage import Stage
 from schemas import model as schema
 
-from .bayes_policy import SELECTIONS, BayesPolicy
-from .potential_field import FieldParams, PotentialField
+from .learn.bayes_policy import BayesPolicy
+from .learn.potential_field import FieldParams, PotentialField
 
 FORMAT_VERSION = 1
 MODEL_JSON, ARRAYS_NPZ = "model.json", "arrays.npz"
@@ -52,7 +53,7 @@ class Params:
     and the goal-reach budget: ``goal_steps_factor`` x pattern length moves, at
     least ``goal_min_steps``."""
 
-    selection: str = "map"
+    selection: Literal["map", "roulette"] = "map"
     seed: int = 0
     self_distance: float = FieldParams.self_distance
     n_iter: int = FieldParams.n_iter
@@ -64,10 +65,6 @@ class Params:
     diffusion: float = FieldParams.diffusion
     goal_steps_factor: float = 3.0
     goal_min_steps: int = 20
-
-    def __post_init__(self) -> None:
-        if self.selection not in SELECTIONS:
-            raise ValueError(f"selection must be one of {SELECTIONS}")
 
     def field_params(self) -> FieldParams:
         names = {f.name for f in dataclasses.fields(FieldParams)}
@@ -174,44 +171,25 @@ def _forces_table(m: str, pf: PotentialField) -> pa.Table:
                      "potential": pf.potentials_[s, w]})
 
 
-def _upstream_versions(ctx) -> dict[str, str]:
-    out = {}
-    for stage in ("cluster", "graph"):
-        try:
-            out[stage] = Path(ctx.files(stage)).name
-        except Exception:  # noqa: BLE001 - in-memory contexts have no folders
-            out[stage] = ""
-    return out
-
-
-def _optional(ctx, stage: str, name: str) -> pl.DataFrame | None:
-    try:
-        return pl.from_arrow(ctx.table(stage, name))
-    except Exception:  # noqa: BLE001 - prototypes only refine the fallback
-        return None
-
-
 def run(ctx, params: Params) -> dict[str, pa.Table]:
     g = {k: pl.from_arrow(ctx.table("graph", k)) for k in GRAPH_TABLES}
-    states, situations = _optional(ctx, "cluster", "states"), _optional(ctx, "cluster", "situations")
-    demos = _optional(ctx, "cluster", "assignments")
-    versions = _upstream_versions(ctx)
+    states = pl.from_arrow(ctx.table("cluster", "states"))
+    situations = pl.from_arrow(ctx.table("cluster", "situations"))
+    demos = pl.from_arrow(ctx.table("cluster", "assignments", columns=["map", "demo_id"]))
     summaries, forces, reach = [], [], []
     for m in sorted(g["edges"]["map"].unique().to_list()):
         sub = {k: v.filter(pl.col("map") == m) for k, v in g.items()}
-        st = None if states is None else states.filter(pl.col("map") == m)
-        si = None if situations is None else situations.filter(pl.col("map") == m)
+        st = states.filter(pl.col("map") == m)
+        si = situations.filter(pl.col("map") == m)
         model = fit_map(sub, st, si, params, m)
         gr = goal_reach(model.potential_field, sub["patterns"], params.goal_steps_factor,
                         params.goal_min_steps)
         share = float(np.mean(gr.column("reached").to_numpy())) if gr.num_rows else float("nan")
         ctrl = pl.from_arrow(gr.select(["control_reached"]))["control_reached"].drop_nulls()
         control = float(ctrl.mean()) if len(ctrl) else float("nan")
-        train = [] if demos is None else sorted(
-            demos.filter(pl.col("map") == m)["demo_id"].unique().to_list())
+        train = sorted(demos.filter(pl.col("map") == m)["demo_id"].unique().to_list())
         model.meta.update(goal_reach=share, goal_reach_patterns=gr.num_rows,
-                          goal_reach_control=control,
-                          training_demos=train, upstream_versions=versions)
+                          goal_reach_control=control, training_demos=train)
         for name, data in model.to_files().items():
             ctx.write_file(f"{m}/{name}", data)
         if gr.num_rows == 0:

@@ -13,7 +13,6 @@ import pytest
 from pipeline.errors import PipelineError
 from pipeline.executor import ExecutorSpec
 from pipeline.layout import Warehouse
-from pipeline.recording import summary
 from pipeline.runner import RunOptions, Runner
 from pipeline.stage import Stage
 

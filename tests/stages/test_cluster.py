@@ -98,18 +98,6 @@ def test_dead_frames_are_assigned_but_not_fitted():
     assert wp["wins"].sum() == 300 and asg["waypoint"].null_count() == 0
 
 
-def test_auto_waypoint_count():
-    p = cluster.Params()
-    rng = np.random.default_rng(0)
-    big = rng.uniform(0, 64 * 40, size=(19000, 3))        # ~40^3 cells, data-limited
-    assert cluster.auto_waypoints(big, p) == 1100          # min(cells, 1118) -> capped at 1100
-    line = np.c_[np.linspace(0, 64 * 100 - 1, 19000), np.zeros((19000, 2))]
-    assert cluster.auto_waypoints(line, p) == 100          # a 100-cell corridor: extent-limited
-    few = rng.uniform(0, 6400, size=(170, 3))
-    assert cluster.auto_waypoints(few, p) == 50            # ceil(170/17) = 10 -> floor of 50
-    assert cluster.auto_waypoints(few, cluster.Params(waypoints=7)) == 7
-
-
 def test_states_separate_weapon_holders():
     """Same places with and without the weapon of interest: state prototypes keep them apart."""
     loop = square_loop(200)

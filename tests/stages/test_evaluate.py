@@ -13,6 +13,7 @@ from pipeline.testing import MemoryContext
 from schemas import evaluate as schema
 from schemas.cluster import ASSIGNMENTS
 from stages import evaluate as E
+from tests.stages.helpers import PARAMS
 from tests.stages.test_evaluate_planted import walk
 
 SITS = [0, 0, 0, 1, 1, 1, 2, 2, 2, 2]   # pickups on entering node 3 and node 6
@@ -40,9 +41,20 @@ def corridor_demos(n_demos: int = 3, extra: pl.DataFrame | None = None) -> pl.Da
     return pl.concat(parts + ([extra] if extra is not None else []))
 
 
+def stage_context(assign: pl.DataFrame, cluster: dict | None = None, params=PARAMS
+                  ) -> MemoryContext:
+    """Everything evaluate declares: cluster, extract (states, primitives), ingest demos."""
+    demos = assign.select("demo_id").unique().sort("demo_id")
+    extract = {**extract_tables(assign),
+               "primitives": pa.table({"primitive": pa.array(range(2), pa.int32())})}
+    return MemoryContext({"cluster": cluster or cluster_tables(assign), "extract": extract,
+                          "ingest": {"demos": demos.with_columns(
+                              path=pl.col("demo_id") + ".dm2").to_arrow()}}, params=params)
+
+
 def run_stage(assign: pl.DataFrame, **params):
     params.setdefault("min_demo_frames", 0)   # planted demos are short; judge every demo
-    ctx = MemoryContext({"cluster": cluster_tables(assign)})
+    ctx = stage_context(assign)
     out = E.run(ctx, E.Params(**params))
     return {k: pl.from_arrow(v) for k, v in out.items()}, ctx
 
@@ -121,9 +133,9 @@ def test_no_test_frame_reaches_a_training_table(monkeypatch):
     seen = []
     real = E.build_tables
 
-    def spy(assignments, waypoints, params, n_primitives=None):
+    def spy(assignments, waypoints, **kw):
         seen.append(set(pl.from_arrow(assignments)["demo_id"].unique()))
-        return real(assignments, waypoints, params, n_primitives)
+        return real(assignments, waypoints, **kw)
 
     monkeypatch.setattr(E, "build_tables", spy)
     out, _ = run_stage(corridor_demos())
@@ -169,20 +181,16 @@ def test_a_single_demo_map_is_split_by_tails():
     assert nll == pytest.approx(-math.log2(EPS / 9))
 
 
-def test_the_refit_uses_the_upstream_stages_parameters(tmp_path):
-    import json
+def test_the_refit_uses_the_upstream_stages_parameters():
+    from stages import graph, model
 
-    (tmp_path / "graph").mkdir()
-    (tmp_path / "model").mkdir()
-    (tmp_path / "graph" / "manifest.json").write_text(json.dumps(
-        {"params": {"alpha": 0.5, "forward_mode": "frame", "distances": True}}))
-    (tmp_path / "model" / "manifest.json").write_text(json.dumps(
-        {"params": {"evaporation": 0.2, "selection": "map"}}))
-    ctx = MemoryContext({}, files={"graph": tmp_path / "graph", "model": tmp_path / "model"})
-    up = E.upstream_of(ctx)
+    params = {**PARAMS, "graph": graph.Params(alpha=0.5, forward_mode="frame"),
+              "model": model.Params(evaporation=0.2)}
+    up = E.upstream_of(stage_context(corridor_demos(), params=params))
     assert (up.graph.alpha, up.graph.forward_mode, up.field.evaporation) == (0.5, "frame", 0.2)
-    assert up.n_primitives is None            # no extract table: the largest id + 1 is used
-    assert E.upstream_of(MemoryContext({})) == E.Upstream()   # in memory: the defaults
+    assert up.cluster == PARAMS["cluster"] and up.n_primitives == 2   # extract's k
+    with pytest.raises(KeyError, match="no params for 'graph'"):      # never a silent default
+        E.upstream_of(stage_context(corridor_demos(), params={"cluster": PARAMS["cluster"]}))
 
 
 def extract_tables(assign: pl.DataFrame) -> dict[str, pa.Table]:
@@ -197,18 +205,17 @@ def extract_tables(assign: pl.DataFrame) -> dict[str, pa.Table]:
 
 
 def test_full_refit_never_fits_a_prototype_on_the_test_demo(monkeypatch):
-    from stages import refit
+    from stages.evaluation import refit
 
     fitted = []
-    real = refit.cluster.run
+    real = refit.fit_map
 
-    def spy(ctx, params):
-        fitted.append(set(pl.from_arrow(ctx.table("extract", "states"))["demo_id"]))
-        return real(ctx, params)
+    def spy(states, params):
+        fitted.append(set(states["demo_id"]))
+        return real(states, params)
 
-    monkeypatch.setattr(refit.cluster, "run", spy)
-    a = corridor_demos()
-    ctx = MemoryContext({"cluster": cluster_tables(a), "extract": extract_tables(a)})
+    monkeypatch.setattr(refit, "fit_map", spy)
+    ctx = stage_context(corridor_demos())
     out = {k: pl.from_arrow(v) for k, v in E.run(ctx, E.Params(min_demo_frames=0)).items()}
     assert fitted == [{"d1", "d2"}, {"d0", "d2"}, {"d0", "d1"}]
     assert not any("refit waypoints only" in w for w in ctx.warnings)
@@ -228,7 +235,7 @@ def test_a_degenerate_map_does_not_stop_the_others():
     for name in ("waypoints", "states", "situations"):
         t = pl.from_arrow(tables[name])
         tables[name] = pl.concat([t, t.head(1).with_columns(map=pl.lit("still"))]).to_arrow()
-    ctx = MemoryContext({"cluster": tables})
+    ctx = stage_context(a, cluster=tables)
     out = {k: pl.from_arrow(v) for k, v in E.run(ctx, E.Params(min_demo_frames=0)).items()}
     m = out["metrics"]
     assert value(m, "next_waypoint_top1", "graph")["value"][0] == 1.0   # corridor unaffected

@@ -10,10 +10,11 @@ import pyarrow as pa
 import pytest
 
 from pipeline.testing import MemoryContext
+from tests.stages.helpers import PARAMS
 from schemas import evaluate as schema
 from stages import evaluate as E
-from stages import refit
-from stages import splits as S
+from stages.evaluation import refit
+from stages.evaluation import splits as S
 
 KEY = ["demo_id", "client", "frame"]
 
@@ -40,22 +41,22 @@ def q2dm1(corpus_dir):
         pytest.skip(f"upstream stage not written yet: {exc}")
     # record what every refit is trained on: the cluster stage's input, the graph's input
     seen = {"cluster": [], "graph": []}
-    real_cluster, real_tables = refit.cluster.run, E.build_tables
+    real_cluster, real_tables = refit.fit_map, E.build_tables
 
-    def cluster_spy(ctx, params):
-        seen["cluster"].append(pl.from_arrow(ctx.table("extract", "states")).select(KEY))
-        return real_cluster(ctx, params)
+    def cluster_spy(states, params):
+        seen["cluster"].append(states.select(KEY))
+        return real_cluster(states, params)
 
-    def graph_spy(assignments, waypoints, params, n_primitives=None):
+    def graph_spy(assignments, waypoints, **kw):
         seen["graph"].append(pl.from_arrow(assignments).select(KEY))
-        return real_tables(assignments, waypoints, params, n_primitives)
+        return real_tables(assignments, waypoints, **kw)
 
-    refit.cluster.run, E.build_tables = cluster_spy, graph_spy
+    refit.fit_map, E.build_tables = cluster_spy, graph_spy
     try:
-        ctx = MemoryContext(tables)
+        ctx = MemoryContext(tables, params=PARAMS)
         out = E.run(ctx, E.Params(**FAST))
     finally:
-        refit.cluster.run, E.build_tables = real_cluster, real_tables
+        refit.fit_map, E.build_tables = real_cluster, real_tables
     return tables, ctx, {k: pl.from_arrow(v) for k, v in out.items()}, seen
 
 
@@ -120,6 +121,6 @@ def test_no_q2dm1_test_frame_reaches_a_training_table(q2dm1):
 @pytest.mark.corpus
 def test_q2dm1_evaluation_is_deterministic(q2dm1):
     tables, _, out, _ = q2dm1
-    again = E.run(MemoryContext(tables), E.Params(**FAST))
+    again = E.run(MemoryContext(tables, params=PARAMS), E.Params(**FAST))
     for k, v in again.items():
         assert pl.from_arrow(v).equals(out[k]), k

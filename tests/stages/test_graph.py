@@ -14,7 +14,9 @@ from hypothesis import strategies as st
 from pipeline.testing import MemoryContext
 from pipeline.schema import conform
 from schemas import graph as schema
-from stages import graph, tables_prob
+from stages import graph
+from stages.learn import tables_prob, waypoint_graph
+from stages.learn.graph_tables import build_tables
 
 
 def walk(segments, situations=None, states=None, primitives=None, map_name="m", demo="d"):
@@ -53,14 +55,14 @@ def gold_edges(assignments):
 
 def test_corridor_edges_lengths_and_probabilities():
     a = walk([[0, 1, 1, 2, 3]])
-    e = graph.build_edges(a, line_waypoints(4)).to_pylist()
+    e = waypoint_graph.build_edges(a, line_waypoints(4)).to_pylist()
     assert [(r["src"], r["dst"], r["count"]) for r in e] == [(0, 1, 1), (1, 2, 1), (2, 3, 1)]
     assert all(r["length"] == pytest.approx(100.0) and r["prob"] == 1.0 for r in e)
 
 
 def test_no_edge_across_a_trajectory_break():
     # segment 0 ends at 3, segment 1 restarts at 0 (respawn): no 3 -> 0 edge
-    e = graph.build_edges(walk([[0, 1, 2, 3], [0, 1]]), line_waypoints(4))
+    e = waypoint_graph.build_edges(walk([[0, 1, 2, 3], [0, 1]]), line_waypoints(4))
     pairs = set(zip(e.column("src").to_pylist(), e.column("dst").to_pylist()))
     assert (3, 0) not in pairs
     assert dict(zip(zip(e.column("src").to_pylist(), e.column("dst").to_pylist()),
@@ -70,7 +72,7 @@ def test_no_edge_across_a_trajectory_break():
 def test_t_junction_branch_probabilities():
     # stem 0-1-2 to the junction 2, arms 3 (taken twice) and 4 (once)
     a = walk([[0, 1, 2, 3], [0, 1, 2, 3], [0, 1, 2, 4]])
-    e = pl.from_arrow(graph.build_edges(a, line_waypoints(5)))
+    e = pl.from_arrow(waypoint_graph.build_edges(a, line_waypoints(5)))
     at2 = dict(e.filter(pl.col("src") == 2).select("dst", "prob").iter_rows())
     assert at2 == pytest.approx({3: 2 / 3, 4: 1 / 3})
 
@@ -79,7 +81,7 @@ def test_t_junction_branch_probabilities():
 @given(st.lists(st.lists(st.integers(0, 5), min_size=1, max_size=12), min_size=1, max_size=6))
 def test_edges_are_exactly_the_observed_moves(segments):
     a = walk(segments)
-    e = graph.build_edges(a, line_waypoints(6)).to_pylist()
+    e = waypoint_graph.build_edges(a, line_waypoints(6)).to_pylist()
     assert {(r["map"], r["src"], r["dst"]): r["count"] for r in e} == gold_edges(a)
 
 
@@ -87,8 +89,8 @@ def test_distances_match_floyd_warshall_and_respect_one_way_paths():
     # one-way corridor 0 -> 3 and a shortcut 0 -> 2
     a = walk([[0, 1, 2, 3], [0, 2]])
     wp = line_waypoints(4)
-    e = graph.build_edges(a, wp)
-    d = graph.build_distances(e, graph.build_nodes(a, wp, e))
+    e = waypoint_graph.build_edges(a, wp)
+    d = waypoint_graph.build_distances(e, waypoint_graph.build_nodes(a, wp, e))
     got = {(r["src"], r["dst"]): r["distance"] for r in d.to_pylist()}
     n = 4
     ref = np.full((n, n), np.inf)
@@ -104,7 +106,7 @@ def test_distances_match_floyd_warshall_and_respect_one_way_paths():
 
 def test_patterns_split_at_situation_changes():
     a = walk([[0, 1, 1, 2, 3, 4]], situations=[[5, 5, 5, 5, 6, 6]])
-    p = pl.from_arrow(graph.build_patterns(a))
+    p = pl.from_arrow(waypoint_graph.build_patterns(a))
     got = p.group_by("pattern", maintain_order=True).agg(
         pl.col("situation").first(), pl.col("waypoint"), pl.col("ends_in_change").first())
     assert got.rows() == [(0, 5, [0, 1, 2], True), (1, 6, [3, 4], False)]
@@ -112,7 +114,7 @@ def test_patterns_split_at_situation_changes():
 
 def test_transitions_over_changes_only():
     a = walk([[0, 0, 1, 1, 2]], states=[[7, 7, 8, 8, 7]])
-    t = graph.build_transitions(a).to_pylist()
+    t = tables_prob.build_transitions(a).to_pylist()
     assert [(r["state"], r["next_state"], r["count"], r["prob"]) for r in t] == [
         (7, 8, 1, 1.0), (8, 7, 1, 1.0)]
 
@@ -120,8 +122,8 @@ def test_transitions_over_changes_only():
 def test_forward_change_mode_targets_the_next_distinct_state():
     # state 1 for three frames with primitives 0, 1, 2, then state 2: all three lead to 2
     a = walk([[0, 0, 0, 1]], states=[[1, 1, 1, 2]], primitives=[[0, 1, 2, 0]])
-    tr = graph.build_transitions(a)
-    f = graph.build_forward(a, tr, alpha=0.0, mode="change").to_pylist()
+    tr = tables_prob.build_transitions(a)
+    f = tables_prob.build_forward(a, tr, alpha=0.0, mode="change").to_pylist()
     assert [(r["state"], r["primitive"], r["next_state"]) for r in f] == [(1, 0, 2), (1, 1, 2), (1, 2, 2)]
     f = pl.from_arrow(tables_prob.build_forward(a, tr, alpha=0.0, mode="frame"))
     # per frame only the last primitive of state 1 reaches state 2; the others stay in 1
@@ -141,8 +143,7 @@ def test_every_conditional_sums_to_one(alpha, mode):
     states = [[w // 2 for w in s] for s in segs]
     prims = [list(rng.integers(0, 4, len(s))) for s in segs]
     a = walk(segs, states=states, primitives=prims)
-    out = graph.build_tables(a, line_waypoints(10), graph.Params(alpha=alpha, forward_mode=mode),
-                             n_primitives=6)
+    out = build_tables(a, line_waypoints(10), alpha=alpha, forward_mode=mode, n_primitives=6)
     for name, by in CONDITIONALS.items():
         sums = pl.from_arrow(out[name]).group_by(by).agg(pl.col("prob").sum())["prob"]
         assert len(sums) > 0 and np.allclose(sums.to_numpy(), 1.0), name
@@ -153,7 +154,9 @@ def test_every_conditional_sums_to_one(alpha, mode):
 
 def test_run_writes_every_declared_table_in_its_schema():
     a = walk([[0, 1, 2, 3], [3, 2, 1]], situations=[[0, 0, 1, 1], [1, 1, 1]])
-    ctx = MemoryContext({"cluster": {"assignments": a, "waypoints": line_waypoints(4)}})
+    prims = pa.table({"primitive": pa.array(range(3), pa.int32())})
+    ctx = MemoryContext({"cluster": {"assignments": a, "waypoints": line_waypoints(4)},
+                         "extract": {"primitives": prims}})
     out = graph.run(ctx, graph.Params())
     assert set(out) == set(schema.TABLES)
     for name, table in out.items():

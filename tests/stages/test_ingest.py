@@ -33,6 +33,13 @@ def test_bad_file_is_a_row_not_an_exception(tmp_path: Path):
     assert t["errors"].num_rows >= 1 and t["errors"]["path"][0].as_py() == str(p)
 
 
-def test_stage_declaration():
-    assert STAGE.name == "ingest" and STAGE.run_item is run_item
-    assert "*.dm2" in STAGE.corpus_patterns and "*.mvd2.gz" in STAGE.corpus_patterns
+def test_the_corpus_patterns_find_every_demo_format_and_nothing_else(tmp_path: Path):
+    from pipeline.items import discover
+
+    names = ["a.dm2", "B.DM2", "c.dm2.gz", "sub/d.mvd2", "e.mvd2.gz", "notes.txt", "f.dm2.bak",
+             "g.gz", "h.mvd"]
+    for n in names:
+        (tmp_path / n).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / n).write_bytes(b"x")
+    found = [p.relative_to(tmp_path).as_posix() for p in discover(tmp_path, STAGE.corpus_patterns)]
+    assert found == ["B.DM2", "a.dm2", "c.dm2.gz", "e.mvd2.gz", "sub/d.mvd2"]

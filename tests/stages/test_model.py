@@ -33,12 +33,18 @@ def cluster_tables():
     states = pa.table({"map": ["m"] * 4, "state": [0, 1, 2, 3], "x": [0.0, 100, 200, 300],
                        "y": [0.0] * 4, "z": [0.0] * 4, "has_weapon": [0.0] * 4,
                        "armor": [0.0] * 4, "wins": [1] * 4})
-    return {"assignments": pa.Table.from_pylist(rows), "waypoints": wp, "states": states}
+    situations = pa.table({"map": ["m"] * 4, "situation": SITUATIONS, "health": [100.0] * 4,
+                           "armor": [0.0, 25.0, 50.0, 75.0], "wins": [1] * 4})
+    return {"assignments": pa.Table.from_pylist(rows), "waypoints": wp, "states": states,
+            "situations": situations}
+
+
+EXTRACT = {"primitives": pa.table({"primitive": pa.array(range(4), pa.int32())})}  # k = 4
 
 
 def run_stage(tmp_path, params=model.Params()):
     cl = cluster_tables()
-    g = graph.run(MemoryContext({"cluster": cl}), graph.Params())
+    g = graph.run(MemoryContext({"cluster": cl, "extract": EXTRACT}), graph.Params())
     ctx = MemoryContext({"cluster": cl, "graph": g})
     out = model.run(ctx, params)
     for rel, data in ctx.written.items():
@@ -104,7 +110,8 @@ def test_ten_thousand_decisions_from_a_loaded_model_stay_in_range(tmp_path):
 def test_no_map_with_edges_warns_and_returns_empty_tables():
     cl = cluster_tables()
     one = cl["assignments"].slice(0, 1)  # a single frame: no move, no edge
-    g = graph.run(MemoryContext({"cluster": {**cl, "assignments": one}}), graph.Params())
+    g = graph.run(MemoryContext({"cluster": {**cl, "assignments": one}, "extract": EXTRACT}),
+                  graph.Params())
     ctx = MemoryContext({"cluster": cl, "graph": g})
     out = model.run(ctx, model.Params())
     assert all(t.num_rows == 0 for t in out.values()) and ctx.warnings

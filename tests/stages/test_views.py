@@ -18,6 +18,7 @@ from pipeline.recording import Recording, summary
 from pipeline.testing import MemoryContext
 from pipeline.view import rerun_command
 from pipeline.schema import conform
+from tests.stages.helpers import PARAMS
 from schemas import ingest as S
 
 DEMO_A = "a" * 64
@@ -261,7 +262,10 @@ def model_inputs(tmp_path: Path) -> tuple[dict, Path]:
                                            "count": [1], "prob": [1.0]}, G.ACTION_GIVEN_PREV)
     g["action_prior"] = _conform_all({"map": ["q2dm1"], "primitive": [0], "count": [1],
                                       "prob": [1.0]}, G.ACTION_PRIOR)
-    ctx = MemoryContext({"graph": g})
+    from schemas import cluster as C
+
+    cl = {name: C.TABLES[name].empty_table() for name in ("states", "situations", "assignments")}
+    ctx = MemoryContext({"graph": g, "cluster": cl})
     out = M.run(ctx, M.Params())
     folder = tmp_path / "model"
     for rel, data in ctx.written.items():
@@ -375,7 +379,7 @@ def corpus_chain(tmp_path_factory, corpus_dir):
     tables, files, summaries = {}, {}, {}
     for st in STAGES:
         params = st.default_params()
-        ctx = MemoryContext(tables, files)
+        ctx = MemoryContext(tables, files, params=PARAMS)
         if st.run_item is not None:
             parts = [st.run_item(Item(p, hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_size),
                                  params) for p in q2dm1]

@@ -6,7 +6,7 @@ import numpy as np
 import polars as pl
 import pytest
 
-from stages import rollouts as R
+from stages.evaluation import rollouts as R
 from tests.stages.test_evaluate_planted import walk
 
 SITS = [0, 0, 0, 1, 1, 1, 2, 2, 2, 2]  # pickups on entering node 3 and node 6

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from stages import graph
-from stages.bayes_policy import BayesPolicy
+from stages.learn.graph_tables import build_tables
+from stages.learn.bayes_policy import BayesPolicy
 
 
 def seqs(parts):
@@ -38,8 +38,7 @@ PARTS = [([0, 0, 0, 1], [0, 0, 0, 2], 3), ([0, 0, 2], [1, 1, 2], 1), ([1, 1, 0],
 
 
 def policy(alpha=0.0, selection="map", parts=PARTS, states=STATES, n_primitives=None):
-    t = graph.build_tables(seqs(parts), WAYPOINTS, graph.Params(alpha=alpha),
-                           n_primitives=n_primitives)
+    t = build_tables(seqs(parts), WAYPOINTS, alpha=alpha, n_primitives=n_primitives)
     return BayesPolicy.from_tables(t["transitions"], t["forward"], t["action_given_state"],
                                    t["action_given_prev"], t["action_prior"], states,
                                    selection=selection, seed=1), t
@@ -152,7 +151,7 @@ def hand_policy(edges, x, selection="map", n_states=None):
 
 def rollout(p, x, start, goal, seed=0):
     """A Table-1 run of the policy on its state graph at 100 qu/s, 120 s at most."""
-    from stages import rollouts as R
+    from stages.evaluation import rollouts as R
 
     pos = np.c_[np.asarray(x, float), np.zeros((len(x), 2))]
     clock = R.Clock(pos, pl.DataFrame(schema={"s": pl.Int64, "d": pl.Int64, "v": pl.Float64}),

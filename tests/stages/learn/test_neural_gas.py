@@ -11,7 +11,7 @@ from sklearn.cluster import KMeans
 from sklearn.metrics import adjusted_rand_score
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from stages.neural_gas import BatchNeuralGas, NeuralGas, _assign, _online_epoch
+from stages.learn.neural_gas import BatchNeuralGas, NeuralGas, _assign, _online_epoch
 
 
 def _expected_failures(estimator):

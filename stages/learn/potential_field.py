@@ -37,8 +37,8 @@ import numpy as np
 import polars as pl
 import pyarrow as pa
 
-from .graph import distance_matrix
-from .tables_prob import with_xyz
+from .waypoint_graph import distance_matrix
+from .trajectories import with_xyz
 
 # Flags of a step; "" means the learned field of the asked situation was used.
 OK, SITUATION_FALLBACK, EXPLORE, DEAD_END = "", "situation_fallback", "explore", "dead_end"

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import polars as pl
 
-from stages.splits import TRAJ_KEY
+from stages.evaluation.splits import TRAJ_KEY
 
 DEFAULT_EPS = 1e-3
 
@@ -56,7 +56,7 @@ class Score:
 def change_pairs(frames: pl.DataFrame, col: str) -> pl.DataFrame:
     """``src``/``dst`` of every change of ``col`` between consecutive frames.
 
-    ``frames`` must hold :data:`stages.splits.TRAJ_KEY`, ``frame`` and ``col``;
+    ``frames`` must hold :data:`stages.evaluation.splits.TRAJ_KEY`, ``frame`` and ``col``;
     nothing is paired across trajectories (segments).
     """
     nxt = pl.col(col).shift(-1).over(list(TRAJ_KEY))
@@ -156,7 +156,7 @@ class ActionTables:
     ``given_state[s, a]`` = P(a | s), ``given_prev[a_prev, a]`` = P(a | a_prev),
     ``prior[a]`` = P(a); the forward model is stored per state-graph edge:
     ``forward[e, a]`` = P(edge_dst[e] | edge_src[e], a) (the layout of
-    :class:`stages.bayes_policy.BayesPolicy`). Absent entries are 0.
+    :class:`stages.learn.bayes_policy.BayesPolicy`). Absent entries are 0.
     """
 
     given_state: np.ndarray

@@ -5,7 +5,7 @@ from __future__ import annotations
 import polars as pl
 import pytest
 
-from stages import splits
+from stages.evaluation import splits
 from tests.stages.test_evaluate_planted import corridor, walk
 
 

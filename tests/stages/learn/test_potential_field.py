@@ -7,8 +7,8 @@ import polars as pl
 import pyarrow as pa
 import pytest
 
-from stages import graph
-from stages.potential_field import (
+from stages.learn.graph_tables import build_tables
+from stages.learn.potential_field import (
     DEAD_END,
     EXPLORE,
     OK,
@@ -37,7 +37,7 @@ def waypoints(xy):
 
 
 def field(segments, situations, xy, params=FieldParams(), sit_table=None):
-    t = graph.build_tables(assignments(segments, situations), waypoints(xy))
+    t = build_tables(assignments(segments, situations), waypoints(xy))
     return PotentialField(params).fit(t["edges"], t["nodes"], t["patterns"], sit_table), t
 
 

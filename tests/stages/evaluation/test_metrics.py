@@ -8,7 +8,7 @@ import numpy as np
 import polars as pl
 import pytest
 
-from stages import metrics as M
+from stages.evaluation import metrics as M
 from tests.stages.test_evaluate_planted import corridor, walk
 
 EPS = M.DEFAULT_EPS
@@ -134,7 +134,7 @@ def test_js_divergence_bounds():
 
 def test_vectorised_eq4_matches_the_policy_one_step_at_a_time():
     """Gold reference: BayesPolicy.action_probs, called per step, on random tables."""
-    from stages.bayes_policy import BayesPolicy
+    from stages.learn.bayes_policy import BayesPolicy
 
     rng = np.random.default_rng(7)
     ns, k = 6, 4

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import polars as pl
 
-from stages.splits import TRAJ_KEY
+from stages.evaluation.splits import TRAJ_KEY
 
 LIMIT_S = 120.0
 FRAME_S = 0.1  # one serverframe at 10 Hz: the cost of not moving

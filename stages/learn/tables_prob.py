@@ -1,18 +1,12 @@
-"""Pure builders of the ``graph`` stage's tables from cluster ``assignments``.
+"""The 2005 paper's probability tables from clustered trajectories.
 
 Every builder takes Arrow/polars tables and returns an Arrow table, so the
-``evaluate`` stage can rebuild them on a training split without the warehouse:
+evaluate stage can rebuild them on a training split without the warehouse:
 
-* ``ordered(assignments)`` -> the frames sorted per trajectory segment;
-* ``build_edges(assignments, waypoints)`` -> waypoint graph (2004, section 2.1);
 * ``build_transitions(assignments)`` -> P(s' | s) over prototype changes (2005, eq. 2);
 * ``build_forward(assignments, transitions, alpha, mode)`` -> P(s' | s, a);
 * ``build_action_given_state / build_action_given_prev / build_action_prior``
   -> P(a | s), P(a | a_prev), P(a) with additive smoothing ``alpha``.
-
-Two consecutive rows belong to one move only when they share map, demo,
-client and ``segment`` (the cluster stage starts a new segment at a respawn,
-teleport or serverframe gap), so nothing is counted across a trajectory break.
 """
 
 from __future__ import annotations
@@ -21,34 +15,12 @@ import numpy as np
 import polars as pl
 import pyarrow as pa
 
-TRAJECTORY = ("map", "demo_id", "client", "segment")
+from .trajectories import TRAJECTORY, changes, ordered
+
 FORWARD_MODES = ("change", "frame")
 
 
-def ordered(assignments: pa.Table | pl.DataFrame) -> pl.DataFrame:
-    """Rows sorted by trajectory and frame, with a boolean ``cont`` column.
-
-    ``cont`` is true when the row continues the previous row's segment.
-    A missing ``segment`` column means one segment per (demo, client).
-    """
-    df = assignments if isinstance(assignments, pl.DataFrame) else pl.from_arrow(assignments)
-    if "segment" not in df.columns:
-        df = df.with_columns(segment=pl.lit(0, pl.Int32))
-    df = df.sort([*TRAJECTORY, "frame"])
-    same = pl.lit(True)
-    for k in TRAJECTORY:
-        same = same & (pl.col(k) == pl.col(k).shift(1))
-    return df.with_columns(cont=same.fill_null(False))
-
-
-def _changes(df: pl.DataFrame, col: str) -> pl.DataFrame:
-    """(map, prev, next) for each continued row whose ``col`` changed."""
-    return (df.with_columns(prev=pl.col(col).shift(1))
-              .filter(pl.col("cont") & (pl.col("prev") != pl.col(col)))
-              .select("map", pl.col("prev").alias("a"), pl.col(col).alias("b")))
-
-
-def _conditional(counts: pl.DataFrame, given: list[str], count: str = "count",
+def conditional(counts: pl.DataFrame, given: list[str], count: str = "count",
                  alpha: float = 0.0) -> pl.DataFrame:
     """Add ``prob`` = (count + alpha) / (sum + alpha * K) within ``given`` groups.
 
@@ -60,33 +32,13 @@ def _conditional(counts: pl.DataFrame, given: list[str], count: str = "count",
     return counts.with_columns(prob=(pl.col(count) + alpha) / (total + alpha * k))
 
 
-def build_edges(assignments: pa.Table | pl.DataFrame, waypoints: pa.Table | pl.DataFrame,
-                ) -> pa.Table:
-    """Directed waypoint edges: observed moves src -> dst with count, P and length."""
-    df = ordered(assignments)
-    moves = (_changes(df, "waypoint")
-             .group_by("map", "a", "b").agg(pl.len().alias("count"))
-             .rename({"a": "src", "b": "dst"}))
-    moves = _conditional(moves.with_columns(pl.col("count").cast(pl.Int64)), ["map", "src"])
-    wp = with_xyz(waypoints).select("map", "waypoint", "x", "y", "z")
-    moves = (moves.join(wp.rename({"waypoint": "src", "x": "x0", "y": "y0", "z": "z0"}),
-                        on=["map", "src"], how="left")
-                  .join(wp.rename({"waypoint": "dst", "x": "x1", "y": "y1", "z": "z1"}),
-                        on=["map", "dst"], how="left"))
-    length = ((pl.col("x1") - pl.col("x0")) ** 2 + (pl.col("y1") - pl.col("y0")) ** 2
-              + (pl.col("z1") - pl.col("z0")) ** 2).sqrt()
-    return (moves.with_columns(length=length.cast(pl.Float64))
-                 .select("map", "src", "dst", "count", "prob", "length")
-                 .sort("map", "src", "dst").to_arrow())
-
-
 def build_transitions(assignments: pa.Table | pl.DataFrame) -> pa.Table:
     """State transition graph, eq. 2 of 2005: P(s' | s) = w(s -> s') / sum w(s -> .)."""
     df = ordered(assignments)
-    t = (_changes(df, "state").group_by("map", "a", "b").agg(pl.len().alias("count"))
+    t = (changes(df, "state").group_by("map", "a", "b").agg(pl.len().alias("count"))
          .rename({"a": "state", "b": "next_state"})
          .with_columns(pl.col("count").cast(pl.Int64)))
-    return (_conditional(t, ["map", "state"])
+    return (conditional(t, ["map", "state"])
             .select("map", "state", "next_state", "count", "prob")
             .sort("map", "state", "next_state").to_arrow())
 
@@ -139,7 +91,7 @@ def build_forward(assignments: pa.Table | pl.DataFrame, transitions: pa.Table | 
         full = pairs.join(support, on=["map", "state"], how="inner")
         obs = (full.join(obs, on=["map", "state", "primitive", "next_state"], how="left")
                    .with_columns(pl.col("count").fill_null(0)))
-    out = _conditional(obs, ["map", "state", "primitive"], alpha=alpha)
+    out = conditional(obs, ["map", "state", "primitive"], alpha=alpha)
     return (out.select("map", "state", "primitive", "next_state", "count", "prob")
                .sort("map", "state", "primitive", "next_state").to_arrow())
 
@@ -153,7 +105,7 @@ def _dense_counts(obs: pl.DataFrame, given: list[str], n_primitives: int,
         full = keys.join(prims.cast({"primitive": obs.schema["primitive"]}), how="cross")
         obs = (full.join(obs, on=[*given, "primitive"], how="left")
                    .with_columns(pl.col("count").fill_null(0)))
-    return _conditional(obs, given, alpha=alpha)
+    return conditional(obs, given, alpha=alpha)
 
 
 def _n_primitives(df: pl.DataFrame, n_primitives: int | None) -> int:
@@ -195,14 +147,3 @@ def build_action_prior(assignments: pa.Table | pl.DataFrame, alpha: float = 0.0,
     return out.select("map", "primitive", "count", "prob").sort("map", "primitive").to_arrow()
 
 
-def with_xyz(table: pa.Table | pl.DataFrame) -> pl.DataFrame:
-    """A prototype table with its coordinates named x, y, z (also accepts origin_x, pos_x, ...)."""
-    df = table if isinstance(table, pl.DataFrame) else pl.from_arrow(table)
-    rename = {}
-    for axis in "xyz":
-        if axis not in df.columns:
-            for alt in (f"origin_{axis}", f"pos_{axis}", f"center_{axis}"):
-                if alt in df.columns:
-                    rename[alt] = axis
-                    break
-    return df.rename(rename)

@@ -1,0 +1,1 @@
+"""How the evaluate stage measures imitation: splits, refits, metrics, rollouts, the report."""

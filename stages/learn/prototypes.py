@@ -1,0 +1,151 @@
+"""Neural Gas prototypes of one map: waypoints, situations and states, fitted one way.
+
+The cluster stage fits every map of the corpus with these functions, and the
+evaluate stage refits each fold's training frames with the same ones, so the
+two can never drift apart (same spaces, same count rule, same seeds).
+
+* waypoints from positions (x, y, z), the 2004 paper's waypoint map; their
+  count follows :func:`auto_waypoints` unless fixed;
+* situations in :class:`~stages.learn.spaces.SituationSpace`;
+* states in :class:`~stages.learn.spaces.StateSpace`.
+
+Prototypes are fitted on frames of living players (``alive``), where a human
+actually stood; other frames are then assigned to their nearest prototype.
+Repeated rows (standing still, same health and items) are fitted once,
+weighted by their count: the batch update is the same, the cost is per
+distinct row. ``params`` is any object with the cluster stage's fields
+(``waypoints``, ``situations``, ``states``, ``ng_max_iter``, ...).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import polars as pl
+import pyarrow as pa
+
+from schemas.cluster import SITUATIONS, STATES, WAYPOINTS
+
+from .spaces import XYZ, SituationSpace, StateSpace
+
+KINDS = ("waypoint", "situation", "state")
+
+
+def auto_waypoints(pos: np.ndarray, p) -> int:
+    """Waypoint count from the visited extent (occupied cells) and the data size."""
+    if p.waypoints > 0:
+        return p.waypoints
+    if len(pos) == 0:
+        return 0
+    cells = len(np.unique(np.floor(pos / p.waypoint_cell_qu).astype(np.int64), axis=0))
+    n = min(cells, math.ceil(len(pos) / p.points_per_waypoint))
+    return int(np.clip(n, p.min_waypoints, p.max_waypoints))
+
+
+def fit_job(job: tuple) -> dict:
+    """Fit one (map, kind); module-level so executors can pickle it.
+
+    ``job`` = (map, kind, x, alive, k, params). Returns centers, wins, labels of
+    every row of ``x`` (-1 for rows with NaN), the Neural Gas history and warnings.
+    """
+    map_name, kind, x, alive, k, p = job
+    out = {"map": map_name, "kind": kind, "warnings": [], "labels": np.full(len(x), -1, np.int64)}
+    finite = np.isfinite(x).all(axis=1)
+    if (~finite).any():
+        out["warnings"].append(f"cluster: map {map_name}: {int((~finite).sum())} frames with NaN "
+                               f"{kind} variables left unassigned")
+    train = finite & alive if (finite & alive).any() else finite   # dead/spectator frames: assigned only
+    xf = x[train]
+    uniq, inverse, counts = np.unique(xf, axis=0, return_inverse=True, return_counts=True)
+    distinct = len(uniq)
+    if distinct < k:
+        who = "frames of living players" if train is not finite else "frames"
+        out["warnings"].append(f"cluster: map {map_name}: {distinct} distinct {kind} rows in {len(xf)} "
+                               f"{who} for {k} asked prototypes; fitting {distinct}")
+        k = distinct
+    if k == 0:
+        out.update(centers=np.empty((0, x.shape[1])), wins=np.empty(0, np.int64), history=[])
+        return out
+    from .neural_gas import BatchNeuralGas  # sklearn loads only when fitting
+
+    ng = BatchNeuralGas(k, max_iter=p.ng_max_iter, lambda_initial=p.ng_lambda_initial,
+                        random_state=p.seed).fit(uniq, sample_weight=counts)
+    won = ng.labels_[inverse.ravel()]
+    out["labels"][finite] = won if train is finite else ng.predict(x[finite])
+    out.update(centers=ng.cluster_centers_, wins=np.bincount(won, minlength=k), history=ng.history_,
+               quantization_error=ng.quantization_error_)
+    return out
+
+
+@dataclass
+class MapSpaces:
+    """The fitted situation and state spaces of one map, and its training rows."""
+
+    map: str
+    situations: SituationSpace
+    states: StateSpace
+    rows: pl.DataFrame
+
+
+def map_jobs(map_name: str, st: pl.DataFrame, p) -> tuple[list[tuple], MapSpaces]:
+    """The three fit jobs of one map's extract ``states`` rows, and the spaces they use."""
+    pos = st.select(*XYZ).to_numpy().astype(np.float64)
+    sit_space = SituationSpace(p.situation_scale).fit(st)
+    state_space = StateSpace().fit(st)
+    alive = st["alive"].fill_null(True).to_numpy()
+    usable = np.isfinite(pos).all(1)
+    n_wp = auto_waypoints(pos[usable & alive] if (usable & alive).any() else pos[usable], p)
+    jobs = [(map_name, "waypoint", pos, alive, n_wp, p),
+            (map_name, "situation", sit_space.transform(st), alive, p.situations, p),
+            (map_name, "state", state_space.transform(st), alive, p.states, p)]
+    return jobs, MapSpaces(map_name, sit_space, state_space, st)
+
+
+def nearest(x: np.ndarray, protos: np.ndarray) -> np.ndarray:
+    """Index of the nearest prototype per row (chunked by scikit-learn); -1 for NaN rows."""
+    out = np.full(len(x), -1, np.int64)
+    ok = np.isfinite(x).all(axis=1)
+    if ok.any() and len(protos):
+        from sklearn.metrics import pairwise_distances_argmin  # loaded only when used
+
+        out[ok] = pairwise_distances_argmin(x[ok], protos)
+    return out
+
+
+def assign(spaces: MapSpaces, centers: dict[str, np.ndarray], states: pl.DataFrame
+           ) -> dict[str, np.ndarray]:
+    """Nearest prototype of each kind for new frames (e.g. held out), in the fitted spaces."""
+    return {"waypoint": nearest(states.select(*XYZ).to_numpy().astype(np.float64),
+                                centers["waypoint"]),
+            "situation": nearest(spaces.situations.transform(states), centers["situation"]),
+            "state": nearest(spaces.states.transform(states), centers["state"])}
+
+
+def prototype_tables(results: list[dict], spaces: dict[str, MapSpaces]) -> dict[str, pa.Table]:
+    """The cluster stage's ``waypoints``, ``situations``, ``states`` tables, in game units."""
+    rows = {k: [] for k in KINDS}
+    for r in results:
+        m, c, n = r["map"], r["centers"], len(r["centers"])
+        base = {"map": [m] * n, r["kind"]: np.arange(n, dtype=np.int32), "wins": r["wins"]}
+        if r["kind"] == "waypoint":
+            rows["waypoint"].append(pa.table({**base, "x": c[:, 0], "y": c[:, 1], "z": c[:, 2]}))
+        elif r["kind"] == "state":
+            o = spaces[m].states.to_original(c)
+            rows["state"].append(pa.table({**base, "x": o[:, 0], "y": o[:, 1], "z": o[:, 2],
+                                           "has_weapon": o[:, 3], "armor": o[:, 4]}))
+        else:
+            items = spaces[m].situations.items_
+            o = spaces[m].situations.to_original(c)
+            feats = spaces[m].situations.features_
+            rows["situation"].append(pa.table({
+                **base, "health": o[:, 0], "armor": o[:, 1],
+                "inventory": [[it for it, v in zip(items, row[2:]) if v >= 0.5] for row in o],
+                "features": [feats] * n, "vector": [row.tolist() for row in o]}))
+    out = {}
+    for kind, name, schema in (("waypoint", "waypoints", WAYPOINTS), ("situation", "situations", SITUATIONS),
+                               ("state", "states", STATES)):
+        t = [tbl.select(schema.names).cast(schema) for tbl in rows[kind] if tbl.num_rows]
+        out[name] = pa.concat_tables(t) if t else schema.empty_table()
+    return out
