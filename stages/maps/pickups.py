@@ -4,7 +4,7 @@ A pickup event names the item (``Rocket Launcher``), not which of the map's
 rocket launchers it was. The player touches the item in the frame the pickup
 shows, so the player's origin then lies within a few dozen units of it (the
 player's box is 32 x 32 x 56, an item's 30 x 30 x 30). The match is the
-nearest item entity whose class gives that item (``inventory.ITEM_CLASSNAMES``),
+nearest item entity whose class gives that item (``learn.inventory.ITEM_CLASSNAMES``),
 kept only within ``radius`` qu: farther means the item was not one the map
 placed (a weapon a dead player dropped, a mod's item), and ``entity`` is null.
 """
@@ -15,7 +15,7 @@ import polars as pl
 import pyarrow as pa
 
 from schemas import world as schema
-from stages.inventory import ITEM_CLASSNAMES
+from stages.learn.inventory import ITEM_CLASSNAMES
 
 RADIUS_QU = 128.0
 

@@ -20,7 +20,7 @@ from stages.demo.reader import decode_bytes
 from stages.demo.synth import synth_frames
 from stages.demo.synthmap import ITEM_SPOTS, MAP_NAME, ROOMS, SPAWNS
 from stages.demo.writer import encode_dm2
-from stages.inventory import ITEM_CLASSNAMES
+from stages.learn.inventory import ITEM_CLASSNAMES
 from stages.maps.tables import build_world
 
 from maps import bspreference as ref
