@@ -61,6 +61,7 @@ def _timed(fn):
 def main() -> dict:
     from stages import extract
     from stages.learn.neural_gas import BatchNeuralGas
+    from stages.learn.primitives import fit_primitives
 
     BatchNeuralGas(4, max_iter=2).fit(positions(1000))                 # compile outside the timing
     res: dict = {"bench": "cluster", "prototypes": N_PROTOTYPES, "target_1e6_s": 60.0}
@@ -74,8 +75,10 @@ def main() -> dict:
         res[f"ng_{n:.0e}_peak_mib"] = round(peak, 1)
     a = actions(N_ACTIONS)
     warnings: list[str] = []
-    (centers, labels), dt, dc, peak = _timed(lambda: extract.fit_primitives(
-        a.astype(np.float64), np.ones(len(a), bool), extract.Params(), warnings.append))
+    (prims, labels), dt, dc, peak = _timed(lambda: fit_primitives(
+        a.astype(np.float64), np.ones(len(a), bool), k=extract.Params().n_primitives,
+        warn=warnings.append))
+    centers = prims.centers
     res.update({"kmeans_1e6_actions_s": round(dt, 2), "kmeans_1e6_actions_cpu_s": round(dc, 2),"kmeans_primitives": len(centers),
                 "kmeans_peak_mib": round(peak, 1),
                 "max_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)})

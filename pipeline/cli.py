@@ -161,7 +161,7 @@ def gc(
 @app.command()
 def synth(
     out: Annotated[Path, typer.Option(help="Folder to write the demos into.")],
-    demos: Annotated[int, typer.Option(help="Number of demos.")] = 6,
+    demos: Annotated[int, typer.Option(help="Number of demos.")] = 10,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     frames: Annotated[int, typer.Option(help="Server frames per demo (10 per second).")] = 1500,
     format_: Annotated[str, typer.Option("--format", help="dm2 (client recordings) | mvd2 (server, every player).")] = "dm2",

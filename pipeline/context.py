@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -54,6 +55,7 @@ class WarehouseContext:
         self._params = dict(params or {})
         self._inputs = dict(inputs or {})
         self.warnings: list[str] = []
+        self.facts: dict[str, Any] = {}
 
     def _folder(self, stage: str) -> Path:
         if stage == self._own:
@@ -108,6 +110,10 @@ class WarehouseContext:
 
     def warn(self, message: str) -> None:
         self.warnings.append(message)
+
+    def record(self, key: str, value: Any) -> None:
+        json.dumps(value, allow_nan=False)  # a fact must survive the manifest as it is
+        self.facts[key] = value
 
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
         items = list(items)

@@ -39,6 +39,7 @@ class Manifest:
     files: dict[str, str] = field(default_factory=dict)  # relpath -> sha256 of every file
     timings: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    facts: dict[str, Any] = field(default_factory=dict)  # what the stage chose (ctx.record)
     recording: str | None = None
     recording_inputs: dict[str, str] | None = None  # view_reads stage -> version; None: not yet
     recording_warnings: list[str] = field(default_factory=list)

@@ -170,7 +170,7 @@ class Runner:
             inputs=inputs,
             tables={name: TableEntry(path=_table_rel(tmp, name), rows=rows[name],
                                      schema=str(schema)) for name, schema in p.stage.outputs.items()},
-            files=checksum_files(tmp), timings=timings, warnings=ctx.warnings,
+            files=checksum_files(tmp), timings=timings, warnings=ctx.warnings, facts=ctx.facts,
             created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
         manifest.write(tmp)
         final = self.wh.version_dir(p.stage.name, p.version)

@@ -56,8 +56,9 @@ class Context(Protocol):
     dependency rather than guessing defaults. ``inputs`` lists the files of a
     named input the stage declared. ``write_file`` stores a declared extra file
     inside the stage's version folder (checksummed like the tables).
-    ``warn`` records a message in the run summary and the manifest.
-    ``map`` runs ``fn`` over ``items`` on the configured executor, in order
+    ``warn`` records a message in the run summary and the manifest;
+    ``record`` keeps a fact of the run in the manifest (e.g. a hyperparameter
+    the stage chose from its data). ``map`` runs ``fn`` over ``items`` on the configured executor, in order
     (``fn`` must be a picklable module-level function).
     Randomness is seeded from the stage's own params (a ``seed`` field), so the
     seed is part of the cache key; the context offers no hidden seed.
@@ -81,6 +82,8 @@ class Context(Protocol):
     def write_file(self, relpath: str, data: bytes | str) -> None: ...
 
     def warn(self, message: str) -> None: ...
+
+    def record(self, key: str, value: Any) -> None: ...
 
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]: ...
 

@@ -29,6 +29,7 @@ class MemoryContext:
         self._inputs = {k: list(v) for k, v in (inputs or {}).items()}
         self.written: dict[str, bytes] = {}
         self.warnings: list[str] = []
+        self.facts: dict[str, Any] = {}
 
     def table(self, stage: str, name: str, columns: list[str] | None = None) -> pa.Table:
         t = self._tables[stage][name]
@@ -57,6 +58,9 @@ class MemoryContext:
 
     def warn(self, message: str) -> None:
         self.warnings.append(message)
+
+    def record(self, key: str, value: Any) -> None:
+        self.facts[key] = value
 
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
         return map(fn, items)

@@ -52,6 +52,9 @@ ASSIGNMENTS = pa.schema([
     f("x", pa.float32(), unit="qu"),
     f("y", pa.float32(), unit="qu"),
     f("z", pa.float32(), unit="qu"),
+    f("alive", pa.bool_(), doc="a living player's frame (pm_type normal): only these are learned "
+                               "from and scored; dead, spectator and intermission frames are kept, "
+                               "flagged, and assigned like the others"),
     f("waypoint", pa.int32(), doc="nearest waypoint of the frame's map; null only for NaN input"),
     f("situation", pa.int32()),
     f("state", pa.int32()),

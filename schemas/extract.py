@@ -21,12 +21,12 @@ _KEY = [
     f("map", pa.string(), doc="bsp name from ingest.demos, e.g. q2dm1"),
     f("time_s", pa.float64(), unit="s", doc="since the demo's first frame"),
     f("segment", pa.int64(), nullable=False,
-      doc="trajectory id, unique over the table; breaks at start/respawn/teleport/gap"),
+      doc="trajectory id, unique over the table; breaks at start/respawn/death/teleport/gap"),
 ]
 
 STATES = pa.schema(_KEY + [
     f("break_reason", pa.string(),
-      doc="why this frame starts a segment: start|respawn|teleport|gap; null inside a segment"),
+      doc="why this frame starts a segment: start|respawn|death|teleport|gap; null inside a segment"),
     f("x", pa.float32(), unit="qu"),
     f("y", pa.float32(), unit="qu"),
     f("z", pa.float32(), unit="qu"),
@@ -44,9 +44,14 @@ ACTIONS = pa.schema(_KEY + [
     f("yaw", pa.float32(), unit="deg",
       doc="yaw change to the next frame, wrapped to [-180, 180) (absolute yaw with angles='absolute')"),
     f("pitch", pa.float32(), unit="deg", doc="pitch change to the next frame (absolute with angles='absolute')"),
-    f("forward", pa.float32(), unit="qu/s", doc="velocity along the horizontal view direction"),
-    f("side", pa.float32(), unit="qu/s", doc="velocity to the player's right"),
-    f("up", pa.float32(), unit="qu/s", doc="vertical velocity"),
+    f("forward", pa.float32(), unit="qu/s",
+      doc="velocity along the horizontal view direction, from origin differences to the next frame"),
+    f("side", pa.float32(), unit="qu/s", doc="velocity to the player's right (origin differences)"),
+    f("up", pa.float32(), unit="qu/s", doc="vertical velocity (origin differences)"),
+    f("demo_forward", pa.float32(), unit="qu/s",
+      doc="the demo's own velocity along the view direction; null where the demo has none (.mvd2)"),
+    f("demo_side", pa.float32(), unit="qu/s", doc="the demo's own velocity to the right"),
+    f("demo_up", pa.float32(), unit="qu/s", doc="the demo's own vertical velocity"),
     f("terminal", pa.bool_(), doc="last frame of its segment: angle change undefined, set to 0"),
     f("primitive", pa.int32(), doc="id of the nearest movement primitive (primitives.primitive)"),
 ])

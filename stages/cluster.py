@@ -26,7 +26,11 @@ Any count is finally capped by the number of distinct rows.
 
 Prototypes are fitted on the frames of living players (``alive``: pm_type
 normal), where a human actually stood; frames of dead or spectating players are
-then assigned to their nearest prototype like all others. ``wins`` counts the
+then assigned to their nearest prototype like all others, and flagged
+(``assignments.alive``). Each fit sees at most ``max_fit_rows`` training rows
+(a seeded sample; 200k by default: the 2004 paper fit 1,100 prototypes to
+19,000 positions); the quantization error of the fit and over all rows is in
+the manifest (``facts``), so the cost of the sample is visible. ``wins`` counts the
 fitted frames. Degenerate input never stops the stage: rows with NaN are left unassigned,
 too few distinct rows shrink the prototype count, an empty map gets no
 prototypes; each case is reported through ``ctx.warn``. ``assignments`` maps
@@ -64,6 +68,7 @@ class Params:
     states: int = 200
     ng_max_iter: int = 10
     ng_lambda_initial: float = 1.0
+    max_fit_rows: int = 200_000
     seed: int = 0
 
 
@@ -89,11 +94,17 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
             ctx.warn(msg)
         history += [{"map": r["map"], "kind": r["kind"], "epoch": h["epoch"], "lambda": h.get("lambda"),
                      "quantization_error": h["quantization_error"]} for h in r["history"]]
+        if r.get("fit_rows"):
+            ctx.record(f"fit.{r['map']}.{r['kind']}", {
+                "fit_rows": r["fit_rows"], "train_rows": r["train_rows"],
+                "quantization_error_fit": r["quantization_error"],
+                "quantization_error_all": r["qe_all"]})
     ctx.write_file("history.json", json.dumps(history))
     labels = {(r["map"], r["kind"]): r["labels"] for r in results}
     parts = []
     for m, info in spaces.items():
-        parts.append(info.rows.select([*FRAME_KEY, "map", "time_s", "segment", "x", "y", "z"]).with_columns(
+        parts.append(info.rows.select([*FRAME_KEY, "map", "time_s", "segment", "x", "y", "z",
+                                       pl.col("alive").fill_null(True)]).with_columns(
             [pl.Series(k, labels[(m, k)], pl.Int64).replace(-1, None).cast(pl.Int32) for k in KINDS]))
     asg = (pl.concat(parts) if parts else pl.DataFrame(schema=pl.from_arrow(ASSIGNMENTS.empty_table()).schema))
     asg = asg.join(prim, on=FRAME_KEY, how="left").sort(FRAME_KEY)
@@ -101,6 +112,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
             "assignments": asg.select(ASSIGNMENTS.names).to_arrow().cast(ASSIGNMENTS)}
 
 
-STAGE = Stage(name="cluster", version="2", params=Params, outputs=TABLES, upstream=("extract",), run=run, files={"history": "history.json"},
-              view_reads=("world",),
+STAGE = Stage(name="cluster", version="3",  # 3: assignments flag living frames
+              params=Params, outputs=TABLES, upstream=("extract",), run=run,
+              files={"history": "history.json"}, view_reads=("world",),
               doc="Neural Gas waypoints, situations and 5-d states per map; frame assignments")

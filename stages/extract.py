@@ -3,7 +3,8 @@
 Input is ingest's ``frames`` (valid frames only), ``events`` (pickups) and
 ``demos`` (map name). Every (demo, client) trajectory is cut into *segments*:
 a new segment starts at the first frame, at a respawn (health rising from <= 0,
-or pm_type dead/gibbed -> normal), at a teleport (``PMF_TIME_TELEPORT`` rising,
+or pm_type becoming normal), at a death (pm_type leaving normal: a segment is
+all alive or all not, so keeping living frames never joins two), at a teleport (``PMF_TIME_TELEPORT`` rising,
 or a jump longer than ``teleport_factor`` x the speed allows in the elapsed time
 plus ``teleport_slack_qu``), and after a gap of more than ``max_gap_frames``
 serverframes. Nothing is differenced across segments; ``segment`` ids are
@@ -20,7 +21,9 @@ has_weapon, armor) of Thurau et al. 2005.
 ``actions``: the 2005 paper's action vector per frame: yaw and pitch change to
 the next frame (wrapped to [-180, 180)), and the velocity in the player's view
 frame (``forward`` along the horizontal view direction, ``side`` to the right,
-``up``). Angle *changes* are used because a movement primitive should mean the
+``up``) from origin differences to the next frame, the same source for every
+demo format (the demo's own velocity, where it has one, is kept as ``demo_*``).
+Angle *changes* are used because a movement primitive should mean the
 same motion wherever the player looks: an absolute yaw of 90 vs 270 degrees is
 the same turn-free run, and k-means over absolute angles would split identical
 motions by compass direction (and treat 359 and 0 degrees as far apart).
@@ -47,6 +50,7 @@ from pipeline.stage import Stage
 from schemas.extract import ACTIONS, PRIMITIVES, STATES, TABLES
 
 from .learn.inventory import canonical_item, canonical_name, is_holdable, weapon_item
+from .learn.primitives import fit_primitives
 
 PM_NORMAL, PM_DEAD, PM_GIB = 0, 2, 3
 PMF_TIME_TELEPORT = 32
@@ -88,11 +92,13 @@ def segments(frames: pl.DataFrame, p: Params) -> pl.DataFrame:
                                step_speed.shift(-1).over(KEY))
     allowed = around.fill_null(0.0) * dt * p.teleport_factor + p.teleport_slack_qu
     tele_flag = (pl.col("pm_flags").fill_null(0) & PMF_TIME_TELEPORT) != 0
-    respawn = (((_prev("health") <= 0) & (pl.col("health") > 0))
-               | (_prev("pm_type").is_in([PM_DEAD, PM_GIB]) & (pl.col("pm_type") == PM_NORMAL)))
+    alive = pl.col("pm_type").fill_null(PM_NORMAL) == PM_NORMAL
+    was_alive = alive.shift(1).over(KEY)
+    respawn = (((_prev("health") <= 0) & (pl.col("health") > 0)) | (~was_alive & alive))
     reason = (pl.when(_prev("frame").is_null()).then(pl.lit("start"))
               .when(pl.col("frame") - _prev("frame") > p.max_gap_frames).then(pl.lit("gap"))
               .when(respawn).then(pl.lit("respawn"))
+              .when(was_alive & ~alive).then(pl.lit("death"))
               .when((tele_flag & ~tele_flag.shift(1).over(KEY).fill_null(False)) | (step > allowed))
               .then(pl.lit("teleport"))
               .otherwise(None))
@@ -130,62 +136,44 @@ def inventory(df: pl.DataFrame, pickups: pl.DataFrame, p: Params) -> pl.DataFram
     return df.with_columns(inv.alias("inventory"), woi.alias("has_weapon")).drop(list(cols.values()))
 
 
-def _velocity(axis: str) -> pl.Expr:
-    """The demo's velocity; where missing (.mvd2), the position difference within the segment.
+def _motion(axis: str) -> pl.Expr:
+    """Velocity from origin differences, the same for every demo format.
 
-    Backward difference (the motion that brought the player here, like the
-    demo's own velocity), forward difference on a segment's first frame, 0 for
-    a one-frame segment.
+    Forward difference (the motion the player makes from this frame on, like the
+    angle change), backward difference on a segment's last frame, 0 for a
+    one-frame segment. ``.dm2`` demos carry the server's velocity too, ``.mvd2``
+    do not: using it for some demos only would split one motion into two
+    vocabularies, so it is kept beside the action (``demo_*``), not in it.
     """
     pos, t = pl.col(f"origin_{axis}").cast(pl.Float64), pl.col("time_s")
     back_dt, fwd_dt = t - t.shift(1).over("segment"), t.shift(-1).over("segment") - t
     back = pl.when(back_dt > 0).then((pos - pos.shift(1).over("segment")) / back_dt)
     fwd = pl.when(fwd_dt > 0).then((pos.shift(-1).over("segment") - pos) / fwd_dt)
-    return pl.col(f"velocity_{axis}").cast(pl.Float64).fill_null(back.fill_null(fwd).fill_null(0.0))
+    return fwd.fill_null(back).fill_null(0.0)
+
+
+def _view_frame(vx: pl.Expr, vy: pl.Expr, yaw_r: pl.Expr) -> tuple[pl.Expr, pl.Expr]:
+    """(forward, side) of a horizontal velocity in the player's view frame."""
+    return vx * yaw_r.cos() + vy * yaw_r.sin(), vx * yaw_r.sin() - vy * yaw_r.cos()
 
 
 def action_vectors(df: pl.DataFrame, p: Params) -> pl.DataFrame:
-    """Add the five action columns (angle change or absolute angles; view-frame velocity)."""
+    """Add the five action columns (angle change or absolute angles; view-frame velocity)
+    and the demo's own velocity in the view frame (``demo_*``, null where it has none)."""
     yaw_r = pl.col("yaw").cast(pl.Float64).radians()
     if p.angles == "delta":
         turn = [wrap_deg(pl.col(a).shift(-1).over(KEY) - pl.col(a)).fill_null(0.0) for a in ("yaw", "pitch")]
         turn = [pl.when(pl.col("terminal")).then(0.0).otherwise(t) for t in turn]
     else:
         turn = [wrap_deg(pl.col(a).cast(pl.Float64)) for a in ("yaw", "pitch")]
-    vx, vy, vz = (_velocity(a) for a in "xyz")
-    cols = [turn[0].alias("a_yaw"), turn[1].alias("a_pitch"),
-            (vx * yaw_r.cos() + vy * yaw_r.sin()).alias("forward"),
-            (vx * yaw_r.sin() - vy * yaw_r.cos()).alias("side"), vz.alias("up")]
+    forward, side = _view_frame(_motion("x"), _motion("y"), yaw_r)
+    demo_v = [pl.col(f"velocity_{a}").cast(pl.Float64) for a in "xyz"]
+    demo_forward, demo_side = _view_frame(demo_v[0], demo_v[1], yaw_r)
+    cols = [turn[0].alias("a_yaw"), turn[1].alias("a_pitch"), forward.alias("forward"),
+            side.alias("side"), _motion("z").alias("up"), demo_forward.alias("demo_forward"),
+            demo_side.alias("demo_side"), demo_v[2].alias("demo_up")]
     # stored as float32: fit on exactly the stored values so centroids stay inside their bounds
     return df.with_columns([c.cast(pl.Float32) for c in cols])
-
-
-def fit_primitives(x: np.ndarray, fit_mask: np.ndarray, p: Params, warn) -> tuple[np.ndarray, np.ndarray]:
-    """k-means on z-scored actions; returns (centroids in original units, label per row or -1)."""
-    finite = np.isfinite(x).all(axis=1)
-    if (~finite).any():
-        warn(f"extract: {int((~finite).sum())} action rows with NaN/inf left without a primitive")
-    train = x[fit_mask & finite]
-    labels = np.full(x.shape[0], -1, np.int64)
-    n_distinct = len(np.unique(train, axis=0)) if len(train) else 0
-    k = min(p.n_primitives, n_distinct)
-    if k < p.n_primitives:
-        warn(f"extract: {n_distinct} distinct action vectors, fewer than n_primitives={p.n_primitives}; "
-             f"fitting {k} primitives")
-    if k == 0:
-        return np.empty((0, x.shape[1])), labels
-    mu, sd = train.mean(0), train.std(0)
-    sd[sd == 0] = 1.0
-    z = (train - mu) / sd
-    from sklearn.cluster import KMeans, MiniBatchKMeans  # loaded only when fitting
-
-    if len(z) > p.minibatch_above:
-        km = MiniBatchKMeans(k, batch_size=4096, n_init=1, random_state=p.seed).fit(z)
-    else:
-        km = KMeans(k, n_init=3, random_state=p.seed).fit(z)
-    centers = np.clip(km.cluster_centers_ * sd + mu, train.min(0), train.max(0))  # clip = float rounding
-    labels[finite] = km.predict((x[finite] - mu) / sd)
-    return centers, labels
 
 
 def run(ctx, params: Params) -> dict[str, pa.Table]:
@@ -199,7 +187,10 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     x = df.select(["a_yaw", "a_pitch", "forward", "side", "up"]).to_numpy().astype(np.float64)
     alive = (df["pm_type"].fill_null(PM_NORMAL) == PM_NORMAL).to_numpy()
     fit_mask = alive & ~df["terminal"].to_numpy() if params.angles == "delta" else alive
-    centers, labels = fit_primitives(x, fit_mask, params, ctx.warn)
+    prims, labels = fit_primitives(x, fit_mask, k=params.n_primitives,
+                                   minibatch_above=params.minibatch_above, seed=params.seed,
+                                   warn=lambda msg: ctx.warn(f"extract: {msg}"))
+    centers = prims.centers
     df = df.with_columns(
         pl.Series("primitive", labels, pl.Int32).replace(-1, None),
         pl.col("origin_x").alias("x"), pl.col("origin_y").alias("y"), pl.col("origin_z").alias("z"),
@@ -216,5 +207,6 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return {"states": states, "actions": actions, "primitives": prims}
 
 
-STAGE = Stage(name="extract", version="2", params=Params, outputs=TABLES, upstream=("ingest",), run=run,
+STAGE = Stage(name="extract", version="3",  # 3: velocity from origin differences for every demo
+              params=Params, outputs=TABLES, upstream=("ingest",), run=run,
               doc="states, actions and k-means movement primitives per valid frame")

@@ -38,7 +38,9 @@ import pyarrow as pa
 from pipeline.stage import Stage
 from schemas import model as schema
 
+from .learn import eq4
 from .learn.bayes_policy import BayesPolicy
+from .learn.graph_tables import build_tables, living, policy_from
 from .learn.potential_field import FieldParams, PotentialField
 
 FORMAT_VERSION = 1
@@ -50,8 +52,11 @@ GRAPH_TABLES = ("nodes", "edges", "patterns", "transitions", "forward", "action_
 @dataclass(frozen=True)
 class Params:
     """Policy selection and seed, the field's eq. 1-4 parameters (``FieldParams``),
-    and the goal-reach budget: ``goal_steps_factor`` x pattern length moves, at
-    least ``goal_min_steps``."""
+    the goal-reach budget: ``goal_steps_factor`` x pattern length moves, at
+    least ``goal_min_steps``, on a seeded sample of at most ``goal_max_patterns``
+    patterns (the figure's cost stays bounded on any corpus); ``eq4_weights``:
+    ``paper`` (every factor of eq. 4 weighs 1) or ``fit`` (log-linear weights
+    fitted on an inner split of the map's demos, ``stages/learn/eq4.py``)."""
 
     selection: Literal["map", "roulette"] = "map"
     seed: int = 0
@@ -65,6 +70,8 @@ class Params:
     diffusion: float = FieldParams.diffusion
     goal_steps_factor: float = 3.0
     goal_min_steps: int = 20
+    goal_max_patterns: int = 500
+    eq4_weights: Literal["paper", "fit"] = "paper"
 
     def field_params(self) -> FieldParams:
         names = {f.name for f in dataclasses.fields(FieldParams)}
@@ -112,10 +119,12 @@ def load(path: str | Path) -> Model:
 
 
 def goal_reach(pf: PotentialField, patterns: pa.Table | pl.DataFrame,
-               factor: float = 3.0, min_steps: int = 20) -> pa.Table:
+               factor: float = 3.0, min_steps: int = 20, max_patterns: int = 0,
+               seed: int = 0) -> pa.Table:
     """Start the field agent at each pattern's first node; does it reach the last?
 
-    Only patterns whose start and goal differ are tried. The budget is
+    Only patterns whose start and goal differ are tried, at most ``max_patterns``
+    of them (a seeded sample; 0 = all). The budget is
     ``max(min_steps, ceil(factor * length))`` moves: the observed player needed
     ``length - 1``, so a factor of 3 allows detours but not an aimless walk.
     ``control_reached`` repeats the run in another situation's field (the
@@ -128,6 +137,8 @@ def goal_reach(pf: PotentialField, patterns: pa.Table | pl.DataFrame,
                  pl.col("waypoint").first().alias("start"), pl.col("waypoint").last().alias("goal"),
                  pl.len().alias("length"), pl.col("ends_in_change").first()))
     per = per.filter(pl.col("start") != pl.col("goal"))
+    if max_patterns and per.height > max_patterns:
+        per = per.sample(max_patterns, seed=seed).sort("pattern")
     # control: the same start and goal in the field of the previous pattern's situation
     other = np.roll(per["situation"].to_numpy(), 1)
     rows = []
@@ -145,22 +156,42 @@ def goal_reach(pf: PotentialField, patterns: pa.Table | pl.DataFrame,
 
 
 def fit_map(tables: dict[str, pa.Table | pl.DataFrame], states=None, situations=None,
-            params: Params = Params(), map_name: str = "") -> Model:
+            params: Params = Params(), map_name: str = "",
+            eq4_weights=eq4.PAPER, n_primitives: int | None = None) -> Model:
     """Fit both controllers from one map's graph tables (and optional prototypes)."""
     t = {k: (v if isinstance(v, pl.DataFrame) else pl.from_arrow(v)) for k, v in tables.items()}
     pf = PotentialField(params.field_params()).fit(t["edges"], t["nodes"], t["patterns"],
                                                     situations)
-    policy = BayesPolicy.from_tables(t["transitions"], t["forward"], t["action_given_state"],
-                                     t["action_given_prev"], t["action_prior"], states,
-                                     selection=params.selection, seed=params.seed)
+    policy = policy_from(t, states, selection=params.selection, seed=params.seed,
+                         n_primitives=n_primitives, eq4_weights=eq4_weights)
     meta = {"map": map_name, "params": dataclasses.asdict(params),
             "n_waypoints": int(len(pf.indptr_) - 1), "n_edges": int(len(pf.indices_)),
             "n_situations": int(len(pf.situations_)),
             "n_patterns": int(t["patterns"]["pattern"].n_unique()) if len(t["patterns"]) else 0,
             "n_states": int(policy.n_states_), "n_state_edges": int(len(policy.edge_src_)),
             "n_primitives": int(policy.n_primitives_),
+            "eq4_weights": [float(w) for w in policy.eq4_weights_],
             "fit_error": float(pf.fit_error_.sum())}
     return Model(policy, pf, meta)
+
+
+def fitted_weights(ctx, params: Params, map_name: str, states: pl.DataFrame, k: int
+                   ) -> tuple[tuple, dict]:
+    """Eq. 4 weights of one map: the paper's, or fitted on an inner split of its demos."""
+    if params.eq4_weights == "paper":
+        return eq4.PAPER, {"weights": list(eq4.PAPER), "fitted": False, "reason": "paper"}
+    rows = living(pl.from_arrow(ctx.table("cluster", "assignments"))).filter(
+        pl.col("map") == map_name)
+    wp = pl.from_arrow(ctx.table("cluster", "waypoints")).filter(pl.col("map") == map_name)
+    smoother = ctx.params("graph").smoother()
+
+    def build(train: pl.DataFrame):
+        tables = build_tables(train, wp, states, smoothing=smoother, distances=False, n_primitives=k)
+        return policy_from({n: pl.from_arrow(v) for n, v in tables.items()}, states,
+                           n_primitives=k)
+
+    w, info = eq4.fit_for_map(rows, build, params.seed)
+    return tuple(w), info
 
 
 def _forces_table(m: str, pf: PotentialField) -> pa.Table:
@@ -176,14 +207,18 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     states = pl.from_arrow(ctx.table("cluster", "states"))
     situations = pl.from_arrow(ctx.table("cluster", "situations"))
     demos = pl.from_arrow(ctx.table("cluster", "assignments", columns=["map", "demo_id"]))
+    k = ctx.table("extract", "primitives", columns=["primitive"]).num_rows
     summaries, forces, reach = [], [], []
     for m in sorted(g["edges"]["map"].unique().to_list()):
         sub = {k: v.filter(pl.col("map") == m) for k, v in g.items()}
         st = states.filter(pl.col("map") == m)
         si = situations.filter(pl.col("map") == m)
-        model = fit_map(sub, st, si, params, m)
+        weights, fit_info = fitted_weights(ctx, params, m, st, k)
+        model = fit_map(sub, st, si, params, m, weights, k)
+        model.meta["eq4_fit"] = fit_info
+        ctx.record(f"eq4_weights.{m}", fit_info)
         gr = goal_reach(model.potential_field, sub["patterns"], params.goal_steps_factor,
-                        params.goal_min_steps)
+                        params.goal_min_steps, params.goal_max_patterns, params.seed)
         share = float(np.mean(gr.column("reached").to_numpy())) if gr.num_rows else float("nan")
         ctrl = pl.from_arrow(gr.select(["control_reached"]))["control_reached"].drop_nulls()
         control = float(ctrl.mean()) if len(ctrl) else float("nan")
@@ -207,7 +242,8 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
                                            + [r.cast(schema.GOAL_REACH) for r in reach])}
 
 
-STAGE = Stage(name="model", version="2", params=Params, outputs=schema.TABLES,
+STAGE = Stage(name="model", version="3",  # 3: smoothed tables, eq. 4 weights, bounded goal reach
+              params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph"), run=run,
               files={"models": "*/model.json", "arrays": "*/arrays.npz"}, view_reads=("world",),
               doc="potential-field controller (2004) and Bayesian policy (2005) per map")

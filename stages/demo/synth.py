@@ -351,7 +351,7 @@ def _write_one(job: tuple[str, int, int, int, int | None, str, bool]) -> str:
     return str(path)
 
 
-def write_corpus(out_dir: str | Path, demos: int = 6, seed: int = 0, frames: int = 1500,
+def write_corpus(out_dir: str | Path, demos: int = 10, seed: int = 0, frames: int = 1500,
                  players: int | None = None, workers: int = 1, fmt: str = "dm2",
                  compress: bool = False) -> list[Path]:
     """Write ``demos`` synthetic demos on ``synth1`` into ``out_dir``; returns their paths.

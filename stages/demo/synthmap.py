@@ -20,6 +20,7 @@ from scipy.sparse.csgraph import shortest_path
 MAP_NAME = "synth1"
 MAP_TITLE = "Synthetic Arena"
 VIEW_HEIGHT = 24.0  # player origin above the floor
+ROUTE_SLACK = 1.6   # routes up to 1.6 x the shortest are habits' alternatives
 
 
 @dataclass(frozen=True)
@@ -133,19 +134,30 @@ class NavGraph:
         w[~np.isfinite(w)] = 0  # csgraph: 0 = no edge
         self.dist, self.pred = shortest_path(w, directed=False, return_predecessors=True)
 
-    def path(self, start, goal) -> np.ndarray:
-        """Floor-point polyline from ``start`` to ``goal`` (both inside rooms)."""
+    def routes(self, start, goal, slack: float = ROUTE_SLACK) -> list[tuple[int, int]]:
+        """(start door, goal door) pairs, cheapest first, whose route is at most ``slack``
+        times the shortest: the alternatives a player's habit chooses between."""
+        start, goal = np.asarray(start, float), np.asarray(goal, float)
+        da = np.flatnonzero(self.door_room == room_of(start))
+        db = np.flatnonzero(self.door_room == room_of(goal))
+        cost = (np.linalg.norm(self.doors[da] - start, axis=1)[:, None] + self.dist[np.ix_(da, db)]
+                + np.linalg.norm(self.doors[db] - goal, axis=1)[None, :])
+        order = np.argsort(cost, axis=None, kind="stable")
+        best = cost.flat[order[0]]
+        return [(int(da[k // len(db)]), int(db[k % len(db)])) for k in order
+                if cost.flat[k] <= slack * best]
+
+    def path(self, start, goal, doors: tuple[int, int] | None = None) -> np.ndarray:
+        """Floor-point polyline from ``start`` to ``goal`` (both inside rooms), through the
+        given (start door, goal door) pair, else the shortest."""
         start, goal = np.asarray(start, float), np.asarray(goal, float)
         ra, rb = room_of(start), room_of(goal)
         if ra < 0 or rb < 0:
             raise ValueError("path ends must be inside rooms")
         if ra == rb:
             return np.stack([start, goal])
-        da = np.flatnonzero(self.door_room == ra)
-        db = np.flatnonzero(self.door_room == rb)
-        cost = (np.linalg.norm(self.doors[da] - start, axis=1)[:, None] + self.dist[np.ix_(da, db)]
-                + np.linalg.norm(self.doors[db] - goal, axis=1)[None, :])
-        i, j = np.unravel_index(np.argmin(cost), cost.shape)
+        first, last = doors if doors is not None else self.routes(start, goal, 1.0)[0]
+        da, db, i, j = np.array([first]), np.array([last]), 0, 0
         chain = [db[j]]
         while chain[-1] != da[i]:
             chain.append(self.pred[da[i], chain[-1]])

@@ -11,18 +11,41 @@ distance-dependent probability. Damage goes through armor as in baseq2; at
 zero health the player lies dead ~2 s and respawns at a spawn point with a
 blaster. The simulation is plain Python per frame over 2-3 players (cheap);
 paths are resampled with numpy per leg.
+
+Planted habits, so a learner has structure to find (the generating
+probabilities; every player and demo shares them, as players of one map do):
+
+* **Routes.** Between a room and an item spot the player chooses among the door
+  routes up to ``ROUTE_SLACK`` (1.6) x the shortest. The habit depends on where
+  the player came from (the room its previous leg started in) and what it is
+  going for (the item spot): a fixed order of the alternatives per (previous
+  room, room, goal), taken with probabilities ``HABIT_P`` = 0.75, 0.18, 0.07.
+* **Motion by situation.** In a fight (an enemy in sight, engaged) the player
+  runs on at half pace and strafes at ``STRAFE_SPEED`` (220 qu/s) sideways, up
+  to ``LATERAL_MAX`` (40 qu) off its route; in corridors it runs straight (no
+  sway); in rooms it sways.
+  A player holding the Railgun (the state's ``has_weapon``) walks its legs at
+  ``RAIL_PACE`` (0.7) x its pace: a sniper's care, visible in P(a | s).
+* **Persistence.** A strafe keeps its direction from one frame to the next with
+  probability ``STRAFE_KEEP`` (0.9), else turns: primitives persist over frames.
 """
 
 from __future__ import annotations
 
 import math
+import zlib
 
 import numpy as np
 
 from .synthitems import ITEM_KINDS, WEAPON_AMMO, WEAPONS
-from .synthmap import ITEM_SPOTS, SPAWNS, VIEW_HEIGHT, NavGraph, round_corners
+from .synthmap import ITEM_SPOTS, SPAWNS, VIEW_HEIGHT, NavGraph, room_of, round_corners
 
 FRAME_S = 0.1
+HABIT_P = (0.75, 0.18, 0.07)
+STRAFE_SPEED = 220.0  # qu/s
+STRAFE_KEEP = 0.9
+LATERAL_MAX = 40.0    # qu
+RAIL_PACE = 0.7       # a player holding the Railgun walks at 0.7 x its pace
 JUMP_SPEED = 270.0  # qu/s, baseq2 jump
 GRAVITY = 800.0
 PICKUP_REACH = 36.0
@@ -32,6 +55,17 @@ PVS_RANGE = 1600.0
 
 def wrap180(a: float) -> float:
     return (a + 180.0) % 360.0 - 180.0
+
+
+def habit(came_from: int, room: int, goal: int, n: int, rng: np.random.Generator) -> int:
+    """Which of ``n`` route alternatives (cheapest first) a player takes: a fixed order per
+    (previous room, room, goal spot), walked with probabilities ``HABIT_P``."""
+    if n <= 1:
+        return 0
+    order = np.random.default_rng(zlib.crc32(f"{came_from}:{room}:{goal}".encode())).permutation(n)
+    p = np.zeros(n)
+    p[order[:len(HABIT_P)]] = HABIT_P[:n]
+    return int(rng.choice(n, p=p / p.sum()))
 
 
 def resample(poly: np.ndarray, steps: np.ndarray) -> np.ndarray:
@@ -75,6 +109,8 @@ class Player:
         self.route, self.ri, self.pause, self.goal = None, 0, int(self.rng.integers(0, 4)), -1
         self.jump_t = -1
         self.enemy = None
+        self.came_from = self.room = room_of(self.floor)
+        self.strafe, self.offset, self.rf = 0, np.zeros(2), 0.0
         self.refire = 0
         self.fire_t = 99
         self.delta_yaw = int(self.rng.integers(-32768, 32768))
@@ -115,15 +151,24 @@ class Player:
         score *= np.exp(self.rng.normal(0.0, 0.35, len(score)))
         score[d < 1.0] = -1.0  # not the spot we stand on
         self.goal = int(np.argmax(score))
-        poly = round_corners(nav.path(self.floor, ITEM_SPOTS[self.goal].pos))
+        goal = ITEM_SPOTS[self.goal].pos
+        here_room = room_of(self.floor)
+        if here_room != room_of(goal):
+            options = nav.routes(self.floor, goal)
+            doors = options[habit(self.came_from, here_room, self.goal, len(options), self.rng)]
+        else:
+            doors = None
+        self.came_from, self.room = here_room, here_room
+        poly = round_corners(nav.path(self.floor, goal, doors))
         length = np.linalg.norm(np.diff(poly, axis=0), axis=1).sum()
-        n = int(length / (self.cruise * FRAME_S)) + 4
+        pace = self.cruise * (RAIL_PACE if "Railgun" in self.weapons else 1.0)
+        n = int(length / (pace * FRAME_S)) + 4
         wobble = np.convolve(self.rng.normal(0.0, 1.0, n + 4), np.ones(5) / 5, "valid")[:n]
-        steps = self.cruise * FRAME_S * (1.0 + 0.04 * wobble)
+        steps = pace * FRAME_S * (1.0 + 0.04 * wobble)
         steps[:2] *= (0.45, 0.8)  # start from standing
         route = resample(poly, steps)
         self.route = self._sway(route)
-        self.ri = 0
+        self.ri, self.rf = 0, 0.0
 
     def _sway(self, route: np.ndarray) -> np.ndarray:
         """Sideways sway of up to ~10 qu, zero at both ends of the leg."""
@@ -137,6 +182,10 @@ class Player:
                          for k in (0, 1)], axis=1)
         s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(route[:, :2], axis=0), axis=1))]
         taper = np.clip(np.minimum(s, s[-1] - s) / 64.0, 0.0, 1.0)
+        in_room = np.array([room_of(q) >= 0 for q in route], float)
+        if len(in_room) >= 9:
+            in_room = np.convolve(in_room, np.ones(9) / 9, "same")
+        taper = taper * in_room  # straight runs in corridors
         amp = 10.0 * np.sin(2 * np.pi * s / self.rng.uniform(300, 600) + self.rng.uniform(0, 6.3))
         out = route.copy()
         out[:, :2] += perp * (amp * taper)[:, None]
@@ -160,9 +209,13 @@ class Player:
             else:
                 self.plan(nav, dist, available)
         if self.route is not None:
-            self.ri += 1
-            self.floor = self.route[min(self.ri, len(self.route) - 1)]
-            if self.ri >= len(self.route) - 1:
+            self.rf += 0.5 if self.enemy is not None else 1.0  # a strafing fighter: half pace
+            self.ri = int(self.rf)
+            last = len(self.route) - 1
+            w = self.rf - self.ri
+            self.floor = ((1 - w) * self.route[min(self.ri, last)]
+                          + w * self.route[min(self.ri + 1, last)])
+            if self.ri >= last:
                 self.route, self.pause = None, int(rng.integers(0, 6))
         z = self.floor[2] + VIEW_HEIGHT
         if self.jump_t < 0 and self.route is not None and rng.random() < 0.008 \
@@ -177,7 +230,31 @@ class Player:
             else:
                 z += h
         self.origin = np.array([self.floor[0], self.floor[1], z])
+        self._strafe()
         self._turn()
+
+    def _strafe(self) -> None:
+        """Fights: sideways steps off the route, persisting frame to frame (module docstring).
+
+        The offset is a world-space vector moved by at most ``STRAFE_SPEED`` a frame,
+        so a corner of the route never makes it jump."""
+        fighting = self.enemy is not None and self.route is not None
+        if fighting:
+            if self.strafe == 0 or self.rng.random() > STRAFE_KEEP:
+                self.strafe = 1 if self.rng.random() < 0.5 else -1
+            d = self.route[min(self.ri + 1, len(self.route) - 1)] - self.route[max(self.ri - 1, 0)]
+            norm = math.hypot(d[0], d[1])
+            if norm > 1e-6:
+                side = np.array([-d[1] / norm, d[0] / norm]) * self.strafe
+                nxt = self.offset + side * STRAFE_SPEED * FRAME_S
+                if np.hypot(*nxt) > LATERAL_MAX:  # at the edge: step back the other way
+                    self.strafe = -self.strafe
+                    nxt = self.offset - side * STRAFE_SPEED * FRAME_S
+                self.offset = nxt
+        else:
+            self.strafe = 0
+            self.offset = self.offset * 0.9
+        self.origin = self.origin + np.array([self.offset[0], self.offset[1], 0.0])
 
     def _turn(self) -> None:
         if self.enemy is not None:

@@ -50,12 +50,14 @@ def refit_waypoints(train: pl.DataFrame, test: pl.DataFrame, p
 
 
 def refit_all(states: pl.DataFrame, train: pl.DataFrame, test: pl.DataFrame, p
-              ) -> tuple[pl.DataFrame, pl.DataFrame, dict[str, pl.DataFrame], list[str]]:
+              ) -> tuple[pl.DataFrame, pl.DataFrame, dict[str, pl.DataFrame], P.MapSpaces,
+                         dict[str, np.ndarray], list[str]]:
     """Fit the three kinds on the training frames; assign the test frames.
 
     ``states`` is extract's table (any superset of the fold); ``train``/``test``
     the fold's assignment rows. Returns the refit training and test rows (other
-    columns kept), the prototype tables and the fit's warnings.
+    columns kept), the prototype tables, the fitted spaces, the centers (in
+    those spaces) and the fit's warnings.
     """
     kinds = list(P.KINDS)
     st_tr = states.join(train.select(KEY), on=KEY, how="semi")
@@ -63,9 +65,42 @@ def refit_all(states: pl.DataFrame, train: pl.DataFrame, test: pl.DataFrame, p
     fitted = _labels(spaces.rows.select(KEY), **{k: results[k]["labels"] for k in kinds})
     new_train = train.drop(kinds).join(fitted, on=KEY, how="left")
     st_te = test.select(KEY).join(states, on=KEY, how="left")
-    near = P.assign(spaces, {k: results[k]["centers"] for k in kinds}, st_te)
+    centers = {k: results[k]["centers"] for k in kinds}
+    near = P.assign(spaces, centers, st_te)
     new_test = _labels(test.drop(kinds), **near)
     tables = {k: pl.from_arrow(v) for k, v in
               P.prototype_tables(list(results.values()), {spaces.map: spaces}).items()}
     warnings = [w for r in results.values() for w in r["warnings"]]
-    return new_train, new_test.select(test.columns), tables, warnings
+    return new_train.select(train.columns), new_test.select(test.columns), tables, spaces, \
+        centers, warnings
+
+
+ACTION_COLUMNS = ["yaw", "pitch", "forward", "side", "up"]
+
+
+def refit_primitives(actions: pl.DataFrame, train: pl.DataFrame, test: pl.DataFrame, *,
+                     k: int, minibatch_above: int, seed: int, max_fit_rows: int
+                     ) -> tuple[pl.DataFrame, pl.DataFrame, np.ndarray, list[str]]:
+    """The extract stage's k-means primitives fitted on the training frames' actions only.
+
+    Fitted on living, non-terminal training frames (as extract fits); every
+    train and test row gets its nearest training primitive. Returns both frames
+    with ``primitive`` replaced, the centroids and the fit's warnings.
+    """
+    from stages.learn.primitives import fit_primitives
+
+    cols = [*KEY, *ACTION_COLUMNS, "terminal"]
+    a = actions.select(cols)
+    tr = train.select(*KEY, "alive").join(a, on=KEY, how="left")
+    x = tr.select(ACTION_COLUMNS).to_numpy().astype(np.float64)
+    mask = (tr["alive"].fill_null(True) & ~tr["terminal"].fill_null(True)).to_numpy()
+    warnings: list[str] = []
+    prims, labels = fit_primitives(x, mask, k=k, minibatch_above=minibatch_above, seed=seed,
+                                   max_fit_rows=max_fit_rows, warn=warnings.append)
+    te = test.select(KEY).join(a, on=KEY, how="left")
+    test_labels = prims.predict(te.select(ACTION_COLUMNS).to_numpy().astype(np.float64))
+    new_train = train.drop("primitive").join(
+        _labels(tr.select(KEY), primitive=labels), on=KEY, how="left")
+    new_test = test.drop("primitive").join(
+        _labels(te.select(KEY), primitive=test_labels), on=KEY, how="left")
+    return new_train.select(train.columns), new_test.select(test.columns), prims.centers, warnings

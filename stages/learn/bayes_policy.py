@@ -7,8 +7,10 @@ Thurau, Paczian & Bauckhage 2005, sections 2.2-2.4:
 * ``action(s, s', a_prev)``: the primitive by eq. 4,
   P(a | s, s', a_prev) = P(s' | s, a) P(a | s) P(a | a_prev) / (P(a) C),
   C normalising over a. Without ``a_prev`` the temporal term is left out
-  (eq. 1). A forward row never observed for (s, a) is uniform over the
-  successors of s when the graph was smoothed (alpha > 0), else 0.
+  (eq. 1). A pair (s, a) never observed backs off to P(s' | s), as the graph
+  stage's smoothed tables do. ``eq4_weights`` (w1, w2, w3, w4) make eq. 4
+  log-linear, P(s'|s,a)^w1 P(a|s)^w2 P(a|a_prev)^w3 / P(a)^w4; the paper's is
+  all ones (the default), :func:`stages.learn.eq4.fit_weights` fits them.
 * ``decide(s, a_prev)`` does both, the call a bot makes each tick.
 
 Never raises in a bot loop, and never traps it. A state is *trapped* when the
@@ -113,7 +115,8 @@ class BayesPolicy:
     def from_tables(cls, transitions, forward, action_given_state, action_given_prev,
                     action_prior, states=None, *, selection: str = "map", seed: int = 0,
                     n_states: int | None = None, n_primitives: int | None = None,
-                    smoothed: bool | None = None) -> BayesPolicy:
+                    eq4_weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
+                    ) -> BayesPolicy:
         """Build from one map's graph tables (Arrow or polars)."""
         tr, fw = _frame(transitions), _frame(forward)
         pas, pap, pa_ = _frame(action_given_state), _frame(action_given_prev), _frame(action_prior)
@@ -137,23 +140,21 @@ class BayesPolicy:
         self.edge_src_ = edges["state"].to_numpy().astype(np.int64)
         self.edge_dst_ = edges["next_state"].to_numpy().astype(np.int64)
         keys = self.edge_src_ * ns + self.edge_dst_
-        out_deg = np.bincount(self.edge_src_, minlength=ns)
-        if smoothed is None:
-            smoothed = bool(len(fw)) and bool((fw["count"] == 0).any())
-        fwd = np.zeros((len(keys), na))
-        seen = np.zeros((ns, na), dtype=bool)
-        if len(fw):
+        # P(s'|s,a) on each edge; a pair (s, a) never seen backs off to P(s'|s), as the
+        # graph stage's smoothing does for the pairs it has rows for
+        fwd = np.repeat(self.transition_[self.edge_src_, self.edge_dst_][:, None], na, axis=1)
+        if len(fw) and len(keys):
             s, a = fw["state"].to_numpy(), fw["primitive"].to_numpy()
+            q = s * ns + fw["next_state"].to_numpy()
+            e = np.searchsorted(keys, q)
+            ok = (e < len(keys)) & (keys[np.minimum(e, len(keys) - 1)] == q)
+            seen = np.zeros((ns, na), dtype=bool)
             seen[s, a] = True
-            e = np.searchsorted(keys, s * ns + fw["next_state"].to_numpy())
-            ok = (e < len(keys)) & (keys[np.minimum(e, len(keys) - 1)] == s * ns
-                                    + fw["next_state"].to_numpy())
+            fwd[seen[self.edge_src_]] = 0.0  # rows of seen pairs come from the table only
             fwd[e[ok], a[ok]] = fw["prob"].to_numpy()[ok]
-        if smoothed and len(keys):
-            unseen = ~seen[self.edge_src_]
-            fwd[unseen] = np.repeat(1.0 / out_deg[self.edge_src_], na).reshape(-1, na)[unseen]
         self.forward_ = fwd
         self.n_states_, self.n_primitives_ = ns, na
+        self.eq4_weights_ = np.asarray(eq4_weights, dtype=np.float64)
         self._prepare()
         self._set_fallback(st)
         return self
@@ -280,7 +281,7 @@ class BayesPolicy:
 
     # persistence ----------------------------------------------------------------------
     ARRAYS = ("transition_", "given_state_", "given_prev_", "prior_", "edge_src_", "edge_dst_",
-              "forward_", "fallback_")
+              "forward_", "fallback_", "eq4_weights_")
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         return {f"policy_{k.rstrip('_')}": getattr(self, k) for k in self.ARRAYS}
@@ -303,6 +304,8 @@ class BayesPolicy:
         """Products of eq. 4 that do not depend on the query, computed once."""
         self._trapped, self._walkable = trapped_and_walkable(self.transition_)
         self._keys = self.edge_src_ * self.n_states_ + self.edge_dst_
-        self._edge_term = self.forward_ * self.given_state_[self.edge_src_]  # P(s'|s,a) P(a|s)
-        self._prev_term = np.divide(self.given_prev_, self.prior_[None, :],  # P(a|a_prev) / P(a)
+        w = self.eq4_weights_
+        # P(s'|s,a)^w1 P(a|s)^w2 and P(a|a_prev)^w3 / P(a)^w4 (the paper: all weights 1)
+        self._edge_term = self.forward_ ** w[0] * self.given_state_[self.edge_src_] ** w[1]
+        self._prev_term = np.divide(self.given_prev_ ** w[2], self.prior_[None, :] ** w[3],
                                     out=np.zeros_like(self.given_prev_), where=self.prior_ > 0)

@@ -74,6 +74,16 @@ ITEM_CLASSNAMES: dict[str, tuple[str, ...]] = {
 }
 
 
+# what a consumable does to the situation variables (baseq2 g_items.c): armor pieces add
+# to armor up to their cap, health adds health up to 100 (the mega health, picked up under
+# the same name "Health", is counted as a large one)
+ARMOR_PICKUPS: dict[str, tuple[int, int]] = {
+    "Armor Shard": (2, 200), "Jacket Armor": (25, 50), "Combat Armor": (50, 100),
+    "Body Armor": (100, 200),
+}
+HEALTH_PICKUPS: dict[str, tuple[int, int]] = {"Health": (25, 100), "Adrenaline": (1, 100)}
+
+
 def weapon_item(model: pl.Expr) -> pl.Expr:
     """Item name of a view weapon model path; null for an unknown model.
 

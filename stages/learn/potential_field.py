@@ -202,8 +202,11 @@ class PotentialField:
             return self.rindices_[:0]
         return self.rindices_[self.rindptr_[node]:self.rindptr_[node + 1]]
 
-    def step(self, node: int, situation: int) -> Step:
+    def step(self, node: int, situation: int, rng: np.random.Generator | None = None) -> Step:
         """Next waypoint from ``node`` in ``situation`` (eq. 4); never raises.
+
+        A tie between exits (e.g. no field and no trail around yet) goes to the
+        first exit, or to a random one of them when ``rng`` is given.
 
         Unknown situations use the nearest situation prototype that has a field
         (flag ``situation_fallback``) or, without one, the pheromone trail alone
@@ -227,7 +230,9 @@ class PotentialField:
         if len(active):
             d3 = self.dn_[np.ix_(nb, active)].astype(np.float64) ** 3
             goal = goal - scale * (self.pheromone_[active] / d3).sum(axis=1)
-        nxt = int(nb[int(np.argmax(goal))])
+        best = np.flatnonzero(goal >= goal.max() - 1e-12 * max(abs(float(goal.max())), 1.0))
+        pick = best[0] if rng is None or len(best) == 1 else best[rng.integers(len(best))]
+        nxt = int(nb[int(pick)])
         self._lay_pheromone(int(node))
         return Step(nxt, flag)
 

@@ -48,7 +48,10 @@ def fit_job(job: tuple) -> dict:
     """Fit one (map, kind); module-level so executors can pickle it.
 
     ``job`` = (map, kind, x, alive, k, params). Returns centers, wins, labels of
-    every row of ``x`` (-1 for rows with NaN), the Neural Gas history and warnings.
+    every row of ``x`` (-1 for rows with NaN), the Neural Gas history,
+    warnings, and the quantization error over *all* rows (``qe_all``) beside the
+    fit's own: with more than ``params.max_fit_rows`` training rows the fit sees
+    a seeded sample of them, and ``qe_all`` shows what the sample cost.
     """
     map_name, kind, x, alive, k, p = job
     out = {"map": map_name, "kind": kind, "warnings": [], "labels": np.full(len(x), -1, np.int64)}
@@ -57,7 +60,11 @@ def fit_job(job: tuple) -> dict:
         out["warnings"].append(f"cluster: map {map_name}: {int((~finite).sum())} frames with NaN "
                                f"{kind} variables left unassigned")
     train = finite & alive if (finite & alive).any() else finite   # dead/spectator frames: assigned only
-    xf = x[train]
+    rows = np.flatnonzero(train)
+    cap = getattr(p, "max_fit_rows", 0)
+    if cap and len(rows) > cap:
+        rows = np.sort(np.random.default_rng([p.seed, len(rows)]).choice(rows, cap, replace=False))
+    xf = x[rows]
     uniq, inverse, counts = np.unique(xf, axis=0, return_inverse=True, return_counts=True)
     distinct = len(uniq)
     if distinct < k:
@@ -66,16 +73,24 @@ def fit_job(job: tuple) -> dict:
                                f"{who} for {k} asked prototypes; fitting {distinct}")
         k = distinct
     if k == 0:
-        out.update(centers=np.empty((0, x.shape[1])), wins=np.empty(0, np.int64), history=[])
+        out.update(centers=np.empty((0, x.shape[1])), wins=np.empty(0, np.int64), history=[],
+                   fit_rows=0)
         return out
     from .neural_gas import BatchNeuralGas  # sklearn loads only when fitting
 
     ng = BatchNeuralGas(k, max_iter=p.ng_max_iter, lambda_initial=p.ng_lambda_initial,
                         random_state=p.seed).fit(uniq, sample_weight=counts)
-    won = ng.labels_[inverse.ravel()]
-    out["labels"][finite] = won if train is finite else ng.predict(x[finite])
+    if len(rows) == int(finite.sum()):      # every usable row was fitted: labels are the fit's
+        out["labels"][rows] = ng.labels_[inverse.ravel()]
+        qe_all = ng.quantization_error_
+    else:
+        labels, d2 = nearest_with_distance(x[finite], ng.cluster_centers_)
+        out["labels"][finite] = labels
+        qe_all = float(d2[train[finite]].mean())
+    won = out["labels"][train]
     out.update(centers=ng.cluster_centers_, wins=np.bincount(won, minlength=k), history=ng.history_,
-               quantization_error=ng.quantization_error_)
+               quantization_error=ng.quantization_error_, qe_all=qe_all, fit_rows=len(rows),
+               train_rows=int(train.sum()))
     return out
 
 
@@ -103,15 +118,27 @@ def map_jobs(map_name: str, st: pl.DataFrame, p) -> tuple[list[tuple], MapSpaces
     return jobs, MapSpaces(map_name, sit_space, state_space, st)
 
 
+def nearest_with_distance(x: np.ndarray, protos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest prototype and squared distance per (finite) row, in chunks: memory stays
+    O(chunk x prototypes), never an N x K matrix."""
+    from sklearn.metrics import pairwise_distances_argmin_min  # loaded only when used
+
+    labels, dist = pairwise_distances_argmin_min(x, protos)
+    return labels.astype(np.int64), dist.astype(np.float64) ** 2
+
+
 def nearest(x: np.ndarray, protos: np.ndarray) -> np.ndarray:
     """Index of the nearest prototype per row (chunked by scikit-learn); -1 for NaN rows."""
     out = np.full(len(x), -1, np.int64)
     ok = np.isfinite(x).all(axis=1)
     if ok.any() and len(protos):
-        from sklearn.metrics import pairwise_distances_argmin  # loaded only when used
-
-        out[ok] = pairwise_distances_argmin(x[ok], protos)
+        out[ok] = nearest_with_distance(x[ok], protos)[0]
     return out
+
+
+def nearest_one(x: np.ndarray, protos: np.ndarray) -> int:
+    """The nearest prototype of one point (a bot's loop: no chunking overhead)."""
+    return int(np.argmin(((np.asarray(protos) - np.asarray(x).reshape(1, -1)) ** 2).sum(axis=1)))
 
 
 def assign(spaces: MapSpaces, centers: dict[str, np.ndarray], states: pl.DataFrame

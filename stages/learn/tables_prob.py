@@ -1,149 +1,168 @@
-"""The 2005 paper's probability tables from clustered trajectories.
+"""The papers' conditional tables from clustered trajectories, each backed off to a base.
 
-Every builder takes Arrow/polars tables and returns an Arrow table, so the
-evaluate stage can rebuild them on a training split without the warehouse:
+Counts come only from living players' frames (``alive``), in consecutive rows
+of one segment. Every table is smoothed toward the level below it
+(:mod:`stages.learn.smoothing`), so no held-out move or action ever gets
+probability zero and every history, seen or not, has a full row:
 
-* ``build_transitions(assignments)`` -> P(s' | s) over prototype changes (2005, eq. 2);
-* ``build_forward(assignments, transitions, alpha, mode)`` -> P(s' | s, a);
-* ``build_action_given_state / build_action_given_prev / build_action_prior``
-  -> P(a | s), P(a | a_prev), P(a) with additive smoothing ``alpha``.
+* ``P(dst | src)`` over waypoint changes -> the geometric kernel over the
+  waypoints within one step's reach (:mod:`stages.learn.kernel`);
+* ``P(dst | prev, src)``, the second-order option (direction of travel) -> P(dst | src);
+* ``P(s' | s)`` over state changes (2005, eq. 2) -> a kernel over the state
+  prototypes' positions;
+* ``P(s' | s, a)``, the forward model with s' the next *different* state -> P(s' | s);
+  eq. 4's product P(s' | s, a) P(a | s) is P(a | s, s') P(s' | s), so for a
+  pair (s, a) never seen it falls back to P(a | s) over a, as the chain
+  P(a | s, s') -> P(a | s) asks;
+* ``P(a | s)`` -> ``P(a)`` -> uniform over the ``k`` primitives;
+* ``P(a | a_prev)`` -> ``P(a)`` -> uniform, with a row for every a_prev.
+
+``Smoothing(method, alpha)``: Dirichlet with ``alpha`` fitted per table by
+leave-one-group-out on the training counts (``alpha = 0``, the default) or
+fixed, or Witten-Bell. Each builder returns the table and a row of facts
+(alpha, its leave-one-out NLL, kernel reach and tau) for the ``smoothing`` table.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import polars as pl
-import pyarrow as pa
 
-from .trajectories import TRAJECTORY, changes, ordered
+from . import kernel as K
+from .smoothing import fit_alpha, smooth
+from .trajectories import TRAJECTORY
 
-FORWARD_MODES = ("change", "frame")
+
+@dataclass(frozen=True)
+class Smoothing:
+    """``method``: ``dirichlet`` or ``witten_bell``; ``alpha``: the Dirichlet
+    concentration, 0 = fitted per table by leave-one-group-out (:func:`with_groups`)."""
+
+    method: str = "dirichlet"
+    alpha: float = 0.0
 
 
-def conditional(counts: pl.DataFrame, given: list[str], count: str = "count",
-                 alpha: float = 0.0) -> pl.DataFrame:
-    """Add ``prob`` = (count + alpha) / (sum + alpha * K) within ``given`` groups.
+CHUNK_FRAMES = 600  # a minute at 10 Hz: the group of a one-demo map's long segments
 
-    K is the number of rows of the group: callers that smooth pass the full
-    support (zero counts included), so each group's probabilities sum to 1.
+
+def with_groups(df: pl.DataFrame) -> pl.DataFrame:
+    """Add ``group``, the unit of leave-one-out: demos where the frame's map has two or
+    more, else minutes of the segments of its one demo (one long segment still splits)."""
+    many = pl.col("demo_id").n_unique().over("map") >= 2
+    minute = (pl.col("frame") - pl.col("frame").min().over(TRAJECTORY)) // CHUNK_FRAMES
+    return df.with_columns(group=pl.when(many).then(pl.col("demo_id")).otherwise(
+        pl.col("segment").cast(pl.String) + ":" + minute.cast(pl.String)))
+
+
+def changes(df: pl.DataFrame, col: str) -> pl.DataFrame:
+    """One row per change of ``col`` between consecutive rows of a segment:
+    ``group, segment, frame`` (where ``src`` was entered), ``src, dst`` and ``prev``,
+    the value before ``src`` (null at a segment start).
+
+    ``df`` is ordered (``trajectories.ordered``) and grouped (:func:`with_groups`).
     """
-    total = pl.col(count).sum().over(given)
-    k = pl.len().over(given)
-    return counts.with_columns(prob=(pl.col(count) + alpha) / (total + alpha * k))
-
-
-def build_transitions(assignments: pa.Table | pl.DataFrame) -> pa.Table:
-    """State transition graph, eq. 2 of 2005: P(s' | s) = w(s -> s') / sum w(s -> .)."""
-    df = ordered(assignments)
-    t = (changes(df, "state").group_by("map", "a", "b").agg(pl.len().alias("count"))
-         .rename({"a": "state", "b": "next_state"})
-         .with_columns(pl.col("count").cast(pl.Int64)))
-    return (conditional(t, ["map", "state"])
-            .select("map", "state", "next_state", "count", "prob")
-            .sort("map", "state", "next_state").to_arrow())
-
-
-def _next_distinct(df: pl.DataFrame, col: str) -> pl.DataFrame:
-    """Per row, the next different value of ``col`` in its segment (null if none)."""
-    start = (~pl.col("cont")) | (pl.col(col) != pl.col(col).shift(1)).fill_null(True)
-    df = df.with_columns(_run=start.cum_sum())
-    runs = (df.group_by("_run", maintain_order=True)
-              .agg(pl.col(c).first() for c in (*TRAJECTORY, col)))
-    same_seg = pl.lit(True)
+    run_start = (~pl.col("cont")) | (pl.col(col) != pl.col(col).shift(1)).fill_null(True)
+    runs = df.filter(run_start).select(*TRAJECTORY, "group", "cont", "frame", pl.col(col).alias("src"))
+    same = pl.lit(True)
     for k in TRAJECTORY:
-        same_seg = same_seg & (pl.col(k) == pl.col(k).shift(-1))
-    runs = runs.with_columns(
-        _next=pl.when(same_seg.fill_null(False)).then(pl.col(col).shift(-1)).otherwise(None))
-    return df.join(runs.select("_run", "_next"), on="_run", how="left").drop("_run")
+        same = same & (pl.col(k) == pl.col(k).shift(-1))
+    runs = runs.with_columns(dst=pl.when(same.fill_null(False)).then(pl.col("src").shift(-1)),
+                             prev=pl.when(pl.col("cont")).then(pl.col("src").shift(1)))
+    return runs.filter(pl.col("dst").is_not_null()).select(
+        "group", "segment", "frame", pl.col("prev").cast(pl.Int64), pl.col("src").cast(pl.Int64),
+        pl.col("dst").cast(pl.Int64))
 
 
-def build_forward(assignments: pa.Table | pl.DataFrame, transitions: pa.Table | pl.DataFrame,
-                  alpha: float = 0.0, mode: str = "change") -> pa.Table:
-    """Forward model P(s' | s, a) from observed (state, primitive, next state).
+def next_different(df: pl.DataFrame, col: str) -> pl.DataFrame:
+    """Per row, ``next_<col>``: the next different value of ``col`` in its segment."""
+    run_start = (~pl.col("cont")) | (pl.col(col) != pl.col(col).shift(1)).fill_null(True)
+    df = df.with_columns(_run=run_start.cum_sum())
+    runs = df.group_by("_run", maintain_order=True).agg(pl.col(c).first() for c in (*TRAJECTORY, col))
+    same = pl.lit(True)
+    for k in TRAJECTORY:
+        same = same & (pl.col(k) == pl.col(k).shift(-1))
+    runs = runs.with_columns(pl.when(same.fill_null(False)).then(pl.col(col).shift(-1))
+                             .alias(f"next_{col}"))
+    return df.join(runs.select("_run", f"next_{col}"), on="_run", how="left").drop("_run")
 
-    ``mode="change"``: s' is the next *different* state reached in the segment,
-    the subgoal the primitive was executed towards (the policy only asks for
-    s' != s). ``mode="frame"``: s' is the next frame's state, self included.
-    Smoothing spreads ``alpha`` over the observed successors of s (the state
-    graph's out-neighbours, plus s itself in ``frame`` mode), never over
-    unreachable states; rows exist for every (s, a) observed at least once.
+
+def _fit(support: pl.DataFrame, events: pl.DataFrame, given: list[str], value: str,
+         sm: Smoothing) -> tuple[pl.DataFrame, dict]:
+    """Smooth ``events`` (one row per observation, with ``group``) over ``support``."""
+    counts = events.group_by(*given, value).agg(pl.len().alias("count"))
+    method, alpha = sm.method, sm.alpha
+    info = {"method": method, "alpha": None, "loo_nll": None}
+    if method == "dirichlet" and alpha <= 0:
+        grouped = events.group_by("group", *given, value).agg(pl.len().alias("count"))
+        alpha, loo = fit_alpha(support, grouped, given, value)
+        info["loo_nll"] = None if np.isnan(loo) else loo / np.log(2)  # bits per event
+        if alpha is None:  # too few groups to fit on: the parameter-free rule
+            method, alpha = "witten_bell", 0.0
+            info["method"] = method
+    if method == "dirichlet":
+        info["alpha"] = alpha
+    out = smooth(support, counts, given, value, method, alpha)
+    return out.with_columns(pl.col("count").cast(pl.Int64)), info
+
+
+def transition_table(moves: pl.DataFrame, xyz: np.ndarray, sm: Smoothing
+                     ) -> tuple[pl.DataFrame, dict]:
+    """P(dst | src) over prototype changes, backed off to the kernel over ``xyz``:
+    columns ``src, dst, count, prob, base`` (``base`` is the kernel's own P)."""
+    kern, sup = K.fit(xyz, moves.select("src", "dst"))
+    table, info = _fit(sup.select("src", "dst", "base"), moves, ["src"], "dst", sm)
+    info.update(reach=kern.reach, tau=kern.tau, support_rows=sup.height)
+    return table.select("src", "dst", "count", "prob", "base").sort("src", "dst"), info
+
+
+def second_order_table(moves: pl.DataFrame, first: pl.DataFrame, sm: Smoothing
+                       ) -> tuple[pl.DataFrame, dict]:
+    """P(dst | prev, src) for every observed (prev, src), backed off to ``first``."""
+    m = moves.filter(pl.col("prev").is_not_null())
+    hist = m.select("prev", "src").unique()
+    sup = hist.join(first.select("src", "dst", pl.col("prob").alias("base")), on="src")
+    table, info = _fit(sup, m, ["prev", "src"], "dst", sm)
+    return table.select("prev", "src", "dst", "count", "prob").sort("prev", "src", "dst"), info
+
+
+def action_tables(df: pl.DataFrame, n_states: int, k: int, transitions: pl.DataFrame,
+                  sm: Smoothing) -> tuple[dict[str, pl.DataFrame], dict[str, dict]]:
+    """P(a), P(a | s), P(a | a_prev) and the forward model P(s' | s, a) of one map.
+
+    ``df`` is ordered, grouped and holds ``state``, ``primitive`` (nulls skipped);
+    ``transitions`` is P(s' | s) from :func:`transition_table`.
     """
-    if mode not in FORWARD_MODES:
-        raise ValueError(f"forward mode must be one of {FORWARD_MODES}, not {mode!r}")
-    df = ordered(assignments)
-    if mode == "change":
-        df = _next_distinct(df, "state")
-    else:
-        same = pl.col("cont").shift(-1).fill_null(False)
-        df = df.with_columns(_next=pl.when(same).then(pl.col("state").shift(-1)))
-    obs = (df.filter(pl.col("state").is_not_null() & pl.col("primitive").is_not_null()
-                     & pl.col("_next").is_not_null())
-             .group_by("map", "state", "primitive", pl.col("_next").alias("next_state"))
-             .agg(pl.len().cast(pl.Int64).alias("count")))
-    tr = transitions if isinstance(transitions, pl.DataFrame) else pl.from_arrow(transitions)
-    support = tr.select("map", "state", "next_state")
-    if mode == "frame":
-        selfs = obs.select("map", "state", pl.col("state").alias("next_state"))
-        support = pl.concat([support, selfs.cast(support.schema)]).unique()
-    support = support.cast({"state": obs.schema["state"], "next_state": obs.schema["next_state"]})
-    if alpha > 0:
-        pairs = obs.select("map", "state", "primitive").unique()
-        full = pairs.join(support, on=["map", "state"], how="inner")
-        obs = (full.join(obs, on=["map", "state", "primitive", "next_state"], how="left")
-                   .with_columns(pl.col("count").fill_null(0)))
-    out = conditional(obs, ["map", "state", "primitive"], alpha=alpha)
-    return (out.select("map", "state", "primitive", "next_state", "count", "prob")
-               .sort("map", "state", "primitive", "next_state").to_arrow())
-
-
-def _dense_counts(obs: pl.DataFrame, given: list[str], n_primitives: int,
-                  alpha: float) -> pl.DataFrame:
-    """Fill every primitive 0..n-1 for each observed ``given`` key when smoothing."""
-    if alpha > 0:
-        keys = obs.select(given).unique()
-        prims = pl.DataFrame({"primitive": np.arange(n_primitives, dtype=np.int64)})
-        full = keys.join(prims.cast({"primitive": obs.schema["primitive"]}), how="cross")
-        obs = (full.join(obs, on=[*given, "primitive"], how="left")
-                   .with_columns(pl.col("count").fill_null(0)))
-    return conditional(obs, given, alpha=alpha)
-
-
-def _n_primitives(df: pl.DataFrame, n_primitives: int | None) -> int:
-    seen = df["primitive"].max()
-    return max(int(n_primitives or 0), 0 if seen is None else int(seen) + 1)
-
-
-def build_action_given_state(assignments: pa.Table | pl.DataFrame, alpha: float = 0.0,
-                             n_primitives: int | None = None) -> pa.Table:
-    """P(a | s): how often each primitive was executed in each state prototype."""
-    df = ordered(assignments).filter(pl.col("state").is_not_null()
-                                     & pl.col("primitive").is_not_null())
-    obs = df.group_by("map", "state", "primitive").agg(pl.len().cast(pl.Int64).alias("count"))
-    out = _dense_counts(obs, ["map", "state"], _n_primitives(df, n_primitives), alpha)
-    return out.select("map", "state", "primitive", "count", "prob").sort(
-        "map", "state", "primitive").to_arrow()
-
-
-def build_action_given_prev(assignments: pa.Table | pl.DataFrame, alpha: float = 0.0,
-                            n_primitives: int | None = None) -> pa.Table:
-    """P(a_t | a_t-1) over consecutive frames of a segment (repeats included)."""
-    df = ordered(assignments)
-    pairs = (df.with_columns(prev_primitive=pl.col("primitive").shift(1))
-               .filter(pl.col("cont") & pl.col("prev_primitive").is_not_null()
-                       & pl.col("primitive").is_not_null()))
-    obs = (pairs.group_by("map", "prev_primitive", "primitive")
-                .agg(pl.len().cast(pl.Int64).alias("count")))
-    out = _dense_counts(obs, ["map", "prev_primitive"], _n_primitives(df, n_primitives), alpha)
-    return out.select("map", "prev_primitive", "primitive", "count", "prob").sort(
-        "map", "prev_primitive", "primitive").to_arrow()
-
-
-def build_action_prior(assignments: pa.Table | pl.DataFrame, alpha: float = 0.0,
-                       n_primitives: int | None = None) -> pa.Table:
-    """P(a): the primitives' marginal frequency per map."""
-    df = ordered(assignments).filter(pl.col("primitive").is_not_null())
-    obs = df.group_by("map", "primitive").agg(pl.len().cast(pl.Int64).alias("count"))
-    out = _dense_counts(obs, ["map"], _n_primitives(df, n_primitives), alpha)
-    return out.select("map", "primitive", "count", "prob").sort("map", "primitive").to_arrow()
-
-
+    prims = pl.DataFrame({"primitive": np.arange(k, dtype=np.int64)})
+    acts = df.filter(pl.col("primitive").is_not_null() & (pl.col("primitive") < k)).with_columns(
+        pl.col("primitive").cast(pl.Int64), pl.col("state").cast(pl.Int64))
+    out, info = {}, {}
+    prior, info["action_prior"] = _fit(prims.with_columns(base=pl.lit(1.0 / k)), acts, [],
+                                       "primitive", sm)
+    out["action_prior"] = prior.select("primitive", "count", "prob")
+    base = prior.select("primitive", pl.col("prob").alias("base"))
+    states = pl.DataFrame({"state": np.arange(n_states, dtype=np.int64)})
+    with_state = acts.filter(pl.col("state").is_not_null())
+    given_state, info["action_given_state"] = _fit(states.join(base, how="cross"), with_state,
+                                                   ["state"], "primitive", sm)
+    out["action_given_state"] = given_state.select("state", "primitive", "count", "prob")
+    pairs = acts.with_columns(prev_primitive=pl.col("primitive").shift(1)).filter(
+        pl.col("cont") & pl.col("prev_primitive").is_not_null())
+    prevs = prims.rename({"primitive": "prev_primitive"})
+    given_prev, info["action_given_prev"] = _fit(prevs.join(base, how="cross"), pairs,
+                                                 ["prev_primitive"], "primitive", sm)
+    out["action_given_prev"] = given_prev.select("prev_primitive", "primitive", "count", "prob")
+    fw = next_different(with_state, "state").filter(pl.col("next_state").is_not_null())
+    fw = fw.with_columns(pl.col("next_state").cast(pl.Int64))
+    hist = fw.select("state", "primitive").unique()
+    sup = hist.join(transitions.select(pl.col("src").alias("state"), pl.col("dst").alias("next_state"),
+                                       pl.col("prob").alias("base")), on="state")
+    # a change never seen from s (outside the kernel's support) still needs a place
+    seen = fw.select("state", "primitive", "next_state").unique().join(
+        sup.select("state", "primitive", "next_state"), on=["state", "primitive", "next_state"],
+        how="anti").with_columns(base=pl.lit(0.0))
+    forward, info["forward"] = _fit(pl.concat([sup, seen]), fw, ["state", "primitive"],
+                                    "next_state", sm)
+    out["forward"] = forward.select("state", "primitive", "next_state", "count", "prob")
+    return out, info

@@ -13,13 +13,18 @@ import pyarrow as pa
 TRAJECTORY = ("map", "demo_id", "client", "segment")
 
 
+def frame(table: pa.Table | pl.DataFrame) -> pl.DataFrame:
+    """A polars frame of an Arrow or polars table."""
+    return table if isinstance(table, pl.DataFrame) else pl.from_arrow(table)
+
+
 def ordered(assignments: pa.Table | pl.DataFrame) -> pl.DataFrame:
     """Rows sorted by trajectory and frame, with a boolean ``cont`` column.
 
     ``cont`` is true when the row continues the previous row's segment.
     A missing ``segment`` column means one segment per (demo, client).
     """
-    df = assignments if isinstance(assignments, pl.DataFrame) else pl.from_arrow(assignments)
+    df = frame(assignments)
     if "segment" not in df.columns:
         df = df.with_columns(segment=pl.lit(0, pl.Int32))
     df = df.sort([*TRAJECTORY, "frame"])
@@ -38,7 +43,7 @@ def changes(df: pl.DataFrame, col: str) -> pl.DataFrame:
 
 def with_xyz(table: pa.Table | pl.DataFrame) -> pl.DataFrame:
     """A prototype table with its coordinates named x, y, z (also accepts origin_x, pos_x, ...)."""
-    df = table if isinstance(table, pl.DataFrame) else pl.from_arrow(table)
+    df = frame(table)
     rename = {}
     for axis in "xyz":
         if axis not in df.columns:

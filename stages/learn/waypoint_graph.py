@@ -17,8 +17,7 @@ from scipy.sparse.csgraph import shortest_path
 
 from schemas import graph as schema
 
-from .tables_prob import conditional
-from .trajectories import changes, ordered, with_xyz
+from .trajectories import changes, frame, ordered, with_xyz
 
 MIN_LENGTH = 1e-3  # qu; csgraph drops explicit zeros, so coincident prototypes keep an edge
 
@@ -37,7 +36,8 @@ def build_edges(assignments: pa.Table | pl.DataFrame, waypoints: pa.Table | pl.D
     moves = (changes(df, "waypoint")
              .group_by("map", "a", "b").agg(pl.len().alias("count"))
              .rename({"a": "src", "b": "dst"}))
-    moves = conditional(moves.with_columns(pl.col("count").cast(pl.Int64)), ["map", "src"])
+    moves = moves.with_columns(pl.col("count").cast(pl.Int64)).with_columns(  # eq. 2's weights
+        prob=pl.col("count") / pl.col("count").sum().over("map", "src"))
     wp = with_xyz(waypoints).select("map", "waypoint", "x", "y", "z")
     moves = (moves.join(wp.rename({"waypoint": "src", "x": "x0", "y": "y0", "z": "z0"}),
                         on=["map", "src"], how="left")
@@ -53,9 +53,9 @@ def build_edges(assignments: pa.Table | pl.DataFrame, waypoints: pa.Table | pl.D
 def build_nodes(assignments: pa.Table, waypoints: pa.Table, edges: pa.Table) -> pa.Table:
     """Waypoint prototypes with their visit count and observed out-degree."""
     wp = with_xyz(waypoints).select("map", "waypoint", "x", "y", "z")
-    visits = (pl.from_arrow(assignments).filter(pl.col("waypoint").is_not_null())
+    visits = (frame(assignments).filter(pl.col("waypoint").is_not_null())
               .group_by("map", "waypoint").agg(pl.len().cast(pl.Int64).alias("visits")))
-    deg = (pl.from_arrow(edges).group_by("map", pl.col("src").alias("waypoint"))
+    deg = (frame(edges).group_by("map", pl.col("src").alias("waypoint"))
            .agg(pl.len().cast(pl.Int32).alias("out_degree")))
     wp = wp.cast({"waypoint": pl.Int32})
     out = (wp.join(visits.cast({"waypoint": pl.Int32}), on=["map", "waypoint"], how="left")
@@ -66,7 +66,7 @@ def build_nodes(assignments: pa.Table, waypoints: pa.Table, edges: pa.Table) -> 
 
 def build_distances(edges: pa.Table, nodes: pa.Table) -> pa.Table:
     """Long table of the finite off-diagonal entries of D, per map."""
-    e, nd = pl.from_arrow(edges), pl.from_arrow(nodes)
+    e, nd = frame(edges), frame(nodes)
     parts = []
     for (m,), sub in e.group_by("map", maintain_order=True):
         ids = nd.filter(pl.col("map") == m)["waypoint"]

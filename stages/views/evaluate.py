@@ -24,7 +24,7 @@ import numpy as np
 import polars as pl
 
 from pipeline import recording as R
-from schemas.evaluate import ALL, METRICS_NAMES, MODEL_NAMES
+from schemas.evaluate import AGENTS, ALL, METRICS_NAMES, MODEL_NAMES
 
 from . import path, tables, xyz
 from .worldmesh import world_mesh
@@ -38,11 +38,14 @@ HUMAN, BOT, GOAL = (235, 235, 235), (255, 140, 30), (250, 220, 40)
 # A named colour per model, so the bar charts need no legend (rerun's legend
 # shows whole entity paths and hides the bars); the key is in the metrics doc.
 MODEL_STYLE = {
-    "graph": ((235, 185, 40), "yellow"), "uniform": ((150, 90, 230), "purple"),
+    "graph": ((235, 185, 40), "yellow"), "graph2": ((255, 230, 140), "cream"),
+    "kernel": ((90, 200, 230), "sky"), "uniform": ((150, 90, 230), "purple"),
     "frequency": ((70, 200, 100), "green"), "eq4": ((225, 60, 60), "red"),
+    "eq4_fit": ((255, 150, 150), "pink"),
     "state_only": ((60, 120, 230), "blue"), "prev_only": ((170, 210, 50), "lime"),
     "prior": ((215, 80, 200), "magenta"), "potential_field": ((60, 200, 170), "teal"),
     "bayes": ((240, 140, 50), "orange"), "random_walk": ((120, 120, 130), "grey"),
+    "pheromone_only": ((180, 140, 100), "brown"), "shortest_path": ((245, 245, 245), "white"),
 }
 
 
@@ -127,7 +130,7 @@ def pick_runs(runs: pl.DataFrame, m: str, n: int) -> pl.DataFrame:
     if not {"path", "human_path"} <= set(r.columns) or not len(r):
         return r.head(0)
     spawn = 0 if (r["spawn"] == 0).any() else 1
-    order = {x: i for i, x in enumerate(("potential_field", "bayes", "random_walk"))}
+    order = {x: i for i, x in enumerate(AGENTS)}
     r = r.filter(pl.col("spawn") == spawn).with_columns(
         pl.col("model").replace_strict(order, default=len(order), return_dtype=pl.Int32).alias("_o"))
     return r.sort(["_o", "test_demo", "task"]).drop("_o").head(n)

@@ -36,6 +36,7 @@ def states_table(pos, *, map_name="m1", demo="d1", client=0, has_weapon=None, ar
         "demo_id": [demo] * n, "client": [client] * n, "frame": frame, "map": [map_name] * n,
         "time_s": frame * 0.1, "segment": np.zeros(n, np.int64), "yaw": np.zeros(n), "pitch": np.zeros(n),
         "forward": np.zeros(n), "side": np.zeros(n), "up": np.zeros(n),
+        "demo_forward": np.zeros(n), "demo_side": np.zeros(n), "demo_up": np.zeros(n),
         "terminal": [False] * (n - 1) + [True], "primitive": frame % 3,
     })
     return conform(st.to_arrow(), STATES), conform(ac.to_arrow(), ACTIONS)

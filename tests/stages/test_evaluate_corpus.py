@@ -1,25 +1,28 @@
-"""The evaluate stage on the shared corpus's q2dm1 demos (ingest -> extract -> cluster in memory)."""
+"""The evaluate stage on the shared corpus's q2dm1 demos (ingest -> extract -> cluster in memory):
+the acceptance checks of the evaluation and estimator issues, on real data."""
 
 from __future__ import annotations
 
 import hashlib
 import re
 
+import numpy as np
 import polars as pl
 import pyarrow as pa
 import pytest
 
 from pipeline.testing import MemoryContext
-from tests.stages.helpers import PARAMS
 from schemas import evaluate as schema
 from stages import evaluate as E
+from stages.evaluation import fold as F
 from stages.evaluation import refit
 from stages.evaluation import splits as S
+from stages.evaluation import tasks as T
+from tests.stages.helpers import PARAMS
 
 KEY = ["demo_id", "client", "frame"]
-
 Q2DM1 = ("qase-q2dm1.dm2", "libq2-test.dm2", "q2demo-test10.dm2", "q2demo-test.mvd2")
-FAST = dict(max_tasks=4)   # bound the rollouts: the suite must stay quick
+FAST = dict(max_tasks=8, bootstrap=300)   # bound the rollouts: the suite must stay quick
 
 
 @pytest.fixture(scope="module")
@@ -34,88 +37,131 @@ def q2dm1(corpus_dir):
         items.append(ingest.run_item(item, ingest.Params()))
     tables = {"ingest": {k: pa.concat_tables([t[k] for t in items], promote_options="default")
                          for k in items[0]}}
-    try:
-        tables["extract"] = dict(extract.run(MemoryContext(tables), extract.Params()))
-        tables["cluster"] = dict(cluster.run(MemoryContext(tables), cluster.Params()))
-    except NotImplementedError as exc:
-        pytest.skip(f"upstream stage not written yet: {exc}")
-    # record what every refit is trained on: the cluster stage's input, the graph's input
-    seen = {"cluster": [], "graph": []}
-    real_cluster, real_tables = refit.fit_map, E.build_tables
+    tables["extract"] = dict(extract.run(MemoryContext(tables), extract.Params()))
+    tables["cluster"] = dict(cluster.run(MemoryContext(tables), cluster.Params()))
+    # every fit inside a fold (prototypes, tables, eq. 4's inner folds, the learning
+    # curve) is checked against that fold's held-out frames
+    leaks, fits, current = [], {"prototypes": 0, "tables": 0}, {}
+    real_make, real_fit, real_build = F.make_fold, refit.fit_map, F.build_tables
 
-    def cluster_spy(states, params):
-        seen["cluster"].append(states.select(KEY))
-        return real_cluster(states, params)
+    def make_spy(split, data, up, seed):
+        current["test"] = split.test.select(KEY)
+        return real_make(split, data, up, seed)
 
-    def graph_spy(assignments, waypoints, **kw):
-        seen["graph"].append(pl.from_arrow(assignments).select(KEY))
-        return real_tables(assignments, waypoints, **kw)
+    def fit_spy(states, params):
+        fits["prototypes"] += 1
+        leaks.append(states.select(KEY).join(current["test"], on=KEY).height)
+        return real_fit(states, params)
 
-    refit.fit_map, E.build_tables = cluster_spy, graph_spy
+    def build_spy(assignments, waypoints, states, **kw):
+        fits["tables"] += 1
+        rows = assignments if isinstance(assignments, pl.DataFrame) else pl.from_arrow(assignments)
+        leaks.append(rows.select(KEY).join(current["test"], on=KEY).height)
+        return real_build(assignments, waypoints, states, **kw)
+
+    F.make_fold, refit.fit_map, F.build_tables = make_spy, fit_spy, build_spy
     try:
         ctx = MemoryContext(tables, params=PARAMS)
         out = E.run(ctx, E.Params(**FAST))
     finally:
-        refit.fit_map, E.build_tables = real_cluster, real_tables
-    return tables, ctx, {k: pl.from_arrow(v) for k, v in out.items()}, seen
+        F.make_fold, refit.fit_map, F.build_tables = real_make, real_fit, real_build
+    return tables, ctx, {k: pl.from_arrow(v) for k, v in out.items()}, (leaks, fits)
+
+
+def demo_id(tables, name):
+    d = pl.from_arrow(tables["ingest"]["demos"])
+    return d.filter(pl.col("path").str.ends_with(name))["demo_id"][0]
 
 
 @pytest.mark.corpus
-def test_q2dm1_is_evaluated_leave_one_demo_out(q2dm1):
+def test_q2dm1_is_evaluated_in_demo_folds(q2dm1):
     _, _, out, _ = q2dm1
     folds = out["folds"].filter(pl.col("map") == "q2dm1")
-    assert set(folds["split"]) == {S.LOO}
-    assert folds.height == 4
+    assert set(folds["split"]) == {S.FOLDS} and folds.height == 4
     for r in folds.iter_rows(named=True):
-        assert r["test_demo"] not in r["train_demos"]
+        assert not set(r["test_demos"]) & set(r["train_demos"])
 
 
 @pytest.mark.corpus
-def test_q2dm1_graph_beats_the_frequency_baseline_and_the_report_says_how_it_does_on_uniform(q2dm1):
-    _, ctx, out, _ = q2dm1
-    m = out["metrics"].filter((pl.col("map") == "q2dm1") & (pl.col("test_demo") == schema.ALL)
-                              & (pl.col("metric") == "next_waypoint_nll"))
-    v = dict(zip(m["model"], m["value"]))
-    assert m.filter(pl.col("model") == "graph")["steps"][0] > 500
-    assert v["graph"] < v["frequency"]
-    report = ctx.written["report.md"].decode()
-    word = "beats" if v["graph"] < v["uniform"] else "does NOT beat"
-    line = f"`next_waypoint`: `graph` {word} `uniform` ({v['graph']:.3f} vs {v['uniform']:.3f}"
-    assert line in report
-    if word != "beats":
-        assert "Why (" in report.split(line, 1)[1].split("\n- ", 1)[0]
+def test_no_test_frame_reaches_any_fit(q2dm1):
+    _, _, _, (leaks, fits) = q2dm1
+    assert fits["prototypes"] == 4 and fits["tables"] > 4   # + eq. 4's inner folds, the curve
+    assert leaks and not any(leaks)
 
 
 @pytest.mark.corpus
-def test_every_number_in_the_report_comes_from_the_tables(q2dm1):
-    _, ctx, out, _ = q2dm1
-    report = ctx.written["report.md"].decode()
-    body = report[report.index("## Map"):report.index("## What the numbers mean")]
-    m = out["metrics"].filter(pl.col("test_demo") == schema.ALL)
-    shown = set(re.findall(r"\d+\.\d{3}", body))
-    from_tables = {f"{x:.3f}" for x in m["value"].drop_nans().drop_nulls()}
-    from_tables |= {f"{x:.3f}" for x in m["nll_seen"].drop_nans().drop_nulls()}
-    per_fold = out["metrics"]["value"].drop_nans().drop_nulls()
-    from_tables |= {f"{x:.3f}" for x in per_fold}
-    r = out["runs"].filter((pl.col("spawn") == 0) & pl.col("solved") & (pl.col("human_s") > 0))
-    from_tables |= {f"{x:.3f}" for x in r.group_by("map", "model").agg(
-        (pl.col("time_s") / pl.col("human_s")).median())["time_s"]}   # the medians shown
-    assert shown and shown <= from_tables
-
-
-@pytest.mark.corpus
-def test_no_q2dm1_test_frame_reaches_a_training_table(q2dm1):
-    tables, _, out, seen = q2dm1
-    folds = out["folds"].filter(pl.col("map") == "q2dm1").sort("test_demo")
+def test_tasks_are_real_pickups_from_real_spawns_for_every_agent(q2dm1):
+    tables, _, out, _ = q2dm1
+    runs = out["runs"].filter(pl.col("map") == "q2dm1")
+    assert runs.height and set(runs["model"]) == set(schema.AGENTS)
+    # the instagib match has no pickup: no task of it, ever
+    mvd = demo_id(tables, "q2demo-test.mvd2")
+    folds = out["folds"].filter(pl.col("map") == "q2dm1")
+    mvd_fold = folds.filter(pl.col("test_demos").list.contains(mvd))["test_demo"][0]
+    assert runs.filter(pl.col("test_demo") == mvd_fold).height == 0
+    # every goal item is one the held-out player picked up
+    events = pl.from_arrow(tables["ingest"]["events"]).filter(pl.col("kind") == "pickup")
+    for r in runs.select("test_demo", "goal_items").unique().iter_rows(named=True):
+        held = folds.filter(pl.col("test_demo") == r["test_demo"])["test_demos"][0].to_list()
+        picked = set(events.filter(pl.col("demo_id").is_in(held))["item"].to_list())
+        assert set(r["goal_items"]) <= picked
+    # every task runs from the human's start and from 4 spawns ...
+    per_task = runs.group_by("test_demo", "task", "model").agg(pl.col("spawn").sort())
+    assert all(s == [0, 1, 2, 3, 4] for s in per_task["spawn"].to_list())
+    # ... each within 128 qu of a place where a player respawned in that fold's training data
     a = pl.from_arrow(tables["cluster"]["assignments"]).filter(pl.col("map") == "q2dm1")
-    # one refit of the prototypes and one of the graph per fold, in fold order (sorted demos)
-    assert len(seen["cluster"]) == len(seen["graph"]) == folds.height
-    for demo, fit_on, graph_on in zip(folds["test_demo"], seen["cluster"], seen["graph"]):
-        test = a.filter(pl.col("demo_id") == demo).select(KEY)
-        assert test.height > 0
-        for trained in (fit_on, graph_on):
-            assert trained.height > 0
-            assert trained.join(test, on=KEY).height == 0, demo
+    for (td,), sp in out["spawns"].filter(pl.col("map") == "q2dm1").group_by(["test_demo"]):
+        held = folds.filter(pl.col("test_demo") == td)["test_demos"][0].to_list()
+        respawns = T.respawn_positions(a.filter(~pl.col("demo_id").is_in(held)))
+        for x, y, z in sp.select("x", "y", "z").iter_rows():
+            assert np.linalg.norm(respawns - [x, y, z], axis=1).min() < 128
+
+
+@pytest.mark.corpus
+def test_the_graph_never_loses_to_its_base_and_beats_the_other_baselines(q2dm1):
+    _, _, out, _ = q2dm1
+    c = out["comparisons"].filter((pl.col("map") == "q2dm1") & (pl.col("metric") == "next_waypoint_nll")
+                                  & (pl.col("model") == "graph"))
+    v = dict(zip(c["baseline"], c["verdict"]))
+    assert v["frequency"] == "better" and v["uniform"] == "better" and v["kernel"] != "worse"
+    pooled = out["metrics"].filter((pl.col("map") == "q2dm1") & (pl.col("test_demo") == schema.ALL))
+    g = pooled.filter((pl.col("metric") == "next_waypoint_nll") & (pl.col("model") == "graph"))
+    assert g["value"][0] < 6.630 - 1.0        # a bit per step better than the old uniform
+    e = out["comparisons"].filter((pl.col("map") == "q2dm1") & (pl.col("metric") == "action_nll")
+                                  & (pl.col("model") == "eq4") & (pl.col("baseline") == "prior"))
+    assert e["verdict"][0] == "better"
+
+
+@pytest.mark.corpus
+def test_every_pooled_nll_row_has_an_interval_around_it_and_kernel_is_there(q2dm1):
+    _, _, out, _ = q2dm1
+    m = out["metrics"]
+    assert m.filter((pl.col("metric") == "next_waypoint_nll") & (pl.col("model") == "kernel")).height
+    nll = m.filter((pl.col("test_demo") == schema.ALL) & pl.col("metric").str.ends_with("_nll")
+                   & (pl.col("steps") > 0))
+    assert nll.height > 20
+    assert (nll["ci_low"] <= nll["value"] + 1e-9).all() and (nll["value"] <= nll["ci_high"] + 1e-9).all()
+
+
+@pytest.mark.corpus
+def test_a_learning_curve_on_the_real_corpus(q2dm1):
+    _, _, out, _ = q2dm1
+    c = out["learning_curve"].filter(pl.col("map") == "q2dm1")
+    assert sorted(set(c["train_demos"].to_list())) == [1, 2, 3]
+    assert {"graph", "kernel", "eq4", "prev_only"} <= set(c["model"].to_list())
+
+
+@pytest.mark.corpus
+def test_every_verdict_number_in_the_report_comes_from_the_tables(q2dm1):
+    _, ctx, out, _ = q2dm1
+    report = ctx.written["report.md"].decode()
+    body = report[report.index("## q2dm1"):report.index("Table 1, potential field")]
+    m = out["metrics"].filter((pl.col("map") == "q2dm1") & (pl.col("test_demo") == schema.ALL))
+    from_tables = {f"{x:.2f}" for c in ("value", "ci_low", "ci_high") for x in m[c].drop_nulls()}
+    c = out["comparisons"].filter(pl.col("map") == "q2dm1")
+    from_tables |= {f"{x:+.2f}" for col in ("diff", "ci_low", "ci_high") for x in c[col].drop_nulls()}
+    shown = set(re.findall(r"[+-]?\d+\.\d\d", body.split("|---|", 1)[1]))
+    assert shown and shown <= from_tables | {s.lstrip("+") for s in from_tables}
 
 
 @pytest.mark.corpus

@@ -180,13 +180,18 @@ def test_too_few_actions_warns_and_shrinks():
     assert out["actions"]["primitive"].null_count() == 0
 
 
-def test_nan_actions_warn_without_crash():
+def test_a_nan_position_never_makes_a_nan_action():
     pos, _ = corridor(12)
-    vel = np.tile([300.0, 0, 0], (12, 1))
-    vel[4] = np.nan
-    out, warns = run(ingest([frames_table(pos, vel=vel)]), n_primitives=3)
-    assert out["actions"]["primitive"].null_count() == 1
-    assert any("NaN" in w for w in warns)
+    pos = np.asarray(pos, float)
+    pos[4] = np.nan   # motion is an origin difference: none may span the bad frame
+    out, _ = run(ingest([frames_table(pos, vel=np.tile([300.0, 0, 0], (12, 1)))]), n_primitives=3)
+    a = out["actions"]
+    assert a.select("forward", "side", "up").to_numpy().astype(float).round(6).tolist().count(
+        [300.0, 0.0, 0.0]) == 11          # every frame but the bad one (ends: backward) ...
+    assert np.isfinite(a.select("forward", "side", "up").to_numpy()).all()
+    bad = out["states"].filter(pl.col("frame") == 5)
+    assert bad["break_reason"][0] == "teleport"                      # ... which is cut off alone
+    assert out["states"].filter(pl.col("segment") == bad["segment"][0]).height == 1
 
 
 CORPUS_Q2DM1 = ["qase-q2dm1.dm2", "libq2-test.dm2", "q2demo-test10.dm2"]

@@ -15,7 +15,7 @@ from pipeline.testing import MemoryContext
 from pipeline.schema import conform
 from schemas import graph as schema
 from stages import graph
-from stages.learn import tables_prob, waypoint_graph
+from stages.learn import waypoint_graph
 from stages.learn.graph_tables import build_tables
 
 
@@ -112,50 +112,72 @@ def test_patterns_split_at_situation_changes():
     assert got.rows() == [(0, 5, [0, 1, 2], True), (1, 6, [3, 4], False)]
 
 
-def test_transitions_over_changes_only():
+def line_states(n, map_name="m", spacing=200.0):
+    """State prototypes on a line (state i at x = spacing * i + 50, no weapon, no armor)."""
+    return pa.table({"map": [map_name] * n, "state": list(range(n)),
+                     "x": [spacing * i + 50.0 for i in range(n)], "y": [0.0] * n, "z": [0.0] * n,
+                     "has_weapon": [0.0] * n, "armor": [0.0] * n, "wins": [1] * n})
+
+
+def test_transitions_count_changes_only_and_back_off_everywhere_else():
     a = walk([[0, 0, 1, 1, 2]], states=[[7, 7, 8, 8, 7]])
-    t = tables_prob.build_transitions(a).to_pylist()
-    assert [(r["state"], r["next_state"], r["count"], r["prob"]) for r in t] == [
-        (7, 8, 1, 1.0), (8, 7, 1, 1.0)]
+    out = pl.from_arrow(build_tables(a, line_waypoints(3), line_states(10), n_primitives=3)
+                        ["transitions"])
+    counted = out.filter(pl.col("count") > 0)
+    assert counted.select("state", "next_state", "count").rows() == [(7, 8, 1), (8, 7, 1)]
+    # every state, seen or not, has a full row over its kernel support, never itself
+    assert out.filter(pl.col("state") == pl.col("next_state")).height == 0
+    assert set(out["state"].to_list()) == set(range(10))
 
 
-def test_forward_change_mode_targets_the_next_distinct_state():
+def test_forward_targets_the_next_distinct_state():
     # state 1 for three frames with primitives 0, 1, 2, then state 2: all three lead to 2
     a = walk([[0, 0, 0, 1]], states=[[1, 1, 1, 2]], primitives=[[0, 1, 2, 0]])
-    tr = tables_prob.build_transitions(a)
-    f = tables_prob.build_forward(a, tr, alpha=0.0, mode="change").to_pylist()
-    assert [(r["state"], r["primitive"], r["next_state"]) for r in f] == [(1, 0, 2), (1, 1, 2), (1, 2, 2)]
-    f = pl.from_arrow(tables_prob.build_forward(a, tr, alpha=0.0, mode="frame"))
-    # per frame only the last primitive of state 1 reaches state 2; the others stay in 1
-    assert f.filter(pl.col("next_state") == 2)["primitive"].to_list() == [2]
+    f = pl.from_arrow(build_tables(a, line_waypoints(2), line_states(3), n_primitives=3)["forward"])
+    assert f.filter(pl.col("count") > 0).select("state", "primitive", "next_state").sort(
+        "state", "primitive").rows() == [
+        (1, 0, 2), (1, 1, 2), (1, 2, 2)]
 
 
-CONDITIONALS = {"edges": ["map", "src"], "transitions": ["map", "state"],
+CONDITIONALS = {"edges": ["map", "src"], "waypoint_transitions": ["map", "src"],
+                "waypoint_transitions2": ["map", "prev", "src"], "transitions": ["map", "state"],
                 "forward": ["map", "state", "primitive"], "action_given_state": ["map", "state"],
                 "action_given_prev": ["map", "prev_primitive"], "action_prior": ["map"]}
 
 
-@pytest.mark.parametrize("alpha", [0.0, 0.5])
-@pytest.mark.parametrize("mode", ["change", "frame"])
-def test_every_conditional_sums_to_one(alpha, mode):
+@pytest.mark.parametrize("method,alpha", [("dirichlet", 0.0), ("dirichlet", 0.5),
+                                          ("witten_bell", 0.0)])
+def test_every_conditional_sums_to_one(method, alpha):
+    from stages.learn.tables_prob import Smoothing
+
     rng = np.random.default_rng(3)
     segs = [list(np.clip(np.cumsum(rng.integers(-1, 2, 40)) + 5, 0, 9)) for _ in range(5)]
     states = [[w // 2 for w in s] for s in segs]
     prims = [list(rng.integers(0, 4, len(s))) for s in segs]
     a = walk(segs, states=states, primitives=prims)
-    out = build_tables(a, line_waypoints(10), alpha=alpha, forward_mode=mode, n_primitives=6)
+    out = build_tables(a, line_waypoints(10), line_states(5), smoothing=Smoothing(method, alpha),
+                       n_primitives=6)
     for name, by in CONDITIONALS.items():
         sums = pl.from_arrow(out[name]).group_by(by).agg(pl.col("prob").sum())["prob"]
         assert len(sums) > 0 and np.allclose(sums.to_numpy(), 1.0), name
-    # smoothing reaches primitives 4 and 5, never observed; without it they are absent
-    seen = set(pl.from_arrow(out["action_prior"])["primitive"].to_list())
-    assert (seen == set(range(6))) == (alpha > 0)
+    # the backoff reaches primitives 4 and 5, never observed, with probability > 0
+    prior = pl.from_arrow(out["action_prior"])
+    assert set(prior["primitive"].to_list()) == set(range(6)) and (prior["prob"] > 0).all()
+
+
+def test_dead_frames_never_count():
+    a = pl.from_arrow(walk([[0, 1, 2, 3]])).with_columns(alive=pl.Series([True, True, False, False]))
+    out = build_tables(a.to_arrow(), line_waypoints(4), line_states(4), n_primitives=3)
+    moves = pl.from_arrow(out["edges"]).select("src", "dst").rows()
+    assert moves == [(0, 1)]   # 1 > 2 and 2 > 3 were a dead player's frames
 
 
 def test_run_writes_every_declared_table_in_its_schema():
     a = walk([[0, 1, 2, 3], [3, 2, 1]], situations=[[0, 0, 1, 1], [1, 1, 1]])
     prims = pa.table({"primitive": pa.array(range(3), pa.int32())})
-    ctx = MemoryContext({"cluster": {"assignments": a, "waypoints": line_waypoints(4)},
+    a = pl.from_arrow(a).with_columns(alive=pl.lit(True)).to_arrow()
+    ctx = MemoryContext({"cluster": {"assignments": a, "waypoints": line_waypoints(4),
+                                     "states": line_states(4)},
                          "extract": {"primitives": prims}})
     out = graph.run(ctx, graph.Params())
     assert set(out) == set(schema.TABLES)

@@ -25,7 +25,7 @@ def cluster_tables():
     for seg, (path, sit) in enumerate(zip(SEGMENTS, SITUATIONS)):
         for i, w in enumerate(path):
             rows.append({"demo_id": f"demo{seg % 2}", "client": 0, "frame": i, "map": "m",
-                         "segment": seg, "waypoint": w, "situation": sit,
+                         "segment": seg, "alive": True, "waypoint": w, "situation": sit,
                          "state": min(w, 3), "primitive": (w + i) % 4})
     wp = pa.table({"map": ["m"] * 7, "waypoint": list(range(7)),
                    "x": [float(p[0]) for p in XY], "y": [float(p[1]) for p in XY],
@@ -45,7 +45,7 @@ EXTRACT = {"primitives": pa.table({"primitive": pa.array(range(4), pa.int32())})
 def run_stage(tmp_path, params=model.Params()):
     cl = cluster_tables()
     g = graph.run(MemoryContext({"cluster": cl, "extract": EXTRACT}), graph.Params())
-    ctx = MemoryContext({"cluster": cl, "graph": g})
+    ctx = MemoryContext({"cluster": cl, "graph": g, "extract": EXTRACT})
     out = model.run(ctx, params)
     for rel, data in ctx.written.items():
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -112,7 +112,7 @@ def test_no_map_with_edges_warns_and_returns_empty_tables():
     one = cl["assignments"].slice(0, 1)  # a single frame: no move, no edge
     g = graph.run(MemoryContext({"cluster": {**cl, "assignments": one}, "extract": EXTRACT}),
                   graph.Params())
-    ctx = MemoryContext({"cluster": cl, "graph": g})
+    ctx = MemoryContext({"cluster": cl, "graph": g, "extract": EXTRACT})
     out = model.run(ctx, model.Params())
     assert all(t.num_rows == 0 for t in out.values()) and ctx.warnings
 
@@ -169,7 +169,8 @@ def test_duel_field_agent_reaches_most_pattern_goals(duel_tables):
 def test_duel_edges_are_exactly_the_observed_moves(duel_tables):
     tables, _ = duel_tables
     a = tables["cluster"]["assignments"]
-    rows = pl.from_arrow(a).sort("map", "demo_id", "client", "segment", "frame")
+    rows = (pl.from_arrow(a).filter(pl.col("alive"))   # a dead player's frames never count
+            .sort("map", "demo_id", "client", "segment", "frame"))
     same = ((rows["segment"] == rows["segment"].shift(1)) & (rows["client"] == rows["client"].shift(1))
             & (rows["demo_id"] == rows["demo_id"].shift(1)) & (rows["map"] == rows["map"].shift(1)))
     w = rows["waypoint"].to_numpy()

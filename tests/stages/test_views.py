@@ -265,7 +265,8 @@ def model_inputs(tmp_path: Path) -> tuple[dict, Path]:
     from schemas import cluster as C
 
     cl = {name: C.TABLES[name].empty_table() for name in ("states", "situations", "assignments")}
-    ctx = MemoryContext({"graph": g, "cluster": cl})
+    prims = pa.table({"primitive": pa.array([0], pa.int32())})
+    ctx = MemoryContext({"graph": g, "cluster": cl, "extract": {"primitives": prims}})
     out = M.run(ctx, M.Params())
     folder = tmp_path / "model"
     for rel, data in ctx.written.items():

@@ -89,7 +89,9 @@ def test_movement_is_human_like(demo):
     o, alive = demo.origins, demo.alive
     step = np.linalg.norm(np.diff(o[:, :, :2], axis=0), axis=2) / 0.1
     moving = alive[1:] & alive[:-1] & (step > 50) & (step < 1000)  # not teleports or dead
-    assert np.percentile(step[moving], 50) == pytest.approx(290, abs=25)
+    # full pace ~300 qu/s; a Railgun holder walks at 0.7 of it, a fighter runs on at half
+    assert np.percentile(step[moving], 90) == pytest.approx(300, abs=25)
+    assert 0.7 * 290 - 25 < np.percentile(step[moving], 50) < 290 + 25
     assert step[moving].max() < 340
     yaw = demo.model.player.viewangles[:, 1].astype(np.int64) * 360.0 / 65536
     dyaw = np.abs((np.diff(yaw) + 180) % 360 - 180)[alive[1:, demo.pov] & alive[:-1, demo.pov]]

@@ -1,133 +1,220 @@
-"""Table-1 rollouts on a planted corridor whose times follow by hand."""
+"""Table-1 tasks, spawns and runs on planted corridors whose answers follow by hand."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import polars as pl
 import pytest
 
+from stages.evaluation import agents as A
 from stages.evaluation import rollouts as R
+from stages.evaluation import tasks as T
+from stages.learn.bayes_policy import BayesPolicy
+from stages.learn.spaces import SituationSpace, StateSpace
 from tests.stages.test_evaluate_planted import walk
 
-SITS = [0, 0, 0, 1, 1, 1, 2, 2, 2, 2]  # pickups on entering node 3 and node 6
+CORRIDOR = np.c_[np.arange(10) * 100.0, np.zeros(10), np.zeros(10)]
 
 
-def corridor_clock(train):
-    speeds, overall = R.edge_speeds(train)
-    pos = np.c_[np.arange(10) * 100.0, np.zeros(10), np.zeros(10)]
-    return R.Clock(pos, speeds, overall)
+def with_play(df: pl.DataFrame, alive=None) -> pl.DataFrame:
+    """Planted frames as a fold's rows: alive flags, and extract-like status columns."""
+    n = df.height
+    return df.with_columns(alive=pl.Series(alive if alive is not None else [True] * n),
+                           health=pl.lit(100, pl.Int16), armor=pl.lit(0, pl.Int16),
+                           inventory=pl.lit([], pl.List(pl.String)), has_weapon=pl.lit(False))
 
 
-def test_tasks_are_pickup_sequences_with_human_time():
-    t = walk("d", list(range(10)), situations=SITS)
-    (task,) = R.tasks(t, max_goals=3)
-    assert task.goals == (3, 6) and task.situations == (0, 1)
-    assert task.start_node == 0
-    assert task.human_s == pytest.approx(1.8)  # frame 18 (enter node 6) - frame 0, 10 Hz
-    a, b = R.tasks(t, max_goals=1)
-    assert (a.goals, b.goals, b.start_node, b.situations) == ((3,), (6,), 3, (1,))
+def pickups(rows):
+    return pl.DataFrame(rows, schema={"demo_id": pl.String, "client": pl.Int16, "frame": pl.Int32,
+                                      "item": pl.String}, orient="row")
+
+
+def test_pickups_become_goals_in_order_and_deaths_never_do():
+    # walk 0..9 (3 frames per node); pick up Shotgun entering node 3 (frame 9) and Railgun
+    # at node 6 (frame 18); die at node 8: the death is a situation change, never a goal
+    t = with_play(walk("d", list(range(10))), alive=[True] * 24 + [False] * 6)
+    ev = T.pickup_rows(t, pickups([("d", 0, 9, "Shotgun"), ("d", 0, 18, "Railgun"),
+                                   ("d", 0, 27, "Rockets")]))   # frame 27: already dead
+    assert ev["item"].to_list() == ["Shotgun", "Railgun"]
+    (task,) = T.tasks(t, ev, t, CORRIDOR, max_goals=3)
+    assert task.goals == (3, 6) and task.goal_items == ("Shotgun", "Railgun")
+    assert task.start_node == 0 and task.human_s == pytest.approx(1.8)   # frames 0 -> 18
+    assert task.human_path == tuple(range(7))
+    a, b = T.tasks(t, ev, t, CORRIDOR, max_goals=1)
+    assert (a.goals, b.goals, b.start_node) == ((3,), (6,), 3)
     assert b.human_s == pytest.approx(0.9)
 
 
-def test_edge_speeds_are_the_humans_median():
-    speeds, overall = R.edge_speeds(walk("d", list(range(10))))
-    # 100 qu per node change in one 0.1 s frame; dwelling frames are not moves
-    assert speeds.height == 9 and np.allclose(speeds["speed"].to_numpy(), 1000.0)
-    assert overall == pytest.approx(1000.0)
+def test_a_demo_without_pickups_yields_no_task():
+    t = with_play(walk("d", list(range(10))))
+    assert T.tasks(t, T.pickup_rows(t, pickups([])), t, CORRIDOR) == []
 
 
-def test_a_corridor_follower_solves_in_path_time():
-    train = walk("d", list(range(10)), situations=SITS)
-    (task,) = R.tasks(train)
-    clock = corridor_clock(train)
-    run = R.run_task(lambda node, sit: min(node + 1, 9), 0, task, clock)
-    assert run.solved and run.goals_reached == 2
-    assert run.time_s == pytest.approx(0.6)      # six 100-qu moves at 1000 qu/s
-    assert run.path == list(range(7))            # stops at the last goal
-    assert run.time_s / task.human_s == pytest.approx(1 / 3)
+def test_stacked_pickups_are_one_goal_and_one_at_the_start_is_none():
+    t = with_play(walk("d", list(range(10))))
+    ev = T.pickup_rows(t, pickups([("d", 0, 1, "Shells"), ("d", 0, 9, "Shotgun"),
+                                   ("d", 0, 10, "Shells")]))
+    (task,) = T.tasks(t, ev, t, CORRIDOR)
+    assert task.goals == (3,) and task.goal_items == ("Shotgun",)
+
+
+def test_the_matched_entity_position_is_the_goal_where_the_map_is_known():
+    t = with_play(walk("d", list(range(10))))
+    matched = pl.DataFrame({"demo_id": ["d"], "client": [0], "frame": [9], "x": [590.0],
+                            "y": [10.0], "z": [0.0]})
+    ev = T.pickup_rows(t, pickups([("d", 0, 9, "Shotgun")]), matched)
+    (task,) = T.tasks(t, ev, t, CORRIDOR)
+    assert task.goals == (6,)      # the shotgun lies at x = 590, nearest waypoint 6
+
+
+def test_spawn_points_are_the_four_commonest_respawn_places():
+    rng = np.random.default_rng(0)
+    spots = np.array([[0, 0, 24], [1000, 0, 24], [0, 1000, 24], [1000, 1000, 24], [3000, 0, 24]])
+    uses = [6, 5, 4, 3, 1]                      # the fifth spot is used once: not SP 1-4
+    rows, f = [], 0
+    for spot, k in zip(spots, uses):
+        for _ in range(k):
+            p = spot + rng.uniform(-8, 8, 3) * [1, 1, 0]
+            for alive in (True, True, False):    # a life: two frames alive, then dead
+                rows.append({"demo_id": "d", "client": 0, "frame": f, "x": p[0], "y": p[1],
+                             "z": p[2], "alive": alive})
+                f += 1
+    train = pl.DataFrame(rows)
+    sp = T.data_spawns(train, CORRIDOR, 4)
+    respawns = T.respawn_positions(train)
+    assert len(respawns) == sum(uses) and sp.counts == [6, 5, 4, 3] and sp.source == "respawn"
+    for xyz, spot in zip(sp.xyz, spots):
+        assert np.linalg.norm(xyz - spot) < 16
+        assert np.linalg.norm(respawns - xyz, axis=1).min() < 128   # a real respawn place
+    few = T.data_spawns(train.filter(pl.col("x") < 500), CORRIDOR, 4)
+    assert len(few.xyz) == 2 and few.notes
+
+
+def test_map_spawns_rank_by_how_often_players_respawned_there():
+    spawns = pl.DataFrame({"classname": ["info_player_deathmatch"] * 3 + ["info_player_start"],
+                           "x": [0.0, 500.0, 900.0, 50.0], "y": [0.0] * 4, "z": [0.0] * 4})
+    train = pl.DataFrame({"demo_id": ["d"] * 4, "client": [0] * 4, "frame": [0, 1, 2, 3],
+                          "x": [900.0, 900.0, 0.0, 0.0], "y": [0.0] * 4, "z": [24.0] * 4,
+                          "alive": [True, False, True, True]})
+    sp = T.bsp_spawns(spawns, train, CORRIDOR, 4)
+    assert sp.source == "bsp" and sp.xyz[:, 0].tolist() == [0.0, 900.0, 500.0]
+    assert sp.notes   # only three deathmatch spawns
+
+
+class Follower:
+    """Walks the corridor forwards, recording the situations it was given."""
+
+    flagged = 0
+
+    def __init__(self):
+        self.seen = []
+
+    def step(self, node, situation, goal, status):
+        self.seen.append(situation)
+        return min(node + 1, 9)
+
+
+def corridor_clock():
+    speeds, overall = R.edge_speeds(with_play(walk("d", list(range(10)))))
+    return R.Clock(CORRIDOR, speeds, overall)
+
+
+def situations():
+    space = SituationSpace(100.0).fit(pl.DataFrame({"inventory": [["Shotgun"]]}))
+    return R.Situations(space, np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 1.0]]))  # 1 = holds it
+
+
+def test_a_run_in_path_time_that_picks_up_what_it_passes():
+    spots = {3: [T.Spot("Shotgun", 3, (300.0, 0.0, 0.0))]}
+    agent = Follower()
+    status = {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
+    run = R.run_task(agent, 0, (6,), status, spots, situations(), corridor_clock())
+    assert run.solved and run.time_s == pytest.approx(0.6)   # six 100-qu moves at 1000 qu/s
+    assert run.picked == ["Shotgun"] and run.path == list(range(7))
+    # the field it follows changes when it takes the shotgun at node 3, not before
+    assert agent.seen == [0, 0, 0, 1, 1, 1]
 
 
 def test_goals_must_be_reached_in_order_and_in_time():
-    train = walk("d", list(range(10)), situations=SITS)
-    (task,) = R.tasks(train)
-    clock = corridor_clock(train)
-    # starting past the first goal: node 6 is visited, but goal 3 never comes
-    run = R.run_task(lambda node, sit: min(node + 1, 9), 5, task, clock)
-    assert not run.solved and run.goals_reached == 0 and np.isnan(run.time_s)
-    # standing still times out after 120 s of frames
-    stuck = R.run_task(lambda node, sit: node, 0, task, clock)
+    status = {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
+    run = R.run_task(Follower(), 5, (3, 6), status, {}, situations(), corridor_clock())
+    assert not run.solved and run.goals_reached == 0 and math.isnan(run.time_s)
+
+    class Still(Follower):
+        def step(self, node, situation, goal, status):
+            return node
+
+    stuck = R.run_task(Still(), 0, (6,), status, {}, situations(), corridor_clock())
     assert not stuck.solved and len(stuck.path) == int(R.LIMIT_S / R.FRAME_S) + 1
 
 
-def test_the_agent_sees_the_situation_of_the_next_goal():
-    train = walk("d", list(range(10)), situations=SITS)
-    (task,) = R.tasks(train)
-    seen = []
-    R.run_task(lambda node, sit: seen.append((node, sit)) or node + 1, 0, task,
-               corridor_clock(train))
-    assert seen == [(0, 0), (1, 0), (2, 0), (3, 1), (4, 1), (5, 1)]
+def test_pickups_change_armor_health_and_items_within_their_caps():
+    s = {"health": 90, "armor": 45, "inventory": [], "has_weapon": False}
+    assert R.picked_up(s, "Jacket Armor", "Railgun")["armor"] == 50          # cap 50
+    assert R.picked_up(s, "Body Armor", "Railgun")["armor"] == 145
+    assert R.picked_up(s, "Health", "Railgun")["health"] == 100
+    r = R.picked_up(s, "Railgun", "Railgun")
+    assert r["inventory"] == ["Railgun"] and r["has_weapon"] and s["inventory"] == []
 
 
-def test_spawn_nodes_are_the_commonest_trajectory_starts():
-    a = pl.concat([walk("d", [2, 3], segment=0), walk("d", [2, 4], segment=1, start_frame=50),
-                   walk("d", [7, 3], segment=2, start_frame=90)])
-    assert R.spawn_nodes(a, n=4) == [2, 7]
+def corridor_graph():
+    src = np.r_[np.arange(9), np.arange(1, 10)]
+    dst = np.r_[np.arange(1, 10), np.arange(9)]
+    return A.Graph(src, dst, np.full(len(src), 100.0), CORRIDOR)
 
 
-def test_random_walk_is_seeded_and_stays_on_edges():
-    src, dst = np.array([0, 0, 1, 2]), np.array([1, 2, 0, 0])
-    a = R.random_walk_step(src, dst, np.random.default_rng(1))
-    b = R.random_walk_step(src, dst, np.random.default_rng(1))
-    pa = [0]
-    pb = [0]
+def test_shortest_path_and_random_walk_stay_on_the_graph():
+    g = corridor_graph()
+    sp = A.ShortestPath(g)
+    path, node = [], 0
+    while node != 9:
+        node = sp.step(node, 0, 9, {})
+        path.append(node)
+    assert path == list(range(1, 10))
+    rw = A.RandomWalk(g, np.random.default_rng(0))
+    node = 4
     for _ in range(50):
-        pa.append(a(pa[-1], 0))
-        pb.append(b(pb[-1], 0))
-    assert pa == pb
-    edges = set(zip(src.tolist(), dst.tolist()))
-    assert all((u, v) in edges for u, v in zip(pa, pa[1:]))
-    assert R.random_walk_step(src, dst, np.random.default_rng(0))(5, 0) == 5  # no edge: stay
+        nxt = rw.step(node, 0, 9, {})
+        assert abs(nxt - node) == 1
+        node = nxt
 
 
-def test_visit_counts_collapse_repeats():
-    np.testing.assert_array_equal(R.visit_counts([[0, 0, 1, 0], [2]], 3), [2, 1, 1])
-    h = R.human_visits(walk("d", [0, 1, 0], dwell=4), 3)
-    np.testing.assert_array_equal(h, [2, 1, 0])
+def corridor_policy(prior_forward: float):
+    """States 0..9 along the corridor, subgoal the next state; primitive 0 runs forward
+    (+x at 300 qu/s), primitive 1 backwards; ``prior_forward`` = P(primitive 0 | state)."""
+    ns = 10
+    tr = pl.DataFrame({"state": range(ns - 1), "next_state": range(1, ns), "count": [1] * 9,
+                       "prob": [1.0] * 9})
+    fw = pl.concat([tr.with_columns(primitive=pl.lit(a)) for a in (0, 1)]).select(
+        "state", "primitive", "next_state", "count", "prob")
+    pas = pl.DataFrame({"state": np.repeat(range(ns), 2), "primitive": [0, 1] * ns, "count": 1,
+                        "prob": [prior_forward, 1 - prior_forward] * ns})
+    pap = pl.DataFrame({"prev_primitive": [0, 0, 1, 1], "primitive": [0, 1, 0, 1],
+                        "prob": [0.5] * 4})
+    pa_ = pl.DataFrame({"primitive": [0, 1], "prob": [0.5, 0.5]})
+    states = pl.DataFrame({"map": ["m"] * ns, "state": range(ns), "x": CORRIDOR[:, 0],
+                           "y": [0.0] * ns, "z": [0.0] * ns, "has_weapon": [0.0] * ns,
+                           "armor": [0.0] * ns})
+    return BayesPolicy.from_tables(tr, fw, pas, pap, pa_, states, selection="map", seed=0)
 
 
-def test_tasks_carry_the_human_path():
-    t = walk("d", list(range(10)), situations=SITS)
-    a, b = R.tasks(t, max_goals=1)
-    assert a.human_path == (0, 1, 2, 3) and b.human_path == (3, 4, 5, 6)
+def test_the_bayes_agent_executes_eq4_and_follows_a_planted_corridor():
+    prims = np.array([[0.0, 0.0, 300.0, 0.0, 0.0], [0.0, 0.0, -300.0, 0.0, 0.0]])
+    st = pl.DataFrame({"x": CORRIDOR[:, 0], "y": [0.0] * 10, "z": [0.0] * 10,
+                       "has_weapon": [False] * 10, "armor": [0] * 10})
+    space = StateSpace().fit(st)
+    centers = space.transform(st)
+    status = {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
 
+    def run(prior_forward):
+        agent = A.BayesAgent(corridor_policy(prior_forward), prims, space, centers, corridor_graph(),
+                             np.random.default_rng(0), CORRIDOR[0], reach=150.0)
+        return R.run_task(agent, 0, (9,), status, {}, situations(), corridor_clock(), 30.0)
 
-def test_only_gains_are_pickups():
-    sits = pl.DataFrame({"situation": [0, 1, 2], "health": [100.0, 100.0, 40.0],
-                         "armor": [0.0, 50.0, 50.0],
-                         "inventory": [[], ["Railgun"], ["Railgun"]]})
-    pairs = set(R.pickup_pairs(sits).iter_rows())
-    # 0 -> 1 and 0 -> 2 gain armor and a railgun, 2 -> 1 and 2 -> 0 gain health;
-    # 1 -> 2 is damage and 1 -> 0 loses armor and the railgun: no pickups
-    assert pairs == {(0, 1), (0, 2), (2, 1), (2, 0)}
-    t = walk("d", list(range(10)), situations=[0, 0, 0, 1, 1, 1, 2, 2, 2, 2])
-    (task,) = R.tasks(t, pickups=R.pickup_pairs(sits))
-    assert task.goals == (3,)                       # the 1 -> 2 change (damage) is no goal
-
-
-def test_pickups_at_one_waypoint_are_one_goal():
-    # two pickups on node 3 (situation 0 -> 1, then 1 -> 2 while still there), one on node 6
-    sits = [0, 0, 0, 1, 2, 2, 3, 3, 3, 3]
-    t = walk("d", [0, 1, 2, 3, 3, 4, 6, 7, 8, 9], situations=sits)
-    chunks = R.tasks(t, max_goals=1)
-    assert [x.goals for x in chunks] == [(3,), (6,)]
-    (task,) = R.tasks(t)
-    assert task.goals == (3, 6) and task.situations == (0, 2)
-
-
-def test_a_pickup_at_the_start_waypoint_is_no_goal():
-    # the player picks something up on its first node, then walks to node 3 for another
-    t = walk("d", [0, 0, 1, 2, 3], situations=[0, 1, 1, 1, 2])
-    (task,) = R.tasks(t)
-    assert task.goals == (3,) and task.situations == (1,) and task.start_node == 0
-    # a trajectory whose only pickup is where it starts has no task at all
-    assert R.tasks(walk("d", [0, 0, 1], situations=[0, 1, 1])) == []
+    forward = run(0.9)      # eq. 4 picks the forward primitive: its motion walks the corridor
+    assert forward.solved
+    assert T.collapse(forward.path).tolist() == list(range(10))
+    backward = run(0.1)     # the planted primitive runs backwards: the agent never gets there
+    assert not backward.solved and max(backward.path) <= 1

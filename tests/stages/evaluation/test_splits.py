@@ -1,4 +1,4 @@
-"""Splits: leave-one-demo-out or trajectory tails, never a shared frame."""
+"""Splits: demo folds (group k-fold) or trajectory tails, never a shared frame."""
 
 from __future__ import annotations
 
@@ -9,16 +9,29 @@ from stages.evaluation import splits
 from tests.stages.test_evaluate_planted import corridor, walk
 
 
-def test_leave_one_demo_out_when_two_or_more_demos():
+def test_one_fold_per_demo_when_there_are_few_demos():
     a = corridor(n_demos=3)
     folds = list(splits.splits(a))
-    assert [(s.map, s.test_demo, s.kind) for s in folds] == [
-        ("corridor", f"d{i}", splits.LOO) for i in range(3)]
+    assert sorted(s.test_demo for s in folds) == ["d0", "d1", "d2"]
+    assert {s.kind for s in folds} == {splits.FOLDS}
     for s in folds:
         splits.assert_disjoint(s)
         assert s.test.get_column("demo_id").unique().to_list() == [s.test_demo]
         assert s.test_demo not in s.train_demos
         assert s.train.height + s.test.height == a.height
+
+
+def test_many_demos_are_dealt_into_at_most_k_folds():
+    a = pl.concat([walk(f"d{i:02d}", list(range(4))) for i in range(12)])
+    plan = splits.plan(a, folds=5, seed=0)
+    assert len(plan) == 5
+    held = [d for _, _, demos, _ in plan for d in demos]
+    assert sorted(held) == sorted(f"d{i:02d}" for i in range(12))     # every demo once
+    assert sorted(len(demos) for _, _, demos, _ in plan) == [2, 2, 2, 3, 3]
+    assert splits.plan(a, folds=5, seed=0) == plan                     # seeded
+    assert splits.plan(a, folds=5, seed=1) != plan
+    s = next(splits.splits(a, folds=5))
+    assert s.test_demo == f"fold{s.fold}" and len(s.train_demos) == 12 - len(s.test_demos)
 
 
 def test_tail_mode_for_a_single_demo_cuts_each_trajectory():
@@ -37,35 +50,28 @@ def test_tail_mode_for_a_single_demo_cuts_each_trajectory():
 
 def test_assert_disjoint_catches_a_leak():
     a = corridor(n_demos=2)
-    s = splits.make_split(a, "corridor", "d0", splits.LOO)
-    leaky = splits.Split(s.map, s.test_demo, s.kind, pl.concat([s.train, s.test.head(1)]), s.test)
+    s = splits.make_split(a, "corridor", 0, ("d0",), splits.FOLDS)
+    leaky = splits.Split(s.map, s.fold, s.test_demos, s.kind, pl.concat([s.train, s.test.head(1)]),
+                         s.test)
     with pytest.raises(AssertionError, match="1 frames leak"):
         splits.assert_disjoint(leaky)
 
 
 def test_maps_are_split_independently():
     a = pl.concat([corridor(n_demos=2), walk("solo", [0, 1, 2], map_name="other")])
-    kinds = {(m, d): k for m, d, k in splits.plan(a)}
-    assert kinds == {("corridor", "d0"): splits.LOO, ("corridor", "d1"): splits.LOO,
-                     ("other", "solo"): splits.TAIL}
+    kinds = {(m, demos): k for m, _, demos, k in splits.plan(a)}
+    assert kinds == {("corridor", ("d0",)): splits.FOLDS, ("corridor", ("d1",)): splits.FOLDS,
+                     ("other", ("solo",)): splits.TAIL}
 
 
 def test_short_demos_do_not_make_a_map_leave_one_out():
     long = walk("long", list(range(10)), dwell=30)          # 300 frames
     short = walk("short", [0, 1], dwell=3)                  # 6 frames
     a = pl.concat([long, short])
-    assert {k for _, _, k in splits.plan(a, min_frames=0)} == {splits.LOO}
+    assert {k for _, _, _, k in splits.plan(a, min_frames=0)} == {splits.FOLDS}
     folds = list(splits.splits(a, min_frames=100))
     assert [(s.test_demo, s.kind) for s in folds] == [("long", splits.TAIL), ("short", splits.TAIL)]
     lf = folds[0]
     splits.assert_disjoint(lf)
     # the long demo's tail is tested; its head and the whole short demo train
     assert set(lf.train["demo_id"]) == {"long", "short"} and lf.test.height == 60
-
-
-def test_max_folds_holds_out_the_longest_demos_only():
-    a = pl.concat([walk(f"d{i}", list(range(2 + i))) for i in range(5)])   # d4 longest
-    plan = splits.plan(a, max_folds=2)
-    assert plan == [("corridor", "d3", splits.LOO), ("corridor", "d4", splits.LOO)]
-    s = next(splits.splits(a, max_folds=2))
-    assert s.train_demos == ["d0", "d1", "d2", "d4"]    # the others all still train

@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from stages.learn.graph_tables import build_tables
+from collections import Counter
+
 from stages.learn.bayes_policy import BayesPolicy
 
 
@@ -37,11 +38,45 @@ PARTS = [([0, 0, 0, 1], [0, 0, 0, 2], 3), ([0, 0, 2], [1, 1, 2], 1), ([1, 1, 0],
          ([2, 2, 0], [2, 2, 0], 1), ([2, 3], [2, 2], 1), ([1] * 15 + [0], [2] * 16, 1)]
 
 
-def policy(alpha=0.0, selection="map", parts=PARTS, states=STATES, n_primitives=None):
-    t = build_tables(seqs(parts), WAYPOINTS, alpha=alpha, n_primitives=n_primitives)
+def ml_tables(a: pa.Table, n_primitives: int | None = None) -> dict[str, pl.DataFrame]:
+    """Maximum-likelihood tables by plain counting (a gold reference, no smoothing):
+    P(s'|s) over state changes, P(s'|s,a) with s' the next different state, P(a|s),
+    P(a|a_prev), P(a), in the graph stage's long layout."""
+    rows = sorted(a.to_pylist(), key=lambda r: (r["segment"], r["frame"]))
+    segs: dict[int, list[dict]] = {}
+    for r in rows:
+        segs.setdefault(r["segment"], []).append(r)
+    tr, fw, gs, gp, pr = Counter(), Counter(), Counter(), Counter(), Counter()
+    for seg in segs.values():
+        states = [r["state"] for r in seg]
+        for i, r in enumerate(seg):
+            gs[(r["state"], r["primitive"])] += 1
+            pr[r["primitive"]] += 1
+            if i:
+                gp[(seg[i - 1]["primitive"], r["primitive"])] += 1
+                if states[i] != states[i - 1]:
+                    tr[(states[i - 1], states[i])] += 1
+            nxt = next((s for s in states[i + 1:] if s != states[i]), None)
+            if nxt is not None:
+                fw[(r["state"], r["primitive"], nxt)] += 1
+
+    def table(counts, cols, given):
+        df = pl.DataFrame([(*k, c) for k, c in counts.items()], schema=[*cols, "count"], orient="row")
+        total = pl.col("count").sum().over(given) if given else pl.col("count").sum()
+        return df.with_columns(prob=pl.col("count") / total)
+
+    return {"transitions": table(tr, ["state", "next_state"], ["state"]),
+            "forward": table(fw, ["state", "primitive", "next_state"], ["state", "primitive"]),
+            "action_given_state": table(gs, ["state", "primitive"], ["state"]),
+            "action_given_prev": table(gp, ["prev_primitive", "primitive"], ["prev_primitive"]),
+            "action_prior": table({(k,): v for k, v in pr.items()}, ["primitive"], [])}
+
+
+def policy(selection="map", parts=PARTS, states=STATES, n_primitives=None):
+    t = ml_tables(seqs(parts), n_primitives)
     return BayesPolicy.from_tables(t["transitions"], t["forward"], t["action_given_state"],
                                    t["action_given_prev"], t["action_prior"], states,
-                                   selection=selection, seed=1), t
+                                   selection=selection, seed=1, n_primitives=n_primitives), t
 
 
 def test_map_subgoal_and_primitive():
@@ -62,21 +97,23 @@ def test_roulette_follows_the_transition_frequencies():
     assert abs((draws == 1).mean() - 0.75) < 0.03
 
 
-def _gold_eq4(t, s, s_next, prev):
-    """Eq. 4 by dictionary lookups in the graph tables, normalised over primitives."""
-    fw = {(r["state"], r["primitive"], r["next_state"]): r["prob"] for r in t["forward"].to_pylist()}
-    pas = {(r["state"], r["primitive"]): r["prob"] for r in t["action_given_state"].to_pylist()}
+def _gold_eq4(t, s, s_next, prev, k):
+    """Eq. 4 by dictionary lookups in the tables, normalised over primitives; a pair
+    (s, a) never seen backs off to P(s' | s), as the policy documents."""
+    fw = {(r["state"], r["primitive"], r["next_state"]): r["prob"] for r in t["forward"].to_dicts()}
+    pas = {(r["state"], r["primitive"]): r["prob"] for r in t["action_given_state"].to_dicts()}
     pap = {(r["prev_primitive"], r["primitive"]): r["prob"]
-           for r in t["action_given_prev"].to_pylist()}
-    pa_ = {r["primitive"]: r["prob"] for r in t["action_prior"].to_pylist()}
-    succ = [r["next_state"] for r in t["transitions"].to_pylist() if r["state"] == s]
+           for r in t["action_given_prev"].to_dicts()}
+    pa_ = {r["primitive"]: r["prob"] for r in t["action_prior"].to_dicts()}
+    trans = {(r["state"], r["next_state"]): r["prob"] for r in t["transitions"].to_dicts()}
     seen = {a for (ss, a, _n) in fw if ss == s}
     out = []
-    for a in range(len(pa_)):
-        f = fw.get((s, a, s_next), 0.0) if a in seen else 1.0 / len(succ)
-        out.append(f * pas.get((s, a), 0.0) * pap.get((prev, a), 0.0) / pa_[a])
+    for a in range(k):
+        f = fw.get((s, a, s_next), 0.0) if a in seen else trans.get((s, s_next), 0.0)
+        prior = pa_.get(a, 0.0)
+        out.append(f * pas.get((s, a), 0.0) * pap.get((prev, a), 0.0) / prior if prior else 0.0)
     out = np.array(out)
-    return out / out.sum()
+    return out / out.sum() if out.sum() > 0 else out
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -84,13 +121,18 @@ def test_eq4_matches_a_direct_computation_from_the_tables(seed):
     rng = np.random.default_rng(seed)
     parts = [(list(np.clip(np.cumsum(rng.integers(-1, 2, 60)) + 4, 0, 3)),
               list(rng.integers(0, 5, 60)), 1) for _ in range(6)]
-    p, t = policy(alpha=0.3, parts=parts, n_primitives=5)
-    tr = t["transitions"].to_pylist()
-    for r in tr:
+    p, t = policy(parts=parts, n_primitives=5)
+    checked = 0
+    for r in t["transitions"].to_dicts():
         for prev in range(5):
+            gold = _gold_eq4(t, r["state"], r["next_state"], prev, 5)
+            if gold.sum() == 0:
+                continue
             got, fb = p.action_probs(r["state"], r["next_state"], prev)
             assert not fb
-            assert got == pytest.approx(_gold_eq4(t, r["state"], r["next_state"], prev))
+            assert got == pytest.approx(gold)
+            checked += 1
+    assert checked > 10
 
 
 def test_state_without_successor_falls_back_to_the_nearest_prototype():
@@ -102,7 +144,7 @@ def test_state_without_successor_falls_back_to_the_nearest_prototype():
     assert p_nocoords.resolve(3) == (1, True)  # most visited state with successors
 
 
-_SMOOTHED = policy(alpha=0.1)[0]
+_SMOOTHED = policy()[0]
 
 
 @settings(max_examples=60, deadline=None)
@@ -118,7 +160,7 @@ def test_garbage_queries_never_raise(state, prev, nxt):
 
 
 def test_arrays_round_trip():
-    p, _ = policy(alpha=0.2)
+    p, _ = policy()
     back = BayesPolicy.from_arrays(p.to_arrays(), p.to_meta())
     for s in range(4):
         for prev in (None, 0, 1, 2):
@@ -149,6 +191,23 @@ def hand_policy(edges, x, selection="map", n_states=None):
                                    n_states=ns)
 
 
+class _Walker:
+    """The policy's next desired state as an agent walking its own state graph."""
+
+    def __init__(self, p, rng) -> None:
+        self.p, self.rng, self.flagged = p, rng, 0
+
+    def step(self, node, situation, goal, status):
+        choice = self.p.next_state(node, self.rng)
+        self.flagged += bool(choice.fallback)
+        return choice.value
+
+
+class _NoSituation:
+    def of(self, status) -> int:
+        return 0
+
+
 def rollout(p, x, start, goal, seed=0):
     """A Table-1 run of the policy on its state graph at 100 qu/s, 120 s at most."""
     from stages.evaluation import rollouts as R
@@ -156,10 +215,9 @@ def rollout(p, x, start, goal, seed=0):
     pos = np.c_[np.asarray(x, float), np.zeros((len(x), 2))]
     clock = R.Clock(pos, pl.DataFrame(schema={"s": pl.Int64, "d": pl.Int64, "v": pl.Float64}),
                     overall=100.0)
-    rng = np.random.default_rng(seed)
-    step = R.Flagged(lambda n, s: p.next_state(n, rng))
-    task = R.Task(0, "d", 0, 0, start, start, (goal,), (0,), 1.0)
-    return R.run_task(step, start, task, clock), step.flagged
+    agent = _Walker(p, np.random.default_rng(seed))
+    status = {"health": 100, "armor": 0, "inventory": []}
+    return R.run_task(agent, start, (goal,), status, {}, _NoSituation(), clock), agent.flagged
 
 
 SPURS = {  # edges, x of each state, the trapped states (dead ends and closed loops)

@@ -36,8 +36,16 @@ def waypoints(xy):
                      "z": [0.0] * len(xy), "wins": [1] * len(xy)})
 
 
+def states(xy):
+    """One state prototype per waypoint, at the waypoint (the field reads none of them)."""
+    return pa.table({"map": ["m"] * len(xy), "state": list(range(len(xy))),
+                     "x": [float(p[0]) for p in xy], "y": [float(p[1]) for p in xy],
+                     "z": [0.0] * len(xy), "has_weapon": [0.0] * len(xy), "armor": [0.0] * len(xy),
+                     "wins": [1] * len(xy)})
+
+
 def field(segments, situations, xy, params=FieldParams(), sit_table=None):
-    t = build_tables(assignments(segments, situations), waypoints(xy))
+    t = build_tables(assignments(segments, situations), waypoints(xy), states(xy))
     return PotentialField(params).fit(t["edges"], t["nodes"], t["patterns"], sit_table), t
 
 

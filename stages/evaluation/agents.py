@@ -1,0 +1,138 @@
+"""The agents of the Table-1 runs: five ways to walk one fold's waypoint graph.
+
+Every agent answers ``step(node, situation, goal, status) -> next node`` on the
+same graph (the fold's observed waypoint edges), so they share the arrival
+rule and the clock (:mod:`stages.evaluation.rollouts`):
+
+* ``potential_field``: the 2004 controller, the field of the agent's current
+  situation plus the avoid-the-past trail (eq. 4 of 2004);
+* ``pheromone_only``: the same trail with zero forces, the paper's "explore map";
+* ``random_walk``: a uniform choice among the observed exits;
+* ``shortest_path``: Dijkstra to the next goal, the efficiency reference (it
+  knows the goal; no other agent does);
+* ``bayes``: the 2005 policy *executed*: the next desired state from P(s' | s),
+  a movement primitive from eq. 4, and the primitive's motion (turn, then the
+  forward/side/up velocity for one 0.1 s frame) integrated from the agent's
+  position and view; the agent's waypoint is the one, among its current
+  waypoint and that one's exits, nearest where the motion took it (moving off
+  the graph's reach snaps it back: there are no walls in a waypoint graph).
+
+Agents are built fresh for each run, so a trail or a heading never carries over.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from stages.learn.prototypes import nearest_one
+
+FRAME_S = 0.1
+AGENTS = ("potential_field", "bayes", "random_walk", "pheromone_only", "shortest_path")
+
+
+class Graph:
+    """Observed exits and entries of every waypoint, positions, shortest paths."""
+
+    def __init__(self, src: np.ndarray, dst: np.ndarray, length: np.ndarray, xyz: np.ndarray) -> None:
+        self.n = len(xyz)
+        self.xyz = np.asarray(xyz, np.float64)
+        order = np.lexsort((dst, src))
+        self.src, self.dst = np.asarray(src)[order], np.asarray(dst)[order]
+        self.length = np.maximum(np.asarray(length, np.float64)[order], 1e-3)
+        self.ptr = np.searchsorted(self.src, np.arange(self.n + 1))
+        self._paths: dict[int, np.ndarray] = {}
+
+    def exits(self, node: int) -> np.ndarray:
+        return self.dst[self.ptr[node]:self.ptr[node + 1]] if 0 <= node < self.n else self.dst[:0]
+
+    def predecessors_to(self, goal: int) -> np.ndarray:
+        """For every node, the next node on a shortest path to ``goal`` (-1: none)."""
+        if goal not in self._paths:
+            from scipy.sparse import csr_matrix
+            from scipy.sparse.csgraph import dijkstra
+
+            rev = csr_matrix((self.length, (self.dst, self.src)), shape=(self.n, self.n))
+            _, pred = dijkstra(rev, directed=True, indices=goal, return_predecessors=True)
+            self._paths[goal] = np.where(pred < 0, -1, pred)  # reverse graph: pred = next hop
+        return self._paths[goal]
+
+
+class FieldAgent:
+    """The potential field (or, with ``explore``, its pheromone trail alone)."""
+
+    def __init__(self, field, rng: np.random.Generator, explore: bool = False) -> None:
+        self.field, self.rng, self.explore = field, rng, explore
+        self.field.reset()
+        self.flagged = 0
+
+    def step(self, node: int, situation: int, goal: int, status: dict) -> int:
+        nxt, flag = self.field.step(node, -1 if self.explore else situation, self.rng)
+        self.flagged += bool(flag) and not self.explore
+        return nxt
+
+
+class RandomWalk:
+    def __init__(self, graph: Graph, rng: np.random.Generator) -> None:
+        self.graph, self.rng, self.flagged = graph, rng, 0
+
+    def step(self, node: int, situation: int, goal: int, status: dict) -> int:
+        ex = self.graph.exits(node)
+        return int(ex[self.rng.integers(len(ex))]) if len(ex) else int(node)
+
+
+class ShortestPath:
+    def __init__(self, graph: Graph) -> None:
+        self.graph, self.flagged = graph, 0
+
+    def step(self, node: int, situation: int, goal: int, status: dict) -> int:
+        nxt = int(self.graph.predecessors_to(goal)[node])
+        if nxt < 0:  # no way to the goal on the observed graph
+            self.flagged += 1
+            return int(node)
+        return nxt
+
+
+class BayesAgent:
+    """Eq. 4 in closed loop: subgoal state, primitive, motion, waypoint (module docstring)."""
+
+    def __init__(self, policy, primitives: np.ndarray, state_space, state_centers: np.ndarray,
+                 graph: Graph, rng: np.random.Generator, start_xyz, reach: float) -> None:
+        self.policy, self.prims, self.graph, self.rng = policy, primitives, graph, rng
+        self.space, self.centers = state_space, state_centers
+        self.pos = np.asarray(start_xyz, np.float64).copy()
+        self.reach = max(float(reach), 1.0)
+        self.state = self.subgoal = self.prev = None
+        self.yaw = None
+        self.flagged = 0
+
+    def _state_of(self, status: dict) -> int:
+        x = np.r_[self.pos, float(status.get("has_weapon", False)), float(status.get("armor", 0))]
+        return nearest_one(self.space.from_original(x[None])[0], self.centers)
+
+    def step(self, node: int, situation: int, goal: int, status: dict) -> int:
+        s = self._state_of(status)
+        if s != self.state or self.subgoal is None:  # a new state: draw the next desired one
+            self.state = s
+            self.subgoal, fb = self.policy.next_state(s, self.rng)
+            self.flagged += bool(fb)
+        if self.yaw is None:  # face the subgoal at the start
+            d = self.space.to_original(self.centers[self.subgoal][None])[0, :2] - self.pos[:2]
+            self.yaw = math.degrees(math.atan2(d[1], d[0]))
+        a, fb = self.policy.action(s, self.subgoal, self.prev, self.rng)
+        self.flagged += bool(fb)
+        self.prev = a
+        yaw_change, _pitch, forward, side, up = self.prims[a]
+        self.yaw = (self.yaw + yaw_change + 180.0) % 360.0 - 180.0
+        r = math.radians(self.yaw)
+        # extract: forward = vx cos + vy sin, side = vx sin - vy cos; inverted here
+        vx = forward * math.cos(r) + side * math.sin(r)
+        vy = forward * math.sin(r) - side * math.cos(r)
+        self.pos += np.array([vx, vy, up]) * FRAME_S
+        cand = np.r_[node, self.graph.exits(node)].astype(np.int64)
+        d = np.linalg.norm(self.graph.xyz[cand] - self.pos, axis=1)
+        nxt = int(cand[int(np.argmin(d))])
+        if d.min() > self.reach:  # left the graph's reach: back onto the waypoint
+            self.pos = self.graph.xyz[nxt].copy()
+        return nxt

@@ -1,0 +1,272 @@
+"""One evaluation fold, end to end: refit on its training demos, score its test demos.
+
+Everything a model learns is refit from the fold's training frames only:
+the Neural Gas prototypes and their spaces (:mod:`.refit`, the cluster
+stage's own fit path), the movement primitives (the extract stage's k-means,
+so the action vocabulary is the training demos'), the graph tables (the graph
+stage's builders and smoothing), eq. 4's weights (an inner split of the
+training demos) and the potential field. The held-out frames meet them only
+through the nearest prototype and primitive and the metrics.
+
+:func:`run_fold` is module-level and takes one picklable job, so folds go
+through the framework's executor (``ctx.map``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import polars as pl
+
+from stages.learn import eq4
+from stages.learn.graph_tables import build_tables, coordinates, living, policy_from
+from stages.learn.inventory import ITEM_CLASSNAMES, canonical_name
+from stages.learn.potential_field import PotentialField
+
+from . import action_scores, humanness, refit, sequences, tasks as T
+from .agents import AGENTS, BayesAgent, FieldAgent, Graph, RandomWalk, ShortestPath
+from .metrics import js_divergence
+from .rollouts import Clock, Situations, edge_speeds, run_task, visit_counts
+from .splits import Split
+
+
+SUM_SCHEMA = {"segment": pl.Int64, "steps": pl.Int64, "bits": pl.Float64, "hits": pl.Float64,
+              "covered": pl.Int64, "unseen": pl.Int64, "seen_bits": pl.Float64}
+
+
+@dataclass(frozen=True)
+class Upstream:
+    """What a fold borrows from upstream stages: their parameters (any objects with
+    their fields) and, where the map file is known, the world tables of the map."""
+
+    cluster: Any
+    graph: Any
+    model: Any
+    extract: Any
+
+
+@dataclass
+class MapData:
+    """The rows of one map a fold is cut from."""
+
+    map: str
+    assignments: pl.DataFrame
+    states: pl.DataFrame
+    actions: pl.DataFrame
+    pickups: pl.DataFrame
+    world: dict[str, pl.DataFrame] | None = None
+    folds: int = 1
+
+
+@dataclass
+class FoldResult:
+    """What one fold gives the stage: per-segment sums of every prediction metric,
+    the runs, and the samples the stage pools per map."""
+
+    map: str
+    test_demo: str
+    sums: list[pl.DataFrame]
+    runs: list[dict]
+    spawns: list[dict]
+    info: dict
+    waypoints: pl.DataFrame
+    human_samples: dict[str, list[float]] = field(default_factory=dict)
+    agent_samples: dict[str, dict[str, list[float]]] = field(default_factory=dict)
+    visits: dict[str, np.ndarray] = field(default_factory=dict)
+    curve: list[dict] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Fold:
+    """A fold's refit representation and models."""
+
+    split: Split
+    train: pl.DataFrame
+    test: pl.DataFrame
+    protos: dict[str, pl.DataFrame]
+    spaces: Any
+    centers: dict[str, np.ndarray]
+    primitives: np.ndarray
+    tables: dict[str, pl.DataFrame]
+    policy: Any
+    weights: np.ndarray
+    weights_info: dict
+    warnings: list[str]
+
+    @property
+    def k(self) -> int:
+        return len(self.primitives)
+
+
+def tables_for(rows: pl.DataFrame, protos: dict[str, pl.DataFrame], up: Upstream, k: int
+               ) -> dict[str, pl.DataFrame]:
+    """The graph stage's tables on ``rows`` with the graph stage's smoothing."""
+    out = build_tables(rows, protos["waypoints"], protos["states"], smoothing=up.graph.smoother(),
+                       distances=False, n_primitives=k)
+    return {n: pl.from_arrow(v) for n, v in out.items()}
+
+
+def make_fold(split: Split, data: MapData, up: Upstream, seed: int) -> Fold:
+    train, test, protos, spaces, centers, warns = refit.refit_all(data.states, split.train,
+                                                                  split.test, up.cluster)
+    ex = up.extract
+    train, test, prims, w2 = refit.refit_primitives(
+        data.actions, train, test, k=ex.n_primitives, minibatch_above=ex.minibatch_above,
+        seed=ex.seed, max_fit_rows=up.cluster.max_fit_rows)
+    k = len(prims)
+    tables = tables_for(train, protos, up, k)
+    policy = policy_from(tables, protos["states"], selection="roulette", seed=seed, n_primitives=k)
+
+    def build(rows: pl.DataFrame):
+        return policy_from(tables_for(rows, protos, up, k), protos["states"], n_primitives=k)
+
+    weights, info = eq4.fit_for_map(living(train), build, seed)
+    return Fold(split, train, test, protos, spaces, centers, prims, tables, policy, weights, info,
+                warns + w2)
+
+
+def _sums(fold: Fold, eps: float) -> list[pl.DataFrame]:
+    """Per-segment sums of every prediction metric, tagged (metric, model)."""
+    t = fold.tables
+    wp_visits = t["nodes"].select(pl.col("waypoint").alias("id"), "visits")
+    st_visits = (living(fold.train).group_by(pl.col("state").alias("id")).agg(pl.len().alias("visits")))
+    n_wp, n_st = fold.protos["waypoints"].height, fold.protos["states"].height
+    out = []
+    seq = {"next_waypoint": sequences.sequence_sums(
+               t["waypoint_transitions"], t["waypoint_transitions2"], wp_visits,
+               sequences.test_moves(fold.test, "waypoint"), n_wp, eps),
+           "next_state": sequences.sequence_sums(
+               t["transitions"].rename({"state": "src", "next_state": "dst"}), None, st_visits,
+               sequences.test_moves(fold.test, "state"), n_st, eps)}
+    seq.update(action_scores.action_sums(fold.policy, fold.weights, fold.test, eps))
+    for metric, by_model in seq.items():
+        for model, df in by_model.items():
+            out.append(df.select(pl.col(c).cast(t) for c, t in SUM_SCHEMA.items())
+                       .with_columns(metric=pl.lit(metric), model=pl.lit(model)))
+    return out
+
+
+def _world_for(data: MapData) -> tuple[pl.DataFrame | None, pl.DataFrame | None, pl.DataFrame | None]:
+    w = data.world or {}
+    return w.get("spawns"), w.get("items"), w.get("pickups")
+
+
+def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult) -> None:
+    """Table-1 runs of the five agents on the fold's tasks, from SP 0-4."""
+    sp = fold.split
+    wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
+    spawns_t, items_t, matched = _world_for(data)
+    train_pick = T.pickup_rows(fold.train, data.pickups, matched)
+    test_pick = T.pickup_rows(fold.test, data.pickups, matched)
+    per_fold = -(-p.max_tasks // max(data.folds, 1))  # the map's budget, spread over its folds
+    tasks = T.tasks(fold.test, test_pick, data.states, wp_xyz, p.max_goals, per_fold, p.seed)
+    if spawns_t is not None and spawns_t.filter(pl.col("classname") == "info_player_deathmatch").height:
+        spawns = T.bsp_spawns(spawns_t, fold.train, wp_xyz, p.n_spawns)
+    else:
+        spawns = T.data_spawns(fold.train, wp_xyz, p.n_spawns)
+    spots = (T.bsp_spots(items_t, wp_xyz, ITEM_CLASSNAMES) if items_t is not None and items_t.height
+             else T.data_spots(train_pick, wp_xyz))
+    by_node: dict[int, list[T.Spot]] = {}
+    for s in spots:
+        by_node.setdefault(s.node, []).append(s)
+    result.spawns = [{"map": sp.map, "test_demo": sp.test_demo, "spawn": i + 1,
+                      "x": float(x), "y": float(y), "z": float(z), "source": spawns.source,
+                      "respawns": int(c)} for i, ((x, y, z), c) in enumerate(zip(spawns.xyz, spawns.counts))]
+    result.warnings += [f"{sp.map}: {n}" for n in spawns.notes]
+    if not tasks:
+        result.warnings.append(f"{sp.map}: held-out demos without item pickups yield no Table-1 task")
+    t = fold.tables
+    e = t["edges"]
+    graph = Graph(e["src"].to_numpy(), e["dst"].to_numpy(), e["length"].fill_null(1.0).to_numpy(),
+                  wp_xyz)
+    junction = np.bincount(e["src"].to_numpy(), minlength=graph.n) >= 3
+    field = PotentialField(up.model.field_params()).fit(
+        t["edges"], t["nodes"], t["patterns"],
+        fold.protos["situations"].select("situation", "health", "armor", "vector"))
+    speeds, overall = edge_speeds(fold.train, "waypoint")
+    clock = Clock(wp_xyz, speeds, overall)
+    situations = Situations(fold.spaces.situations, fold.centers["situation"])
+    woi = canonical_name(up.extract.weapon_of_interest)
+    reach = float(t["smoothing"].filter(pl.col("table") == "waypoint_transitions")["reach"].max() or 0)
+    fresh = {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
+    paths: dict[str, list[list[int]]] = {a: [] for a in AGENTS}
+    sp0: dict[str, list[list[int]]] = {a: [] for a in AGENTS}
+    starts = [(0, None)] + [(i + 1, (n, xyz)) for i, (n, xyz) in enumerate(zip(spawns.nodes, spawns.xyz))]
+    for task in tasks:
+        for rank, start in starts:
+            node, xyz = (task.start_node, task.start_xyz) if start is None else start
+            status = task.start_state if start is None else fresh
+            for code, name in enumerate(AGENTS):
+                rng = np.random.default_rng([p.seed, sp.fold, task.task, rank, code])
+                agent = _agent(name, field, graph, fold, rng, xyz, reach)
+                run = run_task(agent, int(node), task.goals, dict(status), by_node, situations,
+                               clock, p.limit_s, woi)
+                paths[name].append(run.path)
+                if rank == 0:
+                    sp0[name].append(run.path)
+                result.runs.append({
+                    "map": sp.map, "test_demo": sp.test_demo, "model": name, "task": task.task,
+                    "spawn": rank, "start": int(node), "goals": list(task.goals),
+                    "goal_items": list(task.goal_items), "goals_reached": run.goals_reached,
+                    "solved": run.solved, "time_s": None if np.isnan(run.time_s) else run.time_s,
+                    "human_s": task.human_s, "moves": len(run.path) - 1, "flagged": agent.flagged,
+                    "picked": run.picked, "path": T.collapse(run.path).tolist(),
+                    "human_path": list(task.human_path), "segment": task.segment})
+    human_paths = [list(task.human_path) for task in tasks]
+    result.human_samples = humanness.samples(human_paths, wp_xyz, junction)
+    result.agent_samples = {a: humanness.samples(sp0[a], wp_xyz, junction) for a in AGENTS}
+    # per task: entries into each waypoint, of the human's walk and of each agent's runs
+    per = len(starts)
+    result.visits = {"human": np.array([visit_counts([h], graph.n) for h in human_paths]).reshape(-1, graph.n),
+                     **{a: np.array([visit_counts(paths[a][i * per:(i + 1) * per], graph.n)
+                                     for i in range(len(tasks))]).reshape(-1, graph.n)
+                        for a in AGENTS}}
+    result.info["tasks"] = len(tasks)
+    result.info["spawn_source"] = spawns.source
+    result.info["item_spots"] = len(spots)
+
+
+def _agent(name: str, field: PotentialField, graph: Graph, fold: Fold, rng, xyz, reach: float):
+    if name == "potential_field":
+        return FieldAgent(field, rng)
+    if name == "pheromone_only":
+        return FieldAgent(field, rng, explore=True)
+    if name == "random_walk":
+        return RandomWalk(graph, rng)
+    if name == "shortest_path":
+        return ShortestPath(graph)
+    return BayesAgent(fold.policy, fold.primitives, fold.spaces.states, fold.centers["state"],
+                      graph, rng, xyz, reach)
+
+
+def run_fold(job: tuple) -> FoldResult:
+    """One fold: ``job`` = (split, map data, evaluate params, upstream, learning-curve flag)."""
+    split, data, p, up, with_curve = job
+    fold = make_fold(split, data, up, p.seed)
+    sp = fold.split
+    result = FoldResult(sp.map, sp.test_demo, [], [], [], {}, pl.DataFrame(),
+                        warnings=[f"{sp.map} refit: {w}" for w in fold.warnings])
+    tag = [pl.lit(sp.map).alias("map"), pl.lit(sp.test_demo).alias("test_demo")]
+    result.sums = [df.with_columns(tag) for df in _sums(fold, p.eps)]
+    _runs(fold, data, p, up, result)
+    train_hist = np.bincount(living(fold.train)["primitive"].drop_nulls().to_numpy(), minlength=fold.k)
+    test_hist = np.bincount(living(fold.test)["primitive"].drop_nulls().to_numpy(), minlength=fold.k)
+    shift = js_divergence(train_hist, test_hist) if train_hist.sum() and test_hist.sum() else None
+    result.info.update({
+        "map": sp.map, "test_demo": sp.test_demo, "split": sp.kind, "test_demos": list(sp.test_demos),
+        "train_demos": sp.train_demos, "train_frames": sp.train.height, "test_frames": sp.test.height,
+        "waypoints": fold.protos["waypoints"].height, "states": fold.protos["states"].height,
+        "primitives": fold.k, "vocabulary_jsd": shift, "eq4_weights": [float(w) for w in fold.weights],
+        "eq4_fitted": bool(fold.weights_info.get("fitted")),
+        "spawns": [s["spawn"] for s in result.spawns]})
+    result.waypoints = fold.protos["waypoints"].select(
+        "map", pl.lit(sp.test_demo).alias("test_demo"), pl.col("waypoint").cast(pl.Int32),
+        *[pl.col(c).cast(pl.Float32) for c in ("x", "y", "z")])
+    if with_curve:
+        from .curve import learning_curve
+
+        result.curve = learning_curve(fold, up, p)
+    return result

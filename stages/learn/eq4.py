@@ -1,0 +1,147 @@
+"""Eq. 4 of the 2005 paper as a distribution over primitives, and its log-linear weights.
+
+    P(a | s, s', a_prev) ∝ P(s' | s, a)^w1 P(a | s)^w2 P(a | a_prev)^w3 / P(a)^w4
+
+The paper's weights are all 1. Fitting them (``fit_for_map``) asks how much
+each smoothed factor should count: the training demos are split into inner
+folds, each fold's frames are scored by factors counted on the others, and the
+weights maximise the likelihood of the primitives over all of them, so the fit
+never scores a frame its factors were counted on. Weights are bounded to [0, 4].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import polars as pl
+
+
+PAPER = (1.0, 1.0, 1.0, 1.0)
+TRAJ = ("demo_id", "client", "segment")
+MAX_FIT_STEPS = 12_000
+MIN_FIT_STEPS = 500     # fewer validation steps than this: the paper's weights
+MIN_TRAIN_SHARE = 0.1   # an inner fold whose factors count < 10% of the frames says nothing
+INNER_FOLDS = 3
+
+
+def frame_steps(frames: pl.DataFrame, state: str = "state", action: str = "primitive") -> pl.DataFrame:
+    """Per frame ``t`` with a predecessor and a later different state: ``state`` s_t,
+    ``next_state`` s' (the next *different* state of the trajectory, the subgoal the
+    primitive heads for), ``action`` a_t and ``prev_action`` a_{t-1}; with ``segment``."""
+    over = list(TRAJ)
+    nxt = pl.col(state).shift(-1).over(over)
+    nxt = pl.when(nxt != pl.col(state)).then(nxt).otherwise(None).backward_fill().over(over)
+    return (frames.sort(over + ["frame"])
+            .select(*TRAJ, "frame", pl.col(state).alias("state"), nxt.alias("next_state"),
+                    pl.col(action).alias("action"),
+                    pl.col(action).shift(1).over(over).alias("prev_action"))
+            .drop_nulls(["next_state", "prev_action", "action", "state"]))
+
+
+def _forward_rows(policy, s: np.ndarray, s_next: np.ndarray) -> np.ndarray:
+    """``F[i, a] = P(s_next[i] | s[i], a)`` (zeros for a pair off the state graph)."""
+    n = policy.n_states_
+    keys = policy.edge_src_.astype(np.int64) * n + policy.edge_dst_
+    q = s * n + s_next
+    e = np.searchsorted(keys, q)
+    ok = (e < len(keys)) & (keys[np.minimum(e, max(len(keys) - 1, 0))] == q) if len(keys) \
+        else np.zeros(len(q), bool)
+    out = np.zeros((len(q), policy.n_primitives_))
+    out[ok] = policy.forward_[e[ok]]
+    return out
+
+
+def factors(policy, steps: pl.DataFrame) -> np.ndarray:
+    """Log factors of eq. 4 per step and primitive, shape (steps, k, 4):
+    log P(s'|s,a), log P(a|s), log P(a|a_prev), -log P(a). A state the policy
+    replaces by its fallback (a trapped or unknown one) is looked up as that one."""
+    ns, k = policy.n_states_, policy.n_primitives_
+    s = steps["state"].to_numpy().astype(np.int64)
+    inside = (s >= 0) & (s < ns)
+    s = np.where(inside, policy.fallback_[np.clip(s, 0, max(ns - 1, 0))], 0)
+    s_next = np.clip(steps["next_state"].to_numpy().astype(np.int64), 0, max(ns - 1, 0))
+    ap = np.clip(steps["prev_action"].to_numpy().astype(np.int64), 0, k - 1)
+    with np.errstate(divide="ignore"):
+        out = np.stack([np.log(_forward_rows(policy, s, s_next)),
+                        np.log(policy.given_state_[s]),
+                        np.log(policy.given_prev_[ap]),
+                        -np.log(np.broadcast_to(policy.prior_, (len(s), k)))], axis=-1)
+    return np.nan_to_num(out, neginf=-1e3, posinf=1e3)
+
+
+def probabilities(logf: np.ndarray, weights=PAPER) -> np.ndarray:
+    """Row-normalised eq. 4 from log factors and weights (steps, k)."""
+    z = logf @ np.asarray(weights, np.float64)
+    z -= z.max(axis=1, keepdims=True)
+    p = np.exp(z)
+    return p / p.sum(axis=1, keepdims=True)
+
+
+def fit_weights(logf: np.ndarray, observed: np.ndarray, sample_weight: np.ndarray | None = None
+                ) -> tuple[np.ndarray, float]:
+    """Weights maximising the (weighted) log-likelihood of ``observed`` primitives;
+    returns (w, weighted NLL in bits per step)."""
+    from scipy.optimize import minimize  # loaded only when fitting
+
+    rows = np.arange(len(observed))
+    sw = np.ones(len(observed)) if sample_weight is None else np.asarray(sample_weight, np.float64)
+    sw = sw / sw.sum()
+
+    def nll(w: np.ndarray) -> tuple[float, np.ndarray]:
+        z = logf @ w
+        zmax = z.max(axis=1, keepdims=True)
+        ez = np.exp(z - zmax)
+        norm = ez.sum(axis=1)
+        p = ez / norm[:, None]
+        value = -(sw * (z[rows, observed] - zmax[:, 0] - np.log(norm))).sum()
+        grad = -(sw[:, None] * (logf[rows, observed] - np.einsum("nk,nkf->nf", p, logf))).sum(axis=0)
+        return float(value), grad
+
+    res = minimize(nll, np.asarray(PAPER), jac=True, method="L-BFGS-B", bounds=[(0.0, 4.0)] * 4)
+    return np.asarray(res.x), float(res.fun / np.log(2))
+
+
+def fit_for_map(train: pl.DataFrame, build, seed: int = 0) -> tuple[np.ndarray, dict]:
+    """Fitted eq. 4 weights of one map from its training rows.
+
+    ``build(rows) -> BayesPolicy`` makes the policy from training rows (the
+    caller's tables and smoothing). The training demos (segments, for a one-demo
+    map) are dealt into ``INNER_FOLDS`` seeded groups; each group's steps are
+    scored by the policy built from the others, and the weights are fitted on
+    all of them at once: every training demo is validation once, never for a
+    policy that counted it. Returns the weights and what the fit saw.
+    """
+    key = "demo_id" if train["demo_id"].n_unique() >= 2 else "segment"
+    groups = np.sort(train[key].unique().to_numpy())
+    if len(groups) < 2:
+        return np.asarray(PAPER), {"weights": list(PAPER), "fitted": False,
+                                   "reason": "fewer than two groups to split"}
+    order = np.random.default_rng(seed).permutation(groups)
+    k = min(INNER_FOLDS, len(groups))
+    logs, observed = [], []
+    skipped = 0
+    for f in range(k):
+        held = order[f::k].tolist()
+        is_val = train[key].is_in(held)
+        steps = frame_steps(train.filter(is_val))
+        if not steps.height:
+            continue
+        if (~is_val).sum() < MIN_TRAIN_SHARE * train.height:  # factors from almost nothing
+            skipped += 1
+            continue
+        policy = build(train.filter(~is_val))
+        steps = steps.filter(pl.col("action") < policy.n_primitives_)
+        if steps.height > MAX_FIT_STEPS // k:
+            steps = steps.sample(MAX_FIT_STEPS // k, seed=seed).sort(*TRAJ, "frame")
+        if steps.height:
+            logs.append(factors(policy, steps))
+            observed.append(steps["action"].to_numpy().astype(np.int64))
+    if sum(len(o) for o in observed) < MIN_FIT_STEPS:
+        return np.asarray(PAPER), {"weights": list(PAPER), "fitted": False,
+                                   "reason": f"fewer than {MIN_FIT_STEPS} validation steps "
+                                             f"({skipped} inner folds trained on too little)"}
+    # every inner fold counts alike, however many frames it holds: with demos of very
+    # different sizes, the largest one (scored by factors from the smallest) must not decide
+    sw = np.concatenate([np.full(len(o), 1.0 / len(o)) for o in observed])
+    w, nll = fit_weights(np.concatenate(logs), np.concatenate(observed), sw)
+    return w, {"weights": [float(x) for x in w], "fitted": True, "inner_folds": k,
+               "validation_steps": int(sum(len(o) for o in observed)), "validation_nll": nll}
