@@ -4,7 +4,8 @@
     ingest -> extract -> cluster -> graph        plan = [ingest, extract, cluster]
 
 The plan is a depth-first post-order over the upstream graph from the targets,
-so every stage comes after everything it reads.
+so every stage comes after everything it reads. No targets means every stage
+declared ``default`` (opt-in stages run only when named).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ def registry(stages: Iterable[Stage]) -> dict[str, Stage]:
 
 
 def plan(reg: Mapping[str, Stage], targets: Sequence[str]) -> list[str]:
-    """Stages needed for ``targets`` (all stages when empty), upstream first."""
+    """Stages needed for ``targets`` (all default stages when empty), upstream first."""
     for t in targets:
         if t not in reg:
             raise PipelineError(f"unknown stage {t!r} (stages: {', '.join(reg)})")
@@ -47,7 +48,7 @@ def plan(reg: Mapping[str, Stage], targets: Sequence[str]) -> list[str]:
         visiting.discard(name)
         order.append(name)
 
-    for t in targets or list(reg):
+    for t in targets or [name for name, s in reg.items() if s.default]:
         visit(t)
     return order
 
@@ -55,7 +56,7 @@ def plan(reg: Mapping[str, Stage], targets: Sequence[str]) -> list[str]:
 def downstream(reg: Mapping[str, Stage], name: str) -> list[str]:
     """Stages that read ``name`` directly or indirectly, in plan order."""
     out: list[str] = []
-    for s in plan(reg, []):
+    for s in plan(reg, list(reg)):
         if s != name and any(u == name or u in out for u in reg[s].upstream):
             out.append(s)
     return out

@@ -94,6 +94,8 @@ class Stage:
 
     ``version`` is the stage's code version: bump it when a change to the code
     changes what the stage outputs for the same inputs and parameters.
+    ``default = False`` makes a stage opt-in: a run that names no stage leaves it
+    (and nothing else) out; naming it runs it with its upstream.
     """
 
     name: str
@@ -108,6 +110,7 @@ class Stage:
     log: LogFn | None = None
     doc: str = ""
     extra: Mapping[str, Any] = field(default_factory=dict)
+    default: bool = True
 
     def __post_init__(self) -> None:
         if (self.run is None) == (self.run_item is None):

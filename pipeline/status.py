@@ -22,7 +22,7 @@ def status(runner: Runner) -> dict[str, Any]:
     state = read_state(wh)
     corpus = runner.opts.corpus or (Path(state["corpus"]) if state.get("corpus") else None)
     try:
-        expected = runner.planned([], corpus) if corpus else {}
+        expected = runner.planned(list(runner.stages), corpus) if corpus else {}
         plan_error = None
     except PipelineError as exc:
         expected, plan_error = {}, str(exc)

@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import pytest
 
 from pipeline.errors import PipelineError
@@ -11,6 +13,15 @@ def test_plan_is_upstream_first_and_minimal():
     assert plan(reg, ["scale"]) == ["load", "scale"]
     assert plan(reg, []) == ["load", "scale", "sum"]
     assert plan(reg, ["sum", "load"]) == ["load", "scale", "sum"]
+
+
+def test_opt_in_stage_runs_only_when_named():
+    extra = replace(STAGES[2], name="extra", upstream=("scale",), default=False)
+    reg = registry(STAGES + (extra,))
+    assert plan(reg, []) == ["load", "scale", "sum"]
+    assert plan(reg, ["extra"]) == ["load", "scale", "extra"]
+    assert plan(reg, ["sum", "extra"]) == ["load", "scale", "sum", "extra"]
+    assert downstream(reg, "scale") == ["sum", "extra"]
 
 
 def test_unknown_stage_is_a_user_error():
