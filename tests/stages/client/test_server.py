@@ -1,0 +1,83 @@
+"""The local q2ded: it starts, its clock moves, and it never outlives its owner."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from stages.client.bspents import BspError, entity_lump, items, map_entities, spawn_points
+from stages.client.connection import Connection
+from stages.client.server import LocalServer, ServerError, query_status
+
+
+def _q2ded_pids() -> set[int]:
+    out = subprocess.run(["pgrep", "-x", "q2ded"], capture_output=True, text=True).stdout
+    return {int(p) for p in out.split()}
+
+
+def test_terminal_entities_from_the_lump(maps_dir):
+    ents = map_entities(maps_dir / "terminal.bsp")
+    raw = (maps_dir / "terminal.bsp").read_bytes()
+    # counted independently in the raw bytes: one "classname" pair per entity
+    assert len(spawn_points(ents)) == raw.count(b'"info_player_deathmatch"') == 8
+    assert len(items(ents)) == sum(raw.count(f'"{c}"'.encode()) for c in
+                                   ("ammo_shells", "ammo_rockets", "ammo_grenades", "ammo_cells",
+                                    "ammo_slugs", "weapon_machinegun", "weapon_rocketlauncher",
+                                    "weapon_bfg", "weapon_shotgun", "weapon_chaingun")) == 16
+    bfg = next(e for e in ents if e.classname == "weapon_bfg")
+    assert bfg.origin == (1344.0, -1632.0, 32.0) and bfg.pickup == "BFG10K"
+
+
+def test_bad_bsp_is_a_clear_error(tmp_path, maps_dir):
+    with pytest.raises(BspError, match="magic"):
+        entity_lump(b"NOPE" + bytes(200), "x.bsp")
+    data = bytearray((maps_dir / "terminal.bsp").read_bytes()[:400])
+    with pytest.raises(BspError, match=r"entity lump .* outside the file .*at byte 8"):
+        entity_lump(bytes(data), "cut.bsp")
+
+
+def test_server_starts_answers_and_its_clock_moves(q2ded, maps_dir):
+    with LocalServer(maps_dir / "terminal.bsp", timescale=5) as srv:
+        info = query_status(srv.port)
+        assert info["mapname"] == "terminal" and info["deathmatch"] == "1"
+        with Connection("127.0.0.1", srv.port) as c:
+            c.connect()
+            f0 = c.frame.serverframe
+            t0 = time.monotonic()
+            for _ in range(20):
+                c.next_frame()
+            rate = (c.frame.serverframe - f0) / (time.monotonic() - t0)
+        assert rate > 10  # frames per wall second: faster than real time at timescale 5
+        base = srv.basedir
+    assert not srv.running and not base.exists()
+
+
+def test_no_stray_server_on_errors_and_interrupts(q2ded, maps_dir):
+    before = _q2ded_pids()
+    with pytest.raises(KeyboardInterrupt):
+        with LocalServer(maps_dir / "terminal.bsp") as srv:
+            assert srv.running
+            raise KeyboardInterrupt
+    with pytest.raises(ServerError, match="no map file"):
+        LocalServer(maps_dir / "missing.bsp").start()
+    assert _q2ded_pids() <= before
+
+
+def test_a_killed_owner_takes_its_server_along(q2ded, maps_dir, tmp_path):
+    before = _q2ded_pids()
+    code = ("import os, sys; from stages.client.server import LocalServer; "
+            f"s = LocalServer({str(maps_dir / 'terminal.bsp')!r}); s.start(); "
+            "print(s.proc.pid, flush=True); os._exit(0)")  # no cleanup at all: like SIGKILL
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=Path(__file__).resolve().parents[3])
+    pid = int(out.stdout.split()[0])
+    for _ in range(50):
+        if not Path(f"/proc/{pid}").exists() or _q2ded_pids() <= before:
+            break
+        time.sleep(0.1)
+    assert _q2ded_pids() <= before, "q2ded outlived the process that started it"
