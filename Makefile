@@ -10,6 +10,7 @@ CORPUS  ?=
 WAREHOUSE ?= warehouse
 STAGE   ?=
 ARGS    ?=
+MAPS    ?= ../shared/maps
 STAGES  := ingest extract cluster graph model evaluate
 
 # `make lock` and `make test-oldest` resolve with uv, itself pinned, in a tools venv.
@@ -27,7 +28,7 @@ ifdef FORCE
 force_opt = --force
 endif
 
-.PHONY: all test bench view status gc clean lock test-latest test-oldest $(STAGES)
+.PHONY: all test bench view status gc clean lock test-latest test-oldest q2ded arena $(STAGES)
 
 all: $(VENV)/.ready
 	$(PIPE) run $(if $(CORPUS),--corpus $(CORPUS),--embedded) --warehouse $(WAREHOUSE) $(ARGS)
@@ -37,6 +38,15 @@ $(STAGES): $(VENV)/.ready
 
 test: $(VENV)/.ready
 	$(BIN)/python -m pytest $(ARGS)
+
+# A real Quake II server for the arena and its tests: Debian's yamagi-quake2-core from the
+# contrib component of this machine's archive (root; does nothing when it is installed).
+q2ded:
+	sh scripts/install-q2ded.sh
+
+# The models' bots in game (opt-in, never part of `make all`): Table 1 and humanness.
+arena: $(VENV)/.ready
+	$(PIPE) run arena --maps $(MAPS) $(corpus_opt) --warehouse $(WAREHOUSE) $(force_opt) $(ARGS)
 
 bench: $(VENV)/.ready
 	$(BIN)/python -m bench $(ARGS)

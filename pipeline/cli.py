@@ -62,11 +62,14 @@ def run(
     embedded: Annotated[bool, typer.Option(help="Use the embedded synthetic corpus.")] = False,
     wait: Annotated[float, typer.Option(help="Seconds to wait for another run's warehouse lock.")] = 0.0,
     quiet: Annotated[bool, typer.Option(help="No progress bars.")] = False,
+    maps: Annotated[Optional[Path], typer.Option(help="Folder of .bsp maps (the arena stage).")] = None,
 ) -> None:
     """Run stages, reusing every cached result whose inputs did not change.
 
     Example: pipeline run cluster --corpus ~/demos --set cluster.waypoints=1100
     """
+    if maps is not None:  # until the framework has named inputs: the arena's parameter
+        set_ = [*(set_ or []), f"arena.maps={maps.expanduser().resolve()}"]
     try:
         r = _runner(warehouse, corpus, set_, params, force, workers, executor, scheduler, quiet, wait)
         results = r.run(stage or [], embedded=embedded and corpus is None)
@@ -179,6 +182,47 @@ def synth(
     paths = write_corpus(out, demos=demos, seed=seed, frames=frames, workers=workers, fmt=format_,
                          compress=gzip)
     typer.echo(f"wrote {len(paths)} demos to {out}")
+
+
+@app.command()
+def play(
+    model_dir: Annotated[Path, typer.Argument(help="A model folder (warehouse/model/<version>/<map>).")],
+    server: Annotated[str, typer.Option(help="HOST:PORT of a protocol-34 Quake II server.")] = "127.0.0.1:27910",
+    name: Annotated[str, typer.Option(help="Player name.")] = "q2imitate",
+    seconds: Annotated[float, typer.Option(help="Game seconds to play.")] = 60.0,
+    record: Annotated[Optional[Path], typer.Option(help="Write what the bot receives as a .dm2.")] = None,
+    motion: Annotated[str, typer.Option(help="primitives | eq4 | direct")] = "primitives",
+) -> None:
+    """Play one bot driven by a model on a Quake II server.
+
+    It connects to whatever server it is given and plays there as a normal client:
+    point it only at servers you run or may play on.
+
+    Example: pipeline play warehouse/model/<version>/terminal --server 127.0.0.1:27910 --seconds 60
+    """
+    from stages.client.bot import BotParams
+    from stages.client.connection import ClientError
+    from stages.client.knowledge import beside_model
+    from stages.client.play import play_session
+
+    host, _, port_s = server.rpartition(":") if ":" in server else (server, "", "27910")
+    if not port_s.isdigit() or not 0 < int(port_s) < 65536 or not host:
+        _fail(PipelineError(f"--server {server!r}: expected HOST:PORT"))
+    if seconds <= 0:
+        _fail(PipelineError("--seconds must be > 0"))
+    try:
+        knowledge = beside_model(model_dir)
+        bot = BotParams(motion=motion)
+    except (OSError, ValueError, KeyError) as exc:
+        _fail(PipelineError(f"{model_dir}: not a model folder ({exc})"))
+    for note in knowledge.notes:
+        typer.echo(f"note: {note}", err=True)
+    try:
+        summary = play_session(knowledge, host, int(port_s), name=name, seconds=seconds,
+                               record=record, bot_params=bot)
+    except ClientError as exc:
+        _fail(exc)
+    typer.echo(json.dumps(summary))
 
 
 @app.command()

@@ -1,4 +1,8 @@
-"""The stages of the pipeline, in order. Each module defines ``STAGE``."""
+"""The stages of the pipeline, in order. Each module defines ``STAGE``.
+
+``arena`` is opt-in (``Stage.default = False``): it plays the models in a real
+server, so it runs only when named (``pipeline run arena --maps DIR``).
+"""
 
 from __future__ import annotations
 
@@ -6,13 +10,13 @@ from dataclasses import replace
 
 from pipeline.stage import Stage, lazy
 
-from . import cluster, evaluate, extract, graph, ingest, model
+from . import arena, cluster, evaluate, extract, graph, ingest, model
 
 # Each stage's recording lives apart from its computation (stages/views/), bound here
 # lazily, so that deciding what to run never imports rerun.
 STAGES: tuple[Stage, ...] = tuple(
     replace(m.STAGE, log=lazy(f"stages.views.{m.STAGE.name}", "log"))
-    for m in (ingest, extract, cluster, graph, model, evaluate)
+    for m in (ingest, extract, cluster, graph, model, evaluate, arena)
 )
 
 __all__ = ["STAGES"]

@@ -19,6 +19,9 @@ from pipeline.status import status
 
 pytestmark = pytest.mark.corpus
 
+#: what a run that names no stage runs (opt-in stages, the arena, only when named)
+DEFAULT = tuple(s for s in stages.STAGES if s.default)
+
 
 def runner(wh: Path, corpus: Path, sets=(), executor=ExecutorSpec("process", 2)) -> Runner:
     opts = RunOptions(warehouse=wh, corpus=corpus, sets=tuple(sets), params_file=REPO_PARAMS,
@@ -30,17 +33,17 @@ def runner(wh: Path, corpus: Path, sets=(), executor=ExecutorSpec("process", 2))
 def warehouse(tmp_path_factory, corpus_dir):
     wh = tmp_path_factory.mktemp("e2e") / "wh"
     results = runner(wh, corpus_dir).run([])
-    assert [r.state for r in results] == ["ran"] * len(stages.STAGES)
+    assert [r.state for r in results] == ["ran"] * len(DEFAULT)
     return wh, {r.name: r.version for r in results}
 
 
 def test_second_run_runs_nothing(warehouse, corpus_dir):
     wh, versions = warehouse
     again = runner(wh, corpus_dir).run([])
-    assert {r.name: r.state for r in again} == {s.name: "cached" for s in stages.STAGES}
+    assert {r.name: r.state for r in again} == {s.name: "cached" for s in DEFAULT}
     assert {r.name: r.version for r in again} == versions
     assert {s["name"]: s["state"] for s in status(runner(wh, corpus_dir))["stages"]} == \
-        {s.name: "fresh" for s in stages.STAGES}
+        {s.name: "fresh" if s.default else "missing" for s in stages.STAGES}
 
 
 def test_cluster_param_change_spares_ingest_and_extract(warehouse, corpus_dir):
@@ -63,7 +66,8 @@ def assert_recordings_ok(wh: Path, corpus: Path) -> None:
     A failed recording is only a warning in a user's run (the tables stand), so
     this is where a rerun-sdk change that breaks a view is caught.
     """
-    st = status(runner(wh, corpus))["stages"]
+    st = [s for s in status(runner(wh, corpus))["stages"] if s["state"] != "missing"]
+    assert {s["name"] for s in st} >= {s.name for s in DEFAULT}
     rerun = Path(sys.executable).with_name("rerun")
     for s in st:
         warnings = json.loads((Path(s["path"]) / "manifest.json").read_text())["warnings"]

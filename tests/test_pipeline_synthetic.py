@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-import stages
 from stages.demo.synth import write_corpus
 
-from .test_pipeline_e2e import assert_recordings_ok, runner
+from .test_pipeline_e2e import DEFAULT, assert_recordings_ok, runner
 
 
 @pytest.fixture(scope="module")
@@ -16,7 +15,7 @@ def synthetic(tmp_path_factory):
     write_corpus(corpus, demos=3, frames=600)
     wh = tmp_path_factory.mktemp("wh") / "wh"
     results = runner(wh, corpus).run([])
-    assert [r.state for r in results] == ["ran"] * len(stages.STAGES)
+    assert [r.state for r in results] == ["ran"] * len(DEFAULT)
     return wh, corpus
 
 

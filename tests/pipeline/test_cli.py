@@ -13,7 +13,7 @@ from pipeline.cli import app
 from pipeline.params import REPO_PARAMS, field_types, to_toml
 
 runner = CliRunner()
-COMMANDS = ["run", "status", "view", "gc", "synth", "params"]
+COMMANDS = ["run", "status", "view", "gc", "synth", "params", "play"]
 
 
 @pytest.mark.parametrize("cmd", COMMANDS)
@@ -52,6 +52,17 @@ def test_bad_inputs_get_one_line(tmp_path):
                    f"{stage}.{param}: expected an integer")
     one_line_error(["run", "--set", "oops"], tmp_path, "expected STAGE.PARAM=VALUE")
     one_line_error(["view", "cluster"], tmp_path, "no recording of cluster")
+
+
+def test_play_bad_inputs_get_one_line(tmp_path):
+    def one_line(args, match):
+        res = runner.invoke(app, ["play", *args])
+        lines = [ln for ln in res.output.splitlines() if ln.strip()]
+        assert res.exit_code == 2 and len(lines) == 1 and match in lines[0], res.output
+
+    one_line([str(tmp_path), "--server", "localhost:99999"], "expected HOST:PORT")
+    one_line([str(tmp_path), "--seconds", "0"], "--seconds must be > 0")
+    one_line([str(tmp_path / "nope")], "not a model folder")
 
 
 def test_params_toml_lists_every_default():

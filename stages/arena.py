@@ -1,0 +1,179 @@
+"""``arena``: the models' bots in a real Quake II server, the 2004 paper's Table 1 in game.
+
+Opt-in (``pipeline run arena --maps DIR``, ``make arena``; never in a default
+run). For every map that has both a model (``model`` stage) and a ``.bsp`` in
+the maps folder it starts a local ``q2ded`` (``stages.client.server``: 127.0.0.1,
+a free port, stopped on every exit path), connects one bot
+(``stages.client.bot``) and runs the protocol of ``stages.client.table1``:
+tasks (the humans' pickup sequences on the map, else single items), each from
+``spawns`` different deathmatch spawn points, ``limit_s`` of game time per
+run. Every run is one bot life, recorded as ``demos/<map>-run<NNN>-...dm2`` in
+the version folder and read back with the ingest decoder (``demo_status``).
+
+Tables (``schemas/arena.py``): ``runs`` (one row per run: task, goal items,
+spawn, solved, time, moves, why it failed, the demo), ``humanness`` (KS and
+W1 distances between the bots' and the humans' speed, yaw rate, pitch, jump
+rate and time between pickups, ``stages.humanness``) and ``paths``.
+
+Speed: the server runs ``timescale`` times faster than real time (yquake2
+8.20's clock barely moves at 1 on these machines: ``stages.client.server``);
+game time is what the tables report; ``max_minutes`` bounds the wall clock of
+the whole stage (runs not started by then are reported missing).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import polars as pl
+import pyarrow as pa
+
+from pipeline.errors import PipelineError
+from pipeline.stage import Stage
+from schemas import arena as schema
+
+from . import humanness
+from .client import bspents, table1
+from .client.bot import MOTIONS, BotParams
+from .client.connection import ClientError
+from .client.knowledge import from_tables
+from .client.server import ServerError, available
+from .demo.reader import read_demo
+from .model import MODEL_JSON, load
+
+FRAME_COLS = ["demo_id", "frame", "time_s", "valid", "pm_type", "origin_x", "origin_y", "origin_z",
+              "velocity_x", "velocity_y", "velocity_z", "yaw", "pitch"]
+
+
+@dataclass(frozen=True)
+class Params:
+    """``maps``: the folder of ``.bsp`` files (``--maps DIR``); the rest: see the module docstring."""
+
+    maps: str = ""
+    spawns: int = 4
+    max_tasks: int = 5
+    max_goals: int = 3
+    limit_s: float = 60.0
+    stuck_s: float = 10.0
+    item_respawn_s: float = 30.0
+    timescale: float = 5.0
+    max_minutes: float = 20.0
+    motion: str = "primitives"
+    approach_qu: float = 160.0
+    situation_scale: float = 100.0
+
+    def __post_init__(self) -> None:
+        if self.motion not in MOTIONS:
+            raise ValueError(f"motion must be one of {MOTIONS}")
+        if self.spawns < 1 or self.limit_s <= 0 or self.timescale <= 0:
+            raise ValueError("spawns >= 1, limit_s > 0 and timescale > 0")
+
+
+def find_maps(folder: Path) -> dict[str, Path]:
+    """``map name -> .bsp`` of a maps folder (names lower-case, as servers use them)."""
+    return {p.stem.lower(): p for p in sorted(folder.glob("*.bsp"))}
+
+
+def _human(ctx, map_name: str) -> tuple[pl.DataFrame, pl.DataFrame]:
+    """The humans' frames and pickup events on ``map_name`` (ingest tables)."""
+    demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "map"]))
+    ids = demos.filter(pl.col("map") == map_name)["demo_id"]
+    frames = pl.from_arrow(ctx.table("ingest", "frames", columns=FRAME_COLS)).filter(
+        pl.col("demo_id").is_in(ids.to_list()))
+    events = pl.from_arrow(ctx.table("ingest", "events", columns=["demo_id", "frame", "kind", "item"]))
+    events = events.filter(pl.col("demo_id").is_in(ids.to_list()) & (pl.col("kind") == "pickup"))
+    return frames, events
+
+
+def _tasks(items, k, frames: pl.DataFrame, events: pl.DataFrame, p: Params) -> list[table1.Task]:
+    pick = events.join(frames.select("demo_id", "frame", "time_s", pl.col("origin_x").alias("x"),
+                                     pl.col("origin_y").alias("y"), pl.col("origin_z").alias("z")),
+                       on=["demo_id", "frame"], how="inner")
+    starts = frames.group_by("demo_id").agg(pl.col("time_s").min().alias("start_s"))
+    tasks = table1.human_tasks(items, pick.join(starts, on="demo_id"), p.max_goals, p.max_tasks) \
+        if len(pick) else []
+    return tasks or table1.item_tasks(items, k.waypoints, p.max_tasks)
+
+
+def _ingest_demos(ctx, folder: Path, runs: list[dict]) -> tuple[pl.DataFrame, pl.DataFrame]:
+    """Copy each life's demo into the version folder and decode it like any corpus demo."""
+    frames, events = [], []
+    for r in runs:
+        path = folder / r["demo"]
+        if not path.is_file():
+            r.update(demo=None, demo_status="missing", demo_frames=0)
+            continue
+        ctx.write_file(f"demos/{path.name}", path.read_bytes())
+        t = read_demo(path)
+        r.update(demo=f"demos/{path.name}", demo_status=t["demos"]["status"][0].as_py(),
+                 demo_frames=t["frames"].num_rows)
+        frames.append(pl.from_arrow(t["frames"]).select(FRAME_COLS))
+        events.append(pl.from_arrow(t["events"]).select("demo_id", "frame", "kind", "item"))
+    return (pl.concat(frames) if frames else pl.DataFrame(),
+            pl.concat(events) if events else pl.DataFrame())
+
+
+def run(ctx, params: Params) -> dict[str, pa.Table]:
+    if not params.maps:
+        raise PipelineError("arena needs a maps folder: pipeline run arena --maps DIR")
+    folder = Path(params.maps)
+    if not folder.is_dir():
+        raise PipelineError(f"arena: maps folder {folder} does not exist")
+    why = available()
+    if why:
+        raise PipelineError(f"arena: {why}")
+    bsps = find_maps(folder)
+    model_dir = Path(ctx.files("model"))
+    models = {d.name.lower(): d for d in sorted(model_dir.iterdir()) if (d / MODEL_JSON).is_file()}
+    maps = sorted(set(bsps) & set(models))
+    for m in sorted(set(models) - set(bsps)):
+        ctx.warn(f"arena: map {m} has a model but no {m}.bsp in {folder}")
+    prim = pl.from_arrow(ctx.table("extract", "primitives"))
+    sits = pl.from_arrow(ctx.table("cluster", "situations"))
+    states = pl.from_arrow(ctx.table("cluster", "states"))
+    deadline = time.monotonic() + params.max_minutes * 60.0
+    bot = BotParams(motion=params.motion, approach_qu=params.approach_qu)
+    runs, paths, scores = [], [], []
+    for m in maps:
+        k = from_tables(load(models[m]), m, prim, sits, states, params.situation_scale)
+        ents = bspents.map_entities(bsps[m])
+        spawns, items = bspents.spawn_points(ents), bspents.items(ents)
+        frames, events = _human(ctx, m)
+        tasks = _tasks(items, k, frames, events, params)
+        if not tasks or not spawns:
+            ctx.warn(f"arena: map {m} has {len(tasks)} tasks and {len(spawns)} spawn points: skipped")
+            continue
+        with tempfile.TemporaryDirectory(prefix="q2imitate-arena-") as tmp:
+            try:
+                res = table1.play_map(
+                    m, bsps[m], k, tasks, spawns, items, Path(tmp), n_spawns=params.spawns,
+                    limit_s=params.limit_s, stuck_s=params.stuck_s,
+                    item_respawn_s=params.item_respawn_s, timescale=params.timescale, bot=bot,
+                    deadline=deadline, model_name=f"{model_dir.name}/{m}")
+            except (ClientError, ServerError) as exc:
+                ctx.warn(f"arena: map {m}: {exc}")
+                continue
+            bot_frames, bot_events = _ingest_demos(ctx, Path(tmp), res.runs)
+        for note in (*k.notes, *res.notes):
+            ctx.warn(f"arena: {note}")
+        runs += res.runs
+        paths += res.paths
+        if len(bot_frames):
+            scores += humanness.distances(m, humanness.features(bot_frames, bot_events),
+                                          humanness.features(frames, events))
+    return {"runs": _table(runs, schema.RUNS), "humanness": _table(scores, schema.HUMANNESS),
+            "paths": _table(paths, schema.PATHS)}
+
+
+def _table(rows: list[dict], sch: pa.Schema) -> pa.Table:
+    if not rows:
+        return sch.empty_table()
+    return pa.Table.from_pylist([{n: r.get(n) for n in sch.names} for r in rows], schema=sch)
+
+
+STAGE = Stage(name="arena", version="1", params=Params, outputs=schema.TABLES,
+              upstream=("ingest", "extract", "cluster", "model"), run=run, default=False,
+              doc="the models' bots in a real q2ded: Table 1 in game, humanness")

@@ -1,0 +1,183 @@
+"""The arena: humanness measures, the spawn schedule, the bot's choices, and the stage in game."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import polars as pl
+import pytest
+
+import stages
+from pipeline.plan import plan, registry
+from pipeline.params import REPO_PARAMS
+from pipeline.runner import RunOptions, Runner
+from schemas.arena import HUMANNESS_METRICS
+from stages import humanness
+from stages.client.bot import Bot, BotParams, Perception
+from stages.client.bspents import MapEntity
+from stages.client.knowledge import Knowledge
+from stages.client.table1 import Schedule, Task, item_tasks, spawn_index
+from stages.potential_field import Step
+
+
+def test_arena_is_opt_in():
+    reg = registry(stages.STAGES)
+    assert "arena" not in plan(reg, [])
+    assert plan(reg, ["arena"])[-1] == "arena" and "evaluate" not in plan(reg, ["arena"])
+
+
+def _frames(vx, vy, vz, yaw, pitch, demo="d"):
+    n = len(vx)
+    return pl.DataFrame({"demo_id": [demo] * n, "frame": list(range(1, n + 1)), "valid": [True] * n,
+                         "pm_type": [0] * n, "velocity_x": vx, "velocity_y": vy, "velocity_z": vz,
+                         "yaw": yaw, "pitch": pitch}, schema_overrides={
+        c: pl.Float64 for c in ("velocity_x", "velocity_y", "velocity_z", "yaw", "pitch")})
+
+
+def test_humanness_features_by_hand():
+    f = _frames([300, 0, 0, 0], [0, 400, 0, 0], [0, 0, 270, 0], [0, 90, -170, -170], [1, 2, 3, 4])
+    x = humanness.features(f, pl.DataFrame({"demo_id": ["d"] * 3, "frame": [1, 31, 101],
+                                            "kind": ["pickup"] * 3, "item": ["a", "b", "c"]}))
+    assert x["speed"].tolist() == [300, 400, 0, 0]
+    # yaw 0 -> 90 -> -170 (a 100 degree turn the short way) -> -170, per 0.1 s
+    assert np.allclose(x["yaw_rate"], [900, 1000, 0])
+    assert x["pitch"].tolist() == [1, 2, 3, 4]
+    assert x["jump_rate"].size == 0  # 4 frames: no full 10-s window
+    assert np.allclose(x["pickup_interval"], [3.0, 7.0])
+
+
+def test_humanness_distances():
+    rng = np.random.default_rng(0)
+    h = {m: rng.normal(0, 1, 500) for m in HUMANNESS_METRICS}
+    same = humanness.distances("m", h, h)
+    assert [r["metric"] for r in same] == list(HUMANNESS_METRICS)
+    assert all(r["ks"] == 0 and r["w1"] == 0 for r in same)
+    shifted = humanness.distances("m", {m: v + 2.0 for m, v in h.items()}, h)
+    assert all(abs(r["w1"] - 2.0) < 1e-9 for r in shifted)  # W1 of a shift is the shift
+    empty = humanness.distances("m", {m: np.zeros(0) for m in h}, h)
+    assert all(r["ks"] is None and r["n_bot"] == 0 for r in empty)
+
+
+def _item(cls, x, y, z=0.0):
+    return MapEntity(cls, float(x), float(y), float(z), 0.0, 0)
+
+
+def test_schedule_spreads_tasks_over_spawns_and_waits_for_items():
+    shells, gun = _item("ammo_shells", 0, 0), _item("weapon_shotgun", 500, 0)
+    tasks = [Task(0, "item", (shells,)), Task(1, "item", (gun,))]
+    s = Schedule(tasks, spawns=2, item_respawn_s=30)
+    assert s.pick(0, 0.0).task == 0
+    s.ran(tasks[0], 0)
+    s.picked_up([shells, gun], "Shells", np.array([10.0, 0, 0]), now_s=5.0)
+    assert s.pick(0, 6.0).task == 1  # task 0 already ran from spawn 0
+    assert s.pick(1, 6.0).task == 1  # the fewest runs first
+    s.ran(tasks[1], 1)
+    assert s.pick(1, 20.0) is None  # task 0 waits for the shells (back 30 s after 5 s)
+    assert s.pick(1, 36.0).task == 0
+    s.ran(tasks[0], 1)
+    s.ran(tasks[1], 0)
+    assert s.finished() and s.pick(-1, 0.0) is None
+
+
+def test_item_tasks_nearest_to_the_waypoints_first_and_spawn_matching():
+    far, near = _item("ammo_cells", 1000, 0), _item("ammo_slugs", 60, 0)
+    tasks = item_tasks([far, near], np.array([[0.0, 0, 0], [50, 0, 0]]), max_tasks=1)
+    assert [t.goals for t in tasks] == [(near,)]
+    spawns = [_item("info_player_deathmatch", 0, 0), _item("info_player_deathmatch", 300, 0)]
+    assert spawn_index(spawns, np.array([298.0, 10, 24])) == 1
+    assert spawn_index(spawns, np.array([150.0, 0, 0])) == -1
+
+
+class LineField:
+    """A field on a line of waypoints 0..n-1, 100 qu apart: always the next one."""
+
+    def __init__(self, n=5):
+        self.coords_ = np.array([[100.0 * i, 0, 0] for i in range(n)])
+        self.calls = []
+
+    def reset(self):
+        self.calls.clear()
+
+    def step(self, node, situation):
+        self.calls.append((node, situation))
+        return Step(min(node + 1, len(self.coords_) - 1), "")
+
+
+def _bot(motion="primitives"):
+    field = LineField()
+    model = SimpleNamespace(potential_field=field, policy=None)
+    prims = np.array([[0.0, 0, 300, 0, 0],     # run straight
+                      [30.0, 0, 100, 0, 0],    # turn left while walking
+                      [-30.0, 0, 100, 0, 0],   # turn right
+                      [0.0, 0, 0, 0, 0]])      # stand
+    k = Knowledge(model, "line", field.coords_, primitives=prims,
+                  situation_ids=np.array([0, 1]), situation_items=[],
+                  situation_vectors=np.array([[1.0, 0.0], [0.3, 0.0]]))
+    return Bot(k, BotParams(motion=motion)), field
+
+
+def _me(x, y, yaw, health=100, frame=1):
+    return Perception(frame, np.array([x, y, 0.0]), np.zeros(3), 0.0, yaw, (0, 0, 0), 0, health, 0, None)
+
+
+def test_bot_follows_the_field_with_the_nearest_primitive_and_replans_on_damage():
+    bot, field = _bot()
+    bot.observe(_me(0, 0, yaw=0))  # on waypoint 0, facing waypoint 1
+    assert bot.target == 1 and bot.situation == 0
+    cmd = bot.command()
+    assert cmd.primitive == 0 and cmd.forward == 300 and cmd.yaw == 0
+    bot.observe(_me(10, 100, yaw=0))  # the target is to the right (the bot keeps its own view)
+    assert bot.command().primitive == 2
+    n = len(field.calls)
+    bot.observe(_me(20, 0, yaw=0, health=30))  # damage: another situation, a new step at once
+    assert bot.situation == 1 and len(field.calls) == n + 1 and field.calls[-1][1] == 1
+
+
+def test_bot_jumps_when_it_does_not_move():
+    bot, _ = _bot("direct")
+    ups = []
+    for i in range(6):
+        bot.observe(_me(5, 0, yaw=0, frame=i))
+        ups.append(bot.command().up)
+    assert max(ups) > 0 and bot.log.jumps >= 1
+
+
+def _q2ded() -> set[str]:
+    return set(subprocess.run(["pgrep", "-x", "q2ded"], capture_output=True, text=True).stdout.split())
+
+
+def test_arena_stage_in_game(q2ded, corpus_dir, maps_dir, tmp_path):
+    """terminal's guide demo -> model -> 1 task from 4 spawn points, a few seconds each."""
+    before = _q2ded()
+    corpus = tmp_path / "corpus"
+    corpus.mkdir()
+    shutil.copy(corpus_dir / "aqtion-jumping-guide.dm2", corpus)
+    sets = [f"arena.maps={maps_dir}", "arena.max_tasks=1", "arena.limit_s=4", "arena.stuck_s=3",
+            "arena.max_minutes=5"]
+    opts = RunOptions(warehouse=tmp_path / "wh", corpus=corpus, sets=tuple(sets),
+                      params_file=REPO_PARAMS, quiet=True)
+    results = Runner(stages.STAGES, opts, echo=lambda s: None).run(["arena"])
+    assert results[-1].name == "arena" and results[-1].state == "ran"
+    folder = tmp_path / "wh" / "arena" / results[-1].version
+    runs = pl.read_parquet(folder / "runs.parquet")
+    assert runs["map"].unique().to_list() == ["terminal"] and len(runs) == 4
+    assert runs["spawn"].n_unique() == 4 and (runs["spawn"] >= 0).all()
+    assert (runs["demo_status"] == "ok").all() and (runs["demo_frames"] > 20).all()
+    assert all((folder / d).is_file() for d in runs["demo"])
+    assert (runs["moves"] > 0).all() and runs["ended"].is_in(["solved", "stuck", "time limit", "died"]).all()
+    hum = pl.read_parquet(folder / "humanness.parquet")
+    assert hum["metric"].to_list() == list(HUMANNESS_METRICS) and (hum["map"] == "terminal").all()
+    assert hum.filter(pl.col("metric") == "speed")["ks"][0] is not None
+    assert _q2ded() <= before, "a q2ded outlived the stage"
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert not [w for w in manifest["warnings"] if w.startswith("recording failed")]
+    rerun = Path(sys.executable).with_name("rerun")
+    res = subprocess.run([str(rerun), "rrd", "verify", str(folder / "arena.rrd")], capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
