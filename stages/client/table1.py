@@ -28,7 +28,7 @@ import polars as pl
 
 from .bot import Bot, BotParams, Goal
 from .bspents import MapEntity
-from .connection import Connection
+from .connection import ClientError, Connection
 from .knowledge import Knowledge
 from .play import Life, Player
 from .server import LocalServer
@@ -168,49 +168,63 @@ def play_map(map_name: str, bsp: Path, k: Knowledge, tasks: list[Task], spawns: 
     """Every task from ``n_spawns`` spawn points on a fresh local server (see the module docstring)."""
     sched = Schedule(tasks, n_spawns, item_respawn_s)
     out = MapResult([], [], [])
-    wasted, max_wasted = 0, 6 * max(len(tasks), 1) * n_spawns
     with LocalServer(bsp, timescale=timescale) as srv, \
             Connection("127.0.0.1", srv.port, name=f"q2imitate-{map_name}") as conn:
-        conn.connect()
-        player = Player(conn, Bot(k, bot))
-        me = player.wait_alive()
-        while not sched.finished():
-            if time.monotonic() > deadline:
-                out.notes.append(f"{map_name}: wall-clock budget spent with "
-                                 f"{sum(sched.spawns - len(sched.done.get(t.task, ())) for t in tasks)} "
-                                 "runs left")
-                break
-            now = me.serverframe * 0.1
-            sp = spawn_index(spawns, me.origin)
-            task = sched.pick(sp, now)
-            if task is None:
-                wasted += 1
-                if wasted > max_wasted:
-                    out.notes.append(f"{map_name}: {wasted} lives without a runnable task; stopped")
-                    break
-                me = player.respawn()
-                continue
-            run = len(out.runs)
-            demo = demo_dir / f"{map_name}-run{run:03d}-task{task.task}-sp{sp}.dm2"
-            t0 = time.monotonic()
-            life = player.live(task.as_goals(), limit_s, stuck_s, record=demo)
-            sched.ran(task, sp)
-            for t, name, x, y, z in life.pickups:
-                sched.picked_up(items, name, np.array([x, y, z]), now + t)
-            out.runs.append({
-                "map": map_name, "run": run, "task": task.task, "task_source": task.source,
-                "goal_items": [e.classname for e in task.goals], "spawn": sp,
-                "spawn_x": life.spawn[0], "spawn_y": life.spawn[1], "spawn_z": life.spawn[2],
-                "model": model_name, "motion": bot.motion, "solved": life.solved,
-                "goals_reached": life.goals_reached, "time_s": life.time_s, "human_s": task.human_s,
-                "moves": life.moves, "frames": life.frames, "ended": life.ended,
-                "reason": failure_reason(life, task, k, bot.approach_qu),
-                "off_graph_qu": life.log.off_graph_qu, "pickups": [p[1] for p in life.pickups],
-                "demo": demo.name, "wall_s": time.monotonic() - t0})
-            out.paths += [{"map": map_name, "run": run, "time_s": t, "x": x, "y": y, "z": z,
-                           "yaw": yaw, "pitch": pitch} for t, x, y, z, yaw, pitch in life.path]
-            me = player.respawn()
+        try:
+            conn.connect()
+            wasted = _runs(Player(conn, Bot(k, bot)), sched, out, map_name, spawns, items, demo_dir,
+                           limit_s, stuck_s, deadline, model_name, k, bot)
+        except ClientError as exc:  # the runs so far stand; the server is stopped all the same
+            out.notes.append(f"{map_name}: the connection failed after {len(out.runs)} runs: {exc}")
+            wasted = 0
     if wasted:
         out.notes.append(f"{map_name}: {wasted} lives respawned without a run (spawn already "
                          "used by every open task, or items not back yet)")
     return out
+
+
+def _runs(player: Player, sched: Schedule, out: MapResult, map_name: str, spawns, items,
+          demo_dir: Path, limit_s: float, stuck_s: float, deadline: float, model_name: str,
+          k: Knowledge, bot: BotParams) -> int:
+    """Lives until every task ran from enough spawns (or the budget is spent); returns the
+    lives respawned without a run."""
+    tasks = sched.tasks
+    wasted, max_wasted = 0, 6 * max(len(tasks), 1) * sched.spawns
+    me = player.wait_alive()
+    while not sched.finished():
+        if time.monotonic() > deadline:
+            out.notes.append(f"{map_name}: wall-clock budget spent with "
+                             f"{sum(sched.spawns - len(sched.done.get(t.task, ())) for t in tasks)} "
+                             "runs left")
+            break
+        now = me.serverframe * 0.1
+        sp = spawn_index(spawns, me.origin)
+        task = sched.pick(sp, now)
+        if task is None:
+            wasted += 1
+            if wasted > max_wasted:
+                out.notes.append(f"{map_name}: {wasted} lives without a runnable task; stopped")
+                break
+            me = player.respawn()
+            continue
+        run = len(out.runs)
+        demo = demo_dir / f"{map_name}-run{run:03d}-task{task.task}-sp{sp}.dm2"
+        t0 = time.monotonic()
+        life = player.live(task.as_goals(), limit_s, stuck_s, record=demo)
+        sched.ran(task, sp)
+        for t, name, x, y, z in life.pickups:
+            sched.picked_up(items, name, np.array([x, y, z]), now + t)
+        out.runs.append({
+            "map": map_name, "run": run, "task": task.task, "task_source": task.source,
+            "goal_items": [e.classname for e in task.goals], "spawn": sp,
+            "spawn_x": life.spawn[0], "spawn_y": life.spawn[1], "spawn_z": life.spawn[2],
+            "model": model_name, "motion": bot.motion, "solved": life.solved,
+            "goals_reached": life.goals_reached, "time_s": life.time_s, "human_s": task.human_s,
+            "moves": life.moves, "frames": life.frames, "ended": life.ended,
+            "reason": failure_reason(life, task, k, bot.approach_qu),
+            "off_graph_qu": life.log.off_graph_qu, "pickups": [p[1] for p in life.pickups],
+            "demo": demo.name, "wall_s": time.monotonic() - t0})
+        out.paths += [{"map": map_name, "run": run, "time_s": t, "x": x, "y": y, "z": z,
+                       "yaw": yaw, "pitch": pitch} for t, x, y, z, yaw, pitch in life.path]
+        me = player.respawn()
+    return wasted

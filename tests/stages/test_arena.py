@@ -152,19 +152,27 @@ def _q2ded() -> set[str]:
     return set(subprocess.run(["pgrep", "-x", "q2ded"], capture_output=True, text=True).stdout.split())
 
 
-def test_arena_stage_in_game(q2ded, corpus_dir, maps_dir, tmp_path):
+@pytest.fixture(scope="module")
+def arena_run(q2ded, corpus_dir, maps_dir, tmp_path_factory):
     """terminal's guide demo -> model -> 1 task from 4 spawn points, a few seconds each."""
     before = _q2ded()
-    corpus = tmp_path / "corpus"
+    tmp = tmp_path_factory.mktemp("arena")
+    corpus = tmp / "corpus"
     corpus.mkdir()
     shutil.copy(corpus_dir / "aqtion-jumping-guide.dm2", corpus)
     sets = [f"arena.maps={maps_dir}", "arena.max_tasks=1", "arena.limit_s=4", "arena.stuck_s=3",
             "arena.max_minutes=5"]
-    opts = RunOptions(warehouse=tmp_path / "wh", corpus=corpus, sets=tuple(sets),
+    opts = RunOptions(warehouse=tmp / "wh", corpus=corpus, sets=tuple(sets),
                       params_file=REPO_PARAMS, quiet=True)
     results = Runner(stages.STAGES, opts, echo=lambda s: None).run(["arena"])
+    assert _q2ded() <= before, "a q2ded outlived the stage"
+    return tmp / "wh", results
+
+
+def test_arena_stage_in_game(arena_run):
+    wh, results = arena_run
     assert results[-1].name == "arena" and results[-1].state == "ran"
-    folder = tmp_path / "wh" / "arena" / results[-1].version
+    folder = wh / "arena" / results[-1].version
     runs = pl.read_parquet(folder / "runs.parquet")
     assert runs["map"].unique().to_list() == ["terminal"] and len(runs) == 4
     assert runs["spawn"].n_unique() == 4 and (runs["spawn"] >= 0).all()
@@ -174,10 +182,30 @@ def test_arena_stage_in_game(q2ded, corpus_dir, maps_dir, tmp_path):
     hum = pl.read_parquet(folder / "humanness.parquet")
     assert hum["metric"].to_list() == list(HUMANNESS_METRICS) and (hum["map"] == "terminal").all()
     assert hum.filter(pl.col("metric") == "speed")["ks"][0] is not None
-    assert _q2ded() <= before, "a q2ded outlived the stage"
     manifest = json.loads((folder / "manifest.json").read_text())
     assert not [w for w in manifest["warnings"] if w.startswith("recording failed")]
     rerun = Path(sys.executable).with_name("rerun")
     res = subprocess.run([str(rerun), "rrd", "verify", str(folder / "arena.rrd")], capture_output=True,
                          text=True, timeout=120)
     assert res.returncode == 0, res.stderr
+
+
+def test_pipeline_play_on_a_local_server(arena_run, maps_dir, tmp_path):
+    from typer.testing import CliRunner
+
+    from pipeline.cli import app
+    from stages.client.server import LocalServer
+
+    wh, results = arena_run
+    model = next(r for r in results if r.name == "model")
+    folder = wh / "model" / model.version / "terminal"
+    with LocalServer(maps_dir / "terminal.bsp", timescale=5) as srv:
+        res = CliRunner().invoke(app, ["play", str(folder), "--server", f"127.0.0.1:{srv.port}",
+                                       "--seconds", "5", "--record", str(tmp_path / "play.dm2")])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.output.strip().splitlines()[-1])
+    assert summary["game_s"] >= 5 and summary["lives"] >= 1
+    from stages.demo.reader import read_demo
+
+    t = read_demo(tmp_path / "play.dm2")
+    assert t["demos"]["status"][0].as_py() == "ok" and t["frames"].num_rows >= 45
