@@ -209,3 +209,33 @@ def test_pipeline_play_on_a_local_server(arena_run, maps_dir, tmp_path):
 
     t = read_demo(tmp_path / "play.dm2")
     assert t["demos"]["status"][0].as_py() == "ok" and t["frames"].num_rows >= 45
+
+
+def test_sigint_mid_arena_leaves_no_server(arena_run, maps_dir):
+    """Ctrl-C while the bots play: the pipeline stops and takes its q2ded along."""
+    import signal
+    import time
+
+    wh, _ = arena_run
+    before = _q2ded()
+    cmd = [str(Path(sys.executable).with_name("pipeline")), "run", "arena", "--maps", str(maps_dir),
+           "--warehouse", str(wh), "--quiet", "--force", "--set", "arena.max_tasks=1",
+           "--set", "arena.limit_s=30"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 60
+        while not (_q2ded() - before) and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.2)
+        assert _q2ded() - before, "the arena never started its server"
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    for _ in range(30):
+        if _q2ded() <= before:
+            break
+        time.sleep(0.1)
+    assert _q2ded() <= before, "q2ded outlived an interrupted arena"
+    assert proc.returncode != 0
