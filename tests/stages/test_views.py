@@ -373,7 +373,7 @@ def corpus_chain(tmp_path_factory, corpus_dir):
     q2dm1 = [p for p in sorted(corpus_dir.glob("*.*2"))
              if p.name in {"libq2-test.dm2", "q2demo-test10.dm2", "qase-q2dm1.dm2", "q2demo-test.mvd2"}]
     tables, files, summaries = {}, {}, {}
-    for st in STAGES:
+    for st in (s for s in STAGES if s.default):  # the arena plays in a server: test_arena.py
         params = st.default_params()
         ctx = MemoryContext(tables, files)
         if st.run_item is not None:
