@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -72,12 +73,14 @@ def test_a_killed_owner_takes_its_server_along(q2ded, maps_dir, tmp_path):
     before = _q2ded_pids()
     code = ("import os, sys; from stages.client.server import LocalServer; "
             f"s = LocalServer({str(maps_dir / 'terminal.bsp')!r}); s.start(); "
-            "print(s.proc.pid, flush=True); os._exit(0)")  # no cleanup at all: like SIGKILL
+            "print(s.proc.pid, s.basedir, flush=True); os._exit(0)")  # no cleanup: like SIGKILL
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                          cwd=Path(__file__).resolve().parents[3])
-    pid = int(out.stdout.split()[0])
+    pid, basedir = out.stdout.split()[:2]
+    pid = int(pid)
     for _ in range(50):
         if not Path(f"/proc/{pid}").exists() or _q2ded_pids() <= before:
             break
         time.sleep(0.1)
     assert _q2ded_pids() <= before, "q2ded outlived the process that started it"
+    shutil.rmtree(basedir)  # the temporary basedir is the one thing a killed owner leaves
