@@ -183,6 +183,36 @@ def synth(
 
 
 @app.command()
+def play(
+    model_dir: Annotated[Path, typer.Argument(help="A model folder (warehouse/model/<version>/<map>).")],
+    server: Annotated[str, typer.Option(help="HOST:PORT of a protocol-34 Quake II server.")] = "127.0.0.1:27910",
+    name: Annotated[str, typer.Option(help="Player name.")] = "q2imitate",
+    seconds: Annotated[float, typer.Option(help="Game seconds to play.")] = 60.0,
+    record: Annotated[Optional[Path], typer.Option(help="Write what the bot receives as a .dm2.")] = None,
+    motion: Annotated[str, typer.Option(help="primitives | eq4 | direct")] = "primitives",
+) -> None:
+    """Play one bot driven by a model on a Quake II server.
+
+    It connects to whatever server it is given and plays there as a normal client:
+    point it only at servers you run or may play on.
+
+    Example: pipeline play warehouse/model/<version>/terminal --server 127.0.0.1:27910 --seconds 60
+    """
+    host, _, port_s = server.rpartition(":") if ":" in server else (server, "", "27910")
+    if not port_s.isdigit() or not 0 < int(port_s) < 65536 or not host:
+        _fail(PipelineError(f"--server {server!r}: expected HOST:PORT"))
+    if seconds <= 0:
+        _fail(PipelineError("--seconds must be > 0"))
+    try:
+        summary = _stages().play(model_dir, host, int(port_s), name=name, seconds=seconds,
+                                 record=record, motion=motion,
+                                 note=lambda msg: typer.echo(f"note: {msg}", err=True))
+    except ValueError as exc:
+        _fail(exc)
+    typer.echo(json.dumps(summary))
+
+
+@app.command()
 def params(
     params_file: Annotated[Optional[Path], typer.Option("--params", help="Parameter file to read.")] = None,
     defaults: Annotated[bool, typer.Option(help="Print params.toml text with every default.")] = False,

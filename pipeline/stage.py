@@ -117,6 +117,8 @@ class Stage:
 
     ``version`` is the stage's code version: bump it when a change to the code
     changes what the stage outputs for the same inputs and parameters.
+    ``default = False`` makes a stage opt-in: a run that names no stage leaves it
+    (and nothing else) out; naming it runs it with its upstream.
     """
 
     name: str
@@ -133,6 +135,7 @@ class Stage:
     inputs: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     view_reads: tuple[str, ...] = ()
     doc: str = ""
+    default: bool = True  # False: runs only when named (an opt-in stage, e.g. a slow one)
 
     def __post_init__(self) -> None:
         if (self.run is None) == (self.run_item is None):

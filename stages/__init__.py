@@ -1,4 +1,8 @@
-"""The stages of the pipeline, in order. Each module defines ``STAGE``."""
+"""The stages of the pipeline, in order. Each module defines ``STAGE``.
+
+``arena`` is opt-in (``Stage.default = False``): it plays the models in a real
+server, so it runs only when named (``pipeline run arena --maps DIR``).
+"""
 
 from __future__ import annotations
 
@@ -6,16 +10,16 @@ from dataclasses import replace
 
 from pipeline.stage import Stage, lazy
 
-from . import cluster, evaluate, extract, graph, ingest, model, world
+from . import arena, cluster, evaluate, extract, graph, ingest, model, world
 
 # Each stage's recording lives apart from its computation (stages/views/), bound here
 # lazily, so that deciding what to run never imports rerun.
 STAGES: tuple[Stage, ...] = tuple(
     replace(m.STAGE, log=lazy(f"stages.views.{m.STAGE.name}", "log"))
-    for m in (ingest, world, extract, cluster, graph, model, evaluate)
+    for m in (ingest, world, extract, cluster, graph, model, evaluate, arena)
 )
 
-__all__ = ["STAGES", "default_corpus", "write_corpus"]
+__all__ = ["STAGES", "default_corpus", "play", "write_corpus"]
 
 
 def write_corpus(*args, **kwargs):
@@ -23,6 +27,28 @@ def write_corpus(*args, **kwargs):
     from .demo.synth import write_corpus as write
 
     return write(*args, **kwargs)
+
+
+def play(model_dir, host: str, port: int, *, name: str, seconds: float, record, motion: str,
+         note=lambda msg: None) -> dict:
+    """``pipeline play``: one bot driven by a model on a server; ValueError on any failure."""
+    from .client.bot import BotParams
+    from .client.connection import ClientError
+    from .client.knowledge import beside_model
+    from .client.play import play_session
+
+    try:
+        knowledge = beside_model(model_dir)
+        bot = BotParams(motion=motion)
+    except (OSError, ValueError, KeyError) as exc:
+        raise ValueError(f"{model_dir}: not a model folder ({exc})") from None
+    for msg in knowledge.notes:
+        note(msg)
+    try:
+        return play_session(knowledge, host, port, name=name, seconds=seconds, record=record,
+                            bot_params=bot)
+    except ClientError as exc:
+        raise ValueError(str(exc)) from None
 
 
 def default_corpus(folder):

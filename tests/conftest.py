@@ -34,3 +34,15 @@ def corpus_dir() -> Path:
 def maps_dir() -> Path:
     """Folder of the shared free maps (terminal, city, urbanjungle); skips when absent."""
     return _shared(MAPS_DIR, "../shared/maps")
+
+
+@pytest.fixture(scope="session")
+def q2ded() -> None:
+    """A local q2ded can be started (`make q2ded`); else skip, and under CI=true fail."""
+    from stages.client.server import available
+
+    why = available()
+    if why:
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(f"CI runs `make q2ded` before the tests; {why}")
+        pytest.skip(why)

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pytest
 
 from stages.maps.tables import build_world
 from stages.views.worldmesh import decimate, normal_colors, world_mesh

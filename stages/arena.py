@@ -1,0 +1,190 @@
+"""``arena``: the models' bots in a real Quake II server, the 2004 paper's Table 1 in game.
+
+Opt-in (``pipeline run arena --maps DIR``, ``make arena``; never in a default
+run). For every map that has both a model (``model`` stage) and a ``.bsp`` in
+the maps folder it starts a local ``q2ded`` (``stages.client.server``: 127.0.0.1,
+a free port, stopped on every exit path), connects one bot
+(``stages.client.bot``) and runs the protocol of ``stages.client.table1``:
+tasks (the humans' pickup sequences on the map, else single items), each from
+``spawns`` different deathmatch spawn points, ``limit_s`` of game time per
+run. Every run is one bot life, recorded as ``demos/<map>-run<NNN>-...dm2`` in
+the version folder and read back with the ingest decoder (``demo_status``).
+
+Tables (``schemas/arena.py``): ``runs`` (one row per run: task, goal items,
+spawn, solved, time, moves, why it failed, the demo), ``humanness`` (KS and
+W1 distances between the bots' and the humans' speed, yaw rate, pitch, jump
+rate and time between pickups, ``stages.client.humanness``) and ``paths``.
+Spawn points and items are the ``world`` stage's tables; the server gets the
+map's bytes from the ``--maps`` folders (loose or from a pak).
+
+Speed: the server runs ``timescale`` times faster than real time (yquake2
+8.20's clock barely moves at 1 on these machines: ``stages.client.server``);
+game time is what the tables report; ``max_minutes`` bounds the wall clock of
+the whole stage (runs not started by then are reported missing).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import polars as pl
+import pyarrow as pa
+
+from pipeline.errors import PipelineError
+from pipeline.stage import Stage
+from schemas import arena as schema
+
+from .client import humanness, table1
+from .client.bot import BotParams
+from .client.bspents import MapEntity
+from .client.connection import ClientError
+from .client.knowledge import from_tables
+from .client.server import ServerError, available
+from .demo.reader import read_demo
+from .maps.find import locate
+from .model import MODEL_JSON, load
+
+FRAME_COLS = ["demo_id", "frame", "time_s", "valid", "pm_type", "origin_x", "origin_y", "origin_z",
+              "velocity_x", "velocity_y", "velocity_z", "yaw", "pitch"]
+
+
+@dataclass(frozen=True)
+class Params:
+    """See the module docstring; the maps come from ``--maps DIR`` (the named input)."""
+
+    spawns: int = 4
+    max_tasks: int = 5
+    max_goals: int = 3
+    limit_s: float = 60.0
+    stuck_s: float = 10.0
+    item_respawn_s: float = 30.0
+    timescale: float = 5.0
+    max_minutes: float = 20.0
+    motion: Literal["primitives", "eq4", "direct"] = "primitives"
+    approach_qu: float = 160.0
+    situation_scale: float = 100.0
+
+    def __post_init__(self) -> None:
+        if self.spawns < 1 or self.limit_s <= 0 or self.timescale <= 0:
+            raise ValueError("spawns >= 1, limit_s > 0 and timescale > 0")
+
+
+def _entities(rows: pl.DataFrame, defaults: dict) -> list[MapEntity]:
+    return [MapEntity(r["classname"], float(r["x"]), float(r["y"]), float(r["z"]),
+                      float(r.get("angle", defaults.get("angle", 0.0)) or 0.0),
+                      int(r.get("spawnflags", defaults.get("spawnflags", 0)) or 0))
+            for r in rows.to_dicts()]
+
+
+def map_points(ctx, map_name: str) -> tuple[list[MapEntity], list[MapEntity]]:
+    """Deathmatch spawns and the items a deathmatch server spawns, from the world stage."""
+    sp = pl.from_arrow(ctx.table("world", "spawns")).filter(
+        (pl.col("map") == map_name) & (pl.col("classname") == "info_player_deathmatch"))
+    it = pl.from_arrow(ctx.table("world", "items")).filter(
+        (pl.col("map") == map_name) & ((pl.col("spawnflags").fill_null(0) & 0x800) == 0))
+    items = [e for e in _entities(it, {"angle": 0.0}) if e.pickup is not None]
+    return _entities(sp, {"spawnflags": 0}), items
+
+
+def _human(ctx, map_name: str) -> tuple[pl.DataFrame, pl.DataFrame]:
+    """The humans' frames and pickup events on ``map_name`` (ingest tables)."""
+    demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "map"]))
+    ids = demos.filter(pl.col("map") == map_name)["demo_id"]
+    frames = pl.from_arrow(ctx.table("ingest", "frames", columns=FRAME_COLS)).filter(
+        pl.col("demo_id").is_in(ids.to_list()))
+    events = pl.from_arrow(ctx.table("ingest", "events", columns=["demo_id", "frame", "kind", "item"]))
+    events = events.filter(pl.col("demo_id").is_in(ids.to_list()) & (pl.col("kind") == "pickup"))
+    return frames, events
+
+
+def _tasks(items, k, frames: pl.DataFrame, events: pl.DataFrame, p: Params) -> list[table1.Task]:
+    pick = events.join(frames.select("demo_id", "frame", "time_s", pl.col("origin_x").alias("x"),
+                                     pl.col("origin_y").alias("y"), pl.col("origin_z").alias("z")),
+                       on=["demo_id", "frame"], how="inner")
+    starts = frames.group_by("demo_id").agg(pl.col("time_s").min().alias("start_s"))
+    tasks = table1.human_tasks(items, pick.join(starts, on="demo_id"), p.max_goals, p.max_tasks) \
+        if len(pick) else []
+    return tasks or table1.item_tasks(items, k.waypoints, p.max_tasks)
+
+
+def _ingest_demos(ctx, folder: Path, runs: list[dict]) -> tuple[pl.DataFrame, pl.DataFrame]:
+    """Copy each life's demo into the version folder and decode it like any corpus demo."""
+    frames, events = [], []
+    for r in runs:
+        path = folder / r["demo"]
+        if not path.is_file():
+            r.update(demo=None, demo_status="missing", demo_frames=0)
+            continue
+        ctx.write_file(f"demos/{path.name}", path.read_bytes())
+        t = read_demo(path)
+        r.update(demo=f"demos/{path.name}", demo_status=t["demos"]["status"][0].as_py(),
+                 demo_frames=t["frames"].num_rows)
+        frames.append(pl.from_arrow(t["frames"]).select(FRAME_COLS))
+        events.append(pl.from_arrow(t["events"]).select("demo_id", "frame", "kind", "item"))
+    return (pl.concat(frames) if frames else pl.DataFrame(),
+            pl.concat(events) if events else pl.DataFrame())
+
+
+def run(ctx, params: Params) -> dict[str, pa.Table]:
+    why = available()
+    if why:
+        raise PipelineError(f"arena: {why}")
+    model_dir = Path(ctx.files("model"))
+    models = {d.name: d for d in sorted(model_dir.iterdir()) if (d / MODEL_JSON).is_file()}
+    sources, faults = locate(models, [i.path for i in ctx.inputs("maps")])
+    for f in faults:
+        ctx.warn(f"arena: {f}")
+    for m in sorted(set(models) - set(sources)):
+        ctx.warn(f"arena: map {m} has a model but no BSP among the --maps folders")
+    prim = pl.from_arrow(ctx.table("extract", "primitives"))
+    sits = pl.from_arrow(ctx.table("cluster", "situations"))
+    states = pl.from_arrow(ctx.table("cluster", "states"))
+    deadline = time.monotonic() + params.max_minutes * 60.0
+    bot = BotParams(motion=params.motion, approach_qu=params.approach_qu)
+    runs, paths, scores = [], [], []
+    for m in sorted(sources):
+        k = from_tables(load(models[m]), m, prim, sits, states, params.situation_scale)
+        spawns, items = map_points(ctx, m)
+        frames, events = _human(ctx, m)
+        tasks = _tasks(items, k, frames, events, params)
+        if not tasks or not spawns:
+            ctx.warn(f"arena: map {m} has {len(tasks)} tasks and {len(spawns)} spawn points: skipped")
+            continue
+        with tempfile.TemporaryDirectory(prefix="q2imitate-arena-") as tmp:
+            bsp = Path(tmp) / f"{m}.bsp"   # the server's copy, loose or from its pak
+            bsp.write_bytes(sources[m].read())
+            try:
+                res = table1.play_map(
+                    m, bsp, k, tasks, spawns, items, Path(tmp), n_spawns=params.spawns,
+                    limit_s=params.limit_s, stuck_s=params.stuck_s,
+                    item_respawn_s=params.item_respawn_s, timescale=params.timescale, bot=bot,
+                    deadline=deadline, model_name=f"{model_dir.name}/{m}")
+            except (ClientError, ServerError) as exc:
+                ctx.warn(f"arena: map {m}: {exc}")
+                continue
+            bot_frames, bot_events = _ingest_demos(ctx, Path(tmp), res.runs)
+        for note in (*k.notes, *res.notes):
+            ctx.warn(f"arena: {note}")
+        runs += res.runs
+        paths += res.paths
+        if len(bot_frames):
+            scores += humanness.distances(m, humanness.features(bot_frames, bot_events),
+                                          humanness.features(frames, events))
+    return {"runs": _table(runs, schema.RUNS), "humanness": _table(scores, schema.HUMANNESS),
+            "paths": _table(paths, schema.PATHS)}
+
+
+def _table(rows: list[dict], sch: pa.Schema) -> pa.Table:
+    if not rows:
+        return sch.empty_table()
+    return pa.Table.from_pylist([{n: r.get(n) for n in sch.names} for r in rows], schema=sch)
+
+
+STAGE = Stage(name="arena", version="1", params=Params, outputs=schema.TABLES,
+              upstream=("ingest", "extract", "cluster", "model", "world"), run=run, default=False,
+              inputs={"maps": ("*.bsp", "*.pak")}, files={"demos": "demos/*.dm2"},
+              doc="the models' bots in a real q2ded: Table 1 in game, humanness")
