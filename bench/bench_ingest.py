@@ -1,6 +1,6 @@
 """Ingest speed and memory: MB/s per core and peak RSS, on the shared and a synthetic corpus.
 
-Decoding is measured in a fresh process per corpus (``stages.demo.reader.bench_ingest``,
+Decoding is measured in a fresh process per corpus (``measure``, below:
 CPU time, so per core); memory growth is checked by decoding the first 100 and all
 1,000 synthetic demos in separate processes: peak RSS must not grow with the count.
 The whole ingest *stage* (decode + parquet + cache, all cores) is timed on the
@@ -11,23 +11,69 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterable
 from pathlib import Path
 
-SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "corpus"
-DECODE = ("import json, sys; from stages.demo.reader import bench_ingest; "
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT / ".." / "shared" / "corpus"
+DECODE = ("import json, sys; from bench.bench_ingest import measure; "
           "paths = [l for l in open(sys.argv[1]).read().split(chr(10)) if l]; "
-          "print(json.dumps(bench_ingest(paths, repeat=int(sys.argv[2]))))")
+          "print(json.dumps(measure(paths, repeat=int(sys.argv[2]))))")
+
+
+def measure(paths: Iterable[str | Path], *, repeat: int = 1) -> dict:
+    """Decode ``paths`` ``repeat`` times in this process; report throughput and memory.
+
+    ``mb_per_s_core`` is file megabytes (10**6) per second of this process's CPU
+    time (so it is per core and not skewed by a loaded machine); ``mb_per_s_wall``
+    uses wall time; ``mb_per_s_core_passes`` gives each pass's figure (the spread
+    shows how steady the machine was) and ``mb_per_s_core_median_pass`` their median.
+    Every file is decoded once before timing, as a worker of a corpus run has done
+    after its first demos: the compiled paths are loaded, and the process holds its
+    working memory.
+
+    Returns ``{"files", "bytes", "cpu_s", "wall_s", "mb_per_s_core", "mb_per_s_wall",
+    "mb_per_s_core_passes", "mb_per_s_core_median_pass", "ms_per_demo", "peak_rss_mb",
+    "status"}``.
+    """
+    from stages.demo.reader import read_demo
+
+    paths = [Path(p) for p in paths]
+    for p in paths:
+        read_demo(p)  # warm-up, outside the timing
+    size = sum(p.stat().st_size for p in paths)
+    statuses: dict[str, int] = {}
+    passes = []
+    c0, t0 = time.process_time(), time.perf_counter()
+    for _ in range(repeat):
+        c = time.process_time()
+        for p in paths:
+            status = read_demo(p)["demos"].column("status")[0].as_py()
+            statuses[status] = statuses.get(status, 0) + 1
+        passes.append(time.process_time() - c)
+    cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    total = size * repeat
+    return {"files": len(paths) * repeat, "bytes": total, "cpu_s": cpu, "wall_s": wall,
+            "mb_per_s_core": total / 1e6 / cpu if cpu else float("inf"),
+            "mb_per_s_wall": total / 1e6 / wall if wall else float("inf"),
+            "mb_per_s_core_passes": [round(size / 1e6 / c, 1) if c else float("inf") for c in passes],
+            "mb_per_s_core_median_pass": size / 1e6 / sorted(passes)[len(passes) // 2]
+            if passes and sorted(passes)[len(passes) // 2] else float("inf"),
+            "ms_per_demo": 1e3 * cpu / max(len(paths) * repeat, 1),
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "status": statuses}
 
 
 def decode(paths: list[Path], repeat: int = 1) -> dict:
     with tempfile.NamedTemporaryFile("w", suffix=".txt", delete=False) as fh:
         fh.write("\n".join(map(str, paths)))
     out = subprocess.run([sys.executable, "-c", DECODE, fh.name, str(repeat)], check=True,
-                         capture_output=True, text=True).stdout
+                         capture_output=True, text=True, cwd=ROOT).stdout
     os.unlink(fh.name)
     r = json.loads(out.strip().splitlines()[-1])
     return {k: round(v, 2) if isinstance(v, float) else v for k, v in r.items()}
@@ -39,7 +85,7 @@ def main() -> None:
         print(json.dumps({"bench": "decode shared corpus x10", **decode(paths, repeat=10)}))
     else:
         print(json.dumps({"bench": "decode shared corpus", "skipped": "needs ../shared/corpus"}))
-    from stages.demo.synth import bench_corpus
+    from stages.synth.corpus import bench_corpus
 
     with tempfile.TemporaryDirectory() as tmp:
         corpus = Path(tmp) / "synth"

@@ -19,8 +19,8 @@ __all__ = ["STAGES", "default_corpus", "write_corpus"]
 
 
 def write_corpus(*args, **kwargs):
-    """``pipeline synth``: write a synthetic corpus (see ``stages.demo.synth.write_corpus``)."""
-    from .demo.synth import write_corpus as write
+    """``pipeline synth``: write a synthetic corpus (see ``stages.synth.corpus.write_corpus``)."""
+    from .synth.corpus import write_corpus as write
 
     return write(*args, **kwargs)
 

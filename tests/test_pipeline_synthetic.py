@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 import stages
-from stages.demo.synth import write_corpus
+from stages.synth.corpus import write_corpus
 
 from .test_pipeline_e2e import assert_recordings_ok, runner
 

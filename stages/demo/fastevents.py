@@ -1,9 +1,9 @@
 """Event rows of the messages the compiled scans decode themselves, as whole columns.
 
 Muzzle flashes, temp entities and sounds are the frequent messages (thousands
-per demo). The scans of ``dm2_fast`` and ``mvd2_fast`` decode their fields into
+per demo). The scans of ``dm2/scan.py`` and ``mvd2/scan.py`` decode their fields into
 rows of ``side_fields`` layout; here those rows become event blocks, the same
-rows ``messages.parse_*`` and ``mvd2.MvdDecoder._parse_sound`` would add one
+rows ``messages.parse_*`` and ``mvd2.reference.MvdDecoder._parse_sound`` would add one
 by one (tested: the fast and the reference paths give equal tables).
 """
 
@@ -14,7 +14,8 @@ import pyarrow as pa
 
 from .bytereader import COORD_SCALE
 from .columns import DemoColumns
-from .protocol import CS_SOUNDS, MAX_SOUNDS, TE, Mvd, Svc
+from .protocol import CS_SOUNDS, MAX_SOUNDS, TE, Svc
+from .protocol_mvd import Mvd
 
 #: "no value" in a decoded field (the scans' ``NONE``)
 NONE = -(1 << 40)
@@ -59,7 +60,7 @@ def values_as_of(key: np.ndarray, index: np.ndarray, h_key: np.ndarray, h_index:
 def add_side_events(cols: DemoColumns, op: np.ndarray, key: np.ndarray, frame: np.ndarray,
                     fields: np.ndarray, maxclients: int, configstrings: tuple) -> None:
     """One event block of the decoded messages, in stream order: ``op`` (``FAST_OPS``),
-    stream position ``key``, ``frame``, and ``fields`` (n, 6) as ``dm2_fast.side_fields``
+    stream position ``key``, ``frame``, and ``fields`` (n, 6) as ``fastmessages.side_fields``
     lays them out. ``configstrings`` = (stream positions, indices, values) of the
     configstrings set: they name each sound as it was when it was heard."""
     if not len(op):

@@ -1,8 +1,8 @@
-"""Compiled (numba) wire primitives and delta composites for the fast .dm2 path.
+"""Compiled (numba) wire primitives and delta composites of the .dm2 and .mvd2 scans.
 
 Same shape as ``bytereader``/``delta``: one small function per primitive taking
 ``(buf, offset)``, composites built only from them. They do no bounds checks:
-callers pad the buffer (``dm2_fast.PAD``) and check the offset after each
+callers pad the buffer (``dm2.scan.PAD``) and check the offset after each
 composite. States are rows of int arrays in ``delta.ENTITY_FIELDS`` /
 ``delta.PLAYER_FIELDS`` order, updated in place.
 """

@@ -9,7 +9,7 @@ first: it points numba's cache at a folder named by a hash of every source the
 compiled code depends on. Code built from other sources (an older checkout, or
 a process that imported the old files before an edit and compiles later) lives
 in another folder and is never loaded; a changed source costs one recompile
-(about 20 s). numba's cache folder is one per process, so ``stages/neural_gas.py``
+(about 20 s). numba's cache folder is one per process, so ``stages/learn/ng_kernels.py``
 caches there too (its code depends on its own source only, and recompiles in a
 few seconds after such an edit).
 """
@@ -27,8 +27,9 @@ import numba
 
 _HERE = Path(__file__).resolve().parent
 #: sources whose values end up inside compiled code
-SOURCES = ("protocol.py", "delta.py", "bytereader.py", "fastwire.py", "dm2_fast.py", "mvd2_fast.py",
-           "mvd_messages.py", "fastevents.py", "tablekernels.py", "jitcache.py")
+SOURCES = ("protocol.py", "protocol_mvd.py", "delta.py", "bytereader.py", "fastwire.py",
+           "fastmessages.py", "fastevents.py", "dm2/scan.py", "mvd2/scan.py", "mvd2/messages.py",
+           "tablekernels.py", "jitcache.py")
 PREFIX = "q2imitate-jit-"
 KEEP_DAYS = 7  # caches of other source versions unused this long are deleted
 

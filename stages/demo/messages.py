@@ -19,7 +19,7 @@ from .protocol import (CS_PLAYERSKINS, CS_SOUNDS, MAX_CLIENTS, MAX_CONFIGSTRINGS
                        TE_PAYLOADS, Svc, protocol_name)
 
 if TYPE_CHECKING:
-    from .dm2 import Dm2State
+    from .dm2.reference import Dm2State
 
 _SND_VOLUME, _SND_ATTN, _SND_POS, _SND_ENT, _SND_OFFSET = (int(SND.VOLUME), int(SND.ATTENUATION),
                                                           int(SND.POS), int(SND.ENT),

@@ -6,8 +6,8 @@ are kept and ``demos.status`` says ``ok``, ``partial`` or ``error``.
 
 Decoder contract (shared by the .dm2 and .mvd2 readers)::
 
-    decode_dm2(buf: bytes, *, path: str = "") -> DemoColumns      # stages/demo/dm2.py
-    decode_mvd2(buf: bytes, *, path: str = "") -> DemoColumns     # stages/demo/mvd2.py
+    decode_dm2(buf: bytes, *, path: str = "") -> DemoColumns      # stages/demo/dm2/
+    decode_mvd2(buf: bytes, *, path: str = "") -> DemoColumns     # stages/demo/mvd2/
 
 ``buf`` is the whole inflated file. A decoder fills a
 :class:`~stages.demo.columns.DemoColumns`: ``meta`` (``format``, ``protocol``,
@@ -22,10 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib
-import resource
-import time
 import zlib
-from collections.abc import Iterable
 from pathlib import Path
 
 import pyarrow as pa
@@ -135,43 +132,3 @@ def decode_bytes(raw: bytes, *, path: str = "", max_inflated_bytes: int = DEFAUL
     error = "; ".join(m for _, m in cols.errors) or None
     return cols.to_tables(demo_id, path, format=cols.meta["format"], compressed=compressed,
                           size_bytes=len(raw), status=status, error=error)
-
-
-def bench_ingest(paths: Iterable[str | Path], *, repeat: int = 1) -> dict:
-    """Decode ``paths`` ``repeat`` times in this process; report throughput and memory.
-
-    ``mb_per_s_core`` is file megabytes (10**6) per second of this process's CPU
-    time (so it is per core and not skewed by a loaded machine); ``mb_per_s_wall``
-    uses wall time; ``mb_per_s_core_passes`` gives each pass's figure (the spread
-    shows how steady the machine was) and ``mb_per_s_core_median_pass`` their median. Every file is decoded once before timing, as
-    a worker of a corpus run has done after its first demos: the compiled paths are
-    loaded, and the process holds its working memory.
-
-    Returns ``{"files", "bytes", "cpu_s", "wall_s", "mb_per_s_core", "mb_per_s_wall",
-    "mb_per_s_core_passes", "mb_per_s_core_median_pass", "ms_per_demo", "peak_rss_mb",
-    "status"}``.
-    """
-    paths = [Path(p) for p in paths]
-    for p in paths:
-        read_demo(p)  # warm-up, outside the timing
-    size = sum(p.stat().st_size for p in paths)
-    statuses: dict[str, int] = {}
-    passes = []
-    c0, t0 = time.process_time(), time.perf_counter()
-    for _ in range(repeat):
-        c = time.process_time()
-        for p in paths:
-            status = read_demo(p)["demos"].column("status")[0].as_py()
-            statuses[status] = statuses.get(status, 0) + 1
-        passes.append(time.process_time() - c)
-    cpu, wall = time.process_time() - c0, time.perf_counter() - t0
-    total = size * repeat
-    return {"files": len(paths) * repeat, "bytes": total, "cpu_s": cpu, "wall_s": wall,
-            "mb_per_s_core": total / 1e6 / cpu if cpu else float("inf"),
-            "mb_per_s_wall": total / 1e6 / wall if wall else float("inf"),
-            "mb_per_s_core_passes": [round(size / 1e6 / c, 1) if c else float("inf") for c in passes],
-            "mb_per_s_core_median_pass": size / 1e6 / sorted(passes)[len(passes) // 2]
-            if passes and sorted(passes)[len(passes) // 2] else float("inf"),
-            "ms_per_demo": 1e3 * cpu / max(len(paths) * repeat, 1),
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            "status": statuses}

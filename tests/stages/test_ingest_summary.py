@@ -6,7 +6,7 @@ from pipeline.executor import ExecutorSpec
 from pipeline.runner import RunOptions, Runner
 
 import stages
-from stages.demo.synth import write_corpus
+from stages.synth.corpus import write_corpus
 
 
 def test_bad_demos_are_reported_with_offsets_and_do_not_stop_the_run(tmp_path):

@@ -15,6 +15,7 @@ HERE = Path(jitcache.__file__).parent
 
 def _copy_sources(tmp_path: Path) -> Path:
     for name in jitcache.SOURCES:
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(HERE / name, tmp_path / name)
     return tmp_path
 
@@ -41,7 +42,7 @@ def test_a_user_cache_dir_is_the_base_and_workers_inherit_the_choice(tmp_path: P
 
 
 def test_importing_the_decoders_points_numba_there():
-    import stages.demo.dm2_fast  # noqa: F401
+    import stages.demo.dm2.scan  # noqa: F401
 
     assert numba.config.CACHE_DIR == os.environ["NUMBA_CACHE_DIR"]
     assert Path(numba.config.CACHE_DIR).name == f"q2imitate-jit-{jitcache.sources_digest()}"

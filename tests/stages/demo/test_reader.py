@@ -1,4 +1,4 @@
-"""read_demo: format detection, gzip, the decoder contract and the benchmark helper."""
+"""read_demo: format detection, gzip, the decoder contract, a decoder fault kept apart."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from schemas.ingest import TABLES
-from stages.demo.reader import bench_ingest, decode_bytes, inflate, read_demo
+from stages.demo.reader import decode_bytes, inflate, read_demo
 
 
 @pytest.mark.corpus
@@ -50,12 +50,23 @@ def test_mvd2_magic_dispatches_to_mvd2_reader():
 
 
 @pytest.mark.corpus
-def test_bench_ingest_reports(corpus_dir: Path):
-    r = bench_ingest([corpus_dir / "libq2-test.dm2"], repeat=2)
-    assert r["files"] == 2 and r["bytes"] == 2 * 7931
-    assert r["mb_per_s_core"] > 0 and r["status"] == {"ok": 2}
-    assert len(r["mb_per_s_core_passes"]) == 2  # one figure per timed pass
-    assert r["ms_per_demo"] == pytest.approx(1e3 * r["cpu_s"] / 2)
+def test_a_decoder_bug_is_an_error_row_not_an_exception(corpus_dir: Path, monkeypatch):
+    """A fault in our own decoder (not in the file) must not stop a corpus run: the
+    demo gets status ``error`` and one row naming the bug, at offset -1 (no byte of
+    the file is to blame), and the file is still identified by its content."""
+    from stages.demo import reader
+
+    def broken(buf: bytes, *, path: str = ""):
+        raise IndexError("index 7 is out of bounds")
+
+    monkeypatch.setattr(reader, "decode_dm2", broken)
+    src = corpus_dir / "libq2-test.dm2"
+    t = read_demo(src)
+    assert t["demos"]["status"][0].as_py() == "error"
+    assert t["demos"]["demo_id"][0].as_py() == hashlib.sha256(src.read_bytes()).hexdigest()
+    assert t["errors"].select(["offset", "message"]).to_pylist() == [
+        {"offset": -1, "message": "internal decoder error: IndexError: index 7 is out of bounds"}]
+    assert t["frames"].num_rows == 0
 
 
 @pytest.mark.corpus

@@ -19,8 +19,8 @@ import math
 
 import numpy as np
 
-from .synthitems import ITEM_KINDS, WEAPON_AMMO, WEAPONS
-from .synthmap import ITEM_SPOTS, SPAWNS, VIEW_HEIGHT, NavGraph, round_corners
+from .items import ITEM_KINDS, WEAPON_AMMO, WEAPONS
+from .level import ITEM_SPOTS, SPAWNS, VIEW_HEIGHT, NavGraph, round_corners
 
 FRAME_S = 0.1
 JUMP_SPEED = 270.0  # qu/s, baseq2 jump

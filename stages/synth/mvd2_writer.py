@@ -22,21 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .framemodel import PLAYER_FIELDS, EntityTrack, Message, MuzzleFlash, PlayerTrack, Print, Sound
-from .protocol import (
-    MAX_CONFIGSTRINGS,
-    MVD_CLIENTNUM_NONE,
-    MVD_MAGIC,
-    MVD_SVCMD_BITS,
-    PM_NORMAL,
-    PPS,
-    PROTOCOL_VERSION_MVD,
-    PROTOCOL_VERSION_MVD_DEFAULT,
-    Mvd,
-    U,
-)
-from .deltaenc import ENTITY_NAMES, Rows, encode_entity_rows, entity_bits
-from .writer import ByteWriter, write_message
+from stages.demo.protocol_mvd import (MVD_CLIENTNUM_NONE, MVD_SVCMD_BITS, PM_NORMAL, PPS,
+                                       PROTOCOL_VERSION_MVD_DEFAULT, Mvd)
+from stages.demo.protocol import MAX_CONFIGSTRINGS, MVD_MAGIC, PROTOCOL_VERSION_MVD, U
+
+from .demo_model import PLAYER_FIELDS, EntityTrack, Message, MuzzleFlash, PlayerTrack, Print, Sound
+from .delta_encode import ENTITY_NAMES, Rows, encode_entity_rows, entity_bits
+from .dm2_writer import ByteWriter, write_message
 
 
 @dataclass

@@ -1,17 +1,17 @@
 """Compiled fast path of the .mvd2 decoder (numba), the same shape as the Python one.
 
 ``scan`` walks all blocks and messages in one compiled loop: every frame body
-(packet players and packet entities, with ``dm2_fast``'s entity primitives)
+(packet players and packet entities, with ``fastwire``'s entity primitives)
 goes straight into snapshot arrays, with the poses of in-game players' entities;
 sounds, and unicast / multicast payloads made only of muzzle flashes, temp
 entities and sounds, are decoded into ``fx`` rows (``fastevents`` turns them into
 one event block). Every other message is only located and stepped over by its
 exact length: those (serverdata, configstrings, prints, layouts, payloads with
 anything else; a few hundred in 5 minutes of play) are then read, in stream
-order, by the Python decoder's own handlers, configstring values gathered at once.
+order, by the reference decoder's own handlers (``fast.py``).
 
 Any fault, or a second serverdata, makes the fast path give up (``None``):
-``mvd2.decode_mvd2`` then runs the Python path, which names the exact fault.
+``decode_mvd2`` then runs the reference path, which names the exact fault.
 So the fast path only returns files it decodes to the end, and its tables
 equal the Python path's (tested).
 """
@@ -21,19 +21,19 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from . import jitcache  # noqa: F401  (first: drops compiled code older than its constants)
+from .. import jitcache  # noqa: F401  (first: drops compiled code older than its constants)
 
-from .bytereader import ByteReader, DemoError
-from .delta import ENTITY_FIELDS, PLAYER_FIELDS
-from .dm2_fast import (delta_entity, entity_bits, i8, i16, i32, side_fields, skip_message, string_end,
-                       u8, u16)
-from .fastevents import MVD_SOUND, NONE, add_side_events, nul_strings
-from .fastwire import _U_EVENT, _U_REMOVE, stats
-from .mvd_messages import (_PPS_BLEND, _PPS_FOV, _PPS_GUNANGLES, _PPS_GUNOFFSET, _PPS_KICKANGLES,
-                           _PPS_M_ORIGIN, _PPS_M_ORIGIN2, _PPS_M_TYPE, _PPS_RDFLAGS, _PPS_STATS,
-                           _PPS_VIEWANGLE2, _PPS_VIEWANGLES, _PPS_VIEWOFFSET, _PPS_WEAPONFRAME,
-                           _PPS_WEAPONINDEX, _POSE, MvdColumns, finish_arrays)
-from .protocol import (CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, PM_NORMAL, PPS, SND, Mvd, Svc)
+from ..delta import ENTITY_FIELDS, PLAYER_FIELDS
+from ..fastevents import MVD_SOUND, NONE
+from ..fastmessages import side_fields, skip_message
+from ..fastwire import (_U_EVENT, _U_REMOVE, delta_entity, entity_bits, i8, i16, i32, stats,
+                        string_end, u8, u16)
+from ..protocol import CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, SND, Svc
+from ..protocol_mvd import MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, PM_NORMAL, PPS, Mvd
+from .messages import (_PPS_BLEND, _PPS_FOV, _PPS_GUNANGLES, _PPS_GUNOFFSET, _PPS_KICKANGLES,
+                       _PPS_M_ORIGIN, _PPS_M_ORIGIN2, _PPS_M_TYPE, _PPS_RDFLAGS, _PPS_STATS,
+                       _PPS_VIEWANGLE2, _PPS_VIEWANGLES, _PPS_VIEWOFFSET, _PPS_WEAPONFRAME,
+                       _PPS_WEAPONINDEX, _POSE)
 
 NE, NP = len(ENTITY_FIELDS), len(PLAYER_FIELDS)
 _PPS_REMOVE = int(PPS.REMOVE)
@@ -42,7 +42,7 @@ OK, ERR = 0, 1
 SIDE_WIDTH = 7  # op, extra bits, offset of the command byte, block end, frames before,
 #                 frames before the block, offset after the message
 FX_WIDTH = 11  # op (svc op, or fastevents.MVD_SOUND), offset, frames before the block,
-#               frames before, unused (0), then the six fields of dm2_fast.side_fields
+#               frames before, unused (0), then the six fields of fastmessages.side_fields
 #               (at 5:11, where side_fields writes them)
 
 # MVD ops and flag bits as plain ints (numba folds globals into the compiled code)
@@ -60,7 +60,7 @@ _SVC_TEMP_ENTITY, _SVC_SOUND, _SVC_NOP = int(Svc.TEMP_ENTITY), int(Svc.SOUND), i
 @njit(cache=True)
 def packet_playerstate(b, o, bits, s):
     """Apply an MVD packet playerstate (``PPS`` bits) to row ``s``; as
-    ``mvd_messages.parse_packet_playerstate``."""
+    ``messages.parse_packet_playerstate``."""
     if bits & _PPS_M_TYPE:
         s[0] = u8(b, o); o += 1
     if bits & _PPS_M_ORIGIN:
@@ -240,7 +240,7 @@ def scan(b, size):
     n_pe)``: ``side`` rows are
     the messages left to the Python handlers, ``fx`` rows (``FX_WIDTH``) the sounds,
     muzzle flashes and temp entities decoded here, ``pe_*`` the entity rows of in-game
-    players with their pose (as ``mvd_messages.player_entities``).
+    players with their pose (as ``messages.player_entities``).
     """
     ps = np.zeros((MAX_CLIENTS, NP), np.int64)
     ps_inuse = np.zeros(MAX_CLIENTS, np.bool_)
@@ -369,70 +369,3 @@ def scan(b, size):
                 ent[evented[k], 18] = 0
             nf += 1
         at = end
-
-
-def decode_fast(buf: bytes, decoder_cls: type) -> MvdColumns | None:
-    """The whole file through ``scan`` and the Python message handlers; None on any fault.
-
-    ``decoder_cls`` is ``mvd2.MvdDecoder`` (passed in to keep the import one-way).
-    """
-    b = np.frombuffer(buf + bytes(PAD), dtype=np.uint8)
-    (status, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side,
-     ns, fx, nx, pe_row, pe_pose, npe) = scan(b, len(buf))
-    if status != OK:
-        return None
-    cols = MvdColumns()
-    cols.meta.update(format="mvd2", playernum=-1)
-    cols.gun_seen = bool(gun_seen)
-    dec = decoder_cls(buf, cols)
-    history = _side_messages(dec, cols, buf, b, side[:ns])
-    if history is None:
-        return None
-    cols.mvd_frames = nf
-    _fx_events(cols, fx[:nx], dec.maxclients, *history)
-    cols.event_key = len(buf)  # pickups follow every message (as in the Python path)
-    finish_arrays(cols, p_frame[:npl], p_client[:npl], p_state[:npl], e_frame[:ne], e_num[:ne],
-                  e_state[:ne], entities=(pe_row[:npe], pe_pose[:npe]))
-    return cols
-
-
-def _side_messages(dec, cols: MvdColumns, buf: bytes, b: np.ndarray, side: np.ndarray):
-    """The messages the scan left, through the Python decoder's handlers in stream order
-    (configstrings from values gathered at once); -> the history of configstrings set
-    (stream positions, indices, values), or None if a message does not read as located."""
-    cs_rows = side[:, 0] == _CONFIGSTRING
-    at = side[cs_rows, 2]
-    cs_index = (b[at + 1].astype(np.int64) | (b[at + 2].astype(np.int64) << 8)).tolist()
-    cs_values = iter(zip(cs_index, nul_strings(buf, at + 3, side[cs_rows, 6])))
-    key, index, value = [], [], []
-    try:
-        for op, extra, at, end, before, block_before, after in side.tolist():
-            cols.mvd_frames, dec.block_frame = before, block_before
-            cols.event_key = at  # events sort by stream position among the scan's blocks
-            if op == _CONFIGSTRING:
-                k, v = next(cs_values)
-                dec.set_configstring(before, k, v)  # (before: MvdDecoder.frame_count when it is read)
-                key.append(at), index.append(k), value.append(v)
-                continue
-            r = ByteReader(buf, at + 1, end)
-            if op == _SERVERDATA:
-                dec.parse_serverdata_header(r, extra)
-                for k, v in enumerate(cols.configstrings):
-                    if v is not None:
-                        key.append(at), index.append(k), value.append(v)
-            else:
-                dec.handler(op)(r, extra)
-            if r.offset != after:
-                return None
-    except DemoError:
-        return None
-    return np.asarray(key, np.int64), np.asarray(index, np.int64), value
-
-
-def _fx_events(cols: MvdColumns, fx: np.ndarray, maxclients: int, cs_key: np.ndarray,
-               cs_index: np.ndarray, cs_value: list[str | None]) -> None:
-    """Event blocks of the scan-decoded rows; a message's frame is that of its block
-    (``MvdDecoder._event_frame``)."""
-    op, key, block_before, before, fields = fx[:, 0], fx[:, 1], fx[:, 2], fx[:, 3], fx[:, 5:]
-    frame = np.where(before > block_before, before - 1, before)
-    add_side_events(cols, op, key, frame, fields, maxclients, (cs_key, cs_index, cs_value))

@@ -19,7 +19,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from stages.demo.protocol import CS_PLAYERSKINS, PM_NORMAL
+from stages.demo.protocol_mvd import PM_NORMAL
+from stages.demo.protocol import CS_PLAYERSKINS
 from stages.demo.reader import decode_bytes, read_demo
 
 pytestmark = pytest.mark.corpus
@@ -244,7 +245,7 @@ def test_any_prefix_keeps_the_frames_of_its_whole_blocks(raw: bytes, cut: int) -
 
 def test_compiled_path_equals_python_path(raw: bytes) -> None:
     from stages.demo.mvd2 import decode_mvd2
-    from stages.demo.mvd2_fast import decode_fast
+    from stages.demo.mvd2.fast import decode_fast
 
     assert decode_fast is not None
     fast, slow = decode_mvd2(raw, fast=True), decode_mvd2(raw, fast=False)
@@ -255,12 +256,12 @@ def test_compiled_path_equals_python_path(raw: bytes) -> None:
 
 
 def test_compiled_path_hands_faults_to_python(raw: bytes) -> None:
-    from stages.demo.mvd2 import MvdDecoder, decode_mvd2
-    from stages.demo.mvd2_fast import decode_fast
+    from stages.demo.mvd2 import decode_mvd2
+    from stages.demo.mvd2.fast import decode_fast
 
     offs = block_offsets(raw)
     cut = raw[:offs[300] + 7]
-    assert decode_fast(cut, MvdDecoder) is None
+    assert decode_fast(cut) is None
     assert decode_mvd2(cut, fast=True).errors == decode_mvd2(cut, fast=False).errors == [
         (offs[300], "block of %d bytes truncated at end of file"
          % struct.unpack_from("<H", raw, offs[300])[0])]

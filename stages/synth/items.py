@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .protocol import (
+from stages.demo.protocol import (
     CS_AIRACCEL,
     CS_CDTRACK,
     CS_IMAGES,
@@ -28,7 +28,8 @@ from .protocol import (
     CS_SOUNDS,
     CS_STATUSBAR,
 )
-from .synthmap import MAP_NAME, MAP_TITLE
+
+from .level import MAP_NAME, MAP_TITLE
 
 MAXCLIENTS = 8
 

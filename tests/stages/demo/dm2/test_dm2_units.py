@@ -7,7 +7,7 @@ import struct
 import numpy as np
 import pytest
 
-from stages.demo import dm2_fast, fastwire
+from stages.demo import fastmessages, fastwire
 from stages.demo.bytereader import ByteReader, DemoError
 from stages.demo.delta import (E, ENTITY_ZERO, P, PLAYER_ZERO, STATS0, carry_over, parse_delta_entity,
                                parse_entity_bits, parse_playerstate)
@@ -79,9 +79,9 @@ def test_playerstate_order_blend_after_gun():
 def test_temp_entity_payload_sizes():
     """cl_tent.c: railtrail two positions (12 bytes), splash count+pos+dir+color (9),
     grapple entity + three positions (20), steam 13 bytes + i32 when id != -1."""
-    size = {t: int(dm2_fast.TE_SIZE[t]) for t in TE_PAYLOADS}
+    size = {t: int(fastmessages.TE_SIZE[t]) for t in TE_PAYLOADS}
     assert (size[TE.RAILTRAIL], size[TE.SPLASH], size[TE.GRAPPLE_CABLE], size[TE.STEAM]) == (12, 9, 20, 13)
-    assert TE.FLAME not in TE_PAYLOADS and dm2_fast.TE_SIZE[TE.FLAME] == -1
+    assert TE.FLAME not in TE_PAYLOADS and fastmessages.TE_SIZE[TE.FLAME] == -1
 
 
 @pytest.mark.parametrize("text,expected", [

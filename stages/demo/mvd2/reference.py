@@ -43,18 +43,18 @@ from typing import Any
 
 import numpy as np
 
-from .bytereader import ByteReader, DemoError
-from .delta import E, ENTITY_ZERO, P, PLAYER_ZERO, parse_delta_entity, parse_entity_bits
-from .messages import DISPATCH
-from .mvd_messages import (MvdColumns, PayloadView, atoi, check_range, finish_arrays,
-                           parse_packet_playerstate, parse_svc_payload)
-from .mvd2_fast import decode_fast
-from .protocol import (CS_MAXCLIENTS, CS_PLAYERSKINS, CS_SOUNDS, MAX_CLIENTS, MAX_CONFIGSTRINGS,
-                       MAX_EDICTS, MAX_SOUNDS, MVD_CLIENTNUM_NONE, MVD_MAGIC, MVD_MAX_MSGLEN,
-                       MVD_SVCMD_BITS, MVD_SVCMD_MASK, MVF, PM_NORMAL, PPS, PROTOCOL_VERSION_MVD,
-                       PROTOCOL_VERSION_MVD_CURRENT, PROTOCOL_VERSION_MVD_EXTENDED_LIMITS,
-                       PROTOCOL_VERSION_MVD_EXTENDED_LIMITS_2, PROTOCOL_VERSION_MVD_MINIMUM, SND,
-                       Mvd, Svc, U, protocol_name)
+from ..bytereader import ByteReader, DemoError
+from ..delta import E, ENTITY_ZERO, P, PLAYER_ZERO, parse_delta_entity, parse_entity_bits
+from ..messages import DISPATCH
+from ..protocol import (CS_MAXCLIENTS, CS_PLAYERSKINS, CS_SOUNDS, MAX_CLIENTS, MAX_CONFIGSTRINGS,
+                        MAX_EDICTS, MAX_SOUNDS, MVD_MAGIC, PROTOCOL_VERSION_MVD, SND, Svc, U,
+                        protocol_name)
+from ..protocol_mvd import (MVD_CLIENTNUM_NONE, MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK,
+                            MVF, PM_NORMAL, PPS, PROTOCOL_VERSION_MVD_CURRENT,
+                            PROTOCOL_VERSION_MVD_EXTENDED_LIMITS,
+                            PROTOCOL_VERSION_MVD_EXTENDED_LIMITS_2, PROTOCOL_VERSION_MVD_MINIMUM, Mvd)
+from .messages import (MvdColumns, PayloadView, atoi, check_range, finish_arrays,
+                       parse_packet_playerstate, parse_svc_payload)
 
 _U16 = struct.Struct("<H").unpack_from
 _PPS_REMOVE, _PPS_WEAPONINDEX = int(PPS.REMOVE), int(PPS.WEAPONINDEX)
@@ -369,39 +369,10 @@ _HANDLERS: dict[int, str] = {
     Mvd.SOUND: "_parse_sound", Mvd.PRINT: "_parse_print",
 }
 
-# ---------------------------------------------------------------------------
-# entry point
-# ---------------------------------------------------------------------------
-
-
-def decode_mvd2(buf: bytes, *, path: str = "", fast: bool | None = None) -> MvdColumns:
-    """Decode a whole (inflated) .mvd2 buffer into columns (``reader.py`` contract).
-
-    The first fault ends decoding with one ``errors`` entry at its byte
-    offset; everything decoded before it is kept. ``fast`` (the default)
-    first tries the compiled path (``mvd2_fast``); a file
-    it cannot decode to the end goes through the Python path, which names the
-    fault.
-
-    Parameters
-    ----------
-    buf : bytes
-        The whole file, gunzipped.
-    path : str
-        For messages only.
-    fast : bool, optional
-        Force (True) or skip (False) the compiled path.
-
-    Returns
-    -------
-    MvdColumns
-        Filled columns; ``reader.decode_bytes`` adds ids and status and calls
-        ``to_tables``.
-    """
-    if fast is None or fast:
-        cols = decode_fast(buf, MvdDecoder) if buf[:4] == MVD_MAGIC else None
-        if cols is not None:
-            return cols
+def decode_mvd2_python(buf: bytes) -> MvdColumns:
+    """The reference decoder: every message through ``MvdDecoder``'s handlers; the
+    first fault ends decoding with one ``errors`` entry at its byte offset, and
+    everything decoded before it is kept."""
     cols = MvdColumns()
     cols.meta.update(format="mvd2", playernum=-1)
     dec = MvdDecoder(buf, cols)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import strategies as st
 
-from stages.demo.framemodel import DemoModel, EntityTrack, Print, PlayerTrack, Sound
+from stages.synth.demo_model import DemoModel, EntityTrack, Print, PlayerTrack, Sound
 
 _WIDE = (0, 1, 200, 255, 256, 300, 32767, 32768, 65535, 65536, 1 << 20, (1 << 31) - 1, -1,
          -218959872)  # negative: packed laser colours (lights-base3.dm2)

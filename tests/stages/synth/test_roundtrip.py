@@ -13,9 +13,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from writer_strategies import demo_models, expected_valid, random_model
 
-from stages.demo.framemodel import DemoModel
+from stages.synth.demo_model import DemoModel
 from stages.demo.reader import decode_bytes
-from stages.demo.writer import encode_dm2
+from stages.synth.dm2_writer import encode_dm2
 
 
 def _deg16(wire: np.ndarray) -> np.ndarray:
@@ -93,7 +93,7 @@ def test_prints_arrive_after_the_previous_frame():
     """Reliable data leads the block, so the reader files a print under the frame before it."""
     model = random_model(seed=5, n_frames=6, n_ents=0, p_nodelta=0.0, p_drop=0.0, max_back=1)
     model.reliable.clear()
-    from stages.demo.framemodel import Print
+    from stages.synth.demo_model import Print
     model.reliable[3] = [Print("Ana was railed by Boris\n", 1)]
     ev = pl.from_arrow(decode_bytes(encode_dm2(model))["events"])
     prints = ev.filter(pl.col("kind").is_in(["print", "obituary"]))
@@ -107,7 +107,7 @@ def test_prints_arrive_after_the_previous_frame():
 
 def model_from_tables(tables: dict) -> DemoModel:
     """The frame model a decoded demo implies (valid frames; fields the tables carry)."""
-    from stages.demo.framemodel import EntityTrack, PlayerTrack
+    from stages.synth.demo_model import EntityTrack, PlayerTrack
 
     fr = pl.from_arrow(tables["frames"]).filter(pl.col("valid")).sort("frame")
     n = fr.height

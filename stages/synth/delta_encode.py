@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .framemodel import EntityTrack, PlayerTrack
-from .protocol import PS, U, Svc
+from stages.demo.protocol import PS, U, Svc
+
+from .demo_model import EntityTrack, PlayerTrack
 
 ENTITY_NAMES = ("modelindex", "modelindex2", "modelindex3", "modelindex4", "frame", "skin",
                 "effects", "renderfx", "origin", "angles", "sound", "event", "solid")

@@ -1,4 +1,4 @@
-"""Protocol-34 .dm2 writer: a :class:`~stages.demo.framemodel.DemoModel` to bytes.
+"""Protocol-34 .dm2 writer: a :class:`~stages.synth.demo_model.DemoModel` to bytes.
 
 The writer plays the server's part: it derives every playerstate and entity
 delta from full states against the frame each frame names as ``deltaframe``
@@ -10,7 +10,7 @@ Two layers, as in q2pro's ``msg.c``:
 * :class:`ByteWriter`, one method per wire primitive, mirroring
   :class:`~stages.demo.bytereader.ByteReader`; used for the header and the
   few messages (prints, sounds) that are not per frame;
-* column encoders (:mod:`stages.demo.deltaenc`) that build every frame's
+* column encoders (:mod:`stages.synth.delta_encode`) that build every frame's
   playerinfo and entity list at once as a byte matrix plus an "is sent"
   mask, so a whole demo is encoded with numpy, not per byte.
 
@@ -25,8 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .deltaenc import Rows, encode_baselines, encode_packetentities, encode_playerinfo
-from .framemodel import (
+from stages.demo.protocol import DM2_END_OF_DEMO, MAX_CONFIGSTRINGS, PROTOCOL_VERSION_DEFAULT, Svc
+
+from .delta_encode import Rows, encode_baselines, encode_packetentities, encode_playerinfo
+from .demo_model import (
     CenterPrint,
     ConfigString,
     DemoModel,
@@ -37,7 +39,6 @@ from .framemodel import (
     Sound,
     StuffText,
 )
-from .protocol import DM2_END_OF_DEMO, MAX_CONFIGSTRINGS, PROTOCOL_VERSION_DEFAULT, Svc
 
 MAX_BLOCK = 1390  # keep blocks under the id client's MAX_MSGLEN (1400) like real demos
 

@@ -11,7 +11,8 @@ import struct
 import polars as pl
 import pytest
 
-from stages.demo.protocol import CS_ITEMS, CS_MAXCLIENTS, CS_MODELS, CS_PLAYERSKINS, PPS, U
+from stages.demo.protocol_mvd import PPS
+from stages.demo.protocol import CS_ITEMS, CS_MAXCLIENTS, CS_MODELS, CS_PLAYERSKINS, U
 from stages.demo.reader import decode_bytes
 
 RAIL_TRAIL = 3  # TE_RAILTRAIL: pos start, pos end
@@ -184,14 +185,14 @@ def test_both_paths_agree_on_the_synthetic_demo(fast: bool) -> None:
 def test_a_new_serverdata_starts_a_new_map() -> None:
     """A second serverdata (map change) restarts players, entities and configstrings;
     frames go on counting (the compiled path leaves such files to the Python one)."""
-    from stages.demo.mvd2 import MvdDecoder, decode_mvd2
-    from stages.demo.mvd2_fast import decode_fast
+    from stages.demo.mvd2 import decode_mvd2
+    from stages.demo.mvd2.fast import decode_fast
 
     second = {**CONFIG, 0: "Second Map", CS_MODELS + 1: "maps/two.bsp"}
     del second[CS_MODELS + 2]
     e5 = entity(5, ORIGIN, struct.pack("<3h", 8, 8, 8))  # no model: the old one is gone
     data = mvd(*_blocks(), serverdata(second, -1, frame_body([], [e5])))
-    assert decode_fast(data, MvdDecoder) is None
+    assert decode_fast(data) is None
     t = {k: pl.from_arrow(v) for k, v in decode_mvd2(data).to_tables("id", "p").items()}
     assert t["demos"]["frames"][0] == 5 and t["demos"]["map"][0] == "two"
     last = t["entities"].filter(pl.col("frame") == 4)

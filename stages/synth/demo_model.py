@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .protocol import MAX_STATS, PRINT_HIGH, SND
+from stages.demo.protocol import MAX_STATS, PRINT_HIGH, SND
 
 COORD = 8.0  # wire coord units per qu
 ANGLE16 = 65536.0 / 360.0  # wire units per degree, view angles

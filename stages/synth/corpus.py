@@ -1,7 +1,7 @@
 """Synthetic corpus: scripted deathmatches on ``synth1`` written as protocol-34 .dm2 files.
 
 :func:`synth_frames` simulates one demo (2-3 players, one of them recording)
-and returns the ground truth: the :class:`~stages.demo.framemodel.DemoModel`
+and returns the ground truth: the :class:`~stages.synth.demo_model.DemoModel`
 the file is written from, plus what happened (pickups, kills, every player's
 true track). :func:`synth_mvd` gives the same kind of match as a server
 recording (.mvd2: every player). :func:`write_corpus` writes N such demos,
@@ -11,7 +11,7 @@ deterministic in the seed.
 
 Example
 -------
->>> from stages.demo.synth import synth_frames
+>>> from stages.synth.corpus import synth_frames
 >>> demo = synth_frames(seed=1, frames=50, players=2)
 >>> demo.model.n_frames, demo.model.playernum
 (50, 0)
@@ -27,11 +27,8 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from .framemodel import ANGLE8, ANGLE16, COORD, DemoModel, EntityTrack, Message, MuzzleFlash, \
-    PlayerTrack, Print, Sound
-from .protocol import (
+from stages.demo.protocol import (
     CS_ITEMS,
-    PM_NORMAL,
     PRINT_MEDIUM,
     STAT_AMMO,
     STAT_AMMO_ICON,
@@ -46,13 +43,17 @@ from .protocol import (
     STAT_SELECTED_ICON,
     STAT_SELECTED_ITEM,
 )
-from .synthitems import ITEM_INDEX, ITEM_KINDS, NAMES, SKINS, WEAPONS, configstrings, \
+from stages.demo.protocol_mvd import PM_NORMAL
+
+from .demo_model import ANGLE8, ANGLE16, COORD, DemoModel, EntityTrack, Message, MuzzleFlash, \
+    PlayerTrack, Print, Sound
+from .items import ITEM_INDEX, ITEM_KINDS, NAMES, SKINS, WEAPONS, configstrings, \
     image_index, model_index, sound_index
-from .synthmap import ITEM_SPOTS, MAP_NAME, MAP_TITLE
-from .synthplay import PVS_RANGE
-from .synthsim import Log, simulate
-from .mvdwriter import MvdModel, encode_mvd2
-from .writer import encode_dm2
+from .level import ITEM_SPOTS, MAP_NAME, MAP_TITLE
+from .players import PVS_RANGE
+from .simulate import Log, simulate
+from .mvd2_writer import MvdModel, encode_mvd2
+from .dm2_writer import encode_dm2
 
 ITEM_ENTITY_BASE = 20  # entity numbers of item spots (after clients and body queue)
 PICKUP_SHOW = 30  # frames the pickup icon/string stay in the stats (3 s)

@@ -26,12 +26,12 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from .bytereader import ANGLE16_SCALE, COORD_SCALE, ByteReader, DemoError
-from .columns import DemoColumns
-from .delta import P, STATS0, parse_stats
-from .messages import DISPATCH
-from .protocol import (CS_ITEMS, CS_PLAYERSKINS, FRAME_TIME_S, PM_NORMAL, PPS, STAT_PICKUP_STRING,
-                       Svc)
+from ..bytereader import ANGLE16_SCALE, COORD_SCALE, ByteReader, DemoError
+from ..columns import DemoColumns
+from ..delta import P, STATS0, parse_stats
+from ..messages import DISPATCH
+from ..protocol import CS_ITEMS, CS_PLAYERSKINS, FRAME_TIME_S, STAT_PICKUP_STRING, Svc
+from ..protocol_mvd import PM_NORMAL, PPS
 
 # ---------------------------------------------------------------------------
 # packet playerstate

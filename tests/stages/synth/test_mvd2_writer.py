@@ -15,10 +15,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from writer_strategies import _sticky, random_entities, random_player
 
-from stages.demo.framemodel import MuzzleFlash, Print, Sound
-from stages.demo.mvdwriter import MvdModel, encode_mvd2
+from stages.synth.demo_model import MuzzleFlash, Print, Sound
+from stages.synth.mvd2_writer import MvdModel, encode_mvd2
 from stages.demo.reader import decode_bytes
-from stages.demo.synth import PICKUP_SHOW, synth_mvd, write_corpus
+from stages.synth.corpus import PICKUP_SHOW, synth_mvd, write_corpus
 
 
 def _deg16(wire):
@@ -132,7 +132,7 @@ def test_corpus_of_compressed_mvd2(tmp_path):
 @pytest.mark.corpus
 def test_real_mvd2_rewritten_reads_the_same(corpus_dir):
     """Every player of the real OpenTDM recording, re-encoded by our writer, reads back equal."""
-    from stages.demo.framemodel import EntityTrack, PlayerTrack
+    from stages.synth.demo_model import EntityTrack, PlayerTrack
     from stages.demo.reader import read_demo
 
     t = read_demo(corpus_dir / "q2demo-test.mvd2")

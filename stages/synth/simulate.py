@@ -1,8 +1,8 @@
 """The match simulation of the synthetic corpus: players, items and fights, frame by frame.
 
-Plain Python over 2-3 :class:`~stages.demo.synthplay.Player` objects per
+Plain Python over 2-3 :class:`~stages.synth.players.Player` objects per
 100 ms frame (cheap at this size); the result is a :class:`Log` of per-frame,
-per-client columns plus event lists that :mod:`stages.demo.synth` turns into
+per-client columns plus event lists that :mod:`stages.synth.corpus` turns into
 frame models.
 """
 
@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
-from .synthitems import ITEM_KINDS, WEAPONS
-from .synthmap import ITEM_SPOTS, SPAWNS, NavGraph, room_of
-from .synthplay import PICKUP_REACH, SIGHT, Player
+from .items import ITEM_KINDS, WEAPONS
+from .level import ITEM_SPOTS, SPAWNS, NavGraph, room_of
+from .players import PICKUP_REACH, SIGHT, Player
 
 CHAN_VOICE, CHAN_ITEM = 2, 3
 

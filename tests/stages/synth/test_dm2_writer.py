@@ -16,10 +16,10 @@ from hypothesis import strategies as st
 from writer_strategies import demo_models, random_model
 
 from stages.demo.bytereader import ByteReader
-from stages.demo.framemodel import ENTITY_FIELDS, PLAYER_FIELDS, PlayerTrack
+from stages.synth.demo_model import ENTITY_FIELDS, PLAYER_FIELDS, PlayerTrack
 from stages.demo.protocol import PS, U, Svc
-from stages.demo.deltaenc import encode_packetentities, encode_playerinfo
-from stages.demo.writer import MAX_BLOCK, ByteWriter, encode_dm2
+from stages.synth.delta_encode import encode_packetentities, encode_playerinfo
+from stages.synth.dm2_writer import MAX_BLOCK, ByteWriter, encode_dm2
 
 # --------------------------------------------------------------------------
 # primitives

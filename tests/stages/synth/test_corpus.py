@@ -10,9 +10,9 @@ import pytest
 from writer_strategies import expected_valid
 
 from stages.demo.reader import decode_bytes, read_demo
-from stages.demo.synth import PICKUP_SHOW, SynthDemo, bench_corpus, synth_frames, write_corpus
-from stages.demo.synthmap import CORRIDORS, ITEM_SPOTS, ROOMS, SPAWNS, NavGraph, room_of
-from stages.demo.writer import encode_dm2
+from stages.synth.corpus import PICKUP_SHOW, SynthDemo, bench_corpus, synth_frames, write_corpus
+from stages.synth.level import CORRIDORS, ITEM_SPOTS, ROOMS, SPAWNS, NavGraph, room_of
+from stages.synth.dm2_writer import encode_dm2
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,86 @@
+"""The fast .mvd2 path: the compiled scan's arrays into ``MvdColumns``.
+
+``scan.scan`` decodes every frame body, the sounds and the payloads made only of
+muzzle flashes, temp entities and sounds; the messages it only located
+(serverdata, configstrings, prints, layouts, other payloads) are read here, in
+stream order, by the reference decoder's own handlers (``reference.MvdDecoder``),
+configstring values gathered at once. None for a file the scan cannot decode
+to the end (the reference path then names the fault).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..bytereader import ByteReader, DemoError
+from ..fastevents import add_side_events, nul_strings
+from ..protocol_mvd import Mvd
+from .messages import MvdColumns, finish_arrays
+from .reference import MvdDecoder
+from .scan import OK, PAD, scan
+
+_SERVERDATA, _CONFIGSTRING = int(Mvd.SERVERDATA), int(Mvd.CONFIGSTRING)
+
+
+def decode_fast(buf: bytes) -> MvdColumns | None:
+    """The whole file through ``scan`` and the Python message handlers; None on any fault."""
+    b = np.frombuffer(buf + bytes(PAD), dtype=np.uint8)
+    (status, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side,
+     ns, fx, nx, pe_row, pe_pose, npe) = scan(b, len(buf))
+    if status != OK:
+        return None
+    cols = MvdColumns()
+    cols.meta.update(format="mvd2", playernum=-1)
+    cols.gun_seen = bool(gun_seen)
+    dec = MvdDecoder(buf, cols)
+    history = _side_messages(dec, cols, buf, b, side[:ns])
+    if history is None:
+        return None
+    cols.mvd_frames = nf
+    _fx_events(cols, fx[:nx], dec.maxclients, *history)
+    cols.event_key = len(buf)  # pickups follow every message (as in the Python path)
+    finish_arrays(cols, p_frame[:npl], p_client[:npl], p_state[:npl], e_frame[:ne], e_num[:ne],
+                  e_state[:ne], entities=(pe_row[:npe], pe_pose[:npe]))
+    return cols
+
+
+def _side_messages(dec, cols: MvdColumns, buf: bytes, b: np.ndarray, side: np.ndarray):
+    """The messages the scan left, through the Python decoder's handlers in stream order
+    (configstrings from values gathered at once); -> the history of configstrings set
+    (stream positions, indices, values), or None if a message does not read as located."""
+    cs_rows = side[:, 0] == _CONFIGSTRING
+    at = side[cs_rows, 2]
+    cs_index = (b[at + 1].astype(np.int64) | (b[at + 2].astype(np.int64) << 8)).tolist()
+    cs_values = iter(zip(cs_index, nul_strings(buf, at + 3, side[cs_rows, 6])))
+    key, index, value = [], [], []
+    try:
+        for op, extra, at, end, before, block_before, after in side.tolist():
+            cols.mvd_frames, dec.block_frame = before, block_before
+            cols.event_key = at  # events sort by stream position among the scan's blocks
+            if op == _CONFIGSTRING:
+                k, v = next(cs_values)
+                dec.set_configstring(before, k, v)  # (before: MvdDecoder.frame_count when it is read)
+                key.append(at), index.append(k), value.append(v)
+                continue
+            r = ByteReader(buf, at + 1, end)
+            if op == _SERVERDATA:
+                dec.parse_serverdata_header(r, extra)
+                for k, v in enumerate(cols.configstrings):
+                    if v is not None:
+                        key.append(at), index.append(k), value.append(v)
+            else:
+                dec.handler(op)(r, extra)
+            if r.offset != after:
+                return None
+    except DemoError:
+        return None
+    return np.asarray(key, np.int64), np.asarray(index, np.int64), value
+
+
+def _fx_events(cols: MvdColumns, fx: np.ndarray, maxclients: int, cs_key: np.ndarray,
+               cs_index: np.ndarray, cs_value: list[str | None]) -> None:
+    """Event blocks of the scan-decoded rows; a message's frame is that of its block
+    (``MvdDecoder._event_frame``)."""
+    op, key, block_before, before, fields = fx[:, 0], fx[:, 1], fx[:, 2], fx[:, 3], fx[:, 5:]
+    frame = np.where(before > block_before, before - 1, before)
+    add_side_events(cols, op, key, frame, fields, maxclients, (cs_key, cs_index, cs_value))
