@@ -45,7 +45,6 @@ _SVC_CENTERPRINT = int(Svc.CENTERPRINT)
 _SVC_DOWNLOAD = int(Svc.DOWNLOAD)
 _SND_VOLUME, _SND_ATTN, _SND_POS, _SND_ENT, _SND_OFFSET = (int(SND.VOLUME), int(SND.ATTENUATION),
                                                           int(SND.POS), int(SND.ENT), int(SND.OFFSET))
-SIDE_WIDTH = 11  # op, start, block end, frames before, offset after, 6 fields
 _TE_STEAM = int(TE.STEAM)
 
 @njit(cache=True)
@@ -100,41 +99,56 @@ def skip_message(b, op, o, end):
 
 
 @njit(cache=True)
-def side_fields(b, op, o, row):
-    """Decoded fields of a muzzle flash, temp entity or sound at ``o`` into ``row[5:11]``.
+def side_fields(b, op, o, f):
+    """Decoded fields of a muzzle flash, temp entity or sound at ``o`` into ``f[0:6]``.
 
     muzzleflash: entity, weapon; temp entity: type, first entity, first pos (x, y, z);
     sound: flags, index, entity, pos (x, y, z); configstring: index. Absent values are NONE.
     """
-    row[5:11] = NONE
+    f[:] = NONE
     if op == _SVC_MUZZLEFLASH or op == _SVC_MUZZLEFLASH2:
-        row[5], row[6] = i16(b, o), u8(b, o + 2)
+        f[0], f[1] = i16(b, o), u8(b, o + 2)
     elif op == _SVC_TEMP_ENTITY:
         t = u8(b, o)
-        row[5] = t
+        f[0] = t
         o += 1
         for k in range(8):
             c = TE_CODES[t, k]
             if c == 0:
                 break
             if c == 1:
-                if row[7] == NONE:
-                    row[7], row[8], row[9] = i16(b, o), i16(b, o + 2), i16(b, o + 4)
+                if f[2] == NONE:
+                    f[2], f[3], f[4] = i16(b, o), i16(b, o + 2), i16(b, o + 4)
                 o += 6
             elif c == 4:
-                if row[6] == NONE:
-                    row[6] = i16(b, o)
+                if f[1] == NONE:
+                    f[1] = i16(b, o)
                 o += 2
             else:
                 o += 1
     elif op == _SVC_CONFIGSTRING:
-        row[5] = i16(b, o)
+        f[0] = i16(b, o)
     elif op == _SVC_SOUND:
         flags = u8(b, o)
-        row[5], row[6] = flags, u8(b, o + 1)
+        f[0], f[1] = flags, u8(b, o + 1)
         o += 2 + (flags & _SND_VOLUME != 0) + (flags & _SND_ATTN != 0) + (flags & _SND_OFFSET != 0)
         if flags & _SND_ENT:
-            row[7] = u16(b, o) >> 3
+            f[2] = u16(b, o) >> 3
             o += 2
         if flags & _SND_POS:
-            row[8], row[9], row[10] = i16(b, o), i16(b, o + 2), i16(b, o + 4)
+            f[3], f[4], f[5] = i16(b, o), i16(b, o + 2), i16(b, o + 4)
+
+
+#: a message the scan located: one int64 row, written by the compiled code by position;
+#: read by name through ``rows`` (a structured view of the same memory, no copy).
+#: ``fields`` are ``side_fields`` (NONE where absent)
+SIDE_ROW = np.dtype([("op", np.int64), ("start", np.int64), ("end", np.int64),
+                     ("before", np.int64), ("after", np.int64), ("fields", np.int64, (6,))])
+SIDE_OP, SIDE_START, SIDE_END, SIDE_BEFORE, SIDE_AFTER, SIDE_FIELDS = range(6)
+SIDE_WIDTH = SIDE_ROW.itemsize // 8
+
+
+def rows(table: np.ndarray, row: np.dtype) -> np.ndarray:
+    """The (n, width) int64 ``table`` of a scan as n records of ``row`` (named columns)."""
+    table = np.ascontiguousarray(table)
+    return table.view(row).reshape(len(table))

@@ -15,6 +15,7 @@ import pyarrow as pa
 from ..bytereader import ByteReader, DemoError
 from ..columns import DemoColumns, repeat_string
 from ..fastevents import IS_FAST_OP, add_side_events, nul_strings, rows_as_of, values_as_of
+from ..fastmessages import SIDE_ROW, rows
 from ..messages import DISPATCH_LIST
 from ..protocol import (CS_ITEMS, CS_MAXCLIENTS, CS_PLAYERSKINS, MAX_CLIENTS, MAX_CONFIGSTRINGS,
                         Svc)
@@ -30,42 +31,45 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     """Frames, muzzle flashes, temp entities, sounds and configstrings from the compiled
     scan, the other messages through the Python parsers; None when the file has a
     fault (the caller then uses the Python path)."""
-    (status, _, f_sf, f_valid, f_ps, f_off, nf, e_frame, e_num, e_st, ne,
-     side, ns) = scan_bytes(buf)
-    if status == FAST_ERR:
+    r = scan_bytes(buf)
+    if r.status == FAST_ERR:
         return None
     cols = DemoColumns()
     cols.meta["format"] = "dm2"
     st = Dm2State(cols)
-    side, sf = side[:ns], f_sf[:nf]
+    side, sf = rows(r.side, SIDE_ROW), r.serverframe
+    nf = len(sf)
     sf_list = sf.tolist()
-    cs = side[side[:, 0] == _SVC_CONFIGSTRING]
-    cs_index = cs[:, 5]
+    cs = side[side["op"] == _SVC_CONFIGSTRING]
+    cs_index = cs["fields"][:, 0]
     if ((cs_index < 0) | (cs_index >= MAX_CONFIGSTRINGS)).any():
         return None
-    cs_values = nul_strings(buf, cs[:, 1] + 3, cs[:, 4])
+    cs_values = nul_strings(buf, cs["start"] + 3, cs["after"])
     skins = (cs_index >= CS_PLAYERSKINS) & (cs_index < CS_PLAYERSKINS + MAX_CLIENTS)
     # in the loop: the messages the Python parsers read, and player names in arrival order
     # (an obituary is told by the names of that moment)
-    loop = ~IS_FAST_OP[side[:, 0]]
-    loop[np.nonzero(side[:, 0] == _SVC_CONFIGSTRING)[0][~skins]] = False
+    loop = ~IS_FAST_OP[side["op"]]
+    loop[np.flatnonzero(side["op"] == _SVC_CONFIGSTRING)[~skins]] = False
     skin_name = {start: cs_values[i].split("\\", 1)[0]
-                 for i, start in zip(np.flatnonzero(skins).tolist(), cs[skins, 1].tolist())}
+                 for i, start in zip(np.flatnonzero(skins).tolist(), cs["start"][skins].tolist())}
+    todo = side[loop]
     try:
-        for op, start, end, before, after, index in side[loop][:, :6].tolist():
+        for op, start, end, before, after, index in zip(
+                *(todo[name].tolist() for name in ("op", "start", "end", "before", "after")),
+                todo["fields"][:, 0].tolist()):
             st.frame = sf_list[before - 1] if before else -1
             st.frames_seen = before
             cols.event_key = start
             if op == _SVC_CONFIGSTRING:
                 st.names[index - CS_PLAYERSKINS] = skin_name[start]
             elif op != _SVC_SPAWNBASELINE:  # baselines were decoded by the scan
-                r = ByteReader(buf, start + 1, end)
-                DISPATCH_LIST[op](r, st)
-                if r.offset != after:
+                reader = ByteReader(buf, start + 1, end)
+                DISPATCH_LIST[op](reader, st)
+                if reader.offset != after:
                     return None
     except DemoError:
         return None
-    before = cs[:, 3]
+    before = cs["before"]
     cs_frame = np.where(before == 0, -1, sf[np.minimum(before, nf - 1)] if nf else -1)
     if nf:
         cs_frame = np.where((before > 0) & (before >= nf), sf[-1] + 1, cs_frame)
@@ -76,15 +80,15 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
         """A pickup in frame k is named by the item's value once k frames were decoded."""
         picked = np.zeros(MAX_CONFIGSTRINGS, bool)
         picked[index] = True
-        rows = np.flatnonzero(items & picked[cs_index])  # only the items picked up
-        return values_as_of(k + 1, index, before[rows], cs_index[rows],
-                            [cs_values[i] for i in rows.tolist()])
+        hit = np.flatnonzero(items & picked[cs_index])  # only the items picked up
+        return values_as_of(k + 1, index, before[hit], cs_index[hit],
+                            [cs_values[i] for i in hit.tolist()])
 
-    _fast_pickups(cols, st, f_ps[:nf, _PICKUP], f_valid[:nf], sf, f_off[:nf], item_names)
+    _fast_pickups(cols, st, r.playerstate[:, _PICKUP], r.valid, sf, r.frame_offset, item_names)
     _fast_events(cols, st, side, sf, cs, cs_values)
-    cols.add_frame_arrays(np.full(nf, st.playernum, np.int64), np.ones(nf, bool), sf,
-                          f_valid[:nf], f_ps[:nf])
-    cols.add_entity_arrays(e_frame[:ne], e_num[:ne], e_st[:ne])
+    cols.add_frame_arrays(np.full(nf, st.playernum, np.int64), np.ones(nf, bool), sf, r.valid,
+                          r.playerstate)
+    cols.add_entity_arrays(r.entity_frame, r.entity_number, r.entity_state)
     return cols
 
 
@@ -106,16 +110,15 @@ def _fast_pickups(cols: DemoColumns, st: Dm2State, stat: np.ndarray, valid: np.n
 
 def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarray,
                  cs: np.ndarray, cs_values: list[str]) -> None:
-    """Event blocks for the scan-decoded muzzle flashes, temp entities and sounds."""
-    side = side[IS_FAST_OP[side[:, 0]]]
-    before, key = side[:, 3], side[:, 1]
+    """Event blocks for the scan-decoded muzzle flashes, temp entities and sounds
+    (``side``, ``cs``: side rows of all messages and of the configstrings)."""
+    side = side[IS_FAST_OP[side["op"]]]
+    before, key = side["before"], side["start"]
     frame = np.where(before > 0, sf[np.maximum(before - 1, 0)] if len(sf) else -1, -1)
-    fields = side[:, 5:11]
     # maxclients (which flashes are players') as it stood when each message arrived
-    mc = np.flatnonzero(cs[:, 5] == CS_MAXCLIENTS)
-    rows = rows_as_of(key, np.full(len(key), CS_MAXCLIENTS), cs[mc, 1], cs[mc, 5])
-    maxclients = np.array([_int_or_0(cs_values[i]) for i in mc.tolist()] + [0], np.int64)[rows]
-    add_side_events(cols, side[:, 0], key, frame, fields, maxclients,
-                    (cs[:, 1], cs[:, 5], cs_values))
-
-
+    cs_index = cs["fields"][:, 0]
+    mc = np.flatnonzero(cs_index == CS_MAXCLIENTS)
+    at = rows_as_of(key, np.full(len(key), CS_MAXCLIENTS), cs["start"][mc], cs_index[mc])
+    maxclients = np.array([_int_or_0(cs_values[i]) for i in mc.tolist()] + [0], np.int64)[at]
+    add_side_events(cols, side["op"], key, frame, side["fields"], maxclients,
+                    (cs["start"], cs_index, cs_values))

@@ -14,10 +14,11 @@ import numpy as np
 
 from ..bytereader import ByteReader, DemoError
 from ..fastevents import add_side_events, nul_strings
+from ..fastmessages import rows
 from ..protocol_mvd import Mvd
 from .messages import MvdColumns, finish_arrays
 from .reference import MvdDecoder
-from .scan import OK, PAD, scan
+from .scan import FX_ROW, OK, PAD, SIDE_ROW, scan
 
 _SERVERDATA, _CONFIGSTRING = int(Mvd.SERVERDATA), int(Mvd.CONFIGSTRING)
 
@@ -25,22 +26,21 @@ _SERVERDATA, _CONFIGSTRING = int(Mvd.SERVERDATA), int(Mvd.CONFIGSTRING)
 def decode_fast(buf: bytes) -> MvdColumns | None:
     """The whole file through ``scan`` and the Python message handlers; None on any fault."""
     b = np.frombuffer(buf + bytes(PAD), dtype=np.uint8)
-    (status, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side,
-     ns, fx, nx, pe_row, pe_pose, npe) = scan(b, len(buf))
-    if status != OK:
+    r = scan(b, len(buf))
+    if r.status != OK:
         return None
     cols = MvdColumns()
     cols.meta.update(format="mvd2", playernum=-1)
-    cols.gun_seen = bool(gun_seen)
+    cols.gun_seen = bool(r.gun_seen)
     dec = MvdDecoder(buf, cols)
-    history = _side_messages(dec, cols, buf, b, side[:ns])
+    history = _side_messages(dec, cols, buf, b, rows(r.side, SIDE_ROW))
     if history is None:
         return None
-    cols.mvd_frames = nf
-    _fx_events(cols, fx[:nx], dec.maxclients, *history)
+    cols.mvd_frames = r.n_frames
+    _fx_events(cols, rows(r.fx, FX_ROW), dec.maxclients, *history)
     cols.event_key = len(buf)  # pickups follow every message (as in the Python path)
-    finish_arrays(cols, p_frame[:npl], p_client[:npl], p_state[:npl], e_frame[:ne], e_num[:ne],
-                  e_state[:ne], entities=(pe_row[:npe], pe_pose[:npe]))
+    finish_arrays(cols, r.player_frame, r.player_client, r.player_state, r.entity_frame,
+                  r.entity_number, r.entity_state, entities=(r.pose_row, r.pose))
     return cols
 
 
@@ -48,13 +48,14 @@ def _side_messages(dec, cols: MvdColumns, buf: bytes, b: np.ndarray, side: np.nd
     """The messages the scan left, through the Python decoder's handlers in stream order
     (configstrings from values gathered at once); -> the history of configstrings set
     (stream positions, indices, values), or None if a message does not read as located."""
-    cs_rows = side[:, 0] == _CONFIGSTRING
-    at = side[cs_rows, 2]
+    cs = side[side["op"] == _CONFIGSTRING]
+    at = cs["start"]
     cs_index = (b[at + 1].astype(np.int64) | (b[at + 2].astype(np.int64) << 8)).tolist()
-    cs_values = iter(zip(cs_index, nul_strings(buf, at + 3, side[cs_rows, 6])))
+    cs_values = iter(zip(cs_index, nul_strings(buf, at + 3, cs["after"])))
     key, index, value = [], [], []
     try:
-        for op, extra, at, end, before, block_before, after in side.tolist():
+        for op, extra, at, end, before, block_before, after in zip(
+                *(side[name].tolist() for name in SIDE_ROW.names)):
             cols.mvd_frames, dec.block_frame = before, block_before
             cols.event_key = at  # events sort by stream position among the scan's blocks
             if op == _CONFIGSTRING:
@@ -81,6 +82,7 @@ def _fx_events(cols: MvdColumns, fx: np.ndarray, maxclients: int, cs_key: np.nda
                cs_index: np.ndarray, cs_value: list[str | None]) -> None:
     """Event blocks of the scan-decoded rows; a message's frame is that of its block
     (``MvdDecoder._event_frame``)."""
-    op, key, block_before, before, fields = fx[:, 0], fx[:, 1], fx[:, 2], fx[:, 3], fx[:, 5:]
-    frame = np.where(before > block_before, before - 1, before)
-    add_side_events(cols, op, key, frame, fields, maxclients, (cs_key, cs_index, cs_value))
+    before = fx["before"]
+    frame = np.where(before > fx["block_before"], before - 1, before)
+    add_side_events(cols, fx["op"], fx["start"], frame, fx["fields"], maxclients,
+                    (cs_key, cs_index, cs_value))

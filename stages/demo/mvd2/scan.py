@@ -18,6 +18,8 @@ equal the Python path's (tested).
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
@@ -26,7 +28,7 @@ from .. import jitcache  # noqa: F401  (first: drops compiled code older than it
 from ..delta import ENTITY_FIELDS, PLAYER_FIELDS
 from ..fastevents import MVD_SOUND, NONE
 from ..fastmessages import side_fields, skip_message
-from ..fastwire import (_U_EVENT, _U_REMOVE, delta_entity, entity_bits, i8, i16, i32, stats,
+from ..fastwire import (_U_EVENT, _U_REMOVE, delta_entity, entity_bits, grow, i8, i16, i32, stats,
                         string_end, u8, u16)
 from ..protocol import CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, SND, Svc
 from ..protocol_mvd import MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, PM_NORMAL, PPS, Mvd
@@ -39,11 +41,14 @@ NE, NP = len(ENTITY_FIELDS), len(PLAYER_FIELDS)
 _PPS_REMOVE = int(PPS.REMOVE)
 PAD = 1024  # zero bytes after the file: a composite may overrun this far before its check
 OK, ERR = 0, 1
-SIDE_WIDTH = 7  # op, extra bits, offset of the command byte, block end, frames before,
-#                 frames before the block, offset after the message
-FX_WIDTH = 11  # op (svc op, or fastevents.MVD_SOUND), offset, frames before the block,
-#               frames before, unused (0), then the six fields of fastmessages.side_fields
-#               (at 5:11, where side_fields writes them)
+#: a message left to the Python handlers, and a sound, muzzle flash or temp entity decoded
+#: here (op: the svc op, or fastevents.MVD_SOUND; ``fields``: fastmessages.side_fields);
+#: int64 rows written by position, read by name through ``fastmessages.rows``
+SIDE_ROW = np.dtype([("op", np.int64), ("extra", np.int64), ("start", np.int64), ("end", np.int64),
+                     ("before", np.int64), ("block_before", np.int64), ("after", np.int64)])
+FX_ROW = np.dtype([("op", np.int64), ("start", np.int64), ("block_before", np.int64),
+                   ("before", np.int64), ("unused", np.int64), ("fields", np.int64, (6,))])
+SIDE_WIDTH, FX_WIDTH, FX_FIELDS = SIDE_ROW.itemsize // 8, FX_ROW.itemsize // 8, 5
 
 # MVD ops and flag bits as plain ints (numba folds globals into the compiled code)
 _NOP, _SERVERDATA, _CONFIGSTRING, _FRAME = int(Mvd.NOP), int(Mvd.SERVERDATA), int(Mvd.CONFIGSTRING), \
@@ -200,48 +205,40 @@ def _fast_payload(b, o, end, fx, n, block_before, before):
             return -1
         if op != _SVC_NOP:
             fx[n, 0], fx[n, 1], fx[n, 2], fx[n, 3], fx[n, 4] = op, o, block_before, before, 0
-            side_fields(b, op, o + 1, fx[n])
+            side_fields(b, op, o + 1, fx[n, FX_FIELDS:])
             n += 1
         o = nxt
     return n
 
 
 @njit(cache=True)
-def _sound_row(b, o, row, ps, ps_inuse, ent, ent_inuse, maxclients, dummy):
-    """An MVD sound's fields into ``row[5:11]`` (flags, index, entity, origin): the entity's
+def _sound_fields(b, o, f, ps, ps_inuse, ent, ent_inuse, maxclients, dummy):
+    """An MVD sound's fields into ``f[0:6]`` (flags, index, entity, origin): the entity's
     origin now, an in-game player's from its playerstate (as ``MvdDecoder.entity_origin``)."""
-    row[5:11] = NONE
-    row[5], row[6] = u8(b, o), u8(b, o + 1)
+    f[:] = NONE
+    f[0], f[1] = u8(b, o), u8(b, o + 1)
     num = u16(b, _sound_entity_at(b, o)) >> 3
-    row[7] = num
+    f[2] = num
     if ent_inuse[num]:
         c = num - 1
         if 0 <= c < maxclients and c != dummy and ps_inuse[c] and ps[c, 0] == PM_NORMAL:
-            row[8], row[9], row[10] = ps[c, 1], ps[c, 2], ps[c, 3]
+            f[3], f[4], f[5] = ps[c, 1], ps[c, 2], ps[c, 3]
         else:
-            row[8], row[9], row[10] = ent[num, 8], ent[num, 9], ent[num, 10]
+            f[3], f[4], f[5] = ent[num, 8], ent[num, 9], ent[num, 10]
 
 
-@njit(cache=True)
-def _grow(a, need):
-    if need <= a.shape[0]:
-        return a
-    new = np.empty((max(need, 2 * a.shape[0]),) + a.shape[1:], dtype=a.dtype)
-    new[:a.shape[0]] = a
-    return new
+#: what ``scan`` returns: per player row (frame, client, state), per entity row (frame,
+#: number, state), the side and fx tables (``SIDE_ROW``, ``FX_ROW``), and the entity rows of
+#: in-game players with their pose (as ``messages.player_entities``)
+MvdScan = namedtuple("MvdScan", ["status", "gun_seen", "n_frames", "player_frame", "player_client",
+                                 "player_state", "entity_frame", "entity_number", "entity_state",
+                                 "side", "fx", "pose_row", "pose"])
 
 
 @njit(cache=True)
 def scan(b, size):
-    """Decode ``b[:size]`` (``b`` padded by PAD zero bytes, magic already checked).
-
-    Returns ``(status, gun_seen, n_frames, p_frame, p_client, p_state, n_players,
-    e_frame, e_num, e_state, n_ents, side, n_side, fx, n_fx, pe_row, pe_pose,
-    n_pe)``: ``side`` rows are
-    the messages left to the Python handlers, ``fx`` rows (``FX_WIDTH``) the sounds,
-    muzzle flashes and temp entities decoded here, ``pe_*`` the entity rows of in-game
-    players with their pose (as ``messages.player_entities``).
-    """
+    """Decode ``b[:size]`` (``b`` padded by PAD zero bytes, magic already checked) into an
+    ``MvdScan``; ``status`` is OK at the end marker, ERR at a fault or a second serverdata."""
     ps = np.zeros((MAX_CLIENTS, NP), np.int64)
     ps_inuse = np.zeros(MAX_CLIENTS, np.bool_)
     ent = np.zeros((MAX_EDICTS, NE), np.int32)  # wire fields are at most 32-bit
@@ -261,16 +258,16 @@ def scan(b, size):
     nf = npl = ne = ns = nx = npe = 0
     maxclients, dummy, gun_seen = 0, -1, False
     hi = 0  # highest entity number ever in use: the snapshot loop stops there
+    status = ERR  # until the end marker
     at = 4
-    while True:
-        if at + 2 > size:
-            return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
+    while at + 2 <= size:
         n = u16(b, at)
         if n == 0:
-            return OK, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
+            status = OK
+            break
         o, end = at + 2, at + 2 + n
         if n > MVD_MAX_MSGLEN or end > size:
-            return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
+            break
         block_nf = nf
         while o < end:
             cmd = u8(b, o)
@@ -285,87 +282,113 @@ def scan(b, size):
                 else:  # a second serverdata (new map) or data before the first: Python path
                     nxt = -1
                 if nxt < 0 or nxt > end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
+                    o = -1
+                    break
                 if op == _SOUND:
-                    fx = _grow(fx, nx + 1)
+                    fx = grow(fx, nx + 1)
                     fx[nx, 0], fx[nx, 1], fx[nx, 2], fx[nx, 3], fx[nx, 4] = MVD_SOUND, o, block_nf, nf, 0
-                    _sound_row(b, o + 1, fx[nx], ps, ps_inuse, ent, ent_inuse, maxclients, dummy)
+                    _sound_fields(b, o + 1, fx[nx, FX_FIELDS:], ps, ps_inuse, ent, ent_inuse,
+                                  maxclients, dummy)
                     nx += 1
                     o = nxt
                     continue
                 start = _payload_start(op, o + 1)
                 if start >= 0:
-                    fx = _grow(fx, nx + (nxt - start) // 2 + 1)
+                    fx = grow(fx, nx + (nxt - start) // 2 + 1)
                     n_fx = _fast_payload(b, start, nxt, fx, nx, block_nf, nf)
                     if n_fx >= 0:
                         nx = n_fx
                         o = nxt
                         continue
-                side = _grow(side, ns + 1)
+                side = grow(side, ns + 1)
                 side[ns, 0], side[ns, 1], side[ns, 2], side[ns, 3] = op, extra, o, end
                 side[ns, 4], side[ns, 5], side[ns, 6] = nf, block_nf, nxt
                 ns += 1
                 o = nxt
                 if op != _SERVERDATA:
                     continue
-            # ---- frame body: portal bits, packet players, packet entities ----
-            o += 1 + u8(b, o)
-            while True:
-                if o + 1 > end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
-                num = u8(b, o)
-                if num == 255:
-                    o += 1
-                    break
-                if num >= maxclients or o + 3 > end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
-                bits = u16(b, o + 1)
-                gun_seen = gun_seen or (bits & _PPS_WEAPONINDEX) != 0
-                o = packet_playerstate(b, o + 3, bits, ps[num])
-                ps_inuse[num] = not bits & _PPS_REMOVE
-            nev = 0
-            while True:
-                if o >= end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
-                num, bits, o = entity_bits(b, o)
-                if num == 0:
-                    break
-                if num >= MAX_EDICTS or o > end:
-                    return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
-                o = delta_entity(b, o, bits, ent[num])
-                ent_inuse[num] = not bits & _U_REMOVE
-                hi = max(hi, num)
-                if bits & _U_EVENT and ent_inuse[num]:
-                    evented[nev] = num
-                    nev += 1
-            if o > end:
-                return ERR, gun_seen, nf, p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne, side, ns, fx, nx, pe_row, pe_pose, npe
-            # ---- snapshot ----
-            p_frame, p_client, p_state = (_grow(p_frame, npl + maxclients),
-                                          _grow(p_client, npl + maxclients),
-                                          _grow(p_state, npl + maxclients))
-            for c in range(maxclients):
-                if ps_inuse[c] and c != dummy:
-                    p_frame[npl], p_client[npl] = nf, c
-                    for j in range(NP):
-                        p_state[npl, j] = ps[c, j]
-                    npl += 1
-            e_frame, e_num, e_state = (_grow(e_frame, ne + MAX_EDICTS), _grow(e_num, ne + MAX_EDICTS),
-                                       _grow(e_state, ne + MAX_EDICTS))
-            pe_row, pe_pose = _grow(pe_row, npe + maxclients), _grow(pe_pose, npe + maxclients)
-            for k in range(1, hi + 1):
-                if ent_inuse[k]:
-                    e_frame[ne], e_num[ne] = nf, k
-                    for j in range(NE):
-                        e_state[ne, j] = ent[k, j]
-                    c = k - 1  # an in-game player's entity: its pose comes from the playerstate
-                    if c < maxclients and c != dummy and ps_inuse[c] and ps[c, 0] == PM_NORMAL:
-                        pe_row[npe] = ne
-                        for j in range(5):
-                            pe_pose[npe, j] = ps[c, _POSE[j]]
-                        npe += 1
-                    ne += 1
-            for k in range(nev):
+            o, hi, nev, gun = frame_body(b, o, end, ps, ps_inuse, ent, ent_inuse, evented,
+                                         maxclients, hi)
+            if o < 0:
+                break
+            gun_seen = gun_seen or gun
+            p_frame, p_client, p_state = (grow(p_frame, npl + maxclients), grow(p_client, npl + maxclients),
+                                          grow(p_state, npl + maxclients))
+            e_frame, e_num, e_state = (grow(e_frame, ne + MAX_EDICTS), grow(e_num, ne + MAX_EDICTS),
+                                       grow(e_state, ne + MAX_EDICTS))
+            pe_row, pe_pose = grow(pe_row, npe + maxclients), grow(pe_pose, npe + maxclients)
+            npl, ne, npe = snapshot(nf, maxclients, dummy, hi, ps, ps_inuse, ent, ent_inuse,
+                                    p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne,
+                                    pe_row, pe_pose, npe)
+            for k in range(nev):  # an event lasts one frame
                 ent[evented[k], 18] = 0
             nf += 1
+        if o < 0:
+            break
         at = end
+    return MvdScan(status, gun_seen, nf, p_frame[:npl], p_client[:npl], p_state[:npl], e_frame[:ne],
+                   e_num[:ne], e_state[:ne], side[:ns], fx[:nx], pe_row[:npe], pe_pose[:npe])
+
+
+@njit(cache=True)
+def frame_body(b, o, end, ps, ps_inuse, ent, ent_inuse, evented, maxclients, hi):
+    """Portal bits, packet players and packet entities at ``o``, applied to the current
+    states; -> (offset after, highest entity in use, entities with an event (listed in
+    ``evented``), whether a gun index was sent), offset -1 on a fault."""
+    o += 1 + u8(b, o)
+    gun = False
+    while True:
+        if o + 1 > end:
+            return -1, hi, 0, gun
+        num = u8(b, o)
+        if num == 255:
+            o += 1
+            break
+        if num >= maxclients or o + 3 > end:
+            return -1, hi, 0, gun
+        bits = u16(b, o + 1)
+        gun = gun or (bits & _PPS_WEAPONINDEX) != 0
+        o = packet_playerstate(b, o + 3, bits, ps[num])
+        ps_inuse[num] = not bits & _PPS_REMOVE
+    nev = 0
+    while True:
+        if o >= end:
+            return -1, hi, 0, gun
+        num, bits, o = entity_bits(b, o)
+        if num == 0:
+            break
+        if num >= MAX_EDICTS or o > end:
+            return -1, hi, 0, gun
+        o = delta_entity(b, o, bits, ent[num])
+        ent_inuse[num] = not bits & _U_REMOVE
+        hi = max(hi, num)
+        if bits & _U_EVENT and ent_inuse[num]:
+            evented[nev] = num
+            nev += 1
+    if o > end:
+        return -1, hi, 0, gun
+    return o, hi, nev, gun
+
+
+@njit(cache=True)
+def snapshot(nf, maxclients, dummy, hi, ps, ps_inuse, ent, ent_inuse, p_frame, p_client, p_state,
+             npl, e_frame, e_num, e_state, ne, pe_row, pe_pose, npe):
+    """Frame ``nf``'s rows: every player in the game (not the dummy) and every entity
+    present, with the pose of in-game players' entities; -> the new row counts."""
+    for c in range(maxclients):
+        if ps_inuse[c] and c != dummy:
+            p_frame[npl], p_client[npl] = nf, c
+            p_state[npl, :] = ps[c]
+            npl += 1
+    for k in range(1, hi + 1):
+        if ent_inuse[k]:
+            e_frame[ne], e_num[ne] = nf, k
+            e_state[ne, :] = ent[k]
+            c = k - 1  # an in-game player's entity: its pose comes from the playerstate
+            if c < maxclients and c != dummy and ps_inuse[c] and ps[c, 0] == PM_NORMAL:
+                pe_row[npe] = ne
+                for j in range(5):
+                    pe_pose[npe, j] = ps[c, _POSE[j]]
+                npe += 1
+            ne += 1
+    return npl, ne, npe
