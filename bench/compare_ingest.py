@@ -1,16 +1,23 @@
 """Decode speed of this checkout against another revision, measured in one run.
 
-    python -m bench.compare_ingest d04f223 [--rounds 3] [--passes 10] [--corpus DIR]
+    python -m bench.compare_ingest d04f223 [--rounds 3] [--passes 10] [--corpus DIR] [--plain]
+    python -m bench.compare_ingest d04f223 --stage [--rounds 3]
 
 The other revision is checked out into a temporary git worktree. Both decode the
 same files with the same harness (every file once to warm up, then ``passes``
-timed passes, CPU time), in fresh processes taking turns, so a machine that
+timed passes, CPU time; the tables as the ingest stage asks for them, or with
+``--plain`` as ``read_demo`` gives them by default, where the two differ), in fresh processes taking turns, so a machine that
 speeds up or slows down during the run affects both alike. Prints one JSON line
 per process and a summary: the ratio of the median passes (and of the fastest),
 and each round's median, whose spread says how far to trust the ratio. A pass
 over the shared corpus takes about 50 ms, so use enough passes and rounds (the
 defaults): comparing a checkout with itself gave ratios of 1.05-1.19 with 2
 passes in 1-2 rounds.
+
+``--stage`` compares the whole stage instead, as ``bench_ingest_stage`` measures it
+(``pipeline run ingest --workers 1`` on 160 real-demo prefixes, and on one tiny demo
+for the start-up): each round runs both checkouts in turn, and the summary gives the
+ratio of their median marginal throughputs.
 """
 
 from __future__ import annotations
@@ -25,9 +32,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 HARNESS = """
-import glob, json, os, sys, time
+import functools, glob, inspect, json, os, sys, time
 sys.path.insert(0, os.getcwd())
 from stages.demo.reader import read_demo
+if "dictionary" in inspect.signature(read_demo).parameters:  # as the ingest stage decodes
+    read_demo = functools.partial(read_demo, dictionary=sys.argv[3] == "stage")
 paths = sorted(p for p in glob.glob(os.path.join(sys.argv[1], "*")) if p.endswith((".dm2", ".mvd2")))
 size = sum(os.path.getsize(p) for p in paths)
 for p in paths:
@@ -42,9 +51,9 @@ print(json.dumps({"files": len(paths), "bytes": size, "passes_s": passes}))
 """
 
 
-def _run(checkout: Path, corpus: Path, passes: int) -> dict:
-    done = subprocess.run([sys.executable, "-c", HARNESS, str(corpus), str(passes)], cwd=checkout,
-                          capture_output=True, text=True)
+def _run(checkout: Path, corpus: Path, passes: int, tables: str = "stage") -> dict:
+    done = subprocess.run([sys.executable, "-c", HARNESS, str(corpus), str(passes), tables],
+                          cwd=checkout, capture_output=True, text=True)
     if done.returncode:
         sys.exit(f"decoding in {checkout} failed:\n{done.stderr[-2000:]}")
     return json.loads(done.stdout.strip().splitlines()[-1])
@@ -56,6 +65,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--passes", type=int, default=10)
     ap.add_argument("--corpus", type=Path, default=ROOT / ".." / "shared" / "corpus")
+    ap.add_argument("--stage", action="store_true", help="the whole stage (bench_ingest_stage)")
+    ap.add_argument("--plain", action="store_true",
+                    help="decode to plain text columns (read_demo's default), not as the stage does")
     args = ap.parse_args(argv)
     corpus = args.corpus.resolve()
     with tempfile.TemporaryDirectory() as tmp:
@@ -63,12 +75,15 @@ def main(argv: list[str] | None = None) -> None:
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(other), args.rev],
                        check=True)
         try:
+            if args.stage:
+                _compare_stage(other, args.rev, args.rounds, Path(tmp))
+                return
             _run(other, corpus, 1)  # compiles (or loads) the other revision's decoders
             passes: dict[str, list[float]] = {"this": [], args.rev: []}
             rounds: dict[str, list[float]] = {"this": [], args.rev: []}
             for _ in range(args.rounds):
                 for name, checkout in ((args.rev, other), ("this", ROOT)):
-                    r = _run(checkout, corpus, args.passes)
+                    r = _run(checkout, corpus, args.passes, "plain" if args.plain else "stage")
                     passes[name] += r["passes_s"]
                     rounds[name].append(statistics.median(r["passes_s"]))
                     print(json.dumps({"checkout": name, "median_pass_s": round(rounds[name][-1], 4),
@@ -85,6 +100,26 @@ def main(argv: list[str] | None = None) -> None:
             print(json.dumps({"bench": f"decode {corpus.name}: this checkout vs {args.rev}", **summary}))
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(other)], check=False)
+
+
+def _compare_stage(other: Path, rev: str, rounds: int, tmp: Path) -> None:
+    from bench.bench_ingest_stage import Corpora, run_stage, summarize
+
+    (tmp / "corpora").mkdir()
+    c = Corpora(tmp / "corpora")
+    for checkout in (other, ROOT):
+        run_stage(checkout, c.tiny)  # compiles (or loads) each checkout's decoders, untimed
+    results: dict[str, list[dict]] = {"this": [], rev: []}
+    for _ in range(rounds):
+        for name, checkout in ((rev, other), ("this", ROOT)):
+            r = c.round(checkout)
+            results[name].append(r)
+            print(json.dumps({"checkout": name, **{k: round(v, 2) for k, v in r.items()}}), flush=True)
+    summary = {name: summarize(rs) for name, rs in results.items()}
+    summary["speedup"] = round(summary["this"]["marginal_mb_per_s_core"]
+                               / summary[rev]["marginal_mb_per_s_core"], 2)
+    print(json.dumps({"bench": f"ingest stage, 160 real-demo prefixes ({c.big_mb:.1f} MB): this "
+                               f"checkout vs {rev}", **summary}))
 
 
 if __name__ == "__main__":

@@ -2,10 +2,14 @@
 
 Each item is written by whichever worker ran it into ``_items/<stage>/<kk>/<key>/``
 (via a temporary folder and a rename), so a run killed halfway keeps every item
-it finished, and a renamed or duplicated file maps to the same key. Items are
-Arrow IPC files (a write costs a tenth of a small parquet file's); the stage's
-version gathers them into a few large parquet parts (``PartWriter``), which is
-also what downstream stages read fastest.
+it finished, and a renamed or duplicated file maps to the same key.
+
+Each table of an item is written once. One of at least ``LINK_ROWS`` rows is a
+parquet file that the stage's version takes as one of its parts by a hard link
+(``parts.PartWriter.add_file``): never decoded or encoded again. A smaller one is an
+Arrow IPC file (a write costs a tenth of a small parquet file's), and the version
+gathers consecutive small ones into large parquet parts, which is what later stages
+read fastest.
 """
 
 from __future__ import annotations
@@ -25,26 +29,16 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .schema import conform
-
 from .errors import PipelineError
 from .keys import file_sha256
-from .layout import ITEM_TABLE_FILE, PART_FILE
+from .layout import ITEM_PART_FILE, ITEM_TABLE_FILE
+from .parts import PartWriter, conform_held, parquet_bytes, write_options  # noqa: F401 (runner)
 from .stage import Item, Stage
 
 ITEM_META = "item.json"
-WRITE_OPTS = {"compression": "zstd"}
-
-
-def write_options(schema: pa.Schema) -> dict[str, Any]:
-    """Parquet options for a table of ``schema``: zstd, and dictionary encoding for its
-    text columns only (numeric columns gain little from a dictionary: measured on the
-    ingest tables, they read back 2-3x slower for a file about 20% smaller)."""
-    text = [f.name for f in schema if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)]
-    return {**WRITE_OPTS, "use_dictionary": text}
-IPC_OPTS = pa.ipc.IpcWriteOptions(compression="lz4")
-ROW_GROUP_ROWS = 262_144  # rows buffered before a parquet row group is written
-PART_ROWS = 4_194_304  # rows per parquet part before the next part starts
+ITEM_FORMAT = 2  # 2: big tables as parquet parts, small ones as IPC (1: IPC only)
+IPC_OPTS = pa.ipc.IpcWriteOptions(compression=None)  # lz4 costs ~0.5 ms a table, 10x the write
+LINK_ROWS = 16_384  # an item table of this many rows is a parquet part of its own
 
 
 def discover(corpus: Path, patterns: Iterable[str]) -> list[Path]:
@@ -116,12 +110,17 @@ class ItemResult:
     error: str | None = None
 
 
-def read_item_meta(folder: Path) -> dict[str, Any] | None:
-    """The item's metadata when its folder is complete and its checksums hold."""
+def read_item_meta(folder: Path, verify: bool = True) -> dict[str, Any] | None:
+    """The item's metadata when its folder is complete, of this format, and (``verify``)
+    its checksums hold; an item of another format is redone, as if it were missing.
+    (``verify=False`` is for items this run just published: their folder appears only
+    once complete, and hashing them again would cost a read of every byte.)"""
     try:
         meta = json.loads((folder / ITEM_META).read_text())
+        if meta.get("format") != ITEM_FORMAT:
+            return None
         for name, sha in meta["files"].items():
-            if file_sha256(folder / name) != sha:
+            if not (folder / name).is_file() or (verify and file_sha256(folder / name) != sha):
                 return None
         return meta
     except (OSError, ValueError, KeyError, TypeError):
@@ -138,17 +137,16 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
     for name, schema in stage.outputs.items():
         if name not in tables:
             raise ValueError(f"stage {stage.name}: item {item.path} returned no table {name!r}")
-        table = conform(tables[name], schema, f"{stage.name}.{name}")
-        fname = ITEM_TABLE_FILE.format(table=name)
-        sink = pa.BufferOutputStream()  # hashed in memory, not read back from disk
-        with pa.ipc.new_file(sink, table.schema, options=IPC_OPTS) as writer:
-            writer.write_table(table)
-        data = sink.getvalue()
-        (tmp / fname).write_bytes(data)
+        table = conform_held(tables[name], schema, f"{stage.name}.{name}")
+        if table.num_rows >= LINK_ROWS:
+            fname, data = ITEM_PART_FILE.format(table=name), parquet_bytes(table, schema)
+        else:
+            fname, data = ITEM_TABLE_FILE.format(table=name), _ipc_bytes(table)
+        (tmp / fname).write_bytes(data)  # hashed in memory, not read back from disk
         files[fname] = hashlib.sha256(data).hexdigest()
         rows[name] = table.num_rows
     meta = {"sha256": item.sha256, "path": str(item.path), "rows": rows, "files": files,
-            "seconds": time.perf_counter() - t0}
+            "format": ITEM_FORMAT, "seconds": time.perf_counter() - t0}
     (tmp / ITEM_META).write_text(json.dumps(meta, sort_keys=True))
     final = Path(dest)
     final.parent.mkdir(parents=True, exist_ok=True)
@@ -161,50 +159,26 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
     return ItemResult(item.sha256, rows, meta["seconds"])
 
 
+def _ipc_bytes(table: pa.Table) -> pa.Buffer:
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_file(sink, table.schema, options=IPC_OPTS) as writer:
+        writer.write_table(table)
+    return sink.getvalue()
+
+
 def read_item_table(folder: Path, name: str) -> pa.Table:
+    """A table of a complete item (as its stage handed it over)."""
+    part = folder / ITEM_PART_FILE.format(table=name)
+    if part.exists():
+        return pq.read_table(part)
     with pa.memory_map(str(folder / ITEM_TABLE_FILE.format(table=name))) as src:
         return pa.ipc.open_file(src).read_all()
 
 
-class PartWriter:
-    """Streams many small tables into ``part-NNNNN.parquet`` files of one folder.
-
-    Memory stays bounded (one row group's buffer); row groups and parts have
-    fixed sizes, so the same tables in the same order give the same files.
-    """
-
-    def __init__(self, folder: Path, schema: pa.Schema) -> None:
-        self.folder, self.schema = folder, schema
-        self._buf: list[pa.Table] = []
-        self._buffered = self._in_part = self._parts = 0
-        self._writer: pq.ParquetWriter | None = None
-        folder.mkdir(parents=True, exist_ok=True)
-
-    def add(self, table: pa.Table) -> None:
-        if table.num_rows:
-            self._buf.append(table)
-            self._buffered += table.num_rows
-            if self._buffered >= ROW_GROUP_ROWS:
-                self._flush()
-
-    def _flush(self) -> None:
-        if not self._buf:
-            return
-        if self._writer is None:
-            name = PART_FILE.format(part=f"part-{self._parts:05d}")
-            self._writer = pq.ParquetWriter(self.folder / name, self.schema, **write_options(self.schema))
-            self._parts += 1
-        self._writer.write_table(pa.concat_tables(self._buf), row_group_size=ROW_GROUP_ROWS)
-        self._in_part += self._buffered
-        self._buf, self._buffered = [], 0
-        if self._in_part >= PART_ROWS:
-            self._writer.close()
-            self._writer, self._in_part = None, 0
-
-    def close(self) -> None:
-        self._flush()
-        if self._writer is not None:
-            self._writer.close()
-        if self._parts == 0:  # an empty table is still a readable, typed part
-            pq.write_table(self.schema.empty_table(), self.folder / PART_FILE.format(part="part-00000"),
-                           **write_options(self.schema))
+def add_item(parts: PartWriter, folder: Path, name: str) -> None:
+    """Table ``name`` of the item in ``folder`` as the next rows of ``parts``."""
+    part = folder / ITEM_PART_FILE.format(table=name)
+    if part.exists():
+        parts.add_file(part)
+    else:
+        parts.add(read_item_table(folder, name))

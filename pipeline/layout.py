@@ -5,7 +5,7 @@
       state.json                     corpus and options of the last run (for status)
       <stage>/<version>/             one complete version: manifest.json, tables, <stage>.rrd
       <stage>/latest                 text file naming the newest complete version
-      _items/<stage>/<kk>/<key>/     per-item cache of item stages (kk = key[:2]), Arrow IPC files
+      _items/<stage>/<kk>/<key>/     per-item cache of item stages (kk = key[:2]): parquet, IPC
       _tmp/                          versions being written: never read, swept by the next run
       _cache/filehash.json           (path, size, mtime) -> sha256, so unchanged files are not rehashed
 """
@@ -25,7 +25,8 @@ CACHE = "_cache"
 FILEHASH = "filehash.json"
 TABLE_FILE = "{table}.parquet"
 PART_FILE = "{part}.parquet"
-ITEM_TABLE_FILE = "{table}.arrow"  # per-item cache: Arrow IPC, cheap to write and to map
+ITEM_TABLE_FILE = "{table}.arrow"  # per-item cache: a small table, Arrow IPC (cheap to write)
+ITEM_PART_FILE = "{table}.parquet"  # per-item cache: a big table, already a part of the version
 RECORDING = "{stage}.rrd"
 
 

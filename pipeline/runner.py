@@ -240,7 +240,7 @@ class Runner:
                         ctx.warn(f"{inp['path']}: {type(exc).__name__}: {exc}")
                     bar.advance(inp["size"])
             for inp in todo:
-                meta = itm.read_item_meta(wh.item_dir(st.name, keys[inp["sha256"]]))
+                meta = itm.read_item_meta(wh.item_dir(st.name, keys[inp["sha256"]]), verify=False)
                 if meta is not None:
                     metas[inp["sha256"]] = meta
         ctx.warnings[:0] = [f"{len(todo)} of {len(unique)} files parsed, "
@@ -250,7 +250,7 @@ class Runner:
         for name, schema in st.outputs.items():
             parts = itm.PartWriter(tmp / name, schema)
             for sha in order:
-                parts.add(itm.read_item_table(wh.item_dir(st.name, keys[sha]), name))
+                itm.add_item(parts, wh.item_dir(st.name, keys[sha]), name)
                 rows[name] += metas[sha]["rows"][name]
             parts.close()
         if st.summarize is not None:

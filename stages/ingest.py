@@ -29,7 +29,7 @@ class Params:
 def run_item(item: Item, params: Params) -> dict[str, pa.Table]:
     """Decode one demo file into the six ingest tables (never raises on bad input)."""
     return read_demo(item.path, max_inflated_bytes=params.max_inflated_mb * 1024 * 1024,
-                     demo_id=item.sha256)
+                     demo_id=item.sha256, dictionary=True)
 
 
 def summarize(ctx, params: Params) -> None:

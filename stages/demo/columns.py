@@ -50,7 +50,7 @@ class DemoColumns:
         self._e_number: list[int] = []
         self._e_state: list[tuple[int, ...]] = []
         self._f_chunks: list[tuple[np.ndarray, ...]] = []  # (client, pov, frame, valid, states)
-        self._e_chunks: list[tuple[np.ndarray, ...]] = []  # (frame, number, states)
+        self._e_chunks: list[tuple[np.ndarray, ...]] = []  # (frame, number, states, state, fresh)
         self._events: list[tuple[int, str, dict[str, Any]]] = []
         self._event_keys: list[int] = []
         self._event_blocks: list[tuple[np.ndarray, dict[str, Any]]] = []
@@ -59,8 +59,8 @@ class DemoColumns:
         self.event_key = 0
         self._cs: dict[str, list] = {"frame": [], "index": [], "value": []}
         self.errors: list[tuple[int, str]] = []
-        self._ids: pa.Array | None = None  # demo_id repeated, sliced for every table
-        self._model_table: tuple[list, pa.Array] | None = None  # (names, as an Arrow array)
+        self._ids: pa.DictionaryArray | None = None  # demo_id repeated, sliced for every table
+        self._model_table: tuple[list, np.ndarray, pa.Array] | None = None  # names, slots, values
 
     # ---- filling ------------------------------------------------------
 
@@ -86,10 +86,15 @@ class DemoColumns:
         self._flush_frames()
         self._f_chunks.append((client, pov, frame, valid, states))
 
-    def add_entity_arrays(self, frame: np.ndarray, number: np.ndarray, states: np.ndarray) -> None:
-        """Many entity rows at once; ``states`` is (n, len(ENTITY_FIELDS)) raw integers."""
+    def add_entity_arrays(self, frame: np.ndarray, number: np.ndarray, states: np.ndarray,
+                          state: np.ndarray | None = None, fresh: np.ndarray | None = None) -> None:
+        """Many entity rows at once; ``states`` holds rows of len(ENTITY_FIELDS) raw
+        integers: row i's is ``states[state[i]]`` (default: the i-th), with its event
+        only where ``fresh[i]`` (default: everywhere)."""
         self._flush_entities()
-        self._e_chunks.append((frame, number, states))
+        if state is None:
+            state, fresh = np.arange(len(number), dtype=np.int32), np.ones(len(number), bool)
+        self._e_chunks.append((frame, number, states, state, fresh))
 
     def _flush_frames(self) -> None:
         if len(self._f_frame):
@@ -103,9 +108,11 @@ class DemoColumns:
 
     def _flush_entities(self) -> None:
         if len(self._e_frame):  # (subclasses may have put arrays here)
+            n = len(self._e_frame)
             self._e_chunks.append((np.asarray(self._e_frame, np.int64),
                                    np.asarray(self._e_number, np.int64),
-                                   _matrix(self._e_state, len(ENTITY_FIELDS))))
+                                   _matrix(self._e_state, len(ENTITY_FIELDS)),
+                                   np.arange(n, dtype=np.int32), np.ones(n, bool)))
             self._e_frame, self._e_number, self._e_state = [], [], []
 
     def _frame_columns(self) -> tuple[np.ndarray, ...]:
@@ -116,16 +123,27 @@ class DemoColumns:
         return cols
 
     def _entity_columns(self) -> tuple[np.ndarray, ...]:
+        """(frame, number, states, state, fresh) of all entity rows, as one chunk."""
         self._flush_entities()
-        cols = _concat(self._e_chunks, (np.int64, np.int64, np.int64), len(ENTITY_FIELDS))
-        self._e_chunks = [cols]
-        return cols
+        chunks = self._e_chunks
+        if len(chunks) != 1:
+            if not chunks:
+                chunks = [(np.zeros(0, np.int64), np.zeros(0, np.int64),
+                           np.zeros((0, len(ENTITY_FIELDS)), np.int64), np.zeros(0, np.int32),
+                           np.zeros(0, bool))]
+            offsets = np.cumsum([0] + [len(c[2]) for c in chunks[:-1]])
+            chunks = [(np.concatenate([c[0] for c in chunks]), np.concatenate([c[1] for c in chunks]),
+                       np.concatenate([c[2] for c in chunks]),
+                       np.concatenate([c[3] + k for c, k in zip(chunks, offsets)]).astype(np.int32),
+                       np.concatenate([c[4] for c in chunks]))]
+        self._e_chunks = chunks
+        return chunks[0]
 
     def _demo_ids(self, demo_id: str, n: int) -> pa.Array:
-        """``repeat_string(demo_id, n)``, sliced from one column shared by all tables."""
+        """``demo_id`` n times (``repeated``), sliced from one column shared by all tables."""
         ids = self._ids
-        if ids is None or len(ids) < n or (n and ids[0].as_py() != demo_id):
-            ids = self._ids = repeat_string(demo_id, n)
+        if ids is None or len(ids) < n or ids.dictionary[0].as_py() != demo_id:
+            ids = self._ids = repeated(demo_id, n)
         return ids.slice(0, n)
 
     def add_event(self, frame: int, kind: str, **fields: Any) -> None:
@@ -180,13 +198,16 @@ class DemoColumns:
 
     # ---- building -----------------------------------------------------
 
-    def model_names(self, row: np.ndarray) -> pa.Array:
-        """CS_MODELS names by name table row (``tablekernels.model_slot``: 0 is null),
-        taken from the table, so no Python object is made per row."""
+    def model_names(self) -> tuple[np.ndarray, pa.Array]:
+        """CS_MODELS names as a dictionary: (entry of each name table row, ``tablekernels.
+        model_slot``: -1 where none is set, 0 always; the names that are set)."""
         names = [None] + self.configstrings[CS_MODELS + 1:CS_MODELS + MAX_MODELS]
         if self._model_table is None or self._model_table[0] != names:
-            self._model_table = (names, pa.array(names, pa.string()))
-        return self._model_table[1].take(pa.array(row))
+            present = [i for i, v in enumerate(names) if v is not None]
+            slot = np.full(len(names), -1, np.int32)
+            slot[present] = np.arange(len(present), dtype=np.int32)
+            self._model_table = (names, slot, pa.array([names[i] for i in present], pa.string()))
+        return self._model_table[1], self._model_table[2]
 
     def map_name(self) -> str | None:
         bsp = self.configstrings[CS_MODELS + 1]
@@ -201,8 +222,9 @@ class DemoColumns:
         frame = frame.astype(np.int32)
         t0 = frame.min() if n else 0
         ints16, floats = _pooled((3, n), np.int16), _pooled((9, n), np.float32)
-        stats, name_row = _pooled((n, MAX_STATS), np.int16), _pooled(n, np.int32)
-        split_players(st, ints16, floats, stats, name_row)
+        stats, gun = _pooled((n, MAX_STATS), np.int16), _pooled(n, np.int32)
+        slots, names = self.model_names()
+        missing = split_players(st, slots, ints16, floats, stats, gun)
         cols: dict[str, Any] = {
             "demo_id": self._demo_ids(demo_id, n),
             "client": client.astype(np.int16),
@@ -216,7 +238,7 @@ class DemoColumns:
             cols[name] = floats[k]
         for k, name in enumerate(("pm_type", "pm_flags", "gunindex")):
             cols[name] = ints16[k]
-        cols["weapon"] = self.model_names(name_row)
+        cols["weapon"] = _dictionary(gun, missing, names)
         for name, slot in (("health", STAT_HEALTH), ("armor", STAT_ARMOR), ("ammo", STAT_AMMO),
                            ("frags", STAT_FRAGS)):
             cols[name] = stats[:, slot]
@@ -224,18 +246,19 @@ class DemoColumns:
         return _table(cols, S.FRAMES)
 
     def entities_table(self, demo_id: str) -> pa.Table:
-        frame, number, st = self._entity_columns()
+        frame, number, states, state, fresh = self._entity_columns()
         n = len(frame)
         ints16, ints32, ints64 = _pooled((4, n), np.int16), _pooled((2, n), np.int32), \
             _pooled((3, n), np.int64)
-        floats, name_row = _pooled((6, n), np.float32), _pooled(n, np.int32)
-        split_entities(st, ints16, ints32, ints64, floats, name_row)
+        floats, model = _pooled((6, n), np.float32), _pooled(n, np.int32)
+        slots, names = self.model_names()
+        missing = split_entities(states, state, fresh, slots, ints16, ints32, ints64, floats, model)
         cols: dict[str, Any] = {
             "demo_id": self._demo_ids(demo_id, n),
             "frame": _cast(frame, np.int32),  # (a copy: the scan buffers are oversized)
             "number": _cast(number, np.int16),
             "modelindex": ints16[0],
-            "model": self.model_names(name_row),
+            "model": _dictionary(model, missing, names),
             "modelindex2": ints16[1],
             "anim_frame": ints32[0],
             "skin": ints64[0],
@@ -309,7 +332,7 @@ class DemoColumns:
         row = self.demo_row(demo_id, path, **facts)
         demos = pa.Table.from_arrays([pa.array([row[name]], type_) for name, type_ in _fields(S.DEMOS)],
                                      schema=S.DEMOS)
-        self._ids = repeat_string(demo_id, max(len(self._entity_columns()[0]),
+        self._ids = repeated(demo_id, max(len(self._entity_columns()[0]),
                                                len(self._frame_columns()[0]),
                                                len(self._events) + sum(len(k) for k, _ in self._event_blocks),
                                                len(self._cs["frame"])))
@@ -328,6 +351,22 @@ def _matrix(rows: list[tuple[int, ...]], width: int) -> np.ndarray:
     if not rows:
         return np.zeros((0, width), dtype=np.int64)
     return np.array(rows, dtype=np.int64)
+
+
+def repeated(value: str, n: int) -> pa.DictionaryArray:
+    """``value`` n times, dictionary-encoded: n zero indices into ``[value]`` (a 64-character
+    demo_id in every row of a table costs 4 bytes a row, not 64)."""
+    return pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, np.int32)), pa.array([value], pa.string()))
+
+
+def _dictionary(index: np.ndarray, missing: int, values: pa.Array) -> pa.DictionaryArray:
+    """``values[index]`` as a dictionary column, null where ``index`` is -1 (``missing``
+    such rows)."""
+    if missing:
+        null = index < 0
+        index = np.where(null, 0, index)
+        return pa.DictionaryArray.from_arrays(pa.array(index, mask=null), values)
+    return pa.DictionaryArray.from_arrays(pa.array(index), values)
 
 
 def repeat_string(value: str, n: int) -> pa.Array:
@@ -379,8 +418,13 @@ def _pooled(shape, dtype) -> np.ndarray:
 
 
 def _table(cols: dict[str, Any], schema: pa.Schema) -> pa.Table:
+    """The table of ``schema``'s columns; a text column given dictionary-encoded stays so
+    (its field then has the dictionary type: ``reader`` makes it plain where asked)."""
     arrays = [c if isinstance(c, (pa.Array, pa.ChunkedArray)) else pa.array(c, type_)
               for c, type_ in ((cols[name], type_) for name, type_ in _fields(schema))]
+    if any(pa.types.is_dictionary(a.type) for a in arrays):
+        schema = pa.schema([f.with_type(a.type) if pa.types.is_dictionary(a.type) else f
+                            for f, a in zip(schema, arrays)], metadata=schema.metadata)
     return pa.Table.from_arrays(arrays, schema=schema)
 
 

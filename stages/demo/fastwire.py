@@ -3,14 +3,16 @@
 Same shape as ``bytereader``/``delta``: one small function per primitive taking
 ``(buf, offset)``, composites built only from them. They do no bounds checks:
 callers pad the buffer (``dm2.scan.PAD``) and check the offset after each
-composite. States are rows of int arrays in ``delta.ENTITY_FIELDS`` /
-``delta.PLAYER_FIELDS`` order, updated in place.
+composite. States are rows ``r`` of 2-d int arrays ``s`` in ``delta.ENTITY_FIELDS`` /
+``delta.PLAYER_FIELDS`` order, updated in place (an array and a row, not a row view:
+each view costs two atomic reference-count updates, as much as a small delta).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba.extending import intrinsic
 
 from . import jitcache  # noqa: F401  (first: drops compiled code older than its constants)
 
@@ -29,6 +31,27 @@ from .delta import (
 _U_REMOVE = int(U.REMOVE)
 _U_MORE1, _U_MORE2, _U_MORE3, _U_NUMBER16 = (int(U.MOREBITS1), int(U.MOREBITS2),
                                               int(U.MOREBITS3), int(U.NUMBER16))
+
+# ---- borrowed arrays ---------------------------------------------------------
+
+
+@intrinsic
+def borrow(typingctx, arr):
+    """``arr`` without its reference count: the same data, shape and strides, no owner.
+
+    numba counts references to every array it passes or names, with two atomic
+    updates each time (measured: more than half the time of the .dm2 scan). A scan
+    hands its inner loops borrowed arrays, whose counts are no-ops. Only for arrays
+    the caller keeps alive (its own locals) while the callee runs; never return one.
+    """
+    def codegen(context, builder, sig, args):
+        src = context.make_array(sig.args[0])(context, builder, value=args[0])
+        out = context.make_array(sig.return_type)(context, builder)
+        context.populate_array(out, data=src.data, shape=src.shape, strides=src.strides,
+                               itemsize=src.itemsize, meminfo=None, parent=None)
+        return out._getvalue()
+    return arr(arr), codegen
+
 
 # ---- primitives: (buf, offset) -> value ------------------------------------
 
@@ -110,110 +133,111 @@ def _sized(b, o, bits, b8, b16, old):
 
 
 @njit(cache=True)
-def delta_entity(b, o, bits, s):
-    """Apply the fields of ``bits`` to state row ``s`` in place (as delta.parse_delta_entity)."""
-    s[14], s[15], s[16] = s[8], s[9], s[10]
-    s[18] = 0
+def delta_entity(b, o, bits, s, r):
+    """Apply the fields of ``bits`` to row ``r`` of states ``s`` in place (as
+    delta.parse_delta_entity)."""
+    s[r, 14], s[r, 15], s[r, 16] = s[r, 8], s[r, 9], s[r, 10]
+    s[r, 18] = 0
     if bits & _U_MODEL:
-        s[0] = u8(b, o); o += 1
+        s[r, 0] = u8(b, o); o += 1
     if bits & _U_MODEL2:
-        s[1] = u8(b, o); o += 1
+        s[r, 1] = u8(b, o); o += 1
     if bits & _U_MODEL3:
-        s[2] = u8(b, o); o += 1
+        s[r, 2] = u8(b, o); o += 1
     if bits & _U_MODEL4:
-        s[3] = u8(b, o); o += 1
+        s[r, 3] = u8(b, o); o += 1
     if bits & _U_FRAME8:
-        s[4] = u8(b, o); o += 1
+        s[r, 4] = u8(b, o); o += 1
     if bits & _U_FRAME16:
-        s[4] = i16(b, o); o += 2
-    s[5], o = _sized(b, o, bits, _U_SKIN8, _U_SKIN16, s[5])
-    s[6], o = _sized(b, o, bits, _U_EFFECTS8, _U_EFFECTS16, s[6])
-    s[7], o = _sized(b, o, bits, _U_RENDERFX8, _U_RENDERFX16, s[7])
+        s[r, 4] = i16(b, o); o += 2
+    s[r, 5], o = _sized(b, o, bits, _U_SKIN8, _U_SKIN16, s[r, 5])
+    s[r, 6], o = _sized(b, o, bits, _U_EFFECTS8, _U_EFFECTS16, s[r, 6])
+    s[r, 7], o = _sized(b, o, bits, _U_RENDERFX8, _U_RENDERFX16, s[r, 7])
     if bits & _U_ORIGIN1:
-        s[8] = i16(b, o); o += 2
+        s[r, 8] = i16(b, o); o += 2
     if bits & _U_ORIGIN2:
-        s[9] = i16(b, o); o += 2
+        s[r, 9] = i16(b, o); o += 2
     if bits & _U_ORIGIN3:
-        s[10] = i16(b, o); o += 2
+        s[r, 10] = i16(b, o); o += 2
     if bits & _U_ANGLE1:
-        s[11] = i8(b, o); o += 1
+        s[r, 11] = i8(b, o); o += 1
     if bits & _U_ANGLE2:
-        s[12] = i8(b, o); o += 1
+        s[r, 12] = i8(b, o); o += 1
     if bits & _U_ANGLE3:
-        s[13] = i8(b, o); o += 1
+        s[r, 13] = i8(b, o); o += 1
     if bits & _U_OLDORIGIN:
-        s[14], s[15], s[16] = i16(b, o), i16(b, o + 2), i16(b, o + 4); o += 6
+        s[r, 14], s[r, 15], s[r, 16] = i16(b, o), i16(b, o + 2), i16(b, o + 4); o += 6
     if bits & _U_SOUND:
-        s[17] = u8(b, o); o += 1
+        s[r, 17] = u8(b, o); o += 1
     if bits & _U_EVENT:
-        s[18] = u8(b, o); o += 1
+        s[r, 18] = u8(b, o); o += 1
     if bits & _U_SOLID:
-        s[19] = u16(b, o); o += 2
+        s[r, 19] = u16(b, o); o += 2
     return o
 
 
 @njit(cache=True)
-def _i16x3(b, o, s, k):
-    s[k], s[k + 1], s[k + 2] = i16(b, o), i16(b, o + 2), i16(b, o + 4)
+def _i16x3(b, o, s, r, k):
+    s[r, k], s[r, k + 1], s[r, k + 2] = i16(b, o), i16(b, o + 2), i16(b, o + 4)
     return o + 6
 
 
 @njit(cache=True)
-def _i8x3(b, o, s, k):
-    s[k], s[k + 1], s[k + 2] = i8(b, o), i8(b, o + 1), i8(b, o + 2)
+def _i8x3(b, o, s, r, k):
+    s[r, k], s[r, k + 1], s[r, k + 2] = i8(b, o), i8(b, o + 1), i8(b, o + 2)
     return o + 3
 
 
 @njit(cache=True)
-def playerstate(b, o, s):
-    """Apply an svc_playerinfo body to row ``s`` in place (as delta.parse_playerstate)."""
+def playerstate(b, o, s, r):
+    """Apply an svc_playerinfo body to row ``r`` of ``s`` in place (as delta.parse_playerstate)."""
     flags = u16(b, o)
     o += 2
     if flags & _PS_M_TYPE:
-        s[0] = u8(b, o); o += 1
+        s[r, 0] = u8(b, o); o += 1
     if flags & _PS_M_ORIGIN:
-        o = _i16x3(b, o, s, 1)
+        o = _i16x3(b, o, s, r, 1)
     if flags & _PS_M_VELOCITY:
-        o = _i16x3(b, o, s, 4)
+        o = _i16x3(b, o, s, r, 4)
     if flags & _PS_M_TIME:
-        s[7] = u8(b, o); o += 1
+        s[r, 7] = u8(b, o); o += 1
     if flags & _PS_M_FLAGS:
-        s[8] = u8(b, o); o += 1
+        s[r, 8] = u8(b, o); o += 1
     if flags & _PS_M_GRAVITY:
-        s[9] = i16(b, o); o += 2
+        s[r, 9] = i16(b, o); o += 2
     if flags & _PS_M_DELTA_ANGLES:
-        o = _i16x3(b, o, s, 10)
+        o = _i16x3(b, o, s, r, 10)
     if flags & _PS_VIEWOFFSET:
-        o = _i8x3(b, o, s, 13)
+        o = _i8x3(b, o, s, r, 13)
     if flags & _PS_VIEWANGLES:
-        o = _i16x3(b, o, s, 16)
+        o = _i16x3(b, o, s, r, 16)
     if flags & _PS_KICKANGLES:
-        o = _i8x3(b, o, s, 19)
+        o = _i8x3(b, o, s, r, 19)
     if flags & _PS_WEAPONINDEX:
-        s[22] = u8(b, o); o += 1
+        s[r, 22] = u8(b, o); o += 1
     if flags & _PS_WEAPONFRAME:
-        s[23] = u8(b, o); o += 1
-        o = _i8x3(b, o, s, 24)
-        o = _i8x3(b, o, s, 27)
+        s[r, 23] = u8(b, o); o += 1
+        o = _i8x3(b, o, s, r, 24)
+        o = _i8x3(b, o, s, r, 27)
     if flags & _PS_BLEND:
         for k in range(4):
-            s[30 + k] = u8(b, o + k)
+            s[r, 30 + k] = u8(b, o + k)
         o += 4
     if flags & _PS_FOV:
-        s[34] = u8(b, o); o += 1
+        s[r, 34] = u8(b, o); o += 1
     if flags & _PS_RDFLAGS:
-        s[35] = u8(b, o); o += 1
-    return stats(b, o, s)
+        s[r, 35] = u8(b, o); o += 1
+    return stats(b, o, s, r)
 
 
 @njit(cache=True)
-def stats(b, o, s):
-    """u32 mask, then one i16 per set bit, into the 32 stat slots of row ``s``."""
+def stats(b, o, s, r):
+    """u32 mask, then one i16 per set bit, into the 32 stat slots of row ``r`` of ``s``."""
     mask = u32(b, o)
     o += 4
     for k in range(32):
         if mask & (1 << k):
-            s[STATS0 + k] = i16(b, o)
+            s[r, STATS0 + k] = i16(b, o)
             o += 2
     return o
 

@@ -27,6 +27,8 @@ from pathlib import Path
 
 import pyarrow as pa
 
+from schemas.ingest import TABLES
+
 from .columns import DemoColumns
 from .dm2 import decode_dm2
 from .protocol import GZIP_MAGIC, MVD_MAGIC
@@ -75,7 +77,7 @@ def _decoder(buf: bytes):
 
 
 def read_demo(path: str | Path, *, max_inflated_bytes: int = DEFAULT_MAX_INFLATED_BYTES,
-              demo_id: str | None = None) -> dict[str, pa.Table]:
+              demo_id: str | None = None, dictionary: bool = False) -> dict[str, pa.Table]:
     """Decode one demo file into the ``schemas.ingest`` tables.
 
     Parameters
@@ -84,6 +86,10 @@ def read_demo(path: str | Path, *, max_inflated_bytes: int = DEFAULT_MAX_INFLATE
         the format is told by magic bytes, not by the name).
     max_inflated_bytes : cap on the inflated size of a compressed file.
     demo_id : sha256 of the file bytes when the caller already knows it.
+    dictionary : leave the text columns that repeat a few values in every row
+        (``demo_id``, ``model``, ``weapon``) dictionary-encoded: the same values,
+        without a string per row (what the ingest stage writes; readers of its
+        files get plain strings). False: every column exactly as the schema says.
 
     Returns
     -------
@@ -96,14 +102,14 @@ def read_demo(path: str | Path, *, max_inflated_bytes: int = DEFAULT_MAX_INFLATE
     except OSError as exc:
         cols = DemoColumns()
         cols.add_error(0, f"cannot read file: {exc.strerror or exc}")
-        return cols.to_tables(demo_id or "", path_s, status="error",
-                              error=cols.errors[0][1])
+        return _as_asked(cols.to_tables(demo_id or "", path_s, status="error",
+                                         error=cols.errors[0][1]), dictionary)
     return decode_bytes(raw, path=path_s, max_inflated_bytes=max_inflated_bytes,
-                        demo_id=demo_id)
+                        demo_id=demo_id, dictionary=dictionary)
 
 
 def decode_bytes(raw: bytes, *, path: str = "", max_inflated_bytes: int = DEFAULT_MAX_INFLATED_BYTES,
-                 demo_id: str | None = None) -> dict[str, pa.Table]:
+                 demo_id: str | None = None, dictionary: bool = False) -> dict[str, pa.Table]:
     """``read_demo`` on bytes already in memory (tests, fuzzing)."""
     demo_id = demo_id or hashlib.sha256(raw).hexdigest()
     compressed = raw[:2] == GZIP_MAGIC
@@ -130,5 +136,13 @@ def decode_bytes(raw: bytes, *, path: str = "", max_inflated_bytes: int = DEFAUL
         cols.add_error(len(buf), "no frames in file")
         status = "error"
     error = "; ".join(m for _, m in cols.errors) or None
-    return cols.to_tables(demo_id, path, format=cols.meta["format"], compressed=compressed,
-                          size_bytes=len(raw), status=status, error=error)
+    return _as_asked(cols.to_tables(demo_id, path, format=cols.meta["format"], compressed=compressed,
+                                    size_bytes=len(raw), status=status, error=error), dictionary)
+
+
+def _as_asked(tables: dict[str, pa.Table], dictionary: bool) -> dict[str, pa.Table]:
+    """Dictionary-encoded text columns made plain unless ``dictionary``."""
+    if dictionary:
+        return tables
+    return {name: t.cast(TABLES[name]) if t.schema != TABLES[name] else t
+            for name, t in tables.items()}

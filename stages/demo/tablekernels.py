@@ -52,47 +52,57 @@ def model_slot(index):
 
 
 @njit(cache=True)
-def split_entities(st, ints16, ints32, ints64, floats, name_row):
-    """Entity state rows ``st`` (n, len(ENTITY_FIELDS)) into columns.
+def split_entities(states, row_state, row_fresh, names, ints16, ints32, ints64, floats, name):
+    """Entity rows into columns: row i has the state ``states[row_state[i]]`` (a row of
+    len(ENTITY_FIELDS) wire integers) and its event only if ``row_fresh[i]`` (an entity
+    carried over from an earlier frame has none).
 
     ``ints16`` rows: modelindex, modelindex2, sound, event; ``ints32``: anim_frame,
     solid; ``ints64``: skin, effects, renderfx; ``floats``: origin x, y, z, angle
-    x, y, z; ``name_row``: the model name table row of each entity.
+    x, y, z; ``name``: the model's entry in the names set, ``names[model_slot]`` (-1:
+    none). Returns how many rows have no model name. (Rows are read by index, not as
+    row views: a view costs two atomic reference-count updates.)
     """
-    for i in range(st.shape[0]):
-        s = st[i]
-        ints16[0, i] = s[_E_MODEL]
-        ints16[1, i] = s[_E_MODEL2]
-        ints16[2, i] = s[_E_SOUND]
-        ints16[3, i] = s[_E_EVENT]
-        ints32[0, i] = s[_E_FRAME]
-        ints32[1, i] = s[_E_SOLID]
-        ints64[0, i] = s[_E_SKIN]
-        ints64[1, i] = s[_E_EFFECTS]
-        ints64[2, i] = s[_E_RENDERFX]
+    missing = 0
+    for i in range(row_state.shape[0]):
+        r = row_state[i]
+        ints16[0, i] = states[r, _E_MODEL]
+        ints16[1, i] = states[r, _E_MODEL2]
+        ints16[2, i] = states[r, _E_SOUND]
+        ints16[3, i] = states[r, _E_EVENT] if row_fresh[i] else 0
+        ints32[0, i] = states[r, _E_FRAME]
+        ints32[1, i] = states[r, _E_SOLID]
+        ints64[0, i] = states[r, _E_SKIN]
+        ints64[1, i] = states[r, _E_EFFECTS]
+        ints64[2, i] = states[r, _E_RENDERFX]
         for k in range(3):
-            floats[k, i] = np.float32(s[_E_ORIGIN + k]) * _COORD
-            floats[3 + k, i] = np.float32(s[_E_ANGLE + k]) * _ANGLE8
-        name_row[i] = model_slot(np.int16(s[_E_MODEL]))
+            floats[k, i] = np.float32(states[r, _E_ORIGIN + k]) * _COORD
+            floats[3 + k, i] = np.float32(states[r, _E_ANGLE + k]) * _ANGLE8
+        name[i] = names[model_slot(np.int16(states[r, _E_MODEL]))]
+        missing += name[i] < 0
+    return missing
 
 
 @njit(cache=True)
-def split_players(st, ints16, floats, stats, name_row):
+def split_players(st, names, ints16, floats, stats, name):
     """Playerstate rows ``st`` (n, len(PLAYER_FIELDS)) into columns.
 
     ``ints16`` rows: pm_type, pm_flags, gunindex; ``floats``: origin x, y, z,
     velocity x, y, z, pitch, yaw, roll; ``stats`` (n, MAX_STATS) the raw stats;
-    ``name_row``: the model name table row of the gun.
+    ``name``: the gun model's entry in the names set (as in ``split_entities``).
+    Returns how many rows have no gun model name.
     """
+    missing = 0
     for i in range(st.shape[0]):
-        s = st[i]
-        ints16[0, i] = s[_P_TYPE]
-        ints16[1, i] = s[_P_FLAGS]
-        ints16[2, i] = s[_P_GUN]
+        ints16[0, i] = st[i, _P_TYPE]
+        ints16[1, i] = st[i, _P_FLAGS]
+        ints16[2, i] = st[i, _P_GUN]
         for k in range(3):
-            floats[k, i] = np.float32(s[_P_ORIGIN + k]) * _COORD
-            floats[3 + k, i] = np.float32(s[_P_VELOCITY + k]) * _COORD
-            floats[6 + k, i] = angle16_deg(s[_P_ANGLES + k])
+            floats[k, i] = np.float32(st[i, _P_ORIGIN + k]) * _COORD
+            floats[3 + k, i] = np.float32(st[i, _P_VELOCITY + k]) * _COORD
+            floats[6 + k, i] = angle16_deg(st[i, _P_ANGLES + k])
         for k in range(MAX_STATS):
-            stats[i, k] = s[STATS0 + k]
-        name_row[i] = model_slot(np.int16(s[_P_GUN]))
+            stats[i, k] = st[i, STATS0 + k]
+        name[i] = names[model_slot(np.int16(st[i, _P_GUN]))]
+        missing += name[i] < 0
+    return missing

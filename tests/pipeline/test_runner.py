@@ -171,24 +171,3 @@ def test_process_pool_and_dask_match_inline(tmp_path):
             [("file", "ascending"), ("i", "ascending")])
     assert numbers(inline).equals(numbers(pool))
     assert numbers(inline).equals(numbers(dask))
-
-
-def test_part_writer_rolls_row_groups_and_parts(tmp_path, monkeypatch):
-    import pyarrow as pa
-
-    from pipeline import items
-
-    monkeypatch.setattr(items, "ROW_GROUP_ROWS", 5)
-    monkeypatch.setattr(items, "PART_ROWS", 10)
-    schema = pa.schema([pa.field("i", pa.int64())])
-    w = items.PartWriter(tmp_path / "t", schema)
-    for k in range(7):
-        w.add(pa.table({"i": list(range(k * 3, k * 3 + 3))}, schema=schema))
-    w.add(schema.empty_table())
-    w.close()
-    parts = sorted(p.name for p in (tmp_path / "t").iterdir())
-    assert parts == ["part-00000.parquet", "part-00001.parquet"]  # 12 rows, then 9
-    assert read_table(tmp_path, "t", schema)["i"].to_pylist() == list(range(21))
-    empty = items.PartWriter(tmp_path / "e", schema)
-    empty.close()
-    assert read_table(tmp_path, "e", schema).num_rows == 0

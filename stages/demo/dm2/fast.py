@@ -88,7 +88,7 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     _fast_events(cols, st, side, sf, cs, cs_values)
     cols.add_frame_arrays(np.full(nf, st.playernum, np.int64), np.ones(nf, bool), sf, r.valid,
                           r.playerstate)
-    cols.add_entity_arrays(r.entity_frame, r.entity_number, r.entity_state)
+    cols.add_entity_arrays(r.entity_frame, r.entity_number, r.states, r.entity_state, r.entity_fresh)
     return cols
 
 

@@ -30,13 +30,17 @@ from .. import jitcache  # noqa: F401  (first: drops compiled code older than it
 from ..delta import E, ENTITY_FIELDS, P, PLAYER_FIELDS
 from ..fastmessages import (SIDE_AFTER, SIDE_BEFORE, SIDE_END, SIDE_FIELDS, SIDE_OP, SIDE_START,
                             SIDE_WIDTH, side_fields, skip_message)
-from ..fastwire import delta_entity, entity_bits, grow, i32, playerstate, u8
+from ..fastwire import borrow, delta_entity, entity_bits, grow, i32, playerstate, u8
 from ..protocol import MAX_EDICTS, MAX_MSGLEN, UPDATE_MASK, U, Svc
 
 NE, NP = len(ENTITY_FIELDS), len(PLAYER_FIELDS)
 PAD = 1024  # zero bytes after the file: a composite may read this far before its check
 
-OK, END, ERR = 0, 1, 2
+OK, END, ERR, MORE = 0, 1, 2, 3  # MORE: an array is full (internal to the scan)
+# where ``messages`` resumes: block start, next message, block end, rows of each kind
+# written so far, serverdata seen
+POS_AT, POS_O, POS_END, POS_NF, POS_NE, POS_NST, POS_NS, POS_SEEN = range(8)
+POS_WIDTH = 8
 # a ring slot (serverframe & UPDATE_MASK): its serverframe, whether it decoded validly, its
 # playerstate row, and its entities: rows start .. start + n of the output (read back as the
 # next frames' delta base)
@@ -59,21 +63,13 @@ def _copy_row(dst, i, src, j):
         dst[i, c] = src[j, c]
 
 
-@njit(cache=True)
-def _carry_row(num, st, j, i):
-    """Entity row ``j`` not listed in this frame carried over to row ``i``: same state,
-    old origin = origin, no event (as ``delta.carry_over``)."""
-    num[i] = num[j]
-    _copy_row(st, i, st, j)
-    st[i, 14], st[i, 15], st[i, 16] = st[i, 8], st[i, 9], st[i, 10]
-    st[i, 18] = 0
-
-
 #: what ``scan`` returns: per frame (serverframe, valid, playerstate row, offset of its
-#: svc_frame), per entity row (frame, number, state row), and the side table of every
-#: other message (``fastmessages.SIDE_ROW``)
+#: svc_frame); per entity row (frame, number, its state: a row of ``states``, and
+#: ``entity_fresh``: whether a delta made that state in this frame, else the event is 0);
+#: and the side table of every other message (``fastmessages.SIDE_ROW``)
 Dm2Scan = namedtuple("Dm2Scan", ["status", "serverframe", "valid", "playerstate", "frame_offset",
-                                 "entity_frame", "entity_number", "entity_state", "side"])
+                                 "entity_frame", "entity_number", "entity_state", "entity_fresh",
+                                 "states", "side"])
 
 
 @njit(cache=True)
@@ -82,91 +78,131 @@ def scan(b, size):
 
     ``status`` is OK (end marker), END (a disconnect ended the demo) or ERR (a fault:
     the arrays then hold what came before it, and the caller uses the reference path).
+    An entity not listed in a frame keeps its state row (carried over: no copy); a
+    delta writes one new row of ``states``, so the work follows the bytes, not the rows.
+
+    The messages are decoded by ``messages`` into arrays it never replaces; when one is
+    full it stops, and this loop grows it and resumes (an array variable replaced
+    inside the message loop would cost two atomic reference-count updates per message).
     """
     ring = np.zeros((UPDATE_MASK + 1, RING_WIDTH), np.int64)
     ring[:, RING_SF] = -1
     baselines = np.zeros((MAX_EDICTS, NE), np.int32)
-    # capacities from the corpus (<= 1 frame per 16 bytes, ~0.4 entity rows per byte); grown if needed
-    f_cap, e_cap = size // 16 + 16, size // 2 + 1024
+    # capacities from the corpus (<= 1 frame per 16 bytes, ~0.4 entity rows and fewer
+    # deltas per byte); grown if needed
+    f_cap, e_cap, s_cap = size // 16 + 16, size // 2 + 1024, size // 8 + 1024
     f_sf = np.empty(f_cap, np.int64)
     f_valid = np.empty(f_cap, np.bool_)
     f_ps = np.empty((f_cap, NP), np.int32)
     f_off = np.empty(f_cap, np.int64)
     e_frame = np.empty(e_cap, np.int32)
     e_num = np.empty(e_cap, np.int16)
-    e_st = np.empty((e_cap, NE), np.int32)
-    side = np.empty((256, SIDE_WIDTH), np.int64)
-    nf = ne = ns = 0
-    seen_serverdata = False
-    status = ERR  # until the end marker or a disconnect
-    at = 0
-    while status == ERR and at + 4 <= size:
-        n = i32(b, at)
-        if n == -1:
-            status = OK
-            break
-        if n < 0 or n > MAX_MSGLEN or at + 4 + n > size:
-            break
-        o, end = at + 4, at + 4 + n
-        while o < end:
-            op = u8(b, o)
-            if ((op != _SVC_SERVERDATA) == (not seen_serverdata) or op == _SVC_BAD or op > _SVC_FRAME
-                    or _SVC_PLAYERINFO <= op <= _SVC_DELTAPACKETENTITIES):
-                o = -1
-                break
-            if op == _SVC_FRAME:
-                f_sf, f_valid, f_ps, f_off = (grow(f_sf, nf + 1), grow(f_valid, nf + 1),
-                                              grow(f_ps, nf + 1), grow(f_off, nf + 1))
-                e_frame, e_num, e_st = (grow(e_frame, ne + MAX_EDICTS), grow(e_num, ne + MAX_EDICTS),
-                                        grow(e_st, ne + MAX_EDICTS))
-                f_off[nf] = o
-                o, cnt = frame(b, o, end, ring, baselines, f_sf, f_valid, f_ps, nf, e_num, e_st, ne)
-                if o < 0:
-                    break
-                e_frame[ne:ne + cnt] = f_sf[nf]
-                nf += 1
-                ne += cnt
-                continue
-            seen_serverdata = seen_serverdata or op == _SVC_SERVERDATA
-            nxt = skip_message(b, op, o + 1, end)
-            if op == _SVC_SPAWNBASELINE:  # kept here too: frames delta from it
-                num, bits, nxt = entity_bits(b, o + 1)
-                if num >= MAX_EDICTS:
-                    o = -1
-                    break
-                baselines[num, :] = 0
-                nxt = delta_entity(b, nxt, bits, baselines[num])
-            if nxt < 0 or nxt > end:
-                o = -1
-                break
-            side = grow(side, ns + 1)
-            row = side[ns]
-            row[SIDE_OP], row[SIDE_START], row[SIDE_END], row[SIDE_BEFORE], row[SIDE_AFTER] = \
-                op, o, end, nf, nxt
-            if (op == _SVC_MUZZLEFLASH or op == _SVC_MUZZLEFLASH2 or op == _SVC_TEMP_ENTITY
-                    or op == _SVC_SOUND or op == _SVC_CONFIGSTRING):
-                side_fields(b, op, o + 1, row[SIDE_FIELDS:])
-            ns += 1
-            o = nxt
-            if op == _SVC_DISCONNECT:  # disconnect ends the demo
-                status = END
-                break
-        if o < 0:
-            break
-        at = end
+    e_state = np.empty(e_cap, np.int32)
+    e_fresh = np.empty(e_cap, np.bool_)
+    states = np.empty((s_cap, NE), np.int32)
+    side = np.empty((size // 64 + 64, SIDE_WIDTH), np.int64)
+    pos = np.zeros(POS_WIDTH, np.int64)
+    status = MORE
+    while status == MORE:
+        status = messages(borrow(b), size, borrow(pos), borrow(ring), borrow(baselines), borrow(f_sf),
+                          borrow(f_valid), borrow(f_ps), borrow(f_off), borrow(e_frame), borrow(e_num),
+                          borrow(e_state), borrow(e_fresh), borrow(states), borrow(side))
+        nf, ne, nst, ns = pos[POS_NF], pos[POS_NE], pos[POS_NST], pos[POS_NS]
+        if status == MORE:  # an array is full: grow it, then go on where the scan stopped
+            if nf == len(f_sf):
+                f_sf, f_valid = grow(f_sf, nf + 1), grow(f_valid, nf + 1)
+                f_ps, f_off = grow(f_ps, nf + 1), grow(f_off, nf + 1)
+            if ne + MAX_EDICTS > len(e_num):
+                e_frame, e_num = grow(e_frame, ne + MAX_EDICTS), grow(e_num, ne + MAX_EDICTS)
+                e_state, e_fresh = grow(e_state, ne + MAX_EDICTS), grow(e_fresh, ne + MAX_EDICTS)
+            if nst + MAX_EDICTS > len(states):
+                states = grow(states, nst + MAX_EDICTS)
+            if ns == len(side):
+                side = grow(side, ns + 1)
     return Dm2Scan(status, f_sf[:nf], f_valid[:nf], f_ps[:nf], f_off[:nf], e_frame[:ne],
-                   e_num[:ne], e_st[:ne], side[:ns])
+                   e_num[:ne], e_state[:ne], e_fresh[:ne], states[:nst], side[:ns])
 
 
 @njit(cache=True)
-def frame(b, o, end, ring, baselines, f_sf, f_valid, f_ps, nf, e_num, e_st, ne):
+def messages(b, size, pos, ring, baselines, f_sf, f_valid, f_ps, f_off, e_frame, e_num, e_state,
+             e_fresh, states, side):
+    """Decode messages from where ``pos`` says (block start, next message, block end,
+    rows written, serverdata seen) until the end, a fault, or an array too full for the
+    next message (MORE); ``pos`` then says where to resume."""
+    at, o, end = pos[POS_AT], pos[POS_O], pos[POS_END]
+    nf, ne, nst, ns = pos[POS_NF], pos[POS_NE], pos[POS_NST], pos[POS_NS]
+    seen_serverdata = pos[POS_SEEN] != 0
+    status = ERR
+    while True:
+        if o >= end:  # the next block
+            at = end
+            if at + 4 > size:
+                break
+            n = i32(b, at)
+            if n == -1:
+                status = OK
+                break
+            if n < 0 or n > MAX_MSGLEN or at + 4 + n > size:
+                break
+            o, end = at + 4, at + 4 + n
+            continue
+        op = u8(b, o)
+        if ((op != _SVC_SERVERDATA) == (not seen_serverdata) or op == _SVC_BAD or op > _SVC_FRAME
+                or _SVC_PLAYERINFO <= op <= _SVC_DELTAPACKETENTITIES):
+            break
+        if op == _SVC_FRAME:
+            if nf == len(f_sf) or ne + MAX_EDICTS > len(e_num) or nst + MAX_EDICTS > len(states):
+                status = MORE
+                break
+            f_off[nf] = o
+            o, cnt, nst = frame(b, o, end, ring, baselines, f_sf, f_valid, f_ps, nf, e_num,
+                                e_state, e_fresh, ne, states, nst)
+            if o < 0:
+                break
+            for r in range(ne, ne + cnt):
+                e_frame[r] = f_sf[nf]
+            nf += 1
+            ne += cnt
+            continue
+        if ns == len(side):
+            status = MORE
+            break
+        nxt = skip_message(b, op, o + 1, end)
+        if op == _SVC_SPAWNBASELINE:  # kept here too: frames delta from it
+            num, bits, nxt = entity_bits(b, o + 1)
+            if num >= MAX_EDICTS:
+                break
+            baselines[num, :] = 0
+            nxt = delta_entity(b, nxt, bits, baselines, num)
+        if nxt < 0 or nxt > end:
+            break
+        seen_serverdata = seen_serverdata or op == _SVC_SERVERDATA
+        side[ns, SIDE_OP], side[ns, SIDE_START], side[ns, SIDE_END] = op, o, end
+        side[ns, SIDE_BEFORE], side[ns, SIDE_AFTER] = nf, nxt
+        if (op == _SVC_MUZZLEFLASH or op == _SVC_MUZZLEFLASH2 or op == _SVC_TEMP_ENTITY
+                or op == _SVC_SOUND or op == _SVC_CONFIGSTRING):
+            side_fields(b, op, o + 1, side[ns, SIDE_FIELDS:])
+        ns += 1
+        o = nxt
+        if op == _SVC_DISCONNECT:  # disconnect ends the demo
+            status = END
+            break
+    pos[POS_AT], pos[POS_O], pos[POS_END] = at, o, end
+    pos[POS_NF], pos[POS_NE], pos[POS_NST], pos[POS_NS] = nf, ne, nst, ns
+    pos[POS_SEEN] = seen_serverdata
+    return status
+
+
+@njit(cache=True)
+def frame(b, o, end, ring, baselines, f_sf, f_valid, f_ps, nf, e_num, e_state, e_fresh, ne,
+          states, nst):
     """The svc_frame at ``o`` (with its playerinfo and packetentities) into frame row ``nf``
     and entity rows from ``ne``, against the delta base the ring names; -> (offset after
-    it, entity rows written), or (-1, 0) on a fault."""
+    it, entity rows written, states in use), or offset -1 on a fault."""
     sf, df = i32(b, o + 1), i32(b, o + 5)
     o = o + 11 + u8(b, o + 10)
     if o + 1 > end or u8(b, o) != _SVC_PLAYERINFO:
-        return -1, 0
+        return -1, 0, nst
     base, valid = -1, True
     if df > 0:
         k = df & UPDATE_MASK
@@ -175,64 +211,75 @@ def frame(b, o, end, ring, baselines, f_sf, f_valid, f_ps, nf, e_num, e_st, ne):
         else:
             valid = False
     if base >= 0:  # the playerstate is decoded in place, in its output row
-        f_ps[nf, :] = f_ps[ring[base, RING_FRAME_ROW]]
+        src = ring[base, RING_FRAME_ROW]
+        for j in range(NP):
+            f_ps[nf, j] = f_ps[src, j]
     else:
-        f_ps[nf, :] = 0
-    o = playerstate(b, o + 1, f_ps[nf])
+        for j in range(NP):
+            f_ps[nf, j] = 0
+    o = playerstate(b, o + 1, f_ps, nf)
     if o + 1 > end or u8(b, o) != _SVC_PACKETENTITIES:
-        return -1, 0
+        return -1, 0, nst
     n_old = ring[base, RING_N] if base >= 0 else 0
     old = ring[base, RING_START] if base >= 0 else 0
-    o, cnt = packet_entities(b, o + 1, end, e_num, e_st, old, n_old, ne, baselines)
+    o, cnt, nst = packet_entities(b, o + 1, end, e_num, e_state, e_fresh, old, n_old, ne, states,
+                                  nst, baselines)
     if o < 0:
-        return -1, 0
+        return -1, 0, nst
     k = sf & UPDATE_MASK
     ring[k, RING_SF], ring[k, RING_VALID], ring[k, RING_FRAME_ROW] = sf, valid, nf
     ring[k, RING_START], ring[k, RING_N] = ne, cnt
     f_sf[nf], f_valid[nf] = sf, valid
-    return o, cnt
+    return o, cnt, nst
 
 
 @njit(cache=True)
-def packet_entities(b, o, end, e_num, e_st, old, n_old, ne, baselines):
+def packet_entities(b, o, end, e_num, e_state, e_fresh, old, n_old, ne, states, nst, baselines):
     """Merge the entity deltas at ``o`` with the base rows ``old .. old + n_old`` into rows
-    from ``ne`` (as ``reference.parse_packet_entities``); -> (offset after them, rows
-    written), or (-1, 0) on a fault (the reference path then names it)."""
-    i = cnt = last = 0
+    from ``ne`` (as ``reference.parse_packet_entities``): a base entity not listed keeps
+    its state, a delta makes a new state from the base's (or the baseline); -> (offset
+    after them, rows written, states in use), or offset -1 on a fault."""
+    i = 0
+    cnt = 0
+    last = 0
     while True:
         num, bits, o = entity_bits(b, o)
         if o > end or num >= MAX_EDICTS:
-            return -1, 0
+            return -1, 0, nst
         if num == 0:
             break
-        if num <= last:  # out of order
-            return -1, 0
+        if num <= last:  # out of order: the reference path names the fault
+            return -1, 0, nst
         last = num
-        while i < n_old and e_num[old + i] < num:
-            _carry_row(e_num, e_st, old + i, ne + cnt)
+        while i < n_old and e_num[old + i] < num:  # carried over: same state, no event
+            r = ne + cnt
+            e_num[r], e_state[r], e_fresh[r] = e_num[old + i], e_state[old + i], False
             cnt += 1
             i += 1
         if i < n_old and e_num[old + i] == num:
             if not bits & _U_REMOVE:
                 r = ne + cnt
-                e_num[r] = num
-                _copy_row(e_st, r, e_st, old + i)
-                o = delta_entity(b, o, bits, e_st[r])
+                _copy_row(states, nst, states, e_state[old + i])
+                o = delta_entity(b, o, bits, states, nst)
+                e_num[r], e_state[r], e_fresh[r] = num, nst, True
+                nst += 1
                 cnt += 1
             i += 1
         elif not bits & _U_REMOVE:
             r = ne + cnt
-            e_num[r] = num
-            _copy_row(e_st, r, baselines, num)
-            o = delta_entity(b, o, bits, e_st[r])
+            _copy_row(states, nst, baselines, num)
+            o = delta_entity(b, o, bits, states, nst)
+            e_num[r], e_state[r], e_fresh[r] = num, nst, True
+            nst += 1
             cnt += 1
         if o > end:
-            return -1, 0
+            return -1, 0, nst
     while i < n_old:
-        _carry_row(e_num, e_st, old + i, ne + cnt)
+        r = ne + cnt
+        e_num[r], e_state[r], e_fresh[r] = e_num[old + i], e_state[old + i], False
         cnt += 1
         i += 1
-    return o, cnt
+    return o, cnt, nst
 
 
 def scan_bytes(buf: bytes):

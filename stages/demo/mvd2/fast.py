@@ -40,7 +40,8 @@ def decode_fast(buf: bytes) -> MvdColumns | None:
     _fx_events(cols, rows(r.fx, FX_ROW), dec.maxclients, *history)
     cols.event_key = len(buf)  # pickups follow every message (as in the Python path)
     finish_arrays(cols, r.player_frame, r.player_client, r.player_state, r.entity_frame,
-                  r.entity_number, r.entity_state, entities=(r.pose_row, r.pose))
+                  r.entity_number, r.states, entities=(r.pose_row, r.pose),
+                  rows=(r.entity_state, r.entity_fresh))
     return cols
 
 

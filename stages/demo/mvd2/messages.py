@@ -264,12 +264,15 @@ def deg16(raw: np.ndarray) -> np.ndarray:
 
 def finish_arrays(cols: MvdColumns, p_frame: np.ndarray, p_client: np.ndarray,
                   p_state: np.ndarray, e_frame: np.ndarray, e_number: np.ndarray,
-                  e_state: np.ndarray, entities: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+                  e_state: np.ndarray, entities: tuple[np.ndarray, np.ndarray] | None = None,
+                  rows: tuple[np.ndarray, np.ndarray] | None = None) -> None:
     """Player and entity snapshot columns into ``cols``, with player entities and pickups
-    (``entities``: ``player_entities`` of these arrays when the caller has it already)."""
+    (``entities``: ``player_entities`` of these arrays when the caller has it already;
+    ``rows``: each entity row's state row of ``e_state`` and freshness, see
+    ``DemoColumns.add_entity_arrays``; default: one state per row)."""
     n = len(p_frame)
     cols.add_frame_arrays(p_client, np.zeros(n, bool), p_frame, np.ones(n, bool), p_state)
-    cols.add_entity_arrays(e_frame, e_number, e_state)
+    cols.add_entity_arrays(e_frame, e_number, e_state, *(rows or (None, None)))
     cols.player_entities = (entities if entities is not None
                             else player_entities(p_frame, p_client, p_state, e_frame, e_number))
     pickup_events(cols, p_client, p_frame, p_state)

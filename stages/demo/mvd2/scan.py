@@ -28,7 +28,7 @@ from .. import jitcache  # noqa: F401  (first: drops compiled code older than it
 from ..delta import ENTITY_FIELDS, PLAYER_FIELDS
 from ..fastevents import MVD_SOUND, NONE
 from ..fastmessages import side_fields, skip_message
-from ..fastwire import (_U_EVENT, _U_REMOVE, delta_entity, entity_bits, grow, i8, i16, i32, stats,
+from ..fastwire import (_U_REMOVE, borrow, delta_entity, entity_bits, grow, i8, i16, i32, stats,
                         string_end, u8, u16)
 from ..protocol import CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, SND, Svc
 from ..protocol_mvd import MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, PM_NORMAL, PPS, Mvd
@@ -63,41 +63,41 @@ _SVC_TEMP_ENTITY, _SVC_SOUND, _SVC_NOP = int(Svc.TEMP_ENTITY), int(Svc.SOUND), i
 
 
 @njit(cache=True)
-def packet_playerstate(b, o, bits, s):
-    """Apply an MVD packet playerstate (``PPS`` bits) to row ``s``; as
+def packet_playerstate(b, o, bits, s, r):
+    """Apply an MVD packet playerstate (``PPS`` bits) to row ``r`` of ``s``; as
     ``messages.parse_packet_playerstate``."""
     if bits & _PPS_M_TYPE:
-        s[0] = u8(b, o); o += 1
+        s[r, 0] = u8(b, o); o += 1
     if bits & _PPS_M_ORIGIN:
-        s[1], s[2] = i16(b, o), i16(b, o + 2); o += 4
+        s[r, 1], s[r, 2] = i16(b, o), i16(b, o + 2); o += 4
     if bits & _PPS_M_ORIGIN2:
-        s[3] = i16(b, o); o += 2
+        s[r, 3] = i16(b, o); o += 2
     if bits & _PPS_VIEWOFFSET:
-        s[13], s[14], s[15] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
+        s[r, 13], s[r, 14], s[r, 15] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
     if bits & _PPS_VIEWANGLES:
-        s[16], s[17] = i16(b, o), i16(b, o + 2); o += 4
+        s[r, 16], s[r, 17] = i16(b, o), i16(b, o + 2); o += 4
     if bits & _PPS_VIEWANGLE2:
-        s[18] = i16(b, o); o += 2
+        s[r, 18] = i16(b, o); o += 2
     if bits & _PPS_KICKANGLES:
-        s[19], s[20], s[21] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
+        s[r, 19], s[r, 20], s[r, 21] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
     if bits & _PPS_WEAPONINDEX:
-        s[22] = u8(b, o); o += 1
+        s[r, 22] = u8(b, o); o += 1
     if bits & _PPS_WEAPONFRAME:
-        s[23] = u8(b, o); o += 1
+        s[r, 23] = u8(b, o); o += 1
     if bits & _PPS_GUNOFFSET:
-        s[24], s[25], s[26] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
+        s[r, 24], s[r, 25], s[r, 26] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
     if bits & _PPS_GUNANGLES:
-        s[27], s[28], s[29] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
+        s[r, 27], s[r, 28], s[r, 29] = i8(b, o), i8(b, o + 1), i8(b, o + 2); o += 3
     if bits & _PPS_BLEND:
         for k in range(4):
-            s[30 + k] = u8(b, o + k)
+            s[r, 30 + k] = u8(b, o + k)
         o += 4
     if bits & _PPS_FOV:
-        s[34] = u8(b, o); o += 1
+        s[r, 34] = u8(b, o); o += 1
     if bits & _PPS_RDFLAGS:
-        s[35] = u8(b, o); o += 1
+        s[r, 35] = u8(b, o); o += 1
     if bits & _PPS_STATS:
-        o = stats(b, o, s)
+        o = stats(b, o, s, r)
     return o
 
 
@@ -227,163 +227,223 @@ def _sound_fields(b, o, f, ps, ps_inuse, ent, ent_inuse, maxclients, dummy):
             f[3], f[4], f[5] = ent[num, 8], ent[num, 9], ent[num, 10]
 
 
-#: what ``scan`` returns: per player row (frame, client, state), per entity row (frame,
-#: number, state), the side and fx tables (``SIDE_ROW``, ``FX_ROW``), and the entity rows of
-#: in-game players with their pose (as ``messages.player_entities``)
+#: what ``scan`` returns: per player row (frame, client, state); per entity row (frame,
+#: number, its state: a row of ``states``, and ``entity_fresh``: whether a delta made that
+#: state in this frame, else its event is 0); the side and fx tables (``SIDE_ROW``,
+#: ``FX_ROW``); the entity rows of in-game players with their pose (as
+#: ``messages.player_entities``)
 MvdScan = namedtuple("MvdScan", ["status", "gun_seen", "n_frames", "player_frame", "player_client",
                                  "player_state", "entity_frame", "entity_number", "entity_state",
-                                 "side", "fx", "pose_row", "pose"])
+                                 "entity_fresh", "states", "side", "fx", "pose_row", "pose"])
+MORE = 2  # an array is full (internal to the scan)
+# where ``messages`` resumes, and what it knows: block start, next message, block end,
+# frames before the block, rows of each kind written so far, maxclients, the dummy
+# client, whether a gun index was seen, the highest entity number in use
+(POS_AT, POS_O, POS_END, POS_BLOCK_NF, POS_NF, POS_NPL, POS_NE, POS_NST, POS_NS, POS_NX, POS_NPE,
+ POS_MAXCLIENTS, POS_DUMMY, POS_GUN, POS_HI) = range(15)
+POS_WIDTH = 15
 
 
 @njit(cache=True)
 def scan(b, size):
     """Decode ``b[:size]`` (``b`` padded by PAD zero bytes, magic already checked) into an
-    ``MvdScan``; ``status`` is OK at the end marker, ERR at a fault or a second serverdata."""
+    ``MvdScan``; ``status`` is OK at the end marker, ERR at a fault or a second serverdata.
+
+    As in the .dm2 scan, an entity's state is written once per delta (``states``), not
+    once per frame, and ``messages`` works on borrowed arrays it never replaces, this
+    loop growing them when one is full.
+    """
     ps = np.zeros((MAX_CLIENTS, NP), np.int64)
     ps_inuse = np.zeros(MAX_CLIENTS, np.bool_)
     ent = np.zeros((MAX_EDICTS, NE), np.int32)  # wire fields are at most 32-bit
     ent_inuse = np.zeros(MAX_EDICTS, np.bool_)
-    evented = np.zeros(MAX_EDICTS, np.int64)
-    p_cap, e_cap = size // 16 + 64, size // 2 + 1024
+    ent_state = np.zeros(MAX_EDICTS, np.int32)  # its current row of ``states``
+    ent_delta = np.full(MAX_EDICTS, -1, np.int64)  # the frame of its last delta
+    p_cap, e_cap, s_cap = size // 16 + 64, size // 2 + 1024, size // 8 + 1024
     p_frame = np.empty(p_cap, np.int64)
     p_client = np.empty(p_cap, np.int64)
     p_state = np.empty((p_cap, NP), np.int64)
     e_frame = np.empty(e_cap, np.int64)
     e_num = np.empty(e_cap, np.int64)
-    e_state = np.empty((e_cap, NE), np.int32)
+    e_state = np.empty(e_cap, np.int32)
+    e_fresh = np.empty(e_cap, np.bool_)
+    states = np.empty((s_cap, NE), np.int32)
     side = np.empty((256, SIDE_WIDTH), np.int64)
     fx = np.empty((256, FX_WIDTH), np.int64)
     pe_row = np.empty(256, np.int64)
     pe_pose = np.empty((256, 5), np.int64)
-    nf = npl = ne = ns = nx = npe = 0
-    maxclients, dummy, gun_seen = 0, -1, False
-    hi = 0  # highest entity number ever in use: the snapshot loop stops there
-    status = ERR  # until the end marker
-    at = 4
-    while at + 2 <= size:
-        n = u16(b, at)
-        if n == 0:
-            status = OK
-            break
-        o, end = at + 2, at + 2 + n
-        if n > MVD_MAX_MSGLEN or end > size:
-            break
-        block_nf = nf
-        while o < end:
-            cmd = u8(b, o)
-            op, extra = cmd & MVD_SVCMD_MASK, cmd >> MVD_SVCMD_BITS
-            if op == _FRAME and maxclients:
-                o += 1
-            else:  # a message we only locate; serverdata is followed by its baseline frame
-                if op == _SERVERDATA and not maxclients:
-                    nxt, maxclients, dummy = _serverdata(b, o + 1, end, extra)
-                elif maxclients and op != _SERVERDATA:
-                    nxt = _skip(b, op, extra, o + 1, end, maxclients)
-                else:  # a second serverdata (new map) or data before the first: Python path
-                    nxt = -1
-                if nxt < 0 or nxt > end:
-                    o = -1
-                    break
-                if op == _SOUND:
-                    fx = grow(fx, nx + 1)
-                    fx[nx, 0], fx[nx, 1], fx[nx, 2], fx[nx, 3], fx[nx, 4] = MVD_SOUND, o, block_nf, nf, 0
-                    _sound_fields(b, o + 1, fx[nx, FX_FIELDS:], ps, ps_inuse, ent, ent_inuse,
-                                  maxclients, dummy)
-                    nx += 1
-                    o = nxt
-                    continue
-                start = _payload_start(op, o + 1)
-                if start >= 0:
-                    fx = grow(fx, nx + (nxt - start) // 2 + 1)
-                    n_fx = _fast_payload(b, start, nxt, fx, nx, block_nf, nf)
-                    if n_fx >= 0:
-                        nx = n_fx
-                        o = nxt
-                        continue
+    pos = np.zeros(POS_WIDTH, np.int64)
+    pos[POS_AT], pos[POS_O], pos[POS_END], pos[POS_DUMMY] = 4, 4, 4, -1
+    status = MORE
+    while status == MORE:
+        status = messages(borrow(b), size, borrow(pos), borrow(ps), borrow(ps_inuse), borrow(ent),
+                          borrow(ent_inuse), borrow(ent_state), borrow(ent_delta), borrow(p_frame),
+                          borrow(p_client), borrow(p_state), borrow(e_frame), borrow(e_num),
+                          borrow(e_state), borrow(e_fresh), borrow(states), borrow(side), borrow(fx),
+                          borrow(pe_row), borrow(pe_pose))
+        npl, ne, nst, ns, nx, npe = (pos[POS_NPL], pos[POS_NE], pos[POS_NST], pos[POS_NS], pos[POS_NX],
+                                     pos[POS_NPE])
+        if status == MORE:  # an array is full: grow it, then go on where the scan stopped
+            if npl + MAX_CLIENTS > len(p_frame):
+                p_frame, p_client = grow(p_frame, npl + MAX_CLIENTS), grow(p_client, npl + MAX_CLIENTS)
+                p_state = grow(p_state, npl + MAX_CLIENTS)
+            if ne + MAX_EDICTS > len(e_num):
+                e_frame, e_num = grow(e_frame, ne + MAX_EDICTS), grow(e_num, ne + MAX_EDICTS)
+                e_state, e_fresh = grow(e_state, ne + MAX_EDICTS), grow(e_fresh, ne + MAX_EDICTS)
+            if nst + MAX_EDICTS > len(states):
+                states = grow(states, nst + MAX_EDICTS)
+            if npe + MAX_CLIENTS > len(pe_row):
+                pe_row, pe_pose = grow(pe_row, npe + MAX_CLIENTS), grow(pe_pose, npe + MAX_CLIENTS)
+            if ns == len(side):
                 side = grow(side, ns + 1)
-                side[ns, 0], side[ns, 1], side[ns, 2], side[ns, 3] = op, extra, o, end
-                side[ns, 4], side[ns, 5], side[ns, 6] = nf, block_nf, nxt
-                ns += 1
-                o = nxt
-                if op != _SERVERDATA:
-                    continue
-            o, hi, nev, gun = frame_body(b, o, end, ps, ps_inuse, ent, ent_inuse, evented,
-                                         maxclients, hi)
-            if o < 0:
-                break
-            gun_seen = gun_seen or gun
-            p_frame, p_client, p_state = (grow(p_frame, npl + maxclients), grow(p_client, npl + maxclients),
-                                          grow(p_state, npl + maxclients))
-            e_frame, e_num, e_state = (grow(e_frame, ne + MAX_EDICTS), grow(e_num, ne + MAX_EDICTS),
-                                       grow(e_state, ne + MAX_EDICTS))
-            pe_row, pe_pose = grow(pe_row, npe + maxclients), grow(pe_pose, npe + maxclients)
-            npl, ne, npe = snapshot(nf, maxclients, dummy, hi, ps, ps_inuse, ent, ent_inuse,
-                                    p_frame, p_client, p_state, npl, e_frame, e_num, e_state, ne,
-                                    pe_row, pe_pose, npe)
-            for k in range(nev):  # an event lasts one frame
-                ent[evented[k], 18] = 0
-            nf += 1
-        if o < 0:
-            break
-        at = end
-    return MvdScan(status, gun_seen, nf, p_frame[:npl], p_client[:npl], p_state[:npl], e_frame[:ne],
-                   e_num[:ne], e_state[:ne], side[:ns], fx[:nx], pe_row[:npe], pe_pose[:npe])
+            if nx + FX_PER_MESSAGE > len(fx):
+                fx = grow(fx, nx + FX_PER_MESSAGE)
+    return MvdScan(status, pos[POS_GUN] != 0, pos[POS_NF], p_frame[:npl], p_client[:npl],
+                   p_state[:npl], e_frame[:ne], e_num[:ne], e_state[:ne], e_fresh[:ne], states[:nst],
+                   side[:ns], fx[:nx], pe_row[:npe], pe_pose[:npe])
+
+
+FX_PER_MESSAGE = MVD_MAX_MSGLEN // 2 + 1  # fx rows one message can hold, at most
 
 
 @njit(cache=True)
-def frame_body(b, o, end, ps, ps_inuse, ent, ent_inuse, evented, maxclients, hi):
+def messages(b, size, pos, ps, ps_inuse, ent, ent_inuse, ent_state, ent_delta, p_frame, p_client,
+             p_state, e_frame, e_num, e_state, e_fresh, states, side, fx, pe_row, pe_pose):
+    """Decode messages from where ``pos`` says until the end, a fault, or an array too full
+    for the next message (MORE: nothing of that message is kept; ``pos`` says where to
+    resume)."""
+    at, o, end, block_nf = pos[POS_AT], pos[POS_O], pos[POS_END], pos[POS_BLOCK_NF]
+    nf, npl, ne, nst = pos[POS_NF], pos[POS_NPL], pos[POS_NE], pos[POS_NST]
+    ns, nx, npe = pos[POS_NS], pos[POS_NX], pos[POS_NPE]
+    maxclients, dummy, gun_seen, hi = pos[POS_MAXCLIENTS], pos[POS_DUMMY], pos[POS_GUN] != 0, pos[POS_HI]
+    status = ERR
+    while True:
+        if o >= end:  # the next block
+            at = end
+            if at + 2 > size:
+                break
+            n = u16(b, at)
+            if n == 0:
+                status = OK
+                break
+            o, end = at + 2, at + 2 + n
+            if n > MVD_MAX_MSGLEN or end > size:
+                break
+            block_nf = nf
+            continue
+        # room for anything this message may add (else grow first)
+        if (ns == len(side) or nx + FX_PER_MESSAGE > len(fx) or npl + MAX_CLIENTS > len(p_frame)
+                or ne + MAX_EDICTS > len(e_num) or nst + MAX_EDICTS > len(states)
+                or npe + MAX_CLIENTS > len(pe_row)):
+            status = MORE
+            break
+        cmd = u8(b, o)
+        op, extra = cmd & MVD_SVCMD_MASK, cmd >> MVD_SVCMD_BITS
+        if op == _FRAME and maxclients:
+            o += 1
+        else:  # a message we only locate; serverdata is followed by its baseline frame
+            if op == _SERVERDATA and not maxclients:
+                nxt, maxclients, dummy = _serverdata(b, o + 1, end, extra)
+            elif maxclients and op != _SERVERDATA:
+                nxt = _skip(b, op, extra, o + 1, end, maxclients)
+            else:  # a second serverdata (new map) or data before the first: Python path
+                nxt = -1
+            if nxt < 0 or nxt > end:
+                break
+            if op == _SOUND:
+                fx[nx, 0], fx[nx, 1], fx[nx, 2], fx[nx, 3], fx[nx, 4] = MVD_SOUND, o, block_nf, nf, 0
+                _sound_fields(b, o + 1, fx[nx, FX_FIELDS:], ps, ps_inuse, ent, ent_inuse,
+                              maxclients, dummy)
+                nx += 1
+                o = nxt
+                continue
+            start = _payload_start(op, o + 1)
+            if start >= 0:
+                n_fx = _fast_payload(b, start, nxt, fx, nx, block_nf, nf)
+                if n_fx >= 0:
+                    nx = n_fx
+                    o = nxt
+                    continue
+            side[ns, 0], side[ns, 1], side[ns, 2], side[ns, 3] = op, extra, o, end
+            side[ns, 4], side[ns, 5], side[ns, 6] = nf, block_nf, nxt
+            ns += 1
+            o = nxt
+            if op != _SERVERDATA:
+                continue
+        o, hi, nst, gun = frame_body(b, o, end, nf, ps, ps_inuse, ent, ent_inuse, ent_state,
+                                     ent_delta, states, nst, maxclients, hi)
+        if o < 0:
+            break
+        gun_seen = gun_seen or gun
+        npl, ne, npe = snapshot(nf, maxclients, dummy, hi, ps, ps_inuse, ent_inuse, ent_state,
+                                ent_delta, p_frame, p_client, p_state, npl, e_frame, e_num, e_state,
+                                e_fresh, ne, pe_row, pe_pose, npe)
+        nf += 1
+    pos[POS_AT], pos[POS_O], pos[POS_END], pos[POS_BLOCK_NF] = at, o, end, block_nf
+    pos[POS_NF], pos[POS_NPL], pos[POS_NE], pos[POS_NST] = nf, npl, ne, nst
+    pos[POS_NS], pos[POS_NX], pos[POS_NPE] = ns, nx, npe
+    pos[POS_MAXCLIENTS], pos[POS_DUMMY], pos[POS_GUN], pos[POS_HI] = maxclients, dummy, gun_seen, hi
+    return status
+
+
+@njit(cache=True)
+def frame_body(b, o, end, nf, ps, ps_inuse, ent, ent_inuse, ent_state, ent_delta, states, nst,
+               maxclients, hi):
     """Portal bits, packet players and packet entities at ``o``, applied to the current
-    states; -> (offset after, highest entity in use, entities with an event (listed in
-    ``evented``), whether a gun index was sent), offset -1 on a fault."""
+    states (each entity delta also kept as a new row of ``states``); -> (offset after,
+    highest entity in use, states in use, whether a gun index was sent), offset -1 on a
+    fault."""
     o += 1 + u8(b, o)
     gun = False
     while True:
         if o + 1 > end:
-            return -1, hi, 0, gun
+            return -1, hi, nst, gun
         num = u8(b, o)
         if num == 255:
             o += 1
             break
         if num >= maxclients or o + 3 > end:
-            return -1, hi, 0, gun
+            return -1, hi, nst, gun
         bits = u16(b, o + 1)
         gun = gun or (bits & _PPS_WEAPONINDEX) != 0
-        o = packet_playerstate(b, o + 3, bits, ps[num])
+        o = packet_playerstate(b, o + 3, bits, ps, num)
         ps_inuse[num] = not bits & _PPS_REMOVE
-    nev = 0
     while True:
         if o >= end:
-            return -1, hi, 0, gun
+            return -1, hi, nst, gun
         num, bits, o = entity_bits(b, o)
         if num == 0:
             break
         if num >= MAX_EDICTS or o > end:
-            return -1, hi, 0, gun
-        o = delta_entity(b, o, bits, ent[num])
+            return -1, hi, nst, gun
+        o = delta_entity(b, o, bits, ent, num)
         ent_inuse[num] = not bits & _U_REMOVE
         hi = max(hi, num)
-        if bits & _U_EVENT and ent_inuse[num]:
-            evented[nev] = num
-            nev += 1
+        for j in range(NE):
+            states[nst, j] = ent[num, j]
+        ent_state[num], ent_delta[num] = nst, nf
+        nst += 1
     if o > end:
-        return -1, hi, 0, gun
-    return o, hi, nev, gun
+        return -1, hi, nst, gun
+    return o, hi, nst, gun
 
 
 @njit(cache=True)
-def snapshot(nf, maxclients, dummy, hi, ps, ps_inuse, ent, ent_inuse, p_frame, p_client, p_state,
-             npl, e_frame, e_num, e_state, ne, pe_row, pe_pose, npe):
+def snapshot(nf, maxclients, dummy, hi, ps, ps_inuse, ent_inuse, ent_state, ent_delta, p_frame,
+             p_client, p_state, npl, e_frame, e_num, e_state, e_fresh, ne, pe_row, pe_pose, npe):
     """Frame ``nf``'s rows: every player in the game (not the dummy) and every entity
-    present, with the pose of in-game players' entities; -> the new row counts."""
+    present (its current state; an event only from a delta of this frame), with the pose
+    of in-game players' entities; -> the new row counts."""
     for c in range(maxclients):
         if ps_inuse[c] and c != dummy:
             p_frame[npl], p_client[npl] = nf, c
-            p_state[npl, :] = ps[c]
+            for j in range(NP):
+                p_state[npl, j] = ps[c, j]
             npl += 1
     for k in range(1, hi + 1):
         if ent_inuse[k]:
             e_frame[ne], e_num[ne] = nf, k
-            e_state[ne, :] = ent[k]
+            e_state[ne], e_fresh[ne] = ent_state[k], ent_delta[k] == nf
             c = k - 1  # an in-game player's entity: its pose comes from the playerstate
             if c < maxclients and c != dummy and ps_inuse[c] and ps[c, 0] == PM_NORMAL:
                 pe_row[npe] = ne

@@ -49,10 +49,10 @@ def test_delta_entity_field_order_and_sizes():
     assert s[E["angle_y"]] == -64 and (s[E["sound"]], s[E["event"]], s[E["solid"]]) == (9, 2, 40000)
     assert (s[E["old_origin_x"]], s[E["old_origin_y"]]) == (0, 24)  # the base origin
     # the compiled composite reads the same bytes to the same state
-    row = np.zeros(len(ENTITY_ZERO), np.int64)
-    row[E["origin_y"]] = 24
-    end = fastwire.delta_entity(np.frombuffer(raw + b"\0" * 64, np.uint8), 0, int(bits), row)
-    assert end == len(raw) and tuple(row) == s
+    rows = np.zeros((2, len(ENTITY_ZERO)), np.int64)
+    rows[1, E["origin_y"]] = 24
+    end = fastwire.delta_entity(np.frombuffer(raw + b"\0" * 64, np.uint8), 0, int(bits), rows, 1)
+    assert end == len(raw) and tuple(rows[1]) == s and not rows[0].any()
 
 
 def test_carry_over_clears_event_and_lerp_origin():
@@ -71,9 +71,9 @@ def test_playerstate_order_blend_after_gun():
     assert (s[P["origin_x"]], s[P["origin_z"]], s[P["pitch"]], s[P["yaw"]]) == (8, 400, -16384, 16384)
     assert (s[P["gunindex"]], s[P["gunframe"]], s[P["blend_a"]], s[P["fov"]]) == (5, 11, 4, 90)
     assert (s[STATS0 + 1], s[STATS0 + 14]) == (100, 7)
-    row = np.zeros(len(PLAYER_ZERO), np.int64)
-    assert fastwire.playerstate(np.frombuffer(raw + b"\0" * 128, np.uint8), 0, row) == len(raw)
-    assert tuple(row) == s
+    rows = np.zeros((1, len(PLAYER_ZERO)), np.int64)
+    assert fastwire.playerstate(np.frombuffer(raw + b"\0" * 128, np.uint8), 0, rows, 0) == len(raw)
+    assert tuple(rows[0]) == s
 
 
 def test_temp_entity_payload_sizes():

@@ -1,0 +1,142 @@
+"""The whole ingest stage as a user runs it: `pipeline run ingest --workers 1` on real demos.
+
+The corpus is 160 prefixes of the four largest recordings of the shared corpus (40 each:
+the first ``ceil(j * blocks / 40)`` blocks, j = 1..40, closed with the end marker, so
+all 160 are distinct contents). Each run is a fresh ``pipeline`` process on a fresh
+warehouse, so imports, the compiled-code cache load and the recording count as they do
+for a user. A run on one tiny demo measures that fixed start-up; the stage's *marginal*
+throughput is (MB of the big corpus - MB of the tiny one) / (CPU s of its run - CPU s of
+the tiny run), CPU time of the pipeline process (with ``--workers 1`` the items run in
+it), so per core. Peak RSS is that process's. Runs take turns (tiny, big) for
+``rounds`` rounds; the figures are medians.
+
+    python -m bench bench.bench_ingest_stage
+    python -m bench.bench_ingest_stage [--rounds 3] [--checkout DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import struct
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT / ".." / "shared" / "corpus"
+SOURCES = ("lights-base3.dm2", "qase-q2dm1.dm2", "libq2-testduel.dm2", "q2demo-test.mvd2")
+TINY = "libq2-test.dm2"
+PREFIXES = 40  # per source
+
+
+def block_ends(buf: bytes) -> tuple[list[int], bytes]:
+    """Offsets after each block of a .dm2 (i32 lengths, -1 ends) or .mvd2 (magic, u16
+    lengths, 0 ends), and the end marker of that format."""
+    if buf[:4] == b"MVD2":
+        at, fmt, marker, stop = 4, "<H", struct.pack("<H", 0), 0
+    else:
+        at, fmt, marker, stop = 0, "<i", struct.pack("<i", -1), -1
+    width, ends = struct.calcsize(fmt), []
+    while at + width <= len(buf):
+        (n,) = struct.unpack_from(fmt, buf, at)
+        if n == stop or at + width + n > len(buf):
+            break
+        at += width + n
+        ends.append(at)
+    return ends, marker
+
+
+def prefix_corpus(out: Path, shared: Path = SHARED, sources=SOURCES, per_source: int = PREFIXES) -> list[Path]:
+    """Write the prefixes into ``out``; returns their paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name in sources:
+        buf = (shared / name).read_bytes()
+        ends, marker = block_ends(buf)
+        stem, ext = name.rsplit(".", 1)
+        for j in range(1, per_source + 1):
+            k = math.ceil(j * len(ends) / per_source)
+            p = out / f"{stem}-{j:02d}.{ext}"
+            p.write_bytes(buf[:ends[k - 1]] + marker)
+            paths.append(p)
+    return paths
+
+
+def run_stage(checkout: Path, corpus: Path) -> dict:
+    """One `pipeline run ingest --workers 1` of ``checkout`` on ``corpus`` (a fresh
+    warehouse): CPU and wall seconds and peak RSS of that process."""
+    import time
+
+    with tempfile.TemporaryDirectory() as wh:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", "ingest", "--workers", "1",
+                                 "--quiet", "--corpus", str(corpus), "--warehouse", wh],
+                                cwd=checkout, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        err = proc.stderr.read().decode(errors="replace")
+        proc.stderr.close()
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        if proc.returncode:
+            sys.exit(f"pipeline run ingest in {checkout} failed:\n{err[-2000:]}")
+    return {"cpu_s": usage.ru_utime + usage.ru_stime, "wall_s": wall,
+            "peak_rss_mb": usage.ru_maxrss / 1024}
+
+
+def corpus_mb(folder: Path) -> float:
+    return sum(p.stat().st_size for p in folder.iterdir()) / 1e6
+
+
+class Corpora:
+    """The big (prefix) and tiny corpora in a temporary folder."""
+
+    def __init__(self, tmp: Path, shared: Path = SHARED) -> None:
+        self.big, self.tiny = tmp / "prefixes", tmp / "tiny"
+        prefix_corpus(self.big, shared)
+        self.tiny.mkdir()
+        (self.tiny / TINY).write_bytes((shared / TINY).read_bytes())
+        self.big_mb, self.tiny_mb = corpus_mb(self.big), corpus_mb(self.tiny)
+
+    def round(self, checkout: Path) -> dict:
+        """A tiny run, then a big one; their marginal figure."""
+        tiny, big = run_stage(checkout, self.tiny), run_stage(checkout, self.big)
+        extra_cpu = big["cpu_s"] - tiny["cpu_s"]
+        return {"tiny_cpu_s": tiny["cpu_s"], "big_cpu_s": big["cpu_s"], "big_wall_s": big["wall_s"],
+                "peak_rss_mb": big["peak_rss_mb"], "tiny_peak_rss_mb": tiny["peak_rss_mb"],
+                "marginal_mb_per_s_core": (self.big_mb - self.tiny_mb) / extra_cpu if extra_cpu > 0
+                else float("inf")}
+
+
+def summarize(rounds: list[dict]) -> dict:
+    med = {k: round(statistics.median(r[k] for r in rounds), 2) for k in rounds[0]}
+    med["marginal_rounds"] = [round(r["marginal_mb_per_s_core"], 1) for r in rounds]
+    return med
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--checkout", type=Path, default=ROOT)
+    args = ap.parse_args(argv or [])
+    if not SHARED.is_dir():
+        res = {"bench": "bench_ingest_stage", "skipped": "needs ../shared/corpus"}
+        print(json.dumps(res))
+        return res
+    with tempfile.TemporaryDirectory() as tmp:
+        c = Corpora(Path(tmp))
+        run_stage(args.checkout, c.tiny)  # compiles (or loads) the decoders once, untimed
+        rounds = [c.round(args.checkout) for _ in range(args.rounds)]
+    res = {"bench": "bench_ingest_stage: pipeline run ingest --workers 1, 160 real-demo prefixes",
+           "files": 4 * PREFIXES, "mb": round(c.big_mb, 2), "tiny_mb": round(c.tiny_mb, 3),
+           **summarize(rounds)}
+    print(json.dumps(res))
+    return res
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

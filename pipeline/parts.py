@@ -1,0 +1,169 @@
+"""Parquet files of declared tables: options, the writer, and the parts of an item stage.
+
+A string column may be handed over dictionary-encoded (the same values, held as
+indices into a small dictionary, as Arrow allows): that is how a table with a
+64-character id in every row stays cheap to build and to write, since parquet
+dictionary-encodes text columns anyway and, given the dictionary, need not hash
+every value again. The files still declare the table's schema (``ARROW:schema``
+in the footer, as pyarrow itself writes it), so every reader gets plain strings:
+the representation never leaks into a later stage.
+"""
+
+from __future__ import annotations
+
+import base64
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .layout import PART_FILE
+from .schema import conform
+
+WRITE_OPTS = {"compression": "lz4"}
+ROW_GROUP_ROWS = 262_144  # rows buffered before a parquet row group is written
+PART_ROWS = 4_194_304  # rows per parquet part before the next part starts
+_INDEX = pa.int32()  # dictionary indices as written
+
+
+def write_options(schema: pa.Schema) -> dict[str, Any]:
+    """Parquet options for a table of ``schema``: lz4; dictionary encoding and statistics
+    for its text columns only.
+
+    Measured on the ingest entities (the bulk of every corpus): zstd makes files 0.6x
+    the size but costs 1.7x the CPU to write and reads back slower; numeric columns
+    gain little from a dictionary (they read back 2-3x slower for a file about 20%
+    smaller); min/max statistics of every column cost a quarter of the write, and only
+    those of text columns (demo ids, names) are ever used, to skip row groups.
+    """
+    text = _text_fields(schema)
+    return {**WRITE_OPTS, "use_dictionary": text, "write_statistics": text}
+
+
+def _text_fields(schema: pa.Schema) -> list[str]:
+    return [f.name for f in schema if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)]
+
+
+def held_as(table: pa.Table, schema: pa.Schema) -> pa.Schema:
+    """``schema`` with each text field typed as ``table`` holds it when that is a
+    dictionary of the declared type (other fields as declared)."""
+    held = {f.name: f.type for f in table.schema if pa.types.is_dictionary(f.type)}
+    if not held:
+        return schema
+    return pa.schema([f.with_type(held[f.name]) if f.name in held and held[f.name].value_type.equals(f.type)
+                      else f for f in schema], metadata=schema.metadata)
+
+
+def conform_held(table: pa.Table, schema: pa.Schema, name: str) -> pa.Table:
+    """``conform``, keeping dictionary-encoded text columns as they are."""
+    return conform(table, held_as(table, schema), name)
+
+
+def _written_schema(schema: pa.Schema) -> pa.Schema:
+    """The physical schema of our files: every text field as dictionary<int32, text>."""
+    text = set(_text_fields(schema))
+    return pa.schema([f.with_type(pa.dictionary(_INDEX, f.type)) if f.name in text else f
+                      for f in schema])
+
+
+def as_written(table: pa.Table, schema: pa.Schema) -> pa.Table:
+    """``table`` (conforming to ``schema``, text plain or dictionary-encoded) with every
+    text column dictionary-encoded with int32 indices: the physical schema of our files."""
+    cols = []
+    for f, col in zip(schema, table.columns):
+        if pa.types.is_string(f.type) or pa.types.is_large_string(f.type):
+            if not pa.types.is_dictionary(col.type):
+                col = col.dictionary_encode()
+            elif not col.type.index_type.equals(_INDEX):
+                col = col.cast(pa.dictionary(_INDEX, f.type))
+        cols.append(col)
+    return pa.Table.from_arrays(cols, schema=_written_schema(schema))
+
+
+def _one_chunk(table: pa.Table) -> pa.Table:
+    """Each column as one chunk with one dictionary (what parquet writes without
+    re-encoding)."""
+    if any(c.num_chunks > 1 for c in table.columns):
+        table = table.unify_dictionaries().combine_chunks()
+    return table
+
+
+def open_writer(where: Any, schema: pa.Schema) -> pq.ParquetWriter:
+    """A parquet writer of ``as_written`` tables whose file declares ``schema``."""
+    w = pq.ParquetWriter(where, _written_schema(schema), store_schema=False, **write_options(schema))
+    w.add_key_value_metadata({"ARROW:schema": base64.b64encode(schema.serialize().to_pybytes())})
+    return w
+
+
+def parquet_bytes(table: pa.Table, schema: pa.Schema) -> bytes:
+    """One table as a whole parquet file, in memory."""
+    sink = pa.BufferOutputStream()
+    w = open_writer(sink, schema)
+    w.write_table(_one_chunk(as_written(table, schema)), row_group_size=ROW_GROUP_ROWS)
+    w.close()
+    return sink.getvalue().to_pybytes()
+
+
+class PartWriter:
+    """Streams many tables into ``part-NNNNN.parquet`` files of one folder, in order.
+
+    Small tables (``add``) are gathered: memory stays bounded (one row group's
+    buffer), and row groups and parts have fixed sizes, so the same tables in the
+    same order give the same files. A table that already is a parquet file of its
+    own (``add_file``, written by ``parquet_bytes``) becomes the next part as it is,
+    by a hard link (a copy where links are not possible): its bytes are written once.
+    """
+
+    def __init__(self, folder: Path, schema: pa.Schema) -> None:
+        self.folder, self.schema = folder, schema
+        self._buf: list[pa.Table] = []
+        self._buffered = self._in_part = self._parts = 0
+        self._writer: pq.ParquetWriter | None = None
+        folder.mkdir(parents=True, exist_ok=True)
+
+    def _next(self) -> Path:
+        path = self.folder / PART_FILE.format(part=f"part-{self._parts:05d}")
+        self._parts += 1
+        return path
+
+    def add(self, table: pa.Table) -> None:
+        if table.num_rows:
+            self._buf.append(as_written(table, self.schema))
+            self._buffered += table.num_rows
+            if self._buffered >= ROW_GROUP_ROWS:
+                self._flush()
+
+    def add_file(self, path: Path) -> None:
+        self._flush()
+        self._end_part()
+        target = self._next()
+        try:
+            os.link(path, target)
+        except OSError:  # another filesystem, or one without hard links
+            shutil.copyfile(path, target)
+
+    def _flush(self) -> None:
+        if not self._buf:
+            return
+        if self._writer is None:
+            self._writer = open_writer(self._next(), self.schema)
+        self._writer.write_table(_one_chunk(pa.concat_tables(self._buf)), row_group_size=ROW_GROUP_ROWS)
+        self._in_part += self._buffered
+        self._buf, self._buffered = [], 0
+        if self._in_part >= PART_ROWS:
+            self._end_part()
+
+    def _end_part(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer, self._in_part = None, 0
+
+    def close(self) -> None:
+        self._flush()
+        self._end_part()
+        if self._parts == 0:  # an empty table is still a readable, typed part
+            with open_writer(self._next(), self.schema) as w:
+                w.write_table(as_written(self.schema.empty_table(), self.schema))

@@ -1,0 +1,130 @@
+"""Parquet parts: gathered small tables, linked big ones, dictionary-held text columns."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import polars as pl
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from pipeline import items, parts
+from pipeline.context import read_table
+from pipeline.executor import ExecutorSpec
+from pipeline.layout import Warehouse
+from pipeline.runner import RunOptions, Runner
+
+from .toy import STAGES, write_corpus
+
+SCHEMA = pa.schema([pa.field("id", pa.string(), nullable=False, metadata={"doc": "whose row"}),
+                    pa.field("i", pa.int64()), pa.field("name", pa.string())])
+
+
+def _table(ident: str, start: int, n: int, dictionary: bool) -> pa.Table:
+    ids = pa.array([ident] * n, pa.string())
+    names = pa.array([f"n{k % 3}" for k in range(n)], pa.string())
+    if dictionary:
+        ids = pa.DictionaryArray.from_arrays(pa.array([0] * n, pa.int8()), pa.array([ident]))
+        names = names.dictionary_encode()
+    arrays = [ids, pa.array(range(start, start + n), pa.int64()), names]
+    return parts.conform_held(pa.Table.from_arrays(arrays, names=SCHEMA.names), SCHEMA, "t")
+
+
+def test_part_writer_rolls_row_groups_and_parts(tmp_path, monkeypatch):
+    monkeypatch.setattr(parts, "ROW_GROUP_ROWS", 5)
+    monkeypatch.setattr(parts, "PART_ROWS", 10)
+    schema = pa.schema([pa.field("i", pa.int64())])
+    w = parts.PartWriter(tmp_path / "t", schema)
+    for k in range(7):
+        w.add(pa.table({"i": list(range(k * 3, k * 3 + 3))}, schema=schema))
+    w.add(schema.empty_table())
+    w.close()
+    names = sorted(p.name for p in (tmp_path / "t").iterdir())
+    assert names == ["part-00000.parquet", "part-00001.parquet"]  # 12 rows, then 9
+    assert read_table(tmp_path, "t", schema)["i"].to_pylist() == list(range(21))
+    empty = parts.PartWriter(tmp_path / "e", schema)
+    empty.close()
+    assert read_table(tmp_path, "e", schema).num_rows == 0
+
+
+def test_dictionary_held_text_reads_back_as_the_declared_strings(tmp_path):
+    """However a text column is held (plain or dictionary, any index width), a file
+    declares the schema itself: pyarrow and polars readers both see plain strings and
+    the field metadata, and the values are those handed over."""
+    plain, held = _table("abc", 0, 7, False), _table("abc", 0, 7, True)
+    assert pa.types.is_dictionary(held.schema.field("id").type)
+    f = tmp_path / "x.parquet"
+    f.write_bytes(parts.parquet_bytes(held, SCHEMA))
+    back = pq.read_table(f)
+    assert back.schema.equals(SCHEMA, check_metadata=True)
+    assert back.equals(plain)
+    assert pl.read_parquet(f).schema == {"id": pl.String, "i": pl.Int64, "name": pl.String}
+
+
+def test_linked_parts_keep_their_bytes_and_the_order(tmp_path):
+    """A big table that is a file already becomes a part by a hard link (the same bytes,
+    not re-encoded), between parts gathered from small tables, in the order given."""
+    big = tmp_path / "big.parquet"
+    big.write_bytes(parts.parquet_bytes(_table("b", 100, 50, True), SCHEMA))
+    w = parts.PartWriter(tmp_path / "t", SCHEMA)
+    w.add(_table("a", 0, 3, False))
+    w.add(_table("a", 3, 2, True))  # plain and dictionary-held tables gather into one part
+    w.add_file(big)
+    w.add(_table("c", 200, 4, True))
+    w.close()
+    files = sorted((tmp_path / "t").iterdir())
+    assert [p.name for p in files] == ["part-00000.parquet", "part-00001.parquet", "part-00002.parquet"]
+    assert files[1].stat().st_ino == big.stat().st_ino  # linked, never rewritten
+    t = read_table(tmp_path, "t", SCHEMA)
+    assert t["i"].to_pylist() == [0, 1, 2, 3, 4, *range(100, 150), 200, 201, 202, 203]
+    assert t["id"].to_pylist() == ["a"] * 5 + ["b"] * 50 + ["c"] * 4
+    for p in files:
+        assert pq.read_schema(p).equals(SCHEMA, check_metadata=True)
+
+
+def _runner(tmp_path: Path, corpus: Path) -> Runner:
+    """A runner whose items run in this process (so a patched LINK_ROWS holds there)."""
+    return Runner(STAGES, RunOptions(warehouse=tmp_path / "wh", corpus=corpus, quiet=True,
+                                     executor=ExecutorSpec(workers=1)), echo=lambda s: None)
+
+
+def test_big_item_tables_are_written_once_and_linked_into_the_version(tmp_path, monkeypatch):
+    """With every item table big (LINK_ROWS = 1), each item's table is one parquet file
+    that the version holds as one of its parts (the same inode): the bytes written when
+    the demo was parsed are the stage's output. The table read back is the same as
+    through the gathering path, and a second run finds everything cached."""
+    corpus = write_corpus(tmp_path / "corpus", n=3)
+    gathered = _runner(tmp_path / "g", corpus)
+    gathered.run(["load"])
+    monkeypatch.setattr(items, "LINK_ROWS", 1)
+    linked = _runner(tmp_path / "l", corpus)
+    linked.run(["load"])
+
+    def version(r: Runner) -> Path:
+        return r.wh.version_dir("load", r.wh.latest_version("load"))
+
+    folder = version(linked)
+    assert read_table(folder, "numbers").equals(read_table(version(gathered), "numbers"))
+    part_inodes = {p.stat().st_ino for p in (folder / "numbers").iterdir()}
+    item_files = list((linked.wh.root / "_items" / "load").rglob("numbers.parquet"))
+    assert len(item_files) == 3 and {p.stat().st_ino for p in item_files} == part_inodes
+    assert not list((gathered.wh.root / "_items" / "load").rglob("numbers.parquet"))
+    again = _runner(tmp_path / "l", corpus).run(["load"])
+    assert [r.state for r in again] == ["cached"]
+
+
+def test_an_item_of_the_old_format_is_parsed_again(tmp_path):
+    """Items written by an older framework (IPC only, no ``format``) are not trusted: the
+    next run that needs them parses those files again rather than misreading them."""
+    corpus = write_corpus(tmp_path / "corpus", n=2)
+    _runner(tmp_path, corpus).run(["load"])
+    metas = list((Warehouse(tmp_path / "wh").root / "_items" / "load").rglob(items.ITEM_META))
+    meta = json.loads(metas[0].read_text())
+    del meta["format"]
+    metas[0].write_text(json.dumps(meta))
+    assert items.read_item_meta(metas[0].parent) is None
+    (corpus / "f9.txt").write_text("1 2 3")  # a new file: the stage runs again
+    res = _runner(tmp_path, corpus).run(["load"])
+    assert res[0].warnings[0] == "2 of 3 files parsed, 1 from cache"
+    assert items.read_item_meta(metas[0].parent)["format"] == items.ITEM_FORMAT
