@@ -30,17 +30,19 @@ _INDEX = pa.int32()  # dictionary indices as written
 
 
 def write_options(schema: pa.Schema) -> dict[str, Any]:
-    """Parquet options for a table of ``schema``: lz4; dictionary encoding and statistics
-    for its text columns only.
+    """Parquet options for a table of ``schema``: lz4; dictionary encoding for its text
+    columns only; statistics for its non-null text columns only (the ids rows are
+    selected by).
 
     Measured on the ingest entities (the bulk of every corpus): zstd makes files 0.6x
-    the size but costs 1.7x the CPU to write and reads back slower; numeric columns
+    the size but costs 1.7x the CPU to write, and reads back slower; numeric columns
     gain little from a dictionary (they read back 2-3x slower for a file about 20%
-    smaller); min/max statistics of every column cost a quarter of the write, and only
-    those of text columns (demo ids, names) are ever used, to skip row groups.
+    smaller); min/max statistics of every column cost a quarter of the write (those of
+    a nullable text column, a name, 10 ns a row), and only those of the ids are ever
+    used, to skip row groups and files of rows not asked for.
     """
-    text = _text_fields(schema)
-    return {**WRITE_OPTS, "use_dictionary": text, "write_statistics": text}
+    keys = [f.name for f in schema if not f.nullable and f.name in _text_fields(schema)]
+    return {**WRITE_OPTS, "use_dictionary": _text_fields(schema), "write_statistics": keys or False}
 
 
 def _text_fields(schema: pa.Schema) -> list[str]:

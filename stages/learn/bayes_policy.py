@@ -39,8 +39,6 @@ from typing import NamedTuple
 import numpy as np
 import polars as pl
 import pyarrow as pa
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 SELECTIONS = ("map", "roulette")
 
@@ -75,6 +73,9 @@ def trapped_and_walkable(transition: np.ndarray) -> tuple[np.ndarray, np.ndarray
     end, a self-loop, a closed pair); walkable: can reach a strongly connected
     set of three or more, where a walk never has to stop or swing between two.
     """
+    from scipy.sparse import csr_matrix  # (scipy loads in 0.25 s: only where it is used)
+    from scipy.sparse.csgraph import breadth_first_order, connected_components
+
     ns = transition.shape[0]
     if ns == 0:
         return np.zeros(0, dtype=bool), np.zeros(0, dtype=bool)

@@ -12,8 +12,6 @@ from __future__ import annotations
 import numpy as np
 import polars as pl
 import pyarrow as pa
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import shortest_path
 
 from schemas import graph as schema
 
@@ -25,6 +23,9 @@ MIN_LENGTH = 1e-3  # qu; csgraph drops explicit zeros, so coincident prototypes 
 
 def distance_matrix(src: np.ndarray, dst: np.ndarray, length: np.ndarray, n: int) -> np.ndarray:
     """All-pairs shortest directed path lengths (Dijkstra); inf where unreachable."""
+    from scipy.sparse import csr_matrix  # (scipy loads in 0.25 s: only where it is used)
+    from scipy.sparse.csgraph import shortest_path
+
     w = np.maximum(np.asarray(length, dtype=np.float64), MIN_LENGTH)
     g = csr_matrix((w, (np.asarray(src), np.asarray(dst))), shape=(n, n))
     return shortest_path(g, method="D", directed=True)

@@ -9,6 +9,7 @@ import polars as pl
 import pyarrow as pa
 import pytest
 
+from pipeline.schema import conform
 from pipeline.testing import MemoryContext
 from tests.stages.helpers import PARAMS
 from schemas import evaluate as schema
@@ -32,8 +33,9 @@ def q2dm1(corpus_dir):
         path = corpus_dir / name
         item = Item(path, hashlib.sha256(path.read_bytes()).hexdigest(), path.stat().st_size)
         items.append(ingest.run_item(item, ingest.Params()))
-    tables = {"ingest": {k: pa.concat_tables([t[k] for t in items], promote_options="default")
-                         for k in items[0]}}
+    # (conformed, as the framework writes them: run_item may hold text dictionary-encoded)
+    tables = {"ingest": {k: pa.concat_tables([conform(t[k], schema) for t in items])
+                         for k, schema in ingest.STAGE.outputs.items()}}
     try:
         tables["extract"] = dict(extract.run(MemoryContext(tables), extract.Params()))
         tables["cluster"] = dict(cluster.run(MemoryContext(tables), cluster.Params()))

@@ -141,7 +141,8 @@ def duel_tables(corpus_dir):
 
     path = corpus_dir / DUEL
     item = Item(path, hashlib.sha256(path.read_bytes()).hexdigest(), path.stat().st_size)
-    tables = {"ingest": dict(ingest.run_item(item, ingest.Params()))}
+    tables = {"ingest": {k: conform(t, ingest.STAGE.outputs[k])  # as the framework writes them
+                         for k, t in ingest.run_item(item, ingest.Params()).items()}}
     try:
         tables["extract"] = dict(extract.run(MemoryContext(tables), extract.Params()))
         tables["cluster"] = dict(cluster.run(MemoryContext(tables), cluster.Params()))
