@@ -6,7 +6,8 @@ import importlib
 import sys
 import traceback
 
-BENCHES = ["bench.bench_ingest", "bench.bench_cluster", "bench.bench_model", "bench.bench_pipeline"]
+BENCHES = ["bench.bench_ingest", "bench.bench_ingest_stage", "bench.bench_cluster", "bench.bench_model",
+           "bench.bench_pipeline"]
 
 
 def main(names: list[str]) -> int:

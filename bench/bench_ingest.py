@@ -1,10 +1,13 @@
 """Ingest speed and memory: MB/s per core and peak RSS, on the shared and a synthetic corpus.
 
-Decoding is measured in a fresh process per corpus (``measure``, below:
-CPU time, so per core); memory growth is checked by decoding the first 100 and all
-1,000 synthetic demos in separate processes: peak RSS must not grow with the count.
-The whole ingest *stage* (decode + parquet + cache, all cores) is timed on the
-1,000-demo corpus through `pipeline run ingest`.
+Decoding is measured in a fresh process per corpus (``measure``, below: CPU time, so
+per core), into the tables as the ingest stage asks for them (``read_demo(...,
+dictionary=True)``: ids and model names dictionary-encoded) and, for the shared corpus,
+also as ``read_demo`` gives them by default (every text column plain); memory growth is
+checked by decoding the first 100 and all 1,000 synthetic demos in separate processes:
+peak RSS must not grow with the count. The whole ingest *stage* (decode + parquet +
+cache, all cores) is timed on the 1,000-demo corpus through `pipeline run ingest`; on
+real demos, one core, by ``bench_ingest_stage``.
 """
 
 from __future__ import annotations
@@ -23,11 +26,13 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT / ".." / "shared" / "corpus"
 DECODE = ("import json, sys; from bench.bench_ingest import measure; "
           "paths = [l for l in open(sys.argv[1]).read().split(chr(10)) if l]; "
-          "print(json.dumps(measure(paths, repeat=int(sys.argv[2]))))")
+          "print(json.dumps(measure(paths, repeat=int(sys.argv[2]), dictionary=sys.argv[3] == 'stage')))")
 
 
-def measure(paths: Iterable[str | Path], *, repeat: int = 1) -> dict:
+def measure(paths: Iterable[str | Path], *, repeat: int = 1, dictionary: bool = True) -> dict:
     """Decode ``paths`` ``repeat`` times in this process; report throughput and memory.
+
+    ``dictionary``: the tables as the ingest stage asks for them (``read_demo``'s option).
 
     ``mb_per_s_core`` is file megabytes (10**6) per second of this process's CPU
     time (so it is per core and not skewed by a loaded machine); ``mb_per_s_wall``
@@ -41,8 +46,11 @@ def measure(paths: Iterable[str | Path], *, repeat: int = 1) -> dict:
     "mb_per_s_core_passes", "mb_per_s_core_median_pass", "ms_per_demo", "peak_rss_mb",
     "status"}``.
     """
+    from functools import partial
+
     from stages.demo.reader import read_demo
 
+    read_demo = partial(read_demo, dictionary=dictionary)
     paths = [Path(p) for p in paths]
     for p in paths:
         read_demo(p)  # warm-up, outside the timing
@@ -69,10 +77,10 @@ def measure(paths: Iterable[str | Path], *, repeat: int = 1) -> dict:
             "status": statuses}
 
 
-def decode(paths: list[Path], repeat: int = 1) -> dict:
+def decode(paths: list[Path], repeat: int = 1, tables: str = "stage") -> dict:
     with tempfile.NamedTemporaryFile("w", suffix=".txt", delete=False) as fh:
         fh.write("\n".join(map(str, paths)))
-    out = subprocess.run([sys.executable, "-c", DECODE, fh.name, str(repeat)], check=True,
+    out = subprocess.run([sys.executable, "-c", DECODE, fh.name, str(repeat), tables], check=True,
                          capture_output=True, text=True, cwd=ROOT).stdout
     os.unlink(fh.name)
     r = json.loads(out.strip().splitlines()[-1])
@@ -83,6 +91,8 @@ def main() -> None:
     if SHARED.is_dir():
         paths = sorted(p for p in SHARED.iterdir() if p.suffix in (".dm2", ".mvd2"))
         print(json.dumps({"bench": "decode shared corpus x10", **decode(paths, repeat=10)}))
+        print(json.dumps({"bench": "decode shared corpus x10, plain text columns",
+                          **decode(paths, repeat=10, tables="plain")}))
     else:
         print(json.dumps({"bench": "decode shared corpus", "skipped": "needs ../shared/corpus"}))
     from stages.synth.corpus import bench_corpus

@@ -422,10 +422,23 @@ def _table(cols: dict[str, Any], schema: pa.Schema) -> pa.Table:
     (its field then has the dictionary type: ``reader`` makes it plain where asked)."""
     arrays = [c if isinstance(c, (pa.Array, pa.ChunkedArray)) else pa.array(c, type_)
               for c, type_ in ((cols[name], type_) for name, type_ in _fields(schema))]
-    if any(pa.types.is_dictionary(a.type) for a in arrays):
-        schema = pa.schema([f.with_type(a.type) if pa.types.is_dictionary(a.type) else f
-                            for f, a in zip(schema, arrays)], metadata=schema.metadata)
-    return pa.Table.from_arrays(arrays, schema=schema)
+    held = tuple((i, a.type) for i, a in enumerate(arrays) if pa.types.is_dictionary(a.type))
+    return pa.Table.from_arrays(arrays, schema=_held(schema, held) if held else schema)
+
+
+_HELD: dict[tuple, pa.Schema] = {}
+
+
+def _held(schema: pa.Schema, held: tuple[tuple[int, pa.DataType], ...]) -> pa.Schema:
+    """``schema`` with the fields ``held`` (position, dictionary type) of that type (made
+    once per schema and types: building a schema costs more than a small table)."""
+    key = (id(schema), held)  # (schemas are module constants: their ids are never reused)
+    if key not in _HELD:
+        out = schema
+        for i, type_ in held:
+            out = out.set(i, out.field(i).with_type(type_))
+        _HELD[key] = out
+    return _HELD[key]
 
 
 def _arrow(c: Any, type_: pa.DataType) -> pa.Array:

@@ -6,6 +6,7 @@ import gzip
 import hashlib
 from pathlib import Path
 
+import pyarrow as pa
 import pytest
 
 from schemas.ingest import TABLES
@@ -90,3 +91,18 @@ def test_decoding_leaves_no_reference_cycles(corpus_dir: Path, name: str):
     finally:
         if was:
             gc.enable()
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("name", ["libq2-testduel.dm2", "q2demo-test.mvd2"])
+def test_dictionary_tables_hold_the_same_values(corpus_dir: Path, name: str):
+    """``dictionary=True`` (what the ingest stage asks for) keeps the ids and model names
+    dictionary-encoded; cast to the schema they are the default tables exactly, and the
+    dictionaries are small: one demo id, the models set in the configstrings."""
+    plain, held = read_demo(corpus_dir / name), read_demo(corpus_dir / name, dictionary=True)
+    for table, schema in TABLES.items():
+        assert held[table].cast(schema).equals(plain[table]), table
+    assert len(held["entities"]["demo_id"].combine_chunks().dictionary) == 1
+    models = held["entities"]["model"].combine_chunks()
+    assert pa.types.is_dictionary(models.type) and len(models.dictionary) < 256
+    assert pa.types.is_dictionary(held["frames"]["weapon"].type)
