@@ -249,3 +249,9 @@ def grow(a, need):
     new = np.empty((max(need, 2 * a.shape[0]),) + a.shape[1:], dtype=a.dtype)
     new[:a.shape[0]] = a
     return new
+
+
+@njit(cache=True)
+def grow_rows(e_frame, e_num, e_state, e_fresh, need):
+    """The four per-entity-row arrays of a scan, grown together."""
+    return grow(e_frame, need), grow(e_num, need), grow(e_state, need), grow(e_fresh, need)

@@ -30,7 +30,7 @@ from .. import jitcache  # noqa: F401  (first: drops compiled code older than it
 from ..delta import E, ENTITY_FIELDS, P, PLAYER_FIELDS
 from ..fastmessages import (SIDE_AFTER, SIDE_BEFORE, SIDE_END, SIDE_FIELDS, SIDE_OP, SIDE_START,
                             SIDE_WIDTH, side_fields, skip_message)
-from ..fastwire import borrow, delta_entity, entity_bits, grow, i32, playerstate, u8
+from ..fastwire import borrow, delta_entity, entity_bits, grow, grow_rows, i32, playerstate, u8
 from ..protocol import MAX_EDICTS, MAX_MSGLEN, UPDATE_MASK, U, Svc
 
 NE, NP = len(ENTITY_FIELDS), len(PLAYER_FIELDS)
@@ -113,8 +113,8 @@ def scan(b, size):
                 f_sf, f_valid = grow(f_sf, nf + 1), grow(f_valid, nf + 1)
                 f_ps, f_off = grow(f_ps, nf + 1), grow(f_off, nf + 1)
             if ne + MAX_EDICTS > len(e_num):
-                e_frame, e_num = grow(e_frame, ne + MAX_EDICTS), grow(e_num, ne + MAX_EDICTS)
-                e_state, e_fresh = grow(e_state, ne + MAX_EDICTS), grow(e_fresh, ne + MAX_EDICTS)
+                e_frame, e_num, e_state, e_fresh = grow_rows(e_frame, e_num, e_state, e_fresh,
+                                                             ne + MAX_EDICTS)
             if nst + MAX_EDICTS > len(states):
                 states = grow(states, nst + MAX_EDICTS)
             if ns == len(side):

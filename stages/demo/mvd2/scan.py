@@ -28,8 +28,8 @@ from .. import jitcache  # noqa: F401  (first: drops compiled code older than it
 from ..delta import ENTITY_FIELDS, PLAYER_FIELDS
 from ..fastevents import MVD_SOUND, NONE
 from ..fastmessages import side_fields, skip_message
-from ..fastwire import (_U_REMOVE, borrow, delta_entity, entity_bits, grow, i8, i16, i32, stats,
-                        string_end, u8, u16)
+from ..fastwire import (_U_REMOVE, borrow, delta_entity, entity_bits, grow, grow_rows, i8, i16, i32,
+                        stats, string_end, u8, u16)
 from ..protocol import CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, SND, Svc
 from ..protocol_mvd import MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, PM_NORMAL, PPS, Mvd
 from .messages import (_PPS_BLEND, _PPS_FOV, _PPS_GUNANGLES, _PPS_GUNOFFSET, _PPS_KICKANGLES,
@@ -288,8 +288,8 @@ def scan(b, size):
                 p_frame, p_client = grow(p_frame, npl + MAX_CLIENTS), grow(p_client, npl + MAX_CLIENTS)
                 p_state = grow(p_state, npl + MAX_CLIENTS)
             if ne + MAX_EDICTS > len(e_num):
-                e_frame, e_num = grow(e_frame, ne + MAX_EDICTS), grow(e_num, ne + MAX_EDICTS)
-                e_state, e_fresh = grow(e_state, ne + MAX_EDICTS), grow(e_fresh, ne + MAX_EDICTS)
+                e_frame, e_num, e_state, e_fresh = grow_rows(e_frame, e_num, e_state, e_fresh,
+                                                             ne + MAX_EDICTS)
             if nst + MAX_EDICTS > len(states):
                 states = grow(states, nst + MAX_EDICTS)
             if npe + MAX_CLIENTS > len(pe_row):
