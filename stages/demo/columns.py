@@ -10,7 +10,6 @@ the file-level facts (``demo_id``, path, status).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -19,6 +18,8 @@ import pyarrow as pa
 
 from schemas import ingest as S
 
+from .arrays import (arrow, cast_pooled, concat_columns, dictionary_column, fields, matrix,
+                     n_distinct, pooled, repeated, table)
 from .delta import ENTITY_FIELDS, PLAYER_FIELDS
 from .tablekernels import split_entities, split_players
 from .protocol import (CS_MODELS, CS_NAME, FRAME_TIME_S, MAX_CONFIGSTRINGS, MAX_MODELS, MAX_STATS,
@@ -102,7 +103,7 @@ class DemoColumns:
                                    np.asarray(self._f_pov, bool),
                                    np.asarray(self._f_frame, np.int64),
                                    np.asarray(self._f_valid, bool),
-                                   _matrix(self._f_state, len(PLAYER_FIELDS))))
+                                   matrix(self._f_state, len(PLAYER_FIELDS))))
             self._f_client, self._f_pov, self._f_frame, self._f_valid, self._f_state = \
                 [], [], [], [], []
 
@@ -111,13 +112,13 @@ class DemoColumns:
             n = len(self._e_frame)
             self._e_chunks.append((np.asarray(self._e_frame, np.int64),
                                    np.asarray(self._e_number, np.int64),
-                                   _matrix(self._e_state, len(ENTITY_FIELDS)),
+                                   matrix(self._e_state, len(ENTITY_FIELDS)),
                                    np.arange(n, dtype=np.int32), np.ones(n, bool)))
             self._e_frame, self._e_number, self._e_state = [], [], []
 
     def _frame_columns(self) -> tuple[np.ndarray, ...]:
         self._flush_frames()
-        cols = _concat(self._f_chunks, (np.int64, bool, np.int64, bool, np.int64),
+        cols = concat_columns(self._f_chunks, (np.int64, bool, np.int64, bool, np.int64),
                        len(PLAYER_FIELDS))
         self._f_chunks = [cols]  # concatenated once, however often it is asked for
         return cols
@@ -189,12 +190,12 @@ class DemoColumns:
     @property
     def n_frames(self) -> int:
         """Distinct server frames (a .mvd2 has one row per player per frame)."""
-        return _n_distinct(self._frame_columns()[2])
+        return n_distinct(self._frame_columns()[2])
 
     @property
     def n_invalid(self) -> int:
         _, _, frame, valid, _ = self._frame_columns()
-        return _n_distinct(frame[~valid])
+        return n_distinct(frame[~valid])
 
     # ---- building -----------------------------------------------------
 
@@ -221,8 +222,8 @@ class DemoColumns:
         n = len(frame)
         frame = frame.astype(np.int32)
         t0 = frame.min() if n else 0
-        ints16, floats = _pooled((3, n), np.int16), _pooled((9, n), np.float32)
-        stats, gun = _pooled((n, MAX_STATS), np.int16), _pooled(n, np.int32)
+        ints16, floats = pooled((3, n), np.int16), pooled((9, n), np.float32)
+        stats, gun = pooled((n, MAX_STATS), np.int16), pooled(n, np.int32)
         slots, names = self.model_names()
         missing = split_players(st, slots, ints16, floats, stats, gun)
         cols: dict[str, Any] = {
@@ -238,27 +239,27 @@ class DemoColumns:
             cols[name] = floats[k]
         for k, name in enumerate(("pm_type", "pm_flags", "gunindex")):
             cols[name] = ints16[k]
-        cols["weapon"] = _dictionary(gun, missing, names)
+        cols["weapon"] = dictionary_column(gun, missing, names)
         for name, slot in (("health", STAT_HEALTH), ("armor", STAT_ARMOR), ("ammo", STAT_AMMO),
                            ("frags", STAT_FRAGS)):
             cols[name] = stats[:, slot]
         cols["stats"] = pa.FixedSizeListArray.from_arrays(pa.array(stats.reshape(-1)), MAX_STATS)
-        return _table(cols, S.FRAMES)
+        return table(cols, S.FRAMES)
 
     def entities_table(self, demo_id: str) -> pa.Table:
         frame, number, states, state, fresh = self._entity_columns()
         n = len(frame)
-        ints16, ints32, ints64 = _pooled((4, n), np.int16), _pooled((2, n), np.int32), \
-            _pooled((3, n), np.int64)
-        floats, model = _pooled((6, n), np.float32), _pooled(n, np.int32)
+        ints16, ints32, ints64 = pooled((4, n), np.int16), pooled((2, n), np.int32), \
+            pooled((3, n), np.int64)
+        floats, model = pooled((6, n), np.float32), pooled(n, np.int32)
         slots, names = self.model_names()
         missing = split_entities(states, state, fresh, slots, ints16, ints32, ints64, floats, model)
         cols: dict[str, Any] = {
             "demo_id": self._demo_ids(demo_id, n),
-            "frame": _cast(frame, np.int32),  # (a copy: the scan buffers are oversized)
-            "number": _cast(number, np.int16),
+            "frame": cast_pooled(frame, np.int32),  # (a copy: the scan buffers are oversized)
+            "number": cast_pooled(number, np.int16),
             "modelindex": ints16[0],
-            "model": _dictionary(model, missing, names),
+            "model": dictionary_column(model, missing, names),
             "modelindex2": ints16[1],
             "anim_frame": ints32[0],
             "skin": ints64[0],
@@ -272,7 +273,7 @@ class DemoColumns:
                                   "angle_z")):
             cols[name] = floats[k]
         self._patch_entity_columns(cols)
-        return _table(cols, S.ENTITIES)
+        return table(cols, S.ENTITIES)
 
     def _patch_entity_columns(self, cols: dict[str, Any]) -> None:
         """Hook: fix up the entity columns (numpy arrays) in place before the table is built."""
@@ -290,22 +291,22 @@ class DemoColumns:
             parts = [(n, cols)] + [(len(k), block) for k, block in self._event_blocks]
             keys = [np.asarray(self._event_keys, np.int64)] + [k for k, _ in self._event_blocks]
             order = pa.array(np.argsort(np.concatenate(keys), kind="stable"))
-            cols = {name: pa.concat_arrays([_arrow(part[name], type_) if name in part
+            cols = {name: pa.concat_arrays([arrow(part[name], type_) if name in part
                                             else pa.nulls(k, type_) for k, part in parts]).take(order)
-                    for name, type_ in _fields(S.EVENTS) if name != "demo_id"}
+                    for name, type_ in fields(S.EVENTS) if name != "demo_id"}
             n = len(order)
         cols["demo_id"] = self._demo_ids(demo_id, n)
-        return _table(cols, S.EVENTS)
+        return table(cols, S.EVENTS)
 
     def configstrings_table(self, demo_id: str) -> pa.Table:
         cs = self._cs
-        return _table({"demo_id": self._demo_ids(demo_id, len(cs["frame"])),
+        return table({"demo_id": self._demo_ids(demo_id, len(cs["frame"])),
                        "frame": pa.array(cs["frame"], pa.int32()),
                        "index": pa.array(cs["index"], pa.int32()),
                        "value": pa.array(cs["value"], pa.string())}, S.CONFIGSTRINGS)
 
     def errors_table(self, demo_id: str, path: str) -> pa.Table:
-        return _table({"demo_id": pa.array([demo_id] * len(self.errors), pa.string()),
+        return table({"demo_id": pa.array([demo_id] * len(self.errors), pa.string()),
                        "path": pa.array([path] * len(self.errors), pa.string()),
                        "offset": pa.array([o for o, _ in self.errors], pa.int64()),
                        "message": pa.array([m for _, m in self.errors], pa.string())}, S.ERRORS)
@@ -322,7 +323,7 @@ class DemoColumns:
             "playernum": self.meta.get("playernum"),
             "frames": self.n_frames, "invalid_frames": self.n_invalid,
             "duration_s": float((frames.max() - frames.min()) * FRAME_TIME_S) if len(frames) else 0.0,
-            "players": _n_distinct(client), "status": None, "error": None,
+            "players": n_distinct(client), "status": None, "error": None,
         }
         row.update(facts)
         return row
@@ -330,7 +331,7 @@ class DemoColumns:
     def to_tables(self, demo_id: str, path: str, **facts: Any) -> dict[str, pa.Table]:
         """All six ``schemas.ingest`` tables for this demo."""
         row = self.demo_row(demo_id, path, **facts)
-        demos = pa.Table.from_arrays([pa.array([row[name]], type_) for name, type_ in _fields(S.DEMOS)],
+        demos = pa.Table.from_arrays([pa.array([row[name]], type_) for name, type_ in fields(S.DEMOS)],
                                      schema=S.DEMOS)
         self._ids = repeated(demo_id, max(len(self._entity_columns()[0]),
                                                len(self._frame_columns()[0]),
@@ -344,113 +345,3 @@ class DemoColumns:
             "configstrings": self.configstrings_table(demo_id),
             "errors": self.errors_table(demo_id, path),
         }
-
-
-def _matrix(rows: list[tuple[int, ...]], width: int) -> np.ndarray:
-    """Stack equal-length state tuples into an int64 matrix (one C-level conversion)."""
-    if not rows:
-        return np.zeros((0, width), dtype=np.int64)
-    return np.array(rows, dtype=np.int64)
-
-
-def repeated(value: str, n: int) -> pa.DictionaryArray:
-    """``value`` n times, dictionary-encoded: n zero indices into ``[value]`` (a 64-character
-    demo_id in every row of a table costs 4 bytes a row, not 64)."""
-    return pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, np.int32)), pa.array([value], pa.string()))
-
-
-def _dictionary(index: np.ndarray, missing: int, values: pa.Array) -> pa.DictionaryArray:
-    """``values[index]`` as a dictionary column, null where ``index`` is -1 (``missing``
-    such rows)."""
-    if missing:
-        null = index < 0
-        index = np.where(null, 0, index)
-        return pa.DictionaryArray.from_arrays(pa.array(index, mask=null), values)
-    return pa.DictionaryArray.from_arrays(pa.array(index), values)
-
-
-def repeat_string(value: str, n: int) -> pa.Array:
-    """``value`` n times as a string column, built from buffers (no per-row object).
-
-    The buffers come from Arrow's memory pool, which keeps freed memory for the
-    next demo (fresh pages from the OS cost more than filling them)."""
-    raw = np.frombuffer(value.encode(), np.uint8)
-    data = pa.allocate_buffer(len(raw) * n)
-    if n and len(raw):
-        np.frombuffer(data, np.uint8).reshape(n, len(raw))[:] = raw
-    offsets = pa.allocate_buffer(4 * (n + 1))
-    np.multiply(np.arange(n + 1, dtype=np.int32), len(raw), out=np.frombuffer(offsets, np.int32))
-    return pa.StringArray.from_buffers(n, offsets, data)
-
-
-def _concat(chunks: list[tuple[np.ndarray, ...]], dtypes: tuple, width: int) -> tuple[np.ndarray, ...]:
-    """Concatenate column chunks; empty -> zero-length columns of the right shape."""
-    if not chunks:
-        return tuple(np.zeros((0, width) if i == len(dtypes) - 1 else 0, dtype=d)
-                     for i, d in enumerate(dtypes))
-    if len(chunks) == 1:
-        return chunks[0]
-    return tuple(np.concatenate([c[i] for c in chunks]) for i in range(len(dtypes)))
-
-
-def _n_distinct(a: np.ndarray) -> int:
-    """``len(np.unique(a))``, without the sort for the usual ascending or constant column."""
-    if len(a) < 2 or (a[1:] > a[:-1]).all():
-        return len(a)
-    if (a == a[0]).all():
-        return 1
-    return len(np.unique(a))
-
-
-def _cast(a: np.ndarray, dtype) -> np.ndarray:
-    """``a.astype(dtype)`` into memory from Arrow's pool (reused across demos)."""
-    dtype = np.dtype(dtype)
-    out = np.frombuffer(pa.allocate_buffer(len(a) * dtype.itemsize), dtype)
-    np.copyto(out, a, casting="unsafe")
-    return out
-
-
-def _pooled(shape, dtype) -> np.ndarray:
-    """An uninitialised array in memory from Arrow's pool (reused across demos)."""
-    dtype = np.dtype(dtype)
-    n = math.prod(shape) if isinstance(shape, tuple) else shape
-    return np.frombuffer(pa.allocate_buffer(n * dtype.itemsize), dtype).reshape(shape)
-
-
-def _table(cols: dict[str, Any], schema: pa.Schema) -> pa.Table:
-    """The table of ``schema``'s columns; a text column given dictionary-encoded stays so
-    (its field then has the dictionary type: ``reader`` makes it plain where asked)."""
-    arrays = [c if isinstance(c, (pa.Array, pa.ChunkedArray)) else pa.array(c, type_)
-              for c, type_ in ((cols[name], type_) for name, type_ in _fields(schema))]
-    held = tuple((i, a.type) for i, a in enumerate(arrays) if pa.types.is_dictionary(a.type))
-    return pa.Table.from_arrays(arrays, schema=_held(schema, held) if held else schema)
-
-
-_HELD: dict[tuple, pa.Schema] = {}
-
-
-def _held(schema: pa.Schema, held: tuple[tuple[int, pa.DataType], ...]) -> pa.Schema:
-    """``schema`` with the fields ``held`` (position, dictionary type) of that type (made
-    once per schema and types: building a schema costs more than a small table)."""
-    key = (id(schema), held)  # (schemas are module constants: their ids are never reused)
-    if key not in _HELD:
-        out = schema
-        for i, type_ in held:
-            out = out.set(i, out.field(i).with_type(type_))
-        _HELD[key] = out
-    return _HELD[key]
-
-
-def _arrow(c: Any, type_: pa.DataType) -> pa.Array:
-    return c if isinstance(c, pa.Array) else pa.array(c, type_)
-
-
-_FIELDS: dict[int, tuple[pa.Schema, tuple[tuple[str, pa.DataType], ...]]] = {}
-
-
-def _fields(schema: pa.Schema) -> tuple[tuple[str, pa.DataType], ...]:
-    """(name, type) of each field (walking a pa.Schema makes new Field objects each time)."""
-    key = id(schema)  # (the schema is kept with its fields, so its id is never reused)
-    if key not in _FIELDS:
-        _FIELDS[key] = (schema, tuple((f.name, f.type) for f in schema))
-    return _FIELDS[key][1]

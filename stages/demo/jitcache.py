@@ -28,8 +28,8 @@ import numba
 _HERE = Path(__file__).resolve().parent
 #: sources whose values end up inside compiled code
 SOURCES = ("protocol.py", "protocol_mvd.py", "delta.py", "bytereader.py", "fastwire.py",
-           "fastmessages.py", "fastevents.py", "dm2/scan.py", "mvd2/scan.py", "mvd2/messages.py",
-           "tablekernels.py", "jitcache.py")
+           "fastmessages.py", "fastevents.py", "dm2/scan.py", "mvd2/scan.py", "mvd2/wire.py",
+           "mvd2/messages.py", "tablekernels.py", "jitcache.py")
 PREFIX = "q2imitate-jit-"
 KEEP_DAYS = 7  # caches of other source versions unused this long are deleted
 

@@ -13,7 +13,8 @@ import numpy as np
 import pyarrow as pa
 
 from ..bytereader import ByteReader, DemoError
-from ..columns import DemoColumns, repeat_string
+from ..arrays import repeat_string
+from ..columns import DemoColumns
 from ..fastevents import IS_FAST_OP, add_side_events, nul_strings, rows_as_of, values_as_of
 from ..fastmessages import SIDE_ROW, rows
 from ..messages import DISPATCH_LIST

@@ -18,7 +18,8 @@ from ..fastmessages import rows
 from ..protocol_mvd import Mvd
 from .messages import MvdColumns, finish_arrays
 from .reference import MvdDecoder
-from .scan import FX_ROW, OK, PAD, SIDE_ROW, scan
+from .scan import OK, PAD, SIDE_ROW, scan
+from .wire import FX_ROW
 
 _SERVERDATA, _CONFIGSTRING = int(Mvd.SERVERDATA), int(Mvd.CONFIGSTRING)
 

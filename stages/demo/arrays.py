@@ -1,0 +1,125 @@
+"""Arrow and numpy helpers of the table builder (``columns.py``): whole columns, no rows.
+
+Columns come from Arrow's memory pool (``pooled``, ``cast_pooled``: freed memory is
+reused by the next demo), text that repeats a few values is dictionary-encoded
+(``repeated``, ``dictionary_column``), and tables are made against the schemas of
+``schemas.ingest`` (``table``, with the dictionary types a column holds).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+
+def matrix(rows: list[tuple[int, ...]], width: int) -> np.ndarray:
+    """Stack equal-length state tuples into an int64 matrix (one C-level conversion)."""
+    if not rows:
+        return np.zeros((0, width), dtype=np.int64)
+    return np.array(rows, dtype=np.int64)
+
+
+def repeated(value: str, n: int) -> pa.DictionaryArray:
+    """``value`` n times, dictionary-encoded: n zero indices into ``[value]`` (a 64-character
+    demo_id in every row of a table costs 4 bytes a row, not 64)."""
+    return pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, np.int32)), pa.array([value], pa.string()))
+
+
+def dictionary_column(index: np.ndarray, missing: int, values: pa.Array) -> pa.DictionaryArray:
+    """``values[index]`` as a dictionary column, null where ``index`` is -1 (``missing``
+    such rows)."""
+    if missing:
+        null = index < 0
+        index = np.where(null, 0, index)
+        return pa.DictionaryArray.from_arrays(pa.array(index, mask=null), values)
+    return pa.DictionaryArray.from_arrays(pa.array(index), values)
+
+
+def repeat_string(value: str, n: int) -> pa.Array:
+    """``value`` n times as a string column, built from buffers (no per-row object).
+
+    The buffers come from Arrow's memory pool, which keeps freed memory for the
+    next demo (fresh pages from the OS cost more than filling them)."""
+    raw = np.frombuffer(value.encode(), np.uint8)
+    data = pa.allocate_buffer(len(raw) * n)
+    if n and len(raw):
+        np.frombuffer(data, np.uint8).reshape(n, len(raw))[:] = raw
+    offsets = pa.allocate_buffer(4 * (n + 1))
+    np.multiply(np.arange(n + 1, dtype=np.int32), len(raw), out=np.frombuffer(offsets, np.int32))
+    return pa.StringArray.from_buffers(n, offsets, data)
+
+
+def concat_columns(chunks: list[tuple[np.ndarray, ...]], dtypes: tuple, width: int) -> tuple[np.ndarray, ...]:
+    """Concatenate column chunks; empty -> zero-length columns of the right shape."""
+    if not chunks:
+        return tuple(np.zeros((0, width) if i == len(dtypes) - 1 else 0, dtype=d)
+                     for i, d in enumerate(dtypes))
+    if len(chunks) == 1:
+        return chunks[0]
+    return tuple(np.concatenate([c[i] for c in chunks]) for i in range(len(dtypes)))
+
+
+def n_distinct(a: np.ndarray) -> int:
+    """``len(np.unique(a))``, without the sort for the usual ascending or constant column."""
+    if len(a) < 2 or (a[1:] > a[:-1]).all():
+        return len(a)
+    if (a == a[0]).all():
+        return 1
+    return len(np.unique(a))
+
+
+def cast_pooled(a: np.ndarray, dtype) -> np.ndarray:
+    """``a.astype(dtype)`` into memory from Arrow's pool (reused across demos)."""
+    dtype = np.dtype(dtype)
+    out = np.frombuffer(pa.allocate_buffer(len(a) * dtype.itemsize), dtype)
+    np.copyto(out, a, casting="unsafe")
+    return out
+
+
+def pooled(shape, dtype) -> np.ndarray:
+    """An uninitialised array in memory from Arrow's pool (reused across demos)."""
+    dtype = np.dtype(dtype)
+    n = math.prod(shape) if isinstance(shape, tuple) else shape
+    return np.frombuffer(pa.allocate_buffer(n * dtype.itemsize), dtype).reshape(shape)
+
+
+def table(cols: dict[str, Any], schema: pa.Schema) -> pa.Table:
+    """The table of ``schema``'s columns; a text column given dictionary-encoded stays so
+    (its field then has the dictionary type: ``reader`` makes it plain where asked)."""
+    arrays = [c if isinstance(c, (pa.Array, pa.ChunkedArray)) else pa.array(c, type_)
+              for c, type_ in ((cols[name], type_) for name, type_ in fields(schema))]
+    held = tuple((i, a.type) for i, a in enumerate(arrays) if pa.types.is_dictionary(a.type))
+    return pa.Table.from_arrays(arrays, schema=_held_schema(schema, held) if held else schema)
+
+
+_HELD: dict[tuple, pa.Schema] = {}
+
+
+def _held_schema(schema: pa.Schema, held: tuple[tuple[int, pa.DataType], ...]) -> pa.Schema:
+    """``schema`` with the fields ``held`` (position, dictionary type) of that type (made
+    once per schema and types: building a schema costs more than a small table)."""
+    key = (id(schema), held)  # (schemas are module constants: their ids are never reused)
+    if key not in _HELD:
+        out = schema
+        for i, type_ in held:
+            out = out.set(i, out.field(i).with_type(type_))
+        _HELD[key] = out
+    return _HELD[key]
+
+
+def arrow(c: Any, type_: pa.DataType) -> pa.Array:
+    return c if isinstance(c, pa.Array) else pa.array(c, type_)
+
+
+_FIELDS: dict[int, tuple[pa.Schema, tuple[tuple[str, pa.DataType], ...]]] = {}
+
+
+def fields(schema: pa.Schema) -> tuple[tuple[str, pa.DataType], ...]:
+    """(name, type) of each field (walking a pa.Schema makes new Field objects each time)."""
+    key = id(schema)  # (the schema is kept with its fields, so its id is never reused)
+    if key not in _FIELDS:
+        _FIELDS[key] = (schema, tuple((f.name, f.type) for f in schema))
+    return _FIELDS[key][1]
