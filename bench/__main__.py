@@ -6,7 +6,8 @@ import importlib
 import sys
 import traceback
 
-BENCHES = ["bench.bench_ingest", "bench.bench_world", "bench.bench_cluster", "bench.bench_model",
+BENCHES = ["bench.bench_ingest", "bench.bench_ingest_stage", "bench.bench_world",
+           "bench.bench_cluster", "bench.bench_model",
            "bench.bench_pipeline"]
 
 

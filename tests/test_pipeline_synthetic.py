@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from stages.demo.synth import write_corpus
+from stages.synth.corpus import write_corpus
 
 from .test_pipeline_e2e import DEFAULT, assert_recordings_ok, runner
 

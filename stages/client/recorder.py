@@ -25,7 +25,7 @@ from typing import BinaryIO
 from ..demo.bytereader import ByteReader
 from ..demo.netprotocol import MAX_PACKETLEN
 from ..demo.protocol import DM2_END_OF_DEMO, PROTOCOL_VERSION_DEFAULT, Svc
-from ..demo.writer import ByteWriter
+from ..synth.dm2_writer import ByteWriter
 
 DEMO_SERVERCOUNT_OFFSET = 0x10000  # id's CL_Record: the demo's server count never matches a live one
 MAX_BLOCK = MAX_PACKETLEN

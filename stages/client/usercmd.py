@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 from ..demo.bytereader import ByteReader
 from ..demo.netprotocol import CM, CMDS_PER_MOVE, MAX_CMD_MSEC, MOVE_MAX, Clc
-from ..demo.writer import ByteWriter
+from ..synth.dm2_writer import ByteWriter
 from .crc import sequence_crc_byte
 
 ANGLE16_PER_DEGREE = 65536.0 / 360.0

@@ -16,9 +16,9 @@ from pipeline.schema import conform
 from schemas import world as schema
 from stages import world
 from stages.demo.reader import decode_bytes
-from stages.demo.synth import synth_frames
-from stages.demo.synthmap import ITEM_SPOTS, MAP_NAME, ROOMS, SPAWNS
-from stages.demo.writer import encode_dm2
+from stages.synth.corpus import synth_frames
+from stages.synth.level import ITEM_SPOTS, MAP_NAME, ROOMS, SPAWNS
+from stages.synth.dm2_writer import encode_dm2
 from stages.learn.inventory import ITEM_CLASSNAMES
 from stages.maps.tables import build_world
 

@@ -12,7 +12,7 @@ from stages.client.usercmd import NULL_CMD, UserCmd, angle16, decode_move, encod
     read_delta_usercmd, write_delta_usercmd
 from stages.demo.bytereader import ByteReader
 from stages.demo.netprotocol import MAX_PACKETLEN, Clc
-from stages.demo.writer import ByteWriter
+from stages.synth.dm2_writer import ByteWriter
 
 
 def test_crc16_is_ccitt_false():

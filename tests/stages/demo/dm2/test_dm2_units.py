@@ -7,7 +7,7 @@ import struct
 import numpy as np
 import pytest
 
-from stages.demo import dm2_fast, fastwire
+from stages.demo import fastmessages, fastwire
 from stages.demo.bytereader import ByteReader, DemoError
 from stages.demo.delta import (E, ENTITY_ZERO, P, PLAYER_ZERO, STATS0, carry_over, parse_delta_entity,
                                parse_entity_bits, parse_playerstate)
@@ -49,10 +49,10 @@ def test_delta_entity_field_order_and_sizes():
     assert s[E["angle_y"]] == -64 and (s[E["sound"]], s[E["event"]], s[E["solid"]]) == (9, 2, 40000)
     assert (s[E["old_origin_x"]], s[E["old_origin_y"]]) == (0, 24)  # the base origin
     # the compiled composite reads the same bytes to the same state
-    row = np.zeros(len(ENTITY_ZERO), np.int64)
-    row[E["origin_y"]] = 24
-    end = fastwire.delta_entity(np.frombuffer(raw + b"\0" * 64, np.uint8), 0, int(bits), row)
-    assert end == len(raw) and tuple(row) == s
+    rows = np.zeros((2, len(ENTITY_ZERO)), np.int64)
+    rows[1, E["origin_y"]] = 24
+    end = fastwire.delta_entity(np.frombuffer(raw + b"\0" * 64, np.uint8), 0, int(bits), rows, 1)
+    assert end == len(raw) and tuple(rows[1]) == s and not rows[0].any()
 
 
 def test_carry_over_clears_event_and_lerp_origin():
@@ -71,17 +71,17 @@ def test_playerstate_order_blend_after_gun():
     assert (s[P["origin_x"]], s[P["origin_z"]], s[P["pitch"]], s[P["yaw"]]) == (8, 400, -16384, 16384)
     assert (s[P["gunindex"]], s[P["gunframe"]], s[P["blend_a"]], s[P["fov"]]) == (5, 11, 4, 90)
     assert (s[STATS0 + 1], s[STATS0 + 14]) == (100, 7)
-    row = np.zeros(len(PLAYER_ZERO), np.int64)
-    assert fastwire.playerstate(np.frombuffer(raw + b"\0" * 128, np.uint8), 0, row) == len(raw)
-    assert tuple(row) == s
+    rows = np.zeros((1, len(PLAYER_ZERO)), np.int64)
+    assert fastwire.playerstate(np.frombuffer(raw + b"\0" * 128, np.uint8), 0, rows, 0) == len(raw)
+    assert tuple(rows[0]) == s
 
 
 def test_temp_entity_payload_sizes():
     """cl_tent.c: railtrail two positions (12 bytes), splash count+pos+dir+color (9),
     grapple entity + three positions (20), steam 13 bytes + i32 when id != -1."""
-    size = {t: int(dm2_fast.TE_SIZE[t]) for t in TE_PAYLOADS}
+    size = {t: int(fastmessages.TE_SIZE[t]) for t in TE_PAYLOADS}
     assert (size[TE.RAILTRAIL], size[TE.SPLASH], size[TE.GRAPPLE_CABLE], size[TE.STEAM]) == (12, 9, 20, 13)
-    assert TE.FLAME not in TE_PAYLOADS and dm2_fast.TE_SIZE[TE.FLAME] == -1
+    assert TE.FLAME not in TE_PAYLOADS and fastmessages.TE_SIZE[TE.FLAME] == -1
 
 
 @pytest.mark.parametrize("text,expected", [

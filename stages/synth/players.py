@@ -37,8 +37,8 @@ import zlib
 
 import numpy as np
 
-from .synthitems import ITEM_KINDS, WEAPON_AMMO, WEAPONS
-from .synthmap import ITEM_SPOTS, SPAWNS, VIEW_HEIGHT, NavGraph, room_of, round_corners
+from .items import ITEM_KINDS, WEAPON_AMMO, WEAPONS
+from .level import ITEM_SPOTS, SPAWNS, VIEW_HEIGHT, NavGraph, room_of, round_corners
 
 FRAME_S = 0.1
 HABIT_P = (0.75, 0.18, 0.07)
