@@ -14,6 +14,7 @@ import pyarrow.parquet as pq
 
 from .executor import ExecutorSpec, open_executor
 from .layout import PART_FILE, TABLE_FILE
+from .refs import TableRef
 from .stage import Item, Stage
 
 
@@ -78,6 +79,13 @@ class WarehouseContext:
     def scan(self, stage: str, name: str) -> pl.LazyFrame:
         self._schema(stage, name)
         return scan_table(self._folder(stage), name)
+
+    def ref(self, stage: str, name: str) -> TableRef:
+        schema = self._schema(stage, name)
+        path = table_path(self._folder(stage), name)
+        if not path.exists():
+            raise FileNotFoundError(path)
+        return TableRef(str(path), schema)
 
     def has(self, stage: str, name: str) -> bool:
         folder = self._folders.get(stage, self._own_dir if stage == self._own else None)

@@ -18,6 +18,32 @@ from typing import Any, Literal
 from .errors import PipelineError
 
 ExecutorKind = Literal["process", "dask"]
+#: thread pools of the numeric libraries, sized when a worker first imports them
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "POLARS_MAX_THREADS",
+               "NUMBA_NUM_THREADS")
+
+
+@contextmanager
+def worker_threads(workers: int) -> Iterator[None]:
+    """Workers started inside get ``cores // workers`` threads per library pool.
+
+    Each library sizes its pool to every core by default: two workers on two cores
+    then run four BLAS and four polars threads that fight (OpenBLAS spins while it
+    waits), which measured 1.3x the CPU time of the same jobs with one thread each.
+    Variables the user set are left alone; this process's pools are not touched.
+    """
+    n = str(max(1, (os.cpu_count() or 1) // max(workers, 1)))
+    saved = {k: os.environ.get(k) for k in THREAD_VARS}
+    for k in THREAD_VARS:
+        os.environ.setdefault(k, n)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 class InlineExecutor(Executor):
@@ -57,7 +83,7 @@ def open_executor(spec: ExecutorSpec, n_jobs: int) -> Iterator[Executor]:
         yield InlineExecutor()
         return
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
+    with worker_threads(workers), ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
         yield ex
 
 
@@ -75,7 +101,8 @@ def _dask(spec: ExecutorSpec) -> Iterator[Any]:
         with client:
             yield client.get_executor()
         return
-    cluster = LocalCluster(n_workers=spec.n_workers, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None, silence_logs=40)
+    with worker_threads(spec.n_workers):
+        cluster = LocalCluster(n_workers=spec.n_workers, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None, silence_logs=40)
     with cluster, Client(cluster) as client:
         yield client.get_executor()

@@ -50,6 +50,8 @@ class Context(Protocol):
 
     ``table``/``scan`` read a declared table of an upstream stage (direct or
     not; in ``log`` also of the stage itself and of its ``view_reads``);
+    ``ref`` is a picklable handle on such a table (``.read(columns, where)``)
+    for jobs sent through ``map``, so each reads its own rows where it runs;
     ``has`` says whether such a table is there to read (a stage in
     ``view_reads`` may not be part of the run). ``params`` gives an upstream
     stage's effective parameters, so a stage that reuses them declares the
@@ -68,6 +70,8 @@ class Context(Protocol):
 
     def scan(self, stage: str, name: str) -> Any:  # polars.LazyFrame
         ...
+
+    def ref(self, stage: str, name: str) -> Any: ...  # pipeline.refs.TableRef
 
     def has(self, stage: str, name: str) -> bool: ...
 

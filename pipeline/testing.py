@@ -9,6 +9,7 @@ from typing import Any
 import polars as pl
 import pyarrow as pa
 
+from .refs import MemoryRef
 from .stage import Item
 
 
@@ -37,6 +38,9 @@ class MemoryContext:
 
     def scan(self, stage: str, name: str) -> pl.LazyFrame:
         return pl.from_arrow(self._tables[stage][name]).lazy()
+
+    def ref(self, stage: str, name: str) -> MemoryRef:
+        return MemoryRef(self._tables[stage][name])
 
     def has(self, stage: str, name: str) -> bool:
         return name in self._tables.get(stage, {})

@@ -112,7 +112,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
             "assignments": asg.select(ASSIGNMENTS.names).to_arrow().cast(ASSIGNMENTS)}
 
 
-STAGE = Stage(name="cluster", version="3",  # 3: assignments flag living frames
+STAGE = Stage(name="cluster", version="4",  # 4: positions assigned by k-d tree (3: living frames flagged)
               params=Params, outputs=TABLES, upstream=("extract",), run=run,
               files={"history": "history.json"}, view_reads=("world",),
               doc="Neural Gas waypoints, situations and 5-d states per map; frame assignments")

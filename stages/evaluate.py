@@ -37,12 +37,8 @@ from schemas import evaluate as schema
 
 from .evaluation import metrics as M
 from .evaluation import splits as S
-from .evaluation.fold import MapData, Upstream, run_fold
-
-KEY = ["demo_id", "client", "frame"]
-ACTIONS = [*KEY, "yaw", "pitch", "forward", "side", "up", "terminal"]
-STATES = [*KEY, "map", "time_s", "segment", "x", "y", "z", "alive", "health", "armor",
-          "inventory", "has_weapon"]
+from .evaluation import fold as F
+from .evaluation.fold import Upstream, run_fold
 
 
 @dataclass(frozen=True)
@@ -85,39 +81,40 @@ def _world(ctx) -> dict[str, dict[str, pl.DataFrame]]:
 
 
 def jobs(ctx, params: Params, up: Upstream) -> list[tuple]:
-    a = pl.from_arrow(ctx.table("cluster", "assignments"))
-    a = a.drop_nulls(["map", "waypoint", "x", "y", "z", "time_s", "segment"])
-    states = pl.from_arrow(ctx.table("extract", "states", STATES))
-    actions = pl.from_arrow(ctx.table("extract", "actions", ACTIONS))
+    """One job per fold: its plan entry and where its map's rows are (each worker
+    reads its own map and cuts its own split, so the stage process holds no rows)."""
+    a = pl.from_arrow(ctx.table("cluster", "assignments", ["demo_id", *F.PLACED])).drop_nulls(F.PLACED)
+    plan = S.plan(a, params.min_demos, params.min_demo_frames, params.folds, params.seed)
+    frames = dict(a.group_by("demo_id").agg(pl.len()).iter_rows())
+    demos = {m: set(d) for m, d in a.group_by("map").agg(pl.col("demo_id").unique()).iter_rows()}
+    del a
     events = pl.from_arrow(ctx.table("ingest", "events", ["demo_id", "client", "frame", "kind", "item"]))
-    pickups = events.filter(pl.col("kind") == "pickup").select(*KEY, "item")
+    pickups = events.filter(pl.col("kind") == "pickup").select(*F.KEY, "item")
     world = _world(ctx)
-    out = []
-    for split in S.splits(a, params.min_demos, params.tail_frac, params.min_demo_frames,
-                          params.folds, params.seed):
-        S.assert_disjoint(split)
-        if not split.test.height or split.train.height < 2:
-            ctx.warn(f"{split.map}/{split.test_demo}: nothing to train or test on, skipped")
-            continue
-        m = pl.col("map") == split.map
-        demos = split.train["demo_id"].unique().to_list() + list(split.test_demos)
-        data = MapData(split.map, a.filter(m), states.filter(m),
-                       actions.join(states.filter(m).select(KEY), on=KEY, how="semi"),
-                       pickups.filter(pl.col("demo_id").is_in(demos)), world.get(split.map))
-        out.append([split, data, params, up, False])
-    n_folds = Counter(job[0].map for job in out)
-    for job in out:
-        job[1].folds = n_folds[job[0].map]
+    refs = [ctx.ref("cluster", "assignments"), ctx.ref("extract", "states"),
+            ctx.ref("extract", "actions")]
+    sources = {m: F.MapSource(m, *refs, pickups.filter(pl.col("demo_id").is_in(sorted(demos[m]))),
+                              world.get(m), sum(1 for e in plan if e[0] == m))
+               for m in sorted({e[0] for e in plan})}
+    curve: dict[str, tuple[int, int]] = {}
     if params.learning_curve:  # per map, the fold with the most held-out frames and 2+ training demos
-        best: dict[str, int] = {}
-        for i, job in enumerate(out):
-            sp = job[0]
-            if len(sp.train_demos) >= 2 and (sp.map not in best
-                                             or sp.test.height > out[best[sp.map]][0].test.height):
-                best[sp.map] = i
-        for i in best.values():
-            out[i][4] = True
-    return [tuple(j) for j in out]
+        for i, (m, _fold, test_demos, kind) in enumerate(plan):
+            n_test = sum(frames[d] for d in test_demos)
+            n_train = len(demos[m]) - (len(test_demos) if kind == S.FOLDS else 0)
+            if n_train >= 2 and (m not in curve or n_test > curve[m][1]):
+                curve[m] = (i, n_test)
+    chosen = {i for i, _ in curve.values()}
+    return [(entry, sources[entry[0]], params, up, i in chosen) for i, entry in enumerate(plan)]
+
+
+def _in_order(ctx, work: list[tuple]) -> list:
+    """``ctx.map`` over the folds, the ones with a learning curve (the longest) first so
+    they do not finish last alone; results come back in plan order."""
+    order = sorted(range(len(work)), key=lambda i: not work[i][4])
+    out = [None] * len(work)
+    for i, r in zip(order, ctx.map(run_fold, [work[i] for i in order])):
+        out[i] = r
+    return out
 
 
 def _table(rows: list[dict], schema_: pa.Schema) -> pa.Table:
@@ -174,7 +171,12 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     from stages.evaluation import report
 
     up = upstream_of(ctx)
-    results = list(ctx.map(run_fold, jobs(ctx, params, up)))
+    results = []
+    for r in _in_order(ctx, jobs(ctx, params, up)):
+        if isinstance(r, str):  # a fold with nothing to train or test on
+            ctx.warn(r)
+        else:
+            results.append(r)
     out, warnings = tables(results, params)
     for w in warnings:
         ctx.warn(w)
@@ -182,7 +184,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
-STAGE = Stage(name="evaluate", version="6", params=Params, outputs=schema.TABLES,
+STAGE = Stage(name="evaluate", version="7", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "model", "extract", "world"), run=run,
               files={"report": "report.md"}, view_reads=(),
               doc="held-out prediction with intervals, Table-1 runs of five agents, learning curves")

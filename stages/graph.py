@@ -75,7 +75,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
-STAGE = Stage(name="graph", version="2",  # 2: backoff smoothing, living frames only
+STAGE = Stage(name="graph", version="3",  # 3: conditional tables in key order (2: backoff smoothing)
               params=Params, outputs=schema.TABLES,
               upstream=("cluster", "extract"), run=run, view_reads=("world",),
               doc="waypoint graph, movement patterns and the 2005 probability tables")

@@ -175,23 +175,60 @@ def fit_map(tables: dict[str, pa.Table | pl.DataFrame], states=None, situations=
     return Model(policy, pf, meta)
 
 
-def fitted_weights(ctx, params: Params, map_name: str, states: pl.DataFrame, k: int
-                   ) -> tuple[tuple, dict]:
+def fitted_weights(job: MapJob, states: pl.DataFrame) -> tuple[tuple, dict]:
     """Eq. 4 weights of one map: the paper's, or fitted on an inner split of its demos."""
-    if params.eq4_weights == "paper":
+    if job.params.eq4_weights == "paper":
         return eq4.PAPER, {"weights": list(eq4.PAPER), "fitted": False, "reason": "paper"}
-    rows = living(pl.from_arrow(ctx.table("cluster", "assignments"))).filter(
-        pl.col("map") == map_name)
-    wp = pl.from_arrow(ctx.table("cluster", "waypoints")).filter(pl.col("map") == map_name)
-    smoother = ctx.params("graph").smoother()
+    m, k = job.map, job.n_primitives
+    rows = living(pl.from_arrow(job.refs["assignments"].read(where={"map": m})))
+    wp = pl.from_arrow(job.refs["waypoints"].read(where={"map": m}))
+    fitted = pl.from_arrow(job.refs["smoothing"].read(where={"map": m}))
+    smoother = job.smoothing.frozen(fitted)  # the graph stage's alphas
 
     def build(train: pl.DataFrame):
-        tables = build_tables(train, wp, states, smoothing=smoother, distances=False, n_primitives=k)
+        tables = build_tables(train, wp, states, smoothing=smoother, distances=False, n_primitives=k,
+                              policy_only=True)
         return policy_from({n: pl.from_arrow(v) for n, v in tables.items()}, states,
                            n_primitives=k)
 
-    w, info = eq4.fit_for_map(rows, build, params.seed)
+    w, info = eq4.fit_for_map(rows, build, job.params.seed)
     return tuple(w), info
+
+
+@dataclass(frozen=True)
+class MapJob:
+    """One map's fit, as sent through ``ctx.map``: handles on the upstream tables
+    (each worker reads its own map's rows), the stage's and graph's parameters."""
+
+    map: str
+    refs: dict
+    params: Params
+    smoothing: object
+    n_primitives: int
+
+
+def fit_job(job: MapJob) -> dict:
+    """Fit, score and serialise one map's controllers (module-level: picklable)."""
+    m, params = job.map, job.params
+    sub = {k: pl.from_arrow(job.refs[k].read(where={"map": m})) for k in GRAPH_TABLES}
+    st = pl.from_arrow(job.refs["states"].read(where={"map": m}))
+    si = pl.from_arrow(job.refs["situations"].read(where={"map": m}))
+    weights, fit_info = fitted_weights(job, st)
+    model = fit_map(sub, st, si, params, m, weights, job.n_primitives)
+    model.meta["eq4_fit"] = fit_info
+    gr = goal_reach(model.potential_field, sub["patterns"], params.goal_steps_factor,
+                    params.goal_min_steps, params.goal_max_patterns, params.seed)
+    share = float(np.mean(gr.column("reached").to_numpy())) if gr.num_rows else float("nan")
+    ctrl = pl.from_arrow(gr.select(["control_reached"]))["control_reached"].drop_nulls()
+    control = float(ctrl.mean()) if len(ctrl) else float("nan")
+    demos = job.refs["assignments"].read(["demo_id"], where={"map": m})
+    train = sorted(pl.from_arrow(demos)["demo_id"].unique().to_list())
+    model.meta.update(goal_reach=share, goal_reach_patterns=gr.num_rows,
+                      goal_reach_control=control, training_demos=train)
+    summary = {k: model.meta[k] for k in schema.MODELS.names if k in model.meta}
+    return {"map": m, "files": model.to_files(), "fit_info": fit_info, "goal_reach": gr,
+            "summary": summary | {"artifact": f"{m}/{MODEL_JSON}"},
+            "forces": _forces_table(m, model.potential_field)}
 
 
 def _forces_table(m: str, pf: PotentialField) -> pa.Table:
@@ -203,36 +240,24 @@ def _forces_table(m: str, pf: PotentialField) -> pa.Table:
 
 
 def run(ctx, params: Params) -> dict[str, pa.Table]:
-    g = {k: pl.from_arrow(ctx.table("graph", k)) for k in GRAPH_TABLES}
-    states = pl.from_arrow(ctx.table("cluster", "states"))
-    situations = pl.from_arrow(ctx.table("cluster", "situations"))
-    demos = pl.from_arrow(ctx.table("cluster", "assignments", columns=["map", "demo_id"]))
+    maps = sorted(pl.from_arrow(ctx.table("graph", "edges", ["map"]))["map"].unique().to_list())
+    fit = params.eq4_weights == "fit"  # the inner folds also read these
+    refs = {k: ctx.ref("graph", k) for k in (*GRAPH_TABLES, *(("smoothing",) if fit else ()))}
+    refs.update({k: ctx.ref("cluster", k) for k in ("states", "situations", "assignments",
+                                                    *(("waypoints",) if fit else ()))})
     k = ctx.table("extract", "primitives", columns=["primitive"]).num_rows
+    smoothing = ctx.params("graph").smoother() if fit else None
     summaries, forces, reach = [], [], []
-    for m in sorted(g["edges"]["map"].unique().to_list()):
-        sub = {k: v.filter(pl.col("map") == m) for k, v in g.items()}
-        st = states.filter(pl.col("map") == m)
-        si = situations.filter(pl.col("map") == m)
-        weights, fit_info = fitted_weights(ctx, params, m, st, k)
-        model = fit_map(sub, st, si, params, m, weights, k)
-        model.meta["eq4_fit"] = fit_info
-        ctx.record(f"eq4_weights.{m}", fit_info)
-        gr = goal_reach(model.potential_field, sub["patterns"], params.goal_steps_factor,
-                        params.goal_min_steps, params.goal_max_patterns, params.seed)
-        share = float(np.mean(gr.column("reached").to_numpy())) if gr.num_rows else float("nan")
-        ctrl = pl.from_arrow(gr.select(["control_reached"]))["control_reached"].drop_nulls()
-        control = float(ctrl.mean()) if len(ctrl) else float("nan")
-        train = sorted(demos.filter(pl.col("map") == m)["demo_id"].unique().to_list())
-        model.meta.update(goal_reach=share, goal_reach_patterns=gr.num_rows,
-                          goal_reach_control=control, training_demos=train)
-        for name, data in model.to_files().items():
+    for r in ctx.map(fit_job, [MapJob(m, refs, params, smoothing, k) for m in maps]):
+        m = r["map"]
+        ctx.record(f"eq4_weights.{m}", r["fit_info"])
+        for name, data in r["files"].items():
             ctx.write_file(f"{m}/{name}", data)
-        if gr.num_rows == 0:
+        if r["goal_reach"].num_rows == 0:
             ctx.warn(f"model: map {m} has no movement pattern with start != goal")
-        summaries.append({k: model.meta[k] for k in schema.MODELS.names
-                          if k in model.meta} | {"artifact": f"{m}/{MODEL_JSON}"})
-        forces.append(_forces_table(m, model.potential_field))
-        reach.append(gr)
+        summaries.append(r["summary"])
+        forces.append(r["forces"])
+        reach.append(r["goal_reach"])
     if not summaries:
         ctx.warn("model: no map has waypoint edges; nothing to fit")
         return {k: s.empty_table() for k, s in schema.TABLES.items()}
@@ -242,7 +267,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
                                            + [r.cast(schema.GOAL_REACH) for r in reach])}
 
 
-STAGE = Stage(name="model", version="3",  # 3: smoothed tables, eq. 4 weights, bounded goal reach
+STAGE = Stage(name="model", version="4",  # 4: inner folds reuse the graph alphas, Gram-form field fit
               params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph"), run=run,
               files={"models": "*/model.json", "arrays": "*/arrays.npz"}, view_reads=("world",),

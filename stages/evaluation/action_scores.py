@@ -28,13 +28,21 @@ MODELS = ("eq4", "eq4_fit", "state_only", "prev_only", "prior", "uniform")
 CHUNK = 4096
 
 
-def _distributions(logf: np.ndarray, weights: np.ndarray) -> dict[str, np.ndarray]:
-    k = logf.shape[1]
-    single = {name: eq4.probabilities(logf[..., i:i + 1], (1.0,))
-              for name, i in (("state_only", 1), ("prev_only", 2))}
-    prior = eq4.probabilities(-logf[..., 3:4], (1.0,))
+def _distributions(logf: np.ndarray, weights: np.ndarray, policy, steps: pl.DataFrame
+                   ) -> dict[str, np.ndarray]:
+    """Each model's (steps, k) distribution. The one-factor models are rows of their
+    (already normalised) tables, gathered rather than recomputed from logs."""
+    n, k = logf.shape[:2]
+    s, ap = eq4.lookup_keys(policy, steps)
+    prior = policy.prior_ / policy.prior_.sum()
     return {"eq4": eq4.probabilities(logf, eq4.PAPER), "eq4_fit": eq4.probabilities(logf, weights),
-            **single, "prior": prior, "uniform": np.full((len(logf), k), 1.0 / k)}
+            "state_only": _normalised(policy.given_state_[s]),
+            "prev_only": _normalised(policy.given_prev_[ap]),
+            "prior": np.broadcast_to(prior, (n, k)), "uniform": np.broadcast_to(1.0 / k, (n, k))}
+
+
+def _normalised(p: np.ndarray) -> np.ndarray:
+    return p / p.sum(axis=1, keepdims=True)
 
 
 def _score(p: np.ndarray, observed: np.ndarray, eps: float, exclude: np.ndarray | None = None
@@ -47,47 +55,53 @@ def _score(p: np.ndarray, observed: np.ndarray, eps: float, exclude: np.ndarray 
         p /= np.maximum(p.sum(axis=1, keepdims=True), 1e-300)
         k = k - 1
     p_obs = p[rows, observed]
-    is_max = p >= p.max(axis=1, keepdims=True) * (1 - 1e-12)
+    top = p.max(axis=1)
+    is_max = p >= top[:, None] * (1 - 1e-12)
     if exclude is not None:
         is_max[rows, exclude] = False
-    hits = np.where(is_max[rows, observed], 1.0 / is_max.sum(axis=1), 0.0)
+    ties = is_max.sum(axis=1)
+    hits = np.where(p_obs >= top * (1 - 1e-12), 1.0 / ties, 0.0)
     return -np.log2((1 - eps) * p_obs + eps / max(k, 1)), hits
 
 
-def action_sums(policy, weights: np.ndarray, test: pl.DataFrame, eps: float
+def action_sums(policy, weights: np.ndarray, test: pl.DataFrame, eps: float, changes: bool = True
                 ) -> dict[str, dict[str, pl.DataFrame]]:
-    """``{"action": {model: per-segment sums}, "action_change": {...}}`` for one fold."""
+    """``{"action": {model: per-segment sums}, "action_change": {...}}`` for one fold
+    (``changes=False``: the first only)."""
     live = test.filter(pl.col("alive").fill_null(True))
     steps = eq4.frame_steps(live).filter(pl.col("action") < policy.n_primitives_)
     starts = live.group_by("segment").agg(pl.col("frame").min().alias("_f0"))
     steps = steps.join(starts, on="segment").with_columns(  # bootstrap units: segment minutes
         segment=pl.col("segment") * 100_000 + (pl.col("frame") - pl.col("_f0")) // UNIT_FRAMES
     ).sort("demo_id", "client", "segment", "frame")
-    out: dict[str, dict[str, list[pl.DataFrame]]] = {"action": {}, "action_change": {}}
+    units, code = np.unique(steps["segment"].to_numpy(), return_inverse=True)
+    metrics = ("action", "action_change") if changes else ("action",)
+    acc = {m: {model: np.zeros((3, len(units))) for model in MODELS} for m in metrics}
     for start in range(0, steps.height, CHUNK):
         part = steps.slice(start, CHUNK)
         observed = part["action"].to_numpy().astype(np.int64)
         prev = part["prev_action"].to_numpy().astype(np.int64)
         changed = observed != prev
-        seg = part["segment"].to_numpy()
-        for model, p in _distributions(eq4.factors(policy, part), weights).items():
-            bits, hits = _score(p, observed, eps)
-            out["action"].setdefault(model, []).append(_sums(seg, bits, hits))
-            if changed.any():
-                b, h = _score(p[changed], observed[changed], eps, prev[changed])
-                out["action_change"].setdefault(model, []).append(_sums(seg[changed], b, h))
-    return {metric: {m: _merge(parts) for m, parts in by_model.items()}
-            for metric, by_model in out.items()}
+        seg = code[start:start + part.height]
+        for model, p in _distributions(eq4.factors(policy, part), weights, policy, part).items():
+            _add(acc["action"][model], seg, *_score(p, observed, eps))
+            if changes and changed.any():
+                _add(acc["action_change"][model], seg[changed],
+                     *_score(p[changed], observed[changed], eps, prev[changed]))
+    return {m: {model: _frame(units, a) for model, a in by_model.items()} for m, by_model in acc.items()}
 
 
-def _sums(seg: np.ndarray, bits: np.ndarray, hits: np.ndarray) -> pl.DataFrame:
-    return (pl.DataFrame({"segment": seg, "bits": bits, "hits": hits})
-            .group_by("segment").agg(pl.len().alias("steps"), pl.col("bits").sum(),
-                                     pl.col("hits").sum()))
+def _add(acc: np.ndarray, seg: np.ndarray, bits: np.ndarray, hits: np.ndarray) -> None:
+    n = acc.shape[1]
+    acc[0] += np.bincount(seg, minlength=n)
+    acc[1] += np.bincount(seg, bits, minlength=n)
+    acc[2] += np.bincount(seg, hits, minlength=n)
 
 
-def _merge(parts: list[pl.DataFrame]) -> pl.DataFrame:
-    df = pl.concat(parts).group_by("segment").agg(pl.col("steps").sum(), pl.col("bits").sum(),
-                                                  pl.col("hits").sum())
-    return df.with_columns(covered=pl.col("steps"), unseen=pl.lit(0, pl.Int64),
-                           seen_bits=pl.col("bits"))
+def _frame(units: np.ndarray, acc: np.ndarray) -> pl.DataFrame:
+    """Per-unit sums of the units any step of this metric reached."""
+    keep = acc[0] > 0
+    steps = acc[0][keep].astype(np.int64)
+    return pl.DataFrame({"segment": units[keep].astype(np.int64), "steps": steps,
+                         "bits": acc[1][keep], "hits": acc[2][keep], "covered": steps,
+                         "unseen": np.zeros(len(steps), np.int64), "seen_bits": acc[1][keep]})

@@ -24,12 +24,12 @@ from stages.learn import eq4
 from stages.learn.graph_tables import build_tables, coordinates, living, policy_from
 from stages.learn.inventory import ITEM_CLASSNAMES, canonical_name
 from stages.learn.potential_field import PotentialField
+from stages.learn.tables_prob import Smoothing
 
-from . import action_scores, humanness, refit, sequences, tasks as T
+from . import action_scores, humanness, refit, sequences, splits as S, tasks as T
 from .agents import AGENTS, BayesAgent, FieldAgent, Graph, RandomWalk, ShortestPath
 from .metrics import js_divergence
 from .rollouts import Clock, Situations, edge_speeds, run_task, visit_counts
-from .splits import Split
 
 
 SUM_SCHEMA = {"segment": pl.Int64, "steps": pl.Int64, "bits": pl.Float64, "hits": pl.Float64,
@@ -45,6 +45,36 @@ class Upstream:
     graph: Any
     model: Any
     extract: Any
+
+
+KEY = ["demo_id", "client", "frame"]
+ACTIONS = [*KEY, "yaw", "pitch", "forward", "side", "up", "terminal"]
+STATES = [*KEY, "map", "time_s", "segment", "x", "y", "z", "alive", "health", "armor",
+          "inventory", "has_weapon"]
+#: a frame a fold can use has all of these (the cluster stage assigned it)
+PLACED = ["map", "waypoint", "x", "y", "z", "time_s", "segment"]
+
+
+@dataclass(frozen=True)
+class MapSource:
+    """Where the rows of one map come from: handles on the upstream tables
+    (``ctx.ref``), read in the worker that runs the fold."""
+
+    map: str
+    assignments: Any
+    states: Any
+    actions: Any
+    pickups: pl.DataFrame
+    world: dict[str, pl.DataFrame] | None
+    folds: int
+
+    def load(self) -> MapData:
+        a = pl.from_arrow(self.assignments.read(where={"map": self.map})).drop_nulls(PLACED)
+        demos = a["demo_id"].unique().sort().to_list()
+        st = pl.from_arrow(self.states.read(STATES, where={"map": self.map}))
+        act = pl.from_arrow(self.actions.read(ACTIONS, where={"demo_id": demos}))
+        return MapData(self.map, a, st, act.join(st.select(KEY), on=KEY, how="semi"),
+                       self.pickups, self.world, self.folds)
 
 
 @dataclass
@@ -83,7 +113,7 @@ class FoldResult:
 class Fold:
     """A fold's refit representation and models."""
 
-    split: Split
+    split: S.Split
     train: pl.DataFrame
     test: pl.DataFrame
     protos: dict[str, pl.DataFrame]
@@ -101,15 +131,32 @@ class Fold:
         return len(self.primitives)
 
 
-def tables_for(rows: pl.DataFrame, protos: dict[str, pl.DataFrame], up: Upstream, k: int
+def tables_for(rows: pl.DataFrame, protos: dict[str, pl.DataFrame], up: Upstream, k: int,
+               smoothing: Smoothing | None = None, policy_only: bool = False
                ) -> dict[str, pl.DataFrame]:
-    """The graph stage's tables on ``rows`` with the graph stage's smoothing."""
-    out = build_tables(rows, protos["waypoints"], protos["states"], smoothing=up.graph.smoother(),
-                       distances=False, n_primitives=k)
+    """The graph stage's tables on ``rows`` with the graph stage's smoothing
+    (or ``smoothing``, e.g. alphas already fitted on a superset of ``rows``)."""
+    out = build_tables(rows, protos["waypoints"], protos["states"],
+                       smoothing=smoothing or up.graph.smoother(), distances=False, n_primitives=k,
+                       policy_only=policy_only)
     return {n: pl.from_arrow(v) for n, v in out.items()}
 
 
-def make_fold(split: Split, data: MapData, up: Upstream, seed: int) -> Fold:
+def inner_builder(tables: dict[str, pl.DataFrame], protos: dict[str, pl.DataFrame], up: Upstream,
+                  k: int):
+    """``build(rows) -> BayesPolicy`` for eq. 4's inner folds: counts from ``rows``,
+    smoothing as fitted on the whole training set (``tables``), so the inner
+    folds do not repeat the leave-one-out search."""
+    smoothing = up.graph.smoother().frozen(tables["smoothing"])
+
+    def build(rows: pl.DataFrame):
+        return policy_from(tables_for(rows, protos, up, k, smoothing, policy_only=True),
+                           protos["states"], n_primitives=k)
+
+    return build
+
+
+def make_fold(split: S.Split, data: MapData, up: Upstream, seed: int) -> Fold:
     train, test, protos, spaces, centers, warns = refit.refit_all(data.states, split.train,
                                                                   split.test, up.cluster)
     ex = up.extract
@@ -119,22 +166,17 @@ def make_fold(split: Split, data: MapData, up: Upstream, seed: int) -> Fold:
     k = len(prims)
     tables = tables_for(train, protos, up, k)
     policy = policy_from(tables, protos["states"], selection="roulette", seed=seed, n_primitives=k)
-
-    def build(rows: pl.DataFrame):
-        return policy_from(tables_for(rows, protos, up, k), protos["states"], n_primitives=k)
-
-    weights, info = eq4.fit_for_map(living(train), build, seed)
+    weights, info = eq4.fit_for_map(living(train), inner_builder(tables, protos, up, k), seed)
     return Fold(split, train, test, protos, spaces, centers, prims, tables, policy, weights, info,
                 warns + w2)
 
 
-def _sums(fold: Fold, eps: float) -> list[pl.DataFrame]:
-    """Per-segment sums of every prediction metric, tagged (metric, model)."""
+def prediction_sums(fold: Fold, eps: float) -> dict[str, dict[str, pl.DataFrame]]:
+    """Per-segment sums of every prediction metric: ``{metric: {model: sums}}``."""
     t = fold.tables
     wp_visits = t["nodes"].select(pl.col("waypoint").alias("id"), "visits")
     st_visits = (living(fold.train).group_by(pl.col("state").alias("id")).agg(pl.len().alias("visits")))
     n_wp, n_st = fold.protos["waypoints"].height, fold.protos["states"].height
-    out = []
     seq = {"next_waypoint": sequences.sequence_sums(
                t["waypoint_transitions"], t["waypoint_transitions2"], wp_visits,
                sequences.test_moves(fold.test, "waypoint"), n_wp, eps),
@@ -142,11 +184,15 @@ def _sums(fold: Fold, eps: float) -> list[pl.DataFrame]:
                t["transitions"].rename({"state": "src", "next_state": "dst"}), None, st_visits,
                sequences.test_moves(fold.test, "state"), n_st, eps)}
     seq.update(action_scores.action_sums(fold.policy, fold.weights, fold.test, eps))
-    for metric, by_model in seq.items():
-        for model, df in by_model.items():
-            out.append(df.select(pl.col(c).cast(t) for c, t in SUM_SCHEMA.items())
-                       .with_columns(metric=pl.lit(metric), model=pl.lit(model)))
-    return out
+    return seq
+
+
+def _tagged(sums: dict[str, dict[str, pl.DataFrame]], map_name: str, test_demo: str
+            ) -> list[pl.DataFrame]:
+    return [df.select(pl.col(c).cast(t) for c, t in SUM_SCHEMA.items())
+            .with_columns(metric=pl.lit(metric), model=pl.lit(model), map=pl.lit(map_name),
+                          test_demo=pl.lit(test_demo))
+            for metric, by_model in sums.items() for model, df in by_model.items()]
 
 
 def _world_for(data: MapData) -> tuple[pl.DataFrame | None, pl.DataFrame | None, pl.DataFrame | None]:
@@ -183,7 +229,7 @@ def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult) -> Non
     graph = Graph(e["src"].to_numpy(), e["dst"].to_numpy(), e["length"].fill_null(1.0).to_numpy(),
                   wp_xyz)
     junction = np.bincount(e["src"].to_numpy(), minlength=graph.n) >= 3
-    field = PotentialField(up.model.field_params()).fit(
+    field = PotentialField(up.model.field_params(), lazy=True).fit(  # only the situations runs meet
         t["edges"], t["nodes"], t["patterns"],
         fold.protos["situations"].select("situation", "health", "armor", "vector"))
     speeds, overall = edge_speeds(fold.train, "waypoint")
@@ -242,15 +288,23 @@ def _agent(name: str, field: PotentialField, graph: Graph, fold: Fold, rng, xyz,
                       graph, rng, xyz, reach)
 
 
-def run_fold(job: tuple) -> FoldResult:
-    """One fold: ``job`` = (split, map data, evaluate params, upstream, learning-curve flag)."""
-    split, data, p, up, with_curve = job
+def run_fold(job: tuple) -> FoldResult | str:
+    """One fold: ``job`` = (plan entry ``(map, fold, test demos, kind)`` of
+    :func:`splits.plan`, its :class:`MapSource`, evaluate params, upstream,
+    learning-curve flag). A fold with nothing to train or test on returns the
+    warning that says so."""
+    entry, source, p, up, with_curve = job
+    data = source.load()
+    split = S.make_split(data.assignments, *entry, tail_frac=p.tail_frac)
+    S.assert_disjoint(split)
+    if not split.test.height or split.train.height < 2:
+        return f"{split.map}/{split.test_demo}: nothing to train or test on, skipped"
     fold = make_fold(split, data, up, p.seed)
     sp = fold.split
     result = FoldResult(sp.map, sp.test_demo, [], [], [], {}, pl.DataFrame(),
                         warnings=[f"{sp.map} refit: {w}" for w in fold.warnings])
-    tag = [pl.lit(sp.map).alias("map"), pl.lit(sp.test_demo).alias("test_demo")]
-    result.sums = [df.with_columns(tag) for df in _sums(fold, p.eps)]
+    sums = prediction_sums(fold, p.eps)
+    result.sums = _tagged(sums, sp.map, sp.test_demo)
     _runs(fold, data, p, up, result)
     train_hist = np.bincount(living(fold.train)["primitive"].drop_nulls().to_numpy(), minlength=fold.k)
     test_hist = np.bincount(living(fold.test)["primitive"].drop_nulls().to_numpy(), minlength=fold.k)
@@ -268,5 +322,5 @@ def run_fold(job: tuple) -> FoldResult:
     if with_curve:
         from .curve import learning_curve
 
-        result.curve = learning_curve(fold, up, p)
+        result.curve = learning_curve(fold, up, p, sums)
     return result

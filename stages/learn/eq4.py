@@ -50,22 +50,37 @@ def _forward_rows(policy, s: np.ndarray, s_next: np.ndarray) -> np.ndarray:
     return out
 
 
+def lookup_keys(policy, steps: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Row indices of ``state`` (a trapped or unknown state replaced by its fallback)
+    and ``prev_action`` into the policy's tables."""
+    ns, k = policy.n_states_, policy.n_primitives_
+    s = steps["state"].to_numpy().astype(np.int64)
+    inside = (s >= 0) & (s < ns)
+    s = np.where(inside, policy.fallback_[np.clip(s, 0, max(ns - 1, 0))], 0)
+    ap = np.clip(steps["prev_action"].to_numpy().astype(np.int64), 0, k - 1)
+    return s, ap
+
+
+def _log(p: np.ndarray) -> np.ndarray:
+    """log p with log 0 = -1000: a zero factor vetoes without NaNs in the products."""
+    out = np.full(p.shape, -1e3)
+    np.log(p, out=out, where=p > 0)
+    return out
+
+
 def factors(policy, steps: pl.DataFrame) -> np.ndarray:
     """Log factors of eq. 4 per step and primitive, shape (steps, k, 4):
     log P(s'|s,a), log P(a|s), log P(a|a_prev), -log P(a). A state the policy
     replaces by its fallback (a trapped or unknown one) is looked up as that one."""
     ns, k = policy.n_states_, policy.n_primitives_
-    s = steps["state"].to_numpy().astype(np.int64)
-    inside = (s >= 0) & (s < ns)
-    s = np.where(inside, policy.fallback_[np.clip(s, 0, max(ns - 1, 0))], 0)
+    s, ap = lookup_keys(policy, steps)
     s_next = np.clip(steps["next_state"].to_numpy().astype(np.int64), 0, max(ns - 1, 0))
-    ap = np.clip(steps["prev_action"].to_numpy().astype(np.int64), 0, k - 1)
-    with np.errstate(divide="ignore"):
-        out = np.stack([np.log(_forward_rows(policy, s, s_next)),
-                        np.log(policy.given_state_[s]),
-                        np.log(policy.given_prev_[ap]),
-                        -np.log(np.broadcast_to(policy.prior_, (len(s), k)))], axis=-1)
-    return np.nan_to_num(out, neginf=-1e3, posinf=1e3)
+    out = np.empty((len(s), k, 4))
+    out[..., 0] = _log(_forward_rows(policy, s, s_next))
+    out[..., 1] = _log(policy.given_state_[s])
+    out[..., 2] = _log(policy.given_prev_[ap])
+    out[..., 3] = -_log(np.broadcast_to(policy.prior_, (len(s), k)))
+    return out
 
 
 def probabilities(logf: np.ndarray, weights=PAPER) -> np.ndarray:

@@ -41,16 +41,22 @@ def coordinates(protos: pl.DataFrame, id_col: str) -> np.ndarray:
     return out
 
 
-def _map_tables(df: pl.DataFrame, wp: np.ndarray, st: np.ndarray, k: int, sm: Smoothing
-                ) -> tuple[dict[str, pl.DataFrame], dict[str, dict]]:
+#: the tables eq. 4's policy is made of (``policy_from``)
+POLICY_TABLES = ("transitions", "forward", "action_given_state", "action_given_prev", "action_prior")
+
+
+def _map_tables(df: pl.DataFrame, wp: np.ndarray, st: np.ndarray, k: int, sm: Smoothing,
+                policy_only: bool = False) -> tuple[dict[str, pl.DataFrame], dict[str, dict]]:
     out, info = {}, {}
-    wmoves = changes(df.filter(pl.col("waypoint").is_not_null()), "waypoint")
-    out["waypoint_transitions"], info["waypoint_transitions"] = transition_table(wmoves, wp, sm)
-    out["waypoint_transitions2"], info["waypoint_transitions2"] = second_order_table(
-        wmoves, out["waypoint_transitions"], sm)
+    if not policy_only:
+        wmoves = changes(df.filter(pl.col("waypoint").is_not_null()), "waypoint")
+        out["waypoint_transitions"], info["waypoint_transitions"] = transition_table(
+            wmoves, wp, sm.for_table("waypoint_transitions"))
+        out["waypoint_transitions2"], info["waypoint_transitions2"] = second_order_table(
+            wmoves, out["waypoint_transitions"], sm.for_table("waypoint_transitions2"))
     with_state = df.filter(pl.col("state").is_not_null())
     smoves = changes(with_state, "state")
-    st_table, info["transitions"] = transition_table(smoves, st, sm)
+    st_table, info["transitions"] = transition_table(smoves, st, sm.for_table("transitions"))
     out["transitions"] = st_table.rename({"src": "state", "dst": "next_state"})
     acts, act_info = action_tables(with_state, len(st), k, st_table, sm)
     out.update(acts)
@@ -60,35 +66,44 @@ def _map_tables(df: pl.DataFrame, wp: np.ndarray, st: np.ndarray, k: int, sm: Sm
 
 def build_tables(assignments: pa.Table | pl.DataFrame, waypoints: pa.Table | pl.DataFrame,
                  states: pa.Table | pl.DataFrame, *, smoothing: Smoothing = Smoothing(),
-                 distances: bool = True, n_primitives: int | None = None) -> dict[str, pa.Table]:
+                 distances: bool = True, n_primitives: int | None = None,
+                 policy_only: bool = False) -> dict[str, pa.Table]:
     """Waypoint graph, patterns and the smoothed conditional tables of every map.
 
     ``n_primitives`` is the k of the primitives' k-means, so every primitive
-    has a row on every map, seen there or not.
+    has a row on every map, seen there or not. ``policy_only``: just
+    :data:`POLICY_TABLES` and ``smoothing`` (what eq. 4's inner folds refit).
+
+    Cost: a few sorts and group-bys of the frames, O(N log N); the tables
+    themselves grow with the kernels' supports, not with N.
     """
     a = living(assignments)
     wps = waypoints if isinstance(waypoints, pl.DataFrame) else pl.from_arrow(waypoints)
     sts = states if isinstance(states, pl.DataFrame) else pl.from_arrow(states)
     seen = a["primitive"].max() if a.height else None
     k = max(int(n_primitives or 0), 0 if seen is None else int(seen) + 1)
-    edges = build_edges(a, wps)
-    nodes = build_nodes(a, wps, edges)
+    if not policy_only:
+        edges = build_edges(a, wps)
+        nodes = build_nodes(a, wps, edges)
     parts: dict[str, list[pl.DataFrame]] = {}
     facts = []
     grouped = with_groups(ordered(a)) if a.height else a
     for (m,), df in grouped.group_by(["map"], maintain_order=True):
         tables, info = _map_tables(df, coordinates(wps.filter(pl.col("map") == m), "waypoint"),
-                                   coordinates(sts.filter(pl.col("map") == m), "state"), k, smoothing)
+                                   coordinates(sts.filter(pl.col("map") == m), "state"), k, smoothing,
+                                   policy_only)
         for name, t in tables.items():
             parts.setdefault(name, []).append(t.with_columns(map=pl.lit(m)))
         facts += [{"map": m, "table": name, **{c: i.get(c) for c in
                                                ("method", "alpha", "loo_nll", "reach", "tau")}}
                   for name, i in info.items()]
-    out = {"nodes": nodes, "edges": edges,
-           "distances": build_distances(edges, nodes) if distances else schema.DISTANCES.empty_table(),
-           "patterns": build_patterns(a)}
-    for name in ("waypoint_transitions", "waypoint_transitions2", "transitions", "forward",
-                 "action_given_state", "action_given_prev", "action_prior"):
+    if policy_only:
+        out = {}
+    else:
+        out = {"nodes": nodes, "edges": edges,
+               "distances": build_distances(edges, nodes) if distances else schema.DISTANCES.empty_table(),
+               "patterns": build_patterns(a)}
+    for name in ("waypoint_transitions", "waypoint_transitions2") * (not policy_only) + POLICY_TABLES:
         sch = schema.TABLES[name]
         out[name] = (pl.concat(parts[name]).select(sch.names).to_arrow().cast(sch)
                      if name in parts else sch.empty_table())

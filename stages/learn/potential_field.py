@@ -25,6 +25,13 @@ Thurau, Bauckhage & Sagerer 2004, sections 2.2-2.3. Per situation prototype:
 Entry points: ``PotentialField(params).fit(edges, nodes, patterns, situations=None)``
 (tables of one map, e.g. from ``graph.build_tables``), ``step``, ``reset``,
 ``run_to_goal``, ``to_arrays`` / ``from_arrays`` for the model artifact.
+``PotentialField(params, lazy=True)`` fits a situation's forces when a step
+first needs them (the same forces: each situation's fit is independent), so
+runs that meet a few situations pay for those only.
+
+Cost: per situation with m pattern nodes, O(m^3) for the Gram matrix and
+O(n_iter m^2) for the descent; linear in the number of patterns and frames
+(they only fill ``f_desired``).
 """
 
 from __future__ import annotations
@@ -79,12 +86,13 @@ def desired_potentials(patterns: pa.Table | pl.DataFrame, n: int) -> tuple[np.nd
     return sits, fdes
 
 
-def _lipschitz(k: np.ndarray, iters: int = 50) -> float:
-    """Largest eigenvalue of K^T K by power iteration (the gradient's Lipschitz constant)."""
-    v = np.ones(k.shape[1]) / np.sqrt(k.shape[1])
+def _lipschitz(g: np.ndarray, iters: int = 50) -> float:
+    """Largest eigenvalue of the Gram matrix G = K^T K by power iteration (the
+    gradient's Lipschitz constant)."""
+    v = np.ones(g.shape[1]) / np.sqrt(g.shape[1])
     lam = 1.0
     for _ in range(iters):
-        w = k.T @ (k @ v)
+        w = g @ v
         lam = float(np.linalg.norm(w))
         if lam == 0:
             return 1.0
@@ -93,13 +101,18 @@ def _lipschitz(k: np.ndarray, iters: int = 50) -> float:
 
 
 def fit_forces(k: np.ndarray, fdes: np.ndarray, params: FieldParams) -> np.ndarray:
-    """Gradient descent on eq. 2: F <- F + a_t K^T (f_desired - K F), a_t decaying."""
+    """Gradient descent on eq. 2: F <- F + a_t K^T (f_desired - K F), a_t decaying.
+
+    Written as F <- F + a_t (K^T f_desired - G F) with G = K^T K formed once:
+    one matrix-vector product per step instead of two."""
+    g = k.T @ k
+    b = k.T @ fdes
     f = np.zeros(k.shape[1])
-    a0 = params.learning_rate / _lipschitz(k)
+    a0 = params.learning_rate / _lipschitz(g)
     decay = params.final_rate ** (1.0 / max(params.n_iter - 1, 1))
     a = a0
     for _ in range(params.n_iter):
-        f += a * (k.T @ (fdes - k @ f))
+        f += a * (b - g @ f)
         a *= decay
     return f
 
@@ -107,8 +120,10 @@ def fit_forces(k: np.ndarray, fdes: np.ndarray, params: FieldParams) -> np.ndarr
 class PotentialField:
     """Situation-dependent potential fields over one map's waypoint graph."""
 
-    def __init__(self, params: FieldParams = FieldParams()) -> None:
+    def __init__(self, params: FieldParams = FieldParams(), lazy: bool = False) -> None:
         self.params = params
+        self.lazy = lazy  # fit a situation's forces when a step first asks for them
+        self._pending = np.zeros(0, bool)  # situations whose forces are not fitted yet
 
     # fitting --------------------------------------------------------------------------
     def fit(self, edges: pa.Table | pl.DataFrame, nodes: pa.Table | pl.DataFrame,
@@ -134,21 +149,38 @@ class PotentialField:
         self.coords_ = coords
         self.unit_ = unit
         sits, fdes = desired_potentials(patterns, n)
-        kfull = _inverse_power(dn, 2)
-        forces = np.zeros((len(sits), n))
-        self.fit_error_ = np.zeros(len(sits))
-        for s in range(len(sits)):
-            on = np.flatnonzero(fdes[s])
-            forces[s, on] = fit_forces(kfull[np.ix_(on, on)], fdes[s, on], self.params)
-            r = fdes[s, on] - kfull[np.ix_(on, on)] @ forces[s, on]
-            self.fit_error_[s] = 0.5 * float(r @ r)
+        self._kernel = _inverse_power(dn, 2)
         self.situations_ = sits.astype(np.int64)
         self.desired_ = fdes
-        self.forces_ = forces
-        self.potentials_ = forces @ kfull.T
+        self.forces_ = np.zeros((len(sits), n))
+        self.potentials_ = np.zeros((len(sits), n))
+        self.fit_error_ = np.zeros(len(sits))
+        self._pending = np.ones(len(sits), bool)
+        if not self.lazy:
+            self.fit_all()
         self._set_fallback(situations)
         self.reset()
         return self
+
+    def fit_all(self) -> PotentialField:
+        """Fit every situation still pending (all of them unless ``lazy``)."""
+        for s in np.flatnonzero(self._pending):
+            self._fit_situation(int(s))
+        return self
+
+    def _fit_situation(self, s: int) -> None:
+        on = np.flatnonzero(self.desired_[s])
+        k = self._kernel[np.ix_(on, on)]
+        self.forces_[s, on] = fit_forces(k, self.desired_[s, on], self.params)
+        r = self.desired_[s, on] - k @ self.forces_[s, on]
+        self.fit_error_[s] = 0.5 * float(r @ r)
+        self.potentials_[s] = self._kernel @ self.forces_[s]
+        self._pending[s] = False
+
+    def _potentials(self, s: int) -> np.ndarray:
+        if s < len(self._pending) and self._pending[s]:
+            self._fit_situation(s)
+        return self.potentials_[s]
 
     def _set_fallback(self, situations: pa.Table | pl.DataFrame | None) -> None:
         """Map every situation prototype id to the nearest one that has a field."""
@@ -222,8 +254,9 @@ class PotentialField:
         s, flag = self.situation_index(int(situation))
         flag = DEAD_END if dead else flag
         if s >= 0:
-            goal = self.potentials_[s, nb]
-            scale = max(float(self.potentials_[s].max()), 1e-12)
+            row = self._potentials(s)
+            goal = row[nb]
+            scale = max(float(row.max()), 1e-12)
         else:
             goal, scale = np.zeros(len(nb)), 1.0
         active = np.flatnonzero(self.pheromone_)
@@ -263,6 +296,7 @@ class PotentialField:
               "desired_", "forces_", "potentials_", "fit_error_", "fallback_ids_", "fallback_to_")
 
     def to_arrays(self) -> dict[str, np.ndarray]:
+        self.fit_all()
         return {f"field_{k.rstrip('_')}": getattr(self, k) for k in self.ARRAYS}
 
     def to_meta(self) -> dict:

@@ -119,8 +119,17 @@ def map_jobs(map_name: str, st: pl.DataFrame, p) -> tuple[list[tuple], MapSpaces
 
 
 def nearest_with_distance(x: np.ndarray, protos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest prototype and squared distance per (finite) row, in chunks: memory stays
-    O(chunk x prototypes), never an N x K matrix."""
+    """Nearest prototype and squared distance per (finite) row; memory stays
+    O(chunk x prototypes), never an N x K matrix.
+
+    Positions (3-D, many waypoints) go through a k-d tree, O(N log K) and exact;
+    the higher-dimensional spaces through scikit-learn's chunked search, where a
+    tree measured 4x slower (8-20 dimensions, 100-200 prototypes)."""
+    if x.shape[1] <= 3 and len(protos) >= 32:
+        from scipy.spatial import cKDTree  # loaded only when used
+
+        dist, labels = cKDTree(protos).query(x, workers=1)
+        return labels.astype(np.int64), dist.astype(np.float64) ** 2
     from sklearn.metrics import pairwise_distances_argmin_min  # loaded only when used
 
     labels, dist = pairwise_distances_argmin_min(x, protos)

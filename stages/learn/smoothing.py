@@ -82,7 +82,7 @@ def loo_nll(support: pl.DataFrame, grouped: pl.DataFrame, given: Sequence[str], 
           else g.group_by("group").agg(pl.col("count").sum().alias("c_gh")))
     rows = g.join(hw, on=keys).join(support.select(*keys, "base"), on=keys, how="left")
     rows = rows.join(h, on=given) if given else rows.join(h, how="cross")
-    rows = rows.join(gh, on=["group", *given])
+    rows = rows.join(gh, on=["group", *given]).sort("group", *keys)  # a fixed order of summing
     c = rows["count"].to_numpy()
     rest_hw = rows["c_hw"].to_numpy() - c
     rest_h = rows["c_h"].to_numpy() - rows["c_gh"].to_numpy()

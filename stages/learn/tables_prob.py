@@ -42,6 +42,21 @@ class Smoothing:
 
     method: str = "dirichlet"
     alpha: float = 0.0
+    fixed: tuple[tuple[str, str, float], ...] = ()  # (table, method, alpha) taken as given
+
+    def for_table(self, name: str) -> Smoothing:
+        """The rule of one table: its fixed entry, else this rule."""
+        for table, method, alpha in self.fixed:
+            if table == name:
+                return Smoothing(method, alpha)
+        return Smoothing(self.method, self.alpha)
+
+    def frozen(self, facts: pl.DataFrame) -> Smoothing:
+        """This rule with every table's fitted choice in ``facts`` (a ``smoothing``
+        table of one map) fixed: refits on parts of the same training data (eq. 4's
+        inner folds) then count afresh but skip the leave-one-out search."""
+        rows = facts.select("table", "method", pl.col("alpha").fill_null(0.0)).iter_rows()
+        return Smoothing(self.method, self.alpha, tuple((t, m, float(a)) for t, m, a in rows))
 
 
 CHUNK_FRAMES = 600  # a minute at 10 Hz: the group of a one-demo map's long segments
@@ -139,20 +154,24 @@ def action_tables(df: pl.DataFrame, n_states: int, k: int, transitions: pl.DataF
         pl.col("primitive").cast(pl.Int64), pl.col("state").cast(pl.Int64))
     out, info = {}, {}
     prior, info["action_prior"] = _fit(prims.with_columns(base=pl.lit(1.0 / k)), acts, [],
-                                       "primitive", sm)
-    out["action_prior"] = prior.select("primitive", "count", "prob")
+                                       "primitive", sm.for_table("action_prior"))
+    out["action_prior"] = prior.select("primitive", "count", "prob").sort("primitive")
     base = prior.select("primitive", pl.col("prob").alias("base"))
     states = pl.DataFrame({"state": np.arange(n_states, dtype=np.int64)})
     with_state = acts.filter(pl.col("state").is_not_null())
     given_state, info["action_given_state"] = _fit(states.join(base, how="cross"), with_state,
-                                                   ["state"], "primitive", sm)
-    out["action_given_state"] = given_state.select("state", "primitive", "count", "prob")
+                                                   ["state"], "primitive",
+                                                   sm.for_table("action_given_state"))
+    out["action_given_state"] = given_state.select("state", "primitive", "count", "prob").sort(
+        "state", "primitive")
     pairs = acts.with_columns(prev_primitive=pl.col("primitive").shift(1)).filter(
         pl.col("cont") & pl.col("prev_primitive").is_not_null())
     prevs = prims.rename({"primitive": "prev_primitive"})
     given_prev, info["action_given_prev"] = _fit(prevs.join(base, how="cross"), pairs,
-                                                 ["prev_primitive"], "primitive", sm)
-    out["action_given_prev"] = given_prev.select("prev_primitive", "primitive", "count", "prob")
+                                                 ["prev_primitive"], "primitive",
+                                                 sm.for_table("action_given_prev"))
+    out["action_given_prev"] = given_prev.select("prev_primitive", "primitive", "count", "prob").sort(
+        "prev_primitive", "primitive")
     fw = next_different(with_state, "state").filter(pl.col("next_state").is_not_null())
     fw = fw.with_columns(pl.col("next_state").cast(pl.Int64))
     hist = fw.select("state", "primitive").unique()
@@ -163,6 +182,9 @@ def action_tables(df: pl.DataFrame, n_states: int, k: int, transitions: pl.DataF
         sup.select("state", "primitive", "next_state"), on=["state", "primitive", "next_state"],
         how="anti").with_columns(base=pl.lit(0.0))
     forward, info["forward"] = _fit(pl.concat([sup, seen]), fw, ["state", "primitive"],
-                                    "next_state", sm)
-    out["forward"] = forward.select("state", "primitive", "next_state", "count", "prob")
+                                    "next_state", sm.for_table("forward"))
+    # sorted: the support's joins and uniques come in no fixed order, and a table's rows
+    # must not differ between two runs on the same frames
+    out["forward"] = forward.select("state", "primitive", "next_state", "count", "prob").sort(
+        "state", "primitive", "next_state")
     return out, info

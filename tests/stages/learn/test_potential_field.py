@@ -161,3 +161,18 @@ def test_arrays_round_trip():
     for k in PotentialField.ARRAYS:
         assert np.array_equal(getattr(back, k), getattr(pf, k)), k
     assert back.run_to_goal(0, 1, 6, 20) == pf.run_to_goal(0, 1, 6, 20)
+
+
+def test_a_lazy_field_fits_only_the_situations_stepped_in_and_the_same_forces():
+    t = build_tables(assignments(T_SEGMENTS, T_SITUATIONS), waypoints(T_XY), states(T_XY))
+    eager = PotentialField().fit(t["edges"], t["nodes"], t["patterns"])
+    lazy = PotentialField(lazy=True).fit(t["edges"], t["nodes"], t["patterns"])
+    assert not lazy.forces_.any()  # nothing fitted yet
+    assert lazy.step(2, 1) == eager.step(2, 1) == (5, OK)
+    s1, _ = lazy.situation_index(1)
+    fitted = np.flatnonzero(np.abs(lazy.forces_).sum(axis=1))
+    assert fitted.tolist() == [s1]
+    np.testing.assert_allclose(lazy.forces_[s1], eager.forces_[s1], rtol=1e-12, atol=1e-12)
+    lazy.fit_all()  # the artifact path: every situation, the same numbers
+    np.testing.assert_allclose(lazy.potentials_, eager.potentials_, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(lazy.fit_error_, eager.fit_error_, rtol=1e-9, atol=1e-12)

@@ -142,3 +142,25 @@ def test_on_a_process_without_structure_smoothing_costs_nothing_beyond_noise():
     kern = per["kernel"]["bits"].sum() / per["kernel"]["steps"].sum()
     assert lo <= 0.0                       # never worse than the base beyond its interval
     assert graph - kern < (hi - lo) / 2 + 0.02
+
+
+def test_frozen_smoothing_and_policy_only_tables_repeat_the_full_build():
+    """eq. 4's inner folds build just the policy's tables with the alphas the full
+    build fitted: on the same rows that must give exactly the full build's tables."""
+    from stages.learn.graph_tables import POLICY_TABLES
+
+    wp = protos(6, 100.0).rename({"id": "waypoint"})
+    st = protos(4, 200.0).rename({"id": "state"}).with_columns(has_weapon=0.0, armor=0.0)
+    rows = pl.concat([corridor_rows().with_columns(demo_id=pl.lit(f"d{i}")) for i in range(3)])
+    full = {k: pl.from_arrow(v) for k, v in build_tables(rows, wp, st, n_primitives=4).items()}
+    fitted = full["smoothing"]
+    assert (fitted["method"] == "dirichlet").all() and (fitted["alpha"] > 0).all()  # 3 demos: fitted
+    frozen = Smoothing().frozen(fitted)
+    assert frozen.for_table("forward") == Smoothing("dirichlet", fitted.filter(
+        pl.col("table") == "forward")["alpha"][0])
+    part = {k: pl.from_arrow(v) for k, v in build_tables(rows, wp, st, smoothing=frozen,
+                                                         n_primitives=4, policy_only=True).items()}
+    assert set(part) == {*POLICY_TABLES, "smoothing"}
+    for name in POLICY_TABLES:
+        assert part[name].equals(full[name]), name
+    assert part["smoothing"]["loo_nll"].is_null().all()  # no leave-one-out search ran
