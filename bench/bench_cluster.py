@@ -6,6 +6,10 @@ map), and the extract stage's k-means primitives (175, MiniBatchKMeans) to
 10^6 synthetic action vectors. Target: 10^6 positions x 1,100 prototypes in
 under 60 s on one core. Memory is reported two ways: the tracemalloc peak of
 numpy/Python allocations during the fit, and the process's peak RSS.
+A second row fits 10^6 positions the way the cluster stage does
+(``stages.learn.prototypes.fit_job``): on its seeded sample of
+``max_fit_rows`` (200k) rows and on all of them, and reports the quantisation
+error of both over all 10^6 rows, so the price of the sample is a number.
 Run: ``.venv/bin/python -m bench.bench_cluster``.
 """
 
@@ -83,7 +87,30 @@ def main() -> dict:
                 "kmeans_peak_mib": round(peak, 1),
                 "max_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)})
     print(json.dumps(res))
+    print(json.dumps(subsample_row()))
     return res
+
+
+def subsample_row(n: int = 1_000_000) -> dict:
+    """QE over all ``n`` rows: the cluster stage's subsample fit against the full fit."""
+    import dataclasses
+
+    from stages import cluster
+    from stages.learn.prototypes import fit_job
+
+    x = positions(n)
+    alive = np.ones(len(x), bool)
+    out: dict = {"bench": "cluster: subsample vs full fit", "rows": n, "prototypes": N_PROTOTYPES}
+    for name, cap in (("subsample", cluster.Params().max_fit_rows), ("full", 0)):
+        p = dataclasses.replace(cluster.Params(), max_fit_rows=cap)
+        t = time.perf_counter()
+        r = fit_job(("bench", "waypoint", x, alive, N_PROTOTYPES, p))
+        out[f"{name}_fit_rows"] = r["fit_rows"]
+        out[f"{name}_s"] = round(time.perf_counter() - t, 1)
+        out[f"{name}_qe_all"] = round(float(r["qe_all"]), 1)
+    out["qe_ratio"] = round(out["subsample_qe_all"] / out["full_qe_all"], 4)
+    out["time_ratio"] = round(out["full_s"] / out["subsample_s"], 1)
+    return out
 
 
 if __name__ == "__main__":

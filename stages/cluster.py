@@ -37,6 +37,11 @@ prototypes; each case is reported through ``ctx.warn``. ``assignments`` maps
 every valid frame to its prototypes and primitive; ``history.json`` holds the
 quantization error per Neural Gas epoch (rows ``map, kind, epoch, lambda,
 quantization_error``) for the recording.
+
+Cost: the fits are bounded (at most ``max_fit_rows`` rows each, whatever the
+corpus); assigning every frame is O(N log K) for positions (a k-d tree) and
+O(N K) for the 5-20-dimensional spaces (K = 100-200), in chunks: linear in N,
+with no N x K matrix.
 """
 
 from __future__ import annotations

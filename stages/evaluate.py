@@ -22,6 +22,14 @@ Only living players' frames are learned from and scored. Folds run through
 the executor (``ctx.map``). Hyperparameters come from the training demos
 only (the graph stage's smoothing is fitted inside each fold). Outputs are the
 tables of ``schemas/evaluate.py`` and ``report.md``.
+
+Cost: at most ``folds`` folds per map, each refit bounded like cluster
+(``max_fit_rows``) plus O(N log N) assignments and table builds, scoring linear
+in held-out frames, Table 1 bounded by ``max_tasks`` x 5 starts x 5 agents x
+``limit_s``; the learning curve adds at most 7 points whose subsets sum to
+about one fold's training set. So linear in N (up to log factors) with a
+constant number of folds; jobs carry table handles, not rows, so the stage
+process holds none and each worker one map.
 """
 
 from __future__ import annotations
@@ -184,7 +192,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
-STAGE = Stage(name="evaluate", version="7", params=Params, outputs=schema.TABLES,
+STAGE = Stage(name="evaluate", version="8", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "model", "extract", "world"), run=run,
               files={"report": "report.md"}, view_reads=(),
               doc="held-out prediction with intervals, Table-1 runs of five agents, learning curves")

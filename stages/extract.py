@@ -33,8 +33,13 @@ way). The last frame of a segment has no next frame: its angle change is 0 and
 
 ``primitives``: k-means (``n_primitives`` = 175, the 2005 paper's choice in its
 150-200 range) over the z-scored action vectors of alive, non-terminal frames;
-MiniBatchKMeans above ``minibatch_above`` rows. Centroids are stored in
-original units; every action row gets the id of its nearest primitive.
+MiniBatchKMeans above ``minibatch_above`` rows, on a seeded sample of at most
+``max_fit_rows`` of them (as the cluster stage's fits; 0 = all). Centroids are
+stored in original units; every action row gets the id of its nearest primitive.
+
+Cost: O(N log N) in frames for the sorts by trajectory, the rest linear
+(per-frame column expressions, MiniBatchKMeans passes, the nearest-primitive
+search over k = 175 centroids in chunks).
 """
 
 from __future__ import annotations
@@ -64,6 +69,7 @@ class Params:
     angles: Literal["delta", "absolute"] = "delta"
     n_primitives: int = 175
     minibatch_above: int = 50_000
+    max_fit_rows: int = 200_000
     max_gap_frames: int = 1
     teleport_factor: float = 2.0
     teleport_slack_qu: float = 64.0
@@ -189,7 +195,10 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     fit_mask = alive & ~df["terminal"].to_numpy() if params.angles == "delta" else alive
     prims, labels = fit_primitives(x, fit_mask, k=params.n_primitives,
                                    minibatch_above=params.minibatch_above, seed=params.seed,
+                                   max_fit_rows=params.max_fit_rows,
                                    warn=lambda msg: ctx.warn(f"extract: {msg}"))
+    ctx.record("primitives", {"train_rows": int(fit_mask.sum()),
+                              "fit_rows": int(min(fit_mask.sum(), params.max_fit_rows or fit_mask.sum()))})
     centers = prims.centers
     df = df.with_columns(
         pl.Series("primitive", labels, pl.Int32).replace(-1, None),

@@ -18,6 +18,10 @@ Only living players' frames count.
 
 The builders live in ``stages.learn`` (``graph_tables.build_tables``), where
 the evaluate stage's refits call them too.
+
+Cost: O(N log N) in frames (sorts and group-bys of the trajectories); the
+tables grow with the prototypes and the kernels' supports, not with N, except
+``patterns`` (one row per waypoint visit). ``distances`` is waypoints^2.
 """
 
 from __future__ import annotations

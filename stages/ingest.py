@@ -5,6 +5,10 @@ the result by the file's content hash (``item.sha256``, which is also the
 ``demo_id``), so a renamed or duplicated file is not parsed again. A bad file
 never stops the run: it yields an ``errors`` row and ``demos.status``
 ``partial`` or ``error`` (see ``stages/demo/reader.py``).
+
+Cost: linear in the corpus bytes (one compiled pass per demo, items in
+parallel through ``ctx.map``); memory is one demo's tables per worker. A rerun
+hashes the files and parses only new ones.
 """
 
 from __future__ import annotations

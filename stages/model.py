@@ -19,6 +19,12 @@ In memory (e.g. ``evaluate`` refitting on a training split):
 ``fit_map(tables, states=None, situations=None, params=Params(), map_name="")``
 with ``tables`` the graph tables of one map, and ``goal_reach(field, patterns)``.
 Tables: ``models`` (one row per map), ``forces`` and ``goal_reach`` (schemas/model.py).
+
+Maps are fitted in parallel through ``ctx.map``, each worker reading its own
+map's rows (``ctx.ref``). Cost: linear in the graph tables (which do not grow
+with frames) plus, per situation with m pattern nodes, O(m^3 + n_iter m^2) for
+the field; ``goal_reach`` runs at most ``goal_max_patterns``; ``eq4_weights =
+"fit"`` adds three policy-table builds, O(N log N) in frames.
 """
 
 from __future__ import annotations
@@ -267,7 +273,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
                                            + [r.cast(schema.GOAL_REACH) for r in reach])}
 
 
-STAGE = Stage(name="model", version="4",  # 4: inner folds reuse the graph alphas, Gram-form field fit
+STAGE = Stage(name="model", version="5",  # 5: eq. 4 inner folds fall back to segments; 4: graph alphas reused
               params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph"), run=run,
               files={"models": "*/model.json", "arrays": "*/arrays.npz"}, view_reads=("world",),

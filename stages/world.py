@@ -15,6 +15,9 @@ triangles, see :mod:`stages.maps.mesh`), ``pickups`` (each pickup event matched
 to the item entity it took, :mod:`stages.maps.pickups`) and ``errors`` (file,
 byte offset, message). A missing map is a note in the summary; a bad file an
 errors row, and the run goes on. Without map files every table is empty.
+
+Cost: linear in the bytes of the map files the demos name (and in the pickup
+events matched); it does not grow with the frames.
 """
 
 from __future__ import annotations

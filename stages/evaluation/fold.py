@@ -162,7 +162,7 @@ def make_fold(split: S.Split, data: MapData, up: Upstream, seed: int) -> Fold:
     ex = up.extract
     train, test, prims, w2 = refit.refit_primitives(
         data.actions, train, test, k=ex.n_primitives, minibatch_above=ex.minibatch_above,
-        seed=ex.seed, max_fit_rows=up.cluster.max_fit_rows)
+        seed=ex.seed, max_fit_rows=ex.max_fit_rows)
     k = len(prims)
     tables = tables_for(train, protos, up, k)
     policy = policy_from(tables, protos["states"], selection="roulette", seed=seed, n_primitives=k)

@@ -4,9 +4,12 @@
 
 The paper's weights are all 1. Fitting them (``fit_for_map``) asks how much
 each smoothed factor should count: the training demos are split into inner
-folds, each fold's frames are scored by factors counted on the others, and the
+folds (segments, then minutes of segments, where the demos cannot make them),
+each fold's frames are scored by factors counted on the others, and the
 weights maximise the likelihood of the primitives over all of them, so the fit
-never scores a frame its factors were counted on. Weights are bounded to [0, 4].
+never scores a frame its factors were counted on. Weights are bounded to [0, 4];
+(0, 0, 1, 0) is P(a | a_prev) alone, so on data like its training data the fit
+can only match or beat that baseline.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ MAX_FIT_STEPS = 12_000
 MIN_FIT_STEPS = 500     # fewer validation steps than this: the paper's weights
 MIN_TRAIN_SHARE = 0.1   # an inner fold whose factors count < 10% of the frames says nothing
 INNER_FOLDS = 3
+BLOCK_FRAMES = 600      # a minute at 10 Hz: the last resort of inner-fold groups
 
 
 def frame_steps(frames: pl.DataFrame, state: str = "state", action: str = "primitive") -> pl.DataFrame:
@@ -115,25 +119,15 @@ def fit_weights(logf: np.ndarray, observed: np.ndarray, sample_weight: np.ndarra
     return np.asarray(res.x), float(res.fun / np.log(2))
 
 
-def fit_for_map(train: pl.DataFrame, build, seed: int = 0) -> tuple[np.ndarray, dict]:
-    """Fitted eq. 4 weights of one map from its training rows.
-
-    ``build(rows) -> BayesPolicy`` makes the policy from training rows (the
-    caller's tables and smoothing). The training demos (segments, for a one-demo
-    map) are dealt into ``INNER_FOLDS`` seeded groups; each group's steps are
-    scored by the policy built from the others, and the weights are fitted on
-    all of them at once: every training demo is validation once, never for a
-    policy that counted it. Returns the weights and what the fit saw.
-    """
-    key = "demo_id" if train["demo_id"].n_unique() >= 2 else "segment"
+def _inner_folds(train: pl.DataFrame, key: str, build, seed: int
+                 ) -> tuple[list[np.ndarray], list[np.ndarray], int]:
+    """Log factors and observed primitives of each inner fold's held-out steps
+    (groups of ``key`` dealt into ``INNER_FOLDS``), scored by a policy built
+    from the other groups; and how many folds trained on too little."""
     groups = np.sort(train[key].unique().to_numpy())
-    if len(groups) < 2:
-        return np.asarray(PAPER), {"weights": list(PAPER), "fitted": False,
-                                   "reason": "fewer than two groups to split"}
     order = np.random.default_rng(seed).permutation(groups)
     k = min(INNER_FOLDS, len(groups))
-    logs, observed = [], []
-    skipped = 0
+    logs, observed, skipped = [], [], 0
     for f in range(k):
         held = order[f::k].tolist()
         is_val = train[key].is_in(held)
@@ -150,13 +144,41 @@ def fit_for_map(train: pl.DataFrame, build, seed: int = 0) -> tuple[np.ndarray, 
         if steps.height:
             logs.append(factors(policy, steps))
             observed.append(steps["action"].to_numpy().astype(np.int64))
-    if sum(len(o) for o in observed) < MIN_FIT_STEPS:
+    return logs, observed, skipped
+
+
+def fit_for_map(train: pl.DataFrame, build, seed: int = 0) -> tuple[np.ndarray, dict]:
+    """Fitted eq. 4 weights of one map from its training rows.
+
+    ``build(rows) -> BayesPolicy`` makes the policy from training rows (the
+    caller's tables and smoothing). The training demos are dealt into
+    ``INNER_FOLDS`` seeded groups; each group's steps are scored by the policy
+    built from the others, and the weights are fitted on all of them at once:
+    every training demo is validation once, never for a policy that counted
+    it. When the demos cannot make such folds (one demo, or one demo holding
+    nearly every frame beside a few short ones), the groups are the training
+    segments instead, then minutes of them (``BLOCK_FRAMES``), still never a
+    held-out frame of the caller. Returns the weights and what the fit saw.
+    """
+    tried = []
+    minute = (pl.col("frame") - pl.col("frame").min().over(TRAJ)) // BLOCK_FRAMES
+    train = train.with_columns(_block=pl.col("segment").cast(pl.String) + ":" + minute.cast(pl.String))
+    for key in ("demo_id", "segment", "_block"):
+        if train[key].n_unique() < 2:
+            tried.append(f"one {key}")
+            continue
+        logs, observed, skipped = _inner_folds(train, key, build, seed)
+        n = sum(len(o) for o in observed)
+        if n >= MIN_FIT_STEPS:
+            break
+        tried.append(f"{key} folds: {n} validation steps, {skipped} trained on too little")
+    else:
         return np.asarray(PAPER), {"weights": list(PAPER), "fitted": False,
                                    "reason": f"fewer than {MIN_FIT_STEPS} validation steps "
-                                             f"({skipped} inner folds trained on too little)"}
+                                             f"({'; '.join(tried)})"}
     # every inner fold counts alike, however many frames it holds: with demos of very
     # different sizes, the largest one (scored by factors from the smallest) must not decide
     sw = np.concatenate([np.full(len(o), 1.0 / len(o)) for o in observed])
     w, nll = fit_weights(np.concatenate(logs), np.concatenate(observed), sw)
-    return w, {"weights": [float(x) for x in w], "fitted": True, "inner_folds": k,
-               "validation_steps": int(sum(len(o) for o in observed)), "validation_nll": nll}
+    return w, {"weights": [float(x) for x in w], "fitted": True, "groups": key.lstrip("_"),
+               "inner_folds": len(observed), "validation_steps": int(n), "validation_nll": nll}

@@ -135,6 +135,21 @@ def test_the_graph_never_loses_to_its_base_and_beats_the_other_baselines(q2dm1):
 
 
 @pytest.mark.corpus
+def test_fitted_eq4_does_not_lose_to_the_temporal_prior_it_contains(q2dm1):
+    """P(a | a_prev) alone is eq. 4 with weights (0, 0, 1, 0): fitted on the training
+    demos' inner folds (minutes of segments where the demos cannot make folds, as
+    in two of q2dm1's four folds), eq. 4 must do at least as well on the held-out
+    demos; with the paper's weights it does not (0.66 bits a step worse)."""
+    _, _, out, _ = q2dm1
+    c = out["comparisons"].filter((pl.col("map") == "q2dm1") & (pl.col("baseline") == "prev_only"))
+    v = {(r["metric"], r["model"]): r["verdict"] for r in c.iter_rows(named=True)}
+    assert v[("action_nll", "eq4_fit")] != "worse" and v[("action_change_nll", "eq4_fit")] != "worse"
+    assert v[("action_nll", "eq4")] == "worse"
+    folds = out["folds"].filter(pl.col("map") == "q2dm1")
+    assert folds["eq4_fitted"].all()
+
+
+@pytest.mark.corpus
 def test_every_pooled_nll_row_has_an_interval_around_it_and_kernel_is_there(q2dm1):
     _, _, out, _ = q2dm1
     m = out["metrics"]
