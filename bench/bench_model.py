@@ -40,7 +40,12 @@ def synthetic_cluster(seed: int = 0) -> dict[str, pa.Table]:
     waypoints = pa.table({"map": ["bench"] * N_WAYPOINTS, "waypoint": np.arange(N_WAYPOINTS),
                           "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2],
                           "wins": np.ones(N_WAYPOINTS, np.int64)})
-    return {"assignments": assignments, "waypoints": waypoints}
+    at = xyz[np.arange(N_STATES) * N_WAYPOINTS // N_STATES]  # each state where its waypoints start
+    states = pa.table({"map": ["bench"] * N_STATES, "state": np.arange(N_STATES),
+                       "x": at[:, 0], "y": at[:, 1], "z": at[:, 2],
+                       "has_weapon": np.zeros(N_STATES), "armor": np.zeros(N_STATES),
+                       "wins": np.ones(N_STATES, np.int64)})
+    return {"assignments": assignments, "waypoints": waypoints, "states": states}
 
 
 def main() -> dict:
@@ -49,10 +54,11 @@ def main() -> dict:
 
     t0 = time.perf_counter()
     cl = synthetic_cluster()
-    tables = build_tables(cl["assignments"], cl["waypoints"], distances=False,
+    tables = build_tables(cl["assignments"], cl["waypoints"], cl["states"], distances=False,
                           n_primitives=N_PRIMITIVES)
     t1 = time.perf_counter()
-    fitted = model.fit_map(tables, params=model.Params(), map_name="bench")
+    fitted = model.fit_map(tables, cl["states"], params=model.Params(), map_name="bench",
+                           n_primitives=N_PRIMITIVES)
     t2 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         fitted.save(Path(tmp) / "bench")
