@@ -34,7 +34,6 @@ process holds none and each worker one map.
 
 from __future__ import annotations
 
-from collections import Counter
 from dataclasses import dataclass
 
 import polars as pl
@@ -47,6 +46,7 @@ from .evaluation import metrics as M
 from .evaluation import splits as S
 from .evaluation import fold as F
 from .evaluation.fold import Upstream, run_fold
+from .evaluation.report import merge_warnings
 
 
 @dataclass(frozen=True)
@@ -152,7 +152,6 @@ def tables(results: list, params: Params) -> tuple[dict[str, pa.Table], list[str
                 dst[k] += v
     metrics = _table(rows, schema.METRICS)
     metrics = pl.from_arrow(metrics).sort("map", "test_demo", "metric", "model").to_arrow()
-    warnings = Counter(w for r in results for w in r.warnings)
     out = {"metrics": metrics, "comparisons": _table(comparisons, schema.COMPARISONS),
            "runs": _table(runs.to_dicts() if runs.height else [], schema.RUNS),
            "spawns": _table([x for r in results for x in r.spawns], schema.SPAWNS),
@@ -161,7 +160,7 @@ def tables(results: list, params: Params) -> tuple[dict[str, pa.Table], list[str
                          if results else schema.WAYPOINTS.empty_table()),
            "learning_curve": _table([x for r in results for x in r.curve], schema.LEARNING_CURVE),
            "humanness": _table(M.humanness_rows(human, agents), schema.HUMANNESS)}
-    return out, [f"{w} (x{n})" if n > 1 else w for w, n in sorted(warnings.items())]
+    return out, merge_warnings([w for r in results for w in r.warnings])
 
 
 def demo_names(ctx) -> dict[str, str]:
@@ -192,7 +191,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
-STAGE = Stage(name="evaluate", version="8", params=Params, outputs=schema.TABLES,
+STAGE = Stage(name="evaluate", version="9", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "model", "extract", "world"), run=run,
               files={"report": "report.md"}, view_reads=(),
               doc="held-out prediction with intervals, Table-1 runs of five agents, learning curves")

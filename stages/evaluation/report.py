@@ -10,6 +10,8 @@ the same tables give the same bytes.
 from __future__ import annotations
 
 import math
+import re
+from collections import defaultdict
 
 import polars as pl
 
@@ -51,10 +53,37 @@ NOTES = """\
   reference); `bayes`: the 2005 policy executed (subgoal, primitive by eq. 4, its motion).
   `table1_solved` is over SP 1-4 runs, `table1_time_ratio` agent/human time over solved
   SP 0 runs, `visit_jsd` the divergence of the waypoints entered by agents and humans.
+  Resampling tasks inflates a divergence, so its interval is the basic bootstrap one, centred
+  on the bias-corrected value: it can lie below the plug-in value shown, by about the bias.
 - **Humanness**: Kolmogorov-Smirnov distance (0 = same) between agents' SP 0 paths and the
   humans' walks of the same tasks: path length, revisit rate, turn angle at junctions.
 </details>
 """
+
+
+_NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?![\w.])")  # not the 1 of q2dm1
+
+
+def merge_warnings(warnings: list[str]) -> list[str]:
+    """One line per cause: messages that differ only in their numbers (one per fold) merge,
+    each number shown as its range, with the count of messages."""
+    groups: dict[str, list[str]] = defaultdict(list)
+    for w in warnings:
+        groups[_NUMBER.sub("#", w)].append(w)
+    out = []
+    for _, ws in sorted(groups.items()):
+        if len(ws) == 1:
+            out.append(ws[0])
+            continue
+        columns = iter(zip(*([float(x) for x in _NUMBER.findall(w)] for w in ws)))
+        out.append(_NUMBER.sub(lambda _: _span(next(columns)), ws[0]) + f" (x{len(ws)})")
+    return out
+
+
+def _span(values: tuple[float, ...]) -> str:
+    lo, hi = min(values), max(values)
+    g = (lambda v: f"{v:g}") if any(v != int(v) for v in values) else (lambda v: str(int(v)))
+    return g(lo) if lo == hi else f"{g(lo)}-{g(hi)}"
 
 
 def _f(v, digits: int = 2) -> str:
