@@ -88,9 +88,10 @@ def wrap_deg(e: pl.Expr) -> pl.Expr:
 def segments(frames: pl.DataFrame, p: Params) -> pl.DataFrame:
     """Sort valid frames, flag trajectory breaks, number segments and lives."""
     step = ((pl.col("origin_x") - _prev("origin_x")) ** 2 + (pl.col("origin_y") - _prev("origin_y")) ** 2
-            + (pl.col("origin_z") - _prev("origin_z")) ** 2).sqrt()
+            + (pl.col("origin_z") - _prev("origin_z")) ** 2).sqrt().fill_nan(None)
     dt = pl.col("time_s") - _prev("time_s")
-    speed = (pl.col("velocity_x") ** 2 + pl.col("velocity_y") ** 2 + pl.col("velocity_z") ** 2).sqrt()
+    speed = (pl.col("velocity_x") ** 2 + pl.col("velocity_y") ** 2
+             + pl.col("velocity_z") ** 2).sqrt().fill_nan(None)
     # neighbouring steps' speeds too: .mvd2 frames carry no velocity, and a teleport's
     # jump is flanked by ordinary steps
     step_speed = pl.when(dt > 0).then(step / dt)
@@ -105,7 +106,10 @@ def segments(frames: pl.DataFrame, p: Params) -> pl.DataFrame:
               .when(pl.col("frame") - _prev("frame") > p.max_gap_frames).then(pl.lit("gap"))
               .when(respawn).then(pl.lit("respawn"))
               .when(was_alive & ~alive).then(pl.lit("death"))
-              .when((tele_flag & ~tele_flag.shift(1).over(KEY).fill_null(False)) | (step > allowed))
+              # a step to or from a non-finite position (null here) is cut like a teleport,
+              # spelled out because polars' NaN comparisons differ between releases
+              .when((tele_flag & ~tele_flag.shift(1).over(KEY).fill_null(False)) | (step > allowed)
+                    | step.is_null())
               .then(pl.lit("teleport"))
               .otherwise(None))
     df = frames.sort([*KEY, "frame"]).with_columns(reason.alias("break_reason"))

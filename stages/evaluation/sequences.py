@@ -25,10 +25,11 @@ from __future__ import annotations
 import numpy as np
 import polars as pl
 
+from stages.learn.group_sums import group_codes
 from stages.learn.tables_prob import changes, with_groups
+from stages.learn.trajectories import ordered
 
 from .bootstrap import UNIT_FRAMES
-from stages.learn.trajectories import ordered
 
 SUMS = ("steps", "bits", "hits", "covered", "unseen", "seen_bits")
 
@@ -52,7 +53,12 @@ def score(model: pl.DataFrame, keys: list[str], steps: pl.DataFrame, n_values: i
     """Per step: ``bits``, ``hits``, ``covered``, ``unseen`` under ``model`` (keys..., dst, p)."""
     other = max(n_values - 1, 1)
     m = model.select(*keys, "dst", pl.col("p").cast(pl.Float64)).filter(pl.col("p") > 0)
-    rows = m.group_by(keys).agg(pl.col("p").sum().alias("z"), pl.col("p").max().alias("pmax"))
+    code, first = group_codes(m, keys)
+    p_all = m["p"].to_numpy()
+    pmax = np.full(len(first), -np.inf)
+    np.maximum.at(pmax, code, p_all)
+    rows = m[first].select(keys).with_columns(  # z added in row order (group_sums)
+        z=pl.Series(np.bincount(code, weights=p_all, minlength=len(first))), pmax=pl.Series(pmax))
     ties = (m.join(rows, on=keys).filter(pl.col("p") >= pl.col("pmax") * (1 - 1e-12))
             .group_by(keys).agg(pl.len().alias("k")))
     t = (steps.with_row_index("_i").join(rows.join(ties, on=keys), on=keys, how="left")
@@ -73,10 +79,19 @@ def score(model: pl.DataFrame, keys: list[str], steps: pl.DataFrame, n_values: i
 
 
 def per_segment(scored: pl.DataFrame) -> pl.DataFrame:
-    """Sums per segment: steps, bits, hits, covered, unseen, seen_bits."""
-    return scored.group_by("segment").agg(pl.len().alias("steps"), pl.col("bits").sum(),
-                                          pl.col("hits").sum(), pl.col("covered").sum(),
-                                          pl.col("unseen").sum(), pl.col("seen_bits").sum())
+    """Sums per segment: steps, bits, hits, covered, unseen, seen_bits.
+
+    Added in row order with ``np.bincount``: polars' parallel ``group_by`` may add one
+    group's floats in another order from run to run, and the intervals would then differ in
+    their last bits between two runs on the same data."""
+    seg = scored["segment"].to_numpy()
+    ids, inverse = np.unique(seg, return_inverse=True)
+    out = {"segment": pl.Series("segment", ids, dtype=scored.schema["segment"]),
+           "steps": pl.Series("steps", np.bincount(inverse, minlength=len(ids)), dtype=pl.UInt32)}
+    for c in ("bits", "hits", "covered", "unseen", "seen_bits"):
+        total = np.bincount(inverse, weights=scored[c].to_numpy().astype(np.float64), minlength=len(ids))
+        out[c] = pl.Series(c, total).cast(scored.schema[c])
+    return pl.DataFrame(out)
 
 
 def baseline_models(table: pl.DataFrame, visits: pl.DataFrame) -> dict[str, pl.DataFrame]:

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import polars as pl
 
+from .group_sums import group_totals
+
 REACH_QUANTILE = 0.995   # moves longer than this share of training moves: only where observed
 NEIGHBOUR_REACH = 1.5    # x the median nearest-prototype distance: the reach with little data
 MIN_TAU, MAX_TAU = 1.0, 1e5  # qu
@@ -75,15 +77,19 @@ def support(xyz: np.ndarray, reach: float, observed: pl.DataFrame | None = None)
 
 def weights(sup: pl.DataFrame, tau: float) -> pl.DataFrame:
     """Add ``base`` = exp(-d / tau) normalised per src over its support."""
-    w = (-pl.col("d") / tau).exp()
-    return sup.with_columns(base=w / w.sum().over("src"))
+    w = np.exp(-sup["d"].to_numpy() / tau)
+    return sup.with_columns(base=pl.Series(w / group_totals(sup, ["src"], w)))
 
 
 def _neg_loglik(tau: float, sup: pl.DataFrame, moves: pl.DataFrame) -> float:
     # -sum log [exp(-d_obs/tau) / Z(src)], Z(src) = sum over the support of src
-    z = sup.group_by("src").agg(((-pl.col("d") / tau).exp()).sum().alias("z"))
-    m = moves.join(z, on="src", how="inner")
-    return float((m["d"] / tau).sum() + np.log(m["z"].to_numpy()).sum())
+    src = sup["src"].to_numpy()
+    ids, inv = np.unique(src, return_inverse=True)
+    z = np.bincount(inv.reshape(-1), weights=np.exp(-sup["d"].to_numpy() / tau), minlength=len(ids))
+    m_src = moves["src"].to_numpy()
+    at = np.minimum(np.searchsorted(ids, m_src), max(len(ids) - 1, 0))
+    known = (ids[at] == m_src) if len(ids) else np.zeros(len(m_src), bool)
+    return float(np.sum(moves["d"].to_numpy()[known] / tau) + np.log(z[at[known]]).sum())
 
 
 def fit(xyz: np.ndarray, moves: pl.DataFrame) -> tuple[Kernel, pl.DataFrame]:
