@@ -79,7 +79,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
-STAGE = Stage(name="graph", version="4",  # 4: kernel sums in row order; 3: tables in key order; 2: backoff
+STAGE = Stage(name="graph", version="4",  # 4: row-order kernel sums, minutes for 2-demo maps; 3: tables in key order; 2: backoff
               params=Params, outputs=schema.TABLES,
               upstream=("cluster", "extract"), run=run, view_reads=("world",),
               doc="waypoint graph, movement patterns and the 2005 probability tables")

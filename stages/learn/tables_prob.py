@@ -31,7 +31,7 @@ import numpy as np
 import polars as pl
 
 from . import kernel as K
-from .smoothing import fit_alpha, smooth
+from .smoothing import MIN_GROUPS, fit_alpha, smooth
 from .trajectories import TRAJECTORY
 
 
@@ -63,9 +63,10 @@ CHUNK_FRAMES = 600  # a minute at 10 Hz: the group of a one-demo map's long segm
 
 
 def with_groups(df: pl.DataFrame) -> pl.DataFrame:
-    """Add ``group``, the unit of leave-one-out: demos where the frame's map has two or
-    more, else minutes of the segments of its one demo (one long segment still splits)."""
-    many = pl.col("demo_id").n_unique().over("map") >= 2
+    """Add ``group``, the unit of leave-one-out: demos where the frame's map has at least
+    ``MIN_GROUPS`` (3), else minutes of its demos' segments (one long segment still splits):
+    two demos would leave one guess each way, and Witten-Bell in place of a fitted alpha."""
+    many = pl.col("demo_id").n_unique().over("map") >= MIN_GROUPS
     minute = (pl.col("frame") - pl.col("frame").min().over(TRAJECTORY)) // CHUNK_FRAMES
     return df.with_columns(group=pl.when(many).then(pl.col("demo_id")).otherwise(
         pl.col("segment").cast(pl.String) + ":" + minute.cast(pl.String)))

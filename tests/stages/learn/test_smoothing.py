@@ -164,3 +164,21 @@ def test_frozen_smoothing_and_policy_only_tables_repeat_the_full_build():
     for name in POLICY_TABLES:
         assert part[name].equals(full[name]), name
     assert part["smoothing"]["loo_nll"].is_null().all()  # no leave-one-out search ran
+
+
+def test_leave_one_out_groups_are_demos_from_three_on_else_minutes():
+    from stages.learn.tables_prob import CHUNK_FRAMES, with_groups
+
+    def frames(demos: int) -> pl.DataFrame:
+        n = 2 * CHUNK_FRAMES + 5  # one segment per demo, over two minutes long
+        return pl.DataFrame({"map": "m", "demo_id": np.repeat([f"d{i}" for i in range(demos)], n),
+                             "client": 0, "segment": np.repeat(np.arange(demos), n),
+                             "frame": np.tile(np.arange(n), demos)})
+
+    three = with_groups(frames(3))
+    assert three["group"].n_unique() == 3 and (three["group"] == three["demo_id"]).all()
+    # two demos: one guess each way is too few to fit alpha on, so minutes of their segments
+    two = with_groups(frames(2))
+    assert sorted(two["group"].unique().to_list()) == ["0:0", "0:1", "0:2", "1:0", "1:1", "1:2"]
+    one = with_groups(frames(1))
+    assert sorted(one["group"].unique().to_list()) == ["0:0", "0:1", "0:2"]
