@@ -95,16 +95,21 @@ def test_load_accepts_the_json_path_and_rejects_other_formats(tmp_path):
 
 def test_ten_thousand_decisions_from_a_loaded_model_stay_in_range(tmp_path):
     """A bot loop of 10,000 ticks on a loaded artifact (its speed: bench/bench_model.py)."""
-    run_stage(tmp_path)
-    m = model.load(tmp_path / "m")
-    rng = np.random.default_rng(0)
-    states, prev, seen = rng.integers(0, 4, 10_000), None, set()
-    for s in states:
-        d = m.policy.decide(int(s), prev)
-        prev = d.primitive
-        seen.add(prev)
-    assert all(0 <= int(a) < m.policy.n_primitives_ for a in seen)
-    assert len(seen) > 1  # the temporal prior does not freeze the bot on one primitive
+    for selection in ("map", "roulette"):
+        run_stage(tmp_path, model.Params(selection=selection))
+        m = model.load(tmp_path / "m")
+        rng = np.random.default_rng(0)
+        states, prev, drawn = rng.integers(0, 4, 10_000), None, []
+        for s in states:
+            prev = m.policy.decide(int(s), prev, rng).primitive
+            drawn.append(prev)
+        n = np.bincount(drawn, minlength=m.policy.n_primitives_)
+        assert len(n) == m.policy.n_primitives_ == 4   # every decision in range
+    # drawn by eq. 4, the bot mostly uses the primitives the demos used (0 and 2), and the
+    # smoothed factors (a row of P(a | a_prev) for every a_prev) leave the others some mass:
+    # the temporal prior never locks one in. (The MAP bot may keep one: 0 follows 0 in most
+    # frames of these demos.)
+    assert min(n[0], n[2]) > max(n[1], n[3]) > 0
 
 
 def test_no_map_with_edges_warns_and_returns_empty_tables():
