@@ -20,6 +20,7 @@ import numpy as np
 DEFAULT_B = 1000
 LEVEL = 0.95
 UNIT_FRAMES = 600  # a minute at 10 Hz: long segments are resampled by the minute
+MIN_UNITS = 2
 
 
 def weights(n_units: int, b: int, seed: int, *key: str) -> np.ndarray:
@@ -28,6 +29,13 @@ def weights(n_units: int, b: int, seed: int, *key: str) -> np.ndarray:
     if n_units == 0:
         return np.zeros((b, 0))
     return rng.multinomial(n_units, np.full(n_units, 1.0 / n_units), size=b).astype(np.float64)
+
+
+def segment_weights(n_units: int, b: int, seed: int, *key: str) -> np.ndarray:
+    """:func:`weights` for held-out segments; no replicates below two segments: one segment
+    has no spread to resample, its "interval" would be a point and every verdict a finding.
+    The interval is then NaN and the verdict ``no interval``."""
+    return weights(n_units, b if n_units >= MIN_UNITS else 0, seed, *key)
 
 
 def ratio_replicates(w: np.ndarray, num: np.ndarray, den: np.ndarray) -> np.ndarray:
@@ -58,7 +66,7 @@ def basic_interval(value: float, replicates: np.ndarray, level: float = LEVEL) -
 def verdict(diff_lo: float, diff_hi: float, lower_is_better: bool = True) -> str:
     """``better`` / ``worse`` when the paired interval of (model - baseline) excludes 0."""
     if not (np.isfinite(diff_lo) and np.isfinite(diff_hi)):
-        return "no data"
+        return "no interval"
     if diff_hi < 0:
         return "better" if lower_is_better else "worse"
     if diff_lo > 0:

@@ -86,7 +86,8 @@ def _points(fold, p, n: int, sums: dict[str, dict[str, pl.DataFrame]]) -> list[d
         if not models:
             continue
         units = sorted(set().union(*(set(sums[metric][m]["segment"].to_list()) for m in models)))
-        w = bootstrap.weights(len(units), p.bootstrap, p.seed, fold.split.map, "curve", metric, str(n))
+        w = bootstrap.segment_weights(len(units), p.bootstrap, p.seed, fold.split.map, "curve", metric,
+                                      str(n))
         for model in models:
             df = pl.DataFrame({"segment": units}, schema={"segment": pl.Int64}).join(
                 sums[metric][model].cast({"segment": pl.Int64}), on="segment", how="left")

@@ -76,13 +76,13 @@ def prediction_rows(sums: pl.DataFrame, splits: dict[str, str], n_boot: int, see
     rows, comparisons = [], []
     for (m, test_demo, metric), g in sums.group_by(["map", "test_demo", "metric"], maintain_order=True):
         units = sorted(g["segment"].unique().to_list())
-        w = B.weights(len(units), n_boot, seed, m, test_demo, metric)
+        w = B.segment_weights(len(units), n_boot, seed, m, test_demo, metric)
         r, _ = _rows_for(g, units, w, {"map": m, "test_demo": test_demo, "metric": metric,
                                         "split": splits.get(m, "")})
         rows += r
     for (m, metric), g in sums.group_by(["map", "metric"], maintain_order=True):
         units = sorted(g["segment"].unique().to_list())
-        w = B.weights(len(units), n_boot, seed, m, ALL, metric)
+        w = B.segment_weights(len(units), n_boot, seed, m, ALL, metric)
         r, reps = _rows_for(g, units, w, {"map": m, "test_demo": ALL, "metric": metric,
                                            "split": splits.get(m, "")})
         rows += r

@@ -36,7 +36,9 @@ NOTES = """\
   floor, so a move outside a model's support costs about log2((n-1)/eps) bits.
 - **Intervals** are 95% bootstrap percentiles over held-out segments (whole trajectories,
   not steps). A verdict compares two models on the same resampled segments: **better** or
-  **worse** when the interval of the difference excludes 0, else **within noise**.
+  **worse** when the interval of the difference excludes 0, else **within noise**. A map
+  whose held-out frames form one segment (a short tail) has nothing to resample: its rows
+  have no interval and its differences no verdict (`no interval`).
 - **Models.** `graph`: counts of the training moves backed off to the geometric kernel
   (Dirichlet, its strength chosen by leave-one-demo-out on the training demos); `graph2`: by
   the previous waypoint too. `kernel`: exp(-d/tau) over the waypoints within a step's reach
@@ -92,8 +94,21 @@ def _f(v, digits: int = 2) -> str:
     return f"{v:.{digits}f}"
 
 
-def _ci(row: dict, digits: int = 2) -> str:
+def _ci(row: dict, digits: int = 2, without: str | None = None) -> str:
+    """value [ci_low, ci_high]; ``without`` says why where a finite value has no interval."""
+    if without and _finite(row["value"]) and not _finite(row["ci_low"]):
+        return f"{_f(row['value'], digits)} ({without})"
     return f"{_f(row['value'], digits)} [{_f(row['ci_low'], digits)}, {_f(row['ci_high'], digits)}]"
+
+
+def _finite(v) -> bool:
+    return v is not None and math.isfinite(v)
+
+
+def _verdict_cell(c: dict) -> str:
+    if not _finite(c["ci_low"]):
+        return f"{c['diff']:+.2f}, no interval"
+    return f"{c['verdict']} {c['diff']:+.2f} [{c['ci_low']:+.2f}, {c['ci_high']:+.2f}]"
 
 
 def _table(header: list[str], rows: list[list[str]]) -> str:
@@ -113,11 +128,11 @@ def verdict_section(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) ->
             row = value.get((metric, model))
             if row is None:
                 continue
-            cells = [metric if model == learned[0] else "", model, _ci(row), str(row["steps"])]
+            cells = [metric if model == learned[0] else "", model, _ci(row, without="one segment"),
+                     str(row["steps"])]
             for base in ("kernel", "frequency", "uniform", "prior", "prev_only", "state_only"):
                 c = comp.get((metric, model, base))
-                cells.append("" if c is None else f"{c['verdict']} {c['diff']:+.2f} "
-                                                  f"[{c['ci_low']:+.2f}, {c['ci_high']:+.2f}]")
+                cells.append("" if c is None else _verdict_cell(c))
             rows.append(cells)
     if not rows:
         return "No held-out steps to score.\n"

@@ -130,6 +130,24 @@ def test_metric_rows_are_ratios_of_segment_sums_pooled_over_folds():
     assert c[("graph", "kernel")]["verdict"] == "better"   # better on both segments
 
 
+def test_one_held_out_segment_has_no_interval_and_no_verdict():
+    # fold "a" holds one segment: a bootstrap of one unit repeats it, a zero-width "interval"
+    # that would turn any difference into a finding; pooled, two segments resample
+    s = sums([("m", "a", "next_waypoint", "graph", 1, 10, 20.0, 5.0, 10, 0, 20.0),
+              ("m", "a", "next_waypoint", "kernel", 1, 10, 30.0, 4.0, 10, 0, 30.0),
+              ("m", "b", "next_waypoint", "graph", 2, 30, 30.0, 15.0, 30, 3, 24.0),
+              ("m", "b", "next_waypoint", "kernel", 2, 30, 60.0, 12.0, 30, 0, 60.0)])
+    rows, _ = M.prediction_rows(s, {"m": "demo_folds"}, 200, 0)
+    r = {(x["test_demo"], x["metric"], x["model"]): x for x in rows}
+    one = r[("a", "next_waypoint_nll", "graph")]
+    assert one["value"] == pytest.approx(2.0) and math.isnan(one["ci_low"]) and math.isnan(one["ci_high"])
+    pooled = r[("all", "next_waypoint_nll", "graph")]
+    assert pooled["ci_low"] < pooled["ci_high"]
+    _, comparisons = M.prediction_rows(s.filter(pl.col("test_demo") == "a"), {"m": "tail"}, 200, 0)
+    assert [c["verdict"] for c in comparisons] == ["no interval"]
+    assert comparisons[0]["diff"] == pytest.approx(-1.0)
+
+
 def test_js_divergence_bounds():
     assert M.js_divergence([1, 0], [0, 1]) == pytest.approx(1.0)
     assert M.js_divergence([1, 2, 3], [2, 4, 6]) == pytest.approx(0.0)
