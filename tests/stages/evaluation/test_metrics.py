@@ -114,11 +114,15 @@ def sums(rows):
                                       "bits", "hits", "covered", "unseen", "seen_bits"], orient="row")
 
 
+# two folds of one segment each: "a" with segment 1, "b" with segment 2
+TWO_FOLDS = [("m", "a", "next_waypoint", "graph", 1, 10, 20.0, 5.0, 10, 0, 20.0),
+             ("m", "a", "next_waypoint", "kernel", 1, 10, 30.0, 4.0, 10, 0, 30.0),
+             ("m", "b", "next_waypoint", "graph", 2, 30, 30.0, 15.0, 30, 3, 24.0),
+             ("m", "b", "next_waypoint", "kernel", 2, 30, 60.0, 12.0, 30, 0, 60.0)]
+
+
 def test_metric_rows_are_ratios_of_segment_sums_pooled_over_folds():
-    s = sums([("m", "a", "next_waypoint", "graph", 1, 10, 20.0, 5.0, 10, 0, 20.0),
-              ("m", "a", "next_waypoint", "kernel", 1, 10, 30.0, 4.0, 10, 0, 30.0),
-              ("m", "b", "next_waypoint", "graph", 2, 30, 30.0, 15.0, 30, 3, 24.0),
-              ("m", "b", "next_waypoint", "kernel", 2, 30, 60.0, 12.0, 30, 0, 60.0)])
+    s = sums(TWO_FOLDS)
     rows, comparisons = M.prediction_rows(s, {"m": "demo_folds"}, 200, 0)
     r = {(x["test_demo"], x["metric"], x["model"]): x for x in rows}
     assert r[("a", "next_waypoint_nll", "graph")]["value"] == pytest.approx(2.0)
@@ -133,10 +137,7 @@ def test_metric_rows_are_ratios_of_segment_sums_pooled_over_folds():
 def test_one_held_out_segment_has_no_interval_and_no_verdict():
     # fold "a" holds one segment: a bootstrap of one unit repeats it, a zero-width "interval"
     # that would turn any difference into a finding; pooled, two segments resample
-    s = sums([("m", "a", "next_waypoint", "graph", 1, 10, 20.0, 5.0, 10, 0, 20.0),
-              ("m", "a", "next_waypoint", "kernel", 1, 10, 30.0, 4.0, 10, 0, 30.0),
-              ("m", "b", "next_waypoint", "graph", 2, 30, 30.0, 15.0, 30, 3, 24.0),
-              ("m", "b", "next_waypoint", "kernel", 2, 30, 60.0, 12.0, 30, 0, 60.0)])
+    s = sums(TWO_FOLDS)
     rows, _ = M.prediction_rows(s, {"m": "demo_folds"}, 200, 0)
     r = {(x["test_demo"], x["metric"], x["model"]): x for x in rows}
     one = r[("a", "next_waypoint_nll", "graph")]
