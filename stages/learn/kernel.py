@@ -81,15 +81,20 @@ def weights(sup: pl.DataFrame, tau: float) -> pl.DataFrame:
     return sup.with_columns(base=pl.Series(w / group_totals(sup, ["src"], w)))
 
 
-def _neg_loglik(tau: float, sup: pl.DataFrame, moves: pl.DataFrame) -> float:
-    # -sum log [exp(-d_obs/tau) / Z(src)], Z(src) = sum over the support of src
-    src = sup["src"].to_numpy()
-    ids, inv = np.unique(src, return_inverse=True)
-    z = np.bincount(inv.reshape(-1), weights=np.exp(-sup["d"].to_numpy() / tau), minlength=len(ids))
+def _neg_loglik_of(sup: pl.DataFrame, moves: pl.DataFrame):
+    """tau -> -sum log [exp(-d_obs/tau) / Z(src)], Z(src) = sum over the support of src, for
+    the moves whose src has a support; Z added in row order (``group_sums``)."""
+    ids, inv = np.unique(sup["src"].to_numpy(), return_inverse=True)
+    inv, d_sup = inv.reshape(-1), sup["d"].to_numpy()
     m_src = moves["src"].to_numpy()
     at = np.minimum(np.searchsorted(ids, m_src), max(len(ids) - 1, 0))
     known = (ids[at] == m_src) if len(ids) else np.zeros(len(m_src), bool)
-    return float(np.sum(moves["d"].to_numpy()[known] / tau) + np.log(z[at[known]]).sum())
+    at, d_obs = at[known], moves["d"].to_numpy()[known]
+
+    def nll(tau: float) -> float:
+        z = np.bincount(inv, weights=np.exp(-d_sup / tau), minlength=len(ids))
+        return float(np.sum(d_obs / tau) + np.log(z[at]).sum())
+    return nll
 
 
 def fit(xyz: np.ndarray, moves: pl.DataFrame) -> tuple[Kernel, pl.DataFrame]:
@@ -107,7 +112,8 @@ def fit(xyz: np.ndarray, moves: pl.DataFrame) -> tuple[Kernel, pl.DataFrame]:
         return Kernel(reach, MAX_TAU), weights(sup, MAX_TAU)
     m = moves.select(pl.col("src").cast(pl.Int64), pl.col("dst").cast(pl.Int64)).with_columns(
         d=pl.Series(move_lengths(moves, xyz)))
-    res = minimize_scalar(lambda lt: _neg_loglik(float(np.exp(lt)), sup, m),
+    nll = _neg_loglik_of(sup, m)
+    res = minimize_scalar(lambda lt: nll(float(np.exp(lt))),
                           bounds=(np.log(MIN_TAU), np.log(MAX_TAU)), method="bounded",
                           options={"xatol": 1e-3})
     tau = float(np.exp(res.x))
