@@ -81,15 +81,13 @@ def score(model: pl.DataFrame, keys: list[str], steps: pl.DataFrame, n_values: i
 def per_segment(scored: pl.DataFrame) -> pl.DataFrame:
     """Sums per segment: steps, bits, hits, covered, unseen, seen_bits.
 
-    Added in row order with ``np.bincount``: polars' parallel ``group_by`` may add one
-    group's floats in another order from run to run, and the intervals would then differ in
-    their last bits between two runs on the same data."""
-    seg = scored["segment"].to_numpy()
-    ids, inverse = np.unique(seg, return_inverse=True)
-    out = {"segment": pl.Series("segment", ids, dtype=scored.schema["segment"]),
-           "steps": pl.Series("steps", np.bincount(inverse, minlength=len(ids)), dtype=pl.UInt32)}
+    Added in row order (``group_sums``), so two runs on the same data give the same bits."""
+    inverse, first = group_codes(scored, ["segment"])
+    n = len(first)
+    out = {"segment": scored["segment"].gather(first),
+           "steps": pl.Series("steps", np.bincount(inverse, minlength=n), dtype=pl.UInt32)}
     for c in ("bits", "hits", "covered", "unseen", "seen_bits"):
-        total = np.bincount(inverse, weights=scored[c].to_numpy().astype(np.float64), minlength=len(ids))
+        total = np.bincount(inverse, weights=scored[c].to_numpy().astype(np.float64), minlength=n)
         out[c] = pl.Series(c, total).cast(scored.schema[c])
     return pl.DataFrame(out)
 

@@ -13,7 +13,7 @@ import polars as pl
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from writer_strategies import _sticky, random_entities, random_player
+from writer_strategies import _sticky, entity_track, random_entities, random_player
 
 from stages.synth.demo_model import MuzzleFlash, Print, Sound
 from stages.synth.mvd2_writer import MvdModel, encode_mvd2
@@ -132,7 +132,7 @@ def test_corpus_of_compressed_mvd2(tmp_path):
 @pytest.mark.corpus
 def test_real_mvd2_rewritten_reads_the_same(corpus_dir):
     """Every player of the real OpenTDM recording, re-encoded by our writer, reads back equal."""
-    from stages.synth.demo_model import EntityTrack, PlayerTrack
+    from stages.synth.demo_model import PlayerTrack
     from stages.demo.reader import read_demo
 
     t = read_demo(corpus_dir / "q2demo-test.mvd2")
@@ -154,17 +154,7 @@ def test_real_mvd2_rewritten_reads_the_same(corpus_dir):
         p.stats[f] = np.array(mine["stats"].to_list()).reshape(len(f), 32)
         players.append(p)
     ents = pl.from_arrow(t["entities"])
-    numbers = np.unique(ents["number"].to_numpy())
-    e = EntityTrack.zeros(n, numbers)
-    fi, ei = ents["frame"].to_numpy(), np.searchsorted(numbers, ents["number"].to_numpy())
-    e.present[fi, ei] = True
-    for name in ("modelindex", "modelindex2", "skin", "effects", "renderfx", "solid", "sound",
-                 "event"):
-        getattr(e, name)[fi, ei] = ents[name].to_numpy()
-    e.frame[fi, ei] = ents["anim_frame"].to_numpy()
-    for k, a in enumerate("xyz"):
-        e.origin[fi, ei, k] = (ents[f"origin_{a}"].to_numpy() * 8).round()
-        e.angles[fi, ei, k] = (ents[f"angle_{a}"].to_numpy() * 256 / 360).round().astype(np.int64) % 256
+    e = entity_track(ents, ents["frame"].to_numpy(), n)
     cs = pl.from_arrow(t["configstrings"]).filter(pl.col("frame") <= 0)
     model = MvdModel(players=players, ingame=ingame, entities=e,
                      configstrings=dict(zip(cs["index"].to_list(), cs["value"].to_list())))

@@ -11,7 +11,7 @@ import numpy as np
 import polars as pl
 import pytest
 from hypothesis import HealthCheck, given, settings
-from writer_strategies import demo_models, expected_valid, random_model
+from writer_strategies import demo_models, entity_track, expected_valid, random_model
 
 from stages.synth.demo_model import DemoModel
 from stages.demo.reader import decode_bytes
@@ -120,18 +120,7 @@ def model_from_tables(tables: dict) -> DemoModel:
         getattr(p, name)[:] = fr[name].to_numpy()
     p.stats[:] = np.array(fr["stats"].to_list())
     ents = pl.from_arrow(tables["entities"]).join(fr.select("frame"), on="frame", how="semi")
-    numbers = np.unique(ents["number"].to_numpy())
-    e = EntityTrack.zeros(n, numbers)
-    fi = np.searchsorted(fr["frame"].to_numpy(), ents["frame"].to_numpy())
-    ei = np.searchsorted(numbers, ents["number"].to_numpy())
-    e.present[fi, ei] = True
-    for name in ("modelindex", "modelindex2", "skin", "effects", "renderfx", "solid", "sound",
-                 "event"):
-        getattr(e, name)[fi, ei] = ents[name].to_numpy()
-    e.frame[fi, ei] = ents["anim_frame"].to_numpy()
-    for k, a in enumerate("xyz"):
-        e.origin[fi, ei, k] = (ents[f"origin_{a}"].to_numpy() * 8).round()
-        e.angles[fi, ei, k] = (ents[f"angle_{a}"].to_numpy() * 256 / 360).round().astype(np.int64) % 256
+    e = entity_track(ents, np.searchsorted(fr["frame"].to_numpy(), ents["frame"].to_numpy()), n)
     cs = pl.from_arrow(tables["configstrings"]).filter(pl.col("frame") == -1)
     serverframes = fr["frame"].to_numpy().astype(np.int32)
     consecutive = np.r_[False, np.diff(serverframes) == 1]
@@ -139,7 +128,7 @@ def model_from_tables(tables: dict) -> DemoModel:
     meta = tables["demos"].to_pylist()[0]
     return DemoModel(playernum=meta["playernum"], serverframes=serverframes,
                      deltaframes=deltaframes, player=p, entities=e,
-                     baselines=EntityTrack.zeros(1, numbers),
+                     baselines=EntityTrack.zeros(1, e.numbers),
                      configstrings=dict(zip(cs["index"].to_list(), cs["value"].to_list())),
                      levelname=meta["map_title"] or "")
 

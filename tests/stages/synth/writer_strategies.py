@@ -115,3 +115,20 @@ def expected_valid(model: DemoModel) -> np.ndarray:
             continue
         valid[i] = base[i] < 0 or (not model.dropped[base[i]] and valid[base[i]])
     return valid
+
+
+def entity_track(ents, fi: np.ndarray, n: int) -> EntityTrack:
+    """A decoded ``entities`` table (polars) back into the writer's wire-unit track;
+    ``fi`` is each row's frame position in the track of ``n`` frames."""
+    numbers = np.unique(ents["number"].to_numpy())
+    e = EntityTrack.zeros(n, numbers)
+    ei = np.searchsorted(numbers, ents["number"].to_numpy())
+    e.present[fi, ei] = True
+    for name in ("modelindex", "modelindex2", "skin", "effects", "renderfx", "solid", "sound",
+                 "event"):
+        getattr(e, name)[fi, ei] = ents[name].to_numpy()
+    e.frame[fi, ei] = ents["anim_frame"].to_numpy()
+    for k, a in enumerate("xyz"):
+        e.origin[fi, ei, k] = (ents[f"origin_{a}"].to_numpy() * 8).round()
+        e.angles[fi, ei, k] = (ents[f"angle_{a}"].to_numpy() * 256 / 360).round().astype(np.int64) % 256
+    return e
