@@ -4,7 +4,9 @@ The corpus is 160 prefixes of the four largest recordings of the shared corpus (
 the first ``ceil(j * blocks / 40)`` blocks, j = 1..40, closed with the end marker, so
 all 160 are distinct contents). Each run is a fresh ``pipeline`` process on a fresh
 warehouse, so imports, the compiled-code cache load and the recording count as they do
-for a user. A run on one tiny demo measures that fixed start-up; the stage's *marginal*
+for a user. A run on one tiny demo of each format (``libq2-test.dm2`` and the first
+prefix of the .mvd2, so that it loads the same compiled decoders) measures that fixed
+start-up; the stage's *marginal*
 throughput is (MB of the big corpus - MB of the tiny one) / (CPU s of its run - CPU s of
 the tiny run), CPU time of the pipeline process (with ``--workers 1`` the items run in
 it), so per core. Peak RSS is that process's. Runs take turns (tiny, big) for
@@ -100,6 +102,8 @@ class Corpora:
         prefix_corpus(self.big, shared)
         self.tiny.mkdir()
         (self.tiny / TINY).write_bytes((shared / TINY).read_bytes())
+        for p in self.big.glob("*-01.mvd2"):
+            (self.tiny / p.name).write_bytes(p.read_bytes())
         self.big_mb, self.tiny_mb = corpus_mb(self.big), corpus_mb(self.tiny)
 
     def round(self, checkout: Path) -> dict:
@@ -129,7 +133,7 @@ def main(argv: list[str] | None = None) -> dict:
         return res
     with tempfile.TemporaryDirectory() as tmp:
         c = Corpora(Path(tmp))
-        run_stage(args.checkout, c.tiny)  # compiles (or loads) the decoders once, untimed
+        run_stage(args.checkout, c.big)  # compiles (or loads) every decoder once, untimed
         rounds = [c.round(args.checkout) for _ in range(args.rounds)]
     res = {"bench": "bench_ingest_stage: pipeline run ingest --workers 1, 160 real-demo prefixes",
            "files": 4 * PREFIXES, "mb": round(c.big_mb, 2), "tiny_mb": round(c.tiny_mb, 3),

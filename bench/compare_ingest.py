@@ -108,7 +108,7 @@ def _compare_stage(other: Path, rev: str, rounds: int, tmp: Path) -> None:
     (tmp / "corpora").mkdir()
     c = Corpora(tmp / "corpora")
     for checkout in (other, ROOT):
-        run_stage(checkout, c.tiny)  # compiles (or loads) each checkout's decoders, untimed
+        run_stage(checkout, c.big)  # compiles (or loads) each checkout's decoders, untimed
     results: dict[str, list[dict]] = {"this": [], rev: []}
     for _ in range(rounds):
         for name, checkout in ((rev, other), ("this", ROOT)):

@@ -57,7 +57,9 @@ MAX_LISTED = 10
 
 STAGE = Stage(
     name="ingest",
-    version="4",  # 4: sound names and muzzle-flash clients as of the message (fast path)
+    version="5",  # 5: columns the decoders always fill are declared non-null (written as
+    #              required parquet columns: no definition levels to encode); 4: sound names
+    #              and muzzle-flash clients as of the message (fast path)
     params=Params,
     outputs=TABLES,
     run_item=run_item,

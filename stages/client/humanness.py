@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import numpy as np
 import polars as pl
-from scipy.stats import ks_2samp, wasserstein_distance
 
 from schemas.arena import HUMANNESS_METRICS
 
@@ -64,6 +63,8 @@ def features(frames: pl.DataFrame, events: pl.DataFrame | None = None) -> dict[s
 
 def distances(map_name: str, bot: dict[str, np.ndarray], human: dict[str, np.ndarray]) -> list[dict]:
     """One row per metric (``schemas.arena.HUMANNESS``)."""
+    from scipy.stats import ks_2samp, wasserstein_distance  # (1.2 s to import: every pipeline run loads this module)
+
     rows = []
     for m in HUMANNESS_METRICS:
         b, h = bot.get(m, np.zeros(0)), human.get(m, np.zeros(0))

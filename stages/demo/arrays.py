@@ -25,17 +25,23 @@ def matrix(rows: list[tuple[int, ...]], width: int) -> np.ndarray:
 def repeated(value: str, n: int) -> pa.DictionaryArray:
     """``value`` n times, dictionary-encoded: n zero indices into ``[value]`` (a 64-character
     demo_id in every row of a table costs 4 bytes a row, not 64)."""
-    return pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, np.int32)), pa.array([value], pa.string()))
+    return pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, np.int32)), pa.array([value], pa.string()),
+                                        safe=False)
 
 
 def dictionary_column(index: np.ndarray, missing: int, values: pa.Array) -> pa.DictionaryArray:
     """``values[index]`` as a dictionary column, null where ``index`` is -1 (``missing``
-    such rows)."""
-    if missing:
-        null = index < 0
-        index = np.where(null, 0, index)
-        return pa.DictionaryArray.from_arrays(pa.array(index, mask=null), values)
-    return pa.DictionaryArray.from_arrays(pa.array(index), values)
+    such rows). The indices come from our own kernels, always in range, so they are
+    not checked again (a pass over every row), and the validity bitmap is packed by
+    numpy rather than converted from a mask."""
+    index = np.asarray(index, np.int32)
+    if not missing:
+        return pa.DictionaryArray.from_arrays(pa.array(index), values, safe=False)
+    null = index < 0
+    valid = pa.py_buffer(np.packbits(~null, bitorder="little"))
+    indices = pa.Array.from_buffers(pa.int32(), len(index), [valid, pa.py_buffer(np.where(null, 0, index))],
+                                    null_count=missing)
+    return pa.DictionaryArray.from_arrays(indices, values, safe=False)
 
 
 def repeat_string(value: str, n: int) -> pa.Array:

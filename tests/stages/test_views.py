@@ -26,9 +26,18 @@ DEMO_B = "b" * 64
 
 
 def _conform_all(cols: dict, schema: pa.Schema) -> pa.Table:
+    """The given columns; the others null, or zero where the schema allows no null."""
     n = len(next(iter(cols.values())))
-    full = {f.name: cols.get(f.name, pa.nulls(n, f.type)) for f in schema}
+    full = {f.name: cols.get(f.name, pa.nulls(n, f.type) if f.nullable else _zeros(n, f.type))
+            for f in schema}
     return conform(pa.table(full), schema)
+
+
+def _zeros(n: int, type_: pa.DataType) -> pa.Array:
+    if pa.types.is_fixed_size_list(type_):
+        return pa.FixedSizeListArray.from_arrays(pa.array(np.zeros(n * type_.list_size), type_.value_type),
+                                                 type_.list_size)
+    return pa.array(np.zeros(n), pa.float64()).cast(type_)
 
 
 def ingest_tables() -> dict[str, pa.Table]:

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from pipeline.schema import conform
 from schemas.ingest import TABLES
 from stages.demo import dm2
 from stages.demo.reader import decode_bytes
@@ -44,6 +45,7 @@ def _check(data: bytes) -> None:
     assert set(t) == set(TABLES)
     for name, schema in TABLES.items():
         assert t[name].schema.equals(schema), name
+        conform(t[name], schema, name)  # no null where the schema allows none (the stage checks it)
     d = t["demos"].to_pylist()[0]
     assert d["status"] in ("ok", "partial", "error")
     assert (d["status"] == "ok") == (t["errors"].num_rows == 0)
