@@ -32,16 +32,25 @@ def repeated(value: str, n: int) -> pa.DictionaryArray:
 def dictionary_column(index: np.ndarray, missing: int, values: pa.Array) -> pa.DictionaryArray:
     """``values[index]`` as a dictionary column, null where ``index`` is -1 (``missing``
     such rows). The indices come from our own kernels, always in range, so they are
-    not checked again (a pass over every row), and the validity bitmap is packed by
-    numpy rather than converted from a mask."""
+    not checked again (a pass over every row)."""
     index = np.asarray(index, np.int32)
-    if not missing:
-        return pa.DictionaryArray.from_arrays(pa.array(index), values, safe=False)
-    null = index < 0
-    valid = pa.py_buffer(np.packbits(~null, bitorder="little"))
-    indices = pa.Array.from_buffers(pa.int32(), len(index), [valid, pa.py_buffer(np.where(null, 0, index))],
-                                    null_count=missing)
+    indices = masked(index, index < 0, pa.int32()) if missing else pa.array(index)
     return pa.DictionaryArray.from_arrays(indices, values, safe=False)
+
+
+_NUMPY = {pa.int16(): np.int16, pa.int32(): np.int32, pa.int64(): np.int64, pa.float32(): np.float32}
+
+
+def masked(values: np.ndarray, null: np.ndarray, type_: pa.DataType) -> pa.Array:
+    """``values`` as an Arrow array of ``type_`` (int16/32/64, float32), null where ``null``:
+    built from the buffers, the validity bitmap packed by numpy (pyarrow's conversion
+    with a mask costs 2-3x as much, ~40 us of it per call even for a few rows)."""
+    data = np.where(null, 0, values).astype(_NUMPY[type_], copy=False)
+    nulls = int(np.count_nonzero(null))
+    if not nulls:
+        return pa.array(data)
+    valid = pa.py_buffer(np.packbits(~np.asarray(null, bool), bitorder="little"))
+    return pa.Array.from_buffers(type_, len(data), [valid, pa.py_buffer(data)], null_count=nulls)
 
 
 def repeat_string(value: str, n: int) -> pa.Array:

@@ -291,9 +291,11 @@ class DemoColumns:
             parts = [(n, cols)] + [(len(k), block) for k, block in self._event_blocks]
             keys = [np.asarray(self._event_keys, np.int64)] + [k for k, _ in self._event_blocks]
             order = pa.array(np.argsort(np.concatenate(keys), kind="stable"))
-            cols = {name: pa.concat_arrays([arrow(part[name], type_) if name in part
-                                            else pa.nulls(k, type_) for k, part in parts]).take(order)
-                    for name, type_ in fields(S.EVENTS) if name != "demo_id"}
+            merged = {name: pa.concat_arrays([arrow(part[name], type_) if name in part
+                                              else pa.nulls(k, type_) for k, part in parts])
+                      for name, type_ in fields(S.EVENTS) if name != "demo_id"}
+            # one take of the whole table (a take per column costs ~25 us of calls each)
+            cols = dict(zip(merged, pa.Table.from_pydict(merged).take(order).columns))
             n = len(order)
         cols["demo_id"] = self._demo_ids(demo_id, n)
         return table(cols, S.EVENTS)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pyarrow as pa
 
+from .arrays import masked
 from .bytereader import COORD_SCALE
 from .columns import DemoColumns
 from .protocol import CS_SOUNDS, MAX_SOUNDS, TE, Svc
@@ -84,15 +85,11 @@ def add_side_events(cols: DemoColumns, op: np.ndarray, key: np.ndarray, frame: n
     pos = np.where(te[:, None], fields[:, 2:5], fields[:, 3:6])
     cols.add_event_block(key, {
         "frame": frame, "kind": _KINDS.take(pa.array(np.where(mz, 0, np.where(te, 1, 2)))),
-        "client": _masked(client, ~is_client, pa.int16()), "text": texts.take(pa.array(text)),
-        "level": np.where(mz, f1, f0).astype(np.int16), "index": _masked(f1, ~snd, pa.int32()),
-        "entity": _masked(entity, entity == NONE, pa.int32()),
-        **{axis: _masked(pos[:, k] * COORD_SCALE, mz | (pos[:, k] == NONE), pa.float32())
+        "client": masked(client, ~is_client, pa.int16()), "text": texts.take(pa.array(text)),
+        "level": np.where(mz, f1, f0).astype(np.int16), "index": masked(f1, ~snd, pa.int32()),
+        "entity": masked(entity, entity == NONE, pa.int32()),
+        **{axis: masked(pos[:, k] * COORD_SCALE, mz | (pos[:, k] == NONE), pa.float32())
            for k, axis in enumerate("xyz")}})
-
-
-def _masked(values: np.ndarray, null: np.ndarray, type_: pa.DataType) -> pa.Array:
-    return pa.array(np.where(null, 0, values), type_, mask=null)
 
 
 def nul_strings(buf: bytes, starts: np.ndarray, ends: np.ndarray) -> list[str]:

@@ -6,7 +6,7 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from stages.demo.arrays import dictionary_column, repeated
+from stages.demo.arrays import dictionary_column, masked, repeated
 
 
 @pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 1000])
@@ -32,3 +32,14 @@ def test_repeated():
     r = repeated("id", 5)
     r.validate(full=True)
     assert r.to_pylist() == ["id"] * 5 and len(r.dictionary) == 1
+
+
+@pytest.mark.parametrize("type_", [pa.int16(), pa.int32(), pa.int64(), pa.float32()])
+@pytest.mark.parametrize("n", [0, 5, 64, 1001])
+def test_masked_matches_pyarrow(type_, n):
+    rng = np.random.default_rng(n)
+    values = rng.integers(-3000, 3000, n) * (0.125 if type_ == pa.float32() else 1)
+    null = rng.random(n) < 0.3
+    got = masked(values, null, type_)
+    got.validate(full=True)
+    assert got.type == type_ and got.equals(pa.array(np.where(null, 0, values), type_, mask=null))
