@@ -63,7 +63,8 @@ def features(frames: pl.DataFrame, events: pl.DataFrame | None = None) -> dict[s
 
 def distances(map_name: str, bot: dict[str, np.ndarray], human: dict[str, np.ndarray]) -> list[dict]:
     """One row per metric (``schemas.arena.HUMANNESS``)."""
-    from scipy.stats import ks_2samp, wasserstein_distance  # (1.2 s to import: every pipeline run loads this module)
+    # imported here: scipy.stats takes 1.2 s, and every pipeline command loads this module
+    from scipy.stats import ks_2samp, wasserstein_distance
 
     rows = []
     for m in HUMANNESS_METRICS:
