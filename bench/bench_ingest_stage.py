@@ -10,7 +10,9 @@ start-up; the stage's *marginal*
 throughput is (MB of the big corpus - MB of the tiny one) / (CPU s of its run - CPU s of
 the tiny run), CPU time of the pipeline process (with ``--workers 1`` the items run in
 it), so per core. Peak RSS is that process's. Runs take turns (tiny, big) for
-``rounds`` rounds; the figures are medians.
+``rounds`` rounds; the figures are medians. Last, the decoder alone decodes the same 160
+files (``decoder_mb_per_s_core``), and ``decoder_over_stage`` says how many times its cost
+per byte the whole stage takes (the issue asks for about 1.5).
 
     python -m bench bench.bench_ingest_stage
     python -m bench.bench_ingest_stage [--rounds 3] [--checkout DIR]
@@ -90,6 +92,15 @@ def run_stage(checkout: Path, corpus: Path) -> dict:
             "peak_rss_mb": usage.ru_maxrss / 1024}
 
 
+def decoder_mb_per_s(checkout: Path, corpus: Path, passes: int = 3) -> float:
+    """The decoder alone (``read_demo`` as the stage calls it) on the same files, in a fresh
+    process of ``checkout``: MB per CPU second of the median pass."""
+    from bench.compare_ingest import _run
+
+    r = _run(checkout, corpus, passes)
+    return r["bytes"] / 1e6 / statistics.median(r["passes_s"])
+
+
 def corpus_mb(folder: Path) -> float:
     return sum(p.stat().st_size for p in folder.iterdir()) / 1e6
 
@@ -135,9 +146,12 @@ def main(argv: list[str] | None = None) -> dict:
         c = Corpora(Path(tmp))
         run_stage(args.checkout, c.big)  # compiles (or loads) every decoder once, untimed
         rounds = [c.round(args.checkout) for _ in range(args.rounds)]
+        decoder = decoder_mb_per_s(args.checkout, c.big)
     res = {"bench": "bench_ingest_stage: pipeline run ingest --workers 1, 160 real-demo prefixes",
            "files": 4 * PREFIXES, "mb": round(c.big_mb, 2), "tiny_mb": round(c.tiny_mb, 3),
-           **summarize(rounds)}
+           **summarize(rounds), "decoder_mb_per_s_core": round(decoder, 2)}
+    # the issue's yardstick: how many times the decoder alone the whole stage costs per byte
+    res["decoder_over_stage"] = round(decoder / res["marginal_mb_per_s_core"], 2)
     print(json.dumps(res))
     return res
 

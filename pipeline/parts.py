@@ -15,7 +15,7 @@ import base64
 import os
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -43,12 +43,34 @@ def write_options(schema: pa.Schema) -> dict[str, Any]:
     batches of 64k rows, not pyarrow's default 1k: 17% less CPU per entity row, the
     same bytes.
     """
-    keys = [f.name for f in schema if not f.nullable and f.name in _text_fields(schema)]
-    return {**WRITE_OPTS, "use_dictionary": _text_fields(schema), "write_statistics": keys or False}
+    return dict(_layout(schema).options)
 
 
-def _text_fields(schema: pa.Schema) -> list[str]:
-    return [f.name for f in schema if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)]
+class _Layout(NamedTuple):
+    """What our files make of a declared schema, worked out once per schema (walking a
+    pa.Schema builds new Field objects each time: ~0.3 ms a table, per item and table)."""
+
+    schema: pa.Schema  # (held, so that its id is never reused while it is cached)
+    is_text: tuple[bool, ...]
+    written: pa.Schema
+    options: dict[str, Any]
+
+
+_LAYOUTS: dict[int, _Layout] = {}
+
+
+def _layout(schema: pa.Schema) -> _Layout:
+    hit = _LAYOUTS.get(id(schema))
+    if hit is None:
+        fields = list(schema)
+        is_text = tuple(pa.types.is_string(f.type) or pa.types.is_large_string(f.type) for f in fields)
+        text = [f.name for f, t in zip(fields, is_text) if t]
+        keys = [f.name for f, t in zip(fields, is_text) if t and not f.nullable]
+        written = pa.schema([f.with_type(pa.dictionary(_INDEX, f.type)) if t else f
+                             for f, t in zip(fields, is_text)])
+        options = {**WRITE_OPTS, "use_dictionary": text, "write_statistics": keys or False}
+        hit = _LAYOUTS[id(schema)] = _Layout(schema, is_text, written, options)
+    return hit
 
 
 def held_as(table: pa.Table, schema: pa.Schema) -> pa.Schema:
@@ -68,23 +90,22 @@ def conform_held(table: pa.Table, schema: pa.Schema, name: str) -> pa.Table:
 
 def _written_schema(schema: pa.Schema) -> pa.Schema:
     """The physical schema of our files: every text field as dictionary<int32, text>."""
-    text = set(_text_fields(schema))
-    return pa.schema([f.with_type(pa.dictionary(_INDEX, f.type)) if f.name in text else f
-                      for f in schema])
+    return _layout(schema).written
 
 
 def as_written(table: pa.Table, schema: pa.Schema) -> pa.Table:
     """``table`` (conforming to ``schema``, text plain or dictionary-encoded) with every
     text column dictionary-encoded with int32 indices: the physical schema of our files."""
-    cols = []
-    for f, col in zip(schema, table.columns):
-        if pa.types.is_string(f.type) or pa.types.is_large_string(f.type):
+    layout = _layout(schema)
+    cols = table.columns
+    for i, text in enumerate(layout.is_text):
+        if text:
+            col = cols[i]
             if not pa.types.is_dictionary(col.type):
-                col = col.dictionary_encode()
+                cols[i] = col.dictionary_encode()
             elif not col.type.index_type.equals(_INDEX):
-                col = col.cast(pa.dictionary(_INDEX, f.type))
-        cols.append(col)
-    return pa.Table.from_arrays(cols, schema=_written_schema(schema))
+                cols[i] = col.cast(layout.written.field(i).type)
+    return pa.Table.from_arrays(cols, schema=layout.written)
 
 
 def _one_chunk(table: pa.Table) -> pa.Table:
