@@ -73,14 +73,24 @@ def _layout(schema: pa.Schema) -> _Layout:
     return hit
 
 
+_HELD: dict[tuple, tuple[pa.Schema, pa.Schema]] = {}
+
+
 def held_as(table: pa.Table, schema: pa.Schema) -> pa.Schema:
     """``schema`` with each text field typed as ``table`` holds it when that is a
-    dictionary of the declared type (other fields as declared)."""
-    held = {f.name: f.type for f in table.schema if pa.types.is_dictionary(f.type)}
+    dictionary of the declared type (other fields as declared); made once per schema
+    and held types (every item's every table asks)."""
+    held = tuple((i, t) for i, t in enumerate(table.schema.types) if pa.types.is_dictionary(t))
     if not held:
         return schema
-    return pa.schema([f.with_type(held[f.name]) if f.name in held and held[f.name].value_type.equals(f.type)
-                      else f for f in schema], metadata=schema.metadata)
+    key = (id(schema), tuple(table.schema.names), held)
+    hit = _HELD.get(key)
+    if hit is None:
+        types = {table.schema.names[i]: t for i, t in held}
+        out = pa.schema([f.with_type(types[f.name]) if f.name in types and types[f.name].value_type.equals(f.type)
+                         else f for f in schema], metadata=schema.metadata)
+        hit = _HELD[key] = (schema, out)  # (the schema is held: its id is never reused)
+    return hit[1]
 
 
 def conform_held(table: pa.Table, schema: pa.Schema, name: str) -> pa.Table:
@@ -114,6 +124,18 @@ def _one_chunk(table: pa.Table) -> pa.Table:
     if any(c.num_chunks > 1 for c in table.columns):
         table = table.unify_dictionaries().combine_chunks()
     return table
+
+
+def _concat_written(tables: list[pa.Table], schema: pa.Schema) -> pa.Table:
+    """``as_written`` of the tables one after another: each run of tables held alike is
+    concatenated first (a small table costs as much to convert as a large one)."""
+    runs: list[list[pa.Table]] = []
+    for t in tables:
+        if runs and t.schema.equals(runs[-1][0].schema):
+            runs[-1].append(t)
+        else:
+            runs.append([t])
+    return pa.concat_tables([as_written(pa.concat_tables(run), schema) for run in runs])
 
 
 def open_writer(where: Any, schema: pa.Schema) -> pq.ParquetWriter:
@@ -156,7 +178,7 @@ class PartWriter:
 
     def add(self, table: pa.Table) -> None:
         if table.num_rows:
-            self._buf.append(as_written(table, self.schema))
+            self._buf.append(table)  # (made ``as_written`` at the flush, many tables at once)
             self._buffered += table.num_rows
             if self._buffered >= ROW_GROUP_ROWS:
                 self._flush()
@@ -175,7 +197,8 @@ class PartWriter:
             return
         if self._writer is None:
             self._writer = open_writer(self._next(), self.schema)
-        self._writer.write_table(_one_chunk(pa.concat_tables(self._buf)), row_group_size=ROW_GROUP_ROWS)
+        self._writer.write_table(_one_chunk(_concat_written(self._buf, self.schema)),
+                                 row_group_size=ROW_GROUP_ROWS)
         self._in_part += self._buffered
         self._buf, self._buffered = [], 0
         if self._in_part >= PART_ROWS:

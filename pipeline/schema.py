@@ -22,6 +22,18 @@ def f(name: str, type_: pa.DataType, unit: str | None = None, doc: str | None = 
     return pa.field(name, type_, nullable=nullable, metadata=meta or None)
 
 
+_REQUIRED: dict[int, tuple[pa.Schema, tuple[int, ...]]] = {}
+
+
+def _required(schema: pa.Schema) -> tuple[int, ...]:
+    """Positions of the non-null fields, once per schema (walking a schema makes new Field
+    objects; the schema is held, so its id is never reused)."""
+    hit = _REQUIRED.get(id(schema))
+    if hit is None:
+        hit = _REQUIRED[id(schema)] = (schema, tuple(i for i, f in enumerate(schema) if not f.nullable))
+    return hit[1]
+
+
 class SchemaError(ValueError):
     """A table does not match its declared schema."""
 
@@ -33,9 +45,11 @@ def conform(table: pa.Table, schema: pa.Schema, name: str = "table") -> pa.Table
     that writes the wrong thing must fail loudly, not write something close.
     """
     if table.schema.equals(schema, check_metadata=True):  # built to the schema: check nulls only
-        for fld, col in zip(schema, table.columns):
-            if not fld.nullable and col.null_count:
-                raise SchemaError(f"{name}.{fld.name}: {col.null_count} nulls in a non-null column")
+        columns = table.columns
+        for i in _required(schema):
+            if columns[i].null_count:
+                raise SchemaError(f"{name}.{schema.names[i]}: {columns[i].null_count} nulls in a "
+                                  "non-null column")
         return table
     have = set(table.column_names)
     missing = [name for name in schema.names if name not in have]

@@ -53,20 +53,6 @@ def masked(values: np.ndarray, null: np.ndarray, type_: pa.DataType) -> pa.Array
     return pa.Array.from_buffers(type_, len(data), [valid, pa.py_buffer(data)], null_count=nulls)
 
 
-def repeat_string(value: str, n: int) -> pa.Array:
-    """``value`` n times as a string column, built from buffers (no per-row object).
-
-    The buffers come from Arrow's memory pool, which keeps freed memory for the
-    next demo (fresh pages from the OS cost more than filling them)."""
-    raw = np.frombuffer(value.encode(), np.uint8)
-    data = pa.allocate_buffer(len(raw) * n)
-    if n and len(raw):
-        np.frombuffer(data, np.uint8).reshape(n, len(raw))[:] = raw
-    offsets = pa.allocate_buffer(4 * (n + 1))
-    np.multiply(np.arange(n + 1, dtype=np.int32), len(raw), out=np.frombuffer(offsets, np.int32))
-    return pa.StringArray.from_buffers(n, offsets, data)
-
-
 def concat_columns(chunks: list[tuple[np.ndarray, ...]], dtypes: tuple, width: int) -> tuple[np.ndarray, ...]:
     """Concatenate column chunks; empty -> zero-length columns of the right shape."""
     if not chunks:
@@ -123,10 +109,6 @@ def _held_schema(schema: pa.Schema, held: tuple[tuple[int, pa.DataType], ...]) -
             out = out.set(i, out.field(i).with_type(type_))
         _HELD[key] = out
     return _HELD[key]
-
-
-def arrow(c: Any, type_: pa.DataType) -> pa.Array:
-    return c if isinstance(c, pa.Array) else pa.array(c, type_)
 
 
 _FIELDS: dict[int, tuple[pa.Schema, tuple[tuple[str, pa.DataType], ...]]] = {}

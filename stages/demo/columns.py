@@ -18,9 +18,10 @@ import pyarrow as pa
 
 from schemas import ingest as S
 
-from .arrays import (arrow, cast_pooled, concat_columns, dictionary_column, fields, matrix,
+from .arrays import (cast_pooled, concat_columns, dictionary_column, fields, matrix,
                      n_distinct, pooled, repeated, table)
 from .delta import ENTITY_FIELDS, PLAYER_FIELDS
+from .eventtable import events_columns
 from .tablekernels import split_entities, split_players
 from .protocol import (CS_MODELS, CS_NAME, FRAME_TIME_S, MAX_CONFIGSTRINGS, MAX_MODELS, MAX_STATS,
                        STAT_AMMO, STAT_ARMOR, STAT_FRAGS, STAT_HEALTH)
@@ -28,7 +29,6 @@ from .protocol import (CS_MODELS, CS_NAME, FRAME_TIME_S, MAX_CONFIGSTRINGS, MAX_
 EVENT_FIELDS: tuple[str, ...] = ("frame", "kind", "client", "text", "level", "attacker", "target",
                                  "means", "item", "index", "entity", "x", "y", "z")
 _EVENT_FIELD_SET = frozenset(EVENT_FIELDS[2:])
-_EVENT_STRUCT = pa.struct([fld for fld in S.EVENTS if fld.name in _EVENT_FIELD_SET])
 
 
 class DemoColumns:
@@ -58,7 +58,9 @@ class DemoColumns:
         #: stream position stamped on the next ``add_event`` rows; events are ordered
         #: by it when vectorised blocks (``add_event_block``) are mixed in
         self.event_key = 0
-        self._cs: dict[str, list] = {"frame": [], "index": [], "value": []}
+        self._cs: dict[str, list] = {"frame": [], "index": [], "value": []}  # one at a time
+        self._cs_blocks: list[tuple[np.ndarray, np.ndarray, list[str]]] = []  # many, before them
+        self._cs_flushed = 0  # rows in _cs_blocks
         self.errors: list[tuple[int, str]] = []
         self._ids: pa.DictionaryArray | None = None  # demo_id repeated, sliced for every table
         self._model_table: tuple[list, np.ndarray, pa.Array] | None = None  # names, slots, values
@@ -156,8 +158,9 @@ class DemoColumns:
         self._event_keys.append(self.event_key)
 
     def add_event_block(self, keys: np.ndarray, columns: dict[str, Any]) -> None:
-        """Many events at once: ``columns`` holds ``frame``, ``kind`` and any event
-        fields (arrays or Arrow arrays of len(keys)); ``keys`` order them among all."""
+        """Many events at once: ``columns`` holds ``frame``, ``kind`` and any event fields
+        of len(keys) rows (numeric: arrays or ``eventtable.Nullable``; text:
+        ``eventtable.Coded``); ``keys`` order them among all."""
         if len(keys):
             self._event_blocks.append((np.asarray(keys, np.int64), columns))
 
@@ -167,22 +170,34 @@ class DemoColumns:
         self._cs["frame"].append(frame)
         self._cs["index"].append(index)
         self._cs["value"].append(value)
-        return len(self._cs["frame"]) - 1
+        return self._cs_flushed + len(self._cs["frame"]) - 1
 
-    def set_configstring_rows(self, frames: Sequence[int], indices: Sequence[int],
+    def set_configstring_rows(self, frames: np.ndarray | Sequence[int], indices: np.ndarray | Sequence[int],
                               values: Sequence[str]) -> None:
         """Many configstring values at once, in arrival order (the last one of an index wins)."""
+        frames, indices = np.asarray(frames, np.int64), np.asarray(indices, np.int64)
+        if not len(indices):
+            return
         cs = self.configstrings
-        for index, value in zip(indices, values):
-            cs[index] = value
-        self._cs["frame"].extend(frames)
-        self._cs["index"].extend(indices)
-        self._cs["value"].extend(values)
+        last, at = np.unique(indices[::-1], return_index=True)  # each index's last value
+        for index, k in zip(last.tolist(), (len(indices) - 1 - at).tolist()):
+            cs[index] = values[k]
+        self._flush_cs()
+        self._cs_blocks.append((frames, indices, list(values)))
+        self._cs_flushed += len(indices)
+
+    def _flush_cs(self) -> None:
+        cs = self._cs
+        if cs["frame"]:
+            self._cs_blocks.append((np.asarray(cs["frame"], np.int64), np.asarray(cs["index"], np.int64),
+                                    cs["value"]))
+            self._cs_flushed += len(cs["frame"])
+            self._cs = {"frame": [], "index": [], "value": []}
 
     def set_configstring_frame(self, rows: Sequence[int], frame: int) -> None:
-        """Set the frame from which the values of ``rows`` hold."""
+        """Set the frame from which the values of ``rows`` (rows set one at a time) hold."""
         for row in rows:
-            self._cs["frame"][row] = frame
+            self._cs["frame"][row - self._cs_flushed] = frame
 
     def add_error(self, offset: int, message: str) -> None:
         self.errors.append((offset, message))
@@ -244,7 +259,11 @@ class DemoColumns:
                            ("frags", STAT_FRAGS)):
             cols[name] = stats[:, slot]
         cols["stats"] = pa.FixedSizeListArray.from_arrays(pa.array(stats.reshape(-1)), MAX_STATS)
+        self._patch_frame_columns(cols)
         return table(cols, S.FRAMES)
+
+    def _patch_frame_columns(self, cols: dict[str, Any]) -> None:
+        """Hook: replace frame columns (before the table is built)."""
 
     def entities_table(self, demo_id: str) -> pa.Table:
         frame, number, states, state, fresh = self._entity_columns()
@@ -279,33 +298,18 @@ class DemoColumns:
         """Hook: fix up the entity columns (numpy arrays) in place before the table is built."""
 
     def events_table(self, demo_id: str) -> pa.Table:
-        ev = self._events
-        n = len(ev)
-        cols: dict[str, Any] = {"frame": pa.array([e[0] for e in ev], pa.int32()),
-                                "kind": pa.array([e[1] for e in ev], pa.string())}
-        # the typed fields of all rows in one conversion (absent keys are null)
-        typed = pa.array([e[2] for e in ev], _EVENT_STRUCT)
-        for i, fld in enumerate(_EVENT_STRUCT):
-            cols[fld.name] = typed.field(i)
-        if self._event_blocks:  # blocks: each column concatenated, then rows in stream order
-            parts = [(n, cols)] + [(len(k), block) for k, block in self._event_blocks]
-            keys = [np.asarray(self._event_keys, np.int64)] + [k for k, _ in self._event_blocks]
-            order = pa.array(np.argsort(np.concatenate(keys), kind="stable"))
-            merged = {name: pa.concat_arrays([arrow(part[name], type_) if name in part
-                                              else pa.nulls(k, type_) for k, part in parts])
-                      for name, type_ in fields(S.EVENTS) if name != "demo_id"}
-            # one take of the whole table (a take per column costs ~25 us of calls each)
-            cols = dict(zip(merged, pa.Table.from_pydict(merged).take(order).columns))
-            n = len(order)
-        cols["demo_id"] = self._demo_ids(demo_id, n)
+        cols = events_columns(self._events, self._event_keys, self._event_blocks)
+        cols["demo_id"] = self._demo_ids(demo_id, len(cols["frame"]))
         return table(cols, S.EVENTS)
 
     def configstrings_table(self, demo_id: str) -> pa.Table:
-        cs = self._cs
-        return table({"demo_id": self._demo_ids(demo_id, len(cs["frame"])),
-                       "frame": pa.array(cs["frame"], pa.int32()),
-                       "index": pa.array(cs["index"], pa.int32()),
-                       "value": pa.array(cs["value"], pa.string())}, S.CONFIGSTRINGS)
+        self._flush_cs()
+        blocks = self._cs_blocks or [(np.zeros(0, np.int64), np.zeros(0, np.int64), [])]
+        frame, index, values = (blocks[0] if len(blocks) == 1 else
+                                (np.concatenate([b[0] for b in blocks]), np.concatenate([b[1] for b in blocks]),
+                                 [v for b in blocks for v in b[2]]))
+        return table({"demo_id": self._demo_ids(demo_id, len(frame)), "frame": frame, "index": index,
+                      "value": pa.array(values, pa.string())}, S.CONFIGSTRINGS)
 
     def errors_table(self, demo_id: str, path: str) -> pa.Table:
         return table({"demo_id": pa.array([demo_id] * len(self.errors), pa.string()),
@@ -338,7 +342,7 @@ class DemoColumns:
         self._ids = repeated(demo_id, max(len(self._entity_columns()[0]),
                                                len(self._frame_columns()[0]),
                                                len(self._events) + sum(len(k) for k, _ in self._event_blocks),
-                                               len(self._cs["frame"])))
+                                               self._cs_flushed + len(self._cs["frame"])))
         return {
             "demos": demos,
             "frames": self.frames_table(demo_id),

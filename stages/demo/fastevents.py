@@ -12,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 import pyarrow as pa
 
-from .arrays import masked
 from .bytereader import COORD_SCALE
 from .columns import DemoColumns
+from .eventtable import Coded, Nullable
 from .protocol import CS_SOUNDS, MAX_SOUNDS, TE, Svc
 from .protocol_mvd import Mvd
 
@@ -29,9 +29,11 @@ IS_FAST_OP = np.zeros(512, bool)
 IS_FAST_OP[FAST_OPS] = True
 _KINDS = pa.array(["muzzleflash", "temp_entity", "sound"], pa.string())
 #: texts of muzzle flashes (player, monster), then temp entity names by type (a u8; null
-#: where unknown); a demo's sound names follow them
-_TEXTS = pa.array(["player", "monster"]
-                  + [{int(t): t.name.lower() for t in TE}.get(k) for k in range(256)], pa.string())
+#: where unknown), as codes into ``_TEXT_VALUES``; a demo's sound names follow them
+_TEXT_LIST = ["player", "monster"] + [{int(t): t.name.lower() for t in TE}.get(k) for k in range(256)]
+_TEXT_VALUES = pa.array([t for t in _TEXT_LIST if t is not None], pa.string())
+_TEXT_CODES = np.cumsum([t is not None for t in _TEXT_LIST]) - 1
+_TEXT_CODES[[t is None for t in _TEXT_LIST]] = -1
 _MZ, _MZ2, _TE, _SND = int(Svc.MUZZLEFLASH), int(Svc.MUZZLEFLASH2), int(Svc.TEMP_ENTITY), int(Svc.SOUND)
 
 
@@ -52,10 +54,10 @@ def rows_as_of(key: np.ndarray, index: np.ndarray, h_key: np.ndarray,
 
 
 def values_as_of(key: np.ndarray, index: np.ndarray, h_key: np.ndarray, h_index: np.ndarray,
-                 h_value: list[str | None]) -> pa.Array:
+                 h_value: list[str]) -> Coded:
     """``rows_as_of`` as the values themselves (null where none was set)."""
     rows = rows_as_of(key, index, h_key, h_index)
-    return pa.array(list(h_value) + [None], pa.string()).take(pa.array(rows))
+    return Coded(np.where(rows == len(h_key), -1, rows), pa.array(h_value, pa.string()))
 
 
 def add_side_events(cols: DemoColumns, op: np.ndarray, key: np.ndarray, frame: np.ndarray,
@@ -74,21 +76,22 @@ def add_side_events(cols: DemoColumns, op: np.ndarray, key: np.ndarray, frame: n
     if len(sounds) < len(cs_index):  # only the sound names go into the text table
         cs_key, cs_index = cs_key[sounds], cs_index[sounds]
         cs_value = [cs_value[i] for i in sounds.tolist()]
-    sound_row = np.full(len(op), len(cs_value), np.int64)  # (sound indices are u8 < MAX_SOUNDS)
-    sound_row[snd] = rows_as_of(key[snd], f1[snd] + CS_SOUNDS, cs_key, cs_index)
-    text = np.where(op == _MZ, 0, np.where(op == _MZ2, 1,
-                                           np.where(te, 2 + f0, len(_TEXTS) + sound_row)))
-    texts = pa.concat_arrays([_TEXTS, pa.array(list(cs_value) + [None], pa.string())])
+    sound_row = np.full(len(op), -1, np.int64)  # (sound indices are u8 < MAX_SOUNDS)
+    hit = rows_as_of(key[snd], f1[snd] + CS_SOUNDS, cs_key, cs_index)
+    sound_row[snd] = np.where(hit == len(cs_key), -1, hit + len(_TEXT_VALUES))
+    text = np.where(op == _MZ, 0, np.where(op == _MZ2, 1, np.where(te, _TEXT_CODES[2 + (f0 & 255)],
+                                                                   sound_row)))
     client = np.where(mz, f0, f2) - 1  # the firing player, or the player a sound comes from
     is_client = ((op == _MZ) & (f0 <= maxclients)) | ((op == MVD_SOUND) & (f2 >= 1) & (f2 <= maxclients))
     entity = np.where(mz, f0, np.where(te, f1, f2))
     pos = np.where(te[:, None], fields[:, 2:5], fields[:, 3:6])
     cols.add_event_block(key, {
-        "frame": frame, "kind": _KINDS.take(pa.array(np.where(mz, 0, np.where(te, 1, 2)))),
-        "client": masked(client, ~is_client, pa.int16()), "text": texts.take(pa.array(text)),
-        "level": np.where(mz, f1, f0).astype(np.int16), "index": masked(f1, ~snd, pa.int32()),
-        "entity": masked(entity, entity == NONE, pa.int32()),
-        **{axis: masked(pos[:, k] * COORD_SCALE, mz | (pos[:, k] == NONE), pa.float32())
+        "frame": frame, "kind": Coded(np.where(mz, 0, np.where(te, 1, 2)), _KINDS),
+        "client": Nullable(client, ~is_client),
+        "text": Coded(text, pa.concat_arrays([_TEXT_VALUES, pa.array(cs_value, pa.string())])),
+        "level": np.where(mz, f1, f0), "index": Nullable(f1, ~snd),
+        "entity": Nullable(entity, entity == NONE),
+        **{axis: Nullable(pos[:, k] * COORD_SCALE, mz | (pos[:, k] == NONE))
            for k, axis in enumerate("xyz")}})
 
 

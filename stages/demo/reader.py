@@ -142,7 +142,11 @@ def decode_bytes(raw: bytes, *, path: str = "", max_inflated_bytes: int = DEFAUL
 
 def _as_asked(tables: dict[str, pa.Table], dictionary: bool) -> dict[str, pa.Table]:
     """Dictionary-encoded text columns made plain unless ``dictionary``."""
-    if dictionary:
-        return tables
+    return tables if dictionary else plain(tables)
+
+
+def plain(tables: dict[str, pa.Table]) -> dict[str, pa.Table]:
+    """Each table exactly as ``schemas.ingest`` declares it: text held as a dictionary made
+    plain (the same values; two decoders may hold them in different dictionaries)."""
     return {name: t.cast(TABLES[name]) if t.schema != TABLES[name] else t
             for name, t in tables.items()}

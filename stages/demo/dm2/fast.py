@@ -13,8 +13,8 @@ import numpy as np
 import pyarrow as pa
 
 from ..bytereader import ByteReader, DemoError
-from ..arrays import repeat_string
 from ..columns import DemoColumns
+from ..eventtable import Coded
 from ..fastevents import IS_FAST_OP, add_side_events, nul_strings, rows_as_of, values_as_of
 from ..fastmessages import SIDE_ROW, rows
 from ..messages import DISPATCH_LIST
@@ -26,6 +26,7 @@ from .scan import scan_bytes
 
 _SVC_SPAWNBASELINE = int(Svc.SPAWNBASELINE)
 _SVC_CONFIGSTRING = int(Svc.CONFIGSTRING)
+_PICKUP_KIND = pa.array(["pickup"], pa.string())
 
 
 def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
@@ -74,10 +75,10 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     cs_frame = np.where(before == 0, -1, sf[np.minimum(before, nf - 1)] if nf else -1)
     if nf:
         cs_frame = np.where((before > 0) & (before >= nf), sf[-1] + 1, cs_frame)
-    cols.set_configstring_rows(cs_frame.tolist(), cs_index.tolist(), cs_values)
+    cols.set_configstring_rows(cs_frame, cs_index, cs_values)
     items = (cs_index >= CS_ITEMS) & (cs_index < CS_PLAYERSKINS)
 
-    def item_names(k: np.ndarray, index: np.ndarray) -> pa.Array:
+    def item_names(k: np.ndarray, index: np.ndarray) -> Coded:
         """A pickup in frame k is named by the item's value once k frames were decoded."""
         picked = np.zeros(MAX_CONFIGSTRINGS, bool)
         picked[index] = True
@@ -104,9 +105,8 @@ def _fast_pickups(cols: DemoColumns, st: Dm2State, stat: np.ndarray, valid: np.n
     n = len(hit)
     item = item_names(hit, stat[hit])
     cols.add_event_block(offs[hit], {
-        "frame": sf[hit], "kind": repeat_string("pickup", n),
-        "client": np.full(n, st.playernum, np.int16), "index": stat[hit].astype(np.int32),
-        "item": item, "text": item})
+        "frame": sf[hit], "kind": Coded(np.zeros(n, np.int32), _PICKUP_KIND),
+        "client": np.full(n, st.playernum), "index": stat[hit], "item": item, "text": item})
 
 
 def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarray,

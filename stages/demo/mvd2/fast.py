@@ -19,7 +19,7 @@ from ..protocol_mvd import Mvd
 from .messages import MvdColumns, finish_arrays
 from .reference import MvdDecoder
 from .scan import OK, PAD, SIDE_ROW, scan
-from .wire import FX_ROW
+from .wire import FX_ROW, configstring_list
 
 _SERVERDATA, _CONFIGSTRING = int(Mvd.SERVERDATA), int(Mvd.CONFIGSTRING)
 
@@ -67,17 +67,33 @@ def _side_messages(dec, cols: MvdColumns, buf: bytes, b: np.ndarray, side: np.nd
                 continue
             r = ByteReader(buf, at + 1, end)
             if op == _SERVERDATA:
-                dec.parse_serverdata_header(r, extra)
-                for k, v in enumerate(cols.configstrings):
-                    if v is not None:
-                        key.append(at), index.append(k), value.append(v)
-            else:
-                dec.handler(op)(r, extra)
+                read = _serverdata(dec, r, extra, b, buf)
+                if read is None or read[0] != after:
+                    return None
+                last = dict(zip(*read[1:]))  # the table the serverdata leaves, by index
+                for k in sorted(last):
+                    key.append(at), index.append(k), value.append(last[k])
+                continue
+            dec.handler(op)(r, extra)
             if r.offset != after:
                 return None
     except DemoError:
         return None
     return np.asarray(key, np.int64), np.asarray(index, np.int64), value
+
+
+def _serverdata(dec, r: ByteReader, extra: int, b: np.ndarray, buf: bytes):
+    """``MvdDecoder.parse_serverdata_header`` with the configstrings located by compiled
+    code and decoded at once; -> (offset after them, their indices, their values), or None
+    if they do not read."""
+    dummy, cs_frame = dec.start_serverdata(r, extra)
+    index, start, stop, after = configstring_list(b, r.offset, r.end)
+    if after < 0:
+        return None
+    index, values = index.tolist(), nul_strings(buf, start, stop)
+    dec.set_configstrings(cs_frame, index, values)
+    dec.end_serverdata(dummy, after - 2)
+    return after, index, values
 
 
 def _fx_events(cols: MvdColumns, fx: np.ndarray, maxclients: int, cs_key: np.ndarray,

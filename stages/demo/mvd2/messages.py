@@ -24,7 +24,8 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
+
+from schemas import ingest as S
 
 from ..bytereader import ANGLE16_SCALE, COORD_SCALE, ByteReader, DemoError
 from ..columns import DemoColumns
@@ -168,6 +169,7 @@ NULL_FRAME_COLUMNS = ("velocity_x", "velocity_y", "velocity_z", "pm_flags")
 #: null too when no playerstate ever carried a gun index (q2pro's sv_mvd_nogun, on by
 #: default, leaves gun fields out; the player entity's skin still names the vwep)
 GUN_FRAME_COLUMNS = ("gunindex", "weapon")
+_FRAME_TYPES = {f.name: f.type for f in S.FRAMES}
 
 
 class MvdColumns(DemoColumns):
@@ -190,14 +192,12 @@ class MvdColumns(DemoColumns):
     def n_frames(self) -> int:
         return self.mvd_frames
 
-    def frames_table(self, demo_id: str) -> pa.Table:
-        t = super().frames_table(demo_id)
+    def _patch_frame_columns(self, cols: dict[str, Any]) -> None:
+        n = len(cols["frame"])
         for name in NULL_FRAME_COLUMNS + (() if self.gun_seen else GUN_FRAME_COLUMNS):
-            i = t.schema.get_field_index(name)
-            t = t.set_column(i, t.schema.field(i), pa.nulls(t.num_rows, t.schema.field(i).type))
-        i = t.schema.get_field_index("time_s")  # frame 0 is the first frame of the demo
-        time_s = pc.multiply(t.column("frame").cast(pa.float64()), FRAME_TIME_S)
-        return t.set_column(i, t.schema.field(i), time_s)
+            held = cols[name]  # (a dictionary column stays one: the type the table holds)
+            cols[name] = pa.nulls(n, held.type if isinstance(held, pa.Array) else _FRAME_TYPES[name])
+        cols["time_s"] = cols["frame"] * FRAME_TIME_S  # frame 0 is the first frame of the demo
 
     def _patch_entity_columns(self, cols: dict[str, Any]) -> None:
         """q2pro's ``Com_PlayerToEntityState``: origin, pitch / 3, yaw, roll 0 (in place,

@@ -156,6 +156,19 @@ class MvdDecoder:
 
     def parse_serverdata_header(self, r: ByteReader, extra: int) -> None:
         """Serverdata up to its baseline frame: versions, game dir, dummy, configstrings."""
+        dummy, cs_frame = self.start_serverdata(r, extra)
+        while True:
+            at = r.offset
+            index = r.u16()
+            if index == MAX_CONFIGSTRINGS:
+                break
+            check_range(index, MAX_CONFIGSTRINGS, "configstring index", at)
+            self.set_configstring(cs_frame, index, r.string())
+        self.end_serverdata(dummy, at)
+
+    def start_serverdata(self, r: ByteReader, extra: int) -> tuple[int, int]:
+        """The serverdata's fields before its configstrings; the stream starts over.
+        -> (dummy client, the frame its configstrings hold from)."""
         at = r.offset
         protocol = r.i32()
         if protocol != PROTOCOL_VERSION_MVD:
@@ -176,14 +189,10 @@ class MvdDecoder:
         self.names.clear()
         self.cols.meta.update(format="mvd2", protocol=protocol, game_dir=game_dir, playernum=-1,
                               mvd_version=version, mvd_flags=flags)
-        cs_frame = self.frame_count if self.frame_count else -1
-        while True:
-            at = r.offset
-            index = r.u16()
-            if index == MAX_CONFIGSTRINGS:
-                break
-            check_range(index, MAX_CONFIGSTRINGS, "configstring index", at)
-            self.set_configstring(cs_frame, index, r.string())
+        return dummy, self.frame_count if self.frame_count else -1
+
+    def end_serverdata(self, dummy: int, at: int) -> None:
+        """maxclients and the dummy client, once the configstrings are in."""
         maxclients = atoi(self.cols.configstrings[CS_MAXCLIENTS])
         if not 1 <= maxclients <= MAX_CLIENTS:
             raise DemoError(f"invalid maxclients {maxclients}", at)
@@ -191,14 +200,24 @@ class MvdDecoder:
             check_range(dummy, maxclients, "MVD dummy client", at)
         self.maxclients, self.dummy = maxclients, dummy
 
+    def set_configstrings(self, frame: int, indices: list[int], values: list[str]) -> None:
+        """Many configstring values at once, in arrival order."""
+        self.cols.set_configstring_rows([frame] * len(indices), indices, values)
+        for index, value in zip(indices, values):
+            if CS_PLAYERSKINS <= index < CS_PLAYERSKINS + MAX_CLIENTS:
+                self._set_name(index, value)
+
     def set_configstring(self, frame: int, index: int, value: str) -> None:
         self.cols.set_configstring(frame, index, value)
         if CS_PLAYERSKINS <= index < CS_PLAYERSKINS + MAX_CLIENTS:
-            name = value.split("\\", 1)[0]
-            if name:
-                self.names[index - CS_PLAYERSKINS] = name
-            else:
-                self.names.pop(index - CS_PLAYERSKINS, None)
+            self._set_name(index, value)
+
+    def _set_name(self, index: int, value: str) -> None:
+        name = value.split("\\", 1)[0]
+        if name:
+            self.names[index - CS_PLAYERSKINS] = name
+        else:
+            self.names.pop(index - CS_PLAYERSKINS, None)
 
     def _parse_configstring(self, r: ByteReader, extra: int) -> None:
         """u16 index, string; holds from the frame of its block (reliable data come first)."""

@@ -83,6 +83,39 @@ def packet_playerstate(b, o, bits, s, r):
 
 
 @njit(cache=True)
+def configstring_list(b, o, end):
+    """A serverdata's configstrings at ``o`` (u16 index, string; MAX_CONFIGSTRINGS ends
+    them) -> (indices, string starts, offsets after each NUL, offset after the list), the
+    offset -1 if the list does not read to its end before ``end``."""
+    cap = 256
+    index, start, stop = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.int64)
+    n = 0
+    while True:
+        if o + 2 > end:
+            return index[:0], start[:0], stop[:0], -1
+        k = u16(b, o)
+        o += 2
+        if k == MAX_CONFIGSTRINGS:
+            return index[:n], start[:n], stop[:n], o
+        s = o
+        o = string_end(b, o, end)
+        if k > MAX_CONFIGSTRINGS or o < 0:
+            return index[:0], start[:0], stop[:0], -1
+        if n == cap:
+            cap *= 2
+            index, start, stop = grow_to(index, cap), grow_to(start, cap), grow_to(stop, cap)
+        index[n], start[n], stop[n] = k, s, o
+        n += 1
+
+
+@njit(cache=True)
+def grow_to(a, n):
+    out = np.empty(n, a.dtype)
+    out[:len(a)] = a
+    return out
+
+
+@njit(cache=True)
 def serverdata(b, o, end, extra):
     """-> (offset of the baseline frame, maxclients, dummy), or (-1, 0, 0) if not readable
     here (the Python path then reads it and names what is wrong)."""

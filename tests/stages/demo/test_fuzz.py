@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from pipeline.schema import conform
 from schemas.ingest import TABLES
 from stages.demo import dm2
-from stages.demo.reader import decode_bytes
+from stages.demo.reader import decode_bytes, plain
 
 CORPUS = Path(__file__).resolve().parents[3] / ".." / "shared" / "corpus"
 SMALL = CORPUS / "libq2-test.dm2"
@@ -33,7 +33,7 @@ def _same_both_paths(data: bytes) -> None:
     fast = dm2.decode_dm2_fast(data)
     if fast is None:
         return
-    a, b = fast.to_tables("id", "p"), dm2.decode_dm2_python(data).to_tables("id", "p")
+    a, b = plain(fast.to_tables("id", "p")), plain(dm2.decode_dm2_python(data).to_tables("id", "p"))
     for name in a:
         assert a[name].equals(b[name]), name
 

@@ -11,7 +11,7 @@ import pytest
 
 from stages.demo import dm2
 from stages.demo.protocol import Svc
-from stages.demo.reader import decode_bytes, read_demo
+from stages.demo.reader import decode_bytes, plain, read_demo
 
 pytestmark = pytest.mark.corpus
 
@@ -175,7 +175,7 @@ def test_compiled_path_equals_python_path(demo):
     buf = path.read_bytes()
     fast = dm2.decode_dm2_fast(buf)
     assert fast is not None  # a well-formed file never falls back
-    a, b = fast.to_tables("id", "p"), dm2.decode_dm2_python(buf).to_tables("id", "p")
+    a, b = plain(fast.to_tables("id", "p")), plain(dm2.decode_dm2_python(buf).to_tables("id", "p"))
     for name in a:
         assert a[name].equals(b[name]), name
 
@@ -196,7 +196,7 @@ def test_compiled_path_reads_maxclients_as_it_stood(corpus_dir: Path):
     edited = buf[:end] + struct.pack("<i", len(msg)) + msg + buf[end:]
     fast, ref = dm2.decode_dm2_fast(edited), dm2.decode_dm2_python(edited)
     assert fast is not None
-    a, b = fast.to_tables("id", "p")["events"], ref.to_tables("id", "p")["events"]
+    a, b = plain(fast.to_tables("id", "p"))["events"], plain(ref.to_tables("id", "p"))["events"]
     assert a.equals(b)
     flashes = pl.from_arrow(b).filter(pl.col("kind") == "muzzleflash")
     assert flashes["client"].null_count() < flashes.height  # players' flashes kept their client

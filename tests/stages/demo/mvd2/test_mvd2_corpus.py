@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 
 from stages.demo.protocol_mvd import PM_NORMAL
 from stages.demo.protocol import CS_PLAYERSKINS
-from stages.demo.reader import decode_bytes, read_demo
+from stages.demo.reader import decode_bytes, plain, read_demo
 
 pytestmark = pytest.mark.corpus
 
@@ -250,7 +250,7 @@ def test_compiled_path_equals_python_path(raw: bytes) -> None:
     assert decode_fast is not None
     fast, slow = decode_mvd2(raw, fast=True), decode_mvd2(raw, fast=False)
     assert type(fast).__name__ == "MvdColumns" and fast.meta == slow.meta
-    a, b = fast.to_tables("id", "p"), slow.to_tables("id", "p")
+    a, b = plain(fast.to_tables("id", "p")), plain(slow.to_tables("id", "p"))
     for name in a:
         assert a[name].equals(b[name]), name
 

@@ -13,7 +13,7 @@ import pytest
 
 from stages.demo.protocol_mvd import PPS
 from stages.demo.protocol import CS_ITEMS, CS_MAXCLIENTS, CS_MODELS, CS_PLAYERSKINS, U
-from stages.demo.reader import decode_bytes
+from stages.demo.reader import decode_bytes, plain
 
 RAIL_TRAIL = 3  # TE_RAILTRAIL: pos start, pos end
 
@@ -176,8 +176,8 @@ def test_unknown_payload_op_ends_only_that_payload() -> None:
 def test_both_paths_agree_on_the_synthetic_demo(fast: bool) -> None:
     from stages.demo.mvd2 import decode_mvd2
 
-    a = decode_mvd2(demo(), fast=fast).to_tables("id", "p")
-    b = decode_mvd2(demo(), fast=False).to_tables("id", "p")
+    a = plain(decode_mvd2(demo(), fast=fast).to_tables("id", "p"))
+    b = plain(decode_mvd2(demo(), fast=False).to_tables("id", "p"))
     for name in a:
         assert a[name].equals(b[name]), name
 
