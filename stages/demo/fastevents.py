@@ -15,7 +15,8 @@ import pyarrow as pa
 from .bytereader import COORD_SCALE
 from .columns import DemoColumns
 from .eventtable import Coded, Nullable
-from .protocol import CS_SOUNDS, MAX_SOUNDS, TE, Svc
+from .messages import parse_obituary
+from .protocol import CS_PLAYERSKINS, CS_SOUNDS, MAX_CLIENTS, MAX_SOUNDS, PRINT_MEDIUM, TE, Svc
 from .protocol_mvd import Mvd
 
 #: "no value" in a decoded field (the scans' ``NONE``)
@@ -35,6 +36,16 @@ _TEXT_VALUES = pa.array([t for t in _TEXT_LIST if t is not None], pa.string())
 _TEXT_CODES = np.cumsum([t is not None for t in _TEXT_LIST]) - 1
 _TEXT_CODES[[t is None for t in _TEXT_LIST]] = -1
 _MZ, _MZ2, _TE, _SND = int(Svc.MUZZLEFLASH), int(Svc.MUZZLEFLASH2), int(Svc.TEMP_ENTITY), int(Svc.SOUND)
+#: the text messages a scan decodes (``mvd2.wire.TEXT_OPS``) and the kind of event each makes
+_TEXT_KIND = {int(Svc.PRINT): "print", int(Svc.LAYOUT): "layout", int(Svc.STUFFTEXT): "stufftext",
+              int(Svc.CENTERPRINT): "centerprint", int(Svc.CONFIGSTRING): "configstring"}
+IS_TEXT_OP = np.zeros(512, bool)
+IS_TEXT_OP[list(_TEXT_KIND)] = True
+_TEXT_KINDS = pa.array(list(_TEXT_KIND.values()) + ["obituary"], pa.string())
+_TEXT_KIND_CODE = np.full(512, -1, np.int64)
+_TEXT_KIND_CODE[list(_TEXT_KIND)] = np.arange(len(_TEXT_KIND))
+_OBITUARY = len(_TEXT_KIND)
+_PRINT, _CONFIGSTRING = int(Svc.PRINT), int(Svc.CONFIGSTRING)
 
 
 def rows_as_of(key: np.ndarray, index: np.ndarray, h_key: np.ndarray,
@@ -93,6 +104,59 @@ def add_side_events(cols: DemoColumns, op: np.ndarray, key: np.ndarray, frame: n
         "entity": Nullable(entity, entity == NONE),
         **{axis: Nullable(pos[:, k] * COORD_SCALE, mz | (pos[:, k] == NONE))
            for k, axis in enumerate("xyz")}})
+
+
+def add_text_events(cols: DemoColumns, buf: bytes, op: np.ndarray, key: np.ndarray,
+                    frame: np.ndarray, client: np.ndarray, fields: np.ndarray,
+                    configstrings: tuple) -> None:
+    """The events of decoded text messages (prints, layouts, stufftexts, centerprints,
+    private configstrings), as ``messages.parse_*`` make them, in one block: ``client`` is
+    the unicast's (-1: none), ``fields`` (level or index, string offset, offset after its
+    NUL). A death message also gives an obituary, told by the player names of that moment
+    (``configstrings``: (stream positions, indices, values) of those set)."""
+    if not len(op):
+        return
+    f0 = fields[:, 0]
+    text = nul_strings(buf, fields[:, 1], fields[:, 2])
+    texts = pa.array(text, pa.string())
+    is_print = op == _PRINT
+    cols.add_event_block(key, {
+        "frame": frame, "kind": Coded(_TEXT_KIND_CODE[op], _TEXT_KINDS),
+        "client": Nullable(client, client < 0), "text": Coded(np.arange(len(op)), texts),
+        "level": Nullable(f0, ~is_print), "index": Nullable(f0, op != _CONFIGSTRING)})
+    deaths = np.flatnonzero(is_print & (f0 == PRINT_MEDIUM))
+    obits = [(i, o) for i, o in zip(deaths.tolist(), _obituaries(key[deaths], [text[i] for i in deaths.tolist()],
+                                                                   *configstrings)) if o is not None]
+    if obits:
+        rows = np.array([i for i, _ in obits])
+        attacker, target = (np.array([o[k] for _, o in obits]) for k in (0, 1))
+        means = pa.array([o[2] for _, o in obits], pa.string())
+        cols.add_event_block(key[rows], {
+            "frame": frame[rows], "kind": Coded(np.full(len(rows), _OBITUARY), _TEXT_KINDS),
+            "client": attacker, "text": Coded(rows, texts), "level": f0[rows], "attacker": attacker,
+            "target": target, "means": Coded(np.arange(len(rows)), means)})
+
+
+def _obituaries(keys: np.ndarray, texts: list[str], cs_key: np.ndarray, cs_index: np.ndarray,
+                cs_value: list[str]) -> list[tuple[int, int, str] | None]:
+    """``messages.parse_obituary`` of each text at its stream position (ascending), with the
+    names the player skins set before it gave."""
+    skins = np.flatnonzero((cs_index >= CS_PLAYERSKINS) & (cs_index < CS_PLAYERSKINS + MAX_CLIENTS))
+    history = sorted(zip(cs_key[skins].tolist(), skins.tolist()))  # (stable: arrival order)
+    names: dict[int, str] = {}
+    out, h = [], 0
+    for k, text in zip(keys.tolist(), texts):
+        while h < len(history) and history[h][0] < k:
+            row = history[h][1]
+            name = cs_value[row].split("\\", 1)[0]
+            client = int(cs_index[row]) - CS_PLAYERSKINS
+            if name:
+                names[client] = name
+            else:
+                names.pop(client, None)
+            h += 1
+        out.append(parse_obituary(text, names))
+    return out
 
 
 def nul_strings(buf: bytes, starts: np.ndarray, ends: np.ndarray) -> list[str]:

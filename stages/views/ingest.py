@@ -94,12 +94,13 @@ def _log_entities(rec: R.Recording, base: str, ents: pl.DataFrame, times: pl.Dat
     stride = max(1, int(np.ceil(len(ents) / max_points)))
     keep_frames = frame_list[::stride]
     ents = ents.filter(pl.col("frame").is_in(keep_frames)).sort(["frame", "number"])
+    t = times.filter(pl.col("frame").is_in(keep_frames))["time_s"].to_numpy()
+    by_cls = _by(ents, "cls")
     for cls, color in ENTITY_COLORS.items():
-        sub = ents.filter(pl.col("cls") == cls)
+        sub = by_cls.get(cls, ents.clear())
         # every kept frame gets a batch, empty ones too: an entity gone stays gone
         idx = np.searchsorted(keep_frames, sub["frame"].to_numpy())
         lengths = np.bincount(idx, minlength=len(keep_frames))
-        t = times.filter(pl.col("frame").is_in(keep_frames))["time_s"].to_numpy()
         pos = sub.select(["origin_x", "origin_y", "origin_z"]).to_numpy()
         rec.points(f"{base}/entities/{cls}", pos, frames=keep_frames, times=t, lengths=lengths,
                    colors=np.tile(np.array(color, np.uint8), (len(pos), 1)),
@@ -148,20 +149,19 @@ def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
     events = ctx.scan("ingest", "events").filter(shown).collect()
     maps: dict[str, list[np.ndarray]] = {}
     ent_budget = max_entity_points // max(len(ids), 1)
+    by_demo = [_by(t, "demo_id") for t in (frames, ents, events)]  # (one pass each, not one a demo)
     for i, (demo_id, map_name) in enumerate(demos.select(["demo_id", "map"]).iter_rows()):
         demo = R.short_id(demo_id)
-        mine = frames.filter(pl.col("demo_id") == demo_id)
+        mine, demo_ents, demo_events = (part.get(demo_id, t.clear()) for part, t in zip(by_demo, (frames, ents, events)))
         times = mine.group_by("frame").agg(pl.col("time_s").min()).sort("frame")
-        clients = mine["client"].unique().sort().to_list()
-        colors = R.palette(np.arange(len(clients)) + 7 * i)
-        for c, client in enumerate(clients):
-            df = mine.filter(pl.col("client") == client)
+        by_client = _by(mine, "client")
+        colors = R.palette(np.arange(len(by_client)) + 7 * i)
+        for c, client in enumerate(sorted(by_client)):
             base = path("world", map_name, demo, f"c{client}")
             maps.setdefault(map_name, []).append(
-                _log_player(rec, base, demo, client, df, colors[c], stride))
-        _log_entities(rec, path("world", map_name, demo),
-                      ents.filter(pl.col("demo_id") == demo_id), times, ent_budget)
-        _log_events(rec, demo, events.filter(pl.col("demo_id") == demo_id), times)
+                _log_player(rec, base, demo, client, by_client[client], colors[c], stride))
+        _log_entities(rec, path("world", map_name, demo), demo_ents, times, ent_budget)
+        _log_events(rec, demo, demo_events, times)
     for m in maps:
         world_mesh(ctx, rec, m)
     # the map with most recorded trajectories gets the first tab
@@ -169,6 +169,11 @@ def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
     t_end = frames["time_s"].max() if len(frames) else None
     rec.set_blueprint(blueprint({m: np.concatenate(maps[m]) for m in order},
                                 span_s=(0.0, float(t_end)) if t_end else None))
+
+
+def _by(df: pl.DataFrame, key: str) -> dict:
+    """The rows of ``df`` by their value of ``key`` (in order of appearance)."""
+    return {k[0]: part for k, part in df.partition_by(key, as_dict=True, maintain_order=True).items()}
 
 
 def blueprint(map_positions: dict[str, np.ndarray], span_s: tuple[float, float] | None = None):

@@ -15,7 +15,8 @@ import pyarrow as pa
 from ..bytereader import ByteReader, DemoError
 from ..columns import DemoColumns
 from ..eventtable import Coded
-from ..fastevents import IS_FAST_OP, add_side_events, nul_strings, rows_as_of, values_as_of
+from ..fastevents import (IS_FAST_OP, IS_TEXT_OP, NONE, add_side_events, add_text_events, nul_strings,
+                          rows_as_of, values_as_of)
 from ..fastmessages import SIDE_ROW, rows
 from ..messages import DISPATCH_LIST
 from ..protocol import (CS_ITEMS, CS_MAXCLIENTS, CS_PLAYERSKINS, MAX_CLIENTS, MAX_CONFIGSTRINGS,
@@ -25,7 +26,7 @@ from .scan import ERR as FAST_ERR
 from .scan import scan_bytes
 
 _SVC_SPAWNBASELINE = int(Svc.SPAWNBASELINE)
-_SVC_CONFIGSTRING = int(Svc.CONFIGSTRING)
+_SVC_CONFIGSTRING, _SVC_PRINT = int(Svc.CONFIGSTRING), int(Svc.PRINT)
 _PICKUP_KIND = pa.array(["pickup"], pa.string())
 
 
@@ -50,7 +51,8 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     skins = (cs_index >= CS_PLAYERSKINS) & (cs_index < CS_PLAYERSKINS + MAX_CLIENTS)
     # in the loop: the messages the Python parsers read, and player names in arrival order
     # (an obituary is told by the names of that moment)
-    loop = ~IS_FAST_OP[side["op"]]
+    text = IS_TEXT_OP[side["op"]] & (side["op"] != _SVC_CONFIGSTRING)  # prints, layouts ...
+    loop = ~IS_FAST_OP[side["op"]] & ~text
     loop[np.flatnonzero(side["op"] == _SVC_CONFIGSTRING)[~skins]] = False
     skin_name = {start: cs_values[i].split("\\", 1)[0]
                  for i, start in zip(np.flatnonzero(skins).tolist(), cs["start"][skins].tolist())}
@@ -88,6 +90,7 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
 
     _fast_pickups(cols, st, r.playerstate[:, _PICKUP], r.valid, sf, r.frame_offset, item_names)
     _fast_events(cols, st, side, sf, cs, cs_values)
+    _text_events(cols, st, buf, side[text], sf, cs, cs_values)
     cols.add_frame_arrays(np.full(nf, st.playernum, np.int64), np.ones(nf, bool), sf, r.valid,
                           r.playerstate)
     cols.add_entity_arrays(r.entity_frame, r.entity_number, r.states, r.entity_state, r.entity_fresh)
@@ -107,6 +110,19 @@ def _fast_pickups(cols: DemoColumns, st: Dm2State, stat: np.ndarray, valid: np.n
     cols.add_event_block(offs[hit], {
         "frame": sf[hit], "kind": Coded(np.zeros(n, np.int32), _PICKUP_KIND),
         "client": np.full(n, st.playernum), "index": stat[hit], "item": item, "text": item})
+
+
+def _text_events(cols: DemoColumns, st: Dm2State, buf: bytes, texts: np.ndarray, sf: np.ndarray,
+                 cs: np.ndarray, cs_values: list[str]) -> None:
+    """Prints, layouts, stufftexts and centerprints (``texts``: their side rows) as the
+    events ``messages.parse_*`` make, at once (obituaries told by the names of the time)."""
+    op, start, before = texts["op"], texts["start"], texts["before"]
+    is_print = op == _SVC_PRINT
+    level = np.where(is_print, np.frombuffer(buf, np.uint8)[np.minimum(start + 1, len(buf) - 1)], NONE)
+    fields = np.stack([level, start + 1 + is_print, texts["after"]], axis=1)
+    frame = np.where(before > 0, sf[np.maximum(before - 1, 0)] if len(sf) else -1, -1)
+    add_text_events(cols, buf, op, start, frame, np.full(len(op), st.playernum), fields,
+                    (cs["start"], cs["fields"][:, 0], cs_values))
 
 
 def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarray,

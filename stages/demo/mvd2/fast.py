@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..bytereader import ByteReader, DemoError
-from ..fastevents import add_side_events, nul_strings
+from ..fastevents import IS_TEXT_OP, add_side_events, add_text_events, nul_strings
 from ..fastmessages import rows
 from ..protocol_mvd import Mvd
 from .messages import MvdColumns, finish_arrays
@@ -38,7 +38,7 @@ def decode_fast(buf: bytes) -> MvdColumns | None:
     if history is None:
         return None
     cols.mvd_frames = r.n_frames
-    _fx_events(cols, rows(r.fx, FX_ROW), dec.maxclients, *history)
+    _fx_events(cols, rows(r.fx, FX_ROW), dec.maxclients, buf, *history)
     cols.event_key = len(buf)  # pickups follow every message (as in the Python path)
     finish_arrays(cols, r.player_frame, r.player_client, r.player_state, r.entity_frame,
                   r.entity_number, r.states, entities=(r.pose_row, r.pose),
@@ -96,11 +96,16 @@ def _serverdata(dec, r: ByteReader, extra: int, b: np.ndarray, buf: bytes):
     return after, index, values
 
 
-def _fx_events(cols: MvdColumns, fx: np.ndarray, maxclients: int, cs_key: np.ndarray,
+def _fx_events(cols: MvdColumns, fx: np.ndarray, maxclients: int, buf: bytes, cs_key: np.ndarray,
                cs_index: np.ndarray, cs_value: list[str | None]) -> None:
     """Event blocks of the scan-decoded rows; a message's frame is that of its block
     (``MvdDecoder._event_frame``)."""
     before = fx["before"]
     frame = np.where(before > fx["block_before"], before - 1, before)
-    add_side_events(cols, fx["op"], fx["start"], frame, fx["fields"], maxclients,
-                    (cs_key, cs_index, cs_value))
+    text = IS_TEXT_OP[fx["op"]]
+    history = (cs_key, cs_index, cs_value)
+    effects = ~text
+    add_side_events(cols, fx["op"][effects], fx["start"][effects], frame[effects],
+                    fx["fields"][effects], maxclients, history)
+    add_text_events(cols, buf, fx["op"][text], fx["start"][text], frame[text], fx["client"][text],
+                    fx["fields"][text], history)

@@ -29,11 +29,11 @@ from .. import jitcache  # noqa: F401  (first: drops compiled code older than it
 from ..delta import ENTITY_FIELDS, PLAYER_FIELDS
 from ..fastevents import MVD_SOUND
 from ..fastwire import _U_REMOVE, borrow, delta_entity, entity_bits, grow, grow_rows, u8, u16
-from ..protocol import MAX_CLIENTS, MAX_EDICTS
+from ..protocol import MAX_CLIENTS, MAX_EDICTS, Svc
 from ..protocol_mvd import MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, PM_NORMAL, PPS, Mvd
 from .messages import _POSE, _PPS_WEAPONINDEX
 from .wire import (FX_FIELDS, FX_WIDTH, fast_payload, packet_playerstate, payload_start, serverdata,
-                   skip, sound_fields)
+                   skip, sound_fields, text_fields)
 
 NE, NP = len(ENTITY_FIELDS), len(PLAYER_FIELDS)
 _PPS_REMOVE = int(PPS.REMOVE)
@@ -46,6 +46,8 @@ SIDE_ROW = np.dtype([("op", np.int64), ("extra", np.int64), ("start", np.int64),
                      ("before", np.int64), ("block_before", np.int64), ("after", np.int64)])
 SIDE_WIDTH = SIDE_ROW.itemsize // 8
 _SERVERDATA, _FRAME, _SOUND = int(Mvd.SERVERDATA), int(Mvd.FRAME), int(Mvd.SOUND)
+_PRINT, _UNICAST, _UNICAST_R = int(Mvd.PRINT), int(Mvd.UNICAST), int(Mvd.UNICAST_R)
+_SVC_PRINT = int(Svc.PRINT)
 
 
 #: what ``scan`` returns: per player row (frame, client, state); per entity row (frame,
@@ -172,15 +174,22 @@ def messages(b, size, pos, ps, ps_inuse, ent, ent_inuse, ent_state, ent_delta, p
             if nxt < 0 or nxt > end:
                 break
             if op == _SOUND:
-                fx[nx, 0], fx[nx, 1], fx[nx, 2], fx[nx, 3], fx[nx, 4] = MVD_SOUND, o, block_nf, nf, 0
+                fx[nx, 0], fx[nx, 1], fx[nx, 2], fx[nx, 3], fx[nx, 4] = MVD_SOUND, o, block_nf, nf, -1
                 sound_fields(b, o + 1, fx[nx, FX_FIELDS:], ps, ps_inuse, ent, ent_inuse,
                               maxclients, dummy)
                 nx += 1
                 o = nxt
                 continue
+            if op == _PRINT:  # a print to everyone: the svc print's row
+                fx[nx, 0], fx[nx, 1], fx[nx, 2], fx[nx, 3], fx[nx, 4] = _SVC_PRINT, o, block_nf, nf, -1
+                text_fields(b, _SVC_PRINT, o + 1, nxt, fx[nx, FX_FIELDS:])
+                nx += 1
+                o = nxt
+                continue
             start = payload_start(op, o + 1)
             if start >= 0:
-                n_fx = fast_payload(b, start, nxt, fx, nx, block_nf, nf)
+                unicast = op == _UNICAST or op == _UNICAST_R
+                n_fx = fast_payload(b, start, nxt, fx, nx, block_nf, nf, u8(b, o + 2) if unicast else -1)
                 if n_fx >= 0:
                     nx = n_fx
                     o = nxt

@@ -24,12 +24,14 @@ from .messages import (_PPS_BLEND, _PPS_FOV, _PPS_GUNANGLES, _PPS_GUNOFFSET, _PP
                        _PPS_VIEWANGLE2, _PPS_VIEWANGLES, _PPS_VIEWOFFSET, _PPS_WEAPONFRAME,
                        _PPS_WEAPONINDEX)
 
-#: a sound, muzzle flash or temp entity the scan decodes: op (the svc op, or
-#: fastevents.MVD_SOUND), offset, frames before its block, frames before it, then the six
-#: fields of fastmessages.side_fields; int64 rows written by position, read by name
-#: through ``fastmessages.rows``
+#: a message the scan decodes: op (the svc op, or fastevents.MVD_SOUND), offset, frames
+#: before its block, frames before it, the client of its unicast (-1: none), then six
+#: fields: those of fastmessages.side_fields for a sound, muzzle flash or temp entity;
+#: for a text message (``TEXT_OPS``) its level or configstring index (NONE: neither), its
+#: string's offset and the offset after its NUL. int64 rows written by position, read by
+#: name through ``fastmessages.rows``
 FX_ROW = np.dtype([("op", np.int64), ("start", np.int64), ("block_before", np.int64),
-                   ("before", np.int64), ("unused", np.int64), ("fields", np.int64, (6,))])
+                   ("before", np.int64), ("client", np.int64), ("fields", np.int64, (6,))])
 FX_WIDTH, FX_FIELDS = FX_ROW.itemsize // 8, 5
 
 # MVD ops and flag bits as plain ints (numba folds globals into the compiled code)
@@ -41,6 +43,10 @@ _SOUND, _PRINT = int(Mvd.SOUND), int(Mvd.PRINT)
 _SND_VOLUME, _SND_ATTN, _SND_OFFSET = int(SND.VOLUME), int(SND.ATTENUATION), int(SND.OFFSET)
 _SVC_MUZZLEFLASH, _SVC_MUZZLEFLASH2 = int(Svc.MUZZLEFLASH), int(Svc.MUZZLEFLASH2)
 _SVC_TEMP_ENTITY, _SVC_SOUND, _SVC_NOP = int(Svc.TEMP_ENTITY), int(Svc.SOUND), int(Svc.NOP)
+_SVC_PRINT, _SVC_LAYOUT, _SVC_STUFFTEXT = int(Svc.PRINT), int(Svc.LAYOUT), int(Svc.STUFFTEXT)
+_SVC_CENTERPRINT, _SVC_CONFIGSTRING = int(Svc.CENTERPRINT), int(Svc.CONFIGSTRING)
+#: the svc messages of a payload decoded as text rows (the events ``messages.parse_*`` make)
+TEXT_OPS = (_SVC_PRINT, _SVC_LAYOUT, _SVC_STUFFTEXT, _SVC_CENTERPRINT, _SVC_CONFIGSTRING)
 
 
 @njit(cache=True)
@@ -205,24 +211,42 @@ def sound_entity_at(b, o):
 
 
 @njit(cache=True)
-def fast_payload(b, o, end, fx, n, block_before, before):
-    """Decode a payload ``b[o:end]`` made only of muzzle flashes, temp entities, sounds and
-    nops into ``fx`` rows from ``n``; -> the new row count, or -1 if it holds anything
-    else (the Python handlers then read it whole)."""
+def fast_payload(b, o, end, fx, n, block_before, before, client):
+    """Decode a payload ``b[o:end]`` (of a unicast to ``client``, or -1) made only of muzzle
+    flashes, temp entities, sounds, text messages and nops into ``fx`` rows from ``n``;
+    -> the new row count, or -1 if it holds anything else (the Python handlers then read
+    it whole)."""
     while o < end:
         op = u8(b, o)
-        if not (op == _SVC_MUZZLEFLASH or op == _SVC_MUZZLEFLASH2 or op == _SVC_TEMP_ENTITY
+        text = (op == _SVC_PRINT or op == _SVC_LAYOUT or op == _SVC_STUFFTEXT
+                or op == _SVC_CENTERPRINT or op == _SVC_CONFIGSTRING)
+        if not (text or op == _SVC_MUZZLEFLASH or op == _SVC_MUZZLEFLASH2 or op == _SVC_TEMP_ENTITY
                 or op == _SVC_SOUND or op == _SVC_NOP):
             return -1
         nxt = skip_message(b, op, o + 1, end)
         if nxt < 0 or nxt > end:
             return -1
         if op != _SVC_NOP:
-            fx[n, 0], fx[n, 1], fx[n, 2], fx[n, 3], fx[n, 4] = op, o, block_before, before, 0
-            side_fields(b, op, o + 1, fx[n, FX_FIELDS:])
+            fx[n, 0], fx[n, 1], fx[n, 2], fx[n, 3], fx[n, 4] = op, o, block_before, before, client
+            if text:
+                text_fields(b, op, o + 1, nxt, fx[n, FX_FIELDS:])
+            else:
+                side_fields(b, op, o + 1, fx[n, FX_FIELDS:])
             n += 1
         o = nxt
     return n
+
+
+@njit(cache=True)
+def text_fields(b, op, o, after, f):
+    """A text message's fields (body at ``o``, the message ending at ``after``) into ``f``:
+    level (print) or index (configstring), string offset, offset after its NUL."""
+    f[:] = NONE
+    if op == _SVC_PRINT:
+        f[0], o = u8(b, o), o + 1
+    elif op == _SVC_CONFIGSTRING:
+        f[0], o = u16(b, o), o + 2
+    f[1], f[2] = o, after
 
 
 @njit(cache=True)
