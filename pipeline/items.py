@@ -6,10 +6,11 @@ it finished, and a renamed or duplicated file maps to the same key.
 
 Each table of an item is written once. One of at least ``LINK_ROWS`` rows is a
 parquet file that the stage's version takes as one of its parts by a hard link
-(``parts.PartWriter.add_file``): never decoded or encoded again. A smaller one is an
-Arrow IPC file (a write costs a tenth of a small parquet file's), and the version
-gathers consecutive small ones into large parquet parts, which is what later stages
-read fastest.
+(``parts.PartWriter.add_file``): never decoded or encoded again. The smaller ones are
+Arrow IPC streams, one after another in one file (``item.json`` says where each is: a
+file a table cost more to write and to open than the table itself, for a small demo),
+and the version gathers consecutive small ones into large parquet parts, which is what
+later stages read fastest.
 """
 
 from __future__ import annotations
@@ -27,16 +28,15 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from .errors import PipelineError
 from .keys import file_sha256
-from .layout import ITEM_PART_FILE, ITEM_TABLE_FILE
+from .layout import ITEM_PART_FILE, ITEM_TABLES_FILE
 from .parts import PartWriter, conform_held, parquet_bytes, write_options  # noqa: F401 (runner)
 from .stage import Item, Stage
 
 ITEM_META = "item.json"
-ITEM_FORMAT = 2  # 2: big tables as parquet parts, small ones as IPC (1: IPC only)
+ITEM_FORMAT = 3  # 3: the small tables in one file; 2: an IPC file each; 1: IPC only
 IPC_OPTS = pa.ipc.IpcWriteOptions(compression=None)  # lz4 costs ~0.5 ms a table, 10x the write
 LINK_ROWS = 16_384  # an item table of this many rows is a parquet part of its own
 
@@ -133,20 +133,27 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
     tables = stage.run_item(item, params)
     tmp = Path(tmp_root) / f"item-{uuid.uuid4().hex}"
     tmp.mkdir(parents=True)
-    files, rows = {}, {}
+    files, rows, streams, at = {}, {}, {}, 0
+    small: list[pa.Buffer] = []
     for name, schema in stage.outputs.items():
         if name not in tables:
             raise ValueError(f"stage {stage.name}: item {item.path} returned no table {name!r}")
         table = conform_held(tables[name], schema, f"{stage.name}.{name}")
+        rows[name] = table.num_rows
         if table.num_rows >= LINK_ROWS:
             fname, data = ITEM_PART_FILE.format(table=name), parquet_bytes(table, schema)
+            (tmp / fname).write_bytes(data)  # hashed in memory, not read back from disk
+            files[fname] = hashlib.sha256(data).hexdigest()
         else:
-            fname, data = ITEM_TABLE_FILE.format(table=name), _ipc_bytes(table)
-        (tmp / fname).write_bytes(data)  # hashed in memory, not read back from disk
-        files[fname] = hashlib.sha256(data).hexdigest()
-        rows[name] = table.num_rows
+            small.append(_ipc_stream(table))
+            streams[name] = [at, small[-1].size]
+            at += small[-1].size
+    if small:
+        data = b"".join(small)
+        (tmp / ITEM_TABLES_FILE).write_bytes(data)
+        files[ITEM_TABLES_FILE] = hashlib.sha256(data).hexdigest()
     meta = {"sha256": item.sha256, "path": str(item.path), "rows": rows, "files": files,
-            "format": ITEM_FORMAT, "seconds": time.perf_counter() - t0}
+            "streams": streams, "format": ITEM_FORMAT, "seconds": time.perf_counter() - t0}
     (tmp / ITEM_META).write_text(json.dumps(meta, sort_keys=True))
     final = Path(dest)
     final.parent.mkdir(parents=True, exist_ok=True)
@@ -159,26 +166,33 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
     return ItemResult(item.sha256, rows, meta["seconds"])
 
 
-def _ipc_bytes(table: pa.Table) -> pa.Buffer:
+def _ipc_stream(table: pa.Table) -> pa.Buffer:
     sink = pa.BufferOutputStream()
-    with pa.ipc.new_file(sink, table.schema, options=IPC_OPTS) as writer:
+    with pa.ipc.new_stream(sink, table.schema, options=IPC_OPTS) as writer:
         writer.write_table(table)
     return sink.getvalue()
 
 
-def read_item_table(folder: Path, name: str) -> pa.Table:
-    """A table of a complete item (as its stage handed it over)."""
-    part = folder / ITEM_PART_FILE.format(table=name)
-    if part.exists():
-        return pq.read_table(part)
-    with pa.memory_map(str(folder / ITEM_TABLE_FILE.format(table=name))) as src:
-        return pa.ipc.open_file(src).read_all()
+def read_item_tables(folder: Path, meta: dict[str, Any]) -> dict[str, pa.Table | Path]:
+    """The tables of a complete item (``meta``: its ``item.json``): each small one as its
+    stage handed it over, each big one as the path of its parquet file."""
+    out: dict[str, pa.Table | Path] = {}
+    if ITEM_TABLES_FILE in meta["files"]:
+        with pa.memory_map(str(folder / ITEM_TABLES_FILE)) as src:
+            buf = src.read_buffer()  # (the tables keep the mapping alive)
+        for name, (at, size) in meta["streams"].items():
+            out[name] = pa.ipc.open_stream(buf.slice(at, size)).read_all()
+    for name in meta["rows"]:
+        if name not in out:
+            out[name] = folder / ITEM_PART_FILE.format(table=name)
+    return out
 
 
-def add_item(parts: PartWriter, folder: Path, name: str) -> None:
-    """Table ``name`` of the item in ``folder`` as the next rows of ``parts``."""
-    part = folder / ITEM_PART_FILE.format(table=name)
-    if part.exists():
-        parts.add_file(part)
-    else:
-        parts.add(read_item_table(folder, name))
+def add_item(writers: dict[str, PartWriter], folder: Path, meta: dict[str, Any]) -> None:
+    """The item in ``folder`` (``meta``: its ``item.json``) as the next rows of each table's
+    ``writers``."""
+    for name, t in read_item_tables(folder, meta).items():
+        if isinstance(t, Path):
+            writers[name].add_file(t)
+        else:
+            writers[name].add(t)

@@ -25,7 +25,7 @@ CACHE = "_cache"
 FILEHASH = "filehash.json"
 TABLE_FILE = "{table}.parquet"
 PART_FILE = "{part}.parquet"
-ITEM_TABLE_FILE = "{table}.arrow"  # per-item cache: a small table, Arrow IPC (cheap to write)
+ITEM_TABLES_FILE = "tables.arrows"  # per-item cache: the small tables, Arrow IPC streams in a row
 ITEM_PART_FILE = "{table}.parquet"  # per-item cache: a big table, already a part of the version
 RECORDING = "{stage}.rrd"
 

@@ -247,12 +247,13 @@ class Runner:
                             f"{len(unique) - len(todo)} from cache"] if unique else []
         rows = {name: 0 for name in st.outputs}
         order = [sha for sha in unique if sha in metas]  # corpus order, duplicates collapsed
-        for name, schema in st.outputs.items():
-            parts = itm.PartWriter(tmp / name, schema)
-            for sha in order:
-                itm.add_item(parts, wh.item_dir(st.name, keys[sha]), name)
+        writers = {name: itm.PartWriter(tmp / name, schema) for name, schema in st.outputs.items()}
+        for sha in order:  # (item by item: each one's file is opened once)
+            itm.add_item(writers, wh.item_dir(st.name, keys[sha]), metas[sha])
+            for name in st.outputs:
                 rows[name] += metas[sha]["rows"][name]
-            parts.close()
+        for w in writers.values():
+            w.close()
         if st.summarize is not None:
             st.summarize(ctx, p.params)
         inputs = [dict(i, item_key=keys[i["sha256"]], cached=i not in todo) for i in p.inputs]
