@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 from pipeline import items, parts
 from pipeline.context import read_table
 from pipeline.executor import ExecutorSpec
-from pipeline.layout import Warehouse
+from pipeline.layout import ITEM_TABLES_FILE, Warehouse
 from pipeline.runner import RunOptions, Runner
 
 from .toy import STAGES, write_corpus
@@ -128,3 +128,30 @@ def test_an_item_of_the_old_format_is_parsed_again(tmp_path):
     res = _runner(tmp_path, corpus).run(["load"])
     assert res[0].warnings[0] == "2 of 3 files parsed, 1 from cache"
     assert items.read_item_meta(metas[0].parent)["format"] == items.ITEM_FORMAT
+
+
+def test_small_item_tables_share_one_checked_file(tmp_path):
+    """An item's small tables are IPC streams in one file (one write and one open per demo),
+    listed with their checksum: a corrupted byte there and that file is parsed again, and
+    the version is built from the same rows."""
+    corpus = write_corpus(tmp_path / "corpus", n=2)
+    first = _runner(tmp_path, corpus)
+    first.run(["load"])
+    folders = sorted(p.parent for p in (first.wh.root / "_items" / "load").rglob(items.ITEM_META))
+    assert len(folders) == 2
+    for f in folders:
+        assert sorted(p.name for p in f.iterdir()) == sorted([ITEM_TABLES_FILE, items.ITEM_META])
+        meta = items.read_item_meta(f)
+        assert set(meta["streams"]) == {"numbers"} and ITEM_TABLES_FILE in meta["files"]
+    before = read_table(first.wh.version_dir("load", first.wh.latest_version("load")), "numbers")
+    blob = folders[0] / ITEM_TABLES_FILE
+    data = bytearray(blob.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    blob.write_bytes(bytes(data))
+    assert items.read_item_meta(folders[0]) is None
+    (corpus / "f9.txt").write_text("1 2 3")  # a new file: the stage runs again
+    again = _runner(tmp_path, corpus)
+    res = again.run(["load"])
+    assert res[0].warnings[0] == "2 of 3 files parsed, 1 from cache"
+    after = read_table(again.wh.version_dir("load", again.wh.latest_version("load")), "numbers")
+    assert after.slice(0, before.num_rows).equals(before) and after.num_rows == before.num_rows + 3
