@@ -25,6 +25,7 @@ from schemas import ingest as S
 NUMERIC = tuple(f.name for f in S.EVENTS if f.name != "demo_id" and not pa.types.is_string(f.type))
 TEXT = tuple(f.name for f in S.EVENTS if f.name != "demo_id" and pa.types.is_string(f.type))
 _TYPES = {f.name: f.type for f in S.EVENTS}
+_NUMPY = {pa.int16(): np.int16, pa.int32(): np.int32, pa.float32(): np.float32}
 _INT = np.array([pa.types.is_integer(_TYPES[n]) for n in NUMERIC])
 _BITS = np.array([_TYPES[n].bit_width for n in NUMERIC])
 _HI = np.where(_INT, 2.0 ** (_BITS - 1) - 1, np.inf)
@@ -101,7 +102,7 @@ def _columns(values: np.ndarray, null: np.ndarray, types: Sequence[pa.DataType])
     nulls = np.count_nonzero(null, axis=1).tolist()
     out = []
     for j, type_ in enumerate(types):
-        data = pa.py_buffer(np.ascontiguousarray(values[j], type_.to_pandas_dtype()))
+        data = pa.py_buffer(np.ascontiguousarray(values[j], _NUMPY[type_]))
         out.append(pa.Array.from_buffers(type_, values.shape[1],
                                          [pa.py_buffer(valid[j]) if nulls[j] else None, data],
                                          null_count=nulls[j]))

@@ -87,9 +87,10 @@ def read_demo(path: str | Path, *, max_inflated_bytes: int = DEFAULT_MAX_INFLATE
     max_inflated_bytes : cap on the inflated size of a compressed file.
     demo_id : sha256 of the file bytes when the caller already knows it.
     dictionary : leave the text columns that repeat a few values in every row
-        (``demo_id``, ``model``, ``weapon``) dictionary-encoded: the same values,
-        without a string per row (what the ingest stage writes; readers of its
-        files get plain strings). False: every column exactly as the schema says.
+        (``demo_id``, ``model``, ``weapon``, the events' ``kind``, ``text``, ``means``
+        and ``item``) dictionary-encoded: the same values, without a string per row
+        (what the ingest stage writes; readers of its files get plain strings). False:
+        every column exactly as the schema says.
 
     Returns
     -------
