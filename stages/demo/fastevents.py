@@ -1,10 +1,11 @@
 """Event rows of the messages the compiled scans decode themselves, as whole columns.
 
 Muzzle flashes, temp entities and sounds are the frequent messages (thousands
-per demo). The scans of ``dm2/scan.py`` and ``mvd2/scan.py`` decode their fields into
-rows of ``side_fields`` layout; here those rows become event blocks, the same
-rows ``messages.parse_*`` and ``mvd2.reference.MvdDecoder._parse_sound`` would add one
-by one (tested: the fast and the reference paths give equal tables).
+per demo), prints and layouts the next (hundreds). The scans of ``dm2/scan.py`` and
+``mvd2/scan.py`` decode their fields into rows of ``side_fields`` layout, or locate
+their strings; here those rows become event blocks, the same rows
+``messages.parse_*`` and ``mvd2.reference.MvdDecoder._parse_sound`` would add one by one
+(tested: the fast and the reference paths give equal tables).
 """
 
 from __future__ import annotations

@@ -2,9 +2,11 @@
 
 ``scan.scan`` decodes every frame and the frequent messages (muzzle flashes,
 temp entities, sounds, configstring indices) in compiled code; here its arrays
-become columns and event blocks, and the rare messages it only located (prints,
-layouts, serverdata...) go through the reference parsers of ``messages.py``, in
-stream order. Returns None for a file the scan cannot decode to the end.
+become columns and event blocks. Text messages (prints, layouts, stufftexts,
+centerprints) it located become one block too, their strings decoded at once; the
+rare others (serverdata, downloads...) go through the reference parsers of
+``messages.py``, in stream order. Returns None for a file the scan cannot decode to
+the end.
 """
 
 from __future__ import annotations

@@ -6,8 +6,8 @@ it decodes every ``svc_frame`` (playerstate and packet entities against the
 arrays, and for every other message records where it is, skipping it by its
 exact wire length. Muzzle flashes, temp entities, sounds and configstring
 indices are decoded on the way (``side_fields``; ``fastevents`` makes their
-events); the rare messages (prints, layouts, serverdata...) are then parsed by
-the Python parsers of ``messages.py`` (``fast.py``). Message lengths and
+events); the other messages are then read by ``fast.py``: text messages at once,
+the rare rest (serverdata, downloads...) by the Python parsers of ``messages.py``. Message lengths and
 fields are ``fastmessages``'s, shared with the .mvd2 scan.
 
 Primitives are one small function each taking ``(buf, offset)``. Bounds are

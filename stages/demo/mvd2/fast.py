@@ -1,9 +1,9 @@
 """The fast .mvd2 path: the compiled scan's arrays into ``MvdColumns``.
 
-``scan.scan`` decodes every frame body, the sounds and the payloads made only of
-muzzle flashes, temp entities and sounds; the messages it only located
-(serverdata, configstrings, prints, layouts, other payloads) are read here, in
-stream order, by the reference decoder's own handlers (``reference.MvdDecoder``),
+``scan.scan`` decodes every frame body, the sounds, prints, and the payloads made
+only of muzzle flashes, temp entities, sounds and text messages; the messages it
+only located (serverdata, configstrings, other payloads) are read here, in stream
+order, by the reference decoder's own handlers (``reference.MvdDecoder``),
 configstring values gathered at once. None for a file the scan cannot decode
 to the end (the reference path then names the fault).
 """

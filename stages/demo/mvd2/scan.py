@@ -4,12 +4,13 @@
 ``wire.py``): every frame body (packet players and packet entities, with
 ``fastwire``'s entity primitives)
 goes straight into snapshot arrays, with the poses of in-game players' entities;
-sounds, and unicast / multicast payloads made only of muzzle flashes, temp
-entities and sounds, are decoded into ``fx`` rows (``fastevents`` turns them into
-one event block). Every other message is only located and stepped over by its
-exact length: those (serverdata, configstrings, prints, layouts, payloads with
-anything else; a few hundred in 5 minutes of play) are then read, in stream
-order, by the reference decoder's own handlers (``fast.py``).
+sounds, prints, and unicast / multicast payloads made only of muzzle flashes, temp
+entities, sounds and text messages (prints, layouts, stufftexts, centerprints,
+private configstrings), are decoded into ``fx`` rows (``fastevents`` turns them
+into event blocks). Every other message is only located and stepped over by its
+exact length: those (serverdata, configstrings, payloads with anything else; a few
+hundred in 5 minutes of play) are then read, in stream order, by the reference
+decoder's own handlers (``fast.py``).
 
 Any fault, or a second serverdata, makes the fast path give up (``None``):
 ``decode_mvd2`` then runs the reference path, which names the exact fault.
