@@ -87,8 +87,9 @@ def held_as(table: pa.Table, schema: pa.Schema) -> pa.Schema:
     hit = _HELD.get(key)
     if hit is None:
         types = {table.schema.names[i]: t for i, t in held}
-        out = pa.schema([f.with_type(types[f.name]) if f.name in types and types[f.name].value_type.equals(f.type)
-                         else f for f in schema], metadata=schema.metadata)
+        out = pa.schema([f.with_type(types[f.name])
+                         if f.name in types and types[f.name].value_type.equals(f.type) else f
+                         for f in schema], metadata=schema.metadata)
         hit = _HELD[key] = (schema, out)  # (the schema is held: its id is never reused)
     return hit[1]
 

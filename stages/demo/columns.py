@@ -172,8 +172,8 @@ class DemoColumns:
         self._cs["value"].append(value)
         return self._cs_flushed + len(self._cs["frame"]) - 1
 
-    def set_configstring_rows(self, frames: np.ndarray | Sequence[int], indices: np.ndarray | Sequence[int],
-                              values: Sequence[str]) -> None:
+    def set_configstring_rows(self, frames: np.ndarray | Sequence[int],
+                              indices: np.ndarray | Sequence[int], values: Sequence[str]) -> None:
         """Many configstring values at once, in arrival order (the last one of an index wins)."""
         frames, indices = np.asarray(frames, np.int64), np.asarray(indices, np.int64)
         if not len(indices):
@@ -306,8 +306,8 @@ class DemoColumns:
         self._flush_cs()
         blocks = self._cs_blocks or [(np.zeros(0, np.int64), np.zeros(0, np.int64), [])]
         frame, index, values = (blocks[0] if len(blocks) == 1 else
-                                (np.concatenate([b[0] for b in blocks]), np.concatenate([b[1] for b in blocks]),
-                                 [v for b in blocks for v in b[2]]))
+                                (np.concatenate([b[0] for b in blocks]),
+                                 np.concatenate([b[1] for b in blocks]), [v for b in blocks for v in b[2]]))
         return table({"demo_id": self._demo_ids(demo_id, len(frame)), "frame": frame, "index": index,
                       "value": pa.array(values, pa.string())}, S.CONFIGSTRINGS)
 

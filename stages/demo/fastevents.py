@@ -37,9 +37,10 @@ _TEXT_VALUES = pa.array([t for t in _TEXT_LIST if t is not None], pa.string())
 _TEXT_CODES = np.cumsum([t is not None for t in _TEXT_LIST]) - 1
 _TEXT_CODES[[t is None for t in _TEXT_LIST]] = -1
 _MZ, _MZ2, _TE, _SND = int(Svc.MUZZLEFLASH), int(Svc.MUZZLEFLASH2), int(Svc.TEMP_ENTITY), int(Svc.SOUND)
-#: the text messages a scan decodes (``mvd2.wire.TEXT_OPS``) and the kind of event each makes
+#: the text messages the scans decode, and the kind of event each makes
 _TEXT_KIND = {int(Svc.PRINT): "print", int(Svc.LAYOUT): "layout", int(Svc.STUFFTEXT): "stufftext",
               int(Svc.CENTERPRINT): "centerprint", int(Svc.CONFIGSTRING): "configstring"}
+TEXT_OPS = tuple(_TEXT_KIND)
 IS_TEXT_OP = np.zeros(512, bool)
 IS_TEXT_OP[list(_TEXT_KIND)] = True
 _TEXT_KINDS = pa.array(list(_TEXT_KIND.values()) + ["obituary"], pa.string())
@@ -125,9 +126,9 @@ def add_text_events(cols: DemoColumns, buf: bytes, op: np.ndarray, key: np.ndarr
         "frame": frame, "kind": Coded(_TEXT_KIND_CODE[op], _TEXT_KINDS),
         "client": Nullable(client, client < 0), "text": Coded(np.arange(len(op)), texts),
         "level": Nullable(f0, ~is_print), "index": Nullable(f0, op != _CONFIGSTRING)})
-    deaths = np.flatnonzero(is_print & (f0 == PRINT_MEDIUM))
-    obits = [(i, o) for i, o in zip(deaths.tolist(), _obituaries(key[deaths], [text[i] for i in deaths.tolist()],
-                                                                   *configstrings)) if o is not None]
+    deaths = np.flatnonzero(is_print & (f0 == PRINT_MEDIUM)).tolist()
+    told = _obituaries(key[deaths], [text[i] for i in deaths], *configstrings)
+    obits = [(i, o) for i, o in zip(deaths, told) if o is not None]
     if obits:
         rows = np.array([i for i, _ in obits])
         attacker, target = (np.array([o[k] for _, o in obits]) for k in (0, 1))

@@ -152,7 +152,8 @@ def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
     by_demo = [_by(t, "demo_id") for t in (frames, ents, events)]  # (one pass each, not one a demo)
     for i, (demo_id, map_name) in enumerate(demos.select(["demo_id", "map"]).iter_rows()):
         demo = R.short_id(demo_id)
-        mine, demo_ents, demo_events = (part.get(demo_id, t.clear()) for part, t in zip(by_demo, (frames, ents, events)))
+        mine, demo_ents, demo_events = (part.get(demo_id, t.clear())
+                                        for part, t in zip(by_demo, (frames, ents, events)))
         times = mine.group_by("frame").agg(pl.col("time_s").min()).sort("frame")
         by_client = _by(mine, "client")
         colors = R.palette(np.arange(len(by_client)) + 7 * i)

@@ -14,7 +14,7 @@ from numba import njit
 
 from .. import jitcache  # noqa: F401  (first: drops compiled code older than its constants)
 
-from ..fastevents import NONE
+from ..fastevents import NONE, TEXT_OPS
 from ..fastmessages import side_fields, skip_message
 from ..fastwire import i8, i16, i32, stats, string_end, u8, u16
 from ..protocol import CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, SND, Svc
@@ -27,7 +27,7 @@ from .messages import (_PPS_BLEND, _PPS_FOV, _PPS_GUNANGLES, _PPS_GUNOFFSET, _PP
 #: a message the scan decodes: op (the svc op, or fastevents.MVD_SOUND), offset, frames
 #: before its block, frames before it, the client of its unicast (-1: none), then six
 #: fields: those of fastmessages.side_fields for a sound, muzzle flash or temp entity;
-#: for a text message (``TEXT_OPS``) its level or configstring index (NONE: neither), its
+#: for a text message (``fastevents.TEXT_OPS``) its level or configstring index (NONE: neither), its
 #: string's offset and the offset after its NUL. int64 rows written by position, read by
 #: name through ``fastmessages.rows``
 FX_ROW = np.dtype([("op", np.int64), ("start", np.int64), ("block_before", np.int64),
@@ -43,10 +43,7 @@ _SOUND, _PRINT = int(Mvd.SOUND), int(Mvd.PRINT)
 _SND_VOLUME, _SND_ATTN, _SND_OFFSET = int(SND.VOLUME), int(SND.ATTENUATION), int(SND.OFFSET)
 _SVC_MUZZLEFLASH, _SVC_MUZZLEFLASH2 = int(Svc.MUZZLEFLASH), int(Svc.MUZZLEFLASH2)
 _SVC_TEMP_ENTITY, _SVC_SOUND, _SVC_NOP = int(Svc.TEMP_ENTITY), int(Svc.SOUND), int(Svc.NOP)
-_SVC_PRINT, _SVC_LAYOUT, _SVC_STUFFTEXT = int(Svc.PRINT), int(Svc.LAYOUT), int(Svc.STUFFTEXT)
-_SVC_CENTERPRINT, _SVC_CONFIGSTRING = int(Svc.CENTERPRINT), int(Svc.CONFIGSTRING)
-#: the svc messages of a payload decoded as text rows (the events ``messages.parse_*`` make)
-TEXT_OPS = (_SVC_PRINT, _SVC_LAYOUT, _SVC_STUFFTEXT, _SVC_CENTERPRINT, _SVC_CONFIGSTRING)
+_SVC_PRINT, _SVC_CONFIGSTRING = int(Svc.PRINT), int(Svc.CONFIGSTRING)
 
 
 @njit(cache=True)
@@ -218,8 +215,7 @@ def fast_payload(b, o, end, fx, n, block_before, before, client):
     it whole)."""
     while o < end:
         op = u8(b, o)
-        text = (op == _SVC_PRINT or op == _SVC_LAYOUT or op == _SVC_STUFFTEXT
-                or op == _SVC_CENTERPRINT or op == _SVC_CONFIGSTRING)
+        text = op in TEXT_OPS
         if not (text or op == _SVC_MUZZLEFLASH or op == _SVC_MUZZLEFLASH2 or op == _SVC_TEMP_ENTITY
                 or op == _SVC_SOUND or op == _SVC_NOP):
             return -1

@@ -24,7 +24,8 @@ def test_rows_and_blocks_come_out_in_stream_order_with_their_nulls():
     sounds = pa.array(["a.wav", "b.wav"], pa.string())
     block = (np.array([5, 20, 40]), {
         "frame": np.array([0, 2, 3]), "kind": Coded(np.array([0, 0, 0]), pa.array(["sound"])),
-        "text": Coded(np.array([1, -1, 0]), sounds), "index": Nullable(np.array([7, 8, 9]), np.array([False, True, False])),
+        "text": Coded(np.array([1, -1, 0]), sounds),
+        "index": Nullable(np.array([7, 8, 9]), np.array([False, True, False])),
         "x": Nullable(np.array([1.5, 0.0, -2.25]), np.array([False, True, False]))})
     other = (np.array([30]), {"frame": np.array([2]), "kind": Coded(np.array([0]), pa.array(["pickup"])),
                               "item": Coded(np.array([0]), pa.array(["Railgun"])), "client": np.array([4])})
