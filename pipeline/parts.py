@@ -21,7 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .layout import PART_FILE
-from .schema import conform
+from .schema import conform, per_schema
 
 WRITE_OPTS = {"compression": "lz4", "write_batch_size": 65_536}
 ROW_GROUP_ROWS = 262_144  # rows buffered before a parquet row group is written
@@ -47,51 +47,42 @@ def write_options(schema: pa.Schema) -> dict[str, Any]:
 
 
 class _Layout(NamedTuple):
-    """What our files make of a declared schema, worked out once per schema (walking a
-    pa.Schema builds new Field objects each time: ~0.3 ms a table, per item and table)."""
+    """What our files make of a declared schema (~0.3 ms a table to work out, per item and
+    table, before it was done once per schema)."""
 
-    schema: pa.Schema  # (held, so that its id is never reused while it is cached)
     is_text: tuple[bool, ...]
     written: pa.Schema
     options: dict[str, Any]
 
 
-_LAYOUTS: dict[int, _Layout] = {}
-
-
+@per_schema
 def _layout(schema: pa.Schema) -> _Layout:
-    hit = _LAYOUTS.get(id(schema))
-    if hit is None:
-        fields = list(schema)
-        is_text = tuple(pa.types.is_string(f.type) or pa.types.is_large_string(f.type) for f in fields)
-        text = [f.name for f, t in zip(fields, is_text) if t]
-        keys = [f.name for f, t in zip(fields, is_text) if t and not f.nullable]
-        written = pa.schema([f.with_type(pa.dictionary(_INDEX, f.type)) if t else f
-                             for f, t in zip(fields, is_text)])
-        options = {**WRITE_OPTS, "use_dictionary": text, "write_statistics": keys or False}
-        hit = _LAYOUTS[id(schema)] = _Layout(schema, is_text, written, options)
-    return hit
-
-
-_HELD: dict[tuple, tuple[pa.Schema, pa.Schema]] = {}
+    fields = list(schema)
+    is_text = tuple(pa.types.is_string(f.type) or pa.types.is_large_string(f.type) for f in fields)
+    text = [f.name for f, t in zip(fields, is_text) if t]
+    keys = [f.name for f, t in zip(fields, is_text) if t and not f.nullable]
+    written = pa.schema([f.with_type(pa.dictionary(_INDEX, f.type)) if t else f
+                         for f, t in zip(fields, is_text)])
+    options = {**WRITE_OPTS, "use_dictionary": text, "write_statistics": keys or False}
+    return _Layout(is_text, written, options)
 
 
 def held_as(table: pa.Table, schema: pa.Schema) -> pa.Schema:
     """``schema`` with each text field typed as ``table`` holds it when that is a
-    dictionary of the declared type (other fields as declared); made once per schema
-    and held types (every item's every table asks)."""
-    held = tuple((i, t) for i, t in enumerate(table.schema.types) if pa.types.is_dictionary(t))
-    if not held:
-        return schema
-    key = (id(schema), tuple(table.schema.names), held)
-    hit = _HELD.get(key)
-    if hit is None:
-        types = {table.schema.names[i]: t for i, t in held}
-        out = pa.schema([f.with_type(types[f.name])
-                         if f.name in types and types[f.name].value_type.equals(f.type) else f
-                         for f in schema], metadata=schema.metadata)
-        hit = _HELD[key] = (schema, out)  # (the schema is held: its id is never reused)
-    return hit[1]
+    dictionary of the declared type (other fields as declared)."""
+    names = table.schema.names
+    held = tuple((names[i], t) for i, t in enumerate(table.schema.types) if pa.types.is_dictionary(t))
+    return held_schema(schema, held) if held else schema
+
+
+@per_schema
+def held_schema(schema: pa.Schema, held: tuple[tuple[str, pa.DataType], ...]) -> pa.Schema:
+    """``schema`` with the fields named in ``held`` (name, dictionary type) of that type,
+    where it is a dictionary of the declared type."""
+    types = dict(held)
+    return pa.schema([f.with_type(types[f.name])
+                      if f.name in types and types[f.name].value_type.equals(f.type) else f
+                      for f in schema], metadata=schema.metadata)
 
 
 def conform_held(table: pa.Table, schema: pa.Schema, name: str) -> pa.Table:

@@ -8,7 +8,13 @@ thing fails loudly. Units and meanings travel in field metadata (``f``).
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+from typing import Any, TypeVar
+
 import pyarrow as pa
+
+T = TypeVar("T")
 
 
 def f(name: str, type_: pa.DataType, unit: str | None = None, doc: str | None = None,
@@ -22,16 +28,25 @@ def f(name: str, type_: pa.DataType, unit: str | None = None, doc: str | None = 
     return pa.field(name, type_, nullable=nullable, metadata=meta or None)
 
 
-_REQUIRED: dict[int, tuple[pa.Schema, tuple[int, ...]]] = {}
+def per_schema(fn: Callable[..., T]) -> Callable[..., T]:
+    """``fn(schema, *key)`` worked out once per schema and (hashable) key: walking a
+    pa.Schema builds new Field objects on every call, which costs more than a small table.
+    The schema is held beside the result, so its id is never reused while cached."""
+    cache: dict[tuple, tuple[pa.Schema, T]] = {}
+
+    @functools.wraps(fn)
+    def once(schema: pa.Schema, *key: Any) -> T:
+        hit = cache.get((id(schema), *key))
+        if hit is None:
+            hit = cache[(id(schema), *key)] = (schema, fn(schema, *key))
+        return hit[1]
+    return once
 
 
+@per_schema
 def _required(schema: pa.Schema) -> tuple[int, ...]:
-    """Positions of the non-null fields, once per schema (walking a schema makes new Field
-    objects; the schema is held, so its id is never reused)."""
-    hit = _REQUIRED.get(id(schema))
-    if hit is None:
-        hit = _REQUIRED[id(schema)] = (schema, tuple(i for i, f in enumerate(schema) if not f.nullable))
-    return hit[1]
+    """Positions of the non-null fields."""
+    return tuple(i for i, f in enumerate(schema) if not f.nullable)
 
 
 class SchemaError(ValueError):

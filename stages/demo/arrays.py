@@ -14,6 +14,9 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from pipeline.parts import held_schema
+from pipeline.schema import per_schema
+
 
 def matrix(rows: list[tuple[int, ...]], width: int) -> np.ndarray:
     """Stack equal-length state tuples into an int64 matrix (one C-level conversion)."""
@@ -92,31 +95,12 @@ def table(cols: dict[str, Any], schema: pa.Schema) -> pa.Table:
     (its field then has the dictionary type: ``reader`` makes it plain where asked)."""
     arrays = [c if isinstance(c, (pa.Array, pa.ChunkedArray)) else pa.array(c, type_)
               for c, type_ in ((cols[name], type_) for name, type_ in fields(schema))]
-    held = tuple((i, a.type) for i, a in enumerate(arrays) if pa.types.is_dictionary(a.type))
-    return pa.Table.from_arrays(arrays, schema=_held_schema(schema, held) if held else schema)
+    held = tuple((name, a.type) for (name, _), a in zip(fields(schema), arrays)
+                 if pa.types.is_dictionary(a.type))
+    return pa.Table.from_arrays(arrays, schema=held_schema(schema, held) if held else schema)
 
 
-_HELD: dict[tuple, pa.Schema] = {}
-
-
-def _held_schema(schema: pa.Schema, held: tuple[tuple[int, pa.DataType], ...]) -> pa.Schema:
-    """``schema`` with the fields ``held`` (position, dictionary type) of that type (made
-    once per schema and types: building a schema costs more than a small table)."""
-    key = (id(schema), held)  # (schemas are module constants: their ids are never reused)
-    if key not in _HELD:
-        out = schema
-        for i, type_ in held:
-            out = out.set(i, out.field(i).with_type(type_))
-        _HELD[key] = out
-    return _HELD[key]
-
-
-_FIELDS: dict[int, tuple[pa.Schema, tuple[tuple[str, pa.DataType], ...]]] = {}
-
-
+@per_schema
 def fields(schema: pa.Schema) -> tuple[tuple[str, pa.DataType], ...]:
-    """(name, type) of each field (walking a pa.Schema makes new Field objects each time)."""
-    key = id(schema)  # (the schema is kept with its fields, so its id is never reused)
-    if key not in _FIELDS:
-        _FIELDS[key] = (schema, tuple((f.name, f.type) for f in schema))
-    return _FIELDS[key][1]
+    """(name, type) of each field."""
+    return tuple((f.name, f.type) for f in schema)
