@@ -193,6 +193,6 @@ def add_item(writers: dict[str, PartWriter], folder: Path, meta: dict[str, Any])
     ``writers``."""
     for name, t in read_item_tables(folder, meta).items():
         if isinstance(t, Path):
-            writers[name].add_file(t)
+            writers[name].add_file(t, meta["files"].get(t.name))
         else:
             writers[name].add(t)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import warnings
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -75,12 +76,16 @@ def read_manifest(folder: Path) -> Manifest | None:
         return None
 
 
-def checksum_files(folder: Path) -> dict[str, str]:
-    """sha256 of every file under ``folder`` except the manifest, by relative path."""
+def checksum_files(folder: Path, known: Mapping[str, str] | None = None) -> dict[str, str]:
+    """sha256 of every file under ``folder`` except the manifest, by relative path;
+    ``known``: checksums already worked out (of files linked from verified items), not
+    read again."""
+    known = known or {}
     out = {}
     for p in sorted(folder.rglob("*")):
         if p.is_file() and p.name != MANIFEST:
-            out[p.relative_to(folder).as_posix()] = file_sha256(p)
+            rel = p.relative_to(folder).as_posix()
+            out[rel] = known.get(rel) or file_sha256(p)
     return out
 
 

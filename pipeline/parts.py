@@ -69,10 +69,28 @@ def _layout(schema: pa.Schema) -> _Layout:
 
 def held_as(table: pa.Table, schema: pa.Schema) -> pa.Schema:
     """``schema`` with each text field typed as ``table`` holds it when that is a
-    dictionary of the declared type (other fields as declared)."""
-    names = table.schema.names
-    held = tuple((names[i], t) for i, t in enumerate(table.schema.types) if pa.types.is_dictionary(t))
-    return held_schema(schema, held) if held else schema
+    dictionary of the declared type (other fields as declared). The answers for the
+    last few table schemas are kept: comparing two schemas costs far less than walking
+    one's fields (~40 us a table, every table of every item)."""
+    have, seen = table.schema, _held_seen(schema)
+    for known, answer in seen:
+        if have.equals(known):
+            return answer
+    names = have.names
+    held = tuple((names[i], t) for i, t in enumerate(have.types) if pa.types.is_dictionary(t))
+    answer = held_schema(schema, held) if held else schema
+    seen.insert(0, (have, answer))
+    del seen[_HELD_KEPT:]
+    return answer
+
+
+_HELD_KEPT = 4  # table schemas remembered per declared schema
+
+
+@per_schema
+def _held_seen(schema: pa.Schema) -> list[tuple[pa.Schema, pa.Schema]]:
+    """(table schema, ``held_as`` answer) pairs, most recent first."""
+    return []
 
 
 @per_schema
@@ -161,6 +179,8 @@ class PartWriter:
         self._buf: list[pa.Table] = []
         self._buffered = self._in_part = self._parts = 0
         self._writer: pq.ParquetWriter | None = None
+        #: sha256 of the parts that are linked files whose checksum the caller knew
+        self.checksums: dict[str, str] = {}
         folder.mkdir(parents=True, exist_ok=True)
 
     def _next(self) -> Path:
@@ -175,7 +195,9 @@ class PartWriter:
             if self._buffered >= ROW_GROUP_ROWS:
                 self._flush()
 
-    def add_file(self, path: Path) -> None:
+    def add_file(self, path: Path, sha256: str | None = None) -> None:
+        """``path`` as the next part; ``sha256``: its checksum, when known (kept in
+        ``checksums``, so that the stage's manifest need not read the file again)."""
         self._flush()
         self._end_part()
         target = self._next()
@@ -183,6 +205,8 @@ class PartWriter:
             os.link(path, target)
         except OSError:  # another filesystem, or one without hard links
             shutil.copyfile(path, target)
+        if sha256 is not None:
+            self.checksums[target.name] = sha256
 
     def _flush(self) -> None:
         if not self._buf:

@@ -157,9 +157,9 @@ class Runner:
         timings: dict[str, float] = {}
         t_run = time.perf_counter()
         if p.stage.run_item is not None:
-            rows, inputs = self._run_items(p, tmp, ctx)
+            rows, inputs, known = self._run_items(p, tmp, ctx)
         else:
-            rows, inputs = self._run_tables(p, tmp, ctx), []
+            rows, inputs, known = self._run_tables(p, tmp, ctx), [], {}
         inputs += [dict(i, input=n) for n, files in p.named.items() for i in files]
         timings["run_s"] = time.perf_counter() - t_run
         timings["total_s"] = time.perf_counter() - t0
@@ -170,7 +170,7 @@ class Runner:
             inputs=inputs,
             tables={name: TableEntry(path=_table_rel(tmp, name), rows=rows[name],
                                      schema=str(schema)) for name, schema in p.stage.outputs.items()},
-            files=checksum_files(tmp), timings=timings, warnings=ctx.warnings, facts=ctx.facts,
+            files=checksum_files(tmp, known), timings=timings, warnings=ctx.warnings, facts=ctx.facts,
             created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
         manifest.write(tmp)
         final = self.wh.version_dir(p.stage.name, p.version)
@@ -224,6 +224,7 @@ class Runner:
                 todo.append(inp)
             else:
                 metas[sha] = meta
+        gather = _Gather(st, tmp, list(unique), keys, wh, metas)
         total = sum(i["size"] for i in todo)
         if todo:
             with open_executor(self.opts.executor, len(todo)) as ex, \
@@ -232,32 +233,22 @@ class Runner:
                                   Item(Path(i["path"]), i["sha256"], i["size"]),
                                   str(wh.item_dir(st.name, keys[i["sha256"]])), str(wh.tmp)): i
                         for i in todo}
+                gather.ready()  # the cached items before the first new one, while workers start
                 for fut in _as_completed(futs):
                     inp = futs[fut]
                     try:
                         fut.result()
                     except Exception as exc:  # a bug in the stage: keep going, say so
                         ctx.warn(f"{inp['path']}: {type(exc).__name__}: {exc}")
+                    gather.done(inp["sha256"])
                     bar.advance(inp["size"])
-            for inp in todo:
-                meta = itm.read_item_meta(wh.item_dir(st.name, keys[inp["sha256"]]), verify=False)
-                if meta is not None:
-                    metas[inp["sha256"]] = meta
+        rows = gather.close()
         ctx.warnings[:0] = [f"{len(todo)} of {len(unique)} files parsed, "
                             f"{len(unique) - len(todo)} from cache"] if unique else []
-        rows = {name: 0 for name in st.outputs}
-        order = [sha for sha in unique if sha in metas]  # corpus order, duplicates collapsed
-        writers = {name: itm.PartWriter(tmp / name, schema) for name, schema in st.outputs.items()}
-        for sha in order:  # (item by item: each one's file is opened once)
-            itm.add_item(writers, wh.item_dir(st.name, keys[sha]), metas[sha])
-            for name in st.outputs:
-                rows[name] += metas[sha]["rows"][name]
-        for w in writers.values():
-            w.close()
         if st.summarize is not None:
             st.summarize(ctx, p.params)
         inputs = [dict(i, item_key=keys[i["sha256"]], cached=i not in todo) for i in p.inputs]
-        return rows, inputs
+        return rows, inputs, gather.checksums()
 
     def _record_all(self, todo: Mapping[str, Planned], folders: Mapping[str, Path]) -> None:
         """Recordings, once every table of the run exists (views may read later stages).
@@ -345,3 +336,50 @@ def write_state(wh: Warehouse, state: dict[str, Any]) -> None:
     tmp = wh.state.with_name(f".state.{os.getpid()}")
     tmp.write_text(json.dumps(state, indent=1))
     tmp.replace(wh.state)
+
+
+class _Gather:
+    """The items' tables into the stage's parts, in corpus order, each item as soon as it
+    and every item before it are done: with a pool of workers the gather overlaps their
+    work instead of following it (the parts are the same, whatever order jobs end in)."""
+
+    def __init__(self, st: Stage, tmp: Path, order: list[str], keys: Mapping[str, str],
+                 wh: Warehouse, metas: dict[str, dict[str, Any]]) -> None:
+        self.st, self.order, self.keys, self.wh, self.metas = st, order, keys, wh, metas
+        self.finished = set(metas)  # cached, or their jobs ended (published or not)
+        self.next = 0
+        self.rows = {name: 0 for name in st.outputs}
+        self.writers = {name: itm.PartWriter(tmp / name, schema) for name, schema in st.outputs.items()}
+
+    def done(self, sha: str) -> None:
+        """The job of ``sha`` ended: its item is read if it was published."""
+        meta = itm.read_item_meta(self.wh.item_dir(self.st.name, self.keys[sha]), verify=False)
+        if meta is not None:
+            self.metas[sha] = meta
+        self.finished.add(sha)
+        self.ready()
+
+    def ready(self) -> None:
+        """Add every item up to the first one still running (item by item: each one's
+        file is opened once)."""
+        while self.next < len(self.order) and self.order[self.next] in self.finished:
+            sha = self.order[self.next]
+            self.next += 1
+            meta = self.metas.get(sha)
+            if meta is None:  # its job failed: said as a warning
+                continue
+            itm.add_item(self.writers, self.wh.item_dir(self.st.name, self.keys[sha]), meta)
+            for name in self.st.outputs:
+                self.rows[name] += meta["rows"][name]
+
+    def close(self) -> dict[str, int]:
+        """Rows per table, once every item is in."""
+        self.ready()
+        for w in self.writers.values():
+            w.close()
+        return self.rows
+
+    def checksums(self) -> dict[str, str]:
+        """The known sha256 of the parts linked from items, by path in the version."""
+        return {f"{name}/{part}": sha for name, w in self.writers.items()
+                for part, sha in w.checksums.items()}

@@ -60,11 +60,10 @@ def conform(table: pa.Table, schema: pa.Schema, name: str = "table") -> pa.Table
     that writes the wrong thing must fail loudly, not write something close.
     """
     if table.schema.equals(schema, check_metadata=True):  # built to the schema: check nulls only
-        columns = table.columns
         for i in _required(schema):
-            if columns[i].null_count:
-                raise SchemaError(f"{name}.{schema.names[i]}: {columns[i].null_count} nulls in a "
-                                  "non-null column")
+            nulls = table.column(i).null_count
+            if nulls:
+                raise SchemaError(f"{name}.{schema.names[i]}: {nulls} nulls in a non-null column")
         return table
     have = set(table.column_names)
     missing = [name for name in schema.names if name not in have]

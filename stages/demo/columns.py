@@ -18,7 +18,7 @@ import pyarrow as pa
 
 from schemas import ingest as S
 
-from .arrays import (cast_pooled, concat_columns, dictionary_column, fields, matrix,
+from .arrays import (cast_pooled, concat_columns, dictionary_column, matrix,
                      n_distinct, pooled, repeated, table)
 from .delta import ENTITY_FIELDS, PLAYER_FIELDS
 from .eventtable import events_columns
@@ -29,6 +29,8 @@ from .protocol import (CS_MODELS, CS_NAME, FRAME_TIME_S, MAX_CONFIGSTRINGS, MAX_
 EVENT_FIELDS: tuple[str, ...] = ("frame", "kind", "client", "text", "level", "attacker", "target",
                                  "means", "item", "index", "entity", "x", "y", "z")
 _EVENT_FIELD_SET = frozenset(EVENT_FIELDS[2:])
+_DEMO_ROW = pa.struct(list(S.DEMOS))  # a ``demos`` row as one struct value
+_NO_ERRORS = S.ERRORS.empty_table()  # (tables are immutable: one serves every clean demo)
 
 
 class DemoColumns:
@@ -312,6 +314,8 @@ class DemoColumns:
                       "value": pa.array(values, pa.string())}, S.CONFIGSTRINGS)
 
     def errors_table(self, demo_id: str, path: str) -> pa.Table:
+        if not self.errors:
+            return _NO_ERRORS
         return table({"demo_id": pa.array([demo_id] * len(self.errors), pa.string()),
                        "path": pa.array([path] * len(self.errors), pa.string()),
                        "offset": pa.array([o for o, _ in self.errors], pa.int64()),
@@ -337,8 +341,7 @@ class DemoColumns:
     def to_tables(self, demo_id: str, path: str, **facts: Any) -> dict[str, pa.Table]:
         """All six ``schemas.ingest`` tables for this demo."""
         row = self.demo_row(demo_id, path, **facts)
-        demos = pa.Table.from_arrays([pa.array([row[name]], type_) for name, type_ in fields(S.DEMOS)],
-                                     schema=S.DEMOS)
+        demos = pa.Table.from_struct_array(pa.array([row], _DEMO_ROW))  # (half the cost of 16 arrays)
         self._ids = repeated(demo_id, max(len(self._entity_columns()[0]),
                                                len(self._frame_columns()[0]),
                                                len(self._events) + sum(len(k) for k, _ in self._event_blocks),

@@ -155,3 +155,63 @@ def test_small_item_tables_share_one_checked_file(tmp_path):
     assert res[0].warnings[0] == "2 of 3 files parsed, 1 from cache"
     after = read_table(again.wh.version_dir("load", again.wh.latest_version("load")), "numbers")
     assert after.slice(0, before.num_rows).equals(before) and after.num_rows == before.num_rows + 3
+
+
+def _version_files(r: Runner) -> dict[str, str]:
+    """The checksums a version's manifest lists for its tables (the recording aside)."""
+    folder = r.wh.version_dir("load", r.wh.latest_version("load"))
+    files = json.loads((folder / "manifest.json").read_text())["files"]
+    return {k: v for k, v in files.items() if not k.endswith(".rrd")}
+
+
+def test_the_parts_do_not_depend_on_the_order_jobs_end_in(tmp_path, monkeypatch):
+    """The gather takes each item as soon as it and all before it are done (a pool's jobs
+    end in any order): with the jobs reported in reverse, some items cached and some
+    tables linked, the version's files are byte for byte those of an in-order run. The
+    manifest's checksums (those of linked parts taken from their items, not read again)
+    are the files' own."""
+    from pipeline import runner as runner_module
+    from pipeline.keys import file_sha256
+
+    monkeypatch.setattr(items, "LINK_ROWS", 4)  # f1..: 5 rows, linked; a 3-row file gathered
+    corpus = write_corpus(tmp_path / "corpus", n=4)
+    (corpus / "f0.txt").write_text("1 2 3")
+    in_order = _runner(tmp_path / "a", corpus)
+    in_order.run(["load"])
+    reversed_ = _runner(tmp_path / "b", corpus)
+    (tmp_path / "few").mkdir()
+    for name in ("f0.txt", "f2.txt"):  # cached when the whole corpus runs
+        (tmp_path / "few" / name).write_bytes((corpus / name).read_bytes())
+    _runner(tmp_path / "b", tmp_path / "few").run(["load"])
+    monkeypatch.setattr(runner_module, "_as_completed", lambda futs: list(futs)[::-1])
+    res = reversed_.run(["load"])
+    assert res[0].warnings[0] == "2 of 4 files parsed, 2 from cache"
+    files = _version_files(reversed_)
+    assert files == _version_files(in_order)
+    folder = reversed_.wh.version_dir("load", reversed_.wh.latest_version("load"))
+    assert sorted(p.name for p in (folder / "numbers").iterdir()) == [
+        f"part-{k:05d}.parquet" for k in range(4)]  # gathered f0, then f1..f3 linked
+    assert all(file_sha256(folder / rel) == sha for rel, sha in files.items())
+
+
+def test_the_gather_follows_the_jobs_as_they_end(tmp_path, monkeypatch):
+    """Items are gathered while later jobs are still to end, not all after the last (the
+    jobs reported in corpus order, as a pool of workers mostly ends them)."""
+    from pipeline import runner as runner_module
+
+    events: list[str] = []
+    real_add, real_done = items.add_item, runner_module._Gather.done
+
+    def add(writers, folder, meta):
+        events.append("add")
+        real_add(writers, folder, meta)
+
+    def done(self, sha):
+        events.append("done")
+        real_done(self, sha)
+
+    monkeypatch.setattr(items, "add_item", add)
+    monkeypatch.setattr(runner_module._Gather, "done", done)
+    monkeypatch.setattr(runner_module, "_as_completed", lambda futs: list(futs))
+    _runner(tmp_path, write_corpus(tmp_path / "corpus", n=4)).run(["load"])
+    assert events == ["done", "add"] * 4

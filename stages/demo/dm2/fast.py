@@ -51,10 +51,11 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
         return None
     cs_values = nul_strings(buf, cs["start"] + 3, cs["after"])
     skins = (cs_index >= CS_PLAYERSKINS) & (cs_index < CS_PLAYERSKINS + MAX_CLIENTS)
-    # in the loop: the messages the Python parsers read, and player names in arrival order
-    # (an obituary is told by the names of that moment)
+    # in the loop: the messages the Python parsers read (not the baselines, which the scan
+    # decoded), and player names in arrival order (an obituary is told by the names of
+    # that moment)
     text = IS_TEXT_OP[side["op"]] & (side["op"] != _SVC_CONFIGSTRING)  # prints, layouts ...
-    loop = ~IS_FAST_OP[side["op"]] & ~text
+    loop = ~IS_FAST_OP[side["op"]] & ~text & (side["op"] != _SVC_SPAWNBASELINE)
     loop[np.flatnonzero(side["op"] == _SVC_CONFIGSTRING)[~skins]] = False
     skin_name = {start: cs_values[i].split("\\", 1)[0]
                  for i, start in zip(np.flatnonzero(skins).tolist(), cs["start"][skins].tolist())}
@@ -68,7 +69,7 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
             cols.event_key = start
             if op == _SVC_CONFIGSTRING:
                 st.names[index - CS_PLAYERSKINS] = skin_name[start]
-            elif op != _SVC_SPAWNBASELINE:  # baselines were decoded by the scan
+            else:
                 reader = ByteReader(buf, start + 1, end)
                 DISPATCH_LIST[op](reader, st)
                 if reader.offset != after:
