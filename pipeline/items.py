@@ -10,7 +10,9 @@ parquet file that the stage's version takes as one of its parts by a hard link
 Arrow IPC streams, one after another in one file (``item.json`` says where each is: a
 file a table cost more to write and to open than the table itself, for a small demo),
 and the version gathers consecutive small ones into large parquet parts, which is what
-later stages read fastest.
+later stages read fastest (where those parts end is told by the items' keys, and a part
+of the stage's previous version that holds the same items is linked, not written
+again: ``parts.PartWriter``).
 """
 
 from __future__ import annotations
@@ -189,10 +191,10 @@ def read_item_tables(folder: Path, meta: dict[str, Any]) -> dict[str, pa.Table |
 
 
 def add_item(writers: dict[str, PartWriter], folder: Path, meta: dict[str, Any]) -> None:
-    """The item in ``folder`` (``meta``: its ``item.json``) as the next rows of each table's
-    ``writers``."""
+    """The item in ``folder`` (``meta``: its ``item.json``; the folder is named by the
+    item's key) as the next rows of each table's ``writers``."""
     for name, t in read_item_tables(folder, meta).items():
         if isinstance(t, Path):
             writers[name].add_file(t, meta["files"].get(t.name))
         else:
-            writers[name].add(t)
+            writers[name].add(t, folder.name)

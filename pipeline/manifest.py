@@ -38,6 +38,7 @@ class Manifest:
     inputs: list[dict[str, Any]] = field(default_factory=list)
     tables: dict[str, TableEntry] = field(default_factory=dict)
     files: dict[str, str] = field(default_factory=dict)  # relpath -> sha256 of every file
+    runs: dict[str, str] = field(default_factory=dict)  # gathered part relpath -> parts.run_id
     timings: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     facts: dict[str, Any] = field(default_factory=dict)  # what the stage chose (ctx.record)

@@ -12,21 +12,26 @@ the representation never leaks into a later stage.
 from __future__ import annotations
 
 import base64
+import hashlib
 import os
 import shutil
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from .keys import file_sha256
 from .layout import PART_FILE
 from .schema import conform, per_schema
 
 WRITE_OPTS = {"compression": "lz4", "write_batch_size": 65_536}
-ROW_GROUP_ROWS = 262_144  # rows buffered before a parquet row group is written
-PART_ROWS = 4_194_304  # rows per parquet part before the next part starts
+ROW_GROUP_ROWS = 262_144  # rows of gathered tables per part (and parquet row group), at most
+CUT_MIN_ROWS = ROW_GROUP_ROWS // 2  # a part may end after this many rows, ...
+CUT_ONE_IN = 8  # ... at an item whose key is 0 modulo this (content-defined: see PartWriter)
 _INDEX = pa.int32()  # dictionary indices as written
+_LAYOUT = "gathered parts 1"  # part of every run id: a new layout never reuses an old part
 
 
 def write_options(schema: pa.Schema) -> dict[str, Any]:
@@ -167,20 +172,32 @@ def parquet_bytes(table: pa.Table, schema: pa.Schema) -> bytes:
 class PartWriter:
     """Streams many tables into ``part-NNNNN.parquet`` files of one folder, in order.
 
-    Small tables (``add``) are gathered: memory stays bounded (one row group's
-    buffer), and row groups and parts have fixed sizes, so the same tables in the
-    same order give the same files. A table that already is a parquet file of its
-    own (``add_file``, written by ``parquet_bytes``) becomes the next part as it is,
-    by a hard link (a copy where links are not possible): its bytes are written once.
+    Small tables (``add``, one per item) are gathered into parts of at most about
+    ``ROW_GROUP_ROWS`` rows, one row group each: memory stays bounded, and the same
+    tables in the same order give the same files. Where a part ends is told by the
+    items' keys (after ``CUT_MIN_ROWS`` rows, at the first item whose key is 0 modulo
+    ``CUT_ONE_IN``), not by row counts alone: a demo added to a corpus changes the part
+    it falls in, and the parts after it end where they ended before. Each part's run of
+    items is named by ``run_id`` (kept in ``runs``; the stage's manifest lists them); a
+    run found in ``reuse`` (run -> (file, sha256), the parts of the stage's previous
+    version) is linked from there, its checksum checked, rather than encoded again. So
+    a rerun after one new demo writes about one part per table, not the whole corpus.
+
+    A table that already is a parquet file of its own (``add_file``, written by
+    ``parquet_bytes``) becomes the next part as it is, by a hard link (a copy where
+    links are not possible): its bytes are written once.
     """
 
-    def __init__(self, folder: Path, schema: pa.Schema) -> None:
-        self.folder, self.schema = folder, schema
+    def __init__(self, folder: Path, schema: pa.Schema,
+                 reuse: Mapping[str, tuple[Path, str]] | None = None) -> None:
+        self.folder, self.schema, self.reuse = folder, schema, reuse or {}
         self._buf: list[pa.Table] = []
-        self._buffered = self._in_part = self._parts = 0
-        self._writer: pq.ParquetWriter | None = None
-        #: sha256 of the parts that are linked files whose checksum the caller knew
+        self._keys: list[str] = []
+        self._buffered = self._parts = 0
+        #: sha256 of the parts linked from files whose checksum was known
         self.checksums: dict[str, str] = {}
+        self.runs: dict[str, str] = {}  # gathered part -> its run_id
+        self.reused = 0  # parts linked from ``reuse``
         folder.mkdir(parents=True, exist_ok=True)
 
     def _next(self) -> Path:
@@ -188,46 +205,67 @@ class PartWriter:
         self._parts += 1
         return path
 
-    def add(self, table: pa.Table) -> None:
+    def add(self, table: pa.Table, key: str | None = None) -> None:
+        """``table``: the rows of one item, whose ``key`` (None: the part ends by its
+        size only) may end the part."""
         if table.num_rows:
-            self._buf.append(table)  # (made ``as_written`` at the flush, many tables at once)
+            self._buf.append(table)  # (made ``as_written`` when the part is written)
             self._buffered += table.num_rows
-            if self._buffered >= ROW_GROUP_ROWS:
-                self._flush()
+        if key is not None:
+            self._keys.append(key)
+        if self._buffered >= ROW_GROUP_ROWS or (
+                key is not None and self._buffered >= CUT_MIN_ROWS and int(key[:8], 16) % CUT_ONE_IN == 0):
+            self._end_run()
 
     def add_file(self, path: Path, sha256: str | None = None) -> None:
         """``path`` as the next part; ``sha256``: its checksum, when known (kept in
         ``checksums``, so that the stage's manifest need not read the file again)."""
-        self._flush()
-        self._end_part()
+        self._end_run()
         target = self._next()
-        try:
-            os.link(path, target)
-        except OSError:  # another filesystem, or one without hard links
-            shutil.copyfile(path, target)
+        _link(path, target)
         if sha256 is not None:
             self.checksums[target.name] = sha256
 
-    def _flush(self) -> None:
+    def _end_run(self) -> None:
+        keys, self._keys = self._keys, []
         if not self._buf:
             return
-        if self._writer is None:
-            self._writer = open_writer(self._next(), self.schema)
-        self._writer.write_table(_one_chunk(_concat_written(self._buf, self.schema)),
-                                 row_group_size=ROW_GROUP_ROWS)
-        self._in_part += self._buffered
+        run, target = run_id(self.schema, keys), self._next()
+        self.runs[target.name] = run
+        prior = self.reuse.get(run)
+        if prior is not None and file_sha256(prior[0]) == prior[1]:
+            _link(prior[0], target)
+            self.checksums[target.name] = prior[1]
+            self.reused += 1
+        else:
+            with open_writer(target, self.schema) as w:
+                w.write_table(_one_chunk(_concat_written(self._buf, self.schema)),
+                              row_group_size=2 * ROW_GROUP_ROWS)  # (one group: a run may pass the size)
         self._buf, self._buffered = [], 0
-        if self._in_part >= PART_ROWS:
-            self._end_part()
-
-    def _end_part(self) -> None:
-        if self._writer is not None:
-            self._writer.close()
-            self._writer, self._in_part = None, 0
 
     def close(self) -> None:
-        self._flush()
-        self._end_part()
+        self._end_run()
         if self._parts == 0:  # an empty table is still a readable, typed part
             with open_writer(self._next(), self.schema) as w:
                 w.write_table(as_written(self.schema.empty_table(), self.schema))
+
+
+def _link(path: Path, target: Path) -> None:
+    try:
+        os.link(path, target)
+    except OSError:  # another filesystem, or one without hard links
+        shutil.copyfile(path, target)
+
+
+def run_id(schema: pa.Schema, keys: list[str]) -> str:
+    """What a gathered part holds: its schema, the layout (and pyarrow, which encodes it)
+    and the keys of its items, in order (an item's key names its tables exactly)."""
+    h = hashlib.sha256(f"{_LAYOUT}\n{pa.__version__}\n".encode())
+    h.update(_schema_bytes(schema))
+    h.update("\n".join(keys).encode())
+    return h.hexdigest()
+
+
+@per_schema
+def _schema_bytes(schema: pa.Schema) -> bytes:
+    return schema.serialize().to_pybytes()

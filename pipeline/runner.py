@@ -156,10 +156,11 @@ class Runner:
         ctx = self._context(p, todo, folders, tmp)
         timings: dict[str, float] = {}
         t_run = time.perf_counter()
+        gather = None
         if p.stage.run_item is not None:
-            rows, inputs, known = self._run_items(p, tmp, ctx)
+            rows, inputs, gather = self._run_items(p, tmp, ctx)
         else:
-            rows, inputs, known = self._run_tables(p, tmp, ctx), [], {}
+            rows, inputs = self._run_tables(p, tmp, ctx), []
         inputs += [dict(i, input=n) for n, files in p.named.items() for i in files]
         timings["run_s"] = time.perf_counter() - t_run
         timings["total_s"] = time.perf_counter() - t0
@@ -170,7 +171,8 @@ class Runner:
             inputs=inputs,
             tables={name: TableEntry(path=_table_rel(tmp, name), rows=rows[name],
                                      schema=str(schema)) for name, schema in p.stage.outputs.items()},
-            files=checksum_files(tmp, known), timings=timings, warnings=ctx.warnings, facts=ctx.facts,
+            files=checksum_files(tmp, gather.checksums() if gather else None),
+            runs=gather.runs() if gather else {}, timings=timings, warnings=ctx.warnings, facts=ctx.facts,
             created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
         manifest.write(tmp)
         final = self.wh.version_dir(p.stage.name, p.version)
@@ -248,7 +250,7 @@ class Runner:
         if st.summarize is not None:
             st.summarize(ctx, p.params)
         inputs = [dict(i, item_key=keys[i["sha256"]], cached=i not in todo) for i in p.inputs]
-        return rows, inputs, gather.checksums()
+        return rows, inputs, gather
 
     def _record_all(self, todo: Mapping[str, Planned], folders: Mapping[str, Path]) -> None:
         """Recordings, once every table of the run exists (views may read later stages).
@@ -349,7 +351,9 @@ class _Gather:
         self.finished = set(metas)  # cached, or their jobs ended (published or not)
         self.next = 0
         self.rows = {name: 0 for name in st.outputs}
-        self.writers = {name: itm.PartWriter(tmp / name, schema) for name, schema in st.outputs.items()}
+        reuse = _previous_runs(wh, st)
+        self.writers = {name: itm.PartWriter(tmp / name, schema, reuse.get(name))
+                        for name, schema in st.outputs.items()}
 
     def done(self, sha: str) -> None:
         """The job of ``sha`` ended: its item is read if it was published."""
@@ -379,7 +383,30 @@ class _Gather:
             w.close()
         return self.rows
 
+    def reused(self) -> int:
+        """Parts linked from the previous version rather than written."""
+        return sum(w.reused for w in self.writers.values())
+
     def checksums(self) -> dict[str, str]:
-        """The known sha256 of the parts linked from items, by path in the version."""
+        """The known sha256 of the parts linked from items or from the previous version,
+        by path in the version."""
         return {f"{name}/{part}": sha for name, w in self.writers.items()
                 for part, sha in w.checksums.items()}
+
+    def runs(self) -> dict[str, str]:
+        """The run of items of each gathered part, by path in the version."""
+        return {f"{name}/{part}": run for name, w in self.writers.items()
+                for part, run in w.runs.items()}
+
+
+def _previous_runs(wh: Warehouse, st: Stage) -> dict[str, dict[str, tuple[Path, str]]]:
+    """The gathered parts of the stage's latest version, by table and run: (file, sha256
+    as its manifest lists it)."""
+    version = wh.latest_version(st.name)
+    folder = wh.version_dir(st.name, version) if version else None
+    m = read_manifest(folder) if folder is not None else None
+    out: dict[str, dict[str, tuple[Path, str]]] = {}
+    for rel, run in (m.runs if m is not None else {}).items():
+        if rel in m.files:
+            out.setdefault(rel.split("/", 1)[0], {})[run] = (folder / rel, m.files[rel])
+    return out

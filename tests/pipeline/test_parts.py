@@ -12,6 +12,7 @@ import pyarrow.parquet as pq
 from pipeline import items, parts
 from pipeline.context import read_table
 from pipeline.executor import ExecutorSpec
+from pipeline.keys import file_sha256
 from pipeline.layout import ITEM_TABLES_FILE, Warehouse
 from pipeline.runner import RunOptions, Runner
 
@@ -31,21 +32,87 @@ def _table(ident: str, start: int, n: int, dictionary: bool) -> pa.Table:
     return parts.conform_held(pa.Table.from_arrays(arrays, names=SCHEMA.names), SCHEMA, "t")
 
 
-def test_part_writer_rolls_row_groups_and_parts(tmp_path, monkeypatch):
+def test_part_writer_ends_parts_by_size(tmp_path, monkeypatch):
+    """Tables handed over without an item key end a part by its size only: each part one
+    row group of at least ``ROW_GROUP_ROWS`` rows (the last one less), in order."""
     monkeypatch.setattr(parts, "ROW_GROUP_ROWS", 5)
-    monkeypatch.setattr(parts, "PART_ROWS", 10)
     schema = pa.schema([pa.field("i", pa.int64())])
     w = parts.PartWriter(tmp_path / "t", schema)
     for k in range(7):
         w.add(pa.table({"i": list(range(k * 3, k * 3 + 3))}, schema=schema))
     w.add(schema.empty_table())
     w.close()
-    names = sorted(p.name for p in (tmp_path / "t").iterdir())
-    assert names == ["part-00000.parquet", "part-00001.parquet"]  # 12 rows, then 9
+    files = sorted((tmp_path / "t").iterdir())
+    assert [pq.read_metadata(p).num_rows for p in files] == [6, 6, 6, 3]
+    assert all(pq.read_metadata(p).num_row_groups == 1 for p in files)
     assert read_table(tmp_path, "t", schema)["i"].to_pylist() == list(range(21))
     empty = parts.PartWriter(tmp_path / "e", schema)
     empty.close()
     assert read_table(tmp_path, "e", schema).num_rows == 0
+
+
+def _key(cut: bool, k: int) -> str:
+    """An item key (64 hex digits) that ends a part (0 modulo CUT_ONE_IN) or not."""
+    return f"{0 if cut else 1:08x}{k:056x}"
+
+
+def _write_items(folder: Path, items_: list[tuple[str, int]], reuse=None) -> parts.PartWriter:
+    schema = pa.schema([pa.field("i", pa.int64())])
+    w = parts.PartWriter(folder, schema, reuse)
+    for key, start in items_:
+        w.add(pa.table({"i": list(range(start, start + 3))}, schema=schema), key)
+    w.close()
+    return w
+
+
+def _reusable(folder: Path, w: parts.PartWriter) -> dict[str, tuple[Path, str]]:
+    """``w``'s parts as the next writer may reuse them (as the runner hands them over)."""
+    return {run: (folder / part, file_sha256(folder / part)) for part, run in w.runs.items()}
+
+
+def test_a_new_item_changes_only_the_part_it_falls_in(tmp_path, monkeypatch):
+    """Parts end after CUT_MIN_ROWS rows at an item whose key says so: an item put in the
+    middle of the run of items changes the part it falls in, and every part after it
+    names the same run and holds the same bytes as before; given the first version's
+    runs, the second links those parts (same inode) rather than writing them."""
+    monkeypatch.setattr(parts, "CUT_MIN_ROWS", 6)
+    items_ = [(_key(k % 3 == 2, k), 10 * k) for k in range(12)]  # a cut key every 3rd item
+    first = tmp_path / "v1" / "t"
+    w1 = _write_items(first, items_)
+    before = sorted(first.iterdir())
+    assert [pq.read_metadata(p).num_rows for p in before] == [9, 9, 9, 9]
+    grown = items_[:4] + [(_key(False, 99), 990)] + items_[4:]  # into the second part
+    runs = _reusable(first, w1)
+    assert len(runs) == 4
+    second = tmp_path / "v2" / "t"
+    w = _write_items(second, grown, reuse=runs)
+    after = sorted(second.iterdir())
+    assert [pq.read_metadata(p).num_rows for p in after] == [9, 12, 9, 9]
+    assert w.reused == 3
+    for old, new in ((0, 0), (2, 2), (3, 3)):
+        assert after[new].read_bytes() == before[old].read_bytes()
+        assert after[new].stat().st_ino == before[old].stat().st_ino
+    fresh = tmp_path / "fresh" / "t"
+    _write_items(fresh, grown)  # the same bytes as a version written from nothing
+    assert [p.read_bytes() for p in sorted(fresh.iterdir())] == [p.read_bytes() for p in after]
+
+
+def test_a_changed_previous_part_is_written_again(tmp_path, monkeypatch):
+    """A previous part whose bytes no longer match its version's checksum is not linked:
+    the part is encoded again from the items."""
+    monkeypatch.setattr(parts, "CUT_MIN_ROWS", 6)
+    items_ = [(_key(k % 3 == 2, k), 10 * k) for k in range(6)]
+    first = tmp_path / "v1" / "t"
+    w1 = _write_items(first, items_)
+    before = sorted(first.iterdir())
+    runs = _reusable(first, w1)
+    good = before[0].read_bytes()
+    data = bytearray(good)
+    data[len(data) // 2] ^= 0xFF
+    before[0].write_bytes(bytes(data))
+    w = _write_items(tmp_path / "v2" / "t", items_, reuse=runs)
+    assert w.reused == 1
+    assert (tmp_path / "v2" / "t" / before[0].name).read_bytes() == good
 
 
 def test_dictionary_held_text_reads_back_as_the_declared_strings(tmp_path):
@@ -171,7 +238,6 @@ def test_the_parts_do_not_depend_on_the_order_jobs_end_in(tmp_path, monkeypatch)
     manifest's checksums (those of linked parts taken from their items, not read again)
     are the files' own."""
     from pipeline import runner as runner_module
-    from pipeline.keys import file_sha256
 
     monkeypatch.setattr(items, "LINK_ROWS", 4)  # f1..: 5 rows, linked; a 3-row file gathered
     corpus = write_corpus(tmp_path / "corpus", n=4)
@@ -215,3 +281,27 @@ def test_the_gather_follows_the_jobs_as_they_end(tmp_path, monkeypatch):
     monkeypatch.setattr(runner_module, "_as_completed", lambda futs: list(futs))
     _runner(tmp_path, write_corpus(tmp_path / "corpus", n=4)).run(["load"])
     assert events == ["done", "add"] * 4
+
+
+def test_a_rerun_after_a_new_file_links_the_parts_it_did_not_change(tmp_path, monkeypatch):
+    """The runner hands the previous version's parts to the gather: after one new file,
+    most parts of the new version are the previous version's files (same inode), and
+    the version is byte for byte the one a fresh warehouse builds."""
+    monkeypatch.setattr(parts, "CUT_MIN_ROWS", 10)
+    monkeypatch.setattr(parts, "CUT_ONE_IN", 2)
+    corpus = write_corpus(tmp_path / "corpus", n=24)
+    r = _runner(tmp_path / "a", corpus)
+    r.run(["load"])
+    old = r.wh.version_dir("load", r.wh.latest_version("load")) / "numbers"
+    old_inodes = {p.stat().st_ino for p in old.iterdir()}
+    assert len(old_inodes) >= 4
+    (corpus / "f10b.txt").write_text("7 8 9 10 11 12")  # sorts into the middle
+    r = _runner(tmp_path / "a", corpus)
+    res = r.run(["load"])
+    assert res[0].warnings[0] == "1 of 25 files parsed, 24 from cache"
+    new = r.wh.version_dir("load", r.wh.latest_version("load")) / "numbers"
+    new_inodes = [p.stat().st_ino for p in sorted(new.iterdir())]
+    assert len(set(new_inodes) & old_inodes) >= len(new_inodes) - 2
+    fresh = _runner(tmp_path / "b", corpus)
+    fresh.run(["load"])
+    assert _version_files(r) == _version_files(fresh)
