@@ -17,13 +17,14 @@ again: ``parts.PartWriter``).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
 import shutil
 import time
 import uuid
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from fnmatch import fnmatch
 from pathlib import Path
@@ -175,19 +176,33 @@ def _ipc_stream(table: pa.Table) -> pa.Buffer:
     return sink.getvalue()
 
 
-def read_item_tables(folder: Path, meta: dict[str, Any]) -> dict[str, pa.Table | Path]:
-    """The tables of a complete item (``meta``: its ``item.json``): each small one as its
-    stage handed it over, each big one as the path of its parquet file."""
-    out: dict[str, pa.Table | Path] = {}
+def read_item_tables(folder: Path, meta: dict[str, Any]) -> dict[str, Callable[[], pa.Table] | Path]:
+    """The tables of a complete item (``meta``: its ``item.json``): each small one as a
+    function that reads it as its stage handed it over (the item's one file is mapped at
+    the first call: a gathered part linked from the previous version reads none of its
+    items), each big one as the path of its parquet file."""
+    out: dict[str, Callable[[], pa.Table] | Path] = {}
     if ITEM_TABLES_FILE in meta["files"]:
-        with pa.memory_map(str(folder / ITEM_TABLES_FILE)) as src:
-            buf = src.read_buffer()  # (the tables keep the mapping alive)
-        for name, (at, size) in meta["streams"].items():
-            out[name] = pa.ipc.open_stream(buf.slice(at, size)).read_all()
+        streams = _Streams(folder / ITEM_TABLES_FILE, meta["streams"])
+        out.update((name, functools.partial(streams.table, name)) for name in meta["streams"])
     for name in meta["rows"]:
         if name not in out:
             out[name] = folder / ITEM_PART_FILE.format(table=name)
     return out
+
+
+class _Streams:
+    """The IPC streams of an item's small tables, one after another in one file."""
+
+    def __init__(self, path: Path, streams: dict[str, list[int]]) -> None:
+        self.path, self.streams, self._buf = path, streams, None
+
+    def table(self, name: str) -> pa.Table:
+        if self._buf is None:
+            with pa.memory_map(str(self.path)) as src:
+                self._buf = src.read_buffer()  # (the tables keep the mapping alive)
+        at, size = self.streams[name]
+        return pa.ipc.open_stream(self._buf.slice(at, size)).read_all()
 
 
 def add_item(writers: dict[str, PartWriter], folder: Path, meta: dict[str, Any]) -> None:
@@ -197,4 +212,4 @@ def add_item(writers: dict[str, PartWriter], folder: Path, meta: dict[str, Any])
         if isinstance(t, Path):
             writers[name].add_file(t, meta["files"].get(t.name))
         else:
-            writers[name].add(t, folder.name)
+            writers[name].add(t, folder.name, rows=meta["rows"][name])

@@ -15,7 +15,7 @@ import base64
 import hashlib
 import os
 import shutil
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -205,12 +205,15 @@ class PartWriter:
         self._parts += 1
         return path
 
-    def add(self, table: pa.Table, key: str | None = None) -> None:
-        """``table``: the rows of one item, whose ``key`` (None: the part ends by its
-        size only) may end the part."""
-        if table.num_rows:
+    def add(self, table: pa.Table | Callable[[], pa.Table], key: str | None = None,
+            rows: int | None = None) -> None:
+        """``table``: the rows of one item (or a function that reads them, and ``rows``
+        their count: read only if the part is written), whose ``key`` (None: the part
+        ends by its size only) may end the part."""
+        rows = table.num_rows if isinstance(table, pa.Table) else rows
+        if rows:
             self._buf.append(table)  # (made ``as_written`` when the part is written)
-            self._buffered += table.num_rows
+            self._buffered += rows
         if key is not None:
             self._keys.append(key)
         if self._buffered >= ROW_GROUP_ROWS or (
@@ -238,8 +241,9 @@ class PartWriter:
             self.checksums[target.name] = prior[1]
             self.reused += 1
         else:
+            tables = [t if isinstance(t, pa.Table) else t() for t in self._buf]
             with open_writer(target, self.schema) as w:
-                w.write_table(_one_chunk(_concat_written(self._buf, self.schema)),
+                w.write_table(_one_chunk(_concat_written(tables, self.schema)),
                               row_group_size=2 * ROW_GROUP_ROWS)  # (one group: a run may pass the size)
         self._buf, self._buffered = [], 0
 

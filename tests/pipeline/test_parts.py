@@ -285,8 +285,9 @@ def test_the_gather_follows_the_jobs_as_they_end(tmp_path, monkeypatch):
 
 def test_a_rerun_after_a_new_file_links_the_parts_it_did_not_change(tmp_path, monkeypatch):
     """The runner hands the previous version's parts to the gather: after one new file,
-    most parts of the new version are the previous version's files (same inode), and
-    the version is byte for byte the one a fresh warehouse builds."""
+    most parts of the new version are the previous version's files (same inode), whose
+    items are not even read, and the version is byte for byte the one a fresh warehouse
+    builds."""
     monkeypatch.setattr(parts, "CUT_MIN_ROWS", 10)
     monkeypatch.setattr(parts, "CUT_ONE_IN", 2)
     corpus = write_corpus(tmp_path / "corpus", n=24)
@@ -296,8 +297,11 @@ def test_a_rerun_after_a_new_file_links_the_parts_it_did_not_change(tmp_path, mo
     old_inodes = {p.stat().st_ino for p in old.iterdir()}
     assert len(old_inodes) >= 4
     (corpus / "f10b.txt").write_text("7 8 9 10 11 12")  # sorts into the middle
+    read, real_table = [], items._Streams.table
+    monkeypatch.setattr(items._Streams, "table", lambda self, name: read.append(name) or real_table(self, name))
     r = _runner(tmp_path / "a", corpus)
     res = r.run(["load"])
+    assert 0 < len(read) < 12  # only the items of the parts written again are read
     assert res[0].warnings[0] == "1 of 25 files parsed, 24 from cache"
     new = r.wh.version_dir("load", r.wh.latest_version("load")) / "numbers"
     new_inodes = [p.stat().st_ino for p in sorted(new.iterdir())]
