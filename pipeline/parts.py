@@ -28,7 +28,8 @@ from .schema import conform, per_schema
 
 WRITE_OPTS = {"compression": "lz4", "write_batch_size": 65_536}
 ROW_GROUP_ROWS = 262_144  # rows of gathered tables per part (and parquet row group), at most
-CUT_MIN_ROWS = ROW_GROUP_ROWS // 2  # a part may end after this many rows, ...
+CUT_MIN_ROWS = ROW_GROUP_ROWS // 2  # a part may end after this many rows or ...
+CUT_MIN_ITEMS = 256  # ... items (a table of a row a demo), ...
 CUT_ONE_IN = 8  # ... at an item whose key is 0 modulo this (content-defined: see PartWriter)
 _INDEX = pa.int32()  # dictionary indices as written
 _LAYOUT = "gathered parts 1"  # part of every run id: a new layout never reuses an old part
@@ -175,8 +176,8 @@ class PartWriter:
     Small tables (``add``, one per item) are gathered into parts of at most about
     ``ROW_GROUP_ROWS`` rows, one row group each: memory stays bounded, and the same
     tables in the same order give the same files. Where a part ends is told by the
-    items' keys (after ``CUT_MIN_ROWS`` rows, at the first item whose key is 0 modulo
-    ``CUT_ONE_IN``), not by row counts alone: a demo added to a corpus changes the part
+    items' keys (after ``CUT_MIN_ROWS`` rows or ``CUT_MIN_ITEMS`` items, at the first
+    item whose key is 0 modulo ``CUT_ONE_IN``), not by counts alone: a demo added to a corpus changes the part
     it falls in, and the parts after it end where they ended before. Each part's run of
     items is named by ``run_id`` (kept in ``runs``; the stage's manifest lists them); a
     run found in ``reuse`` (run -> (file, sha256), the parts of the stage's previous
@@ -217,7 +218,8 @@ class PartWriter:
         if key is not None:
             self._keys.append(key)
         if self._buffered >= ROW_GROUP_ROWS or (
-                key is not None and self._buffered >= CUT_MIN_ROWS and int(key[:8], 16) % CUT_ONE_IN == 0):
+                key is not None and (self._buffered >= CUT_MIN_ROWS or len(self._keys) >= CUT_MIN_ITEMS)
+                and int(key[:8], 16) % CUT_ONE_IN == 0):
             self._end_run()
 
     def add_file(self, path: Path, sha256: str | None = None) -> None:

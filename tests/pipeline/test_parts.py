@@ -309,3 +309,18 @@ def test_a_rerun_after_a_new_file_links_the_parts_it_did_not_change(tmp_path, mo
     fresh = _runner(tmp_path / "b", corpus)
     fresh.run(["load"])
     assert _version_files(r) == _version_files(fresh)
+
+
+def test_a_table_of_few_rows_an_item_ends_its_parts_by_items(tmp_path, monkeypatch):
+    """A table of a row or none per demo (demos, errors) never reaches CUT_MIN_ROWS: its
+    parts end after CUT_MIN_ITEMS items instead (at a cut key), so that it too is
+    written again in part, not whole, after a new demo; items without rows count."""
+    monkeypatch.setattr(parts, "CUT_MIN_ITEMS", 3)
+    schema = pa.schema([pa.field("i", pa.int64())])
+    w = parts.PartWriter(tmp_path / "t", schema)
+    for k in range(10):  # a cut key every 2nd item; item 5 has no rows
+        rows = [] if k == 5 else [k]
+        w.add(pa.table({"i": rows}, schema=schema), _key(k % 2 == 1, k))
+    w.close()
+    files = sorted((tmp_path / "t").iterdir())
+    assert [pq.read_table(p)["i"].to_pylist() for p in files] == [[0, 1, 2, 3], [4, 6, 7], [8, 9]]
