@@ -6,7 +6,7 @@ import importlib
 import sys
 import traceback
 
-BENCHES = ["bench.bench_ingest", "bench.bench_ingest_stage", "bench.bench_world",
+BENCHES = ["bench.bench_ingest", "bench.bench_ingest_stage", "bench.bench_ingest_add", "bench.bench_world",
            "bench.bench_cluster", "bench.bench_model",
            "bench.bench_pipeline", "bench.bench_scale"]
 

@@ -29,7 +29,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import polars as pl
 import pyarrow as pa
@@ -38,15 +38,14 @@ from pipeline.errors import PipelineError
 from pipeline.stage import Stage
 from schemas import arena as schema
 
-from .client import humanness, table1
-from .client.bot import BotParams
-from .client.bspents import MapEntity
-from .client.connection import ClientError
-from .client.knowledge import from_tables
-from .client.server import ServerError, available
-from .demo.reader import read_demo
 from .maps.find import locate
 from .model import MODEL_JSON, load
+
+# The game client (``stages.client``) and the decoder are imported where a run uses them:
+# deciding what to run, or `pipeline status`, need neither (nor the compiled code they load).
+if TYPE_CHECKING:
+    from .client import table1
+    from .client.bspents import MapEntity
 
 FRAME_COLS = ["demo_id", "frame", "time_s", "valid", "pm_type", "origin_x", "origin_y", "origin_z",
               "velocity_x", "velocity_y", "velocity_z", "yaw", "pitch"]
@@ -74,6 +73,8 @@ class Params:
 
 
 def _entities(rows: pl.DataFrame, defaults: dict) -> list[MapEntity]:
+    from .client.bspents import MapEntity
+
     return [MapEntity(r["classname"], float(r["x"]), float(r["y"]), float(r["z"]),
                       float(r.get("angle", defaults.get("angle", 0.0)) or 0.0),
                       int(r.get("spawnflags", defaults.get("spawnflags", 0)) or 0))
@@ -102,6 +103,8 @@ def _human(ctx, map_name: str) -> tuple[pl.DataFrame, pl.DataFrame]:
 
 
 def _tasks(items, k, frames: pl.DataFrame, events: pl.DataFrame, p: Params) -> list[table1.Task]:
+    from .client import table1
+
     pick = events.join(frames.select("demo_id", "frame", "time_s", pl.col("origin_x").alias("x"),
                                      pl.col("origin_y").alias("y"), pl.col("origin_z").alias("z")),
                        on=["demo_id", "frame"], how="inner")
@@ -113,6 +116,8 @@ def _tasks(items, k, frames: pl.DataFrame, events: pl.DataFrame, p: Params) -> l
 
 def _ingest_demos(ctx, folder: Path, runs: list[dict]) -> tuple[pl.DataFrame, pl.DataFrame]:
     """Copy each life's demo into the version folder and decode it like any corpus demo."""
+    from .demo.reader import read_demo
+
     frames, events = [], []
     for r in runs:
         path = folder / r["demo"]
@@ -130,6 +135,12 @@ def _ingest_demos(ctx, folder: Path, runs: list[dict]) -> tuple[pl.DataFrame, pl
 
 
 def run(ctx, params: Params) -> dict[str, pa.Table]:
+    from .client import humanness, table1
+    from .client.bot import BotParams
+    from .client.connection import ClientError
+    from .client.knowledge import from_tables
+    from .client.server import ServerError, available
+
     why = available()
     if why:
         raise PipelineError(f"arena: {why}")

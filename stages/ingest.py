@@ -20,7 +20,6 @@ import pyarrow as pa
 
 from pipeline.stage import Item, Stage
 from schemas.ingest import TABLES
-from stages.demo.reader import read_demo
 
 
 @dataclass(frozen=True)
@@ -32,6 +31,8 @@ class Params:
 
 def run_item(item: Item, params: Params) -> dict[str, pa.Table]:
     """Decode one demo file into the six ingest tables (never raises on bad input)."""
+    from stages.demo.reader import read_demo  # (here: deciding what to run needs no decoder)
+
     return read_demo(item.path, max_inflated_bytes=params.max_inflated_mb * 1024 * 1024,
                      demo_id=item.sha256, dictionary=True)
 
