@@ -29,7 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench.bench_ingest_stage import SHARED, block_ends, prefix_corpus
+from bench.bench_ingest_stage import SHARED, block_ends, prefix_corpus, skipped
 
 ROOT = Path(__file__).resolve().parents[1]
 NEW_SOURCE = "3zb2ctf.dm2"
@@ -70,9 +70,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--against", help="a git revision to compare with, in the same run")
     args = ap.parse_args(argv or [])
     if not SHARED.is_dir():
-        res = {"bench": "bench_ingest_add", "skipped": "needs ../shared/corpus"}
-        print(json.dumps(res))
-        return res
+        return skipped("bench_ingest_add")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         base = prefix_corpus(tmp / "corpus", per_source=args.per_source)

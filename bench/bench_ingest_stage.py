@@ -133,15 +133,20 @@ def summarize(rounds: list[dict]) -> dict:
     return med
 
 
+def skipped(bench: str) -> dict:
+    """The line of a benchmark of real demos where ``../shared/corpus`` is absent."""
+    res = {"bench": bench, "skipped": "needs ../shared/corpus"}
+    print(json.dumps(res))
+    return res
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--checkout", type=Path, default=ROOT)
     args = ap.parse_args(argv or [])
     if not SHARED.is_dir():
-        res = {"bench": "bench_ingest_stage", "skipped": "needs ../shared/corpus"}
-        print(json.dumps(res))
-        return res
+        return skipped("bench_ingest_stage")
     with tempfile.TemporaryDirectory() as tmp:
         c = Corpora(Path(tmp))
         run_stage(args.checkout, c.big)  # compiles (or loads) every decoder once, untimed

@@ -177,12 +177,13 @@ class PartWriter:
     ``ROW_GROUP_ROWS`` rows, one row group each: memory stays bounded, and the same
     tables in the same order give the same files. Where a part ends is told by the
     items' keys (after ``CUT_MIN_ROWS`` rows or ``CUT_MIN_ITEMS`` items, at the first
-    item whose key is 0 modulo ``CUT_ONE_IN``), not by counts alone: a demo added to a corpus changes the part
-    it falls in, and the parts after it end where they ended before. Each part's run of
-    items is named by ``run_id`` (kept in ``runs``; the stage's manifest lists them); a
-    run found in ``reuse`` (run -> (file, sha256), the parts of the stage's previous
-    version) is linked from there, its checksum checked, rather than encoded again. So
-    a rerun after one new demo writes about one part per table, not the whole corpus.
+    item whose key is 0 modulo ``CUT_ONE_IN``), not by counts alone: a demo added to a
+    corpus changes the part it falls in, and the parts after it end where they ended
+    before. Each part's run of items is named by ``run_id`` (kept in ``runs``; the
+    stage's manifest lists them); a run found in ``reuse`` (run -> (file, sha256), the
+    parts of the stage's previous version) is linked from there, its checksum checked,
+    rather than encoded again. So a rerun after one new demo writes about one part per
+    table, not the whole corpus.
 
     A table that already is a parquet file of its own (``add_file``, written by
     ``parquet_bytes``) becomes the next part as it is, by a hard link (a copy where
@@ -211,7 +212,10 @@ class PartWriter:
         """``table``: the rows of one item (or a function that reads them, and ``rows``
         their count: read only if the part is written), whose ``key`` (None: the part
         ends by its size only) may end the part."""
-        rows = table.num_rows if isinstance(table, pa.Table) else rows
+        if isinstance(table, pa.Table):
+            rows = table.num_rows
+        elif rows is None:
+            raise TypeError("PartWriter.add: a table read later needs its row count")
         if rows:
             self._buf.append(table)  # (made ``as_written`` when the part is written)
             self._buffered += rows

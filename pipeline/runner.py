@@ -172,7 +172,8 @@ class Runner:
             tables={name: TableEntry(path=_table_rel(tmp, name), rows=rows[name],
                                      schema=str(schema)) for name, schema in p.stage.outputs.items()},
             files=checksum_files(tmp, gather.checksums() if gather else None),
-            runs=gather.runs() if gather else {}, timings=timings, warnings=ctx.warnings, facts=ctx.facts,
+            runs=gather.runs() if gather else {}, timings=timings, warnings=ctx.warnings,
+            facts=ctx.facts,
             created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
         manifest.write(tmp)
         final = self.wh.version_dir(p.stage.name, p.version)
@@ -382,10 +383,6 @@ class _Gather:
         for w in self.writers.values():
             w.close()
         return self.rows
-
-    def reused(self) -> int:
-        """Parts linked from the previous version rather than written."""
-        return sum(w.reused for w in self.writers.values())
 
     def checksums(self) -> dict[str, str]:
         """The known sha256 of the parts linked from items or from the previous version,

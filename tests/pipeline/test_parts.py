@@ -298,7 +298,8 @@ def test_a_rerun_after_a_new_file_links_the_parts_it_did_not_change(tmp_path, mo
     assert len(old_inodes) >= 4
     (corpus / "f10b.txt").write_text("7 8 9 10 11 12")  # sorts into the middle
     read, real_table = [], items._Streams.table
-    monkeypatch.setattr(items._Streams, "table", lambda self, name: read.append(name) or real_table(self, name))
+    monkeypatch.setattr(items._Streams, "table",
+                        lambda self, name: read.append(name) or real_table(self, name))
     r = _runner(tmp_path / "a", corpus)
     res = r.run(["load"])
     assert 0 < len(read) < 12  # only the items of the parts written again are read
