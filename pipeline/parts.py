@@ -242,7 +242,7 @@ class PartWriter:
         run, target = run_id(self.schema, keys), self._next()
         self.runs[target.name] = run
         prior = self.reuse.get(run)
-        if prior is not None and file_sha256(prior[0]) == prior[1]:
+        if prior is not None and _unchanged(*prior):
             _link(prior[0], target)
             self.checksums[target.name] = prior[1]
             self.reused += 1
@@ -258,6 +258,14 @@ class PartWriter:
         if self._parts == 0:  # an empty table is still a readable, typed part
             with open_writer(self._next(), self.schema) as w:
                 w.write_table(as_written(self.schema.empty_table(), self.schema))
+
+
+def _unchanged(path: Path, sha256: str) -> bool:
+    """``path`` still holds the bytes of checksum ``sha256`` (False if it is gone)."""
+    try:
+        return file_sha256(path) == sha256
+    except OSError:
+        return False
 
 
 def _link(path: Path, target: Path) -> None:

@@ -98,8 +98,8 @@ def test_a_new_item_changes_only_the_part_it_falls_in(tmp_path, monkeypatch):
 
 
 def test_a_changed_previous_part_is_written_again(tmp_path, monkeypatch):
-    """A previous part whose bytes no longer match its version's checksum is not linked:
-    the part is encoded again from the items."""
+    """A previous part whose bytes no longer match its version's checksum, or that is gone,
+    is not linked: the part is encoded again from the items."""
     monkeypatch.setattr(parts, "CUT_MIN_ROWS", 6)
     items_ = [(_key(k % 3 == 2, k), 10 * k) for k in range(6)]
     first = tmp_path / "v1" / "t"
@@ -113,6 +113,11 @@ def test_a_changed_previous_part_is_written_again(tmp_path, monkeypatch):
     w = _write_items(tmp_path / "v2" / "t", items_, reuse=runs)
     assert w.reused == 1
     assert (tmp_path / "v2" / "t" / before[0].name).read_bytes() == good
+    before[1].unlink()
+    w = _write_items(tmp_path / "v3" / "t", items_, reuse=runs)
+    assert w.reused == 0
+    assert [p.read_bytes() for p in sorted((tmp_path / "v3" / "t").iterdir())] == \
+        [p.read_bytes() for p in sorted((tmp_path / "v2" / "t").iterdir())]
 
 
 def test_dictionary_held_text_reads_back_as_the_declared_strings(tmp_path):
