@@ -20,16 +20,16 @@ warehouse), the two taking turns, and reports the ratio of their median wall tim
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-from bench.bench_ingest_stage import SHARED, block_ends, prefix_corpus, skipped
+from bench.bench_ingest_stage import SHARED, block_ends, prefix_corpus, run_stage, skipped
+from bench.compare_ingest import worktree
 
 ROOT = Path(__file__).resolve().parents[1]
 NEW_SOURCE = "3zb2ctf.dm2"
@@ -45,21 +45,12 @@ def new_demo(out: Path, k: int, shared: Path = SHARED) -> Path:
 
 
 def run_ingest(checkout: Path, corpus: Path, wh: Path) -> dict:
-    """`pipeline run ingest` of ``checkout``: wall and CPU seconds, the manifest's timings."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", "ingest", "--quiet",
-                             "--corpus", str(corpus), "--warehouse", str(wh)],
-                            cwd=checkout, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    err = proc.stderr.read().decode(errors="replace")
-    proc.stderr.close()
-    if os.waitstatus_to_exitcode(status):
-        sys.exit(f"pipeline run ingest in {checkout} failed:\n{err[-2000:]}")
+    """`pipeline run ingest` of ``checkout`` with every core into ``wh``: wall and CPU
+    seconds, and the manifest's timings."""
+    r = run_stage(checkout, corpus, wh, workers=None)
     latest = (wh / "ingest" / "latest").read_text().strip()
     timings = json.loads((wh / "ingest" / latest / "manifest.json").read_text())["timings"]
-    # (wait4's usage covers the workers too: they are the run's children, waited for)
-    return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime,
+    return {"wall_s": r["wall_s"], "cpu_s": r["cpu_s"],
             "run_s": timings.get("run_s", 0.0), "log_s": timings.get("log_s", 0.0)}
 
 
@@ -76,12 +67,9 @@ def main(argv: list[str] | None = None) -> dict:
         base = prefix_corpus(tmp / "corpus", per_source=args.per_source)
         mb = sum(p.stat().st_size for p in base) / 1e6
         checkouts = {"this": ROOT}
-        if args.against:
-            other = tmp / "other"
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(other),
-                            args.against], check=True)
-            checkouts[args.against] = other
-        try:
+        with contextlib.ExitStack() as stack:
+            if args.against:
+                checkouts[args.against] = stack.enter_context(worktree(args.against, tmp / "other"))
             corpora = {}
             for name, checkout in checkouts.items():
                 corpora[name] = tmp / f"corpus-{len(corpora)}"
@@ -97,10 +85,6 @@ def main(argv: list[str] | None = None) -> dict:
                     rounds[name].append(r)
                     print(json.dumps({"checkout": name, "round": k,
                                       **{key: round(v, 2) for key, v in r.items()}}), flush=True)
-        finally:
-            if args.against:
-                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
-                                str(tmp / "other")], check=False)
     res = {"bench": f"bench_ingest_add: one demo added to {len(base)} real-demo prefixes "
                     f"({mb:.1f} MB), pipeline run ingest, every core",
            **{name: {key: round(statistics.median(r[key] for r in rs), 2) for key in rs[0]}

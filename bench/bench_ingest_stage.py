@@ -71,15 +71,17 @@ def prefix_corpus(out: Path, shared: Path = SHARED, sources=SOURCES, per_source:
     return paths
 
 
-def run_stage(checkout: Path, corpus: Path) -> dict:
-    """One `pipeline run ingest --workers 1` of ``checkout`` on ``corpus`` (a fresh
-    warehouse): CPU and wall seconds and peak RSS of that process."""
+def run_stage(checkout: Path, corpus: Path, wh: Path | None = None, workers: int | None = 1) -> dict:
+    """One `pipeline run ingest` of ``checkout`` on ``corpus`` (``workers``: None, every
+    core) into ``wh`` (None: a fresh warehouse): CPU and wall seconds and peak RSS of that
+    process (wait4's usage covers its workers too: its children, waited for)."""
     import time
 
-    with tempfile.TemporaryDirectory() as wh:
+    with tempfile.TemporaryDirectory() as fresh:
         t0 = time.perf_counter()
-        proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", "ingest", "--workers", "1",
-                                 "--quiet", "--corpus", str(corpus), "--warehouse", wh],
+        proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", "ingest",
+                                 *(["--workers", str(workers)] if workers else []),
+                                 "--quiet", "--corpus", str(corpus), "--warehouse", str(wh or fresh)],
                                 cwd=checkout, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         _, status, usage = os.wait4(proc.pid, 0)
         wall = time.perf_counter() - t0

@@ -28,6 +28,8 @@ import statistics
 import subprocess
 import sys
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,36 +72,41 @@ def main(argv: list[str] | None = None) -> None:
                     help="decode to plain text columns (read_demo's default), not as the stage does")
     args = ap.parse_args(argv)
     corpus = args.corpus.resolve()
-    with tempfile.TemporaryDirectory() as tmp:
-        other = Path(tmp) / "other"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(other), args.rev],
-                       check=True)
-        try:
-            if args.stage:
-                _compare_stage(other, args.rev, args.rounds, Path(tmp))
-                return
-            _run(other, corpus, 1)  # compiles (or loads) the other revision's decoders
-            passes: dict[str, list[float]] = {"this": [], args.rev: []}
-            rounds: dict[str, list[float]] = {"this": [], args.rev: []}
-            for _ in range(args.rounds):
-                for name, checkout in ((args.rev, other), ("this", ROOT)):
-                    r = _run(checkout, corpus, args.passes, "plain" if args.plain else "stage")
-                    passes[name] += r["passes_s"]
-                    rounds[name].append(statistics.median(r["passes_s"]))
-                    print(json.dumps({"checkout": name, "median_pass_s": round(rounds[name][-1], 4),
-                                      "mb_per_s_core": round(r["bytes"] / 1e6 / rounds[name][-1], 1)}),
-                          flush=True)
-            size = r["bytes"]
-            summary = {name: {"median_pass_s": round(statistics.median(v), 4),
-                              "min_pass_s": round(min(v), 4),
-                              "round_medians_s": [round(x, 4) for x in rounds[name]],
-                              "mb_per_s_core": round(size / 1e6 / statistics.median(v), 1)}
-                       for name, v in passes.items()}
-            summary["speedup"] = round(statistics.median(passes[args.rev]) / statistics.median(passes["this"]), 2)
-            summary["speedup_min"] = round(min(passes[args.rev]) / min(passes["this"]), 2)
-            print(json.dumps({"bench": f"decode {corpus.name}: this checkout vs {args.rev}", **summary}))
-        finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(other)], check=False)
+    with tempfile.TemporaryDirectory() as tmp, worktree(args.rev, Path(tmp) / "other") as other:
+        if args.stage:
+            _compare_stage(other, args.rev, args.rounds, Path(tmp))
+            return
+        _run(other, corpus, 1)  # compiles (or loads) the other revision's decoders
+        passes: dict[str, list[float]] = {"this": [], args.rev: []}
+        rounds: dict[str, list[float]] = {"this": [], args.rev: []}
+        for _ in range(args.rounds):
+            for name, checkout in ((args.rev, other), ("this", ROOT)):
+                r = _run(checkout, corpus, args.passes, "plain" if args.plain else "stage")
+                passes[name] += r["passes_s"]
+                rounds[name].append(statistics.median(r["passes_s"]))
+                print(json.dumps({"checkout": name, "median_pass_s": round(rounds[name][-1], 4),
+                                  "mb_per_s_core": round(r["bytes"] / 1e6 / rounds[name][-1], 1)}),
+                      flush=True)
+        size = r["bytes"]
+        summary = {name: {"median_pass_s": round(statistics.median(v), 4),
+                          "min_pass_s": round(min(v), 4),
+                          "round_medians_s": [round(x, 4) for x in rounds[name]],
+                          "mb_per_s_core": round(size / 1e6 / statistics.median(v), 1)}
+                   for name, v in passes.items()}
+        summary["speedup"] = round(statistics.median(passes[args.rev]) / statistics.median(passes["this"]), 2)
+        summary["speedup_min"] = round(min(passes[args.rev]) / min(passes["this"]), 2)
+        print(json.dumps({"bench": f"decode {corpus.name}: this checkout vs {args.rev}", **summary}))
+
+
+@contextmanager
+def worktree(rev: str, where: Path) -> Iterator[Path]:
+    """Revision ``rev`` checked out at ``where`` (a detached git worktree) while in use."""
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(where), rev],
+                   check=True)
+    try:
+        yield where
+    finally:
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(where)], check=False)
 
 
 def _compare_stage(other: Path, rev: str, rounds: int, tmp: Path) -> None:
