@@ -18,6 +18,8 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
 WarehouseOpt = Annotated[Path, typer.Option("--warehouse", "-w", envvar="PIPELINE_WAREHOUSE",
                                             help="Output root.")]
 DEFAULT_WAREHOUSE = Path("warehouse")
+VERIFY_HELP = ("Hash every file checked, also those whose size, mtime and ctime say they are "
+               "unchanged since they were hashed.")
 
 
 def _stages():
@@ -29,7 +31,7 @@ def _stages():
 def _runner(warehouse: Path, corpus: Path | None = None, sets: list[str] | None = None,
             params: Path | None = None, force: bool = False, workers: int | None = None,
             executor: str = "process", scheduler: str | None = None, quiet: bool = False,
-            wait: float = 0.0, maps: list[Path] | None = None):
+            wait: float = 0.0, maps: list[Path] | None = None, verify: bool = False):
     from .runner import RunOptions, Runner
 
     from .params import REPO_PARAMS
@@ -39,7 +41,7 @@ def _runner(warehouse: Path, corpus: Path | None = None, sets: list[str] | None 
         params = REPO_PARAMS
     opts = RunOptions(warehouse=warehouse, corpus=corpus, sets=tuple(sets or ()), params_file=params,
                       force=force, executor=ExecutorSpec(executor, workers, scheduler), quiet=quiet,
-                      wait_s=wait, inputs={"maps": list(maps or [])})
+                      wait_s=wait, inputs={"maps": list(maps or [])}, verify=verify)
     return Runner(st.STAGES, opts, default_corpus=st.default_corpus)
 
 
@@ -63,6 +65,7 @@ def run(
     embedded: Annotated[bool, typer.Option(help="Use the embedded synthetic corpus.")] = False,
     wait: Annotated[float, typer.Option(help="Seconds to wait for another run's warehouse lock.")] = 0.0,
     quiet: Annotated[bool, typer.Option(help="No progress bars.")] = False,
+    verify: Annotated[bool, typer.Option(help=VERIFY_HELP)] = False,
 ) -> None:
     """Run stages, reusing every cached result whose inputs did not change.
 
@@ -70,7 +73,7 @@ def run(
     """
     try:
         r = _runner(warehouse, corpus, set_, params, force, workers, executor, scheduler, quiet, wait,
-                    maps)
+                    maps, verify)
         results = r.run(stage or [], embedded=embedded and corpus is None)
     except PipelineError as exc:
         _fail(exc)
@@ -84,6 +87,7 @@ def status(
     corpus: Annotated[Optional[Path], typer.Option(help="Compare against this corpus (default: the last run's).")] = None,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="STAGE.PARAM=VALUE, as for run.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
+    verify: Annotated[bool, typer.Option(help=VERIFY_HELP)] = False,
 ) -> None:
     """Show each stage's latest version and whether it is fresh, stale or missing.
 
@@ -92,7 +96,7 @@ def status(
     from .status import status as get_status
 
     try:
-        data = get_status(_runner(warehouse, corpus, set_, quiet=True))
+        data = get_status(_runner(warehouse, corpus, set_, quiet=True, verify=verify))
     except PipelineError as exc:
         _fail(exc)
     if as_json:

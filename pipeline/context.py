@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 import json
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
@@ -14,6 +15,7 @@ import pyarrow.parquet as pq
 
 from .executor import ExecutorSpec, open_executor
 from .layout import PART_FILE, TABLE_FILE
+from .manifest import item_order, read_manifest
 from .refs import TableRef
 from .stage import Item, Stage
 
@@ -39,6 +41,26 @@ def scan_table(folder: Path, table: str) -> pl.LazyFrame:
     if path.is_dir():
         return pl.scan_parquet(str(path / PART_FILE.format(part="*")))
     return pl.scan_parquet(str(path))
+
+
+def item_parts(folder: Path, table: str, items: Iterable[str]) -> list[Path] | None:
+    """The parts of an item stage's ``table`` that hold rows of the corpus files
+    ``items`` (sha256), in order; None when the version does not say (a table stage,
+    or a version written before parts had ``spans``)."""
+    m = read_manifest(folder)
+    prefix = f"{table}/"
+    spans = {rel: span for rel, span in (m.spans if m is not None else {}).items()
+             if rel.startswith(prefix)}
+    if not spans:
+        return None
+    order = item_order(m)
+    wanted = sorted(order[sha] for sha in set(items) if sha in order)
+
+    def holds(first: int, last: int) -> bool:  # a wanted position within first..last
+        k = bisect.bisect_left(wanted, first)
+        return k < len(wanted) and wanted[k] <= last
+
+    return [folder / rel for rel, (first, last) in sorted(spans.items()) if holds(first, last)]
 
 
 class WarehouseContext:
@@ -76,9 +98,15 @@ class WarehouseContext:
     def table(self, stage: str, name: str, columns: list[str] | None = None) -> pa.Table:
         return read_table(self._folder(stage), name, self._schema(stage, name), columns)
 
-    def scan(self, stage: str, name: str) -> pl.LazyFrame:
-        self._schema(stage, name)
-        return scan_table(self._folder(stage), name)
+    def scan(self, stage: str, name: str, items: Iterable[str] | None = None) -> pl.LazyFrame:
+        schema = self._schema(stage, name)
+        folder = self._folder(stage)
+        parts = item_parts(folder, name, items) if items is not None else None
+        if parts is None:
+            return scan_table(folder, name)
+        if not parts:
+            return pl.from_arrow(schema.empty_table()).lazy()
+        return pl.scan_parquet([str(p) for p in parts])
 
     def ref(self, stage: str, name: str) -> TableRef:
         schema = self._schema(stage, name)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+from .hashcache import HashCache
 from .layout import ITEMS, Warehouse
 from .lock import warehouse_lock
 from .manifest import read_manifest
@@ -36,4 +37,7 @@ def collect(wh: Warehouse, stage_names: list[str], dry_run: bool = False) -> lis
         if not dry_run:
             for p in removed:
                 shutil.rmtree(p, ignore_errors=True)
+            hashes = HashCache(wh.filehash)
+            hashes.prune()  # (the checksums of files gone)
+            hashes.save()
     return removed

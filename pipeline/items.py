@@ -33,6 +33,7 @@ from typing import Any
 import pyarrow as pa
 
 from .errors import PipelineError
+from .hashcache import HashCache
 from .keys import file_sha256
 from .layout import ITEM_PART_FILE, ITEM_TABLES_FILE
 from .parts import PartWriter, conform_held, parquet_bytes, write_options  # noqa: F401 (runner)
@@ -75,36 +76,6 @@ def discover_all(folders: Iterable[Path], patterns: Iterable[str]) -> list[Path]
     return out
 
 
-class HashCache:
-    """(path, size, mtime_ns) -> sha256, persisted, so unchanged files are hashed once."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        try:
-            self._data: dict[str, list[Any]] = json.loads(path.read_text())
-        except (OSError, ValueError):
-            self._data = {}
-        self._dirty = False
-
-    def sha256(self, p: Path) -> tuple[str, int]:
-        st = p.stat()
-        key = str(p.resolve())
-        hit = self._data.get(key)
-        if hit and hit[0] == st.st_size and hit[1] == st.st_mtime_ns:
-            return hit[2], st.st_size
-        sha = file_sha256(p)
-        self._data[key] = [st.st_size, st.st_mtime_ns, sha]
-        self._dirty = True
-        return sha, st.st_size
-
-    def save(self) -> None:
-        if self._dirty:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = self.path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(json.dumps(self._data))
-            tmp.replace(self.path)
-
-
 @dataclass(frozen=True)
 class ItemResult:
     sha256: str
@@ -113,17 +84,23 @@ class ItemResult:
     error: str | None = None
 
 
-def read_item_meta(folder: Path, verify: bool = True) -> dict[str, Any] | None:
+def read_item_meta(folder: Path, hashes: HashCache | None = None,
+                   verify: bool = True) -> dict[str, Any] | None:
     """The item's metadata when its folder is complete, of this format, and (``verify``)
-    its checksums hold; an item of another format is redone, as if it were missing.
-    (``verify=False`` is for items this run just published: their folder appears only
-    once complete, and hashing them again would cost a read of every byte.)"""
+    its checksums hold (``hashes``: as remembered, else every file read); an item of
+    another format is redone, as if it were missing. (``verify=False`` is for items this
+    run just published: their folder appears only once complete.)"""
     try:
         meta = json.loads((folder / ITEM_META).read_text())
         if meta.get("format") != ITEM_FORMAT:
             return None
         for name, sha in meta["files"].items():
-            if not (folder / name).is_file() or (verify and file_sha256(folder / name) != sha):
+            path = folder / name
+            if not verify:
+                if not path.is_file():
+                    return None
+            elif not (hashes.holds(path, sha) if hashes is not None
+                      else path.is_file() and file_sha256(path) == sha):
                 return None
         return meta
     except (OSError, ValueError, KeyError, TypeError):
@@ -205,11 +182,13 @@ class _Streams:
         return pa.ipc.open_stream(self._buf.slice(at, size)).read_all()
 
 
-def add_item(writers: dict[str, PartWriter], folder: Path, meta: dict[str, Any]) -> None:
+def add_item(writers: dict[str, PartWriter], folder: Path, meta: dict[str, Any],
+             item: int | None = None) -> None:
     """The item in ``folder`` (``meta``: its ``item.json``; the folder is named by the
-    item's key) as the next rows of each table's ``writers``."""
+    item's key; ``item``: its position in the stage's items) as the next rows of each
+    table's ``writers``."""
     for name, t in read_item_tables(folder, meta).items():
         if isinstance(t, Path):
-            writers[name].add_file(t, meta["files"].get(t.name))
+            writers[name].add_file(t, meta["files"].get(t.name), item)
         else:
-            writers[name].add(t, folder.name, rows=meta["rows"][name])
+            writers[name].add(t, folder.name, rows=meta["rows"][name], item=item)

@@ -59,8 +59,13 @@ def stage_key(name: str, version: str, params: Any, upstream: Mapping[str, str],
 
 def item_key(name: str, version: str, params: Any, content_sha256: str) -> str:
     """Key of one item (one corpus file) of an item stage."""
-    return dict_hash({"format": KEY_FORMAT, "stage": name, "version": version,
-                      "params": params_dict(params), "item": content_sha256})
+    return item_keys(name, version, params, [content_sha256])[content_sha256]
+
+
+def item_keys(name: str, version: str, params: Any, content_sha256s: Iterable[str]) -> dict[str, str]:
+    """``item_key`` of each of many items (the parameters made canonical once, not per item)."""
+    base = {"format": KEY_FORMAT, "stage": name, "version": version, "params": params_dict(params)}
+    return {sha: dict_hash(dict(base, item=sha)) for sha in content_sha256s}
 
 
 def file_sha256(path: Path) -> str:

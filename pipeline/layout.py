@@ -7,7 +7,7 @@
       <stage>/latest                 text file naming the newest complete version
       _items/<stage>/<kk>/<key>/     per-item cache of item stages (kk = key[:2]): parquet, IPC
       _tmp/                          versions being written: never read, swept by the next run
-      _cache/filehash.json           (path, size, mtime) -> sha256, so unchanged files are not rehashed
+      _cache/filehash.json           (inode, size, mtime, ctime) -> sha256: unchanged files are not rehashed
 """
 
 from __future__ import annotations

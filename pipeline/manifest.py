@@ -1,8 +1,9 @@
 """The manifest of a stage version: what was run, on what, and what came out.
 
 Written last into a version folder, so a folder without a readable manifest is
-never a complete version. ``verify`` re-hashes every file it lists: a version
-whose bytes changed after the run is a miss, not a result.
+never a complete version. ``verify`` checks every file it lists: a version whose
+bytes changed after the run is a miss, not a result (``hashcache``: a file unchanged
+since it was hashed is not read again).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from .hashcache import HashCache
 from .keys import file_sha256
 from .layout import MANIFEST
 
@@ -39,6 +41,8 @@ class Manifest:
     tables: dict[str, TableEntry] = field(default_factory=dict)
     files: dict[str, str] = field(default_factory=dict)  # relpath -> sha256 of every file
     runs: dict[str, str] = field(default_factory=dict)  # gathered part relpath -> parts.run_id
+    #: part relpath -> [first, last] position in ``item_order`` of the items it holds rows of
+    spans: dict[str, list[int]] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     facts: dict[str, Any] = field(default_factory=dict)  # what the stage chose (ctx.record)
@@ -49,7 +53,11 @@ class Manifest:
     format_version: int = FORMAT_VERSION
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The fields as JSON values: shallow (``asdict`` deep-copied every input of a
+        corpus, 0.3 s a write at 2,560 demos), so not to be mutated."""
+        out = {f.name: getattr(self, f.name) for f in _FIELDS}
+        out["tables"] = {k: asdict(v) for k, v in self.tables.items()}
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Manifest:
@@ -67,6 +75,19 @@ class Manifest:
         tmp = folder / (MANIFEST + ".tmp")
         tmp.write_text(json.dumps(self.to_dict(), indent=1, sort_keys=True))
         tmp.replace(folder / MANIFEST)
+
+
+_FIELDS = fields(Manifest)
+
+
+def item_order(m: Manifest) -> dict[str, int]:
+    """The position of each distinct input (sha256) among an item stage's items: the
+    order they were gathered in, which ``spans`` count in."""
+    order: dict[str, int] = {}
+    for inp in m.inputs:
+        if "input" not in inp:  # (a named input, not a corpus file)
+            order.setdefault(inp["sha256"], len(order))
+    return order
 
 
 def read_manifest(folder: Path) -> Manifest | None:
@@ -90,12 +111,13 @@ def checksum_files(folder: Path, known: Mapping[str, str] | None = None) -> dict
     return out
 
 
-def verify(folder: Path, manifest: Manifest) -> str | None:
-    """None when every listed file is present with its checksum, else the first problem."""
+def verify(folder: Path, manifest: Manifest, hashes: HashCache | None = None) -> str | None:
+    """None when every listed file is present with its checksum, else the first problem
+    (``hashes``: checksums as remembered for files unchanged since; None: every file read)."""
     for rel, sha in manifest.files.items():
         p = folder / rel
         if not p.is_file():
             return f"missing file {rel}"
-        if file_sha256(p) != sha:
+        if (hashes.sha256(p)[0] if hashes is not None else file_sha256(p)) != sha:
             return f"checksum mismatch in {rel}"
     return None

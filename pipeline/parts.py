@@ -182,7 +182,8 @@ class PartWriter:
     before. Each part's run of items is named by ``run_id`` (kept in ``runs``; the
     stage's manifest lists them); a run found in ``reuse`` (run -> (file, sha256), the
     parts of the stage's previous version) is linked from there, its checksum checked,
-    rather than encoded again. So a rerun after one new demo writes about one part per
+    rather than encoded again (``check(file, sha256)``: whether it still holds those
+    bytes; default: read it). So a rerun after one new demo writes about one part per
     table, not the whole corpus.
 
     A table that already is a parquet file of its own (``add_file``, written by
@@ -191,14 +192,19 @@ class PartWriter:
     """
 
     def __init__(self, folder: Path, schema: pa.Schema,
-                 reuse: Mapping[str, tuple[Path, str]] | None = None) -> None:
+                 reuse: Mapping[str, tuple[Path, str]] | None = None,
+                 check: Callable[[Path, str], bool] | None = None) -> None:
         self.folder, self.schema, self.reuse = folder, schema, reuse or {}
+        self.check = check or _unchanged
         self._buf: list[pa.Table] = []
         self._keys: list[str] = []
         self._buffered = self._parts = 0
         #: sha256 of the parts linked from files whose checksum was known
         self.checksums: dict[str, str] = {}
         self.runs: dict[str, str] = {}  # gathered part -> its run_id
+        #: part -> (first, last) position of the items whose rows it holds (``item``)
+        self.spans: dict[str, tuple[int, int]] = {}
+        self._span: tuple[int, int] | None = None
         self.reused = 0  # parts linked from ``reuse``
         folder.mkdir(parents=True, exist_ok=True)
 
@@ -208,10 +214,13 @@ class PartWriter:
         return path
 
     def add(self, table: pa.Table | Callable[[], pa.Table], key: str | None = None,
-            rows: int | None = None) -> None:
+            rows: int | None = None, item: int | None = None) -> None:
         """``table``: the rows of one item (or a function that reads them, and ``rows``
         their count: read only if the part is written), whose ``key`` (None: the part
-        ends by its size only) may end the part."""
+        ends by its size only) may end the part; ``item``: its position among the items
+        (ascending: the parts' ``spans``)."""
+        if item is not None:
+            self._span = (item if self._span is None else self._span[0], item)
         if isinstance(table, pa.Table):
             rows = table.num_rows
         elif rows is None:
@@ -226,23 +235,29 @@ class PartWriter:
                 and int(key[:8], 16) % CUT_ONE_IN == 0):
             self._end_run()
 
-    def add_file(self, path: Path, sha256: str | None = None) -> None:
+    def add_file(self, path: Path, sha256: str | None = None, item: int | None = None) -> None:
         """``path`` as the next part; ``sha256``: its checksum, when known (kept in
-        ``checksums``, so that the stage's manifest need not read the file again)."""
+        ``checksums``, so that the stage's manifest need not read the file again);
+        ``item`` as for ``add``."""
         self._end_run()
         target = self._next()
         _link(path, target)
+        if item is not None:
+            self.spans[target.name] = (item, item)
         if sha256 is not None:
             self.checksums[target.name] = sha256
 
     def _end_run(self) -> None:
         keys, self._keys = self._keys, []
+        span, self._span = self._span, None
         if not self._buf:
             return
         run, target = run_id(self.schema, keys), self._next()
         self.runs[target.name] = run
+        if span is not None:
+            self.spans[target.name] = span
         prior = self.reuse.get(run)
-        if prior is not None and _unchanged(*prior):
+        if prior is not None and self.check(*prior):
             _link(prior[0], target)
             self.checksums[target.name] = prior[1]
             self.reused += 1

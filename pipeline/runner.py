@@ -26,7 +26,7 @@ from .schema import conform
 from . import items as itm
 from .context import WarehouseContext
 from .executor import ExecutorSpec, open_executor
-from .keys import file_sha256, item_key, params_dict
+from .keys import item_keys, params_dict
 from .layout import RECORDING, TABLE_FILE, Warehouse
 from .lock import warehouse_lock
 from .manifest import Manifest, TableEntry, checksum_files, read_manifest
@@ -48,6 +48,7 @@ class RunOptions:
     quiet: bool = False
     wait_s: float = 0.0
     recordings: bool = True
+    verify: bool = False  # hash every file checked, not only those changed since (--verify)
     inputs: Mapping[str, Sequence[Path]] = field(default_factory=dict)  # named input -> folders
 
 
@@ -76,6 +77,15 @@ class Runner:
         self.default_corpus = default_corpus
         self.echo = echo
         self.progress = Progress(quiet=opts.quiet)
+        self._hashes: itm.HashCache | None = None
+
+    @property
+    def hashes(self) -> itm.HashCache:
+        """Checksums of the warehouse's and the corpus's files, as remembered (every file
+        hashed again with ``--verify``); the caller saves them."""
+        if self._hashes is None:
+            self._hashes = itm.HashCache(self.wh.filehash, trust=not self.opts.verify)
+        return self._hashes
 
     # -- planning ---------------------------------------------------------
     def resolve_corpus(self, embedded: bool) -> Path | None:
@@ -107,45 +117,48 @@ class Runner:
                 dirs: Mapping[str, Sequence[Path]] | None = None) -> dict[str, Planned]:
         names = plan(self.stages, targets)
         params = self.params()
-        hashes = itm.HashCache(self.wh.filehash)
-        try:
-            return compute_keys(self.stages, names, params, corpus, hashes,
-                                self.input_dirs(reuse_last=self.opts.corpus is None)
-                                if dirs is None else dirs)
-        finally:
-            hashes.save()
+        return compute_keys(self.stages, names, params, corpus, self.hashes,
+                            self.input_dirs(reuse_last=self.opts.corpus is None)
+                            if dirs is None else dirs)
 
     # -- running ----------------------------------------------------------
     def run(self, targets: Sequence[str], embedded: bool = False) -> list[StageResult]:
         self.wh.root.mkdir(parents=True, exist_ok=True)
         with warehouse_lock(self.wh.lock, self.opts.wait_s):
-            shutil.rmtree(self.wh.tmp, ignore_errors=True)  # we hold the lock: all of it is stale
-            plan(self.stages, targets)
-            self.params()
-            corpus = self.resolve_corpus(embedded)
-            dirs = self.input_dirs(reuse_last=self.opts.corpus is None and not embedded)
-            todo = self.planned(targets, corpus, dirs)
-            write_state(self.wh, {"corpus": str(corpus) if corpus else None, "sets": list(self.opts.sets),
-                                  "params_file": str(self.opts.params_file or ""),
-                                  "inputs": {k: [str(d) for d in v] for k, v in dirs.items()}})
-            results = []
-            forced = set(targets or todo) if self.opts.force else set()
-            folders: dict[str, Path] = {}
-            for name, p in todo.items():
-                res = self._stage(p, todo, folders, force=name in forced)
-                folders[name] = self.wh.version_dir(name, p.version)
-                results.append(res)
-                self.echo(res.summary())
-                for w in res.warnings:
-                    self.echo(f"{'':<9} warning: {w}")
-            if self.opts.recordings:
-                self._record_all(todo, folders)
-            return results
+            try:
+                return self._run(targets, embedded)
+            finally:
+                self.hashes.save()
+
+    def _run(self, targets: Sequence[str], embedded: bool) -> list[StageResult]:
+        shutil.rmtree(self.wh.tmp, ignore_errors=True)  # we hold the lock: all of it is stale
+        plan(self.stages, targets)
+        self.params()
+        corpus = self.resolve_corpus(embedded)
+        dirs = self.input_dirs(reuse_last=self.opts.corpus is None and not embedded)
+        todo = self.planned(targets, corpus, dirs)
+        self.hashes.save()  # (the corpus's hashes, kept even if this run is killed)
+        write_state(self.wh, {"corpus": str(corpus) if corpus else None, "sets": list(self.opts.sets),
+                              "params_file": str(self.opts.params_file or ""),
+                              "inputs": {k: [str(d) for d in v] for k, v in dirs.items()}})
+        results = []
+        forced = set(targets or todo) if self.opts.force else set()
+        folders: dict[str, Path] = {}
+        for name, p in todo.items():
+            res = self._stage(p, todo, folders, force=name in forced)
+            folders[name] = self.wh.version_dir(name, p.version)
+            results.append(res)
+            self.echo(res.summary())
+            for w in res.warnings:
+                self.echo(f"{'':<9} warning: {w}")
+        if self.opts.recordings:
+            self._record_all(todo, folders)
+        return results
 
     def _stage(self, p: Planned, todo: Mapping[str, Planned], folders: Mapping[str, Path],
                force: bool) -> StageResult:
         t0 = time.perf_counter()
-        m, reason = (None, "forced") if force else complete_version(self.wh, p)
+        m, reason = (None, "forced") if force else complete_version(self.wh, p, self.hashes)
         if m is not None:
             set_latest(self.wh, p.stage.name, p.version)
             rows = {k: v.rows for k, v in m.tables.items()}
@@ -172,7 +185,8 @@ class Runner:
             tables={name: TableEntry(path=_table_rel(tmp, name), rows=rows[name],
                                      schema=str(schema)) for name, schema in p.stage.outputs.items()},
             files=checksum_files(tmp, gather.checksums() if gather else None),
-            runs=gather.runs() if gather else {}, timings=timings, warnings=ctx.warnings,
+            runs=gather.runs() if gather else {}, spans=gather.spans() if gather else {},
+            timings=timings, warnings=ctx.warnings,
             facts=ctx.facts,
             created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
         manifest.write(tmp)
@@ -181,6 +195,8 @@ class Runner:
             shutil.rmtree(final)
         final.parent.mkdir(parents=True, exist_ok=True)
         os.rename(tmp, final)
+        for rel, sha in manifest.files.items():  # (after its links: they moved the ctimes)
+            self.hashes.remember(final / rel, sha)
         set_latest(self.wh, p.stage.name, p.version)
         return StageResult(p.stage.name, "ran", p.version, reason, rows,
                            time.perf_counter() - t0, ctx.warnings)
@@ -218,16 +234,16 @@ class Runner:
         unique: dict[str, dict[str, Any]] = {}
         for inp in p.inputs:
             unique.setdefault(inp["sha256"], inp)
-        keys = {sha: item_key(st.name, st.version, p.params, sha) for sha in unique}
+        keys = item_keys(st.name, st.version, p.params, unique)
         metas: dict[str, dict[str, Any]] = {}
         todo = []
         for sha, inp in unique.items():
-            meta = itm.read_item_meta(wh.item_dir(st.name, keys[sha]))
+            meta = itm.read_item_meta(wh.item_dir(st.name, keys[sha]), self.hashes)
             if meta is None:
                 todo.append(inp)
             else:
                 metas[sha] = meta
-        gather = _Gather(st, tmp, list(unique), keys, wh, metas)
+        gather = _Gather(st, tmp, list(unique), keys, wh, metas, self.hashes)
         total = sum(i["size"] for i in todo)
         if todo:
             with open_executor(self.opts.executor, len(todo)) as ex, \
@@ -294,7 +310,7 @@ class Runner:
             m.recording_warnings = [f"recording failed: {type(exc).__name__}: {exc}"]
             return m.recording_warnings[0]
         m.recording = name
-        m.files[name] = file_sha256(folder / name)
+        m.files[name] = self.hashes.sha256(folder / name)[0]
         m.timings["log_s"] = time.perf_counter() - t0
         m.recording_warnings = list(ctx.warnings)
         return None
@@ -347,20 +363,24 @@ class _Gather:
     work instead of following it (the parts are the same, whatever order jobs end in)."""
 
     def __init__(self, st: Stage, tmp: Path, order: list[str], keys: Mapping[str, str],
-                 wh: Warehouse, metas: dict[str, dict[str, Any]]) -> None:
+                 wh: Warehouse, metas: dict[str, dict[str, Any]], hashes: itm.HashCache) -> None:
         self.st, self.order, self.keys, self.wh, self.metas = st, order, keys, wh, metas
+        self.hashes = hashes
         self.finished = set(metas)  # cached, or their jobs ended (published or not)
         self.next = 0
         self.rows = {name: 0 for name in st.outputs}
         reuse = _previous_runs(wh, st)
-        self.writers = {name: itm.PartWriter(tmp / name, schema, reuse.get(name))
+        self.writers = {name: itm.PartWriter(tmp / name, schema, reuse.get(name), hashes.holds)
                         for name, schema in st.outputs.items()}
 
     def done(self, sha: str) -> None:
         """The job of ``sha`` ended: its item is read if it was published."""
-        meta = itm.read_item_meta(self.wh.item_dir(self.st.name, self.keys[sha]), verify=False)
+        folder = self.wh.item_dir(self.st.name, self.keys[sha])
+        meta = itm.read_item_meta(folder, verify=False)
         if meta is not None:
             self.metas[sha] = meta
+            for name, file_sha in meta["files"].items():  # (its worker hashed what it wrote)
+                self.hashes.remember(folder / name, file_sha)
         self.finished.add(sha)
         self.ready()
 
@@ -373,7 +393,8 @@ class _Gather:
             meta = self.metas.get(sha)
             if meta is None:  # its job failed: said as a warning
                 continue
-            itm.add_item(self.writers, self.wh.item_dir(self.st.name, self.keys[sha]), meta)
+            itm.add_item(self.writers, self.wh.item_dir(self.st.name, self.keys[sha]), meta,
+                         self.next - 1)
             for name in self.st.outputs:
                 self.rows[name] += meta["rows"][name]
 
@@ -394,6 +415,12 @@ class _Gather:
         """The run of items of each gathered part, by path in the version."""
         return {f"{name}/{part}": run for name, w in self.writers.items()
                 for part, run in w.runs.items()}
+
+    def spans(self) -> dict[str, list[int]]:
+        """The first and last item (position in ``manifest.item_order``) each part holds
+        rows of, by path in the version."""
+        return {f"{name}/{part}": list(span) for name, w in self.writers.items()
+                for part, span in w.spans.items()}
 
 
 def _previous_runs(wh: Warehouse, st: Stage) -> dict[str, dict[str, tuple[Path, str]]]:

@@ -68,7 +68,10 @@ class Context(Protocol):
 
     def table(self, stage: str, name: str, columns: list[str] | None = None) -> pa.Table: ...
 
-    def scan(self, stage: str, name: str) -> Any:  # polars.LazyFrame
+    def scan(self, stage: str, name: str, items: Iterable[str] | None = None) -> Any:
+        """A polars LazyFrame of the table; ``items`` (sha256 of corpus files of an item
+        stage): read only the parts holding their rows, and rows of other files that share
+        those parts (filter them)."""
         ...
 
     def ref(self, stage: str, name: str) -> Any: ...  # pipeline.refs.TableRef

@@ -27,6 +27,15 @@ def status(runner: Runner) -> dict[str, Any]:
         plan_error = None
     except PipelineError as exc:
         expected, plan_error = {}, str(exc)
+    try:
+        stages = _stages(runner, expected, plan_error)
+    finally:
+        runner.hashes.save()
+    return {"warehouse": str(wh.root), "corpus": str(corpus) if corpus else None, "stages": stages}
+
+
+def _stages(runner: Runner, expected: dict[str, Any], plan_error: str | None) -> list[dict[str, Any]]:
+    wh, hashes = runner.wh, runner.hashes
     stages = []
     for name, st in runner.stages.items():
         entry: dict[str, Any] = {"name": name, "state": "missing", "version": "", "path": "",
@@ -35,7 +44,7 @@ def status(runner: Runner) -> dict[str, Any]:
         folder = wh.version_dir(name, latest) if latest else None
         m = read_manifest(folder) if folder else None
         if m is not None:
-            problem = verify(folder, m)
+            problem = verify(folder, m, hashes)
             entry.update(version=m.version, path=str(folder), reason=problem or "up to date",
                          tables={t: {"path": str(folder / e.path), "rows": e.rows} for t, e in m.tables.items()},
                          recording=str(folder / m.recording) if m.recording else "")
@@ -45,7 +54,7 @@ def status(runner: Runner) -> dict[str, Any]:
             if problem:
                 entry["state"] = "stale"
             elif name in expected:
-                ok, why = complete_version(wh, expected[name])
+                ok, why = complete_version(wh, expected[name], hashes)
                 fresh = ok is not None and expected[name].version == m.version
                 entry["state"] = "fresh" if fresh else "stale"
                 entry["reason"] = "up to date" if fresh else why
@@ -53,4 +62,4 @@ def status(runner: Runner) -> dict[str, Any]:
                 entry["state"] = "stale"
                 entry["reason"] = plan_error or "no corpus known"
         stages.append(entry)
-    return {"warehouse": str(wh.root), "corpus": str(corpus) if corpus else None, "stages": stages}
+    return stages

@@ -36,7 +36,8 @@ class MemoryContext:
         t = self._tables[stage][name]
         return t.select(columns) if columns else t
 
-    def scan(self, stage: str, name: str) -> pl.LazyFrame:
+    def scan(self, stage: str, name: str, items: Iterable[str] | None = None) -> pl.LazyFrame:
+        """The whole table (``items`` only narrows what a warehouse reads)."""
         return pl.from_arrow(self._tables[stage][name]).lazy()
 
     def ref(self, stage: str, name: str) -> MemoryRef:

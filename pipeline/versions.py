@@ -65,15 +65,17 @@ def compute_keys(stages: Mapping[str, Stage], names: Sequence[str], params: Mapp
     return out
 
 
-def complete_version(wh: Warehouse, p: Planned) -> tuple[Manifest | None, str]:
-    """The manifest of a trustworthy version for ``p``, else None and why not."""
+def complete_version(wh: Warehouse, p: Planned,
+                     hashes: itm.HashCache | None = None) -> tuple[Manifest | None, str]:
+    """The manifest of a trustworthy version for ``p``, else None and why not (``hashes``:
+    as for ``manifest.verify``)."""
     folder = wh.version_dir(p.stage.name, p.version)
     if not folder.exists():
         return None, why_stale(wh, p)
     m = read_manifest(folder)
     if m is None or m.key != p.key:
         return None, "incomplete version"
-    problem = verify(folder, m)
+    problem = verify(folder, m, hashes)
     if problem:
         return None, problem
     return m, "up to date"

@@ -140,13 +140,15 @@ def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
     points and ``max_entity_points`` other-entity points (defaults above)."""
     demos = select_demos(ctx.table("ingest", "demos"), max_demos)
     ids = demos["demo_id"].to_list()
-    shown = pl.col("demo_id").is_in(ids)  # (scans: only the shown demos' rows are read in)
-    frames = (ctx.scan("ingest", "frames").filter(shown).filter(pl.col("valid").fill_null(False))
+    # only the parts holding the shown demos are read (a demo's id is its file's sha256),
+    # and of their rows only the shown demos'
+    shown = pl.col("demo_id").is_in(ids)
+    frames = (ctx.scan("ingest", "frames", ids).filter(shown).filter(pl.col("valid").fill_null(False))
               .sort(["demo_id", "client", "frame"]).collect())
     stride = max(1, int(np.ceil(len(frames) / max(max_points, 1))))
-    ents = ctx.scan("ingest", "entities").filter(shown).select(
+    ents = ctx.scan("ingest", "entities", ids).filter(shown).select(
         "demo_id", "frame", "number", "modelindex", "model", "origin_x", "origin_y", "origin_z").collect()
-    events = ctx.scan("ingest", "events").filter(shown).collect()
+    events = ctx.scan("ingest", "events", ids).filter(shown).collect()
     maps: dict[str, list[np.ndarray]] = {}
     ent_budget = max_entity_points // max(len(ids), 1)
     by_demo = [_by(t, "demo_id") for t in (frames, ents, events)]  # (one pass each, not one a demo)

@@ -7,10 +7,11 @@ from pathlib import Path
 
 import polars as pl
 import pyarrow as pa
+import pytest
 import pyarrow.parquet as pq
 
 from pipeline import items, parts
-from pipeline.context import read_table
+from pipeline.context import item_parts, read_table
 from pipeline.executor import ExecutorSpec
 from pipeline.keys import file_sha256
 from pipeline.layout import ITEM_TABLES_FILE, Warehouse
@@ -273,9 +274,9 @@ def test_the_gather_follows_the_jobs_as_they_end(tmp_path, monkeypatch):
     events: list[str] = []
     real_add, real_done = items.add_item, runner_module._Gather.done
 
-    def add(writers, folder, meta):
+    def add(writers, folder, meta, item):
         events.append("add")
-        real_add(writers, folder, meta)
+        real_add(writers, folder, meta, item)
 
     def done(self, sha):
         events.append("done")
@@ -330,3 +331,31 @@ def test_a_table_of_few_rows_an_item_ends_its_parts_by_items(tmp_path, monkeypat
     w.close()
     files = sorted((tmp_path / "t").iterdir())
     assert [pq.read_table(p)["i"].to_pylist() for p in files] == [[0, 1, 2, 3], [4, 6, 7], [8, 9]]
+
+
+@pytest.mark.parametrize("link_rows", [items.LINK_ROWS, 1])
+def test_the_parts_holding_some_files_are_found_without_reading_the_others(tmp_path, monkeypatch,
+                                                                           link_rows):
+    """Each part's span of items is in the manifest: the parts that hold the rows of two
+    of 24 files are a few of them, and hold every row of those files (gathered parts, and
+    with ``link_rows`` 1 a linked part per file)."""
+    monkeypatch.setattr(parts, "CUT_MIN_ROWS", 10)
+    monkeypatch.setattr(parts, "CUT_ONE_IN", 2)
+    monkeypatch.setattr(items, "LINK_ROWS", link_rows)
+    corpus = write_corpus(tmp_path / "corpus", n=24)
+    r = _runner(tmp_path, corpus)
+    r.run(["load"])
+    folder = r.wh.version_dir("load", r.wh.latest_version("load"))
+    every = sorted((folder / "numbers").iterdir())
+    whole = read_table(folder, "numbers")
+    wanted = [file_sha256(corpus / "f3.txt"), file_sha256(corpus / "f17.txt")]
+    found = item_parts(folder, "numbers", wanted)
+    assert 2 <= len(found) < len(every) // 2 and found == sorted(found)
+    rows = pl.scan_parquet([str(p) for p in found]).filter(pl.col("file").is_in(wanted)).collect()
+    expected = pl.from_arrow(whole).filter(pl.col("file").is_in(wanted))
+    assert rows.sort(["file", "i"]).equals(expected.sort(["file", "i"])) and len(rows) == 10
+    assert item_parts(folder, "numbers", ["0" * 64]) == []
+    m = json.loads((folder / "manifest.json").read_text())
+    del m["spans"]
+    (folder / "manifest.json").write_text(json.dumps(m))
+    assert item_parts(folder, "numbers", wanted) is None  # an older version: scan them all

@@ -1,0 +1,158 @@
+"""Checksums remembered by inode and ctime: what a run reads again, and what it still sees."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from pipeline import hashcache, items, keys, manifest
+from pipeline.executor import ExecutorSpec
+from pipeline.hashcache import HashCache
+from pipeline.runner import RunOptions, Runner
+from pipeline.status import status
+
+from .toy import STAGES, write_corpus
+
+
+@pytest.fixture
+def reads(monkeypatch) -> list[Path]:
+    """Every file hashed (its bytes read), wherever the framework hashes one."""
+    seen: list[Path] = []
+
+    def counting(path):
+        seen.append(Path(path))
+        return keys.file_sha256(path)
+
+    for module in (hashcache, manifest):
+        monkeypatch.setattr(module, "file_sha256", counting)
+    return seen
+
+
+def _same_size_edit(p: Path) -> None:
+    """Change one byte in place and put the mtime back, as a careless tool might."""
+    st = p.stat()
+    data = bytearray(p.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    p.write_bytes(bytes(data))
+    os.utime(p, ns=(st.st_atime_ns, st.st_mtime_ns))
+
+
+def test_an_unchanged_file_is_read_once(tmp_path, reads):
+    f = tmp_path / "a.bin"
+    f.write_bytes(b"x" * 1000)
+    cache = HashCache(tmp_path / "cache.json")
+    first = cache.sha256(f)
+    cache.save()
+    again = HashCache(tmp_path / "cache.json")  # a later run
+    assert again.sha256(f) == first == (keys.file_sha256(f), 1000)
+    assert reads == [f]
+
+
+def test_a_change_that_keeps_size_and_mtime_is_still_seen(tmp_path):
+    """The ctime moves on any write and cannot be set back: the edit is hashed again."""
+    f = tmp_path / "a.bin"
+    f.write_bytes(bytes(range(256)) * 4)
+    cache = HashCache(tmp_path / "cache.json")
+    before, _ = cache.sha256(f)
+    mtime = f.stat().st_mtime_ns
+    _same_size_edit(f)
+    assert f.stat().st_mtime_ns == mtime and f.stat().st_size == 1024
+    assert not cache.holds(f, before)
+    assert cache.sha256(f)[0] == keys.file_sha256(f) != before
+
+
+def test_a_file_linked_by_the_run_is_remembered_under_both_names(tmp_path, reads):
+    """A hard link moves the ctime of the file; ``remember`` (the run just checked it)
+    keeps it trusted, and both names are one entry (the same inode)."""
+    f = tmp_path / "item.parquet"
+    f.write_bytes(b"y" * 100)
+    cache = HashCache(tmp_path / "cache.json")
+    sha, _ = cache.sha256(f)
+    os.link(f, tmp_path / "part.parquet")
+    cache.remember(tmp_path / "part.parquet", sha)
+    assert cache.holds(f, sha) and cache.holds(tmp_path / "part.parquet", sha)
+    assert reads == [f]
+
+
+def test_trust_off_reads_every_file(tmp_path, reads):
+    f = tmp_path / "a.bin"
+    f.write_bytes(b"z")
+    HashCache(tmp_path / "cache.json").sha256(f)
+    HashCache(tmp_path / "cache.json", trust=False).sha256(f)
+    assert reads == [f, f]
+
+
+def test_an_old_or_broken_cache_file_is_ignored(tmp_path, reads):
+    f = tmp_path / "a.bin"
+    f.write_bytes(b"w")
+    path = tmp_path / "cache.json"
+    path.write_text(json.dumps({str(f): [1, f.stat().st_mtime_ns, "0" * 64]}))  # format 1
+    assert HashCache(path).sha256(f)[0] == keys.file_sha256(f)
+    path.write_text("{not json")
+    assert HashCache(path).sha256(f)[0] == keys.file_sha256(f)
+    assert len(reads) == 2
+
+
+def test_prune_drops_the_entries_of_files_gone(tmp_path):
+    keep, gone = tmp_path / "keep", tmp_path / "gone"
+    keep.write_bytes(b"1")
+    gone.write_bytes(b"2")
+    cache = HashCache(tmp_path / "cache.json")
+    cache.sha256(keep), cache.sha256(gone)
+    gone.unlink()
+    assert cache.prune() == 1
+    cache.save()
+    assert [e[4] for e in json.loads((tmp_path / "cache.json").read_text())["files"].values()] \
+        == [str(keep)]
+
+
+def _runner(tmp_path: Path, corpus: Path, verify: bool = False) -> Runner:
+    """Items run in this process (so a patched LINK_ROWS holds there)."""
+    return Runner(STAGES, RunOptions(warehouse=tmp_path / "wh", corpus=corpus, quiet=True,
+                                     verify=verify, executor=ExecutorSpec(workers=1)),
+                  echo=lambda s: None)
+
+
+@pytest.mark.parametrize("link_rows", [items.LINK_ROWS, 1])
+def test_a_cached_run_and_status_read_no_file_again(tmp_path, reads, monkeypatch, link_rows):
+    """After a run, a second run (everything cached: the corpus, each item, each version)
+    and ``status`` hash nothing: every file is as the run left it, also the items' files
+    that the version took by hard links (``link_rows`` 1: every item table one)."""
+    monkeypatch.setattr(items, "LINK_ROWS", link_rows)
+    corpus = write_corpus(tmp_path / "corpus", n=5)
+    _runner(tmp_path, corpus).run([])
+    reads.clear()
+    assert {r.state for r in _runner(tmp_path, corpus).run([])} == {"cached"}
+    assert {s["state"] for s in status(_runner(tmp_path, corpus))["stages"]} == {"fresh"}
+    assert reads == []
+    (corpus / "f9.txt").write_text("1 2 3")
+    res = _runner(tmp_path, corpus).run(["load"])
+    assert res[0].warnings[0] == "1 of 6 files parsed, 5 from cache"
+    # the new demo, and the parts the gather wrote (not the cached items it linked)
+    assert corpus / "f9.txt" in reads
+    assert not [p for p in reads if "_items" in p.parts]
+
+
+def test_verify_finds_what_the_stat_cannot(tmp_path):
+    """A change below the file system (here: the cache told that the changed file is
+    unchanged) passes a normal check; ``--verify`` hashes every byte and finds it."""
+    corpus = write_corpus(tmp_path / "corpus", n=3)
+    r = _runner(tmp_path, corpus)
+    r.run([])
+    folder = r.wh.version_dir("scale", r.wh.latest_version("scale"))
+    f = folder / "scaled.parquet"
+    sha = manifest.read_manifest(folder).files["scaled.parquet"]
+    _same_size_edit(f)
+    forged = HashCache(r.wh.filehash)
+    forged.remember(f, sha)  # as if the bytes had changed on disk, unseen
+    forged.save()
+    states = {s["name"]: s for s in status(_runner(tmp_path, corpus))["stages"]}
+    assert states["scale"]["state"] == "fresh"
+    checked = {s["name"]: s for s in status(_runner(tmp_path, corpus, verify=True))["stages"]}
+    assert checked["scale"]["state"] == "stale"
+    assert checked["scale"]["reason"] == "checksum mismatch in scaled.parquet"
+    res = {x.name: x for x in _runner(tmp_path, corpus, verify=True).run([])}
+    assert res["scale"].state == "ran" and res["scale"].reason.startswith("checksum mismatch")
