@@ -8,13 +8,15 @@ uses) and runs `pipeline run ingest` again in a fresh process, with every core a
 user runs it: its wall and CPU seconds, and the manifest's ``run_s`` (the stage: one
 demo parsed, the version gathered) and ``log_s`` (its recording). The work that
 grows with the corpus is the gather and the checks of the cached items; the parse of
-the one new demo does not.
+the one new demo does not. Then, with nothing new, the same run again (``cached_s``,
+wall: everything cached) and `pipeline status` (``status_s``, wall).
 
     python -m bench bench.bench_ingest_add
     python -m bench.bench_ingest_add [--rounds 3] [--per-source 160] [--against REV]
 
 ``--against REV`` runs the same rounds on REV too (a temporary git worktree, its own
-warehouse), the two taking turns, and reports the ratio of their median wall times.
+warehouse), the two taking turns, and reports the ratios of their median wall times
+(``speedup_wall``, ``speedup_cached``, ``speedup_status``).
 """
 
 from __future__ import annotations
@@ -24,8 +26,10 @@ import contextlib
 import json
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 from bench.bench_ingest_stage import SHARED, block_ends, prefix_corpus, run_stage, skipped
@@ -52,6 +56,14 @@ def run_ingest(checkout: Path, corpus: Path, wh: Path) -> dict:
     timings = json.loads((wh / "ingest" / latest / "manifest.json").read_text())["timings"]
     return {"wall_s": r["wall_s"], "cpu_s": r["cpu_s"],
             "run_s": timings.get("run_s", 0.0), "log_s": timings.get("log_s", 0.0)}
+
+
+def status_s(checkout: Path, corpus: Path, wh: Path) -> float:
+    """Wall seconds of `pipeline status` of ``checkout`` on ``wh``."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "pipeline", "status", "--corpus", str(corpus),
+                    "--warehouse", str(wh)], cwd=checkout, check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -82,6 +94,8 @@ def main(argv: list[str] | None = None) -> dict:
                 for name, checkout in checkouts.items():
                     new_demo(corpora[name], k)
                     r = run_ingest(checkout, corpora[name], tmp / f"wh-{name}")
+                    r["cached_s"] = run_stage(checkout, corpora[name], tmp / f"wh-{name}", None)["wall_s"]
+                    r["status_s"] = status_s(checkout, corpora[name], tmp / f"wh-{name}")
                     rounds[name].append(r)
                     print(json.dumps({"checkout": name, "round": k,
                                       **{key: round(v, 2) for key, v in r.items()}}), flush=True)
@@ -90,7 +104,8 @@ def main(argv: list[str] | None = None) -> dict:
            **{name: {key: round(statistics.median(r[key] for r in rs), 2) for key in rs[0]}
               for name, rs in rounds.items()}}
     if args.against:
-        res["speedup_wall"] = round(res[args.against]["wall_s"] / res["this"]["wall_s"], 2)
+        for key in ("wall_s", "cached_s", "status_s"):
+            res[f"speedup_{key[:-2]}"] = round(res[args.against][key] / res["this"][key], 2)
     print(json.dumps(res))
     return res
 
