@@ -9,24 +9,36 @@ entry keeps the file's (device, inode), size, mtime and ctime with its checksum.
 write through the file system moves the ctime and nothing sets it back (``utime`` sets
 it to now), so a file changed in place is hashed again however its mtime is restored.
 The run's own hard links move the ctime too: it remembers those files again with the
-checksum it just checked (``remember``). A change below the file system (a flipped bit
-on disk) is not seen: ``trust=False`` (``--verify``) hashes every byte.
+checksum it just checked (``remember``). A stat taken too soon after a change is not
+trusted (``RACY_NS``). A change below the file system (a flipped bit on disk) is not
+seen: ``trust=False`` (``--verify``) hashes every byte.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import time
 from pathlib import Path
+from typing import Any
 
 from .keys import file_sha256
 
 FORMAT = 2  # 1: (path, size, mtime) -> sha256
 
 
+#: a stat taken this soon after the file's last change may not show a change made right
+#: after it (the clock the file system stamps with ticks this coarsely; whole seconds where
+#: its stamps are whole seconds): such an entry is not trusted, as git treats a "racily
+#: clean" file
+RACY_NS, RACY_COARSE_NS = 50_000_000, 2_000_000_000
+SIZE, MTIME, CTIME, SHA, PATH, SEEN = range(6)  # an entry; SEEN: when its stat was taken
+
+
 class HashCache:
-    """(device, inode) -> size, mtime_ns, ctime_ns, sha256 (and the path, for ``prune``),
-    persisted in ``path``; ``trust=False`` hashes every file it is asked about."""
+    """(device, inode) -> size, mtime_ns, ctime_ns, sha256, path (for ``prune``) and when
+    that was seen, persisted in ``path``; ``trust=False`` hashes every file it is asked
+    about."""
 
     def __init__(self, path: Path, trust: bool = True) -> None:
         self.path, self.trust = path, trust
@@ -40,13 +52,11 @@ class HashCache:
     def sha256(self, p: Path) -> tuple[str, int]:
         """(sha256, size) of the file ``p``; read only when it changed since it was hashed."""
         st = os.stat(p)
-        key = f"{st.st_dev}:{st.st_ino}"
-        hit = self._data.get(key)
-        if (self.trust and hit and hit[0] == st.st_size and hit[1] == st.st_mtime_ns
-                and hit[2] == st.st_ctime_ns):
-            return hit[3], st.st_size
+        hit = self._data.get(_key(st))
+        if self.trust and hit is not None and _valid(hit) and _unchanged(hit, st) and not _racy(hit):
+            return hit[SHA], st.st_size
         sha = file_sha256(p)
-        self._store(key, st, sha, p)
+        self._store(st, sha, p)
         return sha, st.st_size
 
     def holds(self, p: Path, sha256: str) -> bool:
@@ -57,22 +67,30 @@ class HashCache:
             return False
 
     def remember(self, p: Path, sha256: str) -> None:
-        """``p`` holds ``sha256``, as this run just wrote or checked it (its ctime moved
-        since: a hard link to it was made)."""
+        """``p`` holds ``sha256``: this run just wrote it, or checked it and then made a hard
+        link to it (which moved its ctime). A file checked that has since changed size or
+        mtime is forgotten instead: hashed again when next asked about."""
         st = os.stat(p)
-        self._store(f"{st.st_dev}:{st.st_ino}", st, sha256, p)
+        old = self._data.get(_key(st))
+        if old is not None and _valid(old) and old[SHA] == sha256 and (old[SIZE], old[MTIME]) != (st.st_size,
+                                                                                   st.st_mtime_ns):
+            del self._data[_key(st)]
+            self._dirty = True
+            return
+        self._store(st, sha256, p)
 
-    def _store(self, key: str, st: os.stat_result, sha: str, p: Path) -> None:
-        self._data[key] = [st.st_size, st.st_mtime_ns, st.st_ctime_ns, sha, str(p)]
-        self._dirty = True
+    def _store(self, st: os.stat_result, sha: str, p: Path) -> None:
+        if st.st_ino:  # (a file system without inode numbers: nothing to know a file by)
+            self._data[_key(st)] = [st.st_size, st.st_mtime_ns, st.st_ctime_ns, sha, str(p),
+                                    time.time_ns()]
+            self._dirty = True
 
     def prune(self) -> int:
         """Drop the entries of files that are gone (``pipeline gc``); returns how many."""
         gone = []
         for key, entry in self._data.items():
             try:
-                st = os.stat(entry[4])
-                alive = f"{st.st_dev}:{st.st_ino}" == key
+                alive = _key(os.stat(entry[PATH])) == key
             except (OSError, IndexError, TypeError):
                 alive = False
             if not alive:
@@ -95,3 +113,24 @@ class HashCache:
         except OSError:
             tmp.unlink(missing_ok=True)
         self._dirty = False
+
+
+def _key(st: os.stat_result) -> str:
+    return f"{st.st_dev}:{st.st_ino}"
+
+
+def _valid(entry: Any) -> bool:
+    """An entry as ``_store`` makes them (the file is shared: it may hold anything)."""
+    return (isinstance(entry, list) and len(entry) == 6 and isinstance(entry[SHA], str)
+            and all(isinstance(entry[k], int) for k in (SIZE, MTIME, CTIME, SEEN)))
+
+
+def _unchanged(entry: list, st: os.stat_result) -> bool:
+    return (entry[SIZE], entry[MTIME], entry[CTIME]) == (st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+
+
+def _racy(entry: list) -> bool:
+    """The entry's stat came too soon after the file's last change to rule out a later one
+    in the same tick of the file system's clock."""
+    coarse = entry[CTIME] % 1_000_000_000 == 0 and entry[MTIME] % 1_000_000_000 == 0
+    return entry[SEEN] - entry[CTIME] < (RACY_COARSE_NS if coarse else RACY_NS)

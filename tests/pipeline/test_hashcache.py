@@ -19,7 +19,9 @@ from .toy import STAGES, write_corpus
 
 @pytest.fixture
 def reads(monkeypatch) -> list[Path]:
-    """Every file hashed (its bytes read), wherever the framework hashes one."""
+    """Every file hashed (its bytes read), wherever the framework hashes one; a stat is
+    trusted however soon after a change it was taken (the racy window has its own test)."""
+    monkeypatch.setattr(hashcache, "RACY_NS", 0)
     seen: list[Path] = []
 
     def counting(path):
@@ -77,6 +79,41 @@ def test_a_file_linked_by_the_run_is_remembered_under_both_names(tmp_path, reads
     assert reads == [f]
 
 
+def test_a_file_stat_right_after_its_change_is_hashed_again(tmp_path, monkeypatch):
+    """A stat taken within the file system's clock tick of a change may miss a second change
+    in the same tick: such an entry is not trusted (hashed again, and then seen later than
+    the change, trusted); where stamps are whole seconds, the window is two seconds."""
+    seen: list[Path] = []
+    monkeypatch.setattr(hashcache, "file_sha256", lambda p: seen.append(p) or keys.file_sha256(p))
+    f = tmp_path / "a.bin"
+    f.write_bytes(b"v")
+    cache = HashCache(tmp_path / "cache.json")
+    cache.sha256(f)
+    cache.sha256(f)
+    assert seen == [f, f]  # (both stats within 50 ms of the write)
+    clock = f.stat().st_ctime_ns + hashcache.RACY_NS
+    monkeypatch.setattr(hashcache.time, "time_ns", lambda: clock)
+    cache.sha256(f)  # hashed again: now stamped late enough after the change
+    cache.sha256(f)
+    assert seen == [f, f, f]
+    s = 1_700_000_000 * 10**9  # a file system of whole seconds
+    entry = [1, s, s, "0" * 64, str(f), s + hashcache.RACY_NS]
+    assert hashcache._racy(entry) and not hashcache._racy(entry[:5] + [s + hashcache.RACY_COARSE_NS])
+
+
+def test_a_checked_file_that_changed_before_it_is_remembered_is_forgotten(tmp_path, reads):
+    """``remember`` after a link trusts a moved ctime, not a moved mtime: a file edited
+    between the check and the link is hashed again next time."""
+    f = tmp_path / "item.parquet"
+    f.write_bytes(b"1234")
+    cache = HashCache(tmp_path / "cache.json")
+    sha, _ = cache.sha256(f)
+    f.write_bytes(b"5678")
+    os.link(f, tmp_path / "part.parquet")
+    cache.remember(tmp_path / "part.parquet", sha)
+    assert not cache.holds(f, sha) and reads == [f, f]
+
+
 def test_trust_off_reads_every_file(tmp_path, reads):
     f = tmp_path / "a.bin"
     f.write_bytes(b"z")
@@ -93,7 +130,11 @@ def test_an_old_or_broken_cache_file_is_ignored(tmp_path, reads):
     assert HashCache(path).sha256(f)[0] == keys.file_sha256(f)
     path.write_text("{not json")
     assert HashCache(path).sha256(f)[0] == keys.file_sha256(f)
-    assert len(reads) == 2
+    st = f.stat()
+    path.write_text(json.dumps({"format": hashcache.FORMAT, "files": {
+        f"{st.st_dev}:{st.st_ino}": [st.st_size, st.st_mtime_ns, st.st_ctime_ns, "0" * 64]}}))
+    assert HashCache(path).sha256(f)[0] == keys.file_sha256(f)  # an entry of another shape
+    assert len(reads) == 3
 
 
 def test_prune_drops_the_entries_of_files_gone(tmp_path):
@@ -136,9 +177,10 @@ def test_a_cached_run_and_status_read_no_file_again(tmp_path, reads, monkeypatch
     assert not [p for p in reads if "_items" in p.parts]
 
 
-def test_verify_finds_what_the_stat_cannot(tmp_path):
+def test_verify_finds_what_the_stat_cannot(tmp_path, monkeypatch):
     """A change below the file system (here: the cache told that the changed file is
     unchanged) passes a normal check; ``--verify`` hashes every byte and finds it."""
+    monkeypatch.setattr(hashcache, "RACY_NS", 0)
     corpus = write_corpus(tmp_path / "corpus", n=3)
     r = _runner(tmp_path, corpus)
     r.run([])
