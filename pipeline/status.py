@@ -54,7 +54,10 @@ def _stages(runner: Runner, expected: dict[str, Any], plan_error: str | None) ->
             if problem:
                 entry["state"] = "stale"
             elif name in expected:
-                ok, why = complete_version(wh, expected[name], hashes)
+                if m.key == expected[name].key:  # the latest is the version expected: checked above
+                    ok, why = m, "up to date"
+                else:
+                    ok, why = complete_version(wh, expected[name], hashes)
                 fresh = ok is not None and expected[name].version == m.version
                 entry["state"] = "fresh" if fresh else "stale"
                 entry["reason"] = "up to date" if fresh else why

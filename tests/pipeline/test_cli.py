@@ -85,3 +85,19 @@ def test_status_json_on_an_empty_warehouse(tmp_path):
     data = json.loads(res.output)
     assert [s["name"] for s in data["stages"]] == [s.name for s in stages.STAGES]
     assert {s["state"] for s in data["stages"]} == {"missing"}
+
+
+def test_verify_reaches_status_and_run(tmp_path, monkeypatch):
+    """``--verify`` (hash every file checked) is the runner's option, off by default."""
+    import pipeline.runner
+    import pipeline.status
+
+    seen: list[tuple[str, bool]] = []
+    monkeypatch.setattr(pipeline.status, "status", lambda r: seen.append(("status", r.opts.verify))
+                        or {"warehouse": "", "corpus": None, "stages": []})
+    monkeypatch.setattr(pipeline.runner.Runner, "run",
+                        lambda self, targets, embedded=False: seen.append(("run", self.opts.verify)) or [])
+    wh = ["--warehouse", str(tmp_path / "wh")]
+    for args in (["status", "--json"], ["status", "--json", "--verify"], ["run"], ["run", "--verify"]):
+        assert runner.invoke(app, args + wh).exit_code == 0
+    assert seen == [("status", False), ("status", True), ("run", False), ("run", True)]
