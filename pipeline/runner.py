@@ -195,8 +195,12 @@ class Runner:
             shutil.rmtree(final)
         final.parent.mkdir(parents=True, exist_ok=True)
         os.rename(tmp, final)
-        for rel, sha in manifest.files.items():  # (after its links: they moved the ctimes)
+        # the files this run wrote or linked, remembered last: after the links (which moved
+        # their ctimes), and long enough after most writes for their stats to be trusted
+        for rel, sha in manifest.files.items():
             self.hashes.remember(final / rel, sha)
+        for path, sha in gather.written if gather else ():
+            self.hashes.remember(path, sha)
         set_latest(self.wh, p.stage.name, p.version)
         return StageResult(p.stage.name, "ran", p.version, reason, rows,
                            time.perf_counter() - t0, ctx.warnings)
@@ -366,6 +370,7 @@ class _Gather:
                  wh: Warehouse, metas: dict[str, dict[str, Any]], hashes: itm.HashCache) -> None:
         self.st, self.order, self.keys, self.wh, self.metas = st, order, keys, wh, metas
         self.hashes = hashes
+        self.written: list[tuple[Path, str]] = []  # the files of the items this run published
         self.finished = set(metas)  # cached, or their jobs ended (published or not)
         self.next = 0
         self.rows = {name: 0 for name in st.outputs}
@@ -379,8 +384,8 @@ class _Gather:
         meta = itm.read_item_meta(folder, verify=False)
         if meta is not None:
             self.metas[sha] = meta
-            for name, file_sha in meta["files"].items():  # (its worker hashed what it wrote)
-                self.hashes.remember(folder / name, file_sha)
+            # (its worker hashed what it wrote)
+            self.written += [(folder / name, file_sha) for name, file_sha in meta["files"].items()]
         self.finished.add(sha)
         self.ready()
 
