@@ -16,6 +16,7 @@ seen: ``trust=False`` (``--verify``) hashes every byte.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -44,19 +45,22 @@ class HashCache:
         self.path, self.trust = path, trust
         try:
             data = json.loads(path.read_text())
-            self._data: dict[str, list] = data["files"] if data.get("format") == FORMAT else {}
+            files = data["files"] if data.get("format") == FORMAT else {}
         except (OSError, ValueError, KeyError, TypeError, AttributeError):
-            self._data = {}
+            files = {}
+        self._data: dict[str, Any] = files if isinstance(files, dict) else {}
         self._dirty = False
 
     def sha256(self, p: Path) -> tuple[str, int]:
-        """(sha256, size) of the file ``p``; read only when it changed since it was hashed."""
+        """(sha256, size) of the file ``p``; read only when it changed since it was hashed
+        (stat first, then read: a change while it is read shows in the next stat)."""
+        seen = time.time_ns()
         st = os.stat(p)
         hit = self._data.get(_key(st))
-        if self.trust and hit is not None and _valid(hit) and _unchanged(hit, st) and not _racy(hit):
+        if self.trust and _valid(hit) and _unchanged(hit, st) and not _racy(hit):
             return hit[SHA], st.st_size
         sha = file_sha256(p)
-        self._store(st, sha, p)
+        self._store(st, sha, p, seen)
         return sha, st.st_size
 
     def holds(self, p: Path, sha256: str) -> bool:
@@ -66,23 +70,30 @@ class HashCache:
         except OSError:
             return False
 
-    def remember(self, p: Path, sha256: str) -> None:
-        """``p`` holds ``sha256``: this run just wrote it, or checked it and then made a hard
-        link to it (which moved its ctime). A file checked that has since changed size or
-        mtime is forgotten instead: hashed again when next asked about."""
+    def remember(self, p: Path, sha256: str, then: os.stat_result | None = None) -> None:
+        """``p`` holds ``sha256``: this run wrote it, or checked it and then made a hard link
+        to it (which moved its ctime). ``then``: its stat when that checksum was known (None:
+        the entry of its last check, if any). If its size or mtime moved since, or a hash of
+        these very bytes (same stat) says otherwise, it is forgotten instead: hashed again
+        when next asked about."""
+        seen = time.time_ns()
         st = os.stat(p)
-        old = self._data.get(_key(st))
-        if old is not None and _valid(old) and old[SHA] == sha256 and (old[SIZE], old[MTIME]) != (st.st_size,
-                                                                                   st.st_mtime_ns):
-            del self._data[_key(st)]
+        key, old = _key(st), self._data.get(_key(st))
+        if then is not None:
+            moved = (then.st_ino, then.st_size, then.st_mtime_ns) != (st.st_ino, st.st_size,
+                                                                       st.st_mtime_ns)
+        else:
+            moved = _valid(old) and (old[SIZE], old[MTIME]) != (st.st_size, st.st_mtime_ns)
+        if moved or (_valid(old) and old[SHA] != sha256 and _unchanged(old, st)):
+            self._data.pop(key, None)
             self._dirty = True
             return
-        self._store(st, sha256, p)
+        self._store(st, sha256, p, seen)
 
-    def _store(self, st: os.stat_result, sha: str, p: Path) -> None:
+    def _store(self, st: os.stat_result, sha: str, p: Path, seen: int) -> None:
         if st.st_ino:  # (a file system without inode numbers: nothing to know a file by)
-            self._data[_key(st)] = [st.st_size, st.st_mtime_ns, st.st_ctime_ns, sha, str(p),
-                                    time.time_ns()]
+            self._data[_key(st)] = [st.st_size, st.st_mtime_ns, st.st_ctime_ns, sha,
+                                    os.path.abspath(p), seen]
             self._dirty = True
 
     def prune(self) -> int:
@@ -90,8 +101,8 @@ class HashCache:
         gone = []
         for key, entry in self._data.items():
             try:
-                alive = _key(os.stat(entry[PATH])) == key
-            except (OSError, IndexError, TypeError):
+                alive = _valid(entry) and _key(os.stat(entry[PATH])) == key
+            except (OSError, ValueError, TypeError):
                 alive = False
             if not alive:
                 gone.append(key)
@@ -111,7 +122,8 @@ class HashCache:
             tmp.write_text(json.dumps({"format": FORMAT, "files": self._data}))
             tmp.replace(self.path)
         except OSError:
-            tmp.unlink(missing_ok=True)
+            with contextlib.suppress(OSError):
+                tmp.unlink(missing_ok=True)
         self._dirty = False
 
 
@@ -122,6 +134,7 @@ def _key(st: os.stat_result) -> str:
 def _valid(entry: Any) -> bool:
     """An entry as ``_store`` makes them (the file is shared: it may hold anything)."""
     return (isinstance(entry, list) and len(entry) == 6 and isinstance(entry[SHA], str)
+            and isinstance(entry[PATH], str)
             and all(isinstance(entry[k], int) for k in (SIZE, MTIME, CTIME, SEEN)))
 
 

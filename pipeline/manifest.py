@@ -98,16 +98,18 @@ def read_manifest(folder: Path) -> Manifest | None:
         return None
 
 
-def checksum_files(folder: Path, known: Mapping[str, str] | None = None) -> dict[str, str]:
+def checksum_files(folder: Path, known: Mapping[str, str] | None = None,
+                   hashes: HashCache | None = None) -> dict[str, str]:
     """sha256 of every file under ``folder`` except the manifest, by relative path;
     ``known``: checksums already worked out (of files linked from verified items), not
-    read again."""
+    read again; ``hashes``: where the others are hashed (and remembered)."""
     known = known or {}
     out = {}
     for p in sorted(folder.rglob("*")):
         if p.is_file() and p.name != MANIFEST:
             rel = p.relative_to(folder).as_posix()
-            out[rel] = known.get(rel) or file_sha256(p)
+            out[rel] = known.get(rel) or (hashes.sha256(p)[0] if hashes is not None
+                                          else file_sha256(p))
     return out
 
 

@@ -184,7 +184,7 @@ class Runner:
             inputs=inputs,
             tables={name: TableEntry(path=_table_rel(tmp, name), rows=rows[name],
                                      schema=str(schema)) for name, schema in p.stage.outputs.items()},
-            files=checksum_files(tmp, gather.checksums() if gather else None),
+            files=checksum_files(tmp, gather.checksums() if gather else None, self.hashes),
             runs=gather.runs() if gather else {}, spans=gather.spans() if gather else {},
             timings=timings, warnings=ctx.warnings,
             facts=ctx.facts,
@@ -199,8 +199,8 @@ class Runner:
         # their ctimes), and long enough after most writes for their stats to be trusted
         for rel, sha in manifest.files.items():
             self.hashes.remember(final / rel, sha)
-        for path, sha in gather.written if gather else ():
-            self.hashes.remember(path, sha)
+        for path, sha, then in gather.written if gather else ():
+            self.hashes.remember(path, sha, then)
         set_latest(self.wh, p.stage.name, p.version)
         return StageResult(p.stage.name, "ran", p.version, reason, rows,
                            time.perf_counter() - t0, ctx.warnings)
@@ -261,9 +261,11 @@ class Runner:
                     inp = futs[fut]
                     try:
                         fut.result()
+                        published = True
                     except Exception as exc:  # a bug in the stage: keep going, say so
                         ctx.warn(f"{inp['path']}: {type(exc).__name__}: {exc}")
-                    gather.done(inp["sha256"])
+                        published = False  # (its folder, if any, is an older, rejected one)
+                    gather.done(inp["sha256"], published)
                     bar.advance(inp["size"])
         rows = gather.close()
         ctx.warnings[:0] = [f"{len(todo)} of {len(unique)} files parsed, "
@@ -370,7 +372,8 @@ class _Gather:
                  wh: Warehouse, metas: dict[str, dict[str, Any]], hashes: itm.HashCache) -> None:
         self.st, self.order, self.keys, self.wh, self.metas = st, order, keys, wh, metas
         self.hashes = hashes
-        self.written: list[tuple[Path, str]] = []  # the files of the items this run published
+        #: the files of the items this run published: (path, sha256, stat when it was read)
+        self.written: list[tuple[Path, str, os.stat_result]] = []
         self.finished = set(metas)  # cached, or their jobs ended (published or not)
         self.next = 0
         self.rows = {name: 0 for name in st.outputs}
@@ -378,14 +381,16 @@ class _Gather:
         self.writers = {name: itm.PartWriter(tmp / name, schema, reuse.get(name), hashes.holds)
                         for name, schema in st.outputs.items()}
 
-    def done(self, sha: str) -> None:
-        """The job of ``sha`` ended: its item is read if it was published."""
+    def done(self, sha: str, published: bool = True) -> None:
+        """The job of ``sha`` ended: its item is read if it was ``published``."""
         folder = self.wh.item_dir(self.st.name, self.keys[sha])
-        meta = itm.read_item_meta(folder, verify=False)
+        meta = itm.read_item_meta(folder, verify=False) if published else None
         if meta is not None:
             self.metas[sha] = meta
-            # (its worker hashed what it wrote)
-            self.written += [(folder / name, file_sha) for name, file_sha in meta["files"].items()]
+            # its worker hashed what it wrote; remembered (with the stat of now) once the
+            # version is published
+            self.written += [(folder / name, file_sha, os.stat(folder / name))
+                             for name, file_sha in meta["files"].items()]
         self.finished.add(sha)
         self.ready()
 

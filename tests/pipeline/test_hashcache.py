@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -9,11 +10,13 @@ from pathlib import Path
 import pytest
 
 from pipeline import hashcache, items, keys, manifest
+from pipeline.context import read_table
 from pipeline.executor import ExecutorSpec
 from pipeline.hashcache import HashCache
 from pipeline.runner import RunOptions, Runner
 from pipeline.status import status
 
+from . import toy
 from .toy import STAGES, write_corpus
 
 
@@ -53,8 +56,10 @@ def test_an_unchanged_file_is_read_once(tmp_path, reads):
     assert reads == [f]
 
 
-def test_a_change_that_keeps_size_and_mtime_is_still_seen(tmp_path):
-    """The ctime moves on any write and cannot be set back: the edit is hashed again."""
+def test_a_change_that_keeps_size_and_mtime_is_still_seen(tmp_path, monkeypatch):
+    """The ctime moves on any write and cannot be set back: the edit is hashed again (the
+    racy window off, so that only the ctime can tell)."""
+    monkeypatch.setattr(hashcache, "RACY_NS", 0)
     f = tmp_path / "a.bin"
     f.write_bytes(bytes(range(256)) * 4)
     cache = HashCache(tmp_path / "cache.json")
@@ -87,12 +92,15 @@ def test_a_file_stat_right_after_its_change_is_hashed_again(tmp_path, monkeypatc
     monkeypatch.setattr(hashcache, "file_sha256", lambda p: seen.append(p) or keys.file_sha256(p))
     f = tmp_path / "a.bin"
     f.write_bytes(b"v")
+    ctime = f.stat().st_ctime_ns
+    window = hashcache.RACY_COARSE_NS if ctime % 10**9 == 0 else hashcache.RACY_NS
+    after = [1_000_000]  # the clock: this long after the change
+    monkeypatch.setattr(hashcache.time, "time_ns", lambda: ctime + after[0])
     cache = HashCache(tmp_path / "cache.json")
     cache.sha256(f)
     cache.sha256(f)
-    assert seen == [f, f]  # (both stats within 50 ms of the write)
-    clock = f.stat().st_ctime_ns + hashcache.RACY_NS
-    monkeypatch.setattr(hashcache.time, "time_ns", lambda: clock)
+    assert seen == [f, f]  # (both stats 1 ms after the write)
+    after[0] = window
     cache.sha256(f)  # hashed again: now stamped late enough after the change
     cache.sha256(f)
     assert seen == [f, f, f]
@@ -112,6 +120,16 @@ def test_a_checked_file_that_changed_before_it_is_remembered_is_forgotten(tmp_pa
     os.link(f, tmp_path / "part.parquet")
     cache.remember(tmp_path / "part.parquet", sha)
     assert not cache.holds(f, sha) and reads == [f, f]
+    # a file this run wrote, with the stat it had then (no entry to compare with)
+    g = tmp_path / "new.parquet"
+    g.write_bytes(b"abcd")
+    then = g.stat()
+    os.utime(g, ns=(then.st_atime_ns, then.st_mtime_ns + 10**9))  # changed since
+    cache.remember(g, keys.file_sha256(g), then)
+    assert not cache.holds(g, "0" * 64) and reads[-1] == g  # forgotten: hashed
+    cache.remember(g, keys.file_sha256(g), g.stat())
+    n = len(reads)
+    assert cache.holds(g, keys.file_sha256(g)) and len(reads) == n  # remembered: not hashed
 
 
 def test_trust_off_reads_every_file(tmp_path, reads):
@@ -134,7 +152,12 @@ def test_an_old_or_broken_cache_file_is_ignored(tmp_path, reads):
     path.write_text(json.dumps({"format": hashcache.FORMAT, "files": {
         f"{st.st_dev}:{st.st_ino}": [st.st_size, st.st_mtime_ns, st.st_ctime_ns, "0" * 64]}}))
     assert HashCache(path).sha256(f)[0] == keys.file_sha256(f)  # an entry of another shape
-    assert len(reads) == 3
+    for files in ([], "x", None, {"1:2": {"a": 1}}):
+        path.write_text(json.dumps({"format": hashcache.FORMAT, "files": files}))
+        cache = HashCache(path)
+        assert cache.sha256(f)[0] == keys.file_sha256(f)
+        cache.prune()
+    assert len(reads) == 7
 
 
 def test_prune_drops_the_entries_of_files_gone(tmp_path):
@@ -198,3 +221,37 @@ def test_verify_finds_what_the_stat_cannot(tmp_path, monkeypatch):
     assert checked["scale"]["reason"] == "checksum mismatch in scaled.parquet"
     res = {x.name: x for x in _runner(tmp_path, corpus, verify=True).run([])}
     assert res["scale"].state == "ran" and res["scale"].reason.startswith("checksum mismatch")
+
+
+def test_a_corrupt_item_whose_redo_fails_is_neither_gathered_nor_trusted(tmp_path, monkeypatch):
+    """A cached item that fails its check is parsed again; if that job raises, its old
+    folder (the corrupt one) is not read as if the job had published it: the version goes
+    without that file (a warning says so), the item is still found corrupt, and a run
+    that needs it parses it again."""
+    monkeypatch.setattr(hashcache, "RACY_NS", 0)
+    monkeypatch.setattr(items, "LINK_ROWS", 1)  # (each item's table a linked part)
+    corpus = write_corpus(tmp_path / "corpus", n=3)
+    _runner(tmp_path, corpus).run(["load"])
+    part = sorted((tmp_path / "wh" / "_items" / "load").rglob("numbers.parquet"))[0]
+    bad = json.loads((part.parent / "item.json").read_text())["sha256"]
+    _same_size_edit(part)
+
+    def fails_on_the_bad_one(item, params):
+        if item.sha256 == bad:
+            raise MemoryError("no memory left")
+        return toy.load_item(item, params)
+
+    failing = tuple(dataclasses.replace(s, run_item=fails_on_the_bad_one) if s.name == "load" else s
+                    for s in STAGES)
+    r = Runner(failing, RunOptions(warehouse=tmp_path / "wh", corpus=corpus, quiet=True,
+                                   executor=ExecutorSpec(workers=1)), echo=lambda s: None)
+    res = r.run(["load"])
+    assert any("MemoryError: no memory left" in w for w in res[0].warnings)
+    folder = r.wh.version_dir("load", r.wh.latest_version("load"))
+    assert set(read_table(folder, "numbers")["file"].to_pylist()) == \
+        {keys.file_sha256(p) for p in corpus.iterdir()} - {bad}
+    assert items.read_item_meta(part.parent, HashCache(r.wh.filehash)) is None
+    forced = Runner(STAGES, RunOptions(warehouse=tmp_path / "wh", corpus=corpus, quiet=True, force=True,
+                                       executor=ExecutorSpec(workers=1)), echo=lambda s: None)
+    again = forced.run(["load"])
+    assert again[0].state == "ran" and again[0].warnings[0] == "1 of 3 files parsed, 2 from cache"

@@ -278,9 +278,9 @@ def test_the_gather_follows_the_jobs_as_they_end(tmp_path, monkeypatch):
         events.append("add")
         real_add(writers, folder, meta, item)
 
-    def done(self, sha):
+    def done(self, sha, published=True):
         events.append("done")
-        real_done(self, sha)
+        real_done(self, sha, published)
 
     monkeypatch.setattr(items, "add_item", add)
     monkeypatch.setattr(runner_module._Gather, "done", done)
