@@ -70,25 +70,30 @@ class HashCache:
         except OSError:
             return False
 
-    def remember(self, p: Path, sha256: str, then: os.stat_result | None = None) -> None:
-        """``p`` holds ``sha256``: this run wrote it, or checked it and then made a hard link
-        to it (which moved its ctime). ``then``: its stat when that checksum was known (None:
-        the entry of its last check, if any). If its size or mtime moved since, or a hash of
-        these very bytes (same stat) says otherwise, it is forgotten instead: hashed again
-        when next asked about."""
+    def remember(self, p: Path, sha256: str, then: tuple[int, int, int] | None = None,
+                 linked: bool = False) -> None:
+        """``p`` holds ``sha256`` as this run knew it: ``then`` (inode, size, mtime_ns) when
+        it wrote the file, else the entry of the file's last check, which must exist. A file
+        the run ``linked`` since (a hard link moves the ctime) may differ from that in its
+        ctime only; any other file in nothing. Otherwise it is forgotten: hashed again when
+        next asked about (so is a file with no record to compare with)."""
         seen = time.time_ns()
         st = os.stat(p)
         key, old = _key(st), self._data.get(_key(st))
         if then is not None:
-            moved = (then.st_ino, then.st_size, then.st_mtime_ns) != (st.st_ino, st.st_size,
-                                                                       st.st_mtime_ns)
+            kept = tuple(then) == (st.st_ino, st.st_size, st.st_mtime_ns)
+        elif not _valid(old) or old[SHA] != sha256:
+            kept = False
         else:
-            moved = _valid(old) and (old[SIZE], old[MTIME]) != (st.st_size, st.st_mtime_ns)
-        if moved or (_valid(old) and old[SHA] != sha256 and _unchanged(old, st)):
-            self._data.pop(key, None)
+            kept = (old[SIZE], old[MTIME]) == (st.st_size, st.st_mtime_ns) and (
+                linked or old[CTIME] == st.st_ctime_ns)
+            if kept and not linked:
+                seen = old[SEEN]  # (unchanged since that stat: no later than it)
+        if kept:
+            self._store(st, sha256, p, seen)
+        elif key in self._data:
+            del self._data[key]
             self._dirty = True
-            return
-        self._store(st, sha256, p, seen)
 
     def _store(self, st: os.stat_result, sha: str, p: Path, seen: int) -> None:
         if st.st_ino:  # (a file system without inode numbers: nothing to know a file by)

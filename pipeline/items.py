@@ -114,6 +114,7 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
     tmp = Path(tmp_root) / f"item-{uuid.uuid4().hex}"
     tmp.mkdir(parents=True)
     files, rows, streams, at = {}, {}, {}, 0
+    written: dict[str, list[int]] = {}  # file -> (inode, size, mtime_ns) as written
     small: list[pa.Buffer] = []
     for name, schema in stage.outputs.items():
         if name not in tables:
@@ -124,6 +125,7 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
             fname, data = ITEM_PART_FILE.format(table=name), parquet_bytes(table, schema)
             (tmp / fname).write_bytes(data)  # hashed in memory, not read back from disk
             files[fname] = hashlib.sha256(data).hexdigest()
+            written[fname] = _as_written(tmp / fname)
         else:
             small.append(_ipc_stream(table))
             streams[name] = [at, small[-1].size]
@@ -132,8 +134,10 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
         data = b"".join(small)
         (tmp / ITEM_TABLES_FILE).write_bytes(data)
         files[ITEM_TABLES_FILE] = hashlib.sha256(data).hexdigest()
+        written[ITEM_TABLES_FILE] = _as_written(tmp / ITEM_TABLES_FILE)
     meta = {"sha256": item.sha256, "path": str(item.path), "rows": rows, "files": files,
-            "streams": streams, "format": ITEM_FORMAT, "seconds": time.perf_counter() - t0}
+            "written": written, "streams": streams, "format": ITEM_FORMAT,
+            "seconds": time.perf_counter() - t0}
     (tmp / ITEM_META).write_text(json.dumps(meta, sort_keys=True))
     final = Path(dest)
     final.parent.mkdir(parents=True, exist_ok=True)
@@ -144,6 +148,13 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
     except OSError:  # another worker published the same content first
         shutil.rmtree(tmp, ignore_errors=True)
     return ItemResult(item.sha256, rows, meta["seconds"])
+
+
+def _as_written(path: Path) -> list[int]:
+    """What the file is as its checksum was taken (the parent remembers it with that
+    checksum only if it is still so: ``HashCache.remember``)."""
+    st = os.stat(path)
+    return [st.st_ino, st.st_size, st.st_mtime_ns]
 
 
 def _ipc_stream(table: pa.Table) -> pa.Buffer:

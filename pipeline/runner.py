@@ -197,8 +197,9 @@ class Runner:
         os.rename(tmp, final)
         # the files this run wrote or linked, remembered last: after the links (which moved
         # their ctimes), and long enough after most writes for their stats to be trusted
+        linked = set(gather.checksums()) if gather else set()
         for rel, sha in manifest.files.items():
-            self.hashes.remember(final / rel, sha)
+            self.hashes.remember(final / rel, sha, linked=rel in linked)
         for path, sha, then in gather.written if gather else ():
             self.hashes.remember(path, sha, then)
         set_latest(self.wh, p.stage.name, p.version)
@@ -372,8 +373,9 @@ class _Gather:
                  wh: Warehouse, metas: dict[str, dict[str, Any]], hashes: itm.HashCache) -> None:
         self.st, self.order, self.keys, self.wh, self.metas = st, order, keys, wh, metas
         self.hashes = hashes
-        #: the files of the items this run published: (path, sha256, stat when it was read)
-        self.written: list[tuple[Path, str, os.stat_result]] = []
+        #: the files of the items this run published: (path, sha256, (inode, size, mtime_ns)
+        #: as its worker wrote it)
+        self.written: list[tuple[Path, str, list[int]]] = []
         self.finished = set(metas)  # cached, or their jobs ended (published or not)
         self.next = 0
         self.rows = {name: 0 for name in st.outputs}
@@ -387,10 +389,11 @@ class _Gather:
         meta = itm.read_item_meta(folder, verify=False) if published else None
         if meta is not None:
             self.metas[sha] = meta
-            # its worker hashed what it wrote; remembered (with the stat of now) once the
-            # version is published
-            self.written += [(folder / name, file_sha, os.stat(folder / name))
-                             for name, file_sha in meta["files"].items()]
+            # its worker hashed what it wrote: remembered once the version is published, if
+            # still as it was written (an item of an older checkout says nothing: hashed)
+            as_written = meta.get("written", {})
+            self.written += [(folder / name, file_sha, as_written[name])
+                             for name, file_sha in meta["files"].items() if name in as_written]
         self.finished.add(sha)
         self.ready()
 

@@ -79,7 +79,7 @@ def test_a_file_linked_by_the_run_is_remembered_under_both_names(tmp_path, reads
     cache = HashCache(tmp_path / "cache.json")
     sha, _ = cache.sha256(f)
     os.link(f, tmp_path / "part.parquet")
-    cache.remember(tmp_path / "part.parquet", sha)
+    cache.remember(tmp_path / "part.parquet", sha, linked=True)
     assert cache.holds(f, sha) and cache.holds(tmp_path / "part.parquet", sha)
     assert reads == [f]
 
@@ -118,16 +118,17 @@ def test_a_checked_file_that_changed_before_it_is_remembered_is_forgotten(tmp_pa
     sha, _ = cache.sha256(f)
     f.write_bytes(b"5678")
     os.link(f, tmp_path / "part.parquet")
-    cache.remember(tmp_path / "part.parquet", sha)
+    cache.remember(tmp_path / "part.parquet", sha, linked=True)
     assert not cache.holds(f, sha) and reads == [f, f]
     # a file this run wrote, with the stat it had then (no entry to compare with)
     g = tmp_path / "new.parquet"
     g.write_bytes(b"abcd")
-    then = g.stat()
-    os.utime(g, ns=(then.st_atime_ns, then.st_mtime_ns + 10**9))  # changed since
-    cache.remember(g, keys.file_sha256(g), then)
+    st = g.stat()
+    os.utime(g, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))  # changed since
+    cache.remember(g, keys.file_sha256(g), (st.st_ino, st.st_size, st.st_mtime_ns))
     assert not cache.holds(g, "0" * 64) and reads[-1] == g  # forgotten: hashed
-    cache.remember(g, keys.file_sha256(g), g.stat())
+    st = g.stat()
+    cache.remember(g, keys.file_sha256(g), (st.st_ino, st.st_size, st.st_mtime_ns))
     n = len(reads)
     assert cache.holds(g, keys.file_sha256(g)) and len(reads) == n  # remembered: not hashed
 
@@ -212,7 +213,8 @@ def test_verify_finds_what_the_stat_cannot(tmp_path, monkeypatch):
     sha = manifest.read_manifest(folder).files["scaled.parquet"]
     _same_size_edit(f)
     forged = HashCache(r.wh.filehash)
-    forged.remember(f, sha)  # as if the bytes had changed on disk, unseen
+    st = f.stat()  # as if the bytes had changed on disk, unseen:
+    forged.remember(f, sha, (st.st_ino, st.st_size, st.st_mtime_ns))
     forged.save()
     states = {s["name"]: s for s in status(_runner(tmp_path, corpus))["stages"]}
     assert states["scale"]["state"] == "fresh"
@@ -255,3 +257,50 @@ def test_a_corrupt_item_whose_redo_fails_is_neither_gathered_nor_trusted(tmp_pat
                                        executor=ExecutorSpec(workers=1)), echo=lambda s: None)
     again = forced.run(["load"])
     assert again[0].state == "ran" and again[0].warnings[0] == "1 of 3 files parsed, 2 from cache"
+
+
+@pytest.mark.parametrize("when", ["item written", "part checksummed"])
+def test_a_file_changed_during_the_run_after_its_checksum_is_not_trusted(tmp_path, monkeypatch,
+                                                                         when):
+    """A file changed after the run took its checksum and before it remembers it (an item
+    file after its worker wrote it; a new part after the manifest listed it, edited with its
+    size and mtime restored) is not remembered as holding that checksum: the next check
+    hashes it and finds the mismatch."""
+    from pipeline import runner as runner_module
+
+    monkeypatch.setattr(hashcache, "RACY_NS", 0)
+    monkeypatch.setattr(items, "LINK_ROWS", 1)
+    corpus = write_corpus(tmp_path / "corpus", n=3)
+    edited: list[Path] = []
+    if when == "item written":
+        real_done = runner_module._Gather.done
+
+        def done(self, sha, published=True):
+            folder = self.wh.item_dir(self.st.name, self.keys[sha])
+            if not edited:
+                f = folder / "numbers.parquet"
+                f.write_bytes(f.read_bytes() + b"x")
+                edited.append(f)
+            real_done(self, sha, published)
+
+        monkeypatch.setattr(runner_module._Gather, "done", done)
+    else:
+        real_write = manifest.Manifest.write
+
+        def write(self, folder):
+            real_write(self, folder)
+            if self.stage == "scale" and not edited:
+                _same_size_edit(folder / "scaled.parquet")
+                edited.append(folder / "scaled.parquet")
+
+        monkeypatch.setattr(manifest.Manifest, "write", write)
+    r = _runner(tmp_path, corpus)
+    r.run(["load"] if when == "item written" else ["scale"])
+    assert edited
+    cache = HashCache(r.wh.filehash)
+    if when == "item written":
+        assert items.read_item_meta(edited[0].parent, cache) is None
+    else:
+        folder = r.wh.version_dir("scale", r.wh.latest_version("scale"))
+        m = manifest.read_manifest(folder)
+        assert manifest.verify(folder, m, cache) == "checksum mismatch in scaled.parquet"
