@@ -8,9 +8,9 @@ demos, 1.9 GB of items: 2.4 s a rerun). Like DVC's state database and git's inde
 entry keeps the file's (device, inode), size, mtime and ctime with its checksum. A
 write through the file system moves the ctime and nothing sets it back (``utime`` sets
 it to now), so a file changed in place is hashed again however its mtime is restored.
-The run's own hard links move the ctime too: it remembers those files again with the
-checksum it just checked (``remember``). A stat taken too soon after a change is not
-trusted (``RACY_NS``). A change below the file system (a flipped bit on disk) is not
+The run's own hard links move the ctime too: ``remember`` keeps the files a run wrote or
+linked with the checksum it took, if they are still as it knew them. A stat taken too soon
+after a change is not trusted (``RACY_NS``). A change below the file system (a flipped bit on disk) is not
 seen: ``trust=False`` (``--verify``) hashes every byte.
 """
 
@@ -130,6 +130,11 @@ class HashCache:
             with contextlib.suppress(OSError):
                 tmp.unlink(missing_ok=True)
         self._dirty = False
+
+
+def checksum(p: Path, hashes: HashCache | None) -> str:
+    """sha256 of the file ``p``: as ``hashes`` remember it, or (None) read now."""
+    return hashes.sha256(p)[0] if hashes is not None else file_sha256(p)
 
 
 def _key(st: os.stat_result) -> str:

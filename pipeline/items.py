@@ -33,8 +33,7 @@ from typing import Any
 import pyarrow as pa
 
 from .errors import PipelineError
-from .hashcache import HashCache
-from .keys import file_sha256
+from .hashcache import HashCache, checksum
 from .layout import ITEM_PART_FILE, ITEM_TABLES_FILE
 from .parts import PartWriter, conform_held, parquet_bytes, write_options  # noqa: F401 (runner)
 from .stage import Item, Stage
@@ -99,8 +98,7 @@ def read_item_meta(folder: Path, hashes: HashCache | None = None,
             if not verify:
                 if not path.is_file():
                     return None
-            elif not (hashes.holds(path, sha) if hashes is not None
-                      else path.is_file() and file_sha256(path) == sha):
+            elif not path.is_file() or checksum(path, hashes) != sha:
                 return None
         return meta
     except (OSError, ValueError, KeyError, TypeError):

@@ -15,8 +15,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from .hashcache import HashCache
-from .keys import file_sha256
+from .hashcache import HashCache, checksum
 from .layout import MANIFEST
 
 FORMAT_VERSION = 1
@@ -108,8 +107,7 @@ def checksum_files(folder: Path, known: Mapping[str, str] | None = None,
     for p in sorted(folder.rglob("*")):
         if p.is_file() and p.name != MANIFEST:
             rel = p.relative_to(folder).as_posix()
-            out[rel] = known.get(rel) or (hashes.sha256(p)[0] if hashes is not None
-                                          else file_sha256(p))
+            out[rel] = known.get(rel) or checksum(p, hashes)
     return out
 
 
@@ -120,6 +118,6 @@ def verify(folder: Path, manifest: Manifest, hashes: HashCache | None = None) ->
         p = folder / rel
         if not p.is_file():
             return f"missing file {rel}"
-        if (hashes.sha256(p)[0] if hashes is not None else file_sha256(p)) != sha:
+        if checksum(p, hashes) != sha:
             return f"checksum mismatch in {rel}"
     return None

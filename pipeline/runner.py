@@ -26,6 +26,7 @@ from .schema import conform
 from . import items as itm
 from .context import WarehouseContext
 from .executor import ExecutorSpec, open_executor
+from .hashcache import HashCache
 from .keys import item_keys, params_dict
 from .layout import RECORDING, TABLE_FILE, Warehouse
 from .lock import warehouse_lock
@@ -77,14 +78,14 @@ class Runner:
         self.default_corpus = default_corpus
         self.echo = echo
         self.progress = Progress(quiet=opts.quiet)
-        self._hashes: itm.HashCache | None = None
+        self._hashes: HashCache | None = None
 
     @property
-    def hashes(self) -> itm.HashCache:
+    def hashes(self) -> HashCache:
         """Checksums of the warehouse's and the corpus's files, as remembered (every file
         hashed again with ``--verify``); the caller saves them."""
         if self._hashes is None:
-            self._hashes = itm.HashCache(self.wh.filehash, trust=not self.opts.verify)
+            self._hashes = HashCache(self.wh.filehash, trust=not self.opts.verify)
         return self._hashes
 
     # -- planning ---------------------------------------------------------
@@ -370,9 +371,8 @@ class _Gather:
     work instead of following it (the parts are the same, whatever order jobs end in)."""
 
     def __init__(self, st: Stage, tmp: Path, order: list[str], keys: Mapping[str, str],
-                 wh: Warehouse, metas: dict[str, dict[str, Any]], hashes: itm.HashCache) -> None:
+                 wh: Warehouse, metas: dict[str, dict[str, Any]], hashes: HashCache) -> None:
         self.st, self.order, self.keys, self.wh, self.metas = st, order, keys, wh, metas
-        self.hashes = hashes
         #: the files of the items this run published: (path, sha256, (inode, size, mtime_ns)
         #: as its worker wrote it)
         self.written: list[tuple[Path, str, list[int]]] = []

@@ -15,6 +15,7 @@ from typing import Any
 
 from . import items as itm
 from .errors import PipelineError
+from .hashcache import HashCache
 from .keys import params_dict, stage_key, version_name
 from .layout import Warehouse
 from .manifest import Manifest, read_manifest, verify
@@ -35,7 +36,7 @@ class Planned:
 
 
 def compute_keys(stages: Mapping[str, Stage], names: Sequence[str], params: Mapping[str, Any],
-                 corpus: Path | None, hashes: itm.HashCache,
+                 corpus: Path | None, hashes: HashCache,
                  named_dirs: Mapping[str, Sequence[Path]] | None = None) -> dict[str, Planned]:
     """Key of every planned stage, upstream first. Pure but for hashing the inputs.
 
@@ -66,7 +67,7 @@ def compute_keys(stages: Mapping[str, Stage], names: Sequence[str], params: Mapp
 
 
 def complete_version(wh: Warehouse, p: Planned,
-                     hashes: itm.HashCache | None = None) -> tuple[Manifest | None, str]:
+                     hashes: HashCache | None = None) -> tuple[Manifest | None, str]:
     """The manifest of a trustworthy version for ``p``, else None and why not (``hashes``:
     as for ``manifest.verify``)."""
     folder = wh.version_dir(p.stage.name, p.version)

@@ -31,8 +31,7 @@ def reads(monkeypatch) -> list[Path]:
         seen.append(Path(path))
         return keys.file_sha256(path)
 
-    for module in (hashcache, manifest):
-        monkeypatch.setattr(module, "file_sha256", counting)
+    monkeypatch.setattr(hashcache, "file_sha256", counting)  # (every hash goes through it)
     return seen
 
 
