@@ -15,7 +15,7 @@ import pyarrow.parquet as pq
 
 from .executor import ExecutorSpec, open_executor
 from .layout import PART_FILE, TABLE_FILE
-from .manifest import item_order, read_manifest
+from .manifest import Manifest, item_order, read_manifest
 from .refs import TableRef
 from .stage import Item, Stage
 
@@ -43,11 +43,13 @@ def scan_table(folder: Path, table: str) -> pl.LazyFrame:
     return pl.scan_parquet(str(path))
 
 
-def item_parts(folder: Path, table: str, items: Iterable[str]) -> list[Path] | None:
+def item_parts(folder: Path, table: str, items: Iterable[str],
+               m: Manifest | None = None) -> list[Path] | None:
     """The parts of an item stage's ``table`` that hold rows of the corpus files
     ``items`` (sha256), in order; None when the version does not say (a table stage,
-    or a version written before parts had ``spans``)."""
-    m = read_manifest(folder)
+    or a version written before parts had ``spans``). ``m``: the folder's manifest, if
+    already read."""
+    m = m if m is not None else read_manifest(folder)
     prefix = f"{table}/"
     spans = {rel: span for rel, span in (m.spans if m is not None else {}).items()
              if rel.startswith(prefix)}
@@ -79,6 +81,7 @@ class WarehouseContext:
         self._inputs = dict(inputs or {})
         self.warnings: list[str] = []
         self.facts: dict[str, Any] = {}
+        self._manifests: dict[Path, Manifest | None] = {}
 
     def _folder(self, stage: str) -> Path:
         if stage == self._own:
@@ -101,7 +104,11 @@ class WarehouseContext:
     def scan(self, stage: str, name: str, items: Iterable[str] | None = None) -> pl.LazyFrame:
         schema = self._schema(stage, name)
         folder = self._folder(stage)
-        parts = item_parts(folder, name, items) if items is not None else None
+        parts = None
+        if items is not None:
+            if folder not in self._manifests:  # (read once, however many tables are scanned)
+                self._manifests[folder] = read_manifest(folder)
+            parts = item_parts(folder, name, items, self._manifests[folder])
         if parts is None:
             return scan_table(folder, name)
         if not parts:
