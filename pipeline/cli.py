@@ -58,7 +58,7 @@ def run(
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="STAGE.PARAM=VALUE, repeatable.")] = None,
     params: Annotated[Optional[Path], typer.Option(help="Parameter file (default: the repo's params.toml).")] = None,
     force: Annotated[bool, typer.Option(help="Rerun the named stages even if cached.")] = False,
-    workers: Annotated[Optional[int], typer.Option(help="Parallel workers (default: one per core).")] = None,
+    workers: Annotated[Optional[int], typer.Option(help="Processes working, this one among them (default: one per core).")] = None,
     executor: Annotated[str, typer.Option(help="process | dask")] = "process",
     scheduler: Annotated[Optional[str], typer.Option(help="Dask scheduler, e.g. tcp://HOST:8786 (default: a LocalCluster).")] = None,
     maps: Annotated[Optional[list[Path]], typer.Option(help="Folder of maps (.bsp, .pak; e.g. baseq2/), repeatable.")] = None,

@@ -25,7 +25,7 @@ from .schema import conform
 
 from . import items as itm
 from .context import WarehouseContext
-from .executor import ExecutorSpec, open_executor
+from .executor import ExecutorSpec, as_completed, open_executor
 from .hashcache import HashCache
 from .keys import item_keys, params_dict
 from .layout import RECORDING, TABLE_FILE, Warehouse
@@ -325,7 +325,6 @@ class Runner:
 
 
 def _as_completed(futs):
-    from concurrent.futures import as_completed
     return as_completed(futs)
 
 

@@ -23,7 +23,8 @@ pytestmark = pytest.mark.corpus
 DEFAULT = tuple(s for s in stages.STAGES if s.default)
 
 
-def runner(wh: Path, corpus: Path, sets=(), executor=ExecutorSpec("process", 2)) -> Runner:
+# (a pool for every batch of more than one job, as small as the test corpora are)
+def runner(wh: Path, corpus: Path, sets=(), executor=ExecutorSpec("process", 2, cold_start_s=0)) -> Runner:
     opts = RunOptions(warehouse=wh, corpus=corpus, sets=tuple(sets), params_file=REPO_PARAMS,
                       quiet=True, executor=executor)
     return Runner(stages.STAGES, opts, echo=lambda s: None)

@@ -42,12 +42,12 @@ def _outputs(wh, results) -> dict:
 
 def test_the_whole_pipeline_on_a_dask_cluster_gives_the_inline_tables(synthetic, tmp_path):
     """Per-item, per-map and per-fold work (ingest, cluster, model, evaluate) goes
-    through the executor; on two Dask workers, in two pool processes and inline,
+    through the executor; on two Dask workers, shared with a pool process and inline,
     every table and file must come out the same (and so the same run twice)."""
     from pipeline.executor import ExecutorSpec
 
     wh, corpus = synthetic
-    base = runner(wh, corpus).run([])  # the fixture's run: a pool of 2 processes
+    base = runner(wh, corpus).run([])  # the fixture's run: this process and a pool's
     inline = runner(tmp_path / "inline", corpus, executor=ExecutorSpec("process", 1)).run([])
     dask = runner(tmp_path / "dask", corpus, executor=ExecutorSpec("dask", 2)).run([])
     assert [r.state for r in dask] == ["ran"] * len(DEFAULT)

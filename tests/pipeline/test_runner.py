@@ -158,11 +158,14 @@ def test_second_writer_is_refused(tmp_path):
             r.run([])
 
 
-def test_process_pool_and_dask_match_inline(tmp_path):
-    inline = make(tmp_path / "a", corpus=write_corpus(tmp_path / "c"))
+def test_process_pool_and_dask_match_inline(tmp_path, monkeypatch):
+    inline = make(tmp_path / "a", corpus=write_corpus(tmp_path / "c", n=8))
     inline.run([])
-    pool = make(tmp_path / "b", corpus=tmp_path / "c", executor=ExecutorSpec("process", 2))
+    # (items of 0.3 s and no cold start to wait for: the pool's process takes some)
+    monkeypatch.setenv("TOY_SLOW_ITEMS", "0.3")
+    pool = make(tmp_path / "b", corpus=tmp_path / "c", executor=ExecutorSpec("process", 2, cold_start_s=0))
     pool.run([])
+    monkeypatch.delenv("TOY_SLOW_ITEMS")
     dask = make(tmp_path / "d", corpus=tmp_path / "c", executor=ExecutorSpec("dask", 2))
     dask.run(["load"])
     def numbers(r):

@@ -1,0 +1,121 @@
+"""The shared pool: this process takes its share of the jobs, a pool only when worth it."""
+
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures.process import BrokenProcessPool
+
+import pytest
+
+from pipeline.executor import ExecutorSpec, SharedPool, as_completed, open_executor
+
+
+def pid_after(seconds: float, k: int) -> tuple[int, int]:
+    """(k, the pid of the process that ran the job) after ``seconds``."""
+    time.sleep(seconds)
+    return k, os.getpid()
+
+
+def span(seconds: float, k: int) -> tuple[int, int, float, float]:
+    """(k, pid, when the job began, when it ended) of a job of ``seconds``."""
+    t0 = time.time()
+    time.sleep(seconds)
+    return k, os.getpid(), t0, time.time()
+
+
+def fail(k: int) -> None:
+    raise ValueError(f"job {k} fails")
+
+
+def die(parent: int) -> int:
+    """Kills the pool process it runs in; in the parent, returns its pid after 0.2 s."""
+    if os.getpid() != parent:
+        os._exit(3)
+    time.sleep(0.2)
+    return os.getpid()
+
+
+def test_a_short_batch_runs_here_and_starts_no_pool():
+    """Jobs whose waiting work never reaches a pool process's cold start run in this
+    process, in order, and no process is started (with ProcessPoolExecutor, both would
+    have been spawned for them)."""
+    with SharedPool(2, cold_start_s=5.0) as ex:
+        futs = [ex.submit(pid_after, 0.01, k) for k in range(6)]
+        got = [f.result() for f in futs]
+        assert ex._pool is None
+    assert got == [(k, os.getpid()) for k in range(6)]
+
+
+def test_a_long_batch_is_shared_with_the_pool_and_every_result_comes_back():
+    """Jobs of 0.3 s with 2.4 s of them waiting: the pool starts after the first job
+    here, its process takes some jobs, this process goes on taking others, and every
+    job's result comes back once, through as_completed."""
+    with SharedPool(1, cold_start_s=0.5) as ex:
+        futs = {ex.submit(pid_after, 0.3, k): k for k in range(10)}
+        got = {}
+        for fut in as_completed(futs):
+            k, pid = fut.result()
+            assert k == futs[fut] and k not in got
+            got[k] = pid
+    assert sorted(got) == list(range(10))
+    here = [k for k, pid in got.items() if pid == os.getpid()]
+    assert 0 in here  # the first job ran here, before any pool existed
+    assert 0 < len(here) < 10, got  # both took some
+
+
+def test_a_long_first_job_starts_the_pool_while_it_runs():
+    """A first job here that has taken longer than a cold start, with jobs waiting,
+    starts the pool before it ends: a pool process begins a job while it still runs."""
+    with SharedPool(1, cold_start_s=0.3) as ex:
+        futs = [ex.submit(span, 3.0, 0)] + [ex.submit(span, 0.5, k) for k in range(1, 4)]
+        got = [f.result() for f in futs]
+    first_end = got[0][3]
+    assert got[0][1] == os.getpid()
+    assert any(pid != os.getpid() and began < first_end for _, pid, began, _ in got[1:]), got
+
+
+def test_a_cold_process_gets_no_job_once_the_waiting_work_is_short():
+    """The pool starts on a long first job, but the jobs left are short: the pool's
+    process, once it has imported, is handed none of them (its first job would end
+    after this process has done them all)."""
+    with SharedPool(1, cold_start_s=1.5) as ex:
+        first = ex.submit(pid_after, 1.6, 0)
+        rest = [ex.submit(pid_after, 0.05, k) for k in range(1, 21)]  # 1 s in all
+        assert first.result()[1] == os.getpid()
+        assert ex._pool is not None  # (1.6 s > the cold start: worth starting)
+        pids = {f.result()[1] for f in rest}
+    assert pids == {os.getpid()}
+
+
+def test_errors_come_back_through_the_futures_from_here_and_from_the_pool():
+    with SharedPool(1, cold_start_s=0.0) as ex:
+        slow = [ex.submit(pid_after, 0.2, k) for k in range(4)]
+        bad = [ex.submit(fail, k) for k in range(4)]
+        for k, f in enumerate(bad):
+            with pytest.raises(ValueError, match=f"job {k} fails"):
+                f.result()
+        assert [f.result()[0] for f in slow] == list(range(4))
+
+
+def test_a_killed_pool_process_fails_its_job_and_the_rest_run_here():
+    """A job that kills its pool process fails with BrokenProcessPool; the jobs after
+    it still run, in this process, and the shutdown does not hang."""
+    parent = os.getpid()
+    with SharedPool(1, cold_start_s=0.0) as ex:
+        futs = [ex.submit(pid_after, 0.3, 0)] + [ex.submit(die, parent) for _ in range(12)]
+        outcomes = []
+        for f in futs[1:]:
+            try:
+                outcomes.append(f.result())
+            except BrokenProcessPool:
+                outcomes.append("broken")
+    assert "broken" in outcomes  # the pool got a job and died of it
+    assert outcomes.count(parent) == len(outcomes) - 1  # every other one ran here
+
+
+def test_open_executor_is_this_process_alone_for_one_worker_or_one_job():
+    for spec, jobs in ((ExecutorSpec("process", 1), 8), (ExecutorSpec("process", 4), 1)):
+        with open_executor(spec, jobs) as ex:
+            assert isinstance(ex, SharedPool) and ex._processes == 0
+            assert ex.submit(pid_after, 0.0, 1).result() == (1, os.getpid())
