@@ -73,15 +73,19 @@ class SharedPool(Executor):
     A pool process must import and load the stage's code before its first job, so a
     pool made a short batch slower than running it here (9 demos: 2.5 s against 1.0 s;
     cluster on the shared corpus: 3.2 s against 0.7 s). So jobs wait until someone
-    takes them. The caller, whenever it waits for a result (``as_completed``,
-    ``Future.result``), runs the next one itself. A thread starts the pool, and hands
-    a job to a pool process that has done none yet, only while the jobs waiting would
-    keep this process busy longer than ``cold_start_s`` at the pace of its latest job
-    (or of the one running, if that has taken longer; this process's first job pays for
-    its own imports and counts only once it alone took that long). A pool process that
-    has done a job takes the next whenever it is free; each holds one at a time. A pool
-    that breaks (a process killed) fails the jobs it held; the rest run here. Jobs
-    nobody waited for are cancelled at shutdown.
+    takes them: jobs run only while someone waits (``as_completed``, ``Future.result``;
+    one thread at a time), and the caller then runs the next one itself. A thread
+    starts the pool, and hands jobs to it until it has been handed as many as it has
+    processes (each one's first job pays for its imports), only while that looks worth
+    a cold start (``cold_start_s``): while this process's first job has run longer than
+    that (its own time pays for this process's imports too, so it says nothing once
+    done), or while the jobs waiting, at the pace of the latest job here (or of the
+    one running, if longer), would keep this process busy longer. After that, a free
+    pool process takes the next job; each holds one at a time. A pool that breaks (a
+    process killed) fails the jobs it held; the rest run here. Jobs nobody waited for
+    are cancelled at shutdown, and a pool that was handed none is stopped, not waited
+    for. Unlike a plain pool, a job run here needs no pickling, and a job that crashes
+    the interpreter takes this process with it (as with one worker).
     """
 
     def __init__(self, processes: int = 0, cold_start_s: float = COLD_START_S) -> None:
@@ -120,6 +124,8 @@ class SharedPool(Executor):
         if self._feeder is not None:
             self._feeder.join()
         if self._pool is not None:
+            if not self._sent:  # (still importing, maybe: nothing to wait for)
+                _terminate(self._pool)
             self._pool.shutdown(wait=wait, cancel_futures=True)
         if self._limits:
             self._limits.restore_original_limits()
@@ -136,9 +142,13 @@ class SharedPool(Executor):
                     f = done.get_nowait()
                     break
                 except queue.Empty:
-                    if not self._run_one():
-                        f = done.get()
+                    pass
+                if not self._run_one():
+                    try:  # (a job the feeder gives back is seen within the timeout)
+                        f = done.get(timeout=0.1)
                         break
+                    except queue.Empty:
+                        pass
             yield f
 
     # -- this process's share -------------------------------------------------
@@ -148,14 +158,14 @@ class SharedPool(Executor):
             if not self._waiting:
                 return False
             job = self._waiting.popleft()
+            if self._feeder is None and self._processes:
+                self._modules = _modules_of(job)
+                self._feeder = threading.Thread(target=self._feed, name="pool feeder", daemon=True)
+                self._feeder.start()
             if not job.future.set_running_or_notify_cancel():
                 return True
             self._since = time.perf_counter()
             share = self._pool is not None and self._limits is None and not _sizes_chosen()
-            if self._feeder is None and self._processes:
-                self._modules = sorted({job.fn.__module__} | {type(a).__module__ for a in job.args})
-                self._feeder = threading.Thread(target=self._feed, name="pool feeder", daemon=True)
-                self._feeder.start()
         if share:  # (here: OpenMP's thread count is the calling thread's)
             self._limits = _limit_loaded(self._threads) or False
         try:
@@ -184,8 +194,10 @@ class SharedPool(Executor):
         if not self._waiting:
             return False
         running = time.perf_counter() - self._since if self._since is not None else 0.0
-        if self._here_n + (self._since is not None) <= 1:  # only the first job seen
-            return max(self._first_s, running) > self._cold_s
+        if self._here_n == 0:  # the first job, running
+            return running > self._cold_s
+        if self._here_n == 1 and self._since is None:  # only the first one's time: no pace
+            return False
         return max(self._last_s, running) * len(self._waiting) > self._cold_s
 
     # -- the pool's share (the feeder thread) -----------------------------------
@@ -207,7 +219,6 @@ class SharedPool(Executor):
                     return
                 job = self._waiting.popleft()
                 self._free -= 1
-                self._sent += 1
             if job.future.cancelled():
                 self._ready(job.future)
                 continue
@@ -216,7 +227,10 @@ class SharedPool(Executor):
             except Exception:  # the pool broke: this job and the rest run here
                 with self._cond:
                     self._waiting.appendleft(job)
+                    self._cond.notify_all()
                 return
+            with self._cond:
+                self._sent += 1
             if job.future.set_running_or_notify_cancel():
                 sent.add_done_callback(functools.partial(self._relay, job.future))
             else:
@@ -282,6 +296,22 @@ def _limit_loaded(threads: int) -> Any:
     return threadpool_limits(threads)
 
 
+def _modules_of(job: _Job) -> list[str]:
+    """The modules of a job's function and of its arguments' types."""
+    things = [job.fn, *map(type, job.args), *map(type, job.kwargs.values())]
+    return sorted({m for m in (getattr(t, "__module__", None) for t in things) if isinstance(m, str)})
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool's processes now (``terminate_workers`` from Python 3.14 on)."""
+    stop = getattr(pool, "terminate_workers", None)
+    if stop is not None:
+        stop()
+        return
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        proc.terminate()
+
+
 def _import(modules: list[str]) -> None:
     for name in modules:
         importlib.import_module(name)
@@ -311,8 +341,11 @@ def as_completed(futures: Iterable[Future]) -> Iterator[Future]:
     """``concurrent.futures.as_completed``; for the futures of a ``SharedPool``, its own
     (which runs waiting jobs here meanwhile)."""
     futures = list(futures)
-    pools = {f._pool for f in futures if isinstance(f, _Future)}
-    if len(pools) == 1:
+    ours = [f for f in futures if isinstance(f, _Future)]
+    if ours:
+        pools = {f._pool for f in ours}
+        if len(pools) > 1 or len(ours) != len(futures):  # (the others' jobs would never run)
+            raise ValueError("as_completed: futures of one SharedPool only")
         return pools.pop().as_completed(futures)
     return futures_as_completed(futures)
 

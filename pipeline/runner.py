@@ -258,7 +258,7 @@ class Runner:
                                   Item(Path(i["path"]), i["sha256"], i["size"]),
                                   str(wh.item_dir(st.name, keys[i["sha256"]])), str(wh.tmp)): i
                         for i in todo}
-                gather.ready()  # the cached items before the first new one, while workers start
+                gather.ready()  # the cached items before the first new one
                 for fut in _as_completed(futs):
                     inp = futs[fut]
                     try:

@@ -47,28 +47,35 @@ def test_a_short_batch_runs_here_and_starts_no_pool():
     assert got == [(k, os.getpid()) for k in range(6)]
 
 
+def wait_until(pred, timeout: float = 60.0) -> None:
+    end = time.monotonic() + timeout
+    while not pred():
+        assert time.monotonic() < end, "timed out"
+        time.sleep(0.02)
+
+
 def test_a_long_batch_is_shared_with_the_pool_and_every_result_comes_back():
-    """Jobs of 0.3 s with 2.4 s of them waiting: the pool starts after the first job
-    here, its process takes some jobs, this process goes on taking others, and every
-    job's result comes back once, through as_completed."""
+    """Jobs of 0.3 s with 4.5 s of them waiting: the pool starts after the second job
+    here (the first one's time says nothing), its process takes some jobs, this process
+    goes on taking others, and every job's result comes back once, through as_completed."""
     with SharedPool(1, cold_start_s=0.5) as ex:
-        futs = {ex.submit(pid_after, 0.3, k): k for k in range(10)}
+        futs = {ex.submit(pid_after, 0.3, k): k for k in range(16)}
         got = {}
         for fut in as_completed(futs):
             k, pid = fut.result()
             assert k == futs[fut] and k not in got
             got[k] = pid
-    assert sorted(got) == list(range(10))
+    assert sorted(got) == list(range(16))
     here = [k for k, pid in got.items() if pid == os.getpid()]
-    assert 0 in here  # the first job ran here, before any pool existed
-    assert 0 < len(here) < 10, got  # both took some
+    assert {0, 1} <= set(here)  # the first jobs ran here, before any pool existed
+    assert len(here) < 16, got  # the pool took some
 
 
 def test_a_long_first_job_starts_the_pool_while_it_runs():
     """A first job here that has taken longer than a cold start, with jobs waiting,
     starts the pool before it ends: a pool process begins a job while it still runs."""
     with SharedPool(1, cold_start_s=0.3) as ex:
-        futs = [ex.submit(span, 3.0, 0)] + [ex.submit(span, 0.5, k) for k in range(1, 4)]
+        futs = [ex.submit(span, 4.0, 0)] + [ex.submit(span, 0.5, k) for k in range(1, 4)]
         got = [f.result() for f in futs]
     first_end = got[0][3]
     assert got[0][1] == os.getpid()
@@ -76,15 +83,18 @@ def test_a_long_first_job_starts_the_pool_while_it_runs():
 
 
 def test_a_cold_process_gets_no_job_once_the_waiting_work_is_short():
-    """The pool starts on a long first job, but the jobs left are short: the pool's
-    process, once it has imported, is handed none of them (its first job would end
-    after this process has done them all)."""
+    """A long first job starts the pool; once its process is ready, the jobs that come
+    are short (1 s in all, less than a cold start at their pace): it is handed none of
+    them, since its first job would end after this process has done them all."""
     with SharedPool(1, cold_start_s=1.5) as ex:
-        first = ex.submit(pid_after, 1.6, 0)
-        rest = [ex.submit(pid_after, 0.05, k) for k in range(1, 21)]  # 1 s in all
+        first = ex.submit(pid_after, 2.5, 0)
+        ex.submit(pid_after, 0.0, -1).cancel()  # (waiting, so the pool starts; never sent)
         assert first.result()[1] == os.getpid()
-        assert ex._pool is not None  # (1.6 s > the cold start: worth starting)
+        assert ex._pool is not None  # (it ran longer than a cold start)
+        wait_until(lambda: ex._free == 1)  # the pool's process has imported
+        rest = [ex.submit(pid_after, 0.05, k) for k in range(1, 21)]
         pids = {f.result()[1] for f in rest}
+        assert ex._sent == 0
     assert pids == {os.getpid()}
 
 
@@ -103,7 +113,7 @@ def test_a_killed_pool_process_fails_its_job_and_the_rest_run_here():
     it still run, in this process, and the shutdown does not hang."""
     parent = os.getpid()
     with SharedPool(1, cold_start_s=0.0) as ex:
-        futs = [ex.submit(pid_after, 0.3, 0)] + [ex.submit(die, parent) for _ in range(12)]
+        futs = [ex.submit(pid_after, 0.3, 0)] + [ex.submit(die, parent) for _ in range(20)]
         outcomes = []
         for f in futs[1:]:
             try:
@@ -119,3 +129,12 @@ def test_open_executor_is_this_process_alone_for_one_worker_or_one_job():
         with open_executor(spec, jobs) as ex:
             assert isinstance(ex, SharedPool) and ex._processes == 0
             assert ex.submit(pid_after, 0.0, 1).result() == (1, os.getpid())
+
+
+def test_as_completed_refuses_futures_of_two_pools():
+    """(The jobs of a pool run only while its own as_completed waits.)"""
+    with SharedPool() as a, SharedPool() as b:
+        futs = [a.submit(pid_after, 0.0, 1), b.submit(pid_after, 0.0, 2)]
+        with pytest.raises(ValueError, match="one SharedPool"):
+            as_completed(futs)
+        assert [f.result()[0] for f in futs] == [1, 2]

@@ -161,7 +161,7 @@ def test_second_writer_is_refused(tmp_path):
 def test_process_pool_and_dask_match_inline(tmp_path, monkeypatch):
     inline = make(tmp_path / "a", corpus=write_corpus(tmp_path / "c", n=8))
     inline.run([])
-    # (items of 0.3 s and no cold start to wait for: the pool's process takes some)
+    # (items of 0.3 s and no cold start to wait for: the pool's process can take some)
     monkeypatch.setenv("TOY_SLOW_ITEMS", "0.3")
     pool = make(tmp_path / "b", corpus=tmp_path / "c", executor=ExecutorSpec("process", 2, cold_start_s=0))
     pool.run([])
