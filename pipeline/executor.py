@@ -55,6 +55,11 @@ def worker_threads(workers: int) -> Iterator[None]:
                 os.environ[k] = v
 
 
+#: jobs a pool process holds at once: one running, the next queued behind it (handing a
+#: job over takes this process's GIL, which the jobs it runs hold for up to the switch
+#: interval, 5 ms, at a time: too long a wait between jobs of ~20 ms)
+HELD = 2
+
 #: what a pool process's first job costs beyond the job (a fresh interpreter importing
 #: and loading the stage's code: 1.5-2.5 s measured for ingest and cluster)
 COLD_START_S = 2.0
@@ -81,7 +86,7 @@ class SharedPool(Executor):
     that (its own time pays for this process's imports too, so it says nothing once
     done), or while the jobs waiting, at the pace of the latest job here (or of the
     one running, if longer), would keep this process busy longer. After that, a free
-    pool process takes the next job; each holds one at a time. A pool that breaks (a
+    pool process takes the next job; each holds ``HELD`` at a time. A pool that breaks (a
     process killed) fails the jobs it held; the rest run here. Jobs nobody waited for
     are cancelled at shutdown, and a pool that was handed none is stopped, not waited
     for. Unlike a plain pool, a job run here needs no pickling, and a job that crashes
@@ -93,7 +98,7 @@ class SharedPool(Executor):
         self._cond = threading.Condition()  # guards what follows
         self._waiting: deque[_Job] = deque()
         self._closing = False
-        self._free = 0  # pool processes ready and idle
+        self._free = 0  # jobs the pool can take now (HELD per process)
         self._sent = 0  # jobs handed to the pool
         self._here_n = 0  # jobs run here
         self._first_s = self._last_s = 0.0  # the first one's seconds; the latest other one's
@@ -243,15 +248,16 @@ class SharedPool(Executor):
         self._pool = ProcessPoolExecutor(self._processes, mp_context=multiprocessing.get_context("spawn"),
                                          initializer=_init_process, initargs=(self._threads,))
         for _ in range(self._processes):
-            self._pool.submit(_import, self._modules).add_done_callback(self._ready)
+            self._pool.submit(_import, self._modules).add_done_callback(
+                functools.partial(self._ready, slots=HELD))
 
-    def _ready(self, done: Future) -> None:
-        """(In the pool's thread.) ``done`` ended in a pool process: it is free again,
-        unless the pool broke (then it has none)."""
+    def _ready(self, done: Future, slots: int = 1) -> None:
+        """(In the pool's thread.) ``done`` ended in a pool process: it can take ``slots``
+        more jobs, unless the pool broke (then it has none)."""
         if not done.cancelled() and isinstance(done.exception(), BrokenExecutor):
             return
         with self._cond:
-            self._free += 1
+            self._free += slots
             self._cond.notify_all()
 
     def _relay(self, fut: Future, sent: Future) -> None:
