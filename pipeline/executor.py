@@ -55,10 +55,13 @@ def worker_threads(workers: int) -> Iterator[None]:
                 os.environ[k] = v
 
 
-#: jobs a pool process holds at once: one running, the next queued behind it (handing a
-#: job over takes this process's GIL, which the jobs it runs hold for up to the switch
-#: interval, 5 ms, at a time: too long a wait between jobs of ~20 ms)
-HELD = 2
+#: a pool process holds two jobs at once (one running, the next queued behind it) while
+#: the jobs here take less than this, one otherwise. Handing a job over takes this
+#: process's GIL, which the jobs it runs hold for up to the switch interval (5 ms) at a
+#: time: too long a wait between jobs of ~20 ms (ingest's demos), nothing beside jobs of
+#: seconds, where a job queued behind another may wait there while this process is free
+#: (evaluate's folds: 27 s against 21 s for the stage with two held)
+SHORT_JOB_S = 0.25
 
 #: what a pool process's first job costs beyond the job (a fresh interpreter importing
 #: and loading the stage's code: 1.5-2.5 s measured for ingest and cluster)
@@ -86,7 +89,8 @@ class SharedPool(Executor):
     that (its own time pays for this process's imports too, so it says nothing once
     done), or while the jobs waiting, at the pace of the latest job here (or of the
     one running, if longer), would keep this process busy longer. After that, a free
-    pool process takes the next job; each holds ``HELD`` at a time. A pool that breaks (a
+    pool process takes the next job; each holds one at a time, two if they are short
+    (``SHORT_JOB_S``). A pool that breaks (a
     process killed) fails the jobs it held; the rest run here. Jobs nobody waited for
     are cancelled at shutdown, and a pool that was handed none is stopped, not waited
     for. Unlike a plain pool, a job run here needs no pickling, and a job that crashes
@@ -98,7 +102,8 @@ class SharedPool(Executor):
         self._cond = threading.Condition()  # guards what follows
         self._waiting: deque[_Job] = deque()
         self._closing = False
-        self._free = 0  # jobs the pool can take now (HELD per process)
+        self._ready_n = 0  # pool processes ready (imported; none once the pool broke)
+        self._in_pool = 0  # jobs handed to the pool and not ended
         self._sent = 0  # jobs handed to the pool
         self._here_n = 0  # jobs run here
         self._first_s = self._last_s = 0.0  # the first one's seconds; the latest other one's
@@ -217,21 +222,21 @@ class SharedPool(Executor):
         self._start()
         while True:
             with self._cond:
-                while not (self._closing or (self._free and self._waiting and (
+                while not (self._closing or (self._waiting and self._in_pool < self._room() and (
                         self._sent >= self._processes or self._worth_a_cold_start()))):
                     self._cond.wait(0.1)
                 if self._closing:
                     return
                 job = self._waiting.popleft()
-                self._free -= 1
-            if job.future.cancelled():
-                self._ready(job.future)
-                continue
+                if job.future.cancelled():
+                    continue
+                self._in_pool += 1
             try:
                 sent = self._pool.submit(job.fn, *job.args, **job.kwargs)
             except Exception:  # the pool broke: this job and the rest run here
                 with self._cond:
                     self._waiting.appendleft(job)
+                    self._in_pool -= 1
                     self._cond.notify_all()
                 return
             with self._cond:
@@ -240,7 +245,12 @@ class SharedPool(Executor):
                 sent.add_done_callback(functools.partial(self._relay, job.future))
             else:
                 sent.cancel()
-                sent.add_done_callback(self._ready)
+                sent.add_done_callback(self._ended)
+
+    def _room(self) -> int:
+        """(Holding the lock.) How many jobs the pool may hold now."""
+        short = self._here_n >= 2 and self._last_s < SHORT_JOB_S
+        return self._ready_n * (2 if short else 1)
 
     def _start(self) -> None:
         """The pool processes, each with its share of the cores for the numeric libraries
@@ -248,16 +258,22 @@ class SharedPool(Executor):
         self._pool = ProcessPoolExecutor(self._processes, mp_context=multiprocessing.get_context("spawn"),
                                          initializer=_init_process, initargs=(self._threads,))
         for _ in range(self._processes):
-            self._pool.submit(_import, self._modules).add_done_callback(
-                functools.partial(self._ready, slots=HELD))
+            self._pool.submit(_import, self._modules).add_done_callback(self._ready)
 
-    def _ready(self, done: Future, slots: int = 1) -> None:
-        """(In the pool's thread.) ``done`` ended in a pool process: it can take ``slots``
-        more jobs, unless the pool broke (then it has none)."""
-        if not done.cancelled() and isinstance(done.exception(), BrokenExecutor):
-            return
+    def _ready(self, done: Future) -> None:
+        """(In the pool's thread.) A pool process has imported what the jobs need."""
         with self._cond:
-            self._free += slots
+            if not _broke(done):
+                self._ready_n += 1
+            self._cond.notify_all()
+
+    def _ended(self, sent: Future) -> None:
+        """(In the pool's thread.) A job handed to the pool ended; if the pool broke, it
+        takes no more."""
+        with self._cond:
+            self._in_pool -= 1
+            if _broke(sent):
+                self._ready_n = 0
             self._cond.notify_all()
 
     def _relay(self, fut: Future, sent: Future) -> None:
@@ -267,7 +283,11 @@ class SharedPool(Executor):
             fut.set_result(sent.result())
         else:
             fut.set_exception(exc)
-        self._ready(sent)
+        self._ended(sent)
+
+
+def _broke(done: Future) -> bool:
+    return not done.cancelled() and isinstance(done.exception(), BrokenExecutor)
 
 
 def _init_process(threads: int) -> None:

@@ -8,7 +8,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 import pytest
 
-from pipeline.executor import HELD, ExecutorSpec, SharedPool, as_completed, open_executor
+from pipeline.executor import ExecutorSpec, SharedPool, as_completed, open_executor
 
 
 def pid_after(seconds: float, k: int) -> tuple[int, int]:
@@ -91,7 +91,7 @@ def test_a_cold_process_gets_no_job_once_the_waiting_work_is_short():
         ex.submit(pid_after, 0.0, -1).cancel()  # (waiting, so the pool starts; never sent)
         assert first.result()[1] == os.getpid()
         assert ex._pool is not None  # (it ran longer than a cold start)
-        wait_until(lambda: ex._free == HELD)  # the pool's process has imported
+        wait_until(lambda: ex._ready_n == 1)  # the pool's process has imported
         rest = [ex.submit(pid_after, 0.05, k) for k in range(1, 21)]
         pids = {f.result()[1] for f in rest}
         assert ex._sent == 0
@@ -121,7 +121,7 @@ def test_a_killed_pool_process_fails_its_job_and_the_rest_run_here():
                 outcomes.append(f.result())
             except BrokenProcessPool:
                 outcomes.append("broken")
-    assert 1 <= outcomes.count("broken") <= HELD  # the pool got jobs and died of the first
+    assert 1 <= outcomes.count("broken") <= 2  # the pool got jobs and died of the first
     assert outcomes.count(parent) == len(outcomes) - outcomes.count("broken")  # the rest: here
 
 
