@@ -60,7 +60,7 @@ def worker_threads(workers: int) -> Iterator[None]:
 #: process's GIL, which the jobs it runs hold for up to the switch interval (5 ms) at a
 #: time: too long a wait between jobs of ~20 ms (ingest's demos), nothing beside jobs of
 #: seconds, where a job queued behind another may wait there while this process is free
-#: (evaluate's folds: 27 s against 21 s for the stage with two held)
+#: (evaluate, with two held: 27.2 s against 21.7 s on the plain pool, in one run)
 SHORT_JOB_S = 0.25
 
 #: what a pool process's first job costs beyond the job (a fresh interpreter importing
@@ -311,7 +311,7 @@ def _limit_loaded(threads: int) -> Any:
     ``threads``; the limits (to restore) or None.
 
     This process's own, while a pool runs beside it: measured on evaluate's folds on the
-    shared corpus, its first fold took 4.5-5.3 s with both cores' threads and 3.1-3.4 s
+    shared corpus, its first fold took 4.2-5.3 s with both cores' threads and 3.1-3.4 s
     with one, beside a pool process (the stage: 20.4-23.7 s against 17.5-18.7 s)."""
     if "numpy" not in sys.modules:
         return None
