@@ -57,9 +57,9 @@ def main(argv: list[str] | None = None) -> None:
                 timed_run(checkout, ["ingest", "--corpus", str(SHARED), "--warehouse", str(tmp / "warm")])
             got: dict[str, dict[str, list[dict]]] = {run: {n: [] for n in checkouts} for run in runs}
             for k in range(args.rounds):
-                for run, run_args in runs.items():
+                for j, (run, run_args) in enumerate(runs.items()):
                     for name, checkout in checkouts.items():
-                        wh = tmp / f"wh-{name}-{k}-{len(got[run][name])}"
+                        wh = tmp / f"wh-{j}-{name}-{k}"  # (fresh for every run)
                         r = timed_run(checkout, [*run_args, "--warehouse", str(wh)])
                         got[run][name].append(r)
                         print(json.dumps({"run": run, "checkout": name, **{a: round(b, 2) for a, b in r.items()}}),
