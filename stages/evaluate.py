@@ -19,7 +19,7 @@ the held-out demos:
 * humanness of the paths, and learning curves on growing training subsets.
 
 Only living players' frames are learned from and scored. Folds run through
-the executor (``ctx.map``). Hyperparameters come from the training demos
+the executor (``ctx.map``), the costliest first (``_cost``). Hyperparameters come from the training demos
 only (the graph stage's smoothing is fitted inside each fold). Outputs are the
 tables of ``schemas/evaluate.py`` and ``report.md``.
 
@@ -88,9 +88,10 @@ def _world(ctx) -> dict[str, dict[str, pl.DataFrame]]:
                 "pickups": tables["pickups"].filter(pl.col("map") == m)} for m in known}
 
 
-def jobs(ctx, params: Params, up: Upstream) -> list[tuple]:
+def jobs(ctx, params: Params, up: Upstream) -> tuple[list[tuple], list[float]]:
     """One job per fold: its plan entry and where its map's rows are (each worker
-    reads its own map and cuts its own split, so the stage process holds no rows)."""
+    reads its own map and cuts its own split, so the stage process holds no rows);
+    and each one's expected cost (``_cost``)."""
     a = pl.from_arrow(ctx.table("cluster", "assignments", ["demo_id", *F.PLACED])).drop_nulls(F.PLACED)
     plan = S.plan(a, params.min_demos, params.min_demo_frames, params.folds, params.seed)
     frames = dict(a.group_by("demo_id").agg(pl.len()).iter_rows())
@@ -112,13 +113,36 @@ def jobs(ctx, params: Params, up: Upstream) -> list[tuple]:
             if n_train >= 2 and (m not in curve or n_test > curve[m][1]):
                 curve[m] = (i, n_test)
     chosen = {i for i, _ in curve.values()}
-    return [(entry, sources[entry[0]], params, up, i in chosen) for i, entry in enumerate(plan)]
+    picks = dict(pickups.group_by("demo_id").agg(pl.len()).iter_rows())
+    work = [(entry, sources[entry[0]], params, up, i in chosen) for i, entry in enumerate(plan)]
+    return work, [_cost(w, frames, demos[w[0][0]], picks) for w in work]
 
 
-def _in_order(ctx, work: list[tuple]) -> list:
-    """``ctx.map`` over the folds, the ones with a learning curve (the longest) first so
-    they do not finish last alone; results come back in plan order."""
-    order = sorted(range(len(work)), key=lambda i: not work[i][4])
+#: one Table-1 run costs about as much as refitting a fold on this many training frames
+#: (measured on the shared corpus: ~16 ms a run, ~0.25 ms a training frame)
+RUN_FRAMES = 64
+
+
+def _cost(job: tuple, frames: dict[str, int], map_demos: set[str], picks: dict[str, int]) -> float:
+    """A fold's expected work, in training frames: its refit, its learning curve (subsets
+    that add up to about one more refit) and its Table-1 runs (tasks of ``max_goals``
+    pickups of the held-out demos, at most the map's share of ``max_tasks``, each run
+    from 1 + ``n_spawns`` starts by 5 agents)."""
+    (_map, _fold, test_demos, kind), source, p, _up, with_curve = job
+    if kind == S.FOLDS:
+        train = sum(frames[d] for d in map_demos - set(test_demos))
+        held = sum(picks.get(d, 0) for d in test_demos)
+    else:  # the tails of every trajectory are held out
+        train = (1 - p.tail_frac) * sum(frames[d] for d in map_demos)
+        held = p.tail_frac * sum(picks.get(d, 0) for d in test_demos)
+    tasks = min(-(-held // p.max_goals), -(-p.max_tasks // max(source.folds, 1)))
+    return train * (2 if with_curve else 1) + RUN_FRAMES * tasks * (1 + p.n_spawns) * 5
+
+
+def _in_order(ctx, work: list[tuple], cost: list[float]) -> list:
+    """``ctx.map`` over the folds, the costliest first (so that none of them starts
+    last and runs alone); results come back in plan order."""
+    order = sorted(range(len(work)), key=lambda i: -cost[i])
     out = [None] * len(work)
     for i, r in zip(order, ctx.map(run_fold, [work[i] for i in order])):
         out[i] = r
@@ -179,7 +203,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
 
     up = upstream_of(ctx)
     results = []
-    for r in _in_order(ctx, jobs(ctx, params, up)):
+    for r in _in_order(ctx, *jobs(ctx, params, up)):
         if isinstance(r, str):  # a fold with nothing to train or test on
             ctx.warn(r)
         else:

@@ -26,8 +26,6 @@ import math
 
 import numpy as np
 
-from stages.learn.prototypes import nearest_one
-
 FRAME_S = 0.1
 AGENTS = ("potential_field", "bayes", "random_walk", "pheromone_only", "shortest_path")
 
@@ -43,9 +41,17 @@ class Graph:
         self.length = np.maximum(np.asarray(length, np.float64)[order], 1e-3)
         self.ptr = np.searchsorted(self.src, np.arange(self.n + 1))
         self._paths: dict[int, np.ndarray] = {}
+        self._around: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     def exits(self, node: int) -> np.ndarray:
         return self.dst[self.ptr[node]:self.ptr[node + 1]] if 0 <= node < self.n else self.dst[:0]
+
+    def around(self, node: int) -> tuple[np.ndarray, np.ndarray]:
+        """``node`` and its exits, and their positions (asked once a bot step: kept)."""
+        if node not in self._around:
+            cand = np.concatenate(([node], self.exits(node))).astype(np.int64)
+            self._around[node] = cand, self.xyz[cand]
+        return self._around[node]
 
     def predecessors_to(self, goal: int) -> np.ndarray:
         """For every node, the next node on a shortest path to ``goal`` (-1: none)."""
@@ -100,7 +106,9 @@ class BayesAgent:
     def __init__(self, policy, primitives: np.ndarray, state_space, state_centers: np.ndarray,
                  graph: Graph, rng: np.random.Generator, start_xyz, reach: float) -> None:
         self.policy, self.prims, self.graph, self.rng = policy, primitives, graph, rng
-        self.space, self.centers = state_space, state_centers
+        self._motion = np.asarray(primitives, np.float64).tolist()  # rows as floats, read each step
+        self.space, self.centers = state_space, np.asarray(state_centers, np.float64)
+        self._mean, self._scale = state_space.mean_, state_space.scale_
         self.pos = np.asarray(start_xyz, np.float64).copy()
         self.reach = max(float(reach), 1.0)
         self.state = self.subgoal = self.prev = None
@@ -108,8 +116,13 @@ class BayesAgent:
         self.flagged = 0
 
     def _state_of(self, status: dict) -> int:
-        x = np.r_[self.pos, float(status.get("has_weapon", False)), float(status.get("armor", 0))]
-        return nearest_one(self.space.from_original(x[None])[0], self.centers)
+        """The nearest state prototype (``nearest_one`` in the state space, inlined: it
+        runs every step)."""
+        pos = self.pos
+        x = np.array((pos[0], pos[1], pos[2], float(status.get("has_weapon", False)),
+                      float(status.get("armor", 0))))
+        z = (x - self._mean) / self._scale
+        return int(np.argmin(((self.centers - z) ** 2).sum(axis=1)))
 
     def step(self, node: int, situation: int, goal: int, status: dict) -> int:
         s = self._state_of(status)
@@ -123,16 +136,18 @@ class BayesAgent:
         a, fb = self.policy.action(s, self.subgoal, self.prev, self.rng)
         self.flagged += bool(fb)
         self.prev = a
-        yaw_change, _pitch, forward, side, up = self.prims[a]
+        yaw_change, _pitch, forward, side, up = self._motion[a]
         self.yaw = (self.yaw + yaw_change + 180.0) % 360.0 - 180.0
         r = math.radians(self.yaw)
         # extract: forward = vx cos + vy sin, side = vx sin - vy cos; inverted here
         vx = forward * math.cos(r) + side * math.sin(r)
         vy = forward * math.sin(r) - side * math.cos(r)
         self.pos += np.array([vx, vy, up]) * FRAME_S
-        cand = np.r_[node, self.graph.exits(node)].astype(np.int64)
-        d = np.linalg.norm(self.graph.xyz[cand] - self.pos, axis=1)
-        nxt = int(cand[int(np.argmin(d))])
-        if d.min() > self.reach:  # left the graph's reach: back onto the waypoint
+        cand, xyz = self.graph.around(node)
+        diff = xyz - self.pos
+        d = np.sqrt((diff * diff).sum(axis=1))  # (as np.linalg.norm(diff, axis=1))
+        i = int(np.argmin(d))
+        nxt = int(cand[i])
+        if d[i] > self.reach:  # left the graph's reach: back onto the waypoint
             self.pos = self.graph.xyz[nxt].copy()
         return nxt

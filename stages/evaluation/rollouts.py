@@ -71,12 +71,16 @@ class Clock:
         self.pos = np.asarray(positions, float)
         self.overall = overall
         self.speed = {(int(s), int(d)): float(v) for s, d, v in speeds.iter_rows()}
+        self._seconds: dict[tuple[int, int], float] = {}  # a run asks for the same moves often
 
     def seconds(self, i: int, j: int) -> float:
         if i == j:
             return FRAME_S
-        length = float(np.linalg.norm(self.pos[j] - self.pos[i]))
-        return max(length / self.speed.get((i, j), self.overall), FRAME_S)
+        t = self._seconds.get((i, j))
+        if t is None:
+            length = float(np.linalg.norm(self.pos[j] - self.pos[i]))
+            t = self._seconds[(i, j)] = max(length / self.speed.get((i, j), self.overall), FRAME_S)
+        return t
 
 
 class Situations:

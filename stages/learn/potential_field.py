@@ -259,11 +259,12 @@ class PotentialField:
             scale = max(float(row.max()), 1e-12)
         else:
             goal, scale = np.zeros(len(nb)), 1.0
-        active = np.flatnonzero(self.pheromone_)
+        active = self.pheromone_.nonzero()[0]
         if len(active):
-            d3 = self.dn_[np.ix_(nb, active)].astype(np.float64) ** 3
+            d3 = self.dn_[nb[:, None], active].astype(np.float64) ** 3
             goal = goal - scale * (self.pheromone_[active] / d3).sum(axis=1)
-        best = np.flatnonzero(goal >= goal.max() - 1e-12 * max(abs(float(goal.max())), 1.0))
+        top = float(goal.max())
+        best = (goal >= top - 1e-12 * max(abs(top), 1.0)).nonzero()[0]
         pick = best[0] if rng is None or len(best) == 1 else best[rng.integers(len(best))]
         nxt = int(nb[int(pick)])
         self._lay_pheromone(int(node))

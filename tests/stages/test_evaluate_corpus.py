@@ -187,3 +187,29 @@ def test_q2dm1_evaluation_is_deterministic(q2dm1):
     again = E.run(MemoryContext(tables, params=PARAMS), E.Params(**FAST))
     for k, v in again.items():
         assert pl.from_arrow(v).equals(out[k]), k
+
+
+@pytest.mark.corpus
+def test_the_fold_with_the_table1_tasks_is_handed_out_first(q2dm1):
+    """Of the q2dm1 demos only qase-q2dm1 has pickups to make tasks of, so its fold runs
+    every Table-1 run of the map: with the default budget (10 tasks a fold, 250 runs) the
+    costliest fold, handed to the executor first (run last, it ran alone for seconds).
+    The learning-curve fold is another one (the .mvd2's, most held-out frames), which
+    the order before put first. (Only the plan is made here: no fold runs.)"""
+    tables, ctx, out, _ = q2dm1
+    work, cost = E.jobs(ctx, E.Params(), E.upstream_of(ctx))
+    sent = []
+
+    class Recorder:  # the order the folds are handed out in; each "result" is its entry
+        def map(self, fn, items):
+            for w in items:
+                sent.append(w[0])
+                yield w[0]
+
+    assert E._in_order(Recorder(), work, cost) == [w[0] for w in work]  # back in plan order
+    qase = demo_id(tables, "qase-q2dm1.dm2")
+    assert sent[0][0] == "q2dm1" and qase in sent[0][2]
+    assert not any(w[4] for w in work if w[0] == sent[0])  # not the learning-curve fold
+    folds = out["folds"].filter(pl.col("map") == "q2dm1")
+    qase_fold = folds.filter(pl.col("test_demos").list.contains(qase))["test_demo"][0]
+    assert set(out["runs"].filter(pl.col("map") == "q2dm1")["test_demo"]) == {qase_fold}
