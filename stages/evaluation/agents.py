@@ -122,7 +122,7 @@ class BayesAgent:
         x = np.array((pos[0], pos[1], pos[2], float(status.get("has_weapon", False)),
                       float(status.get("armor", 0))))
         z = (x - self._mean) / self._scale
-        return int(np.argmin(((self.centers - z) ** 2).sum(axis=1)))
+        return int(np.add.reduce((self.centers - z) ** 2, axis=1).argmin())
 
     def step(self, node: int, situation: int, goal: int, status: dict) -> int:
         s = self._state_of(status)
@@ -145,8 +145,8 @@ class BayesAgent:
         self.pos += np.array([vx, vy, up]) * FRAME_S
         cand, xyz = self.graph.around(node)
         diff = xyz - self.pos
-        d = np.sqrt((diff * diff).sum(axis=1))  # (as np.linalg.norm(diff, axis=1))
-        i = int(np.argmin(d))
+        d = np.sqrt(np.add.reduce(diff * diff, axis=1))  # (np.linalg.norm(diff, axis=1))
+        i = int(d.argmin())
         nxt = int(cand[i])
         if d[i] > self.reach:  # left the graph's reach: back onto the waypoint
             self.pos = self.graph.xyz[nxt].copy()

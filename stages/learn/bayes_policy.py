@@ -216,8 +216,8 @@ class BayesPolicy:
     def _pick(self, p: np.ndarray, rng: np.random.Generator | None) -> int:
         if self.selection == "map":
             return int(np.argmax(p))
-        c = np.cumsum(p)
-        return int(np.searchsorted(c, (rng or self._rng).random() * c[-1], side="right"))
+        c = p.cumsum()
+        return int(c.searchsorted((rng or self._rng).random() * c[-1], side="right"))
 
     def next_state_probs(self, state: int) -> tuple[np.ndarray, bool]:
         """P(s' | s) the bot draws its next state from, and whether a fallback was needed.
@@ -247,7 +247,7 @@ class BayesPolicy:
         """Eq. 4 as a distribution over primitives, and whether a fallback was needed."""
         s, fb = self.resolve(int(state))
         key = s * self.n_states_ + int(next_state)
-        e = int(np.searchsorted(self._keys, key))
+        e = int(self._keys.searchsorted(key))
         on_edge = e < len(self._keys) and self._keys[e] == key
         p = self._edge_term[e] if on_edge else self.given_state_[s]
         fb = fb or not on_edge

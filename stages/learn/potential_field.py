@@ -124,6 +124,7 @@ class PotentialField:
         self.params = params
         self.lazy = lazy  # fit a situation's forces when a step first asks for them
         self._pending = np.zeros(0, bool)  # situations whose forces are not fitted yet
+        self._forget()
 
     # fitting --------------------------------------------------------------------------
     def fit(self, edges: pa.Table | pl.DataFrame, nodes: pa.Table | pl.DataFrame,
@@ -156,6 +157,7 @@ class PotentialField:
         self.potentials_ = np.zeros((len(sits), n))
         self.fit_error_ = np.zeros(len(sits))
         self._pending = np.ones(len(sits), bool)
+        self._forget()
         if not self.lazy:
             self.fit_all()
         self._set_fallback(situations)
@@ -176,6 +178,19 @@ class PotentialField:
         self.fit_error_[s] = 0.5 * float(r @ r)
         self.potentials_[s] = self._kernel @ self.forces_[s]
         self._pending[s] = False
+
+    def _forget(self) -> None:
+        """Drop what ``step`` keeps of the fitted arrays (a bot asks for the same few
+        situations every step): the row and flag of each situation, and each row's
+        potentials with their scale."""
+        self._index_memo: dict[int, tuple[int, str]] = {}
+        self._row_memo: dict[int, tuple[np.ndarray, float]] = {}
+
+    def _row(self, s: int) -> tuple[np.ndarray, float]:
+        if s not in self._row_memo:
+            row = self._potentials(s)
+            self._row_memo[s] = row, max(float(row.max()), 1e-12)
+        return self._row_memo[s]
 
     def _potentials(self, s: int) -> np.ndarray:
         if s < len(self._pending) and self._pending[s]:
@@ -214,6 +229,11 @@ class PotentialField:
 
     def situation_index(self, situation: int) -> tuple[int, str]:
         """Row of the field to use for ``situation`` and the flag saying why."""
+        if situation not in self._index_memo:
+            self._index_memo[situation] = self._situation_index(situation)
+        return self._index_memo[situation]
+
+    def _situation_index(self, situation: int) -> tuple[int, str]:
         i = int(np.searchsorted(self.situations_, situation))
         if i < len(self.situations_) and self.situations_[i] == situation:
             return i, OK
@@ -254,15 +274,14 @@ class PotentialField:
         s, flag = self.situation_index(int(situation))
         flag = DEAD_END if dead else flag
         if s >= 0:
-            row = self._potentials(s)
+            row, scale = self._row(s)
             goal = row[nb]
-            scale = max(float(row.max()), 1e-12)
         else:
             goal, scale = np.zeros(len(nb)), 1.0
         active = self.pheromone_.nonzero()[0]
         if len(active):
             d3 = self.dn_[nb[:, None], active].astype(np.float64) ** 3
-            goal = goal - scale * (self.pheromone_[active] / d3).sum(axis=1)
+            goal = goal - scale * np.add.reduce(self.pheromone_[active] / d3, axis=1)
         top = float(goal.max())
         best = (goal >= top - 1e-12 * max(abs(top), 1.0)).nonzero()[0]
         pick = best[0] if rng is None or len(best) == 1 else best[rng.integers(len(best))]
@@ -309,6 +328,7 @@ class PotentialField:
         for k in cls.ARRAYS:
             setattr(pf, k, np.asarray(arrays[f"field_{k.rstrip('_')}"]))
         pf.unit_ = float(meta["unit_qu"])
+        pf._forget()
         pf.reset()
         return pf
 

@@ -176,3 +176,14 @@ def test_a_lazy_field_fits_only_the_situations_stepped_in_and_the_same_forces():
     lazy.fit_all()  # the artifact path: every situation, the same numbers
     np.testing.assert_allclose(lazy.potentials_, eager.potentials_, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(lazy.fit_error_, eager.fit_error_, rtol=1e-9, atol=1e-12)
+
+
+def test_a_refitted_field_steps_by_its_new_fit_not_what_it_kept_of_the_old():
+    # the same object fitted on the T junction with the situations swapped: situation 0
+    # now heads down, and a step keeps no row or scale of the first fit
+    pf, _ = field(T_SEGMENTS, T_SITUATIONS, T_XY)
+    assert pf.step(2, 0) == (3, OK)
+    t = build_tables(assignments(T_SEGMENTS, [1, 0, 2, 2]), waypoints(T_XY), states(T_XY))
+    pf.fit(t["edges"], t["nodes"], t["patterns"])
+    assert pf.step(2, 0) == (5, OK)
+    assert pf.situation_index(7) == (-1, EXPLORE)
