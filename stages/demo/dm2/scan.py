@@ -27,6 +27,7 @@ from numba import njit
 
 from .. import jitcache  # noqa: F401  (first: drops compiled code older than its constants)
 
+from ..arrays import pooled
 from ..delta import E, ENTITY_FIELDS, P, PLAYER_FIELDS
 from ..fastmessages import (SIDE_AFTER, SIDE_BEFORE, SIDE_END, SIDE_FIELDS, SIDE_OP, SIDE_START,
                             SIDE_WIDTH, side_fields, skip_message)
@@ -73,8 +74,9 @@ Dm2Scan = namedtuple("Dm2Scan", ["status", "serverframe", "valid", "playerstate"
 
 
 @njit(cache=True)
-def scan(b, size):
-    """Decode all frames of ``b[:size]`` (``b`` padded by PAD zero bytes) into a ``Dm2Scan``.
+def scan(b, size, f_sf, f_valid, f_ps, f_off, e_frame, e_num, e_state, e_fresh, states, side):
+    """Decode all frames of ``b[:size]`` (``b`` padded by PAD zero bytes) into a ``Dm2Scan``,
+    starting with the arrays given (``scan_bytes``: sized by ``capacities``).
 
     ``status`` is OK (end marker), END (a disconnect ended the demo) or ERR (a fault:
     the arrays then hold what came before it, and the caller uses the reference path).
@@ -88,19 +90,6 @@ def scan(b, size):
     ring = np.zeros((UPDATE_MASK + 1, RING_WIDTH), np.int64)
     ring[:, RING_SF] = -1
     baselines = np.zeros((MAX_EDICTS, NE), np.int32)
-    # capacities from the corpus (<= 1 frame per 16 bytes, ~0.4 entity rows and fewer
-    # deltas per byte); grown if needed
-    f_cap, e_cap, s_cap = size // 16 + 16, size // 2 + 1024, size // 8 + 1024
-    f_sf = np.empty(f_cap, np.int64)
-    f_valid = np.empty(f_cap, np.bool_)
-    f_ps = np.empty((f_cap, NP), np.int32)
-    f_off = np.empty(f_cap, np.int64)
-    e_frame = np.empty(e_cap, np.int32)
-    e_num = np.empty(e_cap, np.int16)
-    e_state = np.empty(e_cap, np.int32)
-    e_fresh = np.empty(e_cap, np.bool_)
-    states = np.empty((s_cap, NE), np.int32)
-    side = np.empty((size // 64 + 64, SIDE_WIDTH), np.int64)
     pos = np.zeros(POS_WIDTH, np.int64)
     status = MORE
     while status == MORE:
@@ -282,11 +271,29 @@ def packet_entities(b, o, end, e_num, e_state, e_fresh, old, n_old, ne, states, 
     return o, cnt, nst
 
 
+def capacities(size: int) -> tuple[int, int, int, int]:
+    """Rows to start with for frames, entity rows, states and side messages, from the
+    corpus (<= 1 frame per 16 bytes, ~0.4 entity rows and fewer deltas per byte); the
+    scan grows an array that fills."""
+    return size // 16 + 16, size // 2 + 1024, size // 8 + 1024, size // 64 + 64
+
+
 def scan_bytes(buf: bytes):
-    """``scan`` over ``buf`` (copied once into a padded uint8 array)."""
-    arr = np.zeros(len(buf) + PAD, dtype=np.uint8)
-    arr[:len(buf)] = np.frombuffer(buf, dtype=np.uint8)
-    return scan(arr, len(buf))
+    """``scan`` over ``buf`` (copied once into a padded uint8 array).
+
+    Its buffers come from Arrow's memory pool, which keeps freed memory for the next
+    demo: malloc'd, arrays of megabytes were given back to the system after every
+    demo and faulted in again (measured on ``lights-base3.dm2``: ~2,000 page faults
+    and 2-3x the scan's time)."""
+    size = len(buf)
+    arr = pooled(size + PAD, np.uint8)
+    arr[:size] = np.frombuffer(buf, dtype=np.uint8)
+    arr[size:] = 0
+    f_cap, e_cap, s_cap, side_cap = capacities(size)
+    return scan(arr, size, pooled(f_cap, np.int64), pooled(f_cap, np.bool_), pooled((f_cap, NP), np.int32),
+                pooled(f_cap, np.int64), pooled(e_cap, np.int32), pooled(e_cap, np.int16),
+                pooled(e_cap, np.int32), pooled(e_cap, np.bool_), pooled((s_cap, NE), np.int32),
+                pooled((side_cap, SIDE_WIDTH), np.int64))
 
 
 assert E["old_origin_x"] == 14 and E["event"] == 18 and E["solid"] == 19 and P["rdflags"] == 35
