@@ -18,7 +18,7 @@ from ..fastmessages import rows
 from ..protocol_mvd import Mvd
 from .messages import MvdColumns, finish_arrays
 from .reference import MvdDecoder
-from .scan import OK, PAD, SIDE_ROW, scan
+from .scan import OK, PAD, SIDE_ROW, scan_bytes
 from .wire import FX_ROW, configstring_list
 
 _SERVERDATA, _CONFIGSTRING = int(Mvd.SERVERDATA), int(Mvd.CONFIGSTRING)
@@ -27,7 +27,7 @@ _SERVERDATA, _CONFIGSTRING = int(Mvd.SERVERDATA), int(Mvd.CONFIGSTRING)
 def decode_fast(buf: bytes) -> MvdColumns | None:
     """The whole file through ``scan`` and the Python message handlers; None on any fault."""
     b = np.frombuffer(buf + bytes(PAD), dtype=np.uint8)
-    r = scan(b, len(buf))
+    r = scan_bytes(b, len(buf))
     if r.status != OK:
         return None
     cols = MvdColumns()

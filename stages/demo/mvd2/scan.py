@@ -27,6 +27,7 @@ from numba import njit
 
 from .. import jitcache  # noqa: F401  (first: drops compiled code older than its constants)
 
+from ..arrays import pooled
 from ..delta import ENTITY_FIELDS, PLAYER_FIELDS
 from ..fastevents import MVD_SOUND
 from ..fastwire import _U_REMOVE, borrow, delta_entity, entity_bits, grow, grow_rows, u8, u16
@@ -68,10 +69,25 @@ MORE = 2  # an array is full (internal to the scan)
 POS_WIDTH = 15
 
 
+def capacities(size: int) -> tuple[int, int, int]:
+    """Rows to start with for playerstates, entity rows and states (grown if needed)."""
+    return size // 16 + 64, size // 2 + 1024, size // 8 + 1024
+
+
+def scan_bytes(b: np.ndarray, size: int):
+    """``scan`` with its big buffers from Arrow's memory pool (as the .dm2 scan's: kept
+    for the next demo, not faulted in again)."""
+    p_cap, e_cap, s_cap = capacities(size)
+    return scan(b, size, pooled(p_cap, np.int64), pooled(p_cap, np.int64), pooled((p_cap, NP), np.int64),
+                pooled(e_cap, np.int64), pooled(e_cap, np.int64), pooled(e_cap, np.int32),
+                pooled(e_cap, np.bool_), pooled((s_cap, NE), np.int32))
+
+
 @njit(cache=True)
-def scan(b, size):
+def scan(b, size, p_frame, p_client, p_state, e_frame, e_num, e_state, e_fresh, states):
     """Decode ``b[:size]`` (``b`` padded by PAD zero bytes, magic already checked) into an
-    ``MvdScan``; ``status`` is OK at the end marker, ERR at a fault or a second serverdata.
+    ``MvdScan``, starting with the arrays given (``scan_bytes``); ``status`` is OK at the
+    end marker, ERR at a fault or a second serverdata.
 
     As in the .dm2 scan, an entity's state is written once per delta (``states``), not
     once per frame, and ``messages`` works on borrowed arrays it never replaces, this
@@ -83,15 +99,6 @@ def scan(b, size):
     ent_inuse = np.zeros(MAX_EDICTS, np.bool_)
     ent_state = np.zeros(MAX_EDICTS, np.int32)  # its current row of ``states``
     ent_delta = np.full(MAX_EDICTS, -1, np.int64)  # the frame of its last delta
-    p_cap, e_cap, s_cap = size // 16 + 64, size // 2 + 1024, size // 8 + 1024
-    p_frame = np.empty(p_cap, np.int64)
-    p_client = np.empty(p_cap, np.int64)
-    p_state = np.empty((p_cap, NP), np.int64)
-    e_frame = np.empty(e_cap, np.int64)
-    e_num = np.empty(e_cap, np.int64)
-    e_state = np.empty(e_cap, np.int32)
-    e_fresh = np.empty(e_cap, np.bool_)
-    states = np.empty((s_cap, NE), np.int32)
     side = np.empty((256, SIDE_WIDTH), np.int64)
     fx = np.empty((256, FX_WIDTH), np.int64)
     pe_row = np.empty(256, np.int64)
