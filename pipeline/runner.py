@@ -325,6 +325,7 @@ class Runner:
 
 
 def _as_completed(futs):
+    """The order items finish in (a seam: tests replay other orders)."""
     return as_completed(futs)
 
 

@@ -76,7 +76,9 @@ def capacities(size: int) -> tuple[int, int, int]:
 
 def scan_bytes(b: np.ndarray, size: int):
     """``scan`` with its big buffers from Arrow's memory pool (as the .dm2 scan's: kept
-    for the next demo, not faulted in again)."""
+    for the next demo, not faulted in again). The padded input ``b`` stays the caller's:
+    taken from the pool too, q2demo-test.mvd2 decoded in a loop faulted 0-130 times a
+    pass against 0-9, so nothing gained."""
     p_cap, e_cap, s_cap = capacities(size)
     return scan(b, size, pooled(p_cap, np.int64), pooled(p_cap, np.int64), pooled((p_cap, NP), np.int64),
                 pooled(e_cap, np.int64), pooled(e_cap, np.int64), pooled(e_cap, np.int32),
