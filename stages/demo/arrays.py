@@ -93,10 +93,10 @@ def pooled(shape, dtype) -> np.ndarray:
 def table(cols: dict[str, Any], schema: pa.Schema) -> pa.Table:
     """The table of ``schema``'s columns; a text column given dictionary-encoded stays so
     (its field then has the dictionary type: ``reader`` makes it plain where asked)."""
-    arrays = [c if isinstance(c, (pa.Array, pa.ChunkedArray)) else pa.array(c, type_)
+    arrays = [c if isinstance(c, pa.Array) else pa.array(c, type_)
               for c, type_ in ((cols[name], type_) for name, type_ in fields(schema))]
     held = tuple((name, a.type) for (name, _), a in zip(fields(schema), arrays)
-                 if pa.types.is_dictionary(a.type))
+                 if isinstance(a, pa.DictionaryArray))
     return pa.Table.from_arrays(arrays, schema=held_schema(schema, held) if held else schema)
 
 

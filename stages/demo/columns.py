@@ -65,6 +65,7 @@ class DemoColumns:
         self._cs_flushed = 0  # rows in _cs_blocks
         self.errors: list[tuple[int, str]] = []
         self._ids: pa.DictionaryArray | None = None  # demo_id repeated, sliced for every table
+        self._ids_of: str | None = None  # (that demo_id)
         self._model_table: tuple[list, np.ndarray, pa.Array] | None = None  # names, slots, values
 
     # ---- filling ------------------------------------------------------
@@ -147,8 +148,9 @@ class DemoColumns:
     def _demo_ids(self, demo_id: str, n: int) -> pa.Array:
         """``demo_id`` n times (``repeated``), sliced from one column shared by all tables."""
         ids = self._ids
-        if ids is None or len(ids) < n or ids.dictionary[0].as_py() != demo_id:
+        if ids is None or len(ids) < n or self._ids_of != demo_id:
             ids = self._ids = repeated(demo_id, n)
+            self._ids_of = demo_id
         return ids.slice(0, n)
 
     def add_event(self, frame: int, kind: str, **fields: Any) -> None:
@@ -342,6 +344,7 @@ class DemoColumns:
         """All six ``schemas.ingest`` tables for this demo."""
         row = self.demo_row(demo_id, path, **facts)
         demos = pa.Table.from_struct_array(pa.array([row], _DEMO_ROW))  # (half the cost of 16 arrays)
+        self._ids_of = demo_id
         self._ids = repeated(demo_id, max(len(self._entity_columns()[0]),
                                                len(self._frame_columns()[0]),
                                                len(self._events) + sum(len(k) for k, _ in self._event_blocks),

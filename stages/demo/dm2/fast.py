@@ -45,7 +45,7 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     side, sf = rows(r.side, SIDE_ROW), r.serverframe
     nf = len(sf)
     sf_list = sf.tolist()
-    cs = side[side["op"] == _SVC_CONFIGSTRING]
+    cs = np.compress(side["op"] == _SVC_CONFIGSTRING, side)  # (a mask on records: 7x slower)
     cs_index = cs["fields"][:, 0]
     if ((cs_index < 0) | (cs_index >= MAX_CONFIGSTRINGS)).any():
         return None
@@ -59,7 +59,7 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
     loop[np.flatnonzero(side["op"] == _SVC_CONFIGSTRING)[~skins]] = False
     skin_name = {start: cs_values[i].split("\\", 1)[0]
                  for i, start in zip(np.flatnonzero(skins).tolist(), cs["start"][skins].tolist())}
-    todo = side[loop]
+    todo = np.compress(loop, side)
     try:
         for op, start, end, before, after, index in zip(
                 *(todo[name].tolist() for name in ("op", "start", "end", "before", "after")),
@@ -93,7 +93,7 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
 
     _fast_pickups(cols, st, r.playerstate[:, _PICKUP], r.valid, sf, r.frame_offset, item_names)
     _fast_events(cols, st, side, sf, cs, cs_values)
-    _text_events(cols, st, buf, side[text], sf, cs, cs_values)
+    _text_events(cols, st, buf, np.compress(text, side), sf, cs, cs_values)
     cols.add_frame_arrays(np.full(nf, st.playernum, np.int64), np.ones(nf, bool), sf, r.valid,
                           r.playerstate)
     cols.add_entity_arrays(r.entity_frame, r.entity_number, r.states, r.entity_state, r.entity_fresh)
@@ -132,7 +132,7 @@ def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarr
                  cs: np.ndarray, cs_values: list[str]) -> None:
     """Event blocks for the scan-decoded muzzle flashes, temp entities and sounds
     (``side``, ``cs``: side rows of all messages and of the configstrings)."""
-    side = side[IS_FAST_OP[side["op"]]]
+    side = np.compress(IS_FAST_OP[side["op"]], side)
     before, key = side["before"], side["start"]
     frame = np.where(before > 0, sf[np.maximum(before - 1, 0)] if len(sf) else -1, -1)
     # maxclients (which flashes are players') as it stood when each message arrived

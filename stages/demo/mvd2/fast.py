@@ -48,35 +48,49 @@ def decode_fast(buf: bytes) -> MvdColumns | None:
 
 def _side_messages(dec, cols: MvdColumns, buf: bytes, b: np.ndarray, side: np.ndarray):
     """The messages the scan left, through the Python decoder's handlers in stream order
-    (configstrings from values gathered at once); -> the history of configstrings set
-    (stream positions, indices, values), or None if a message does not read as located."""
-    cs = side[side["op"] == _CONFIGSTRING]
-    at = cs["start"]
+    (each run of configstrings at once, from values gathered at once); -> the history of
+    configstrings set (stream positions, indices, values), or None if a message does not
+    read as located."""
+    is_cs = side["op"] == _CONFIGSTRING
+    at = side["start"][is_cs]
     cs_index = (b[at + 1].astype(np.int64) | (b[at + 2].astype(np.int64) << 8)).tolist()
-    cs_values = iter(zip(cs_index, nul_strings(buf, at + 3, cs["after"])))
+    cs_value = nul_strings(buf, at + 3, side["after"][is_cs])
+    # runs of rows alike (configstrings or not): [start, stop) of each
+    cut = np.flatnonzero(is_cs[1:] != is_cs[:-1]) + 1
+    runs = zip(np.concatenate([[0], cut]).tolist(), np.concatenate([cut, [len(side)]]).tolist())
+    ops, extras, starts, ends, befores, block_befores, afters = (
+        side[name].tolist() for name in SIDE_ROW.names)
     key, index, value = [], [], []
+    c = 0  # configstrings handed over
     try:
-        for op, extra, at, end, before, block_before, after in zip(
-                *(side[name].tolist() for name in SIDE_ROW.names)):
-            cols.mvd_frames, dec.block_frame = before, block_before
-            cols.event_key = at  # events sort by stream position among the scan's blocks
-            if op == _CONFIGSTRING:
-                k, v = next(cs_values)
-                dec.set_configstring(before, k, v)  # (before: MvdDecoder.frame_count when it is read)
-                key.append(at), index.append(k), value.append(v)
+        for first, stop in runs:
+            if stop > first and ops[first] == _CONFIGSTRING:
+                got = slice(c, c + stop - first)
+                c = got.stop
+                # each holds from MvdDecoder.frame_count as it is read: its ``before``
+                dec.set_configstrings(befores[first:stop], cs_index[got], cs_value[got])
+                key += starts[first:stop]
+                index += cs_index[got]
+                value += cs_value[got]
+                cols.mvd_frames, dec.block_frame = befores[stop - 1], block_befores[stop - 1]
+                cols.event_key = starts[stop - 1]
                 continue
-            r = ByteReader(buf, at + 1, end)
-            if op == _SERVERDATA:
-                read = _serverdata(dec, r, extra, b, buf)
-                if read is None or read[0] != after:
+            for i in range(first, stop):
+                op, extra, at, end, after = ops[i], extras[i], starts[i], ends[i], afters[i]
+                cols.mvd_frames, dec.block_frame = befores[i], block_befores[i]
+                cols.event_key = at  # events sort by stream position among the scan's blocks
+                r = ByteReader(buf, at + 1, end)
+                if op == _SERVERDATA:
+                    read = _serverdata(dec, r, extra, b, buf)
+                    if read is None or read[0] != after:
+                        return None
+                    last_value = dict(zip(*read[1:]))  # the table the serverdata leaves, by index
+                    for k in sorted(last_value):
+                        key.append(at), index.append(k), value.append(last_value[k])
+                    continue
+                dec.handler(op)(r, extra)
+                if r.offset != after:
                     return None
-                last = dict(zip(*read[1:]))  # the table the serverdata leaves, by index
-                for k in sorted(last):
-                    key.append(at), index.append(k), value.append(last[k])
-                continue
-            dec.handler(op)(r, extra)
-            if r.offset != after:
-                return None
     except DemoError:
         return None
     return np.asarray(key, np.int64), np.asarray(index, np.int64), value

@@ -200,9 +200,11 @@ class MvdDecoder:
             check_range(dummy, maxclients, "MVD dummy client", at)
         self.maxclients, self.dummy = maxclients, dummy
 
-    def set_configstrings(self, frame: int, indices: list[int], values: list[str]) -> None:
-        """Many configstring values at once, in arrival order."""
-        self.cols.set_configstring_rows([frame] * len(indices), indices, values)
+    def set_configstrings(self, frame: int | list[int], indices: list[int], values: list[str]) -> None:
+        """Many configstring values at once, in arrival order (``frame``: of them all, or
+        of each)."""
+        frames = frame if isinstance(frame, list) else [frame] * len(indices)
+        self.cols.set_configstring_rows(frames, indices, values)
         for index, value in zip(indices, values):
             if CS_PLAYERSKINS <= index < CS_PLAYERSKINS + MAX_CLIENTS:
                 self._set_name(index, value)
