@@ -26,13 +26,39 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT / ".." / "shared" / "corpus"
 DECODE = ("import json, sys; from bench.bench_ingest import measure; "
           "paths = [l for l in open(sys.argv[1]).read().split(chr(10)) if l]; "
-          "print(json.dumps(measure(paths, repeat=int(sys.argv[2]), dictionary=sys.argv[3] == 'stage')))")
+          "print(json.dumps(measure(paths, repeat=int(sys.argv[2]), dictionary=sys.argv[3] == 'stage', "
+          "scan_only=sys.argv[3] == 'scan')))")
 
 
-def measure(paths: Iterable[str | Path], *, repeat: int = 1, dictionary: bool = True) -> dict:
+def scan(path: Path) -> dict:
+    """The compiled scan of one demo and nothing else (no event or table building): the
+    floor of the decoder's cost, which the rest of ``read_demo`` adds to. Its ``status``
+    is the scan's (OK, END or ERR), as text."""
+    import numpy as np
+    import pyarrow as pa
+
+    from stages.demo.protocol import GZIP_MAGIC, MVD_MAGIC
+    from stages.demo.reader import inflate
+
+    raw = path.read_bytes()
+    buf = inflate(raw, 1 << 30)[0] if raw[:2] == GZIP_MAGIC else raw
+    if buf[:4] == MVD_MAGIC:
+        from stages.demo.mvd2.scan import PAD, scan_bytes
+
+        status = scan_bytes(np.frombuffer(buf + bytes(PAD), np.uint8), len(buf)).status
+    else:
+        from stages.demo.dm2.scan import scan_bytes
+
+        status = scan_bytes(buf).status
+    return {"demos": pa.table({"status": [f"scan {int(status)}"]})}
+
+
+def measure(paths: Iterable[str | Path], *, repeat: int = 1, dictionary: bool = True,
+            scan_only: bool = False) -> dict:
     """Decode ``paths`` ``repeat`` times in this process; report throughput and memory.
 
-    ``dictionary``: the tables as the ingest stage asks for them (``read_demo``'s option).
+    ``dictionary``: the tables as the ingest stage asks for them (``read_demo``'s option);
+    ``scan_only``: run only the compiled scans (``scan``), not the whole decoder.
 
     ``mb_per_s_core`` is file megabytes (10**6) per second of this process's CPU
     time (so it is per core and not skewed by a loaded machine); ``mb_per_s_wall``
@@ -50,7 +76,7 @@ def measure(paths: Iterable[str | Path], *, repeat: int = 1, dictionary: bool = 
 
     from stages.demo.reader import read_demo
 
-    read_demo = partial(read_demo, dictionary=dictionary)
+    read_demo = scan if scan_only else partial(read_demo, dictionary=dictionary)
     paths = [Path(p) for p in paths]
     for p in paths:
         read_demo(p)  # warm-up, outside the timing
@@ -93,6 +119,12 @@ def main() -> None:
         print(json.dumps({"bench": "decode shared corpus x10", **decode(paths, repeat=10)}))
         print(json.dumps({"bench": "decode shared corpus x10, plain text columns",
                           **decode(paths, repeat=10, tables="plain")}))
+        scans, whole = decode(paths, repeat=10, tables="scan"), decode(paths, repeat=10)
+        # what of the decoder's cost is its compiled scans, in one run
+        print(json.dumps({"bench": "decode shared corpus x10, compiled scans alone", **scans,
+                          "decoder_mb_per_s_core_median_pass": whole["mb_per_s_core_median_pass"],
+                          "scans_share_of_decoder": round(whole["mb_per_s_core_median_pass"]
+                                                          / scans["mb_per_s_core_median_pass"], 2)}))
     else:
         print(json.dumps({"bench": "decode shared corpus", "skipped": "needs ../shared/corpus"}))
     from stages.synth.corpus import bench_corpus
