@@ -1,8 +1,8 @@
 """Arrow and numpy helpers of the table builder (``columns.py``): whole columns, no rows.
 
-Columns come from Arrow's memory pool (``pooled``, ``cast_pooled``: freed memory is
-reused by the next demo), text that repeats a few values is dictionary-encoded
-(``repeated``, ``dictionary_column``), and tables are made against the schemas of
+Columns come from Arrow's memory pool (``pooled``: freed memory is reused by the next
+demo), text that repeats a few values is dictionary-encoded (``repeated``,
+``dictionary_column``, ``bitmap_dictionary_column``), and tables are made against the schemas of
 ``schemas.ingest`` (``table``, with the dictionary types a column holds).
 """
 
@@ -41,6 +41,17 @@ def dictionary_column(index: np.ndarray, missing: int, values: pa.Array) -> pa.D
     return pa.DictionaryArray.from_arrays(indices, values, safe=False)
 
 
+def bitmap_dictionary_column(index: np.ndarray, valid: np.ndarray, missing: int,
+                             values: pa.Array) -> pa.DictionaryArray:
+    """``values[index]`` as a dictionary column from buffers a kernel filled: int32
+    ``index`` (0 where null) and ``valid``, its Arrow validity bitmap, with ``missing``
+    zero bits (``tablekernels.split_entities``: no pass over the rows here)."""
+    n = len(index)
+    indices = pa.Array.from_buffers(pa.int32(), n, [pa.py_buffer(valid) if missing else None,
+                                                    pa.py_buffer(index)], null_count=missing)
+    return pa.DictionaryArray.from_arrays(indices, values, safe=False)
+
+
 _NUMPY = {pa.int16(): np.int16, pa.int32(): np.int32, pa.int64(): np.int64, pa.float32(): np.float32}
 
 
@@ -73,14 +84,6 @@ def n_distinct(a: np.ndarray) -> int:
     if (a == a[0]).all():
         return 1
     return len(np.unique(a))
-
-
-def cast_pooled(a: np.ndarray, dtype) -> np.ndarray:
-    """``a.astype(dtype)`` into memory from Arrow's pool (reused across demos)."""
-    dtype = np.dtype(dtype)
-    out = np.frombuffer(pa.allocate_buffer(len(a) * dtype.itemsize), dtype)
-    np.copyto(out, a, casting="unsafe")
-    return out
 
 
 def pooled(shape, dtype) -> np.ndarray:

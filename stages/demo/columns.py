@@ -18,7 +18,7 @@ import pyarrow as pa
 
 from schemas import ingest as S
 
-from .arrays import (cast_pooled, concat_columns, dictionary_column, matrix,
+from .arrays import (bitmap_dictionary_column, concat_columns, dictionary_column, matrix,
                      n_distinct, pooled, repeated, table)
 from .delta import ENTITY_FIELDS, PLAYER_FIELDS
 from .eventtable import events_columns
@@ -274,15 +274,18 @@ class DemoColumns:
         n = len(frame)
         ints16, ints32, ints64 = pooled((4, n), np.int16), pooled((2, n), np.int32), \
             pooled((3, n), np.int64)
-        floats, model = pooled((6, n), np.float32), pooled(n, np.int32)
+        floats, model, valid = pooled((6, n), np.float32), pooled(n, np.int32), pooled((n + 7) // 8, np.uint8)
+        # (frame and number copied too: the scan's buffers are oversized)
+        out_frame, out_number = pooled(n, np.int32), pooled(n, np.int16)
         slots, names = self.model_names()
-        missing = split_entities(states, state, fresh, slots, ints16, ints32, ints64, floats, model)
+        missing = split_entities(states, state, fresh, frame, number, slots, out_frame, out_number,
+                                 ints16, ints32, ints64, floats, model, valid)
         cols: dict[str, Any] = {
             "demo_id": self._demo_ids(demo_id, n),
-            "frame": cast_pooled(frame, np.int32),  # (a copy: the scan buffers are oversized)
-            "number": cast_pooled(number, np.int16),
+            "frame": out_frame,
+            "number": out_number,
             "modelindex": ints16[0],
-            "model": dictionary_column(model, missing, names),
+            "model": bitmap_dictionary_column(model, valid, missing, names),
             "modelindex2": ints16[1],
             "anim_frame": ints32[0],
             "skin": ints64[0],

@@ -52,20 +52,28 @@ def model_slot(index):
 
 
 @njit(cache=True)
-def split_entities(states, row_state, row_fresh, names, ints16, ints32, ints64, floats, name):
+def split_entities(states, row_state, row_fresh, row_frame, row_number, names, frame, number,
+                   ints16, ints32, ints64, floats, name, valid):
     """Entity rows into columns: row i has the state ``states[row_state[i]]`` (a row of
     len(ENTITY_FIELDS) wire integers) and its event only if ``row_fresh[i]`` (an entity
     carried over from an earlier frame has none).
 
-    ``ints16`` rows: modelindex, modelindex2, sound, event; ``ints32``: anim_frame,
-    solid; ``ints64``: skin, effects, renderfx; ``floats``: origin x, y, z, angle
-    x, y, z; ``name``: the model's entry in the names set, ``names[model_slot]`` (-1:
-    none). Returns how many rows have no model name. (Rows are read by index, not as
-    row views: a view costs two atomic reference-count updates.)
+    ``frame``, ``number``: ``row_frame``, ``row_number`` as int32, int16; ``ints16`` rows:
+    modelindex, modelindex2, sound, event; ``ints32``: anim_frame, solid; ``ints64``:
+    skin, effects, renderfx; ``floats``: origin x, y, z, angle x, y, z; ``name``: the
+    model's entry in the names set, ``names[model_slot]`` (0 where it has none), and
+    ``valid`` ((n + 7) // 8 bytes) Arrow's validity bitmap of that, so the dictionary
+    column is made from these buffers as they are. Returns how many rows have no model
+    name. (Rows are read by index, not as row views: a view costs two atomic
+    reference-count updates.)
     """
     missing = 0
-    for i in range(row_state.shape[0]):
+    bits = 0
+    n = row_state.shape[0]
+    for i in range(n):
         r = row_state[i]
+        frame[i] = row_frame[i]
+        number[i] = row_number[i]
         ints16[0, i] = states[r, _E_MODEL]
         ints16[1, i] = states[r, _E_MODEL2]
         ints16[2, i] = states[r, _E_SOUND]
@@ -78,8 +86,18 @@ def split_entities(states, row_state, row_fresh, names, ints16, ints32, ints64, 
         for k in range(3):
             floats[k, i] = np.float32(states[r, _E_ORIGIN + k]) * _COORD
             floats[3 + k, i] = np.float32(states[r, _E_ANGLE + k]) * _ANGLE8
-        name[i] = names[model_slot(np.int16(states[r, _E_MODEL]))]
-        missing += name[i] < 0
+        entry = names[model_slot(np.int16(states[r, _E_MODEL]))]
+        if entry < 0:
+            name[i] = 0
+            missing += 1
+        else:
+            name[i] = entry
+            bits |= 1 << (i & 7)
+        if i & 7 == 7:
+            valid[i >> 3] = bits
+            bits = 0
+    if n & 7:
+        valid[n >> 3] = bits
     return missing
 
 

@@ -43,3 +43,45 @@ def test_masked_matches_pyarrow(type_, n):
     got = masked(values, null, type_)
     got.validate(full=True)
     assert got.type == type_ and got.equals(pa.array(np.where(null, 0, values), type_, mask=null))
+
+
+@pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 1000])
+def test_split_entities_matches_numpy(n):
+    """The kernel's columns and the model column's packed validity bitmap against numpy."""
+    from stages.demo.arrays import bitmap_dictionary_column, pooled
+    from stages.demo.delta import E, ENTITY_FIELDS
+    from stages.demo.protocol import MAX_MODELS
+    from stages.demo.tablekernels import split_entities
+
+    rng = np.random.default_rng(n)
+    states = rng.integers(-300, 300, (max(n, 1), len(ENTITY_FIELDS))).astype(np.int32)
+    states[:, E["modelindex"]] = rng.integers(0, MAX_MODELS + 2, len(states))
+    row_state = rng.integers(0, len(states), n).astype(np.int32)
+    fresh = rng.random(n) < 0.5
+    frame, number = rng.integers(0, 1 << 20, n).astype(np.int32), rng.integers(0, 1024, n).astype(np.int16)
+    slots = np.full(MAX_MODELS, -1, np.int32)
+    named = rng.random(MAX_MODELS) < 0.6
+    named[0] = False  # no model: never a name
+    slots[named] = np.arange(int(named.sum()), dtype=np.int32)
+    names = pa.array([f"m{k}" for k in range(int(named.sum()))])
+    outs = (pooled(n, np.int32), pooled(n, np.int16), pooled((4, n), np.int16), pooled((2, n), np.int32),
+            pooled((3, n), np.int64), pooled((6, n), np.float32), pooled(n, np.int32),
+            pooled((n + 7) // 8, np.uint8))
+    missing = split_entities(states, row_state, fresh, frame, number, slots, *outs)
+    out_frame, out_number, ints16, ints32, ints64, floats, model, valid = outs
+    s = states[row_state].astype(np.int64)
+    assert (out_frame == frame).all() and (out_number == number).all()
+    assert (ints16[0] == s[:, E["modelindex"]]).all() and (ints16[2] == s[:, E["sound"]]).all()
+    assert (ints16[3] == np.where(fresh, s[:, E["event"]], 0)).all()
+    assert (ints64[1] == s[:, E["effects"]]).all() and (ints32[1] == s[:, E["solid"]]).all()
+    assert np.array_equal(floats[0], s[:, E["origin_x"]].astype(np.float32) * np.float32(0.125))
+    index = s[:, E["modelindex"]]
+    entry = np.where((index > 0) & (index < MAX_MODELS), slots[np.clip(index, 0, MAX_MODELS - 1)], -1)
+    assert missing == int((entry < 0).sum())
+    got = bitmap_dictionary_column(model, valid, missing, names)
+    got.validate(full=True)
+    assert got.null_count == missing
+    want = names.take(pa.array(np.where(entry < 0, 0, entry), mask=entry < 0))
+    assert got.cast(pa.string()).equals(want)
+    if n & 7:  # the bits past the last row are zero (the same bytes every run)
+        assert valid[-1] >> (n & 7) == 0
