@@ -78,11 +78,15 @@ def concat_columns(chunks: list[tuple[np.ndarray, ...]], dtypes: tuple, width: i
 
 
 def n_distinct(a: np.ndarray) -> int:
-    """``len(np.unique(a))``, without the sort for the usual ascending or constant column."""
-    if len(a) < 2 or (a[1:] > a[:-1]).all():
+    """``len(np.unique(a))`` of an integer column, without its sort for the usual ones: a
+    column in order (a .dm2's frames; a .mvd2's, one row per player) counts its steps,
+    small non-negative values (client numbers) are counted in a table."""
+    if len(a) < 2:
         return len(a)
-    if (a == a[0]).all():
-        return 1
+    if (a[1:] >= a[:-1]).all():
+        return 1 + int(np.count_nonzero(a[1:] != a[:-1]))
+    if a.min() >= 0 and a.max() < 1 << 16:
+        return int(np.count_nonzero(np.bincount(a)))
     return len(np.unique(a))
 
 

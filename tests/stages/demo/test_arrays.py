@@ -85,3 +85,12 @@ def test_split_entities_matches_numpy(n):
     assert got.cast(pa.string()).equals(want)
     if n & 7:  # the bits past the last row are zero (the same bytes every run)
         assert valid[-1] >> (n & 7) == 0
+
+
+@pytest.mark.parametrize("a", [[], [5], [3, 3, 3], [1, 2, 3], [1, 1, 2, 2, 2, 7], [3, 1, 2, 1],
+                               [0, 1, 0, 1, 70000], [-2, 5, -2], [65535, 0, 65535]])
+def test_n_distinct_is_unique_count(a):
+    from stages.demo.arrays import n_distinct
+
+    a = np.array(a, np.int64)
+    assert n_distinct(a) == len(np.unique(a))
