@@ -2,7 +2,7 @@
 
 Columns come from Arrow's memory pool (``pooled``: freed memory is reused by the next
 demo), text that repeats a few values is dictionary-encoded (``repeated``,
-``dictionary_column``, ``bitmap_dictionary_column``), and tables are made against the schemas of
+``dictionary_column``), and tables are made against the schemas of
 ``schemas.ingest`` (``table``, with the dictionary types a column holds).
 """
 
@@ -32,39 +32,16 @@ def repeated(value: str, n: int) -> pa.DictionaryArray:
                                         safe=False)
 
 
-def dictionary_column(index: np.ndarray, missing: int, values: pa.Array) -> pa.DictionaryArray:
-    """``values[index]`` as a dictionary column, null where ``index`` is -1 (``missing``
-    such rows). The indices come from our own kernels, always in range, so they are
-    not checked again (a pass over every row)."""
-    index = np.asarray(index, np.int32)
-    indices = masked(index, index < 0, pa.int32()) if missing else pa.array(index)
-    return pa.DictionaryArray.from_arrays(indices, values, safe=False)
-
-
-def bitmap_dictionary_column(index: np.ndarray, valid: np.ndarray, missing: int,
-                             values: pa.Array) -> pa.DictionaryArray:
+def dictionary_column(index: np.ndarray, valid: np.ndarray, missing: int,
+                      values: pa.Array) -> pa.DictionaryArray:
     """``values[index]`` as a dictionary column from buffers a kernel filled: int32
     ``index`` (0 where null) and ``valid``, its Arrow validity bitmap, with ``missing``
-    zero bits (``tablekernels.split_entities``: no pass over the rows here)."""
+    zero bits (``tablekernels``' splits: no pass over the rows here). The indices come from
+    our own kernels, always in range, so they are not checked again."""
     n = len(index)
     indices = pa.Array.from_buffers(pa.int32(), n, [pa.py_buffer(valid) if missing else None,
                                                     pa.py_buffer(index)], null_count=missing)
     return pa.DictionaryArray.from_arrays(indices, values, safe=False)
-
-
-_NUMPY = {pa.int16(): np.int16, pa.int32(): np.int32, pa.int64(): np.int64, pa.float32(): np.float32}
-
-
-def masked(values: np.ndarray, null: np.ndarray, type_: pa.DataType) -> pa.Array:
-    """``values`` as an Arrow array of ``type_`` (int16/32/64, float32), null where ``null``:
-    built from the buffers, the validity bitmap packed by numpy (pyarrow's conversion
-    with a mask costs 2-3x as much, ~40 us of it per call even for a few rows)."""
-    data = np.where(null, 0, values).astype(_NUMPY[type_], copy=False)
-    nulls = int(np.count_nonzero(null))
-    if not nulls:
-        return pa.array(data)
-    valid = pa.py_buffer(np.packbits(~np.asarray(null, bool), bitorder="little"))
-    return pa.Array.from_buffers(type_, len(data), [valid, pa.py_buffer(data)], null_count=nulls)
 
 
 def concat_columns(chunks: list[tuple[np.ndarray, ...]], dtypes: tuple, width: int) -> tuple[np.ndarray, ...]:

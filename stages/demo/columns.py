@@ -18,13 +18,12 @@ import pyarrow as pa
 
 from schemas import ingest as S
 
-from .arrays import (bitmap_dictionary_column, concat_columns, dictionary_column, matrix,
-                     n_distinct, pooled, repeated, table)
+from .arrays import (dictionary_column, concat_columns, matrix, n_distinct, pooled, repeated,
+                     table)
 from .delta import ENTITY_FIELDS, PLAYER_FIELDS
 from .eventtable import events_columns
 from .tablekernels import split_entities, split_players
-from .protocol import (CS_MODELS, CS_NAME, FRAME_TIME_S, MAX_CONFIGSTRINGS, MAX_MODELS, MAX_STATS,
-                       STAT_AMMO, STAT_ARMOR, STAT_FRAGS, STAT_HEALTH)
+from .protocol import CS_MODELS, CS_NAME, FRAME_TIME_S, MAX_CONFIGSTRINGS, MAX_MODELS, MAX_STATS
 
 EVENT_FIELDS: tuple[str, ...] = ("frame", "kind", "client", "text", "level", "attacker", "target",
                                  "means", "item", "index", "entity", "x", "y", "z")
@@ -242,9 +241,10 @@ class DemoColumns:
         frame = frame.astype(np.int32)
         t0 = frame.min() if n else 0
         ints16, floats = pooled((3, n), np.int16), pooled((9, n), np.float32)
-        stats, gun = pooled((n, MAX_STATS), np.int16), pooled(n, np.int32)
+        stats, vitals = pooled((n, MAX_STATS), np.int16), pooled((4, n), np.int16)
+        gun, gun_valid = pooled(n, np.int32), pooled((n + 7) // 8, np.uint8)
         slots, names = self.model_names()
-        missing = split_players(st, slots, ints16, floats, stats, gun)
+        missing = split_players(st, slots, ints16, floats, stats, vitals, gun, gun_valid)
         cols: dict[str, Any] = {
             "demo_id": self._demo_ids(demo_id, n),
             "client": client.astype(np.int16),
@@ -258,10 +258,9 @@ class DemoColumns:
             cols[name] = floats[k]
         for k, name in enumerate(("pm_type", "pm_flags", "gunindex")):
             cols[name] = ints16[k]
-        cols["weapon"] = dictionary_column(gun, missing, names)
-        for name, slot in (("health", STAT_HEALTH), ("armor", STAT_ARMOR), ("ammo", STAT_AMMO),
-                           ("frags", STAT_FRAGS)):
-            cols[name] = stats[:, slot]
+        cols["weapon"] = dictionary_column(gun, gun_valid, missing, names)
+        for k, name in enumerate(("health", "armor", "ammo", "frags")):
+            cols[name] = vitals[k]
         cols["stats"] = pa.FixedSizeListArray.from_arrays(pa.array(stats.reshape(-1)), MAX_STATS)
         self._patch_frame_columns(cols)
         return table(cols, S.FRAMES)
@@ -274,18 +273,19 @@ class DemoColumns:
         n = len(frame)
         ints16, ints32, ints64 = pooled((4, n), np.int16), pooled((2, n), np.int32), \
             pooled((3, n), np.int64)
-        floats, model, valid = pooled((6, n), np.float32), pooled(n, np.int32), pooled((n + 7) // 8, np.uint8)
+        floats, model = pooled((6, n), np.float32), pooled(n, np.int32)
+        model_valid = pooled((n + 7) // 8, np.uint8)
         # (frame and number copied too: the scan's buffers are oversized)
         out_frame, out_number = pooled(n, np.int32), pooled(n, np.int16)
         slots, names = self.model_names()
         missing = split_entities(states, state, fresh, frame, number, slots, out_frame, out_number,
-                                 ints16, ints32, ints64, floats, model, valid)
+                                 ints16, ints32, ints64, floats, model, model_valid)
         cols: dict[str, Any] = {
             "demo_id": self._demo_ids(demo_id, n),
             "frame": out_frame,
             "number": out_number,
             "modelindex": ints16[0],
-            "model": bitmap_dictionary_column(model, valid, missing, names),
+            "model": dictionary_column(model, model_valid, missing, names),
             "modelindex2": ints16[1],
             "anim_frame": ints32[0],
             "skin": ints64[0],

@@ -24,7 +24,7 @@ from . import jitcache  # noqa: F401  (first: drops compiled code older than its
 
 from .bytereader import ANGLE8_SCALE, ANGLE16_SCALE, COORD_SCALE
 from .delta import E, P, STATS0
-from .protocol import MAX_MODELS, MAX_STATS
+from .protocol import MAX_MODELS, MAX_STATS, STAT_AMMO, STAT_ARMOR, STAT_FRAGS, STAT_HEALTH
 
 _COORD = np.float32(COORD_SCALE)
 _ANGLE8 = np.float32(ANGLE8_SCALE)
@@ -102,16 +102,19 @@ def split_entities(states, row_state, row_fresh, row_frame, row_number, names, f
 
 
 @njit(cache=True)
-def split_players(st, names, ints16, floats, stats, name):
+def split_players(st, names, ints16, floats, stats, vitals, name, valid):
     """Playerstate rows ``st`` (n, len(PLAYER_FIELDS)) into columns.
 
     ``ints16`` rows: pm_type, pm_flags, gunindex; ``floats``: origin x, y, z,
-    velocity x, y, z, pitch, yaw, roll; ``stats`` (n, MAX_STATS) the raw stats;
-    ``name``: the gun model's entry in the names set (as in ``split_entities``).
-    Returns how many rows have no gun model name.
+    velocity x, y, z, pitch, yaw, roll; ``stats`` (n, MAX_STATS) the raw stats and
+    ``vitals`` rows four of them, health, armor, ammo, frags (contiguous columns);
+    ``name`` and ``valid``: the gun model's entry in the names set and its validity
+    bitmap (as in ``split_entities``). Returns how many rows have no gun model name.
     """
     missing = 0
-    for i in range(st.shape[0]):
+    bits = 0
+    n = st.shape[0]
+    for i in range(n):
         ints16[0, i] = st[i, _P_TYPE]
         ints16[1, i] = st[i, _P_FLAGS]
         ints16[2, i] = st[i, _P_GUN]
@@ -121,6 +124,20 @@ def split_players(st, names, ints16, floats, stats, name):
             floats[6 + k, i] = angle16_deg(st[i, _P_ANGLES + k])
         for k in range(MAX_STATS):
             stats[i, k] = st[i, STATS0 + k]
-        name[i] = names[model_slot(np.int16(st[i, _P_GUN]))]
-        missing += name[i] < 0
+        vitals[0, i] = st[i, STATS0 + STAT_HEALTH]
+        vitals[1, i] = st[i, STATS0 + STAT_ARMOR]
+        vitals[2, i] = st[i, STATS0 + STAT_AMMO]
+        vitals[3, i] = st[i, STATS0 + STAT_FRAGS]
+        entry = names[model_slot(np.int16(st[i, _P_GUN]))]
+        if entry < 0:
+            name[i] = 0
+            missing += 1
+        else:
+            name[i] = entry
+            bits |= 1 << (i & 7)
+        if i & 7 == 7:
+            valid[i >> 3] = bits
+            bits = 0
+    if n & 7:
+        valid[n >> 3] = bits
     return missing

@@ -6,26 +6,7 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from stages.demo.arrays import dictionary_column, masked, repeated
-
-
-@pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 1000])
-def test_dictionary_column_matches_take(n):
-    rng = np.random.default_rng(n)
-    values = pa.array(["a", "bb", "ccc"])
-    index = rng.integers(-1, 3, n).astype(np.int32)
-    missing = int((index < 0).sum())
-    got = dictionary_column(index, missing, values)
-    got.validate(full=True)
-    assert got.null_count == missing
-    # the same strings, null exactly where the index is -1 (the packed bitmap's bit order)
-    want = values.take(pa.array(np.where(index < 0, 0, index), mask=index < 0))
-    assert got.cast(pa.string()).equals(want)
-
-
-def test_dictionary_column_without_missing():
-    got = dictionary_column(np.array([2, 0, 1], np.int32), 0, pa.array(["x", "y", "z"]))
-    assert got.null_count == 0 and got.to_pylist() == ["z", "x", "y"]
+from stages.demo.arrays import repeated
 
 
 def test_repeated():
@@ -34,21 +15,10 @@ def test_repeated():
     assert r.to_pylist() == ["id"] * 5 and len(r.dictionary) == 1
 
 
-@pytest.mark.parametrize("type_", [pa.int16(), pa.int32(), pa.int64(), pa.float32()])
-@pytest.mark.parametrize("n", [0, 5, 64, 1001])
-def test_masked_matches_pyarrow(type_, n):
-    rng = np.random.default_rng(n)
-    values = rng.integers(-3000, 3000, n) * (0.125 if type_ == pa.float32() else 1)
-    null = rng.random(n) < 0.3
-    got = masked(values, null, type_)
-    got.validate(full=True)
-    assert got.type == type_ and got.equals(pa.array(np.where(null, 0, values), type_, mask=null))
-
-
 @pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 1000])
 def test_split_entities_matches_numpy(n):
     """The kernel's columns and the model column's packed validity bitmap against numpy."""
-    from stages.demo.arrays import bitmap_dictionary_column, pooled
+    from stages.demo.arrays import dictionary_column, pooled
     from stages.demo.delta import E, ENTITY_FIELDS
     from stages.demo.protocol import MAX_MODELS
     from stages.demo.tablekernels import split_entities
@@ -78,7 +48,7 @@ def test_split_entities_matches_numpy(n):
     index = s[:, E["modelindex"]]
     entry = np.where((index > 0) & (index < MAX_MODELS), slots[np.clip(index, 0, MAX_MODELS - 1)], -1)
     assert missing == int((entry < 0).sum())
-    got = bitmap_dictionary_column(model, valid, missing, names)
+    got = dictionary_column(model, valid, missing, names)
     got.validate(full=True)
     assert got.null_count == missing
     want = names.take(pa.array(np.where(entry < 0, 0, entry), mask=entry < 0))
@@ -94,3 +64,30 @@ def test_n_distinct_is_unique_count(a):
 
     a = np.array(a, np.int64)
     assert n_distinct(a) == len(np.unique(a))
+
+
+@pytest.mark.parametrize("n", [0, 1, 9, 1000])
+def test_split_players_matches_numpy(n):
+    """The vitals are the stats' slots, the weapon column null where the gun has no name."""
+    from stages.demo.arrays import dictionary_column, pooled
+    from stages.demo.delta import P, PLAYER_FIELDS, STATS0
+    from stages.demo.protocol import MAX_MODELS, MAX_STATS, STAT_AMMO, STAT_ARMOR, STAT_FRAGS, STAT_HEALTH
+    from stages.demo.tablekernels import split_players
+
+    rng = np.random.default_rng(n)
+    st = rng.integers(-300, 300, (n, len(PLAYER_FIELDS))).astype(np.int32)
+    st[:, P["gunindex"]] = rng.integers(0, MAX_MODELS, n)
+    slots = np.where(rng.random(MAX_MODELS) < 0.5, np.arange(MAX_MODELS), -1).astype(np.int32)
+    slots[0] = -1
+    names = pa.array([f"w{k}" for k in range(MAX_MODELS)])
+    ints16, floats, stats = pooled((3, n), np.int16), pooled((9, n), np.float32), pooled((n, MAX_STATS), np.int16)
+    vitals, gun, valid = pooled((4, n), np.int16), pooled(n, np.int32), pooled((n + 7) // 8, np.uint8)
+    missing = split_players(st, slots, ints16, floats, stats, vitals, gun, valid)
+    assert (stats == st[:, STATS0:STATS0 + MAX_STATS]).all()
+    for k, slot in enumerate((STAT_HEALTH, STAT_ARMOR, STAT_AMMO, STAT_FRAGS)):
+        assert (vitals[k] == st[:, STATS0 + slot]).all()
+    entry = slots[st[:, P["gunindex"]]] if n else np.zeros(0, np.int32)
+    got = dictionary_column(gun, valid, missing, names)
+    got.validate(full=True)
+    assert missing == int((entry < 0).sum()) == got.null_count
+    assert got.cast(pa.string()).equals(names.take(pa.array(np.where(entry < 0, 0, entry), mask=entry < 0)))
