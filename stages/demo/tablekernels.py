@@ -52,6 +52,25 @@ def model_slot(index):
 
 
 @njit(cache=True)
+def nulls_to_bitmap(name, valid):
+    """Entries -1 (no name) of ``name`` made 0, and Arrow's validity bitmap of them packed
+    into ``valid`` ((n + 7) // 8 bytes, the bits past the last row 0); -> how many."""
+    n = name.shape[0]
+    missing = 0
+    for byte in range(valid.shape[0]):
+        bits = 0
+        for j in range(min(8, n - 8 * byte)):
+            i = 8 * byte + j
+            if name[i] < 0:
+                name[i] = 0
+                missing += 1
+            else:
+                bits |= 1 << j
+        valid[byte] = bits
+    return missing
+
+
+@njit(cache=True)
 def split_entities(states, row_state, row_fresh, row_frame, row_number, names, frame, number,
                    ints16, ints32, ints64, floats, name, valid):
     """Entity rows into columns: row i has the state ``states[row_state[i]]`` (a row of
@@ -67,10 +86,7 @@ def split_entities(states, row_state, row_fresh, row_frame, row_number, names, f
     name. (Rows are read by index, not as row views: a view costs two atomic
     reference-count updates.)
     """
-    missing = 0
-    bits = 0
-    n = row_state.shape[0]
-    for i in range(n):
+    for i in range(row_state.shape[0]):
         r = row_state[i]
         frame[i] = row_frame[i]
         number[i] = row_number[i]
@@ -86,19 +102,8 @@ def split_entities(states, row_state, row_fresh, row_frame, row_number, names, f
         for k in range(3):
             floats[k, i] = np.float32(states[r, _E_ORIGIN + k]) * _COORD
             floats[3 + k, i] = np.float32(states[r, _E_ANGLE + k]) * _ANGLE8
-        entry = names[model_slot(np.int16(states[r, _E_MODEL]))]
-        if entry < 0:
-            name[i] = 0
-            missing += 1
-        else:
-            name[i] = entry
-            bits |= 1 << (i & 7)
-        if i & 7 == 7:
-            valid[i >> 3] = bits
-            bits = 0
-    if n & 7:
-        valid[n >> 3] = bits
-    return missing
+        name[i] = names[model_slot(np.int16(states[r, _E_MODEL]))]
+    return nulls_to_bitmap(name, valid)
 
 
 @njit(cache=True)
@@ -111,10 +116,7 @@ def split_players(st, names, ints16, floats, stats, vitals, name, valid):
     ``name`` and ``valid``: the gun model's entry in the names set and its validity
     bitmap (as in ``split_entities``). Returns how many rows have no gun model name.
     """
-    missing = 0
-    bits = 0
-    n = st.shape[0]
-    for i in range(n):
+    for i in range(st.shape[0]):
         ints16[0, i] = st[i, _P_TYPE]
         ints16[1, i] = st[i, _P_FLAGS]
         ints16[2, i] = st[i, _P_GUN]
@@ -128,16 +130,5 @@ def split_players(st, names, ints16, floats, stats, vitals, name, valid):
         vitals[1, i] = st[i, STATS0 + STAT_ARMOR]
         vitals[2, i] = st[i, STATS0 + STAT_AMMO]
         vitals[3, i] = st[i, STATS0 + STAT_FRAGS]
-        entry = names[model_slot(np.int16(st[i, _P_GUN]))]
-        if entry < 0:
-            name[i] = 0
-            missing += 1
-        else:
-            name[i] = entry
-            bits |= 1 << (i & 7)
-        if i & 7 == 7:
-            valid[i >> 3] = bits
-            bits = 0
-    if n & 7:
-        valid[n >> 3] = bits
-    return missing
+        name[i] = names[model_slot(np.int16(st[i, _P_GUN]))]
+    return nulls_to_bitmap(name, valid)
