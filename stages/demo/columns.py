@@ -18,7 +18,7 @@ import pyarrow as pa
 
 from schemas import ingest as S
 
-from .arrays import (dictionary_column, concat_columns, matrix, n_distinct, pooled, repeated,
+from .arrays import (concat_columns, dictionary_column, matrix, n_distinct, pooled, repeated,
                      table)
 from .delta import ENTITY_FIELDS, PLAYER_FIELDS
 from .eventtable import events_columns
@@ -63,8 +63,8 @@ class DemoColumns:
         self._cs_blocks: list[tuple[np.ndarray, np.ndarray, list[str]]] = []  # many, before them
         self._cs_flushed = 0  # rows in _cs_blocks
         self.errors: list[tuple[int, str]] = []
-        self._ids: pa.DictionaryArray | None = None  # demo_id repeated, sliced for every table
-        self._ids_of: str | None = None  # (that demo_id)
+        #: (demo_id, that id repeated), sliced for every table
+        self._ids: tuple[str, pa.DictionaryArray] | None = None
         self._model_table: tuple[list, np.ndarray, pa.Array] | None = None  # names, slots, values
 
     # ---- filling ------------------------------------------------------
@@ -146,11 +146,9 @@ class DemoColumns:
 
     def _demo_ids(self, demo_id: str, n: int) -> pa.Array:
         """``demo_id`` n times (``repeated``), sliced from one column shared by all tables."""
-        ids = self._ids
-        if ids is None or len(ids) < n or self._ids_of != demo_id:
-            ids = self._ids = repeated(demo_id, n)
-            self._ids_of = demo_id
-        return ids.slice(0, n)
+        if self._ids is None or self._ids[0] != demo_id or len(self._ids[1]) < n:
+            self._ids = (demo_id, repeated(demo_id, n))
+        return self._ids[1].slice(0, n)
 
     def add_event(self, frame: int, kind: str, **fields: Any) -> None:
         """One event; ``fields`` are columns of ``schemas.ingest.EVENTS`` (others null)."""
@@ -347,11 +345,10 @@ class DemoColumns:
         """All six ``schemas.ingest`` tables for this demo."""
         row = self.demo_row(demo_id, path, **facts)
         demos = pa.Table.from_struct_array(pa.array([row], _DEMO_ROW))  # (half the cost of 16 arrays)
-        self._ids_of = demo_id
-        self._ids = repeated(demo_id, max(len(self._entity_columns()[0]),
-                                               len(self._frame_columns()[0]),
-                                               len(self._events) + sum(len(k) for k, _ in self._event_blocks),
-                                               self._cs_flushed + len(self._cs["frame"])))
+        self._ids = (demo_id, repeated(demo_id, max(len(self._entity_columns()[0]),
+                                                    len(self._frame_columns()[0]),
+                                                    len(self._events) + sum(len(k) for k, _ in self._event_blocks),
+                                                    self._cs_flushed + len(self._cs["frame"]))))
         return {
             "demos": demos,
             "frames": self.frames_table(demo_id),

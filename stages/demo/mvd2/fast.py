@@ -72,8 +72,6 @@ def _side_messages(dec, cols: MvdColumns, buf: bytes, b: np.ndarray, side: np.nd
                 key += starts[first:stop]
                 index += cs_index[got]
                 value += cs_value[got]
-                cols.mvd_frames, dec.block_frame = befores[stop - 1], block_befores[stop - 1]
-                cols.event_key = starts[stop - 1]
                 continue
             for i in range(first, stop):
                 op, extra, at, end, after = ops[i], extras[i], starts[i], ends[i], afters[i]
@@ -105,7 +103,7 @@ def _serverdata(dec, r: ByteReader, extra: int, b: np.ndarray, buf: bytes):
     if after < 0:
         return None
     index, values = index.tolist(), nul_strings(buf, start, stop)
-    dec.set_configstrings(cs_frame, index, values)
+    dec.set_configstrings([cs_frame] * len(index), index, values)
     dec.end_serverdata(dummy, after - 2)
     return after, index, values
 

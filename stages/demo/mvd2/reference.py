@@ -200,10 +200,9 @@ class MvdDecoder:
             check_range(dummy, maxclients, "MVD dummy client", at)
         self.maxclients, self.dummy = maxclients, dummy
 
-    def set_configstrings(self, frame: int | list[int], indices: list[int], values: list[str]) -> None:
-        """Many configstring values at once, in arrival order (``frame``: of them all, or
-        of each)."""
-        frames = frame if isinstance(frame, list) else [frame] * len(indices)
+    def set_configstrings(self, frames: list[int], indices: list[int], values: list[str]) -> None:
+        """Many configstring values at once, in arrival order (``frames``: where each holds
+        from)."""
         self.cols.set_configstring_rows(frames, indices, values)
         for index, value in zip(indices, values):
             if CS_PLAYERSKINS <= index < CS_PLAYERSKINS + MAX_CLIENTS:
