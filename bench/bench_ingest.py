@@ -38,10 +38,10 @@ def scan(path: Path) -> dict:
     import pyarrow as pa
 
     from stages.demo.protocol import GZIP_MAGIC, MVD_MAGIC
-    from stages.demo.reader import inflate
+    from stages.demo.reader import DEFAULT_MAX_INFLATED_BYTES, inflate
 
     raw = path.read_bytes()
-    buf = inflate(raw, 1 << 30)[0] if raw[:2] == GZIP_MAGIC else raw
+    buf = inflate(raw, DEFAULT_MAX_INFLATED_BYTES)[0] if raw[:2] == GZIP_MAGIC else raw
     if buf[:4] == MVD_MAGIC:
         from stages.demo.mvd2.scan import PAD, scan_bytes
 
@@ -116,11 +116,12 @@ def decode(paths: list[Path], repeat: int = 1, tables: str = "stage") -> dict:
 def main() -> None:
     if SHARED.is_dir():
         paths = sorted(p for p in SHARED.iterdir() if p.suffix in (".dm2", ".mvd2"))
-        print(json.dumps({"bench": "decode shared corpus x10", **decode(paths, repeat=10)}))
+        whole = decode(paths, repeat=10)
+        print(json.dumps({"bench": "decode shared corpus x10", **whole}))
         print(json.dumps({"bench": "decode shared corpus x10, plain text columns",
                           **decode(paths, repeat=10, tables="plain")}))
-        scans, whole = decode(paths, repeat=10, tables="scan"), decode(paths, repeat=10)
-        # what of the decoder's cost is its compiled scans, in one run
+        scans = decode(paths, repeat=10, tables="scan")
+        # what of the decoder's cost is its compiled scans (the decoder's line above)
         print(json.dumps({"bench": "decode shared corpus x10, compiled scans alone", **scans,
                           "decoder_mb_per_s_core_median_pass": whole["mb_per_s_core_median_pass"],
                           "scans_share_of_decoder": round(whole["mb_per_s_core_median_pass"]
