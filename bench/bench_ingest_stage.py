@@ -14,6 +14,15 @@ it), so per core. Peak RSS is that process's. Runs take turns (tiny, big) for
 files (``decoder_mb_per_s_core``), and ``decoder_over_stage`` says how many times its cost
 per byte the whole stage takes (the issue asks for about 1.5).
 
+The stage's cost per demo, apart from its bytes (``per_demo_ms``): one warm process runs
+the stage on the tiny .dm2, then on ``COPIES`` distinct copies of it (``tiny_copies``),
+fresh warehouses, in turns; the difference over the extra demos is what each costs
+(decoding its header, configstrings and few frames, publishing its item, gathering it
+into the parts, drawing it). Two figures follow from it: ``ceiling_mb_per_s_core``, the
+most the stage could do on the prefixes with that cost per demo were every byte free
+(their MB over 160 demos' cost), and ``bytes_mb_per_s_core``, the marginal throughput
+with those per-demo costs taken out (what the bytes themselves cost).
+
     python -m bench bench.bench_ingest_stage
     python -m bench.bench_ingest_stage [--rounds 3] [--checkout DIR]
 """
@@ -36,6 +45,8 @@ SHARED = ROOT / ".." / "shared" / "corpus"
 SOURCES = ("lights-base3.dm2", "qase-q2dm1.dm2", "libq2-testduel.dm2", "q2demo-test.mvd2")
 TINY = "libq2-test.dm2"
 PREFIXES = 40  # per source
+COPIES = 160  # distinct copies of the tiny demo, for the cost per demo
+SVC_NOP = 6
 
 
 def block_ends(buf: bytes) -> tuple[list[int], bytes]:
@@ -69,6 +80,47 @@ def prefix_corpus(out: Path, shared: Path = SHARED, sources=SOURCES, per_source:
             p.write_bytes(buf[:ends[k - 1]] + marker)
             paths.append(p)
     return paths
+
+
+def tiny_copies(out: Path, n: int = COPIES, shared: Path = SHARED) -> list[Path]:
+    """``n`` distinct copies of the tiny demo in ``out``: copy k has one more block before
+    its end marker, k ``svc_nop`` bytes, which decode to nothing. So they make the same
+    tables and differ only in their content hash (the demo_id)."""
+    buf = (shared / TINY).read_bytes()
+    ends, marker = block_ends(buf)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for k in range(1, n + 1):
+        p = out / f"copy-{k:03d}.dm2"
+        p.write_bytes(buf[:ends[-1]] + struct.pack("<i", k) + bytes([SVC_NOP]) * k + marker)
+        paths.append(p)
+    return paths
+
+
+WARM = """
+import json, sys, tempfile, time
+from pipeline.cli import app
+def run(corpus):
+    with tempfile.TemporaryDirectory() as wh:
+        t = time.process_time()
+        app(["run", "ingest", "--workers", "1", "--quiet", "--corpus", corpus, "--warehouse", wh],
+            standalone_mode=False)
+        return time.process_time() - t
+one, many, rounds = sys.argv[1], sys.argv[2], int(sys.argv[3])
+run(one)
+print(json.dumps([[run(one), run(many)] for _ in range(rounds)]))
+"""
+
+
+def per_demo_ms(checkout: Path, one: Path, many: Path, rounds: int = 3) -> list[float]:
+    """CPU ms the stage of ``checkout`` spends per demo (``many``: copies of the one demo
+    in ``one``), in one warm process: a round's (many - one) over the extra demos."""
+    done = subprocess.run([sys.executable, "-c", WARM, str(one), str(many), str(rounds)],
+                          cwd=checkout, capture_output=True, text=True)
+    if done.returncode:
+        sys.exit(f"pipeline run ingest in {checkout} failed:\n{done.stderr[-2000:]}")
+    extra = len(list(many.iterdir())) - len(list(one.iterdir()))
+    return [(b - a) / extra * 1e3 for a, b in json.loads(done.stdout.splitlines()[-1])]
 
 
 def run_stage(checkout: Path, corpus: Path, wh: Path | None = None, workers: int | None = 1) -> dict:
@@ -112,12 +164,32 @@ class Corpora:
 
     def __init__(self, tmp: Path, shared: Path = SHARED) -> None:
         self.big, self.tiny = tmp / "prefixes", tmp / "tiny"
+        self.one, self.copies = tmp / "one", tmp / "copies"
         prefix_corpus(self.big, shared)
         self.tiny.mkdir()
         (self.tiny / TINY).write_bytes((shared / TINY).read_bytes())
         for p in self.big.glob("*-01.mvd2"):
             (self.tiny / p.name).write_bytes(p.read_bytes())
+        self.one.mkdir()
+        (self.one / TINY).write_bytes((shared / TINY).read_bytes())
+        tiny_copies(self.copies, COPIES, shared)
         self.big_mb, self.tiny_mb = corpus_mb(self.big), corpus_mb(self.tiny)
+        self.big_files, self.tiny_files = len(list(self.big.iterdir())), len(list(self.tiny.iterdir()))
+
+    def per_demo(self, checkout: Path, rounds: int = 3) -> dict:
+        """``per_demo_ms`` of ``checkout`` (median of ``rounds``)."""
+        ms = per_demo_ms(checkout, self.one, self.copies, rounds)
+        return {"per_demo_ms": round(statistics.median(ms), 2),
+                "per_demo_rounds": [round(x, 2) for x in ms]}
+
+    def split(self, med: dict, per_demo: float) -> dict:
+        """What the per-demo cost leaves of the stage's marginal figures (``med``: the
+        ``summarize`` of its rounds): ``ceiling_mb_per_s_core`` (every byte free) and
+        ``bytes_mb_per_s_core`` (the per-demo costs taken out)."""
+        extra_s = med["big_cpu_s"] - med["tiny_cpu_s"] - (self.big_files - self.tiny_files) * per_demo / 1e3
+        return {"ceiling_mb_per_s_core": round(self.big_mb / (self.big_files * per_demo / 1e3), 1),
+                "bytes_mb_per_s_core": round((self.big_mb - self.tiny_mb) / extra_s, 1)
+                if extra_s > 0 else float("inf")}
 
     def round(self, checkout: Path) -> dict:
         """A tiny run, then a big one; their marginal figure."""
@@ -154,9 +226,11 @@ def main(argv: list[str] | None = None) -> dict:
         run_stage(args.checkout, c.big)  # compiles (or loads) every decoder once, untimed
         rounds = [c.round(args.checkout) for _ in range(args.rounds)]
         decoder = decoder_mb_per_s(args.checkout, c.big)
+        per_demo = c.per_demo(args.checkout, args.rounds)
     res = {"bench": "bench_ingest_stage: pipeline run ingest --workers 1, 160 real-demo prefixes",
            "files": 4 * PREFIXES, "mb": round(c.big_mb, 2), "tiny_mb": round(c.tiny_mb, 3),
-           **summarize(rounds), "decoder_mb_per_s_core": round(decoder, 2)}
+           **summarize(rounds), "decoder_mb_per_s_core": round(decoder, 2), **per_demo}
+    res.update(c.split(res, per_demo["per_demo_ms"]))
     # the issue's yardstick: how many times the decoder alone the whole stage costs per byte
     res["decoder_over_stage"] = round(decoder / res["marginal_mb_per_s_core"], 2)
     print(json.dumps(res))
