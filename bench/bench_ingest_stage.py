@@ -15,13 +15,15 @@ files (``decoder_mb_per_s_core``), and ``decoder_over_stage`` says how many time
 per byte the whole stage takes (the issue asks for about 1.5).
 
 The stage's cost per demo, apart from its bytes (``per_demo_ms``): one warm process runs
-the stage on the tiny .dm2, then on ``COPIES`` distinct copies of it (``tiny_copies``),
-fresh warehouses, in turns; the difference over the extra demos is what each costs
-(decoding its header, configstrings and few frames, publishing its item, gathering it
-into the parts, drawing it). Two figures follow from it: ``ceiling_mb_per_s_core``, the
-most the stage could do on the prefixes with that cost per demo were every byte free
-(their MB over 160 demos' cost), and ``bytes_mb_per_s_core``, the marginal throughput
-with those per-demo costs taken out (what the bytes themselves cost).
+the stage on 12 distinct copies of the tiny .dm2 (``tiny_copies``), then on ``COPIES``
+more, fresh warehouses, in turns; the difference over the extra demos is what each
+costs (decoding its header, configstrings and few frames, publishing its item,
+gathering it into the parts). Both runs draw the same 12 demos (the recording's
+``MAX_DEMOS``, first by path), so the recording's cost is not counted per demo. Two
+figures follow from it: ``ceiling_mb_per_s_core``, the most the stage could do on the
+prefixes with that cost per demo were every byte free (their MB over 160 demos' cost),
+and ``bytes_mb_per_s_core``, the marginal throughput with those per-demo costs taken
+out (what the bytes themselves cost).
 
     python -m bench bench.bench_ingest_stage
     python -m bench.bench_ingest_stage [--rounds 3] [--checkout DIR]
@@ -40,12 +42,15 @@ import sys
 import tempfile
 from pathlib import Path
 
+from stages.views.ingest import MAX_DEMOS
+
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT / ".." / "shared" / "corpus"
 SOURCES = ("lights-base3.dm2", "qase-q2dm1.dm2", "libq2-testduel.dm2", "q2demo-test.mvd2")
 TINY = "libq2-test.dm2"
 PREFIXES = 40  # per source
-COPIES = 160  # distinct copies of the tiny demo, for the cost per demo
+COPIES = 160  # distinct copies of the tiny demo, for the cost per demo ...
+DRAWN = MAX_DEMOS  # ... beside as many as the recording draws, in both runs
 SVC_NOP = 6
 
 
@@ -113,8 +118,8 @@ print(json.dumps([[run(one), run(many)] for _ in range(rounds)]))
 
 
 def per_demo_ms(checkout: Path, one: Path, many: Path, rounds: int = 3) -> list[float]:
-    """CPU ms the stage of ``checkout`` spends per demo (``many``: copies of the one demo
-    in ``one``), in one warm process: a round's (many - one) over the extra demos."""
+    """CPU ms the stage of ``checkout`` spends per demo (``many``: the copies in ``one`` and
+    more), in one warm process: a round's (many - one) over the extra demos."""
     done = subprocess.run([sys.executable, "-c", WARM, str(one), str(many), str(rounds)],
                           cwd=checkout, capture_output=True, text=True)
     if done.returncode:
@@ -171,8 +176,8 @@ class Corpora:
         for p in self.big.glob("*-01.mvd2"):
             (self.tiny / p.name).write_bytes(p.read_bytes())
         self.one.mkdir()
-        (self.one / TINY).write_bytes((shared / TINY).read_bytes())
-        tiny_copies(self.copies, COPIES, shared)
+        for p in tiny_copies(self.copies, DRAWN + COPIES, shared)[:DRAWN]:
+            (self.one / p.name).write_bytes(p.read_bytes())
         self.big_mb, self.tiny_mb = corpus_mb(self.big), corpus_mb(self.tiny)
         self.big_files, self.tiny_files = len(list(self.big.iterdir())), len(list(self.tiny.iterdir()))
 
