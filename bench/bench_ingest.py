@@ -5,9 +5,12 @@ per core), into the tables as the ingest stage asks for them (``read_demo(...,
 dictionary=True)``: ids and model names dictionary-encoded) and, for the shared corpus,
 also as ``read_demo`` gives them by default (every text column plain); memory growth is
 checked by decoding the first 100 and all 1,000 synthetic demos in separate processes:
-peak RSS must not grow with the count. The whole ingest *stage* (decode + parquet +
-cache, all cores) is timed on the 1,000-demo corpus through `pipeline run ingest`; on
-real demos, one core, by ``bench_ingest_stage``.
+peak RSS must not grow with the count. The cost of a demo apart from its bytes is that
+of 160 copies of the smallest real one (``bench_ingest_stage.tiny_copies``), and
+``ceiling_mb_per_s_core_shared_corpus`` the most the decoder could do on the shared
+corpus at that cost per demo, were its bytes free. The whole ingest *stage* (decode +
+parquet + cache, all cores) is timed on the 1,000-demo corpus through `pipeline run
+ingest`; on real demos, one core, by ``bench_ingest_stage``.
 """
 
 from __future__ import annotations
@@ -126,6 +129,14 @@ def main() -> None:
                           "decoder_mb_per_s_core_median_pass": whole["mb_per_s_core_median_pass"],
                           "scans_share_of_decoder": round(whole["mb_per_s_core_median_pass"]
                                                           / scans["mb_per_s_core_median_pass"], 2)}))
+        with tempfile.TemporaryDirectory() as tmp:
+            from bench.bench_ingest_stage import tiny_copies
+
+            tiny = decode(tiny_copies(Path(tmp), shared=SHARED), repeat=3)
+        # the cost of a demo apart from its bytes, and the most it leaves the line above
+        print(json.dumps({"bench": "decode 160 copies of the tiny demo x3 (the cost per demo)", **tiny,
+                          "ceiling_mb_per_s_core_shared_corpus": round(
+                              whole["bytes"] / whole["files"] / 1e3 / tiny["ms_per_demo"], 1)}))
     else:
         print(json.dumps({"bench": "decode shared corpus", "skipped": "needs ../shared/corpus"}))
     from stages.synth.corpus import bench_corpus
