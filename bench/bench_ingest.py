@@ -132,11 +132,14 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             from bench.bench_ingest_stage import tiny_copies
 
-            tiny = decode(tiny_copies(Path(tmp), shared=SHARED), repeat=3)
-        # the cost of a demo apart from its bytes, and the most it leaves the line above
-        print(json.dumps({"bench": "decode 160 copies of the tiny demo x3 (the cost per demo)", **tiny,
+            tiny = decode(tiny_copies(Path(tmp), shared=SHARED), repeat=5)
+        # the cost of a demo apart from its bytes (of the median pass), and the most it
+        # leaves the shared corpus's line above
+        per_demo_ms = tiny["bytes"] / tiny["files"] / 1e3 / tiny["mb_per_s_core_median_pass"]
+        print(json.dumps({"bench": "decode 160 copies of the tiny demo x5 (the cost per demo)", **tiny,
+                          "per_demo_ms_median_pass": round(per_demo_ms, 2),
                           "ceiling_mb_per_s_core_shared_corpus": round(
-                              whole["bytes"] / whole["files"] / 1e3 / tiny["ms_per_demo"], 1)}))
+                              whole["bytes"] / whole["files"] / 1e3 / per_demo_ms, 1)}))
     else:
         print(json.dumps({"bench": "decode shared corpus", "skipped": "needs ../shared/corpus"}))
     from stages.synth.corpus import bench_corpus
