@@ -42,6 +42,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from stages.demo.protocol import Svc
 from stages.views.ingest import MAX_DEMOS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,7 +52,6 @@ TINY = "libq2-test.dm2"
 PREFIXES = 40  # per source
 COPIES = 160  # distinct copies of the tiny demo, for the cost per demo ...
 DRAWN = MAX_DEMOS  # ... beside as many as the recording draws, in both runs
-SVC_NOP = 6
 
 
 def block_ends(buf: bytes) -> tuple[list[int], bytes]:
@@ -97,7 +97,7 @@ def tiny_copies(out: Path, n: int = COPIES, shared: Path = SHARED) -> list[Path]
     paths = []
     for k in range(1, n + 1):
         p = out / f"copy-{k:03d}.dm2"
-        p.write_bytes(buf[:ends[-1]] + struct.pack("<i", k) + bytes([SVC_NOP]) * k + marker)
+        p.write_bytes(buf[:ends[-1]] + struct.pack("<i", k) + bytes([Svc.NOP]) * k + marker)
         paths.append(p)
     return paths
 
