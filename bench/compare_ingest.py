@@ -17,7 +17,9 @@ passes in 1-2 rounds.
 ``--stage`` compares the whole stage instead, as ``bench_ingest_stage`` measures it
 (``pipeline run ingest --workers 1`` on 160 real-demo prefixes, and on one tiny demo
 for the start-up): each round runs both checkouts in turn, and the summary gives the
-ratio of their median marginal throughputs.
+ratio of their median marginal throughputs (``speedup``), then of their costs per demo
+(``per_demo_ratio``, above 1 where this checkout costs less; ``bench_ingest_stage``'s
+``per_demo_ms``, one warm process per checkout and round).
 """
 
 from __future__ import annotations
@@ -110,7 +112,7 @@ def worktree(rev: str, where: Path) -> Iterator[Path]:
 
 
 def _compare_stage(other: Path, rev: str, rounds: int, tmp: Path) -> None:
-    from bench.bench_ingest_stage import Corpora, run_stage, summarize
+    from bench.bench_ingest_stage import Corpora, per_demo_ms, run_stage, summarize
 
     (tmp / "corpora").mkdir()
     c = Corpora(tmp / "corpora")
@@ -125,6 +127,15 @@ def _compare_stage(other: Path, rev: str, rounds: int, tmp: Path) -> None:
     summary = {name: summarize(rs) for name, rs in results.items()}
     summary["speedup"] = round(summary["this"]["marginal_mb_per_s_core"]
                                / summary[rev]["marginal_mb_per_s_core"], 2)
+    # the cost per demo, each checkout in its own warm process, taking turns
+    per_demo: dict[str, list[float]] = {"this": [], rev: []}
+    for _ in range(rounds):
+        for name, checkout in ((rev, other), ("this", ROOT)):
+            per_demo[name] += per_demo_ms(checkout, c.one, c.copies, 1)
+    for name, ms in per_demo.items():
+        summary[name].update(per_demo_ms=round(statistics.median(ms), 2),
+                             per_demo_rounds=[round(x, 2) for x in ms])
+    summary["per_demo_ratio"] = round(summary[rev]["per_demo_ms"] / summary["this"]["per_demo_ms"], 2)
     print(json.dumps({"bench": f"ingest stage, 160 real-demo prefixes ({c.big_mb:.1f} MB): this "
                                f"checkout vs {rev}", **summary}))
 
