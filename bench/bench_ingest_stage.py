@@ -128,6 +128,11 @@ def per_demo_ms(checkout: Path, one: Path, many: Path, rounds: int = 3) -> list[
     return [(b - a) / extra * 1e3 for a, b in json.loads(done.stdout.splitlines()[-1])]
 
 
+def per_demo_summary(ms: list[float]) -> dict:
+    """The median of rounds of ``per_demo_ms``, and the rounds."""
+    return {"per_demo_ms": round(statistics.median(ms), 2), "per_demo_rounds": [round(x, 2) for x in ms]}
+
+
 def run_stage(checkout: Path, corpus: Path, wh: Path | None = None, workers: int | None = 1) -> dict:
     """One `pipeline run ingest` of ``checkout`` on ``corpus`` (``workers``: None, every
     core) into ``wh`` (None: a fresh warehouse): CPU and wall seconds and peak RSS of that
@@ -183,9 +188,7 @@ class Corpora:
 
     def per_demo(self, checkout: Path, rounds: int = 3) -> dict:
         """``per_demo_ms`` of ``checkout`` (median of ``rounds``)."""
-        ms = per_demo_ms(checkout, self.one, self.copies, rounds)
-        return {"per_demo_ms": round(statistics.median(ms), 2),
-                "per_demo_rounds": [round(x, 2) for x in ms]}
+        return per_demo_summary(per_demo_ms(checkout, self.one, self.copies, rounds))
 
     def split(self, med: dict, per_demo: float) -> dict:
         """What the per-demo cost leaves of the stage's marginal figures (``med``: the
@@ -233,7 +236,7 @@ def main(argv: list[str] | None = None) -> dict:
         decoder = decoder_mb_per_s(args.checkout, c.big)
         per_demo = c.per_demo(args.checkout, args.rounds)
     res = {"bench": "bench_ingest_stage: pipeline run ingest --workers 1, 160 real-demo prefixes",
-           "files": 4 * PREFIXES, "mb": round(c.big_mb, 2), "tiny_mb": round(c.tiny_mb, 3),
+           "files": c.big_files, "mb": round(c.big_mb, 2), "tiny_mb": round(c.tiny_mb, 3),
            **summarize(rounds), "decoder_mb_per_s_core": round(decoder, 2), **per_demo}
     res.update(c.split(res, per_demo["per_demo_ms"]))
     # the issue's yardstick: how many times the decoder alone the whole stage costs per byte

@@ -112,7 +112,7 @@ def worktree(rev: str, where: Path) -> Iterator[Path]:
 
 
 def _compare_stage(other: Path, rev: str, rounds: int, tmp: Path) -> None:
-    from bench.bench_ingest_stage import Corpora, per_demo_ms, run_stage, summarize
+    from bench.bench_ingest_stage import Corpora, per_demo_ms, per_demo_summary, run_stage, summarize
 
     (tmp / "corpora").mkdir()
     c = Corpora(tmp / "corpora")
@@ -133,8 +133,7 @@ def _compare_stage(other: Path, rev: str, rounds: int, tmp: Path) -> None:
         for name, checkout in ((rev, other), ("this", ROOT)):
             per_demo[name] += per_demo_ms(checkout, c.one, c.copies, 1)
     for name, ms in per_demo.items():
-        summary[name].update(per_demo_ms=round(statistics.median(ms), 2),
-                             per_demo_rounds=[round(x, 2) for x in ms])
+        summary[name].update(per_demo_summary(ms))
     summary["per_demo_ratio"] = round(summary[rev]["per_demo_ms"] / summary["this"]["per_demo_ms"], 2)
     print(json.dumps({"bench": f"ingest stage, 160 real-demo prefixes ({c.big_mb:.1f} MB): this "
                                f"checkout vs {rev}", **summary}))
