@@ -49,7 +49,8 @@ def synthetic_cluster(seed: int = 0) -> dict[str, pa.Table]:
 
 
 def main() -> dict:
-    from stages import model
+    from stages.learn.artifact import load
+    from stages.learn.controllers import FitParams, fit_map
     from stages.learn.graph_tables import build_tables
 
     t0 = time.perf_counter()
@@ -57,15 +58,15 @@ def main() -> dict:
     tables = build_tables(cl["assignments"], cl["waypoints"], cl["states"], distances=False,
                           n_primitives=N_PRIMITIVES)
     t1 = time.perf_counter()
-    fitted = model.fit_map(tables, cl["states"], params=model.Params(), map_name="bench",
-                           n_primitives=N_PRIMITIVES)
+    fitted = fit_map(tables, cl["states"], params=FitParams(), map_name="bench",
+                     n_primitives=N_PRIMITIVES)
     t2 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         fitted.save(Path(tmp) / "bench")
         rng = np.random.default_rng(1)
         states = rng.integers(0, N_STATES, N_DECISIONS)
         t3 = time.perf_counter()
-        m = model.load(Path(tmp) / "bench")
+        m = load(Path(tmp) / "bench")
         t4 = time.perf_counter()
         prev = None
         for s in states:

@@ -2,7 +2,7 @@
 the goal-reach check of the potential-field agent on the training patterns.
 
 The loadable models themselves are files: ``<map>/model.json`` and
-``<map>/arrays.npz`` in the stage's version folder (see ``stages.model.load``).
+``<map>/arrays.npz`` in the stage's version folder (see ``stages.learn.artifact.load``).
 """
 
 from __future__ import annotations

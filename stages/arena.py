@@ -39,7 +39,7 @@ from pipeline.stage import Stage
 from schemas import arena as schema
 
 from .maps.find import locate
-from .model import MODEL_JSON, load
+from .learn.artifact import MODEL_JSON, load
 
 # The game client (``stages.client``) and the decoder are imported where a run uses them:
 # deciding what to run, or `pipeline status`, need neither (nor the compiled code they load).

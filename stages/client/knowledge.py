@@ -1,6 +1,6 @@
 """What a bot knows of one map: the model artifact plus the prototypes it is keyed by.
 
-The model folder (``stages.model.load``) holds the two controllers; the
+The model folder (``stages.learn.artifact.load``) holds the two controllers; the
 bot also needs what they are indexed by, which the artifact does not carry:
 
 * situation prototypes (cluster ``situations``: health, armor, held items):
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from ..model import Model, load
+from ..learn.artifact import Model, load
 
 
 @dataclass

@@ -141,7 +141,7 @@ def _log_runs(rec: R.Recording, m: str, runs: pl.DataFrame, nodes: pl.DataFrame,
 def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
         max_situations: int = MAX_SITUATIONS, max_runs: int = MAX_RUNS) -> None:
     """Log fields and agent runs per map (bounds: defaults above)."""
-    from stages.model import load  # the artifacts are the model; the view only reads them
+    from stages.learn.artifact import load  # the artifacts are the model; the view only reads them
 
     # maps with most training patterns first (the best-supported fields)
     models = pl.from_arrow(ctx.table("model", "models")).sort(

@@ -13,6 +13,8 @@ from pipeline.testing import MemoryContext
 from pipeline.schema import conform
 from schemas import model as schema
 from stages import graph, model
+from stages.learn.artifact import FORMAT_VERSION, load
+from stages.learn.controllers import fit_map
 
 # T junction (stem 0-1-2, arms 2-3-4 and 2-5-6), walked out and back in four situations
 XY = [(0, 0), (100, 0), (200, 0), (200, 100), (200, 200), (200, -100), (200, -200)]
@@ -66,11 +68,11 @@ def test_stage_outputs_conform_and_report_goal_reach(tmp_path):
 
 def test_loaded_model_decides_like_the_fitted_one(tmp_path):
     out, _, g = run_stage(tmp_path)
-    m = model.load(tmp_path / "m")
+    m = load(tmp_path / "m")
     meta = json.loads((tmp_path / "m" / "model.json").read_text())
     assert meta["training_demos"] == ["demo0", "demo1"] and meta["map"] == "m"
-    assert meta["params"]["selection"] == "map" and meta["format_version"] == model.FORMAT_VERSION
-    fitted = model.fit_map({k: v for k, v in g.items()}, cluster_tables()["states"], None,
+    assert meta["params"]["selection"] == "map" and meta["format_version"] == FORMAT_VERSION
+    fitted = fit_map({k: v for k, v in g.items()}, cluster_tables()["states"], None,
                            model.Params(), "m")
     for s in range(4):
         for prev in (None, 0, 3):
@@ -81,12 +83,12 @@ def test_loaded_model_decides_like_the_fitted_one(tmp_path):
 
 def test_load_accepts_the_json_path_and_rejects_other_formats(tmp_path):
     run_stage(tmp_path)
-    assert model.load(tmp_path / "m" / "model.json").meta["map"] == "m"
+    assert load(tmp_path / "m" / "model.json").meta["map"] == "m"
     meta = json.loads((tmp_path / "m" / "model.json").read_text())
     meta["format_version"] = 999
     (tmp_path / "m" / "model.json").write_text(json.dumps(meta))
     try:
-        model.load(tmp_path / "m")
+        load(tmp_path / "m")
     except ValueError as exc:
         assert "999" in str(exc)
     else:
@@ -97,7 +99,7 @@ def test_ten_thousand_decisions_from_a_loaded_model_stay_in_range(tmp_path):
     """A bot loop of 10,000 ticks on a loaded artifact (its speed: bench/bench_model.py)."""
     for selection in ("map", "roulette"):
         run_stage(tmp_path, model.Params(selection=selection))
-        m = model.load(tmp_path / "m")
+        m = load(tmp_path / "m")
         rng = np.random.default_rng(0)
         states, prev, drawn = rng.integers(0, 4, 10_000), None, []
         for s in states:
@@ -201,7 +203,7 @@ def test_duel_conditionals_sum_to_one_and_artifact_loads(duel_tables, tmp_path):
     for rel, data in ctx.written.items():
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_bytes(data)
-    m = model.load(tmp_path / "q2rdm2")
+    m = load(tmp_path / "q2rdm2")
     d = m.policy.decide(0)
     assert 0 <= d.next_state < m.policy.n_states_ and 0 <= d.primitive < m.policy.n_primitives_
     assert m.meta["training_demos"] and m.meta["goal_reach"] >= GOAL_REACH_MIN

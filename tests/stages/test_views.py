@@ -255,7 +255,7 @@ def model_inputs(tmp_path: Path) -> tuple[dict, Path]:
     """Graph tables of the square plus one pattern 0->1->2->3 in situation 0, and the
     model stage's own run on them (its artifacts written to ``tmp_path``)."""
     from schemas import graph as G
-    from stages import model as M
+    from stages import STAGES
 
     g = graph_tables()
     g["patterns"] = _conform_all({"map": ["q2dm1"] * 4, "pattern": [0] * 4, "situation": [0] * 4,
@@ -276,7 +276,8 @@ def model_inputs(tmp_path: Path) -> tuple[dict, Path]:
     cl = {name: C.TABLES[name].empty_table() for name in ("states", "situations", "assignments")}
     prims = pa.table({"primitive": pa.array([0], pa.int32())})
     ctx = MemoryContext({"graph": g, "cluster": cl, "extract": {"primitives": prims}})
-    out = M.run(ctx, M.Params())
+    model = next(st for st in STAGES if st.name == "model")  # the stage, through its registry
+    out = model.run(ctx, PARAMS["model"])
     folder = tmp_path / "model"
     for rel, data in ctx.written.items():
         (folder / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -285,12 +286,11 @@ def model_inputs(tmp_path: Path) -> tuple[dict, Path]:
 
 
 def test_model_view(tmp_path):
-    from stages import model as M
     from stages.views import model
 
     tabs, folder = model_inputs(tmp_path)
     rec = Recording.create("model", tmp_path / "rec")
-    model.log(MemoryContext(tabs, files={"model": folder}), rec, M.Params())
+    model.log(MemoryContext(tabs, files={"model": folder}), rec, PARAMS["model"])
     s = summary(rec.save())
     n_sit = tabs["model"]["forces"].column("situation").to_numpy()
     assert 0 in n_sit
