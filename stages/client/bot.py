@@ -84,7 +84,7 @@ class Perception:
 
 
 def perceive(frame, configstrings) -> Perception:
-    """A decoded frame (``dm2.Frame``) as the bot's :class:`Perception`."""
+    """A decoded frame (``demo.state.Frame``) as the bot's :class:`Perception`."""
     p = frame.player
     model = configstrings[CS_MODELS + p[P["gunindex"]]] if p[P["gunindex"]] else None
     folder = model.split("/")[2] if model and model.count("/") >= 3 else None

@@ -13,7 +13,7 @@ which the server stuffs ``cmd configstrings ...``, ``cmd baselines ...`` and
 is answered ``begin N``). Nothing else a server stuffs is executed.
 
 Every server payload is parsed by the demo decoder's own message parsers
-(``stages.demo.messages``, frames through ``dm2.reference.Dm2State``): it is the same
+(``stages.demo.messages``, frames through ``demo.state.Dm2State``): it is the same
 protocol, so a hostile or broken server gets the same hardening as a bad
 demo. Every receive has a deadline; every fault (a timeout, a refused port,
 a malformed message with its byte offset, a disconnect) is one
@@ -31,7 +31,7 @@ from pathlib import Path
 from ..demo.bytereader import ByteReader, DemoError
 from ..demo.columns import DemoColumns
 from ..demo.delta import parse_entity_bits
-from ..demo.dm2.reference import Dm2State, Frame
+from ..demo.state import Dm2State, Frame
 from ..demo.messages import DISPATCH_LIST
 from ..demo.netprotocol import (CMDS_PER_MOVE, MAX_PACKETLEN, OOB_HEADER, PORT_SERVER,
                                 STUFF_FORWARD, STUFF_PRECACHE, STUFF_RECONNECT, Clc)

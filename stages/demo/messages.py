@@ -2,7 +2,7 @@
 
 Each parser reads exactly its message's wire layout (``protocol.Svc``
 comments) from a :class:`ByteReader` and records what it means in the
-decoder state ``st`` (a ``dm2.Dm2State``: configstrings, baselines, the
+decoder state ``st`` (a ``state.Dm2State``: configstrings, baselines, the
 frame ring, the output columns). An op without a parser is a ``DemoError``
 naming its offset: nothing is skipped by a guessed length.
 """
@@ -19,7 +19,7 @@ from .protocol import (CS_PLAYERSKINS, CS_SOUNDS, MAX_CLIENTS, MAX_CONFIGSTRINGS
                        TE_PAYLOADS, Svc, protocol_name)
 
 if TYPE_CHECKING:
-    from .dm2.reference import Dm2State
+    from .state import Dm2State
 
 _SND_VOLUME, _SND_ATTN, _SND_POS, _SND_ENT, _SND_OFFSET = (int(SND.VOLUME), int(SND.ATTENUATION),
                                                           int(SND.POS), int(SND.ENT),

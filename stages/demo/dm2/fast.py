@@ -23,7 +23,7 @@ from ..fastmessages import SIDE_ROW, rows
 from ..messages import DISPATCH_LIST
 from ..protocol import (CS_ITEMS, CS_MAXCLIENTS, CS_PLAYERSKINS, MAX_CLIENTS, MAX_CONFIGSTRINGS,
                         Svc)
-from .reference import _PICKUP, Dm2State, _int_or_0
+from ..state import PICKUP_STAT, Dm2State, int_or_0
 from .scan import ERR as FAST_ERR
 from .scan import scan_bytes
 
@@ -91,7 +91,7 @@ def decode_dm2_fast(buf: bytes) -> DemoColumns | None:
         return values_as_of(k + 1, index, before[hit], cs_index[hit],
                             [cs_values[i] for i in hit.tolist()])
 
-    _fast_pickups(cols, st, r.playerstate[:, _PICKUP], r.valid, sf, r.frame_offset, item_names)
+    _fast_pickups(cols, st, r.playerstate[:, PICKUP_STAT], r.valid, sf, r.frame_offset, item_names)
     _fast_events(cols, st, side, sf, cs, cs_values)
     _text_events(cols, st, buf, np.compress(text, side), sf, cs, cs_values)
     cols.add_frame_arrays(np.full(nf, st.playernum, np.int64), np.ones(nf, bool), sf, r.valid,
@@ -139,6 +139,6 @@ def _fast_events(cols: DemoColumns, st: Dm2State, side: np.ndarray, sf: np.ndarr
     cs_index = cs["fields"][:, 0]
     mc = np.flatnonzero(cs_index == CS_MAXCLIENTS)
     at = rows_as_of(key, np.full(len(key), CS_MAXCLIENTS), cs["start"][mc], cs_index[mc])
-    maxclients = np.array([_int_or_0(cs_values[i]) for i in mc.tolist()] + [0], np.int64)[at]
+    maxclients = np.array([int_or_0(cs_values[i]) for i in mc.tolist()] + [0], np.int64)[at]
     add_side_events(cols, side["op"], key, frame, side["fields"], maxclients,
                     (cs["start"], cs_index, cs_values))

@@ -2,7 +2,7 @@
 
 ``scan`` walks the blocks and messages of a whole .dm2 in one compiled loop:
 it decodes every ``svc_frame`` (playerstate and packet entities against the
-16-frame ring, exactly as ``reference.Dm2State.decode_frame``) straight into numpy
+16-frame ring, exactly as ``state.Dm2State.decode_frame``) straight into numpy
 arrays, and for every other message records where it is, skipping it by its
 exact wire length. Muzzle flashes, temp entities, sounds and configstring
 indices are decoded on the way (``side_fields``; ``fastevents`` makes their
@@ -225,7 +225,7 @@ def frame(b, o, end, ring, baselines, f_sf, f_valid, f_ps, nf, e_num, e_state, e
 @njit(cache=True)
 def packet_entities(b, o, end, e_num, e_state, e_fresh, old, n_old, ne, states, nst, baselines):
     """Merge the entity deltas at ``o`` with the base rows ``old .. old + n_old`` into rows
-    from ``ne`` (as ``reference.parse_packet_entities``): a base entity not listed keeps
+    from ``ne`` (as ``state.parse_packet_entities``): a base entity not listed keeps
     its state, a delta makes a new state from the base's (or the baseline); -> (offset
     after them, rows written, states in use), or offset -1 on a fault."""
     i = 0
