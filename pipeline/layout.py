@@ -62,6 +62,11 @@ class Warehouse:
     def filehash(self) -> Path:
         return self.root / CACHE / FILEHASH
 
+    @classmethod
+    def of_version(cls, version_dir: Path) -> Warehouse:
+        """The warehouse a version folder (``<warehouse>/<stage>/<version>``) belongs to."""
+        return cls(Path(version_dir).parent.parent)
+
     def latest_version(self, stage: str) -> str | None:
         try:
             name = self.latest_file(stage).read_text().strip()

@@ -11,22 +11,26 @@ bot also needs what they are indexed by, which the artifact does not carry:
   forward/side/up speed in the view frame): the motions the bot executes.
 
 :func:`from_tables` takes them from tables (the arena reads them upstream);
-:func:`beside_model` finds them in the warehouse the model folder sits in
-(``<wh>/model/<v>/<map>`` -> ``cluster`` and ``extract`` versions named by the
-manifests). Anything missing degrades, it never fails: no situations -> the
-field's ``explore`` fallback, no primitives -> direct steering, no states -> eq. 4 off.
+:func:`beside_model` finds them in the warehouse the model folder sits in: the
+model version's manifest names its ``cluster`` version, whose manifest names its
+``extract`` version, the very tables the model was fitted on. Anything missing
+degrades, it never fails: no situations -> the field's ``explore`` fallback, no
+primitives -> direct steering, no states -> eq. 4 off.
 """
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import polars as pl
 
-from ..learn.artifact import Model, load
+from pipeline.context import read_table
+from pipeline.layout import Warehouse
+from pipeline.manifest import read_manifest
+
+from ..learn.artifact import MODEL_JSON, Model, load
 
 
 @dataclass
@@ -71,6 +75,15 @@ class Knowledge:
         v = np.array([*np.asarray(xyz, float), float(has_weapon), float(armor)]) / self.state_scale
         return int(self.state_ids[np.nanargmin(((self.state_coords - v) ** 2).sum(axis=1))])
 
+    def counts(self) -> dict[str, int]:
+        """How many primitives, situation and state prototypes the bot plays with."""
+        return {"primitives": _len(self.primitives), "situations": _len(self.situation_ids),
+                "states": _len(self.state_ids)}
+
+
+def _len(a: np.ndarray | None) -> int:
+    return 0 if a is None else len(a)
+
 
 def from_tables(model: Model, map_name: str, primitives: pl.DataFrame | None = None,
                 situations: pl.DataFrame | None = None, states: pl.DataFrame | None = None,
@@ -105,31 +118,38 @@ def from_tables(model: Model, map_name: str, primitives: pl.DataFrame | None = N
     return k
 
 
-def _manifest(folder: Path) -> dict:
+def _upstream(version: Path, stage: str) -> Path | None:
+    """The version folder of ``stage`` that the version folder ``version`` was computed
+    from, as its manifest records it; None when either manifest is missing."""
+    own = read_manifest(version)
+    name = own.upstream.get(stage) if own is not None else None
+    if not name:
+        return None
+    folder = Warehouse.of_version(version).version_dir(stage, name)
+    return folder if read_manifest(folder) is not None else None
+
+
+def _table(folder: Path | None, name: str) -> pl.DataFrame | None:
+    if folder is None:
+        return None
     try:
-        return json.loads((folder / "manifest.json").read_text())
-    except (OSError, ValueError):
-        return {}
-
-
-def _table(folder: Path, name: str) -> pl.DataFrame | None:
-    path = folder / f"{name}.parquet"
-    return pl.read_parquet(path) if path.is_file() else None
+        return pl.from_arrow(read_table(folder, name))
+    except FileNotFoundError:
+        return None
 
 
 def beside_model(model_dir: str | Path) -> Knowledge:
     """Load a model folder and the prototypes of the warehouse it was written in."""
     model_dir = Path(model_dir)
-    if model_dir.name == "model.json":
+    if model_dir.name == MODEL_JSON:
         model_dir = model_dir.parent
     model = load(model_dir)
     map_name = model.meta.get("map") or model_dir.name
-    warehouse = model_dir.parent.parent.parent  # <wh>/model/<version>/<map>
-    cluster_v = model.meta.get("upstream_versions", {}).get("cluster", "")
-    cluster = warehouse / "cluster" / cluster_v if cluster_v else None
-    extract_v = _manifest(cluster).get("upstream", {}).get("extract", "") if cluster else ""
-    extract = warehouse / "extract" / extract_v if extract_v else None
-    return from_tables(model, map_name,
-                       primitives=_table(extract, "primitives") if extract else None,
-                       situations=_table(cluster, "situations") if cluster else None,
-                       states=_table(cluster, "states") if cluster else None)
+    cluster = _upstream(model_dir.parent, "cluster")  # <warehouse>/model/<version>/<map>
+    extract = _upstream(cluster, "extract") if cluster is not None else None
+    k = from_tables(model, map_name, primitives=_table(extract, "primitives"),
+                    situations=_table(cluster, "situations"), states=_table(cluster, "states"))
+    if cluster is None:
+        k.notes = (f"{model_dir.parent}: no manifest naming a complete cluster version "
+                   "(not a model version folder of a warehouse)", *k.notes)
+    return k

@@ -168,7 +168,8 @@ def play_session(knowledge, host: str, port: int, *, name: str = "q2imitate", se
                  record: str | Path | None = None, bot_params=None) -> dict:
     """``pipeline play``: one bot on a server for ``seconds`` of game time, lives until then.
 
-    Returns a summary (lives, pickups, frames, game seconds). Raises ClientError.
+    Returns a summary (lives, pickups, frames, game seconds, and the ``knowledge`` it
+    played with: its primitive, situation and state counts). Raises ClientError.
     """
     from .bot import BotParams
 
@@ -190,4 +191,5 @@ def play_session(knowledge, host: str, port: int, *, name: str = "q2imitate", se
                 player.wait_alive()
         return {"server": f"{host}:{port}", "lives": lives, "frames": frames,
                 "game_s": round((player.me.serverframe - start) * FRAME_TIME_S, 1),
-                "pickups": pickups, "record": str(record) if record else None}
+                "pickups": pickups, "record": str(record) if record else None,
+                "knowledge": knowledge.counts()}

@@ -1,4 +1,4 @@
-"""The arena: humanness measures, the spawn schedule, the bot's choices, and the stage in game."""
+"""The arena: humanness measures, the spawn schedule, and the stage in game (the bot: client/test_bot.py)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import polars as pl
@@ -19,11 +18,8 @@ from pipeline.params import REPO_PARAMS
 from pipeline.runner import RunOptions, Runner
 from schemas.arena import HUMANNESS_METRICS
 from stages.client import humanness
-from stages.client.bot import Bot, BotParams, Perception
 from stages.client.bspents import MapEntity
-from stages.client.knowledge import Knowledge
 from stages.client.table1 import Schedule, Task, item_tasks, spawn_index
-from stages.learn.potential_field import Step
 
 
 def test_arena_is_opt_in():
@@ -94,60 +90,6 @@ def test_item_tasks_nearest_to_the_waypoints_first_and_spawn_matching():
     assert spawn_index(spawns, np.array([150.0, 0, 0])) == -1
 
 
-class LineField:
-    """A field on a line of waypoints 0..n-1, 100 qu apart: always the next one."""
-
-    def __init__(self, n=5):
-        self.coords_ = np.array([[100.0 * i, 0, 0] for i in range(n)])
-        self.calls = []
-
-    def reset(self):
-        self.calls.clear()
-
-    def step(self, node, situation):
-        self.calls.append((node, situation))
-        return Step(min(node + 1, len(self.coords_) - 1), "")
-
-
-def _bot(motion="primitives"):
-    field = LineField()
-    model = SimpleNamespace(potential_field=field, policy=None)
-    prims = np.array([[0.0, 0, 300, 0, 0],     # run straight
-                      [30.0, 0, 100, 0, 0],    # turn left while walking
-                      [-30.0, 0, 100, 0, 0],   # turn right
-                      [0.0, 0, 0, 0, 0]])      # stand
-    k = Knowledge(model, "line", field.coords_, primitives=prims,
-                  situation_ids=np.array([0, 1]), situation_items=[],
-                  situation_vectors=np.array([[1.0, 0.0], [0.3, 0.0]]))
-    return Bot(k, BotParams(motion=motion)), field
-
-
-def _me(x, y, yaw, health=100, frame=1):
-    return Perception(frame, np.array([x, y, 0.0]), np.zeros(3), 0.0, yaw, (0, 0, 0), 0, health, 0, None)
-
-
-def test_bot_follows_the_field_with_the_nearest_primitive_and_replans_on_damage():
-    bot, field = _bot()
-    bot.observe(_me(0, 0, yaw=0))  # on waypoint 0, facing waypoint 1
-    assert bot.target == 1 and bot.situation == 0
-    cmd = bot.command()
-    assert cmd.primitive == 0 and cmd.forward == 300 and cmd.yaw == 0
-    bot.observe(_me(10, 100, yaw=0))  # the target is to the right (the bot keeps its own view)
-    assert bot.command().primitive == 2
-    n = len(field.calls)
-    bot.observe(_me(20, 0, yaw=0, health=30))  # damage: another situation, a new step at once
-    assert bot.situation == 1 and len(field.calls) == n + 1 and field.calls[-1][1] == 1
-
-
-def test_bot_jumps_when_it_does_not_move():
-    bot, _ = _bot("direct")
-    ups = []
-    for i in range(6):
-        bot.observe(_me(5, 0, yaw=0, frame=i))
-        ups.append(bot.command().up)
-    assert max(ups) > 0 and bot.log.jumps >= 1
-
-
 def _q2ded() -> set[str]:
     return set(subprocess.run(["pgrep", "-x", "q2ded"], capture_output=True, text=True).stdout.split())
 
@@ -204,6 +146,15 @@ def test_pipeline_play_on_a_local_server(arena_run, maps_dir, tmp_path):
     assert res.exit_code == 0, res.output
     summary = json.loads(res.output.strip().splitlines()[-1])
     assert summary["game_s"] >= 5 and summary["lives"] >= 1
+    # the bot played with the model's own prototypes (what the arena loads), not degraded
+    v = {r.name: r.version for r in results}
+    prims = pl.read_parquet(wh / "extract" / v["extract"] / "primitives.parquet")
+    cluster = wh / "cluster" / v["cluster"]
+    sits, states = (pl.read_parquet(cluster / f"{t}.parquet").filter(pl.col("map") == "terminal")
+                    for t in ("situations", "states"))
+    assert min(len(prims), len(sits), len(states)) > 0
+    assert summary["knowledge"] == {"primitives": len(prims), "situations": len(sits),
+                                    "states": len(states)}
     from stages.demo.reader import read_demo
 
     t = read_demo(tmp_path / "play.dm2")
