@@ -62,8 +62,14 @@ def _timed(fn):
     return out, dt, dc, peak / 2**20
 
 
+def _defaults(stage: str):
+    """A stage's default parameters, through the stage registry (not the stage module)."""
+    import stages
+
+    return next(s for s in stages.STAGES if s.name == stage).params()
+
+
 def main() -> dict:
-    from stages import extract
     from stages.learn.neural_gas import BatchNeuralGas
     from stages.learn.primitives import fit_primitives
 
@@ -80,7 +86,7 @@ def main() -> dict:
     a = actions(N_ACTIONS)
     warnings: list[str] = []
     (prims, labels), dt, dc, peak = _timed(lambda: fit_primitives(
-        a.astype(np.float64), np.ones(len(a), bool), k=extract.Params().n_primitives,
+        a.astype(np.float64), np.ones(len(a), bool), k=_defaults("extract").n_primitives,
         warn=warnings.append))
     centers = prims.centers
     res.update({"kmeans_1e6_actions_s": round(dt, 2), "kmeans_1e6_actions_cpu_s": round(dc, 2),"kmeans_primitives": len(centers),
@@ -95,14 +101,14 @@ def subsample_row(n: int = 1_000_000) -> dict:
     """QE over all ``n`` rows: the cluster stage's subsample fit against the full fit."""
     import dataclasses
 
-    from stages import cluster
     from stages.learn.prototypes import fit_job
 
     x = positions(n)
     alive = np.ones(len(x), bool)
     out: dict = {"bench": "cluster: subsample vs full fit", "rows": n, "prototypes": N_PROTOTYPES}
-    for name, cap in (("subsample", cluster.Params().max_fit_rows), ("full", 0)):
-        p = dataclasses.replace(cluster.Params(), max_fit_rows=cap)
+    defaults = _defaults("cluster")
+    for name, cap in (("subsample", defaults.max_fit_rows), ("full", 0)):
+        p = dataclasses.replace(defaults, max_fit_rows=cap)
         t = time.perf_counter()
         r = fit_job(("bench", "waypoint", x, alive, N_PROTOTYPES, p))
         out[f"{name}_fit_rows"] = r["fit_rows"]
