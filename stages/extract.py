@@ -54,11 +54,10 @@ import pyarrow as pa
 from pipeline.stage import Stage
 from schemas.extract import ACTIONS, PRIMITIVES, STATES, TABLES
 
+from .demo.protocol import PM_NORMAL, PMF_TIME_TELEPORT
 from .learn.inventory import canonical_item, canonical_name, is_holdable, weapon_item
 from .learn.primitives import fit_primitives
 
-PM_NORMAL, PM_DEAD, PM_GIB = 0, 2, 3
-PMF_TIME_TELEPORT = 32
 KEY = ["demo_id", "client"]
 ACTION_COLUMNS = ["yaw", "pitch", "forward", "side", "up"]
 

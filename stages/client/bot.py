@@ -34,8 +34,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..demo.delta import P, STATS0
-from ..demo.netprotocol import MOVE_MAX, PM_NORMAL
-from ..demo.protocol import CS_MODELS, STAT_ARMOR, STAT_HEALTH
+from ..demo.netprotocol import MOVE_MAX
+from ..demo.protocol import CS_MODELS, PM_NORMAL, STAT_ARMOR, STAT_HEALTH
 from ..learn.inventory import CONSUMABLES, WEAPON_MODELS, canonical_name
 from .knowledge import Knowledge
 

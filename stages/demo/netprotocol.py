@@ -81,15 +81,6 @@ SEQUENCE_CRC_TABLE_LEN = 1024  # chktbl of qcommon/crc.c (960 given, the rest ze
 SEQUENCE_CRC_SPAN = 60  # the checksum covers at most the first 60 bytes of the moves
 
 # --------------------------------------------------------------------------
-# Player movement state (game/q_shared.h pmtype_t, pmove flags)
-# --------------------------------------------------------------------------
-
-PM_NORMAL, PM_SPECTATOR, PM_DEAD, PM_GIB, PM_FREEZE = range(5)
-PMF_DUCKED = 1
-PMF_JUMP_HELD = 2
-PMF_ON_GROUND = 4
-
-# --------------------------------------------------------------------------
 # Server commands stuffed to the client during the handshake
 # --------------------------------------------------------------------------
 

@@ -182,6 +182,16 @@ STAT_FLASHES = 15
 STAT_CHASE = 16
 STAT_SPECTATOR = 17
 
+# player_state_t pmove: pm_type (pmtype_t) and pm_flags bits (game/q_shared.h)
+PM_NORMAL, PM_SPECTATOR, PM_DEAD, PM_GIB, PM_FREEZE = range(5)  # PM_NORMAL: alive, in the game
+PMF_DUCKED = 1
+PMF_JUMP_HELD = 2
+PMF_ON_GROUND = 4
+PMF_TIME_WATERJUMP = 8  # pm_time is waterjump
+PMF_TIME_LAND = 16  # pm_time is time before rejump
+PMF_TIME_TELEPORT = 32  # pm_time is a non-moving time (a teleport, a respawn)
+PMF_NO_PREDICTION = 64  # temporarily disables client prediction
+
 # --------------------------------------------------------------------------
 # Sounds, prints, muzzle flashes
 # --------------------------------------------------------------------------

@@ -81,6 +81,3 @@ class PPS(IntFlag):
     RDFLAGS = 1 << 13  # u8; after fov
     STATS = 1 << 14  # u32 mask, one i16 per set bit
     REMOVE = 1 << 15  # the player left the game
-
-
-PM_NORMAL = 0  # pm_type: the MVD omits such a player's entity origin/angles

@@ -29,6 +29,11 @@ import pyarrow as pa
 
 from stages.demo.protocol import (
     CS_ITEMS,
+    PM_DEAD,
+    PM_NORMAL,
+    PMF_ON_GROUND,
+    PMF_TIME_LAND,
+    PMF_TIME_TELEPORT,
     PRINT_MEDIUM,
     STAT_AMMO,
     STAT_AMMO_ICON,
@@ -43,7 +48,6 @@ from stages.demo.protocol import (
     STAT_SELECTED_ICON,
     STAT_SELECTED_ITEM,
 )
-from stages.demo.protocol_mvd import PM_NORMAL
 
 from .demo_model import ANGLE8, ANGLE16, COORD, DemoModel, EntityTrack, Message, MuzzleFlash, \
     PlayerTrack, Print, Sound
@@ -59,8 +63,6 @@ ITEM_ENTITY_BASE = 20  # entity numbers of item spots (after clients and body qu
 PICKUP_SHOW = 30  # frames the pickup icon/string stay in the stats (3 s)
 # game-side values (q_shared.h) that the protocol carries as plain numbers
 EV_ITEM_RESPAWN, EV_FOOTSTEP, EV_FALLSHORT, EV_PLAYER_TELEPORT = 1, 2, 3, 6
-PMF_ON_GROUND, PMF_TIME_LAND, PMF_TIME_TELEPORT = 4, 16, 32
-PM_DEAD = 2
 SOLID_ALIVE = 2 | (3 << 5) | (8 << 10)  # packed bbox +-16, -24..+32
 SOLID_DEAD = 2 | (3 << 5) | (3 << 10)  # -24..-8
 

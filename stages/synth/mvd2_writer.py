@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from stages.demo.protocol_mvd import (MVD_CLIENTNUM_NONE, MVD_SVCMD_BITS, PM_NORMAL, PPS,
+from stages.demo.protocol_mvd import (MVD_CLIENTNUM_NONE, MVD_SVCMD_BITS, PPS,
                                        PROTOCOL_VERSION_MVD_DEFAULT, Mvd)
-from stages.demo.protocol import MAX_CONFIGSTRINGS, MVD_MAGIC, PROTOCOL_VERSION_MVD, U
+from stages.demo.protocol import MAX_CONFIGSTRINGS, MVD_MAGIC, PM_NORMAL, PROTOCOL_VERSION_MVD, U
 
 from .demo_model import PLAYER_FIELDS, EntityTrack, Message, MuzzleFlash, PlayerTrack, Print, Sound
 from .delta_encode import ENTITY_NAMES, Rows, encode_entity_rows, entity_bits

@@ -31,8 +31,8 @@ from ..bytereader import ANGLE16_SCALE, COORD_SCALE, ByteReader, DemoError
 from ..columns import DemoColumns
 from ..delta import P, STATS0, parse_stats
 from ..messages import DISPATCH
-from ..protocol import CS_ITEMS, CS_PLAYERSKINS, FRAME_TIME_S, STAT_PICKUP_STRING, Svc
-from ..protocol_mvd import PM_NORMAL, PPS
+from ..protocol import CS_ITEMS, CS_PLAYERSKINS, FRAME_TIME_S, PM_NORMAL, STAT_PICKUP_STRING, Svc
+from ..protocol_mvd import PPS
 
 # ---------------------------------------------------------------------------
 # packet playerstate

@@ -47,10 +47,10 @@ from ..bytereader import ByteReader, DemoError
 from ..delta import E, ENTITY_ZERO, P, PLAYER_ZERO, parse_delta_entity, parse_entity_bits
 from ..messages import DISPATCH
 from ..protocol import (CS_MAXCLIENTS, CS_PLAYERSKINS, CS_SOUNDS, MAX_CLIENTS, MAX_CONFIGSTRINGS,
-                        MAX_EDICTS, MAX_SOUNDS, MVD_MAGIC, PROTOCOL_VERSION_MVD, SND, Svc, U,
-                        protocol_name)
+                        MAX_EDICTS, MAX_SOUNDS, MVD_MAGIC, PM_NORMAL, PROTOCOL_VERSION_MVD, SND,
+                        Svc, U, protocol_name)
 from ..protocol_mvd import (MVD_CLIENTNUM_NONE, MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK,
-                            MVF, PM_NORMAL, PPS, PROTOCOL_VERSION_MVD_CURRENT,
+                            MVF, PPS, PROTOCOL_VERSION_MVD_CURRENT,
                             PROTOCOL_VERSION_MVD_EXTENDED_LIMITS,
                             PROTOCOL_VERSION_MVD_EXTENDED_LIMITS_2, PROTOCOL_VERSION_MVD_MINIMUM, Mvd)
 from .messages import (MvdColumns, PayloadView, atoi, check_range, finish_arrays,

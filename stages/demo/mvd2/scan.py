@@ -31,8 +31,8 @@ from ..arrays import pooled
 from ..delta import ENTITY_FIELDS, PLAYER_FIELDS
 from ..fastevents import MVD_SOUND
 from ..fastwire import _U_REMOVE, borrow, delta_entity, entity_bits, grow, grow_rows, u8, u16
-from ..protocol import MAX_CLIENTS, MAX_EDICTS, Svc
-from ..protocol_mvd import MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, PM_NORMAL, PPS, Mvd
+from ..protocol import MAX_CLIENTS, MAX_EDICTS, PM_NORMAL, Svc
+from ..protocol_mvd import MVD_MAX_MSGLEN, MVD_SVCMD_BITS, MVD_SVCMD_MASK, PPS, Mvd
 from .messages import _POSE, _PPS_WEAPONINDEX
 from .wire import (FX_FIELDS, FX_WIDTH, fast_payload, packet_playerstate, payload_start, serverdata,
                    skip, sound_fields, text_fields)

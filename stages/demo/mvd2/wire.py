@@ -17,8 +17,8 @@ from .. import jitcache  # noqa: F401  (first: drops compiled code older than it
 from ..fastevents import NONE, TEXT_OPS
 from ..fastmessages import side_fields, skip_message
 from ..fastwire import i8, i16, i32, stats, string_end, u8, u16
-from ..protocol import CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, SND, Svc
-from ..protocol_mvd import PM_NORMAL, Mvd
+from ..protocol import CS_MAXCLIENTS, MAX_CLIENTS, MAX_CONFIGSTRINGS, MAX_EDICTS, PM_NORMAL, SND, Svc
+from ..protocol_mvd import Mvd
 from .messages import (_PPS_BLEND, _PPS_FOV, _PPS_GUNANGLES, _PPS_GUNOFFSET, _PPS_KICKANGLES,
                        _PPS_M_ORIGIN, _PPS_M_ORIGIN2, _PPS_M_TYPE, _PPS_RDFLAGS, _PPS_STATS,
                        _PPS_VIEWANGLE2, _PPS_VIEWANGLES, _PPS_VIEWOFFSET, _PPS_WEAPONFRAME,

@@ -10,7 +10,7 @@ import polars as pl
 import pytest
 
 from stages.demo import dm2
-from stages.demo.protocol import Svc
+from stages.demo.protocol import PM_DEAD, PMF_NO_PREDICTION, PMF_TIME_TELEPORT, Svc
 from stages.demo.reader import decode_bytes, plain, read_demo
 
 pytestmark = pytest.mark.corpus
@@ -23,8 +23,6 @@ README = {"libq2-test.dm2": (29, "q2dm1", "baseq2"), "q2demo-test10.dm2": (13, "
           "lights-base3.dm2": (3688, "base3", "lights"), "3zb2ctf.dm2": (1263, "q2ctf2", "3zb2"),
           "aqtion-jumping-guide.dm2": (2115, "terminal", "action"),
           "aqtion-doors-guide.dm2": (1399, "city", "action")}
-PMF_TIME_TELEPORT, PMF_NO_PREDICTION = 32, 64
-PM_DEAD = 2
 
 
 @lru_cache(maxsize=None)

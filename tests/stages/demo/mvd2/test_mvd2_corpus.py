@@ -19,8 +19,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from stages.demo.protocol_mvd import PM_NORMAL
-from stages.demo.protocol import CS_PLAYERSKINS
+from stages.demo.protocol import CS_PLAYERSKINS, FRAME_TIME_S, PM_NORMAL
 from stages.demo.reader import decode_bytes, plain, read_demo
 
 pytestmark = pytest.mark.corpus
@@ -28,7 +27,6 @@ pytestmark = pytest.mark.corpus
 MVD = "q2demo-test.mvd2"
 EV_PLAYER_TELEPORT = 6  # entity_event_t: set on teleport and on respawn
 SV_MAXVELOCITY = 2000.0  # qu/s per axis (Quake II sv_maxvelocity)
-FRAME_S = 0.1
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +66,7 @@ def test_demo_row(tables: dict[str, pl.DataFrame], raw: bytes) -> None:
     # serverdata and its baseline frame), so frames == blocks
     n_blocks = len(block_offsets(raw))
     assert demo["frames"] == n_blocks == 3519
-    assert demo["duration_s"] == pytest.approx((n_blocks - 1) * FRAME_S)
+    assert demo["duration_s"] == pytest.approx((n_blocks - 1) * FRAME_TIME_S)
     ent_frames = tables["entities"]["frame"]
     assert ent_frames.n_unique() == n_blocks and ent_frames.max() == n_blocks - 1
 
@@ -116,7 +114,7 @@ def test_moves_stay_within_max_velocity_except_teleports(tables: dict[str, pl.Da
                       & (pl.col("pm_prev") == PM_NORMAL))
     jumped = steps.filter(pl.col("event") == EV_PLAYER_TELEPORT)
     moved = steps.filter(pl.col("event") != EV_PLAYER_TELEPORT)
-    bound = SV_MAXVELOCITY * FRAME_S + 0.125
+    bound = SV_MAXVELOCITY * FRAME_TIME_S + 0.125
     worst = moved.select(*[pl.col(f"d{a}").abs().max() for a in "xyz"]).row(0)
     assert max(worst) <= bound, worst
     # the exception is needed: the match-start respawn moves players across the map
@@ -143,7 +141,7 @@ def test_mvd_has_no_velocity_and_angles_are_wrapped(tables: dict[str, pl.DataFra
         assert fr[col].null_count() == fr.height
     for col in ("pitch", "yaw", "roll"):
         assert fr[col].min() >= -180 and fr[col].max() < 180
-    assert fr["time_s"].to_numpy() == pytest.approx(fr["frame"].to_numpy() * FRAME_S)
+    assert fr["time_s"].to_numpy() == pytest.approx(fr["frame"].to_numpy() * FRAME_TIME_S)
     # this recorder left gun fields out (no PPS.WEAPONINDEX in any playerstate):
     # unknown, not zero; the entities' vwep model shows the railgun of this instagib duel
     assert fr["gunindex"].null_count() == fr["weapon"].null_count() == fr.height
