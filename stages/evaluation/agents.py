@@ -26,7 +26,8 @@ import math
 
 import numpy as np
 
-FRAME_S = 0.1
+from stages.demo.protocol import FRAME_TIME_S
+
 AGENTS = ("potential_field", "bayes", "random_walk", "pheromone_only", "shortest_path")
 
 
@@ -142,7 +143,7 @@ class BayesAgent:
         # extract: forward = vx cos + vy sin, side = vx sin - vy cos; inverted here
         vx = forward * math.cos(r) + side * math.sin(r)
         vy = forward * math.sin(r) - side * math.cos(r)
-        self.pos += np.array([vx, vy, up]) * FRAME_S
+        self.pos += np.array([vx, vy, up]) * FRAME_TIME_S
         cand, xyz = self.graph.around(node)
         diff = xyz - self.pos
         d = np.sqrt(np.add.reduce(diff * diff, axis=1))  # (np.linalg.norm(diff, axis=1))

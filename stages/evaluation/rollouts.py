@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import polars as pl
 
+from stages.demo.protocol import FRAME_TIME_S  # one serverframe: the cost of not moving
 from stages.learn.inventory import ARMOR_PICKUPS, HEALTH_PICKUPS
 from stages.learn.prototypes import nearest_one
 
@@ -31,7 +32,6 @@ from .splits import TRAJ_KEY
 from .tasks import Spot, collapse
 
 LIMIT_S = 120.0
-FRAME_S = 0.1  # one serverframe at 10 Hz: the cost of not moving
 MIN_SPEED = 1.0  # qu/s; slower frame pairs are standing still, not a speed
 
 
@@ -75,11 +75,11 @@ class Clock:
 
     def seconds(self, i: int, j: int) -> float:
         if i == j:
-            return FRAME_S
+            return FRAME_TIME_S
         t = self._seconds.get((i, j))
         if t is None:
             length = float(np.linalg.norm(self.pos[j] - self.pos[i]))
-            t = self._seconds[(i, j)] = max(length / self.speed.get((i, j), self.overall), FRAME_S)
+            t = self._seconds[(i, j)] = max(length / self.speed.get((i, j), self.overall), FRAME_TIME_S)
         return t
 
 

@@ -37,10 +37,11 @@ import zlib
 
 import numpy as np
 
+from stages.demo.protocol import FRAME_TIME_S
+
 from .items import ITEM_KINDS, WEAPON_AMMO, WEAPONS
 from .level import ITEM_SPOTS, SPAWNS, VIEW_HEIGHT, NavGraph, room_of, round_corners
 
-FRAME_S = 0.1
 HABIT_P = (0.75, 0.18, 0.07)
 STRAFE_SPEED = 220.0  # qu/s
 STRAFE_KEEP = 0.9
@@ -162,9 +163,9 @@ class Player:
         poly = round_corners(nav.path(self.floor, goal, doors))
         length = np.linalg.norm(np.diff(poly, axis=0), axis=1).sum()
         pace = self.cruise * (RAIL_PACE if "Railgun" in self.weapons else 1.0)
-        n = int(length / (pace * FRAME_S)) + 4
+        n = int(length / (pace * FRAME_TIME_S)) + 4
         wobble = np.convolve(self.rng.normal(0.0, 1.0, n + 4), np.ones(5) / 5, "valid")[:n]
-        steps = pace * FRAME_S * (1.0 + 0.04 * wobble)
+        steps = pace * FRAME_TIME_S * (1.0 + 0.04 * wobble)
         steps[:2] *= (0.45, 0.8)  # start from standing
         route = resample(poly, steps)
         self.route = self._sway(route)
@@ -223,7 +224,7 @@ class Player:
             self.jump_t = 0
         if self.jump_t >= 0:
             self.jump_t += 1
-            t = self.jump_t * FRAME_S
+            t = self.jump_t * FRAME_TIME_S
             h = JUMP_SPEED * t - 0.5 * GRAVITY * t * t
             if h <= 0:
                 self.jump_t, self.just_landed = -1, True
@@ -246,10 +247,10 @@ class Player:
             norm = math.hypot(d[0], d[1])
             if norm > 1e-6:
                 side = np.array([-d[1] / norm, d[0] / norm]) * self.strafe
-                nxt = self.offset + side * STRAFE_SPEED * FRAME_S
+                nxt = self.offset + side * STRAFE_SPEED * FRAME_TIME_S
                 if np.hypot(*nxt) > LATERAL_MAX:  # at the edge: step back the other way
                     self.strafe = -self.strafe
-                    nxt = self.offset - side * STRAFE_SPEED * FRAME_S
+                    nxt = self.offset - side * STRAFE_SPEED * FRAME_TIME_S
                 self.offset = nxt
         else:
             self.strafe = 0

@@ -27,6 +27,7 @@ import numpy as np
 import polars as pl
 
 from pipeline import recording as R
+from stages.demo.protocol import FRAME_TIME_S
 
 from . import path, tables, xyz
 from .worldmesh import world_mesh
@@ -36,7 +37,6 @@ MAX_SITUATIONS = 6       # situations shown as fields (most patterns first)
 MAX_RUNS = 4             # patterns replayed against the agent per map
 FORCE_QU = 160.0         # arrow length (qu) of the strongest force
 HUMAN, BOT = (235, 235, 235), (255, 140, 30)
-FRAME_S = 0.1            # server frame
 
 
 def top_situations(forces: pl.DataFrame, patterns: pl.DataFrame, n: int) -> list[int]:
@@ -117,7 +117,7 @@ def _log_runs(rec: R.Recording, m: str, runs: pl.DataFrame, nodes: pl.DataFrame,
     for (pattern,), g in runs.group_by(["pattern"], maintain_order=True):
         wps = g["waypoint"].to_list()
         fr = g["frame"].to_numpy().astype(np.float64)
-        human_t = (fr - fr[0]) * FRAME_S if np.isfinite(fr).all() else np.arange(len(wps)) * 1.0
+        human_t = (fr - fr[0]) * FRAME_TIME_S if np.isfinite(fr).all() else np.arange(len(wps)) * 1.0
         step_s = float(np.median(np.diff(human_t))) if len(wps) > 1 else 1.0
         budget = max(min_steps, math.ceil(factor * len(wps)))
         ok, walk = agent.run_to_goal(wps[0], int(g["situation"][0]), wps[-1], budget)

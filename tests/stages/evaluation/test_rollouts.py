@@ -147,7 +147,7 @@ def test_goals_must_be_reached_in_order_and_in_time():
             return node
 
     stuck = R.run_task(Still(), 0, (6,), status, {}, situations(), corridor_clock())
-    assert not stuck.solved and len(stuck.path) == int(R.LIMIT_S / R.FRAME_S) + 1
+    assert not stuck.solved and len(stuck.path) == int(R.LIMIT_S / R.FRAME_TIME_S) + 1
 
 
 def test_pickups_change_armor_health_and_items_within_their_caps():
