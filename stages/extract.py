@@ -55,6 +55,7 @@ from pipeline.stage import Stage
 from schemas.extract import ACTIONS, PRIMITIVES, STATES, TABLES
 
 from .demo.protocol import PM_NORMAL, PMF_TIME_TELEPORT
+from .learn.angles import wrap180
 from .learn.inventory import canonical_item, canonical_name, is_holdable, weapon_item
 from .learn.primitives import fit_primitives
 
@@ -77,11 +78,6 @@ class Params:
 
 def _prev(col: str) -> pl.Expr:
     return pl.col(col).shift(1).over(KEY)
-
-
-def wrap_deg(e: pl.Expr) -> pl.Expr:
-    """Wrap an angle expression to [-180, 180)."""
-    return (e + 180.0) % 360.0 - 180.0
 
 
 def segments(frames: pl.DataFrame, p: Params) -> pl.DataFrame:
@@ -171,10 +167,10 @@ def action_vectors(df: pl.DataFrame, p: Params) -> pl.DataFrame:
     and the demo's own velocity in the view frame (``demo_*``, null where it has none)."""
     yaw_r = pl.col("yaw").cast(pl.Float64).radians()
     if p.angles == "delta":
-        turn = [wrap_deg(pl.col(a).shift(-1).over(KEY) - pl.col(a)).fill_null(0.0) for a in ("yaw", "pitch")]
+        turn = [wrap180(pl.col(a).shift(-1).over(KEY) - pl.col(a)).fill_null(0.0) for a in ("yaw", "pitch")]
         turn = [pl.when(pl.col("terminal")).then(0.0).otherwise(t) for t in turn]
     else:
-        turn = [wrap_deg(pl.col(a).cast(pl.Float64)) for a in ("yaw", "pitch")]
+        turn = [wrap180(pl.col(a).cast(pl.Float64)) for a in ("yaw", "pitch")]
     forward, side = _view_frame(_motion("x"), _motion("y"), yaw_r)
     demo_v = [pl.col(f"velocity_{a}").cast(pl.Float64) for a in "xyz"]
     demo_forward, demo_side = _view_frame(demo_v[0], demo_v[1], yaw_r)

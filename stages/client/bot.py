@@ -36,6 +36,7 @@ import numpy as np
 from ..demo.delta import P, STATS0
 from ..demo.netprotocol import MOVE_MAX
 from ..demo.protocol import CS_MODELS, PM_NORMAL, STAT_ARMOR, STAT_HEALTH
+from ..learn.angles import wrap180
 from ..learn.inventory import CONSUMABLES, WEAPON_MODELS, canonical_name
 from .knowledge import Knowledge
 
@@ -92,14 +93,10 @@ def perceive(frame, configstrings) -> Perception:
         serverframe=frame.serverframe,
         origin=np.array([p[P["origin_x"]], p[P["origin_y"]], p[P["origin_z"]]]) / 8.0,
         velocity=np.array([p[P["velocity_x"]], p[P["velocity_y"]], p[P["velocity_z"]]]) / 8.0,
-        pitch=_signed(p[P["pitch"]] * 360.0 / 65536.0), yaw=_signed(p[P["yaw"]] * 360.0 / 65536.0),
+        pitch=wrap180(p[P["pitch"]] * 360.0 / 65536.0), yaw=wrap180(p[P["yaw"]] * 360.0 / 65536.0),
         delta_angles=(p[P["delta_pitch"]], p[P["delta_yaw"]], p[P["delta_roll"]]),
         pm_type=p[P["pm_type"]], health=p[STATS0 + STAT_HEALTH], armor=p[STATS0 + STAT_ARMOR],
         weapon=WEAPON_MODELS.get(folder) if folder else None)
-
-
-def _signed(deg: float) -> float:
-    return (deg + 180.0) % 360.0 - 180.0
 
 
 @dataclass
@@ -229,7 +226,7 @@ class Bot:
         if goal is not None:
             self.log.approach_frames += 1
         d = aim - p.origin
-        err = _signed(math.degrees(math.atan2(d[1], d[0])) - self.view[1])
+        err = wrap180(math.degrees(math.atan2(d[1], d[0])) - self.view[1])
         turn = max(-self.params.max_turn_deg, min(self.params.max_turn_deg, err))
         fwd = RUN * max(math.cos(math.radians(err)), 0.0) if abs(err) < 90 else 0.0
         if self.params.motion == "direct" or self.k.primitives is None:

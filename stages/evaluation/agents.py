@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from stages.demo.protocol import FRAME_TIME_S
+from stages.learn.angles import wrap180
 
 AGENTS = ("potential_field", "bayes", "random_walk", "pheromone_only", "shortest_path")
 
@@ -138,7 +139,7 @@ class BayesAgent:
         self.flagged += bool(fb)
         self.prev = a
         yaw_change, _pitch, forward, side, up = self._motion[a]
-        self.yaw = (self.yaw + yaw_change + 180.0) % 360.0 - 180.0
+        self.yaw = wrap180(self.yaw + yaw_change)
         r = math.radians(self.yaw)
         # extract: forward = vx cos + vy sin, side = vx sin - vy cos; inverted here
         vx = forward * math.cos(r) + side * math.sin(r)

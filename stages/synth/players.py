@@ -38,6 +38,7 @@ import zlib
 import numpy as np
 
 from stages.demo.protocol import FRAME_TIME_S
+from stages.learn.angles import wrap180
 
 from .items import ITEM_KINDS, WEAPON_AMMO, WEAPONS
 from .level import ITEM_SPOTS, SPAWNS, VIEW_HEIGHT, NavGraph, room_of, round_corners
@@ -52,10 +53,6 @@ GRAVITY = 800.0
 PICKUP_REACH = 36.0
 SIGHT = 900.0
 PVS_RANGE = 1600.0
-
-
-def wrap180(a: float) -> float:
-    return (a + 180.0) % 360.0 - 180.0
 
 
 def habit(came_from: int, room: int, goal: int, n: int, rng: np.random.Generator) -> int:

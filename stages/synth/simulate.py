@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from stages.learn.angles import wrap180
+
 from .items import ITEM_KINDS, WEAPONS
 from .level import ITEM_SPOTS, SPAWNS, NavGraph, room_of
 from .players import PICKUP_REACH, SIGHT, Player
@@ -139,7 +141,7 @@ def _combat(rng, t: int, players: list[Player], log: Log, hurt: np.ndarray) -> N
         if q is None or p.refire > 0:
             continue
         d = q.origin - p.origin
-        if abs(((math.degrees(math.atan2(d[1], d[0])) - p.yaw) + 180) % 360 - 180) > 12:
+        if abs(wrap180(math.degrees(math.atan2(d[1], d[0])) - p.yaw)) > 12:
             continue
         w = WEAPONS[p.weapon]
         if w.ammo:
