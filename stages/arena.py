@@ -38,6 +38,7 @@ from pipeline.errors import PipelineError
 from pipeline.stage import Stage
 from schemas import arena as schema
 
+from .learn.frames import table as _table
 from .maps.find import locate
 from .model import MODEL_JSON, load
 
@@ -187,12 +188,6 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
                                           humanness.features(frames, events))
     return {"runs": _table(runs, schema.RUNS), "humanness": _table(scores, schema.HUMANNESS),
             "paths": _table(paths, schema.PATHS)}
-
-
-def _table(rows: list[dict], sch: pa.Schema) -> pa.Table:
-    if not rows:
-        return sch.empty_table()
-    return pa.Table.from_pylist([{n: r.get(n) for n in sch.names} for r in rows], schema=sch)
 
 
 STAGE = Stage(name="arena", version="1", params=Params, outputs=schema.TABLES,

@@ -47,6 +47,7 @@ from .evaluation import splits as S
 from .evaluation import fold as F
 from .evaluation.fold import Upstream, run_fold
 from .evaluation.report import merge_warnings
+from .learn.frames import table as _table
 
 
 @dataclass(frozen=True)
@@ -147,12 +148,6 @@ def _in_order(ctx, work: list[tuple], cost: list[float]) -> list:
     for i, r in zip(order, ctx.map(run_fold, [work[i] for i in order])):
         out[i] = r
     return out
-
-
-def _table(rows: list[dict], schema_: pa.Schema) -> pa.Table:
-    if not rows:
-        return schema_.empty_table()
-    return pl.DataFrame(rows, infer_schema_length=None).select(schema_.names).to_arrow().cast(schema_)
 
 
 def tables(results: list, params: Params) -> tuple[dict[str, pa.Table], list[str]]:

@@ -46,6 +46,7 @@ from schemas import model as schema
 
 from .learn import eq4
 from .learn.bayes_policy import BayesPolicy
+from .learn.frames import frame
 from .learn.graph_tables import build_tables, living, policy_from
 from .learn.potential_field import FieldParams, PotentialField
 
@@ -137,7 +138,7 @@ def goal_reach(pf: PotentialField, patterns: pa.Table | pl.DataFrame,
     previous pattern's, when it differs): a field that carries the goal must
     beat it, a map where every walk ends at the goal anyway would not.
     """
-    p = patterns if isinstance(patterns, pl.DataFrame) else pl.from_arrow(patterns)
+    p = frame(patterns)
     per = (p.sort("pattern", "step").group_by("pattern", maintain_order=True)
             .agg(pl.col("map").first(), pl.col("situation").first(),
                  pl.col("waypoint").first().alias("start"), pl.col("waypoint").last().alias("goal"),
@@ -165,7 +166,7 @@ def fit_map(tables: dict[str, pa.Table | pl.DataFrame], states=None, situations=
             params: Params = Params(), map_name: str = "",
             eq4_weights=eq4.PAPER, n_primitives: int | None = None) -> Model:
     """Fit both controllers from one map's graph tables (and optional prototypes)."""
-    t = {k: (v if isinstance(v, pl.DataFrame) else pl.from_arrow(v)) for k, v in tables.items()}
+    t = {k: frame(v) for k, v in tables.items()}
     pf = PotentialField(params.field_params()).fit(t["edges"], t["nodes"], t["patterns"],
                                                     situations)
     policy = policy_from(t, states, selection=params.selection, seed=params.seed,

@@ -42,6 +42,8 @@ import numpy as np
 import polars as pl
 import pyarrow as pa
 
+from .frames import frame
+
 SELECTIONS = ("map", "roulette")
 
 
@@ -55,10 +57,6 @@ class Decision(NamedTuple):
     next_state: int
     primitive: int
     fallback: bool
-
-
-def _frame(t: pa.Table | pl.DataFrame) -> pl.DataFrame:
-    return t if isinstance(t, pl.DataFrame) else pl.from_arrow(t)
 
 
 def _dense(t: pl.DataFrame, rows: str, cols: str, shape: tuple[int, int]) -> np.ndarray:
@@ -119,9 +117,9 @@ class BayesPolicy:
                     eq4_weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
                     ) -> BayesPolicy:
         """Build from one map's graph tables (Arrow or polars)."""
-        tr, fw = _frame(transitions), _frame(forward)
-        pas, pap, pa_ = _frame(action_given_state), _frame(action_given_prev), _frame(action_prior)
-        st = _frame(states) if states is not None else None
+        tr, fw = frame(transitions), frame(forward)
+        pas, pap, pa_ = frame(action_given_state), frame(action_given_prev), frame(action_prior)
+        st = frame(states) if states is not None else None
         s_max = max([int(x) for x in (tr["state"].max(), tr["next_state"].max(), pas["state"].max(),
                                       None if st is None else st["state"].max()) if x is not None]
                     + [-1])

@@ -21,13 +21,14 @@ from .tables_prob import (
     transition_table,
     with_groups,
 )
-from .trajectories import frame, ordered, with_xyz
+from .frames import frame
+from .trajectories import ordered, with_xyz
 from .waypoint_graph import build_distances, build_edges, build_nodes, build_patterns
 
 
 def living(assignments: pa.Table | pl.DataFrame) -> pl.DataFrame:
     """The rows a model learns from: living players' frames (all rows without ``alive``)."""
-    df = assignments if isinstance(assignments, pl.DataFrame) else pl.from_arrow(assignments)
+    df = frame(assignments)
     return df.filter(pl.col("alive").fill_null(True)) if "alive" in df.columns else df
 
 
@@ -78,8 +79,7 @@ def build_tables(assignments: pa.Table | pl.DataFrame, waypoints: pa.Table | pl.
     themselves grow with the kernels' supports, not with N.
     """
     a = living(assignments)
-    wps = waypoints if isinstance(waypoints, pl.DataFrame) else pl.from_arrow(waypoints)
-    sts = states if isinstance(states, pl.DataFrame) else pl.from_arrow(states)
+    wps, sts = frame(waypoints), frame(states)
     seen = a["primitive"].max() if a.height else None
     k = max(int(n_primitives or 0), 0 if seen is None else int(seen) + 1)
     if not policy_only:

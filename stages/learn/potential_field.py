@@ -44,6 +44,7 @@ import numpy as np
 import polars as pl
 import pyarrow as pa
 
+from .frames import frame
 from .waypoint_graph import distance_matrix
 from .trajectories import with_xyz
 
@@ -70,13 +71,9 @@ class Step(NamedTuple):
     flag: str
 
 
-def _frame(t: pa.Table | pl.DataFrame) -> pl.DataFrame:
-    return t if isinstance(t, pl.DataFrame) else pl.from_arrow(t)
-
-
 def desired_potentials(patterns: pa.Table | pl.DataFrame, n: int) -> tuple[np.ndarray, np.ndarray]:
     """(situation ids, f_desired[situation, node]) from one map's patterns."""
-    p = _frame(patterns)
+    p = frame(patterns)
     per = (p.group_by("situation", "pattern", "waypoint").agg((pl.col("step").max() + 1).alias("f"))
             .group_by("situation", "waypoint").agg(pl.col("f").sum()))
     sits = np.sort(per["situation"].unique().to_numpy())
@@ -131,7 +128,7 @@ class PotentialField:
             patterns: pa.Table | pl.DataFrame,
             situations: pa.Table | pl.DataFrame | None = None) -> PotentialField:
         """Learn the forces of every situation seen in ``patterns`` (one map)."""
-        e, nd = _frame(edges), with_xyz(nodes)
+        e, nd = frame(edges), with_xyz(nodes)
         n = int(max(nd["waypoint"].max(), e["src"].max() or 0, e["dst"].max() or 0)) + 1
         coords = np.zeros((n, 3))
         coords[nd["waypoint"].to_numpy()] = nd.select("x", "y", "z").to_numpy()
@@ -203,7 +200,7 @@ class PotentialField:
         self.fallback_to_ = np.zeros(0, dtype=np.int64)
         if situations is None or not len(self.situations_):
             return
-        s = _frame(situations)
+        s = frame(situations)
         ids = s["situation"].to_numpy().astype(np.int64)
         if "vector" in s.columns and len(s):  # the cluster prototypes in original units
             x = np.array(s["vector"].to_list(), dtype=np.float64).reshape(len(ids), -1)

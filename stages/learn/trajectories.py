@@ -10,12 +10,9 @@ from __future__ import annotations
 import polars as pl
 import pyarrow as pa
 
+from .frames import frame
+
 TRAJECTORY = ("map", "demo_id", "client", "segment")
-
-
-def frame(table: pa.Table | pl.DataFrame) -> pl.DataFrame:
-    """A polars frame of an Arrow or polars table."""
-    return table if isinstance(table, pl.DataFrame) else pl.from_arrow(table)
 
 
 def ordered(assignments: pa.Table | pl.DataFrame) -> pl.DataFrame:

@@ -15,7 +15,8 @@ import pyarrow as pa
 
 from schemas import graph as schema
 
-from .trajectories import changes, frame, ordered, with_xyz
+from .frames import frame
+from .trajectories import changes, ordered, with_xyz
 
 MIN_LENGTH = 1e-3  # qu; csgraph drops explicit zeros, so coincident prototypes keep an edge
 

@@ -19,6 +19,7 @@ from stages.evaluation import fold as F
 from stages.evaluation import refit
 from stages.evaluation import splits as S
 from stages.evaluation import tasks as T
+from stages.learn.frames import frame
 from tests.stages.helpers import PARAMS
 
 KEY = ["demo_id", "client", "frame"]
@@ -57,7 +58,7 @@ def q2dm1(corpus_dir):
 
     def build_spy(assignments, waypoints, states, **kw):
         fits["tables"] += 1
-        rows = assignments if isinstance(assignments, pl.DataFrame) else pl.from_arrow(assignments)
+        rows = frame(assignments)
         leaks.append(rows.select(KEY).join(current["test"], on=KEY).height)
         return real_build(assignments, waypoints, states, **kw)
 
