@@ -46,7 +46,7 @@ from .model import MODEL_JSON, load
 # deciding what to run, or `pipeline status`, need neither (nor the compiled code they load).
 if TYPE_CHECKING:
     from .client import table1
-    from .client.bspents import MapEntity
+    from .client.mappoints import MapEntity
 
 FRAME_COLS = ["demo_id", "frame", "time_s", "valid", "pm_type", "origin_x", "origin_y", "origin_z",
               "velocity_x", "velocity_y", "velocity_z", "yaw", "pitch"]
@@ -73,23 +73,12 @@ class Params:
             raise ValueError("spawns >= 1, limit_s > 0 and timescale > 0")
 
 
-def _entities(rows: pl.DataFrame, defaults: dict) -> list[MapEntity]:
-    from .client.bspents import MapEntity
-
-    return [MapEntity(r["classname"], float(r["x"]), float(r["y"]), float(r["z"]),
-                      float(r.get("angle", defaults.get("angle", 0.0)) or 0.0),
-                      int(r.get("spawnflags", defaults.get("spawnflags", 0)) or 0))
-            for r in rows.to_dicts()]
-
-
 def map_points(ctx, map_name: str) -> tuple[list[MapEntity], list[MapEntity]]:
     """Deathmatch spawns and the items a deathmatch server spawns, from the world stage."""
-    sp = pl.from_arrow(ctx.table("world", "spawns")).filter(
-        (pl.col("map") == map_name) & (pl.col("classname") == "info_player_deathmatch"))
-    it = pl.from_arrow(ctx.table("world", "items")).filter(
-        (pl.col("map") == map_name) & ((pl.col("spawnflags").fill_null(0) & 0x800) == 0))
-    items = [e for e in _entities(it, {"angle": 0.0}) if e.pickup is not None]
-    return _entities(sp, {"spawnflags": 0}), items
+    from .client.mappoints import from_world
+
+    return from_world(pl.from_arrow(ctx.table("world", "spawns")),
+                      pl.from_arrow(ctx.table("world", "items")), map_name)
 
 
 def _human(ctx, map_name: str) -> tuple[pl.DataFrame, pl.DataFrame]:

@@ -48,6 +48,7 @@ from .evaluation import fold as F
 from .evaluation.fold import Upstream, run_fold
 from .evaluation.report import merge_warnings
 from .learn.frames import table as _table
+from .maps.formats import SPAWNFLAG_NOT_DEATHMATCH
 
 
 @dataclass(frozen=True)
@@ -83,7 +84,7 @@ def _world(ctx) -> dict[str, dict[str, pl.DataFrame]]:
     maps = pl.from_arrow(ctx.table("world", "maps", ["map", "status"]))
     known = maps.filter(pl.col("status").is_in(["ok", "partial"]))["map"].to_list()
     tables = {t: pl.from_arrow(ctx.table("world", t)) for t in ("spawns", "items", "pickups")}
-    items = tables["items"].filter((pl.col("spawnflags").fill_null(0) & 0x800) == 0)  # deathmatch only
+    items = tables["items"].filter((pl.col("spawnflags").fill_null(0) & SPAWNFLAG_NOT_DEATHMATCH) == 0)
     return {m: {"spawns": tables["spawns"].filter(pl.col("map") == m),
                 "items": items.filter(pl.col("map") == m),
                 "pickups": tables["pickups"].filter(pl.col("map") == m)} for m in known}

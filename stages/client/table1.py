@@ -27,9 +27,9 @@ import numpy as np
 import polars as pl
 
 from .bot import Bot, BotParams, Goal
-from .bspents import MapEntity
 from .connection import ClientError, Connection
 from .knowledge import Knowledge
+from .mappoints import MapEntity
 from .play import Life, Player
 from .server import LocalServer
 

@@ -87,4 +87,5 @@ HIDDEN = Surf.SKY | Surf.NODRAW  # faces a player never sees as a wall
 # Entity classes of the tables (by prefix) and of brush models left out of the mesh.
 SPAWN_PREFIX = ("info_player_",)
 ITEM_PREFIXES = ("weapon_", "ammo_", "item_", "key_")  # key_: keys are items too
+SPAWNFLAG_NOT_DEATHMATCH = 0x800  # an entity a deathmatch server never spawns (baseq2 g_spawn.c)
 TRIGGER_PREFIX = ("trigger_",)  # invisible brush entities: the game never draws them

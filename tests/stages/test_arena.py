@@ -20,7 +20,7 @@ from pipeline.runner import RunOptions, Runner
 from schemas.arena import HUMANNESS_METRICS
 from stages.client import humanness
 from stages.client.bot import Bot, BotParams, Perception
-from stages.client.bspents import MapEntity
+from stages.client.mappoints import MapEntity
 from stages.client.knowledge import Knowledge
 from stages.client.table1 import Schedule, Task, item_tasks, spawn_index
 from stages.learn.potential_field import Step

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from stages.client.bot import perceive
-from stages.client.bspents import items, map_entities, spawn_points
+from stages.client.mappoints import read_bsp
 from stages.client.connection import ClientError, Connection
 from stages.client.play import Player
 from stages.client.server import LocalServer
@@ -78,8 +78,7 @@ def _respawn_until(player: Player, spawns, wanted: set[int]) -> int:
 
 
 def test_scripted_walk_onto_an_item_picks_it_up_and_the_demo_ingests(server, terminal, tmp_path):
-    ents = map_entities(terminal)
-    spawns, its = spawn_points(ents), items(ents)
+    spawns, its = read_bsp(terminal)
     with Connection("127.0.0.1", server.port, name="walker") as conn:
         conn.connect()
         player = Player(conn, bot=None)

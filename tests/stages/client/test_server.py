@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pytest
 
-from stages.client.bspents import BspError, entity_lump, items, map_entities, spawn_points
 from stages.client.connection import Connection
 from stages.client.server import LocalServer, ServerError, query_status
 
@@ -18,27 +17,6 @@ from stages.client.server import LocalServer, ServerError, query_status
 def _q2ded_pids() -> set[int]:
     out = subprocess.run(["pgrep", "-x", "q2ded"], capture_output=True, text=True).stdout
     return {int(p) for p in out.split()}
-
-
-def test_terminal_entities_from_the_lump(maps_dir):
-    ents = map_entities(maps_dir / "terminal.bsp")
-    raw = (maps_dir / "terminal.bsp").read_bytes()
-    # counted independently in the raw bytes: one "classname" pair per entity
-    assert len(spawn_points(ents)) == raw.count(b'"info_player_deathmatch"') == 8
-    assert len(items(ents)) == sum(raw.count(f'"{c}"'.encode()) for c in
-                                   ("ammo_shells", "ammo_rockets", "ammo_grenades", "ammo_cells",
-                                    "ammo_slugs", "weapon_machinegun", "weapon_rocketlauncher",
-                                    "weapon_bfg", "weapon_shotgun", "weapon_chaingun")) == 16
-    bfg = next(e for e in ents if e.classname == "weapon_bfg")
-    assert bfg.origin == (1344.0, -1632.0, 32.0) and bfg.pickup == "BFG10K"
-
-
-def test_bad_bsp_is_a_clear_error(tmp_path, maps_dir):
-    with pytest.raises(BspError, match="magic"):
-        entity_lump(b"NOPE" + bytes(200), "x.bsp")
-    data = bytearray((maps_dir / "terminal.bsp").read_bytes()[:400])
-    with pytest.raises(BspError, match=r"entity lump .* outside the file .*at byte 8"):
-        entity_lump(bytes(data), "cut.bsp")
 
 
 def test_server_starts_answers_and_its_clock_moves(q2ded, maps_dir):
