@@ -51,7 +51,7 @@ HUMANNESS = pa.schema([
     f("map", pa.string(), nullable=False),
     f("metric", pa.string(), nullable=False, doc="one of HUMANNESS_METRICS"),
     f("unit", pa.string()),
-    f("ks", pa.float64(), doc="two-sample Kolmogorov-Smirnov statistic, bot vs human (null: a "
+    f("ks", pa.float64(), doc="two-sample Kolmogorov-Smirnov statistic, bot vs human (NaN: a "
                               "side has no values)"),
     f("w1", pa.float64(), doc="1-Wasserstein distance, in the metric's unit"),
     f("n_bot", pa.int64()),

@@ -13,7 +13,7 @@ the version folder and read back with the ingest decoder (``demo_status``).
 Tables (``schemas/arena.py``): ``runs`` (one row per run: task, goal items,
 spawn, solved, time, moves, why it failed, the demo), ``humanness`` (KS and
 W1 distances between the bots' and the humans' speed, yaw rate, pitch, jump
-rate and time between pickups, ``stages.client.humanness``) and ``paths``.
+rate and time between pickups, ``stages.evaluation.humanness``) and ``paths``.
 Spawn points and items are the ``world`` stage's tables; the server gets the
 map's bytes from the ``--maps`` folders (loose or from a pak).
 
@@ -125,9 +125,10 @@ def _ingest_demos(ctx, folder: Path, runs: list[dict]) -> tuple[pl.DataFrame, pl
 
 
 def run(ctx, params: Params) -> dict[str, pa.Table]:
-    from .client import humanness, table1
+    from .client import table1
     from .client.bot import BotParams
     from .client.connection import ClientError
+    from .evaluation import humanness
     from .client.knowledge import from_tables
     from .client.server import ServerError, available
 
@@ -173,8 +174,8 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
         runs += res.runs
         paths += res.paths
         if len(bot_frames):
-            scores += humanness.distances(m, humanness.features(bot_frames, bot_events),
-                                          humanness.features(frames, events))
+            scores += humanness.arena_rows(m, humanness.features(bot_frames, bot_events),
+                                           humanness.features(frames, events))
     return {"runs": _table(runs, schema.RUNS), "humanness": _table(scores, schema.HUMANNESS),
             "paths": _table(paths, schema.PATHS)}
 

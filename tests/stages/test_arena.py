@@ -18,11 +18,11 @@ from pipeline.plan import plan, registry
 from pipeline.params import REPO_PARAMS
 from pipeline.runner import RunOptions, Runner
 from schemas.arena import HUMANNESS_METRICS
-from stages.client import humanness
 from stages.client.bot import Bot, BotParams, Perception
 from stages.client.mappoints import MapEntity
 from stages.client.knowledge import Knowledge
 from stages.client.table1 import Schedule, Task, item_tasks, spawn_index
+from stages.evaluation import humanness
 from stages.learn.potential_field import Step
 
 
@@ -55,13 +55,13 @@ def test_humanness_features_by_hand():
 def test_humanness_distances():
     rng = np.random.default_rng(0)
     h = {m: rng.normal(0, 1, 500) for m in HUMANNESS_METRICS}
-    same = humanness.distances("m", h, h)
+    same = humanness.arena_rows("m", h, h)
     assert [r["metric"] for r in same] == list(HUMANNESS_METRICS)
     assert all(r["ks"] == 0 and r["w1"] == 0 for r in same)
-    shifted = humanness.distances("m", {m: v + 2.0 for m, v in h.items()}, h)
+    shifted = humanness.arena_rows("m", {m: v + 2.0 for m, v in h.items()}, h)
     assert all(abs(r["w1"] - 2.0) < 1e-9 for r in shifted)  # W1 of a shift is the shift
-    empty = humanness.distances("m", {m: np.zeros(0) for m in h}, h)
-    assert all(r["ks"] is None and r["n_bot"] == 0 for r in empty)
+    empty = humanness.arena_rows("m", {m: np.zeros(0) for m in h}, h)
+    assert all(np.isnan(r["ks"]) and r["n_bot"] == 0 for r in empty)
 
 
 def _item(cls, x, y, z=0.0):
