@@ -13,7 +13,7 @@ the version folder and read back with the ingest decoder (``demo_status``).
 Tables (``schemas/arena.py``): ``runs`` (one row per run: task, goal items,
 spawn, solved, time, moves, why it failed, the demo), ``humanness`` (KS and
 W1 distances between the bots' and the humans' speed, yaw rate, pitch, jump
-rate and time between pickups, ``stages.client.humanness``) and ``paths``.
+rate and time between pickups, ``stages.evaluation.humanness``) and ``paths``.
 Spawn points and items are the ``world`` stage's tables; the server gets the
 map's bytes from the ``--maps`` folders (loose or from a pak).
 
@@ -38,6 +38,7 @@ from pipeline.errors import PipelineError
 from pipeline.stage import Stage
 from schemas import arena as schema
 
+from .learn.frames import table as _table
 from .maps.find import locate
 from .learn.artifact import MODEL_JSON, load
 
@@ -45,7 +46,7 @@ from .learn.artifact import MODEL_JSON, load
 # deciding what to run, or `pipeline status`, need neither (nor the compiled code they load).
 if TYPE_CHECKING:
     from .client import table1
-    from .client.bspents import MapEntity
+    from .client.mappoints import MapEntity
 
 FRAME_COLS = ["demo_id", "frame", "time_s", "valid", "pm_type", "origin_x", "origin_y", "origin_z",
               "velocity_x", "velocity_y", "velocity_z", "yaw", "pitch"]
@@ -72,23 +73,12 @@ class Params:
             raise ValueError("spawns >= 1, limit_s > 0 and timescale > 0")
 
 
-def _entities(rows: pl.DataFrame, defaults: dict) -> list[MapEntity]:
-    from .client.bspents import MapEntity
-
-    return [MapEntity(r["classname"], float(r["x"]), float(r["y"]), float(r["z"]),
-                      float(r.get("angle", defaults.get("angle", 0.0)) or 0.0),
-                      int(r.get("spawnflags", defaults.get("spawnflags", 0)) or 0))
-            for r in rows.to_dicts()]
-
-
 def map_points(ctx, map_name: str) -> tuple[list[MapEntity], list[MapEntity]]:
     """Deathmatch spawns and the items a deathmatch server spawns, from the world stage."""
-    sp = pl.from_arrow(ctx.table("world", "spawns")).filter(
-        (pl.col("map") == map_name) & (pl.col("classname") == "info_player_deathmatch"))
-    it = pl.from_arrow(ctx.table("world", "items")).filter(
-        (pl.col("map") == map_name) & ((pl.col("spawnflags").fill_null(0) & 0x800) == 0))
-    items = [e for e in _entities(it, {"angle": 0.0}) if e.pickup is not None]
-    return _entities(sp, {"spawnflags": 0}), items
+    from .client.mappoints import from_world
+
+    return from_world(pl.from_arrow(ctx.table("world", "spawns")),
+                      pl.from_arrow(ctx.table("world", "items")), map_name)
 
 
 def _human(ctx, map_name: str) -> tuple[pl.DataFrame, pl.DataFrame]:
@@ -135,9 +125,10 @@ def _ingest_demos(ctx, folder: Path, runs: list[dict]) -> tuple[pl.DataFrame, pl
 
 
 def run(ctx, params: Params) -> dict[str, pa.Table]:
-    from .client import humanness, table1
+    from .client import table1
     from .client.bot import BotParams
     from .client.connection import ClientError
+    from .evaluation import humanness
     from .client.knowledge import from_tables
     from .client.server import ServerError, available
 
@@ -183,16 +174,10 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
         runs += res.runs
         paths += res.paths
         if len(bot_frames):
-            scores += humanness.distances(m, humanness.features(bot_frames, bot_events),
-                                          humanness.features(frames, events))
+            scores += humanness.arena_rows(m, humanness.features(bot_frames, bot_events),
+                                           humanness.features(frames, events))
     return {"runs": _table(runs, schema.RUNS), "humanness": _table(scores, schema.HUMANNESS),
             "paths": _table(paths, schema.PATHS)}
-
-
-def _table(rows: list[dict], sch: pa.Schema) -> pa.Table:
-    if not rows:
-        return sch.empty_table()
-    return pa.Table.from_pylist([{n: r.get(n) for n in sch.names} for r in rows], schema=sch)
 
 
 STAGE = Stage(name="arena", version="1", params=Params, outputs=schema.TABLES,

@@ -47,6 +47,8 @@ from .evaluation import splits as S
 from .evaluation import fold as F
 from .evaluation.fold import Upstream, run_fold
 from .evaluation.report import merge_warnings
+from .learn.frames import table as _table
+from .maps.formats import SPAWNFLAG_NOT_DEATHMATCH
 
 
 @dataclass(frozen=True)
@@ -82,7 +84,7 @@ def _world(ctx) -> dict[str, dict[str, pl.DataFrame]]:
     maps = pl.from_arrow(ctx.table("world", "maps", ["map", "status"]))
     known = maps.filter(pl.col("status").is_in(["ok", "partial"]))["map"].to_list()
     tables = {t: pl.from_arrow(ctx.table("world", t)) for t in ("spawns", "items", "pickups")}
-    items = tables["items"].filter((pl.col("spawnflags").fill_null(0) & 0x800) == 0)  # deathmatch only
+    items = tables["items"].filter((pl.col("spawnflags").fill_null(0) & SPAWNFLAG_NOT_DEATHMATCH) == 0)
     return {m: {"spawns": tables["spawns"].filter(pl.col("map") == m),
                 "items": items.filter(pl.col("map") == m),
                 "pickups": tables["pickups"].filter(pl.col("map") == m)} for m in known}
@@ -147,12 +149,6 @@ def _in_order(ctx, work: list[tuple], cost: list[float]) -> list:
     for i, r in zip(order, ctx.map(run_fold, [work[i] for i in order])):
         out[i] = r
     return out
-
-
-def _table(rows: list[dict], schema_: pa.Schema) -> pa.Table:
-    if not rows:
-        return schema_.empty_table()
-    return pl.DataFrame(rows, infer_schema_length=None).select(schema_.names).to_arrow().cast(schema_)
 
 
 def tables(results: list, params: Params) -> tuple[dict[str, pa.Table], list[str]]:

@@ -26,7 +26,9 @@ import math
 
 import numpy as np
 
-FRAME_S = 0.1
+from stages.demo.protocol import FRAME_TIME_S
+from stages.learn.angles import wrap180
+
 AGENTS = ("potential_field", "bayes", "random_walk", "pheromone_only", "shortest_path")
 
 
@@ -137,12 +139,12 @@ class BayesAgent:
         self.flagged += bool(fb)
         self.prev = a
         yaw_change, _pitch, forward, side, up = self._motion[a]
-        self.yaw = (self.yaw + yaw_change + 180.0) % 360.0 - 180.0
+        self.yaw = wrap180(self.yaw + yaw_change)
         r = math.radians(self.yaw)
         # extract: forward = vx cos + vy sin, side = vx sin - vy cos; inverted here
         vx = forward * math.cos(r) + side * math.sin(r)
         vy = forward * math.sin(r) - side * math.cos(r)
-        self.pos += np.array([vx, vy, up]) * FRAME_S
+        self.pos += np.array([vx, vy, up]) * FRAME_TIME_S
         cand, xyz = self.graph.around(node)
         diff = xyz - self.pos
         d = np.sqrt(np.add.reduce(diff * diff, axis=1))  # (np.linalg.norm(diff, axis=1))
