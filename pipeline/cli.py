@@ -11,9 +11,10 @@ import typer
 
 from .errors import PipelineError
 from .executor import ExecutorSpec
+from .project import load_project
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  help="Quake II demos -> imitation models, in cached, versioned stages.")
+                  help="Cached, versioned stages.")
 
 WarehouseOpt = Annotated[Path, typer.Option("--warehouse", "-w", envvar="PIPELINE_WAREHOUSE",
                                             help="Output root.")]
@@ -22,10 +23,12 @@ VERIFY_HELP = ("Hash every file checked, also those whose size, mtime and ctime 
                "unchanged since they were hashed.")
 
 
-def _stages():
-    import stages
-
-    return stages
+def _project():
+    """The project's stages and corpus (see ``pipeline.project``); one line if there is none."""
+    try:
+        return load_project()
+    except PipelineError as exc:
+        fail(exc)
 
 
 def _runner(warehouse: Path, corpus: Path | None = None, sets: list[str] | None = None,
@@ -36,16 +39,17 @@ def _runner(warehouse: Path, corpus: Path | None = None, sets: list[str] | None 
 
     from .params import REPO_PARAMS
 
-    st = _stages()
+    project = _project()
     if params is None and REPO_PARAMS.is_file():
         params = REPO_PARAMS
     opts = RunOptions(warehouse=warehouse, corpus=corpus, sets=tuple(sets or ()), params_file=params,
                       force=force, executor=ExecutorSpec(executor, workers, scheduler), quiet=quiet,
                       wait_s=wait, inputs={"maps": list(maps or [])}, verify=verify)
-    return Runner(st.STAGES, opts, default_corpus=st.default_corpus)
+    return Runner(project.STAGES, opts, default_corpus=getattr(project, "default_corpus", None))
 
 
-def _fail(exc: Exception) -> None:
+def fail(exc: Exception) -> None:
+    """Exit 2 with one line on stderr: what a project's commands do on bad input too."""
     typer.echo(f"error: {exc}", err=True)
     raise typer.Exit(2)
 
@@ -76,7 +80,7 @@ def run(
                     maps, verify)
         results = r.run(stage or [], embedded=embedded and corpus is None)
     except PipelineError as exc:
-        _fail(exc)
+        fail(exc)
     ran = sum(x.state == "ran" for x in results)
     typer.echo(f"{ran} ran, {len(results) - ran} cached; warehouse {warehouse}")
 
@@ -98,7 +102,7 @@ def status(
     try:
         data = get_status(_runner(warehouse, corpus, set_, quiet=True, verify=verify))
     except PipelineError as exc:
-        _fail(exc)
+        fail(exc)
     if as_json:
         typer.echo(json.dumps(data, indent=1))
         return
@@ -128,13 +132,13 @@ def view(
     from .layout import RECORDING, Warehouse
 
     wh = Warehouse(warehouse)
-    names = [s.name for s in _stages().STAGES]
+    names = [s.name for s in _project().STAGES]
     if stage not in names:
-        _fail(PipelineError(f"unknown stage {stage!r} (stages: {', '.join(names)})"))
+        fail(PipelineError(f"unknown stage {stage!r} (stages: {', '.join(names)})"))
     version = wh.latest_version(stage)
     rrd = wh.version_dir(stage, version) / RECORDING.format(stage=stage) if version else None
     if rrd is None or not rrd.is_file():
-        _fail(PipelineError(f"no recording of {stage} in {warehouse}: run `pipeline run {stage}` first"))
+        fail(PipelineError(f"no recording of {stage} in {warehouse}: run `pipeline run {stage}` first"))
     if web:
         viewer.serve_web(rrd, bind=bind, port=port)
     else:
@@ -154,66 +158,12 @@ def gc(
     from .layout import Warehouse
 
     try:
-        removed = collect(Warehouse(warehouse), [s.name for s in _stages().STAGES], dry_run)
+        removed = collect(Warehouse(warehouse), [s.name for s in _project().STAGES], dry_run)
     except PipelineError as exc:
-        _fail(exc)
+        fail(exc)
     for p in removed:
         typer.echo(f"{'would remove' if dry_run else 'removed'} {p}")
     typer.echo(f"{len(removed)} {'to remove' if dry_run else 'removed'}")
-
-
-@app.command()
-def synth(
-    out: Annotated[Path, typer.Option(help="Folder to write the demos into.")],
-    demos: Annotated[int, typer.Option(help="Number of demos.")] = 10,
-    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
-    frames: Annotated[int, typer.Option(help="Server frames per demo (10 per second).")] = 1500,
-    format_: Annotated[str, typer.Option("--format", help="dm2 (client recordings) | mvd2 (server, every player).")] = "dm2",
-    gzip: Annotated[bool, typer.Option(help="Write .gz files.")] = False,
-    workers: Annotated[int, typer.Option(help="Parallel writer processes.")] = 1,
-) -> None:
-    """Write a synthetic corpus of demos on a small generated map (synth1).
-
-    Example: pipeline synth --out /tmp/synth --demos 1000 --frames 300 --workers 2
-    """
-    write_corpus = _stages().write_corpus
-    if demos < 1 or frames < 2 or workers < 1:
-        _fail(PipelineError("--demos, --workers must be >= 1 and --frames >= 2"))
-    if format_ not in ("dm2", "mvd2"):
-        _fail(PipelineError(f"--format {format_!r}: expected dm2 or mvd2"))
-    paths = write_corpus(out, demos=demos, seed=seed, frames=frames, workers=workers, fmt=format_,
-                         compress=gzip)
-    typer.echo(f"wrote {len(paths)} demos to {out}")
-
-
-@app.command()
-def play(
-    model_dir: Annotated[Path, typer.Argument(help="A model folder (warehouse/model/<version>/<map>).")],
-    server: Annotated[str, typer.Option(help="HOST:PORT of a protocol-34 Quake II server.")] = "127.0.0.1:27910",
-    name: Annotated[str, typer.Option(help="Player name.")] = "q2imitate",
-    seconds: Annotated[float, typer.Option(help="Game seconds to play.")] = 60.0,
-    record: Annotated[Optional[Path], typer.Option(help="Write what the bot receives as a .dm2.")] = None,
-    motion: Annotated[str, typer.Option(help="primitives | eq4 | direct")] = "primitives",
-) -> None:
-    """Play one bot driven by a model on a Quake II server.
-
-    It connects to whatever server it is given and plays there as a normal client:
-    point it only at servers you run or may play on.
-
-    Example: pipeline play warehouse/model/<version>/terminal --server 127.0.0.1:27910 --seconds 60
-    """
-    host, _, port_s = server.rpartition(":") if ":" in server else (server, "", "27910")
-    if not port_s.isdigit() or not 0 < int(port_s) < 65536 or not host:
-        _fail(PipelineError(f"--server {server!r}: expected HOST:PORT"))
-    if seconds <= 0:
-        _fail(PipelineError("--seconds must be > 0"))
-    try:
-        summary = _stages().play(model_dir, host, int(port_s), name=name, seconds=seconds,
-                                 record=record, motion=motion,
-                                 note=lambda msg: typer.echo(f"note: {msg}", err=True))
-    except ValueError as exc:
-        _fail(exc)
-    typer.echo(json.dumps(summary))
 
 
 @app.command()
@@ -230,7 +180,7 @@ def params(
 
     from .params import REPO_PARAMS
 
-    st = _stages().STAGES
+    st = _project().STAGES
     params_file = params_file or (REPO_PARAMS if REPO_PARAMS.is_file() else None)
     if defaults:
         typer.echo(to_toml(st), nl=False)
@@ -238,8 +188,20 @@ def params(
     try:
         eff = resolve(st, load_toml(params_file), {})
     except PipelineError as exc:
-        _fail(exc)
+        fail(exc)
     typer.echo(json.dumps({k: params_dict(v) for k, v in eff.items()}, indent=1))
+
+
+def _add_project_commands() -> None:
+    try:
+        project = load_project()
+    except PipelineError:
+        return  # no project: the framework's commands still load, and each says so when run
+    if hasattr(project, "add_commands"):
+        project.add_commands(app)
+
+
+_add_project_commands()
 
 
 def main() -> None:

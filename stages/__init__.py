@@ -19,41 +19,21 @@ STAGES: tuple[Stage, ...] = tuple(
     for m in (ingest, world, extract, cluster, graph, model, evaluate, arena)
 )
 
-__all__ = ["STAGES", "default_corpus", "play", "write_corpus"]
+__all__ = ["STAGES", "add_commands", "default_corpus"]
 
 
-def write_corpus(*args, **kwargs):
-    """``pipeline synth``: write a synthetic corpus (see ``stages.synth.corpus.write_corpus``)."""
-    from .synth.corpus import write_corpus as write
+def add_commands(app) -> None:
+    """The framework's hook (``pipeline.project``): add ``pipeline synth`` and ``pipeline play``."""
+    from .commands import add_commands as add
 
-    return write(*args, **kwargs)
-
-
-def play(model_dir, host: str, port: int, *, name: str, seconds: float, record, motion: str,
-         note=lambda msg: None) -> dict:
-    """``pipeline play``: one bot driven by a model on a server; ValueError on any failure."""
-    from .client.bot import BotParams
-    from .client.connection import ClientError
-    from .client.knowledge import beside_model
-    from .client.play import play_session
-
-    try:
-        knowledge = beside_model(model_dir)
-        bot = BotParams(motion=motion)
-    except (OSError, ValueError, KeyError) as exc:
-        raise ValueError(f"{model_dir}: not a model folder ({exc})") from None
-    for msg in knowledge.notes:
-        note(msg)
-    try:
-        return play_session(knowledge, host, port, name=name, seconds=seconds, record=record,
-                            bot_params=bot)
-    except ClientError as exc:
-        raise ValueError(str(exc)) from None
+    add(app)
 
 
 def default_corpus(folder):
     """The embedded corpus: synthetic demos written once into ``folder``."""
     from pathlib import Path
+
+    from .synth.corpus import write_corpus
 
     folder = Path(folder)
     done = folder / ".complete"

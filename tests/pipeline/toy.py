@@ -78,3 +78,21 @@ def write_corpus(folder: Path, n: int = 4) -> Path:
     for k in range(n):
         (folder / f"f{k}.txt").write_text(" ".join(str(k * 10 + j) for j in range(5)))
     return folder
+
+
+def default_corpus(folder: Path) -> Path:
+    """The toy's embedded corpus, for ``pipeline run --embedded``."""
+    return write_corpus(Path(folder))
+
+
+def add_commands(app) -> None:
+    """The toy's own command and help text, as a project adds them to the framework's CLI."""
+    app.info.help = "Toy numbers, summed."
+
+    @app.command()
+    def hello(name: str = "toy") -> None:
+        """Say hello.
+
+        Example: pipeline hello --name you
+        """
+        print(f"hello {name}")

@@ -1,0 +1,96 @@
+"""The project's own commands, ``pipeline synth`` and ``pipeline play``, added to the framework's CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from pipeline.cli import fail
+from pipeline.errors import PipelineError
+
+HELP = "Quake II demos -> imitation models, in cached, versioned stages."
+
+
+def add_commands(app: typer.Typer) -> None:
+    """Register ``synth`` and ``play`` on the framework's ``app``, and the project's help text."""
+    app.info.help = HELP
+    app.command()(synth)
+    app.command()(play)
+
+
+def synth(
+    out: Annotated[Path, typer.Option(help="Folder to write the demos into.")],
+    demos: Annotated[int, typer.Option(help="Number of demos.")] = 10,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    frames: Annotated[int, typer.Option(help="Server frames per demo (10 per second).")] = 1500,
+    format_: Annotated[str, typer.Option("--format", help="dm2 (client recordings) | mvd2 (server, every player).")] = "dm2",
+    gzip: Annotated[bool, typer.Option(help="Write .gz files.")] = False,
+    workers: Annotated[int, typer.Option(help="Parallel writer processes.")] = 1,
+) -> None:
+    """Write a synthetic corpus of demos on a small generated map (synth1).
+
+    Example: pipeline synth --out /tmp/synth --demos 1000 --frames 300 --workers 2
+    """
+    if demos < 1 or frames < 2 or workers < 1:
+        fail(PipelineError("--demos, --workers must be >= 1 and --frames >= 2"))
+    if format_ not in ("dm2", "mvd2"):
+        fail(PipelineError(f"--format {format_!r}: expected dm2 or mvd2"))
+    from .synth.corpus import write_corpus
+
+    paths = write_corpus(out, demos=demos, seed=seed, frames=frames, workers=workers, fmt=format_,
+                         compress=gzip)
+    typer.echo(f"wrote {len(paths)} demos to {out}")
+
+
+def play(
+    model_dir: Annotated[Path, typer.Argument(help="A model folder (warehouse/model/<version>/<map>).")],
+    server: Annotated[str, typer.Option(help="HOST:PORT of a protocol-34 Quake II server.")] = "127.0.0.1:27910",
+    name: Annotated[str, typer.Option(help="Player name.")] = "q2imitate",
+    seconds: Annotated[float, typer.Option(help="Game seconds to play.")] = 60.0,
+    record: Annotated[Optional[Path], typer.Option(help="Write what the bot receives as a .dm2.")] = None,
+    motion: Annotated[str, typer.Option(help="primitives | eq4 | direct")] = "primitives",
+) -> None:
+    """Play one bot driven by a model on a Quake II server.
+
+    It connects to whatever server it is given and plays there as a normal client:
+    point it only at servers you run or may play on.
+
+    Example: pipeline play warehouse/model/<version>/terminal --server 127.0.0.1:27910 --seconds 60
+    """
+    host, _, port_s = server.rpartition(":") if ":" in server else (server, "", "27910")
+    if not port_s.isdigit() or not 0 < int(port_s) < 65536 or not host:
+        fail(PipelineError(f"--server {server!r}: expected HOST:PORT"))
+    if seconds <= 0:
+        fail(PipelineError("--seconds must be > 0"))
+    try:
+        summary = play_model(model_dir, host, int(port_s), name=name, seconds=seconds,
+                             record=record, motion=motion,
+                             note=lambda msg: typer.echo(f"note: {msg}", err=True))
+    except ValueError as exc:
+        fail(exc)
+    typer.echo(json.dumps(summary))
+
+
+def play_model(model_dir, host: str, port: int, *, name: str, seconds: float, record, motion: str,
+               note=lambda msg: None) -> dict:
+    """One bot driven by a model on a server; ValueError on any failure."""
+    from .client.bot import BotParams
+    from .client.connection import ClientError
+    from .client.knowledge import beside_model
+    from .client.play import play_session
+
+    try:
+        knowledge = beside_model(model_dir)
+        bot = BotParams(motion=motion)
+    except (OSError, ValueError, KeyError) as exc:
+        raise ValueError(f"{model_dir}: not a model folder ({exc})") from None
+    for msg in knowledge.notes:
+        note(msg)
+    try:
+        return play_session(knowledge, host, port, name=name, seconds=seconds, record=record,
+                            bot_params=bot)
+    except ClientError as exc:
+        raise ValueError(str(exc)) from None
