@@ -96,7 +96,7 @@ def subsample_row(n: int = 1_000_000) -> dict:
     import dataclasses
 
     from stages import cluster
-    from stages.learn.prototypes import fit_job
+    from stages.learn.prototypes import FitJob, fit_job
 
     x = positions(n)
     alive = np.ones(len(x), bool)
@@ -104,10 +104,10 @@ def subsample_row(n: int = 1_000_000) -> dict:
     for name, cap in (("subsample", cluster.Params().max_fit_rows), ("full", 0)):
         p = dataclasses.replace(cluster.Params(), max_fit_rows=cap)
         t = time.perf_counter()
-        r = fit_job(("bench", "waypoint", x, alive, N_PROTOTYPES, p))
-        out[f"{name}_fit_rows"] = r["fit_rows"]
+        r = fit_job(FitJob("bench", "waypoint", x, alive, N_PROTOTYPES, p))
+        out[f"{name}_fit_rows"] = r.fit_rows
         out[f"{name}_s"] = round(time.perf_counter() - t, 1)
-        out[f"{name}_qe_all"] = round(float(r["qe_all"]), 1)
+        out[f"{name}_qe_all"] = round(float(r.qe_all), 1)
     out["qe_ratio"] = round(out["subsample_qe_all"] / out["full_qe_all"], 4)
     out["time_ratio"] = round(out["full_s"] / out["subsample_s"], 1)
     return out

@@ -95,17 +95,17 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     results = list(ctx.map(fit_job, jobs))
     history = []
     for r in results:
-        for msg in r["warnings"]:
+        for msg in r.warnings:
             ctx.warn(msg)
-        history += [{"map": r["map"], "kind": r["kind"], "epoch": h["epoch"], "lambda": h.get("lambda"),
-                     "quantization_error": h["quantization_error"]} for h in r["history"]]
-        if r.get("fit_rows"):
-            ctx.record(f"fit.{r['map']}.{r['kind']}", {
-                "fit_rows": r["fit_rows"], "train_rows": r["train_rows"],
-                "quantization_error_fit": r["quantization_error"],
-                "quantization_error_all": r["qe_all"]})
+        history += [{"map": r.map, "kind": r.kind, "epoch": h["epoch"], "lambda": h.get("lambda"),
+                     "quantization_error": h["quantization_error"]} for h in r.history]
+        if r.fit_rows:
+            ctx.record(f"fit.{r.map}.{r.kind}", {
+                "fit_rows": r.fit_rows, "train_rows": r.train_rows,
+                "quantization_error_fit": r.quantization_error,
+                "quantization_error_all": r.qe_all})
     ctx.write_file("history.json", json.dumps(history))
-    labels = {(r["map"], r["kind"]): r["labels"] for r in results}
+    labels = {(r.map, r.kind): r.labels for r in results}
     parts = []
     for m, info in spaces.items():
         parts.append(info.rows.select([*FRAME_KEY, "map", "time_s", "segment", "x", "y", "z",

@@ -45,7 +45,8 @@ from schemas import evaluate as schema
 from .evaluation import metrics as M
 from .evaluation import splits as S
 from .evaluation import fold as F
-from .evaluation.fold import Upstream, run_fold
+from .evaluation.fold import FoldJob, run_fold
+from .evaluation.predict import Upstream
 from .evaluation.report import merge_warnings
 
 
@@ -88,7 +89,7 @@ def _world(ctx) -> dict[str, dict[str, pl.DataFrame]]:
                 "pickups": tables["pickups"].filter(pl.col("map") == m)} for m in known}
 
 
-def jobs(ctx, params: Params, up: Upstream) -> tuple[list[tuple], list[float]]:
+def jobs(ctx, params: Params, up: Upstream) -> tuple[list[FoldJob], list[float]]:
     """One job per fold: its plan entry and where its map's rows are (each worker
     reads its own map and cuts its own split, so the stage process holds no rows);
     and each one's expected cost (``_cost``)."""
@@ -114,8 +115,8 @@ def jobs(ctx, params: Params, up: Upstream) -> tuple[list[tuple], list[float]]:
                 curve[m] = (i, n_test)
     chosen = {i for i, _ in curve.values()}
     picks = dict(pickups.group_by("demo_id").agg(pl.len()).iter_rows())
-    work = [(entry, sources[entry[0]], params, up, i in chosen) for i, entry in enumerate(plan)]
-    return work, [_cost(w, frames, demos[w[0][0]], picks) for w in work]
+    work = [FoldJob(entry, sources[entry[0]], params, up, i in chosen) for i, entry in enumerate(plan)]
+    return work, [_cost(w, frames, demos[w.entry[0]], picks) for w in work]
 
 
 #: one Table-1 run costs about as much as refitting a fold on this many training frames
@@ -123,23 +124,24 @@ def jobs(ctx, params: Params, up: Upstream) -> tuple[list[tuple], list[float]]:
 RUN_FRAMES = 64
 
 
-def _cost(job: tuple, frames: dict[str, int], map_demos: set[str], picks: dict[str, int]) -> float:
+def _cost(job: FoldJob, frames: dict[str, int], map_demos: set[str], picks: dict[str, int]) -> float:
     """A fold's expected work, in training frames: its refit, its learning curve (subsets
     that add up to about one more refit) and its Table-1 runs (tasks of ``max_goals``
     pickups of the held-out demos, at most the map's share of ``max_tasks``, each run
     from 1 + ``n_spawns`` starts by 5 agents)."""
-    (_map, _fold, test_demos, kind), source, p, _up, with_curve = job
+    _map, _fold, test_demos, kind = job.entry
+    p = job.params
     if kind == S.FOLDS:
         train = sum(frames[d] for d in map_demos - set(test_demos))
         held = sum(picks.get(d, 0) for d in test_demos)
     else:  # the tails of every trajectory are held out
         train = (1 - p.tail_frac) * sum(frames[d] for d in map_demos)
         held = p.tail_frac * sum(picks.get(d, 0) for d in test_demos)
-    tasks = min(-(-held // p.max_goals), -(-p.max_tasks // max(source.folds, 1)))
-    return train * (2 if with_curve else 1) + RUN_FRAMES * tasks * (1 + p.n_spawns) * 5
+    tasks = min(-(-held // p.max_goals), -(-p.max_tasks // max(job.source.folds, 1)))
+    return train * (2 if job.with_curve else 1) + RUN_FRAMES * tasks * (1 + p.n_spawns) * 5
 
 
-def _in_order(ctx, work: list[tuple], cost: list[float]) -> list:
+def _in_order(ctx, work: list[FoldJob], cost: list[float]) -> list:
     """``ctx.map`` over the folds, the costliest first (so that none of them starts
     last and runs alone); results come back in plan order."""
     order = sorted(range(len(work)), key=lambda i: -cost[i])

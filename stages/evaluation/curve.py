@@ -20,7 +20,8 @@ import polars as pl
 from stages.learn import eq4
 from stages.learn.graph_tables import living, policy_from
 
-from . import action_scores, bootstrap, sequences
+from . import bootstrap
+from .predict import inner_builder, prediction_sums, tables_for
 
 CURVE_MODELS = {"next_waypoint": ("graph", "graph2", "kernel", "frequency", "uniform"),
                 "next_state": ("graph", "kernel"),
@@ -45,15 +46,10 @@ def sizes(n: int, max_points: int = MAX_POINTS) -> list[int]:
 
 def learning_curve(fold, up, p, full: dict[str, dict[str, pl.DataFrame]]) -> list[dict]:
     """The curve's rows; ``full`` is the fold's own per-segment sums (the last point)."""
-    from .fold import inner_builder, tables_for
-
     demos = sorted(fold.train["demo_id"].unique().to_list())
     if len(demos) < 2:
         return []
     order = [demos[i] for i in np.random.default_rng([p.seed, 7]).permutation(len(demos))]
-    wp_moves = sequences.test_moves(fold.test, "waypoint")
-    st_moves = sequences.test_moves(fold.test, "state")
-    n_wp, n_st = fold.protos["waypoints"].height, fold.protos["states"].height
     rows = []
     for n in sizes(len(demos)):
         if n == len(demos):  # all training demos: the fold's own models, already scored
@@ -63,17 +59,8 @@ def learning_curve(fold, up, p, full: dict[str, dict[str, pl.DataFrame]]) -> lis
         t = tables_for(train, fold.protos, up, fold.k)
         weights, _ = eq4.fit_for_map(living(train), inner_builder(t, fold.protos, up, fold.k),
                                      p.seed)  # on this subset only
-        wp_visits = t["nodes"].select(pl.col("waypoint").alias("id"), "visits")
-        st_visits = living(train).group_by(pl.col("state").alias("id")).agg(pl.len().alias("visits"))
-        sums = {"next_waypoint": sequences.sequence_sums(t["waypoint_transitions"],
-                                                         t["waypoint_transitions2"], wp_visits,
-                                                         wp_moves, n_wp, p.eps),
-                "next_state": sequences.sequence_sums(
-                    t["transitions"].rename({"state": "src", "next_state": "dst"}), None, st_visits,
-                    st_moves, n_st, p.eps)}
         policy = policy_from(t, fold.protos["states"], n_primitives=fold.k)
-        sums["action"] = action_scores.action_sums(policy, weights, fold.test, p.eps,
-                                                   changes=False)["action"]
+        sums = prediction_sums(t, train, fold.test, fold.protos, policy, weights, p.eps, changes=False)
         rows += _points(fold, p, n, sums)
     return rows
 

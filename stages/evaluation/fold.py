@@ -8,8 +8,8 @@ stage's builders and smoothing), eq. 4's weights (an inner split of the
 training demos) and the potential field. The held-out frames meet them only
 through the nearest prototype and primitive and the metrics.
 
-:func:`run_fold` is module-level and takes one picklable job, so folds go
-through the framework's executor (``ctx.map``).
+:func:`run_fold` is module-level and takes one picklable :class:`FoldJob`, so
+folds go through the framework's executor (``ctx.map``).
 """
 
 from __future__ import annotations
@@ -21,30 +21,20 @@ import numpy as np
 import polars as pl
 
 from stages.learn import eq4
-from stages.learn.graph_tables import build_tables, coordinates, living, policy_from
+from stages.learn.graph_tables import coordinates, living, policy_from
 from stages.learn.inventory import ITEM_CLASSNAMES, canonical_name
 from stages.learn.potential_field import PotentialField
-from stages.learn.tables_prob import Smoothing
 
-from . import action_scores, humanness, refit, sequences, splits as S, tasks as T
+from . import humanness, refit, splits as S, tasks as T
 from .agents import AGENTS, BayesAgent, FieldAgent, Graph, RandomWalk, ShortestPath
+from .curve import learning_curve
 from .metrics import js_divergence
+from .predict import Upstream, inner_builder, prediction_sums, tables_for
 from .rollouts import Clock, Situations, edge_speeds, run_task, visit_counts
 
 
 SUM_SCHEMA = {"segment": pl.Int64, "steps": pl.Int64, "bits": pl.Float64, "hits": pl.Float64,
               "covered": pl.Int64, "unseen": pl.Int64, "seen_bits": pl.Float64}
-
-
-@dataclass(frozen=True)
-class Upstream:
-    """What a fold borrows from upstream stages: their parameters (any objects with
-    their fields) and, where the map file is known, the world tables of the map."""
-
-    cluster: Any
-    graph: Any
-    model: Any
-    extract: Any
 
 
 KEY = ["demo_id", "client", "frame"]
@@ -90,6 +80,19 @@ class MapData:
     folds: int = 1
 
 
+@dataclass(frozen=True)
+class FoldJob:
+    """One fold to run: its plan entry ``(map, fold, test demos, kind)`` of
+    :func:`splits.plan`, where its map's rows come from, the evaluate params,
+    upstream, and whether it draws the map's learning curve."""
+
+    entry: tuple
+    source: MapSource
+    params: Any
+    up: Upstream
+    with_curve: bool
+
+
 @dataclass
 class FoldResult:
     """What one fold gives the stage: per-segment sums of every prediction metric,
@@ -131,60 +134,19 @@ class Fold:
         return len(self.primitives)
 
 
-def tables_for(rows: pl.DataFrame, protos: dict[str, pl.DataFrame], up: Upstream, k: int,
-               smoothing: Smoothing | None = None, policy_only: bool = False
-               ) -> dict[str, pl.DataFrame]:
-    """The graph stage's tables on ``rows`` with the graph stage's smoothing
-    (or ``smoothing``, e.g. alphas already fitted on a superset of ``rows``)."""
-    out = build_tables(rows, protos["waypoints"], protos["states"],
-                       smoothing=smoothing or up.graph.smoother(), distances=False, n_primitives=k,
-                       policy_only=policy_only)
-    return {n: pl.from_arrow(v) for n, v in out.items()}
-
-
-def inner_builder(tables: dict[str, pl.DataFrame], protos: dict[str, pl.DataFrame], up: Upstream,
-                  k: int):
-    """``build(rows) -> BayesPolicy`` for eq. 4's inner folds: counts from ``rows``,
-    smoothing as fitted on the whole training set (``tables``), so the inner
-    folds do not repeat the leave-one-out search."""
-    smoothing = up.graph.smoother().frozen(tables["smoothing"])
-
-    def build(rows: pl.DataFrame):
-        return policy_from(tables_for(rows, protos, up, k, smoothing, policy_only=True),
-                           protos["states"], n_primitives=k)
-
-    return build
-
-
 def make_fold(split: S.Split, data: MapData, up: Upstream, seed: int) -> Fold:
-    train, test, protos, spaces, centers, warns = refit.refit_all(data.states, split.train,
-                                                                  split.test, up.cluster)
+    r = refit.refit_all(data.states, split.train, split.test, up.cluster)
     ex = up.extract
     train, test, prims, w2 = refit.refit_primitives(
-        data.actions, train, test, k=ex.n_primitives, minibatch_above=ex.minibatch_above,
+        data.actions, r.train, r.test, k=ex.n_primitives, minibatch_above=ex.minibatch_above,
         seed=ex.seed, max_fit_rows=ex.max_fit_rows)
     k = len(prims)
-    tables = tables_for(train, protos, up, k)
-    policy = policy_from(tables, protos["states"], selection="roulette", seed=seed, n_primitives=k)
-    weights, info = eq4.fit_for_map(living(train), inner_builder(tables, protos, up, k), seed)
-    return Fold(split, train, test, protos, spaces, centers, prims, tables, policy, weights, info,
-                warns + w2)
-
-
-def prediction_sums(fold: Fold, eps: float) -> dict[str, dict[str, pl.DataFrame]]:
-    """Per-segment sums of every prediction metric: ``{metric: {model: sums}}``."""
-    t = fold.tables
-    wp_visits = t["nodes"].select(pl.col("waypoint").alias("id"), "visits")
-    st_visits = (living(fold.train).group_by(pl.col("state").alias("id")).agg(pl.len().alias("visits")))
-    n_wp, n_st = fold.protos["waypoints"].height, fold.protos["states"].height
-    seq = {"next_waypoint": sequences.sequence_sums(
-               t["waypoint_transitions"], t["waypoint_transitions2"], wp_visits,
-               sequences.test_moves(fold.test, "waypoint"), n_wp, eps),
-           "next_state": sequences.sequence_sums(
-               t["transitions"].rename({"state": "src", "next_state": "dst"}), None, st_visits,
-               sequences.test_moves(fold.test, "state"), n_st, eps)}
-    seq.update(action_scores.action_sums(fold.policy, fold.weights, fold.test, eps))
-    return seq
+    tables = tables_for(train, r.protos, up, k)
+    policy = policy_from(tables, r.protos["states"], selection="roulette", seed=seed, n_primitives=k)
+    weights, info = eq4.fit_for_map(living(train), inner_builder(tables, r.protos, up, k), seed)
+    return Fold(split=split, train=train, test=test, protos=r.protos, spaces=r.spaces,
+                centers=r.centers, primitives=prims, tables=tables, policy=policy, weights=weights,
+                weights_info=info, warnings=r.warnings + w2)
 
 
 def _tagged(sums: dict[str, dict[str, pl.DataFrame]], map_name: str, test_demo: str
@@ -200,10 +162,48 @@ def _world_for(data: MapData) -> tuple[pl.DataFrame | None, pl.DataFrame | None,
     return w.get("spawns"), w.get("items"), w.get("pickups")
 
 
+@dataclass
+class Course:
+    """What a fold's Table-1 runs go through: its tasks, the spawn points they also
+    start from, and the item spots (all, and by waypoint)."""
+
+    tasks: list[T.Task]
+    spawns: T.Spawns
+    spots: list[T.Spot]
+    by_node: dict[int, list[T.Spot]]
+
+    @property
+    def starts(self) -> list[tuple[int, tuple | None]]:
+        """SP 0 (the human's own start, ``None``) and the spawn points, ranked 1.."""
+        return [(0, None)] + [(i + 1, (n, xyz)) for i, (n, xyz)
+                              in enumerate(zip(self.spawns.nodes, self.spawns.xyz))]
+
+
 def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult) -> None:
     """Table-1 runs of the five agents on the fold's tasks, from SP 0-4."""
     sp = fold.split
     wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
+    course = _course(fold, data, p, wp_xyz)
+    spawns = course.spawns
+    result.spawns = [{"map": sp.map, "test_demo": sp.test_demo, "spawn": i + 1,
+                      "x": float(x), "y": float(y), "z": float(z), "source": spawns.source,
+                      "respawns": int(c)} for i, ((x, y, z), c) in enumerate(zip(spawns.xyz, spawns.counts))]
+    result.warnings += [f"{sp.map}: {n}" for n in spawns.notes]
+    if not course.tasks:
+        result.warnings.append(f"{sp.map}: held-out demos without item pickups yield no Table-1 task")
+    e = fold.tables["edges"]
+    graph = Graph(e["src"].to_numpy(), e["dst"].to_numpy(), e["length"].fill_null(1.0).to_numpy(),
+                  wp_xyz)
+    paths, sp0 = _agent_runs(fold, p, up, course, graph, wp_xyz, result.runs)
+    _humanness(course, paths, sp0, graph, wp_xyz, result)
+    result.info["tasks"] = len(course.tasks)
+    result.info["spawn_source"] = spawns.source
+    result.info["item_spots"] = len(course.spots)
+
+
+def _course(fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
+    """The fold's tasks (pickups of its held-out demos), spawn points and item spots:
+    the map's own where the world stage read it, else what the training demos show."""
     spawns_t, items_t, matched = _world_for(data)
     train_pick = T.pickup_rows(fold.train, data.pickups, matched)
     test_pick = T.pickup_rows(fold.test, data.pickups, matched)
@@ -218,17 +218,14 @@ def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult) -> Non
     by_node: dict[int, list[T.Spot]] = {}
     for s in spots:
         by_node.setdefault(s.node, []).append(s)
-    result.spawns = [{"map": sp.map, "test_demo": sp.test_demo, "spawn": i + 1,
-                      "x": float(x), "y": float(y), "z": float(z), "source": spawns.source,
-                      "respawns": int(c)} for i, ((x, y, z), c) in enumerate(zip(spawns.xyz, spawns.counts))]
-    result.warnings += [f"{sp.map}: {n}" for n in spawns.notes]
-    if not tasks:
-        result.warnings.append(f"{sp.map}: held-out demos without item pickups yield no Table-1 task")
-    t = fold.tables
-    e = t["edges"]
-    graph = Graph(e["src"].to_numpy(), e["dst"].to_numpy(), e["length"].fill_null(1.0).to_numpy(),
-                  wp_xyz)
-    junction = np.bincount(e["src"].to_numpy(), minlength=graph.n) >= 3
+    return Course(tasks, spawns, spots, by_node)
+
+
+def _agent_runs(fold: Fold, p, up: Upstream, course: Course, graph: Graph, wp_xyz: np.ndarray,
+                runs: list[dict]) -> tuple[dict[str, list[list[int]]], dict[str, list[list[int]]]]:
+    """Every agent on every task from every start; appends one row per run to ``runs``
+    and returns each agent's paths (all starts, task by task) and those from SP 0."""
+    sp, t = fold.split, fold.tables
     field = PotentialField(up.model.field_params(), lazy=True).fit(  # only the situations runs meet
         t["edges"], t["nodes"], t["patterns"],
         fold.protos["situations"].select("situation", "health", "armor", "vector"))
@@ -240,20 +237,19 @@ def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult) -> Non
     fresh = {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
     paths: dict[str, list[list[int]]] = {a: [] for a in AGENTS}
     sp0: dict[str, list[list[int]]] = {a: [] for a in AGENTS}
-    starts = [(0, None)] + [(i + 1, (n, xyz)) for i, (n, xyz) in enumerate(zip(spawns.nodes, spawns.xyz))]
-    for task in tasks:
-        for rank, start in starts:
+    for task in course.tasks:
+        for rank, start in course.starts:
             node, xyz = (task.start_node, task.start_xyz) if start is None else start
             status = task.start_state if start is None else fresh
             for code, name in enumerate(AGENTS):
                 rng = np.random.default_rng([p.seed, sp.fold, task.task, rank, code])
                 agent = _agent(name, field, graph, fold, rng, xyz, reach)
-                run = run_task(agent, int(node), task.goals, dict(status), by_node, situations,
+                run = run_task(agent, int(node), task.goals, dict(status), course.by_node, situations,
                                clock, p.limit_s, woi)
                 paths[name].append(run.path)
                 if rank == 0:
                     sp0[name].append(run.path)
-                result.runs.append({
+                runs.append({
                     "map": sp.map, "test_demo": sp.test_demo, "model": name, "task": task.task,
                     "spawn": rank, "start": int(node), "goals": list(task.goals),
                     "goal_items": list(task.goal_items), "goals_reached": run.goals_reached,
@@ -261,18 +257,22 @@ def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult) -> Non
                     "human_s": task.human_s, "moves": len(run.path) - 1, "flagged": agent.flagged,
                     "picked": run.picked, "path": T.collapse(run.path).tolist(),
                     "human_path": list(task.human_path), "segment": task.segment})
-    human_paths = [list(task.human_path) for task in tasks]
+    return paths, sp0
+
+
+def _humanness(course: Course, paths: dict[str, list[list[int]]], sp0: dict[str, list[list[int]]],
+               graph: Graph, wp_xyz: np.ndarray, result: FoldResult) -> None:
+    """The humans' and the agents' (from SP 0) path samples, and per task the entries
+    into each waypoint of the human's walk and of each agent's runs."""
+    junction = np.bincount(graph.src, minlength=graph.n) >= 3  # waypoints with 3+ exits
+    human_paths = [list(task.human_path) for task in course.tasks]
     result.human_samples = humanness.samples(human_paths, wp_xyz, junction)
     result.agent_samples = {a: humanness.samples(sp0[a], wp_xyz, junction) for a in AGENTS}
-    # per task: entries into each waypoint, of the human's walk and of each agent's runs
-    per = len(starts)
+    per, n_tasks = len(course.starts), len(course.tasks)
     result.visits = {"human": np.array([visit_counts([h], graph.n) for h in human_paths]).reshape(-1, graph.n),
                      **{a: np.array([visit_counts(paths[a][i * per:(i + 1) * per], graph.n)
-                                     for i in range(len(tasks))]).reshape(-1, graph.n)
+                                     for i in range(n_tasks)]).reshape(-1, graph.n)
                         for a in AGENTS}}
-    result.info["tasks"] = len(tasks)
-    result.info["spawn_source"] = spawns.source
-    result.info["item_spots"] = len(spots)
 
 
 def _agent(name: str, field: PotentialField, graph: Graph, fold: Fold, rng, xyz, reach: float):
@@ -288,22 +288,21 @@ def _agent(name: str, field: PotentialField, graph: Graph, fold: Fold, rng, xyz,
                       graph, rng, xyz, reach)
 
 
-def run_fold(job: tuple) -> FoldResult | str:
-    """One fold: ``job`` = (plan entry ``(map, fold, test demos, kind)`` of
-    :func:`splits.plan`, its :class:`MapSource`, evaluate params, upstream,
-    learning-curve flag). A fold with nothing to train or test on returns the
-    warning that says so."""
-    entry, source, p, up, with_curve = job
-    data = source.load()
-    split = S.make_split(data.assignments, *entry, tail_frac=p.tail_frac)
+def run_fold(job: FoldJob) -> FoldResult | str:
+    """One fold, refit and scored. A fold with nothing to train or test on returns
+    the warning that says so."""
+    p, up = job.params, job.up
+    data = job.source.load()
+    split = S.make_split(data.assignments, *job.entry, tail_frac=p.tail_frac)
     S.assert_disjoint(split)
     if not split.test.height or split.train.height < 2:
         return f"{split.map}/{split.test_demo}: nothing to train or test on, skipped"
     fold = make_fold(split, data, up, p.seed)
     sp = fold.split
-    result = FoldResult(sp.map, sp.test_demo, [], [], [], {}, pl.DataFrame(),
-                        warnings=[f"{sp.map} refit: {w}" for w in fold.warnings])
-    sums = prediction_sums(fold, p.eps)
+    result = FoldResult(map=sp.map, test_demo=sp.test_demo, sums=[], runs=[], spawns=[], info={},
+                        waypoints=pl.DataFrame(), warnings=[f"{sp.map} refit: {w}" for w in fold.warnings])
+    sums = prediction_sums(fold.tables, fold.train, fold.test, fold.protos, fold.policy, fold.weights,
+                           p.eps)
     result.sums = _tagged(sums, sp.map, sp.test_demo)
     _runs(fold, data, p, up, result)
     train_hist = np.bincount(living(fold.train)["primitive"].drop_nulls().to_numpy(), minlength=fold.k)
@@ -319,8 +318,6 @@ def run_fold(job: tuple) -> FoldResult | str:
     result.waypoints = fold.protos["waypoints"].select(
         "map", pl.lit(sp.test_demo).alias("test_demo"), pl.col("waypoint").cast(pl.Int32),
         *[pl.col(c).cast(pl.Float32) for c in ("x", "y", "z")])
-    if with_curve:
-        from .curve import learning_curve
-
+    if job.with_curve:
         result.curve = learning_curve(fold, up, p, sums)
     return result

@@ -16,6 +16,8 @@ Two levels, by what the caller has:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import polars as pl
 
@@ -24,11 +26,11 @@ from stages.learn import prototypes as P
 KEY = ["demo_id", "client", "frame"]
 
 
-def fit_map(states: pl.DataFrame, p) -> tuple[P.MapSpaces, dict[str, dict]]:
+def fit_map(states: pl.DataFrame, p) -> tuple[P.MapSpaces, dict[str, P.FitResult]]:
     """The cluster stage's fit of one map's ``states`` rows: spaces and per-kind results."""
     states = states.sort(KEY)
     jobs, spaces = P.map_jobs(states["map"][0], states, p)
-    return spaces, {job[1]: P.fit_job(job) for job in jobs}
+    return spaces, {job.kind: P.fit_job(job) for job in jobs}
 
 
 def _labels(df: pl.DataFrame, **cols: np.ndarray) -> pl.DataFrame:
@@ -41,38 +43,48 @@ def refit_waypoints(train: pl.DataFrame, test: pl.DataFrame, p
     """The cluster stage's waypoint fit on training positions; test frames assigned."""
     x = train.select(P.XYZ).to_numpy().astype(np.float64)
     n = P.auto_waypoints(x, p)
-    r = P.fit_job((train["map"][0], "waypoint", x, np.ones(len(x), bool), n, p))
-    c = r["centers"]
+    r = P.fit_job(P.FitJob(train["map"][0], "waypoint", x, np.ones(len(x), bool), n, p))
+    c = r.centers
     wp = pl.DataFrame({"map": [train["map"][0]] * len(c), "waypoint": np.arange(len(c), dtype=np.int32),
-                       "x": c[:, 0], "y": c[:, 1], "z": c[:, 2], "wins": r["wins"]})
+                       "x": c[:, 0], "y": c[:, 1], "z": c[:, 2], "wins": r.wins})
     test_xyz = test.select(P.XYZ).to_numpy().astype(np.float64)
-    return (_labels(train, waypoint=r["labels"]), _labels(test, waypoint=P.nearest(test_xyz, c)), wp)
+    return (_labels(train, waypoint=r.labels), _labels(test, waypoint=P.nearest(test_xyz, c)), wp)
 
 
-def refit_all(states: pl.DataFrame, train: pl.DataFrame, test: pl.DataFrame, p
-              ) -> tuple[pl.DataFrame, pl.DataFrame, dict[str, pl.DataFrame], P.MapSpaces,
-                         dict[str, np.ndarray], list[str]]:
+@dataclass
+class Refit:
+    """A fold's prototypes refit: its training and test rows relabelled (other columns
+    kept), the prototype tables, the fitted spaces, the centers (in those spaces)
+    and the fit's warnings."""
+
+    train: pl.DataFrame
+    test: pl.DataFrame
+    protos: dict[str, pl.DataFrame]
+    spaces: P.MapSpaces
+    centers: dict[str, np.ndarray]
+    warnings: list[str]
+
+
+def refit_all(states: pl.DataFrame, train: pl.DataFrame, test: pl.DataFrame, p) -> Refit:
     """Fit the three kinds on the training frames; assign the test frames.
 
     ``states`` is extract's table (any superset of the fold); ``train``/``test``
-    the fold's assignment rows. Returns the refit training and test rows (other
-    columns kept), the prototype tables, the fitted spaces, the centers (in
-    those spaces) and the fit's warnings.
+    the fold's assignment rows.
     """
     kinds = list(P.KINDS)
     st_tr = states.join(train.select(KEY), on=KEY, how="semi")
     spaces, results = fit_map(st_tr, p)
-    fitted = _labels(spaces.rows.select(KEY), **{k: results[k]["labels"] for k in kinds})
+    fitted = _labels(spaces.rows.select(KEY), **{k: results[k].labels for k in kinds})
     new_train = train.drop(kinds).join(fitted, on=KEY, how="left")
     st_te = test.select(KEY).join(states, on=KEY, how="left")
-    centers = {k: results[k]["centers"] for k in kinds}
+    centers = {k: results[k].centers for k in kinds}
     near = P.assign(spaces, centers, st_te)
     new_test = _labels(test.drop(kinds), **near)
     tables = {k: pl.from_arrow(v) for k, v in
               P.prototype_tables(list(results.values()), {spaces.map: spaces}).items()}
-    warnings = [w for r in results.values() for w in r["warnings"]]
-    return new_train.select(train.columns), new_test.select(test.columns), tables, spaces, \
-        centers, warnings
+    warnings = [w for r in results.values() for w in r.warnings]
+    return Refit(new_train.select(train.columns), new_test.select(test.columns), tables, spaces,
+                 centers, warnings)
 
 
 ACTION_COLUMNS = ["yaw", "pitch", "forward", "side", "up"]

@@ -20,7 +20,8 @@ distinct row. ``params`` is any object with the cluster stage's fields
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import polars as pl
@@ -44,21 +45,52 @@ def auto_waypoints(pos: np.ndarray, p) -> int:
     return int(np.clip(n, p.min_waypoints, p.max_waypoints))
 
 
-def fit_job(job: tuple) -> dict:
+@dataclass(frozen=True)
+class FitJob:
+    """One (map, kind) to fit: the rows ``x``, which of them are living players
+    (``alive``), the prototypes asked for (``k``) and the cluster parameters."""
+
+    map: str
+    kind: str
+    x: np.ndarray
+    alive: np.ndarray
+    k: int
+    params: Any
+
+
+@dataclass
+class FitResult:
+    """One (map, kind) fitted: centers, wins, the label of every row of the job's
+    ``x`` (-1 for rows with NaN), the Neural Gas history and the warnings. With
+    nothing to fit, ``fit_rows`` is 0 and the errors are None."""
+
+    map: str
+    kind: str
+    labels: np.ndarray
+    centers: np.ndarray
+    wins: np.ndarray
+    history: list
+    warnings: list[str] = field(default_factory=list)
+    fit_rows: int = 0
+    train_rows: int = 0
+    quantization_error: float | None = None
+    qe_all: float | None = None
+
+
+def fit_job(job: FitJob) -> FitResult:
     """Fit one (map, kind); module-level so executors can pickle it.
 
-    ``job`` = (map, kind, x, alive, k, params). Returns centers, wins, labels of
-    every row of ``x`` (-1 for rows with NaN), the Neural Gas history,
-    warnings, and the quantization error over *all* rows (``qe_all``) beside the
-    fit's own: with more than ``params.max_fit_rows`` training rows the fit sees
-    a seeded sample of them, and ``qe_all`` shows what the sample cost.
+    The quantization error over *all* rows (``qe_all``) is beside the fit's own:
+    with more than ``params.max_fit_rows`` training rows the fit sees a seeded
+    sample of them, and ``qe_all`` shows what the sample cost.
     """
-    map_name, kind, x, alive, k, p = job
-    out = {"map": map_name, "kind": kind, "warnings": [], "labels": np.full(len(x), -1, np.int64)}
+    map_name, kind, x, alive, k, p = job.map, job.kind, job.x, job.alive, job.k, job.params
+    warnings: list[str] = []
+    labels_all = np.full(len(x), -1, np.int64)
     finite = np.isfinite(x).all(axis=1)
     if (~finite).any():
-        out["warnings"].append(f"cluster: map {map_name}: {int((~finite).sum())} frames with NaN "
-                               f"{kind} variables left unassigned")
+        warnings.append(f"cluster: map {map_name}: {int((~finite).sum())} frames with NaN "
+                        f"{kind} variables left unassigned")
     train = finite & alive if (finite & alive).any() else finite   # dead/spectator frames: assigned only
     rows = np.flatnonzero(train)
     cap = getattr(p, "max_fit_rows", 0)
@@ -69,29 +101,28 @@ def fit_job(job: tuple) -> dict:
     distinct = len(uniq)
     if distinct < k:
         who = "frames of living players" if train is not finite else "frames"
-        out["warnings"].append(f"cluster: map {map_name}: {distinct} distinct {kind} rows in {len(xf)} "
-                               f"{who} for {k} asked prototypes; fitting {distinct}")
+        warnings.append(f"cluster: map {map_name}: {distinct} distinct {kind} rows in {len(xf)} "
+                        f"{who} for {k} asked prototypes; fitting {distinct}")
         k = distinct
     if k == 0:
-        out.update(centers=np.empty((0, x.shape[1])), wins=np.empty(0, np.int64), history=[],
-                   fit_rows=0)
-        return out
+        return FitResult(map_name, kind, labels_all, centers=np.empty((0, x.shape[1])),
+                         wins=np.empty(0, np.int64), history=[], warnings=warnings)
     from .neural_gas import BatchNeuralGas  # sklearn loads only when fitting
 
     ng = BatchNeuralGas(k, max_iter=p.ng_max_iter, lambda_initial=p.ng_lambda_initial,
                         random_state=p.seed).fit(uniq, sample_weight=counts)
     if len(rows) == int(finite.sum()):      # every usable row was fitted: labels are the fit's
-        out["labels"][rows] = ng.labels_[inverse.ravel()]
+        labels_all[rows] = ng.labels_[inverse.ravel()]
         qe_all = ng.quantization_error_
     else:
         labels, d2 = nearest_with_distance(x[finite], ng.cluster_centers_)
-        out["labels"][finite] = labels
+        labels_all[finite] = labels
         qe_all = float(d2[train[finite]].mean())
-    won = out["labels"][train]
-    out.update(centers=ng.cluster_centers_, wins=np.bincount(won, minlength=k), history=ng.history_,
-               quantization_error=ng.quantization_error_, qe_all=qe_all, fit_rows=len(rows),
-               train_rows=int(train.sum()))
-    return out
+    won = labels_all[train]
+    return FitResult(map_name, kind, labels_all, centers=ng.cluster_centers_,
+                     wins=np.bincount(won, minlength=k), history=ng.history_, warnings=warnings,
+                     fit_rows=len(rows), train_rows=int(train.sum()),
+                     quantization_error=ng.quantization_error_, qe_all=qe_all)
 
 
 @dataclass
@@ -104,7 +135,7 @@ class MapSpaces:
     rows: pl.DataFrame
 
 
-def map_jobs(map_name: str, st: pl.DataFrame, p) -> tuple[list[tuple], MapSpaces]:
+def map_jobs(map_name: str, st: pl.DataFrame, p) -> tuple[list[FitJob], MapSpaces]:
     """The three fit jobs of one map's extract ``states`` rows, and the spaces they use."""
     pos = st.select(*XYZ).to_numpy().astype(np.float64)
     sit_space = SituationSpace(p.situation_scale).fit(st)
@@ -112,9 +143,9 @@ def map_jobs(map_name: str, st: pl.DataFrame, p) -> tuple[list[tuple], MapSpaces
     alive = st["alive"].fill_null(True).to_numpy()
     usable = np.isfinite(pos).all(1)
     n_wp = auto_waypoints(pos[usable & alive] if (usable & alive).any() else pos[usable], p)
-    jobs = [(map_name, "waypoint", pos, alive, n_wp, p),
-            (map_name, "situation", sit_space.transform(st), alive, p.situations, p),
-            (map_name, "state", state_space.transform(st), alive, p.states, p)]
+    jobs = [FitJob(map_name, "waypoint", pos, alive, n_wp, p),
+            FitJob(map_name, "situation", sit_space.transform(st), alive, p.situations, p),
+            FitJob(map_name, "state", state_space.transform(st), alive, p.states, p)]
     return jobs, MapSpaces(map_name, sit_space, state_space, st)
 
 
@@ -159,15 +190,15 @@ def assign(spaces: MapSpaces, centers: dict[str, np.ndarray], states: pl.DataFra
             "state": nearest(spaces.states.transform(states), centers["state"])}
 
 
-def prototype_tables(results: list[dict], spaces: dict[str, MapSpaces]) -> dict[str, pa.Table]:
+def prototype_tables(results: list[FitResult], spaces: dict[str, MapSpaces]) -> dict[str, pa.Table]:
     """The cluster stage's ``waypoints``, ``situations``, ``states`` tables, in game units."""
     rows = {k: [] for k in KINDS}
     for r in results:
-        m, c, n = r["map"], r["centers"], len(r["centers"])
-        base = {"map": [m] * n, r["kind"]: np.arange(n, dtype=np.int32), "wins": r["wins"]}
-        if r["kind"] == "waypoint":
+        m, c, n = r.map, r.centers, len(r.centers)
+        base = {"map": [m] * n, r.kind: np.arange(n, dtype=np.int32), "wins": r.wins}
+        if r.kind == "waypoint":
             rows["waypoint"].append(pa.table({**base, "x": c[:, 0], "y": c[:, 1], "z": c[:, 2]}))
-        elif r["kind"] == "state":
+        elif r.kind == "state":
             o = spaces[m].states.to_original(c)
             rows["state"].append(pa.table({**base, "x": o[:, 0], "y": o[:, 1], "z": o[:, 2],
                                            "has_weapon": o[:, 3], "armor": o[:, 4]}))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 
 import numpy as np
@@ -215,17 +217,18 @@ def test_a_folds_cost_counts_its_refit_its_curve_and_its_table1_runs():
     from types import SimpleNamespace
 
     from stages.evaluation import splits as S
+    from stages.evaluation.fold import FoldJob
 
     p, source = E.Params(), SimpleNamespace(folds=2)
     frames, demos = {"a": 100, "b": 300, "c": 200}, {"a", "b", "c"}
-    fold = (("m", 0, ("a",), S.FOLDS), source, p, None, False)
+    fold = FoldJob(("m", 0, ("a",), S.FOLDS), source, p, None, False)
     # no pickup held out: the refit on b and c only
     assert E._cost(fold, frames, demos, {}) == 500
     # 7 pickups: 3 tasks of up to 3 goals, each run from 1 + 4 starts by 5 agents
     assert E._cost(fold, frames, demos, {"a": 7}) == 500 + E.RUN_FRAMES * 3 * 5 * 5
     # the map's budget of 40 tasks over its 2 folds caps them at 20; the curve refits again
-    curve = fold[:4] + (True,)
+    curve = dataclasses.replace(fold, with_curve=True)
     assert E._cost(curve, frames, demos, {"a": 300}) == 1000 + E.RUN_FRAMES * 20 * 5 * 5
     # a one-demo map: its tails are held out, so are a fifth of its pickups
-    tail = (("m", 0, ("a",), S.TAIL), source, p, None, False)
+    tail = FoldJob(("m", 0, ("a",), S.TAIL), source, p, None, False)
     assert E._cost(tail, {"a": 1000}, {"a"}, {"a": 30}) == 800 + E.RUN_FRAMES * 2 * 5 * 5

@@ -16,6 +16,7 @@ from pipeline.testing import MemoryContext
 from schemas import evaluate as schema
 from stages import evaluate as E
 from stages.evaluation import fold as F
+from stages.evaluation import predict
 from stages.evaluation import refit
 from stages.evaluation import splits as S
 from stages.evaluation import tasks as T
@@ -44,7 +45,7 @@ def q2dm1(corpus_dir):
     # every fit inside a fold (prototypes, tables, eq. 4's inner folds, the learning
     # curve) is checked against that fold's held-out frames
     leaks, fits, current = [], {"prototypes": 0, "tables": 0}, {}
-    real_make, real_fit, real_build = F.make_fold, refit.fit_map, F.build_tables
+    real_make, real_fit, real_build = F.make_fold, refit.fit_map, predict.build_tables
 
     def make_spy(split, data, up, seed):
         current["test"] = split.test.select(KEY)
@@ -61,12 +62,12 @@ def q2dm1(corpus_dir):
         leaks.append(rows.select(KEY).join(current["test"], on=KEY).height)
         return real_build(assignments, waypoints, states, **kw)
 
-    F.make_fold, refit.fit_map, F.build_tables = make_spy, fit_spy, build_spy
+    F.make_fold, refit.fit_map, predict.build_tables = make_spy, fit_spy, build_spy
     try:
         ctx = MemoryContext(tables, params=PARAMS)
         out = E.run(ctx, E.Params(**FAST))
     finally:
-        F.make_fold, refit.fit_map, F.build_tables = real_make, real_fit, real_build
+        F.make_fold, refit.fit_map, predict.build_tables = real_make, real_fit, real_build
     return tables, ctx, {k: pl.from_arrow(v) for k, v in out.items()}, (leaks, fits)
 
 

@@ -53,7 +53,7 @@ def test_cluster_and_the_refit_fit_the_same_prototypes():
     out, _ = run([(st, ac)], **small)
     spaces, results = refit.fit_map(pl.from_arrow(st), cluster.Params(**small))
     wp = out["waypoints"].select("x", "y", "z").to_numpy()
-    assert np.array_equal(wp, results["waypoint"]["centers"].astype(wp.dtype))  # the table is float32
+    assert np.array_equal(wp, results["waypoint"].centers.astype(wp.dtype))  # the table is float32
     states = out["states"].select("x", "y", "z", "has_weapon", "armor").to_numpy()
-    assert np.allclose(states, spaces.states.to_original(results["state"]["centers"]))
-    assert out["assignments"]["state"].to_list() == results["state"]["labels"].tolist()
+    assert np.allclose(states, spaces.states.to_original(results["state"].centers))
+    assert out["assignments"]["state"].to_list() == results["state"].labels.tolist()
