@@ -1,4 +1,5 @@
-"""The ``pipeline`` command: thin typer wrappers over the library."""
+"""The ``pipeline`` command: thin typer wrappers over the library, and the project's own commands
+(added through the hook in :mod:`pipeline.project`)."""
 
 from __future__ import annotations
 
