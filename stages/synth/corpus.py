@@ -4,10 +4,12 @@
 and returns the ground truth: the :class:`~stages.synth.demo_model.DemoModel`
 the file is written from, plus what happened (pickups, kills, every player's
 true track). :func:`synth_mvd` gives the same kind of match as a server
-recording (.mvd2: every player). :func:`write_corpus` writes N such demos,
-all on the one map, for ``make all`` without a CORPUS; :func:`bench_corpus`
-writes the 1,000-demo corpus of the scale benchmark. Everything is
-deterministic in the seed.
+recording (.mvd2: every player). :func:`synth_task` records one player
+performing a pickup task (:mod:`stages.synth.tasks`) several times, as the
+2004 paper's task demonstrations. :func:`write_corpus` writes N such demos,
+all on the one map, for ``make all`` without a CORPUS, and task demos when
+asked; :func:`bench_corpus` writes the 1,000-demo corpus of the scale
+benchmark. Everything is deterministic in the seed.
 
 Example
 -------
@@ -51,7 +53,8 @@ from .items import ITEM_INDEX, ITEM_KINDS, NAMES, SKINS, WEAPONS, configstrings,
     image_index, model_index, sound_index
 from .level import ITEM_SPOTS, MAP_NAME, MAP_TITLE
 from .players import PVS_RANGE
-from .simulate import Log, simulate
+from .simulate import Log, simulate, simulate_task
+from .tasks import TASK_PRINT_LEVEL, draw_tasks, format_task_line, task_items
 from .mvd2_writer import MvdModel, encode_mvd2
 from .dm2_writer import encode_dm2
 
@@ -63,6 +66,7 @@ PMF_ON_GROUND, PMF_TIME_LAND, PMF_TIME_TELEPORT = 4, 16, 32
 PM_DEAD = 2
 SOLID_ALIVE = 2 | (3 << 5) | (8 << 10)  # packed bbox +-16, -24..+32
 SOLID_DEAD = 2 | (3 << 5) | (3 << 10)  # -24..-8
+TASK_SEED = 0x7A5C  # third seed word of task demos (match demos are seeded by (seed, i))
 
 
 @dataclass
@@ -71,7 +75,9 @@ class SynthDemo:
 
     ``origins``/``alive``/``health``/``armor`` are per frame and client
     (frames x players) before quantization; ``pickups`` and ``kills`` list
-    what happened (``frame_index`` into the model's frames).
+    what happened (``frame_index`` into the model's frames). Task demos also
+    have ``repeats``: one row per repeat (its first frame, the frame of its
+    last pickup, the spawn it started from and the task line printed).
     """
 
     model: DemoModel
@@ -82,6 +88,7 @@ class SynthDemo:
     armor: np.ndarray
     pickups: pa.Table
     kills: pa.Table
+    repeats: pa.Table | None = None
 
     @property
     def pov(self) -> int:
@@ -261,12 +268,21 @@ def synth_frames(seed: int | tuple[int, ...] = 0, frames: int = 1500, players: i
     order = rng.permutation(len(NAMES))[:players]
     names, skins = [NAMES[k] for k in order], [SKINS[k] for k in order]
     log = simulate(rng, frames, names)
+    return _client_demo(rng, log, names, skins, pov, drop_rate)
+
+
+def _client_demo(rng: np.random.Generator, log: Log, names: list[str], skins: list[str], pov: int,
+                 drop_rate: float = 0.0, prints: dict | None = None) -> SynthDemo:
+    """``log`` as client ``pov`` records it; ``prints``: extra reliable messages per frame."""
+    frames = log.origin.shape[0]
     serverframes = (int(rng.integers(50, 5000)) + np.arange(frames)).astype(np.int32)
     deltaframes = _delta_frames(rng, serverframes).astype(np.int32)
     dropped = rng.random(frames) < drop_rate
     dropped[0] = False
     ents, base = _entity_track(log, pov)
     reliable, unreliable = _messages(log, pov)
+    for t, msgs in (prints or {}).items():
+        reliable.setdefault(t, []).extend(msgs)
     model = DemoModel(playernum=pov, serverframes=serverframes, deltaframes=deltaframes,
                       player=_player_track(log, pov), entities=ents, baselines=base,
                       configstrings=configstrings(names, skins), levelname=MAP_TITLE,
@@ -305,8 +321,17 @@ def synth_mvd(seed: int | tuple[int, ...] = 0, frames: int = 1500, players: int 
     order = rng.permutation(len(NAMES))[:players]
     names, skins = [NAMES[k] for k in order], [SKINS[k] for k in order]
     log = simulate(rng, frames, names)
+    return _server_demo(rng, log, names, skins)
+
+
+def _server_demo(rng: np.random.Generator, log: Log, names: list[str], skins: list[str],
+                 prints: dict | None = None) -> SynthMvd:
+    """``log`` as the server records it (``prints`` as for :func:`_client_demo`)."""
+    frames, players = log.alive.shape
     ents, _ = _entity_track(log, None)
     reliable, unreliable = _messages(log, None)
+    for t, msgs in (prints or {}).items():
+        reliable.setdefault(t, []).extend(msgs)
     cs = configstrings(names, skins)
     model = MvdModel(players=[_player_track(log, c) for c in range(players)],
                      ingame=np.ones((frames, players), bool), entities=ents, configstrings=cs,
@@ -328,6 +353,38 @@ class SynthMvd:
     kills: pa.Table
 
 
+def synth_task(seed: int | tuple[int, ...], task_id: int, task: tuple[int, ...], repeats: int,
+               fmt: str = "dm2") -> SynthDemo | SynthMvd:
+    """One player performs ``task`` (item spots, :mod:`stages.synth.tasks`) ``repeats`` times.
+
+    A single-player demo, as the paper's task demonstrations were: the performer
+    records it (``fmt="dm2"``; ``"mvd2"`` gives the server's recording of the same
+    run). Each repeat starts with a teleport to a new spawn point
+    (``simulate.simulate_task``) and the task line
+    ``format_task_line(task_id, repeat, spawn, items)`` printed at that frame.
+    The demo is as long as the repeats take.
+    """
+    rng = np.random.default_rng(list(np.atleast_1d(seed)))
+    k = int(rng.integers(len(NAMES)))
+    names, skins = [NAMES[k]], [SKINS[k]]
+    log = simulate_task(rng, names[0], list(task), repeats)
+    items = task_items(task)
+    start, end, repeat, spawn = (np.asarray(c, np.int64) for c in zip(*log.repeats))
+    lines = [format_task_line(task_id, int(r), int(s), items) for r, s in zip(repeat, spawn)]
+    prints = {int(t): [Print(line, TASK_PRINT_LEVEL)] for t, line in zip(start, lines)}
+    if fmt == "mvd2":
+        return _server_demo(rng, log, names, skins, prints)
+    demo = _client_demo(rng, log, names, skins, 0, prints=prints)
+    sf = demo.model.serverframes
+    demo.repeats = pa.table({
+        "task": pa.array(np.full(len(start), task_id), pa.int32()),
+        "repeat": pa.array(repeat, pa.int32()), "spawn": pa.array(spawn, pa.int16()),
+        "frame_index": pa.array(start, pa.int32()), "end_index": pa.array(end, pa.int32()),
+        "serverframe": pa.array(sf[start], pa.int32()), "end_serverframe": pa.array(sf[end], pa.int32()),
+        "line": pa.array(lines, pa.string())})
+    return demo
+
+
 # --------------------------------------------------------------------------
 # Corpora
 # --------------------------------------------------------------------------
@@ -337,15 +394,25 @@ def demo_path(out_dir: Path, seed: int, i: int, fmt: str = "dm2") -> Path:
     return Path(out_dir) / f"{MAP_NAME}-s{seed}-{i:04d}.{fmt}"
 
 
-def _write_one(job: tuple[str, int, int, int, int | None, str, bool]) -> str:
-    out_dir, seed, i, frames, players, fmt, compress = job
+def task_demo_path(out_dir: Path, seed: int, task_id: int, fmt: str = "dm2") -> Path:
+    return Path(out_dir) / f"{MAP_NAME}-s{seed}-task{task_id:04d}.{fmt}"
+
+
+def _write_one(job: tuple) -> str:
+    out_dir, seed, i, frames, players, fmt, compress, *task = job
     n_players = players or 2 + i % 2
-    if fmt == "mvd2":
+    if task:
+        spots, repeats = task
+        demo = synth_task((seed, i, TASK_SEED), i, spots, repeats, fmt)
+        data = encode_mvd2(demo.model) if fmt == "mvd2" else encode_dm2(demo.model)
+        path = task_demo_path(Path(out_dir), seed, i, fmt)
+    elif fmt == "mvd2":
         data = encode_mvd2(synth_mvd(seed=(seed, i), frames=frames, players=n_players).model)
     else:
         demo = synth_frames(seed=(seed, i), frames=frames, players=n_players, pov=i % n_players)
         data = encode_dm2(demo.model)
-    path = demo_path(Path(out_dir), seed, i, fmt)
+    if not task:
+        path = demo_path(Path(out_dir), seed, i, fmt)
     if compress:
         data, path = gzip.compress(data, mtime=0), path.with_name(path.name + ".gz")
     path.write_bytes(data)
@@ -354,7 +421,7 @@ def _write_one(job: tuple[str, int, int, int, int | None, str, bool]) -> str:
 
 def write_corpus(out_dir: str | Path, demos: int = 10, seed: int = 0, frames: int = 1500,
                  players: int | None = None, workers: int = 1, fmt: str = "dm2",
-                 compress: bool = False) -> list[Path]:
+                 compress: bool = False, tasks: int = 0, repeats: int = 4) -> list[Path]:
     """Write ``demos`` synthetic demos on ``synth1`` into ``out_dir``; returns their paths.
 
     Demo ``i`` has 2 or 3 players (alternating, unless ``players`` is given),
@@ -362,15 +429,28 @@ def write_corpus(out_dir: str | Path, demos: int = 10, seed: int = 0, frames: in
     (``fmt="mvd2"``: every player), and is seeded by ``(seed, i)``, so any one
     demo can be regenerated alone. ``compress`` writes ``.gz`` files;
     ``workers > 1`` writes in parallel processes.
+
+    ``tasks`` > 0 adds that many task demos (after the ``demos``): tasks
+    0..tasks-1 are drawn from ``(seed, TASK_SEED)`` (:func:`tasks.draw_tasks`),
+    and task ``j`` gets one single-player demo, ``synth1-s<seed>-task<j>.dm2``
+    seeded by ``(seed, j, TASK_SEED)``, holding all ``repeats`` repeats of it
+    (:func:`synth_task`); ``frames`` and ``players`` do not apply to them. With
+    ``tasks=0`` the corpus is the match demos alone, byte for byte as before.
     """
     if fmt not in ("dm2", "mvd2"):
         raise ValueError(f"fmt must be dm2 or mvd2, not {fmt!r}")
+    if tasks < 0 or repeats < 1:
+        raise ValueError("need tasks >= 0 and repeats >= 1")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     jobs = [(str(out_dir), seed, i, frames, players, fmt, compress) for i in range(demos)]
-    if workers > 1 and demos > 1:
+    if tasks:
+        drawn = draw_tasks(np.random.default_rng([seed, TASK_SEED]), tasks)
+        jobs += [(str(out_dir), seed, j, frames, players, fmt, compress, spots, repeats)
+                 for j, spots in enumerate(drawn)]
+    if workers > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(workers) as pool:
-            chunk = max(1, demos // (8 * workers))
+            chunk = max(1, len(jobs) // (8 * workers))
             return [Path(p) for p in pool.map(_write_one, jobs, chunksize=chunk)]
     return [Path(_write_one(j)) for j in jobs]
 

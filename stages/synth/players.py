@@ -28,6 +28,11 @@ probabilities; every player and demo shares them, as players of one map do):
   ``RAIL_PACE`` (0.7) x its pace: a sniper's care, visible in P(a | s).
 * **Persistence.** A strafe keeps its direction from one frame to the next with
   probability ``STRAFE_KEEP`` (0.9), else turns: primitives persist over frames.
+
+A player given a ``task`` (a list of item spots, :mod:`stages.synth.tasks`) walks
+to them in that order instead of choosing, with the same habits, and bends its
+legs around the other item spots (:func:`detour`): walking over an item takes it
+in Quake II, and a task demo must show only the task's pickups.
 """
 
 from __future__ import annotations
@@ -68,6 +73,40 @@ def habit(came_from: int, room: int, goal: int, n: int, rng: np.random.Generator
     return int(rng.choice(n, p=p / p.sum()))
 
 
+DETOUR_CLEARANCE = 56.0  # qu a task performer keeps from items it is not going for
+DETOUR_SPAN = 128.0      # qu of the leg before and after the item that the bend spans
+
+
+def detour(route: np.ndarray, spots: np.ndarray, clearance: float = DETOUR_CLEARANCE,
+           span: float = DETOUR_SPAN) -> np.ndarray:
+    """Bend ``route`` sideways so it passes at least ~``clearance`` from each of ``spots``
+    (floor points on its floor) at every close approach, smoothly over ``span`` qu either
+    side; its two ends stay put, and spots at its start (where the player stands) are left
+    alone."""
+    if len(route) < 3 or not len(spots):
+        return route
+    xy = route[:, :2]
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))]
+    tangent = np.gradient(xy, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-6)
+    perp = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    ends = np.clip(np.minimum(s, s[-1] - s) / 32.0, 0.0, 1.0)
+    out = route.copy()
+    for spot in np.asarray(spots, float):
+        d = xy - spot[:2]
+        r = np.hypot(d[:, 0], d[:, 1])
+        r[np.abs(route[:, 2] - spot[2]) >= 48] = np.inf
+        if r[0] < clearance:
+            continue
+        padded = np.r_[np.inf, r, np.inf]
+        for k in np.flatnonzero((r < clearance) & (r <= padded[:-2]) & (r < padded[2:])):
+            lateral = float(d[k] @ perp[k])
+            side = 1.0 if lateral >= 0 else -1.0
+            w = np.cos(np.clip((s - s[k]) / span, -1.0, 1.0) * (np.pi / 2)) ** 2 * ends
+            out[:, :2] += perp * (side * (clearance - abs(lateral)) * w)[:, None]
+    return out
+
+
 def resample(poly: np.ndarray, steps: np.ndarray) -> np.ndarray:
     """Points along ``poly`` at arc lengths 0, cumsum(steps)..., ending exactly at its end."""
     seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
@@ -92,6 +131,7 @@ class Player:
         self.cruise = float(np.clip(rng.normal(300.0, 10.0), 270.0, 320.0))
         self.frags = 0
         self._nbuf, self._ni = [], 0
+        self.task: list[int] | None = None  # item spots still to take, in order (task demos)
         self.spawn(rng.integers(len(SPAWNS)))
 
     # ---- life cycle ---------------------------------------------------
@@ -140,17 +180,15 @@ class Player:
         return max(0.0, 1.0 - self.ammo[ammo] / ITEM_KINDS[ammo].limit)
 
     def plan(self, nav: NavGraph, dist: dict, available: np.ndarray) -> None:
-        """Choose the next item to walk to and lay out the leg frame by frame."""
-        here = tuple(self.floor.round(3))  # legs start at spots and spawns: a small cache
-        if here not in dist:
-            dist[here] = np.array([nav.distance(self.floor, s.pos) for s in ITEM_SPOTS])
-        d = dist[here]
-        score = np.array([self.taste[ITEM_KINDS[s.item].kind] * self.wants(i)
-                          for i, s in enumerate(ITEM_SPOTS)])
-        score = (score + 0.05) * np.where(available, 1.0, 0.15) / (1.0 + d / 700.0)
-        score *= np.exp(self.rng.normal(0.0, 0.35, len(score)))
-        score[d < 1.0] = -1.0  # not the spot we stand on
-        self.goal = int(np.argmax(score))
+        """Choose the next item to walk to and lay out the leg frame by frame.
+
+        A task performer takes its task's next spot (none left: it stands)."""
+        if self.task is not None:
+            if not self.task:
+                return
+            self.goal = self.task[0]
+        else:
+            self.goal = self._choose(nav, dist, available)
         goal = ITEM_SPOTS[self.goal].pos
         here_room = room_of(self.floor)
         if here_room != room_of(goal):
@@ -168,7 +206,23 @@ class Player:
         steps[:2] *= (0.45, 0.8)  # start from standing
         route = resample(poly, steps)
         self.route = self._sway(route)
+        if self.task is not None:
+            others = [s.pos for i, s in enumerate(ITEM_SPOTS) if i != self.goal]
+            self.route = detour(self.route, np.asarray(others, float))
         self.ri, self.rf = 0, 0.0
+
+    def _choose(self, nav: NavGraph, dist: dict, available: np.ndarray) -> int:
+        """The item spot that best serves the player's state (module docstring)."""
+        here = tuple(self.floor.round(3))  # legs start at spots and spawns: a small cache
+        if here not in dist:
+            dist[here] = np.array([nav.distance(self.floor, s.pos) for s in ITEM_SPOTS])
+        d = dist[here]
+        score = np.array([self.taste[ITEM_KINDS[s.item].kind] * self.wants(i)
+                          for i, s in enumerate(ITEM_SPOTS)])
+        score = (score + 0.05) * np.where(available, 1.0, 0.15) / (1.0 + d / 700.0)
+        score *= np.exp(self.rng.normal(0.0, 0.35, len(score)))
+        score[d < 1.0] = -1.0  # not the spot we stand on
+        return int(np.argmax(score))
 
     def _sway(self, route: np.ndarray) -> np.ndarray:
         """Sideways sway of up to ~10 qu, zero at both ends of the leg."""
