@@ -171,18 +171,30 @@ def synth(
     format_: Annotated[str, typer.Option("--format", help="dm2 (client recordings) | mvd2 (server, every player).")] = "dm2",
     gzip: Annotated[bool, typer.Option(help="Write .gz files.")] = False,
     workers: Annotated[int, typer.Option(help="Parallel writer processes.")] = 1,
+    tasks: Annotated[Optional[int], typer.Option(help="Also write N task demos: one player repeats a pickup task (0 match demos allowed).")] = None,
+    repeats: Annotated[Optional[int], typer.Option(help="Repeats of each task, each from a new spawn point (needs --tasks; default 4).")] = None,
 ) -> None:
     """Write a synthetic corpus of demos on a small generated map (synth1).
 
+    With --tasks N it adds N task demos (synth1-s<seed>-task<j>.dm2), as in the 2004
+    paper's experiments: one player performs a 1-3 item pickup task --repeats times,
+    and prints "task J repeat R spawn S: Item > Item" at the start of each repeat.
+
     Example: pipeline synth --out /tmp/synth --demos 1000 --frames 300 --workers 2
+    Example: pipeline synth --out /tmp/tasks --demos 0 --tasks 10 --repeats 4
     """
     write_corpus = _stages().write_corpus
-    if demos < 1 or frames < 2 or workers < 1:
-        _fail(PipelineError("--demos, --workers must be >= 1 and --frames >= 2"))
+    if repeats is not None and tasks is None:
+        _fail(PipelineError("--repeats needs --tasks"))
+    if tasks is not None and (tasks < 1 or (repeats is not None and repeats < 1)):
+        _fail(PipelineError("--tasks and --repeats must be >= 1"))
+    if demos < (0 if tasks else 1) or frames < 2 or workers < 1:
+        _fail(PipelineError("--demos, --workers must be >= 1 (--demos 0 with --tasks) and --frames >= 2"))
     if format_ not in ("dm2", "mvd2"):
         _fail(PipelineError(f"--format {format_!r}: expected dm2 or mvd2"))
+    extra = {"tasks": tasks, "repeats": repeats or 4} if tasks else {}
     paths = write_corpus(out, demos=demos, seed=seed, frames=frames, workers=workers, fmt=format_,
-                         compress=gzip)
+                         compress=gzip, **extra)
     typer.echo(f"wrote {len(paths)} demos to {out}")
 
 
