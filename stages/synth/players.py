@@ -93,7 +93,7 @@ def detour(route: np.ndarray, spots: np.ndarray, clearance: float = DETOUR_CLEAR
     ends = np.clip(np.minimum(s, s[-1] - s) / 32.0, 0.0, 1.0)
     out = route.copy()
     for spot in np.asarray(spots, float):
-        d = xy - spot[:2]
+        d = out[:, :2] - spot[:2]  # as bent so far
         r = np.hypot(d[:, 0], d[:, 1])
         r[np.abs(route[:, 2] - spot[2]) >= 48] = np.inf
         if r[0] < clearance:
