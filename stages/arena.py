@@ -128,9 +128,9 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     from .client import table1
     from .client.bot import BotParams
     from .client.connection import ClientError
-    from .evaluation import humanness
     from .client.knowledge import from_tables
     from .client.server import ServerError, available
+    from .evaluation import humanness
 
     why = available()
     if why:

@@ -3,7 +3,7 @@
 The entity lump is read by ``stages.maps`` alone (the ``world`` stage's
 readers): :func:`from_world` takes its ``spawns`` and ``items`` tables (what
 the arena has), :func:`read_bsp` reads one ``.bsp`` file through the same
-readers (a bot on a map with no warehouse). Both keep what a deathmatch
+readers (a map outside any warehouse, as the live tests play). Both keep what a deathmatch
 server spawns: ``info_player_deathmatch`` points and the pickups not flagged
 ``SPAWNFLAG_NOT_DEATHMATCH``.
 
