@@ -204,13 +204,13 @@ def test_the_fold_with_the_table1_tasks_is_handed_out_first(q2dm1):
     class Recorder:  # the order the folds are handed out in; each "result" is its entry
         def map(self, fn, items):
             for w in items:
-                sent.append(w[0])
-                yield w[0]
+                sent.append(w.entry)
+                yield w.entry
 
-    assert E._in_order(Recorder(), work, cost) == [w[0] for w in work]  # back in plan order
+    assert E._in_order(Recorder(), work, cost) == [w.entry for w in work]  # back in plan order
     qase = demo_id(tables, "qase-q2dm1.dm2")
     assert sent[0][0] == "q2dm1" and qase in sent[0][2]
-    assert not any(w[4] for w in work if w[0] == sent[0])  # not the learning-curve fold
+    assert not any(w.with_curve for w in work if w.entry == sent[0])  # not the learning-curve fold
     folds = out["folds"].filter(pl.col("map") == "q2dm1")
     qase_fold = folds.filter(pl.col("test_demos").list.contains(qase))["test_demo"][0]
     assert set(out["runs"].filter(pl.col("map") == "q2dm1")["test_demo"]) == {qase_fold}
