@@ -1,4 +1,4 @@
-# The two commands a fresh clone needs: `make all` and `make test`.
+# The two commands a fresh clone needs: `make all` and `make test` (`make test-fast` while you work).
 # Each sets up .venv on first use, from the versions pinned in requirements.lock.
 
 PYTHON  ?= python3
@@ -29,7 +29,7 @@ ifdef FORCE
 force_opt = --force
 endif
 
-.PHONY: all test bench view status gc clean lock test-latest test-oldest q2ded arena $(STAGES)
+.PHONY: all test test-fast bench view status gc clean lock test-latest test-oldest q2ded arena $(STAGES)
 
 all: $(VENV)/.ready
 	$(PIPE) run $(if $(CORPUS),--corpus $(CORPUS),--embedded) $(maps_opt) --warehouse $(WAREHOUSE) $(ARGS)
@@ -39,6 +39,10 @@ $(STAGES): $(VENV)/.ready
 
 test: $(VENV)/.ready
 	$(BIN)/python -m pytest $(ARGS)
+
+# The suite without the tests marked slow (a real server, Dask, whole-pipeline runs).
+test-fast: $(VENV)/.ready
+	$(BIN)/python -m pytest -m "not slow" $(ARGS)
 
 # A real Quake II server for the arena and its tests: Debian's yamagi-quake2-core from the
 # contrib component of this machine's archive (root; does nothing when it is installed).

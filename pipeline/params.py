@@ -158,7 +158,7 @@ def resolve(stages: Iterable[Stage], toml: Mapping[str, Mapping[str, Any]],
 def to_toml(stages: Iterable[Stage]) -> str:
     """params.toml text with every parameter at its default."""
     lines = ["# Parameters of every stage, at their defaults. Edit here, or override one run",
-             "# with `pipeline run --set STAGE.PARAM=VALUE`. The README explains each.", ""]
+             "# with `pipeline run --set STAGE.PARAM=VALUE`. docs/parameters.md says how.", ""]
     for s in stages:
         lines.append(f"[{s.name}]")
         for f in dataclasses.fields(s.params):

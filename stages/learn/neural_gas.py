@@ -17,8 +17,8 @@ Two estimators share one compiled core:
   weighted-mean update per epoch, ``w_k = sum_i h(rank_ik) x_i / sum_i h(rank_ik)``:
   no step size, a handful of epochs, and the cost of a k-means iteration.
 
-Parameters and defaults (README)
---------------------------------
+Parameters and defaults
+-----------------------
 ``n_prototypes`` (8); ``max_iter`` annealing epochs (10); ``lambda_final`` 0.01;
 ``rank_tol`` 1e-3 (neighbourhood truncation, below); ``random_state``.
 
