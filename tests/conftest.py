@@ -16,6 +16,13 @@ def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "maps: needs the free maps in ../shared/maps")
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """A test that plays in a real server is slow: `make test-fast` leaves it out."""
+    for item in items:
+        if "q2ded" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.slow)
+
+
 def _shared(folder: Path, what: str) -> Path:
     if not folder.is_dir():
         if os.environ.get("CI", "").lower() in ("1", "true", "yes"):

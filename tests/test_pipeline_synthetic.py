@@ -7,8 +7,9 @@ import pytest
 
 import stages
 from stages.synth.corpus import write_corpus
+from tests.helpers.runs import DEFAULT, assert_recordings_ok, runner
 
-from .test_pipeline_e2e import DEFAULT, assert_recordings_ok, runner
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")

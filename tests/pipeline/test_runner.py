@@ -158,6 +158,7 @@ def test_second_writer_is_refused(tmp_path):
             r.run([])
 
 
+@pytest.mark.slow
 def test_process_pool_and_dask_match_inline(tmp_path, monkeypatch):
     inline = make(tmp_path / "a", corpus=write_corpus(tmp_path / "c", n=8))
     inline.run([])

@@ -15,8 +15,8 @@ from schemas import evaluate as schema
 from schemas.cluster import ASSIGNMENTS
 from stages import evaluate as E
 from stages import graph
-from tests.stages.helpers import PARAMS
-from tests.stages.test_evaluate_planted import walk
+from tests.helpers.params import PARAMS
+from tests.helpers.planted import walk
 
 EPS = E.Params().eps
 # a fixed smoothing strength, so the numbers below follow by hand

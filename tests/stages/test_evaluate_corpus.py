@@ -19,7 +19,7 @@ from stages.evaluation import fold as F
 from stages.evaluation import refit
 from stages.evaluation import splits as S
 from stages.evaluation import tasks as T
-from tests.stages.helpers import PARAMS
+from tests.helpers.params import PARAMS
 
 KEY = ["demo_id", "client", "frame"]
 Q2DM1 = ("qase-q2dm1.dm2", "libq2-test.dm2", "q2demo-test10.dm2", "q2demo-test.mvd2")

@@ -11,7 +11,7 @@ import pytest
 from stages.evaluation import bootstrap as B
 from stages.evaluation import metrics as M
 from stages.evaluation import sequences as S
-from tests.stages.test_evaluate_planted import walk
+from tests.helpers.planted import walk
 
 EPS = 1e-3
 

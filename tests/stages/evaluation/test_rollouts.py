@@ -13,7 +13,7 @@ from stages.evaluation import rollouts as R
 from stages.evaluation import tasks as T
 from stages.learn.bayes_policy import BayesPolicy
 from stages.learn.spaces import SituationSpace, StateSpace
-from tests.stages.test_evaluate_planted import walk
+from tests.helpers.planted import walk
 
 CORRIDOR = np.c_[np.arange(10) * 100.0, np.zeros(10), np.zeros(10)]
 

@@ -6,7 +6,7 @@ import polars as pl
 import pytest
 
 from stages.evaluation import splits
-from tests.stages.test_evaluate_planted import corridor, walk
+from tests.helpers.planted import corridor, walk
 
 
 def test_one_fold_per_demo_when_there_are_few_demos():

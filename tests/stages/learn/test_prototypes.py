@@ -9,7 +9,7 @@ from stages import cluster
 from stages.evaluation import refit
 from stages.learn.prototypes import auto_waypoints
 from stages.learn.spaces import SituationSpace, StateSpace
-from tests.stages.test_cluster import run, square_loop, states_table
+from tests.helpers.cluster import run, square_loop, states_table
 
 
 def test_auto_waypoint_count():

@@ -1,4 +1,4 @@
-"""Planted assignments whose evaluation answers are known (shared by evaluate tests)."""
+"""Planted assignments whose evaluation answers are known (for the evaluate tests)."""
 
 from __future__ import annotations
 
@@ -37,8 +37,3 @@ def corridor(n_demos: int = 3, length: int = 10, walks: int = 2) -> pl.DataFrame
              for d in range(n_demos) for w in range(walks)]
     return pl.concat(parts)
 
-
-def test_walk_builder_dwells_and_marks_departures():
-    w = walk("d", [4, 5], dwell=2)
-    assert w.get_column("waypoint").to_list() == [4, 4, 5, 5]
-    assert w.get_column("primitive").to_list() == [0, 1, 0, 1]

@@ -10,10 +10,10 @@ import pyarrow as pa
 
 from stages.maps.tables import build_world
 from stages.views.worldmesh import decimate, normal_colors, world_mesh
+from tests.helpers.views import cluster_tables, graph_tables, ingest_tables, record
 
-sys.path.insert(0, str(Path(__file__).parent / "maps"))
+sys.path.insert(0, str(Path(__file__).parents[1] / "maps"))
 from bspwriter import box, write_bsp  # noqa: E402
-from test_views import cluster_tables, graph_tables, ingest_tables, record  # noqa: E402
 
 MAPS = ("terminal", "city", "urbanjungle")
 

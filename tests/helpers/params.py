@@ -1,4 +1,4 @@
-"""Shared by stage tests: every stage's default parameters, as the framework would give them."""
+"""Every stage's default parameters, as the framework would give them."""
 
 from __future__ import annotations
 

@@ -1,0 +1,1 @@
+"""Helpers shared by test modules: import them from here, never from another test file."""

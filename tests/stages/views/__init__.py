@@ -1,0 +1,1 @@
+"""Tests of the stage views, one module per view in stages/views/."""

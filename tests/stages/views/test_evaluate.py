@@ -1,0 +1,46 @@
+"""The evaluate view: metric bars, Table-1 runs and the report."""
+
+from __future__ import annotations
+
+from pipeline.recording import Recording, summary
+from pipeline.testing import MemoryContext
+from tests.helpers.views import DEMO_A, _conform_all
+
+
+def test_evaluate_view(tmp_path):
+    from schemas import evaluate as V
+    from stages.views import evaluate
+
+    metrics = _conform_all({
+        "map": ["q2dm1"] * 3, "test_demo": ["all"] * 3,
+        "metric": ["next_waypoint_nll"] * 2 + ["table1_solved"],
+        "model": ["graph", "uniform", "potential_field"], "value": [1.5, 3.0, 0.5],
+        "steps": [100, 100, 8]}, V.METRICS)
+    # task 0 from SP1-SP4, and from the human's own start (spawn 0) with its paths
+    runs = _conform_all({
+        "map": ["q2dm1"] * 5, "test_demo": [DEMO_A] * 5, "model": ["potential_field"] * 5,
+        "task": [0] * 5, "spawn": [1, 2, 3, 4, 0], "start": [0, 1, 2, 3, 0],
+        "goals": [[2, 3]] * 5, "goals_reached": [2, 2, 1, 0, 2],
+        "solved": [True, True, False, False, True], "time_s": [12.34, 20.0, None, None, 9.0],
+        "human_s": [10.0] * 5, "moves": [5, 8, 40, 40, 4],
+        "path": [None] * 4 + [[0, 1, 2, 3]], "human_path": [None] * 4 + [[0, 2, 3]]}, V.RUNS)
+    wps = _conform_all({"map": ["q2dm1"] * 4, "test_demo": [DEMO_A] * 4, "waypoint": [0, 1, 2, 3],
+                        "x": [0.0, 100, 200, 300], "y": [0.0] * 4, "z": [0.0] * 4}, V.WAYPOINTS)
+    report = tmp_path / "ev"
+    report.mkdir()
+    (report / "report.md").write_text("# report\n")
+    rec = Recording.create("evaluate", tmp_path / "rec")
+    evaluate.log(MemoryContext({"evaluate": {"metrics": metrics, "runs": runs, "waypoints": wps}},
+                               files={"evaluate": report}), rec, None)
+    s = summary(rec.save())
+    run = f"/world/q2dm1/runs/{DEMO_A[:8]}/potential_field/t0"
+    assert s[f"{run}/path"]["instances"]["LineStrips3D:strips"] == 1
+    assert s[f"{run}/goals"]["instances"]["Points3D:positions"] == 2
+    assert s[f"/world/q2dm1/folds/{DEMO_A[:8]}/waypoints"]["instances"]["Points3D:positions"] == 4
+    assert {k for k in s if k.startswith("/bars/")} == {
+        "/bars/q2dm1/next_waypoint_nll/graph", "/bars/q2dm1/next_waypoint_nll/uniform",
+        "/bars/q2dm1/table1_solved/potential_field"}
+    assert "/docs/report" in s and "/docs/table1/q2dm1" in s
+    text = evaluate.table1(__import__("polars").from_arrow(runs), "q2dm1")
+    assert "| own | SP1 | SP2 | SP3 | SP4 | human |" in text
+    assert "| 9.0 | 12.3 | 20.0 | - | - | 10.0 |" in text and "solved: 60% of 5 runs" in text
