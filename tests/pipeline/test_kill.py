@@ -52,6 +52,7 @@ def tables(wh: Path) -> dict:
             for s, t in (("load", "numbers"), ("scale", "scaled"), ("sum", "total"))}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("where", ["TOY_SLOW_ITEMS", "TOY_SLOW_SCALE"])
 def test_sigkill_mid_stage_then_rerun_equals_clean_run(tmp_path, where):
     corpus = write_corpus(tmp_path / "corpus", n=4)

@@ -106,6 +106,7 @@ def test_reruns_identical():
         assert a[k].equals(b[k]), k
 
 
+@pytest.mark.slow
 @pytest.mark.corpus
 def test_corpus_q2dm1_extract_then_cluster(corpus_dir):
     from stages.demo.reader import read_demo

@@ -191,6 +191,7 @@ def test_a_degenerate_map_does_not_stop_the_others():
     assert still_rows["steps"].sum() == 0
 
 
+@pytest.mark.slow
 def test_same_seed_same_tables_and_report():
     a, ca = run_stage(corridor_demos(), seed=3)
     b, cb = run_stage(corridor_demos(), seed=3)

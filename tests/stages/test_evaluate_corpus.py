@@ -21,6 +21,8 @@ from stages.evaluation import splits as S
 from stages.evaluation import tasks as T
 from tests.helpers.params import PARAMS
 
+pytestmark = pytest.mark.slow   # the stages run on the corpus
+
 KEY = ["demo_id", "client", "frame"]
 Q2DM1 = ("qase-q2dm1.dm2", "libq2-test.dm2", "q2demo-test10.dm2", "q2demo-test.mvd2")
 FAST = dict(max_tasks=8, bootstrap=300)   # bound the rollouts: the suite must stay quick

@@ -204,6 +204,7 @@ def corpus_ingest(corpus_dir, names=CORPUS_Q2DM1):
     return {k: pa.concat_tables([t[k] for t in parts]) for k in ("frames", "events", "demos")}
 
 
+@pytest.mark.slow
 @pytest.mark.corpus
 def test_corpus_q2dm1_demos(corpus_dir):
     tables = corpus_ingest(corpus_dir)

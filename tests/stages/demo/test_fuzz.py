@@ -95,6 +95,7 @@ def test_random_bytes(data):
     _check(data)
 
 
+@pytest.mark.slow
 @pytest.mark.corpus
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.integers(0, max(len(BASE) - 1, 0)), st.integers(0, 255),

@@ -137,6 +137,7 @@ def test_history_and_quantization_error():
     assert ng.transform(x[:4]).shape == (4, 5)
 
 
+@pytest.mark.slow
 @pytest.mark.corpus
 def test_q2dm1_positions_close_to_kmeans(corpus_dir):
     """On the real q2dm1 positions batch NG is within 5% of KMeans(n_init=10)."""

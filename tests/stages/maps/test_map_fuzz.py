@@ -86,6 +86,7 @@ def test_random_bytes_after_a_good_magic(tmp_path, tail):
     _check(tmp_path, b"IBSP\x26\x00\x00\x00" + tail)
 
 
+@pytest.mark.slow
 @settings(max_examples=300, **SETTINGS)
 @given(st.lists(st.tuples(st.integers(0, len(BASE) - 1), st.integers(0, 255)), min_size=1, max_size=8),
        st.integers(0, len(BASE)))
@@ -124,6 +125,7 @@ def test_mutated_pak_holding_a_map(tmp_path, edits):
             assert 0 <= err["offset"] <= len(buf)
 
 
+@pytest.mark.slow
 @pytest.mark.maps
 @settings(max_examples=60, **SETTINGS)
 @given(st.lists(st.tuples(st.integers(0, 20_000), st.integers(0, 255)), min_size=1, max_size=6))

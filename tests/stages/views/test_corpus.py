@@ -10,6 +10,8 @@ from pipeline.schema import conform
 from tests.helpers.params import PARAMS
 from tests.helpers.views import record
 
+pytestmark = pytest.mark.slow   # the stages run on the corpus
+
 
 @pytest.fixture(scope="module")
 def corpus_chain(tmp_path_factory, corpus_dir):
