@@ -17,8 +17,8 @@ from schemas import evaluate as schema
 from schemas.cluster import ASSIGNMENTS
 from stages import evaluate as E
 from stages import graph
-from tests.stages.helpers import PARAMS
-from tests.stages.test_evaluate_planted import walk
+from tests.helpers.params import PARAMS
+from tests.helpers.planted import walk
 
 EPS = E.Params().eps
 # a fixed smoothing strength, so the numbers below follow by hand
@@ -193,6 +193,7 @@ def test_a_degenerate_map_does_not_stop_the_others():
     assert still_rows["steps"].sum() == 0
 
 
+@pytest.mark.slow
 def test_same_seed_same_tables_and_report():
     a, ca = run_stage(corridor_demos(), seed=3)
     b, cb = run_stage(corridor_demos(), seed=3)
