@@ -180,7 +180,8 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
             "paths": _table(paths, schema.PATHS)}
 
 
-STAGE = Stage(name="arena", version="1", params=Params, outputs=schema.TABLES,
+STAGE = Stage(name="arena", version="2",  # 2: humanness NaN where a side has no values (one module with evaluate)
+              params=Params, outputs=schema.TABLES,
               upstream=("ingest", "extract", "cluster", "model", "world"), run=run, default=False,
               inputs={"maps": ("*.bsp", "*.pak")}, files={"demos": "demos/*.dm2"},
               doc="the models' bots in a real q2ded: Table 1 in game, humanness")
