@@ -19,8 +19,12 @@ Thurau, Bauckhage & Sagerer 2004, sections 2.2-2.3. Per situation prototype:
    pheromone of ``deposit`` is left on the node being left every
    ``deposit_interval`` steps and every concentration evaporates linearly,
    P_i(t+1) = max(P_i(t) - diffusion * evaporation, 0). Pheromone amounts are
-   relative to the situation's largest potential, so one setting fits
-   situations with many or few patterns.
+   relative to the field where the agent stands (the largest potential among
+   the node and its exits, ``trail_scale="local"``), so one setting fits
+   situations with many or few patterns, and far from every pattern, where
+   eq. 1's potentials are weak but still point at the goal, the trail does not
+   drown them (relative to the situation's peak, ``"global"``, it does: the
+   agent then wanders as if no field were there).
 
 Entry points: ``PotentialField(params).fit(edges, nodes, patterns, situations=None)``
 (tables of one map, e.g. from ``graph.build_tables``), ``step``, ``reset``,
@@ -57,6 +61,7 @@ class FieldParams:
     """Parameters of the potential field (see the module docstring)."""
 
     self_distance: float = 0.5
+    min_distance: float = 1.0    # between two nodes, in edges: no node feels a source more than one edge off
     n_iter: int = 400
     learning_rate: float = 1.0   # initial rate, in units of 1 / Lipschitz constant of grad E
     final_rate: float = 0.05     # last rate as a fraction of the first (exponential decay)
@@ -64,6 +69,7 @@ class FieldParams:
     deposit_interval: int = 1
     evaporation: float = 0.002
     diffusion: float = 1.0
+    trail_scale: str = "local"   # "local": the trail weighs as the field around the agent; "global": as its peak
 
 
 class Step(NamedTuple):
@@ -135,6 +141,7 @@ class PotentialField:
         lengths = e["length"].fill_null(0.0).to_numpy()
         unit = float(np.median(lengths[lengths > 0])) if (lengths > 0).any() else 1.0
         dn = distance_matrix(e["src"].to_numpy(), e["dst"].to_numpy(), lengths, n) / unit
+        np.maximum(dn, self.params.min_distance, out=dn)
         np.fill_diagonal(dn, self.params.self_distance)
         order = np.lexsort((e["dst"].to_numpy(), e["src"].to_numpy()))
         src, dst = e["src"].to_numpy()[order], e["dst"].to_numpy()[order]
@@ -273,6 +280,8 @@ class PotentialField:
         if s >= 0:
             row, scale = self._row(s)
             goal = row[nb]
+            if self.params.trail_scale == "local":
+                scale = max(float(goal.max()), float(row[int(node)]), 1e-12 * scale)
         else:
             goal, scale = np.zeros(len(nb)), 1.0
         active = self.pheromone_.nonzero()[0]

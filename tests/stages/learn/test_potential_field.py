@@ -187,3 +187,55 @@ def test_a_refitted_field_steps_by_its_new_fit_not_what_it_kept_of_the_old():
     pf.fit(t["edges"], t["nodes"], t["patterns"])
     assert pf.step(2, 0) == (5, OK)
     assert pf.situation_index(7) == (-1, EXPLORE)
+
+
+# A node 14 qu from the goal (0.14 of an edge) and linked to it: by eq. 1 it would feel the
+# goal's source at 1 / 0.14^2 = 51 x F, the goal itself at 1 / 0.5^2 = 4 x F.
+NEAR_XY = [(0, 0), (100, 0), (200, 0), (300, 0), (400, 0), (390, 10)]
+NEAR_SEGS = [[0, 1, 2, 3, 4], [4, 5, 3, 2, 1, 0], [3, 5, 4]]
+
+
+@pytest.mark.parametrize("min_distance, peak", [(1.0, 4), (0.0, 5)])
+def test_no_node_feels_a_source_nearer_than_one_edge(min_distance, peak):
+    pf, _ = field(NEAR_SEGS, [0, 1, 2], NEAR_XY, FieldParams(min_distance=min_distance))
+    s0, _ = pf.situation_index(0)
+    assert int(np.argmax(pf.potentials_[s0])) == peak  # without the floor the peak leaves the goal
+
+
+def delaunay_map(seed: int, n: int = 300, size: float = 3000.0):
+    """A random planar map (Delaunay links under 400 qu, walked both ways in situation 1) and
+    one short pattern of situation 0 that ends at the node nearest the far corner."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import shortest_path
+    from scipy.spatial import Delaunay
+
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0, size, (n, 2))
+    links = {(min(a, b), max(a, b)) for s in Delaunay(pts).simplices
+             for a, b in ((s[0], s[1]), (s[1], s[2]), (s[2], s[0]))
+             if np.linalg.norm(pts[a] - pts[b]) < 400}
+    src, dst = np.array([a for a, b in links]), np.array([b for a, b in links])
+    hop = csr_matrix((np.ones(2 * len(src)), (np.r_[src, dst], np.r_[dst, src])), shape=(n, n))
+    goal = int(np.argmin(((pts - size) ** 2).sum(1)))
+    hops, pred = shortest_path(hop, unweighted=True, indices=goal, return_predecessors=True)
+    node = int(np.argsort(((pts - pts[goal]) ** 2).sum(1))[3])
+    pattern = [node]
+    while node != goal:
+        node = int(pred[node])
+        pattern.append(node)
+    segs = [[int(a), int(b)] for a, b in links] + [[int(b), int(a)] for a, b in links] + [pattern]
+    far = [int(i) for i in np.argsort(-np.where(np.isfinite(hops), hops, -1))[:10]]
+    return segs, [1] * (len(segs) - 1) + [0], [tuple(p) for p in pts], goal, far, hops
+
+
+@pytest.mark.parametrize("seed", [1, 4])
+def test_far_from_every_pattern_the_trail_does_not_drown_the_field(seed):
+    # 16-20 hops from the only pattern, eq. 1's potentials are ~1e-3 of their peak but still
+    # rise towards it; a trail weighed by the peak outweighs them and the agent wanders.
+    segs, sits, xy, goal, far, hops = delaunay_map(seed)
+    solved = {}
+    for mode in ("local", "global"):
+        pf, _ = field(segs, sits, xy, FieldParams(trail_scale=mode))
+        solved[mode] = sum(pf.run_to_goal(s, 0, goal, int(4 * hops[s]))[0] for s in far)
+    assert solved["local"] == len(far)
+    assert solved["global"] <= len(far) // 2
