@@ -98,12 +98,21 @@ def prediction_rows(sums: pl.DataFrame, splits: dict[str, str], n_boot: int, see
 
 
 def table1_rows(runs: pl.DataFrame, visits: dict[tuple[str, str], dict[str, np.ndarray]],
-                splits: dict[str, str], n_boot: int, seed: int) -> list[dict]:
+                splits: dict[str, str], n_boot: int, seed: int, protocol: str = "held_out"
+                ) -> list[dict]:
     """``table1_solved`` (SP 1-4), ``table1_time_ratio`` (SP 0, solved) and ``visit_jsd``
-    per fold and pooled, each with a bootstrap over tasks."""
+    per fold and pooled, each with a bootstrap over tasks. For ``protocol="paper"``
+    (no own start: every run is from SP 1-4) ``table1_paper_solved`` and
+    ``table1_paper_time_ratio`` (solved runs, over the held-out demonstration's time)."""
     out = []
+    if "protocol" in runs.columns:
+        runs = runs.filter(pl.col("protocol") == protocol)
     if not runs.height:
         return out
+    paper = protocol == "paper"
+    timed_spawn = (pl.col("spawn") > 0) if paper else (pl.col("spawn") == 0)
+    names = (("table1_paper_solved", "table1_paper_time_ratio") if paper
+             else ("table1_solved", "table1_time_ratio"))
     runs = runs.with_columns(unit=pl.col("test_demo") + ":" + pl.col("task").cast(pl.String))
     for scope in ("fold", ALL):
         keys = ["map", "test_demo"] if scope == "fold" else ["map"]
@@ -116,19 +125,19 @@ def table1_rows(runs: pl.DataFrame, visits: dict[tuple[str, str], dict[str, np.n
                 per = pl.DataFrame({"unit": units}).join(a.group_by("unit").agg(
                     solved=(pl.col("solved") & (pl.col("spawn") > 0)).sum(),
                     tried=(pl.col("spawn") > 0).sum(),
-                    ratio=pl.when((pl.col("spawn") == 0) & pl.col("solved") & (pl.col("human_s") > 0))
+                    ratio=pl.when(timed_spawn & pl.col("solved") & (pl.col("human_s") > 0))
                     .then(pl.col("time_s") / pl.col("human_s")).sum(),
-                    timed=((pl.col("spawn") == 0) & pl.col("solved") & (pl.col("human_s") > 0)).sum()),
+                    timed=(timed_spawn & pl.col("solved") & (pl.col("human_s") > 0)).sum()),
                     on="unit", how="left").fill_null(0)
                 common = {"map": m, "test_demo": test_demo, "model": model, "covered": None,
                           "unseen": None, "nll_seen": None, "split": splits.get(m, "")}
-                for metric, num, den in (("table1_solved", "solved", "tried"),
-                                         ("table1_time_ratio", "ratio", "timed")):
+                for metric, num, den in ((names[0], "solved", "tried"), (names[1], "ratio", "timed")):
                     n, d = per[num].to_numpy().astype(float), per[den].to_numpy().astype(float)
                     lo, hi = B.interval(B.ratio_replicates(w, n, d))
                     out.append({**common, "metric": metric, "value": n.sum() / d.sum() if d.sum() else np.nan,
                                 "ci_low": lo, "ci_high": hi, "steps": int(d.sum())})
-            out += _visit_rows(m, test_demo, visits, n_boot, seed, splits.get(m, ""), scope)
+            if not paper:
+                out += _visit_rows(m, test_demo, visits, n_boot, seed, splits.get(m, ""), scope)
     return out
 
 

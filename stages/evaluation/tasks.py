@@ -49,6 +49,9 @@ class Task:
     goal_items: tuple[str, ...]
     human_s: float
     human_path: tuple[int, ...] = ()
+    #: the human's waypoints from the start (or the previous goal) to each goal, ending at it:
+    #: the movement patterns of the task's own bot (``stages.evaluation.paper``)
+    phases: tuple[tuple[int, ...], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -212,15 +215,18 @@ def _task(index: int, demo: str, client: int, seg: int, start: int, chunk: list[
     if not at.height:
         return None
     s0 = at.row(0, named=True)
-    goals, items = [], []
+    goals, items, ends = [], [], []
     for p in chunk:
         if (goals and p["goal"] == goals[-1]) or (not goals and p["goal"] == s0["waypoint"]):
             continue  # stacked items are one goal; an item under the start is no goal
         goals.append(int(p["goal"]))
         items.append(str(p["item"]))
+        ends.append(int(p["frame"]))
     if not goals:
         return None
-    walked = rows.filter(pl.col("frame").is_between(start, chunk[-1]["frame"]))["waypoint"].to_numpy()
+    span = rows.filter(pl.col("frame").is_between(start, chunk[-1]["frame"]))
+    walked = span["waypoint"].to_numpy()
+    phases = _phases(span["frame"].to_numpy(), walked, ends, goals)
     st = states.filter((pl.col("demo_id") == demo) & (pl.col("client") == client)
                        & (pl.col("frame") == start))
     state = st.row(0, named=True) if st.height else {}
@@ -230,7 +236,24 @@ def _task(index: int, demo: str, client: int, seg: int, start: int, chunk: list[
                  "inventory": list(state.get("inventory") or []),
                  "has_weapon": bool(state.get("has_weapon") or False)},
                 tuple(goals), tuple(items), float(chunk[-1]["time_s"] - s0["time_s"]),
-                tuple(int(w) for w in collapse(walked)))
+                tuple(int(w) for w in collapse(walked)), phases)
+
+
+def _phases(frames: np.ndarray, walked: np.ndarray, ends: list[int], goals: list[int]
+            ) -> tuple[tuple[int, ...], ...]:
+    """The walk cut after each goal's pickup frame, each piece closed on its goal's waypoint
+    (an item is taken from up to a player's width away, so the walk may end one node short)."""
+    cuts = np.searchsorted(frames, ends, side="right")
+    out, lo = [], 0
+    for hi, goal in zip(cuts, goals):
+        piece = [int(w) for w in collapse(walked[lo:hi])]
+        if out and out[-1][-1] != (piece[0] if piece else goal):
+            piece.insert(0, out[-1][-1])  # a phase starts where the last one ended
+        if not piece or piece[-1] != goal:
+            piece.append(goal)
+        out.append(tuple(piece))
+        lo = hi
+    return tuple(out)
 
 
 def collapse(path) -> np.ndarray:
