@@ -15,7 +15,8 @@ from . import f
 
 METRICS_NAMES = ("next_waypoint_nll", "next_waypoint_top1", "next_state_nll", "next_state_top1",
                  "action_nll", "action_top1", "action_change_nll", "action_change_top1",
-                 "table1_solved", "table1_time_ratio", "visit_jsd")
+                 "table1_solved", "table1_time_ratio", "visit_jsd", "table1_paper_solved",
+                 "table1_paper_time_ratio")
 PREDICTORS = ("graph", "graph2", "kernel", "frequency", "uniform", "eq4", "eq4_fit", "state_only",
               "prev_only", "prior")
 AGENTS = ("potential_field", "bayes", "random_walk", "pheromone_only", "shortest_path")
@@ -73,6 +74,12 @@ RUNS = pa.schema([
     f("path", pa.list_(pa.int32()), doc="waypoints entered, repeats collapsed (table waypoints)"),
     f("human_path", pa.list_(pa.int32()), doc="waypoints the human entered for the task"),
     f("segment", pa.int64(), doc="held-out segment of the task"),
+    f("protocol", pa.string(), nullable=False,
+      doc="held_out: a held-out player's pickups by models of the other players; paper: a "
+          "demonstrated task by the bot fitted on its demonstrations alone (2004's Table 1)"),
+    f("in_sample", pa.bool_(), doc="paper: the task was demonstrated once, so its bot was "
+                                   "fitted on the demonstration it is timed against"),
+    f("demonstrations", pa.int32(), doc="paper: demonstrations the task's bot was fitted on"),
 ])
 
 SPAWNS = pa.schema([

@@ -11,7 +11,9 @@ the held-out demos:
   next waypoint and state (the smoothed graph and its second order against the
   ``kernel``, ``frequency`` and ``uniform`` baselines), the primitive per frame
   and per change (eq. 4, paper and fitted weights, against its factors);
-* Table 1 of the 2004 paper: the held-out demos' item pickup sequences run by
+* Table 1 as the 2004 paper ran it (``paper``): each demonstrated pickup task by a bot
+  fitted on that task's demonstrations alone, from SP 1-4 (``stages/evaluation/paper.py``);
+* Table 1 on held-out players (``held_out``): the held-out demos' item pickup sequences run by
   five agents on the same graph (``potential_field``, ``bayes`` executing eq. 4,
   ``random_walk``, ``pheromone_only``, ``shortest_path``) from the human's own
   start and from SP 1-4, the spawn points found in the training data (or the
@@ -43,6 +45,7 @@ from pipeline.stage import Stage
 from schemas import evaluate as schema
 
 from .evaluation import metrics as M
+from .evaluation import paper
 from .evaluation import splits as S
 from .evaluation import fold as F
 from .evaluation.fold import FoldJob, run_fold
@@ -61,7 +64,9 @@ class Params:
     ``max_tasks`` tasks per map (a seeded sample, spread over its folds; the
     paper's Table 1 had 20) from the human's start and
     ``n_spawns`` spawn points, ``limit_s`` per run; ``bootstrap`` replicates
-    per interval; ``learning_curve``: one fold per map retrained on 1, 2, 4, ...
+    per interval; ``paper_protocol``: also Table 1 as the 2004 paper ran it, one bot per
+    demonstrated task (``stages/evaluation/paper.py``), at most ``max_tasks`` per map;
+    ``learning_curve``: one fold per map retrained on 1, 2, 4, ...
     training demos."""
 
     seed: int = 0
@@ -76,6 +81,7 @@ class Params:
     max_tasks: int = 40
     bootstrap: int = 1000
     learning_curve: bool = True
+    paper_protocol: bool = True
 
 
 def _world(ctx) -> dict[str, dict[str, pl.DataFrame]]:
@@ -100,13 +106,17 @@ def jobs(ctx, params: Params, up: Upstream) -> tuple[list[FoldJob], list[float]]
     frames = dict(a.group_by("demo_id").agg(pl.len()).iter_rows())
     demos = {m: set(d) for m, d in a.group_by("map").agg(pl.col("demo_id").unique()).iter_rows()}
     del a
-    events = pl.from_arrow(ctx.table("ingest", "events", ["demo_id", "client", "frame", "kind", "item"]))
+    events = pl.from_arrow(ctx.table("ingest", "events",
+                                     ["demo_id", "client", "frame", "kind", "item", "text"]))
     pickups = events.filter(pl.col("kind") == "pickup").select(*F.KEY, "item")
+    lines = paper.announced(events)
+    del events
     world = _world(ctx)
     refs = [ctx.ref("cluster", "assignments"), ctx.ref("extract", "states"),
             ctx.ref("extract", "actions")]
     sources = {m: F.MapSource(m, *refs, pickups.filter(pl.col("demo_id").is_in(sorted(demos[m]))),
-                              world.get(m), sum(1 for e in plan if e[0] == m))
+                              world.get(m), sum(1 for e in plan if e[0] == m),
+                              lines.filter(pl.col("demo_id").is_in(sorted(demos[m]))))
                for m in sorted({e[0] for e in plan})}
     curve: dict[str, tuple[int, int]] = {}
     if params.learning_curve:  # per map, the fold with the most held-out frames and 2+ training demos
@@ -118,7 +128,14 @@ def jobs(ctx, params: Params, up: Upstream) -> tuple[list[FoldJob], list[float]]
     chosen = {i for i, _ in curve.values()}
     picks = dict(pickups.group_by("demo_id").agg(pl.len()).iter_rows())
     work = [FoldJob(entry, sources[entry[0]], params, up, i in chosen) for i, entry in enumerate(plan)]
-    return work, [_cost(w, frames, demos[w.entry[0]], picks) for w in work]
+    cost = [_cost(w, frames, demos[w.entry[0]], picks) for w in work]
+    if params.paper_protocol:
+        for m, source in sources.items():
+            work.append(paper.PaperJob(source, params, up))
+            shown = sum(picks.get(d, 0) for d in demos[m])
+            tasks = min(-(-shown // params.max_goals), params.max_tasks or shown)
+            cost.append(sum(frames[d] for d in demos[m]) + RUN_FRAMES * tasks * params.n_spawns * 5)
+    return work, cost
 
 
 #: one Table-1 run costs about as much as refitting a fold on this many training frames
@@ -143,26 +160,31 @@ def _cost(job: FoldJob, frames: dict[str, int], map_demos: set[str], picks: dict
     return train * (2 if job.with_curve else 1) + RUN_FRAMES * tasks * (1 + p.n_spawns) * 5
 
 
-def _in_order(ctx, work: list[FoldJob], cost: list[float]) -> list:
+def _in_order(ctx, work: list[FoldJob | paper.PaperJob], cost: list[float]) -> list:
     """``ctx.map`` over the folds, the costliest first (so that none of them starts
     last and runs alone); results come back in plan order."""
     order = sorted(range(len(work)), key=lambda i: -cost[i])
     out = [None] * len(work)
-    for i, r in zip(order, ctx.map(run_fold, [work[i] for i in order])):
+    for i, r in zip(order, ctx.map(paper.run_job, [work[i] for i in order])):
         out[i] = r
     return out
 
 
 def tables(results: list, params: Params) -> tuple[dict[str, pa.Table], list[str]]:
-    """The stage's tables from its folds, and the warnings, one line per cause."""
+    """The stage's tables from its folds and paper protocols, and the warnings, one line per cause."""
+    papers = [r for r in results if isinstance(r, paper.PaperResult)]
+    results = [r for r in results if not isinstance(r, paper.PaperResult)]
     splits = {r.map: r.info.get("split", "") for r in results}
     sums = pl.concat([s for r in results for s in r.sums], how="diagonal") if results else None
     rows, comparisons = (M.prediction_rows(sums, splits, params.bootstrap, params.seed)
                          if sums is not None and sums.height else ([], []))
-    runs = pl.DataFrame([x for r in results for x in r.runs], infer_schema_length=None) \
-        if any(r.runs for r in results) else pl.DataFrame()
+    held = [{**x, "protocol": paper.HELD_OUT, "in_sample": False} for r in results for x in r.runs]
+    runs = pl.DataFrame(held + [x for r in papers for x in r.runs], infer_schema_length=None) \
+        if held or any(r.runs for r in papers) else pl.DataFrame()
     visits = {(r.map, r.test_demo): r.visits for r in results if r.visits}
-    rows += M.table1_rows(runs, visits, splits, params.bootstrap, params.seed) if runs.height else []
+    if runs.height:
+        rows += M.table1_rows(runs, visits, splits, params.bootstrap, params.seed)
+        rows += M.table1_rows(runs, {}, splits, params.bootstrap, params.seed, paper.PROTOCOL)
     human, agents = {}, {}
     for r in results:
         h = human.setdefault(r.map, {k: [] for k in r.human_samples})
@@ -176,13 +198,13 @@ def tables(results: list, params: Params) -> tuple[dict[str, pa.Table], list[str
     metrics = pl.from_arrow(metrics).sort("map", "test_demo", "metric", "model").to_arrow()
     out = {"metrics": metrics, "comparisons": _table(comparisons, schema.COMPARISONS),
            "runs": _table(runs.to_dicts() if runs.height else [], schema.RUNS),
-           "spawns": _table([x for r in results for x in r.spawns], schema.SPAWNS),
+           "spawns": _table([x for r in results + papers for x in r.spawns], schema.SPAWNS),
            "folds": _table([r.info for r in results], schema.FOLDS),
            "waypoints": (pl.concat([r.waypoints for r in results]).to_arrow().cast(schema.WAYPOINTS)
                          if results else schema.WAYPOINTS.empty_table()),
            "learning_curve": _table([x for r in results for x in r.curve], schema.LEARNING_CURVE),
            "humanness": _table(M.humanness_rows(human, agents), schema.HUMANNESS)}
-    return out, merge_warnings([w for r in results for w in r.warnings])
+    return out, merge_warnings([w for r in results + papers for w in r.warnings])
 
 
 def demo_names(ctx) -> dict[str, str]:
@@ -213,7 +235,8 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
-STAGE = Stage(name="evaluate", version="9", params=Params, outputs=schema.TABLES,
+# 10: the paper protocol (runs.protocol), the field's local trail and one-edge floor
+STAGE = Stage(name="evaluate", version="10", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "model", "extract", "world"), run=run,
               files={"report": "report.md"}, view_reads=(),
               doc="held-out prediction with intervals, Table-1 runs of five agents, learning curves")

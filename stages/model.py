@@ -128,7 +128,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
                                            + [r.cast(schema.GOAL_REACH) for r in reach])}
 
 
-STAGE = Stage(name="model", version="5",  # 5: eq. 4 inner folds fall back to segments; 4: graph alphas reused
+STAGE = Stage(name="model", version="6",  # 6: the trail weighs as the field around the agent, nodes one edge apart at least; 5: eq. 4 inner folds fall back to segments; 4: graph alphas reused
               params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph"), run=run,
               files={"models": "*/model.json", "arrays": "*/arrays.npz"}, view_reads=("world",),

@@ -57,6 +57,7 @@ class MapSource:
     pickups: pl.DataFrame
     world: dict[str, pl.DataFrame] | None
     folds: int
+    announced: pl.DataFrame | None = None  # task lines (``paper.announced``) of the map's demos
 
     def load(self) -> MapData:
         a = pl.from_arrow(self.assignments.read(where={"map": self.map})).drop_nulls(PLACED)
@@ -202,19 +203,26 @@ def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult) -> Non
 
 
 def _course(fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
-    """The fold's tasks (pickups of its held-out demos), spawn points and item spots:
-    the map's own where the world stage read it, else what the training demos show."""
-    spawns_t, items_t, matched = _world_for(data)
-    train_pick = T.pickup_rows(fold.train, data.pickups, matched)
+    """The fold's tasks (pickups of its held-out demos), spawn points and item spots."""
+    _spawns_t, _items_t, matched = _world_for(data)
     test_pick = T.pickup_rows(fold.test, data.pickups, matched)
     per_fold = -(-p.max_tasks // max(data.folds, 1))  # the map's budget, spread over its folds
     tasks = T.tasks(fold.test, test_pick, data.states, wp_xyz, p.max_goals, per_fold, p.seed)
+    return course_with(tasks, fold, data, p, wp_xyz)
+
+
+def course_with(tasks: list[T.Task], fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
+    """``tasks`` with the spawn points and item spots: the map's own where the world stage
+    read it, else what the training demos show."""
+    spawns_t, items_t, matched = _world_for(data)
     if spawns_t is not None and spawns_t.filter(pl.col("classname") == "info_player_deathmatch").height:
         spawns = T.bsp_spawns(spawns_t, fold.train, wp_xyz, p.n_spawns)
     else:
         spawns = T.data_spawns(fold.train, wp_xyz, p.n_spawns)
-    spots = (T.bsp_spots(items_t, wp_xyz, ITEM_CLASSNAMES) if items_t is not None and items_t.height
-             else T.data_spots(train_pick, wp_xyz))
+    if items_t is not None and items_t.height:
+        spots = T.bsp_spots(items_t, wp_xyz, ITEM_CLASSNAMES)
+    else:
+        spots = T.data_spots(T.pickup_rows(fold.train, data.pickups, matched), wp_xyz)
     by_node: dict[int, list[T.Spot]] = {}
     for s in spots:
         by_node.setdefault(s.node, []).append(s)
@@ -275,7 +283,8 @@ def _humanness(course: Course, paths: dict[str, list[list[int]]], sp0: dict[str,
                         for a in AGENTS}}
 
 
-def _agent(name: str, field: PotentialField, graph: Graph, fold: Fold, rng, xyz, reach: float):
+def _agent(name: str, field: PotentialField, graph: Graph, fold: Fold, rng, xyz, reach: float,
+           policy=None):
     if name == "potential_field":
         return FieldAgent(field, rng)
     if name == "pheromone_only":
@@ -284,8 +293,8 @@ def _agent(name: str, field: PotentialField, graph: Graph, fold: Fold, rng, xyz,
         return RandomWalk(graph, rng)
     if name == "shortest_path":
         return ShortestPath(graph)
-    return BayesAgent(fold.policy, fold.primitives, fold.spaces.states, fold.centers["state"],
-                      graph, rng, xyz, reach)
+    return BayesAgent(policy or fold.policy, fold.primitives, fold.spaces.states,
+                      fold.centers["state"], graph, rng, xyz, reach)
 
 
 def run_fold(job: FoldJob) -> FoldResult | str:

@@ -114,7 +114,7 @@ def table1_rows(runs: pl.DataFrame, visits: dict[tuple[str, str], dict[str, np.n
     names = (("table1_paper_solved", "table1_paper_time_ratio") if paper
              else ("table1_solved", "table1_time_ratio"))
     runs = runs.with_columns(unit=pl.col("test_demo") + ":" + pl.col("task").cast(pl.String))
-    for scope in ("fold", ALL):
+    for scope in (ALL,) if paper else ("fold", ALL):  # the paper's tasks are the map's, not a fold's
         keys = ["map", "test_demo"] if scope == "fold" else ["map"]
         for key, g in runs.group_by(keys, maintain_order=True):
             m = key[0]

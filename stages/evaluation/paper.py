@@ -11,27 +11,45 @@ two minutes. Here:
   demonstration is held out: its time is the one runs are compared with, and
   no fit sees it. A task demonstrated once is run *in sample* (``in_sample``).
 * its bot's **movement patterns** are the training demonstrations' walks, cut
-  at each pickup and ending on the goal (``Task.phases``). In the paper a
-  pattern ends where the state changes, and most changes are pickups; a pickup
-  the situation prototypes do not tell apart (e.g. shells) does not end one, so
-  consecutive phases in one situation are one pattern, whose potentials then
-  rise through both goals. Each pattern is labelled with the situation the bot
-  itself will be in when it walks it: the spawn's status after the task's
-  earlier pickups (``rollouts.picked_up``), so a pickup switches the field to
-  the next goal's (Figure 6 of the paper).
+  at each pickup and ending on the goal's item spot (``Task.phases``,
+  :func:`on_spots`): in the paper a pattern ends where the state changes, and
+  most changes are pickups, "implicitly defining item positions as the goals".
+* its bot's **situation** is its progress on its task: how many of the task's
+  items it has taken, in order (:class:`TaskPhases`). The paper's state vector
+  holds the inventory; the situation prototypes learned from all demos do not
+  tell shells, shards or health apart, so a bot keyed by them would take a
+  three-item task for one goal and head for its last item first. A pickup thus
+  switches the field to the next goal's (Figure 6 of the paper).
+* each phase's desired potentials count back from its goal
+  (``desired="max"``, ``learn.potential_field.desired_potentials``): a task's
+  demonstrations start from different spawns and part on the way, and the
+  paper's sum halves at every fork, a local maximum the bot cannot leave.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
+from typing import Any
 
+import numpy as np
 import polars as pl
 
-from .rollouts import Situations, picked_up
+from stages.learn.graph_tables import coordinates, policy_from
+from stages.learn.inventory import canonical_name
+from stages.learn.potential_field import PotentialField
+from stages.synth.tasks import parse_task_line
+
+from . import splits as S
+from . import tasks as T
+from .agents import AGENTS, Graph
+from .fold import FoldJob, MapSource, _agent, course_with, make_fold, run_fold
+from .predict import tables_for
+from .rollouts import Clock, edge_speeds, run_task
 from .tasks import Task
 
 PROTOCOL = "paper"
 HELD_OUT = "held_out"
+FRESH = {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
 
 
 @dataclass(frozen=True)
@@ -49,36 +67,197 @@ class PaperTask:
         return self.held_out in self.train
 
 
-def paper_tasks(demonstrations: list[Task]) -> list[PaperTask]:
-    """Group demonstrations by their goal sequence, in order of first appearance."""
-    groups: dict[tuple[int, ...], list[Task]] = {}
+def paper_tasks(demonstrations: list[Task], by_items: bool = False) -> list[PaperTask]:
+    """Group demonstrations by their goal sequence (or, ``by_items``, by the items' names:
+    announced tasks, whose items' waypoints vary with the way the player came), in order of
+    first appearance. A task's goals are those of the demonstration held out."""
+    groups: dict[tuple, list[Task]] = {}
     for d in demonstrations:
-        groups.setdefault(d.goals, []).append(d)
+        groups.setdefault(d.goal_items if by_items else d.goals, []).append(d)
     out = []
-    for i, (goals, ds) in enumerate(groups.items()):
+    for i, ds in enumerate(groups.values()):
         held = ds[-1]
-        out.append(PaperTask(i, goals, held.goal_items, held, tuple(ds[:-1]) or (held,)))
+        out.append(PaperTask(i, held.goals, held.goal_items, held, tuple(ds[:-1]) or (held,)))
     return out
 
 
-def task_patterns(task: PaperTask, status: dict, situations: Situations, map_name: str,
-                  weapon_of_interest: str = "Railgun") -> pl.DataFrame:
-    """The movement patterns of ``task``'s bot (graph ``patterns`` columns), from ``status``."""
-    rows: list[dict] = []
-    pattern = -1
-    for demo in task.train:
-        s, prev = dict(status), None
-        for phase, item in zip(demo.phases, demo.goal_items):
-            sit = situations.of(s)
-            if sit != prev:
-                pattern, step = pattern + 1, 0
-                nodes = phase
-            else:  # the same situation: the pattern goes on through this goal
-                nodes = phase[1:] if rows and phase and rows[-1]["waypoint"] == phase[0] else phase
-            for w in nodes:
-                rows.append({"map": map_name, "pattern": pattern, "situation": sit, "step": step,
-                             "waypoint": int(w)})
-                step += 1
-            s, prev = picked_up(s, item, weapon_of_interest), sit
+class TaskPhases:
+    """A task bot's situation: the number of the task's items taken so far, in order."""
+
+    def __init__(self, items: tuple[str, ...]) -> None:
+        self.items = tuple(items)
+
+    def of(self, status: dict) -> int:
+        k = 0
+        for it in status.get("taken", ()):
+            if k < len(self.items) and it == self.items[k]:
+                k += 1
+        return k
+
+
+def task_patterns(task: PaperTask, map_name: str) -> pl.DataFrame:
+    """The movement patterns of ``task``'s bot (graph ``patterns`` columns): one per
+    demonstration and phase, in the situation of that phase (:class:`TaskPhases`)."""
+    rows = [{"map": map_name, "pattern": i * len(task.goals) + k, "situation": k, "step": j,
+             "waypoint": int(w)}
+            for i, demo in enumerate(task.train) for k, phase in enumerate(demo.phases)
+            for j, w in enumerate(phase)]
     return pl.DataFrame(rows, schema={"map": pl.String, "pattern": pl.Int32, "situation": pl.Int32,
                                       "step": pl.Int32, "waypoint": pl.Int32})
+
+
+def on_spots(demo: Task, spots: list[T.Spot], wp_xyz: np.ndarray) -> Task:
+    """``demo`` with each goal moved to the waypoint of the item spot it took: the nearest
+    spot of that item. A goal is an item taken, and an agent takes it at its spot's waypoint;
+    where the player stood when it took it (up to ``ITEM_RADIUS`` away, from any side) is
+    another waypoint on each demonstration."""
+    goals, phases = [], []
+    for goal, item, phase in zip(demo.goals, demo.goal_items, demo.phases or [()] * len(demo.goals)):
+        same = [s for s in spots if s.item == item]
+        node = (min(same, key=lambda s: float(((wp_xyz[s.node] - wp_xyz[goal]) ** 2).sum())).node
+                if same else goal)
+        goals.append(int(node))
+        piece = list(phase[:-1]) if phase and phase[-1] == goal else list(phase)
+        if phases:
+            piece = [phases[-1][-1]] + (piece[1:] if piece and piece[0] == goal else piece)
+        phases.append(tuple(piece if piece and piece[-1] == node else piece + [int(node)]))
+    return replace(demo, goals=tuple(goals), phases=tuple(phases))
+
+
+def announced(events: pl.DataFrame) -> pl.DataFrame:
+    """The task lines among ``events`` (kind ``print``): demo, client, frame and the items."""
+    prints = events.filter(pl.col("kind") == "print").select("demo_id", "client", "frame", "text")
+    rows = [(d, c, f, line.items) for d, c, f, t in prints.iter_rows()
+            if (line := parse_task_line(t)) is not None]
+    return pl.DataFrame(rows, schema={"demo_id": pl.String, "client": pl.Int16, "frame": pl.Int32,
+                                      "items": pl.List(pl.String)}, orient="row")
+
+
+def announced_segments(rows: pl.DataFrame, lines: pl.DataFrame) -> pl.DataFrame:
+    """The segments a task line starts: each line's player's first segment after it."""
+    key = ["demo_id", "client"]
+    if not lines.height:
+        return pl.DataFrame(schema={"demo_id": pl.String, "client": rows.schema["client"],
+                                    "segment": rows.schema["segment"]})
+    firsts = (rows.group_by(*key, "segment").agg(pl.col("frame").min().alias("first"))
+              .sort("first"))
+    lines = lines.cast({"client": rows.schema["client"], "frame": pl.Int64}).sort("frame")
+    hit = lines.join_asof(firsts.cast({"first": pl.Int64}), left_on="frame", right_on="first",
+                          by=key, strategy="forward", check_sortedness=False)
+    return hit.drop_nulls("segment").select(*key, "segment").unique()
+
+
+@dataclass(frozen=True)
+class PaperJob:
+    """The paper protocol of one map: where its rows come from, evaluate's params, upstream."""
+
+    source: MapSource
+    params: Any
+    up: Any
+
+
+@dataclass
+class PaperResult:
+    map: str
+    runs: list[dict] = field(default_factory=list)
+    spawns: list[dict] = field(default_factory=list)
+    info: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+
+def run_job(job: FoldJob | PaperJob):
+    """Whichever job it is: one function for the executor's map over the stage's jobs."""
+    return run_paper(job) if isinstance(job, PaperJob) else run_fold(job)
+
+
+def run_paper(job: PaperJob) -> PaperResult | str:
+    """Every demonstrated task of the map, by its own bot, from SP 1-4 (module docstring)."""
+    p, up = job.params, job.up
+    data = job.source.load()
+    rows = data.assignments
+    demos = tuple(sorted(rows["demo_id"].unique().to_list()))
+    split = S.Split(data.map, -1, demos, PROTOCOL, rows, rows.head(0))
+    fold = make_fold(split, data, up, p.seed)
+    wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
+    lines = job.source.announced
+    train = fold.train
+    segs = announced_segments(train, lines) if lines is not None else None
+    source = "announced"
+    if segs is None or not segs.height:
+        segs, source = None, "pickups"
+    else:
+        train = train.join(segs, on=["demo_id", "client", "segment"], how="semi")
+    _spawns, _items, matched = (data.world or {}).get("spawns"), None, (data.world or {}).get("pickups")
+    picks = T.pickup_rows(train, data.pickups, matched)
+    course = course_with([], fold, data, p, wp_xyz)
+    shown = [on_spots(d, course.spots, wp_xyz)
+             for d in T.tasks(train, picks, data.states, wp_xyz, p.max_goals, 0, p.seed)]
+    tasks = paper_tasks(shown, by_items=source == "announced")
+    if p.max_tasks and len(tasks) > p.max_tasks:  # a seeded sample, the repeated tasks first
+        rng = np.random.default_rng([p.seed, len(tasks)])
+        order = sorted(range(len(tasks)), key=lambda i: (tasks[i].in_sample, rng.random()))
+        tasks = [tasks[i] for i in sorted(order[:p.max_tasks])]
+    course.tasks = [t.held_out for t in tasks]
+    result = PaperResult(data.map, warnings=[f"{data.map} paper refit: {w}" for w in fold.warnings])
+    result.spawns = [{"map": data.map, "test_demo": PROTOCOL, "spawn": i + 1, "x": float(x),
+                      "y": float(y), "z": float(z), "source": course.spawns.source,
+                      "respawns": int(c)}
+                     for i, ((x, y, z), c) in enumerate(zip(course.spawns.xyz, course.spawns.counts))]
+    if not tasks:
+        result.warnings.append(f"{data.map}: no demonstrated pickup task for the paper protocol")
+    result.runs = _runs(tasks, fold, course, p, up, wp_xyz)
+    result.info = {"map": data.map, "tasks": len(tasks), "task_source": source,
+                   "in_sample": sum(t.in_sample for t in tasks),
+                   "demonstrations": sum(len(t.train) + (not t.in_sample) for t in tasks)}
+    return result
+
+
+def _runs(tasks: list[PaperTask], fold, course, p, up, wp_xyz: np.ndarray) -> list[dict]:
+    """Each task's bot (a field and a policy of its demonstrations alone) and the three
+    baselines on one graph, from every spawn point, fresh as a spawned player."""
+    t, m = fold.tables, fold.split.map
+    e = t["edges"]
+    graph = Graph(e["src"].to_numpy(), e["dst"].to_numpy(), e["length"].fill_null(1.0).to_numpy(),
+                  wp_xyz)
+    clock = Clock(wp_xyz, *edge_speeds(fold.train, "waypoint"))
+    woi = canonical_name(up.extract.weapon_of_interest)
+    reach = float(t["smoothing"].filter(pl.col("table") == "waypoint_transitions")["reach"].max() or 0)
+    smoothing = up.graph.smoother().frozen(t["smoothing"])
+    # a task's demonstrations come from several spawns and part on the way: see desired_potentials
+    task_field = replace(up.model.field_params(), desired="max")
+    out = []
+    for task in tasks:
+        field_ = PotentialField(task_field, lazy=True).fit(e, t["nodes"], task_patterns(task, m))
+        phases = TaskPhases(task.goal_items)
+        shown = _demonstration_rows(fold.train, task.train)
+        policy = policy_from(tables_for(shown, fold.protos, up, fold.k, smoothing, policy_only=True),
+                             fold.protos["states"], selection="roulette", seed=p.seed,
+                             n_primitives=fold.k)
+        for rank, (node, xyz) in enumerate(zip(course.spawns.nodes, course.spawns.xyz), start=1):
+            for code, name in enumerate(AGENTS):
+                rng = np.random.default_rng([p.seed, task.task, rank, code, 7])
+                agent = _agent(name, field_, graph, fold, rng, xyz, reach, policy)
+                run = run_task(agent, int(node), task.goals, dict(FRESH), course.by_node, phases,
+                               clock, p.limit_s, woi)
+                h = task.held_out
+                out.append({
+                    "map": m, "test_demo": h.demo_id, "model": name, "task": task.task,
+                    "spawn": rank, "start": int(node), "goals": list(task.goals),
+                    "goal_items": list(task.goal_items), "goals_reached": run.goals_reached,
+                    "solved": run.solved, "time_s": None if np.isnan(run.time_s) else run.time_s,
+                    "human_s": h.human_s, "moves": len(run.path) - 1, "flagged": agent.flagged,
+                    "picked": run.picked, "path": T.collapse(run.path).tolist(),
+                    "human_path": list(h.human_path), "segment": h.segment,
+                    "protocol": PROTOCOL, "in_sample": task.in_sample,
+                    "demonstrations": len(task.train)})
+    return out
+
+
+def _demonstration_rows(rows: pl.DataFrame, shown: tuple[Task, ...]) -> pl.DataFrame:
+    """The frames of the demonstrations ``shown`` (their segments, start to last pickup)."""
+    spans = pl.DataFrame([(d.demo_id, d.client, d.segment, *d.frames) for d in shown],
+                         schema={"demo_id": pl.String, "client": rows.schema["client"],
+                                 "segment": rows.schema["segment"], "f0": pl.Int64, "f1": pl.Int64},
+                         orient="row")
+    return (rows.join(spans, on=["demo_id", "client", "segment"])
+            .filter(pl.col("frame").is_between(pl.col("f0"), pl.col("f1"))).drop("f0", "f1"))

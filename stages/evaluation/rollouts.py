@@ -109,8 +109,10 @@ class Situations:
 
 
 def picked_up(status: dict, item: str, weapon_of_interest: str) -> dict:
-    """The status after taking ``item`` (armor and health pieces add up to their caps)."""
-    s = {**status, "inventory": list(status["inventory"])}
+    """The status after taking ``item`` (armor and health pieces add up to their caps);
+    ``taken`` lists every item taken, in order (what a player remembers of its way)."""
+    s = {**status, "inventory": list(status["inventory"]),
+         "taken": [*status.get("taken", ()), item]}
     if item in ARMOR_PICKUPS:
         amount, cap = ARMOR_PICKUPS[item]
         s["armor"] = min(s["armor"] + amount, max(cap, s["armor"]))

@@ -52,6 +52,7 @@ class Task:
     #: the human's waypoints from the start (or the previous goal) to each goal, ending at it:
     #: the movement patterns of the task's own bot (``stages.evaluation.paper``)
     phases: tuple[tuple[int, ...], ...] = ()
+    frames: tuple[int, int] = (0, 0)  # the first and the last frame of the demonstration
 
 
 @dataclass(frozen=True)
@@ -236,7 +237,7 @@ def _task(index: int, demo: str, client: int, seg: int, start: int, chunk: list[
                  "inventory": list(state.get("inventory") or []),
                  "has_weapon": bool(state.get("has_weapon") or False)},
                 tuple(goals), tuple(items), float(chunk[-1]["time_s"] - s0["time_s"]),
-                tuple(int(w) for w in collapse(walked)), phases)
+                tuple(int(w) for w in collapse(walked)), phases, (int(start), int(chunk[-1]["frame"])))
 
 
 def _phases(frames: np.ndarray, walked: np.ndarray, ends: list[int], goals: list[int]

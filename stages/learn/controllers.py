@@ -40,6 +40,7 @@ class FitParams:
     selection: Literal["map", "roulette"] = "map"
     seed: int = 0
     self_distance: float = FieldParams.self_distance
+    min_distance: float = FieldParams.min_distance
     n_iter: int = FieldParams.n_iter
     learning_rate: float = FieldParams.learning_rate
     final_rate: float = FieldParams.final_rate
@@ -47,6 +48,8 @@ class FitParams:
     deposit_interval: int = FieldParams.deposit_interval
     evaporation: float = FieldParams.evaporation
     diffusion: float = FieldParams.diffusion
+    desired: Literal["sum", "max"] = FieldParams.desired
+    trail_scale: Literal["local", "global"] = FieldParams.trail_scale
     goal_steps_factor: float = 3.0
     goal_min_steps: int = 20
     goal_max_patterns: int = 500

@@ -69,6 +69,7 @@ class FieldParams:
     deposit_interval: int = 1
     evaporation: float = 0.002
     diffusion: float = 1.0
+    desired: str = "sum"         # f_desired over patterns: "sum" (eq. 2's) | "max" (steps to the goal)
     trail_scale: str = "local"   # "local": the trail weighs as the field around the agent; "global": as its peak
 
 
@@ -77,11 +78,25 @@ class Step(NamedTuple):
     flag: str
 
 
-def desired_potentials(patterns: pa.Table | pl.DataFrame, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(situation ids, f_desired[situation, node]) from one map's patterns."""
+def desired_potentials(patterns: pa.Table | pl.DataFrame, n: int, how: str = "sum"
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """(situation ids, f_desired[situation, node]) from one map's patterns.
+
+    ``"sum"`` (the paper): each pattern's ascending positions 1..k, summed over patterns.
+    ``"max"``: each pattern's positions counted back from its end (K - steps left, K the
+    situation's longest pattern), the largest over patterns. Where demonstrations of one
+    goal share a corridor and then part, the sum halves at the fork, a local maximum the
+    agent cannot leave; the largest "steps to the goal" rises along every pattern."""
     p = frame(patterns)
-    per = (p.group_by("situation", "pattern", "waypoint").agg((pl.col("step").max() + 1).alias("f"))
-            .group_by("situation", "waypoint").agg(pl.col("f").sum()))
+    if how == "max":
+        per = (p.group_by("situation", "pattern", "waypoint")
+               .agg(pl.col("step").max().alias("last"))
+               .with_columns(left=pl.col("last").max().over("situation", "pattern") - pl.col("last"),
+                             k=pl.col("last").max().over("situation") + 1)
+               .group_by("situation", "waypoint").agg((pl.col("k") - pl.col("left")).max().alias("f")))
+    else:
+        per = (p.group_by("situation", "pattern", "waypoint").agg((pl.col("step").max() + 1).alias("f"))
+               .group_by("situation", "waypoint").agg(pl.col("f").sum()))
     sits = np.sort(per["situation"].unique().to_numpy())
     fdes = np.zeros((len(sits), n))
     rows = np.searchsorted(sits, per["situation"].to_numpy())
@@ -153,7 +168,7 @@ class PotentialField:
         self.dn_ = dn.astype(np.float32)
         self.coords_ = coords
         self.unit_ = unit
-        sits, fdes = desired_potentials(patterns, n)
+        sits, fdes = desired_potentials(patterns, n, self.params.desired)
         self._kernel = _inverse_power(dn, 2)
         self.situations_ = sits.astype(np.int64)
         self.desired_ = fdes
