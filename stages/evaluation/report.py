@@ -142,7 +142,49 @@ def verdict_section(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) ->
     return _table([header[i] for i in keep], [[r[i] for i in keep] for r in rows]) + "\n"
 
 
+def paper_section(runs: pl.DataFrame, metrics: pl.DataFrame, m: str) -> str:
+    """Table 1 as the 2004 paper printed it: tasks as rows, SP 1-4 as columns, seconds or -."""
+    r = runs.filter((pl.col("map") == m) & (pl.col("protocol") == "paper"))
+    if not r.height:
+        return "No Table-1 task for the paper protocol: no demonstration of this map has a pickup.\n"
+    pf = r.filter(pl.col("model") == "potential_field").sort("task", "spawn")
+    spawns = sorted(set(pf["spawn"].to_list()))
+    rows = []
+    for (task,), g in pf.group_by(["task"], maintain_order=True):
+        cells = [f"Set {task + 1}", " -> ".join(g["goal_items"][0].to_list()),
+                 _f(g["human_s"][0], 1), str(g["demonstrations"][0])
+                 + (" (in sample)" if g["in_sample"][0] else "")]
+        for s in spawns:
+            x = g.filter(pl.col("spawn") == s)
+            cells.append("" if not x.height else ("-" if not x["solved"][0] else _f(x["time_s"][0], 1)))
+        rows.append(cells)
+    n_in = int(pf.group_by("task").agg(pl.col("in_sample").first())["in_sample"].sum())
+    out = ["Table 1 as the paper ran it (one bot per task, fitted on that task's demonstrations; "
+           "the last demonstration held out and timed as `human s`; seconds to take every item "
+           "in order, - = not within the limit)"
+           + (f"; {n_in} tasks demonstrated once run in sample" if n_in else "") + ":\n",
+           _table(["task", "items", "human s", "demos", *[f"SP {s}" for s in spawns]], rows[:40])]
+    if len(rows) > 40:
+        out.append(f"\n({len(rows) - 40} more tasks in the `runs` table)")
+    pooled = metrics.filter((pl.col("map") == m) & (pl.col("test_demo") == ALL))
+    agent_rows = []
+    for a in AGENTS:
+        ra = r.filter((pl.col("model") == a) & pl.col("solved") & (pl.col("human_s") > 0))
+        med = (ra["time_s"] / ra["human_s"]).median() if ra.height else None
+        cells = [a]
+        for metric in ("table1_paper_solved", "table1_paper_time_ratio"):
+            x = pooled.filter((pl.col("metric") == metric) & (pl.col("model") == a))
+            cells.append(_ci(x.row(0, named=True)) if x.height else "n/a")
+        agent_rows.append(cells + [_f(med)])
+    out.append("\n" + _table(["agent", "solved SP 1-4 [CI]", "time / human, mean [CI]",
+                              "time / human, median"], agent_rows))
+    return "\n".join(out) + "\n"
+
+
 def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, spawns: pl.DataFrame, m: str) -> str:
+    if "protocol" in runs.columns:
+        runs = runs.filter(pl.col("protocol") == "held_out")
+        spawns = spawns.filter(pl.col("test_demo") != "paper")
     r = runs.filter(pl.col("map") == m)
     if not r.height:
         return "No Table-1 task: the held-out demos of this map have no item pickups.\n"
@@ -161,7 +203,8 @@ def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, spawns: pl.DataFra
             x = g.filter(pl.col("spawn") == s)
             cells.append("" if not x.height else ("-" if not x["solved"][0] else _f(x["time_s"][0], 1)))
         rows.append(cells)
-    out.append("Table 1, potential field (seconds to take every item in order; - = not within "
+    out.append("Table 1 on held-out players (a held-out player's pickups by the models of the "
+               "others), potential field (seconds to take every item in order; - = not within "
                "the limit):\n")
     out.append(_table(["task", "items", "human s", "SP 0", "SP 1", "SP 2", "SP 3", "SP 4"], rows[:40]))
     if len(rows) > 40:
@@ -233,6 +276,7 @@ def render(tables: dict, params, names: dict[str, str] | None = None, upstream=N
                 + "eq4_fit weights: " + "; ".join(
                     "(" + ", ".join(f"{w:.2f}" for w in ws) + ")" for ws in f["eq4_weights"].to_list()),
                 "", verdict_section(t["metrics"], t["comparisons"], m),
+                paper_section(t["runs"], t["metrics"], m),
                 table1_section(t["runs"], t["metrics"], t["spawns"], m),
                 humanness_section(t["humanness"], m), curve_section(t["learning_curve"], m)]
     out.append(NOTES)

@@ -56,8 +56,11 @@ def extract_tables(assign: pl.DataFrame, k: int = 2) -> dict[str, pa.Table]:
 
 
 def events(rows) -> pa.Table:
+    """ingest.events rows (demo, client, frame, kind, item[, text])."""
+    rows = [(*r, None) if len(r) == 5 else r for r in rows]
     return pl.DataFrame(rows, schema={"demo_id": pl.String, "client": pl.Int16, "frame": pl.Int32,
-                                      "kind": pl.String, "item": pl.String}, orient="row").to_arrow()
+                                      "kind": pl.String, "item": pl.String, "text": pl.String},
+                        orient="row").to_arrow()
 
 
 def corridor_demos(n_demos: int = 3, extra: pl.DataFrame | None = None) -> pl.DataFrame:
@@ -156,6 +159,8 @@ def test_corridor_table1_by_hand(corridor_run):
     # each held-out walk: one task (Shotgun at 3, Railgun at 6); every walk starts at node 0,
     # so the data shows one spawn point: SP 0 and SP 1, for each of the five agents
     assert set(runs["model"]) == set(schema.AGENTS)
+    assert set(runs["protocol"]) == {"held_out", "paper"}
+    runs = runs.filter(pl.col("protocol") == "held_out")
     assert runs.height == 3 * 2 * 2 * 5
     assert set(runs["spawn"]) == {0, 1}
     assert all(g == ["Shotgun", "Railgun"] for g in runs["goal_items"].to_list())
@@ -168,6 +173,41 @@ def test_corridor_table1_by_hand(corridor_run):
     assert ratio["value"][0] == pytest.approx(1 / 3)
     pf = runs.filter(pl.col("model") == "potential_field")
     assert pf["solved"].all()   # the field of the one situation climbs the corridor
+
+
+def test_corridor_paper_protocol_by_hand(corridor_run):
+    out = corridor_run[0]
+    runs = out["runs"].filter(pl.col("protocol") == "paper")
+    # all six walks demonstrate one task (Shotgun at 3, then Railgun at 6): the last walk is
+    # held out, its bot learns the other five; the walks show one spawn point (node 0), SP 1
+    assert runs.height == 5 and set(runs["spawn"]) == {1}
+    assert not runs["in_sample"].any() and runs["demonstrations"].unique().to_list() == [5]
+    assert runs["test_demo"].unique().to_list() == ["d2"]
+    assert runs.filter(pl.col("model").is_in(["potential_field", "shortest_path"]))["solved"].all()
+    ratio = value(out["metrics"], "table1_paper_time_ratio", "shortest_path")
+    assert ratio["value"][0] == pytest.approx(0.6 / 1.8)   # six moves at 1000 qu/s against 1.8 s
+    solved = value(out["metrics"], "table1_paper_solved", "potential_field")
+    assert solved["value"][0] == 1.0 and solved["steps"][0] == 1
+
+
+def test_paper_protocol_keeps_the_held_out_demonstration_out_of_every_fit(monkeypatch):
+    from stages.evaluation import paper
+
+    fields, policies = [], []
+    patterns_of, tables_for = paper.task_patterns, paper.tables_for
+    monkeypatch.setattr(paper, "task_patterns",
+                        lambda task, m: fields.append(task) or patterns_of(task, m))
+    monkeypatch.setattr(paper, "tables_for",
+                        lambda rows, *a, **k: policies.append(rows) or tables_for(rows, *a, **k))
+    extra = walk("d3", [0, 1, 2, 3, 4, 5, 6, 7], segment=99, start_frame=5000)  # a third walk
+    out, _ctx = run_stage(corridor_demos(extra=extra))
+    assert len(fields) == len(policies) == 1
+    held = fields[0].held_out
+    shown = {(d.demo_id, d.segment) for d in fields[0].train}
+    assert (held.demo_id, held.segment) not in shown and len(shown) == 6
+    seen = policies[0].select("demo_id", "segment").unique().rows()
+    assert (held.demo_id, held.segment) not in seen and set(seen) == shown
+    assert out["runs"].filter(pl.col("protocol") == "paper")["test_demo"].unique().to_list() == [held.demo_id]
 
 
 def test_a_demo_without_pickups_yields_no_task_and_the_report_says_so():
