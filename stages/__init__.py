@@ -29,16 +29,26 @@ def add_commands(app) -> None:
     add(app)
 
 
+#: the embedded corpus: 10 synthetic matches and, as in the 2004 paper's Table 1, 20 pickup
+#: tasks each demonstrated 4 times from different spawns (``pipeline synth --tasks``)
+EMBEDDED = {"demos": 10, "tasks": 20, "repeats": 4}
+
+
 def default_corpus(folder):
-    """The embedded corpus: synthetic demos written once into ``folder``."""
+    """The embedded corpus (``EMBEDDED``): synthetic demos written once into ``folder``, and
+    again when ``EMBEDDED`` changes (a folder written for another one is emptied first)."""
+    import json
     from pathlib import Path
 
     from .synth.corpus import write_corpus
 
     folder = Path(folder)
     done = folder / ".complete"
-    if not done.exists():
+    spec = json.dumps(EMBEDDED, sort_keys=True) + "\n"
+    if not done.exists() or done.read_text() != spec:
         folder.mkdir(parents=True, exist_ok=True)
-        write_corpus(folder)
-        done.write_text("ok\n")
+        for old in [*folder.glob("*.dm2"), *folder.glob("*.mvd2"), *folder.glob("*.gz")]:
+            old.unlink()
+        write_corpus(folder, **EMBEDDED)
+        done.write_text(spec)
     return folder
