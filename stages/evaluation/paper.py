@@ -42,7 +42,8 @@ from stages.synth.tasks import parse_task_line
 from . import splits as S
 from . import tasks as T
 from .agents import AGENTS, Graph
-from .fold import FoldJob, MapSource, _agent, course_with, make_fold, run_fold
+from . import fold as F
+from .fold import FoldJob, MapSource, _agent, course_with, run_fold
 from .predict import tables_for
 from .rollouts import Clock, edge_speeds, run_task
 from .tasks import Task
@@ -177,7 +178,7 @@ def run_paper(job: PaperJob) -> PaperResult | str:
     rows = data.assignments
     demos = tuple(sorted(rows["demo_id"].unique().to_list()))
     split = S.Split(data.map, -1, demos, PROTOCOL, rows, rows.head(0))
-    fold = make_fold(split, data, up, p.seed)
+    fold = F.make_fold(split, data, up, p.seed)  # (through the module: the tests spy on it)
     wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
     lines = job.source.announced
     train = fold.train

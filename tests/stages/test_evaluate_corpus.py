@@ -91,14 +91,16 @@ def test_q2dm1_is_evaluated_in_demo_folds(q2dm1):
 @pytest.mark.corpus
 def test_no_test_frame_reaches_any_fit(q2dm1):
     _, _, _, (leaks, fits) = q2dm1
-    assert fits["prototypes"] == 4 and fits["tables"] > 4   # + eq. 4's inner folds, the curve
+    # 4 folds and the paper protocol's refit on every demo (which holds no frame out: its
+    # held-out demonstrations are kept out of the task fits, tests/stages/test_evaluate.py)
+    assert fits["prototypes"] == 5 and fits["tables"] > 5   # + eq. 4's inner folds, the curve
     assert leaks and not any(leaks)
 
 
 @pytest.mark.corpus
 def test_tasks_are_real_pickups_from_real_spawns_for_every_agent(q2dm1):
     tables, _, out, _ = q2dm1
-    runs = out["runs"].filter(pl.col("map") == "q2dm1")
+    runs = out["runs"].filter((pl.col("map") == "q2dm1") & (pl.col("protocol") == "held_out"))
     assert runs.height and set(runs["model"]) == set(schema.AGENTS)
     # the instagib match has no pickup: no task of it, ever
     mvd = demo_id(tables, "q2demo-test.mvd2")
@@ -117,7 +119,8 @@ def test_tasks_are_real_pickups_from_real_spawns_for_every_agent(q2dm1):
     # ... each within 128 qu of a place where a player respawned in that fold's training data
     a = pl.from_arrow(tables["cluster"]["assignments"]).filter(pl.col("map") == "q2dm1")
     for (td,), sp in out["spawns"].filter(pl.col("map") == "q2dm1").group_by(["test_demo"]):
-        held = folds.filter(pl.col("test_demo") == td)["test_demos"][0].to_list()
+        # (the paper protocol's spawns, test_demo "paper", come from every demo: no fold's)
+        held = folds.filter(pl.col("test_demo") == td)["test_demos"][0].to_list() if td != "paper" else []
         respawns = T.respawn_positions(a.filter(~pl.col("demo_id").is_in(held)))
         for x, y, z in sp.select("x", "y", "z").iter_rows():
             assert np.linalg.norm(respawns - [x, y, z], axis=1).min() < 128
@@ -176,7 +179,9 @@ def test_a_learning_curve_on_the_real_corpus(q2dm1):
 def test_every_verdict_number_in_the_report_comes_from_the_tables(q2dm1):
     _, ctx, out, _ = q2dm1
     report = ctx.written["report.md"].decode()
-    body = report[report.index("## q2dm1"):report.index("Table 1, potential field")]
+    start = report.index("## q2dm1")
+    body = report[start:min(report.find(t, start) % len(report) for t in
+                            ("Table 1 as the paper ran it", "No Table-1 task for the paper"))]
     m = out["metrics"].filter((pl.col("map") == "q2dm1") & (pl.col("test_demo") == schema.ALL))
     from_tables = {f"{x:.2f}" for c in ("value", "ci_low", "ci_high") for x in m[c].drop_nulls()}
     c = out["comparisons"].filter(pl.col("map") == "q2dm1")
@@ -204,16 +209,21 @@ def test_the_fold_with_the_table1_tasks_is_handed_out_first(q2dm1):
     work, cost = E.jobs(ctx, E.Params(), E.upstream_of(ctx))
     sent = []
 
+    def entry(w):  # a fold's plan entry; a map's paper protocol job has none
+        return getattr(w, "entry", ("paper", w.source.map))
+
     class Recorder:  # the order the folds are handed out in; each "result" is its entry
         def map(self, fn, items):
             for w in items:
-                sent.append(w.entry)
-                yield w.entry
+                sent.append(entry(w))
+                yield entry(w)
 
-    assert E._in_order(Recorder(), work, cost) == [w.entry for w in work]  # back in plan order
+    assert E._in_order(Recorder(), work, cost) == [entry(w) for w in work]  # back in plan order
     qase = demo_id(tables, "qase-q2dm1.dm2")
+    sent = [e for e in sent if e[0] != "paper"]
     assert sent[0][0] == "q2dm1" and qase in sent[0][2]
-    assert not any(w.with_curve for w in work if w.entry == sent[0])  # not the learning-curve fold
+    assert not any(w.with_curve for w in work if entry(w) == sent[0])  # not the learning-curve fold
     folds = out["folds"].filter(pl.col("map") == "q2dm1")
     qase_fold = folds.filter(pl.col("test_demos").list.contains(qase))["test_demo"][0]
-    assert set(out["runs"].filter(pl.col("map") == "q2dm1")["test_demo"]) == {qase_fold}
+    held = out["runs"].filter((pl.col("map") == "q2dm1") & (pl.col("protocol") == "held_out"))
+    assert set(held["test_demo"]) == {qase_fold}
