@@ -159,9 +159,9 @@ def run_stage(checkout: Path, corpus: Path, wh: Path | None = None, workers: int
 def decoder_mb_per_s(checkout: Path, corpus: Path, passes: int = 3) -> float:
     """The decoder alone (``read_demo`` as the stage calls it) on the same files, in a fresh
     process of ``checkout``: MB per CPU second of the median pass."""
-    from bench.compare_ingest import _run
+    from bench.decoder_run import decoder_run
 
-    r = _run(checkout, corpus, passes)
+    r = decoder_run(checkout, corpus, passes)
     return r["bytes"] / 1e6 / statistics.median(r["passes_s"])
 
 

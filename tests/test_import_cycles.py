@@ -8,8 +8,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("pipeline", "stages", "schemas", "bench")
 #: cycles that remain, each to be broken by its own change; none may be added
-KNOWN = {frozenset({"stages.demo.dm2.reference", "stages.demo.messages"}),   # issue 32, item 6
-         frozenset({"bench.bench_ingest_stage", "bench.compare_ingest"})}
+KNOWN: set[frozenset[str]] = set()  # none left (issue 32)
 
 
 def modules() -> dict[str, tuple[Path, bool]]:
