@@ -111,7 +111,7 @@ FOLDS = pa.schema([
 
 WAYPOINTS = pa.schema([
     _MAP, f("test_demo", pa.string(), nullable=False),
-    f("waypoint", pa.int32(), nullable=False, doc="id as used by this fold's runs.path"),
+    f("waypoint", pa.int32(), nullable=False, doc="id as used by this fold's runs.path (test_demo paper: the paper protocol's, on every demo)"),
     f("x", pa.float32(), unit="qu"), f("y", pa.float32(), unit="qu"), f("z", pa.float32(), unit="qu"),
 ])
 

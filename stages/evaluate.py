@@ -200,8 +200,10 @@ def tables(results: list, params: Params) -> tuple[dict[str, pa.Table], list[str
            "runs": _table(runs.to_dicts() if runs.height else [], schema.RUNS),
            "spawns": _table([x for r in results + papers for x in r.spawns], schema.SPAWNS),
            "folds": _table([r.info for r in results], schema.FOLDS),
-           "waypoints": (pl.concat([r.waypoints for r in results]).to_arrow().cast(schema.WAYPOINTS)
-                         if results else schema.WAYPOINTS.empty_table()),
+           "waypoints": (pl.concat([r.waypoints for r in results]
+                                   + [r.waypoints for r in papers if r.waypoints is not None])
+                         .to_arrow().cast(schema.WAYPOINTS)
+                         if results or papers else schema.WAYPOINTS.empty_table()),
            "learning_curve": _table([x for r in results for x in r.curve], schema.LEARNING_CURVE),
            "humanness": _table(M.humanness_rows(human, agents), schema.HUMANNESS)}
     return out, merge_warnings([w for r in results + papers for w in r.warnings])

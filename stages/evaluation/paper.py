@@ -164,6 +164,7 @@ class PaperResult:
     spawns: list[dict] = field(default_factory=list)
     info: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    waypoints: pl.DataFrame | None = None  # the map's refit waypoints, ``test_demo = paper``
 
 
 def run_job(job: FoldJob | PaperJob):
@@ -207,6 +208,9 @@ def run_paper(job: PaperJob) -> PaperResult | str:
     if not tasks:
         result.warnings.append(f"{data.map}: no demonstrated pickup task for the paper protocol")
     result.runs = _runs(tasks, fold, course, p, up, wp_xyz)
+    result.waypoints = fold.protos["waypoints"].select(
+        "map", pl.lit(PROTOCOL).alias("test_demo"), pl.col("waypoint").cast(pl.Int32),
+        *[pl.col(c).cast(pl.Float32) for c in ("x", "y", "z")])
     result.info = {"map": data.map, "tasks": len(tasks), "task_source": source,
                    "in_sample": sum(t.in_sample for t in tasks),
                    "demonstrations": sum(len(t.train) + (not t.in_sample) for t in tasks)}

@@ -8,6 +8,10 @@ Per map (at most ``max_maps``; pooled ``test_demo = all`` rows):
   baselines at a glance; ``/docs/metrics/<map>``: the colour key and the values;
 * ``/docs/table1/<map>``: the Table-1 analogue, one row per (model, task):
   seconds per spawn point SP1-SP4, ``-`` when unsolved, and the human's time;
+* ``/world/<map>/paper/<model>/t<task>s<spawn>/{path,human_path,goals}``: the
+  paper protocol's runs (one bot per task, SP 1-4), the potential field's failures
+  first, against the held-out demonstration, on the map's waypoints (``test_demo =
+  paper`` in ``evaluate.waypoints``): where a task's bot went wrong;
 * ``/world/<map>/runs/<fold>/<model>/t<task>/{path,human_path,goals}``: the
   agent's waypoint path (orange) against the human's (white) for the same
   pickups, goals numbered in order, for at most ``max_runs`` runs from the
@@ -69,19 +73,22 @@ def table1(runs: pl.DataFrame, m: str) -> str:
     r = runs.filter(pl.col("map") == m)
     if not len(r):
         return f"## {m}\nno runs"
+    if "protocol" not in r.columns:
+        r = r.with_columns(protocol=pl.lit("held_out"))
     cell = pl.when(pl.col("solved").fill_null(False)).then(
         pl.col("time_s").round(1).cast(pl.String)).otherwise(pl.lit("-"))
     r = r.with_columns(cell.alias("cell"))
     lines = [f"## {m}: time to reach all goals in order (s), '-' = not within the limit", "",
-             "| model | fold | task | goals | "
+             "| protocol | model | fold | task | goals | "
              + " | ".join("own" if s == 0 else f"SP{s}" for s in SPAWNS) + " | human |",
-             "|---|---|---:|---:|" + "---:|" * (len(SPAWNS) + 1)]
-    keys = ["model", "test_demo", "task"]
-    for (model, demo, task), g in r.sort(keys).group_by(keys, maintain_order=True):
+             "|---|---|---|---:|---:|" + "---:|" * (len(SPAWNS) + 1)]
+    keys = ["protocol", "model", "test_demo", "task"]
+    for (protocol, model, demo, task), g in r.sort(keys).group_by(keys, maintain_order=True):
         by = dict(zip(g["spawn"].to_list(), g["cell"].to_list()))
         goals = g["goals"][0]
         human = g["human_s"].drop_nulls()
-        lines.append(f"| {model} | {R.short_id(demo)} | {task} | {len(goals) if goals is not None else 0} | "
+        lines.append(f"| {protocol} | {model} | {R.short_id(demo)} | {task} | "
+                     f"{len(goals) if goals is not None else 0} | "
                      + " | ".join(by.get(s, "") for s in SPAWNS)
                      + (f" | {human[0]:.1f} |" if len(human) else " | |"))
     solved = r["solved"].fill_null(False).mean()
@@ -127,6 +134,8 @@ def pick_runs(runs: pl.DataFrame, m: str, n: int) -> pl.DataFrame:
     """Runs to draw: from the human's own start (spawn 0) where there are such, else SP1;
     the waypoint agent first, then the others; at most ``n``."""
     r = runs.filter(pl.col("map") == m)
+    if "protocol" in r.columns:
+        r = r.filter(pl.col("protocol") == "held_out")
     if not {"path", "human_path"} <= set(r.columns) or not len(r):
         return r.head(0)
     spawn = 0 if (r["spawn"] == 0).any() else 1
@@ -134,6 +143,15 @@ def pick_runs(runs: pl.DataFrame, m: str, n: int) -> pl.DataFrame:
     r = r.filter(pl.col("spawn") == spawn).with_columns(
         pl.col("model").replace_strict(order, default=len(order), return_dtype=pl.Int32).alias("_o"))
     return r.sort(["_o", "test_demo", "task"]).drop("_o").head(n)
+
+
+def pick_paper(runs: pl.DataFrame, m: str, n: int) -> pl.DataFrame:
+    """The paper protocol's potential-field runs to draw: the failed ones first, at most ``n``."""
+    if "protocol" not in runs.columns:
+        return runs.head(0)
+    r = runs.filter((pl.col("map") == m) & (pl.col("protocol") == "paper")
+                    & (pl.col("model") == "potential_field"))
+    return r.sort(["solved", "task", "spawn"]).head(n).with_columns(test_demo=pl.lit("paper"))
 
 
 def _fold_lut(wps: pl.DataFrame, m: str, demo: str) -> np.ndarray:
@@ -157,7 +175,9 @@ def _log_paths(rec: R.Recording, m: str, runs: pl.DataFrame, wps: pl.DataFrame) 
             rec.static_points(path("world", m, "folds", R.short_id(demo), "waypoints"),
                               luts[demo][ok], colors=[(110, 110, 120)], radii=R.ui_radius(1.5))
         lut = luts[demo]
-        base = path("world", m, "runs", R.short_id(demo), row["model"], f"t{row['task']}")
+        base = (path("world", m, "paper", row["model"], f"t{row['task']}s{row['spawn']}")
+                if demo == "paper" else
+                path("world", m, "runs", R.short_id(demo), row["model"], f"t{row['task']}"))
         for who, color in (("human_path", HUMAN), ("path", BOT)):
             idx = np.asarray(row[who] or [], np.int64)
             idx = np.where((idx >= 0) & (idx < len(lut) - 1), idx, -1)
@@ -170,7 +190,8 @@ def _log_paths(rec: R.Recording, m: str, runs: pl.DataFrame, wps: pl.DataFrame) 
             rec.static_points(f"{base}/goals", lut[goals], colors=[GOAL], radii=R.ui_radius(6),
                               labels=[str(i + 1) for i in range(len(goals))])
         solved = "solved" if row["solved"] else f"{row['goals_reached']}/{len(goals)} goals"
-        folders.append((base, f"{row['model']} task {row['task']} ({R.short_id(demo)}): {solved}",
+        where = f"SP {row['spawn']}" if demo == "paper" else R.short_id(demo)
+        folders.append((base, f"{row['model']} task {row['task']} ({where}): {solved}",
                         R.eye_over(lut[np.isfinite(lut).all(axis=1)])))
     return folders
 
@@ -191,8 +212,9 @@ def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
         bars = _log_bars(rec, m, pooled(metrics, m))
         rec.document(path("docs", "table1", m), table1(runs, m))
         drawn = [] if wps is None else _log_paths(rec, m, pick_runs(runs, m, max_runs), wps)
+        paper = [] if wps is None else _log_paths(rec, m, pick_paper(runs, m, max_runs), wps)
         world_mesh(ctx, rec, m)
-        per_map[m] = (bars, drawn)
+        per_map[m] = (bars, drawn, paper)
     try:
         report = ctx.files("evaluate") / "report.md"
         if report.is_file():
@@ -202,11 +224,13 @@ def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
     rec.set_blueprint(blueprint(per_map))
 
 
-def blueprint(per_map: dict[str, tuple[dict[str, list[str]], list[tuple]]]):
+def blueprint(per_map: dict[str, tuple]):
     """Per map: tabs of metric bar charts (models coloured as keyed in the metrics
-    table) and of bot-vs-human run paths, beside the metrics, Table 1 and the report."""
+    table) and of bot-vs-human run paths (both protocols), beside the metrics, Table 1
+    and the report."""
     tabs = []
-    for m, (metrics, drawn) in per_map.items():
+    for m, (metrics, drawn, *more) in per_map.items():
+        paper = more[0] if more else []
         bars = [R.view_bars(path("bars", m, metric), legend=False, name=metric)
                 for metric in metrics]
         left = [R.grid(*bars, columns=3, name="metrics")] if bars else []
@@ -217,6 +241,13 @@ def blueprint(per_map: dict[str, tuple[dict[str, list[str]], list[tuple]]]):
                                                                  path("world", m, "level")], eye=eye)
                      for base, title, eye in drawn]
             left.append(R.grid(*views, columns=2, name="runs: agent (orange) vs human (white)"))
+        if paper:
+            context = path("world", m, "folds", R.short_id("paper"), "waypoints")
+            views = [R.view_3d(base, name=title, contents=[f"{base}/**", context,
+                                                                 path("world", m, "level")], eye=eye)
+                     for base, title, eye in paper]
+            left.append(R.grid(*views, columns=2, name="paper protocol: a task's bot (orange) vs "
+                                                       "the held-out demonstration (white)"))
         docs = R.tabs(R.view_doc(path("docs", "metrics", m), name="metrics"),
                       R.view_doc(path("docs", "table1", m), name="Table 1"),
                       R.view_doc("/docs/report", name="report"))
