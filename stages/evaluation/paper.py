@@ -159,6 +159,8 @@ class PaperJob:
 
 @dataclass
 class PaperResult:
+    """What one map's paper protocol gives the stage: its runs, spawns, waypoints, facts."""
+
     map: str
     runs: list[dict] = field(default_factory=list)
     spawns: list[dict] = field(default_factory=list)
@@ -172,7 +174,7 @@ def run_job(job: FoldJob | PaperJob):
     return run_paper(job) if isinstance(job, PaperJob) else run_fold(job)
 
 
-def run_paper(job: PaperJob) -> PaperResult | str:
+def run_paper(job: PaperJob) -> PaperResult:
     """Every demonstrated task of the map, by its own bot, from SP 1-4 (module docstring)."""
     p, up = job.params, job.up
     data = job.source.load()
@@ -181,16 +183,12 @@ def run_paper(job: PaperJob) -> PaperResult | str:
     split = S.Split(data.map, -1, demos, PROTOCOL, rows, rows.head(0))
     fold = F.make_fold(split, data, up, p.seed)  # (through the module: the tests spy on it)
     wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
-    lines = job.source.announced
-    train = fold.train
-    segs = announced_segments(train, lines) if lines is not None else None
-    source = "announced"
-    if segs is None or not segs.height:
-        segs, source = None, "pickups"
-    else:
-        train = train.join(segs, on=["demo_id", "client", "segment"], how="semi")
-    _spawns, _items, matched = (data.world or {}).get("spawns"), None, (data.world or {}).get("pickups")
-    picks = T.pickup_rows(train, data.pickups, matched)
+    train, source = fold.train, "pickups"
+    if job.source.announced is not None and job.source.announced.height:
+        segs = announced_segments(train, job.source.announced)
+        if segs.height:  # the segments task lines announce, and those alone
+            train, source = train.join(segs, on=["demo_id", "client", "segment"], how="semi"), "announced"
+    picks = T.pickup_rows(train, data.pickups, (data.world or {}).get("pickups"))
     course = course_with([], fold, data, p, wp_xyz)
     shown = [on_spots(d, course.spots, wp_xyz)
              for d in T.tasks(train, picks, data.states, wp_xyz, p.max_goals, 0, p.seed)]
