@@ -16,7 +16,8 @@ from . import f
 METRICS_NAMES = ("next_waypoint_nll", "next_waypoint_top1", "next_state_nll", "next_state_top1",
                  "action_nll", "action_top1", "action_change_nll", "action_change_top1",
                  "table1_solved", "table1_time_ratio", "visit_jsd", "table1_paper_solved",
-                 "table1_paper_time_ratio")
+                 "table1_paper_time_ratio", "pickup_rate_ratio", "next_item_jsd",
+                 "pickup_interval_ks")
 PREDICTORS = ("graph", "graph2", "kernel", "frequency", "uniform", "eq4", "eq4_fit", "state_only",
               "prev_only", "prior")
 AGENTS = ("potential_field", "bayes", "random_walk", "pheromone_only", "shortest_path")

@@ -44,6 +44,7 @@ import pyarrow as pa
 from pipeline.stage import Stage
 from schemas import evaluate as schema
 
+from .evaluation import freeplay as FP
 from .evaluation import metrics as M
 from .evaluation import paper
 from .evaluation import splits as S
@@ -66,6 +67,8 @@ class Params:
     ``n_spawns`` spawn points, ``limit_s`` per run; ``bootstrap`` replicates
     per interval; ``paper_protocol``: also Table 1 as the 2004 paper ran it, one bot per
     demonstrated task (``stages/evaluation/paper.py``), at most ``max_tasks`` per map;
+    ``free_play``: every agent also walks with no goal from the held-out segments' starts, and
+    its pickups are compared with the humans' (``stages/evaluation/freeplay.py``);
     ``learning_curve``: one fold per map retrained on 1, 2, 4, ...
     training demos."""
 
@@ -82,6 +85,7 @@ class Params:
     bootstrap: int = 1000
     learning_curve: bool = True
     paper_protocol: bool = True
+    free_play: bool = True
 
 
 def _world(ctx) -> dict[str, dict[str, pl.DataFrame]]:
@@ -182,6 +186,12 @@ def tables(results: list, params: Params) -> tuple[dict[str, pa.Table], list[str
     runs = pl.DataFrame(held + [x for r in papers for x in r.runs], infer_schema_length=None) \
         if held or any(r.runs for r in papers) else pl.DataFrame()
     visits = {(r.map, r.test_demo): r.visits for r in results if r.visits}
+    free: dict[str, list] = {}
+    for r in results:
+        if r.free:
+            free.setdefault(r.map, []).append(r.free)
+    for m, folds in free.items():
+        rows += FP.rows(m, folds, params.bootstrap, params.seed, splits.get(m, ""))
     if runs.height:
         rows += M.table1_rows(runs, visits, splits, params.bootstrap, params.seed)
         rows += M.table1_rows(runs, {}, splits, params.bootstrap, params.seed, paper.PROTOCOL)
@@ -237,7 +247,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
-# 10: the paper protocol (runs.protocol), the field's local trail and one-edge floor
+# 10: the paper protocol (runs.protocol), free play, the field's local trail and one-edge floor
 STAGE = Stage(name="evaluate", version="10", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "model", "extract", "world"), run=run,
               files={"report": "report.md"}, view_reads=(),

@@ -26,6 +26,7 @@ from stages.learn.inventory import ITEM_CLASSNAMES, canonical_name
 from stages.learn.potential_field import PotentialField
 
 from . import humanness, refit, splits as S, tasks as T
+from . import freeplay as FP
 from .agents import AGENTS, BayesAgent, FieldAgent, Graph, RandomWalk, ShortestPath
 from .curve import learning_curve
 from .metrics import js_divergence
@@ -111,6 +112,7 @@ class FoldResult:
     visits: dict[str, np.ndarray] = field(default_factory=dict)
     curve: list[dict] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    free: dict[str, list] = field(default_factory=dict)  # goal-free walks (``freeplay``)
 
 
 @dataclass
@@ -196,6 +198,8 @@ def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult) -> Non
     graph = Graph(e["src"].to_numpy(), e["dst"].to_numpy(), e["length"].fill_null(1.0).to_numpy(),
                   wp_xyz)
     paths, sp0 = _agent_runs(fold, p, up, course, graph, wp_xyz, result.runs)
+    if getattr(p, "free_play", True):
+        result.free = _free_runs(fold, data, p, up, course, graph, wp_xyz)
     _humanness(course, paths, sp0, graph, wp_xyz, result)
     result.info["tasks"] = len(course.tasks)
     result.info["spawn_source"] = spawns.source
@@ -229,19 +233,56 @@ def course_with(tasks: list[T.Task], fold: Fold, data: MapData, p, wp_xyz: np.nd
     return Course(tasks, spawns, spots, by_node)
 
 
-def _agent_runs(fold: Fold, p, up: Upstream, course: Course, graph: Graph, wp_xyz: np.ndarray,
-                runs: list[dict]) -> tuple[dict[str, list[list[int]]], dict[str, list[list[int]]]]:
-    """Every agent on every task from every start; appends one row per run to ``runs``
-    and returns each agent's paths (all starts, task by task) and those from SP 0."""
-    sp, t = fold.split, fold.tables
+@dataclass
+class Walk:
+    """What a fold's agents walk with: the field, the clock, the situations, the weapon of
+    interest and the bayes agent's reach."""
+
+    field: PotentialField
+    clock: Clock
+    situations: Situations
+    woi: str
+    reach: float
+
+
+def _world_of(fold: Fold, up: Upstream, wp_xyz: np.ndarray) -> Walk:
+    t = fold.tables
     field = PotentialField(up.model.field_params(), lazy=True).fit(  # only the situations runs meet
         t["edges"], t["nodes"], t["patterns"],
         fold.protos["situations"].select("situation", "health", "armor", "vector"))
     speeds, overall = edge_speeds(fold.train, "waypoint")
-    clock = Clock(wp_xyz, speeds, overall)
-    situations = Situations(fold.spaces.situations, fold.centers["situation"])
-    woi = canonical_name(up.extract.weapon_of_interest)
-    reach = float(t["smoothing"].filter(pl.col("table") == "waypoint_transitions")["reach"].max() or 0)
+    return Walk(field, Clock(wp_xyz, speeds, overall),
+                Situations(fold.spaces.situations, fold.centers["situation"]),
+                canonical_name(up.extract.weapon_of_interest),
+                float(t["smoothing"].filter(pl.col("table") == "waypoint_transitions")["reach"].max() or 0))
+
+
+def _free_runs(fold: Fold, data: MapData, p, up: Upstream, course: Course, graph: Graph,
+               wp_xyz: np.ndarray) -> dict[str, list]:
+    """Each agent's goal-free walk from each held-out segment's start, and the humans'
+    pickups over the same time (:mod:`.freeplay`)."""
+    _s, _i, matched = _world_for(data)
+    test_pick = T.pickup_rows(fold.test, data.pickups, matched)
+    starts = FP.starts(fold.test, test_pick, data.states, p.seed)
+    w = _world_of(fold, up, wp_xyz)
+    out: dict[str, list] = {"human": [s.human for s in starts]}
+    for code, name in enumerate(FP.FREE_AGENTS):
+        out[name] = []
+        for i, s in enumerate(starts):
+            rng = np.random.default_rng([p.seed, fold.split.fold, i, code, 11])
+            agent = _agent(name, w.field, graph, fold, rng, s.xyz, w.reach)
+            out[name].append(FP.free_play(agent, s.node, s.status, course.by_node, w.situations,
+                                          w.clock, s.human.seconds, w.woi))
+    return out
+
+
+def _agent_runs(fold: Fold, p, up: Upstream, course: Course, graph: Graph, wp_xyz: np.ndarray,
+                runs: list[dict]) -> tuple[dict[str, list[list[int]]], dict[str, list[list[int]]]]:
+    """Every agent on every task from every start; appends one row per run to ``runs``
+    and returns each agent's paths (all starts, task by task) and those from SP 0."""
+    sp = fold.split
+    w = _world_of(fold, up, wp_xyz)
+    field, clock, situations, woi, reach = w.field, w.clock, w.situations, w.woi, w.reach
     fresh = {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
     paths: dict[str, list[list[int]]] = {a: [] for a in AGENTS}
     sp0: dict[str, list[list[int]]] = {a: [] for a in AGENTS}

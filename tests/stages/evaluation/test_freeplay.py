@@ -1,0 +1,66 @@
+"""Goal-free walks and the distributions they are compared by, on planted walks."""
+
+from __future__ import annotations
+
+import numpy as np
+import polars as pl
+import pytest
+
+from stages.evaluation.freeplay import RESPAWN_S, Pickups, free_play, pairs, rows
+from stages.evaluation.rollouts import Clock
+from stages.evaluation.tasks import Spot
+
+XYZ = np.array([[100.0 * i, 0.0, 0.0] for i in range(5)])
+
+
+class BackAndForth:
+    """0 -> 4 -> 0 -> 4 ... along the corridor, one node a step."""
+
+    def __init__(self) -> None:
+        self.dir = 1
+
+    def step(self, node, situation, goal, status):
+        if not 0 <= node + self.dir <= 4:
+            self.dir = -self.dir
+        return node + self.dir
+
+
+class Flat:
+    def of(self, status):
+        return 0
+
+
+def test_a_spot_is_taken_on_entering_it_and_again_only_once_it_is_back():
+    clock = Clock(XYZ, pl.DataFrame({"src": [], "dst": [], "speed": []}), 100.0)  # 1 s a move
+    spots = {4: [Spot("Railgun", 4, (400.0, 0.0, 0.0))], 0: [Spot("Shells", 0, (0.0, 0.0, 0.0))]}
+    fresh = {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
+    got = free_play(BackAndForth(), 0, fresh, spots, Flat(), clock, 70.0)
+    # Shells at 0 s (the start), the Railgun at 4 s; each comes back after 30 s, and the walk
+    # passes each spot every 8 s: taken again at 32 s (Shells) and 36 s (Railgun), then 64 s, 68 s
+    assert got.times == [0.0, 4.0, 32.0, 36.0, 64.0, 68.0]
+    assert got.items == ["Shells", "Railgun"] * 3
+    assert RESPAWN_S == 30.0
+
+
+def test_an_agent_that_takes_what_the_humans_take_scores_as_they_do():
+    h = [Pickups(60.0, [5.0, 20.0, 50.0], ["Shells", "Railgun", "Body Armor"], [0, 1, 1]),
+         Pickups(60.0, [10.0, 30.0], ["Railgun", "Shells"], [0, 1])]
+    same = {"human": h, **{a: h for a in ("potential_field", "bayes", "random_walk",
+                                           "pheromone_only")}}
+    out = {(r["metric"], r["model"]): r for r in rows("m", [same], 200, 0, "demo_folds")}
+    for a in ("potential_field", "random_walk"):
+        assert out[("pickup_rate_ratio", a)]["value"] == pytest.approx(1.0)
+        assert out[("next_item_jsd", a)]["value"] == pytest.approx(0.0, abs=1e-9)
+        assert out[("pickup_interval_ks", a)]["value"] == pytest.approx(0.0)
+    assert pairs(h[0]) == [("", "Shells"), ("Shells", "Railgun"), ("Railgun", "Body Armor")]
+
+
+def test_an_agent_that_takes_other_items_and_half_as_many_is_told_apart():
+    h = [Pickups(60.0, [5.0, 20.0, 50.0, 55.0], ["Shells", "Railgun", "Shells", "Railgun"], [0] * 4)]
+    other = [Pickups(60.0, [40.0, 41.0], ["Cells", "Cells"], [0, 0])]
+    walks = {"human": h, **{a: other for a in ("potential_field", "bayes", "random_walk",
+                                               "pheromone_only")}}
+    out = {(r["metric"], r["model"]): r for r in rows("m", [walks], 200, 0, "tail")}
+    assert out[("pickup_rate_ratio", "bayes")]["value"] == pytest.approx(0.5)
+    assert out[("next_item_jsd", "bayes")]["value"] == pytest.approx(1.0)  # disjoint: 1 bit
+    assert out[("pickup_interval_ks", "bayes")]["value"] == pytest.approx(1.0)  # 1 s vs 5-30 s
