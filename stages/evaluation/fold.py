@@ -31,7 +31,7 @@ from .agents import AGENTS, BayesAgent, FieldAgent, Graph, RandomWalk, ShortestP
 from .curve import learning_curve
 from .metrics import js_divergence
 from .predict import Upstream, inner_builder, prediction_sums, tables_for
-from .rollouts import Clock, Situations, edge_speeds, run_task, visit_counts
+from .rollouts import FRESH, Clock, Situations, edge_speeds, run_task, visit_counts
 
 
 SUM_SCHEMA = {"segment": pl.Int64, "steps": pl.Int64, "bits": pl.Float64, "hits": pl.Float64,
@@ -174,6 +174,7 @@ class Course:
     spawns: T.Spawns
     spots: list[T.Spot]
     by_node: dict[int, list[T.Spot]]
+    test_pickups: pl.DataFrame | None = None  # the held-out players' pickups (``pickup_rows``)
 
     @property
     def starts(self) -> list[tuple[int, tuple | None]]:
@@ -194,13 +195,11 @@ def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult) -> Non
     result.warnings += [f"{sp.map}: {n}" for n in spawns.notes]
     if not course.tasks:
         result.warnings.append(f"{sp.map}: held-out demos without item pickups yield no Table-1 task")
-    e = fold.tables["edges"]
-    graph = Graph(e["src"].to_numpy(), e["dst"].to_numpy(), e["length"].fill_null(1.0).to_numpy(),
-                  wp_xyz)
-    paths, sp0 = _agent_runs(fold, p, up, course, graph, wp_xyz, result.runs)
-    if getattr(p, "free_play", True):
-        result.free = _free_runs(fold, data, p, up, course, graph, wp_xyz)
-    _humanness(course, paths, sp0, graph, wp_xyz, result)
+    walk, field = walk_of(fold, up, wp_xyz), _fold_field(fold, up)
+    paths, sp0 = _agent_runs(fold, p, course, walk, field, result.runs)
+    if p.free_play:
+        result.free = _free_runs(fold, data, p, course, walk, field)
+    _humanness(course, paths, sp0, walk.graph, wp_xyz, result)
     result.info["tasks"] = len(course.tasks)
     result.info["spawn_source"] = spawns.source
     result.info["item_spots"] = len(course.spots)
@@ -212,7 +211,9 @@ def _course(fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
     test_pick = T.pickup_rows(fold.test, data.pickups, matched)
     per_fold = -(-p.max_tasks // max(data.folds, 1))  # the map's budget, spread over its folds
     tasks = T.tasks(fold.test, test_pick, data.states, wp_xyz, p.max_goals, per_fold, p.seed)
-    return course_with(tasks, fold, data, p, wp_xyz)
+    course = course_with(tasks, fold, data, p, wp_xyz)
+    course.test_pickups = test_pick
+    return course
 
 
 def course_with(tasks: list[T.Task], fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
@@ -235,61 +236,64 @@ def course_with(tasks: list[T.Task], fold: Fold, data: MapData, p, wp_xyz: np.nd
 
 @dataclass
 class Walk:
-    """What a fold's agents walk with: the field, the clock, the situations, the weapon of
-    interest and the bayes agent's reach."""
+    """What a fold's agents walk on and with: the graph, the clock, the situations, the
+    weapon of interest and the bayes agent's reach."""
 
-    field: PotentialField
+    graph: Graph
     clock: Clock
     situations: Situations
     woi: str
     reach: float
 
 
-def _world_of(fold: Fold, up: Upstream, wp_xyz: np.ndarray) -> Walk:
+def walk_of(fold: Fold, up: Upstream, wp_xyz: np.ndarray) -> Walk:
     t = fold.tables
-    field = PotentialField(up.model.field_params(), lazy=True).fit(  # only the situations runs meet
-        t["edges"], t["nodes"], t["patterns"],
-        fold.protos["situations"].select("situation", "health", "armor", "vector"))
+    e = t["edges"]
+    graph = Graph(e["src"].to_numpy(), e["dst"].to_numpy(), e["length"].fill_null(1.0).to_numpy(),
+                  wp_xyz)
     speeds, overall = edge_speeds(fold.train, "waypoint")
-    return Walk(field, Clock(wp_xyz, speeds, overall),
+    return Walk(graph, Clock(wp_xyz, speeds, overall),
                 Situations(fold.spaces.situations, fold.centers["situation"]),
                 canonical_name(up.extract.weapon_of_interest),
                 float(t["smoothing"].filter(pl.col("table") == "waypoint_transitions")["reach"].max() or 0))
 
 
-def _free_runs(fold: Fold, data: MapData, p, up: Upstream, course: Course, graph: Graph,
-               wp_xyz: np.ndarray) -> dict[str, list]:
+def _fold_field(fold: Fold, up: Upstream) -> PotentialField:
+    t = fold.tables
+    return PotentialField(up.model.field_params(), lazy=True).fit(  # only the situations runs meet
+        t["edges"], t["nodes"], t["patterns"],
+        fold.protos["situations"].select("situation", "health", "armor", "vector"))
+
+
+def _free_runs(fold: Fold, data: MapData, p, course: Course, walk: Walk,
+               field: PotentialField) -> dict[str, list]:
     """Each agent's goal-free walk from each held-out segment's start, and the humans'
     pickups over the same time (:mod:`.freeplay`)."""
-    _s, _i, matched = _world_for(data)
-    test_pick = T.pickup_rows(fold.test, data.pickups, matched)
-    starts = FP.starts(fold.test, test_pick, data.states, p.seed)
-    w = _world_of(fold, up, wp_xyz)
+    starts = FP.starts(fold.test, course.test_pickups, data.states)
     out: dict[str, list] = {"human": [s.human for s in starts]}
     for code, name in enumerate(FP.FREE_AGENTS):
         out[name] = []
         for i, s in enumerate(starts):
             rng = np.random.default_rng([p.seed, fold.split.fold, i, code, 11])
-            agent = _agent(name, w.field, graph, fold, rng, s.xyz, w.reach)
-            out[name].append(FP.free_play(agent, s.node, s.status, course.by_node, w.situations,
-                                          w.clock, s.human.seconds, w.woi))
+            agent = _agent(name, field, walk.graph, fold, rng, s.xyz, walk.reach)
+            out[name].append(FP.free_play(agent, s.node, s.status, course.by_node, walk.situations,
+                                          walk.clock, s.human.seconds, walk.woi))
     return out
 
 
-def _agent_runs(fold: Fold, p, up: Upstream, course: Course, graph: Graph, wp_xyz: np.ndarray,
+def _agent_runs(fold: Fold, p, course: Course, walk: Walk, field: PotentialField,
                 runs: list[dict]) -> tuple[dict[str, list[list[int]]], dict[str, list[list[int]]]]:
     """Every agent on every task from every start; appends one row per run to ``runs``
     and returns each agent's paths (all starts, task by task) and those from SP 0."""
     sp = fold.split
-    w = _world_of(fold, up, wp_xyz)
-    field, clock, situations, woi, reach = w.field, w.clock, w.situations, w.woi, w.reach
-    fresh = {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
+    graph, clock, situations, woi, reach = (walk.graph, walk.clock, walk.situations, walk.woi,
+                                            walk.reach)
     paths: dict[str, list[list[int]]] = {a: [] for a in AGENTS}
     sp0: dict[str, list[list[int]]] = {a: [] for a in AGENTS}
     for task in course.tasks:
         for rank, start in course.starts:
             node, xyz = (task.start_node, task.start_xyz) if start is None else start
-            status = task.start_state if start is None else fresh
+            status = task.start_state if start is None else FRESH
             for code, name in enumerate(AGENTS):
                 rng = np.random.default_rng([p.seed, sp.fold, task.task, rank, code])
                 agent = _agent(name, field, graph, fold, rng, xyz, reach)

@@ -41,12 +41,11 @@ SEG = ["demo_id", "client", "segment"]
 
 @dataclass
 class Pickups:
-    """One walk's pickups: when, what, in which situation (before the pickup)."""
+    """One walk's pickups: when and what."""
 
     seconds: float
     times: list[float] = field(default_factory=list)
     items: list[str] = field(default_factory=list)
-    situations: list[int] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -59,7 +58,7 @@ class Start:
     human: Pickups
 
 
-def starts(test: pl.DataFrame, test_pick: pl.DataFrame, states: pl.DataFrame, seed: int,
+def starts(test: pl.DataFrame, test_pick: pl.DataFrame, states: pl.DataFrame,
            max_segments: int = MAX_SEGMENTS, max_seconds: float = MAX_SECONDS) -> list[Start]:
     """The held-out segments to walk from (the longest ``max_segments`` of at least
     ``MIN_SECONDS``), each with the human's pickups in its first ``max_seconds``."""
@@ -67,30 +66,24 @@ def starts(test: pl.DataFrame, test_pick: pl.DataFrame, states: pl.DataFrame, se
     if not live.height:
         return []
     seg = (live.sort(KEY).group_by(SEG, maintain_order=True)
-           .agg(pl.col("frame").first().alias("f0"), pl.col("time_s").first().alias("t0"),
+           .agg(pl.col("frame").first(), pl.col("time_s").first().alias("t0"),
                 (pl.col("time_s").last() - pl.col("time_s").first()).alias("s"),
                 pl.col("waypoint").first(), pl.col("x").first(), pl.col("y").first(),
                 pl.col("z").first()))
     seg = seg.filter(pl.col("s") >= MIN_SECONDS).sort(["s", *SEG], descending=[True, False, False, False])
     seg = seg.head(max_segments).with_columns(pl.col("s").clip(upper_bound=max_seconds))
-    sit = live.select(*KEY, "situation")
-    picks = (test_pick.join(sit, on=KEY, how="left").join(seg.select(*SEG, "t0", "s"), on=SEG)
-             .filter(pl.col("time_s") - pl.col("t0") <= pl.col("s")).sort(KEY))
-    st = states.select(*KEY, "health", "armor", "inventory", "has_weapon")
-    at = seg.select(*SEG[:2], pl.col("f0").alias("frame")).join(st, on=KEY, how="left")
-    status = {(d, c): r for d, c, *r in at.select("demo_id", "client", "health", "armor",
-                                                 "inventory", "has_weapon").iter_rows()}
-    out = []
-    for r in seg.iter_rows(named=True):
-        p = picks.filter((pl.col("demo_id") == r["demo_id"]) & (pl.col("client") == r["client"])
-                         & (pl.col("segment") == r["segment"]))
-        h, a, inv, w = status.get((r["demo_id"], r["client"]), (100, 0, [], False))
-        s0 = {"health": h if h is not None else 100, "armor": a or 0, "inventory": list(inv or []),
-              "has_weapon": bool(w)}
-        human = Pickups(float(r["s"]), (p["time_s"] - r["t0"]).to_list(), p["item"].to_list(),
-                        p["situation"].fill_null(-1).to_list())
-        out.append(Start(int(r["waypoint"]), (float(r["x"]), float(r["y"]), float(r["z"])), s0, human))
-    return out
+    seg = seg.join(states.select(*KEY, "health", "armor", "inventory", "has_weapon"), on=KEY,
+                   how="left", maintain_order="left")  # the status where the segment starts
+    picks = (test_pick.join(seg.select(*SEG, "t0", "s"), on=SEG)
+             .filter(pl.col("time_s") - pl.col("t0") <= pl.col("s")).sort(KEY)
+             .group_by(SEG).agg((pl.col("time_s") - pl.col("t0")).alias("times"),
+                                pl.col("item").alias("items")))
+    seg = seg.join(picks, on=SEG, how="left", maintain_order="left")
+    return [Start(int(r["waypoint"]), (float(r["x"]), float(r["y"]), float(r["z"])),
+                  {"health": 100 if r["health"] is None else r["health"], "armor": r["armor"] or 0,
+                   "inventory": list(r["inventory"] or []), "has_weapon": bool(r["has_weapon"])},
+                  Pickups(float(r["s"]), list(r["times"] or []), list(r["items"] or [])))
+            for r in seg.iter_rows(named=True)]
 
 
 def free_play(agent, start: int, status: dict, spots: dict, situations, clock, seconds: float,
@@ -106,7 +99,6 @@ def free_play(agent, start: int, status: dict, spots: dict, situations, clock, s
                 taken[(node, i)] = t
                 out.times.append(t)
                 out.items.append(spot.item)
-                out.situations.append(situations.of(status))
                 status = picked_up(status, spot.item, weapon_of_interest)
         return status
 

@@ -35,22 +35,20 @@ import numpy as np
 import polars as pl
 
 from stages.learn.graph_tables import coordinates, policy_from
-from stages.learn.inventory import canonical_name
 from stages.learn.potential_field import PotentialField
 from stages.synth.tasks import parse_task_line
 
 from . import splits as S
 from . import tasks as T
-from .agents import AGENTS, Graph
+from .agents import AGENTS
 from . import fold as F
 from .fold import FoldJob, MapSource, _agent, course_with, run_fold
 from .predict import tables_for
-from .rollouts import Clock, edge_speeds, run_task
+from .rollouts import FRESH, run_task
 from .tasks import Task
 
 PROTOCOL = "paper"
 HELD_OUT = "held_out"
-FRESH = {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
 
 
 @dataclass(frozen=True)
@@ -219,18 +217,14 @@ def _runs(tasks: list[PaperTask], fold, course, p, up, wp_xyz: np.ndarray) -> li
     """Each task's bot (a field and a policy of its demonstrations alone) and the three
     baselines on one graph, from every spawn point, fresh as a spawned player."""
     t, m = fold.tables, fold.split.map
-    e = t["edges"]
-    graph = Graph(e["src"].to_numpy(), e["dst"].to_numpy(), e["length"].fill_null(1.0).to_numpy(),
-                  wp_xyz)
-    clock = Clock(wp_xyz, *edge_speeds(fold.train, "waypoint"))
-    woi = canonical_name(up.extract.weapon_of_interest)
-    reach = float(t["smoothing"].filter(pl.col("table") == "waypoint_transitions")["reach"].max() or 0)
+    walk = F.walk_of(fold, up, wp_xyz)
     smoothing = up.graph.smoother().frozen(t["smoothing"])
     # a task's demonstrations come from several spawns and part on the way: see desired_potentials
     task_field = replace(up.model.field_params(), desired="max")
     out = []
     for task in tasks:
-        field_ = PotentialField(task_field, lazy=True).fit(e, t["nodes"], task_patterns(task, m))
+        field_ = PotentialField(task_field, lazy=True).fit(t["edges"], t["nodes"],
+                                                           task_patterns(task, m))
         phases = TaskPhases(task.goal_items)
         shown = _demonstration_rows(fold.train, task.train)
         policy = policy_from(tables_for(shown, fold.protos, up, fold.k, smoothing, policy_only=True),
@@ -239,9 +233,9 @@ def _runs(tasks: list[PaperTask], fold, course, p, up, wp_xyz: np.ndarray) -> li
         for rank, (node, xyz) in enumerate(zip(course.spawns.nodes, course.spawns.xyz), start=1):
             for code, name in enumerate(AGENTS):
                 rng = np.random.default_rng([p.seed, task.task, rank, code, 7])
-                agent = _agent(name, field_, graph, fold, rng, xyz, reach, policy)
+                agent = _agent(name, field_, walk.graph, fold, rng, xyz, walk.reach, policy)
                 run = run_task(agent, int(node), task.goals, dict(FRESH), course.by_node, phases,
-                               clock, p.limit_s, woi)
+                               walk.clock, p.limit_s, walk.woi)
                 h = task.held_out
                 out.append({
                     "map": m, "test_demo": h.demo_id, "model": name, "task": task.task,

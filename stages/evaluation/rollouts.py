@@ -108,6 +108,10 @@ class Situations:
         return nearest_one(x, self.centers)
 
 
+#: the status of a player just spawned: full health, no armor, a blaster
+FRESH = {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
+
+
 def picked_up(status: dict, item: str, weapon_of_interest: str) -> dict:
     """The status after taking ``item`` (armor and health pieces add up to their caps);
     ``taken`` lists every item taken, in order (what a player remembers of its way)."""

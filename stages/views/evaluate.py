@@ -229,8 +229,7 @@ def blueprint(per_map: dict[str, tuple]):
     table) and of bot-vs-human run paths (both protocols), beside the metrics, Table 1
     and the report."""
     tabs = []
-    for m, (metrics, drawn, *more) in per_map.items():
-        paper = more[0] if more else []
+    for m, (metrics, drawn, paper) in per_map.items():
         bars = [R.view_bars(path("bars", m, metric), legend=False, name=metric)
                 for metric in metrics]
         left = [R.grid(*bars, columns=3, name="metrics")] if bars else []
