@@ -189,9 +189,7 @@ def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult) -> Non
     wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
     course = _course(fold, data, p, wp_xyz)
     spawns = course.spawns
-    result.spawns = [{"map": sp.map, "test_demo": sp.test_demo, "spawn": i + 1,
-                      "x": float(x), "y": float(y), "z": float(z), "source": spawns.source,
-                      "respawns": int(c)} for i, ((x, y, z), c) in enumerate(zip(spawns.xyz, spawns.counts))]
+    result.spawns = spawn_rows(sp.map, sp.test_demo, spawns)
     result.warnings += [f"{sp.map}: {n}" for n in spawns.notes]
     if not course.tasks:
         result.warnings.append(f"{sp.map}: held-out demos without item pickups yield no Table-1 task")
@@ -203,6 +201,20 @@ def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult) -> Non
     result.info["tasks"] = len(course.tasks)
     result.info["spawn_source"] = spawns.source
     result.info["item_spots"] = len(course.spots)
+
+
+def spawn_rows(map_name: str, test_demo: str, spawns: T.Spawns) -> list[dict]:
+    """The ``spawns`` table's rows of SP 1.."""
+    return [{"map": map_name, "test_demo": test_demo, "spawn": i + 1, "x": float(x), "y": float(y),
+             "z": float(z), "source": spawns.source, "respawns": int(c)}
+            for i, ((x, y, z), c) in enumerate(zip(spawns.xyz, spawns.counts))]
+
+
+def waypoint_rows(fold: Fold, test_demo: str) -> pl.DataFrame:
+    """The ``waypoints`` table's rows: the fold's refit waypoints its runs' paths name."""
+    return fold.protos["waypoints"].select(
+        "map", pl.lit(test_demo).alias("test_demo"), pl.col("waypoint").cast(pl.Int32),
+        *[pl.col(c).cast(pl.Float32) for c in ("x", "y", "z")])
 
 
 def _course(fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
@@ -369,9 +381,7 @@ def run_fold(job: FoldJob) -> FoldResult | str:
         "primitives": fold.k, "vocabulary_jsd": shift, "eq4_weights": [float(w) for w in fold.weights],
         "eq4_fitted": bool(fold.weights_info.get("fitted")),
         "spawns": [s["spawn"] for s in result.spawns]})
-    result.waypoints = fold.protos["waypoints"].select(
-        "map", pl.lit(sp.test_demo).alias("test_demo"), pl.col("waypoint").cast(pl.Int32),
-        *[pl.col(c).cast(pl.Float32) for c in ("x", "y", "z")])
+    result.waypoints = waypoint_rows(fold, sp.test_demo)
     if job.with_curve:
         result.curve = learning_curve(fold, up, p, sums)
     return result

@@ -197,16 +197,11 @@ def run_paper(job: PaperJob) -> PaperResult:
         tasks = [tasks[i] for i in sorted(order[:p.max_tasks])]
     course.tasks = [t.held_out for t in tasks]
     result = PaperResult(data.map, warnings=[f"{data.map} paper refit: {w}" for w in fold.warnings])
-    result.spawns = [{"map": data.map, "test_demo": PROTOCOL, "spawn": i + 1, "x": float(x),
-                      "y": float(y), "z": float(z), "source": course.spawns.source,
-                      "respawns": int(c)}
-                     for i, ((x, y, z), c) in enumerate(zip(course.spawns.xyz, course.spawns.counts))]
+    result.spawns = F.spawn_rows(data.map, PROTOCOL, course.spawns)
     if not tasks:
         result.warnings.append(f"{data.map}: no demonstrated pickup task for the paper protocol")
     result.runs = _runs(tasks, fold, course, p, up, wp_xyz)
-    result.waypoints = fold.protos["waypoints"].select(
-        "map", pl.lit(PROTOCOL).alias("test_demo"), pl.col("waypoint").cast(pl.Int32),
-        *[pl.col(c).cast(pl.Float32) for c in ("x", "y", "z")])
+    result.waypoints = F.waypoint_rows(fold, PROTOCOL)
     result.info = {"map": data.map, "tasks": len(tasks), "task_source": source,
                    "in_sample": sum(t.in_sample for t in tasks),
                    "demonstrations": sum(len(t.train) + (not t.in_sample) for t in tasks)}
