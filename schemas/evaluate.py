@@ -116,6 +116,14 @@ WAYPOINTS = pa.schema([
     f("x", pa.float32(), unit="qu"), f("y", pa.float32(), unit="qu"), f("z", pa.float32(), unit="qu"),
 ])
 
+POTENTIALS = pa.schema([
+    _MAP, f("task", pa.int32(), nullable=False, doc="the paper protocol's task (runs.task)"),
+    f("situation", pa.int32(), nullable=False,
+      doc="the task bot's situation: its items taken so far, in order (0 = none)"),
+    f("waypoint", pa.int32(), nullable=False, doc="as in waypoints (test_demo paper)"),
+    f("potential", pa.float32(), doc="eq. 1 of 2004 at the waypoint, in the situation's field"),
+])
+
 LEARNING_CURVE = pa.schema([
     _MAP,
     f("train_demos", pa.int32(), nullable=False, doc="training demos the models counted"),
@@ -134,4 +142,5 @@ HUMANNESS = pa.schema([
 
 TABLES: dict[str, pa.Schema] = {"metrics": METRICS, "comparisons": COMPARISONS, "runs": RUNS,
                                 "spawns": SPAWNS, "folds": FOLDS, "waypoints": WAYPOINTS,
-                                "learning_curve": LEARNING_CURVE, "humanness": HUMANNESS}
+                                "learning_curve": LEARNING_CURVE, "humanness": HUMANNESS,
+                                "potentials": POTENTIALS}

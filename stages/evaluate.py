@@ -215,7 +215,10 @@ def tables(results: list, params: Params) -> tuple[dict[str, pa.Table], list[str
                          .to_arrow().cast(schema.WAYPOINTS)
                          if results or papers else schema.WAYPOINTS.empty_table()),
            "learning_curve": _table([x for r in results for x in r.curve], schema.LEARNING_CURVE),
-           "humanness": _table(M.humanness_rows(human, agents), schema.HUMANNESS)}
+           "humanness": _table(M.humanness_rows(human, agents), schema.HUMANNESS),
+           "potentials": (pl.concat([r.potentials for r in papers if r.potentials is not None]
+                                    + [pl.DataFrame(schema=paper.POTENTIALS)])
+                          .to_arrow().cast(schema.POTENTIALS))}
     return out, merge_warnings([w for r in results + papers for w in r.warnings])
 
 
@@ -247,8 +250,9 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
-# 10: the paper protocol (runs.protocol), free play, the field's local trail and one-edge floor
-STAGE = Stage(name="evaluate", version="10", params=Params, outputs=schema.TABLES,
+# 11: the fields of the failed paper tasks (potentials); 10: the paper protocol (runs.protocol),
+# free play, the field's local trail and one-edge floor
+STAGE = Stage(name="evaluate", version="11", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "model", "extract", "world"), run=run,
               files={"report": "report.md"}, view_reads=(),
               doc="held-out prediction with intervals, Table-1 runs of five agents, learning curves")

@@ -165,6 +165,7 @@ class PaperResult:
     info: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     waypoints: pl.DataFrame | None = None  # the map's refit waypoints, ``test_demo = paper``
+    potentials: pl.DataFrame | None = None  # the fields of the tasks a field bot failed (``field_rows``)
 
 
 def run_job(job: FoldJob | PaperJob):
@@ -200,7 +201,7 @@ def run_paper(job: PaperJob) -> PaperResult:
     result.spawns = F.spawn_rows(data.map, PROTOCOL, course.spawns)
     if not tasks:
         result.warnings.append(f"{data.map}: no demonstrated pickup task for the paper protocol")
-    result.runs = _runs(tasks, fold, course, p, up, wp_xyz)
+    result.runs, result.potentials = _runs(tasks, fold, course, p, up, wp_xyz)
     result.waypoints = F.waypoint_rows(fold, PROTOCOL)
     result.info = {"map": data.map, "tasks": len(tasks), "task_source": source,
                    "in_sample": sum(t.in_sample for t in tasks),
@@ -208,18 +209,36 @@ def run_paper(job: PaperJob) -> PaperResult:
     return result
 
 
-def _runs(tasks: list[PaperTask], fold, course, p, up, wp_xyz: np.ndarray) -> list[dict]:
+POTENTIALS = {"map": pl.String, "task": pl.Int32, "situation": pl.Int32, "waypoint": pl.Int32,
+              "potential": pl.Float32}
+
+
+def field_rows(map_name: str, task: int, f: PotentialField) -> pl.DataFrame:
+    """The ``potentials`` table's rows of one task's field: per situation, every waypoint."""
+    f.fit_all()
+    n = f.potentials_.shape[1]
+    return pl.DataFrame({"map": map_name, "task": task,
+                         "situation": np.repeat(f.situations_, n),
+                         "waypoint": np.tile(np.arange(n), len(f.situations_)),
+                         "potential": f.potentials_.ravel()}, schema=POTENTIALS)
+
+
+def _runs(tasks: list[PaperTask], fold, course, p, up, wp_xyz: np.ndarray
+          ) -> tuple[list[dict], pl.DataFrame]:
     """Each task's bot (a field and a policy of its demonstrations alone) and the three
-    baselines on one graph, from every spawn point, fresh as a spawned player."""
+    baselines on one graph, from every spawn point, fresh as a spawned player: the runs'
+    rows, and the fields of the tasks whose field bot failed from a spawn (what the
+    recording shows beside the failed runs)."""
     t, m = fold.tables, fold.split.map
     walk = F.walk_of(fold, up, wp_xyz)
     smoothing = up.graph.smoother().frozen(t["smoothing"])
     # a task's demonstrations come from several spawns and part on the way: see desired_potentials
     task_field = replace(up.model.field_params(), desired="max")
-    out = []
+    out, fields = [], [pl.DataFrame(schema=POTENTIALS)]
     for task in tasks:
         field_ = PotentialField(task_field, lazy=True).fit(t["edges"], t["nodes"],
                                                            task_patterns(task, m))
+        failed = False
         phases = TaskPhases(task.goal_items)
         shown = _demonstration_rows(fold.train, task.train)
         policy = policy_from(tables_for(shown, fold.protos, up, fold.k, smoothing, policy_only=True),
@@ -231,6 +250,7 @@ def _runs(tasks: list[PaperTask], fold, course, p, up, wp_xyz: np.ndarray) -> li
                 agent = _agent(name, field_, walk.graph, fold, rng, xyz, walk.reach, policy)
                 run = run_task(agent, int(node), task.goals, dict(FRESH), course.by_node, phases,
                                walk.clock, p.limit_s, walk.woi)
+                failed |= name == "potential_field" and not run.solved
                 h = task.held_out
                 out.append({
                     "map": m, "test_demo": h.demo_id, "model": name, "task": task.task,
@@ -242,7 +262,9 @@ def _runs(tasks: list[PaperTask], fold, course, p, up, wp_xyz: np.ndarray) -> li
                     "human_path": list(h.human_path), "segment": h.segment,
                     "protocol": PROTOCOL, "in_sample": task.in_sample,
                     "demonstrations": len(task.train)})
-    return out
+        if failed:
+            fields.append(field_rows(m, task.task, field_))
+    return out, pl.concat(fields)
 
 
 def _demonstration_rows(rows: pl.DataFrame, shown: tuple[Task, ...]) -> pl.DataFrame:

@@ -48,7 +48,8 @@ class FitParams:
     deposit_interval: int = FieldParams.deposit_interval
     evaporation: float = FieldParams.evaporation
     diffusion: float = FieldParams.diffusion
-    desired: Literal["sum", "max"] = FieldParams.desired
+    # "max", not eq. 2's sum: a situation's patterns part at forks (see desired_potentials)
+    desired: Literal["sum", "max"] = "max"
     trail_scale: Literal["local", "global"] = FieldParams.trail_scale
     goal_steps_factor: float = 3.0
     goal_min_steps: int = 20

@@ -12,6 +12,10 @@ Per map (at most ``max_maps``; pooled ``test_demo = all`` rows):
   paper protocol's runs (one bot per task, SP 1-4), the potential field's failures
   first, against the held-out demonstration, on the map's waypoints (``test_demo =
   paper`` in ``evaluate.waypoints``): where a task's bot went wrong;
+* ``/world/<map>/paper/fields/t<task>/s<situation>``: the potentials of a task whose
+  field bot failed (``evaluate.potentials``), per situation (items taken so far), one
+  point per waypoint coloured and sized by its rank in the field; each failed run's view
+  shows the field of the situation it failed in;
 * ``/world/<map>/runs/<fold>/<model>/t<task>/{path,human_path,goals}``: the
   agent's waypoint path (orange) against the human's (white) for the same
   pickups, goals numbered in order, for at most ``max_runs`` runs from the
@@ -163,9 +167,34 @@ def _fold_lut(wps: pl.DataFrame, m: str, demo: str) -> np.ndarray:
     return lut
 
 
-def _log_paths(rec: R.Recording, m: str, runs: pl.DataFrame, wps: pl.DataFrame) -> list[str]:
+def _log_fields(rec: R.Recording, m: str, runs: pl.DataFrame, wps: pl.DataFrame,
+                pots: pl.DataFrame | None) -> dict[tuple[int, int], str]:
+    """The fields of the drawn paper runs' tasks, one point cloud per (task, situation);
+    returns their entity paths. The potentials of eq. 1 span decades near a source, so
+    colour and size follow the rank of a waypoint's potential in its field."""
+    out: dict[tuple[int, int], str] = {}
+    if pots is None or not len(runs) or not len(pots):
+        return out
+    lut = _fold_lut(wps, m, "paper")
+    mine = pots.filter((pl.col("map") == m) & pl.col("task").is_in(runs["task"].unique().implode()))
+    for (task, sit), g in mine.sort("task", "situation").group_by(["task", "situation"],
+                                                                  maintain_order=True):
+        ids = g["waypoint"].to_numpy()
+        ok = (ids < len(lut) - 1) & np.isfinite(lut[np.minimum(ids, len(lut) - 1)]).all(axis=1)
+        pot = g["potential"].to_numpy()[ok]
+        rank = (np.argsort(np.argsort(pot)) / max(len(pot) - 1, 1)) if len(pot) else pot
+        entity = path("world", m, "paper", "fields", f"t{task}", f"s{sit}")
+        rec.static_points(entity, lut[ids[ok]], colors=R.colormap(rank, 0.0, 1.0, low=0.05),
+                          radii=R.ui_radius(1.0 + 4.0 * rank ** 4))
+        out[(int(task), int(sit))] = entity
+    return out
+
+
+def _log_paths(rec: R.Recording, m: str, runs: pl.DataFrame, wps: pl.DataFrame,
+               fields: dict[tuple[int, int], str] | None = None) -> list[tuple]:
     """Bot (orange) against human (white) waypoint paths, goals in yellow; one entity
-    folder per run. Returns (folder, title, camera) per run, for the blueprint."""
+    folder per run. Returns (folder, title, camera, the field it failed in or None) per
+    run, for the blueprint."""
     folders, luts = [], {}
     for row in runs.iter_rows(named=True):
         demo = row["test_demo"]
@@ -191,8 +220,9 @@ def _log_paths(rec: R.Recording, m: str, runs: pl.DataFrame, wps: pl.DataFrame) 
                               labels=[str(i + 1) for i in range(len(goals))])
         solved = "solved" if row["solved"] else f"{row['goals_reached']}/{len(goals)} goals"
         where = f"SP {row['spawn']}" if demo == "paper" else R.short_id(demo)
+        failed_in = None if row["solved"] else (fields or {}).get((row["task"], row["goals_reached"]))
         folders.append((base, f"{row['model']} task {row['task']} ({where}): {solved}",
-                        R.eye_over(lut[np.isfinite(lut).all(axis=1)])))
+                        R.eye_over(lut[np.isfinite(lut).all(axis=1)]), failed_in))
     return folders
 
 
@@ -203,6 +233,8 @@ def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
     runs = pl.from_arrow(ctx.table("evaluate", "runs"))
     wps = tables(ctx, "evaluate", ["waypoints"]).get("waypoints")
     wps = pl.from_arrow(wps) if wps is not None else None
+    pots = tables(ctx, "evaluate", ["potentials"]).get("potentials")
+    pots = pl.from_arrow(pots) if pots is not None else None
     # maps whose numbers rest on most held-out steps first
     steps = metrics.group_by("map").agg(pl.col("steps").sum()).sort(
         ["steps", "map"], descending=[True, False], nulls_last=True)["map"].to_list()
@@ -212,7 +244,9 @@ def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
         bars = _log_bars(rec, m, pooled(metrics, m))
         rec.document(path("docs", "table1", m), table1(runs, m))
         drawn = [] if wps is None else _log_paths(rec, m, pick_runs(runs, m, max_runs), wps)
-        paper = [] if wps is None else _log_paths(rec, m, pick_paper(runs, m, max_runs), wps)
+        chosen = pick_paper(runs, m, max_runs)
+        fields = {} if wps is None else _log_fields(rec, m, chosen, wps, pots)
+        paper = [] if wps is None else _log_paths(rec, m, chosen, wps, fields)
         world_mesh(ctx, rec, m)
         per_map[m] = (bars, drawn, paper)
     try:
@@ -238,13 +272,14 @@ def blueprint(per_map: dict[str, tuple]):
             context = path("world", m, "folds", fold, "waypoints")
             views = [R.view_3d(base, name=title, contents=[f"{base}/**", context,
                                                                  path("world", m, "level")], eye=eye)
-                     for base, title, eye in drawn]
+                     for base, title, eye, _field in drawn]
             left.append(R.grid(*views, columns=2, name="runs: agent (orange) vs human (white)"))
         if paper:
             context = path("world", m, "folds", R.short_id("paper"), "waypoints")
-            views = [R.view_3d(base, name=title, contents=[f"{base}/**", context,
-                                                                 path("world", m, "level")], eye=eye)
-                     for base, title, eye in paper]
+            views = [R.view_3d(base, name=title + (" (its field there)" if field_ else ""),
+                               contents=[f"{base}/**", field_ or context, path("world", m, "level")],
+                               eye=eye)
+                     for base, title, eye, field_ in paper]
             left.append(R.grid(*views, columns=2, name="paper protocol: a task's bot (orange) vs "
                                                        "the held-out demonstration (white)"))
         docs = R.tabs(R.view_doc(path("docs", "metrics", m), name="metrics"),

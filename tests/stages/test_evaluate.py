@@ -188,6 +188,23 @@ def test_corridor_paper_protocol_by_hand(corridor_run):
     assert ratio["value"][0] == pytest.approx(0.6 / 1.8)   # six moves at 1000 qu/s against 1.8 s
     solved = value(out["metrics"], "table1_paper_solved", "potential_field")
     assert solved["value"][0] == 1.0 and solved["steps"][0] == 1
+    assert out["potentials"].height == 0   # no field bot failed: no field kept for the recording
+
+
+def test_a_failed_paper_task_keeps_its_field_per_situation():
+    # 0.3 s is three moves: the bot cannot reach the Shotgun (node 3), so the task fails, and
+    # its field is kept, in each situation (before the Shotgun, after it), at every waypoint
+    out, _ctx = run_stage(corridor_demos(), limit_s=0.3, learning_curve=False, free_play=False)
+    paper = out["runs"].filter(pl.col("protocol") == "paper")
+    assert not paper.filter(pl.col("model") == "potential_field")["solved"].any()
+    pots = out["potentials"]
+    assert set(pots["task"]) == {0} and set(pots["situation"]) == {0, 1}
+    n = out["waypoints"].filter(pl.col("test_demo") == "paper").height
+    assert pots.group_by("situation").len()["len"].to_list() == [n, n]
+    # each situation's field peaks at its goal: the Shotgun's spot first, then the Railgun's
+    goals = paper["goals"][0].to_list()
+    top = pots.sort("potential", descending=True).group_by("situation", maintain_order=True).first()
+    assert dict(top.select("situation", "waypoint").iter_rows()) == {0: goals[0], 1: goals[1]}
 
 
 def test_paper_protocol_keeps_the_held_out_demonstration_out_of_every_fit(monkeypatch):

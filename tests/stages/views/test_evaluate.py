@@ -32,11 +32,16 @@ def test_evaluate_view(tmp_path):
                         "waypoint": [0, 1, 2, 3, 0, 1, 3],
                         "x": [0.0, 100, 200, 300, 0, 90, 310], "y": [0.0] * 7, "z": [0.0] * 7},
                        V.WAYPOINTS)
+    # the failed task's field, in its two situations, at the paper protocol's waypoints
+    pots = _conform_all({"map": ["q2dm1"] * 6, "task": [0] * 6, "situation": [0, 0, 0, 1, 1, 1],
+                         "waypoint": [0, 1, 3] * 2,
+                         "potential": [1.0, 2.0, 5.0, 3.0, 2.0, 1.0]}, V.POTENTIALS)
     report = tmp_path / "ev"
     report.mkdir()
     (report / "report.md").write_text("# report\n")
     rec = Recording.create("evaluate", tmp_path / "rec")
-    evaluate.log(MemoryContext({"evaluate": {"metrics": metrics, "runs": runs, "waypoints": wps}},
+    evaluate.log(MemoryContext({"evaluate": {"metrics": metrics, "runs": runs, "waypoints": wps,
+                                             "potentials": pots}},
                                files={"evaluate": report}), rec, None)
     s = summary(rec.save())
     run = f"/world/q2dm1/runs/{DEMO_A[:8]}/potential_field/t0"
@@ -46,6 +51,9 @@ def test_evaluate_view(tmp_path):
     # the paper protocol's failed run, on the paper protocol's own waypoints
     assert s["/world/q2dm1/paper/potential_field/t0s1/path"]["instances"]["LineStrips3D:strips"] == 1
     assert s["/world/q2dm1/folds/paper/waypoints"]["instances"]["Points3D:positions"] == 3
+    # and the field it followed, per situation, one point per waypoint
+    for sit in (0, 1):
+        assert s[f"/world/q2dm1/paper/fields/t0/s{sit}"]["instances"]["Points3D:positions"] == 3
     assert {k for k in s if k.startswith("/bars/")} == {
         "/bars/q2dm1/next_waypoint_nll/graph", "/bars/q2dm1/next_waypoint_nll/uniform",
         "/bars/q2dm1/table1_solved/potential_field"}
