@@ -15,7 +15,8 @@ two minutes. Here:
   :func:`on_spots`): in the paper a pattern ends where the state changes, and
   most changes are pickups, "implicitly defining item positions as the goals".
 * its bot's **situation** is its progress on its task: how many of the task's
-  items it has taken, in order (:class:`TaskPhases`). The paper's state vector
+  goals it has reached, in order (:class:`TaskPhases`; an item of a goal's name
+  taken at another spot moves no goal). The paper's state vector
   holds the inventory; the situation prototypes learned from all demos do not
   tell shells, shards or health apart, so a bot keyed by them would take a
   three-item task for one goal and head for its last item first. A pickup thus
@@ -24,6 +25,14 @@ two minutes. Here:
   (``desired="max"``, ``learn.potential_field.desired_potentials``): a task's
   demonstrations start from different spawns and part on the way, and the
   paper's sum halves at every fork, a local maximum the bot cannot leave.
+* its avoid-the-past trail weighs as the field's slope around the bot
+  (``trail_scale="slope"``), not its height: a phase's field climbs one unit a
+  step to the length of its longest demonstration, so a trail weighed by that
+  height (``"local"``, the all-demos model's) outweighs the last step onto a goal
+  where demonstrations arrive from several sides, and turns the bot back down
+  another demonstration's way.
+* every phase is walkable on the graph (:func:`on_spots`): the step onto an item's
+  spot that the player only reached for is walked along the graph's edges.
 """
 
 from __future__ import annotations
@@ -81,12 +90,20 @@ def paper_tasks(demonstrations: list[Task], by_items: bool = False) -> list[Pape
 
 
 class TaskPhases:
-    """A task bot's situation: the number of the task's items taken so far, in order."""
+    """A task bot's situation: how many of the task's goals it has reached, in order.
+
+    That is the runner's count (``status["reached"]``, :func:`~.rollouts.run_task`), not
+    the items' names: a Health or a shard taken at another spot than the goal's moves no
+    goal, and a situation that counted it would leave the bot in a situation no pattern
+    showed, with no field, one goal short. A status without the count (outside a run)
+    counts the task's items taken in order by name."""
 
     def __init__(self, items: tuple[str, ...]) -> None:
         self.items = tuple(items)
 
     def of(self, status: dict) -> int:
+        if "reached" in status:
+            return min(int(status["reached"]), len(self.items))
         k = 0
         for it in status.get("taken", ()):
             if k < len(self.items) and it == self.items[k]:
@@ -105,22 +122,52 @@ def task_patterns(task: PaperTask, map_name: str) -> pl.DataFrame:
                                       "step": pl.Int32, "waypoint": pl.Int32})
 
 
-def on_spots(demo: Task, spots: list[T.Spot], wp_xyz: np.ndarray) -> Task:
+def on_spots(demo: Task, spots: list[T.Spot], wp_xyz: np.ndarray, graph=None) -> Task:
     """``demo`` with each goal moved to the waypoint of the item spot it took: the nearest
     spot of that item. A goal is an item taken, and an agent takes it at its spot's waypoint;
     where the player stood when it took it (up to ``ITEM_RADIUS`` away, from any side) is
-    another waypoint on each demonstration."""
+    another waypoint on each demonstration.
+
+    With ``graph`` (an :class:`~.agents.Graph`), each phase is made walkable: where it steps
+    between waypoints no observed edge joins (onto the spot, which the player only reached
+    for; from the last spot into the next phase), the graph's shortest way is put in. A
+    pattern whose last step is no edge ends in a peak one edge short of its goal, which the
+    bot reaches and cannot leave except by its trail, away from the goal."""
     goals, phases = [], []
     for goal, item, phase in zip(demo.goals, demo.goal_items, demo.phases or [()] * len(demo.goals)):
         same = [s for s in spots if s.item == item]
         node = (min(same, key=lambda s: float(((wp_xyz[s.node] - wp_xyz[goal]) ** 2).sum())).node
                 if same else goal)
         goals.append(int(node))
-        piece = list(phase[:-1]) if phase and phase[-1] == goal else list(phase)
+        if graph is None:  # the stood-at waypoint gives way to the spot's
+            piece = list(phase[:-1]) if phase and phase[-1] == goal else list(phase)
+        else:
+            piece = list(phase)
         if phases:
-            piece = [phases[-1][-1]] + (piece[1:] if piece and piece[0] == goal else piece)
-        phases.append(tuple(piece if piece and piece[-1] == node else piece + [int(node)]))
+            piece = [phases[-1][-1]] + (piece[1:] if piece and piece[0] == goal_before else piece)
+        if not piece or piece[-1] != node:
+            piece.append(int(node))
+        phases.append(tuple(piece if graph is None else walkable(piece, graph)))
+        goal_before = goal
     return replace(demo, goals=tuple(goals), phases=tuple(phases))
+
+
+def walkable(nodes: list[int], graph) -> list[int]:
+    """``nodes`` with the graph's shortest way put in wherever a step has no edge (a step
+    to a waypoint the graph cannot reach stays as it is)."""
+    out = [int(nodes[0])] if nodes else []
+    for b in nodes[1:]:
+        a, b = out[-1], int(b)
+        if a != b and b not in graph.exits(a):
+            hop = graph.predecessors_to(b)
+            way, at = [], a
+            while at != b and at >= 0 and len(way) <= graph.n:
+                at = int(hop[at])
+                way.append(at)
+            if at == b:
+                out += way[:-1]
+        out.append(b)
+    return out
 
 
 def announced(events: pl.DataFrame) -> pl.DataFrame:
@@ -189,7 +236,8 @@ def run_paper(job: PaperJob) -> PaperResult:
             train, source = train.join(segs, on=["demo_id", "client", "segment"], how="semi"), "announced"
     picks = T.pickup_rows(train, data.pickups, (data.world or {}).get("pickups"))
     course = course_with([], fold, data, p, wp_xyz)
-    shown = [on_spots(d, course.spots, wp_xyz)
+    walk = F.walk_of(fold, up, wp_xyz)
+    shown = [on_spots(d, course.spots, wp_xyz, walk.graph)
              for d in T.tasks(train, picks, data.states, wp_xyz, p.max_goals, 0, p.seed)]
     tasks = paper_tasks(shown, by_items=source == "announced")
     if p.max_tasks and len(tasks) > p.max_tasks:  # a seeded sample, the repeated tasks first
@@ -201,7 +249,7 @@ def run_paper(job: PaperJob) -> PaperResult:
     result.spawns = F.spawn_rows(data.map, PROTOCOL, course.spawns)
     if not tasks:
         result.warnings.append(f"{data.map}: no demonstrated pickup task for the paper protocol")
-    result.runs, result.potentials = _runs(tasks, fold, course, p, up, wp_xyz)
+    result.runs, result.potentials = _runs(tasks, fold, course, p, up, walk)
     result.waypoints = F.waypoint_rows(fold, PROTOCOL)
     result.info = {"map": data.map, "tasks": len(tasks), "task_source": source,
                    "in_sample": sum(t.in_sample for t in tasks),
@@ -223,17 +271,17 @@ def field_rows(map_name: str, task: int, f: PotentialField) -> pl.DataFrame:
                          "potential": f.potentials_.ravel()}, schema=POTENTIALS)
 
 
-def _runs(tasks: list[PaperTask], fold, course, p, up, wp_xyz: np.ndarray
+def _runs(tasks: list[PaperTask], fold, course, p, up, walk: F.Walk
           ) -> tuple[list[dict], pl.DataFrame]:
     """Each task's bot (a field and a policy of its demonstrations alone) and the three
     baselines on one graph, from every spawn point, fresh as a spawned player: the runs'
     rows, and the fields of the tasks whose field bot failed from a spawn (what the
     recording shows beside the failed runs)."""
     t, m = fold.tables, fold.split.map
-    walk = F.walk_of(fold, up, wp_xyz)
     smoothing = up.graph.smoother().frozen(t["smoothing"])
-    # a task's demonstrations come from several spawns and part on the way: see desired_potentials
-    task_field = replace(up.model.field_params(), desired="max")
+    # a task's demonstrations come from several spawns and part on the way (desired_potentials);
+    # its field is one slope per phase, as high as the longest demonstration (module docstring)
+    task_field = replace(up.model.field_params(), desired="max", trail_scale="slope")
     out, fields = [], [pl.DataFrame(schema=POTENTIALS)]
     for task in tasks:
         field_ = PotentialField(task_field, lazy=True).fit(t["edges"], t["nodes"],

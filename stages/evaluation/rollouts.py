@@ -149,6 +149,7 @@ def run_task(agent, start: int, goals: tuple[int, ...], status: dict, spots: dic
     n = len(goals)
     while k < n and reached(node, goals[k]):
         k += 1
+    status = {**status, "reached": k}  # the task's progress, which a task bot's situation is
     while k < n:
         nxt = int(agent.step(node, situations.of(status), goals[k], status))
         dt = clock.seconds(node, nxt)
@@ -160,6 +161,7 @@ def run_task(agent, start: int, goals: tuple[int, ...], status: dict, spots: dic
         status = arrive(node, status)
         while k < n and reached(node, goals[k]):
             k += 1
+        status["reached"] = k
     solved = k == n
     return Run(solved, t if solved else float("nan"), k, path, picked)
 

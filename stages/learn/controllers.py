@@ -50,7 +50,7 @@ class FitParams:
     diffusion: float = FieldParams.diffusion
     # "max", not eq. 2's sum: a situation's patterns part at forks (see desired_potentials)
     desired: Literal["sum", "max"] = "max"
-    trail_scale: Literal["local", "global"] = FieldParams.trail_scale
+    trail_scale: Literal["local", "global", "slope"] = FieldParams.trail_scale
     goal_steps_factor: float = 3.0
     goal_min_steps: int = 20
     goal_max_patterns: int = 500

@@ -24,7 +24,10 @@ Thurau, Bauckhage & Sagerer 2004, sections 2.2-2.3. Per situation prototype:
    situations with many or few patterns, and far from every pattern, where
    eq. 1's potentials are weak but still point at the goal, the trail does not
    drown them (relative to the situation's peak, ``"global"``, it does: the
-   agent then wanders as if no field were there).
+   agent then wanders as if no field were there). ``"slope"`` weighs it as the
+   field's range around the agent (the largest minus the smallest potential of
+   the node and its exits): for fields that climb one unit a step to a height
+   that says nothing of how steep they are (the paper protocol's task bots).
 
 Entry points: ``PotentialField(params).fit(edges, nodes, patterns, situations=None)``
 (tables of one map, e.g. from ``graph.build_tables``), ``step``, ``reset``,
@@ -70,7 +73,8 @@ class FieldParams:
     evaporation: float = 0.002
     diffusion: float = 1.0
     desired: str = "sum"         # f_desired over patterns: "sum" (eq. 2's) | "max" (steps to the goal)
-    trail_scale: str = "local"   # "local": the trail weighs as the field around the agent; "global": as its peak
+    trail_scale: str = "local"   # the trail weighs as the field around the agent ("local"), as its
+                                 # range there ("slope") or as its peak ("global")
 
 
 class Step(NamedTuple):
@@ -297,6 +301,9 @@ class PotentialField:
             goal = row[nb]
             if self.params.trail_scale == "local":
                 scale = max(float(goal.max()), float(row[int(node)]), 1e-12 * scale)
+            elif self.params.trail_scale == "slope":
+                here = float(row[int(node)])
+                scale = max(max(float(goal.max()), here) - min(float(goal.min()), here), 1e-12 * scale)
         else:
             goal, scale = np.zeros(len(nb)), 1.0
         active = self.pheromone_.nonzero()[0]

@@ -6,7 +6,7 @@ import numpy as np
 import polars as pl
 import pytest
 
-from stages.evaluation.agents import FieldAgent
+from stages.evaluation.agents import FieldAgent, Graph
 from stages.evaluation.paper import TaskPhases, on_spots, paper_tasks, task_patterns
 from stages.evaluation.rollouts import Clock, run_task
 from stages.evaluation.tasks import Spot, Task, _phases
@@ -161,3 +161,89 @@ def test_demonstrations_that_part_on_the_way_need_potentials_counted_back_from_t
     field = PotentialField(FieldParams(desired=how, deposit=0.0)).fit(edges, nodes, pats)
     ok, _path = field.run_to_goal(0, 0, 7, 30)
     assert ok == solved
+
+
+def test_a_goal_taken_from_beside_its_spot_is_walked_onto_along_the_graph():
+    # a corridor 0-...-9, and the Railgun's spot 11 beyond a side room 10 off 9: the
+    # demonstrators took the Railgun from 9, reaching for it. Put straight after 8 (where
+    # they stood gives way to the spot), the spot is no step the bot can take: the pattern's
+    # last step is no edge, and its field peaks at 8, one room short of the goal. The field
+    # alone (no trail) stops there; walked along the graph (8-9-10-11), it is a slope.
+    n = 10
+    xy = {i: (100.0 * i, 0.0) for i in range(n)} | {10: (900.0, 100.0), 11: (950.0, 50.0)}
+    links = [(i, i + 1) for i in range(n - 1)] + [(9, 10), (10, 11)]
+    src = [a for a, b in links] + [b for a, b in links]
+    dst = [b for a, b in links] + [a for a, b in links]
+    edges = pl.DataFrame({"map": "m", "src": src, "dst": dst, "length": 100.0})
+    xyz = np.array([[*xy[i], 0.0] for i in range(12)])
+    nodes = pl.DataFrame({"map": "m", "waypoint": np.arange(12), "x": xyz[:, 0], "y": xyz[:, 1],
+                          "z": 0.0})
+    graph = Graph(np.array(src), np.array(dst), np.full(len(src), 100.0), xyz)
+    spots = [Spot("Railgun", 11, (950.0, 50.0, 0.0))]
+    shown = [demo(i, [9], ["Railgun"], [list(range(n))]) for i in range(3)]
+    reached = {}
+    for bridged in (False, True):
+        task = paper_tasks([on_spots(d, spots, xyz, graph if bridged else None) for d in shown])[0]
+        phase = task.train[0].phases[0]
+        steps = [b in graph.exits(a) for a, b in zip(phase[:-1], phase[1:])]
+        assert all(steps) == bridged   # without the graph, the step onto the spot is no edge
+        field = PotentialField(FieldParams(desired="max", deposit=0.0)).fit(
+            edges, nodes, task_patterns(task, "m"))
+        reached[bridged], path = field.run_to_goal(0, 0, 11, 40)
+    assert reached == {False: False, True: True}
+
+
+def test_an_item_of_the_tasks_name_taken_at_another_spot_moves_no_goal():
+    # the task: the Health in the far corner (6, 6), then the Railgun (0, 6). Another Health
+    # lies on the way from (0, 0), at (3, 0). Counted by name, taking it would switch the
+    # bot to the Railgun's field before its first goal, and taking the Railgun then to a
+    # third situation no pattern showed: no field, the first goal never reached in order.
+    # Counted by the goals reached, the bot walks on to the goal's own Health.
+    health_a, health_b = node(6, 6), node(3, 0)
+    spots = {health_a: [Spot("Health", health_a, (600.0, 600.0, 0.0))],
+             health_b: [Spot("Health", health_b, (300.0, 0.0, 0.0))],
+             RAILGUN: [Spot("Railgun", RAILGUN, (0.0, 600.0, 0.0))]}
+    shown = [demo(i, [health_a, RAILGUN], ["Health", "Railgun"],
+                  [line(start, (6, 6)), line((6, 6), (0, 6))])
+             for i, start in enumerate([(6, 0), (6, 3), (5, 1)])]
+    task = paper_tasks(shown)[0]
+    edges, nodes, xyz = grid()
+    field = PotentialField(FieldParams(desired="max")).fit(edges, nodes, task_patterns(task, "m"))
+    clock = Clock(xyz, pl.DataFrame({"src": [], "dst": [], "speed": []}), 100.0)  # 1 s a move
+
+    class ByName(TaskPhases):   # the count before: items of the task's names, in order
+        def of(self, status):
+            return super().of({k: v for k, v in status.items() if k != "reached"})
+
+    done = {}
+    for how in (ByName, TaskPhases):
+        run = run_task(FieldAgent(field, np.random.default_rng(0)), node(0, 0), task.goals,
+                       dict(FRESH), spots, how(task.goal_items), clock, 30.0)
+        assert run.picked[0] == "Health"   # the one at (3, 0), on the way
+        done[how] = run.solved
+    assert done == {ByName: False, TaskPhases: True}
+
+
+@pytest.mark.parametrize("scale, solved", [("slope", True), ("local", False)])
+def test_a_task_bots_trail_weighs_as_its_fields_slope_not_its_height(scale, solved):
+    # two demonstrations of 40 steps reach the goal G from two sides, along corridors A and
+    # B whose last rooms a1, b1 adjoin; from G a drop leads down to a2. The bot comes along
+    # A: at a1 the goal is one step up, b1 level. Weighed as the field's height (40), the
+    # trail it just left at a2, one drop from G, outweighs that step: it turns to b1 and
+    # walks down B, the trail behind it, twice the way before it turns. Weighed as the
+    # field's slope around it (1 a step), it takes the step.
+    k = 40
+    g, a, b = k - 1, list(range(k - 1)), list(range(k, 2 * k - 1))[::-1]
+    links = [*zip(a[:-1], a[1:]), *zip(b[:-1], b[1:]), (a[-1], g), (b[-1], g), (a[-1], b[-1])]
+    src = [x for x, y in links] + [y for x, y in links] + [g]
+    dst = [y for x, y in links] + [x for x, y in links] + [a[-2]]   # the drop, one way
+    edges = pl.DataFrame({"map": "m", "src": src, "dst": dst, "length": 100.0})
+    nodes = pl.DataFrame({"map": "m", "waypoint": np.arange(2 * k - 1),
+                          "x": 100.0 * np.arange(2 * k - 1), "y": 0.0, "z": 0.0})
+    pats = pl.DataFrame({"map": "m", "pattern": [0] * k + [1] * k, "situation": 0,
+                         "step": list(range(k)) * 2, "waypoint": a + [g] + b + [g]})
+    field = PotentialField(FieldParams(desired="max", trail_scale=scale)).fit(edges, nodes, pats)
+    ok, path = field.run_to_goal(0, 0, g, 2 * k)
+    assert ok == solved
+    if solved:
+        assert len(path) - 1 == k - 1   # the demonstrated way
