@@ -343,3 +343,32 @@ def summary(rrd_path: str | Path) -> dict[str, dict[str, Any]]:
             if ":" in name and hasattr(values, "flatten"):
                 e["instances"][name] = e["instances"].get(name, 0) + len(values.flatten())
     return out
+
+
+# ----------------------------------------------------------------------------- importers
+
+def import_path(path: str | Path, rrd_path: str | Path, application_id: str = APP_ID) -> None:
+    """Load ``path`` (a file or a folder) with rerun's own importers into ``rrd_path``.
+
+    What ``rerun PATH`` shows, saved instead: a LeRobot dataset folder becomes one
+    recording per episode (rerun names them ``episode_<index>``).
+    """
+    rec = rr.RecordingStream(application_id)
+    rec.save(str(rrd_path))
+    rec.log_file_from_path(str(path))
+    rec.flush()
+    rec.disconnect()
+
+
+def rows_by_recording(rrd_path: str | Path) -> dict[str, dict[str, int]]:
+    """Per recording id of a saved file, the time points logged per entity path."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(rrd_path))
+    out: dict[str, dict[str, int]] = {}
+    for store in reader.recordings():
+        rows = out.setdefault(store.recording_id, {})
+        for chunk in reader.stream(store=store):
+            if not chunk.is_static:
+                rows[chunk.entity_path] = rows.get(chunk.entity_path, 0) + chunk.num_rows
+    return out
