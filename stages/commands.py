@@ -1,4 +1,4 @@
-"""The project's own commands, ``pipeline synth`` and ``pipeline play``, added to the framework's CLI."""
+"""The project's own commands, ``pipeline synth``, ``play`` and ``export``, added to the framework's CLI."""
 
 from __future__ import annotations
 
@@ -8,17 +8,19 @@ from typing import Annotated, Optional
 
 import typer
 
-from pipeline.cli import fail
+from pipeline.cli import DEFAULT_WAREHOUSE, WarehouseOpt, fail
 from pipeline.errors import PipelineError
 
 HELP = "Quake II demos -> imitation models, in cached, versioned stages."
 
 
 def add_commands(app: typer.Typer) -> None:
-    """Register ``synth`` and ``play`` on the framework's ``app``, and the project's help text."""
+    """Register ``synth``, ``play`` and ``export`` on the framework's ``app``, and the
+    project's help text."""
     app.info.help = HELP
     app.command()(synth)
     app.command()(play)
+    app.command()(export)
 
 
 def synth(
@@ -106,3 +108,40 @@ def play_model(model_dir, host: str, port: int, *, name: str, seconds: float, re
                             bot_params=bot)
     except ClientError as exc:
         raise ValueError(str(exc)) from None
+
+
+def export(
+    out: Annotated[Path, typer.Option(help="Folder to write (must not exist, or be empty).")],
+    format_: Annotated[str, typer.Option("--format", help="lerobot (LeRobot v3.0) | episodes (episodes.parquet, steps.parquet).")] = "lerobot",
+    warehouse: WarehouseOpt = DEFAULT_WAREHOUSE,
+    corpus: Annotated[Optional[Path], typer.Option(help="The corpus the warehouse was built from (default: the last run's).")] = None,
+    maps: Annotated[Optional[list[Path]], typer.Option(help="Folder of maps, as given to run (default: the last run's).")] = None,
+    set_: Annotated[Optional[list[str]], typer.Option("--set", help="STAGE.PARAM=VALUE, as given to run.")] = None,
+    params: Annotated[Optional[Path], typer.Option(help="Parameter file (default: the repo's params.toml).")] = None,
+    workers: Annotated[Optional[int], typer.Option(help="Processes building data files, this one among them (default: one per core).")] = None,
+) -> None:
+    """Export the warehouse as an imitation-learning dataset: one episode per life.
+
+    Reads the latest versions of ingest, extract and cluster, and refuses when one
+    is missing or stale (run `pipeline run cluster` first). --format lerobot writes a
+    LeRobot v3.0 folder that `rerun OUT` opens; --format episodes writes plain
+    parquet tables. See docs/export.md.
+
+    Example: pipeline export --format lerobot --out /tmp/q2-lerobot --warehouse warehouse
+    """
+    from pipeline.params import REPO_PARAMS
+    from pipeline.runner import RunOptions, Runner
+
+    from . import STAGES
+    from .export.run import export as run_export
+
+    opts = RunOptions(warehouse=warehouse, corpus=corpus.expanduser().resolve() if corpus else None,
+                      sets=tuple(set_ or ()), quiet=True, inputs={"maps": list(maps or [])},
+                      params_file=params or (REPO_PARAMS if REPO_PARAMS.is_file() else None))
+    try:
+        done = run_export(Runner(STAGES, opts, echo=lambda msg: None), out, format_, workers,
+                          echo=lambda msg: typer.echo(msg, err=True))
+    except PipelineError as exc:
+        fail(exc)
+    typer.echo(f"wrote {done.episodes:,} episodes, {done.steps:,} steps, {done.tasks:,} tasks "
+               f"({done.format}, {done.files} data files) to {done.out} in {done.seconds:.1f} s")
