@@ -13,7 +13,7 @@ from pipeline.cli import app
 from pipeline.params import REPO_PARAMS, field_types, to_toml
 
 runner = CliRunner()
-COMMANDS = ["run", "status", "view", "gc", "synth", "params", "play"]
+COMMANDS = ["run", "status", "view", "gc", "synth", "params", "play", "export"]
 
 
 @pytest.mark.parametrize("cmd", COMMANDS)
