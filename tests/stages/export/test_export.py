@@ -4,8 +4,6 @@ extract's living segments, the stats the data's, and Rerun's own importer loads 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,23 +11,14 @@ import polars as pl
 import pytest
 from typer.testing import CliRunner
 
-import stages
 from pipeline.cli import app
 from pipeline.context import read_table
-from pipeline.executor import ExecutorSpec
-from pipeline.params import REPO_PARAMS
-from pipeline.recording import import_path, rows_by_recording
-from pipeline.runner import RunOptions, Runner
 from stages.export import run as export_run
 from stages.export.run import export
+from tests.helpers.export import assert_rerun_loads, data, episodes, latest, runner
+from tests.helpers.export import living as living_frames
 
 STEPS_PER_FILE = 400  # several data files, and episodes of one file spread over jobs
-
-
-def runner(wh: Path, corpus: Path | None = None, sets=()) -> Runner:
-    opts = RunOptions(warehouse=wh, corpus=corpus, sets=tuple(sets), params_file=REPO_PARAMS,
-                      quiet=True, recordings=False, executor=ExecutorSpec("process", 1))
-    return Runner(stages.STAGES, opts, echo=lambda s: None)
 
 
 @pytest.fixture(scope="module")
@@ -46,10 +35,7 @@ def built(tmp_path_factory) -> tuple[Path, Path]:
 
 @pytest.fixture(scope="module")
 def living(built) -> pl.DataFrame:
-    """extract's living frames, the gold the export is checked against."""
-    wh = built[0]
-    folder = wh / "extract" / (wh / "extract" / "latest").read_text().strip()
-    return pl.from_arrow(read_table(folder, "states")).filter(pl.col("alive"))
+    return living_frames(built[0])
 
 
 @pytest.fixture(scope="module")
@@ -59,16 +45,12 @@ def lerobot_dir(built, tmp_path_factory) -> Path:
     return out
 
 
-def data(out: Path) -> pl.DataFrame:
-    return pl.read_parquet(out / "data" / "chunk-000" / "*.parquet")
-
-
 def test_episodes_are_the_living_trajectories_of_extract(lerobot_dir, living):
     info = json.loads((lerobot_dir / "meta" / "info.json").read_text())
     lengths = living.group_by("segment").len().sort("segment")["len"].to_list()
     assert info["codebase_version"] == "v3.0" and info["fps"] == 10
     assert info["total_episodes"] == len(lengths) and info["total_frames"] == living.height
-    meta = pl.read_parquet(lerobot_dir / "meta" / "episodes" / "chunk-000" / "*.parquet")
+    meta = episodes(lerobot_dir)
     assert meta["episode_index"].to_list() == list(range(len(lengths)))
     assert meta["length"].to_list() == lengths
     assert meta["segment"].to_list() == living["segment"].unique().sort().to_list()
@@ -87,14 +69,12 @@ def test_the_state_and_action_are_extract_and_clusters_values(lerobot_dir, livin
     names = info["features"]["observation.state"]["names"]
     d = data(lerobot_dir)
     state = np.stack(d["observation.state"].to_numpy())
-    gold = living.sort("segment", "frame")
+    gold = living
     assert state[:, names.index("x")].tolist() == gold["x"].to_list()
     assert state[:, names.index("health")].tolist() == gold["health"].to_list()
     held = gold["inventory"].list.contains("Blaster").cast(pl.Float32).to_list()
     assert state[:, names.index("inventory.Blaster")].tolist() == held
-    wh = built[0]
-    cluster = wh / "cluster" / (wh / "cluster" / "latest").read_text().strip()
-    asg = pl.from_arrow(read_table(cluster, "assignments")).join(
+    asg = pl.from_arrow(read_table(latest(built[0], "cluster"), "assignments")).join(
         gold.select("demo_id", "client", "frame"), on=["demo_id", "client", "frame"], how="semi")
     asg = asg.sort("segment", "frame")
     assert state[:, names.index("waypoint")].tolist() == asg["waypoint"].cast(pl.Float32).to_list()
@@ -118,11 +98,9 @@ def test_tasks_are_the_pickup_sequences(lerobot_dir, built):
     assert tasks.columns == ["task_index", "__index_level_0__"]
     text = dict(zip(tasks["task_index"], tasks["__index_level_0__"]))
     assert text[0] == "free play" and len(text) == tasks.height > 1
-    meta = pl.read_parquet(lerobot_dir / "meta" / "episodes" / "chunk-000" / "*.parquet")
+    meta = episodes(lerobot_dir)
     assert [text[i] for i in meta["task_index"]] == [t[0] for t in meta["tasks"]]
-    wh = built[0]
-    ingest = wh / "ingest" / (wh / "ingest" / "latest").read_text().strip()
-    ev = pl.from_arrow(read_table(ingest, "events")).filter(pl.col("kind") == "pickup")
+    ev = pl.from_arrow(read_table(latest(built[0], "ingest"), "events")).filter(pl.col("kind") == "pickup")
     # every item of every task was announced to its player in that demo
     for row in meta.filter(pl.col("task") != "free play").iter_rows(named=True):
         mine = ev.filter((pl.col("demo_id") == row["demo_id"]) & (pl.col("client") == row["client"]))
@@ -130,18 +108,8 @@ def test_tasks_are_the_pickup_sequences(lerobot_dir, built):
 
 
 def test_rerun_importer_loads_one_recording_per_episode(lerobot_dir, tmp_path):
-    rrd = tmp_path / "export.rrd"
-    import_path(lerobot_dir, rrd)
-    meta = pl.read_parquet(lerobot_dir / "meta" / "episodes" / "chunk-000" / "*.parquet")
-    rows = {k: v for k, v in rows_by_recording(rrd).items() if k.startswith("episode_")}
-    assert sorted(rows) == sorted(f"episode_{i}" for i in meta["episode_index"])
-    for i, n in zip(meta["episode_index"], meta["length"]):
-        assert rows[f"episode_{i}"]["/observation.state"] == n
-        assert rows[f"episode_{i}"]["/action"] == n
-    rerun = Path(sys.executable).with_name("rerun")
-    res = subprocess.run([str(rerun), "rrd", "verify", str(rrd)], capture_output=True, text=True,
-                         timeout=120)
-    assert res.returncode == 0, res.stderr
+    rows = assert_rerun_loads(lerobot_dir, tmp_path / "export.rrd")
+    assert len(rows) == episodes(lerobot_dir).height
 
 
 def test_the_episodes_format_holds_the_same_steps_with_two_workers(lerobot_dir, built, tmp_path):
