@@ -8,7 +8,7 @@ import traceback
 
 BENCHES = ["bench.bench_ingest", "bench.bench_ingest_stage", "bench.bench_ingest_add", "bench.bench_world",
            "bench.bench_cluster", "bench.bench_model",
-           "bench.bench_pipeline", "bench.bench_scale"]
+           "bench.bench_pipeline", "bench.bench_scale", "bench.bench_export"]
 
 
 def main(names: list[str]) -> int:
