@@ -130,16 +130,17 @@ def export(
     Example: pipeline export --format lerobot --out /tmp/q2-lerobot --warehouse warehouse
     """
     from pipeline.params import REPO_PARAMS
+    from pipeline.project import load_project
     from pipeline.runner import RunOptions, Runner
 
-    from . import STAGES
     from .export.run import export as run_export
 
     opts = RunOptions(warehouse=warehouse, corpus=corpus.expanduser().resolve() if corpus else None,
                       sets=tuple(set_ or ()), quiet=True, inputs={"maps": list(maps or [])},
                       params_file=params or (REPO_PARAMS if REPO_PARAMS.is_file() else None))
     try:
-        done = run_export(Runner(STAGES, opts, echo=lambda msg: None), out, format_, workers,
+        stages = load_project().STAGES  # (this package, as the framework loaded it)
+        done = run_export(Runner(stages, opts, echo=lambda msg: None), out, format_, workers,
                           echo=lambda msg: typer.echo(msg, err=True))
     except PipelineError as exc:
         fail(exc)
