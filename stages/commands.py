@@ -120,7 +120,10 @@ def export(
     params: Annotated[Optional[Path], typer.Option(help="Parameter file (default: the repo's params.toml).")] = None,
     workers: Annotated[Optional[int], typer.Option(help="Processes building data files, this one among them (default: one per core).")] = None,
 ) -> None:
-    """Export the warehouse as an imitation-learning dataset: one episode per life.
+    """Export the warehouse as an imitation-learning dataset, an episode per trajectory.
+
+    An episode is a player's life in a demo, cut at teleports and frame gaps as
+    extract cuts it; its task is the items picked up in it, or "free play".
 
     Reads the latest versions of ingest, extract and cluster, and refuses when one
     is missing or stale (run `pipeline run cluster` first). --format lerobot writes a
