@@ -4,6 +4,11 @@ extract's living segments, the stats the data's, and Rerun's own importer loads 
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -170,3 +175,38 @@ def test_the_cli_writes_into_an_empty_folder(built, tmp_path):
                                    "--corpus", str(corpus), "--workers", "1"])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "empty" / "meta" / "info.json").is_file()
+
+
+KILLED = """
+import sys, time
+from pathlib import Path
+from stages.export import run
+from tests.helpers.export import runner
+
+build = run.steps.build
+def slow(src, batch, _calls=[]):
+    _calls.append(1)
+    if len(_calls) == 2:
+        time.sleep(60)  # killed here, one data file written
+    return build(src, batch)
+run.steps.build = slow
+run.export(runner(Path(sys.argv[1])), Path(sys.argv[2]), "lerobot", workers=1, steps_per_file=400)
+"""
+
+
+def test_a_killed_export_leaves_only_a_hidden_partial_folder(built, tmp_path):
+    out = tmp_path / "out"
+    repo = Path(__file__).resolve().parents[3]
+    proc = subprocess.Popen([sys.executable, "-c", KILLED, str(built[0]), str(out)], cwd=repo,
+                            env={**os.environ, "PYTHONPATH": str(repo)})
+    try:
+        deadline = time.monotonic() + 120
+        while not list(tmp_path.glob(".out.partial-*/data/*/file-000.parquet")):
+            assert proc.poll() is None and time.monotonic() < deadline, "the export did not start"
+            time.sleep(0.2)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert not out.exists()
+    (partial,) = tmp_path.glob(".out.partial-*")
+    assert not (partial / "meta" / "info.json").exists()
