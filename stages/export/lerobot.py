@@ -27,6 +27,10 @@ from .layout import (CHUNKS_SIZE, CODEBASE_VERSION, DATA_FILES_SIZE_MB, DATA_PAT
 from .steps import ACTION_NAMES
 
 PARQUET = {"compression": "zstd"}  # files meant to travel (the Hub): small over fast
+#: a data file's dictionaries and statistics only where they pay: the ids rows are looked up
+#: by (a float vector's dictionary is never used and costs a third of the write)
+DATA_PARQUET = {**PARQUET, "use_dictionary": ["episode_index", "task_index"],
+                "write_statistics": ["episode_index", "index"]}
 _SCALAR = {"shape": [1], "names": None}
 
 
@@ -59,7 +63,7 @@ def write_data(out: Path, file_number: int, table: pa.Table) -> None:
     """A data file: one row group per file keeps Rerun's single read of it one batch run."""
     path = out / chunk_file(DATA_PATH, file_number)
     path.parent.mkdir(parents=True, exist_ok=True)
-    pq.write_table(table, path, row_group_size=max(1, table.num_rows), **PARQUET)
+    pq.write_table(table, path, row_group_size=max(1, table.num_rows), **DATA_PARQUET)
 
 
 def episode_rows(eps: pl.DataFrame, file_number: int) -> pa.Table:

@@ -27,13 +27,19 @@ class Moments:
     def add(self, values: np.ndarray) -> None:
         """Merge a file's rows (shape ``(rows,)`` or ``(rows, components)``)."""
         x = np.asarray(values, np.float64).reshape(len(values), -1)
-        ok = ~np.isnan(x)
-        n = ok.sum(axis=0).astype(np.float64)
-        xs = np.where(ok, x, 0.0)
-        mean = np.divide(xs.sum(axis=0), n, out=np.zeros_like(n), where=n > 0)
-        m2 = (np.where(ok, x - mean, 0.0) ** 2).sum(axis=0)
-        lo = np.where(ok, x, np.inf).min(axis=0, initial=np.inf)
-        hi = np.where(ok, x, -np.inf).max(axis=0, initial=-np.inf)
+        if not np.isnan(x).any():  # (the common case: no masks)
+            n = np.full(x.shape[1], float(len(x)))
+            mean = x.mean(axis=0) if len(x) else np.zeros(x.shape[1])
+            m2 = ((x - mean) ** 2).sum(axis=0)
+            lo, hi = x.min(axis=0, initial=np.inf), x.max(axis=0, initial=-np.inf)
+        else:
+            ok = ~np.isnan(x)
+            n = ok.sum(axis=0).astype(np.float64)
+            mean = np.divide(np.where(ok, x, 0.0).sum(axis=0), n, out=np.zeros_like(n),
+                             where=n > 0)
+            m2 = (np.where(ok, x - mean, 0.0) ** 2).sum(axis=0)
+            lo = np.where(ok, x, np.inf).min(axis=0, initial=np.inf)
+            hi = np.where(ok, x, -np.inf).max(axis=0, initial=-np.inf)
         self.rows += len(x)
         if self.count is None:
             self.count, self.mean, self.m2, self.lo, self.hi = n, mean, m2, lo, hi

@@ -59,39 +59,46 @@ def state_names(items: Sequence[str]) -> list[str]:
 
 def _velocity(axis: str) -> pl.Expr:
     """World velocity from the origin difference to the previous frame of the segment
-    (to the next on its first frame; 0 for a one-frame segment)."""
-    pos, t = pl.col(axis).cast(pl.Float64), pl.col("time_s")
-    back_dt, fwd_dt = t - t.shift(1).over("segment"), t.shift(-1).over("segment") - t
-    back = pl.when(back_dt > 0).then((pos - pos.shift(1).over("segment")) / back_dt)
-    fwd = pl.when(fwd_dt > 0).then((pos.shift(-1).over("segment") - pos) / fwd_dt)
+    (to the next on its first frame; 0 for a one-frame segment). Rows in segment and frame
+    order: a shift within the segment is a shift of the whole column, masked at its ends."""
+    pos, t, seg = pl.col(axis).cast(pl.Float64), pl.col("time_s"), pl.col("segment")
+    prev, after = seg.shift(1) == seg, seg.shift(-1) == seg
+    back_dt, fwd_dt = t - t.shift(1), t.shift(-1) - t
+    back = pl.when(prev & (back_dt > 0)).then((pos - pos.shift(1)) / back_dt)
+    fwd = pl.when(after & (fwd_dt > 0)).then((pos.shift(-1) - pos) / fwd_dt)
     return back.fill_null(fwd).fill_null(0.0).cast(pl.Float32)
 
 
 def build(src: Sources, eps: pl.DataFrame) -> pl.DataFrame:
-    """The steps of the episodes ``eps`` (rows of :func:`plan.episodes` with ``task_index``),
-    in episode and frame order, with the columns of ``schemas.export.STEPS``."""
+    """The steps of the episodes ``eps`` (consecutive rows of :func:`plan.episodes` with
+    ``task_index``), in episode and frame order, with the columns of ``schemas.export.STEPS``."""
     demos = eps["demo_id"].unique().sort()
     window = (pl.col("demo_id").is_between(pl.lit(demos[0]), pl.lit(demos[-1]))
               & pl.col("segment").is_between(eps["segment"].min(), eps["segment"].max()))
     states = (src.scan("extract", "states").filter(window)
               .select(*KEY, "segment", "time_s", "x", "y", "z", "health", "armor", "inventory"))
+    frame_of_segment = ["segment", "frame"]  # (segment ids are unique over the table)
     actions = (src.scan("extract", "actions").filter(window)
-               .select(*KEY, "forward", "side", "up", pl.col("yaw").alias("turn_yaw"),
+               .select(*frame_of_segment, "forward", "side", "up", pl.col("yaw").alias("turn_yaw"),
                        pl.col("pitch").alias("turn_pitch"), "primitive"))
-    places = src.scan("cluster", "assignments").filter(window).select(*KEY, "waypoint", "situation")
+    places = (src.scan("cluster", "assignments").filter(window)
+              .select(*frame_of_segment, "waypoint", "situation"))
     view = (src.frames(demos.to_list())
             .select(*KEY, wrap180(pl.col("yaw")).cast(pl.Float32).alias("yaw"),
                     wrap180(pl.col("pitch")).cast(pl.Float32).alias("pitch")))
     ep = eps.lazy().select("segment", "episode_index", "dataset_from_index", "task_index")
-    df = (states.join(ep, on="segment").join(actions, on=KEY, how="left")
-          .join(places, on=KEY, how="left").join(view.unique(KEY), on=KEY, how="left")
-          .sort("episode_index", "frame"))
-    frame_index = pl.int_range(pl.len(), dtype=pl.Int64).over("episode_index")
+    # extract's rows are in segment and frame order; every join keeps it
+    df = (states.join(ep, on="segment", maintain_order="left")
+          .join(actions, on=frame_of_segment, how="left", maintain_order="left")
+          .join(places, on=frame_of_segment, how="left", maintain_order="left")
+          .join(view, on=KEY, how="left", maintain_order="left"))
+    first = int(eps["dataset_from_index"].min())  # the episodes' steps are consecutive
+    index = pl.int_range(pl.len(), dtype=pl.Int64) + first
+    df = df.with_columns(index.alias("index"), *(_velocity(a).alias(f"vel_{a}") for a in "xyz"))
+    frame_index = pl.col("index") - pl.col("dataset_from_index")
     df = df.with_columns(frame_index.alias("frame_index"),
-                         *(_velocity(a).alias(f"vel_{a}") for a in "xyz"))
-    return df.with_columns((pl.col("dataset_from_index") + pl.col("frame_index")).alias("index"),
-                           (pl.col("frame_index") / FPS).cast(pl.Float32).alias("timestamp")
-                           ).select(STEPS.names).collect()
+                         (frame_index / FPS).cast(pl.Float32).alias("timestamp"))
+    return df.select(STEPS.names).collect()
 
 
 def flat(df: pl.DataFrame) -> pa.Table:
