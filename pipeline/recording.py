@@ -361,14 +361,18 @@ def import_path(path: str | Path, rrd_path: str | Path, application_id: str = AP
 
 
 def rows_by_recording(rrd_path: str | Path) -> dict[str, dict[str, int]]:
-    """Per recording id of a saved file, the time points logged per entity path."""
+    """Per recording id of a saved file, the time points logged per entity path.
+
+    Each store is opened through the file's manifest (``RrdReader.store``): streaming
+    every store from the start of the file instead reads it once per store.
+    """
     from rerun.chunk import RrdReader
 
     reader = RrdReader(str(rrd_path))
     out: dict[str, dict[str, int]] = {}
     for store in reader.recordings():
         rows = out.setdefault(store.recording_id, {})
-        for chunk in reader.stream(store=store):
+        for chunk in reader.store(store=store).stream():
             if not chunk.is_static:
                 rows[chunk.entity_path] = rows.get(chunk.entity_path, 0) + chunk.num_rows
     return out
