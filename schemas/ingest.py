@@ -54,6 +54,9 @@ FRAMES = pa.schema([
     f("stats", pa.list_(pa.int16(), N_STATS), doc="all 32 raw stats", nullable=False),
 ])
 
+#: changes, not every row: an entity's row where it appears (every entity in a demo's
+#: first frame), where a column changes and where it leaves (``removed``);
+#: ``stages.demo.expand_entities`` rebuilds one row per entity per frame
 ENTITIES = pa.schema([
     f("demo_id", pa.string(), nullable=False),
     f("frame", pa.int32(), nullable=False),
@@ -74,6 +77,8 @@ ENTITIES = pa.schema([
     f("solid", pa.int32(), nullable=False),
     f("sound", pa.int16(), nullable=False),
     f("event", pa.int16(), nullable=False),
+    f("removed", pa.bool_(), doc="the entity left in this frame (its other columns repeat its "
+      "last row)", nullable=False),
 ])
 
 EVENTS = pa.schema([

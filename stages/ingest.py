@@ -1,5 +1,8 @@
 """``ingest``: each demo file -> demos, frames, entities, events, configstrings, errors.
 
+``entities`` holds changes (an entity's row where it appears, changes or leaves), not a
+row per entity per frame: most of those repeat an item standing still.
+
 An item stage: the framework calls ``run_item`` once per corpus file, caches
 the result by the file's content hash (``item.sha256``, which is also the
 ``demo_id``), so a renamed or duplicated file is not parsed again. A bad file
@@ -58,7 +61,8 @@ MAX_LISTED = 10
 
 STAGE = Stage(
     name="ingest",
-    version="5",  # 5: columns the decoders always fill are declared non-null (written as
+    version="6",  # 6: entities as changes (a row where an entity appears, changes or leaves,
+    #              ``removed``; ``stages.demo.expand_entities`` rebuilds every row); 5: columns the decoders always fill are declared non-null (written as
     #              required parquet columns: no definition levels to encode); 4: sound names
     #              and muzzle-flash clients as of the message (fast path)
     params=Params,

@@ -22,6 +22,7 @@ from .arrays import (concat_columns, dictionary_column, matrix, n_distinct, pool
                      table)
 from .delta import ENTITY_FIELDS, PLAYER_FIELDS
 from .eventtable import events_columns
+from .changes import change_rows
 from .tablekernels import split_entities, split_players
 from .protocol import CS_MODELS, CS_NAME, FRAME_TIME_S, MAX_CONFIGSTRINGS, MAX_MODELS, MAX_STATS
 
@@ -266,21 +267,27 @@ class DemoColumns:
     def _patch_frame_columns(self, cols: dict[str, Any]) -> None:
         """Hook: replace frame columns (before the table is built)."""
 
-    def entities_table(self, demo_id: str) -> pa.Table:
+    def entities_table(self, demo_id: str, *, every_row: bool = False) -> pa.Table:
+        """The ``entities`` table: its changes (``changes.py``), or with ``every_row`` one
+        row per entity per frame (as ``stages.demo.expand_entities`` makes of them)."""
         frame, number, states, state, fresh = self._entity_columns()
-        n = len(frame)
+        if every_row:
+            src, removed, out_frame = np.arange(len(frame), dtype=np.int32), np.zeros(len(frame), bool), frame
+        else:
+            src, removed, out_frame = change_rows(self._frame_columns()[2], frame, number, states,
+                                                  state, fresh, self._entity_extra(len(frame)))
+        n = len(src)
         ints16, ints32, ints64 = pooled((4, n), np.int16), pooled((2, n), np.int32), \
             pooled((3, n), np.int64)
         floats, model = pooled((6, n), np.float32), pooled(n, np.int32)
         model_valid = pooled((n + 7) // 8, np.uint8)
-        # (frame and number copied too: the scan's buffers are oversized)
-        out_frame, out_number = pooled(n, np.int32), pooled(n, np.int16)
+        out_number = pooled(n, np.int16)
         slots, names = self.model_names()
-        missing = split_entities(states, state, fresh, frame, number, slots, out_frame, out_number,
+        missing = split_entities(states, src, state, fresh, number, slots, out_number,
                                  ints16, ints32, ints64, floats, model, model_valid)
         cols: dict[str, Any] = {
             "demo_id": self._demo_ids(demo_id, n),
-            "frame": out_frame,
+            "frame": out_frame.astype(np.int32),
             "number": out_number,
             "modelindex": ints16[0],
             "model": dictionary_column(model, model_valid, missing, names),
@@ -292,15 +299,22 @@ class DemoColumns:
             "solid": ints32[1],
             "sound": ints16[2],
             "event": ints16[3],
+            "removed": removed,
         }
         for k, name in enumerate(("origin_x", "origin_y", "origin_z", "angle_x", "angle_y",
                                   "angle_z")):
             cols[name] = floats[k]
-        self._patch_entity_columns(cols)
+        self._patch_entity_columns(cols, src)
         return table(cols, S.ENTITIES)
 
-    def _patch_entity_columns(self, cols: dict[str, Any]) -> None:
-        """Hook: fix up the entity columns (numpy arrays) in place before the table is built."""
+    def _entity_extra(self, n: int) -> np.ndarray:
+        """Hook: (n, k) integers per entity row that its columns also depend on (the
+        patched ones), compared when changes are found."""
+        return np.zeros((n, 0), np.int64)
+
+    def _patch_entity_columns(self, cols: dict[str, Any], src: np.ndarray) -> None:
+        """Hook: fix up the entity columns (numpy arrays) in place before the table is built;
+        table row i is entity row ``src[i]``."""
 
     def events_table(self, demo_id: str) -> pa.Table:
         cols = events_columns(self._events, self._event_keys, self._event_blocks)

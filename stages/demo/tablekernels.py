@@ -34,6 +34,9 @@ _E_MODEL, _E_MODEL2, _E_FRAME = E["modelindex"], E["modelindex2"], E["frame"]
 _E_SKIN, _E_EFFECTS, _E_RENDERFX = E["skin"], E["effects"], E["renderfx"]
 _E_ORIGIN, _E_ANGLE = E["origin_x"], E["angle_x"]
 _E_SOUND, _E_EVENT, _E_SOLID = E["sound"], E["event"], E["solid"]
+#: the wire fields an entities row keeps (the event aside: it is kept only where fresh)
+_E_KEPT = (_E_MODEL, _E_MODEL2, _E_FRAME, _E_SKIN, _E_EFFECTS, _E_RENDERFX, _E_ORIGIN,
+           _E_ORIGIN + 1, _E_ORIGIN + 2, _E_ANGLE, _E_ANGLE + 1, _E_ANGLE + 2, _E_SOUND, _E_SOLID)
 _P_TYPE, _P_FLAGS, _P_GUN = P["pm_type"], P["pm_flags"], P["gunindex"]
 _P_ORIGIN, _P_VELOCITY, _P_ANGLES = P["origin_x"], P["velocity_x"], P["pitch"]
 
@@ -71,29 +74,91 @@ def nulls_to_bitmap(name, valid):
 
 
 @njit(cache=True)
-def split_entities(states, row_state, row_fresh, row_frame, row_number, names, frame, number,
-                   ints16, ints32, ints64, floats, name, valid):
-    """Entity rows into columns: row i has the state ``states[row_state[i]]`` (a row of
-    len(ENTITY_FIELDS) wire integers) and its event only if ``row_fresh[i]`` (an entity
-    carried over from an earlier frame has none).
+def _differs(states, row_state, row_fresh, extra, i, j):
+    """Whether entity rows i and j differ in a column of the table: the wire fields it
+    keeps (raw, so equal here means equal there), the event (only in a fresh row), or
+    a column of ``extra``."""
+    a, b = row_state[i], row_state[j]
+    if a != b:
+        for c in _E_KEPT:
+            if states[a, c] != states[b, c]:
+                return True
+    ea = states[a, _E_EVENT] if row_fresh[i] else 0
+    eb = states[b, _E_EVENT] if row_fresh[j] else 0
+    if ea != eb:
+        return True
+    for c in range(extra.shape[1]):
+        if extra[i, c] != extra[j, c]:
+            return True
+    return False
 
-    ``frame``, ``number``: ``row_frame``, ``row_number`` as int32, int16; ``ints16`` rows:
-    modelindex, modelindex2, sound, event; ``ints32``: anim_frame, solid; ``ints64``:
-    skin, effects, renderfx; ``floats``: origin x, y, z, angle x, y, z; ``name``: the
-    model's entry in the names set, ``names[model_slot]`` (0 where it has none), and
-    ``valid`` ((n + 7) // 8 bytes) Arrow's validity bitmap of that, so the dictionary
-    column is made from these buffers as they are. Returns how many rows have no model
-    name. (Rows are read by index, not as row views: a view costs two atomic
-    reference-count updates.)
+
+@njit(cache=True)
+def entity_changes(seq, number, states, row_state, row_fresh, extra, keep_all, src, removed,
+                   out_seq):
+    """The rows of the changes table, from every entity row of a demo.
+
+    Rows come grouped by ``seq`` (their frame's position among the demo's frames,
+    ascending), numbers ascending within a frame. Frame k gets a row for each entity that
+    appears in it (absent from frame k - 1), that differs from its row of frame k - 1
+    (``_differs``), and, flagged ``removed``, for each entity of frame k - 1 that it
+    lacks (that row repeats the entity's last values). Every row of a frame with
+    ``keep_all`` is kept. Output row m: ``src[m]`` the entity row it copies,
+    ``out_seq[m]`` its frame; -> how many (at most 2 * rows).
     """
-    for i in range(row_state.shape[0]):
-        r = row_state[i]
-        frame[i] = row_frame[i]
-        number[i] = row_number[i]
+    n = seq.shape[0]
+    m = 0
+    a = 0  # this frame's rows: a .. b
+    p0, p1 = 0, 0  # the previous frame's
+    for k in range(keep_all.shape[0]):
+        b = a
+        while b < n and seq[b] == k:
+            b += 1
+        i, j = a, p0
+        while i < b or j < p1:
+            if j >= p1 or (i < b and number[i] < number[j]):  # appears
+                src[m], removed[m], out_seq[m] = i, False, k
+                m += 1
+                i += 1
+            elif i >= b or number[j] < number[i]:  # left
+                src[m], removed[m], out_seq[m] = j, True, k
+                m += 1
+                j += 1
+            else:
+                if keep_all[k] or _differs(states, row_state, row_fresh, extra, i, j):
+                    src[m], removed[m], out_seq[m] = i, False, k
+                    m += 1
+                i += 1
+                j += 1
+        p0, p1 = a, b
+        a = b
+    return m
+
+
+@njit(cache=True)
+def split_entities(states, src, row_state, row_fresh, row_number, names, number,
+                   ints16, ints32, ints64, floats, name, valid):
+    """Entity rows into columns: output row i is entity row ``src[i]``, which has the
+    state ``states[row_state[src[i]]]`` (a row of len(ENTITY_FIELDS) wire integers) and
+    its event only if ``row_fresh[src[i]]`` (an entity carried over from an earlier frame
+    has none).
+
+    ``number``: ``row_number[src]`` as int16; ``ints16`` rows: modelindex, modelindex2, sound, event;
+    ``ints32``: anim_frame, solid; ``ints64``: skin, effects, renderfx; ``floats``:
+    origin x, y, z, angle x, y, z; ``name``: the model's entry in the names set,
+    ``names[model_slot]`` (0 where it has none), and ``valid`` ((n + 7) // 8 bytes)
+    Arrow's validity bitmap of that, so the dictionary column is made from these buffers
+    as they are. Returns how many rows have no model name. (Rows are read by index, not
+    as row views: a view costs two atomic reference-count updates.)
+    """
+    for i in range(src.shape[0]):
+        s = src[i]
+        r = row_state[s]
+        number[i] = row_number[s]
         ints16[0, i] = states[r, _E_MODEL]
         ints16[1, i] = states[r, _E_MODEL2]
         ints16[2, i] = states[r, _E_SOUND]
-        ints16[3, i] = states[r, _E_EVENT] if row_fresh[i] else 0
+        ints16[3, i] = states[r, _E_EVENT] if row_fresh[s] else 0
         ints32[0, i] = states[r, _E_FRAME]
         ints32[1, i] = states[r, _E_SOLID]
         ints64[0, i] = states[r, _E_SKIN]

@@ -22,6 +22,7 @@ import polars as pl
 import pyarrow as pa
 
 from pipeline import recording as R
+from stages.demo import expand_entities
 
 from . import path
 from .worldmesh import world_mesh
@@ -146,8 +147,12 @@ def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
     frames = (ctx.scan("ingest", "frames", ids).filter(shown).filter(pl.col("valid").fill_null(False))
               .sort(["demo_id", "client", "frame"]).collect())
     stride = max(1, int(np.ceil(len(frames) / max(max_points, 1))))
-    ents = ctx.scan("ingest", "entities", ids).filter(shown).select(
-        "demo_id", "frame", "number", "modelindex", "model", "origin_x", "origin_y", "origin_z").collect()
+    # (the table keeps changes: the entities of every frame are rebuilt from them)
+    ents = expand_entities(
+        ctx.scan("ingest", "entities", ids).filter(shown).select(
+            "demo_id", "frame", "number", "modelindex", "model", "origin_x", "origin_y", "origin_z",
+            "removed"),
+        ctx.scan("ingest", "frames", ids).filter(shown).select("demo_id", "frame")).collect()
     events = ctx.scan("ingest", "events", ids).filter(shown).collect()
     maps: dict[str, list[np.ndarray]] = {}
     ent_budget = max_entity_points // max(len(ids), 1)

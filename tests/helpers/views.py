@@ -54,13 +54,14 @@ def ingest_tables() -> dict[str, pa.Table]:
         "health": h, "armor": [50] * n, "ammo": [10] * n}, S.FRAMES)
     demos = _conform_all({"demo_id": [DEMO_A, DEMO_B], "path": ["a.dm2", "b.mvd2"],
                           "map": ["q2dm1", "q2dm2"], "frames": [50, 10]}, S.DEMOS)
-    # demo A: an item at every frame 100..109, a player at 100..104, a brush model always
+    # demo A: an item at every frame 100..109, a player at 100..104, a brush model always;
+    # as the table holds them: a row where each appears, one where it leaves
     ents = _conform_all({
-        "demo_id": [DEMO_A] * 25, "frame": list(range(100, 110)) + list(range(100, 105))
-        + list(range(100, 110)), "number": [40] * 10 + [2] * 5 + [60] * 10,
-        "modelindex": [12] * 10 + [255] * 5 + [3] * 10,
-        "model": ["models/items/armor/body/tris.md2"] * 10 + [None] * 5 + ["*3"] * 10,
-        "origin_x": [1.0] * 25, "origin_y": [2.0] * 25, "origin_z": [3.0] * 25}, S.ENTITIES)
+        "demo_id": [DEMO_A] * 6, "frame": [100, 110, 100, 105, 100, 110],
+        "number": [40, 40, 2, 2, 60, 60], "modelindex": [12, 12, 255, 255, 3, 3],
+        "model": ["models/items/armor/body/tris.md2"] * 2 + [None] * 2 + ["*3"] * 2,
+        "origin_x": [1.0] * 6, "origin_y": [2.0] * 6, "origin_z": [3.0] * 6,
+        "removed": [False, True] * 3}, S.ENTITIES)
     events = _conform_all({
         "demo_id": [DEMO_A, DEMO_A, DEMO_A], "frame": [105, 110, 111],
         "kind": ["pickup", "obituary", "print"], "client": [0, 0, 0],

@@ -199,17 +199,31 @@ class MvdColumns(DemoColumns):
             cols[name] = pa.nulls(n, held.type if isinstance(held, pa.Array) else _FRAME_TYPES[name])
         cols["time_s"] = cols["frame"] * FRAME_TIME_S  # frame 0 is the first frame of the demo
 
-    def _patch_entity_columns(self, cols: dict[str, Any]) -> None:
+    def _entity_extra(self, n: int) -> np.ndarray:
+        """A player entity's pose (and a 1 saying it is one): what its patched columns hold."""
+        extra = np.zeros((n, 6), np.int64)
+        if self.player_entities is not None and len(self.player_entities[0]):
+            rows, pose = self.player_entities
+            extra[rows, 0] = 1
+            extra[rows, 1:] = pose
+        return extra
+
+    def _patch_entity_columns(self, cols: dict[str, Any], src: np.ndarray) -> None:
         """q2pro's ``Com_PlayerToEntityState``: origin, pitch / 3, yaw, roll 0 (in place,
         on the float32 columns before the table is built)."""
         if self.player_entities is None or not len(self.player_entities[0]):
             return
         rows, pose = self.player_entities
+        at = np.full(int(max(rows.max(), src.max(initial=0))) + 1, -1, np.int64)
+        at[rows] = np.arange(len(rows))
+        pick = at[src]  # table row -> its pose, or -1
+        hit = np.flatnonzero(pick >= 0)
+        pose = pose[pick[hit]]
         new = {"origin_x": pose[:, 0] * COORD_SCALE, "origin_y": pose[:, 1] * COORD_SCALE,
                "origin_z": pose[:, 2] * COORD_SCALE, "angle_x": deg16(pose[:, 3]) / 3.0,
-               "angle_y": deg16(pose[:, 4]), "angle_z": np.zeros(len(rows))}
+               "angle_y": deg16(pose[:, 4]), "angle_z": np.zeros(len(hit))}
         for name, values in new.items():
-            cols[name][rows] = values
+            cols[name][hit] = values
 
     def demo_row(self, demo_id: str, path: str, **facts: Any) -> dict[str, Any]:
         row = super().demo_row(demo_id, path, **facts)

@@ -26,21 +26,23 @@ def test_split_entities_matches_numpy(n):
     rng = np.random.default_rng(n)
     states = rng.integers(-300, 300, (max(n, 1), len(ENTITY_FIELDS))).astype(np.int32)
     states[:, E["modelindex"]] = rng.integers(0, MAX_MODELS + 2, len(states))
-    row_state = rng.integers(0, len(states), n).astype(np.int32)
-    fresh = rng.random(n) < 0.5
-    frame, number = rng.integers(0, 1 << 20, n).astype(np.int32), rng.integers(0, 1024, n).astype(np.int16)
+    row_state = rng.integers(0, len(states), n + 3).astype(np.int32)
+    fresh = rng.random(n + 3) < 0.5
+    number = rng.integers(0, 1024, n + 3).astype(np.int64)
+    src = rng.integers(0, n + 3, n).astype(np.int32)  # the table's rows: some entity rows, repeated
     slots = np.full(MAX_MODELS, -1, np.int32)
     named = rng.random(MAX_MODELS) < 0.6
     named[0] = False  # no model: never a name
     slots[named] = np.arange(int(named.sum()), dtype=np.int32)
     names = pa.array([f"m{k}" for k in range(int(named.sum()))])
-    outs = (pooled(n, np.int32), pooled(n, np.int16), pooled((4, n), np.int16), pooled((2, n), np.int32),
+    outs = (pooled(n, np.int16), pooled((4, n), np.int16), pooled((2, n), np.int32),
             pooled((3, n), np.int64), pooled((6, n), np.float32), pooled(n, np.int32),
             pooled((n + 7) // 8, np.uint8))
-    missing = split_entities(states, row_state, fresh, frame, number, slots, *outs)
-    out_frame, out_number, ints16, ints32, ints64, floats, model, valid = outs
-    s = states[row_state].astype(np.int64)
-    assert (out_frame == frame).all() and (out_number == number).all()
+    missing = split_entities(states, src, row_state, fresh, number, slots, *outs)
+    out_number, ints16, ints32, ints64, floats, model, valid = outs
+    s = states[row_state[src]].astype(np.int64)
+    fresh = fresh[src]
+    assert (out_number == number[src]).all()
     assert (ints16[0] == s[:, E["modelindex"]]).all() and (ints16[2] == s[:, E["sound"]]).all()
     assert (ints16[3] == np.where(fresh, s[:, E["event"]], 0)).all()
     assert (ints64[1] == s[:, E["effects"]]).all() and (ints32[1] == s[:, E["solid"]]).all()

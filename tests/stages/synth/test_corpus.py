@@ -13,6 +13,7 @@ from stages.demo.reader import decode_bytes, read_demo
 from stages.synth.corpus import PICKUP_SHOW, SynthDemo, bench_corpus, synth_frames, write_corpus
 from stages.synth.level import CORRIDORS, ITEM_SPOTS, ROOMS, SPAWNS, NavGraph, room_of
 from stages.synth.dm2_writer import encode_dm2
+from tests.helpers.entities import every_row
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +55,7 @@ def test_decoded_trajectory_is_the_truth(demo, tables):
 
 def test_own_entity_sits_at_playerstate_origin(demo, tables):
     fr = pl.from_arrow(tables["frames"])
-    me = pl.from_arrow(tables["entities"]).filter(pl.col("number") == demo.pov + 1)
+    me = every_row(tables).filter(pl.col("number") == demo.pov + 1)
     both = fr.join(me, on="frame", suffix="_e")
     assert both.height == fr.height
     for a in "xyz":

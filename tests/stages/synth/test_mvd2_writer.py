@@ -19,6 +19,7 @@ from stages.synth.demo_model import MuzzleFlash, Print, Sound
 from stages.synth.mvd2_writer import MvdModel, encode_mvd2
 from stages.demo.reader import decode_bytes
 from stages.synth.corpus import PICKUP_SHOW, synth_mvd, write_corpus
+from tests.helpers.entities import every_row
 
 
 def _deg16(wire):
@@ -60,7 +61,7 @@ def check_mvd_roundtrip(model: MvdModel) -> dict:
         np.testing.assert_array_equal(np.array(mine["stats"].to_list()).reshape(len(f), 32),
                                       p.stats[f])
         assert mine["velocity_x"].null_count() == len(f)  # an MVD does not carry velocity
-    ents = pl.from_arrow(tables["entities"]).sort("frame", "number")
+    ents = every_row(tables).sort("frame", "number")
     e = model.entities
     fi, ei = np.nonzero(e.present)
     assert ents["frame"].to_list() == fi.tolist()
@@ -153,7 +154,7 @@ def test_real_mvd2_rewritten_reads_the_same(corpus_dir):
         p.gunindex[f] = mine["gunindex"].fill_null(0).to_numpy()
         p.stats[f] = np.array(mine["stats"].to_list()).reshape(len(f), 32)
         players.append(p)
-    ents = pl.from_arrow(t["entities"])
+    ents = every_row(t)
     e = entity_track(ents, ents["frame"].to_numpy(), n)
     cs = pl.from_arrow(t["configstrings"]).filter(pl.col("frame") <= 0)
     model = MvdModel(players=players, ingame=ingame, entities=e,

@@ -16,6 +16,7 @@ from writer_strategies import demo_models, entity_track, expected_valid, random_
 from stages.synth.demo_model import DemoModel
 from stages.demo.reader import decode_bytes
 from stages.synth.dm2_writer import encode_dm2
+from tests.helpers.entities import every_row
 
 
 def _deg16(wire: np.ndarray) -> np.ndarray:
@@ -49,7 +50,7 @@ def check_roundtrip(model: DemoModel) -> None:
     np.testing.assert_array_equal(np.stack(ok["stats"].to_numpy()), p.stats[rows])
     np.testing.assert_array_equal(ok["health"].to_numpy(), p.stats[rows, 1])
 
-    ents = pl.from_arrow(tables["entities"]).join(
+    ents = every_row(tables).join(
         ok.select("frame"), on="frame", how="semi").sort("frame", "number")
     e = model.entities
     f_idx, e_idx = np.nonzero(e.present[rows])
@@ -119,7 +120,7 @@ def model_from_tables(tables: dict) -> DemoModel:
     for name in ("pm_type", "pm_flags", "gunindex"):
         getattr(p, name)[:] = fr[name].to_numpy()
     p.stats[:] = np.array(fr["stats"].to_list())
-    ents = pl.from_arrow(tables["entities"]).join(fr.select("frame"), on="frame", how="semi")
+    ents = every_row(tables).join(fr.select("frame"), on="frame", how="semi")
     e = entity_track(ents, np.searchsorted(fr["frame"].to_numpy(), ents["frame"].to_numpy()), n)
     cs = pl.from_arrow(tables["configstrings"]).filter(pl.col("frame") == -1)
     serverframes = fr["frame"].to_numpy().astype(np.int32)

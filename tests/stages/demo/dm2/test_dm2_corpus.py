@@ -12,6 +12,7 @@ import pytest
 from stages.demo import dm2
 from stages.demo.protocol import PM_DEAD, PMF_NO_PREDICTION, PMF_TIME_TELEPORT, Svc
 from stages.demo.reader import decode_bytes, plain, read_demo
+from tests.helpers.entities import every_row
 
 pytestmark = pytest.mark.corpus
 
@@ -66,7 +67,7 @@ def test_pov_origin_equals_own_entity(demo):
     _, _, t = demo
     playernum = t["demos"]["playernum"][0].as_py()
     fr = pl.from_arrow(t["frames"]).select("frame", "origin_x", "origin_y", "origin_z")
-    own = (pl.from_arrow(t["entities"]).filter(pl.col("number") == playernum + 1)
+    own = (every_row(t).filter(pl.col("number") == playernum + 1)
            .join(fr, on="frame", suffix="_ps"))
     assert own.height >= 0.75 * fr.height  # present in most frames (absent while dead/observing)
     for axis in "xyz":

@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 
 from stages.demo.protocol import CS_PLAYERSKINS, FRAME_TIME_S, PM_NORMAL
 from stages.demo.reader import decode_bytes, plain, read_demo
+from tests.helpers.entities import every_row
 
 pytestmark = pytest.mark.corpus
 
@@ -67,7 +68,7 @@ def test_demo_row(tables: dict[str, pl.DataFrame], raw: bytes) -> None:
     n_blocks = len(block_offsets(raw))
     assert demo["frames"] == n_blocks == 3519
     assert demo["duration_s"] == pytest.approx((n_blocks - 1) * FRAME_TIME_S)
-    ent_frames = tables["entities"]["frame"]
+    ent_frames = every_row(tables)["frame"]
     assert ent_frames.n_unique() == n_blocks and ent_frames.max() == n_blocks - 1
 
 
@@ -104,7 +105,7 @@ def test_every_player_has_a_trajectory_and_their_obituaries(tables: dict[str, pl
 
 def test_moves_stay_within_max_velocity_except_teleports(tables: dict[str, pl.DataFrame]) -> None:
     fr = tables["frames"]
-    ent = tables["entities"].select("frame", (pl.col("number") - 1).cast(pl.Int16).alias("client"),
+    ent = every_row(tables).select("frame", (pl.col("number") - 1).cast(pl.Int16).alias("client"),
                                     "event")
     df = (fr.join(ent, on=["frame", "client"], how="left").sort("client", "frame")
           .with_columns(*[pl.col(f"origin_{a}").diff().over("client").alias(f"d{a}") for a in "xyz"],
@@ -127,7 +128,7 @@ def test_dead_players_entities_sit_at_their_playerstate(tables: dict[str, pl.Dat
     """Not in PM_NORMAL, a player's entity origin comes over the wire, apart from the
     playerstate: the two must agree (they are the same edict)."""
     fr = tables["frames"].filter(pl.col("pm_type") != PM_NORMAL)
-    ent = tables["entities"].select("frame", (pl.col("number") - 1).cast(pl.Int16).alias("client"),
+    ent = every_row(tables).select("frame", (pl.col("number") - 1).cast(pl.Int16).alias("client"),
                                     ex="origin_x", ey="origin_y", ez="origin_z")
     j = fr.join(ent, on=["frame", "client"], how="inner")
     assert j.height > 100
@@ -148,7 +149,7 @@ def test_mvd_has_no_velocity_and_angles_are_wrapped(tables: dict[str, pl.DataFra
     # player entities use the client model (255) and baseq2's skin packing:
     # low byte = client number, high byte = index into the vwep list
     # ("weapon.md2", then the "#" models of CS_MODELS in order)
-    players = tables["entities"].filter(pl.col("modelindex") == 255)
+    players = every_row(tables).filter(pl.col("modelindex") == 255)
     assert ((players["skin"] & 0xFF) == players["number"].cast(pl.Int64) - 1).all()
     vweps = ["weapon.md2"] + [v for v in tables["configstrings"].filter(
         pl.col("index").is_between(32, 32 + 255)).sort("index")["value"] if v.startswith("#")]

@@ -14,6 +14,7 @@ import pytest
 from stages.demo.protocol_mvd import PPS
 from stages.demo.protocol import CS_ITEMS, CS_MAXCLIENTS, CS_MODELS, CS_PLAYERSKINS, U
 from stages.demo.reader import decode_bytes, plain
+from tests.helpers.entities import every_row
 
 RAIL_TRAIL = 3  # TE_RAILTRAIL: pos start, pos end
 
@@ -118,7 +119,7 @@ def test_header_and_frames(t: dict[str, pl.DataFrame]) -> None:
 
 
 def test_entities(t: dict[str, pl.DataFrame]) -> None:
-    en = t["entities"]
+    en = every_row(t)
     e5 = en.filter(pl.col("number") == 5).sort("frame")
     assert e5["frame"].to_list() == [0, 1, 3]  # removed in frame 2
     assert e5["event"].to_list() == [0, 7, 0]  # an event lasts one frame
@@ -195,7 +196,7 @@ def test_a_new_serverdata_starts_a_new_map() -> None:
     assert decode_fast(data) is None
     t = {k: pl.from_arrow(v) for k, v in decode_mvd2(data).to_tables("id", "p").items()}
     assert t["demos"]["frames"][0] == 5 and t["demos"]["map"][0] == "two"
-    last = t["entities"].filter(pl.col("frame") == 4)
+    last = every_row(t).filter(pl.col("frame") == 4)
     assert last["number"].to_list() == [5] and last["modelindex"].to_list() == [0]
     assert t["frames"]["frame"].max() == 3  # nobody in the game on the new map
     names = t["configstrings"].filter(pl.col("index") == 0).sort("frame")

@@ -1,0 +1,54 @@
+"""Which entity rows the ``entities`` table keeps: the changes, as the wire has them.
+
+A demo sends an entity again only when it changes (a delta against an earlier frame);
+the decoders still know every entity in every frame, and most of those rows repeat
+the frame before (items standing still). The table keeps a row where an entity appears,
+where any of its columns changes, and where it leaves (``removed``);
+``stages.demo.expand_entities`` rebuilds every row from these and the frames.
+
+The frames of a demo, for this, are those of the ``frames`` table and those with
+entity rows (a .mvd2 frame with nobody in the game has only the latter); in a frame
+without ``frames`` rows every entity row is kept, so the expansion needs no other list.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .arrays import pooled
+from .tablekernels import entity_changes
+
+
+def change_rows(frames: np.ndarray, frame: np.ndarray, number: np.ndarray, states: np.ndarray,
+                row_state: np.ndarray, row_fresh: np.ndarray,
+                extra: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(entity row each kept row copies, its ``removed`` flag, its frame).
+
+    ``frames``: the ``frames`` table's frames; ``frame``, ``number``, ``states``,
+    ``row_state``, ``row_fresh``: every entity row (``DemoColumns.add_entity_arrays``);
+    ``extra`` (rows, k): more integers per entity row that its table columns depend on
+    (a .mvd2 player's pose).
+    """
+    seq_frames = np.union1d(distinct(frames), distinct(frame))
+    keep_all = ~np.isin(seq_frames, frames)
+    seq = np.searchsorted(seq_frames, frame)
+    order = None
+    if len(seq) > 1:
+        step = np.diff(seq)
+        if (step < 0).any() or ((step == 0) & (np.diff(number) <= 0)).any():
+            order = np.lexsort((number, seq))  # (not seen in a real demo; fuzzing makes them)
+            seq, number, row_state = seq[order], number[order], row_state[order]
+            row_fresh, extra = row_fresh[order], extra[order]
+    n = len(seq)
+    src, removed, out_seq = pooled(2 * n, np.int32), pooled(2 * n, np.bool_), pooled(2 * n, np.int32)
+    m = entity_changes(seq, number, states, row_state, row_fresh, np.ascontiguousarray(extra),
+                       keep_all, src, removed, out_seq)
+    src, removed = src[:m], removed[:m]
+    return (order[src] if order is not None else src), removed, seq_frames[out_seq[:m]]
+
+
+def distinct(a: np.ndarray) -> np.ndarray:
+    """The distinct values of an integer column; without a sort when it is in order."""
+    if len(a) > 1 and (a[1:] >= a[:-1]).all():
+        return a[np.concatenate([[True], a[1:] != a[:-1]])]
+    return np.unique(a)
