@@ -25,6 +25,7 @@ from .schema import conform
 
 from . import items as itm
 from .context import WarehouseContext
+from .errors import DiskFull, no_space
 from .executor import ExecutorSpec, as_completed, open_executor
 from .hashcache import HashCache
 from .keys import item_keys, params_dict
@@ -79,6 +80,7 @@ class Runner:
         self.echo = echo
         self.progress = Progress(quiet=opts.quiet)
         self._hashes: HashCache | None = None
+        self._at = "run"  # the stage (or its recording) being written: named if the disk fills
 
     @property
     def hashes(self) -> HashCache:
@@ -124,12 +126,22 @@ class Runner:
 
     # -- running ----------------------------------------------------------
     def run(self, targets: Sequence[str], embedded: bool = False) -> list[StageResult]:
-        self.wh.root.mkdir(parents=True, exist_ok=True)
-        with warehouse_lock(self.wh.lock, self.opts.wait_s):
-            try:
-                return self._run(targets, embedded)
-            finally:
-                self.hashes.save()
+        self._at = "run"
+        try:
+            self.wh.root.mkdir(parents=True, exist_ok=True)
+            with warehouse_lock(self.wh.lock, self.opts.wait_s):
+                try:
+                    return self._run(targets, embedded)
+                except OSError as exc:
+                    if no_space(exc):  # no half-written folder left (we hold the lock)
+                        shutil.rmtree(self.wh.tmp, ignore_errors=True)
+                    raise
+                finally:
+                    self.hashes.save()
+        except OSError as exc:  # a full disk: one line
+            if not no_space(exc):
+                raise
+            raise DiskFull(self._at, exc.filename or self.wh.root) from None
 
     def _run(self, targets: Sequence[str], embedded: bool) -> list[StageResult]:
         shutil.rmtree(self.wh.tmp, ignore_errors=True)  # we hold the lock: all of it is stale
@@ -146,6 +158,7 @@ class Runner:
         forced = set(targets or todo) if self.opts.force else set()
         folders: dict[str, Path] = {}
         for name, p in todo.items():
+            self._at = name
             res = self._stage(p, todo, folders, force=name in forced)
             folders[name] = self.wh.version_dir(name, p.version)
             results.append(res)
@@ -265,6 +278,8 @@ class Runner:
                         fut.result()
                         published = True
                     except Exception as exc:  # a bug in the stage: keep going, say so
+                        if no_space(exc):  # (not the item's fault: the run stops)
+                            raise
                         ctx.warn(f"{inp['path']}: {type(exc).__name__}: {exc}")
                         published = False  # (its folder, if any, is an older, rejected one)
                     gather.done(inp["sha256"], published)
@@ -291,6 +306,7 @@ class Runner:
             views_of = {v: folders[v].name for v in p.stage.view_reads if v in folders}
             if m is None or m.recording_inputs == views_of:
                 continue
+            self._at = f"{name} recording"
             with self.progress.task(f"{name}: recording"):
                 warning = self._record(p, m, folder, self._context(p, todo, folders, folder, view=True))
             m.recording_inputs = views_of
@@ -313,6 +329,8 @@ class Runner:
                 rec.save()
         except Exception as exc:  # the views' boundary: report, keep the tables
             (folder / name).unlink(missing_ok=True)
+            if no_space(exc):  # (not the view's fault: the run stops, the next one records)
+                raise
             m.files.pop(name, None)
             m.recording = None
             m.recording_warnings = [f"recording failed: {type(exc).__name__}: {exc}"]
