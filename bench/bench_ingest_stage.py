@@ -1,18 +1,21 @@
-"""The whole ingest stage as a user runs it: `pipeline run ingest --workers 1` on real demos.
+"""The whole ingest stage as a user runs it: `pipeline run ingest --workers 1`, against its
+own decoder on the same files.
 
-The corpus is 160 prefixes of the four largest recordings of the shared corpus (40 each:
-the first ``ceil(j * blocks / 40)`` blocks, j = 1..40, closed with the end marker, so
-all 160 are distinct contents). Each run is a fresh ``pipeline`` process on a fresh
-warehouse, so imports, the compiled-code cache load and the recording count as they do
-for a user. A run on one tiny demo of each format (``libq2-test.dm2`` and the first
-prefix of the .mvd2, so that it loads the same compiled decoders) measures that fixed
-start-up; the stage's *marginal*
-throughput is (MB of the big corpus - MB of the tiny one) / (CPU s of its run - CPU s of
-the tiny run), CPU time of the pipeline process (with ``--workers 1`` the items run in
-it), so per core. Peak RSS is that process's. Runs take turns (tiny, big) for
-``rounds`` rounds; the figures are medians. Last, the decoder alone decodes the same 160
-files (``decoder_mb_per_s_core``), and ``decoder_over_stage`` says how many times its cost
-per byte the whole stage takes (the issue asks for about 1.5).
+Two corpora. *Prefixes*: 160 prefixes of the four largest recordings of the shared corpus
+(40 each: the first ``ceil((40 + j) * blocks / 80)`` blocks, j = 1..40, so 51-100% of the
+recording, closed with the end marker: 160 distinct contents). *Duels*: 200 full-length
+synthetic demos, ``pipeline synth --demos 200 --frames 12000`` (about 1 MB each; written
+once into ``--duels DIR`` and reused when it holds them). Each run is a fresh ``pipeline``
+process on a fresh warehouse, so imports, the compiled-code cache load and the recording
+count as they do for a user. A run on one tiny demo of each format (``libq2-test.dm2`` and
+the first prefix of the .mvd2, so that it loads the same compiled decoders) measures that
+fixed start-up; the stage's *marginal* throughput is (MB of the corpus - MB of the tiny
+one) / (CPU s of its run - CPU s of the tiny run), CPU time of the pipeline process (with
+``--workers 1`` the items run in it), so per core. Peak RSS is that process's. Runs take
+turns (tiny, prefixes, duels) for ``rounds`` rounds; the figures are medians. In the same
+run the decoder alone (``read_demo`` as the stage calls it, in memory) decodes the same
+files: per corpus, ``stage_mb_per_s_core``, ``decoder_mb_per_s_core`` and
+``stage_over_decoder`` (the issue asks for at least 0.5).
 
 The stage's cost per demo, apart from its bytes (``per_demo_ms``): one warm process runs
 the stage on 12 distinct copies of the tiny .dm2 (``tiny_copies``), then on ``COPIES``
@@ -20,13 +23,13 @@ more, fresh warehouses, in turns; the difference over the extra demos is what ea
 costs (decoding its header, configstrings and few frames, publishing its item,
 gathering it into the parts). Both runs draw the same 12 demos (the recording's
 ``MAX_DEMOS``, first by path), so the recording's cost is not counted per demo. Two
-figures follow from it: ``ceiling_mb_per_s_core``, the most the stage could do on the
-prefixes with that cost per demo were every byte free (their MB over 160 demos' cost),
+figures follow from it, on the prefixes: ``ceiling_mb_per_s_core``, the most the stage
+could do with that cost per demo were every byte free (their MB over 160 demos' cost),
 and ``bytes_mb_per_s_core``, the marginal throughput with those per-demo costs taken
 out (what the bytes themselves cost).
 
     python -m bench bench.bench_ingest_stage
-    python -m bench.bench_ingest_stage [--rounds 3] [--checkout DIR]
+    python -m bench.bench_ingest_stage [--rounds 3] [--checkout DIR] [--duels DIR] [--no-per-demo]
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ import math
 import os
 import statistics
 import struct
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -50,6 +54,7 @@ SHARED = ROOT / ".." / "shared" / "corpus"
 SOURCES = ("lights-base3.dm2", "qase-q2dm1.dm2", "libq2-testduel.dm2", "q2demo-test.mvd2")
 TINY = "libq2-test.dm2"
 PREFIXES = 40  # per source
+DUELS, DUEL_FRAMES = 200, 12000  # pipeline synth --demos 200 --frames 12000
 COPIES = 160  # distinct copies of the tiny demo, for the cost per demo ...
 DRAWN = MAX_DEMOS  # ... beside as many as the recording draws, in both runs
 
@@ -80,10 +85,23 @@ def prefix_corpus(out: Path, shared: Path = SHARED, sources=SOURCES, per_source:
         ends, marker = block_ends(buf)
         stem, ext = name.rsplit(".", 1)
         for j in range(1, per_source + 1):
-            k = math.ceil(j * len(ends) / per_source)
+            k = math.ceil((per_source + j) * len(ends) / (2 * per_source))
             p = out / f"{stem}-{j:02d}.{ext}"
             p.write_bytes(buf[:ends[k - 1]] + marker)
             paths.append(p)
+    return paths
+
+
+def duel_corpus(out: Path, n: int = DUELS, frames: int = DUEL_FRAMES) -> list[Path]:
+    """``pipeline synth --demos n --frames frames --out out``, unless ``out`` holds them."""
+    from stages.synth.corpus import write_corpus
+
+    have = sorted(out.glob("*.dm2")) if out.is_dir() else []
+    if len(have) == n and (out / ".frames").is_file() and (out / ".frames").read_text() == str(frames):
+        return have
+    shutil.rmtree(out, ignore_errors=True)
+    paths = write_corpus(out, n, frames=frames, workers=os.cpu_count() or 1)
+    (out / ".frames").write_text(str(frames))
     return paths
 
 
@@ -166,16 +184,17 @@ def decoder_mb_per_s(checkout: Path, corpus: Path, passes: int = 3) -> float:
 
 
 def corpus_mb(folder: Path) -> float:
-    return sum(p.stat().st_size for p in folder.iterdir()) / 1e6
+    return sum(p.stat().st_size for p in folder.iterdir() if p.suffix in (".dm2", ".mvd2")) / 1e6
 
 
 class Corpora:
-    """The big (prefix) and tiny corpora in a temporary folder."""
+    """The prefix, duel and tiny corpora (all but the duels in a temporary folder)."""
 
-    def __init__(self, tmp: Path, shared: Path = SHARED) -> None:
-        self.big, self.tiny = tmp / "prefixes", tmp / "tiny"
+    def __init__(self, tmp: Path, duels: Path, shared: Path = SHARED) -> None:
+        self.big, self.duels, self.tiny = tmp / "prefixes", duels, tmp / "tiny"
         self.one, self.copies = tmp / "one", tmp / "copies"
         prefix_corpus(self.big, shared)
+        duel_corpus(self.duels)
         self.tiny.mkdir()
         (self.tiny / TINY).write_bytes((shared / TINY).read_bytes())
         for p in self.big.glob("*-01.mvd2"):
@@ -191,28 +210,43 @@ class Corpora:
         return per_demo_summary(per_demo_ms(checkout, self.one, self.copies, rounds))
 
     def split(self, med: dict, per_demo: float) -> dict:
-        """What the per-demo cost leaves of the stage's marginal figures (``med``: the
-        ``summarize`` of its rounds): ``ceiling_mb_per_s_core`` (every byte free) and
-        ``bytes_mb_per_s_core`` (the per-demo costs taken out)."""
+        """What the per-demo cost leaves of the stage's marginal figures on the prefixes
+        (``med``: the ``summarize`` of its rounds): ``ceiling_mb_per_s_core`` (every byte
+        free) and ``bytes_mb_per_s_core`` (the per-demo costs taken out)."""
         extra_s = med["big_cpu_s"] - med["tiny_cpu_s"] - (self.big_files - self.tiny_files) * per_demo / 1e3
         return {"ceiling_mb_per_s_core": round(self.big_mb / (self.big_files * per_demo / 1e3), 1),
                 "bytes_mb_per_s_core": round((self.big_mb - self.tiny_mb) / extra_s, 1)
                 if extra_s > 0 else float("inf")}
 
     def round(self, checkout: Path) -> dict:
-        """A tiny run, then a big one; their marginal figure."""
-        tiny, big = run_stage(checkout, self.tiny), run_stage(checkout, self.big)
-        extra_cpu = big["cpu_s"] - tiny["cpu_s"]
-        return {"tiny_cpu_s": tiny["cpu_s"], "big_cpu_s": big["cpu_s"], "big_wall_s": big["wall_s"],
-                "peak_rss_mb": big["peak_rss_mb"], "tiny_peak_rss_mb": tiny["peak_rss_mb"],
-                "marginal_mb_per_s_core": (self.big_mb - self.tiny_mb) / extra_cpu if extra_cpu > 0
-                else float("inf")}
+        """A tiny run, then one of each corpus; their marginal figures."""
+        tiny = run_stage(checkout, self.tiny)
+        out = {"tiny_cpu_s": tiny["cpu_s"], "tiny_peak_rss_mb": tiny["peak_rss_mb"]}
+        for name, folder in (("big", self.big), ("duels", self.duels)):
+            run = run_stage(checkout, folder)
+            extra_cpu = run["cpu_s"] - tiny["cpu_s"]
+            mb = corpus_mb(folder) - self.tiny_mb
+            out.update({f"{name}_cpu_s": run["cpu_s"], f"{name}_wall_s": run["wall_s"],
+                        f"{name}_peak_rss_mb": run["peak_rss_mb"],
+                        f"{name}_mb_per_s_core": mb / extra_cpu if extra_cpu > 0 else float("inf")})
+        return out
 
 
 def summarize(rounds: list[dict]) -> dict:
     med = {k: round(statistics.median(r[k] for r in rounds), 2) for k in rounds[0]}
-    med["marginal_rounds"] = [round(r["marginal_mb_per_s_core"], 1) for r in rounds]
+    for name in ("big", "duels"):
+        med[f"{name}_rounds"] = [round(r[f"{name}_mb_per_s_core"], 1) for r in rounds]
     return med
+
+
+def ratios(med: dict, decoder: dict[str, float]) -> dict:
+    """Per corpus: the stage's marginal MB/s per core, its decoder's, and their ratio."""
+    out = {}
+    for key, name in (("big", "prefixes"), ("duels", "duels")):
+        stage = med[f"{key}_mb_per_s_core"]
+        out[name] = {"stage_mb_per_s_core": stage, "decoder_mb_per_s_core": round(decoder[name], 2),
+                     "stage_over_decoder": round(stage / decoder[name], 2)}
+    return out
 
 
 def skipped(bench: str) -> dict:
@@ -226,21 +260,27 @@ def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--checkout", type=Path, default=ROOT)
+    ap.add_argument("--duels", type=Path, default=Path(tempfile.gettempdir()) / "q2imitate-bench-duels",
+                    help="folder of the synthetic duels (written once, then reused)")
+    ap.add_argument("--no-per-demo", action="store_true", help="skip the cost per demo")
     args = ap.parse_args(argv or [])
     if not SHARED.is_dir():
         return skipped("bench_ingest_stage")
     with tempfile.TemporaryDirectory() as tmp:
-        c = Corpora(Path(tmp))
+        c = Corpora(Path(tmp), args.duels)
         run_stage(args.checkout, c.big)  # compiles (or loads) every decoder once, untimed
         rounds = [c.round(args.checkout) for _ in range(args.rounds)]
-        decoder = decoder_mb_per_s(args.checkout, c.big)
-        per_demo = c.per_demo(args.checkout, args.rounds)
-    res = {"bench": "bench_ingest_stage: pipeline run ingest --workers 1, 160 real-demo prefixes",
-           "files": c.big_files, "mb": round(c.big_mb, 2), "tiny_mb": round(c.tiny_mb, 3),
-           **summarize(rounds), "decoder_mb_per_s_core": round(decoder, 2), **per_demo}
-    res.update(c.split(res, per_demo["per_demo_ms"]))
-    # the issue's yardstick: how many times the decoder alone the whole stage costs per byte
-    res["decoder_over_stage"] = round(decoder / res["marginal_mb_per_s_core"], 2)
+        decoder = {"prefixes": decoder_mb_per_s(args.checkout, c.big),
+                   "duels": decoder_mb_per_s(args.checkout, c.duels)}
+        per_demo = {} if args.no_per_demo else c.per_demo(args.checkout, args.rounds)
+    med = summarize(rounds)
+    res = {"bench": "bench_ingest_stage: pipeline run ingest --workers 1 against its decoder, "
+                    "160 real-demo prefixes and 200 synthetic duels",
+           "files": c.big_files, "mb": round(c.big_mb, 2), "duel_files": len(list(c.duels.glob("*.dm2"))),
+           "duel_mb": round(corpus_mb(c.duels), 2), "tiny_mb": round(c.tiny_mb, 3),
+           **ratios(med, decoder), **med, **per_demo}
+    if per_demo:
+        res.update(c.split(res, per_demo["per_demo_ms"]))
     print(json.dumps(res))
     return res
 
