@@ -29,22 +29,19 @@ def change_rows(frames: np.ndarray, frame: np.ndarray, number: np.ndarray, state
     ``extra`` (rows, k): more integers per entity row that its table columns depend on
     (a .mvd2 player's pose).
     """
-    seq_frames = np.union1d(distinct(frames), distinct(frame))
+    seq_frames = np.union1d(distinct(frames), distinct(frame)).astype(np.int64)
     keep_all = ~np.isin(seq_frames, frames)
-    seq = np.searchsorted(seq_frames, frame)
-    order = None
-    if len(seq) > 1:
-        step = np.diff(seq)
-        if (step < 0).any() or ((step == 0) & (np.diff(number) <= 0)).any():
-            order = np.lexsort((number, seq))  # (not seen in a real demo; fuzzing makes them)
-            seq, number, row_state = seq[order], number[order], row_state[order]
-            row_fresh, extra = row_fresh[order], extra[order]
-    n = len(seq)
-    src, removed, out_seq = pooled(2 * n, np.int32), pooled(2 * n, np.bool_), pooled(2 * n, np.int32)
-    m = entity_changes(seq, number, states, row_state, row_fresh, np.ascontiguousarray(extra),
-                       keep_all, src, removed, out_seq)
-    src, removed = src[:m], removed[:m]
-    return (order[src] if order is not None else src), removed, seq_frames[out_seq[:m]]
+    n = len(frame)
+    src, removed, at = pooled(2 * n, np.int32), pooled(2 * n, np.bool_), pooled(2 * n, np.int64)
+    extra = np.ascontiguousarray(extra)
+    m = entity_changes(seq_frames, frame, number, states, row_state, row_fresh, extra, keep_all,
+                       src, removed, at)
+    if m >= 0:
+        return src[:m], removed[:m], at[:m]
+    order = np.lexsort((number, frame))  # (not seen in a real demo; fuzzing makes them)
+    m = entity_changes(seq_frames, frame[order], number[order], states, row_state[order],
+                       row_fresh[order], extra[order], keep_all, src, removed, at)
+    return order[src[:m]].astype(np.int32), removed[:m], at[:m]
 
 
 def distinct(a: np.ndarray) -> np.ndarray:

@@ -73,7 +73,7 @@ def nulls_to_bitmap(name, valid):
     return missing
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _differs(states, row_state, row_fresh, extra, i, j):
     """Whether entity rows i and j differ in a column of the table: the wire fields it
     keeps (raw, so equal here means equal there), the event (only in a fresh row), or
@@ -94,45 +94,53 @@ def _differs(states, row_state, row_fresh, extra, i, j):
 
 
 @njit(cache=True)
-def entity_changes(seq, number, states, row_state, row_fresh, extra, keep_all, src, removed,
-                   out_seq):
+def entity_changes(frames, frame, number, states, row_state, row_fresh, extra, keep_all, src,
+                   removed, out_frame):
     """The rows of the changes table, from every entity row of a demo.
 
-    Rows come grouped by ``seq`` (their frame's position among the demo's frames,
-    ascending), numbers ascending within a frame. Frame k gets a row for each entity that
-    appears in it (absent from frame k - 1), that differs from its row of frame k - 1
-    (``_differs``), and, flagged ``removed``, for each entity of frame k - 1 that it
-    lacks (that row repeats the entity's last values). Every row of a frame with
+    ``frames``: the demo's frames, ascending (every row's among them); rows come in frame
+    order, numbers ascending within a frame (else -> -1). Frame k gets a row for each
+    entity that appears in it (absent from frame k - 1), that differs from its row of
+    frame k - 1 (``_differs``), and, flagged ``removed``, for each entity of frame k - 1
+    that it lacks (that row repeats the entity's last values). Every row of a frame with
     ``keep_all`` is kept. Output row m: ``src[m]`` the entity row it copies,
-    ``out_seq[m]`` its frame; -> how many (at most 2 * rows).
+    ``out_frame[m]`` its frame; -> how many (at most 2 * rows).
     """
-    n = seq.shape[0]
+    n = frame.shape[0]
+    plain = extra.shape[1] == 0
     m = 0
     a = 0  # this frame's rows: a .. b
     p0, p1 = 0, 0  # the previous frame's
-    for k in range(keep_all.shape[0]):
+    for k in range(frames.shape[0]):
+        f = frames[k]
         b = a
-        while b < n and seq[b] == k:
+        while b < n and frame[b] == f:
+            if b > a and number[b] < number[b - 1]:
+                return -1
             b += 1
+        if b < n and frame[b] < f:
+            return -1
         i, j = a, p0
         while i < b or j < p1:
             if j >= p1 or (i < b and number[i] < number[j]):  # appears
-                src[m], removed[m], out_seq[m] = i, False, k
+                src[m], removed[m], out_frame[m] = i, False, f
                 m += 1
                 i += 1
             elif i >= b or number[j] < number[i]:  # left
-                src[m], removed[m], out_seq[m] = j, True, k
+                src[m], removed[m], out_frame[m] = j, True, f
                 m += 1
                 j += 1
             else:
-                if keep_all[k] or _differs(states, row_state, row_fresh, extra, i, j):
-                    src[m], removed[m], out_seq[m] = i, False, k
+                same = (plain and row_state[i] == row_state[j] and row_fresh[i] == row_fresh[j]
+                        and not keep_all[k])  # (carried over: the common case)
+                if not same and (keep_all[k] or _differs(states, row_state, row_fresh, extra, i, j)):
+                    src[m], removed[m], out_frame[m] = i, False, f
                     m += 1
                 i += 1
                 j += 1
         p0, p1 = a, b
         a = b
-    return m
+    return m if a == n else -1
 
 
 @njit(cache=True)
