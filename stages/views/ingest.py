@@ -22,7 +22,7 @@ import polars as pl
 import pyarrow as pa
 
 from pipeline import recording as R
-from stages.demo import expand_entities
+from stages.demo import count_entities, expand_entities
 
 from . import path
 from .worldmesh import world_mesh
@@ -85,16 +85,21 @@ def _log_player(rec: R.Recording, base: str, demo: str, client: int, df: pl.Data
     return pos
 
 
-def _log_entities(rec: R.Recording, base: str, ents: pl.DataFrame, times: pl.DataFrame,
-                  max_points: int) -> None:
-    ents = (ents.with_columns(entity_class(pl.col("model"), pl.col("modelindex")).alias("cls"))
-                .drop_nulls("cls"))
-    if ents.is_empty() or max_points <= 0:
+def _log_entities(rec: R.Recording, base: str, changes: pl.DataFrame, frames: pl.DataFrame,
+                  times: pl.DataFrame, max_points: int) -> None:
+    """``changes``: the demo's ``entities`` rows, ``frames`` all its frames; an entity
+    without a class (a brush model) counts as gone."""
+    changes = changes.with_columns(entity_class(pl.col("model"), pl.col("modelindex")).alias("cls"))
+    changes = changes.with_columns(removed=pl.col("removed") | pl.col("cls").is_null())
+    total = count_entities(changes, frames)["rows"].sum() if changes.height else 0
+    if not total or max_points <= 0:
         return
     frame_list = times["frame"].to_numpy()
-    stride = max(1, int(np.ceil(len(ents) / max_points)))
+    stride = max(1, int(np.ceil(total / max_points)))
     keep_frames = frame_list[::stride]
-    ents = ents.filter(pl.col("frame").is_in(keep_frames)).sort(["frame", "number"])
+    kept = pl.DataFrame({"demo_id": frames["demo_id"].head(1).to_list() * len(keep_frames),
+                         "frame": keep_frames}, schema_overrides={"frame": frames["frame"].dtype})
+    ents = expand_entities(changes, kept).filter(pl.col("frame").is_in(keep_frames))
     t = times.filter(pl.col("frame").is_in(keep_frames))["time_s"].to_numpy()
     by_cls = _by(ents, "cls")
     for cls, color in ENTITY_COLORS.items():
@@ -147,20 +152,20 @@ def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
     frames = (ctx.scan("ingest", "frames", ids).filter(shown).filter(pl.col("valid").fill_null(False))
               .sort(["demo_id", "client", "frame"]).collect())
     stride = max(1, int(np.ceil(len(frames) / max(max_points, 1))))
-    # (the table keeps changes: the entities of every frame are rebuilt from them)
-    ents = expand_entities(
-        ctx.scan("ingest", "entities", ids).filter(shown).select(
-            "demo_id", "frame", "number", "modelindex", "model", "origin_x", "origin_y", "origin_z",
-            "removed"),
-        ctx.scan("ingest", "frames", ids).filter(shown).select("demo_id", "frame")).collect()
+    # (the table keeps changes: the entities of the frames drawn are rebuilt from them)
+    ents = ctx.scan("ingest", "entities", ids).filter(shown).select(
+        "demo_id", "frame", "number", "modelindex", "model", "origin_x", "origin_y", "origin_z",
+        "removed").collect()
+    all_frames = ctx.scan("ingest", "frames", ids).filter(shown).select("demo_id", "frame").collect()
     events = ctx.scan("ingest", "events", ids).filter(shown).collect()
     maps: dict[str, list[np.ndarray]] = {}
     ent_budget = max_entity_points // max(len(ids), 1)
-    by_demo = [_by(t, "demo_id") for t in (frames, ents, events)]  # (one pass each, not one a demo)
+    # (one pass each, not one a demo)
+    by_demo = [_by(t, "demo_id") for t in (frames, ents, events, all_frames)]
     for i, (demo_id, map_name) in enumerate(demos.select(["demo_id", "map"]).iter_rows()):
         demo = R.short_id(demo_id)
-        mine, demo_ents, demo_events = (part.get(demo_id, t.clear())
-                                        for part, t in zip(by_demo, (frames, ents, events)))
+        mine, demo_ents, demo_events, demo_frames = (
+            part.get(demo_id, t.clear()) for part, t in zip(by_demo, (frames, ents, events, all_frames)))
         times = mine.group_by("frame").agg(pl.col("time_s").min()).sort("frame")
         by_client = _by(mine, "client")
         colors = R.palette(np.arange(len(by_client)) + 7 * i)
@@ -168,7 +173,7 @@ def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
             base = path("world", map_name, demo, f"c{client}")
             maps.setdefault(map_name, []).append(
                 _log_player(rec, base, demo, client, by_client[client], colors[c], stride))
-        _log_entities(rec, path("world", map_name, demo), demo_ents, times, ent_budget)
+        _log_entities(rec, path("world", map_name, demo), demo_ents, demo_frames, times, ent_budget)
         _log_events(rec, demo, demo_events, times)
     for m in maps:
         world_mesh(ctx, rec, m)
