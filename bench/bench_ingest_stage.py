@@ -29,7 +29,8 @@ and ``bytes_mb_per_s_core``, the marginal throughput with those per-demo costs t
 out (what the bytes themselves cost).
 
     python -m bench bench.bench_ingest_stage
-    python -m bench.bench_ingest_stage [--rounds 3] [--checkout DIR] [--duels DIR] [--no-per-demo]
+    python -m bench.bench_ingest_stage [--rounds 3] [--checkout DIR] [--duels DIR] [--duel-count N]
+                                       [--no-per-demo]
 """
 
 from __future__ import annotations
@@ -190,11 +191,11 @@ def corpus_mb(folder: Path) -> float:
 class Corpora:
     """The prefix, duel and tiny corpora (all but the duels in a temporary folder)."""
 
-    def __init__(self, tmp: Path, duels: Path, shared: Path = SHARED) -> None:
+    def __init__(self, tmp: Path, duels: Path, n_duels: int = DUELS, shared: Path = SHARED) -> None:
         self.big, self.duels, self.tiny = tmp / "prefixes", duels, tmp / "tiny"
         self.one, self.copies = tmp / "one", tmp / "copies"
         prefix_corpus(self.big, shared)
-        duel_corpus(self.duels)
+        duel_corpus(self.duels, n_duels)
         self.tiny.mkdir()
         (self.tiny / TINY).write_bytes((shared / TINY).read_bytes())
         for p in self.big.glob("*-01.mvd2"):
@@ -262,12 +263,13 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--checkout", type=Path, default=ROOT)
     ap.add_argument("--duels", type=Path, default=Path(tempfile.gettempdir()) / "q2imitate-bench-duels",
                     help="folder of the synthetic duels (written once, then reused)")
+    ap.add_argument("--duel-count", type=int, default=DUELS, help="how many duels")
     ap.add_argument("--no-per-demo", action="store_true", help="skip the cost per demo")
     args = ap.parse_args(argv or [])
     if not SHARED.is_dir():
         return skipped("bench_ingest_stage")
     with tempfile.TemporaryDirectory() as tmp:
-        c = Corpora(Path(tmp), args.duels)
+        c = Corpora(Path(tmp), args.duels, args.duel_count)
         run_stage(args.checkout, c.big)  # compiles (or loads) every decoder once, untimed
         rounds = [c.round(args.checkout) for _ in range(args.rounds)]
         decoder = {"prefixes": decoder_mb_per_s(args.checkout, c.big),
