@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import polars as pl
 
 _KEY = ["demo_id", "frame"]
@@ -37,12 +38,37 @@ def expand_entities(changes: pl.DataFrame | pl.LazyFrame,
     return out if isinstance(changes, pl.LazyFrame) else out.collect()
 
 
+def entities_at(changes: pl.DataFrame, frames: pl.DataFrame) -> pl.DataFrame:
+    """The rows ``expand_entities`` makes at ``frames`` (``demo_id``, ``frame``) only: each
+    entity's last row at or before each frame, unless it says ``removed``. Cheaper than
+    expanding every frame when few are wanted (a recording's thinned frames)."""
+    ch = changes.with_columns(pl.col("demo_id").cast(pl.String)).sort("frame")
+    at = frames.select(pl.col("demo_id").cast(pl.String), pl.col("frame").cast(ch["frame"].dtype))
+    grid = at.unique().join(ch.select("demo_id", "number").unique(), on="demo_id").sort("frame")
+    rows = grid.join_asof(ch, on="frame", by=["demo_id", "number"], strategy="backward",
+                          suffix="_row", check_sortedness=False)  # (both sorted by frame)
+    return (rows.filter(pl.col("removed").not_(), pl.col("removed").is_not_null())
+            .select([c for c in changes.columns if c != "removed"])
+            .sort("demo_id", "frame", "number"))
+
+
 def count_entities(changes: pl.DataFrame, frames: pl.DataFrame) -> pl.DataFrame:
     """Rows per demo (``demo_id``, ``rows``) that ``expand_entities`` would make, without
-    making them."""
-    ch, seq = _frames(changes, frames)
-    return (_spans(ch, seq).group_by("demo_id")
-            .agg(rows=(pl.col("until") - pl.col("k")).sum()).collect())
+    making them: each row's frames until its entity's next row, counted by bisection."""
+    ids = changes["demo_id"].cast(pl.String).unique(maintain_order=True).to_list()
+    by_demo = changes.with_columns(pl.col("demo_id").cast(pl.String)).partition_by("demo_id", as_dict=True)
+    fr = frames.with_columns(pl.col("demo_id").cast(pl.String)).partition_by("demo_id", as_dict=True)
+    rows = []
+    for demo in ids:
+        ch = by_demo[(demo,)].sort("number", "frame")
+        mine = fr.get((demo,))
+        seq = np.union1d(mine["frame"].to_numpy() if mine is not None else [], ch["frame"].to_numpy())
+        number, frame = ch["number"].to_numpy(), ch["frame"].to_numpy()
+        until = np.append(frame[1:], seq[-1] + 1)
+        until[np.append(number[1:] != number[:-1], True)] = seq[-1] + 1  # an entity's last row
+        held = np.searchsorted(seq, until) - np.searchsorted(seq, frame)
+        rows.append(int(held[~ch["removed"].to_numpy()].sum()))
+    return pl.DataFrame({"demo_id": ids, "rows": rows}, schema={"demo_id": pl.String, "rows": pl.Int64})
 
 
 def _frames(changes, frames) -> tuple[pl.LazyFrame, pl.LazyFrame]:

@@ -22,7 +22,7 @@ import polars as pl
 import pyarrow as pa
 
 from pipeline import recording as R
-from stages.demo import count_entities, expand_entities
+from stages.demo import count_entities, entities_at
 
 from . import path
 from .worldmesh import world_mesh
@@ -99,7 +99,7 @@ def _log_entities(rec: R.Recording, base: str, changes: pl.DataFrame, frames: pl
     keep_frames = frame_list[::stride]
     kept = pl.DataFrame({"demo_id": frames["demo_id"].head(1).to_list() * len(keep_frames),
                          "frame": keep_frames}, schema_overrides={"frame": frames["frame"].dtype})
-    ents = expand_entities(changes, kept).filter(pl.col("frame").is_in(keep_frames))
+    ents = entities_at(changes, kept)
     t = times.filter(pl.col("frame").is_in(keep_frames))["time_s"].to_numpy()
     by_cls = _by(ents, "cls")
     for cls, color in ENTITY_COLORS.items():

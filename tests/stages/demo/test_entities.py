@@ -7,7 +7,7 @@ from pathlib import Path
 import polars as pl
 import pytest
 
-from stages.demo import count_entities, expand_entities
+from stages.demo import count_entities, entities_at, expand_entities
 from stages.demo.dm2 import decode_dm2
 from stages.demo.mvd2 import decode_mvd2
 from stages.demo.reader import read_demo
@@ -40,6 +40,8 @@ def test_expansion_equals_every_row_table(corpus_dir: Path):
         frames = pl.from_arrow(tables["frames"])
         assert expand_entities(changes, frames).equals(every), name
         assert count_entities(changes, frames)["rows"].to_list() == [rows], name
+        some = frames.select("demo_id", "frame").unique().sort("frame").gather_every(7)
+        assert entities_at(changes, some).equals(every.join(some, on=["demo_id", "frame"], how="semi")), name
         first = changes.filter(pl.col("frame") == changes["frame"].min())
         assert first["number"].to_list() == every.filter(
             pl.col("frame") == every["frame"].min())["number"].to_list(), name  # a keyframe
