@@ -128,10 +128,13 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
             small.append(_ipc_stream(table))
             streams[name] = [at, small[-1].size]
             at += small[-1].size
-    if small:
-        data = b"".join(small)
-        (tmp / ITEM_TABLES_FILE).write_bytes(data)
-        files[ITEM_TABLES_FILE] = hashlib.sha256(data).hexdigest()
+    if small:  # (one stream after another: not joined into one more copy first)
+        digest = hashlib.sha256()
+        with open(tmp / ITEM_TABLES_FILE, "wb") as f:
+            for buf in small:
+                f.write(buf)
+                digest.update(buf)
+        files[ITEM_TABLES_FILE] = digest.hexdigest()
         written[ITEM_TABLES_FILE] = _as_written(tmp / ITEM_TABLES_FILE)
     meta = {"sha256": item.sha256, "path": str(item.path), "rows": rows, "files": files,
             "written": written, "streams": streams, "format": ITEM_FORMAT,

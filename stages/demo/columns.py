@@ -67,6 +67,7 @@ class DemoColumns:
         #: (demo_id, that id repeated), sliced for every table
         self._ids: tuple[str, pa.DictionaryArray] | None = None
         self._model_table: tuple[list, np.ndarray, pa.Array] | None = None  # names, slots, values
+        self._changes: tuple[np.ndarray, ...] | None = None  # the entities table's rows
 
     # ---- filling ------------------------------------------------------
 
@@ -274,8 +275,7 @@ class DemoColumns:
         if every_row:
             src, removed, out_frame = np.arange(len(frame), dtype=np.int32), np.zeros(len(frame), bool), frame
         else:
-            src, removed, out_frame = change_rows(self._frame_columns()[2], frame, number, states,
-                                                  state, fresh, self._entity_extra(len(frame)))
+            src, removed, out_frame = self._entity_rows()
         n = len(src)
         ints16, ints32, ints64 = pooled((4, n), np.int16), pooled((2, n), np.int32), \
             pooled((3, n), np.int64)
@@ -306,6 +306,14 @@ class DemoColumns:
             cols[name] = floats[k]
         self._patch_entity_columns(cols, src)
         return table(cols, S.ENTITIES)
+
+    def _entity_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``changes.change_rows`` of this demo (found once)."""
+        if self._changes is None:
+            frame, number, states, state, fresh = self._entity_columns()
+            self._changes = change_rows(self._frame_columns()[2], frame, number, states, state,
+                                        fresh, self._entity_extra(len(frame)))
+        return self._changes
 
     def _entity_extra(self, n: int) -> np.ndarray:
         """Hook: (n, k) integers per entity row that its columns also depend on (the
@@ -359,7 +367,7 @@ class DemoColumns:
         """All six ``schemas.ingest`` tables for this demo."""
         row = self.demo_row(demo_id, path, **facts)
         demos = pa.Table.from_struct_array(pa.array([row], _DEMO_ROW))  # (half the cost of 16 arrays)
-        self._ids = (demo_id, repeated(demo_id, max(len(self._entity_columns()[0]),
+        self._ids = (demo_id, repeated(demo_id, max(len(self._entity_rows()[0]),
                                                     len(self._frame_columns()[0]),
                                                     len(self._events) + sum(len(k) for k, _ in self._event_blocks),
                                                     self._cs_flushed + len(self._cs["frame"]))))
