@@ -29,8 +29,12 @@ def change_rows(frames: np.ndarray, frame: np.ndarray, number: np.ndarray, state
     ``extra`` (rows, k): more integers per entity row that its table columns depend on
     (a .mvd2 player's pose).
     """
-    seq_frames = np.union1d(distinct(frames), distinct(frame)).astype(np.int64)
-    keep_all = ~np.isin(seq_frames, frames)
+    known, seen = distinct(frames).astype(np.int64), distinct(frame).astype(np.int64)
+    if within(seen, known).all():  # (a .dm2's always: no sort, no hash table)
+        seq_frames, keep_all = known, np.zeros(len(known), bool)
+    else:
+        seq_frames = np.union1d(known, seen)
+        keep_all = ~within(seq_frames, known)
     n = len(frame)
     src, removed, at = pooled(2 * n, np.int32), pooled(2 * n, np.bool_), pooled(2 * n, np.int64)
     extra = np.ascontiguousarray(extra)
@@ -42,6 +46,12 @@ def change_rows(frames: np.ndarray, frame: np.ndarray, number: np.ndarray, state
     m = entity_changes(seq_frames, frame[order], number[order], states, row_state[order],
                        row_fresh[order], extra[order], keep_all, src, removed, at)
     return order[src[:m]].astype(np.int32), removed[:m], at[:m]
+
+
+def within(a: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Which of ``a`` are among ``values`` (ascending, distinct), by bisection."""
+    at = np.minimum(np.searchsorted(values, a), max(len(values) - 1, 0))
+    return values[at] == a if len(values) else np.zeros(len(a), bool)
 
 
 def distinct(a: np.ndarray) -> np.ndarray:
