@@ -21,13 +21,14 @@ from .tablekernels import entity_changes
 
 def change_rows(frames: np.ndarray, frame: np.ndarray, number: np.ndarray, states: np.ndarray,
                 row_state: np.ndarray, row_fresh: np.ndarray,
-                extra: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                pose: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(entity row each kept row copies, its ``removed`` flag, its frame).
 
     ``frames``: the ``frames`` table's frames; ``frame``, ``number``, ``states``,
     ``row_state``, ``row_fresh``: every entity row (``DemoColumns.add_entity_arrays``);
-    ``extra`` (rows, k): more integers per entity row that its table columns depend on
-    (a .mvd2 player's pose).
+    ``pose``: (each entity row's row of the second array, -1 for none; integers some of
+    its table columns come from instead of its state: a .mvd2 player's pose), or two
+    empty arrays.
     """
     known, seen = distinct(frames).astype(np.int64), distinct(frame).astype(np.int64)
     if within(seen, known).all():  # (a .dm2's always: no sort, no hash table)
@@ -37,14 +38,15 @@ def change_rows(frames: np.ndarray, frame: np.ndarray, number: np.ndarray, state
         keep_all = ~within(seq_frames, known)
     n = len(frame)
     src, removed, at = pooled(2 * n, np.int32), pooled(2 * n, np.bool_), pooled(2 * n, np.int64)
-    extra = np.ascontiguousarray(extra)
-    m = entity_changes(seq_frames, frame, number, states, row_state, row_fresh, extra, keep_all,
+    pose_row, pose_rows = pose[0].astype(np.int32), np.ascontiguousarray(pose[1], np.int64)
+    m = entity_changes(seq_frames, frame, number, states, row_state, row_fresh, pose_row, pose_rows, keep_all,
                        src, removed, at)
     if m >= 0:
         return src[:m], removed[:m], at[:m]
     order = np.lexsort((number, frame))  # (not seen in a real demo; fuzzing makes them)
     m = entity_changes(seq_frames, frame[order], number[order], states, row_state[order],
-                       row_fresh[order], extra[order], keep_all, src, removed, at)
+                       row_fresh[order], pose_row[order] if len(pose_row) else pose_row, pose_rows,
+                       keep_all, src, removed, at)
     return order[src[:m]].astype(np.int32), removed[:m], at[:m]
 
 

@@ -312,13 +312,13 @@ class DemoColumns:
         if self._changes is None:
             frame, number, states, state, fresh = self._entity_columns()
             self._changes = change_rows(self._frame_columns()[2], frame, number, states, state,
-                                        fresh, self._entity_extra(len(frame)))
+                                        fresh, self._entity_pose(len(frame)))
         return self._changes
 
-    def _entity_extra(self, n: int) -> np.ndarray:
-        """Hook: (n, k) integers per entity row that its columns also depend on (the
-        patched ones), compared when changes are found."""
-        return np.zeros((n, 0), np.int64)
+    def _entity_pose(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Hook: integers some entity rows' columns come from instead of their state (the
+        patched ones): each of the n rows' row of them, -1 for none (empty: none)."""
+        return np.zeros(0, np.int32), np.zeros((0, 0), np.int64)
 
     def _patch_entity_columns(self, cols: dict[str, Any], src: np.ndarray) -> None:
         """Hook: fix up the entity columns (numpy arrays) in place before the table is built;

@@ -74,10 +74,10 @@ def nulls_to_bitmap(name, valid):
 
 
 @njit(cache=True, inline="always")
-def _differs(states, row_state, row_fresh, extra, i, j):
+def _differs(states, row_state, row_fresh, pose_row, pose, i, j):
     """Whether entity rows i and j differ in a column of the table: the wire fields it
     keeps (raw, so equal here means equal there), the event (only in a fresh row), or
-    a column of ``extra``."""
+    the ``pose`` row it is given instead (``pose_row``: -1 for none; empty: none has)."""
     a, b = row_state[i], row_state[j]
     if a != b:
         for c in _E_KEPT:
@@ -87,14 +87,19 @@ def _differs(states, row_state, row_fresh, extra, i, j):
     eb = states[b, _E_EVENT] if row_fresh[j] else 0
     if ea != eb:
         return True
-    for c in range(extra.shape[1]):
-        if extra[i, c] != extra[j, c]:
+    if pose_row.shape[0]:
+        pa, pb = pose_row[i], pose_row[j]
+        if (pa < 0) != (pb < 0):
             return True
+        if pa >= 0:
+            for c in range(pose.shape[1]):
+                if pose[pa, c] != pose[pb, c]:
+                    return True
     return False
 
 
 @njit(cache=True)
-def entity_changes(frames, frame, number, states, row_state, row_fresh, extra, keep_all, src,
+def entity_changes(frames, frame, number, states, row_state, row_fresh, pose_row, pose, keep_all, src,
                    removed, out_frame):
     """The rows of the changes table, from every entity row of a demo.
 
@@ -107,7 +112,7 @@ def entity_changes(frames, frame, number, states, row_state, row_fresh, extra, k
     ``out_frame[m]`` its frame; -> how many (at most 2 * rows).
     """
     n = frame.shape[0]
-    plain = extra.shape[1] == 0
+    plain = pose_row.shape[0] == 0
     m = 0
     a = 0  # this frame's rows: a .. b
     p0, p1 = 0, 0  # the previous frame's
@@ -133,7 +138,7 @@ def entity_changes(frames, frame, number, states, row_state, row_fresh, extra, k
             else:
                 same = (plain and row_state[i] == row_state[j] and row_fresh[i] == row_fresh[j]
                         and not keep_all[k])  # (carried over: the common case)
-                if not same and (keep_all[k] or _differs(states, row_state, row_fresh, extra, i, j)):
+                if not same and (keep_all[k] or _differs(states, row_state, row_fresh, pose_row, pose, i, j)):
                     src[m], removed[m], out_frame[m] = i, False, f
                     m += 1
                 i += 1

@@ -199,23 +199,21 @@ class MvdColumns(DemoColumns):
             cols[name] = pa.nulls(n, held.type if isinstance(held, pa.Array) else _FRAME_TYPES[name])
         cols["time_s"] = cols["frame"] * FRAME_TIME_S  # frame 0 is the first frame of the demo
 
-    def _entity_extra(self, n: int) -> np.ndarray:
-        """A player entity's pose (and a 1 saying it is one): what its patched columns hold."""
-        extra = np.zeros((n, 6), np.int64)
-        if self.player_entities is not None and len(self.player_entities[0]):
-            rows, pose = self.player_entities
-            extra[rows, 0] = 1
-            extra[rows, 1:] = pose
-        return extra
+    def _entity_pose(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """A player entity's pose: what its patched columns hold."""
+        if self.player_entities is None or not len(self.player_entities[0]):
+            return np.zeros(0, np.int32), np.zeros((0, 0), np.int64)
+        rows, pose = self.player_entities
+        at = np.full(n, -1, np.int32)
+        at[rows] = np.arange(len(rows), dtype=np.int32)
+        return at, pose
 
     def _patch_entity_columns(self, cols: dict[str, Any], src: np.ndarray) -> None:
         """q2pro's ``Com_PlayerToEntityState``: origin, pitch / 3, yaw, roll 0 (in place,
         on the float32 columns before the table is built)."""
         if self.player_entities is None or not len(self.player_entities[0]):
             return
-        rows, pose = self.player_entities
-        at = np.full(int(max(rows.max(), src.max(initial=0))) + 1, -1, np.int64)
-        at[rows] = np.arange(len(rows))
+        at, pose = self._entity_pose(int(max(self.player_entities[0].max(), src.max(initial=0))) + 1)
         pick = at[src]  # table row -> its pose, or -1
         hit = np.flatnonzero(pick >= 0)
         pose = pose[pick[hit]]

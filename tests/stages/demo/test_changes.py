@@ -18,11 +18,11 @@ def _rows(spec):
             spec[:, 4].astype(bool))
 
 
-def _changes(frames, spec, extra=None):
+def _changes(frames, spec, pose=None):
     frame, number, states, row_state, fresh = _rows(spec)
-    extra = np.zeros((len(frame), 0), np.int64) if extra is None else extra
+    pose = (np.zeros(0, np.int32), np.zeros((0, 0), np.int64)) if pose is None else pose
     src, removed, at = change_rows(np.array(frames, np.int64), frame, number, states, row_state, fresh,
-                                   extra)
+                                   pose)
     return [(int(f), int(number[s]), bool(r)) for f, s, r in zip(at, src, removed)], src
 
 
@@ -47,10 +47,11 @@ def test_a_fresh_delta_that_changes_nothing_is_dropped():
     assert got == [(1, 5, False)]
 
 
-def test_extra_columns_count_as_columns():
-    extra = np.array([[0], [3]], np.int64)  # a .mvd2 player's pose moved
-    got, _ = _changes([1, 2], [(1, 5, 0, 0, 1), (2, 5, 0, 0, 1)], extra)
-    assert got == [(1, 5, False), (2, 5, False)]
+def test_a_pose_counts_as_columns():
+    spec = [(1, 5, 0, 0, 1), (2, 5, 0, 0, 1), (3, 5, 0, 0, 1), (4, 5, 0, 0, 1)]
+    poses = np.array([[0, 8], [0, 8], [0, 16]], np.int64)  # a .mvd2 player moved in frame 3
+    got, _ = _changes([1, 2, 3, 4], spec, (np.array([0, 1, 2, -1], np.int32), poses))
+    assert got == [(1, 5, False), (3, 5, False), (4, 5, False)]  # frame 4: no pose, its state
 
 
 def test_a_frame_without_frames_rows_keeps_every_row():
