@@ -62,10 +62,20 @@ EDGE = np.dtype([("v", "<u2", 2)])                                              
 SURFEDGE = np.dtype("<i4")                                                             # 4
 MODEL = np.dtype([("mins", "<f4", 3), ("maxs", "<f4", 3), ("origin", "<f4", 3),
                   ("headnode", "<i4"), ("firstface", "<i4"), ("numfaces", "<i4")])     # 48
+# The collision lumps (read by ``collision``): the BSP tree, its leafs and their brushes.
+NODE = np.dtype([("planenum", "<i4"), ("children", "<i4", 2), ("mins", "<i2", 3),
+                 ("maxs", "<i2", 3), ("firstface", "<u2"), ("numfaces", "<u2")])       # 28
+LEAF = np.dtype([("contents", "<i4"), ("cluster", "<i2"), ("area", "<i2"), ("mins", "<i2", 3),
+                 ("maxs", "<i2", 3), ("firstleafface", "<u2"), ("numleaffaces", "<u2"),
+                 ("firstleafbrush", "<u2"), ("numleafbrushes", "<u2")])                 # 28
+LEAFBRUSH = np.dtype("<u2")                                                            # 2
+BRUSH = np.dtype([("firstside", "<i4"), ("numsides", "<i4"), ("contents", "<i4")])    # 12
+BRUSHSIDE = np.dtype([("planenum", "<u2"), ("texinfo", "<i2")])                       # 4
 
 RECORDS: dict[Lump, np.dtype] = {
     Lump.PLANES: PLANE, Lump.VERTEXES: VERTEX, Lump.TEXINFO: TEXINFO, Lump.FACES: FACE,
-    Lump.EDGES: EDGE, Lump.SURFEDGES: SURFEDGE, Lump.MODELS: MODEL,
+    Lump.EDGES: EDGE, Lump.SURFEDGES: SURFEDGE, Lump.MODELS: MODEL, Lump.NODES: NODE,
+    Lump.LEAFS: LEAF, Lump.LEAFBRUSHES: LEAFBRUSH, Lump.BRUSHES: BRUSH, Lump.BRUSHSIDES: BRUSHSIDE,
 }
 
 
@@ -81,6 +91,23 @@ class Surf(IntFlag):
     FLOWING = 0x40
     NODRAW = 0x80   # not drawn (clip, hint, trigger faces)
 
+
+class Contents(IntFlag):
+    """Brush and leaf ``contents`` bits (CONTENTS_*, ``q_shared.h``)."""
+
+    SOLID = 0x1
+    WINDOW = 0x2
+    LAVA = 0x8
+    SLIME = 0x10
+    WATER = 0x20
+    PLAYERCLIP = 0x10000
+    MONSTER = 0x2000000
+    LADDER = 0x20000000
+
+
+MASK_PLAYERSOLID = Contents.SOLID | Contents.PLAYERCLIP | Contents.WINDOW | Contents.MONSTER
+MASK_SOLID = Contents.SOLID | Contents.WINDOW  # what an item falls onto (droptofloor)
+MASK_WATER = Contents.WATER | Contents.LAVA | Contents.SLIME
 
 HIDDEN = Surf.SKY | Surf.NODRAW  # faces a player never sees as a wall
 
