@@ -99,6 +99,38 @@ ERRORS = pa.schema([
     f("message", pa.string(), nullable=False),
 ])
 
+NAV_NODES = pa.schema([
+    f("map", pa.string(), nullable=False),
+    f("node", pa.int32(), nullable=False, doc="0-based, per map"),
+    f("x", pa.float32(), unit="qu", doc="origin of a player standing there (floor + 24)"),
+    f("y", pa.float32(), unit="qu"),
+    f("z", pa.float32(), unit="qu"),
+    f("area", pa.int32(), doc="BSP area of the leaf holding the origin (doors split areas)"),
+    f("component", pa.int32(), doc="strongly connected component, 0 the largest"),
+])
+
+NAV_EDGES = pa.schema([
+    f("map", pa.string(), nullable=False),
+    f("src", pa.int32(), nullable=False, doc="nav_nodes.node the move starts on"),
+    f("dst", pa.int32(), nullable=False),
+    f("kind", pa.string(), nullable=False,
+      doc="walk | step (a stair <= 18 qu) | drop (a fall, one-way) | jump (a running jump) "
+          "| ladder"),
+    f("length", pa.float32(), unit="qu", doc="straight-line distance src to dst"),
+])
+
+NAV_COVERAGE = pa.schema([
+    f("map", pa.string(), nullable=False),
+    f("entity", pa.int32(), nullable=False, doc="a spawn's or item's entity"),
+    f("classname", pa.string(), nullable=False),
+    f("what", pa.string(), nullable=False, doc="spawn (info_player_deathmatch) | item"),
+    f("node", pa.int32(), doc="nearest nav node to where it comes to rest"),
+    f("distance", pa.float32(), unit="qu", doc="to that node"),
+    f("component", pa.int32(), doc="that node's component"),
+    f("home", pa.bool_(), doc="within 32 qu of a node of the spawns' component (the one "
+                              "holding most spawns)"),
+])
+
 TABLES: dict[str, pa.Schema] = {
     "maps": MAPS,
     "spawns": SPAWNS,
@@ -107,4 +139,7 @@ TABLES: dict[str, pa.Schema] = {
     "meshes": MESHES,
     "pickups": PICKUPS,
     "errors": ERRORS,
+    "nav_nodes": NAV_NODES,
+    "nav_edges": NAV_EDGES,
+    "nav_coverage": NAV_COVERAGE,
 }

@@ -17,7 +17,8 @@ byte offset, message). A missing map is a note in the summary; a bad file an
 errors row, and the run goes on. Without map files every table is empty.
 
 Cost: linear in the bytes of the map files the demos name (and in the pickup
-events matched); it does not grow with the frames.
+events matched); it does not grow with the frames. The navigation graph costs
+5-25 s a map (box traces over its floor area; ``navigation = false`` skips it).
 """
 
 from __future__ import annotations
@@ -39,10 +40,12 @@ INPUTS = {"maps": ("*.bsp", "*.pak")}
 class Params:
     """``brush_entities``: draw doors, buttons and other drawn brush entities at their
     start position (``trigger_*`` never). ``pickup_radius_qu``: farthest a pickup may
-    lie from the item entity it is matched to (128: touching is within ~60)."""
+    lie from the item entity it is matched to (128: touching is within ~60). ``navigation``:
+    build each map's navigation graph (the ``nav_*`` tables; empty when off)."""
 
     brush_entities: bool = True
     pickup_radius_qu: float = RADIUS_QU
+    navigation: bool = True
 
     def __post_init__(self) -> None:
         if self.pickup_radius_qu <= 0:
@@ -72,7 +75,8 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     names = pl.from_arrow(demos)["map"].drop_nulls().unique().sort().to_list()
     if not files:  # no --maps: nothing to read, nothing to say
         return {name: schema.empty_table() for name, schema in TABLES.items()}
-    world = build_world(names, [f.path for f in files], params.brush_entities)
+    world = build_world(names, [f.path for f in files], params.brush_entities,
+                        params.navigation)
     for relpath, data in world.files.items():
         ctx.write_file(relpath, data)
     for note in world.notes:
@@ -84,7 +88,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
 
 STAGE = Stage(
     name="world",
-    version="1",
+    version="2",
     params=Params,
     outputs=TABLES,
     upstream=("ingest",),

@@ -27,8 +27,10 @@ from schemas import world as schema
 from .bsp import Entity, open_bsp, parse_entities, value, vector
 from .errors import MapError
 from .find import Source, locate
-from .formats import ITEM_PREFIXES, SPAWN_PREFIX
+from .formats import ITEM_PREFIXES, SPAWN_PREFIX, Lump
+from .collision import load_hull
 from .mesh import Mesh, build_mesh
+from .navtables import nav_tables
 
 MESH_DIR = "meshes"
 
@@ -113,12 +115,19 @@ def _error_row(map_name: str | None, exc: MapError) -> dict:
             "message": exc.message}
 
 
-def read_map(source: Source, brush_entities: bool = True) -> World:
-    """Every table of one located map, and its mesh file (never raises on bad bytes)."""
+NAV_TABLES = ("nav_nodes", "nav_edges", "nav_coverage")
+
+
+def read_map(source: Source, brush_entities: bool = True, navigation: bool = True) -> World:
+    """Every table of one located map, and its mesh file (never raises on bad bytes).
+
+    With ``navigation``, also its navigation graph (:mod:`stages.maps.navgraph`) from the
+    brushes and the world's floors; a map whose collision lumps are bad loses only that."""
     name = source.map
     row = {"map": name, "status": "error", "path": str(source.path), "member": source.member_name}
     errors: list[dict] = []
     tables = entity_tables(name, [])
+    tables.update({t: schema.TABLES[t].empty_table() for t in NAV_TABLES})
     files: dict[str, bytes] = {}
     meshes = []
     try:
@@ -132,7 +141,7 @@ def read_map(source: Source, brush_entities: bool = True) -> World:
         entities, fault = parse_entities(bsp)
         if fault is not None:
             errors.append(_error_row(name, fault))
-        tables = entity_tables(name, entities)
+        tables.update(entity_tables(name, entities))
         message = value(entities[0], "message") if entities else None
         # the game turns the two characters \n into a newline (ED_NewString), as CS_NAME shows
         row["title"] = message.replace("\\n", "\n") if message is not None else None
@@ -145,6 +154,12 @@ def read_map(source: Source, brush_entities: bool = True) -> World:
             files[relpath] = npz_bytes(mesh.arrays())
             meshes.append(_mesh_row(name, relpath, mesh))
             row["triangles"] = len(mesh.triangles)
+            if navigation and bsp.lumps[Lump.NODES][1] > 0:  # a faces-only map has no tree
+                try:
+                    nav, _ = nav_tables(name, load_hull(bsp), mesh, tables["spawns"], tables["items"])
+                    tables.update(nav)
+                except MapError as exc:
+                    errors.append(_error_row(name, exc))
         row["status"] = "partial" if errors else "ok"
     row["entities"] = len(set(tables["entities"].column("entity").to_pylist()))
     row["spawns"], row["items"] = tables["spawns"].num_rows, tables["items"].num_rows
@@ -155,16 +170,16 @@ def read_map(source: Source, brush_entities: bool = True) -> World:
 
 
 def build_world(map_names: Iterable[str], files: Sequence[str | Path],
-                brush_entities: bool = True) -> World:
+                brush_entities: bool = True, navigation: bool = True) -> World:
     """Read the maps named by ``map_names`` from ``files`` (``.bsp``/``.pak``, in order).
 
-    Returns every ``world`` table but ``pickups`` (which needs the demos' frames;
+    Returns every ``world`` table (the ``nav_*`` ones empty without ``navigation``) but ``pickups`` (which needs the demos' frames;
     see :func:`stages.maps.pickups.match_pickups`), the mesh files and notes:
     which maps were not found, which files were bad.
     """
     names = sorted({n for n in map_names if n})
     found, pak_errors = locate(names, files)
-    parts = [read_map(found[n], brush_entities) for n in names if n in found]
+    parts = [read_map(found[n], brush_entities, navigation) for n in names if n in found]
     missing = [n for n in names if n not in found]
     missing_rows = pa.Table.from_pylist([{"map": n, "status": "missing"} for n in missing],
                                         schema=schema.MAPS)

@@ -7,6 +7,11 @@
   with ``/world/<map>/spawns/facing`` an arrow the way the player faces;
 * ``/world/<map>/items/<kind>``: weapons (red), ammo (yellow), other items
   (cyan), keys (magenta), labelled with their class name;
+* ``/world/<map>/nav/nodes``: the navigation graph's nodes, blue in the spawns'
+  component, red elsewhere; ``/world/<map>/nav/edges/<kind>``: its moves (walk
+  grey, step green, drop orange, jump magenta), one segment per linked pair (at
+  most ``max_edges``), both drawn ``NAV_DROP_QU`` below the player origin, just
+  over the floor;
 * ``/docs/world/<map>``: where the map came from, what it holds, what was
   left out of the mesh; ``/docs/world/summary``: every map the demos named,
   found or not, and every error with its file and byte offset.
@@ -25,6 +30,11 @@ from .worldmesh import MAX_TRIANGLES, world_mesh
 MAX_MAPS = 12
 ARROW_QU = 48.0
 SPAWN_COLOR = (60, 220, 90)
+NAV_DROP_QU = 20.0
+MAX_EDGES = 60_000
+HOME_COLOR, AWAY_COLOR = (80, 150, 255), (230, 60, 60)
+EDGE_COLORS = {"walk": (170, 170, 170), "step": (90, 220, 90), "drop": (255, 150, 40),
+               "jump": (230, 80, 230)}
 ITEM_KINDS = {"weapon": ("weapon_", (235, 70, 60)), "ammo": ("ammo_", (250, 205, 50)),
               "item": ("item_", (70, 210, 230)), "key": ("key_", (220, 90, 220))}
 
@@ -50,7 +60,48 @@ def _log_points(rec: R.Recording, m: str, spawns: pl.DataFrame, items: pl.DataFr
                               show_labels=True)
 
 
-def map_doc(row: dict, mesh: dict | None, spawns: pl.DataFrame, items: pl.DataFrame) -> str:
+def _log_nav(rec: R.Recording, m: str, nodes: pl.DataFrame, edges: pl.DataFrame, home: int,
+             max_edges: int) -> None:
+    if not nodes.height:
+        return
+    pos = xyz(nodes.to_arrow()) - [0.0, 0.0, NAV_DROP_QU]
+    colors = np.where((nodes["component"].to_numpy() == home)[:, None], HOME_COLOR, AWAY_COLOR)
+    rec.static_points(path("world", m, "nav", "nodes"), pos, colors=colors.astype(np.uint8),
+                      radii=R.ui_radius(2))
+    pairs = edges.with_columns(a=pl.min_horizontal("src", "dst"), b=pl.max_horizontal("src", "dst"))
+    pairs = pairs.unique(["a", "b"], keep="first", maintain_order=True)
+    pairs = pairs[R.downsample(pairs.height, max_edges)] if pairs.height > max_edges else pairs
+    for kind, color in EDGE_COLORS.items():
+        sub = pairs.filter(pl.col("kind") == kind)
+        if sub.height:
+            rec.segments(path("world", m, "nav", "edges", kind), pos[sub["src"].to_numpy()],
+                         pos[sub["dst"].to_numpy()], colors=[color], radii=R.ui_radius(0.5))
+
+
+def nav_home(coverage: pl.DataFrame) -> int:
+    """The spawns' component: the one most spawns' nearest nodes lie in (0 when none)."""
+    comp = coverage.filter(pl.col("what") == "spawn")["component"].drop_nulls()
+    return int(comp.mode().sort()[0]) if comp.len() else 0
+
+
+def nav_doc(nodes: pl.DataFrame, edges: pl.DataFrame, coverage: pl.DataFrame) -> list[str]:
+    """Markdown lines: nodes, edges by kind, components, coverage of spawns and items."""
+    if not nodes.height:
+        return []
+    kinds = edges.group_by("kind").len().sort("kind")
+    lines = [f"- navigation: {nodes.height} nodes in {nodes['component'].n_unique()} components, "
+             f"{edges.height} moves (" + ", ".join(f"{k} {n}" for k, n in kinds.iter_rows()) + ")"]
+    for what in ("spawn", "item"):
+        c = coverage.filter(pl.col("what") == what)
+        if c.height:
+            near = (c["distance"] <= 32).mean()
+            lines.append(f"- {what}s within 32 qu of a node: {near:.0%}; of the spawns' "
+                         f"component: {c['home'].mean():.0%} ({c.height})")
+    return lines
+
+
+def map_doc(row: dict, mesh: dict | None, spawns: pl.DataFrame, items: pl.DataFrame,
+            nav: list[str] = ()) -> str:
     """Markdown: source, counts by class, what the mesh left out."""
     src = f"`{row['path']}`" + (f" entry `{row['member']}`" if row["member"] else "")
     lines = [f"## {row['map']}: {row['title'] or ''}".rstrip(": ").replace("\n", " "),
@@ -64,7 +115,7 @@ def map_doc(row: dict, mesh: dict | None, spawns: pl.DataFrame, items: pl.DataFr
         lines.append(f"- mesh: {mesh['triangles']} triangles from {mesh['faces']} of "
                      f"{mesh['faces_total']} faces (left out: {mesh['faces_sky']} sky, "
                      f"{mesh['faces_nodraw']} no-draw, {mesh['faces_trigger']} trigger)")
-    return "\n".join(lines)
+    return "\n".join([*lines, *nav])
 
 
 def summary_doc(maps: pl.DataFrame, errors: pl.DataFrame) -> str:
@@ -79,10 +130,12 @@ def summary_doc(maps: pl.DataFrame, errors: pl.DataFrame) -> str:
 
 
 def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
-        max_triangles: int = MAX_TRIANGLES) -> None:
-    """Log at most ``max_maps`` maps (found ones by name), ``max_triangles`` each."""
-    t = {k: pl.from_arrow(v) for k, v in tables(ctx, "world", ["maps", "spawns", "items", "meshes",
-                                                               "errors"]).items()}
+        max_triangles: int = MAX_TRIANGLES, max_edges: int = MAX_EDGES) -> None:
+    """Log at most ``max_maps`` maps (found ones by name), ``max_triangles`` and
+    ``max_edges`` navigation moves each."""
+    t = {k: pl.from_arrow(v) for k, v in tables(ctx, "world", [
+        "maps", "spawns", "items", "meshes", "errors", "nav_nodes", "nav_edges",
+        "nav_coverage"]).items()}
     maps, meshes = t["maps"], t["meshes"]
     rec.document(path("docs", "world", "summary"), summary_doc(maps, t["errors"]))
     shown = maps.filter(pl.col("status").is_in(["ok", "partial"])).sort("map").head(max_maps)
@@ -93,8 +146,11 @@ def log(ctx, rec: R.Recording, params=None, *, max_maps: int = MAX_MAPS,
         mesh_rows = meshes.filter(pl.col("map") == m).to_dicts()
         vertices = world_mesh(ctx, rec, m, max_triangles)
         _log_points(rec, m, spawns, items)
+        nodes, edges, cov = (t[k].filter(pl.col("map") == m)
+                             for k in ("nav_nodes", "nav_edges", "nav_coverage"))
+        _log_nav(rec, m, nodes, edges, nav_home(cov), max_edges)
         rec.document(path("docs", "world", m), map_doc(row, mesh_rows[0] if mesh_rows else None,
-                                                       spawns, items))
+                                                       spawns, items, nav_doc(nodes, edges, cov)))
         views[m] = vertices if vertices is not None else xyz(spawns.to_arrow())
     rec.set_blueprint(blueprint(views))
 

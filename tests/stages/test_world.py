@@ -56,7 +56,7 @@ def packed(maps_dir, tmp_path_factory):
     members = [("readme.txt", b"hello")] + [(f"maps/{n}.bsp", (maps_dir / f"{n}.bsp").read_bytes())
                                             for n in MAPS]
     (folder / "pak0.pak").write_bytes(write_pak(members))
-    return build_world(MAPS, [folder / "pak0.pak"])
+    return build_world(MAPS, [folder / "pak0.pak"], navigation=False)
 
 
 @pytest.mark.parametrize("name", MAPS)
@@ -105,9 +105,28 @@ def test_meshes_count_the_visible_faces(loose, maps_dir):
 def test_tables_conform_and_repeat(loose, maps_dir):
     for name, t in loose.tables.items():
         conform(t, schema.TABLES[name], name)
-    again = build_world(list(MAPS) + ["q2dm1"], sorted(maps_dir.glob("*.bsp")))
+    again = build_world(list(MAPS) + ["q2dm1"], sorted(maps_dir.glob("*.bsp")), navigation=False)
     assert again.files == loose.files  # byte-identical mesh files (no timestamps)
-    assert all(again.tables[n].equals(loose.tables[n]) for n in loose.tables)
+    assert all(again.tables[n].equals(loose.tables[n]) for n in loose.tables
+               if not n.startswith("nav_"))
+    assert all(again.tables[n].num_rows == 0 for n in loose.tables if n.startswith("nav_"))
+
+
+@pytest.mark.parametrize("name", MAPS)
+def test_navigation_covers_every_spawn_and_item(loose, name):
+    """Issue 31's bar on the three maps with demos: 95% of spawns and items within 32 qu of a
+    node, nodes ~32 qu apart, edges of every kind (measured: 100% within 32 qu)."""
+    cov = pl.from_arrow(loose.tables["nav_coverage"]).filter(pl.col("map") == name)
+    nodes = pl.from_arrow(loose.tables["nav_nodes"]).filter(pl.col("map") == name)
+    edges = pl.from_arrow(loose.tables["nav_edges"]).filter(pl.col("map") == name)
+    assert cov.filter(pl.col("what") == "spawn").height == DEATHMATCH_SPAWNS[name]
+    assert (cov["distance"] <= 32).mean() >= 0.95
+    assert nodes.height > 2000 and nodes["node"].to_list() == list(range(nodes.height))
+    assert {"walk", "step", "drop", "jump"} <= set(edges["kind"]) <= {"walk", "step", "drop", "jump", "ladder"}
+    assert edges["src"].max() < nodes.height and (edges["src"] != edges["dst"]).all()
+    # neighbours on the grid: most walks are one or two grid steps long
+    walks = edges.filter(pl.col("kind") == "walk")["length"]
+    assert walks.median() == pytest.approx(32, abs=14) and walks.max() <= math.hypot(48, 48) + 0.01
 
 
 def test_a_bad_map_is_an_errors_row_and_the_rest_goes_on(maps_dir, tmp_path):
@@ -118,7 +137,7 @@ def test_a_bad_map_is_an_errors_row_and_the_rest_goes_on(maps_dir, tmp_path):
     wrong.parent.mkdir()
     wrong.write_bytes(b"IBSP" + (46).to_bytes(4, "little") + good[8:])
     (tmp_path / "city.bsp").write_bytes(good)
-    w = build_world(MAPS, sorted(tmp_path.rglob("*.bsp")))
+    w = build_world(MAPS, sorted(tmp_path.rglob("*.bsp")), navigation=False)
     m = {r["map"]: r for r in w.tables["maps"].to_pylist()}
     assert (m["city"]["status"], m["terminal"]["status"], m["urbanjungle"]["status"]) == ("ok", "partial", "error")
     errs = {r["map"]: r for r in w.tables["errors"].to_pylist()}
@@ -132,7 +151,7 @@ def test_bad_member_offsets_are_absolute_in_the_pak(maps_dir, tmp_path):
     bsp = bytearray((maps_dir / "city.bsp").read_bytes())
     bsp[4:8] = (99).to_bytes(4, "little")
     (tmp_path / "pak1.pak").write_bytes(write_pak([("pad", b"x" * 1000), ("maps/city.bsp", bytes(bsp))]))
-    w = build_world(["city"], [tmp_path / "pak1.pak"])
+    w = build_world(["city"], [tmp_path / "pak1.pak"], navigation=False)
     err = w.tables["errors"].to_pylist()[0]
     assert (err["member"], err["offset"]) == ("maps/city.bsp", 12 + 1000 + 4)
     assert w.notes[-1].endswith("pak1.pak:maps/city.bsp: BSP version 99, only 38 (Quake II) is read (at byte 1016)")

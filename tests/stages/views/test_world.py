@@ -18,9 +18,9 @@ from bspwriter import box, write_bsp  # noqa: E402
 MAPS = ("terminal", "city", "urbanjungle")
 
 
-def world_ctx_tables(tmp_path: Path, names, files) -> tuple[dict, Path]:
+def world_ctx_tables(tmp_path: Path, names, files, navigation: bool = False) -> tuple[dict, Path]:
     """build_world's tables and its mesh files laid out as a stage folder."""
-    w = build_world(names, files)
+    w = build_world(names, files, navigation=navigation)
     folder = tmp_path / "world-version"
     for rel, data in w.files.items():
         (folder / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -56,6 +56,19 @@ def test_world_view_on_the_shared_maps(tmp_path, maps_dir):
         assert sum(s[k]["instances"]["Points3D:positions"] for k in s
                    if k.startswith(f"/world/{m}/items/")) == items
     assert "/world/q2dm1/level" not in s and "/docs/world/summary" in s
+
+
+def test_world_view_draws_the_navigation_graph(tmp_path, maps_dir):
+    from stages.views import world
+
+    tables, folder = world_ctx_tables(tmp_path, ["icity"], [maps_dir / "icity.bsp"], navigation=True)
+    s = record(tmp_path, "world", {"world": tables}, world.log, files={"world": folder})
+    nodes, edges = tables["nav_nodes"], tables["nav_edges"]
+    assert s["/world/icity/nav/nodes"]["instances"]["Points3D:positions"] == nodes.num_rows > 1000
+    pairs = {tuple(sorted(p)) for p in zip(edges["src"].to_pylist(), edges["dst"].to_pylist())}
+    drawn = sum(s[k]["instances"]["LineStrips3D:strips"] for k in s
+                if k.startswith("/world/icity/nav/edges/"))
+    assert drawn == len(pairs) and "/world/icity/nav/edges/jump" in s
 
 
 def test_world_view_caps_triangles(tmp_path, maps_dir):

@@ -1,0 +1,225 @@
+"""A navigation graph from the map alone: standable nodes on the floors, linked by moves.
+
+Bots for Quake II have had their navigation made by a person walking the map
+(route and node files). Here it comes from the BSP: the world's faces say
+where the floors are, box traces (:mod:`stages.maps.collision`) where a player
+fits, and :mod:`stages.maps.navmoves` which moves join two places.
+
+1. **nodes**: points on a ``SPACING_QU`` grid (and one per floor triangle the
+   grid misses) on every world triangle whose normal is walkable, turned into
+   the origin of a player standing there (nudged off walls, dropped if the box
+   does not fit or the place is outside the playable space or in lava or
+   slime), duplicates (same grid cell, within ``MERGE_Z_QU`` in height) merged;
+2. **edges**: every ordered pair within ``LINK_QU`` horizontally (``JUMP_QU``
+   for a jump from a node at a floor's edge) and at most ``MAX_DROP_QU`` below
+   or a jump's apex above, kept when a move works, with its kind and length;
+3. **components**: strongly connected components (a drop is one-way).
+
+Positions are player origins (the floor is 24 qu lower); ``area`` is the BSP
+area of the leaf holding the origin (areas are what doors split a map into).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .collision import PLAYER_MINS, Hull, box_trace, point_leaf
+from .formats import MASK_SOLID, Contents
+from .mesh import Mesh
+from .navmoves import (JUMP, LADDER, LEDGE_QU, MAX_DROP_QU, MIN_WALK_NORMAL, STEP_QU, move_kinds,
+                       stand_points)
+
+SPACING_QU = 32.0
+MERGE_Z_QU = 8.0
+LINK_QU = 48.0          # 8 grid neighbours (45.3 qu diagonally)
+JUMP_QU = 96.0
+NEAR_QU = 32.0          # a spawn or item this close to a node is covered
+ITEM_MINS, ITEM_MAXS = np.full(3, -15.0), np.full(3, 15.0)  # droptofloor's box
+
+
+@dataclass(frozen=True)
+class NavGraph:
+    """Nodes (player origins) and directed edges of one map."""
+
+    xyz: np.ndarray        # (n, 3) float64
+    area: np.ndarray       # (n,) int32
+    component: np.ndarray  # (n,) int32, strongly connected, 0 the largest
+    src: np.ndarray        # (e,) int32
+    dst: np.ndarray        # (e,) int32
+    kind: np.ndarray       # (e,) int8 (navmoves.KINDS)
+    length: np.ndarray     # (e,) float32, qu
+
+
+def floor_candidates(mesh: Mesh, spacing: float = SPACING_QU) -> np.ndarray:
+    """Grid points on the world's walkable triangles (plus each triangle's centroid)."""
+    world = mesh.model[: len(mesh.triangles)] == 0
+    tri = mesh.triangles[world]
+    nz = mesh.normals[tri[:, 0], 2]
+    tri = tri[nz >= MIN_WALK_NORMAL]
+    v = mesh.vertices[tri].astype(np.float64)  # (t, 3, 3)
+    if not len(v):
+        return np.zeros((0, 3))
+    lo = np.ceil(v[:, :, :2].min(axis=1) / spacing).astype(np.int64)
+    hi = np.floor(v[:, :, :2].max(axis=1) / spacing).astype(np.int64)
+    nx, ny = np.maximum(hi[:, 0] - lo[:, 0] + 1, 0), np.maximum(hi[:, 1] - lo[:, 1] + 1, 0)
+    count = nx * ny
+    owner = np.repeat(np.arange(len(v)), count)
+    k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    gx = lo[owner, 0] + k % np.maximum(nx[owner], 1)
+    gy = lo[owner, 1] + k // np.maximum(nx[owner], 1)
+    p = np.stack([gx, gy], axis=1) * spacing
+    a, b, c = v[owner, 0, :2], v[owner, 1, :2], v[owner, 2, :2]
+
+    def cross(o, s, q):
+        return (s[:, 0] - o[:, 0]) * (q[:, 1] - o[:, 1]) - (s[:, 1] - o[:, 1]) * (q[:, 0] - o[:, 0])
+
+    w0, w1, w2 = cross(b, c, p), cross(c, a, p), cross(a, b, p)
+    area = w0 + w1 + w2
+    inside = (area != 0) & (((w0 >= 0) & (w1 >= 0) & (w2 >= 0)) | ((w0 <= 0) & (w1 <= 0) & (w2 <= 0)))
+    p, owner = p[inside], owner[inside]
+    l0, l1 = w0[inside] / area[inside], w1[inside] / area[inside]
+    z = l0 * v[owner, 0, 2] + l1 * v[owner, 1, 2] + (1 - l0 - l1) * v[owner, 2, 2]
+    grid = np.column_stack([p, z])
+    return np.concatenate([grid, v.mean(axis=1)])
+
+
+def _merge(xyz: np.ndarray, spacing: float) -> np.ndarray:
+    """One node per grid cell and height band (the lowest-index candidate)."""
+    cell = np.column_stack([np.round(xyz[:, :2] / spacing), np.round(xyz[:, 2] / MERGE_Z_QU)])
+    _, first = np.unique(cell.astype(np.int64), axis=0, return_index=True)
+    return xyz[np.sort(first)]
+
+
+def build_navgraph(hull: Hull, mesh: Mesh, spacing: float = SPACING_QU) -> NavGraph:
+    """The navigation graph of one map (see the module docstring)."""
+    origins, ok = stand_points(hull, floor_candidates(mesh, spacing))
+    xyz = _merge(origins[ok], spacing)
+    leaf = point_leaf(hull, xyz)
+    bad = Contents.LAVA | Contents.SLIME
+    keep = (hull.leaf_cluster[leaf] >= 0) & ((hull.leaf_contents[leaf] & bad) == 0)
+    xyz, leaf = xyz[keep], leaf[keep]
+    src, dst, kind = _link(hull, xyz, spacing)
+    length = np.linalg.norm(xyz[dst] - xyz[src], axis=1).astype(np.float32)
+    comp = _components(len(xyz), src, dst)
+    return NavGraph(xyz, hull.leaf_area[leaf].astype(np.int32), comp, src.astype(np.int32),
+                    dst.astype(np.int32), kind, length)
+
+
+def _link(hull: Hull, xyz: np.ndarray, spacing: float):
+    tree = cKDTree(xyz[:, :2])
+    pairs = tree.query_pairs(JUMP_QU, output_type="ndarray")
+    pairs = np.concatenate([pairs, pairs[:, ::-1]])
+    a, b = pairs[:, 0], pairs[:, 1]
+    dz = xyz[b, 2] - xyz[a, 2]
+    flat = np.linalg.norm(xyz[b, :2] - xyz[a, :2], axis=1)
+    near = (flat <= LINK_QU) & (dz >= -MAX_DROP_QU) & (dz <= LEDGE_QU)
+    # a node at a floor's edge lacks some of its 8 grid neighbours at its height
+    same = near & (np.abs(dz) <= spacing)
+    edge_node = np.bincount(a[same], minlength=len(xyz)) < 8
+    far = ~near & (flat > LINK_QU) & edge_node[a] & (dz >= -LEDGE_QU) & (dz <= LEDGE_QU)
+    cand = near | far
+    a, b, far = a[cand], b[cand], far[cand]
+    kinds = move_kinds(hull, xyz[a], xyz[b], try_jump=np.ones(len(a), bool))
+    kinds[far & (kinds != JUMP)] = 0  # beyond LINK_QU only a jump counts
+    ok = kinds > 0
+    la, lb = _ladders(hull, xyz)
+    a, b, kinds = (np.concatenate([a[ok], la]), np.concatenate([b[ok], lb]),
+                   np.concatenate([kinds[ok], np.full(len(la), LADDER, np.int8)]))
+    a, first = np.unique(np.column_stack([a, b]), axis=0, return_index=True)
+    return a[:, 0], a[:, 1], kinds[first]
+
+
+def ladder_boxes(hull: Hull) -> np.ndarray:
+    """(k, 2, 3) bounds of the ``CONTENTS_LADDER`` brushes, from their axial sides (qbsp gives
+    every brush its six)."""
+    ids = np.flatnonzero(hull.brush_contents & Contents.LADDER)
+    out = np.zeros((len(ids), 2, 3))
+    for k, b in enumerate(ids):  # a few dozen brushes, a few sides each
+        planes = hull.side_plane[hull.brush_first[b]:hull.brush_first[b] + hull.brush_count[b]]
+        n, d = hull.plane_normal[planes], hull.plane_dist[planes]
+        for j in range(3):
+            out[k, 1, j] = d[n[:, j] > 0.999].min(initial=np.inf)
+            out[k, 0, j] = -(d[n[:, j] < -0.999]).min(initial=np.inf)
+    return out[np.isfinite(out).all(axis=(1, 2))]
+
+
+def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Climbs: from a node beside a ladder, onto it, along it, off it onto a node at the other
+    end (more than a step higher or lower), each leg checked by box traces."""
+    boxes = ladder_boxes(hull)
+    src, dst = [], []
+    reach = -PLAYER_MINS[0] + 24.0  # the box touches the ladder from this far, plus a step
+    for lo, hi in boxes:
+        gap = np.maximum(np.maximum(lo[:2] - xyz[:, :2], xyz[:, :2] - hi[:2]), 0.0)
+        near = np.flatnonzero((np.hypot(gap[:, 0], gap[:, 1]) <= reach)
+                              & (xyz[:, 2] >= lo[2] - 48) & (xyz[:, 2] <= hi[2] + 72))
+        if len(near) < 2:
+            continue
+        i, j = np.meshgrid(near, near, indexing="ij")
+        i, j = i.ravel(), j.ravel()
+        keep = np.abs(xyz[j, 2] - xyz[i, 2]) > STEP_QU
+        i, j = i[keep], j[keep]
+        # the spot touching the ladder, on the side facing the start node
+        touch = np.clip(xyz[i, :2], lo[:2] - 16.5, hi[:2] + 16.5)
+        foot = np.column_stack([touch, xyz[i, 2]])
+        t1 = box_trace(hull, xyz[i], foot)
+        at = np.column_stack([t1.endpos[:, :2], xyz[i, 2]])
+        onto = np.hypot(*(t1.endpos[:, :2] - touch).T) <= 2.0
+        top = np.column_stack([at[:, :2], xyz[j, 2] + 1.0])
+        t2 = box_trace(hull, at, top)
+        along = (t2.fraction == 1.0) & ~t2.startsolid
+        ok = onto & along
+        off = move_kinds(hull, top[ok], xyz[j[ok]], try_jump=np.zeros(int(ok.sum()), bool)) > 0
+        src.append(i[ok][off])
+        dst.append(j[ok][off])
+    if not src:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(src), np.concatenate(dst)
+
+
+def _components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """Strongly connected components numbered by size, 0 the largest."""
+    if n == 0:
+        return np.zeros(0, np.int32)
+    g = coo_matrix((np.ones(len(src)), (src, dst)), shape=(n, n)).tocsr()
+    _, labels = connected_components(g, directed=True, connection="strong")
+    sizes = np.bincount(labels)
+    rank = np.empty(len(sizes), np.int64)
+    rank[np.lexsort((np.arange(len(sizes)), -sizes))] = np.arange(len(sizes))
+    return rank[labels].astype(np.int32)
+
+
+def standing(hull: Hull, xyz: np.ndarray, item: bool = False) -> np.ndarray:
+    """Where a spawned player (origin + 9, then falling) or a dropped item comes to rest, as
+    the origin of a player standing there."""
+    xyz = np.asarray(xyz, np.float64).reshape(-1, 3)
+    if item:  # droptofloor: the item box 128 qu down, onto MASK_SOLID
+        t = box_trace(hull, xyz, xyz - [0, 0, 128], ITEM_MINS, ITEM_MAXS, mask=int(MASK_SOLID))
+        return t.endpos + [0.0, 0.0, ITEM_MINS[2] - PLAYER_MINS[2]]
+    t = box_trace(hull, xyz + [0, 0, 9], xyz - [0, 0, MAX_DROP_QU])
+    return t.endpos
+
+
+def coverage(graph: NavGraph, places: np.ndarray, home: int | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """(distance to the nearest node, that node's component) for each place;
+    with ``home``, the nearest node of that component instead."""
+    if not len(graph.xyz) or not len(places):
+        return np.full(len(places), np.inf), np.full(len(places), -1)
+    pick = np.arange(len(graph.xyz)) if home is None else np.flatnonzero(graph.component == home)
+    if not len(pick):
+        return np.full(len(places), np.inf), np.full(len(places), -1)
+    d, i = cKDTree(graph.xyz[pick]).query(places)
+    return d, graph.component[pick[i]]
+
+
+def home_component(graph: NavGraph, spawns: np.ndarray) -> int:
+    """The component holding most spawns' nearest nodes (ties: the larger one)."""
+    d, comp = coverage(graph, spawns)
+    comp = comp[d <= NEAR_QU]
+    return int(np.bincount(comp).argmax()) if len(comp) else 0

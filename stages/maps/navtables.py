@@ -1,0 +1,74 @@
+"""The ``world`` stage's navigation tables of one map: ``nav_nodes``, ``nav_edges``, ``nav_coverage``.
+
+Coverage is measured where spawns and items come to rest in game (a player
+spawns 9 qu up and falls; an item drops onto the floor at spawn), against
+the nodes: the nearest node's distance and component, and whether a node of
+the spawns' component (the one holding most spawn points) is within
+``NEAR_QU``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+
+from schemas import world as schema
+
+from .collision import Hull
+from .formats import SPAWN_PREFIX
+from .mesh import Mesh
+from .navgraph import NEAR_QU, NavGraph, build_navgraph, coverage, home_component, standing
+from .navmoves import KINDS
+
+DEATHMATCH_SPAWN = SPAWN_PREFIX[0] + "deathmatch"
+
+
+def _xyz(t: pa.Table) -> np.ndarray:
+    return np.stack([t[c].to_numpy(zero_copy_only=False) for c in "xyz"], 1).astype(np.float64)
+
+
+def _places(hull: Hull, spawns: pa.Table, items: pa.Table):
+    """(entity, classname, what, resting origin) of deathmatch spawns and items with an origin."""
+    sp = spawns.filter(pa.compute.equal(spawns["classname"], DEATHMATCH_SPAWN))
+    rows = []
+    for t, what in ((sp, "spawn"), (items, "item")):
+        t = t.filter(pa.compute.is_valid(t["x"]))
+        rest = standing(hull, _xyz(t), item=what == "item") if t.num_rows else np.zeros((0, 3))
+        rows.append((t["entity"].to_numpy(), t["classname"].to_pylist(), [what] * t.num_rows, rest))
+    return [np.concatenate([a[i] for a in rows]) if i != 1 and i != 2 else sum((a[i] for a in rows), [])
+            for i in range(4)]
+
+
+def nav_tables(map_name: str, hull: Hull, mesh: Mesh, spawns: pa.Table, items: pa.Table
+               ) -> tuple[dict[str, pa.Table], NavGraph]:
+    """The three navigation tables of ``map_name`` (and the graph they hold)."""
+    g = build_navgraph(hull, mesh)
+    n, e = len(g.xyz), len(g.src)
+    nodes = pa.Table.from_arrays([
+        pa.array([map_name] * n, pa.string()), pa.array(np.arange(n, dtype=np.int32)),
+        *(pa.array(g.xyz[:, i].astype(np.float32)) for i in range(3)),
+        pa.array(g.area), pa.array(g.component)], schema=schema.NAV_NODES)
+    edges = pa.Table.from_arrays([
+        pa.array([map_name] * e, pa.string()), pa.array(g.src), pa.array(g.dst),
+        pa.array(np.asarray(KINDS, object)[g.kind].tolist(), pa.string()), pa.array(g.length)],
+        schema=schema.NAV_EDGES)
+    entity, classname, what, rest = _places(hull, spawns, items)
+    is_spawn = np.asarray(what) == "spawn"
+    home = home_component(g, rest[is_spawn])
+    dist, comp = coverage(g, rest)
+    node = _nearest(g, rest)
+    home_d, _ = coverage(g, rest, home=home)
+    cov = pa.Table.from_arrays([
+        pa.array([map_name] * len(what), pa.string()), pa.array(entity.astype(np.int32)),
+        pa.array(classname, pa.string()), pa.array(what, pa.string()),
+        pa.array(node, pa.int32()), pa.array(dist.astype(np.float32)),
+        pa.array(comp.astype(np.int32)), pa.array(home_d <= NEAR_QU)], schema=schema.NAV_COVERAGE)
+    return {"nav_nodes": nodes, "nav_edges": edges, "nav_coverage": cov}, g
+
+
+def _nearest(g: NavGraph, places: np.ndarray) -> np.ndarray:
+    if not len(g.xyz) or not len(places):
+        return np.full(len(places), -1, np.int64)
+    from scipy.spatial import cKDTree
+
+    return cKDTree(g.xyz).query(places)[1]
