@@ -28,7 +28,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .collision import PLAYER_MINS, Hull, box_trace, point_leaf
+from .collision import DIST_EPSILON, PLAYER_MINS, Hull, box_trace, point_leaf
 from .formats import MASK_SOLID, Contents
 from .mesh import Mesh
 from .navmoves import (JUMP, LADDER, LEDGE_QU, MAX_DROP_QU, MIN_WALK_NORMAL, STEP_QU, move_kinds,
@@ -40,6 +40,8 @@ LINK_QU = 48.0          # 8 grid neighbours (45.3 qu diagonally)
 JUMP_QU = 96.0
 NEAR_QU = 32.0          # a spawn or item this close to a node is covered
 ITEM_MINS, ITEM_MAXS = np.full(3, -15.0), np.full(3, 15.0)  # droptofloor's box
+SPAWN_UP_QU = 9.0       # a player is put in 9 qu above its spawn point (SelectSpawnPoint)
+PAD_TOP_QU = -16.0      # a deathmatch spawn point is a teleporter pad: its box tops out here
 
 
 @dataclass(frozen=True)
@@ -194,15 +196,25 @@ def _components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     return rank[labels].astype(np.int32)
 
 
-def standing(hull: Hull, xyz: np.ndarray, item: bool = False) -> np.ndarray:
-    """Where a spawned player (origin + 9, then falling) or a dropped item comes to rest, as
-    the origin of a player standing there."""
+def standing(hull: Hull, xyz: np.ndarray, item: bool = False, pad: bool = True) -> np.ndarray:
+    """Where a spawned player or a dropped item comes to rest, as the origin of a player
+    standing there.
+
+    A player is put in ``SPAWN_UP_QU`` above the spawn point and falls; in deathmatch the
+    spawn point is a ``misc_teleporter_dest`` pad, a box up to ``PAD_TOP_QU`` around its
+    origin, so the player rests on the pad (``pad``) unless the floor is higher (checked
+    against q2ded: 8.125 qu above the spawn point, the server snapping to 1/8 qu).
+    An item falls from its origin with its own box onto ``MASK_SOLID`` (droptofloor)."""
     xyz = np.asarray(xyz, np.float64).reshape(-1, 3)
-    if item:  # droptofloor: the item box 128 qu down, onto MASK_SOLID
+    if item:
         t = box_trace(hull, xyz, xyz - [0, 0, 128], ITEM_MINS, ITEM_MAXS, mask=int(MASK_SOLID))
         return t.endpos + [0.0, 0.0, ITEM_MINS[2] - PLAYER_MINS[2]]
-    t = box_trace(hull, xyz + [0, 0, 9], xyz - [0, 0, MAX_DROP_QU])
-    return t.endpos
+    t = box_trace(hull, xyz + [0, 0, SPAWN_UP_QU], xyz - [0, 0, MAX_DROP_QU])
+    out = t.endpos.copy()
+    if pad:
+        on_pad = xyz[:, 2] + PAD_TOP_QU - PLAYER_MINS[2] + DIST_EPSILON
+        out[:, 2] = np.maximum(out[:, 2], on_pad)
+    return out
 
 
 def coverage(graph: NavGraph, places: np.ndarray, home: int | None = None
