@@ -11,11 +11,12 @@ pmove moves it, in ``SUBSTEP_QU`` pieces:
 * **drop**: as a walk, but the floor ends and the box falls more than
   ``STEP_QU`` (at most ``MAX_DROP_QU``, beyond which falling hurts) onto the
   floor below;
-* **jump**: the ballistic arc of a running jump (``JUMP_SPEED`` up,
-  ``RUN_SPEED`` at most forwards, ``GRAVITY``) swept in ``ARC_STEPS`` pieces,
-  for a gap a walk falls into; or, onto a ledge, up to the apex, across (pmove
-  steps up ``STEP_QU`` in the air too, so a ledge up to apex + step is
-  reachable) and down onto it;
+* **jump**: the arc of a running jump (``JUMP_SPEED`` up, ``RUN_SPEED`` at
+  most forwards, ``GRAVITY``) as pmove integrates it over ``COMMAND_S``-long
+  usercmds (our client sends one per 100-ms server frame: its apex is 33 qu,
+  not the 45.6 of a continuous arc), swept one command at a time, for a gap a
+  walk falls into; or, onto a ledge, up to the apex, across (pmove steps up
+  ``STEP_QU`` in the air too when a floor is there) and down onto it;
 * **ladder** (built in :mod:`stages.maps.navgraph`): up or down along a
   ``CONTENTS_LADDER`` brush.
 
@@ -39,9 +40,22 @@ MAX_DROP_QU = 256.0
 GRAVITY = 800.0         # sv_gravity
 JUMP_SPEED = 270.0      # pmove's jump: upward velocity
 RUN_SPEED = 300.0       # pm_maxspeed
-ARC_STEPS = 12
+COMMAND_S = 0.1        # one usercmd per server frame
 ARRIVE_QU = 4.0         # a move ends on its target when this close in height
-JUMP_APEX_QU = JUMP_SPEED ** 2 / (2 * GRAVITY)  # 45.6 qu
+MAX_ARC_COMMANDS = 40
+
+
+def _apex(dt: float) -> float:
+    """Highest point of a jump as pmove moves it: gravity first, then the move, per command."""
+    z, v, top = 0.0, JUMP_SPEED, 0.0
+    while v > 0:
+        v -= GRAVITY * dt
+        z += v * dt
+        top = max(top, z)
+    return top
+
+
+JUMP_APEX_QU = _apex(COMMAND_S)  # 33 qu for 100-ms commands
 FAIL, WALK, STEP, DROP, JUMP, LADDER = 0, 1, 2, 3, 4, 5
 KINDS = ("none", "walk", "step", "drop", "jump", "ladder")
 LEDGE_QU = JUMP_APEX_QU + STEP_QU - ARRIVE_QU  # highest ledge a jump reaches
@@ -76,7 +90,8 @@ def _at(p1, p2, f):
 @numba.njit(cache=True)
 def _stand(H, head, cand, mins, maxs, seen, stamp, stack, nums, out, ok):
     """Each candidate floor point -> the origin of a player standing on it (or near it: the
-    box is nudged up to 16 qu from a wall), with a walkable floor under the box."""
+    box is nudged up to 16 qu from a wall), with a walkable floor under the box and the box
+    clear of every brush (a position test, as pmove's)."""
     res = np.empty(7)
     offs = np.array([[0.0, 0.0], [8.0, 0.0], [-8.0, 0.0], [0.0, 8.0], [0.0, -8.0],
                      [16.0, 0.0], [-16.0, 0.0], [0.0, 16.0], [0.0, -16.0]])
@@ -90,9 +105,14 @@ def _stand(H, head, cand, mins, maxs, seen, stamp, stack, nums, out, ok):
                 bottom[2] -= lift + STEP_QU
                 _sweep(H, head, top, bottom, mins, maxs, seen, stamp, stack, nums, res)
                 if res[4] == 0.0 and res[0] < 1.0 and res[3] >= MIN_WALK_NORMAL:
-                    out[i] = _at(top, bottom, res[0])
-                    ok[i] = True
-                    break
+                    land = _at(top, bottom, res[0])
+                    # a sweep along a wall the box just touches is clear, a position test there
+                    # is not (nor is pmove's PM_GoodPosition): nudge on
+                    _sweep(H, head, land, land, mins, maxs, seen, stamp, stack, nums, res)
+                    if res[4] == 0.0:
+                        out[i] = land
+                        ok[i] = True
+                        break
             if ok[i]:
                 break
 
@@ -193,15 +213,22 @@ def _jump(H, head, a, b, mins, maxs, seen, stamp, stack, nums):
     if dz > JUMP_APEX_QU - 2.0:
         return _onto_ledge(H, head, a, b, mins, maxs, seen, stamp, stack, nums)
     dist = np.sqrt((b[0] - a[0]) ** 2 + (b[1] - a[1]) ** 2)
-    t_land = (JUMP_SPEED + np.sqrt(JUMP_SPEED ** 2 - 2 * GRAVITY * dz)) / GRAVITY
-    if dist / t_land > RUN_SPEED:
+    heights = np.zeros(MAX_ARC_COMMANDS + 1)
+    z, v, n = 0.0, JUMP_SPEED, 0
+    while n < MAX_ARC_COMMANDS:  # commands until the arc comes back down to b's height
+        v -= GRAVITY * COMMAND_S
+        z += v * COMMAND_S
+        n += 1
+        heights[n] = z
+        if v < 0 and z <= dz:
+            break
+    if not (v < 0 and z <= dz) or dist / (n * COMMAND_S) > RUN_SPEED:
         return False
     pos = a.copy()
-    for k in range(1, ARC_STEPS + 1):
-        t = t_land * k / ARC_STEPS
-        nxt = np.array([a[0] + (b[0] - a[0]) * k / ARC_STEPS, a[1] + (b[1] - a[1]) * k / ARC_STEPS,
-                        a[2] + JUMP_SPEED * t - 0.5 * GRAVITY * t * t])
-        if k == ARC_STEPS:
+    for k in range(1, n + 1):
+        nxt = np.array([a[0] + (b[0] - a[0]) * k / n, a[1] + (b[1] - a[1]) * k / n,
+                        a[2] + heights[k]])
+        if k == n:
             nxt[2] = b[2] + 1.0
         _sweep(H, head, pos, nxt, mins, maxs, seen, stamp, stack, nums, res)
         if res[4] != 0.0:

@@ -33,7 +33,7 @@ def _places(hull: Hull, spawns: pa.Table, items: pa.Table):
     rows = []
     for t, what in ((sp, "spawn"), (items, "item")):
         t = t.filter(pa.compute.is_valid(t["x"]))
-        rest = standing(hull, _xyz(t), item=what == "item") if t.num_rows else np.zeros((0, 3))
+        rest = standing(hull, _xyz(t), item=what == "item", pad=False) if t.num_rows else np.zeros((0, 3))
         rows.append((t["entity"].to_numpy(), t["classname"].to_pylist(), [what] * t.num_rows, rest))
     return [np.concatenate([a[i] for a in rows]) if i != 1 and i != 2 else sum((a[i] for a in rows), [])
             for i in range(4)]

@@ -1,0 +1,65 @@
+"""Coverage and in-game edge success of the navigation graph on every map of a folder.
+
+    PYTHONPATH=. python scripts/nav_report.py ../shared/maps --edges 200
+
+Per map: nodes, moves, build time, the share of deathmatch spawns and items within 32 qu of a
+node and within 32 qu of a node of the spawns' component (``nav_coverage``, as the ``world``
+stage writes it), and with ``--edges N`` the share of N sampled edges a client completes on a
+local q2ded (:mod:`stages.client.navcheck`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from stages.client.navcheck import check_edges, success_rate  # noqa: E402
+from stages.maps.bsp import open_bsp, parse_entities  # noqa: E402
+from stages.maps.collision import load_hull  # noqa: E402
+from stages.maps.mesh import build_mesh  # noqa: E402
+from stages.maps.navtables import nav_tables  # noqa: E402
+from stages.maps.tables import entity_tables  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("maps", type=Path)
+    ap.add_argument("--edges", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    print("| map | nodes | moves | s | spawns near | spawns home | items near | items home "
+          "| edges ok |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for path in sorted(args.maps.glob("*.bsp")):
+        name = path.stem
+        bsp = open_bsp(path.read_bytes(), str(path))
+        ents, _ = parse_entities(bsp)
+        t0 = time.perf_counter()
+        et = entity_tables(name, ents)
+        tables, graph = nav_tables(name, load_hull(bsp), build_mesh(bsp, ents, False),
+                                   et["spawns"], et["items"])
+        secs = time.perf_counter() - t0
+        cov = pl.from_arrow(tables["nav_coverage"])
+        share = {}
+        for what in ("spawn", "item"):
+            c = cov.filter(pl.col("what") == what)
+            share[what] = ((c["distance"] <= 32).mean(), c["home"].mean())
+        rate = ""
+        if args.edges:
+            runs = check_edges(path, graph, n=args.edges, seed=args.seed)
+            rate = f"{success_rate(runs):.3f} of {sum(r.placed for r in runs)}"
+        print(f"| {name} | {len(graph.xyz)} | {len(graph.src)} | {secs:.1f} "
+              f"| {share['spawn'][0]:.2f} | {share['spawn'][1]:.2f} | {share['item'][0]:.2f} "
+              f"| {share['item'][1]:.2f} | {rate} |", flush=True)
+
+
+if __name__ == "__main__":
+    np.seterr(all="ignore")
+    main()

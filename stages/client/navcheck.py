@@ -1,0 +1,119 @@
+"""The real server checks the navigation graph: a client walks sampled edges.
+
+For each sampled edge (seeded, of the spawns' component) the client is put on
+the edge's start with yquake2's ``teleport x y z`` cheat (the server runs with
+``cheats 1``; the game adds 10 qu and holds the player 160 ms), waits until it
+stands, then makes the edge's move towards its end: run (``WALK_SPEED``; a
+jump at ``RUN_SPEED`` with the jump pressed on the second frame; a ladder
+with up pressed, as pmove climbs), aiming at the end every frame. The edge is
+done when the player passes within ``ARRIVE_QU`` of its end (horizontally,
+and ``ARRIVE_Z_QU`` in height) before ``edge frames`` run out. The share done
+is the edge success rate.
+
+    >>> runs = check_edges(Path("../shared/maps/terminal.bsp"), graph, n=200)  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..maps.navgraph import NavGraph
+from ..maps.navmoves import DROP, JUMP, KINDS, LADDER
+from .connection import Connection
+from .play import Player
+from .server import LocalServer
+
+WALK_SPEED = 150.0  # qu/s: a 32-qu edge in ~2 frames, so passing its end is seen
+RUN_SPEED = 300.0
+ARRIVE_QU = 12.0
+ARRIVE_Z_QU = 12.0
+SETTLE_FRAMES = 4
+START_QU = 4.0  # a teleport that leaves the player farther than this from the start is void
+
+
+@dataclass(frozen=True)
+class EdgeRun:
+    """One edge walked in game."""
+
+    edge: int
+    kind: str
+    reached: bool
+    placed: bool        # the teleport put the player on the start
+    frames: int
+    miss_qu: float      # closest horizontal approach to the end
+
+
+def sample_edges(graph: NavGraph, n: int, seed: int = 0, home: int = 0) -> np.ndarray:
+    """``n`` edge indices of component ``home`` (both ends), drawn without replacement."""
+    inside = np.flatnonzero((graph.component[graph.src] == home) & (graph.component[graph.dst] == home))
+    rng = np.random.default_rng(seed)
+    return np.sort(rng.choice(inside, size=min(n, len(inside)), replace=False))
+
+
+def _segment_miss(p: np.ndarray, q: np.ndarray, target: np.ndarray) -> tuple[float, float]:
+    """Closest horizontal approach of the step p -> q to target, and the height there."""
+    d = q[:2] - p[:2]
+    t = 0.0 if not d.any() else float(np.clip((target[:2] - p[:2]) @ d / (d @ d), 0.0, 1.0))
+    at = p + t * (q - p)
+    return float(np.hypot(*(at[:2] - target[:2]))), float(at[2] - target[2])
+
+
+def walk_edge(player: Player, a: np.ndarray, b: np.ndarray, kind: int, edge: int = -1
+              ) -> EdgeRun:
+    """Teleport onto ``a`` and make the move of ``kind`` towards ``b``."""
+    conn = player.conn
+    conn.stringcmd(f"teleport {a[0]:.3f} {a[1]:.3f} {a[2] - 10.0:.3f}")
+    for _ in range(SETTLE_FRAMES):
+        me = player.idle()
+    placed = bool(np.hypot(*(me.origin[:2] - a[:2])) <= START_QU and abs(me.origin[2] - a[2]) <= START_QU)
+    speed = RUN_SPEED if kind == JUMP else WALK_SPEED
+    length = float(np.linalg.norm(b - a))
+    frames = int(math.ceil(length / (speed * 0.1))) + (30 if kind in (LADDER, DROP) else 12)
+    best = float(np.hypot(*(me.origin[:2] - b[:2])))
+    pos = me.origin.copy()
+    for i in range(frames):
+        d = b - pos
+        yaw = math.degrees(math.atan2(d[1], d[0]))
+        up = 0.0
+        if kind == JUMP and i == 1:
+            up = 400.0
+        elif kind == LADDER:
+            up = 200.0 if b[2] > pos[2] + 8 else 0.0
+        player._send(0.0, yaw, forward=speed, up=up)
+        me = player._frame()
+        miss, dz = _segment_miss(pos, me.origin, b)
+        best = min(best, miss)
+        pos = me.origin.copy()
+        if miss <= ARRIVE_QU and abs(dz) <= ARRIVE_Z_QU:
+            return EdgeRun(edge, KINDS[kind], True, placed, i + 1, miss)
+        if not me.alive:
+            break
+    return EdgeRun(edge, KINDS[kind], False, placed, frames, best)
+
+
+def check_edges(bsp: Path, graph: NavGraph, n: int = 200, seed: int = 0, *,
+                timescale: float = 10.0) -> list[EdgeRun]:
+    """Walk ``n`` sampled edges of ``graph`` on a local q2ded running ``bsp``."""
+    picked = sample_edges(graph, n, seed)
+    runs: list[EdgeRun] = []
+    with LocalServer(bsp, timescale=timescale, cvars={"cheats": "1"}) as srv, \
+            Connection("127.0.0.1", srv.port, name="navcheck") as conn:
+        conn.connect()
+        player = Player(conn, bot=None)
+        player.wait_alive()
+        for e in picked:
+            if not player.me.alive:
+                player.wait_alive()
+            runs.append(walk_edge(player, graph.xyz[graph.src[e]], graph.xyz[graph.dst[e]],
+                                  int(graph.kind[e]), int(e)))
+    return runs
+
+
+def success_rate(runs: list[EdgeRun]) -> float:
+    """Share of the edges walked from a good start that reached their end."""
+    placed = [r for r in runs if r.placed]
+    return sum(r.reached for r in placed) / len(placed) if placed else float("nan")
