@@ -81,6 +81,14 @@ def map_points(ctx, map_name: str) -> tuple[list[MapEntity], list[MapEntity]]:
                       pl.from_arrow(ctx.table("world", "items")), map_name)
 
 
+def navigator(ctx, map_name: str):
+    """The map's navigation graph from the world stage (None without one)."""
+    from .client.navigate import Navigator
+
+    return Navigator.from_tables(pl.from_arrow(ctx.table("world", "nav_nodes")),
+                                 pl.from_arrow(ctx.table("world", "nav_edges")), map_name)
+
+
 def _human(ctx, map_name: str) -> tuple[pl.DataFrame, pl.DataFrame]:
     """The humans' frames and pickup events on ``map_name`` (ingest tables)."""
     demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "map"]))
@@ -150,6 +158,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     runs, paths, scores = [], [], []
     for m in sorted(sources):
         k = from_tables(load(models[m]), m, prim, sits, states, params.situation_scale)
+        k.nav = navigator(ctx, m)
         spawns, items = map_points(ctx, m)
         frames, events = _human(ctx, m)
         tasks = _tasks(items, k, frames, events, params)
@@ -180,7 +189,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
             "paths": _table(paths, schema.PATHS)}
 
 
-STAGE = Stage(name="arena", version="2",  # 2: humanness NaN where a side has no values (one module with evaluate)
+STAGE = Stage(name="arena", version="3",  # 3: routes on world nav graph; 2: humanness NaN
               params=Params, outputs=schema.TABLES,
               upstream=("ingest", "extract", "cluster", "model", "world"), run=run, default=False,
               inputs={"maps": ("*.bsp", "*.pak")}, files={"demos": "demos/*.dm2"},

@@ -22,6 +22,13 @@ Each frame (``Bot.observe`` then ``Bot.command``):
    policy's next state; ``motion="direct"`` steers without primitives (the
    control). A player that does not move while it wants to jumps.
 
+With a navigation graph (``Knowledge.nav``, from the ``world`` stage) the
+*how* of a move far from the learned graph is the map's: when the target
+waypoint is farther than ``nav_join_qu`` (just spawned) or the bot is stuck,
+it follows a :class:`~stages.client.navigate.Navigator` route to the target
+(jumping and climbing where the route's moves say) and then hands back to the
+model. ``BotLog`` counts the frames of each (``nav_frames``, ``model_frames``).
+
 The bot only uses the models' public calls (``step``, ``reset``,
 ``decide``-family ``action_probs`` / ``next_state``), so improved models drop in.
 """
@@ -58,6 +65,8 @@ class BotParams:
     max_turn_deg: float = 45.0  # wished yaw change per frame
     eq4_weight: float = 1.0  # weight of -log P(a | s, s', a_prev) against the steering distance
     pitch_pull: float = 0.2  # share of the pitch error (to level view) wished back per frame
+    nav_join_qu: float = 160.0  # a target this far (with a navigation graph): route to it
+    nav_reach_qu: float = 20.0  # a route point this close (horizontally) is passed
 
     def __post_init__(self) -> None:
         if self.motion not in MOTIONS:
@@ -129,6 +138,9 @@ class BotLog:
     jumps: int = 0
     approach_frames: int = 0
     off_graph_qu: float = float("nan")
+    nav_routes: int = 0     # routes followed (joining the graph or unsticking)
+    nav_frames: int = 0     # frames steered along a navigation route
+    model_frames: int = 0   # frames steered by the model (waypoints, primitives)
 
 
 class Bot:
@@ -155,6 +167,8 @@ class Bot:
         self.best_dist = math.inf
         self.since_progress = 0
         self.still = 0
+        self.route = None
+        self.route_i = 0
         self.log = BotLog()
 
     def picked(self, name: str) -> None:
@@ -173,6 +187,7 @@ class Bot:
             self.node = self.k.nearest_waypoint(p.origin)
             self.log.off_graph_qu = float(np.linalg.norm(self.k.waypoints[self.node] - p.origin))
             self._step(sit)
+            self._route_if_far(p)
         elif sit != self.situation:
             self._step(sit)  # a pickup or damage: re-plan now
         self.situation = sit
@@ -204,6 +219,31 @@ class Bot:
             self.node = self.k.nearest_waypoint(p.origin)
             self.log.replans += 1
             self._step(self.situation)
+            self._route_if_far(p, stuck=True)
+
+    # -- navigation routes -------------------------------------------------------------
+    def _route_if_far(self, p: Perception, stuck: bool = False) -> None:
+        """Follow the map's navigation to the target when it is far (or the bot is stuck)."""
+        nav = getattr(self.k, "nav", None)
+        self.route = None
+        if nav is None or self.target < 0:
+            return
+        far = np.linalg.norm((self._target_point() - p.origin)[:2]) > self.params.nav_join_qu
+        if far or stuck:
+            self.route = nav.route(p.origin, self._target_point())
+            self.route_i = 1 if self.route is not None and len(self.route.points) > 1 else 0
+            self.log.nav_routes += self.route is not None
+
+    def _route_point(self, p: Perception) -> tuple[np.ndarray, str] | None:
+        """The route point to head for (passing those reached), None once the route is done."""
+        r = self.route
+        while r is not None and self.route_i < len(r.points):
+            d = r.points[self.route_i] - p.origin
+            if np.hypot(d[0], d[1]) > self.params.nav_reach_qu or abs(d[2]) > 40.0:
+                return r.points[self.route_i], r.kinds[self.route_i]
+            self.route_i += 1
+        self.route = None
+        return None
 
     def goal_point(self, p: Perception) -> np.ndarray | None:
         """The next goal item when it is close enough on the same floor to walk to."""
@@ -221,6 +261,10 @@ class Bot:
     # -- plan -> command -------------------------------------------------------------
     def command(self) -> Command:
         p = self.last
+        leg = self._route_point(p) if self.route is not None else None
+        if leg is not None:
+            return self._nav_command(p, *leg)
+        self.log.model_frames += 1
         goal = self.goal_point(p)
         aim = goal if goal is not None else self._target_point()
         if goal is not None:
@@ -236,6 +280,23 @@ class Bot:
         if self.still >= self.params.stuck_frames and (cmd.forward > 50 or abs(cmd.side) > 50):
             cmd.up, self.still = JUMP_UP, 0
             cmd.forward = max(cmd.forward, RUN)
+            self.log.jumps += 1
+        self.view = (cmd.pitch, cmd.yaw)
+        return cmd
+
+    def _nav_command(self, p: Perception, point: np.ndarray, kind: str) -> Command:
+        """Straight at the next route point, jumping or climbing as its move says."""
+        self.log.nav_frames += 1
+        d = point - p.origin
+        err = wrap180(math.degrees(math.atan2(d[1], d[0])) - self.view[1])
+        turn = max(-self.params.max_turn_deg, min(self.params.max_turn_deg, err))
+        cmd = Command(pitch=0.0, yaw=self.view[1] + turn, forward=RUN if abs(err) < 60 else 0.0)
+        if kind == "jump" and abs(err) < 30:
+            cmd.up = JUMP_UP
+        elif kind == "ladder" and d[2] > 8:
+            cmd.up = 200.0
+        elif self.still >= self.params.stuck_frames:
+            cmd.up, self.still = JUMP_UP, 0
             self.log.jumps += 1
         self.view = (cmd.pitch, cmd.yaw)
         return cmd

@@ -47,6 +47,7 @@ class Knowledge:
     state_coords: np.ndarray | None = None  # (n, 5) standardised x, y, z, has_weapon, armor
     state_scale: np.ndarray | None = None
     notes: tuple[str, ...] = ()
+    nav: object | None = None  # stages.client.navigate.Navigator of the map, when world has one
 
     @property
     def primitive_scale(self) -> np.ndarray:

@@ -1,0 +1,74 @@
+"""Routes on the map's navigation graph (``world``'s ``nav_nodes`` and ``nav_edges``).
+
+The learned controller says *where* to go (a waypoint of its graph); when the
+bot is far from it (just spawned: spawns lie hundreds of qu from the humans'
+waypoints) or stuck, :class:`Navigator` says *how*: the shortest chain of
+navigation moves from the node nearest the player to the node nearest the
+target, so the bot walks around walls instead of into them. Each leg keeps
+its move kind, so the bot jumps where the graph says jump and climbs where it
+says ladder.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import polars as pl
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
+
+Z_WEIGHT = 2.0  # another floor is farther than the same distance on this one
+
+
+@dataclass(frozen=True)
+class Route:
+    """Points to pass (nav node origins), the move kind reaching each, and its length."""
+
+    points: np.ndarray  # (k, 3)
+    kinds: tuple[str, ...]
+    length: float
+
+
+class Navigator:
+    """Shortest routes over one map's navigation graph."""
+
+    def __init__(self, xyz: np.ndarray, src: np.ndarray, dst: np.ndarray, length: np.ndarray,
+                 kind: list[str]) -> None:
+        self.xyz = np.asarray(xyz, float)
+        n = len(self.xyz)
+        self._kind = {(int(a), int(b)): k for a, b, k in zip(src, dst, kind)}
+        self._graph = csr_matrix((np.maximum(np.asarray(length, float), 1e-3), (src, dst)),
+                                 shape=(n, n))
+        self._tree = cKDTree(self.xyz * [1.0, 1.0, Z_WEIGHT]) if n else None
+
+    @classmethod
+    def from_tables(cls, nodes: pl.DataFrame, edges: pl.DataFrame, map_name: str
+                    ) -> Navigator | None:
+        """The map's navigator from the world tables; None when the map has no graph."""
+        nodes = nodes.filter(pl.col("map") == map_name).sort("node")
+        edges = edges.filter(pl.col("map") == map_name)
+        if not nodes.height or not edges.height:
+            return None
+        return cls(nodes.select("x", "y", "z").to_numpy(), edges["src"].to_numpy(),
+                   edges["dst"].to_numpy(), edges["length"].to_numpy(), edges["kind"].to_list())
+
+    def nearest(self, xyz) -> int:
+        return int(self._tree.query(np.asarray(xyz, float) * [1.0, 1.0, Z_WEIGHT])[1])
+
+    def route(self, start, goal) -> Route | None:
+        """The shortest route from the node nearest ``start`` to the node nearest ``goal``;
+        None when the goal's node cannot be reached."""
+        if self._tree is None:
+            return None
+        a, b = self.nearest(start), self.nearest(goal)
+        dist, pred = dijkstra(self._graph, indices=a, return_predecessors=True)
+        if not np.isfinite(dist[b]):
+            return None
+        chain = [b]
+        while chain[-1] != a:
+            chain.append(int(pred[chain[-1]]))
+        chain.reverse()
+        kinds = tuple(["walk"] + [self._kind[(u, v)] for u, v in zip(chain, chain[1:])])
+        return Route(self.xyz[chain], kinds, float(dist[b]))

@@ -1,0 +1,83 @@
+"""navigate: shortest routes around a planted wall, one-way drops, move kinds kept; the bot
+routes along them when its target is far, then hands back to the model."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import polars as pl
+
+from stages.client.navigate import Navigator
+
+from test_bot import _bot, _me
+
+# a 5 x 3 grid, 32 qu apart; a wall between x = 32 and x = 64 on rows y = 0 and y = 32
+XS, YS = (0, 32, 64, 96, 128), (0, 32, 64)
+NODES = np.array([[x, y, 0.0] for y in YS for x in XS])
+
+
+def _grid_edges(kind_of=lambda a, b: "walk"):
+    src, dst = [], []
+    for i, (x, y, _) in enumerate(NODES):
+        for j, (u, v, _) in enumerate(NODES):
+            if abs(x - u) + abs(y - v) == 32 and not ({x, u} == {32, 64} and y == v and y < 64):
+                src.append(i)
+                dst.append(j)
+    length = np.linalg.norm(NODES[dst] - NODES[src], axis=1)
+    return np.array(src), np.array(dst), length, [kind_of(a, b) for a, b in zip(src, dst)]
+
+
+def test_the_route_goes_around_the_wall():
+    nav = Navigator(NODES, *_grid_edges())
+    r = nav.route([0, 0, 0], [128, 0, 0])
+    assert r.length == 32 * 4 + 2 * 64  # up to the gap row, across, back down
+    assert [64, 64, 0] in r.points.tolist() and [64, 0, 0] not in r.points.tolist()[:-3]
+    assert r.points[0].tolist() == [0, 0, 0] and r.points[-1].tolist() == [128, 0, 0]
+
+
+def test_drops_are_one_way_and_kinds_are_kept():
+    src, dst, length, kind = _grid_edges(lambda a, b: "jump" if (a, b) == (2, 3) else "walk")
+    far = np.vstack([NODES, [[0, 0, -200.0]]])
+    nav = Navigator(far, np.append(src, 0), np.append(dst, len(NODES)), np.append(length, 200),
+                    kind + ["drop"])
+    assert nav.route([0, 0, 0], [0, 0, -200]).kinds[-1] == "drop"
+    assert nav.route([0, 0, -200], [0, 0, 0]) is None  # nothing climbs back
+    assert "jump" not in nav.route([0, 64, 0], [128, 64, 0]).kinds
+    tables = (pl.DataFrame({"map": "m", "node": np.arange(len(NODES)), "x": NODES[:, 0],
+                            "y": NODES[:, 1], "z": NODES[:, 2]}),
+              pl.DataFrame({"map": "m", "src": src, "dst": dst, "length": length, "kind": kind}))
+    assert Navigator.from_tables(*tables, "m").route([0, 0, 0], [128, 0, 0]).length == 256
+    assert Navigator.from_tables(*tables, "other") is None
+
+
+def test_a_far_target_is_reached_along_the_route_then_the_model_steers():
+    bot, _ = _bot(motion="direct")
+    # the line field's waypoints are (0, 0), (100, 0), ...; the bot spawns 400 qu away, behind a
+    # wall the route goes around by x = -200
+    pts = np.array([[0, -400, 0], [-200, -400, 0], [-200, 0, 0], [100, 0, 0.0]])
+    bot.k.nav = Navigator(pts, np.array([0, 1, 2]), np.array([1, 2, 3]),
+                          np.array([200.0, 400, 300]), ["walk", "walk", "walk"])
+    bot.observe(_me(0, -400, 90.0))
+    assert bot.target == 1 and bot.route is not None and bot.log.nav_routes == 1
+    cmd = bot.command()
+    assert cmd.yaw > 90.0  # turning towards (-200, -400), not at the waypoint (yaw 76)
+    for x, y in ((-200, -400), (-200, 0)):
+        bot.observe(_me(x, y, 90.0))
+        bot.command()
+    assert bot.log.nav_frames == 3 and bot.log.model_frames == 0
+    bot.observe(_me(100, 0, 0.0))  # the route's end: the waypoint, the model steps on
+    bot.command()
+    assert bot.route is None and bot.log.model_frames == 1 and bot.target == 2
+
+
+def test_without_a_graph_or_near_the_target_the_model_steers():
+    bot, _ = _bot(motion="direct")
+    bot.observe(_me(0, -400, 90.0))
+    assert bot.route is None and bot.command() is not None and bot.log.model_frames == 1
+    near, _ = _bot(motion="direct")
+    near.k.nav = Navigator(NODES, *_grid_edges())
+    near.observe(_me(10, 0, 0.0))
+    near.command()
+    assert near.route is None and near.log.nav_frames == 0
+    assert math.isfinite(near.log.off_graph_qu)
