@@ -40,6 +40,10 @@ RUNS = pa.schema([
                                  "waypoint graph, a field without gradient, ...)"),
     f("off_graph_qu", pa.float32(), unit="qu",
       doc="distance from the spawn to the nearest waypoint of the model"),
+    f("nav_routes", pa.int32(), doc="navigation routes followed (joining the waypoint graph "
+                                    "from far away, or unsticking)"),
+    f("nav_frames", pa.int32(), doc="frames steered along world's navigation graph"),
+    f("model_frames", pa.int32(), doc="frames steered by the model (waypoints, primitives)"),
     f("pickups", pa.list_(pa.string()), doc="every item picked up in the life, in order"),
     f("demo", pa.string(), doc="the life's demo, relative to the version folder"),
     f("demo_status", pa.string(), doc="ingest status of that demo (ok | partial | error)"),

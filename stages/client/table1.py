@@ -222,7 +222,9 @@ def _runs(player: Player, sched: Schedule, out: MapResult, map_name: str, spawns
             "goals_reached": life.goals_reached, "time_s": life.time_s, "human_s": task.human_s,
             "moves": life.moves, "frames": life.frames, "ended": life.ended,
             "reason": failure_reason(life, task, k, bot.approach_qu),
-            "off_graph_qu": life.log.off_graph_qu, "pickups": [p[1] for p in life.pickups],
+            "off_graph_qu": life.log.off_graph_qu, "nav_routes": life.log.nav_routes,
+            "nav_frames": life.log.nav_frames, "model_frames": life.log.model_frames,
+            "pickups": [p[1] for p in life.pickups],
             "demo": demo.name, "wall_s": time.monotonic() - t0})
         out.paths += [{"map": map_name, "run": run, "time_s": t, "x": x, "y": y, "z": z,
                        "yaw": yaw, "pitch": pitch} for t, x, y, z, yaw, pitch in life.path]
