@@ -51,6 +51,7 @@ MOTIONS = ("primitives", "eq4", "direct")
 JUMP_UP = 400  # usercmd upmove of a jump
 JUMP_PRIMITIVE_UP = 150.0  # a primitive whose up velocity exceeds this is a jump (qu/s)
 RUN = 300.0  # pm_maxspeed
+JUMP_SPLIT = 4  # a navigation jump goes as 25-ms usercmds (stages.maps.navmoves.COMMAND_S)
 
 
 @dataclass(frozen=True)
@@ -118,6 +119,7 @@ class Command:
     side: float = 0.0
     up: float = 0.0
     primitive: int = -1
+    split: int = 1  # send as this many shorter usercmds (a navigation jump: JUMP_SPLIT)
 
 
 @dataclass
@@ -291,8 +293,9 @@ class Bot:
         err = wrap180(math.degrees(math.atan2(d[1], d[0])) - self.view[1])
         turn = max(-self.params.max_turn_deg, min(self.params.max_turn_deg, err))
         cmd = Command(pitch=0.0, yaw=self.view[1] + turn, forward=RUN if abs(err) < 60 else 0.0)
-        if kind == "jump" and abs(err) < 30:
-            cmd.up = JUMP_UP
+        if kind == "jump":
+            cmd.split = JUMP_SPLIT  # the arc the graph's jumps were checked for
+            cmd.up = JUMP_UP if abs(err) < 30 else 0.0
         elif kind == "ladder" and d[2] > 8:
             cmd.up = 200.0
         elif self.still >= self.params.stuck_frames:

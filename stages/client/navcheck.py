@@ -4,7 +4,8 @@ For each sampled edge (seeded, of the spawns' component) the client is put on
 the edge's start with yquake2's ``teleport x y z`` cheat (the server runs with
 ``cheats 1``; the game adds 10 qu and holds the player 160 ms), waits until it
 stands, then makes the edge's move towards its end: run (``WALK_SPEED``; a
-jump at ``RUN_SPEED`` with the jump pressed on the second frame; a ladder
+jump at ``RUN_SPEED`` with the jump pressed on the second frame, sent as
+``JUMP_SPLIT`` shorter usercmds a frame as the graph's jumps assume; a ladder
 with up pressed, as pmove climbs), aiming at the end every frame. The edge is
 done when the player passes within ``ARRIVE_QU`` of its end (horizontally,
 and ``ARRIVE_Z_QU`` in height) before ``edge frames`` run out. The share done
@@ -23,6 +24,7 @@ import numpy as np
 
 from ..maps.navgraph import NavGraph
 from ..maps.navmoves import DROP, JUMP, KINDS, LADDER
+from .bot import JUMP_SPLIT
 from .connection import Connection
 from .play import Player
 from .server import LocalServer
@@ -83,7 +85,7 @@ def walk_edge(player: Player, a: np.ndarray, b: np.ndarray, kind: int, edge: int
             up = 400.0
         elif kind == LADDER:
             up = 200.0 if b[2] > pos[2] + 8 else 0.0
-        player._send(0.0, yaw, forward=speed, up=up)
+        player._send(0.0, yaw, forward=speed, up=up, split=JUMP_SPLIT if kind == JUMP else 1)
         me = player._frame()
         miss, dz = _segment_miss(pos, me.origin, b)
         best = min(best, miss)

@@ -65,9 +65,13 @@ class Player:
         self.me = perceive(f, self.conn.cols.configstrings)
         return self.me
 
-    def _send(self, pitch: float, yaw: float, forward=0.0, side=0.0, up=0.0, buttons=0) -> None:
-        self.conn.move(UserCmd.make(MSEC, pitch, yaw, self.me.delta_angles, forward, side, up,
-                                    buttons))
+    def _send(self, pitch: float, yaw: float, forward=0.0, side=0.0, up=0.0, buttons=0,
+              split: int = 1) -> None:
+        """One frame's usercmd, or ``split`` shorter ones (pmove then integrates a jump
+        finely enough to reach the ledges the navigation graph's jumps assume)."""
+        for _ in range(max(1, split)):
+            self.conn.move(UserCmd.make(MSEC // max(1, split), pitch, yaw, self.me.delta_angles,
+                                        forward, side, up, buttons))
 
     def idle(self, buttons: int = 0) -> Perception:
         me = self._frame()
@@ -152,7 +156,7 @@ class Player:
                 return
             self.bot.observe(me)
             cmd = self.bot.command()
-            self._send(cmd.pitch, cmd.yaw, cmd.forward, cmd.side, cmd.up)
+            self._send(cmd.pitch, cmd.yaw, cmd.forward, cmd.side, cmd.up, split=cmd.split)
             life.moves += 1
 
     def _pickups(self, life: Life, t: float) -> list[str]:

@@ -13,10 +13,11 @@ pmove moves it, in ``SUBSTEP_QU`` pieces:
   floor below;
 * **jump**: the arc of a running jump (``JUMP_SPEED`` up, ``RUN_SPEED`` at
   most forwards, ``GRAVITY``) as pmove integrates it over ``COMMAND_S``-long
-  usercmds (our client sends one per 100-ms server frame: its apex is 33 qu,
-  not the 45.6 of a continuous arc), swept one command at a time, for a gap a
-  walk falls into; or, onto a ledge, up to the apex, across (pmove steps up
-  ``STEP_QU`` in the air too when a floor is there) and down onto it;
+  usercmds (our client jumps with four 25-ms commands per server frame: an
+  apex of 42.25 qu; one 100-ms command a frame would give 33, a continuous
+  arc 45.6), swept one command at a time, for a gap a walk falls into; or,
+  onto a ledge, up to the apex, across (pmove steps up ``STEP_QU`` in the air
+  too when a floor is there) and down onto it;
 * **ladder** (built in :mod:`stages.maps.navgraph`): up or down along a
   ``CONTENTS_LADDER`` brush.
 
@@ -40,9 +41,9 @@ MAX_DROP_QU = 256.0
 GRAVITY = 800.0         # sv_gravity
 JUMP_SPEED = 270.0      # pmove's jump: upward velocity
 RUN_SPEED = 300.0       # pm_maxspeed
-COMMAND_S = 0.1        # one usercmd per server frame
+COMMAND_S = 0.025      # a jump is sent as 25-ms usercmds, four per server frame
 ARRIVE_QU = 4.0         # a move ends on its target when this close in height
-MAX_ARC_COMMANDS = 40
+MAX_ARC_COMMANDS = 160
 
 
 def _apex(dt: float) -> float:
@@ -55,7 +56,7 @@ def _apex(dt: float) -> float:
     return top
 
 
-JUMP_APEX_QU = _apex(COMMAND_S)  # 33 qu for 100-ms commands
+JUMP_APEX_QU = _apex(COMMAND_S)  # 42.25 qu for 25-ms commands
 FAIL, WALK, STEP, DROP, JUMP, LADDER = 0, 1, 2, 3, 4, 5
 KINDS = ("none", "walk", "step", "drop", "jump", "ladder")
 LEDGE_QU = JUMP_APEX_QU + STEP_QU - ARRIVE_QU  # highest ledge a jump reaches

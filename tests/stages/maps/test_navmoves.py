@@ -1,5 +1,5 @@
 """navmoves and navgraph on planted boxes (expected kinds worked out by hand from pmove's
-numbers: 18-qu steps, a 33-qu jump apex for 100-ms commands, falls up to 256 qu), and the
+numbers: 18-qu steps, a 42.25-qu jump apex for 25-ms commands, falls up to 256 qu), and the
 graph of a shared map: every node fits, stands on a floor and the build repeats."""
 
 from __future__ import annotations
@@ -59,9 +59,10 @@ def test_walk_step_and_a_wall_too_high_to_step():
 
 
 def test_jumps_reach_ledges_up_to_the_apex_plus_a_step_and_cross_gaps():
-    assert JUMP_APEX_QU == pytest.approx(33.0)  # 19 + 11 + 3 qu over three 100-ms commands
+    # 13 commands of 25 ms climb: 0.025 * (270 * 13 - 20 * (1 + ... + 13)) qu
+    assert JUMP_APEX_QU == pytest.approx(0.025 * (270 * 13 - 20 * 91))
     a = (0, 0, STAND)
-    for height, want in ((40, JUMP), (46, JUMP), (56, FAIL)):
+    for height, want in ((40, JUMP), (54, JUMP), (60, FAIL)):
         ledge = ((64, -512, 0), (512, 512, height))
         assert _kind([FLOOR, ledge], a, (96, 0, height + STAND)) == want, height
     left, right = ((-512, -512, -64), (-32, 512, 0)), ((32, -512, -64), (512, 512, 0))
