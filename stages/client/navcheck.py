@@ -51,7 +51,8 @@ class EdgeRun:
 
 def sample_edges(graph: NavGraph, n: int, seed: int = 0, home: int = 0) -> np.ndarray:
     """``n`` edge indices of component ``home`` (both ends), drawn without replacement."""
-    inside = np.flatnonzero((graph.component[graph.src] == home) & (graph.component[graph.dst] == home))
+    comp = graph.component
+    inside = np.flatnonzero((comp[graph.src] == home) & (comp[graph.dst] == home))
     rng = np.random.default_rng(seed)
     return np.sort(rng.choice(inside, size=min(n, len(inside)), replace=False))
 
@@ -71,7 +72,8 @@ def walk_edge(player: Player, a: np.ndarray, b: np.ndarray, kind: int, edge: int
     conn.stringcmd(f"teleport {a[0]:.3f} {a[1]:.3f} {a[2] - 10.0:.3f}")
     for _ in range(SETTLE_FRAMES):
         me = player.idle()
-    placed = bool(np.hypot(*(me.origin[:2] - a[:2])) <= START_QU and abs(me.origin[2] - a[2]) <= START_QU)
+    off = me.origin - a
+    placed = bool(np.hypot(off[0], off[1]) <= START_QU and abs(off[2]) <= START_QU)
     speed = RUN_SPEED if kind == JUMP else WALK_SPEED
     length = float(np.linalg.norm(b - a))
     frames = int(math.ceil(length / (speed * 0.1))) + (30 if kind in (LADDER, DROP) else 12)

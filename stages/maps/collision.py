@@ -107,7 +107,8 @@ def load_hull(bsp: Bsp, model: int = 0) -> Hull:
     bad = np.where(children >= 0, (children <= idx) | (children >= len(nodes)),
                    -1 - children >= len(leafs)).any(axis=1)
     _check(bsp, Lump.NODES, children.max(axis=1), bad, "child (or one stored before its parent)")
-    first, count = leafs["firstleafbrush"].astype(np.int64), leafs["numleafbrushes"].astype(np.int64)
+    first = leafs["firstleafbrush"].astype(np.int64)
+    count = leafs["numleafbrushes"].astype(np.int64)
     _check(bsp, Lump.LEAFS, first, first + count > len(lb), "leaf brushes")
     _check(bsp, Lump.LEAFBRUSHES, lb, lb >= len(brushes), "brush")
     bfirst, bcount = brushes["firstside"].astype(np.int64), brushes["numsides"].astype(np.int64)
@@ -335,7 +336,8 @@ def _trace_many(starts, ends, mins, maxs, mask, head, pn, pd, ptype, nplane, nch
         out[i, :7] = res
         f = res[0]
         for j in range(3):
-            out[i, 7 + j] = ends[i, j] if f == 1.0 else starts[i, j] + f * (ends[i, j] - starts[i, j])
+            a, z = starts[i, j], ends[i, j]
+            out[i, 7 + j] = z if f == 1.0 else a + f * (z - a)
 
 
 @numba.njit(cache=True)
@@ -348,7 +350,8 @@ def _point_leaf(points, nplane, nchild, pn, pd, ptype, head, out):
             if t < 3:
                 d = points[i, t] - pd[p]
             else:
-                d = pn[p, 0] * points[i, 0] + pn[p, 1] * points[i, 1] + pn[p, 2] * points[i, 2] - pd[p]
+                d = (pn[p, 0] * points[i, 0] + pn[p, 1] * points[i, 1]
+                     + pn[p, 2] * points[i, 2] - pd[p])
             num = nchild[num, 1] if d < 0 else nchild[num, 0]
         out[i] = -1 - num
 

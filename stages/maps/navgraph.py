@@ -82,7 +82,8 @@ def floor_candidates(mesh: Mesh, spacing: float = SPACING_QU) -> np.ndarray:
 
     w0, w1, w2 = cross(b, c, p), cross(c, a, p), cross(a, b, p)
     area = w0 + w1 + w2
-    inside = (area != 0) & (((w0 >= 0) & (w1 >= 0) & (w2 >= 0)) | ((w0 <= 0) & (w1 <= 0) & (w2 <= 0)))
+    same_side = ((w0 >= 0) & (w1 >= 0) & (w2 >= 0)) | ((w0 <= 0) & (w1 <= 0) & (w2 <= 0))
+    inside = (area != 0) & same_side
     p, owner = p[inside], owner[inside]
     l0, l1 = w0[inside] / area[inside], w1[inside] / area[inside]
     z = l0 * v[owner, 0, 2] + l1 * v[owner, 1, 2] + (1 - l0 - l1) * v[owner, 2, 2]

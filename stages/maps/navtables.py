@@ -1,4 +1,4 @@
-"""The ``world`` stage's navigation tables of one map: ``nav_nodes``, ``nav_edges``, ``nav_coverage``.
+"""The ``world`` stage's navigation tables of a map: ``nav_nodes``, ``nav_edges``, ``nav_coverage``.
 
 Coverage is measured where spawns and items come to rest in game (a player
 spawns 9 qu up and falls; an item drops onto the floor at spawn), against
@@ -30,13 +30,16 @@ def _xyz(t: pa.Table) -> np.ndarray:
 def _places(hull: Hull, spawns: pa.Table, items: pa.Table):
     """(entity, classname, what, resting origin) of deathmatch spawns and items with an origin."""
     sp = spawns.filter(pa.compute.equal(spawns["classname"], DEATHMATCH_SPAWN))
-    rows = []
-    for t, what in ((sp, "spawn"), (items, "item")):
+    entity, classname, what, rest = [], [], [], []
+    for t, kind in ((sp, "spawn"), (items, "item")):
         t = t.filter(pa.compute.is_valid(t["x"]))
-        rest = standing(hull, _xyz(t), item=what == "item", pad=False) if t.num_rows else np.zeros((0, 3))
-        rows.append((t["entity"].to_numpy(), t["classname"].to_pylist(), [what] * t.num_rows, rest))
-    return [np.concatenate([a[i] for a in rows]) if i != 1 and i != 2 else sum((a[i] for a in rows), [])
-            for i in range(4)]
+        entity.append(t["entity"].to_numpy())
+        classname += t["classname"].to_pylist()
+        what += [kind] * t.num_rows
+        # a spawn's floor, not its pad: the player steps off the pad onto the floor
+        rest.append(standing(hull, _xyz(t), item=kind == "item", pad=False) if t.num_rows
+                    else np.zeros((0, 3)))
+    return np.concatenate(entity), classname, what, np.concatenate(rest)
 
 
 def nav_tables(map_name: str, hull: Hull, mesh: Mesh, spawns: pa.Table, items: pa.Table
