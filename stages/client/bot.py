@@ -171,6 +171,7 @@ class Bot:
         self.still = 0
         self.route = None
         self.route_i = 0
+        self.avoid: list[int] = []  # nav nodes a route got stuck before, this life
         self.log = BotLog()
 
     def picked(self, name: str) -> None:
@@ -225,14 +226,17 @@ class Bot:
 
     # -- navigation routes -------------------------------------------------------------
     def _route_if_far(self, p: Perception, stuck: bool = False) -> None:
-        """Follow the map's navigation to the target when it is far (or the bot is stuck)."""
+        """Follow the map's navigation to the target when it is far (or the bot is stuck: a
+        route it was stuck on avoids the node it could not reach, next time)."""
         nav = getattr(self.k, "nav", None)
-        self.route = None
+        old, self.route = self.route, None
         if nav is None or self.target < 0:
             return
         far = np.linalg.norm((self._target_point() - p.origin)[:2]) > self.params.nav_join_qu
+        if stuck and old is not None and old.nodes is not None:
+            self.avoid.append(int(old.nodes[min(self.route_i, len(old.nodes) - 1)]))
         if far or stuck:
-            self.route = nav.route(p.origin, self._target_point())
+            self.route = nav.route(p.origin, self._target_point(), self.avoid)
             self.route_i = 1 if self.route is not None and len(self.route.points) > 1 else 0
             self.log.nav_routes += self.route is not None
 
@@ -244,6 +248,7 @@ class Bot:
             if np.hypot(d[0], d[1]) > self.params.nav_reach_qu or abs(d[2]) > 40.0:
                 return r.points[self.route_i], r.kinds[self.route_i]
             self.route_i += 1
+            self.best_dist, self.since_progress = math.inf, 0  # passing route points is progress
         self.route = None
         return None
 

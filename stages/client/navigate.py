@@ -11,6 +11,7 @@ says ladder.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 Z_WEIGHT = 2.0  # another floor is farther than the same distance on this one
+AVOID_COST = 50.0
 
 
 @dataclass(frozen=True)
@@ -29,6 +31,7 @@ class Route:
     points: np.ndarray  # (k, 3)
     kinds: tuple[str, ...]
     length: float
+    nodes: np.ndarray | None = None  # (k,) their node ids
 
 
 class Navigator:
@@ -57,13 +60,19 @@ class Navigator:
     def nearest(self, xyz) -> int:
         return int(self._tree.query(np.asarray(xyz, float) * [1.0, 1.0, Z_WEIGHT])[1])
 
-    def route(self, start, goal) -> Route | None:
+    def route(self, start, goal, avoid: Sequence[int] = ()) -> Route | None:
         """The shortest route from the node nearest ``start`` to the node nearest ``goal``;
-        None when the goal's node cannot be reached."""
+        None when the goal's node cannot be reached. Moves onto the ``avoid`` nodes (where
+        the bot got stuck: a closed door, a move it failed) cost ``AVOID_COST`` times more."""
         if self._tree is None:
             return None
         a, b = self.nearest(start), self.nearest(goal)
-        dist, pred = dijkstra(self._graph, indices=a, return_predecessors=True)
+        graph = self._graph
+        if len(avoid):
+            graph = graph.copy()
+            hit = np.isin(graph.indices, np.asarray(avoid))
+            graph.data[hit] *= AVOID_COST
+        dist, pred = dijkstra(graph, indices=a, return_predecessors=True)
         if not np.isfinite(dist[b]):
             return None
         chain = [b]
@@ -71,4 +80,6 @@ class Navigator:
             chain.append(int(pred[chain[-1]]))
         chain.reverse()
         kinds = tuple(["walk"] + [self._kind[(u, v)] for u, v in zip(chain, chain[1:])])
-        return Route(self.xyz[chain], kinds, float(dist[b]))
+        pts = self.xyz[chain]
+        return Route(pts, kinds, float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()),
+                     np.asarray(chain))

@@ -81,3 +81,22 @@ def test_without_a_graph_or_near_the_target_the_model_steers():
     near.command()
     assert near.route is None and near.log.nav_frames == 0
     assert math.isfinite(near.log.off_graph_qu)
+
+
+def test_a_route_stuck_on_a_node_avoids_it_next_time():
+    nav = Navigator(NODES, *_grid_edges())
+    # a closed door at (64, 64): the only gap; with it avoided the route still exists, costlier
+    door = int(np.flatnonzero((NODES == [64, 64, 0]).all(axis=1))[0])
+    r = nav.route([0, 0, 0], [128, 0, 0], avoid=[door])
+    assert r.length == 256 and door in r.nodes.tolist()  # no other way: through it, but priced
+    bot, _ = _bot(motion="direct", replan_frames=3)
+    pts = np.array([[0, -400, 0], [-200, -400, 0], [-200, 0, 0], [100, 0, 0.0],
+                    [300, -400, 0], [300, 0, 0]])
+    bot.k.nav = Navigator(pts, np.array([0, 1, 2, 0, 4, 5]), np.array([1, 2, 3, 4, 5, 3]),
+                          np.array([200.0, 400, 300, 300, 400, 200]), ["walk"] * 6)
+    bot.observe(_me(0, -400, 90.0))
+    assert bot.route.nodes.tolist() == [0, 1, 2, 3]
+    for _ in range(4):  # no progress towards (-200, -400): stuck, re-route around node 1
+        bot.command()
+        bot.observe(_me(0, -400, 90.0))
+    assert bot.avoid == [1] and bot.route.nodes.tolist() == [0, 4, 5, 3]
