@@ -1,0 +1,164 @@
+"""A variable-order Markov model of a symbol sequence, backed off to a base measure.
+
+What a user would fit instead of the papers' first- and second-order tables
+(Song, Kotz et al. 2006 found low-order Markov predictors with fallback as good
+as LZ, PPM and SPM ones on next-place prediction). Interpolated absolute
+discounting, the interpolation of Kneser-Ney (raw counts at every order; the
+continuation counts of KN matter for word types, less for places), over the
+last ``k`` symbols, ``h1`` the current one, ``h2`` the one before, ...:
+
+    P_j(w | h1..hj) = (max(c(h1..hj, w) - D_j, 0) + D_j T(h1..hj) P_{j-1}(w | h1..hj-1)) / c(h1..hj)
+
+with ``T`` the number of distinct ``w`` seen after the history, and
+``P_j = P_{j-1}`` for a history never seen; ``P_0(w | h1)`` is the base (the
+geometric kernel of :mod:`.kernel`, as the graph tables back off to). Every
+level sums to one over the base's support, so no normalisation is needed.
+
+The order (1 .. ``max_order``) and each order's discount are chosen on the
+training moves only: ``n_inner`` folds of their groups (demos), order by
+order, each discount on ``discounts``, an order kept only while it lowers the
+held-out NLL. Moves are rows with ``h1 .. h{max_order}`` (null where the
+trajectory is too short), ``dst`` and ``group``.
+
+Examples
+--------
+>>> import polars as pl
+>>> moves = pl.DataFrame({"h1": [1, 1, 1, 1], "h2": [0, 2, 0, 2], "dst": [2, 0, 2, 0],
+...                       "group": ["a", "b", "c", "d"]})
+>>> base = pl.DataFrame({"src": [1, 1], "dst": [0, 2], "base": [0.5, 0.5]})
+>>> m = VariableOrderMarkov(max_order=2, n_inner=2).fit(moves, base)
+>>> m.order_
+2
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import polars as pl
+
+DISCOUNTS = (0.1, 0.3, 0.5, 0.7, 0.9, 1.0)
+_TINY = 1e-300
+
+
+def history(j: int) -> list[str]:
+    """The history columns of order ``j``: ``h1 .. hj``."""
+    return [f"h{i}" for i in range(1, j + 1)]
+
+
+def _stats(train: pl.DataFrame, query: pl.DataFrame, order: int) -> list[np.ndarray]:
+    """Per order j = 1..order, (3, n_query) rows c(h, w), c(h), T(h) for the query rows
+    (zeros where unseen). ``query`` has ``h1..`` and ``dst``."""
+    out = []
+    q = query.select(*history(order), "dst").with_row_index("_q")
+    for j in range(1, order + 1):
+        h = history(j)
+        t = train.drop_nulls(h).select(*h, "dst")
+        hw = t.group_by(*h, "dst").agg(pl.len().alias("c_hw"))
+        hh = hw.group_by(h).agg(pl.col("c_hw").sum().alias("c_h"), pl.len().alias("t_h"))
+        r = (q.join(hw, on=[*h, "dst"], how="left").join(hh, on=h, how="left").sort("_q")
+             .select(pl.col("c_hw", "c_h", "t_h").fill_null(0).cast(pl.Float64)))
+        out.append(r.to_numpy().T)
+    return out
+
+
+def _interpolate(base: np.ndarray, stats: list[np.ndarray], discounts) -> np.ndarray:
+    """P_order at each query row from P_0 = ``base`` and the per-order stats."""
+    p = base.astype(np.float64)
+    for (c_hw, c_h, t_h), d in zip(stats, discounts):
+        seen = c_h > 0
+        p = np.where(seen, (np.maximum(c_hw - d, 0.0) + d * t_h * p) / np.maximum(c_h, 1.0), p)
+    return p
+
+
+class VariableOrderMarkov:
+    """Interpolated absolute discounting over the last ``max_order`` symbols.
+
+    Parameters
+    ----------
+    max_order : int
+        The longest history tried (4: the data seldom supports more).
+    discounts : tuple of float
+        The grid each order's discount is chosen on, in (0, 1].
+    n_inner : int
+        Folds of the training groups the order and discounts are chosen on.
+    seed : int
+        Deals the groups into the inner folds.
+
+    Attributes
+    ----------
+    order_ : int
+        The chosen order (1 = first order, backed off to the base).
+    discounts_ : tuple of float
+        The chosen discount of each order 1..``order_``.
+    inner_nll_ : list of float
+        The inner folds' NLL (bits per move) at order 0 (the base), 1, ... as chosen.
+    """
+
+    def __init__(self, *, max_order: int = 4, discounts: tuple[float, ...] = DISCOUNTS,
+                 n_inner: int = 3, seed: int = 0) -> None:
+        self.max_order = max_order
+        self.discounts = discounts
+        self.n_inner = n_inner
+        self.seed = seed
+
+    def fit(self, moves: pl.DataFrame, base: pl.DataFrame) -> VariableOrderMarkov:
+        """Keep ``moves`` (the counts) and ``base`` (``src, dst, base``); choose order and
+        discounts by inner folds of ``moves``' groups."""
+        if not 1 <= self.max_order <= 8 or not all(0 < d <= 1 for d in self.discounts):
+            raise ValueError("max_order must be in 1..8 and discounts in (0, 1]")
+        self.base_ = base.select(pl.col("src").cast(pl.Int64).alias("h1"), pl.col("dst").cast(pl.Int64),
+                                 pl.col("base").cast(pl.Float64))
+        cols = [c for c in history(self.max_order) if c in moves.columns]
+        self.moves_ = moves.select(*[pl.col(c).cast(pl.Int64) for c in cols],
+                                   pl.col("dst").cast(pl.Int64), "group")
+        for c in history(self.max_order)[len(cols):]:
+            self.moves_ = self.moves_.with_columns(pl.lit(None, pl.Int64).alias(c))
+        self.order_, self.discounts_, self.inner_nll_ = self._choose()
+        return self
+
+    def _inner_folds(self) -> list[tuple[pl.DataFrame, pl.DataFrame]]:
+        groups = sorted(self.moves_["group"].unique().to_list())
+        if len(groups) < 2:
+            return []
+        k = min(self.n_inner, len(groups))
+        perm = np.random.default_rng([self.seed, 33]).permutation(len(groups))
+        fold_of = pl.DataFrame({"group": [groups[i] for i in perm], "_f": np.arange(len(groups)) % k})
+        m = self.moves_.join(fold_of, on="group", how="left")
+        return [(m.filter(pl.col("_f") != f), m.filter(pl.col("_f") == f)) for f in range(k)]
+
+    def _choose(self) -> tuple[int, tuple[float, ...], list[float]]:
+        """Greedy, order by order: the best discount of order j given those below it; stop
+        at the first order that does not lower the inner folds' NLL."""
+        folds = []
+        for train, held in self._inner_folds():
+            held = held.join(self.base_, on=["h1", "dst"], how="inner")  # moves the base can score
+            if held.height:
+                folds.append((held["base"].to_numpy(), _stats(train, held, self.max_order)))
+        n = sum(len(b) for b, _ in folds)
+        if not n:
+            return 1, (self.discounts[len(self.discounts) // 2],), []
+
+        def nll(ds: tuple[float, ...]) -> float:
+            return float(sum(-np.log2(np.maximum(_interpolate(b, s[:len(ds)], ds), _TINY)).sum()
+                             for b, s in folds) / n)
+
+        chosen: tuple[float, ...] = ()
+        scores = [nll(chosen)]
+        for _j in range(self.max_order):
+            best = min(self.discounts, key=lambda d: nll((*chosen, d)))
+            score = nll((*chosen, best))
+            if chosen and score >= scores[-1]:
+                break
+            chosen, scores = (*chosen, best), [*scores, score]
+        return len(chosen), chosen, scores
+
+    def predict_proba(self, queries: pl.DataFrame) -> pl.DataFrame:
+        """``(row, dst, base, p)`` over the base's support of each query's ``h1`` (queries with
+        ``h1..``; ``row`` is the query's position). A query whose ``h1`` has no support
+        gets no rows."""
+        q = queries.select(*[pl.col(c).cast(pl.Int64) for c in history(self.order_)]).with_row_index(
+            "row")
+        cand = q.join(self.base_, on="h1", how="inner").sort("row", "dst")
+        p = _interpolate(cand["base"].to_numpy(), _stats(self.moves_, cand, self.order_),
+                         self.discounts_)
+        return cand.select(pl.col("row").cast(pl.Int64), "dst", "base").with_columns(p=pl.Series(p))
