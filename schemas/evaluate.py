@@ -108,6 +108,10 @@ FOLDS = pa.schema([
     f("spawn_source", pa.string()),
     f("item_spots", pa.int32(), doc="places where an agent picks an item up"),
     f("spawns", pa.list_(pa.int32())),
+    f("ppm_order", pa.int32(), doc="ppm's order, chosen on inner folds of the training demos"),
+    f("ppm_discounts", pa.list_(pa.float64()), doc="ppm's discount of each order 1.."),
+    f("bc_coef", pa.list_(pa.float64()),
+      doc="bc's coefficients, in the order of stages.evaluation.move_features.FEATURES"),
 ])
 
 WAYPOINTS = pa.schema([

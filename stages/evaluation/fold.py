@@ -26,6 +26,8 @@ from stages.learn.inventory import ITEM_CLASSNAMES, canonical_name
 from stages.learn.potential_field import PotentialField
 
 from . import humanness, refit, splits as S, tasks as T
+from . import move_features as MF
+from . import next_move
 from . import freeplay as FP
 from .agents import AGENTS, BayesAgent, FieldAgent, Graph, RandomWalk, ShortestPath
 from .curve import learning_curve
@@ -354,6 +356,16 @@ def _agent(name: str, field: PotentialField, graph: Graph, fold: Fold, rng, xyz,
                       fold.centers["state"], graph, rng, xyz, reach)
 
 
+def next_move_sums(fold: Fold, data: MapData, p) -> tuple[dict[str, pl.DataFrame], dict]:
+    """``ppm``, ``bc`` and ``entropy_rate`` on the fold (:mod:`.next_move`); ``bc`` reads
+    the item spots Table 1 uses (the map's, else the training pickups')."""
+    wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
+    spots = course_with([], fold, data, p, wp_xyz).spots
+    ctx = MF.context(spots, fold.tables["edges"], wp_xyz, data.states, data.pickups)
+    return next_move.next_move_sums(fold.train, fold.test, fold.tables, ctx,
+                                    fold.protos["waypoints"].height, p.eps, p.seed)
+
+
 def run_fold(job: FoldJob) -> FoldResult | str:
     """One fold, refit and scored. A fold with nothing to train or test on returns
     the warning that says so."""
@@ -369,6 +381,9 @@ def run_fold(job: FoldJob) -> FoldResult | str:
                         waypoints=pl.DataFrame(), warnings=[f"{sp.map} refit: {w}" for w in fold.warnings])
     sums = prediction_sums(fold.tables, fold.train, fold.test, fold.protos, fold.policy, fold.weights,
                            p.eps)
+    extra, facts = next_move_sums(fold, data, p)
+    result.info.update(facts)
+    sums["next_waypoint"].update(extra)
     result.sums = _tagged(sums, sp.map, sp.test_demo)
     _runs(fold, data, p, up, result)
     train_hist = np.bincount(living(fold.train)["primitive"].drop_nulls().to_numpy(), minlength=fold.k)

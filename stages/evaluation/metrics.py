@@ -4,7 +4,8 @@ Every prediction metric is a mean over steps: bits per step (``*_nll``) or
 top-1 accuracy (``*_top1``), per fold (``test_demo``) and pooled over a map's
 folds (``test_demo = all``), with a 95% bootstrap interval over held-out
 segments (:mod:`.bootstrap`). ``comparisons`` pits each learned model against
-each baseline of its metric on the pooled rows with a *paired* interval of the
+each baseline of its metric (and ``next_waypoint``'s against ``graph2`` and the
+``entropy_rate`` floor, :data:`REFERENCES`) on the pooled rows with a *paired* interval of the
 difference (same resampled segments for both): ``better``, ``worse`` or
 ``within noise``. Table-1 metrics resample tasks; ``visit_jsd`` compares the
 waypoints the agents' runs entered with those the humans' walks of the same
@@ -25,8 +26,11 @@ BASELINES = {"next_waypoint": ("kernel", "frequency", "uniform"),
              "next_state": ("kernel", "frequency", "uniform"),
              "action": ("prior", "prev_only", "state_only", "uniform"),
              "action_change": ("prior", "prev_only", "state_only", "uniform")}
-LEARNED = {"next_waypoint": ("graph", "graph2"), "next_state": ("graph",),
+LEARNED = {"next_waypoint": ("graph", "graph2", "ppm", "bc"), "next_state": ("graph",),
            "action": ("eq4", "eq4_fit"), "action_change": ("eq4", "eq4_fit")}
+#: what the learned models are also compared with: the papers' best (``graph2``) and the
+#: estimated floor (``entropy_rate``, a reference row, not a model: :mod:`.next_move`)
+REFERENCES = {"next_waypoint": ("graph2", "entropy_rate")}
 ROW_SCHEMA = {"map": pl.String, "test_demo": pl.String, "metric": pl.String, "model": pl.String,
               "value": pl.Float64, "ci_low": pl.Float64, "ci_high": pl.Float64, "steps": pl.Int64,
               "covered": pl.Int64, "unseen": pl.Int64, "nll_seen": pl.Float64, "split": pl.String}
@@ -88,8 +92,8 @@ def prediction_rows(sums: pl.DataFrame, splits: dict[str, str], n_boot: int, see
         rows += r
         values = {x["model"]: x["value"] for x in r if x["metric"] == f"{metric}_nll"}
         for model in LEARNED.get(metric, ()):
-            for base in BASELINES.get(metric, ()):
-                if model in reps and base in reps:
+            for base in BASELINES.get(metric, ()) + REFERENCES.get(metric, ()):
+                if model != base and model in reps and base in reps:
                     lo, hi = B.interval(reps[model] - reps[base])
                     comparisons.append({"map": m, "metric": f"{metric}_nll", "model": model,
                                         "baseline": base, "diff": values[model] - values[base],

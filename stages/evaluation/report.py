@@ -17,7 +17,7 @@ import polars as pl
 
 from schemas.evaluate import AGENTS, ALL
 
-from .metrics import BASELINES, LEARNED
+from .metrics import BASELINES, LEARNED, REFERENCES
 
 NOTES = """\
 <details><summary>How to read this report</summary>
@@ -45,7 +45,17 @@ NOTES = """\
   (tau fitted on training moves); `frequency`: how often players are at each of them;
   `uniform`: all alike. `eq4`: P(s'|s,a) P(a|s) P(a|a_prev) / P(a) from the smoothed
   factors; `eq4_fit`: the same with fitted log-linear weights; `state_only`, `prev_only`,
-  `prior`: its factors alone.
+  `prior`: its factors alone. What a user would fit instead: `ppm`, a variable-order Markov
+  model of the last 1-4 waypoints (interpolated absolute discounting, backed off to the
+  kernel; order and discounts chosen on inner folds of the training demos); `bc`, a
+  conditional logit over the kernel's candidates (features: ppm's cross-fitted log-probability,
+  distance, turn, going back, visits of the current life, and how far each move shortens the
+  walk to health, armor, ammo and weapons not held, weighted by the need; time since the last
+  pickup). `entropy_rate` is **not a model**: the Lempel-Ziv estimate of each held-out
+  trajectory's waypoint-change sequence, per step its trajectory's rate (top-1: Fano's largest
+  predictability). It is an *estimate* of the floor from the held-out sequence alone, biased
+  upward on short sequences, not a bound a model must respect: models trained on other demos
+  can go below it.
 - **Table 1.** A task is a held-out pickup sequence (1-3 items, from the demo's pickup
   events). Each agent walks the fold's waypoint graph from the human's own start (SP 0) and
   from SP 1-4 and must take the items in order within `limit_s` game seconds ("-"); passing
@@ -124,22 +134,54 @@ def verdict_section(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) ->
     rows = []
     for family, learned in LEARNED.items():
         metric = f"{family}_nll"
-        for model in learned + BASELINES[family]:
+        floor = tuple(r for r in REFERENCES.get(family, ()) if r not in learned)
+        for model in learned + BASELINES[family] + floor:
             row = value.get((metric, model))
             if row is None:
                 continue
             cells = [metric if model == learned[0] else "", model, _ci(row, without="one segment"),
                      str(row["steps"])]
-            for base in ("kernel", "frequency", "uniform", "prior", "prev_only", "state_only"):
+            for base in ("kernel", "frequency", "uniform", "prior", "prev_only", "state_only",
+                         "graph2", "entropy_rate"):
                 c = comp.get((metric, model, base))
                 cells.append("" if c is None else _verdict_cell(c))
             rows.append(cells)
     if not rows:
         return "No held-out steps to score.\n"
     header = ["metric", "model", "bits/step [95% CI]", "steps", "vs kernel", "vs frequency",
-              "vs uniform", "vs prior", "vs prev_only", "vs state_only"]
+              "vs uniform", "vs prior", "vs prev_only", "vs state_only", "vs graph2",
+              "vs entropy_rate"]
     keep = [i for i in range(len(header)) if i < 4 or any(r[i] for r in rows)]
     return _table([header[i] for i in keep], [[r[i] for i in keep] for r in rows]) + "\n"
+
+
+def recommendation(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) -> str:
+    """The next-waypoint model we recommend on map ``m`` (the lowest pooled bits of the learned
+    ones, and whether the paired interval says it beats ``graph2``) and its gap to the
+    estimated floor."""
+    nll = metrics.filter((pl.col("map") == m) & (pl.col("test_demo") == ALL)
+                         & (pl.col("metric") == "next_waypoint_nll"))
+    value = {r["model"]: r for r in nll.iter_rows(named=True)}
+    learned = [x for x in LEARNED["next_waypoint"] if x in value and _finite(value[x]["value"])]
+    if not learned:
+        return ""
+    best = min(learned, key=lambda x: value[x]["value"])
+    comp = {(r["model"], r["baseline"]): r for r in comparisons.filter(
+        (pl.col("map") == m) & (pl.col("metric") == "next_waypoint_nll")).iter_rows(named=True)}
+    out = [f"Recommended next-waypoint model: **{best}** ({_f(value[best]['value'])} bits/step)"]
+    vs = comp.get((best, "graph2"))
+    if best == "graph2":
+        out.append("; no model a user would fit instead does better")
+    elif vs is not None:
+        why = {"better": "it beats graph2", "within noise": "it ties graph2 (the simpler graph2 "
+               "does as well)", "worse": "graph2 is better"}.get(vs["verdict"], "no interval")
+        out.append(f"; {why}: {_verdict_cell(vs)}")
+    floor = comp.get((best, "entropy_rate"))
+    if floor is not None:
+        out.append(f". Gap to the entropy-rate estimate ({_f(value['entropy_rate']['value'])} "
+                   f"bits/step, an estimate from each held-out trajectory alone, not a bound): "
+                   f"{_verdict_cell(floor)}")
+    return "".join(out) + ".\n"
 
 
 def paper_section(runs: pl.DataFrame, metrics: pl.DataFrame, m: str) -> str:
@@ -276,6 +318,7 @@ def render(tables: dict, params, names: dict[str, str] | None = None, upstream=N
                 + "eq4_fit weights: " + "; ".join(
                     "(" + ", ".join(f"{w:.2f}" for w in ws) + ")" for ws in f["eq4_weights"].to_list()),
                 "", verdict_section(t["metrics"], t["comparisons"], m),
+                recommendation(t["metrics"], t["comparisons"], m),
                 paper_section(t["runs"], t["metrics"], m),
                 table1_section(t["runs"], t["metrics"], t["spawns"], m),
                 humanness_section(t["humanness"], m), curve_section(t["learning_curve"], m)]

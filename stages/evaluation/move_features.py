@@ -1,0 +1,160 @@
+"""The features of ``bc``'s candidates: one row per (step, candidate next waypoint).
+
+A step's candidates are the kernel's support of its current waypoint. Per
+candidate (:data:`FEATURES`):
+
+* the last moves: ``lp_ppm``, the variable-order model's log-probability (its
+  counts of the step's last 1-4 waypoints); ``back``, the candidate is the
+  waypoint just left; ``turn``, the cosine between the heading (previous ->
+  current waypoint) and the move;
+* the geometry: ``lp_kernel``, the kernel's log-probability (distance);
+* the situation: how much the move shortens the walk (graph distance, per qu
+  moved) to the nearest health, armor, ammo spot and to the nearest spot of a
+  weapon the player does not hold, the first two also times the need (``1 -
+  health/100``, ``1 - armor/100``), the nearest item spot times the log of the
+  seconds since the last pickup of the current life;
+* ``visits``: log(1 + the times the candidate was entered before in the current
+  life), the pheromone of the 2004 paper.
+
+All columnar (joins, gathers, one sort); no per-row Python.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import polars as pl
+
+from stages.learn.inventory import ARMOR_PICKUPS, HEALTH_PICKUPS, WEAPONS
+
+FEATURES = ("lp_ppm", "lp_kernel", "back", "turn", "visits", "to_health", "to_health_need",
+            "to_armor", "to_armor_need", "to_ammo", "to_new_weapon", "to_item_waited")
+KINDS = ("health", "armor", "ammo", "any")
+KEY = ["demo_id", "client", "frame"]
+_FLOOR = 1e-12
+
+
+@dataclass
+class Context:
+    """What a fold's features read: waypoint positions, graph distances from every waypoint to
+    the nearest spot of each kind (``kinds``, (4, n)) and of each weapon (``weapons`` names,
+    ``weapon_dist`` (w, n)), the situation per frame (``states``: KEY, health, armor,
+    inventory) and the pickups (KEY)."""
+
+    xyz: np.ndarray
+    kinds: np.ndarray
+    weapons: list[str]
+    weapon_dist: np.ndarray
+    states: pl.DataFrame
+    pickups: pl.DataFrame
+
+
+def kind_of(item: str) -> str:
+    if item in HEALTH_PICKUPS:
+        return "health"
+    if item in ARMOR_PICKUPS:
+        return "armor"
+    return "weapon" if item in WEAPONS else "ammo"
+
+
+def graph_distances(src: np.ndarray, dst: np.ndarray, length: np.ndarray, n: int,
+                    sources: list[int]) -> np.ndarray:
+    """(len(sources), n) shortest walking distances on the waypoint graph (inf: unreachable)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    if not sources:
+        return np.empty((0, n))
+    g = csr_matrix((np.maximum(length, 1e-3), (dst, src)), shape=(n, n))  # reversed: to the spot
+    return dijkstra(g, indices=np.asarray(sources), directed=True)
+
+
+def context(spots, edges: pl.DataFrame, xyz: np.ndarray, states: pl.DataFrame,
+            pickups: pl.DataFrame) -> Context:
+    """A fold's :class:`Context` from its item spots (``tasks.Spot``), graph and frames."""
+    n = len(xyz)
+    nodes = sorted({s.node for s in spots})
+    d = graph_distances(edges["src"].to_numpy(), edges["dst"].to_numpy(),
+                        edges["length"].fill_null(1.0).to_numpy(), n, nodes)
+    at = {v: i for i, v in enumerate(nodes)}
+    finite = d[np.isfinite(d)]
+    far = float(finite.max()) + 1.0 if len(finite) else 1.0
+
+    def nearest(sel) -> np.ndarray:
+        rows = sorted({at[s.node] for s in spots if sel(s)})
+        return np.where(np.isfinite(d[rows]), d[rows], far).min(0) if rows else np.full(n, far)
+
+    kinds = np.stack([nearest(lambda s, k=k: k == "any" or kind_of(s.item) == k) for k in KINDS])
+    weapons = sorted({s.item for s in spots if kind_of(s.item) == "weapon"})
+    wd = np.stack([nearest(lambda s, w=w: s.item == w) for w in weapons]) if weapons else np.empty((0, n))
+    st = states.select(*KEY, pl.col("health").cast(pl.Float64), pl.col("armor").cast(pl.Float64),
+                       "inventory")
+    return Context(xyz, kinds, weapons, wd, st, pickups.select(KEY).unique())
+
+
+def _since_pickup(steps: pl.DataFrame, ctx: Context) -> np.ndarray:
+    """Seconds since the last pickup of the step's life (or since the life began)."""
+    start = steps.group_by("segment").agg(pl.col("frame").min().alias("_s"))
+    pk = ctx.pickups.cast({"client": steps.schema["client"], "frame": pl.Int64}).rename({"frame": "_p"})
+    s = (steps.select("demo_id", "client", "segment", pl.col("frame").cast(pl.Int64)).with_row_index("_i")
+         .join(start, on="segment", how="left").sort("frame")
+         .join_asof(pk.sort("_p"), left_on="frame", right_on="_p", by=["demo_id", "client"],
+                    strategy="backward", check_sortedness=False).sort("_i"))
+    last = np.maximum(s["_p"].fill_null(-1).to_numpy(), s["_s"].to_numpy())
+    return (s["frame"].to_numpy() - last) / 10.0
+
+
+def _visits(steps: pl.DataFrame, row: np.ndarray, cand: np.ndarray, n: int) -> np.ndarray:
+    """Times ``cand`` was entered earlier in the life of step ``row``."""
+    _, seg = np.unique(steps["segment"].to_numpy(), return_inverse=True)
+    frame = steps["frame"].to_numpy().astype(np.int64)
+    big = np.int64(1) << 31
+    enc = np.sort((seg * n + steps["h1"].to_numpy()) * big + frame)
+    key = (seg[row] * n + cand) * big
+    return (np.searchsorted(enc, key + frame[row]) - np.searchsorted(enc, key)).astype(np.float64)
+
+
+def features(steps: pl.DataFrame, probs: pl.DataFrame, ctx: Context) -> tuple[np.ndarray, pl.DataFrame]:
+    """(rows, len(FEATURES)) features of every candidate of ``probs`` (``row, dst, p``: ``ppm``
+    over each step's support) and those candidates (``row, dst``)."""
+    n = len(ctx.xyz)
+    cand = probs.select(pl.col("row").cast(pl.Int64), pl.col("dst").cast(pl.Int64), "base", "p")
+    row, dst = cand["row"].to_numpy(), cand["dst"].to_numpy()
+    h1 = steps["h1"].to_numpy()[row]
+    h2 = steps["h2"].fill_null(-1).to_numpy()[row]
+    xyz = ctx.xyz
+    move = xyz[dst] - xyz[h1]
+    length = np.maximum(np.linalg.norm(move, axis=1), 1.0)
+    heading = np.where(h2[:, None] >= 0, xyz[h1] - xyz[np.maximum(h2, 0)], 0.0)
+    turn = (heading * move).sum(1) / np.maximum(np.linalg.norm(heading, axis=1) * length, 1e-9)
+
+    def toward(d: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.clip((d[a] - d[b]) / length, -2.0, 2.0) if d.ndim == 1 else \
+            np.clip((d[0] - d[1]) / length, -2.0, 2.0)
+
+    sit = steps.select(*KEY).with_columns(pl.col("frame").cast(ctx.states.schema["frame"]),
+                                          pl.col("client").cast(ctx.states.schema["client"]))
+    sit = sit.join(ctx.states, on=KEY, how="left", maintain_order="left")
+    health = sit["health"].fill_null(100.0).to_numpy()[row]
+    armor = sit["armor"].fill_null(0.0).to_numpy()[row]
+    k = {name: ctx.kinds[i] for i, name in enumerate(KINDS)}
+    if ctx.weapons:
+        inv = sit.select(pl.col("inventory").fill_null([]).list.contains(w).alias(w) for w in ctx.weapons)
+        lacks = ~inv.to_numpy().astype(bool)[row]  # (rows, w)
+        far = ctx.weapon_dist.max(initial=1.0)
+        dn = np.where(lacks, ctx.weapon_dist[:, h1].T, far).min(1)
+        dc = np.where(lacks, ctx.weapon_dist[:, dst].T, far).min(1)
+        new_weapon = toward(np.stack([dn, dc]), None, None)
+    else:
+        new_weapon = np.zeros(len(row))
+    since = np.log1p(_since_pickup(steps, ctx))[row]
+    x = np.column_stack([
+        np.log(np.maximum(cand["p"].to_numpy(), _FLOOR)),
+        np.log(np.maximum(cand["base"].to_numpy(), _FLOOR)),
+        (dst == h2).astype(np.float64), turn, np.log1p(_visits(steps, row, dst, n)),
+        toward(k["health"], h1, dst), toward(k["health"], h1, dst) * np.clip(1 - health / 100, 0, 1),
+        toward(k["armor"], h1, dst), toward(k["armor"], h1, dst) * np.clip(1 - armor / 100, 0, 1),
+        toward(k["ammo"], h1, dst), new_weapon, toward(k["any"], h1, dst) * since])
+    return x, cand.select("row", "dst")
+
