@@ -248,7 +248,8 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
 
 
 # 10: the paper protocol (runs.protocol), free play, the field's local trail and one-edge floor
-STAGE = Stage(name="evaluate", version="10", params=Params, outputs=schema.TABLES,
+# 11: ppm, bc and entropy_rate (next_waypoint), their comparisons with graph2 and the floor
+STAGE = Stage(name="evaluate", version="11", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "model", "extract", "world"), run=run,
               files={"report": "report.md"}, view_reads=(),
               doc="held-out prediction with intervals, Table-1 runs of five agents, learning curves")

@@ -26,8 +26,8 @@ from stages.learn.inventory import ITEM_CLASSNAMES, canonical_name
 from stages.learn.potential_field import PotentialField
 
 from . import humanness, refit, splits as S, tasks as T
+from . import bc_action, next_move
 from . import move_features as MF
-from . import next_move
 from . import freeplay as FP
 from .agents import AGENTS, BayesAgent, FieldAgent, Graph, RandomWalk, ShortestPath
 from .curve import learning_curve
@@ -384,6 +384,9 @@ def run_fold(job: FoldJob) -> FoldResult | str:
     extra, facts = next_move_sums(fold, data, p)
     result.info.update(facts)
     sums["next_waypoint"].update(extra)
+    build = inner_builder(fold.tables, fold.protos, up, fold.k)
+    for metric, s in bc_action.bc_action_sums(fold, build, data.states, p.eps, p.seed).items():
+        sums[metric]["bc_action"] = s
     result.sums = _tagged(sums, sp.map, sp.test_demo)
     _runs(fold, data, p, up, result)
     train_hist = np.bincount(living(fold.train)["primitive"].drop_nulls().to_numpy(), minlength=fold.k)

@@ -27,10 +27,11 @@ BASELINES = {"next_waypoint": ("kernel", "frequency", "uniform"),
              "action": ("prior", "prev_only", "state_only", "uniform"),
              "action_change": ("prior", "prev_only", "state_only", "uniform")}
 LEARNED = {"next_waypoint": ("graph", "graph2", "ppm", "bc"), "next_state": ("graph",),
-           "action": ("eq4", "eq4_fit"), "action_change": ("eq4", "eq4_fit")}
+           "action": ("eq4", "eq4_fit", "bc_action"), "action_change": ("eq4", "eq4_fit", "bc_action")}
 #: what the learned models are also compared with: the papers' best (``graph2``) and the
 #: estimated floor (``entropy_rate``, a reference row, not a model: :mod:`.next_move`)
-REFERENCES = {"next_waypoint": ("graph2", "entropy_rate")}
+REFERENCES = {"next_waypoint": ("graph2", "entropy_rate"), "action": ("eq4_fit",),
+              "action_change": ("eq4_fit",)}
 ROW_SCHEMA = {"map": pl.String, "test_demo": pl.String, "metric": pl.String, "model": pl.String,
               "value": pl.Float64, "ci_low": pl.Float64, "ci_high": pl.Float64, "steps": pl.Int64,
               "covered": pl.Int64, "unseen": pl.Int64, "nll_seen": pl.Float64, "split": pl.String}

@@ -55,7 +55,10 @@ NOTES = """\
   trajectory's waypoint-change sequence, per step its trajectory's rate (top-1: Fano's largest
   predictability). It is an *estimate* of the floor from the held-out sequence alone, biased
   upward on short sequences, not a bound a model must respect: models trained on other demos
-  can go below it.
+  can go below it. `bc_action`: a conditional logit over the primitives per frame, on eq. 4's
+  four log factors (from inner folds of the training demos) plus persistence (same primitive,
+  closeness to the previous one's centroid), the primitive's own speeds and the situation (forward speed x the weapon of
+  interest, sideways speed and turn rate x the need for health); `eq4_fit` is its special case.
 - **Table 1.** A task is a held-out pickup sequence (1-3 items, from the demo's pickup
   events). Each agent walks the fold's waypoint graph from the human's own start (SP 0) and
   from SP 1-4 and must take the items in order within `limit_s` game seconds ("-"); passing
@@ -142,7 +145,7 @@ def verdict_section(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) ->
             cells = [metric if model == learned[0] else "", model, _ci(row, without="one segment"),
                      str(row["steps"])]
             for base in ("kernel", "frequency", "uniform", "prior", "prev_only", "state_only",
-                         "graph2", "entropy_rate"):
+                         "graph2", "entropy_rate", "eq4_fit"):
                 c = comp.get((metric, model, base))
                 cells.append("" if c is None else _verdict_cell(c))
             rows.append(cells)
@@ -150,7 +153,7 @@ def verdict_section(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) ->
         return "No held-out steps to score.\n"
     header = ["metric", "model", "bits/step [95% CI]", "steps", "vs kernel", "vs frequency",
               "vs uniform", "vs prior", "vs prev_only", "vs state_only", "vs graph2",
-              "vs entropy_rate"]
+              "vs entropy_rate", "vs eq4_fit"]
     keep = [i for i in range(len(header)) if i < 4 or any(r[i] for r in rows)]
     return _table([header[i] for i in keep], [[r[i] for i in keep] for r in rows]) + "\n"
 
