@@ -19,9 +19,11 @@ METRICS_NAMES = ("next_waypoint_nll", "next_waypoint_top1", "next_state_nll", "n
                  "table1_paper_time_ratio", "pickup_rate_ratio", "next_item_jsd",
                  "pickup_interval_ks")
 PREDICTORS = ("graph", "graph2", "kernel", "frequency", "uniform", "eq4", "eq4_fit", "state_only",
-              "prev_only", "prior")
+              "prev_only", "prior", "ppm", "bc", "bc_action")
+#: reference rows beside the models, not models (``stages.evaluation.next_move``)
+REFERENCES = ("entropy_rate",)
 AGENTS = ("potential_field", "bayes", "random_walk", "pheromone_only", "shortest_path")
-MODEL_NAMES = PREDICTORS + AGENTS
+MODEL_NAMES = PREDICTORS + REFERENCES + AGENTS
 ALL = "all"
 
 _MAP = f("map", pa.string(), nullable=False)

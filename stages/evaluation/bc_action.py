@@ -56,7 +56,8 @@ def features(policy, steps: pl.DataFrame, centers: np.ndarray) -> np.ndarray:
     ones = np.ones((n, 1))
     extra = np.stack([(a[None, :] == prev[:, None]).astype(np.float64), near,
                       centers[None, :, 2] * ones, np.abs(centers[None, :, 3]) * ones,
-                      np.abs(centers[None, :, 0]) * ones, centers[None, :, 2] * weapon, np.abs(centers[None, :, 3]) * hurt,
+                      np.abs(centers[None, :, 0]) * ones, centers[None, :, 2] * weapon,
+                      np.abs(centers[None, :, 3]) * hurt,
                       np.abs(centers[None, :, 0]) * hurt], axis=2)
     return np.concatenate([np.maximum(logf, -50.0), extra], axis=2)
 

@@ -127,7 +127,8 @@ def fit_bc(train_steps: pl.DataFrame, ppm: VariableOrderMarkov, context: MF.Cont
     probs = cross_fitted(ppm, train_steps)
     if sample.height < train_steps.height:  # the sample's rows, renumbered
         keep = pl.DataFrame({"row": pick.astype(np.int64), "_new": np.arange(len(pick), dtype=np.int64)})
-        probs = probs.join(keep, on="row", how="inner").select(pl.col("_new").alias("row"), "dst", "base", "p")
+        probs = probs.join(keep, on="row", how="inner").select(pl.col("_new").alias("row"), "dst",
+                                                               "base", "p")
     x, cand = MF.features(sample, probs, context)
     chosen = (cand["dst"] == sample["dst"].gather(cand["row"])).to_numpy()
     if not chosen.any():
@@ -151,7 +152,8 @@ def next_move_sums(train: pl.DataFrame, test: pl.DataFrame, tables: dict[str, pl
     bc = fit_bc(tr, ppm, context, seed)
     if bc is not None:
         x, cand = MF.features(te, p_test, context)
-        probs = cand.select("row", "dst").with_columns(p=pl.Series(bc.predict_proba(x, cand["row"].to_numpy())))
+        p_bc = bc.predict_proba(x, cand["row"].to_numpy())
+        probs = cand.select("row", "dst").with_columns(p=pl.Series(p_bc))
         out["bc"] = _sums(probs, te, n_values, eps)
         info["bc_coef"] = [float(c) for c in bc.coef_]
     return out, info

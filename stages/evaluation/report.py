@@ -57,8 +57,9 @@ NOTES = """\
   upward on short sequences, not a bound a model must respect: models trained on other demos
   can go below it. `bc_action`: a conditional logit over the primitives per frame, on eq. 4's
   four log factors (from inner folds of the training demos) plus persistence (same primitive,
-  closeness to the previous one's centroid), the primitive's own speeds and the situation (forward speed x the weapon of
-  interest, sideways speed and turn rate x the need for health); `eq4_fit` is its special case.
+  closeness to the previous one's centroid), the primitive's own speeds and the situation
+  (forward speed x the weapon of interest, sideways speed and turn rate x the need for
+  health); `eq4_fit` is its special case.
 - **Table 1.** A task is a held-out pickup sequence (1-3 items, from the demo's pickup
   events). Each agent walks the fold's waypoint graph from the human's own start (SP 0) and
   from SP 1-4 and must take the items in order within `limit_s` game seconds ("-"); passing

@@ -50,6 +50,8 @@ MODEL_STYLE = {
     "prior": ((215, 80, 200), "magenta"), "potential_field": ((60, 200, 170), "teal"),
     "bayes": ((240, 140, 50), "orange"), "random_walk": ((120, 120, 130), "grey"),
     "pheromone_only": ((180, 140, 100), "brown"), "shortest_path": ((245, 245, 245), "white"),
+    "ppm": ((200, 160, 0), "gold"), "bc": ((40, 80, 200), "navy"),
+    "bc_action": ((250, 110, 90), "coral"), "entropy_rate": ((128, 128, 0), "olive"),
 }
 
 
