@@ -93,9 +93,9 @@ def context(spots, edges: pl.DataFrame, xyz: np.ndarray, states: pl.DataFrame,
     return Context(xyz, kinds, weapons, wd, st, pickups.select(KEY).unique())
 
 
-def _since_pickup(steps: pl.DataFrame, ctx: Context) -> np.ndarray:
+def _since_pickup(steps: pl.DataFrame, life: pl.DataFrame, ctx: Context) -> np.ndarray:
     """Seconds since the last pickup of the step's life (or since the life began)."""
-    start = steps.group_by("segment").agg(pl.col("frame").min().alias("_s"))
+    start = life.group_by("segment").agg(pl.col("frame").min().alias("_s"))
     pk = ctx.pickups.cast({"client": steps.schema["client"], "frame": pl.Int64}).rename({"frame": "_p"})
     s = (steps.select("demo_id", "client", "segment", pl.col("frame").cast(pl.Int64)).with_row_index("_i")
          .join(start, on="segment", how="left").sort("frame")
@@ -105,19 +105,24 @@ def _since_pickup(steps: pl.DataFrame, ctx: Context) -> np.ndarray:
     return (s["frame"].to_numpy() - last) / 10.0
 
 
-def _visits(steps: pl.DataFrame, row: np.ndarray, cand: np.ndarray, n: int) -> np.ndarray:
-    """Times ``cand`` was entered earlier in the life of step ``row``."""
-    _, seg = np.unique(steps["segment"].to_numpy(), return_inverse=True)
-    frame = steps["frame"].to_numpy().astype(np.int64)
+def _visits(steps: pl.DataFrame, life: pl.DataFrame, row: np.ndarray, cand: np.ndarray, n: int
+            ) -> np.ndarray:
+    """Times ``cand`` was entered earlier in the life of step ``row``, among ``life``'s steps."""
+    ids, seg = np.unique(life["segment"].to_numpy(), return_inverse=True)
     big = np.int64(1) << 31
-    enc = np.sort((seg * n + steps["h1"].to_numpy()) * big + frame)
-    key = (seg[row] * n + cand) * big
-    return (np.searchsorted(enc, key + frame[row]) - np.searchsorted(enc, key)).astype(np.float64)
+    enc = np.sort((seg * n + life["h1"].to_numpy()) * big + life["frame"].to_numpy().astype(np.int64))
+    at = np.searchsorted(ids, steps["segment"].to_numpy())[row]
+    frame = steps["frame"].to_numpy().astype(np.int64)[row]
+    key = (at * n + cand) * big
+    return (np.searchsorted(enc, key + frame) - np.searchsorted(enc, key)).astype(np.float64)
 
 
-def features(steps: pl.DataFrame, probs: pl.DataFrame, ctx: Context) -> tuple[np.ndarray, pl.DataFrame]:
-    """(rows, len(FEATURES)) features of every candidate of ``probs`` (``row, dst, p``: ``ppm``
-    over each step's support) and those candidates (``row, dst``)."""
+def features(steps: pl.DataFrame, probs: pl.DataFrame, ctx: Context, life: pl.DataFrame | None = None
+             ) -> tuple[np.ndarray, pl.DataFrame]:
+    """(rows, len(FEATURES)) features of every candidate of ``probs`` (``row, dst, base, p``:
+    ``ppm`` over each step's support) and those candidates (``row, dst``). ``life``: every step
+    of the lives of ``steps`` (a sample of them) that visits and pickups count from."""
+    life = steps if life is None else life
     n = len(ctx.xyz)
     cand = probs.select(pl.col("row").cast(pl.Int64), pl.col("dst").cast(pl.Int64), "base", "p")
     row, dst = cand["row"].to_numpy(), cand["dst"].to_numpy()
@@ -148,11 +153,11 @@ def features(steps: pl.DataFrame, probs: pl.DataFrame, ctx: Context) -> tuple[np
         new_weapon = toward(np.stack([dn, dc]), None, None)
     else:
         new_weapon = np.zeros(len(row))
-    since = np.log1p(_since_pickup(steps, ctx))[row]
+    since = np.log1p(_since_pickup(steps, life, ctx))[row]
     x = np.column_stack([
         np.log(np.maximum(cand["p"].to_numpy(), _FLOOR)),
         np.log(np.maximum(cand["base"].to_numpy(), _FLOOR)),
-        (dst == h2).astype(np.float64), turn, np.log1p(_visits(steps, row, dst, n)),
+        (dst == h2).astype(np.float64), turn, np.log1p(_visits(steps, life, row, dst, n)),
         toward(k["health"], h1, dst), toward(k["health"], h1, dst) * np.clip(1 - health / 100, 0, 1),
         toward(k["armor"], h1, dst), toward(k["armor"], h1, dst) * np.clip(1 - armor / 100, 0, 1),
         toward(k["ammo"], h1, dst), new_weapon, toward(k["any"], h1, dst) * since])

@@ -75,23 +75,26 @@ def fit_ppm(train_steps: pl.DataFrame, base: pl.DataFrame, seed: int) -> Variabl
     return VariableOrderMarkov(max_order=MAX_ORDER, seed=seed).fit(train_steps, base)
 
 
-def cross_fitted(model: VariableOrderMarkov, steps: pl.DataFrame) -> pl.DataFrame:
-    """``model``'s ``(row, dst, p)`` on its own training ``steps``, each inner fold's rows
-    counted without that fold (order and discounts kept): the honest feature for a
-    classifier stacked on it."""
+def cross_fitted(model: VariableOrderMarkov, steps: pl.DataFrame, rows: np.ndarray) -> pl.DataFrame:
+    """``model``'s ``(row, dst, base, p)`` on ``rows`` of its own training ``steps`` (``row``
+    numbers them 0..), each inner fold's rows counted on the other folds' steps (order and
+    discounts kept): the honest feature for a classifier stacked on it."""
     groups = sorted(steps["group"].unique().to_list())
     k = min(model.n_inner, len(groups))
     perm = np.random.default_rng([model.seed, 34]).permutation(len(groups))
     fold = pl.DataFrame({"group": [groups[i] for i in perm], "_f": np.arange(len(groups)) % max(k, 1)})
-    s = steps.with_row_index("_r").join(fold, on="group", how="left", maintain_order="left")
+    s = steps.join(fold, on="group", how="left", maintain_order="left")
+    f_of = s["_f"].to_numpy()
     parts = []
     for f in range(max(k, 1)):
-        held = s.filter(pl.col("_f") == f)
-        rest = s.filter(pl.col("_f") != f) if k > 1 else s
+        mine = np.flatnonzero(f_of[rows] == f)  # positions in ``rows``
+        if not len(mine):
+            continue
         m = copy.copy(model)
-        m.moves_ = rest.select(*history(model.max_order), "dst", "group")
-        p = m.predict_proba(held)
-        parts.append(p.with_columns(row=pl.Series(held["_r"].cast(pl.Int64).to_numpy()[p["row"].to_numpy()])))
+        m.moves_ = (s.filter(pl.col("_f") != f) if k > 1 else s).select(*history(model.max_order),
+                                                                         "dst", "group")
+        p = m.predict_proba(s[rows[mine]])
+        parts.append(p.with_columns(row=pl.Series(mine.astype(np.int64)[p["row"].to_numpy()])))
     return pl.concat(parts).sort("row", "dst")
 
 
@@ -118,18 +121,11 @@ def entropy_sums(test_steps: pl.DataFrame) -> pl.DataFrame:
 def fit_bc(train_steps: pl.DataFrame, ppm: VariableOrderMarkov, context: MF.Context, seed: int
            ) -> ConditionalLogit | None:
     """The logit on a seeded sample of the training choices, ``ppm``'s feature cross-fitted."""
+    rows = np.arange(train_steps.height)
     if train_steps.height > MAX_BC_STEPS:
-        pick = np.sort(np.random.default_rng([seed, 35]).choice(train_steps.height, MAX_BC_STEPS,
-                                                                replace=False))
-        sample = train_steps[pick]
-    else:
-        sample = train_steps
-    probs = cross_fitted(ppm, train_steps)
-    if sample.height < train_steps.height:  # the sample's rows, renumbered
-        keep = pl.DataFrame({"row": pick.astype(np.int64), "_new": np.arange(len(pick), dtype=np.int64)})
-        probs = probs.join(keep, on="row", how="inner").select(pl.col("_new").alias("row"), "dst",
-                                                               "base", "p")
-    x, cand = MF.features(sample, probs, context)
+        rows = np.sort(np.random.default_rng([seed, 35]).choice(rows, MAX_BC_STEPS, replace=False))
+    sample = train_steps[rows]
+    x, cand = MF.features(sample, cross_fitted(ppm, train_steps, rows), context, life=train_steps)
     chosen = (cand["dst"] == sample["dst"].gather(cand["row"])).to_numpy()
     if not chosen.any():
         return None

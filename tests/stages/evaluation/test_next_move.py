@@ -80,7 +80,9 @@ def test_visits_count_earlier_entries_of_the_same_life():
     steps = pl.DataFrame({"segment": [7, 7, 7, 8], "frame": [1, 2, 3, 1], "h1": [0, 1, 0, 0]})
     row, cand = np.array([0, 2, 2, 3]), np.array([0, 0, 1, 0])
     # step 0: nothing before; step 2: waypoint 0 at frame 1, waypoint 1 at frame 2; step 3: a new life
-    assert MF._visits(steps, row, cand, 2).tolist() == [0, 1, 1, 0]
+    assert MF._visits(steps, steps, row, cand, 2).tolist() == [0, 1, 1, 0]
+    # a sample of the steps still counts the entries of the whole life
+    assert MF._visits(steps[[2]], steps, np.array([0, 0]), np.array([0, 1]), 2).tolist() == [1, 1]
 
 
 def test_steps_carry_the_units_and_moves_of_test_moves():
