@@ -13,10 +13,10 @@ score of :data:`FEATURES`:
 * the situation: a's forward speed times holding the weapon of interest, a's
   sideways speed and turn rate times the need for health (``1 - health/100``).
 
-The factors of the training frames come from inner folds (the training demos
-dealt into three; each scored by tables counted on the others, as ``eq4_fit``'s
-weights are fitted), so the logit never learns from factors that counted the
-frame it predicts; the test frames get the fold's own tables.
+The factors of the training frames are those ``eq4_fit``'s weights were fitted on
+(:func:`eq4.fit_for_map`'s inner folds: each scored by tables counted on the other
+training demos), so the logit never learns from factors that counted the frame it
+predicts, and costs no policy of its own; the test frames get the fold's own tables.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from .bootstrap import UNIT_FRAMES
 
 FEATURES = ("log_forward", "log_given_state", "log_given_prev", "neg_log_prior", "same",
             "near_prev", "forward", "side", "yaw", "forward_x_weapon", "side_x_hurt", "yaw_x_hurt")
-MAX_STEPS = 6_000  # training frames the logit is fitted on (a seeded sample over the inner folds)
+MAX_STEPS = 4_000  # training frames the logit is fitted on (a seeded sample of eq. 4's inner folds)
 KEY = ["demo_id", "client", "frame"]
 
 
@@ -43,10 +43,10 @@ def _with_situation(steps: pl.DataFrame, states: pl.DataFrame) -> pl.DataFrame:
         pl.col("health").fill_null(100.0), pl.col("has_weapon").fill_null(0.0))
 
 
-def features(policy, steps: pl.DataFrame, centers: np.ndarray) -> np.ndarray:
-    """(steps, k, len(FEATURES)); ``steps`` as :func:`eq4.frame_steps` gives, with the
-    frame's ``health`` and ``has_weapon``; ``centers`` the primitives, standardised."""
-    logf = eq4.factors(policy, steps)
+def features(logf: np.ndarray, steps: pl.DataFrame, centers: np.ndarray) -> np.ndarray:
+    """(steps, k, len(FEATURES)) from eq. 4's log factors ``logf`` (:func:`eq4.factors`) of
+    ``steps`` (as :func:`eq4.frame_steps` gives, with the frame's ``health`` and
+    ``has_weapon``); ``centers`` the primitives, standardised."""
     n, k = logf.shape[:2]
     a = np.arange(k)
     prev = np.clip(steps["prev_action"].to_numpy().astype(np.int64), 0, k - 1)
@@ -67,28 +67,21 @@ def _standardised(centers: np.ndarray) -> np.ndarray:
     return (centers - centers.mean(0)) / np.where(sd > 0, sd, 1.0)
 
 
-def fit(train: pl.DataFrame, states: pl.DataFrame, build, centers: np.ndarray, seed: int
-        ) -> ConditionalLogit | None:
-    """The logit on inner-fold factors of the training frames (``build(rows) -> policy``)."""
-    groups = np.sort(train["demo_id"].unique().to_numpy())
-    key = "demo_id" if len(groups) >= 2 else "segment"
-    groups = np.sort(train[key].unique().to_numpy())
-    if len(groups) < 2:
+def fit(inner: list, states: pl.DataFrame, centers: np.ndarray, seed: int) -> ConditionalLogit | None:
+    """The logit on eq. 4's inner folds (``(steps, log factors)`` each, as
+    :func:`eq4.fit_for_map` leaves them), at most ``MAX_STEPS`` frames (a seeded sample)."""
+    n_all = sum(s.height for s, _ in inner)
+    if not n_all:
         return None
-    order = np.random.default_rng([seed, 36]).permutation(groups)
-    k_in = min(eq4.INNER_FOLDS, len(groups))
+    rng = np.random.default_rng([seed, 36])
     xs, ys = [], []
-    for f in range(k_in):
-        is_val = train[key].is_in(order[f::k_in].tolist())
-        policy = build(train.filter(~is_val))
-        steps = eq4.frame_steps(train.filter(is_val)).filter(pl.col("action") < policy.n_primitives_)
-        if steps.height > MAX_STEPS // k_in:
-            steps = steps.sample(MAX_STEPS // k_in, seed=seed).sort(*eq4.TRAJ, "frame")
-        if steps.height:
-            xs.append(features(policy, _with_situation(steps, states), centers))
-            ys.append(steps["action"].to_numpy().astype(np.int64))
-    if not xs:
-        return None
+    for steps, logf in inner:
+        take = np.arange(steps.height)
+        if n_all > MAX_STEPS:
+            take = np.sort(rng.choice(take, max(1, MAX_STEPS * steps.height // n_all), replace=False))
+        part = steps[take]
+        xs.append(features(logf[take], _with_situation(part, states), centers))
+        ys.append(part["action"].to_numpy().astype(np.int64))
     x, y = np.concatenate(xs), np.concatenate(ys)
     n, k, nf = x.shape
     chosen = np.zeros((n, k), bool)
@@ -111,7 +104,7 @@ def action_sums(model: ConditionalLogit, policy, test: pl.DataFrame, states: pl.
     acc = {m: np.zeros((3, len(units))) for m in ("action", "action_change")}
     for start in range(0, steps.height, CHUNK):
         part = steps.slice(start, CHUNK)
-        x = features(policy, part, centers)
+        x = features(eq4.factors(policy, part), part, centers)
         n, k, nf = x.shape
         z = (x.reshape(-1, nf) @ model.coef_).reshape(n, k)
         p = np.exp(z - z.max(1, keepdims=True))
@@ -127,13 +120,10 @@ def action_sums(model: ConditionalLogit, policy, test: pl.DataFrame, states: pl.
     return {m: _frame(units, a) for m, a in acc.items()}
 
 
-def bc_action_sums(fold, build, states: pl.DataFrame, eps: float, seed: int
-                   ) -> dict[str, pl.DataFrame]:
-    """The fold's ``bc_action`` sums (none when the training frames make no inner folds)."""
-    from stages.learn.graph_tables import living
-
+def bc_action_sums(fold, states: pl.DataFrame, eps: float, seed: int) -> dict[str, pl.DataFrame]:
+    """The fold's ``bc_action`` sums (none when eq. 4's weights had no inner folds)."""
     centers = _standardised(np.asarray(fold.primitives, np.float64))
-    model = fit(living(fold.train), states, build, centers, seed)
+    model = fit(fold.eq4_inner, states, centers, seed)
     if model is None:
         return {}
     return action_sums(model, fold.policy, fold.test, states, centers, eps)

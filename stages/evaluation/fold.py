@@ -133,6 +133,7 @@ class Fold:
     weights: np.ndarray
     weights_info: dict
     warnings: list[str]
+    eq4_inner: list = field(default_factory=list)  # (steps, log factors) of eq. 4's inner folds
 
     @property
     def k(self) -> int:
@@ -148,10 +149,11 @@ def make_fold(split: S.Split, data: MapData, up: Upstream, seed: int) -> Fold:
     k = len(prims)
     tables = tables_for(train, r.protos, up, k)
     policy = policy_from(tables, r.protos["states"], selection="roulette", seed=seed, n_primitives=k)
-    weights, info = eq4.fit_for_map(living(train), inner_builder(tables, r.protos, up, k), seed)
+    inner: list = []
+    weights, info = eq4.fit_for_map(living(train), inner_builder(tables, r.protos, up, k), seed, inner)
     return Fold(split=split, train=train, test=test, protos=r.protos, spaces=r.spaces,
                 centers=r.centers, primitives=prims, tables=tables, policy=policy, weights=weights,
-                weights_info=info, warnings=r.warnings + w2)
+                weights_info=info, warnings=r.warnings + w2, eq4_inner=inner)
 
 
 def _tagged(sums: dict[str, dict[str, pl.DataFrame]], map_name: str, test_demo: str
@@ -384,8 +386,7 @@ def run_fold(job: FoldJob) -> FoldResult | str:
     extra, facts = next_move_sums(fold, data, p)
     result.info.update(facts)
     sums["next_waypoint"].update(extra)
-    build = inner_builder(fold.tables, fold.protos, up, fold.k)
-    for metric, s in bc_action.bc_action_sums(fold, build, data.states, p.eps, p.seed).items():
+    for metric, s in bc_action.bc_action_sums(fold, data.states, p.eps, p.seed).items():
         sums[metric]["bc_action"] = s
     result.sums = _tagged(sums, sp.map, sp.test_demo)
     _runs(fold, data, p, up, result)

@@ -120,14 +120,14 @@ def fit_weights(logf: np.ndarray, observed: np.ndarray, sample_weight: np.ndarra
 
 
 def _inner_folds(train: pl.DataFrame, key: str, build, seed: int
-                 ) -> tuple[list[np.ndarray], list[np.ndarray], int]:
+                 ) -> tuple[list[np.ndarray], list[np.ndarray], int, list[pl.DataFrame]]:
     """Log factors and observed primitives of each inner fold's held-out steps
     (groups of ``key`` dealt into ``INNER_FOLDS``), scored by a policy built
-    from the other groups; and how many folds trained on too little."""
+    from the other groups; how many folds trained on too little; and the steps."""
     groups = np.sort(train[key].unique().to_numpy())
     order = np.random.default_rng(seed).permutation(groups)
     k = min(INNER_FOLDS, len(groups))
-    logs, observed, skipped = [], [], 0
+    logs, observed, skipped, kept = [], [], 0, []
     for f in range(k):
         held = order[f::k].tolist()
         is_val = train[key].is_in(held)
@@ -144,10 +144,12 @@ def _inner_folds(train: pl.DataFrame, key: str, build, seed: int
         if steps.height:
             logs.append(factors(policy, steps))
             observed.append(steps["action"].to_numpy().astype(np.int64))
-    return logs, observed, skipped
+            kept.append(steps)
+    return logs, observed, skipped, kept
 
 
-def fit_for_map(train: pl.DataFrame, build, seed: int = 0) -> tuple[np.ndarray, dict]:
+def fit_for_map(train: pl.DataFrame, build, seed: int = 0, inner: list | None = None
+                ) -> tuple[np.ndarray, dict]:
     """Fitted eq. 4 weights of one map from its training rows.
 
     ``build(rows) -> BayesPolicy`` makes the policy from training rows (the
@@ -158,7 +160,9 @@ def fit_for_map(train: pl.DataFrame, build, seed: int = 0) -> tuple[np.ndarray, 
     it. When the demos cannot make such folds (one demo, or one demo holding
     nearly every frame beside a few short ones), the groups are the training
     segments instead, then minutes of them (``BLOCK_FRAMES``), still never a
-    held-out frame of the caller. Returns the weights and what the fit saw.
+    held-out frame of the caller. Returns the weights and what the fit saw;
+    ``inner``, when given, receives each inner fold's ``(steps, log factors)``, so a
+    model stacked on the factors (``bc_action``) needs no policy of its own.
     """
     tried = []
     minute = (pl.col("frame") - pl.col("frame").min().over(TRAJ)) // BLOCK_FRAMES
@@ -167,7 +171,7 @@ def fit_for_map(train: pl.DataFrame, build, seed: int = 0) -> tuple[np.ndarray, 
         if train[key].n_unique() < 2:
             tried.append(f"one {key}")
             continue
-        logs, observed, skipped = _inner_folds(train, key, build, seed)
+        logs, observed, skipped, kept = _inner_folds(train, key, build, seed)
         n = sum(len(o) for o in observed)
         if n >= MIN_FIT_STEPS:
             break
@@ -178,6 +182,8 @@ def fit_for_map(train: pl.DataFrame, build, seed: int = 0) -> tuple[np.ndarray, 
                                              f"({'; '.join(tried)})"}
     # every inner fold counts alike, however many frames it holds: with demos of very
     # different sizes, the largest one (scored by factors from the smallest) must not decide
+    if inner is not None:
+        inner.extend(zip(kept, logs))
     sw = np.concatenate([np.full(len(o), 1.0 / len(o)) for o in observed])
     w, nll = fit_weights(np.concatenate(logs), np.concatenate(observed), sw)
     return w, {"weights": [float(x) for x in w], "fitted": True, "groups": key.lstrip("_"),

@@ -8,6 +8,7 @@ import numpy as np
 import polars as pl
 
 from stages.evaluation import bc_action as BA
+from stages.learn import eq4
 from stages.learn.bc import ConditionalLogit
 
 K = 3
@@ -35,13 +36,13 @@ def _steps(n: int, seed: int) -> pl.DataFrame:
 
 def test_bc_action_learns_a_situation_dependent_primitive():
     train, test = _steps(4000, 0), _steps(4000, 1)
-    x = BA.features(POLICY, train, CENTERS)
+    x = BA.features(eq4.factors(POLICY, train), train, CENTERS)
     n, k, nf = x.shape
     assert (k, nf) == (K, len(BA.FEATURES))
     chosen = np.zeros((n, k), bool)
     chosen[np.arange(n), train["action"].to_numpy()] = True
     m = ConditionalLogit(l2=1e-4).fit(x.reshape(-1, nf), np.repeat(np.arange(n), k), chosen.reshape(-1))
-    xt = BA.features(POLICY, test, CENTERS)
+    xt = BA.features(eq4.factors(POLICY, test), test, CENTERS)
     p = m.predict_proba(xt.reshape(-1, nf), np.repeat(np.arange(len(test)), k)).reshape(-1, k)
     nll = -np.log2(p[np.arange(len(test)), test["action"].to_numpy()]).mean()
     h = -(0.8 * np.log2(0.8) + 2 * 0.1 * np.log2(0.1))
