@@ -32,7 +32,7 @@ from .bootstrap import UNIT_FRAMES
 
 FEATURES = ("log_forward", "log_given_state", "log_given_prev", "neg_log_prior", "same",
             "near_prev", "forward", "side", "yaw", "forward_x_weapon", "side_x_hurt", "yaw_x_hurt")
-MAX_STEPS = 4_000  # training frames the logit is fitted on (a seeded sample of eq. 4's inner folds)
+MAX_STEPS = 2_000  # training frames the logit is fitted on (a seeded sample of eq. 4's inner folds)
 KEY = ["demo_id", "client", "frame"]
 
 
@@ -86,7 +86,8 @@ def fit(inner: list, states: pl.DataFrame, centers: np.ndarray, seed: int) -> Co
     n, k, nf = x.shape
     chosen = np.zeros((n, k), bool)
     chosen[np.arange(n), y] = True
-    return ConditionalLogit(l2=1e-3).fit(x.reshape(-1, nf), np.repeat(np.arange(n), k), chosen.reshape(-1))
+    return ConditionalLogit(l2=1e-3, max_iter=100).fit(x.reshape(-1, nf), np.repeat(np.arange(n), k),
+                                                       chosen.reshape(-1))
 
 
 def action_sums(model: ConditionalLogit, policy, test: pl.DataFrame, states: pl.DataFrame,

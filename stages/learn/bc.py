@@ -25,10 +25,18 @@ from __future__ import annotations
 import numpy as np
 
 
-def _softmax_by(scores: np.ndarray, choice: np.ndarray, n: int) -> np.ndarray:
+def _group_max(scores: np.ndarray, choice: np.ndarray, n: int) -> np.ndarray:
+    """Per choice, the largest score: by ``reduceat`` when a choice's rows are contiguous
+    (the usual layout, and far faster than ``maximum.at``)."""
+    if len(choice) and np.all(choice[1:] >= choice[:-1]):
+        return np.maximum.reduceat(scores, np.searchsorted(choice, np.arange(n)))
     top = np.full(n, -np.inf)
     np.maximum.at(top, choice, scores)
-    e = np.exp(scores - top[choice])
+    return top
+
+
+def _softmax_by(scores: np.ndarray, choice: np.ndarray, n: int) -> np.ndarray:
+    e = np.exp(scores - _group_max(scores, choice, n)[choice])
     return e / np.bincount(choice, weights=e, minlength=n)[choice]
 
 
@@ -81,8 +89,7 @@ class ConditionalLogit:
 
         def f(beta: np.ndarray) -> tuple[float, np.ndarray]:
             s = z @ beta
-            top = np.full(n, -np.inf)
-            np.maximum.at(top, code, s)
+            top = _group_max(s, code, n)
             e = np.exp(s - top[code])
             total = np.bincount(code, weights=e, minlength=n)
             p = e / total[code]
