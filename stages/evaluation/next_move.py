@@ -144,7 +144,7 @@ def next_move_sums(train: pl.DataFrame, test: pl.DataFrame, tables: dict[str, pl
     ppm = fit_ppm(tr, base, seed)
     p_test = ppm.predict_proba(te)
     out["ppm"] = _sums(p_test, te, n_values, eps)
-    info = {"ppm_order": ppm.order_, "ppm_discounts": list(ppm.discounts_)}
+    info = {"ppm_order": ppm.order_, "ppm_discounts": [d for ds in ppm.discounts_ for d in ds]}
     bc = fit_bc(tr, ppm, context, seed)
     if bc is not None:
         x, cand = MF.features(te, p_test, context)

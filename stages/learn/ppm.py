@@ -2,22 +2,22 @@
 
 What a user would fit instead of the papers' first- and second-order tables
 (Song, Kotz et al. 2006 found low-order Markov predictors with fallback as good
-as LZ, PPM and SPM ones on next-place prediction). Interpolated absolute
-discounting, the interpolation of Kneser-Ney (raw counts at every order; the
-continuation counts of KN matter for word types, less for places), over the
-last ``k`` symbols, ``h1`` the current one, ``h2`` the one before, ...:
+as LZ, PPM and SPM ones on next-place prediction). Interpolated discounting with
+modified Kneser-Ney's three discounts (Chen & Goodman 1998; raw counts at every
+order: the continuation counts of KN matter for word types, less for places),
+over the last ``k`` symbols, ``h1`` the current one, ``h2`` the one before, ...:
 
-    P_j(w | h1..hj) = (max(c(h1..hj, w) - D_j, 0) + D_j T(h1..hj) P_{j-1}(w | h1..hj-1)) / c(h1..hj)
+    P_j(w | h) = (max(c(h, w) - D_j(c(h, w)), 0) + gamma(h) P_{j-1}(w | h1..hj-1)) / c(h)
 
-with ``T`` the number of distinct ``w`` seen after the history, and
-``P_j = P_{j-1}`` for a history never seen; ``P_0(w | h1)`` is the base (the
+with ``h = h1..hj``, ``D_j(c)`` = ``D1``, ``D2`` or ``D3+`` for a count of 1, 2 or
+more, ``gamma(h) = D1 N1(h) + D2 N2(h) + D3+ N3+(h)`` (``Nc``: the values seen
+``c`` times after h), and ``P_j = P_{j-1}`` for a history never seen; ``P_0(w | h1)`` is the base (the
 geometric kernel of :mod:`.kernel`, as the graph tables back off to). Every
 level sums to one over the base's support, so no normalisation is needed.
 
-The order (1 .. ``max_order``) and each order's discount are chosen on the
+The order (1 .. ``max_order``) and each order's discounts are chosen on the
 training moves only: ``n_inner`` folds of their groups (demos), order by
-order, each discount on ``discounts``, an order kept only while it lowers the
-held-out NLL. Moves are rows with ``h1 .. h{max_order}`` (null where the
+order, and the shortest order within 1e-4 bits of the lowest held-out NLL kept. Moves are rows with ``h1 .. h{max_order}`` (null where the
 trajectory is too short), ``dst`` and ``group``.
 
 Examples
@@ -36,7 +36,8 @@ from __future__ import annotations
 import numpy as np
 import polars as pl
 
-DISCOUNTS = (0.1, 0.3, 0.5, 0.7, 0.9, 1.0)
+START = (0.5, 1.0, 1.5)  # (D1, D2, D3+): Chen & Goodman's modified Kneser-Ney
+BOUNDS = ((0.01, 1.0), (0.01, 2.0), (0.01, 3.0))
 _TINY = 1e-300
 
 
@@ -46,39 +47,42 @@ def history(j: int) -> list[str]:
 
 
 def _stats(train: pl.DataFrame, query: pl.DataFrame, order: int) -> list[np.ndarray]:
-    """Per order j = 1..order, (3, n_query) rows c(h, w), c(h), T(h) for the query rows
-    (zeros where unseen). ``query`` has ``h1..`` and ``dst``."""
+    """Per order j = 1..order, (5, n_query) rows c(h, w), c(h) and N1, N2, N3+(h) (how many
+    values were seen once, twice, three times or more after h) for the query rows (zeros
+    where unseen). ``query`` has ``h1..`` and ``dst``."""
     out = []
     q = query.select(*history(order), "dst").with_row_index("_q")
     for j in range(1, order + 1):
         h = history(j)
         t = train.drop_nulls(h).select(*h, "dst")
         hw = t.group_by(*h, "dst").agg(pl.len().alias("c_hw"))
-        hh = hw.group_by(h).agg(pl.col("c_hw").sum().alias("c_h"), pl.len().alias("t_h"))
+        hh = hw.group_by(h).agg(pl.col("c_hw").sum().alias("c_h"), (pl.col("c_hw") == 1).sum().alias("n1"),
+                                (pl.col("c_hw") == 2).sum().alias("n2"),
+                                (pl.col("c_hw") >= 3).sum().alias("n3"))
         r = (q.join(hw, on=[*h, "dst"], how="left").join(hh, on=h, how="left").sort("_q")
-             .select(pl.col("c_hw", "c_h", "t_h").fill_null(0).cast(pl.Float64)))
+             .select(pl.col("c_hw", "c_h", "n1", "n2", "n3").fill_null(0).cast(pl.Float64)))
         out.append(r.to_numpy().T)
     return out
 
 
 def _interpolate(base: np.ndarray, stats: list[np.ndarray], discounts) -> np.ndarray:
-    """P_order at each query row from P_0 = ``base`` and the per-order stats."""
+    """P_order at each query row from P_0 = ``base``, the per-order stats and each order's
+    discounts ``(D1, D2, D3+)`` for values seen once, twice, three times or more."""
     p = base.astype(np.float64)
-    for (c_hw, c_h, t_h), d in zip(stats, discounts):
-        seen = c_h > 0
-        p = np.where(seen, (np.maximum(c_hw - d, 0.0) + d * t_h * p) / np.maximum(c_h, 1.0), p)
+    for (c_hw, c_h, n1, n2, n3), (d1, d2, d3) in zip(stats, discounts):
+        d = np.where(c_hw >= 3, d3, np.where(c_hw >= 2, d2, np.where(c_hw >= 1, d1, 0.0)))
+        gamma = d1 * n1 + d2 * n2 + d3 * n3
+        p = np.where(c_h > 0, (np.maximum(c_hw - d, 0.0) + gamma * p) / np.maximum(c_h, 1.0), p)
     return p
 
 
 class VariableOrderMarkov:
-    """Interpolated absolute discounting over the last ``max_order`` symbols.
+    """Interpolated modified Kneser-Ney discounting over the last ``max_order`` symbols.
 
     Parameters
     ----------
     max_order : int
         The longest history tried (4: the data seldom supports more).
-    discounts : tuple of float
-        The grid each order's discount is chosen on, in (0, 1].
     n_inner : int
         Folds of the training groups the order and discounts are chosen on.
     seed : int
@@ -88,24 +92,22 @@ class VariableOrderMarkov:
     ----------
     order_ : int
         The chosen order (1 = first order, backed off to the base).
-    discounts_ : tuple of float
-        The chosen discount of each order 1..``order_``.
+    discounts_ : tuple of (float, float, float)
+        The chosen ``(D1, D2, D3+)`` of each order 1..``order_``.
     inner_nll_ : list of float
         The inner folds' NLL (bits per move) at order 0 (the base), 1, ... as chosen.
     """
 
-    def __init__(self, *, max_order: int = 4, discounts: tuple[float, ...] = DISCOUNTS,
-                 n_inner: int = 3, seed: int = 0) -> None:
+    def __init__(self, *, max_order: int = 4, n_inner: int = 5, seed: int = 0) -> None:
         self.max_order = max_order
-        self.discounts = discounts
         self.n_inner = n_inner
         self.seed = seed
 
     def fit(self, moves: pl.DataFrame, base: pl.DataFrame) -> VariableOrderMarkov:
         """Keep ``moves`` (the counts) and ``base`` (``src, dst, base``); choose order and
         discounts by inner folds of ``moves``' groups."""
-        if not 1 <= self.max_order <= 8 or not all(0 < d <= 1 for d in self.discounts):
-            raise ValueError("max_order must be in 1..8 and discounts in (0, 1]")
+        if not 1 <= self.max_order <= 8 or self.n_inner < 2:
+            raise ValueError("max_order must be in 1..8 and n_inner at least 2")
         self.base_ = base.select(pl.col("src").cast(pl.Int64).alias("h1"), pl.col("dst").cast(pl.Int64),
                                  pl.col("base").cast(pl.Float64))
         cols = [c for c in history(self.max_order) if c in moves.columns]
@@ -126,9 +128,12 @@ class VariableOrderMarkov:
         m = self.moves_.join(fold_of, on="group", how="left")
         return [(m.filter(pl.col("_f") != f), m.filter(pl.col("_f") == f)) for f in range(k)]
 
-    def _choose(self) -> tuple[int, tuple[float, ...], list[float]]:
-        """Greedy, order by order: the best discount of order j given those below it; stop
-        at the first order that does not lower the inner folds' NLL."""
+    def _choose(self) -> tuple[int, tuple[tuple[float, float, float], ...], list[float]]:
+        """Greedy, order by order: the discounts of order j that minimise the inner folds' NLL
+        given those below it (L-BFGS-B within D1 <= 1, D2 <= 2, D3+ <= 3), up to ``max_order``;
+        then the shortest order within 1e-4 bits of the lowest NLL."""
+        from scipy.optimize import minimize  # loaded only when fitting
+
         folds = []
         for train, held in self._inner_folds():
             held = held.join(self.base_, on=["h1", "dst"], how="inner")  # moves the base can score
@@ -136,20 +141,23 @@ class VariableOrderMarkov:
                 folds.append((held["base"].to_numpy(), _stats(train, held, self.max_order)))
         n = sum(len(b) for b, _ in folds)
         if not n:
-            return 1, (self.discounts[len(self.discounts) // 2],), []
+            return 1, (START,), []
 
-        def nll(ds: tuple[float, ...]) -> float:
+        def nll(ds: tuple) -> float:
             return float(sum(-np.log2(np.maximum(_interpolate(b, s[:len(ds)], ds), _TINY)).sum()
                              for b, s in folds) / n)
 
-        chosen: tuple[float, ...] = ()
+        chosen: tuple = ()
         scores = [nll(chosen)]
-        for _j in range(self.max_order):
-            best = min(self.discounts, key=lambda d: nll((*chosen, d)))
-            score = nll((*chosen, best))
-            if chosen and score >= scores[-1]:
-                break
-            chosen, scores = (*chosen, best), [*scores, score]
+        for _j in range(self.max_order):  # every order: one may add nothing and the next much
+            res = minimize(lambda d: nll((*chosen, tuple(d))), np.asarray(START), method="L-BFGS-B",
+                           bounds=BOUNDS)
+            chosen = (*chosen, tuple(float(x) for x in res.x))
+            scores.append(nll(chosen))
+        # the shortest order within 1e-4 bits of the best
+        best = min(scores[1:])
+        order = next(j for j in range(1, len(scores)) if scores[j] <= best + 1e-4)
+        chosen, scores = chosen[:order], scores[:order + 1]
         return len(chosen), chosen, scores
 
     def predict_proba(self, queries: pl.DataFrame) -> pl.DataFrame:
