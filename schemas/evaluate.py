@@ -111,7 +111,7 @@ FOLDS = pa.schema([
     f("item_spots", pa.int32(), doc="places where an agent picks an item up"),
     f("spawns", pa.list_(pa.int32())),
     f("ppm_order", pa.int32(), doc="ppm's order, chosen on inner folds of the training demos"),
-    f("ppm_discounts", pa.list_(pa.float64()), doc="ppm's discounts (D1, D2, D3+) of each order 1.., in a row"),
+    f("ppm_discounts", pa.list_(pa.float64()), doc="ppm's (D1, D2, D3+, alpha) of each order 1.., in a row"),
     f("bc_coef", pa.list_(pa.float64()),
       doc="bc's coefficients, in the order of stages.evaluation.move_features.FEATURES"),
 ])

@@ -7,18 +7,21 @@ modified Kneser-Ney's three discounts (Chen & Goodman 1998; raw counts at every
 order: the continuation counts of KN matter for word types, less for places),
 over the last ``k`` symbols, ``h1`` the current one, ``h2`` the one before, ...:
 
-    P_j(w | h) = (max(c(h, w) - D_j(c(h, w)), 0) + gamma(h) P_{j-1}(w | h1..hj-1)) / c(h)
+    P_j(w | h) = (max(c(h, w) - D_j(c(h, w)), 0) + gamma(h) P_{j-1}(w | h1..hj-1)) / (c(h) + alpha_j)
 
 with ``h = h1..hj``, ``D_j(c)`` = ``D1``, ``D2`` or ``D3+`` for a count of 1, 2 or
-more, ``gamma(h) = D1 N1(h) + D2 N2(h) + D3+ N3+(h)`` (``Nc``: the values seen
-``c`` times after h), and ``P_j = P_{j-1}`` for a history never seen; ``P_0(w | h1)`` is the base (the
+more, ``gamma(h) = D1 N1(h) + D2 N2(h) + D3+ N3+(h) + alpha_j`` (``Nc``: the values
+seen ``c`` times after h), and ``P_j = P_{j-1}`` for a history never seen. The
+strength ``alpha_j`` makes it the Pitman-Yor form: all ``D = 0`` is the graph
+tables' Dirichlet, ``alpha = 0`` modified Kneser-Ney; ``P_0(w | h1)`` is the base (the
 geometric kernel of :mod:`.kernel`, as the graph tables back off to). Every
 level sums to one over the base's support, so no normalisation is needed.
 
-The order (1 .. ``max_order``) and each order's discounts are chosen on the
+The order (1 .. ``max_order``) and each order's parameters are chosen on the
 training moves only: ``n_inner`` folds of their groups (demos), order by
-order, and the shortest order within 1e-4 bits of the lowest held-out NLL kept. Moves are rows with ``h1 .. h{max_order}`` (null where the
-trajectory is too short), ``dst`` and ``group``.
+order, and the shortest order within 1e-4 bits of the lowest held-out NLL
+kept. Moves are rows with ``h1 .. h{max_order}`` (null where the trajectory
+is too short), ``dst`` and ``group``.
 
 Examples
 --------
@@ -36,8 +39,8 @@ from __future__ import annotations
 import numpy as np
 import polars as pl
 
-START = (0.5, 1.0, 1.5)  # (D1, D2, D3+): Chen & Goodman's modified Kneser-Ney
-BOUNDS = ((0.01, 1.0), (0.01, 2.0), (0.01, 3.0))
+START = (0.5, 1.0, 1.5, 1.0)  # (D1, D2, D3+, alpha): modified Kneser-Ney, a little Dirichlet
+BOUNDS = ((0.0, 1.0), (0.0, 2.0), (0.0, 3.0), (0.0, 1000.0))
 _TINY = 1e-300
 
 
@@ -67,17 +70,18 @@ def _stats(train: pl.DataFrame, query: pl.DataFrame, order: int) -> list[np.ndar
 
 def _interpolate(base: np.ndarray, stats: list[np.ndarray], discounts) -> np.ndarray:
     """P_order at each query row from P_0 = ``base``, the per-order stats and each order's
-    discounts ``(D1, D2, D3+)`` for values seen once, twice, three times or more."""
+    ``(D1, D2, D3+, alpha)``: the discounts of values seen once, twice, three times or more,
+    and the strength."""
     p = base.astype(np.float64)
-    for (c_hw, c_h, n1, n2, n3), (d1, d2, d3) in zip(stats, discounts):
+    for (c_hw, c_h, n1, n2, n3), (d1, d2, d3, a) in zip(stats, discounts):
         d = np.where(c_hw >= 3, d3, np.where(c_hw >= 2, d2, np.where(c_hw >= 1, d1, 0.0)))
-        gamma = d1 * n1 + d2 * n2 + d3 * n3
-        p = np.where(c_h > 0, (np.maximum(c_hw - d, 0.0) + gamma * p) / np.maximum(c_h, 1.0), p)
+        gamma = d1 * n1 + d2 * n2 + d3 * n3 + a
+        p = np.where(c_h > 0, (np.maximum(c_hw - d, 0.0) + gamma * p) / np.maximum(c_h + a, 1e-12), p)
     return p
 
 
 class VariableOrderMarkov:
-    """Interpolated modified Kneser-Ney discounting over the last ``max_order`` symbols.
+    """Interpolated discounting (modified Kneser-Ney with a strength) over the last symbols.
 
     Parameters
     ----------
@@ -92,8 +96,8 @@ class VariableOrderMarkov:
     ----------
     order_ : int
         The chosen order (1 = first order, backed off to the base).
-    discounts_ : tuple of (float, float, float)
-        The chosen ``(D1, D2, D3+)`` of each order 1..``order_``.
+    discounts_ : tuple of (float, float, float, float)
+        The chosen ``(D1, D2, D3+, alpha)`` of each order 1..``order_``.
     inner_nll_ : list of float
         The inner folds' NLL (bits per move) at order 0 (the base), 1, ... as chosen.
     """
@@ -130,7 +134,8 @@ class VariableOrderMarkov:
 
     def _choose(self) -> tuple[int, tuple[tuple[float, float, float], ...], list[float]]:
         """Greedy, order by order: the discounts of order j that minimise the inner folds' NLL
-        given those below it (L-BFGS-B within D1 <= 1, D2 <= 2, D3+ <= 3), up to ``max_order``;
+        given those below it (L-BFGS-B within D1 <= 1, D2 <= 2, D3+ <= 3, alpha <= 1000), up to
+        ``max_order``;
         then the shortest order within 1e-4 bits of the lowest NLL."""
         from scipy.optimize import minimize  # loaded only when fitting
 

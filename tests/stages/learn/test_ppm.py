@@ -67,13 +67,15 @@ def test_interpolation_by_hand():
     # c(h, w) = 3 of c(h) = 4: w seen 3 times, another once (N1 = 1, N3+ = 1); D = (0.5, 1, 1.5),
     # base 0.25: (3 - 1.5 + (0.5 * 1 + 1.5 * 1) * 0.25) / 4
     stats = [np.array([[3.0], [4.0], [1.0], [0.0], [1.0]])]
-    d = ((0.5, 1.0, 1.5),)
+    d = ((0.5, 1.0, 1.5, 0.0),)
     assert np.isclose(_interpolate(np.array([0.25]), stats, d)[0], 2.0 / 4)
     # the value seen once: (1 - 0.5 + 2 * 0.25) / 4
     once = [np.array([[1.0], [4.0], [1.0], [0.0], [1.0]])]
     assert np.isclose(_interpolate(np.array([0.25]), once, d)[0], 1.0 / 4)
     # an unseen history keeps the base
     assert _interpolate(np.array([0.25]), [np.zeros((5, 1))], d)[0] == 0.25
+    # no discount and a strength: the Dirichlet of the graph tables, (3 + 2 * 0.25) / (4 + 2)
+    assert np.isclose(_interpolate(np.array([0.25]), stats, ((0.0, 0.0, 0.0, 2.0),))[0], 3.5 / 6)
 
 
 def test_ppm_falls_back_to_first_order_on_a_first_order_process():
