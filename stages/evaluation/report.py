@@ -46,8 +46,8 @@ NOTES = """\
   `uniform`: all alike. `eq4`: P(s'|s,a) P(a|s) P(a|a_prev) / P(a) from the smoothed
   factors; `eq4_fit`: the same with fitted log-linear weights; `state_only`, `prev_only`,
   `prior`: its factors alone. What a user would fit instead: `ppm`, a variable-order Markov
-  model of the last 1-4 waypoints (interpolated absolute discounting, backed off to the
-  kernel; order and discounts chosen on inner folds of the training demos); `bc`, a
+  model of the last 1-4 waypoints (modified Kneser-Ney discounts and a strength per order,
+  backed off to the kernel; order and parameters chosen on inner folds of the training demos); `bc`, a
   conditional logit over the kernel's candidates (features: ppm's cross-fitted log-probability,
   distance, turn, going back, visits of the current life, and how far each move shortens the
   walk to health, armor, ammo and weapons not held, weighted by the need; time since the last
@@ -160,9 +160,9 @@ def verdict_section(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) ->
 
 
 def recommendation(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) -> str:
-    """The next-waypoint model we recommend on map ``m`` (the lowest pooled bits of the learned
-    ones, and whether the paired interval says it beats ``graph2``) and its gap to the
-    estimated floor."""
+    """The next-waypoint model we recommend on map ``m``: the learned one with the lowest pooled
+    bits where the paired interval says it beats ``graph2``, else ``graph2`` (the papers' own,
+    and simpler); and the lowest one's gap to the estimated floor."""
     nll = metrics.filter((pl.col("map") == m) & (pl.col("test_demo") == ALL)
                          & (pl.col("metric") == "next_waypoint_nll"))
     value = {r["model"]: r for r in nll.iter_rows(named=True)}
@@ -172,19 +172,24 @@ def recommendation(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) -> 
     best = min(learned, key=lambda x: value[x]["value"])
     comp = {(r["model"], r["baseline"]): r for r in comparisons.filter(
         (pl.col("map") == m) & (pl.col("metric") == "next_waypoint_nll")).iter_rows(named=True)}
-    out = [f"Recommended next-waypoint model: **{best}** ({_f(value[best]['value'])} bits/step)"]
     vs = comp.get((best, "graph2"))
-    if best == "graph2":
-        out.append("; no model a user would fit instead does better")
-    elif vs is not None:
-        why = {"better": "it beats graph2", "within noise": "it ties graph2 (the simpler graph2 "
-               "does as well)", "worse": "graph2 is better"}.get(vs["verdict"], "no interval")
-        out.append(f"; {why}: {_verdict_cell(vs)}")
+    if best == "graph2" or vs is None:
+        out = [f"Recommended next-waypoint model: **{best}** ({_f(value[best]['value'])} bits/step), "
+               "the lowest"]
+    elif vs["verdict"] == "better":
+        out = [f"Recommended next-waypoint model: **{best}** ({_f(value[best]['value'])} bits/step): "
+               f"it beats graph2, {_verdict_cell(vs)}"]
+    else:
+        why = ("one held-out segment, no interval to tell" if vs["verdict"] == "no interval"
+               else vs["verdict"])
+        out = [f"Recommended next-waypoint model: **graph2** ({_f(value['graph2']['value'])} "
+               f"bits/step): the lowest, {best} ({_f(value[best]['value'])}), does not beat it "
+               f"({why}: {vs['diff']:+.2f})"]
     floor = comp.get((best, "entropy_rate"))
     if floor is not None:
-        out.append(f". Gap to the entropy-rate estimate ({_f(value['entropy_rate']['value'])} "
-                   f"bits/step, an estimate from each held-out trajectory alone, not a bound): "
-                   f"{_verdict_cell(floor)}")
+        out.append(f". Gap of {best} to the entropy-rate estimate "
+                   f"({_f(value['entropy_rate']['value'])} bits/step, an estimate from each held-out "
+                   f"trajectory alone, not a bound): {_verdict_cell(floor)}")
     return "".join(out) + ".\n"
 
 

@@ -13,3 +13,24 @@ def test_different_causes_and_map_names_stay_apart():
           "same", "same"]
     assert merge_warnings(ws) == ["q2dm1: 3 spawn positions", "q2dm2: 3 spawn positions",
                                   "same (x2)", "tail 0.5-1.25 of x (x2)"]
+
+
+def test_recommendation_keeps_graph2_unless_a_model_beats_it():
+    import polars as pl
+
+    from stages.evaluation.report import recommendation
+
+    def tables(verdict: str, lo: float, hi: float):
+        metrics = pl.DataFrame({"map": "m", "test_demo": "all", "metric": "next_waypoint_nll",
+                                "model": ["graph2", "ppm", "bc", "entropy_rate"],
+                                "value": [1.0, 0.9, 1.2, 1.5]})
+        comp = pl.DataFrame({"map": "m", "metric": "next_waypoint_nll", "model": ["ppm", "ppm"],
+                             "baseline": ["graph2", "entropy_rate"], "diff": [-0.1, -0.6],
+                             "ci_low": [lo, -0.8], "ci_high": [hi, -0.4],
+                             "verdict": [verdict, "better"]})
+        return metrics, comp
+
+    text = recommendation(*tables("better", -0.2, -0.05), "m")
+    assert "**ppm**" in text and "better -0.60" in text  # its gap to the floor
+    text = recommendation(*tables("within noise", -0.2, 0.05), "m")
+    assert "**graph2**" in text and "ppm (0.90), does not beat it" in text
