@@ -10,7 +10,9 @@ the held-out demos:
 * prediction, per step with a bootstrap interval over held-out segments: the
   next waypoint and state (the smoothed graph and its second order against the
   ``kernel``, ``frequency`` and ``uniform`` baselines), the primitive per frame
-  and per change (eq. 4, paper and fitted weights, against its factors);
+  and per change (eq. 4, paper and fitted weights, against its factors); and what
+  a user would fit instead (``ppm``, ``bc``, ``bc_action``) beside the Lempel-Ziv
+  floor of the held-out sequences (``entropy_rate``, ``stages/evaluation/next_move.py``);
 * Table 1 as the 2004 paper ran it (``paper``): each demonstrated pickup task by a bot
   fitted on that task's demonstrations alone, from SP 1-4 (``stages/evaluation/paper.py``);
 * Table 1 on held-out players (``held_out``): the held-out demos' item pickup sequences run by
@@ -26,8 +28,9 @@ only (the graph stage's smoothing is fitted inside each fold). Outputs are the
 tables of ``schemas/evaluate.py`` and ``report.md``.
 
 Cost: at most ``folds`` folds per map, each refit bounded like cluster
-(``max_fit_rows``) plus O(N log N) assignments and table builds, scoring linear
-in held-out frames, Table 1 bounded by ``max_tasks`` x 5 starts x 5 agents x
+(``max_fit_rows``) plus O(N log N) assignments and table builds (ppm's counts
+among them; bc and bc_action fit on capped samples), scoring linear in held-out
+frames (the LZ estimate quadratic in the longest held-out trajectory's changes), Table 1 bounded by ``max_tasks`` x 5 starts x 5 agents x
 ``limit_s``; the learning curve adds at most 7 points whose subsets sum to
 about one fold's training set. So linear in N (up to log factors) with a
 constant number of folds; jobs carry table handles, not rows, so the stage
