@@ -19,9 +19,11 @@ METRICS_NAMES = ("next_waypoint_nll", "next_waypoint_top1", "next_state_nll", "n
                  "table1_paper_time_ratio", "pickup_rate_ratio", "next_item_jsd",
                  "pickup_interval_ks")
 PREDICTORS = ("graph", "graph2", "kernel", "frequency", "uniform", "eq4", "eq4_fit", "state_only",
-              "prev_only", "prior")
+              "prev_only", "prior", "ppm", "bc", "bc_action")
+#: reference rows beside the models, not models (``stages.evaluation.next_move``)
+REFERENCES = ("entropy_rate",)
 AGENTS = ("potential_field", "bayes", "random_walk", "pheromone_only", "shortest_path")
-MODEL_NAMES = PREDICTORS + AGENTS
+MODEL_NAMES = PREDICTORS + REFERENCES + AGENTS
 ALL = "all"
 
 _MAP = f("map", pa.string(), nullable=False)
@@ -108,6 +110,10 @@ FOLDS = pa.schema([
     f("spawn_source", pa.string()),
     f("item_spots", pa.int32(), doc="places where an agent picks an item up"),
     f("spawns", pa.list_(pa.int32())),
+    f("ppm_order", pa.int32(), doc="ppm's order, chosen on inner folds of the training demos"),
+    f("ppm_discounts", pa.list_(pa.float64()), doc="ppm's (D1, D2, D3+, alpha) of each order 1.., in a row"),
+    f("bc_coef", pa.list_(pa.float64()),
+      doc="bc's coefficients, in the order of stages.evaluation.move_features.FEATURES"),
 ])
 
 WAYPOINTS = pa.schema([

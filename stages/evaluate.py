@@ -10,7 +10,9 @@ the held-out demos:
 * prediction, per step with a bootstrap interval over held-out segments: the
   next waypoint and state (the smoothed graph and its second order against the
   ``kernel``, ``frequency`` and ``uniform`` baselines), the primitive per frame
-  and per change (eq. 4, paper and fitted weights, against its factors);
+  and per change (eq. 4, paper and fitted weights, against its factors); and what
+  a user would fit instead (``ppm``, ``bc``, ``bc_action``) beside the Lempel-Ziv
+  floor of the held-out sequences (``entropy_rate``, ``stages/evaluation/next_move.py``);
 * Table 1 as the 2004 paper ran it (``paper``): each demonstrated pickup task by a bot
   fitted on that task's demonstrations alone, from SP 1-4 (``stages/evaluation/paper.py``);
 * Table 1 on held-out players (``held_out``): the held-out demos' item pickup sequences run by
@@ -26,8 +28,9 @@ only (the graph stage's smoothing is fitted inside each fold). Outputs are the
 tables of ``schemas/evaluate.py`` and ``report.md``.
 
 Cost: at most ``folds`` folds per map, each refit bounded like cluster
-(``max_fit_rows``) plus O(N log N) assignments and table builds, scoring linear
-in held-out frames, Table 1 bounded by ``max_tasks`` x 5 starts x 5 agents x
+(``max_fit_rows``) plus O(N log N) assignments and table builds (ppm's counts
+among them; bc and bc_action fit on capped samples), scoring linear in held-out
+frames (the LZ estimate quadratic in the longest held-out trajectory's changes), Table 1 bounded by ``max_tasks`` x 5 starts x 5 agents x
 ``limit_s``; the learning curve adds at most 7 points whose subsets sum to
 about one fold's training set. So linear in N (up to log factors) with a
 constant number of folds; jobs carry table handles, not rows, so the stage
@@ -250,9 +253,10 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
+# 12: ppm, bc, bc_action and entropy_rate, their comparisons with graph2 and the floor;
 # 11: the fields of the failed paper tasks (potentials); 10: the paper protocol (runs.protocol),
 # free play, the field's local trail and one-edge floor
-STAGE = Stage(name="evaluate", version="11", params=Params, outputs=schema.TABLES,
+STAGE = Stage(name="evaluate", version="12", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "model", "extract", "world"), run=run,
               files={"report": "report.md"}, view_reads=(),
               doc="held-out prediction with intervals, Table-1 runs of five agents, learning curves")

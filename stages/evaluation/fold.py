@@ -26,6 +26,8 @@ from stages.learn.inventory import ITEM_CLASSNAMES, canonical_name
 from stages.learn.potential_field import PotentialField
 
 from . import humanness, refit, splits as S, tasks as T
+from . import bc_action, next_move
+from . import move_features as MF
 from . import freeplay as FP
 from .agents import AGENTS, BayesAgent, FieldAgent, Graph, RandomWalk, ShortestPath
 from .curve import learning_curve
@@ -131,6 +133,7 @@ class Fold:
     weights: np.ndarray
     weights_info: dict
     warnings: list[str]
+    eq4_inner: list = field(default_factory=list)  # (steps, log factors) of eq. 4's inner folds
 
     @property
     def k(self) -> int:
@@ -146,10 +149,11 @@ def make_fold(split: S.Split, data: MapData, up: Upstream, seed: int) -> Fold:
     k = len(prims)
     tables = tables_for(train, r.protos, up, k)
     policy = policy_from(tables, r.protos["states"], selection="roulette", seed=seed, n_primitives=k)
-    weights, info = eq4.fit_for_map(living(train), inner_builder(tables, r.protos, up, k), seed)
+    inner: list = []
+    weights, info = eq4.fit_for_map(living(train), inner_builder(tables, r.protos, up, k), seed, inner)
     return Fold(split=split, train=train, test=test, protos=r.protos, spaces=r.spaces,
                 centers=r.centers, primitives=prims, tables=tables, policy=policy, weights=weights,
-                weights_info=info, warnings=r.warnings + w2)
+                weights_info=info, warnings=r.warnings + w2, eq4_inner=inner)
 
 
 def _tagged(sums: dict[str, dict[str, pl.DataFrame]], map_name: str, test_demo: str
@@ -354,6 +358,16 @@ def _agent(name: str, field: PotentialField, graph: Graph, fold: Fold, rng, xyz,
                       fold.centers["state"], graph, rng, xyz, reach)
 
 
+def next_move_sums(fold: Fold, data: MapData, p) -> tuple[dict[str, pl.DataFrame], dict]:
+    """``ppm``, ``bc`` and ``entropy_rate`` on the fold (:mod:`.next_move`); ``bc`` reads
+    the item spots Table 1 uses (the map's, else the training pickups')."""
+    wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
+    spots = course_with([], fold, data, p, wp_xyz).spots
+    ctx = MF.context(spots, fold.tables["edges"], wp_xyz, data.states, data.pickups)
+    return next_move.next_move_sums(fold.train, fold.test, fold.tables, ctx,
+                                    fold.protos["waypoints"].height, p.eps, p.seed)
+
+
 def run_fold(job: FoldJob) -> FoldResult | str:
     """One fold, refit and scored. A fold with nothing to train or test on returns
     the warning that says so."""
@@ -369,6 +383,11 @@ def run_fold(job: FoldJob) -> FoldResult | str:
                         waypoints=pl.DataFrame(), warnings=[f"{sp.map} refit: {w}" for w in fold.warnings])
     sums = prediction_sums(fold.tables, fold.train, fold.test, fold.protos, fold.policy, fold.weights,
                            p.eps)
+    extra, facts = next_move_sums(fold, data, p)
+    result.info.update(facts)
+    sums["next_waypoint"].update(extra)
+    for metric, s in bc_action.bc_action_sums(fold, data.states, p.eps, p.seed).items():
+        sums[metric]["bc_action"] = s
     result.sums = _tagged(sums, sp.map, sp.test_demo)
     _runs(fold, data, p, up, result)
     train_hist = np.bincount(living(fold.train)["primitive"].drop_nulls().to_numpy(), minlength=fold.k)
