@@ -7,7 +7,8 @@ blocks of at most ``MAX_BLOCK`` bytes. ``CL_WriteDemoMessage``: after that,
 each received netchan payload is one block, starting with the message that
 holds the first frame without a delta base (``demowaiting``: the client asks
 for one by acknowledging no frame), so the demo decodes from its first frame.
-``close`` writes the -1 end marker; a connection that dies leaves the file
+:meth:`Recorder.print` adds an ``svc_print`` block of the client's own (the
+demonstrator names its task so); ``close`` writes the -1 end marker; a connection that dies leaves the file
 without it, and ingest reads it as ``partial``. Every block is flushed at
 once, so a killed bot leaves what it saw on disk.
 
@@ -24,7 +25,7 @@ from typing import BinaryIO
 
 from ..demo.bytereader import ByteReader
 from ..demo.netprotocol import MAX_PACKETLEN
-from ..demo.protocol import DM2_END_OF_DEMO, PROTOCOL_VERSION_DEFAULT, Svc
+from ..demo.protocol import DM2_END_OF_DEMO, PRINT_HIGH, PROTOCOL_VERSION_DEFAULT, Svc
 from ..synth.dm2_writer import ByteWriter
 
 DEMO_SERVERCOUNT_OFFSET = 0x10000  # id's CL_Record: the demo's server count never matches a live one
@@ -94,6 +95,15 @@ class Recorder:
         """One received netchan payload (call after it was parsed; skipped while waiting)."""
         if not self.waiting and payload:
             self._block(payload)
+
+    def print(self, text: str, level: int = PRINT_HIGH) -> None:
+        """One ``svc_print`` block: ingest reads it as an ``events`` row of kind ``print``
+        (before the first frame it is filed under frame -1)."""
+        w = ByteWriter()
+        w.u8(Svc.PRINT)
+        w.u8(level)
+        w.string(text)
+        self._block(bytes(w.buf))
 
     def close(self, clean: bool = True) -> None:
         """End the file: the -1 marker when ``clean``, none when the connection died."""
