@@ -1,0 +1,270 @@
+"""A scripted player that walks navigation routes to goal items the way a person would.
+
+The demonstrator's stand-in for the paper's human demonstrators: it follows
+the shortest route on the map's navigation graph
+(:class:`~stages.client.navigate.Navigator`) to each goal item in turn, but a
+recording of straight lines at full speed would teach the models nothing a
+human does, so the motion is varied, seeded (the same ``rng`` seed gives the
+same commands for the same frames):
+
+* **speed**: a cruise speed drawn every few seconds (mostly running, sometimes
+  slower), eased towards each frame; slower before a sharp corner of the route;
+* **turning**: the view turns towards where it goes with a lag (a share of the
+  error per frame, capped) and a slow wander, while the moves (forward and side
+  in the view's frame) keep the motion on the route; a look-ahead point along
+  the route's walks cuts the graph's grid corners into curves;
+* **pauses**: now and then, and sometimes after a pickup, it stops for a moment
+  and looks around; it also waits a moment before leaving the spawn.
+
+Jumps and ladders are made as the graph checked them (the bot's ``_nav_command``:
+at the move's end, at full speed, a jump as ``JUMP_SPLIT`` usercmds). When the
+player makes no progress it re-routes, pricing out the node it was stuck on,
+and a player that does not move while it wants to jumps (as the bot does). It
+drives a :class:`~stages.client.play.Player` through the bot's calls
+(``reset``, ``observe``, ``command``, ``picked``, ``goals``, ``log``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..learn.angles import wrap180
+from .bot import JUMP_SPLIT, JUMP_UP, RUN, BotLog, Command, Goal, Perception
+from .navigate import Navigator, Route
+
+STRAIGHT_KINDS = ("jump", "ladder")  # made exactly as the graph checked them
+FLOWING_KINDS = ("walk", "step")     # the look-ahead point may run along these
+
+
+@dataclass(frozen=True)
+class HumanParams:
+    """How the motion varies (see the module docstring); speeds in qu/s, angles in degrees."""
+
+    run_share: float = 0.65          # cruise spells at full speed; the others slower
+    slow_speed: tuple[float, float] = (170.0, 260.0)
+    cruise_s: tuple[float, float] = (1.5, 4.0)
+    accel: float = 90.0              # commanded speed change per frame
+    corner_deg: float = 50.0         # a route corner sharper than this slows it
+    corner_speed: float = 160.0      # ... down to this at a U-turn
+    turn_gain: tuple[float, float] = (0.35, 0.55)  # share of the view error turned per frame
+    max_turn: float = 30.0           # per frame
+    wander_deg: float = 5.0          # the view's slow wander around its heading
+    pitch_deg: float = 4.0           # the pitch's wander around level
+    lookahead_qu: float = 56.0
+    pause_per_s: float = 0.06        # pauses per second of walking
+    pause_after_pickup: float = 0.35
+    pause_s: tuple[float, float] = (0.4, 1.4)
+    start_s: tuple[float, float] = (0.2, 0.7)
+    look_deg: tuple[float, float] = (25.0, 80.0)   # how far it looks aside in a pause
+    reach_qu: float = 20.0           # a route point this close (horizontally) is passed
+    item_qu: float = 16.0            # close enough to the item to have touched it
+    replan_frames: int = 20          # no progress this long: re-route
+    stuck_frames: int = 4            # not moving this long while wanting to: jump
+    keep_off_qu: float = 48.0        # routes avoid items of later goals' names (touching one
+    #                                  early would take it out of order, or refuse it later)
+
+
+class HumanLike:
+    """Drives one player to its goals along navigation routes (module docstring)."""
+
+    def __init__(self, nav: Navigator, rng: np.random.Generator, items: list[Goal] = (),
+                 params: HumanParams = HumanParams()) -> None:
+        self.nav = nav
+        self.rng = rng
+        self.items = list(items)
+        self.params = params
+        self.reset([])
+
+    # -- life ---------------------------------------------------------------------
+    def reset(self, goals: list[Goal] | None = None) -> None:
+        p, rng = self.params, self.rng
+        self.goals = list(goals or [])
+        self.log = BotLog()
+        self.route: Route | None = None
+        self.route_i = 0
+        self.routed_to: Goal | None = None
+        self.avoid: list[int] = []
+        self.last: Perception | None = None
+        self.view: list[float] | None = None
+        self.gain = float(rng.uniform(*p.turn_gain))
+        self.speed = 0.0
+        self.cruise, self.cruise_left = RUN, 0
+        self.wander = self.pitch_wander = 0.0
+        self.pause_left = int(round(rng.uniform(*p.start_s) / 0.1))
+        self.look_at: float | None = None  # where a pause looks (None: straight on)
+        self.best, self.since_progress, self.still = math.inf, 0, 0
+
+    def picked(self, name: str) -> None:
+        if self.rng.random() < self.params.pause_after_pickup:
+            self._pause()
+
+    def _pause(self) -> None:
+        p, rng = self.params, self.rng
+        self.pause_left = int(round(rng.uniform(*p.pause_s) / 0.1))
+        side = float(rng.choice([-1.0, 1.0]) * rng.uniform(*p.look_deg))
+        self.look_at = (self.view[1] if self.view is not None else 0.0) + side
+
+    # -- perception -> plan ---------------------------------------------------------
+    def observe(self, me: Perception) -> None:
+        if self.view is None:
+            self.view = [me.pitch, me.yaw]
+        if self.goals and self.goals[0] is not self.routed_to:
+            self.avoid = []
+            self._plan(me)
+        moved = np.hypot(*(me.origin - self.last.origin)[:2]) if self.last is not None else 0.0
+        self.still = self.still + 1 if moved < 2.0 and self.pause_left <= 0 else 0
+        self.last = me
+        aim = self._point()
+        if aim is None:
+            return
+        flat = float(np.hypot(*(aim - me.origin)[:2]))
+        if flat < self.best - 8.0:
+            self.best, self.since_progress = flat, 0
+        elif self.pause_left <= 0:
+            self.since_progress += 1
+        if self.since_progress >= self.params.replan_frames:
+            self.log.replans += 1
+            if self.route is not None and self.route.nodes is not None:
+                self.avoid.append(int(self.route.nodes[min(self.route_i, len(self.route.nodes) - 1)]))
+            self._plan(me)
+
+    def _keep_off(self) -> list[int]:
+        """Nodes near items bearing a later goal's name (or the current one's, elsewhere)."""
+        names = {g.name for g in self.goals}
+        spots = [g.origin for g in self.items if g.name in names and g is not self.goals[0]
+                 and not np.allclose(g.origin, self.goals[0].origin)]
+        if not spots:
+            return []
+        d = np.linalg.norm(self.nav.xyz[:, None, :2] - np.asarray(spots)[None, :, :2], axis=2)
+        dz = np.abs(self.nav.xyz[:, None, 2] - np.asarray(spots)[None, :, 2])
+        return np.flatnonzero(((d < self.params.keep_off_qu) & (dz < 56.0)).any(axis=1)).tolist()
+
+    def _plan(self, me: Perception) -> None:
+        goal = self.goals[0]
+        self.routed_to = goal
+        self.route = self.nav.route(me.origin, goal.origin, self._keep_off() + self.avoid)
+        self.route_i = 1 if self.route is not None and len(self.route.points) > 1 else 0
+        self.log.nav_routes += self.route is not None
+        self.best, self.since_progress = math.inf, 0
+
+    def _point(self) -> np.ndarray | None:
+        """The route point ahead (passing those reached or overtaken), else the goal item."""
+        me, r, p = self.last, self.route, self.params
+        while r is not None and self.route_i < len(r.points):
+            d = r.points[self.route_i] - me.origin
+            flat = np.hypot(d[0], d[1])
+            ahead = self.route_i + 1
+            overtaken = (ahead < len(r.points) and r.kinds[ahead] in FLOWING_KINDS
+                         and r.kinds[self.route_i] in FLOWING_KINDS
+                         and np.hypot(*(r.points[ahead] - me.origin)[:2]) < flat - 4.0
+                         and flat < p.lookahead_qu)
+            if (flat > p.reach_qu or abs(d[2]) > 40.0) and not overtaken:
+                return r.points[self.route_i]
+            self.route_i += 1
+            self.best, self.since_progress = math.inf, 0  # passing route points is progress
+        if r is not None:
+            self.route = None
+        return np.asarray(self.goals[0].origin, float) if self.goals else None
+
+    def _kind(self) -> str:
+        r = self.route
+        return r.kinds[self.route_i] if r is not None and self.route_i < len(r.points) else "walk"
+
+    def _lookahead(self, point: np.ndarray) -> np.ndarray:
+        """A point up to ``lookahead_qu`` ahead along the route's walks (corners cut)."""
+        r, me = self.route, self.last
+        if r is None or self._kind() not in FLOWING_KINDS:
+            return point
+        aim = point
+        for j in range(self.route_i + 1, len(r.points)):
+            if r.kinds[j] not in FLOWING_KINDS or abs(r.points[j][2] - me.origin[2]) > 20.0:
+                break
+            if np.hypot(*(r.points[j] - me.origin)[:2]) > self.params.lookahead_qu:
+                break
+            aim = r.points[j]
+        return aim
+
+    def _corner(self) -> float:
+        """The sharpest turn of the route within two legs ahead (degrees)."""
+        r = self.route
+        if r is None:
+            return 0.0
+        pts = [self.last.origin] + [r.points[j] for j in range(self.route_i, min(self.route_i + 3,
+                                                                                 len(r.points)))]
+        worst = 0.0
+        for a, b, c in zip(pts, pts[1:], pts[2:]):
+            u, v = (b - a)[:2], (c - b)[:2]
+            if np.hypot(*u) > 1 and np.hypot(*v) > 1:
+                worst = max(worst, abs(wrap180(math.degrees(math.atan2(v[1], v[0])
+                                                            - math.atan2(u[1], u[0])))))
+        return worst
+
+    # -- plan -> command -------------------------------------------------------------
+    def command(self) -> Command:
+        me, p, rng = self.last, self.params, self.rng
+        point = self._point()
+        self.wander = 0.9 * self.wander + rng.normal(0.0, p.wander_deg * 0.44)
+        self.pitch_wander = 0.9 * self.pitch_wander + rng.normal(0.0, p.pitch_deg * 0.44)
+        if point is None:
+            return self._turned(me, self.view[1], 0.0, 0.0)
+        kind = self._kind()
+        d = point - me.origin
+        if kind in STRAIGHT_KINDS:
+            return self._straight(d, kind)
+        self.log.nav_frames += self.route is not None
+        if self.pause_left > 0:
+            self.pause_left -= 1
+            self.speed = 0.0
+            return self._turned(me, self.view[1] if self.look_at is None else self.look_at,
+                                0.0, 0.0)
+        if rng.random() < p.pause_per_s * 0.1 and self._kind() == "walk" and self.route is not None:
+            self._pause()
+        aim = self._lookahead(point) - me.origin
+        heading = math.degrees(math.atan2(aim[1], aim[0]))
+        self.cruise_left -= 1
+        if self.cruise_left <= 0:
+            self.cruise = RUN if rng.random() < p.run_share else float(rng.uniform(*p.slow_speed))
+            self.cruise_left = int(round(rng.uniform(*p.cruise_s) / 0.1))
+        want = self.cruise
+        corner = self._corner()
+        if corner > p.corner_deg:
+            want = min(want, RUN - (RUN - p.corner_speed) * (corner - p.corner_deg) / (180 - p.corner_deg))
+        if self.route is None:  # the last steps onto the item
+            want = min(want, max(120.0, 3.0 * float(np.hypot(*d[:2]))))
+        self.speed += float(np.clip(want - self.speed, -p.accel, p.accel))
+        cmd = self._turned(me, heading + self.wander, heading, self.speed)
+        if self.still >= p.stuck_frames and self.speed > 50:
+            cmd.up, self.still = JUMP_UP, 0
+            self.log.jumps += 1
+        return cmd
+
+    def _turned(self, me: Perception, look: float, heading: float, speed: float) -> Command:
+        """Turn the view part of the way to ``look``; move at ``speed`` towards ``heading``
+        whatever the view (forward and side in the view's frame), slower when looking away."""
+        p = self.params
+        err = wrap180(look - self.view[1])
+        yaw = self.view[1] + float(np.clip(self.gain * err, -p.max_turn, p.max_turn))
+        off = math.radians(wrap180(heading - yaw))
+        speed *= float(np.clip(1.3 * math.cos(off), 0.35, 1.0))
+        pitch = float(np.clip(self.pitch_wander, -10.0, 10.0))
+        self.view = [pitch, yaw]
+        return Command(pitch=pitch, yaw=yaw, forward=speed * math.cos(off),
+                       side=-speed * math.sin(off))
+
+    def _straight(self, d: np.ndarray, kind: str) -> Command:
+        """A jump or ladder leg as the bot makes it: at the point, at full speed."""
+        self.log.nav_frames += 1
+        err = wrap180(math.degrees(math.atan2(d[1], d[0])) - self.view[1])
+        yaw = self.view[1] + float(np.clip(err, -45.0, 45.0))
+        cmd = Command(pitch=0.0, yaw=yaw, forward=RUN if abs(err) < 60 else 0.0)
+        if kind == "jump":
+            cmd.split = JUMP_SPLIT
+            cmd.up = JUMP_UP if abs(err) < 30 else 0.0
+        elif d[2] > 8:
+            cmd.up = 200.0
+        self.speed = RUN
+        self.view = [0.0, yaw]
+        return cmd
