@@ -1,0 +1,323 @@
+"""``pipeline demonstrate``: a scripted client performs item-pickup tasks on a local q2ded.
+
+The in-game **stand-in for the 2004 paper's human demonstrations** (Thurau et
+al., section 3: item pickup sequences on one map, each repeated from several
+spawn points). A script is not a person: its demos go to their own folder and
+its summary says ``"source": "demonstrator"``, so they are never counted as
+the human guides' results.
+
+Per map (:func:`demonstrate_map`):
+
+1. **graph**: the navigation graph built from the BSP as the ``world`` stage
+   builds it (``stages.maps.navgraph``), kept to the spawns' component (so every
+   route exists); an item is a candidate when its resting place is within
+   ``NEAR_QU`` of that component, is not refused by a fresh player (plain and
+   large Health at full health) and is back soon after a pickup (not the Mega
+   Health or Invulnerability).
+2. **tasks** (:func:`draw_tasks`, seeded): 1-3 candidate items with distinct
+   pickup names, in order, and for each repeat a spawn point (distinct ones
+   while the map has enough).
+3. **runs**, repeat by repeat (every task once, then again), so the items a run
+   took are back before its task comes round; a run waits for them when they
+   are not (``RESPAWN_S``). Each run: ``kill`` and respawn (a fresh
+   inventory), the ``teleport`` cheat onto its spawn point (the server runs with
+   ``cheats 1``; a spawned player is put in 9 qu above the point, the cheat adds
+   10), a few frames to settle, then one ``.dm2`` through the client's recorder
+   whose first message is the task line (``stages.synth.tasks.format_task_line``
+   as an ``svc_print``: ingest's ``events`` gets the ``print`` row the evaluate
+   stage's paper protocol groups demonstrations by), and one life of
+   :class:`~stages.client.humanlike.HumanLike` (``Player.live``: solved when
+   every goal is picked up in order). The demo is read back with the ingest
+   decoder (status, and whether its task line parses to the task).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import zlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..demo.protocol import FRAME_TIME_S
+from ..maps.navmoves import KINDS
+from ..synth.tasks import MAX_ITEMS, format_task_line, parse_task_line
+from .bot import Goal
+from .mappoints import MapEntity
+from .navigate import Navigator
+
+SOURCE = "demonstrator"
+STAND_IN = "a scripted stand-in for the paper's human demonstrations"
+REFUSED = {"item_health", "item_health_large"}  # a fresh player at 100 health refuses them
+SLOW = {"item_health_mega", "item_invulnerability"}  # back minutes later, if ever
+RESPAWN_S = {"item_quad": 60.0, "item_adrenaline": 60.0, "item_bandolier": 60.0,
+             "item_pack": 180.0, "item_silencer": 60.0, "item_breather": 60.0,
+             "item_enviro": 60.0}
+DEFAULT_RESPAWN_S = 30.0  # ammo, health, armor (20 s): weapons stay (DF_WEAPONS_STAY)
+WEAPON_PREFIX = "weapon_"
+SPAWN_UP_QU, TELEPORT_UP_QU = 9.0, 10.0
+SETTLE_FRAMES = 6
+PLACED_QU = 16.0
+MAX_WAIT_S = 90.0
+PICKUP_MATCH_QU = 128.0
+
+
+@dataclass(frozen=True)
+class Spot:
+    """A map entity and where a player standing on it has its origin."""
+
+    entity: MapEntity
+    rest: tuple[float, float, float]
+
+    @property
+    def goal(self) -> Goal:
+        return Goal(self.entity.pickup or self.entity.classname, self.rest)
+
+
+@dataclass(frozen=True)
+class DemoTask:
+    task: int
+    items: tuple[int, ...]   # indices into the map's items
+    spawns: tuple[int, ...]  # spawn index of each repeat
+
+
+@dataclass
+class MapPlan:
+    """What the demonstrator knows of one map."""
+
+    name: str
+    bsp: Path
+    nav: Navigator
+    spawns: list[Spot]
+    items: list[Spot]
+    candidates: list[int]  # items tasks may ask for
+
+    @property
+    def key(self) -> int:
+        return zlib.crc32(self.name.encode())
+
+    def names(self, task: DemoTask) -> tuple[str, ...]:
+        return tuple(self.items[i].goal.name for i in task.items)
+
+
+def load_map(bsp: Path) -> MapPlan:
+    """The map's graph (spawns' component), spawn points and items; MapError if unreadable."""
+    from ..maps.bsp import open_bsp, parse_entities
+    from ..maps.collision import load_hull
+    from ..maps.mesh import build_mesh
+    from ..maps.navgraph import NEAR_QU, build_navgraph, coverage, home_component, standing
+    from .mappoints import read_bsp
+
+    data = open_bsp(bsp.read_bytes(), str(bsp))
+    entities, _ = parse_entities(data)
+    hull = load_hull(data)
+    g = build_navgraph(hull, build_mesh(data, entities, False))
+    spawns, items = read_bsp(bsp)
+
+    def rest(es: list[MapEntity], item: bool) -> np.ndarray:
+        xyz = np.array([e.origin for e in es], float).reshape(-1, 3)
+        return standing(hull, xyz, item=item) if len(xyz) else xyz
+
+    sp_rest, it_rest = rest(spawns, False), rest(items, True)
+    home = home_component(g, standing(hull, np.array([e.origin for e in spawns]).reshape(-1, 3),
+                                      pad=False)) if spawns else 0
+    keep = g.component == home
+    index = np.cumsum(keep) - 1
+    inside = keep[g.src] & keep[g.dst]
+    nav = Navigator(g.xyz[keep], index[g.src[inside]], index[g.dst[inside]], g.length[inside],
+                    [KINDS[k] for k in g.kind[inside]])
+    near, _ = coverage(g, it_rest, home=home)
+    cands = [i for i, e in enumerate(items)
+             if near[i] <= NEAR_QU and e.classname not in REFUSED | SLOW]
+    return MapPlan(bsp.stem.lower(), bsp, nav,
+                   [Spot(e, tuple(r)) for e, r in zip(spawns, sp_rest)],
+                   [Spot(e, tuple(r)) for e, r in zip(items, it_rest)], cands)
+
+
+def draw_tasks(rng: np.random.Generator, plan: MapPlan, n: int, repeats: int) -> list[DemoTask]:
+    """``n`` distinct tasks of 1-3 candidate items with distinct names, and their spawns."""
+    cands, tasks, seen = plan.candidates, [], set()
+    for _ in range(500 * n):
+        if len(tasks) == n or not cands or not plan.spawns:
+            break
+        k = min(int(rng.integers(1, MAX_ITEMS + 1)), len(cands))
+        items = tuple(int(cands[j]) for j in rng.choice(len(cands), k, replace=False))
+        names = {plan.items[i].goal.name for i in items}
+        if len(names) < k or items in seen:
+            continue
+        seen.add(items)
+        spawns = rng.choice(len(plan.spawns), repeats, replace=repeats > len(plan.spawns))
+        tasks.append(DemoTask(len(tasks), items, tuple(int(s) for s in spawns)))
+    if len(tasks) < n:
+        raise ValueError(f"{plan.name}: cannot draw {n} distinct tasks from "
+                         f"{len(cands)} reachable items and {len(plan.spawns)} spawn points")
+    return tasks
+
+
+def check_demo(path: Path, line: str) -> dict:
+    """The demo as ingest reads it: its status, frames, and whether it names its task."""
+    import polars as pl
+
+    from ..demo.reader import read_demo
+
+    t = read_demo(path)
+    ev = pl.from_arrow(t["events"]).filter(pl.col("kind") == "print")
+    want = parse_task_line(line)
+    return {"demo_status": t["demos"]["status"][0].as_py(), "demo_frames": t["frames"].num_rows,
+            "announced": any(parse_task_line(x) == want for x in ev["text"].to_list())}
+
+
+def _respawn_s(e: MapEntity) -> float:
+    return 0.0 if e.classname.startswith(WEAPON_PREFIX) else RESPAWN_S.get(e.classname,
+                                                                          DEFAULT_RESPAWN_S)
+
+
+class _Runner:
+    """One connected player doing the runs of one map."""
+
+    def __init__(self, plan: MapPlan, player, seed: int, limit_s: float, stuck_s: float) -> None:
+        self.plan, self.player, self.seed = plan, player, seed
+        self.limit_s, self.stuck_s = limit_s, stuck_s
+        self.taken: dict[int, float] = {}  # item -> game time it was picked up
+        self.lives = 0
+
+    def _now(self) -> float:
+        return self.player.me.serverframe * FRAME_TIME_S
+
+    def _wait_items(self, task: DemoTask) -> float:
+        """Idle until the task's items are back (bounded); the game seconds waited."""
+        back = max((self.taken.get(i, -1e9) + _respawn_s(self.plan.items[i].entity) + 1.0
+                    for i in task.items), default=0.0)
+        start = self._now()
+        while self._now() < min(back, start + MAX_WAIT_S):
+            self.player.idle()
+        return self._now() - start
+
+    def _place(self, spawn: Spot) -> bool:
+        """Teleport onto the spawn point looking its way; whether it landed there."""
+        e, player = spawn.entity, self.player
+        player.conn.stringcmd(f"teleport {e.x:.3f} {e.y:.3f} "
+                              f"{e.z + SPAWN_UP_QU - TELEPORT_UP_QU:.3f}")
+        for _ in range(SETTLE_FRAMES):
+            me = player._frame()
+            player._send(0.0, e.angle)
+        return bool(np.hypot(*(me.origin[:2] - np.asarray(spawn.rest[:2]))) <= PLACED_QU)
+
+    def _taken(self, life) -> None:
+        t0 = life.start_frame * FRAME_TIME_S
+        for t, name, x, y, z in life.pickups:
+            d = [np.linalg.norm(np.asarray(s.entity.origin) - (x, y, z)) if s.goal.name == name
+                 else np.inf for s in self.plan.items]
+            if d and min(d) < PICKUP_MATCH_QU:
+                self.taken[int(np.argmin(d))] = t0 + t
+
+    def _respawn(self) -> None:
+        """``Player.respawn``, once more when the server seemed to ignore the ``kill``
+        (seen once in tens of runs on a loaded machine)."""
+        from .connection import ClientError
+
+        try:
+            self.player.respawn()
+        except ClientError as exc:
+            if "kill" not in str(exc):
+                raise
+            self.player.respawn()
+
+    def run(self, task: DemoTask, repeat: int, out: Path) -> dict:
+        from .humanlike import HumanLike
+
+        plan, player = self.plan, self.player
+        if self.lives:
+            self._respawn()
+        self.lives += 1
+        waited = self._wait_items(task)
+        sp = task.spawns[repeat]
+        placed = self._place(plan.spawns[sp])
+        line = format_task_line(task.task, repeat, sp, plan.names(task))
+        rng = np.random.default_rng([self.seed, plan.key, task.task, repeat])
+        player.bot = HumanLike(plan.nav, rng, [s.goal for s in plan.items])
+        goals = [plan.items[i].goal for i in task.items]
+        demo = out / f"{plan.name}-task{task.task:02d}-rep{repeat}-sp{sp}.dm2"
+        player.conn.take_events()
+        player.conn.record(demo).print(line)
+        t0 = time.monotonic()
+        try:
+            life = player.live(goals, self.limit_s * len(goals), self.stuck_s)
+        finally:
+            player.conn.stop_recording(clean=True)
+        self._taken(life)
+        return {"map": plan.name, "task": task.task, "repeat": repeat, "spawn": sp,
+                "items": list(plan.names(task)),
+                "goal_classes": [plan.items[i].entity.classname for i in task.items],
+                "goals": len(goals), "goals_reached": life.goals_reached, "solved": life.solved,
+                "ended": life.ended, "game_s": round(life.time_s, 1), "placed": placed,
+                "waited_s": round(waited, 1), "replans": life.log.replans,
+                "jumps": life.log.jumps, "wall_s": round(time.monotonic() - t0, 2),
+                "demo": demo.name, **check_demo(demo, line)}
+
+
+def demonstrate_map(plan: MapPlan, out: Path, tasks: list[DemoTask], repeats: int, *, seed: int,
+                    timescale: float, limit_s: float, stuck_s: float, deadline: float,
+                    note: Callable[[str], None]) -> list[dict]:
+    """Every task ``repeats`` times on a fresh local server (module docstring)."""
+    from .connection import ClientError, Connection
+    from .play import Player
+    from .server import LocalServer
+
+    rows: list[dict] = []
+    with LocalServer(plan.bsp, timescale=timescale, cvars={"cheats": "1"}) as srv, \
+            Connection("127.0.0.1", srv.port, name=SOURCE) as conn:
+        try:
+            conn.connect()
+            player = Player(conn, bot=None)
+            player.wait_alive()
+            runner = _Runner(plan, player, seed, limit_s, stuck_s)
+            for r in range(repeats):
+                for task in tasks:
+                    if time.monotonic() > deadline:
+                        note(f"{plan.name}: the wall-clock budget is spent; "
+                             f"{len(tasks) * repeats - len(rows)} runs not made")
+                        return rows
+                    rows.append(runner.run(task, r, out))
+        except ClientError as exc:  # the runs so far stand; the server is stopped all the same
+            note(f"{plan.name}: the connection failed after {len(rows)} runs: {exc}")
+    return rows
+
+
+def summarize(rows: list[dict]) -> dict:
+    goals = sum(r["goals"] for r in rows)
+    return {"runs": len(rows), "goals": goals,
+            "goals_reached": sum(r["goals_reached"] for r in rows),
+            "goal_share": round(sum(r["goals_reached"] for r in rows) / goals, 4) if goals else None,
+            "solved": sum(r["solved"] for r in rows),
+            "demos_ok": sum(r["demo_status"] == "ok" for r in rows),
+            "announced": sum(r["announced"] for r in rows),
+            "game_s": round(sum(r["game_s"] for r in rows), 1)}
+
+
+def demonstrate(bsps: list[Path], out: Path, *, tasks: int = 10, repeats: int = 3, seed: int = 0,
+                timescale: float = 10.0, limit_s: float = 45.0, stuck_s: float = 10.0,
+                max_minutes: float = 30.0, note: Callable[[str], None] = lambda m: None) -> dict:
+    """Demonstrations on each map (``tasks`` x ``repeats`` runs, ``limit_s`` game seconds a
+    goal); writes the demos and ``demonstrations.json`` into ``out``; returns the summary.
+    Raises ValueError (a map without enough reachable items) and MapError (a bad BSP)."""
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.monotonic()
+    deadline = start + max_minutes * 60.0
+    plans = [load_map(b) for b in bsps]
+    drawn = [draw_tasks(np.random.default_rng([seed, p.key]), p, tasks, repeats) for p in plans]
+    rows, per_map = [], {}
+    for plan, ts in zip(plans, drawn):
+        t0 = time.monotonic()
+        got = demonstrate_map(plan, out, ts, repeats, seed=seed, timescale=timescale,
+                              limit_s=limit_s, stuck_s=stuck_s, deadline=deadline, note=note)
+        per_map[plan.name] = {**summarize(got), "wall_s": round(time.monotonic() - t0, 1)}
+        rows += got
+    summary = {"source": SOURCE, "note": f"{SOURCE} demos are {STAND_IN}",
+               "seed": seed, "tasks": tasks, "repeats": repeats, "timescale": timescale,
+               **summarize(rows), "wall_s": round(time.monotonic() - start, 1), "maps": per_map}
+    (out / "demonstrations.json").write_text(json.dumps({**summary, "runs": rows}, indent=1))
+    return summary
