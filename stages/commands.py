@@ -1,4 +1,4 @@
-"""The project's own commands, ``pipeline synth`` and ``pipeline play``, added to the framework's CLI."""
+"""The project's own commands (``pipeline synth``, ``play``, ``demonstrate``), added to the framework's CLI."""
 
 from __future__ import annotations
 
@@ -15,10 +15,11 @@ HELP = "Quake II demos -> imitation models, in cached, versioned stages."
 
 
 def add_commands(app: typer.Typer) -> None:
-    """Register ``synth`` and ``play`` on the framework's ``app``, and the project's help text."""
+    """Register the project's commands on the framework's ``app``, and its help text."""
     app.info.help = HELP
     app.command()(synth)
     app.command()(play)
+    app.command()(demonstrate)
 
 
 def synth(
@@ -106,3 +107,50 @@ def play_model(model_dir, host: str, port: int, *, name: str, seconds: float, re
                             bot_params=bot)
     except ClientError as exc:
         raise ValueError(str(exc)) from None
+
+
+def demonstrate(
+    maps: Annotated[Path, typer.Option(help="Folder of .bsp maps.")],
+    out: Annotated[Path, typer.Option(help="Folder to write the demos and demonstrations.json into.")],
+    tasks: Annotated[int, typer.Option(help="Pickup tasks per map.")] = 10,
+    repeats: Annotated[int, typer.Option(help="Runs of each task, each from a spawn point.")] = 3,
+    map_: Annotated[Optional[list[str]], typer.Option("--map", help="Only this map (repeatable; default: every .bsp).")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the tasks, spawns and motion noise.")] = 0,
+    timescale: Annotated[float, typer.Option(help="Server speed over real time (game time is unchanged).")] = 10.0,
+    limit_s: Annotated[float, typer.Option(help="Game seconds a run may take per goal item.")] = 45.0,
+    max_minutes: Annotated[float, typer.Option(help="Wall-clock budget of the whole command.")] = 30.0,
+) -> None:
+    """Record scripted item-pickup demonstrations on a local q2ded, one .dm2 per run.
+
+    A scripted stand-in for the 2004 paper's human demonstrations, not human play:
+    a client routes on each map's navigation graph to the task's items in turn,
+    with varied speed, lagging turns and pauses, from the map's spawn points. Each
+    demo starts with the print "task J repeat R spawn S: Item > Item". Prints a
+    JSON summary (goals reached, demos that ingest ok, wall time).
+
+    Example: pipeline demonstrate --maps ../shared/maps --map terminal --out /tmp/demos --tasks 10 --repeats 3
+    """
+    if tasks < 1 or repeats < 1 or timescale <= 0 or limit_s <= 0 or max_minutes <= 0:
+        fail(PipelineError("--tasks, --repeats must be >= 1; --timescale, --limit-s, --max-minutes > 0"))
+    if not maps.is_dir():
+        fail(PipelineError(f"--maps {maps}: not a folder"))
+    found = {p.stem.lower(): p for p in sorted(maps.glob("*.bsp"))}
+    wanted = [m.lower().removesuffix(".bsp") for m in map_] if map_ else sorted(found)
+    missing = [m for m in wanted if m not in found]
+    if not found or missing:
+        fail(PipelineError(f"--maps {maps}: no {', '.join(missing) or '*'}.bsp there"))
+    from .client.demonstrator import demonstrate as run_demonstrations
+    from .client.server import available
+    from .maps.errors import MapError
+
+    why = available()
+    if why:
+        fail(PipelineError(why))
+    try:
+        summary = run_demonstrations([found[m] for m in wanted], out, tasks=tasks, repeats=repeats,
+                                     seed=seed, timescale=timescale, limit_s=limit_s,
+                                     max_minutes=max_minutes,
+                                     note=lambda msg: typer.echo(f"note: {msg}", err=True))
+    except (ValueError, MapError, OSError) as exc:
+        fail(exc)
+    typer.echo(json.dumps(summary))
