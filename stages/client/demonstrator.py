@@ -12,8 +12,10 @@ Per map (:func:`demonstrate_map`):
    builds it (``stages.maps.navgraph``), kept to the spawns' component (so every
    route exists); an item is a candidate when its resting place is within
    ``NEAR_QU`` of that component, is not refused by a fresh player (plain and
-   large Health at full health) and is back soon after a pickup (not the Mega
-   Health or Invulnerability).
+   large Health at full health), is back soon after a pickup (not the Mega
+   Health or Invulnerability) and has no item of its name within
+   ``AMBIGUOUS_QU`` (a pickup shows as a new ``STAT_PICKUP_STRING``: touching two
+   Bullets boxes within its 3 s shows one pickup, and which box it was is lost).
 2. **tasks** (:func:`draw_tasks`, seeded): 1-3 candidate items with distinct
    pickup names, in order, and for each repeat a spawn point (distinct ones
    while the map has enough).
@@ -63,6 +65,8 @@ SETTLE_FRAMES = 6
 PLACED_QU = 16.0
 MAX_WAIT_S = 90.0
 PICKUP_MATCH_QU = 128.0
+AMBIGUOUS_QU = 256.0
+GROUND_QU = 48.0  # a look-ahead cut needs floor this far below its middle
 
 
 @dataclass(frozen=True)
@@ -94,6 +98,7 @@ class MapPlan:
     spawns: list[Spot]
     items: list[Spot]
     candidates: list[int]  # items tasks may ask for
+    clear: Callable[[np.ndarray, np.ndarray], bool] | None = None
 
     @property
     def key(self) -> int:
@@ -131,10 +136,27 @@ def load_map(bsp: Path) -> MapPlan:
                     [KINDS[k] for k in g.kind[inside]])
     near, _ = coverage(g, it_rest, home=home)
     cands = [i for i, e in enumerate(items)
-             if near[i] <= NEAR_QU and e.classname not in REFUSED | SLOW]
+             if near[i] <= NEAR_QU and e.classname not in REFUSED | SLOW
+             and not any(o is not e and o.pickup == e.pickup and
+                         np.linalg.norm(np.subtract(o.origin, e.origin)) < AMBIGUOUS_QU
+                         for o in items)]
     return MapPlan(bsp.stem.lower(), bsp, nav,
                    [Spot(e, tuple(r)) for e, r in zip(spawns, sp_rest)],
-                   [Spot(e, tuple(r)) for e, r in zip(items, it_rest)], cands)
+                   [Spot(e, tuple(r)) for e, r in zip(items, it_rest)], cands, walkable(hull))
+
+
+def walkable(hull) -> Callable[[np.ndarray, np.ndarray], bool]:
+    """Whether a player box goes from a to b unblocked with floor under the middle (where
+    the demonstrator may cut a route's corner)."""
+    from ..maps.collision import box_trace
+
+    def clear(a: np.ndarray, b: np.ndarray) -> bool:
+        b = np.array([b[0], b[1], a[2]])
+        mid = (a + b) / 2
+        t = box_trace(hull, np.stack([a, mid]), np.stack([b, mid - [0.0, 0.0, GROUND_QU]]))
+        return bool(t.fraction[0] >= 1.0 and t.fraction[1] < 1.0 and not t.startsolid.any())
+
+    return clear
 
 
 def draw_tasks(rng: np.random.Generator, plan: MapPlan, n: int, repeats: int) -> list[DemoTask]:
@@ -238,7 +260,7 @@ class _Runner:
         placed = self._place(plan.spawns[sp])
         line = format_task_line(task.task, repeat, sp, plan.names(task))
         rng = np.random.default_rng([self.seed, plan.key, task.task, repeat])
-        player.bot = HumanLike(plan.nav, rng, [s.goal for s in plan.items])
+        player.bot = HumanLike(plan.nav, rng, [s.goal for s in plan.items], clear=plan.clear)
         goals = [plan.items[i].goal for i in task.items]
         demo = out / f"{plan.name}-task{task.task:02d}-rep{repeat}-sp{sp}.dm2"
         player.conn.take_events()

@@ -13,6 +13,10 @@ same commands for the same frames):
   error per frame, capped) and a slow wander, while the moves (forward and side
   in the view's frame) keep the motion on the route; a look-ahead point along
   the route's walks cuts the graph's grid corners into curves;
+* **care**: the look-ahead only cuts where a player's box passes (``clear``: a
+  box trace through the map); after a few frames without progress it walks
+  (``careful_speed``) straight at the route point, as the graph's moves were
+  checked, until it passes one (narrow doorways);
 * **pauses**: now and then, and sometimes after a pickup, it stops for a moment
   and looks around; it also waits a moment before leaving the spawn.
 
@@ -27,6 +31,7 @@ drives a :class:`~stages.client.play.Player` through the bot's calls
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,6 +68,8 @@ class HumanParams:
     item_qu: float = 16.0            # close enough to the item to have touched it
     replan_frames: int = 20          # no progress this long: re-route
     stuck_frames: int = 4            # not moving this long while wanting to: jump
+    careful_frames: int = 5          # no progress this long: walk straight at the route point
+    careful_speed: float = 150.0
     keep_off_qu: float = 48.0        # routes avoid items of later goals' names (touching one
     #                                  early would take it out of order, or refuse it later)
 
@@ -71,8 +78,10 @@ class HumanLike:
     """Drives one player to its goals along navigation routes (module docstring)."""
 
     def __init__(self, nav: Navigator, rng: np.random.Generator, items: list[Goal] = (),
-                 params: HumanParams = HumanParams()) -> None:
+                 params: HumanParams = HumanParams(),
+                 clear: Callable[[np.ndarray, np.ndarray], bool] | None = None) -> None:
         self.nav = nav
+        self.clear = clear  # whether a player walks from a to b unblocked (None: assume so)
         self.rng = rng
         self.items = list(items)
         self.params = params
@@ -96,6 +105,7 @@ class HumanLike:
         self.pause_left = int(round(rng.uniform(*p.start_s) / 0.1))
         self.look_at: float | None = None  # where a pause looks (None: straight on)
         self.best, self.since_progress, self.still = math.inf, 0, 0
+        self.careful = False
 
     def picked(self, name: str) -> None:
         if self.rng.random() < self.params.pause_after_pickup:
@@ -125,6 +135,8 @@ class HumanLike:
             self.best, self.since_progress = flat, 0
         elif self.pause_left <= 0:
             self.since_progress += 1
+        if self.since_progress >= self.params.careful_frames:
+            self.careful = True
         if self.since_progress >= self.params.replan_frames:
             self.log.replans += 1
             if self.route is not None and self.route.nodes is not None:
@@ -165,6 +177,7 @@ class HumanLike:
                 return r.points[self.route_i]
             self.route_i += 1
             self.best, self.since_progress = math.inf, 0  # passing route points is progress
+            self.careful = False
         if r is not None:
             self.route = None
         return np.asarray(self.goals[0].origin, float) if self.goals else None
@@ -176,13 +189,15 @@ class HumanLike:
     def _lookahead(self, point: np.ndarray) -> np.ndarray:
         """A point up to ``lookahead_qu`` ahead along the route's walks (corners cut)."""
         r, me = self.route, self.last
-        if r is None or self._kind() not in FLOWING_KINDS:
+        if r is None or self.careful or self._kind() not in FLOWING_KINDS:
             return point
         aim = point
         for j in range(self.route_i + 1, len(r.points)):
             if r.kinds[j] not in FLOWING_KINDS or abs(r.points[j][2] - me.origin[2]) > 20.0:
                 break
             if np.hypot(*(r.points[j] - me.origin)[:2]) > self.params.lookahead_qu:
+                break
+            if self.clear is not None and not self.clear(me.origin, r.points[j]):
                 break
             aim = r.points[j]
         return aim
@@ -220,7 +235,8 @@ class HumanLike:
             self.speed = 0.0
             return self._turned(me, self.view[1] if self.look_at is None else self.look_at,
                                 0.0, 0.0)
-        if rng.random() < p.pause_per_s * 0.1 and self._kind() == "walk" and self.route is not None:
+        if rng.random() < p.pause_per_s * 0.1 and self._kind() == "walk" and self.route is not None \
+                and not self.careful:
             self._pause()
         aim = self._lookahead(point) - me.origin
         heading = math.degrees(math.atan2(aim[1], aim[0]))
@@ -234,6 +250,8 @@ class HumanLike:
             want = min(want, RUN - (RUN - p.corner_speed) * (corner - p.corner_deg) / (180 - p.corner_deg))
         if self.route is None:  # the last steps onto the item
             want = min(want, max(120.0, 3.0 * float(np.hypot(*d[:2]))))
+        if self.careful:
+            want = min(want, p.careful_speed)
         self.speed += float(np.clip(want - self.speed, -p.accel, p.accel))
         cmd = self._turned(me, heading + self.wander, heading, self.speed)
         if self.still >= p.stuck_frames and self.speed > 50:

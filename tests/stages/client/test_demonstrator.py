@@ -1,0 +1,87 @@
+"""demonstrator: seeded tasks of reachable items with distinct names and their spawns; bad
+input to ``pipeline demonstrate``; (q2ded) one short demonstration on terminal whose demo
+ingests ``ok``, names its task in a print the paper protocol reads, and starts at its spawn."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+import pytest
+from typer.testing import CliRunner
+
+from pipeline.cli import app
+from stages.client.demonstrator import MapPlan, Spot, draw_tasks
+from stages.client.mappoints import MapEntity
+from stages.client.navigate import Navigator
+
+NAMES = {"weapon_shotgun": "Shotgun", "ammo_shells": "Shells", "ammo_cells": "Cells",
+         "weapon_railgun": "Railgun"}
+
+
+def _plan(classes, n_spawns=4) -> MapPlan:
+    items = [Spot(MapEntity(c, 100.0 * i, 0, 0, 0, 0), (100.0 * i, 0, 0)) for i, c in enumerate(classes)]
+    spawns = [Spot(MapEntity("info_player_deathmatch", 0, 50.0 * i, 0, 90, 0), (0, 50.0 * i, 0))
+              for i in range(n_spawns)]
+    nav = Navigator(np.zeros((1, 3)), np.array([0]), np.array([0]), np.array([1.0]), ["walk"])
+    return MapPlan("fake", Path("fake.bsp"), nav, spawns, items, list(range(len(classes))))
+
+
+def test_tasks_repeat_for_a_seed_and_hold_distinct_reachable_items():
+    classes = ["weapon_shotgun", "ammo_shells", "ammo_shells", "ammo_cells", "weapon_railgun"]
+    plan = _plan(classes)
+    plan.candidates = [0, 1, 2, 3]  # the railgun is out of reach
+    a = draw_tasks(np.random.default_rng(5), plan, 6, 3)
+    assert a == draw_tasks(np.random.default_rng(5), plan, 6, 3)
+    assert a != draw_tasks(np.random.default_rng(6), plan, 6, 3)
+    assert len({t.items for t in a}) == 6 and [t.task for t in a] == list(range(6))
+    for t in a:
+        assert 1 <= len(t.items) <= 3 and set(t.items) <= {0, 1, 2, 3}
+        names = plan.names(t)
+        assert len(set(names)) == len(names)  # items 1 and 2 (both Shells) never together
+        assert len(set(t.spawns)) == 3  # 3 repeats, 4 spawn points: all different
+
+
+def test_too_few_items_for_the_tasks_is_an_error():
+    with pytest.raises(ValueError, match="cannot draw 5 distinct tasks"):
+        draw_tasks(np.random.default_rng(0), _plan(["ammo_shells"]), 5, 1)  # only one task exists
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--maps", "/nonexistent"], "not a folder"),
+    (["--tasks", "0"], "--tasks"),
+    (["--map", "nomap"], "no nomap.bsp"),
+])
+def test_bad_input_is_one_error_line_and_exit_2(tmp_path, args, says):
+    (tmp_path / "m").mkdir()
+    (tmp_path / "m" / "a.bsp").write_bytes(b"")
+    base = ["demonstrate", "--maps", str(tmp_path / "m"), "--out", str(tmp_path / "o")]
+    res = CliRunner().invoke(app, base + args)
+    assert res.exit_code == 2
+    lines = [line for line in res.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:") and says in lines[0]
+
+
+@pytest.mark.maps
+def test_one_short_demonstration_on_q2ded(q2ded, maps_dir, tmp_path):
+    from stages.client.demonstrator import demonstrate, load_map
+    from stages.demo.reader import read_demo
+    from stages.evaluation.paper import announced
+
+    bsp = maps_dir / "terminal.bsp"
+    summary = demonstrate([bsp], tmp_path, tasks=1, repeats=1, seed=0, max_minutes=5)
+    run = __import__("json").loads((tmp_path / "demonstrations.json").read_text())["runs"][0]
+    assert summary["runs"] == 1 and run["demo_status"] == "ok" and run["announced"]
+    assert run["goals_reached"] == run["goals"]
+    t = read_demo(tmp_path / run["demo"])
+    assert t["demos"]["status"][0].as_py() == "ok"
+    lines = announced(pl.from_arrow(t["events"]))
+    assert lines["items"].to_list() == [run["items"]]  # the paper protocol reads the task
+    plan = load_map(bsp)
+    want = draw_tasks(np.random.default_rng([0, plan.key]), plan, 1, 1)[0]
+    assert run["items"] == list(plan.names(want)) and run["spawn"] == want.spawns[0]
+    f = pl.from_arrow(t["frames"]).sort("frame")
+    start = f.select("origin_x", "origin_y").row(0)
+    spawn = plan.spawns[run["spawn"]].rest
+    assert np.hypot(start[0] - spawn[0], start[1] - spawn[1]) < 16  # it started on its spawn

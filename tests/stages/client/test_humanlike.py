@@ -1,0 +1,119 @@
+"""humanlike: a scripted player on an L-shaped route, moved as its commands wish (no game):
+it reaches the goal, curves through the corner instead of passing it on a straight line,
+slows there, turns its view with a lag (capped per frame) while the moves keep the heading,
+pauses when asked to, repeats itself for one seed and not for another."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from stages.client.bot import JUMP_SPLIT, JUMP_UP, RUN, Goal, Perception
+from stages.client.humanlike import HumanLike, HumanParams
+from stages.client.navigate import Navigator
+
+STEP = 32.0
+LEG = 20  # nodes per leg: (0, 0) -> (640, 0) -> (640, 640)
+CORNER = np.array([LEG * STEP, 0.0, 0.0])
+
+
+def _route_nodes() -> np.ndarray:
+    xs = [[i * STEP, 0.0, 0.0] for i in range(LEG + 1)]
+    ys = [[LEG * STEP, j * STEP, 0.0] for j in range(1, LEG + 1)]
+    return np.array(xs + ys)
+
+
+def _nav(kinds=lambda i: "walk") -> Navigator:
+    xyz = _route_nodes()
+    n = len(xyz)
+    src = [i for i in range(n - 1)] + [i + 1 for i in range(n - 1)]
+    dst = [i + 1 for i in range(n - 1)] + [i for i in range(n - 1)]
+    length = np.linalg.norm(xyz[dst] - xyz[src], axis=1)
+    return Navigator(xyz, np.array(src), np.array(dst), length, [kinds(i) for i in src])
+
+
+def _me(xyz, yaw, frame) -> Perception:
+    return Perception(frame, np.asarray(xyz, float), np.zeros(3), 0.0, yaw, (0, 0, 0), 0, 100, 0, None)
+
+
+def _drive(seed=0, params=HumanParams(), frames=400):
+    """Frames of (origin, command) with the player moved exactly as each command wishes."""
+    goal = Goal("Shells", tuple(_route_nodes()[-1]))
+    h = HumanLike(_nav(), np.random.default_rng(seed), [goal], params)
+    h.reset([goal])
+    pos, yaw, out = np.zeros(3), 0.0, []
+    for f in range(frames):
+        h.observe(_me(pos, yaw, f))
+        cmd = h.command()
+        yaw = cmd.yaw
+        y = math.radians(yaw)
+        wish = (cmd.forward * np.array([math.cos(y), math.sin(y), 0.0])
+                + cmd.side * np.array([math.sin(y), -math.cos(y), 0.0]))
+        out.append((pos.copy(), cmd, wish))
+        pos = pos + wish * 0.1
+        if np.hypot(*(pos - goal.origin)[:2]) < 16:
+            break
+    return out
+
+
+def test_it_reaches_the_goal_through_a_curve_not_the_corner():
+    run = _drive()
+    end = run[-1][0] + run[-1][2] * 0.1
+    assert np.hypot(*(end - _route_nodes()[-1])[:2]) < 16
+    pts = np.array([p for p, _, _ in run])
+    # the route's polyline: y = 0 up to the corner, then x = 640; the path keeps within a grid
+    # step of it, and cuts the corner (it never reaches the corner node itself)
+    off = np.minimum(np.abs(pts[:, 1]) + (pts[:, 0] > CORNER[0]) * 1e9, np.abs(pts[:, 0] - CORNER[0]))
+    assert off.max() < STEP
+    assert np.hypot(*(pts - CORNER)[:, :2].T).min() > 4.0
+
+
+def test_it_slows_for_the_corner_and_runs_on_the_straight():
+    p = HumanParams(run_share=1.0, pause_per_s=0.0, start_s=(0.0, 0.0))
+    run = _drive(params=p)
+    speed = np.array([np.hypot(*w[:2]) for _, _, w in run])
+    dist = np.array([np.hypot(*(pos - CORNER)[:2]) for pos, _, _ in run])
+    straight = speed[(dist > 200) & (np.arange(len(run)) > 5)]
+    assert np.allclose(straight, RUN)
+    assert speed[dist < 60].min() < RUN - 40  # 90 deg corner: 300 - 140 * 40/130 = 257 at most
+
+
+def test_the_view_lags_the_motion_and_turns_at_most_max_turn():
+    p = HumanParams(pause_per_s=0.0, start_s=(0.0, 0.0))
+    run = _drive(params=p)
+    yaws = np.array([c.yaw for _, c, _ in run])
+    assert np.abs(np.diff(yaws)).max() <= p.max_turn + 1e-9
+    lag = []
+    for (_, c, w) in run:
+        if np.hypot(*w[:2]) > 1:
+            heading = math.degrees(math.atan2(w[1], w[0]))
+            lag.append(abs((c.yaw - heading + 180) % 360 - 180))
+    assert max(lag) > 10.0  # through the corner the view trails where it goes
+
+
+def test_pauses_stop_it_and_none_when_not_asked():
+    calm = HumanParams(pause_per_s=0.0, pause_after_pickup=0.0, start_s=(0.0, 0.0))
+    moving = [np.hypot(*w[:2]) for _, _, w in _drive(params=calm)]
+    assert min(moving[1:]) > 50
+    busy = HumanParams(pause_per_s=2.0, start_s=(0.0, 0.0))
+    stopped = [np.hypot(*w[:2]) < 1e-9 for _, _, w in _drive(params=busy)]
+    assert sum(stopped) >= 4  # a pause is 0.4 s at least
+
+
+def test_the_same_seed_gives_the_same_commands():
+    def cmds(seed):
+        return [(c.yaw, c.pitch, c.forward, c.side) for _, c, _ in _drive(seed)]
+
+    assert cmds(3) == cmds(3)
+    assert cmds(3) != cmds(4)
+
+
+def test_a_jump_leg_is_made_as_the_graph_checked_it():
+    nav = _nav(lambda i: "jump" if i == 2 else "walk")  # the move 2 -> 3 is a jump
+    goal = Goal("Shells", tuple(_route_nodes()[-1]))
+    h = HumanLike(nav, np.random.default_rng(0), [goal], HumanParams(start_s=(0.0, 0.0)))
+    h.reset([goal])
+    h.observe(_me([2 * STEP + 1, 0, 0], 0.0, 0))
+    cmd = h.command()
+    assert (cmd.split, cmd.up, cmd.forward, cmd.side) == (JUMP_SPLIT, JUMP_UP, RUN, 0.0)
