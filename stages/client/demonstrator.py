@@ -9,8 +9,12 @@ the human guides' results.
 Per map (:func:`demonstrate_map`):
 
 1. **graph**: the navigation graph built from the BSP as the ``world`` stage
-   builds it (``stages.maps.navgraph``), kept to the spawns' component (so every
-   route exists); an item is a candidate when its resting place is within
+   builds it (``stages.maps.navgraph``), without the nodes in or by a moving or
+   solid brush entity (:func:`brush_boxes`: the graph is the world's brushes
+   alone, so it walks through a closed door, and city's toggling rotating door
+   pushes a player back for good), kept to the spawns' strongly connected
+   component (so every route exists); spawn points away from it are not used;
+   an item is a candidate when its resting place is within
    ``NEAR_QU`` of that component, is not refused by a fresh player (plain and
    large Health at full health), is back soon after a pickup (not the Mega
    Health or Invulnerability) and has no item of its name within
@@ -67,6 +71,8 @@ MAX_WAIT_S = 90.0
 PICKUP_MATCH_QU = 128.0
 AMBIGUOUS_QU = 256.0
 GROUND_QU = 48.0  # a look-ahead cut needs floor this far below its middle
+BRUSH_MARGIN_QU = 24.0  # nodes this near a brush entity's box are left out
+NOT_SOLID = ("trigger_", "func_areaportal", "func_group", "func_water")
 
 
 @dataclass(frozen=True)
@@ -99,6 +105,7 @@ class MapPlan:
     items: list[Spot]
     candidates: list[int]  # items tasks may ask for
     clear: Callable[[np.ndarray, np.ndarray], bool] | None = None
+    spawn_ok: list[int] | None = None  # spawn points on the graph (None: all)
 
     @property
     def key(self) -> int:
@@ -108,12 +115,50 @@ class MapPlan:
         return tuple(self.items[i].goal.name for i in task.items)
 
 
+def brush_boxes(data, entities) -> np.ndarray:
+    """(k, 2, 3) boxes of the brush entities a player collides with or is moved by (doors,
+    plats, trains, walls): a rotating one's box is what it sweeps round its origin."""
+    from ..maps.bsp import value, vector
+    from ..maps.formats import Lump
+
+    models = data.records(Lump.MODELS)
+    boxes = []
+    for e in entities:
+        model, cls = value(e, "model") or "", value(e, "classname") or ""
+        if not model.startswith("*") or not model[1:].isdigit() or cls.startswith(NOT_SOLID):
+            continue
+        i = int(model[1:])
+        if not 0 < i < len(models):
+            continue
+        lo, hi = np.array(models[i]["mins"], float), np.array(models[i]["maxs"], float)
+        origin = np.array(vector(value(e, "origin")) or (0.0, 0.0, 0.0))
+        if "rotating" in cls:
+            r = float(np.abs(np.concatenate([lo[:2], hi[:2]])).max())
+            lo[:2], hi[:2] = -r, r
+        boxes.append((origin + lo, origin + hi))
+    return np.array(boxes, float).reshape(-1, 2, 3)
+
+
+def _outside(xyz: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    keep = np.ones(len(xyz), bool)
+    m = BRUSH_MARGIN_QU
+    for lo, hi in boxes:
+        inside = ((xyz[:, :2] > lo[:2] - m) & (xyz[:, :2] < hi[:2] + m)).all(axis=1)
+        keep &= ~(inside & (xyz[:, 2] > lo[2] - 64.0) & (xyz[:, 2] < hi[2] + 64.0))
+    return keep
+
+
 def load_map(bsp: Path) -> MapPlan:
-    """The map's graph (spawns' component), spawn points and items; MapError if unreadable."""
+    """The map's graph (spawns' component, no brush entities), spawn points and items; a
+    MapError if the file is unreadable."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
     from ..maps.bsp import open_bsp, parse_entities
     from ..maps.collision import load_hull
     from ..maps.mesh import build_mesh
-    from ..maps.navgraph import NEAR_QU, build_navgraph, coverage, home_component, standing
+    from ..maps.navgraph import NEAR_QU, build_navgraph, standing
     from .mappoints import read_bsp
 
     data = open_bsp(bsp.read_bytes(), str(bsp))
@@ -122,19 +167,29 @@ def load_map(bsp: Path) -> MapPlan:
     g = build_navgraph(hull, build_mesh(data, entities, False))
     spawns, items = read_bsp(bsp)
 
-    def rest(es: list[MapEntity], item: bool) -> np.ndarray:
+    def rest(es: list[MapEntity], item: bool, pad: bool = True) -> np.ndarray:
         xyz = np.array([e.origin for e in es], float).reshape(-1, 3)
-        return standing(hull, xyz, item=item) if len(xyz) else xyz
+        return standing(hull, xyz, item=item, pad=pad) if len(xyz) else xyz
 
     sp_rest, it_rest = rest(spawns, False), rest(items, True)
-    home = home_component(g, standing(hull, np.array([e.origin for e in spawns]).reshape(-1, 3),
-                                      pad=False)) if spawns else 0
-    keep = g.component == home
+    free = _outside(g.xyz, brush_boxes(data, entities))
+    e = free[g.src] & free[g.dst]
+    n = len(g.xyz)
+    _, comp = connected_components(coo_matrix((np.ones(int(e.sum())), (g.src[e], g.dst[e])),
+                                              shape=(n, n)), directed=True, connection="strong")
+    comp[~free] = -1
+    tree = cKDTree(g.xyz)
+    sd, si = tree.query(rest(spawns, False, pad=False)) if spawns else (np.zeros(0), np.zeros(0, int))
+    homes = comp[si][(sd <= NEAR_QU) & (comp[si] >= 0)]
+    home = int(np.bincount(homes).argmax()) if len(homes) else 0
+    keep = comp == home
     index = np.cumsum(keep) - 1
     inside = keep[g.src] & keep[g.dst]
     nav = Navigator(g.xyz[keep], index[g.src[inside]], index[g.dst[inside]], g.length[inside],
                     [KINDS[k] for k in g.kind[inside]])
-    near, _ = coverage(g, it_rest, home=home)
+    home_tree = cKDTree(g.xyz[keep])
+    near = home_tree.query(it_rest)[0] if len(items) else np.zeros(0)
+    sp_ok = [i for i in range(len(spawns)) if sd[i] <= NEAR_QU and comp[si[i]] == home]
     cands = [i for i, e in enumerate(items)
              if near[i] <= NEAR_QU and e.classname not in REFUSED | SLOW
              and not any(o is not e and o.pickup == e.pickup and
@@ -142,7 +197,8 @@ def load_map(bsp: Path) -> MapPlan:
                          for o in items)]
     return MapPlan(bsp.stem.lower(), bsp, nav,
                    [Spot(e, tuple(r)) for e, r in zip(spawns, sp_rest)],
-                   [Spot(e, tuple(r)) for e, r in zip(items, it_rest)], cands, walkable(hull))
+                   [Spot(e, tuple(r)) for e, r in zip(items, it_rest)], cands, walkable(hull),
+                   sp_ok)
 
 
 def walkable(hull) -> Callable[[np.ndarray, np.ndarray], bool]:
@@ -163,7 +219,7 @@ def draw_tasks(rng: np.random.Generator, plan: MapPlan, n: int, repeats: int) ->
     """``n`` distinct tasks of 1-3 candidate items with distinct names, and their spawns."""
     cands, tasks, seen = plan.candidates, [], set()
     for _ in range(500 * n):
-        if len(tasks) == n or not cands or not plan.spawns:
+        if len(tasks) == n or not cands or not plan.spawns or plan.spawn_ok == []:
             break
         k = min(int(rng.integers(1, MAX_ITEMS + 1)), len(cands))
         items = tuple(int(cands[j]) for j in rng.choice(len(cands), k, replace=False))
@@ -171,7 +227,8 @@ def draw_tasks(rng: np.random.Generator, plan: MapPlan, n: int, repeats: int) ->
         if len(names) < k or items in seen:
             continue
         seen.add(items)
-        spawns = rng.choice(len(plan.spawns), repeats, replace=repeats > len(plan.spawns))
+        ok = list(range(len(plan.spawns))) if plan.spawn_ok is None else plan.spawn_ok
+        spawns = rng.choice(ok, repeats, replace=repeats > len(ok))
         tasks.append(DemoTask(len(tasks), items, tuple(int(s) for s in spawns)))
     if len(tasks) < n:
         raise ValueError(f"{plan.name}: cannot draw {n} distinct tasks from "

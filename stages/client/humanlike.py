@@ -22,7 +22,8 @@ same commands for the same frames):
 
 Jumps and ladders are made as the graph checked them (the bot's ``_nav_command``:
 at the move's end, at full speed, a jump as ``JUMP_SPLIT`` usercmds). When the
-player makes no progress it re-routes, pricing out the node it was stuck on,
+player makes no progress it re-routes, pricing out the nodes around where it was stuck
+(a door, which the graph of the world's brushes does not see, or a failed move),
 and a player that does not move while it wants to jumps (as the bot does). It
 drives a :class:`~stages.client.play.Player` through the bot's calls
 (``reset``, ``observe``, ``command``, ``picked``, ``goals``, ``log``).
@@ -68,6 +69,7 @@ class HumanParams:
     item_qu: float = 16.0            # close enough to the item to have touched it
     replan_frames: int = 20          # no progress this long: re-route
     stuck_frames: int = 4            # not moving this long while wanting to: jump
+    avoid_qu: float = 64.0           # re-routes price out the nodes this near the stuck place
     careful_frames: int = 5          # no progress this long: walk straight at the route point
     careful_speed: float = 150.0
     keep_off_qu: float = 48.0        # routes avoid items of later goals' names (touching one
@@ -139,9 +141,15 @@ class HumanLike:
             self.careful = True
         if self.since_progress >= self.params.replan_frames:
             self.log.replans += 1
-            if self.route is not None and self.route.nodes is not None:
-                self.avoid.append(int(self.route.nodes[min(self.route_i, len(self.route.nodes) - 1)]))
+            self.avoid += self._around(me.origin)
             self._plan(me)
+
+    def _around(self, xyz: np.ndarray) -> list[int]:
+        """The nodes within ``avoid_qu`` of where it got stuck (a door the graph cannot see
+        swings there, or a move failed): the next route goes round them if it can."""
+        d = self.nav.xyz - np.asarray(xyz, float)
+        near = (np.hypot(d[:, 0], d[:, 1]) < self.params.avoid_qu) & (np.abs(d[:, 2]) < 56.0)
+        return np.flatnonzero(near).tolist()
 
     def _keep_off(self) -> list[int]:
         """Nodes near items bearing a later goal's name (or the current one's, elsewhere)."""
