@@ -179,7 +179,8 @@ def load_map(bsp: Path) -> MapPlan:
                                               shape=(n, n)), directed=True, connection="strong")
     comp[~free] = -1
     tree = cKDTree(g.xyz)
-    sd, si = tree.query(rest(spawns, False, pad=False)) if spawns else (np.zeros(0), np.zeros(0, int))
+    sd, si = (tree.query(rest(spawns, False, pad=False)) if spawns
+              else (np.zeros(0), np.zeros(0, int)))
     homes = comp[si][(sd <= NEAR_QU) & (comp[si] >= 0)]
     home = int(np.bincount(homes).argmax()) if len(homes) else 0
     keep = comp == home
@@ -368,9 +369,9 @@ def demonstrate_map(plan: MapPlan, out: Path, tasks: list[DemoTask], repeats: in
 
 def summarize(rows: list[dict]) -> dict:
     goals = sum(r["goals"] for r in rows)
-    return {"runs": len(rows), "goals": goals,
-            "goals_reached": sum(r["goals_reached"] for r in rows),
-            "goal_share": round(sum(r["goals_reached"] for r in rows) / goals, 4) if goals else None,
+    reached = sum(r["goals_reached"] for r in rows)
+    return {"runs": len(rows), "goals": goals, "goals_reached": reached,
+            "goal_share": round(reached / goals, 4) if goals else None,
             "solved": sum(r["solved"] for r in rows),
             "demos_ok": sum(r["demo_status"] == "ok" for r in rows),
             "announced": sum(r["announced"] for r in rows),

@@ -243,8 +243,8 @@ class HumanLike:
             self.speed = 0.0
             return self._turned(me, self.view[1] if self.look_at is None else self.look_at,
                                 0.0, 0.0)
-        if rng.random() < p.pause_per_s * 0.1 and self._kind() == "walk" and self.route is not None \
-                and not self.careful:
+        if (rng.random() < p.pause_per_s * 0.1 and self._kind() == "walk"
+                and self.route is not None and not self.careful):
             self._pause()
         aim = self._lookahead(point) - me.origin
         heading = math.degrees(math.atan2(aim[1], aim[0]))
@@ -255,7 +255,8 @@ class HumanLike:
         want = self.cruise
         corner = self._corner()
         if corner > p.corner_deg:
-            want = min(want, RUN - (RUN - p.corner_speed) * (corner - p.corner_deg) / (180 - p.corner_deg))
+            share = (corner - p.corner_deg) / (180.0 - p.corner_deg)
+            want = min(want, RUN - (RUN - p.corner_speed) * share)
         if self.route is None:  # the last steps onto the item
             want = min(want, max(120.0, 3.0 * float(np.hypot(*d[:2]))))
         if self.careful:

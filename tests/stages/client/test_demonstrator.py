@@ -16,12 +16,10 @@ from stages.client.demonstrator import MapPlan, Spot, draw_tasks
 from stages.client.mappoints import MapEntity
 from stages.client.navigate import Navigator
 
-NAMES = {"weapon_shotgun": "Shotgun", "ammo_shells": "Shells", "ammo_cells": "Cells",
-         "weapon_railgun": "Railgun"}
-
 
 def _plan(classes, n_spawns=4) -> MapPlan:
-    items = [Spot(MapEntity(c, 100.0 * i, 0, 0, 0, 0), (100.0 * i, 0, 0)) for i, c in enumerate(classes)]
+    items = [Spot(MapEntity(c, 100.0 * i, 0, 0, 0, 0), (100.0 * i, 0, 0))
+             for i, c in enumerate(classes)]
     spawns = [Spot(MapEntity("info_player_deathmatch", 0, 50.0 * i, 0, 90, 0), (0, 50.0 * i, 0))
               for i in range(n_spawns)]
     nav = Navigator(np.zeros((1, 3)), np.array([0]), np.array([0]), np.array([1.0]), ["walk"])
@@ -85,3 +83,29 @@ def test_one_short_demonstration_on_q2ded(q2ded, maps_dir, tmp_path):
     start = f.select("origin_x", "origin_y").row(0)
     spawn = plan.spawns[run["spawn"]].rest
     assert np.hypot(start[0] - spawn[0], start[1] - spawn[1]) < 16  # it started on its spawn
+
+
+def test_nodes_by_a_brush_entity_are_left_out():
+    from stages.client.demonstrator import BRUSH_MARGIN_QU, _outside
+
+    box = np.array([[[0.0, 0, 0], [64, 8, 96]]])
+    xyz = np.array([[32, 8 + BRUSH_MARGIN_QU - 1, 24], [32, 8 + BRUSH_MARGIN_QU + 1, 24],
+                    [32, 4, 96 + 64 + 1]])
+    assert _outside(xyz, box).tolist() == [False, True, True]  # beside it; clear of it; above
+
+
+@pytest.mark.maps
+def test_city_spawn_behind_its_rotating_door_is_unused_and_goals_are_unambiguous(maps_dir):
+    from stages.client.demonstrator import AMBIGUOUS_QU, load_map
+
+    plan = load_map(maps_dir / "city.bsp")
+    door = np.array([-1921.0, -143.0])  # func_door_rotating, the only way out of spawn 0's room
+    behind = [i for i, s in enumerate(plan.spawns)
+              if np.hypot(*(np.array(s.entity.origin[:2]) - door)) < 400]
+    assert behind and not set(behind) & set(plan.spawn_ok)
+    assert plan.spawn_ok and plan.candidates
+    for i in plan.candidates:
+        e = plan.items[i].entity
+        assert all(o.entity is e or o.entity.pickup != e.pickup
+                   or np.linalg.norm(np.subtract(o.entity.origin, e.origin)) >= AMBIGUOUS_QU
+                   for o in plan.items)

@@ -34,7 +34,8 @@ def _nav(kinds=lambda i: "walk") -> Navigator:
 
 
 def _me(xyz, yaw, frame) -> Perception:
-    return Perception(frame, np.asarray(xyz, float), np.zeros(3), 0.0, yaw, (0, 0, 0), 0, 100, 0, None)
+    return Perception(frame, np.asarray(xyz, float), np.zeros(3), 0.0, yaw, (0, 0, 0), 0, 100, 0,
+                      None)
 
 
 def _drive(seed=0, params=HumanParams(), frames=400):
@@ -64,7 +65,8 @@ def test_it_reaches_the_goal_through_a_curve_not_the_corner():
     pts = np.array([p for p, _, _ in run])
     # the route's polyline: y = 0 up to the corner, then x = 640; the path keeps within a grid
     # step of it, and cuts the corner (it never reaches the corner node itself)
-    off = np.minimum(np.abs(pts[:, 1]) + (pts[:, 0] > CORNER[0]) * 1e9, np.abs(pts[:, 0] - CORNER[0]))
+    before = np.abs(pts[:, 1]) + (pts[:, 0] > CORNER[0]) * 1e9  # off the first leg
+    off = np.minimum(before, np.abs(pts[:, 0] - CORNER[0]))
     assert off.max() < STEP
     assert np.hypot(*(pts - CORNER)[:, :2].T).min() > 4.0
 
