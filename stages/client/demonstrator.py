@@ -105,6 +105,7 @@ class MapPlan:
     items: list[Spot]
     candidates: list[int]  # items tasks may ask for
     clear: Callable[[np.ndarray, np.ndarray], bool] | None = None
+    ladders: np.ndarray | None = None  # (k, 2, 3) ladder brush boxes
     spawn_ok: list[int] | None = None  # spawn points on the graph (None: all)
 
     @property
@@ -158,7 +159,7 @@ def load_map(bsp: Path) -> MapPlan:
     from ..maps.bsp import open_bsp, parse_entities
     from ..maps.collision import load_hull
     from ..maps.mesh import build_mesh
-    from ..maps.navgraph import NEAR_QU, build_navgraph, standing
+    from ..maps.navgraph import NEAR_QU, build_navgraph, ladder_boxes, standing
     from .mappoints import read_bsp
 
     data = open_bsp(bsp.read_bytes(), str(bsp))
@@ -199,7 +200,7 @@ def load_map(bsp: Path) -> MapPlan:
     return MapPlan(bsp.stem.lower(), bsp, nav,
                    [Spot(e, tuple(r)) for e, r in zip(spawns, sp_rest)],
                    [Spot(e, tuple(r)) for e, r in zip(items, it_rest)], cands, walkable(hull),
-                   sp_ok)
+                   ladder_boxes(hull), sp_ok)
 
 
 def walkable(hull) -> Callable[[np.ndarray, np.ndarray], bool]:
@@ -318,7 +319,8 @@ class _Runner:
         placed = self._place(plan.spawns[sp])
         line = format_task_line(task.task, repeat, sp, plan.names(task))
         rng = np.random.default_rng([self.seed, plan.key, task.task, repeat])
-        player.bot = HumanLike(plan.nav, rng, [s.goal for s in plan.items], clear=plan.clear)
+        player.bot = HumanLike(plan.nav, rng, [s.goal for s in plan.items], clear=plan.clear,
+                               ladders=plan.ladders)
         goals = [plan.items[i].goal for i in task.items]
         demo = out / f"{plan.name}-task{task.task:02d}-rep{repeat}-sp{sp}.dm2"
         player.conn.take_events()

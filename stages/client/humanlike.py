@@ -43,6 +43,7 @@ from .navigate import Navigator, Route
 
 STRAIGHT_KINDS = ("jump", "ladder")  # made exactly as the graph checked them
 FLOWING_KINDS = ("walk", "step")     # the look-ahead point may run along these
+LADDER_NEAR_QU = 48.0  # a ladder brush this near (horizontally) is the one to climb
 
 
 @dataclass(frozen=True)
@@ -81,8 +82,10 @@ class HumanLike:
 
     def __init__(self, nav: Navigator, rng: np.random.Generator, items: list[Goal] = (),
                  params: HumanParams = HumanParams(),
-                 clear: Callable[[np.ndarray, np.ndarray], bool] | None = None) -> None:
+                 clear: Callable[[np.ndarray, np.ndarray], bool] | None = None,
+                 ladders: np.ndarray | None = None) -> None:
         self.nav = nav
+        self.ladders = np.zeros((0, 2, 3)) if ladders is None else np.asarray(ladders, float)
         self.clear = clear  # whether a player walks from a to b unblocked (None: assume so)
         self.rng = rng
         self.items = list(items)
@@ -190,9 +193,9 @@ class HumanLike:
             self.route = None
         return np.asarray(self.goals[0].origin, float) if self.goals else None
 
-    def _kind(self) -> str:
-        r = self.route
-        return r.kinds[self.route_i] if r is not None and self.route_i < len(r.points) else "walk"
+    def _kind(self, ahead: int = 0) -> str:
+        r, i = self.route, self.route_i + ahead
+        return r.kinds[i] if r is not None and i < len(r.points) else "walk"
 
     def _lookahead(self, point: np.ndarray) -> np.ndarray:
         """A point up to ``lookahead_qu`` ahead along the route's walks (corners cut)."""
@@ -237,6 +240,7 @@ class HumanLike:
         d = point - me.origin
         if kind in STRAIGHT_KINDS:
             return self._straight(d, kind)
+        run_up = self._kind(1) == "jump"  # a jump wants the run-up it was checked with
         self.log.nav_frames += self.route is not None
         if self.pause_left > 0:
             self.pause_left -= 1
@@ -244,7 +248,7 @@ class HumanLike:
             return self._turned(me, self.view[1] if self.look_at is None else self.look_at,
                                 0.0, 0.0)
         if (rng.random() < p.pause_per_s * 0.1 and self._kind() == "walk"
-                and self.route is not None and not self.careful):
+                and self.route is not None and not self.careful and not run_up):
             self._pause()
         aim = self._lookahead(point) - me.origin
         heading = math.degrees(math.atan2(aim[1], aim[0]))
@@ -261,6 +265,8 @@ class HumanLike:
             want = min(want, max(120.0, 3.0 * float(np.hypot(*d[:2]))))
         if self.careful:
             want = min(want, p.careful_speed)
+        if run_up:
+            want = RUN
         self.speed += float(np.clip(want - self.speed, -p.accel, p.accel))
         cmd = self._turned(me, heading + self.wander, heading, self.speed)
         if self.still >= p.stuck_frames and self.speed > 50:
@@ -281,10 +287,27 @@ class HumanLike:
         return Command(pitch=pitch, yaw=yaw, forward=speed * math.cos(off),
                        side=-speed * math.sin(off))
 
+    def _onto_ladder(self, d: np.ndarray) -> np.ndarray:
+        """Where to face on a ladder leg: into the ladder brush beside the player until it is
+        above its top (pmove climbs only while the view's flat forward meets the ladder), then
+        the route point; the route point when no ladder is near."""
+        me = self.last.origin
+        lo, hi = self.ladders[:, 0], self.ladders[:, 1]
+        near = np.clip(me[:2], lo[:, :2], hi[:, :2]) - me[:2]
+        gap = np.hypot(near[:, 0], near[:, 1])
+        ok = (gap < LADDER_NEAR_QU) & (me[2] > lo[:, 2] - 40.0) & (me[2] < hi[:, 2] - 8.0)
+        if not ok.any():
+            return d
+        k = int(np.flatnonzero(ok)[np.argmin(gap[ok])])
+        into = near[k] if gap[k] > 1.0 else (lo[k, :2] + hi[k, :2]) / 2 - me[:2]
+        return np.array([into[0], into[1], d[2]])
+
     def _straight(self, d: np.ndarray, kind: str) -> Command:
-        """A jump or ladder leg as the bot makes it: at the point, at full speed."""
+        """A jump or ladder leg as the bot makes it: at the point, at full speed (a ladder
+        faced as :meth:`_onto_ladder` says)."""
         self.log.nav_frames += 1
-        err = wrap180(math.degrees(math.atan2(d[1], d[0])) - self.view[1])
+        way = self._onto_ladder(d) if kind == "ladder" else d
+        err = wrap180(math.degrees(math.atan2(way[1], way[0])) - self.view[1])
         yaw = self.view[1] + float(np.clip(err, -45.0, 45.0))
         cmd = Command(pitch=0.0, yaw=yaw, forward=RUN if abs(err) < 60 else 0.0)
         if kind == "jump":
