@@ -119,3 +119,15 @@ def test_a_jump_leg_is_made_as_the_graph_checked_it():
     h.observe(_me([2 * STEP + 1, 0, 0], 0.0, 0))
     cmd = h.command()
     assert (cmd.split, cmd.up, cmd.forward, cmd.side) == (JUMP_SPLIT, JUMP_UP, RUN, 0.0)
+
+
+def test_a_ladder_is_faced_into_its_brush_until_above_its_top():
+    ladder = np.array([[[100.0, -32, 0], [108, 32, 300]]])  # a ladder face at x = 100
+    h = HumanLike(_nav(), np.random.default_rng(0), [], ladders=ladder)
+    d = np.array([-60.0, 40.0, 200.0])  # the route's top node: behind and aside, above
+    h.last = _me([80, 10, 100], 0.0, 0)
+    assert h._onto_ladder(d)[:2].tolist() == [20.0, 0.0]  # straight into the brush
+    h.last = _me([104, 10, 296], 0.0, 0)  # over its top: on to the route point
+    assert h._onto_ladder(d).tolist() == d.tolist()
+    h.last = _me([300, 10, 100], 0.0, 0)  # no ladder near
+    assert h._onto_ladder(d).tolist() == d.tolist()
