@@ -116,8 +116,12 @@ def load_hull(bsp: Bsp, model: int = 0) -> Hull:
            "brush sides")
     _check(bsp, Lump.BRUSHSIDES, sides["planenum"], sides["planenum"] >= len(planes), "plane")
     i32 = np.int32
+    # an axial plane's type is its axis, an index the kernels read without a bounds check:
+    # any other value (3-5 in real maps, anything in a damaged one) is a general plane
+    ptype = planes["type"].astype(np.int64)
+    ptype = np.where((ptype >= 0) & (ptype < 3), ptype, 3).astype(i32)
     return Hull(planes["normal"].astype(np.float64), planes["dist"].astype(np.float64),
-                planes["type"].astype(i32), nodes["planenum"].astype(i32),
+                ptype, nodes["planenum"].astype(i32),
                 np.ascontiguousarray(children), leafs["contents"].astype(i32),
                 leafs["cluster"].astype(i32), leafs["area"].astype(i32), first.astype(i32),
                 count.astype(i32), lb.astype(i32), bfirst.astype(i32), bcount.astype(i32),

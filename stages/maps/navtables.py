@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from schemas import world as schema
 
@@ -29,10 +30,10 @@ def _xyz(t: pa.Table) -> np.ndarray:
 
 def _places(hull: Hull, spawns: pa.Table, items: pa.Table):
     """(entity, classname, what, resting origin) of deathmatch spawns and items with an origin."""
-    sp = spawns.filter(pa.compute.equal(spawns["classname"], DEATHMATCH_SPAWN))
+    sp = spawns.filter(pc.equal(spawns["classname"], DEATHMATCH_SPAWN))
     entity, classname, what, rest = [], [], [], []
     for t, kind in ((sp, "spawn"), (items, "item")):
-        t = t.filter(pa.compute.is_valid(t["x"]))
+        t = t.filter(pc.is_valid(t["x"]))
         entity.append(t["entity"].to_numpy())
         classname += t["classname"].to_pylist()
         what += [kind] * t.num_rows

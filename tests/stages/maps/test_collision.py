@@ -126,6 +126,24 @@ def test_corrupted_maps_are_refused_or_traced_without_a_crash(maps_dir):
 
 
 @pytest.mark.maps
+def test_a_damaged_plane_type_is_a_general_plane_never_an_axis_index(maps_dir, hulls):
+    # an axial plane's type (0-2) is the axis the kernels index unchecked; a type byte
+    # damaged negative (here every 7th plane's) crashed the process. Read as a general
+    # plane, whose normal says the same, every trace is as on the undamaged map
+    data = bytearray((maps_dir / "city.bsp").read_bytes())
+    ofs, length = open_bsp(bytes(data), "city").lumps[Lump.PLANES]
+    for i in range(0, length // 20, 7):
+        data[ofs + 20 * i + 16:ofs + 20 * i + 20] = (-(1 << 30)).to_bytes(4, "little", signed=True)
+    damaged = load_hull(open_bsp(bytes(data), "city"))
+    assert set(np.unique(damaged.plane_type)) <= {0, 1, 2, 3}
+    rng = np.random.default_rng(3)
+    starts, ends = _random_traces(hulls["city"], rng, 300)
+    a, b = box_trace(hulls["city"], starts, ends), box_trace(damaged, starts, ends)
+    assert np.allclose(a.fraction, b.fraction, atol=1e-9)
+    assert (a.startsolid == b.startsolid).all()
+
+
+@pytest.mark.maps
 @pytest.mark.corpus
 def test_no_position_in_a_shared_demo_starts_solid(hulls, corpus_dir):
     from stages.demo.reader import read_demo
