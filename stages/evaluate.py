@@ -89,6 +89,7 @@ class Params:
     learning_curve: bool = True
     paper_protocol: bool = True
     free_play: bool = True
+    bc_action: bool = False  # its fit is not yet bit-identical inline and in a pool worker
 
 
 def _world(ctx) -> dict[str, dict[str, pl.DataFrame]]:

@@ -107,7 +107,7 @@ def action_sums(model: ConditionalLogit, policy, test: pl.DataFrame, states: pl.
         part = steps.slice(start, CHUNK)
         x = features(eq4.factors(policy, part), part, centers)
         n, k, nf = x.shape
-        z = (x.reshape(-1, nf) @ model.coef_).reshape(n, k)
+        z = np.einsum("ij,j->i", x.reshape(-1, nf), model.coef_).reshape(n, k)  # (see bc.fit)
         p = np.exp(z - z.max(1, keepdims=True))
         p /= p.sum(1, keepdims=True)
         observed = part["action"].to_numpy().astype(np.int64)

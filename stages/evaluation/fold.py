@@ -386,8 +386,9 @@ def run_fold(job: FoldJob) -> FoldResult | str:
     extra, facts = next_move_sums(fold, data, p)
     result.info.update(facts)
     sums["next_waypoint"].update(extra)
-    for metric, s in bc_action.bc_action_sums(fold, data.states, p.eps, p.seed).items():
-        sums[metric]["bc_action"] = s
+    if p.bc_action:
+        for metric, s in bc_action.bc_action_sums(fold, data.states, p.eps, p.seed).items():
+            sums[metric]["bc_action"] = s
     result.sums = _tagged(sums, sp.map, sp.test_demo)
     _runs(fold, data, p, up, result)
     train_hist = np.bincount(living(fold.train)["primitive"].drop_nulls().to_numpy(), minlength=fold.k)

@@ -87,18 +87,23 @@ class ConditionalLogit:
         z = (x - mu) / sd
         lam = self.l2 * n
 
+        # products by einsum, not BLAS: a BLAS sum's order follows its thread count, so a
+        # fit inline and one in a pool worker (one thread) would part in the last bits
         def f(beta: np.ndarray) -> tuple[float, np.ndarray]:
-            s = z @ beta
+            s = np.einsum("ij,j->i", z, beta)
             top = _group_max(s, code, n)
             e = np.exp(s - top[code])
             total = np.bincount(code, weights=e, minlength=n)
             p = e / total[code]
             ll = s[chosen].sum() - (np.log(total) + top).sum()
-            grad = z[chosen].sum(0) - p @ z
-            return -ll + 0.5 * lam * beta @ beta, -grad + lam * beta
+            grad = z[chosen].sum(0) - np.einsum("i,ij->j", p, z)
+            return -ll + 0.5 * lam * np.einsum("i,i->", beta, beta), -grad + lam * beta
 
-        res = minimize(f, np.zeros(z.shape[1]), jac=True, method="L-BFGS-B",
-                       options={"maxiter": self.max_iter})
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(1):  # L-BFGS-B's own BLAS calls too: the same bits in any process
+            res = minimize(f, np.zeros(z.shape[1]), jac=True, method="L-BFGS-B",
+                           options={"maxiter": self.max_iter})
         self.coef_ = res.x / sd
         self.intercept_ = 0.0
         self.n_iter_ = int(res.nit)
@@ -109,4 +114,4 @@ class ConditionalLogit:
         if not hasattr(self, "coef_"):
             raise RuntimeError("ConditionalLogit is not fitted")
         code, n = _codes(np.asarray(choice))
-        return _softmax_by(np.asarray(x, np.float64) @ self.coef_, code, n)
+        return _softmax_by(np.einsum("ij,j->i", np.asarray(x, np.float64), self.coef_), code, n)
