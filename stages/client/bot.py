@@ -42,7 +42,7 @@ import numpy as np
 
 from ..demo.delta import P, STATS0
 from ..demo.netprotocol import MOVE_MAX
-from ..demo.protocol import CS_MODELS, PM_NORMAL, STAT_ARMOR, STAT_HEALTH
+from ..demo.protocol import CS_MODELS, PM_NORMAL, PMF_ON_GROUND, STAT_ARMOR, STAT_HEALTH
 from ..learn.angles import wrap180
 from ..learn.inventory import CONSUMABLES, WEAPON_MODELS, canonical_name
 from .knowledge import Knowledge
@@ -88,6 +88,7 @@ class Perception:
     health: int
     armor: int
     weapon: str | None
+    on_ground: bool = True  # pm_flags' PMF_ON_GROUND (a jump takes off only from the ground)
 
     @property
     def alive(self) -> bool:
@@ -106,7 +107,8 @@ def perceive(frame, configstrings) -> Perception:
         pitch=wrap180(p[P["pitch"]] * 360.0 / 65536.0), yaw=wrap180(p[P["yaw"]] * 360.0 / 65536.0),
         delta_angles=(p[P["delta_pitch"]], p[P["delta_yaw"]], p[P["delta_roll"]]),
         pm_type=p[P["pm_type"]], health=p[STATS0 + STAT_HEALTH], armor=p[STATS0 + STAT_ARMOR],
-        weapon=WEAPON_MODELS.get(folder) if folder else None)
+        weapon=WEAPON_MODELS.get(folder) if folder else None,
+        on_ground=bool(p[P["pm_flags"]] & PMF_ON_GROUND))
 
 
 @dataclass

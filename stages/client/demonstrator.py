@@ -107,6 +107,7 @@ class MapPlan:
     clear: Callable[[np.ndarray, np.ndarray], bool] | None = None
     ladders: np.ndarray | None = None  # (k, 2, 3) ladder brush boxes
     spawn_ok: list[int] | None = None  # spawn points on the graph (None: all)
+    excluded: dict[str, int] | None = None  # items tasks never ask for, by reason
 
     @property
     def key(self) -> int:
@@ -192,15 +193,32 @@ def load_map(bsp: Path) -> MapPlan:
     home_tree = cKDTree(g.xyz[keep])
     near = home_tree.query(it_rest)[0] if len(items) else np.zeros(0)
     sp_ok = [i for i in range(len(spawns)) if sd[i] <= NEAR_QU and comp[si[i]] == home]
-    cands = [i for i, e in enumerate(items)
-             if near[i] <= NEAR_QU and e.classname not in REFUSED | SLOW
-             and not any(o is not e and o.pickup == e.pickup and
-                         np.linalg.norm(np.subtract(o.origin, e.origin)) < AMBIGUOUS_QU
-                         for o in items)]
+    why = [_excluded(e, near[i], items) for i, e in enumerate(items)]
+    cands = [i for i, w in enumerate(why) if w is None]
+    excluded = {w: why.count(w) for w in EXCLUDED if why.count(w)}
     return MapPlan(bsp.stem.lower(), bsp, nav,
                    [Spot(e, tuple(r)) for e, r in zip(spawns, sp_rest)],
                    [Spot(e, tuple(r)) for e, r in zip(items, it_rest)], cands, walkable(hull),
-                   ladder_boxes(hull), sp_ok)
+                   ladder_boxes(hull), sp_ok, excluded)
+
+
+EXCLUDED = ("off the graph", "refused or slow", "ambiguous")
+
+
+def _excluded(e: MapEntity, near_qu: float, items: list[MapEntity]) -> str | None:
+    """Why a task never asks for this item (None: it may): no node of the spawns'
+    component within ``NEAR_QU`` (unreachable on the graph), refused by a fresh player or
+    back late, or a namesake within ``AMBIGUOUS_QU``."""
+    from ..maps.navgraph import NEAR_QU
+
+    if near_qu > NEAR_QU:
+        return EXCLUDED[0]
+    if e.classname in REFUSED | SLOW:
+        return EXCLUDED[1]
+    if any(o is not e and o.pickup == e.pickup
+           and np.linalg.norm(np.subtract(o.origin, e.origin)) < AMBIGUOUS_QU for o in items):
+        return EXCLUDED[2]
+    return None
 
 
 def walkable(hull) -> Callable[[np.ndarray, np.ndarray], bool]:
@@ -338,6 +356,9 @@ class _Runner:
                 "ended": life.ended, "game_s": round(life.time_s, 1), "placed": placed,
                 "waited_s": round(waited, 1), "replans": life.log.replans,
                 "jumps": life.log.jumps, "wall_s": round(time.monotonic() - t0, 2),
+                "failures": player.bot.failures,  # the legs it failed and re-routed from
+                "end_leg": None if life.solved else player.bot.leg(),
+                "end_at": [round(float(v), 1) for v in life.path[-1][1:4]] if life.path else None,
                 "demo": demo.name, **check_demo(demo, line)}
 
 
@@ -396,7 +417,9 @@ def demonstrate(bsps: list[Path], out: Path, *, tasks: int = 10, repeats: int = 
         t0 = time.monotonic()
         got = demonstrate_map(plan, out, ts, repeats, seed=seed, timescale=timescale,
                               limit_s=limit_s, stuck_s=stuck_s, deadline=deadline, note=note)
-        per_map[plan.name] = {**summarize(got), "wall_s": round(time.monotonic() - t0, 1)}
+        per_map[plan.name] = {**summarize(got), "wall_s": round(time.monotonic() - t0, 1),
+                              "items": len(plan.items), "candidates": len(plan.candidates),
+                              "excluded": plan.excluded or {}}
         rows += got
     summary = {"source": SOURCE, "note": f"{SOURCE} demos are {STAND_IN}",
                "seed": seed, "tasks": tasks, "repeats": repeats, "timescale": timescale,

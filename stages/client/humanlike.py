@@ -44,6 +44,8 @@ from .navigate import Navigator, Route
 STRAIGHT_KINDS = ("jump", "ladder")  # made exactly as the graph checked them
 FLOWING_KINDS = ("walk", "step")     # the look-ahead point may run along these
 LADDER_NEAR_QU = 48.0  # a ladder brush this near (horizontally) is the one to climb
+TAKE_OFF_QU = 15.0  # a jump takes off within half a frame's run (30 qu) of its start node
+LADDER_TOP_QU = 12.0  # a ladder's end is passed only this near its height (not 40 below)
 
 
 @dataclass(frozen=True)
@@ -73,6 +75,8 @@ class HumanParams:
     avoid_qu: float = 64.0           # re-routes price out the nodes this near the stuck place
     careful_frames: int = 5          # no progress this long: walk straight at the route point
     careful_speed: float = 150.0
+    leg_speed: float = 120.0         # a leg taking longer than at this speed, plus
+    leg_slack_frames: int = 20       # ... these frames, has failed: re-route without it
     keep_off_qu: float = 48.0        # routes avoid items of later goals' names (touching one
     #                                  early would take it out of order, or refuse it later)
 
@@ -111,6 +115,12 @@ class HumanLike:
         self.look_at: float | None = None  # where a pause looks (None: straight on)
         self.best, self.since_progress, self.still = math.inf, 0, 0
         self.careful = False
+        self.failures: list[dict] = []  # the legs it failed: kind, nodes, where, why
+        self.failed_edges: list[tuple[int, int]] = []
+        self.leg_key: tuple | None = None
+        self.leg_frames = 0
+        self.jumped = False  # the last command pressed jump (pmove jumps again only after
+        #                      a command without it: PMF_JUMP_HELD)
 
     def picked(self, name: str) -> None:
         if self.rng.random() < self.params.pause_after_pickup:
@@ -135,17 +145,52 @@ class HumanLike:
         aim = self._point()
         if aim is None:
             return
-        flat = float(np.hypot(*(aim - me.origin)[:2]))
+        d = aim - me.origin
+        # a climb's progress is upwards: on a ladder the distance to its top node shrinks
+        flat = float(np.linalg.norm(d) if self._kind() == "ladder" else np.hypot(*d[:2]))
         if flat < self.best - 8.0:
             self.best, self.since_progress = flat, 0
         elif self.pause_left <= 0:
             self.since_progress += 1
+        key = (id(self.route), self.route_i)
+        if key != self.leg_key:
+            self.leg_key, self.leg_frames = key, 0
+        elif self.pause_left <= 0:
+            self.leg_frames += 1
         if self.since_progress >= self.params.careful_frames:
             self.careful = True
-        if self.since_progress >= self.params.replan_frames:
+        late = self.route is not None and self.leg_frames > self._leg_budget()
+        if self.since_progress >= self.params.replan_frames or late:
             self.log.replans += 1
+            self._failed(me, "timeout" if late else "no progress")
             self.avoid += self._around(me.origin)
             self._plan(me)
+
+    def leg(self) -> dict | None:
+        """The route leg it is on: move kind, its nodes and their positions (None off a
+        route)."""
+        r, i = self.route, self.route_i
+        if r is None or r.nodes is None or not 0 < i < len(r.points):
+            return None
+        return {"kind": r.kinds[i], "src": int(r.nodes[i - 1]), "dst": int(r.nodes[i]),
+                "from": np.round(r.points[i - 1], 1).tolist(),
+                "to": np.round(r.points[i], 1).tolist()}
+
+    def _leg_budget(self) -> int:
+        r, i = self.route, self.route_i
+        if r is None or not 0 < i < len(r.points):
+            return 10 ** 9
+        length = float(np.linalg.norm(r.points[i] - r.points[i - 1]))
+        return int(10.0 * length / self.params.leg_speed) + self.params.leg_slack_frames
+
+    def _failed(self, me: Perception, why: str) -> None:
+        """Note the leg it failed (its kind, where) and price that move out of the next
+        routes of this life."""
+        leg = self.leg() or {"kind": "approach"}
+        self.failures.append({**leg, "goal": self.goals[0].name if self.goals else None,
+                              "at": np.round(me.origin, 1).tolist(), "why": why})
+        if "src" in leg:
+            self.failed_edges.append((leg["src"], leg["dst"]))
 
     def _around(self, xyz: np.ndarray) -> list[int]:
         """The nodes within ``avoid_qu`` of where it got stuck (a door the graph cannot see
@@ -168,7 +213,8 @@ class HumanLike:
     def _plan(self, me: Perception) -> None:
         goal = self.goals[0]
         self.routed_to = goal
-        self.route = self.nav.route(me.origin, goal.origin, self._keep_off() + self.avoid)
+        self.route = self.nav.route(me.origin, goal.origin, self._keep_off() + self.avoid,
+                                    self.failed_edges)
         self.route_i = 1 if self.route is not None and len(self.route.points) > 1 else 0
         self.log.nav_routes += self.route is not None
         self.best, self.since_progress = math.inf, 0
@@ -184,7 +230,9 @@ class HumanLike:
                          and r.kinds[self.route_i] in FLOWING_KINDS
                          and np.hypot(*(r.points[ahead] - me.origin)[:2]) < flat - 4.0
                          and flat < p.lookahead_qu)
-            if (flat > p.reach_qu or abs(d[2]) > 40.0) and not overtaken:
+            high = abs(d[2]) > 40.0 or (r.kinds[self.route_i] == "ladder"
+                                        and d[2] > LADDER_TOP_QU)
+            if (flat > p.reach_qu or high) and not overtaken:
                 return r.points[self.route_i]
             self.route_i += 1
             self.best, self.since_progress = math.inf, 0  # passing route points is progress
@@ -230,6 +278,11 @@ class HumanLike:
 
     # -- plan -> command -------------------------------------------------------------
     def command(self) -> Command:
+        cmd = self._command()
+        self.jumped = cmd.up >= 10.0  # pmove's PM_CheckJump: upmove < 10 releases the jump
+        return cmd
+
+    def _command(self) -> Command:
         me, p, rng = self.last, self.params, self.rng
         point = self._point()
         self.wander = 0.9 * self.wander + rng.normal(0.0, p.wander_deg * 0.44)
@@ -265,8 +318,9 @@ class HumanLike:
             want = min(want, max(120.0, 3.0 * float(np.hypot(*d[:2]))))
         if self.careful:
             want = min(want, p.careful_speed)
-        if run_up:
-            want = RUN
+        if run_up:  # at full speed and lined up before the take-off, as a player would be
+            self.speed = RUN
+            return self._turned(me, heading, heading, RUN, snap=True)
         self.speed += float(np.clip(want - self.speed, -p.accel, p.accel))
         cmd = self._turned(me, heading + self.wander, heading, self.speed)
         if self.still >= p.stuck_frames and self.speed > 50:
@@ -274,12 +328,15 @@ class HumanLike:
             self.log.jumps += 1
         return cmd
 
-    def _turned(self, me: Perception, look: float, heading: float, speed: float) -> Command:
-        """Turn the view part of the way to ``look``; move at ``speed`` towards ``heading``
-        whatever the view (forward and side in the view's frame), slower when looking away."""
+    def _turned(self, me: Perception, look: float, heading: float, speed: float,
+                snap: bool = False) -> Command:
+        """Turn the view part of the way to ``look`` (``snap``: all of it, up to 45 degrees);
+        move at ``speed`` towards ``heading`` whatever the view (forward and side in the view's
+        frame), slower when looking away."""
         p = self.params
         err = wrap180(look - self.view[1])
-        yaw = self.view[1] + float(np.clip(self.gain * err, -p.max_turn, p.max_turn))
+        gain, cap = (1.0, 45.0) if snap else (self.gain, p.max_turn)
+        yaw = self.view[1] + float(np.clip(gain * err, -cap, cap))
         off = math.radians(wrap180(heading - yaw))
         speed *= float(np.clip(1.3 * math.cos(off), 0.35, 1.0))
         pitch = float(np.clip(self.pitch_wander, -10.0, 10.0))
@@ -302,6 +359,23 @@ class HumanLike:
         into = near[k] if gap[k] > 1.0 else (lo[k, :2] + hi[k, :2]) / 2 - me[:2]
         return np.array([into[0], into[1], d[2]])
 
+    def _take_off(self) -> bool:
+        """Whether to press jump now: on the ground, the jump released since the last one
+        (a failed take-off is tried again), and at the jump's start node (where the graph's
+        arc starts; within ``TAKE_OFF_QU`` along the move) or already stopped (at the ledge's
+        foot: no point running into the wall)."""
+        me, r, i = self.last, self.route, self.route_i
+        if not me.on_ground or self.jumped:
+            return False
+        if r is None or not 0 < i < len(r.points):
+            return True
+        a, b = r.points[i - 1], r.points[i]
+        u = (b - a)[:2]
+        u = u / max(float(np.hypot(*u)), 1e-6)
+        along = float((me.origin - a)[:2] @ u)
+        stopped = self.leg_frames >= 2 and float(np.hypot(*me.velocity[:2])) < 100.0
+        return along >= -TAKE_OFF_QU or stopped
+
     def _straight(self, d: np.ndarray, kind: str) -> Command:
         """A jump or ladder leg as the bot makes it: at the point, at full speed (a ladder
         faced as :meth:`_onto_ladder` says)."""
@@ -312,7 +386,7 @@ class HumanLike:
         cmd = Command(pitch=0.0, yaw=yaw, forward=RUN if abs(err) < 60 else 0.0)
         if kind == "jump":
             cmd.split = JUMP_SPLIT
-            cmd.up = JUMP_UP if abs(err) < 30 else 0.0
+            cmd.up = JUMP_UP if abs(err) < 30 and self._take_off() else 0.0
         elif d[2] > 8:
             cmd.up = 200.0
         self.speed = RUN

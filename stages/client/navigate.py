@@ -22,6 +22,7 @@ from scipy.spatial import cKDTree
 
 Z_WEIGHT = 2.0  # another floor is farther than the same distance on this one
 AVOID_COST = 50.0
+FAILED_EDGE_COST = 1000.0  # a move the player failed: taken again only if nothing else goes
 
 
 @dataclass(frozen=True)
@@ -60,18 +61,23 @@ class Navigator:
     def nearest(self, xyz) -> int:
         return int(self._tree.query(np.asarray(xyz, float) * [1.0, 1.0, Z_WEIGHT])[1])
 
-    def route(self, start, goal, avoid: Sequence[int] = ()) -> Route | None:
+    def route(self, start, goal, avoid: Sequence[int] = (),
+              avoid_edges: Sequence[tuple[int, int]] = ()) -> Route | None:
         """The shortest route from the node nearest ``start`` to the node nearest ``goal``;
         None when the goal's node cannot be reached. Moves onto the ``avoid`` nodes (where
-        the bot got stuck: a closed door, a move it failed) cost ``AVOID_COST`` times more."""
+        the bot got stuck: a closed door, a move it failed) cost ``AVOID_COST`` times more,
+        the ``avoid_edges`` (src, dst) moves it failed ``FAILED_EDGE_COST`` times."""
         if self._tree is None:
             return None
         a, b = self.nearest(start), self.nearest(goal)
         graph = self._graph
-        if len(avoid):
+        if len(avoid) or len(avoid_edges):
             graph = graph.copy()
-            hit = np.isin(graph.indices, np.asarray(avoid))
+            hit = np.isin(graph.indices, np.asarray(avoid, np.int64))
             graph.data[hit] *= AVOID_COST
+            for u, v in set(avoid_edges):
+                row = slice(graph.indptr[u], graph.indptr[u + 1])
+                graph.data[row][graph.indices[row] == v] *= FAILED_EDGE_COST
         dist, pred = dijkstra(graph, indices=a, return_predecessors=True)
         if not np.isfinite(dist[b]):
             return None

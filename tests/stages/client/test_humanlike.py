@@ -131,3 +131,89 @@ def test_a_ladder_is_faced_into_its_brush_until_above_its_top():
     assert h._onto_ladder(d).tolist() == d.tolist()
     h.last = _me([300, 10, 100], 0.0, 0)  # no ladder near
     assert h._onto_ladder(d).tolist() == d.tolist()
+
+
+def _on(xyz, frame, ground=True, speed=300.0):
+    return Perception(frame, np.asarray(xyz, float), np.array([speed, 0.0, 0.0]), 0.0, 0.0,
+                      (0, 0, 0), 0, 100, 0, None, ground)
+
+
+def _jumper():
+    nav = _nav(lambda i: "jump" if i == 2 else "walk")  # the move 2 -> 3 is a jump
+    goal = Goal("Shells", tuple(_route_nodes()[-1]))
+    h = HumanLike(nav, np.random.default_rng(0), [goal], HumanParams(start_s=(0.0, 0.0)))
+    h.reset([goal])
+    return h
+
+
+def test_a_jump_takes_off_at_its_start_node_not_before():
+    h = _jumper()
+    h.observe(_on([STEP + 4, 0, 0], 0))  # heading for node 2, the jump's start: run up
+    cmd = h.command()
+    assert (cmd.up, cmd.forward, h.speed) == (0.0, RUN, RUN)
+    h.observe(_on([2 * STEP - 18, 0, 0], 1))  # node 2 passed (20 qu), 18 qu short of it
+    assert h._kind() == "jump" and h.command().up == 0.0
+    h.observe(_on([2 * STEP - 10, 0, 0], 2))  # within half a frame's run of it: take off
+    assert h.command().up == JUMP_UP
+
+
+def test_a_failed_take_off_is_released_then_pressed_again():
+    h = _jumper()
+    ups = []
+    for f in range(4):  # it stays at the ledge's foot on the ground: the jump did not carry it
+        h.observe(_on([2 * STEP + 2, 0, 0], f, speed=0.0))
+        ups.append(h.command().up)
+    assert ups == [JUMP_UP, 0.0, JUMP_UP, 0.0]  # pmove jumps again only after a release
+    h.observe(_on([2 * STEP + 20, 0, 30], 4, ground=False))  # in the air: nothing to press
+    assert h.command().up == 0.0
+
+
+def test_a_ladder_top_is_passed_only_at_its_height():
+    xyz = np.array([[0.0, 0, 0], [8, 0, 200], [40, 0, 200]])
+    nav = Navigator(xyz, np.array([0, 1]), np.array([1, 2]), np.array([200.0, 32]),
+                    ["ladder", "walk"])
+    goal = Goal("Shells", (40.0, 0.0, 200.0))
+    h = HumanLike(nav, np.random.default_rng(0), [goal], HumanParams(start_s=(0.0, 0.0)))
+    h.reset([goal])
+    h.observe(_on([0, 0, 0], 0))  # at the ladder's foot
+    h.command()
+    h.observe(_on([4, 0, 170], 1))  # 30 qu below the top node, right under it
+    assert h._kind() == "ladder" and h.command().up > 0  # still climbing
+    h.observe(_on([6, 0, 195], 2))
+    assert h._kind() == "walk"  # off the top, on to the next node
+
+
+def test_a_failed_leg_is_noted_and_the_next_route_goes_another_way():
+    # a square: 1 -> 3 by a jump, or back 1 -> 0 -> 2 -> 3 by longer walks
+    xyz = np.array([[0.0, 0, 0], [64, 0, 0], [0, 96, 0], [64, 96, 0]])
+    src, dst = np.array([0, 1, 1, 0, 2]), np.array([1, 0, 3, 2, 3])
+    length = np.linalg.norm(xyz[dst] - xyz[src], axis=1) * [1, 1, 1, 2, 2]
+    nav = Navigator(xyz, src, dst, length, ["walk", "walk", "jump", "walk", "walk"])
+    goal = Goal("Shells", tuple(xyz[3]))
+    p = HumanParams(start_s=(0.0, 0.0), avoid_qu=1.0)
+    h = HumanLike(nav, np.random.default_rng(0), [goal], p)
+    h.reset([goal])
+    h.observe(_on([64, 0, 0], 0, speed=0.0))
+    assert h.route.nodes.tolist() == [1, 3]
+    for f in range(1, p.replan_frames + 1):  # it gets nowhere on the jump
+        h.observe(_on([64, 0, 0], f, speed=0.0))
+        h.command()
+    assert [(x["kind"], x["src"], x["dst"], x["why"]) for x in h.failures] == \
+        [("jump", 1, 3, "no progress")]
+    assert h.route.nodes.tolist() == [1, 0, 2, 3]  # the failed jump priced out
+
+
+def test_a_leg_that_takes_too_long_times_out():
+    p = HumanParams(start_s=(0.0, 0.0), pause_per_s=0.0, replan_frames=10 ** 6)
+    goal = Goal("Shells", tuple(_route_nodes()[-1]))
+    h = HumanLike(_nav(), np.random.default_rng(0), [goal], p)
+    h.reset([goal])
+    budget = None
+    for f in range(200):  # it walks to and fro short of node 1: progress, then lost again
+        x = 2.0 + 6.0 * (f % 2)
+        h.observe(_on([x, 0, 0], f, speed=0.0))
+        budget = budget or h._leg_budget()
+        h.command()
+        if h.failures:
+            break
+    assert h.failures and h.failures[0]["why"] == "timeout" and f == budget + 1

@@ -100,3 +100,16 @@ def test_a_route_stuck_on_a_node_avoids_it_next_time():
         bot.command()
         bot.observe(_me(0, -400, 90.0))
     assert bot.avoid == [1] and bot.route.nodes.tolist() == [0, 4, 5, 3]
+
+
+def test_a_failed_edge_is_priced_out_and_taken_only_when_nothing_else_goes():
+    nav = Navigator(NODES, *_grid_edges())
+    edges = lambda r: list(zip(r.nodes.tolist(), r.nodes[1:].tolist()))  # noqa: E731
+    r = nav.route([0, 64, 0], [128, 64, 0])
+    assert r.nodes.tolist() == [10, 11, 12, 13, 14]  # along the top row, through the gap
+    r = nav.route([0, 64, 0], [128, 64, 0], avoid_edges=[(12, 13)])
+    assert (12, 13) not in edges(r) and (11, 12) in edges(r)
+    assert r.length == 4 * 32 + 2 * 32  # down a row and back up round the failed move
+    # the wall's only gap is 11 -> 12: a failed move there is taken again, nothing else goes
+    r = nav.route([0, 64, 0], [128, 64, 0], avoid_edges=[(11, 12)])
+    assert (11, 12) in edges(r)
