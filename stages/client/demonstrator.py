@@ -281,6 +281,7 @@ class _Runner:
         self.plan, self.player, self.seed = plan, player, seed
         self.limit_s, self.stuck_s = limit_s, stuck_s
         self.taken: dict[int, float] = {}  # item -> game time it was picked up
+        self.failed: list[tuple[int, int]] = []  # moves failed in earlier runs of the map
         self.lives = 0
 
     def _now(self) -> float:
@@ -338,7 +339,7 @@ class _Runner:
         line = format_task_line(task.task, repeat, sp, plan.names(task))
         rng = np.random.default_rng([self.seed, plan.key, task.task, repeat])
         player.bot = HumanLike(plan.nav, rng, [s.goal for s in plan.items], clear=plan.clear,
-                               ladders=plan.ladders)
+                               ladders=plan.ladders, failed_edges=self.failed)
         goals = [plan.items[i].goal for i in task.items]
         demo = out / f"{plan.name}-task{task.task:02d}-rep{repeat}-sp{sp}.dm2"
         player.conn.take_events()
@@ -349,6 +350,7 @@ class _Runner:
         finally:
             player.conn.stop_recording(clean=True)
         self._taken(life)
+        self.failed += [e for e in player.bot.failed_edges if e not in self.failed]
         return {"map": plan.name, "task": task.task, "repeat": repeat, "spawn": sp,
                 "items": list(plan.names(task)),
                 "goal_classes": [plan.items[i].entity.classname for i in task.items],

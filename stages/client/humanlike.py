@@ -45,6 +45,10 @@ STRAIGHT_KINDS = ("jump", "ladder")  # made exactly as the graph checked them
 FLOWING_KINDS = ("walk", "step")     # the look-ahead point may run along these
 LADDER_NEAR_QU = 48.0  # a ladder brush this near (horizontally) is the one to climb
 TAKE_OFF_QU = 15.0  # a jump takes off within half a frame's run (30 qu) of its start node
+RUN_UP_QU = 40.0  # ... after running at it along the jump's line from this far behind
+TAKE_OFF_SPEED = 210.0  # ... at this speed along the line at least (pmove jumps before it
+#                         accelerates: the take-off keeps the last frame's velocity)
+START_NODES = 8  # a route starts at the nearest of these nodes the player can walk to
 LADDER_TOP_QU = 12.0  # a ladder's end is passed only this near its height (not 40 below)
 
 
@@ -87,8 +91,10 @@ class HumanLike:
     def __init__(self, nav: Navigator, rng: np.random.Generator, items: list[Goal] = (),
                  params: HumanParams = HumanParams(),
                  clear: Callable[[np.ndarray, np.ndarray], bool] | None = None,
-                 ladders: np.ndarray | None = None) -> None:
+                 ladders: np.ndarray | None = None,
+                 failed_edges: list[tuple[int, int]] | None = None) -> None:
         self.nav = nav
+        self.known_failed = failed_edges if failed_edges is not None else []  # earlier lives'
         self.ladders = np.zeros((0, 2, 3)) if ladders is None else np.asarray(ladders, float)
         self.clear = clear  # whether a player walks from a to b unblocked (None: assume so)
         self.rng = rng
@@ -116,7 +122,9 @@ class HumanLike:
         self.best, self.since_progress, self.still = math.inf, 0, 0
         self.careful = False
         self.failures: list[dict] = []  # the legs it failed: kind, nodes, where, why
-        self.failed_edges: list[tuple[int, int]] = []
+        self.failed_edges: list[tuple[int, int]] = list(self.known_failed)
+        self.run_up_for: tuple | None = None  # the jump leg the run-up point is for
+        self.run_up_at: np.ndarray | None = None  # None: reached, or no room behind
         self.leg_key: tuple | None = None
         self.leg_frames = 0
         self.jumped = False  # the last command pressed jump (pmove jumps again only after
@@ -214,10 +222,43 @@ class HumanLike:
         goal = self.goals[0]
         self.routed_to = goal
         self.route = self.nav.route(me.origin, goal.origin, self._keep_off() + self.avoid,
-                                    self.failed_edges)
+                                    self.failed_edges, start_node=self._start_node(me.origin))
         self.route_i = 1 if self.route is not None and len(self.route.points) > 1 else 0
         self.log.nav_routes += self.route is not None
         self.best, self.since_progress = math.inf, 0
+
+    def _start_node(self, xyz: np.ndarray) -> int | None:
+        """The nearest node it can walk to from here (on its floor, a box passing), so a
+        player off the graph (fallen short of a jump) does not start at the node above."""
+        if self.clear is None or not len(self.nav.xyz):
+            return None
+        for i in self.nav.near(xyz, START_NODES):
+            q = self.nav.xyz[i]
+            if abs(q[2] - xyz[2]) <= 24.0 and self.clear(np.asarray(xyz, float), q):
+                return int(i)
+        return None
+
+    def _run_up(self) -> np.ndarray:
+        """Where to run before a jump from route point ``a``: first ``RUN_UP_QU`` behind it
+        on the jump's line (when a box passes there), so that it takes off running along
+        the line; then ``a`` itself."""
+        r, i, me = self.route, self.route_i, self.last.origin
+        a, b = r.points[i], r.points[i + 1]
+        u = (b - a)[:2] / max(float(np.hypot(*(b - a)[:2])), 1e-6)
+        if self.run_up_for != (id(r), i):
+            self.run_up_for = (id(r), i)
+            behind = np.array([a[0] - u[0] * RUN_UP_QU, a[1] - u[1] * RUN_UP_QU, a[2]])
+            ok = self.clear is None or self.clear(a, behind)
+            self.run_up_at = behind if ok and self.clear is not None else None
+        if self.run_up_at is None:
+            return a
+        rel = me[:2] - a[:2]
+        along, side = float(rel @ u), float(abs(rel[0] * u[1] - rel[1] * u[0]))
+        if np.hypot(*(me[:2] - self.run_up_at[:2])) < 12.0 or (along < -8.0 and side < 8.0):
+            self.run_up_at = None  # on the line behind a: now run at it
+            self.best = math.inf
+            return a
+        return self.run_up_at
 
     def _point(self) -> np.ndarray | None:
         """The route point ahead (passing those reached or overtaken), else the goal item."""
@@ -233,7 +274,7 @@ class HumanLike:
             high = abs(d[2]) > 40.0 or (r.kinds[self.route_i] == "ladder"
                                         and d[2] > LADDER_TOP_QU)
             if (flat > p.reach_qu or high) and not overtaken:
-                return r.points[self.route_i]
+                return self._run_up() if self._kind(1) == "jump" else r.points[self.route_i]
             self.route_i += 1
             self.best, self.since_progress = math.inf, 0  # passing route points is progress
             self.careful = False
@@ -374,7 +415,8 @@ class HumanLike:
         u = u / max(float(np.hypot(*u)), 1e-6)
         along = float((me.origin - a)[:2] @ u)
         stopped = self.leg_frames >= 2 and float(np.hypot(*me.velocity[:2])) < 100.0
-        return along >= -TAKE_OFF_QU or stopped
+        fast = float(me.velocity[:2] @ u) >= TAKE_OFF_SPEED
+        return (along >= -TAKE_OFF_QU and fast) or stopped
 
     def _straight(self, d: np.ndarray, kind: str) -> Command:
         """A jump or ladder leg as the bot makes it: at the point, at full speed (a ladder

@@ -61,15 +61,23 @@ class Navigator:
     def nearest(self, xyz) -> int:
         return int(self._tree.query(np.asarray(xyz, float) * [1.0, 1.0, Z_WEIGHT])[1])
 
+    def near(self, xyz, k: int) -> np.ndarray:
+        """The ``k`` nodes nearest ``xyz``, nearest first."""
+        k = min(k, len(self.xyz))
+        _, i = self._tree.query(np.asarray(xyz, float) * [1.0, 1.0, Z_WEIGHT], k=k)
+        return np.atleast_1d(i)
+
     def route(self, start, goal, avoid: Sequence[int] = (),
-              avoid_edges: Sequence[tuple[int, int]] = ()) -> Route | None:
+              avoid_edges: Sequence[tuple[int, int]] = (), start_node: int | None = None
+              ) -> Route | None:
         """The shortest route from the node nearest ``start`` to the node nearest ``goal``;
         None when the goal's node cannot be reached. Moves onto the ``avoid`` nodes (where
         the bot got stuck: a closed door, a move it failed) cost ``AVOID_COST`` times more,
-        the ``avoid_edges`` (src, dst) moves it failed ``FAILED_EDGE_COST`` times."""
+        the ``avoid_edges`` (src, dst) moves it failed ``FAILED_EDGE_COST`` times;
+        ``start_node`` starts it there instead."""
         if self._tree is None:
             return None
-        a, b = self.nearest(start), self.nearest(goal)
+        a, b = self.nearest(start) if start_node is None else start_node, self.nearest(goal)
         graph = self._graph
         if len(avoid) or len(avoid_edges):
             graph = graph.copy()

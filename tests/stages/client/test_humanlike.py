@@ -116,7 +116,7 @@ def test_a_jump_leg_is_made_as_the_graph_checked_it():
     goal = Goal("Shells", tuple(_route_nodes()[-1]))
     h = HumanLike(nav, np.random.default_rng(0), [goal], HumanParams(start_s=(0.0, 0.0)))
     h.reset([goal])
-    h.observe(_me([2 * STEP + 1, 0, 0], 0.0, 0))
+    h.observe(_on([2 * STEP + 1, 0, 0], 0))  # on node 2, running along the jump's line
     cmd = h.command()
     assert (cmd.split, cmd.up, cmd.forward, cmd.side) == (JUMP_SPLIT, JUMP_UP, RUN, 0.0)
 
@@ -160,12 +160,26 @@ def test_a_jump_takes_off_at_its_start_node_not_before():
 def test_a_failed_take_off_is_released_then_pressed_again():
     h = _jumper()
     ups = []
-    for f in range(4):  # it stays at the ledge's foot on the ground: the jump did not carry it
+    for f in range(5):  # it stays at the ledge's foot on the ground: the jump did not carry it
         h.observe(_on([2 * STEP + 2, 0, 0], f, speed=0.0))
         ups.append(h.command().up)
-    assert ups == [JUMP_UP, 0.0, JUMP_UP, 0.0]  # pmove jumps again only after a release
-    h.observe(_on([2 * STEP + 20, 0, 30], 4, ground=False))  # in the air: nothing to press
+    # stopped two frames: it takes off; pmove jumps again only after a release
+    assert ups == [0.0, 0.0, JUMP_UP, 0.0, JUMP_UP]
+    h.observe(_on([2 * STEP + 20, 0, 30], 5, ground=False))  # in the air: nothing to press
     assert h.command().up == 0.0
+
+
+def test_a_jump_is_run_up_to_along_its_line_and_not_taken_off_slow():
+    h = _jumper()
+    h.clear = lambda a, b: True  # room everywhere
+    h.observe(_on([2 * STEP - 30, 24, 0], 0, speed=0.0))  # beside the start, off the line
+    assert h._point().tolist() == [2 * STEP - 40, 0.0, 0.0]  # first back onto the line
+    h.observe(_on([2 * STEP - 36, 2, 0], 1))
+    assert h._point().tolist() == [2 * STEP, 0.0, 0.0]  # on the line: run at the start
+    h.observe(_on([2 * STEP - 10, 0, 0], 2, speed=120.0))  # at the start, but slow
+    assert h._kind() == "jump" and h.command().up == 0.0
+    h.observe(_on([2 * STEP + 2, 0, 0], 3))
+    assert h.command().up == JUMP_UP
 
 
 def test_a_ladder_top_is_passed_only_at_its_height():

@@ -1,0 +1,117 @@
+"""The real server checks how the demonstrator makes a move: one route leg, with its run-up.
+
+``navcheck`` walks an edge the way the graph checked it (from a standstill on
+its start); the demonstrator's :class:`~stages.client.humanlike.HumanLike`
+comes at it running, from the node before, and decides itself where to take
+off, when to press up and where to face. :func:`run_leg` puts the player on
+a node before the move (``teleport`` cheat), gives HumanLike a route of just
+``before -> start -> end`` and lets it drive until it stands on the end (within
+``ARRIVE_QU``, ``ARRIVE_Z_QU`` in height), gives up, or runs out of frames.
+
+    >>> legs = check_legs(Path("../shared/maps/terminal.bsp"), plan, kind="jump")  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .bot import Goal
+from .humanlike import HumanLike, HumanParams
+from .navcheck import ARRIVE_QU, ARRIVE_Z_QU, START_QU, _segment_miss
+from .navigate import Navigator
+
+SETTLE_FRAMES = 4
+LEG_FRAMES = 60  # 6 s of game time: a run-up, the move and a retry or two
+CALM = HumanParams(pause_per_s=0.0, start_s=(0.0, 0.0), run_share=1.0)
+
+
+@dataclass
+class LegRun:
+    """One leg made in game."""
+
+    edge: tuple[int, int]
+    kind: str
+    placed: bool
+    reached: bool
+    frames: int
+    miss_qu: float  # closest horizontal approach to the end
+    failures: list[dict] = field(default_factory=list)
+    path: list[tuple] = field(default_factory=list)  # per frame: x, y, z, on ground, up, yaw
+
+
+def run_up_node(nav: Navigator, a: int, b: int) -> int | None:
+    """The node with a walk into ``a`` most in line with the move ``a -> b`` (the run-up)."""
+    into = [(u, v) for (u, v), k in nav._kind.items() if v == a and k in ("walk", "step")]
+    if not into:
+        return None
+    way = nav.xyz[b, :2] - nav.xyz[a, :2]
+    way = way / max(float(np.hypot(*way)), 1e-6)
+    score = [float((nav.xyz[a, :2] - nav.xyz[u, :2]) @ way) for u, _ in into]
+    return into[int(np.argmax(score))][0]
+
+
+def run_leg(player, nav: Navigator, a: int, b: int, rng: np.random.Generator,
+            ladders: np.ndarray | None = None, frames: int = LEG_FRAMES) -> LegRun:
+    """Put the player on the run-up node before ``a`` and let HumanLike make ``a -> b``."""
+    kind = nav._kind[(a, b)]
+    pre = run_up_node(nav, a, b)
+    pts = nav.xyz[[a, b] if pre is None else [pre, a, b]]
+    start = pts[0]
+    player.conn.stringcmd(f"teleport {start[0]:.3f} {start[1]:.3f} {start[2] - 10.0:.3f}")
+    for _ in range(SETTLE_FRAMES):
+        me = player.idle()
+    off = me.origin - start
+    placed = bool(np.hypot(off[0], off[1]) <= START_QU and abs(off[2]) <= START_QU)
+    n = len(pts)
+    kinds = (["walk"] * (n - 2)) + [kind]
+    leg = Navigator(pts, np.arange(n - 1), np.arange(1, n),
+                    np.linalg.norm(np.diff(pts, axis=0), axis=1), kinds)
+    h = HumanLike(leg, rng, [], CALM, ladders=ladders)
+    h.reset([Goal("leg end", tuple(pts[-1]))])
+    pos, best = me.origin.copy(), float(np.hypot(*(me.origin[:2] - pts[-1][:2])))
+    path: list[tuple] = []
+    for i in range(frames):
+        h.observe(me)
+        cmd = h.command()
+        player._send(cmd.pitch, cmd.yaw, cmd.forward, cmd.side, cmd.up, split=cmd.split)
+        path.append((*np.round(me.origin, 1).tolist(), me.on_ground, cmd.up, round(cmd.yaw)))
+        me = player._frame()
+        miss, dz = _segment_miss(pos, me.origin, pts[-1])
+        best, pos = min(best, miss), me.origin.copy()
+        if miss <= ARRIVE_QU and abs(dz) <= ARRIVE_Z_QU and me.on_ground:
+            return LegRun((a, b), kind, placed, True, i + 1, miss, h.failures, path)
+        if not me.alive:
+            break
+    return LegRun((a, b), kind, placed, False, frames, best, h.failures, path)
+
+
+def check_legs(plan, kind: str, n: int = 20, seed: int = 0, *, timescale: float = 10.0,
+               min_rise_qu: float = -1e9, legs: list[tuple[int, int]] | None = None
+               ) -> list[LegRun]:
+    """``n`` sampled legs of ``kind`` (rising at least ``min_rise_qu``) of a demonstrator
+    map plan (``demonstrator.load_map``), or the given ``legs``, made on a local q2ded."""
+    from .connection import Connection
+    from .play import Player
+    from .server import LocalServer
+
+    nav, given = plan.nav, legs
+    legs = sorted((u, v) for (u, v), k in nav._kind.items()
+                  if k == kind and nav.xyz[v, 2] - nav.xyz[u, 2] >= min_rise_qu)
+    rng = np.random.default_rng(seed)
+    pick = [legs[i] for i in np.sort(rng.choice(len(legs), min(n, len(legs)), replace=False))]
+    pick = pick if given is None else given
+    runs = []
+    with LocalServer(plan.bsp, timescale=timescale, cvars={"cheats": "1"}) as srv, \
+            Connection("127.0.0.1", srv.port, name="legcheck") as conn:
+        conn.connect()
+        player = Player(conn, bot=None)
+        player.wait_alive()
+        for j, (a, b) in enumerate(pick):
+            if not player.me.alive:
+                player.wait_alive()
+            runs.append(run_leg(player, nav, a, b, np.random.default_rng([seed, j]),
+                                plan.ladders))
+    return runs
