@@ -43,13 +43,16 @@ from .navigate import Navigator, Route
 
 STRAIGHT_KINDS = ("jump", "ladder")  # made exactly as the graph checked them
 FLOWING_KINDS = ("walk", "step")     # the look-ahead point may run along these
+WAIT_KINDS = ("door", "plat")  # a closed door opens when pushed, a plat comes: press on, wait
 LADDER_NEAR_QU = 48.0  # a ladder brush this near (horizontally) is the one to climb
+TOUCH_QU = 16.5  # the player box's half width and a little: where it touches a ladder
 TAKE_OFF_QU = 15.0  # a jump takes off within half a frame's run (30 qu) of its start node
 RUN_UP_QU = 40.0  # ... after running at it along the jump's line from this far behind
 TAKE_OFF_SPEED = 210.0  # ... at this speed along the line at least (pmove jumps before it
 #                         accelerates: the take-off keeps the last frame's velocity)
 START_NODES = 8  # a route starts at the nearest of these nodes the player can walk to
 LADDER_TOP_QU = 12.0  # a ladder's end is passed only this near its height (not 40 below)
+JUMP_Z_QU = 12.0  # a jump's ends too: beside a ledge, or below the box it starts on, is not on it
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,7 @@ class HumanParams:
     avoid_qu: float = 64.0           # re-routes price out the nodes this near the stuck place
     careful_frames: int = 5          # no progress this long: walk straight at the route point
     careful_speed: float = 150.0
+    door_wait_frames: int = 30       # a door leg (a graph that has them) waits this much longer
     leg_speed: float = 120.0         # a leg taking longer than at this speed, plus
     leg_slack_frames: int = 20       # ... these frames, has failed: re-route without it
     keep_off_qu: float = 48.0        # routes avoid items of later goals' names (touching one
@@ -168,7 +172,8 @@ class HumanLike:
         if self.since_progress >= self.params.careful_frames:
             self.careful = True
         late = self.route is not None and self.leg_frames > self._leg_budget()
-        if self.since_progress >= self.params.replan_frames or late:
+        wait = self.params.door_wait_frames if self._kind() in WAIT_KINDS else 0
+        if self.since_progress >= self.params.replan_frames + wait or late:
             self.log.replans += 1
             self._failed(me, "timeout" if late else "no progress")
             self.avoid += self._around(me.origin)
@@ -189,7 +194,8 @@ class HumanLike:
         if r is None or not 0 < i < len(r.points):
             return 10 ** 9
         length = float(np.linalg.norm(r.points[i] - r.points[i - 1]))
-        return int(10.0 * length / self.params.leg_speed) + self.params.leg_slack_frames
+        wait = self.params.door_wait_frames if r.kinds[i] in WAIT_KINDS else 0
+        return int(10.0 * length / self.params.leg_speed) + self.params.leg_slack_frames + wait
 
     def _failed(self, me: Perception, why: str) -> None:
         """Note the leg it failed (its kind, where) and price that move out of the next
@@ -271,8 +277,9 @@ class HumanLike:
                          and r.kinds[self.route_i] in FLOWING_KINDS
                          and np.hypot(*(r.points[ahead] - me.origin)[:2]) < flat - 4.0
                          and flat < p.lookahead_qu)
-            high = abs(d[2]) > 40.0 or (r.kinds[self.route_i] == "ladder"
-                                        and d[2] > LADDER_TOP_QU)
+            jumps = r.kinds[self.route_i] == "jump" or self._kind(1) == "jump"
+            high = (abs(d[2]) > (JUMP_Z_QU if jumps else 40.0)
+                    or (r.kinds[self.route_i] == "ladder" and d[2] > LADDER_TOP_QU))
             if (flat > p.reach_qu or high) and not overtaken:
                 return self._run_up() if self._kind(1) == "jump" else r.points[self.route_i]
             self.route_i += 1
@@ -364,7 +371,7 @@ class HumanLike:
             return self._turned(me, heading, heading, RUN, snap=True)
         self.speed += float(np.clip(want - self.speed, -p.accel, p.accel))
         cmd = self._turned(me, heading + self.wander, heading, self.speed)
-        if self.still >= p.stuck_frames and self.speed > 50:
+        if self.still >= p.stuck_frames and self.speed > 50 and kind not in WAIT_KINDS:
             cmd.up, self.still = JUMP_UP, 0
             self.log.jumps += 1
         return cmd
@@ -400,6 +407,39 @@ class HumanLike:
         into = near[k] if gap[k] > 1.0 else (lo[k, :2] + hi[k, :2]) / 2 - me[:2]
         return np.array([into[0], into[1], d[2]])
 
+    def _climb(self) -> Command | None:
+        """A ladder leg as the graph checked it: to the spot touching the ladder on the side
+        of the leg's start, then facing straight into the brush (forward, up held, sideways
+        moves keeping the box on that line: an 8-qu pole is lost by drifting off it) until
+        above its top. None when no ladder is near the start or the player is above it."""
+        r, i, me = self.route, self.route_i, self.last.origin
+        if r is None or not 0 < i < len(r.points) or not len(self.ladders):
+            return None
+        a = r.points[i - 1]
+        lo, hi = self.ladders[:, 0], self.ladders[:, 1]
+        gap = np.hypot(*(np.clip(a[:2], lo[:, :2], hi[:, :2]) - a[:2]).T)
+        k = int(np.argmin(gap))
+        if gap[k] > LADDER_NEAR_QU or me[2] > hi[k, 2] - 8.0:
+            return None
+        touch = np.clip(a[:2], lo[k, :2] - TOUCH_QU, hi[k, :2] + TOUCH_QU)
+        face = np.clip(touch, lo[k, :2], hi[k, :2]) - touch
+        if np.hypot(*face) < 1.0:
+            face = (lo[k, :2] + hi[k, :2]) / 2 - touch
+        f = face / max(float(np.hypot(*face)), 1e-6)
+        off = me[:2] - touch
+        if me[2] < a[2] + 16.0 and np.hypot(*off) > 6.0:  # not yet at the spot: walk there
+            # at 120 qu/s at least: slower, ground friction (pm_stopspeed) holds it in place
+            wish, up = -off / np.hypot(*off) * float(np.clip(np.hypot(*off) * 10, 120, RUN)), 0.0
+        else:
+            lat = off - (off @ f) * f
+            wish, up = f * RUN - np.clip(lat * 10.0, -150.0, 150.0), 200.0
+        err = wrap180(math.degrees(math.atan2(f[1], f[0])) - self.view[1])
+        yaw = self.view[1] + float(np.clip(err, -45.0, 45.0))
+        y = math.radians(yaw)
+        self.view, self.speed = [0.0, yaw], RUN
+        return Command(pitch=0.0, yaw=yaw, forward=float(wish @ [math.cos(y), math.sin(y)]),
+                       side=float(wish @ [math.sin(y), -math.cos(y)]), up=up)
+
     def _take_off(self) -> bool:
         """Whether to press jump now: on the ground, the jump released since the last one
         (a failed take-off is tried again), and at the jump's start node (where the graph's
@@ -422,6 +462,9 @@ class HumanLike:
         """A jump or ladder leg as the bot makes it: at the point, at full speed (a ladder
         faced as :meth:`_onto_ladder` says)."""
         self.log.nav_frames += 1
+        climb = self._climb() if kind == "ladder" else None
+        if climb is not None:
+            return climb
         way = self._onto_ladder(d) if kind == "ladder" else d
         err = wrap180(math.degrees(math.atan2(way[1], way[0])) - self.view[1])
         yaw = self.view[1] + float(np.clip(err, -45.0, 45.0))

@@ -231,3 +231,31 @@ def test_a_leg_that_takes_too_long_times_out():
         if h.failures:
             break
     assert h.failures and h.failures[0]["why"] == "timeout" and f == budget + 1
+
+
+def test_a_pole_is_climbed_from_the_side_the_graph_checked_facing_into_it():
+    pole = np.array([[[100.0, 0, 0], [108, 8, 384]]])  # an 8 x 8 qu pole
+    xyz = np.array([[104.0, 48, 24], [104, -24, 408]])  # foot on its +y side, top beyond it
+    nav = Navigator(xyz, np.array([0]), np.array([1]), np.array([390.0]), ["ladder"])
+    goal = Goal("Shells", tuple(xyz[1]))
+    h = HumanLike(nav, np.random.default_rng(0), [goal], HumanParams(start_s=(0.0, 0.0)),
+                  ladders=pole)
+    h.reset([goal])
+    h.observe(_on([130, 40, 24], 0))  # beside the foot, off the touching spot (104, 24.5)
+    cmd = h.command()
+    assert cmd.up == 0.0 and cmd.forward ** 2 + cmd.side ** 2 > 0  # walks to the spot first
+    for f, x in enumerate([104.0, 106.0, 102.0], start=1):  # at the spot, drifting sideways
+        h.observe(_on([x, 24.5, 100], f))
+        cmd = h.command()
+        assert cmd.up > 0 and cmd.forward > 250  # up held, pressing into the pole (-y)
+        assert abs(wrap(cmd.yaw + 90.0)) < 46.0 * f  # turning to face -y
+        y = math.radians(cmd.yaw)
+        right = np.array([math.sin(y), -math.cos(y)])
+        sideways = (cmd.side * right)[0]  # the side move's x part pulls it back to x = 104
+        assert np.sign(sideways) == np.sign(104.0 - x) or x == 104.0
+    h.observe(_on([104, 24.5, 390], 4))  # above the pole's top: on to the top node
+    assert h._climb() is None
+
+
+def wrap(deg):
+    return (deg + 180.0) % 360.0 - 180.0
