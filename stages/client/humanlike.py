@@ -46,6 +46,7 @@ FLOWING_KINDS = ("walk", "step")     # the look-ahead point may run along these
 WAIT_KINDS = ("door", "plat")  # a closed door opens when pushed, a plat comes: press on, wait
 LADDER_NEAR_QU = 48.0  # a ladder brush this near (horizontally) is the one to climb
 TOUCH_QU = 16.5  # the player box's half width and a little: where it touches a ladder
+LADDER_PUSH = 60.0  # qu/s into the ladder while climbing (pmove climbs on up alone)
 TAKE_OFF_QU = 15.0  # a jump takes off within half a frame's run (30 qu) of its start node
 RUN_UP_QU = 40.0  # ... after running at it along the jump's line from this far behind
 TAKE_OFF_SPEED = 210.0  # ... at this speed along the line at least (pmove jumps before it
@@ -129,6 +130,7 @@ class HumanLike:
         self.failed_edges: list[tuple[int, int]] = list(self.known_failed)
         self.run_up_for: tuple | None = None  # the jump leg the run-up point is for
         self.run_up_at: np.ndarray | None = None  # None: reached, or no room behind
+        self.run_up_room = True
         self.leg_key: tuple | None = None
         self.leg_frames = 0
         self.jumped = False  # the last command pressed jump (pmove jumps again only after
@@ -256,6 +258,7 @@ class HumanLike:
             behind = np.array([a[0] - u[0] * RUN_UP_QU, a[1] - u[1] * RUN_UP_QU, a[2]])
             ok = self.clear is None or self.clear(a, behind)
             self.run_up_at = behind if ok and self.clear is not None else None
+            self.run_up_room = ok
         if self.run_up_at is None:
             return a
         rel = me[:2] - a[:2]
@@ -368,7 +371,10 @@ class HumanLike:
             want = min(want, p.careful_speed)
         if run_up:  # at full speed and lined up before the take-off, as a player would be
             self.speed = RUN
-            return self._turned(me, heading, heading, RUN, snap=True)
+            if self._standing_start(point):  # no room to line up: come to the start slowly,
+                #                              then off it as from a standstill
+                self.speed = float(np.clip(3.0 * np.hypot(*d[:2]), 40.0, RUN))
+            return self._turned(me, heading, heading, self.speed, snap=True)
         self.speed += float(np.clip(want - self.speed, -p.accel, p.accel))
         cmd = self._turned(me, heading + self.wander, heading, self.speed)
         if self.still >= p.stuck_frames and self.speed > 50 and kind not in WAIT_KINDS:
@@ -427,18 +433,32 @@ class HumanLike:
             face = (lo[k, :2] + hi[k, :2]) / 2 - touch
         f = face / max(float(np.hypot(*face)), 1e-6)
         off = me[:2] - touch
-        if me[2] < a[2] + 16.0 and np.hypot(*off) > 6.0:  # not yet at the spot: walk there
-            # at 120 qu/s at least: slower, ground friction (pm_stopspeed) holds it in place
-            wish, up = -off / np.hypot(*off) * float(np.clip(np.hypot(*off) * 10, 120, RUN)), 0.0
-        else:
-            lat = off - (off @ f) * f
-            wish, up = f * RUN - np.clip(lat * 10.0, -150.0, 150.0), 200.0
+        gap = float(np.hypot(*off))
+        moving = float(np.hypot(*self.last.velocity[:2])) > 60.0
+        if me[2] < a[2] + 16.0 and (gap > 6.0 or moving):  # not at the spot, or not stopped
+            # there (a climb keeps the way in's speed along the ladder, and slides off it):
+            # walk there at 120 qu/s at least (slower, ground friction holds it in place)
+            fast = float(np.clip(gap * 10, 120, RUN)) if gap > 6.0 else gap * 10
+            wish, up = -off / max(gap, 1e-6) * fast, 0.0
+        else:  # a light push into it, the box held on the spot (a hard push at a pole's
+            #      corner slides the box round it and off)
+            wish, up = f * LADDER_PUSH - np.clip(off * 10.0, -150.0, 150.0), 200.0
         err = wrap180(math.degrees(math.atan2(f[1], f[0])) - self.view[1])
         yaw = self.view[1] + float(np.clip(err, -45.0, 45.0))
         y = math.radians(yaw)
         self.view, self.speed = [0.0, yaw], RUN
         return Command(pitch=0.0, yaw=yaw, forward=float(wish @ [math.cos(y), math.sin(y)]),
                        side=float(wish @ [math.sin(y), -math.cos(y)]), up=up)
+
+    def _standing_start(self, a: np.ndarray) -> bool:
+        """Whether the jump from ``a`` must start from (nearly) standing: no room to run up
+        along its line and the way in more than 30 degrees off it."""
+        r, i = self.route, self.route_i
+        if self.run_up_room or r is None or i + 1 >= len(r.points):
+            return False
+        u, w = (r.points[i + 1] - a)[:2], (a - self.last.origin)[:2]
+        nu, nw = float(np.hypot(*u)), float(np.hypot(*w))
+        return nu > 1e-6 and nw > 1e-6 and float(u @ w) / (nu * nw) < math.cos(math.radians(30))
 
     def _take_off(self) -> bool:
         """Whether to press jump now: on the ground, the jump released since the last one
@@ -469,7 +489,10 @@ class HumanLike:
         err = wrap180(math.degrees(math.atan2(way[1], way[0])) - self.view[1])
         yaw = self.view[1] + float(np.clip(err, -45.0, 45.0))
         cmd = Command(pitch=0.0, yaw=yaw, forward=RUN if abs(err) < 60 else 0.0)
-        if kind == "jump":
+        if kind == "jump":  # run at the landing whatever the view (forward and side moves):
+            #                 turning first would coast on, off the ledge without a jump
+            y, h = math.radians(yaw), math.atan2(way[1], way[0])
+            cmd.forward, cmd.side = RUN * math.cos(h - y), -RUN * math.sin(h - y)
             cmd.split = JUMP_SPLIT
             cmd.up = JUMP_UP if abs(err) < 30 and self._take_off() else 0.0
         elif d[2] > 8:

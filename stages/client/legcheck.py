@@ -54,7 +54,7 @@ def run_up_node(nav: Navigator, a: int, b: int) -> int | None:
 
 
 def run_leg(player, nav: Navigator, a: int, b: int, rng: np.random.Generator,
-            ladders: np.ndarray | None = None, frames: int = LEG_FRAMES) -> LegRun:
+            ladders: np.ndarray | None = None, frames: int = LEG_FRAMES, clear=None) -> LegRun:
     """Put the player on the run-up node before ``a`` and let HumanLike make ``a -> b``."""
     kind = nav._kind[(a, b)]
     pre = run_up_node(nav, a, b)
@@ -69,7 +69,7 @@ def run_leg(player, nav: Navigator, a: int, b: int, rng: np.random.Generator,
     kinds = (["walk"] * (n - 2)) + [kind]
     leg = Navigator(pts, np.arange(n - 1), np.arange(1, n),
                     np.linalg.norm(np.diff(pts, axis=0), axis=1), kinds)
-    h = HumanLike(leg, rng, [], CALM, ladders=ladders)
+    h = HumanLike(leg, rng, [], CALM, ladders=ladders, clear=clear)
     h.reset([Goal("leg end", tuple(pts[-1]))])
     pos, best = me.origin.copy(), float(np.hypot(*(me.origin[:2] - pts[-1][:2])))
     path: list[tuple] = []
@@ -113,5 +113,5 @@ def check_legs(plan, kind: str, n: int = 20, seed: int = 0, *, timescale: float 
             if not player.me.alive:
                 player.wait_alive()
             runs.append(run_leg(player, nav, a, b, np.random.default_rng([seed, j]),
-                                plan.ladders))
+                                plan.ladders, clear=plan.clear))
     return runs

@@ -247,7 +247,7 @@ def test_a_pole_is_climbed_from_the_side_the_graph_checked_facing_into_it():
     for f, x in enumerate([104.0, 106.0, 102.0], start=1):  # at the spot, drifting sideways
         h.observe(_on([x, 24.5, 100], f))
         cmd = h.command()
-        assert cmd.up > 0 and cmd.forward > 250  # up held, pressing into the pole (-y)
+        assert cmd.up > 0 and cmd.forward > 0  # up held, pressing into the pole (-y)
         assert abs(wrap(cmd.yaw + 90.0)) < 46.0 * f  # turning to face -y
         y = math.radians(cmd.yaw)
         right = np.array([math.sin(y), -math.cos(y)])

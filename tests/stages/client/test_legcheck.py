@@ -1,0 +1,38 @@
+"""legcheck: the run-up node is the walk into the jump most in line with it; (q2ded) jumps
+onto terminal's ledges, made by the demonstrator's controller from a run-up, land on them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stages.client.legcheck import run_up_node
+from stages.client.navigate import Navigator
+
+
+def test_the_run_up_is_the_walk_into_the_start_most_in_line_with_the_jump():
+    # node 1 is the jump's start, the jump goes +x to node 2; walks come in from 0 (behind,
+    # in line), 3 (from the side) and 4 (from ahead, beyond the start)
+    xyz = np.array([[0.0, 0, 0], [32, 0, 0], [96, 0, 40], [32, 32, 0], [64, 0, 0]])
+    src, dst = np.array([0, 3, 4, 1]), np.array([1, 1, 1, 2])
+    nav = Navigator(xyz, src, dst, np.ones(4), ["walk", "walk", "walk", "jump"])
+    assert run_up_node(nav, 1, 2) == 0
+    nav = Navigator(xyz, src[1:], dst[1:], np.ones(3), ["walk", "walk", "jump"])
+    assert run_up_node(nav, 1, 2) == 3  # from the side beats from ahead
+    assert run_up_node(nav, 0, 1) is None  # nothing walks into node 0
+
+
+@pytest.mark.slow
+@pytest.mark.maps
+def test_jumps_onto_terminal_ledges_land_on_them_on_q2ded(q2ded, maps_dir):
+    from stages.client.demonstrator import load_map
+    from stages.client.legcheck import check_legs
+
+    plan = load_map(maps_dir / "terminal.bsp")
+    runs = check_legs(plan, "jump", n=8, seed=0, min_rise_qu=24.0)
+    placed = [r for r in runs if r.placed]
+    assert len(placed) >= 6
+    for r in placed:  # each rises 24-56 qu: a ledge the box must get over, not a gap
+        a, b = plan.nav.xyz[list(r.edge)]
+        assert 24.0 <= b[2] - a[2] <= 56.25
+    assert sum(r.reached for r in placed) >= len(placed) - 1
