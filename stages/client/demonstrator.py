@@ -71,6 +71,7 @@ MAX_WAIT_S = 90.0
 PICKUP_MATCH_QU = 128.0
 AMBIGUOUS_QU = 256.0
 GROUND_QU = 48.0  # a look-ahead cut needs floor this far below its middle
+STANDING_JUMP_QU = 48.0  # a jump this short (onto a ledge beside it) needs no run-up
 BRUSH_MARGIN_QU = 24.0  # nodes this near a brush entity's box are left out
 NOT_SOLID = ("trigger_", "func_areaportal", "func_group", "func_water")
 
@@ -175,7 +176,7 @@ def load_map(bsp: Path) -> MapPlan:
 
     sp_rest, it_rest = rest(spawns, False), rest(items, True)
     free = _outside(g.xyz, brush_boxes(data, entities))
-    e = free[g.src] & free[g.dst]
+    e = free[g.src] & free[g.dst] & makeable_jumps(hull, g)
     n = len(g.xyz)
     _, comp = connected_components(coo_matrix((np.ones(int(e.sum())), (g.src[e], g.dst[e])),
                                               shape=(n, n)), directed=True, connection="strong")
@@ -219,6 +220,33 @@ def _excluded(e: MapEntity, near_qu: float, items: list[MapEntity]) -> str | Non
            and np.linalg.norm(np.subtract(o.origin, e.origin)) < AMBIGUOUS_QU for o in items):
         return EXCLUDED[2]
     return None
+
+
+def makeable_jumps(hull, g) -> np.ndarray:
+    """(edges,) False for the graph's jumps the client cannot make: farther than
+    ``STANDING_JUMP_QU`` with no room to run up along the jump's line behind its start (the
+    graph checks an arc at running speed from the start; pmove takes off with the last
+    frame's velocity, so a player arriving from the side walks off the ledge instead)."""
+    from ..maps.collision import box_trace
+    from ..maps.navmoves import JUMP
+    from .humanlike import RUN_UP_QU
+
+    ok = np.ones(len(g.src), bool)
+    jump = np.flatnonzero(g.kind == JUMP)
+    a, b = g.xyz[g.src[jump]], g.xyz[g.dst[jump]]
+    flat = (b - a)[:, :2]
+    far = np.hypot(flat[:, 0], flat[:, 1]) > STANDING_JUMP_QU
+    u = flat / np.maximum(np.hypot(flat[:, 0], flat[:, 1]), 1e-6)[:, None]
+    behind = a.copy()
+    behind[:, :2] -= u * RUN_UP_QU
+    mid = (a + behind) / 2
+    t = box_trace(hull, np.concatenate([a, mid]),
+                  np.concatenate([behind, mid - [0.0, 0.0, GROUND_QU]]))
+    n = len(jump)
+    room = (t.fraction[:n] >= 1.0) & (t.fraction[n:] < 1.0) & ~t.startsolid[:n] \
+        & ~t.startsolid[n:]
+    ok[jump] = room | ~far
+    return ok
 
 
 def walkable(hull) -> Callable[[np.ndarray, np.ndarray], bool]:
