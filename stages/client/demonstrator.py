@@ -72,6 +72,7 @@ PICKUP_MATCH_QU = 128.0
 AMBIGUOUS_QU = 256.0
 GROUND_QU = 48.0  # a look-ahead cut needs floor this far below its middle
 STANDING_JUMP_QU = 48.0  # a jump this short (onto a ledge beside it) needs no run-up
+MAX_RISE_QU = 48.0  # the highest ledge the demonstrator jumps onto (makeable_jumps)
 BRUSH_MARGIN_QU = 24.0  # nodes this near a brush entity's box are left out
 NOT_SOLID = ("trigger_", "func_areaportal", "func_group", "func_water")
 
@@ -188,7 +189,7 @@ def load_map(bsp: Path) -> MapPlan:
     home = int(np.bincount(homes).argmax()) if len(homes) else 0
     keep = comp == home
     index = np.cumsum(keep) - 1
-    inside = keep[g.src] & keep[g.dst]
+    inside = keep[g.src] & keep[g.dst] & e  # the moves it can make, in the component
     nav = Navigator(g.xyz[keep], index[g.src[inside]], index[g.dst[inside]], g.length[inside],
                     [KINDS[k] for k in g.kind[inside]])
     home_tree = cKDTree(g.xyz[keep])
@@ -226,7 +227,9 @@ def makeable_jumps(hull, g) -> np.ndarray:
     """(edges,) False for the graph's jumps the client cannot make: farther than
     ``STANDING_JUMP_QU`` with no room to run up along the jump's line behind its start (the
     graph checks an arc at running speed from the start; pmove takes off with the last
-    frame's velocity, so a player arriving from the side walks off the ledge instead)."""
+    frame's velocity, so a player arriving from the side walks off the ledge instead), or
+    onto a ledge higher than ``MAX_RISE_QU`` (the graph's limit is 56 qu; above 48 the client
+    landed 6 of 12 sampled on urbanjungle, below it 12 of 12)."""
     from ..maps.collision import box_trace
     from ..maps.navmoves import JUMP
     from .humanlike import RUN_UP_QU
@@ -245,7 +248,7 @@ def makeable_jumps(hull, g) -> np.ndarray:
     n = len(jump)
     room = (t.fraction[:n] >= 1.0) & (t.fraction[n:] < 1.0) & ~t.startsolid[:n] \
         & ~t.startsolid[n:]
-    ok[jump] = room | ~far
+    ok[jump] = (room | ~far) & (b[:, 2] - a[:, 2] <= MAX_RISE_QU)
     return ok
 
 

@@ -53,7 +53,7 @@ TAKE_OFF_SPEED = 210.0  # ... at this speed along the line at least (pmove jumps
 #                         accelerates: the take-off keeps the last frame's velocity)
 START_NODES = 8  # a route starts at the nearest of these nodes the player can walk to
 LADDER_TOP_QU = 12.0  # a ladder's end is passed only this near its height (not 40 below)
-JUMP_Z_QU = 12.0  # a jump's ends too: beside a ledge, or below the box it starts on, is not on it
+JUMP_Z_QU = 18.0  # a jump's ends too: beside a ledge, or below the box it starts on, is not on it
 
 
 @dataclass(frozen=True)
