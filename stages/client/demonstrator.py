@@ -12,7 +12,8 @@ Per map (:func:`demonstrate_map`):
    builds it (``stages.maps.navgraph``), without the nodes in or by a moving or
    solid brush entity (:func:`brush_boxes`: the graph is the world's brushes
    alone, so it walks through a closed door, and city's toggling rotating door
-   pushes a player back for good), kept to the spawns' strongly connected
+   pushes a player back for good) and without the jumps the client cannot make
+   (:func:`makeable_jumps`), kept to the spawns' strongly connected
    component (so every route exists); spawn points away from it are not used;
    an item is a candidate when its resting place is within
    ``NEAR_QU`` of that component, is not refused by a fresh player (plain and
@@ -34,7 +35,10 @@ Per map (:func:`demonstrate_map`):
    stage's paper protocol groups demonstrations by), and one life of
    :class:`~stages.client.humanlike.HumanLike` (``Player.live``: solved when
    every goal is picked up in order). The demo is read back with the ingest
-   decoder (status, and whether its task line parses to the task).
+   decoder (status, and whether its task line parses to the task), and the run's
+   row says which legs failed (``failures``) and, failed, on which it ended
+   (``end_leg``, ``end_at``). The moves failed in a map's runs are priced out of
+   its later runs' routes.
 """
 
 from __future__ import annotations

@@ -20,11 +20,16 @@ same commands for the same frames):
 * **pauses**: now and then, and sometimes after a pickup, it stops for a moment
   and looks around; it also waits a moment before leaving the spawn.
 
-Jumps and ladders are made as the graph checked them (the bot's ``_nav_command``:
-at the move's end, at full speed, a jump as ``JUMP_SPLIT`` usercmds). When the
-player makes no progress it re-routes, pricing out the nodes around where it was stuck
-(a door, which the graph of the world's brushes does not see, or a failed move),
-and a player that does not move while it wants to jumps (as the bot does). It
+Jumps and ladders are made as the graph checked them: a jump run up to along its
+line and taken off at its start only when running along it (pmove takes off with
+the last frame's velocity), pressed again after a release when it did not carry,
+sent as ``JUMP_SPLIT`` usercmds; a ladder climbed from a stop on the spot the graph
+checked, facing into it, held there (an 8-qu pole is lost by drifting), until above
+its top. A leg without progress, or slower than ``leg_speed``, has failed: it is
+noted (``failures``) and the re-route prices out that move and the nodes around the
+place (a door, which the graph of the world's brushes does not see), starting from
+the nearest node it can walk to; a player that does not move while it wants to
+jumps (as the bot does). It
 drives a :class:`~stages.client.play.Player` through the bot's calls
 (``reset``, ``observe``, ``command``, ``picked``, ``goals``, ``log``).
 """

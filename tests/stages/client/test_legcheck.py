@@ -25,14 +25,14 @@ def test_the_run_up_is_the_walk_into_the_start_most_in_line_with_the_jump():
 @pytest.mark.slow
 @pytest.mark.maps
 def test_jumps_onto_terminal_ledges_land_on_them_on_q2ded(q2ded, maps_dir):
-    from stages.client.demonstrator import load_map
+    from stages.client.demonstrator import MAX_RISE_QU, load_map
     from stages.client.legcheck import check_legs
 
     plan = load_map(maps_dir / "terminal.bsp")
     runs = check_legs(plan, "jump", n=8, seed=0, min_rise_qu=24.0)
     placed = [r for r in runs if r.placed]
     assert len(placed) >= 6
-    for r in placed:  # each rises 24-56 qu: a ledge the box must get over, not a gap
+    for r in placed:  # each rises 24-48 qu: a ledge the box must get over, not a gap
         a, b = plan.nav.xyz[list(r.edge)]
-        assert 24.0 <= b[2] - a[2] <= 56.25
+        assert 24.0 <= b[2] - a[2] <= MAX_RISE_QU
     assert sum(r.reached for r in placed) >= len(placed) - 1
