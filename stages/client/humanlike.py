@@ -56,6 +56,7 @@ TAKE_OFF_QU = 15.0  # a jump takes off within half a frame's run (30 qu) of its 
 RUN_UP_QU = 40.0  # ... after running at it along the jump's line from this far behind
 TAKE_OFF_SPEED = 210.0  # ... at this speed along the line at least (pmove jumps before it
 #                         accelerates: the take-off keeps the last frame's velocity)
+SWIM_FRAMES = 10  # off the ground a second: swimming, not falling (up swims up)
 START_NODES = 8  # a route starts at the nearest of these nodes the player can walk to
 LADDER_TOP_QU = 12.0  # a ladder's end is passed only this near its height (not 40 below)
 JUMP_Z_QU = 18.0  # a jump's ends too: beside a ledge, or below the box it starts on, is not on it
@@ -138,6 +139,7 @@ class HumanLike:
         self.run_up_room = True
         self.leg_key: tuple | None = None
         self.leg_frames = 0
+        self.afloat = 0  # frames off the ground (falling, or swimming)
         self.jumped = False  # the last command pressed jump (pmove jumps again only after
         #                      a command without it: PMF_JUMP_HELD)
 
@@ -160,6 +162,7 @@ class HumanLike:
             self._plan(me)
         moved = np.hypot(*(me.origin - self.last.origin)[:2]) if self.last is not None else 0.0
         self.still = self.still + 1 if moved < 2.0 and self.pause_left <= 0 else 0
+        self.afloat = 0 if me.on_ground else self.afloat + 1
         self.last = me
         aim = self._point()
         if aim is None:
@@ -385,6 +388,8 @@ class HumanLike:
         if self.still >= p.stuck_frames and self.speed > 50 and kind not in WAIT_KINDS:
             cmd.up, self.still = JUMP_UP, 0
             self.log.jumps += 1
+        elif self.afloat >= SWIM_FRAMES and d[2] > 16.0:  # off the ground this long: in
+            cmd.up = 200.0  # water (a fall is over sooner); swim up to the route point
         return cmd
 
     def _turned(self, me: Perception, look: float, heading: float, speed: float,
