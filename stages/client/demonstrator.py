@@ -12,7 +12,8 @@ Per map (:func:`demonstrate_map`):
    builds it (``stages.maps.navgraph``), without the nodes in or by a moving or
    solid brush entity (:func:`brush_boxes`: the graph is the world's brushes
    alone, so it walks through a closed door, and city's toggling rotating door
-   pushes a player back for good), kept to the spawns' strongly connected
+   pushes a player back for good) and without the jumps the client cannot make
+   (:func:`makeable_jumps`), kept to the spawns' strongly connected
    component (so every route exists); spawn points away from it are not used;
    an item is a candidate when its resting place is within
    ``NEAR_QU`` of that component, is not refused by a fresh player (plain and
@@ -34,7 +35,10 @@ Per map (:func:`demonstrate_map`):
    stage's paper protocol groups demonstrations by), and one life of
    :class:`~stages.client.humanlike.HumanLike` (``Player.live``: solved when
    every goal is picked up in order). The demo is read back with the ingest
-   decoder (status, and whether its task line parses to the task).
+   decoder (status, and whether its task line parses to the task), and the run's
+   row says which legs failed (``failures``) and, failed, on which it ended
+   (``end_leg``, ``end_at``). The moves failed in a map's runs are priced out of
+   its later runs' routes.
 """
 
 from __future__ import annotations
@@ -71,6 +75,8 @@ MAX_WAIT_S = 90.0
 PICKUP_MATCH_QU = 128.0
 AMBIGUOUS_QU = 256.0
 GROUND_QU = 48.0  # a look-ahead cut needs floor this far below its middle
+STANDING_JUMP_QU = 48.0  # a jump this short (onto a ledge beside it) needs no run-up
+MAX_RISE_QU = 48.0  # the highest ledge the demonstrator jumps onto (makeable_jumps)
 BRUSH_MARGIN_QU = 24.0  # nodes this near a brush entity's box are left out
 NOT_SOLID = ("trigger_", "func_areaportal", "func_group", "func_water")
 
@@ -107,6 +113,7 @@ class MapPlan:
     clear: Callable[[np.ndarray, np.ndarray], bool] | None = None
     ladders: np.ndarray | None = None  # (k, 2, 3) ladder brush boxes
     spawn_ok: list[int] | None = None  # spawn points on the graph (None: all)
+    excluded: dict[str, int] | None = None  # items tasks never ask for, by reason
 
     @property
     def key(self) -> int:
@@ -174,7 +181,7 @@ def load_map(bsp: Path) -> MapPlan:
 
     sp_rest, it_rest = rest(spawns, False), rest(items, True)
     free = _outside(g.xyz, brush_boxes(data, entities))
-    e = free[g.src] & free[g.dst]
+    e = free[g.src] & free[g.dst] & makeable_jumps(hull, g)
     n = len(g.xyz)
     _, comp = connected_components(coo_matrix((np.ones(int(e.sum())), (g.src[e], g.dst[e])),
                                               shape=(n, n)), directed=True, connection="strong")
@@ -186,21 +193,67 @@ def load_map(bsp: Path) -> MapPlan:
     home = int(np.bincount(homes).argmax()) if len(homes) else 0
     keep = comp == home
     index = np.cumsum(keep) - 1
-    inside = keep[g.src] & keep[g.dst]
+    inside = keep[g.src] & keep[g.dst] & e  # the moves it can make, in the component
     nav = Navigator(g.xyz[keep], index[g.src[inside]], index[g.dst[inside]], g.length[inside],
                     [KINDS[k] for k in g.kind[inside]])
     home_tree = cKDTree(g.xyz[keep])
     near = home_tree.query(it_rest)[0] if len(items) else np.zeros(0)
     sp_ok = [i for i in range(len(spawns)) if sd[i] <= NEAR_QU and comp[si[i]] == home]
-    cands = [i for i, e in enumerate(items)
-             if near[i] <= NEAR_QU and e.classname not in REFUSED | SLOW
-             and not any(o is not e and o.pickup == e.pickup and
-                         np.linalg.norm(np.subtract(o.origin, e.origin)) < AMBIGUOUS_QU
-                         for o in items)]
+    why = [_excluded(e, near[i], items) for i, e in enumerate(items)]
+    cands = [i for i, w in enumerate(why) if w is None]
+    excluded = {w: why.count(w) for w in EXCLUDED if why.count(w)}
     return MapPlan(bsp.stem.lower(), bsp, nav,
                    [Spot(e, tuple(r)) for e, r in zip(spawns, sp_rest)],
                    [Spot(e, tuple(r)) for e, r in zip(items, it_rest)], cands, walkable(hull),
-                   ladder_boxes(hull), sp_ok)
+                   ladder_boxes(hull), sp_ok, excluded)
+
+
+EXCLUDED = ("off the graph", "refused or slow", "ambiguous")
+
+
+def _excluded(e: MapEntity, near_qu: float, items: list[MapEntity]) -> str | None:
+    """Why a task never asks for this item (None: it may): no node of the spawns'
+    component within ``NEAR_QU`` (unreachable on the graph), refused by a fresh player or
+    back late, or a namesake within ``AMBIGUOUS_QU``."""
+    from ..maps.navgraph import NEAR_QU
+
+    if near_qu > NEAR_QU:
+        return EXCLUDED[0]
+    if e.classname in REFUSED | SLOW:
+        return EXCLUDED[1]
+    if any(o is not e and o.pickup == e.pickup
+           and np.linalg.norm(np.subtract(o.origin, e.origin)) < AMBIGUOUS_QU for o in items):
+        return EXCLUDED[2]
+    return None
+
+
+def makeable_jumps(hull, g) -> np.ndarray:
+    """(edges,) False for the graph's jumps the client cannot make: farther than
+    ``STANDING_JUMP_QU`` with no room to run up along the jump's line behind its start (the
+    graph checks an arc at running speed from the start; pmove takes off with the last
+    frame's velocity, so a player arriving from the side walks off the ledge instead), or
+    onto a ledge higher than ``MAX_RISE_QU`` (the graph's limit is 56 qu; above 48 the client
+    landed 6 of 12 sampled on urbanjungle, below it 12 of 12)."""
+    from ..maps.collision import box_trace
+    from ..maps.navmoves import JUMP
+    from .humanlike import RUN_UP_QU
+
+    ok = np.ones(len(g.src), bool)
+    jump = np.flatnonzero(g.kind == JUMP)
+    a, b = g.xyz[g.src[jump]], g.xyz[g.dst[jump]]
+    flat = (b - a)[:, :2]
+    far = np.hypot(flat[:, 0], flat[:, 1]) > STANDING_JUMP_QU
+    u = flat / np.maximum(np.hypot(flat[:, 0], flat[:, 1]), 1e-6)[:, None]
+    behind = a.copy()
+    behind[:, :2] -= u * RUN_UP_QU
+    mid = (a + behind) / 2
+    t = box_trace(hull, np.concatenate([a, mid]),
+                  np.concatenate([behind, mid - [0.0, 0.0, GROUND_QU]]))
+    n = len(jump)
+    room = (t.fraction[:n] >= 1.0) & (t.fraction[n:] < 1.0) & ~t.startsolid[:n] \
+        & ~t.startsolid[n:]
+    ok[jump] = (room | ~far) & (b[:, 2] - a[:, 2] <= MAX_RISE_QU)
+    return ok
 
 
 def walkable(hull) -> Callable[[np.ndarray, np.ndarray], bool]:
@@ -263,6 +316,7 @@ class _Runner:
         self.plan, self.player, self.seed = plan, player, seed
         self.limit_s, self.stuck_s = limit_s, stuck_s
         self.taken: dict[int, float] = {}  # item -> game time it was picked up
+        self.failed: list[tuple[int, int]] = []  # moves failed in earlier runs of the map
         self.lives = 0
 
     def _now(self) -> float:
@@ -320,7 +374,7 @@ class _Runner:
         line = format_task_line(task.task, repeat, sp, plan.names(task))
         rng = np.random.default_rng([self.seed, plan.key, task.task, repeat])
         player.bot = HumanLike(plan.nav, rng, [s.goal for s in plan.items], clear=plan.clear,
-                               ladders=plan.ladders)
+                               ladders=plan.ladders, failed_edges=self.failed)
         goals = [plan.items[i].goal for i in task.items]
         demo = out / f"{plan.name}-task{task.task:02d}-rep{repeat}-sp{sp}.dm2"
         player.conn.take_events()
@@ -331,6 +385,7 @@ class _Runner:
         finally:
             player.conn.stop_recording(clean=True)
         self._taken(life)
+        self.failed += [e for e in player.bot.failed_edges if e not in self.failed]
         return {"map": plan.name, "task": task.task, "repeat": repeat, "spawn": sp,
                 "items": list(plan.names(task)),
                 "goal_classes": [plan.items[i].entity.classname for i in task.items],
@@ -338,6 +393,9 @@ class _Runner:
                 "ended": life.ended, "game_s": round(life.time_s, 1), "placed": placed,
                 "waited_s": round(waited, 1), "replans": life.log.replans,
                 "jumps": life.log.jumps, "wall_s": round(time.monotonic() - t0, 2),
+                "failures": player.bot.failures,  # the legs it failed and re-routed from
+                "end_leg": None if life.solved else player.bot.leg(),
+                "end_at": [round(float(v), 1) for v in life.path[-1][1:4]] if life.path else None,
                 "demo": demo.name, **check_demo(demo, line)}
 
 
@@ -396,7 +454,9 @@ def demonstrate(bsps: list[Path], out: Path, *, tasks: int = 10, repeats: int = 
         t0 = time.monotonic()
         got = demonstrate_map(plan, out, ts, repeats, seed=seed, timescale=timescale,
                               limit_s=limit_s, stuck_s=stuck_s, deadline=deadline, note=note)
-        per_map[plan.name] = {**summarize(got), "wall_s": round(time.monotonic() - t0, 1)}
+        per_map[plan.name] = {**summarize(got), "wall_s": round(time.monotonic() - t0, 1),
+                              "items": len(plan.items), "candidates": len(plan.candidates),
+                              "excluded": plan.excluded or {}}
         rows += got
     summary = {"source": SOURCE, "note": f"{SOURCE} demos are {STAND_IN}",
                "seed": seed, "tasks": tasks, "repeats": repeats, "timescale": timescale,

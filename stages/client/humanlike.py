@@ -20,11 +20,16 @@ same commands for the same frames):
 * **pauses**: now and then, and sometimes after a pickup, it stops for a moment
   and looks around; it also waits a moment before leaving the spawn.
 
-Jumps and ladders are made as the graph checked them (the bot's ``_nav_command``:
-at the move's end, at full speed, a jump as ``JUMP_SPLIT`` usercmds). When the
-player makes no progress it re-routes, pricing out the nodes around where it was stuck
-(a door, which the graph of the world's brushes does not see, or a failed move),
-and a player that does not move while it wants to jumps (as the bot does). It
+Jumps and ladders are made as the graph checked them: a jump run up to along its
+line and taken off at its start only when running along it (pmove takes off with
+the last frame's velocity), pressed again after a release when it did not carry,
+sent as ``JUMP_SPLIT`` usercmds; a ladder climbed from a stop on the spot the graph
+checked, facing into it, held there (an 8-qu pole is lost by drifting), until above
+its top. A leg without progress, or slower than ``leg_speed``, has failed: it is
+noted (``failures``) and the re-route prices out that move and the nodes around the
+place (a door, which the graph of the world's brushes does not see), starting from
+the nearest node it can walk to; a player that does not move while it wants to
+jumps (as the bot does). It
 drives a :class:`~stages.client.play.Player` through the bot's calls
 (``reset``, ``observe``, ``command``, ``picked``, ``goals``, ``log``).
 """
@@ -43,7 +48,18 @@ from .navigate import Navigator, Route
 
 STRAIGHT_KINDS = ("jump", "ladder")  # made exactly as the graph checked them
 FLOWING_KINDS = ("walk", "step")     # the look-ahead point may run along these
+WAIT_KINDS = ("door", "plat")  # a closed door opens when pushed, a plat comes: press on, wait
 LADDER_NEAR_QU = 48.0  # a ladder brush this near (horizontally) is the one to climb
+TOUCH_QU = 16.5  # the player box's half width and a little: where it touches a ladder
+LADDER_PUSH = 60.0  # qu/s into the ladder while climbing (pmove climbs on up alone)
+TAKE_OFF_QU = 15.0  # a jump takes off within half a frame's run (30 qu) of its start node
+RUN_UP_QU = 40.0  # ... after running at it along the jump's line from this far behind
+TAKE_OFF_SPEED = 210.0  # ... at this speed along the line at least (pmove jumps before it
+#                         accelerates: the take-off keeps the last frame's velocity)
+SWIM_FRAMES = 10  # off the ground a second: swimming, not falling (up swims up)
+START_NODES = 8  # a route starts at the nearest of these nodes the player can walk to
+LADDER_TOP_QU = 12.0  # a ladder's end is passed only this near its height (not 40 below)
+JUMP_Z_QU = 18.0  # a jump's ends too: beside a ledge, or below the box it starts on, is not on it
 
 
 @dataclass(frozen=True)
@@ -73,6 +89,9 @@ class HumanParams:
     avoid_qu: float = 64.0           # re-routes price out the nodes this near the stuck place
     careful_frames: int = 5          # no progress this long: walk straight at the route point
     careful_speed: float = 150.0
+    door_wait_frames: int = 30       # a door leg (a graph that has them) waits this much longer
+    leg_speed: float = 120.0         # a leg taking longer than at this speed, plus
+    leg_slack_frames: int = 20       # ... these frames, has failed: re-route without it
     keep_off_qu: float = 48.0        # routes avoid items of later goals' names (touching one
     #                                  early would take it out of order, or refuse it later)
 
@@ -83,8 +102,10 @@ class HumanLike:
     def __init__(self, nav: Navigator, rng: np.random.Generator, items: list[Goal] = (),
                  params: HumanParams = HumanParams(),
                  clear: Callable[[np.ndarray, np.ndarray], bool] | None = None,
-                 ladders: np.ndarray | None = None) -> None:
+                 ladders: np.ndarray | None = None,
+                 failed_edges: list[tuple[int, int]] | None = None) -> None:
         self.nav = nav
+        self.known_failed = failed_edges if failed_edges is not None else []  # earlier lives'
         self.ladders = np.zeros((0, 2, 3)) if ladders is None else np.asarray(ladders, float)
         self.clear = clear  # whether a player walks from a to b unblocked (None: assume so)
         self.rng = rng
@@ -111,6 +132,16 @@ class HumanLike:
         self.look_at: float | None = None  # where a pause looks (None: straight on)
         self.best, self.since_progress, self.still = math.inf, 0, 0
         self.careful = False
+        self.failures: list[dict] = []  # the legs it failed: kind, nodes, where, why
+        self.failed_edges: list[tuple[int, int]] = list(self.known_failed)
+        self.run_up_for: tuple | None = None  # the jump leg the run-up point is for
+        self.run_up_at: np.ndarray | None = None  # None: reached, or no room behind
+        self.run_up_room = True
+        self.leg_key: tuple | None = None
+        self.leg_frames = 0
+        self.afloat = 0  # frames off the ground (falling, or swimming)
+        self.jumped = False  # the last command pressed jump (pmove jumps again only after
+        #                      a command without it: PMF_JUMP_HELD)
 
     def picked(self, name: str) -> None:
         if self.rng.random() < self.params.pause_after_pickup:
@@ -131,21 +162,59 @@ class HumanLike:
             self._plan(me)
         moved = np.hypot(*(me.origin - self.last.origin)[:2]) if self.last is not None else 0.0
         self.still = self.still + 1 if moved < 2.0 and self.pause_left <= 0 else 0
+        self.afloat = 0 if me.on_ground else self.afloat + 1
         self.last = me
         aim = self._point()
         if aim is None:
             return
-        flat = float(np.hypot(*(aim - me.origin)[:2]))
+        d = aim - me.origin
+        # a climb's progress is upwards: on a ladder the distance to its top node shrinks
+        flat = float(np.linalg.norm(d) if self._kind() == "ladder" else np.hypot(*d[:2]))
         if flat < self.best - 8.0:
             self.best, self.since_progress = flat, 0
         elif self.pause_left <= 0:
             self.since_progress += 1
+        key = (id(self.route), self.route_i)
+        if key != self.leg_key:
+            self.leg_key, self.leg_frames = key, 0
+        elif self.pause_left <= 0:
+            self.leg_frames += 1
         if self.since_progress >= self.params.careful_frames:
             self.careful = True
-        if self.since_progress >= self.params.replan_frames:
+        late = self.route is not None and self.leg_frames > self._leg_budget()
+        wait = self.params.door_wait_frames if self._kind() in WAIT_KINDS else 0
+        if self.since_progress >= self.params.replan_frames + wait or late:
             self.log.replans += 1
+            self._failed(me, "timeout" if late else "no progress")
             self.avoid += self._around(me.origin)
             self._plan(me)
+
+    def leg(self) -> dict | None:
+        """The route leg it is on: move kind, its nodes and their positions (None off a
+        route)."""
+        r, i = self.route, self.route_i
+        if r is None or r.nodes is None or not 0 < i < len(r.points):
+            return None
+        return {"kind": r.kinds[i], "src": int(r.nodes[i - 1]), "dst": int(r.nodes[i]),
+                "from": np.round(r.points[i - 1], 1).tolist(),
+                "to": np.round(r.points[i], 1).tolist()}
+
+    def _leg_budget(self) -> int:
+        r, i = self.route, self.route_i
+        if r is None or not 0 < i < len(r.points):
+            return 10 ** 9
+        length = float(np.linalg.norm(r.points[i] - r.points[i - 1]))
+        wait = self.params.door_wait_frames if r.kinds[i] in WAIT_KINDS else 0
+        return int(10.0 * length / self.params.leg_speed) + self.params.leg_slack_frames + wait
+
+    def _failed(self, me: Perception, why: str) -> None:
+        """Note the leg it failed (its kind, where) and price that move out of the next
+        routes of this life."""
+        leg = self.leg() or {"kind": "approach"}
+        self.failures.append({**leg, "goal": self.goals[0].name if self.goals else None,
+                              "at": np.round(me.origin, 1).tolist(), "why": why})
+        if "src" in leg:
+            self.failed_edges.append((leg["src"], leg["dst"]))
 
     def _around(self, xyz: np.ndarray) -> list[int]:
         """The nodes within ``avoid_qu`` of where it got stuck (a door the graph cannot see
@@ -168,10 +237,45 @@ class HumanLike:
     def _plan(self, me: Perception) -> None:
         goal = self.goals[0]
         self.routed_to = goal
-        self.route = self.nav.route(me.origin, goal.origin, self._keep_off() + self.avoid)
+        self.route = self.nav.route(me.origin, goal.origin, self._keep_off() + self.avoid,
+                                    self.failed_edges, start_node=self._start_node(me.origin))
         self.route_i = 1 if self.route is not None and len(self.route.points) > 1 else 0
         self.log.nav_routes += self.route is not None
         self.best, self.since_progress = math.inf, 0
+
+    def _start_node(self, xyz: np.ndarray) -> int | None:
+        """The nearest node it can walk to from here (on its floor, a box passing), so a
+        player off the graph (fallen short of a jump) does not start at the node above."""
+        if self.clear is None or not len(self.nav.xyz):
+            return None
+        for i in self.nav.near(xyz, START_NODES):
+            q = self.nav.xyz[i]
+            if abs(q[2] - xyz[2]) <= 24.0 and self.clear(np.asarray(xyz, float), q):
+                return int(i)
+        return None
+
+    def _run_up(self) -> np.ndarray:
+        """Where to run before a jump from route point ``a``: first ``RUN_UP_QU`` behind it
+        on the jump's line (when a box passes there), so that it takes off running along
+        the line; then ``a`` itself."""
+        r, i, me = self.route, self.route_i, self.last.origin
+        a, b = r.points[i], r.points[i + 1]
+        u = (b - a)[:2] / max(float(np.hypot(*(b - a)[:2])), 1e-6)
+        if self.run_up_for != (id(r), i):
+            self.run_up_for = (id(r), i)
+            behind = np.array([a[0] - u[0] * RUN_UP_QU, a[1] - u[1] * RUN_UP_QU, a[2]])
+            ok = self.clear is None or self.clear(a, behind)
+            self.run_up_at = behind if ok and self.clear is not None else None
+            self.run_up_room = ok
+        if self.run_up_at is None:
+            return a
+        rel = me[:2] - a[:2]
+        along, side = float(rel @ u), float(abs(rel[0] * u[1] - rel[1] * u[0]))
+        if np.hypot(*(me[:2] - self.run_up_at[:2])) < 12.0 or (along < -8.0 and side < 8.0):
+            self.run_up_at = None  # on the line behind a: now run at it
+            self.best = math.inf
+            return a
+        return self.run_up_at
 
     def _point(self) -> np.ndarray | None:
         """The route point ahead (passing those reached or overtaken), else the goal item."""
@@ -184,8 +288,11 @@ class HumanLike:
                          and r.kinds[self.route_i] in FLOWING_KINDS
                          and np.hypot(*(r.points[ahead] - me.origin)[:2]) < flat - 4.0
                          and flat < p.lookahead_qu)
-            if (flat > p.reach_qu or abs(d[2]) > 40.0) and not overtaken:
-                return r.points[self.route_i]
+            jumps = r.kinds[self.route_i] == "jump" or self._kind(1) == "jump"
+            high = (abs(d[2]) > (JUMP_Z_QU if jumps else 40.0)
+                    or (r.kinds[self.route_i] == "ladder" and d[2] > LADDER_TOP_QU))
+            if (flat > p.reach_qu or high) and not overtaken:
+                return self._run_up() if self._kind(1) == "jump" else r.points[self.route_i]
             self.route_i += 1
             self.best, self.since_progress = math.inf, 0  # passing route points is progress
             self.careful = False
@@ -230,6 +337,11 @@ class HumanLike:
 
     # -- plan -> command -------------------------------------------------------------
     def command(self) -> Command:
+        cmd = self._command()
+        self.jumped = cmd.up >= 10.0  # pmove's PM_CheckJump: upmove < 10 releases the jump
+        return cmd
+
+    def _command(self) -> Command:
         me, p, rng = self.last, self.params, self.rng
         point = self._point()
         self.wander = 0.9 * self.wander + rng.normal(0.0, p.wander_deg * 0.44)
@@ -265,21 +377,30 @@ class HumanLike:
             want = min(want, max(120.0, 3.0 * float(np.hypot(*d[:2]))))
         if self.careful:
             want = min(want, p.careful_speed)
-        if run_up:
-            want = RUN
+        if run_up:  # at full speed and lined up before the take-off, as a player would be
+            self.speed = RUN
+            if self._standing_start(point):  # no room to line up: come to the start slowly,
+                #                              then off it as from a standstill
+                self.speed = float(np.clip(3.0 * np.hypot(*d[:2]), 40.0, RUN))
+            return self._turned(me, heading, heading, self.speed, snap=True)
         self.speed += float(np.clip(want - self.speed, -p.accel, p.accel))
         cmd = self._turned(me, heading + self.wander, heading, self.speed)
-        if self.still >= p.stuck_frames and self.speed > 50:
+        if self.still >= p.stuck_frames and self.speed > 50 and kind not in WAIT_KINDS:
             cmd.up, self.still = JUMP_UP, 0
             self.log.jumps += 1
+        elif self.afloat >= SWIM_FRAMES and d[2] > 16.0:  # off the ground this long: in
+            cmd.up = 200.0  # water (a fall is over sooner); swim up to the route point
         return cmd
 
-    def _turned(self, me: Perception, look: float, heading: float, speed: float) -> Command:
-        """Turn the view part of the way to ``look``; move at ``speed`` towards ``heading``
-        whatever the view (forward and side in the view's frame), slower when looking away."""
+    def _turned(self, me: Perception, look: float, heading: float, speed: float,
+                snap: bool = False) -> Command:
+        """Turn the view part of the way to ``look`` (``snap``: all of it, up to 45 degrees);
+        move at ``speed`` towards ``heading`` whatever the view (forward and side in the view's
+        frame), slower when looking away."""
         p = self.params
         err = wrap180(look - self.view[1])
-        yaw = self.view[1] + float(np.clip(self.gain * err, -p.max_turn, p.max_turn))
+        gain, cap = (1.0, 45.0) if snap else (self.gain, p.max_turn)
+        yaw = self.view[1] + float(np.clip(gain * err, -cap, cap))
         off = math.radians(wrap180(heading - yaw))
         speed *= float(np.clip(1.3 * math.cos(off), 0.35, 1.0))
         pitch = float(np.clip(self.pitch_wander, -10.0, 10.0))
@@ -302,17 +423,88 @@ class HumanLike:
         into = near[k] if gap[k] > 1.0 else (lo[k, :2] + hi[k, :2]) / 2 - me[:2]
         return np.array([into[0], into[1], d[2]])
 
+    def _climb(self) -> Command | None:
+        """A ladder leg as the graph checked it: to the spot touching the ladder on the side
+        of the leg's start, then facing straight into the brush (forward, up held, sideways
+        moves keeping the box on that line: an 8-qu pole is lost by drifting off it) until
+        above its top. None when no ladder is near the start or the player is above it."""
+        r, i, me = self.route, self.route_i, self.last.origin
+        if r is None or not 0 < i < len(r.points) or not len(self.ladders):
+            return None
+        a = r.points[i - 1]
+        lo, hi = self.ladders[:, 0], self.ladders[:, 1]
+        gap = np.hypot(*(np.clip(a[:2], lo[:, :2], hi[:, :2]) - a[:2]).T)
+        k = int(np.argmin(gap))
+        if gap[k] > LADDER_NEAR_QU or me[2] > hi[k, 2] - 8.0:
+            return None
+        touch = np.clip(a[:2], lo[k, :2] - TOUCH_QU, hi[k, :2] + TOUCH_QU)
+        face = np.clip(touch, lo[k, :2], hi[k, :2]) - touch
+        if np.hypot(*face) < 1.0:
+            face = (lo[k, :2] + hi[k, :2]) / 2 - touch
+        f = face / max(float(np.hypot(*face)), 1e-6)
+        off = me[:2] - touch
+        gap = float(np.hypot(*off))
+        moving = float(np.hypot(*self.last.velocity[:2])) > 60.0
+        if me[2] < a[2] + 16.0 and (gap > 6.0 or moving):  # not at the spot, or not stopped
+            # there (a climb keeps the way in's speed along the ladder, and slides off it):
+            # walk there at 120 qu/s at least (slower, ground friction holds it in place)
+            fast = float(np.clip(gap * 10, 120, RUN)) if gap > 6.0 else gap * 10
+            wish, up = -off / max(gap, 1e-6) * fast, 0.0
+        else:  # a light push into it, the box held on the spot (a hard push at a pole's
+            #      corner slides the box round it and off)
+            wish, up = f * LADDER_PUSH - np.clip(off * 10.0, -150.0, 150.0), 200.0
+        err = wrap180(math.degrees(math.atan2(f[1], f[0])) - self.view[1])
+        yaw = self.view[1] + float(np.clip(err, -45.0, 45.0))
+        y = math.radians(yaw)
+        self.view, self.speed = [0.0, yaw], RUN
+        return Command(pitch=0.0, yaw=yaw, forward=float(wish @ [math.cos(y), math.sin(y)]),
+                       side=float(wish @ [math.sin(y), -math.cos(y)]), up=up)
+
+    def _standing_start(self, a: np.ndarray) -> bool:
+        """Whether the jump from ``a`` must start from (nearly) standing: no room to run up
+        along its line and the way in more than 30 degrees off it."""
+        r, i = self.route, self.route_i
+        if self.run_up_room or r is None or i + 1 >= len(r.points):
+            return False
+        u, w = (r.points[i + 1] - a)[:2], (a - self.last.origin)[:2]
+        nu, nw = float(np.hypot(*u)), float(np.hypot(*w))
+        return nu > 1e-6 and nw > 1e-6 and float(u @ w) / (nu * nw) < math.cos(math.radians(30))
+
+    def _take_off(self) -> bool:
+        """Whether to press jump now: on the ground, the jump released since the last one
+        (a failed take-off is tried again), and at the jump's start node (where the graph's
+        arc starts; within ``TAKE_OFF_QU`` along the move) or already stopped (at the ledge's
+        foot: no point running into the wall)."""
+        me, r, i = self.last, self.route, self.route_i
+        if not me.on_ground or self.jumped:
+            return False
+        if r is None or not 0 < i < len(r.points):
+            return True
+        a, b = r.points[i - 1], r.points[i]
+        u = (b - a)[:2]
+        u = u / max(float(np.hypot(*u)), 1e-6)
+        along = float((me.origin - a)[:2] @ u)
+        stopped = self.leg_frames >= 2 and float(np.hypot(*me.velocity[:2])) < 100.0
+        fast = float(me.velocity[:2] @ u) >= TAKE_OFF_SPEED
+        return (along >= -TAKE_OFF_QU and fast) or stopped
+
     def _straight(self, d: np.ndarray, kind: str) -> Command:
         """A jump or ladder leg as the bot makes it: at the point, at full speed (a ladder
         faced as :meth:`_onto_ladder` says)."""
         self.log.nav_frames += 1
+        climb = self._climb() if kind == "ladder" else None
+        if climb is not None:
+            return climb
         way = self._onto_ladder(d) if kind == "ladder" else d
         err = wrap180(math.degrees(math.atan2(way[1], way[0])) - self.view[1])
         yaw = self.view[1] + float(np.clip(err, -45.0, 45.0))
         cmd = Command(pitch=0.0, yaw=yaw, forward=RUN if abs(err) < 60 else 0.0)
-        if kind == "jump":
+        if kind == "jump":  # run at the landing whatever the view (forward and side moves):
+            #                 turning first would coast on, off the ledge without a jump
+            y, h = math.radians(yaw), math.atan2(way[1], way[0])
+            cmd.forward, cmd.side = RUN * math.cos(h - y), -RUN * math.sin(h - y)
             cmd.split = JUMP_SPLIT
-            cmd.up = JUMP_UP if abs(err) < 30 else 0.0
+            cmd.up = JUMP_UP if abs(err) < 30 and self._take_off() else 0.0
         elif d[2] > 8:
             cmd.up = 200.0
         self.speed = RUN

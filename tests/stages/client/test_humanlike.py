@@ -116,7 +116,7 @@ def test_a_jump_leg_is_made_as_the_graph_checked_it():
     goal = Goal("Shells", tuple(_route_nodes()[-1]))
     h = HumanLike(nav, np.random.default_rng(0), [goal], HumanParams(start_s=(0.0, 0.0)))
     h.reset([goal])
-    h.observe(_me([2 * STEP + 1, 0, 0], 0.0, 0))
+    h.observe(_on([2 * STEP + 1, 0, 0], 0))  # on node 2, running along the jump's line
     cmd = h.command()
     assert (cmd.split, cmd.up, cmd.forward, cmd.side) == (JUMP_SPLIT, JUMP_UP, RUN, 0.0)
 
@@ -131,3 +131,131 @@ def test_a_ladder_is_faced_into_its_brush_until_above_its_top():
     assert h._onto_ladder(d).tolist() == d.tolist()
     h.last = _me([300, 10, 100], 0.0, 0)  # no ladder near
     assert h._onto_ladder(d).tolist() == d.tolist()
+
+
+def _on(xyz, frame, ground=True, speed=300.0):
+    return Perception(frame, np.asarray(xyz, float), np.array([speed, 0.0, 0.0]), 0.0, 0.0,
+                      (0, 0, 0), 0, 100, 0, None, ground)
+
+
+def _jumper():
+    nav = _nav(lambda i: "jump" if i == 2 else "walk")  # the move 2 -> 3 is a jump
+    goal = Goal("Shells", tuple(_route_nodes()[-1]))
+    h = HumanLike(nav, np.random.default_rng(0), [goal], HumanParams(start_s=(0.0, 0.0)))
+    h.reset([goal])
+    return h
+
+
+def test_a_jump_takes_off_at_its_start_node_not_before():
+    h = _jumper()
+    h.observe(_on([STEP + 4, 0, 0], 0))  # heading for node 2, the jump's start: run up
+    cmd = h.command()
+    assert (cmd.up, cmd.forward, h.speed) == (0.0, RUN, RUN)
+    h.observe(_on([2 * STEP - 18, 0, 0], 1))  # node 2 passed (20 qu), 18 qu short of it
+    assert h._kind() == "jump" and h.command().up == 0.0
+    h.observe(_on([2 * STEP - 10, 0, 0], 2))  # within half a frame's run of it: take off
+    assert h.command().up == JUMP_UP
+
+
+def test_a_failed_take_off_is_released_then_pressed_again():
+    h = _jumper()
+    ups = []
+    for f in range(5):  # it stays at the ledge's foot on the ground: the jump did not carry it
+        h.observe(_on([2 * STEP + 2, 0, 0], f, speed=0.0))
+        ups.append(h.command().up)
+    # stopped two frames: it takes off; pmove jumps again only after a release
+    assert ups == [0.0, 0.0, JUMP_UP, 0.0, JUMP_UP]
+    h.observe(_on([2 * STEP + 20, 0, 30], 5, ground=False))  # in the air: nothing to press
+    assert h.command().up == 0.0
+
+
+def test_a_jump_is_run_up_to_along_its_line_and_not_taken_off_slow():
+    h = _jumper()
+    h.clear = lambda a, b: True  # room everywhere
+    h.observe(_on([2 * STEP - 30, 24, 0], 0, speed=0.0))  # beside the start, off the line
+    assert h._point().tolist() == [2 * STEP - 40, 0.0, 0.0]  # first back onto the line
+    h.observe(_on([2 * STEP - 36, 2, 0], 1))
+    assert h._point().tolist() == [2 * STEP, 0.0, 0.0]  # on the line: run at the start
+    h.observe(_on([2 * STEP - 10, 0, 0], 2, speed=120.0))  # at the start, but slow
+    assert h._kind() == "jump" and h.command().up == 0.0
+    h.observe(_on([2 * STEP + 2, 0, 0], 3))
+    assert h.command().up == JUMP_UP
+
+
+def test_a_ladder_top_is_passed_only_at_its_height():
+    xyz = np.array([[0.0, 0, 0], [8, 0, 200], [40, 0, 200]])
+    nav = Navigator(xyz, np.array([0, 1]), np.array([1, 2]), np.array([200.0, 32]),
+                    ["ladder", "walk"])
+    goal = Goal("Shells", (40.0, 0.0, 200.0))
+    h = HumanLike(nav, np.random.default_rng(0), [goal], HumanParams(start_s=(0.0, 0.0)))
+    h.reset([goal])
+    h.observe(_on([0, 0, 0], 0))  # at the ladder's foot
+    h.command()
+    h.observe(_on([4, 0, 170], 1))  # 30 qu below the top node, right under it
+    assert h._kind() == "ladder" and h.command().up > 0  # still climbing
+    h.observe(_on([6, 0, 195], 2))
+    assert h._kind() == "walk"  # off the top, on to the next node
+
+
+def test_a_failed_leg_is_noted_and_the_next_route_goes_another_way():
+    # a square: 1 -> 3 by a jump, or back 1 -> 0 -> 2 -> 3 by longer walks
+    xyz = np.array([[0.0, 0, 0], [64, 0, 0], [0, 96, 0], [64, 96, 0]])
+    src, dst = np.array([0, 1, 1, 0, 2]), np.array([1, 0, 3, 2, 3])
+    length = np.linalg.norm(xyz[dst] - xyz[src], axis=1) * [1, 1, 1, 2, 2]
+    nav = Navigator(xyz, src, dst, length, ["walk", "walk", "jump", "walk", "walk"])
+    goal = Goal("Shells", tuple(xyz[3]))
+    p = HumanParams(start_s=(0.0, 0.0), avoid_qu=1.0)
+    h = HumanLike(nav, np.random.default_rng(0), [goal], p)
+    h.reset([goal])
+    h.observe(_on([64, 0, 0], 0, speed=0.0))
+    assert h.route.nodes.tolist() == [1, 3]
+    for f in range(1, p.replan_frames + 1):  # it gets nowhere on the jump
+        h.observe(_on([64, 0, 0], f, speed=0.0))
+        h.command()
+    assert [(x["kind"], x["src"], x["dst"], x["why"]) for x in h.failures] == \
+        [("jump", 1, 3, "no progress")]
+    assert h.route.nodes.tolist() == [1, 0, 2, 3]  # the failed jump priced out
+
+
+def test_a_leg_that_takes_too_long_times_out():
+    p = HumanParams(start_s=(0.0, 0.0), pause_per_s=0.0, replan_frames=10 ** 6)
+    goal = Goal("Shells", tuple(_route_nodes()[-1]))
+    h = HumanLike(_nav(), np.random.default_rng(0), [goal], p)
+    h.reset([goal])
+    budget = None
+    for f in range(200):  # it walks to and fro short of node 1: progress, then lost again
+        x = 2.0 + 6.0 * (f % 2)
+        h.observe(_on([x, 0, 0], f, speed=0.0))
+        budget = budget or h._leg_budget()
+        h.command()
+        if h.failures:
+            break
+    assert h.failures and h.failures[0]["why"] == "timeout" and f == budget + 1
+
+
+def test_a_pole_is_climbed_from_the_side_the_graph_checked_facing_into_it():
+    pole = np.array([[[100.0, 0, 0], [108, 8, 384]]])  # an 8 x 8 qu pole
+    xyz = np.array([[104.0, 48, 24], [104, -24, 408]])  # foot on its +y side, top beyond it
+    nav = Navigator(xyz, np.array([0]), np.array([1]), np.array([390.0]), ["ladder"])
+    goal = Goal("Shells", tuple(xyz[1]))
+    h = HumanLike(nav, np.random.default_rng(0), [goal], HumanParams(start_s=(0.0, 0.0)),
+                  ladders=pole)
+    h.reset([goal])
+    h.observe(_on([130, 40, 24], 0))  # beside the foot, off the touching spot (104, 24.5)
+    cmd = h.command()
+    assert cmd.up == 0.0 and cmd.forward ** 2 + cmd.side ** 2 > 0  # walks to the spot first
+    for f, x in enumerate([104.0, 106.0, 102.0], start=1):  # at the spot, drifting sideways
+        h.observe(_on([x, 24.5, 100], f))
+        cmd = h.command()
+        assert cmd.up > 0 and cmd.forward > 0  # up held, pressing into the pole (-y)
+        assert abs(wrap(cmd.yaw + 90.0)) < 46.0 * f  # turning to face -y
+        y = math.radians(cmd.yaw)
+        right = np.array([math.sin(y), -math.cos(y)])
+        sideways = (cmd.side * right)[0]  # the side move's x part pulls it back to x = 104
+        assert np.sign(sideways) == np.sign(104.0 - x) or x == 104.0
+    h.observe(_on([104, 24.5, 390], 4))  # above the pole's top: on to the top node
+    assert h._climb() is None
+
+
+def wrap(deg):
+    return (deg + 180.0) % 360.0 - 180.0
