@@ -3,7 +3,7 @@
 ``runs`` is the in-game Table 1 of Thurau et al. 2004 (a task from each of
 four spawn points); ``humanness`` compares the bots' movement with the
 humans' on the same map; ``paths`` holds every run's trajectory for the
-recording. Bot demos are files of the version folder (``demos/*.dm2``),
+recording; ``table1`` is Table 1 in the paper's form, a row per task. Bot demos are files of the version folder (``demos/*.dm2``),
 named by ``runs.demo``.
 """
 
@@ -28,11 +28,23 @@ RUNS = pa.schema([
     f("spawn_z", pa.float32(), unit="qu", doc="the bot's first origin of the life"),
     f("model", pa.string(), doc="model version folder / map"),
     f("motion", pa.string(), doc="primitives | eq4 | direct"),
-    f("solved", pa.bool_(), doc="every goal item picked up in order within the time limit"),
+    f("solved", pa.bool_(), doc="every goal item picked up in order within the time limit, "
+                                "read from the run's recorded demo (the client's count where "
+                                "the demo is missing)"),
+    f("client_solved", pa.bool_(), doc="the same, as the client counted the server's pickup "
+                                       "messages live"),
+    f("protocol", pa.string(), doc="model (the map's model, today's tasks) | paper (a bot per "
+                                   "demonstrated task, the evaluate stage's paper protocol)"),
+    f("paper_task", pa.int32(), doc="the paper protocol's task id (null: protocol model)"),
+    f("limit_s", pa.float64(), unit="s", doc="the run's time limit (game s)"),
+    f("reached_graph", pa.bool_(), doc="the bot came within reach of a waypoint of the "
+                                       "learned graph"),
+    f("graph_s", pa.float64(), unit="s", doc="game time from spawn to the first waypoint reached"),
     f("goals_reached", pa.int32()),
     f("time_s", pa.float64(), unit="s", doc="game time from spawn to the last goal (solved) or "
                                              "to the end of the run"),
-    f("human_s", pa.float64(), unit="s", doc="the human's time for the pickups (human tasks)"),
+    f("human_s", pa.float64(), unit="s", doc="the human's time for the pickups (human tasks; "
+                                              "paper: the held-out demonstration's)"),
     f("moves", pa.int32(), doc="usercmds the bot sent"),
     f("frames", pa.int32(), doc="server frames of the life"),
     f("ended", pa.string(), doc="solved | stuck | time limit | died"),
@@ -53,6 +65,9 @@ RUNS = pa.schema([
 
 HUMANNESS = pa.schema([
     f("map", pa.string(), nullable=False),
+    f("reference", pa.string(), doc="whose demos the bots are compared with: demonstrator "
+                                    "(pipeline demonstrate's scripted stand-in, demos with a task "
+                                    "line) | human (the other demos of the map)"),
     f("metric", pa.string(), nullable=False, doc="one of HUMANNESS_METRICS"),
     f("unit", pa.string()),
     f("ks", pa.float64(), doc="two-sample Kolmogorov-Smirnov statistic, bot vs human (NaN: a "
@@ -75,4 +90,21 @@ PATHS = pa.schema([
     f("pitch", pa.float32(), unit="deg"),
 ])
 
-TABLES: dict[str, pa.Schema] = {"runs": RUNS, "humanness": HUMANNESS, "paths": PATHS}
+TABLE1 = pa.schema([
+    f("map", pa.string(), nullable=False),
+    f("task", pa.int32(), nullable=False, doc="the arena's task id (runs.task)"),
+    f("paper_task", pa.int32(), doc="the paper protocol's task id"),
+    f("source", pa.string(), doc="who showed the task: demonstrator | human | item"),
+    f("goal_items", pa.list_(pa.string()), doc="pickup names, in order"),
+    f("spawns", pa.list_(pa.int32()), doc="the runs' spawn points, in play order"),
+    f("times_s", pa.list_(pa.float64()), unit="s", doc="each run's game time, null where it failed"),
+    f("runs", pa.int32()),
+    f("solved", pa.int32()),
+    f("mean_s", pa.float64(), unit="s", doc="mean time of the solved runs"),
+    f("demo_s", pa.list_(pa.float64()), unit="s", doc="the demonstrations' own times"),
+    f("demo_mean_s", pa.float64(), unit="s"),
+    f("held_out_s", pa.float64(), unit="s", doc="the held-out demonstration's time"),
+])
+
+TABLES: dict[str, pa.Schema] = {"runs": RUNS, "humanness": HUMANNESS, "paths": PATHS,
+                                "table1": TABLE1}

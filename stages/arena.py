@@ -67,10 +67,14 @@ class Params:
     motion: Literal["primitives", "eq4", "direct"] = "primitives"
     approach_qu: float = 160.0
     situation_scale: float = 100.0
+    protocol: Literal["model", "paper"] = "model"
+    paper_limit_s: float = 120.0
 
     def __post_init__(self) -> None:
-        if self.spawns < 1 or self.limit_s <= 0 or self.timescale <= 0:
-            raise ValueError("spawns >= 1, limit_s > 0 and timescale > 0")
+        if self.spawns < 1 or self.limit_s <= 0 or self.paper_limit_s <= 0 or self.timescale <= 0:
+            raise ValueError("spawns >= 1, limit_s > 0, paper_limit_s > 0 and timescale > 0")
+        if self.protocol not in ("model", "paper"):
+            raise ValueError(f"protocol must be model or paper, not {self.protocol!r}")
 
 
 def map_points(ctx, map_name: str) -> tuple[list[MapEntity], list[MapEntity]]:
@@ -112,8 +116,11 @@ def _tasks(items, k, frames: pl.DataFrame, events: pl.DataFrame, p: Params) -> l
     return tasks or table1.item_tasks(items, k.waypoints, p.max_tasks)
 
 
-def _ingest_demos(ctx, folder: Path, runs: list[dict]) -> tuple[pl.DataFrame, pl.DataFrame]:
-    """Copy each life's demo into the version folder and decode it like any corpus demo."""
+def _ingest_demos(ctx, folder: Path, runs: list[dict], goals: dict[int, tuple]
+                  ) -> tuple[pl.DataFrame, pl.DataFrame]:
+    """Copy each life's demo into the version folder, decode it like any corpus demo, and
+    read the run's outcome from it (``paper_table.demo_outcome``; ``goals`` by task)."""
+    from .client.paper_table import demo_outcome
     from .demo.reader import read_demo
 
     frames, events = [], []
@@ -126,8 +133,14 @@ def _ingest_demos(ctx, folder: Path, runs: list[dict]) -> tuple[pl.DataFrame, pl
         t = read_demo(path)
         r.update(demo=f"demos/{path.name}", demo_status=t["demos"]["status"][0].as_py(),
                  demo_frames=t["frames"].num_rows)
-        frames.append(pl.from_arrow(t["frames"]).select(FRAME_COLS))
-        events.append(pl.from_arrow(t["events"]).select("demo_id", "frame", "kind", "item"))
+        fr = pl.from_arrow(t["frames"]).select(FRAME_COLS)
+        ev = pl.from_arrow(t["events"]).select("demo_id", "frame", "kind", "item")
+        seen = demo_outcome(fr, ev, goals[r["task"]], r["limit_s"])
+        r.update(solved=seen["solved"], goals_reached=seen["goals_reached"])
+        if seen["solved"]:
+            r["time_s"] = seen["time_s"]
+        frames.append(fr)
+        events.append(ev)
     return (pl.concat(frames) if frames else pl.DataFrame(),
             pl.concat(events) if events else pl.DataFrame())
 
@@ -138,7 +151,6 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     from .client.connection import ClientError
     from .client.knowledge import from_tables
     from .client.server import ServerError, available
-    from .evaluation import humanness
 
     why = available()
     if why:
@@ -155,13 +167,22 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     states = pl.from_arrow(ctx.table("cluster", "states"))
     deadline = time.monotonic() + params.max_minutes * 60.0
     bot = BotParams(motion=params.motion, approach_qu=params.approach_qu)
-    runs, paths, scores = [], [], []
+    paper = params.protocol == "paper"
+    runs, paths, scores, table, notes, infos = [], [], [], [], [], []
     for m in sorted(sources):
         k = from_tables(load(models[m]), m, prim, sits, states, params.situation_scale)
         k.nav = navigator(ctx, m)
         spawns, items = map_points(ctx, m)
         frames, events = _human(ctx, m)
-        tasks = _tasks(items, k, frames, events, params)
+        bots = None
+        if paper:
+            from .arena_paper import paper_bots
+
+            tasks, bots, info = paper_bots(ctx, m, params, k, items)
+            infos.append(info)
+            notes += bots.notes
+        else:
+            tasks = _tasks(items, k, frames, events, params)
         if not tasks or not spawns:
             ctx.warn(f"arena: map {m} has {len(tasks)} tasks and {len(spawns)} spawn points: skipped")
             continue
@@ -171,26 +192,68 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
             try:
                 res = table1.play_map(
                     m, bsp, k, tasks, spawns, items, Path(tmp), n_spawns=params.spawns,
-                    limit_s=params.limit_s, stuck_s=params.stuck_s,
-                    item_respawn_s=params.item_respawn_s, timescale=params.timescale, bot=bot,
-                    deadline=deadline, model_name=f"{model_dir.name}/{m}")
+                    limit_s=params.paper_limit_s if paper else params.limit_s,
+                    stuck_s=params.stuck_s, item_respawn_s=params.item_respawn_s,
+                    timescale=params.timescale, bot=bot, deadline=deadline,
+                    model_name=f"{model_dir.name}/{m}" + (" paper task fields" if paper else ""),
+                    bot_for=(lambda t, b=bots: b.bot(t.task, bot)) if paper else None,
+                    protocol=params.protocol)
             except (ClientError, ServerError) as exc:
                 ctx.warn(f"arena: map {m}: {exc}")
                 continue
-            bot_frames, bot_events = _ingest_demos(ctx, Path(tmp), res.runs)
+            bot_frames, bot_events = _ingest_demos(ctx, Path(tmp), res.runs,
+                                                   {t.task: t.goals for t in tasks})
         for note in (*k.notes, *res.notes):
             ctx.warn(f"arena: {note}")
+        notes += res.notes
         runs += res.runs
         paths += res.paths
+        table.append((m, tasks))
         if len(bot_frames):
-            scores += humanness.arena_rows(m, humanness.features(bot_frames, bot_events),
-                                           humanness.features(frames, events))
-    return {"runs": _table(runs, schema.RUNS), "humanness": _table(scores, schema.HUMANNESS),
-            "paths": _table(paths, schema.PATHS)}
+            scores += _humanness(ctx, m, bot_frames, bot_events, frames, events)
+    return _outputs(ctx, params, runs, paths, scores, table, notes, infos)
 
 
-STAGE = Stage(name="arena", version="3",  # 3: routes on world nav graph; 2: humanness NaN
+def _humanness(ctx, m: str, bot_frames, bot_events, frames, events) -> list[dict]:
+    """Humanness rows against the demonstrator's demos and against the other (human) demos of
+    the map, apart (``reference``); a side without demos gives no rows."""
+    from .arena_paper import reference_demos
+    from .evaluation import humanness
+
+    shown = reference_demos(ctx, m)
+    bot = humanness.features(bot_frames, bot_events)
+    out = []
+    for ref, keep in (("demonstrator", True), ("human", False)):
+        ids = [d for d in frames["demo_id"].unique().to_list() if (d in shown) == keep]
+        if ids:
+            f = frames.filter(pl.col("demo_id").is_in(ids))
+            e = events.filter(pl.col("demo_id").is_in(ids))
+            rows = humanness.arena_rows(m, bot, humanness.features(f, e))
+            out += [{**r, "reference": ref} for r in rows]
+    return out
+
+
+def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> dict[str, pa.Table]:
+    """The stage's tables, Table 1 in the paper's form and ``report.md``."""
+    from .client.paper_table import render, table1_rows
+
+    for info in infos:
+        ctx.record(f"paper_{info['map']}", info)
+    out = {"runs": _table(runs, schema.RUNS), "humanness": _table(scores, schema.HUMANNESS),
+           "paths": _table(paths, schema.PATHS)}
+    rows = table1_rows(pl.from_arrow(out["runs"]), dict(table), params.spawns)
+    out["table1"] = _table(rows, schema.TABLE1)
+    ctx.write_file("report.md", render(rows, pl.from_arrow(out["runs"]),
+                                       pl.from_arrow(out["humanness"]), params.spawns,
+                                       params.protocol, notes))
+    return out
+
+
+# 4: protocol paper, solved read from the demos, table1, report.md, humanness by reference;
+# 3: routes on world nav graph; 2: humanness NaN
+STAGE = Stage(name="arena", version="4",
               params=Params, outputs=schema.TABLES,
-              upstream=("ingest", "extract", "cluster", "model", "world"), run=run, default=False,
-              inputs={"maps": ("*.bsp", "*.pak")}, files={"demos": "demos/*.dm2"},
+              upstream=("ingest", "extract", "cluster", "graph", "model", "world"), run=run,
+              default=False, inputs={"maps": ("*.bsp", "*.pak")},
+              files={"demos": "demos/*.dm2", "report": "report.md"},
               doc="the models' bots in a real q2ded: Table 1 in game, humanness")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,9 +42,11 @@ WEAPON_PREFIX = "weapon_"  # weapons stay (DF_WEAPONS_STAY): never unavailable
 @dataclass(frozen=True)
 class Task:
     task: int
-    source: str  # human | item
+    source: str  # human | item | demonstrator | human demo (paper protocol: who showed it)
     goals: tuple[MapEntity, ...]
     human_s: float | None = None
+    demo_s: tuple[float, ...] = ()  # every demonstration's own time (paper protocol)
+    paper_task: int | None = None  # the task id of the paper protocol's fit
 
     def as_goals(self) -> list[Goal]:
         return [Goal(e.pickup, e.origin) for e in self.goals]
@@ -129,7 +132,20 @@ class Schedule:
             self.taken[e] = now_s
 
 
-def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float) -> str:
+def graph_reached(life: Life, waypoints: np.ndarray, reach_qu: float) -> int:
+    """Index into ``life.path`` of the first frame on the learned graph (a waypoint within
+    ``reach_qu`` horizontally and 56 qu in height, as the bot counts one reached), -1: never."""
+    if not life.path or not len(waypoints):
+        return -1
+    xyz = np.array([p[1:4] for p in life.path])
+    d = xyz[:, None, :] - np.asarray(waypoints, float)[None, :, :]
+    near = (np.hypot(d[..., 0], d[..., 1]) < reach_qu) & (np.abs(d[..., 2]) < 56.0)
+    hit = np.flatnonzero(near.any(axis=1))
+    return int(hit[0]) if len(hit) else -1
+
+
+def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float,
+                   on_graph: int = 0) -> str:
     """Why a run failed, in words (empty when solved)."""
     if life.solved:
         return ""
@@ -137,7 +153,7 @@ def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float) -> 
     goal_off = float(np.min(np.linalg.norm(k.waypoints - np.asarray(goal.origin), axis=1)))
     parts = []
     if life.ended == "stuck":
-        parts.append("stuck on geometry")
+        parts.append("stuck on geometry" + (" before reaching the graph" if on_graph < 0 else ""))
     elif life.ended == "died":
         parts.append("died (a fall or a hazard)")
     else:
@@ -164,8 +180,10 @@ class MapResult:
 def play_map(map_name: str, bsp: Path, k: Knowledge, tasks: list[Task], spawns: list[MapEntity],
              items: list[MapEntity], demo_dir: Path, *, n_spawns: int, limit_s: float,
              stuck_s: float, item_respawn_s: float, timescale: float, bot: BotParams,
-             deadline: float, model_name: str) -> MapResult:
-    """Every task from ``n_spawns`` spawn points on a fresh local server (see the module docstring)."""
+             deadline: float, model_name: str, bot_for: Callable[[Task], Bot] | None = None,
+             protocol: str = "model") -> MapResult:
+    """Every task from ``n_spawns`` spawn points on a fresh local server (see the module
+    docstring). ``bot_for``: each task's own bot (the paper protocol), else one bot of ``k``."""
     sched = Schedule(tasks, n_spawns, item_respawn_s)
     out = MapResult([], [], [])
     with LocalServer(bsp, timescale=timescale) as srv, \
@@ -173,7 +191,7 @@ def play_map(map_name: str, bsp: Path, k: Knowledge, tasks: list[Task], spawns: 
         try:
             conn.connect()
             wasted = _runs(Player(conn, Bot(k, bot)), sched, out, map_name, spawns, items, demo_dir,
-                           limit_s, stuck_s, deadline, model_name, k, bot)
+                           limit_s, stuck_s, deadline, model_name, k, bot, bot_for, protocol)
         except ClientError as exc:  # the runs so far stand; the server is stopped all the same
             out.notes.append(f"{map_name}: the connection failed after {len(out.runs)} runs: {exc}")
             wasted = 0
@@ -185,7 +203,8 @@ def play_map(map_name: str, bsp: Path, k: Knowledge, tasks: list[Task], spawns: 
 
 def _runs(player: Player, sched: Schedule, out: MapResult, map_name: str, spawns, items,
           demo_dir: Path, limit_s: float, stuck_s: float, deadline: float, model_name: str,
-          k: Knowledge, bot: BotParams) -> int:
+          k: Knowledge, bot: BotParams, bot_for: Callable[[Task], Bot] | None = None,
+          protocol: str = "model") -> int:
     """Lives until every task ran from enough spawns (or the budget is spent); returns the
     lives respawned without a run."""
     tasks = sched.tasks
@@ -210,7 +229,10 @@ def _runs(player: Player, sched: Schedule, out: MapResult, map_name: str, spawns
         run = len(out.runs)
         demo = demo_dir / f"{map_name}-run{run:03d}-task{task.task}-sp{sp}.dm2"
         t0 = time.monotonic()
+        if bot_for is not None:
+            player.bot = bot_for(task)
         life = player.live(task.as_goals(), limit_s, stuck_s, record=demo)
+        on_graph = graph_reached(life, player.bot.k.waypoints, bot.reach_qu)
         sched.ran(task, sp)
         for t, name, x, y, z in life.pickups:
             sched.picked_up(items, name, np.array([x, y, z]), now + t)
@@ -221,7 +243,10 @@ def _runs(player: Player, sched: Schedule, out: MapResult, map_name: str, spawns
             "model": model_name, "motion": bot.motion, "solved": life.solved,
             "goals_reached": life.goals_reached, "time_s": life.time_s, "human_s": task.human_s,
             "moves": life.moves, "frames": life.frames, "ended": life.ended,
-            "reason": failure_reason(life, task, k, bot.approach_qu),
+            "reason": failure_reason(life, task, player.bot.k, bot.approach_qu, on_graph),
+            "protocol": protocol, "paper_task": task.paper_task, "client_solved": life.solved,
+            "reached_graph": on_graph >= 0, "graph_s": life.path[on_graph][0] if on_graph >= 0
+            else None, "limit_s": limit_s,
             "off_graph_qu": life.log.off_graph_qu, "nav_routes": life.log.nav_routes,
             "nav_frames": life.log.nav_frames, "model_frames": life.log.model_frames,
             "pickups": [p[1] for p in life.pickups],

@@ -184,13 +184,14 @@ def announced_segments(rows: pl.DataFrame, lines: pl.DataFrame) -> pl.DataFrame:
     key = ["demo_id", "client"]
     if not lines.height:
         return pl.DataFrame(schema={"demo_id": pl.String, "client": rows.schema["client"],
-                                    "segment": rows.schema["segment"]})
+                                    "segment": rows.schema["segment"], "items": pl.List(pl.String)})
     firsts = (rows.group_by(*key, "segment").agg(pl.col("frame").min().alias("first"))
               .sort("first"))
     lines = lines.cast({"client": rows.schema["client"], "frame": pl.Int64}).sort("frame")
     hit = lines.join_asof(firsts.cast({"first": pl.Int64}), left_on="frame", right_on="first",
                           by=key, strategy="forward", check_sortedness=False)
-    return hit.drop_nulls("segment").select(*key, "segment").unique()
+    return (hit.drop_nulls("segment").select(*key, "segment", "items")
+            .unique(subset=[*key, "segment"], keep="first", maintain_order=True))
 
 
 @dataclass(frozen=True)
@@ -220,8 +221,25 @@ def run_job(job: FoldJob | PaperJob):
     return run_paper(job) if isinstance(job, PaperJob) else run_fold(job)
 
 
-def run_paper(job: PaperJob) -> PaperResult:
-    """Every demonstrated task of the map, by its own bot, from SP 1-4 (module docstring)."""
+@dataclass
+class PaperSetup:
+    """One map's paper protocol before any run: the refit fold (all the map's demos), its
+    course (spawn points, item spots), its walk, the demonstrated tasks and where they came
+    from (``announced`` task lines or ``pickups``). The arena's in-game Table 1 plays these."""
+
+    fold: Any
+    course: Any
+    walk: F.Walk
+    tasks: list[PaperTask]
+    source: str
+    wp_xyz: np.ndarray
+
+
+def prepare(job: PaperJob, solved_only: bool = False) -> PaperSetup:
+    """The map's fold and demonstrated tasks (module docstring). ``solved_only``: of the
+    announced segments, only those whose pickups include the announced items in order, each
+    cut to those pickups (a scripted demonstration that failed is no task, and an item it
+    passed over on the way no goal: :func:`announced_pickups`)."""
     p, up = job.params, job.up
     data = job.source.load()
     rows = data.assignments
@@ -230,11 +248,14 @@ def run_paper(job: PaperJob) -> PaperResult:
     fold = F.make_fold(split, data, up, p.seed)  # (through the module: the tests spy on it)
     wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
     train, source = fold.train, "pickups"
+    segs = None
     if job.source.announced is not None and job.source.announced.height:
         segs = announced_segments(train, job.source.announced)
         if segs.height:  # the segments task lines announce, and those alone
             train, source = train.join(segs, on=["demo_id", "client", "segment"], how="semi"), "announced"
     picks = T.pickup_rows(train, data.pickups, (data.world or {}).get("pickups"))
+    if solved_only and source == "announced":
+        picks = announced_pickups(picks, segs)
     course = course_with([], fold, data, p, wp_xyz)
     walk = F.walk_of(fold, up, wp_xyz)
     shown = [on_spots(d, course.spots, wp_xyz, walk.graph)
@@ -245,16 +266,54 @@ def run_paper(job: PaperJob) -> PaperResult:
         order = sorted(range(len(tasks)), key=lambda i: (tasks[i].in_sample, rng.random()))
         tasks = [tasks[i] for i in sorted(order[:p.max_tasks])]
     course.tasks = [t.held_out for t in tasks]
-    result = PaperResult(data.map, warnings=[f"{data.map} paper refit: {w}" for w in fold.warnings])
-    result.spawns = F.spawn_rows(data.map, PROTOCOL, course.spawns)
+    return PaperSetup(fold, course, walk, tasks, source, wp_xyz)
+
+
+def announced_pickups(picks: pl.DataFrame, segs: pl.DataFrame) -> pl.DataFrame:
+    """``picks`` (``tasks.pickup_rows``) of the announced segments ``segs`` (with ``items``)
+    cut to the announced items taken in order; a segment that did not take them all is
+    dropped."""
+    key = ["demo_id", "client", "segment"]
+    want = {tuple(k): tuple(items) for *k, items in segs.select(*key, "items").iter_rows()}
+    keep, ordered = [], picks.sort(T.KEY, maintain_order=True).with_row_index("_i")
+    for k, g in ordered.group_by(key, maintain_order=True):
+        items, at, rows = want.get(tuple(k), ()), 0, []
+        for i, item in g.select("_i", "item").iter_rows():
+            if at < len(items) and item == items[at]:
+                rows.append(i)
+                at += 1
+        if items and at == len(items):
+            keep += rows
+    return ordered.filter(pl.col("_i").is_in(keep)).drop("_i")
+
+
+def run_paper(job: PaperJob) -> PaperResult:
+    """Every demonstrated task of the map, by its own bot, from SP 1-4 (module docstring)."""
+    p, up = job.params, job.up
+    setup = prepare(job)
+    fold, course, tasks = setup.fold, setup.course, setup.tasks
+    m = fold.split.map
+    result = PaperResult(m, warnings=[f"{m} paper refit: {w}" for w in fold.warnings])
+    result.spawns = F.spawn_rows(m, PROTOCOL, course.spawns)
     if not tasks:
-        result.warnings.append(f"{data.map}: no demonstrated pickup task for the paper protocol")
-    result.runs, result.potentials = _runs(tasks, fold, course, p, up, walk)
+        result.warnings.append(f"{m}: no demonstrated pickup task for the paper protocol")
+    result.runs, result.potentials = _runs(tasks, fold, course, p, up, setup.walk)
     result.waypoints = F.waypoint_rows(fold, PROTOCOL)
-    result.info = {"map": data.map, "tasks": len(tasks), "task_source": source,
+    result.info = {"map": m, "tasks": len(tasks), "task_source": setup.source,
                    "in_sample": sum(t.in_sample for t in tasks),
                    "demonstrations": sum(len(t.train) + (not t.in_sample) for t in tasks)}
     return result
+
+
+def task_field(task: PaperTask, fold, up) -> PotentialField:
+    """``task``'s own potential field on the fold's graph: one slope per phase, counted back
+    from its goal (``desired="max"``), its trail weighed by the slope (module docstring)."""
+    # a task's demonstrations come from several spawns and part on the way (desired_potentials);
+    # its field is one slope per phase, as high as the longest demonstration (module docstring)
+    params = replace(up.model.field_params(), desired="max", trail_scale="slope")
+    t = fold.tables
+    return PotentialField(params, lazy=True).fit(t["edges"], t["nodes"],
+                                                 task_patterns(task, fold.split.map))
 
 
 POTENTIALS = {"map": pl.String, "task": pl.Int32, "situation": pl.Int32, "waypoint": pl.Int32,
@@ -279,13 +338,9 @@ def _runs(tasks: list[PaperTask], fold, course, p, up, walk: F.Walk
     recording shows beside the failed runs)."""
     t, m = fold.tables, fold.split.map
     smoothing = up.graph.smoother().frozen(t["smoothing"])
-    # a task's demonstrations come from several spawns and part on the way (desired_potentials);
-    # its field is one slope per phase, as high as the longest demonstration (module docstring)
-    task_field = replace(up.model.field_params(), desired="max", trail_scale="slope")
     out, fields = [], [pl.DataFrame(schema=POTENTIALS)]
     for task in tasks:
-        field_ = PotentialField(task_field, lazy=True).fit(t["edges"], t["nodes"],
-                                                           task_patterns(task, m))
+        field_ = task_field(task, fold, up)
         failed = False
         phases = TaskPhases(task.goal_items)
         shown = _demonstration_rows(fold.train, task.train)

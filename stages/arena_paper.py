@@ -1,0 +1,94 @@
+"""The arena's ``protocol = "paper"``: the evaluate stage's paper protocol, set up for the game.
+
+For one map, :func:`paper_bots` runs the paper protocol's own preparation
+(``stages.evaluation.paper.prepare``: the fold refit on all the map's demos,
+the demonstrated tasks, their item spots) and fits each task's field
+(``paper.task_field``), nothing reimplemented. Tasks are the demonstrations a
+task line announces (``pipeline demonstrate``'s scripted stand-in), solved
+ones only (``solved_only``); a map without task lines gets the tasks of its
+demos' pickups, as offline. Each task's goals become the map's item entities
+(``paperbot.goal_entities``) and its bot a ``paperbot.TaskKnowledge``.
+
+:func:`reference_demos` tells the demonstrator's demos (a task line) from the
+others (human) for the humanness rows, which are kept apart.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import polars as pl
+
+
+def _eval_params(p):
+    """The evaluate stage's params for the paper protocol in game: its defaults, with the
+    arena's goals per task, spawns and time limit, and every demonstrated task."""
+    from .evaluate import Params as EvalParams
+
+    return replace(EvalParams(), max_goals=p.max_goals, n_spawns=p.spawns, limit_s=p.paper_limit_s,
+                   max_tasks=0)
+
+
+def _source(ctx, map_name: str):
+    """The paper job's source of one map, read as the evaluate stage reads it."""
+    from .evaluate import _world
+    from .evaluation import fold as F, paper
+
+    a = pl.from_arrow(ctx.table("cluster", "assignments", ["demo_id", "map"]))
+    demos = sorted(a.filter(pl.col("map") == map_name)["demo_id"].unique().to_list())
+    events = pl.from_arrow(ctx.table("ingest", "events",
+                                     ["demo_id", "client", "frame", "kind", "item", "text"]))
+    events = events.filter(pl.col("demo_id").is_in(demos))
+    refs = [ctx.ref("cluster", "assignments"), ctx.ref("extract", "states"),
+            ctx.ref("extract", "actions")]
+    return F.MapSource(map_name, *refs, events.filter(pl.col("kind") == "pickup")
+                       .select(*F.KEY, "item"), _world(ctx).get(map_name), 1,
+                       paper.announced(events))
+
+
+def reference_demos(ctx, map_name: str) -> set[str]:
+    """The demo ids on ``map_name`` that carry a demonstrator's task line."""
+    from .evaluation import paper
+
+    demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "map"]))
+    ids = demos.filter(pl.col("map") == map_name)["demo_id"].to_list()
+    ev = pl.from_arrow(ctx.table("ingest", "events", ["demo_id", "client", "frame", "kind", "text"]))
+    return set(paper.announced(ev.filter(pl.col("demo_id").is_in(ids)))["demo_id"].to_list())
+
+
+def paper_bots(ctx, map_name: str, params, base, items):
+    """The map's table-1 tasks and their bots' knowledge (module docstring):
+    ``(tasks, PaperBots, info)``."""
+    from .client import table1
+    from .client.paperbot import PaperBots, goal_entities, task_knowledge
+    from .evaluate import upstream_of
+    from .evaluation import paper
+
+    up = upstream_of(ctx)
+    setup = paper.prepare(paper.PaperJob(_source(ctx, map_name), _eval_params(params), up),
+                          solved_only=True)
+    bots, tasks = PaperBots(), []
+    who = "demonstrator" if setup.source == "announced" else "human"
+    spots = {(s.node, s.item): s.xyz for s in setup.course.spots}
+    for pt in setup.tasks:
+        xyz = np.array([spots.get((g, it), setup.wp_xyz[g]) for g, it in zip(pt.goals, pt.goal_items)])
+        found = goal_entities(pt.goal_items, xyz, items)
+        missing = [s.note for s in found if s.entity is None]
+        if missing:
+            bots.notes.append(f"{map_name}: paper task {pt.task} ({' > '.join(pt.goal_items)}) "
+                              f"not played: {'; '.join(missing)}")
+            continue
+        shown = pt.train + (() if pt.in_sample else (pt.held_out,))
+        t = table1.Task(len(tasks), who, tuple(s.entity for s in found), float(pt.held_out.human_s),
+                        tuple(float(d.human_s) for d in shown), pt.task)
+        field_ = paper.task_field(pt, setup.fold, up)
+        bots.knowledge[t.task] = task_knowledge(
+            base, field_, setup.fold.policy, len(pt.goals),
+            {"map": map_name, "protocol": "paper", "paper_task": pt.task})
+        tasks.append(t)
+    info = {"map": map_name, "task_source": setup.source, "tasks": len(tasks),
+            "demonstrated_tasks": len(setup.tasks),
+            "demonstrations": sum(len(t.demo_s) for t in tasks),
+            "waypoints": int(len(setup.wp_xyz))}
+    return tasks, bots, info

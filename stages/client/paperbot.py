@@ -1,0 +1,104 @@
+"""The paper protocol's per-task bots in game (``arena.protocol = "paper"``).
+
+The evaluate stage's paper protocol (``stages.evaluation.paper``) fits one
+potential field per demonstrated task on the graph of all the map's demos;
+here each such field drives a bot on the real server:
+
+* :class:`TaskKnowledge`: the map's knowledge (primitives, navigation graph)
+  with the task's field and the fold's waypoints, and the task bot's situation:
+  its progress on the task (how many goals it has reached, in order), as
+  ``paper.TaskPhases`` gives it offline; the situation prototypes of all demos
+  do not tell the task's items apart.
+* :class:`TaskBot`: a :class:`~.bot.Bot` whose progress follows its goal list
+  (the player pops a goal when the server reports its pickup at the goal).
+* :func:`goal_entities`: a task's goals (item names and spot waypoints) as the
+  map's item entities the server spawns, so a run's success is read from the
+  server's pickups of those items.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..learn.artifact import Model
+from .bot import Bot, BotParams
+from .knowledge import Knowledge
+from .mappoints import MapEntity
+
+SPOT_MATCH_QU = 96.0  # a spot's position and the item entity it was read from
+
+
+@dataclass
+class TaskKnowledge(Knowledge):
+    """Knowledge of one task's bot: its situation is its progress (module docstring)."""
+
+    n_goals: int = 0
+    progress: int = 0
+
+    def situation(self, health: float, armor: float, items: set[str]) -> int | None:
+        return min(self.progress, max(self.n_goals - 1, 0))
+
+
+def task_knowledge(base: Knowledge, field_, policy, n_goals: int, meta: dict) -> TaskKnowledge:
+    """``base`` (the map's primitives, states and navigation) with a task's field and waypoints."""
+    return TaskKnowledge(model=Model(policy, field_, meta), map=base.map,
+                         waypoints=np.asarray(field_.coords_, float), primitives=base.primitives,
+                         situation_scale=base.situation_scale, state_ids=base.state_ids,
+                         state_coords=base.state_coords, state_scale=base.state_scale,
+                         notes=base.notes, nav=base.nav, n_goals=n_goals)
+
+
+class TaskBot(Bot):
+    """A bot whose situation is its progress on its task (``TaskKnowledge.progress``)."""
+
+    def __init__(self, knowledge: TaskKnowledge, params: BotParams = BotParams()) -> None:
+        self._goals: list = []
+        super().__init__(knowledge, params)
+
+    @property
+    def goals(self) -> list:
+        return self._goals
+
+    @goals.setter
+    def goals(self, goals) -> None:
+        self._goals = list(goals)
+        if isinstance(self.k, TaskKnowledge):
+            self.k.progress = max(self.k.n_goals - len(self._goals), 0)
+
+
+@dataclass(frozen=True)
+class Spotted:
+    """A task goal matched to the map: the entity, or why none."""
+
+    entity: MapEntity | None
+    note: str = ""
+
+
+def goal_entities(goal_items: tuple[str, ...], goal_xyz: np.ndarray,
+                  items: list[MapEntity]) -> list[Spotted]:
+    """Each goal (its pickup name, the position of its spot) as the nearest item entity of
+    that pickup name, within ``SPOT_MATCH_QU`` of the spot."""
+    out = []
+    for name, xyz in zip(goal_items, np.asarray(goal_xyz, float).reshape(-1, 3)):
+        same = [e for e in items if e.pickup == name]
+        if not same:
+            out.append(Spotted(None, f"no {name} among the map's deathmatch items"))
+            continue
+        d = np.linalg.norm(np.array([e.origin for e in same]) - xyz, axis=1)
+        i = int(np.argmin(d))
+        out.append(Spotted(same[i]) if d[i] <= SPOT_MATCH_QU else
+                   Spotted(None, f"the nearest {name} lies {d[i]:.0f} qu from the task's spot"))
+    return out
+
+
+@dataclass
+class PaperBots:
+    """The per-task knowledge of one map, by the arena's task id, and what could not be played."""
+
+    knowledge: dict[int, TaskKnowledge] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def bot(self, task: int, params: BotParams) -> TaskBot:
+        return TaskBot(self.knowledge[task], params)

@@ -1,0 +1,111 @@
+"""Table 1 of the arena's paper protocol: outcomes read from a demo, the table, the report,
+the task bots' situation and their goals on the map."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import polars as pl
+
+from stages.client.knowledge import Knowledge
+from stages.client.mappoints import MapEntity
+from stages.client.paper_table import STAND_IN, demo_outcome, render, table1_rows
+from stages.client.paperbot import TaskBot, TaskKnowledge, goal_entities, task_knowledge
+from stages.client.table1 import Task
+
+
+def _item(cls, x, y, z=0.0):
+    return MapEntity(cls, float(x), float(y), float(z), 0.0, 0)
+
+
+SHELLS, RAIL = _item("ammo_shells", 0, 0), _item("weapon_railgun", 1000, 0)
+
+
+def _demo(picks):
+    """A demo's frames (the player walks +x 10 qu a frame from x=0, frame 10 at 1.0 s) and its
+    pickup events ``[(frame, item)]``."""
+    n = 200
+    frames = pl.DataFrame({"frame": np.arange(10, 10 + n), "time_s": np.arange(10, 10 + n) * 0.1,
+                           "origin_x": np.arange(n) * 10.0, "origin_y": np.zeros(n),
+                           "origin_z": np.zeros(n)})
+    events = pl.DataFrame({"frame": [f for f, _ in picks], "kind": ["pickup"] * len(picks),
+                           "item": [i for _, i in picks]}, schema={"frame": pl.Int64,
+                                                                   "kind": pl.String, "item": pl.String})
+    return frames, events
+
+
+def test_demo_outcome_in_order_at_the_goals_within_the_limit():
+    # Railgun first (out of order: no goal yet), Shells at x=20 (near), Railgun at x=1000
+    frames, events = _demo([(11, "Railgun"), (12, "Shells"), (110, "Railgun")])
+    out = demo_outcome(frames, events, (SHELLS, RAIL), limit_s=60)
+    assert out == {"solved": True, "goals_reached": 2, "time_s": 10.0}  # frame 110 - frame 10
+    assert demo_outcome(frames, events, (SHELLS, RAIL), limit_s=9.9)["solved"] is False
+    # a Shells picked up 300 qu from the goal's entity is another box: no goal
+    frames2, events2 = _demo([(40, "Shells"), (110, "Railgun")])
+    out2 = demo_outcome(frames2, events2, (SHELLS, RAIL), limit_s=60)
+    assert out2 == {"solved": False, "goals_reached": 0, "time_s": None}
+    assert demo_outcome(frames.head(0), events, (SHELLS,), 60)["goals_reached"] == 0
+
+
+def _runs(rows):
+    return pl.DataFrame(rows, schema={"map": pl.String, "run": pl.Int32, "task": pl.Int32,
+                                      "spawn": pl.Int32, "solved": pl.Boolean, "time_s": pl.Float64,
+                                      "nav_frames": pl.Int32, "model_frames": pl.Int32,
+                                      "ended": pl.String, "reached_graph": pl.Boolean,
+                                      "reason": pl.String}, orient="row")
+
+
+def test_table1_rows_one_per_task_times_where_solved():
+    tasks = {"m": [Task(0, "demonstrator", (SHELLS, RAIL), 12.0, (10.0, 14.0, 12.0), 3),
+                   Task(1, "demonstrator", (RAIL,), 5.0, (5.0,), 4)]}
+    runs = _runs([("m", 0, 0, 2, True, 11.0, 5, 95, "solved", True, ""),
+                  ("m", 1, 1, 2, False, 120.0, 40, 60, "stuck", False, "stuck on geometry"),
+                  ("m", 2, 0, 5, True, 13.0, 0, 100, "solved", True, ""),
+                  ("m", 3, 0, 1, False, 120.0, 0, 1200, "time limit", True, "time limit")])
+    rows = table1_rows(runs, tasks, n_spawns=4)
+    assert [r["task"] for r in rows] == [0, 1]
+    a, b = rows
+    assert a["spawns"] == [2, 5, 1] and a["times_s"] == [11.0, 13.0, None]
+    assert (a["runs"], a["solved"], a["mean_s"]) == (3, 2, 12.0)
+    assert a["goal_items"] == ["Shells", "Railgun"] and a["paper_task"] == 3
+    assert a["demo_mean_s"] == 12.0 and a["held_out_s"] == 12.0
+    assert (b["runs"], b["solved"], b["mean_s"], b["times_s"]) == (1, 0, None, [None])
+
+    hum = pl.DataFrame({"map": ["m"], "reference": ["demonstrator"], "metric": ["speed"],
+                        "ks": [0.25], "w1": [12.0], "n_bot": [10], "n_human": [20]})
+    md = render(rows, runs, hum, 4, "paper", [])
+    assert "## m" in md and "Runs solved: 2 / 4 (0.50)" in md and STAND_IN in md
+    assert "| 0 | Shells > Railgun | 11.0 | 13.0 | - | not run | 2 / 3 | 10.0, 14.0, 12.0 | 12.0 |" in md
+    assert "by the model: 1455" in md and "of them ended stuck on geometry: 1" in md
+    assert "| speed | 0.250 |" in md and "against the human demos (guides): no such demos" in md
+    assert "- 1 x stuck on geometry" in md
+
+
+def test_goal_entities_nearest_of_the_name_near_the_spot():
+    other = _item("ammo_shells", 2000, 0)
+    found = goal_entities(("Shells", "Railgun", "Cells"),
+                          np.array([[1950.0, 0, 0], [1000, 50, 0], [0, 0, 0]]), [SHELLS, other, RAIL])
+    assert found[0].entity == other and found[1].entity == RAIL
+    assert found[2].entity is None and "no Cells" in found[2].note
+    assert goal_entities(("Shells",), np.array([[900.0, 0, 0]]), [SHELLS, other])[0].entity is None
+
+
+class _Field:
+    coords_ = np.array([[0.0, 0, 0], [100.0, 0, 0]])
+
+    def reset(self):
+        pass
+
+
+def test_task_bot_situation_is_its_progress_on_the_task():
+    base = Knowledge(SimpleNamespace(potential_field=_Field(), policy=None), "m", _Field.coords_)
+    k = task_knowledge(base, _Field(), None, 3, {"map": "m"})
+    assert isinstance(k, TaskKnowledge) and k.waypoints.shape == (2, 3)
+    bot = TaskBot(k)
+    bot.reset(["a", "b", "c"])
+    assert k.situation(100, 0, set()) == 0
+    bot.goals = ["b", "c"]  # the player popped the first goal: its pickup at the goal
+    assert k.situation(100, 0, {"Railgun"}) == 1
+    bot.goals = []
+    assert k.situation(5, 0, set()) == 2  # the last phase's field until the run ends
