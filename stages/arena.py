@@ -69,6 +69,7 @@ class Params:
     situation_scale: float = 100.0
     protocol: Literal["model", "paper"] = "model"
     paper_limit_s: float = 120.0
+    paper_max_tasks: int = 0
 
     def __post_init__(self) -> None:
         if self.spawns < 1 or self.limit_s <= 0 or self.paper_limit_s <= 0 or self.timescale <= 0:

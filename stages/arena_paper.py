@@ -23,11 +23,12 @@ import polars as pl
 
 def _eval_params(p):
     """The evaluate stage's params for the paper protocol in game: its defaults, with the
-    arena's goals per task, spawns and time limit, and every demonstrated task."""
+    arena's goals per task, spawns and time limit, and ``paper_max_tasks`` demonstrated tasks
+    (0: all; a larger number, paper's seeded sample)."""
     from .evaluate import Params as EvalParams
 
     return replace(EvalParams(), max_goals=p.max_goals, n_spawns=p.spawns, limit_s=p.paper_limit_s,
-                   max_tasks=0)
+                   max_tasks=p.paper_max_tasks)
 
 
 def _source(ctx, map_name: str):
