@@ -28,6 +28,7 @@ from .knowledge import Knowledge
 from .mappoints import MapEntity
 
 SPOT_MATCH_QU = 96.0  # a spot's position and the item entity it was read from
+GOAL_ROUTE_QU = 512.0  # stuck this close to its goal item: route to the item (TaskBot)
 
 
 @dataclass
@@ -51,7 +52,12 @@ def task_knowledge(base: Knowledge, field_, policy, n_goals: int, meta: dict) ->
 
 
 class TaskBot(Bot):
-    """A bot whose situation is its progress on its task (``TaskKnowledge.progress``)."""
+    """A bot whose situation is its progress on its task (``TaskKnowledge.progress``).
+
+    Stuck within ``GOAL_ROUTE_QU`` of its next goal item, its recovery route goes to the item
+    itself, not to the field's next waypoint: the field has brought it there, and the last hop
+    onto a ledge or up a ladder is a move the navigation graph knows (its jumps and climbs) and
+    the waypoints, a straight line below the item, do not."""
 
     def __init__(self, knowledge: TaskKnowledge, params: BotParams = BotParams()) -> None:
         self._goals: list = []
@@ -66,6 +72,20 @@ class TaskBot(Bot):
         self._goals = list(goals)
         if isinstance(self.k, TaskKnowledge):
             self.k.progress = max(self.k.n_goals - len(self._goals), 0)
+
+    def _route_if_far(self, p, stuck: bool = False) -> None:
+        super()._route_if_far(p, stuck)
+        nav = getattr(self.k, "nav", None)
+        if not stuck or nav is None or not self._goals:
+            return
+        goal = np.asarray(self._goals[0].origin, float)
+        if np.linalg.norm(goal - p.origin) > GOAL_ROUTE_QU:
+            return
+        route = nav.route(p.origin, goal, self.avoid)
+        if route is not None:
+            self.log.nav_routes += self.route is None
+            self.route, self.route_i = route, 1 if len(route.points) > 1 else 0
+            self.log.flags["goal_route"] = self.log.flags.get("goal_route", 0) + 1
 
 
 @dataclass(frozen=True)

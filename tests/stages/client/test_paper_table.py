@@ -8,6 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import polars as pl
 
+from stages.client.bot import BotParams
 from stages.client.knowledge import Knowledge
 from stages.client.mappoints import MapEntity
 from stages.client.paper_table import STAND_IN, demo_outcome, render, table1_rows
@@ -109,3 +110,35 @@ def test_task_bot_situation_is_its_progress_on_the_task():
     assert k.situation(100, 0, {"Railgun"}) == 1
     bot.goals = []
     assert k.situation(5, 0, set()) == 2  # the last phase's field until the run ends
+
+
+def test_task_bot_stuck_near_its_goal_routes_to_the_item_not_the_waypoint():
+    from stages.client.bot import Goal
+    from stages.client.navigate import Navigator
+
+    from test_bot import LineField, _me
+
+    field_ = LineField()
+    base = Knowledge(SimpleNamespace(potential_field=field_, policy=None), "line", field_.coords_)
+    k = task_knowledge(base, field_, None, 1, {})
+    # the Railgun lies on a ledge beside waypoint 1 (100, 0): the map's graph jumps up to it
+    pts = np.array([[0.0, 0, 0], [100, 0, 0], [150, 60, 64], [200, 0, 0]])
+    k.nav = Navigator(pts, np.array([0, 1, 1, 3]), np.array([1, 2, 3, 1]),
+                      np.array([100.0, 100, 100, 100]), ["walk", "jump", "walk", "walk"])
+    bot = TaskBot(k, BotParams(motion="direct", replan_frames=3))
+    bot.reset([Goal("Railgun", (150.0, 60.0, 64.0))])
+    bot.observe(_me(60, 0, 0.0))
+    for _ in range(5):  # no progress: stuck 90 qu from the goal
+        bot.command()
+        bot.observe(_me(60, 0, 0.0))
+    assert bot.log.flags.get("goal_route", 0) >= 1
+    assert bot.route.points[-1].tolist() == [150, 60, 64] and "jump" in bot.route.kinds
+    far = TaskBot(task_knowledge(base, LineField(), None, 1, {}), BotParams(motion="direct",
+                                                                           replan_frames=3))
+    far.k.nav = k.nav
+    far.reset([Goal("Railgun", (1500.0, 60.0, 64.0))])  # far beyond GOAL_ROUTE_QU: the waypoint
+    far.observe(_me(60, 0, 0.0))
+    for _ in range(5):
+        far.command()
+        far.observe(_me(60, 0, 0.0))
+    assert "goal_route" not in far.log.flags
