@@ -177,9 +177,10 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
         frames, events = _human(ctx, m)
         bots = None
         if paper:
-            from .arena_paper import paper_bots
+            from .arena_paper import ladder_boxes, paper_bots
 
-            tasks, bots, info = paper_bots(ctx, m, params, k, items)
+            tasks, bots, info = paper_bots(ctx, m, params, k, items,
+                                           ladder_boxes(sources[m].read()))
             infos.append(info)
             notes += bots.notes
         else:

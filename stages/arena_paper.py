@@ -58,9 +58,9 @@ def reference_demos(ctx, map_name: str) -> set[str]:
     return set(paper.announced(ev.filter(pl.col("demo_id").is_in(ids)))["demo_id"].to_list())
 
 
-def paper_bots(ctx, map_name: str, params, base, items):
+def paper_bots(ctx, map_name: str, params, base, items, ladders=None):
     """The map's table-1 tasks and their bots' knowledge (module docstring):
-    ``(tasks, PaperBots, info)``."""
+    ``(tasks, PaperBots, info)``; ``ladders``: the map's ladder brushes, for the climbs."""
     from .client import table1
     from .client.paperbot import PaperBots, goal_entities, task_knowledge
     from .evaluate import upstream_of
@@ -86,10 +86,19 @@ def paper_bots(ctx, map_name: str, params, base, items):
         field_ = paper.task_field(pt, setup.fold, up)
         bots.knowledge[t.task] = task_knowledge(
             base, field_, setup.fold.policy, len(pt.goals),
-            {"map": map_name, "protocol": "paper", "paper_task": pt.task})
+            {"map": map_name, "protocol": "paper", "paper_task": pt.task}, ladders)
         tasks.append(t)
     info = {"map": map_name, "task_source": setup.source, "tasks": len(tasks),
             "demonstrated_tasks": len(setup.tasks),
             "demonstrations": sum(len(t.demo_s) for t in tasks),
             "waypoints": int(len(setup.wp_xyz))}
     return tasks, bots, info
+
+
+def ladder_boxes(bsp: bytes) -> np.ndarray:
+    """The map's ladder brushes ((k, 2, 3) bounds) from its BSP, for the task bots' climbs."""
+    from .maps.bsp import open_bsp
+    from .maps.collision import load_hull
+    from .maps.navgraph import ladder_boxes as boxes
+
+    return boxes(load_hull(open_bsp(bsp, "arena map")))

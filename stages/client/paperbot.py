@@ -18,17 +18,21 @@ here each such field drives a bot on the real server:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..learn.angles import wrap180
 from ..learn.artifact import Model
-from .bot import Bot, BotParams
+from .bot import RUN, Bot, BotParams
+from .humanlike import HumanLike
 from .knowledge import Knowledge
 from .mappoints import MapEntity
 
 SPOT_MATCH_QU = 96.0  # a spot's position and the item entity it was read from
 GOAL_ROUTE_QU = 512.0  # stuck this close to its goal item: route to the item (TaskBot)
+_onto_ladder = HumanLike._onto_ladder  # the demonstrator's ladder rule: a function of .last, .ladders
 
 
 @dataclass
@@ -37,14 +41,16 @@ class TaskKnowledge(Knowledge):
 
     n_goals: int = 0
     progress: int = 0
+    ladders: np.ndarray | None = None  # (k, 2, 3) the map's ladder brushes (navgraph.ladder_boxes)
 
     def situation(self, health: float, armor: float, items: set[str]) -> int | None:
         return min(self.progress, max(self.n_goals - 1, 0))
 
 
-def task_knowledge(base: Knowledge, field_, policy, n_goals: int, meta: dict) -> TaskKnowledge:
+def task_knowledge(base: Knowledge, field_, policy, n_goals: int, meta: dict,
+                   ladders: np.ndarray | None = None) -> TaskKnowledge:
     """``base`` (the map's primitives, states and navigation) with a task's field and waypoints."""
-    return TaskKnowledge(model=Model(policy, field_, meta), map=base.map,
+    return TaskKnowledge(ladders=ladders, model=Model(policy, field_, meta), map=base.map,
                          waypoints=np.asarray(field_.coords_, float), primitives=base.primitives,
                          situation_scale=base.situation_scale, state_ids=base.state_ids,
                          state_coords=base.state_coords, state_scale=base.state_scale,
@@ -61,6 +67,9 @@ class TaskBot(Bot):
 
     def __init__(self, knowledge: TaskKnowledge, params: BotParams = BotParams()) -> None:
         self._goals: list = []
+        self.ladders = getattr(knowledge, "ladders", None)
+        if self.ladders is None:
+            self.ladders = np.zeros((0, 2, 3))
         super().__init__(knowledge, params)
 
     @property
@@ -72,6 +81,22 @@ class TaskBot(Bot):
         self._goals = list(goals)
         if isinstance(self.k, TaskKnowledge):
             self.k.progress = max(self.k.n_goals - len(self._goals), 0)
+
+    def _nav_command(self, p, point: np.ndarray, kind: str):
+        """A ladder leg faces into the ladder's brush until above its top, as the demonstrator
+        climbs (``HumanLike._onto_ladder``: pmove climbs only while the view meets the ladder);
+        every other leg as the bot makes it."""
+        view = self.view
+        cmd = super()._nav_command(p, point, kind)
+        if kind != "ladder" or not len(self.ladders):
+            return cmd
+        d = np.asarray(point, float) - p.origin
+        way = _onto_ladder(self, d)
+        err = wrap180(math.degrees(math.atan2(way[1], way[0])) - view[1])
+        cmd.yaw = view[1] + max(-self.params.max_turn_deg, min(self.params.max_turn_deg, err))
+        cmd.forward = RUN if abs(err) < 60 else 0.0
+        self.view = (cmd.pitch, cmd.yaw)
+        return cmd
 
     def _route_if_far(self, p, stuck: bool = False) -> None:
         super()._route_if_far(p, stuck)

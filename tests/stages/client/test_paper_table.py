@@ -142,3 +142,30 @@ def test_task_bot_stuck_near_its_goal_routes_to_the_item_not_the_waypoint():
         far.command()
         far.observe(_me(60, 0, 0.0))
     assert "goal_route" not in far.log.flags
+
+
+def test_task_bot_faces_into_the_ladder_on_a_ladder_leg(maps_dir):
+    from stages.arena_paper import ladder_boxes
+    from stages.client.navigate import Navigator
+
+    from test_bot import LineField, _me
+
+    field_ = LineField()
+    base = Knowledge(SimpleNamespace(potential_field=field_, policy=None), "line", field_.coords_)
+    ladder = np.array([[[100.0, -32, 0], [108, 32, 300]]])  # a ladder face at x = 100
+    k = task_knowledge(base, field_, None, 1, {}, ladders=ladder)
+    k.nav = Navigator(np.array([[0.0, 0, 0], [20, 50, 300]]), np.array([0]), np.array([1]),
+                      np.array([300.0]), ["ladder"])
+    bot = TaskBot(k, BotParams(motion="direct"))
+    bot.reset([])
+    bot.view = (0.0, 0.0)
+    bot.last = _me(80, 10, 0.0, z=100)
+    cmd = bot._nav_command(bot.last, np.array([20.0, 50, 300]), "ladder")
+    # the route point lies behind (yaw 146); the ladder's brush straight ahead (yaw 0)
+    assert abs(cmd.yaw) < 1e-9 and cmd.forward > 0 and cmd.up > 0
+    plain = TaskBot(task_knowledge(base, field_, None, 1, {}), BotParams(motion="direct"))
+    plain.reset([])
+    plain.view, plain.last = (0.0, 0.0), bot.last
+    assert plain._nav_command(bot.last, np.array([20.0, 50, 300]), "ladder").yaw == 45.0
+    # the real map's ladder brushes are read from its BSP
+    assert len(ladder_boxes((maps_dir / "urbanjungle.bsp").read_bytes())) > 0
