@@ -54,7 +54,8 @@ def reference_demos(ctx, map_name: str) -> set[str]:
 
     demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "map"]))
     ids = demos.filter(pl.col("map") == map_name)["demo_id"].to_list()
-    ev = pl.from_arrow(ctx.table("ingest", "events", ["demo_id", "client", "frame", "kind", "text"]))
+    ev = pl.from_arrow(ctx.table("ingest", "events",
+                                 ["demo_id", "client", "frame", "kind", "text"]))
     return set(paper.announced(ev.filter(pl.col("demo_id").is_in(ids)))["demo_id"].to_list())
 
 
@@ -73,7 +74,8 @@ def paper_bots(ctx, map_name: str, params, base, items, ladders=None):
     who = "demonstrator" if setup.source == "announced" else "human"
     spots = {(s.node, s.item): s.xyz for s in setup.course.spots}
     for pt in setup.tasks:
-        xyz = np.array([spots.get((g, it), setup.wp_xyz[g]) for g, it in zip(pt.goals, pt.goal_items)])
+        xyz = np.array([spots.get((g, it), setup.wp_xyz[g])
+                        for g, it in zip(pt.goals, pt.goal_items)])
         found = goal_entities(pt.goal_items, xyz, items)
         missing = [s.note for s in found if s.entity is None]
         if missing:

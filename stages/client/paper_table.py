@@ -1,4 +1,4 @@
-"""Table 1 of the 2004 paper from the arena's runs: outcomes read from the demos, the table, the report.
+"""Table 1 of the 2004 paper from the arena's runs: outcomes read from demos, table, report.
 
 * :func:`demo_outcome`: whether a run solved its task, read from the run's own
   recorded demo (what the server sent: its pickup messages and the player's
@@ -68,7 +68,8 @@ def table1_rows(runs: pl.DataFrame, tasks: dict[str, list], n_spawns: int) -> li
                 "times_s": times[:n_spawns], "runs": len(times[:n_spawns]),
                 "solved": sum(x is not None for x in times[:n_spawns]),
                 "mean_s": float(np.mean(done)) if done else None,
-                "demo_s": list(t.demo_s), "demo_mean_s": float(np.mean(t.demo_s)) if t.demo_s else None,
+                "demo_s": list(t.demo_s),
+                "demo_mean_s": float(np.mean(t.demo_s)) if t.demo_s else None,
                 "held_out_s": t.human_s})
     return out
 

@@ -32,7 +32,8 @@ from .mappoints import MapEntity
 
 SPOT_MATCH_QU = 96.0  # a spot's position and the item entity it was read from
 GOAL_ROUTE_QU = 512.0  # stuck this close to its goal item: route to the item (TaskBot)
-_onto_ladder = HumanLike._onto_ladder  # the demonstrator's ladder rule: a function of .last, .ladders
+# the demonstrator's ladder rule, a function of ``.last`` and ``.ladders``
+_onto_ladder = HumanLike._onto_ladder
 
 
 @dataclass

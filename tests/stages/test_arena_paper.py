@@ -31,7 +31,8 @@ def test_paper_protocol_table1_matches_the_servers_pickups(q2ded, maps_dir, tmp_
     maps.mkdir()
     (maps / "terminal.bsp").symlink_to(maps_dir / "terminal.bsp")
     corpus = tmp_path / "corpus"
-    summary = demonstrate([maps / "terminal.bsp"], corpus, tasks=1, repeats=2, seed=0, max_minutes=5)
+    summary = demonstrate([maps / "terminal.bsp"], corpus, tasks=1, repeats=2, seed=0,
+                          max_minutes=5)
     shown = json.loads((corpus / "demonstrations.json").read_text())["runs"]
     assert summary["runs"] == 2
     items = shown[0]["items"]

@@ -31,8 +31,8 @@ def _demo(picks):
                            "origin_x": np.arange(n) * 10.0, "origin_y": np.zeros(n),
                            "origin_z": np.zeros(n)})
     events = pl.DataFrame({"frame": [f for f, _ in picks], "kind": ["pickup"] * len(picks),
-                           "item": [i for _, i in picks]}, schema={"frame": pl.Int64,
-                                                                   "kind": pl.String, "item": pl.String})
+                           "item": [i for _, i in picks]},
+                          schema={"frame": pl.Int64, "kind": pl.String, "item": pl.String})
     return frames, events
 
 
@@ -77,7 +77,8 @@ def test_table1_rows_one_per_task_times_where_solved():
                         "ks": [0.25], "w1": [12.0], "n_bot": [10], "n_human": [20]})
     md = render(rows, runs, hum, 4, "paper", [])
     assert "## m" in md and "Runs solved: 2 / 4 (0.50)" in md and STAND_IN in md
-    assert "| 0 | Shells > Railgun | 11.0 | 13.0 | - | not run | 2 / 3 | 10.0, 14.0, 12.0 | 12.0 |" in md
+    row = "| 0 | Shells > Railgun | 11.0 | 13.0 | - | not run | 2 / 3 | 10.0, 14.0, 12.0 | 12.0 |"
+    assert row in md
     assert "by the model: 1455" in md and "of them ended stuck on geometry: 1" in md
     assert "| speed | 0.250 |" in md and "against the human demos (guides): no such demos" in md
     assert "- 1 x stuck on geometry" in md
@@ -86,7 +87,8 @@ def test_table1_rows_one_per_task_times_where_solved():
 def test_goal_entities_nearest_of_the_name_near_the_spot():
     other = _item("ammo_shells", 2000, 0)
     found = goal_entities(("Shells", "Railgun", "Cells"),
-                          np.array([[1950.0, 0, 0], [1000, 50, 0], [0, 0, 0]]), [SHELLS, other, RAIL])
+                          np.array([[1950.0, 0, 0], [1000, 50, 0], [0, 0, 0]]),
+                          [SHELLS, other, RAIL])
     assert found[0].entity == other and found[1].entity == RAIL
     assert found[2].entity is None and "no Cells" in found[2].note
     assert goal_entities(("Shells",), np.array([[900.0, 0, 0]]), [SHELLS, other])[0].entity is None
