@@ -41,15 +41,42 @@ def expand_entities(changes: pl.DataFrame | pl.LazyFrame,
 def entities_at(changes: pl.DataFrame, frames: pl.DataFrame) -> pl.DataFrame:
     """The rows ``expand_entities`` makes at ``frames`` (``demo_id``, ``frame``) only: each
     entity's last row at or before each frame, unless it says ``removed``. Cheaper than
-    expanding every frame when few are wanted (a recording's thinned frames)."""
-    ch = changes.with_columns(pl.col("demo_id").cast(pl.String)).sort("frame")
+    expanding every frame when few are wanted (a recording's thinned frames).
+
+    Per demo, one bisection of every (entity, frame) asked into the changes sorted by
+    entity and frame (a polars ``join_asof`` by a text key cost 5x as much: the recording's
+    largest part)."""
+    ch = changes.with_columns(pl.col("demo_id").cast(pl.String))
+    cols = [c for c in changes.columns if c != "removed"]
     at = frames.select(pl.col("demo_id").cast(pl.String), pl.col("frame").cast(ch["frame"].dtype))
-    grid = at.unique().join(ch.select("demo_id", "number").unique(), on="demo_id").sort("frame")
-    rows = grid.join_asof(ch, on="frame", by=["demo_id", "number"], strategy="backward",
-                          suffix="_row", check_sortedness=False)  # (both sorted by frame)
-    return (rows.filter(pl.col("removed").not_(), pl.col("removed").is_not_null())
-            .select([c for c in changes.columns if c != "removed"])
-            .sort("demo_id", "frame", "number"))
+    asked = {k[0]: part["frame"].to_numpy() for k, part in at.partition_by("demo_id", as_dict=True).items()}
+    out = [ch.clear().select(cols)]
+    for (demo,), mine in sorted(ch.partition_by("demo_id", as_dict=True).items()):
+        if demo in asked:
+            out.append(_rows_at(mine, np.unique(asked[demo]), cols))
+    return pl.concat(out)
+
+
+def _rows_at(ch: pl.DataFrame, want: np.ndarray, cols: list[str]) -> pl.DataFrame:
+    """One demo's rows (``ch``: its changes) at the frames ``want`` (ascending, distinct),
+    by frame, then number."""
+    frame, number = ch["frame"].to_numpy().astype(np.int64), ch["number"].to_numpy().astype(np.int64)
+    order = np.lexsort((frame, number))
+    frame, number = frame[order], number[order]
+    numbers = np.unique(number)
+    lo = min(int(frame.min()), int(want.min())) if len(want) else 0
+    span = max(int(frame.max()), int(want.max()) if len(want) else 0) - lo + 2
+    keys = number * span + (frame - lo)  # (entity, frame), ascending
+    grid_frame = np.repeat(want.astype(np.int64), len(numbers))
+    grid_number = np.tile(numbers, len(want))
+    idx = np.searchsorted(keys, grid_number * span + (grid_frame - lo), side="right") - 1
+    ok = idx >= 0
+    ok[ok] = number[idx[ok]] == grid_number[ok]
+    rows = order[idx[ok]]
+    ok[ok] = ~ch["removed"].to_numpy()[rows]
+    rows = order[idx[ok]]
+    return ch.select(cols)[rows].with_columns(
+        pl.Series("frame", grid_frame[ok]).cast(ch["frame"].dtype))
 
 
 def count_entities(changes: pl.DataFrame, frames: pl.DataFrame) -> pl.DataFrame:
