@@ -41,7 +41,11 @@ from .stage import Item, Stage
 ITEM_META = "item.json"
 ITEM_FORMAT = 3  # 3: the small tables in one file; 2: an IPC file each; 1: IPC only
 IPC_OPTS = pa.ipc.IpcWriteOptions(compression=None)  # lz4 costs ~0.5 ms a table, 10x the write
-LINK_ROWS = 16_384  # an item table of this many rows is a parquet part of its own
+#: an item table of this many rows is a parquet part of its own. Below it, the table's IPC
+#: bytes (written, hashed, read back, then encoded into a gathered part) cost more than a
+#: parquet file's own fixed cost (~0.5 ms: its writer, footer and schema): the IPC of a
+#: 12,000-frame duel's frames (1.6 MB) took longer to write and hash than to encode
+LINK_ROWS = 4_096
 
 
 def discover(corpus: Path, patterns: Iterable[str]) -> list[Path]:
@@ -121,7 +125,8 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
         rows[name] = table.num_rows
         if table.num_rows >= LINK_ROWS:
             fname, data = ITEM_PART_FILE.format(table=name), parquet_bytes(table, schema)
-            (tmp / fname).write_bytes(data)  # hashed in memory, not read back from disk
+            with open(tmp / fname, "wb") as f:  # hashed in memory, not read back from disk
+                f.write(data)
             files[fname] = hashlib.sha256(data).hexdigest()
             written[fname] = _as_written(tmp / fname)
         else:

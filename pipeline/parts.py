@@ -161,13 +161,14 @@ def open_writer(where: Any, schema: pa.Schema) -> pq.ParquetWriter:
     return w
 
 
-def parquet_bytes(table: pa.Table, schema: pa.Schema) -> bytes:
-    """One table as a whole parquet file, in memory."""
+def parquet_bytes(table: pa.Table, schema: pa.Schema) -> pa.Buffer:
+    """One table as a whole parquet file, in memory (a buffer: written and hashed as it is,
+    never copied into ``bytes``)."""
     sink = pa.BufferOutputStream()
     w = open_writer(sink, schema)
     w.write_table(_one_chunk(as_written(table, schema)), row_group_size=ROW_GROUP_ROWS)
     w.close()
-    return sink.getvalue().to_pybytes()
+    return sink.getvalue()
 
 
 class PartWriter:
