@@ -33,6 +33,8 @@ MAX_ENTITY_POINTS = 300_000   # other-entity points per recording (whole frames 
 JUMP_QU = 192.0               # a step longer than this in one frame breaks the drawn path
 PLAYER_MODEL = 255            # modelindex of a client's player model in protocol 34
 STATS = ("health", "armor", "ammo")
+FRAME_COLUMNS = ("demo_id", "client", "frame", "time_s", "valid", "origin_x", "origin_y", "origin_z",
+                 "velocity_x", "velocity_y", "velocity_z", *STATS)
 ENTITY_COLORS = {"players": (230, 60, 60), "items": (250, 200, 40), "other": (150, 150, 150)}
 
 
@@ -149,14 +151,16 @@ def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
     # only the parts holding the shown demos are read (a demo's id is its file's sha256),
     # and of their rows only the shown demos'
     shown = pl.col("demo_id").is_in(ids)
-    frames = (ctx.scan("ingest", "frames", ids).filter(shown).filter(pl.col("valid").fill_null(False))
-              .sort(["demo_id", "client", "frame"]).collect())
+    # (one read of the frames, of the columns drawn: ``stats``, a list of 32, costs more
+    # to decode than all the others)
+    every = ctx.scan("ingest", "frames", ids).filter(shown).select(FRAME_COLUMNS).collect()
+    frames = every.filter(pl.col("valid").fill_null(False)).sort(["demo_id", "client", "frame"])
     stride = max(1, int(np.ceil(len(frames) / max(max_points, 1))))
     # (the table keeps changes: the entities of the frames drawn are rebuilt from them)
     ents = ctx.scan("ingest", "entities", ids).filter(shown).select(
         "demo_id", "frame", "number", "modelindex", "model", "origin_x", "origin_y", "origin_z",
         "removed").collect()
-    all_frames = ctx.scan("ingest", "frames", ids).filter(shown).select("demo_id", "frame").collect()
+    all_frames = every.select("demo_id", "frame")
     events = ctx.scan("ingest", "events", ids).filter(shown).collect()
     maps: dict[str, list[np.ndarray]] = {}
     ent_budget = max_entity_points // max(len(ids), 1)
