@@ -41,11 +41,13 @@ from .stage import Item, Stage
 ITEM_META = "item.json"
 ITEM_FORMAT = 3  # 3: the small tables in one file; 2: an IPC file each; 1: IPC only
 IPC_OPTS = pa.ipc.IpcWriteOptions(compression=None)  # lz4 costs ~0.5 ms a table, 10x the write
-#: an item table of this many rows is a parquet part of its own. Below it, the table's IPC
-#: bytes (written, hashed, read back, then encoded into a gathered part) cost more than a
-#: parquet file's own fixed cost (~0.5 ms: its writer, footer and schema): the IPC of a
-#: 12,000-frame duel's frames (1.6 MB) took longer to write and hash than to encode
-LINK_ROWS = 4_096
+#: an item table of this many rows is a parquet part of its own; a smaller one is IPC,
+#: written, hashed, read back and encoded into a gathered part. Measured (CPU s, stage of
+#: 200 synthetic duels, whose frames are 12,000 rows each): 6.8-7.3 at 16,384 rows, 6.1-6.5
+#: at 8,192 or 4,096; on 160 real-demo prefixes (frames 3,400 rows, entities 9,700 on
+#: average) 3.6-3.9 at 4,096-16,384, 4.1 at 1,024 (a file's own cost, ~1 ms, is then paid
+#: by more tables than it saves)
+LINK_ROWS = 8_192
 
 
 def discover(corpus: Path, patterns: Iterable[str]) -> list[Path]:
