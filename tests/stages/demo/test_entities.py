@@ -59,3 +59,26 @@ def test_expansion_is_lazy_when_asked_and_says_where_entities_left(corpus_dir: P
     before = frames[frames.index(gone["frame"]) - 1]
     at = every.filter(pl.col("number") == gone["number"])["frame"].to_list()
     assert gone["frame"] not in at and before in at
+
+
+def test_entities_at_by_hand_two_demos_a_leaving_and_a_return():
+    """Entity 3 of demo "a" appears at frame 10, moves at 12, leaves at 13 and is back at 15;
+    entity 5 appears at 11; demo "b" has one entity. Asked at 9 (before any row), 12, 13, 14
+    and 16 of "a" and 10 of "b": each entity's last row at or before, none where it left."""
+    changes = pl.DataFrame({
+        "demo_id": ["a", "a", "a", "a", "a", "b"],
+        "frame": [10, 11, 12, 13, 15, 4],
+        "number": [3, 5, 3, 3, 3, 1],
+        "origin_x": [1.0, 50.0, 2.0, 2.0, 3.0, 7.0],
+        "removed": [False, False, False, True, False, False],
+    }, schema_overrides={"frame": pl.Int32, "number": pl.Int16})
+    asked = pl.DataFrame({"demo_id": ["a"] * 5 + ["b", "c"], "frame": [16, 9, 12, 13, 14, 10, 1]})
+    got = entities_at(changes, asked)
+    assert got.columns == ["demo_id", "frame", "number", "origin_x"]
+    assert got.schema["frame"] == pl.Int32 and got.schema["number"] == pl.Int16
+    assert got.rows() == [("a", 12, 3, 2.0), ("a", 12, 5, 50.0), ("a", 13, 5, 50.0),
+                          ("a", 14, 5, 50.0), ("a", 16, 3, 3.0), ("a", 16, 5, 50.0),
+                          ("b", 10, 1, 7.0)]
+    asked = asked.with_columns(pl.col("frame").cast(pl.Int32))
+    every = expand_entities(changes, asked.filter(pl.col("demo_id") != "c"))
+    assert got.equals(every.join(asked, on=["demo_id", "frame"], how="semi"))
