@@ -41,7 +41,13 @@ from .stage import Item, Stage
 ITEM_META = "item.json"
 ITEM_FORMAT = 3  # 3: the small tables in one file; 2: an IPC file each; 1: IPC only
 IPC_OPTS = pa.ipc.IpcWriteOptions(compression=None)  # lz4 costs ~0.5 ms a table, 10x the write
-LINK_ROWS = 16_384  # an item table of this many rows is a parquet part of its own
+#: an item table of this many rows is a parquet part of its own; a smaller one is IPC,
+#: written, hashed, read back and encoded into a gathered part. Measured (CPU s, stage of
+#: 200 synthetic duels, whose frames are 12,000 rows each): 6.8-7.3 at 16,384 rows, 6.1-6.5
+#: at 8,192 or 4,096; on 160 real-demo prefixes (frames 3,400 rows, entities 9,700 on
+#: average) 3.6-3.9 at 4,096-16,384, 4.1 at 1,024 (a file's own cost, ~1 ms, is then paid
+#: by more tables than it saves)
+LINK_ROWS = 8_192
 
 
 def discover(corpus: Path, patterns: Iterable[str]) -> list[Path]:
@@ -121,7 +127,8 @@ def run_item_job(stage: Stage, params: Any, item: Item, dest: str, tmp_root: str
         rows[name] = table.num_rows
         if table.num_rows >= LINK_ROWS:
             fname, data = ITEM_PART_FILE.format(table=name), parquet_bytes(table, schema)
-            (tmp / fname).write_bytes(data)  # hashed in memory, not read back from disk
+            with open(tmp / fname, "wb") as f:  # hashed in memory, not read back from disk
+                f.write(data)
             files[fname] = hashlib.sha256(data).hexdigest()
             written[fname] = _as_written(tmp / fname)
         else:
