@@ -30,7 +30,7 @@ RUNS = pa.schema([
     f("motion", pa.string(), doc="primitives | eq4 | direct"),
     f("solved", pa.bool_(), doc="every goal item picked up in order within the time limit, "
                                 "read from the run's recorded demo (the client's count where "
-                                "the demo is missing)"),
+                                "the demo is missing or did not decode ok)"),
     f("client_solved", pa.bool_(), doc="the same, as the client counted the server's pickup "
                                        "messages live"),
     f("protocol", pa.string(), doc="model (the map's model, today's tasks) | paper (a bot per "
@@ -42,12 +42,14 @@ RUNS = pa.schema([
     f("graph_s", pa.float64(), unit="s", doc="game time from spawn to the first waypoint reached"),
     f("goals_reached", pa.int32()),
     f("time_s", pa.float64(), unit="s", doc="game time from spawn to the last goal (solved) or "
-                                             "to the end of the run"),
+                                             "to the end of the run; read from the demo, whose "
+                                             "first frame is about a frame before the spawn"),
     f("human_s", pa.float64(), unit="s", doc="the human's time for the pickups (human tasks; "
                                               "paper: the held-out demonstration's)"),
     f("moves", pa.int32(), doc="usercmds the bot sent"),
     f("frames", pa.int32(), doc="server frames of the life"),
-    f("ended", pa.string(), doc="solved | stuck | time limit | died"),
+    f("ended", pa.string(), doc="solved | stuck | time limit | died | not in demo (the client "
+                                "counted the goals; its recorded demo does not show them)"),
     f("reason", pa.string(), doc="why a run failed, in words (stuck on geometry, off the "
                                  "waypoint graph, a field without gradient, ...)"),
     f("off_graph_qu", pa.float32(), unit="qu",

@@ -136,10 +136,14 @@ def _ingest_demos(ctx, folder: Path, runs: list[dict], goals: dict[int, tuple]
                  demo_frames=t["frames"].num_rows)
         fr = pl.from_arrow(t["frames"]).select(FRAME_COLS)
         ev = pl.from_arrow(t["events"]).select("demo_id", "frame", "kind", "item")
-        seen = demo_outcome(fr, ev, goals[r["task"]], r["limit_s"])
-        r.update(solved=seen["solved"], goals_reached=seen["goals_reached"])
-        if seen["solved"]:
-            r["time_s"] = seen["time_s"]
+        if r["demo_status"] == "ok":  # a damaged demo is no evidence: the client's count stays
+            seen = demo_outcome(fr, ev, goals[r["task"]], r["limit_s"])
+            if r["solved"] and not seen["solved"]:  # the client believed it; the demo disagrees
+                r.update(ended="not in demo",
+                         time_s=float(fr["time_s"].max() - fr["time_s"].min()) if fr.height else None)
+            r.update(solved=seen["solved"], goals_reached=seen["goals_reached"])
+            if seen["solved"]:
+                r["time_s"] = seen["time_s"]
         frames.append(fr)
         events.append(ev)
     return (pl.concat(frames) if frames else pl.DataFrame(),

@@ -139,6 +139,7 @@ class HumanLike:
         self.run_up_room = True
         self.leg_key: tuple | None = None
         self.leg_frames = 0
+        self.plan_no = 0  # routes planned: keys a leg (an id() of a freed route can recur)
         self.afloat = 0  # frames off the ground (falling, or swimming)
         self.jumped = False  # the last command pressed jump (pmove jumps again only after
         #                      a command without it: PMF_JUMP_HELD)
@@ -174,7 +175,7 @@ class HumanLike:
             self.best, self.since_progress = flat, 0
         elif self.pause_left <= 0:
             self.since_progress += 1
-        key = (id(self.route), self.route_i)
+        key = (self.plan_no, self.route_i)
         if key != self.leg_key:
             self.leg_key, self.leg_frames = key, 0
         elif self.pause_left <= 0:
@@ -237,6 +238,7 @@ class HumanLike:
     def _plan(self, me: Perception) -> None:
         goal = self.goals[0]
         self.routed_to = goal
+        self.plan_no += 1
         self.route = self.nav.route(me.origin, goal.origin, self._keep_off() + self.avoid,
                                     self.failed_edges, start_node=self._start_node(me.origin))
         self.route_i = 1 if self.route is not None and len(self.route.points) > 1 else 0
@@ -261,8 +263,8 @@ class HumanLike:
         r, i, me = self.route, self.route_i, self.last.origin
         a, b = r.points[i], r.points[i + 1]
         u = (b - a)[:2] / max(float(np.hypot(*(b - a)[:2])), 1e-6)
-        if self.run_up_for != (id(r), i):
-            self.run_up_for = (id(r), i)
+        if self.run_up_for != (self.plan_no, i):
+            self.run_up_for = (self.plan_no, i)
             behind = np.array([a[0] - u[0] * RUN_UP_QU, a[1] - u[1] * RUN_UP_QU, a[2]])
             ok = self.clear is None or self.clear(a, behind)
             self.run_up_at = behind if ok and self.clear is not None else None
@@ -409,19 +411,8 @@ class HumanLike:
                        side=-speed * math.sin(off))
 
     def _onto_ladder(self, d: np.ndarray) -> np.ndarray:
-        """Where to face on a ladder leg: into the ladder brush beside the player until it is
-        above its top (pmove climbs only while the view's flat forward meets the ladder), then
-        the route point; the route point when no ladder is near."""
-        me = self.last.origin
-        lo, hi = self.ladders[:, 0], self.ladders[:, 1]
-        near = np.clip(me[:2], lo[:, :2], hi[:, :2]) - me[:2]
-        gap = np.hypot(near[:, 0], near[:, 1])
-        ok = (gap < LADDER_NEAR_QU) & (me[2] > lo[:, 2] - 40.0) & (me[2] < hi[:, 2] - 8.0)
-        if not ok.any():
-            return d
-        k = int(np.flatnonzero(ok)[np.argmin(gap[ok])])
-        into = near[k] if gap[k] > 1.0 else (lo[k, :2] + hi[k, :2]) / 2 - me[:2]
-        return np.array([into[0], into[1], d[2]])
+        """Where to face on a ladder leg (:func:`onto_ladder`)."""
+        return onto_ladder(self.last.origin, self.ladders, d)
 
     def _climb(self) -> Command | None:
         """A ladder leg as the graph checked it: to the spot touching the ladder on the side
@@ -510,3 +501,18 @@ class HumanLike:
         self.speed = RUN
         self.view = [0.0, yaw]
         return cmd
+
+
+def onto_ladder(me: np.ndarray, ladders: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Where a player at ``me`` faces on a ladder leg heading ``d``: into the ladder brush
+    (``ladders``: boxes lo, hi) beside it until it is above its top (pmove climbs only while
+    the view's flat forward meets the ladder), then along ``d``; ``d`` when no ladder is near."""
+    lo, hi = ladders[:, 0], ladders[:, 1]
+    near = np.clip(me[:2], lo[:, :2], hi[:, :2]) - me[:2]
+    gap = np.hypot(near[:, 0], near[:, 1])
+    ok = (gap < LADDER_NEAR_QU) & (me[2] > lo[:, 2] - 40.0) & (me[2] < hi[:, 2] - 8.0)
+    if not ok.any():
+        return d
+    k = int(np.flatnonzero(ok)[np.argmin(gap[ok])])
+    into = near[k] if gap[k] > 1.0 else (lo[k, :2] + hi[k, :2]) / 2 - me[:2]
+    return np.array([into[0], into[1], d[2]])

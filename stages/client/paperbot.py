@@ -26,14 +26,12 @@ import numpy as np
 from ..learn.angles import wrap180
 from ..learn.artifact import Model
 from .bot import RUN, Bot, BotParams
-from .humanlike import HumanLike
+from .humanlike import HumanLike, onto_ladder
 from .knowledge import Knowledge
 from .mappoints import MapEntity
 
 SPOT_MATCH_QU = 96.0  # a spot's position and the item entity it was read from
 GOAL_ROUTE_QU = 512.0  # stuck this close to its goal item: route to the item (TaskBot)
-# the demonstrator's ladder rule, a function of ``.last`` and ``.ladders``
-_onto_ladder = HumanLike._onto_ladder
 
 
 @dataclass
@@ -85,14 +83,14 @@ class TaskBot(Bot):
 
     def _nav_command(self, p, point: np.ndarray, kind: str):
         """A ladder leg faces into the ladder's brush until above its top, as the demonstrator
-        climbs (``HumanLike._onto_ladder``: pmove climbs only while the view meets the ladder);
+        climbs (``humanlike.onto_ladder``: pmove climbs only while the view meets the ladder);
         every other leg as the bot makes it."""
         view = self.view
         cmd = super()._nav_command(p, point, kind)
         if kind != "ladder" or not len(self.ladders):
             return cmd
         d = np.asarray(point, float) - p.origin
-        way = _onto_ladder(self, d)
+        way = onto_ladder(p.origin, self.ladders, d)
         err = wrap180(math.degrees(math.atan2(way[1], way[0])) - view[1])
         cmd.yaw = view[1] + max(-self.params.max_turn_deg, min(self.params.max_turn_deg, err))
         cmd.forward = RUN if abs(err) < 60 else 0.0

@@ -42,7 +42,7 @@ WEAPON_PREFIX = "weapon_"  # weapons stay (DF_WEAPONS_STAY): never unavailable
 @dataclass(frozen=True)
 class Task:
     task: int
-    source: str  # human | item | demonstrator | human demo (paper protocol: who showed it)
+    source: str  # human | item (protocol model) | demonstrator | human (paper: who showed it)
     goals: tuple[MapEntity, ...]
     human_s: float | None = None
     demo_s: tuple[float, ...] = ()  # every demonstration's own time (paper protocol)

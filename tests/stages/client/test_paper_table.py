@@ -146,8 +146,7 @@ def test_task_bot_stuck_near_its_goal_routes_to_the_item_not_the_waypoint():
     assert "goal_route" not in far.log.flags
 
 
-def test_task_bot_faces_into_the_ladder_on_a_ladder_leg(maps_dir):
-    from stages.arena_paper import ladder_boxes
+def test_task_bot_faces_into_the_ladder_on_a_ladder_leg():
     from stages.client.navigate import Navigator
 
     from test_bot import LineField, _me
@@ -169,5 +168,11 @@ def test_task_bot_faces_into_the_ladder_on_a_ladder_leg(maps_dir):
     plain.reset([])
     plain.view, plain.last = (0.0, 0.0), bot.last
     assert plain._nav_command(bot.last, np.array([20.0, 50, 300]), "ladder").yaw == 45.0
-    # the real map's ladder brushes are read from its BSP
-    assert len(ladder_boxes((maps_dir / "urbanjungle.bsp").read_bytes())) > 0
+
+
+def test_the_task_bots_ladders_are_read_from_the_real_maps_bsp(maps_dir):
+    """urbanjungle's guide is a ladder guide: its BSP has ladder brushes, boxes lo < hi."""
+    from stages.arena_paper import ladder_boxes
+
+    boxes = ladder_boxes((maps_dir / "urbanjungle.bsp").read_bytes())
+    assert len(boxes) > 0 and (boxes[:, 0] < boxes[:, 1]).all()
