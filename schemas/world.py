@@ -115,7 +115,8 @@ NAV_EDGES = pa.schema([
     f("dst", pa.int32(), nullable=False),
     f("kind", pa.string(), nullable=False,
       doc="walk | step (a stair <= 18 qu) | drop (a fall, one-way) | jump (a running jump) "
-          "| ladder"),
+          "| ladder | door (through a door that opens on touch: wait for it) "
+          "| teleport (into a misc_teleporter, out at its destination)"),
     f("length", pa.float32(), unit="qu", doc="straight-line distance src to dst"),
 ])
 

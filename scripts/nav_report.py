@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from stages.client.navcheck import check_edges, success_rate  # noqa: E402
 from stages.maps.bsp import open_bsp, parse_entities  # noqa: E402
-from stages.maps.collision import load_hull  # noqa: E402
+from stages.maps.brushents import nav_hull  # noqa: E402
 from stages.maps.mesh import build_mesh  # noqa: E402
 from stages.maps.navtables import nav_tables  # noqa: E402
 from stages.maps.tables import entity_tables  # noqa: E402
@@ -43,8 +43,9 @@ def main() -> None:
         ents, _ = parse_entities(bsp)
         t0 = time.perf_counter()
         et = entity_tables(name, ents)
-        tables, graph = nav_tables(name, load_hull(bsp), build_mesh(bsp, ents, False),
-                                   et["spawns"], et["items"])
+        hull, bents = nav_hull(bsp, ents)
+        tables, graph = nav_tables(name, hull, build_mesh(bsp, ents), et["spawns"], et["items"],
+                                   bents)
         secs = time.perf_counter() - t0
         cov = pl.from_arrow(tables["nav_coverage"])
         share = {}

@@ -22,7 +22,7 @@ or an endless walk.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numba
 import numpy as np
@@ -59,12 +59,18 @@ class Hull:
     headnode: int = 0          # of the world model
     mins: tuple = (-4096.0,) * 3  # the model's bounds
     maxs: tuple = (4096.0,) * 3
+    # solid brush entities (doors, walls: the BSP's submodels) traced with the world, each
+    # moved by its origin as the game places it at spawn (see :func:`with_models`)
+    sub_head: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    sub_origin: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    sub_lo: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # world bounds
+    sub_hi: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def kernel_args(self) -> tuple:
         return (self.plane_normal, self.plane_dist, self.plane_type, self.node_plane,
                 self.node_children, self.leaf_contents, self.leaf_first, self.leaf_count,
                 self.leafbrushes, self.brush_first, self.brush_count, self.brush_contents,
-                self.side_plane)
+                self.side_plane, self.sub_head, self.sub_origin, self.sub_lo, self.sub_hi)
 
 
 @dataclass(frozen=True)
@@ -128,6 +134,25 @@ def load_hull(bsp: Bsp, model: int = 0) -> Hull:
                 brushes["contents"].astype(i32), sides["planenum"].astype(i32), head,
                 tuple(float(v) for v in models[model]["mins"]),
                 tuple(float(v) for v in models[model]["maxs"]))
+
+
+def with_models(hull: Hull, bsp: Bsp, models: np.ndarray, origins: np.ndarray) -> Hull:
+    """``hull`` with brush models ``models`` (indices into the models lump, > 0) solid at
+    ``origins``, as the server clips a move against the world and then each solid entity
+    (SV_ClipMoveToEntities; angles are left out: every door here starts closed, unturned)."""
+    recs = bsp.records(Lump.MODELS)
+    models = np.asarray(models, np.int64).reshape(-1)
+    bad = (models <= 0) | (models >= len(recs))
+    if bad.any():
+        raise bsp.error(bsp.lumps[Lump.MODELS][0], f"no brush model {int(models[bad][0])}")
+    head = recs["headnode"][models].astype(np.int64)
+    if ((head < 0) | (head >= len(hull.node_plane))).any():
+        i = int(models[(head < 0) | (head >= len(hull.node_plane))][0])
+        raise bsp.error(bsp.offset_of(Lump.MODELS, i), f"headnode of model {i} out of range")
+    org = np.asarray(origins, np.float64).reshape(-1, 3)
+    return replace(hull, sub_head=head.astype(np.int32), sub_origin=org,
+                   sub_lo=recs["mins"][models].astype(np.float64) + org,
+                   sub_hi=recs["maxs"][models].astype(np.float64) + org)
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -325,8 +350,44 @@ def _trace_one(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lc
 
 
 @numba.njit(cache=True)
+def _trace_all(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lcontents, lfirst,
+               lcount, lbrush, bfirst, bcount, bcontents, splane, shead, sorg, slo, shi, seen,
+               stamp, stack, nums, res):
+    """The world's trace, then each solid submodel's whose bounds the swept box meets (in
+    the model's frame: start and end less its origin); the nearest hit wins, and starting
+    (or staying) inside any of them is startsolid (allsolid)."""
+    _trace_one(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lcontents, lfirst,
+               lcount, lbrush, bfirst, bcount, bcontents, splane, seen, stamp, stack, nums, res)
+    if shead.shape[0] == 0:
+        return
+    tmp = np.empty(7)
+    q1, q2 = np.empty(3), np.empty(3)
+    for k in range(shead.shape[0]):
+        meets = True
+        for j in range(3):
+            lo = min(p1[j], p2[j]) + mins[j] - 1.0
+            hi = max(p1[j], p2[j]) + maxs[j] + 1.0
+            if hi < slo[k, j] or lo > shi[k, j]:
+                meets = False
+        if not meets:
+            continue
+        for j in range(3):
+            q1[j] = p1[j] - sorg[k, j]
+            q2[j] = p2[j] - sorg[k, j]
+        _trace_one(q1, q2, mins, maxs, mask, shead[k], pn, pd, ptype, nplane, nchild, lcontents,
+                   lfirst, lcount, lbrush, bfirst, bcount, bcontents, splane, seen, stamp, stack,
+                   nums, tmp)
+        if tmp[0] < res[0]:
+            res[0:4] = tmp[0:4]
+            res[6] = tmp[6]
+        res[4] = max(res[4], tmp[4])
+        res[5] = max(res[5], tmp[5])
+
+
+@numba.njit(cache=True)
 def _trace_many(starts, ends, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lcontents,
-                lfirst, lcount, lbrush, bfirst, bcount, bcontents, splane, out):
+                lfirst, lcount, lbrush, bfirst, bcount, bcontents, splane, shead, sorg, slo, shi,
+                out):
     n = starts.shape[0]
     seen = np.full(bcount.shape[0], -1, np.int64)
     depth = 2 * nchild.shape[0] + 2  # children after parents: no path is longer than N
@@ -334,9 +395,9 @@ def _trace_many(starts, ends, mins, maxs, mask, head, pn, pd, ptype, nplane, nch
     nums = np.empty(max(depth, MAX_POSITION_LEAFS + 2), np.int64)
     res = np.empty(7)
     for i in range(n):
-        _trace_one(starts[i], ends[i], mins, maxs, mask, head, pn, pd, ptype, nplane, nchild,
-                   lcontents, lfirst, lcount, lbrush, bfirst, bcount, bcontents, splane, seen, i,
-                   stack, nums, res)
+        _trace_all(starts[i], ends[i], mins, maxs, mask, head, pn, pd, ptype, nplane, nchild,
+                   lcontents, lfirst, lcount, lbrush, bfirst, bcount, bcontents, splane, shead,
+                   sorg, slo, shi, seen, i, stack, nums, res)
         out[i, :7] = res
         f = res[0]
         for j in range(3):

@@ -13,7 +13,11 @@ fits, and :mod:`stages.maps.navmoves` which moves join two places.
 2. **edges**: every ordered pair within ``LINK_QU`` horizontally (``JUMP_QU``
    for a jump from a node at a floor's edge) and at most ``MAX_DROP_QU`` below
    or a jump's apex above, kept when a move works, with its kind and length;
-3. **components**: strongly connected components (a drop is one-way).
+3. **brush entities** (:mod:`stages.maps.brushents`): their floors are floors, the solid ones
+   are in the hull's collision, a walk through a door that opens on touch is a ``door``
+   edge, and a teleporter links the nodes beside it to the node where it puts the player
+   (``teleport``);
+4. **components**: strongly connected components (a drop is one-way).
 
 Positions are player origins (the floor is 24 qu lower); ``area`` is the BSP
 area of the leaf holding the origin (areas are what doors split a map into).
@@ -28,11 +32,12 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .collision import DIST_EPSILON, PLAYER_MINS, Hull, box_trace, point_leaf
+from .brushents import TELEPORTER_MAXS, TELEPORTER_MINS, BrushEntities
+from .collision import DIST_EPSILON, PLAYER_MAXS, PLAYER_MINS, Hull, box_trace, point_leaf
 from .formats import MASK_SOLID, Contents
 from .mesh import Mesh
-from .navmoves import (JUMP, LADDER, LEDGE_QU, MAX_DROP_QU, MIN_WALK_NORMAL, STEP_QU, move_kinds,
-                       stand_points)
+from .navmoves import (DOOR, DROP, JUMP, LADDER, LEDGE_QU, MAX_DROP_QU, MIN_WALK_NORMAL, STEP_QU,
+                       TELEPORT, move_kinds, stand_points)
 
 SPACING_QU = 32.0
 MERGE_Z_QU = 8.0
@@ -57,9 +62,10 @@ class NavGraph:
     length: np.ndarray     # (e,) float32, qu
 
 
-def floor_candidates(mesh: Mesh, spacing: float = SPACING_QU) -> np.ndarray:
-    """Grid points on the world's walkable triangles (plus each triangle's centroid)."""
-    world = mesh.model[: len(mesh.triangles)] == 0
+def floor_candidates(mesh: Mesh, spacing: float = SPACING_QU, models=(0,)) -> np.ndarray:
+    """Grid points on the walkable triangles of brush ``models`` (0 the world; plus each
+    triangle's centroid)."""
+    world = np.isin(mesh.model[: len(mesh.triangles)], np.asarray(models, np.int64))
     tri = mesh.triangles[world]
     nz = mesh.normals[tri[:, 0], 2]
     tri = tri[nz >= MIN_WALK_NORMAL]
@@ -98,15 +104,23 @@ def _merge(xyz: np.ndarray, spacing: float) -> np.ndarray:
     return xyz[np.sort(first)]
 
 
-def build_navgraph(hull: Hull, mesh: Mesh, spacing: float = SPACING_QU) -> NavGraph:
-    """The navigation graph of one map (see the module docstring)."""
-    origins, ok = stand_points(hull, floor_candidates(mesh, spacing))
+def build_navgraph(hull: Hull, mesh: Mesh, spacing: float = SPACING_QU,
+                   ents: BrushEntities | None = None) -> NavGraph:
+    """The navigation graph of one map (see the module docstring); ``hull`` should hold
+    ``ents.solid`` (:func:`stages.maps.brushents.nav_hull`)."""
+    models = (0,) if ents is None else (0, *ents.solid.tolist())
+    origins, ok = stand_points(hull, floor_candidates(mesh, spacing, models))
     xyz = _merge(origins[ok], spacing)
     leaf = point_leaf(hull, xyz)
     bad = Contents.LAVA | Contents.SLIME
     keep = (hull.leaf_cluster[leaf] >= 0) & ((hull.leaf_contents[leaf] & bad) == 0)
     xyz, leaf = xyz[keep], leaf[keep]
     src, dst, kind = _link(hull, xyz, spacing)
+    if ents is not None:
+        kind[_through(xyz[src], xyz[dst], ents.door_lo, ents.door_hi) & (kind != DROP)] = DOOR
+        ts, td = _teleports(hull, xyz, ents)
+        src, dst = np.concatenate([src, ts]), np.concatenate([dst, td])
+        kind = np.concatenate([kind, np.full(len(ts), TELEPORT, np.int8)])
     length = np.linalg.norm(xyz[dst] - xyz[src], axis=1).astype(np.float32)
     comp = _components(len(xyz), src, dst)
     return NavGraph(xyz, hull.leaf_area[leaf].astype(np.int32), comp, src.astype(np.int32),
@@ -135,6 +149,43 @@ def _link(hull: Hull, xyz: np.ndarray, spacing: float):
                    np.concatenate([kinds[ok], np.full(len(la), LADDER, np.int8)]))
     a, first = np.unique(np.column_stack([a, b]), axis=0, return_index=True)
     return a[:, 0], a[:, 1], kinds[first]
+
+
+def _through(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Whether the player box moving a -> b meets any of the boxes lo..hi (slab test of the
+    segment against each box grown by the player's extents)."""
+    hit = np.zeros(len(a), bool)
+    d = b - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for blo, bhi in zip(lo - PLAYER_MAXS, hi - PLAYER_MINS):  # a handful of doors a map
+            t0, t1 = (blo - a) / d, (bhi - a) / d
+            inside = (a >= blo) & (a <= bhi)  # for an axis the move does not change
+            t_in = np.where(d == 0, np.where(inside, -np.inf, np.inf), np.minimum(t0, t1))
+            t_out = np.where(d == 0, np.where(inside, np.inf, -np.inf), np.maximum(t0, t1))
+            enter, leave = t_in.max(axis=1), t_out.min(axis=1)
+            hit |= (enter <= leave) & (enter <= 1.0) & (leave >= 0.0)
+    return hit
+
+
+def _teleports(hull: Hull, xyz: np.ndarray, ents: BrushEntities) -> tuple[np.ndarray, np.ndarray]:
+    """Edges from every node whose player box, walked a step on, touches a teleporter's
+    trigger to the node nearest where the teleporter puts the player (after the fall)."""
+    if not len(ents.teleport_from) or not len(xyz):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    out = standing(hull, ents.teleport_to, pad=False)
+    d, land = cKDTree(xyz).query(out)
+    src, dst = [], []
+    for t in range(len(ents.teleport_from)):
+        if d[t] > NEAR_QU:
+            continue
+        lo = ents.teleport_from[t] + TELEPORTER_MINS - PLAYER_MAXS - [SPACING_QU, SPACING_QU, 0]
+        hi = ents.teleport_from[t] + TELEPORTER_MAXS - PLAYER_MINS + [SPACING_QU, SPACING_QU, 0]
+        near = np.flatnonzero(((xyz >= lo) & (xyz <= hi)).all(axis=1))
+        src.append(near)
+        dst.append(np.full(len(near), land[t]))
+    if not src:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(src), np.concatenate(dst)
 
 
 def ladder_boxes(hull: Hull) -> np.ndarray:

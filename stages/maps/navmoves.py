@@ -19,7 +19,10 @@ pmove moves it, in ``SUBSTEP_QU`` pieces:
   onto a ledge, up to the apex, across (pmove steps up ``STEP_QU`` in the air
   too when a floor is there) and down onto it;
 * **ladder** (built in :mod:`stages.maps.navgraph`): up or down along a
-  ``CONTENTS_LADDER`` brush.
+  ``CONTENTS_LADDER`` brush;
+* **door** and **teleport** (:mod:`stages.maps.navgraph`, from
+  :mod:`stages.maps.brushents`): a walk through a door that opens on touch (wait
+  for it), a step into a teleporter (come out at its destination).
 
 These are what a player can do, not a replay of pmove frame by frame: air
 control, friction and ducking are left out (pmove's own numbers are in
@@ -31,7 +34,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .collision import PLAYER_MAXS, PLAYER_MINS, Hull, _trace_one
+from .collision import PLAYER_MAXS, PLAYER_MINS, Hull, _trace_all
 from .formats import MASK_PLAYERSOLID
 
 STEP_QU = 18.0          # pmove's STEPSIZE
@@ -57,8 +60,8 @@ def _apex(dt: float) -> float:
 
 
 JUMP_APEX_QU = _apex(COMMAND_S)  # 42.25 qu for 25-ms commands
-FAIL, WALK, STEP, DROP, JUMP, LADDER = 0, 1, 2, 3, 4, 5
-KINDS = ("none", "walk", "step", "drop", "jump", "ladder")
+FAIL, WALK, STEP, DROP, JUMP, LADDER, DOOR, TELEPORT = 0, 1, 2, 3, 4, 5, 6, 7
+KINDS = ("none", "walk", "step", "drop", "jump", "ladder", "door", "teleport")
 LEDGE_QU = JUMP_APEX_QU + STEP_QU - ARRIVE_QU  # highest ledge a jump reaches
 
 
@@ -79,8 +82,9 @@ class _Tracer:
 def _sweep(H, head, p1, p2, mins, maxs, seen, stamp, stack, nums, res):
     """One player-solid trace into ``res`` (fraction, normal, startsolid, allsolid, contents)."""
     stamp[0] += 1
-    _trace_one(p1, p2, mins, maxs, MASK_PLAYERSOLID, head, H[0], H[1], H[2], H[3], H[4], H[5],
-               H[6], H[7], H[8], H[9], H[10], H[11], H[12], seen, stamp[0], stack, nums, res)
+    _trace_all(p1, p2, mins, maxs, MASK_PLAYERSOLID, head, H[0], H[1], H[2], H[3], H[4], H[5],
+               H[6], H[7], H[8], H[9], H[10], H[11], H[12], H[13], H[14], H[15], H[16], seen,
+               stamp[0], stack, nums, res)
 
 
 @numba.njit(cache=True)

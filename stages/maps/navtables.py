@@ -15,6 +15,7 @@ import pyarrow.compute as pc
 
 from schemas import world as schema
 
+from .brushents import BrushEntities
 from .collision import Hull
 from .formats import SPAWN_PREFIX
 from .mesh import Mesh
@@ -43,10 +44,11 @@ def _places(hull: Hull, spawns: pa.Table, items: pa.Table):
     return np.concatenate(entity), classname, what, np.concatenate(rest)
 
 
-def nav_tables(map_name: str, hull: Hull, mesh: Mesh, spawns: pa.Table, items: pa.Table
-               ) -> tuple[dict[str, pa.Table], NavGraph]:
-    """The three navigation tables of ``map_name`` (and the graph they hold)."""
-    g = build_navgraph(hull, mesh)
+def nav_tables(map_name: str, hull: Hull, mesh: Mesh, spawns: pa.Table, items: pa.Table,
+               ents: BrushEntities | None = None) -> tuple[dict[str, pa.Table], NavGraph]:
+    """The three navigation tables of ``map_name`` (and the graph they hold); ``hull`` and
+    ``ents`` from :func:`stages.maps.brushents.nav_hull`."""
+    g = build_navgraph(hull, mesh, ents=ents)
     n, e = len(g.xyz), len(g.src)
     nodes = pa.Table.from_arrays([
         pa.array([map_name] * n, pa.string()), pa.array(np.arange(n, dtype=np.int32)),

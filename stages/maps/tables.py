@@ -28,7 +28,7 @@ from .bsp import Entity, open_bsp, parse_entities, value, vector
 from .errors import MapError
 from .find import Source, locate
 from .formats import ITEM_PREFIXES, SPAWN_PREFIX, Lump
-from .collision import load_hull
+from .brushents import nav_hull
 from .mesh import Mesh, build_mesh
 from .navtables import nav_tables
 
@@ -156,7 +156,8 @@ def read_map(source: Source, brush_entities: bool = True, navigation: bool = Tru
             row["triangles"] = len(mesh.triangles)
             if navigation and bsp.lumps[Lump.NODES][1] > 0:  # a faces-only map has no tree
                 try:
-                    nav, _ = nav_tables(name, load_hull(bsp), mesh, tables["spawns"], tables["items"])
+                    hull, ents = nav_hull(bsp, entities)
+                    nav, _ = nav_tables(name, hull, mesh, tables["spawns"], tables["items"], ents)
                     tables.update(nav)
                 except MapError as exc:
                     errors.append(_error_row(name, exc))
