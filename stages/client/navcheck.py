@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..maps.navgraph import NavGraph
-from ..maps.navmoves import DROP, JUMP, KINDS, LADDER
+from ..maps.navmoves import DOOR, DROP, JUMP, KINDS, LADDER, TELEPORT
 from .bot import JUMP_SPLIT
 from .connection import Connection
 from .play import Player
@@ -76,7 +76,9 @@ def walk_edge(player: Player, a: np.ndarray, b: np.ndarray, kind: int, edge: int
     placed = bool(np.hypot(off[0], off[1]) <= START_QU and abs(off[2]) <= START_QU)
     speed = RUN_SPEED if kind == JUMP else WALK_SPEED
     length = float(np.linalg.norm(b - a))
-    frames = int(math.ceil(length / (speed * 0.1))) + (30 if kind in (LADDER, DROP) else 12)
+    # a door takes its swing to open (90 degrees at 90/s on city), a teleport a fall
+    slow = (LADDER, DROP, DOOR, TELEPORT)
+    frames = int(math.ceil(min(length, 96.0) / (speed * 0.1))) + (30 if kind in slow else 12)
     best = float(np.hypot(*(me.origin[:2] - b[:2])))
     pos = me.origin.copy()
     for i in range(frames):
