@@ -218,22 +218,36 @@ def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         i, j = i.ravel(), j.ravel()
         keep = np.abs(xyz[j, 2] - xyz[i, 2]) > STEP_QU
         i, j = i[keep], j[keep]
-        # the spot touching the ladder, on the side facing the start node
-        touch = np.clip(xyz[i, :2], lo[:2] - 16.5, hi[:2] + 16.5)
-        foot = np.column_stack([touch, xyz[i, 2]])
-        t1 = box_trace(hull, xyz[i], foot)
-        at = np.column_stack([t1.endpos[:, :2], xyz[i, 2]])
-        onto = np.hypot(*(t1.endpos[:, :2] - touch).T) <= 2.0
-        top = np.column_stack([at[:, :2], xyz[j, 2] + 1.0])
-        t2 = box_trace(hull, at, top)
-        along = (t2.fraction == 1.0) & ~t2.startsolid
-        ok = onto & along
-        off = move_kinds(hull, top[ok], xyz[j[ok]], try_jump=np.zeros(int(ok.sum()), bool)) > 0
-        src.append(i[ok][off])
-        dst.append(j[ok][off])
+        # the spot touching the ladder on the side facing the start node, else (a pole one
+        # climbs round, a balcony beside it) on the side facing the end node
+        ok = np.zeros(len(i), bool)
+        for side in (i, j):
+            todo = np.flatnonzero(~ok)
+            ok[todo] = _climb(hull, xyz[i[todo]], xyz[j[todo]], xyz[side[todo]], lo, hi)
+        src.append(i[ok])
+        dst.append(j[ok])
     if not src:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     return np.concatenate(src), np.concatenate(dst)
+
+
+def _climb(hull: Hull, a: np.ndarray, b: np.ndarray, face: np.ndarray, lo: np.ndarray,
+           hi: np.ndarray) -> np.ndarray:
+    """Each climb a -> b on the ladder lo..hi works: walk at a's height to the spot touching
+    the ladder on the side facing ``face``, climb to a step above b, move across over b
+    (the player keeps climbing while it moves off) and down onto it."""
+    touch = np.clip(face[:, :2], lo[:2] - 16.5, hi[:2] + 16.5)
+    t1 = box_trace(hull, a, np.column_stack([touch, a[:, 2]]))
+    onto = np.hypot(*(t1.endpos[:, :2] - touch).T) <= 2.0
+    at = np.column_stack([t1.endpos[:, :2], a[:, 2]])
+    top = np.column_stack([at[:, :2], np.maximum(b[:, 2], a[:, 2]) + STEP_QU])
+    t2 = box_trace(hull, at, top)
+    ok = onto & ~t2.startsolid & (t2.endpos[:, 2] >= b[:, 2] + 1.0)
+    over = np.column_stack([b[:, :2], t2.endpos[:, 2]])
+    t3 = box_trace(hull, t2.endpos, over)
+    t4 = box_trace(hull, over, b - [0.0, 0.0, 4.0])
+    landed = (t4.fraction < 1.0) & (t4.normal[:, 2] >= MIN_WALK_NORMAL)
+    return ok & (t3.fraction == 1.0) & landed & (np.abs(t4.endpos[:, 2] - b[:, 2]) <= 4.0)
 
 
 def _components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
