@@ -6,7 +6,9 @@ waypoints) or stuck, :class:`Navigator` says *how*: the shortest chain of
 navigation moves from the node nearest the player to the node nearest the
 target, so the bot walks around walls instead of into them. Each leg keeps
 its move kind, so the bot jumps where the graph says jump and climbs where it
-says ladder.
+says ladder. A ``door`` leg walks into a door that opens on touch (it costs the
+wait, ``DOOR_WAIT_QU``); a ``teleport`` leg walks into the teleporter, and costs
+``TELEPORT_QU`` however far its destination lies.
 """
 
 from __future__ import annotations
@@ -22,6 +24,9 @@ from scipy.spatial import cKDTree
 
 Z_WEIGHT = 2.0  # another floor is farther than the same distance on this one
 AVOID_COST = 50.0
+DOOR_WAIT_QU = 150.0   # about a second of running: a door swings open at 90 degrees a second
+TELEPORT_QU = 64.0     # a teleport's length is src to destination, its cost a step into it
+PATIENT_KINDS = ("door",)  # legs to keep walking into while blocked (not stuck: waiting)
 
 
 @dataclass(frozen=True)
@@ -42,8 +47,10 @@ class Navigator:
         self.xyz = np.asarray(xyz, float)
         n = len(self.xyz)
         self._kind = {(int(a), int(b)): k for a, b, k in zip(src, dst, kind)}
-        self._graph = csr_matrix((np.maximum(np.asarray(length, float), 1e-3), (src, dst)),
-                                 shape=(n, n))
+        kinds = np.asarray(kind, object)
+        cost = np.maximum(np.asarray(length, float), 1e-3)
+        cost = np.where(kinds == "teleport", TELEPORT_QU, cost + DOOR_WAIT_QU * (kinds == "door"))
+        self._graph = csr_matrix((cost, (src, dst)), shape=(n, n))
         self._tree = cKDTree(self.xyz * [1.0, 1.0, Z_WEIGHT]) if n else None
 
     @classmethod

@@ -100,3 +100,17 @@ def test_a_route_stuck_on_a_node_avoids_it_next_time():
         bot.command()
         bot.observe(_me(0, -400, 90.0))
     assert bot.avoid == [1] and bot.route.nodes.tolist() == [0, 4, 5, 3]
+
+
+def test_a_teleport_costs_a_step_and_a_door_its_wait():
+    src, dst, length, kind = _grid_edges()
+    far = np.vstack([NODES, [[2000.0, 0, 0]], [[2032.0, 0, 0]]])
+    # node 0 teleports to node 15 (2000 qu away); 16 is a walk beyond it
+    nav = Navigator(far, np.append(src, [0, 15]), np.append(dst, [15, 16]),
+                    np.append(length, [2000.0, 32.0]), kind + ["teleport", "walk"])
+    assert nav.route([0, 0, 0], [2032, 0, 0]).kinds[1:] == ("teleport", "walk")
+    # a door in the only gap (row y = 64, x 32 -> 64): the route goes through it, kind kept
+    door = lambda a, b: "door" if {a, b} == {11, 12} else "walk"  # noqa: E731
+    nav = Navigator(NODES, *_grid_edges(door))
+    r = nav.route([0, 0, 0], [128, 0, 0])
+    assert "door" in r.kinds and r.length == 32 * 4 + 2 * 64
