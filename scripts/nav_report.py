@@ -5,7 +5,7 @@
 Per map: nodes, moves, build time, the share of deathmatch spawns and items within 32 qu of a
 node and within 32 qu of a node of the spawns' component (``nav_coverage``, as the ``world``
 stage writes it), and with ``--edges N`` the share of N sampled edges a client completes on a
-local q2ded (:mod:`stages.client.navcheck`).
+local q2ded (:mod:`stages.client.navcheck`), and the kinds of the edges it failed.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -35,8 +36,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     print("| map | nodes | moves | s | spawns near | spawns home | items near | items home "
-          "| edges ok |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| edges ok | failed (kind: n) |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     for path in sorted(args.maps.glob("*.bsp")):
         name = path.stem
         bsp = open_bsp(path.read_bytes(), str(path))
@@ -52,13 +53,15 @@ def main() -> None:
         for what in ("spawn", "item"):
             c = cov.filter(pl.col("what") == what)
             share[what] = ((c["distance"] <= 32).mean(), c["home"].mean())
-        rate = ""
+        rate, failed = "", ""
         if args.edges:
             runs = check_edges(path, graph, n=args.edges, seed=args.seed)
             rate = f"{success_rate(runs):.3f} of {sum(r.placed for r in runs)}"
+            bad = Counter(r.kind for r in runs if r.placed and not r.reached)
+            failed = ", ".join(f"{k}: {n}" for k, n in sorted(bad.items()))
         print(f"| {name} | {len(graph.xyz)} | {len(graph.src)} | {secs:.1f} "
               f"| {share['spawn'][0]:.2f} | {share['spawn'][1]:.2f} | {share['item'][0]:.2f} "
-              f"| {share['item'][1]:.2f} | {rate} |", flush=True)
+              f"| {share['item'][1]:.2f} | {rate} | {failed} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -17,6 +17,9 @@ spawn functions (``g_func.c``, ``g_misc.c``; read in yquake2, not copied):
   solid where they spawn; ``func_explosive`` and ``func_object`` unless TRIGGER_SPAWN (1);
 * ``trigger_*`` never; entities with the NOT_DEATHMATCH spawnflag (0x800) are not spawned.
 
+Every ``info_player_deathmatch`` (in deathmatch), ``misc_teleporter_dest`` and
+``misc_teleporter`` stands on a pad, a solid box (-32,-32,-24)..(32,32,-16) about its origin
+(SP_misc_teleporter_dest, SOLID_BBOX): a step onto it, or a wall where it floats higher.
 ``misc_teleporter`` (a point entity) sends a player touching the box (-8,-8,8)..(8,8,24)
 around its origin to the ``misc_teleporter_dest`` its ``target`` names, 10 qu above the
 destination's origin (teleporter_touch).
@@ -24,12 +27,12 @@ destination's origin (teleporter_touch).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .bsp import Bsp, Entity, value, vector
-from .collision import Hull, load_hull, with_models
+from .collision import Hull, load_hull, with_boxes, with_models
 from .formats import SPAWNFLAG_NOT_DEATHMATCH, Lump
 
 ALWAYS_SOLID = ("func_button", "func_rotating", "func_train", "func_conveyor", "func_door_secret")
@@ -40,6 +43,8 @@ WALL_TRIGGER_SPAWN, WALL_START_ON = 7, 4  # TRIGGER_SPAWN | TOGGLE | START_ON; S
 PLAT_LIP = 8.0
 TELEPORT_UP_QU = 10.0
 TELEPORTER_MINS, TELEPORTER_MAXS = np.array([-8.0, -8.0, 8.0]), np.array([8.0, 8.0, 24.0])
+PAD_MINS, PAD_MAXS = np.array([-32.0, -32.0, -24.0]), np.array([32.0, 32.0, -16.0])
+PADDED = ("info_player_deathmatch", "misc_teleporter_dest", "misc_teleporter")
 
 
 @dataclass(frozen=True)
@@ -52,6 +57,8 @@ class BrushEntities:
     door_hi: np.ndarray
     teleport_from: np.ndarray  # (t, 3) teleporter origins
     teleport_to: np.ndarray    # (t, 3) where a player comes out (the destination + 10 qu)
+    pad_lo: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (p, 3) the pads
+    pad_hi: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
 
 def _flags(ent: Entity) -> int:
@@ -127,12 +134,16 @@ def brush_entities(bsp: Bsp, entities: list[Entity]) -> BrushEntities:
         if src is not None and dst is not None:
             tfrom.append(src)
             tto.append((dst[0], dst[1], dst[2] + TELEPORT_UP_QU))
+    pads = [vector(value(e, "origin")) for e in entities
+            if value(e, "classname") in PADDED and not _flags(e) & SPAWNFLAG_NOT_DEATHMATCH]
+    pads = np.asarray([p for p in pads if p is not None], np.float64).reshape(-1, 3)
     v3 = lambda rows: np.asarray(rows, np.float64).reshape(-1, 3)  # noqa: E731
     return BrushEntities(np.asarray(solid, np.int64), v3(origin), v3(door_lo), v3(door_hi),
-                         v3(tfrom), v3(tto))
+                         v3(tfrom), v3(tto), pads + PAD_MINS, pads + PAD_MAXS)
 
 
 def nav_hull(bsp: Bsp, entities: list[Entity]) -> tuple[Hull, BrushEntities]:
-    """The world's hull with the brush entities solid at spawn, and those entities."""
+    """The world's hull with the brush entities and pads solid at spawn, and those entities."""
     ents = brush_entities(bsp, entities)
-    return with_models(load_hull(bsp), bsp, ents.solid, ents.solid_origin), ents
+    hull = with_models(load_hull(bsp), bsp, ents.solid, ents.solid_origin)
+    return with_boxes(hull, ents.pad_lo, ents.pad_hi), ents

@@ -65,12 +65,16 @@ class Hull:
     sub_origin: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     sub_lo: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # world bounds
     sub_hi: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    # solid point entities' boxes (SOLID_BBOX: the teleporter pads of deathmatch spawns)
+    box_lo: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    box_hi: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def kernel_args(self) -> tuple:
         return (self.plane_normal, self.plane_dist, self.plane_type, self.node_plane,
                 self.node_children, self.leaf_contents, self.leaf_first, self.leaf_count,
                 self.leafbrushes, self.brush_first, self.brush_count, self.brush_contents,
-                self.side_plane, self.sub_head, self.sub_origin, self.sub_lo, self.sub_hi)
+                self.side_plane, self.sub_head, self.sub_origin, self.sub_lo, self.sub_hi,
+                self.box_lo, self.box_hi)
 
 
 @dataclass(frozen=True)
@@ -134,6 +138,12 @@ def load_hull(bsp: Bsp, model: int = 0) -> Hull:
                 brushes["contents"].astype(i32), sides["planenum"].astype(i32), head,
                 tuple(float(v) for v in models[model]["mins"]),
                 tuple(float(v) for v in models[model]["maxs"]))
+
+
+def with_boxes(hull: Hull, lo: np.ndarray, hi: np.ndarray) -> Hull:
+    """``hull`` with solid axis-aligned boxes ``lo``..``hi`` ((m, 3) world bounds)."""
+    return replace(hull, box_lo=np.asarray(lo, np.float64).reshape(-1, 3),
+                   box_hi=np.asarray(hi, np.float64).reshape(-1, 3))
 
 
 def with_models(hull: Hull, bsp: Bsp, models: np.ndarray, origins: np.ndarray) -> Hull:
@@ -350,14 +360,64 @@ def _trace_one(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lc
 
 
 @numba.njit(cache=True)
+def _clip_aabb(lo, hi, mins, maxs, p1, p2, res):
+    """Clip the sweep against the solid box lo..hi as against a six-sided brush (the engine
+    clips a SOLID_BBOX entity through a box-shaped temporary hull, CM_HeadnodeForBox)."""
+    enter, leave, clip, sign = -1.0, 1.0, -1, 0.0
+    getout, startout = False, False
+    for s in range(6):
+        j, up = s // 2, s % 2 == 0
+        if up:  # normal +e_j at hi[j], pushed out by the box's mins
+            dist = hi[j] - mins[j]
+            d1, d2 = p1[j] - dist, p2[j] - dist
+        else:   # normal -e_j at lo[j], pushed out by its maxs
+            dist = -lo[j] + maxs[j]
+            d1, d2 = -p1[j] - dist, -p2[j] - dist
+        if d2 > 0:
+            getout = True
+        if d1 > 0:
+            startout = True
+        if d1 > 0 and d2 >= d1:
+            return
+        if d1 <= 0 and d2 <= 0:
+            continue
+        if d1 > d2:
+            f = (d1 - DIST_EPSILON) / (d1 - d2)
+            if f > enter:
+                enter, clip, sign = f, j, 1.0 if up else -1.0
+        else:
+            f = (d1 + DIST_EPSILON) / (d1 - d2)
+            if f < leave:
+                leave = f
+    if not startout:
+        res[4] = 1.0
+        if not getout:
+            res[5] = 1.0
+        return
+    if enter < leave and enter > -1.0 and enter < res[0] and clip >= 0:
+        res[0] = max(enter, 0.0)
+        res[1], res[2], res[3] = 0.0, 0.0, 0.0
+        res[1 + clip] = sign
+        res[6] = 1.0  # CONTENTS_SOLID
+
+
+@numba.njit(cache=True)
 def _trace_all(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lcontents, lfirst,
-               lcount, lbrush, bfirst, bcount, bcontents, splane, shead, sorg, slo, shi, seen,
-               stamp, stack, nums, res):
+               lcount, lbrush, bfirst, bcount, bcontents, splane, shead, sorg, slo, shi, blo, bhi,
+               seen, stamp, stack, nums, res):
     """The world's trace, then each solid submodel's whose bounds the swept box meets (in
-    the model's frame: start and end less its origin); the nearest hit wins, and starting
-    (or staying) inside any of them is startsolid (allsolid)."""
+    the model's frame: start and end less its origin), then each solid box's; the nearest
+    hit wins, and starting (or staying) inside any of them is startsolid (allsolid)."""
     _trace_one(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lcontents, lfirst,
                lcount, lbrush, bfirst, bcount, bcontents, splane, seen, stamp, stack, nums, res)
+    for k in range(blo.shape[0]):
+        meets = True
+        for j in range(3):
+            if (max(p1[j], p2[j]) + maxs[j] + 1.0 < blo[k, j]
+                    or min(p1[j], p2[j]) + mins[j] - 1.0 > bhi[k, j]):
+                meets = False
+        if meets:
+            _clip_aabb(blo[k], bhi[k], mins, maxs, p1, p2, res)
     if shead.shape[0] == 0:
         return
     tmp = np.empty(7)
@@ -387,7 +447,7 @@ def _trace_all(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lc
 @numba.njit(cache=True)
 def _trace_many(starts, ends, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lcontents,
                 lfirst, lcount, lbrush, bfirst, bcount, bcontents, splane, shead, sorg, slo, shi,
-                out):
+                blo, bhi, out):
     n = starts.shape[0]
     seen = np.full(bcount.shape[0], -1, np.int64)
     depth = 2 * nchild.shape[0] + 2  # children after parents: no path is longer than N
@@ -397,7 +457,7 @@ def _trace_many(starts, ends, mins, maxs, mask, head, pn, pd, ptype, nplane, nch
     for i in range(n):
         _trace_all(starts[i], ends[i], mins, maxs, mask, head, pn, pd, ptype, nplane, nchild,
                    lcontents, lfirst, lcount, lbrush, bfirst, bcount, bcontents, splane, shead,
-                   sorg, slo, shi, seen, i, stack, nums, res)
+                   sorg, slo, shi, blo, bhi, seen, i, stack, nums, res)
         out[i, :7] = res
         f = res[0]
         for j in range(3):

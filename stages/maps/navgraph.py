@@ -109,7 +109,12 @@ def build_navgraph(hull: Hull, mesh: Mesh, spacing: float = SPACING_QU,
     """The navigation graph of one map (see the module docstring); ``hull`` should hold
     ``ents.solid`` (:func:`stages.maps.brushents.nav_hull`)."""
     models = (0,) if ents is None else (0, *ents.solid.tolist())
-    origins, ok = stand_points(hull, floor_candidates(mesh, spacing, models))
+    cand = floor_candidates(mesh, spacing, models)
+    if ents is not None and len(ents.pad_lo):  # pads' tops: the centre and the 8 around it
+        grid = np.array([[dx, dy, 0.0] for dx in (-32, 0, 32) for dy in (-32, 0, 32)])
+        top = np.column_stack([(ents.pad_lo[:, :2] + ents.pad_hi[:, :2]) / 2, ents.pad_hi[:, 2]])
+        cand = np.concatenate([cand, (top[:, None, :] + grid).reshape(-1, 3)])
+    origins, ok = stand_points(hull, cand)
     xyz = _merge(origins[ok], spacing)
     leaf = point_leaf(hull, xyz)
     bad = Contents.LAVA | Contents.SLIME

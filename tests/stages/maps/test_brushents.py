@@ -103,3 +103,38 @@ def test_a_teleporter_links_the_nodes_at_its_pad_to_its_destination():
         teleport_to = np.array([[400.0, 400, 10 + 10]])
     src, dst = _teleports(hull, xyz, Ents)
     assert src.tolist() == [0, 1] and dst.tolist() == [3, 3]
+
+
+def test_a_spawn_pad_is_a_solid_box_a_step_or_a_wall():
+    from stages.maps.brushents import PAD_MAXS, PAD_MINS
+    from stages.maps.collision import with_boxes
+    from stages.maps.navmoves import FAIL, STEP, move_kinds
+
+    def pad_at(z):  # a spawn point z above the floor: its pad spans z-24 .. z-16
+        o = np.array([96.0, 0.0, z])
+        return with_boxes(boxes_hull([FLOOR]), [o + PAD_MINS], [o + PAD_MAXS])
+    low, high = pad_at(24.0), pad_at(40.0)  # pad top 8 qu up (a step); 24 up, floating 16
+    down = box_trace(low, [[96.0, 0, 100]], [[96.0, 0, 0]])
+    np.testing.assert_allclose(down.endpos[0, 2], 8 + STAND)  # resting on the pad's top
+    assert down.normal[0].tolist() == [0.0, 0.0, 1.0]
+    a, b = np.array([[0.0, 0, STAND]]), np.array([[96.0, 0, 8 + STAND]])
+    assert move_kinds(low, a, b, np.array([False]))[0] == STEP
+    assert move_kinds(high, a, b + [0, 0, 16], np.array([False]))[0] == FAIL
+    side = box_trace(high, a, a + [200.0, 0, 0])  # the floating pad stops a walk under it
+    np.testing.assert_allclose(side.endpos[0, 0], 96 - 32 - 16 - DIST_EPSILON)
+
+
+@pytest.mark.maps
+def test_wizs_spawns_rest_on_their_pads_and_have_nodes_there(open_map):
+    from stages.maps.mesh import build_mesh
+    from stages.maps.navgraph import build_navgraph, standing
+    bsp, ents = open_map("wizs")
+    hull, be = nav_hull(bsp, ents)
+    assert len(be.pad_lo) == 30  # wizs' 30 deathmatch spawns
+    spawns = (be.pad_lo + be.pad_hi) / 2 + [0, 0, 20.0]  # the pad's middle is 20 below
+    rest = standing(hull, spawns, pad=False)
+    np.testing.assert_allclose(rest[:, 2], spawns[:, 2] - 16 + STAND, atol=1e-6)
+    g = build_navgraph(hull, build_mesh(bsp, ents), ents=be)
+    d = np.min(np.linalg.norm(g.xyz[None] - rest[:, None], axis=2), axis=1)
+    # a node on every pad: its centre, or a grid point of the pad's top merged with it
+    assert (d <= 32.0).all() and (d < 1.0).sum() >= len(d) // 2
