@@ -4,9 +4,11 @@ For each sampled edge (seeded, of the spawns' component) the client is put on
 the edge's start with yquake2's ``teleport x y z`` cheat (the server runs with
 ``cheats 1``; the game adds 10 qu and holds the player 160 ms), waits until it
 stands, then makes the edge's move towards its end: run (``WALK_SPEED``; a
-jump at ``RUN_SPEED`` with the jump pressed on the second frame, sent as
+jump at the take-off speed its arc was checked with, ``navmoves.jump_speed``
+(pmove keeps it in the air), with the jump pressed on the second frame, sent as
 ``JUMP_SPLIT`` shorter usercmds a frame as the graph's jumps assume; a ladder
-with up pressed, as pmove climbs), aiming at the end every frame. The edge is
+with up pressed, as pmove climbs; a door or a teleporter walked into, with more
+frames for the door's swing or the fall), aiming at the end every frame. The edge is
 done when the player passes within ``ARRIVE_QU`` of its end (horizontally,
 and ``ARRIVE_Z_QU`` in height) before ``edge frames`` run out. The share done
 is the edge success rate.
@@ -23,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..maps.navgraph import NavGraph
-from ..maps.navmoves import DOOR, DROP, JUMP, KINDS, LADDER, TELEPORT
+from ..maps.navmoves import DOOR, DROP, JUMP, KINDS, LADDER, TELEPORT, jump_speed
 from .bot import JUMP_SPLIT
 from .connection import Connection
 from .play import Player
@@ -34,6 +36,7 @@ RUN_SPEED = 300.0
 ARRIVE_QU = 12.0
 ARRIVE_Z_QU = 12.0
 SETTLE_FRAMES = 4
+RUN_UP_S = 0.0625  # the frame before a jump's: four 25-ms commands reach the speed at 1/4, 1/2..
 START_QU = 4.0  # a teleport that leaves the player farther than this from the start is void
 
 
@@ -74,7 +77,9 @@ def walk_edge(player: Player, a: np.ndarray, b: np.ndarray, kind: int, edge: int
         me = player.idle()
     off = me.origin - a
     placed = bool(np.hypot(off[0], off[1]) <= START_QU and abs(off[2]) <= START_QU)
-    speed = RUN_SPEED if kind == JUMP else WALK_SPEED
+    speed = WALK_SPEED
+    if kind == JUMP:  # the take-off speed the graph checked the arc with (pmove keeps it)
+        speed = max(jump_speed(float(np.hypot(*(b - a)[:2])), float(b[2] - a[2]), RUN_UP_S), 60.0)
     length = float(np.linalg.norm(b - a))
     # a door takes its swing to open (90 degrees at 90/s on city), a teleport a fall
     slow = (LADDER, DROP, DOOR, TELEPORT)

@@ -249,6 +249,25 @@ def _jump(H, head, a, b, mins, maxs, seen, stamp, stack, nums):
     return found and abs(land[2] - b[2]) <= ARRIVE_QU
 
 
+def jump_speed(dist: float, dz: float, run_up_s: float = 0.0) -> float:
+    """The horizontal speed (qu/s) a jump edge of ``dist`` qu across and ``dz`` up was checked
+    with: across in the time the arc takes to come back down to ``dz`` (``_jump``'s arc), at
+    most ``RUN_SPEED``; a ledge above the arc's reach is crossed at ``RUN_SPEED``. Pmove keeps
+    the speed of the take-off in the air (no air acceleration), so a jumper must choose it on
+    the ground: faster overshoots b, slower falls short. ``run_up_s``: seconds run at that
+    speed before the take-off, part of the distance."""
+    if dz > JUMP_APEX_QU - 2.0:
+        return RUN_SPEED
+    z, v, n = 0.0, JUMP_SPEED, 0
+    while n < MAX_ARC_COMMANDS:
+        v -= GRAVITY * COMMAND_S
+        z += v * COMMAND_S
+        n += 1
+        if v < 0 and z <= dz:
+            break
+    return float(min(dist / (n * COMMAND_S + run_up_s), RUN_SPEED))
+
+
 @numba.njit(cache=True)
 def _moves(H, head, a, b, try_jump, mins, maxs, seen, stamp, stack, nums, kind):
     for i in range(a.shape[0]):

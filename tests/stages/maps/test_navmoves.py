@@ -116,3 +116,13 @@ def test_the_graph_repeats(icity):
     again = build_navgraph(hull, mesh)
     assert np.array_equal(again.xyz, g.xyz) and np.array_equal(again.src, g.src)
     assert np.array_equal(again.kind, g.kind)
+
+
+def test_jump_speed_is_the_arc_the_jump_was_checked_with():
+    from stages.maps.navmoves import RUN_SPEED, jump_speed
+    # back to the take-off height after n commands: 270 n - 10 n (n + 1) <= 0 -> n = 26 (0.65 s)
+    assert jump_speed(96.0, 0.0) == pytest.approx(96 / 0.65)
+    assert jump_speed(96.0, 0.0, run_up_s=0.0625) == pytest.approx(96 / 0.7125)
+    assert jump_speed(400.0, 0.0) == RUN_SPEED            # too far for the arc: at most a run
+    assert jump_speed(64.0, 50.0) == RUN_SPEED            # onto a ledge: up, then across
+    assert jump_speed(64.0, -38.0) < jump_speed(64.0, 0.0)  # a longer fall: slower across
