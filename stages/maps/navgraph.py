@@ -25,6 +25,7 @@ area of the leaf holding the origin (areas are what doors split a map into).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -204,7 +205,26 @@ def ladder_boxes(hull: Hull) -> np.ndarray:
         for j in range(3):
             out[k, 1, j] = d[n[:, j] > 0.999].min(initial=np.inf)
             out[k, 0, j] = -(d[n[:, j] < -0.999]).min(initial=np.inf)
-    return out[np.isfinite(out).all(axis=(1, 2))]
+    return _merge_touching(out[np.isfinite(out).all(axis=(1, 2))])
+
+
+def _merge_touching(boxes: np.ndarray) -> np.ndarray:
+    """Boxes that touch (within 1 qu) joined into their bounds: a ladder is often built of
+    stacked brushes, and a climb runs the whole of it."""
+    boxes = boxes.copy()
+    group = np.arange(len(boxes))
+    for _ in range(len(boxes)):  # a few dozen boxes: join until nothing changes
+        lo, hi = boxes[:, 0], boxes[:, 1]
+        touch = ((lo[:, None] <= hi[None] + 1.0) & (hi[:, None] >= lo[None] - 1.0)).all(axis=2)
+        new = np.array([group[touch[i]].min() for i in range(len(boxes))])
+        if np.array_equal(new, group):
+            break
+        group = new
+        for g in np.unique(group):
+            m = group == g
+            boxes[m, 0], boxes[m, 1] = boxes[m, 0].min(axis=0), boxes[m, 1].max(axis=0)
+    _, first = np.unique(group, return_index=True)
+    return boxes[np.sort(first)]
 
 
 def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -223,12 +243,20 @@ def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         i, j = i.ravel(), j.ravel()
         keep = np.abs(xyz[j, 2] - xyz[i, 2]) > STEP_QU
         i, j = i[keep], j[keep]
-        # the spot touching the ladder on the side facing the start node, else (a pole one
-        # climbs round, a balcony beside it) on the side facing the end node
+        # the spot touching one of the ladder's four sides nearest the start node, else
+        # nearest the end node (a pole one climbs round, a balcony beside it)
         ok = np.zeros(len(i), bool)
-        for side in (i, j):
+        for near_end, (axis, out) in itertools.product((i, j), _SIDES):
             todo = np.flatnonzero(~ok)
-            ok[todo] = _climb(hull, xyz[i[todo]], xyz[j[todo]], xyz[side[todo]], lo, hi)
+            if not len(todo):
+                break
+            touch = np.clip(xyz[near_end[todo], :2], lo[:2] - 16.5, hi[:2] + 16.5)
+            touch[:, axis] = hi[axis] + 16.5 if out > 0 else lo[axis] - 16.5
+            # pmove climbs only while the player faces the ladder (a 1-qu trace ahead meets
+            # it), and a climber heads for b: going up, b must lie beyond this side
+            faces = (xyz[j[todo], axis] - touch[:, axis]) * out < -8.0
+            up = xyz[j[todo], 2] > xyz[i[todo], 2]
+            ok[todo] = (faces | ~up) & _climb(hull, xyz[i[todo]], xyz[j[todo]], touch)
         src.append(i[ok])
         dst.append(j[ok])
     if not src:
@@ -236,23 +264,27 @@ def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(src), np.concatenate(dst)
 
 
-def _climb(hull: Hull, a: np.ndarray, b: np.ndarray, face: np.ndarray, lo: np.ndarray,
-           hi: np.ndarray) -> np.ndarray:
-    """Each climb a -> b on the ladder lo..hi works: walk at a's height to the spot touching
-    the ladder on the side facing ``face``, climb to a step above b, move across over b
-    (the player keeps climbing while it moves off) and down onto it."""
-    touch = np.clip(face[:, :2], lo[:2] - 16.5, hi[:2] + 16.5)
+_SIDES = ((0, -1), (0, 1), (1, -1), (1, 1))  # a ladder box's sides: axis, outward sign
+
+
+def _climb(hull: Hull, a: np.ndarray, b: np.ndarray, touch: np.ndarray) -> np.ndarray:
+    """Each climb a -> b works: walk at a's height to ``touch`` (a spot touching the ladder),
+    climb to just above b (or a step above, for a lip), move across over b (the player keeps
+    climbing while it moves off) and down onto it."""
     t1 = box_trace(hull, a, np.column_stack([touch, a[:, 2]]))
     onto = np.hypot(*(t1.endpos[:, :2] - touch).T) <= 2.0
     at = np.column_stack([t1.endpos[:, :2], a[:, 2]])
-    top = np.column_stack([at[:, :2], np.maximum(b[:, 2], a[:, 2]) + STEP_QU])
-    t2 = box_trace(hull, at, top)
-    ok = onto & ~t2.startsolid & (t2.endpos[:, 2] >= b[:, 2] + 1.0)
-    over = np.column_stack([b[:, :2], t2.endpos[:, 2]])
-    t3 = box_trace(hull, t2.endpos, over)
-    t4 = box_trace(hull, over, b - [0.0, 0.0, 4.0])
-    landed = (t4.fraction < 1.0) & (t4.normal[:, 2] >= MIN_WALK_NORMAL)
-    return ok & (t3.fraction == 1.0) & landed & (np.abs(t4.endpos[:, 2] - b[:, 2]) <= 4.0)
+    ok = np.zeros(len(a), bool)
+    for above in (1.0, STEP_QU / 2, STEP_QU):  # the lowest that clears the lip (and any lintel)
+        top = np.column_stack([at[:, :2], np.maximum(b[:, 2], a[:, 2]) + above])
+        t2 = box_trace(hull, at, top)
+        over = np.column_stack([b[:, :2], t2.endpos[:, 2]])
+        t3 = box_trace(hull, t2.endpos, over)
+        t4 = box_trace(hull, over, b - [0.0, 0.0, 4.0])
+        landed = (t4.fraction < 1.0) & (t4.normal[:, 2] >= MIN_WALK_NORMAL)
+        ok |= (onto & ~t2.startsolid & (t2.endpos[:, 2] >= b[:, 2] + 1.0) & (t3.fraction == 1.0)
+               & landed & (np.abs(t4.endpos[:, 2] - b[:, 2]) <= 4.0))
+    return ok
 
 
 def _components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:

@@ -107,7 +107,8 @@ def test_every_node_fits_and_stands_on_a_floor(icity):
     assert (down.fraction < 1).all() and (down.normal[:, 2] >= 0.7).all()
     sizes = np.bincount(g.component)
     assert (np.diff(sizes) <= 0).all() and sizes[0] > 0.5 * len(g.xyz)
-    assert len(ladder_boxes(hull)) == 8 and (g.kind == 5).any()  # icity's 8 ladder brushes
+    # icity's 8 ladder brushes, stacked in pairs: 4 ladders, each climbed whole
+    assert len(ladder_boxes(hull)) == 4 and (g.kind == 5).any()
 
 
 @pytest.mark.maps
