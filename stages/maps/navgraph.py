@@ -209,13 +209,16 @@ def ladder_boxes(hull: Hull) -> np.ndarray:
 
 
 def _merge_touching(boxes: np.ndarray) -> np.ndarray:
-    """Boxes that touch (within 1 qu) joined into their bounds: a ladder is often built of
-    stacked brushes, and a climb runs the whole of it."""
+    """Stacked boxes (footprints overlapping, heights within 1 qu) joined into their bounds: a
+    ladder is often built of stacked brushes, and a climb runs the whole of it."""
     boxes = boxes.copy()
     group = np.arange(len(boxes))
     for _ in range(len(boxes)):  # a few dozen boxes: join until nothing changes
         lo, hi = boxes[:, 0], boxes[:, 1]
-        touch = ((lo[:, None] <= hi[None] + 1.0) & (hi[:, None] >= lo[None] - 1.0)).all(axis=2)
+        # stacked: the footprints overlap, the heights meet (side by side pieces stay apart)
+        a, b = lo[:, None], hi[:, None]
+        flat = ((a[..., :2] < hi[None, :, :2]) & (b[..., :2] > lo[None, :, :2])).all(axis=2)
+        touch = flat & (a[..., 2] <= hi[None, :, 2] + 1.0) & (b[..., 2] >= lo[None, :, 2] - 1.0)
         new = np.array([group[touch[i]].min() for i in range(len(boxes))])
         if np.array_equal(new, group):
             break
@@ -241,7 +244,9 @@ def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             continue
         i, j = np.meshgrid(near, near, indexing="ij")
         i, j = i.ravel(), j.ravel()
-        keep = np.abs(xyz[j, 2] - xyz[i, 2]) > STEP_QU
+        # a climb goes up (or down) at one spot: its ends lie within a ladder's reach of it
+        keep = ((np.abs(xyz[j, 2] - xyz[i, 2]) > STEP_QU)
+                & (np.hypot(*(xyz[j, :2] - xyz[i, :2]).T) <= 2 * reach))
         i, j = i[keep], j[keep]
         # the spot touching one of the ladder's four sides nearest the start node, else
         # nearest the end node (a pole one climbs round, a balcony beside it)
@@ -256,7 +261,8 @@ def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             # it), and a climber heads for b: going up, b must lie beyond this side
             faces = (xyz[j[todo], axis] - touch[:, axis]) * out < -8.0
             up = xyz[j[todo], 2] > xyz[i[todo], 2]
-            ok[todo] = (faces | ~up) & _climb(hull, xyz[i[todo]], xyz[j[todo]], touch)
+            close = np.hypot(*(xyz[j[todo], :2] - touch).T) <= reach + 8.0
+            ok[todo] = (faces | ~up) & close & _climb(hull, xyz[i[todo]], xyz[j[todo]], touch)
         src.append(i[ok])
         dst.append(j[ok])
     if not src:
