@@ -11,7 +11,7 @@ fits, and :mod:`stages.maps.navmoves` which moves join two places.
    does not fit or the place is outside the playable space or in lava or
    slime), duplicates (same grid cell, within ``MERGE_Z_QU`` in height) merged;
 2. **edges**: every ordered pair within ``LINK_QU`` horizontally (``JUMP_QU``
-   for a jump from a node at a floor's edge) and at most ``MAX_DROP_QU`` below
+   for a jump over a gap from a node at a floor's edge) and at most ``MAX_DROP_QU`` below
    or a jump's apex above, kept when a move works, with its kind and length;
 3. **brush entities** (:mod:`stages.maps.brushents`): their floors are floors, the solid ones
    are in the hull's collision, a walk through a door that opens on touch is a ``door``
@@ -37,13 +37,13 @@ from .brushents import TELEPORTER_MAXS, TELEPORTER_MINS, BrushEntities
 from .collision import DIST_EPSILON, PLAYER_MAXS, PLAYER_MINS, Hull, box_trace, point_leaf
 from .formats import MASK_SOLID, Contents
 from .mesh import Mesh
-from .navmoves import (DOOR, DROP, JUMP, LADDER, LEDGE_QU, MAX_DROP_QU, MIN_WALK_NORMAL, STEP_QU,
-                       TELEPORT, move_kinds, stand_points)
+from .navmoves import (DOOR, DROP, JUMP, JUMP_APEX_QU, LADDER, LEDGE_QU, MAX_DROP_QU,
+                       MIN_WALK_NORMAL, STEP_QU, TELEPORT, move_kinds, stand_points)
 
 SPACING_QU = 32.0
 MERGE_Z_QU = 8.0
 LINK_QU = 48.0          # 8 grid neighbours (45.3 qu diagonally)
-JUMP_QU = 96.0
+JUMP_QU = 160.0       # a running jump at RUN_SPEED covers 195 qu before it is back down
 NEAR_QU = 32.0          # a spawn or item this close to a node is covered
 ITEM_MINS, ITEM_MAXS = np.full(3, -15.0), np.full(3, 15.0)  # droptofloor's box
 SPAWN_UP_QU = 9.0       # a player is put in 9 qu above its spawn point (SelectSpawnPoint)
@@ -144,7 +144,10 @@ def _link(hull: Hull, xyz: np.ndarray, spacing: float):
     # a node at a floor's edge lacks some of its 8 grid neighbours at its height
     same = near & (np.abs(dz) <= spacing)
     edge_node = np.bincount(a[same], minlength=len(xyz)) < 8
-    far = ~near & (flat > LINK_QU) & edge_node[a] & (dz >= -LEDGE_QU) & (dz <= LEDGE_QU)
+    # far: a running jump's arc over a gap (q2ded fails far jumps onto ledges near the top
+    # of their reach, so a far jump ends at most where the arc still comes down)
+    far = (~near & (flat > LINK_QU) & edge_node[a] & (dz >= -LEDGE_QU)
+           & (dz <= JUMP_APEX_QU - 2.0))
     cand = near | far
     a, b, far = a[cand], b[cand], far[cand]
     kinds = move_kinds(hull, xyz[a], xyz[b], try_jump=np.ones(len(a), bool))
