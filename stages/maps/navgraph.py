@@ -11,9 +11,13 @@ fits, and :mod:`stages.maps.navmoves` which moves join two places.
    does not fit or the place is outside the playable space or in lava or
    slime), duplicates (same grid cell, within ``MERGE_Z_QU`` in height) merged;
 2. **edges**: every ordered pair within ``LINK_QU`` horizontally (``JUMP_QU``
-   for a jump from a node at a floor's edge) and at most ``MAX_DROP_QU`` below
+   for a jump over a gap from a node at a floor's edge) and at most ``MAX_DROP_QU`` below
    or a jump's apex above, kept when a move works, with its kind and length;
-3. **components**: strongly connected components (a drop is one-way).
+3. **brush entities** (:mod:`stages.maps.brushents`): their floors are floors, the solid ones
+   are in the hull's collision, a walk through a door that opens on touch is a ``door``
+   edge, and a teleporter links the nodes beside it to the node where it puts the player
+   (``teleport``);
+4. **components**: strongly connected components (a drop is one-way).
 
 Positions are player origins (the floor is 24 qu lower); ``area`` is the BSP
 area of the leaf holding the origin (areas are what doors split a map into).
@@ -21,6 +25,7 @@ area of the leaf holding the origin (areas are what doors split a map into).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,16 +33,17 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .collision import DIST_EPSILON, PLAYER_MINS, Hull, box_trace, point_leaf
+from .brushents import TELEPORTER_MAXS, TELEPORTER_MINS, BrushEntities
+from .collision import DIST_EPSILON, PLAYER_MAXS, PLAYER_MINS, Hull, box_trace, point_leaf
 from .formats import MASK_SOLID, Contents
 from .mesh import Mesh
-from .navmoves import (JUMP, LADDER, LEDGE_QU, MAX_DROP_QU, MIN_WALK_NORMAL, STEP_QU, move_kinds,
-                       stand_points)
+from .navmoves import (DOOR, DROP, JUMP, JUMP_APEX_QU, LADDER, LEDGE_QU, MAX_DROP_QU,
+                       MIN_WALK_NORMAL, STEP_QU, TELEPORT, move_kinds, stand_points)
 
 SPACING_QU = 32.0
 MERGE_Z_QU = 8.0
 LINK_QU = 48.0          # 8 grid neighbours (45.3 qu diagonally)
-JUMP_QU = 96.0
+JUMP_QU = 160.0       # a running jump at RUN_SPEED covers 195 qu before it is back down
 NEAR_QU = 32.0          # a spawn or item this close to a node is covered
 ITEM_MINS, ITEM_MAXS = np.full(3, -15.0), np.full(3, 15.0)  # droptofloor's box
 SPAWN_UP_QU = 9.0       # a player is put in 9 qu above its spawn point (SelectSpawnPoint)
@@ -57,9 +63,10 @@ class NavGraph:
     length: np.ndarray     # (e,) float32, qu
 
 
-def floor_candidates(mesh: Mesh, spacing: float = SPACING_QU) -> np.ndarray:
-    """Grid points on the world's walkable triangles (plus each triangle's centroid)."""
-    world = mesh.model[: len(mesh.triangles)] == 0
+def floor_candidates(mesh: Mesh, spacing: float = SPACING_QU, models=(0,)) -> np.ndarray:
+    """Grid points on the walkable triangles of brush ``models`` (0 the world; plus each
+    triangle's centroid)."""
+    world = np.isin(mesh.model[: len(mesh.triangles)], np.asarray(models, np.int64))
     tri = mesh.triangles[world]
     nz = mesh.normals[tri[:, 0], 2]
     tri = tri[nz >= MIN_WALK_NORMAL]
@@ -98,15 +105,28 @@ def _merge(xyz: np.ndarray, spacing: float) -> np.ndarray:
     return xyz[np.sort(first)]
 
 
-def build_navgraph(hull: Hull, mesh: Mesh, spacing: float = SPACING_QU) -> NavGraph:
-    """The navigation graph of one map (see the module docstring)."""
-    origins, ok = stand_points(hull, floor_candidates(mesh, spacing))
+def build_navgraph(hull: Hull, mesh: Mesh, spacing: float = SPACING_QU,
+                   ents: BrushEntities | None = None) -> NavGraph:
+    """The navigation graph of one map (see the module docstring); ``hull`` should hold
+    ``ents.solid`` (:func:`stages.maps.brushents.nav_hull`)."""
+    models = (0,) if ents is None else (0, *ents.solid.tolist())
+    cand = floor_candidates(mesh, spacing, models)
+    if ents is not None and len(ents.pad_lo):  # pads' tops: the centre and the 8 around it
+        grid = np.array([[dx, dy, 0.0] for dx in (-32, 0, 32) for dy in (-32, 0, 32)])
+        top = np.column_stack([(ents.pad_lo[:, :2] + ents.pad_hi[:, :2]) / 2, ents.pad_hi[:, 2]])
+        cand = np.concatenate([cand, (top[:, None, :] + grid).reshape(-1, 3)])
+    origins, ok = stand_points(hull, cand)
     xyz = _merge(origins[ok], spacing)
     leaf = point_leaf(hull, xyz)
     bad = Contents.LAVA | Contents.SLIME
     keep = (hull.leaf_cluster[leaf] >= 0) & ((hull.leaf_contents[leaf] & bad) == 0)
     xyz, leaf = xyz[keep], leaf[keep]
     src, dst, kind = _link(hull, xyz, spacing)
+    if ents is not None:
+        kind[_through(xyz[src], xyz[dst], ents.door_lo, ents.door_hi) & (kind != DROP)] = DOOR
+        ts, td = _teleports(hull, xyz, ents)
+        src, dst = np.concatenate([src, ts]), np.concatenate([dst, td])
+        kind = np.concatenate([kind, np.full(len(ts), TELEPORT, np.int8)])
     length = np.linalg.norm(xyz[dst] - xyz[src], axis=1).astype(np.float32)
     comp = _components(len(xyz), src, dst)
     return NavGraph(xyz, hull.leaf_area[leaf].astype(np.int32), comp, src.astype(np.int32),
@@ -124,7 +144,10 @@ def _link(hull: Hull, xyz: np.ndarray, spacing: float):
     # a node at a floor's edge lacks some of its 8 grid neighbours at its height
     same = near & (np.abs(dz) <= spacing)
     edge_node = np.bincount(a[same], minlength=len(xyz)) < 8
-    far = ~near & (flat > LINK_QU) & edge_node[a] & (dz >= -LEDGE_QU) & (dz <= LEDGE_QU)
+    # far: a running jump's arc over a gap (q2ded fails far jumps onto ledges near the top
+    # of their reach, so a far jump ends at most where the arc still comes down)
+    far = (~near & (flat > LINK_QU) & edge_node[a] & (dz >= -LEDGE_QU)
+           & (dz <= JUMP_APEX_QU - 2.0))
     cand = near | far
     a, b, far = a[cand], b[cand], far[cand]
     kinds = move_kinds(hull, xyz[a], xyz[b], try_jump=np.ones(len(a), bool))
@@ -135,6 +158,43 @@ def _link(hull: Hull, xyz: np.ndarray, spacing: float):
                    np.concatenate([kinds[ok], np.full(len(la), LADDER, np.int8)]))
     a, first = np.unique(np.column_stack([a, b]), axis=0, return_index=True)
     return a[:, 0], a[:, 1], kinds[first]
+
+
+def _through(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Whether the player box moving a -> b meets any of the boxes lo..hi (slab test of the
+    segment against each box grown by the player's extents)."""
+    hit = np.zeros(len(a), bool)
+    d = b - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for blo, bhi in zip(lo - PLAYER_MAXS, hi - PLAYER_MINS):  # a handful of doors a map
+            t0, t1 = (blo - a) / d, (bhi - a) / d
+            inside = (a >= blo) & (a <= bhi)  # for an axis the move does not change
+            t_in = np.where(d == 0, np.where(inside, -np.inf, np.inf), np.minimum(t0, t1))
+            t_out = np.where(d == 0, np.where(inside, np.inf, -np.inf), np.maximum(t0, t1))
+            enter, leave = t_in.max(axis=1), t_out.min(axis=1)
+            hit |= (enter <= leave) & (enter <= 1.0) & (leave >= 0.0)
+    return hit
+
+
+def _teleports(hull: Hull, xyz: np.ndarray, ents: BrushEntities) -> tuple[np.ndarray, np.ndarray]:
+    """Edges from every node whose player box, walked a step on, touches a teleporter's
+    trigger to the node nearest where the teleporter puts the player (after the fall)."""
+    if not len(ents.teleport_from) or not len(xyz):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    out = standing(hull, ents.teleport_to, pad=False)
+    d, land = cKDTree(xyz).query(out)
+    src, dst = [], []
+    for t in range(len(ents.teleport_from)):
+        if d[t] > NEAR_QU:
+            continue
+        lo = ents.teleport_from[t] + TELEPORTER_MINS - PLAYER_MAXS - [SPACING_QU, SPACING_QU, 0]
+        hi = ents.teleport_from[t] + TELEPORTER_MAXS - PLAYER_MINS + [SPACING_QU, SPACING_QU, 0]
+        near = np.flatnonzero(((xyz >= lo) & (xyz <= hi)).all(axis=1))
+        src.append(near)
+        dst.append(np.full(len(near), land[t]))
+    if not src:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(src), np.concatenate(dst)
 
 
 def ladder_boxes(hull: Hull) -> np.ndarray:
@@ -148,7 +208,29 @@ def ladder_boxes(hull: Hull) -> np.ndarray:
         for j in range(3):
             out[k, 1, j] = d[n[:, j] > 0.999].min(initial=np.inf)
             out[k, 0, j] = -(d[n[:, j] < -0.999]).min(initial=np.inf)
-    return out[np.isfinite(out).all(axis=(1, 2))]
+    return _merge_touching(out[np.isfinite(out).all(axis=(1, 2))])
+
+
+def _merge_touching(boxes: np.ndarray) -> np.ndarray:
+    """Stacked boxes (footprints overlapping, heights within 1 qu) joined into their bounds: a
+    ladder is often built of stacked brushes, and a climb runs the whole of it."""
+    boxes = boxes.copy()
+    group = np.arange(len(boxes))
+    for _ in range(len(boxes)):  # a few dozen boxes: join until nothing changes
+        lo, hi = boxes[:, 0], boxes[:, 1]
+        # stacked: the footprints overlap, the heights meet (side by side pieces stay apart)
+        a, b = lo[:, None], hi[:, None]
+        flat = ((a[..., :2] < hi[None, :, :2]) & (b[..., :2] > lo[None, :, :2])).all(axis=2)
+        touch = flat & (a[..., 2] <= hi[None, :, 2] + 1.0) & (b[..., 2] >= lo[None, :, 2] - 1.0)
+        new = np.array([group[touch[i]].min() for i in range(len(boxes))])
+        if np.array_equal(new, group):
+            break
+        group = new
+        for g in np.unique(group):
+            m = group == g
+            boxes[m, 0], boxes[m, 1] = boxes[m, 0].min(axis=0), boxes[m, 1].max(axis=0)
+    _, first = np.unique(group, return_index=True)
+    return boxes[np.sort(first)]
 
 
 def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -165,24 +247,53 @@ def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             continue
         i, j = np.meshgrid(near, near, indexing="ij")
         i, j = i.ravel(), j.ravel()
-        keep = np.abs(xyz[j, 2] - xyz[i, 2]) > STEP_QU
+        # a climb goes up (or down) at one spot: its ends lie within a ladder's reach of it
+        keep = ((np.abs(xyz[j, 2] - xyz[i, 2]) > STEP_QU)
+                & (np.hypot(*(xyz[j, :2] - xyz[i, :2]).T) <= 2 * reach))
         i, j = i[keep], j[keep]
-        # the spot touching the ladder, on the side facing the start node
-        touch = np.clip(xyz[i, :2], lo[:2] - 16.5, hi[:2] + 16.5)
-        foot = np.column_stack([touch, xyz[i, 2]])
-        t1 = box_trace(hull, xyz[i], foot)
-        at = np.column_stack([t1.endpos[:, :2], xyz[i, 2]])
-        onto = np.hypot(*(t1.endpos[:, :2] - touch).T) <= 2.0
-        top = np.column_stack([at[:, :2], xyz[j, 2] + 1.0])
-        t2 = box_trace(hull, at, top)
-        along = (t2.fraction == 1.0) & ~t2.startsolid
-        ok = onto & along
-        off = move_kinds(hull, top[ok], xyz[j[ok]], try_jump=np.zeros(int(ok.sum()), bool)) > 0
-        src.append(i[ok][off])
-        dst.append(j[ok][off])
+        # the spot touching one of the ladder's four sides nearest the start node, else
+        # nearest the end node (a pole one climbs round, a balcony beside it)
+        ok = np.zeros(len(i), bool)
+        for near_end, (axis, out) in itertools.product((i, j), _SIDES):
+            todo = np.flatnonzero(~ok)
+            if not len(todo):
+                break
+            touch = np.clip(xyz[near_end[todo], :2], lo[:2] - 16.5, hi[:2] + 16.5)
+            touch[:, axis] = hi[axis] + 16.5 if out > 0 else lo[axis] - 16.5
+            # pmove climbs only while the player faces the ladder (a 1-qu trace ahead meets
+            # it), and a climber heads for b: going up, b must lie beyond this side
+            faces = (xyz[j[todo], axis] - touch[:, axis]) * out < -8.0
+            up = xyz[j[todo], 2] > xyz[i[todo], 2]
+            close = np.hypot(*(xyz[j[todo], :2] - touch).T) <= reach + 8.0
+            ok[todo] = (faces | ~up) & close & _climb(hull, xyz[i[todo]], xyz[j[todo]], touch)
+        src.append(i[ok])
+        dst.append(j[ok])
     if not src:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     return np.concatenate(src), np.concatenate(dst)
+
+
+_SIDES = ((0, -1), (0, 1), (1, -1), (1, 1))  # a ladder box's sides: axis, outward sign
+
+
+def _climb(hull: Hull, a: np.ndarray, b: np.ndarray, touch: np.ndarray) -> np.ndarray:
+    """Each climb a -> b works: walk at a's height to ``touch`` (a spot touching the ladder),
+    climb to just above b (or a step above, for a lip), move across over b (the player keeps
+    climbing while it moves off) and down onto it."""
+    t1 = box_trace(hull, a, np.column_stack([touch, a[:, 2]]))
+    onto = np.hypot(*(t1.endpos[:, :2] - touch).T) <= 2.0
+    at = np.column_stack([t1.endpos[:, :2], a[:, 2]])
+    ok = np.zeros(len(a), bool)
+    for above in (1.0, STEP_QU / 2, STEP_QU):  # the lowest that clears the lip (and any lintel)
+        top = np.column_stack([at[:, :2], np.maximum(b[:, 2], a[:, 2]) + above])
+        t2 = box_trace(hull, at, top)
+        over = np.column_stack([b[:, :2], t2.endpos[:, 2]])
+        t3 = box_trace(hull, t2.endpos, over)
+        t4 = box_trace(hull, over, b - [0.0, 0.0, 4.0])
+        landed = (t4.fraction < 1.0) & (t4.normal[:, 2] >= MIN_WALK_NORMAL)
+        ok |= (onto & ~t2.startsolid & (t2.endpos[:, 2] >= b[:, 2] + 1.0) & (t3.fraction == 1.0)
+               & landed & (np.abs(t4.endpos[:, 2] - b[:, 2]) <= 4.0))
+    return ok
 
 
 def _components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:

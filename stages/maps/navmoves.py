@@ -19,7 +19,10 @@ pmove moves it, in ``SUBSTEP_QU`` pieces:
   onto a ledge, up to the apex, across (pmove steps up ``STEP_QU`` in the air
   too when a floor is there) and down onto it;
 * **ladder** (built in :mod:`stages.maps.navgraph`): up or down along a
-  ``CONTENTS_LADDER`` brush.
+  ``CONTENTS_LADDER`` brush;
+* **door** and **teleport** (:mod:`stages.maps.navgraph`, from
+  :mod:`stages.maps.brushents`): a walk through a door that opens on touch (wait
+  for it), a step into a teleporter (come out at its destination).
 
 These are what a player can do, not a replay of pmove frame by frame: air
 control, friction and ducking are left out (pmove's own numbers are in
@@ -31,7 +34,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .collision import PLAYER_MAXS, PLAYER_MINS, Hull, _trace_one
+from .collision import PLAYER_MAXS, PLAYER_MINS, Hull, _trace_all
 from .formats import MASK_PLAYERSOLID
 
 STEP_QU = 18.0          # pmove's STEPSIZE
@@ -57,8 +60,8 @@ def _apex(dt: float) -> float:
 
 
 JUMP_APEX_QU = _apex(COMMAND_S)  # 42.25 qu for 25-ms commands
-FAIL, WALK, STEP, DROP, JUMP, LADDER = 0, 1, 2, 3, 4, 5
-KINDS = ("none", "walk", "step", "drop", "jump", "ladder")
+FAIL, WALK, STEP, DROP, JUMP, LADDER, DOOR, TELEPORT = 0, 1, 2, 3, 4, 5, 6, 7
+KINDS = ("none", "walk", "step", "drop", "jump", "ladder", "door", "teleport")
 LEDGE_QU = JUMP_APEX_QU + STEP_QU - ARRIVE_QU  # highest ledge a jump reaches
 
 
@@ -79,8 +82,9 @@ class _Tracer:
 def _sweep(H, head, p1, p2, mins, maxs, seen, stamp, stack, nums, res):
     """One player-solid trace into ``res`` (fraction, normal, startsolid, allsolid, contents)."""
     stamp[0] += 1
-    _trace_one(p1, p2, mins, maxs, MASK_PLAYERSOLID, head, H[0], H[1], H[2], H[3], H[4], H[5],
-               H[6], H[7], H[8], H[9], H[10], H[11], H[12], seen, stamp[0], stack, nums, res)
+    _trace_all(p1, p2, mins, maxs, MASK_PLAYERSOLID, head, H[0], H[1], H[2], H[3], H[4], H[5],
+               H[6], H[7], H[8], H[9], H[10], H[11], H[12], H[13], H[14], H[15], H[16], H[17],
+               H[18], seen, stamp[0], stack, nums, res)
 
 
 @numba.njit(cache=True)
@@ -243,6 +247,25 @@ def _jump(H, head, a, b, mins, maxs, seen, stamp, stack, nums):
         pos = nxt
     land, found = _ground(H, head, pos, 2 * ARRIVE_QU, mins, maxs, seen, stamp, stack, nums, res)
     return found and abs(land[2] - b[2]) <= ARRIVE_QU
+
+
+def jump_speed(dist: float, dz: float, run_up_s: float = 0.0) -> float:
+    """The horizontal speed (qu/s) a jump edge of ``dist`` qu across and ``dz`` up was checked
+    with: across in the time the arc takes to come back down to ``dz`` (``_jump``'s arc), at
+    most ``RUN_SPEED``; a ledge above the arc's reach is crossed at ``RUN_SPEED``. Pmove keeps
+    the speed of the take-off in the air (no air acceleration), so a jumper must choose it on
+    the ground: faster overshoots b, slower falls short. ``run_up_s``: seconds run at that
+    speed before the take-off, part of the distance."""
+    if dz > JUMP_APEX_QU - 2.0:
+        return RUN_SPEED
+    z, v, n = 0.0, JUMP_SPEED, 0
+    while n < MAX_ARC_COMMANDS:
+        v -= GRAVITY * COMMAND_S
+        z += v * COMMAND_S
+        n += 1
+        if v < 0 and z <= dz:
+            break
+    return float(min(dist / (n * COMMAND_S + run_up_s), RUN_SPEED))
 
 
 @numba.njit(cache=True)

@@ -95,14 +95,21 @@ def test_nodes_by_a_brush_entity_are_left_out():
 
 
 @pytest.mark.maps
-def test_city_spawn_behind_its_rotating_door_is_unused_and_goals_are_unambiguous(maps_dir):
+def test_city_spawn_behind_its_rotating_door_leaves_by_its_ladder_and_goals_are_unambiguous(maps_dir):
+    """Spawn 0's room on city has a rotating door (not in the demonstrator's graph) and a
+    ladder down its side, which the merged ladder brushes link: the spawn is used, and its
+    way out is that ladder (walked in q2ded: 384 qu down in 18 frames)."""
     from stages.client.demonstrator import AMBIGUOUS_QU, load_map
 
     plan = load_map(maps_dir / "city.bsp")
-    door = np.array([-1921.0, -143.0])  # func_door_rotating, the only way out of spawn 0's room
+    door = np.array([-1921.0, -143.0])  # func_door_rotating
     behind = [i for i, s in enumerate(plan.spawns)
               if np.hypot(*(np.array(s.entity.origin[:2]) - door)) < 400]
-    assert behind and not set(behind) & set(plan.spawn_ok)
+    assert behind and set(behind) <= set(plan.spawn_ok)
+    for i in behind:
+        out = plan.nav.route(np.array(plan.spawns[i].entity.origin, float),
+                             np.array(plan.spawns[plan.spawn_ok[-1]].entity.origin, float))
+        assert out is not None and "ladder" in out.kinds and "door" not in out.kinds
     assert plan.spawn_ok and plan.candidates
     for i in plan.candidates:
         e = plan.items[i].entity

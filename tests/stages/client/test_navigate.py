@@ -113,3 +113,17 @@ def test_a_failed_edge_is_priced_out_and_taken_only_when_nothing_else_goes():
     # the wall's only gap is 11 -> 12: a failed move there is taken again, nothing else goes
     r = nav.route([0, 64, 0], [128, 64, 0], avoid_edges=[(11, 12)])
     assert (11, 12) in edges(r)
+
+
+def test_a_teleport_costs_a_step_and_a_door_its_wait():
+    src, dst, length, kind = _grid_edges()
+    far = np.vstack([NODES, [[2000.0, 0, 0]], [[2032.0, 0, 0]]])
+    # node 0 teleports to node 15 (2000 qu away); 16 is a walk beyond it
+    nav = Navigator(far, np.append(src, [0, 15]), np.append(dst, [15, 16]),
+                    np.append(length, [2000.0, 32.0]), kind + ["teleport", "walk"])
+    assert nav.route([0, 0, 0], [2032, 0, 0]).kinds[1:] == ("teleport", "walk")
+    # a door in the only gap (row y = 64, x 32 -> 64): the route goes through it, kind kept
+    door = lambda a, b: "door" if {a, b} == {11, 12} else "walk"  # noqa: E731
+    nav = Navigator(NODES, *_grid_edges(door))
+    r = nav.route([0, 0, 0], [128, 0, 0])
+    assert "door" in r.kinds and r.length == 32 * 4 + 2 * 64
