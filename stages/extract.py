@@ -215,6 +215,8 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return {"states": states, "actions": actions, "primitives": prims}
 
 
-STAGE = Stage(name="extract", version="3",  # 3: velocity from origin differences for every demo
+# 4: k-means on one OpenMP thread (the centroids' last bits followed the thread count);
+# 3: velocity from origin differences for every demo
+STAGE = Stage(name="extract", version="4",
               params=Params, outputs=TABLES, upstream=("ingest",), run=run,
               doc="states, actions and k-means movement primitives per valid frame")

@@ -57,14 +57,28 @@ def fit_primitives(x: np.ndarray, fit_mask: np.ndarray, *, k: int, minibatch_abo
     mu, sd = train.mean(0), train.std(0)
     sd[sd == 0] = 1.0
     z = (train - mu) / sd
-    from sklearn.cluster import KMeans, MiniBatchKMeans  # loaded only when fitting
-
-    if len(z) > minibatch_above:
-        km = MiniBatchKMeans(k, batch_size=4096, n_init=1, random_state=seed).fit(z)
-    else:
-        km = KMeans(k, n_init=3, random_state=seed).fit(z)
+    km = _kmeans(z, k, minibatch_above, seed)
     centers = np.clip(km.cluster_centers_ * sd + mu, train.min(0), train.max(0))  # clip = float rounding
     prims = Primitives(centers, mu, sd)
     labels = np.full(x.shape[0], -1, np.int64)
     labels[finite] = km.predict((x[finite] - mu) / sd)
     return prims, labels
+
+
+def _kmeans(z: np.ndarray, k: int, minibatch_above: int, seed: int):
+    """scikit-learn's k-means on one OpenMP thread.
+
+    Its Lloyd step adds the threads' partial centroid sums together, so the
+    centroids' last bits follow the thread count: a fold fitted in this process
+    (every core) and in a pool worker (one thread each) parted by 1e-13, which
+    ``bc_action`` reads straight from the centroids. One thread gives the same
+    bits in any process and on any machine. sklearn is imported first: a limit
+    reaches only the OpenMP runtime already loaded.
+    """
+    from sklearn.cluster import KMeans, MiniBatchKMeans  # loaded only when fitting
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1, user_api="openmp"):
+        if len(z) > minibatch_above:
+            return MiniBatchKMeans(k, batch_size=4096, n_init=1, random_state=seed).fit(z)
+        return KMeans(k, n_init=3, random_state=seed).fit(z)
