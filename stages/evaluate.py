@@ -89,7 +89,7 @@ class Params:
     learning_curve: bool = True
     paper_protocol: bool = True
     free_play: bool = True
-    bc_action: bool = False  # its fit is not yet bit-identical inline and in a pool worker
+    bc_action: bool = True
 
 
 def _world(ctx) -> dict[str, dict[str, pl.DataFrame]]:
@@ -254,10 +254,11 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
-# 12: ppm, bc, bc_action and entropy_rate, their comparisons with graph2 and the floor;
+# 13: bc_action on by default (the fold's k-means on one thread: the same bits in any process),
+# the ablation bc_no_situation; 12: ppm, bc, bc_action and entropy_rate, their comparisons with graph2 and the floor;
 # 11: the fields of the failed paper tasks (potentials); 10: the paper protocol (runs.protocol),
 # free play, the field's local trail and one-edge floor
-STAGE = Stage(name="evaluate", version="12", params=Params, outputs=schema.TABLES,
+STAGE = Stage(name="evaluate", version="13", params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "model", "extract", "world"), run=run,
               files={"report": "report.md"}, view_reads=(),
               doc="held-out prediction with intervals, Table-1 runs of five agents, learning curves")
