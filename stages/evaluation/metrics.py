@@ -32,6 +32,9 @@ LEARNED = {"next_waypoint": ("graph", "graph2", "ppm", "bc"), "next_state": ("gr
 #: estimated floor (``entropy_rate``, a reference row, not a model: :mod:`.next_move`)
 REFERENCES = {"next_waypoint": ("graph2", "entropy_rate"), "action": ("eq4_fit",),
               "action_change": ("eq4_fit",)}
+#: ablations: a learned model against itself without some features (``bc`` without the
+#: situation, :mod:`.next_move`), a paired interval of what those features add
+ABLATIONS = {"next_waypoint": {"bc": ("bc_no_situation",)}}
 ROW_SCHEMA = {"map": pl.String, "test_demo": pl.String, "metric": pl.String, "model": pl.String,
               "value": pl.Float64, "ci_low": pl.Float64, "ci_high": pl.Float64, "steps": pl.Int64,
               "covered": pl.Int64, "unseen": pl.Int64, "nll_seen": pl.Float64, "split": pl.String}
@@ -93,7 +96,8 @@ def prediction_rows(sums: pl.DataFrame, splits: dict[str, str], n_boot: int, see
         rows += r
         values = {x["model"]: x["value"] for x in r if x["metric"] == f"{metric}_nll"}
         for model in LEARNED.get(metric, ()):
-            for base in BASELINES.get(metric, ()) + REFERENCES.get(metric, ()):
+            for base in (BASELINES.get(metric, ()) + REFERENCES.get(metric, ())
+                         + ABLATIONS.get(metric, {}).get(model, ())):
                 if model != base and model in reps and base in reps:
                     lo, hi = B.interval(reps[model] - reps[base])
                     comparisons.append({"map": m, "metric": f"{metric}_nll", "model": model,

@@ -11,6 +11,9 @@ scored on the same held-out steps (changes of waypoint) and bootstrap units as
   candidates, with features from :mod:`.move_features` (geometry, the last
   moves through ``ppm``'s cross-fitted log-probability, the situation, the time
   since the last pickup and the visits of the current life);
+* ``bc_no_situation``: an ablation, not a model: ``bc`` fitted and scored with
+  the situation features (:data:`SITUATION`) zero, so ``bc`` against it is what
+  the health, armor, inventory and pickups add beyond geometry and history;
 * ``entropy_rate``: not a model but the reference. The Lempel-Ziv estimate of
   each held-out trajectory's (demo, client) waypoint-change sequence
   (:mod:`stages.learn.lz_entropy`), given to each of its steps as its bits, so
@@ -37,7 +40,9 @@ from . import move_features as MF
 from .bootstrap import UNIT_FRAMES
 from .sequences import per_segment, score
 
-MODELS = ("ppm", "bc", "entropy_rate")
+MODELS = ("ppm", "bc", "bc_no_situation", "entropy_rate")
+#: the features ``bc_no_situation`` is fitted without (zero): health, armor, inventory, pickups
+SITUATION = tuple(f for f in MF.FEATURES if f.startswith("to_"))
 MAX_ORDER = 4
 MAX_BC_STEPS = 20_000  # training choices the logit is fitted on (a seeded sample)
 
@@ -118,9 +123,17 @@ def entropy_sums(test_steps: pl.DataFrame) -> pl.DataFrame:
     return per_segment(pl.concat(parts))
 
 
+def without_situation(x: np.ndarray) -> np.ndarray:
+    """``x`` (rows, :data:`move_features.FEATURES`) with the :data:`SITUATION` columns zero."""
+    out = x.copy()
+    out[:, [MF.FEATURES.index(f) for f in SITUATION]] = 0.0
+    return out
+
+
 def fit_bc(train_steps: pl.DataFrame, ppm: VariableOrderMarkov, context: MF.Context, seed: int
-           ) -> ConditionalLogit | None:
-    """The logit on a seeded sample of the training choices, ``ppm``'s feature cross-fitted."""
+           ) -> tuple[ConditionalLogit, ConditionalLogit] | None:
+    """The logit on a seeded sample of the training choices, ``ppm``'s feature cross-fitted;
+    and the same without the situation (the ablation ``bc_no_situation``)."""
     rows = np.arange(train_steps.height)
     if train_steps.height > MAX_BC_STEPS:
         rows = np.sort(np.random.default_rng([seed, 35]).choice(rows, MAX_BC_STEPS, replace=False))
@@ -129,7 +142,9 @@ def fit_bc(train_steps: pl.DataFrame, ppm: VariableOrderMarkov, context: MF.Cont
     chosen = (cand["dst"] == sample["dst"].gather(cand["row"])).to_numpy()
     if not chosen.any():
         return None
-    return ConditionalLogit(l2=1e-3).fit(x, cand["row"].to_numpy(), chosen)
+    choice = cand["row"].to_numpy()
+    return (ConditionalLogit(l2=1e-3).fit(x, choice, chosen),
+            ConditionalLogit(l2=1e-3).fit(without_situation(x), choice, chosen))
 
 
 def next_move_sums(train: pl.DataFrame, test: pl.DataFrame, tables: dict[str, pl.DataFrame],
@@ -145,11 +160,13 @@ def next_move_sums(train: pl.DataFrame, test: pl.DataFrame, tables: dict[str, pl
     p_test = ppm.predict_proba(te)
     out["ppm"] = _sums(p_test, te, n_values, eps)
     info = {"ppm_order": ppm.order_, "ppm_discounts": [d for ds in ppm.discounts_ for d in ds]}
-    bc = fit_bc(tr, ppm, context, seed)
-    if bc is not None:
+    fitted = fit_bc(tr, ppm, context, seed)
+    if fitted is not None:
+        bc, blind = fitted
         x, cand = MF.features(te, p_test, context)
-        p_bc = bc.predict_proba(x, cand["row"].to_numpy())
-        probs = cand.select("row", "dst").with_columns(p=pl.Series(p_bc))
-        out["bc"] = _sums(probs, te, n_values, eps)
+        for name, model, xs in (("bc", bc, x), ("bc_no_situation", blind, without_situation(x))):
+            p_bc = model.predict_proba(xs, cand["row"].to_numpy())
+            probs = cand.select("row", "dst").with_columns(p=pl.Series(p_bc))
+            out[name] = _sums(probs, te, n_values, eps)
         info["bc_coef"] = [float(c) for c in bc.coef_]
     return out, info

@@ -17,7 +17,7 @@ import polars as pl
 
 from schemas.evaluate import AGENTS, ALL
 
-from .metrics import BASELINES, LEARNED, REFERENCES
+from .metrics import ABLATIONS, BASELINES, LEARNED, REFERENCES
 
 NOTES = """\
 <details><summary>How to read this report</summary>
@@ -51,7 +51,8 @@ NOTES = """\
   conditional logit over the kernel's candidates (features: ppm's cross-fitted log-probability,
   distance, turn, going back, visits of the current life, and how far each move shortens the
   walk to health, armor, ammo and weapons not held, weighted by the need; time since the last
-  pickup). `entropy_rate` is **not a model**: the Lempel-Ziv estimate of each held-out
+  pickup); `bc_no_situation`, an ablation: `bc` fitted without the situation features (health,
+  armor, inventory, pickups), so `bc` against it is what the situation adds. `entropy_rate` is **not a model**: the Lempel-Ziv estimate of each held-out
   trajectory's waypoint-change sequence, per step its trajectory's rate (top-1: Fano's largest
   predictability). It is an *estimate* of the floor from the held-out sequence alone, biased
   upward on short sequences, not a bound a model must respect: models trained on other demos
@@ -139,14 +140,15 @@ def verdict_section(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) ->
     for family, learned in LEARNED.items():
         metric = f"{family}_nll"
         floor = tuple(r for r in REFERENCES.get(family, ()) if r not in learned)
-        for model in learned + BASELINES[family] + floor:
+        ablated = tuple(b for bs in ABLATIONS.get(family, {}).values() for b in bs)
+        for model in learned + BASELINES[family] + floor + ablated:
             row = value.get((metric, model))
             if row is None:
                 continue
             cells = [metric if model == learned[0] else "", model, _ci(row, without="one segment"),
                      str(row["steps"])]
             for base in ("kernel", "frequency", "uniform", "prior", "prev_only", "state_only",
-                         "graph2", "entropy_rate", "eq4_fit"):
+                         "graph2", "entropy_rate", "eq4_fit", "bc_no_situation"):
                 c = comp.get((metric, model, base))
                 cells.append("" if c is None else _verdict_cell(c))
             rows.append(cells)
@@ -154,7 +156,7 @@ def verdict_section(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) ->
         return "No held-out steps to score.\n"
     header = ["metric", "model", "bits/step [95% CI]", "steps", "vs kernel", "vs frequency",
               "vs uniform", "vs prior", "vs prev_only", "vs state_only", "vs graph2",
-              "vs entropy_rate", "vs eq4_fit"]
+              "vs entropy_rate", "vs eq4_fit", "vs bc_no_situation"]
     keep = [i for i in range(len(header)) if i < 4 or any(r[i] for r in rows)]
     return _table([header[i] for i in keep], [[r[i] for i in keep] for r in rows]) + "\n"
 

@@ -54,13 +54,18 @@ def test_bc_learns_a_planted_state_dependent_choice():
     ppm = NM.fit_ppm(train, BASE, 0)
     p_ppm = ppm.predict_proba(test)
     assert _nll(p_ppm, test) > 0.99  # the waypoints alone: 50/50
-    bc = NM.fit_bc(train, ppm, _context(st_train), 0)
+    bc, blind = NM.fit_bc(train, ppm, _context(st_train), 0)
     x, cand = MF.features(test, p_ppm, _context(st_test))
     p = cand.with_columns(p=pl.Series(bc.predict_proba(x, cand["row"].to_numpy())))
     h = -(0.9 * np.log2(0.9) + 0.1 * np.log2(0.1))
     assert abs(_nll(p, test) - h) < 0.05
     need = dict(zip(MF.FEATURES, bc.coef_))["to_health_need"]
     assert need > 0  # toward the health, the more the player needs it
+    # the ablation: without the situation the logit is back at the waypoints' 50/50
+    q = cand.with_columns(p=pl.Series(blind.predict_proba(NM.without_situation(x),
+                                                          cand["row"].to_numpy())))
+    assert _nll(q, test) > 0.99
+    assert not np.any(blind.coef_[[MF.FEATURES.index(f) for f in NM.SITUATION]])
 
 
 def test_conditional_logit_recovers_its_coefficient():
