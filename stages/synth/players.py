@@ -28,6 +28,15 @@ probabilities; every player and demo shares them, as players of one map do):
   ``RAIL_PACE`` (0.7) x its pace: a sniper's care, visible in P(a | s).
 * **Persistence.** A strafe keeps its direction from one frame to the next with
   probability ``STRAFE_KEEP`` (0.9), else turns: primitives persist over frames.
+* **Needs before taste** (:meth:`Player.urge`). A player below ``HURT_HEALTH`` (70)
+  health goes for the nearest available health item (by walking distance); one not
+  hurt but below ``BARE_ARMOR`` (50) armor for the nearest armor (Jacket, Combat, Body;
+  not a shard). Always, not by taste: when it chooses its next item, and at every room
+  it enters on the way (a junction) if a fight left it in need since it chose; and it
+  walks there by the shortest route, not by its route habit. So the next move at a
+  junction depends on the state, which the waypoints walked so far do not show: what
+  ``bc``'s situation features are for. A player in no need chooses as before, with the
+  same random draws; a task performer never follows a need (task demos are unchanged).
 
 A player given a ``task`` (a list of item spots, :mod:`stages.synth.tasks`) walks
 to them in that order instead of choosing, with the same habits, and bends its
@@ -53,6 +62,9 @@ STRAFE_SPEED = 220.0  # qu/s
 STRAFE_KEEP = 0.9
 LATERAL_MAX = 40.0    # qu
 RAIL_PACE = 0.7       # a player holding the Railgun walks at 0.7 x its pace
+HURT_HEALTH = 70      # below it a player goes for the nearest health
+BARE_ARMOR = 50       # below it (and not hurt) for the nearest armor
+URGES = {"health": ("health",), "armor": ("armor",)}  # need -> the item kinds that meet it
 JUMP_SPEED = 270.0  # qu/s, baseq2 jump
 GRAVITY = 800.0
 PICKUP_REACH = 36.0
@@ -147,7 +159,7 @@ class Player:
         self.route, self.ri, self.pause, self.goal = None, 0, int(self.rng.integers(0, 4)), -1
         self.jump_t = -1
         self.enemy = None
-        self.came_from = self.room = room_of(self.floor)
+        self.came_from = self.room = self.entered = room_of(self.floor)
         self.strafe, self.offset, self.rf = 0, np.zeros(2), 0.0
         self.refire = 0
         self.fire_t = 99
@@ -177,8 +189,30 @@ class Player:
     def need_ammo(self, ammo: str) -> float:
         return max(0.0, 1.0 - self.ammo[ammo] / ITEM_KINDS[ammo].limit)
 
-    def plan(self, nav: NavGraph, dist: dict, available: np.ndarray) -> None:
-        """Choose the next item to walk to and lay out the leg frame by frame.
+    def need(self) -> str | None:
+        """What the state calls for (``URGES``), before any taste: health, armor or nothing."""
+        if self.health < HURT_HEALTH:
+            return "health"
+        return "armor" if self.armor < BARE_ARMOR else None
+
+    def urge(self, nav: NavGraph, available: np.ndarray, d: np.ndarray | None = None) -> int | None:
+        """The nearest available spot (walking distance ``d`` per spot, else measured) of
+        the kind the player needs, or None (no need, none available, or standing on it)."""
+        need = self.need()
+        if need is None:
+            return None
+        spots = [i for i, s in enumerate(ITEM_SPOTS)
+                 if ITEM_KINDS[s.item].kind in URGES[need] and available[i]]
+        if not spots:
+            return None
+        far = {i: float(d[i]) if d is not None else nav.distance(self.floor, ITEM_SPOTS[i].pos)
+               for i in spots}
+        spots = [i for i in spots if far[i] >= 1.0]
+        return min(spots, key=lambda i: (far[i], i)) if spots else None
+
+    def plan(self, nav: NavGraph, dist: dict, available: np.ndarray, goal: int | None = None) -> None:
+        """Choose the next item to walk to (or walk to ``goal``) and lay out the leg frame by
+        frame.
 
         A task performer takes its task's next spot (none left: it stands)."""
         if self.task is not None:
@@ -186,12 +220,13 @@ class Player:
                 return
             self.goal = self.task[0]
         else:
-            self.goal = self._choose(nav, dist, available)
+            self.goal = self._choose(nav, dist, available) if goal is None else goal
         goal = ITEM_SPOTS[self.goal].pos
         here_room = room_of(self.floor)
         if here_room != room_of(goal):
             options = nav.routes(self.floor, goal)
-            doors = options[habit(self.came_from, here_room, self.goal, len(options), self.rng)]
+            doors = options[0] if self._urgent_leg() else \
+                options[habit(self.came_from, here_room, self.goal, len(options), self.rng)]
         else:
             doors = None
         self.came_from, self.room = here_room, here_room
@@ -215,6 +250,9 @@ class Player:
         if here not in dist:
             dist[here] = np.array([nav.distance(self.floor, s.pos) for s in ITEM_SPOTS])
         d = dist[here]
+        urgent = self.urge(nav, available, d)
+        if urgent is not None:
+            return urgent
         score = np.array([self.taste[ITEM_KINDS[s.item].kind] * self.wants(i)
                           for i, s in enumerate(ITEM_SPOTS)])
         score = (score + 0.05) * np.where(available, 1.0, 0.15) / (1.0 + d / 700.0)
@@ -269,6 +307,8 @@ class Player:
                           + w * self.route[min(self.ri + 1, last)])
             if self.ri >= last:
                 self.route, self.pause = None, int(rng.integers(0, 6))
+            else:
+                self._at_junction(nav, available)
         z = self.floor[2] + VIEW_HEIGHT
         if self.jump_t < 0 and self.route is not None and rng.random() < 0.008 \
                 and self.ri > 1 and abs(self.route[self.ri][2] - self.route[self.ri - 1][2]) < 1:
@@ -284,6 +324,28 @@ class Player:
         self.origin = np.array([self.floor[0], self.floor[1], z])
         self._strafe()
         self._turn()
+
+    def _urgent_leg(self) -> bool:
+        """Whether this leg answers a need (its goal meets it): walked by the shortest route."""
+        need = self.need()
+        return self.task is None and need is not None \
+            and ITEM_KINDS[ITEM_SPOTS[self.goal].item].kind in URGES[need]
+
+    def _at_junction(self, nav: NavGraph, available: np.ndarray) -> None:
+        """Entering a room on the way: a player whose need arose since it chose its goal
+        (a fight) turns for the nearest item that meets it (module docstring)."""
+        here = room_of(self.floor)
+        if here < 0 or here == self.entered:
+            self.entered = here if here >= 0 else self.entered
+            return
+        self.entered = here
+        need = self.need()
+        if self.task is not None or need is None \
+                or ITEM_KINDS[ITEM_SPOTS[self.goal].item].kind in URGES[need]:
+            return
+        urgent = self.urge(nav, available)
+        if urgent is not None:
+            self.plan(nav, {}, available, goal=urgent)
 
     def _strafe(self) -> None:
         """Fights: sideways steps off the route, persisting frame to frame (module docstring).
