@@ -31,6 +31,7 @@ def _next_pickup_by_need() -> dict[str, np.ndarray]:
             picks = [(t, ITEM_KINDS[item].kind) for t, cl, _k, item, *_ in log.pickups if cl == c]
             ts = np.array([t for t, _ in picks], np.int64)
             kinds = np.array([k for _, k in picks])
+            kinds = np.where(kinds == "shard", "armor", kinds)  # a shard is armor (bc counts it so)
             alive = log.alive[:, c]
             life = np.cumsum(np.r_[0, np.diff(alive.astype(int)) == 1])
             t = np.flatnonzero(alive)
@@ -46,19 +47,19 @@ def _next_pickup_by_need() -> dict[str, np.ndarray]:
 
 
 def test_players_in_need_go_for_what_they_need_as_planted(monkeypatch):
-    """On the embedded matches (the shares of frames measured): hurt (< 70 health), the next
-    item is a health 0.97, without the plant 0.39; bare (< 50 armor), an armor 0.72, without
-    0.50 (on the shortest route it may walk over another item first); in no need a health
-    0.16 and an armor 0.15. The choice depends on the state because of the plant."""
+    """On the embedded matches (the shares of frames measured; a shard counts as armor, as
+    ``bc``'s features count it): hurt (< 70 health), the next item is a health 0.95, without
+    the plant 0.39; bare (< 50 armor), an armor 0.83, without 0.56; in no need a health 0.18
+    and an armor 0.23. The choice depends on the state because of the plant."""
     planted = _next_pickup_by_need()
     assert len(planted["health"]) > 500 and len(planted["armor"]) > 3000
     assert (planted["health"] == "health").mean() > 0.9
-    assert (planted["armor"] == "armor").mean() > 0.65
-    assert (planted["none"] == "health").mean() < 0.3 and (planted["none"] == "armor").mean() < 0.2
+    assert (planted["armor"] == "armor").mean() > 0.75
+    assert (planted["none"] == "health").mean() < 0.3 and (planted["none"] == "armor").mean() < 0.3
     monkeypatch.setattr(P.Player, "need", lambda self: None)  # the plant off
     before = _next_pickup_by_need()
     assert (before["health"] == "health").mean() < 0.5
-    assert (before["armor"] == "armor").mean() < 0.6
+    assert (before["armor"] == "armor").mean() < 0.65
 
 
 def _walker(health: float, armor: float) -> tuple[P.Player, NavGraph, np.ndarray, int]:
