@@ -32,8 +32,8 @@ probabilities; every player and demo shares them, as players of one map do):
   health goes for the nearest available health item (by walking distance); one not
   hurt but below ``BARE_ARMOR`` (50) armor for the nearest armor (a shard too).
   Always, not by taste: when it chooses its next item, and at every room it enters on
-  the way (a junction) if a fight left it in need since it chose; and it walks there
-  by the shortest route, not by its route habit. So the next move at a
+  the way (a junction) if a fight left it in need since it chose (once the fight is
+  over); and it walks there by the shortest route, not by its route habit. So the next move at a
   junction depends on the state, which the waypoints walked so far do not show: what
   ``bc``'s situation features are for. A player in no need chooses as before, with the
   same random draws; a task performer never follows a need (task demos are unchanged).
@@ -333,10 +333,10 @@ class Player:
 
     def _at_junction(self, nav: NavGraph, available: np.ndarray) -> None:
         """Entering a room on the way: a player whose need arose since it chose its goal
-        (a fight) turns for the nearest item that meets it (module docstring)."""
+        (a fight) turns for the nearest item that meets it (module docstring); one still
+        fighting there turns when the fight ends (a turn mid-strafe would jump)."""
         here = room_of(self.floor)
-        if here < 0 or here == self.entered:
-            self.entered = here if here >= 0 else self.entered
+        if here < 0 or here == self.entered or self.enemy is not None:
             return
         self.entered = here
         need = self.need()
