@@ -100,7 +100,9 @@ def test_prints_and_flashes_keep_their_frame():
 
 @pytest.fixture(scope="module")
 def match():
-    return synth_mvd(seed=8, frames=900, players=3)
+    # seed 7: a match with a kill for the obituaries (seed 8's had none once hurt players
+    # went for health, issue 33)
+    return synth_mvd(seed=7, frames=900, players=3)
 
 
 def test_synthetic_match_every_player_and_obituary(match):
