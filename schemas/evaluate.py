@@ -22,8 +22,10 @@ PREDICTORS = ("graph", "graph2", "kernel", "frequency", "uniform", "eq4", "eq4_f
               "prev_only", "prior", "ppm", "bc", "bc_action")
 #: reference rows beside the models, not models (``stages.evaluation.next_move``)
 REFERENCES = ("entropy_rate",)
+#: ablations of a model, beside it (``bc`` without its situation features)
+ABLATIONS = ("bc_no_situation",)
 AGENTS = ("potential_field", "bayes", "random_walk", "pheromone_only", "shortest_path")
-MODEL_NAMES = PREDICTORS + REFERENCES + AGENTS
+MODEL_NAMES = PREDICTORS + REFERENCES + ABLATIONS + AGENTS
 ALL = "all"
 
 _MAP = f("map", pa.string(), nullable=False)
