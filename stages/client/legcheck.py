@@ -20,10 +20,9 @@ import numpy as np
 
 from .bot import Goal
 from .humanlike import HumanLike, HumanParams
-from .navcheck import ARRIVE_QU, ARRIVE_Z_QU, START_QU, _segment_miss
+from .navcheck import ARRIVE_QU, ARRIVE_Z_QU, place, segment_miss
 from .navigate import Navigator
 
-SETTLE_FRAMES = 4
 LEG_FRAMES = 60  # 6 s of game time: a run-up, the move and a retry or two
 CALM = HumanParams(pause_per_s=0.0, start_s=(0.0, 0.0), run_share=1.0)
 
@@ -44,7 +43,7 @@ class LegRun:
 
 def run_up_node(nav: Navigator, a: int, b: int) -> int | None:
     """The node with a walk into ``a`` most in line with the move ``a -> b`` (the run-up)."""
-    into = [(u, v) for (u, v), k in nav._kind.items() if v == a and k in ("walk", "step")]
+    into = [(u, v) for (u, v), k in nav.moves().items() if v == a and k in ("walk", "step")]
     if not into:
         return None
     way = nav.xyz[b, :2] - nav.xyz[a, :2]
@@ -56,15 +55,10 @@ def run_up_node(nav: Navigator, a: int, b: int) -> int | None:
 def run_leg(player, nav: Navigator, a: int, b: int, rng: np.random.Generator,
             ladders: np.ndarray | None = None, frames: int = LEG_FRAMES, clear=None) -> LegRun:
     """Put the player on the run-up node before ``a`` and let HumanLike make ``a -> b``."""
-    kind = nav._kind[(a, b)]
+    kind = nav.kind_of(a, b)
     pre = run_up_node(nav, a, b)
     pts = nav.xyz[[a, b] if pre is None else [pre, a, b]]
-    start = pts[0]
-    player.conn.stringcmd(f"teleport {start[0]:.3f} {start[1]:.3f} {start[2] - 10.0:.3f}")
-    for _ in range(SETTLE_FRAMES):
-        me = player.idle()
-    off = me.origin - start
-    placed = bool(np.hypot(off[0], off[1]) <= START_QU and abs(off[2]) <= START_QU)
+    me, placed = place(player, pts[0])
     n = len(pts)
     kinds = (["walk"] * (n - 2)) + [kind]
     leg = Navigator(pts, np.arange(n - 1), np.arange(1, n),
@@ -79,7 +73,7 @@ def run_leg(player, nav: Navigator, a: int, b: int, rng: np.random.Generator,
         player._send(cmd.pitch, cmd.yaw, cmd.forward, cmd.side, cmd.up, split=cmd.split)
         path.append((*np.round(me.origin, 1).tolist(), me.on_ground, cmd.up, round(cmd.yaw)))
         me = player._frame()
-        miss, dz = _segment_miss(pos, me.origin, pts[-1])
+        miss, dz = segment_miss(pos, me.origin, pts[-1])
         best, pos = min(best, miss), me.origin.copy()
         if miss <= ARRIVE_QU and abs(dz) <= ARRIVE_Z_QU and me.on_ground:
             return LegRun((a, b), kind, placed, True, i + 1, miss, h.failures, path)
@@ -98,7 +92,7 @@ def check_legs(plan, kind: str, n: int = 20, seed: int = 0, *, timescale: float 
     from .server import LocalServer
 
     nav, given = plan.nav, legs
-    legs = sorted((u, v) for (u, v), k in nav._kind.items()
+    legs = sorted((u, v) for (u, v), k in nav.moves().items()
                   if k == kind and nav.xyz[v, 2] - nav.xyz[u, 2] >= min_rise_qu)
     rng = np.random.default_rng(seed)
     pick = [legs[i] for i in np.sort(rng.choice(len(legs), min(n, len(legs)), replace=False))]

@@ -60,7 +60,7 @@ def sample_edges(graph: NavGraph, n: int, seed: int = 0, home: int = 0) -> np.nd
     return np.sort(rng.choice(inside, size=min(n, len(inside)), replace=False))
 
 
-def _segment_miss(p: np.ndarray, q: np.ndarray, target: np.ndarray) -> tuple[float, float]:
+def segment_miss(p: np.ndarray, q: np.ndarray, target: np.ndarray) -> tuple[float, float]:
     """Closest horizontal approach of the step p -> q to target, and the height there."""
     d = q[:2] - p[:2]
     t = 0.0 if not d.any() else float(np.clip((target[:2] - p[:2]) @ d / (d @ d), 0.0, 1.0))
@@ -68,15 +68,20 @@ def _segment_miss(p: np.ndarray, q: np.ndarray, target: np.ndarray) -> tuple[flo
     return float(np.hypot(*(at[:2] - target[:2]))), float(at[2] - target[2])
 
 
+def place(player: Player, xyz: np.ndarray):
+    """Teleport the player (``teleport`` cheat) onto the node at ``xyz`` and let it settle:
+    its last perception, and whether it stands within ``START_QU`` of the node."""
+    player.conn.stringcmd(f"teleport {xyz[0]:.3f} {xyz[1]:.3f} {xyz[2] - 10.0:.3f}")
+    for _ in range(SETTLE_FRAMES):
+        me = player.idle()
+    off = me.origin - xyz
+    return me, bool(np.hypot(off[0], off[1]) <= START_QU and abs(off[2]) <= START_QU)
+
+
 def walk_edge(player: Player, a: np.ndarray, b: np.ndarray, kind: int, edge: int = -1
               ) -> EdgeRun:
     """Teleport onto ``a`` and make the move of ``kind`` towards ``b``."""
-    conn = player.conn
-    conn.stringcmd(f"teleport {a[0]:.3f} {a[1]:.3f} {a[2] - 10.0:.3f}")
-    for _ in range(SETTLE_FRAMES):
-        me = player.idle()
-    off = me.origin - a
-    placed = bool(np.hypot(off[0], off[1]) <= START_QU and abs(off[2]) <= START_QU)
+    me, placed = place(player, a)
     speed = WALK_SPEED
     if kind == JUMP:  # the take-off speed the graph checked the arc with (pmove keeps it)
         speed = max(jump_speed(float(np.hypot(*(b - a)[:2])), float(b[2] - a[2]), RUN_UP_S), 60.0)
@@ -96,7 +101,7 @@ def walk_edge(player: Player, a: np.ndarray, b: np.ndarray, kind: int, edge: int
             up = 200.0 if b[2] > pos[2] + 8 else 0.0
         player._send(0.0, yaw, forward=speed, up=up, split=JUMP_SPLIT if kind == JUMP else 1)
         me = player._frame()
-        miss, dz = _segment_miss(pos, me.origin, b)
+        miss, dz = segment_miss(pos, me.origin, b)
         best = min(best, miss)
         pos = me.origin.copy()
         if miss <= ARRIVE_QU and abs(dz) <= ARRIVE_Z_QU:

@@ -54,6 +54,14 @@ class Navigator:
         self._graph = csr_matrix((cost, (src, dst)), shape=(n, n))
         self._tree = cKDTree(self.xyz * [1.0, 1.0, Z_WEIGHT]) if n else None
 
+    def kind_of(self, a: int, b: int) -> str:
+        """The kind of the move from node ``a`` to node ``b`` (KeyError: no such edge)."""
+        return self._kind[(int(a), int(b))]
+
+    def moves(self) -> dict[tuple[int, int], str]:
+        """Every edge (src, dst) and its kind."""
+        return dict(self._kind)
+
     @classmethod
     def from_tables(cls, nodes: pl.DataFrame, edges: pl.DataFrame, map_name: str
                     ) -> Navigator | None:

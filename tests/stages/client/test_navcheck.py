@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.client.navcheck import _segment_miss, check_edges, sample_edges, success_rate
+from stages.client.navcheck import segment_miss, check_edges, sample_edges, success_rate
 from stages.maps.navgraph import NavGraph
 
 
@@ -25,7 +25,7 @@ def test_samples_stay_in_the_home_component_and_repeat():
 
 
 def test_a_step_that_passes_the_end_counts_as_reaching_it():
-    miss, dz = _segment_miss(np.array([0.0, -30, 0]), np.array([0.0, 30, 4]), np.array([5.0, 0, 2]))
+    miss, dz = segment_miss(np.array([0.0, -30, 0]), np.array([0.0, 30, 4]), np.array([5.0, 0, 2]))
     assert miss == pytest.approx(5.0) and dz == pytest.approx(0.0)
 
 
