@@ -283,12 +283,22 @@ def _runs(tasks: list[PaperTask], fold, course, p, up, walk: F.Walk
     # its field is one slope per phase, as high as the longest demonstration (module docstring)
     task_field = replace(up.model.field_params(), desired="max", trail_scale="slope")
     out, fields = [], [pl.DataFrame(schema=POTENTIALS)]
+    graph_field = None  # the map's graph, its distances computed once for every task's field
+    # the segments of every task's demonstrations, cut once from the map's rows: each task's
+    # own cut then reads these, not every frame of the map
+    segs = pl.DataFrame([(d.demo_id, d.client, d.segment) for task in tasks for d in task.train],
+                        schema={"demo_id": pl.String, "client": fold.train.schema["client"],
+                                "segment": fold.train.schema["segment"]}, orient="row")
+    shown_rows = fold.train.join(segs.unique(), on=["demo_id", "client", "segment"], how="semi",
+                                 maintain_order="left")
     for task in tasks:
-        field_ = PotentialField(task_field, lazy=True).fit(t["edges"], t["nodes"],
-                                                           task_patterns(task, m))
+        if graph_field is None:
+            graph_field = PotentialField(task_field, lazy=True).fit(t["edges"], t["nodes"],
+                                                                    task_patterns(task, m))
+        field_ = graph_field.with_patterns(task_patterns(task, m))
         failed = False
         phases = TaskPhases(task.goal_items)
-        shown = _demonstration_rows(fold.train, task.train)
+        shown = _demonstration_rows(shown_rows, task.train)
         policy = policy_from(tables_for(shown, fold.protos, up, fold.k, smoothing, policy_only=True),
                              fold.protos["states"], selection="roulette", seed=p.seed,
                              n_primitives=fold.k)

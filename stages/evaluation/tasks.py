@@ -197,7 +197,7 @@ def tasks(test: pl.DataFrame, test_pickups: pl.DataFrame, states: pl.DataFrame,
     chunks = chunks.with_columns(start=pl.col("last").shift(1).over(seg_key).fill_null(pl.col("f0")))
     if max_tasks and chunks.height > max_tasks:
         chunks = chunks.sample(max_tasks, seed=seed).sort(*seg_key, "chunk")
-    st = states.select(KEY + ["health", "armor", "inventory", "has_weapon"])
+    st = _start_states(states, chunks)
     wanted = chunks.select(seg_key).unique()
     rows_of = {k: g for k, g in live.join(wanted, on=seg_key, how="semi")
                .group_by(seg_key, maintain_order=True)}
@@ -210,8 +210,21 @@ def tasks(test: pl.DataFrame, test_pickups: pl.DataFrame, states: pl.DataFrame,
     return out
 
 
+def _start_states(states: pl.DataFrame, chunks: pl.DataFrame) -> dict[tuple, dict]:
+    """(demo, client, frame) -> the ``states`` row where each chunk starts (the first, were a
+    key repeated): one join, not a scan of the map's states per task."""
+    cols = KEY + ["health", "armor", "inventory", "has_weapon"]
+    at = (chunks.select("demo_id", "client", pl.col("start").alias("frame")).unique()
+          .cast({"client": states.schema["client"], "frame": states.schema["frame"]}))
+    hit = states.select(cols).join(at, on=KEY, how="semi", maintain_order="left")
+    out: dict[tuple, dict] = {}
+    for r in hit.iter_rows(named=True):
+        out.setdefault((r["demo_id"], r["client"], r["frame"]), r)
+    return out
+
+
 def _task(index: int, demo: str, client: int, seg: int, start: int, chunk: list[dict],
-          rows: pl.DataFrame, states: pl.DataFrame) -> Task | None:
+          rows: pl.DataFrame, states: dict[tuple, dict]) -> Task | None:
     at = rows.filter(pl.col("frame") == start)
     if not at.height:
         return None
@@ -228,9 +241,7 @@ def _task(index: int, demo: str, client: int, seg: int, start: int, chunk: list[
     span = rows.filter(pl.col("frame").is_between(start, chunk[-1]["frame"]))
     walked = span["waypoint"].to_numpy()
     phases = _phases(span["frame"].to_numpy(), walked, ends, goals)
-    st = states.filter((pl.col("demo_id") == demo) & (pl.col("client") == client)
-                       & (pl.col("frame") == start))
-    state = st.row(0, named=True) if st.height else {}
+    state = states.get((demo, client, start), {})
     return Task(index, demo, int(client), int(seg), int(s0["waypoint"]),
                 (float(s0["x"]), float(s0["y"]), float(s0["z"])),
                 {"health": state.get("health", 100), "armor": state.get("armor", 0),

@@ -43,6 +43,7 @@ O(n_iter m^2) for the descent; linear in the number of patterns and frames
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -153,6 +154,20 @@ class PotentialField:
             patterns: pa.Table | pl.DataFrame,
             situations: pa.Table | pl.DataFrame | None = None) -> PotentialField:
         """Learn the forces of every situation seen in ``patterns`` (one map)."""
+        self._fit_graph(edges, nodes)
+        return self._fit_patterns(patterns, situations)
+
+    def with_patterns(self, patterns: pa.Table | pl.DataFrame,
+                      situations: pa.Table | pl.DataFrame | None = None) -> PotentialField:
+        """A field on this one's graph with the forces of other ``patterns``: what ``fit``
+        on the same edges and nodes gives, without the all-pairs distances again (the
+        paper protocol fits one field per task on one graph). The graph's arrays are
+        shared, read only; this field is left as it is."""
+        out = copy.copy(self)
+        return out._fit_patterns(patterns, situations)
+
+    def _fit_graph(self, edges: pa.Table | pl.DataFrame, nodes: pa.Table | pl.DataFrame) -> None:
+        """The graph's part of ``fit``: exits, entries, distances and eq. 1's kernel."""
         e, nd = frame(edges), with_xyz(nodes)
         n = int(max(nd["waypoint"].max(), e["src"].max() or 0, e["dst"].max() or 0)) + 1
         coords = np.zeros((n, 3))
@@ -172,8 +187,13 @@ class PotentialField:
         self.dn_ = dn.astype(np.float32)
         self.coords_ = coords
         self.unit_ = unit
-        sits, fdes = desired_potentials(patterns, n, self.params.desired)
         self._kernel = _inverse_power(dn, 2)
+
+    def _fit_patterns(self, patterns: pa.Table | pl.DataFrame,
+                      situations: pa.Table | pl.DataFrame | None) -> PotentialField:
+        """The patterns' part of ``fit``: desired potentials, forces, the fallback."""
+        n = len(self.indptr_) - 1
+        sits, fdes = desired_potentials(patterns, n, self.params.desired)
         self.situations_ = sits.astype(np.int64)
         self.desired_ = fdes
         self.forces_ = np.zeros((len(sits), n))

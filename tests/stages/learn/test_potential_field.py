@@ -189,6 +189,20 @@ def test_a_refitted_field_steps_by_its_new_fit_not_what_it_kept_of_the_old():
     assert pf.situation_index(7) == (-1, EXPLORE)
 
 
+def test_a_field_with_other_patterns_is_a_fit_of_them_and_leaves_the_first_as_it_was():
+    # the paper protocol's one field per task on one graph: the swapped situations' field
+    # from ``with_patterns`` equals a fresh fit of them, array for array and step for step
+    pf, t = field(T_SEGMENTS, T_SITUATIONS, T_XY)
+    swapped = build_tables(assignments(T_SEGMENTS, [1, 0, 2, 2]), waypoints(T_XY), states(T_XY))
+    other = pf.with_patterns(swapped["patterns"])
+    fresh = PotentialField().fit(swapped["edges"], swapped["nodes"], swapped["patterns"])
+    for k in PotentialField.ARRAYS:
+        assert np.array_equal(getattr(other, k), getattr(fresh, k)), k
+    assert other.step(2, 0) == fresh.step(2, 0) == (5, OK)
+    assert pf.step(2, 0) == (3, OK)  # the first field still heads up
+    assert other.dn_ is pf.dn_  # the distances are shared, not computed again
+
+
 # A node 14 qu from the goal (0.14 of an edge) and linked to it: by eq. 1 it would feel the
 # goal's source at 1 / 0.14^2 = 51 x F, the goal itself at 1 / 0.5^2 = 4 x F.
 NEAR_XY = [(0, 0), (100, 0), (200, 0), (300, 0), (400, 0), (390, 10)]
