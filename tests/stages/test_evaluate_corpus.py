@@ -50,9 +50,9 @@ def q2dm1(corpus_dir):
     leaks, fits, current = [], {"prototypes": 0, "tables": 0}, {}
     real_make, real_fit, real_build = F.make_fold, refit.fit_map, predict.build_tables
 
-    def make_spy(split, data, up, seed):
+    def make_spy(split, data, up, seed, **kw):
         current["test"] = split.test.select(KEY)
-        return real_make(split, data, up, seed)
+        return real_make(split, data, up, seed, **kw)
 
     def fit_spy(states, params):
         fits["prototypes"] += 1
