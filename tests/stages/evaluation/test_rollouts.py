@@ -47,6 +47,22 @@ def test_pickups_become_goals_in_order_and_deaths_never_do():
     assert b.human_s == pytest.approx(0.9)
 
 
+def test_each_task_starts_in_the_status_of_its_own_first_frame():
+    # health falls by one a frame and the Shotgun is held from frame 9 on: the second task
+    # starts at the first one's last pickup (frame 9) in that frame's status, not the demo's
+    t = with_play(walk("d", list(range(10))))
+    t = t.with_columns(health=(100 - pl.col("frame")).cast(pl.Int16),
+                       inventory=pl.when(pl.col("frame") >= 9).then(pl.lit(["Shotgun"]))
+                       .otherwise(pl.lit([], pl.List(pl.String))))
+    ev = T.pickup_rows(t, pickups([("d", 0, 9, "Shotgun"), ("d", 0, 18, "Railgun")]))
+    a, b = T.tasks(t, ev, t, CORRIDOR, max_goals=1)
+    assert a.start_state == {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
+    assert b.start_state == {"health": 91, "armor": 0, "inventory": ["Shotgun"], "has_weapon": False}
+    # a start frame the states table lacks gets a spawned player's status
+    (c, _) = T.tasks(t, ev, t.filter(pl.col("frame") != 0), CORRIDOR, max_goals=1)
+    assert c.start_state == {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
+
+
 def test_a_demo_without_pickups_yields_no_task():
     t = with_play(walk("d", list(range(10))))
     assert T.tasks(t, T.pickup_rows(t, pickups([])), t, CORRIDOR) == []
