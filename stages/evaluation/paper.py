@@ -293,10 +293,12 @@ def _runs(tasks: list[PaperTask], fold, course, p, up, walk: F.Walk
     shown_rows = fold.train.join(segs.unique(), on=["demo_id", "client", "segment"], how="semi",
                                  maintain_order="left")
     for task in tasks:
+        patterns = task_patterns(task, m)
         if graph_field is None:
-            graph_field = PotentialField(task_field, lazy=True).fit(t["edges"], t["nodes"],
-                                                                    task_patterns(task, m))
-        field_ = graph_field.with_patterns(task_patterns(task, m))
+            field_ = graph_field = PotentialField(task_field, lazy=True).fit(t["edges"], t["nodes"],
+                                                                             patterns)
+        else:
+            field_ = graph_field.with_patterns(patterns)
         failed = False
         phases = TaskPhases(task.goal_items)
         shown = _demonstration_rows(shown_rows, task.train)
