@@ -140,10 +140,10 @@ class Fold:
         return len(self.primitives)
 
 
-def make_fold(split: S.Split, data: MapData, up: Upstream, seed: int, models: bool = True) -> Fold:
-    """The fold's refit; ``models=False`` leaves out its policy and eq. 4's fitted weights
-    (inner folds that rebuild the tables three times): the paper protocol's task bots have
-    policies of their own and never read them."""
+def make_fold(split: S.Split, data: MapData, up: Upstream, seed: int, fit_eq4: bool = True) -> Fold:
+    """The fold's refit; ``fit_eq4=False`` leaves out eq. 4's fitted weights (inner folds
+    that rebuild the tables three times; the paper weights stand in): the paper protocol's
+    task bots never read them."""
     r = refit.refit_all(data.states, split.train, split.test, up.cluster)
     ex = up.extract
     train, test, prims, w2 = refit.refit_primitives(
@@ -151,14 +151,13 @@ def make_fold(split: S.Split, data: MapData, up: Upstream, seed: int, models: bo
         seed=ex.seed, max_fit_rows=ex.max_fit_rows)
     k = len(prims)
     tables = tables_for(train, r.protos, up, k)
+    policy = policy_from(tables, r.protos["states"], selection="roulette", seed=seed, n_primitives=k)
     inner: list = []
-    if models:
-        policy = policy_from(tables, r.protos["states"], selection="roulette", seed=seed,
-                             n_primitives=k)
+    if fit_eq4:
         weights, info = eq4.fit_for_map(living(train), inner_builder(tables, r.protos, up, k), seed,
                                         inner)
     else:
-        policy, weights, info = None, np.asarray(eq4.PAPER), {"fitted": False, "reason": "not fitted"}
+        weights, info = np.asarray(eq4.PAPER), {"fitted": False, "reason": "not fitted"}
     return Fold(split=split, train=train, test=test, protos=r.protos, spaces=r.spaces,
                 centers=r.centers, primitives=prims, tables=tables, policy=policy, weights=weights,
                 weights_info=info, warnings=r.warnings + w2, eq4_inner=inner)

@@ -227,8 +227,8 @@ def run_paper(job: PaperJob) -> PaperResult:
     rows = data.assignments
     demos = tuple(sorted(rows["demo_id"].unique().to_list()))
     split = S.Split(data.map, -1, demos, PROTOCOL, rows, rows.head(0))
-    # (through the module: the tests spy on it); the task bots bring their own policies
-    fold = F.make_fold(split, data, up, p.seed, models=False)
+    # (through the module: the tests spy on it); no task bot reads eq. 4's fitted weights
+    fold = F.make_fold(split, data, up, p.seed, fit_eq4=False)
     wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
     train, source = fold.train, "pickups"
     if job.source.announced is not None and job.source.announced.height:
