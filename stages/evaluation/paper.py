@@ -245,7 +245,8 @@ def prepare(job: PaperJob, solved_only: bool = False) -> PaperSetup:
     rows = data.assignments
     demos = tuple(sorted(rows["demo_id"].unique().to_list()))
     split = S.Split(data.map, -1, demos, PROTOCOL, rows, rows.head(0))
-    fold = F.make_fold(split, data, up, p.seed)  # (through the module: the tests spy on it)
+    # (through the module: the tests spy on it); no task bot reads eq. 4's fitted weights
+    fold = F.make_fold(split, data, up, p.seed, fit_eq4=False)
     wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
     train, source = fold.train, "pickups"
     segs = None
@@ -305,15 +306,18 @@ def run_paper(job: PaperJob) -> PaperResult:
     return result
 
 
-def task_field(task: PaperTask, fold, up) -> PotentialField:
+def task_field(task: PaperTask, fold, up, like: PotentialField | None = None) -> PotentialField:
     """``task``'s own potential field on the fold's graph: one slope per phase, counted back
-    from its goal (``desired="max"``), its trail weighed by the slope (module docstring)."""
+    from its goal (``desired="max"``), its trail weighed by the slope (module docstring).
+    ``like``: another task's field on the same graph, whose distances it reuses."""
     # a task's demonstrations come from several spawns and part on the way (desired_potentials);
     # its field is one slope per phase, as high as the longest demonstration (module docstring)
+    patterns = task_patterns(task, fold.split.map)
+    if like is not None:
+        return like.with_patterns(patterns)
     params = replace(up.model.field_params(), desired="max", trail_scale="slope")
     t = fold.tables
-    return PotentialField(params, lazy=True).fit(t["edges"], t["nodes"],
-                                                 task_patterns(task, fold.split.map))
+    return PotentialField(params, lazy=True).fit(t["edges"], t["nodes"], patterns)
 
 
 POTENTIALS = {"map": pl.String, "task": pl.Int32, "situation": pl.Int32, "waypoint": pl.Int32,
@@ -339,11 +343,21 @@ def _runs(tasks: list[PaperTask], fold, course, p, up, walk: F.Walk
     t, m = fold.tables, fold.split.map
     smoothing = up.graph.smoother().frozen(t["smoothing"])
     out, fields = [], [pl.DataFrame(schema=POTENTIALS)]
+    graph_field = None  # the map's graph, its distances computed once for every task's field
+    # the segments of every task's demonstrations, cut once from the map's rows: each task's
+    # own cut then reads these, not every frame of the map
+    segs = pl.DataFrame([(d.demo_id, d.client, d.segment) for task in tasks for d in task.train],
+                        schema={"demo_id": pl.String, "client": fold.train.schema["client"],
+                                "segment": fold.train.schema["segment"]}, orient="row")
+    shown_rows = fold.train.join(segs.unique(), on=["demo_id", "client", "segment"], how="semi",
+                                 maintain_order="left")
     for task in tasks:
-        field_ = task_field(task, fold, up)
+        field_ = task_field(task, fold, up, graph_field)
+        if graph_field is None:
+            graph_field = field_
         failed = False
         phases = TaskPhases(task.goal_items)
-        shown = _demonstration_rows(fold.train, task.train)
+        shown = _demonstration_rows(shown_rows, task.train)
         policy = policy_from(tables_for(shown, fold.protos, up, fold.k, smoothing, policy_only=True),
                              fold.protos["states"], selection="roulette", seed=p.seed,
                              n_primitives=fold.k)
