@@ -32,20 +32,14 @@ def _eval_params(p):
 
 
 def _source(ctx, map_name: str):
-    """The paper job's source of one map, read as the evaluate stage reads it."""
-    from .evaluate import _world
-    from .evaluation import fold as F, paper
+    """The paper job's source of one map, as the evaluate stage reads it (one fold: all its
+    placed demos)."""
+    from .evaluate import map_sources
+    from .evaluation import fold as F
 
-    a = pl.from_arrow(ctx.table("cluster", "assignments", ["demo_id", "map"]))
-    demos = sorted(a.filter(pl.col("map") == map_name)["demo_id"].unique().to_list())
-    events = pl.from_arrow(ctx.table("ingest", "events",
-                                     ["demo_id", "client", "frame", "kind", "item", "text"]))
-    events = events.filter(pl.col("demo_id").is_in(demos))
-    refs = [ctx.ref("cluster", "assignments"), ctx.ref("extract", "states"),
-            ctx.ref("extract", "actions")]
-    return F.MapSource(map_name, *refs, events.filter(pl.col("kind") == "pickup")
-                       .select(*F.KEY, "item"), _world(ctx).get(map_name), 1,
-                       paper.announced(events))
+    a = pl.from_arrow(ctx.table("cluster", "assignments", ["demo_id", *F.PLACED]))
+    a = a.drop_nulls(F.PLACED).filter(pl.col("map") == map_name)
+    return map_sources(ctx, {map_name: set(a["demo_id"].unique().to_list())}, {map_name: 1})[map_name]
 
 
 def reference_demos(ctx, map_name: str) -> set[str]:

@@ -92,7 +92,7 @@ class Params:
     bc_action: bool = True
 
 
-def _world(ctx) -> dict[str, dict[str, pl.DataFrame]]:
+def world_tables(ctx) -> dict[str, dict[str, pl.DataFrame]]:
     """The world tables of every map whose file was read (status ok or partial)."""
     if not ctx.has("world", "maps"):
         return {}
@@ -105,6 +105,24 @@ def _world(ctx) -> dict[str, dict[str, pl.DataFrame]]:
                 "pickups": tables["pickups"].filter(pl.col("map") == m)} for m in known}
 
 
+def map_sources(ctx, demos: dict[str, set[str]], folds: dict[str, int]) -> dict[str, F.MapSource]:
+    """Each map's source (where its rows are, its pickups, world tables and task lines) for
+    its ``demos``, to be cut into ``folds[map]`` folds; the arena's paper protocol reads
+    its maps' sources here too."""
+    events = pl.from_arrow(ctx.table("ingest", "events",
+                                     ["demo_id", "client", "frame", "kind", "item", "text"]))
+    pickups = events.filter(pl.col("kind") == "pickup").select(*F.KEY, "item")
+    lines = paper.announced(events)
+    del events
+    world = world_tables(ctx)
+    refs = [ctx.ref("cluster", "assignments"), ctx.ref("extract", "states"),
+            ctx.ref("extract", "actions")]
+    return {m: F.MapSource(m, *refs, pickups.filter(pl.col("demo_id").is_in(sorted(ids))),
+                           world.get(m), folds[m],
+                           lines.filter(pl.col("demo_id").is_in(sorted(ids))))
+            for m, ids in sorted(demos.items())}
+
+
 def jobs(ctx, params: Params, up: Upstream) -> tuple[list[FoldJob], list[float]]:
     """One job per fold: its plan entry and where its map's rows are (each worker
     reads its own map and cuts its own split, so the stage process holds no rows);
@@ -114,18 +132,8 @@ def jobs(ctx, params: Params, up: Upstream) -> tuple[list[FoldJob], list[float]]
     frames = dict(a.group_by("demo_id").agg(pl.len()).iter_rows())
     demos = {m: set(d) for m, d in a.group_by("map").agg(pl.col("demo_id").unique()).iter_rows()}
     del a
-    events = pl.from_arrow(ctx.table("ingest", "events",
-                                     ["demo_id", "client", "frame", "kind", "item", "text"]))
-    pickups = events.filter(pl.col("kind") == "pickup").select(*F.KEY, "item")
-    lines = paper.announced(events)
-    del events
-    world = _world(ctx)
-    refs = [ctx.ref("cluster", "assignments"), ctx.ref("extract", "states"),
-            ctx.ref("extract", "actions")]
-    sources = {m: F.MapSource(m, *refs, pickups.filter(pl.col("demo_id").is_in(sorted(demos[m]))),
-                              world.get(m), sum(1 for e in plan if e[0] == m),
-                              lines.filter(pl.col("demo_id").is_in(sorted(demos[m]))))
-               for m in sorted({e[0] for e in plan})}
+    sources = map_sources(ctx, {m: demos[m] for m in {e[0] for e in plan}},
+                          {m: sum(1 for e in plan if e[0] == m) for m in demos})
     curve: dict[str, tuple[int, int]] = {}
     if params.learning_curve:  # per map, the fold with the most held-out frames and 2+ training demos
         for i, (m, _fold, test_demos, kind) in enumerate(plan):
@@ -134,7 +142,8 @@ def jobs(ctx, params: Params, up: Upstream) -> tuple[list[FoldJob], list[float]]
             if n_train >= 2 and (m not in curve or n_test > curve[m][1]):
                 curve[m] = (i, n_test)
     chosen = {i for i, _ in curve.values()}
-    picks = dict(pickups.group_by("demo_id").agg(pl.len()).iter_rows())
+    picks = {d: n for s in sources.values()
+             for d, n in s.pickups.group_by("demo_id").agg(pl.len()).iter_rows()}
     work = [FoldJob(entry, sources[entry[0]], params, up, i in chosen) for i, entry in enumerate(plan)]
     cost = [_cost(w, frames, demos[w.entry[0]], picks) for w in work]
     if params.paper_protocol:
