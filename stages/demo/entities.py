@@ -60,23 +60,48 @@ def entities_at(changes: pl.DataFrame, frames: pl.DataFrame) -> pl.DataFrame:
 def _rows_at(ch: pl.DataFrame, want: np.ndarray, cols: list[str]) -> pl.DataFrame:
     """One demo's rows (``ch``: its changes) at the frames ``want`` (ascending, distinct),
     by frame, then number."""
-    frame, number = ch["frame"].to_numpy().astype(np.int64), ch["number"].to_numpy().astype(np.int64)
+    rows, grid_frame = rows_at(ch["frame"].to_numpy(), ch["number"].to_numpy(),
+                               ch["removed"].to_numpy(), want)
+    return ch.select(cols)[rows].with_columns(pl.Series("frame", grid_frame).cast(ch["frame"].dtype))
+
+
+def rows_at(frame: np.ndarray, number: np.ndarray, removed: np.ndarray,
+            want: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``entities_at`` of one demo in numpy: of its changes (columns ``frame``, ``number``,
+    ``removed``), the row held by each entity at each frame of ``want`` (ascending,
+    distinct), unless it says ``removed``; (rows, the frame each is at), by frame, then
+    number."""
+    frame, number = frame.astype(np.int64), number.astype(np.int64)
     order = np.lexsort((frame, number))
     frame, number = frame[order], number[order]
     numbers = np.unique(number)
-    lo = min(int(frame.min()), int(want.min())) if len(want) else 0
-    span = max(int(frame.max()), int(want.max()) if len(want) else 0) - lo + 2
+    want = want.astype(np.int64)
+    lo = min(int(frame.min()), int(want.min())) if len(want) and len(frame) else 0
+    span = max(int(frame.max()) if len(frame) else 0, int(want.max()) if len(want) else 0) - lo + 2
     keys = number * span + (frame - lo)  # (entity, frame), ascending
-    grid_frame = np.repeat(want.astype(np.int64), len(numbers))
+    grid_frame = np.repeat(want, len(numbers))
     grid_number = np.tile(numbers, len(want))
     idx = np.searchsorted(keys, grid_number * span + (grid_frame - lo), side="right") - 1
     ok = idx >= 0
     ok[ok] = number[idx[ok]] == grid_number[ok]
-    rows = order[idx[ok]]
-    ok[ok] = ~ch["removed"].to_numpy()[rows]
-    rows = order[idx[ok]]
-    return ch.select(cols)[rows].with_columns(
-        pl.Series("frame", grid_frame[ok]).cast(ch["frame"].dtype))
+    ok[ok] = ~removed[order[idx[ok]]]
+    return order[idx[ok]], grid_frame[ok]
+
+
+def held_count(frame: np.ndarray, number: np.ndarray, removed: np.ndarray,
+               frames: np.ndarray) -> int:
+    """Rows ``expand_entities`` makes of one demo's changes (columns ``frame``, ``number``,
+    ``removed``), ``frames`` the demo's frames: each row's frames until its entity's next
+    row, counted by bisection."""
+    if not len(frame):
+        return 0
+    order = np.lexsort((frame, number))
+    frame, number = frame[order], number[order]
+    seq = np.union1d(frames, frame)
+    until = np.append(frame[1:], seq[-1] + 1)
+    until[np.append(number[1:] != number[:-1], True)] = seq[-1] + 1  # an entity's last row
+    held = np.searchsorted(seq, until) - np.searchsorted(seq, frame)
+    return int(held[~removed[order]].sum())
 
 
 def count_entities(changes: pl.DataFrame, frames: pl.DataFrame) -> pl.DataFrame:
@@ -87,14 +112,9 @@ def count_entities(changes: pl.DataFrame, frames: pl.DataFrame) -> pl.DataFrame:
     fr = frames.with_columns(pl.col("demo_id").cast(pl.String)).partition_by("demo_id", as_dict=True)
     rows = []
     for demo in ids:
-        ch = by_demo[(demo,)].sort("number", "frame")
-        mine = fr.get((demo,))
-        seq = np.union1d(mine["frame"].to_numpy() if mine is not None else [], ch["frame"].to_numpy())
-        number, frame = ch["number"].to_numpy(), ch["frame"].to_numpy()
-        until = np.append(frame[1:], seq[-1] + 1)
-        until[np.append(number[1:] != number[:-1], True)] = seq[-1] + 1  # an entity's last row
-        held = np.searchsorted(seq, until) - np.searchsorted(seq, frame)
-        rows.append(int(held[~ch["removed"].to_numpy()].sum()))
+        ch, mine = by_demo[(demo,)], fr.get((demo,))
+        rows.append(held_count(ch["frame"].to_numpy(), ch["number"].to_numpy(), ch["removed"].to_numpy(),
+                               mine["frame"].to_numpy() if mine is not None else np.zeros(0, np.int64)))
     return pl.DataFrame({"demo_id": ids, "rows": rows}, schema={"demo_id": pl.String, "rows": pl.Int64})
 
 

@@ -22,7 +22,7 @@ import polars as pl
 import pyarrow as pa
 
 from pipeline import recording as R
-from stages.demo import count_entities, entities_at
+from stages.demo.entities import held_count, rows_at
 
 from . import path
 from .worldmesh import world_mesh
@@ -87,32 +87,43 @@ def _log_player(rec: R.Recording, base: str, demo: str, client: int, df: pl.Data
     return pos
 
 
-def _log_entities(rec: R.Recording, base: str, changes: pl.DataFrame, frames: pl.DataFrame,
+def _log_entities(rec: R.Recording, base: str, changes: pl.DataFrame, frames: np.ndarray,
                   times: pl.DataFrame, max_points: int) -> None:
-    """``changes``: the demo's ``entities`` rows, ``frames`` all its frames; an entity
-    without a class (a brush model) counts as gone."""
-    changes = changes.with_columns(entity_class(pl.col("model"), pl.col("modelindex")).alias("cls"))
-    changes = changes.with_columns(removed=pl.col("removed") | pl.col("cls").is_null())
-    total = count_entities(changes, frames)["rows"].sum() if changes.height else 0
-    if not total or max_points <= 0:
+    """``changes``: the demo's ``entities`` rows with their class (``cls``: ``CLASSES``
+    position, -1 for none), ``frames`` all its frames; an entity without a class (a brush
+    model) counts as gone. In numpy, on the demo's columns: the same points as
+    ``entities_at`` over ``count_entities``' stride, at a fifth of their polars cost."""
+    if not changes.height or max_points <= 0:
+        return
+    frame, number = changes["frame"].to_numpy(), changes["number"].to_numpy()
+    cls = changes["cls"].to_numpy()
+    removed = changes["removed"].to_numpy() | (cls < 0)
+    total = held_count(frame, number, removed, frames)
+    if not total:
         return
     frame_list = times["frame"].to_numpy()
     stride = max(1, int(np.ceil(total / max_points)))
     keep_frames = frame_list[::stride]
-    kept = pl.DataFrame({"demo_id": frames["demo_id"].head(1).to_list() * len(keep_frames),
-                         "frame": keep_frames}, schema_overrides={"frame": frames["frame"].dtype})
-    ents = entities_at(changes, kept)
-    t = times.filter(pl.col("frame").is_in(keep_frames))["time_s"].to_numpy()
-    by_cls = _by(ents, "cls")
-    for cls, color in ENTITY_COLORS.items():
-        sub = by_cls.get(cls, ents.clear())
+    rows, at = rows_at(frame, number, removed, keep_frames)
+    t = times["time_s"].to_numpy()[::stride]
+    xyz = changes.select(["origin_x", "origin_y", "origin_z"]).to_numpy()
+    for k, (name, color) in enumerate(ENTITY_COLORS.items()):
+        mine = cls[rows] == k
         # every kept frame gets a batch, empty ones too: an entity gone stays gone
-        idx = np.searchsorted(keep_frames, sub["frame"].to_numpy())
-        lengths = np.bincount(idx, minlength=len(keep_frames))
-        pos = sub.select(["origin_x", "origin_y", "origin_z"]).to_numpy()
-        rec.points(f"{base}/entities/{cls}", pos, frames=keep_frames, times=t, lengths=lengths,
+        lengths = np.bincount(np.searchsorted(keep_frames, at[mine]), minlength=len(keep_frames))
+        pos = xyz[rows[mine]]
+        rec.points(f"{base}/entities/{name}", pos, frames=keep_frames, times=t, lengths=lengths,
                    colors=np.tile(np.array(color, np.uint8), (len(pos), 1)),
-                   radii=np.float32(R.ui_radius(5 if cls == "players" else 3)))
+                   radii=np.float32(R.ui_radius(5 if name == "players" else 3)))
+
+
+def entity_classes(ents: pl.DataFrame) -> pl.DataFrame:
+    """``ents`` with ``cls``: the position of ``entity_class`` in ``ENTITY_COLORS``, -1 for
+    none."""
+    code = (entity_class(pl.col("model"), pl.col("modelindex"))
+            .replace_strict(list(ENTITY_COLORS), list(range(len(ENTITY_COLORS))), default=-1,
+                            return_dtype=pl.Int8).fill_null(-1))
+    return ents.with_columns(cls=code)
 
 
 def event_texts(events: pl.DataFrame) -> pl.DataFrame:
@@ -157,9 +168,9 @@ def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
     frames = every.filter(pl.col("valid").fill_null(False)).sort(["demo_id", "client", "frame"])
     stride = max(1, int(np.ceil(len(frames) / max(max_points, 1))))
     # (the table keeps changes: the entities of the frames drawn are rebuilt from them)
-    ents = ctx.scan("ingest", "entities", ids).filter(shown).select(
+    ents = entity_classes(ctx.scan("ingest", "entities", ids).filter(shown).select(
         "demo_id", "frame", "number", "modelindex", "model", "origin_x", "origin_y", "origin_z",
-        "removed").collect()
+        "removed").collect())
     all_frames = every.select("demo_id", "frame")
     events = ctx.scan("ingest", "events", ids).filter(shown).collect()
     maps: dict[str, list[np.ndarray]] = {}
@@ -177,7 +188,8 @@ def log(ctx, rec: R.Recording, params=None, *, max_demos: int = MAX_DEMOS,
             base = path("world", map_name, demo, f"c{client}")
             maps.setdefault(map_name, []).append(
                 _log_player(rec, base, demo, client, by_client[client], colors[c], stride))
-        _log_entities(rec, path("world", map_name, demo), demo_ents, demo_frames, times, ent_budget)
+        _log_entities(rec, path("world", map_name, demo), demo_ents, demo_frames["frame"].to_numpy(),
+                      times, ent_budget)
         _log_events(rec, demo, demo_events, times)
     for m in maps:
         world_mesh(ctx, rec, m)
