@@ -198,6 +198,19 @@ class Recording:
             cols = cols.partition(np.asarray(lengths, dtype=np.int64))
         self.stream.send_columns(entity, indexes=_indexes(frames, times), columns=cols)
 
+    def point_style(self, entity: str, *, color: ArrayLike | None = None,
+                    radius: float | None = None) -> None:
+        """One colour and radius for every point ``points`` sends to ``entity``, at any
+        time: logged once, static, instead of a value per point (a fifth of a point's
+        bytes each, for the recording to build and encode)."""
+        kw: dict[str, Any] = {}
+        if color is not None:
+            kw["colors"] = [np.asarray(color)]
+        if radius is not None:
+            kw["radii"] = [float(radius)]
+        if kw:
+            self.stream.log(entity, rr.Points3D.from_fields(**kw), static=True)
+
     def arrows(self, entity: str, origins: ArrayLike, vectors: ArrayLike, *,
                frames: ArrayLike | None = None, times: ArrayLike | None = None,
                colors: ArrayLike | None = None) -> None:

@@ -76,8 +76,8 @@ def _log_player(rec: R.Recording, base: str, demo: str, client: int, df: pl.Data
     rec.static_strips(f"{base}/path", _strips(frames, pos), colors=[color], radii=R.ui_radius(1.0))
     keep = np.arange(0, len(df), stride)
     f, t = frames[keep], df["time_s"].to_numpy()[keep]
-    rec.points(f"{base}/player", pos[keep], frames=f, times=t, colors=np.tile(color, (len(keep), 1)),
-               radii=np.float32(R.ui_radius(6)))
+    rec.point_style(f"{base}/player", color=color, radius=R.ui_radius(6))
+    rec.points(f"{base}/player", pos[keep], frames=f, times=t)
     vel = df.select(["velocity_x", "velocity_y", "velocity_z"]).to_numpy()[keep]
     rec.scalars(path("plots", "speed", demo, f"c{client}"), np.linalg.norm(vel, axis=1),
                 frames=f, times=t, name=f"{demo} c{client} speed", color=color)
@@ -112,9 +112,9 @@ def _log_entities(rec: R.Recording, base: str, changes: pl.DataFrame, frames: np
         # every kept frame gets a batch, empty ones too: an entity gone stays gone
         lengths = np.bincount(np.searchsorted(keep_frames, at[mine]), minlength=len(keep_frames))
         pos = xyz[rows[mine]]
-        rec.points(f"{base}/entities/{name}", pos, frames=keep_frames, times=t, lengths=lengths,
-                   colors=np.tile(np.array(color, np.uint8), (len(pos), 1)),
-                   radii=np.float32(R.ui_radius(5 if name == "players" else 3)))
+        rec.point_style(f"{base}/entities/{name}", color=np.array(color, np.uint8),
+                        radius=R.ui_radius(5 if name == "players" else 3))
+        rec.points(f"{base}/entities/{name}", pos, frames=keep_frames, times=t, lengths=lengths)
 
 
 def entity_classes(ents: pl.DataFrame) -> pl.DataFrame:

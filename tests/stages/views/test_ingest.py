@@ -17,6 +17,9 @@ def test_ingest_view(tmp_path):
     a, b = DEMO_A[:8], DEMO_B[:8]
     player = s[f"/world/q2dm1/{a}/c0/player"]
     assert player["rows"] == 49                       # 50 frames, one invalid
+    # one colour and radius for all its points, sent once (``Recording.point_style``)
+    assert player["static_rows"] == 1 and player["instances"]["Points3D:colors"] == 1
+    assert player["instances"]["Points3D:positions"] == 49
     assert player["timelines"] == {"frame", "time"}
     # the path breaks at the invalid frame 120 and at the 2000-qu jump at 130
     strips = s[f"/world/q2dm1/{a}/c0/path"]
