@@ -77,3 +77,30 @@ def test_ingest_view_on_corpus(tmp_path, corpus_dir):
     mvd = demos.filter(pl.col("path").str.ends_with(".mvd2"))["demo_id"].to_list()
     assert all(sum(k.startswith(f"/world/q2dm1/{d[:8]}/c") and k.endswith("/player") for k in s) > 1
                for d in mvd)
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("name", ["libq2-testduel.dm2", "q2demo-test.mvd2"])
+def test_ingest_view_entities_are_the_expansion_at_the_drawn_frames(tmp_path, corpus_dir, name):
+    """The entity points drawn (found in numpy from the changes) are, class by class, the
+    rows ``expand_entities`` makes at the frames drawn: here every valid frame (one demo:
+    its budget exceeds its rows), brush models left out."""
+    import polars as pl
+
+    from stages.demo import expand_entities
+    from stages.demo.reader import read_demo
+    from stages.views import ingest
+
+    tabs = read_demo(corpus_dir / name)
+    s = record(tmp_path, "ingest", {"ingest": tabs}, ingest.log)
+    frames = pl.from_arrow(tabs["frames"])
+    valid = frames.filter(pl.col("valid")).select("demo_id", "frame").unique()
+    every = expand_entities(pl.from_arrow(tabs["entities"]), frames).join(valid, on=["demo_id", "frame"])
+    assert every.height < ingest.MAX_ENTITY_POINTS
+    counts = dict(every.group_by(ingest.entity_class(pl.col("model"), pl.col("modelindex")).alias("cls"))
+                  .len().drop_nulls().iter_rows())
+    demo = tabs["demos"]["demo_id"][0].as_py()[:8]
+    got = {k.rsplit("/", 1)[1]: v["instances"].get("Points3D:positions", 0)
+           for k, v in s.items() if f"/{demo}/entities/" in k}
+    assert got == {c: counts.get(c, 0) for c in ingest.ENTITY_COLORS}
+    assert counts.get("players") and sum(counts.values()) > counts["players"]  # players and others
