@@ -89,10 +89,10 @@ def _log_player(rec: R.Recording, base: str, demo: str, client: int, df: pl.Data
 
 def _log_entities(rec: R.Recording, base: str, changes: pl.DataFrame, frames: np.ndarray,
                   times: pl.DataFrame, max_points: int) -> None:
-    """``changes``: the demo's ``entities`` rows with their class (``cls``: ``CLASSES``
-    position, -1 for none), ``frames`` all its frames; an entity without a class (a brush
-    model) counts as gone. In numpy, on the demo's columns: the same points as
-    ``entities_at`` over ``count_entities``' stride, at a fifth of their polars cost."""
+    """``changes``: the demo's ``entities`` rows with their class (``cls``, see
+    ``entity_classes``), ``frames`` all its frames; an entity without a class (a brush
+    model) counts as gone. In numpy on the demo's columns: the points ``entities_at`` gives
+    at ``count_entities``' stride, for half the cost of those polars calls per demo."""
     if not changes.height or max_points <= 0:
         return
     frame, number = changes["frame"].to_numpy(), changes["number"].to_numpy()
