@@ -104,6 +104,8 @@ def _log_entities(rec: R.Recording, base: str, changes: pl.DataFrame, frames: np
     frame_list = times["frame"].to_numpy()
     stride = max(1, int(np.ceil(total / max_points)))
     keep_frames = frame_list[::stride]
+    if not len(keep_frames):  # (no valid frame: nothing drawn, no style either)
+        return
     rows, at = rows_at(frame, number, removed, keep_frames)
     t = times["time_s"].to_numpy()[::stride]
     xyz = changes.select(["origin_x", "origin_y", "origin_z"]).to_numpy()
