@@ -86,22 +86,41 @@ def map_points(ctx, map_name: str) -> tuple[list[MapEntity], list[MapEntity]]:
                       pl.from_arrow(ctx.table("world", "items")), map_name)
 
 
-def navigator(ctx, map_name: str):
-    """The map's navigation graph from the world stage (None without one)."""
+def navigator(ctx, map_name: str, moves=None):
+    """The map's navigation graph from the world stage (None without one); with ``moves``
+    (``arena_paper.MapMoves``) without the jumps a client cannot make, as the demonstrator's."""
     from .client.navigate import Navigator
 
-    return Navigator.from_tables(pl.from_arrow(ctx.table("world", "nav_nodes")),
-                                 pl.from_arrow(ctx.table("world", "nav_edges")), map_name)
+    nodes = pl.from_arrow(ctx.table("world", "nav_nodes")).filter(pl.col("map") == map_name)
+    edges = pl.from_arrow(ctx.table("world", "nav_edges")).filter(pl.col("map") == map_name)
+    if moves is not None and nodes.height and edges.height:
+        from .arena_paper import makeable
+
+        xyz = nodes.sort("node").select("x", "y", "z").to_numpy()
+        edges = edges.filter(makeable(moves, xyz, edges["src"].to_numpy(), edges["dst"].to_numpy(),
+                                      edges["kind"].to_list()))
+    return Navigator.from_tables(nodes, edges, map_name)
 
 
-def _human(ctx, map_name: str) -> tuple[pl.DataFrame, pl.DataFrame]:
-    """The humans' frames and pickup events on ``map_name`` (ingest tables)."""
+EVENT_COLS = ["demo_id", "client", "frame", "kind", "item", "text"]  # pickups and task lines
+
+
+def _events(ctx) -> pl.DataFrame:
+    """The ingest events the arena reads (pickups, and prints: the task lines), read once."""
+    return pl.from_arrow(ctx.table("ingest", "events", columns=EVENT_COLS)).filter(
+        pl.col("kind").is_in(["pickup", "print"]))
+
+
+def _human(ctx, map_name: str, all_events: pl.DataFrame) -> tuple[pl.DataFrame, pl.DataFrame]:
+    """The humans' frames and pickup events on ``map_name`` (ingest tables; ``all_events``:
+    :func:`_events`)."""
     demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "map"]))
     ids = demos.filter(pl.col("map") == map_name)["demo_id"]
     frames = pl.from_arrow(ctx.table("ingest", "frames", columns=FRAME_COLS)).filter(
         pl.col("demo_id").is_in(ids.to_list()))
-    events = pl.from_arrow(ctx.table("ingest", "events", columns=["demo_id", "frame", "kind", "item"]))
-    events = events.filter(pl.col("demo_id").is_in(ids.to_list()) & (pl.col("kind") == "pickup"))
+    events = all_events.filter(pl.col("demo_id").is_in(ids.to_list())
+                               & (pl.col("kind") == "pickup")).select("demo_id", "frame", "kind",
+                                                                      "item")
     return frames, events
 
 
@@ -174,17 +193,22 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     bot = BotParams(motion=params.motion, approach_qu=params.approach_qu)
     paper = params.protocol == "paper"
     runs, paths, scores, table, notes, infos = [], [], [], [], [], []
+    all_events = _events(ctx)
     for m in sorted(sources):
         k = from_tables(load(models[m]), m, prim, sits, states, params.situation_scale)
-        k.nav = navigator(ctx, m)
+        moves = None
+        if paper:
+            from .arena_paper import map_moves
+
+            moves = map_moves(sources[m].read())
+        k.nav = navigator(ctx, m, moves)
         spawns, items = map_points(ctx, m)
-        frames, events = _human(ctx, m)
+        frames, events = _human(ctx, m, all_events)
         bots = None
         if paper:
-            from .arena_paper import ladder_boxes, paper_bots
+            from .arena_paper import paper_bots
 
-            tasks, bots, info = paper_bots(ctx, m, params, k, items,
-                                           ladder_boxes(sources[m].read()))
+            tasks, bots, info = paper_bots(ctx, m, params, k, items, moves)
             infos.append(info)
             notes += bots.notes
         else:
@@ -216,17 +240,17 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
         paths += res.paths
         table.append((m, tasks))
         if len(bot_frames):
-            scores += _humanness(ctx, m, bot_frames, bot_events, frames, events)
+            scores += _humanness(ctx, m, bot_frames, bot_events, frames, events, all_events)
     return _outputs(ctx, params, runs, paths, scores, table, notes, infos)
 
 
-def _humanness(ctx, m: str, bot_frames, bot_events, frames, events) -> list[dict]:
+def _humanness(ctx, m: str, bot_frames, bot_events, frames, events, all_events) -> list[dict]:
     """Humanness rows against the demonstrator's demos and against the other (human) demos of
     the map, apart (``reference``); a side without demos gives no rows."""
     from .arena_paper import reference_demos
     from .evaluation import humanness
 
-    shown = reference_demos(ctx, m)
+    shown = reference_demos(ctx, m, all_events)
     bot = humanness.features(bot_frames, bot_events)
     out = []
     for ref, keep in (("demonstrator", True), ("human", False)):

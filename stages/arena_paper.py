@@ -15,7 +15,8 @@ others (human) for the humanness rows, which are kept apart.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import polars as pl
@@ -24,7 +25,13 @@ import polars as pl
 def _eval_params(p):
     """The evaluate stage's params for the paper protocol in game: its defaults, with the
     arena's goals per task, spawns and time limit, and ``paper_max_tasks`` demonstrated tasks
-    (0: all; a larger number, paper's seeded sample)."""
+    (0: all; a larger number, paper's seeded sample).
+
+    Defaults, not evaluate's resolved params, on purpose: evaluate is not upstream of the
+    arena (the arena must not wait for evaluate's folds), so its params are not in the
+    arena's cache key, and ``ctx.params("evaluate")`` is refused; a params.toml change to
+    evaluate would otherwise change the arena's fields under an unchanged key. What the arena
+    changes of them are its own params, in its key."""
     from .evaluate import Params as EvalParams
 
     return replace(EvalParams(), max_goals=p.max_goals, n_spawns=p.spawns, limit_s=p.paper_limit_s,
@@ -42,20 +49,24 @@ def _source(ctx, map_name: str):
     return map_sources(ctx, {map_name: set(a["demo_id"].unique().to_list())}, {map_name: 1})[map_name]
 
 
-def reference_demos(ctx, map_name: str) -> set[str]:
-    """The demo ids on ``map_name`` that carry a demonstrator's task line."""
+def reference_demos(ctx, map_name: str, events: pl.DataFrame | None = None) -> set[str]:
+    """The demo ids on ``map_name`` that carry a demonstrator's task line; ``events``: the
+    ingest events already read (``demo_id, client, frame, kind, text``), else read here."""
     from .evaluation import paper
 
     demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "map"]))
     ids = demos.filter(pl.col("map") == map_name)["demo_id"].to_list()
-    ev = pl.from_arrow(ctx.table("ingest", "events",
-                                 ["demo_id", "client", "frame", "kind", "text"]))
-    return set(paper.announced(ev.filter(pl.col("demo_id").is_in(ids)))["demo_id"].to_list())
+    if events is None:
+        events = pl.from_arrow(ctx.table("ingest", "events",
+                                         ["demo_id", "client", "frame", "kind", "text"]))
+    ev = events.filter(pl.col("demo_id").is_in(ids)).select("demo_id", "client", "frame", "kind",
+                                                            "text")
+    return set(paper.announced(ev)["demo_id"].to_list())
 
 
-def paper_bots(ctx, map_name: str, params, base, items, ladders=None):
+def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None = None):
     """The map's table-1 tasks and their bots' knowledge (module docstring):
-    ``(tasks, PaperBots, info)``; ``ladders``: the map's ladder brushes, for the climbs."""
+    ``(tasks, PaperBots, info)``; ``moves``: the map's ladders and box test, for the legs."""
     from .client import table1
     from .client.paperbot import PaperBots, goal_entities, task_knowledge
     from .evaluate import upstream_of
@@ -64,9 +75,11 @@ def paper_bots(ctx, map_name: str, params, base, items, ladders=None):
     up = upstream_of(ctx)
     setup = paper.prepare(paper.PaperJob(_source(ctx, map_name), _eval_params(params), up),
                           solved_only=True)
-    bots, tasks = PaperBots(), []
+    bots, tasks, failed = PaperBots(), [], []  # navigation moves failed, shared by the tasks
+    moves = moves or MapMoves()
     who = "demonstrator" if setup.source == "announced" else "human"
     spots = {(s.node, s.item): s.xyz for s in setup.course.spots}
+    like = None
     for pt in setup.tasks:
         xyz = np.array([spots.get((g, it), setup.wp_xyz[g])
                         for g, it in zip(pt.goals, pt.goal_items)])
@@ -79,10 +92,12 @@ def paper_bots(ctx, map_name: str, params, base, items, ladders=None):
         shown = pt.train + (() if pt.in_sample else (pt.held_out,))
         t = table1.Task(len(tasks), who, tuple(s.entity for s in found), float(pt.held_out.human_s),
                         tuple(float(d.human_s) for d in shown), pt.task)
-        field_ = paper.task_field(pt, setup.fold, up)
+        field_ = paper.task_field(pt, setup.fold, up, like)  # one graph's distances per map
+        like = like or field_
         bots.knowledge[t.task] = task_knowledge(
             base, field_, setup.fold.policy, len(pt.goals),
-            {"map": map_name, "protocol": "paper", "paper_task": pt.task}, ladders)
+            {"map": map_name, "protocol": "paper", "paper_task": pt.task}, moves.ladders,
+            moves.clear, failed)
         tasks.append(t)
     info = {"map": map_name, "task_source": setup.source, "tasks": len(tasks),
             "demonstrated_tasks": len(setup.tasks),
@@ -91,10 +106,38 @@ def paper_bots(ctx, map_name: str, params, base, items, ladders=None):
     return tasks, bots, info
 
 
-def ladder_boxes(bsp: bytes) -> np.ndarray:
-    """The map's ladder brushes ((k, 2, 3) bounds) from its BSP, for the task bots' climbs."""
+@dataclass
+class MapMoves:
+    """What the task bots' leg driver knows of the map's BSP: its ladder brushes, a box test
+    (``demonstrator.walkable``) and which navigation jumps a client makes."""
+
+    ladders: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3)))
+    clear: Callable | None = None
+    hull: object | None = None
+
+
+def map_moves(bsp: bytes) -> MapMoves:
+    """The map's :class:`MapMoves` from its BSP bytes."""
+    from .client.demonstrator import walkable
     from .maps.bsp import open_bsp
     from .maps.collision import load_hull
-    from .maps.navgraph import ladder_boxes as boxes
+    from .maps.navgraph import ladder_boxes
 
-    return boxes(load_hull(open_bsp(bsp, "arena map")))
+    hull = load_hull(open_bsp(bsp, "arena map"))
+    return MapMoves(ladder_boxes(hull), walkable(hull), hull)
+
+
+def makeable(moves: MapMoves, xyz: np.ndarray, src: np.ndarray, dst: np.ndarray,
+             kind: list[str]) -> np.ndarray:
+    """(edges,) False for the navigation jumps a client cannot make, as the demonstrator
+    leaves them out (``demonstrator.makeable_jumps``: no run-up room, or a ledge too high)."""
+    from types import SimpleNamespace
+
+    from .client.demonstrator import makeable_jumps
+    from .maps.navmoves import JUMP
+
+    if moves.hull is None:
+        return np.ones(len(src), bool)
+    codes = np.where(np.asarray(kind, object) == "jump", JUMP, -1)
+    return makeable_jumps(moves.hull, SimpleNamespace(xyz=np.asarray(xyz, float), src=src,
+                                                      dst=dst, kind=codes))

@@ -10,7 +10,14 @@ here each such field drives a bot on the real server:
   ``paper.TaskPhases`` gives it offline; the situation prototypes of all demos
   do not tell the task's items apart.
 * :class:`TaskBot`: a :class:`~.bot.Bot` whose progress follows its goal list
-  (the player pops a goal when the server reports its pickup at the goal).
+  (the player pops a goal when the server reports its pickup at the goal). Where
+  the field gives no direction (no exit of its node rises), it steps towards the
+  field's peak along the learned graph: the 2004 paper's own account of a field
+  "approached from a direction which doesn't provide any local guidance" (it
+  "effectively results in a shortest path way finding to the most attractive
+  area"). Its navigation legs (joining the graph, recovering) are made by the
+  demonstrator's leg driver (``humanlike.HumanLike``: run-ups, take-offs, ladder
+  climbs, failed moves priced out), not by straight lines.
 * :func:`goal_entities`: a task's goals (item names and spot waypoints) as the
   map's item entities the server spawns, so a run's success is read from the
   server's pickups of those items.
@@ -18,20 +25,24 @@ here each such field drives a bot on the real server:
 
 from __future__ import annotations
 
-import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..learn.angles import wrap180
 from ..learn.artifact import Model
-from .bot import RUN, Bot, BotParams
-from .humanlike import HumanLike, onto_ladder
+from .bot import Bot, BotParams, Command, Goal
+from .humanlike import HumanLike, HumanParams
 from .knowledge import Knowledge
 from .mappoints import MapEntity
 
 SPOT_MATCH_QU = 96.0  # a spot's position and the item entity it was read from
 GOAL_ROUTE_QU = 512.0  # stuck this close to its goal item: route to the item (TaskBot)
+FLAT_TO_PEAK = "flat_to_peak"  # the field's step flag where it gives no direction (TaskBot._step)
+FLAT_SHARE = 0.005  # no exit rises by this share of the phase's range: no direction
+# the leg driver: the demonstrator's moves without its pauses, at full speed (a bot's errand)
+DRIVER = HumanParams(run_share=1.0, pause_per_s=0.0, pause_after_pickup=0.0, start_s=(0.0, 0.0),
+                     wander_deg=0.0, pitch_deg=0.0)
 
 
 @dataclass
@@ -41,15 +52,22 @@ class TaskKnowledge(Knowledge):
     n_goals: int = 0
     progress: int = 0
     ladders: np.ndarray | None = None  # (k, 2, 3) the map's ladder brushes (navgraph.ladder_boxes)
+    clear: Callable | None = None  # whether a box walks a to b (demonstrator.walkable)
+    failed: list = field(default_factory=list)  # navigation moves the map's runs failed
 
     def situation(self, health: float, armor: float, items: set[str]) -> int | None:
         return min(self.progress, max(self.n_goals - 1, 0))
 
 
 def task_knowledge(base: Knowledge, field_, policy, n_goals: int, meta: dict,
-                   ladders: np.ndarray | None = None) -> TaskKnowledge:
-    """``base`` (the map's primitives, states and navigation) with a task's field and waypoints."""
-    return TaskKnowledge(ladders=ladders, model=Model(policy, field_, meta), map=base.map,
+                   ladders: np.ndarray | None = None, clear: Callable | None = None,
+                   failed: list | None = None) -> TaskKnowledge:
+    """``base`` (the map's primitives, states and navigation) with a task's field and waypoints;
+    ``failed``: a list the map's task bots share, of the navigation moves they failed."""
+    if hasattr(field_, "fit_all"):
+        field_.fit_all()  # the peaks and slopes of every phase, for the flat-field rule
+    return TaskKnowledge(ladders=ladders, clear=clear, failed=[] if failed is None else failed,
+                         model=Model(policy, field_, meta), map=base.map,
                          waypoints=np.asarray(field_.coords_, float), primitives=base.primitives,
                          situation_scale=base.situation_scale, state_ids=base.state_ids,
                          state_coords=base.state_coords, state_scale=base.state_scale,
@@ -59,17 +77,31 @@ def task_knowledge(base: Knowledge, field_, policy, n_goals: int, meta: dict,
 class TaskBot(Bot):
     """A bot whose situation is its progress on its task (``TaskKnowledge.progress``).
 
-    Stuck within ``GOAL_ROUTE_QU`` of its next goal item, its recovery route goes to the item
-    itself, not to the field's next waypoint: the field has brought it there, and the last hop
-    onto a ledge or up a ladder is a move the navigation graph knows (its jumps and climbs) and
-    the waypoints, a straight line below the item, do not."""
+    Three rules beside the map's bot (module docstring): where no exit of its node rises,
+    the field's step goes to the exit nearest the phase's peak on the learned graph
+    (``FLAT_TO_PEAK``, the model's move); stuck within ``GOAL_ROUTE_QU`` of its next goal
+    item, its recovery route goes to the item itself, not to the field's next waypoint (the
+    field has brought it there, and the last hop onto a ledge or up a ladder is a move the
+    navigation graph knows and the waypoints, a straight line below the item, do not); and
+    every navigation route is driven by a ``HumanLike`` leg driver, as the demonstrator
+    makes its moves, until it ends (then the model steers again)."""
 
-    def __init__(self, knowledge: TaskKnowledge, params: BotParams = BotParams()) -> None:
+    def __init__(self, knowledge: TaskKnowledge, params: BotParams = BotParams(),
+                 seed: int = 0) -> None:
         self._goals: list = []
-        self.ladders = getattr(knowledge, "ladders", None)
-        if self.ladders is None:
-            self.ladders = np.zeros((0, 2, 3))
+        self.driver: HumanLike | None = None
+        self.driving = False
+        nav = getattr(knowledge, "nav", None)
+        if nav is not None:
+            self.driver = HumanLike(nav, np.random.default_rng(seed), params=DRIVER,
+                                    clear=getattr(knowledge, "clear", None),
+                                    ladders=getattr(knowledge, "ladders", None),
+                                    failed_edges=getattr(knowledge, "failed", None))
         super().__init__(knowledge, params)
+
+    def reset(self, goals=None) -> None:
+        super().reset(goals)
+        self.driving = False
 
     @property
     def goals(self) -> list:
@@ -81,35 +113,83 @@ class TaskBot(Bot):
         if isinstance(self.k, TaskKnowledge):
             self.k.progress = max(self.k.n_goals - len(self._goals), 0)
 
-    def _nav_command(self, p, point: np.ndarray, kind: str):
-        """A ladder leg faces into the ladder's brush until above its top, as the demonstrator
-        climbs (``humanlike.onto_ladder``: pmove climbs only while the view meets the ladder);
-        every other leg as the bot makes it."""
-        view = self.view
-        cmd = super()._nav_command(p, point, kind)
-        if kind != "ladder" or not len(self.ladders):
-            return cmd
-        d = np.asarray(point, float) - p.origin
-        way = onto_ladder(p.origin, self.ladders, d)
-        err = wrap180(math.degrees(math.atan2(way[1], way[0])) - view[1])
-        cmd.yaw = view[1] + max(-self.params.max_turn_deg, min(self.params.max_turn_deg, err))
-        cmd.forward = RUN if abs(err) < 60 else 0.0
-        self.view = (cmd.pitch, cmd.yaw)
-        return cmd
+    # -- the model: the field's step, with the flat-field rule ------------------------
+    def _step(self, sit) -> None:
+        super()._step(sit)
+        f, node = self.field, self.node
+        if node < 0 or not hasattr(f, "potentials_"):
+            return
+        s, _ = f.situation_index(-1 if sit is None else int(sit))
+        nb = f.neighbours(node)
+        if s < 0 or not len(nb):
+            return
+        row = f.potentials_[s]
+        peak = int(np.argmax(row))
+        tol = FLAT_SHARE * max(float(row.max() - row.min()), 1e-12)
+        if node == peak or float(row[nb].max()) > float(row[node]) + tol:
+            return  # the field rises from here: its own step (and trail) stands
+        togo = f.dn_[nb, peak]
+        if not np.isfinite(togo).any():
+            return
+        self.target = int(nb[int(np.argmin(togo))])
+        self.log.flags[FLAT_TO_PEAK] = self.log.flags.get(FLAT_TO_PEAK, 0) + 1
+
+    # -- navigation: routes driven by the leg driver ------------------------------------
+    def _drive(self, p, point: np.ndarray) -> bool:
+        """Start a navigation route to ``point`` (driven by the leg driver); False without one."""
+        if self.driver is None:
+            return False
+        self.driver.reset([Goal("route", tuple(float(c) for c in point))])
+        self.driver.failed_edges = self.driver.known_failed  # failures shared by the map's runs
+        self.driver.view = list(self.view) if self.view is not None else None
+        self.driver.observe(p)
+        if self.driver.route is None:
+            self.driving = False
+            return False
+        self.driving = True
+        self.log.nav_routes += 1
+        self.route = None
+        return True
 
     def _route_if_far(self, p, stuck: bool = False) -> None:
-        super()._route_if_far(p, stuck)
-        nav = getattr(self.k, "nav", None)
-        if not stuck or nav is None or not self._goals:
+        if self.driver is None:  # no navigation graph: the map's bot
+            return super()._route_if_far(p, stuck)
+        self.route = None
+        if self.target < 0:
             return
-        goal = np.asarray(self._goals[0].origin, float)
-        if np.linalg.norm(goal - p.origin) > GOAL_ROUTE_QU:
-            return
-        route = nav.route(p.origin, goal, self.avoid)
-        if route is not None:
-            self.log.nav_routes += self.route is None
-            self.route, self.route_i = route, 1 if len(route.points) > 1 else 0
-            self.log.flags["goal_route"] = self.log.flags.get("goal_route", 0) + 1
+        goal = np.asarray(self._goals[0].origin, float) if self._goals else None
+        if stuck and goal is not None and np.linalg.norm(goal - p.origin) <= GOAL_ROUTE_QU:
+            if self._drive(p, goal):
+                self.log.flags["goal_route"] = self.log.flags.get("goal_route", 0) + 1
+                return
+        far = np.linalg.norm((self._target_point() - p.origin)[:2]) > self.params.nav_join_qu
+        if far or stuck:
+            self._drive(p, self._target_point())
+
+    def observe(self, p) -> None:
+        if not self.driving:
+            return super().observe(p)
+        if self.view is None:
+            self.view = (p.pitch, p.yaw)
+        self.driver.observe(p)
+        moved = np.linalg.norm((p.origin - self.last.origin)[:2]) if self.last is not None else 0.0
+        self.still = self.still + 1 if moved < 2.0 else 0
+        self.last = p
+        items = set(self.inventory) | ({p.weapon} if p.weapon else set())
+        sit = self.k.situation(p.health, p.armor, items)
+        if self.driver.route is None or sit != self.situation:  # route done, or a pickup:
+            self.driving = False  # the model steers again, from where the route left it
+            self.node = self.k.nearest_waypoint(p.origin)
+            self.situation = sit
+            self._step(sit)
+
+    def command(self) -> Command:
+        if not self.driving:
+            return super().command()
+        self.log.nav_frames += 1
+        cmd = self.driver.command()
+        self.view = (cmd.pitch, cmd.yaw)
+        return cmd
 
 
 @dataclass(frozen=True)
@@ -145,4 +225,4 @@ class PaperBots:
     notes: list[str] = field(default_factory=list)
 
     def bot(self, task: int, params: BotParams) -> TaskBot:
-        return TaskBot(self.knowledge[task], params)
+        return TaskBot(self.knowledge[task], params, seed=task)

@@ -134,14 +134,18 @@ class Schedule:
 
 def graph_reached(life: Life, waypoints: np.ndarray, reach_qu: float) -> int:
     """Index into ``life.path`` of the first frame on the learned graph (a waypoint within
-    ``reach_qu`` horizontally and 56 qu in height, as the bot counts one reached), -1: never."""
+    ``reach_qu`` horizontally and 56 qu in height, as the bot counts one reached), -1: never.
+    The pairs within ``reach_qu`` come from two k-d trees (no frames x waypoints array)."""
+    from scipy.spatial import cKDTree
+
     if not life.path or not len(waypoints):
         return -1
-    xyz = np.array([p[1:4] for p in life.path])
-    d = xyz[:, None, :] - np.asarray(waypoints, float)[None, :, :]
-    near = (np.hypot(d[..., 0], d[..., 1]) < reach_qu) & (np.abs(d[..., 2]) < 56.0)
-    hit = np.flatnonzero(near.any(axis=1))
-    return int(hit[0]) if len(hit) else -1
+    xyz = np.array([p[1:4] for p in life.path], float)
+    wp = np.asarray(waypoints, float)
+    pairs = cKDTree(xyz[:, :2]).sparse_distance_matrix(cKDTree(wp[:, :2]), reach_qu,
+                                                        output_type="ndarray")
+    near = (pairs["v"] < reach_qu) & (np.abs(xyz[pairs["i"], 2] - wp[pairs["j"], 2]) < 56.0)
+    return int(pairs["i"][near].min()) if near.any() else -1
 
 
 def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float,

@@ -12,8 +12,10 @@ from stages.client.bot import BotParams
 from stages.client.knowledge import Knowledge
 from stages.client.mappoints import MapEntity
 from stages.client.paper_table import STAND_IN, demo_outcome, render, table1_rows
-from stages.client.paperbot import TaskBot, TaskKnowledge, goal_entities, task_knowledge
+from stages.client.paperbot import (FLAT_TO_PEAK, TaskBot, TaskKnowledge, goal_entities,
+                                     task_knowledge)
 from stages.client.table1 import Task
+from stages.learn.potential_field import Step
 
 
 def _item(cls, x, y, z=0.0):
@@ -133,8 +135,12 @@ def test_task_bot_stuck_near_its_goal_routes_to_the_item_not_the_waypoint():
     for _ in range(5):  # no progress: stuck 90 qu from the goal
         bot.command()
         bot.observe(_me(60, 0, 0.0))
-    assert bot.log.flags.get("goal_route", 0) >= 1
-    assert bot.route.points[-1].tolist() == [150, 60, 64] and "jump" in bot.route.kinds
+    assert bot.log.flags.get("goal_route", 0) >= 1 and bot.driving
+    # the route is the leg driver's (the demonstrator's moves), to the item, with the jump
+    route = bot.driver.route
+    assert route.points[-1].tolist() == [150, 60, 64] and "jump" in route.kinds
+    assert bot.command().split > 1 or bot.driver._kind() != "jump"  # a jump as the graph's
+    assert bot.log.nav_frames >= 1
     far = TaskBot(task_knowledge(base, LineField(), None, 1, {}), BotParams(motion="direct",
                                                                            replan_frames=3))
     far.k.nav = k.nav
@@ -146,33 +152,103 @@ def test_task_bot_stuck_near_its_goal_routes_to_the_item_not_the_waypoint():
     assert "goal_route" not in far.log.flags
 
 
-def test_task_bot_faces_into_the_ladder_on_a_ladder_leg():
+def test_task_bot_drives_a_ladder_leg_facing_into_the_ladder():
     from stages.client.navigate import Navigator
 
     from test_bot import LineField, _me
 
     field_ = LineField()
     base = Knowledge(SimpleNamespace(potential_field=field_, policy=None), "line", field_.coords_)
+    base.nav = Navigator(np.array([[0.0, 0, 0], [20, 50, 300]]), np.array([0]), np.array([1]),
+                         np.array([300.0]), ["ladder"])
     ladder = np.array([[[100.0, -32, 0], [108, 32, 300]]])  # a ladder face at x = 100
-    k = task_knowledge(base, field_, None, 1, {}, ladders=ladder)
-    k.nav = Navigator(np.array([[0.0, 0, 0], [20, 50, 300]]), np.array([0]), np.array([1]),
-                      np.array([300.0]), ["ladder"])
-    bot = TaskBot(k, BotParams(motion="direct"))
+    bot = TaskBot(task_knowledge(base, field_, None, 1, {}, ladders=ladder),
+                  BotParams(motion="direct"))
     bot.reset([])
     bot.view = (0.0, 0.0)
-    bot.last = _me(80, 10, 0.0, z=100)
-    cmd = bot._nav_command(bot.last, np.array([20.0, 50, 300]), "ladder")
+    assert bot._drive(_me(80, 10, 0.0, z=100), np.array([20.0, 50, 300]))
+    cmd = bot.command()
     # the route point lies behind (yaw 146); the ladder's brush straight ahead (yaw 0)
     assert abs(cmd.yaw) < 1e-9 and cmd.forward > 0 and cmd.up > 0
     plain = TaskBot(task_knowledge(base, field_, None, 1, {}), BotParams(motion="direct"))
     plain.reset([])
-    plain.view, plain.last = (0.0, 0.0), bot.last
-    assert plain._nav_command(bot.last, np.array([20.0, 50, 300]), "ladder").yaw == 45.0
+    plain.view = (0.0, 0.0)
+    assert plain._drive(_me(80, 10, 0.0, z=100), np.array([20.0, 50, 300]))
+    assert plain.command().yaw == 45.0  # no ladder brush: at the point, 45 degrees a frame
 
 
-def test_the_task_bots_ladders_are_read_from_the_real_maps_bsp(maps_dir):
-    """urbanjungle's guide is a ladder guide: its BSP has ladder brushes, boxes lo < hi."""
-    from stages.arena_paper import ladder_boxes
+class _FlatField:
+    """A field on a corridor 0-1-2-3 rising to its peak at 3, and a flat branch 4-5 off 0
+    (potentials equal there): its own step from 4 goes on to 5 (the first exit)."""
 
-    boxes = ladder_boxes((maps_dir / "urbanjungle.bsp").read_bytes())
-    assert len(boxes) > 0 and (boxes[:, 0] < boxes[:, 1]).all()
+    coords_ = np.array([[0.0, 0, 0], [100, 0, 0], [200, 0, 0], [300, 0, 0],
+                        [0, 100, 0], [0, 200, 0]])
+    exits = {0: [1, 4], 1: [0, 2], 2: [1, 3], 3: [2], 4: [5, 0], 5: [4]}
+
+    def __init__(self):
+        self.potentials_ = np.array([[0.5, 2.0, 3.0, 4.0, 0.5, 0.5]])
+        hops = {0: 3, 1: 2, 2: 1, 3: 0, 4: 4, 5: 5}  # edges to the peak
+        self.dn_ = np.tile(np.array([float(hops[i]) for i in range(6)])[:, None], (1, 6))
+
+    def reset(self):
+        pass
+
+    def neighbours(self, node):
+        return np.array(self.exits[node])
+
+    def situation_index(self, situation):
+        return 0, ""
+
+    def step(self, node, situation):
+        return Step(int(self.exits[node][0]), "")
+
+
+def test_task_bot_on_a_flat_field_steps_towards_the_fields_peak():
+    from test_bot import _me
+
+    f = _FlatField()
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    bot.reset([])
+    bot.observe(_me(0, 100, 0.0))  # on node 4: no exit rises; the field's own step says 5
+    assert bot.node == 4 and bot.target == 0 and bot.log.flags[FLAT_TO_PEAK] == 1
+    bot.node = 1
+    bot._step(0)  # on the corridor the field rises (to 2): its own step stands
+    assert bot.target == 0 and bot.log.flags[FLAT_TO_PEAK] == 1  # exits[1][0]: the field's
+    bot.node = 2
+    bot._step(0)
+    assert bot.target == 1 and bot.log.flags[FLAT_TO_PEAK] == 1
+
+
+def test_the_task_bots_map_moves_are_read_from_the_real_maps_bsp(maps_dir):
+    """urbanjungle's guide is a ladder guide: its BSP has ladder brushes, boxes lo < hi; the
+    box test passes along an open floor and not through a wall; jumps a client cannot make
+    are left out of the world's graph."""
+    from stages.arena_paper import makeable, map_moves
+
+    moves = map_moves((maps_dir / "urbanjungle.bsp").read_bytes())
+    assert len(moves.ladders) > 0 and (moves.ladders[:, 0] < moves.ladders[:, 1]).all()
+    assert moves.clear is not None
+    xyz = np.array([[0.0, 0, 0], [10, 0, 0]])
+    keep = makeable(moves, xyz, np.array([0, 0]), np.array([1, 1]), ["walk", "step"])
+    assert keep.tolist() == [True, True]  # only jumps are judged
+
+
+def test_graph_reached_is_the_first_frame_near_a_waypoint_as_the_dense_check():
+    from stages.client.play import Life
+    from stages.client.table1 import graph_reached
+
+    rng = np.random.default_rng(3)
+    wp = rng.uniform(-500, 500, (300, 3)) * [1, 1, 0.3]
+    for _ in range(5):
+        path = rng.uniform(-600, 600, (400, 3)) * [1, 1, 0.3]
+        life = Life(np.zeros(3), 0, path=[(0.1 * i, *q, 0.0, 0.0) for i, q in enumerate(path)])
+        d = path[:, None, :] - wp[None]
+        dense = np.flatnonzero(((np.hypot(d[..., 0], d[..., 1]) < 48.0)
+                                & (np.abs(d[..., 2]) < 56.0)).any(axis=1))
+        assert graph_reached(life, wp, 48.0) == (int(dense[0]) if len(dense) else -1)
+    # 40 qu off horizontally and 60 qu below: not on the graph; 50 qu below: on it
+    life = Life(np.zeros(3), 0, path=[(0.0, 40.0, 0.0, -60.0, 0.0, 0.0),
+                                      (0.1, 40.0, 0.0, -50.0, 0.0, 0.0)])
+    assert graph_reached(life, np.zeros((1, 3)), 48.0) == 1
+    assert graph_reached(Life(np.zeros(3), 0), np.zeros((1, 3)), 48.0) == -1
