@@ -97,7 +97,7 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
         bots.knowledge[t.task] = task_knowledge(
             base, field_, setup.fold.policy, len(pt.goals),
             {"map": map_name, "protocol": "paper", "paper_task": pt.task}, moves.ladders,
-            moves.clear, failed)
+            moves.clear, failed, items)
         tasks.append(t)
     info = {"map": map_name, "task_source": setup.source, "tasks": len(tasks),
             "demonstrated_tasks": len(setup.tasks),

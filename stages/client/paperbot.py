@@ -54,6 +54,7 @@ class TaskKnowledge(Knowledge):
     ladders: np.ndarray | None = None  # (k, 2, 3) the map's ladder brushes (navgraph.ladder_boxes)
     clear: Callable | None = None  # whether a box walks a to b (demonstrator.walkable)
     failed: list = field(default_factory=list)  # navigation moves the map's runs failed
+    items: list = field(default_factory=list)  # the map's items as Goals (routes keep off some)
 
     def situation(self, health: float, armor: float, items: set[str]) -> int | None:
         return min(self.progress, max(self.n_goals - 1, 0))
@@ -61,17 +62,42 @@ class TaskKnowledge(Knowledge):
 
 def task_knowledge(base: Knowledge, field_, policy, n_goals: int, meta: dict,
                    ladders: np.ndarray | None = None, clear: Callable | None = None,
-                   failed: list | None = None) -> TaskKnowledge:
+                   failed: list | None = None, items: list[MapEntity] = ()) -> TaskKnowledge:
     """``base`` (the map's primitives, states and navigation) with a task's field and waypoints;
-    ``failed``: a list the map's task bots share, of the navigation moves they failed."""
+    ``failed``: a list the map's task bots share, of the navigation moves they failed;
+    ``items``: the map's items (routes keep off those that would take a goal out of order)."""
     if hasattr(field_, "fit_all"):
         field_.fit_all()  # the peaks and slopes of every phase, for the flat-field rule
     return TaskKnowledge(ladders=ladders, clear=clear, failed=[] if failed is None else failed,
+                         items=[Goal(e.pickup, e.origin) for e in items],
                          model=Model(policy, field_, meta), map=base.map,
                          waypoints=np.asarray(field_.coords_, float), primitives=base.primitives,
                          situation_scale=base.situation_scale, state_ids=base.state_ids,
                          state_coords=base.state_coords, state_scale=base.state_scale,
                          notes=base.notes, nav=base.nav, n_goals=n_goals)
+
+
+class LegDriver(HumanLike):
+    """The demonstrator's moves (``HumanLike``) driving a task bot's route to one point.
+
+    Its routes keep off the items bearing a name of the task's goals (``task_goals``), all
+    but the next goal's own: touching a later goal's item early takes it out of order, and
+    another weapon of a goal's name takes the goal from the run (weapons stay: a player who
+    holds one picks up no other)."""
+
+    task_goals: tuple = ()  # the task's goals left, the next first (set per route)
+
+    def _keep_off(self) -> list[int]:
+        if not self.task_goals or not self.items:
+            return []
+        names, here = {g.name for g in self.task_goals}, self.task_goals[0].origin
+        spots = [g.origin for g in self.items if g.name in names
+                 and not np.allclose(g.origin, here)]
+        if not spots:
+            return []
+        d = np.linalg.norm(self.nav.xyz[:, None, :2] - np.asarray(spots)[None, :, :2], axis=2)
+        dz = np.abs(self.nav.xyz[:, None, 2] - np.asarray(spots)[None, :, 2])
+        return np.flatnonzero(((d < self.params.keep_off_qu) & (dz < 56.0)).any(axis=1)).tolist()
 
 
 class TaskBot(Bot):
@@ -89,11 +115,12 @@ class TaskBot(Bot):
     def __init__(self, knowledge: TaskKnowledge, params: BotParams = BotParams(),
                  seed: int = 0) -> None:
         self._goals: list = []
-        self.driver: HumanLike | None = None
+        self.driver: LegDriver | None = None
         self.driving = False
         nav = getattr(knowledge, "nav", None)
         if nav is not None:
-            self.driver = HumanLike(nav, np.random.default_rng(seed), params=DRIVER,
+            self.driver = LegDriver(nav, np.random.default_rng(seed), getattr(knowledge, "items", []),
+                                    params=DRIVER,
                                     clear=getattr(knowledge, "clear", None),
                                     ladders=getattr(knowledge, "ladders", None),
                                     failed_edges=getattr(knowledge, "failed", None))
@@ -140,6 +167,7 @@ class TaskBot(Bot):
         if self.driver is None:
             return False
         self.driver.reset([Goal("route", tuple(float(c) for c in point))])
+        self.driver.task_goals = tuple(self._goals)
         self.driver.failed_edges = self.driver.known_failed  # failures shared by the map's runs
         self.driver.view = list(self.view) if self.view is not None else None
         self.driver.observe(p)

@@ -252,3 +252,29 @@ def test_graph_reached_is_the_first_frame_near_a_waypoint_as_the_dense_check():
                                       (0.1, 40.0, 0.0, -50.0, 0.0, 0.0)])
     assert graph_reached(life, np.zeros((1, 3)), 48.0) == 1
     assert graph_reached(Life(np.zeros(3), 0), np.zeros((1, 3)), 48.0) == -1
+
+
+def test_task_bot_routes_keep_off_the_items_that_would_take_a_goal_out_of_order():
+    from stages.client.bot import Goal
+    from stages.client.navigate import Navigator
+
+    from test_bot import LineField, _me
+
+    field_ = LineField()
+    base = Knowledge(SimpleNamespace(potential_field=field_, policy=None), "line", field_.coords_)
+    # two ways from 0 to 2: straight over node 1, or round by node 3 (longer)
+    base.nav = Navigator(np.array([[0.0, 0, 0], [100, 0, 0], [200, 0, 0], [100, 150, 0]]),
+                         np.array([0, 1, 0, 3]), np.array([1, 2, 3, 2]),
+                         np.array([100.0, 100, 180, 180]), ["walk"] * 4)
+    shotgun_here, shotgun_there = _item("weapon_shotgun", 200, 0), _item("weapon_shotgun", 100, 0)
+    rail = _item("weapon_railgun", 100, 10)
+    for items, way in (([], [0, 1, 2]), ([shotgun_here, shotgun_there], [0, 3, 2]),
+                       ([shotgun_here, rail], [0, 3, 2])):
+        k = task_knowledge(base, field_, None, 2, {}, items=items)
+        bot = TaskBot(k, BotParams(motion="direct"))
+        bot.reset([Goal("Shotgun", (200.0, 0.0, 0.0)), Goal("Railgun", (100.0, 10.0, 0.0))])
+        bot.view = (0.0, 0.0)
+        assert bot._drive(_me(0, 0, 0.0), np.array([200.0, 0, 0]))
+        # another Shotgun (weapons stay: holding one, the goal's is refused) and the later
+        # goal's Railgun lie on node 1: the route goes round
+        assert bot.driver.route.nodes.tolist() == way, items
