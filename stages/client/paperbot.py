@@ -119,8 +119,8 @@ class TaskBot(Bot):
         self.driving = False
         nav = getattr(knowledge, "nav", None)
         if nav is not None:
-            self.driver = LegDriver(nav, np.random.default_rng(seed), getattr(knowledge, "items", []),
-                                    params=DRIVER,
+            self.driver = LegDriver(nav, np.random.default_rng(seed),
+                                    getattr(knowledge, "items", []), params=DRIVER,
                                     clear=getattr(knowledge, "clear", None),
                                     ladders=getattr(knowledge, "ladders", None),
                                     failed_edges=getattr(knowledge, "failed", None))
@@ -199,7 +199,11 @@ class TaskBot(Bot):
             return super().observe(p)
         if self.view is None:
             self.view = (p.pitch, p.yaw)
+        seen = len(self.driver.failures)
         self.driver.observe(p)
+        for f in self.driver.failures[seen:]:  # the moves navigation failed, for runs.reason
+            key = f"failed_{f['kind']}"
+            self.log.flags[key] = self.log.flags.get(key, 0) + 1
         moved = np.linalg.norm((p.origin - self.last.origin)[:2]) if self.last is not None else 0.0
         self.still = self.still + 1 if moved < 2.0 else 0
         self.last = p

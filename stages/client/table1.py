@@ -156,8 +156,12 @@ def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float,
     goal = task.goals[min(life.goals_reached, len(task.goals) - 1)]
     goal_off = float(np.min(np.linalg.norm(k.waypoints - np.asarray(goal.origin), axis=1)))
     parts = []
+    failed = sorted((f[len("failed_"):], n) for f, n in life.log.flags.items()
+                    if f.startswith("failed_"))
     if life.ended == "stuck":
         parts.append("stuck on geometry" + (" before reaching the graph" if on_graph < 0 else ""))
+        if failed:
+            parts.append("navigation failed " + ", ".join(f"{m} x{n}" for m, n in failed))
     elif life.ended == "died":
         parts.append("died (a fall or a hazard)")
     else:
@@ -170,7 +174,8 @@ def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float,
         parts.append(f"goal {goal.classname} lies {goal_off:.0f} qu from every waypoint: "
                      "no field leads there")
     elif life.ended != "stuck":
-        parts.append("the field has no gradient towards the goal")
+        parts.append("the field has no gradient towards the goal"
+                     + (" (it stepped to its peak)" if life.log.flags.get("flat_to_peak") else ""))
     return "; ".join(parts)
 
 
