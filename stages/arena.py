@@ -86,20 +86,12 @@ def map_points(ctx, map_name: str) -> tuple[list[MapEntity], list[MapEntity]]:
                       pl.from_arrow(ctx.table("world", "items")), map_name)
 
 
-def navigator(ctx, map_name: str, moves=None):
-    """The map's navigation graph from the world stage (None without one); with ``moves``
-    (``arena_paper.MapMoves``) without the jumps a client cannot make, as the demonstrator's."""
+def navigator(ctx, map_name: str):
+    """The map's navigation graph from the world stage (None without one)."""
     from .client.navigate import Navigator
 
-    nodes = pl.from_arrow(ctx.table("world", "nav_nodes")).filter(pl.col("map") == map_name)
-    edges = pl.from_arrow(ctx.table("world", "nav_edges")).filter(pl.col("map") == map_name)
-    if moves is not None and nodes.height and edges.height:
-        from .arena_paper import makeable
-
-        xyz = nodes.sort("node").select("x", "y", "z").to_numpy()
-        edges = edges.filter(makeable(moves, xyz, edges["src"].to_numpy(), edges["dst"].to_numpy(),
-                                      edges["kind"].to_list()))
-    return Navigator.from_tables(nodes, edges, map_name)
+    return Navigator.from_tables(pl.from_arrow(ctx.table("world", "nav_nodes")),
+                                 pl.from_arrow(ctx.table("world", "nav_edges")), map_name)
 
 
 EVENT_COLS = ["demo_id", "client", "frame", "kind", "item", "text"]  # pickups and task lines
@@ -201,7 +193,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
             from .arena_paper import map_moves
 
             moves = map_moves(sources[m].read())
-        k.nav = navigator(ctx, m, moves)
+        k.nav = navigator(ctx, m)
         spawns, items = map_points(ctx, m)
         frames, events = _human(ctx, m, all_events)
         bots = None

@@ -75,8 +75,9 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
     up = upstream_of(ctx)
     setup = paper.prepare(paper.PaperJob(_source(ctx, map_name), _eval_params(params), up),
                           solved_only=True)
-    bots, tasks, failed = PaperBots(), [], []  # navigation moves failed, shared by the tasks
     moves = moves or MapMoves()
+    # navigation moves failed (at first, those a client cannot make), shared by the map's tasks
+    bots, tasks, failed = PaperBots(), [], unmakeable(moves, base.nav)
     who = "demonstrator" if setup.source == "announced" else "human"
     spots = {(s.node, s.item): s.xyz for s in setup.course.spots}
     like = None
@@ -127,17 +128,22 @@ def map_moves(bsp: bytes) -> MapMoves:
     return MapMoves(ladder_boxes(hull), walkable(hull), hull)
 
 
-def makeable(moves: MapMoves, xyz: np.ndarray, src: np.ndarray, dst: np.ndarray,
-             kind: list[str]) -> np.ndarray:
-    """(edges,) False for the navigation jumps a client cannot make, as the demonstrator
-    leaves them out (``demonstrator.makeable_jumps``: no run-up room, or a ledge too high)."""
+def unmakeable(moves: MapMoves, nav) -> list[tuple[int, int]]:
+    """The navigation jumps (src, dst) a client cannot make, as the demonstrator judges them
+    (``demonstrator.makeable_jumps``: no run-up room, or a ledge too high). The task bots'
+    routes start with them priced out as failed moves (taken only when nothing else goes:
+    the world's graph, unlike the demonstrator's, has no other way to some items)."""
     from types import SimpleNamespace
 
     from .client.demonstrator import makeable_jumps
     from .maps.navmoves import JUMP
 
-    if moves.hull is None:
-        return np.ones(len(src), bool)
-    codes = np.where(np.asarray(kind, object) == "jump", JUMP, -1)
-    return makeable_jumps(moves.hull, SimpleNamespace(xyz=np.asarray(xyz, float), src=src,
-                                                      dst=dst, kind=codes))
+    if moves.hull is None or nav is None:
+        return []
+    jumps = [e for e, kind in nav.moves().items() if kind == "jump"]
+    if not jumps:
+        return []
+    src, dst = np.array(jumps).T
+    ok = makeable_jumps(moves.hull, SimpleNamespace(xyz=nav.xyz, src=src, dst=dst,
+                                                    kind=np.full(len(src), JUMP)))
+    return [(int(a), int(b)) for a, b in zip(src[~ok], dst[~ok])]

@@ -40,6 +40,9 @@ SPOT_MATCH_QU = 96.0  # a spot's position and the item entity it was read from
 GOAL_ROUTE_QU = 512.0  # stuck this close to its goal item: route to the item (TaskBot)
 FLAT_TO_PEAK = "flat_to_peak"  # the field's step flag where it gives no direction (TaskBot._step)
 FLAT_SHARE = 0.005  # no exit rises by this share of the phase's range: no direction
+CLIMB_QU = 40.0  # a target waypoint this far above the bot is on another floor: a climb
+CLIMB_STEPS = 12  # the field's ascent followed this far to find the climb's top
+DRIVE_FAILS = 3  # a route whose moves failed this often hands back to the model
 # the leg driver: the demonstrator's moves without its pauses, at full speed (a bot's errand)
 DRIVER = HumanParams(run_share=1.0, pause_per_s=0.0, pause_after_pickup=0.0, start_s=(0.0, 0.0),
                      wander_deg=0.0, pitch_deg=0.0)
@@ -129,6 +132,7 @@ class TaskBot(Bot):
     def reset(self, goals=None) -> None:
         super().reset(goals)
         self.driving = False
+        self._climb_tried = -1  # the target a climb route was tried for
 
     @property
     def goals(self) -> list:
@@ -175,6 +179,7 @@ class TaskBot(Bot):
             self.driving = False
             return False
         self.driving = True
+        self._fails_before = len(self.driver.failures)
         self.log.nav_routes += 1
         self.route = None
         return True
@@ -196,7 +201,9 @@ class TaskBot(Bot):
 
     def observe(self, p) -> None:
         if not self.driving:
-            return super().observe(p)
+            super().observe(p)
+            self._climb_if_above(p)
+            return
         if self.view is None:
             self.view = (p.pitch, p.yaw)
         seen = len(self.driver.failures)
@@ -209,11 +216,45 @@ class TaskBot(Bot):
         self.last = p
         items = set(self.inventory) | ({p.weapon} if p.weapon else set())
         sit = self.k.situation(p.health, p.armor, items)
-        if self.driver.route is None or sit != self.situation:  # route done, or a pickup:
+        failing = len(self.driver.failures) - self._fails_before >= DRIVE_FAILS
+        if self.driver.route is None or sit != self.situation or failing:  # route done, a
+            #   pickup, or its moves keep failing (the only way left is one it cannot make):
             self.driving = False  # the model steers again, from where the route left it
             self.node = self.k.nearest_waypoint(p.origin)
             self.situation = sit
             self._step(sit)
+
+    def _climb_if_above(self, p) -> None:
+        """The field's target above the bot's floor (a ladder's or a ledge's waypoints, which
+        the model's walk on its floor cannot reach): navigation climbs to the top of the
+        field's ascent from there (``climb_top``), once per target."""
+        if self.driving or self.target < 0 or self.target == self._climb_tried:
+            return
+        if self.k.waypoints[self.target][2] - p.origin[2] <= CLIMB_QU:
+            return
+        self._climb_tried = self.target
+        if self._drive(p, self.k.waypoints[self.climb_top(self.target)]):
+            self.log.flags["climb_route"] = self.log.flags.get("climb_route", 0) + 1
+
+    def climb_top(self, node: int) -> int:
+        """The last waypoint of the field's ascent from ``node`` (its highest exit each step,
+        no trail) while the waypoints keep rising: the top of a climb."""
+        f, wp = self.field, self.k.waypoints
+        if not hasattr(f, "potentials_"):
+            return node
+        s, _ = f.situation_index(-1 if self.situation is None else int(self.situation))
+        if s < 0:
+            return node
+        row = f.potentials_[s]
+        for _ in range(CLIMB_STEPS):
+            nb = f.neighbours(node)
+            if not len(nb):
+                break
+            nxt = int(nb[int(np.argmax(row[nb]))])
+            if row[nxt] <= row[node] or wp[nxt][2] < wp[node][2] - 8.0:
+                break
+            node = nxt
+        return node
 
     def command(self) -> Command:
         if not self.driving:

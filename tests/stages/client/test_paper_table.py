@@ -221,17 +221,17 @@ def test_task_bot_on_a_flat_field_steps_towards_the_fields_peak():
 
 
 def test_the_task_bots_map_moves_are_read_from_the_real_maps_bsp(maps_dir):
-    """urbanjungle's guide is a ladder guide: its BSP has ladder brushes, boxes lo < hi; the
-    box test passes along an open floor and not through a wall; jumps a client cannot make
-    are left out of the world's graph."""
-    from stages.arena_paper import makeable, map_moves
+    """urbanjungle's guide is a ladder guide: its BSP has ladder brushes, boxes lo < hi; a jump
+    onto a ledge 80 qu up is one a client cannot make (priced out), a walk is never judged."""
+    from stages.arena_paper import map_moves, unmakeable
+    from stages.client.navigate import Navigator
 
     moves = map_moves((maps_dir / "urbanjungle.bsp").read_bytes())
     assert len(moves.ladders) > 0 and (moves.ladders[:, 0] < moves.ladders[:, 1]).all()
     assert moves.clear is not None
-    xyz = np.array([[0.0, 0, 0], [10, 0, 0]])
-    keep = makeable(moves, xyz, np.array([0, 0]), np.array([1, 1]), ["walk", "step"])
-    assert keep.tolist() == [True, True]  # only jumps are judged
+    nav = Navigator(np.array([[0.0, 0, 0], [10, 0, 0], [20, 0, 80]]), np.array([0, 1]),
+                    np.array([1, 2]), np.array([10.0, 82.0]), ["walk", "jump"])
+    assert unmakeable(moves, nav) == [(1, 2)]
 
 
 def test_graph_reached_is_the_first_frame_near_a_waypoint_as_the_dense_check():
