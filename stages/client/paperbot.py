@@ -237,8 +237,9 @@ class TaskBot(Bot):
             self.log.flags["climb_route"] = self.log.flags.get("climb_route", 0) + 1
 
     def climb_top(self, node: int) -> int:
-        """The last waypoint of the field's ascent from ``node`` (its highest exit each step,
-        no trail) while the waypoints keep rising: the top of a climb."""
+        """Where the field's ascent from ``node`` leads (its highest exit each step, no trail),
+        at most ``CLIMB_STEPS`` waypoints on and until it would go down: past the top of a
+        climb, so the route's end lies on the floor above, not on the ladder."""
         f, wp = self.field, self.k.waypoints
         if not hasattr(f, "potentials_"):
             return node

@@ -278,3 +278,37 @@ def test_task_bot_routes_keep_off_the_items_that_would_take_a_goal_out_of_order(
         # another Shotgun (weapons stay: holding one, the goal's is refused) and the later
         # goal's Railgun lie on node 1: the route goes round
         assert bot.driver.route.nodes.tolist() == way, items
+
+
+class _ClimbField(_FlatField):
+    """A ladder's waypoints: 1 at its foot, 2 and 3 up it, 4 on the floor above, 5 beyond
+    and below (a drop): the field rises 0 < 1 < ... < 5."""
+
+    coords_ = np.array([[0.0, 0, 0], [50, 0, 0], [60, 0, 100], [60, 0, 200], [100, 0, 200],
+                        [200, 0, 0]])
+    exits = {0: [1], 1: [2], 2: [3], 3: [4], 4: [5], 5: [4]}
+
+    def __init__(self):
+        self.potentials_ = np.array([[0.0, 1.0, 2.0, 3.0, 4.0, 5.0]])
+        self.dn_ = np.zeros((6, 6))
+
+
+def test_task_bot_climbs_a_target_above_its_floor_by_navigation_to_the_top():
+    from stages.client.navigate import Navigator
+
+    from test_bot import _me
+
+    f = _ClimbField()
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    base.nav = Navigator(np.array([[0.0, 0, 0], [50, 0, 0], [100, 0, 200]]), np.array([0, 1]),
+                         np.array([1, 2]), np.array([50.0, 200.0]), ["walk", "ladder"])
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    assert bot.climb_top(2) == 4  # up the ladder to the floor above, not down the drop to 5
+    bot.reset([])
+    bot.observe(_me(45, 0, 0.0))  # at the ladder's foot: the field's target 2 is 100 qu up
+    assert bot.target == 2 and bot.driving and bot.log.flags["climb_route"] == 1
+    assert bot.driver.route.kinds[-1] == "ladder"
+    assert bot.driver.route.points[-1].tolist() == [100, 0, 200]
+    before = bot.log.nav_frames
+    bot.command()
+    assert bot.log.nav_frames == before + 1  # a navigation frame, not the model's
