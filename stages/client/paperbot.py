@@ -43,6 +43,7 @@ FLAT_SHARE = 0.005  # no exit rises by this share of the phase's range: no direc
 CLIMB_QU = 40.0  # a target waypoint this far above the bot is on another floor: a climb
 CLIMB_STEPS = 12  # the field's ascent followed this far to find the climb's top
 DRIVE_FAILS = 3  # a route whose moves failed this often hands back to the model
+DEAD_END_REJOIN = "dead_end_rejoin"  # flag: a dead end's target is the nearest way on (_rejoin)
 # the leg driver: the demonstrator's moves without its pauses, at full speed (a bot's errand)
 DRIVER = HumanParams(run_share=1.0, pause_per_s=0.0, pause_after_pickup=0.0, start_s=(0.0, 0.0),
                      wander_deg=0.0, pitch_deg=0.0)
@@ -133,6 +134,7 @@ class TaskBot(Bot):
         super().reset(goals)
         self.driving = False
         self._climb_tried = -1  # the target a climb route was tried for
+        self._rejoin_pending = False  # a dead end's new target, to drive to
 
     @property
     def goals(self) -> list:
@@ -151,11 +153,13 @@ class TaskBot(Bot):
         if node < 0 or not hasattr(f, "potentials_"):
             return
         s, _ = f.situation_index(-1 if sit is None else int(sit))
-        nb = f.neighbours(node)
-        if s < 0 or not len(nb):
+        if s < 0:
             return
+        nb = f.neighbours(node)
         row = f.potentials_[s]
         peak = int(np.argmax(row))
+        if not len(nb):
+            return self._rejoin(node, peak)
         tol = FLAT_SHARE * max(float(row.max() - row.min()), 1e-12)
         if node == peak or float(row[nb].max()) > float(row[node]) + tol:
             return  # the field rises from here: its own step (and trail) stands
@@ -164,6 +168,24 @@ class TaskBot(Bot):
             return
         self.target = int(nb[int(np.argmin(togo))])
         self.log.flags[FLAT_TO_PEAK] = self.log.flags.get(FLAT_TO_PEAK, 0) + 1
+
+    def _rejoin(self, node: int, peak: int) -> None:
+        """A dead end (a waypoint no demonstration left: they ended there, and the way in
+        may be a drop): the target is the nearest waypoint that has exits and a way to the
+        phase's peak on the learned graph, and navigation takes the bot there
+        (``DEAD_END_REJOIN``)."""
+        f, wp = self.field, self.k.waypoints
+        if node == peak:
+            return
+        exits = np.diff(f.indptr_) > 0 if hasattr(f, "indptr_") else np.ones(len(wp), bool)
+        ok = exits & np.isfinite(f.dn_[:, peak])
+        ok[node] = False
+        if not ok.any():
+            return
+        d = np.linalg.norm(wp - wp[node], axis=1)
+        self.target = int(np.flatnonzero(ok)[np.argmin(d[ok])])
+        self._rejoin_pending = True
+        self.log.flags[DEAD_END_REJOIN] = self.log.flags.get(DEAD_END_REJOIN, 0) + 1
 
     # -- navigation: routes driven by the leg driver ------------------------------------
     def _drive(self, p, point: np.ndarray) -> bool:
@@ -228,6 +250,10 @@ class TaskBot(Bot):
         """The field's target above the bot's floor (a ladder's or a ledge's waypoints, which
         the model's walk on its floor cannot reach): navigation climbs to the top of the
         field's ascent from there (``climb_top``), once per target."""
+        if self._rejoin_pending and not self.driving and self.target >= 0:
+            self._rejoin_pending = False
+            if self._drive(p, self.k.waypoints[self.target]):
+                return
         if self.driving or self.target < 0 or self.target == self._climb_tried:
             return
         if self.k.waypoints[self.target][2] - p.origin[2] <= CLIMB_QU:

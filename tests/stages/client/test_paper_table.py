@@ -312,3 +312,39 @@ def test_task_bot_climbs_a_target_above_its_floor_by_navigation_to_the_top():
     before = bot.log.nav_frames
     bot.command()
     assert bot.log.nav_frames == before + 1  # a navigation frame, not the model's
+
+
+class _DeadEndField(_FlatField):
+    """A room the demonstrations only ended in (node 5: no exit, entered from 4 by a drop),
+    beside a corridor 0-1-2-3 to the peak 3; node 4 has an exit but no way to the peak."""
+
+    exits = {0: [1], 1: [2], 2: [3], 3: [2], 4: [5], 5: []}
+
+    def __init__(self):
+        self.potentials_ = np.array([[1.0, 2.0, 3.0, 4.0, 0.5, 0.5]])
+        inf = np.inf
+        self.dn_ = np.array([[0.5, 1, 2, 3, inf, inf], [1, 0.5, 1, 2, inf, inf],
+                             [2, 1, 0.5, 1, inf, inf], [3, 2, 1, 0.5, inf, inf],
+                             [inf, inf, inf, inf, 0.5, 1], [inf] * 5 + [0.5]])
+        self.indptr_ = np.array([0, 1, 2, 3, 4, 5, 5])
+
+    def step(self, node, situation):
+        return Step(4 if node == 5 else int(self.exits[node][0]), "dead_end" if node == 5 else "")
+
+
+def test_task_bot_at_a_dead_end_rejoins_the_nearest_waypoint_with_a_way_to_the_peak():
+    from stages.client.navigate import Navigator
+
+    from test_bot import _me
+
+    f = _DeadEndField()
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    # the map's graph walks out of the room (0, 200) to the corridor's start (0, 0)
+    base.nav = Navigator(np.array([[0.0, 200, 0], [0, 100, 0], [0.0, 0, 0]]), np.array([0, 1]),
+                         np.array([1, 2]), np.array([100.0, 100.0]), ["walk", "walk"])
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    bot.reset([])
+    bot.observe(_me(0, 200, 0.0))  # in the room: the field would step back up the drop to 4
+    # 4 is nearer, but no way to the peak leads from it: the corridor's 0 is the target
+    assert bot.node == 5 and bot.target == 0 and bot.log.flags["dead_end_rejoin"] == 1
+    assert bot.driving and bot.driver.route.points[-1].tolist() == [0, 0, 0]
