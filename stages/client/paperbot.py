@@ -10,14 +10,17 @@ here each such field drives a bot on the real server:
   ``paper.TaskPhases`` gives it offline; the situation prototypes of all demos
   do not tell the task's items apart.
 * :class:`TaskBot`: a :class:`~.bot.Bot` whose progress follows its goal list
-  (the player pops a goal when the server reports its pickup at the goal). Where
-  the field gives no direction (no exit of its node rises), it steps towards the
-  field's peak along the learned graph: the 2004 paper's own account of a field
-  "approached from a direction which doesn't provide any local guidance" (it
-  "effectively results in a shortest path way finding to the most attractive
-  area"). Its navigation legs (joining the graph, recovering) are made by the
-  demonstrator's leg driver (``humanlike.HumanLike``: run-ups, take-offs, ladder
-  climbs, failed moves priced out), not by straight lines.
+  (the player pops a goal when the server reports its pickup at the goal). The
+  model says where: where the field gives no direction (no exit of its node
+  rises), it steps towards the field's peak along the learned graph, the 2004
+  paper's own account of a field "approached from a direction which doesn't
+  provide any local guidance" (it "effectively results in a shortest path way
+  finding to the most attractive area"); at a dead end it rejoins the nearest
+  waypoint with a way to the peak. Navigation says how, where the model's walk
+  on its floor cannot: joining the graph, climbing to a target above, rejoining,
+  recovering when stuck; those routes are driven by :class:`LegDriver`, the
+  demonstrator's moves (run-ups, take-offs, ladder climbs, failed moves priced
+  out), not by straight lines.
 * :func:`goal_entities`: a task's goals (item names and spot waypoints) as the
   map's item entities the server spawns, so a run's success is read from the
   server's pickups of those items.
