@@ -134,14 +134,18 @@ class Schedule:
 
 def graph_reached(life: Life, waypoints: np.ndarray, reach_qu: float) -> int:
     """Index into ``life.path`` of the first frame on the learned graph (a waypoint within
-    ``reach_qu`` horizontally and 56 qu in height, as the bot counts one reached), -1: never."""
+    ``reach_qu`` horizontally and 56 qu in height, as the bot counts one reached), -1: never.
+    The pairs within ``reach_qu`` come from two k-d trees (no frames x waypoints array)."""
+    from scipy.spatial import cKDTree
+
     if not life.path or not len(waypoints):
         return -1
-    xyz = np.array([p[1:4] for p in life.path])
-    d = xyz[:, None, :] - np.asarray(waypoints, float)[None, :, :]
-    near = (np.hypot(d[..., 0], d[..., 1]) < reach_qu) & (np.abs(d[..., 2]) < 56.0)
-    hit = np.flatnonzero(near.any(axis=1))
-    return int(hit[0]) if len(hit) else -1
+    xyz = np.array([p[1:4] for p in life.path], float)
+    wp = np.asarray(waypoints, float)
+    pairs = cKDTree(xyz[:, :2]).sparse_distance_matrix(cKDTree(wp[:, :2]), reach_qu,
+                                                        output_type="ndarray")
+    near = (pairs["v"] < reach_qu) & (np.abs(xyz[pairs["i"], 2] - wp[pairs["j"], 2]) < 56.0)
+    return int(pairs["i"][near].min()) if near.any() else -1
 
 
 def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float,
@@ -152,8 +156,12 @@ def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float,
     goal = task.goals[min(life.goals_reached, len(task.goals) - 1)]
     goal_off = float(np.min(np.linalg.norm(k.waypoints - np.asarray(goal.origin), axis=1)))
     parts = []
+    failed = sorted((f[len("failed_"):], n) for f, n in life.log.flags.items()
+                    if f.startswith("failed_"))
     if life.ended == "stuck":
         parts.append("stuck on geometry" + (" before reaching the graph" if on_graph < 0 else ""))
+        if failed:
+            parts.append("navigation failed " + ", ".join(f"{m} x{n}" for m, n in failed))
     elif life.ended == "died":
         parts.append("died (a fall or a hazard)")
     else:
@@ -166,7 +174,8 @@ def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float,
         parts.append(f"goal {goal.classname} lies {goal_off:.0f} qu from every waypoint: "
                      "no field leads there")
     elif life.ended != "stuck":
-        parts.append("the field has no gradient towards the goal")
+        parts.append("the field has no gradient towards the goal"
+                     + (" (it stepped to its peak)" if life.log.flags.get("flat_to_peak") else ""))
     return "; ".join(parts)
 
 
