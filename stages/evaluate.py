@@ -58,6 +58,8 @@ from .evaluation.report import merge_warnings
 from .learn.frames import table as _table
 from .maps.formats import SPAWNFLAG_NOT_DEATHMATCH
 
+FORWARD_MODELS = ("graph", "ppm", "bc")  # the bayes agent's P(s'|s): ``Params.bayes_forward``
+
 
 @dataclass(frozen=True)
 class Params:
@@ -73,7 +75,9 @@ class Params:
     ``free_play``: every agent also walks with no goal from the held-out segments' starts, and
     its pickups are compared with the humans' (``stages/evaluation/freeplay.py``);
     ``learning_curve``: one fold per map retrained on 1, 2, 4, ...
-    training demos."""
+    training demos; ``bayes_forward``: where the held-out Table 1's ``bayes`` agent takes
+    its next desired state from, ``graph`` (the paper's P(s'|s)) or the state nearest the
+    next waypoint drawn from the fold's ``ppm`` or ``bc``."""
 
     seed: int = 0
     folds: int = 5
@@ -90,6 +94,12 @@ class Params:
     paper_protocol: bool = True
     free_play: bool = True
     bc_action: bool = True
+    bayes_forward: str = "graph"
+
+    def __post_init__(self) -> None:
+        if self.bayes_forward not in FORWARD_MODELS:
+            raise ValueError(f"evaluate.bayes_forward must be one of {FORWARD_MODELS}, "
+                             f"not {self.bayes_forward!r}")
 
 
 def world_tables(ctx) -> dict[str, dict[str, pl.DataFrame]]:

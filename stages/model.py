@@ -6,6 +6,16 @@ and writes each map's artifact (``stages.learn.artifact``: ``<map>/model.json``,
 ``<map>/arrays.npz``) in its version folder; readers load it from there.
 Tables: ``models`` (one row per map), ``forces`` and ``goal_reach`` (schemas/model.py).
 
+Beside them each artifact carries the map's next-waypoint models, ``ppm`` and ``bc``
+(``stages.learn.next_waypoint``), fitted on all the map's demos by the evaluate
+stage's own fit path (``stages.evaluation.next_move.fit_next_waypoint``: the
+same steps, kernel, item spots and seed as a fold's, on every demo). The model
+stage runs before evaluate, so it exports both; evaluate's ``report.md`` names
+the one it recommends per map (the lowest held-out bits) and why. ``bc``'s
+features read the situation (extract ``states``), the pickups (ingest
+``events``) and the item spots (world ``items`` where the map file was read,
+else the demos' pickups): hence ``world`` upstream.
+
 Maps are fitted in parallel through ``ctx.map``, each worker reading its own
 map's rows (``ctx.ref``). Cost: linear in the graph tables (which do not grow
 with frames) plus, per situation with m pattern nodes, O(m^3 + n_iter m^2) for
@@ -24,10 +34,14 @@ import pyarrow as pa
 from pipeline.stage import Stage
 from schemas import model as schema
 
+from .evaluation import fold as F
+from .evaluation import move_features as MF
+from .evaluation.next_move import fit_next_waypoint
 from .learn import eq4
 from .learn.artifact import MODEL_JSON
 from .learn.controllers import FitParams, fit_map, goal_reach
-from .learn.graph_tables import build_tables, living, policy_from
+from .learn.graph_tables import build_tables, coordinates, living, policy_from
+from .learn.next_waypoint import NextWaypoint
 from .learn.potential_field import PotentialField
 
 GRAPH_TABLES = ("nodes", "edges", "patterns", "transitions", "forward", "action_given_state",
@@ -66,6 +80,22 @@ class MapJob:
     params: Params
     smoothing: object
     n_primitives: int
+    source: F.MapSource | None = None  # the map's rows for the next-waypoint models
+
+
+def next_waypoint_of(job: MapJob) -> NextWaypoint | None:
+    """The map's ``ppm`` and ``bc``, fitted as an evaluate fold fits them, on all its demos."""
+    if job.source is None:
+        return None
+    m = job.map
+    data = job.source.load(actions=False)
+    wp = pl.from_arrow(job.refs["waypoints"].read(where={"map": m})).sort("waypoint")
+    xyz = coordinates(wp, "waypoint")
+    edges = pl.from_arrow(job.refs["edges"].read(where={"map": m}))
+    ctx = MF.context(F.item_spots(data.assignments, data, xyz), edges, xyz, data.states, data.pickups)
+    base = pl.from_arrow(job.refs["waypoint_transitions"].read(["src", "dst", "base"], where={"map": m}))
+    fit = fit_next_waypoint(data.assignments, base, ctx, job.params.seed)
+    return None if fit is None else fit[0]
 
 
 def fit_job(job: MapJob) -> dict:
@@ -77,6 +107,7 @@ def fit_job(job: MapJob) -> dict:
     weights, fit_info = fitted_weights(job, st)
     model = fit_map(sub, st, si, params, m, weights, job.n_primitives)
     model.meta["eq4_fit"] = fit_info
+    model.next_waypoint = next_waypoint_of(job)
     gr = goal_reach(model.potential_field, sub["patterns"], params.goal_steps_factor,
                     params.goal_min_steps, params.goal_max_patterns, params.seed)
     share = float(np.mean(gr.column("reached").to_numpy())) if gr.num_rows else float("nan")
@@ -100,16 +131,33 @@ def _forces_table(m: str, pf: PotentialField) -> pa.Table:
                      "potential": pf.potentials_[s, w]})
 
 
+def _sources(ctx, maps: list[str]) -> dict[str, F.MapSource]:
+    """Each map's rows, pickups and world tables, as the evaluate stage builds them (none
+    without extract's states and ingest's events: no next-waypoint models then)."""
+    from .evaluate import map_sources  # the one place a map's source is built
+
+    if not all(ctx.has(s, t) for s, t in (("ingest", "events"), ("extract", "states"),
+                                          ("extract", "actions"))):
+        return {}
+
+    a = pl.from_arrow(ctx.table("cluster", "assignments", ["map", "demo_id"])).drop_nulls()
+    demos = {m: set(d) for m, d in a.group_by("map").agg(pl.col("demo_id").unique()).iter_rows()
+             if m in maps}
+    return map_sources(ctx, demos, {m: 1 for m in demos})
+
+
 def run(ctx, params: Params) -> dict[str, pa.Table]:
     maps = sorted(pl.from_arrow(ctx.table("graph", "edges", ["map"]))["map"].unique().to_list())
     fit = params.eq4_weights == "fit"  # the inner folds also read these
-    refs = {k: ctx.ref("graph", k) for k in (*GRAPH_TABLES, *(("smoothing",) if fit else ()))}
+    refs = {k: ctx.ref("graph", k) for k in (*GRAPH_TABLES, "waypoint_transitions",
+                                            *(("smoothing",) if fit else ()))}
     refs.update({k: ctx.ref("cluster", k) for k in ("states", "situations", "assignments",
-                                                    *(("waypoints",) if fit else ()))})
+                                                    "waypoints")})
     k = ctx.table("extract", "primitives", columns=["primitive"]).num_rows
     smoothing = ctx.params("graph").smoother() if fit else None
+    sources = _sources(ctx, maps)
     summaries, forces, reach = [], [], []
-    for r in ctx.map(fit_job, [MapJob(m, refs, params, smoothing, k) for m in maps]):
+    for r in ctx.map(fit_job, [MapJob(m, refs, params, smoothing, k, sources.get(m)) for m in maps]):
         m = r["map"]
         ctx.record(f"eq4_weights.{m}", r["fit_info"])
         for name, data in r["files"].items():
@@ -128,8 +176,8 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
                                            + [r.cast(schema.GOAL_REACH) for r in reach])}
 
 
-STAGE = Stage(name="model", version="6",  # 6: the trail weighs as the field around the agent, nodes one edge apart at least; 5: eq. 4 inner folds fall back to segments; 4: graph alphas reused
+STAGE = Stage(name="model", version="7",  # 7: next_waypoint (ppm, bc) in the artifact, world upstream; 6: the trail weighs as the field around the agent, nodes one edge apart at least; 5: eq. 4 inner folds fall back to segments; 4: graph alphas reused
               params=Params, outputs=schema.TABLES,
-              upstream=("cluster", "graph"), run=run,
+              upstream=("cluster", "graph", "world"), run=run,
               files={"models": "*/model.json", "arrays": "*/arrays.npz"}, view_reads=("world",),
               doc="potential-field controller (2004) and Bayesian policy (2005) per map")

@@ -10,7 +10,9 @@ rule and the clock (:mod:`stages.evaluation.rollouts`):
 * ``random_walk``: a uniform choice among the observed exits;
 * ``shortest_path``: Dijkstra to the next goal, the efficiency reference (it
   knows the goal; no other agent does);
-* ``bayes``: the 2005 policy *executed*: the next desired state from P(s' | s),
+* ``bayes``: the 2005 policy *executed*: the next desired state from P(s' | s) (or,
+  with ``evaluate.bayes_forward`` ``ppm`` or ``bc``, the state nearest the next
+  waypoint that next-waypoint model draws at each waypoint entered),
   a movement primitive from eq. 4, and the primitive's motion (turn, then the
   forward/side/up velocity for one 0.1 s frame) integrated from the agent's
   position and view; the agent's waypoint is the one, among its current
@@ -106,7 +108,8 @@ class BayesAgent:
     """Eq. 4 in closed loop: subgoal state, primitive, motion, waypoint (module docstring)."""
 
     def __init__(self, policy, primitives: np.ndarray, state_space, state_centers: np.ndarray,
-                 graph: Graph, rng: np.random.Generator, start_xyz, reach: float) -> None:
+                 graph: Graph, rng: np.random.Generator, start_xyz, reach: float,
+                 forward=None, forward_model: str = "graph") -> None:
         self.policy, self.prims, self.graph, self.rng = policy, primitives, graph, rng
         self._motion = np.asarray(primitives, np.float64).tolist()  # rows as floats, read each step
         self.space, self.centers = state_space, np.asarray(state_centers, np.float64)
@@ -116,6 +119,11 @@ class BayesAgent:
         self.state = self.subgoal = self.prev = None
         self.yaw = None
         self.flagged = 0
+        # P(s'|s) from a next-waypoint model (``stages.learn.next_waypoint``) instead of the
+        # state graph: the next waypoint drawn, its nearest state the subgoal
+        self.forward = forward if forward_model != "graph" else None
+        self.forward_model = forward_model
+        self.at, self.recent, self.visits, self.taken, self.since = None, [], {}, 0, 0.0
 
     def _state_of(self, status: dict) -> int:
         """The nearest state prototype (``nearest_one`` in the state space, inlined: it
@@ -126,9 +134,35 @@ class BayesAgent:
         z = (x - self._mean) / self._scale
         return int(np.add.reduce((self.centers - z) ** 2, axis=1).argmin())
 
+    def _subgoal_from_waypoint(self, node: int, status: dict) -> int | None:
+        """The state nearest the next waypoint the forward model draws (None: it has none)."""
+        taken = len(status.get("taken", ()))
+        if taken != self.taken:
+            self.taken, self.since = taken, 0.0
+        self.recent = [*self.recent[-7:], int(node)]
+        cand, p = self.forward.distribution(self.forward_model, self.recent, status, self.since,
+                                            self.visits)
+        self.visits[int(node)] = self.visits.get(int(node), 0) + 1
+        if not len(cand) or not np.isfinite(p).all() or p.sum() <= 0:
+            return None
+        w = int(cand[self.rng.choice(len(cand), p=p / p.sum())])
+        x = np.array((*self.graph.xyz[w], float(status.get("has_weapon", False)),
+                      float(status.get("armor", 0))))
+        z = (x - self._mean) / self._scale
+        return int(np.add.reduce((self.centers - z) ** 2, axis=1).argmin())
+
     def step(self, node: int, situation: int, goal: int, status: dict) -> int:
         s = self._state_of(status)
-        if s != self.state or self.subgoal is None:  # a new state: draw the next desired one
+        self.since += FRAME_TIME_S
+        if self.forward is not None:
+            if node != self.at or self.subgoal is None:  # a new waypoint: draw the next one
+                self.at, self.state = node, s
+                sub = self._subgoal_from_waypoint(node, status)
+                if sub is None:
+                    sub, fb = self.policy.next_state(s, self.rng)
+                    self.flagged += bool(fb)
+                self.subgoal = sub
+        elif s != self.state or self.subgoal is None:  # a new state: draw the next desired one
             self.state = s
             self.subgoal, fb = self.policy.next_state(s, self.rng)
             self.flagged += bool(fb)

@@ -62,10 +62,13 @@ class MapSource:
     folds: int
     announced: pl.DataFrame | None = None  # task lines (``paper.announced``) of the map's demos
 
-    def load(self) -> MapData:
+    def load(self, actions: bool = True) -> MapData:
+        """The map's rows (``actions=False``: no actions, for a reader of waypoints alone)."""
         a = pl.from_arrow(self.assignments.read(where={"map": self.map})).drop_nulls(PLACED)
         demos = a["demo_id"].unique().sort().to_list()
         st = pl.from_arrow(self.states.read(STATES, where={"map": self.map}))
+        if not actions:
+            return MapData(self.map, a, st, pl.DataFrame(), self.pickups, self.world, self.folds)
         act = pl.from_arrow(self.actions.read(ACTIONS, where={"demo_id": demos}))
         return MapData(self.map, a, st, act.join(st.select(KEY), on=KEY, how="semi"),
                        self.pickups, self.world, self.folds)
@@ -194,7 +197,7 @@ class Course:
                               in enumerate(zip(self.spawns.nodes, self.spawns.xyz))]
 
 
-def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult) -> None:
+def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult, forward=None) -> None:
     """Table-1 runs of the five agents on the fold's tasks, from SP 0-4."""
     sp = fold.split
     wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
@@ -205,7 +208,7 @@ def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult) -> Non
     if not course.tasks:
         result.warnings.append(f"{sp.map}: held-out demos without item pickups yield no Table-1 task")
     walk, field = walk_of(fold, up, wp_xyz), _fold_field(fold, up)
-    paths, sp0 = _agent_runs(fold, p, course, walk, field, result.runs)
+    paths, sp0 = _agent_runs(fold, p, course, walk, field, result.runs, forward)
     if p.free_play:
         result.free = _free_runs(fold, data, p, course, walk, field)
     _humanness(course, paths, sp0, walk.graph, wp_xyz, result)
@@ -242,19 +245,25 @@ def _course(fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
 def course_with(tasks: list[T.Task], fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
     """``tasks`` with the spawn points and item spots: the map's own where the world stage
     read it, else what the training demos show."""
-    spawns_t, items_t, matched = _world_for(data)
+    spawns_t, _items_t, _matched = _world_for(data)
     if spawns_t is not None and spawns_t.filter(pl.col("classname") == "info_player_deathmatch").height:
         spawns = T.bsp_spawns(spawns_t, fold.train, wp_xyz, p.n_spawns)
     else:
         spawns = T.data_spawns(fold.train, wp_xyz, p.n_spawns)
-    if items_t is not None and items_t.height:
-        spots = T.bsp_spots(items_t, wp_xyz, ITEM_CLASSNAMES)
-    else:
-        spots = T.data_spots(T.pickup_rows(fold.train, data.pickups, matched), wp_xyz)
+    spots = item_spots(fold.train, data, wp_xyz)
     by_node: dict[int, list[T.Spot]] = {}
     for s in spots:
         by_node.setdefault(s.node, []).append(s)
     return Course(tasks, spawns, spots, by_node)
+
+
+def item_spots(train: pl.DataFrame, data: MapData, wp_xyz: np.ndarray) -> list[T.Spot]:
+    """The item spots of a map: its entities where the world stage read it, else where the
+    ``train`` rows took items (Table 1's, and ``bc``'s in the folds and the model stage)."""
+    _spawns_t, items_t, matched = _world_for(data)
+    if items_t is not None and items_t.height:
+        return T.bsp_spots(items_t, wp_xyz, ITEM_CLASSNAMES)
+    return T.data_spots(T.pickup_rows(train, data.pickups, matched), wp_xyz)
 
 
 @dataclass
@@ -305,7 +314,8 @@ def _free_runs(fold: Fold, data: MapData, p, course: Course, walk: Walk,
 
 
 def _agent_runs(fold: Fold, p, course: Course, walk: Walk, field: PotentialField,
-                runs: list[dict]) -> tuple[dict[str, list[list[int]]], dict[str, list[list[int]]]]:
+                runs: list[dict], forward=None
+                ) -> tuple[dict[str, list[list[int]]], dict[str, list[list[int]]]]:
     """Every agent on every task from every start; appends one row per run to ``runs``
     and returns each agent's paths (all starts, task by task) and those from SP 0."""
     sp = fold.split
@@ -319,7 +329,8 @@ def _agent_runs(fold: Fold, p, course: Course, walk: Walk, field: PotentialField
             status = task.start_state if start is None else FRESH
             for code, name in enumerate(AGENTS):
                 rng = np.random.default_rng([p.seed, sp.fold, task.task, rank, code])
-                agent = _agent(name, field, graph, fold, rng, xyz, reach)
+                agent = _agent(name, field, graph, fold, rng, xyz, reach, forward=forward,
+                               forward_model=getattr(p, "bayes_forward", "graph"))
                 run = run_task(agent, int(node), task.goals, dict(status), course.by_node, situations,
                                clock, p.limit_s, woi)
                 paths[name].append(run.path)
@@ -352,7 +363,7 @@ def _humanness(course: Course, paths: dict[str, list[list[int]]], sp0: dict[str,
 
 
 def _agent(name: str, field: PotentialField, graph: Graph, fold: Fold, rng, xyz, reach: float,
-           policy=None):
+           policy=None, forward=None, forward_model: str = "graph"):
     if name == "potential_field":
         return FieldAgent(field, rng)
     if name == "pheromone_only":
@@ -362,14 +373,14 @@ def _agent(name: str, field: PotentialField, graph: Graph, fold: Fold, rng, xyz,
     if name == "shortest_path":
         return ShortestPath(graph)
     return BayesAgent(policy or fold.policy, fold.primitives, fold.spaces.states,
-                      fold.centers["state"], graph, rng, xyz, reach)
+                      fold.centers["state"], graph, rng, xyz, reach, forward, forward_model)
 
 
 def next_move_sums(fold: Fold, data: MapData, p) -> tuple[dict[str, pl.DataFrame], dict]:
     """``ppm``, ``bc`` and ``entropy_rate`` on the fold (:mod:`.next_move`); ``bc`` reads
     the item spots Table 1 uses (the map's, else the training pickups')."""
     wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
-    spots = course_with([], fold, data, p, wp_xyz).spots
+    spots = item_spots(fold.train, data, wp_xyz)
     ctx = MF.context(spots, fold.tables["edges"], wp_xyz, data.states, data.pickups)
     return next_move.next_move_sums(fold.train, fold.test, fold.tables, ctx,
                                     fold.protos["waypoints"].height, p.eps, p.seed)
@@ -391,13 +402,14 @@ def run_fold(job: FoldJob) -> FoldResult | str:
     sums = prediction_sums(fold.tables, fold.train, fold.test, fold.protos, fold.policy, fold.weights,
                            p.eps)
     extra, facts = next_move_sums(fold, data, p)
+    forward = facts.pop("next_waypoint", None)  # the fold's ppm and bc, for the bayes agent
     result.info.update(facts)
     sums["next_waypoint"].update(extra)
     if p.bc_action:
         for metric, s in bc_action.bc_action_sums(fold, data.states, p.eps, p.seed).items():
             sums[metric]["bc_action"] = s
     result.sums = _tagged(sums, sp.map, sp.test_demo)
-    _runs(fold, data, p, up, result)
+    _runs(fold, data, p, up, result, forward)
     train_hist = np.bincount(living(fold.train)["primitive"].drop_nulls().to_numpy(), minlength=fold.k)
     test_hist = np.bincount(living(fold.test)["primitive"].drop_nulls().to_numpy(), minlength=fold.k)
     shift = js_divergence(train_hist, test_hist) if train_hist.sum() and test_hist.sum() else None

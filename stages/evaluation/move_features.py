@@ -27,12 +27,10 @@ import numpy as np
 import polars as pl
 
 from stages.learn.inventory import ARMOR_PICKUPS, HEALTH_PICKUPS, WEAPONS
+from stages.learn.next_waypoint import FEATURES, KINDS, candidate_features
 
-FEATURES = ("lp_ppm", "lp_kernel", "back", "turn", "visits", "to_health", "to_health_need",
-            "to_armor", "to_armor_need", "to_ammo", "to_new_weapon", "to_item_waited")
-KINDS = ("health", "armor", "ammo", "any")
+__all__ = ["FEATURES", "KINDS", "Context", "context", "features"]
 KEY = ["demo_id", "client", "frame"]
-_FLOOR = 1e-12
 
 
 @dataclass
@@ -128,38 +126,18 @@ def features(steps: pl.DataFrame, probs: pl.DataFrame, ctx: Context, life: pl.Da
     row, dst = cand["row"].to_numpy(), cand["dst"].to_numpy()
     h1 = steps["h1"].to_numpy()[row]
     h2 = steps["h2"].fill_null(-1).to_numpy()[row]
-    xyz = ctx.xyz
-    move = xyz[dst] - xyz[h1]
-    length = np.maximum(np.linalg.norm(move, axis=1), 1.0)
-    heading = np.where(h2[:, None] >= 0, xyz[h1] - xyz[np.maximum(h2, 0)], 0.0)
-    turn = (heading * move).sum(1) / np.maximum(np.linalg.norm(heading, axis=1) * length, 1e-9)
-
-    def toward(d: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return np.clip((d[a] - d[b]) / length, -2.0, 2.0) if d.ndim == 1 else \
-            np.clip((d[0] - d[1]) / length, -2.0, 2.0)
-
     sit = steps.select(*KEY).with_columns(pl.col("frame").cast(ctx.states.schema["frame"]),
                                           pl.col("client").cast(ctx.states.schema["client"]))
     sit = sit.join(ctx.states, on=KEY, how="left", maintain_order="left")
     health = sit["health"].fill_null(100.0).to_numpy()[row]
     armor = sit["armor"].fill_null(0.0).to_numpy()[row]
-    k = {name: ctx.kinds[i] for i, name in enumerate(KINDS)}
+    lacks = None
     if ctx.weapons:
         inv = sit.select(pl.col("inventory").fill_null([]).list.contains(w).alias(w) for w in ctx.weapons)
         lacks = ~inv.to_numpy().astype(bool)[row]  # (rows, w)
-        far = ctx.weapon_dist.max(initial=1.0)
-        dn = np.where(lacks, ctx.weapon_dist[:, h1].T, far).min(1)
-        dc = np.where(lacks, ctx.weapon_dist[:, dst].T, far).min(1)
-        new_weapon = toward(np.stack([dn, dc]), None, None)
-    else:
-        new_weapon = np.zeros(len(row))
-    since = np.log1p(_since_pickup(steps, life, ctx))[row]
-    x = np.column_stack([
-        np.log(np.maximum(cand["p"].to_numpy(), _FLOOR)),
-        np.log(np.maximum(cand["base"].to_numpy(), _FLOOR)),
-        (dst == h2).astype(np.float64), turn, np.log1p(_visits(steps, life, row, dst, n)),
-        toward(k["health"], h1, dst), toward(k["health"], h1, dst) * np.clip(1 - health / 100, 0, 1),
-        toward(k["armor"], h1, dst), toward(k["armor"], h1, dst) * np.clip(1 - armor / 100, 0, 1),
-        toward(k["ammo"], h1, dst), new_weapon, toward(k["any"], h1, dst) * since])
+    since = _since_pickup(steps, life, ctx)[row]
+    x = candidate_features(ctx.xyz, ctx.kinds, ctx.weapon_dist, h1, h2, dst, cand["p"].to_numpy(),
+                           cand["base"].to_numpy(), _visits(steps, life, row, dst, n), health, armor,
+                           lacks, since)
     return x, cand.select("row", "dst")
 

@@ -32,6 +32,7 @@ import polars as pl
 
 from stages.learn.bc import ConditionalLogit
 from stages.learn.lz_entropy import lz_entropy_rate, max_predictability
+from stages.learn.next_waypoint import NextWaypoint
 from stages.learn.ppm import VariableOrderMarkov, history
 from stages.learn.tables_prob import changes, with_groups
 from stages.learn.trajectories import ordered
@@ -147,26 +148,46 @@ def fit_bc(train_steps: pl.DataFrame, ppm: VariableOrderMarkov, context: MF.Cont
             ConditionalLogit(l2=1e-3).fit(without_situation(x), choice, chosen))
 
 
+def fit_next_waypoint(train: pl.DataFrame, base: pl.DataFrame, context: MF.Context, seed: int
+                      ) -> tuple[NextWaypoint, ConditionalLogit | None, pl.DataFrame] | None:
+    """``ppm`` and ``bc`` fitted on the living ``train`` rows (assignments with ``waypoint``)
+    with the kernel ``base`` (``src, dst, base``): the one fit path of the evaluate stage's
+    folds and of the model stage's export. Also the ablation ``bc_no_situation`` and the
+    training steps; None without a change of waypoint to learn from."""
+    tr = steps_of(train)
+    if not tr.height:
+        return None
+    ppm = fit_ppm(tr, base, seed)
+    fitted = fit_bc(tr, ppm, context, seed)
+    bc, blind = fitted if fitted is not None else (None, None)
+    return NextWaypoint(ppm, bc, context.xyz, context.kinds, list(context.weapons),
+                        context.weapon_dist), blind, tr
+
+
 def next_move_sums(train: pl.DataFrame, test: pl.DataFrame, tables: dict[str, pl.DataFrame],
                    context: MF.Context, n_values: int, eps: float, seed: int
                    ) -> tuple[dict[str, pl.DataFrame], dict]:
-    """``{model: per-unit sums}`` of the three rows on one fold, and what was chosen."""
+    """``{model: per-unit sums}`` of the three rows on one fold, and what was chosen (with
+    the fitted :class:`NextWaypoint` under ``"next_waypoint"``, for the bayes agent)."""
     base = tables["waypoint_transitions"].select("src", "dst", "base")
-    tr, te = steps_of(train), steps_of(test)
+    te = steps_of(test)
     out: dict[str, pl.DataFrame] = {"entropy_rate": entropy_sums(te)}
-    if not tr.height or not te.height:
+    if not te.height:
         return out, {}
-    ppm = fit_ppm(tr, base, seed)
+    fit = fit_next_waypoint(train, base, context, seed)
+    if fit is None:
+        return out, {}
+    nw, blind, _tr = fit
+    ppm = nw.ppm
     p_test = ppm.predict_proba(te)
     out["ppm"] = _sums(p_test, te, n_values, eps)
-    info = {"ppm_order": ppm.order_, "ppm_discounts": [d for ds in ppm.discounts_ for d in ds]}
-    fitted = fit_bc(tr, ppm, context, seed)
-    if fitted is not None:
-        bc, blind = fitted
+    info = {"ppm_order": ppm.order_, "ppm_discounts": [d for ds in ppm.discounts_ for d in ds],
+            "next_waypoint": nw}
+    if nw.bc is not None:
         x, cand = MF.features(te, p_test, context)
-        for name, model, xs in (("bc", bc, x), ("bc_no_situation", blind, without_situation(x))):
+        for name, model, xs in (("bc", nw.bc, x), ("bc_no_situation", blind, without_situation(x))):
             p_bc = model.predict_proba(xs, cand["row"].to_numpy())
             probs = cand.select("row", "dst").with_columns(p=pl.Series(p_bc))
             out[name] = _sums(probs, te, n_values, eps)
-        info["bc_coef"] = [float(c) for c in bc.coef_]
+        info["bc_coef"] = [float(c) for c in nw.bc.coef_]
     return out, info

@@ -49,12 +49,11 @@ def history(j: int) -> list[str]:
     return [f"h{i}" for i in range(1, j + 1)]
 
 
-def _stats(train: pl.DataFrame, query: pl.DataFrame, order: int) -> list[np.ndarray]:
-    """Per order j = 1..order, (5, n_query) rows c(h, w), c(h) and N1, N2, N3+(h) (how many
-    values were seen once, twice, three times or more after h) for the query rows (zeros
-    where unseen). ``query`` has ``h1..`` and ``dst``."""
+def _counts(train: pl.DataFrame, order: int) -> list[tuple[pl.DataFrame, pl.DataFrame]]:
+    """Per order j = 1..order, the count tables of ``train``: ``(h1..hj, dst, c_hw)`` and
+    ``(h1..hj, c_h, n1, n2, n3)`` (how many values were seen once, twice, three times or
+    more after h)."""
     out = []
-    q = query.select(*history(order), "dst").with_row_index("_q")
     for j in range(1, order + 1):
         h = history(j)
         t = train.drop_nulls(h).select(*h, "dst")
@@ -62,10 +61,26 @@ def _stats(train: pl.DataFrame, query: pl.DataFrame, order: int) -> list[np.ndar
         hh = hw.group_by(h).agg(pl.col("c_hw").sum().alias("c_h"), (pl.col("c_hw") == 1).sum().alias("n1"),
                                 (pl.col("c_hw") == 2).sum().alias("n2"),
                                 (pl.col("c_hw") >= 3).sum().alias("n3"))
+        out.append((hw, hh))
+    return out
+
+
+def _lookup(counts: list[tuple[pl.DataFrame, pl.DataFrame]], query: pl.DataFrame) -> list[np.ndarray]:
+    """Per order of ``counts``, (5, n_query) rows c(h, w), c(h), N1, N2, N3+(h) of the query
+    rows (zeros where unseen). ``query`` has ``h1..`` and ``dst``."""
+    out = []
+    q = query.select(*history(len(counts)), "dst").with_row_index("_q")
+    for j, (hw, hh) in enumerate(counts, start=1):
+        h = history(j)
         r = (q.join(hw, on=[*h, "dst"], how="left").join(hh, on=h, how="left").sort("_q")
              .select(pl.col("c_hw", "c_h", "n1", "n2", "n3").fill_null(0).cast(pl.Float64)))
         out.append(r.to_numpy().T)
     return out
+
+
+def _stats(train: pl.DataFrame, query: pl.DataFrame, order: int) -> list[np.ndarray]:
+    """:func:`_lookup` of the query rows in :func:`_counts` of ``train`` up to ``order``."""
+    return _lookup(_counts(train, order), query)
 
 
 def _interpolate(base: np.ndarray, stats: list[np.ndarray], discounts) -> np.ndarray:
@@ -165,6 +180,14 @@ class VariableOrderMarkov:
         chosen, scores = chosen[:order], scores[:order + 1]
         return len(chosen), chosen, scores
 
+    def counts(self) -> list[tuple[pl.DataFrame, pl.DataFrame]]:
+        """The count tables of ``moves_`` up to ``order_`` (:func:`_counts`), built once per
+        ``moves_`` (a bot asks every step; a cross-fitted copy gets its own moves)."""
+        cache = getattr(self, "_counts_cache", None)
+        if cache is None or cache[0] is not self.moves_:
+            cache = self._counts_cache = (self.moves_, _counts(self.moves_, self.order_))
+        return cache[1]
+
     def predict_proba(self, queries: pl.DataFrame) -> pl.DataFrame:
         """``(row, dst, base, p)`` over the base's support of each query's ``h1`` (queries with
         ``h1..``; ``row`` is the query's position). A query whose ``h1`` has no support
@@ -172,6 +195,5 @@ class VariableOrderMarkov:
         q = queries.select(*[pl.col(c).cast(pl.Int64) for c in history(self.order_)]).with_row_index(
             "row")
         cand = q.join(self.base_, on="h1", how="inner").sort("row", "dst")
-        p = _interpolate(cand["base"].to_numpy(), _stats(self.moves_, cand, self.order_),
-                         self.discounts_)
+        p = _interpolate(cand["base"].to_numpy(), _lookup(self.counts(), cand), self.discounts_)
         return cand.select(pl.col("row").cast(pl.Int64), "dst", "base").with_columns(p=pl.Series(p))

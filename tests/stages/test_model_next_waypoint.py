@@ -1,0 +1,163 @@
+"""The model artifact's next-waypoint models: exported, loaded, the same as evaluate's fit.
+
+A T junction (stem 0-1-2, arms 2-3-4 and 2-5-6) walked 40 times in 4 demos: a hurt
+player (40 health, full armor) takes the arm to the Health at 4, a healthy one without
+armor the arm to the Jacket Armor at 6, 20 walks each. The waypoints alone say 50/50 at
+2 (ppm's counts are equal, so its two arm probabilities are equal); the situation says
+which arm, so ``bc`` puts most of its mass on the needed arm.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import polars as pl
+import pyarrow as pa
+import pytest
+
+from pipeline.testing import MemoryContext
+from stages import graph, model
+from stages.evaluation import move_features as MF
+from stages.evaluation import next_move as NM
+from stages.evaluation.agents import BayesAgent, Graph
+from stages.evaluation.tasks import Spot
+from stages.learn.artifact import load
+
+XY = [(0, 0), (100, 0), (200, 0), (200, 100), (200, 200), (200, -100), (200, -200)]
+HURT, BARE = {"health": 40, "armor": 100}, {"health": 100, "armor": 0}
+FRAMES_PER_WAYPOINT, SEGMENT_FRAMES = 3, 20
+
+
+def tables() -> dict[str, dict[str, pa.Table]]:
+    """cluster, extract and ingest tables of the planted walks (module docstring)."""
+    rows, states, events = [], [], []
+    for seg in range(40):
+        hurt = seg % 2 == 0
+        path, item = ([0, 1, 2, 3, 4], "Health") if hurt else ([0, 1, 2, 5, 6], "Jacket Armor")
+        demo, f0 = f"demo{seg % 4}", seg * SEGMENT_FRAMES
+        st = HURT if hurt else BARE
+        for i, w in enumerate(path):
+            for k in range(FRAMES_PER_WAYPOINT):
+                frame = f0 + i * FRAMES_PER_WAYPOINT + k
+                x, y = XY[w]
+                rows.append({"demo_id": demo, "client": 0, "frame": frame, "map": "m",
+                             "time_s": frame / 10, "segment": seg, "x": float(x), "y": float(y),
+                             "z": 0.0, "alive": True, "waypoint": w, "situation": int(not hurt),
+                             "state": min(w, 3), "primitive": (w + i) % 4})
+                states.append({"demo_id": demo, "client": 0, "frame": frame, "map": "m",
+                               "time_s": frame / 10, "segment": seg, "x": float(x), "y": float(y),
+                               "z": 0.0, "alive": True, **st, "inventory": ["Blaster"],
+                               "has_weapon": False})
+        events.append({"demo_id": demo, "client": 0, "frame": f0 + 4 * FRAMES_PER_WAYPOINT,
+                       "kind": "pickup", "item": item, "text": ""})
+    wp = pa.table({"map": ["m"] * 7, "waypoint": list(range(7)), "x": [float(p[0]) for p in XY],
+                   "y": [float(p[1]) for p in XY], "z": [0.0] * 7, "wins": [1] * 7})
+    protos = pa.table({"map": ["m"] * 4, "state": [0, 1, 2, 3], "x": [0.0, 100, 200, 300],
+                       "y": [0.0] * 4, "z": [0.0] * 4, "has_weapon": [0.0] * 4, "armor": [0.0] * 4,
+                       "wins": [1] * 4})
+    situations = pa.table({"map": ["m"] * 2, "situation": [0, 1], "health": [40.0, 100.0],
+                           "armor": [100.0, 0.0], "wins": [1] * 2})
+    st = pl.DataFrame(states).with_columns(pl.col("client").cast(pl.Int16), pl.col("frame").cast(pl.Int32))
+    return {"cluster": {"assignments": pa.Table.from_pylist(rows), "waypoints": wp, "states": protos,
+                        "situations": situations},
+            "extract": {"primitives": pa.table({"primitive": pa.array(range(4), pa.int32())}),
+                        "states": st.to_arrow(),
+                        "actions": pa.table({"demo_id": pa.array([], pa.string())})},
+            "ingest": {"events": pl.DataFrame(events).with_columns(
+                pl.col("client").cast(pl.Int16), pl.col("frame").cast(pl.Int32)).to_arrow()}}
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    t = tables()
+    g = graph.run(MemoryContext({"cluster": t["cluster"], "extract": t["extract"]}), graph.Params())
+    ctx = MemoryContext({**t, "graph": g})
+    model.run(ctx, model.Params())
+    folder = tmp_path_factory.mktemp("model")
+    for rel, data in ctx.written.items():
+        (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+        (folder / rel).write_bytes(data)
+    return t, g, load(folder / "m")
+
+
+def evaluate_fit(t, g):
+    """What an evaluate fold fits, on every demo: the same function, called as a fold calls it."""
+    a = pl.from_arrow(t["cluster"]["assignments"])
+    xyz = np.column_stack([np.array(XY, float), np.zeros(len(XY))])
+    pickups = pl.from_arrow(t["ingest"]["events"]).select("demo_id", "client", "frame", "item")
+    spots = [Spot("Health", 4, (200.0, 200.0, 0.0)), Spot("Jacket Armor", 6, (200.0, -200.0, 0.0))]
+    ctx = MF.context(spots, pl.from_arrow(g["edges"]), xyz, pl.from_arrow(t["extract"]["states"]),
+                     pickups)
+    base = pl.from_arrow(g["waypoint_transitions"]).select("src", "dst", "base")
+    nw, _blind, steps = NM.fit_next_waypoint(a, base, ctx, 0)
+    return nw, steps, ctx
+
+
+def test_the_artifact_carries_ppm_and_bc_and_predicts_as_evaluates_fit(exported):
+    t, g, m = exported
+    assert m.meta["format_version"] == 2 and m.next_waypoint.models == ("ppm", "bc")
+    nw, steps, ctx = evaluate_fit(t, g)
+    # ppm: the loaded counts and discounts give evaluate's distribution on every training step
+    mine, theirs = m.next_waypoint.ppm.predict_proba(steps), nw.ppm.predict_proba(steps)
+    assert mine.select("row", "dst").equals(theirs.select("row", "dst"))
+    np.testing.assert_allclose(mine["p"].to_numpy(), theirs["p"].to_numpy(), rtol=1e-12)
+    assert m.next_waypoint.ppm.order_ == nw.ppm.order_
+    np.testing.assert_allclose(m.next_waypoint.bc.coef_, nw.bc.coef_, rtol=1e-12)
+    # bc: one step asked as a bot asks it equals the fold's batch features at that step
+    x, cand = MF.features(steps, theirs, ctx)
+    p_batch = nw.bc.predict_proba(x, cand["row"].to_numpy())
+    at = steps.with_row_index("i").filter((pl.col("h1") == 2) & (pl.col("segment") == 0))
+    i = int(at["i"][0])  # walk 0 (hurt), at the junction, entered 0.6 s into the life
+    sel = (cand["row"] == i).to_numpy()
+    dst, p = m.next_waypoint.distribution("bc", [0, 1, 2], HURT | {"inventory": ["Blaster"]},
+                                          since_s=0.6, visits={0: 1, 1: 1})  # 0, 1 walked
+    assert dst.tolist() == cand["dst"].to_numpy()[sel].tolist()
+    np.testing.assert_allclose(p, p_batch[sel], rtol=1e-9)
+
+
+def test_bc_follows_the_situation_where_ppm_cannot(exported):
+    _t, _g, m = exported
+    nw = m.next_waypoint
+    dst, p_ppm = nw.distribution("ppm", [0, 1, 2])
+    share = dict(zip(dst.tolist(), p_ppm.tolist()))
+    assert share[3] == pytest.approx(share[5], rel=1e-9)  # 20 walks each way: no side
+    for status, arm, other in ((HURT, 3, 5), (BARE, 5, 3)):
+        dst, p = nw.distribution("bc", [0, 1, 2], status, since_s=0.6)
+        got = dict(zip(dst.tolist(), p.tolist()))
+        assert got[arm] > 0.9 > 0.05 > got[other], (status, got)
+        assert p.sum() == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="nope"):
+        nw.distribution("nope", [0])
+
+
+def test_the_bayes_agent_draws_its_subgoal_from_the_loaded_model(exported):
+    """With ``forward_model='bc'`` the agent asks the loaded model once per waypoint it
+    enters (not every frame), with its walk so far and status: hurt at the junction, the
+    model it asks gives the health arm (3) more than 0.9."""
+    _t, _g, m = exported
+    xyz = np.column_stack([np.array(XY, float), np.zeros(len(XY))])
+    graph_ = Graph(np.array([0, 1, 2, 2, 3, 5]), np.array([1, 2, 3, 5, 4, 6]), np.full(6, 100.0), xyz)
+    drawn = []
+
+    class Spy:
+        models = ("ppm", "bc")
+
+        def distribution(self, *a, **k):
+            dst, p = m.next_waypoint.distribution(*a, **k)
+            drawn.append((a[1][-1], dst, p))
+            return dst, p
+
+    agent = BayesAgent(m.policy, np.zeros((4, 5)), _Space(), np.zeros((4, 5)), graph_,
+                       np.random.default_rng(0), xyz[2], 50.0, Spy(), "bc")
+    for node in (0, 1, 2):
+        agent.step(node, 0, 4, {**HURT, "inventory": []})
+    at_junction = [d for d in drawn if d[0] == 2]
+    dst, p = at_junction[0][1], at_junction[0][2]
+    assert dict(zip(dst.tolist(), p.tolist()))[3] > 0.9
+    assert len(drawn) == 3  # one draw per waypoint entered, not per frame
+
+
+class _Space:
+    mean_, scale_ = np.zeros(5), np.ones(5)
+
+    def to_original(self, z):
+        return z
