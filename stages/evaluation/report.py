@@ -192,7 +192,19 @@ def recommendation(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) -> 
         out.append(f". Gap of {best} to the entropy-rate estimate "
                    f"({_f(value['entropy_rate']['value'])} bits/step, an estimate from each held-out "
                    f"trajectory alone, not a bound): {_verdict_cell(floor)}")
+    chosen = best if vs is None or vs["verdict"] == "better" else "graph2"
+    out.append(f". {_where(chosen)}")
     return "".join(out) + ".\n"
+
+
+def _where(model: str) -> str:
+    """Where a bot finds the recommended model: the model stage's artifact of the map."""
+    if model in ("ppm", "bc"):
+        return (f"A bot reads it from the model stage's artifact, fitted there on all the map's "
+                f"demos: `load(folder).next_waypoint.distribution(\"{model}\", ...)`, and the "
+                f"bayes agent takes its P(s'|s) from it with `evaluate.bayes_forward = \"{model}\"`")
+    return ("The artifact's `policy` carries the graph's P(s'|s); its `next_waypoint` holds ppm "
+            "and bc as well")
 
 
 def paper_section(runs: pl.DataFrame, metrics: pl.DataFrame, m: str) -> str:

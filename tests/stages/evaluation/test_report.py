@@ -32,5 +32,7 @@ def test_recommendation_keeps_graph2_unless_a_model_beats_it():
 
     text = recommendation(*tables("better", -0.2, -0.05), "m")
     assert "**ppm**" in text and "better -0.60" in text  # its gap to the floor
+    assert 'next_waypoint.distribution("ppm"' in text  # where a bot finds it
     text = recommendation(*tables("within noise", -0.2, 0.05), "m")
     assert "**graph2**" in text and "ppm (0.90), does not beat it" in text
+    assert "`policy` carries the graph's" in text
