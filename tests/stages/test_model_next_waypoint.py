@@ -157,7 +157,60 @@ def test_the_bayes_agent_draws_its_subgoal_from_the_loaded_model(exported):
 
 
 class _Space:
-    mean_, scale_ = np.zeros(5), np.ones(5)
+    """A state space of plain scaling (the bot's loader standardises states by their spread)."""
+
+    def __init__(self, scale=np.ones(5)) -> None:
+        self.mean_, self.scale_ = np.zeros(5), np.asarray(scale, float)
 
     def to_original(self, z):
-        return z
+        return z * self.scale_ + self.mean_
+
+
+@pytest.mark.slow
+def test_the_embedded_corpus_exports_them_and_the_bayes_agent_walks_with_bc(tmp_path):
+    """On the embedded corpus (its plant: hurt players go for the nearest health) the model
+    stage exports ppm and bc for synth1, the bot's loader reads them beside the warehouse's
+    prototypes, bc has learned the plant's sign, and the bayes agent with ``bc`` as its
+    P(s'|s) walks the map's graph, asking the model once per waypoint it enters."""
+    import stages
+    from pipeline.context import read_table
+    from pipeline.executor import ExecutorSpec
+    from pipeline.params import REPO_PARAMS
+    from pipeline.runner import RunOptions, Runner
+    from stages.client.knowledge import beside_model
+    from stages.learn.next_waypoint import FEATURES
+
+    wh = tmp_path / "wh"
+    opts = RunOptions(warehouse=wh, params_file=REPO_PARAMS, quiet=True,
+                      executor=ExecutorSpec("process", 2, cold_start_s=0))
+    Runner(stages.STAGES, opts, echo=lambda s: None,
+           default_corpus=stages.default_corpus).run(["model"], embedded=True)
+    version = wh / "model" / (wh / "model" / "latest").read_text().strip()
+    k = beside_model(version / "synth1")
+    nw = k.model.next_waypoint
+    assert nw is not None and nw.models == ("ppm", "bc")
+    assert nw.bc.coef_[FEATURES.index("to_health_need")] > 0  # the plant's direction
+    assert k.state_ids.tolist() == list(range(len(k.state_ids)))
+    graph_v = wh / "graph" / (wh / "graph" / "latest").read_text().strip()
+    e = pl.from_arrow(read_table(graph_v, "edges")).filter(pl.col("map") == "synth1")
+    g = Graph(e["src"].to_numpy(), e["dst"].to_numpy(), e["length"].to_numpy(), k.waypoints)
+    asked = []
+
+    class Spy:
+        def distribution(self, *a, **kw):
+            out = nw.distribution(*a, **kw)
+            asked.append((a[1][-1], out[0]))
+            return out
+
+    space = _Space(k.state_scale)
+    start = int(e["src"][0])
+    agent = BayesAgent(k.model.policy, k.primitives, space, k.state_coords, g,
+                       np.random.default_rng(0), k.waypoints[start], 64.0, Spy(), "bc")
+    node, path = start, [start]
+    for _ in range(1200):  # two minutes of frames
+        node = agent.step(node, 0, -1, {"health": 40, "armor": 0, "inventory": [], "has_weapon": False})
+        if node != path[-1]:
+            path.append(node)
+    assert len(set(path)) >= 10, path  # it walks, it does not stand
+    assert len(asked) == len(path)  # one question per waypoint entered
+    assert all(0 <= n < g.n for n in path)
