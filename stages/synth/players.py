@@ -28,18 +28,15 @@ probabilities; every player and demo shares them, as players of one map do):
   ``RAIL_PACE`` (0.7) x its pace: a sniper's care, visible in P(a | s).
 * **Persistence.** A strafe keeps its direction from one frame to the next with
   probability ``STRAFE_KEEP`` (0.9), else turns: primitives persist over frames.
-* **Needs before taste** (:meth:`Player.urge`). A player below ``HURT_HEALTH`` (90: one
-  hit makes a need) health goes for the nearest available health item (by walking
-  distance); one not hurt but below ``BARE_ARMOR`` (50) armor for the nearest armor (a
-  shard too).
+* **Needs before taste** (:meth:`Player.urge`). A player below ``HURT_HEALTH`` (70)
+  health goes for the nearest available health item (by walking distance); one not
+  hurt but below ``BARE_ARMOR`` (50) armor for the nearest armor (a shard too).
   Always, not by taste: when it chooses its next item, and at every room it enters on
   the way (a junction) if a fight left it in need since it chose (once the fight is
   over); and it walks there by the shortest route, not by its route habit. So the next move at a
   junction depends on the state, which the waypoints walked so far do not show: what
   ``bc``'s situation features are for. A player in no need chooses as before, with the
   same random draws; a task performer never follows a need (task demos are unchanged).
-  Fights are twice as likely as before the plant (``simulate.ENGAGE``), so needs arise
-  mid-route, where the waypoints walked so far say the old goal.
 
 A player given a ``task`` (a list of item spots, :mod:`stages.synth.tasks`) walks
 to them in that order instead of choosing, with the same habits, and bends its
@@ -65,7 +62,7 @@ STRAFE_SPEED = 220.0  # qu/s
 STRAFE_KEEP = 0.9
 LATERAL_MAX = 40.0    # qu
 RAIL_PACE = 0.7       # a player holding the Railgun walks at 0.7 x its pace
-HURT_HEALTH = 90      # below it a player goes for the nearest health (70 until the plant grew)
+HURT_HEALTH = 70      # below it a player goes for the nearest health
 BARE_ARMOR = 50       # below it (and not hurt) for the nearest armor
 URGES = {"health": ("health",), "armor": ("armor", "shard")}  # need -> the item kinds that meet it
 JUMP_SPEED = 270.0  # qu/s, baseq2 jump

@@ -21,9 +21,6 @@ from .level import ITEM_SPOTS, SPAWNS, NavGraph, room_of
 from .players import PICKUP_REACH, SIGHT, Player
 
 CHAN_VOICE, CHAN_ITEM = 2, 3
-#: a player who sees an opponent engages it with this probability x its aggression per frame
-#: (0.3 before issue 33's plant: twice the fights, so needs arise more often mid-route)
-ENGAGE = 0.6
 
 _NAV: NavGraph | None = None
 _DIST: dict = {}  # walking distance from a start point to every item spot (map constant)
@@ -219,7 +216,7 @@ def _combat(rng, t: int, players: list[Player], log: Log, hurt: np.ndarray) -> N
         seen = [q for q in players if q is not p and q.alive and _in_sight(p, q)]
         if p.enemy is not None and (p.enemy not in seen or rng.random() < 0.08):
             p.enemy = None
-        if p.enemy is None and seen and rng.random() < ENGAGE * p.aggression:
+        if p.enemy is None and seen and rng.random() < 0.3 * p.aggression:
             p.enemy = min(seen, key=lambda q: math.dist(q.origin, p.origin))
         q = p.enemy
         if q is None or p.refire > 0:

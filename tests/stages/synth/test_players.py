@@ -48,53 +48,18 @@ def _next_pickup_by_need() -> dict[str, np.ndarray]:
 
 def test_players_in_need_go_for_what_they_need_as_planted(monkeypatch):
     """On the embedded matches (the shares of frames measured; a shard counts as armor, as
-    ``bc``'s features count it): hurt (< 90 health), the next item is a health 0.88, without
-    the plant 0.40; bare (< 50 armor), an armor 0.74, without 0.50; in no need a health 0.17
-    and an armor 0.22. The choice depends on the state because of the plant. (Before the
-    plant grew, 2026-12-24: hurt meant < 70 health, fights half as likely; 0.82 / 0.39 and
-    0.85 / 0.56.)"""
+    ``bc``'s features count it): hurt (< 70 health), the next item is a health 0.82, without
+    the plant 0.39; bare (< 50 armor), an armor 0.85, without 0.56; in no need a health 0.21
+    and an armor 0.22. The choice depends on the state because of the plant."""
     planted = _next_pickup_by_need()
-    assert len(planted["health"]) > 3000 and len(planted["armor"]) > 3000
-    assert (planted["health"] == "health").mean() > 0.8
-    assert (planted["armor"] == "armor").mean() > 0.65
+    assert len(planted["health"]) > 500 and len(planted["armor"]) > 3000
+    assert (planted["health"] == "health").mean() > 0.75
+    assert (planted["armor"] == "armor").mean() > 0.75
     assert (planted["none"] == "health").mean() < 0.3 and (planted["none"] == "armor").mean() < 0.3
     monkeypatch.setattr(P.Player, "need", lambda self: None)  # the plant off
     before = _next_pickup_by_need()
     assert (before["health"] == "health").mean() < 0.5
-    assert (before["armor"] == "armor").mean() < 0.55
-
-
-def test_the_plant_grew_the_choices_a_need_makes(monkeypatch):
-    """The plant decides more choices than before it grew (hurt < 70, fights half as likely):
-    legs whose goal a need chose, and turns at a room entered when a fight made a need
-    mid-route, counted over the embedded matches."""
-    def count() -> dict[str, int]:
-        c = {"need_legs": 0, "turns": 0}
-        plan, junction = P.Player.plan, P.Player._at_junction
-
-        def counted_plan(self, nav, dist, available, goal=None):
-            if goal is None and self.task is None and self.urge(nav, available) is not None:
-                c["need_legs"] += 1
-            return plan(self, nav, dist, available, goal)
-
-        def counted_junction(self, nav, available):
-            before = self.goal
-            junction(self, nav, available)
-            c["turns"] += self.goal != before
-
-        with monkeypatch.context() as m:
-            m.setattr(P.Player, "plan", counted_plan)
-            m.setattr(P.Player, "_at_junction", counted_junction)
-            for _ in _matches():
-                pass
-        return c
-
-    now = count()
-    monkeypatch.setattr(P, "HURT_HEALTH", 70)
-    monkeypatch.setattr(S, "ENGAGE", 0.3)
-    before = count()
-    assert now["need_legs"] > 1.15 * before["need_legs"], (now, before)
-    assert now["turns"] > 1.15 * before["turns"], (now, before)
+    assert (before["armor"] == "armor").mean() < 0.65
 
 
 def _walker(health: float, armor: float) -> tuple[P.Player, NavGraph, np.ndarray, int]:
@@ -125,7 +90,7 @@ def test_a_hurt_player_turns_for_health_at_the_next_room():
     assert p.goal == want and P.room_of(p.floor) >= 0  # chosen in the room it entered
 
 
-@pytest.mark.parametrize("health, armor", [(100, 100), (P.HURT_HEALTH, P.BARE_ARMOR)])
+@pytest.mark.parametrize("health, armor", [(100, 100), (70, 50)])
 def test_a_player_in_no_need_keeps_its_goal(health, armor):
     p, nav, available, rocket = _walker(health, armor)
     while p.route is not None:

@@ -27,12 +27,11 @@ DEFAULT_2x100_SHA256 = "832d3a59270338d6e32568d6cafa360e3e5b5ecd6c35efca4a7f90e0
 
 
 def test_default_corpus_is_byte_identical_to_before_tasks(tmp_path, monkeypatch):
-    """(With issue 33's plant off, its needs and its twice likelier fights: they change the
-    matches on purpose, ``test_players``; with them off, nothing else changed.)"""
-    from stages.synth import players, simulate
+    """(With issue 33's needs off: they change the matches on purpose, ``test_players``;
+    with them off, nothing else changed.)"""
+    from stages.synth import players
 
     monkeypatch.setattr(players.Player, "need", lambda self: None)
-    monkeypatch.setattr(simulate, "ENGAGE", 0.3)
     h = hashlib.sha256()
     for p in write_corpus(tmp_path, demos=2, frames=100):
         h.update(p.name.encode())
