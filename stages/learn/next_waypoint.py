@@ -21,7 +21,7 @@ import numpy as np
 import polars as pl
 
 from .bc import ConditionalLogit
-from .ppm import VariableOrderMarkov, history
+from .ppm import VariableOrderMarkov, _interpolate, history
 
 FEATURES = ("lp_ppm", "lp_kernel", "back", "turn", "visits", "to_health", "to_health_need",
             "to_armor", "to_armor_need", "to_ammo", "to_new_weapon", "to_item_waited")
@@ -70,6 +70,23 @@ def candidate_features(xyz: np.ndarray, kinds: np.ndarray, weapon_dist: np.ndarr
         _toward(k["any"], h1, dst, length) * np.log1p(since)])
 
 
+def _count_dicts(ppm: VariableOrderMarkov) -> tuple[dict, list[tuple[dict, dict]]]:
+    """ppm's kernel support per waypoint ``{h1: (dst, base)}`` and, per order, its count
+    tables as dicts keyed by ``(hj .. h1[, dst])``."""
+    b = ppm.base_.sort("h1", "dst")
+    h1, dst, base = (b[c].to_numpy() for c in ("h1", "dst", "base"))
+    cut = np.flatnonzero(np.diff(h1)) + 1
+    support = {int(g[0]): (d, p) for g, d, p in zip(np.split(h1, cut), np.split(dst, cut),
+                                                     np.split(base, cut)) if len(g)}
+    orders = []
+    for j, (hw, hh) in enumerate(ppm.counts(), start=1):
+        keys = history(j)[::-1]
+        orders.append(({tuple(r[:-1]): r[-1] for r in hw.select(*keys, "dst", "c_hw").iter_rows()},
+                       {tuple(r[:j]): tuple(r[j:]) for r in
+                        hh.select(*keys, "c_h", "n1", "n2", "n3").iter_rows()}))
+    return support, orders
+
+
 @dataclass
 class NextWaypoint:
     """A map's fitted ``ppm`` and ``bc`` (None: no choice to learn from) with what ``bc``'s
@@ -84,6 +101,7 @@ class NextWaypoint:
     weapons: list[str]
     weapon_dist: np.ndarray
     meta: dict = field(default_factory=dict)
+    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def models(self) -> tuple[str, ...]:
@@ -100,13 +118,9 @@ class NextWaypoint:
         if model not in self.models:
             raise ValueError(f"next-waypoint model {model!r} is not in this artifact: {self.models}")
         h = [int(w) for w in list(recent)[::-1][:max(self.ppm.order_, 2)]]  # h1, h2, ...
-        cols = history(self.ppm.order_)
-        q = pl.DataFrame({c: [int(h[i]) if i < len(h) else None] for i, c in enumerate(cols)},
-                         schema={c: pl.Int64 for c in cols})
-        probs = self.ppm.predict_proba(q)
-        dst = probs["dst"].to_numpy()
+        dst, p_ppm, base = self._ppm(tuple(h[:self.ppm.order_]))
         if model == "ppm" or not len(dst):
-            return dst, probs["p"].to_numpy()
+            return dst, p_ppm
         status = status or {}
         n = len(dst)
         h1 = np.full(n, h[0], np.int64)
@@ -115,11 +129,33 @@ class NextWaypoint:
         lacks = np.tile([w not in inv for w in self.weapons], (n, 1)) if self.weapons else None
         seen = visits or {}
         x = candidate_features(
-            self.xyz, self.kinds, self.weapon_dist, h1, h2, dst, probs["p"].to_numpy(),
-            probs["base"].to_numpy(), np.array([float(seen.get(int(d), 0)) for d in dst]),
+            self.xyz, self.kinds, self.weapon_dist, h1, h2, dst, p_ppm, base, np.array([float(seen.get(int(d), 0)) for d in dst]),
             np.full(n, float(status.get("health", 100.0))), np.full(n, float(status.get("armor", 0.0))),
             lacks, np.full(n, float(since_s)))
         return dst, self.bc.predict_proba(x, np.zeros(n, np.int64))
+
+    def _ppm(self, h: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """ppm's (candidates, p, kernel base) after the history ``h`` (h1 first): the same
+        interpolation as ``VariableOrderMarkov.predict_proba``, its counts looked up in dicts
+        (a bot's single step; a join per step costs ~15 ms), remembered per history."""
+        if h not in self._memo:
+            if "_tables" not in self._memo:
+                self._memo["_tables"] = _count_dicts(self.ppm)
+            support, orders = self._memo["_tables"]
+            dst, base = support.get(h[0], (np.zeros(0, np.int64), np.zeros(0)))
+            stats = []
+            for j, (hw, hh) in enumerate(orders, start=1):
+                key = h[:j][::-1] if len(h) >= j else None  # the tables' keys are (hj .. h1)
+                c_h = hh.get(key, (0, 0, 0, 0)) if key is not None else (0, 0, 0, 0)
+                c_hw = [hw.get((*key, int(d)), 0) if key is not None else 0 for d in dst]
+                stats.append(np.vstack([np.asarray(c_hw, np.float64),
+                                        *[np.full(len(dst), float(v)) for v in c_h]]))
+            p = _interpolate(base, stats, self.ppm.discounts_)
+            if len(self._memo) > 100_000:
+                self._memo.clear()
+                self._memo["_tables"] = (support, orders)
+            self._memo[h] = (dst, p, base)
+        return self._memo[h]
 
     # ---- the artifact -------------------------------------------------
 

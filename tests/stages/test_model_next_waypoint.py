@@ -101,6 +101,13 @@ def test_the_artifact_carries_ppm_and_bc_and_predicts_as_evaluates_fit(exported)
     assert mine.select("row", "dst").equals(theirs.select("row", "dst"))
     np.testing.assert_allclose(mine["p"].to_numpy(), theirs["p"].to_numpy(), rtol=1e-12)
     assert m.next_waypoint.ppm.order_ == nw.ppm.order_
+    # and a bot's single step (dict lookups, not joins) gives the same rows, step by step
+    for i, r in enumerate(steps.select("h1", "h2", "h3", "h4").iter_rows()):
+        recent = [w for w in r[::-1] if w is not None]
+        dst, p = m.next_waypoint.distribution("ppm", recent)
+        row = theirs.filter(pl.col("row") == i)
+        assert dst.tolist() == row["dst"].to_list()
+        np.testing.assert_allclose(p, row["p"].to_numpy(), rtol=1e-12)
     np.testing.assert_allclose(m.next_waypoint.bc.coef_, nw.bc.coef_, rtol=1e-12)
     # bc: one step asked as a bot asks it equals the fold's batch features at that step
     x, cand = MF.features(steps, theirs, ctx)
