@@ -1,0 +1,199 @@
+"""The next-waypoint models a bot can carry: ``ppm`` and ``bc`` of one map, fitted and saved.
+
+The evaluate stage scores ``ppm`` (:mod:`.ppm`) and ``bc`` (:mod:`.bc` over the
+candidate features below) per fold; the model stage fits the same two on all
+of a map's demos (``stages.evaluation.next_move.fit_next_waypoint``, the one
+fit path) and saves them in the model artifact, so a bot or the bayes agent
+can draw P(next waypoint | the last waypoints, the situation) from the model
+that evaluate recommends for the map. The features' arithmetic lives here,
+not in the evaluation, so a loaded artifact computes them with the same code.
+
+:meth:`NextWaypoint.distribution` answers one step (a bot's question);
+``stages.evaluation.move_features.features`` the batch of a fold's steps. Both
+end in :func:`candidate_features`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import polars as pl
+
+from .bc import ConditionalLogit
+from .ppm import VariableOrderMarkov, _interpolate, history
+
+FEATURES = ("lp_ppm", "lp_kernel", "back", "turn", "visits", "to_health", "to_health_need",
+            "to_armor", "to_armor_need", "to_ammo", "to_new_weapon", "to_item_waited")
+KINDS = ("health", "armor", "ammo", "any")
+MODELS = ("ppm", "bc")
+PREFIX = "nw_"  # the artifact's array names
+_FLOOR = 1e-12
+
+
+def _toward(d: np.ndarray, a, b, length: np.ndarray) -> np.ndarray:
+    """How much a move from ``a`` to ``b`` shortens the walk ``d`` (per qu moved), in [-2, 2];
+    ``d`` of two rows: its rows are the distances before and after."""
+    return np.clip((d[a] - d[b]) / length, -2.0, 2.0) if d.ndim == 1 else \
+        np.clip((d[0] - d[1]) / length, -2.0, 2.0)
+
+
+def candidate_features(xyz: np.ndarray, kinds: np.ndarray, weapon_dist: np.ndarray, h1: np.ndarray,
+                       h2: np.ndarray, dst: np.ndarray, p: np.ndarray, base: np.ndarray,
+                       visits: np.ndarray, health: np.ndarray, armor: np.ndarray,
+                       lacks: np.ndarray | None, since: np.ndarray) -> np.ndarray:
+    """(rows, len(FEATURES)) of candidate moves ``h1 -> dst`` (``h2``: the waypoint before,
+    -1 none), from ``ppm``'s ``p`` and the kernel's ``base``, the times ``dst`` was entered
+    before in the life (``visits``), the player's ``health``, ``armor``, the weapons it lacks
+    (``lacks`` (rows, w) over ``weapon_dist``'s rows, None: no weapon spots) and the seconds
+    since its last pickup (``since``): one value per row each."""
+    move = xyz[dst] - xyz[h1]
+    length = np.maximum(np.linalg.norm(move, axis=1), 1.0)
+    heading = np.where(h2[:, None] >= 0, xyz[h1] - xyz[np.maximum(h2, 0)], 0.0)
+    turn = (heading * move).sum(1) / np.maximum(np.linalg.norm(heading, axis=1) * length, 1e-9)
+    k = {name: kinds[i] for i, name in enumerate(KINDS)}
+    if lacks is not None and len(weapon_dist):
+        far = weapon_dist.max(initial=1.0)
+        dn = np.where(lacks, weapon_dist[:, h1].T, far).min(1)
+        dc = np.where(lacks, weapon_dist[:, dst].T, far).min(1)
+        new_weapon = _toward(np.stack([dn, dc]), None, None, length)
+    else:
+        new_weapon = np.zeros(len(dst))
+    to_health = _toward(k["health"], h1, dst, length)
+    to_armor = _toward(k["armor"], h1, dst, length)
+    return np.column_stack([
+        np.log(np.maximum(p, _FLOOR)), np.log(np.maximum(base, _FLOOR)),
+        (dst == h2).astype(np.float64), turn, np.log1p(visits),
+        to_health, to_health * np.clip(1 - health / 100, 0, 1),
+        to_armor, to_armor * np.clip(1 - armor / 100, 0, 1),
+        _toward(k["ammo"], h1, dst, length), new_weapon,
+        _toward(k["any"], h1, dst, length) * np.log1p(since)])
+
+
+def _count_dicts(ppm: VariableOrderMarkov) -> tuple[dict, list[tuple[dict, dict]]]:
+    """ppm's kernel support per waypoint ``{h1: (dst, base)}`` and, per order, its count
+    tables as dicts keyed by ``(hj .. h1[, dst])``."""
+    b = ppm.base_.sort("h1", "dst")
+    h1, dst, base = (b[c].to_numpy() for c in ("h1", "dst", "base"))
+    cut = np.flatnonzero(np.diff(h1)) + 1
+    support = {int(g[0]): (d, p) for g, d, p in zip(np.split(h1, cut), np.split(dst, cut),
+                                                     np.split(base, cut)) if len(g)}
+    orders = []
+    for j, (hw, hh) in enumerate(ppm.counts(), start=1):
+        keys = history(j)[::-1]
+        orders.append(({tuple(r[:-1]): r[-1] for r in hw.select(*keys, "dst", "c_hw").iter_rows()},
+                       {tuple(r[:j]): tuple(r[j:]) for r in
+                        hh.select(*keys, "c_h", "n1", "n2", "n3").iter_rows()}))
+    return support, orders
+
+
+@dataclass
+class NextWaypoint:
+    """A map's fitted ``ppm`` and ``bc`` (None: no choice to learn from) with what ``bc``'s
+    features read: waypoint positions ``xyz``, walking distances to the nearest item spot of
+    each of :data:`KINDS` (``kinds``, (4, n)) and to each weapon's (``weapons``,
+    ``weapon_dist`` (w, n))."""
+
+    ppm: VariableOrderMarkov
+    bc: ConditionalLogit | None
+    xyz: np.ndarray
+    kinds: np.ndarray
+    weapons: list[str]
+    weapon_dist: np.ndarray
+    meta: dict = field(default_factory=dict)
+    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    @property
+    def models(self) -> tuple[str, ...]:
+        return MODELS if self.bc is not None else MODELS[:1]
+
+    def distribution(self, model: str, recent: list[int] | tuple[int, ...], status: dict | None = None,
+                     since_s: float = 0.0, visits: dict[int, int] | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """(candidates, probabilities) of the next waypoint after ``recent`` (the waypoints
+        walked, the current one last) by ``model`` (``ppm`` or ``bc``; ``bc`` also reads
+        ``status``: ``health``, ``armor``, ``inventory``, the seconds since the last pickup
+        and ``visits``, the entries into each waypoint in this life). Empty where the current
+        waypoint has no candidate."""
+        if model not in self.models:
+            raise ValueError(f"next-waypoint model {model!r} is not in this artifact: {self.models}")
+        h = [int(w) for w in list(recent)[::-1][:max(self.ppm.order_, 2)]]  # h1, h2, ...
+        dst, p_ppm, base = self._ppm(tuple(h[:self.ppm.order_]))
+        if model == "ppm" or not len(dst):
+            return dst, p_ppm
+        status = status or {}
+        n = len(dst)
+        h1 = np.full(n, h[0], np.int64)
+        h2 = np.full(n, h[1] if len(h) > 1 else -1, np.int64)
+        inv = set(status.get("inventory", ()))
+        lacks = np.tile([w not in inv for w in self.weapons], (n, 1)) if self.weapons else None
+        seen = visits or {}
+        x = candidate_features(
+            self.xyz, self.kinds, self.weapon_dist, h1, h2, dst, p_ppm, base, np.array([float(seen.get(int(d), 0)) for d in dst]),
+            np.full(n, float(status.get("health", 100.0))), np.full(n, float(status.get("armor", 0.0))),
+            lacks, np.full(n, float(since_s)))
+        return dst, self.bc.predict_proba(x, np.zeros(n, np.int64))
+
+    def _ppm(self, h: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """ppm's (candidates, p, kernel base) after the history ``h`` (h1 first): the same
+        interpolation as ``VariableOrderMarkov.predict_proba``, its counts looked up in dicts
+        (a bot's single step; a join per step costs ~15 ms), remembered per history."""
+        if h not in self._memo:
+            if "_tables" not in self._memo:
+                self._memo["_tables"] = _count_dicts(self.ppm)
+            support, orders = self._memo["_tables"]
+            dst, base = support.get(h[0], (np.zeros(0, np.int64), np.zeros(0)))
+            stats = []
+            for j, (hw, hh) in enumerate(orders, start=1):
+                key = h[:j][::-1] if len(h) >= j else None  # the tables' keys are (hj .. h1)
+                c_h = hh.get(key, (0, 0, 0, 0)) if key is not None else (0, 0, 0, 0)
+                c_hw = [hw.get((*key, int(d)), 0) if key is not None else 0 for d in dst]
+                stats.append(np.vstack([np.asarray(c_hw, np.float64),
+                                        *[np.full(len(dst), float(v)) for v in c_h]]))
+            p = _interpolate(base, stats, self.ppm.discounts_)
+            if len(self._memo) > 100_000:
+                self._memo.clear()
+                self._memo["_tables"] = (support, orders)
+            self._memo[h] = (dst, p, base)
+        return self._memo[h]
+
+    # ---- the artifact -------------------------------------------------
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        m = self.ppm.moves_
+        out = {f"{PREFIX}{c}": m[c].fill_null(-1).to_numpy().astype(np.int64)
+               for c in (*history(self.ppm.order_), "dst")}
+        b = self.ppm.base_
+        out |= {f"{PREFIX}base_src": b["h1"].to_numpy(), f"{PREFIX}base_dst": b["dst"].to_numpy(),
+                f"{PREFIX}base_p": b["base"].to_numpy(), f"{PREFIX}xyz": self.xyz,
+                f"{PREFIX}kinds": self.kinds, f"{PREFIX}weapon_dist": self.weapon_dist}
+        if self.bc is not None:
+            out[f"{PREFIX}bc_coef"] = self.bc.coef_
+        return out
+
+    def to_meta(self) -> dict:
+        return {**self.meta, "models": list(self.models), "ppm_order": self.ppm.order_,
+                "ppm_discounts": [list(d) for d in self.ppm.discounts_], "ppm_seed": self.ppm.seed,
+                "weapons": list(self.weapons), "features": list(FEATURES)}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], meta: dict) -> NextWaypoint:
+        order = int(meta["ppm_order"])
+        ppm = VariableOrderMarkov(max_order=order, seed=int(meta.get("ppm_seed", 0)))
+        cols = {c: pl.Series(c, arrays[f"{PREFIX}{c}"]) for c in (*history(order), "dst")}
+        moves = pl.DataFrame(cols).with_columns(
+            pl.when(pl.col(c) >= 0).then(pl.col(c)).alias(c) for c in history(order))
+        ppm.moves_ = moves.with_columns(group=pl.lit(""))
+        ppm.base_ = pl.DataFrame({"h1": arrays[f"{PREFIX}base_src"], "dst": arrays[f"{PREFIX}base_dst"],
+                                  "base": arrays[f"{PREFIX}base_p"]})
+        ppm.order_ = order
+        ppm.discounts_ = tuple(tuple(float(x) for x in d) for d in meta["ppm_discounts"])
+        ppm.inner_nll_ = []
+        bc = None
+        if f"{PREFIX}bc_coef" in arrays:
+            bc = ConditionalLogit()
+            bc.coef_, bc.intercept_, bc.n_iter_ = np.asarray(arrays[f"{PREFIX}bc_coef"]), 0.0, 0
+        rest = {k: v for k, v in meta.items() if k not in ("models", "ppm_order", "ppm_discounts",
+                                                           "ppm_seed", "weapons", "features")}
+        return cls(ppm, bc, arrays[f"{PREFIX}xyz"], arrays[f"{PREFIX}kinds"], list(meta["weapons"]),
+                   arrays[f"{PREFIX}weapon_dist"], rest)
