@@ -1,11 +1,14 @@
 """Coverage and in-game edge success of the navigation graph on every map of a folder.
 
     PYTHONPATH=. python scripts/nav_report.py ../shared/maps --edges 200
+    PYTHONPATH=. python scripts/nav_report.py ../shared/maps --map retro3 --missing
 
 Per map: nodes, moves, build time, the share of deathmatch spawns and items within 32 qu of a
 node and within 32 qu of a node of the spawns' component (``nav_coverage``, as the ``world``
 stage writes it), and with ``--edges N`` the share of N sampled edges a client completes on a
-local q2ded (:mod:`stages.client.navcheck`), and the kinds of the edges it failed.
+local q2ded (:mod:`stages.client.navcheck`), and the kinds of the edges it failed. ``--map``
+restricts it to the named maps; ``--missing`` lists each spawn and item off the spawns'
+component (where it rests, its nearest node and the nearest node of the spawns' component).
 """
 
 from __future__ import annotations
@@ -34,12 +37,17 @@ def main() -> None:
     ap.add_argument("maps", type=Path)
     ap.add_argument("--edges", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--map", action="append", default=[], help="only this map (repeatable)")
+    ap.add_argument("--missing", action="store_true", help="list what is not home")
     args = ap.parse_args()
+    missing = []
     print("| map | nodes | moves | s | spawns near | spawns home | items near | items home "
           "| edges ok | failed (kind: n) |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     for path in sorted(args.maps.glob("*.bsp")):
         name = path.stem
+        if args.map and name not in args.map:
+            continue
         bsp = open_bsp(path.read_bytes(), str(path))
         ents, _ = parse_entities(bsp)
         t0 = time.perf_counter()
@@ -62,6 +70,30 @@ def main() -> None:
         print(f"| {name} | {len(graph.xyz)} | {len(graph.src)} | {secs:.1f} "
               f"| {share['spawn'][0]:.2f} | {share['spawn'][1]:.2f} | {share['item'][0]:.2f} "
               f"| {share['item'][1]:.2f} | {rate} | {failed} |", flush=True)
+        if args.missing:
+            missing += _missing(name, cov, graph)
+    for line in missing:
+        print(line)
+
+
+def _missing(name: str, cov: pl.DataFrame, graph) -> list[str]:
+    """One line per spawn or item off the spawns' component: its nearest node (component,
+    distance) and the nearest node of the spawns' component (distance, height above it)."""
+    home = cov.filter(pl.col("home"))["component"]
+    if not len(home):
+        return []
+    mine = graph.xyz[graph.component == home.mode()[0]]
+    out = []
+    for r in cov.filter(~pl.col("home")).iter_rows(named=True):
+        at = graph.xyz[r["node"]] if r["node"] >= 0 else np.full(3, np.nan)
+        d = np.linalg.norm(mine - at, axis=1)
+        j = int(np.argmin(d))
+        out.append(f"{name} {r['what']} {r['classname']} entity {r['entity']}: node "
+                   f"{np.round(at).tolist()} ({r['distance']:.0f} qu, component {r['component']}"
+                   f" of {int((graph.component == r['component']).sum())}), home node "
+                   f"{np.round(mine[j]).tolist()} {d[j]:.0f} qu away, {at[2] - mine[j][2]:+.0f} qu "
+                   "above it")
+    return out
 
 
 if __name__ == "__main__":

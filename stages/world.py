@@ -88,7 +88,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
 
 STAGE = Stage(
     name="world",
-    version="3",
+    version="4",
     params=Params,
     outputs=TABLES,
     upstream=("ingest",),

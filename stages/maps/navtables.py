@@ -1,13 +1,18 @@
 """The ``world`` stage's navigation tables of a map: ``nav_nodes``, ``nav_edges``, ``nav_coverage``.
 
 Coverage is measured where spawns and items come to rest in game (a player
-spawns 9 qu up and falls; an item drops onto the floor at spawn), against
-the nodes: the nearest node's distance and component, and whether a node of
-the spawns' component (the one holding most spawn points) is within
-``NEAR_QU``.
+spawns 9 qu up and falls onto its spawn pad; an item drops onto the floor at
+spawn), against the nodes: the nearest node's distance and component, and
+whether a node of the spawns' component (the one holding most spawn points) is
+within ``NEAR_QU``. A pad may float above the floor (urbanjungle's at
+(-224, 2192) by 58 qu): its top is then left by a one-way drop, so a spawn
+whose pad is off the spawns' component is measured at the floor it drops to
+(traced with the pads out of the collision).
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pyarrow as pa
@@ -30,18 +35,23 @@ def _xyz(t: pa.Table) -> np.ndarray:
 
 
 def _places(hull: Hull, spawns: pa.Table, items: pa.Table):
-    """(entity, classname, what, resting origin) of deathmatch spawns and items with an origin."""
+    """(entity, classname, what, resting origin, floor) of deathmatch spawns and items with an
+    origin; ``floor`` is where a spawned player lands stepping off its pad (the pads out of the
+    collision), an item's rest for an item."""
     sp = spawns.filter(pc.equal(spawns["classname"], DEATHMATCH_SPAWN))
-    entity, classname, what, rest = [], [], [], []
+    bare = replace(hull, box_lo=np.zeros((0, 3)), box_hi=np.zeros((0, 3)))
+    entity, classname, what, rest, floor = [], [], [], [], []
     for t, kind in ((sp, "spawn"), (items, "item")):
         t = t.filter(pc.is_valid(t["x"]))
         entity.append(t["entity"].to_numpy())
         classname += t["classname"].to_pylist()
         what += [kind] * t.num_rows
-        # a spawn's floor, not its pad: the player steps off the pad onto the floor
-        rest.append(standing(hull, _xyz(t), item=kind == "item", pad=False) if t.num_rows
-                    else np.zeros((0, 3)))
-    return np.concatenate(entity), classname, what, np.concatenate(rest)
+        xyz, item = _xyz(t), kind == "item"
+        on = standing(hull, xyz, item=item, pad=False) if t.num_rows else np.zeros((0, 3))
+        rest.append(on)
+        floor.append(standing(bare, xyz, pad=False) if t.num_rows and not item else on)
+    return (np.concatenate(entity), classname, what, np.concatenate(rest),
+            np.concatenate(floor))
 
 
 def nav_tables(map_name: str, hull: Hull, mesh: Mesh, spawns: pa.Table, items: pa.Table,
@@ -58,9 +68,11 @@ def nav_tables(map_name: str, hull: Hull, mesh: Mesh, spawns: pa.Table, items: p
         pa.array([map_name] * e, pa.string()), pa.array(g.src), pa.array(g.dst),
         pa.array(np.asarray(KINDS, object)[g.kind].tolist(), pa.string()), pa.array(g.length)],
         schema=schema.NAV_EDGES)
-    entity, classname, what, rest = _places(hull, spawns, items)
+    entity, classname, what, rest, floor = _places(hull, spawns, items)
     is_spawn = np.asarray(what) == "spawn"
     home = home_component(g, rest[is_spawn])
+    off = coverage(g, rest, home=home)[0] > NEAR_QU  # off its pad, where the pad is off home
+    rest = np.where(off[:, None], floor, rest)
     dist, comp = coverage(g, rest)
     node = _nearest(g, rest)
     home_d, _ = coverage(g, rest, home=home)
