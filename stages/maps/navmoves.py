@@ -34,8 +34,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .collision import PLAYER_MAXS, PLAYER_MINS, Hull, _trace_all
+from .collision import PLAYER_MAXS, PLAYER_MINS, Hull
 from .formats import MASK_PLAYERSOLID
+from .tracekernels import trace_all
 
 STEP_QU = 18.0          # pmove's STEPSIZE
 MIN_WALK_NORMAL = 0.7   # pmove: a floor's normal z at least this
@@ -82,9 +83,9 @@ class _Tracer:
 def _sweep(H, head, p1, p2, mins, maxs, seen, stamp, stack, nums, res):
     """One player-solid trace into ``res`` (fraction, normal, startsolid, allsolid, contents)."""
     stamp[0] += 1
-    _trace_all(p1, p2, mins, maxs, MASK_PLAYERSOLID, head, H[0], H[1], H[2], H[3], H[4], H[5],
-               H[6], H[7], H[8], H[9], H[10], H[11], H[12], H[13], H[14], H[15], H[16], H[17],
-               H[18], seen, stamp[0], stack, nums, res)
+    trace_all(p1, p2, mins, maxs, MASK_PLAYERSOLID, head, H[0], H[1], H[2], H[3], H[4], H[5],
+              H[6], H[7], H[8], H[9], H[10], H[11], H[12], H[13], H[14], H[15], H[16], H[17],
+              H[18], H[19], H[20], H[21], seen, stamp[0], stack, nums, res)
 
 
 @numba.njit(cache=True)

@@ -12,8 +12,6 @@ whose pad is off the spawns' component is measured at the floor it drops to
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -21,7 +19,7 @@ import pyarrow.compute as pc
 from schemas import world as schema
 
 from .brushents import BrushEntities
-from .collision import Hull
+from .collision import Hull, with_boxes
 from .formats import SPAWN_PREFIX
 from .mesh import Mesh
 from .navgraph import NEAR_QU, NavGraph, build_navgraph, coverage, home_component, standing
@@ -39,7 +37,7 @@ def _places(hull: Hull, spawns: pa.Table, items: pa.Table):
     origin; ``floor`` is where a spawned player lands stepping off its pad (the pads out of the
     collision), an item's rest for an item."""
     sp = spawns.filter(pc.equal(spawns["classname"], DEATHMATCH_SPAWN))
-    bare = replace(hull, box_lo=np.zeros((0, 3)), box_hi=np.zeros((0, 3)))
+    bare = with_boxes(hull, np.zeros((0, 3)), np.zeros((0, 3)))
     entity, classname, what, rest, floor = [], [], [], [], []
     for t, kind in ((sp, "spawn"), (items, "item")):
         t = t.filter(pc.is_valid(t["x"]))

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from stages.maps.bsp import open_bsp
-from stages.maps.collision import DIST_EPSILON, Hull, box_trace, load_hull, point_leaf
+from stages.maps.collision import (DIST_EPSILON, PLAYER_MAXS, PLAYER_MINS, Hull, box_trace,
+                                   load_hull, point_leaf, with_boxes)
 from stages.maps.errors import MapError
 from stages.maps.formats import MASK_PLAYERSOLID, Contents, Lump
 
@@ -60,6 +61,27 @@ def test_the_mask_decides_what_blocks():
     clip = one_box((0, -100, -100), (64, 100, 100), int(Contents.PLAYERCLIP))
     assert box_trace(clip, [-100, 0, 0], [100, 0, 0]).fraction[0] < 1
     assert box_trace(clip, [-100, 0, 0], [100, 0, 0], mask=int(Contents.SOLID)).fraction[0] == 1
+
+
+def test_a_solid_box_clips_exactly_as_the_same_box_brush():
+    """A SOLID_BBOX box and a six-sided brush go through the one slab loop
+    (``tracekernels.clip_sides``): fuzzed sweeps, position tests and point traces against
+    both give the same bits."""
+    lo, hi = np.array([-40.0, -24.0, -8.0]), np.array([56.0, 72.0, 40.0])
+    brush = one_box(lo, hi)
+    boxed = with_boxes(one_box((3000, 3000, 3000), (3001, 3001, 3001)), [lo], [hi])
+    rng = np.random.default_rng(7)
+    starts = rng.uniform(-120, 120, (600, 3))
+    ends = starts + rng.normal(0, 120, starts.shape)
+    ends[:60] = starts[:60]  # position tests
+    for mins, maxs in ((PLAYER_MINS, PLAYER_MAXS), (np.zeros(3), np.zeros(3))):
+        a = box_trace(brush, starts, ends, mins, maxs)
+        b = box_trace(boxed, starts, ends, mins, maxs)
+        for got, want in ((b.fraction, a.fraction), (b.normal, a.normal), (b.endpos, a.endpos),
+                          (b.startsolid, a.startsolid), (b.allsolid, a.allsolid),
+                          (b.contents, a.contents)):
+            np.testing.assert_array_equal(got, want)
+        assert (a.fraction < 1).sum() >= 30 and (a.fraction == 1).sum() >= 30 and a.startsolid.any()
 
 
 @pytest.fixture(scope="module")
