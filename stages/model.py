@@ -149,13 +149,14 @@ def _sources(ctx, maps: list[str]) -> dict[str, F.MapSource]:
 def run(ctx, params: Params) -> dict[str, pa.Table]:
     maps = sorted(pl.from_arrow(ctx.table("graph", "edges", ["map"]))["map"].unique().to_list())
     fit = params.eq4_weights == "fit"  # the inner folds also read these
-    refs = {k: ctx.ref("graph", k) for k in (*GRAPH_TABLES, "waypoint_transitions",
+    sources = _sources(ctx, maps)  # the next-waypoint models' rows (none: not fitted)
+    refs = {k: ctx.ref("graph", k) for k in (*GRAPH_TABLES,
+                                            *(("waypoint_transitions",) if sources else ()),
                                             *(("smoothing",) if fit else ()))}
     refs.update({k: ctx.ref("cluster", k) for k in ("states", "situations", "assignments",
-                                                    "waypoints")})
+                                                    *(("waypoints",) if fit or sources else ()))})
     k = ctx.table("extract", "primitives", columns=["primitive"]).num_rows
     smoothing = ctx.params("graph").smoother() if fit else None
-    sources = _sources(ctx, maps)
     summaries, forces, reach = [], [], []
     for r in ctx.map(fit_job, [MapJob(m, refs, params, smoothing, k, sources.get(m)) for m in maps]):
         m = r["map"]
