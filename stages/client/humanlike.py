@@ -54,8 +54,15 @@ TOUCH_QU = 16.5  # the player box's half width and a little: where it touches a 
 LADDER_PUSH = 60.0  # qu/s into the ladder while climbing (pmove climbs on up alone)
 TAKE_OFF_QU = 15.0  # a jump takes off within half a frame's run (30 qu) of its start node
 RUN_UP_QU = 40.0  # ... after running at it along the jump's line from this far behind
+RISE_QU = 8.0  # the run-up's floor may rise this much behind the start
+RUN_UPS_QU = (RUN_UP_QU, 32.0, 24.0, 16.0)  # ... or as far as the floor behind goes: pmove
+#   runs up to 236 qu/s in 16 qu from a standstill (25-ms usercmds, accelerate 10, friction 6)
 TAKE_OFF_SPEED = 210.0  # ... at this speed along the line at least (pmove jumps before it
 #                         accelerates: the take-off keeps the last frame's velocity)
+JUMP_SPEED, GRAVITY = 270.0, 800.0  # pmove's jump (qu/s up) and sv_gravity's default
+AIR_ACCEL = 300.0  # qu/s² towards the moves while in the air (accelerate 1 x 300 qu/s)
+JUMP_RISE_QU = 44.0  # the highest a jump lifts the box (270² / 1600 = 45.6), with a margin
+TAKE_OFF_MARGIN = 1.2  # take off at this much of the least speed that lands (take_off_speed)
 SWIM_FRAMES = 10  # off the ground a second: swimming, not falling (up swims up)
 START_NODES = 8  # a route starts at the nearest of these nodes the player can walk to
 LADDER_TOP_QU = 12.0  # a ladder's end is passed only this near its height (not 40 below)
@@ -137,6 +144,7 @@ class HumanLike:
         self.run_up_for: tuple | None = None  # the jump leg the run-up point is for
         self.run_up_at: np.ndarray | None = None  # None: reached, or no room behind
         self.run_up_room = True
+        self.run_up_short = False  # the run-up is shorter than RUN_UP_QU: from a stop
         self.leg_key: tuple | None = None
         self.leg_frames = 0
         self.plan_no = 0  # routes planned: keys a leg (an id() of a freed route can recur)
@@ -265,15 +273,25 @@ class HumanLike:
         u = (b - a)[:2] / max(float(np.hypot(*(b - a)[:2])), 1e-6)
         if self.run_up_for != (self.plan_no, i):
             self.run_up_for = (self.plan_no, i)
-            behind = np.array([a[0] - u[0] * RUN_UP_QU, a[1] - u[1] * RUN_UP_QU, a[2]])
-            ok = self.clear is None or self.clear(a, behind)
-            self.run_up_at = behind if ok and self.clear is not None else None
-            self.run_up_room = ok
+            self.run_up_at, self.run_up_room = None, self.clear is None
+            for back in RUN_UPS_QU:  # the longest run-up the floor behind gives
+                behind = np.array([a[0] - u[0] * back, a[1] - u[1] * back, a[2] + RISE_QU])
+                # tried a little up: the floor behind may rise (city's sloped step before
+                # the Shells ledge rises 7 qu in 40)
+                if self.clear is not None and self.clear(a + [0.0, 0.0, RISE_QU], behind):
+                    self.run_up_at, self.run_up_room = behind, True
+                    self.run_up_short = back < RUN_UP_QU
+                    break
         if self.run_up_at is None:
             return a
         rel = me[:2] - a[:2]
         along, side = float(rel @ u), float(abs(rel[0] * u[1] - rel[1] * u[0]))
-        if np.hypot(*(me[:2] - self.run_up_at[:2])) < 12.0 or (along < -8.0 and side < 8.0):
+        gap = float(np.hypot(*(me[:2] - self.run_up_at[:2])))
+        if self.run_up_short:  # a short run-up starts from a stop on its spot, lined up
+            there = gap < 8.0 and float(np.hypot(*self.last.velocity[:2])) < 80.0
+        else:
+            there = gap < 12.0 or (along < -8.0 and side < 8.0)
+        if there:
             self.run_up_at = None  # on the line behind a: now run at it
             self.best = math.inf
             return a
@@ -293,8 +311,11 @@ class HumanLike:
             jumps = r.kinds[self.route_i] == "jump" or self._kind(1) == "jump"
             high = (abs(d[2]) > (JUMP_Z_QU if jumps else 40.0)
                     or (r.kinds[self.route_i] == "ladder" and d[2] > LADDER_TOP_QU))
+            run_up = self._run_up() if self._kind(1) == "jump" else None
+            if run_up is not None and self.run_up_at is not None:
+                return run_up  # not at the start before the run-up to it
             if (flat > p.reach_qu or high) and not overtaken:
-                return self._run_up() if self._kind(1) == "jump" else r.points[self.route_i]
+                return r.points[self.route_i] if run_up is None else run_up
             self.route_i += 1
             self.best, self.since_progress = math.inf, 0  # passing route points is progress
             self.careful = False
@@ -384,6 +405,8 @@ class HumanLike:
             if self._standing_start(point):  # no room to line up: come to the start slowly,
                 #                              then off it as from a standstill
                 self.speed = float(np.clip(3.0 * np.hypot(*d[:2]), 40.0, RUN))
+            elif self.run_up_at is not None and self.run_up_short:  # come to a stop on it
+                self.speed = float(np.clip(4.0 * np.hypot(*d[:2]), 0.0, RUN))
             return self._turned(me, heading, heading, self.speed, snap=True)
         self.speed += float(np.clip(want - self.speed, -p.accel, p.accel))
         cmd = self._turned(me, heading + self.wander, heading, self.speed)
@@ -462,21 +485,31 @@ class HumanLike:
         return nu > 1e-6 and nw > 1e-6 and float(u @ w) / (nu * nw) < math.cos(math.radians(30))
 
     def _take_off(self) -> bool:
-        """Whether to press jump now: on the ground, the jump released since the last one
-        (a failed take-off is tried again), and at the jump's start node (where the graph's
-        arc starts; within ``TAKE_OFF_QU`` along the move) or already stopped (at the ledge's
-        foot: no point running into the wall)."""
+        """Whether to press jump now: the jump released since the last one (a failed
+        take-off is tried again), and at the jump's start node (where the graph's arc starts;
+        within ``TAKE_OFF_QU`` along the move) running fast enough along it
+        (:func:`take_off_speed`), or already stopped (at the ledge's foot: no point running
+        into the wall). Off the ground it presses too while still at the start's height and
+        fast enough (running down a sloped step pmove lifts off for a frame; a press held
+        on, not released, jumps as soon as the box touches the step again: pmove's
+        ``PMF_JUMP_HELD`` is set only by a jump made)."""
         me, r, i = self.last, self.route, self.route_i
-        if not me.on_ground or self.jumped:
+        if self.jumped and me.on_ground:  # pmove jumps again only after a release
             return False
         if r is None or not 0 < i < len(r.points):
-            return True
+            return me.on_ground and not self.jumped
         a, b = r.points[i - 1], r.points[i]
         u = (b - a)[:2]
         u = u / max(float(np.hypot(*u)), 1e-6)
         along = float((me.origin - a)[:2] @ u)
-        stopped = self.leg_frames >= 2 and float(np.hypot(*me.velocity[:2])) < 100.0
-        fast = float(me.velocity[:2] @ u) >= TAKE_OFF_SPEED
+        left = float((b - me.origin)[:2] @ u)
+        speed = float(me.velocity[:2] @ u)
+        fast = left > 0.0 and speed >= take_off_speed(left, float(b[2] - me.origin[2]))
+        if not me.on_ground:  # lifted off the start's floor, not yet fallen from it
+            return fast and along >= -TAKE_OFF_QU and abs(me.origin[2] - a[2]) <= 8.0 \
+                and -200.0 < me.velocity[2] < 100.0  # held on: not rising from a jump made
+        stopped = (self.leg_frames >= 2 and float(np.hypot(*me.velocity[:2])) < 100.0
+                   and me.origin[2] < b[2] - JUMP_Z_QU)  # below the landing, not on it
         return (along >= -TAKE_OFF_QU and fast) or stopped
 
     def _straight(self, d: np.ndarray, kind: str) -> Command:
@@ -495,12 +528,30 @@ class HumanLike:
             y, h = math.radians(yaw), math.atan2(way[1], way[0])
             cmd.forward, cmd.side = RUN * math.cos(h - y), -RUN * math.sin(h - y)
             cmd.split = JUMP_SPLIT
-            cmd.up = JUMP_UP if abs(err) < 30 and self._take_off() else 0.0
+            cmd.up = JUMP_UP if self._take_off() else 0.0  # the moves aim at the landing
+            #   whatever the view: a view still turning is no reason to wait (a short run-up
+            #   has no frame to spare)
         elif d[2] > 8:
             cmd.up = 200.0
         self.speed = RUN
         self.view = [0.0, yaw]
         return cmd
+
+
+def take_off_speed(left_qu: float, rise_qu: float) -> float:
+    """The speed along a jump (qu/s) at which a take-off ``left_qu`` before its landing node
+    lands there, ``rise_qu`` up, with a margin; at most ``TAKE_OFF_SPEED``. pmove gives a jump
+    270 qu/s up under 800 qu/s² of gravity (yquake2 ``PM_CheckJump``, ``sv_gravity``): the box
+    is back down to the landing's height after ``t = (270 + sqrt(270² - 1600 rise)) / 800``
+    s, and its front edge (half a box, 16 qu, ahead of its middle) must be over the landing
+    by then; the moves held at the landing add pmove's air acceleration (1 x 300 qu/s each
+    second, ``PM_Accelerate`` off the ground). A short run-up (city's sloped step, 40 qu deep,
+    before the Shells ledge) reaches this, not 210."""
+    if rise_qu >= JUMP_RISE_QU:
+        return TAKE_OFF_SPEED
+    t = (JUMP_SPEED + math.sqrt(JUMP_SPEED ** 2 - 2.0 * GRAVITY * rise_qu)) / GRAVITY
+    reach = max(left_qu - 16.0 - 0.5 * AIR_ACCEL * t * t, 0.0)
+    return float(min(TAKE_OFF_SPEED, TAKE_OFF_MARGIN * reach / t))
 
 
 def onto_ladder(me: np.ndarray, ladders: np.ndarray, d: np.ndarray) -> np.ndarray:

@@ -55,18 +55,27 @@ def run_up_node(nav: Navigator, a: int, b: int) -> int | None:
 def run_leg(player, nav: Navigator, a: int, b: int, rng: np.random.Generator,
             ladders: np.ndarray | None = None, frames: int = LEG_FRAMES, clear=None) -> LegRun:
     """Put the player on the run-up node before ``a`` and let HumanLike make ``a -> b``."""
-    kind = nav.kind_of(a, b)
     pre = run_up_node(nav, a, b)
-    pts = nav.xyz[[a, b] if pre is None else [pre, a, b]]
+    nodes = [a, b] if pre is None else [pre, a, b]
+    return run_route(player, nav, nodes, rng, ladders, frames, clear)
+
+
+def run_route(player, nav: Navigator, nodes: list[int], rng: np.random.Generator,
+              ladders: np.ndarray | None = None, frames: int = LEG_FRAMES, clear=None) -> LegRun:
+    """Put the player on ``nodes[0]`` and let HumanLike follow the graph's moves along
+    ``nodes`` (a route the task bot takes: e.g. a jump onto a step, then off it onto a
+    ledge); the result is for the last move."""
+    pts = nav.xyz[nodes]
+    kind = nav.kind_of(nodes[-2], nodes[-1])
     me, placed = place(player, pts[0])
-    n = len(pts)
-    kinds = (["walk"] * (n - 2)) + [kind]
-    leg = Navigator(pts, np.arange(n - 1), np.arange(1, n),
-                    np.linalg.norm(np.diff(pts, axis=0), axis=1), kinds)
+    kinds = ["walk"] + [nav.kind_of(u, v) for u, v in zip(nodes, nodes[1:])]
+    leg = Navigator(pts, np.arange(len(pts) - 1), np.arange(1, len(pts)),
+                    np.linalg.norm(np.diff(pts, axis=0), axis=1), kinds[1:])
     h = HumanLike(leg, rng, [], CALM, ladders=ladders, clear=clear)
     h.reset([Goal("leg end", tuple(pts[-1]))])
     pos, best = me.origin.copy(), float(np.hypot(*(me.origin[:2] - pts[-1][:2])))
     path: list[tuple] = []
+    edge = (int(nodes[-2]), int(nodes[-1]))
     for i in range(frames):
         h.observe(me)
         cmd = h.command()
@@ -76,10 +85,10 @@ def run_leg(player, nav: Navigator, a: int, b: int, rng: np.random.Generator,
         miss, dz = segment_miss(pos, me.origin, pts[-1])
         best, pos = min(best, miss), me.origin.copy()
         if miss <= ARRIVE_QU and abs(dz) <= ARRIVE_Z_QU and me.on_ground:
-            return LegRun((a, b), kind, placed, True, i + 1, miss, h.failures, path)
+            return LegRun(edge, kind, placed, True, i + 1, miss, h.failures, path)
         if not me.alive:
             break
-    return LegRun((a, b), kind, placed, False, frames, best, h.failures, path)
+    return LegRun(edge, kind, placed, False, frames, best, h.failures, path)
 
 
 def check_legs(plan, kind: str, n: int = 20, seed: int = 0, *, timescale: float = 10.0,
