@@ -499,6 +499,8 @@ class HumanLike:
         if r is None or not 0 < i < len(r.points):
             return me.on_ground and not self.jumped
         a, b = r.points[i - 1], r.points[i]
+        if b[2] - a[2] > JUMP_Z_QU and me.origin[2] > b[2] - 8.0:
+            return False  # up on the ledge's floor already: only the way to its node is left
         u = (b - a)[:2]
         u = u / max(float(np.hypot(*u)), 1e-6)
         along = float((me.origin - a)[:2] @ u)
