@@ -62,6 +62,7 @@ TAKE_OFF_SPEED = 210.0  # ... at this speed along the line at least (pmove jumps
 JUMP_SPEED, GRAVITY = 270.0, 800.0  # pmove's jump (qu/s up) and sv_gravity's default
 AIR_ACCEL = 300.0  # qu/s² towards the moves while in the air (accelerate 1 x 300 qu/s)
 JUMP_RISE_QU = 44.0  # the highest a jump lifts the box (270² / 1600 = 45.6), with a margin
+MIN_TAKE_OFF_SPEED = 80.0  # slower is a standing jump: taken only when stopped (_take_off)
 TAKE_OFF_MARGIN = 1.2  # take off at this much of the least speed that lands (take_off_speed)
 SWIM_FRAMES = 10  # off the ground a second: swimming, not falling (up swims up)
 START_NODES = 8  # a route starts at the nearest of these nodes the player can walk to
@@ -145,6 +146,7 @@ class HumanLike:
         self.run_up_at: np.ndarray | None = None  # None: reached, or no room behind
         self.run_up_room = True
         self.run_up_short = False  # the run-up is shorter than RUN_UP_QU: from a stop
+        self.short_jumps: set[tuple] = set()  # (plan, route index) of jumps run up to so
         self.leg_key: tuple | None = None
         self.leg_frames = 0
         self.plan_no = 0  # routes planned: keys a leg (an id() of a freed route can recur)
@@ -279,8 +281,10 @@ class HumanLike:
                 # tried a little up: the floor behind may rise (city's sloped step before
                 # the Shells ledge rises 7 qu in 40)
                 if self.clear is not None and self.clear(a + [0.0, 0.0, RISE_QU], behind):
-                    self.run_up_at, self.run_up_room = behind, True
+                    self.run_up_at, self.run_up_room = behind + [0.0, 0.0, -RISE_QU], True
                     self.run_up_short = back < RUN_UP_QU
+                    if self.run_up_short:
+                        self.short_jumps.add(self.run_up_for)
                     break
         if self.run_up_at is None:
             return a
@@ -506,12 +510,13 @@ class HumanLike:
         along = float((me.origin - a)[:2] @ u)
         left = float((b - me.origin)[:2] @ u)
         speed = float(me.velocity[:2] @ u)
-        fast = left > 0.0 and speed >= take_off_speed(left, float(b[2] - me.origin[2]))
+        need = (take_off_speed(left, float(b[2] - me.origin[2]))
+                if (self.plan_no, i - 1) in self.short_jumps else TAKE_OFF_SPEED)
+        fast = left > 0.0 and speed >= need
         if not me.on_ground:  # lifted off the start's floor, not yet fallen from it
             return fast and along >= -TAKE_OFF_QU and abs(me.origin[2] - a[2]) <= 8.0 \
                 and -200.0 < me.velocity[2] < 100.0  # held on: not rising from a jump made
-        stopped = (self.leg_frames >= 2 and float(np.hypot(*me.velocity[:2])) < 100.0
-                   and me.origin[2] < b[2] - JUMP_Z_QU)  # below the landing, not on it
+        stopped = self.leg_frames >= 2 and float(np.hypot(*me.velocity[:2])) < 100.0
         return (along >= -TAKE_OFF_QU and fast) or stopped
 
     def _straight(self, d: np.ndarray, kind: str) -> Command:
@@ -542,7 +547,7 @@ class HumanLike:
 
 def take_off_speed(left_qu: float, rise_qu: float) -> float:
     """The speed along a jump (qu/s) at which a take-off ``left_qu`` before its landing node
-    lands there, ``rise_qu`` up, with a margin; at most ``TAKE_OFF_SPEED``. pmove gives a jump
+    lands there, ``rise_qu`` up, with a margin; from ``MIN_TAKE_OFF_SPEED`` to ``TAKE_OFF_SPEED``. pmove gives a jump
     270 qu/s up under 800 qu/s² of gravity (yquake2 ``PM_CheckJump``, ``sv_gravity``): the box
     is back down to the landing's height after ``t = (270 + sqrt(270² - 1600 rise)) / 800``
     s, and its front edge (half a box, 16 qu, ahead of its middle) must be over the landing
@@ -553,7 +558,7 @@ def take_off_speed(left_qu: float, rise_qu: float) -> float:
         return TAKE_OFF_SPEED
     t = (JUMP_SPEED + math.sqrt(JUMP_SPEED ** 2 - 2.0 * GRAVITY * rise_qu)) / GRAVITY
     reach = max(left_qu - 16.0 - 0.5 * AIR_ACCEL * t * t, 0.0)
-    return float(min(TAKE_OFF_SPEED, TAKE_OFF_MARGIN * reach / t))
+    return float(np.clip(TAKE_OFF_MARGIN * reach / t, MIN_TAKE_OFF_SPEED, TAKE_OFF_SPEED))
 
 
 def onto_ladder(me: np.ndarray, ladders: np.ndarray, d: np.ndarray) -> np.ndarray:
