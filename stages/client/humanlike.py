@@ -492,7 +492,7 @@ class HumanLike:
         """Whether to press jump now: the jump released since the last one (a failed
         take-off is tried again), and at the jump's start node (where the graph's arc starts;
         within ``TAKE_OFF_QU`` along the move) running fast enough along it
-        (:func:`take_off_speed`), or already stopped (at the ledge's foot: no point running
+        (``TAKE_OFF_SPEED``; after a short run-up, :func:`take_off_speed`), or already stopped (at the ledge's foot: no point running
         into the wall). Off the ground it presses too while still at the start's height and
         fast enough (running down a sloped step pmove lifts off for a frame; a press held
         on, not released, jumps as soon as the box touches the step again: pmove's

@@ -118,3 +118,28 @@ def check_legs(plan, kind: str, n: int = 20, seed: int = 0, *, timescale: float 
             runs.append(run_leg(player, nav, a, b, np.random.default_rng([seed, j]),
                                 plan.ladders, clear=plan.clear))
     return runs
+
+
+def check_routes(plan, routes: list[list[int]], tries: int, seed: int = 0, *,
+                 timescale: float = 10.0) -> list[LegRun]:
+    """Each of ``routes`` (node lists, :func:`run_route`) ``tries`` times on a local q2ded,
+    after one route not counted (a fresh server's first teleported run did not move)."""
+    from .connection import Connection
+    from .play import Player
+    from .server import LocalServer
+
+    runs = []
+    with LocalServer(plan.bsp, timescale=timescale, cvars={"cheats": "1"}) as srv, \
+            Connection("127.0.0.1", srv.port, name="legcheck") as conn:
+        conn.connect()
+        player = Player(conn, bot=None)
+        player.wait_alive()
+        run_route(player, plan.nav, routes[0], np.random.default_rng([seed, 99]), plan.ladders,
+                  clear=plan.clear)
+        for j in range(tries):
+            for nodes in routes:
+                if not player.me.alive:
+                    player.wait_alive()
+                runs.append(run_route(player, plan.nav, nodes, np.random.default_rng([seed, j]),
+                                      plan.ladders, clear=plan.clear))
+    return runs

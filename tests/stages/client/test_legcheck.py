@@ -39,3 +39,46 @@ def test_jumps_onto_terminal_ledges_land_on_them_on_q2ded(q2ded, maps_dir):
     # graphs measured (2026-12-24; the misses: a 48-qu rise, the most a jump clears, and an
     # overshoot into the pit beside); the demonstrator's re-routes make up the rest of its goals
     assert sum(r.reached for r in placed) >= 0.75 * len(placed)
+
+
+@pytest.mark.slow
+@pytest.mark.maps
+def test_the_running_jump_onto_city_shells_ledge_lands_on_q2ded(q2ded, maps_dir):
+    """City's Shells ledge (z 88) is reached only by a 96-qu jump off a sloped step (z 52-59,
+    40 qu deep, a wall behind) over the floor at z 24. The step leaves 16 qu of run-up, and
+    running down its slope pmove lifts the player off at once: the take-off must come from a
+    stop on the step's back, at the speed the jump needs (not 210), the press held on until
+    the box touches the step. Measured 2026-12-24: 0 of 10 before, 10 of 10 after on each
+    of three ways onto the step; the bar is 3 of 4 per way."""
+    from types import SimpleNamespace
+
+    from stages.client.demonstrator import walkable
+    from stages.client.legcheck import check_routes
+    from stages.maps.bsp import open_bsp, parse_entities
+    from stages.maps.collision import load_hull
+    from stages.maps.mesh import build_mesh
+    from stages.maps.navgraph import build_navgraph, ladder_boxes
+    from stages.maps.navmoves import KINDS
+
+    bsp = maps_dir / "city.bsp"
+    data = open_bsp(bsp.read_bytes(), str(bsp))
+    hull = load_hull(data)
+    g = build_navgraph(hull, build_mesh(data, parse_entities(data)[0], False))
+    nav = Navigator(g.xyz, g.src, g.dst, g.length, [KINDS[k] for k in g.kind])
+
+    def node(x, y, z):  # the world graph's node at a place (its grid is 32 qu)
+        i = nav.nearest([x, y, z])
+        assert np.abs(nav.xyz[i] - [x, y, z]).max() <= 8.0
+        return i
+
+    step, ledge = node(2144, -672, 56), node(2144, -576, 88)
+    assert nav.kind_of(step, ledge) == "jump"
+    side, pit = node(2176, -672, 56), node(2144, -640, 24)  # along the step; below it
+    assert nav.kind_of(side, step) == "walk" and nav.kind_of(pit, step) == "jump"
+    plan = SimpleNamespace(nav=nav, bsp=bsp, ladders=ladder_boxes(hull), clear=walkable(hull))
+    routes = [[side, step, ledge], [pit, step, ledge]]
+    runs = check_routes(plan, routes, tries=4)
+    for k, nodes in enumerate(routes):
+        mine = runs[k::len(routes)]
+        assert all(r.placed for r in mine)
+        assert sum(r.reached for r in mine) >= 3, (nodes, [r.miss_qu for r in mine])
