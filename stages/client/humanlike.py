@@ -62,6 +62,8 @@ TAKE_OFF_SPEED = 210.0  # ... at this speed along the line at least (pmove jumps
 JUMP_SPEED, GRAVITY = 270.0, 800.0  # pmove's jump (qu/s up) and sv_gravity's default
 AIR_ACCEL = 300.0  # qu/s² towards the moves while in the air (accelerate 1 x 300 qu/s)
 JUMP_RISE_QU = 44.0  # the highest a jump lifts the box (270² / 1600 = 45.6), with a margin
+LAND_IN_QU = 24.0  # a take-off speed aims this far past the landing floor's edge (box middle
+#   16 qu past it; take_off_speed takes the 16 off again)
 MIN_TAKE_OFF_SPEED = 80.0  # slower is a standing jump: taken only when stopped (_take_off)
 TAKE_OFF_MARGIN = 1.2  # take off at this much of the least speed that lands (take_off_speed)
 SWIM_FRAMES = 10  # off the ground a second: swimming, not falling (up swims up)
@@ -147,6 +149,7 @@ class HumanLike:
         self.run_up_room = True
         self.run_up_short = False  # the run-up is shorter than RUN_UP_QU: from a stop
         self.short_jumps: set[tuple] = set()  # (plan, route index) of jumps run up to so
+        self.depths: dict[tuple, float] = {}  # _landing_depth's, per plan and landing
         self.leg_key: tuple | None = None
         self.leg_frames = 0
         self.plan_no = 0  # routes planned: keys a leg (an id() of a freed route can recur)
@@ -510,14 +513,32 @@ class HumanLike:
         along = float((me.origin - a)[:2] @ u)
         left = float((b - me.origin)[:2] @ u)
         speed = float(me.velocity[:2] @ u)
-        need = (take_off_speed(left, float(b[2] - me.origin[2]))
-                if (self.plan_no, i - 1) in self.short_jumps else TAKE_OFF_SPEED)
+        need = TAKE_OFF_SPEED
+        if (self.plan_no, i - 1) in self.short_jumps:  # to the landing floor's near edge
+            need = take_off_speed(left - self._landing_depth(a, b, u) + LAND_IN_QU,
+                                  float(b[2] - me.origin[2]))
         fast = left > 0.0 and speed >= need
         if not me.on_ground:  # lifted off the start's floor, not yet fallen from it
             return fast and along >= -TAKE_OFF_QU and abs(me.origin[2] - a[2]) <= 8.0 \
                 and -200.0 < me.velocity[2] < 100.0  # held on: not rising from a jump made
         stopped = self.leg_frames >= 2 and float(np.hypot(*me.velocity[:2])) < 100.0
         return (along >= -TAKE_OFF_QU and fast) or stopped
+
+    def _landing_depth(self, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> float:
+        """How far back from ``b`` towards ``a`` a box still lands on ``b``'s floor (qu): a
+        box test from ``b`` back along the jump (``clear``: floor under the middle) in 8-qu
+        steps, halved where it first fails. 0 without a box test."""
+        key = (self.plan_no, tuple(np.round(b, 1)))
+        if key not in self.depths:
+            depth, flat = 0.0, float((b - a)[:2] @ u)
+            if self.clear is not None:
+                for k in np.arange(8.0, flat, 8.0):
+                    p = np.array([b[0] - u[0] * k, b[1] - u[1] * k, b[2]])
+                    if not self.clear(b, p):
+                        break
+                    depth = k / 2.0
+            self.depths[key] = depth
+        return self.depths[key]
 
     def _straight(self, d: np.ndarray, kind: str) -> Command:
         """A jump or ladder leg as the bot makes it: at the point, at full speed (a ladder
@@ -533,7 +554,11 @@ class HumanLike:
         if kind == "jump":  # run at the landing whatever the view (forward and side moves):
             #                 turning first would coast on, off the ledge without a jump
             y, h = math.radians(yaw), math.atan2(way[1], way[0])
-            cmd.forward, cmd.side = RUN * math.cos(h - y), -RUN * math.sin(h - y)
+            run = RUN
+            if (self.run_up_at is not None and self.run_up_short and self.last.on_ground
+                    and abs(d[2]) < JUMP_Z_QU):  # landed by the next jump's short run-up:
+                run = float(np.clip(4.0 * np.hypot(*d[:2]), 0.0, RUN))  # come to a stop on it
+            cmd.forward, cmd.side = run * math.cos(h - y), -run * math.sin(h - y)
             cmd.split = JUMP_SPLIT
             cmd.up = JUMP_UP if self._take_off() else 0.0  # the moves aim at the landing
             #   whatever the view: a view still turning is no reason to wait (a short run-up
