@@ -48,8 +48,8 @@ def test_the_running_jump_onto_city_shells_ledge_lands_on_q2ded(q2ded, maps_dir)
     40 qu deep, a wall behind) over the floor at z 24. The step leaves 16 qu of run-up, and
     running down its slope pmove lifts the player off at once: the take-off must come from a
     stop on the step's back, at the speed the jump needs (not 210), the press held on until
-    the box touches the step. Measured 2026-12-24: 0 of 10 before, 10 of 10 after on each
-    of three ways onto the step; the bar is 3 of 4 per way."""
+    the box touches the step. Measured 2026-12-24 on seven routes up (10 tries each): 0 of
+    70 before, 69 of 70 after (these three 10 of 10 each); the bar is 3 of 4 per route."""
     from types import SimpleNamespace
 
     from stages.client.demonstrator import walkable
@@ -71,12 +71,14 @@ def test_the_running_jump_onto_city_shells_ledge_lands_on_q2ded(q2ded, maps_dir)
         assert np.abs(nav.xyz[i] - [x, y, z]).max() <= 8.0
         return i
 
-    step, ledge = node(2144, -672, 56), node(2144, -576, 88)
-    assert nav.kind_of(step, ledge) == "jump"
+    step, ledge, far = node(2144, -672, 56), node(2144, -576, 88), node(2176, -544, 88)
+    assert nav.kind_of(step, ledge) == "jump" and nav.kind_of(step, far) == "jump"
     side, pit = node(2176, -672, 56), node(2144, -640, 24)  # along the step; below it
+    east = node(2216, -672, 24)  # the floor beside it: the task bots' shortest way up
     assert nav.kind_of(side, step) == "walk" and nav.kind_of(pit, step) == "jump"
+    assert list(nav.route(nav.xyz[east], nav.xyz[far]).nodes) == [east, step, far]
     plan = SimpleNamespace(nav=nav, bsp=bsp, ladders=ladder_boxes(hull), clear=walkable(hull))
-    routes = [[side, step, ledge], [pit, step, ledge]]
+    routes = [[side, step, ledge], [pit, step, ledge], [east, step, far]]
     runs = check_routes(plan, routes, tries=4)
     for k, nodes in enumerate(routes):
         mine = runs[k::len(routes)]
