@@ -497,9 +497,10 @@ class HumanLike:
         within ``TAKE_OFF_QU`` along the move) running fast enough along it
         (``TAKE_OFF_SPEED``; after a short run-up, :func:`take_off_speed`), or already
         stopped (at the ledge's foot: no point running into the wall). Off the ground it
-        presses too while still at the start's height and fast enough (running down a sloped step pmove lifts off for a frame; a press held
-        on, not released, jumps as soon as the box touches the step again: pmove's
-        ``PMF_JUMP_HELD`` is set only by a jump made)."""
+        presses too while still at the start's height and fast enough (running down a
+        sloped step pmove lifts off for a frame; a press held on, not released, jumps as
+        soon as the box touches the step again: pmove's ``PMF_JUMP_HELD`` is set only by
+        a jump made)."""
         me, r, i = self.last, self.route, self.route_i
         if self.jumped and me.on_ground:  # pmove jumps again only after a release
             return False
@@ -573,10 +574,10 @@ class HumanLike:
 def take_off_speed(left_qu: float, rise_qu: float) -> float:
     """The speed along a jump (qu/s) at which a take-off ``left_qu`` before a landing point
     lands there, ``rise_qu`` up, with a margin; from ``MIN_TAKE_OFF_SPEED`` to
-    ``TAKE_OFF_SPEED``. pmove gives a jump 270 qu/s up under 800 qu/s² of gravity (yquake2 ``PM_CheckJump``, ``sv_gravity``): the box
-    is back down to the landing's height after ``t = (270 + sqrt(270² - 1600 rise)) / 800``
-    s, and its front edge (half a box, 16 qu, ahead of its middle) must be over the landing
-    by then; the moves held at the landing add pmove's air acceleration (1 x 300 qu/s each
+    ``TAKE_OFF_SPEED``. pmove gives a jump 270 qu/s up under 800 qu/s² of gravity (yquake2
+    ``PM_CheckJump``, ``sv_gravity``): the box is back down to the landing's height after
+    ``t = (270 + sqrt(270² - 1600 rise)) / 800`` s, and its front edge (half a box, 16 qu,
+    ahead of its middle) must be over the landing by then; the moves held at the landing add pmove's air acceleration (1 x 300 qu/s each
     second, ``PM_Accelerate`` off the ground). A short run-up (city's sloped step, 40 qu deep,
     before the Shells ledge) reaches this, not 210."""
     if rise_qu >= JUMP_RISE_QU:
