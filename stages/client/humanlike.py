@@ -577,9 +577,10 @@ def take_off_speed(left_qu: float, rise_qu: float) -> float:
     ``TAKE_OFF_SPEED``. pmove gives a jump 270 qu/s up under 800 qu/s² of gravity (yquake2
     ``PM_CheckJump``, ``sv_gravity``): the box is back down to the landing's height after
     ``t = (270 + sqrt(270² - 1600 rise)) / 800`` s, and its front edge (half a box, 16 qu,
-    ahead of its middle) must be over the landing by then; the moves held at the landing add pmove's air acceleration (1 x 300 qu/s each
-    second, ``PM_Accelerate`` off the ground). A short run-up (city's sloped step, 40 qu deep,
-    before the Shells ledge) reaches this, not 210."""
+    ahead of its middle) must be over the landing by then; the moves held at the landing add
+    pmove's air acceleration (1 x 300 qu/s each second, ``PM_Accelerate`` off the ground). A
+    short run-up (city's sloped step, 40 qu deep, before the Shells ledge) reaches this, not
+    210."""
     if rise_qu >= JUMP_RISE_QU:
         return TAKE_OFF_SPEED
     t = (JUMP_SPEED + math.sqrt(JUMP_SPEED ** 2 - 2.0 * GRAVITY * rise_qu)) / GRAVITY
