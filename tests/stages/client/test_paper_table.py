@@ -141,9 +141,10 @@ def test_task_bot_stuck_near_its_goal_routes_to_the_item_not_the_waypoint():
     assert route.points[-1].tolist() == [150, 60, 64] and "jump" in route.kinds
     assert bot.command().split > 1 or bot.driver._kind() != "jump"  # a jump as the graph's
     assert bot.log.nav_frames >= 1
-    far = TaskBot(task_knowledge(base, LineField(), None, 1, {}), BotParams(motion="direct",
-                                                                           replan_frames=3))
-    far.k.nav = k.nav
+    kf = task_knowledge(base, LineField(), None, 1, {})
+    kf.nav = k.nav  # before the bot: its leg driver is made from the knowledge's navigator
+    far = TaskBot(kf, BotParams(motion="direct", replan_frames=3))
+    assert far.driver is not None
     far.reset([Goal("Railgun", (1500.0, 60.0, 64.0))])  # far beyond GOAL_ROUTE_QU: the waypoint
     far.observe(_me(60, 0, 0.0))
     for _ in range(5):
