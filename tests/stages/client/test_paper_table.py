@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import polars as pl
 
-from stages.client.bot import BotParams
+from stages.client.bot import JUMP_SPLIT, BotParams
 from stages.client.knowledge import Knowledge
 from stages.client.mappoints import MapEntity
 from stages.client.paper_table import STAND_IN, demo_outcome, render, table1_rows
@@ -139,7 +139,8 @@ def test_task_bot_stuck_near_its_goal_routes_to_the_item_not_the_waypoint():
     # the route is the leg driver's (the demonstrator's moves), to the item, with the jump
     route = bot.driver.route
     assert route.points[-1].tolist() == [150, 60, 64] and "jump" in route.kinds
-    assert bot.command().split > 1 or bot.driver._kind() != "jump"  # a jump as the graph's
+    assert bot.driver._kind() == "jump"  # the leg 1 -> 2 onto the ledge
+    assert bot.command().split == JUMP_SPLIT  # a jump as the graph's: 25-ms usercmds
     assert bot.log.nav_frames >= 1
     kf = task_knowledge(base, LineField(), None, 1, {})
     kf.nav = k.nav  # before the bot: its leg driver is made from the knowledge's navigator
