@@ -136,6 +136,8 @@ class TaskBot(Bot):
     def reset(self, goals=None) -> None:
         super().reset(goals)
         self.driving = False
+        # this life's failed moves: the map's so far (earlier lives'), and its own routes'
+        self._life_failed = list(getattr(self.k, "failed", None) or [])
         self._climb_tried = -1  # the target a climb route was tried for
         self._rejoin_pending = False  # a dead end's new target, to drive to
 
@@ -197,7 +199,7 @@ class TaskBot(Bot):
             return False
         self.driver.reset([Goal("route", tuple(float(c) for c in point))])
         self.driver.task_goals = tuple(self._goals)
-        self.driver.failed_edges = self.driver.known_failed  # failures shared by the map's runs
+        self.driver.failed_edges = self._life_failed  # kept across this life's routes
         self.driver.view = list(self.view) if self.view is not None else None
         self.driver.observe(p)
         if self.driver.route is None:
@@ -208,6 +210,13 @@ class TaskBot(Bot):
         self.log.nav_routes += 1
         self.route = None
         return True
+
+    def life_over(self) -> None:
+        """Merge this life's failed moves into the map's shared list (``TaskKnowledge.failed``),
+        once each, as ``Demonstrator.run`` does: later runs of the map price them out."""
+        shared = getattr(self.k, "failed", None)
+        if shared is not None:
+            shared += [e for e in dict.fromkeys(self._life_failed) if e not in shared]
 
     def _route_if_far(self, p, stuck: bool = False) -> None:
         if self.driver is None:  # no navigation graph: the map's bot

@@ -241,6 +241,8 @@ def _runs(player: Player, sched: Schedule, out: MapResult, map_name: str, spawns
         if bot_for is not None:
             player.bot = bot_for(task)
         life = player.live(task.as_goals(), limit_s, stuck_s, record=demo)
+        if hasattr(player.bot, "life_over"):  # a task bot: its failed moves, for the map's next
+            player.bot.life_over()
         on_graph = graph_reached(life, player.bot.k.waypoints, bot.reach_qu)
         sched.ran(task, sp)
         for t, name, x, y, z in life.pickups:

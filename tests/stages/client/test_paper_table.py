@@ -154,6 +154,48 @@ def test_task_bot_stuck_near_its_goal_routes_to_the_item_not_the_waypoint():
     assert "goal_route" not in far.log.flags
 
 
+def _ledge_bot(failed=None):
+    """A task bot on the line field whose navigation jumps 1 -> 2 onto a ledge (the Railgun's)."""
+    from stages.client.navigate import Navigator
+
+    from test_bot import LineField
+
+    field_ = LineField()
+    base = Knowledge(SimpleNamespace(potential_field=field_, policy=None), "line", field_.coords_)
+    base.nav = Navigator(np.array([[0.0, 0, 0], [100, 0, 0], [150, 60, 64], [200, 0, 0]]),
+                         np.array([0, 1, 1, 3]), np.array([1, 2, 3, 1]),
+                         np.array([100.0, 100, 100, 100]), ["walk", "jump", "walk", "walk"])
+    k = task_knowledge(base, field_, None, 1, {}, failed=failed)
+    return TaskBot(k, BotParams(motion="direct")), k
+
+
+def test_task_bot_failed_moves_reach_the_maps_list_after_its_life_once_each():
+    from stages.client.bot import Goal
+
+    from test_bot import _me
+
+    shared = [(3, 1)]  # an earlier life's failure
+    bot, k = _ledge_bot(shared)
+    bot.reset([Goal("Railgun", (150.0, 60.0, 64.0))])
+    me = _me(60, 0, 0.0)
+    assert bot._drive(me, np.array([150.0, 60, 64]))
+    assert (3, 1) in bot.driver.failed_edges  # priced out from the start of the life
+    assert bot.driver.leg()["kind"] == "jump"  # on the jump 1 -> 2
+    bot.driver._failed(me, "no progress")
+    assert bot._drive(me, np.array([150.0, 60, 64]))  # a new route: the life's failure stays
+    assert (1, 2) in bot.driver.failed_edges
+    assert bot.driver.leg()["dst"] == 2
+    bot.driver._failed(me, "no progress")  # the same move failed again
+    assert shared == [(3, 1)]  # the map's list is untouched during the life
+    bot.life_over()
+    assert shared == [(3, 1), (1, 2)] and k.failed is shared  # merged once each
+    bot.life_over()
+    assert shared == [(3, 1), (1, 2)]
+    nxt, _ = _ledge_bot(shared)
+    nxt.reset([])
+    assert nxt._life_failed == shared and nxt._life_failed is not shared
+
+
 def test_task_bot_drives_a_ladder_leg_facing_into_the_ladder():
     from stages.client.navigate import Navigator
 
