@@ -73,8 +73,6 @@ def task_knowledge(base: Knowledge, field_, policy, n_goals: int, meta: dict,
     """``base`` (the map's primitives, states and navigation) with a task's field and waypoints;
     ``failed``: a list the map's task bots share, of the navigation moves they failed;
     ``items``: the map's items (routes keep off those that would take a goal out of order)."""
-    if hasattr(field_, "fit_all"):
-        field_.fit_all()  # the peaks and slopes of every phase, for the flat-field rule
     return TaskKnowledge(ladders=ladders, clear=clear, failed=[] if failed is None else failed,
                          items=[Goal(e.pickup, e.origin) for e in items],
                          model=Model(policy, field_, meta), map=base.map,
@@ -155,13 +153,13 @@ class TaskBot(Bot):
     def _step(self, sit) -> None:
         super()._step(sit)
         f, node = self.field, self.node
-        if node < 0 or not hasattr(f, "potentials_"):
+        if node < 0 or not hasattr(f, "potentials"):  # a field without a graph (the map's bot)
             return
         s, _ = f.situation_index(-1 if sit is None else int(sit))
         if s < 0:
             return
         nb = f.neighbours(node)
-        row = f.potentials_[s]
+        row = f.potentials(s)  # fitted on first ask (the task's field is lazy)
         peak = int(np.argmax(row))
         if not len(nb):
             return self._rejoin(node, peak)
@@ -279,12 +277,12 @@ class TaskBot(Bot):
         at most ``CLIMB_STEPS`` waypoints on and until it would go down: past the top of a
         climb, so the route's end lies on the floor above, not on the ladder."""
         f, wp = self.field, self.k.waypoints
-        if not hasattr(f, "potentials_"):
+        if not hasattr(f, "potentials"):
             return node
         s, _ = f.situation_index(-1 if self.situation is None else int(self.situation))
         if s < 0:
             return node
-        row = f.potentials_[s]
+        row = f.potentials(s)
         for _ in range(CLIMB_STEPS):
             nb = f.neighbours(node)
             if not len(nb):

@@ -235,6 +235,11 @@ class PotentialField:
             self._row_memo[s] = row, max(float(row.max()), 1e-12)
         return self._row_memo[s]
 
+    def potentials(self, s: int) -> np.ndarray:
+        """Situation row ``s``'s potentials of every node, fitted on first ask when ``lazy``
+        (``potentials_[s]`` of a pending situation is still zeros)."""
+        return self._row(s)[0]
+
     def _potentials(self, s: int) -> np.ndarray:
         if s < len(self._pending) and self._pending[s]:
             self._fit_situation(s)

@@ -237,6 +237,9 @@ class _FlatField:
     def reset(self):
         pass
 
+    def potentials(self, s):
+        return self.potentials_[s]
+
     def neighbours(self, node):
         return np.array(self.exits[node])
 
@@ -392,3 +395,31 @@ def test_task_bot_at_a_dead_end_rejoins_the_nearest_waypoint_with_a_way_to_the_p
     # 4 is nearer, but no way to the peak leads from it: the corridor's 0 is the target
     assert bot.node == 5 and bot.target == 0 and bot.log.flags["dead_end_rejoin"] == 1
     assert bot.driving and bot.driver.route.points[-1].tolist() == [0, 0, 0]
+
+
+def test_task_bot_reads_a_lazy_fields_potentials_fitted_on_first_ask():
+    """The task's field is lazy (``paper.task_field``): the bot's rules read a situation's
+    potentials through ``PotentialField.potentials``, which fits the situation first; the
+    raw ``potentials_`` row of a pending situation is zeros (every node flat)."""
+    import pyarrow as pa
+
+    from stages.learn.graph_tables import build_tables
+    from stages.learn.potential_field import PotentialField
+
+    xy = [(100.0 * i, 0.0) for i in range(6)]
+    rows = [{"demo_id": "d", "client": 0, "frame": i, "map": "m", "segment": 0, "waypoint": i,
+             "situation": 0, "state": i, "primitive": 0} for i in range(6)]
+    pts = {"map": ["m"] * 6, "x": [p[0] for p in xy], "y": [p[1] for p in xy], "z": [0.0] * 6,
+           "wins": [1] * 6}
+    t = build_tables(pa.Table.from_pylist(rows), pa.table({**pts, "waypoint": list(range(6))}),
+                     pa.table({**pts, "state": list(range(6)), "has_weapon": [0.0] * 6,
+                               "armor": [0.0] * 6}))
+    f = PotentialField(lazy=True).fit(t["edges"], t["nodes"], t["patterns"])
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    s, _ = f.situation_index(0)
+    assert not f.potentials_[s].any()  # task_knowledge fitted nothing
+    bot.reset([])
+    bot.situation = 0
+    assert bot.climb_top(0) == 5  # the ascent 0 -> 5 along the demo's corridor, fitted on ask
+    assert np.all(np.diff(f.potentials(s)) > 0) and f.potentials_[s].any()
