@@ -137,7 +137,7 @@ class TaskBot(Bot):
         # this life's failed moves: the map's so far (earlier lives'), and its own routes'
         self._life_failed = list(getattr(self.k, "failed", None) or [])
         self._climb_tried = -1  # the target a climb route was tried for
-        self._rejoin_pending = False  # a dead end's new target, to drive to
+        self._rejoin_to = -1  # a dead end's new target, to drive to (-1: none pending)
 
     @property
     def goals(self) -> list:
@@ -187,7 +187,7 @@ class TaskBot(Bot):
             return
         d = np.linalg.norm(wp - wp[node], axis=1)
         self.target = int(np.flatnonzero(ok)[np.argmin(d[ok])])
-        self._rejoin_pending = True
+        self._rejoin_to = self.target
         self.log.flags[DEAD_END_REJOIN] = self.log.flags.get(DEAD_END_REJOIN, 0) + 1
 
     # -- navigation: routes driven by the leg driver ------------------------------------
@@ -195,6 +195,7 @@ class TaskBot(Bot):
         """Start a navigation route to ``point`` (driven by the leg driver); False without one."""
         if self.driver is None:
             return False
+        self._rejoin_to = -1  # a route starts: a pending rejoin is driven by it or moot
         self.driver.reset([Goal("route", tuple(float(c) for c in point))])
         self.driver.task_goals = tuple(self._goals)
         self.driver.failed_edges = self._life_failed  # kept across this life's routes
@@ -260,10 +261,10 @@ class TaskBot(Bot):
         """The field's target above the bot's floor (a ladder's or a ledge's waypoints, which
         the model's walk on its floor cannot reach): navigation climbs to the top of the
         field's ascent from there (``climb_top``), once per target."""
-        if self._rejoin_pending and not self.driving and self.target >= 0:
-            self._rejoin_pending = False
-            if self._drive(p, self.k.waypoints[self.target]):
+        if self._rejoin_to >= 0 and not self.driving:
+            if self._rejoin_to == self.target and self._drive(p, self.k.waypoints[self.target]):
                 return
+            self._rejoin_to = -1
         if self.driving or self.target < 0 or self.target == self._climb_tried:
             return
         if self.k.waypoints[self.target][2] - p.origin[2] <= CLIMB_QU:

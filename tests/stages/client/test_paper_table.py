@@ -395,6 +395,17 @@ def test_task_bot_at_a_dead_end_rejoins_the_nearest_waypoint_with_a_way_to_the_p
     # 4 is nearer, but no way to the peak leads from it: the corridor's 0 is the target
     assert bot.node == 5 and bot.target == 0 and bot.log.flags["dead_end_rejoin"] == 1
     assert bot.driving and bot.driver.route.points[-1].tolist() == [0, 0, 0]
+    assert bot._rejoin_to == -1  # the route to it started: nothing left pending
+    # a rejoin whose target another drive has already taken is not driven again later
+    bot.driving, bot.route = False, None
+    bot._rejoin(5, 3)
+    assert bot._rejoin_to == 0
+    assert bot._drive(_me(0, 200, 0.0), f.coords_[0])  # e.g. the far-target route
+    routes = bot.log.nav_routes
+    bot.driving = False  # that route ended; the model steers to another target
+    bot.target = 2
+    bot._climb_if_above(_me(0, 0, 0.0))
+    assert bot.log.nav_routes == routes and not bot.driving
 
 
 def test_task_bot_reads_a_lazy_fields_potentials_fitted_on_first_ask():
