@@ -205,7 +205,6 @@ class TaskBot(Bot):
             self.driving = False
             return False
         self.driving = True
-        self._fails_before = len(self.driver.failures)
         self.log.nav_routes += 1
         self.route = None
         return True
@@ -249,7 +248,7 @@ class TaskBot(Bot):
         self.last = p
         items = set(self.inventory) | ({p.weapon} if p.weapon else set())
         sit = self.k.situation(p.health, p.armor, items)
-        failing = len(self.driver.failures) - self._fails_before >= DRIVE_FAILS
+        failing = len(self.driver.failures) >= DRIVE_FAILS  # this route's (reset per route)
         if self.driver.route is None or sit != self.situation or failing:  # route done, a
             #   pickup, or its moves keep failing (the only way left is one it cannot make):
             self.driving = False  # the model steers again, from where the route left it
