@@ -196,6 +196,27 @@ def test_task_bot_failed_moves_reach_the_maps_list_after_its_life_once_each():
     assert nxt._life_failed == shared and nxt._life_failed is not shared
 
 
+def test_task_bot_hands_back_to_the_model_after_drive_fails_failed_moves():
+    from stages.client.bot import Goal
+    from stages.client.paperbot import DRIVE_FAILS
+
+    from test_bot import _me
+
+    bot, k = _ledge_bot()
+    bot.reset([Goal("Railgun", (150.0, 60.0, 64.0))])
+    me = _me(60, 0, 0.0)
+    bot.situation = k.situation(me.health, me.armor, set())
+    assert bot._drive(me, np.array([150.0, 60, 64]))
+    # each frame the leg driver fails its move (and keeps its route): the only way left
+    bot.driver.observe = lambda p: bot.driver.failures.append({"kind": "jump"})
+    for _ in range(DRIVE_FAILS - 1):
+        bot.observe(me)
+        assert bot.driving and bot.driver.route is not None
+    bot.observe(me)
+    assert not bot.driving and bot.log.flags["failed_jump"] == DRIVE_FAILS
+    assert bot.node == k.nearest_waypoint(me.origin)  # the model steers from where it is
+
+
 def test_task_bot_drives_a_ladder_leg_facing_into_the_ladder():
     from stages.client.navigate import Navigator
 
@@ -434,3 +455,25 @@ def test_task_bot_reads_a_lazy_fields_potentials_fitted_on_first_ask():
     bot.situation = 0
     assert bot.climb_top(0) == 5  # the ascent 0 -> 5 along the demo's corridor, fitted on ask
     assert np.all(np.diff(f.potentials(s)) > 0) and f.potentials_[s].any()
+
+
+def test_failure_reason_names_the_failed_moves_and_the_flat_field_step():
+    from stages.client.table1 import failure_reason
+
+    task = Task(0, "demonstrator", (SHELLS, RAIL), 12.0, (12.0,), 3)
+    k = SimpleNamespace(waypoints=np.array([[0.0, 0, 0], [1000.0, 0, 0]]))
+
+    def life(ended, flags, off=0.0):
+        return SimpleNamespace(solved=False, goals_reached=1, ended=ended,
+                               log=SimpleNamespace(flags=flags, off_graph_qu=off))
+
+    flags = {"failed_jump": 2, "failed_walk": 1, "flat_to_peak": 1}
+    assert failure_reason(life("stuck", flags), task, k, 64.0, on_graph=-1) == (
+        "stuck on geometry before reaching the graph; navigation failed jump x2, walk x1")
+    assert failure_reason(life("time limit", flags), task, k, 64.0) == (
+        "time limit; the field has no gradient towards the goal (it stepped to its peak)")
+    assert failure_reason(life("time limit", {}, off=300.0), task, k, 64.0) == (
+        "time limit; spawned 300 qu from the nearest waypoint; "
+        "the field has no gradient towards the goal")
+    solved = SimpleNamespace(solved=True)
+    assert failure_reason(solved, task, k, 64.0) == ""
