@@ -47,6 +47,7 @@ CLIMB_QU = 40.0  # a target waypoint this far above the bot is on another floor:
 CLIMB_STEPS = 12  # the field's ascent followed this far to find the climb's top
 DRIVE_FAILS = 3  # a route whose moves failed this often hands back to the model
 DEAD_END_REJOIN = "dead_end_rejoin"  # flag: a dead end's target is the nearest way on (_rejoin)
+CLIMB_ROUTE = "climb_route"  # flag: navigation climbed to a target above (_climb_if_above)
 # the leg driver: the demonstrator's moves without its pauses, at full speed (a bot's errand)
 DRIVER = HumanParams(run_share=1.0, pause_per_s=0.0, pause_after_pickup=0.0, start_s=(0.0, 0.0),
                      wander_deg=0.0, pitch_deg=0.0)
@@ -270,7 +271,7 @@ class TaskBot(Bot):
             return
         self._climb_tried = self.target
         if self._drive(p, self.k.waypoints[self.climb_top(self.target)]):
-            self.log.flags["climb_route"] = self.log.flags.get("climb_route", 0) + 1
+            self.log.flags[CLIMB_ROUTE] = self.log.flags.get(CLIMB_ROUTE, 0) + 1
 
     def climb_top(self, node: int) -> int:
         """Where the field's ascent from ``node`` leads (its highest exit each step, no trail),

@@ -31,6 +31,7 @@ from .bot import Bot, BotParams, Goal
 from .connection import ClientError, Connection
 from .knowledge import Knowledge
 from .mappoints import MapEntity
+from .paperbot import CLIMB_ROUTE, DEAD_END_REJOIN, FLAT_TO_PEAK
 from .play import Life, Player
 from .server import LocalServer
 
@@ -168,6 +169,10 @@ def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float,
         parts.append("time limit")
     if life.log.off_graph_qu > 2 * approach_qu:
         parts.append(f"spawned {life.log.off_graph_qu:.0f} qu from the nearest waypoint")
+    took = [f"{what} x{n}" for key, what in ((DEAD_END_REJOIN, "dead-end rejoin"),
+                                              (CLIMB_ROUTE, "climb")) if (n := life.log.flags.get(key))]
+    if took:  # the task bots' navigation routes beside the model's walk (paperbot)
+        parts.append("navigation took " + ", ".join(took))
     if life.log.flags.get("explore"):
         parts.append("no field for its situation (pheromone only)")
     if goal_off > approach_qu:
@@ -175,7 +180,7 @@ def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float,
                      "no field leads there")
     elif life.ended != "stuck":
         parts.append("the field has no gradient towards the goal"
-                     + (" (it stepped to its peak)" if life.log.flags.get("flat_to_peak") else ""))
+                     + (" (it stepped to its peak)" if life.log.flags.get(FLAT_TO_PEAK) else ""))
     return "; ".join(parts)
 
 

@@ -475,5 +475,9 @@ def test_failure_reason_names_the_failed_moves_and_the_flat_field_step():
     assert failure_reason(life("time limit", {}, off=300.0), task, k, 64.0) == (
         "time limit; spawned 300 qu from the nearest waypoint; "
         "the field has no gradient towards the goal")
+    rejoined = {"dead_end_rejoin": 2, "climb_route": 1, "flat_to_peak": 3}
+    assert failure_reason(life("time limit", rejoined), task, k, 64.0) == (
+        "time limit; navigation took dead-end rejoin x2, climb x1; "
+        "the field has no gradient towards the goal (it stepped to its peak)")
     solved = SimpleNamespace(solved=True)
     assert failure_reason(solved, task, k, 64.0) == ""
