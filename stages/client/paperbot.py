@@ -109,14 +109,18 @@ class LegDriver(HumanLike):
 class TaskBot(Bot):
     """A bot whose situation is its progress on its task (``TaskKnowledge.progress``).
 
-    Three rules beside the map's bot (module docstring): where no exit of its node rises,
+    Its rules beside the map's bot (module docstring): where no exit of its node rises,
     the field's step goes to the exit nearest the phase's peak on the learned graph
-    (``FLAT_TO_PEAK``, the model's move); stuck within ``GOAL_ROUTE_QU`` of its next goal
-    item, its recovery route goes to the item itself, not to the field's next waypoint (the
-    field has brought it there, and the last hop onto a ledge or up a ladder is a move the
-    navigation graph knows and the waypoints, a straight line below the item, do not); and
-    every navigation route is driven by a ``HumanLike`` leg driver, as the demonstrator
-    makes its moves, until it ends (then the model steers again)."""
+    (``FLAT_TO_PEAK``, the model's move); at a dead end, navigation rejoins the nearest
+    waypoint with a way to the peak (``DEAD_END_REJOIN``); a target more than ``CLIMB_QU``
+    above it is climbed to, to the top of the field's ascent (``climb_top``, ``CLIMB_ROUTE``);
+    stuck within ``GOAL_ROUTE_QU`` of its next goal item, its recovery route goes to the item
+    itself, not to the field's next waypoint (the field has brought it there, and the last
+    hop onto a ledge or up a ladder is a move the navigation graph knows and the waypoints, a
+    straight line below the item, do not); and every navigation route is driven by a
+    ``HumanLike`` leg driver, as the demonstrator makes its moves, until it ends, a pickup
+    changes its situation, or its moves failed ``DRIVE_FAILS`` times (then the model steers
+    again)."""
 
     def __init__(self, knowledge: TaskKnowledge, params: BotParams = BotParams(),
                  seed: int = 0) -> None:
