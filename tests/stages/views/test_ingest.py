@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pyarrow as pa
 import pytest
 
@@ -79,9 +80,14 @@ def test_ingest_view_on_corpus(tmp_path, corpus_dir):
                for d in mvd)
 
 
+def _sorted_rows(xyz):
+    return xyz[np.lexsort(xyz.T[::-1])]
+
+
 @pytest.mark.corpus
 @pytest.mark.parametrize("name", ["libq2-testduel.dm2", "q2demo-test.mvd2"])
-def test_ingest_view_entities_are_the_expansion_at_the_drawn_frames(tmp_path, corpus_dir, name):
+def test_ingest_view_entities_are_the_expansion_at_the_drawn_frames(tmp_path, corpus_dir, name,
+                                                                   monkeypatch):
     """The entity points drawn (found in numpy from the changes) are, class by class, the
     rows ``expand_entities`` makes at the frames drawn: here every valid frame (one demo:
     its budget exceeds its rows), brush models left out."""
@@ -91,6 +97,17 @@ def test_ingest_view_entities_are_the_expansion_at_the_drawn_frames(tmp_path, co
     from stages.demo.reader import read_demo
     from stages.views import ingest
 
+    from pipeline.recording import Recording
+
+    sent, points = {}, Recording.points
+
+    def keep(self, entity, positions, **kw):  # the batches as logged, per entity path
+        if "/entities/" in entity:
+            sent[entity] = (np.asarray(positions), np.asarray(kw["frames"]),
+                            np.asarray(kw["lengths"]))
+        return points(self, entity, positions, **kw)
+
+    monkeypatch.setattr(Recording, "points", keep)
     tabs = read_demo(corpus_dir / name)
     s = record(tmp_path, "ingest", {"ingest": tabs}, ingest.log)
     frames = pl.from_arrow(tabs["frames"])
@@ -104,3 +121,13 @@ def test_ingest_view_entities_are_the_expansion_at_the_drawn_frames(tmp_path, co
            for k, v in s.items() if f"/{demo}/entities/" in k}
     assert got == {c: counts.get(c, 0) for c in ingest.ENTITY_COLORS}
     assert counts.get("players") and sum(counts.values()) > counts["players"]  # players and others
+    # frame by frame: the players drawn at the first and last kept frames are the expansion's
+    pos, at, lengths = next(v for k, v in sent.items() if k.endswith(f"/{demo}/entities/players"))
+    ends = np.concatenate([[0], np.cumsum(lengths)])
+    cls = ingest.entity_class(pl.col("model"), pl.col("modelindex"))
+    for i in (0, len(at) - 1):
+        want = every.filter((pl.col("frame") == int(at[i])) & (cls == "players")).select(
+            "origin_x", "origin_y", "origin_z").to_numpy().astype(np.float32)
+        got_i = pos[ends[i]:ends[i + 1]].astype(np.float32)
+        assert len(want), at[i]
+        np.testing.assert_array_equal(_sorted_rows(got_i), _sorted_rows(want))
