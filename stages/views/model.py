@@ -128,9 +128,9 @@ def _log_runs(rec: R.Recording, m: str, runs: pl.DataFrame, nodes: pl.DataFrame,
             pts = lut[np.where((idx >= 0) & (idx < len(lut) - 1), idx, -1)]
             rec.static_strips(f"{base}/{who}_path", [pts], colors=[color],
                               radii=R.ui_radius(2.0 if who == "bot" else 1.5))
-            rec.points(f"{base}/{who}", pts, times=offset + t,
-                       frames=np.arange(len(seq)), colors=np.tile(color, (len(seq), 1)),
-                       radii=np.float32(R.ui_radius(6)))
+            rec.point_style(f"{base}/{who}", color=np.asarray(color, np.uint8),
+                            radius=R.ui_radius(6))  # once, static: not a value per point
+            rec.points(f"{base}/{who}", pts, times=offset + t, frames=np.arange(len(seq)))
         lines.append(f"- pattern {pattern}: {len(wps)} waypoints {wps[0]} -> {wps[-1]}; "
                      f"agent {'reached' if ok else 'missed'} the goal in {len(walk) - 1} moves "
                      f"(budget {budget}); runs from t = {offset:.1f} s")

@@ -59,6 +59,9 @@ def test_model_view(tmp_path):
     assert s["/world/q2dm1/graph"]["instances"]["LineStrips3D:strips"] == 5
     human = s["/world/q2dm1/runs/p0/human"]
     assert human["rows"] == 4 and human["timelines"] == {"frame", "time"}
+    # one colour and radius for the run's points, sent once (``Recording.point_style``)
+    assert human["static_rows"] == 1 and human["instances"]["Points3D:colors"] == 1
+    assert human["instances"]["Points3D:positions"] == 4
     # the agent's walk is replayed by the stage's own goal_reach: same number of moves
     steps = tabs["model"]["goal_reach"].column("steps").to_pylist()[0]
     assert s["/world/q2dm1/runs/p0/bot"]["rows"] == steps + 1
