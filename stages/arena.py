@@ -188,11 +188,12 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     all_events = _events(ctx)
     for m in sorted(sources):
         k = from_tables(load(models[m]), m, prim, sits, states, params.situation_scale)
+        data = sources[m].read()  # the map's BSP, read once (from a .pak, extracted once)
         moves = None
         if paper:
             from .arena_paper import map_moves
 
-            moves = map_moves(sources[m].read())
+            moves = map_moves(data)
         k.nav = navigator(ctx, m)
         spawns, items = map_points(ctx, m)
         frames, events = _human(ctx, m, all_events)
@@ -210,7 +211,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
             continue
         with tempfile.TemporaryDirectory(prefix="q2imitate-arena-") as tmp:
             bsp = Path(tmp) / f"{m}.bsp"   # the server's copy, loose or from its pak
-            bsp.write_bytes(sources[m].read())
+            bsp.write_bytes(data)
             try:
                 res = table1.play_map(
                     m, bsp, k, tasks, spawns, items, Path(tmp), n_spawns=params.spawns,
