@@ -162,6 +162,7 @@ def _ingest_demos(ctx, folder: Path, runs: list[dict], goals: dict[int, tuple]
 
 
 def run(ctx, params: Params) -> dict[str, pa.Table]:
+    from .arena_paper import map_moves, paper_bots
     from .client import table1
     from .client.bot import BotParams
     from .client.connection import ClientError
@@ -189,19 +190,12 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     for m in sorted(sources):
         k = from_tables(load(models[m]), m, prim, sits, states, params.situation_scale)
         data = sources[m].read()  # the map's BSP, read once (from a .pak, extracted once)
-        moves = None
-        if paper:
-            from .arena_paper import map_moves
-
-            moves = map_moves(data)
         k.nav = navigator(ctx, m)
         spawns, items = map_points(ctx, m)
         frames, events = _human(ctx, m, all_events)
         bots = None
         if paper:
-            from .arena_paper import paper_bots
-
-            tasks, bots, info = paper_bots(ctx, m, params, k, items, moves)
+            tasks, bots, info = paper_bots(ctx, m, params, k, items, map_moves(data))
             infos.append(info)
             notes += bots.notes
         else:
