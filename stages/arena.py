@@ -103,14 +103,12 @@ def _events(ctx) -> pl.DataFrame:
         pl.col("kind").is_in(["pickup", "print"]))
 
 
-def _human(ctx, map_name: str, all_events: pl.DataFrame) -> tuple[pl.DataFrame, pl.DataFrame]:
-    """The humans' frames and pickup events on ``map_name`` (ingest tables; ``all_events``:
-    :func:`_events`)."""
-    demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "map"]))
-    ids = demos.filter(pl.col("map") == map_name)["demo_id"]
-    frames = pl.from_arrow(ctx.table("ingest", "frames", columns=FRAME_COLS)).filter(
-        pl.col("demo_id").is_in(ids.to_list()))
-    events = all_events.filter(pl.col("demo_id").is_in(ids.to_list())
+def _human(ids: list[str], all_frames: pl.DataFrame, all_events: pl.DataFrame
+           ) -> tuple[pl.DataFrame, pl.DataFrame]:
+    """The humans' frames and pickup events of the map's demo ``ids`` (``all_frames``: the
+    ingest frames' ``FRAME_COLS``; ``all_events``: :func:`_events`; both read once a run)."""
+    frames = all_frames.filter(pl.col("demo_id").is_in(ids))
+    events = all_events.filter(pl.col("demo_id").is_in(ids)
                                & (pl.col("kind") == "pickup")).select("demo_id", "frame", "kind",
                                                                       "item")
     return frames, events
@@ -187,12 +185,15 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     paper = params.protocol == "paper"
     runs, paths, scores, table, notes, infos = [], [], [], [], [], []
     all_events = _events(ctx)
+    all_frames = pl.from_arrow(ctx.table("ingest", "frames", columns=FRAME_COLS))
+    demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "map"]))
     for m in sorted(sources):
         k = from_tables(load(models[m]), m, prim, sits, states, params.situation_scale)
         data = sources[m].read()  # the map's BSP, read once (from a .pak, extracted once)
         k.nav = navigator(ctx, m)
         spawns, items = map_points(ctx, m)
-        frames, events = _human(ctx, m, all_events)
+        ids = demos.filter(pl.col("map") == m)["demo_id"].to_list()
+        frames, events = _human(ids, all_frames, all_events)
         bots = None
         if paper:
             tasks, bots, info = paper_bots(ctx, m, params, k, items, map_moves(data))
@@ -227,24 +228,25 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
         paths += res.paths
         table.append((m, tasks))
         if len(bot_frames):
-            scores += _humanness(ctx, m, bot_frames, bot_events, frames, events, all_events)
+            scores += _humanness(m, ids, bot_frames, bot_events, frames, events, all_events)
     return _outputs(ctx, params, runs, paths, scores, table, notes, infos)
 
 
-def _humanness(ctx, m: str, bot_frames, bot_events, frames, events, all_events) -> list[dict]:
+def _humanness(m: str, ids: list[str], bot_frames, bot_events, frames, events, all_events
+               ) -> list[dict]:
     """Humanness rows against the demonstrator's demos and against the other (human) demos of
     the map, apart (``reference``); a side without demos gives no rows."""
     from .arena_paper import reference_demos
     from .evaluation import humanness
 
-    shown = reference_demos(ctx, m, all_events)
+    shown = reference_demos(ids, all_events)
     bot = humanness.features(bot_frames, bot_events)
     out = []
     for ref, keep in (("demonstrator", True), ("human", False)):
-        ids = [d for d in frames["demo_id"].unique().to_list() if (d in shown) == keep]
-        if ids:
-            f = frames.filter(pl.col("demo_id").is_in(ids))
-            e = events.filter(pl.col("demo_id").is_in(ids))
+        side = [d for d in frames["demo_id"].unique().to_list() if (d in shown) == keep]
+        if side:
+            f = frames.filter(pl.col("demo_id").is_in(side))
+            e = events.filter(pl.col("demo_id").is_in(side))
             rows = humanness.arena_rows(m, bot, humanness.features(f, e))
             out += [{**r, "reference": ref} for r in rows]
     return out

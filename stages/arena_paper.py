@@ -49,13 +49,11 @@ def _source(ctx, map_name: str):
     return map_sources(ctx, {map_name: set(a["demo_id"].unique().to_list())}, {map_name: 1})[map_name]
 
 
-def reference_demos(ctx, map_name: str, events: pl.DataFrame) -> set[str]:
-    """The demo ids on ``map_name`` that carry a demonstrator's task line; ``events``: the
+def reference_demos(ids: list[str], events: pl.DataFrame) -> set[str]:
+    """Of the map's demo ``ids``, those that carry a demonstrator's task line; ``events``: the
     ingest events already read (``demo_id, client, frame, kind, text``)."""
     from .evaluation import paper
 
-    demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "map"]))
-    ids = demos.filter(pl.col("map") == map_name)["demo_id"].to_list()
     ev = events.filter(pl.col("demo_id").is_in(ids)).select("demo_id", "client", "frame", "kind",
                                                             "text")
     return set(paper.announced(ev)["demo_id"].to_list())
