@@ -70,7 +70,7 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
     up = upstream_of(ctx)
     setup = paper.prepare(paper.PaperJob(_source(ctx, map_name), _eval_params(params), up),
                           solved_only=True)
-    moves = moves or MapMoves()
+    moves = MapMoves() if moves is None else moves
     # navigation moves failed (at first, those a client cannot make), shared by the map's tasks
     bots, tasks, failed = PaperBots(), [], unmakeable(moves, base.nav)
     who = "demonstrator" if setup.source == "announced" else "human"
@@ -89,7 +89,7 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
         t = table1.Task(len(tasks), who, tuple(s.entity for s in found), float(pt.held_out.human_s),
                         tuple(float(d.human_s) for d in shown), pt.task)
         field_ = paper.task_field(pt, setup.fold, up, like)  # one graph's distances per map
-        like = like or field_
+        like = field_ if like is None else like
         bots.knowledge[t.task] = task_knowledge(
             base, field_, setup.fold.policy, len(pt.goals),
             {"map": map_name, "protocol": "paper", "paper_task": pt.task}, moves.ladders,
