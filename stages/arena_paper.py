@@ -105,7 +105,7 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
 @dataclass
 class MapMoves:
     """What the task bots' leg driver knows of the map's BSP: its ladder brushes, a box test
-    (``demonstrator.walkable``) and which navigation jumps a client makes."""
+    (``demonstrator.walkable``) and the collision hull (for :func:`unmakeable`)."""
 
     ladders: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3)))
     clear: Callable | None = None
