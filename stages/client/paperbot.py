@@ -28,7 +28,7 @@ here each such field drives a bot on the real server:
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,7 +70,7 @@ class TaskKnowledge(Knowledge):
 
 def task_knowledge(base: Knowledge, field_, policy, n_goals: int, meta: dict,
                    ladders: np.ndarray | None = None, clear: Callable | None = None,
-                   failed: list | None = None, items: list[MapEntity] = ()) -> TaskKnowledge:
+                   failed: list | None = None, items: Sequence[MapEntity] = ()) -> TaskKnowledge:
     """``base`` (the map's primitives, states and navigation) with a task's field and waypoints;
     ``failed``: a list the map's task bots share, of the navigation moves they failed;
     ``items``: the map's items (routes keep off those that would take a goal out of order)."""
