@@ -186,8 +186,7 @@ class Bot:
     def observe(self, p: Perception) -> None:
         if self.view is None:
             self.view = (p.pitch, p.yaw)
-        items = set(self.inventory) | ({p.weapon} if p.weapon else set())
-        sit = self.k.situation(p.health, p.armor, items)
+        sit = self._situation_of(p)
         if self.node < 0:
             self.node = self.k.nearest_waypoint(p.origin)
             self.log.off_graph_qu = float(np.linalg.norm(self.k.waypoints[self.node] - p.origin))
@@ -197,6 +196,15 @@ class Bot:
             self._step(sit)  # a pickup or damage: re-plan now
         self.situation = sit
         self._advance(p)
+        self._track(p)
+
+    def _situation_of(self, p: Perception) -> int | None:
+        """The situation ``p`` puts the bot in: its vitals, its items and the weapon held."""
+        items = set(self.inventory) | ({p.weapon} if p.weapon else set())
+        return self.k.situation(p.health, p.armor, items)
+
+    def _track(self, p: Perception) -> None:
+        """Frames without moving (``still``) and the last perception, after each observe."""
         moved = np.linalg.norm((p.origin - self.last.origin)[:2]) if self.last is not None else 0.0
         self.still = self.still + 1 if moved < 2.0 else 0
         self.last = p

@@ -248,11 +248,8 @@ class TaskBot(Bot):
         for f in self.driver.failures[seen:]:  # the moves navigation failed, for runs.reason
             key = f"failed_{f['kind']}"
             self.log.flags[key] = self.log.flags.get(key, 0) + 1
-        moved = np.linalg.norm((p.origin - self.last.origin)[:2]) if self.last is not None else 0.0
-        self.still = self.still + 1 if moved < 2.0 else 0
-        self.last = p
-        items = set(self.inventory) | ({p.weapon} if p.weapon else set())
-        sit = self.k.situation(p.health, p.armor, items)
+        self._track(p)
+        sit = self._situation_of(p)
         failing = len(self.driver.failures) >= DRIVE_FAILS  # this route's (reset per route)
         if self.driver.route is None or sit != self.situation or failing:  # route done, a
             #   pickup, or its moves keep failing (the only way left is one it cannot make):
