@@ -300,6 +300,22 @@ def test_the_task_bots_map_moves_are_read_from_the_real_maps_bsp(maps_dir):
     nav = Navigator(np.array([[0.0, 0, 0], [10, 0, 0], [20, 0, 80]]), np.array([0, 1]),
                     np.array([1, 2]), np.array([10.0, 82.0]), ["walk", "jump"])
     assert unmakeable(moves, nav) == [(1, 2)]
+    # run-up room (the hull's test): beside spawn 3 (3872, 1376, -456), a wall 32 qu east; a
+    # flat 100-qu jump west has that wall where its 40-qu run-up (RUN_UP_QU) would be, one
+    # north has open floor behind; a 40-qu hop west is short enough to need none
+    from stages.client.demonstrator import STANDING_JUMP_QU
+    from stages.client.humanlike import RUN_UP_QU
+    from stages.maps.collision import box_trace
+
+    a = np.array([3880.0, 1376.0, -456.0])
+    east, south = box_trace(moves.hull, np.stack([a, a]), np.stack([a + [RUN_UP_QU, 0, 0],
+                                                                    a - [0, RUN_UP_QU, 0]])).fraction
+    assert east < 1.0 and south == 1.0  # the premise: walled behind the west jump, open north's
+    assert 40.0 <= STANDING_JUMP_QU < 100.0
+    nav = Navigator(np.array([a, a - [100, 0, 0], a + [0, 100, 0], a - [40, 0, 0]]),
+                    np.array([0, 0, 0]), np.array([1, 2, 3]), np.array([100.0, 100, 40]),
+                    ["jump"] * 3)
+    assert unmakeable(moves, nav) == [(0, 1)]
 
 
 def test_graph_reached_is_the_first_frame_near_a_waypoint_as_the_dense_check():
