@@ -128,10 +128,7 @@ def unmakeable(moves: MapMoves, nav) -> list[tuple[int, int]]:
     (``demonstrator.makeable_jumps``: no run-up room, or a ledge too high). The task bots'
     routes start with them priced out as failed moves (taken only when nothing else goes:
     the world's graph, unlike the demonstrator's, has no other way to some items)."""
-    from types import SimpleNamespace
-
-    from .client.demonstrator import makeable_jumps
-    from .maps.navmoves import JUMP
+    from .client.demonstrator import makeable
 
     if moves.hull is None or nav is None:
         return []
@@ -139,6 +136,5 @@ def unmakeable(moves: MapMoves, nav) -> list[tuple[int, int]]:
     if not jumps:
         return []
     src, dst = np.array(jumps).T
-    ok = makeable_jumps(moves.hull, SimpleNamespace(xyz=nav.xyz, src=src, dst=dst,
-                                                    kind=np.full(len(src), JUMP)))
+    ok = makeable(moves.hull, nav.xyz[src], nav.xyz[dst])
     return [(int(a), int(b)) for a, b in zip(src[~ok], dst[~ok])]

@@ -234,13 +234,21 @@ def makeable_jumps(hull, g) -> np.ndarray:
     frame's velocity, so a player arriving from the side walks off the ledge instead), or
     onto a ledge higher than ``MAX_RISE_QU`` (the graph's limit is 56 qu; above 48 the client
     landed 6 of 12 sampled on urbanjungle, below it 12 of 12)."""
-    from ..maps.collision import box_trace
     from ..maps.navmoves import JUMP
-    from .humanlike import RUN_UP_QU
 
     ok = np.ones(len(g.src), bool)
     jump = np.flatnonzero(g.kind == JUMP)
-    a, b = g.xyz[g.src[jump]], g.xyz[g.dst[jump]]
+    ok[jump] = makeable(hull, g.xyz[g.src[jump]], g.xyz[g.dst[jump]])
+    return ok
+
+
+def makeable(hull, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n,) whether a client makes each jump from ``a[i]`` to ``b[i]`` ((n, 3) each), as
+    :func:`makeable_jumps` judges a graph's jumps."""
+    from ..maps.collision import box_trace
+    from .humanlike import RUN_UP_QU
+
+    a, b = np.asarray(a).reshape(-1, 3), np.asarray(b).reshape(-1, 3)
     flat = (b - a)[:, :2]
     far = np.hypot(flat[:, 0], flat[:, 1]) > STANDING_JUMP_QU
     u = flat / np.maximum(np.hypot(flat[:, 0], flat[:, 1]), 1e-6)[:, None]
@@ -249,11 +257,10 @@ def makeable_jumps(hull, g) -> np.ndarray:
     mid = (a + behind) / 2
     t = box_trace(hull, np.concatenate([a, mid]),
                   np.concatenate([behind, mid - [0.0, 0.0, GROUND_QU]]))
-    n = len(jump)
+    n = len(a)
     room = (t.fraction[:n] >= 1.0) & (t.fraction[n:] < 1.0) & ~t.startsolid[:n] \
         & ~t.startsolid[n:]
-    ok[jump] = (room | ~far) & (b[:, 2] - a[:, 2] <= MAX_RISE_QU)
-    return ok
+    return (room | ~far) & (b[:, 2] - a[:, 2] <= MAX_RISE_QU)
 
 
 def walkable(hull) -> Callable[[np.ndarray, np.ndarray], bool]:

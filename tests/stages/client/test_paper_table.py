@@ -316,6 +316,13 @@ def test_the_task_bots_map_moves_are_read_from_the_real_maps_bsp(maps_dir):
                     np.array([0, 0, 0]), np.array([1, 2, 3]), np.array([100.0, 100, 40]),
                     ["jump"] * 3)
     assert unmakeable(moves, nav) == [(0, 1)]
+    # the demonstrator's graph judged the same: its walks kept, the same jump out
+    from stages.client.demonstrator import makeable_jumps
+    from stages.maps.navmoves import JUMP, WALK
+
+    g = SimpleNamespace(xyz=nav.xyz, src=np.array([0, 0, 0, 0]), dst=np.array([1, 2, 3, 1]),
+                        kind=np.array([JUMP, JUMP, JUMP, WALK]))
+    assert makeable_jumps(moves.hull, g).tolist() == [False, True, True, True]
 
 
 def test_graph_reached_is_the_first_frame_near_a_waypoint_as_the_dense_check():
