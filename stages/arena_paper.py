@@ -49,16 +49,11 @@ def _source(ctx, map_name: str):
     return map_sources(ctx, {map_name: set(a["demo_id"].unique().to_list())}, {map_name: 1})[map_name]
 
 
-def reference_demos(ctx, map_name: str, events: pl.DataFrame | None = None) -> set[str]:
-    """The demo ids on ``map_name`` that carry a demonstrator's task line; ``events``: the
-    ingest events already read (``demo_id, client, frame, kind, text``), else read here."""
+def reference_demos(ids: list[str], events: pl.DataFrame) -> set[str]:
+    """Of the map's demo ``ids``, those that carry a demonstrator's task line; ``events``: the
+    ingest events already read (``demo_id, client, frame, kind, text``)."""
     from .evaluation import paper
 
-    demos = pl.from_arrow(ctx.table("ingest", "demos", columns=["demo_id", "map"]))
-    ids = demos.filter(pl.col("map") == map_name)["demo_id"].to_list()
-    if events is None:
-        events = pl.from_arrow(ctx.table("ingest", "events",
-                                         ["demo_id", "client", "frame", "kind", "text"]))
     ev = events.filter(pl.col("demo_id").is_in(ids)).select("demo_id", "client", "frame", "kind",
                                                             "text")
     return set(paper.announced(ev)["demo_id"].to_list())
@@ -75,7 +70,7 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
     up = upstream_of(ctx)
     setup = paper.prepare(paper.PaperJob(_source(ctx, map_name), _eval_params(params), up),
                           solved_only=True)
-    moves = moves or MapMoves()
+    moves = MapMoves() if moves is None else moves
     # navigation moves failed (at first, those a client cannot make), shared by the map's tasks
     bots, tasks, failed = PaperBots(), [], unmakeable(moves, base.nav)
     who = "demonstrator" if setup.source == "announced" else "human"
@@ -94,7 +89,7 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
         t = table1.Task(len(tasks), who, tuple(s.entity for s in found), float(pt.held_out.human_s),
                         tuple(float(d.human_s) for d in shown), pt.task)
         field_ = paper.task_field(pt, setup.fold, up, like)  # one graph's distances per map
-        like = like or field_
+        like = field_ if like is None else like
         bots.knowledge[t.task] = task_knowledge(
             base, field_, setup.fold.policy, len(pt.goals),
             {"map": map_name, "protocol": "paper", "paper_task": pt.task}, moves.ladders,
@@ -110,7 +105,7 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
 @dataclass
 class MapMoves:
     """What the task bots' leg driver knows of the map's BSP: its ladder brushes, a box test
-    (``demonstrator.walkable``) and which navigation jumps a client makes."""
+    (``demonstrator.walkable``) and the collision hull (for :func:`unmakeable`)."""
 
     ladders: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3)))
     clear: Callable | None = None
@@ -133,10 +128,7 @@ def unmakeable(moves: MapMoves, nav) -> list[tuple[int, int]]:
     (``demonstrator.makeable_jumps``: no run-up room, or a ledge too high). The task bots'
     routes start with them priced out as failed moves (taken only when nothing else goes:
     the world's graph, unlike the demonstrator's, has no other way to some items)."""
-    from types import SimpleNamespace
-
-    from .client.demonstrator import makeable_jumps
-    from .maps.navmoves import JUMP
+    from .client.demonstrator import makeable
 
     if moves.hull is None or nav is None:
         return []
@@ -144,6 +136,5 @@ def unmakeable(moves: MapMoves, nav) -> list[tuple[int, int]]:
     if not jumps:
         return []
     src, dst = np.array(jumps).T
-    ok = makeable_jumps(moves.hull, SimpleNamespace(xyz=nav.xyz, src=src, dst=dst,
-                                                    kind=np.full(len(src), JUMP)))
+    ok = makeable(moves.hull, nav.xyz[src], nav.xyz[dst])
     return [(int(a), int(b)) for a, b in zip(src[~ok], dst[~ok])]

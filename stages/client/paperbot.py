@@ -28,7 +28,7 @@ here each such field drives a bot on the real server:
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,6 +47,7 @@ CLIMB_QU = 40.0  # a target waypoint this far above the bot is on another floor:
 CLIMB_STEPS = 12  # the field's ascent followed this far to find the climb's top
 DRIVE_FAILS = 3  # a route whose moves failed this often hands back to the model
 DEAD_END_REJOIN = "dead_end_rejoin"  # flag: a dead end's target is the nearest way on (_rejoin)
+CLIMB_ROUTE = "climb_route"  # flag: navigation climbed to a target above (_climb_if_above)
 # the leg driver: the demonstrator's moves without its pauses, at full speed (a bot's errand)
 DRIVER = HumanParams(run_share=1.0, pause_per_s=0.0, pause_after_pickup=0.0, start_s=(0.0, 0.0),
                      wander_deg=0.0, pitch_deg=0.0)
@@ -69,12 +70,10 @@ class TaskKnowledge(Knowledge):
 
 def task_knowledge(base: Knowledge, field_, policy, n_goals: int, meta: dict,
                    ladders: np.ndarray | None = None, clear: Callable | None = None,
-                   failed: list | None = None, items: list[MapEntity] = ()) -> TaskKnowledge:
+                   failed: list | None = None, items: Sequence[MapEntity] = ()) -> TaskKnowledge:
     """``base`` (the map's primitives, states and navigation) with a task's field and waypoints;
     ``failed``: a list the map's task bots share, of the navigation moves they failed;
     ``items``: the map's items (routes keep off those that would take a goal out of order)."""
-    if hasattr(field_, "fit_all"):
-        field_.fit_all()  # the peaks and slopes of every phase, for the flat-field rule
     return TaskKnowledge(ladders=ladders, clear=clear, failed=[] if failed is None else failed,
                          items=[Goal(e.pickup, e.origin) for e in items],
                          model=Model(policy, field_, meta), map=base.map,
@@ -110,14 +109,18 @@ class LegDriver(HumanLike):
 class TaskBot(Bot):
     """A bot whose situation is its progress on its task (``TaskKnowledge.progress``).
 
-    Three rules beside the map's bot (module docstring): where no exit of its node rises,
+    Its rules beside the map's bot (module docstring): where no exit of its node rises,
     the field's step goes to the exit nearest the phase's peak on the learned graph
-    (``FLAT_TO_PEAK``, the model's move); stuck within ``GOAL_ROUTE_QU`` of its next goal
-    item, its recovery route goes to the item itself, not to the field's next waypoint (the
-    field has brought it there, and the last hop onto a ledge or up a ladder is a move the
-    navigation graph knows and the waypoints, a straight line below the item, do not); and
-    every navigation route is driven by a ``HumanLike`` leg driver, as the demonstrator
-    makes its moves, until it ends (then the model steers again)."""
+    (``FLAT_TO_PEAK``, the model's move); at a dead end, navigation rejoins the nearest
+    waypoint with a way to the peak (``DEAD_END_REJOIN``); a target more than ``CLIMB_QU``
+    above it is climbed to, to the top of the field's ascent (``climb_top``, ``CLIMB_ROUTE``);
+    stuck within ``GOAL_ROUTE_QU`` of its next goal item, its recovery route goes to the item
+    itself, not to the field's next waypoint (the field has brought it there, and the last
+    hop onto a ledge or up a ladder is a move the navigation graph knows and the waypoints, a
+    straight line below the item, do not); and every navigation route is driven by a
+    ``HumanLike`` leg driver, as the demonstrator makes its moves, until it ends, a pickup
+    changes its situation, or its moves failed ``DRIVE_FAILS`` times (then the model steers
+    again)."""
 
     def __init__(self, knowledge: TaskKnowledge, params: BotParams = BotParams(),
                  seed: int = 0) -> None:
@@ -136,8 +139,10 @@ class TaskBot(Bot):
     def reset(self, goals=None) -> None:
         super().reset(goals)
         self.driving = False
+        # this life's failed moves: the map's so far (earlier lives'), and its own routes'
+        self._life_failed = list(getattr(self.k, "failed", None) or [])
         self._climb_tried = -1  # the target a climb route was tried for
-        self._rejoin_pending = False  # a dead end's new target, to drive to
+        self._rejoin_to = -1  # a dead end's new target, to drive to (-1: none pending)
 
     @property
     def goals(self) -> list:
@@ -153,13 +158,13 @@ class TaskBot(Bot):
     def _step(self, sit) -> None:
         super()._step(sit)
         f, node = self.field, self.node
-        if node < 0 or not hasattr(f, "potentials_"):
+        if node < 0 or not hasattr(f, "potentials"):  # a field without a graph (the map's bot)
             return
         s, _ = f.situation_index(-1 if sit is None else int(sit))
         if s < 0:
             return
         nb = f.neighbours(node)
-        row = f.potentials_[s]
+        row = f.potentials(s)  # fitted on first ask (the task's field is lazy)
         peak = int(np.argmax(row))
         if not len(nb):
             return self._rejoin(node, peak)
@@ -187,7 +192,7 @@ class TaskBot(Bot):
             return
         d = np.linalg.norm(wp - wp[node], axis=1)
         self.target = int(np.flatnonzero(ok)[np.argmin(d[ok])])
-        self._rejoin_pending = True
+        self._rejoin_to = self.target
         self.log.flags[DEAD_END_REJOIN] = self.log.flags.get(DEAD_END_REJOIN, 0) + 1
 
     # -- navigation: routes driven by the leg driver ------------------------------------
@@ -195,19 +200,26 @@ class TaskBot(Bot):
         """Start a navigation route to ``point`` (driven by the leg driver); False without one."""
         if self.driver is None:
             return False
+        self._rejoin_to = -1  # a route starts: a pending rejoin is driven by it or moot
         self.driver.reset([Goal("route", tuple(float(c) for c in point))])
         self.driver.task_goals = tuple(self._goals)
-        self.driver.failed_edges = self.driver.known_failed  # failures shared by the map's runs
+        self.driver.failed_edges = self._life_failed  # kept across this life's routes
         self.driver.view = list(self.view) if self.view is not None else None
         self.driver.observe(p)
         if self.driver.route is None:
             self.driving = False
             return False
         self.driving = True
-        self._fails_before = len(self.driver.failures)
         self.log.nav_routes += 1
         self.route = None
         return True
+
+    def life_over(self) -> None:
+        """Merge this life's failed moves into the map's shared list (``TaskKnowledge.failed``),
+        once each, as ``Demonstrator.run`` does: later runs of the map price them out."""
+        shared = getattr(self.k, "failed", None)
+        if shared is not None:
+            shared += [e for e in dict.fromkeys(self._life_failed) if e not in shared]
 
     def _route_if_far(self, p, stuck: bool = False) -> None:
         if self.driver is None:  # no navigation graph: the map's bot
@@ -236,12 +248,9 @@ class TaskBot(Bot):
         for f in self.driver.failures[seen:]:  # the moves navigation failed, for runs.reason
             key = f"failed_{f['kind']}"
             self.log.flags[key] = self.log.flags.get(key, 0) + 1
-        moved = np.linalg.norm((p.origin - self.last.origin)[:2]) if self.last is not None else 0.0
-        self.still = self.still + 1 if moved < 2.0 else 0
-        self.last = p
-        items = set(self.inventory) | ({p.weapon} if p.weapon else set())
-        sit = self.k.situation(p.health, p.armor, items)
-        failing = len(self.driver.failures) - self._fails_before >= DRIVE_FAILS
+        self._track(p)
+        sit = self._situation_of(p)
+        failing = len(self.driver.failures) >= DRIVE_FAILS  # this route's (reset per route)
         if self.driver.route is None or sit != self.situation or failing:  # route done, a
             #   pickup, or its moves keep failing (the only way left is one it cannot make):
             self.driving = False  # the model steers again, from where the route left it
@@ -253,29 +262,29 @@ class TaskBot(Bot):
         """The field's target above the bot's floor (a ladder's or a ledge's waypoints, which
         the model's walk on its floor cannot reach): navigation climbs to the top of the
         field's ascent from there (``climb_top``), once per target."""
-        if self._rejoin_pending and not self.driving and self.target >= 0:
-            self._rejoin_pending = False
-            if self._drive(p, self.k.waypoints[self.target]):
+        if self._rejoin_to >= 0 and not self.driving:
+            if self._rejoin_to == self.target and self._drive(p, self.k.waypoints[self.target]):
                 return
+            self._rejoin_to = -1
         if self.driving or self.target < 0 or self.target == self._climb_tried:
             return
         if self.k.waypoints[self.target][2] - p.origin[2] <= CLIMB_QU:
             return
         self._climb_tried = self.target
         if self._drive(p, self.k.waypoints[self.climb_top(self.target)]):
-            self.log.flags["climb_route"] = self.log.flags.get("climb_route", 0) + 1
+            self.log.flags[CLIMB_ROUTE] = self.log.flags.get(CLIMB_ROUTE, 0) + 1
 
     def climb_top(self, node: int) -> int:
         """Where the field's ascent from ``node`` leads (its highest exit each step, no trail),
         at most ``CLIMB_STEPS`` waypoints on and until it would go down: past the top of a
         climb, so the route's end lies on the floor above, not on the ladder."""
         f, wp = self.field, self.k.waypoints
-        if not hasattr(f, "potentials_"):
+        if not hasattr(f, "potentials"):
             return node
         s, _ = f.situation_index(-1 if self.situation is None else int(self.situation))
         if s < 0:
             return node
-        row = f.potentials_[s]
+        row = f.potentials(s)
         for _ in range(CLIMB_STEPS):
             nb = f.neighbours(node)
             if not len(nb):

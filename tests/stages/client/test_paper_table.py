@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import polars as pl
 
-from stages.client.bot import BotParams
+from stages.client.bot import JUMP_SPLIT, BotParams
 from stages.client.knowledge import Knowledge
 from stages.client.mappoints import MapEntity
 from stages.client.paper_table import STAND_IN, demo_outcome, render, table1_rows
@@ -139,17 +139,82 @@ def test_task_bot_stuck_near_its_goal_routes_to_the_item_not_the_waypoint():
     # the route is the leg driver's (the demonstrator's moves), to the item, with the jump
     route = bot.driver.route
     assert route.points[-1].tolist() == [150, 60, 64] and "jump" in route.kinds
-    assert bot.command().split > 1 or bot.driver._kind() != "jump"  # a jump as the graph's
+    assert bot.driver._kind() == "jump"  # the leg 1 -> 2 onto the ledge
+    assert bot.command().split == JUMP_SPLIT  # a jump as the graph's: 25-ms usercmds
     assert bot.log.nav_frames >= 1
-    far = TaskBot(task_knowledge(base, LineField(), None, 1, {}), BotParams(motion="direct",
-                                                                           replan_frames=3))
-    far.k.nav = k.nav
+    kf = task_knowledge(base, LineField(), None, 1, {})
+    kf.nav = k.nav  # before the bot: its leg driver is made from the knowledge's navigator
+    far = TaskBot(kf, BotParams(motion="direct", replan_frames=3))
+    assert far.driver is not None
     far.reset([Goal("Railgun", (1500.0, 60.0, 64.0))])  # far beyond GOAL_ROUTE_QU: the waypoint
     far.observe(_me(60, 0, 0.0))
     for _ in range(5):
         far.command()
         far.observe(_me(60, 0, 0.0))
     assert "goal_route" not in far.log.flags
+
+
+def _ledge_bot(failed=None):
+    """A task bot on the line field whose navigation jumps 1 -> 2 onto a ledge (the Railgun's)."""
+    from stages.client.navigate import Navigator
+
+    from test_bot import LineField
+
+    field_ = LineField()
+    base = Knowledge(SimpleNamespace(potential_field=field_, policy=None), "line", field_.coords_)
+    base.nav = Navigator(np.array([[0.0, 0, 0], [100, 0, 0], [150, 60, 64], [200, 0, 0]]),
+                         np.array([0, 1, 1, 3]), np.array([1, 2, 3, 1]),
+                         np.array([100.0, 100, 100, 100]), ["walk", "jump", "walk", "walk"])
+    k = task_knowledge(base, field_, None, 1, {}, failed=failed)
+    return TaskBot(k, BotParams(motion="direct")), k
+
+
+def test_task_bot_failed_moves_reach_the_maps_list_after_its_life_once_each():
+    from stages.client.bot import Goal
+
+    from test_bot import _me
+
+    shared = [(3, 1)]  # an earlier life's failure
+    bot, k = _ledge_bot(shared)
+    bot.reset([Goal("Railgun", (150.0, 60.0, 64.0))])
+    me = _me(60, 0, 0.0)
+    assert bot._drive(me, np.array([150.0, 60, 64]))
+    assert (3, 1) in bot.driver.failed_edges  # priced out from the start of the life
+    assert bot.driver.leg()["kind"] == "jump"  # on the jump 1 -> 2
+    bot.driver._failed(me, "no progress")
+    assert bot._drive(me, np.array([150.0, 60, 64]))  # a new route: the life's failure stays
+    assert (1, 2) in bot.driver.failed_edges
+    assert bot.driver.leg()["dst"] == 2
+    bot.driver._failed(me, "no progress")  # the same move failed again
+    assert shared == [(3, 1)]  # the map's list is untouched during the life
+    bot.life_over()
+    assert shared == [(3, 1), (1, 2)] and k.failed is shared  # merged once each
+    bot.life_over()
+    assert shared == [(3, 1), (1, 2)]
+    nxt, _ = _ledge_bot(shared)
+    nxt.reset([])
+    assert nxt._life_failed == shared and nxt._life_failed is not shared
+
+
+def test_task_bot_hands_back_to_the_model_after_drive_fails_failed_moves():
+    from stages.client.bot import Goal
+    from stages.client.paperbot import DRIVE_FAILS
+
+    from test_bot import _me
+
+    bot, k = _ledge_bot()
+    bot.reset([Goal("Railgun", (150.0, 60.0, 64.0))])
+    me = _me(60, 0, 0.0)
+    bot.situation = k.situation(me.health, me.armor, set())
+    assert bot._drive(me, np.array([150.0, 60, 64]))
+    # each frame the leg driver fails its move (and keeps its route): the only way left
+    bot.driver.observe = lambda p: bot.driver.failures.append({"kind": "jump"})
+    for _ in range(DRIVE_FAILS - 1):
+        bot.observe(me)
+        assert bot.driving and bot.driver.route is not None
+    bot.observe(me)
+    assert not bot.driving and bot.log.flags["failed_jump"] == DRIVE_FAILS
+    assert bot.node == k.nearest_waypoint(me.origin)  # the model steers from where it is
 
 
 def test_task_bot_drives_a_ladder_leg_facing_into_the_ladder():
@@ -193,6 +258,9 @@ class _FlatField:
     def reset(self):
         pass
 
+    def potentials(self, s):
+        return self.potentials_[s]
+
     def neighbours(self, node):
         return np.array(self.exits[node])
 
@@ -232,6 +300,29 @@ def test_the_task_bots_map_moves_are_read_from_the_real_maps_bsp(maps_dir):
     nav = Navigator(np.array([[0.0, 0, 0], [10, 0, 0], [20, 0, 80]]), np.array([0, 1]),
                     np.array([1, 2]), np.array([10.0, 82.0]), ["walk", "jump"])
     assert unmakeable(moves, nav) == [(1, 2)]
+    # run-up room (the hull's test): beside spawn 3 (3872, 1376, -456), a wall 32 qu east; a
+    # flat 100-qu jump west has that wall where its 40-qu run-up (RUN_UP_QU) would be, one
+    # north has open floor behind; a 40-qu hop west is short enough to need none
+    from stages.client.demonstrator import STANDING_JUMP_QU
+    from stages.client.humanlike import RUN_UP_QU
+    from stages.maps.collision import box_trace
+
+    a = np.array([3880.0, 1376.0, -456.0])
+    east, south = box_trace(moves.hull, np.stack([a, a]), np.stack([a + [RUN_UP_QU, 0, 0],
+                                                                    a - [0, RUN_UP_QU, 0]])).fraction
+    assert east < 1.0 and south == 1.0  # the premise: walled behind the west jump, open north's
+    assert 40.0 <= STANDING_JUMP_QU < 100.0
+    nav = Navigator(np.array([a, a - [100, 0, 0], a + [0, 100, 0], a - [40, 0, 0]]),
+                    np.array([0, 0, 0]), np.array([1, 2, 3]), np.array([100.0, 100, 40]),
+                    ["jump"] * 3)
+    assert unmakeable(moves, nav) == [(0, 1)]
+    # the demonstrator's graph judged the same: its walks kept, the same jump out
+    from stages.client.demonstrator import makeable_jumps
+    from stages.maps.navmoves import JUMP, WALK
+
+    g = SimpleNamespace(xyz=nav.xyz, src=np.array([0, 0, 0, 0]), dst=np.array([1, 2, 3, 1]),
+                        kind=np.array([JUMP, JUMP, JUMP, WALK]))
+    assert makeable_jumps(moves.hull, g).tolist() == [False, True, True, True]
 
 
 def test_graph_reached_is_the_first_frame_near_a_waypoint_as_the_dense_check():
@@ -348,3 +439,68 @@ def test_task_bot_at_a_dead_end_rejoins_the_nearest_waypoint_with_a_way_to_the_p
     # 4 is nearer, but no way to the peak leads from it: the corridor's 0 is the target
     assert bot.node == 5 and bot.target == 0 and bot.log.flags["dead_end_rejoin"] == 1
     assert bot.driving and bot.driver.route.points[-1].tolist() == [0, 0, 0]
+    assert bot._rejoin_to == -1  # the route to it started: nothing left pending
+    # a rejoin whose target another drive has already taken is not driven again later
+    bot.driving, bot.route = False, None
+    bot._rejoin(5, 3)
+    assert bot._rejoin_to == 0
+    assert bot._drive(_me(0, 200, 0.0), f.coords_[0])  # e.g. the far-target route
+    routes = bot.log.nav_routes
+    bot.driving = False  # that route ended; the model steers to another target
+    bot.target = 2
+    bot._climb_if_above(_me(0, 0, 0.0))
+    assert bot.log.nav_routes == routes and not bot.driving
+
+
+def test_task_bot_reads_a_lazy_fields_potentials_fitted_on_first_ask():
+    """The task's field is lazy (``paper.task_field``): the bot's rules read a situation's
+    potentials through ``PotentialField.potentials``, which fits the situation first; the
+    raw ``potentials_`` row of a pending situation is zeros (every node flat)."""
+    import pyarrow as pa
+
+    from stages.learn.graph_tables import build_tables
+    from stages.learn.potential_field import PotentialField
+
+    xy = [(100.0 * i, 0.0) for i in range(6)]
+    rows = [{"demo_id": "d", "client": 0, "frame": i, "map": "m", "segment": 0, "waypoint": i,
+             "situation": 0, "state": i, "primitive": 0} for i in range(6)]
+    pts = {"map": ["m"] * 6, "x": [p[0] for p in xy], "y": [p[1] for p in xy], "z": [0.0] * 6,
+           "wins": [1] * 6}
+    t = build_tables(pa.Table.from_pylist(rows), pa.table({**pts, "waypoint": list(range(6))}),
+                     pa.table({**pts, "state": list(range(6)), "has_weapon": [0.0] * 6,
+                               "armor": [0.0] * 6}))
+    f = PotentialField(lazy=True).fit(t["edges"], t["nodes"], t["patterns"])
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    s, _ = f.situation_index(0)
+    assert not f.potentials_[s].any()  # task_knowledge fitted nothing
+    bot.reset([])
+    bot.situation = 0
+    assert bot.climb_top(0) == 5  # the ascent 0 -> 5 along the demo's corridor, fitted on ask
+    assert np.all(np.diff(f.potentials(s)) > 0) and f.potentials_[s].any()
+
+
+def test_failure_reason_names_the_failed_moves_and_the_flat_field_step():
+    from stages.client.table1 import failure_reason
+
+    task = Task(0, "demonstrator", (SHELLS, RAIL), 12.0, (12.0,), 3)
+    k = SimpleNamespace(waypoints=np.array([[0.0, 0, 0], [1000.0, 0, 0]]))
+
+    def life(ended, flags, off=0.0):
+        return SimpleNamespace(solved=False, goals_reached=1, ended=ended,
+                               log=SimpleNamespace(flags=flags, off_graph_qu=off))
+
+    flags = {"failed_jump": 2, "failed_walk": 1, "flat_to_peak": 1}
+    assert failure_reason(life("stuck", flags), task, k, 64.0, on_graph=-1) == (
+        "stuck on geometry before reaching the graph; navigation failed jump x2, walk x1")
+    assert failure_reason(life("time limit", flags), task, k, 64.0) == (
+        "time limit; the field has no gradient towards the goal (it stepped to its peak)")
+    assert failure_reason(life("time limit", {}, off=300.0), task, k, 64.0) == (
+        "time limit; spawned 300 qu from the nearest waypoint; "
+        "the field has no gradient towards the goal")
+    rejoined = {"dead_end_rejoin": 2, "climb_route": 1, "flat_to_peak": 3}
+    assert failure_reason(life("time limit", rejoined), task, k, 64.0) == (
+        "time limit; navigation took dead-end rejoin x2, climb x1; "
+        "the field has no gradient towards the goal (it stepped to its peak)")
+    solved = SimpleNamespace(solved=True)
+    assert failure_reason(solved, task, k, 64.0) == ""
