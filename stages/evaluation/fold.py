@@ -330,7 +330,7 @@ def _agent_runs(fold: Fold, p, course: Course, walk: Walk, field: PotentialField
             for code, name in enumerate(AGENTS):
                 rng = np.random.default_rng([p.seed, sp.fold, task.task, rank, code])
                 agent = _agent(name, field, graph, fold, rng, xyz, reach, forward=forward,
-                               forward_model=getattr(p, "bayes_forward", "graph"))
+                               forward_model=p.bayes_forward)
                 run = run_task(agent, int(node), task.goals, dict(status), course.by_node, situations,
                                clock, p.limit_s, woi)
                 paths[name].append(run.path)
