@@ -208,13 +208,24 @@ def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult, forwar
     if not course.tasks:
         result.warnings.append(f"{sp.map}: held-out demos without item pickups yield no Table-1 task")
     walk, field = walk_of(fold, up, wp_xyz), _fold_field(fold, up)
-    paths, sp0 = _agent_runs(fold, p, course, walk, field, result.runs, forward)
+    fm = forward_model(p.bayes_forward, forward)
+    if fm != p.bayes_forward:
+        result.warnings.append(f"{sp.map}/{sp.test_demo}: bayes_forward {p.bayes_forward!r} was not "
+                               f"fitted on this fold (no training choice to learn from); the bayes "
+                               f"agent uses the graph's P(s'|s)")
+    paths, sp0 = _agent_runs(fold, p, course, walk, field, result.runs, forward, fm)
     if p.free_play:
         result.free = _free_runs(fold, data, p, course, walk, field)
     _humanness(course, paths, sp0, walk.graph, wp_xyz, result)
     result.info["tasks"] = len(course.tasks)
     result.info["spawn_source"] = spawns.source
     result.info["item_spots"] = len(course.spots)
+
+
+def forward_model(wanted: str, forward) -> str:
+    """The bayes agent's P(s'|s): ``wanted`` where the fold's next-waypoint models have it,
+    else ``graph`` (``bc`` is None when no sampled choice was among the candidates)."""
+    return wanted if forward is not None and wanted in forward.models else "graph"
 
 
 def spawn_rows(map_name: str, test_demo: str, spawns: T.Spawns) -> list[dict]:
@@ -314,7 +325,7 @@ def _free_runs(fold: Fold, data: MapData, p, course: Course, walk: Walk,
 
 
 def _agent_runs(fold: Fold, p, course: Course, walk: Walk, field: PotentialField,
-                runs: list[dict], forward=None
+                runs: list[dict], forward=None, fm: str = "graph"
                 ) -> tuple[dict[str, list[list[int]]], dict[str, list[list[int]]]]:
     """Every agent on every task from every start; appends one row per run to ``runs``
     and returns each agent's paths (all starts, task by task) and those from SP 0."""
@@ -330,7 +341,7 @@ def _agent_runs(fold: Fold, p, course: Course, walk: Walk, field: PotentialField
             for code, name in enumerate(AGENTS):
                 rng = np.random.default_rng([p.seed, sp.fold, task.task, rank, code])
                 agent = _agent(name, field, graph, fold, rng, xyz, reach, forward=forward,
-                               forward_model=p.bayes_forward)
+                               forward_model=fm)
                 run = run_task(agent, int(node), task.goals, dict(status), course.by_node, situations,
                                clock, p.limit_s, woi)
                 paths[name].append(run.path)
