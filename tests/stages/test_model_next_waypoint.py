@@ -155,12 +155,12 @@ def test_the_bayes_agent_draws_its_subgoal_from_the_loaded_model(exported):
 
     agent = BayesAgent(m.policy, np.zeros((4, 5)), _Space(), np.zeros((4, 5)), graph_,
                        np.random.default_rng(0), xyz[2], 50.0, Spy(), "bc")
-    for node in (0, 1, 2):
+    for node in (0, 0, 0, 1, 1, 2, 2, 2):  # several frames at each waypoint
         agent.step(node, 0, 4, {**HURT, "inventory": []})
     at_junction = [d for d in drawn if d[0] == 2]
     dst, p = at_junction[0][1], at_junction[0][2]
     assert dict(zip(dst.tolist(), p.tolist()))[3] > 0.9
-    assert len(drawn) == 3  # one draw per waypoint entered, not per frame
+    assert [d[0] for d in drawn] == [0, 1, 2]  # one draw per waypoint entered, not per frame
 
 
 class _Space:
