@@ -175,6 +175,7 @@ def recommendation(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) -> 
     comp = {(r["model"], r["baseline"]): r for r in comparisons.filter(
         (pl.col("map") == m) & (pl.col("metric") == "next_waypoint_nll")).iter_rows(named=True)}
     vs = comp.get((best, "graph2"))
+    chosen = best
     if best == "graph2" or vs is None:
         out = [f"Recommended next-waypoint model: **{best}** ({_f(value[best]['value'])} bits/step), "
                "the lowest"]
@@ -182,6 +183,7 @@ def recommendation(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) -> 
         out = [f"Recommended next-waypoint model: **{best}** ({_f(value[best]['value'])} bits/step): "
                f"it beats graph2, {_verdict_cell(vs)}"]
     else:
+        chosen = "graph2"
         why = ("one held-out segment, no interval to tell" if vs["verdict"] == "no interval"
                else vs["verdict"])
         out = [f"Recommended next-waypoint model: **graph2** ({_f(value['graph2']['value'])} "
@@ -192,7 +194,6 @@ def recommendation(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) -> 
         out.append(f". Gap of {best} to the entropy-rate estimate "
                    f"({_f(value['entropy_rate']['value'])} bits/step, an estimate from each held-out "
                    f"trajectory alone, not a bound): {_verdict_cell(floor)}")
-    chosen = best if vs is None or vs["verdict"] == "better" else "graph2"
     out.append(f". {_where(chosen)}")
     return "".join(out) + ".\n"
 
