@@ -199,13 +199,15 @@ def recommendation(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) -> 
 
 
 def _where(model: str) -> str:
-    """Where a bot finds the recommended model: the model stage's artifact of the map."""
+    """Where a bot finds the recommended model: ppm and bc in the model stage's artifact;
+    graph and graph2 only in the graph stage's tables."""
     if model in ("ppm", "bc"):
         return (f"A bot reads it from the model stage's artifact, fitted there on all the map's "
-                f"demos: `load(folder).next_waypoint.distribution(\"{model}\", ...)`, and the "
-                f"bayes agent takes its P(s'|s) from it with `evaluate.bayes_forward = \"{model}\"`")
-    return ("The artifact's `policy` carries the graph's P(s'|s); its `next_waypoint` holds ppm "
-            "and bc as well")
+                f"demos: `load(folder).next_waypoint.distribution(\"{model}\", ...)`; evaluate's "
+                f"bayes agent uses each fold's own fit with `evaluate.bayes_forward = \"{model}\"`")
+    return (f"{model} is not exported to the artifact: it is the graph stage's "
+            f"`waypoint_transitions{'2' if model == 'graph2' else ''}` table (the artifact's "
+            f"`policy` is the state-level P(s'|s); its `next_waypoint` holds ppm and bc)")
 
 
 def paper_section(runs: pl.DataFrame, metrics: pl.DataFrame, m: str) -> str:

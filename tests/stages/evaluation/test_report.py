@@ -35,4 +35,5 @@ def test_recommendation_keeps_graph2_unless_a_model_beats_it():
     assert 'next_waypoint.distribution("ppm"' in text  # where a bot finds it
     text = recommendation(*tables("within noise", -0.2, 0.05), "m")
     assert "**graph2**" in text and "ppm (0.90), does not beat it" in text
-    assert "`policy` carries the graph's" in text
+    assert "graph2 is not exported" in text and "`waypoint_transitions2` table" in text
+    assert "fold's own fit" in recommendation(*tables("better", -0.2, -0.05), "m")
