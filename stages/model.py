@@ -94,7 +94,7 @@ def next_waypoint_of(job: MapJob) -> NextWaypoint | None:
     edges = pl.from_arrow(job.refs["edges"].read(where={"map": m}))
     ctx = MF.context(F.item_spots(data.assignments, data, xyz), edges, xyz, data.states, data.pickups)
     base = pl.from_arrow(job.refs["waypoint_transitions"].read(["src", "dst", "base"], where={"map": m}))
-    fit = fit_next_waypoint(data.assignments, base, ctx, job.params.seed)
+    fit = fit_next_waypoint(data.assignments, base, ctx, job.params.seed, ablation=False)
     return None if fit is None else fit[0]
 
 

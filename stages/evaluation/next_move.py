@@ -131,10 +131,11 @@ def without_situation(x: np.ndarray) -> np.ndarray:
     return out
 
 
-def fit_bc(train_steps: pl.DataFrame, ppm: VariableOrderMarkov, context: MF.Context, seed: int
-           ) -> tuple[ConditionalLogit, ConditionalLogit] | None:
+def fit_bc(train_steps: pl.DataFrame, ppm: VariableOrderMarkov, context: MF.Context, seed: int,
+           ablation: bool = True) -> tuple[ConditionalLogit, ConditionalLogit | None] | None:
     """The logit on a seeded sample of the training choices, ``ppm``'s feature cross-fitted;
-    and the same without the situation (the ablation ``bc_no_situation``)."""
+    and, with ``ablation``, the same without the situation (``bc_no_situation``: a second
+    L-BFGS only the evaluate folds score)."""
     rows = np.arange(train_steps.height)
     if train_steps.height > MAX_BC_STEPS:
         rows = np.sort(np.random.default_rng([seed, 35]).choice(rows, MAX_BC_STEPS, replace=False))
@@ -145,23 +146,23 @@ def fit_bc(train_steps: pl.DataFrame, ppm: VariableOrderMarkov, context: MF.Cont
         return None
     choice = cand["row"].to_numpy()
     return (ConditionalLogit(l2=1e-3).fit(x, choice, chosen),
-            ConditionalLogit(l2=1e-3).fit(without_situation(x), choice, chosen))
+            ConditionalLogit(l2=1e-3).fit(without_situation(x), choice, chosen) if ablation else None)
 
 
-def fit_next_waypoint(train: pl.DataFrame, base: pl.DataFrame, context: MF.Context, seed: int
-                      ) -> tuple[NextWaypoint, ConditionalLogit | None, pl.DataFrame] | None:
+def fit_next_waypoint(train: pl.DataFrame, base: pl.DataFrame, context: MF.Context, seed: int,
+                      ablation: bool = True) -> tuple[NextWaypoint, ConditionalLogit | None] | None:
     """``ppm`` and ``bc`` fitted on the living ``train`` rows (assignments with ``waypoint``)
     with the kernel ``base`` (``src, dst, base``): the one fit path of the evaluate stage's
-    folds and of the model stage's export. Also the ablation ``bc_no_situation`` and the
-    training steps; None without a change of waypoint to learn from."""
+    folds and of the model stage's export. Also (``ablation``) ``bc_no_situation``; None
+    without a change of waypoint to learn from."""
     tr = steps_of(train)
     if not tr.height:
         return None
     ppm = fit_ppm(tr, base, seed)
-    fitted = fit_bc(tr, ppm, context, seed)
+    fitted = fit_bc(tr, ppm, context, seed, ablation)
     bc, blind = fitted if fitted is not None else (None, None)
     return NextWaypoint(ppm, bc, context.xyz, context.kinds, list(context.weapons),
-                        context.weapon_dist), blind, tr
+                        context.weapon_dist), blind
 
 
 def next_move_sums(train: pl.DataFrame, test: pl.DataFrame, tables: dict[str, pl.DataFrame],
@@ -177,7 +178,7 @@ def next_move_sums(train: pl.DataFrame, test: pl.DataFrame, tables: dict[str, pl
     fit = fit_next_waypoint(train, base, context, seed)
     if fit is None:
         return out, {}
-    nw, blind, _tr = fit
+    nw, blind = fit
     ppm = nw.ppm
     p_test = ppm.predict_proba(te)
     out["ppm"] = _sums(p_test, te, n_values, eps)

@@ -88,8 +88,8 @@ def evaluate_fit(t, g):
     ctx = MF.context(spots, pl.from_arrow(g["edges"]), xyz, pl.from_arrow(t["extract"]["states"]),
                      pickups)
     base = pl.from_arrow(g["waypoint_transitions"]).select("src", "dst", "base")
-    nw, _blind, steps = NM.fit_next_waypoint(a, base, ctx, 0)
-    return nw, steps, ctx
+    nw, _blind = NM.fit_next_waypoint(a, base, ctx, 0)
+    return nw, NM.steps_of(a), ctx
 
 
 def test_the_artifact_carries_ppm_and_bc_and_predicts_as_evaluates_fit(exported):

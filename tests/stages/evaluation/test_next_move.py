@@ -55,6 +55,8 @@ def test_bc_learns_a_planted_state_dependent_choice():
     p_ppm = ppm.predict_proba(test)
     assert _nll(p_ppm, test) > 0.99  # the waypoints alone: 50/50
     bc, blind = NM.fit_bc(train, ppm, _context(st_train), 0)
+    alone, none = NM.fit_bc(train, ppm, _context(st_train), 0, ablation=False)  # the model stage's
+    assert none is None and np.array_equal(alone.coef_, bc.coef_)
     x, cand = MF.features(test, p_ppm, _context(st_test))
     p = cand.with_columns(p=pl.Series(bc.predict_proba(x, cand["row"].to_numpy())))
     h = -(0.9 * np.log2(0.9) + 0.1 * np.log2(0.1))
