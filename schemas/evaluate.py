@@ -116,6 +116,9 @@ FOLDS = pa.schema([
     f("ppm_discounts", pa.list_(pa.float64()), doc="ppm's (D1, D2, D3+, alpha) of each order 1.., in a row"),
     f("bc_coef", pa.list_(pa.float64()),
       doc="bc's coefficients, in the order of stages.evaluation.move_features.FEATURES"),
+    f("bayes_forward", pa.string(),
+      doc="the P(s'|s) the held-out Table 1's bayes agent walked with: graph, ppm or bc "
+          "(graph where evaluate.bayes_forward asked for a model the fold could not fit)"),
 ])
 
 WAYPOINTS = pa.schema([

@@ -209,6 +209,7 @@ def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult, forwar
         result.warnings.append(f"{sp.map}: held-out demos without item pickups yield no Table-1 task")
     walk, field = walk_of(fold, up, wp_xyz), _fold_field(fold, up)
     fm = forward_model(p.bayes_forward, forward)
+    result.info["bayes_forward"] = fm  # which model made this fold's "bayes" rows
     if fm != p.bayes_forward:
         result.warnings.append(f"{sp.map}/{sp.test_demo}: bayes_forward {p.bayes_forward!r} was not "
                                f"fitted on this fold (no training choice to learn from); the bayes "
@@ -387,7 +388,7 @@ def _agent(name: str, field: PotentialField, graph: Graph, fold: Fold, rng, xyz,
                       fold.centers["state"], graph, rng, xyz, reach, forward, forward_model)
 
 
-def next_move_sums(fold: Fold, data: MapData, p) -> tuple[dict[str, pl.DataFrame], dict]:
+def next_move_sums(fold: Fold, data: MapData, p) -> tuple[dict[str, pl.DataFrame], dict, object]:
     """``ppm``, ``bc`` and ``entropy_rate`` on the fold (:mod:`.next_move`); ``bc`` reads
     the item spots Table 1 uses (the map's, else the training pickups')."""
     wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
@@ -412,8 +413,7 @@ def run_fold(job: FoldJob) -> FoldResult | str:
                         waypoints=pl.DataFrame(), warnings=[f"{sp.map} refit: {w}" for w in fold.warnings])
     sums = prediction_sums(fold.tables, fold.train, fold.test, fold.protos, fold.policy, fold.weights,
                            p.eps)
-    extra, facts = next_move_sums(fold, data, p)
-    forward = facts.pop("next_waypoint", None)  # the fold's ppm and bc, for the bayes agent
+    extra, facts, forward = next_move_sums(fold, data, p)  # forward: the fold's ppm and bc
     result.info.update(facts)
     sums["next_waypoint"].update(extra)
     if p.bc_action:

@@ -167,23 +167,22 @@ def fit_next_waypoint(train: pl.DataFrame, base: pl.DataFrame, context: MF.Conte
 
 def next_move_sums(train: pl.DataFrame, test: pl.DataFrame, tables: dict[str, pl.DataFrame],
                    context: MF.Context, n_values: int, eps: float, seed: int
-                   ) -> tuple[dict[str, pl.DataFrame], dict]:
-    """``{model: per-unit sums}`` of the three rows on one fold, and what was chosen (with
-    the fitted :class:`NextWaypoint` under ``"next_waypoint"``, for the bayes agent)."""
+                   ) -> tuple[dict[str, pl.DataFrame], dict, NextWaypoint | None]:
+    """``{model: per-unit sums}`` of the three rows on one fold, what was chosen, and the
+    fitted :class:`NextWaypoint` (for the bayes agent; None: nothing fitted)."""
     base = tables["waypoint_transitions"].select("src", "dst", "base")
     te = steps_of(test)
     out: dict[str, pl.DataFrame] = {"entropy_rate": entropy_sums(te)}
     if not te.height:
-        return out, {}
+        return out, {}, None
     fit = fit_next_waypoint(train, base, context, seed)
     if fit is None:
-        return out, {}
+        return out, {}, None
     nw, blind = fit
     ppm = nw.ppm
     p_test = ppm.predict_proba(te)
     out["ppm"] = _sums(p_test, te, n_values, eps)
-    info = {"ppm_order": ppm.order_, "ppm_discounts": [d for ds in ppm.discounts_ for d in ds],
-            "next_waypoint": nw}
+    info = {"ppm_order": ppm.order_, "ppm_discounts": [d for ds in ppm.discounts_ for d in ds]}
     if nw.bc is not None:
         x, cand = MF.features(te, p_test, context)
         for name, model, xs in (("bc", nw.bc, x), ("bc_no_situation", blind, without_situation(x))):
@@ -191,4 +190,4 @@ def next_move_sums(train: pl.DataFrame, test: pl.DataFrame, tables: dict[str, pl
             probs = cand.select("row", "dst").with_columns(p=pl.Series(p_bc))
             out[name] = _sums(probs, te, n_values, eps)
         info["bc_coef"] = [float(c) for c in nw.bc.coef_]
-    return out, info
+    return out, info, nw

@@ -249,7 +249,10 @@ def paper_section(runs: pl.DataFrame, metrics: pl.DataFrame, m: str) -> str:
     return "\n".join(out) + "\n"
 
 
-def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, spawns: pl.DataFrame, m: str) -> str:
+def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, spawns: pl.DataFrame, m: str,
+                   forward: list[str] | None = None) -> str:
+    """The held-out Table 1 of map ``m``; ``forward``: each fold's ``bayes_forward``, so the
+    header says which P(s'|s) the ``bayes`` rows walked with."""
     if "protocol" in runs.columns:
         runs = runs.filter(pl.col("protocol") == "held_out")
         spawns = spawns.filter(pl.col("test_demo") != "paper")
@@ -261,6 +264,11 @@ def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, spawns: pl.DataFra
     n_sp = int(sp.group_by("test_demo").len()["len"].min()) if sp.height else 0
     out = [f"Spawn points from {src}" + (f" ({n_sp} per fold: fewer than 4 in the data)"
                                          if n_sp < 4 else "") + "."]
+    if forward:
+        used = {x: forward.count(x) for x in sorted(set(forward))}
+        out.append("The `bayes` agent's P(s'|s): " + ", ".join(
+            f"{x}{' (the paper’s state graph)' if x == 'graph' else ''} in {c} of {len(forward)} folds"
+            for x, c in used.items()) + " (`evaluate.bayes_forward`).")
     pf = r.filter(pl.col("model") == "potential_field").sort("test_demo", "task", "spawn")
     rows = []
     for (td, task), g in pf.group_by(["test_demo", "task"], maintain_order=True):
@@ -346,7 +354,9 @@ def render(tables: dict, params, names: dict[str, str] | None = None, upstream=N
                 "", verdict_section(t["metrics"], t["comparisons"], m),
                 recommendation(t["metrics"], t["comparisons"], m),
                 paper_section(t["runs"], t["metrics"], m),
-                table1_section(t["runs"], t["metrics"], t["spawns"], m),
+                table1_section(t["runs"], t["metrics"], t["spawns"], m,
+                               f["bayes_forward"].drop_nulls().to_list()
+                               if "bayes_forward" in f.columns else None),
                 humanness_section(t["humanness"], m), curve_section(t["learning_curve"], m)]
     out.append(NOTES)
     if warnings:

@@ -173,6 +173,11 @@ def test_corridor_table1_by_hand(corridor_run):
     assert ratio["value"][0] == pytest.approx(1 / 3)
     pf = runs.filter(pl.col("model") == "potential_field")
     assert pf["solved"].all()   # the field of the one situation climbs the corridor
+    # the default bayes rows walk the paper's P(s'|s), and the folds and the report say so
+    assert out["folds"]["bayes_forward"].to_list() == ["graph"] * 3
+    report = corridor_run[1].written["report.md"]
+    report = report.decode() if isinstance(report, bytes) else report
+    assert "P(s'|s): graph (the paper’s state graph) in 3 of 3 folds" in report
 
 
 def test_corridor_paper_protocol_by_hand(corridor_run):
