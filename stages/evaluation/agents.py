@@ -123,7 +123,7 @@ class BayesAgent:
         # state graph: the next waypoint drawn, its nearest state the subgoal
         self.forward = forward if forward_model != "graph" else None
         self.forward_model = forward_model
-        self.at, self.recent, self.visits, self.taken, self.since = None, [], {}, 0, 0.0
+        self.at, self.recent, self.visits = None, [], {}
 
     def _state_of(self, status: dict) -> int:
         """The nearest state prototype (``nearest_one`` in the state space, inlined: it
@@ -135,12 +135,12 @@ class BayesAgent:
         return int(np.add.reduce((self.centers - z) ** 2, axis=1).argmin())
 
     def _subgoal_from_waypoint(self, node: int, status: dict) -> int | None:
-        """The state nearest the next waypoint the forward model draws (None: it has none)."""
-        taken = len(status.get("taken", ()))
-        if taken != self.taken:
-            self.taken, self.since = taken, 0.0
+        """The state nearest the next waypoint the forward model draws (None: it has none);
+        bc's seconds since the last pickup on the run's clock (``t``, ``pickup_t``: what the
+        rollout charges per move, as the demos' frames count them; 0 at the run's start)."""
         self.recent = [*self.recent[-7:], int(node)]
-        cand, p = self.forward.distribution(self.forward_model, self.recent, status, self.since,
+        since = float(status.get("t", 0.0)) - float(status.get("pickup_t", 0.0))
+        cand, p = self.forward.distribution(self.forward_model, self.recent, status, since,
                                             self.visits)
         self.visits[int(node)] = self.visits.get(int(node), 0) + 1
         if not len(cand) or not np.isfinite(p).all() or p.sum() <= 0:
@@ -153,7 +153,6 @@ class BayesAgent:
 
     def step(self, node: int, situation: int, goal: int, status: dict) -> int:
         s = self._state_of(status)
-        self.since += FRAME_TIME_S
         if self.forward is not None:
             if node != self.at or self.subgoal is None:  # a new waypoint: draw the next one
                 self.at, self.state = node, s

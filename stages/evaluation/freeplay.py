@@ -99,7 +99,8 @@ def free_play(agent, start: int, status: dict, spots: dict, situations, clock, s
                 taken[(node, i)] = t
                 out.times.append(t)
                 out.items.append(spot.item)
-                status = picked_up(status, spot.item, weapon_of_interest)
+                status = {**picked_up(status, spot.item, weapon_of_interest), "pickup_t": t}
+        status["t"] = t  # the walk's clock, which an agent's time features read
         return status
 
     status = arrive(node, t, dict(status))

@@ -142,10 +142,11 @@ def run_task(agent, start: int, goals: tuple[int, ...], status: dict, spots: dic
             if (node, i) not in taken:
                 taken.add((node, i))
                 picked.append(spot.item)
-                status = picked_up(status, spot.item, weapon_of_interest)
+                status = {**picked_up(status, spot.item, weapon_of_interest), "pickup_t": t}
+        status["t"] = t  # the run's clock, which an agent's time features read
         return status
 
-    status = arrive(node, status)
+    status = arrive(node, dict(status))
     n = len(goals)
     while k < n and reached(node, goals[k]):
         k += 1

@@ -153,6 +153,26 @@ def test_a_run_in_path_time_that_picks_up_what_it_passes():
     assert agent.seen == [0, 0, 0, 1, 1, 1]
 
 
+def test_a_run_tells_its_agent_the_clock_and_the_last_pickups_time():
+    """bc's seconds since the last pickup read the run's clock (0.1 s per 100-qu move here),
+    not the agent's own step count (review2 #7)."""
+    seen = []
+
+    class Clocked(Follower):
+        def step(self, node, situation, goal, status):
+            seen.append((status["t"], status.get("pickup_t")))
+            return min(node + 1, 9)
+
+    spots = {3: [T.Spot("Shotgun", 3, (300.0, 0.0, 0.0))]}
+    status = {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
+    R.run_task(Clocked(), 0, (6,), status, spots, situations(), corridor_clock())
+    t = [x for x, _ in seen]
+    assert t == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4, 0.5])
+    assert [p for _, p in seen] == [None, None, None, pytest.approx(0.3), pytest.approx(0.3),
+                                    pytest.approx(0.3)]
+    assert "t" not in status  # the caller's status is not written to
+
+
 def test_goals_must_be_reached_in_order_and_in_time():
     status = {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
     run = R.run_task(Follower(), 5, (3, 6), status, {}, situations(), corridor_clock())
