@@ -178,6 +178,11 @@ class NextWaypoint:
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray], meta: dict) -> NextWaypoint:
+        """The saved models; bc's coefficients only mean anything in the order they were
+        fitted on, so an artifact of other :data:`FEATURES` is refused."""
+        if list(meta.get("features", ())) != list(FEATURES):
+            raise ValueError(f"next_waypoint: the artifact's features {meta.get('features')} are not "
+                             f"this code's {list(FEATURES)}; refit the model stage")
         order = int(meta["ppm_order"])
         ppm = VariableOrderMarkov(max_order=order, seed=int(meta.get("ppm_seed", 0)))
         cols = {c: pl.Series(c, arrays[f"{PREFIX}{c}"]) for c in (*history(order), "dst")}

@@ -221,3 +221,15 @@ def test_the_embedded_corpus_exports_them_and_the_bayes_agent_walks_with_bc(tmp_
     assert len(set(path)) >= 10, path  # it walks, it does not stand
     assert len(asked) == len(path)  # one question per waypoint entered
     assert all(0 <= n < g.n for n in path)
+
+
+def test_an_artifact_fitted_on_other_features_is_refused(exported):
+    """bc's coefficients are positional: a saved feature list other than FEATURES is an error."""
+    from stages.learn.next_waypoint import NextWaypoint
+
+    nw = exported[2].next_waypoint
+    arrays, meta = nw.to_arrays(), nw.to_meta()
+    again = NextWaypoint.from_arrays(arrays, meta)
+    assert np.array_equal(again.bc.coef_, nw.bc.coef_)
+    with pytest.raises(ValueError, match="features"):
+        NextWaypoint.from_arrays(arrays, {**meta, "features": meta["features"][::-1]})
