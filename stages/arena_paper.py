@@ -41,7 +41,7 @@ def _eval_params(p):
 def _source(ctx, map_name: str):
     """The paper job's source of one map, as the evaluate stage reads it (one fold: all its
     placed demos)."""
-    from .evaluate import map_sources
+    from .evaluation.sources import map_sources
     from .evaluation import fold as F
 
     a = pl.from_arrow(ctx.table("cluster", "assignments", ["demo_id", *F.PLACED]))

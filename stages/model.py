@@ -37,6 +37,7 @@ from schemas import model as schema
 from .evaluation import fold as F
 from .evaluation import move_features as MF
 from .evaluation.next_move import fit_next_waypoint
+from .evaluation.sources import map_sources
 from .learn import eq4
 from .learn.artifact import MODEL_JSON
 from .learn.controllers import FitParams, fit_map, goal_reach
@@ -134,8 +135,6 @@ def _forces_table(m: str, pf: PotentialField) -> pa.Table:
 def _sources(ctx, maps: list[str]) -> dict[str, F.MapSource]:
     """Each map's rows, pickups and world tables, as the evaluate stage builds them (none
     without extract's states and ingest's events: no next-waypoint models then)."""
-    from .evaluate import map_sources  # the one place a map's source is built
-
     if not all(ctx.has(s, t) for s, t in (("ingest", "events"), ("extract", "states"),
                                           ("extract", "actions"))):
         return {}
