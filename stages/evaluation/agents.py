@@ -125,11 +125,10 @@ class BayesAgent:
         self.forward_model = forward_model
         self.at, self.recent, self.visits = None, [], {}
 
-    def _state_of(self, status: dict) -> int:
-        """The nearest state prototype (``nearest_one`` in the state space, inlined: it
-        runs every step)."""
-        pos = self.pos
-        x = np.array((pos[0], pos[1], pos[2], float(status.get("has_weapon", False)),
+    def _nearest_state(self, xyz, status: dict) -> int:
+        """The state prototype nearest ``xyz`` with ``status``'s weapon and armor
+        (``nearest_one`` in the state space, inlined: it runs every step)."""
+        x = np.array((xyz[0], xyz[1], xyz[2], float(status.get("has_weapon", False)),
                       float(status.get("armor", 0))))
         z = (x - self._mean) / self._scale
         return int(np.add.reduce((self.centers - z) ** 2, axis=1).argmin())
@@ -146,13 +145,10 @@ class BayesAgent:
         if not len(cand) or not np.isfinite(p).all() or p.sum() <= 0:
             return None
         w = int(cand[self.rng.choice(len(cand), p=p / p.sum())])
-        x = np.array((*self.graph.xyz[w], float(status.get("has_weapon", False)),
-                      float(status.get("armor", 0))))
-        z = (x - self._mean) / self._scale
-        return int(np.add.reduce((self.centers - z) ** 2, axis=1).argmin())
+        return self._nearest_state(self.graph.xyz[w], status)
 
     def step(self, node: int, situation: int, goal: int, status: dict) -> int:
-        s = self._state_of(status)
+        s = self._nearest_state(self.pos, status)
         if self.forward is not None:
             if node != self.at or self.subgoal is None:  # a new waypoint: draw the next one
                 self.at, self.state = node, s
