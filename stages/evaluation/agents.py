@@ -123,7 +123,7 @@ class BayesAgent:
         # state graph: the next waypoint drawn, its nearest state the subgoal
         self.forward = forward if forward_model != "graph" else None
         self.forward_model = forward_model
-        self.at, self.recent, self.visits = None, [], {}
+        self.at, self.recent, self.visits, self.by_graph = None, [], {}, False
 
     def _nearest_state(self, xyz, status: dict) -> int:
         """The state prototype nearest ``xyz`` with ``status``'s weapon and armor
@@ -149,16 +149,13 @@ class BayesAgent:
 
     def step(self, node: int, situation: int, goal: int, status: dict) -> int:
         s = self._nearest_state(self.pos, status)
-        if self.forward is not None:
-            if node != self.at or self.subgoal is None:  # a new waypoint: draw the next one
-                self.at, self.state = node, s
-                sub = self._subgoal_from_waypoint(node, status)
-                if sub is None:
-                    sub, fb = self.policy.next_state(s, self.rng)
-                    self.flagged += bool(fb)
-                self.subgoal = sub
-        elif s != self.state or self.subgoal is None:  # a new state: draw the next desired one
-            self.state = s
+        if self.forward is not None and (node != self.at or self.subgoal is None):
+            self.at = node  # a new waypoint: the forward model draws the next one
+            self.subgoal = self._subgoal_from_waypoint(node, status)
+            self.by_graph = self.subgoal is None  # none drawn: the graph's, until the next waypoint
+            self.state = None
+        if (self.forward is None or self.by_graph) and (s != self.state or self.subgoal is None):
+            self.state = s  # a new state: draw the next desired one
             self.subgoal, fb = self.policy.next_state(s, self.rng)
             self.flagged += bool(fb)
         if self.yaw is None:  # face the subgoal at the start

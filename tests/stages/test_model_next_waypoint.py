@@ -233,3 +233,31 @@ def test_an_artifact_fitted_on_other_features_is_refused(exported):
     assert np.array_equal(again.bc.coef_, nw.bc.coef_)
     with pytest.raises(ValueError, match="features"):
         NextWaypoint.from_arrays(arrays, {**meta, "features": meta["features"][::-1]})
+
+
+def test_a_forward_fallback_to_the_graph_is_redrawn_when_the_state_changes():
+    """Where the forward model draws nothing, the agent takes the graph's P(s'|s), and, as in
+    graph mode, draws again when its state changes on the same waypoint (review2 #24)."""
+    asked = []
+
+    class Policy:
+        def next_state(self, s, rng):
+            asked.append(s)
+            return s, False
+
+        def action(self, s, sub, prev, rng):
+            return 0, False
+
+    class Nothing:
+        models = ("ppm",)
+
+        def distribution(self, *a, **k):
+            return np.zeros(0, np.int64), np.zeros(0)
+
+    xyz = np.array([[0.0, 0, 0], [100.0, 0, 0]])
+    centers = np.array([[0.0, 0, 0, 0, 0], [0.0, 0, 0, 1, 0]])  # unarmed, armed
+    agent = BayesAgent(Policy(), np.zeros((1, 5)), _Space(), centers, Graph(np.array([0]), np.array([1]),
+                       np.array([100.0]), xyz), np.random.default_rng(0), xyz[0], 50.0, Nothing(), "ppm")
+    for armed in (False, False, True, True):  # the same waypoint; the weapon changes the state
+        agent.step(0, 0, 1, {"has_weapon": armed, "armor": 0})
+    assert asked == [0, 1]
