@@ -245,7 +245,7 @@ def waypoint_rows(fold: Fold, test_demo: str) -> pl.DataFrame:
 
 def _course(fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
     """The fold's tasks (pickups of its held-out demos), spawn points and item spots."""
-    _spawns_t, _items_t, matched = _world_for(data)
+    matched = _world_for(data)[2]
     test_pick = T.pickup_rows(fold.test, data.pickups, matched)
     per_fold = -(-p.max_tasks // max(data.folds, 1))  # the map's budget, spread over its folds
     tasks = T.tasks(fold.test, test_pick, data.states, wp_xyz, p.max_goals, per_fold, p.seed)
@@ -257,7 +257,7 @@ def _course(fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
 def course_with(tasks: list[T.Task], fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
     """``tasks`` with the spawn points and item spots: the map's own where the world stage
     read it, else what the training demos show."""
-    spawns_t, _items_t, _matched = _world_for(data)
+    spawns_t = _world_for(data)[0]
     if spawns_t is not None and spawns_t.filter(pl.col("classname") == "info_player_deathmatch").height:
         spawns = T.bsp_spawns(spawns_t, fold.train, wp_xyz, p.n_spawns)
     else:
