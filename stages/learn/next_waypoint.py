@@ -102,6 +102,7 @@ class NextWaypoint:
     weapon_dist: np.ndarray
     meta: dict = field(default_factory=dict)
     _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _tables: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def models(self) -> tuple[str, ...]:
@@ -139,9 +140,9 @@ class NextWaypoint:
         interpolation as ``VariableOrderMarkov.predict_proba``, its counts looked up in dicts
         (a bot's single step; a join per step costs ~15 ms), remembered per history."""
         if h not in self._memo:
-            if "_tables" not in self._memo:
-                self._memo["_tables"] = _count_dicts(self.ppm)
-            support, orders = self._memo["_tables"]
+            if self._tables is None:
+                self._tables = _count_dicts(self.ppm)
+            support, orders = self._tables
             dst, base = support.get(h[0], (np.zeros(0, np.int64), np.zeros(0)))
             stats = []
             for j, (hw, hh) in enumerate(orders, start=1):
@@ -151,9 +152,8 @@ class NextWaypoint:
                 stats.append(np.vstack([np.asarray(c_hw, np.float64),
                                         *[np.full(len(dst), float(v)) for v in c_h]]))
             p = _interpolate(base, stats, self.ppm.discounts_)
-            if len(self._memo) > 100_000:
+            if len(self._memo) >= 100_000:  # histories remembered: bounded
                 self._memo.clear()
-                self._memo["_tables"] = (support, orders)
             self._memo[h] = (dst, p, base)
         return self._memo[h]
 
