@@ -108,7 +108,10 @@ def fit_job(job: MapJob) -> dict:
     weights, fit_info = fitted_weights(job, st)
     model = fit_map(sub, st, si, params, m, weights, job.n_primitives)
     model.meta["eq4_fit"] = fit_info
-    model.next_waypoint = next_waypoint_of(job)
+    model.next_waypoint = nw = next_waypoint_of(job)
+    nw_fact = (list(nw.models) if nw is not None else
+               "skipped: no extract states / ingest events" if job.source is None else
+               "skipped: no change of waypoint to learn from")
     gr = goal_reach(model.potential_field, sub["patterns"], params.goal_steps_factor,
                     params.goal_min_steps, params.goal_max_patterns, params.seed)
     share = float(np.mean(gr.column("reached").to_numpy())) if gr.num_rows else float("nan")
@@ -121,7 +124,7 @@ def fit_job(job: MapJob) -> dict:
     summary = {k: model.meta[k] for k in schema.MODELS.names if k in model.meta}
     return {"map": m, "files": model.to_files(), "fit_info": fit_info, "goal_reach": gr,
             "summary": summary | {"artifact": f"{m}/{MODEL_JSON}"},
-            "forces": _forces_table(m, model.potential_field)}
+            "forces": _forces_table(m, model.potential_field), "next_waypoint": nw_fact}
 
 
 def _forces_table(m: str, pf: PotentialField) -> pa.Table:
@@ -160,6 +163,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     for r in ctx.map(fit_job, [MapJob(m, refs, params, smoothing, k, sources.get(m)) for m in maps]):
         m = r["map"]
         ctx.record(f"eq4_weights.{m}", r["fit_info"])
+        ctx.record(f"next_waypoint.{m}", r["next_waypoint"])  # its models, or why none
         for name, data in r["files"].items():
             ctx.write_file(f"{m}/{name}", data)
         if r["goal_reach"].num_rows == 0:

@@ -60,6 +60,8 @@ def test_stage_outputs_conform_and_report_goal_reach(tmp_path):
     for name, table in out.items():
         conform(table, schema.TABLES[name], name)
     assert set(ctx.written) == {"m/model.json", "m/arrays.npz"}
+    # no ingest events / extract states here: no next-waypoint models, and the facts say why
+    assert ctx.facts["next_waypoint.m"] == "skipped: no extract states / ingest events"
     row = out["models"].to_pylist()[0]
     assert row["n_waypoints"] == 7 and row["n_situations"] == 4 and row["goal_reach"] == 1.0
     gr = pl.from_arrow(out["goal_reach"])
