@@ -20,7 +20,12 @@ Maps are fitted in parallel through ``ctx.map``, each worker reading its own
 map's rows (``ctx.ref``). Cost: linear in the graph tables (which do not grow
 with frames) plus, per situation with m pattern nodes, O(m^3 + n_iter m^2) for
 the field; ``goal_reach`` runs at most ``goal_max_patterns``; ``eq4_weights =
-"fit"`` adds three policy-table builds, O(N log N) in frames.
+"fit"`` adds three policy-table builds, O(N log N) in frames. The next-waypoint
+models are not bounded so: their steps are every waypoint change of the map's N
+assignments (a sort, O(N log N)), ppm counts all of them on 5 inner folds x 4
+orders (group-bys linear in the changes), and bc fits on a seeded sample of
+``MAX_BC_STEPS`` choices; the stage also reads all of ingest ``events`` (for the
+pickups) and the world tables once.
 """
 
 from __future__ import annotations
