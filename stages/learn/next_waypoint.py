@@ -72,7 +72,7 @@ def candidate_features(xyz: np.ndarray, kinds: np.ndarray, weapon_dist: np.ndarr
 
 def _count_dicts(ppm: VariableOrderMarkov) -> tuple[dict, list[tuple[dict, dict]]]:
     """ppm's kernel support per waypoint ``{h1: (dst, base)}`` and, per order, its count
-    tables as dicts keyed by ``(hj .. h1[, dst])``."""
+    tables as dicts keyed by ``(hj .. h1[, dst])`` (built from whole columns, not rows)."""
     b = ppm.base_.sort("h1", "dst")
     h1, dst, base = (b[c].to_numpy() for c in ("h1", "dst", "base"))
     cut = np.flatnonzero(np.diff(h1)) + 1
@@ -81,10 +81,28 @@ def _count_dicts(ppm: VariableOrderMarkov) -> tuple[dict, list[tuple[dict, dict]
     orders = []
     for j, (hw, hh) in enumerate(ppm.counts(), start=1):
         keys = history(j)[::-1]
-        orders.append(({tuple(r[:-1]): r[-1] for r in hw.select(*keys, "dst", "c_hw").iter_rows()},
-                       {tuple(r[:j]): tuple(r[j:]) for r in
-                        hh.select(*keys, "c_h", "n1", "n2", "n3").iter_rows()}))
+        hw_keys = hw.select(*keys, "dst").to_numpy().tolist()
+        hh_keys = hh.select(*keys).to_numpy().tolist()
+        hh_vals = hh.select("c_h", "n1", "n2", "n3").to_numpy().tolist()
+        orders.append((dict(zip(map(tuple, hw_keys), hw["c_hw"].to_list())),
+                       dict(zip(map(tuple, hh_keys), map(tuple, hh_vals)))))
     return support, orders
+
+
+def _counts_from_arrays(arrays: dict[str, np.ndarray], order: int) -> list[tuple[pl.DataFrame, pl.DataFrame]]:
+    """ppm's count tables (``VariableOrderMarkov.counts``) as :meth:`NextWaypoint.to_arrays`
+    saved them."""
+    out = []
+    for j in range(1, order + 1):
+        h = history(j)
+        hw_k, hh_k = arrays[f"{PREFIX}hw{j}_keys"], arrays[f"{PREFIX}hh{j}_keys"]
+        hh_c = arrays[f"{PREFIX}hh{j}_counts"]
+        hw = pl.DataFrame({**{c: hw_k[:, i] for i, c in enumerate(h)}, "dst": hw_k[:, j],
+                           "c_hw": arrays[f"{PREFIX}hw{j}_counts"]})
+        hh = pl.DataFrame({**{c: hh_k[:, i] for i, c in enumerate(h)},
+                           **{c: hh_c[:, i] for i, c in enumerate(("c_h", "n1", "n2", "n3"))}})
+        out.append((hw.cast({c: pl.Int64 for c in (*h, "dst")}), hh.cast({c: pl.Int64 for c in h})))
+    return out
 
 
 @dataclass
@@ -160,9 +178,16 @@ class NextWaypoint:
     # ---- the artifact -------------------------------------------------
 
     def to_arrays(self) -> dict[str, np.ndarray]:
-        m = self.ppm.moves_
-        out = {f"{PREFIX}{c}": m[c].fill_null(-1).to_numpy().astype(np.int64)
-               for c in (*history(self.ppm.order_), "dst")}
+        """ppm's count tables per order (``hw{j}``: h1..hj, dst and c(h, w); ``hh{j}``: h1..hj
+        and c(h), N1..N3+), which grow with the distinct histories, not with every move."""
+        out = {}
+        for j, (hw, hh) in enumerate(self.ppm.counts(), start=1):
+            h = history(j)
+            out |= {f"{PREFIX}hw{j}_keys": hw.select(*h, "dst").to_numpy().astype(np.int64),
+                    f"{PREFIX}hw{j}_counts": hw["c_hw"].to_numpy().astype(np.int64),
+                    f"{PREFIX}hh{j}_keys": hh.select(*h).to_numpy().astype(np.int64).reshape(-1, j),
+                    f"{PREFIX}hh{j}_counts": hh.select("c_h", "n1", "n2", "n3").to_numpy()
+                    .astype(np.int64).reshape(-1, 4)}
         b = self.ppm.base_
         out |= {f"{PREFIX}base_src": b["h1"].to_numpy(), f"{PREFIX}base_dst": b["dst"].to_numpy(),
                 f"{PREFIX}base_p": b["base"].to_numpy(), f"{PREFIX}xyz": self.xyz,
@@ -185,10 +210,15 @@ class NextWaypoint:
                              f"this code's {list(FEATURES)}; refit the model stage")
         order = int(meta["ppm_order"])
         ppm = VariableOrderMarkov(max_order=order, seed=int(meta.get("ppm_seed", 0)))
-        cols = {c: pl.Series(c, arrays[f"{PREFIX}{c}"]) for c in (*history(order), "dst")}
-        moves = pl.DataFrame(cols).with_columns(
-            pl.when(pl.col(c) >= 0).then(pl.col(c)).alias(c) for c in history(order))
-        ppm.moves_ = moves.with_columns(group=pl.lit(""))
+        if f"{PREFIX}hw1_keys" in arrays:  # the count tables (model 8 on)
+            ppm.moves_ = pl.DataFrame(schema={**{c: pl.Int64 for c in (*history(order), "dst")},
+                                              "group": pl.String})  # not saved: its counts are
+            ppm._counts_cache = (ppm.moves_, _counts_from_arrays(arrays, order))
+        else:  # model 7 saved every training move
+            cols = {c: pl.Series(c, arrays[f"{PREFIX}{c}"]) for c in (*history(order), "dst")}
+            moves = pl.DataFrame(cols).with_columns(
+                pl.when(pl.col(c) >= 0).then(pl.col(c)).alias(c) for c in history(order))
+            ppm.moves_ = moves.with_columns(group=pl.lit(""))
         ppm.base_ = pl.DataFrame({"h1": arrays[f"{PREFIX}base_src"], "dst": arrays[f"{PREFIX}base_dst"],
                                   "base": arrays[f"{PREFIX}base_p"]})
         ppm.order_ = order

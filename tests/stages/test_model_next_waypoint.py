@@ -21,6 +21,7 @@ from stages.evaluation import next_move as NM
 from stages.evaluation.agents import BayesAgent, Graph
 from stages.evaluation.tasks import Spot
 from stages.learn.artifact import load
+from stages.learn.next_waypoint import NextWaypoint
 
 XY = [(0, 0), (100, 0), (200, 0), (200, 100), (200, 200), (200, -100), (200, -200)]
 HURT, BARE = {"health": 40, "armor": 100}, {"health": 100, "armor": 0}
@@ -225,7 +226,6 @@ def test_the_embedded_corpus_exports_them_and_the_bayes_agent_walks_with_bc(tmp_
 
 def test_an_artifact_fitted_on_other_features_is_refused(exported):
     """bc's coefficients are positional: a saved feature list other than FEATURES is an error."""
-    from stages.learn.next_waypoint import NextWaypoint
 
     nw = exported[2].next_waypoint
     arrays, meta = nw.to_arrays(), nw.to_meta()
@@ -233,6 +233,23 @@ def test_an_artifact_fitted_on_other_features_is_refused(exported):
     assert np.array_equal(again.bc.coef_, nw.bc.coef_)
     with pytest.raises(ValueError, match="features"):
         NextWaypoint.from_arrays(arrays, {**meta, "features": meta["features"][::-1]})
+
+
+
+def test_the_artifact_keeps_ppms_counts_not_its_moves(exported):
+    """The saved ppm is its count tables (rows per distinct history, review2 #5): no training
+    move is stored, a reload predicts as the fit does, and model 7's moves still load."""
+    t, g, m = exported
+    nw, steps, _ctx = evaluate_fit(t, g)
+    arrays = nw.to_arrays()
+    assert not any(k in arrays for k in ("nw_h1", "nw_dst"))
+    counted = sum(len(v) for k, v in arrays.items() if k.endswith("_counts"))
+    assert counted < nw.ppm.moves_.height  # 4 orders' tables against 160 moves
+    old = {k: v for k, v in arrays.items() if not k.startswith(("nw_hw", "nw_hh"))}
+    old |= {f"nw_{c}": nw.ppm.moves_[c].fill_null(-1).to_numpy() for c in ("h1", "h2", "h3", "h4", "dst")}
+    for loaded in (m.next_waypoint, NextWaypoint.from_arrays(old, nw.to_meta())):
+        mine, theirs = loaded.ppm.predict_proba(steps), nw.ppm.predict_proba(steps)
+        assert np.allclose(mine["p"].to_numpy(), theirs["p"].to_numpy())
 
 
 def test_a_forward_fallback_to_the_graph_is_redrawn_when_the_state_changes():
