@@ -179,15 +179,15 @@ class NextWaypoint:
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         """ppm's count tables per order (``hw{j}``: h1..hj, dst and c(h, w); ``hh{j}``: h1..hj
-        and c(h), N1..N3+), which grow with the distinct histories, not with every move."""
+        and c(h), N1..N3+; int32), which grow with the distinct histories, not with every move."""
         out = {}
         for j, (hw, hh) in enumerate(self.ppm.counts(), start=1):
             h = history(j)
-            out |= {f"{PREFIX}hw{j}_keys": hw.select(*h, "dst").to_numpy().astype(np.int64),
-                    f"{PREFIX}hw{j}_counts": hw["c_hw"].to_numpy().astype(np.int64),
-                    f"{PREFIX}hh{j}_keys": hh.select(*h).to_numpy().astype(np.int64).reshape(-1, j),
+            out |= {f"{PREFIX}hw{j}_keys": hw.select(*h, "dst").to_numpy().astype(np.int32),
+                    f"{PREFIX}hw{j}_counts": hw["c_hw"].to_numpy().astype(np.int32),
+                    f"{PREFIX}hh{j}_keys": hh.select(*h).to_numpy().astype(np.int32).reshape(-1, j),
                     f"{PREFIX}hh{j}_counts": hh.select("c_h", "n1", "n2", "n3").to_numpy()
-                    .astype(np.int64).reshape(-1, 4)}
+                    .astype(np.int32).reshape(-1, 4)}
         b = self.ppm.base_
         out |= {f"{PREFIX}base_src": b["h1"].to_numpy(), f"{PREFIX}base_dst": b["dst"].to_numpy(),
                 f"{PREFIX}base_p": b["base"].to_numpy(), f"{PREFIX}xyz": self.xyz,
