@@ -136,7 +136,9 @@ class BayesAgent:
     def _subgoal_from_waypoint(self, node: int, status: dict) -> int | None:
         """The state nearest the next waypoint the forward model draws (None: it has none);
         bc's seconds since the last pickup on the run's clock (``t``, ``pickup_t``: what the
-        rollout charges per move, as the demos' frames count them; 0 at the run's start)."""
+        rollout charges per move, as the demos' frames count them; 0 at the run's start, which
+        is the demos' value too: a task starts at its previous chunk's last pickup or at its
+        life's start, a spawn or free-play start at a life's start)."""
         self.recent = [*self.recent[-7:], int(node)]
         since = float(status.get("t", 0.0)) - float(status.get("pickup_t", 0.0))
         cand, p = self.forward.distribution(self.forward_model, self.recent, status, since,
