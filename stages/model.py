@@ -20,7 +20,12 @@ Maps are fitted in parallel through ``ctx.map``, each worker reading its own
 map's rows (``ctx.ref``). Cost: linear in the graph tables (which do not grow
 with frames) plus, per situation with m pattern nodes, O(m^3 + n_iter m^2) for
 the field; ``goal_reach`` runs at most ``goal_max_patterns``; ``eq4_weights =
-"fit"`` adds three policy-table builds, O(N log N) in frames.
+"fit"`` adds three policy-table builds, O(N log N) in frames. The next-waypoint
+models are not bounded so: their steps are every waypoint change of the map's N
+assignments (a sort, O(N log N)), ppm counts all of them on 5 inner folds x 4
+orders (group-bys linear in the changes), and bc fits on a seeded sample of
+``MAX_BC_STEPS`` choices; the stage also reads all of ingest ``events`` (for the
+pickups) and the world tables once.
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ from schemas import model as schema
 from .evaluation import fold as F
 from .evaluation import move_features as MF
 from .evaluation.next_move import fit_next_waypoint
+from .evaluation.sources import map_sources
 from .learn import eq4
 from .learn.artifact import MODEL_JSON
 from .learn.controllers import FitParams, fit_map, goal_reach
@@ -94,7 +100,7 @@ def next_waypoint_of(job: MapJob) -> NextWaypoint | None:
     edges = pl.from_arrow(job.refs["edges"].read(where={"map": m}))
     ctx = MF.context(F.item_spots(data.assignments, data, xyz), edges, xyz, data.states, data.pickups)
     base = pl.from_arrow(job.refs["waypoint_transitions"].read(["src", "dst", "base"], where={"map": m}))
-    fit = fit_next_waypoint(data.assignments, base, ctx, job.params.seed)
+    fit = fit_next_waypoint(data.assignments, base, ctx, job.params.seed, ablation=False)
     return None if fit is None else fit[0]
 
 
@@ -107,7 +113,10 @@ def fit_job(job: MapJob) -> dict:
     weights, fit_info = fitted_weights(job, st)
     model = fit_map(sub, st, si, params, m, weights, job.n_primitives)
     model.meta["eq4_fit"] = fit_info
-    model.next_waypoint = next_waypoint_of(job)
+    model.next_waypoint = nw = next_waypoint_of(job)
+    nw_fact = (list(nw.models) if nw is not None else
+               "skipped: no extract states / ingest events" if job.source is None else
+               "skipped: no change of waypoint to learn from")
     gr = goal_reach(model.potential_field, sub["patterns"], params.goal_steps_factor,
                     params.goal_min_steps, params.goal_max_patterns, params.seed)
     share = float(np.mean(gr.column("reached").to_numpy())) if gr.num_rows else float("nan")
@@ -120,7 +129,7 @@ def fit_job(job: MapJob) -> dict:
     summary = {k: model.meta[k] for k in schema.MODELS.names if k in model.meta}
     return {"map": m, "files": model.to_files(), "fit_info": fit_info, "goal_reach": gr,
             "summary": summary | {"artifact": f"{m}/{MODEL_JSON}"},
-            "forces": _forces_table(m, model.potential_field)}
+            "forces": _forces_table(m, model.potential_field), "next_waypoint": nw_fact}
 
 
 def _forces_table(m: str, pf: PotentialField) -> pa.Table:
@@ -134,8 +143,6 @@ def _forces_table(m: str, pf: PotentialField) -> pa.Table:
 def _sources(ctx, maps: list[str]) -> dict[str, F.MapSource]:
     """Each map's rows, pickups and world tables, as the evaluate stage builds them (none
     without extract's states and ingest's events: no next-waypoint models then)."""
-    from .evaluate import map_sources  # the one place a map's source is built
-
     if not all(ctx.has(s, t) for s, t in (("ingest", "events"), ("extract", "states"),
                                           ("extract", "actions"))):
         return {}
@@ -161,6 +168,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     for r in ctx.map(fit_job, [MapJob(m, refs, params, smoothing, k, sources.get(m)) for m in maps]):
         m = r["map"]
         ctx.record(f"eq4_weights.{m}", r["fit_info"])
+        ctx.record(f"next_waypoint.{m}", r["next_waypoint"])  # its models, or why none
         for name, data in r["files"].items():
             ctx.write_file(f"{m}/{name}", data)
         if r["goal_reach"].num_rows == 0:
@@ -177,7 +185,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
                                            + [r.cast(schema.GOAL_REACH) for r in reach])}
 
 
-STAGE = Stage(name="model", version="7",  # 7: next_waypoint (ppm, bc) in the artifact, world upstream; 6: the trail weighs as the field around the agent, nodes one edge apart at least; 5: eq. 4 inner folds fall back to segments; 4: graph alphas reused
+STAGE = Stage(name="model", version="8",  # 8: next_waypoint saves ppm's count tables, not every move; 7: next_waypoint (ppm, bc) in the artifact, world upstream; 6: the trail weighs as the field around the agent, nodes one edge apart at least; 5: eq. 4 inner folds fall back to segments; 4: graph alphas reused
               params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "world"), run=run,
               files={"models": "*/model.json", "arrays": "*/arrays.npz"}, view_reads=("world",),

@@ -123,47 +123,41 @@ class BayesAgent:
         # state graph: the next waypoint drawn, its nearest state the subgoal
         self.forward = forward if forward_model != "graph" else None
         self.forward_model = forward_model
-        self.at, self.recent, self.visits, self.taken, self.since = None, [], {}, 0, 0.0
+        self.at, self.recent, self.visits, self.by_graph = None, [], {}, False
 
-    def _state_of(self, status: dict) -> int:
-        """The nearest state prototype (``nearest_one`` in the state space, inlined: it
-        runs every step)."""
-        pos = self.pos
-        x = np.array((pos[0], pos[1], pos[2], float(status.get("has_weapon", False)),
+    def _nearest_state(self, xyz, status: dict) -> int:
+        """The state prototype nearest ``xyz`` with ``status``'s weapon and armor
+        (``nearest_one`` in the state space, inlined: it runs every step)."""
+        x = np.array((xyz[0], xyz[1], xyz[2], float(status.get("has_weapon", False)),
                       float(status.get("armor", 0))))
         z = (x - self._mean) / self._scale
         return int(np.add.reduce((self.centers - z) ** 2, axis=1).argmin())
 
     def _subgoal_from_waypoint(self, node: int, status: dict) -> int | None:
-        """The state nearest the next waypoint the forward model draws (None: it has none)."""
-        taken = len(status.get("taken", ()))
-        if taken != self.taken:
-            self.taken, self.since = taken, 0.0
+        """The state nearest the next waypoint the forward model draws (None: it has none);
+        bc's seconds since the last pickup on the run's clock (``t``, ``pickup_t``: what the
+        rollout charges per move, as the demos' frames count them; 0 at the run's start, which
+        is the demos' value too: a task starts at its previous chunk's last pickup or at its
+        life's start, a spawn or free-play start at a life's start)."""
         self.recent = [*self.recent[-7:], int(node)]
-        cand, p = self.forward.distribution(self.forward_model, self.recent, status, self.since,
+        since = float(status.get("t", 0.0)) - float(status.get("pickup_t", 0.0))
+        cand, p = self.forward.distribution(self.forward_model, self.recent, status, since,
                                             self.visits)
         self.visits[int(node)] = self.visits.get(int(node), 0) + 1
         if not len(cand) or not np.isfinite(p).all() or p.sum() <= 0:
             return None
         w = int(cand[self.rng.choice(len(cand), p=p / p.sum())])
-        x = np.array((*self.graph.xyz[w], float(status.get("has_weapon", False)),
-                      float(status.get("armor", 0))))
-        z = (x - self._mean) / self._scale
-        return int(np.add.reduce((self.centers - z) ** 2, axis=1).argmin())
+        return self._nearest_state(self.graph.xyz[w], status)
 
     def step(self, node: int, situation: int, goal: int, status: dict) -> int:
-        s = self._state_of(status)
-        self.since += FRAME_TIME_S
-        if self.forward is not None:
-            if node != self.at or self.subgoal is None:  # a new waypoint: draw the next one
-                self.at, self.state = node, s
-                sub = self._subgoal_from_waypoint(node, status)
-                if sub is None:
-                    sub, fb = self.policy.next_state(s, self.rng)
-                    self.flagged += bool(fb)
-                self.subgoal = sub
-        elif s != self.state or self.subgoal is None:  # a new state: draw the next desired one
-            self.state = s
+        s = self._nearest_state(self.pos, status)
+        if self.forward is not None and (node != self.at or self.subgoal is None):
+            self.at = node  # a new waypoint: the forward model draws the next one
+            self.subgoal = self._subgoal_from_waypoint(node, status)
+            self.by_graph = self.subgoal is None  # none drawn: the graph's, until the next waypoint
+            self.state = None
+        if (self.forward is None or self.by_graph) and (s != self.state or self.subgoal is None):
+            self.state = s  # a new state: draw the next desired one
             self.subgoal, fb = self.policy.next_state(s, self.rng)
             self.flagged += bool(fb)
         if self.yaw is None:  # face the subgoal at the start

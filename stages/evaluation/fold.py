@@ -208,13 +208,25 @@ def _runs(fold: Fold, data: MapData, p, up: Upstream, result: FoldResult, forwar
     if not course.tasks:
         result.warnings.append(f"{sp.map}: held-out demos without item pickups yield no Table-1 task")
     walk, field = walk_of(fold, up, wp_xyz), _fold_field(fold, up)
-    paths, sp0 = _agent_runs(fold, p, course, walk, field, result.runs, forward)
+    fm = forward_model(p.bayes_forward, forward)
+    result.info["bayes_forward"] = fm  # which model made this fold's "bayes" rows
+    if fm != p.bayes_forward:
+        result.warnings.append(f"{sp.map}/{sp.test_demo}: bayes_forward {p.bayes_forward!r} was not "
+                               f"fitted on this fold (no training choice to learn from); the bayes "
+                               f"agent uses the graph's P(s'|s)")
+    paths, sp0 = _agent_runs(fold, p, course, walk, field, result.runs, forward, fm)
     if p.free_play:
         result.free = _free_runs(fold, data, p, course, walk, field)
     _humanness(course, paths, sp0, walk.graph, wp_xyz, result)
     result.info["tasks"] = len(course.tasks)
     result.info["spawn_source"] = spawns.source
     result.info["item_spots"] = len(course.spots)
+
+
+def forward_model(wanted: str, forward) -> str:
+    """The bayes agent's P(s'|s): ``wanted`` where the fold's next-waypoint models have it,
+    else ``graph`` (``bc`` is None when no sampled choice was among the candidates)."""
+    return wanted if forward is not None and wanted in forward.models else "graph"
 
 
 def spawn_rows(map_name: str, test_demo: str, spawns: T.Spawns) -> list[dict]:
@@ -233,7 +245,7 @@ def waypoint_rows(fold: Fold, test_demo: str) -> pl.DataFrame:
 
 def _course(fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
     """The fold's tasks (pickups of its held-out demos), spawn points and item spots."""
-    _spawns_t, _items_t, matched = _world_for(data)
+    matched = _world_for(data)[2]
     test_pick = T.pickup_rows(fold.test, data.pickups, matched)
     per_fold = -(-p.max_tasks // max(data.folds, 1))  # the map's budget, spread over its folds
     tasks = T.tasks(fold.test, test_pick, data.states, wp_xyz, p.max_goals, per_fold, p.seed)
@@ -245,7 +257,7 @@ def _course(fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
 def course_with(tasks: list[T.Task], fold: Fold, data: MapData, p, wp_xyz: np.ndarray) -> Course:
     """``tasks`` with the spawn points and item spots: the map's own where the world stage
     read it, else what the training demos show."""
-    spawns_t, _items_t, _matched = _world_for(data)
+    spawns_t = _world_for(data)[0]
     if spawns_t is not None and spawns_t.filter(pl.col("classname") == "info_player_deathmatch").height:
         spawns = T.bsp_spawns(spawns_t, fold.train, wp_xyz, p.n_spawns)
     else:
@@ -314,7 +326,7 @@ def _free_runs(fold: Fold, data: MapData, p, course: Course, walk: Walk,
 
 
 def _agent_runs(fold: Fold, p, course: Course, walk: Walk, field: PotentialField,
-                runs: list[dict], forward=None
+                runs: list[dict], forward=None, fm: str = "graph"
                 ) -> tuple[dict[str, list[list[int]]], dict[str, list[list[int]]]]:
     """Every agent on every task from every start; appends one row per run to ``runs``
     and returns each agent's paths (all starts, task by task) and those from SP 0."""
@@ -330,7 +342,7 @@ def _agent_runs(fold: Fold, p, course: Course, walk: Walk, field: PotentialField
             for code, name in enumerate(AGENTS):
                 rng = np.random.default_rng([p.seed, sp.fold, task.task, rank, code])
                 agent = _agent(name, field, graph, fold, rng, xyz, reach, forward=forward,
-                               forward_model=getattr(p, "bayes_forward", "graph"))
+                               forward_model=fm)
                 run = run_task(agent, int(node), task.goals, dict(status), course.by_node, situations,
                                clock, p.limit_s, woi)
                 paths[name].append(run.path)
@@ -376,7 +388,7 @@ def _agent(name: str, field: PotentialField, graph: Graph, fold: Fold, rng, xyz,
                       fold.centers["state"], graph, rng, xyz, reach, forward, forward_model)
 
 
-def next_move_sums(fold: Fold, data: MapData, p) -> tuple[dict[str, pl.DataFrame], dict]:
+def next_move_sums(fold: Fold, data: MapData, p) -> tuple[dict[str, pl.DataFrame], dict, object]:
     """``ppm``, ``bc`` and ``entropy_rate`` on the fold (:mod:`.next_move`); ``bc`` reads
     the item spots Table 1 uses (the map's, else the training pickups')."""
     wp_xyz = coordinates(fold.protos["waypoints"], "waypoint")
@@ -401,8 +413,7 @@ def run_fold(job: FoldJob) -> FoldResult | str:
                         waypoints=pl.DataFrame(), warnings=[f"{sp.map} refit: {w}" for w in fold.warnings])
     sums = prediction_sums(fold.tables, fold.train, fold.test, fold.protos, fold.policy, fold.weights,
                            p.eps)
-    extra, facts = next_move_sums(fold, data, p)
-    forward = facts.pop("next_waypoint", None)  # the fold's ppm and bc, for the bayes agent
+    extra, facts, forward = next_move_sums(fold, data, p)  # forward: the fold's ppm and bc
     result.info.update(facts)
     sums["next_waypoint"].update(extra)
     if p.bc_action:

@@ -131,10 +131,11 @@ def without_situation(x: np.ndarray) -> np.ndarray:
     return out
 
 
-def fit_bc(train_steps: pl.DataFrame, ppm: VariableOrderMarkov, context: MF.Context, seed: int
-           ) -> tuple[ConditionalLogit, ConditionalLogit] | None:
+def fit_bc(train_steps: pl.DataFrame, ppm: VariableOrderMarkov, context: MF.Context, seed: int,
+           ablation: bool = True) -> tuple[ConditionalLogit, ConditionalLogit | None] | None:
     """The logit on a seeded sample of the training choices, ``ppm``'s feature cross-fitted;
-    and the same without the situation (the ablation ``bc_no_situation``)."""
+    and, with ``ablation``, the same without the situation (``bc_no_situation``: a second
+    L-BFGS only the evaluate folds score)."""
     rows = np.arange(train_steps.height)
     if train_steps.height > MAX_BC_STEPS:
         rows = np.sort(np.random.default_rng([seed, 35]).choice(rows, MAX_BC_STEPS, replace=False))
@@ -145,44 +146,43 @@ def fit_bc(train_steps: pl.DataFrame, ppm: VariableOrderMarkov, context: MF.Cont
         return None
     choice = cand["row"].to_numpy()
     return (ConditionalLogit(l2=1e-3).fit(x, choice, chosen),
-            ConditionalLogit(l2=1e-3).fit(without_situation(x), choice, chosen))
+            ConditionalLogit(l2=1e-3).fit(without_situation(x), choice, chosen) if ablation else None)
 
 
-def fit_next_waypoint(train: pl.DataFrame, base: pl.DataFrame, context: MF.Context, seed: int
-                      ) -> tuple[NextWaypoint, ConditionalLogit | None, pl.DataFrame] | None:
+def fit_next_waypoint(train: pl.DataFrame, base: pl.DataFrame, context: MF.Context, seed: int,
+                      ablation: bool = True) -> tuple[NextWaypoint, ConditionalLogit | None] | None:
     """``ppm`` and ``bc`` fitted on the living ``train`` rows (assignments with ``waypoint``)
     with the kernel ``base`` (``src, dst, base``): the one fit path of the evaluate stage's
-    folds and of the model stage's export. Also the ablation ``bc_no_situation`` and the
-    training steps; None without a change of waypoint to learn from."""
+    folds and of the model stage's export. Also (``ablation``) ``bc_no_situation``; None
+    without a change of waypoint to learn from."""
     tr = steps_of(train)
     if not tr.height:
         return None
     ppm = fit_ppm(tr, base, seed)
-    fitted = fit_bc(tr, ppm, context, seed)
+    fitted = fit_bc(tr, ppm, context, seed, ablation)
     bc, blind = fitted if fitted is not None else (None, None)
     return NextWaypoint(ppm, bc, context.xyz, context.kinds, list(context.weapons),
-                        context.weapon_dist), blind, tr
+                        context.weapon_dist), blind
 
 
 def next_move_sums(train: pl.DataFrame, test: pl.DataFrame, tables: dict[str, pl.DataFrame],
                    context: MF.Context, n_values: int, eps: float, seed: int
-                   ) -> tuple[dict[str, pl.DataFrame], dict]:
-    """``{model: per-unit sums}`` of the three rows on one fold, and what was chosen (with
-    the fitted :class:`NextWaypoint` under ``"next_waypoint"``, for the bayes agent)."""
+                   ) -> tuple[dict[str, pl.DataFrame], dict, NextWaypoint | None]:
+    """``{model: per-unit sums}`` of the three rows on one fold, what was chosen, and the
+    fitted :class:`NextWaypoint` (for the bayes agent; None: nothing fitted)."""
     base = tables["waypoint_transitions"].select("src", "dst", "base")
     te = steps_of(test)
     out: dict[str, pl.DataFrame] = {"entropy_rate": entropy_sums(te)}
     if not te.height:
-        return out, {}
+        return out, {}, None
     fit = fit_next_waypoint(train, base, context, seed)
     if fit is None:
-        return out, {}
-    nw, blind, _tr = fit
+        return out, {}, None
+    nw, blind = fit
     ppm = nw.ppm
     p_test = ppm.predict_proba(te)
     out["ppm"] = _sums(p_test, te, n_values, eps)
-    info = {"ppm_order": ppm.order_, "ppm_discounts": [d for ds in ppm.discounts_ for d in ds],
-            "next_waypoint": nw}
+    info = {"ppm_order": ppm.order_, "ppm_discounts": [d for ds in ppm.discounts_ for d in ds]}
     if nw.bc is not None:
         x, cand = MF.features(te, p_test, context)
         for name, model, xs in (("bc", nw.bc, x), ("bc_no_situation", blind, without_situation(x))):
@@ -190,4 +190,4 @@ def next_move_sums(train: pl.DataFrame, test: pl.DataFrame, tables: dict[str, pl
             probs = cand.select("row", "dst").with_columns(p=pl.Series(p_bc))
             out[name] = _sums(probs, te, n_values, eps)
         info["bc_coef"] = [float(c) for c in nw.bc.coef_]
-    return out, info
+    return out, info, nw

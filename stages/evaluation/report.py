@@ -175,6 +175,7 @@ def recommendation(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) -> 
     comp = {(r["model"], r["baseline"]): r for r in comparisons.filter(
         (pl.col("map") == m) & (pl.col("metric") == "next_waypoint_nll")).iter_rows(named=True)}
     vs = comp.get((best, "graph2"))
+    chosen = best
     if best == "graph2" or vs is None:
         out = [f"Recommended next-waypoint model: **{best}** ({_f(value[best]['value'])} bits/step), "
                "the lowest"]
@@ -182,6 +183,7 @@ def recommendation(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) -> 
         out = [f"Recommended next-waypoint model: **{best}** ({_f(value[best]['value'])} bits/step): "
                f"it beats graph2, {_verdict_cell(vs)}"]
     else:
+        chosen = "graph2"
         why = ("one held-out segment, no interval to tell" if vs["verdict"] == "no interval"
                else vs["verdict"])
         out = [f"Recommended next-waypoint model: **graph2** ({_f(value['graph2']['value'])} "
@@ -192,19 +194,20 @@ def recommendation(metrics: pl.DataFrame, comparisons: pl.DataFrame, m: str) -> 
         out.append(f". Gap of {best} to the entropy-rate estimate "
                    f"({_f(value['entropy_rate']['value'])} bits/step, an estimate from each held-out "
                    f"trajectory alone, not a bound): {_verdict_cell(floor)}")
-    chosen = best if vs is None or vs["verdict"] == "better" else "graph2"
     out.append(f". {_where(chosen)}")
     return "".join(out) + ".\n"
 
 
 def _where(model: str) -> str:
-    """Where a bot finds the recommended model: the model stage's artifact of the map."""
+    """Where a bot finds the recommended model: ppm and bc in the model stage's artifact;
+    graph and graph2 only in the graph stage's tables."""
     if model in ("ppm", "bc"):
         return (f"A bot reads it from the model stage's artifact, fitted there on all the map's "
-                f"demos: `load(folder).next_waypoint.distribution(\"{model}\", ...)`, and the "
-                f"bayes agent takes its P(s'|s) from it with `evaluate.bayes_forward = \"{model}\"`")
-    return ("The artifact's `policy` carries the graph's P(s'|s); its `next_waypoint` holds ppm "
-            "and bc as well")
+                f"demos: `load(folder).next_waypoint.distribution(\"{model}\", ...)`; evaluate's "
+                f"bayes agent uses each fold's own fit with `evaluate.bayes_forward = \"{model}\"`")
+    return (f"{model} is not exported to the artifact: it is the graph stage's "
+            f"`waypoint_transitions{'2' if model == 'graph2' else ''}` table (the artifact's "
+            f"`policy` is the state-level P(s'|s); its `next_waypoint` holds ppm and bc)")
 
 
 def paper_section(runs: pl.DataFrame, metrics: pl.DataFrame, m: str) -> str:
@@ -246,7 +249,10 @@ def paper_section(runs: pl.DataFrame, metrics: pl.DataFrame, m: str) -> str:
     return "\n".join(out) + "\n"
 
 
-def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, spawns: pl.DataFrame, m: str) -> str:
+def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, spawns: pl.DataFrame, m: str,
+                   forward: list[str] | None = None) -> str:
+    """The held-out Table 1 of map ``m``; ``forward``: each fold's ``bayes_forward``, so the
+    header says which P(s'|s) the ``bayes`` rows walked with."""
     if "protocol" in runs.columns:
         runs = runs.filter(pl.col("protocol") == "held_out")
         spawns = spawns.filter(pl.col("test_demo") != "paper")
@@ -258,6 +264,11 @@ def table1_section(runs: pl.DataFrame, metrics: pl.DataFrame, spawns: pl.DataFra
     n_sp = int(sp.group_by("test_demo").len()["len"].min()) if sp.height else 0
     out = [f"Spawn points from {src}" + (f" ({n_sp} per fold: fewer than 4 in the data)"
                                          if n_sp < 4 else "") + "."]
+    if forward:
+        used = {x: forward.count(x) for x in sorted(set(forward))}
+        out.append("The `bayes` agent's P(s'|s): " + ", ".join(
+            f"{x}{' (the paper’s state graph)' if x == 'graph' else ''} in {c} of {len(forward)} folds"
+            for x, c in used.items()) + " (`evaluate.bayes_forward`).")
     pf = r.filter(pl.col("model") == "potential_field").sort("test_demo", "task", "spawn")
     rows = []
     for (td, task), g in pf.group_by(["test_demo", "task"], maintain_order=True):
@@ -343,7 +354,9 @@ def render(tables: dict, params, names: dict[str, str] | None = None, upstream=N
                 "", verdict_section(t["metrics"], t["comparisons"], m),
                 recommendation(t["metrics"], t["comparisons"], m),
                 paper_section(t["runs"], t["metrics"], m),
-                table1_section(t["runs"], t["metrics"], t["spawns"], m),
+                table1_section(t["runs"], t["metrics"], t["spawns"], m,
+                               f["bayes_forward"].drop_nulls().to_list()
+                               if "bayes_forward" in f.columns else None),
                 humanness_section(t["humanness"], m), curve_section(t["learning_curve"], m)]
     out.append(NOTES)
     if warnings:

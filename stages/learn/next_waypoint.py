@@ -72,7 +72,7 @@ def candidate_features(xyz: np.ndarray, kinds: np.ndarray, weapon_dist: np.ndarr
 
 def _count_dicts(ppm: VariableOrderMarkov) -> tuple[dict, list[tuple[dict, dict]]]:
     """ppm's kernel support per waypoint ``{h1: (dst, base)}`` and, per order, its count
-    tables as dicts keyed by ``(hj .. h1[, dst])``."""
+    tables as dicts keyed by ``(hj .. h1[, dst])`` (built from whole columns, not rows)."""
     b = ppm.base_.sort("h1", "dst")
     h1, dst, base = (b[c].to_numpy() for c in ("h1", "dst", "base"))
     cut = np.flatnonzero(np.diff(h1)) + 1
@@ -81,10 +81,28 @@ def _count_dicts(ppm: VariableOrderMarkov) -> tuple[dict, list[tuple[dict, dict]
     orders = []
     for j, (hw, hh) in enumerate(ppm.counts(), start=1):
         keys = history(j)[::-1]
-        orders.append(({tuple(r[:-1]): r[-1] for r in hw.select(*keys, "dst", "c_hw").iter_rows()},
-                       {tuple(r[:j]): tuple(r[j:]) for r in
-                        hh.select(*keys, "c_h", "n1", "n2", "n3").iter_rows()}))
+        hw_keys = hw.select(*keys, "dst").to_numpy().tolist()
+        hh_keys = hh.select(*keys).to_numpy().tolist()
+        hh_vals = hh.select("c_h", "n1", "n2", "n3").to_numpy().tolist()
+        orders.append((dict(zip(map(tuple, hw_keys), hw["c_hw"].to_list())),
+                       dict(zip(map(tuple, hh_keys), map(tuple, hh_vals)))))
     return support, orders
+
+
+def _counts_from_arrays(arrays: dict[str, np.ndarray], order: int) -> list[tuple[pl.DataFrame, pl.DataFrame]]:
+    """ppm's count tables (``VariableOrderMarkov.counts``) as :meth:`NextWaypoint.to_arrays`
+    saved them."""
+    out = []
+    for j in range(1, order + 1):
+        h = history(j)
+        hw_k, hh_k = arrays[f"{PREFIX}hw{j}_keys"], arrays[f"{PREFIX}hh{j}_keys"]
+        hh_c = arrays[f"{PREFIX}hh{j}_counts"]
+        hw = pl.DataFrame({**{c: hw_k[:, i] for i, c in enumerate(h)}, "dst": hw_k[:, j],
+                           "c_hw": arrays[f"{PREFIX}hw{j}_counts"]})
+        hh = pl.DataFrame({**{c: hh_k[:, i] for i, c in enumerate(h)},
+                           **{c: hh_c[:, i] for i, c in enumerate(("c_h", "n1", "n2", "n3"))}})
+        out.append((hw.cast({c: pl.Int64 for c in (*h, "dst")}), hh.cast({c: pl.Int64 for c in h})))
+    return out
 
 
 @dataclass
@@ -102,6 +120,7 @@ class NextWaypoint:
     weapon_dist: np.ndarray
     meta: dict = field(default_factory=dict)
     _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _tables: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def models(self) -> tuple[str, ...]:
@@ -139,9 +158,9 @@ class NextWaypoint:
         interpolation as ``VariableOrderMarkov.predict_proba``, its counts looked up in dicts
         (a bot's single step; a join per step costs ~15 ms), remembered per history."""
         if h not in self._memo:
-            if "_tables" not in self._memo:
-                self._memo["_tables"] = _count_dicts(self.ppm)
-            support, orders = self._memo["_tables"]
+            if self._tables is None:
+                self._tables = _count_dicts(self.ppm)
+            support, orders = self._tables
             dst, base = support.get(h[0], (np.zeros(0, np.int64), np.zeros(0)))
             stats = []
             for j, (hw, hh) in enumerate(orders, start=1):
@@ -151,18 +170,24 @@ class NextWaypoint:
                 stats.append(np.vstack([np.asarray(c_hw, np.float64),
                                         *[np.full(len(dst), float(v)) for v in c_h]]))
             p = _interpolate(base, stats, self.ppm.discounts_)
-            if len(self._memo) > 100_000:
+            if len(self._memo) >= 100_000:  # histories remembered: bounded
                 self._memo.clear()
-                self._memo["_tables"] = (support, orders)
             self._memo[h] = (dst, p, base)
         return self._memo[h]
 
     # ---- the artifact -------------------------------------------------
 
     def to_arrays(self) -> dict[str, np.ndarray]:
-        m = self.ppm.moves_
-        out = {f"{PREFIX}{c}": m[c].fill_null(-1).to_numpy().astype(np.int64)
-               for c in (*history(self.ppm.order_), "dst")}
+        """ppm's count tables per order (``hw{j}``: h1..hj, dst and c(h, w); ``hh{j}``: h1..hj
+        and c(h), N1..N3+; int32), which grow with the distinct histories, not with every move."""
+        out = {}
+        for j, (hw, hh) in enumerate(self.ppm.counts(), start=1):
+            h = history(j)
+            out |= {f"{PREFIX}hw{j}_keys": hw.select(*h, "dst").to_numpy().astype(np.int32),
+                    f"{PREFIX}hw{j}_counts": hw["c_hw"].to_numpy().astype(np.int32),
+                    f"{PREFIX}hh{j}_keys": hh.select(*h).to_numpy().astype(np.int32).reshape(-1, j),
+                    f"{PREFIX}hh{j}_counts": hh.select("c_h", "n1", "n2", "n3").to_numpy()
+                    .astype(np.int32).reshape(-1, 4)}
         b = self.ppm.base_
         out |= {f"{PREFIX}base_src": b["h1"].to_numpy(), f"{PREFIX}base_dst": b["dst"].to_numpy(),
                 f"{PREFIX}base_p": b["base"].to_numpy(), f"{PREFIX}xyz": self.xyz,
@@ -178,12 +203,22 @@ class NextWaypoint:
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray], meta: dict) -> NextWaypoint:
+        """The saved models; bc's coefficients only mean anything in the order they were
+        fitted on, so an artifact of other :data:`FEATURES` is refused."""
+        if list(meta.get("features", ())) != list(FEATURES):
+            raise ValueError(f"next_waypoint: the artifact's features {meta.get('features')} are not "
+                             f"this code's {list(FEATURES)}; refit the model stage")
         order = int(meta["ppm_order"])
         ppm = VariableOrderMarkov(max_order=order, seed=int(meta.get("ppm_seed", 0)))
-        cols = {c: pl.Series(c, arrays[f"{PREFIX}{c}"]) for c in (*history(order), "dst")}
-        moves = pl.DataFrame(cols).with_columns(
-            pl.when(pl.col(c) >= 0).then(pl.col(c)).alias(c) for c in history(order))
-        ppm.moves_ = moves.with_columns(group=pl.lit(""))
+        if f"{PREFIX}hw1_keys" in arrays:  # the count tables (model 8 on)
+            ppm.moves_ = pl.DataFrame(schema={**{c: pl.Int64 for c in (*history(order), "dst")},
+                                              "group": pl.String})  # not saved: its counts are
+            ppm._counts_cache = (ppm.moves_, _counts_from_arrays(arrays, order))
+        else:  # model 7 saved every training move
+            cols = {c: pl.Series(c, arrays[f"{PREFIX}{c}"]) for c in (*history(order), "dst")}
+            moves = pl.DataFrame(cols).with_columns(
+                pl.when(pl.col(c) >= 0).then(pl.col(c)).alias(c) for c in history(order))
+            ppm.moves_ = moves.with_columns(group=pl.lit(""))
         ppm.base_ = pl.DataFrame({"h1": arrays[f"{PREFIX}base_src"], "dst": arrays[f"{PREFIX}base_dst"],
                                   "base": arrays[f"{PREFIX}base_p"]})
         ppm.order_ = order

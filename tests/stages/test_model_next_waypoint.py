@@ -21,6 +21,7 @@ from stages.evaluation import next_move as NM
 from stages.evaluation.agents import BayesAgent, Graph
 from stages.evaluation.tasks import Spot
 from stages.learn.artifact import load
+from stages.learn.next_waypoint import NextWaypoint
 
 XY = [(0, 0), (100, 0), (200, 0), (200, 100), (200, 200), (200, -100), (200, -200)]
 HURT, BARE = {"health": 40, "armor": 100}, {"health": 100, "armor": 0}
@@ -88,8 +89,8 @@ def evaluate_fit(t, g):
     ctx = MF.context(spots, pl.from_arrow(g["edges"]), xyz, pl.from_arrow(t["extract"]["states"]),
                      pickups)
     base = pl.from_arrow(g["waypoint_transitions"]).select("src", "dst", "base")
-    nw, _blind, steps = NM.fit_next_waypoint(a, base, ctx, 0)
-    return nw, steps, ctx
+    nw, _blind = NM.fit_next_waypoint(a, base, ctx, 0)
+    return nw, NM.steps_of(a), ctx
 
 
 def test_the_artifact_carries_ppm_and_bc_and_predicts_as_evaluates_fit(exported):
@@ -155,12 +156,12 @@ def test_the_bayes_agent_draws_its_subgoal_from_the_loaded_model(exported):
 
     agent = BayesAgent(m.policy, np.zeros((4, 5)), _Space(), np.zeros((4, 5)), graph_,
                        np.random.default_rng(0), xyz[2], 50.0, Spy(), "bc")
-    for node in (0, 1, 2):
+    for node in (0, 0, 0, 1, 1, 2, 2, 2):  # several frames at each waypoint
         agent.step(node, 0, 4, {**HURT, "inventory": []})
     at_junction = [d for d in drawn if d[0] == 2]
     dst, p = at_junction[0][1], at_junction[0][2]
     assert dict(zip(dst.tolist(), p.tolist()))[3] > 0.9
-    assert len(drawn) == 3  # one draw per waypoint entered, not per frame
+    assert [d[0] for d in drawn] == [0, 1, 2]  # one draw per waypoint entered, not per frame
 
 
 class _Space:
@@ -221,3 +222,59 @@ def test_the_embedded_corpus_exports_them_and_the_bayes_agent_walks_with_bc(tmp_
     assert len(set(path)) >= 10, path  # it walks, it does not stand
     assert len(asked) == len(path)  # one question per waypoint entered
     assert all(0 <= n < g.n for n in path)
+
+
+def test_an_artifact_fitted_on_other_features_is_refused(exported):
+    """bc's coefficients are positional: a saved feature list other than FEATURES is an error."""
+
+    nw = exported[2].next_waypoint
+    arrays, meta = nw.to_arrays(), nw.to_meta()
+    again = NextWaypoint.from_arrays(arrays, meta)
+    assert np.array_equal(again.bc.coef_, nw.bc.coef_)
+    with pytest.raises(ValueError, match="features"):
+        NextWaypoint.from_arrays(arrays, {**meta, "features": meta["features"][::-1]})
+
+
+
+def test_the_artifact_keeps_ppms_counts_not_its_moves(exported):
+    """The saved ppm is its count tables (rows per distinct history, review2 #5): no training
+    move is stored, a reload predicts as the fit does, and model 7's moves still load."""
+    t, g, m = exported
+    nw, steps, _ctx = evaluate_fit(t, g)
+    arrays = nw.to_arrays()
+    assert not any(k in arrays for k in ("nw_h1", "nw_dst"))
+    counted = sum(len(v) for k, v in arrays.items() if k.endswith("_counts"))
+    assert counted < nw.ppm.moves_.height  # 4 orders' tables against 160 moves
+    old = {k: v for k, v in arrays.items() if not k.startswith(("nw_hw", "nw_hh"))}
+    old |= {f"nw_{c}": nw.ppm.moves_[c].fill_null(-1).to_numpy() for c in ("h1", "h2", "h3", "h4", "dst")}
+    for loaded in (m.next_waypoint, NextWaypoint.from_arrays(old, nw.to_meta())):
+        mine, theirs = loaded.ppm.predict_proba(steps), nw.ppm.predict_proba(steps)
+        assert np.allclose(mine["p"].to_numpy(), theirs["p"].to_numpy())
+
+
+def test_a_forward_fallback_to_the_graph_is_redrawn_when_the_state_changes():
+    """Where the forward model draws nothing, the agent takes the graph's P(s'|s), and, as in
+    graph mode, draws again when its state changes on the same waypoint (review2 #24)."""
+    asked = []
+
+    class Policy:
+        def next_state(self, s, rng):
+            asked.append(s)
+            return s, False
+
+        def action(self, s, sub, prev, rng):
+            return 0, False
+
+    class Nothing:
+        models = ("ppm",)
+
+        def distribution(self, *a, **k):
+            return np.zeros(0, np.int64), np.zeros(0)
+
+    xyz = np.array([[0.0, 0, 0], [100.0, 0, 0]])
+    centers = np.array([[0.0, 0, 0, 0, 0], [0.0, 0, 0, 1, 0]])  # unarmed, armed
+    agent = BayesAgent(Policy(), np.zeros((1, 5)), _Space(), centers, Graph(np.array([0]), np.array([1]),
+                       np.array([100.0]), xyz), np.random.default_rng(0), xyz[0], 50.0, Nothing(), "ppm")
+    for armed in (False, False, True, True):  # the same waypoint; the weapon changes the state
+        agent.step(0, 0, 1, {"has_weapon": armed, "armor": 0})
+    assert asked == [0, 1]
