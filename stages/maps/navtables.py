@@ -6,8 +6,10 @@ spawn), against the nodes: the nearest node's distance and component, and
 whether a node of the spawns' component (the one holding most spawn points) is
 within ``NEAR_QU``. A pad may float above the floor (urbanjungle's at
 (-224, 2192) by 58 qu): its top is then left by a one-way drop, so a spawn
-whose pad is off the spawns' component is measured at the floor it drops to
-(traced with the pads out of the collision).
+whose pad is off the spawns' component, but whose pad's node reaches that
+component along ``nav_edges``, is measured at the floor it drops to (traced
+with the pads out of the collision). A pad over a pit, or one walled in, has
+no such path and stays measured on the pad, off home.
 """
 
 from __future__ import annotations
@@ -69,8 +71,11 @@ def nav_tables(map_name: str, hull: Hull, mesh: Mesh, spawns: pa.Table, items: p
     entity, classname, what, rest, floor = _places(hull, spawns, items)
     is_spawn = np.asarray(what) == "spawn"
     home = home_component(g, rest[is_spawn])
-    off = coverage(g, rest, home=home)[0] > NEAR_QU  # off its pad, where the pad is off home
-    rest = np.where(off[:, None], floor, rest)
+    off = is_spawn & (coverage(g, rest, home=home)[0] > NEAR_QU)
+    pad_d, _ = coverage(g, rest)
+    drops = off & (pad_d <= NEAR_QU)
+    drops[drops] = _reaches(g, home)[_nearest(g, rest[drops])]
+    rest = np.where(drops[:, None], floor, rest)  # off its pad, where the pad leads home
     dist, comp = coverage(g, rest)
     node = _nearest(g, rest)
     home_d, _ = coverage(g, rest, home=home)
@@ -80,6 +85,24 @@ def nav_tables(map_name: str, hull: Hull, mesh: Mesh, spawns: pa.Table, items: p
         pa.array(node, pa.int32()), pa.array(dist.astype(np.float32)),
         pa.array(comp.astype(np.int32)), pa.array(home_d <= NEAR_QU)], schema=schema.NAV_COVERAGE)
     return {"nav_nodes": nodes, "nav_edges": edges, "nav_coverage": cov}, g
+
+
+def _reaches(g: NavGraph, home: int) -> np.ndarray:
+    """(n,) bool: the nodes from which some path along the edges reaches component ``home``
+    (one breadth-first search backwards from a virtual node linked to all of ``home``)."""
+    n = len(g.xyz)
+    if not n:
+        return np.zeros(0, bool)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+
+    into = np.flatnonzero(g.component == home)
+    src = np.concatenate([np.asarray(g.dst, np.int64), np.full(len(into), n)])
+    dst = np.concatenate([np.asarray(g.src, np.int64), into])
+    back = coo_matrix((np.ones(len(src)), (src, dst)), shape=(n + 1, n + 1)).tocsr()
+    out = np.zeros(n + 1, bool)
+    out[breadth_first_order(back, n, directed=True, return_predecessors=False)] = True
+    return out[:n]
 
 
 def _nearest(g: NavGraph, places: np.ndarray) -> np.ndarray:

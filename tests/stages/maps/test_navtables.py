@@ -19,7 +19,8 @@ import pytest
 from stages.maps.brushents import nav_hull
 from stages.maps.bsp import open_bsp, parse_entities
 from stages.maps.mesh import build_mesh
-from stages.maps.navtables import nav_tables
+from stages.maps.navgraph import NavGraph
+from stages.maps.navtables import _reaches, nav_tables
 from stages.maps.tables import entity_tables
 
 FLOATING = (-224.0, 2192.0, -488.0)  # urbanjungle's spawn over a 58-qu drop
@@ -52,5 +53,19 @@ def test_a_spawn_on_a_floating_pad_is_measured_where_the_player_drops_to(urbanju
                          & (np.abs(g.xyz[:, 1] - FLOATING[1]) <= 48)
                          & (np.abs(g.xyz[:, 2] + 480.0) <= 1.0))
     assert len(top) and (g.component[top] != row["component"]).all()
+    # the drop exists: an edge leaves the pad's top, and from there the edges reach home
+    assert np.isin(g.src, top).any()
+    assert _reaches(g, row["component"])[top].all()
     spawns = cov.filter(pl.col("what") == "spawn")
     assert spawns["home"].all(), spawns  # all 4 of urbanjungle's deathmatch spawns
+
+
+def test_reaches_follows_edges_forward_only():
+    """0 -> 1 -> 2 <-> 3 (home, component 0); 4 -> 5 is cut off; 6 is only reached from home
+    (a pit the home drops into), so it does not reach home."""
+    src = np.array([0, 1, 2, 3, 4, 2], np.int32)
+    dst = np.array([1, 2, 3, 2, 5, 6], np.int32)
+    comp = np.array([2, 3, 0, 0, 4, 5, 1], np.int32)
+    g = NavGraph(np.zeros((7, 3)), np.zeros(7, np.int32), comp, src, dst,
+                 np.ones(6, np.int8), np.ones(6, np.float32))
+    assert _reaches(g, 0).tolist() == [True, True, True, True, False, False, False]
