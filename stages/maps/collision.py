@@ -31,11 +31,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .formats import MASK_PLAYERSOLID
-from .hull import Hull, box_planes, load_hull, with_boxes, with_models
+from .hull import Hull, box_planes, load_hull, with_boxes, with_models, without_boxes
 from .tracekernels import DIST_EPSILON, MAX_POSITION_LEAFS, point_leaf_of, trace_many
 
 __all__ = ["DIST_EPSILON", "MAX_POSITION_LEAFS", "PLAYER_MAXS", "PLAYER_MINS", "Hull", "Trace",
-           "box_planes", "box_trace", "load_hull", "point_leaf", "with_boxes", "with_models"]
+           "box_planes", "box_trace", "load_hull", "point_leaf", "with_boxes", "with_models",
+           "without_boxes"]
 
 PLAYER_MINS = np.array([-16.0, -16.0, -24.0])
 PLAYER_MAXS = np.array([16.0, 16.0, 32.0])

@@ -5,8 +5,9 @@ follow every index without a bounds check.
 brushes and brush sides, refusing with a :class:`MapError` at the record's byte any index
 outside its lump and any child stored before its parent node (qbsp writes parents first, so
 no walk of the tree can loop). ``with_models`` adds solid brush entities at their spawn
-origins, ``with_boxes`` solid axis-aligned boxes (SOLID_BBOX entities), each kept as the six
-planes of the box-shaped hull the engine clips such an entity through (CM_HeadnodeForBox).
+origins, ``with_boxes`` solid axis-aligned boxes (SOLID_BBOX entities) in place of any it had,
+each kept as the six planes of the box-shaped hull the engine clips such an entity through
+(CM_HeadnodeForBox); ``without_boxes`` drops them.
 """
 
 from __future__ import annotations
@@ -127,11 +128,17 @@ def box_planes(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def with_boxes(hull: Hull, lo: np.ndarray, hi: np.ndarray) -> Hull:
-    """``hull`` with solid axis-aligned boxes ``lo``..``hi`` ((m, 3) world bounds)."""
+    """``hull`` with solid axis-aligned boxes ``lo``..``hi`` ((m, 3) world bounds) in place of
+    its boxes (it does not add to them)."""
     lo, hi = np.asarray(lo, np.float64).reshape(-1, 3), np.asarray(hi, np.float64).reshape(-1, 3)
     normal, dist = box_planes(lo, hi)
     return replace(hull, box_lo=lo, box_hi=hi, box_normal=normal, box_dist=dist,
                    box_side=np.arange(len(dist), dtype=np.int32))
+
+
+def without_boxes(hull: Hull) -> Hull:
+    """``hull`` with no solid boxes (its brushes and brush models kept)."""
+    return with_boxes(hull, np.zeros((0, 3)), np.zeros((0, 3)))
 
 
 def with_models(hull: Hull, bsp: Bsp, models: np.ndarray, origins: np.ndarray) -> Hull:

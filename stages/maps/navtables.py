@@ -21,7 +21,7 @@ import pyarrow.compute as pc
 from schemas import world as schema
 
 from .brushents import BrushEntities
-from .collision import Hull, with_boxes
+from .collision import Hull, without_boxes
 from .formats import SPAWN_PREFIX
 from .mesh import Mesh
 from .navgraph import NEAR_QU, NavGraph, build_navgraph, coverage, home_component, standing
@@ -39,7 +39,7 @@ def _places(hull: Hull, spawns: pa.Table, items: pa.Table):
     origin; ``floor`` is where a spawned player lands stepping off its pad (the pads out of the
     collision), an item's rest for an item."""
     sp = spawns.filter(pc.equal(spawns["classname"], DEATHMATCH_SPAWN))
-    bare = with_boxes(hull, np.zeros((0, 3)), np.zeros((0, 3)))
+    bare = without_boxes(hull)
     entity, classname, what, rest, floor = [], [], [], [], []
     for t, kind in ((sp, "spawn"), (items, "item")):
         t = t.filter(pc.is_valid(t["x"]))

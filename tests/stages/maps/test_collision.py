@@ -9,7 +9,8 @@ import pytest
 
 from stages.maps.bsp import open_bsp
 from stages.maps.collision import (DIST_EPSILON, PLAYER_MAXS, PLAYER_MINS, Hull, box_trace,
-                                   load_hull, point_leaf, with_boxes)
+                                   load_hull, point_leaf, with_boxes,
+                                   without_boxes)
 from stages.maps.errors import MapError
 from stages.maps.formats import MASK_PLAYERSOLID, Contents, Lump
 
@@ -97,6 +98,19 @@ def _random_traces(hull, rng, n):
     ends = pts + rng.normal(0, 200, pts.shape)
     ends[: n // 10] = pts[: n // 10]  # position tests
     return pts, ends
+
+
+def test_with_boxes_replaces_the_boxes_and_without_boxes_drops_them():
+    """The nav tables trace spawns' floors with the pads dropped (``without_boxes``); a second
+    ``with_boxes`` replaces the first's boxes, it does not add to them."""
+    far = one_box((3000, 3000, 3000), (3001, 3001, 3001))
+    a = with_boxes(far, [[0, -64, -64]], [[32, 64, 64]])
+    b = with_boxes(a, [[200, -64, -64]], [[232, 64, 64]])
+    start, end = np.array([[-100.0, 0, 0]]), np.array([[400.0, 0, 0]])
+    hit = lambda h: box_trace(h, start, end).endpos[0, 0]  # noqa: E731
+    assert hit(a) == pytest.approx(-16 - DIST_EPSILON)  # the first box, less the player's 16
+    assert hit(b) == pytest.approx(184 - DIST_EPSILON)  # only the second box is left
+    assert hit(without_boxes(b)) == 400.0 and len(without_boxes(b).box_lo) == 0
 
 
 @pytest.mark.maps
