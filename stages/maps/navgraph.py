@@ -330,20 +330,21 @@ def standing(hull: Hull, xyz: np.ndarray, item: bool = False, pad: bool = True) 
 
 
 def coverage(graph: NavGraph, places: np.ndarray, home: int | None = None
-             ) -> tuple[np.ndarray, np.ndarray]:
-    """(distance to the nearest node, that node's component) for each place;
-    with ``home``, the nearest node of that component instead."""
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(distance to the nearest node, that node's component, that node) for each place;
+    with ``home``, the nearest node of that component instead (-1 where there is none)."""
+    none = np.full(len(places), np.inf), np.full(len(places), -1), np.full(len(places), -1)
     if not len(graph.xyz) or not len(places):
-        return np.full(len(places), np.inf), np.full(len(places), -1)
+        return none
     pick = np.arange(len(graph.xyz)) if home is None else np.flatnonzero(graph.component == home)
     if not len(pick):
-        return np.full(len(places), np.inf), np.full(len(places), -1)
+        return none
     d, i = cKDTree(graph.xyz[pick]).query(places)
-    return d, graph.component[pick[i]]
+    return d, graph.component[pick[i]], pick[i]
 
 
 def home_component(graph: NavGraph, spawns: np.ndarray) -> int:
     """The component holding most spawns' nearest nodes (ties: the larger one)."""
-    d, comp = coverage(graph, spawns)
+    d, comp, _ = coverage(graph, spawns)
     comp = comp[d <= NEAR_QU]
     return int(np.bincount(comp).argmax()) if len(comp) else 0

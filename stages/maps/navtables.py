@@ -71,14 +71,15 @@ def nav_tables(map_name: str, hull: Hull, mesh: Mesh, spawns: pa.Table, items: p
     entity, classname, what, rest, floor = _places(hull, spawns, items)
     is_spawn = np.asarray(what) == "spawn"
     home = home_component(g, rest[is_spawn])
-    off = is_spawn & (coverage(g, rest, home=home)[0] > NEAR_QU)
-    pad_d, _ = coverage(g, rest)
-    drops = off & (pad_d <= NEAR_QU)
-    drops[drops] = _reaches(g, home)[_nearest(g, rest[drops])]
-    rest = np.where(drops[:, None], floor, rest)  # off its pad, where the pad leads home
-    dist, comp = coverage(g, rest)
-    node = _nearest(g, rest)
-    home_d, _ = coverage(g, rest, home=home)
+    dist, comp, node = coverage(g, rest)
+    home_d = coverage(g, rest, home=home)[0]
+    # off its pad, where the pad is off home but leads there
+    drops = is_spawn & (home_d > NEAR_QU) & (dist <= NEAR_QU)
+    drops[drops] = _reaches(g, home)[node[drops]]
+    if drops.any():
+        rest[drops] = floor[drops]
+        dist[drops], comp[drops], node[drops] = coverage(g, rest[drops])
+        home_d[drops] = coverage(g, rest[drops], home=home)[0]
     cov = pa.Table.from_arrays([
         pa.array([map_name] * len(what), pa.string()), pa.array(entity.astype(np.int32)),
         pa.array(classname, pa.string()), pa.array(what, pa.string()),
@@ -104,10 +105,3 @@ def _reaches(g: NavGraph, home: int) -> np.ndarray:
     out[breadth_first_order(back, n, directed=True, return_predecessors=False)] = True
     return out[:n]
 
-
-def _nearest(g: NavGraph, places: np.ndarray) -> np.ndarray:
-    if not len(g.xyz) or not len(places):
-        return np.full(len(places), -1, np.int64)
-    from scipy.spatial import cKDTree
-
-    return cKDTree(g.xyz).query(places)[1]
