@@ -125,7 +125,9 @@ NAV_COVERAGE = pa.schema([
     f("entity", pa.int32(), nullable=False, doc="a spawn's or item's entity"),
     f("classname", pa.string(), nullable=False),
     f("what", pa.string(), nullable=False, doc="spawn (info_player_deathmatch) | item"),
-    f("node", pa.int32(), doc="nearest nav node to where it comes to rest"),
+    f("node", pa.int32(), doc="nearest nav node to where it comes to rest (for a spawn whose "
+                              "pad is off the spawns' component but leads there along the "
+                              "edges: the floor it drops to from the pad)"),
     f("distance", pa.float32(), unit="qu", doc="to that node"),
     f("component", pa.int32(), doc="that node's component"),
     f("home", pa.bool_(), doc="within 32 qu of a node of the spawns' component (the one "
