@@ -81,6 +81,32 @@ def inside_sides(pn, pd, sides, mins, maxs, p1):
 
 
 @numba.njit(cache=True)
+def leaf_brushes(leaf, position, mask, pn, pd, lcontents, lfirst, lcount, lbrush, bfirst, bcount,
+                 bcontents, splane, mins, maxs, p1, p2, ispoint, seen, stamp, res):
+    """Test the box at p1 (``position``) or clip the sweep p1 -> p2 against each brush of
+    ``leaf`` in ``mask`` not yet met this trace (``seen[b] == stamp``), stopping at the first
+    that starts it solid (position) or stops it at its start (sweep)."""
+    if not (lcontents[leaf] & mask):
+        return
+    for k in range(lfirst[leaf], lfirst[leaf] + lcount[leaf]):
+        b = lbrush[k]
+        if seen[b] == stamp:
+            continue
+        seen[b] = stamp
+        if not (bcontents[b] & mask):
+            continue
+        sides = splane[bfirst[b]:bfirst[b] + bcount[b]]
+        if position:
+            if inside_sides(pn, pd, sides, mins, maxs, p1):
+                res[0], res[4], res[5], res[6] = 0.0, 1.0, 1.0, bcontents[b]
+                return
+        else:
+            clip_sides(pn, pd, sides, mins, maxs, p1, p2, ispoint, bcontents[b], res)
+            if res[0] == 0.0:
+                return
+
+
+@numba.njit(cache=True)
 def trace_one(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lcontents, lfirst,
               lcount, lbrush, bfirst, bcount, bcontents, splane, seen, stamp, stack, nums, res):
     """One box trace into ``res``; ``seen[b] == stamp`` marks brushes already clipped."""
@@ -124,19 +150,9 @@ def trace_one(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lco
                     nums[top] = nchild[num, 1]
                     top += 1
                     num = nchild[num, 0]
-            leaf = -1 - num
             leafs += 1
-            if not (lcontents[leaf] & mask):
-                continue
-            for k in range(lfirst[leaf], lfirst[leaf] + lcount[leaf]):
-                b = lbrush[k]
-                if seen[b] == stamp:
-                    continue
-                seen[b] = stamp
-                sides = splane[bfirst[b]:bfirst[b] + bcount[b]]
-                if bcontents[b] & mask and inside_sides(pn, pd, sides, mins, maxs, p1):
-                    res[0], res[4], res[5], res[6] = 0.0, 1.0, 1.0, bcontents[b]
-                    break
+            leaf_brushes(-1 - num, True, mask, pn, pd, lcontents, lfirst, lcount, lbrush, bfirst,
+                         bcount, bcontents, splane, mins, maxs, p1, p2, ispoint, seen, stamp, res)
         return
     # the sweep: a depth-first walk of the tree, the near side of each split first
     nums[0] = head
@@ -153,19 +169,8 @@ def trace_one(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lco
         if res[0] <= f1:
             continue  # already hit something nearer
         if num < 0:
-            leaf = -1 - num
-            if not (lcontents[leaf] & mask):
-                continue
-            for k in range(lfirst[leaf], lfirst[leaf] + lcount[leaf]):
-                b = lbrush[k]
-                if seen[b] == stamp:
-                    continue
-                seen[b] = stamp
-                if bcontents[b] & mask:
-                    clip_sides(pn, pd, splane[bfirst[b]:bfirst[b] + bcount[b]], mins, maxs, p1,
-                               p2, ispoint, bcontents[b], res)
-                    if res[0] == 0.0:
-                        break
+            leaf_brushes(-1 - num, False, mask, pn, pd, lcontents, lfirst, lcount, lbrush, bfirst,
+                         bcount, bcontents, splane, mins, maxs, p1, p2, ispoint, seen, stamp, res)
             continue
         p = nplane[num]
         t = ptype[p]
