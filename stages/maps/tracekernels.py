@@ -16,6 +16,9 @@ from ..demo import jitcache  # noqa: F401  (first: numba's cache folder)
 
 DIST_EPSILON = 0.03125  # 1/32 qu: how far a trace stops short of the surface it hits
 MAX_POSITION_LEAFS = 1024  # the engine tests at most this many leafs per position test
+# a SOLID_BBOX entity's box brush has CONTENTS_MONSTER (CM_InitBoxHull): a trace whose mask
+# lacks it (MASK_SOLID, an item's droptofloor) passes through the box
+BOX_CONTENTS = 0x2000000
 
 
 @numba.njit(cache=True)
@@ -226,7 +229,7 @@ def trace_all(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lco
     trace_one(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lcontents, lfirst,
               lcount, lbrush, bfirst, bcount, bcontents, splane, seen, stamp, stack, nums, res)
     position = p1[0] == p2[0] and p1[1] == p2[1] and p1[2] == p2[2]
-    for k in range(blo.shape[0]):
+    for k in range(blo.shape[0] if mask & BOX_CONTENTS else 0):
         meets = True
         for j in range(3):
             if (max(p1[j], p2[j]) + maxs[j] + 1.0 < blo[k, j]
@@ -237,9 +240,9 @@ def trace_all(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lco
         # a SOLID_BBOX entity is clipped through a box-shaped hull (CM_HeadnodeForBox)
         sides = bside[6 * k:6 * k + 6]
         if not position:
-            clip_sides(bn, bd, sides, mins, maxs, p1, p2, False, 1, res)
+            clip_sides(bn, bd, sides, mins, maxs, p1, p2, False, BOX_CONTENTS, res)
         elif inside_sides(bn, bd, sides, mins, maxs, p1):
-            res[0], res[4], res[5], res[6] = 0.0, 1.0, 1.0, 1.0
+            res[0], res[4], res[5], res[6] = 0.0, 1.0, 1.0, float(BOX_CONTENTS)
     if shead.shape[0] == 0:
         return
     tmp = np.empty(7)

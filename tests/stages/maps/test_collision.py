@@ -12,7 +12,7 @@ from stages.maps.collision import (DIST_EPSILON, PLAYER_MAXS, PLAYER_MINS, Hull,
                                    load_hull, point_leaf, with_boxes,
                                    without_boxes)
 from stages.maps.errors import MapError
-from stages.maps.formats import MASK_PLAYERSOLID, Contents, Lump
+from stages.maps.formats import MASK_PLAYERSOLID, MASK_SOLID, Contents, Lump
 
 from collisionreference import RefTrace
 
@@ -69,7 +69,7 @@ def test_a_solid_box_clips_exactly_as_the_same_box_brush():
     (``tracekernels.clip_sides``): fuzzed sweeps, position tests and point traces against
     both give the same bits."""
     lo, hi = np.array([-40.0, -24.0, -8.0]), np.array([56.0, 72.0, 40.0])
-    brush = one_box(lo, hi)
+    brush = one_box(lo, hi, int(Contents.MONSTER))  # a box brush's contents (CM_InitBoxHull)
     boxed = with_boxes(one_box((3000, 3000, 3000), (3001, 3001, 3001)), [lo], [hi])
     rng = np.random.default_rng(7)
     starts = rng.uniform(-120, 120, (600, 3))
@@ -111,6 +111,21 @@ def test_with_boxes_replaces_the_boxes_and_without_boxes_drops_them():
     assert hit(a) == pytest.approx(-16 - DIST_EPSILON)  # the first box, less the player's 16
     assert hit(b) == pytest.approx(184 - DIST_EPSILON)  # only the second box is left
     assert hit(without_boxes(b)) == 400.0 and len(without_boxes(b).box_lo) == 0
+
+
+def test_a_solid_box_blocks_only_a_mask_with_monster_contents():
+    """The engine's box brush is CONTENTS_MONSTER: a player's trace (MASK_PLAYERSOLID) stops
+    on it, an item's drop (MASK_SOLID) or a CONTENTS_SOLID-only trace passes through."""
+    boxed = with_boxes(one_box((3000, 3000, 3000), (3001, 3001, 3001)),
+                       [[-32, -32, -24]], [[32, 32, -16]])  # a spawn pad about the origin
+    start, end, at = np.array([[0.0, 0, 100]]), np.array([[0.0, 0, -100]]), np.array([[0.0, 0, 0]])
+    t = box_trace(boxed, start, end)
+    assert t.endpos[0, 2] == pytest.approx(-16 + 24 + DIST_EPSILON)
+    assert t.contents[0] == int(Contents.MONSTER)
+    assert box_trace(boxed, at, at).startsolid[0]
+    for mask in (int(MASK_SOLID), int(Contents.SOLID)):
+        assert box_trace(boxed, start, end, mask=mask).fraction[0] == 1.0
+        assert not box_trace(boxed, at, at, mask=mask).startsolid[0]
 
 
 @pytest.mark.maps
