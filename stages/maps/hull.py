@@ -57,6 +57,8 @@ class Hull:
     box_side: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
 
     def kernel_args(self) -> tuple:
+        """The arrays in the order :func:`stages.maps.tracekernels.trace_all` takes them
+        (after ``head``); every caller unpacks this tuple, none indexes it."""
         return (self.plane_normal, self.plane_dist, self.plane_type, self.node_plane,
                 self.node_children, self.leaf_contents, self.leaf_first, self.leaf_count,
                 self.leafbrushes, self.brush_first, self.brush_count, self.brush_contents,

@@ -83,9 +83,8 @@ class _Tracer:
 def _sweep(H, head, p1, p2, mins, maxs, seen, stamp, stack, nums, res):
     """One player-solid trace into ``res`` (fraction, normal, startsolid, allsolid, contents)."""
     stamp[0] += 1
-    trace_all(p1, p2, mins, maxs, MASK_PLAYERSOLID, head, H[0], H[1], H[2], H[3], H[4], H[5],
-              H[6], H[7], H[8], H[9], H[10], H[11], H[12], H[13], H[14], H[15], H[16], H[17],
-              H[18], H[19], H[20], H[21], seen, stamp[0], stack, nums, res)
+    # H is Hull.kernel_args(), in trace_all's order (as box_trace passes it)
+    trace_all(p1, p2, mins, maxs, MASK_PLAYERSOLID, head, *H, seen, stamp[0], stack, nums, res)
 
 
 @numba.njit(cache=True)
