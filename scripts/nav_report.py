@@ -44,7 +44,12 @@ def main() -> None:
     print("| map | nodes | moves | s | spawns near | spawns home | items near | items home "
           "| edges ok | failed (kind: n) |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
-    for path in sorted(args.maps.glob("*.bsp")):
+    paths = sorted(args.maps.glob("*.bsp"))
+    unknown = sorted(set(args.map) - {p.stem for p in paths})
+    if unknown:
+        print(f"nav_report: no {', '.join(f'{m}.bsp' for m in unknown)} in {args.maps}",
+              file=sys.stderr)
+    for path in paths:
         name = path.stem
         if args.map and name not in args.map:
             continue
@@ -53,8 +58,8 @@ def main() -> None:
         t0 = time.perf_counter()
         et = entity_tables(name, ents)
         hull, bents = nav_hull(bsp, ents)
-        tables, graph = nav_tables(name, hull, build_mesh(bsp, ents), et["spawns"], et["items"],
-                                   bents)
+        tables, graph, home = nav_tables(name, hull, build_mesh(bsp, ents), et["spawns"],
+                                         et["items"], bents)
         secs = time.perf_counter() - t0
         cov = pl.from_arrow(tables["nav_coverage"])
         share = {}
@@ -71,28 +76,29 @@ def main() -> None:
               f"| {share['spawn'][0]:.2f} | {share['spawn'][1]:.2f} | {share['item'][0]:.2f} "
               f"| {share['item'][1]:.2f} | {rate} | {failed} |", flush=True)
         if args.missing:
-            missing += _missing(name, cov, graph)
+            missing += _missing(name, cov, graph, home)
     for line in missing:
         print(line)
 
 
-def _missing(name: str, cov: pl.DataFrame, graph) -> list[str]:
-    """One line per spawn or item off the spawns' component: its nearest node (component,
-    distance) and the nearest node of the spawns' component (distance, height above it)."""
-    home = cov.filter(pl.col("home"))["component"]
-    if not len(home):
-        return []
-    mine = graph.xyz[graph.component == home.mode()[0]]
+def _missing(name: str, cov: pl.DataFrame, graph, home: int) -> list[str]:
+    """One line per spawn or item off the spawns' component ``home``: its nearest node
+    (component, distance) and the nearest node of ``home`` (distance, height above it)."""
+    mine = graph.xyz[graph.component == home]
     out = []
     for r in cov.filter(~pl.col("home")).iter_rows(named=True):
-        at = graph.xyz[r["node"]] if r["node"] >= 0 else np.full(3, np.nan)
+        what = f"{name} {r['what']} {r['classname']} entity {r['entity']}"
+        if r["node"] < 0 or not len(mine):
+            out.append(f"{what}: " + ("the map has no nodes" if r["node"] < 0 else
+                                      f"the spawns' component {home} has no nodes"))
+            continue
+        at = graph.xyz[r["node"]]
         d = np.linalg.norm(mine - at, axis=1)
         j = int(np.argmin(d))
-        out.append(f"{name} {r['what']} {r['classname']} entity {r['entity']}: node "
-                   f"{np.round(at).tolist()} ({r['distance']:.0f} qu, component {r['component']}"
-                   f" of {int((graph.component == r['component']).sum())}), home node "
-                   f"{np.round(mine[j]).tolist()} {d[j]:.0f} qu away, {at[2] - mine[j][2]:+.0f} qu "
-                   "above it")
+        out.append(f"{what}: node {np.round(at).tolist()} ({r['distance']:.0f} qu, component "
+                   f"{r['component']} of {int((graph.component == r['component']).sum())}), "
+                   f"home node {np.round(mine[j]).tolist()} {d[j]:.0f} qu away, "
+                   f"{at[2] - mine[j][2]:+.0f} qu above it")
     return out
 
 

@@ -55,9 +55,11 @@ def _places(hull: Hull, spawns: pa.Table, items: pa.Table):
 
 
 def nav_tables(map_name: str, hull: Hull, mesh: Mesh, spawns: pa.Table, items: pa.Table,
-               ents: BrushEntities | None = None) -> tuple[dict[str, pa.Table], NavGraph]:
-    """The three navigation tables of ``map_name`` (and the graph they hold); ``hull`` and
-    ``ents`` from :func:`stages.maps.brushents.nav_hull`."""
+               ents: BrushEntities | None = None
+               ) -> tuple[dict[str, pa.Table], NavGraph, int]:
+    """The three navigation tables of ``map_name``, the graph they hold and the spawns'
+    component ``home`` was measured against; ``hull`` and ``ents`` from
+    :func:`stages.maps.brushents.nav_hull`."""
     g = build_navgraph(hull, mesh, ents=ents)
     n, e = len(g.xyz), len(g.src)
     nodes = pa.Table.from_arrays([
@@ -85,7 +87,7 @@ def nav_tables(map_name: str, hull: Hull, mesh: Mesh, spawns: pa.Table, items: p
         pa.array(classname, pa.string()), pa.array(what, pa.string()),
         pa.array(node, pa.int32()), pa.array(dist.astype(np.float32)),
         pa.array(comp.astype(np.int32)), pa.array(home_d <= NEAR_QU)], schema=schema.NAV_COVERAGE)
-    return {"nav_nodes": nodes, "nav_edges": edges, "nav_coverage": cov}, g
+    return {"nav_nodes": nodes, "nav_edges": edges, "nav_coverage": cov}, g, home
 
 
 def _reaches(g: NavGraph, home: int) -> np.ndarray:

@@ -157,7 +157,7 @@ def read_map(source: Source, brush_entities: bool = True, navigation: bool = Tru
             if navigation and bsp.lumps[Lump.NODES][1] > 0:  # a faces-only map has no tree
                 try:
                     hull, ents = nav_hull(bsp, entities)
-                    nav, _ = nav_tables(name, hull, mesh, tables["spawns"], tables["items"], ents)
+                    nav, _, _ = nav_tables(name, hull, mesh, tables["spawns"], tables["items"], ents)
                     tables.update(nav)
                 except MapError as exc:
                     errors.append(_error_row(name, exc))

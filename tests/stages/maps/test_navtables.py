@@ -32,19 +32,19 @@ def urbanjungle(maps_dir):
     ents, _ = parse_entities(bsp)
     et = entity_tables("urbanjungle", ents)
     hull, be = nav_hull(bsp, ents)
-    tables, g = nav_tables("urbanjungle", hull, build_mesh(bsp, ents), et["spawns"],
-                           et["items"], be)
-    return et, pl.from_arrow(tables["nav_coverage"]), g
+    tables, g, home = nav_tables("urbanjungle", hull, build_mesh(bsp, ents), et["spawns"],
+                                 et["items"], be)
+    return et, pl.from_arrow(tables["nav_coverage"]), g, home
 
 
 @pytest.mark.maps
 @pytest.mark.slow
 def test_a_spawn_on_a_floating_pad_is_measured_where_the_player_drops_to(urbanjungle):
-    et, cov, g = urbanjungle
+    et, cov, g, home = urbanjungle
     sp = pl.from_arrow(et["spawns"]).filter(
         (pl.col("x") == FLOATING[0]) & (pl.col("y") == FLOATING[1]) & (pl.col("z") == FLOATING[2]))
     row = cov.filter(pl.col("entity") == sp["entity"][0]).row(0, named=True)
-    assert row["home"], row
+    assert row["home"] and row["component"] == home, (row, home)
     # its nearest node is on the ground below the pad, not on the pad's top (z -480)
     z = g.xyz[row["node"], 2]
     assert z == pytest.approx(-545.5, abs=2.0), z
