@@ -16,6 +16,9 @@ from ..demo import jitcache  # noqa: F401  (first: numba's cache folder)
 
 DIST_EPSILON = 0.03125  # 1/32 qu: how far a trace stops short of the surface it hits
 MAX_POSITION_LEAFS = 1024  # the engine tests at most this many leafs per position test
+# a SOLID_BBOX entity's box brush has CONTENTS_MONSTER (CM_InitBoxHull): a trace whose mask
+# lacks it (MASK_SOLID, an item's droptofloor) passes through the box
+BOX_CONTENTS = 0x2000000
 
 
 @numba.njit(cache=True)
@@ -81,6 +84,32 @@ def inside_sides(pn, pd, sides, mins, maxs, p1):
 
 
 @numba.njit(cache=True)
+def leaf_brushes(leaf, position, mask, pn, pd, lcontents, lfirst, lcount, lbrush, bfirst, bcount,
+                 bcontents, splane, mins, maxs, p1, p2, ispoint, seen, stamp, res):
+    """Test the box at p1 (``position``) or clip the sweep p1 -> p2 against each brush of
+    ``leaf`` in ``mask`` not yet met this trace (``seen[b] == stamp``), stopping at the first
+    that starts it solid (position) or stops it at its start (sweep)."""
+    if not (lcontents[leaf] & mask):
+        return
+    for k in range(lfirst[leaf], lfirst[leaf] + lcount[leaf]):
+        b = lbrush[k]
+        if seen[b] == stamp:
+            continue
+        seen[b] = stamp
+        if not (bcontents[b] & mask):
+            continue
+        sides = splane[bfirst[b]:bfirst[b] + bcount[b]]
+        if position:
+            if inside_sides(pn, pd, sides, mins, maxs, p1):
+                res[0], res[4], res[5], res[6] = 0.0, 1.0, 1.0, bcontents[b]
+                return
+        else:
+            clip_sides(pn, pd, sides, mins, maxs, p1, p2, ispoint, bcontents[b], res)
+            if res[0] == 0.0:
+                return
+
+
+@numba.njit(cache=True)
 def trace_one(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lcontents, lfirst,
               lcount, lbrush, bfirst, bcount, bcontents, splane, seen, stamp, stack, nums, res):
     """One box trace into ``res``; ``seen[b] == stamp`` marks brushes already clipped."""
@@ -124,19 +153,9 @@ def trace_one(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lco
                     nums[top] = nchild[num, 1]
                     top += 1
                     num = nchild[num, 0]
-            leaf = -1 - num
             leafs += 1
-            if not (lcontents[leaf] & mask):
-                continue
-            for k in range(lfirst[leaf], lfirst[leaf] + lcount[leaf]):
-                b = lbrush[k]
-                if seen[b] == stamp:
-                    continue
-                seen[b] = stamp
-                sides = splane[bfirst[b]:bfirst[b] + bcount[b]]
-                if bcontents[b] & mask and inside_sides(pn, pd, sides, mins, maxs, p1):
-                    res[0], res[4], res[5], res[6] = 0.0, 1.0, 1.0, bcontents[b]
-                    break
+            leaf_brushes(-1 - num, True, mask, pn, pd, lcontents, lfirst, lcount, lbrush, bfirst,
+                         bcount, bcontents, splane, mins, maxs, p1, p2, ispoint, seen, stamp, res)
         return
     # the sweep: a depth-first walk of the tree, the near side of each split first
     nums[0] = head
@@ -153,19 +172,8 @@ def trace_one(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lco
         if res[0] <= f1:
             continue  # already hit something nearer
         if num < 0:
-            leaf = -1 - num
-            if not (lcontents[leaf] & mask):
-                continue
-            for k in range(lfirst[leaf], lfirst[leaf] + lcount[leaf]):
-                b = lbrush[k]
-                if seen[b] == stamp:
-                    continue
-                seen[b] = stamp
-                if bcontents[b] & mask:
-                    clip_sides(pn, pd, splane[bfirst[b]:bfirst[b] + bcount[b]], mins, maxs, p1,
-                               p2, ispoint, bcontents[b], res)
-                    if res[0] == 0.0:
-                        break
+            leaf_brushes(-1 - num, False, mask, pn, pd, lcontents, lfirst, lcount, lbrush, bfirst,
+                         bcount, bcontents, splane, mins, maxs, p1, p2, ispoint, seen, stamp, res)
             continue
         p = nplane[num]
         t = ptype[p]
@@ -221,7 +229,7 @@ def trace_all(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lco
     trace_one(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lcontents, lfirst,
               lcount, lbrush, bfirst, bcount, bcontents, splane, seen, stamp, stack, nums, res)
     position = p1[0] == p2[0] and p1[1] == p2[1] and p1[2] == p2[2]
-    for k in range(blo.shape[0]):
+    for k in range(blo.shape[0] if mask & BOX_CONTENTS else 0):
         meets = True
         for j in range(3):
             if (max(p1[j], p2[j]) + maxs[j] + 1.0 < blo[k, j]
@@ -232,9 +240,9 @@ def trace_all(p1, p2, mins, maxs, mask, head, pn, pd, ptype, nplane, nchild, lco
         # a SOLID_BBOX entity is clipped through a box-shaped hull (CM_HeadnodeForBox)
         sides = bside[6 * k:6 * k + 6]
         if not position:
-            clip_sides(bn, bd, sides, mins, maxs, p1, p2, False, 1, res)
+            clip_sides(bn, bd, sides, mins, maxs, p1, p2, False, BOX_CONTENTS, res)
         elif inside_sides(bn, bd, sides, mins, maxs, p1):
-            res[0], res[4], res[5], res[6] = 0.0, 1.0, 1.0, 1.0
+            res[0], res[4], res[5], res[6] = 0.0, 1.0, 1.0, float(BOX_CONTENTS)
     if shead.shape[0] == 0:
         return
     tmp = np.empty(7)
