@@ -73,6 +73,7 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
     moves = MapMoves() if moves is None else moves
     # navigation moves failed (at first, those a client cannot make), shared by the map's tasks
     bots, tasks, failed = PaperBots(), [], unmakeable(moves, base.nav)
+    rest = item_rests(moves, items)
     who = "demonstrator" if setup.source == "announced" else "human"
     spots = {(s.node, s.item): s.xyz for s in setup.course.spots}
     like = None
@@ -93,7 +94,7 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
         bots.knowledge[t.task] = task_knowledge(
             base, field_, setup.fold.policy, len(pt.goals),
             {"map": map_name, "protocol": "paper", "paper_task": pt.task}, moves.ladders,
-            moves.clear, failed, items)
+            moves.clear, failed, items, rest)
         tasks.append(t)
     info = {"map": map_name, "task_source": setup.source, "tasks": len(tasks),
             "demonstrated_tasks": len(setup.tasks),
@@ -138,3 +139,17 @@ def unmakeable(moves: MapMoves, nav) -> list[tuple[int, int]]:
     src, dst = np.array(jumps).T
     ok = makeable(moves.hull, nav.xyz[src], nav.xyz[dst])
     return [(int(a), int(b)) for a, b in zip(src[~ok], dst[~ok])]
+
+
+def item_rests(moves: MapMoves, items) -> dict[tuple, tuple]:
+    """Each item's origin (as the mapper placed it) to where a player stands to take it: the
+    game drops the item onto the floor below (``navgraph.standing``). On city a Grenades'
+    origin lies 56 qu above that floor, so the bot, comparing heights with the origin, took
+    the item for one on another floor and never walked the last steps to it."""
+    from .maps.navgraph import standing
+
+    if moves.hull is None or not len(items):
+        return {}
+    xyz = np.array([e.origin for e in items], float)
+    at = standing(moves.hull, xyz, item=True)
+    return {tuple(e.origin): tuple(float(c) for c in a) for e, a in zip(items, at)}

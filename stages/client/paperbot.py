@@ -63,6 +63,12 @@ class TaskKnowledge(Knowledge):
     clear: Callable | None = None  # whether a box walks a to b (demonstrator.walkable)
     failed: list = field(default_factory=list)  # navigation moves the map's runs failed
     items: list = field(default_factory=list)  # the map's items as Goals (routes keep off some)
+    rest: dict = field(default_factory=dict)  # item origin -> where a player stands to take it
+
+    def goal_xyz(self, goal) -> np.ndarray:
+        """Where ``goal``'s item lies in game: the mapper's origin dropped to the floor, as
+        the origin of a player standing there (``rest``; the origin itself when not known)."""
+        return np.asarray(self.rest.get(tuple(goal.origin), goal.origin), float)
 
     def situation(self, health: float, armor: float, items: set[str]) -> int | None:
         return min(self.progress, max(self.n_goals - 1, 0))
@@ -70,12 +76,14 @@ class TaskKnowledge(Knowledge):
 
 def task_knowledge(base: Knowledge, field_, policy, n_goals: int, meta: dict,
                    ladders: np.ndarray | None = None, clear: Callable | None = None,
-                   failed: list | None = None, items: Sequence[MapEntity] = ()) -> TaskKnowledge:
+                   failed: list | None = None, items: Sequence[MapEntity] = (),
+                   rest: dict | None = None) -> TaskKnowledge:
     """``base`` (the map's primitives, states and navigation) with a task's field and waypoints;
     ``failed``: a list the map's task bots share, of the navigation moves they failed;
-    ``items``: the map's items (routes keep off those that would take a goal out of order)."""
+    ``items``: the map's items (routes keep off those that would take a goal out of order);
+    ``rest``: each item's origin to where a player stands to take it (``arena_paper.item_rests``)."""
     return TaskKnowledge(ladders=ladders, clear=clear, failed=[] if failed is None else failed,
-                         items=[Goal(e.pickup, e.origin) for e in items],
+                         items=[Goal(e.pickup, e.origin) for e in items], rest=dict(rest or {}),
                          model=Model(policy, field_, meta), map=base.map,
                          waypoints=np.asarray(field_.coords_, float), primitives=base.primitives,
                          situation_scale=base.situation_scale, state_ids=base.state_ids,
@@ -120,7 +128,8 @@ class TaskBot(Bot):
     straight line below the item, do not); and every navigation route is driven by a
     ``HumanLike`` leg driver, as the demonstrator makes its moves, until it ends, a pickup
     changes its situation, or its moves failed ``DRIVE_FAILS`` times (then the model steers
-    again)."""
+    again). Its next goal item is where the game drops it (``TaskKnowledge.goal_xyz``), not
+    the mapper's origin: near it on its floor, the bot walks to it and starts no climb."""
 
     def __init__(self, knowledge: TaskKnowledge, params: BotParams = BotParams(),
                  seed: int = 0) -> None:
@@ -147,6 +156,22 @@ class TaskBot(Bot):
     @property
     def goals(self) -> list:
         return self._goals
+
+    def _goal_xyz(self) -> np.ndarray | None:
+        if not self._goals:
+            return None
+        if isinstance(self.k, TaskKnowledge):
+            return self.k.goal_xyz(self._goals[0])
+        return np.asarray(self._goals[0].origin, float)
+
+    def goal_point(self, p) -> np.ndarray | None:
+        """The next goal item, where it lies in game (``TaskKnowledge.goal_xyz``: an item's
+        origin may be 56 qu above the floor it drops to), when close on the same floor."""
+        g = self._goal_xyz()
+        if g is None:
+            return None
+        d = g - p.origin
+        return g if np.hypot(d[0], d[1]) < self.params.approach_qu and abs(d[2]) < 40.0 else None
 
     @goals.setter
     def goals(self, goals) -> None:
@@ -227,7 +252,7 @@ class TaskBot(Bot):
         self.route = None
         if self.target < 0:
             return
-        goal = np.asarray(self._goals[0].origin, float) if self._goals else None
+        goal = self._goal_xyz()
         if stuck and goal is not None and np.linalg.norm(goal - p.origin) <= GOAL_ROUTE_QU:
             if self._drive(p, goal):
                 self.log.flags["goal_route"] = self.log.flags.get("goal_route", 0) + 1
@@ -262,6 +287,8 @@ class TaskBot(Bot):
         """The field's target above the bot's floor (a ladder's or a ledge's waypoints, which
         the model's walk on its floor cannot reach): navigation climbs to the top of the
         field's ascent from there (``climb_top``), once per target."""
+        if not self.driving and self.goal_point(p) is not None:
+            return  # the goal item is near on this floor: walked to straight on, not climbed from
         if self._rejoin_to >= 0 and not self.driving:
             if self._rejoin_to == self.target and self._drive(p, self.k.waypoints[self.target]):
                 return

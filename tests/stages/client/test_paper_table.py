@@ -504,3 +504,48 @@ def test_failure_reason_names_the_failed_moves_and_the_flat_field_step():
         "the field has no gradient towards the goal (it stepped to its peak)")
     solved = SimpleNamespace(solved=True)
     assert failure_reason(solved, task, k, 64.0) == ""
+
+
+def test_city_grenades_rest_on_the_floor_the_demonstrators_took_them_from(maps_dir):
+    """City's Grenades of the Grenades task: the mapper's origin (1856, -1536, 336) is 56 qu
+    above the floor the item drops to; the demonstrator's three demos took it standing at
+    z 280.125 on that floor, at (1838, -1549), so a player there stands at about z 280."""
+    from stages.arena_paper import item_rests, map_moves
+
+    moves = map_moves((maps_dir / "city.bsp").read_bytes())
+    grenades = _item("ammo_grenades", 1856, -1536, 336)
+    rest = item_rests(moves, [grenades, _item("ammo_grenades", -224, -192, 40)])
+    x, y, z = rest[grenades.origin]
+    assert (x, y) == (1856.0, -1536.0) and abs(z - 280.125) < 1.0  # (droptofloor: 280.03)
+    assert abs(rest[(-224.0, -192.0, 40.0)][2] - 24.125) < 1.0  # 16 qu down, as on its floor
+    assert item_rests(type(moves)(), [grenades]) == {}  # no hull: no rests, origins stand
+
+
+def test_task_bot_walks_to_a_goal_item_dropped_to_its_floor_not_climbing_to_the_field_peak():
+    """The Grenades task on city: the goal's waypoint (the field's peak) sits on the floor
+    above the item, and the item's origin 56 qu above the bot's floor; the item lies on the
+    bot's floor (``rest``). Near it the bot walks to it, and climbs no ladder to the peak."""
+    from stages.client.bot import Goal
+    from stages.client.navigate import Navigator
+
+    from test_bot import _me
+
+    f = _ClimbField()
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    base.nav = Navigator(np.array([[0.0, 0, 0], [50, 0, 0], [100, 0, 200]]), np.array([0, 1]),
+                         np.array([1, 2]), np.array([50.0, 200.0]), ["walk", "ladder"])
+    grenades = Goal("Grenades", (90.0, 30.0, 56.0))
+    k = task_knowledge(base, f, None, 1, {}, rest={grenades.origin: (90.0, 30.0, 0.0)})
+    bot = TaskBot(k, BotParams(motion="direct"))
+    bot.reset([grenades])
+    bot.observe(_me(45, 0, 0.0))  # the field's target 2 is 100 qu up the ladder
+    assert bot.target == 2 and not bot.driving and "climb_route" not in bot.log.flags
+    assert bot.goal_point(_me(45, 0, 0.0)).tolist() == [90, 30, 0]
+    before = bot.log.approach_frames
+    cmd = bot.command()
+    assert bot.log.approach_frames == before + 1 and cmd.yaw > 0  # turning to the item (+y)
+    # without the rest place, the origin 56 qu up is "another floor": the old climb
+    old = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    old.reset([grenades])
+    old.observe(_me(45, 0, 0.0))
+    assert old.driving and old.log.flags["climb_route"] == 1
