@@ -182,13 +182,14 @@ class NextWaypoint:
         and c(h), N1..N3+; int32), which grow with the distinct histories, not with every move."""
         out = {}
         for j, (hw, hh) in enumerate(self.ppm.counts(), start=1):
-            h = history(j)
+            h = history(j)  # sorted by key: a group_by's row order follows its threads
+            hw, hh = hw.sort(*h, "dst"), hh.sort(*h)
             out |= {f"{PREFIX}hw{j}_keys": hw.select(*h, "dst").to_numpy().astype(np.int32),
                     f"{PREFIX}hw{j}_counts": hw["c_hw"].to_numpy().astype(np.int32),
                     f"{PREFIX}hh{j}_keys": hh.select(*h).to_numpy().astype(np.int32).reshape(-1, j),
                     f"{PREFIX}hh{j}_counts": hh.select("c_h", "n1", "n2", "n3").to_numpy()
                     .astype(np.int32).reshape(-1, 4)}
-        b = self.ppm.base_
+        b = self.ppm.base_.sort("h1", "dst")
         out |= {f"{PREFIX}base_src": b["h1"].to_numpy(), f"{PREFIX}base_dst": b["dst"].to_numpy(),
                 f"{PREFIX}base_p": b["base"].to_numpy(), f"{PREFIX}xyz": self.xyz,
                 f"{PREFIX}kinds": self.kinds, f"{PREFIX}weapon_dist": self.weapon_dist}
