@@ -13,6 +13,7 @@ a node before the move (``teleport`` cheat), gives HumanLike a route of just
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -91,15 +92,26 @@ def run_route(player, nav: Navigator, nodes: list[int], rng: np.random.Generator
     return LegRun(edge, kind, placed, False, frames, best, h.failures, path)
 
 
+@contextmanager
+def _player(plan, timescale: float):
+    """A player alive on a fresh local q2ded of ``plan``'s map (cheats on, for teleports)."""
+    from .connection import Connection
+    from .play import Player
+    from .server import LocalServer
+
+    with LocalServer(plan.bsp, timescale=timescale, cvars={"cheats": "1"}) as srv, \
+            Connection("127.0.0.1", srv.port, name="legcheck") as conn:
+        conn.connect()
+        player = Player(conn, bot=None)
+        player.wait_alive()
+        yield player
+
+
 def check_legs(plan, kind: str, n: int = 20, seed: int = 0, *, timescale: float = 10.0,
                min_rise_qu: float = -1e9, legs: list[tuple[int, int]] | None = None
                ) -> list[LegRun]:
     """``n`` sampled legs of ``kind`` (rising at least ``min_rise_qu``) of a demonstrator
     map plan (``demonstrator.load_map``), or the given ``legs``, made on a local q2ded."""
-    from .connection import Connection
-    from .play import Player
-    from .server import LocalServer
-
     nav, given = plan.nav, legs
     legs = sorted((u, v) for (u, v), k in nav.moves().items()
                   if k == kind and nav.xyz[v, 2] - nav.xyz[u, 2] >= min_rise_qu)
@@ -107,11 +119,7 @@ def check_legs(plan, kind: str, n: int = 20, seed: int = 0, *, timescale: float 
     pick = [legs[i] for i in np.sort(rng.choice(len(legs), min(n, len(legs)), replace=False))]
     pick = pick if given is None else given
     runs = []
-    with LocalServer(plan.bsp, timescale=timescale, cvars={"cheats": "1"}) as srv, \
-            Connection("127.0.0.1", srv.port, name="legcheck") as conn:
-        conn.connect()
-        player = Player(conn, bot=None)
-        player.wait_alive()
+    with _player(plan, timescale) as player:
         for j, (a, b) in enumerate(pick):
             if not player.me.alive:
                 player.wait_alive()
@@ -124,16 +132,8 @@ def check_routes(plan, routes: list[list[int]], tries: int, seed: int = 0, *,
                  timescale: float = 10.0) -> list[LegRun]:
     """Each of ``routes`` (node lists, :func:`run_route`) ``tries`` times on a local q2ded,
     after one route not counted (a fresh server's first teleported run did not move)."""
-    from .connection import Connection
-    from .play import Player
-    from .server import LocalServer
-
     runs = []
-    with LocalServer(plan.bsp, timescale=timescale, cvars={"cheats": "1"}) as srv, \
-            Connection("127.0.0.1", srv.port, name="legcheck") as conn:
-        conn.connect()
-        player = Player(conn, bot=None)
-        player.wait_alive()
+    with _player(plan, timescale) as player:
         run_route(player, plan.nav, routes[0], np.random.default_rng([seed, 99]), plan.ladders,
                   clear=plan.clear)
         for j in range(tries):
