@@ -12,9 +12,10 @@ the same round, so machine load cancels out.
 
 The frames table is the item file of the ingest stage (``_items/ingest/**/frames.parquet``,
 the part it links as is) of the first duel of a warehouse that ran ingest on
-``pipeline synth --demos 12 --frames 12000`` demos.
+``pipeline synth --demos 12 --frames 12000`` demos, or (``--demo``) one demo's, decoded.
 
     python -m bench.bench_frames_write --warehouse WH [--rounds 5] [--repeats 20] [--json OUT]
+    python -m bench.bench_frames_write --demo ../shared/corpus/libq2-testduel.dm2
 """
 
 from __future__ import annotations
@@ -38,8 +39,9 @@ from pipeline import parts
 from schemas.ingest import FRAMES
 
 Writer = Callable[[pa.Table], pa.Buffer]
-#: the leaf column of ``stats`` in the file: ``column_encoding`` must name it (given the
-#: top-level name "stats", pyarrow 26 silently keeps PLAIN); ``compression`` takes "stats"
+#: the leaf column of ``stats`` in the file: per-column ``compression``, ``column_encoding``
+#: and ``use_dictionary`` must name it (given the top-level name "stats", pyarrow 26
+#: silently ignores the setting; a column a ``compression`` dict leaves out is uncompressed)
 STATS_LEAF = "stats.list.element"
 
 
@@ -49,6 +51,12 @@ def duel_frames(warehouse: Path) -> pa.Table:
     if not found:
         raise SystemExit(f"error: no ingest item frames.parquet under {warehouse}/_items/ingest")
     return pq.read_table(found[0])
+
+
+def demo_frames(path: Path) -> pa.Table:
+    """The frames of one demo file, decoded in memory as the stage hands them over."""
+    from stages.demo.reader import read_demo  # (the compiled decoder: only when asked)
+    return parts.conform_held(read_demo(path, demo_id="d")["frames"], FRAMES, "frames")
 
 
 def _write(table: pa.Table, physical: pa.Schema, **overrides: Any) -> pa.Buffer:
@@ -78,7 +86,8 @@ def candidates(written: pa.Table) -> dict[str, Writer]:
     """name -> a write of ``written`` (the ``as_written`` table). Today's first."""
     phys = written.schema
     leaves = [f.name for f in phys]
-    lz4_but_stats = {**{n: "lz4" for n in leaves}, "stats": "none"}
+    lz4_but_stats = {**{n: "lz4" for n in leaves if n != "stats"}, STATS_LEAF: "none"}
+    text = parts.write_options(FRAMES)["use_dictionary"]
     nn = _not_null_elements(phys)
     return {
         "today": lambda t: _write(t, phys),
@@ -94,6 +103,7 @@ def candidates(written: pa.Table) -> dict[str, Writer]:
         "stats uncompressed + v2": lambda t: _write(t, phys, compression=lz4_but_stats,
                                                    data_page_version="2.0"),
         # beyond the brief's list
+        "stats dictionary": lambda t: _write(t, phys, use_dictionary=[*text, STATS_LEAF]),
         "write_batch_size 1M": lambda t: _write(t, phys, write_batch_size=1 << 20),
         "write_batch_size 8k": lambda t: _write(t, phys, write_batch_size=8192),
         "stats DELTA_BINARY_PACKED": lambda t: _write(
@@ -171,12 +181,14 @@ def run(table: pa.Table, rounds: int, repeats: int) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--warehouse", type=Path, required=True, help="a warehouse that ran ingest on duels")
+    src = ap.add_mutually_exclusive_group(required=True)
+    src.add_argument("--warehouse", type=Path, help="a warehouse that ran ingest on duels")
+    src.add_argument("--demo", type=Path, help="or one demo file (e.g. ../shared/corpus/libq2-testduel.dm2)")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--repeats", type=int, default=20, help="writes (and reads) per timing")
     ap.add_argument("--json", type=Path, help="also write the figures here")
     a = ap.parse_args(argv)
-    res = run(duel_frames(a.warehouse), a.rounds, a.repeats)
+    res = run(duel_frames(a.warehouse) if a.warehouse else demo_frames(a.demo), a.rounds, a.repeats)
     text = json.dumps(res, indent=1)
     if a.json:
         a.json.write_text(text)
