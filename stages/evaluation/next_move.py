@@ -162,7 +162,7 @@ def fit_next_waypoint(train: pl.DataFrame, base: pl.DataFrame, context: MF.Conte
     fitted = fit_bc(tr, ppm, context, seed, ablation)
     bc, blind = fitted if fitted is not None else (None, None)
     return NextWaypoint(ppm, bc, context.xyz, context.kinds, list(context.weapons),
-                        context.weapon_dist), blind
+                        context.weapon_dist, spots=context.spots), blind
 
 
 def next_move_sums(train: pl.DataFrame, test: pl.DataFrame, tables: dict[str, pl.DataFrame],

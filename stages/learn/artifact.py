@@ -36,8 +36,8 @@ from .bayes_policy import BayesPolicy
 from .next_waypoint import NextWaypoint
 from .potential_field import PotentialField
 
-FORMAT_VERSION = 2  # 2: next_waypoint (ppm, bc)
-READS = (1, 2)
+FORMAT_VERSION = 3  # 3: next_waypoint's nearest spots per kind (availability); 2: next_waypoint (ppm, bc)
+READS = (1, 2, 3)
 MODEL_JSON, ARRAYS_NPZ = "model.json", "arrays.npz"
 
 

@@ -21,11 +21,11 @@ import numpy as np
 import polars as pl
 
 from .bc import ConditionalLogit
+from .item_availability import KINDS, available_walk, taken_of_status
 from .ppm import VariableOrderMarkov, _interpolate, history
 
 FEATURES = ("lp_ppm", "lp_kernel", "back", "turn", "visits", "to_health", "to_health_need",
             "to_armor", "to_armor_need", "to_ammo", "to_new_weapon", "to_item_waited")
-KINDS = ("health", "armor", "ammo", "any")
 MODELS = ("ppm", "bc")
 PREFIX = "nw_"  # the artifact's array names
 _FLOOR = 1e-12
@@ -41,17 +41,26 @@ def _toward(d: np.ndarray, a, b, length: np.ndarray) -> np.ndarray:
 def candidate_features(xyz: np.ndarray, kinds: np.ndarray, weapon_dist: np.ndarray, h1: np.ndarray,
                        h2: np.ndarray, dst: np.ndarray, p: np.ndarray, base: np.ndarray,
                        visits: np.ndarray, health: np.ndarray, armor: np.ndarray,
-                       lacks: np.ndarray | None, since: np.ndarray) -> np.ndarray:
+                       lacks: np.ndarray | None, since: np.ndarray, spots: np.ndarray | None = None,
+                       taken: np.ndarray | None = None, taken_kind: np.ndarray | None = None
+                       ) -> np.ndarray:
     """(rows, len(FEATURES)) of candidate moves ``h1 -> dst`` (``h2``: the waypoint before,
     -1 none), from ``ppm``'s ``p`` and the kernel's ``base``, the times ``dst`` was entered
     before in the life (``visits``), the player's ``health``, ``armor``, the weapons it lacks
     (``lacks`` (rows, w) over ``weapon_dist``'s rows, None: no weapon spots) and the seconds
-    since its last pickup (``since``): one value per row each."""
+    since its last pickup (``since``): one value per row each. ``kinds`` (4, K, n) and
+    ``spots`` are the nearest spots per kind (:func:`.item_availability.nearest_spots`;
+    (4, n) alone: the nearest, availability unknown); ``taken``, ``taken_kind`` (rows, M) the
+    spots the row's player emptied itself, which the walks to the kinds skip."""
     move = xyz[dst] - xyz[h1]
     length = np.maximum(np.linalg.norm(move, axis=1), 1.0)
     heading = np.where(h2[:, None] >= 0, xyz[h1] - xyz[np.maximum(h2, 0)], 0.0)
     turn = (heading * move).sum(1) / np.maximum(np.linalg.norm(heading, axis=1) * length, 1e-9)
-    k = {name: kinds[i] for i, name in enumerate(KINDS)}
+    kinds = kinds[:, None] if kinds.ndim == 2 else kinds
+    spots = np.full(kinds.shape, -1, np.int64) if spots is None else spots
+    walk = {name: np.stack([available_walk(kinds, spots, i, h1, taken, taken_kind),
+                            available_walk(kinds, spots, i, dst, taken, taken_kind)])
+            for i, name in enumerate(KINDS)}
     if lacks is not None and len(weapon_dist):
         far = weapon_dist.max(initial=1.0)
         dn = np.where(lacks, weapon_dist[:, h1].T, far).min(1)
@@ -59,15 +68,15 @@ def candidate_features(xyz: np.ndarray, kinds: np.ndarray, weapon_dist: np.ndarr
         new_weapon = _toward(np.stack([dn, dc]), None, None, length)
     else:
         new_weapon = np.zeros(len(dst))
-    to_health = _toward(k["health"], h1, dst, length)
-    to_armor = _toward(k["armor"], h1, dst, length)
+    to_health = _toward(walk["health"], None, None, length)
+    to_armor = _toward(walk["armor"], None, None, length)
     return np.column_stack([
         np.log(np.maximum(p, _FLOOR)), np.log(np.maximum(base, _FLOOR)),
         (dst == h2).astype(np.float64), turn, np.log1p(visits),
         to_health, to_health * np.clip(1 - health / 100, 0, 1),
         to_armor, to_armor * np.clip(1 - armor / 100, 0, 1),
-        _toward(k["ammo"], h1, dst, length), new_weapon,
-        _toward(k["any"], h1, dst, length) * np.log1p(since)])
+        _toward(walk["ammo"], None, None, length), new_weapon,
+        _toward(walk["any"], None, None, length) * np.log1p(since)])
 
 
 def _count_dicts(ppm: VariableOrderMarkov) -> tuple[dict, list[tuple[dict, dict]]]:
@@ -108,9 +117,10 @@ def _counts_from_arrays(arrays: dict[str, np.ndarray], order: int) -> list[tuple
 @dataclass
 class NextWaypoint:
     """A map's fitted ``ppm`` and ``bc`` (None: no choice to learn from) with what ``bc``'s
-    features read: waypoint positions ``xyz``, walking distances to the nearest item spot of
-    each of :data:`KINDS` (``kinds``, (4, n)) and to each weapon's (``weapons``,
-    ``weapon_dist`` (w, n))."""
+    features read: waypoint positions ``xyz``, walking distances to the nearest item spots of
+    each of :data:`KINDS` (``kinds``, (4, K, n), and those spots' waypoints ``spots``; a
+    (4, n) ``kinds`` of format 2 is the nearest alone, availability unknown) and to each
+    weapon's (``weapons``, ``weapon_dist`` (w, n))."""
 
     ppm: VariableOrderMarkov
     bc: ConditionalLogit | None
@@ -119,8 +129,14 @@ class NextWaypoint:
     weapons: list[str]
     weapon_dist: np.ndarray
     meta: dict = field(default_factory=dict)
+    spots: np.ndarray | None = None
     _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
     _tables: tuple | None = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        self.kinds = self.kinds[:, None] if self.kinds.ndim == 2 else self.kinds
+        if self.spots is None:
+            self.spots = np.full(self.kinds.shape, -1, np.int64)
 
     @property
     def models(self) -> tuple[str, ...]:
@@ -131,9 +147,10 @@ class NextWaypoint:
                      ) -> tuple[np.ndarray, np.ndarray]:
         """(candidates, probabilities) of the next waypoint after ``recent`` (the waypoints
         walked, the current one last) by ``model`` (``ppm`` or ``bc``; ``bc`` also reads
-        ``status``: ``health``, ``armor``, ``inventory``, the seconds since the last pickup
-        and ``visits``, the entries into each waypoint in this life). Empty where the current
-        waypoint has no candidate."""
+        ``status``: ``health``, ``armor``, ``inventory``, ``taken``: the player's own pickups
+        as ``(item, the spot's waypoint, seconds ago)``, whose spots are empty within the item's
+        respawn time; the seconds since the last pickup and ``visits``, the entries into each
+        waypoint in this life). Empty where the current waypoint has no candidate."""
         if model not in self.models:
             raise ValueError(f"next-waypoint model {model!r} is not in this artifact: {self.models}")
         h = [int(w) for w in list(recent)[::-1][:max(self.ppm.order_, 2)]]  # h1, h2, ...
@@ -150,7 +167,8 @@ class NextWaypoint:
         x = candidate_features(
             self.xyz, self.kinds, self.weapon_dist, h1, h2, dst, p_ppm, base, np.array([float(seen.get(int(d), 0)) for d in dst]),
             np.full(n, float(status.get("health", 100.0))), np.full(n, float(status.get("armor", 0.0))),
-            lacks, np.full(n, float(since_s)))
+            lacks, np.full(n, float(since_s)), self.spots,
+            *(np.tile(a, (n, 1)) for a in taken_of_status(status.get("taken"), self.spots)))
         return dst, self.bc.predict_proba(x, np.zeros(n, np.int64))
 
     def _ppm(self, h: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -192,7 +210,8 @@ class NextWaypoint:
         b = self.ppm.base_.sort("h1", "dst")
         out |= {f"{PREFIX}base_src": b["h1"].to_numpy(), f"{PREFIX}base_dst": b["dst"].to_numpy(),
                 f"{PREFIX}base_p": b["base"].to_numpy(), f"{PREFIX}xyz": self.xyz,
-                f"{PREFIX}kinds": self.kinds, f"{PREFIX}weapon_dist": self.weapon_dist}
+                f"{PREFIX}kinds": self.kinds, f"{PREFIX}spots": self.spots.astype(np.int32),
+                f"{PREFIX}weapon_dist": self.weapon_dist}
         if self.bc is not None:
             out[f"{PREFIX}bc_coef"] = self.bc.coef_
         return out
@@ -231,5 +250,7 @@ class NextWaypoint:
             bc.coef_, bc.intercept_, bc.n_iter_ = np.asarray(arrays[f"{PREFIX}bc_coef"]), 0.0, 0
         rest = {k: v for k, v in meta.items() if k not in ("models", "ppm_order", "ppm_discounts",
                                                            "ppm_seed", "weapons", "features")}
+        spots = arrays.get(f"{PREFIX}spots")  # format 3 on; before: the nearest spot alone
         return cls(ppm, bc, arrays[f"{PREFIX}xyz"], arrays[f"{PREFIX}kinds"], list(meta["weapons"]),
-                   arrays[f"{PREFIX}weapon_dist"], rest)
+                   arrays[f"{PREFIX}weapon_dist"], rest,
+                   None if spots is None else spots.astype(np.int64))

@@ -95,7 +95,7 @@ def evaluate_fit(t, g):
 
 def test_the_artifact_carries_ppm_and_bc_and_predicts_as_evaluates_fit(exported):
     t, g, m = exported
-    assert m.meta["format_version"] == 2 and m.next_waypoint.models == ("ppm", "bc")
+    assert m.meta["format_version"] == 3 and m.next_waypoint.models == ("ppm", "bc")
     nw, steps, ctx = evaluate_fit(t, g)
     # ppm: the loaded counts and discounts give evaluate's distribution on every training step
     mine, theirs = m.next_waypoint.ppm.predict_proba(steps), nw.ppm.predict_proba(steps)
