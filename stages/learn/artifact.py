@@ -6,7 +6,8 @@ The ``model`` stage writes one folder per map in its version folder::
     <map>/model.json   format, map, parameters, training demos, figures
     <map>/arrays.npz   the fitted arrays of both controllers and of ``next_waypoint``
 
-``next_waypoint`` (format 2; None in a format-1 folder) holds the map's ``ppm`` and ``bc``
+``next_waypoint`` (format 2 on; None in a format-1 folder; format 3 adds the nearest item spots
+per kind that ``bc``'s availability reads) holds the map's ``ppm`` and ``bc``
 (:mod:`.next_waypoint`), fitted on all its demos as the evaluate stage fits them per fold;
 which one evaluate recommends for the map is in its ``report.md``::
 

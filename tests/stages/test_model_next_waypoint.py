@@ -278,3 +278,23 @@ def test_a_forward_fallback_to_the_graph_is_redrawn_when_the_state_changes():
     for armed in (False, False, True, True):  # the same waypoint; the weapon changes the state
         agent.step(0, 0, 1, {"has_weapon": armed, "armor": 0})
     assert asked == [0, 1]
+
+
+def test_a_format_2_artifact_loads_with_the_nearest_spot_alone(exported):
+    """Format 2 saved ``nw_kinds`` (4, n), the nearest spot per kind, and no ``nw_spots``: it
+    loads, answers as the first of format 3's nearest spots would with nothing taken, and
+    ignores ``taken`` (which spot is the nearest it does not know)."""
+    nw = exported[2].next_waypoint
+    arrays = nw.to_arrays()
+    assert arrays["nw_kinds"].shape == (4, 3, len(XY)) and arrays["nw_spots"].shape == (4, 3, len(XY))
+    old = {k: v for k, v in arrays.items() if k != "nw_spots"} | {"nw_kinds": arrays["nw_kinds"][:, 0]}
+    two = NextWaypoint.from_arrays(old, nw.to_meta())
+    hurt = HURT | {"inventory": ["Blaster"]}
+    taken = hurt | {"taken": [("Health", 4, 1.0)]}
+    _, p3 = nw.distribution("bc", [0, 1, 2], hurt, since_s=0.6)
+    _, p2 = two.distribution("bc", [0, 1, 2], hurt, since_s=0.6)
+    _, p2_taken = two.distribution("bc", [0, 1, 2], taken, since_s=0.6)
+    np.testing.assert_allclose(p2, p3, rtol=1e-12)
+    np.testing.assert_allclose(p2_taken, p2, rtol=1e-12)
+    _, p3_taken = nw.distribution("bc", [0, 1, 2], taken, since_s=0.6)
+    assert not np.allclose(p3_taken, p3, rtol=0, atol=1e-9)  # format 3 does read it
