@@ -106,7 +106,7 @@ def taken_spots(spots, pickups: pl.DataFrame, states: pl.DataFrame) -> pl.DataFr
     pk = (pickups.select(*KEY, "item").drop_nulls().cast({"client": pl.Int64, "frame": pl.Int64})
           .join(pos, on=KEY, how="inner"))
     parts = []
-    for (item,), grp in pk.group_by(["item"]):
+    for (item,), grp in pk.group_by(["item"], maintain_order=True):
         mine = [s for s in spots if s.item == item]
         if not mine:
             continue
@@ -121,7 +121,7 @@ def taken_spots(spots, pickups: pl.DataFrame, states: pl.DataFrame) -> pl.DataFr
             empty=pl.lit(int(round(respawn_s(item) * FRAMES_PER_S)), pl.Int64)))
     if not parts:
         return pl.DataFrame(schema=schema)
-    return pl.concat(parts).cast(schema).sort("demo_id", "client", "frame")
+    return pl.concat(parts).cast(schema).sort("demo_id", "client", "frame", "node", "kind")
 
 
 def _taken(steps: pl.DataFrame, life: pl.DataFrame, ctx: Context
