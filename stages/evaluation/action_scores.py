@@ -64,10 +64,12 @@ def _score(p: np.ndarray, observed: np.ndarray, eps: float, exclude: np.ndarray 
     return -np.log2((1 - eps) * p_obs + eps / max(k, 1)), hits
 
 
-def action_sums(policy, weights: np.ndarray, test: pl.DataFrame, eps: float, changes: bool = True
-                ) -> dict[str, dict[str, pl.DataFrame]]:
+def action_sums(policy, weights: np.ndarray, test: pl.DataFrame, eps: float, changes: bool = True,
+                extra: dict | None = None) -> dict[str, dict[str, pl.DataFrame]]:
     """``{"action": {model: per-segment sums}, "action_change": {...}}`` for one fold
-    (``changes=False``: the first only)."""
+    (``changes=False``: the first only). ``extra``: more models scored on the same steps,
+    ``{name: scorer(part, log factors) -> (steps, k) distribution}`` (``bc_action``), so
+    the factors are worked out once for all of them."""
     live = test.filter(pl.col("alive").fill_null(True))
     steps = eq4.frame_steps(live).filter(pl.col("action") < policy.n_primitives_)
     starts = live.group_by("segment").agg(pl.col("frame").min().alias("_f0"))
@@ -76,14 +78,19 @@ def action_sums(policy, weights: np.ndarray, test: pl.DataFrame, eps: float, cha
     ).sort("demo_id", "client", "segment", "frame")
     units, code = np.unique(steps["segment"].to_numpy(), return_inverse=True)
     metrics = ("action", "action_change") if changes else ("action",)
-    acc = {m: {model: np.zeros((3, len(units))) for model in MODELS} for m in metrics}
+    names = [*MODELS, *(extra or {})]
+    acc = {m: {model: np.zeros((3, len(units))) for model in names} for m in metrics}
+    logs = eq4.log_tables(policy)
     for start in range(0, steps.height, CHUNK):
         part = steps.slice(start, CHUNK)
         observed = part["action"].to_numpy().astype(np.int64)
         prev = part["prev_action"].to_numpy().astype(np.int64)
         changed = observed != prev
         seg = code[start:start + part.height]
-        for model, p in _distributions(eq4.factors(policy, part), weights, policy, part).items():
+        logf = eq4.factors(policy, part, logs)
+        dists = _distributions(logf, weights, policy, part)
+        dists.update({name: scorer(part, logf) for name, scorer in (extra or {}).items()})
+        for model, p in dists.items():
             _add(acc["action"][model], seg, *_score(p, observed, eps))
             if changes and changed.any():
                 _add(acc["action_change"][model], seg[changed],

@@ -27,8 +27,6 @@ import polars as pl
 from stages.learn import eq4
 from stages.learn.bc import ConditionalLogit
 
-from .action_scores import CHUNK, _add, _frame, _score
-from .bootstrap import UNIT_FRAMES
 
 FEATURES = ("log_forward", "log_given_state", "log_given_prev", "neg_log_prior", "same",
             "near_prev", "forward", "side", "yaw", "forward_x_weapon", "side_x_hurt", "yaw_x_hurt")
@@ -90,41 +88,37 @@ def fit(inner: list, states: pl.DataFrame, centers: np.ndarray, seed: int) -> Co
                                                        chosen.reshape(-1))
 
 
-def action_sums(model: ConditionalLogit, policy, test: pl.DataFrame, states: pl.DataFrame,
-                centers: np.ndarray, eps: float) -> dict[str, pl.DataFrame]:
-    """``{"action": sums, "action_change": sums}`` of ``bc_action`` on the fold's test frames,
-    on the steps and units of :func:`.action_scores.action_sums`."""
-    live = test.filter(pl.col("alive").fill_null(True))
-    steps = eq4.frame_steps(live).filter(pl.col("action") < policy.n_primitives_)
-    starts = live.group_by("segment").agg(pl.col("frame").min().alias("_f0"))
-    steps = steps.join(starts, on="segment").with_columns(
-        unit=pl.col("segment") * 100_000 + (pl.col("frame") - pl.col("_f0")) // UNIT_FRAMES
-    ).sort("demo_id", "client", "segment", "frame")
-    steps = _with_situation(steps, states)
-    units, code = np.unique(steps["unit"].to_numpy(), return_inverse=True)
-    acc = {m: np.zeros((3, len(units))) for m in ("action", "action_change")}
-    for start in range(0, steps.height, CHUNK):
-        part = steps.slice(start, CHUNK)
-        x = features(eq4.factors(policy, part), part, centers)
-        n, k, nf = x.shape
-        z = np.einsum("ij,j->i", x.reshape(-1, nf), model.coef_).reshape(n, k)  # (see bc.fit)
+def scores(logf: np.ndarray, steps: pl.DataFrame, centers: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """(steps, k) linear scores ``features(...) @ coef``, summed feature by feature over
+    (steps, k) arrays instead of through the (steps, k, features) array ``features`` builds
+    (a twelfth of its memory traffic: the held-out frames are most of ``bc_action``'s cost)."""
+    k = logf.shape[1]
+    c = np.asarray(coef, np.float64)
+    prev = np.clip(steps["prev_action"].to_numpy().astype(np.int64), 0, k - 1)
+    hurt = np.clip(1 - steps["health"].to_numpy() / 100.0, 0, 1)[:, None]
+    weapon = steps["has_weapon"].to_numpy()[:, None]
+    near = np.linalg.norm(centers[None, :, :] - centers[:, None, :], axis=2)  # (k, k): prev -> a
+    fwd, side, yaw = centers[:, 2], np.abs(centers[:, 3]), np.abs(centers[:, 0])
+    z = np.maximum(logf, -50.0) @ c[:4]
+    z -= c[5] * near[prev]
+    z[np.arange(len(prev)), prev] += c[4]
+    z += (c[6] * fwd + c[7] * side + c[8] * yaw)[None, :]
+    z += weapon * (c[9] * fwd)[None, :] + hurt * (c[10] * side + c[11] * yaw)[None, :]
+    return z
+
+
+def scorer(model: ConditionalLogit, states: pl.DataFrame, centers: np.ndarray):
+    """``bc_action`` as an extra model of :func:`.action_scores.action_sums`: ``(part, log
+    factors) -> (steps, k)`` softmax of :func:`scores`, on its steps and units."""
+    def score(part: pl.DataFrame, logf: np.ndarray) -> np.ndarray:
+        z = scores(logf, _with_situation(part, states), centers, model.coef_)
         p = np.exp(z - z.max(1, keepdims=True))
-        p /= p.sum(1, keepdims=True)
-        observed = part["action"].to_numpy().astype(np.int64)
-        prev = part["prev_action"].to_numpy().astype(np.int64)
-        seg = code[start:start + part.height]
-        _add(acc["action"], seg, *_score(p, observed, eps))
-        changed = observed != prev
-        if changed.any():
-            _add(acc["action_change"], seg[changed], *_score(p[changed], observed[changed], eps,
-                                                             prev[changed]))
-    return {m: _frame(units, a) for m, a in acc.items()}
+        return p / p.sum(1, keepdims=True)
+    return score
 
 
-def bc_action_sums(fold, states: pl.DataFrame, eps: float, seed: int) -> dict[str, pl.DataFrame]:
-    """The fold's ``bc_action`` sums (none when eq. 4's weights had no inner folds)."""
+def fold_scorer(fold, states: pl.DataFrame, seed: int):
+    """The fold's ``bc_action`` scorer (None when eq. 4's weights had no inner folds)."""
     centers = _standardised(np.asarray(fold.primitives, np.float64))
     model = fit(fold.eq4_inner, states, centers, seed)
-    if model is None:
-        return {}
-    return action_sums(model, fold.policy, fold.test, states, centers, eps)
+    return None if model is None else scorer(model, states, centers)

@@ -411,14 +411,12 @@ def run_fold(job: FoldJob) -> FoldResult | str:
     sp = fold.split
     result = FoldResult(map=sp.map, test_demo=sp.test_demo, sums=[], runs=[], spawns=[], info={},
                         waypoints=pl.DataFrame(), warnings=[f"{sp.map} refit: {w}" for w in fold.warnings])
+    bc = bc_action.fold_scorer(fold, data.states, p.seed) if p.bc_action else None
     sums = prediction_sums(fold.tables, fold.train, fold.test, fold.protos, fold.policy, fold.weights,
-                           p.eps)
+                           p.eps, extra={"bc_action": bc} if bc is not None else None)
     extra, facts, forward = next_move_sums(fold, data, p)  # forward: the fold's ppm and bc
     result.info.update(facts)
     sums["next_waypoint"].update(extra)
-    if p.bc_action:
-        for metric, s in bc_action.bc_action_sums(fold, data.states, p.eps, p.seed).items():
-            sums[metric]["bc_action"] = s
     result.sums = _tagged(sums, sp.map, sp.test_demo)
     _runs(fold, data, p, up, result, forward)
     train_hist = np.bincount(living(fold.train)["primitive"].drop_nulls().to_numpy(), minlength=fold.k)

@@ -58,9 +58,10 @@ def inner_builder(tables: dict[str, pl.DataFrame], protos: dict[str, pl.DataFram
 
 def prediction_sums(tables: dict[str, pl.DataFrame], train: pl.DataFrame, test: pl.DataFrame,
                     protos: dict[str, pl.DataFrame], policy, weights: np.ndarray, eps: float,
-                    changes: bool = True) -> dict[str, dict[str, pl.DataFrame]]:
+                    changes: bool = True, extra: dict | None = None) -> dict[str, dict[str, pl.DataFrame]]:
     """Per-segment sums of every prediction metric on ``test``: ``{metric: {model: sums}}``,
-    for models counted on ``train`` (``changes=False``: without ``action_change``)."""
+    for models counted on ``train`` (``changes=False``: without ``action_change``; ``extra``:
+    more action models, :func:`.action_scores.action_sums`)."""
     wp_visits = tables["nodes"].select(pl.col("waypoint").alias("id"), "visits")
     st_visits = living(train).group_by(pl.col("state").alias("id")).agg(pl.len().alias("visits"))
     n_wp, n_st = protos["waypoints"].height, protos["states"].height
@@ -70,5 +71,5 @@ def prediction_sums(tables: dict[str, pl.DataFrame], train: pl.DataFrame, test: 
             "next_state": sequences.sequence_sums(
                 tables["transitions"].rename({"state": "src", "next_state": "dst"}), None, st_visits,
                 sequences.test_moves(test, "state"), n_st, eps)}
-    sums.update(action_scores.action_sums(policy, weights, test, eps, changes=changes))
+    sums.update(action_scores.action_sums(policy, weights, test, eps, changes=changes, extra=extra))
     return sums

@@ -14,6 +14,8 @@ can only match or beat that baseline.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import polars as pl
 
@@ -25,6 +27,7 @@ MIN_FIT_STEPS = 500     # fewer validation steps than this: the paper's weights
 MIN_TRAIN_SHARE = 0.1   # an inner fold whose factors count < 10% of the frames says nothing
 INNER_FOLDS = 3
 BLOCK_FRAMES = 600      # a minute at 10 Hz: the last resort of inner-fold groups
+_LOG_ZERO = -1e3        # log 0 (:func:`_log`)
 
 
 def frame_steps(frames: pl.DataFrame, state: str = "state", action: str = "primitive") -> pl.DataFrame:
@@ -41,16 +44,18 @@ def frame_steps(frames: pl.DataFrame, state: str = "state", action: str = "primi
             .drop_nulls(["next_state", "prev_action", "action", "state"]))
 
 
-def _forward_rows(policy, s: np.ndarray, s_next: np.ndarray) -> np.ndarray:
-    """``F[i, a] = P(s_next[i] | s[i], a)`` (zeros for a pair off the state graph)."""
+def _forward_rows(policy, s: np.ndarray, s_next: np.ndarray, table: np.ndarray | None = None,
+                  missing: float = 0.0) -> np.ndarray:
+    """``F[i, a] = P(s_next[i] | s[i], a)`` (``missing`` for a pair off the state graph);
+    rows of ``table`` (one per edge, as ``policy.forward_``) instead when given."""
     n = policy.n_states_
     keys = policy.edge_src_.astype(np.int64) * n + policy.edge_dst_
     q = s * n + s_next
     e = np.searchsorted(keys, q)
     ok = (e < len(keys)) & (keys[np.minimum(e, max(len(keys) - 1, 0))] == q) if len(keys) \
         else np.zeros(len(q), bool)
-    out = np.zeros((len(q), policy.n_primitives_))
-    out[ok] = policy.forward_[e[ok]]
+    out = np.full((len(q), policy.n_primitives_), missing)
+    out[ok] = (policy.forward_ if table is None else table)[e[ok]]
     return out
 
 
@@ -67,19 +72,41 @@ def lookup_keys(policy, steps: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:
 
 def _log(p: np.ndarray) -> np.ndarray:
     """log p with log 0 = -1000: a zero factor vetoes without NaNs in the products."""
-    out = np.full(p.shape, -1e3)
+    out = np.full(p.shape, _LOG_ZERO)
     np.log(p, out=out, where=p > 0)
     return out
 
 
-def factors(policy, steps: pl.DataFrame) -> np.ndarray:
+class LogTables(NamedTuple):
+    """The policy's tables as eq. 4's log factors (``_log``), for a caller that scores many
+    steps with one policy: a gather of logs, not a log per step and primitive."""
+
+    forward: np.ndarray
+    given_state: np.ndarray
+    given_prev: np.ndarray
+    neg_prior: np.ndarray
+
+
+def log_tables(policy) -> LogTables:
+    return LogTables(_log(policy.forward_), _log(policy.given_state_), _log(policy.given_prev_),
+                     -_log(np.asarray(policy.prior_, np.float64)))
+
+
+def factors(policy, steps: pl.DataFrame, logs: LogTables | None = None) -> np.ndarray:
     """Log factors of eq. 4 per step and primitive, shape (steps, k, 4):
     log P(s'|s,a), log P(a|s), log P(a|a_prev), -log P(a). A state the policy
-    replaces by its fallback (a trapped or unknown one) is looked up as that one."""
+    replaces by its fallback (a trapped or unknown one) is looked up as that one.
+    ``logs`` (:func:`log_tables` of ``policy``): the same values, gathered."""
     ns, k = policy.n_states_, policy.n_primitives_
     s, ap = lookup_keys(policy, steps)
     s_next = np.clip(steps["next_state"].to_numpy().astype(np.int64), 0, max(ns - 1, 0))
     out = np.empty((len(s), k, 4))
+    if logs is not None:
+        out[..., 0] = _forward_rows(policy, s, s_next, logs.forward, _LOG_ZERO)
+        out[..., 1] = logs.given_state[s]
+        out[..., 2] = logs.given_prev[ap]
+        out[..., 3] = logs.neg_prior
+        return out
     out[..., 0] = _log(_forward_rows(policy, s, s_next))
     out[..., 1] = _log(policy.given_state_[s])
     out[..., 2] = _log(policy.given_prev_[ap])

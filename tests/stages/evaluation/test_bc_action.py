@@ -47,3 +47,18 @@ def test_bc_action_learns_a_situation_dependent_primitive():
     nll = -np.log2(p[np.arange(len(test)), test["action"].to_numpy()]).mean()
     h = -(0.8 * np.log2(0.8) + 2 * 0.1 * np.log2(0.1))
     assert abs(nll - h) < 0.05 and nll < np.log2(K) - 0.5
+
+
+def test_scores_equal_the_features_times_the_coefficients():
+    """The held-out path (:func:`BA.scores`, no (steps, k, features) array) is the fitted
+    model's linear score: the same number as ``features @ coef`` for every step and primitive."""
+    rng = np.random.default_rng(3)
+    k, n = 6, 500
+    centers = BA._standardised(rng.normal(size=(k, 5)))
+    logf = np.log(rng.dirichlet(np.ones(k), size=(n, 4)).transpose(0, 2, 1))
+    logf[rng.random((n, k, 4)) < 0.05] = -1e3  # vetoed factors, clipped at -50 by both
+    steps = pl.DataFrame({"prev_action": rng.integers(0, k, n), "health": rng.uniform(0, 100, n),
+                          "has_weapon": (rng.random(n) < 0.5).astype(float)})
+    coef = rng.normal(size=len(BA.FEATURES))
+    x = BA.features(logf, steps, centers)
+    assert np.allclose(BA.scores(logf, steps, centers, coef), x @ coef, rtol=0, atol=1e-12)
