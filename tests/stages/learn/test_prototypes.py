@@ -57,3 +57,17 @@ def test_cluster_and_the_refit_fit_the_same_prototypes():
     states = out["states"].select("x", "y", "z", "has_weapon", "armor").to_numpy()
     assert np.allclose(states, spaces.states.to_original(results["state"].centers))
     assert out["assignments"]["state"].to_list() == results["state"].labels.tolist()
+
+
+def test_distinct_rows_counts_what_unique_rows_counts():
+    """The one-key count equals numpy's row-wise unique, on positions of a real scale (cells
+    of 64 qu over +-4096 qu, negative included) and on columns whose ranges overflow one key."""
+    from stages.learn.prototypes import distinct_rows
+
+    rng = np.random.default_rng(5)
+    cells = np.floor(rng.uniform(-4096, 4096, (50_000, 3)) / 64).astype(np.int64)
+    cells = np.concatenate([cells, cells[:1000]])  # repeats
+    assert distinct_rows(cells) == len(np.unique(cells, axis=0)) < len(cells)
+    wide = np.array([[0, 2 ** 40], [2 ** 40, 0], [0, 2 ** 40], [-(2 ** 40), 5]], np.int64)
+    assert distinct_rows(wide) == 3
+    assert distinct_rows(np.empty((0, 3), np.int64)) == 0
