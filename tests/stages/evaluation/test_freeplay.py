@@ -80,3 +80,17 @@ def test_each_segment_starts_from_its_own_frame_and_status():
     assert got[1].status == {"health": 40, "armor": 50, "inventory": ["Railgun"], "has_weapon": True}
     assert got[3].status == {"health": 100, "armor": 0, "inventory": [], "has_weapon": False}
     assert got[1].human.items == ["Shells"] and got[3].human.times == [10.0]
+
+
+def test_ks_is_scipys_statistic():
+    """The replicates' KS equals scipy's two-sample statistic, ties and unequal sizes included."""
+    from scipy.stats import ks_2samp
+
+    from stages.evaluation.freeplay import _ks
+
+    rng = np.random.default_rng(2)
+    for n, m in ((5, 7), (40, 3), (300, 280)):
+        a = np.round(rng.exponential(3.0, n), 1)  # rounded: many ties, as pickup gaps have
+        b = np.round(rng.exponential(4.0, m), 1)
+        assert _ks(a, b) == ks_2samp(a, b).statistic
+    assert np.isnan(_ks(np.zeros(0), np.ones(3)))
