@@ -95,6 +95,33 @@ def _interpolate(base: np.ndarray, stats: list[np.ndarray], discounts) -> np.nda
     return p
 
 
+def _bits(p: np.ndarray) -> np.ndarray:
+    """-log2 p, floored at ``_TINY`` (a move the model gives no mass costs ~997 bits, not inf)."""
+    return -np.log2(np.maximum(p, _TINY))
+
+
+def _level_nll(q: np.ndarray, stats: np.ndarray, n: np.ndarray, d) -> tuple[float, np.ndarray]:
+    """The bits of one level over P_{j-1} = ``q`` at rows of seen histories (``c(h) > 0``),
+    each row ``n`` moves, and their gradient w.r.t. ``d`` = (D1, D2, D3+, alpha): what
+    L-BFGS-B needs per step, without finite differences (five evaluations a step) or the
+    lower levels recomputed."""
+    c_hw, c_h, n1, n2, n3 = stats
+    d1, d2, d3, a = (float(x) for x in d)
+    cls = np.minimum(c_hw, 3).astype(np.intp)  # 0 unseen, 1, 2, 3+
+    kept = c_hw - np.array([0.0, d1, d2, d3])[cls]
+    live = kept > 0  # max(c_hw - d, 0): no gradient where clipped
+    z = np.maximum(c_h + a, 1e-12)
+    p = (np.maximum(kept, 0.0) + (d1 * n1 + d2 * n2 + d3 * n3 + a) * q) / z
+    # d bits / d p = -1 / (p ln 2), none below the floor; d p / d D_c = (N_c q - [c(h, w) = c,
+    # live]) / z; d p / d alpha = (q - p) / z. Sums, not BLAS dots: those spin threads.
+    w = np.where(p > _TINY, -n / (np.maximum(p, _TINY) * np.log(2.0) * z), 0.0)
+    wq = w * q
+    own = np.bincount(cls[live], weights=w[live], minlength=4)  # d (c_hw - D) / d D = -1
+    grad = np.array([(wq * n1).sum() - own[1], (wq * n2).sum() - own[2],
+                     (wq * n3).sum() - own[3], (wq - w * p).sum()])
+    return float((n * _bits(p)).sum()), grad
+
+
 class VariableOrderMarkov:
     """Interpolated discounting (modified Kneser-Ney with a strength) over the last symbols.
 
@@ -149,31 +176,44 @@ class VariableOrderMarkov:
 
     def _choose(self) -> tuple[int, tuple[tuple[float, float, float], ...], list[float]]:
         """Greedy, order by order: the discounts of order j that minimise the inner folds' NLL
-        given those below it (L-BFGS-B within D1 <= 1, D2 <= 2, D3+ <= 3, alpha <= 1000), up to
-        ``max_order``;
+        given those below it (L-BFGS-B within D1 <= 1, D2 <= 2, D3+ <= 3, alpha <= 1000, on
+        the analytic gradient, P_{j-1} of the orders already chosen kept), up to ``max_order``;
         then the shortest order within 1e-4 bits of the lowest NLL."""
         from scipy.optimize import minimize  # loaded only when fitting
 
-        folds = []
+        bases, counts, stats = [], [], []
         for train, held in self._inner_folds():
-            held = held.join(self.base_, on=["h1", "dst"], how="inner")  # moves the base can score
+            # moves the base can score; equal (h1..h{max_order}, dst) in a fold score alike
+            held = (held.join(self.base_, on=["h1", "dst"], how="inner")
+                    .group_by(*history(self.max_order), "dst", maintain_order=True)
+                    .agg(pl.col("base").first(), pl.len().alias("_n")))
             if held.height:
-                folds.append((held["base"].to_numpy(), _stats(train, held, self.max_order)))
-        n = sum(len(b) for b, _ in folds)
-        if not n:
+                bases.append(held["base"].to_numpy())
+                counts.append(held["_n"].to_numpy())
+                stats.append(_stats(train, held, self.max_order))
+        if not bases:
             return 1, (START,), []
-
-        def nll(ds: tuple) -> float:
-            return float(sum(-np.log2(np.maximum(_interpolate(b, s[:len(ds)], ds), _TINY)).sum()
-                             for b, s in folds) / n)
-
+        # the folds' held-out rows side by side: the NLL is one sum over them all
+        p = np.concatenate(bases).astype(np.float64)
+        w = np.concatenate(counts).astype(np.float64)
+        levels = [np.concatenate([s[j] for s in stats], axis=1) for j in range(self.max_order)]
+        n = w.sum()
         chosen: tuple = ()
-        scores = [nll(chosen)]
-        for _j in range(self.max_order):  # every order: one may add nothing and the next much
-            res = minimize(lambda d: nll((*chosen, tuple(d))), np.asarray(START), method="L-BFGS-B",
-                           bounds=BOUNDS)
-            chosen = (*chosen, tuple(float(x) for x in res.x))
-            scores.append(nll(chosen))
+        scores = [float((w * _bits(p)).sum() / n)]
+        for s in levels:  # every order: one may add nothing and the next much
+            seen = s[1] > 0  # an unseen history keeps P_{j-1}: a constant of the fit
+            args = p[seen], s[:, seen], w[seen]
+            rest = float((w[~seen] * _bits(p[~seen])).sum())
+
+            def f(d: np.ndarray, args=args, rest=rest) -> tuple[float, np.ndarray]:
+                bits, grad = _level_nll(*args, d)
+                return (rest + bits) / n, grad / n
+
+            res = minimize(f, np.asarray(START), jac=True, method="L-BFGS-B", bounds=BOUNDS)
+            d = tuple(float(x) for x in res.x)
+            chosen = (*chosen, d)
+            p = _interpolate(p, [s], (d,))
+            scores.append(float((w * _bits(p)).sum() / n))
         # the shortest order within 1e-4 bits of the best
         best = min(scores[1:])
         order = next(j for j in range(1, len(scores)) if scores[j] <= best + 1e-4)
