@@ -52,12 +52,13 @@ def history(j: int) -> list[str]:
 def _counts(train: pl.DataFrame, order: int) -> list[tuple[pl.DataFrame, pl.DataFrame]]:
     """Per order j = 1..order, the count tables of ``train``: ``(h1..hj, dst, c_hw)`` and
     ``(h1..hj, c_h, n1, n2, n3)`` (how many values were seen once, twice, three times or
-    more after h)."""
+    more after h). A row stands for ``_n`` moves if ``train`` has that column (the inner
+    folds count deduplicated moves), else for one."""
+    n = pl.col("_n").sum() if "_n" in train.columns else pl.len()
     out = []
     for j in range(1, order + 1):
         h = history(j)
-        t = train.drop_nulls(h).select(*h, "dst")
-        hw = t.group_by(*h, "dst").agg(pl.len().alias("c_hw"))
+        hw = train.drop_nulls(h).group_by(*h, "dst").agg(n.cast(pl.Int64).alias("c_hw"))
         hh = hw.group_by(h).agg(pl.col("c_hw").sum().alias("c_h"), (pl.col("c_hw") == 1).sum().alias("n1"),
                                 (pl.col("c_hw") == 2).sum().alias("n2"),
                                 (pl.col("c_hw") >= 3).sum().alias("n3"))
@@ -165,13 +166,17 @@ class VariableOrderMarkov:
         return self
 
     def _inner_folds(self) -> list[tuple[pl.DataFrame, pl.DataFrame]]:
+        """(train, held) of each inner fold of the groups: the distinct ``(h1..h{max_order},
+        dst)`` of each fold's moves, ``_n`` moves each (they count and score alike: ~8 times
+        fewer rows on real moves)."""
         groups = sorted(self.moves_["group"].unique().to_list())
         if len(groups) < 2:
             return []
         k = min(self.n_inner, len(groups))
         perm = np.random.default_rng([self.seed, 33]).permutation(len(groups))
         fold_of = pl.DataFrame({"group": [groups[i] for i in perm], "_f": np.arange(len(groups)) % k})
-        m = self.moves_.join(fold_of, on="group", how="left")
+        m = (self.moves_.join(fold_of, on="group", how="left", maintain_order="left")
+             .group_by("_f", *history(self.max_order), "dst", maintain_order=True).agg(_n=pl.len()))
         return [(m.filter(pl.col("_f") != f), m.filter(pl.col("_f") == f)) for f in range(k)]
 
     def _choose(self) -> tuple[int, tuple[tuple[float, float, float], ...], list[float]]:
@@ -183,10 +188,7 @@ class VariableOrderMarkov:
 
         bases, counts, stats = [], [], []
         for train, held in self._inner_folds():
-            # moves the base can score; equal (h1..h{max_order}, dst) in a fold score alike
-            held = (held.join(self.base_, on=["h1", "dst"], how="inner")
-                    .group_by(*history(self.max_order), "dst", maintain_order=True)
-                    .agg(pl.col("base").first(), pl.len().alias("_n")))
+            held = held.join(self.base_, on=["h1", "dst"], how="inner", maintain_order="left")  # scorable
             if held.height:
                 bases.append(held["base"].to_numpy())
                 counts.append(held["_n"].to_numpy())

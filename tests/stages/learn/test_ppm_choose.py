@@ -8,7 +8,8 @@ import polars as pl
 import pytest
 from scipy.optimize import minimize
 
-from stages.learn.ppm import BOUNDS, START, VariableOrderMarkov, _interpolate, _level_nll, _stats
+from stages.learn.ppm import (BOUNDS, START, VariableOrderMarkov, _counts, _interpolate, _level_nll, _stats,
+                               history)
 
 
 def _problem(m: int = 400, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -88,10 +89,16 @@ def test_level_nll_gradient_is_zero_where_the_discount_clips():
 
 
 def _old_choose(ppm: VariableOrderMarkov):
-    """The optimiser _choose replaced: each evaluation re-interpolates every order from the
-    base per fold, L-BFGS-B on finite differences."""
+    """The optimiser _choose replaced: the same inner folds, one row a move; each evaluation
+    re-interpolates every order from the base per fold, L-BFGS-B on finite differences."""
+    groups = sorted(ppm.moves_["group"].unique().to_list())
+    perm = np.random.default_rng([ppm.seed, 33]).permutation(len(groups))
+    k = min(ppm.n_inner, len(groups))
+    fold_of = pl.DataFrame({"group": [groups[i] for i in perm], "_f": np.arange(len(groups)) % k})
+    m = ppm.moves_.join(fold_of, on="group", how="left")  # one row a move, as before
     folds = []
-    for train, held in ppm._inner_folds():
+    for f in range(k):
+        train, held = m.filter(pl.col("_f") != f), m.filter(pl.col("_f") == f)
         held = held.join(ppm.base_, on=["h1", "dst"], how="inner")
         if held.height:
             folds.append((held["base"].to_numpy(), _stats(train, held, ppm.max_order)))
@@ -150,3 +157,15 @@ def test_choice_matches_the_numeric_gradient_optimiser():
     np.testing.assert_allclose(ppm.inner_nll_, scores, atol=1e-5)
     assert all(new <= old + 1e-6 for new, old in zip(ppm.inner_nll_, scores))
     assert ppm.discounts_[2][3] == pytest.approx(discounts[2][3], rel=0.01)
+
+
+def test_counts_of_deduplicated_moves_are_the_raw_counts():
+    moves, _ = _walks(n_demos=2)
+    cols = [*history(4), "dst"]
+    dedup = moves.group_by(cols).agg(_n=pl.len())
+    assert dedup.height < 0.7 * moves.height  # repeats: what the inner folds save
+    for (hw, hh), (hw2, hh2) in zip(_counts(moves, 4), _counts(dedup, 4)):
+        key = [c for c in hw.columns if c != "c_hw"]
+        assert hw.sort(key).equals(hw2.sort(key))
+        key = [c for c in hh.columns if c.startswith("h")]
+        assert hh.sort(key).equals(hh2.sort(key))
