@@ -169,3 +169,13 @@ def test_counts_of_deduplicated_moves_are_the_raw_counts():
         assert hw.sort(key).equals(hw2.sort(key))
         key = [c for c in hh.columns if c.startswith("h")]
         assert hh.sort(key).equals(hh2.sort(key))
+
+
+def test_choice_is_reproducible():
+    moves, base = _walks(seed=4)
+    a, b = (VariableOrderMarkov(max_order=3, seed=0).fit(moves, base) for _ in range(2))
+    assert a.order_ == b.order_ and a.discounts_ == b.discounts_  # bit for bit
+    # shuffled rows only reorder the float sums
+    c = VariableOrderMarkov(max_order=3, seed=0).fit(moves.sample(fraction=1.0, shuffle=True, seed=1), base)
+    assert c.order_ == a.order_
+    np.testing.assert_allclose(np.array(c.discounts_), np.array(a.discounts_), atol=1e-4)
