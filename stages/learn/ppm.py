@@ -58,7 +58,7 @@ def _counts(train: pl.DataFrame, order: int) -> list[tuple[pl.DataFrame, pl.Data
     out = []
     for j in range(1, order + 1):
         h = history(j)
-        hw = train.drop_nulls(h).group_by(*h, "dst").agg(n.cast(pl.Int64).alias("c_hw"))
+        hw = train.drop_nulls(h).group_by(*h, "dst").agg(n.alias("c_hw"))
         hh = hw.group_by(h).agg(pl.col("c_hw").sum().alias("c_h"), (pl.col("c_hw") == 1).sum().alias("n1"),
                                 (pl.col("c_hw") == 2).sum().alias("n2"),
                                 (pl.col("c_hw") >= 3).sum().alias("n3"))
