@@ -242,7 +242,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
     return out
 
 
-# 16: bc's walks to items skip the spots the player emptied itself, bc_action scored in eq. 4's pass (the same bits to 1e-15); 15: folds.bayes_forward (which P(s'|s) made the bayes rows; a fold without the asked model
+# 16: bc's walks to items skip the spots the player emptied itself, bc_action scored in eq. 4's pass (the same bits to 1e-15), ppm's discounts by the analytic gradient; 15: folds.bayes_forward (which P(s'|s) made the bayes rows; a fold without the asked model
 # falls back to graph), in the Table-1 header; 14: bayes_forward (the bayes agent's P(s'|s) from ppm or bc), the report says where a bot
 # finds the recommended next-waypoint model; 13: bc_action on by default (the fold's k-means on one thread: the same bits in any process),
 # the ablation bc_no_situation; 12: ppm, bc, bc_action and entropy_rate, their comparisons with graph2 and the floor;

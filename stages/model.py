@@ -185,7 +185,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
                                            + [r.cast(schema.GOAL_REACH) for r in reach])}
 
 
-STAGE = Stage(name="model", version="9",  # 9: bc's item walks skip the spots the player emptied itself (availability), artifact format 3; 8: next_waypoint saves ppm's count tables, not every move; 7: next_waypoint (ppm, bc) in the artifact, world upstream; 6: the trail weighs as the field around the agent, nodes one edge apart at least; 5: eq. 4 inner folds fall back to segments; 4: graph alphas reused
+STAGE = Stage(name="model", version="9",  # 9: bc's item walks skip the spots the player emptied itself (availability), artifact format 3, ppm's discounts by the analytic gradient; 8: next_waypoint saves ppm's count tables, not every move; 7: next_waypoint (ppm, bc) in the artifact, world upstream; 6: the trail weighs as the field around the agent, nodes one edge apart at least; 5: eq. 4 inner folds fall back to segments; 4: graph alphas reused
               params=Params, outputs=schema.TABLES,
               upstream=("cluster", "graph", "world"), run=run,
               files={"models": "*/model.json", "arrays": "*/arrays.npz"}, view_reads=("world",),
