@@ -78,6 +78,7 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
     spots = {(s.node, s.item): s.xyz for s in setup.course.spots}
     like = None
     for pt in setup.tasks:
+        pt = own_spots(pt)
         xyz = np.array([spots.get((g, it), setup.wp_xyz[g])
                         for g, it in zip(pt.goals, pt.goal_items)])
         found = goal_entities(pt.goal_items, xyz, items)
@@ -101,6 +102,23 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
             "demonstrations": sum(len(t.demo_s) for t in tasks),
             "waypoints": int(len(setup.wp_xyz))}
     return tasks, bots, info
+
+
+def own_spots(pt):
+    """``pt`` (a ``paper.PaperTask``) learning only from the demonstrations that took its
+    goals where its held-out one did (the same item spots, in order).
+
+    Announced tasks are grouped by their items' names (``paper_tasks(by_items=True)``), so
+    two demonstrated tasks of one name and different items merge: urbanjungle's two BFG10K
+    tasks (one at (568, 300), beside spawn 0, one at (2416, 2372)) made one field with two
+    equal peaks (137 at each BFG's waypoint), and its bot, goal the far one, climbed from
+    spawn 0 to the near one and circled it until the time limit (arena versions 6 and 7).
+    A task no other demonstration shares runs in sample, as ``paper_tasks`` runs a task
+    shown once."""
+    same = tuple(d for d in pt.train if tuple(d.goals) == tuple(pt.goals))
+    if len(same) == len(pt.train):
+        return pt
+    return replace(pt, train=same or (pt.held_out,))
 
 
 @dataclass

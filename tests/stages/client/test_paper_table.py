@@ -549,3 +549,45 @@ def test_task_bot_walks_to_a_goal_item_dropped_to_its_floor_not_climbing_to_the_
     old.reset([grenades])
     old.observe(_me(45, 0, 0.0))
     assert old.driving and old.log.flags["climb_route"] == 1
+
+
+def _shown(i, goal, phase):
+    """A demonstration (``evaluation.tasks.Task``) of one BFG10K goal, walking ``phase``."""
+    from stages.evaluation.tasks import Task as Shown
+
+    return Shown(i, f"d{i}", 0, 0, phase[0], (0.0, 0.0, 0.0), {}, (goal,), ("weapon_bfg",),
+                 10.0, tuple(phase), (tuple(phase),))
+
+
+def test_a_tasks_field_learns_only_from_the_demonstrations_at_its_own_item_spots():
+    """Two demonstrated tasks of one name (urbanjungle's two BFG10Ks) are one paper task
+    (grouped by items' names). On a corridor 0-9 from a start at 3, two demonstrations took
+    the BFG at 0 (near), the held-out one and one more the BFG at 9. Fitted on all three,
+    the field from 3 climbs towards 0: its desired potential at 2 is 5 (two steps before the
+    end of a 4-node pattern, counted back from K = 7, the longest) against 2 at 4; fitted on
+    the demonstrations of 9 alone (``own_spots``), 2 is on no pattern and the step is to 4."""
+    from stages.arena_paper import own_spots
+    from stages.evaluation.paper import PaperTask, task_patterns
+    from stages.learn.potential_field import FieldParams, PotentialField
+
+    near = [_shown(i, 0, [3, 2, 1, 0]) for i in (0, 1)]
+    far, held = _shown(2, 9, list(range(3, 10))), _shown(3, 9, list(range(3, 10)))
+    pt = PaperTask(0, (9,), ("weapon_bfg",), held, (*near, far))
+    mine = own_spots(pt)
+    assert mine.train == (far,) and mine.goals == pt.goals and mine.held_out is held
+    n = 10
+    src = [i for i in range(n - 1)] + [i + 1 for i in range(n - 1)]
+    dst = [i + 1 for i in range(n - 1)] + [i for i in range(n - 1)]
+    edges = pl.DataFrame({"src": src, "dst": dst, "length": [100.0] * len(src)})
+    nodes = pl.DataFrame({"waypoint": list(range(n)), "x": [100.0 * i for i in range(n)],
+                          "y": [0.0] * n, "z": [0.0] * n})
+    params = FieldParams(desired="max", trail_scale="slope")
+    steps = {}
+    for name, task in (("all", pt), ("own", mine)):
+        f = PotentialField(params).fit(edges, nodes, task_patterns(task, "m"))
+        steps[name] = (f.step(3, 0).node, int(np.argmax(f.potentials(0))))
+    assert steps["all"][0] == 2 and steps["own"] == (4, 9)
+    # every demonstration at the held-out's spots: the task as it was; none: in sample
+    assert own_spots(PaperTask(0, (9,), ("weapon_bfg",), held, (far,))).train == (far,)
+    alone = own_spots(PaperTask(0, (9,), ("weapon_bfg",), held, tuple(near)))
+    assert alone.train == (held,) and alone.in_sample
