@@ -45,6 +45,7 @@ import numpy as np
 from ..learn.angles import wrap180
 from .bot import JUMP_SPLIT, JUMP_UP, RUN, BotLog, Command, Goal, Perception
 from .navigate import Navigator, Route
+from .swim import swim_up
 
 STRAIGHT_KINDS = ("jump", "ladder")  # made exactly as the graph checked them
 FLOWING_KINDS = ("walk", "step")     # the look-ahead point may run along these
@@ -113,8 +114,10 @@ class HumanLike:
                  params: HumanParams = HumanParams(),
                  clear: Callable[[np.ndarray, np.ndarray], bool] | None = None,
                  ladders: np.ndarray | None = None,
-                 failed_edges: list[tuple[int, int]] | None = None) -> None:
+                 failed_edges: list[tuple[int, int]] | None = None,
+                 liquid: Callable[[np.ndarray], bool] | None = None) -> None:
         self.nav = nav
+        self.liquid = liquid  # whether a player swims at an origin (swim.in_water; None: unknown)
         self.known_failed = failed_edges if failed_edges is not None else []  # earlier lives'
         self.ladders = np.zeros((0, 2, 3)) if ladders is None else np.asarray(ladders, float)
         self.clear = clear  # whether a player walks from a to b unblocked (None: assume so)
@@ -154,6 +157,7 @@ class HumanLike:
         self.leg_frames = 0
         self.plan_no = 0  # routes planned: keys a leg (an id() of a freed route can recur)
         self.afloat = 0  # frames off the ground (falling, or swimming)
+        self.aim: np.ndarray | None = None  # the point the last command headed for
         self.jumped = False  # the last command pressed jump (pmove jumps again only after
         #                      a command without it: PMF_JUMP_HELD)
 
@@ -368,12 +372,14 @@ class HumanLike:
     # -- plan -> command -------------------------------------------------------------
     def command(self) -> Command:
         cmd = self._command()
+        if self.last is not None:  # in water, heading up: held up swims (swim.swim_up)
+            swim_up(cmd, self.last.origin, self.aim, self.liquid)
         self.jumped = cmd.up >= 10.0  # pmove's PM_CheckJump: upmove < 10 releases the jump
         return cmd
 
     def _command(self) -> Command:
         me, p, rng = self.last, self.params, self.rng
-        point = self._point()
+        point = self.aim = self._point()
         self.wander = 0.9 * self.wander + rng.normal(0.0, p.wander_deg * 0.44)
         self.pitch_wander = 0.9 * self.pitch_wander + rng.normal(0.0, p.pitch_deg * 0.44)
         if point is None:

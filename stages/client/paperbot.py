@@ -38,6 +38,7 @@ from .bot import Bot, BotParams, Command, Goal
 from .humanlike import HumanLike, HumanParams
 from .knowledge import Knowledge
 from .mappoints import MapEntity
+from .swim import swim_up
 
 SPOT_MATCH_QU = 96.0  # a spot's position and the item entity it was read from
 GOAL_ROUTE_QU = 512.0  # stuck this close to its goal item: route to the item (TaskBot)
@@ -64,6 +65,7 @@ class TaskKnowledge(Knowledge):
     failed: list = field(default_factory=list)  # navigation moves the map's runs failed
     items: list = field(default_factory=list)  # the map's items as Goals (routes keep off some)
     rest: dict = field(default_factory=dict)  # item origin -> where a player stands to take it
+    liquid: Callable | None = None  # whether a player swims at an origin (swim.in_water)
 
     def goal_xyz(self, goal) -> np.ndarray:
         """Where ``goal``'s item lies in game: the mapper's origin dropped to the floor, as
@@ -77,12 +79,14 @@ class TaskKnowledge(Knowledge):
 def task_knowledge(base: Knowledge, field_, policy, n_goals: int, meta: dict,
                    ladders: np.ndarray | None = None, clear: Callable | None = None,
                    failed: list | None = None, items: Sequence[MapEntity] = (),
-                   rest: dict | None = None) -> TaskKnowledge:
+                   rest: dict | None = None, liquid: Callable | None = None) -> TaskKnowledge:
     """``base`` (the map's primitives, states and navigation) with a task's field and waypoints;
     ``failed``: a list the map's task bots share, of the navigation moves they failed;
     ``items``: the map's items (routes keep off those that would take a goal out of order);
-    ``rest``: each item's origin to where a player stands to take it (``arena_paper.item_rests``)."""
+    ``rest``: each item's origin to where a player stands to take it (``arena_paper.item_rests``);
+    ``liquid``: whether a player swims at an origin (``swim.in_water``)."""
     return TaskKnowledge(ladders=ladders, clear=clear, failed=[] if failed is None else failed,
+                         liquid=liquid,
                          items=[Goal(e.pickup, e.origin) for e in items], rest=dict(rest or {}),
                          model=Model(policy, field_, meta), map=base.map,
                          waypoints=np.asarray(field_.coords_, float), primitives=base.primitives,
@@ -142,7 +146,8 @@ class TaskBot(Bot):
                                     getattr(knowledge, "items", []), params=DRIVER,
                                     clear=getattr(knowledge, "clear", None),
                                     ladders=getattr(knowledge, "ladders", None),
-                                    failed_edges=getattr(knowledge, "failed", None))
+                                    failed_edges=getattr(knowledge, "failed", None),
+                                    liquid=getattr(knowledge, "liquid", None))
         super().__init__(knowledge, params)
 
     def reset(self, goals=None) -> None:
@@ -323,8 +328,12 @@ class TaskBot(Bot):
         return node
 
     def command(self) -> Command:
-        if not self.driving:
-            return super().command()
+        if not self.driving:  # the model's walk; in water below its aim, held up swims up
+            cmd = super().command()
+            goal = self.goal_point(self.last)
+            aim = goal if goal is not None else self._target_point() if self.target >= 0 else None
+            swim_up(cmd, self.last.origin, aim, getattr(self.k, "liquid", None))
+            return cmd
         self.log.nav_frames += 1
         cmd = self.driver.command()
         self.view = (cmd.pitch, cmd.yaw)
