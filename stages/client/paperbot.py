@@ -38,6 +38,7 @@ from .bot import Bot, BotParams, Command, Goal
 from .humanlike import HumanLike, HumanParams
 from .knowledge import Knowledge
 from .mappoints import MapEntity
+from .pricednav import PricedNavigator
 from .swim import swim_up
 
 SPOT_MATCH_QU = 96.0  # a spot's position and the item entity it was read from
@@ -142,7 +143,7 @@ class TaskBot(Bot):
         self.driving = False
         nav = getattr(knowledge, "nav", None)
         if nav is not None:
-            self.driver = LegDriver(nav, np.random.default_rng(seed),
+            self.driver = LegDriver(PricedNavigator(nav), np.random.default_rng(seed),
                                     getattr(knowledge, "items", []), params=DRIVER,
                                     clear=getattr(knowledge, "clear", None),
                                     ladders=getattr(knowledge, "ladders", None),
