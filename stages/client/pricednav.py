@@ -7,10 +7,12 @@ with the map's runs, so each route a task bot planned took 21 ms (96% of it that
 and a bot starts one at every climb, rejoin and re-route. At the arena's timescale 10 a
 server frame is 10 ms of wall clock: while the client planned, the server ran 2-6 frames
 with no command from it, then the client answered the queued frames with commands made
-for where it had stood, which the server ran one after another. In the version-7 code's
-runs every fall into urbanjungle's railgun pool (4 of the 5 failed runs of one run of
-urbanjungle) began so: a route started at the foot of the ramp to the railgun, 4-6 frames
-with the player standing still, then 100-200 qu run blind over the platform's north edge.
+for where it had stood, which the server ran one after another. In a run of urbanjungle
+with the version-7 bot, ``own_spots`` and the swim rule, 4 of the 5 failed runs fell into
+the railgun pool (surface 56 qu below its rim: no way out), each so: a route started by the
+ramp to the railgun, 4-6 frames with the player standing still, then 100-200 qu run blind
+over the platform's north edge; its frames held 118 one-frame moves over 80 qu (pmove runs
+30 qu a frame), the next run's with this class 11.
 
 :class:`PricedNavigator` keeps the graph with the failed moves priced as the list grows
 (vectorized over the edges), and routes on it as ``Navigator.route`` would with that list.
