@@ -78,6 +78,7 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
     spots = {(s.node, s.item): s.xyz for s in setup.course.spots}
     like = None
     for pt in setup.tasks:
+        pt = own_spots(pt)
         xyz = np.array([spots.get((g, it), setup.wp_xyz[g])
                         for g, it in zip(pt.goals, pt.goal_items)])
         found = goal_entities(pt.goal_items, xyz, items)
@@ -94,7 +95,7 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
         bots.knowledge[t.task] = task_knowledge(
             base, field_, setup.fold.policy, len(pt.goals),
             {"map": map_name, "protocol": "paper", "paper_task": pt.task}, moves.ladders,
-            moves.clear, failed, items, rest)
+            moves.clear, failed, items, rest, moves.liquid)
         tasks.append(t)
     info = {"map": map_name, "task_source": setup.source, "tasks": len(tasks),
             "demonstrated_tasks": len(setup.tasks),
@@ -103,25 +104,45 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
     return tasks, bots, info
 
 
+def own_spots(pt):
+    """``pt`` (a ``paper.PaperTask``) learning only from the demonstrations that took its
+    goals where its held-out one did (the same item spots, in order).
+
+    Announced tasks are grouped by their items' names (``paper_tasks(by_items=True)``), so
+    two demonstrated tasks of one name and different items merge: urbanjungle's two BFG10K
+    tasks (one at (568, 300), beside spawn 0, one at (2416, 2372)) made one field with two
+    equal peaks (137 at each BFG's waypoint), and its bot, goal the far one, climbed from
+    spawn 0 to the near one and circled it until the time limit (arena versions 6 and 7).
+    A task no other demonstration shares runs in sample, as ``paper_tasks`` runs a task
+    shown once."""
+    same = tuple(d for d in pt.train if tuple(d.goals) == tuple(pt.goals))
+    if len(same) == len(pt.train):
+        return pt
+    return replace(pt, train=same or (pt.held_out,))
+
+
 @dataclass
 class MapMoves:
     """What the task bots' leg driver knows of the map's BSP: its ladder brushes, a box test
-    (``demonstrator.walkable``) and the collision hull (for :func:`unmakeable`)."""
+    (``demonstrator.walkable``), the collision hull (for :func:`unmakeable`) and a water test
+    (``swim.in_water``: where a player swims)."""
 
     ladders: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3)))
     clear: Callable | None = None
     hull: object | None = None
+    liquid: Callable | None = None
 
 
 def map_moves(bsp: bytes) -> MapMoves:
     """The map's :class:`MapMoves` from its BSP bytes."""
     from .client.demonstrator import walkable
+    from .client.swim import in_water
     from .maps.bsp import open_bsp
     from .maps.collision import load_hull
     from .maps.navgraph import ladder_boxes
 
     hull = load_hull(open_bsp(bsp, "arena map"))
-    return MapMoves(ladder_boxes(hull), walkable(hull), hull)
+    return MapMoves(ladder_boxes(hull), walkable(hull), hull, in_water(hull))
 
 
 def unmakeable(moves: MapMoves, nav) -> list[tuple[int, int]]:
