@@ -268,6 +268,8 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
     return out
 
 
+# 8: a task's field from its own item spots (own_spots), swimming up in water (swim.py),
+# routes with failed moves priced once per life (pricednav);
 # 7: jumps off short steps (humanlike), goal items where the game drops them (item_rests);
 # 6: dead-end rejoin (the runs after 1676ea7 changed under version 5); failed moves merged
 # into the map's shared list after each life, de-duplicated;
@@ -275,7 +277,7 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 # step to the peak, unmakeable jumps priced out, reasons name failed moves;
 # 4: protocol paper, solved read from the demos, table1, report.md, humanness by reference;
 # 3: routes on world nav graph; 2: humanness NaN
-STAGE = Stage(name="arena", version="7",
+STAGE = Stage(name="arena", version="8",
               params=Params, outputs=schema.TABLES,
               upstream=("ingest", "extract", "cluster", "graph", "model", "world"), run=run,
               default=False, inputs={"maps": ("*.bsp", "*.pak")},
