@@ -70,6 +70,9 @@ TAKE_OFF_MARGIN = 1.2  # take off at this much of the least speed that lands (ta
 SWIM_FRAMES = 10  # off the ground a second: swimming, not falling (up swims up)
 START_NODES = 8  # a route starts at the nearest of these nodes the player can walk to
 LADDER_TOP_QU = 12.0  # a ladder's end is passed only this near its height (not 40 below)
+CLIMB_OVER_QU = 24.0  # a climb to a floor beside the ladder holds up to this above the floor
+#   (city's pole at (1668, -700): stopped 18 qu over its floor the box fell short of it, 29 over
+#   it stepped on)
 JUMP_Z_QU = 18.0  # a jump's ends too: beside a ledge, or below the box it starts on, is not on it
 
 
@@ -454,7 +457,9 @@ class HumanLike:
         """A ladder leg as the graph checked it: to the spot touching the ladder on the side
         of the leg's start, then facing straight into the brush (forward, up held, sideways
         moves keeping the box on that line: an 8-qu pole is lost by drifting off it) until
-        above its top. None when no ladder is near the start or the player is above it."""
+        above its top, or, for a leg up to a floor beside the ladder below its top, up to that
+        floor's height (:func:`climb_top`). None when no ladder is near the start or the
+        player is above that height."""
         r, i, me = self.route, self.route_i, self.last.origin
         if r is None or not 0 < i < len(r.points) or not len(self.ladders):
             return None
@@ -462,7 +467,7 @@ class HumanLike:
         lo, hi = self.ladders[:, 0], self.ladders[:, 1]
         gap = np.hypot(*(np.clip(a[:2], lo[:, :2], hi[:, :2]) - a[:2]).T)
         k = int(np.argmin(gap))
-        if gap[k] > LADDER_NEAR_QU or me[2] > hi[k, 2] - 8.0:
+        if gap[k] > LADDER_NEAR_QU or me[2] > climb_top(a, r.points[i], hi[k, 2]):
             return None
         touch = np.clip(a[:2], lo[k, :2] - TOUCH_QU, hi[k, :2] + TOUCH_QU)
         face = np.clip(touch, lo[k, :2], hi[k, :2]) - touch
@@ -486,6 +491,15 @@ class HumanLike:
         self.view, self.speed = [0.0, yaw], RUN
         return Command(pitch=0.0, yaw=yaw, forward=float(wish @ [math.cos(y), math.sin(y)]),
                        side=float(wish @ [math.sin(y), -math.cos(y)]), up=up)
+
+    def _off_ladder(self) -> bool:
+        """Whether a ladder leg up has climbed to its end's height (:func:`climb_top`):
+        then it heads for the end, not into the ladder."""
+        r, i = self.route, self.route_i
+        if r is None or not 0 < i < len(r.points):
+            return False
+        a, b = r.points[i - 1], r.points[i]
+        return b[2] > a[2] and self.last.origin[2] > climb_top(a, b, math.inf)
 
     def _standing_start(self, a: np.ndarray) -> bool:
         """Whether the jump from ``a`` must start from (nearly) standing: no room to run up
@@ -554,7 +568,7 @@ class HumanLike:
         climb = self._climb() if kind == "ladder" else None
         if climb is not None:
             return climb
-        way = self._onto_ladder(d) if kind == "ladder" else d
+        way = self._onto_ladder(d) if kind == "ladder" and not self._off_ladder() else d
         err = wrap180(math.degrees(math.atan2(way[1], way[0])) - self.view[1])
         yaw = self.view[1] + float(np.clip(err, -45.0, 45.0))
         cmd = Command(pitch=0.0, yaw=yaw, forward=RUN if abs(err) < 60 else 0.0)
@@ -592,6 +606,17 @@ def take_off_speed(left_qu: float, rise_qu: float) -> float:
     t = (JUMP_SPEED + math.sqrt(JUMP_SPEED ** 2 - 2.0 * GRAVITY * rise_qu)) / GRAVITY
     reach = max(left_qu - 16.0 - 0.5 * AIR_ACCEL * t * t, 0.0)
     return float(np.clip(TAKE_OFF_MARGIN * reach / t, MIN_TAKE_OFF_SPEED, TAKE_OFF_SPEED))
+
+
+def climb_top(a: np.ndarray, b: np.ndarray, ladder_top: float) -> float:
+    """The height (a player's origin z) a climb from ``a`` to ``b`` holds up to: 8 qu under
+    the ladder's top, or, where ``b`` is a floor beside the ladder below that, ``CLIMB_OVER_QU``
+    over ``b``. The graph steps off a ladder at the lowest floor it reaches
+    (``navgraph``); climbing on to the top instead, city's pole ladders at (1668, -700) and
+    (764, 516) carried the player 230 qu past their step-off floors at z 176, which the
+    demonstrator then never reached (20 and 26 failed legs in one demonstration run)."""
+    top = ladder_top - 8.0
+    return min(top, float(b[2]) + CLIMB_OVER_QU) if b[2] > a[2] else top
 
 
 def onto_ladder(me: np.ndarray, ladders: np.ndarray, d: np.ndarray) -> np.ndarray:

@@ -257,5 +257,39 @@ def test_a_pole_is_climbed_from_the_side_the_graph_checked_facing_into_it():
     assert h._climb() is None
 
 
+def test_a_climb_to_a_floor_beside_a_pole_stops_over_that_floor_not_at_the_pole_top():
+    """City's poles rise to z 384 with floors beside them at 176 and 304; the graph steps
+    off at the lowest floor a leg reaches. Up to 24 qu over the leg's end (``climb_top``)
+    the climb holds up into the pole; over it, the leg heads for the end, facing it,
+    not the pole. A leg to the top is climbed to the pole's top, and a leg down is not cut."""
+    from stages.client.humanlike import CLIMB_OVER_QU, climb_top
+
+    pole = np.array([[[100.0, 0, 0], [108, 8, 384]]])
+    foot, floor = np.array([104.0, 48, 24]), np.array([104.0, 48, 176])
+    assert climb_top(foot, floor, 384.0) == 176.0 + CLIMB_OVER_QU
+    assert climb_top(foot, np.array([104.0, -24, 408]), 384.0) == 376.0
+    assert climb_top(np.array([104.0, -24, 408]), foot, 384.0) == 376.0  # down: as before
+    nav = Navigator(np.array([foot, floor]), np.array([0]), np.array([1]), np.array([152.0]),
+                    ["ladder"])
+    goal = Goal("Grenades", tuple(floor))
+    h = HumanLike(nav, np.random.default_rng(0), [goal], HumanParams(start_s=(0.0, 0.0)),
+                  ladders=pole)
+    h.reset([goal])
+    h.observe(_on([104, 24.5, 24], 0, speed=0.0))  # on the touching spot, stopped
+    h.command()
+    for f, z in enumerate([120.0, 190.0], start=1):  # below 176 + 24: up into the pole
+        h.observe(_on([104, 24.5, z], f, ground=False, speed=0.0))
+        assert h._climb() is not None and h.command().up > 0
+    h.view = [0.0, -90.0]  # facing the pole (-y)
+    h.observe(_on([104, 24.5, 205], 3, ground=False, speed=0.0))  # over it: off to the floor
+    assert h._climb() is None
+    cmd = h.command()
+    assert cmd.up == 0.0 and cmd.forward == 0.0  # turning away from the pole first
+    for f in range(4, 8):
+        h.observe(_on([104, 24.5, 205], f, ground=False, speed=0.0))
+        cmd = h.command()
+    assert abs(wrap(cmd.yaw - 90.0)) < 1.0 and cmd.forward > 0  # facing the floor (+y)
+
+
 def wrap(deg):
     return (deg + 180.0) % 360.0 - 180.0

@@ -1,5 +1,6 @@
 """legcheck: the run-up node is the walk into the jump most in line with it; (q2ded) jumps
-onto terminal's ledges, made by the demonstrator's controller from a run-up, land on them."""
+onto terminal's ledges, made by the demonstrator's controller from a run-up, land on them;
+city's pole ladders are climbed to the floors beside them."""
 
 from __future__ import annotations
 
@@ -84,3 +85,27 @@ def test_the_running_jump_onto_city_shells_ledge_lands_on_q2ded(q2ded, maps_dir)
         mine = runs[k::len(routes)]
         assert all(r.placed for r in mine)
         assert sum(r.reached for r in mine) >= 3, (nodes, [r.miss_qu for r in mine])
+
+
+@pytest.mark.slow
+@pytest.mark.maps
+def test_city_pole_ladders_are_left_at_the_floor_beside_them_on_q2ded(q2ded, maps_dir):
+    """City's three poles by its Grenades rise from z 24 to 384, with floors beside them at
+    176: the graph's ladder legs end there. Climbed on to the pole's top, the player passed
+    the floor by 230 qu and never stood on it (26 and 20 failed legs in a demonstration run
+    of city; the Grenades at (1104, 104) and (1472, -736) were reached from no spawn).
+    Measured 2026-12-24 on q2ded: 3 of 3 legs made, 0 of 3 before; of all 104 upward ladder
+    legs of city 87 made (74 before)."""
+    from stages.client.demonstrator import load_map
+    from stages.client.legcheck import check_legs
+
+    plan = load_map(maps_dir / "city.bsp")
+    nav = plan.nav
+    legs = [(nav.nearest(a), nav.nearest(b)) for a, b in (
+        ((1632, -672, 24), (1632, -704, 176)), ((800, 544, 24), (800, 512, 176)),
+        ((1120, -544, 24), (1088, -544, 176)))]
+    for a, b in legs:
+        assert nav.kind_of(a, b) == "ladder" and abs(nav.xyz[b, 2] - 176.0) < 1.0
+    runs = check_legs(plan, "ladder", legs=legs)
+    assert all(r.placed for r in runs)
+    assert sum(r.reached for r in runs) >= 2, [(r.edge, r.miss_qu, r.failures) for r in runs]
