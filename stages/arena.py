@@ -269,7 +269,7 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 
 
 # 9: ladder legs up to a floor beside a pole climbed to that floor, not to the pole's top
-# (humanlike.climb_top);
+# (humanlike.climb_top), from the spot the graph traced the climb from (navgraph.climb_spot);
 # 8: a task's field from its own item spots (own_spots), swimming up in water (swim.py),
 # routes with failed moves priced once per life (pricednav);
 # 7: jumps off short steps (humanlike), goal items where the game drops them (item_rests);

@@ -95,7 +95,7 @@ def paper_bots(ctx, map_name: str, params, base, items, moves: MapMoves | None =
         bots.knowledge[t.task] = task_knowledge(
             base, field_, setup.fold.policy, len(pt.goals),
             {"map": map_name, "protocol": "paper", "paper_task": pt.task}, moves.ladders,
-            moves.clear, failed, items, rest, moves.liquid)
+            moves.clear, failed, items, rest, moves.liquid, moves.climb_at)
         tasks.append(t)
     info = {"map": map_name, "task_source": setup.source, "tasks": len(tasks),
             "demonstrated_tasks": len(setup.tasks),
@@ -124,25 +124,26 @@ def own_spots(pt):
 @dataclass
 class MapMoves:
     """What the task bots' leg driver knows of the map's BSP: its ladder brushes, a box test
-    (``demonstrator.walkable``), the collision hull (for :func:`unmakeable`) and a water test
-    (``swim.in_water``: where a player swims)."""
+    (``demonstrator.walkable``), the collision hull (for :func:`unmakeable`), a water test
+    (``swim.in_water``: where a player swims) and where climbs start (``demonstrator.climbing``)."""
 
     ladders: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3)))
     clear: Callable | None = None
     hull: object | None = None
     liquid: Callable | None = None
+    climb_at: Callable | None = None  # where a climb starts (demonstrator.climbing)
 
 
 def map_moves(bsp: bytes) -> MapMoves:
     """The map's :class:`MapMoves` from its BSP bytes."""
-    from .client.demonstrator import walkable
+    from .client.demonstrator import climbing, walkable
     from .client.swim import in_water
     from .maps.bsp import open_bsp
     from .maps.collision import load_hull
     from .maps.navgraph import ladder_boxes
 
     hull = load_hull(open_bsp(bsp, "arena map"))
-    return MapMoves(ladder_boxes(hull), walkable(hull), hull, in_water(hull))
+    return MapMoves(ladder_boxes(hull), walkable(hull), hull, in_water(hull), climbing(hull))
 
 
 def unmakeable(moves: MapMoves, nav) -> list[tuple[int, int]]:

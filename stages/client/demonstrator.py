@@ -114,6 +114,7 @@ class MapPlan:
     ladders: np.ndarray | None = None  # (k, 2, 3) ladder brush boxes
     spawn_ok: list[int] | None = None  # spawn points on the graph (None: all)
     excluded: dict[str, int] | None = None  # items tasks never ask for, by reason
+    climb_at: Callable | None = None  # (a, b, ladder box) -> where the climb starts (climbing)
 
     @property
     def key(self) -> int:
@@ -205,7 +206,7 @@ def load_map(bsp: Path) -> MapPlan:
     return MapPlan(bsp.stem.lower(), bsp, nav,
                    [Spot(e, tuple(r)) for e, r in zip(spawns, sp_rest)],
                    [Spot(e, tuple(r)) for e, r in zip(items, it_rest)], cands, walkable(hull),
-                   ladder_boxes(hull), sp_ok, excluded)
+                   ladder_boxes(hull), sp_ok, excluded, climbing(hull))
 
 
 EXCLUDED = ("off the graph", "refused or slow", "ambiguous")
@@ -261,6 +262,14 @@ def makeable(hull, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     room = (t.fraction[:n] >= 1.0) & (t.fraction[n:] < 1.0) & ~t.startsolid[:n] \
         & ~t.startsolid[n:]
     return (room | ~far) & (b[:, 2] - a[:, 2] <= MAX_RISE_QU)
+
+
+def climbing(hull) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray | None]:
+    """Where a climb (a, b, its ladder box) starts, as the graph checked it
+    (``navgraph.climb_spot`` on ``hull``)."""
+    from ..maps.navgraph import climb_spot
+
+    return lambda a, b, box: climb_spot(hull, box, a, b)
 
 
 def walkable(hull) -> Callable[[np.ndarray, np.ndarray], bool]:
@@ -381,7 +390,8 @@ class _Runner:
         line = format_task_line(task.task, repeat, sp, plan.names(task))
         rng = np.random.default_rng([self.seed, plan.key, task.task, repeat])
         player.bot = HumanLike(plan.nav, rng, [s.goal for s in plan.items], clear=plan.clear,
-                               ladders=plan.ladders, failed_edges=self.failed)
+                               ladders=plan.ladders, failed_edges=self.failed,
+                               climb_at=plan.climb_at)
         goals = [plan.items[i].goal for i in task.items]
         demo = out / f"{plan.name}-task{task.task:02d}-rep{repeat}-sp{sp}.dm2"
         player.conn.take_events()

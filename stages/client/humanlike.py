@@ -118,8 +118,12 @@ class HumanLike:
                  clear: Callable[[np.ndarray, np.ndarray], bool] | None = None,
                  ladders: np.ndarray | None = None,
                  failed_edges: list[tuple[int, int]] | None = None,
-                 liquid: Callable[[np.ndarray], bool] | None = None) -> None:
+                 liquid: Callable[[np.ndarray], bool] | None = None,
+                 climb_at: Callable[[np.ndarray, np.ndarray, np.ndarray],
+                                    np.ndarray | None] | None = None) -> None:
         self.nav = nav
+        self.climb_at = climb_at  # (a, b, ladder box) -> the graph's touching spot (or None)
+        self.spots: dict[tuple, np.ndarray | None] = {}  # climb_at's, per leg
         self.liquid = liquid  # whether a player swims at an origin (swim.in_water; None: unknown)
         self.known_failed = failed_edges if failed_edges is not None else []  # earlier lives'
         self.ladders = np.zeros((0, 2, 3)) if ladders is None else np.asarray(ladders, float)
@@ -469,7 +473,7 @@ class HumanLike:
         k = int(np.argmin(gap))
         if gap[k] > LADDER_NEAR_QU or me[2] > climb_top(a, r.points[i], hi[k, 2]):
             return None
-        touch = np.clip(a[:2], lo[k, :2] - TOUCH_QU, hi[k, :2] + TOUCH_QU)
+        touch = self._touch(a, r.points[i], k)
         face = np.clip(touch, lo[k, :2], hi[k, :2]) - touch
         if np.hypot(*face) < 1.0:
             face = (lo[k, :2] + hi[k, :2]) / 2 - touch
@@ -491,6 +495,18 @@ class HumanLike:
         self.view, self.speed = [0.0, yaw], RUN
         return Command(pitch=0.0, yaw=yaw, forward=float(wish @ [math.cos(y), math.sin(y)]),
                        side=float(wish @ [math.sin(y), -math.cos(y)]), up=up)
+
+    def _touch(self, a: np.ndarray, b: np.ndarray, k: int) -> np.ndarray:
+        """Where a climb ``a`` -> ``b`` on ladder ``k`` starts: the spot the graph's box traces
+        went from (``climb_at``, ``navgraph.climb_spot``), else the one nearest ``a``."""
+        lo, hi = self.ladders[k]
+        if self.climb_at is not None:
+            key = (k, *np.round(a, 1), *np.round(b, 1))
+            if key not in self.spots:
+                self.spots[key] = self.climb_at(a, b, self.ladders[k])
+            if self.spots[key] is not None:
+                return self.spots[key]
+        return np.clip(a[:2], lo[:2] - TOUCH_QU, hi[:2] + TOUCH_QU)
 
     def _off_ladder(self) -> bool:
         """Whether a ladder leg up has climbed to its end's height (:func:`climb_top`):

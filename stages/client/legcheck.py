@@ -54,15 +54,17 @@ def run_up_node(nav: Navigator, a: int, b: int) -> int | None:
 
 
 def run_leg(player, nav: Navigator, a: int, b: int, rng: np.random.Generator,
-            ladders: np.ndarray | None = None, frames: int = LEG_FRAMES, clear=None) -> LegRun:
+            ladders: np.ndarray | None = None, frames: int = LEG_FRAMES, clear=None,
+            climb_at=None) -> LegRun:
     """Put the player on the run-up node before ``a`` and let HumanLike make ``a -> b``."""
     pre = run_up_node(nav, a, b)
     nodes = [a, b] if pre is None else [pre, a, b]
-    return run_route(player, nav, nodes, rng, ladders, frames, clear)
+    return run_route(player, nav, nodes, rng, ladders, frames, clear, climb_at)
 
 
 def run_route(player, nav: Navigator, nodes: list[int], rng: np.random.Generator,
-              ladders: np.ndarray | None = None, frames: int = LEG_FRAMES, clear=None) -> LegRun:
+              ladders: np.ndarray | None = None, frames: int = LEG_FRAMES, clear=None,
+              climb_at=None) -> LegRun:
     """Put the player on ``nodes[0]`` and let HumanLike follow the graph's moves along
     ``nodes`` (a route the task bot takes: e.g. a jump onto a step, then off it onto a
     ledge); the result is for the last move."""
@@ -72,7 +74,7 @@ def run_route(player, nav: Navigator, nodes: list[int], rng: np.random.Generator
     kinds = ["walk"] + [nav.kind_of(u, v) for u, v in zip(nodes, nodes[1:])]
     leg = Navigator(pts, np.arange(len(pts) - 1), np.arange(1, len(pts)),
                     np.linalg.norm(np.diff(pts, axis=0), axis=1), kinds[1:])
-    h = HumanLike(leg, rng, [], CALM, ladders=ladders, clear=clear)
+    h = HumanLike(leg, rng, [], CALM, ladders=ladders, clear=clear, climb_at=climb_at)
     h.reset([Goal("leg end", tuple(pts[-1]))])
     pos, best = me.origin.copy(), float(np.hypot(*(me.origin[:2] - pts[-1][:2])))
     path: list[tuple] = []
@@ -124,7 +126,8 @@ def check_legs(plan, kind: str, n: int = 20, seed: int = 0, *, timescale: float 
             if not player.me.alive:
                 player.wait_alive()
             runs.append(run_leg(player, nav, a, b, np.random.default_rng([seed, j]),
-                                plan.ladders, clear=plan.clear))
+                                plan.ladders, clear=plan.clear,
+                                climb_at=getattr(plan, "climb_at", None)))
     return runs
 
 
@@ -141,5 +144,6 @@ def check_routes(plan, routes: list[list[int]], tries: int, seed: int = 0, *,
                 if not player.me.alive:
                     player.wait_alive()
                 runs.append(run_route(player, plan.nav, nodes, np.random.default_rng([seed, j]),
-                                      plan.ladders, clear=plan.clear))
+                                      plan.ladders, clear=plan.clear,
+                                      climb_at=getattr(plan, "climb_at", None)))
     return runs

@@ -67,6 +67,7 @@ class TaskKnowledge(Knowledge):
     items: list = field(default_factory=list)  # the map's items as Goals (routes keep off some)
     rest: dict = field(default_factory=dict)  # item origin -> where a player stands to take it
     liquid: Callable | None = None  # whether a player swims at an origin (swim.in_water)
+    climb_at: Callable | None = None  # where a climb starts (demonstrator.climbing)
 
     def goal_xyz(self, goal) -> np.ndarray:
         """Where ``goal``'s item lies in game: the mapper's origin dropped to the floor, as
@@ -80,14 +81,16 @@ class TaskKnowledge(Knowledge):
 def task_knowledge(base: Knowledge, field_, policy, n_goals: int, meta: dict,
                    ladders: np.ndarray | None = None, clear: Callable | None = None,
                    failed: list | None = None, items: Sequence[MapEntity] = (),
-                   rest: dict | None = None, liquid: Callable | None = None) -> TaskKnowledge:
+                   rest: dict | None = None, liquid: Callable | None = None,
+                   climb_at: Callable | None = None) -> TaskKnowledge:
     """``base`` (the map's primitives, states and navigation) with a task's field and waypoints;
     ``failed``: a list the map's task bots share, of the navigation moves they failed;
     ``items``: the map's items (routes keep off those that would take a goal out of order);
     ``rest``: each item's origin to where a player stands to take it (``arena_paper.item_rests``);
-    ``liquid``: whether a player swims at an origin (``swim.in_water``)."""
+    ``liquid``: whether a player swims at an origin (``swim.in_water``); ``climb_at``: where
+    a climb starts (``demonstrator.climbing``)."""
     return TaskKnowledge(ladders=ladders, clear=clear, failed=[] if failed is None else failed,
-                         liquid=liquid,
+                         liquid=liquid, climb_at=climb_at,
                          items=[Goal(e.pickup, e.origin) for e in items], rest=dict(rest or {}),
                          model=Model(policy, field_, meta), map=base.map,
                          waypoints=np.asarray(field_.coords_, float), primitives=base.primitives,
@@ -148,7 +151,8 @@ class TaskBot(Bot):
                                     clear=getattr(knowledge, "clear", None),
                                     ladders=getattr(knowledge, "ladders", None),
                                     failed_edges=getattr(knowledge, "failed", None),
-                                    liquid=getattr(knowledge, "liquid", None))
+                                    liquid=getattr(knowledge, "liquid", None),
+                                    climb_at=getattr(knowledge, "climb_at", None))
         super().__init__(knowledge, params)
 
     def reset(self, goals=None) -> None:

@@ -238,7 +238,7 @@ def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     end (more than a step higher or lower), each leg checked by box traces."""
     boxes = ladder_boxes(hull)
     src, dst = [], []
-    reach = -PLAYER_MINS[0] + 24.0  # the box touches the ladder from this far, plus a step
+    reach = _REACH
     for lo, hi in boxes:
         gap = np.maximum(np.maximum(lo[:2] - xyz[:, :2], xyz[:, :2] - hi[:2]), 0.0)
         near = np.flatnonzero((np.hypot(gap[:, 0], gap[:, 1]) <= reach)
@@ -258,14 +258,9 @@ def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             todo = np.flatnonzero(~ok)
             if not len(todo):
                 break
-            touch = np.clip(xyz[near_end[todo], :2], lo[:2] - 16.5, hi[:2] + 16.5)
-            touch[:, axis] = hi[axis] + 16.5 if out > 0 else lo[axis] - 16.5
-            # pmove climbs only while the player faces the ladder (a 1-qu trace ahead meets
-            # it), and a climber heads for b: going up, b must lie beyond this side
-            faces = (xyz[j[todo], axis] - touch[:, axis]) * out < -8.0
-            up = xyz[j[todo], 2] > xyz[i[todo], 2]
-            close = np.hypot(*(xyz[j[todo], :2] - touch).T) <= reach + 8.0
-            ok[todo] = (faces | ~up) & close & _climb(hull, xyz[i[todo]], xyz[j[todo]], touch)
+            touch, fits = _side(lo, hi, xyz[i[todo]], xyz[j[todo]], xyz[near_end[todo], :2],
+                                axis, out)
+            ok[todo] = fits & _climb(hull, xyz[i[todo]], xyz[j[todo]], touch)
         src.append(i[ok])
         dst.append(j[ok])
     if not src:
@@ -274,6 +269,37 @@ def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 _SIDES = ((0, -1), (0, 1), (1, -1), (1, 1))  # a ladder box's sides: axis, outward sign
+_REACH = -PLAYER_MINS[0] + 24.0  # the box touches a ladder from this far, plus a step
+
+
+def _side(lo, hi, a: np.ndarray, b: np.ndarray, near: np.ndarray, axis: int, out: int
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """The spot touching the ladder box (``lo``, ``hi``) on one side (``axis``, ``out``)
+    nearest ``near`` ((n, 2)), and whether climbs ``a`` -> ``b`` may start there: pmove climbs
+    only while the player faces the ladder (a 1-qu trace ahead meets it), and a climber heads
+    for b, so going up b must lie beyond this side, and b within reach of the spot."""
+    touch = np.clip(near, lo[:2] - 16.5, hi[:2] + 16.5)
+    touch[:, axis] = hi[axis] + 16.5 if out > 0 else lo[axis] - 16.5
+    faces = (b[:, axis] - touch[:, axis]) * out < -8.0
+    up = b[:, 2] > a[:, 2]
+    close = np.hypot(*(b[:, :2] - touch).T) <= _REACH + 8.0
+    return touch, (faces | ~up) & close
+
+
+def climb_spot(hull: Hull, box: np.ndarray, a, b) -> np.ndarray | None:
+    """Where the graph's climb ``a`` -> ``b`` on the ladder ``box`` ((2, 3): lo, hi) starts:
+    the first touching spot, in the order the graph tries them (the sides nearest ``a``,
+    then nearest ``b``), from which its box traces go (:func:`_ladders`); None if none does.
+    A client climbing from the side nearest ``a`` instead met what the graph had gone round:
+    on city the floor at 304 overhangs the landing at 176 on one side of each pole, and the
+    climbs up from that landing stopped under it."""
+    a, b = np.asarray(a, float).reshape(1, 3), np.asarray(b, float).reshape(1, 3)
+    lo, hi = box
+    for near, (axis, out) in itertools.product((a, b), _SIDES):
+        touch, fits = _side(lo, hi, a, b, near[:, :2], axis, out)
+        if fits[0] and _climb(hull, a, b, touch)[0]:
+            return touch[0]
+    return None
 
 
 def _climb(hull: Hull, a: np.ndarray, b: np.ndarray, touch: np.ndarray) -> np.ndarray:

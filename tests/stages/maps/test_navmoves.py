@@ -127,3 +127,28 @@ def test_jump_speed_is_the_arc_the_jump_was_checked_with():
     assert jump_speed(400.0, 0.0) == RUN_SPEED            # too far for the arc: at most a run
     assert jump_speed(64.0, 50.0) == RUN_SPEED            # onto a ledge: up, then across
     assert jump_speed(64.0, -38.0) < jump_speed(64.0, 0.0)  # a longer fall: slower across
+
+
+@pytest.mark.maps
+def test_a_climb_starts_where_the_graph_traced_it_not_nearest_its_start(maps_dir):
+    """City's pole at (760-768, 512-520), z 0-384, has landings beside it at 176 and 304 and
+    its top floor at 408. From the landing at (800, 512, 304) the side nearest the start is
+    +x, where the floor above overhangs: a box climbing there stops under it, at 336. The graph's
+    climb to (800, 512, 408) was traced from the +y corner, and ``climb_spot`` gives that
+    spot, the first of the graph's order (sides nearest the start, then the end) whose box
+    traces go; a client climbing from there reaches the top."""
+    from stages.maps.navgraph import climb_spot
+
+    hull = load_hull(open_bsp((maps_dir / "city.bsp").read_bytes(), "city"))
+    boxes = ladder_boxes(hull)
+    k = int(np.argmin(np.abs(boxes[:, 0, :2] - [760.0, 512.0]).sum(axis=1)))
+    pole = boxes[k]
+    assert pole[0].tolist() == [760.0, 512.0, 0.0] and pole[1].tolist() == [768.0, 520.0, 384.0]
+    a, b = np.array([800.0, 512.0, 304.03125]), np.array([800.0, 512.0, 408.03125])
+    spot = climb_spot(hull, pole, a, b)
+    assert spot is not None and spot.tolist() == [784.5, 536.5]
+    nearest = np.array([784.5, 512.0])  # the start's side
+    up = box_trace(hull, np.array([[*nearest, a[2]], [*spot, a[2]]]),
+                   np.array([[*nearest, b[2] + 1], [*spot, b[2] + 1]]))
+    assert up.endpos[0, 2] < 340.0 and up.fraction[1] == 1.0  # blocked at 336 there, clear here
+    assert climb_spot(hull, pole, a, np.array([800.0, 512.0, 5000.0])) is None  # no such climb
