@@ -458,8 +458,8 @@ class HumanLike:
         return onto_ladder(self.last.origin, self.ladders, d)
 
     def _climb(self) -> Command | None:
-        """A ladder leg as the graph checked it: to the spot touching the ladder on the side
-        of the leg's start, then facing straight into the brush (forward, up held, sideways
+        """A ladder leg as the graph checked it: to the spot touching the ladder where the
+        graph's climb starts (:meth:`_touch`), then facing straight into the brush (forward, up held, sideways
         moves keeping the box on that line: an 8-qu pole is lost by drifting off it) until
         above its top, or, for a leg up to a floor beside the ladder below its top, up to that
         floor's height (:func:`climb_top`). None when no ladder is near the start or the

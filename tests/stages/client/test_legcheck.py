@@ -95,7 +95,7 @@ def test_city_pole_ladders_are_left_at_the_floor_beside_them_on_q2ded(q2ded, map
     the floor by 230 qu and never stood on it (26 and 20 failed legs in a demonstration run
     of city; the Grenades at (1104, 104) and (1472, -736) were reached from no spawn).
     Measured 2026-12-24 on q2ded: 3 of 3 legs made, 0 of 3 before; of all 104 upward ladder
-    legs of city 87 made (74 before)."""
+    legs of city 98 made with the graph's climbing spots too (74 before)."""
     from stages.client.demonstrator import load_map
     from stages.client.legcheck import check_legs
 
