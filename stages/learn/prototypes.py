@@ -37,7 +37,7 @@ KINDS = ("waypoint", "situation", "state")
 def distinct_rows(cells: np.ndarray) -> int:
     """How many distinct rows an integer array has: ``len(np.unique(cells, axis=0))``, through
     one int64 key per row (mixed radix over each column's range) where the ranges allow, a
-    sort of N keys instead of N rows (10x faster on a million positions)."""
+    sort of N keys instead of N rows (about 5x faster on 1.1 M positions)."""
     if not len(cells):
         return 0
     lo, hi = cells.min(0), cells.max(0)
