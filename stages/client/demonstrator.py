@@ -58,6 +58,7 @@ from ..synth.tasks import MAX_ITEMS, format_task_line, parse_task_line
 from .bot import Goal
 from .mappoints import MapEntity
 from .navigate import Navigator
+from .swim import in_water
 
 SOURCE = "demonstrator"
 STAND_IN = "a scripted stand-in for the paper's human demonstrations"
@@ -115,6 +116,7 @@ class MapPlan:
     spawn_ok: list[int] | None = None  # spawn points on the graph (None: all)
     excluded: dict[str, int] | None = None  # items tasks never ask for, by reason
     climb_at: Callable | None = None  # (a, b, ladder box) -> where the climb starts (climbing)
+    liquid: Callable | None = None  # origin -> whether a player swims there (swim.in_water)
 
     @property
     def key(self) -> int:
@@ -206,7 +208,7 @@ def load_map(bsp: Path) -> MapPlan:
     return MapPlan(bsp.stem.lower(), bsp, nav,
                    [Spot(e, tuple(r)) for e, r in zip(spawns, sp_rest)],
                    [Spot(e, tuple(r)) for e, r in zip(items, it_rest)], cands, walkable(hull),
-                   ladder_boxes(hull), sp_ok, excluded, climbing(hull))
+                   ladder_boxes(hull), sp_ok, excluded, climbing(hull), in_water(hull))
 
 
 EXCLUDED = ("off the graph", "refused or slow", "ambiguous")
@@ -391,7 +393,7 @@ class _Runner:
         rng = np.random.default_rng([self.seed, plan.key, task.task, repeat])
         player.bot = HumanLike(plan.nav, rng, [s.goal for s in plan.items], clear=plan.clear,
                                ladders=plan.ladders, failed_edges=self.failed,
-                               climb_at=plan.climb_at)
+                               climb_at=plan.climb_at, liquid=plan.liquid)
         goals = [plan.items[i].goal for i in task.items]
         demo = out / f"{plan.name}-task{task.task:02d}-rep{repeat}-sp{sp}.dm2"
         player.conn.take_events()

@@ -67,6 +67,11 @@ LAND_IN_QU = 24.0  # a take-off speed aims this far past the landing floor's edg
 #   16 qu past it; take_off_speed takes the 16 off again)
 MIN_TAKE_OFF_SPEED = 80.0  # slower is a standing jump: taken only when stopped (_take_off)
 TAKE_OFF_MARGIN = 1.2  # take off at this much of the least speed that lands (take_off_speed)
+RUN_UP_TURN_DEG = 60.0  # a run-up point come at more than this off the jump's line is
+#   stopped on first: a run at it carries on across the line (urbanjungle's Machinegun
+#   jump takes off at the crest of a ramp; the run at its run-up went over the crest)
+DROP_AIMED_QU = 40.0  # a drop deeper than this is aimed at its landing node (_drop)
+DROP_MIN_SPEED = 60.0  # ... and walked off no slower than this
 SWIM_FRAMES = 10  # off the ground a second: swimming, not falling (up swims up)
 START_NODES = 8  # a route starts at the nearest of these nodes the player can walk to
 LADDER_TOP_QU = 12.0  # a ladder's end is passed only this near its height (not 40 below)
@@ -158,6 +163,8 @@ class HumanLike:
         self.run_up_at: np.ndarray | None = None  # None: reached, or no room behind
         self.run_up_room = True
         self.run_up_short = False  # the run-up is shorter than RUN_UP_QU: from a stop
+        self.run_up_stop = False  # come to a stop on the run-up point (short, or come at
+        #                           across the jump's line: RUN_UP_TURN_DEG)
         self.short_jumps: set[tuple] = set()  # (plan, route index) of jumps run up to so
         self.depths: dict[tuple, float] = {}  # _landing_depth's, per plan and landing
         self.leg_key: tuple | None = None
@@ -299,13 +306,15 @@ class HumanLike:
                     self.run_up_short = back < RUN_UP_QU
                     if self.run_up_short:
                         self.short_jumps.add(self.run_up_for)
+                    self.run_up_stop = self.run_up_short or _across(
+                        self.run_up_at - me, u, RUN_UP_TURN_DEG)
                     break
         if self.run_up_at is None:
             return a
         rel = me[:2] - a[:2]
         along, side = float(rel @ u), float(abs(rel[0] * u[1] - rel[1] * u[0]))
         gap = float(np.hypot(*(me[:2] - self.run_up_at[:2])))
-        if self.run_up_short:  # a short run-up starts from a stop on its spot, lined up
+        if self.run_up_stop:  # a short run-up starts from a stop on its spot, lined up
             there = gap < 8.0 and float(np.hypot(*self.last.velocity[:2])) < 80.0
         else:
             there = gap < 12.0 or (along < -8.0 and side < 8.0)
@@ -395,6 +404,8 @@ class HumanLike:
         d = point - me.origin
         if kind in STRAIGHT_KINDS:
             return self._straight(d, kind)
+        if kind == "drop" and -d[2] > DROP_AIMED_QU:
+            return self._drop(d)
         run_up = self._kind(1) == "jump"  # a jump wants the run-up it was checked with
         self.log.nav_frames += self.route is not None
         if self.pause_left > 0:
@@ -425,7 +436,7 @@ class HumanLike:
             if self._standing_start(point):  # no room to line up: come to the start slowly,
                 #                              then off it as from a standstill
                 self.speed = float(np.clip(3.0 * np.hypot(*d[:2]), 40.0, RUN))
-            elif self.run_up_at is not None and self.run_up_short:  # come to a stop on it
+            elif self.run_up_at is not None and self.run_up_stop:  # come to a stop on it
                 self.speed = float(np.clip(4.0 * np.hypot(*d[:2]), 0.0, RUN))
             return self._turned(me, heading, heading, self.speed, snap=True)
         self.speed += float(np.clip(want - self.speed, -p.accel, p.accel))
@@ -577,6 +588,35 @@ class HumanLike:
             self.depths[key] = depth
         return self.depths[key]
 
+    def _drop(self, d: np.ndarray) -> Command:
+        """A drop onto a floor far below, landed on its node as the graph checked it (the
+        box falls from the edge): on the ground, go no faster than the fall then carries
+        it to the node (a run off a ledge flies past a narrow floor below: urbanjungle's
+        Machinegun ledge); in the air, change the velocity towards the one that lands on
+        it, with the moves, whatever the view (pmove's air control is a tenth of the
+        ground's: :func:`drop_velocity`)."""
+        me = self.last
+        self.log.nav_frames += 1
+        want = drop_velocity(d, 0.0 if me.on_ground else float(me.velocity[2]))
+        if me.on_ground:  # over the node already but still up (on a spawn's pad): on
+            way = d  # along the leg, until the box is off the edge
+            r, i = self.route, self.route_i
+            if float(np.hypot(*d[:2])) < TOUCH_QU and r is not None and 0 < i < len(r.points):
+                way = r.points[i] - r.points[i - 1]
+            heading = math.degrees(math.atan2(way[1], way[0]))
+            self.speed = float(np.clip(np.hypot(*want), DROP_MIN_SPEED, RUN))
+            return self._turned(me, heading, heading, self.speed)
+        dv = want - me.velocity[:2]
+        speed = float(np.clip(10.0 * np.hypot(*dv), 0.0, RUN))  # a frame's whole change
+        look = math.degrees(math.atan2(d[1], d[0]))
+        err = wrap180(look - self.view[1])
+        yaw = self.view[1] + float(np.clip(self.gain * err, -self.params.max_turn,
+                                           self.params.max_turn))
+        h, y = math.atan2(dv[1], dv[0]), math.radians(yaw)
+        self.view = [self.view[0], yaw]
+        return Command(pitch=self.view[0], yaw=yaw, forward=speed * math.cos(h - y),
+                       side=-speed * math.sin(h - y))
+
     def _straight(self, d: np.ndarray, kind: str) -> Command:
         """A jump or ladder leg as the bot makes it: at the point, at full speed (a ladder
         faced as :meth:`_onto_ladder` says)."""
@@ -592,7 +632,7 @@ class HumanLike:
             #                 turning first would coast on, off the ledge without a jump
             y, h = math.radians(yaw), math.atan2(way[1], way[0])
             run = RUN
-            if (self.run_up_at is not None and self.run_up_short and self.last.on_ground
+            if (self.run_up_at is not None and self.run_up_stop and self.last.on_ground
                     and abs(d[2]) < JUMP_Z_QU):  # landed by the next jump's short run-up:
                 run = float(np.clip(4.0 * np.hypot(*d[:2]), 0.0, RUN))  # come to a stop on it
             cmd.forward, cmd.side = run * math.cos(h - y), -run * math.sin(h - y)
@@ -605,6 +645,21 @@ class HumanLike:
         self.speed = RUN
         self.view = [0.0, yaw]
         return cmd
+
+
+def drop_velocity(d: np.ndarray, vz: float) -> np.ndarray:
+    """The horizontal velocity (qu/s) that carries a falling box over ``d`` (to the
+    landing node, which lies ``-d[2]`` below) by the time it has fallen there, from an
+    upward velocity ``vz``."""
+    fall = max(-float(d[2]), 0.0)
+    t = (vz + math.sqrt(vz * vz + 2.0 * GRAVITY * fall)) / GRAVITY
+    return np.asarray(d[:2], float) / max(t, 0.1)
+
+
+def _across(v: np.ndarray, u: np.ndarray, deg: float) -> bool:
+    """Whether the horizontal way ``v`` is more than ``deg`` off the unit direction ``u``."""
+    n = float(np.hypot(*v[:2]))
+    return n > 1e-6 and float(v[:2] @ u) / n < math.cos(math.radians(deg))
 
 
 def take_off_speed(left_qu: float, rise_qu: float) -> float:

@@ -55,16 +55,16 @@ def run_up_node(nav: Navigator, a: int, b: int) -> int | None:
 
 def run_leg(player, nav: Navigator, a: int, b: int, rng: np.random.Generator,
             ladders: np.ndarray | None = None, frames: int = LEG_FRAMES, clear=None,
-            climb_at=None) -> LegRun:
+            climb_at=None, liquid=None) -> LegRun:
     """Put the player on the run-up node before ``a`` and let HumanLike make ``a -> b``."""
     pre = run_up_node(nav, a, b)
     nodes = [a, b] if pre is None else [pre, a, b]
-    return run_route(player, nav, nodes, rng, ladders, frames, clear, climb_at)
+    return run_route(player, nav, nodes, rng, ladders, frames, clear, climb_at, liquid)
 
 
 def run_route(player, nav: Navigator, nodes: list[int], rng: np.random.Generator,
               ladders: np.ndarray | None = None, frames: int = LEG_FRAMES, clear=None,
-              climb_at=None) -> LegRun:
+              climb_at=None, liquid=None) -> LegRun:
     """Put the player on ``nodes[0]`` and let HumanLike follow the graph's moves along
     ``nodes`` (a route the task bot takes: e.g. a jump onto a step, then off it onto a
     ledge); the result is for the last move."""
@@ -74,7 +74,8 @@ def run_route(player, nav: Navigator, nodes: list[int], rng: np.random.Generator
     kinds = ["walk"] + [nav.kind_of(u, v) for u, v in zip(nodes, nodes[1:])]
     leg = Navigator(pts, np.arange(len(pts) - 1), np.arange(1, len(pts)),
                     np.linalg.norm(np.diff(pts, axis=0), axis=1), kinds[1:])
-    h = HumanLike(leg, rng, [], CALM, ladders=ladders, clear=clear, climb_at=climb_at)
+    h = HumanLike(leg, rng, [], CALM, ladders=ladders, clear=clear, climb_at=climb_at,
+                  liquid=liquid)
     h.reset([Goal("leg end", tuple(pts[-1]))])
     pos, best = me.origin.copy(), float(np.hypot(*(me.origin[:2] - pts[-1][:2])))
     path: list[tuple] = []
@@ -127,7 +128,8 @@ def check_legs(plan, kind: str, n: int = 20, seed: int = 0, *, timescale: float 
                 player.wait_alive()
             runs.append(run_leg(player, nav, a, b, np.random.default_rng([seed, j]),
                                 plan.ladders, clear=plan.clear,
-                                climb_at=getattr(plan, "climb_at", None)))
+                                climb_at=getattr(plan, "climb_at", None),
+                                liquid=getattr(plan, "liquid", None)))
     return runs
 
 
@@ -145,5 +147,6 @@ def check_routes(plan, routes: list[list[int]], tries: int, seed: int = 0, *,
                     player.wait_alive()
                 runs.append(run_route(player, plan.nav, nodes, np.random.default_rng([seed, j]),
                                       plan.ladders, clear=plan.clear,
-                                      climb_at=getattr(plan, "climb_at", None)))
+                                      climb_at=getattr(plan, "climb_at", None),
+                                liquid=getattr(plan, "liquid", None)))
     return runs

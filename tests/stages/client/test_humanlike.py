@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from stages.client.bot import JUMP_SPLIT, JUMP_UP, RUN, Goal, Perception
 from stages.client.humanlike import HumanLike, HumanParams
@@ -172,7 +173,7 @@ def test_a_failed_take_off_is_released_then_pressed_again():
 def test_a_jump_is_run_up_to_along_its_line_and_not_taken_off_slow():
     h = _jumper()
     h.clear = lambda a, b: True  # room everywhere
-    h.observe(_on([2 * STEP - 30, 24, 0], 0, speed=0.0))  # beside the start, off the line
+    h.observe(_on([2 * STEP - 47, 10, 0], 0, speed=0.0))  # behind the start, off the line
     assert h._point().tolist() == [2 * STEP - 40, 0.0, 0.0]  # first back onto the line
     h.observe(_on([2 * STEP - 36, 2, 0], 1))
     assert h._point().tolist() == [2 * STEP, 0.0, 0.0]  # on the line: run at the start
@@ -180,6 +181,44 @@ def test_a_jump_is_run_up_to_along_its_line_and_not_taken_off_slow():
     assert h._kind() == "jump" and h.command().up == 0.0
     h.observe(_on([2 * STEP + 2, 0, 0], 3))
     assert h.command().up == JUMP_UP
+
+
+def test_a_run_up_come_at_across_the_jumps_line_is_stopped_on_first():
+    # urbanjungle's Machinegun jump: its run-up point lies 32 qu across the line from the
+    # node before, on a ramp's crest; a run at it carried the player on over the crest
+    h = _jumper()
+    h.clear = lambda a, b: True
+    h.observe(_on([2 * STEP - 30, 24, 0], 0, speed=0.0))  # beside the start, off the line
+    assert h._point().tolist() == [2 * STEP - 40, 0.0, 0.0]
+    h.observe(_on([2 * STEP - 36, 2, 0], 1))  # at the run-up point, but running
+    assert h._point().tolist() == [2 * STEP - 40, 0.0, 0.0]  # stop on it first
+    assert h.command().forward < 0.1 * RUN  # coming to a stop (4 x 4.5 qu: 18 qu/s)
+    h.observe(_on([2 * STEP - 38, 1, 0], 2, speed=20.0))  # stopped on it
+    assert h._point().tolist() == [2 * STEP, 0.0, 0.0]  # now run at the start
+
+
+def test_a_deep_drop_is_walked_off_slowly_and_steered_onto_its_node():
+    # urbanjungle's Machinegun ledge, 242 qu below the floor above and 32 qu out: a run off
+    # the edge flew 120 qu past it; pmove's air control brakes only 300 qu/s a second
+    xyz = np.array([[0.0, 0, 0], [32, 0, 0], [64, 0, -242]])
+    nav = Navigator(xyz, np.array([0, 1]), np.array([1, 2]), np.array([32.0, 244]),
+                    ["walk", "drop"])
+    goal = Goal("Machinegun", tuple(xyz[-1]))
+    h = HumanLike(nav, np.random.default_rng(0), [goal], HumanParams(start_s=(0.0, 0.0)))
+    h.reset([goal])
+    h.observe(_on([36, 0, 0], 0))  # past node 1, running at 300 qu/s on to the edge
+    assert h._kind() == "drop"
+    cmd = h.command()  # 28 qu to go in the 0.78 s of the fall: 60 qu/s at least
+    assert math.hypot(cmd.forward, cmd.side) == pytest.approx(60.0)
+    h.observe(_on([60, 0, -100], 1, ground=False))  # falling at 300 qu/s, 4 qu short
+    cmd = h.command()  # full air control against the run: the move points backwards
+    yaw = math.radians(cmd.yaw)
+    move_x = cmd.forward * math.cos(yaw) + cmd.side * math.sin(yaw)
+    assert move_x == pytest.approx(-RUN)
+    # over the node already, still up on a pad: on along the leg, off the pad's edge
+    h.observe(_on([64, 0, 0], 2, speed=0.0))
+    cmd = h.command()
+    assert cmd.forward * math.cos(math.radians(cmd.yaw)) > 0
 
 
 def test_a_ladder_top_is_passed_only_at_its_height():
