@@ -268,6 +268,8 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
     return out
 
 
+# 10: deep drops walked off slowly and steered onto their node, run-ups come at across the
+# jump's line stopped on first (humanlike._drop, run_up_stop);
 # 9: ladder legs up to a floor beside a pole climbed to that floor, not to the pole's top
 # (humanlike.climb_top), from the spot the graph traced the climb from (navgraph.climb_spot);
 # 8: a task's field from its own item spots (own_spots), swimming up in water (swim.py),
@@ -279,7 +281,7 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 # step to the peak, unmakeable jumps priced out, reasons name failed moves;
 # 4: protocol paper, solved read from the demos, table1, report.md, humanness by reference;
 # 3: routes on world nav graph; 2: humanness NaN
-STAGE = Stage(name="arena", version="9",
+STAGE = Stage(name="arena", version="10",
               params=Params, outputs=schema.TABLES,
               upstream=("ingest", "extract", "cluster", "graph", "model", "world"), run=run,
               default=False, inputs={"maps": ("*.bsp", "*.pak")},

@@ -109,3 +109,28 @@ def test_city_pole_ladders_are_left_at_the_floor_beside_them_on_q2ded(q2ded, map
     runs = check_legs(plan, "ladder", legs=legs)
     assert all(r.placed for r in runs)
     assert sum(r.reached for r in runs) >= 2, [(r.edge, r.miss_qu, r.failures) for r in runs]
+
+
+@pytest.mark.slow
+@pytest.mark.maps
+def test_urbanjungle_machinegun_drops_and_the_bank_out_of_its_stream_on_q2ded(q2ded, maps_dir):
+    """Urbanjungle's Machinegun (1440, 512) lies on a ledge 242 qu below the floor above and
+    32 qu out from it: run off the edge at full speed, the player flew about 120 qu past it
+    into the pit (two demonstrator runs died so). The jump up the bank out of the stream at
+    (1400, 1952) starts in water, where the player swims and never took off. Measured
+    2026-12-24 on q2ded, two tries each: the drops 0 of 4 before (walked off slowly and
+    steered onto the ledge now: 4 of 4); the bank 0 of 3 before, 3 of 3 holding up."""
+    from stages.client.demonstrator import load_map
+    from stages.client.legcheck import check_legs
+
+    plan = load_map(maps_dir / "urbanjungle.bsp")
+    nav = plan.nav
+    drops = [(nav.nearest(a), nav.nearest(b)) for a, b in (
+        ((1408, 512, -432), (1408, 480, -674.4)), ((1248, 512, -445.9), (1248, 480, -688.3)))]
+    bank = (nav.nearest((1400, 1952, -904)), nav.nearest((1424, 1952, -865.6)))
+    assert [nav.kind_of(a, b) for a, b in drops] == ["drop", "drop"]
+    assert nav.kind_of(*bank) == "jump" and plan.liquid(nav.xyz[bank[0]])
+    runs = check_legs(plan, "drop", legs=drops + [bank])
+    assert runs[0].placed and runs[1].placed  # (in the stream the player drifts off its spot)
+    made = [r.reached for r in runs]
+    assert made[:2] == [True, True] and made[2], [(r.edge, r.miss_qu, r.failures) for r in runs]
