@@ -606,16 +606,13 @@ class HumanLike:
             heading = math.degrees(math.atan2(way[1], way[0]))
             self.speed = float(np.clip(np.hypot(*want), DROP_MIN_SPEED, RUN))
             return self._turned(me, heading, heading, self.speed)
-        dv = want - me.velocity[:2]
-        speed = float(np.clip(10.0 * np.hypot(*dv), 0.0, RUN))  # a frame's whole change
         look = math.degrees(math.atan2(d[1], d[0]))
         err = wrap180(look - self.view[1])
         yaw = self.view[1] + float(np.clip(self.gain * err, -self.params.max_turn,
                                            self.params.max_turn))
-        h, y = math.atan2(dv[1], dv[0]), math.radians(yaw)
         self.view = [self.view[0], yaw]
-        return Command(pitch=self.view[0], yaw=yaw, forward=speed * math.cos(h - y),
-                       side=-speed * math.sin(h - y))
+        forward, side = air_moves(want - me.velocity[:2], yaw)
+        return Command(pitch=self.view[0], yaw=yaw, forward=forward, side=side)
 
     def _straight(self, d: np.ndarray, kind: str) -> Command:
         """A jump or ladder leg as the bot makes it: at the point, at full speed (a ladder
@@ -654,6 +651,15 @@ def drop_velocity(d: np.ndarray, vz: float) -> np.ndarray:
     fall = max(-float(d[2]), 0.0)
     t = (vz + math.sqrt(vz * vz + 2.0 * GRAVITY * fall)) / GRAVITY
     return np.asarray(d[:2], float) / max(t, 0.1)
+
+
+def air_moves(dv: np.ndarray, yaw_deg: float) -> tuple[float, float]:
+    """The forward and side moves (in the view's frame) that change a falling box's
+    horizontal velocity by ``dv`` (qu/s) as fast as pmove's air control allows: a frame
+    (0.1 s) at accelerate 1 changes it by a tenth of the wished speed, at most ``RUN``."""
+    speed = float(np.clip(10.0 * np.hypot(*dv[:2]), 0.0, RUN))
+    h, y = math.atan2(dv[1], dv[0]), math.radians(yaw_deg)
+    return speed * math.cos(h - y), -speed * math.sin(h - y)
 
 
 def _across(v: np.ndarray, u: np.ndarray, deg: float) -> bool:

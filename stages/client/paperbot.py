@@ -35,7 +35,7 @@ import numpy as np
 
 from ..learn.artifact import Model
 from .bot import Bot, BotParams, Command, Goal
-from .humanlike import HumanLike, HumanParams
+from .humanlike import DROP_MIN_SPEED, HumanLike, HumanParams, air_moves, drop_velocity
 from .knowledge import Knowledge
 from .mappoints import MapEntity
 from .pricednav import PricedNavigator
@@ -50,6 +50,8 @@ CLIMB_STEPS = 12  # the field's ascent followed this far to find the climb's top
 DRIVE_FAILS = 3  # a route whose moves failed this often hands back to the model
 DEAD_END_REJOIN = "dead_end_rejoin"  # flag: a dead end's target is the nearest way on (_rejoin)
 CLIMB_ROUTE = "climb_route"  # flag: navigation climbed to a target above (_climb_if_above)
+DROP_QU = 64.0  # a target waypoint this far below the bot: the model's walk drops to it
+DROP_STEER = "drop_steer"  # flag: frames of the model's walk made as a drop (_drop)
 # the leg driver: the demonstrator's moves without its pauses, at full speed (a bot's errand)
 DRIVER = HumanParams(run_share=1.0, pause_per_s=0.0, pause_after_pickup=0.0, start_s=(0.0, 0.0),
                      wander_deg=0.0, pitch_deg=0.0)
@@ -311,6 +313,25 @@ class TaskBot(Bot):
         if self._drive(p, self.k.waypoints[self.climb_top(self.target)]):
             self.log.flags[CLIMB_ROUTE] = self.log.flags.get(CLIMB_ROUTE, 0) + 1
 
+    def _drop(self, cmd: Command, d: np.ndarray) -> None:
+        """The model's walk to a waypoint more than ``DROP_QU`` below (a floor below a
+        ledge's edge), made as the demonstrator drops (``HumanLike._drop``): no faster than
+        the fall then carries the box to it, and in the air the moves steer it there. At
+        full speed the walk ran off the edge above urbanjungle's Machinegun ledge and flew
+        150 qu past it into the pit, five times in one run."""
+        if d[2] >= -DROP_QU:
+            return
+        p = self.last
+        want = drop_velocity(d, 0.0 if p.on_ground else float(p.velocity[2]))
+        if p.on_ground:
+            cap = max(float(np.hypot(*want)), DROP_MIN_SPEED)
+            moves = float(np.hypot(cmd.forward, cmd.side))
+            if moves > cap:
+                cmd.forward, cmd.side = cmd.forward * cap / moves, cmd.side * cap / moves
+        else:
+            cmd.forward, cmd.side = air_moves(want - p.velocity[:2], cmd.yaw)
+        self.log.flags[DROP_STEER] = self.log.flags.get(DROP_STEER, 0) + 1
+
     def climb_top(self, node: int) -> int:
         """Where the field's ascent from ``node`` leads (its highest exit each step, no trail),
         at most ``CLIMB_STEPS`` waypoints on and until it would go down: past the top of a
@@ -338,6 +359,8 @@ class TaskBot(Bot):
             goal = self.goal_point(self.last)
             aim = goal if goal is not None else self._target_point() if self.target >= 0 else None
             swim_up(cmd, self.last.origin, aim, getattr(self.k, "liquid", None))
+            if goal is None and self.target >= 0:
+                self._drop(cmd, self._target_point() - self.last.origin)
             return cmd
         self.log.nav_frames += 1
         cmd = self.driver.command()

@@ -3,9 +3,11 @@ the task bots' situation and their goals on the map."""
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 import polars as pl
 
 from stages.client.bot import JUMP_SPLIT, BotParams
@@ -403,6 +405,48 @@ def test_task_bot_climbs_a_target_above_its_floor_by_navigation_to_the_top():
     before = bot.log.nav_frames
     bot.command()
     assert bot.log.nav_frames == before + 1  # a navigation frame, not the model's
+
+
+class _DropField(_FlatField):
+    """A ledge 240 qu below the floor the bot walks (urbanjungle's Machinegun): waypoints
+    0 and 1 on the floor, 2 on the ledge below and out from its edge; the field rises."""
+
+    coords_ = np.array([[0.0, 0, 0], [50, 0, 0], [80, 0, -240]])
+    exits = {0: [1], 1: [2], 2: [1]}
+
+    def __init__(self):
+        self.potentials_ = np.array([[0.0, 1.0, 2.0]])
+        self.dn_ = np.zeros((3, 3))
+
+
+def test_task_bot_walks_off_to_a_waypoint_far_below_slowly_and_steers_onto_it():
+    from stages.client.bot import Perception
+
+    from test_bot import _me
+
+    f = _DropField()
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    bot.reset([])
+    bot.observe(_me(45, 0, 0.0))  # by the edge: the field's target 2 lies 240 qu down
+    assert bot.target == 2
+    cmd = bot.command()  # 35 qu to go in the fall's 0.77 s: 45 qu/s, walked at 60
+    assert math.hypot(cmd.forward, cmd.side) == pytest.approx(60.0)
+    assert bot.log.flags["drop_steer"] == 1
+    # off the edge at full speed, 10 qu short of the ledge's waypoint: brake in the air
+    bot.observe(Perception(2, np.array([70.0, 0, -100]), np.array([300.0, 0, 0]), 0.0, 0.0,
+                           (0, 0, 0), 0, 100, 0, None, False))
+    cmd = bot.command()
+    move_x = cmd.forward * math.cos(math.radians(cmd.yaw)) \
+        + cmd.side * math.sin(math.radians(cmd.yaw))
+    assert move_x == pytest.approx(-300.0)
+    g = _DropField()
+    g.coords_ = np.array([[0.0, 0, 0], [50, 0, 0], [150, 0, -40]])  # a slope down: run on
+    walk = TaskBot(task_knowledge(base, g, None, 1, {}), BotParams(motion="direct"))
+    walk.reset([])
+    walk.observe(_me(45, 0, 0.0))
+    assert walk.target == 2 and walk.command().forward > 250.0
+    assert "drop_steer" not in walk.log.flags
 
 
 class _DeadEndField(_FlatField):
