@@ -269,7 +269,8 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 
 
 # 10: deep drops walked off slowly and steered onto their node, run-ups come at across the
-# jump's line stopped on first (humanlike._drop, run_up_stop);
+# jump's line stopped on first (humanlike._drop, run_up_stop), the model's walk to a
+# waypoint far below made as a drop (paperbot.TaskBot._drop);
 # 9: ladder legs up to a floor beside a pole climbed to that floor, not to the pole's top
 # (humanlike.climb_top), from the spot the graph traced the climb from (navgraph.climb_spot);
 # 8: a task's field from its own item spots (own_spots), swimming up in water (swim.py),
