@@ -314,7 +314,8 @@ class HumanLike:
         rel = me[:2] - a[:2]
         along, side = float(rel @ u), float(abs(rel[0] * u[1] - rel[1] * u[0]))
         gap = float(np.hypot(*(me[:2] - self.run_up_at[:2])))
-        if self.run_up_stop:  # a short run-up starts from a stop on its spot, lined up
+        if self.run_up_stop:  # a short run-up, or one come at across the line, starts from
+            #                   a stop on its spot, lined up
             there = gap < 8.0 and float(np.hypot(*self.last.velocity[:2])) < 80.0
         else:
             there = gap < 12.0 or (along < -8.0 and side < 8.0)

@@ -148,5 +148,5 @@ def check_routes(plan, routes: list[list[int]], tries: int, seed: int = 0, *,
                 runs.append(run_route(player, plan.nav, nodes, np.random.default_rng([seed, j]),
                                       plan.ladders, clear=plan.clear,
                                       climb_at=getattr(plan, "climb_at", None),
-                                liquid=getattr(plan, "liquid", None)))
+                                      liquid=getattr(plan, "liquid", None)))
     return runs
