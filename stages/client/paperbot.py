@@ -317,8 +317,8 @@ class TaskBot(Bot):
         """The model's walk to a waypoint more than ``DROP_QU`` below (a floor below a
         ledge's edge), made as the demonstrator drops (``HumanLike._drop``): no faster than
         the fall then carries the box to it, and in the air the moves steer it there. At
-        full speed the walk ran off the edge above urbanjungle's Machinegun ledge and flew
-        150 qu past it into the pit, five times in one run."""
+        full speed the walk ran off the edge above urbanjungle's Machinegun ledge and landed
+        in the pit 240 qu from the ledge's waypoint, five times in one run."""
         if d[2] >= -DROP_QU:
             return
         p = self.last

@@ -238,10 +238,9 @@ def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     end (more than a step higher or lower), each leg checked by box traces."""
     boxes = ladder_boxes(hull)
     src, dst = [], []
-    reach = _REACH
     for lo, hi in boxes:
         gap = np.maximum(np.maximum(lo[:2] - xyz[:, :2], xyz[:, :2] - hi[:2]), 0.0)
-        near = np.flatnonzero((np.hypot(gap[:, 0], gap[:, 1]) <= reach)
+        near = np.flatnonzero((np.hypot(gap[:, 0], gap[:, 1]) <= _REACH)
                               & (xyz[:, 2] >= lo[2] - 48) & (xyz[:, 2] <= hi[2] + 72))
         if len(near) < 2:
             continue
@@ -249,7 +248,7 @@ def _ladders(hull: Hull, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         i, j = i.ravel(), j.ravel()
         # a climb goes up (or down) at one spot: its ends lie within a ladder's reach of it
         keep = ((np.abs(xyz[j, 2] - xyz[i, 2]) > STEP_QU)
-                & (np.hypot(*(xyz[j, :2] - xyz[i, :2]).T) <= 2 * reach))
+                & (np.hypot(*(xyz[j, :2] - xyz[i, :2]).T) <= 2 * _REACH))
         i, j = i[keep], j[keep]
         # the spot touching one of the ladder's four sides nearest the start node, else
         # nearest the end node (a pole one climbs round, a balcony beside it)

@@ -199,7 +199,7 @@ def test_a_run_up_come_at_across_the_jumps_line_is_stopped_on_first():
 
 def test_a_deep_drop_is_walked_off_slowly_and_steered_onto_its_node():
     # urbanjungle's Machinegun ledge, 242 qu below the floor above and 32 qu out: a run off
-    # the edge flew 120 qu past it; pmove's air control brakes only 300 qu/s a second
+    # the edge landed 260 qu from it; pmove's air control brakes only 300 qu/s a second
     xyz = np.array([[0.0, 0, 0], [32, 0, 0], [64, 0, -242]])
     nav = Navigator(xyz, np.array([0, 1]), np.array([1, 2]), np.array([32.0, 244]),
                     ["walk", "drop"])

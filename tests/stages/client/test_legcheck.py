@@ -115,7 +115,7 @@ def test_city_pole_ladders_are_left_at_the_floor_beside_them_on_q2ded(q2ded, map
 @pytest.mark.maps
 def test_urbanjungle_machinegun_drops_and_the_bank_out_of_its_stream_on_q2ded(q2ded, maps_dir):
     """Urbanjungle's Machinegun (1440, 512) lies on a ledge 242 qu below the floor above and
-    32 qu out from it: run off the edge at full speed, the player flew about 120 qu past it
+    32 qu out from it: run off the edge at full speed, the player landed 245-260 qu from it
     into the pit (two demonstrator runs died so). The jump up the bank out of the stream at
     (1400, 1952) starts in water, where the player swims and never took off. Measured
     2026-12-24 on q2ded, two tries each: the drops 0 of 4 before (walked off slowly and
