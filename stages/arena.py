@@ -268,6 +268,8 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
     return out
 
 
+# 11: a target above with no navigation route up to it is stepped round, not walked at
+# (paperbot.TaskBot._step_round: urbanjungle's floating spawn pad);
 # 10: deep drops walked off slowly and steered onto their node, run-ups come at across the
 # jump's line stopped on first (humanlike._drop, run_up_stop), the model's walk to a
 # waypoint far below made as a drop (paperbot.TaskBot._drop);
@@ -282,7 +284,7 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 # step to the peak, unmakeable jumps priced out, reasons name failed moves;
 # 4: protocol paper, solved read from the demos, table1, report.md, humanness by reference;
 # 3: routes on world nav graph; 2: humanness NaN
-STAGE = Stage(name="arena", version="10",
+STAGE = Stage(name="arena", version="11",
               params=Params, outputs=schema.TABLES,
               upstream=("ingest", "extract", "cluster", "graph", "model", "world"), run=run,
               default=False, inputs={"maps": ("*.bsp", "*.pak")},

@@ -50,6 +50,7 @@ CLIMB_STEPS = 12  # the field's ascent followed this far to find the climb's top
 DRIVE_FAILS = 3  # a route whose moves failed this often hands back to the model
 DEAD_END_REJOIN = "dead_end_rejoin"  # flag: a dead end's target is the nearest way on (_rejoin)
 CLIMB_ROUTE = "climb_route"  # flag: navigation climbed to a target above (_climb_if_above)
+NO_WAY_UP = "no_way_up"  # flag: a target above with no route to it, stepped round (_climb_if_above)
 DROP_QU = 64.0  # a target waypoint this far below the bot: the model's walk drops to it
 DROP_STEER = "drop_steer"  # flag: frames of the model's walk made as a drop (_drop)
 # the leg driver: the demonstrator's moves without its pauses, at full speed (a bot's errand)
@@ -131,7 +132,9 @@ class TaskBot(Bot):
     the field's step goes to the exit nearest the phase's peak on the learned graph
     (``FLAT_TO_PEAK``, the model's move); at a dead end, navigation rejoins the nearest
     waypoint with a way to the peak (``DEAD_END_REJOIN``); a target more than ``CLIMB_QU``
-    above it is climbed to, to the top of the field's ascent (``climb_top``, ``CLIMB_ROUTE``);
+    above it is climbed to, to the top of the field's ascent (``climb_top``, ``CLIMB_ROUTE``),
+    and one with no navigation route up to it (a spawn pad's waypoint: the demos only left it)
+    is stepped round, to the node's best other exit, for the rest of the life (``NO_WAY_UP``);
     stuck within ``GOAL_ROUTE_QU`` of its next goal item, its recovery route goes to the item
     itself, not to the field's next waypoint (the field has brought it there, and the last
     hop onto a ledge or up a ladder is a move the navigation graph knows and the waypoints, a
@@ -164,6 +167,7 @@ class TaskBot(Bot):
         self._life_failed = list(getattr(self.k, "failed", None) or [])
         self._climb_tried = -1  # the target a climb route was tried for
         self._rejoin_to = -1  # a dead end's new target, to drive to (-1: none pending)
+        self._no_way: set[int] = set()  # waypoints above with no route up to them, this life
 
     @property
     def goals(self) -> list:
@@ -194,6 +198,27 @@ class TaskBot(Bot):
     # -- the model: the field's step, with the flat-field rule ------------------------
     def _step(self, sit) -> None:
         super()._step(sit)
+        self._step_on(sit)
+        if self.target in self._no_way:
+            self._step_round(sit)
+
+    def _step_round(self, sit) -> None:
+        """The field's step went to a waypoint above with no route up (``_no_way``): the
+        best other exit of the node by the field, when it has one (``NO_WAY_UP``)."""
+        f, node = self.field, self.node
+        if not hasattr(f, "potentials"):
+            return
+        s, _ = f.situation_index(-1 if sit is None else int(sit))
+        nb = [int(n) for n in f.neighbours(node) if int(n) not in self._no_way]
+        if s < 0 or not nb:
+            return
+        row = f.potentials(s)
+        self.target = nb[int(np.argmax(row[nb]))]
+        self.log.flags[NO_WAY_UP] = self.log.flags.get(NO_WAY_UP, 0) + 1
+
+    def _step_on(self, sit) -> None:
+        """The task bot's rules on the field's step: to the peak where it is flat, a rejoin
+        at a dead end (the class docstring)."""
         f, node = self.field, self.node
         if node < 0 or not hasattr(f, "potentials"):  # a field without a graph (the map's bot)
             return
@@ -312,6 +337,10 @@ class TaskBot(Bot):
         self._climb_tried = self.target
         if self._drive(p, self.k.waypoints[self.climb_top(self.target)]):
             self.log.flags[CLIMB_ROUTE] = self.log.flags.get(CLIMB_ROUTE, 0) + 1
+        elif self.driver is not None:  # the map has no way up there from here: the model's
+            #   walk would run at the wall or wedge below (urbanjungle's floating spawn pad)
+            self._no_way.add(self.target)
+            self._step_round(self.situation)
 
     def _drop(self, cmd: Command, d: np.ndarray) -> None:
         """The model's walk to a waypoint more than ``DROP_QU`` below (a floor below a

@@ -31,7 +31,7 @@ from .bot import Bot, BotParams, Goal
 from .connection import ClientError, Connection
 from .knowledge import Knowledge
 from .mappoints import MapEntity
-from .paperbot import CLIMB_ROUTE, DEAD_END_REJOIN, FLAT_TO_PEAK
+from .paperbot import CLIMB_ROUTE, DEAD_END_REJOIN, FLAT_TO_PEAK, NO_WAY_UP
 from .play import Life, Player
 from .server import LocalServer
 
@@ -173,6 +173,8 @@ def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float,
                                               (CLIMB_ROUTE, "climb")) if (n := life.log.flags.get(key))]
     if took:  # the task bots' navigation routes beside the model's walk (paperbot)
         parts.append("navigation took " + ", ".join(took))
+    if n := life.log.flags.get(NO_WAY_UP):
+        parts.append(f"stepped round targets above with no way up x{n}")
     if life.log.flags.get("explore"):
         parts.append("no field for its situation (pheromone only)")
     if goal_off > approach_qu:

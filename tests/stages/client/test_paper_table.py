@@ -407,6 +407,61 @@ def test_task_bot_climbs_a_target_above_its_floor_by_navigation_to_the_top():
     assert bot.log.nav_frames == before + 1  # a navigation frame, not the model's
 
 
+class _PadField(_FlatField):
+    """A spawn pad above the floor (urbanjungle's at (-224, 2192), 62 qu up): the demos left
+    it (2) for the floor (1), so the field rises from 1 to it; the way on (3) lies on the
+    floor. The map has a drop off the pad and no way up onto it."""
+
+    coords_ = np.array([[0.0, 0, 0], [50, 0, 0], [60, 0, 100], [150, 0, 0]])
+    exits = {0: [1], 1: [2, 3], 2: [1], 3: [1]}
+
+    def __init__(self):
+        self.potentials_ = np.array([[0.0, 1.0, 3.0, 2.0]])
+        self.dn_ = np.zeros((4, 4))
+
+
+def test_task_bot_steps_round_a_target_above_that_navigation_has_no_way_up_to():
+    """Urbanjungle's Rocket Launcher > Machinegun > Railgun: the field's step from the ladder's
+    top went to the pad's waypoint; no route went up, and the model's walk wedged the bot under
+    the pad for the rest of the run (4 of 4 runs stuck, arena 10). The step goes round it."""
+    from stages.client.navigate import Navigator
+    from stages.client.paperbot import DRIVE_FAILS
+
+    from test_bot import _me
+
+    f = _PadField()
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    base.nav = Navigator(np.array([[0.0, 0, 0], [50, 0, 0], [60, 0, 100], [150, 0, 0]]),
+                         np.array([0, 1, 2, 1, 3]), np.array([1, 0, 1, 3, 1]),
+                         np.array([50.0, 50, 100, 100, 100]), ["walk", "walk", "drop", "walk", "walk"])
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    bot.reset([])
+    bot.observe(_me(45, 0, 0.0))  # the field's step from 1 rises to the pad (2), 100 qu up
+    assert bot.target == 3 and not bot.driving and bot.log.flags["no_way_up"] == 1
+    assert "climb_route" not in bot.log.flags
+    bot._step(bot.situation)  # its next step from 1 goes round the pad too
+    assert bot.target == 3 and bot.log.flags["no_way_up"] == 2
+    bot.reset([])  # a new life forgets it: from elsewhere there may be a way
+    bot.node = 1
+    bot._step(None)
+    assert bot.target == 2
+    # with a way up (a ladder), the bot climbs to the pad as before
+    base.nav = Navigator(np.array([[0.0, 0, 0], [50, 0, 0], [60, 0, 100], [150, 0, 0]]),
+                         np.array([0, 1, 1]), np.array([1, 2, 3]), np.array([50.0, 100, 100]),
+                         ["walk", "ladder", "walk"])
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    bot.reset([])
+    bot.observe(_me(45, 0, 0.0))
+    assert bot.target == 2 and bot.driving and bot.log.flags["climb_route"] == 1
+    assert "no_way_up" not in bot.log.flags
+    # the climb's moves keep failing: the model steers again, to the pad still (a failed
+    # climb is no proof of no way up: on city, 3 runs that took it so ran out of time)
+    bot.driver.observe = lambda p: bot.driver.failures.append({"kind": "ladder"})
+    for _ in range(DRIVE_FAILS):
+        bot.observe(_me(45, 0, 0.0))
+    assert not bot.driving and bot.target == 2 and "no_way_up" not in bot.log.flags
+
+
 class _DropField(_FlatField):
     """A ledge 240 qu below the floor the bot walks (urbanjungle's Machinegun): waypoints
     0 and 1 on the floor, 2 on the ledge below and out from its edge; the field rises."""
