@@ -337,10 +337,16 @@ class TaskBot(Bot):
         self._climb_tried = self.target
         if self._drive(p, self.k.waypoints[self.climb_top(self.target)]):
             self.log.flags[CLIMB_ROUTE] = self.log.flags.get(CLIMB_ROUTE, 0) + 1
-        elif self.driver is not None:  # the map has no way up there from here: the model's
-            #   walk would run at the wall or wedge below (urbanjungle's floating spawn pad)
+        elif self.driver is not None and not self._swimming(p):  # the map has no way up
+            #   there from here: the model's walk would run at the wall or wedge below
+            #   (urbanjungle's floating spawn pad). The graph has no swimming moves, so from
+            #   water it has no route anywhere, and swimming up is the way out (swim.py).
             self._no_way.add(self.target)
             self._step_round(self.situation)
+
+    def _swimming(self, p) -> bool:
+        liquid = getattr(self.k, "liquid", None)
+        return liquid is not None and liquid(p.origin)
 
     def _drop(self, cmd: Command, d: np.ndarray) -> None:
         """The model's walk to a waypoint more than ``DROP_QU`` below (a floor below a

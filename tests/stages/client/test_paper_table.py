@@ -441,6 +441,11 @@ def test_task_bot_steps_round_a_target_above_that_navigation_has_no_way_up_to():
     assert "climb_route" not in bot.log.flags
     bot._step(bot.situation)  # its next step from 1 goes round the pad too
     assert bot.target == 3 and bot.log.flags["no_way_up"] == 2
+    wet = TaskBot(task_knowledge(base, f, None, 1, {}, liquid=lambda o: True),
+                  BotParams(motion="direct"))
+    wet.reset([])
+    wet.observe(_me(45, 0, 0.0))  # in water: the graph has no swimming moves, so no proof
+    assert wet.target == 2 and "no_way_up" not in wet.log.flags
     bot.reset([])  # a new life forgets it: from elsewhere there may be a way
     bot.node = 1
     bot._step(None)
