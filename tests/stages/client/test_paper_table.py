@@ -606,6 +606,10 @@ def test_failure_reason_names_the_failed_moves_and_the_flat_field_step():
     assert failure_reason(life("time limit", rejoined), task, k, 64.0) == (
         "time limit; navigation took dead-end rejoin x2, climb x1; "
         "the field has no gradient towards the goal (it stepped to its peak)")
+    padded = {"climb_route": 1, "no_way_up": 4}
+    assert failure_reason(life("time limit", padded), task, k, 64.0) == (
+        "time limit; navigation took climb x1; stepped round targets above with no way up x4; "
+        "the field has no gradient towards the goal")
     solved = SimpleNamespace(solved=True)
     assert failure_reason(solved, task, k, 64.0) == ""
 
