@@ -202,17 +202,22 @@ class TaskBot(Bot):
         if self.target in self._no_way:
             self._step_round(sit)
 
+    def _potentials(self, sit) -> np.ndarray | None:
+        """The field's potentials in situation ``sit`` (fitted on first ask: the task's field
+        is lazy); None for a field without them (the map's bot) or an unknown situation."""
+        f = self.field
+        if not hasattr(f, "potentials"):
+            return None
+        s, _ = f.situation_index(-1 if sit is None else int(sit))
+        return f.potentials(s) if s >= 0 else None
+
     def _step_round(self, sit) -> None:
         """The field's step went to a waypoint above with no route up (``_no_way``): the
         best other exit of the node by the field, when it has one (``NO_WAY_UP``)."""
-        f, node = self.field, self.node
-        if not hasattr(f, "potentials"):
+        row = self._potentials(sit)
+        nb = [int(n) for n in self.field.neighbours(self.node) if int(n) not in self._no_way]
+        if row is None or not nb:
             return
-        s, _ = f.situation_index(-1 if sit is None else int(sit))
-        nb = [int(n) for n in f.neighbours(node) if int(n) not in self._no_way]
-        if s < 0 or not nb:
-            return
-        row = f.potentials(s)
         self.target = nb[int(np.argmax(row[nb]))]
         self.log.flags[NO_WAY_UP] = self.log.flags.get(NO_WAY_UP, 0) + 1
 
@@ -220,13 +225,10 @@ class TaskBot(Bot):
         """The task bot's rules on the field's step: to the peak where it is flat, a rejoin
         at a dead end (the class docstring)."""
         f, node = self.field, self.node
-        if node < 0 or not hasattr(f, "potentials"):  # a field without a graph (the map's bot)
-            return
-        s, _ = f.situation_index(-1 if sit is None else int(sit))
-        if s < 0:
+        row = self._potentials(sit) if node >= 0 else None
+        if row is None:
             return
         nb = f.neighbours(node)
-        row = f.potentials(s)  # fitted on first ask (the task's field is lazy)
         peak = int(np.argmax(row))
         if not len(nb):
             return self._rejoin(node, peak)
@@ -372,12 +374,9 @@ class TaskBot(Bot):
         at most ``CLIMB_STEPS`` waypoints on and until it would go down: past the top of a
         climb, so the route's end lies on the floor above, not on the ladder."""
         f, wp = self.field, self.k.waypoints
-        if not hasattr(f, "potentials"):
+        row = self._potentials(self.situation)
+        if row is None:
             return node
-        s, _ = f.situation_index(-1 if self.situation is None else int(self.situation))
-        if s < 0:
-            return node
-        row = f.potentials(s)
         for _ in range(CLIMB_STEPS):
             nb = f.neighbours(node)
             if not len(nb):

@@ -460,7 +460,7 @@ def test_task_bot_steps_round_a_target_above_that_navigation_has_no_way_up_to():
     assert bot.target == 2 and bot.driving and bot.log.flags["climb_route"] == 1
     assert "no_way_up" not in bot.log.flags
     # the climb's moves keep failing: the model steers again, to the pad still (a failed
-    # climb is no proof of no way up: on city, 3 runs that took it so ran out of time)
+    # climb is no proof of no way up: marked so, 3 of city's runs ran out of time)
     bot.driver.observe = lambda p: bot.driver.failures.append({"kind": "ladder"})
     for _ in range(DRIVE_FAILS):
         bot.observe(_me(45, 0, 0.0))
