@@ -268,6 +268,9 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
     return out
 
 
+# 12: a climb to a waypoint partway up a ladder ends on the ladder's top floor, not at a
+# ledge across (paperbot.TaskBot._climb_end); an island of the learned graph rejoined as a
+# dead end (TaskBot._step_on);
 # 11: a target above with no navigation route up to it is stepped round, not walked at
 # (paperbot.TaskBot._step_round: urbanjungle's floating spawn pad);
 # 10: deep drops walked off slowly and steered onto their node, run-ups come at across the
@@ -284,7 +287,7 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 # step to the peak, unmakeable jumps priced out, reasons name failed moves;
 # 4: protocol paper, solved read from the demos, table1, report.md, humanness by reference;
 # 3: routes on world nav graph; 2: humanness NaN
-STAGE = Stage(name="arena", version="11",
+STAGE = Stage(name="arena", version="12",
               params=Params, outputs=schema.TABLES,
               upstream=("ingest", "extract", "cluster", "graph", "model", "world"), run=run,
               default=False, inputs={"maps": ("*.bsp", "*.pak")},

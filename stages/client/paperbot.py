@@ -35,7 +35,8 @@ import numpy as np
 
 from ..learn.artifact import Model
 from .bot import Bot, BotParams, Command, Goal
-from .humanlike import DROP_MIN_SPEED, HumanLike, HumanParams, air_moves, drop_velocity
+from .humanlike import (DROP_MIN_SPEED, LADDER_NEAR_QU, HumanLike, HumanParams, air_moves,
+                        drop_velocity)
 from .knowledge import Knowledge
 from .mappoints import MapEntity
 from .pricednav import PricedNavigator
@@ -51,6 +52,9 @@ DRIVE_FAILS = 3  # a route whose moves failed this often hands back to the model
 DEAD_END_REJOIN = "dead_end_rejoin"  # flag: a dead end's target is the nearest way on (_rejoin)
 CLIMB_ROUTE = "climb_route"  # flag: navigation climbed to a target above (_climb_if_above)
 NO_WAY_UP = "no_way_up"  # flag: a target above with no route to it, stepped round (_climb_if_above)
+CLIMB_SNAP_QU = 64.0  # a climb's end: the nav node this near across its waypoint (_climb_end)
+CLIMB_FOOT_QU = 24.0  # ... and not this far below it (the ladder's foot, the floor left)
+LADDER_TOP_QU = 64.0  # ... nor this far above the ladder brush's top (a floor beyond it)
 DROP_QU = 64.0  # a target waypoint this far below the bot: the model's walk drops to it
 DROP_STEER = "drop_steer"  # flag: frames of the model's walk made as a drop (_drop)
 # the leg driver: the demonstrator's moves without its pauses, at full speed (a bot's errand)
@@ -135,6 +139,8 @@ class TaskBot(Bot):
     above it is climbed to, to the top of the field's ascent (``climb_top``, ``CLIMB_ROUTE``),
     and one with no navigation route up to it (a spawn pad's waypoint: the demos only left it)
     is stepped round, to the node's best other exit, for the rest of the life (``NO_WAY_UP``);
+    a climb to a waypoint partway up a ladder ends on the floor at its top (``_climb_end``);
+    a flat island of the learned graph with no way to the peak is left as a dead end is;
     stuck within ``GOAL_ROUTE_QU`` of its next goal item, its recovery route goes to the item
     itself, not to the field's next waypoint (the field has brought it there, and the last
     hop onto a ledge or up a ladder is a move the navigation graph knows and the waypoints, a
@@ -236,16 +242,18 @@ class TaskBot(Bot):
         if node == peak or float(row[nb].max()) > float(row[node]) + tol:
             return  # the field rises from here: its own step (and trail) stands
         togo = f.dn_[nb, peak]
-        if not np.isfinite(togo).any():
-            return
+        if not np.isfinite(togo).any():  # an island of the learned graph: as a dead end
+            return self._rejoin(node, peak)
         self.target = int(nb[int(np.argmin(togo))])
         self.log.flags[FLAT_TO_PEAK] = self.log.flags.get(FLAT_TO_PEAK, 0) + 1
 
     def _rejoin(self, node: int, peak: int) -> None:
         """A dead end (a waypoint no demonstration left: they ended there, and the way in
-        may be a drop): the target is the nearest waypoint that has exits and a way to the
-        phase's peak on the learned graph, and navigation takes the bot there
-        (``DEAD_END_REJOIN``)."""
+        may be a drop), or a flat island of the learned graph with no way to the peak
+        (urbanjungle's pool: two waypoints whose only exits are each other, where a run swam
+        from one to the other for 90 s, arena 11): the target is the nearest waypoint that
+        has exits and a way to the phase's peak on the learned graph, and navigation takes
+        the bot there (``DEAD_END_REJOIN``)."""
         f, wp = self.field, self.k.waypoints
         if node == peak:
             return
@@ -337,7 +345,7 @@ class TaskBot(Bot):
         if self.k.waypoints[self.target][2] - p.origin[2] <= CLIMB_QU:
             return
         self._climb_tried = self.target
-        if self._drive(p, self.k.waypoints[self.climb_top(self.target)]):
+        if self._drive(p, self._climb_end(self.k.waypoints[self.climb_top(self.target)])):
             self.log.flags[CLIMB_ROUTE] = self.log.flags.get(CLIMB_ROUTE, 0) + 1
         elif self.driver is not None and not self._swimming(p):  # the map has no way up
             #   there from here: the model's walk would run at the wall or wedge below
@@ -345,6 +353,34 @@ class TaskBot(Bot):
             #   water it has no route anywhere, and swimming up is the way out (swim.py).
             self._no_way.add(self.target)
             self._step_round(self.situation)
+
+    def _climb_end(self, point: np.ndarray) -> np.ndarray:
+        """Where a climb to the waypoint at ``point`` ends on the navigation graph. A waypoint
+        partway up a ladder (the demos' frames on its rungs; within ``LADDER_NEAR_QU`` of a
+        ladder brush and below its top) has no node beside it: the nearest, with other
+        floors' distance doubled, lay on a ledge 150 qu across urbanjungle's pit, 2,980 qu
+        round by the graph (both of Machinegun > Railgun > Rocket Launcher's failed runs
+        from the west spawns, arena 11), where the top of the ladder is 140 qu above it. So
+        there, unless its nearest node lies within ``CLIMB_SNAP_QU`` across, the climb ends
+        at the node nearest it within that reach, not more than ``CLIMB_FOOT_QU`` below it
+        and not above the ladder's top floor. Elsewhere (a drop's waypoints in the air
+        above a floor) it ends at the nearest node, as before."""
+        lad = self.driver.ladders if self.driver is not None else ()
+        if not len(lad):
+            return point
+        lo, hi = lad[:, 0], lad[:, 1]
+        gap = np.hypot(*(np.clip(point[:2], lo[:, :2], hi[:, :2]) - point[:2]).T)
+        k = int(np.argmin(gap))
+        if gap[k] > LADDER_NEAR_QU or not lo[k, 2] <= point[2] <= hi[k, 2]:
+            return point
+        nav = self.driver.nav
+        d = nav.xyz - point
+        ok = (np.hypot(d[:, 0], d[:, 1]) <= CLIMB_SNAP_QU) & (d[:, 2] >= -CLIMB_FOOT_QU) \
+            & (nav.xyz[:, 2] <= hi[k, 2] + LADDER_TOP_QU)
+        if not ok.any() or ok[nav.nearest(point)]:
+            return point
+        c = np.flatnonzero(ok)
+        return nav.xyz[c[int(np.argmin(np.linalg.norm(d[c], axis=1)))]]
 
     def _swimming(self, p) -> bool:
         liquid = getattr(self.k, "liquid", None)

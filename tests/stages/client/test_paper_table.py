@@ -407,6 +407,42 @@ def test_task_bot_climbs_a_target_above_its_floor_by_navigation_to_the_top():
     assert bot.log.nav_frames == before + 1  # a navigation frame, not the model's
 
 
+def test_task_bot_climbs_to_the_ladders_top_not_a_ledge_across_from_its_rung():
+    """Urbanjungle's pit: the field's target is a waypoint partway up a ladder (the demos'
+    rungs); with other floors' distance doubled, the nav node nearest it lies on a ledge
+    across the pit, reached the long way round. The climb goes to the ladder's top. A
+    waypoint in the air away from any ladder (a drop's) keeps its nearest node."""
+    from stages.client.navigate import Navigator
+
+    from test_bot import _me
+
+    f = _ClimbField()
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    # 0 and 1 on the floor; 2 the ladder's top, 140 qu above rung 2's waypoint (60, 0, 100);
+    # 3 a ledge 100 qu across at the rung's height, reached by a walk round through 4
+    xyz = np.array([[0.0, 0, 0], [50, 0, 0], [60, 0, 240], [60, 100, 95], [-400, 0, 95]])
+    base.nav = Navigator(xyz, np.array([0, 1, 1, 0, 4]), np.array([1, 0, 2, 4, 3]),
+                         np.array([50.0, 50, 240, 410, 500]),
+                         ["walk", "walk", "ladder", "walk", "walk"])
+    assert base.nav.nearest([60.0, 0, 100]) == 3  # the ledge, by the weighted distance
+    ladder = np.array([[[70.0, -16, -10], [78, 16, 216]]])  # its brush, the top floor at 216
+    f.exits = {**f.exits, 2: [1]}  # the rung's ascent ends at it: the climb's point is rung 2
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}, ladders=ladder),
+                  BotParams(motion="direct"))
+    assert bot.climb_top(2) == 2
+    bot.reset([])
+    bot.observe(_me(45, 0, 0.0))
+    assert bot.target == 2 and bot.driving and bot.log.flags["climb_route"] == 1
+    assert bot.driver.route.nodes.tolist() == [1, 2]  # up the ladder, not round to the ledge
+    assert bot._climb_end(np.array([50.0, 0, 10])).tolist() == [50, 0, 10]  # its nearest
+    far = TaskBot(task_knowledge(base, f, None, 1, {}, ladders=ladder + [300, 0, 0]),
+                  BotParams(motion="direct"))
+    assert far._climb_end(np.array([60.0, 0, 100])).tolist() == [60, 0, 100]  # no ladder near
+    low = TaskBot(task_knowledge(base, f, None, 1, {}, ladders=ladder - [0, 0, 150]),
+                  BotParams(motion="direct"))
+    assert low._climb_end(np.array([60.0, 0, 100])).tolist() == [60, 0, 100]  # above its top
+
+
 class _PadField(_FlatField):
     """A spawn pad above the floor (urbanjungle's at (-224, 2192), 62 qu up): the demos left
     it (2) for the floor (1), so the field rises from 1 to it; the way on (3) lies on the
@@ -554,6 +590,36 @@ def test_task_bot_at_a_dead_end_rejoins_the_nearest_waypoint_with_a_way_to_the_p
     bot.target = 2
     bot._climb_if_above(_me(0, 0, 0.0))
     assert bot.log.nav_routes == routes and not bot.driving
+
+
+class _IslandField(_DeadEndField):
+    """Two waypoints whose only exits are each other (4 and 5, potentials equal): an island
+    of the learned graph with no way to the peak (urbanjungle's pool, where a run swam
+    between two such waypoints for 90 s, arena 11)."""
+
+    exits = {0: [1], 1: [2], 2: [3], 3: [2], 4: [5], 5: [4]}
+
+    def __init__(self):
+        super().__init__()
+        self.dn_[5, 4] = 1.0
+        self.indptr_ = np.array([0, 1, 2, 3, 4, 5, 6])
+
+    def step(self, node, situation):
+        return Step(int(self.exits[node][0]), "")
+
+
+def test_task_bot_on_an_island_of_the_learned_graph_rejoins_the_way_to_the_peak():
+    from test_bot import _me
+
+    f = _IslandField()
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    bot.reset([])
+    bot.observe(_me(0, 100, 0.0))  # on 4: the field's own step goes to 5, and back again
+    assert bot.node == 4 and bot.target == 0 and bot.log.flags["dead_end_rejoin"] == 1
+    bot.node = 5
+    bot._step(0)
+    assert bot.target == 0 and bot.log.flags["dead_end_rejoin"] == 2
 
 
 def test_task_bot_reads_a_lazy_fields_potentials_fitted_on_first_ask():
