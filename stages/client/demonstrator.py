@@ -420,13 +420,31 @@ class _Runner:
 
 def demonstrate_map(plan: MapPlan, out: Path, tasks: list[DemoTask], repeats: int, *, seed: int,
                     timescale: float, limit_s: float, stuck_s: float, deadline: float,
-                    note: Callable[[str], None]) -> list[dict]:
-    """Every task ``repeats`` times on a fresh local server (module docstring)."""
+                    note: Callable[[str], None], attempts: int = 2) -> list[dict]:
+    """Every task ``repeats`` times on a fresh local server (module docstring). A lost
+    connection costs the run it cut, not the map's: the rest go on on a fresh server, up to
+    ``attempts`` servers. (A cold JIT cache once stalled the first map's client long enough
+    for the server to drop it.)"""
+    rows: list[dict] = []
+    for attempt in range(1, attempts + 1):
+        error = _serve(plan, out, tasks, repeats, rows, seed=seed, timescale=timescale,
+                       limit_s=limit_s, stuck_s=stuck_s, deadline=deadline, note=note)
+        if error is None:
+            break
+        again = "; a fresh server makes the rest" if attempt < attempts else ""
+        note(f"{plan.name}: the connection failed after {len(rows)} runs: {error}{again}")
+    return rows
+
+
+def _serve(plan: MapPlan, out: Path, tasks: list[DemoTask], repeats: int, rows: list[dict], *,
+           seed: int, timescale: float, limit_s: float, stuck_s: float, deadline: float,
+           note: Callable[[str], None]) -> Exception | None:
+    """The runs not in ``rows`` yet, appended there, on one server; the error that ended it."""
     from .connection import ClientError, Connection
     from .play import Player
     from .server import LocalServer
 
-    rows: list[dict] = []
+    order = [(r, task) for r in range(repeats) for task in tasks][len(rows):]
     with LocalServer(plan.bsp, timescale=timescale, cvars={"cheats": "1"}) as srv, \
             Connection("127.0.0.1", srv.port, name=SOURCE) as conn:
         try:
@@ -434,16 +452,15 @@ def demonstrate_map(plan: MapPlan, out: Path, tasks: list[DemoTask], repeats: in
             player = Player(conn, bot=None)
             player.wait_alive()
             runner = _Runner(plan, player, seed, limit_s, stuck_s)
-            for r in range(repeats):
-                for task in tasks:
-                    if time.monotonic() > deadline:
-                        note(f"{plan.name}: the wall-clock budget is spent; "
-                             f"{len(tasks) * repeats - len(rows)} runs not made")
-                        return rows
-                    rows.append(runner.run(task, r, out))
+            for r, task in order:
+                if time.monotonic() > deadline:
+                    note(f"{plan.name}: the wall-clock budget is spent; "
+                         f"{len(tasks) * repeats - len(rows)} runs not made")
+                    return None
+                rows.append(runner.run(task, r, out))
         except ClientError as exc:  # the runs so far stand; the server is stopped all the same
-            note(f"{plan.name}: the connection failed after {len(rows)} runs: {exc}")
-    return rows
+            return exc
+    return None
 
 
 def summarize(rows: list[dict]) -> dict:

@@ -116,3 +116,83 @@ def test_city_spawn_behind_its_rotating_door_leaves_by_its_ladder_and_goals_are_
         assert all(o.entity is e or o.entity.pickup != e.pickup
                    or np.linalg.norm(np.subtract(o.entity.origin, e.origin)) >= AMBIGUOUS_QU
                    for o in plan.items)
+
+
+def _offline_server(monkeypatch, fail_at: dict[int, int]):
+    """The demonstrator's server, connection and runner replaced: server ``n`` (from 1) loses
+    its connection at its ``fail_at[n]``-th run. Returns the (task, repeat, server) made."""
+    from stages.client import connection, demonstrator, play, server
+
+    servers: list[int] = []
+    made: list[tuple[int, int, int]] = []
+
+    class Server:
+        def __init__(self, bsp, **kw):
+            servers.append(len(servers) + 1)
+            self.port = 27910
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+    class Conn(Server):
+        def __init__(self, *a, **kw):
+            pass
+
+        def connect(self):
+            pass
+
+    class Player:
+        def __init__(self, conn, bot):
+            pass
+
+        def wait_alive(self):
+            pass
+
+    class Runner:
+        def __init__(self, *a):
+            self.server, self.runs = servers[-1], 0
+
+        def run(self, task, repeat, out):
+            self.runs += 1
+            if fail_at.get(self.server) == self.runs:
+                raise connection.ClientError("no frame from 127.0.0.1:27910 for 5 s")
+            made.append((task.task, repeat, self.server))
+            return {"task": task.task, "repeat": repeat}
+
+    monkeypatch.setattr(server, "LocalServer", Server)
+    monkeypatch.setattr(connection, "Connection", Conn)
+    monkeypatch.setattr(play, "Player", Player)
+    monkeypatch.setattr(demonstrator, "_Runner", Runner)
+    return made
+
+
+def _demonstrate(tmp_path, notes):
+    import time
+
+    from stages.client.demonstrator import DemoTask, demonstrate_map
+
+    tasks = [DemoTask(t, (t,), (0, 1)) for t in range(3)]
+    return demonstrate_map(_plan(["weapon_shotgun"] * 3), tmp_path, tasks, 2, seed=0,
+                           timescale=10.0, limit_s=1.0, stuck_s=1.0,
+                           deadline=time.monotonic() + 60, note=notes.append)
+
+
+def test_a_lost_connection_costs_the_run_it_cut_and_a_fresh_server_makes_the_rest(monkeypatch,
+                                                                                    tmp_path):
+    made, notes = _offline_server(monkeypatch, {1: 2}), []  # the first server fails its 2nd run
+    rows = _demonstrate(tmp_path, notes)
+    every = [(t, r) for r in range(2) for t in range(3)]
+    assert [(x["task"], x["repeat"]) for x in rows] == every
+    assert made == [(0, 0, 1)] + [(t, r, 2) for t, r in every[1:]]  # the cut run made again
+    assert notes == ["fake: the connection failed after 1 runs: no frame from 127.0.0.1:27910 "
+                     "for 5 s; a fresh server makes the rest"]
+
+
+def test_a_connection_lost_on_every_server_keeps_the_runs_made_and_stops(monkeypatch, tmp_path):
+    made, notes = _offline_server(monkeypatch, {1: 3, 2: 1}), []
+    rows = _demonstrate(tmp_path, notes)
+    assert [(x["task"], x["repeat"]) for x in rows] == [(0, 0), (1, 0)]
+    assert len(notes) == 2 and notes[-1].endswith("for 5 s")  # no third server
