@@ -268,6 +268,8 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
     return out
 
 
+# 13: a jump's run-up ends where the floor still holds a box (humanlike._run_up: city's
+# jump off the pole ladder's top);
 # 12: a climb to a waypoint partway up a ladder ends on the ladder's top floor, not at a
 # ledge across (paperbot.TaskBot._climb_end); an island of the learned graph rejoined as a
 # dead end (TaskBot._step_on);
@@ -287,7 +289,7 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 # step to the peak, unmakeable jumps priced out, reasons name failed moves;
 # 4: protocol paper, solved read from the demos, table1, report.md, humanness by reference;
 # 3: routes on world nav graph; 2: humanness NaN
-STAGE = Stage(name="arena", version="12",
+STAGE = Stage(name="arena", version="13",
               params=Params, outputs=schema.TABLES,
               upstream=("ingest", "extract", "cluster", "graph", "model", "world"), run=run,
               default=False, inputs={"maps": ("*.bsp", "*.pak")},

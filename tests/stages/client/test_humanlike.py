@@ -183,6 +183,18 @@ def test_a_jump_is_run_up_to_along_its_line_and_not_taken_off_slow():
     assert h.command().up == JUMP_UP
 
 
+def test_a_run_up_ends_where_the_floor_behind_the_jump_still_holds_a_box():
+    # city's jump off the top of the pole ladder at (764, 516): the floor ends 32-40 qu
+    # behind its start, and a run-up 40 qu back lay in the air over the ladder's foot
+    h = _jumper()
+    start = 2 * STEP
+    # walkable's sense: no wall on the way, floor under the middle (here: 34 qu back at most)
+    h.clear = lambda a, b: (a[0] + b[0]) / 2 >= start - 34.0
+    h.observe(_on([start - 20, 12, 0], 0, speed=0.0))
+    assert h._point().tolist() == [start - 32, 0.0, 0.0]  # not start - 40: no floor there
+    assert h.run_up_short and h.run_up_stop
+
+
 def test_a_run_up_come_at_across_the_jumps_line_is_stopped_on_first():
     # urbanjungle's Machinegun jump: its run-up point lies 32 qu across the line from the
     # node before, on a ramp's crest; a run at it carried the player on over the crest
