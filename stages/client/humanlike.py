@@ -289,8 +289,9 @@ class HumanLike:
 
     def _run_up(self) -> np.ndarray:
         """Where to run before a jump from route point ``a``: first ``RUN_UP_QU`` behind it
-        on the jump's line (when a box passes there and stands at its end: ``clear`` from
-        the spot to itself probes the floor under it), so that it takes off running along
+        on the jump's line (when a box passes there and stands at its end: ``clear`` of a
+        1-qu step from the spot towards the jump probes the floor under it; a zero-length
+        way reads as solid), so that it takes off running along
         the line; then ``a`` itself. A run-up 40 qu behind city's jump off the top of the
         pole ladder at (764, 516) lay in the air over the ladder's foot: the player, at the
         top, turned away from the floor to run at it and fell 380 qu (arena 12, 6 of its 7
@@ -306,7 +307,7 @@ class HumanLike:
                 # tried a little up: the floor behind may rise (city's sloped step before
                 # the Shells ledge rises 7 qu in 40)
                 if (self.clear is not None and self.clear(a + [0.0, 0.0, RISE_QU], behind)
-                        and self.clear(behind, behind)):
+                        and self.clear(behind, behind + [u[0], u[1], 0.0])):
                     self.run_up_at, self.run_up_room = behind + [0.0, 0.0, -RISE_QU], True
                     self.run_up_short = back < RUN_UP_QU
                     if self.run_up_short:
