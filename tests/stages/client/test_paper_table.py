@@ -273,12 +273,17 @@ class _FlatField:
         return Step(int(self.exits[node][0]), "")
 
 
+def _field_bot(f) -> TaskBot:
+    """A one-goal task bot on the fake field ``f`` (its waypoints ``f.coords_``), moved directly."""
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    return TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+
+
 def test_task_bot_on_a_flat_field_steps_towards_the_fields_peak():
     from test_bot import _me
 
     f = _FlatField()
-    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
-    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    bot = _field_bot(f)
     bot.reset([])
     bot.observe(_me(0, 100, 0.0))  # on node 4: no exit rises; the field's own step says 5
     assert bot.node == 4 and bot.target == 0 and bot.log.flags[FLAT_TO_PEAK] == 1
@@ -604,16 +609,14 @@ class _IslandField(_DeadEndField):
         self.dn_[5, 4] = 1.0
         self.indptr_ = np.array([0, 1, 2, 3, 4, 5, 6])
 
-    def step(self, node, situation):
-        return Step(int(self.exits[node][0]), "")
+    step = _FlatField.step  # the plain step: node 5 is no dead end here
 
 
 def test_task_bot_on_an_island_of_the_learned_graph_rejoins_the_way_to_the_peak():
     from test_bot import _me
 
     f = _IslandField()
-    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
-    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    bot = _field_bot(f)
     bot.reset([])
     bot.observe(_me(0, 100, 0.0))  # on 4: the field's own step goes to 5, and back again
     assert bot.node == 4 and bot.target == 0 and bot.log.flags["dead_end_rejoin"] == 1
@@ -640,8 +643,7 @@ def test_task_bot_reads_a_lazy_fields_potentials_fitted_on_first_ask():
                      pa.table({**pts, "state": list(range(6)), "has_weapon": [0.0] * 6,
                                "armor": [0.0] * 6}))
     f = PotentialField(lazy=True).fit(t["edges"], t["nodes"], t["patterns"])
-    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
-    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    bot = _field_bot(f)
     s, _ = f.situation_index(0)
     assert not f.potentials_[s].any()  # task_knowledge fitted nothing
     bot.reset([])
