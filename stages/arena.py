@@ -268,6 +268,8 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
     return out
 
 
+# 14: the model's walk down a ladder crouches (paperbot.TaskBot._down_ladder: city's pole
+# ladder at (-1596, -452), where a level view held the player halfway down);
 # 13: a jump's run-up ends where the floor still holds a box (humanlike._run_up: city's
 # jump off the pole ladder's top);
 # 12: a climb to a waypoint partway up a ladder ends on the ladder's top floor, not at a
@@ -289,7 +291,7 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 # step to the peak, unmakeable jumps priced out, reasons name failed moves;
 # 4: protocol paper, solved read from the demos, table1, report.md, humanness by reference;
 # 3: routes on world nav graph; 2: humanness NaN
-STAGE = Stage(name="arena", version="13",
+STAGE = Stage(name="arena", version="14",
               params=Params, outputs=schema.TABLES,
               upstream=("ingest", "extract", "cluster", "graph", "model", "world"), run=run,
               default=False, inputs={"maps": ("*.bsp", "*.pak")},

@@ -57,6 +57,10 @@ CLIMB_FOOT_QU = 24.0  # ... and not this far below it (the ladder's foot, the fl
 LADDER_TOP_QU = 64.0  # ... nor this far above the ladder brush's top (a floor beyond it)
 DROP_QU = 64.0  # a target waypoint this far below the bot: the model's walk drops to it
 DROP_STEER = "drop_steer"  # flag: frames of the model's walk made as a drop (_drop)
+LADDER_DOWN = "ladder_down"  # flag: frames of the model's walk climbing down a ladder (_down_ladder)
+DOWN_QU = 24.0  # a target this far below a player on a ladder: the walk climbs down to it
+ON_LADDER_QU = 24.0  # a ladder brush this near (horizontally) holds a player off the ground
+CROUCH = -400.0  # usercmd upmove: on a ladder pmove moves the player 200 qu/s down
 # the leg driver: the demonstrator's moves without its pauses, at full speed (a bot's errand)
 DRIVER = HumanParams(run_share=1.0, pause_per_s=0.0, pause_after_pickup=0.0, start_s=(0.0, 0.0),
                      wander_deg=0.0, pitch_deg=0.0)
@@ -405,6 +409,24 @@ class TaskBot(Bot):
             cmd.forward, cmd.side = air_moves(want - p.velocity[:2], cmd.yaw)
         self.log.flags[DROP_STEER] = self.log.flags.get(DROP_STEER, 0) + 1
 
+    def _down_ladder(self, cmd: Command, d: np.ndarray) -> None:
+        """The model's walk to a waypoint more than ``DOWN_QU`` below while the player hangs
+        on a ladder (off the ground, beside a ladder brush within its height): crouch. On a
+        ladder pmove's vertical wish is 200 qu/s up or down only for a view pitched 15 degrees
+        or more with a forward move, or for an up move; a level view holds the player where it
+        is (yquake2 ``PM_AddCurrents``). So the walk down city's pole ladder at (-1596, -452)
+        hung at z 229 for 2.5 s, and the run ended stuck (BFG10K > Grenades > Rockets from
+        spawn 0, in both of arena 13's city runs)."""
+        p, lad = self.last, getattr(self.k, "ladders", None)
+        if p.on_ground or d[2] > -DOWN_QU or lad is None or not len(lad):
+            return
+        lo, hi = lad[:, 0], lad[:, 1]
+        gap = np.hypot(*(np.clip(p.origin[:2], lo[:, :2], hi[:, :2]) - p.origin[:2]).T)
+        near = (gap <= ON_LADDER_QU) & (p.origin[2] >= lo[:, 2] - 24.0) & (p.origin[2] <= hi[:, 2] + 8.0)
+        if near.any():
+            cmd.up = CROUCH
+            self.log.flags[LADDER_DOWN] = self.log.flags.get(LADDER_DOWN, 0) + 1
+
     def climb_top(self, node: int) -> int:
         """Where the field's ascent from ``node`` leads (its highest exit each step, no trail),
         at most ``CLIMB_STEPS`` waypoints on and until it would go down: past the top of a
@@ -430,7 +452,9 @@ class TaskBot(Bot):
             aim = goal if goal is not None else self._target_point() if self.target >= 0 else None
             swim_up(cmd, self.last.origin, aim, getattr(self.k, "liquid", None))
             if goal is None and self.target >= 0:
-                self._drop(cmd, self._target_point() - self.last.origin)
+                d = self._target_point() - self.last.origin
+                self._drop(cmd, d)
+                self._down_ladder(cmd, d)
             return cmd
         self.log.nav_frames += 1
         cmd = self.driver.command()

@@ -550,6 +550,48 @@ def test_task_bot_walks_off_to_a_waypoint_far_below_slowly_and_steers_onto_it():
     assert "drop_steer" not in walk.log.flags
 
 
+class _PoleField(_FlatField):
+    """City's pole ladder at (-1596, -452): an 8-qu ladder brush from z 0 to 384 beside a
+    floor at 408; the demos climbed down it (waypoints 0 on the floor, 1 and 2 on the rungs,
+    3 at its foot); the field rises downwards."""
+
+    coords_ = np.array([[-1592.0, -440, 408], [-1592, -472, 229], [-1592, -471, 127],
+                        [-1552, -471, 28]])
+    exits = {0: [1], 1: [2], 2: [3], 3: [2]}
+
+    def __init__(self):
+        self.potentials_ = np.array([[0.0, 1.0, 2.0, 3.0]])
+        self.dn_ = np.zeros((4, 4))
+
+
+def test_task_bot_climbs_down_a_ladder_by_crouching_where_a_level_view_would_hang():
+    from stages.client.bot import Perception
+    from stages.client.paperbot import CROUCH, LADDER_DOWN
+
+    f = _PoleField()
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    pole = np.array([[[-1600.0, -456, 0], [-1592, -448, 384]]])
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}, ladders=pole), BotParams(motion="direct"))
+    bot.reset([])
+
+    def hanging(z, on_ground=False, y=-472.0):
+        return Perception(2, np.array([-1590.0, y, z]), np.zeros(3), 0.0, 90.0, (0, 0, 0), 0,
+                          100, 0, None, on_ground)
+
+    bot.observe(hanging(229.0))  # on the rungs, 16 qu from the pole: the target 2 is 102 below
+    assert bot.target == 2 and bot.command().up == CROUCH and bot.log.flags[LADDER_DOWN] == 1
+    bot.node, bot.target = 0, 1  # on the floor above: a walk to the rungs, not a crouch
+    bot.last = hanging(408.0, on_ground=True, y=-440.0)
+    assert bot.command().up != CROUCH
+    bot.node, bot.target = 2, 3  # at the foot, the target level: no crouch either
+    bot.last = hanging(40.0)
+    assert bot.command().up != CROUCH
+    bot.node, bot.target = 1, 2
+    bot.last = Perception(2, np.array([-1400.0, -472, 229]), np.zeros(3), 0.0, 90.0, (0, 0, 0),
+                          0, 100, 0, None, False)  # in the air, 190 qu from any ladder: a fall
+    assert bot.command().up != CROUCH and bot.log.flags[LADDER_DOWN] == 1
+
+
 class _DeadEndField(_FlatField):
     """A room the demonstrations only ended in (node 5: no exit, entered from 4 by a drop),
     beside a corridor 0-1-2-3 to the peak 3; node 4 has an exit but no way to the peak."""
