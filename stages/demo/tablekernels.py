@@ -37,6 +37,11 @@ _E_SOUND, _E_EVENT, _E_SOLID = E["sound"], E["event"], E["solid"]
 #: the wire fields an entities row keeps (the event aside: it is kept only where fresh)
 _E_KEPT = (_E_MODEL, _E_MODEL2, _E_FRAME, _E_SKIN, _E_EFFECTS, _E_RENDERFX, _E_ORIGIN,
            _E_ORIGIN + 1, _E_ORIGIN + 2, _E_ANGLE, _E_ANGLE + 1, _E_ANGLE + 2, _E_SOUND, _E_SOLID)
+#: per wire field, -1 where an entities row keeps it and 0 elsewhere: the kept fields of two
+#: rows compare in one pass without a branch (an exit at the first difference mispredicts
+#: and made ``entity_changes`` 3x slower on lights-base3)
+_KEPT_MASK = np.zeros(len(E), np.int32)
+_KEPT_MASK[list(_E_KEPT)] = -1
 _P_TYPE, _P_FLAGS, _P_GUN = P["pm_type"], P["pm_flags"], P["gunindex"]
 _P_ORIGIN, _P_VELOCITY, _P_ANGLES = P["origin_x"], P["velocity_x"], P["pitch"]
 
@@ -79,22 +84,28 @@ def _differs(states, row_state, row_fresh, pose_row, pose, i, j):
     keeps (raw, so equal here means equal there), the event (only in a fresh row), or
     the ``pose`` row it is given instead (``pose_row``: -1 for none; empty: none has)."""
     a, b = row_state[i], row_state[j]
+    acc = 0
     if a != b:
-        for c in _E_KEPT:
-            if states[a, c] != states[b, c]:
-                return True
+        for c in range(_KEPT_MASK.shape[0]):
+            acc |= (states[a, c] ^ states[b, c]) & _KEPT_MASK[c]
     ea = states[a, _E_EVENT] if row_fresh[i] else 0
     eb = states[b, _E_EVENT] if row_fresh[j] else 0
-    if ea != eb:
+    if acc != 0 or ea != eb:
         return True
-    if pose_row.shape[0]:
-        pa, pb = pose_row[i], pose_row[j]
-        if (pa < 0) != (pb < 0):
-            return True
-        if pa >= 0:
-            for c in range(pose.shape[1]):
-                if pose[pa, c] != pose[pb, c]:
-                    return True
+    return pose_row.shape[0] > 0 and _pose_differs(pose_row, pose, i, j)
+
+
+@njit(cache=True)
+def _pose_differs(pose_row, pose, i, j):
+    """Whether rows i and j have different ``pose`` rows (one of them none: -1). Not inlined:
+    inlined, its loop slowed the common case of ``entity_changes`` (no pose) 1.6x."""
+    pa, pb = pose_row[i], pose_row[j]
+    if (pa < 0) != (pb < 0):
+        return True
+    if pa >= 0:
+        for c in range(pose.shape[1]):
+            if pose[pa, c] != pose[pb, c]:
+                return True
     return False
 
 
