@@ -1,7 +1,7 @@
 """Decode speed of this checkout against another revision, measured in one run.
 
     python -m bench.compare_ingest d04f223 [--rounds 3] [--passes 10] [--corpus DIR] [--plain]
-    python -m bench.compare_ingest d04f223 --stage [--rounds 3]
+    python -m bench.compare_ingest d04f223 --stage [--rounds 3] [--duels DIR] [--duel-count N]
 
 The other revision is checked out into a temporary git worktree. Both decode the
 same files with the same harness (every file once to warm up, then ``passes``
@@ -15,9 +15,10 @@ defaults): comparing a checkout with itself gave ratios of 1.05-1.19 with 2
 passes in 1-2 rounds.
 
 ``--stage`` compares the whole stage instead, as ``bench_ingest_stage`` measures it
-(``pipeline run ingest --workers 1`` on 160 real-demo prefixes, and on one tiny demo
-for the start-up): each round runs both checkouts in turn, and the summary gives the
-ratio of their median marginal throughputs (``speedup``), then of their costs per demo
+(``pipeline run ingest --workers 1`` on 160 real-demo prefixes and on the synthetic duels,
+and on one tiny demo for the start-up): each round runs both checkouts in turn, and the
+summary gives the ratio of their median marginal throughputs per corpus
+(``speedup_prefixes``, ``speedup_duels``), then of their costs per demo
 (``per_demo_ratio``, above 1 where this checkout costs less; ``bench_ingest_stage``'s
 ``per_demo_ms``, one warm process per checkout and round).
 """
@@ -45,13 +46,16 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--passes", type=int, default=10)
     ap.add_argument("--corpus", type=Path, default=ROOT / ".." / "shared" / "corpus")
     ap.add_argument("--stage", action="store_true", help="the whole stage (bench_ingest_stage)")
+    ap.add_argument("--duels", type=Path, default=None,
+                    help="with --stage: the duels' folder, written once and reused (default: a temporary one)")
+    ap.add_argument("--duel-count", type=int, default=None, help="with --stage: how many duels")
     ap.add_argument("--plain", action="store_true",
                     help="decode to plain text columns (read_demo's default), not as the stage does")
     args = ap.parse_args(argv)
     corpus = args.corpus.resolve()
     with tempfile.TemporaryDirectory() as tmp, worktree(args.rev, Path(tmp) / "other") as other:
         if args.stage:
-            _compare_stage(other, args.rev, args.rounds, Path(tmp))
+            _compare_stage(other, args.rev, args.rounds, Path(tmp), args.duels, args.duel_count)
             return
         _run(other, corpus, 1)  # compiles (or loads) the other revision's decoders
         passes: dict[str, list[float]] = {"this": [], args.rev: []}
@@ -86,11 +90,13 @@ def worktree(rev: str, where: Path) -> Iterator[Path]:
         subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(where)], check=False)
 
 
-def _compare_stage(other: Path, rev: str, rounds: int, tmp: Path) -> None:
-    from bench.bench_ingest_stage import Corpora, per_demo_ms, per_demo_summary, run_stage, summarize
+def _compare_stage(other: Path, rev: str, rounds: int, tmp: Path, duels: Path | None = None,
+                   n_duels: int | None = None) -> None:
+    from bench.bench_ingest_stage import (DUELS, Corpora, per_demo_ms, per_demo_summary, run_stage,
+                                          summarize)
 
     (tmp / "corpora").mkdir()
-    c = Corpora(tmp / "corpora")
+    c = Corpora(tmp / "corpora", (duels or tmp / "duels").resolve(), n_duels or DUELS)
     for checkout in (other, ROOT):
         run_stage(checkout, c.big)  # compiles (or loads) each checkout's decoders, untimed
     results: dict[str, list[dict]] = {"this": [], rev: []}
@@ -100,8 +106,9 @@ def _compare_stage(other: Path, rev: str, rounds: int, tmp: Path) -> None:
             results[name].append(r)
             print(json.dumps({"checkout": name, **{k: round(v, 2) for k, v in r.items()}}), flush=True)
     summary = {name: summarize(rs) for name, rs in results.items()}
-    summary["speedup"] = round(summary["this"]["marginal_mb_per_s_core"]
-                               / summary[rev]["marginal_mb_per_s_core"], 2)
+    for key, name in (("big", "prefixes"), ("duels", "duels")):
+        summary[f"speedup_{name}"] = round(summary["this"][f"{key}_mb_per_s_core"]
+                                           / summary[rev][f"{key}_mb_per_s_core"], 2)
     # the cost per demo, each checkout in its own warm process, taking turns
     per_demo: dict[str, list[float]] = {"this": [], rev: []}
     for _ in range(rounds):
@@ -110,8 +117,9 @@ def _compare_stage(other: Path, rev: str, rounds: int, tmp: Path) -> None:
     for name, ms in per_demo.items():
         summary[name].update(per_demo_summary(ms))
     summary["per_demo_ratio"] = round(summary[rev]["per_demo_ms"] / summary["this"]["per_demo_ms"], 2)
-    print(json.dumps({"bench": f"ingest stage, 160 real-demo prefixes ({c.big_mb:.1f} MB): this "
-                               f"checkout vs {rev}", **summary}))
+    print(json.dumps({"bench": f"ingest stage, 160 real-demo prefixes ({c.big_mb:.1f} MB) and "
+                               f"{len(list(c.duels.glob('*.dm2')))} duels: this checkout vs {rev}",
+                      **summary}))
 
 
 if __name__ == "__main__":
