@@ -487,7 +487,7 @@ class HumanLike:
             return None
         a = r.points[i - 1]
         lo, hi = self.ladders[:, 0], self.ladders[:, 1]
-        gap = np.hypot(*(np.clip(a[:2], lo[:, :2], hi[:, :2]) - a[:2]).T)
+        gap = ladder_gaps(a, self.ladders)
         k = int(np.argmin(gap))
         if gap[k] > LADDER_NEAR_QU or me[2] > climb_top(a, r.points[i], hi[k, 2]):
             return None
@@ -701,6 +701,13 @@ def climb_top(a: np.ndarray, b: np.ndarray, ladder_top: float) -> float:
     demonstrator then never reached (20 and 26 failed legs in one demonstration run)."""
     top = ladder_top - 8.0
     return min(top, float(b[2]) + CLIMB_OVER_QU) if b[2] > a[2] else top
+
+
+def ladder_gaps(xy: np.ndarray, ladders: np.ndarray) -> np.ndarray:
+    """How far (qu, across) the point ``xy`` (its first two coordinates) lies from each ladder
+    brush (``ladders``: boxes lo, hi): 0 over one."""
+    near = np.clip(xy[:2], ladders[:, 0, :2], ladders[:, 1, :2]) - xy[:2]
+    return np.hypot(near[:, 0], near[:, 1])
 
 
 def onto_ladder(me: np.ndarray, ladders: np.ndarray, d: np.ndarray) -> np.ndarray:

@@ -36,7 +36,7 @@ import numpy as np
 from ..learn.artifact import Model
 from .bot import Bot, BotParams, Command, Goal
 from .humanlike import (DROP_MIN_SPEED, LADDER_NEAR_QU, HumanLike, HumanParams, air_moves,
-                        drop_velocity)
+                        drop_velocity, ladder_gaps)
 from .knowledge import Knowledge
 from .mappoints import MapEntity
 from .pricednav import PricedNavigator
@@ -373,7 +373,7 @@ class TaskBot(Bot):
         if not len(lad):
             return point
         lo, hi = lad[:, 0], lad[:, 1]
-        gap = np.hypot(*(np.clip(point[:2], lo[:, :2], hi[:, :2]) - point[:2]).T)
+        gap = ladder_gaps(point, lad)
         k = int(np.argmin(gap))
         if gap[k] > LADDER_NEAR_QU or not lo[k, 2] <= point[2] <= hi[k, 2]:
             return point
@@ -420,9 +420,9 @@ class TaskBot(Bot):
         p, lad = self.last, getattr(self.k, "ladders", None)
         if p.on_ground or d[2] > -DOWN_QU or lad is None or not len(lad):
             return
-        lo, hi = lad[:, 0], lad[:, 1]
-        gap = np.hypot(*(np.clip(p.origin[:2], lo[:, :2], hi[:, :2]) - p.origin[:2]).T)
-        near = (gap <= ON_LADDER_QU) & (p.origin[2] >= lo[:, 2] - 24.0) & (p.origin[2] <= hi[:, 2] + 8.0)
+        z = p.origin[2]
+        near = (ladder_gaps(p.origin, lad) <= ON_LADDER_QU) & (z >= lad[:, 0, 2] - 24.0) \
+            & (z <= lad[:, 1, 2] + 8.0)
         if near.any():
             cmd.up = CROUCH
             self.log.flags[LADDER_DOWN] = self.log.flags.get(LADDER_DOWN, 0) + 1
