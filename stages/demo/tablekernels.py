@@ -38,8 +38,8 @@ _E_SOUND, _E_EVENT, _E_SOLID = E["sound"], E["event"], E["solid"]
 _E_KEPT = (_E_MODEL, _E_MODEL2, _E_FRAME, _E_SKIN, _E_EFFECTS, _E_RENDERFX, _E_ORIGIN,
            _E_ORIGIN + 1, _E_ORIGIN + 2, _E_ANGLE, _E_ANGLE + 1, _E_ANGLE + 2, _E_SOUND, _E_SOLID)
 #: per wire field, -1 where an entities row keeps it and 0 elsewhere: the kept fields of two
-#: rows compare in one pass without a branch (an exit at the first difference mispredicts
-#: and made ``entity_changes`` 3x slower on lights-base3)
+#: rows compare in one pass without a branch (with an exit at the first difference, and the
+#: pose loop inlined, ``entity_changes`` took 3.4x as long on lights-base3)
 _KEPT_MASK = np.zeros(len(E), np.int32)
 _KEPT_MASK[list(_E_KEPT)] = -1
 _P_TYPE, _P_FLAGS, _P_GUN = P["pm_type"], P["pm_flags"], P["gunindex"]
