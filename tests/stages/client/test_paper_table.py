@@ -273,10 +273,11 @@ class _FlatField:
         return Step(int(self.exits[node][0]), "")
 
 
-def _field_bot(f) -> TaskBot:
-    """A one-goal task bot on the fake field ``f`` (its waypoints ``f.coords_``), moved directly."""
+def _field_bot(f, **knowledge) -> TaskBot:
+    """A one-goal task bot on the fake field ``f`` (its waypoints ``f.coords_``), moved directly;
+    ``knowledge``: more of ``task_knowledge``'s arguments (the map's ladders...)."""
     base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
-    return TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    return TaskBot(task_knowledge(base, f, None, 1, {}, **knowledge), BotParams(motion="direct"))
 
 
 def test_task_bot_on_a_flat_field_steps_towards_the_fields_peak():
@@ -568,14 +569,11 @@ def test_task_bot_climbs_down_a_ladder_by_crouching_where_a_level_view_would_han
     from stages.client.bot import Perception
     from stages.client.paperbot import CROUCH, LADDER_DOWN
 
-    f = _PoleField()
-    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
-    pole = np.array([[[-1600.0, -456, 0], [-1592, -448, 384]]])
-    bot = TaskBot(task_knowledge(base, f, None, 1, {}, ladders=pole), BotParams(motion="direct"))
+    bot = _field_bot(_PoleField(), ladders=np.array([[[-1600.0, -456, 0], [-1592, -448, 384]]]))
     bot.reset([])
 
-    def hanging(z, on_ground=False, y=-472.0):
-        return Perception(2, np.array([-1590.0, y, z]), np.zeros(3), 0.0, 90.0, (0, 0, 0), 0,
+    def hanging(z, on_ground=False, y=-472.0, x=-1590.0):
+        return Perception(2, np.array([x, y, z]), np.zeros(3), 0.0, 90.0, (0, 0, 0), 0,
                           100, 0, None, on_ground)
 
     bot.observe(hanging(229.0))  # on the rungs, 16 qu from the pole: the target 2 is 102 below
@@ -587,8 +585,7 @@ def test_task_bot_climbs_down_a_ladder_by_crouching_where_a_level_view_would_han
     bot.last = hanging(40.0)
     assert bot.command().up != CROUCH
     bot.node, bot.target = 1, 2
-    bot.last = Perception(2, np.array([-1400.0, -472, 229]), np.zeros(3), 0.0, 90.0, (0, 0, 0),
-                          0, 100, 0, None, False)  # in the air, 190 qu from any ladder: a fall
+    bot.last = hanging(229.0, x=-1400.0)  # in the air, 190 qu from any ladder: a fall
     assert bot.command().up != CROUCH and bot.log.flags[LADDER_DOWN] == 1
 
 
