@@ -268,6 +268,9 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
     return out
 
 
+# 15: a ladder leg up to a floor beside the ladder climbs to 40 qu over it (24 before), then
+# falls onto it, its moves pushing for the landing whatever the view, and is not climbed again
+# before it lands (humanlike._fall_onto: city's pole at (764, 516));
 # 14: the model's walk down a ladder crouches (paperbot.TaskBot._down_ladder: city's pole
 # ladder at (-1596, -452), where a level view held the player halfway down);
 # 13: a jump's run-up ends where the floor still holds a box (humanlike._run_up: city's
@@ -291,7 +294,7 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 # step to the peak, unmakeable jumps priced out, reasons name failed moves;
 # 4: protocol paper, solved read from the demos, table1, report.md, humanness by reference;
 # 3: routes on world nav graph; 2: humanness NaN
-STAGE = Stage(name="arena", version="14",
+STAGE = Stage(name="arena", version="15",
               params=Params, outputs=schema.TABLES,
               upstream=("ingest", "extract", "cluster", "graph", "model", "world"), run=run,
               default=False, inputs={"maps": ("*.bsp", "*.pak")},

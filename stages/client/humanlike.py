@@ -75,9 +75,10 @@ DROP_MIN_SPEED = 60.0  # ... and walked off no slower than this
 SWIM_FRAMES = 10  # off the ground a second: swimming, not falling (up swims up)
 START_NODES = 8  # a route starts at the nearest of these nodes the player can walk to
 LADDER_TOP_QU = 12.0  # a ladder's end is passed only this near its height (not 40 below)
-CLIMB_OVER_QU = 24.0  # a climb to a floor beside the ladder holds up to this above the floor
+CLIMB_OVER_QU = 40.0  # a climb to a floor beside the ladder holds up to this above the floor
 #   (city's pole at (1668, -700): stopped 18 qu over its floor the box fell short of it, 29 over
-#   it stepped on)
+#   it stepped on; at (764, 516), from its corner, 24 over landed 0.5 qu inside the ledge's edge
+#   even falling onto it (_fall_onto), 40 over 9 qu inside)
 JUMP_Z_QU = 18.0  # a jump's ends too: beside a ledge, or below the box it starts on, is not on it
 
 
@@ -174,6 +175,8 @@ class HumanLike:
         self.aim: np.ndarray | None = None  # the point the last command headed for
         self.jumped = False  # the last command pressed jump (pmove jumps again only after
         #                      a command without it: PMF_JUMP_HELD)
+        self.let_go: tuple | None = None  # (plan, route index) of the ladder leg up climbed
+        #   to its height and left, falling onto its end: not climbed again before a landing
 
     def picked(self, name: str) -> None:
         if self.rng.random() < self.params.pause_after_pickup:
@@ -195,6 +198,8 @@ class HumanLike:
         moved = np.hypot(*(me.origin - self.last.origin)[:2]) if self.last is not None else 0.0
         self.still = self.still + 1 if moved < 2.0 and self.pause_left <= 0 else 0
         self.afloat = 0 if me.on_ground else self.afloat + 1
+        if me.on_ground:  # (a fall that missed its floor climbs again from where it landed)
+            self.let_go = None
         self.last = me
         aim = self._point()
         if aim is None:
@@ -485,6 +490,8 @@ class HumanLike:
         r, i, me = self.route, self.route_i, self.last.origin
         if r is None or not 0 < i < len(r.points) or not len(self.ladders):
             return None
+        if self.let_go == (self.plan_no, i):  # falling onto the end: climbing again would
+            return None  #                        pull the box back to the ladder, off the floor
         a = r.points[i - 1]
         lo, hi = self.ladders[:, 0], self.ladders[:, 1]
         gap = ladder_gaps(a, self.ladders)
@@ -621,6 +628,21 @@ class HumanLike:
         forward, side = air_moves(want - me.velocity[:2], yaw)
         return Command(pitch=self.view[0], yaw=yaw, forward=forward, side=side)
 
+    def _fall_onto(self, d: np.ndarray) -> Command:
+        """Off a ladder at its climb's height, onto the floor ``d`` away below: the moves
+        change the velocity towards the one whose fall lands there (:func:`drop_velocity`),
+        whatever the view, while the view turns to it. pmove caps the moves on a ladder at
+        25 qu/s a side (``PM_AddCurrents``), and off it gives a tenth of the ground's
+        control: turned to the floor first, then run at, the box fell past the edge of
+        city's ledge beside the pole at (764, 516), 2-3 qu short of it."""
+        me = self.last
+        want = drop_velocity(d, float(me.velocity[2]))
+        err = wrap180(math.degrees(math.atan2(d[1], d[0])) - self.view[1])
+        yaw = self.view[1] + float(np.clip(err, -45.0, 45.0))
+        self.view, self.speed = [0.0, yaw], RUN
+        forward, side = air_moves(want - me.velocity[:2], yaw)
+        return Command(pitch=0.0, yaw=yaw, forward=forward, side=side)
+
     def _straight(self, d: np.ndarray, kind: str) -> Command:
         """A jump or ladder leg as the bot makes it: at the point, at full speed (a ladder
         faced as :meth:`_onto_ladder` says)."""
@@ -628,7 +650,13 @@ class HumanLike:
         climb = self._climb() if kind == "ladder" else None
         if climb is not None:
             return climb
-        way = self._onto_ladder(d) if kind == "ladder" and not self._off_ladder() else d
+        off = kind == "ladder" and self._off_ladder()
+        leg = (self.plan_no, self.route_i)
+        if ((off or self.let_go == leg) and d[2] < 0.0
+                and not self.last.on_ground):  # over the end's floor: a fall onto it
+            self.let_go = leg
+            return self._fall_onto(d)
+        way = self._onto_ladder(d) if kind == "ladder" and not off else d
         err = wrap180(math.degrees(math.atan2(way[1], way[0])) - self.view[1])
         yaw = self.view[1] + float(np.clip(err, -45.0, 45.0))
         cmd = Command(pitch=0.0, yaw=yaw, forward=RUN if abs(err) < 60 else 0.0)

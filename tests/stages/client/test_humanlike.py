@@ -310,14 +310,18 @@ def test_a_pole_is_climbed_from_the_side_the_graph_checked_facing_into_it():
 
 def test_a_climb_to_a_floor_beside_a_pole_stops_over_that_floor_not_at_the_pole_top():
     """City's poles rise to z 384 with floors beside them at 176 and 304; the graph steps
-    off at the lowest floor a leg reaches. Up to 24 qu over the leg's end (``climb_top``)
-    the climb holds up into the pole; over it, the leg heads for the end, facing it,
-    not the pole. A leg to the top is climbed to the pole's top, and a leg down is not cut."""
+    off at the lowest floor a leg reaches. Up to ``CLIMB_OVER_QU`` over the leg's end
+    (``climb_top``) the climb holds up into the pole; over it, the leg falls onto the end:
+    the moves push towards it whatever the view (pmove's ladder and air control are too
+    weak to turn first), the view turns to it, and a fall below that height is not
+    climbed again until the player lands. A leg to the top is climbed to the pole's top,
+    and a leg down is not cut."""
     from stages.client.humanlike import CLIMB_OVER_QU, climb_top
 
     pole = np.array([[[100.0, 0, 0], [108, 8, 384]]])
     foot, floor = np.array([104.0, 48, 24]), np.array([104.0, 48, 176])
-    assert climb_top(foot, floor, 384.0) == 176.0 + CLIMB_OVER_QU
+    top = 176.0 + CLIMB_OVER_QU
+    assert climb_top(foot, floor, 384.0) == top
     assert climb_top(foot, np.array([104.0, -24, 408]), 384.0) == 376.0
     assert climb_top(np.array([104.0, -24, 408]), foot, 384.0) == 376.0  # down: as before
     nav = Navigator(np.array([foot, floor]), np.array([0]), np.array([1]), np.array([152.0]),
@@ -328,18 +332,30 @@ def test_a_climb_to_a_floor_beside_a_pole_stops_over_that_floor_not_at_the_pole_
     h.reset([goal])
     h.observe(_on([104, 24.5, 24], 0, speed=0.0))  # on the touching spot, stopped
     h.command()
-    for f, z in enumerate([120.0, 190.0], start=1):  # below 176 + 24: up into the pole
+    for f, z in enumerate([120.0, top - 10.0], start=1):  # below the height: up into the pole
         h.observe(_on([104, 24.5, z], f, ground=False, speed=0.0))
         assert h._climb() is not None and h.command().up > 0
+
+    def towards_floor(cmd):  # the wish's part along +y, from the floor's side of the pole
+        y = math.radians(cmd.yaw)
+        return cmd.forward * math.sin(y) - cmd.side * math.cos(y)
+
     h.view = [0.0, -90.0]  # facing the pole (-y)
-    h.observe(_on([104, 24.5, 205], 3, ground=False, speed=0.0))  # over it: off to the floor
+    h.observe(_on([104, 24.5, top + 5.0], 3, ground=False, speed=0.0))  # over it: off
     assert h._climb() is None
     cmd = h.command()
-    assert cmd.up == 0.0 and cmd.forward == 0.0  # turning away from the pole first
-    for f in range(4, 8):
-        h.observe(_on([104, 24.5, 205], f, ground=False, speed=0.0))
+    assert cmd.up == 0.0 and towards_floor(cmd) > 100.0  # pushing for the floor while
+    assert abs(abs(wrap(cmd.yaw + 90.0)) - 45.0) < 1.0  # the view turning from the pole,
+    #                                                    45 degrees a frame
+    for f, z in enumerate([top - 2.0, 195.0, 185.0, 178.0], start=4):  # falling, under it
+        h.observe(_on([104, 26, z], f, ground=False, speed=0.0))
+        assert h._climb() is None  # not back to the pole
         cmd = h.command()
-    assert abs(wrap(cmd.yaw - 90.0)) < 1.0 and cmd.forward > 0  # facing the floor (+y)
+        assert cmd.up == 0.0 and towards_floor(cmd) > 0.0
+    assert abs(wrap(cmd.yaw - 90.0)) < 1.0  # facing the floor (+y)
+    h.observe(_on([104, 24.5, 24], 8, speed=0.0))  # missed it: back at the foot,
+    h.observe(_on([104, 24.5, 40], 9, ground=False, speed=0.0))  # it climbs again
+    assert h._climb() is not None and h.command().up > 0
 
 
 def wrap(deg):
