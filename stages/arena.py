@@ -268,6 +268,10 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
     return out
 
 
+# 16: the drop onto a goal item below made by navigation (paperbot.TaskBot._drop_to_goal:
+# urbanjungle's Machinegun ledge); a target stuck on twice in a life (replans, failed routes)
+# given up and stepped round, to the exit nearest the peak where the field is flat
+# (TaskBot._stuck);
 # 15: a ladder leg up to a floor beside the ladder climbs to 40 qu over it (24 before), then
 # falls onto it, its moves pushing for the landing whatever the view, and is not climbed again
 # before it lands (humanlike._fall_onto: city's pole at (764, 516));
@@ -294,7 +298,7 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 # step to the peak, unmakeable jumps priced out, reasons name failed moves;
 # 4: protocol paper, solved read from the demos, table1, report.md, humanness by reference;
 # 3: routes on world nav graph; 2: humanness NaN
-STAGE = Stage(name="arena", version="15",
+STAGE = Stage(name="arena", version="16",
               params=Params, outputs=schema.TABLES,
               upstream=("ingest", "extract", "cluster", "graph", "model", "world"), run=run,
               default=False, inputs={"maps": ("*.bsp", "*.pak")},

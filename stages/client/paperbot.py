@@ -61,6 +61,10 @@ LADDER_DOWN = "ladder_down"  # flag: frames of the model's walk climbing down a 
 DOWN_QU = 24.0  # a target this far below a player on a ladder: the walk climbs down to it
 ON_LADDER_QU = 24.0  # a ladder brush this near (horizontally) holds a player off the ground
 CROUCH = -400.0  # usercmd upmove: on a ladder pmove moves the player 200 qu/s down
+GOAL_DROP = "goal_drop"  # flag: navigation made the drop onto the next goal item (_drop_to_goal)
+GOAL_DROP_TRIES = 2  # ... at most this often per goal and life
+STUCK_ROUND = "stuck_round"  # flag: a step to a target given up as stuck went round it
+STUCK_TRIES = 2  # times stuck on one target (replans, failed routes) before it is given up
 # the leg driver: the demonstrator's moves without its pauses, at full speed (a bot's errand)
 DRIVER = HumanParams(run_share=1.0, pause_per_s=0.0, pause_after_pickup=0.0, start_s=(0.0, 0.0),
                      wander_deg=0.0, pitch_deg=0.0)
@@ -145,6 +149,9 @@ class TaskBot(Bot):
     is stepped round, to the node's best other exit, for the rest of the life (``NO_WAY_UP``);
     a climb to a waypoint partway up a ladder ends on the floor at its top (``_climb_end``);
     a flat island of the learned graph with no way to the peak is left as a dead end is;
+    a target it got stuck on twice in a life is given up, and the way to the peak goes round
+    it (``_stuck``, ``_togo``); a goal item below it within ``approach_qu`` is dropped onto by
+    navigation (``_drop_to_goal``);
     stuck within ``GOAL_ROUTE_QU`` of its next goal item, its recovery route goes to the item
     itself, not to the field's next waypoint (the field has brought it there, and the last
     hop onto a ledge or up a ladder is a move the navigation graph knows and the waypoints, a
@@ -178,6 +185,11 @@ class TaskBot(Bot):
         self._climb_tried = -1  # the target a climb route was tried for
         self._rejoin_to = -1  # a dead end's new target, to drive to (-1: none pending)
         self._no_way: set[int] = set()  # waypoints above with no route up to them, this life
+        self._given_up: set[int] = set()  # targets stuck on STUCK_TRIES times, this life
+        self._stuck_on: dict[int, int] = {}  # target -> times stuck on it, this life
+        self._before = -1  # the target before a stuck replan re-located the bot (_advance)
+        self._togo_memo: tuple = (None, None)  # (peak, waypoints off) -> distances (_togo)
+        self._goal_drops: dict[tuple, int] = {}  # (goals left, goal) -> drops driven onto it
 
     @property
     def goals(self) -> list:
@@ -211,6 +223,8 @@ class TaskBot(Bot):
         self._step_on(sit)
         if self.target in self._no_way:
             self._step_round(sit)
+        elif self.target in self._given_up:
+            self._step_round(sit, STUCK_ROUND)
 
     def _potentials(self, sit) -> np.ndarray | None:
         """The field's potentials in situation ``sit`` (fitted on first ask: the task's field
@@ -221,15 +235,27 @@ class TaskBot(Bot):
         s, _ = f.situation_index(-1 if sit is None else int(sit))
         return f.potentials(s) if s >= 0 else None
 
-    def _step_round(self, sit) -> None:
-        """The field's step went to a waypoint above with no route up (``_no_way``): the
-        best other exit of the node by the field, when it has one (``NO_WAY_UP``)."""
+    def _step_round(self, sit, flag: str = NO_WAY_UP) -> None:
+        """The field's step went to a waypoint given up this life (``_no_way``: above with
+        no route up; ``_given_up``: stuck on): the best other exit of the node by the field,
+        or, where the field gives no direction from there, the other exit nearest the phase's
+        peak on the learned graph, as ``_step_on`` steps (``flag``); with no other exit, a
+        rejoin as at a dead end (``_rejoin``)."""
         row = self._potentials(sit)
-        nb = [int(n) for n in self.field.neighbours(self.node) if int(n) not in self._no_way]
-        if row is None or not nb:
+        nb = np.array([int(n) for n in self.field.neighbours(self.node)
+                       if int(n) not in self._no_way | self._given_up], int)
+        if row is None:
             return
-        self.target = nb[int(np.argmax(row[nb]))]
-        self.log.flags[NO_WAY_UP] = self.log.flags.get(NO_WAY_UP, 0) + 1
+        peak = int(np.argmax(row))
+        if not len(nb):  # its one way on given up: as a dead end (urbanjungle's pool)
+            return self._rejoin(self.node, peak)
+        tol = FLAT_SHARE * max(float(row.max() - row.min()), 1e-12)
+        togo = self._togo(peak)[nb]
+        if float(row[nb].max()) > float(row[self.node]) + tol or not np.isfinite(togo).any():
+            self.target = int(nb[int(np.argmax(row[nb]))])
+        else:
+            self.target = int(nb[int(np.argmin(togo))])
+        self.log.flags[flag] = self.log.flags.get(flag, 0) + 1
 
     def _step_on(self, sit) -> None:
         """The task bot's rules on the field's step: to the peak where it is flat, a rejoin
@@ -245,11 +271,38 @@ class TaskBot(Bot):
         tol = FLAT_SHARE * max(float(row.max() - row.min()), 1e-12)
         if node == peak or float(row[nb].max()) > float(row[node]) + tol:
             return  # the field rises from here: its own step (and trail) stands
-        togo = f.dn_[nb, peak]
+        togo = self._togo(peak)[nb]
         if not np.isfinite(togo).any():  # an island of the learned graph: as a dead end
             return self._rejoin(node, peak)
         self.target = int(nb[int(np.argmin(togo))])
         self.log.flags[FLAT_TO_PEAK] = self.log.flags.get(FLAT_TO_PEAK, 0) + 1
+
+    def _togo(self, peak: int) -> np.ndarray:
+        """Every waypoint's distance to ``peak`` on the learned graph (the field's ``dn_``),
+        without the waypoints given up this life (``_no_way``, ``_given_up``): the way to
+        the peak goes round what the bot could not make. Urbanjungle's north side has one
+        way east on the learned graph, a jump across the pool at (1904, 2240) that the
+        bot falls short of; given up, the steps from there went back to the waypoint before
+        it and on to it again (74 times in a run, arena 16 before this), where round it
+        they go by the south."""
+        off = self._no_way | self._given_up
+        if not off:
+            return self.field.dn_[:, peak]
+        key = (peak, frozenset(off))
+        if self._togo_memo[0] != key:
+            from scipy.sparse import csr_matrix
+            from scipy.sparse.csgraph import dijkstra
+
+            wp, f = self.k.waypoints, self.field
+            n = len(wp)
+            ex = [np.asarray(f.neighbours(i), int) for i in range(n)]
+            src = np.repeat(np.arange(n), [len(e) for e in ex])
+            dst = np.concatenate(ex) if n else np.zeros(0, int)
+            keep = ~np.isin(src, list(off)) & ~np.isin(dst, list(off))
+            w = np.linalg.norm(wp[dst] - wp[src], axis=1) / float(getattr(f, "unit_", 1.0))
+            back = csr_matrix((np.maximum(w[keep], 1e-6), (dst[keep], src[keep])), shape=(n, n))
+            self._togo_memo = (key, dijkstra(back, indices=peak))
+        return self._togo_memo[1]
 
     def _rejoin(self, node: int, peak: int) -> None:
         """A dead end (a waypoint no demonstration left: they ended there, and the way in
@@ -262,8 +315,9 @@ class TaskBot(Bot):
         if node == peak:
             return
         exits = np.diff(f.indptr_) > 0 if hasattr(f, "indptr_") else np.ones(len(wp), bool)
-        ok = exits & np.isfinite(f.dn_[:, peak])
+        ok = exits & np.isfinite(self._togo(peak))
         ok[node] = False
+        ok[list(self._no_way | self._given_up)] = False
         if not ok.any():
             return
         d = np.linalg.norm(wp - wp[node], axis=1)
@@ -298,6 +352,10 @@ class TaskBot(Bot):
             shared += [e for e in dict.fromkeys(self._life_failed) if e not in shared]
 
     def _route_if_far(self, p, stuck: bool = False) -> None:
+        if stuck:  # Bot._advance re-located and stepped: round a target it now gives up
+            self._stuck(self._before)
+            if self.target in self._given_up:
+                self._step_round(self.situation, STUCK_ROUND)
         if self.driver is None:  # no navigation graph: the map's bot
             return super()._route_if_far(p, stuck)
         self.route = None
@@ -312,9 +370,54 @@ class TaskBot(Bot):
         if far or stuck:
             self._drive(p, self._target_point())
 
+    def _advance(self, p) -> None:
+        self._before = self.target  # a stuck replan re-locates and steps before it routes
+        super()._advance(p)
+
+    def _stuck(self, t: int) -> None:
+        """The bot was stuck on target ``t`` (a stuck replan, ``Bot._advance``, or a route to
+        it whose moves kept failing): the ``STUCK_TRIES``-th time in a life, ``t`` is given
+        up (``_given_up``), and steps to it go round it (``_step_round``, ``_togo``).
+        Urbanjungle's pool: the learned graph's way to Railgun from the north-west spawn
+        crosses the pool at (1904, 2240) by a jump the bot falls short of; each replan
+        stepped to the jump's waypoint again, 160 qu over the water, and the run swam under
+        it for 77 s of its 120 (arena 15, Railgun > Shotgun > Machinegun from spawn 1). Twice, not more: wedged under the spawn pad a bot stands
+        still, and the run's stuck rule (``Player.live``, 10 s) ends it before a third
+        3-s replan."""
+        if t < 0:
+            return
+        self._stuck_on[t] = self._stuck_on.get(t, 0) + 1
+        if self._stuck_on[t] < STUCK_TRIES or t in self._given_up:
+            return
+        self._given_up.add(t)
+
+    def _drop_to_goal(self, p) -> None:
+        """The next goal item lies within ``approach_qu`` across and more than ``DROP_QU``
+        below the bot's floor: navigation makes the drop onto it (``GOAL_DROP``), as the
+        demonstrator does, at most ``GOAL_DROP_TRIES`` times per goal. The model's walk runs
+        off the edge at its waypoints' pace: above urbanjungle's Machinegun, a ledge 32 qu
+        deep 240 qu below the floor, it fell past the ledge into the pit, and each way back
+        round took 15 s (three of arena 15's five lost urbanjungle runs); the route's drop
+        made it 4 times in 4 in q2ded."""
+        if self.driving or self.driver is None or not p.on_ground:
+            return
+        g = self._goal_xyz()
+        if g is None:
+            return
+        d = g - p.origin
+        if np.hypot(d[0], d[1]) >= self.params.approach_qu or d[2] >= -DROP_QU:
+            return
+        key = (len(self._goals), tuple(g))
+        if self._goal_drops.get(key, 0) >= GOAL_DROP_TRIES:
+            return
+        self._goal_drops[key] = self._goal_drops.get(key, 0) + 1
+        if self._drive(p, g):
+            self.log.flags[GOAL_DROP] = self.log.flags.get(GOAL_DROP, 0) + 1
+
     def observe(self, p) -> None:
         if not self.driving:
             super().observe(p)
+            self._drop_to_goal(p)
             self._climb_if_above(p)
             return
         if self.view is None:
@@ -330,6 +433,8 @@ class TaskBot(Bot):
         if self.driver.route is None or sit != self.situation or failing:  # route done, a
             #   pickup, or its moves keep failing (the only way left is one it cannot make):
             self.driving = False  # the model steers again, from where the route left it
+            if failing and sit == self.situation:
+                self._stuck(self.target)
             self.node = self.k.nearest_waypoint(p.origin)
             self.situation = sit
             self._step(sit)

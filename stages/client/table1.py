@@ -31,7 +31,7 @@ from .bot import Bot, BotParams, Goal
 from .connection import ClientError, Connection
 from .knowledge import Knowledge
 from .mappoints import MapEntity
-from .paperbot import CLIMB_ROUTE, DEAD_END_REJOIN, FLAT_TO_PEAK, NO_WAY_UP
+from .paperbot import CLIMB_ROUTE, DEAD_END_REJOIN, FLAT_TO_PEAK, GOAL_DROP, NO_WAY_UP, STUCK_ROUND
 from .play import Life, Player
 from .server import LocalServer
 
@@ -170,11 +170,14 @@ def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float,
     if life.log.off_graph_qu > 2 * approach_qu:
         parts.append(f"spawned {life.log.off_graph_qu:.0f} qu from the nearest waypoint")
     took = [f"{what} x{n}" for key, what in ((DEAD_END_REJOIN, "dead-end rejoin"),
-                                              (CLIMB_ROUTE, "climb")) if (n := life.log.flags.get(key))]
+                                              (CLIMB_ROUTE, "climb"), (GOAL_DROP, "drop to goal"))
+            if (n := life.log.flags.get(key))]
     if took:  # the task bots' navigation routes beside the model's walk (paperbot)
         parts.append("navigation took " + ", ".join(took))
     if n := life.log.flags.get(NO_WAY_UP):
         parts.append(f"stepped round targets above with no way up x{n}")
+    if n := life.log.flags.get(STUCK_ROUND):
+        parts.append(f"stepped round targets it was stuck on x{n}")
     if life.log.flags.get("explore"):
         parts.append("no field for its situation (pheromone only)")
     if goal_off > approach_qu:

@@ -806,3 +806,169 @@ def test_a_tasks_field_learns_only_from_the_demonstrations_at_its_own_item_spots
     assert own_spots(PaperTask(0, (9,), ("weapon_bfg",), held, (far,))).train == (far,)
     alone = own_spots(PaperTask(0, (9,), ("weapon_bfg",), held, tuple(near)))
     assert alone.train == (held,) and alone.in_sample
+
+
+class _StuckField(_FlatField):
+    """Urbanjungle's pool under a ledge: from waypoint 1 the learned graph's way to the peak
+    (4) goes by 2 (a ledge over the water that a swimmer cannot climb: the bot makes no
+    progress towards it), a longer way by 3; the field is flat off the demonstrations."""
+
+    coords_ = np.array([[0.0, 0, 0], [100, 0, 0], [100, 100, 0], [200, 0, 0], [300, 100, 0]])
+    exits = {0: [1], 1: [2, 3], 2: [4], 3: [4], 4: [3]}
+
+    def __init__(self):
+        self.potentials_ = np.array([[1.0, 1.0, 1.0, 1.0, 2.0]])
+        hops = [3.0, 2.0, 1.0, 2.0, 0.0]  # edges to the peak, by 2 the shorter way
+        self.dn_ = np.tile(np.array(hops)[:, None], (1, 5))
+
+
+def test_task_bot_gives_up_a_target_it_was_stuck_on_twice_and_steps_round_it():
+    """Railgun > Shotgun > Machinegun from urbanjungle's spawn 1 (arena 15): the step to the
+    peak led from the pool to a ledge 160 qu over the water, every stuck replan stepped to it
+    again, and the run swam under it for 77 s of its 120. The second time it is given up; with
+    no other exit left, the bot rejoins the graph as at a dead end."""
+    from stages.client.paperbot import DEAD_END_REJOIN, STUCK_ROUND, STUCK_TRIES
+
+    from test_bot import _me
+
+    f = _StuckField()
+    bot = TaskBot(task_knowledge(Knowledge(SimpleNamespace(potential_field=f, policy=None),
+                                           "m", f.coords_), f, None, 1, {}),
+                  BotParams(motion="direct", replan_frames=3))
+    bot.reset([])
+    bot.observe(_me(60, 0, 0.0))  # nearest waypoint 1: the flat field's step goes by 2
+    assert bot.node == 1 and bot.target == 2
+    targets = []
+    for _ in range(40):  # held where it is: no progress towards 2
+        bot.command()
+        bot.observe(_me(60, 0, 0.0))
+        targets.append((bot.log.replans, bot.target))
+        if STUCK_ROUND in bot.log.flags:
+            break
+    assert bot.log.flags.get(STUCK_ROUND) == 1 and bot.log.replans == STUCK_TRIES
+    assert {t for n, t in targets if n < STUCK_TRIES} == {2}  # the replans before: 2 again
+    assert bot.target == 3  # round it, the other way to the peak
+    bot._step(bot.situation)  # later steps from 1 go round it too, for the rest of the life:
+    assert bot.target == 3 and bot.log.flags[STUCK_ROUND] == 1  # the peak's way without 2
+    assert bot.log.flags[FLAT_TO_PEAK] >= 2
+    bot._given_up.add(3)  # both ways on given up: the nearest waypoint with a way on, the
+    bot._step(bot.situation)  # peak itself here (0's way on goes by 1)
+    assert bot.target == 4 and bot.log.flags[DEAD_END_REJOIN] == 1
+    bot.reset([])  # a new life may come at it from elsewhere
+    bot.observe(_me(60, 0, 0.0))
+    assert bot.target == 2
+
+
+class _PoolField(_FlatField):
+    """Urbanjungle's north side: the learned graph's way from 0 on to the peak (4) is a chain
+    1 -> 2 across a pool (a jump the bot falls short of), the one exit of 1; 0 has another way
+    round, 5 -> 6, longer. The field is flat off the demonstrations."""
+
+    coords_ = np.array([[0.0, 0, 0], [100, 0, 0], [200, 0, 0], [0, -300, 0], [300, 0, 0],
+                        [0, -100, 0], [150, -200, 0]])
+    exits = {0: [1, 5], 1: [2], 2: [4], 3: [4], 4: [2], 5: [6], 6: [4]}
+
+    def __init__(self):
+        self.potentials_ = np.array([[1.0, 1.0, 1.0, 1.0, 2.0, 1.0, 1.0]])
+        hops = [2.0, 2.0, 1.0, 1.0, 0.0, 2.0, 1.0]  # by the chain, 0 is 2 steps from 4
+        self.dn_ = np.tile(np.array(hops)[:, None], (1, 7))
+
+
+def test_task_bot_steps_round_a_given_up_waypoint_on_the_way_to_the_peak():
+    """Given up (the jump across the pool), the chain's waypoint before it has no way on: it
+    rejoins the nearest waypoint with a way to the peak that does not go by it (0), and the
+    step from there goes the long way round (5), not back onto the chain (arena 16 before
+    this: 912 -> 594 -> back, 74 times in one run)."""
+    from stages.client.paperbot import DEAD_END_REJOIN
+
+    f = _PoolField()
+    bot = _field_bot(f)
+    bot.reset([])
+    bot.node = 0
+    bot._step(0)
+    assert bot.target == 1  # the chain: the learned graph's shortest way
+    bot._given_up.add(2)
+    bot.node = 1
+    bot._step(0)
+    assert bot.target == 0 and bot.log.flags[DEAD_END_REJOIN] == 1
+    bot.node = 0
+    bot._step(0)
+    assert bot.target == 5
+    bot.node = 5
+    bot._step(0)
+    assert bot.target == 6
+
+
+def test_task_bot_gives_up_a_target_whose_routes_kept_failing():
+    """A route to the target whose moves keep failing (``DRIVE_FAILS``) hands back to the
+    model; the ``STUCK_TRIES``-th such route to one target gives it up, as stuck replans do."""
+    from stages.client.navigate import Navigator
+    from stages.client.paperbot import DRIVE_FAILS, STUCK_TRIES
+
+    from test_bot import _me
+
+    f = _StuckField()
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    base.nav = Navigator(f.coords_.copy(), np.array([0, 1, 1, 2, 3]), np.array([1, 2, 3, 4, 4]),
+                         np.array([100.0, 100, 100, 100, 100]), ["walk"] * 5)
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    bot.reset([])
+    bot.observe(_me(60, 0, 0.0))
+    assert bot.target == 2
+    for n in range(STUCK_TRIES):
+        bot.driver.__dict__.pop("observe", None)  # the leg driver's own, to plan the route
+        assert bot._drive(bot.last, bot.k.waypoints[bot.target]) and bot.target == 2
+        bot.driver.observe = lambda p: bot.driver.failures.append({"kind": "walk"})
+        for _ in range(DRIVE_FAILS):
+            bot.observe(_me(60, 0, 0.0))
+        assert not bot.driving  # handed back; the step from 1 goes by 2 until the last
+        assert bot.target == (3 if n == STUCK_TRIES - 1 else 2)
+    assert bot._given_up == {2}
+
+
+def test_task_bot_drops_onto_a_goal_item_below_by_navigation():
+    """Urbanjungle's Machinegun lies on a ledge 32 qu deep, 240 qu below the floor: the model's
+    walk ran off the edge at its waypoints' pace and fell past it into the pit (three of arena
+    15's five lost runs there). Within approach_qu across, navigation makes that drop."""
+    from stages.client.bot import Goal
+    from stages.client.navigate import Navigator
+    from stages.client.paperbot import GOAL_DROP, GOAL_DROP_TRIES
+
+    from test_bot import _me
+
+    f = _DropField()
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    base.nav = Navigator(np.array([[0.0, 0, 0], [50, 0, 0], [80, 0, -240]]),
+                         np.array([0, 1, 1]), np.array([1, 0, 2]), np.array([50.0, 50, 240]),
+                         ["walk", "walk", "drop"])
+    gun = Goal("Machinegun", (80.0, 0.0, -240.0))
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    bot.reset([gun])
+    bot.observe(_me(10, 0, 0.0))  # 70 qu across, 240 below: the drop is navigation's
+    assert bot.driving and bot.log.flags[GOAL_DROP] == 1
+    route = bot.driver.route
+    assert route.points[-1].tolist() == [80, 0, -240] and route.kinds[-1] == "drop"
+    for n in range(GOAL_DROP_TRIES + 1):  # the drop missed: tried again, then left to the model
+        bot.driving = False
+        bot.observe(_me(10, 0, 0.0))
+    assert bot.log.flags[GOAL_DROP] == GOAL_DROP_TRIES
+    air = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    air.reset([gun])
+    air.observe(_in_air(10, 0, 0))  # already falling: no route from the air
+    assert not air.driving and GOAL_DROP not in air.log.flags
+    far = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    far.reset([Goal("Machinegun", (400.0, 0.0, -240.0))])  # beyond approach_qu across
+    far.observe(_me(10, 0, 0.0))
+    assert GOAL_DROP not in far.log.flags
+    level = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    level.reset([Goal("Machinegun", (80.0, 0.0, -30.0))])  # a step down: walked to
+    level.observe(_me(10, 0, 0.0))
+    assert GOAL_DROP not in level.log.flags
+
+
+def _in_air(x, y, z):
+    """A perception of a player falling (off the ground) at (x, y, z)."""
+    from stages.client.bot import Perception
+
+    return Perception(1, np.array([float(x), float(y), float(z)]), np.zeros(3), 0.0, 0.0,
+                      (0, 0, 0), 0, 100, 0, None, False)
