@@ -381,9 +381,9 @@ class TaskBot(Bot):
         Urbanjungle's pool: the learned graph's way to Railgun from the north-west spawn
         crosses the pool at (1904, 2240) by a jump the bot falls short of; each replan
         stepped to the jump's waypoint again, 160 qu over the water, and the run swam under
-        it for 77 s of its 120 (arena 15, Railgun > Shotgun > Machinegun from spawn 1). Twice, not more: wedged under the spawn pad a bot stands
-        still, and the run's stuck rule (``Player.live``, 10 s) ends it before a third
-        3-s replan."""
+        it for 77 s of its 120 (arena 15, Railgun > Shotgun > Machinegun from spawn 1).
+        Twice, not more: wedged under the spawn pad a bot stands still, and the run's stuck
+        rule (``Player.live``, 10 s) ends it before a third 3-s replan."""
         if t < 0:
             return
         self._stuck_on[t] = self._stuck_on.get(t, 0) + 1
