@@ -63,6 +63,7 @@ ON_LADDER_QU = 24.0  # a ladder brush this near (horizontally) holds a player of
 CROUCH = -400.0  # usercmd upmove: on a ladder pmove moves the player 200 qu/s down
 GOAL_DROP = "goal_drop"  # flag: navigation made the drop onto the next goal item (_drop_to_goal)
 GOAL_DROP_TRIES = 2  # ... at most this often per goal and life
+GAVE_UP = "gave_up"  # flag: a target stuck on STUCK_TRIES times given up for the life (_stuck)
 STUCK_ROUND = "stuck_round"  # flag: a step to a target given up as stuck went round it
 STUCK_TRIES = 2  # times stuck on one target (replans, failed routes) before it is given up
 # the leg driver: the demonstrator's moves without its pauses, at full speed (a bot's errand)
@@ -390,6 +391,7 @@ class TaskBot(Bot):
         if self._stuck_on[t] < STUCK_TRIES or t in self._given_up:
             return
         self._given_up.add(t)
+        self.log.flags[GAVE_UP] = self.log.flags.get(GAVE_UP, 0) + 1
 
     def _drop_to_goal(self, p) -> None:
         """The next goal item lies within ``approach_qu`` across and more than ``DROP_QU``

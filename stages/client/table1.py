@@ -31,7 +31,8 @@ from .bot import Bot, BotParams, Goal
 from .connection import ClientError, Connection
 from .knowledge import Knowledge
 from .mappoints import MapEntity
-from .paperbot import CLIMB_ROUTE, DEAD_END_REJOIN, FLAT_TO_PEAK, GOAL_DROP, NO_WAY_UP, STUCK_ROUND
+from .paperbot import (CLIMB_ROUTE, DEAD_END_REJOIN, FLAT_TO_PEAK, GAVE_UP, GOAL_DROP, NO_WAY_UP,
+                       STUCK_ROUND)
 from .play import Life, Player
 from .server import LocalServer
 
@@ -176,8 +177,10 @@ def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float,
         parts.append("navigation took " + ", ".join(took))
     if n := life.log.flags.get(NO_WAY_UP):
         parts.append(f"stepped round targets above with no way up x{n}")
-    if n := life.log.flags.get(STUCK_ROUND):
-        parts.append(f"stepped round targets it was stuck on x{n}")
+    if n := life.log.flags.get(GAVE_UP):
+        r = life.log.flags.get(STUCK_ROUND)
+        parts.append(f"gave up targets it was stuck on x{n}"
+                     + (f" (stepped round them x{r})" if r else ""))
     if life.log.flags.get("explore"):
         parts.append("no field for its situation (pheromone only)")
     if goal_off > approach_qu:

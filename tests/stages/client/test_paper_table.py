@@ -717,6 +717,10 @@ def test_failure_reason_names_the_failed_moves_and_the_flat_field_step():
     assert failure_reason(life("time limit", padded), task, k, 64.0) == (
         "time limit; navigation took climb x1; stepped round targets above with no way up x4; "
         "the field has no gradient towards the goal")
+    stuck = {"goal_drop": 1, "gave_up": 2, "stuck_round": 3}
+    assert failure_reason(life("time limit", stuck), task, k, 64.0) == (
+        "time limit; navigation took drop to goal x1; gave up targets it was stuck on x2 "
+        "(stepped round them x3); the field has no gradient towards the goal")
     solved = SimpleNamespace(solved=True)
     assert failure_reason(solved, task, k, 64.0) == ""
 
