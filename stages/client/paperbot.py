@@ -399,8 +399,8 @@ class TaskBot(Bot):
         demonstrator does, at most ``GOAL_DROP_TRIES`` times per goal. The model's walk runs
         off the edge at its waypoints' pace: above urbanjungle's Machinegun, a ledge 32 qu
         deep 240 qu below the floor, it fell past the ledge into the pit, and each way back
-        round took 15 s (three of arena 15's five lost urbanjungle runs); the route's drop
-        made it 4 times in 4 in q2ded."""
+        round took 15 s (two of the five urbanjungle runs one arena-15 draw lost); the
+        route's drop made it 4 times in 4 in q2ded."""
         if self.driving or self.driver is None or not p.on_ground:
             return
         g = self._goal_xyz()

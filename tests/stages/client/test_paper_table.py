@@ -932,8 +932,9 @@ def test_task_bot_gives_up_a_target_whose_routes_kept_failing():
 
 def test_task_bot_drops_onto_a_goal_item_below_by_navigation():
     """Urbanjungle's Machinegun lies on a ledge 32 qu deep, 240 qu below the floor: the model's
-    walk ran off the edge at its waypoints' pace and fell past it into the pit (three of arena
-    15's five lost runs there). Within approach_qu across, navigation makes that drop."""
+    walk ran off the edge at its waypoints' pace and fell past it into the pit (two of the
+    five runs one arena-15 draw lost there). Within approach_qu across, navigation makes
+    that drop."""
     from stages.client.bot import Goal
     from stages.client.navigate import Navigator
     from stages.client.paperbot import GOAL_DROP, GOAL_DROP_TRIES
