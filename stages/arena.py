@@ -270,8 +270,8 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 
 # 16: the drop onto a goal item below made by navigation (paperbot.TaskBot._drop_to_goal:
 # urbanjungle's Machinegun ledge); a target stuck on twice in a life (replans, failed routes)
-# given up and stepped round, to the exit nearest the peak where the field is flat
-# (TaskBot._stuck);
+# given up, the step to the peak measuring its way round the waypoints given up
+# (TaskBot._stuck, _togo: urbanjungle's pool jump, the spawn pad);
 # 15: a ladder leg up to a floor beside the ladder climbs to 40 qu over it (24 before), then
 # falls onto it, its moves pushing for the landing whatever the view, and is not climbed again
 # before it lands (humanlike._fall_onto: city's pole at (764, 516));
