@@ -71,6 +71,13 @@ DRIVER = HumanParams(run_share=1.0, pause_per_s=0.0, pause_after_pickup=0.0, sta
                      wander_deg=0.0, pitch_deg=0.0)
 
 
+def _rises(row: np.ndarray, nb, node: int) -> bool:
+    """Whether the field gives a direction from ``node``: an exit ``nb`` rises above it by
+    ``FLAT_SHARE`` of the phase's range (``row``: the phase's potentials)."""
+    tol = FLAT_SHARE * max(float(row.max() - row.min()), 1e-12)
+    return float(row[nb].max()) > float(row[node]) + tol
+
+
 @dataclass
 class TaskKnowledge(Knowledge):
     """Knowledge of one task's bot: its situation is its progress (module docstring)."""
@@ -250,9 +257,8 @@ class TaskBot(Bot):
         peak = int(np.argmax(row))
         if not len(nb):  # its one way on given up: as a dead end (urbanjungle's pool)
             return self._rejoin(self.node, peak)
-        tol = FLAT_SHARE * max(float(row.max() - row.min()), 1e-12)
         togo = self._togo(peak)[nb]
-        if float(row[nb].max()) > float(row[self.node]) + tol or not np.isfinite(togo).any():
+        if _rises(row, nb, self.node) or not np.isfinite(togo).any():
             self.target = int(nb[int(np.argmax(row[nb]))])
         else:
             self.target = int(nb[int(np.argmin(togo))])
@@ -269,8 +275,7 @@ class TaskBot(Bot):
         peak = int(np.argmax(row))
         if not len(nb):
             return self._rejoin(node, peak)
-        tol = FLAT_SHARE * max(float(row.max() - row.min()), 1e-12)
-        if node == peak or float(row[nb].max()) > float(row[node]) + tol:
+        if node == peak or _rises(row, nb, node):
             return  # the field rises from here: its own step (and trail) stands
         togo = self._togo(peak)[nb]
         if not np.isfinite(togo).any():  # an island of the learned graph: as a dead end
