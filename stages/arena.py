@@ -268,6 +268,9 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
     return out
 
 
+# 17: swims out of water on the navigation graph (world 5, maps/navswim.py), a swimmer's
+# routes start under the water it swims in and pass its floor's points above
+# (humanlike._start_node, _point: urbanjungle's pool at (1560, 1888));
 # 16: the drop onto a goal item below made by navigation (paperbot.TaskBot._drop_to_goal:
 # urbanjungle's Machinegun ledge); a target stuck on twice in a life (replans, failed routes)
 # given up, the step to the peak measuring its way round the waypoints given up
@@ -298,7 +301,7 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 # step to the peak, unmakeable jumps priced out, reasons name failed moves;
 # 4: protocol paper, solved read from the demos, table1, report.md, humanness by reference;
 # 3: routes on world nav graph; 2: humanness NaN
-STAGE = Stage(name="arena", version="16",
+STAGE = Stage(name="arena", version="17",
               params=Params, outputs=schema.TABLES,
               upstream=("ingest", "extract", "cluster", "graph", "model", "world"), run=run,
               default=False, inputs={"maps": ("*.bsp", "*.pak")},

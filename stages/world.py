@@ -88,7 +88,7 @@ def run(ctx, params: Params) -> dict[str, pa.Table]:
 
 STAGE = Stage(
     name="world",
-    version="4",
+    version="5",  # 5: swim edges out of water (maps/navswim.py)
     params=Params,
     outputs=TABLES,
     upstream=("ingest",),

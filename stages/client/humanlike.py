@@ -47,7 +47,8 @@ from .bot import JUMP_SPLIT, JUMP_UP, RUN, BotLog, Command, Goal, Perception
 from .navigate import Navigator, Route
 from .swim import swim_up
 
-STRAIGHT_KINDS = ("jump", "ladder")  # made exactly as the graph checked them
+STRAIGHT_KINDS = ("jump", "ladder", "swim")  # made exactly as the graph checked them
+CLIMB_KINDS = ("ladder", "swim")  # their progress is upwards too: measured in 3-d
 FLOWING_KINDS = ("walk", "step")     # the look-ahead point may run along these
 WAIT_KINDS = ("door", "plat")  # a closed door opens when pushed, a plat comes: press on, wait
 LADDER_NEAR_QU = 48.0  # a ladder brush this near (horizontally) is the one to climb
@@ -74,6 +75,8 @@ DROP_AIMED_QU = 40.0  # a drop deeper than this is aimed at its landing node (_d
 DROP_MIN_SPEED = 60.0  # ... and walked off no slower than this
 SWIM_FRAMES = 10  # off the ground a second: swimming, not falling (up swims up)
 START_NODES = 8  # a route starts at the nearest of these nodes the player can walk to
+FEET_QU = 22.0  # a point this far below the origin (and the 1 qu of swim.in_water): the feet
+SWIM_START_NODES = 32  # ... or, swimming, at the nearest of these under the water it swims in
 LADDER_TOP_QU = 12.0  # a ladder's end is passed only this near its height (not 40 below)
 CLIMB_OVER_QU = 40.0  # a climb to a floor beside the ladder holds up to this above the floor
 #   (city's pole at (1668, -700): stopped 18 qu over its floor the box fell short of it, 29 over
@@ -206,7 +209,7 @@ class HumanLike:
             return
         d = aim - me.origin
         # a climb's progress is upwards: on a ladder the distance to its top node shrinks
-        flat = float(np.linalg.norm(d) if self._kind() == "ladder" else np.hypot(*d[:2]))
+        flat = float(np.linalg.norm(d) if self._kind() in CLIMB_KINDS else np.hypot(*d[:2]))
         if flat < self.best - 8.0:
             self.best, self.since_progress = flat, 0
         elif self.pause_left <= 0:
@@ -283,14 +286,28 @@ class HumanLike:
 
     def _start_node(self, xyz: np.ndarray) -> int | None:
         """The nearest node it can walk to from here (on its floor, a box passing), so a
-        player off the graph (fallen short of a jump) does not start at the node above."""
+        player off the graph (fallen short of a jump) does not start at the node above. A
+        swimmer starts at a node under the water it swims in, whose swims lead out: the
+        nearest node was the bank above, and a bank too high for a water jump cannot be
+        walked onto (urbanjungle's pool at (1560, 1888), 73 qu under its west bank)."""
         if self.clear is None or not len(self.nav.xyz):
             return None
-        for i in self.nav.near(xyz, START_NODES):
+        xyz = np.asarray(xyz, float)
+        swimming = self._swims(xyz)
+        for i in self.nav.near(xyz, SWIM_START_NODES if swimming else START_NODES):
             q = self.nav.xyz[i]
-            if abs(q[2] - xyz[2]) <= 24.0 and self.clear(np.asarray(xyz, float), q):
+            if abs(q[2] - xyz[2]) <= 24.0 and self.clear(xyz, q):
+                return int(i)
+            if (swimming and q[2] <= xyz[2] + 24.0 and self.liquid(q)  # its floor runs on
+                    and self.clear(q, np.array([xyz[0], xyz[1], q[2]]))):  # under the swimmer
                 return int(i)
         return None
+
+    def _swims(self, xyz: np.ndarray) -> bool:
+        """In water to the feet (``waterlevel`` 1 or more): a swimmer riding the surface
+        bobs up to 12 qu over it, its waist dry."""
+        return self.liquid is not None and bool(self.liquid(np.asarray(xyz, float)
+                                                            - [0.0, 0.0, FEET_QU]))
 
     def _run_up(self) -> np.ndarray:
         """Where to run before a jump from route point ``a``: first ``RUN_UP_QU`` behind it
@@ -350,6 +367,9 @@ class HumanLike:
             jumps = r.kinds[self.route_i] == "jump" or self._kind(1) == "jump"
             high = (abs(d[2]) > (JUMP_Z_QU if jumps else 40.0)
                     or (r.kinds[self.route_i] == "ladder" and d[2] > LADDER_TOP_QU))
+            if high and d[2] < 0.0 and r.kinds[self.route_i] in FLOWING_KINDS \
+                    and self._swims(me.origin):  # swum over: a route on the floor of the
+                high = False  # water it swims in is passed above (the swim out rises anyway)
             run_up = self._run_up() if self._kind(1) == "jump" else None
             if run_up is not None and self.run_up_at is not None:
                 return run_up  # not at the start before the run-up to it
@@ -644,8 +664,9 @@ class HumanLike:
         return Command(pitch=0.0, yaw=yaw, forward=forward, side=side)
 
     def _straight(self, d: np.ndarray, kind: str) -> Command:
-        """A jump or ladder leg as the bot makes it: at the point, at full speed (a ladder
-        faced as :meth:`_onto_ladder` says)."""
+        """A jump, ladder or swim leg as the bot makes it: at the point, at full speed (a
+        ladder faced as :meth:`_onto_ladder` says; a swim holds up while under its end, and
+        pmove's water jump lifts the box out where it presses at the bank's wall)."""
         self.log.nav_frames += 1
         climb = self._climb() if kind == "ladder" else None
         if climb is not None:

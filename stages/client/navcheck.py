@@ -7,7 +7,7 @@ stands, then makes the edge's move towards its end: run (``WALK_SPEED``; a
 jump at the take-off speed its arc was checked with, ``navmoves.jump_speed``
 (pmove keeps it in the air), with the jump pressed on the second frame, sent as
 ``JUMP_SPLIT`` shorter usercmds a frame as the graph's jumps assume; a ladder
-with up pressed, as pmove climbs; a door or a teleporter walked into, with more
+with up pressed, as pmove climbs (a swim too, at the bank's wall); a door or a teleporter walked into, with more
 frames for the door's swing or the fall), aiming at the end every frame. The edge is
 done when the player passes within ``ARRIVE_QU`` of its end (horizontally,
 and ``ARRIVE_Z_QU`` in height) before ``edge frames`` run out. The share done
@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..maps.navgraph import NavGraph
-from ..maps.navmoves import DOOR, DROP, JUMP, KINDS, LADDER, TELEPORT, jump_speed
+from ..maps.navmoves import DOOR, DROP, JUMP, KINDS, LADDER, SWIM, TELEPORT, jump_speed
 from .bot import JUMP_SPLIT
 from .connection import Connection
 from .play import Player
@@ -87,7 +87,7 @@ def walk_edge(player: Player, a: np.ndarray, b: np.ndarray, kind: int, edge: int
         speed = max(jump_speed(float(np.hypot(*(b - a)[:2])), float(b[2] - a[2]), RUN_UP_S), 60.0)
     length = float(np.linalg.norm(b - a))
     # a door takes its swing to open (90 degrees at 90/s on city), a teleport a fall
-    slow = (LADDER, DROP, DOOR, TELEPORT)
+    slow = (LADDER, DROP, DOOR, TELEPORT, SWIM)
     frames = int(math.ceil(min(length, 96.0) / (speed * 0.1))) + (30 if kind in slow else 12)
     best = float(np.hypot(*(me.origin[:2] - b[:2])))
     pos = me.origin.copy()
@@ -97,7 +97,7 @@ def walk_edge(player: Player, a: np.ndarray, b: np.ndarray, kind: int, edge: int
         up = 0.0
         if kind == JUMP and i == 1:
             up = 400.0
-        elif kind == LADDER:
+        elif kind in (LADDER, SWIM):  # a swim rises to the surface; pmove jumps it out
             up = 200.0 if b[2] > pos[2] + 8 else 0.0
         player._send(0.0, yaw, forward=speed, up=up, split=JUMP_SPLIT if kind == JUMP else 1)
         me = player._frame()

@@ -8,7 +8,8 @@ target, so the bot walks around walls instead of into them. Each leg keeps
 its move kind, so the bot jumps where the graph says jump and climbs where it
 says ladder. A ``door`` leg walks into a door that opens on touch (it costs the
 wait, ``DOOR_WAIT_QU``); a ``teleport`` leg walks into the teleporter, and costs
-``TELEPORT_QU`` however far its destination lies.
+``TELEPORT_QU`` however far its destination lies; a ``swim`` leg (out of water) costs
+``SWIM_COST`` times its length.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ AVOID_COST = 50.0
 FAILED_EDGE_COST = 1000.0  # a move the player failed: taken again only if nothing else goes
 DOOR_WAIT_QU = 150.0   # about a second of running: a door swings open at 90 degrees a second
 TELEPORT_QU = 64.0     # a teleport's length is src to destination, its cost a step into it
+SWIM_COST = 2.0        # per qu of a swim: pmove halves the wished speed in water
 PATIENT_KINDS = ("door",)  # legs to keep walking into while blocked (not stuck: waiting)
 
 
@@ -51,6 +53,7 @@ class Navigator:
         kinds = np.asarray(kind, object)
         cost = np.maximum(np.asarray(length, float), 1e-3)
         cost = np.where(kinds == "teleport", TELEPORT_QU, cost + DOOR_WAIT_QU * (kinds == "door"))
+        cost = np.where(kinds == "swim", SWIM_COST * cost, cost)
         self._graph = csr_matrix((cost, (src, dst)), shape=(n, n))
         self._tree = cKDTree(self.xyz * [1.0, 1.0, Z_WEIGHT]) if n else None
 

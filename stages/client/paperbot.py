@@ -465,8 +465,8 @@ class TaskBot(Bot):
             self.log.flags[CLIMB_ROUTE] = self.log.flags.get(CLIMB_ROUTE, 0) + 1
         elif self.driver is not None and not self._swimming(p):  # the map has no way up
             #   there from here: the model's walk would run at the wall or wedge below
-            #   (urbanjungle's floating spawn pad). The graph has no swimming moves, so from
-            #   water it has no route anywhere, and swimming up is the way out (swim.py).
+            #   (urbanjungle's floating spawn pad). In water with no route (no swim out of
+            #   that water, navswim.py), swimming up is the way out (swim.py).
             self._no_way.add(self.target)
             self._step_round(self.situation)
 

@@ -12,7 +12,8 @@ fits, and :mod:`stages.maps.navmoves` which moves join two places.
    slime), duplicates (same grid cell, within ``MERGE_Z_QU`` in height) merged;
 2. **edges**: every ordered pair within ``LINK_QU`` horizontally (``JUMP_QU``
    for a jump over a gap from a node at a floor's edge) and at most ``MAX_DROP_QU`` below
-   or a jump's apex above, kept when a move works, with its kind and length;
+   or a jump's apex above, kept when a move works, with its kind and length; climbs along
+   ladders, and swims out of water (:mod:`stages.maps.navswim`);
 3. **brush entities** (:mod:`stages.maps.brushents`): their floors are floors, the solid ones
    are in the hull's collision, a walk through a door that opens on touch is a ``door``
    edge, and a teleporter links the nodes beside it to the node where it puts the player
@@ -38,7 +39,8 @@ from .collision import DIST_EPSILON, PLAYER_MAXS, PLAYER_MINS, Hull, box_trace, 
 from .formats import MASK_SOLID, Contents
 from .mesh import Mesh
 from .navmoves import (DOOR, DROP, JUMP, JUMP_APEX_QU, LADDER, LEDGE_QU, MAX_DROP_QU,
-                       MIN_WALK_NORMAL, STEP_QU, TELEPORT, move_kinds, stand_points)
+                       MIN_WALK_NORMAL, STEP_QU, SWIM, TELEPORT, move_kinds, stand_points)
+from .navswim import swims
 
 SPACING_QU = 32.0
 MERGE_Z_QU = 8.0
@@ -154,8 +156,10 @@ def _link(hull: Hull, xyz: np.ndarray, spacing: float):
     kinds[far & (kinds != JUMP)] = 0  # beyond LINK_QU only a jump counts
     ok = kinds > 0
     la, lb = _ladders(hull, xyz)
-    a, b, kinds = (np.concatenate([a[ok], la]), np.concatenate([b[ok], lb]),
-                   np.concatenate([kinds[ok], np.full(len(la), LADDER, np.int8)]))
+    sa, sb = swims(hull, xyz)
+    a, b, kinds = (np.concatenate([a[ok], la, sa]), np.concatenate([b[ok], lb, sb]),
+                   np.concatenate([kinds[ok], np.full(len(la), LADDER, np.int8),
+                                   np.full(len(sa), SWIM, np.int8)]))
     a, first = np.unique(np.column_stack([a, b]), axis=0, return_index=True)
     return a[:, 0], a[:, 1], kinds[first]
 

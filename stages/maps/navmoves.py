@@ -20,6 +20,8 @@ pmove moves it, in ``SUBSTEP_QU`` pieces:
   too when a floor is there) and down onto it;
 * **ladder** (built in :mod:`stages.maps.navgraph`): up or down along a
   ``CONTENTS_LADDER`` brush;
+* **swim** (:mod:`stages.maps.navswim`): out of water onto a bank by pmove's water jump,
+  or up an underwater step;
 * **door** and **teleport** (:mod:`stages.maps.navgraph`, from
   :mod:`stages.maps.brushents`): a walk through a door that opens on touch (wait
   for it), a step into a teleporter (come out at its destination).
@@ -61,8 +63,8 @@ def _apex(dt: float) -> float:
 
 
 JUMP_APEX_QU = _apex(COMMAND_S)  # 42.25 qu for 25-ms commands
-FAIL, WALK, STEP, DROP, JUMP, LADDER, DOOR, TELEPORT = 0, 1, 2, 3, 4, 5, 6, 7
-KINDS = ("none", "walk", "step", "drop", "jump", "ladder", "door", "teleport")
+FAIL, WALK, STEP, DROP, JUMP, LADDER, DOOR, TELEPORT, SWIM = 0, 1, 2, 3, 4, 5, 6, 7, 8
+KINDS = ("none", "walk", "step", "drop", "jump", "ladder", "door", "teleport", "swim")
 LEDGE_QU = JUMP_APEX_QU + STEP_QU - ARRIVE_QU  # highest ledge a jump reaches
 
 

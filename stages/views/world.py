@@ -10,7 +10,7 @@
 * ``/world/<map>/nav/nodes``: the navigation graph's nodes, blue in the spawns'
   component, red elsewhere; ``/world/<map>/nav/edges/<kind>``: its moves (walk
   grey, step green, drop orange, jump magenta, ladder cyan, door brown, teleport
-  white), one segment per linked pair (at most ``max_edges``), both drawn ``NAV_DROP_QU`` below the player origin, just
+  white, swim deep blue), one segment per linked pair (at most ``max_edges``), both drawn ``NAV_DROP_QU`` below the player origin, just
   over the floor;
 * ``/docs/world/<map>``: where the map came from, what it holds, what was
   left out of the mesh; ``/docs/world/summary``: every map the demos named,
@@ -35,7 +35,7 @@ MAX_EDGES = 60_000
 HOME_COLOR, AWAY_COLOR = (80, 150, 255), (230, 60, 60)
 EDGE_COLORS = {"walk": (170, 170, 170), "step": (90, 220, 90), "drop": (255, 150, 40),
                "jump": (230, 80, 230), "ladder": (60, 220, 230), "door": (150, 100, 50),
-               "teleport": (255, 255, 255)}
+               "teleport": (255, 255, 255), "swim": (40, 90, 255)}
 ITEM_KINDS = {"weapon": ("weapon_", (235, 70, 60)), "ammo": ("ammo_", (250, 205, 50)),
               "item": ("item_", (70, 210, 230)), "key": ("key_", (220, 90, 220))}
 

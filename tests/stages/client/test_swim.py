@@ -6,6 +6,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from stages.client.bot import BotParams, Goal
 from stages.client.humanlike import HumanLike, HumanParams
@@ -76,3 +77,58 @@ def test_the_task_bots_model_walk_swims_up_to_a_waypoint_above():
         bot.observe(_me(0.0, 0.0, 0.0, z=z))
         assert bot.target == 1 and not bot.driving
         assert bot.command().up == up, (z, up)
+
+
+def _pool(clear=True):
+    """A pool 10 qu deep under the origin's height (a liquid below z 10): its floor node 0 at
+    (10, 0, -100), node 1 on its floor at (60, 0, -100), and a bank node 2 at (100, 0, 40)
+    reached by a swim from node 1."""
+    xyz = np.array([[10.0, 0, -100], [60.0, 0, -100], [100.0, 0, 40]])
+    nav = Navigator(xyz, np.array([0, 1]), np.array([1, 2]), np.array([50.0, 150.0]),
+                    ["walk", "swim"])
+    h = HumanLike(nav, np.random.default_rng(0), params=STILL, liquid=lambda o: o[2] < 10.0,
+                  clear=(lambda a, b: clear))
+    return h
+
+
+def test_a_swimmer_starts_its_route_under_the_water_and_passes_its_floor_above():
+    """Riding the surface (0, 0, 0) beside a bank 40 qu up: the bank is no start (no walk
+    onto it), the floor node under the water is; the walk along the floor 100 qu below is
+    passed above, and the swim out is made with up held. A player on dry ground (the same
+    place, no liquid) starts nowhere there, as before."""
+    h = _pool()
+    assert h._start_node(np.array([0.0, 0, 0])) == 0
+    h.reset([Goal("bank", (100.0, 0.0, 40.0))])
+    h.observe(_me(0.0, 0.0, 0.0))
+    assert h.route is not None and list(h.route.nodes) == [0, 1, 2]
+    assert h.command() is not None and h._kind() == "walk"  # along the floor, far below
+    h.observe(_me(58.0, 0.0, 0.0))  # over node 1: passed 100 qu above it
+    cmd = h.command()
+    assert h._kind() == "swim" and cmd.up >= SWIM_UP and cmd.forward > 0
+    dry = HumanLike(h.nav, np.random.default_rng(0), params=STILL, liquid=lambda o: False,
+                    clear=lambda a, b: True)
+    assert dry._start_node(np.array([0.0, 0, 0])) is None
+    assert _pool(clear=False)._start_node(np.array([0.0, 0, 0])) is None  # no floor under it
+
+
+@pytest.mark.slow
+@pytest.mark.maps
+def test_swims_out_of_urbanjungles_pools_reach_their_banks_on_q2ded(q2ded, maps_dir):
+    """The graph's swims (``navswim``) made by the leg driver on q2ded: up to the surface,
+    pressed at the bank's wall, out by pmove's water jump. Measured 2026-12-25: 12 of 12
+    sampled swims (seed 0) reached their bank nodes. A swimmer at the surface of the deep
+    pool, under its 73-qu west bank, starts its route on the pool's floor (the bank above
+    was its nearest node, and no walk leads onto it)."""
+    from stages.client.demonstrator import load_map
+    from stages.client.legcheck import check_legs
+
+    plan = load_map(maps_dir / "urbanjungle.bsp")
+    h = HumanLike(plan.nav, np.random.default_rng(0), params=STILL, liquid=plan.liquid,
+                  clear=plan.clear)
+    start = h._start_node(np.array([1580.0, 1900.0, -950.0]))
+    assert start is not None and plan.nav.xyz[start, 2] < -1000.0
+    runs = check_legs(plan, "swim", n=6, seed=0)
+    placed = [r for r in runs if r.placed]
+    assert len(placed) >= 5
+    assert sum(r.reached for r in placed) >= len(placed) - 1, [
+        (r.edge, r.miss_qu, r.failures) for r in runs]

@@ -16,25 +16,10 @@ import numpy as np
 import polars as pl
 import pytest
 
-from stages.maps.brushents import nav_hull
-from stages.maps.bsp import open_bsp, parse_entities
-from stages.maps.mesh import build_mesh
 from stages.maps.navgraph import NavGraph
-from stages.maps.navtables import _reaches, nav_tables
-from stages.maps.tables import entity_tables
+from stages.maps.navtables import _reaches
 
 FLOATING = (-224.0, 2192.0, -488.0)  # urbanjungle's spawn over a 58-qu drop
-
-
-@pytest.fixture(scope="module")
-def urbanjungle(maps_dir):
-    bsp = open_bsp((maps_dir / "urbanjungle.bsp").read_bytes(), "urbanjungle")
-    ents, _ = parse_entities(bsp)
-    et = entity_tables("urbanjungle", ents)
-    hull, be = nav_hull(bsp, ents)
-    tables, g, home = nav_tables("urbanjungle", hull, build_mesh(bsp, ents), et["spawns"],
-                                 et["items"], be)
-    return et, pl.from_arrow(tables["nav_coverage"]), g, home
 
 
 @pytest.mark.maps
