@@ -116,7 +116,8 @@ NAV_EDGES = pa.schema([
     f("kind", pa.string(), nullable=False,
       doc="walk | step (a stair <= 18 qu) | drop (a fall, one-way) | jump (a running jump) "
           "| ladder | door (through a door that opens on touch: wait for it) "
-          "| teleport (into a misc_teleporter, out at its destination)"),
+          "| teleport (into a misc_teleporter, out at its destination) "
+          "| swim (out of water onto a bank by pmove's water jump, or up an underwater step)"),
     f("length", pa.float32(), unit="qu", doc="straight-line distance src to dst"),
 ])
 

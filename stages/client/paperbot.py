@@ -398,28 +398,37 @@ class TaskBot(Bot):
         self._given_up.add(t)
         self.log.flags[GAVE_UP] = self.log.flags.get(GAVE_UP, 0) + 1
 
-    def _drop_to_goal(self, p) -> None:
+    def _drop_to_goal(self, p) -> bool:
         """The next goal item lies within ``approach_qu`` across and more than ``DROP_QU``
         below the bot's floor: navigation makes the drop onto it (``GOAL_DROP``), as the
         demonstrator does, at most ``GOAL_DROP_TRIES`` times per goal. The model's walk runs
         off the edge at its waypoints' pace: above urbanjungle's Machinegun, a ledge 32 qu
         deep 240 qu below the floor, it fell past the ledge into the pit, and each way back
         round took 15 s (two of the five urbanjungle runs one arena-15 draw lost); the
-        route's drop made it 4 times in 4 in q2ded."""
-        if self.driving or self.driver is None or not p.on_ground:
-            return
+        route's drop made it 4 times in 4 in q2ded. A navigation route to another target
+        that passes there is left for the drop too: routes to the field's waypoints beyond
+        the pit ran by the ledge's edge and jumped or dropped into the pit, up to four times
+        a run, and the rule never saw the bot off a route (urbanjungle's Rocket Launcher >
+        Machinegun > Railgun lost from all four spawns, arena 17's first draw). True when
+        it started the drop's route."""
+        if self.driver is None or not p.on_ground:
+            return False
         g = self._goal_xyz()
         if g is None:
-            return
+            return False
         d = g - p.origin
         if np.hypot(d[0], d[1]) >= self.params.approach_qu or d[2] >= -DROP_QU:
-            return
+            return False
+        if self.driving and self.driver.goals and np.allclose(self.driver.goals[0].origin, g):
+            return False  # on the drop's route already
         key = (len(self._goals), tuple(g))
         if self._goal_drops.get(key, 0) >= GOAL_DROP_TRIES:
-            return
+            return False
         self._goal_drops[key] = self._goal_drops.get(key, 0) + 1
         if self._drive(p, g):
             self.log.flags[GOAL_DROP] = self.log.flags.get(GOAL_DROP, 0) + 1
+            return True
+        return False
 
     def observe(self, p) -> None:
         if not self.driving:
@@ -429,6 +438,9 @@ class TaskBot(Bot):
             return
         if self.view is None:
             self.view = (p.pitch, p.yaw)
+        if self._drop_to_goal(p):  # a route by the goal's ledge: the drop onto it instead
+            self._track(p)  # (the new route's driver has observed p)
+            return
         seen = len(self.driver.failures)
         self.driver.observe(p)
         for f in self.driver.failures[seen:]:  # the moves navigation failed, for runs.reason

@@ -971,6 +971,33 @@ def test_task_bot_drops_onto_a_goal_item_below_by_navigation():
     assert GOAL_DROP not in level.log.flags
 
 
+def test_task_bot_leaves_a_route_by_a_goal_items_ledge_for_the_drop_onto_it():
+    """A navigation route to another target that passes within approach_qu of the goal item
+    below is left for the drop onto it, once: routes to waypoints beyond urbanjungle's pit
+    ran by the Machinegun ledge's edge and fell into the pit, and the rule, made only off a
+    route, never saw the bot there (arena 17's first draw)."""
+    from stages.client.bot import Goal
+    from stages.client.navigate import Navigator
+    from stages.client.paperbot import GOAL_DROP
+
+    from test_bot import _me
+
+    f = _DropField()
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    base.nav = Navigator(np.array([[0.0, 0, 0], [50, 0, 0], [80, 0, -240]]),
+                         np.array([0, 1, 1]), np.array([1, 0, 2]), np.array([50.0, 50, 240]),
+                         ["walk", "walk", "drop"])
+    bot = TaskBot(task_knowledge(base, f, None, 1, {}), BotParams(motion="direct"))
+    bot.reset([Goal("Machinegun", (80.0, 0.0, -240.0))])
+    assert bot._drive(_me(10, 0, 0.0), np.array([50.0, 0.0, 0.0]))  # a route elsewhere
+    assert GOAL_DROP not in bot.log.flags
+    bot.observe(_me(12, 0, 0.0))
+    assert bot.driving and bot.log.flags[GOAL_DROP] == 1
+    assert bot.driver.route.points[-1].tolist() == [80, 0, -240]
+    bot.observe(_me(14, 0, 0.0))  # on the drop's route: not started again
+    assert bot.log.flags[GOAL_DROP] == 1
+
+
 def _in_air(x, y, z):
     """A perception of a player falling (off the ground) at (x, y, z)."""
     from stages.client.bot import Perception
