@@ -270,7 +270,8 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 
 # 17: swims out of water on the navigation graph (world 5, maps/navswim.py), a swimmer's
 # routes start under the water it swims in and pass its floor's points above
-# (humanlike._start_node, _point: urbanjungle's pool at (1560, 1888));
+# (humanlike._start_node, _point: urbanjungle's pool at (1560, 1888)); a navigation route
+# by the goal item's ledge left for the drop onto it (paperbot.TaskBot._drop_to_goal);
 # 16: the drop onto a goal item below made by navigation (paperbot.TaskBot._drop_to_goal:
 # urbanjungle's Machinegun ledge); a target stuck on twice in a life (replans, failed routes)
 # given up, the step to the peak measuring its way round the waypoints given up

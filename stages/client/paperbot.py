@@ -62,7 +62,9 @@ DOWN_QU = 24.0  # a target this far below a player on a ladder: the walk climbs 
 ON_LADDER_QU = 24.0  # a ladder brush this near (horizontally) holds a player off the ground
 CROUCH = -400.0  # usercmd upmove: on a ladder pmove moves the player 200 qu/s down
 GOAL_DROP = "goal_drop"  # flag: navigation made the drop onto the next goal item (_drop_to_goal)
-GOAL_DROP_TRIES = 2  # ... at most this often per goal and life
+GOAL_DROP_TRIES = 2  # ... at most this often per goal and life (a route round, below too)
+GOAL_ROUND = "goal_round"  # flag: navigation went round to the next goal item, close on the
+#                           bot's floor but with no straight walk to it (_drop_to_goal)
 GAVE_UP = "gave_up"  # flag: a target stuck on STUCK_TRIES times given up for the life (_stuck)
 STUCK_ROUND = "stuck_round"  # flag: a step to a target given up as stuck went round it
 STUCK_TRIES = 2  # times stuck on one target (replans, failed routes) before it is given up
@@ -410,14 +412,26 @@ class TaskBot(Bot):
         the pit ran by the ledge's edge and jumped or dropped into the pit, up to four times
         a run, and the rule never saw the bot off a route (urbanjungle's Rocket Launcher >
         Machinegun > Railgun lost from all four spawns, arena 17's first draw). True when
-        it started the drop's route."""
+        it started the drop's route.
+
+        The same goes for a goal item close on the bot's floor (the model's walk heads
+        straight at it, ``goal_point``) when no box walks straight there (``GOAL_ROUND``,
+        the same tries): urbanjungle's eastern Rocket Launcher lies in a corridor 48 qu wide
+        beyond a block 92 qu high, and bots that came up the corridor's other side ran and
+        jumped at the block until the stuck rule ended the run (all 4 stuck runs of arena
+        17's two draws on the same demonstrations)."""
         if self.driver is None or not p.on_ground:
             return False
         g = self._goal_xyz()
         if g is None:
             return False
         d = g - p.origin
-        if np.hypot(d[0], d[1]) >= self.params.approach_qu or d[2] >= -DROP_QU:
+        if np.hypot(d[0], d[1]) >= self.params.approach_qu:
+            return False
+        below = d[2] < -DROP_QU
+        clear = getattr(self.k, "clear", None)
+        if not below and not (abs(d[2]) < 40.0 and clear is not None
+                              and not clear(np.asarray(p.origin, float), g)):
             return False
         if self.driving and self.driver.goals and np.allclose(self.driver.goals[0].origin, g):
             return False  # on the drop's route already
@@ -426,7 +440,8 @@ class TaskBot(Bot):
             return False
         self._goal_drops[key] = self._goal_drops.get(key, 0) + 1
         if self._drive(p, g):
-            self.log.flags[GOAL_DROP] = self.log.flags.get(GOAL_DROP, 0) + 1
+            flag = GOAL_DROP if below else GOAL_ROUND
+            self.log.flags[flag] = self.log.flags.get(flag, 0) + 1
             return True
         return False
 

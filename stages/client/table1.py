@@ -31,8 +31,8 @@ from .bot import Bot, BotParams, Goal
 from .connection import ClientError, Connection
 from .knowledge import Knowledge
 from .mappoints import MapEntity
-from .paperbot import (CLIMB_ROUTE, DEAD_END_REJOIN, FLAT_TO_PEAK, GAVE_UP, GOAL_DROP, NO_WAY_UP,
-                       STUCK_ROUND)
+from .paperbot import (CLIMB_ROUTE, DEAD_END_REJOIN, FLAT_TO_PEAK, GAVE_UP, GOAL_DROP, GOAL_ROUND,
+                       NO_WAY_UP, STUCK_ROUND)
 from .play import Life, Player
 from .server import LocalServer
 
@@ -171,7 +171,8 @@ def failure_reason(life: Life, task: Task, k: Knowledge, approach_qu: float,
     if life.log.off_graph_qu > 2 * approach_qu:
         parts.append(f"spawned {life.log.off_graph_qu:.0f} qu from the nearest waypoint")
     took = [f"{what} x{n}" for key, what in ((DEAD_END_REJOIN, "dead-end rejoin"),
-                                              (CLIMB_ROUTE, "climb"), (GOAL_DROP, "drop to goal"))
+                                              (CLIMB_ROUTE, "climb"), (GOAL_DROP, "drop to goal"),
+                                              (GOAL_ROUND, "round to goal"))
             if (n := life.log.flags.get(key))]
     if took:  # the task bots' navigation routes beside the model's walk (paperbot)
         parts.append("navigation took " + ", ".join(took))

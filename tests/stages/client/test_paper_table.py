@@ -717,9 +717,10 @@ def test_failure_reason_names_the_failed_moves_and_the_flat_field_step():
     assert failure_reason(life("time limit", padded), task, k, 64.0) == (
         "time limit; navigation took climb x1; stepped round targets above with no way up x4; "
         "the field has no gradient towards the goal")
-    stuck = {"goal_drop": 1, "gave_up": 2, "stuck_round": 3}
+    stuck = {"goal_drop": 1, "goal_round": 2, "gave_up": 2, "stuck_round": 3}
     assert failure_reason(life("time limit", stuck), task, k, 64.0) == (
-        "time limit; navigation took drop to goal x1; gave up targets it was stuck on x2 "
+        "time limit; navigation took drop to goal x1, round to goal x2; "
+        "gave up targets it was stuck on x2 "
         "(stepped round them x3); the field has no gradient towards the goal")
     solved = SimpleNamespace(solved=True)
     assert failure_reason(solved, task, k, 64.0) == ""
@@ -996,6 +997,34 @@ def test_task_bot_leaves_a_route_by_a_goal_items_ledge_for_the_drop_onto_it():
     assert bot.driver.route.points[-1].tolist() == [80, 0, -240]
     bot.observe(_me(14, 0, 0.0))  # on the drop's route: not started again
     assert bot.log.flags[GOAL_DROP] == 1
+
+
+def test_task_bot_goes_round_to_a_close_goal_item_with_no_straight_walk_to_it():
+    """Urbanjungle's eastern Rocket Launcher lies in a corridor beyond a 92-qu block: bots on
+    the block's other side, the item close on their floor, ran at the block until the stuck
+    rule ended the run. With no straight walk (``clear``), navigation goes round, counted
+    apart from the drops; with one, the model's walk goes straight on as before."""
+    from stages.client.bot import Goal
+    from stages.client.navigate import Navigator
+    from stages.client.paperbot import GOAL_DROP, GOAL_ROUND
+
+    from test_bot import _me
+
+    f = _DropField()
+    base = Knowledge(SimpleNamespace(potential_field=f, policy=None), "m", f.coords_)
+    base.nav = Navigator(np.array([[0.0, 0, 0], [50, 60, 0], [90, 0, 0]]),
+                         np.array([0, 1, 1, 2]), np.array([1, 0, 2, 1]),
+                         np.array([78.0, 78, 72, 72]), ["walk"] * 4)
+    rocket = Goal("Rocket Launcher", (90.0, 0.0, 0.0))
+    for walkable, drives in ((lambda a, b: False, True), (lambda a, b: True, False)):
+        bot = TaskBot(task_knowledge(base, f, None, 1, {}, clear=walkable),
+                      BotParams(motion="direct"))
+        bot.reset([rocket])
+        bot.observe(_me(5, 0, 0.0))
+        assert bot.driving == drives
+        assert bot.log.flags.get(GOAL_ROUND, 0) == int(drives) and GOAL_DROP not in bot.log.flags
+        if drives:
+            assert [int(n) for n in bot.driver.route.nodes] == [0, 1, 2]
 
 
 def _in_air(x, y, z):
