@@ -367,9 +367,10 @@ class HumanLike:
             jumps = r.kinds[self.route_i] == "jump" or self._kind(1) == "jump"
             high = (abs(d[2]) > (JUMP_Z_QU if jumps else 40.0)
                     or (r.kinds[self.route_i] == "ladder" and d[2] > LADDER_TOP_QU))
-            if high and d[2] < 0.0 and r.kinds[self.route_i] in FLOWING_KINDS \
+            if high and d[2] < 0.0 and r.kinds[self.route_i] in FLOWING_KINDS + ("drop",) \
                     and self._swims(me.origin):  # swum over: a route on the floor of the
-                high = False  # water it swims in is passed above (the swim out rises anyway)
+                high = False  # water it swims in is passed above (the swim out rises anyway;
+                #               holding a move, pmove's swimmer does not sink)
             run_up = self._run_up() if self._kind(1) == "jump" else None
             if run_up is not None and self.run_up_at is not None:
                 return run_up  # not at the start before the run-up to it

@@ -79,13 +79,13 @@ def test_the_task_bots_model_walk_swims_up_to_a_waypoint_above():
         assert bot.command().up == up, (z, up)
 
 
-def _pool(clear=True):
+def _pool(clear=True, floor="walk"):
     """A pool 10 qu deep under the origin's height (a liquid below z 10): its floor node 0 at
     (10, 0, -100), node 1 on its floor at (60, 0, -100), and a bank node 2 at (100, 0, 40)
     reached by a swim from node 1."""
     xyz = np.array([[10.0, 0, -100], [60.0, 0, -100], [100.0, 0, 40]])
     nav = Navigator(xyz, np.array([0, 1]), np.array([1, 2]), np.array([50.0, 150.0]),
-                    ["walk", "swim"])
+                    [floor, "swim"])
     h = HumanLike(nav, np.random.default_rng(0), params=STILL, liquid=lambda o: o[2] < 10.0,
                   clear=(lambda a, b: clear))
     return h
@@ -109,6 +109,12 @@ def test_a_swimmer_starts_its_route_under_the_water_and_passes_its_floor_above()
                     clear=lambda a, b: True)
     assert dry._start_node(np.array([0.0, 0, 0])) is None
     assert _pool(clear=False)._start_node(np.array([0.0, 0, 0])) is None  # no floor under it
+    sunk = _pool(floor="drop")  # a drop under water is passed above too: a swimmer holding a
+    sunk.reset([Goal("bank", (100.0, 0.0, 40.0))])  # move does not sink
+    sunk.observe(_me(0.0, 0.0, 0.0))
+    sunk.observe(_me(58.0, 0.0, 0.0))
+    sunk.command()
+    assert sunk._kind() == "swim"
 
 
 @pytest.mark.slow
