@@ -7,8 +7,9 @@ stands, then makes the edge's move towards its end: run (``WALK_SPEED``; a
 jump at the take-off speed its arc was checked with, ``navmoves.jump_speed``
 (pmove keeps it in the air), with the jump pressed on the second frame, sent as
 ``JUMP_SPLIT`` shorter usercmds a frame as the graph's jumps assume; a ladder
-with up pressed, as pmove climbs (a swim too, at the bank's wall); a door or a teleporter walked into, with more
-frames for the door's swing or the fall), aiming at the end every frame. The edge is
+with up pressed, as pmove climbs (a swim too, up to the bank's wall); a door or a
+teleporter walked into, with more frames for the door's swing or the fall), aiming
+at the end every frame. The edge is
 done when the player passes within ``ARRIVE_QU`` of its end (horizontally,
 and ``ARRIVE_Z_QU`` in height) before ``edge frames`` run out. The share done
 is the edge success rate.
