@@ -271,9 +271,10 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 # 17: swims out of water on the navigation graph (world 5, maps/navswim.py), a swimmer's
 # routes start under the water it swims in and pass its floor's points above
 # (humanlike._start_node, _point: urbanjungle's pool at (1560, 1888)); a navigation route
-# by the goal item's ledge left for the drop onto it (paperbot.TaskBot._drop_to_goal);
-# 16: the drop onto a goal item below made by navigation (paperbot.TaskBot._drop_to_goal:
-# urbanjungle's Machinegun ledge); a target stuck on twice in a life (replans, failed routes)
+# by the goal item's ledge left for the drop onto it, a close goal item with no straight
+# walk to it gone round to (paperbot.TaskBot._route_to_goal);
+# 16: the drop onto a goal item below made by navigation (paperbot.TaskBot._drop_to_goal,
+# now _route_to_goal: urbanjungle's Machinegun ledge); a target stuck on twice in a life (replans, failed routes)
 # given up, the step to the peak measuring its way round the waypoints given up
 # (TaskBot._stuck, _togo: urbanjungle's pool jump, the spawn pad);
 # 15: a ladder leg up to a floor beside the ladder climbs to 40 qu over it (24 before), then

@@ -61,10 +61,10 @@ LADDER_DOWN = "ladder_down"  # flag: frames of the model's walk climbing down a 
 DOWN_QU = 24.0  # a target this far below a player on a ladder: the walk climbs down to it
 ON_LADDER_QU = 24.0  # a ladder brush this near (horizontally) holds a player off the ground
 CROUCH = -400.0  # usercmd upmove: on a ladder pmove moves the player 200 qu/s down
-GOAL_DROP = "goal_drop"  # flag: navigation made the drop onto the next goal item (_drop_to_goal)
+GOAL_DROP = "goal_drop"  # flag: navigation made the drop onto the next goal item (_route_to_goal)
 GOAL_DROP_TRIES = 2  # ... at most this often per goal and life (a route round, below too)
 GOAL_ROUND = "goal_round"  # flag: navigation went round to the next goal item, close on the
-#                           bot's floor but with no straight walk to it (_drop_to_goal)
+#                           bot's floor but with no straight walk to it (_route_to_goal)
 GAVE_UP = "gave_up"  # flag: a target stuck on STUCK_TRIES times given up for the life (_stuck)
 STUCK_ROUND = "stuck_round"  # flag: a step to a target given up as stuck went round it
 STUCK_TRIES = 2  # times stuck on one target (replans, failed routes) before it is given up
@@ -160,8 +160,8 @@ class TaskBot(Bot):
     a climb to a waypoint partway up a ladder ends on the floor at its top (``_climb_end``);
     a flat island of the learned graph with no way to the peak is left as a dead end is;
     a target it got stuck on twice in a life is given up, and the way to the peak goes round
-    it (``_stuck``, ``_togo``); a goal item below it within ``approach_qu`` is dropped onto by
-    navigation (``_drop_to_goal``);
+    it (``_stuck``, ``_togo``); a goal item below it within ``approach_qu``, or close on its
+    floor with no straight walk to it, is reached by navigation (``_route_to_goal``);
     stuck within ``GOAL_ROUTE_QU`` of its next goal item, its recovery route goes to the item
     itself, not to the field's next waypoint (the field has brought it there, and the last
     hop onto a ledge or up a ladder is a move the navigation graph knows and the waypoints, a
@@ -400,7 +400,7 @@ class TaskBot(Bot):
         self._given_up.add(t)
         self.log.flags[GAVE_UP] = self.log.flags.get(GAVE_UP, 0) + 1
 
-    def _drop_to_goal(self, p) -> bool:
+    def _route_to_goal(self, p) -> bool:
         """The next goal item lies within ``approach_qu`` across and more than ``DROP_QU``
         below the bot's floor: navigation makes the drop onto it (``GOAL_DROP``), as the
         demonstrator does, at most ``GOAL_DROP_TRIES`` times per goal. The model's walk runs
@@ -448,12 +448,12 @@ class TaskBot(Bot):
     def observe(self, p) -> None:
         if not self.driving:
             super().observe(p)
-            self._drop_to_goal(p)
+            self._route_to_goal(p)
             self._climb_if_above(p)
             return
         if self.view is None:
             self.view = (p.pitch, p.yaw)
-        if self._drop_to_goal(p):  # a route by the goal's ledge: the drop onto it instead
+        if self._route_to_goal(p):  # a route by the goal's ledge: the drop onto it instead
             self._track(p)  # (the new route's driver has observed p)
             return
         seen = len(self.driver.failures)
