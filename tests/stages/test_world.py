@@ -122,8 +122,9 @@ def test_navigation_covers_every_spawn_and_item(loose, name):
     assert cov.filter(pl.col("what") == "spawn").height == DEATHMATCH_SPAWNS[name]
     assert (cov["distance"] <= 32).mean() >= 0.95
     assert nodes.height > 2000 and nodes["node"].to_list() == list(range(nodes.height))
-    kinds = {"walk", "step", "drop", "jump", "ladder", "door", "teleport"}  # door: city's 4
+    kinds = {"walk", "step", "drop", "jump", "ladder", "door", "teleport", "swim"}  # door: city's 4
     assert {"walk", "step", "drop", "jump"} <= set(edges["kind"]) <= kinds
+    assert ("swim" in set(edges["kind"])) == (name == "urbanjungle")  # the one with water
     assert edges["src"].max() < nodes.height and (edges["src"] != edges["dst"]).all()
     # neighbours on the grid: most walks are one or two grid steps long
     walks = edges.filter(pl.col("kind") == "walk")["length"]
