@@ -289,7 +289,7 @@ class HumanLike:
         player off the graph (fallen short of a jump) does not start at the node above. A
         swimmer starts at a node under the water it swims in, whose swims lead out: the
         nearest node was the bank above, and a bank too high for a water jump cannot be
-        walked onto (urbanjungle's pool at (1560, 1888), 73 qu under its west bank)."""
+        walked onto (urbanjungle's pool at (1560, 1888), 72 qu under its west bank)."""
         if self.clear is None or not len(self.nav.xyz):
             return None
         xyz = np.asarray(xyz, float)

@@ -21,7 +21,7 @@ wet) to a node within ``SWIM_LINK_QU`` across and more than a step higher:
   to the node's height and across onto it.
 
 Without these a player in a pool whose sides are more than a jump high (urbanjungle's at
-(1560, 1888): floor 160 qu below the surface, banks 9 and 73 qu above it) was on a graph
+(1560, 1888): floor 152 qu below the surface, banks 8 and 72 qu above it) was on a graph
 component of its own, and navigation had no way out for a bot that fell in.
 """
 

@@ -123,7 +123,7 @@ def test_swims_out_of_urbanjungles_pools_reach_their_banks_on_q2ded(q2ded, maps_
     """The graph's swims (``navswim``) made by the leg driver on q2ded: up to the surface,
     pressed at the bank's wall, out by pmove's water jump. Measured 2026-12-25: 12 of 12
     sampled swims (seed 0) reached their bank nodes. A swimmer at the surface of the deep
-    pool, under its 73-qu west bank, starts its route on the pool's floor (the bank above
+    pool, under its 72-qu west bank, starts its route on the pool's floor (the bank above
     was its nearest node, and no walk leads onto it)."""
     from stages.client.demonstrator import load_map
     from stages.client.legcheck import check_legs

@@ -1,6 +1,6 @@
 """Swims out of water (``stages.maps.navswim``) on urbanjungle, whose deep pool at
-(1536-1920, 1568-2240) has its floor at z -1088 (a player's origin -1064), 148 qu under the
-surface, and banks 9 qu (origin -904) and 73 qu (origin -840) above the surface. Only a water
+(1536-1920, 1568-2240) has its floor at z -1088 (a player's origin -1064), 152 qu under the
+surface, and banks 8 qu (origin -904) and 72 qu (origin -840) above the surface. Only a water
 jump leaves it: pmove's (yquake2 ``PM_CheckSpecialMovement``) needs the point 30 qu ahead
 and 4 up solid and 20 up empty, so a floor from 18 qu under the surface to 21 over it."""
 
@@ -77,7 +77,7 @@ def test_swims_lead_out_of_the_deep_pool_onto_its_low_banks(urbanjungle, urbanju
     f = b[dry, 2] - 24.0
     assert ((f > top[dry] - 18.0) & (f < top[dry] + 21.0)).all()
     assert (b[~dry, 2] - 1.0 < top[~dry]).all()
-    # the deep pool's swims go to its low banks (origin -904 or -896), never the 73-qu one
+    # the deep pool's swims go to its low banks (origin -904 or -896), never the 72-qu one
     from_pool = np.isin(g.src[sw], pool)
     assert from_pool.sum() > 20
     assert (b[from_pool, 2] < -880.0).all()
