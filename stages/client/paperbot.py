@@ -428,15 +428,15 @@ class TaskBot(Bot):
         d = g - p.origin
         if np.hypot(d[0], d[1]) >= self.params.approach_qu:
             return False
+        key = (len(self._goals), tuple(g))
+        if self._goal_drops.get(key, 0) >= GOAL_DROP_TRIES:
+            return False  # (before the box trace below: tried out, nothing to trace for)
+        if self.driving and self.driver.goals and np.allclose(self.driver.goals[0].origin, g):
+            return False  # on the drop's route already
         below = d[2] < -DROP_QU
         clear = getattr(self.k, "clear", None)
         if not below and not (abs(d[2]) < 40.0 and clear is not None
                               and not clear(np.asarray(p.origin, float), g)):
-            return False
-        if self.driving and self.driver.goals and np.allclose(self.driver.goals[0].origin, g):
-            return False  # on the drop's route already
-        key = (len(self._goals), tuple(g))
-        if self._goal_drops.get(key, 0) >= GOAL_DROP_TRIES:
             return False
         self._goal_drops[key] = self._goal_drops.get(key, 0) + 1
         if self._drive(p, g):
