@@ -268,6 +268,8 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
     return out
 
 
+# 18: a navigation jump landing far below made at its arc's speed and steered onto its
+# landing in the air (humanlike._down_jump: urbanjungle's jumps onto the Machinegun ledge);
 # 17: swims out of water on the navigation graph (world 5, maps/navswim.py), a swimmer's
 # routes start under the water it swims in and pass its floor's points above
 # (humanlike._start_node, _point: urbanjungle's pool at (1560, 1888)); a navigation route
@@ -303,7 +305,7 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 # step to the peak, unmakeable jumps priced out, reasons name failed moves;
 # 4: protocol paper, solved read from the demos, table1, report.md, humanness by reference;
 # 3: routes on world nav graph; 2: humanness NaN
-STAGE = Stage(name="arena", version="17",
+STAGE = Stage(name="arena", version="18",
               params=Params, outputs=schema.TABLES,
               upstream=("ingest", "extract", "cluster", "graph", "model", "world"), run=run,
               default=False, inputs={"maps": ("*.bsp", "*.pak")},

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..learn.angles import wrap180
+from ..maps.navmoves import jump_speed
 from .bot import JUMP_SPLIT, JUMP_UP, RUN, BotLog, Command, Goal, Perception
 from .navigate import Navigator, Route
 from .swim import swim_up
@@ -83,6 +84,7 @@ CLIMB_OVER_QU = 40.0  # a climb to a floor beside the ladder holds up to this ab
 #   it stepped on; at (764, 516), from its corner, 24 over landed 0.5 qu inside the ledge's edge
 #   even falling onto it (_fall_onto), 40 over 9 qu inside)
 JUMP_Z_QU = 18.0  # a jump's ends too: beside a ledge, or below the box it starts on, is not on it
+DOWN_JUMP_QU = 64.0  # a jump landing this far below its start is made at its arc's speed (_down_jump)
 
 
 @dataclass(frozen=True)
@@ -465,7 +467,7 @@ class HumanLike:
         if self.careful:
             want = min(want, p.careful_speed)
         if run_up:  # at full speed and lined up before the take-off, as a player would be
-            self.speed = RUN
+            self.speed = self._down_jump(self.route_i + 1) or RUN  # (a jump down: its speed)
             if self._standing_start(point):  # no room to line up: come to the start slowly,
                 #                              then off it as from a standstill
                 self.speed = float(np.clip(3.0 * np.hypot(*d[:2]), 40.0, RUN))
@@ -596,16 +598,39 @@ class HumanLike:
         along = float((me.origin - a)[:2] @ u)
         left = float((b - me.origin)[:2] @ u)
         speed = float(me.velocity[:2] @ u)
-        need = TAKE_OFF_SPEED
-        if (self.plan_no, i - 1) in self.short_jumps:  # to the landing floor's near edge
+        need, slow = TAKE_OFF_SPEED, 100.0
+        down = self._down_jump(i)
+        if down is not None:  # made at its arc's speed (a little under: the run's wobble)
+            need, slow = 0.8 * down, 0.5 * down
+        elif (self.plan_no, i - 1) in self.short_jumps:  # to the landing floor's near edge
             need = take_off_speed(left - self._landing_depth(a, b, u) + LAND_IN_QU,
                                   float(b[2] - me.origin[2]))
         fast = left > 0.0 and speed >= need
         if not me.on_ground:  # lifted off the start's floor, not yet fallen from it
             return fast and along >= -TAKE_OFF_QU and abs(me.origin[2] - a[2]) <= 8.0 \
                 and -200.0 < me.velocity[2] < 100.0  # held on: not rising from a jump made
-        stopped = self.leg_frames >= 2 and float(np.hypot(*me.velocity[:2])) < 100.0
+        stopped = self.leg_frames >= 2 and float(np.hypot(*me.velocity[:2])) < slow
         return (along >= -TAKE_OFF_QU and fast) or stopped
+
+    def _down_jump(self, i: int) -> float | None:
+        """The speed (qu/s) to make route leg ``i`` at when it is a jump landing more than
+        ``DOWN_JUMP_QU`` below its start (None otherwise): the speed its arc was checked
+        with (``navmoves.jump_speed``), with ``TAKE_OFF_MARGIN``, from ``MIN_TAKE_OFF_SPEED``
+        to ``RUN``. Such a jump is a hop over a lip and a long fall: at the take-off speed of
+        other jumps (``TAKE_OFF_SPEED`` and more) the fall carries the box far past its
+        landing. Urbanjungle's jumps off the upper floor onto the Machinegun ledge, 240 qu
+        below and 32 qu deep, were checked at 38 qu/s; run at 300, the leg driver landed in
+        the pit beyond the ledge from every one of the six (each failed jump priced out
+        sent the next route to its neighbour, a 16-s lap round by the ladder at (692, 704)
+        each: arena 17's urbanjungle time limits)."""
+        r = self.route
+        if r is None or not 0 < i < len(r.points) or r.kinds[i] != "jump":
+            return None
+        a, b = r.points[i - 1], r.points[i]
+        if b[2] - a[2] >= -DOWN_JUMP_QU:
+            return None
+        v = jump_speed(float(np.hypot(*(b - a)[:2])), float(b[2] - a[2]))
+        return float(np.clip(TAKE_OFF_MARGIN * v, MIN_TAKE_OFF_SPEED, RUN))
 
     def _landing_depth(self, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> float:
         """How far back from ``b`` towards ``a`` a box still lands on ``b``'s floor (qu): a
@@ -685,11 +710,18 @@ class HumanLike:
         if kind == "jump":  # run at the landing whatever the view (forward and side moves):
             #                 turning first would coast on, off the ledge without a jump
             y, h = math.radians(yaw), math.atan2(way[1], way[0])
-            run = RUN
+            run, down = RUN, self._down_jump(self.route_i)
             if (self.run_up_at is not None and self.run_up_stop and self.last.on_ground
                     and abs(d[2]) < JUMP_Z_QU):  # landed by the next jump's short run-up:
                 run = float(np.clip(4.0 * np.hypot(*d[:2]), 0.0, RUN))  # come to a stop on it
+            elif down is not None:  # a jump down: at its arc's speed
+                run = down
             cmd.forward, cmd.side = run * math.cos(h - y), -run * math.sin(h - y)
+            if down is not None and not self.last.on_ground:  # in the air: steered onto
+                #   the landing as a drop is (_drop)
+                me = self.last
+                want = drop_velocity(d, float(me.velocity[2]))
+                cmd.forward, cmd.side = air_moves(want - me.velocity[:2], yaw)
             cmd.split = JUMP_SPLIT
             cmd.up = JUMP_UP if self._take_off() else 0.0  # the moves aim at the landing
             #   whatever the view: a view still turning is no reason to wait (a short run-up

@@ -360,3 +360,48 @@ def test_a_climb_to_a_floor_beside_a_pole_stops_over_that_floor_not_at_the_pole_
 
 def wrap(deg):
     return (deg + 180.0) % 360.0 - 180.0
+
+
+def _down_jumper(drop_qu=240.0):
+    """A route that runs 0 -> 1 -> 2 along x and jumps off node 2 onto node 3, 46 qu on and
+    ``drop_qu`` below (urbanjungle's jumps onto the Machinegun ledge: 45 across, 240 down)."""
+    xyz = np.array([[0.0, 0, 0], [32, 0, 0], [64, 0, 0], [110, 0, -drop_qu]])
+    src, dst = np.array([0, 1, 2]), np.array([1, 2, 3])
+    nav = Navigator(xyz, src, dst, np.linalg.norm(xyz[dst] - xyz[src], axis=1),
+                    ["walk", "walk", "jump"])
+    goal = Goal("Machinegun", tuple(xyz[-1]))
+    h = HumanLike(nav, np.random.default_rng(0), [goal], HumanParams(start_s=(0.0, 0.0)))
+    h.reset([goal])
+    return h
+
+
+def _moving(xyz, frame, velocity, ground=True):
+    return Perception(frame, np.asarray(xyz, float), np.asarray(velocity, float), 0.0, 0.0,
+                      (0, 0, 0), 0, 100, 0, None, ground)
+
+
+def test_a_jump_far_down_is_made_at_its_arcs_speed_and_steered_onto_its_landing():
+    """The graph checked the hop 46 qu across and 240 down at 38 qu/s (``jump_speed``): it is
+    run at and taken off at 80 (``MIN_TAKE_OFF_SPEED``, above 1.2 x 38), not at a jump's 300,
+    which lands 350 qu on; in the air the moves brake towards the velocity whose fall lands on
+    the node. A jump to a floor 40 qu down is made at full speed, as before."""
+    from stages.client.humanlike import MIN_TAKE_OFF_SPEED, drop_velocity
+    from stages.maps.navmoves import jump_speed
+
+    assert jump_speed(46.0, -240.0) < MIN_TAKE_OFF_SPEED / 1.2
+    h = _down_jumper()
+    h.observe(_moving([36, 0, 0], 0, [80, 0, 0]))  # past node 1: the run-up to the jump
+    h.command()
+    assert h._kind(1) == "jump" and h.speed == MIN_TAKE_OFF_SPEED
+    h.observe(_moving([60, 0, 0], 1, [80, 0, 0]))  # at the jump's start, at that speed
+    cmd = h.command()
+    assert h._kind() == "jump" and cmd.up == JUMP_UP
+    assert math.hypot(cmd.forward, cmd.side) == pytest.approx(MIN_TAKE_OFF_SPEED)
+    h.observe(_moving([90, 0, -100], 2, [150, 0, -200], ground=False))  # falling too fast
+    cmd = h.command()
+    want = drop_velocity(np.array([20.0, 0, -140]), -200.0)
+    assert want[0] < 150 and cmd.forward < 0 and cmd.up == 0.0  # braked in the air
+    shallow = _down_jumper(drop_qu=40.0)
+    shallow.observe(_moving([60, 0, 0], 0, [300, 0, 0]))
+    cmd = shallow.command()
+    assert (cmd.up, cmd.forward) == (JUMP_UP, RUN)

@@ -113,17 +113,17 @@ def test_city_pole_ladders_are_left_at_the_floor_beside_them_on_q2ded(q2ded, map
 
 @pytest.mark.slow
 @pytest.mark.maps
-def test_urbanjungle_machinegun_drops_and_the_bank_out_of_its_stream_on_q2ded(q2ded, maps_dir):
+def test_urbanjungle_machinegun_drops_and_the_bank_out_of_its_stream_on_q2ded(q2ded,
+                                                                           urbanjungle_plan):
     """Urbanjungle's Machinegun (1440, 512) lies on a ledge 242 qu below the floor above and
     32 qu out from it: run off the edge at full speed, the player landed 245-260 qu from it
     into the pit (two demonstrator runs died so). The jump up the bank out of the stream at
     (1400, 1952) starts in water, where the player swims and never took off. Measured
     2026-12-24 on q2ded, two tries each: the drops 0 of 4 before (walked off slowly and
     steered onto the ledge now: 4 of 4); the bank 0 of 3 before, 3 of 3 holding up."""
-    from stages.client.demonstrator import load_map
     from stages.client.legcheck import check_legs
 
-    plan = load_map(maps_dir / "urbanjungle.bsp")
+    plan = urbanjungle_plan
     nav = plan.nav
     drops = [(nav.nearest(a), nav.nearest(b)) for a, b in (
         ((1408, 512, -432), (1408, 480, -674.4)), ((1248, 512, -445.9), (1248, 480, -688.3)))]
@@ -134,3 +134,26 @@ def test_urbanjungle_machinegun_drops_and_the_bank_out_of_its_stream_on_q2ded(q2
     assert runs[0].placed and runs[1].placed  # (in the stream the player drifts off its spot)
     made = [r.reached for r in runs]
     assert made[:2] == [True, True] and made[2], [(r.edge, r.miss_qu, r.failures) for r in runs]
+
+
+@pytest.mark.slow
+@pytest.mark.maps
+def test_urbanjungle_jumps_down_onto_the_machinegun_ledge_land_on_it_on_q2ded(q2ded,
+                                                                            urbanjungle_plan):
+    """The graph's six jumps off the upper floor at (1216-1376, 512, -440) onto the
+    Machinegun ledge 240 qu below, 32 qu deep (a hop over the floor's lip, checked at
+    38 qu/s), made by the leg driver (``HumanLike._down_jump``). Measured 2026-12-25 on q2ded
+    (``check_legs`` with these legs and 29 other jumps down more than 64 qu, seed 0): run at
+    300 qu/s it landed in the pit beyond the ledge from all six, and 20 of the 35 jumps
+    reached their nodes; at the arc's speed and steered in the air, six of six and 34 of
+    35."""
+    from stages.client.legcheck import check_legs
+
+    nav = urbanjungle_plan.nav
+    legs = sorted((u, v) for (u, v), k in nav.moves().items() if k == "jump"
+                  and 1200 < nav.xyz[u, 0] < 1450 and 470 < nav.xyz[u, 1] < 530
+                  and nav.xyz[u, 2] > -460 and nav.xyz[v, 2] < nav.xyz[u, 2] - 200)
+    assert len(legs) == 6
+    runs = check_legs(urbanjungle_plan, "jump", legs=legs)
+    assert all(r.placed for r in runs)
+    assert sum(r.reached for r in runs) >= 5, [(r.edge, r.miss_qu, r.path[-1]) for r in runs]

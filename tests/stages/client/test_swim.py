@@ -119,16 +119,15 @@ def test_a_swimmer_starts_its_route_under_the_water_and_passes_its_floor_above()
 
 @pytest.mark.slow
 @pytest.mark.maps
-def test_swims_out_of_urbanjungles_pools_reach_their_banks_on_q2ded(q2ded, maps_dir):
+def test_swims_out_of_urbanjungles_pools_reach_their_banks_on_q2ded(q2ded, urbanjungle_plan):
     """The graph's swims (``navswim``) made by the leg driver on q2ded: up to the surface,
     pressed at the bank's wall, out by pmove's water jump. Measured 2026-12-25: 12 of 12
     sampled swims (seed 0) reached their bank nodes. A swimmer at the surface of the deep
     pool, under its 72-qu west bank, starts its route on the pool's floor (the bank above
     was its nearest node, and no walk leads onto it)."""
-    from stages.client.demonstrator import load_map
     from stages.client.legcheck import check_legs
 
-    plan = load_map(maps_dir / "urbanjungle.bsp")
+    plan = urbanjungle_plan
     h = HumanLike(plan.nav, np.random.default_rng(0), params=STILL, liquid=plan.liquid,
                   clear=plan.clear)
     start = h._start_node(np.array([1580.0, 1900.0, -950.0]))
