@@ -6,7 +6,7 @@ received (msec = the frames' game time), so the player moves by game time
 whatever the server's speed. :meth:`Player.live` plays one life from the
 current spawn: the bot follows its model until every goal item is picked up
 in order (``solved``), it is stuck (the last ``stuck_s`` of its path fit in a
-``STUCK_BOX_QU`` box), ``limit_s`` of game time passed, or it died; each life
+``STUCK_BOX_QU`` cube: a climb up a ladder is no standstill), ``limit_s`` of game time passed, or it died; each life
 can be recorded as its own ``.dm2``. :meth:`Player.respawn` ends a life with
 the ``kill`` command (a baseq2 server ignores it during the first 5 s of a
 life, so it is repeated) and presses attack until the player lives again.
@@ -149,7 +149,9 @@ class Player:
                 life.ended, life.time_s = "time limit", t
                 return
             if recent is not None:
-                recent.append(me.origin[:2].copy())
+                recent.append(me.origin.copy())  # in 3-d: city's ladders are 400 qu
+                #   high, and a 10-s climb stood in a 64-qu box across (arena 18, a run ended
+                #   stuck halfway up the one at (1112, -524))
             if recent is not None and len(recent) == recent.maxlen \
                     and np.ptp(np.array(recent), axis=0).max() < STUCK_BOX_QU:
                 life.ended, life.time_s = "stuck", t
