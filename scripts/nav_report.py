@@ -25,6 +25,7 @@ import polars as pl
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from stages.client.navcheck import check_edges, success_rate  # noqa: E402
+from stages.client.swim import in_water  # noqa: E402
 from stages.maps.bsp import open_bsp, parse_entities  # noqa: E402
 from stages.maps.brushents import nav_hull  # noqa: E402
 from stages.maps.mesh import build_mesh  # noqa: E402
@@ -68,7 +69,7 @@ def main() -> None:
             share[what] = ((c["distance"] <= 32).mean(), c["home"].mean())
         rate, failed = "", ""
         if args.edges:
-            runs = check_edges(path, graph, n=args.edges, seed=args.seed)
+            runs = check_edges(path, graph, n=args.edges, seed=args.seed, liquid=in_water(hull))
             rate = f"{success_rate(runs):.3f} of {sum(r.placed for r in runs)}"
             bad = Counter(r.kind for r in runs if r.placed and not r.reached)
             failed = ", ".join(f"{k}: {n}" for k, n in sorted(bad.items()))

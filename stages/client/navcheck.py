@@ -7,8 +7,9 @@ stands, then makes the edge's move towards its end: run (``WALK_SPEED``; a
 jump at the take-off speed its arc was checked with, ``navmoves.jump_speed``
 (pmove keeps it in the air), with the jump pressed on the second frame, sent as
 ``JUMP_SPLIT`` shorter usercmds a frame as the graph's jumps assume; a ladder
-with up pressed, as pmove climbs (a swim too, up to the bank's wall); a door or a
-teleporter walked into, with more frames for the door's swing or the fall), aiming
+with up pressed, as pmove climbs (a swim too, up to the bank's wall); in water
+above the end, down pressed (``SINK``: a swimmer holding a move does not sink);
+a door or a teleporter walked into, with more frames for the door's swing or the fall), aiming
 at the end every frame. The edge is
 done when the player passes within ``ARRIVE_QU`` of its end (horizontally,
 and ``ARRIVE_Z_QU`` in height) before ``edge frames`` run out. The share done
@@ -39,6 +40,7 @@ ARRIVE_Z_QU = 12.0
 SETTLE_FRAMES = 4
 RUN_UP_S = 0.0625  # the frame before a jump's: four 25-ms commands reach the speed at 1/4, 1/2..
 START_QU = 4.0  # a teleport that leaves the player farther than this from the start is void
+SINK = -200.0  # usercmd upmove: in water above the edge's end, swim down to it
 
 
 @dataclass(frozen=True)
@@ -79,9 +81,13 @@ def place(player: Player, xyz: np.ndarray):
     return me, bool(np.hypot(off[0], off[1]) <= START_QU and abs(off[2]) <= START_QU)
 
 
-def walk_edge(player: Player, a: np.ndarray, b: np.ndarray, kind: int, edge: int = -1
-              ) -> EdgeRun:
-    """Teleport onto ``a`` and make the move of ``kind`` towards ``b``."""
+def walk_edge(player: Player, a: np.ndarray, b: np.ndarray, kind: int, edge: int = -1,
+              liquid=None) -> EdgeRun:
+    """Teleport onto ``a`` and make the move of ``kind`` towards ``b``; ``liquid``: origin ->
+    whether the player swims there (``swim.in_water``), for the swim down to an end under
+    water. Urbanjungle's drops into the deep pool at (1984, 1952) end on its floor, 152 qu
+    under the surface; walked at, the player floated at the top (3 of the 10 edges its
+    200-edge sample failed, world 5)."""
     me, placed = place(player, a)
     speed = WALK_SPEED
     if kind == JUMP:  # the take-off speed the graph checked the arc with (pmove keeps it)
@@ -100,6 +106,8 @@ def walk_edge(player: Player, a: np.ndarray, b: np.ndarray, kind: int, edge: int
             up = 400.0
         elif kind in (LADDER, SWIM):  # a swim rises to the surface; pmove jumps it out
             up = 200.0 if b[2] > pos[2] + 8 else 0.0
+        if up == 0.0 and liquid is not None and b[2] < pos[2] - ARRIVE_Z_QU and liquid(pos):
+            up = SINK
         player._send(0.0, yaw, forward=speed, up=up, split=JUMP_SPLIT if kind == JUMP else 1)
         me = player._frame()
         miss, dz = segment_miss(pos, me.origin, b)
@@ -113,8 +121,9 @@ def walk_edge(player: Player, a: np.ndarray, b: np.ndarray, kind: int, edge: int
 
 
 def check_edges(bsp: Path, graph: NavGraph, n: int = 200, seed: int = 0, *,
-                timescale: float = 10.0) -> list[EdgeRun]:
-    """Walk ``n`` sampled edges of ``graph`` on a local q2ded running ``bsp``."""
+                timescale: float = 10.0, liquid=None) -> list[EdgeRun]:
+    """Walk ``n`` sampled edges of ``graph`` on a local q2ded running ``bsp`` (``liquid``: as
+    :func:`walk_edge`'s)."""
     picked = sample_edges(graph, n, seed)
     runs: list[EdgeRun] = []
     with LocalServer(bsp, timescale=timescale, cvars={"cheats": "1"}) as srv, \
@@ -126,7 +135,7 @@ def check_edges(bsp: Path, graph: NavGraph, n: int = 200, seed: int = 0, *,
             if not player.me.alive:
                 player.wait_alive()
             runs.append(walk_edge(player, graph.xyz[graph.src[e]], graph.xyz[graph.dst[e]],
-                                  int(graph.kind[e]), int(e)))
+                                  int(graph.kind[e]), int(e), liquid))
     return runs
 
 
