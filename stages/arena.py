@@ -270,6 +270,7 @@ def _outputs(ctx, params: Params, runs, paths, scores, table, notes, infos) -> d
 
 # 18: a navigation jump landing far below made at its arc's speed and steered onto its
 # landing in the air (humanlike._down_jump: urbanjungle's jumps onto the Machinegun ledge);
+# a run stuck only when its last stuck_s fit a 64-qu cube, in height too (play.Player.live);
 # 17: swims out of water on the navigation graph (world 5, maps/navswim.py), a swimmer's
 # routes start under the water it swims in and pass its floor's points above
 # (humanlike._start_node, _point: urbanjungle's pool at (1560, 1888)); a navigation route
