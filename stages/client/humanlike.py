@@ -23,7 +23,8 @@ same commands for the same frames):
 Jumps and ladders are made as the graph checked them: a jump run up to along its
 line and taken off at its start only when running along it (pmove takes off with
 the last frame's velocity), pressed again after a release when it did not carry,
-sent as ``JUMP_SPLIT`` usercmds; a ladder climbed from a stop on the spot the graph
+sent as ``JUMP_SPLIT`` usercmds (a jump down far, at the speed its arc was checked with and
+steered onto its landing in the air, ``_down_jump``); a ladder climbed from a stop on the spot the graph
 checked, facing into it, held there (an 8-qu pole is lost by drifting), until above
 its top. A leg without progress, or slower than ``leg_speed``, has failed: it is
 noted (``failures``) and the re-route prices out that move and the nodes around the
