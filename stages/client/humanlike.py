@@ -658,8 +658,8 @@ class HumanLike:
         ground's: :func:`drop_velocity`)."""
         me = self.last
         self.log.nav_frames += 1
-        want = drop_velocity(d, 0.0 if me.on_ground else float(me.velocity[2]))
         if me.on_ground:  # over the node already but still up (on a spawn's pad): on
+            want = drop_velocity(d, 0.0)
             way = d  # along the leg, until the box is off the edge
             r, i = self.route, self.route_i
             if float(np.hypot(*d[:2])) < TOUCH_QU and r is not None and 0 < i < len(r.points):
@@ -672,7 +672,7 @@ class HumanLike:
         yaw = self.view[1] + float(np.clip(self.gain * err, -self.params.max_turn,
                                            self.params.max_turn))
         self.view = [self.view[0], yaw]
-        forward, side = air_moves(want - me.velocity[:2], yaw)
+        forward, side = onto_landing(me.velocity, d, yaw)
         return Command(pitch=self.view[0], yaw=yaw, forward=forward, side=side)
 
     def _fall_onto(self, d: np.ndarray) -> Command:
@@ -682,12 +682,10 @@ class HumanLike:
         25 qu/s a side (``PM_AddCurrents``), and off it gives a tenth of the ground's
         control: turned to the floor first, then run at, the box fell past the edge of
         city's ledge beside the pole at (764, 516), 2-3 qu short of it."""
-        me = self.last
-        want = drop_velocity(d, float(me.velocity[2]))
         err = wrap180(math.degrees(math.atan2(d[1], d[0])) - self.view[1])
         yaw = self.view[1] + float(np.clip(err, -45.0, 45.0))
         self.view, self.speed = [0.0, yaw], RUN
-        forward, side = air_moves(want - me.velocity[:2], yaw)
+        forward, side = onto_landing(self.last.velocity, d, yaw)
         return Command(pitch=0.0, yaw=yaw, forward=forward, side=side)
 
     def _straight(self, d: np.ndarray, kind: str) -> Command:
@@ -720,9 +718,7 @@ class HumanLike:
             cmd.forward, cmd.side = run * math.cos(h - y), -run * math.sin(h - y)
             if down is not None and not self.last.on_ground:  # in the air: steered onto
                 #   the landing as a drop is (_drop)
-                me = self.last
-                want = drop_velocity(d, float(me.velocity[2]))
-                cmd.forward, cmd.side = air_moves(want - me.velocity[:2], yaw)
+                cmd.forward, cmd.side = onto_landing(self.last.velocity, d, yaw)
             cmd.split = JUMP_SPLIT
             cmd.up = JUMP_UP if self._take_off() else 0.0  # the moves aim at the landing
             #   whatever the view: a view still turning is no reason to wait (a short run-up
@@ -741,6 +737,13 @@ def drop_velocity(d: np.ndarray, vz: float) -> np.ndarray:
     fall = max(-float(d[2]), 0.0)
     t = (vz + math.sqrt(vz * vz + 2.0 * GRAVITY * fall)) / GRAVITY
     return np.asarray(d[:2], float) / max(t, 0.1)
+
+
+def onto_landing(velocity: np.ndarray, d: np.ndarray, yaw_deg: float) -> tuple[float, float]:
+    """The air moves (:func:`air_moves`) that steer a box in the air with ``velocity``
+    towards the velocity whose fall lands ``d`` away (:func:`drop_velocity`)."""
+    want = drop_velocity(d, float(velocity[2]))
+    return air_moves(want - np.asarray(velocity, float)[:2], yaw_deg)
 
 
 def air_moves(dv: np.ndarray, yaw_deg: float) -> tuple[float, float]:

@@ -35,8 +35,8 @@ import numpy as np
 
 from ..learn.artifact import Model
 from .bot import Bot, BotParams, Command, Goal
-from .humanlike import (DROP_MIN_SPEED, LADDER_NEAR_QU, HumanLike, HumanParams, air_moves,
-                        drop_velocity, ladder_gaps)
+from .humanlike import (DROP_MIN_SPEED, LADDER_NEAR_QU, HumanLike, HumanParams,
+                        drop_velocity, ladder_gaps, onto_landing)
 from .knowledge import Knowledge
 from .mappoints import MapEntity
 from .pricednav import PricedNavigator
@@ -538,14 +538,13 @@ class TaskBot(Bot):
         if d[2] >= -DROP_QU:
             return
         p = self.last
-        want = drop_velocity(d, 0.0 if p.on_ground else float(p.velocity[2]))
         if p.on_ground:
-            cap = max(float(np.hypot(*want)), DROP_MIN_SPEED)
+            cap = max(float(np.hypot(*drop_velocity(d, 0.0))), DROP_MIN_SPEED)
             moves = float(np.hypot(cmd.forward, cmd.side))
             if moves > cap:
                 cmd.forward, cmd.side = cmd.forward * cap / moves, cmd.side * cap / moves
         else:
-            cmd.forward, cmd.side = air_moves(want - p.velocity[:2], cmd.yaw)
+            cmd.forward, cmd.side = onto_landing(p.velocity, d, cmd.yaw)
         self.log.flags[DROP_STEER] = self.log.flags.get(DROP_STEER, 0) + 1
 
     def _down_ladder(self, cmd: Command, d: np.ndarray) -> None:
