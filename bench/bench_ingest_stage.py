@@ -12,10 +12,13 @@ the first prefix of the .mvd2, so that it loads the same compiled decoders) meas
 fixed start-up; the stage's *marginal* throughput is (MB of the corpus - MB of the tiny
 one) / (CPU s of its run - CPU s of the tiny run), CPU time of the pipeline process (with
 ``--workers 1`` the items run in it), so per core. Peak RSS is that process's. Runs take
-turns (tiny, prefixes, duels) for ``rounds`` rounds; the figures are medians. In the same
-run the decoder alone (``read_demo`` as the stage calls it, in memory) decodes the same
-files: per corpus, ``stage_mb_per_s_core``, ``decoder_mb_per_s_core`` and
-``stage_over_decoder`` (the issue asks for at least 0.5).
+turns (tiny, prefixes, duels) for ``rounds`` rounds; the figures are medians. Right after
+each stage run the decoder alone (``read_demo`` as the stage calls it, in memory, a fresh
+process, one untimed pass then ``DECODER_PASSES``) decodes the same files, so each round
+pairs the two on a machine whose speed drifts by up to 2x within minutes: per corpus,
+``stage_mb_per_s_core``, ``decoder_mb_per_s_core`` (medians of the rounds) and
+``stage_over_decoder``, the median of the rounds' own ratios (the issue asks for at least
+0.5; ``*_ratio_rounds`` lists them).
 
 The stage's cost per demo, apart from its bytes (``per_demo_ms``): one warm process runs
 the stage on 12 distinct copies of the tiny .dm2 (``tiny_copies``), then on ``COPIES``
@@ -58,6 +61,7 @@ PREFIXES = 40  # per source
 DUELS, DUEL_FRAMES = 200, 12000  # pipeline synth --demos 200 --frames 12000
 COPIES = 160  # distinct copies of the tiny demo, for the cost per demo ...
 DRAWN = MAX_DEMOS  # ... beside as many as the recording draws, in both runs
+DECODER_PASSES = 2  # timed decoder passes after each stage run (median)
 
 
 def block_ends(buf: bytes) -> tuple[list[int], bytes]:
@@ -220,7 +224,8 @@ class Corpora:
                 if extra_s > 0 else float("inf")}
 
     def round(self, checkout: Path) -> dict:
-        """A tiny run, then one of each corpus; their marginal figures."""
+        """A tiny run, then one of each corpus, each followed by its decoder alone; their
+        marginal figures and the decoder's."""
         tiny = run_stage(checkout, self.tiny)
         out = {"tiny_cpu_s": tiny["cpu_s"], "tiny_peak_rss_mb": tiny["peak_rss_mb"]}
         for name, folder in (("big", self.big), ("duels", self.duels)):
@@ -229,7 +234,8 @@ class Corpora:
             mb = corpus_mb(folder) - self.tiny_mb
             out.update({f"{name}_cpu_s": run["cpu_s"], f"{name}_wall_s": run["wall_s"],
                         f"{name}_peak_rss_mb": run["peak_rss_mb"],
-                        f"{name}_mb_per_s_core": mb / extra_cpu if extra_cpu > 0 else float("inf")})
+                        f"{name}_mb_per_s_core": mb / extra_cpu if extra_cpu > 0 else float("inf"),
+                        f"{name}_decoder_mb_per_s_core": decoder_mb_per_s(checkout, folder, DECODER_PASSES)})
         return out
 
 
@@ -237,16 +243,20 @@ def summarize(rounds: list[dict]) -> dict:
     med = {k: round(statistics.median(r[k] for r in rounds), 2) for k in rounds[0]}
     for name in ("big", "duels"):
         med[f"{name}_rounds"] = [round(r[f"{name}_mb_per_s_core"], 1) for r in rounds]
+        med[f"{name}_decoder_rounds"] = [round(r[f"{name}_decoder_mb_per_s_core"], 1) for r in rounds]
+        med[f"{name}_ratio_rounds"] = [round(r[f"{name}_mb_per_s_core"] / r[f"{name}_decoder_mb_per_s_core"], 2)
+                                       for r in rounds]
     return med
 
 
-def ratios(med: dict, decoder: dict[str, float]) -> dict:
-    """Per corpus: the stage's marginal MB/s per core, its decoder's, and their ratio."""
+def ratios(med: dict) -> dict:
+    """Per corpus: the stage's marginal MB/s per core, its decoder's (medians of the rounds),
+    and the median of the rounds' ratios (each round's pair measured minutes apart at most)."""
     out = {}
     for key, name in (("big", "prefixes"), ("duels", "duels")):
-        stage = med[f"{key}_mb_per_s_core"]
-        out[name] = {"stage_mb_per_s_core": stage, "decoder_mb_per_s_core": round(decoder[name], 2),
-                     "stage_over_decoder": round(stage / decoder[name], 2)}
+        out[name] = {"stage_mb_per_s_core": med[f"{key}_mb_per_s_core"],
+                     "decoder_mb_per_s_core": med[f"{key}_decoder_mb_per_s_core"],
+                     "stage_over_decoder": round(statistics.median(med[f"{key}_ratio_rounds"]), 2)}
     return out
 
 
@@ -272,15 +282,13 @@ def main(argv: list[str] | None = None) -> dict:
         c = Corpora(Path(tmp), args.duels, args.duel_count)
         run_stage(args.checkout, c.big)  # compiles (or loads) every decoder once, untimed
         rounds = [c.round(args.checkout) for _ in range(args.rounds)]
-        decoder = {"prefixes": decoder_mb_per_s(args.checkout, c.big),
-                   "duels": decoder_mb_per_s(args.checkout, c.duels)}
         per_demo = {} if args.no_per_demo else c.per_demo(args.checkout, args.rounds)
     med = summarize(rounds)
     res = {"bench": "bench_ingest_stage: pipeline run ingest --workers 1 against its decoder, "
                     "160 real-demo prefixes and 200 synthetic duels",
            "files": c.big_files, "mb": round(c.big_mb, 2), "duel_files": len(list(c.duels.glob("*.dm2"))),
            "duel_mb": round(corpus_mb(c.duels), 2), "tiny_mb": round(c.tiny_mb, 3),
-           **ratios(med, decoder), **med, **per_demo}
+           **ratios(med), **med, **per_demo}
     if per_demo:
         res.update(c.split(res, per_demo["per_demo_ms"]))
     print(json.dumps(res))
